@@ -1,0 +1,53 @@
+cmake_minimum_required(VERSION 3.18)
+project(evortho VERSION 0.1.0 LANGUAGES C CXX)
+
+# Release by default: the pipeline is compute bound and Debug is 10x slower.
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+option(EVORTHO_BUILD_TESTS "Build the GoogleTest suite" ON)
+
+set(EVORTHO_WARNINGS -Wall -Wextra -Wno-unused-parameter -Wno-sign-compare)
+
+# Dependencies: Debian 12 packages only (see README).
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(Ceres REQUIRED)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs features2d flann calib3d dnn)
+find_package(GDAL REQUIRED)
+find_package(HDF5 REQUIRED COMPONENTS C)
+find_package(OpenMP REQUIRED)
+find_package(yaml-cpp REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(CLI11 REQUIRED)
+list(APPEND CMAKE_MODULE_PATH "/usr/share/cmake/geographiclib" "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
+find_package(GeographicLib REQUIRED)
+
+# Helper: a library of this project with warnings and repository-rooted includes.
+function(evortho_library name)
+  add_library(${name} ${ARGN})
+  target_compile_options(${name} PRIVATE ${EVORTHO_WARNINGS})
+  target_include_directories(${name} PUBLIC
+    $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
+    $<INSTALL_INTERFACE:include/evortho>)
+endfunction()
+
+# Layers, bottom to top: core <- io <- events, sfm <- ortho <- tools.
+add_subdirectory(core)
+add_subdirectory(io)
+add_subdirectory(events)
+add_subdirectory(sfm)
+add_subdirectory(ortho)
+add_subdirectory(tools)
+
+if(EVORTHO_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,100 @@
+#include "core/logging.h"
+
+#include <sys/resource.h>
+
+#include <cstdio>
+#include <mutex>
+
+#include "core/error.h"
+
+namespace evortho {
+namespace {
+std::mutex& SinkMutex() {
+  static std::mutex m;
+  return m;
+}
+std::shared_ptr<ProgressSink>& SinkPtr() {
+  static std::shared_ptr<ProgressSink> sink = std::make_shared<StderrSink>();
+  return sink;
+}
+const char* LevelName(LogLevel level) {
+  switch (level) {
+    case LogLevel::kDebug: return "debug";
+    case LogLevel::kInfo: return "info";
+    case LogLevel::kWarning: return "warning";
+    case LogLevel::kError: return "error";
+  }
+  return "?";
+}
+}  // namespace
+
+ProgressSink& Sink() {
+  std::lock_guard<std::mutex> lock(SinkMutex());
+  return *SinkPtr();
+}
+
+void SetSink(std::shared_ptr<ProgressSink> sink) {
+  std::lock_guard<std::mutex> lock(SinkMutex());
+  SinkPtr() = sink ? std::move(sink) : std::make_shared<StderrSink>();
+}
+
+void StderrSink::Log(LogLevel level, const std::string& stage,
+                     const std::string& message) {
+  if (level < min_level_) return;
+  std::fprintf(stderr, "[%s] %s%s%s\n", stage.c_str(),
+               level >= LogLevel::kWarning ? LevelName(level) : "",
+               level >= LogLevel::kWarning ? ": " : "", message.c_str());
+}
+
+void StderrSink::Progress(const std::string& stage, int64_t done,
+                          int64_t total) {
+  if (min_level_ > LogLevel::kInfo) return;
+  if (total > 0 && done < total) return;  // plain mode: only the end line
+  std::fprintf(stderr, "[%s] %lld/%lld done\n", stage.c_str(),
+               static_cast<long long>(done), static_cast<long long>(total));
+}
+
+void Log(LogLevel level, const std::string& stage, const std::string& message) {
+  Sink().Log(level, stage, message);
+}
+
+void ThrowIfCancelled() {
+  if (Sink().IsCancelled()) throw Cancelled();
+}
+
+ProgressCounter::ProgressCounter(std::string stage, int64_t total)
+    : stage_(std::move(stage)),
+      total_(total),
+      start_(std::chrono::steady_clock::now()) {
+  Sink().Progress(stage_, 0, total_);
+}
+
+ProgressCounter::~ProgressCounter() {
+  if (!finished_) Finish();
+}
+
+void ProgressCounter::Step(int64_t n) {
+  const int64_t done = done_.fetch_add(n) + n;
+  const int64_t now_ms = std::chrono::duration_cast<std::chrono::milliseconds>(
+                             std::chrono::steady_clock::now() - start_)
+                             .count();
+  int64_t last = last_report_ms_.load();
+  if (now_ms - last >= 100 &&
+      last_report_ms_.compare_exchange_strong(last, now_ms)) {
+    Sink().Progress(stage_, done, total_);
+  }
+}
+
+void ProgressCounter::Finish() {
+  finished_ = true;
+  Sink().Progress(stage_, total_ > 0 ? total_ : done_.load(),
+                  total_ > 0 ? total_ : done_.load());
+}
+
+int64_t PeakRssBytes() {
+  struct rusage usage;
+  if (getrusage(RUSAGE_SELF, &usage) != 0) return 0;
+  return static_cast<int64_t>(usage.ru_maxrss) * 1024;
+}
+
+}  // namespace evortho

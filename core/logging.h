@@ -1,0 +1,108 @@
+// Logging and progress through one small interface. The CLI renders it as a
+// progress bar or JSON lines; library users can replace or silence it.
+#pragma once
+
+#include <atomic>
+#include <chrono>
+#include <cstdint>
+#include <memory>
+#include <sstream>
+#include <string>
+
+namespace evortho {
+
+enum class LogLevel { kDebug = 0, kInfo = 1, kWarning = 2, kError = 3 };
+
+class ProgressSink {
+ public:
+  virtual ~ProgressSink() = default;
+  virtual void Log(LogLevel level, const std::string& stage,
+                   const std::string& message) = 0;
+  // `done` of `total` units of `stage`; total <= 0 means unknown.
+  virtual void Progress(const std::string& stage, int64_t done,
+                        int64_t total) = 0;
+  // Polled by long loops; return true to stop (they throw evortho::Cancelled).
+  virtual bool IsCancelled() const { return false; }
+};
+
+// The process-wide sink (default: plain lines on stderr, level >= info).
+ProgressSink& Sink();
+void SetSink(std::shared_ptr<ProgressSink> sink);
+
+// A sink that prints plain lines to stderr.
+class StderrSink : public ProgressSink {
+ public:
+  explicit StderrSink(LogLevel min_level = LogLevel::kInfo)
+      : min_level_(min_level) {}
+  void Log(LogLevel level, const std::string& stage,
+           const std::string& message) override;
+  void Progress(const std::string& stage, int64_t done, int64_t total) override;
+
+ private:
+  LogLevel min_level_;
+};
+
+void Log(LogLevel level, const std::string& stage, const std::string& message);
+inline void LogInfo(const std::string& stage, const std::string& message) {
+  Log(LogLevel::kInfo, stage, message);
+}
+inline void LogWarning(const std::string& stage, const std::string& message) {
+  Log(LogLevel::kWarning, stage, message);
+}
+inline void LogDebug(const std::string& stage, const std::string& message) {
+  Log(LogLevel::kDebug, stage, message);
+}
+
+// Throws evortho::Cancelled when the sink asks to stop.
+void ThrowIfCancelled();
+
+// Thread-safe progress counter for one stage; reports at most ~10 times/s.
+class ProgressCounter {
+ public:
+  ProgressCounter(std::string stage, int64_t total);
+  ~ProgressCounter();
+  void Step(int64_t n = 1);  // safe from OpenMP threads
+  void Finish();
+
+ private:
+  std::string stage_;
+  int64_t total_;
+  std::atomic<int64_t> done_{0};
+  std::atomic<int64_t> last_report_ms_{0};
+  std::chrono::steady_clock::time_point start_;
+  bool finished_ = false;
+};
+
+// Wall-clock timer for stage summaries.
+class Timer {
+ public:
+  Timer() : start_(std::chrono::steady_clock::now()) {}
+  double ElapsedSeconds() const {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() -
+                                         start_)
+        .count();
+  }
+
+ private:
+  std::chrono::steady_clock::time_point start_;
+};
+
+// Peak resident set size of this process in bytes (Linux), 0 if unknown.
+int64_t PeakRssBytes();
+
+// Builds a message with <<: LogInfo("sfm", Str() << n << " images").
+class Str {
+ public:
+  template <typename T>
+  Str& operator<<(const T& v) {
+    ss_ << v;
+    return *this;
+  }
+  operator std::string() const { return ss_.str(); }
+  std::string str() const { return ss_.str(); }
+
+ private:
+  std::ostringstream ss_;
+};
+
+}  // namespace evortho

@@ -1,0 +1,85 @@
+// The scene container passed between stages: cameras, images with poses and
+// GNSS priors, and (after SfM) tracks and 3D points. World frame = the local
+// ENU frame of `site` (metres).
+#pragma once
+
+#include <cmath>
+#include <limits>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+
+#include "core/attitude.h"
+#include "core/camera.h"
+#include "core/geodesy.h"
+#include "core/rigid3.h"
+
+namespace evortho {
+
+struct GnssPrior {
+  bool valid = false;
+  Geodetic geodetic;                            // as read
+  Eigen::Vector3d position_in_world = Eigen::Vector3d::Zero();  // ENU, m
+  // Standard deviations east, north, up (m); NaN = unknown (use default).
+  Eigen::Vector3d sigma_m = Eigen::Vector3d::Constant(
+      std::numeric_limits<double>::quiet_NaN());
+  // Height above the take-off point when known (DJI RelativeAltitude).
+  std::optional<double> relative_altitude_m;
+};
+
+// Why an image has the pose it has.
+enum class PoseSource {
+  kNone,        // no pose yet
+  kDirect,      // direct georeferencing from GNSS + attitude/heading
+  kSfm,         // registered by bundle adjustment
+  kGiven,       // from --poses
+};
+
+struct Image {
+  int image_id = 0;
+  int camera_id = 0;
+  std::string name;  // file name within the frames folder
+  std::string path;  // full path to read the pixels from
+  double t_s = std::numeric_limits<double>::quiet_NaN();  // GNSS clock
+
+  GnssPrior prior;
+  std::optional<Attitude> attitude;  // given by CSV / XMP
+
+  Rigid3d cam_from_world;
+  PoseSource pose_source = PoseSource::kNone;
+  bool HasPose() const { return pose_source != PoseSource::kNone; }
+
+  // Optional in-memory pixels (library use); empty = read from `path`.
+  cv::Mat pixels;
+};
+
+struct TrackElement {
+  int image_id = 0;
+  int point2D_idx = 0;  // index into that image's keypoints
+};
+
+struct Point3D {
+  Eigen::Vector3d xyz = Eigen::Vector3d::Zero();  // world (ENU), m
+  Eigen::Matrix<uint8_t, 3, 1> color = Eigen::Matrix<uint8_t, 3, 1>::Zero();
+  double error_px = 0;  // mean reprojection error
+  std::vector<TrackElement> track;
+};
+
+struct Scene {
+  SiteFrame site;
+  std::map<int, Camera> cameras;
+  std::vector<Image> images;
+  std::vector<Point3D> points;
+  // Ground height in the world frame (m), when estimated.
+  std::optional<double> ground_up_m;
+
+  Image* FindImage(int image_id);
+  const Image* FindImage(int image_id) const;
+  int NumPosed() const;
+};
+
+}  // namespace evortho

@@ -1,0 +1,8 @@
+evortho_library(evortho_io
+  image_io.cc
+)
+target_link_libraries(evortho_io
+  PUBLIC evortho_core opencv_core
+  PRIVATE opencv_imgcodecs opencv_imgproc GDAL::GDAL yaml-cpp
+          nlohmann_json::nlohmann_json hdf5::hdf5 ${HDF5_C_LIBRARIES})
+target_include_directories(evortho_io PRIVATE ${HDF5_INCLUDE_DIRS})

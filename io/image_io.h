@@ -1,0 +1,29 @@
+// Image reading and writing (OpenCV for PNG/JPEG/TIFF). 8- or 16-bit, gray or
+// colour; colour images are returned as BGR like OpenCV.
+#pragma once
+
+#include <string>
+
+#include <opencv2/core.hpp>
+
+namespace evortho {
+
+// Reads an image unchanged (8/16-bit, 1/3/4 channels; alpha dropped).
+// Throws evortho::Error naming the file when it is missing or corrupt.
+cv::Mat ReadImage(const std::string& path);
+
+// Writes an image atomically: to a temporary name, then rename.
+void WriteImageAtomic(const std::string& path, const cv::Mat& image);
+
+// Converts any image to 8-bit gray (16-bit scaled by 1/257).
+cv::Mat ToGray8(const cv::Mat& image);
+
+// Image file extensions accepted in a frames folder (lower case).
+bool IsImageFileName(const std::string& name);
+
+// A temporary sibling name for atomic writes: "<dir>/.<name>.tmp<pid>".
+std::string TemporaryPathFor(const std::string& final_path);
+// Renames tmp -> final (throws evortho::Error on failure).
+void CommitTemporary(const std::string& tmp_path, const std::string& final_path);
+
+}  // namespace evortho

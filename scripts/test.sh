@@ -1,0 +1,8 @@
+#!/usr/bin/env bash
+# README command 2: install dependencies, build, run every test through CTest.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+scripts/install-deps.sh
+scripts/build.sh
+BUILD_DIR=${EVORTHO_BUILD_DIR:-build}
+ctest --test-dir "$BUILD_DIR" --output-on-failure -j "${JOBS:-$(nproc)}" --timeout 900

@@ -1,0 +1,1 @@
+# Tests for events/ (see tests/CMakeLists.txt: evortho_test)

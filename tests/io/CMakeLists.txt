@@ -1,0 +1,1 @@
+# Tests for io/ (see tests/CMakeLists.txt: evortho_test)

@@ -1,0 +1,1 @@
+# Tests for ortho/ (see tests/CMakeLists.txt: evortho_test)

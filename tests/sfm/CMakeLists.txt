@@ -1,0 +1,1 @@
+# Tests for sfm/ (see tests/CMakeLists.txt: evortho_test)

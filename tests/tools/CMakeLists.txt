@@ -1,0 +1,1 @@
+# Tests for tools/ (see tests/CMakeLists.txt: evortho_test)

@@ -1,0 +1,134 @@
+#include "tools/terminal_sink.h"
+
+#include <unistd.h>
+
+#include <atomic>
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <map>
+#include <mutex>
+
+#include <nlohmann/json.hpp>
+
+#include "core/logging.h"
+
+namespace evortho::tools {
+namespace {
+
+std::atomic<bool> g_cancel{false};
+extern "C" void HandleSigint(int) {
+  if (g_cancel.exchange(true)) std::_Exit(130);  // second Ctrl-C: hard stop
+}
+
+LogLevel ParseLevel(const std::string& s) {
+  if (s == "debug") return LogLevel::kDebug;
+  if (s == "warning") return LogLevel::kWarning;
+  if (s == "error") return LogLevel::kError;
+  return LogLevel::kInfo;
+}
+
+const char* LevelName(LogLevel l) {
+  switch (l) {
+    case LogLevel::kDebug: return "debug";
+    case LogLevel::kInfo: return "info";
+    case LogLevel::kWarning: return "warning";
+    case LogLevel::kError: return "error";
+  }
+  return "info";
+}
+
+class TerminalSink : public ProgressSink {
+ public:
+  TerminalSink(LogLevel min_level, bool json)
+      : min_level_(min_level), json_(json), tty_(isatty(STDERR_FILENO)) {}
+
+  void Log(LogLevel level, const std::string& stage,
+           const std::string& message) override {
+    if (level < min_level_) return;
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (json_) {
+      nlohmann::json j = {{"type", "log"}, {"level", LevelName(level)},
+                          {"stage", stage}, {"message", message}};
+      std::fprintf(stderr, "%s\n", j.dump().c_str());
+      return;
+    }
+    ClearBar();
+    std::fprintf(stderr, "[%s] %s%s%s\n", stage.c_str(),
+                 level >= LogLevel::kWarning ? LevelName(level) : "",
+                 level >= LogLevel::kWarning ? ": " : "", message.c_str());
+  }
+
+  void Progress(const std::string& stage, int64_t done,
+                int64_t total) override {
+    if (min_level_ > LogLevel::kInfo) return;
+    std::lock_guard<std::mutex> lock(mutex_);
+    const auto now = std::chrono::steady_clock::now();
+    if (done == 0 || !starts_.count(stage)) starts_[stage] = now;
+    const double elapsed =
+        std::chrono::duration<double>(now - starts_[stage]).count();
+    if (json_) {
+      nlohmann::json j = {{"type", "progress"}, {"stage", stage},
+                          {"done", done},       {"total", total},
+                          {"elapsed", elapsed}};
+      std::fprintf(stderr, "%s\n", j.dump().c_str());
+      return;
+    }
+    const bool end = total > 0 && done >= total;
+    if (!tty_) {
+      if (end)
+        std::fprintf(stderr, "[%s] %lld/%lld done in %.1f s\n", stage.c_str(),
+                     (long long)done, (long long)total, elapsed);
+      return;
+    }
+    char line[256];
+    if (total > 0) {
+      const double frac = std::min(1.0, double(done) / double(total));
+      const int width = 30;
+      const int filled = static_cast<int>(frac * width);
+      std::string bar(filled, '#');
+      bar.resize(width, '.');
+      const double eta = frac > 0 ? elapsed * (1 - frac) / frac : 0;
+      std::snprintf(line, sizeof(line), "\r[%s] [%s] %lld/%lld %3.0f%% %.0fs ETA %.0fs",
+                    stage.c_str(), bar.c_str(), (long long)done,
+                    (long long)total, frac * 100, elapsed, eta);
+    } else {
+      std::snprintf(line, sizeof(line), "\r[%s] %lld %.0fs", stage.c_str(),
+                    (long long)done, elapsed);
+    }
+    std::fputs(line, stderr);
+    bar_shown_ = true;
+    if (end) {
+      std::fputs("\n", stderr);
+      bar_shown_ = false;
+    }
+    std::fflush(stderr);
+  }
+
+  bool IsCancelled() const override { return g_cancel.load(); }
+
+ private:
+  void ClearBar() {
+    if (bar_shown_) {
+      std::fputs("\r\033[K", stderr);
+      bar_shown_ = false;
+    }
+  }
+  LogLevel min_level_;
+  bool json_;
+  bool tty_;
+  bool bar_shown_ = false;
+  std::mutex mutex_;
+  std::map<std::string, std::chrono::steady_clock::time_point> starts_;
+};
+
+}  // namespace
+
+void InstallTerminalSink(const GlobalOptions& options) {
+  LogLevel level = ParseLevel(options.log_level);
+  if (options.quiet && level < LogLevel::kWarning) level = LogLevel::kWarning;
+  SetSink(std::make_shared<TerminalSink>(level, options.log_format == "json"));
+  std::signal(SIGINT, HandleSigint);
+}
+
+}  // namespace evortho::tools
