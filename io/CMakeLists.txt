@@ -1,5 +1,7 @@
 evortho_library(evortho_io
+  csv.cc
   image_io.cc
+  kalibr.cc
 )
 target_link_libraries(evortho_io
   PUBLIC evortho_core opencv_core
