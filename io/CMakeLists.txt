@@ -1,5 +1,7 @@
 evortho_library(evortho_io
   csv.cc
+  exif.cc
+  gnss.cc
   image_io.cc
   kalibr.cc
 )

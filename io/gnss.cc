@@ -1,0 +1,176 @@
+#include "io/gnss.h"
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include <ogr_spatialref.h>
+
+#include "core/error.h"
+#include "io/csv.h"
+
+namespace evortho {
+namespace {
+
+double OptionalColumn(const CsvTable& t, size_t row, const std::string& name) {
+  if (!t.HasColumn(name)) return std::numeric_limits<double>::quiet_NaN();
+  const double v = t.GetDoubleOr(row, t.Column(name), std::numeric_limits<double>::quiet_NaN());
+  if (std::isfinite(v) && v < 0)
+    throw Error("accuracy must be >= 0", t.path(), t.Where(row, t.Column(name)));
+  return v;
+}
+
+Geodetic ReadLatLonAlt(const CsvTable& t, size_t row) {
+  Geodetic g;
+  g.lat_deg = t.GetDouble(row, t.Column("lat"));
+  g.lon_deg = t.GetDouble(row, t.Column("lon"));
+  g.alt_m = t.GetDouble(row, t.Column("alt"));
+  try {
+    CheckGeodetic(g, t.path());
+  } catch (const Error& e) {
+    throw Error(e.message(), t.path(), "line " + std::to_string(t.LineNumber(row)) + ", column '" + e.field() + "'");
+  }
+  return g;
+}
+
+GnssFile ReadTrack(const CsvTable& t) {
+  GnssFile f;
+  f.kind = GnssFile::Kind::kTrack;
+  f.path = t.path();
+  const int ct = t.Column("t");
+  for (size_t r = 0; r < t.NumRows(); ++r) {
+    GnssSample s;
+    s.t_s = t.GetDouble(r, ct);
+    s.geodetic = ReadLatLonAlt(t, r);
+    s.h_acc_m = OptionalColumn(t, r, "h_acc");
+    s.v_acc_m = OptionalColumn(t, r, "v_acc");
+    if (!f.track.empty() && !(s.t_s > f.track.back().t_s))
+      throw Error("time is not strictly increasing", t.path(), t.Where(r, ct));
+    f.track.push_back(s);
+  }
+  if (f.track.empty()) throw Error("GNSS track has no rows", t.path());
+  return f;
+}
+
+GnssFile ReadPerImage(const CsvTable& t) {
+  GnssFile f;
+  f.kind = GnssFile::Kind::kPerImage;
+  f.path = t.path();
+  const int cf = t.Column("file");
+  const bool has_att = t.HasColumn("yaw") || t.HasColumn("pitch") || t.HasColumn("roll");
+  for (size_t r = 0; r < t.NumRows(); ++r) {
+    ImageGnss g;
+    g.geodetic = ReadLatLonAlt(t, r);
+    if (has_att) {
+      Attitude a;
+      a.yaw_deg = t.GetDouble(r, t.Column("yaw"));
+      a.pitch_deg = t.GetDouble(r, t.Column("pitch"));
+      a.roll_deg = t.HasColumn("roll") ? t.GetDouble(r, t.Column("roll")) : 0.0;
+      g.attitude = a;
+    }
+    g.h_acc_m = OptionalColumn(t, r, "h_acc");
+    g.v_acc_m = OptionalColumn(t, r, "v_acc");
+    const std::string name = std::filesystem::path(t.GetString(r, cf)).filename().string();
+    if (name.empty()) throw Error("empty file name", t.path(), t.Where(r, cf));
+    if (!f.images.emplace(name, g).second)
+      throw Error("file listed twice: " + name, t.path(), t.Where(r, cf));
+  }
+  if (f.images.empty()) throw Error("GNSS file has no rows", t.path());
+  return f;
+}
+
+GnssFile ReadGeoTxt(const std::string& path, const std::string& text) {
+  GnssFile f;
+  f.kind = GnssFile::Kind::kGeoTxt;
+  f.path = path;
+  std::istringstream in(text);
+  std::string line;
+  std::getline(in, line);
+  while (!line.empty() && (line.back() == '\r' || line.back() == ' ')) line.pop_back();
+  OGRSpatialReference src;
+  src.SetAxisMappingStrategy(OAMS_TRADITIONAL_GIS_ORDER);
+  if (src.SetFromUserInput(line.c_str()) != OGRERR_NONE)
+    throw Error("unknown CRS '" + line + "'", path, "line 1");
+  OGRSpatialReference wgs84;
+  wgs84.SetWellKnownGeogCS("WGS84");
+  wgs84.SetAxisMappingStrategy(OAMS_TRADITIONAL_GIS_ORDER);
+  std::unique_ptr<OGRCoordinateTransformation> ct(
+      OGRCreateCoordinateTransformation(&src, &wgs84));
+  if (!ct) throw Error("cannot transform CRS '" + line + "' to WGS84", path, "line 1");
+  int line_no = 1;
+  while (std::getline(in, line)) {
+    ++line_no;
+    std::istringstream ls(line);
+    std::string name;
+    if (!(ls >> name) || name[0] == '#') continue;
+    std::vector<double> v;
+    std::string tok;
+    while (ls >> tok) {
+      char* end = nullptr;
+      const double d = std::strtod(tok.c_str(), &end);
+      if (end == tok.c_str() || *end != '\0' || !std::isfinite(d))
+        throw Error("not a finite number: '" + tok + "'", path, "line " + std::to_string(line_no));
+      v.push_back(d);
+    }
+    if (v.size() < 3)
+      throw Error("expected 'name x y z [yaw pitch roll [h_acc v_acc]]'", path,
+                  "line " + std::to_string(line_no));
+    double x = v[0], y = v[1], z = v[2];
+    if (!ct->Transform(1, &x, &y, &z))
+      throw Error("coordinate transformation failed", path, "line " + std::to_string(line_no));
+    ImageGnss g;
+    g.geodetic = Geodetic{y, x, v[2]};
+    CheckGeodetic(g.geodetic, path + ": line " + std::to_string(line_no));
+    if (v.size() >= 6) g.attitude = Attitude{v[3], v[4], v[5]};
+    if (v.size() >= 8) {
+      g.h_acc_m = v[6];
+      g.v_acc_m = v[7];
+    }
+    f.images[std::filesystem::path(name).filename().string()] = g;
+  }
+  if (f.images.empty()) throw Error("geo.txt lists no images", path);
+  return f;
+}
+
+}  // namespace
+
+GnssFile ReadGnssFile(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw Error("cannot open GNSS file (missing or unreadable)", path);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  const std::string text = ss.str();
+  std::string first = text.substr(0, text.find('\n'));
+  if (first.find(',') == std::string::npos) return ReadGeoTxt(path, text);
+  const CsvTable t = CsvTable::Parse(text, path);
+  if (t.HasColumn("t")) return ReadTrack(t);
+  if (t.HasColumn("file")) return ReadPerImage(t);
+  throw Error("GNSS CSV needs a 't' column (track) or a 'file' column (per image)", path,
+              "header");
+}
+
+std::optional<GnssSample> InterpolateTrack(const std::vector<GnssSample>& track,
+                                           double t_s, double tolerance_s) {
+  if (track.empty()) return std::nullopt;
+  if (t_s < track.front().t_s - tolerance_s || t_s > track.back().t_s + tolerance_s)
+    return std::nullopt;
+  if (t_s <= track.front().t_s) return track.front();
+  if (t_s >= track.back().t_s) return track.back();
+  auto it = std::upper_bound(track.begin(), track.end(), t_s,
+                             [](double t, const GnssSample& s) { return t < s.t_s; });
+  const GnssSample& b = *it;
+  const GnssSample& a = *(it - 1);
+  const double w = (t_s - a.t_s) / (b.t_s - a.t_s);
+  GnssSample s;
+  s.t_s = t_s;
+  s.geodetic.lat_deg = a.geodetic.lat_deg + w * (b.geodetic.lat_deg - a.geodetic.lat_deg);
+  s.geodetic.lon_deg = a.geodetic.lon_deg + w * (b.geodetic.lon_deg - a.geodetic.lon_deg);
+  s.geodetic.alt_m = a.geodetic.alt_m + w * (b.geodetic.alt_m - a.geodetic.alt_m);
+  s.h_acc_m = a.h_acc_m + w * (b.h_acc_m - a.h_acc_m);
+  s.v_acc_m = a.v_acc_m + w * (b.v_acc_m - a.v_acc_m);
+  return s;
+}
+
+}  // namespace evortho
