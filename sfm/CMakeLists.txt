@@ -1,4 +1,5 @@
 evortho_library(evortho_sfm
+  direct_georeferencing.cc
   placeholder.cc
 )
 target_link_libraries(evortho_sfm PUBLIC evortho_io evortho_core
