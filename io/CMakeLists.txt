@@ -1,5 +1,7 @@
 evortho_library(evortho_io
   csv.cc
+  event_reader.cc
+  events_h5.cc
   exif.cc
   frames_folder.cc
   geotiff.cc

@@ -56,6 +56,12 @@ class EventReader {
 
 // Opens any supported recording by content (header/magic), not extension.
 // Throws evortho::Error naming the file for missing/corrupt/unsupported input.
+// A sequence folder is accepted too: SEQ/events.h5, else SEQ/events.raw,
+// else SEQ/events.dat.
 std::unique_ptr<EventReader> OpenEventReader(const std::string& path);
+
+// The recording file OpenEventReader would open for `path` (a file or a
+// sequence folder). Throws evortho::Error when there is none.
+std::string ResolveEventRecording(const std::string& path);
 
 }  // namespace evortho

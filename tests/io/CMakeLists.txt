@@ -1,1 +1,3 @@
 # Tests for io/ (see tests/CMakeLists.txt: evortho_test)
+evortho_test(event_h5_test event_h5_test.cc LIBS evortho_io hdf5::hdf5 ${HDF5_C_LIBRARIES})
+target_include_directories(event_h5_test PRIVATE ${HDF5_INCLUDE_DIRS})

@@ -1,0 +1,372 @@
+#include <hdf5.h>
+
+#include <algorithm>
+#include <filesystem>
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "core/error.h"
+#include "io/event_reader.h"
+#include "io/events_h5.h"
+#include "tests/testing/testing.h"
+
+namespace evortho {
+namespace {
+
+// Sorted random events with dense bursts, ms-scale gaps and one long gap.
+std::vector<Event> MakeEvents(int n, int width, int height, uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::uniform_int_distribution<int> ux(0, width - 1), uy(0, height - 1),
+      up(0, 1), dt(0, 40);
+  std::vector<Event> events(n);
+  int64_t t = 17;
+  for (int i = 0; i < n; ++i) {
+    if (i == n / 2) t += 2'500'000;   // 2.5 s silence
+    if (i % 997 == 0) t += 3'456;     // a few empty milliseconds
+    t += dt(rng) == 0 ? 0 : dt(rng) / 8;  // many equal timestamps
+    events[i].t_us = t;
+    events[i].x = ux(rng);
+    events[i].y = uy(rng);
+    events[i].p = up(rng);
+  }
+  return events;
+}
+
+std::vector<Event> BruteWindow(const std::vector<Event>& all, int64_t t0,
+                               int64_t t1) {
+  std::vector<Event> out;
+  for (const Event& e : all)
+    if (e.t_us >= t0 && e.t_us < t1) out.push_back(e);
+  return out;
+}
+
+void ExpectSame(const std::vector<Event>& a, const std::vector<Event>& b) {
+  ASSERT_EQ(a.size(), b.size());
+  for (size_t i = 0; i < a.size(); ++i) {
+    ASSERT_EQ(a[i].t_us, b[i].t_us) << i;
+    ASSERT_EQ(a[i].x, b[i].x) << i;
+    ASSERT_EQ(a[i].y, b[i].y) << i;
+    ASSERT_EQ(a[i].p, b[i].p) << i;
+  }
+}
+
+template <typename T>
+std::vector<T> ReadDataset(const std::string& path, const std::string& name,
+                           hid_t mem_type) {
+  hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+  EXPECT_GE(f, 0);
+  hid_t d = H5Dopen2(f, name.c_str(), H5P_DEFAULT);
+  EXPECT_GE(d, 0);
+  hid_t s = H5Dget_space(d);
+  hsize_t n = 0;
+  H5Sget_simple_extent_dims(s, &n, nullptr);
+  std::vector<T> v(n);
+  if (n) H5Dread(d, mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, v.data());
+  H5Sclose(s);
+  H5Dclose(d);
+  H5Fclose(f);
+  return v;
+}
+
+TEST(EventsH5, RoundTripAndWindows) {
+  testing::TempDir dir;
+  const std::string path = dir.Join("events.h5");
+  const auto events = MakeEvents(50'000, 320, 240, 1);
+  EventsH5WriterOptions options;
+  options.chunk_events = 4096;  // many chunks, a partial last one
+  {
+    EventsH5Writer writer(path, {320, 240}, options);
+    // Append in uneven pieces to exercise the buffer.
+    size_t i = 0, step = 1;
+    while (i < events.size()) {
+      const size_t n = std::min(step, events.size() - i);
+      writer.Append(events.data() + i, n);
+      i += n;
+      step = step * 3 + 1;
+    }
+    EXPECT_EQ(writer.num_events(), 50'000);
+    writer.Close();
+  }
+  ASSERT_TRUE(std::filesystem::exists(path));
+  auto reader = OpenEventReader(path);
+  const EventStreamInfo info = reader->Info();
+  EXPECT_EQ(info.format, "hdf5-m3ed");
+  EXPECT_EQ(info.geometry.width, 320);
+  EXPECT_EQ(info.geometry.height, 240);
+  EXPECT_EQ(info.num_events, 50'000);
+  EXPECT_EQ(info.t_first_us, events.front().t_us);
+  EXPECT_EQ(info.t_last_us, events.back().t_us);
+
+  // Whole file.
+  std::vector<Event> all;
+  reader->ReadWindow(0, info.t_last_us + 1, &all);
+  ExpectSame(all, events);
+
+  // Streaming windows of 5 ms, not aligned to milliseconds, concatenate to
+  // the whole stream.
+  std::vector<Event> streamed;
+  for (int64_t t0 = -333; t0 <= info.t_last_us; t0 += 5'000)
+    reader->ReadWindow(t0, t0 + 5'000, &streamed);
+  ExpectSame(streamed, BruteWindow(events, -333, info.t_last_us + 1));
+
+  // Random access windows, including ones inside the long gap.
+  std::mt19937 rng(7);
+  std::uniform_int_distribution<int64_t> ut(-2000, info.t_last_us + 2000),
+      ulen(0, 30'000);
+  for (int k = 0; k < 200; ++k) {
+    const int64_t t0 = ut(rng), t1 = t0 + ulen(rng);
+    std::vector<Event> w;
+    reader->ReadWindow(t0, t1, &w);
+    ExpectSame(w, BruteWindow(events, t0, t1));
+  }
+  EXPECT_TRUE(reader->Triggers().empty());
+}
+
+TEST(EventsH5, MsMapInvariantAndDtypes) {
+  testing::TempDir dir;
+  const std::string path = dir.Join("e.h5");
+  const auto events = MakeEvents(20'000, 64, 48, 2);
+  WriteEventsH5(path, events, {64, 48});
+  const auto t = ReadDataset<int64_t>(path, "/prophesee/left/t", H5T_NATIVE_INT64);
+  const auto ms = ReadDataset<uint64_t>(path, "/prophesee/left/ms_map_idx",
+                                        H5T_NATIVE_UINT64);
+  ASSERT_EQ(t.size(), events.size());
+  ASSERT_EQ(ms.size(), static_cast<size_t>(events.back().t_us / 1000 + 2));
+  for (size_t k = 0; k < ms.size(); ++k) {
+    // First event with t >= k ms.
+    const auto it = std::lower_bound(t.begin(), t.end(), int64_t(k) * 1000);
+    ASSERT_EQ(ms[k], static_cast<uint64_t>(it - t.begin())) << k;
+  }
+  EXPECT_EQ(ms.back(), events.size());
+
+  // File dtypes as M3ED stores them.
+  hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+  auto type_of = [&](const char* name) {
+    hid_t d = H5Dopen2(f, name, H5P_DEFAULT);
+    hid_t ty = H5Dget_type(d);
+    const bool u16 = H5Tequal(ty, H5T_STD_U16LE) > 0;
+    const bool i64 = H5Tequal(ty, H5T_STD_I64LE) > 0;
+    const bool i8 = H5Tequal(ty, H5T_STD_I8LE) > 0;
+    const bool u64 = H5Tequal(ty, H5T_STD_U64LE) > 0;
+    hid_t dcpl = H5Dget_create_plist(d);
+    const bool chunked = H5Pget_layout(dcpl) == H5D_CHUNKED;
+    H5Pclose(dcpl);
+    H5Tclose(ty);
+    H5Dclose(d);
+    EXPECT_TRUE(chunked) << name;
+    return u16 ? "u16" : i64 ? "i64" : i8 ? "i8" : u64 ? "u64" : "other";
+  };
+  EXPECT_STREQ(type_of("/prophesee/left/x"), "u16");
+  EXPECT_STREQ(type_of("/prophesee/left/y"), "u16");
+  EXPECT_STREQ(type_of("/prophesee/left/t"), "i64");
+  EXPECT_STREQ(type_of("/prophesee/left/p"), "i8");
+  EXPECT_STREQ(type_of("/prophesee/left/ms_map_idx"), "u64");
+  H5Fclose(f);
+}
+
+TEST(EventsH5, TriggersAndEmptyStream) {
+  testing::TempDir dir;
+  const std::string path = dir.Join("trig.h5");
+  std::vector<Trigger> triggers;
+  for (int i = 0; i < 10; ++i) triggers.push_back({i * 20'000, 1, 0});
+  WriteEventsH5(path, {}, {1280, 720}, {}, triggers);
+  auto reader = OpenEventReader(path);
+  EXPECT_EQ(reader->Info().num_events, 0);
+  EXPECT_EQ(reader->Info().geometry.width, 1280);
+  std::vector<Event> w;
+  reader->ReadWindow(0, 1'000'000, &w);
+  EXPECT_TRUE(w.empty());
+  const auto read = reader->Triggers();
+  ASSERT_EQ(read.size(), triggers.size());
+  for (size_t i = 0; i < read.size(); ++i) {
+    EXPECT_EQ(read[i].t_us, triggers[i].t_us);
+    EXPECT_EQ(read[i].value, 1);
+  }
+}
+
+TEST(EventsH5, WriterRejectsBadInputAndLeavesNoFile) {
+  testing::TempDir dir;
+  const std::string path = dir.Join("bad.h5");
+  {
+    EventsH5Writer writer(path, {10, 10});
+    std::vector<Event> e = {{100, 1, 1, 1}, {50, 1, 1, 0}};
+    EXPECT_THROW(writer.Append(e), Error);
+  }
+  {
+    EventsH5Writer writer(path, {10, 10});
+    std::vector<Event> e = {{100, 10, 1, 1}};
+    EXPECT_THROW(writer.Append(e), Error);
+  }
+  {
+    EventsH5Writer writer(path, {10, 10});
+    std::vector<Event> e = {{-5, 1, 1, 1}};
+    EXPECT_THROW(writer.Append(e), Error);
+  }
+  EXPECT_THROW(EventsH5Writer(path, {0, 10}), Error);
+  EXPECT_FALSE(std::filesystem::exists(path));
+  // No temporary files left behind.
+  EXPECT_TRUE(std::filesystem::is_empty(dir.path()));
+}
+
+// Writes a hand-made file to test the reader's validation.
+struct RawFile {
+  explicit RawFile(const std::string& path) {
+    f = H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT);
+    hid_t lcpl = H5Pcreate(H5P_LINK_CREATE);
+    H5Pset_create_intermediate_group(lcpl, 1);
+    hid_t g = H5Gcreate2(f, "/prophesee/left", lcpl, H5P_DEFAULT, H5P_DEFAULT);
+    H5Gclose(g);
+    H5Pclose(lcpl);
+  }
+  ~RawFile() { H5Fclose(f); }
+  void Add(const char* name, hid_t file_type, hid_t mem_type, const void* data,
+           hsize_t n, H5Z_filter_t filter = -1) {
+    hid_t s = H5Screate_simple(1, &n, nullptr);
+    hid_t dcpl = H5Pcreate(H5P_DATASET_CREATE);
+    if (filter >= 0) {
+      hsize_t chunk = n;
+      H5Pset_chunk(dcpl, 1, &chunk);
+      H5Pset_filter(dcpl, filter, H5Z_FLAG_OPTIONAL, 0, nullptr);
+    }
+    hid_t d = H5Dcreate2(f, (std::string("/prophesee/left/") + name).c_str(),
+                         file_type, s, H5P_DEFAULT, dcpl, H5P_DEFAULT);
+    EXPECT_GE(d, 0) << name;
+    H5Dwrite(d, mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data);
+    H5Dclose(d);
+    H5Pclose(dcpl);
+    H5Sclose(s);
+  }
+  hid_t f;
+};
+
+void ExpectErrorMentions(const std::string& path, const std::string& words) {
+  try {
+    OpenEventReader(path);
+    ADD_FAILURE() << "no error for " << words;
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find(words), std::string::npos)
+        << e.what();
+  }
+}
+
+TEST(EventsH5, ReaderValidation) {
+  testing::TempDir dir;
+  const uint16_t x[3] = {1, 2, 3};
+  const int64_t t[3] = {10, 1500, 2500};
+  const int8_t p[3] = {0, 1, 0};
+  const uint64_t ms_ok[4] = {0, 1, 2, 3};
+  const uint64_t ms_bad[4] = {0, 2, 1, 3};
+  const double tf[3] = {10, 1500, 2500};
+  {
+    RawFile r(dir.Join("missing.h5"));
+    r.Add("x", H5T_STD_U16LE, H5T_NATIVE_UINT16, x, 3);
+    r.Add("y", H5T_STD_U16LE, H5T_NATIVE_UINT16, x, 3);
+    r.Add("t", H5T_STD_I64LE, H5T_NATIVE_INT64, t, 3);
+    r.Add("p", H5T_STD_I8LE, H5T_NATIVE_INT8, p, 3);
+  }
+  ExpectErrorMentions(dir.Join("missing.h5"), "missing dataset /prophesee/left/ms_map_idx");
+  {
+    RawFile r(dir.Join("float.h5"));
+    r.Add("x", H5T_STD_U16LE, H5T_NATIVE_UINT16, x, 3);
+    r.Add("y", H5T_STD_U16LE, H5T_NATIVE_UINT16, x, 3);
+    r.Add("t", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, tf, 3);
+    r.Add("p", H5T_STD_I8LE, H5T_NATIVE_INT8, p, 3);
+    r.Add("ms_map_idx", H5T_STD_U64LE, H5T_NATIVE_UINT64, ms_ok, 4);
+  }
+  ExpectErrorMentions(dir.Join("float.h5"), "must hold integers");
+  {
+    RawFile r(dir.Join("nonmono.h5"));
+    r.Add("x", H5T_STD_U16LE, H5T_NATIVE_UINT16, x, 3);
+    r.Add("y", H5T_STD_U16LE, H5T_NATIVE_UINT16, x, 3);
+    r.Add("t", H5T_STD_I64LE, H5T_NATIVE_INT64, t, 3);
+    r.Add("p", H5T_STD_I8LE, H5T_NATIVE_INT8, p, 3);
+    r.Add("ms_map_idx", H5T_STD_U64LE, H5T_NATIVE_UINT64, ms_bad, 4);
+  }
+  ExpectErrorMentions(dir.Join("nonmono.h5"), "not monotonic");
+  {
+    RawFile r(dir.Join("short.h5"));
+    r.Add("x", H5T_STD_U16LE, H5T_NATIVE_UINT16, x, 3);
+    r.Add("y", H5T_STD_U16LE, H5T_NATIVE_UINT16, x, 2);
+    r.Add("t", H5T_STD_I64LE, H5T_NATIVE_INT64, t, 3);
+    r.Add("p", H5T_STD_I8LE, H5T_NATIVE_INT8, p, 3);
+    r.Add("ms_map_idx", H5T_STD_U64LE, H5T_NATIVE_UINT64, ms_ok, 4);
+  }
+  ExpectErrorMentions(dir.Join("short.h5"), "differs from x");
+  {
+    // LZF (32000) is a plugin filter that plain libhdf5 lacks; as an optional
+    // filter it is recorded in the pipeline even though it cannot run.
+    RawFile r(dir.Join("lzf.h5"));
+    r.Add("x", H5T_STD_U16LE, H5T_NATIVE_UINT16, x, 3, 32000);
+    r.Add("y", H5T_STD_U16LE, H5T_NATIVE_UINT16, x, 3);
+    r.Add("t", H5T_STD_I64LE, H5T_NATIVE_INT64, t, 3);
+    r.Add("p", H5T_STD_I8LE, H5T_NATIVE_INT8, p, 3);
+    r.Add("ms_map_idx", H5T_STD_U64LE, H5T_NATIVE_UINT64, ms_ok, 4);
+  }
+  // Inconsistent ms_map_idx is detected when a window is read.
+  {
+    const uint64_t ms_wrong[4] = {0, 2, 2, 3};  // entry 1 should be 1
+    RawFile r(dir.Join("wrong.h5"));
+    r.Add("x", H5T_STD_U16LE, H5T_NATIVE_UINT16, x, 3);
+    r.Add("y", H5T_STD_U16LE, H5T_NATIVE_UINT16, x, 3);
+    r.Add("t", H5T_STD_I64LE, H5T_NATIVE_INT64, t, 3);
+    r.Add("p", H5T_STD_I8LE, H5T_NATIVE_INT8, p, 3);
+    r.Add("ms_map_idx", H5T_STD_U64LE, H5T_NATIVE_UINT64, ms_wrong, 4);
+  }
+  auto reader = OpenEventReader(dir.Join("wrong.h5"));
+  std::vector<Event> w;
+  try {
+    reader->ReadWindow(1000, 2000, &w);
+    ADD_FAILURE() << "inconsistent ms_map_idx not detected";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("ms_map_idx[1] = 2"), std::string::npos)
+        << e.what();
+  }
+  if (H5Zfilter_avail(32000) > 0) {
+    GTEST_SKIP() << "an LZF plugin is installed: cannot test the missing-filter error";
+  }
+  ExpectErrorMentions(dir.Join("lzf.h5"), "LZF filter (id 32000)");
+
+}
+
+TEST(EventsH5, NotHdf5AndMissingFile) {
+  testing::TempDir dir;
+  testing::WriteTextFile(dir.Join("junk.h5"), "\x89HDF\r\n\x1a\n garbage garbage");
+  EXPECT_THROW(OpenEventsH5(dir.Join("junk.h5")), Error);
+  EXPECT_THROW(OpenEventsH5(dir.Join("nope.h5")), Error);
+}
+
+// h5py must see the layout M3ED tools expect (skipped without python3-h5py).
+TEST(EventsH5, H5pySeesM3edLayout) {
+  // Prefer the system interpreter (python3-h5py is a Debian package).
+  std::string python = "/usr/bin/python3";
+  if (testing::RunCommand(python + " -c 'import h5py'") != 0) python = "python3";
+  if (testing::RunCommand(python + " -c 'import h5py'") != 0)
+    GTEST_SKIP() << "python3 h5py not available";
+  testing::TempDir dir;
+  const std::string path = dir.Join("e.h5");
+  const auto events = MakeEvents(5'000, 64, 48, 3);
+  WriteEventsH5(path, events, {64, 48});
+  const std::string script = dir.Join("check.py");
+  testing::WriteTextFile(script, R"(import sys, h5py, numpy as np
+f = h5py.File(sys.argv[1], 'r')
+g = f['prophesee/left']
+assert g['x'].dtype == np.uint16 and g['y'].dtype == np.uint16
+assert g['t'].dtype == np.int64 and g['p'].dtype == np.int8
+assert g['ms_map_idx'].dtype == np.uint64
+assert g['t'].compression == 'gzip'
+t = g['t'][:]
+assert np.all(np.diff(t) >= 0)
+ms = g['ms_map_idx'][:]
+k = np.arange(len(ms)) * 1000
+assert np.array_equal(ms, np.searchsorted(t, k, side='left'))
+assert int(g.attrs['width']) == 64 and int(g.attrs['height']) == 48
+print(len(t), int(t[-1]))
+)");
+  std::string out;
+  ASSERT_EQ(testing::RunCommand(python + " " + script + " " + path, &out), 0) << out;
+  EXPECT_EQ(out, "5000 " + std::to_string(events.back().t_us) + "\n");
+}
+
+}  // namespace
+}  // namespace evortho
