@@ -1,6 +1,15 @@
 evortho_library(evortho_sfm
+  bundle_adjustment.cc
   direct_georeferencing.cc
-  placeholder.cc
+  features.cc
+  initialization.cc
+  matching.cc
+  model_io.cc
+  pair_selection.cc
+  reconstruction.cc
+  tracks.cc
+  triangulation.cc
 )
-target_link_libraries(evortho_sfm PUBLIC evortho_io evortho_core
-  PRIVATE OpenMP::OpenMP_CXX Ceres::ceres opencv_features2d opencv_calib3d opencv_flann)
+target_link_libraries(evortho_sfm PUBLIC evortho_io evortho_core Ceres::ceres
+    opencv_features2d opencv_calib3d opencv_flann
+  PRIVATE OpenMP::OpenMP_CXX opencv_imgproc nlohmann_json::nlohmann_json)

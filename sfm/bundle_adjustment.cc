@@ -1,0 +1,334 @@
+#include "sfm/bundle_adjustment.h"
+
+#include <omp.h>
+
+#include <cmath>
+#include <limits>
+#include <memory>
+#include <set>
+
+#include <ceres/rotation.h>
+
+#include "core/error.h"
+#include "core/logging.h"
+
+namespace evortho {
+namespace {
+
+// Intrinsics block: f, cx, cy, k1, k2. fy = f * aspect; the remaining two
+// distortion coefficients stay fixed.
+constexpr int kNumIntrinsics = 5;
+
+struct ReprojectionCost {
+  ReprojectionCost(const Eigen::Vector2d& obs, DistortionModel model, double aspect,
+                   double c2, double c3)
+      : obs_(obs), model_(model), aspect_(aspect), c2_(c2), c3_(c3) {}
+
+  template <typename T>
+  bool operator()(const T* q_cw, const T* center, const T* intr, const T* X,
+                  T* residual) const {
+    const T d[3] = {X[0] - center[0], X[1] - center[1], X[2] - center[2]};
+    T p[3];
+    ceres::QuaternionRotatePoint(q_cw, d, p);
+    // Points behind the camera give a large but finite residual.
+    const T z = p[2] > T(1e-6) ? p[2] : T(1e-6);
+    const T u = p[0] / z, v = p[1] / z;
+    const T coeffs[4] = {intr[3], intr[4], T(c2_), T(c3_)};
+    T ud = T(0), vd = T(0);
+    DistortNormalized(model_, coeffs, u, v, &ud, &vd);
+    residual[0] = intr[0] * ud + intr[1] - T(obs_.x());
+    residual[1] = intr[0] * T(aspect_) * vd + intr[2] - T(obs_.y());
+    return true;
+  }
+
+  static ceres::CostFunction* Create(const Eigen::Vector2d& obs, DistortionModel model,
+                                     double aspect, double c2, double c3) {
+    return new ceres::AutoDiffCostFunction<ReprojectionCost, 2, 4, 3, kNumIntrinsics, 3>(
+        new ReprojectionCost(obs, model, aspect, c2, c3));
+  }
+
+  Eigen::Vector2d obs_;
+  DistortionModel model_;
+  double aspect_, c2_, c3_;
+};
+
+// (C - C_prior) / sigma per axis.
+struct PositionPriorCost {
+  PositionPriorCost(const Eigen::Vector3d& prior, const Eigen::Vector3d& sigma)
+      : prior_(prior), inv_sigma_(sigma.cwiseInverse()) {}
+  template <typename T>
+  bool operator()(const T* center, T* r) const {
+    for (int k = 0; k < 3; ++k) r[k] = (center[k] - T(prior_(k))) * T(inv_sigma_(k));
+    return true;
+  }
+  Eigen::Vector3d prior_, inv_sigma_;
+};
+
+// Intrinsics prior: (x - x0) / sigma for each of the 5 parameters.
+struct IntrinsicsPriorCost {
+  IntrinsicsPriorCost(const double* x0, const double* sigma) {
+    for (int k = 0; k < kNumIntrinsics; ++k) {
+      x0_[k] = x0[k];
+      inv_sigma_[k] = 1.0 / sigma[k];
+    }
+  }
+  template <typename T>
+  bool operator()(const T* x, T* r) const {
+    for (int k = 0; k < kNumIntrinsics; ++k) r[k] = (x[k] - T(x0_[k])) * T(inv_sigma_[k]);
+    return true;
+  }
+  double x0_[kNumIntrinsics], inv_sigma_[kNumIntrinsics];
+};
+
+ceres::LossFunction* MakeLoss(RobustLoss loss, double scale) {
+  switch (loss) {
+    case RobustLoss::kTrivial: return nullptr;
+    case RobustLoss::kHuber: return new ceres::HuberLoss(scale);
+    case RobustLoss::kSoftL1: return new ceres::SoftLOneLoss(scale);
+    case RobustLoss::kCauchy: return new ceres::CauchyLoss(scale);
+  }
+  return nullptr;
+}
+
+void IntrinsicsFromCamera(const Camera& c, double* x) {
+  x[0] = c.fx;
+  x[1] = c.cx;
+  x[2] = c.cy;
+  x[3] = c.coeffs[0];
+  x[4] = c.coeffs[1];
+}
+
+}  // namespace
+
+BundleAdjustmentOptions::BundleAdjustmentOptions() {
+  solver.linear_solver_type = ceres::SPARSE_SCHUR;
+  solver.sparse_linear_algebra_library_type = ceres::SUITE_SPARSE;
+  solver.max_num_iterations = 100;
+  solver.function_tolerance = 1e-6;
+  solver.num_threads = std::max(1, omp_get_max_threads());
+  solver.minimizer_progress_to_stdout = false;
+  solver.logging_type = ceres::SILENT;
+}
+
+bool BundleAdjustmentOptions::Check(std::string* error) const {
+  auto fail = [&](const std::string& m) {
+    if (error) *error = "bundle adjustment: " + m;
+    return false;
+  };
+  if (!(loss_scale_px > 0)) return fail("loss_scale_px must be > 0");
+  if (!(gnss_sigma_m > 0)) return fail("gnss_sigma_m must be > 0");
+  if (!gnss_min_sigma_m.allFinite() || (gnss_min_sigma_m.array() < 0).any())
+    return fail("gnss_min_sigma_m must be finite and >= 0");
+  if (!(gnss_loss_scale > 0)) return fail("gnss_loss_scale must be > 0");
+  if (!(gauge_sigma_m > 0)) return fail("gauge_sigma_m must be > 0");
+  if (!(focal_prior_sigma_rel > 0) || !(principal_point_prior_sigma_rel > 0) ||
+      !(distortion_prior_sigma > 0))
+    return fail("intrinsics prior sigmas must be > 0");
+  std::string ceres_error;
+  if (!solver.IsValid(&ceres_error)) return fail("ceres: " + ceres_error);
+  return true;
+}
+
+Eigen::Vector3d GnssSigma(const BundleAdjustmentOptions& o, const GnssPrior& prior) {
+  Eigen::Vector3d s;
+  for (int k = 0; k < 3; ++k) {
+    const double given = prior.sigma_m(k);
+    s(k) = (std::isfinite(given) && given > 0) ? given : o.gnss_sigma_m;
+    s(k) = std::max(s(k), o.gnss_min_sigma_m(k));
+  }
+  return s;
+}
+
+double ObservationErrorPx(const Scene& scene, const BaObservation& obs) {
+  const Image& im = scene.images[obs.image_idx];
+  const Camera& cam = scene.cameras.at(im.camera_id);
+  const Eigen::Vector3d pc = im.cam_from_world * scene.points[obs.point_idx].xyz;
+  if (pc.z() <= 1e-9) return std::numeric_limits<double>::infinity();
+  return (cam.ImgFromCam(pc) - obs.pixel).norm();
+}
+
+BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options,
+                                     const std::vector<BaObservation>& observations,
+                                     const std::vector<char>& image_active,
+                                     const std::map<int, Camera>& camera_priors,
+                                     Scene* scene) {
+  BundleAdjustmentSummary summary;
+  std::string err;
+  if (!options.Check(&err)) {
+    summary.message = err;
+    return summary;
+  }
+  Timer timer;
+  const int n_images = static_cast<int>(scene->images.size());
+  EVORTHO_CHECK(static_cast<int>(image_active.size()) == n_images);
+
+  // Points with >= 2 active observations take part.
+  std::vector<int> active_obs_count(scene->points.size(), 0);
+  for (const auto& o : observations) {
+    EVORTHO_CHECK(o.image_idx >= 0 && o.image_idx < n_images);
+    EVORTHO_CHECK(o.point_idx >= 0 && o.point_idx < static_cast<int>(scene->points.size()));
+    if (image_active[o.image_idx]) ++active_obs_count[o.point_idx];
+  }
+
+  // Parameter blocks.
+  std::vector<std::array<double, 4>> q_cw(n_images);
+  std::vector<Eigen::Vector3d> centers(n_images);
+  for (int i = 0; i < n_images; ++i) {
+    const Rigid3d& p = scene->images[i].cam_from_world;
+    q_cw[i] = {p.rotation.w(), p.rotation.x(), p.rotation.y(), p.rotation.z()};
+    centers[i] = CenterInWorld(p);
+  }
+  std::map<int, std::array<double, kNumIntrinsics>> intrinsics;
+  for (auto& [id, cam] : scene->cameras) {
+    if (cam.distortion == DistortionModel::kNone && options.refine_distortion) {
+      cam.distortion = DistortionModel::kRadTan;
+      cam.coeffs = {0, 0, 0, 0};
+    }
+    IntrinsicsFromCamera(cam, intrinsics[id].data());
+  }
+
+  ceres::Problem::Options problem_options;
+  problem_options.manifold_ownership = ceres::TAKE_OWNERSHIP;
+  ceres::Problem problem(problem_options);
+  std::vector<char> image_used(n_images, 0);
+  std::set<int> cameras_used;
+  double initial_sq = 0;
+  int num_residuals = 0;
+  for (const auto& o : observations) {
+    if (!image_active[o.image_idx] || active_obs_count[o.point_idx] < 2) continue;
+    const Image& im = scene->images[o.image_idx];
+    const Camera& cam = scene->cameras.at(im.camera_id);
+    const double e = ObservationErrorPx(*scene, o);
+    initial_sq += std::isfinite(e) ? e * e : 1e6;
+    ++num_residuals;
+    problem.AddResidualBlock(
+        ReprojectionCost::Create(o.pixel, cam.distortion, cam.fy / cam.fx, cam.coeffs[2],
+                                 cam.coeffs[3]),
+        MakeLoss(options.loss, options.loss_scale_px), q_cw[o.image_idx].data(),
+        centers[o.image_idx].data(), intrinsics[im.camera_id].data(),
+        scene->points[o.point_idx].xyz.data());
+    image_used[o.image_idx] = 1;
+    cameras_used.insert(im.camera_id);
+  }
+  summary.num_observations = num_residuals;
+  if (num_residuals == 0) {
+    summary.message = "no observations to adjust";
+    return summary;
+  }
+  for (size_t p = 0; p < scene->points.size(); ++p)
+    if (active_obs_count[p] >= 2) {
+      ++summary.num_points;
+      if (!options.refine_points) problem.SetParameterBlockConstant(scene->points[p].xyz.data());
+    }
+
+  // Pose blocks, GNSS / gauge priors.
+  bool any_gnss = false;
+  for (int i = 0; i < n_images; ++i)
+    any_gnss |= image_used[i] && options.use_gnss_prior && scene->images[i].prior.valid;
+  for (int i = 0; i < n_images; ++i) {
+    if (!image_used[i]) continue;
+    ++summary.num_images;
+    problem.SetManifold(q_cw[i].data(), new ceres::QuaternionManifold());
+    if (!options.refine_poses) {
+      problem.SetParameterBlockConstant(q_cw[i].data());
+      problem.SetParameterBlockConstant(centers[i].data());
+      continue;
+    }
+    const GnssPrior& prior = scene->images[i].prior;
+    if (any_gnss) {
+      if (prior.valid && prior.position_in_world.allFinite()) {
+        problem.AddResidualBlock(
+            new ceres::AutoDiffCostFunction<PositionPriorCost, 3, 3>(
+                new PositionPriorCost(prior.position_in_world, GnssSigma(options, prior))),
+            MakeLoss(options.gnss_loss, options.gnss_loss_scale), centers[i].data());
+        ++summary.num_gnss_priors;
+      }
+    } else {
+      problem.AddResidualBlock(
+          new ceres::AutoDiffCostFunction<PositionPriorCost, 3, 3>(new PositionPriorCost(
+              centers[i], Eigen::Vector3d::Constant(options.gauge_sigma_m))),
+          nullptr, centers[i].data());
+    }
+  }
+
+  // Intrinsics: subset manifolds for what is held, priors for the rest.
+  for (int id : cameras_used) {
+    double* x = intrinsics[id].data();
+    const Camera& cam = scene->cameras.at(id);
+    std::vector<int> constant;
+    if (!options.refine_focal) constant.push_back(0);
+    if (!options.refine_principal_point) {
+      constant.push_back(1);
+      constant.push_back(2);
+    }
+    if (!options.refine_distortion || cam.distortion == DistortionModel::kNone) {
+      constant.push_back(3);
+      constant.push_back(4);
+    }
+    if (constant.size() == kNumIntrinsics) {
+      problem.SetParameterBlockConstant(x);
+      continue;
+    }
+    if (!constant.empty()) problem.SetManifold(x, new ceres::SubsetManifold(kNumIntrinsics, constant));
+    auto it = camera_priors.find(id);
+    double x0[kNumIntrinsics];
+    IntrinsicsFromCamera(it != camera_priors.end() ? it->second : cam, x0);
+    const double sigma[kNumIntrinsics] = {
+        options.focal_prior_sigma_rel * x0[0],
+        options.principal_point_prior_sigma_rel * cam.width,
+        options.principal_point_prior_sigma_rel * cam.width,
+        options.distortion_prior_sigma, options.distortion_prior_sigma};
+    problem.AddResidualBlock(
+        new ceres::AutoDiffCostFunction<IntrinsicsPriorCost, kNumIntrinsics, kNumIntrinsics>(
+            new IntrinsicsPriorCost(x0, sigma)),
+        nullptr, x);
+  }
+
+  ceres::Solver::Summary ceres_summary;
+  ceres::Solve(options.solver, &problem, &ceres_summary);
+  summary.iterations = static_cast<int>(ceres_summary.iterations.size());
+  summary.ceres_brief = ceres_summary.BriefReport();
+  summary.success = ceres_summary.IsSolutionUsable();
+  if (!summary.success) {
+    summary.message = ceres_summary.message;
+    return summary;
+  }
+  // Write back.
+  for (int i = 0; i < n_images; ++i) {
+    if (!image_used[i]) continue;
+    const Eigen::Quaterniond q(q_cw[i][0], q_cw[i][1], q_cw[i][2], q_cw[i][3]);
+    Rigid3d pose(q, Eigen::Vector3d::Zero());
+    pose.translation = -(pose.rotation * centers[i]);
+    scene->images[i].cam_from_world = pose;
+  }
+  for (int id : cameras_used) {
+    Camera& cam = scene->cameras.at(id);
+    const double* x = intrinsics[id].data();
+    const double aspect = cam.fy / cam.fx;
+    cam.fx = x[0];
+    cam.fy = x[0] * aspect;
+    cam.cx = x[1];
+    cam.cy = x[2];
+    cam.coeffs[0] = x[3];
+    cam.coeffs[1] = x[4];
+  }
+  double final_sq = 0;
+  for (const auto& o : observations) {
+    if (!image_active[o.image_idx] || active_obs_count[o.point_idx] < 2) continue;
+    const double e = ObservationErrorPx(*scene, o);
+    final_sq += std::isfinite(e) ? e * e : 1e6;
+  }
+  summary.initial_rmse_px = std::sqrt(initial_sq / num_residuals);
+  summary.final_rmse_px = std::sqrt(final_sq / num_residuals);
+  summary.seconds = timer.ElapsedSeconds();
+  summary.message = ceres_summary.message;
+  LogInfo("bundle", Str() << summary.num_images << " images, " << summary.num_points
+                          << " points, " << num_residuals << " observations, "
+                          << summary.num_gnss_priors << " GNSS priors: RMSE "
+                          << summary.initial_rmse_px << " -> " << summary.final_rmse_px
+                          << " px in " << summary.iterations << " iterations, "
+                          << summary.seconds << " s");
+  return summary;
+}
+
+}  // namespace evortho

@@ -1,0 +1,108 @@
+// Stage 6 of SfM: bundle adjustment with GNSS position priors in Ceres.
+//
+// Triggs et al., "Bundle Adjustment - A Modern Synthesis", 1999. Residuals:
+//  - reprojection of each observation (robust loss, pixels);
+//  - a position prior per camera, (C - C_gnss) / sigma per axis, sigma from
+//    the receiver's accuracy (GnssPrior::sigma_m) else `gnss_sigma_m`
+//    (3 m like OpenDroneMap);
+//  - priors on the shared intrinsics (focal, principal point, k1, k2)
+//    against their initial values: nadir flights at constant height are
+//    nearly planar and cannot separate focal length from altitude.
+// Poses are parameterised as the cam_from_world rotation (unit quaternion)
+// and the camera centre in the world, so position priors act directly.
+// Solver: SPARSE_SCHUR with SuiteSparse by default.
+#pragma once
+
+#include <map>
+#include <string>
+#include <vector>
+
+#include <ceres/ceres.h>
+#include <Eigen/Core>
+
+#include "core/scene.h"
+
+namespace evortho {
+
+enum class RobustLoss { kTrivial, kHuber, kSoftL1, kCauchy };
+
+struct BundleAdjustmentOptions {
+  // Robust loss on reprojection residuals and its scale (px): residuals
+  // beyond the scale are down-weighted (see ceres/loss_function.h).
+  RobustLoss loss = RobustLoss::kCauchy;
+  double loss_scale_px = 1.0;
+  // Camera position priors from GNSS.
+  bool use_gnss_prior = true;
+  // Prior sigma (m) per axis when the receiver gives none.
+  double gnss_sigma_m = 3.0;
+  // Lower bounds of the prior sigmas east/north/up (m), e.g. raised by
+  // variance component estimation when the GNSS is worse than claimed.
+  Eigen::Vector3d gnss_min_sigma_m = Eigen::Vector3d::Zero();
+  // Robust loss on the GNSS prior (in sigma units; trivial = Gaussian).
+  RobustLoss gnss_loss = RobustLoss::kHuber;
+  double gnss_loss_scale = 3.0;
+  // Without any GNSS prior, a weak prior (m) on camera centres at their
+  // initial values fixes the gauge (similarity) of the problem.
+  double gauge_sigma_m = 1000.0;
+  // Which parameters are refined.
+  bool refine_poses = true;
+  bool refine_points = true;
+  bool refine_focal = true;
+  bool refine_principal_point = true;
+  // k1, k2 of radtan (a camera without distortion becomes radtan) or of
+  // equidistant.
+  bool refine_distortion = true;
+  // Intrinsics priors: focal sigma relative to the initial focal, principal
+  // point sigma relative to the image width, k1/k2 sigma (absolute).
+  double focal_prior_sigma_rel = 0.05;
+  double principal_point_prior_sigma_rel = 0.02;
+  double distortion_prior_sigma = 0.1;
+  // The Ceres solver settings, as they are (defaults: SPARSE_SCHUR,
+  // SUITE_SPARSE, 100 iterations, all OpenMP threads, silent).
+  ceres::Solver::Options solver;
+
+  BundleAdjustmentOptions();
+  bool Check(std::string* error) const;
+};
+
+// One observation: image index into scene.images, point index into
+// scene.points, observed (distorted) pixel.
+struct BaObservation {
+  int image_idx = 0;
+  int point_idx = 0;
+  Eigen::Vector2d pixel = Eigen::Vector2d::Zero();
+};
+
+struct BundleAdjustmentSummary {
+  bool success = false;
+  std::string message;
+  int num_images = 0;
+  int num_points = 0;
+  int num_observations = 0;
+  int num_gnss_priors = 0;
+  double initial_rmse_px = 0;
+  double final_rmse_px = 0;
+  int iterations = 0;
+  double seconds = 0;
+  std::string ceres_brief;
+};
+
+// Refines poses of active images (image_active[i] != 0), points with >= 2
+// active observations and the intrinsics of the cameras they use, in place.
+// `camera_priors` holds the reference intrinsics for the priors (usually the
+// cameras before SfM); cameras absent from it use their current values.
+// Images keep their pose_source; the caller decides what was registered.
+BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options,
+                                     const std::vector<BaObservation>& observations,
+                                     const std::vector<char>& image_active,
+                                     const std::map<int, Camera>& camera_priors,
+                                     Scene* scene);
+
+// Reprojection error (px) of one observation with the scene's current
+// values; +inf when the point is behind the camera.
+double ObservationErrorPx(const Scene& scene, const BaObservation& obs);
+
+// GNSS prior sigma (m, east/north/up) of an image under these options.
+Eigen::Vector3d GnssSigma(const BundleAdjustmentOptions& options, const GnssPrior& prior);
+
+}  // namespace evortho

@@ -1,0 +1,247 @@
+#include "sfm/initialization.h"
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <numeric>
+
+#include <Eigen/Sparse>
+#include <Eigen/SparseCholesky>
+
+#include "core/attitude.h"
+#include "core/error.h"
+#include "core/logging.h"
+
+namespace evortho {
+namespace {
+
+double Median(std::vector<double> v) {
+  if (v.empty()) return 0;
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return v[v.size() / 2];
+}
+
+struct LayoutMatch {
+  int a, b;              // local indices within the component
+  Eigen::Vector2d wa, wb;  // (x, -y) normalised
+};
+
+bool HasGnss(const Image& im) {
+  return im.prior.valid && im.prior.position_in_world.allFinite();
+}
+
+}  // namespace
+
+bool InitializationOptions::Check(std::string* error) const {
+  auto fail = [&](const std::string& m) {
+    if (error) *error = "initialization: " + m;
+    return false;
+  };
+  if (max_matches_per_pair < 2) return fail("max_matches_per_pair must be >= 2");
+  if (!(gnss_sigma_m > 0)) return fail("gnss_sigma_m must be > 0");
+  if (irls_iterations < 1) return fail("irls_iterations must be >= 1");
+  if (!(huber_k > 0)) return fail("huber_k must be > 0");
+  if (min_component_size < 2) return fail("min_component_size must be >= 2");
+  return true;
+}
+
+Eigen::Matrix3d NadirWorldFromCam(double heading_deg) {
+  return WorldFromCamRotation(Attitude{heading_deg, -90, 0});
+}
+
+InitializationSummary InitializePoses(const InitializationOptions& options,
+                                      const std::vector<ImageFeatures>& features,
+                                      const std::vector<TwoViewGeometry>& geometries,
+                                      Scene* scene, std::vector<char>* initialized) {
+  std::string err;
+  if (!options.Check(&err)) throw Error(err);
+  Timer timer;
+  InitializationSummary summary;
+  const int n = static_cast<int>(scene->images.size());
+  initialized->assign(n, 0);
+
+  // Connected components of the verified-pair graph.
+  std::vector<int> comp(n, -1);
+  std::vector<std::vector<int>> adj(n);
+  for (const auto& g : geometries) {
+    adj[g.image_a].push_back(g.image_b);
+    adj[g.image_b].push_back(g.image_a);
+  }
+  std::vector<std::vector<int>> components;
+  for (int s = 0; s < n; ++s) {
+    if (comp[s] >= 0 || adj[s].empty()) continue;
+    std::vector<int> members{s};
+    comp[s] = static_cast<int>(components.size());
+    for (size_t k = 0; k < members.size(); ++k)
+      for (int nb : adj[members[k]])
+        if (comp[nb] < 0) {
+          comp[nb] = comp[s];
+          members.push_back(nb);
+        }
+    std::sort(members.begin(), members.end());
+    components.push_back(members);
+  }
+  std::sort(components.begin(), components.end(),
+            [](const auto& x, const auto& y) { return x.size() > y.size(); });
+  int num_gnss_total = 0;
+  for (const auto& im : scene->images) num_gnss_total += HasGnss(im);
+  summary.used_gnss = num_gnss_total >= 2;
+
+  std::vector<double> heights(n, 0), headings(n, 0);
+  std::vector<Eigen::Vector2d> centers(n, Eigen::Vector2d::Zero());
+  std::vector<double> gnss_sq, match_sigmas;
+  for (size_t c = 0; c < components.size(); ++c) {
+    const auto& members = components[c];
+    if (static_cast<int>(members.size()) < options.min_component_size) continue;
+    int comp_gnss = 0;
+    for (int i : members) comp_gnss += HasGnss(scene->images[i]);
+    const bool use_gnss = summary.used_gnss && comp_gnss >= 2;
+    // Without GNSS only the largest component can be placed (arbitrary frame).
+    if (!use_gnss && c > 0) continue;
+    std::map<int, int> local;
+    for (size_t k = 0; k < members.size(); ++k) local[members[k]] = static_cast<int>(k);
+    const int m = static_cast<int>(members.size());
+
+    std::vector<LayoutMatch> matches;
+    for (const auto& g : geometries) {
+      auto ia = local.find(g.image_a), ib = local.find(g.image_b);
+      if (ia == local.end() || ib == local.end() || g.inliers.empty()) continue;
+      const Camera& ca = scene->cameras.at(scene->images[g.image_a].camera_id);
+      const Camera& cb = scene->cameras.at(scene->images[g.image_b].camera_id);
+      const size_t count = std::min<size_t>(options.max_matches_per_pair, g.inliers.size());
+      for (size_t s = 0; s < count; ++s) {
+        const auto& mt = g.inliers[s * g.inliers.size() / count];
+        const Eigen::Vector2f& pa = features[g.image_a].keypoints[mt.first];
+        const Eigen::Vector2f& pb = features[g.image_b].keypoints[mt.second];
+        const Eigen::Vector3d ra = ca.CamFromImg(pa.cast<double>());
+        const Eigen::Vector3d rb = cb.CamFromImg(pb.cast<double>());
+        matches.push_back({ia->second, ib->second, Eigen::Vector2d(ra.x(), -ra.y()),
+                           Eigen::Vector2d(rb.x(), -rb.y())});
+      }
+    }
+    // Reference image (no GNSS): the best connected one.
+    int ref = 0;
+    for (int k = 1; k < m; ++k)
+      if (adj[members[k]].size() > adj[members[ref]].size()) ref = k;
+
+    // Robust scale of match residuals: start from 1 m (GNSS) or 0.01 units.
+    double sigma = use_gnss ? 1.0 : 0.01;
+    std::vector<double> weights(matches.size(), 1.0);
+    Eigen::VectorXd x = Eigen::VectorXd::Zero(4 * m);
+    for (int iter = 0; iter < options.irls_iterations; ++iter) {
+      std::vector<Eigen::Triplet<double>> trip;
+      Eigen::VectorXd rhs = Eigen::VectorXd::Zero(4 * m);
+      trip.reserve(matches.size() * 64 + 16 * m);
+      auto add_block = [&](int r0, int c0, const Eigen::Matrix4d& blk) {
+        for (int r = 0; r < 4; ++r)
+          for (int cc = 0; cc < 4; ++cc)
+            if (blk(r, cc) != 0) trip.emplace_back(r0 + r, c0 + cc, blk(r, cc));
+      };
+      for (size_t k = 0; k < matches.size(); ++k) {
+        const auto& mt = matches[k];
+        Eigen::Matrix<double, 2, 4> Aa, Ab;
+        Aa << mt.wa.x(), -mt.wa.y(), 1, 0, mt.wa.y(), mt.wa.x(), 0, 1;
+        Ab << mt.wb.x(), -mt.wb.y(), 1, 0, mt.wb.y(), mt.wb.x(), 0, 1;
+        const double w = weights[k] / (sigma * sigma);
+        add_block(4 * mt.a, 4 * mt.a, w * Aa.transpose() * Aa);
+        add_block(4 * mt.b, 4 * mt.b, w * Ab.transpose() * Ab);
+        add_block(4 * mt.a, 4 * mt.b, -w * Aa.transpose() * Ab);
+        add_block(4 * mt.b, 4 * mt.a, -w * Ab.transpose() * Aa);
+      }
+      for (int k = 0; k < m; ++k) {
+        const Image& im = scene->images[members[k]];
+        // Tiny Tikhonov term keeps isolated unknowns well posed.
+        for (int d = 0; d < 4; ++d) trip.emplace_back(4 * k + d, 4 * k + d, 1e-9);
+        if (use_gnss && HasGnss(im)) {
+          double s = im.prior.sigma_m.head<2>().maxCoeff();
+          if (!(std::isfinite(s) && s > 0)) s = options.gnss_sigma_m;
+          const double w = 1.0 / (s * s);
+          trip.emplace_back(4 * k + 2, 4 * k + 2, w);
+          trip.emplace_back(4 * k + 3, 4 * k + 3, w);
+          rhs(4 * k + 2) += w * im.prior.position_in_world.x();
+          rhs(4 * k + 3) += w * im.prior.position_in_world.y();
+        }
+      }
+      if (!use_gnss) {
+        const double w = 1e8;
+        for (int d = 0; d < 4; ++d) trip.emplace_back(4 * ref + d, 4 * ref + d, w);
+        rhs(4 * ref) += w;  // a = 1
+      }
+      Eigen::SparseMatrix<double> N(4 * m, 4 * m);
+      N.setFromTriplets(trip.begin(), trip.end());
+      Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver(N);
+      if (solver.info() != Eigen::Success) break;
+      x = solver.solve(rhs);
+      // Residuals -> robust sigma (MAD) and Huber weights.
+      std::vector<double> res(matches.size());
+      for (size_t k = 0; k < matches.size(); ++k) {
+        const auto& mt = matches[k];
+        auto ground = [&](int i, const Eigen::Vector2d& w) {
+          const double a = x(4 * i), b = x(4 * i + 1);
+          return Eigen::Vector2d(a * w.x() - b * w.y() + x(4 * i + 2),
+                                 b * w.x() + a * w.y() + x(4 * i + 3));
+        };
+        res[k] = (ground(mt.a, mt.wa) - ground(mt.b, mt.wb)).norm();
+      }
+      sigma = std::max(1e-9, 1.4826 * Median(res) / std::sqrt(2.0) * 1.2);
+      for (size_t k = 0; k < matches.size(); ++k) {
+        const double r = res[k] / (sigma * std::sqrt(2.0));
+        weights[k] = r <= options.huber_k ? 1.0 : options.huber_k / r;
+      }
+    }
+    match_sigmas.push_back(sigma);
+    for (int k = 0; k < m; ++k) {
+      const int i = members[k];
+      const double a = x(4 * k), b = x(4 * k + 1);
+      const double h = std::hypot(a, b);
+      if (!(h > 0) || !std::isfinite(h)) continue;
+      heights[i] = h;
+      headings[i] = std::atan2(-b, a) * 180.0 / M_PI;
+      centers[i] = Eigen::Vector2d(x(4 * k + 2), x(4 * k + 3));
+      (*initialized)[i] = 1;
+      if (use_gnss && HasGnss(scene->images[i]))
+        gnss_sq.push_back((centers[i] - scene->images[i].prior.position_in_world.head<2>())
+                              .squaredNorm());
+    }
+    ++summary.num_components;
+    summary.largest_component = std::max<int>(summary.largest_component, m);
+  }
+
+  // Ground height from GNSS up minus the layout height.
+  std::vector<double> ground_samples, hs;
+  for (int i = 0; i < n; ++i) {
+    if (!(*initialized)[i]) continue;
+    hs.push_back(heights[i]);
+    if (summary.used_gnss && HasGnss(scene->images[i]))
+      ground_samples.push_back(scene->images[i].prior.position_in_world.z() - heights[i]);
+  }
+  summary.ground_up_m = ground_samples.empty() ? 0.0 : Median(ground_samples);
+  summary.median_height_m = Median(hs);
+  for (int i = 0; i < n; ++i) {
+    if (!(*initialized)[i]) continue;
+    Image& im = scene->images[i];
+    Eigen::Matrix3d world_from_cam = NadirWorldFromCam(headings[i]);
+    if (options.use_given_attitude && im.attitude)
+      world_from_cam = WorldFromCamRotation(*im.attitude);
+    const Eigen::Vector3d center(centers[i].x(), centers[i].y(),
+                                 summary.ground_up_m + heights[i]);
+    const Eigen::Quaterniond q_cw(world_from_cam.transpose());
+    im.cam_from_world = Rigid3d(q_cw, -(q_cw * center));
+    ++summary.num_initialized;
+  }
+  double sq = 0;
+  for (double v : gnss_sq) sq += v;
+  summary.gnss_rms_m = gnss_sq.empty() ? 0 : std::sqrt(sq / gnss_sq.size());
+  summary.match_sigma_m = match_sigmas.empty() ? 0 : match_sigmas[0];
+  summary.seconds = timer.ElapsedSeconds();
+  LogInfo("init", Str() << summary.num_initialized << " of " << n
+                        << " images placed by the layout (" << summary.num_components
+                        << " component(s), largest " << summary.largest_component
+                        << (summary.used_gnss ? ", GNSS" : ", no GNSS") << "), ground up "
+                        << summary.ground_up_m << " m, median height "
+                        << summary.median_height_m << ", GNSS horizontal RMS "
+                        << summary.gnss_rms_m << " m, " << summary.seconds << " s");
+  return summary;
+}
+
+}  // namespace evortho

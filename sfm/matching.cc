@@ -1,0 +1,212 @@
+#include "sfm/matching.h"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <memory>
+
+#include "core/error.h"
+#include "core/logging.h"
+
+namespace evortho {
+namespace {
+
+// One FLANN index per image, built once and queried by every pair.
+struct FlannIndex {
+  std::unique_ptr<cv::flann::Index> index;
+  cv::Mat data;  // must outlive the index
+};
+
+std::unique_ptr<FlannIndex> BuildIndex(const MatchingOptions& o, const ImageFeatures& f) {
+  auto idx = std::make_unique<FlannIndex>();
+  if (f.size() < 2) return idx;
+  idx->data = f.descriptors;
+  if (f.IsBinary()) {
+    idx->index = std::make_unique<cv::flann::Index>(idx->data, *o.binary_index_params,
+                                                    cvflann::FLANN_DIST_HAMMING);
+  } else {
+    idx->index = std::make_unique<cv::flann::Index>(idx->data, *o.float_index_params,
+                                                    cvflann::FLANN_DIST_L2);
+  }
+  return idx;
+}
+
+// Best match in `index` for each row of `query` passing the ratio test, -1
+// otherwise.
+std::vector<int> RatioMatches(const MatchingOptions& o, const FlannIndex& index,
+                              const cv::Mat& query, bool binary) {
+  std::vector<int> best(query.rows, -1);
+  if (!index.index || query.rows == 0) return best;
+  cv::Mat indices, dists;
+  index.index->knnSearch(query, indices, dists, 2, *o.search_params);
+  cv::Mat d;
+  dists.convertTo(d, CV_64F);
+  // L2 distances from FLANN are squared; Hamming distances are not.
+  const double r = binary ? o.ratio : o.ratio * o.ratio;
+  for (int i = 0; i < query.rows; ++i) {
+    const int j0 = indices.at<int>(i, 0), j1 = indices.at<int>(i, 1);
+    if (j0 < 0) continue;
+    if (j1 < 0 || d.at<double>(i, 0) < r * d.at<double>(i, 1)) best[i] = j0;
+  }
+  return best;
+}
+
+std::vector<std::pair<int, int>> MatchWithIndexes(const MatchingOptions& o,
+                                                  const ImageFeatures& a,
+                                                  const FlannIndex& ia,
+                                                  const ImageFeatures& b,
+                                                  const FlannIndex& ib) {
+  std::vector<std::pair<int, int>> out;
+  if (a.size() < 2 || b.size() < 2 || a.IsBinary() != b.IsBinary() ||
+      a.descriptors.cols != b.descriptors.cols)
+    return out;
+  const std::vector<int> ab = RatioMatches(o, ib, a.descriptors, a.IsBinary());
+  std::vector<int> ba;
+  if (o.mutual_check) ba = RatioMatches(o, ia, b.descriptors, b.IsBinary());
+  for (int i = 0; i < static_cast<int>(ab.size()); ++i) {
+    const int j = ab[i];
+    if (j < 0) continue;
+    if (o.mutual_check && ba[j] != i) continue;
+    out.emplace_back(i, j);
+  }
+  return out;
+}
+
+}  // namespace
+
+MatchingOptions::MatchingOptions()
+    : float_index_params(cv::makePtr<cv::flann::KDTreeIndexParams>(4)),
+      binary_index_params(cv::makePtr<cv::flann::LshIndexParams>(6, 12, 1)),
+      search_params(cv::makePtr<cv::flann::SearchParams>(64)) {}
+
+bool MatchingOptions::Check(std::string* error) const {
+  auto fail = [&](const std::string& m) {
+    if (error) *error = "matching: " + m;
+    return false;
+  };
+  if (!(ratio > 0 && ratio <= 1)) return fail("ratio must be in (0, 1]");
+  if (!float_index_params || !binary_index_params || !search_params)
+    return fail("FLANN parameters must be set");
+  if (!(ransac_threshold_px > 0)) return fail("ransac_threshold_px must be > 0");
+  if (!(ransac_confidence > 0 && ransac_confidence < 1))
+    return fail("ransac_confidence must be in (0, 1)");
+  if (ransac_max_iterations < 1) return fail("ransac_max_iterations must be >= 1");
+  if (min_inliers < 8) return fail("min_inliers must be >= 8");
+  if (!(min_inlier_ratio >= 0 && min_inlier_ratio <= 1))
+    return fail("min_inlier_ratio must be in [0, 1]");
+  if (num_threads < 0) return fail("num_threads must be >= 0");
+  return true;
+}
+
+std::vector<std::pair<int, int>> MatchDescriptors(const MatchingOptions& options,
+                                                  const ImageFeatures& a,
+                                                  const ImageFeatures& b) {
+  auto ia = BuildIndex(options, a);
+  auto ib = BuildIndex(options, b);
+  return MatchWithIndexes(options, a, *ia, b, *ib);
+}
+
+TwoViewGeometry VerifyMatches(const MatchingOptions& o, const ImageFeatures& a,
+                              const ImageFeatures& b,
+                              const std::vector<std::pair<int, int>>& putative) {
+  TwoViewGeometry g;
+  g.num_putative = static_cast<int>(putative.size());
+  if (g.num_putative < o.min_inliers) return g;
+  std::vector<cv::Point2f> pa, pb;
+  pa.reserve(putative.size());
+  pb.reserve(putative.size());
+  for (const auto& m : putative) {
+    pa.emplace_back(a.keypoints[m.first].x(), a.keypoints[m.first].y());
+    pb.emplace_back(b.keypoints[m.second].x(), b.keypoints[m.second].y());
+  }
+  std::vector<uchar> mask_h, mask_f;
+  try {
+    g.H = cv::findHomography(pa, pb, o.ransac_method, o.ransac_threshold_px, mask_h,
+                             o.ransac_max_iterations, o.ransac_confidence);
+  } catch (const cv::Exception&) {
+    g.H.release();
+  }
+  try {
+    g.F = cv::findFundamentalMat(pa, pb, o.ransac_method, o.ransac_threshold_px,
+                                 o.ransac_confidence, o.ransac_max_iterations, mask_f);
+  } catch (const cv::Exception&) {
+    g.F.release();
+  }
+  if (g.H.rows == 3 && g.H.cols == 3)
+    g.num_homography_inliers = cv::countNonZero(mask_h);
+  else
+    g.H.release();
+  if (g.F.rows == 3 && g.F.cols == 3)
+    g.num_fundamental_inliers = cv::countNonZero(mask_f);
+  else
+    g.F.release();
+  const bool use_h = g.num_homography_inliers > 0 &&
+                     g.num_homography_inliers >= g.num_fundamental_inliers;
+  const int best = use_h ? g.num_homography_inliers : g.num_fundamental_inliers;
+  const std::vector<uchar>& mask = use_h ? mask_h : mask_f;
+  if (best < o.min_inliers || best < o.min_inlier_ratio * g.num_putative) return g;
+  g.model = use_h ? TwoViewModel::kHomography : TwoViewModel::kFundamental;
+  for (size_t k = 0; k < putative.size(); ++k)
+    if (mask[k]) g.inliers.push_back(putative[k]);
+  return g;
+}
+
+std::vector<TwoViewGeometry> MatchPairs(const MatchingOptions& options,
+                                        const std::vector<ImageFeatures>& features,
+                                        const std::vector<std::pair<int, int>>& pairs,
+                                        MatchingSummary* summary) {
+  std::string err;
+  if (!options.Check(&err)) throw Error(err);
+  Timer timer;
+  const int n = static_cast<int>(features.size());
+  const int threads = options.num_threads > 0 ? options.num_threads : omp_get_max_threads();
+  // Indexes only for images that appear in a pair.
+  std::vector<char> used(n, 0);
+  for (const auto& p : pairs) {
+    EVORTHO_CHECK(p.first >= 0 && p.first < n && p.second >= 0 && p.second < n);
+    used[p.first] = used[p.second] = 1;
+  }
+  std::vector<std::unique_ptr<FlannIndex>> indexes(n);
+#pragma omp parallel for schedule(dynamic) num_threads(threads)
+  for (int i = 0; i < n; ++i)
+    if (used[i]) indexes[i] = BuildIndex(options, features[i]);
+
+  std::vector<TwoViewGeometry> results(pairs.size());
+  ProgressCounter progress("matching", static_cast<int64_t>(pairs.size()));
+#pragma omp parallel for schedule(dynamic) num_threads(threads)
+  for (int k = 0; k < static_cast<int>(pairs.size()); ++k) {
+    const int a = pairs[k].first, b = pairs[k].second;
+    const auto putative =
+        MatchWithIndexes(options, features[a], *indexes[a], features[b], *indexes[b]);
+    results[k] = VerifyMatches(options, features[a], features[b], putative);
+    results[k].image_a = a;
+    results[k].image_b = b;
+    progress.Step();
+  }
+  progress.Finish();
+  std::vector<TwoViewGeometry> verified;
+  MatchingSummary s;
+  s.num_pairs = static_cast<int>(pairs.size());
+  std::vector<int> counts;
+  for (auto& g : results) {
+    if (!g.verified()) continue;
+    s.num_homography += g.model == TwoViewModel::kHomography;
+    s.num_inlier_matches += g.inliers.size();
+    counts.push_back(static_cast<int>(g.inliers.size()));
+    verified.push_back(std::move(g));
+  }
+  s.num_verified = static_cast<int>(verified.size());
+  if (!counts.empty()) {
+    std::nth_element(counts.begin(), counts.begin() + counts.size() / 2, counts.end());
+    s.median_inliers = counts[counts.size() / 2];
+  }
+  s.seconds = timer.ElapsedSeconds();
+  LogInfo("matching", Str() << s.num_verified << " of " << s.num_pairs
+                            << " pairs verified (" << s.num_homography
+                            << " homography), median " << s.median_inliers
+                            << " inliers, " << s.seconds << " s");
+  if (summary) *summary = s;
+  return verified;
+}
+
+}  // namespace evortho

@@ -1,0 +1,385 @@
+#include "sfm/reconstruction.h"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <map>
+
+#include <nlohmann/json.hpp>
+
+#include "core/error.h"
+#include "core/logging.h"
+#include "io/image_io.h"
+#include "sfm/model_io.h"
+
+namespace evortho {
+namespace {
+
+constexpr const char* kStage = "sfm";
+
+// Per-track state across rounds.
+struct TrackState {
+  bool valid = false;
+  Eigen::Vector3d xyz = Eigen::Vector3d::Zero();
+  std::vector<char> kept;  // per observation of the track
+};
+
+double Median(std::vector<double> v) {
+  if (v.empty()) return 0;
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return v[v.size() / 2];
+}
+
+// Re-checks one track against the current poses: keeps observations within
+// `threshold_px`; re-triangulates when fewer than two remain.
+void RefreshTrack(const TriangulationOptions& tri_options, double threshold_px,
+                  const Track& track, const Scene& scene, const std::vector<char>& active,
+                  const std::vector<ImageFeatures>& features, TrackState* state) {
+  std::vector<TriangulationView> views;
+  std::vector<int> view_obs;
+  for (size_t k = 0; k < track.size(); ++k) {
+    const auto& ob = track[k];
+    if (!active[ob.image_idx]) continue;
+    const Image& im = scene.images[ob.image_idx];
+    TriangulationView v;
+    v.camera = &scene.cameras.at(im.camera_id);
+    v.cam_from_world = &im.cam_from_world;
+    v.pixel = features[ob.image_idx].keypoints[ob.keypoint_idx].cast<double>();
+    views.push_back(v);
+    view_obs.push_back(static_cast<int>(k));
+  }
+  state->kept.assign(track.size(), 0);
+  if (views.size() < 2) {
+    state->valid = false;
+    return;
+  }
+  if (state->valid) {
+    int n_kept = 0;
+    std::vector<TriangulationView> kept_views;
+    for (size_t v = 0; v < views.size(); ++v) {
+      if (ReprojectionErrorPx(views[v], state->xyz) <= threshold_px) {
+        state->kept[view_obs[v]] = 1;
+        kept_views.push_back(views[v]);
+        ++n_kept;
+      }
+    }
+    if (n_kept >= 2 && MaxRayAngleDeg(kept_views, state->xyz) >= tri_options.min_angle_deg)
+      return;
+  }
+  TriangulationOptions o = tri_options;
+  o.max_error_px = threshold_px;
+  std::vector<char> inlier;
+  state->valid = TriangulateRobust(o, views, &state->xyz, &inlier);
+  state->kept.assign(track.size(), 0);
+  if (state->valid)
+    for (size_t v = 0; v < views.size(); ++v) state->kept[view_obs[v]] = inlier[v];
+}
+
+}  // namespace
+
+bool SfmOptions::Check(std::string* error) const {
+  if (!features.Check(error) || !pairs.Check(error) || !matching.Check(error) ||
+      !tracks.Check(error) || !init.Check(error) || !triangulation.Check(error) ||
+      !bundle.Check(error))
+    return false;
+  auto fail = [&](const std::string& m) {
+    if (error) *error = "sfm: " + m;
+    return false;
+  };
+  if (round_thresholds_px.empty()) return fail("round_thresholds_px must not be empty");
+  for (double t : round_thresholds_px)
+    if (!(t > 0)) return fail("round thresholds must be > 0");
+  if (refine_intrinsics_from_round < 0) return fail("refine_intrinsics_from_round must be >= 0");
+  if (min_observations_per_image < 3) return fail("min_observations_per_image must be >= 3");
+  if (!(min_registered_fraction >= 0 && min_registered_fraction <= 1))
+    return fail("min_registered_fraction must be in [0, 1]");
+  return true;
+}
+
+std::string SfmSummary::BriefReport() const {
+  return Str() << (success ? "SfM: " : "SfM failed: ") << num_registered << " of " << num_images
+               << " images registered, " << num_points << " points, " << num_observations
+               << " observations, RMSE " << rmse_px << " px, focal " << focal_initial_px
+               << " -> " << focal_final_px << " px, GNSS misfit " << gnss_rms_h_m << " m (h) "
+               << gnss_rms_v_m << " m (v), " << seconds << " s"
+               << (message.empty() ? "" : " (" + message + ")");
+}
+
+std::string SfmSummary::ToJson() const {
+  nlohmann::json j;
+  j["success"] = success;
+  j["message"] = message;
+  j["num_images"] = num_images;
+  j["num_registered"] = num_registered;
+  j["unregistered"] = unregistered;
+  j["num_points"] = num_points;
+  j["num_observations"] = num_observations;
+  j["rmse_px"] = rmse_px;
+  j["mean_track_length"] = mean_track_length;
+  j["gnss_rms_h_m"] = gnss_rms_h_m;
+  j["gnss_rms_v_m"] = gnss_rms_v_m;
+  j["focal_initial_px"] = focal_initial_px;
+  j["focal_final_px"] = focal_final_px;
+  j["median_keypoints"] = features.median_keypoints;
+  j["features_seconds"] = features.seconds;
+  j["candidate_pairs"] = pairs.num_pairs;
+  j["verified_pairs"] = matching.num_verified;
+  j["median_pair_inliers"] = matching.median_inliers;
+  j["matching_seconds"] = matching.seconds;
+  j["num_tracks"] = tracks.num_tracks;
+  j["ground_up_m"] = init.ground_up_m;
+  j["seconds"] = seconds;
+  j["peak_rss_bytes"] = peak_rss_bytes;
+  nlohmann::json rounds = nlohmann::json::array();
+  for (const auto& r : bundle_rounds)
+    rounds.push_back({{"rmse_initial_px", r.initial_rmse_px},
+                      {"rmse_final_px", r.final_rmse_px},
+                      {"iterations", r.iterations},
+                      {"seconds", r.seconds}});
+  j["bundle_rounds"] = rounds;
+  return j.dump(2);
+}
+
+SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
+  std::string err;
+  if (!options.Check(&err)) throw Error(err);
+  for (const auto& im : scene->images) {
+    auto it = scene->cameras.find(im.camera_id);
+    if (it == scene->cameras.end())
+      throw Error(Str() << "image refers to unknown camera " << im.camera_id, im.name,
+                  "camera_id");
+    std::string cam_err;
+    if (!it->second.IsValid(&cam_err)) throw Error("invalid camera: " + cam_err, im.name);
+  }
+  Timer timer;
+  SfmSummary summary;
+  const int n = static_cast<int>(scene->images.size());
+  summary.num_images = n;
+  if (!scene->cameras.empty()) summary.focal_initial_px = scene->cameras.begin()->second.fx;
+  auto fail = [&](const std::string& why) {
+    summary.success = false;
+    summary.message = why;
+    summary.seconds = timer.ElapsedSeconds();
+    summary.peak_rss_bytes = PeakRssBytes();
+    LogWarning(kStage, summary.BriefReport());
+    return summary;
+  };
+  if (n < 2) return fail("fewer than two images");
+
+  // Work on a copy: a failed SfM leaves the caller's scene untouched.
+  Scene work = *scene;
+  const std::map<int, Camera> camera_priors = scene->cameras;
+
+  // 1. Features.
+  std::vector<ImageFeatures> features;
+  const std::string cache_dir = options.work_dir.empty() ? "" : options.work_dir + "/features";
+  summary.features = ExtractFeatures(options.features, work, cache_dir, &features);
+  ThrowIfCancelled();
+
+  // 2-3. Pairs, matching, verification.
+  const auto pairs = SelectPairs(options.pairs, work, &summary.pairs);
+  const auto geometries = MatchPairs(options.matching, features, pairs, &summary.matching);
+  ThrowIfCancelled();
+  if (geometries.empty()) return fail("no image pair could be verified");
+
+  // 4. Tracks.
+  std::vector<int> num_keypoints(n);
+  for (int i = 0; i < n; ++i) num_keypoints[i] = static_cast<int>(features[i].size());
+  const auto tracks = BuildTracks(options.tracks, num_keypoints, geometries, &summary.tracks);
+
+  // 5. Initialisation.
+  std::vector<char> active;
+  summary.init = InitializePoses(options.init, features, geometries, &work, &active);
+  if (summary.init.num_initialized < 2) return fail("the layout placed fewer than two images");
+
+  // 6. Rounds of re-triangulation, outlier rejection and bundle adjustment.
+  std::vector<TrackState> states(tracks.size());
+  BundleAdjustmentOptions ba = options.bundle;
+  const int threads = ba.solver.num_threads;
+  std::vector<BaObservation> observations;
+  std::vector<int> point_track;
+  auto refresh = [&](double threshold) {
+#pragma omp parallel for schedule(dynamic, 256) num_threads(threads)
+    for (int t = 0; t < static_cast<int>(tracks.size()); ++t)
+      RefreshTrack(options.triangulation, threshold, tracks[t], work, active, features,
+                   &states[t]);
+    // Scene points and observations from the valid tracks.
+    work.points.clear();
+    observations.clear();
+    point_track.clear();
+    for (size_t t = 0; t < tracks.size(); ++t) {
+      if (!states[t].valid) continue;
+      const int p = static_cast<int>(work.points.size());
+      Point3D pt;
+      pt.xyz = states[t].xyz;
+      work.points.push_back(pt);
+      point_track.push_back(static_cast<int>(t));
+      for (size_t k = 0; k < tracks[t].size(); ++k)
+        if (states[t].kept[k])
+          observations.push_back(
+              {tracks[t][k].image_idx, p,
+               features[tracks[t][k].image_idx].keypoints[tracks[t][k].keypoint_idx]
+                   .cast<double>()});
+    }
+  };
+  auto gnss_misfit = [&](Eigen::Vector3d* rms) {
+    Eigen::Vector3d sq = Eigen::Vector3d::Zero();
+    int count = 0;
+    for (int i = 0; i < n; ++i) {
+      const auto& p = work.images[i].prior;
+      if (!active[i] || !p.valid || !p.position_in_world.allFinite()) continue;
+      sq += (CenterInWorld(work.images[i].cam_from_world) - p.position_in_world)
+                .cwiseAbs2();
+      ++count;
+    }
+    *rms = count ? Eigen::Vector3d((sq / count).cwiseSqrt()) : Eigen::Vector3d::Zero();
+    return count;
+  };
+  const int num_rounds = static_cast<int>(options.round_thresholds_px.size());
+  ProgressCounter progress("bundle", num_rounds);
+  for (int r = 0; r < num_rounds; ++r) {
+    ThrowIfCancelled();
+    const double threshold = options.round_thresholds_px[r];
+    refresh(threshold);
+    // Images with too few observations sit this round out.
+    std::vector<int> per_image(n, 0);
+    for (const auto& o : observations) ++per_image[o.image_idx];
+    std::vector<char> in_ba(n, 0);
+    for (int i = 0; i < n; ++i) in_ba[i] = active[i] && per_image[i] >= 6;
+    const bool intrinsics = r >= options.refine_intrinsics_from_round;
+    ba.refine_focal = options.bundle.refine_focal && intrinsics;
+    ba.refine_principal_point = options.bundle.refine_principal_point && intrinsics;
+    ba.refine_distortion = options.bundle.refine_distortion && intrinsics;
+    ba.loss_scale_px = std::max(options.bundle.loss_scale_px, threshold / 8.0);
+    BundleAdjustmentSummary bs = BundleAdjust(ba, observations, in_ba, camera_priors, &work);
+    if (!bs.success) return fail("bundle adjustment failed: " + bs.message);
+    summary.bundle_rounds.push_back(bs);
+    for (size_t p = 0; p < work.points.size(); ++p) states[point_track[p]].xyz = work.points[p].xyz;
+    if (options.estimate_gnss_sigma && ba.use_gnss_prior) {
+      Eigen::Vector3d rms;
+      if (gnss_misfit(&rms) >= 3) {
+        const double h = std::sqrt(0.5 * (rms.x() * rms.x() + rms.y() * rms.y()));
+        ba.gnss_min_sigma_m = options.bundle.gnss_min_sigma_m.cwiseMax(Eigen::Vector3d(h, h, rms.z()));
+      }
+    }
+    progress.Step();
+  }
+  progress.Finish();
+  // Final model: observations within the last threshold.
+  refresh(options.round_thresholds_px.back());
+
+  // 7. Registration decision and fallbacks.
+  std::vector<int> per_image(n, 0);
+  for (const auto& o : observations) ++per_image[o.image_idx];
+  std::vector<char> registered(n, 0);
+  for (int i = 0; i < n; ++i)
+    registered[i] = active[i] && per_image[i] >= options.min_observations_per_image;
+  int num_registered = 0;
+  for (int i = 0; i < n; ++i) num_registered += registered[i];
+  summary.num_registered = num_registered;
+  for (int i = 0; i < n; ++i)
+    if (!registered[i]) summary.unregistered.push_back(work.images[i].name);
+  if (num_registered < 2 || num_registered < options.min_registered_fraction * n)
+    return fail(Str() << "only " << num_registered << " of " << n << " images registered");
+
+  // Final points: observations in registered images only, >= 2 of them.
+  std::map<int, int> id_of_idx;
+  std::vector<Point3D> points;
+  double sq = 0;
+  int64_t n_obs = 0;
+  std::vector<double> ups;
+  for (size_t t = 0; t < tracks.size(); ++t) {
+    if (!states[t].valid) continue;
+    Point3D pt;
+    pt.xyz = states[t].xyz;
+    double err_sum = 0;
+    std::vector<double> errs;
+    for (size_t k = 0; k < tracks[t].size(); ++k) {
+      const auto& ob = tracks[t][k];
+      if (!states[t].kept[k] || !registered[ob.image_idx]) continue;
+      const Image& im = work.images[ob.image_idx];
+      TriangulationView v{&work.cameras.at(im.camera_id), &im.cam_from_world,
+                          features[ob.image_idx].keypoints[ob.keypoint_idx].cast<double>()};
+      const double e = ReprojectionErrorPx(v, pt.xyz);
+      errs.push_back(e);
+      pt.track.push_back({im.image_id, ob.keypoint_idx});
+    }
+    if (pt.track.size() < 2) continue;
+    for (double e : errs) {
+      err_sum += e;
+      sq += e * e;
+    }
+    n_obs += errs.size();
+    pt.error_px = err_sum / errs.size();
+    const auto& first = tracks[t].front();
+    pt.color = features[first.image_idx].colors[first.keypoint_idx];
+    ups.push_back(pt.xyz.z());
+    points.push_back(std::move(pt));
+  }
+  summary.num_points = static_cast<int>(points.size());
+  summary.num_observations = static_cast<int>(n_obs);
+  summary.rmse_px = n_obs ? std::sqrt(sq / n_obs) : 0;
+  summary.mean_track_length = points.empty() ? 0 : double(n_obs) / points.size();
+  {
+    std::vector<char> saved = active;
+    active = registered;
+    Eigen::Vector3d rms;
+    gnss_misfit(&rms);
+    summary.gnss_rms_h_m = std::sqrt(0.5 * (rms.x() * rms.x() + rms.y() * rms.y()));
+    summary.gnss_rms_v_m = rms.z();
+    active = saved;
+  }
+
+  // Commit to the caller's scene.
+  scene->cameras = work.cameras;
+  for (int i = 0; i < n; ++i) {
+    if (!registered[i]) continue;
+    scene->images[i].cam_from_world = work.images[i].cam_from_world;
+    scene->images[i].pose_source = PoseSource::kSfm;
+  }
+  scene->points = std::move(points);
+  if (!ups.empty()) scene->ground_up_m = Median(ups);
+  std::vector<ImageFeatures> kept_features = features;
+  if (options.drop_unregistered) {
+    std::vector<Image> kept;
+    std::vector<ImageFeatures> kf;
+    for (int i = 0; i < n; ++i)
+      if (registered[i]) {
+        kept.push_back(std::move(scene->images[i]));
+        kf.push_back(std::move(kept_features[i]));
+      }
+    scene->images = std::move(kept);
+    kept_features = std::move(kf);
+  } else {
+    for (int i = 0; i < n; ++i)
+      if (!registered[i])
+        LogWarning(kStage, Str() << scene->images[i].name << " not registered; keeps "
+                                 << (scene->images[i].HasPose() ? "its direct pose" : "no pose"));
+  }
+  if (!scene->cameras.empty()) summary.focal_final_px = scene->cameras.begin()->second.fx;
+  summary.success = true;
+  summary.seconds = timer.ElapsedSeconds();
+  summary.peak_rss_bytes = PeakRssBytes();
+
+  // 8. Outputs.
+  if (!options.work_dir.empty()) {
+    std::filesystem::create_directories(options.work_dir);
+    WriteColmapText(*scene, &kept_features, options.work_dir + "/sparse");
+    WritePly(*scene, options.work_dir + "/sparse.ply");
+    if (scene->site.valid()) WritePosesCsv(*scene, options.work_dir + "/poses.csv");
+    const std::string json_path = options.work_dir + "/sfm_summary.json";
+    const std::string tmp = TemporaryPathFor(json_path);
+    {
+      std::ofstream f(tmp);
+      f << summary.ToJson() << "\n";
+    }
+    CommitTemporary(tmp, json_path);
+  }
+  LogInfo(kStage, summary.BriefReport());
+  return summary;
+}
+
+}  // namespace evortho

@@ -1,0 +1,94 @@
+// Structure from motion, the whole pipeline (issue 4), as numbered stages:
+//  1. features  2. pair selection  3. matching + verification  4. tracks
+//  5. initialisation (GNSS-seeded layout) + triangulation
+//  6. bundle adjustment rounds with outlier rejection and re-triangulation
+//  7. fallbacks: frames that cannot be registered keep their direct pose and
+//     are flagged (or dropped); a failed SfM leaves the scene untouched and
+//     says so in the summary
+//  8. output: scene (COLMAP text + PLY + poses CSV) in the work folder.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "core/scene.h"
+#include "sfm/bundle_adjustment.h"
+#include "sfm/features.h"
+#include "sfm/initialization.h"
+#include "sfm/matching.h"
+#include "sfm/pair_selection.h"
+#include "sfm/tracks.h"
+#include "sfm/triangulation.h"
+
+namespace evortho {
+
+struct SfmOptions {
+  FeatureOptions features;
+  PairSelectionOptions pairs;
+  MatchingOptions matching;
+  TrackOptions tracks;
+  InitializationOptions init;
+  TriangulationOptions triangulation;
+  BundleAdjustmentOptions bundle;
+
+  // Work folder: feature cache (features/) and outputs (sparse/, sparse.ply,
+  // poses.csv). Empty = no cache, no outputs.
+  std::string work_dir;
+  // Outlier threshold per bundle-adjustment round (px), decreasing: before
+  // each round observations beyond it are removed and tracks are
+  // re-triangulated; the last value is the final model's threshold.
+  std::vector<double> round_thresholds_px = {24, 8, 4, 2, 2};
+  // Intrinsics are refined from this round on (0-based); earlier rounds fix
+  // them, since poses are still far off.
+  int refine_intrinsics_from_round = 2;
+  // Raise the GNSS prior sigmas to the observed misfit of the camera
+  // centres after each round (variance component estimation), so that
+  // consumer GNSS claimed at 3 m but 15 m off does not bend the block.
+  bool estimate_gnss_sigma = true;
+  // An image counts as registered with at least this many observations in
+  // the final model.
+  int min_observations_per_image = 20;
+  // SfM as a whole fails below this fraction of images registered.
+  double min_registered_fraction = 0.3;
+  // Drop unregistered images from the scene instead of keeping their
+  // direct pose.
+  bool drop_unregistered = false;
+
+  bool Check(std::string* error) const;
+};
+
+struct SfmSummary {
+  bool success = false;
+  std::string message;  // why it failed, or a one-line result
+  int num_images = 0;
+  int num_registered = 0;
+  std::vector<std::string> unregistered;  // names
+  int num_points = 0;
+  int num_observations = 0;
+  double rmse_px = 0;           // final reprojection RMSE over kept observations
+  double mean_track_length = 0;
+  double gnss_rms_h_m = 0;      // camera centres vs GNSS, horizontal RMS
+  double gnss_rms_v_m = 0;      // vertical RMS
+  double focal_initial_px = 0;  // first camera
+  double focal_final_px = 0;
+  FeatureSummary features;
+  PairSelectionSummary pairs;
+  MatchingSummary matching;
+  TrackSummary tracks;
+  InitializationSummary init;
+  std::vector<BundleAdjustmentSummary> bundle_rounds;
+  double seconds = 0;
+  int64_t peak_rss_bytes = 0;
+  std::string BriefReport() const;
+  // JSON object (quality report).
+  std::string ToJson() const;
+};
+
+// Runs SfM on `scene` (cameras, images with path/pixels and GNSS priors in
+// the site's ENU frame, poses possibly set by direct georeferencing). On
+// success: registered images get PoseSource::kSfm, cameras are refined,
+// scene->points holds the sparse cloud, scene->ground_up_m the median point
+// height. Throws evortho::Error for invalid options or an invalid scene.
+SfmSummary RunSfm(const SfmOptions& options, Scene* scene);
+
+}  // namespace evortho
