@@ -1,5 +1,13 @@
 evortho_library(evortho_ortho
-  placeholder.cc
+  evaluation.cc
+  metrics.cc
+  orthomosaic.cc
+  pipeline.cc
+  registration.cc
+  render.cc
+  surface.cc
 )
 target_link_libraries(evortho_ortho PUBLIC evortho_sfm evortho_io evortho_core
   PRIVATE OpenMP::OpenMP_CXX GDAL::GDAL)
+# Evaluation exposes nlohmann::json in ortho/evaluation.h.
+target_link_libraries(evortho_ortho PUBLIC nlohmann_json::nlohmann_json opencv_imgproc opencv_features2d opencv_calib3d)

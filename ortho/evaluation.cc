@@ -1,0 +1,479 @@
+#include "ortho/evaluation.h"
+
+#include <algorithm>
+#include <cmath>
+#include <iomanip>
+#include <sstream>
+
+#include <ogr_spatialref.h>
+#include <opencv2/imgproc.hpp>
+
+#include "core/error.h"
+#include "core/logging.h"
+#include "io/image_io.h"
+
+namespace evortho {
+
+bool LocalShiftOptions::Check(std::string* error) const {
+  auto fail = [&](const std::string& m) {
+    if (error) *error = "local shifts: " + m;
+    return false;
+  };
+  if (patch_px < 16) return fail("patch_px must be >= 16");
+  if (step_px < 1) return fail("step_px must be >= 1");
+  if (!(min_texture_std >= 0)) return fail("min_texture_std must be >= 0");
+  if (!(min_response >= 0 && min_response < 1))
+    return fail("min_response must be in [0, 1)");
+  if (max_patches < 1) return fail("max_patches must be >= 1");
+  return true;
+}
+
+bool EvalOptions::Check(std::string* error) const {
+  if (!registration.Check(error)) return false;
+  if (!ssim.Check(error)) return false;
+  if (!shifts.Check(error)) return false;
+  if (diff_panel_max_px < 16) {
+    if (error) *error = "diff_panel_max_px must be >= 16";
+    return false;
+  }
+  return true;
+}
+
+namespace {
+
+double Percentile(std::vector<double> v, double q) {
+  if (v.empty()) return std::numeric_limits<double>::quiet_NaN();
+  std::sort(v.begin(), v.end());
+  // Linear interpolation between order statistics (numpy's default).
+  const double pos = q * (v.size() - 1);
+  const size_t i = size_t(std::floor(pos));
+  const size_t j = std::min(v.size() - 1, i + 1);
+  return v[i] + (pos - i) * (v[j] - v[i]);
+}
+
+// Metres per CRS linear unit for a projected CRS; 0 for geographic/unknown.
+double MetresPerUnit(const std::string& crs_wkt) {
+  if (crs_wkt.empty()) return 0;
+  OGRSpatialReference srs;
+  if (srs.importFromWkt(crs_wkt.c_str()) != OGRERR_NONE) return 0;
+  if (!srs.IsProjected()) return 0;
+  return srs.GetLinearUnits();
+}
+
+nlohmann::json Num(double v) {
+  return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr);
+}
+
+cv::Mat ToBgr(const cv::Mat& m) {
+  if (m.channels() == 3) return m;
+  cv::Mat out;
+  cv::cvtColor(m, out, cv::COLOR_GRAY2BGR);
+  return out;
+}
+
+cv::Mat FitPanel(const cv::Mat& m, int max_px) {
+  const double s = std::min(1.0, double(max_px) / std::max(m.cols, m.rows));
+  if (s >= 1.0) return m;
+  cv::Mat out;
+  cv::resize(m, out, cv::Size(std::max(1, int(m.cols * s)), std::max(1, int(m.rows * s))),
+             0, 0, cv::INTER_AREA);
+  return out;
+}
+
+void WriteDiffFigure(const std::string& path, int panel_max_px,
+                     const cv::Mat& reference, const cv::Mat& reference_valid,
+                     const cv::Mat& registered, const cv::Mat& registered_valid) {
+  const cv::Mat both = reference_valid & registered_valid;
+  cv::Mat diff;
+  cv::absdiff(GrayOf(reference), GrayOf(registered), diff);
+  cv::Mat diff_colour;
+  // Scale x2 so that small differences are visible; invalid pixels black.
+  diff.convertTo(diff, CV_8U, 2.0);
+  cv::applyColorMap(diff, diff_colour, cv::COLORMAP_INFERNO);
+  diff_colour.setTo(cv::Scalar::all(0), both == 0);
+  cv::Mat reg = ToBgr(registered).clone();
+  reg.setTo(cv::Scalar(60, 0, 60), registered_valid == 0);  // dark magenta: no data
+  const std::vector<std::pair<cv::Mat, std::string>> panels = {
+      {FitPanel(ToBgr(reference), panel_max_px), "reference"},
+      {FitPanel(reg, panel_max_px), "registered mosaic"},
+      {FitPanel(diff_colour, panel_max_px), "|difference| x2"}};
+  const int gap = 8, label_h = 28;
+  int width = gap, height = 0;
+  for (const auto& p : panels) {
+    width += p.first.cols + gap;
+    height = std::max(height, p.first.rows);
+  }
+  cv::Mat canvas(height + label_h + gap, width, CV_8UC3, cv::Scalar::all(255));
+  int x = gap;
+  for (const auto& p : panels) {
+    p.first.copyTo(canvas(cv::Rect(x, label_h, p.first.cols, p.first.rows)));
+    cv::putText(canvas, p.second, {x, label_h - 8}, cv::FONT_HERSHEY_SIMPLEX,
+                0.6, cv::Scalar::all(0), 1, cv::LINE_AA);
+    x += p.first.cols + gap;
+  }
+  WriteImageAtomic(path, canvas);
+}
+
+}  // namespace
+
+LocalShiftStats MeasureLocalShifts(const LocalShiftOptions& options,
+                                   const cv::Mat& reference,
+                                   const cv::Mat& reference_valid,
+                                   const cv::Mat& registered,
+                                   const cv::Mat& registered_valid,
+                                   const GeoTransform* reference_gt) {
+  LocalShiftStats st;
+  const cv::Mat ref_gray = GrayOf(reference), reg_gray = GrayOf(registered);
+  const cv::Mat both = (reference_valid != 0) & (registered_valid != 0);
+  const int p = options.patch_px;
+  struct Candidate {
+    cv::Rect rect;
+    double texture;
+  };
+  std::vector<Candidate> cands;
+  for (int y = 0; y + p <= reference.rows; y += options.step_px) {
+    for (int x = 0; x + p <= reference.cols; x += options.step_px) {
+      const cv::Rect r(x, y, p, p);
+      if (cv::countNonZero(both(r)) != p * p) continue;
+      ++st.patches_candidate;
+      cv::Scalar mean, sd;
+      cv::meanStdDev(ref_gray(r), mean, sd);
+      if (sd[0] < options.min_texture_std) continue;
+      ++st.patches_textured;
+      cands.push_back({r, sd[0]});
+    }
+  }
+  std::sort(cands.begin(), cands.end(),
+            [](const Candidate& a, const Candidate& b) { return a.texture > b.texture; });
+  if (int(cands.size()) > options.max_patches) cands.resize(options.max_patches);
+
+  cv::Mat window;
+  cv::createHanningWindow(window, {p, p}, CV_64F);
+  std::vector<double> dx, dy, mag, mag_m;
+  for (const auto& c : cands) {
+    cv::Mat a, b;
+    ref_gray(c.rect).convertTo(a, CV_64F);
+    reg_gray(c.rect).convertTo(b, CV_64F);
+    double response = 0;
+    // phaseCorrelate(a, b) returns the displacement of b's content relative
+    // to a's: b(x) ~ a(x - d).
+    const cv::Point2d d = cv::phaseCorrelate(a, b, window, &response);
+    if (!(response >= options.min_response)) continue;
+    if (std::abs(d.x) > p / 4.0 || std::abs(d.y) > p / 4.0) continue;
+    dx.push_back(d.x);
+    dy.push_back(d.y);
+    mag.push_back(std::hypot(d.x, d.y));
+    if (reference_gt) {
+      const auto& g = *reference_gt;
+      mag_m.push_back(std::hypot(g[1] * d.x + g[2] * d.y, g[4] * d.x + g[5] * d.y));
+    }
+  }
+  st.patches_used = int(mag.size());
+  if (mag.empty()) {
+    st.median_px = st.p90_px = st.mean_dx_px = st.mean_dy_px =
+        std::numeric_limits<double>::quiet_NaN();
+    return st;
+  }
+  st.median_px = Percentile(mag, 0.5);
+  st.p90_px = Percentile(mag, 0.9);
+  for (size_t i = 0; i < dx.size(); ++i) {
+    st.mean_dx_px += dx[i] / dx.size();
+    st.mean_dy_px += dy[i] / dy.size();
+  }
+  if (reference_gt) {
+    const auto& g = *reference_gt;
+    st.metric = true;
+    st.median_m = Percentile(mag_m, 0.5);
+    st.p90_m = Percentile(mag_m, 0.9);
+    st.mean_east_m = g[1] * st.mean_dx_px + g[2] * st.mean_dy_px;
+    st.mean_north_m = g[4] * st.mean_dx_px + g[5] * st.mean_dy_px;
+  }
+  return st;
+}
+
+EvalSummary Evaluate(const EvalOptions& options, const EvalRaster& mosaic,
+                     const EvalRaster& reference, const RasterInfo* mosaic_info,
+                     const RasterInfo* reference_info) {
+  std::string why;
+  if (!options.Check(&why)) throw Error("bad evaluation options: " + why);
+  Timer timer;
+  EvalSummary s;
+  s.mosaic_path = mosaic.path;
+  s.reference_path = reference.path;
+  s.mosaic_decimation = mosaic.decimation;
+  RegistrationOptions ro = options.registration;
+  if (!options.method_given) {
+    ro.method = (mosaic.georeferenced && reference.georeferenced)
+                    ? RegistrationMethod::kGeo
+                    : RegistrationMethod::kAuto;
+  }
+  s.method = ro.method;
+
+  // Match channels: compare colour with colour, gray with gray.
+  EvalRaster m = mosaic, r = reference;
+  if (m.image.channels() != r.image.channels()) {
+    if (m.image.channels() == 3) m.image = GrayOf(m.image);
+    if (r.image.channels() == 3) r.image = GrayOf(r.image);
+  }
+
+  s.registration = Register(ro, m, r, mosaic_info, reference_info);
+  if (!s.registration.ok) {
+    s.status = "registration_failed";
+    s.reason = s.registration.failure_reason;
+    s.seconds = timer.ElapsedSeconds();
+    return s;
+  }
+  cv::Mat registered, registered_valid;
+  WarpToReference(s.registration, m, &registered, &registered_valid);
+  s.registration.mosaic_x.release();
+  s.registration.mosaic_y.release();
+
+  s.metrics = ComputeImageMetrics(options.ssim, r.image, r.valid, registered,
+                                  registered_valid);
+  if (s.metrics.valid_pixels == 0) {
+    s.status = "registration_failed";
+    s.reason = "no pixel is valid in both the registered mosaic and the reference";
+    s.seconds = timer.ElapsedSeconds();
+    return s;
+  }
+  GeoTransform metric_gt;
+  const GeoTransform* gt = nullptr;
+  if (r.georeferenced) {
+    const double k = MetresPerUnit(r.crs_wkt);
+    if (k > 0) {
+      for (int i = 0; i < 6; ++i) metric_gt[i] = r.geotransform[i] * k;
+      gt = &metric_gt;
+      s.reference_gsd_m = std::sqrt(std::abs(metric_gt[1] * metric_gt[5] -
+                                             metric_gt[2] * metric_gt[4]));
+    }
+  }
+  s.shifts = MeasureLocalShifts(options.shifts, r.image, r.valid, registered,
+                                registered_valid, gt);
+  if (!options.diff_path.empty())
+    WriteDiffFigure(options.diff_path, options.diff_panel_max_px, r.image,
+                    r.valid, registered, registered_valid);
+  s.status = "ok";
+  s.seconds = timer.ElapsedSeconds();
+  LogInfo("eval", Str() << std::fixed << std::setprecision(3) << "PSNR "
+                        << s.metrics.psnr_color_db << " dB (gray "
+                        << s.metrics.psnr_gray_db << "), SSIM " << s.metrics.ssim
+                        << ", coverage " << 100 * s.metrics.coverage << " %, "
+                        << s.shifts.patches_used << " shift patches, "
+                        << s.seconds << " s");
+  return s;
+}
+
+EvalSummary EvaluateFiles(const EvalOptions& options,
+                          const std::string& mosaic_path,
+                          const std::string& reference_path) {
+  Timer timer;
+  const RasterInfo mi = ReadRasterInfo(mosaic_path);
+  const RasterInfo ri = ReadRasterInfo(reference_path);
+  const bool both_geo = mi.has_geotransform && !mi.crs_wkt.empty() &&
+                        ri.has_geotransform && !ri.crs_wkt.empty();
+  const RegistrationMethod method =
+      options.method_given ? options.registration.method
+                           : (both_geo ? RegistrationMethod::kGeo
+                                       : RegistrationMethod::kAuto);
+  const EvalRaster reference = ReadEvalRaster(reference_path);
+  EvalRaster mosaic;
+  if (method == RegistrationMethod::kGeo) {
+    if (!both_geo)
+      throw Error(
+          "--geo needs both rasters georeferenced (geotransform and CRS)",
+          mi.has_geotransform && !mi.crs_wkt.empty() ? reference_path
+                                                     : mosaic_path);
+    cv::Rect window;
+    int decimation = 1;
+    if (!GeoWindowOfMosaic(mi, ri, &window, &decimation)) {
+      EvalSummary s;
+      s.status = "registration_failed";
+      s.reason = "the mosaic and the reference do not overlap";
+      s.mosaic_path = mosaic_path;
+      s.reference_path = reference_path;
+      s.method = method;
+      s.seconds = timer.ElapsedSeconds();
+      return s;
+    }
+    LogInfo("eval", Str() << "reading mosaic window " << window.width << "x"
+                          << window.height << " at decimation " << decimation);
+    mosaic = ReadEvalRaster(mosaic_path, window, decimation);
+  } else {
+    mosaic = ReadEvalRaster(mosaic_path);
+  }
+  EvalOptions o = options;
+  o.method_given = true;
+  o.registration.method = method;
+  EvalSummary s = Evaluate(o, mosaic, reference, &mi, &ri);
+  s.seconds = timer.ElapsedSeconds();
+  return s;
+}
+
+nlohmann::json EvalSummaryToJson(const EvalSummary& s) {
+  nlohmann::json j;
+  j["status"] = s.status;
+  if (!s.ok()) j["reason"] = s.reason;
+  j["mosaic"] = s.mosaic_path;
+  j["reference"] = s.reference_path;
+  j["registration"]["method"] = RegistrationMethodName(s.method);
+  const auto& reg = s.registration;
+  if (s.ok()) {
+    if (reg.has_homography) {
+      nlohmann::json h = nlohmann::json::array();
+      for (int i = 0; i < 3; ++i)
+        for (int k = 0; k < 3; ++k) h.push_back(reg.reference_from_mosaic(i, k));
+      j["registration"]["reference_from_mosaic"] = h;
+    }
+    if (s.method == RegistrationMethod::kPoints) {
+      j["registration"]["rms_px"] = Num(reg.rms_px);
+      nlohmann::json pts = nlohmann::json::array();
+      for (const auto& p : reg.residuals)
+        pts.push_back({{"index", p.index + 1},
+                       {"line", p.line},
+                       {"residual_px", Num(p.residual_px)},
+                       {"leave_one_out_px", Num(p.leave_one_out_px)},
+                       {"suspect", p.suspect}});
+      j["registration"]["points"] = pts;
+    }
+    if (s.method == RegistrationMethod::kAuto) {
+      j["registration"]["matches"] = reg.matches;
+      j["registration"]["inliers"] = reg.inliers;
+      j["registration"]["rms_px"] = Num(reg.rms_px);
+    }
+    if (s.mosaic_decimation > 1)
+      j["registration"]["mosaic_decimation"] = s.mosaic_decimation;
+    j["registration"]["notes"] = reg.notes;
+    const auto& m = s.metrics;
+    j["metrics"] = {{"psnr_color_db", Num(m.psnr_color_db)},
+                    {"psnr_gray_db", Num(m.psnr_gray_db)},
+                    {"ssim", Num(m.ssim)},
+                    {"nonzero_pixels", m.nonzero_pixels},
+                    {"nonzero_pixels_m", m.nonzero_pixels * 1e-6},
+                    {"valid_pixels", m.valid_pixels},
+                    {"reference_valid_pixels", m.reference_valid_pixels},
+                    {"coverage", Num(m.coverage)},
+                    {"mse_color", Num(m.mse_color)},
+                    {"mse_gray", Num(m.mse_gray)},
+                    {"ssim_pixels", m.ssim_pixels}};
+    const auto& sh = s.shifts;
+    nlohmann::json js = {{"patches_candidate", sh.patches_candidate},
+                         {"patches_textured", sh.patches_textured},
+                         {"patches_used", sh.patches_used},
+                         {"median_px", Num(sh.median_px)},
+                         {"p90_px", Num(sh.p90_px)},
+                         {"mean_dx_px", Num(sh.mean_dx_px)},
+                         {"mean_dy_px", Num(sh.mean_dy_px)}};
+    if (sh.metric) {
+      js["median_m"] = Num(sh.median_m);
+      js["p90_m"] = Num(sh.p90_m);
+      js["mean_east_m"] = Num(sh.mean_east_m);
+      js["mean_north_m"] = Num(sh.mean_north_m);
+    }
+    j["local_shifts"] = js;
+    if (s.reference_gsd_m > 0) j["reference_gsd_m"] = s.reference_gsd_m;
+  }
+  j["seconds"] = s.seconds;
+  return j;
+}
+
+std::string EvalSummaryText(const EvalSummary& s) {
+  std::ostringstream o;
+  o << std::fixed;
+  o << "mosaic:       " << s.mosaic_path << "\n"
+    << "reference:    " << s.reference_path << "\n"
+    << "registration: " << RegistrationMethodName(s.method);
+  if (s.mosaic_decimation > 1)
+    o << " (mosaic averaged " << s.mosaic_decimation << "x" << s.mosaic_decimation << ")";
+  o << "\n";
+  if (!s.ok()) {
+    o << "status:       " << s.status << ": " << s.reason << "\n";
+    return o.str();
+  }
+  const auto& reg = s.registration;
+  if (s.method == RegistrationMethod::kPoints) {
+    o << std::setprecision(2) << "  point  line  residual [px]  leave-one-out [px]\n";
+    for (const auto& p : reg.residuals)
+      o << "  " << std::setw(5) << p.index + 1 << std::setw(6) << p.line
+        << std::setw(15) << p.residual_px << std::setw(20) << p.leave_one_out_px
+        << (p.suspect ? "  <- suspect" : "") << "\n";
+    o << "  RMS " << reg.rms_px << " px\n";
+  }
+  if (s.method == RegistrationMethod::kAuto)
+    o << "  " << reg.matches << " matches, " << reg.inliers << " inliers, RMS "
+      << std::setprecision(2) << reg.rms_px << " px\n";
+  for (const auto& n : reg.notes) o << "  note: " << n << "\n";
+  const auto& m = s.metrics;
+  auto db = [](double v) {
+    return std::isfinite(v) ? (Str() << std::fixed << std::setprecision(2) << v).str()
+                            : std::string("inf");
+  };
+  o << std::setprecision(4);
+  o << "metric                      value\n"
+    << "PSNR colour [dB]            " << db(m.psnr_color_db) << "\n"
+    << "PSNR gray [dB]              " << db(m.psnr_gray_db) << "\n"
+    << "SSIM                        " << m.ssim << "\n"
+    << "Non-zero pixels [M]         " << m.nonzero_pixels * 1e-6 << "\n"
+    << "Coverage of reference [%]   " << std::setprecision(2) << 100 * m.coverage
+    << "\n";
+  const auto& sh = s.shifts;
+  o << "Local shifts: " << sh.patches_used << " of " << sh.patches_textured
+    << " textured patches\n";
+  if (sh.patches_used > 0) {
+    o << std::setprecision(3) << "  median " << sh.median_px << " px, p90 "
+      << sh.p90_px << " px, mean (" << sh.mean_dx_px << ", " << sh.mean_dy_px
+      << ") px\n";
+    if (sh.metric)
+      o << std::setprecision(4) << "  median " << sh.median_m << " m, p90 "
+        << sh.p90_m << " m, mean east " << sh.mean_east_m << " m, north "
+        << sh.mean_north_m << " m (reference GSD " << s.reference_gsd_m
+        << " m)\n";
+  }
+  return o.str();
+}
+
+cv::Rect MostTexturedRegion(const cv::Mat& image, const cv::Mat& valid,
+                            int size_px) {
+  const cv::Mat gray = GrayOf(image);
+  size_px = std::max(1, std::min({size_px, gray.cols, gray.rows}));
+  // Work on a copy of at most ~1024 px for speed.
+  const double s = std::min(1.0, 1024.0 / std::max(gray.cols, gray.rows));
+  cv::Mat g = gray, v = valid.empty() ? cv::Mat(gray.size(), CV_8UC1, cv::Scalar(255))
+                                     : (valid != 0);
+  if (s < 1.0) {
+    const cv::Size sz(std::max(1, int(gray.cols * s)), std::max(1, int(gray.rows * s)));
+    cv::resize(gray, g, sz, 0, 0, cv::INTER_AREA);
+    cv::resize(v, v, sz, 0, 0, cv::INTER_AREA);
+    v = v == 255;
+  }
+  cv::Mat gx, gy, energy;
+  cv::Sobel(g, gx, CV_32F, 1, 0);
+  cv::Sobel(g, gy, CV_32F, 0, 1);
+  energy = cv::abs(gx) + cv::abs(gy);
+  energy.setTo(0, v == 0);
+  cv::Mat ie, iv;
+  cv::integral(energy, ie, CV_64F);
+  cv::integral(v / 255, iv, CV_64F);
+  const int w = std::max(1, int(std::lround(size_px * s)));
+  const int stride = std::max(1, w / 4);
+  double best = -1;
+  cv::Rect best_rect(0, 0, w, w);
+  for (int y = 0; y + w <= g.rows; y += stride)
+    for (int x = 0; x + w <= g.cols; x += stride) {
+      auto sum = [&](const cv::Mat& I) {
+        return I.at<double>(y + w, x + w) - I.at<double>(y, x + w) -
+               I.at<double>(y + w, x) + I.at<double>(y, x);
+      };
+      if (sum(iv) < 0.95 * w * w) continue;
+      const double e = sum(ie);
+      if (e > best) {
+        best = e;
+        best_rect = {x, y, w, w};
+      }
+    }
+  cv::Rect out(int(best_rect.x / s), int(best_rect.y / s), size_px, size_px);
+  out.x = std::min(out.x, gray.cols - size_px);
+  out.y = std::min(out.y, gray.rows - size_px);
+  return out;
+}
+
+}  // namespace evortho

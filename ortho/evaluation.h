@@ -1,0 +1,120 @@
+// Evaluation of an orthomosaic against a reference raster: registration
+// (ortho/registration.h), the seeds' metrics (ortho/metrics.h), coverage and
+// the geometric error as local shifts measured by phase correlation
+// (Kuglin & Hines 1975; cv::phaseCorrelate with a Hanning window) on a grid
+// of textured patches. A mosaic that cannot be registered is a result
+// (status "registration_failed" with the reason), not an exception.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
+
+#include "ortho/metrics.h"
+#include "ortho/registration.h"
+
+namespace evortho {
+
+struct LocalShiftOptions {
+  // Side of the square patches compared (reference px; power of two is fastest).
+  int patch_px = 64;
+  // Distance between patch origins (reference px).
+  int step_px = 64;
+  // Patches whose reference gray standard deviation is below this are
+  // untextured and skipped (8-bit gray levels).
+  double min_texture_std = 6.0;
+  // Phase-correlation peaks below this response are unreliable and skipped.
+  double min_response = 0.05;
+  // At most this many patches are measured (the most textured ones).
+  int max_patches = 400;
+
+  bool Check(std::string* error) const;
+};
+
+struct LocalShiftStats {
+  int patches_candidate = 0;  // patches fully valid in both images
+  int patches_textured = 0;   // of which textured enough
+  int patches_used = 0;       // of which with a reliable correlation peak
+  // Magnitude of the shift of the mosaic relative to the reference (ref px).
+  double median_px = 0;
+  double p90_px = 0;
+  // Mean shift vector (ref px, +x right, +y down).
+  double mean_dx_px = 0;
+  double mean_dy_px = 0;
+  // The same in metres through the reference georeferencing (if any):
+  // mean vector as east/north.
+  bool metric = false;
+  double median_m = 0;
+  double p90_m = 0;
+  double mean_east_m = 0;
+  double mean_north_m = 0;
+};
+
+struct EvalOptions {
+  RegistrationOptions registration;
+  // Use the registration method given (false = choose: geo when both are
+  // georeferenced, same-grid for equal-size plain images, else auto).
+  bool method_given = false;
+  SsimOptions ssim;
+  LocalShiftOptions shifts;
+  // Write "reference | registered | difference" here (PNG); empty = none.
+  std::string diff_path;
+  // Longest side of each panel of the diff figure (px).
+  int diff_panel_max_px = 1000;
+
+  bool Check(std::string* error) const;
+};
+
+struct EvalSummary {
+  std::string status;  // "ok" or "registration_failed"
+  std::string reason;  // why it failed
+  std::string mosaic_path;
+  std::string reference_path;
+  RegistrationMethod method = RegistrationMethod::kGeo;
+  Registration registration;  // maps cleared after use
+  ImageMetrics metrics;
+  LocalShiftStats shifts;
+  double reference_gsd_m = 0;  // 0: reference not georeferenced
+  int mosaic_decimation = 1;   // mosaic averaged this much before warping
+  double seconds = 0;
+
+  bool ok() const { return status == "ok"; }
+};
+
+// Measures local shifts between the reference and the registered mosaic,
+// both in the reference grid (8-bit, same channels) with validity masks.
+// `reference_gt` (may be null) converts to metres.
+LocalShiftStats MeasureLocalShifts(const LocalShiftOptions& options,
+                                   const cv::Mat& reference,
+                                   const cv::Mat& reference_valid,
+                                   const cv::Mat& registered,
+                                   const cv::Mat& registered_valid,
+                                   const GeoTransform* reference_gt);
+
+// Evaluates in-memory rasters (the mosaic already read at the resolution
+// wanted). `mosaic_info`/`reference_info` are needed only for map-unit points.
+EvalSummary Evaluate(const EvalOptions& options, const EvalRaster& mosaic,
+                     const EvalRaster& reference,
+                     const RasterInfo* mosaic_info = nullptr,
+                     const RasterInfo* reference_info = nullptr);
+
+// Reads both files (for geo registration only the part of the mosaic over
+// the reference, area-averaged to about the reference pixel size) and
+// evaluates. Unreadable files throw evortho::Error.
+EvalSummary EvaluateFiles(const EvalOptions& options,
+                          const std::string& mosaic_path,
+                          const std::string& reference_path);
+
+// Machine-readable summary (NaN/inf become null).
+nlohmann::json EvalSummaryToJson(const EvalSummary& summary);
+// Human-readable table.
+std::string EvalSummaryText(const EvalSummary& summary);
+
+// The most textured square of side `size_px` in an 8-bit image (gray
+// gradient energy over valid pixels, coarse search), e.g. for detail crops.
+cv::Rect MostTexturedRegion(const cv::Mat& image, const cv::Mat& valid,
+                            int size_px);
+
+}  // namespace evortho
