@@ -1,9 +1,92 @@
+// evortho build DIR -o mosaic.tif: frames folder -> georeferenced orthomosaic.
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+
+#include "core/error.h"
+#include "core/logging.h"
+#include "ortho/pipeline.h"
 #include "tools/commands.h"
 
 namespace evortho::tools {
+namespace {
+
+struct BuildArgs {
+  std::string frames_dir;
+  std::string output;
+  std::string gnss;
+  std::string camera;
+  std::string resolution = "0.01";
+  std::string mode = "sfm";
+  double ground_alt = std::nan("");
+  bool strict = false;
+  std::string poses;
+  std::string work;
+  int tile_size = 512;
+};
+
+int RunBuild(const BuildArgs& a) {
+  BuildOptions o;
+  o.input.gnss_path = a.gnss;
+  o.input.camera_path = a.camera;
+  o.input.strict = a.strict;
+  o.mode = a.mode == "direct" ? BuildMode::kDirect : BuildMode::kSfm;
+  if (std::isfinite(a.ground_alt)) o.direct.ground_alt_m = a.ground_alt;
+  o.poses_path = a.poses;
+  o.work_dir = a.work;
+  if (a.resolution == "auto") {
+    o.ortho.resolution_m = 0;
+  } else {
+    char* end = nullptr;
+    const double r = std::strtod(a.resolution.c_str(), &end);
+    if (end == a.resolution.c_str() || *end || !(r > 0) || !std::isfinite(r))
+      throw Error("must be a positive number of metres or 'auto', got '" + a.resolution + "'",
+                  "", "--resolution");
+    o.ortho.resolution_m = r;
+  }
+  o.ortho.tile_size = a.tile_size;
+  const std::filesystem::path out(a.output);
+  const auto parent = out.parent_path().empty() ? std::filesystem::path(".") : out.parent_path();
+  if (!std::filesystem::is_directory(parent))
+    throw Error("output folder does not exist", parent.string(), "-o");
+
+  const BuildSummary s = BuildMosaic(o, a.frames_dir, a.output);
+  std::printf("mosaic: %s\n", s.ortho.output_path.c_str());
+  std::printf("  %d x %d px at %.4f m/px, EPSG:%d, %d frames used, %s mode, %.1f s, peak memory %.0f MB\n",
+              s.ortho.width, s.ortho.height, s.ortho.resolution_m, s.ortho.epsg,
+              s.ortho.num_frames_used, s.mode_used.c_str(), s.seconds,
+              s.peak_rss_bytes / 1048576.0);
+  return 0;
+}
+
+}  // namespace
 
 Command AddBuildCommand(CLI::App& parent) {
-  return NotImplementedCommand(parent, "build", "build an orthomosaic from a frames folder", "2");
+  auto args = std::make_shared<BuildArgs>();
+  Command cmd;
+  cmd.app = parent.add_subcommand("build", "build an orthomosaic GeoTIFF from a frames folder");
+  CLI::App* app = cmd.app;
+  app->add_option("frames", args->frames_dir, "frames folder (images, optional frames.csv, camera.yaml, geo.csv)")
+      ->required();
+  app->add_option("-o,--output", args->output, "output GeoTIFF (e.g. mosaic.tif)")->required();
+  app->add_option("--gnss", args->gnss,
+                  "GNSS file: track (t,lat,lon,alt[,h_acc,v_acc]), per image (file,lat,lon,alt[,yaw,pitch,roll]) or ODM geo.txt");
+  app->add_option("--camera", args->camera, "Kalibr camchain YAML (cam0 used); default camera.yaml in the folder, else EXIF");
+  app->add_option("--resolution", args->resolution, "output cell size in metres, or 'auto' (median GSD)")
+      ->capture_default_str();
+  app->add_option("--mode", args->mode, "sfm (structure from motion seeded by GNSS) or direct (GNSS + attitude only)")
+      ->check(CLI::IsMember({"sfm", "direct"}))
+      ->capture_default_str();
+  app->add_option("--ground-alt", args->ground_alt, "ground altitude (m, GNSS altitude reference); default: estimated");
+  app->add_flag("--strict", args->strict, "corrupt images or images without position are errors, not warnings");
+  app->add_option("--poses", args->poses, "known poses CSV (skips SfM)");
+  app->add_option("--work", args->work, "work folder for caches (default <output>.work)");
+  app->add_option("--tile-size", args->tile_size, "output tile size in pixels")
+      ->check(CLI::Range(64, 8192))
+      ->capture_default_str();
+  cmd.run = [args]() { return RunBuild(*args); };
+  return cmd;
 }
 
 }  // namespace evortho::tools

@@ -64,6 +64,11 @@ class TerminalSink : public ProgressSink {
     if (min_level_ > LogLevel::kInfo) return;
     std::lock_guard<std::mutex> lock(mutex_);
     const auto now = std::chrono::steady_clock::now();
+    const bool end = total > 0 && done >= total;
+    // Finish() repeats the last Step(); report each stage's end once.
+    if (end && ended_.count(stage) && ended_[stage] == done) return;
+    if (end) ended_[stage] = done;
+    if (done == 0) ended_.erase(stage);
     if (done == 0 || !starts_.count(stage)) starts_[stage] = now;
     const double elapsed =
         std::chrono::duration<double>(now - starts_[stage]).count();
@@ -74,7 +79,6 @@ class TerminalSink : public ProgressSink {
       std::fprintf(stderr, "%s\n", j.dump().c_str());
       return;
     }
-    const bool end = total > 0 && done >= total;
     if (!tty_) {
       if (end)
         std::fprintf(stderr, "[%s] %lld/%lld done in %.1f s\n", stage.c_str(),
@@ -120,6 +124,7 @@ class TerminalSink : public ProgressSink {
   bool bar_shown_ = false;
   std::mutex mutex_;
   std::map<std::string, std::chrono::steady_clock::time_point> starts_;
+  std::map<std::string, int64_t> ended_;
 };
 
 }  // namespace
