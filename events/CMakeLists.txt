@@ -1,5 +1,11 @@
 evortho_library(evortho_events
   placeholder.cc
+  motion_filters.cc
+  reconstruction.cc
+  remap.cc
+  fusion.cc
 )
 target_link_libraries(evortho_events PUBLIC evortho_io evortho_core
   PRIVATE OpenMP::OpenMP_CXX)
+# prepare stages (reconstruction, remap, fusion)
+target_link_libraries(evortho_events PUBLIC opencv_core PRIVATE opencv_imgproc opencv_dnn)
