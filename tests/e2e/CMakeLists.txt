@@ -1,1 +1,2 @@
 # Tests for e2e/ (see tests/CMakeLists.txt: evortho_test)
+evortho_test(build_example_test build_example_test.cc LIBS evortho_io GDAL::GDAL)
