@@ -1,5 +1,6 @@
 evortho_library(evortho_io
   csv.cc
+  event_raw.cc
   event_reader.cc
   events_h5.cc
   exif.cc

@@ -4,6 +4,7 @@
 #include <fstream>
 
 #include "core/error.h"
+#include "io/event_raw.h"
 #include "io/events_h5.h"
 
 namespace evortho {
@@ -26,7 +27,11 @@ std::string ResolveEventRecording(const std::string& path) {
 std::unique_ptr<EventReader> OpenEventReader(const std::string& path_in) {
   const std::string path = ResolveEventRecording(path_in);
   if (IsHdf5File(path)) return OpenEventsH5(path);
-  throw Error("unsupported event file format (expected HDF5 M3ED)", path);
+  if (LooksLikeRawEventFile(path)) return OpenRawEventFile(path);
+  throw Error(
+      "unsupported event file format (expected HDF5 M3ED, Prophesee RAW "
+      "EVT 3.0/2.0 or DAT)",
+      path);
 }
 
 }  // namespace evortho

@@ -4,3 +4,4 @@ target_include_directories(event_h5_test PRIVATE ${HDF5_INCLUDE_DIRS})
 evortho_test(io_inputs_test csv_gnss_test.cc kalibr_exif_test.cc frames_folder_test.cc
   LIBS evortho_io opencv_imgcodecs)
 evortho_test(event_raw_test event_raw_test.cc LIBS evortho_io)
+evortho_test(geotiff_test geotiff_test.cc LIBS evortho_io)
