@@ -1,0 +1,130 @@
+// Internals of the orthomosaic shared by its source files and tests: the
+// output grid, per-frame geometry, the decoded-frame cache and the per-tile
+// renderer. Not a stable interface.
+#pragma once
+
+#include <cstdint>
+#include <limits>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+
+#include "core/scene.h"
+#include "ortho/orthomosaic.h"
+#include "ortho/surface.h"
+
+namespace evortho::ortho_internal {
+
+inline int FloorDiv(int a, int b) { return a >= 0 ? a / b : -((-a + b - 1) / b); }
+
+// Output grid in UTM: pixel (col, row) centre at
+// (x0 + (col + 0.5) res, y0 - (row + 0.5) res).
+struct OrthoGrid {
+  static constexpr int kNodeStep = 16;  // px between exact ENU nodes
+  SiteFrame site;
+  double x0 = 0, y0 = 0, res = 1;
+  int width = 0, height = 0;
+  double h_ref = 0;  // UTM height at which the ENU nodes are computed
+
+  Eigen::Vector2d UtmOfPixel(double col, double row) const;
+  Eigen::Vector2d PixelOfUtm(double e, double n) const;
+  // ENU x, y and z_ref (ENU up at UTM height h_ref) of every pixel centre of
+  // `region` (grid pixel coordinates; may extend beyond the grid). Exact at
+  // the global node grid, bilinear in between: the UTM -> ENU map is smooth
+  // but not a similarity (grid convergence, scale factor).
+  void EnuField(const cv::Rect& region, cv::Mat* x, cv::Mat* y,
+                cv::Mat* z_ref) const;
+};
+
+struct FrameInfo {
+  int image_index = 0;  // into scene.images
+  const Camera* camera = nullptr;
+  Eigen::Matrix3d R = Eigen::Matrix3d::Identity();  // cam_from_world
+  Eigen::Vector3d t = Eigen::Vector3d::Zero();
+  Eigen::Vector3d center = Eigen::Vector3d::Zero();  // in world
+  std::vector<Eigen::Vector3d> footprint_enu;  // on the main plane
+  Eigen::Vector2d utm_min = Eigen::Vector2d::Constant(std::numeric_limits<double>::infinity());
+  Eigen::Vector2d utm_max = Eigen::Vector2d::Constant(-std::numeric_limits<double>::infinity());
+  Eigen::Vector2i px_min = Eigen::Vector2i::Zero();  // grid bbox (inclusive)
+  Eigen::Vector2i px_max = Eigen::Vector2i::Zero();
+  int channels_hint = -1;
+  // Exposure gain per channel (B, G, R or gray), applied when sampling.
+  cv::Scalar gain = cv::Scalar::all(1.0);
+
+  bool Touches(const cv::Rect& r) const {
+    return px_max.x() >= r.x && px_min.x() < r.x + r.width &&
+           px_max.y() >= r.y && px_min.y() < r.y + r.height;
+  }
+};
+
+// 8-bit, `out_channels` (1 gray or 3 BGR) version of a decoded frame.
+cv::Mat ConvertForMosaic(const cv::Mat& raw, int out_channels,
+                         const std::string& path);
+
+// LRU cache of decoded frames with a memory budget; thread-safe.
+class ImageCache {
+ public:
+  ImageCache(const Scene& scene, const std::vector<FrameInfo>& frames,
+             int out_channels, int64_t budget_bytes);
+  std::shared_ptr<const cv::Mat> Get(int frame);
+  int64_t reads() const;
+
+ private:
+  struct Entry {
+    std::shared_ptr<const cv::Mat> image;
+    int64_t last_use = 0;
+    int64_t bytes = 0;
+  };
+  const Scene& scene_;
+  const std::vector<FrameInfo>& frames_;
+  int out_channels_;
+  int64_t budget_bytes_;
+  mutable std::mutex mutex_;
+  std::map<int, Entry> entries_;
+  int64_t used_bytes_ = 0;
+  int64_t clock_ = 0;
+  int64_t reads_ = 0;
+};
+
+// Footprint polygon (ENU) of an image border on the plane z = plane_up_m;
+// rays near or above the horizon are clipped at max_range_factor x height.
+std::vector<Eigen::Vector3d> FootprintOnPlane(const Camera& cam,
+                                              const Rigid3d& cam_from_world,
+                                              double plane_up_m,
+                                              double max_range_factor);
+
+// Projects world points (x, y, z per pixel) into frame `f`: image coordinates
+// (-1 where not seen at least border_px inside the image) and the view score
+// (higher is better; -1e30 where not seen).
+void ProjectRegion(const FrameInfo& f, const cv::Mat& x, const cv::Mat& y,
+                   const cv::Mat& z, int border_px, cv::Mat* map_x,
+                   cv::Mat* map_y, cv::Mat* score);
+
+// Renders output tiles: geometry, view selection, sampling, blending.
+class TileRenderer {
+ public:
+  TileRenderer(const OrthoGrid& grid, const Surface& surface,
+               const std::vector<FrameInfo>& frames, ImageCache& cache,
+               const OrthoOptions& options, int out_channels);
+  // The 8-bit tile (colour/gray + alpha) and its number of covered pixels.
+  cv::Mat Render(const cv::Rect& tile, int64_t* covered) const;
+  // Margin (px) computed around a tile so that blending near its border is
+  // the same as on the whole canvas.
+  int margin() const { return margin_; }
+
+ private:
+  const OrthoGrid& grid_;
+  const Surface& surface_;
+  const std::vector<FrameInfo>& frames_;
+  ImageCache& cache_;
+  const OrthoOptions& options_;
+  int out_channels_;
+  int margin_ = 0;
+};
+
+}  // namespace evortho::ortho_internal

@@ -1,0 +1,493 @@
+// Orthomosaic by backward mapping, tile by tile (see orthomosaic.h).
+// Backward (output-driven) mapping as in OpenREALM's grid projection and the
+// classic differential rectification (Kraus, "Photogrammetry", vol. 1, 7.3).
+#include "ortho/orthomosaic.h"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <mutex>
+
+#include <opencv2/imgproc.hpp>
+
+#include "core/error.h"
+#include "core/logging.h"
+#include "io/image_io.h"
+#include "ortho/ortho_internal.h"
+
+namespace evortho {
+
+bool OrthoOptions::Check(std::string* error) const {
+  auto fail = [&](const std::string& m) {
+    if (error) *error = m;
+    return false;
+  };
+  if (!std::isfinite(resolution_m)) return fail("resolution must be finite");
+  if (resolution_m > 100) return fail("resolution must be <= 100 m");
+  if (resolution_m > 0 && resolution_m < 1e-4)
+    return fail("resolution must be >= 0.1 mm (or <= 0 for auto)");
+  if (!(oversampling_warn_factor >= 1))
+    return fail("oversampling_warn_factor must be >= 1");
+  if (tile_size < 64 || tile_size % 16 != 0 || tile_size > 4096)
+    return fail("tile_size must be a multiple of 16 in [64, 4096]");
+  if (cache_mb < 16) return fail("cache_mb must be >= 16");
+  if (!(max_footprint_range_factor > 0))
+    return fail("max_footprint_range_factor must be > 0");
+  if (!(extent_margin_m >= 0)) return fail("extent_margin_m must be >= 0");
+  if (num_threads < 0) return fail("num_threads must be >= 0");
+  std::string why;
+  if (!plane_fit.Check(&why)) return fail(why);
+  GeoTiffWriterOptions g = geotiff;
+  g.tile_size = tile_size;
+  if (!g.Check(&why)) return fail(why);
+  return true;
+}
+
+std::string OrthoSummary::BriefReport() const {
+  return Str() << width << "x" << height << " px at " << resolution_m
+               << " m/px (EPSG:" << epsg << "), " << num_frames_used
+               << " frames, " << num_tiles << " tiles (" << num_empty_tiles
+               << " empty), " << frame_reads << " frame reads, surface "
+               << surface << ", " << seconds << " s, peak RSS "
+               << peak_rss_bytes / (1 << 20) << " MB";
+}
+
+double GroundSampleDistance(const Camera& camera, const Rigid3d& cam_from_world,
+                            double ground_up_m) {
+  const Rigid3d world_from_cam = cam_from_world.Inverse();
+  const Eigen::Vector3d c = world_from_cam.translation;
+  const Eigen::Vector3d axis = world_from_cam.rotation * Eigen::Vector3d(0, 0, 1);
+  if (!(axis.z() < -1e-6)) return std::numeric_limits<double>::quiet_NaN();
+  const double range = (ground_up_m - c.z()) / axis.z();
+  if (!(range > 0)) return std::numeric_limits<double>::quiet_NaN();
+  // Footprint of one pixel on a plane seen at an angle: range / f / cos.
+  const double cos_incidence = -axis.z();
+  return range / (0.5 * (camera.fx + camera.fy)) / std::sqrt(cos_incidence);
+}
+
+namespace ortho_internal {
+
+// ---------------------------------------------------------------- grid
+
+Eigen::Vector2d OrthoGrid::UtmOfPixel(double col, double row) const {
+  return Eigen::Vector2d(x0 + (col + 0.5) * res, y0 - (row + 0.5) * res);
+}
+
+Eigen::Vector2d OrthoGrid::PixelOfUtm(double e, double n) const {
+  return Eigen::Vector2d((e - x0) / res - 0.5, (y0 - n) / res - 0.5);
+}
+
+void OrthoGrid::EnuField(const cv::Rect& region, cv::Mat* x, cv::Mat* y,
+                         cv::Mat* z_ref) const {
+  // Nodes at global pixel coordinates multiple of kNodeStep, so that every
+  // tiling interpolates from the same nodes (tile-border invariance).
+  const int s = kNodeStep;
+  const int n0c = FloorDiv(region.x, s), n0r = FloorDiv(region.y, s);
+  const int n1c = FloorDiv(region.x + region.width - 1, s) + 1;
+  const int n1r = FloorDiv(region.y + region.height - 1, s) + 1;
+  const int nc = n1c - n0c + 1, nr = n1r - n0r + 1;
+  cv::Mat nx(nr, nc, CV_64F), ny(nr, nc, CV_64F), nz(nr, nc, CV_64F);
+  for (int j = 0; j < nr; ++j)
+    for (int i = 0; i < nc; ++i) {
+      const Eigen::Vector2d en = UtmOfPixel((n0c + i) * s, (n0r + j) * s);
+      const Eigen::Vector3d enu = site.EnuFromUtm(Eigen::Vector3d(en.x(), en.y(), h_ref));
+      nx.at<double>(j, i) = enu.x();
+      ny.at<double>(j, i) = enu.y();
+      nz.at<double>(j, i) = enu.z();
+    }
+  x->create(region.size(), CV_64F);
+  y->create(region.size(), CV_64F);
+  z_ref->create(region.size(), CV_64F);
+  for (int r = 0; r < region.height; ++r) {
+    const int gr = region.y + r;
+    const int j = FloorDiv(gr, s) - n0r;
+    const double fv = (gr - (j + n0r) * s) / static_cast<double>(s);
+    double* px = x->ptr<double>(r);
+    double* py = y->ptr<double>(r);
+    double* pz = z_ref->ptr<double>(r);
+    for (int c = 0; c < region.width; ++c) {
+      const int gc = region.x + c;
+      const int i = FloorDiv(gc, s) - n0c;
+      const double fu = (gc - (i + n0c) * s) / static_cast<double>(s);
+      auto lerp = [&](const cv::Mat& m) {
+        return (1 - fv) * ((1 - fu) * m.at<double>(j, i) + fu * m.at<double>(j, i + 1)) +
+               fv * ((1 - fu) * m.at<double>(j + 1, i) + fu * m.at<double>(j + 1, i + 1));
+      };
+      px[c] = lerp(nx);
+      py[c] = lerp(ny);
+      pz[c] = lerp(nz);
+    }
+  }
+}
+
+// ---------------------------------------------------------------- cache
+
+ImageCache::ImageCache(const Scene& scene, const std::vector<FrameInfo>& frames,
+                       int out_channels, int64_t budget_bytes)
+    : scene_(scene), frames_(frames), out_channels_(out_channels),
+      budget_bytes_(budget_bytes) {}
+
+std::shared_ptr<const cv::Mat> ImageCache::Get(int frame) {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    auto it = entries_.find(frame);
+    if (it != entries_.end()) {
+      it->second.last_use = ++clock_;
+      return it->second.image;
+    }
+  }
+  // Decode outside the lock (several threads may decode different frames).
+  const Image& im = scene_.images[frames_[frame].image_index];
+  cv::Mat raw = im.pixels.empty() ? ReadImage(im.path) : im.pixels;
+  auto img = std::make_shared<cv::Mat>(ConvertForMosaic(raw, out_channels_, im.path));
+  const Camera& cam = *frames_[frame].camera;
+  if (img->cols != cam.width || img->rows != cam.height)
+    throw Error(Str() << "image is " << img->cols << "x" << img->rows
+                      << " but its camera says " << cam.width << "x" << cam.height,
+                im.path.empty() ? im.name : im.path, "resolution");
+  std::lock_guard<std::mutex> lock(mutex_);
+  auto it = entries_.find(frame);
+  if (it != entries_.end()) return it->second.image;  // raced: keep first
+  ++reads_;
+  const int64_t bytes = static_cast<int64_t>(img->total() * img->elemSize());
+  entries_[frame] = Entry{img, ++clock_, bytes};
+  used_bytes_ += bytes;
+  while (used_bytes_ > budget_bytes_ && entries_.size() > 1) {
+    auto oldest = entries_.end();
+    for (auto e = entries_.begin(); e != entries_.end(); ++e)
+      if (e->first != frame &&
+          (oldest == entries_.end() || e->second.last_use < oldest->second.last_use))
+        oldest = e;
+    if (oldest == entries_.end()) break;
+    used_bytes_ -= oldest->second.bytes;
+    entries_.erase(oldest);  // users holding the shared_ptr keep it alive
+  }
+  return img;
+}
+
+int64_t ImageCache::reads() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return reads_;
+}
+
+cv::Mat ConvertForMosaic(const cv::Mat& raw, int out_channels,
+                         const std::string& path) {
+  cv::Mat img = raw;
+  if (img.depth() == CV_16U) img.convertTo(img, CV_8U, 1.0 / 257.0);
+  else if (img.depth() != CV_8U)
+    throw Error("unsupported pixel depth (8 or 16 bit expected)", path);
+  if (img.channels() == 4) cv::cvtColor(img, img, cv::COLOR_BGRA2BGR);
+  if (out_channels == 3 && img.channels() == 1) cv::cvtColor(img, img, cv::COLOR_GRAY2BGR);
+  if (out_channels == 1 && img.channels() == 3) cv::cvtColor(img, img, cv::COLOR_BGR2GRAY);
+  if (img.channels() != out_channels)
+    throw Error(Str() << "unsupported channel count " << raw.channels(), path);
+  return img;
+}
+
+// ---------------------------------------------------------------- frames
+
+std::vector<Eigen::Vector3d> FootprintOnPlane(const Camera& cam,
+                                              const Rigid3d& cam_from_world,
+                                              double plane_up_m,
+                                              double max_range_factor) {
+  const Rigid3d world_from_cam = cam_from_world.Inverse();
+  const Eigen::Vector3d c = world_from_cam.translation;
+  const double height = c.z() - plane_up_m;
+  std::vector<Eigen::Vector3d> poly;
+  if (!(height > 0)) return poly;
+  const double max_range = max_range_factor * height;
+  const int n = 16;  // samples per side (distortion bends the border)
+  std::vector<Eigen::Vector2d> border;
+  const double w = cam.width - 1, h = cam.height - 1;
+  for (int i = 0; i < n; ++i) border.emplace_back(w * i / n, 0);
+  for (int i = 0; i < n; ++i) border.emplace_back(w, h * i / n);
+  for (int i = 0; i < n; ++i) border.emplace_back(w - w * i / n, h);
+  for (int i = 0; i < n; ++i) border.emplace_back(0, h - h * i / n);
+  for (const auto& px : border) {
+    const Eigen::Vector3d ray = world_from_cam.rotation * cam.CamFromImg(px);
+    Eigen::Vector3d p;
+    if (ray.z() < -1e-9) {
+      const double t = (plane_up_m - c.z()) / ray.z();
+      p = c + t * ray;
+    } else {
+      p = Eigen::Vector3d(c.x() + ray.x(), c.y() + ray.y(), plane_up_m);
+      const double hn = std::hypot(ray.x(), ray.y());
+      if (hn < 1e-12) continue;
+      p.head<2>() = c.head<2>() + ray.head<2>() / hn * max_range;
+    }
+    Eigen::Vector2d d = p.head<2>() - c.head<2>();
+    if (d.norm() > max_range) p.head<2>() = c.head<2>() + d.normalized() * max_range;
+    poly.push_back(p);
+  }
+  return poly;
+}
+
+void ProjectRegion(const FrameInfo& f, const cv::Mat& x, const cv::Mat& y,
+                   const cv::Mat& z, int border_px, cv::Mat* map_x,
+                   cv::Mat* map_y, cv::Mat* score) {
+  const Camera& cam = *f.camera;
+  map_x->create(x.size(), CV_32F);
+  map_y->create(x.size(), CV_32F);
+  score->create(x.size(), CV_32F);
+  const float kInvalid = -1e30f;
+  const double umax = cam.width - 1 - border_px, vmax = cam.height - 1 - border_px;
+  const double half_diag = 0.5 * std::hypot(cam.width, cam.height);
+  const Eigen::Matrix3d& R = f.R;
+  const Eigen::Vector3d& t = f.t;
+  for (int r = 0; r < x.rows; ++r) {
+    const double* px = x.ptr<double>(r);
+    const double* py = y.ptr<double>(r);
+    const double* pz = z.ptr<double>(r);
+    float* mx = map_x->ptr<float>(r);
+    float* my = map_y->ptr<float>(r);
+    float* sc = score->ptr<float>(r);
+    for (int c = 0; c < x.cols; ++c) {
+      const Eigen::Vector3d pw(px[c], py[c], pz[c]);
+      const Eigen::Vector3d pc = R * pw + t;
+      sc[c] = kInvalid;
+      mx[c] = my[c] = -1.f;
+      if (!(pc.z() > 1e-6) || !std::isfinite(pz[c])) continue;
+      const Eigen::Vector2d uv = cam.ImgFromCam(pc);
+      if (!(uv.x() >= border_px && uv.y() >= border_px && uv.x() <= umax &&
+            uv.y() <= vmax))
+        continue;
+      mx[c] = static_cast<float>(uv.x());
+      my[c] = static_cast<float>(uv.y());
+      // Most nadir ray first, then the nearest frame centre.
+      const Eigen::Vector3d d = (pw - f.center).normalized();
+      const double off_nadir = std::acos(std::clamp(-d.z(), -1.0, 1.0));
+      const double r_norm =
+          std::hypot(uv.x() - cam.cx, uv.y() - cam.cy) / half_diag;
+      sc[c] = static_cast<float>(-(off_nadir + 0.5 * r_norm));
+    }
+  }
+}
+
+}  // namespace ortho_internal
+
+using namespace ortho_internal;
+
+OrthoSummary BuildOrthomosaic(const OrthoOptions& options, const Scene& scene,
+                              const std::string& output_path) {
+  const PlaneFitSummary fit = FitGroundPlane(options.plane_fit, scene);
+  if (fit.fitted) {
+    LogInfo("ortho", Str() << "ground plane fitted to " << fit.num_inliers << "/"
+                           << fit.num_points << " points, rms " << fit.rms_m << " m");
+  } else {
+    LogInfo("ortho", Str() << "ground plane z = " << fit.plane[0] << " m ("
+                           << fit.message << ")");
+  }
+  return BuildOrthomosaic(options, scene,
+                          Surface::Plane(fit.plane[0], fit.plane[1], fit.plane[2]),
+                          output_path);
+}
+
+OrthoSummary BuildOrthomosaic(const OrthoOptions& options, const Scene& scene,
+                              const Surface& surface,
+                              const std::string& output_path) {
+  Timer timer;
+  std::string why;
+  if (!options.Check(&why)) throw Error("invalid ortho options: " + why);
+  if (!scene.site.valid()) throw Error("scene has no site frame (no georeference)");
+  OrthoSummary summary;
+  summary.output_path = output_path;
+  summary.epsg = scene.site.utm().Epsg();
+
+  // 1. Frames: poses, cameras, footprints on the surface's plane (or the
+  //    DSM height range, whose extremes bound where rays can land).
+  const double plane_up = surface.plane()[0];
+  double z_lo = plane_up, z_hi = plane_up;
+  if (surface.is_dsm()) {
+    double mn, mx;
+    cv::Mat h = surface.grid().heights.clone();
+    cv::Mat valid = h == h;
+    h.setTo(0, ~valid);
+    cv::minMaxLoc(h, &mn, &mx, nullptr, nullptr, valid);
+    const double off = scene.site.origin().alt_m;
+    z_lo = std::min(z_lo, mn - off);
+    z_hi = std::max(z_hi, mx - off);
+  }
+  std::vector<FrameInfo> frames;
+  std::vector<double> gsds;
+  bool any_colour = false;
+  for (int i = 0; i < static_cast<int>(scene.images.size()); ++i) {
+    const Image& im = scene.images[i];
+    auto cam_it = scene.cameras.find(im.camera_id);
+    if (!im.HasPose() || cam_it == scene.cameras.end()) {
+      ++summary.num_frames_skipped;
+      continue;
+    }
+    FrameInfo f;
+    f.image_index = i;
+    f.camera = &cam_it->second;
+    f.R = im.cam_from_world.rotation.toRotationMatrix();
+    f.t = im.cam_from_world.translation;
+    f.center = CenterInWorld(im.cam_from_world);
+    if (!f.R.allFinite() || !f.t.allFinite()) {
+      ++summary.num_frames_skipped;
+      LogWarning("ortho", Str() << im.name << ": non-finite pose, skipped");
+      continue;
+    }
+    std::vector<Eigen::Vector3d> poly;
+    for (double z : {z_lo, z_hi}) {
+      auto p = FootprintOnPlane(*f.camera, im.cam_from_world, z,
+                                options.max_footprint_range_factor);
+      poly.insert(poly.end(), p.begin(), p.end());
+    }
+    if (poly.empty()) {
+      ++summary.num_frames_skipped;
+      LogWarning("ortho", Str() << im.name << ": does not see the ground, skipped");
+      continue;
+    }
+    f.footprint_enu = FootprintOnPlane(*f.camera, im.cam_from_world, plane_up,
+                                       options.max_footprint_range_factor);
+    for (const auto& p : poly) {
+      const Eigen::Vector3d u = scene.site.UtmFromEnu(p);
+      f.utm_min = f.utm_min.cwiseMin(u.head<2>());
+      f.utm_max = f.utm_max.cwiseMax(u.head<2>());
+    }
+    const double gsd = GroundSampleDistance(*f.camera, im.cam_from_world, plane_up);
+    if (std::isfinite(gsd)) gsds.push_back(gsd);
+    const int ch = im.pixels.empty() ? -1 : im.pixels.channels();
+    f.channels_hint = ch;
+    frames.push_back(f);
+  }
+  if (frames.empty())
+    throw Error("no frame with a pose sees the ground: nothing to mosaic");
+  // Colour or gray output: gray only when every input is gray. Reading one
+  // header per file would be cheaper; decoding is what the cache does anyway.
+  for (auto& f : frames) {
+    int ch = f.channels_hint;
+    if (ch < 0) {
+      const Image& im = scene.images[f.image_index];
+      ch = ReadImage(im.path).channels();
+    }
+    if (ch >= 3) {
+      any_colour = true;
+      break;
+    }
+  }
+  const int out_ch = any_colour ? 3 : 1;
+  summary.bands = out_ch + 1;
+  summary.num_frames_used = static_cast<int>(frames.size());
+
+  // 2. Resolution.
+  if (!gsds.empty()) {
+    std::nth_element(gsds.begin(), gsds.begin() + gsds.size() / 2, gsds.end());
+    summary.median_gsd_m = gsds[gsds.size() / 2];
+  }
+  double res = options.resolution_m;
+  if (res <= 0) {
+    if (!(summary.median_gsd_m > 0)) throw Error("resolution auto: no GSD could be computed");
+    res = summary.median_gsd_m;
+    LogInfo("ortho", Str() << "resolution auto = median GSD " << res << " m/px");
+  } else if (summary.median_gsd_m > 0 &&
+             summary.median_gsd_m / res > options.oversampling_warn_factor) {
+    LogWarning("ortho", Str() << "resolution " << res << " m/px oversamples the input (median GSD "
+                              << summary.median_gsd_m << " m/px, "
+                              << summary.median_gsd_m / res << "x)");
+  }
+  summary.resolution_m = res;
+
+  // 3. Output grid over the union of the footprints, snapped to the cell.
+  Eigen::Vector2d lo = frames[0].utm_min, hi = frames[0].utm_max;
+  for (const auto& f : frames) {
+    lo = lo.cwiseMin(f.utm_min);
+    hi = hi.cwiseMax(f.utm_max);
+  }
+  lo.array() -= options.extent_margin_m;
+  hi.array() += options.extent_margin_m;
+  OrthoGrid grid;
+  grid.site = scene.site;
+  grid.res = res;
+  grid.x0 = std::floor(lo.x() / res) * res;
+  grid.y0 = std::ceil(hi.y() / res) * res;
+  const double w_d = std::ceil((hi.x() - grid.x0) / res);
+  const double h_d = std::ceil((grid.y0 - lo.y()) / res);
+  if (w_d * h_d > 4e10 || w_d > 2e6 || h_d > 2e6)
+    throw Error(Str() << "output would be " << w_d << "x" << h_d
+                      << " px: check the poses or the resolution");
+  grid.width = std::max(1, static_cast<int>(w_d));
+  grid.height = std::max(1, static_cast<int>(h_d));
+  grid.h_ref = scene.site.origin().alt_m + plane_up;
+  summary.width = grid.width;
+  summary.height = grid.height;
+  summary.geotransform = {grid.x0, res, 0, grid.y0, 0, -res};
+  for (auto& f : frames) {
+    const Eigen::Vector2d a = grid.PixelOfUtm(f.utm_min.x(), f.utm_max.y());
+    const Eigen::Vector2d b = grid.PixelOfUtm(f.utm_max.x(), f.utm_min.y());
+    f.px_min = a.array().floor().cast<int>() - 1;
+    f.px_max = b.array().ceil().cast<int>() + 1;
+  }
+  summary.surface =
+      surface.is_dsm()
+          ? std::string(Str() << "dsm " << surface.grid().heights.cols << "x"
+                              << surface.grid().heights.rows << " @ "
+                              << surface.grid().cell_m << " m")
+          : std::string(Str() << "plane z = " << surface.plane()[0] << " + "
+                              << surface.plane()[1] << " x + " << surface.plane()[2] << " y");
+  LogInfo("ortho", Str() << frames.size() << " frames, output " << grid.width << "x"
+                         << grid.height << " px at " << res << " m/px, EPSG:"
+                         << summary.epsg << ", surface " << summary.surface);
+
+  // 4. Tiles, rendered in parallel and streamed to the writer.
+  GeoTiffWriterOptions gopt = options.geotiff;
+  gopt.tile_size = options.tile_size;
+  gopt.alpha = true;
+  GeoTiffWriter writer(output_path, grid.width, grid.height, out_ch + 1, CV_8U,
+                       summary.geotransform, CrsFromEpsg(summary.epsg), gopt);
+  ImageCache cache(scene, frames, out_ch,
+                   static_cast<int64_t>(options.cache_mb) << 20);
+  const int ts = options.tile_size;
+  const int tiles_x = (grid.width + ts - 1) / ts;
+  const int tiles_y = (grid.height + ts - 1) / ts;
+  const int num_tiles = tiles_x * tiles_y;
+  summary.num_tiles = num_tiles;
+  TileRenderer renderer(grid, surface, frames, cache, options, out_ch);
+  ProgressCounter progress("ortho", num_tiles);
+  int64_t covered = 0;
+  int empty = 0;
+  std::exception_ptr failure;
+  std::mutex failure_mutex;
+  const int threads = options.num_threads > 0 ? options.num_threads : omp_get_max_threads();
+#pragma omp parallel for schedule(dynamic, 1) num_threads(threads) reduction(+ : covered, empty)
+  for (int t = 0; t < num_tiles; ++t) {
+    {
+      std::lock_guard<std::mutex> lock(failure_mutex);
+      if (failure) continue;
+    }
+    try {
+      ThrowIfCancelled();
+      const int tx = t % tiles_x, ty = t / tiles_x;
+      const cv::Rect tile(tx * ts, ty * ts, std::min(ts, grid.width - tx * ts),
+                          std::min(ts, grid.height - ty * ts));
+      int64_t n_cov = 0;
+      cv::Mat out = renderer.Render(tile, &n_cov);
+      covered += n_cov;
+      if (n_cov == 0) {
+        ++empty;
+      } else {
+#pragma omp critical(ortho_geotiff_write)
+        writer.Write(tile.x, tile.y, out);
+      }
+      progress.Step();
+    } catch (...) {
+      std::lock_guard<std::mutex> lock(failure_mutex);
+      if (!failure) failure = std::current_exception();
+    }
+  }
+  if (failure) std::rethrow_exception(failure);
+  progress.Finish();
+  writer.Close();
+  summary.covered_pixels = covered;
+  summary.num_empty_tiles = empty;
+  summary.frame_reads = cache.reads();
+  summary.seconds = timer.ElapsedSeconds();
+  summary.peak_rss_bytes = PeakRssBytes();
+  LogInfo("ortho", summary.BriefReport());
+  return summary;
+}
+
+}  // namespace evortho

@@ -1,0 +1,90 @@
+// Orthomosaic: backward mapping of every output cell through the ground
+// surface into the frames that see it, tile by tile, streamed into a tiled
+// GeoTIFF in the UTM zone of the site (never a whole-canvas buffer).
+//
+// Per output tile (plus a margin for blending):
+//   cell (UTM E, N) -> ENU (exact at a global 16 px node grid, bilinear in
+//   between) -> height from the surface -> frames whose precomputed footprint
+//   touches the tile -> cam_from_world + full camera model with distortion ->
+//   bilinear/bicubic sample. Only frames touching a tile are read (LRU cache).
+// View selection: the most nadir ray, then the nearest frame centre.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "core/scene.h"
+#include "io/geotiff.h"
+#include "ortho/surface.h"
+
+namespace evortho {
+
+enum class OrthoInterpolation { kBilinear, kBicubic };
+
+struct OrthoOptions {
+  // Output cell size (m). <= 0 means "auto": the median ground sample
+  // distance of the frames.
+  double resolution_m = 0.01;
+  // Warn when the resolution is finer than the median GSD by this factor.
+  double oversampling_warn_factor = 2.0;
+  // Output tile size (px); also the GeoTIFF block size.
+  int tile_size = 512;
+  OrthoInterpolation interpolation = OrthoInterpolation::kBilinear;
+  // Surface used when no DSM is given: ground plane fit (robust) to
+  // scene.points, else scene.ground_up_m.
+  PlaneFitOptions plane_fit;
+  // Memory budget of the decoded-frame cache (MB).
+  int cache_mb = 768;
+  // Largest ground distance of a footprint corner from the nadir point, as a
+  // multiple of the flying height (clips near-horizon rays).
+  double max_footprint_range_factor = 4.0;
+  // Extra ground margin around the footprints' union (m).
+  double extent_margin_m = 0.0;
+  // GeoTIFF layout (tile size is taken from tile_size; alpha always on).
+  GeoTiffWriterOptions geotiff;
+  // Worker threads (0 = OpenMP default).
+  int num_threads = 0;
+
+  bool Check(std::string* error) const;
+};
+
+struct OrthoSummary {
+  std::string output_path;
+  int epsg = 0;
+  GeoTransform geotransform{0, 1, 0, 0, 0, 1};
+  int width = 0;
+  int height = 0;
+  int bands = 0;  // 4 (RGBA) or 2 (gray + alpha)
+  double resolution_m = 0;
+  double median_gsd_m = 0;
+  int num_frames_used = 0;     // frames with a pose and a footprint
+  int num_frames_skipped = 0;  // no pose / camera / footprint
+  int num_tiles = 0;
+  int num_empty_tiles = 0;
+  int64_t covered_pixels = 0;  // alpha > 0
+  int64_t frame_reads = 0;     // image decodes (cache misses)
+  std::string surface;         // "plane z = ..." / "dsm ..."
+  double seconds = 0;
+  int64_t peak_rss_bytes = 0;
+
+  std::string BriefReport() const;
+};
+
+// Builds the orthomosaic of `scene` into the GeoTIFF `output_path` (written
+// to a temporary name, renamed when complete). Throws evortho::Error on bad
+// options or data (no posed frames, unreadable images, ...).
+OrthoSummary BuildOrthomosaic(const OrthoOptions& options, const Scene& scene,
+                              const std::string& output_path);
+
+// Same with an explicit surface (plane or DSM).
+OrthoSummary BuildOrthomosaic(const OrthoOptions& options, const Scene& scene,
+                              const Surface& surface,
+                              const std::string& output_path);
+
+// Ground sample distance (m/px) of an image at its principal point on a
+// horizontal plane z = ground_up_m; NaN when the camera does not see it.
+double GroundSampleDistance(const Camera& camera, const Rigid3d& cam_from_world,
+                            double ground_up_m);
+
+}  // namespace evortho

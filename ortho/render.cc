@@ -1,0 +1,117 @@
+// Per-tile rendering: geometry -> view selection -> sampling -> compositing.
+#include <algorithm>
+#include <cmath>
+
+#include <opencv2/imgproc.hpp>
+
+#include "core/error.h"
+#include "core/logging.h"
+#include "ortho/ortho_internal.h"
+
+namespace evortho::ortho_internal {
+
+TileRenderer::TileRenderer(const OrthoGrid& grid, const Surface& surface,
+                           const std::vector<FrameInfo>& frames,
+                           ImageCache& cache, const OrthoOptions& options,
+                           int out_channels)
+    : grid_(grid), surface_(surface), frames_(frames), cache_(cache),
+      options_(options), out_channels_(out_channels) {
+  margin_ = 0;
+}
+
+cv::Mat TileRenderer::Render(const cv::Rect& tile, int64_t* covered) const {
+  const cv::Rect region =
+      cv::Rect(tile.x - margin_, tile.y - margin_, tile.width + 2 * margin_,
+               tile.height + 2 * margin_) &
+      cv::Rect(0, 0, grid_.width, grid_.height);
+  const cv::Rect inner(tile.x - region.x, tile.y - region.y, tile.width,
+                       tile.height);
+  const int out_type = CV_MAKETYPE(CV_8U, out_channels_ + 1);
+  *covered = 0;
+
+  std::vector<int> candidates;
+  for (int i = 0; i < static_cast<int>(frames_.size()); ++i)
+    if (frames_[i].Touches(region)) candidates.push_back(i);
+  if (candidates.empty()) return cv::Mat::zeros(tile.size(), out_type);
+
+  // World point of every cell: ENU horizontal position, height from surface.
+  cv::Mat x, y, z_ref;
+  grid_.EnuField(region, &x, &y, &z_ref);
+  cv::Mat z(region.size(), CV_64F);
+  for (int r = 0; r < region.height; ++r) {
+    const double n = grid_.y0 - (region.y + r + 0.5) * grid_.res;
+    const double* px = x.ptr<double>(r);
+    const double* py = y.ptr<double>(r);
+    const double* pzr = z_ref.ptr<double>(r);
+    double* pz = z.ptr<double>(r);
+    for (int c = 0; c < region.width; ++c) {
+      const double e = grid_.x0 + (region.x + c + 0.5) * grid_.res;
+      pz[c] = surface_.Up(e, n, px[c], py[c], pzr[c], grid_.h_ref);
+    }
+  }
+
+  // Projections and view scores; label = best-scoring frame per cell.
+  const int border = options_.interpolation == OrthoInterpolation::kBicubic ? 1 : 0;
+  struct View {
+    int frame;
+    cv::Mat map_x, map_y, score;
+  };
+  std::vector<View> views;
+  cv::Mat best(region.size(), CV_32F, cv::Scalar(-1e30f));
+  cv::Mat label(region.size(), CV_32S, cv::Scalar(-1));
+  for (int fi : candidates) {
+    View v;
+    v.frame = fi;
+    ProjectRegion(frames_[fi], x, y, z, border, &v.map_x, &v.map_y, &v.score);
+    const int k = static_cast<int>(views.size());
+    bool any = false;
+    for (int r = 0; r < region.height; ++r) {
+      const float* s = v.score.ptr<float>(r);
+      float* b = best.ptr<float>(r);
+      int* l = label.ptr<int>(r);
+      for (int c = 0; c < region.width; ++c) {
+        if (s[c] <= -1e29f) continue;
+        any = true;
+        if (s[c] > b[c]) {  // ties keep the earlier frame: deterministic
+          b[c] = s[c];
+          l[c] = k;
+        }
+      }
+    }
+    if (any) views.push_back(std::move(v));
+  }
+  if (views.empty()) return cv::Mat::zeros(tile.size(), out_type);
+
+  // Sample the labelled frames and composite (no blending).
+  const int interp = options_.interpolation == OrthoInterpolation::kBicubic
+                         ? cv::INTER_CUBIC
+                         : cv::INTER_LINEAR;
+  cv::Mat colour(region.size(), CV_MAKETYPE(CV_32F, out_channels_), cv::Scalar::all(0));
+  for (int k = 0; k < static_cast<int>(views.size()); ++k) {
+    const cv::Mat mask = label == k;
+    if (cv::countNonZero(mask) == 0) continue;
+    std::shared_ptr<const cv::Mat> img = cache_.Get(views[k].frame);
+    cv::Mat warped;
+    cv::remap(*img, warped, views[k].map_x, views[k].map_y, interp,
+              cv::BORDER_REPLICATE);
+    cv::Mat wf;
+    warped.convertTo(wf, CV_32F);
+    const cv::Scalar& g = frames_[views[k].frame].gain;
+    if (g != cv::Scalar::all(1.0)) cv::multiply(wf, g, wf);
+    wf.copyTo(colour, mask);
+  }
+
+  cv::Mat out_region;
+  colour.convertTo(out_region, CV_8U);  // rounds and saturates
+  const cv::Mat alpha = label(inner) >= 0;
+  *covered = cv::countNonZero(alpha);
+  std::vector<cv::Mat> planes;
+  cv::split(out_region(inner), planes);
+  for (auto& p : planes) p.setTo(0, ~alpha);
+  planes.push_back(alpha);
+  cv::Mat out;
+  cv::merge(planes, out);
+  return out;
+}
+
+}  // namespace evortho::ortho_internal

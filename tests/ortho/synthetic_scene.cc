@@ -1,0 +1,90 @@
+#include "tests/ortho/synthetic_scene.h"
+
+#include <cmath>
+
+#include "core/attitude.h"
+
+namespace evortho::testing {
+
+double TextureAt(double e, double n, int ch) {
+  // Smooth (band-limited at the test GSDs) but not periodic on the site.
+  const double a = std::sin(2 * M_PI * e / (3.1 + ch)) * std::cos(2 * M_PI * n / 2.3);
+  const double b = std::sin(2 * M_PI * (e + 0.7 * n) / 7.7 + ch);
+  return 128 + 55 * a + 40 * b;
+}
+
+SiteFrame SyntheticSite() { return SiteFrame(Geodetic{30.27, -97.74, 200.0}); }
+
+cv::Mat RenderGround(const SiteFrame& site, const Camera& cam,
+                     const Rigid3d& cam_from_world, bool gray, double gain,
+                     const std::function<double(double, double)>& height_up) {
+  const Rigid3d world_from_cam = cam_from_world.Inverse();
+  const Eigen::Vector3d c = world_from_cam.translation;
+  cv::Mat img(cam.height, cam.width, gray ? CV_8UC1 : CV_8UC3);
+  for (int v = 0; v < cam.height; ++v)
+    for (int u = 0; u < cam.width; ++u) {
+      const Eigen::Vector3d ray =
+          world_from_cam.rotation * cam.CamFromImg(Eigen::Vector2d(u, v));
+      // Ray / height-field intersection by fixed-point iteration on z.
+      double z = height_up(c.x(), c.y());
+      Eigen::Vector3d p = c;
+      for (int it = 0; it < 50; ++it) {
+        const double t = (z - c.z()) / ray.z();
+        p = c + t * ray;
+        const double z_new = height_up(p.x(), p.y());
+        if (std::abs(z_new - z) < 1e-6) break;
+        z = z_new;
+      }
+      const Eigen::Vector3d utm = site.UtmFromEnu(p);
+      if (gray) {
+        const double g = 0.114 * TextureAt(utm.x(), utm.y(), 0) +
+                         0.587 * TextureAt(utm.x(), utm.y(), 1) +
+                         0.299 * TextureAt(utm.x(), utm.y(), 2);
+        img.at<uchar>(v, u) = cv::saturate_cast<uchar>(g * gain);
+      } else {
+        cv::Vec3b& px = img.at<cv::Vec3b>(v, u);
+        for (int ch = 0; ch < 3; ++ch)
+          px[ch] = cv::saturate_cast<uchar>(TextureAt(utm.x(), utm.y(), ch) * gain);
+      }
+    }
+  return img;
+}
+
+Scene MakeSyntheticScene(const SyntheticSceneOptions& o) {
+  Scene scene;
+  scene.site = SyntheticSite();
+  Camera cam = PinholeFromFov(o.width, o.height, o.hfov_deg);
+  cam.camera_id = 1;
+  if (o.k1 != 0) {
+    cam.distortion = DistortionModel::kRadTan;
+    cam.coeffs = {o.k1, 0, 0, 0};
+  }
+  scene.cameras[1] = cam;
+  scene.ground_up_m = o.ground_up_m;
+  int id = 1;
+  for (int r = 0; r < o.rows; ++r)
+    for (int c = 0; c < o.cols; ++c) {
+      Image im;
+      im.image_id = id;
+      im.camera_id = 1;
+      im.name = "frame" + std::to_string(id) + ".png";
+      const Eigen::Vector3d center((c - 0.5 * (o.cols - 1)) * o.spacing_x_m,
+                                   (r - 0.5 * (o.rows - 1)) * o.spacing_y_m,
+                                   o.ground_up_m + o.altitude_m);
+      const Eigen::Matrix3d world_from_cam =
+          WorldFromCamRotation(Attitude{o.yaw_deg, -90, 0});
+      const Eigen::Matrix3d cam_from_world = world_from_cam.transpose();
+      im.cam_from_world = Rigid3d(Eigen::Quaterniond(cam_from_world),
+                                  -(cam_from_world * center));
+      im.pose_source = PoseSource::kGiven;
+      const double gain = o.gains.empty() ? 1.0 : o.gains[(id - 1) % o.gains.size()];
+      const double up = o.ground_up_m;
+      im.pixels = RenderGround(scene.site, cam, im.cam_from_world, o.gray, gain,
+                               [up](double, double) { return up; });
+      scene.images.push_back(im);
+      ++id;
+    }
+  return scene;
+}
+
+}  // namespace evortho::testing

@@ -1,0 +1,45 @@
+// Synthetic ortho test scenes: a textured ground (texture known in UTM, so
+// the true mosaic value of every cell is known) rendered into nadir cameras.
+#pragma once
+
+#include <functional>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "core/scene.h"
+
+namespace evortho::testing {
+
+struct SyntheticSceneOptions {
+  int width = 320, height = 240;  // px
+  double hfov_deg = 70;
+  double altitude_m = 30;  // above the ground
+  double ground_up_m = 0;  // ENU height of the ground plane
+  int rows = 2, cols = 3;  // frame grid
+  double spacing_x_m = 18, spacing_y_m = 14;
+  double yaw_deg = 0;
+  bool gray = false;
+  // Per-frame multiplicative exposure (empty: all 1).
+  std::vector<double> gains;
+  // Radial distortion k1 (radtan) for all frames.
+  double k1 = 0;
+};
+
+// Texture value (0..255) of channel `ch` (0 B, 1 G, 2 R) at UTM (e, n).
+double TextureAt(double e, double n, int ch);
+
+// Site frame used by the synthetic scenes (Texas, UTM 14N).
+SiteFrame SyntheticSite();
+
+// A scene with in-memory pixels rendered from TextureAt on the ground
+// plane (ENU z = ground_up_m); each ray is intersected exactly.
+Scene MakeSyntheticScene(const SyntheticSceneOptions& options);
+
+// Renders one image of the ground for a camera at pose cam_from_world;
+// `height_up` gives the ENU height of the ground at ENU (x, y).
+cv::Mat RenderGround(const SiteFrame& site, const Camera& cam,
+                     const Rigid3d& cam_from_world, bool gray, double gain,
+                     const std::function<double(double, double)>& height_up);
+
+}  // namespace evortho::testing
