@@ -2,6 +2,7 @@ evortho_library(evortho_io
   csv.cc
   event_raw.cc
   event_reader.cc
+  event_stats.cc
   events_h5.cc
   exif.cc
   frames_folder.cc

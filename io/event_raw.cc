@@ -379,24 +379,31 @@ class RawStream {
     const size_t n = total / word_bytes_;
     carry_ = total - n * word_bytes_;
     std::memcpy(carry_bytes_, bytes + n * word_bytes_, carry_);
-    // Decode into a scratch buffer sized for the worst case once, then copy
-    // only the decoded events (resizing *events to the worst case would
-    // zero-fill 12x the memory for EVT3).
-    if (scratch_.size() < n * max_per_word_) scratch_.resize(n * max_per_word_);
+    // Decode in sub-blocks into a small scratch buffer sized for the worst
+    // case (12 events per EVT3 word) and append only the decoded events:
+    // resizing *events to the worst case would zero-fill 12x the memory.
+    constexpr size_t kSubWords = 4096;
+    if (scratch_.size() < kSubWords * max_per_word_)
+      scratch_.resize(kSubWords * max_per_word_);
     Event* out = scratch_.data();
-    size_t k = 0;
-    switch (header_.format) {
-      case RawFormat::kEvt3:
-        k = evt3_.Decode(reinterpret_cast<const uint16_t*>(bytes), n, out, triggers);
-        break;
-      case RawFormat::kEvt2:
-        k = evt2_.Decode(reinterpret_cast<const uint32_t*>(bytes), n, out, triggers);
-        break;
-      case RawFormat::kDat:
-        k = dat_.Decode(reinterpret_cast<const uint32_t*>(bytes), n, out);
-        break;
+    for (size_t i = 0; i < n; i += kSubWords) {
+      const size_t m = std::min(kSubWords, n - i);
+      size_t k = 0;
+      switch (header_.format) {
+        case RawFormat::kEvt3:
+          k = evt3_.Decode(reinterpret_cast<const uint16_t*>(bytes) + i, m, out,
+                           triggers);
+          break;
+        case RawFormat::kEvt2:
+          k = evt2_.Decode(reinterpret_cast<const uint32_t*>(bytes) + i, m, out,
+                           triggers);
+          break;
+        case RawFormat::kDat:
+          k = dat_.Decode(reinterpret_cast<const uint32_t*>(bytes) + 2 * i, m, out);
+          break;
+      }
+      events->insert(events->end(), out, out + k);
     }
-    events->insert(events->end(), out, out + k);
     return true;
   }
 

@@ -1,9 +1,164 @@
+// evortho inspect FILE|SEQ: what a user wants to know about a recording
+// before processing it (format, geometry, counts, time range, rates).
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "core/error.h"
+#include "io/event_stats.h"
 #include "tools/commands.h"
 
 namespace evortho::tools {
+namespace {
+
+struct InspectArgs {
+  std::string input;
+  bool json = false;
+  bool no_events = false;
+};
+
+nlohmann::json EventsJson(const EventStats& s) {
+  nlohmann::json j;
+  j["path"] = s.path;
+  j["format"] = s.info.format;
+  j["width"] = s.info.geometry.width;
+  j["height"] = s.info.geometry.height;
+  j["events"] = s.num_events;
+  j["on_events"] = s.num_on;
+  j["off_events"] = s.num_events - s.num_on;
+  j["on_fraction"] = s.OnFraction();
+  j["t_first_us"] = s.t_first_us;
+  j["t_last_us"] = s.t_last_us;
+  j["duration_s"] = s.DurationS();
+  j["event_rate_per_s"] = s.EventRate();
+  j["max_x"] = s.max_x;
+  j["max_y"] = s.max_y;
+  j["triggers"] = s.num_triggers;
+  j["rising_triggers"] = s.num_rising_triggers;
+  j["trigger_rate_hz"] = s.TriggerRate();
+  return j;
+}
+
+nlohmann::json CsvJson(const SensorCsvStats& s) {
+  nlohmann::json j;
+  j["path"] = s.path;
+  j["columns"] = s.columns;
+  j["rows"] = s.rows;
+  j["t_first_s"] = s.t_first_s;
+  j["t_last_s"] = s.t_last_s;
+  j["duration_s"] = s.t_last_s - s.t_first_s;
+  j["rate_hz"] = s.RateHz();
+  j["non_increasing_t"] = s.non_increasing;
+  return j;
+}
+
+std::string Rate(double per_s) {
+  char buf[64];
+  if (per_s >= 1e6) std::snprintf(buf, sizeof(buf), "%.2f Mev/s", per_s / 1e6);
+  else if (per_s >= 1e3) std::snprintf(buf, sizeof(buf), "%.2f kev/s", per_s / 1e3);
+  else std::snprintf(buf, sizeof(buf), "%.1f ev/s", per_s);
+  return buf;
+}
+
+void PrintEvents(const EventStats& s) {
+  std::printf("%s\n", s.path.c_str());
+  std::printf("  format      %s\n", s.info.format.c_str());
+  std::printf("  geometry    %d x %d (largest x, y seen: %d, %d)\n",
+              s.info.geometry.width, s.info.geometry.height, s.max_x, s.max_y);
+  std::printf("  events      %lld (ON %.1f %%, OFF %.1f %%)\n",
+              static_cast<long long>(s.num_events), 100 * s.OnFraction(),
+              s.num_events ? 100 * (1 - s.OnFraction()) : 0.0);
+  std::printf("  time        %.6f .. %.6f s (duration %.6f s)\n",
+              s.t_first_us * 1e-6, s.t_last_us * 1e-6, s.DurationS());
+  std::printf("  event rate  %s\n", Rate(s.EventRate()).c_str());
+  if (s.num_triggers > 0) {
+    std::printf("  triggers    %lld (%lld rising), %.3f Hz, %.6f .. %.6f s\n",
+                static_cast<long long>(s.num_triggers),
+                static_cast<long long>(s.num_rising_triggers), s.TriggerRate(),
+                s.t_first_trigger_us * 1e-6, s.t_last_trigger_us * 1e-6);
+  } else {
+    std::printf("  triggers    none\n");
+  }
+}
+
+void PrintCsv(const SensorCsvStats& s) {
+  std::printf("%-14s %8lld rows, t %.6f .. %.6f s (%.3f s), %.3f Hz%s\n",
+              s.name.c_str(), static_cast<long long>(s.rows), s.t_first_s,
+              s.t_last_s, s.t_last_s - s.t_first_s, s.RateHz(),
+              s.non_increasing ? (" , " + std::to_string(s.non_increasing) +
+                                  " non-increasing t")
+                                     .c_str()
+                               : "");
+}
+
+int RunInspect(const InspectArgs& a) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  if (!fs::exists(a.input, ec)) throw Error("no such file or folder", a.input);
+  const bool is_seq = fs::is_directory(a.input, ec);
+  nlohmann::json out;
+  bool have_events = false;
+  EventStats events;
+  if (!a.no_events) {
+    bool has_recording = true;
+    if (is_seq) {
+      try {
+        ResolveEventRecording(a.input);
+      } catch (const Error&) {
+        has_recording = false;
+      }
+    }
+    if (has_recording) {
+      events = ComputeEventStats(a.input);
+      have_events = true;
+    }
+  }
+  std::vector<SensorCsvStats> sensors;
+  if (is_seq) {
+    for (const auto& [name, path] : SequenceSensorCsvs(a.input))
+      sensors.push_back(SummarizeSensorCsv(path, name));
+    if (!have_events && sensors.empty())
+      throw Error("no event recording and no sensor CSVs in this folder", a.input);
+  }
+  if (a.json) {
+    if (have_events) out["events"] = EventsJson(events);
+    if (is_seq) {
+      out["sequence"] = a.input;
+      nlohmann::json js = nlohmann::json::object();
+      for (const auto& s : sensors) js[s.name] = CsvJson(s);
+      out["sensors"] = js;
+    }
+    std::printf("%s\n", out.dump(2).c_str());
+    return 0;
+  }
+  if (have_events) PrintEvents(events);
+  if (is_seq) {
+    if (!have_events) std::printf("%s: no event recording\n", a.input.c_str());
+    for (const auto& s : sensors) PrintCsv(s);
+  }
+  return 0;
+}
+
+}  // namespace
 
 Command AddInspectCommand(CLI::App& parent) {
-  return NotImplementedCommand(parent, "inspect", "describe an event recording", "6");
+  auto args = std::make_shared<InspectArgs>();
+  Command cmd;
+  cmd.app = parent.add_subcommand(
+      "inspect",
+      "describe an event recording (HDF5 M3ED, EVT3/EVT2 raw, DAT) or a sequence folder");
+  CLI::App* app = cmd.app;
+  app->add_option("input", args->input,
+                  "event file, or sequence folder (events.h5|events.raw + sensor CSVs)")
+      ->required();
+  app->add_flag("--json", args->json, "print JSON instead of text");
+  app->add_flag("--no-events", args->no_events,
+                "skip the event stream (sensor CSVs only)");
+  cmd.run = [args]() { return RunInspect(*args); };
+  return cmd;
 }
 
 }  // namespace evortho::tools

@@ -5,3 +5,4 @@ evortho_test(io_inputs_test csv_gnss_test.cc kalibr_exif_test.cc frames_folder_t
   LIBS evortho_io opencv_imgcodecs)
 evortho_test(event_raw_test event_raw_test.cc LIBS evortho_io)
 evortho_test(geotiff_test geotiff_test.cc LIBS evortho_io)
+evortho_test(event_stats_test event_stats_test.cc LIBS evortho_io nlohmann_json::nlohmann_json)
