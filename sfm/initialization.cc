@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <complex>
 #include <map>
 #include <numeric>
 
@@ -124,8 +125,8 @@ InitializationSummary InitializePoses(const InitializationOptions& options,
     for (int k = 1; k < m; ++k)
       if (adj[members[k]].size() > adj[members[ref]].size()) ref = k;
 
-    // Robust scale of match residuals: start from 1 m (GNSS) or 0.01 units.
-    double sigma = use_gnss ? 1.0 : 0.01;
+    // Robust scale of match residuals (units of the reference height).
+    double sigma = 0.01;
     std::vector<double> weights(matches.size(), 1.0);
     Eigen::VectorXd x = Eigen::VectorXd::Zero(4 * m);
     for (int iter = 0; iter < options.irls_iterations; ++iter) {
@@ -148,25 +149,13 @@ InitializationSummary InitializePoses(const InitializationOptions& options,
         add_block(4 * mt.a, 4 * mt.b, -w * Aa.transpose() * Ab);
         add_block(4 * mt.b, 4 * mt.a, -w * Ab.transpose() * Aa);
       }
-      for (int k = 0; k < m; ++k) {
-        const Image& im = scene->images[members[k]];
-        // Tiny Tikhonov term keeps isolated unknowns well posed.
+      for (int k = 0; k < m; ++k)  // tiny Tikhonov term: isolated unknowns
         for (int d = 0; d < 4; ++d) trip.emplace_back(4 * k + d, 4 * k + d, 1e-9);
-        if (use_gnss && HasGnss(im)) {
-          double s = im.prior.sigma_m.head<2>().maxCoeff();
-          if (!(std::isfinite(s) && s > 0)) s = options.gnss_sigma_m;
-          const double w = 1.0 / (s * s);
-          trip.emplace_back(4 * k + 2, 4 * k + 2, w);
-          trip.emplace_back(4 * k + 3, 4 * k + 3, w);
-          rhs(4 * k + 2) += w * im.prior.position_in_world.x();
-          rhs(4 * k + 3) += w * im.prior.position_in_world.y();
-        }
-      }
-      if (!use_gnss) {
-        const double w = 1e8;
-        for (int d = 0; d < 4; ++d) trip.emplace_back(4 * ref + d, 4 * ref + d, w);
-        rhs(4 * ref) += w;  // a = 1
-      }
+      // Gauge: the reference image at a = 1, b = 0, t = 0. (Soft GNSS priors
+      // here would let the whole layout shrink towards zero.)
+      const double w_ref = 1e8;
+      for (int d = 0; d < 4; ++d) trip.emplace_back(4 * ref + d, 4 * ref + d, w_ref);
+      rhs(4 * ref) += w_ref;
       Eigen::SparseMatrix<double> N(4 * m, 4 * m);
       N.setFromTriplets(trip.begin(), trip.end());
       Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver(N);
@@ -188,6 +177,62 @@ InitializationSummary InitializePoses(const InitializationOptions& options,
         const double r = res[k] / (sigma * std::sqrt(2.0));
         weights[k] = r <= options.huber_k ? 1.0 : options.huber_k / r;
       }
+    }
+    // With GNSS: the 2D similarity (complex s, tau: g -> s g + tau) that
+    // maps layout centres to GNSS positions, robust (Huber IRLS), then
+    // applied to every image: m_i -> s m_i, t_i -> s t_i + tau.
+    if (use_gnss) {
+      std::vector<int> idx;
+      for (int k = 0; k < m; ++k)
+        if (HasGnss(scene->images[members[k]])) idx.push_back(k);
+      std::vector<double> wk(idx.size(), 1.0);
+      std::complex<double> s(1, 0), tau(0, 0);
+      for (int iter = 0; iter < 6; ++iter) {
+        std::complex<double> zc(0, 0), gc(0, 0);
+        double wsum = 0;
+        for (size_t q = 0; q < idx.size(); ++q) {
+          const int k = idx[q];
+          const auto& g = scene->images[members[k]].prior.position_in_world;
+          zc += wk[q] * std::complex<double>(x(4 * k + 2), x(4 * k + 3));
+          gc += wk[q] * std::complex<double>(g.x(), g.y());
+          wsum += wk[q];
+        }
+        zc /= wsum;
+        gc /= wsum;
+        std::complex<double> num(0, 0);
+        double den = 0;
+        for (size_t q = 0; q < idx.size(); ++q) {
+          const int k = idx[q];
+          const auto& g = scene->images[members[k]].prior.position_in_world;
+          const std::complex<double> z = std::complex<double>(x(4 * k + 2), x(4 * k + 3)) - zc;
+          num += wk[q] * std::conj(z) * (std::complex<double>(g.x(), g.y()) - gc);
+          den += wk[q] * std::norm(z);
+        }
+        if (!(den > 0)) break;
+        s = num / den;
+        tau = gc - s * zc;
+        std::vector<double> res;
+        for (int k : idx) {
+          const auto& g = scene->images[members[k]].prior.position_in_world;
+          res.push_back(std::abs(s * std::complex<double>(x(4 * k + 2), x(4 * k + 3)) + tau -
+                                 std::complex<double>(g.x(), g.y())));
+        }
+        const double scale = std::max(1e-6, 1.4826 * Median(res));
+        for (size_t q = 0; q < idx.size(); ++q) {
+          const double r = res[q] / scale;
+          wk[q] = r <= options.huber_k ? 1.0 : options.huber_k / r;
+        }
+      }
+      for (int k = 0; k < m; ++k) {
+        const std::complex<double> mk = s * std::complex<double>(x(4 * k), x(4 * k + 1));
+        const std::complex<double> tk =
+            s * std::complex<double>(x(4 * k + 2), x(4 * k + 3)) + tau;
+        x(4 * k) = mk.real();
+        x(4 * k + 1) = mk.imag();
+        x(4 * k + 2) = tk.real();
+        x(4 * k + 3) = tk.imag();
+      }
+      sigma *= std::abs(s);
     }
     match_sigmas.push_back(sigma);
     for (int k = 0; k < m; ++k) {

@@ -1,0 +1,54 @@
+// Runs evortho's SfM on a frames folder and prints timing, memory and the
+// quality figures (used by bench/sfm_vs_colmap.sh and docs/sfm.md).
+//   sfm_bench FRAMES_DIR WORK_DIR [--features sift|orb|akaze] [--gnss FILE]
+//             [--gnss-sigma M] [--no-direct]
+#include <cstdio>
+#include <cstring>
+#include <string>
+
+#include "core/error.h"
+#include "core/logging.h"
+#include "io/frames_folder.h"
+#include "sfm/direct_georeferencing.h"
+#include "sfm/reconstruction.h"
+
+int main(int argc, char** argv) {
+  using namespace evortho;
+  if (argc < 3) {
+    std::fprintf(stderr, "usage: %s FRAMES_DIR WORK_DIR [--features T] [--gnss FILE] "
+                         "[--gnss-sigma M]\n", argv[0]);
+    return 2;
+  }
+  try {
+    SfmOptions options;
+    options.work_dir = argv[2];
+    FramesFolderOptions ff;
+    bool direct = true;
+    for (int a = 3; a < argc; ++a) {
+      const std::string k = argv[a];
+      if (k == "--no-direct") {
+        direct = false;
+        continue;
+      }
+      if (a + 1 >= argc) throw Error("missing value for " + k);
+      const std::string v = argv[++a];
+      if (k == "--features") options.features.type = FeatureTypeFromName(v);
+      else if (k == "--gnss") ff.gnss_path = v;
+      else if (k == "--gnss-sigma") options.bundle.gnss_sigma_m = options.init.gnss_sigma_m = std::stod(v);
+      else throw Error("unknown option " + k);
+    }
+    Timer total;
+    Scene scene = LoadFramesFolder(argv[1], ff);
+    if (direct) DirectGeoreference(DirectGeorefOptions(), &scene);
+    Timer sfm_timer;
+    const SfmSummary s = RunSfm(options, &scene);
+    std::printf("%s\n", s.BriefReport().c_str());
+    std::printf("sfm_seconds %.2f total_seconds %.2f peak_rss_mb %.1f registered %d/%d rmse_px %.3f\n",
+                sfm_timer.ElapsedSeconds(), total.ElapsedSeconds(),
+                PeakRssBytes() / 1048576.0, s.num_registered, s.num_images, s.rmse_px);
+    return s.success ? 0 : 1;
+  } catch (const Error& e) {
+    std::fprintf(stderr, "error: %s\n", e.what());
+    return 1;
+  }
+}
