@@ -4,8 +4,10 @@ evortho_library(evortho_events
   reconstruction.cc
   remap.cc
   fusion.cc
+  prepare.cc
 )
 target_link_libraries(evortho_events PUBLIC evortho_io evortho_core
   PRIVATE OpenMP::OpenMP_CXX)
 # prepare stages (reconstruction, remap, fusion)
-target_link_libraries(evortho_events PUBLIC opencv_core PRIVATE opencv_imgproc opencv_dnn)
+target_link_libraries(evortho_events PUBLIC opencv_core PRIVATE opencv_imgproc opencv_dnn
+  nlohmann_json::nlohmann_json)

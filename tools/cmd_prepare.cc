@@ -1,9 +1,75 @@
+// evortho prepare SEQ -o PREP: sensor sequence -> frames folders (events/prepare.h).
+#include <cstdio>
+#include <sstream>
+
+#include "core/error.h"
+#include "events/prepare.h"
 #include "tools/commands.h"
 
 namespace evortho::tools {
 
 Command AddPrepareCommand(CLI::App& parent) {
-  return NotImplementedCommand(parent, "prepare", "turn a sensor sequence into frames folders", "6");
+  struct Args {
+    std::string seq, out;
+    std::string fusion = "brovey,esri,mean,gsa,glp,night";
+    double window_ms = 5.0;
+    double history_ms = 250.0;
+    PrepareOptions options;
+  };
+  auto args = std::make_shared<Args>();
+  PrepareOptions& o = args->options;
+  Command cmd;
+  cmd.app = parent.add_subcommand("prepare", "turn a sensor sequence into frames folders (rgb, events, fused_<method>)");
+  cmd.app->add_option("SEQ", args->seq, "sensor-sequence folder (events.h5 or events.raw, rgb/, imu.csv, gnss.csv, range.csv, calib.yaml)")
+      ->required();
+  cmd.app->add_option("-o,--output", args->out, "output folder PREP")->required();
+  cmd.app->add_option("--method", o.reconstruction.method, "event reconstruction: hpf, count, cf or onnx:MODEL.onnx")
+      ->capture_default_str();
+  cmd.app->add_option("--window", args->window_ms, "event window per frame (ms)")->capture_default_str();
+  cmd.app->add_option("--history", args->history_ms, "extra span before the window for hpf/cf/onnx (ms)")
+      ->capture_default_str();
+  cmd.app->add_option("--contrast", o.reconstruction.contrast_threshold, "contrast threshold C (log units per event)")
+      ->capture_default_str();
+  cmd.app->add_option("--cutoff-hz", o.reconstruction.cutoff_hz, "hpf/cf cutoff frequency (Hz)")->capture_default_str();
+  cmd.app->add_option("--cutoff-events", o.reconstruction.cutoff_events, "count filter time constant (events)")
+      ->capture_default_str();
+  cmd.app->add_option("--onnx-state-channels", o.reconstruction.onnx_state_channels,
+                      "channels of the recurrent state of an onnx model (0 = none)")
+      ->capture_default_str();
+  cmd.app->add_option("--max-rate", o.rotation.max_rate_rad_s, "rotation filter: max |omega| (rad/s)")->capture_default_str();
+  cmd.app->add_option("--rate-guard", o.rotation.guard_s, "rotation filter: guard margin (s)")->capture_default_str();
+  cmd.app->add_option("--min-agl", o.altitude.min_agl_m, "altitude filter: min height above ground (m)")
+      ->capture_default_str();
+  cmd.app->add_option("--range-latency", o.altitude.range_latency_s, "range finder latency tolerance (s)")
+      ->capture_default_str();
+  cmd.app->add_option("--spacing", o.downsample.spacing_m, "one frame every this many metres of GNSS track")
+      ->capture_default_str();
+  cmd.app->add_option("--fusion", args->fusion, "comma-separated fusion methods (brovey,esri,mean,gsa,glp,night; 'none')")
+      ->capture_default_str();
+  cmd.app->add_option("--max-frames", o.max_frames, "keep at most N frames (0 = all)")->capture_default_str();
+  cmd.app->add_flag("--no-rotation-filter", o.skip_rotation_filter, "keep frames during turns");
+  cmd.app->add_flag("--no-altitude-filter", o.skip_altitude_filter, "keep low frames");
+  cmd.app->add_flag("--no-downsampling", o.skip_downsampling, "keep every frame that passes the filters");
+  cmd.run = [args]() {
+    PrepareOptions opts = args->options;
+    opts.reconstruction.window_s = args->window_ms * 1e-3;
+    opts.reconstruction.history_s = args->history_ms * 1e-3;
+    opts.fusion_methods.clear();
+    if (args->fusion != "none" && !args->fusion.empty()) {
+      std::stringstream ss(args->fusion);
+      std::string m;
+      while (std::getline(ss, m, ',')) {
+        if (!m.empty()) opts.fusion_methods.push_back(m);
+      }
+    }
+    std::string error;
+    if (!opts.Check(&error)) throw Error(error);
+    const PrepareSummary s = Prepare(opts, args->seq, args->out);
+    std::printf("%s\n", s.BriefReport().c_str());
+    for (const std::string& f : s.folders) std::printf("  %s\n", f.c_str());
+    return 0;
+  };
+  return cmd;
 }
 
 }  // namespace evortho::tools

@@ -1,0 +1,65 @@
+// `evortho prepare`: a sensor-sequence folder (docs/formats.md) to frames
+// folders that `evortho build` takes unchanged (issue 6, stages 1-7):
+//   1. rotation filter (IMU), 2. altitude filter (range finder, GNSS
+//   fallback), 3. one frame every `spacing` m of GNSS track at RGB frame
+//   times, 4. event-frame reconstruction at each kept time, undistorted into
+//   a pinhole event camera, 5. RGB remapped into that camera through the
+//   ground-plane homography at the measured range, 6. fusion, 7. output:
+//   OUT/rgb/, OUT/events/, OUT/fused_<method>/ (each: NNNNNN.png,
+//   frames.csv `file,t`, camera.yaml Kalibr, geo.csv
+//   `file,lat,lon,alt,h_acc,v_acc`) and OUT/prepare.json.
+#pragma once
+
+#include <map>
+#include <string>
+#include <vector>
+
+#include "events/fusion.h"
+#include "events/motion_filters.h"
+#include "events/reconstruction.h"
+
+namespace evortho {
+
+struct PrepareOptions {
+  RotationFilterOptions rotation;
+  AltitudeFilterOptions altitude;
+  DownsampleOptions downsample;
+  ReconstructionOptions reconstruction;
+  FusionOptions fusion;
+  // Fusion methods to write (FusionMethodNames()); empty = none.
+  std::vector<std::string> fusion_methods = {"brovey", "esri", "mean",
+                                             "gsa",    "glp",  "night"};
+  // Skip stages (GLOMAP style) — e.g. to keep every RGB frame.
+  bool skip_rotation_filter = false;
+  bool skip_altitude_filter = false;
+  bool skip_downsampling = false;
+  // Half-width of the window of range readings whose median gives the
+  // ground distance for the RGB remap (s).
+  double range_median_s = 0.1;
+  // Keep at most this many frames after downsampling (0 = all), for quick
+  // looks and tests.
+  int max_frames = 0;
+  bool Check(std::string* error) const;
+};
+
+struct PrepareSummary {
+  int rgb_frames = 0;         // candidates (rows of rgb/frames.csv)
+  int kept = 0;
+  // Dropped frames per reason: "no_gnss", "no_events", "rotation",
+  // "altitude", "spacing", "max_frames".
+  std::map<std::string, int> dropped;
+  int64_t events_read = 0;
+  int64_t events_out_of_sensor = 0;  // x/y outside the sensor, ignored
+  double flight_duration_s = 0;      // last - first RGB frame time
+  std::map<std::string, double> seconds;  // per stage
+  double total_seconds = 0;
+  std::vector<std::string> folders;  // written frames folders (absolute)
+  std::string BriefReport() const;
+};
+
+// Runs the pipeline. Throws evortho::Error naming the file and field for
+// missing or inconsistent inputs; outputs are written atomically per file.
+PrepareSummary Prepare(const PrepareOptions& options, const std::string& seq_dir,
+                       const std::string& out_dir);
+
+}  // namespace evortho
