@@ -1,45 +1,172 @@
 #include "ortho/pipeline.h"
 
+#include <algorithm>
+#include <filesystem>
+
 #include "core/error.h"
 #include "core/logging.h"
+#include "ortho/report.h"
+#include "sfm/model_io.h"
+#include "sfm/reconstruction.h"
 
 namespace evortho {
+namespace {
+constexpr const char* kStage = "build";
+
+SfmReport ToReport(const SfmSummary& s) {
+  SfmReport r;
+  r.ran = true;
+  r.success = s.success;
+  r.message = s.message;
+  r.num_images = s.num_images;
+  r.num_registered = s.num_registered;
+  r.unregistered = s.unregistered;
+  r.num_points = s.num_points;
+  r.median_keypoints = s.features.median_keypoints;
+  r.median_matches = s.matching.median_inliers;
+  r.num_verified_pairs = s.matching.num_verified;
+  r.rmse_px = s.rmse_px;
+  r.mean_track_length = s.mean_track_length;
+  r.gnss_rms_h_m = s.gnss_rms_h_m;
+  r.gnss_rms_v_m = s.gnss_rms_v_m;
+  r.focal_initial_px = s.focal_initial_px;
+  r.focal_final_px = s.focal_final_px;
+  r.seconds = s.seconds;
+  r.json = s.ToJson();
+  return r;
+}
+
+void Stage(BuildSummary* s, const std::string& name, const Timer& t) {
+  s->timings.push_back({name, t.ElapsedSeconds(), PeakRssBytes()});
+  ThrowIfCancelled();
+}
+
+}  // namespace
 
 bool BuildOptions::Check(std::string* error) const {
   if (!direct.Check(error)) return false;
   if (!ortho.Check(error)) return false;
+  if (!(gnss_sigma_m > 0)) {
+    *error = "gnss sigma must be positive";
+    return false;
+  }
+  if (features != "sift" && features != "orb" && features != "akaze") {
+    *error = "features must be sift, orb or akaze";
+    return false;
+  }
+  if (sfm && !sfm->Check(error)) return false;
   return true;
 }
 
 BuildSummary BuildMosaicFromScene(const BuildOptions& options, Scene scene,
-                                  const std::string& output_path) {
+                                  const std::string& output_path, Scene* final_scene) {
   std::string why;
   if (!options.Check(&why)) throw Error(why, "", "build options");
-  Timer timer;
+  Timer total;
   BuildSummary summary;
+  summary.images_in = static_cast<int>(scene.images.size());
+  const std::string work_dir =
+      options.work_dir.empty() ? output_path + ".work" : options.work_dir;
 
   // 1. Direct georeferencing: always, as fallback and SfM initialisation.
-  summary.direct = DirectGeoreference(options.direct, &scene);
-  summary.mode_used = "direct";
+  {
+    Timer t;
+    summary.direct = DirectGeoreference(options.direct, &scene);
+    summary.mode_used = "direct";
+    Stage(&summary, "direct georeferencing", t);
+  }
 
-  // 2. Structure from motion (next stage, wired when available).
-  if (options.mode == BuildMode::kSfm) {
-    LogWarning("build", "structure from motion is not available in this build; using direct georeferencing");
+  // 2. Poses: given, or structure from motion.
+  if (!options.poses_path.empty()) {
+    Timer t;
+    ReadPosesOptions ro;
+    ro.sensor = options.poses_sensor;
+    const ReadPosesSummary rs = ReadPoses(ro, options.poses_path, &scene);
+    if (rs.num_matched == 0)
+      throw Error("no image matches a pose (by file name or time)", options.poses_path);
+    if (!rs.unmatched.empty())
+      LogWarning(kStage, Str() << rs.unmatched.size() << " images have no pose in "
+                               << options.poses_path << " and keep direct poses");
+    summary.mode_used = "given poses";
+    summary.images_registered = rs.num_matched;
+    LogInfo(kStage, Str() << rs.num_matched << " of " << scene.images.size()
+                          << " images posed from " << options.poses_path);
+    Stage(&summary, "given poses", t);
+  } else if (options.mode == BuildMode::kSfm) {
+    Timer t;
+    SfmOptions so = options.sfm ? *options.sfm : SfmOptions();
+    if (!options.sfm) {
+      so.features.type = FeatureTypeFromName(options.features);
+      so.bundle.gnss_sigma_m = options.gnss_sigma_m;
+      so.drop_unregistered = options.drop_unregistered;
+    }
+    if (so.work_dir.empty()) so.work_dir = work_dir;
+    std::filesystem::create_directories(so.work_dir);
+    Scene backup = scene;
+    SfmSummary ss;
+    try {
+      ss = RunSfm(so, &scene);
+    } catch (const Cancelled&) {
+      throw;
+    } catch (const Error& e) {
+      ss.success = false;
+      ss.message = e.what();
+    }
+    summary.sfm = ToReport(ss);
+    if (ss.success) {
+      summary.mode_used = "sfm";
+      summary.images_registered = ss.num_registered;
+    } else {
+      LogWarning(kStage, "structure from motion failed (" + ss.message +
+                             "); falling back to direct georeferencing");
+      scene = std::move(backup);
+      summary.mode_used = "direct (SfM failed)";
+    }
+    Stage(&summary, "structure from motion", t);
   }
 
   // 3. Orthomosaic.
-  summary.ortho = BuildOrthomosaic(options.ortho, scene, output_path);
-  summary.seconds = timer.ElapsedSeconds();
+  {
+    Timer t;
+    summary.ortho = BuildOrthomosaic(options.ortho, scene, output_path);
+    Stage(&summary, "orthomosaic", t);
+  }
+  summary.seconds = total.ElapsedSeconds();
   summary.peak_rss_bytes = PeakRssBytes();
+
+  // 4. Quality report.
+  if (options.write_report) {
+    Timer t;
+    WriteBuildReport(summary, scene, output_path, &summary.report_json_path,
+                     &summary.report_md_path);
+    summary.timings.push_back({"report", t.ElapsedSeconds(), PeakRssBytes()});
+  }
+  if (final_scene) *final_scene = std::move(scene);
   return summary;
 }
 
 BuildSummary BuildMosaic(const BuildOptions& options, const std::string& frames_dir,
                          const std::string& output_path) {
+  Timer t;
   FramesFolderSummary input;
   Scene scene = LoadFramesFolder(frames_dir, options.input, &input);
-  BuildSummary summary = BuildMosaicFromScene(options, std::move(scene), output_path);
+  const double load_s = t.ElapsedSeconds();
+  ThrowIfCancelled();
+  BuildOptions o = options;
+  BuildSummary summary;
+  // The report needs the input summary: run without it, then write it.
+  o.write_report = false;
+  Scene final_scene;
+  summary = BuildMosaicFromScene(o, std::move(scene), output_path, &final_scene);
   summary.input = input;
+  summary.timings.insert(summary.timings.begin(), {"load frames", load_s, 0});
+  summary.seconds += load_s;
+  if (options.write_report) {
+    Timer r;
+    WriteBuildReport(summary, final_scene, output_path, &summary.report_json_path,
+                     &summary.report_md_path);
+    summary.timings.push_back({"report", r.ElapsedSeconds(), PeakRssBytes()});
+  }
   return summary;
 }
 

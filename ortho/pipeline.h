@@ -1,15 +1,22 @@
 // The `build` pipeline: frames folder -> direct georeferencing -> structure
-// from motion (unless --mode direct) -> orthomosaic GeoTIFF -> quality report.
-// Stages are numbered and skippable, each with its own options and summary.
+// from motion (unless --mode direct or --poses) -> orthomosaic GeoTIFF ->
+// quality report. Stages are numbered and skippable, each with its own
+// options and summary. Public header: no Ceres/FLANN types (the SfM options
+// are passed through an opaque pointer; include sfm/reconstruction.h to set
+// them in full).
 #pragma once
 
+#include <memory>
 #include <string>
+#include <vector>
 
 #include "io/frames_folder.h"
 #include "ortho/orthomosaic.h"
 #include "sfm/direct_georeferencing.h"
 
 namespace evortho {
+
+struct SfmOptions;  // sfm/reconstruction.h
 
 enum class BuildMode {
   kDirect,  // GNSS + attitude only (documented fallback)
@@ -21,32 +28,79 @@ struct BuildOptions {
   FramesFolderOptions input;
   DirectGeorefOptions direct;
   OrthoOptions ortho;
+  // Full SfM options; null = defaults adjusted by the fields below.
+  std::shared_ptr<const SfmOptions> sfm;
+  // Feature type when `sfm` is null: "sift", "orb" or "akaze".
+  std::string features = "sift";
+  // GNSS sigma (m) when the input has no accuracy columns (`sfm` null).
+  double gnss_sigma_m = 3.0;
+  // Drop frames SfM could not register instead of keeping direct poses.
+  bool drop_unregistered = false;
   // Known poses (file,easting,northing,up,qw,qx,qy,qz or the simulator's
-  // truth/poses.csv); skips SfM.
+  // truth/poses.csv, matched by time); skips SfM.
   std::string poses_path;
+  // Sensor rows to use from a truth poses file ("cam0" event, "cam1" RGB);
+  // empty = all rows.
+  std::string poses_sensor;
   // Work folder for caches and the SfM model; empty = <output>.work
   std::string work_dir;
+  // Write <output>.report.json and <output>.report.md with pictures.
+  bool write_report = true;
 
   bool Check(std::string* error) const;
+};
+
+// What SfM did, in plain types (for reports and library users).
+struct SfmReport {
+  bool ran = false;
+  bool success = false;
+  std::string message;
+  int num_images = 0;
+  int num_registered = 0;
+  std::vector<std::string> unregistered;
+  int num_points = 0;
+  int median_keypoints = 0;
+  int median_matches = 0;  // median verified inliers per pair
+  int num_verified_pairs = 0;
+  double rmse_px = 0;
+  double mean_track_length = 0;
+  double gnss_rms_h_m = 0;
+  double gnss_rms_v_m = 0;
+  double focal_initial_px = 0;
+  double focal_final_px = 0;
+  double seconds = 0;
+  std::string json;  // the SfM summary as JSON
+};
+
+struct StageTiming {
+  std::string stage;
+  double seconds = 0;
+  int64_t peak_rss_bytes = 0;  // process peak after the stage
 };
 
 struct BuildSummary {
   FramesFolderSummary input;
   DirectGeorefSummary direct;
+  SfmReport sfm;
   OrthoSummary ortho;
-  std::string mode_used;   // "direct", "sfm", "given poses"
-  std::string sfm_report;  // brief SfM report when it ran
-  int images_registered = 0;
+  std::string mode_used;  // "direct", "sfm", "given poses", "direct (SfM failed)"
+  int images_in = 0;
+  int images_registered = 0;  // by SfM, or given poses
+  std::vector<StageTiming> timings;
   double seconds = 0;
   int64_t peak_rss_bytes = 0;
+  std::string report_json_path;
+  std::string report_md_path;
 };
 
 // Builds `output_path` (GeoTIFF) from the frames folder `frames_dir`.
 BuildSummary BuildMosaic(const BuildOptions& options, const std::string& frames_dir,
                          const std::string& output_path);
 
-// Same from a scene already in memory (library use: frames with positions).
+// Same from a scene already in memory (library use). `final_scene`, when
+// given, receives the scene with the poses used.
 BuildSummary BuildMosaicFromScene(const BuildOptions& options, Scene scene,
-                                  const std::string& output_path);
+                                  const std::string& output_path,
+                                  Scene* final_scene = nullptr);
 
 }  // namespace evortho

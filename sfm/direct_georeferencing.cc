@@ -125,6 +125,7 @@ DirectGeorefSummary DirectGeoreference(const DirectGeorefOptions& options, Scene
   std::vector<std::vector<double>> yaw_estimates(images.size());
   std::vector<double> heights;  // camera height above ground per pair
   std::vector<double> cam_up_for_height;
+  std::vector<std::vector<double>> image_heights(images.size());  // per image
   if (options.use_image_motion && images.size() >= 2) {
     std::vector<Features> feats(images.size());
     std::vector<char> failed(images.size(), 0);
@@ -168,6 +169,8 @@ DirectGeorefSummary DirectGeoreference(const DirectGeorefOptions& options, Scene
       yaw_estimates[b].push_back(psi);
       const double f = 0.5 * (cam.fx + cam.fy);
       heights.push_back(f * base.head<2>().norm() / flow.norm());
+      image_heights[a].push_back(heights.back());
+      image_heights[b].push_back(heights.back());
       cam_up_for_height.push_back(0.5 * (images[a].prior.position_in_world.z() +
                                          images[b].prior.position_in_world.z()));
       ++summary.pairs_measured;
@@ -223,6 +226,22 @@ DirectGeorefSummary DirectGeoreference(const DirectGeorefOptions& options, Scene
                              << options.fallback_agl_m << " m below the median camera height (use --ground-alt)");
   }
   scene->ground_up_m = summary.ground_up_m;
+
+  // Consumer GNSS altitude drifts by tens of metres over a flight while the
+  // image scale does not: with the ground from image motion, place each
+  // camera at its own measured flying height (median of its pairs).
+  if (options.use_image_motion_heights && summary.ground_source.rfind("image motion", 0) == 0) {
+    for (size_t i = 0; i < images.size(); ++i) {
+      if (image_heights[i].empty() || images[i].attitude) continue;
+      const double agl = Median(image_heights[i]);
+      Rigid3d world_from_cam = images[i].cam_from_world.Inverse();
+      world_from_cam.translation.z() = summary.ground_up_m + agl;
+      images[i].cam_from_world = world_from_cam.Inverse();
+      ++summary.heights_from_image_motion;
+    }
+  }
+  cam_up.clear();
+  for (const auto& im : images) cam_up.push_back(CenterInWorld(im.cam_from_world).z());
   summary.median_agl_m = Median(cam_up) - summary.ground_up_m;
   if (!(summary.median_agl_m > 1.0)) {
     throw Error(Str() << "estimated ground (" << summary.ground_source
@@ -232,6 +251,7 @@ DirectGeorefSummary DirectGeoreference(const DirectGeorefOptions& options, Scene
   summary.seconds = timer.ElapsedSeconds();
   LogInfo(kStage, Str() << summary.images_posed << " images posed ("
                         << summary.images_with_attitude << " with given attitude, "
+                        << summary.heights_from_image_motion << " heights from image motion, "
                         << summary.pairs_measured << " frame pairs measured); ground from "
                         << summary.ground_source << ": median flying height "
                         << summary.median_agl_m << " m, in " << summary.seconds << " s");

@@ -24,6 +24,9 @@ struct DirectGeorefOptions {
   double max_pair_baseline_m = 60;
   // Minimal GNSS baseline for a pair to be used (m): shorter ones are noise.
   double min_pair_baseline_m = 1.0;
+  // When the ground comes from image motion, also set each camera's height
+  // from its own image motion (consumer GNSS altitude drifts).
+  bool use_image_motion_heights = true;
   // Used when nothing else gives the ground: flying height above ground (m).
   double fallback_agl_m = 50;
 
@@ -34,6 +37,7 @@ struct DirectGeorefSummary {
   int images_posed = 0;
   int images_with_attitude = 0;   // given yaw/pitch/roll
   int pairs_measured = 0;         // consecutive pairs with image motion
+  int heights_from_image_motion = 0;  // cameras placed at their measured height
   std::string ground_source;      // "--ground-alt", "relative altitude", "image motion", "fallback"
   double ground_up_m = 0;         // ground height in the world frame
   double median_agl_m = 0;        // flying height above that ground

@@ -24,6 +24,11 @@ struct BuildArgs {
   std::string poses;
   std::string work;
   int tile_size = 512;
+  std::string features = "sift";
+  double gnss_sigma = 3.0;
+  bool drop_unregistered = false;
+  std::string poses_sensor;
+  bool no_report = false;
 };
 
 int RunBuild(const BuildArgs& a) {
@@ -46,6 +51,11 @@ int RunBuild(const BuildArgs& a) {
     o.ortho.resolution_m = r;
   }
   o.ortho.tile_size = a.tile_size;
+  o.features = a.features;
+  o.gnss_sigma_m = a.gnss_sigma;
+  o.drop_unregistered = a.drop_unregistered;
+  o.poses_sensor = a.poses_sensor;
+  o.write_report = !a.no_report;
   const std::filesystem::path out(a.output);
   const auto parent = out.parent_path().empty() ? std::filesystem::path(".") : out.parent_path();
   if (!std::filesystem::is_directory(parent))
@@ -57,6 +67,7 @@ int RunBuild(const BuildArgs& a) {
               s.ortho.width, s.ortho.height, s.ortho.resolution_m, s.ortho.epsg,
               s.ortho.num_frames_used, s.mode_used.c_str(), s.seconds,
               s.peak_rss_bytes / 1048576.0);
+  if (!s.report_md_path.empty()) std::printf("report: %s\n", s.report_md_path.c_str());
   return 0;
 }
 
@@ -85,6 +96,18 @@ Command AddBuildCommand(CLI::App& parent) {
   app->add_option("--tile-size", args->tile_size, "output tile size in pixels")
       ->check(CLI::Range(64, 8192))
       ->capture_default_str();
+  app->add_option("--features", args->features, "feature type for SfM: sift (RootSIFT), orb or akaze")
+      ->check(CLI::IsMember({"sift", "orb", "akaze"}))
+      ->capture_default_str();
+  app->add_option("--gnss-sigma", args->gnss_sigma,
+                  "GNSS position sigma (m) when the input has no h_acc/v_acc columns")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app->add_flag("--drop-unregistered", args->drop_unregistered,
+                "leave out frames SfM cannot register (default: keep their direct pose)");
+  app->add_option("--poses-sensor", args->poses_sensor,
+                  "rows of this sensor in a truth poses file (cam0 = event camera, cam1 = RGB)");
+  app->add_flag("--no-report", args->no_report, "do not write <mosaic>.report.json/.md");
   cmd.run = [args]() { return RunBuild(*args); };
   return cmd;
 }
