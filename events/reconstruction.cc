@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 
 #include <opencv2/dnn.hpp>
 #include <opencv2/imgproc.hpp>
@@ -14,6 +15,45 @@ namespace {
 
 constexpr double kTwoPi = 6.283185307179586;
 
+// exp(-x) for x >= 0 without a libm call (the per-event hot path): 2^f by a
+// degree-5 polynomial and the exponent by bit assembly; relative error
+// < 2e-7, and exactly 0 beyond x = 87.
+inline float FastExpNeg(float x) {
+  if (!(x < 87.f)) return 0.f;
+  const float y = -x * 1.44269504f;  // log2(e)
+  int32_t n = static_cast<int32_t>(y);  // truncates towards 0 (y <= 0)
+  if (static_cast<float>(n) > y) --n;
+  const float f = y - static_cast<float>(n);  // [0, 1)
+  const float p =
+      1.f + f * (0.693147182f + f * (0.240226337f + f * (0.0555036f + f * (0.00961355f + f * 0.00133335f))));
+  const int32_t bits = (n + 127) << 23;
+  float scale;
+  std::memcpy(&scale, &bits, sizeof(scale));
+  return p * scale;
+}
+
+// Per-pixel time stamps are 32-bit microseconds relative to a base, packed
+// with the state so that one event touches one cache line (random pixel
+// access over a 1280x720 sensor is memory bound otherwise).
+struct PixelTime {
+  int64_t base_us = 0;
+  // Offset of t from the base; rebases all pixels when it would overflow.
+  template <typename Pixels>
+  int32_t Offset(int64_t t_us, Pixels& pixels) {
+    int64_t d = t_us - base_us;
+    if (d > INT32_MAX || d < INT32_MIN) {
+      const int64_t new_base = t_us;
+      for (auto& px : pixels) {
+        const int64_t abs_t = base_us + px.t;
+        px.t = static_cast<int32_t>(std::clamp<int64_t>(abs_t - new_base, INT32_MIN, INT32_MAX));
+      }
+      base_us = new_base;
+      d = 0;
+    }
+    return static_cast<int32_t>(d);
+  }
+};
+
 // Scheerlinck et al. 2018, eq. (7): per-pixel first-order high-pass filter.
 class HpfReconstructor : public EventFrameReconstructor {
  public:
@@ -24,36 +64,47 @@ class HpfReconstructor : public EventFrameReconstructor {
     Reset();
   }
   void Reset() override {
-    log_.assign(static_cast<size_t>(width_) * height_, 0.f);
-    t_last_us_.assign(log_.size(), 0);
+    px_.assign(static_cast<size_t>(width_) * height_, Pixel{});
+    time_ = PixelTime();
+    first_ = true;
   }
   void AddEvents(const Event* ev, size_t n) override {
-    float* log = log_.data();
-    int64_t* t_last = t_last_us_.data();
+    if (n == 0) return;
+    if (first_) {
+      time_.base_us = ev[0].t_us;
+      for (Pixel& p : px_) p.t = 0;
+      first_ = false;
+    }
     const float a = alpha_per_us_, c = c_;
     for (size_t i = 0; i < n; ++i) {
       const Event& e = ev[i];
-      const size_t idx = static_cast<size_t>(e.y) * width_ + e.x;
-      const float dt = static_cast<float>(e.t_us - t_last[idx]);
-      log[idx] = log[idx] * std::exp(-a * dt) + (e.p ? c : -c);
-      t_last[idx] = e.t_us;
+      const int32_t t = time_.Offset(e.t_us, px_);
+      Pixel& p = px_[static_cast<size_t>(e.y) * width_ + e.x];
+      const float dt = static_cast<float>(t - p.t);
+      p.log = p.log * FastExpNeg(a * dt) + (e.p ? c : -c);
+      p.t = t;
     }
   }
   cv::Mat Render(int64_t t_us) override {
     cv::Mat out(height_, width_, CV_32F);
     float* o = out.ptr<float>();
-    for (size_t i = 0; i < log_.size(); ++i) {
-      const float dt = static_cast<float>(std::max<int64_t>(0, t_us - t_last_us_[i]));
-      o[i] = log_[i] * std::exp(-alpha_per_us_ * dt);
+    for (size_t i = 0; i < px_.size(); ++i) {
+      const float dt = static_cast<float>(std::max<int64_t>(0, t_us - (time_.base_us + px_[i].t)));
+      o[i] = px_[i].log * std::exp(-alpha_per_us_ * dt);
     }
     return out;
   }
 
  private:
+  struct Pixel {
+    float log = 0;
+    int32_t t = 0;
+  };
   int width_, height_;
   float alpha_per_us_, c_;
-  std::vector<float> log_;
-  std::vector<int64_t> t_last_us_;
+  std::vector<Pixel> px_;
+  PixelTime time_;
+  bool first_ = true;
 };
 
 // Scheerlinck et al. 2018, eq. (12): complementary filter with log frames.
@@ -66,23 +117,22 @@ class CfReconstructor : public EventFrameReconstructor {
     Reset();
   }
   void Reset() override {
-    const size_t n = static_cast<size_t>(width_) * height_;
-    log_.assign(n, 0.f);
-    frame_.assign(n, 0.f);
-    t_last_us_.assign(n, 0);
+    px_.assign(static_cast<size_t>(width_) * height_, Pixel{});
+    time_ = PixelTime();
+    has_time_ = false;
     has_frame_ = false;
   }
   void AddEvents(const Event* ev, size_t n) override {
-    float* log = log_.data();
-    const float* f = frame_.data();
-    int64_t* t_last = t_last_us_.data();
+    if (n == 0) return;
+    StartClock(ev[0].t_us);
     const float a = alpha_per_us_, c = c_;
     for (size_t i = 0; i < n; ++i) {
       const Event& e = ev[i];
-      const size_t idx = static_cast<size_t>(e.y) * width_ + e.x;
-      const float dt = static_cast<float>(e.t_us - t_last[idx]);
-      log[idx] = f[idx] + std::exp(-a * dt) * (log[idx] - f[idx]) + (e.p ? c : -c);
-      t_last[idx] = e.t_us;
+      const int32_t t = time_.Offset(e.t_us, px_);
+      Pixel& p = px_[static_cast<size_t>(e.y) * width_ + e.x];
+      const float dt = static_cast<float>(t - p.t);
+      p.log = p.frame + FastExpNeg(a * dt) * (p.log - p.frame) + (e.p ? c : -c);
+      p.t = t;
     }
   }
   void AddLogFrame(int64_t t_us, const cv::Mat& log_frame) override {
@@ -90,39 +140,51 @@ class CfReconstructor : public EventFrameReconstructor {
         log_frame.type() != CV_32F) {
       throw Error("complementary filter: log frame has the wrong size or type");
     }
+    StartClock(t_us);
     const cv::Mat cont = log_frame.isContinuous() ? log_frame : log_frame.clone();
     const float* nf = cont.ptr<float>();
-    if (!has_frame_) {
-      // Start from the first frame (the filter's steady state for it).
-      std::copy(nf, nf + log_.size(), log_.begin());
-    } else {
-      Propagate(t_us);
+    const int32_t t = time_.Offset(t_us, px_);
+    for (size_t i = 0; i < px_.size(); ++i) {
+      Pixel& p = px_[i];
+      if (!has_frame_) {
+        p.log = nf[i];  // start from the first frame (its steady state)
+      } else {
+        const float dt = static_cast<float>(std::max(0, t - p.t));
+        p.log = p.frame + std::exp(-alpha_per_us_ * dt) * (p.log - p.frame);
+      }
+      p.frame = nf[i];
+      p.t = t;
     }
-    std::copy(nf, nf + frame_.size(), frame_.begin());
-    std::fill(t_last_us_.begin(), t_last_us_.end(), t_us);
     has_frame_ = true;
   }
   cv::Mat Render(int64_t t_us) override {
     cv::Mat out(height_, width_, CV_32F);
     float* o = out.ptr<float>();
-    for (size_t i = 0; i < log_.size(); ++i) {
-      const float dt = static_cast<float>(std::max<int64_t>(0, t_us - t_last_us_[i]));
-      o[i] = frame_[i] + std::exp(-alpha_per_us_ * dt) * (log_[i] - frame_[i]);
+    for (size_t i = 0; i < px_.size(); ++i) {
+      const Pixel& p = px_[i];
+      const float dt = static_cast<float>(std::max<int64_t>(0, t_us - (time_.base_us + p.t)));
+      o[i] = p.frame + std::exp(-alpha_per_us_ * dt) * (p.log - p.frame);
     }
     return out;
   }
 
  private:
-  void Propagate(int64_t t_us) {
-    for (size_t i = 0; i < log_.size(); ++i) {
-      const float dt = static_cast<float>(std::max<int64_t>(0, t_us - t_last_us_[i]));
-      log_[i] = frame_[i] + std::exp(-alpha_per_us_ * dt) * (log_[i] - frame_[i]);
-    }
+  struct Pixel {
+    float log = 0;
+    float frame = 0;
+    int32_t t = 0;
+  };
+  void StartClock(int64_t t_us) {
+    if (has_time_) return;
+    time_.base_us = t_us;
+    for (Pixel& p : px_) p.t = 0;
+    has_time_ = true;
   }
   int width_, height_;
   float alpha_per_us_, c_;
-  std::vector<float> log_, frame_;
-  std::vector<int64_t> t_last_us_;
+  std::vector<Pixel> px_;
+  PixelTime time_;
+  bool has_time_ = false;
   bool has_frame_ = false;
 };
 
