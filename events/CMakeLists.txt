@@ -4,6 +4,7 @@ evortho_library(evortho_events
   reconstruction.cc
   remap.cc
   fusion.cc
+  sync.cc
   prepare.cc
 )
 target_link_libraries(evortho_events PUBLIC evortho_io evortho_core

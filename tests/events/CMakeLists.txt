@@ -5,3 +5,5 @@ evortho_test(prepare_stages_test
   remap_test.cc
   fusion_test.cc
   LIBS evortho_events opencv_imgproc)
+# clock synchronisation (evortho sync)
+evortho_test(sync_test sync_test.cc LIBS evortho_events evortho_io)
