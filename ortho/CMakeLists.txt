@@ -1,7 +1,10 @@
 evortho_library(evortho_ortho
+  blend.cc
   evaluation.cc
+  exposure.cc
   metrics.cc
   orthomosaic.cc
+  outputs.cc
   pipeline.cc
   registration.cc
   render.cc

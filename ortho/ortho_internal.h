@@ -15,6 +15,7 @@
 #include <opencv2/core.hpp>
 
 #include "core/scene.h"
+#include "ortho/exposure.h"
 #include "ortho/orthomosaic.h"
 #include "ortho/surface.h"
 
@@ -105,14 +106,33 @@ void ProjectRegion(const FrameInfo& f, const cv::Mat& x, const cv::Mat& y,
                    const cv::Mat& z, int border_px, cv::Mat* map_x,
                    cv::Mat* map_y, cv::Mat* score);
 
+// Overlap statistics of every frame pair on a coarse copy of the grid
+// (at most options.max_cells cells), for the exposure solver.
+std::vector<OverlapStats> CollectOverlaps(const OrthoGrid& grid,
+                                          const Surface& surface,
+                                          const std::vector<FrameInfo>& frames,
+                                          const Scene& scene, int out_channels,
+                                          const ExposureOptions& options,
+                                          int num_threads);
+
+// Side outputs (ortho/outputs.cc).
+void WritePreview(const std::string& path, const cv::Mat& preview);
+void WriteFootprintsGeoJson(const std::string& path, const Scene& scene,
+                            const std::vector<FrameInfo>& frames, int epsg);
+// `labels`: decimated source map (every step-th pixel), image index + 1.
+void WriteSeamlinesGeoJson(const std::string& path, const OrthoGrid& grid,
+                           const cv::Mat& labels, int step, int epsg);
+
 // Renders output tiles: geometry, view selection, sampling, blending.
 class TileRenderer {
  public:
   TileRenderer(const OrthoGrid& grid, const Surface& surface,
                const std::vector<FrameInfo>& frames, ImageCache& cache,
                const OrthoOptions& options, int out_channels);
-  // The 8-bit tile (colour/gray + alpha) and its number of covered pixels.
-  cv::Mat Render(const cv::Rect& tile, int64_t* covered) const;
+  // The 8-bit tile (colour/gray + alpha) and its number of covered pixels;
+  // optionally the source of every pixel (frame index + 1, 0 = none).
+  cv::Mat Render(const cv::Rect& tile, int64_t* covered,
+                 cv::Mat* labels = nullptr) const;
   // Margin (px) computed around a tile so that blending near its border is
   // the same as on the whole canvas.
   int margin() const { return margin_; }

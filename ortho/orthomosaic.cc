@@ -8,6 +8,8 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <cstring>
+#include <fstream>
 #include <mutex>
 
 #include <opencv2/imgproc.hpp>
@@ -39,6 +41,11 @@ bool OrthoOptions::Check(std::string* error) const {
   if (num_threads < 0) return fail("num_threads must be >= 0");
   std::string why;
   if (!plane_fit.Check(&why)) return fail(why);
+  if (!blend.Check(&why)) return fail(why);
+  if (!exposure.Check(&why)) return fail(why);
+  if (blend.mode == BlendMode::kMultiband && tile_size % (1 << blend.levels) != 0)
+    return fail("tile_size must be a multiple of 2^blend.levels");
+  if (preview_max_px < 16) return fail("preview_max_px must be >= 16");
   GeoTiffWriterOptions g = geotiff;
   g.tile_size = tile_size;
   if (!g.Check(&why)) return fail(why);
@@ -265,6 +272,98 @@ void ProjectRegion(const FrameInfo& f, const cv::Mat& x, const cv::Mat& y,
   }
 }
 
+std::vector<OverlapStats> CollectOverlaps(const OrthoGrid& grid,
+                                          const Surface& surface,
+                                          const std::vector<FrameInfo>& frames,
+                                          const Scene& scene, int out_channels,
+                                          const ExposureOptions& options,
+                                          int num_threads) {
+  // Coarse copy of the output grid: every F x F block of cells is one cell.
+  const double cells = static_cast<double>(grid.width) * grid.height;
+  const int F = std::max(1, static_cast<int>(std::ceil(std::sqrt(cells / options.max_cells))));
+  OrthoGrid cg = grid;
+  cg.res = grid.res * F;
+  cg.width = (grid.width + F - 1) / F;
+  cg.height = (grid.height + F - 1) / F;
+  const cv::Rect all(0, 0, cg.width, cg.height);
+  cv::Mat x, y, z_ref;
+  cg.EnuField(all, &x, &y, &z_ref);
+  cv::Mat z(all.size(), CV_64F);
+  for (int r = 0; r < cg.height; ++r)
+    for (int c = 0; c < cg.width; ++c) {
+      const Eigen::Vector2d en = cg.UtmOfPixel(c, r);
+      z.at<double>(r, c) = surface.Up(en.x(), en.y(), x.at<double>(r, c),
+                                      y.at<double>(r, c), z_ref.at<double>(r, c), cg.h_ref);
+    }
+  struct Low {
+    cv::Rect roi;
+    cv::Mat values;  // CV_32FC(out_channels)
+    cv::Mat valid;   // CV_8U
+  };
+  std::vector<Low> low(frames.size());
+  ProgressCounter progress("exposure", static_cast<int64_t>(frames.size()));
+  std::exception_ptr failure;
+#pragma omp parallel for schedule(dynamic, 1) num_threads(num_threads)
+  for (int k = 0; k < static_cast<int>(frames.size()); ++k) {
+    try {
+      const FrameInfo& f = frames[k];
+      const cv::Rect roi =
+          cv::Rect(cv::Point(FloorDiv(f.px_min.x(), F), FloorDiv(f.px_min.y(), F)),
+                   cv::Point(f.px_max.x() / F + 2, f.px_max.y() / F + 2)) & all;
+      if (roi.area() <= 0) continue;
+      const Image& im = scene.images[f.image_index];
+      cv::Mat img = ConvertForMosaic(im.pixels.empty() ? ReadImage(im.path) : im.pixels,
+                                     out_channels, im.path);
+      // Downscale to about the coarse cell size before sampling (anti-alias).
+      const double gsd = GroundSampleDistance(*f.camera, scene.images[f.image_index].cam_from_world,
+                                              surface.plane()[0]);
+      int s = std::isfinite(gsd) ? static_cast<int>(cg.res / gsd) : 1;
+      s = std::clamp(s, 1, std::max(1, std::min(img.cols, img.rows) / 8));
+      if (s > 1) cv::resize(img, img, cv::Size(img.cols / s, img.rows / s), 0, 0, cv::INTER_AREA);
+      cv::Mat mx, my, score;
+      ProjectRegion(f, x(roi), y(roi), z(roi), 0, &mx, &my, &score);
+      Low l;
+      l.roi = roi;
+      l.valid = mx >= 0.f;
+      const float sx = static_cast<float>(img.cols) / f.camera->width;
+      const float sy = static_cast<float>(img.rows) / f.camera->height;
+      mx = (mx + 0.5f) * sx - 0.5f;
+      my = (my + 0.5f) * sy - 0.5f;
+      cv::Mat w;
+      cv::remap(img, w, mx, my, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+      w.convertTo(l.values, CV_32F);
+      low[k] = std::move(l);
+      progress.Step();
+    } catch (...) {
+#pragma omp critical(ortho_exposure_failure)
+      if (!failure) failure = std::current_exception();
+    }
+  }
+  if (failure) std::rethrow_exception(failure);
+  progress.Finish();
+  std::vector<OverlapStats> out;
+  for (int i = 0; i < static_cast<int>(low.size()); ++i) {
+    if (low[i].values.empty()) continue;
+    for (int j = i + 1; j < static_cast<int>(low.size()); ++j) {
+      if (low[j].values.empty()) continue;
+      const cv::Rect r = low[i].roi & low[j].roi;
+      if (r.area() <= 0) continue;
+      const cv::Rect ri = r - low[i].roi.tl(), rj = r - low[j].roi.tl();
+      const cv::Mat both = low[i].valid(ri) & low[j].valid(rj);
+      const int n = cv::countNonZero(both);
+      if (n < options.min_overlap_cells) continue;
+      OverlapStats o;
+      o.i = i;
+      o.j = j;
+      o.n = n;
+      o.sum_i = cv::mean(low[i].values(ri), both) * n;
+      o.sum_j = cv::mean(low[j].values(rj), both) * n;
+      out.push_back(o);
+    }
+  }
+  return out;
+}
+
 }  // namespace ortho_internal
 
 using namespace ortho_internal;
@@ -432,12 +531,56 @@ OrthoSummary BuildOrthomosaic(const OrthoOptions& options, const Scene& scene,
                          << grid.height << " px at " << res << " m/px, EPSG:"
                          << summary.epsg << ", surface " << summary.surface);
 
-  // 4. Tiles, rendered in parallel and streamed to the writer.
+  const int threads = options.num_threads > 0 ? options.num_threads : omp_get_max_threads();
+
+  // 4. Exposure: gains from the overlaps on a coarse copy of the grid.
+  if (options.exposure.enabled && frames.size() > 1) {
+    Timer t_exp;
+    const auto overlaps = CollectOverlaps(grid, surface, frames, scene, out_ch,
+                                          options.exposure, threads);
+    summary.exposure = SolveGains(options.exposure, static_cast<int>(frames.size()),
+                                  out_ch, overlaps);
+    double gmin = 1e9, gmax = 0;
+    for (size_t k = 0; k < frames.size(); ++k) {
+      frames[k].gain = summary.exposure.gains[k];
+      for (int c = 0; c < out_ch; ++c) {
+        gmin = std::min(gmin, frames[k].gain[c]);
+        gmax = std::max(gmax, frames[k].gain[c]);
+      }
+    }
+    LogInfo("exposure", Str() << summary.exposure.num_overlaps << " overlaps, gains "
+                              << gmin << ".." << gmax << ", overlap step rms "
+                              << summary.exposure.rms_step_before << " -> "
+                              << summary.exposure.rms_step_after << " levels ("
+                              << t_exp.ElapsedSeconds() << " s)");
+  }
+
+  // 5. Tiles, rendered in parallel and streamed to the writer.
   GeoTiffWriterOptions gopt = options.geotiff;
   gopt.tile_size = options.tile_size;
   gopt.alpha = true;
   GeoTiffWriter writer(output_path, grid.width, grid.height, out_ch + 1, CV_8U,
                        summary.geotransform, CrsFromEpsg(summary.epsg), gopt);
+  std::unique_ptr<GeoTiffWriter> label_writer;
+  if (!options.labels_path.empty()) {
+    GeoTiffWriterOptions lopt = gopt;
+    lopt.alpha = false;
+    lopt.cog = false;
+    lopt.overview_factors.clear();
+    lopt.nodata = 0;
+    label_writer = std::make_unique<GeoTiffWriter>(
+        options.labels_path, grid.width, grid.height, 1, CV_16U,
+        summary.geotransform, CrsFromEpsg(summary.epsg), lopt);
+  }
+  // Small decimated copies for the preview and the seamlines.
+  const int preview_step = std::max(
+      1, (std::max(grid.width, grid.height) + options.preview_max_px - 1) / options.preview_max_px);
+  cv::Mat preview((grid.height + preview_step - 1) / preview_step,
+                  (grid.width + preview_step - 1) / preview_step,
+                  CV_MAKETYPE(CV_8U, out_ch + 1), cv::Scalar::all(0));
+  const int seam_step = std::max(1, (std::max(grid.width, grid.height) + 2047) / 2048);
+  cv::Mat seam_labels((grid.height + seam_step - 1) / seam_step,
+                      (grid.width + seam_step - 1) / seam_step, CV_16U, cv::Scalar(0));
   ImageCache cache(scene, frames, out_ch,
                    static_cast<int64_t>(options.cache_mb) << 20);
   const int ts = options.tile_size;
@@ -451,7 +594,6 @@ OrthoSummary BuildOrthomosaic(const OrthoOptions& options, const Scene& scene,
   int empty = 0;
   std::exception_ptr failure;
   std::mutex failure_mutex;
-  const int threads = options.num_threads > 0 ? options.num_threads : omp_get_max_threads();
 #pragma omp parallel for schedule(dynamic, 1) num_threads(threads) reduction(+ : covered, empty)
   for (int t = 0; t < num_tiles; ++t) {
     {
@@ -464,13 +606,27 @@ OrthoSummary BuildOrthomosaic(const OrthoOptions& options, const Scene& scene,
       const cv::Rect tile(tx * ts, ty * ts, std::min(ts, grid.width - tx * ts),
                           std::min(ts, grid.height - ty * ts));
       int64_t n_cov = 0;
-      cv::Mat out = renderer.Render(tile, &n_cov);
+      cv::Mat labels;
+      cv::Mat out = renderer.Render(tile, &n_cov, &labels);
       covered += n_cov;
+      // Decimated copies (disjoint pixels per tile: no lock needed).
+      auto decimate = [&](const cv::Mat& src, cv::Mat* dst, int step) {
+        const int es = static_cast<int>(src.elemSize());
+        for (int r = (step - tile.y % step) % step; r < tile.height; r += step)
+          for (int c = (step - tile.x % step) % step; c < tile.width; c += step)
+            std::memcpy(dst->ptr((tile.y + r) / step) + ((tile.x + c) / step) * es,
+                        src.ptr(r) + c * es, es);
+      };
+      decimate(out, &preview, preview_step);
+      decimate(labels, &seam_labels, seam_step);
       if (n_cov == 0) {
         ++empty;
       } else {
 #pragma omp critical(ortho_geotiff_write)
-        writer.Write(tile.x, tile.y, out);
+        {
+          writer.Write(tile.x, tile.y, out);
+          if (label_writer) label_writer->Write(tile.x, tile.y, labels);
+        }
       }
       progress.Step();
     } catch (...) {
@@ -481,6 +637,13 @@ OrthoSummary BuildOrthomosaic(const OrthoOptions& options, const Scene& scene,
   if (failure) std::rethrow_exception(failure);
   progress.Finish();
   writer.Close();
+  if (label_writer) label_writer->Close();
+  if (!options.preview_path.empty()) WritePreview(options.preview_path, preview);
+  if (!options.footprints_geojson_path.empty())
+    WriteFootprintsGeoJson(options.footprints_geojson_path, scene, frames, summary.epsg);
+  if (!options.seamlines_geojson_path.empty())
+    WriteSeamlinesGeoJson(options.seamlines_geojson_path, grid, seam_labels, seam_step,
+                          summary.epsg);
   summary.covered_pixels = covered;
   summary.num_empty_tiles = empty;
   summary.frame_reads = cache.reads();

@@ -16,6 +16,8 @@
 
 #include "core/scene.h"
 #include "io/geotiff.h"
+#include "ortho/blend.h"
+#include "ortho/exposure.h"
 #include "ortho/surface.h"
 
 namespace evortho {
@@ -34,6 +36,19 @@ struct OrthoOptions {
   // Surface used when no DSM is given: ground plane fit (robust) to
   // scene.points, else scene.ground_up_m.
   PlaneFitOptions plane_fit;
+  // Seam blending (multiband by default).
+  BlendOptions blend;
+  // Per-frame, per-channel gains from the overlaps.
+  ExposureOptions exposure;
+  // Optional outputs (empty = not written): the source frame of every pixel
+  // as a UInt16 GeoTIFF (frame index in scene.images + 1, 0 = none),
+  // footprints and seamlines as GeoJSON (EPSG of the mosaic), and a small
+  // PNG preview of at most preview_max_px on its long side.
+  std::string labels_path;
+  std::string footprints_geojson_path;
+  std::string seamlines_geojson_path;
+  std::string preview_path;
+  int preview_max_px = 1024;
   // Memory budget of the decoded-frame cache (MB).
   int cache_mb = 768;
   // Largest ground distance of a footprint corner from the nadir point, as a
@@ -64,6 +79,7 @@ struct OrthoSummary {
   int num_empty_tiles = 0;
   int64_t covered_pixels = 0;  // alpha > 0
   int64_t frame_reads = 0;     // image decodes (cache misses)
+  ExposureSummary exposure;    // gains (empty when disabled)
   std::string surface;         // "plane z = ..." / "dsm ..."
   double seconds = 0;
   int64_t peak_rss_bytes = 0;

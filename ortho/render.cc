@@ -6,6 +6,7 @@
 
 #include "core/error.h"
 #include "core/logging.h"
+#include "ortho/blend.h"
 #include "ortho/ortho_internal.h"
 
 namespace evortho::ortho_internal {
@@ -16,10 +17,11 @@ TileRenderer::TileRenderer(const OrthoGrid& grid, const Surface& surface,
                            int out_channels)
     : grid_(grid), surface_(surface), frames_(frames), cache_(cache),
       options_(options), out_channels_(out_channels) {
-  margin_ = 0;
+  margin_ = BlendMargin(options.blend);
 }
 
-cv::Mat TileRenderer::Render(const cv::Rect& tile, int64_t* covered) const {
+cv::Mat TileRenderer::Render(const cv::Rect& tile, int64_t* covered,
+                             cv::Mat* labels) const {
   const cv::Rect region =
       cv::Rect(tile.x - margin_, tile.y - margin_, tile.width + 2 * margin_,
                tile.height + 2 * margin_) &
@@ -32,6 +34,7 @@ cv::Mat TileRenderer::Render(const cv::Rect& tile, int64_t* covered) const {
   std::vector<int> candidates;
   for (int i = 0; i < static_cast<int>(frames_.size()); ++i)
     if (frames_[i].Touches(region)) candidates.push_back(i);
+  if (labels) *labels = cv::Mat::zeros(tile.size(), CV_16U);
   if (candidates.empty()) return cv::Mat::zeros(tile.size(), out_type);
 
   // World point of every cell: ENU horizontal position, height from surface.
@@ -82,13 +85,15 @@ cv::Mat TileRenderer::Render(const cv::Rect& tile, int64_t* covered) const {
   }
   if (views.empty()) return cv::Mat::zeros(tile.size(), out_type);
 
-  // Sample the labelled frames and composite (no blending).
+  // Sample the labelled frames; composite = label-selected values.
   const int interp = options_.interpolation == OrthoInterpolation::kBicubic
                          ? cv::INTER_CUBIC
                          : cv::INTER_LINEAR;
-  cv::Mat colour(region.size(), CV_MAKETYPE(CV_32F, out_channels_), cv::Scalar::all(0));
+  const int ftype = CV_MAKETYPE(CV_32F, out_channels_);
+  cv::Mat colour(region.size(), ftype, cv::Scalar::all(0));
+  std::vector<cv::Mat> images, masks, seen_masks;
   for (int k = 0; k < static_cast<int>(views.size()); ++k) {
-    const cv::Mat mask = label == k;
+    cv::Mat mask = label == k;
     if (cv::countNonZero(mask) == 0) continue;
     std::shared_ptr<const cv::Mat> img = cache_.Get(views[k].frame);
     cv::Mat warped;
@@ -99,18 +104,44 @@ cv::Mat TileRenderer::Render(const cv::Rect& tile, int64_t* covered) const {
     const cv::Scalar& g = frames_[views[k].frame].gain;
     if (g != cv::Scalar::all(1.0)) cv::multiply(wf, g, wf);
     wf.copyTo(colour, mask);
+    images.push_back(wf);
+    masks.push_back(mask);
+    // Where this frame does not see the ground it is completed below.
+    seen_masks.push_back(views[k].map_x >= 0.f);
+  }
+  const cv::Mat covered_mask = label >= 0;
+  cv::Mat result;
+  if (options_.blend.mode == BlendMode::kNone || images.size() <= 1) {
+    result = colour;
+  } else {
+    // Complete the composite beyond the coverage, then every frame image
+    // beyond its own view with the composite (clean Laplacians at edges).
+    FillInvalid(covered_mask, &colour);
+    for (size_t k = 0; k < images.size(); ++k) {
+      colour.copyTo(images[k], ~seen_masks[k]);
+    }
+    result = BlendImages(options_.blend, images, masks, colour);
   }
 
   cv::Mat out_region;
-  colour.convertTo(out_region, CV_8U);  // rounds and saturates
-  const cv::Mat alpha = label(inner) >= 0;
+  result.convertTo(out_region, CV_8U);  // rounds and saturates
+  const cv::Mat alpha = covered_mask(inner);
   *covered = cv::countNonZero(alpha);
   std::vector<cv::Mat> planes;
   cv::split(out_region(inner), planes);
   for (auto& p : planes) p.setTo(0, ~alpha);
-  planes.push_back(alpha);
+  planes.push_back(alpha.clone());
   cv::Mat out;
   cv::merge(planes, out);
+  if (labels) {
+    labels->create(tile.size(), CV_16U);
+    for (int r = 0; r < tile.height; ++r) {
+      const int* l = label.ptr<int>(inner.y + r) + inner.x;
+      uint16_t* o = labels->ptr<uint16_t>(r);
+      for (int c = 0; c < tile.width; ++c)
+        o[c] = l[c] < 0 ? 0 : static_cast<uint16_t>(std::min(frames_[views[l[c]].frame].image_index + 1, 65535));
+    }
+  }
   return out;
 }
 

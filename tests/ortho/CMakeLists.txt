@@ -1,2 +1,2 @@
 # Tests for ortho/ (see tests/CMakeLists.txt: evortho_test)
-evortho_test(ortho_test orthomosaic_test.cc synthetic_scene.cc LIBS evortho_ortho)
+evortho_test(ortho_test orthomosaic_test.cc exposure_test.cc synthetic_scene.cc LIBS evortho_ortho)

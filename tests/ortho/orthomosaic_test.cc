@@ -1,7 +1,9 @@
 #include "ortho/orthomosaic.h"
 
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
+#include <utility>
 
 #include <gtest/gtest.h>
 
@@ -105,6 +107,100 @@ TEST(Orthomosaic, TileSizeDoesNotChangeTheMosaic) {
   const cv::Mat mb = GeoRaster::Open(dir.Join("b.tif")).ReadAll();
   ASSERT_EQ(ma.size(), mb.size());
   EXPECT_LE(cv::norm(ma, mb, cv::NORM_INF), 1.0);
+}
+
+// Mean colour step across seamlines: for neighbouring pixels taken from
+// different frames, |(M - T)(p) - (M - T)(q)| with T the true texture (the
+// texture's own change between neighbours cancels).
+double MeanSeamStep(const std::string& mosaic, const std::string& labels) {
+  GeoRaster mr = GeoRaster::Open(mosaic);
+  const cv::Mat m = mr.ReadAll();
+  const cv::Mat l = GeoRaster::Open(labels).ReadAll();
+  const RasterInfo& info = mr.info();
+  const int ch = m.channels() - 1;
+  auto err = [&](int x, int y, int c) {
+    const Eigen::Vector2d en = info.GeoFromPixel(x + 0.5, y + 0.5);
+    return m.ptr<uchar>(y)[x * m.channels() + c] - TextureAt(en.x(), en.y(), c);
+  };
+  double sum = 0;
+  int64_t n = 0;
+  for (int y = 0; y + 1 < m.rows; ++y)
+    for (int x = 0; x + 1 < m.cols; ++x) {
+      const int a = l.at<uint16_t>(y, x);
+      if (a == 0) continue;
+      for (auto [dx, dy] : {std::pair{1, 0}, std::pair{0, 1}}) {
+        const int b = l.at<uint16_t>(y + dy, x + dx);
+        if (b == 0 || b == a) continue;
+        for (int c = 0; c < ch; ++c) sum += std::abs(err(x, y, c) - err(x + dx, y + dy, c));
+        n += ch;
+      }
+    }
+  EXPECT_GT(n, 100);
+  return n ? sum / n : 0;
+}
+
+TEST(Orthomosaic, ExposureAndBlendingRemoveSeams) {
+  testing::TempDir dir;
+  SyntheticSceneOptions so;
+  so.gains = {1.0, 0.75, 1.2, 0.85, 1.1, 0.8};
+  const Scene scene = MakeSyntheticScene(so);
+  OrthoOptions raw = SmallOptions();
+  raw.exposure.enabled = false;
+  raw.blend.mode = BlendMode::kNone;
+  raw.labels_path = dir.Join("la.tif");
+  BuildOrthomosaic(raw, scene, dir.Join("a.tif"));
+  OrthoOptions fixed = SmallOptions();
+  fixed.labels_path = dir.Join("lb.tif");
+  BuildOrthomosaic(fixed, scene, dir.Join("b.tif"));
+  OrthoOptions feather = fixed;
+  feather.blend.mode = BlendMode::kFeather;
+  feather.labels_path = dir.Join("lc.tif");
+  BuildOrthomosaic(feather, scene, dir.Join("c.tif"));
+  const double before = MeanSeamStep(dir.Join("a.tif"), dir.Join("la.tif"));
+  const double after = MeanSeamStep(dir.Join("b.tif"), dir.Join("lb.tif"));
+  const double after_feather = MeanSeamStep(dir.Join("c.tif"), dir.Join("lc.tif"));
+  std::printf("seam step: none %.2f, multiband+gains %.2f, feather+gains %.2f\n", before,
+              after, after_feather);
+  EXPECT_GT(before, 10);
+  EXPECT_LT(after, before / 3);
+  EXPECT_LT(after_feather, before / 3);
+}
+
+TEST(Orthomosaic, SideOutputs) {
+  testing::TempDir dir;
+  SyntheticSceneOptions so;
+  so.rows = 1;
+  OrthoOptions o = SmallOptions();
+  o.preview_path = dir.Join("p.png");
+  o.preview_max_px = 100;
+  o.footprints_geojson_path = dir.Join("f.geojson");
+  o.seamlines_geojson_path = dir.Join("s.geojson");
+  o.geotiff.overview_factors = {2, 4};
+  BuildOrthomosaic(o, MakeSyntheticScene(so), dir.Join("m.tif"));
+  EXPECT_EQ(ReadRasterInfo(dir.Join("m.tif")).overview_count, 2);
+  const std::string f = testing::ReadTextFile(dir.Join("f.geojson"));
+  EXPECT_NE(f.find("\"Polygon\""), std::string::npos);
+  EXPECT_NE(f.find("EPSG::32614"), std::string::npos);
+  const std::string s = testing::ReadTextFile(dir.Join("s.geojson"));
+  EXPECT_NE(s.find("MultiLineString"), std::string::npos);
+  const RasterInfo p = ReadRasterInfo(dir.Join("p.png"));
+  EXPECT_LE(std::max(p.width, p.height), 100);
+  EXPECT_EQ(p.bands, 4);
+}
+
+TEST(Orthomosaic, CloudOptimizedOutput) {
+  testing::TempDir dir;
+  SyntheticSceneOptions so;
+  so.rows = 1;
+  so.cols = 2;
+  OrthoOptions o = SmallOptions();
+  o.resolution_m = 0.1;
+  o.geotiff.cog = true;
+  BuildOrthomosaic(o, MakeSyntheticScene(so), dir.Join("c.tif"));
+  const RasterInfo info = ReadRasterInfo(dir.Join("c.tif"));
+  EXPECT_EQ(info.layout, "COG");
+  EXPECT_GE(info.overview_count, 1);
+  EXPECT_TRUE(info.has_alpha);
 }
 
 TEST(Orthomosaic, ProjectionRoundTrip) {
