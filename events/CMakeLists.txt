@@ -6,6 +6,11 @@ evortho_library(evortho_events
   fusion.cc
   sync.cc
   prepare.cc
+  sim_camera.cc
+  sim_flight.cc
+  sim_sensors.cc
+  sim_world.cc
+  simulator.cc
 )
 target_link_libraries(evortho_events PUBLIC evortho_io evortho_core
   PRIVATE OpenMP::OpenMP_CXX)
