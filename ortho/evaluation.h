@@ -1,8 +1,8 @@
 // Evaluation of an orthomosaic against a reference raster: registration
 // (ortho/registration.h), the seeds' metrics (ortho/metrics.h), coverage and
 // the geometric error as local shifts measured by phase correlation
-// (Kuglin & Hines 1975; cv::phaseCorrelate with a Hanning window) on a grid
-// of textured patches. A mosaic that cannot be registered is a result
+// (Kuglin & Hines 1975; Hanning window, Gaussian-weighted cross-power
+// spectrum, log-parabola sub-pixel peak) on a grid of textured patches. A mosaic that cannot be registered is a result
 // (status "registration_failed" with the reason), not an exception.
 #pragma once
 
@@ -25,8 +25,12 @@ struct LocalShiftOptions {
   // Patches whose reference gray standard deviation is below this are
   // untextured and skipped (8-bit gray levels).
   double min_texture_std = 6.0;
-  // Phase-correlation peaks below this response are unreliable and skipped.
-  double min_response = 0.05;
+  // Phase-correlation peaks below this response (1 = perfect match) are
+  // unreliable and skipped.
+  double min_response = 0.1;
+  // Standard deviation of the Gaussian weight on the cross-power spectrum
+  // (cycles/px); suppresses noise-dominated high frequencies.
+  double spectral_sigma = 0.15;
   // At most this many patches are measured (the most textured ones).
   int max_patches = 400;
 

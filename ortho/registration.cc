@@ -114,6 +114,11 @@ bool Dlt(const std::vector<Eigen::Vector2d>& m,
   const Eigen::VectorXd v = svd.matrixV().col(8);
   Eigen::Matrix3d hn;
   hn << v(0), v(1), v(2), v(3), v(4), v(5), v(6), v(7), v(8);
+  // Three collinear points of a minimal set give a rank-2 (singular) solution.
+  if (std::abs(hn.determinant()) < 1e-8 * std::pow(hn.norm(), 3)) {
+    *why = "degenerate configuration (three or more points collinear)";
+    return false;
+  }
   Eigen::Matrix3d out = tr.inverse() * hn * tm;
   if (std::abs(out(2, 2)) > 1e-300) out /= out(2, 2);
   if (!out.allFinite() || std::abs(out.determinant()) < 1e-300) {
@@ -188,7 +193,8 @@ struct MatchResult {
 MatchResult MatchFeatures(const Features& m, const Features& r, double ratio) {
   MatchResult out;
   if (m.descriptors.empty() || r.descriptors.rows < 2) return out;
-  cv::BFMatcher matcher(cv::NORM_L2);
+  // Approximate nearest neighbours (kd-trees): brute force is quadratic.
+  cv::FlannBasedMatcher matcher;
   std::vector<std::vector<cv::DMatch>> knn;
   matcher.knnMatch(m.descriptors, r.descriptors, knn, 2);
   for (const auto& k : knn) {
@@ -598,7 +604,7 @@ bool GeoWindowOfMosaic(const RasterInfo& mosaic, const RasterInfo& reference,
   if (pc.allFinite() && px.allFinite() && py.allFinite()) {
     // One reference pixel in mosaic pixels (geometric mean of both axes).
     const double step = std::sqrt((px - pc).norm() * (py - pc).norm());
-    if (step >= 2.0) dec = int(std::floor(step));
+    if (step + 1e-6 >= 2.0) dec = int(std::floor(step + 1e-6));
   }
   if (!(x1 >= x0)) return false;
   const cv::Rect full(0, 0, mosaic.width, mosaic.height);

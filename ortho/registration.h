@@ -114,7 +114,7 @@ struct AutoRegistrationOptions {
   // Longest side used for the refinement (px); bounds SIFT time and memory.
   int refine_max_px = 6000;
   // Maximum SIFT features per image in each pass.
-  int max_features = 20000;
+  int max_features = 8000;
   // Full-resolution matches must lie this close to the coarse homography
   // (full-resolution reference px), before RANSAC.
   double guide_px = 12.0;

@@ -1,0 +1,143 @@
+#include "ortho/evaluation.h"
+
+#include <cmath>
+#include <filesystem>
+
+#include <gtest/gtest.h>
+#include <opencv2/imgproc.hpp>
+
+#include "io/geotiff.h"
+#include "io/image_io.h"
+#include "tests/testing/testing.h"
+
+namespace evortho {
+namespace {
+
+cv::Mat ColourTexture(cv::Size size, unsigned seed) {
+  cv::RNG rng(seed);
+  std::vector<cv::Mat> ch;
+  for (int c = 0; c < 3; ++c) {
+    cv::Mat acc = cv::Mat::zeros(size, CV_32F);
+    for (double sigma : {1.5, 3.0, 9.0}) {
+      cv::Mat n(size, CV_32F);
+      rng.fill(n, cv::RNG::NORMAL, 0, 1);
+      cv::GaussianBlur(n, n, {0, 0}, sigma);
+      cv::normalize(n, n, 0, 1, cv::NORM_MINMAX);
+      acc += n;
+    }
+    cv::normalize(acc, acc, 20, 235, cv::NORM_MINMAX);
+    cv::Mat u8;
+    acc.convertTo(u8, CV_8U);
+    ch.push_back(u8);
+  }
+  cv::Mat out;
+  cv::merge(ch, out);
+  return out;
+}
+
+TEST(EvaluationTest, IdenticalSameGridIsPerfect) {
+  const cv::Mat img = ColourTexture({128, 96}, 1);
+  EvalOptions o;
+  o.method_given = true;
+  o.registration.method = RegistrationMethod::kSameGrid;
+  const EvalSummary s = Evaluate(o, MakeEvalRaster(img), MakeEvalRaster(img));
+  ASSERT_TRUE(s.ok()) << s.reason;
+  EXPECT_TRUE(std::isinf(s.metrics.psnr_color_db));
+  EXPECT_NEAR(s.metrics.ssim, 1.0, 1e-12);
+  EXPECT_DOUBLE_EQ(s.metrics.coverage, 1.0);
+  EXPECT_EQ(s.metrics.nonzero_pixels, 128 * 96);
+  EXPECT_GT(s.shifts.patches_used, 0);
+  EXPECT_NEAR(s.shifts.median_px, 0.0, 1e-3);
+  const nlohmann::json j = EvalSummaryToJson(s);
+  EXPECT_EQ(j["status"], "ok");
+  EXPECT_TRUE(j["metrics"]["psnr_color_db"].is_null());  // +inf is not JSON
+}
+
+TEST(EvaluationTest, PhaseCorrelationSignIsMosaicDisplacement) {
+  const cv::Mat ref = ColourTexture({256, 256}, 2);
+  // The mosaic shows every feature 3 px right and 2 px down of the reference.
+  cv::Mat mos;
+  const cv::Mat t = (cv::Mat_<double>(2, 3) << 1, 0, 3, 0, 1, 2);
+  cv::warpAffine(ref, mos, t, ref.size());
+  cv::Mat valid(ref.size(), CV_8U, cv::Scalar(255));
+  valid(cv::Rect(0, 0, 256, 2)).setTo(0);
+  valid(cv::Rect(0, 0, 3, 256)).setTo(0);
+  const LocalShiftStats st =
+      MeasureLocalShifts(LocalShiftOptions(), ref, {}, mos, valid, nullptr);
+  ASSERT_GT(st.patches_used, 5);
+  EXPECT_NEAR(st.mean_dx_px, 3.0, 0.05);
+  EXPECT_NEAR(st.mean_dy_px, 2.0, 0.05);
+  EXPECT_NEAR(st.median_px, std::hypot(3.0, 2.0), 0.05);
+}
+
+// The seeds' check: a mosaic shifted by a known amount, registered through
+// the georeferencing, reports that shift (within 1 cm).
+TEST(EvaluationTest, GeoReportsKnownShiftInMetres) {
+  testing::TempDir dir;
+  const double gsd = 0.02;
+  const cv::Mat ref = ColourTexture({320, 256}, 3);
+  const GeoTransform ref_gt = {500000.0, gsd, 0, 4000000.0, 0, -gsd};
+  GeoTiffWriterOptions wo;
+  wo.alpha = false;
+  WriteGeoTiff(dir.Join("ref.tif"), ref, ref_gt, "EPSG:32633", wo);
+
+  // Mosaic at 1 cm/px (2x upsampled) placed 7 cm east and 5 cm south of the
+  // truth, with a transparent strip (alpha 0) on the left.
+  cv::Mat up;
+  cv::resize(ref, up, {640, 512}, 0, 0, cv::INTER_CUBIC);
+  cv::Mat alpha(up.size(), CV_8U, cv::Scalar(255));
+  alpha(cv::Rect(0, 0, 64, 512)).setTo(0);
+  cv::Mat bgra;
+  cv::merge(std::vector<cv::Mat>{up, alpha}, bgra);
+  const GeoTransform mos_gt = {500000.0 + 0.07, 0.01, 0, 4000000.0 - 0.05, 0, -0.01};
+  wo.alpha = true;
+  WriteGeoTiff(dir.Join("mosaic.tif"), bgra, mos_gt, "EPSG:32633", wo);
+
+  EvalOptions o;
+  o.diff_path = dir.Join("diff.png");
+  const EvalSummary s = EvaluateFiles(o, dir.Join("mosaic.tif"), dir.Join("ref.tif"));
+  ASSERT_TRUE(s.ok()) << s.reason;
+  EXPECT_EQ(s.method, RegistrationMethod::kGeo);
+  EXPECT_EQ(s.mosaic_decimation, 2);
+  EXPECT_NEAR(s.reference_gsd_m, gsd, 1e-12);
+  ASSERT_TRUE(s.shifts.metric);
+  ASSERT_GT(s.shifts.patches_used, 5);
+  EXPECT_NEAR(s.shifts.mean_east_m, 0.07, 0.01);
+  EXPECT_NEAR(s.shifts.mean_north_m, -0.05, 0.01);
+  EXPECT_NEAR(s.shifts.median_m, std::hypot(0.07, 0.05), 0.01);
+  // Coverage: the shifted mosaic misses a 7 cm strip on the west (transparent
+  // 32 cm strip) and 5 cm on the north, of a 6.4 m x 5.12 m reference.
+  const double expected = (6.40 - 0.07 - 0.64) * (5.12 - 0.05) / (6.40 * 5.12);
+  EXPECT_NEAR(s.metrics.coverage, expected, 0.01);
+  const cv::Mat diff = ReadImage(dir.Join("diff.png"));
+  EXPECT_EQ(diff.rows, 256 + 28 + 8);
+  EXPECT_EQ(diff.cols, 8 + 3 * (320 + 8));
+  const nlohmann::json j = EvalSummaryToJson(s);
+  EXPECT_NEAR(j["local_shifts"]["mean_east_m"].get<double>(), 0.07, 0.01);
+}
+
+TEST(EvaluationTest, NoOverlapIsARegistrationFailure) {
+  testing::TempDir dir;
+  const cv::Mat img = ColourTexture({64, 64}, 4);
+  GeoTiffWriterOptions wo;
+  wo.alpha = false;
+  WriteGeoTiff(dir.Join("a.tif"), img, {500000.0, 0.1, 0, 4000000.0, 0, -0.1},
+               "EPSG:32633", wo);
+  WriteGeoTiff(dir.Join("b.tif"), img, {600000.0, 0.1, 0, 4000000.0, 0, -0.1},
+               "EPSG:32633", wo);
+  const EvalSummary s = EvaluateFiles(EvalOptions(), dir.Join("a.tif"), dir.Join("b.tif"));
+  EXPECT_EQ(s.status, "registration_failed");
+  EXPECT_NE(s.reason.find("overlap"), std::string::npos);
+  EXPECT_EQ(EvalSummaryToJson(s)["status"], "registration_failed");
+}
+
+TEST(EvaluationTest, MostTexturedRegionFindsTheTexture) {
+  cv::Mat img(400, 600, CV_8UC3, cv::Scalar::all(128));
+  ColourTexture({100, 100}, 5).copyTo(img(cv::Rect(420, 250, 100, 100)));
+  const cv::Rect r = MostTexturedRegion(img, {}, 100);
+  EXPECT_EQ(r.size(), cv::Size(100, 100));
+  EXPECT_GT((r & cv::Rect(420, 250, 100, 100)).area(), 5000);
+}
+
+}  // namespace
+}  // namespace evortho
