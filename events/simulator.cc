@@ -657,12 +657,16 @@ SimulateSummary Simulate(const SimulatorOptions& options_in, const std::string& 
   {
     std::mt19937_64 rng(o.seed * 4099 + 1);
     std::uniform_real_distribution<double> off(-3, 3), drift(-40, 40);
+    // The event camera's clock is the synchronised clock (the reference of
+    // `evortho sync`), so a synchronised copy lands on the clock of the main
+    // files; the other sensors have their own offset, drift and jitter.
     for (const char* s : {"events", "rgb", "imu"}) {
       SimClock c;
       c.sensor = s;
-      c.offset_s = off(rng);
-      c.drift_ppm = drift(rng);
-      c.jitter_s = std::string(s) == "imu" ? 5e-5 : 2e-5;
+      const bool reference = std::string(s) == "events";
+      c.offset_s = reference ? 0.0 : off(rng);
+      c.drift_ppm = reference ? 0.0 : drift(rng);
+      c.jitter_s = reference ? 1e-6 : (std::string(s) == "imu" ? 5e-5 : 2e-5);
       clocks.push_back(c);
     }
   }

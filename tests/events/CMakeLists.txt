@@ -9,6 +9,8 @@ evortho_test(prepare_stages_test
 evortho_test(sync_test sync_test.cc LIBS evortho_events evortho_io)
 # simulator (issue 3)
 evortho_test(sim_test
+  sim_camera_test.cc
   sim_end_to_end_test.cc
+  sim_sensors_test.cc
   LIBS evortho_events evortho_io hdf5::hdf5 ${HDF5_C_LIBRARIES} nlohmann_json::nlohmann_json opencv_imgcodecs)
 target_include_directories(sim_test PRIVATE ${HDF5_INCLUDE_DIRS})
