@@ -5,8 +5,6 @@ evortho_test(prepare_stages_test
   remap_test.cc
   fusion_test.cc
   LIBS evortho_events opencv_imgproc)
-# clock synchronisation (evortho sync)
-evortho_test(sync_test sync_test.cc LIBS evortho_events evortho_io)
 # simulator (issue 3)
 evortho_test(sim_test
   sim_camera_test.cc
@@ -14,3 +12,7 @@ evortho_test(sim_test
   sim_sensors_test.cc
   LIBS evortho_events evortho_io hdf5::hdf5 ${HDF5_C_LIBRARIES} nlohmann_json::nlohmann_json opencv_imgcodecs)
 target_include_directories(sim_test PRIVATE ${HDF5_INCLUDE_DIRS})
+evortho_test(prepare_test prepare_test.cc
+  LIBS evortho_events evortho_io opencv_imgproc nlohmann_json::nlohmann_json)
+# clock synchronisation (evortho sync)
+evortho_test(sync_test sync_test.cc LIBS evortho_events evortho_io)

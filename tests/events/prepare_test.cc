@@ -1,0 +1,129 @@
+// `prepare` end to end on the simulator's tiny preset, scored against the
+// simulator's true intensity at the event camera.
+#include "events/prepare.h"
+
+#include <filesystem>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "core/error.h"
+#include "events/remap.h"
+#include "events/simulator.h"
+#include "io/csv.h"
+#include "io/image_io.h"
+#include "io/kalibr.h"
+#include "tests/testing/testing.h"
+
+namespace evortho {
+namespace {
+
+namespace fs = std::filesystem;
+
+// Pearson correlation over pixels where mask != 0.
+double Correlation(const cv::Mat& a8, const cv::Mat& b8, const cv::Mat& mask) {
+  cv::Mat a, b;
+  a8.convertTo(a, CV_64F);
+  b8.convertTo(b, CV_64F);
+  cv::Scalar ma, sa, mb, sb;
+  cv::meanStdDev(a, ma, sa, mask);
+  cv::meanStdDev(b, mb, sb, mask);
+  const double cov = cv::mean((a - ma[0]).mul(b - mb[0]), mask)[0];
+  return cov / (sa[0] * sb[0] + 1e-12);
+}
+
+class PrepareTiny : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new testing::TempDir("evortho_prepare");
+    SimulatorOptions so;
+    ApplySimulatorPreset("tiny", &so);
+    Simulate(so, dir_->Join("seq"));
+  }
+  static void TearDownTestSuite() { delete dir_; }
+  static testing::TempDir* dir_;
+};
+testing::TempDir* PrepareTiny::dir_ = nullptr;
+
+TEST_F(PrepareTiny, WritesFramesFoldersAlignedWithTruth) {
+  const std::string seq = dir_->Join("seq");
+  const std::string out = dir_->Join("prep");
+  PrepareOptions o;
+  o.downsample.spacing_m = 1.0;
+  const PrepareSummary s = Prepare(o, seq, out);
+  ASSERT_GT(s.kept, 3);
+  EXPECT_GT(s.events_read, 1000);
+  int dropped = 0;
+  for (const auto& [r, n] : s.dropped) dropped += n;
+  EXPECT_EQ(s.kept + dropped, s.rgb_frames);
+
+  const std::vector<KalibrCamera> calib = ReadKalibrCamchain(seq + "/calib.yaml");
+  const Camera pinhole = PinholeOf(calib[0].camera);
+  std::vector<std::string> folders = {"rgb", "events"};
+  for (const std::string& m : o.fusion_methods) folders.push_back("fused_" + m);
+  for (const std::string& f : folders) {
+    const std::string dir = out + "/" + f;
+    const CsvTable frames = CsvTable::Read(dir + "/frames.csv");
+    ASSERT_EQ(static_cast<int>(frames.NumRows()), s.kept) << f;
+    const CsvTable geo = CsvTable::Read(dir + "/geo.csv");
+    ASSERT_EQ(static_cast<int>(geo.NumRows()), s.kept) << f;
+    EXPECT_NEAR(geo.GetDouble(0, geo.Column("lat")), 39.95, 0.05);
+    const std::vector<KalibrCamera> cam = ReadKalibrCamchain(dir + "/camera.yaml");
+    ASSERT_EQ(cam.size(), 1u);
+    EXPECT_EQ(cam[0].camera.distortion, DistortionModel::kNone);
+    EXPECT_EQ(cam[0].camera.width, pinhole.width);
+    EXPECT_NEAR(cam[0].camera.fx, pinhole.fx, 1e-6);
+    const cv::Mat img = ReadImage(dir + "/" + frames.GetString(0, 0));
+    EXPECT_EQ(img.cols, pinhole.width);
+    EXPECT_EQ(img.rows, pinhole.height);
+  }
+  const nlohmann::json j = nlohmann::json::parse(testing::ReadTextFile(out + "/prepare.json"));
+  EXPECT_EQ(j["kept"].get<int>(), s.kept);
+  EXPECT_TRUE(j["seconds"].contains("reconstruction"));
+
+  // The RGB remapped into the undistorted event camera matches the true
+  // intensity there (geometry check of calibration + ground homography), and
+  // the event frames carry the same structure.
+  const CsvTable frames = CsvTable::Read(out + "/rgb/frames.csv");
+  // Frame 0 has almost no event history (the stream starts with the flight).
+  for (size_t r = 1; r < frames.NumRows(); r += 2) {
+    const double t = frames.GetDouble(r, 1);
+    const cv::Mat truth = RenderTruthIntensity(seq, t, &pinhole);
+    const cv::Mat rgb = ToGray8(ReadImage(out + "/rgb/" + frames.GetString(r, 0)));
+    const cv::Mat ev = ToGray8(ReadImage(out + "/events/" + frames.GetString(r, 0)));
+    const cv::Mat mask = rgb > 0;
+    const double c_rgb = Correlation(rgb, truth, mask);
+    const double c_ev = Correlation(ev, truth, mask);
+    RecordProperty("corr_rgb_" + std::to_string(r), std::to_string(c_rgb));
+    std::printf("t=%.3f corr rgb %.3f events %.3f\n", t, c_rgb, c_ev);
+    EXPECT_GT(c_rgb, 0.8) << t;
+    EXPECT_GT(c_ev, 0.2) << t;
+  }
+}
+
+TEST_F(PrepareTiny, FiltersDropLowAndTurningFrames) {
+  const std::string out = dir_->Join("prep_filters");
+  PrepareOptions o;
+  o.fusion_methods = {"mean"};
+  o.skip_downsampling = true;
+  o.altitude.min_agl_m = 1000;  // everything is "too low"
+  EXPECT_THROW(Prepare(o, dir_->Join("seq"), out), Error);
+  o.altitude.min_agl_m = 20;
+  o.rotation.max_rate_rad_s = 1e-6;  // vibration alone exceeds it
+  EXPECT_THROW(Prepare(o, dir_->Join("seq"), out), Error);
+}
+
+TEST(Prepare, MissingInputsAreErrors) {
+  testing::TempDir dir;
+  EXPECT_THROW(Prepare(PrepareOptions(), dir.Join("nope"), dir.Join("out")), Error);
+  fs::create_directories(dir.Join("seq"));
+  EXPECT_THROW(Prepare(PrepareOptions(), dir.Join("seq"), dir.Join("out")), Error);
+  PrepareOptions bad;
+  bad.fusion_methods = {"magic"};
+  std::string err;
+  EXPECT_FALSE(bad.Check(&err));
+}
+
+}  // namespace
+}  // namespace evortho
