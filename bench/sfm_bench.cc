@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <cstring>
 #include <string>
+#include <sys/resource.h>
 
 #include "core/error.h"
 #include "core/logging.h"
@@ -35,6 +36,10 @@ int main(int argc, char** argv) {
       if (k == "--features") options.features.type = FeatureTypeFromName(v);
       else if (k == "--gnss") ff.gnss_path = v;
       else if (k == "--gnss-sigma") options.bundle.gnss_sigma_m = options.init.gnss_sigma_m = std::stod(v);
+      else if (k == "--ransac") options.matching.ransac_method = std::stoi(v);
+      else if (k == "--checks") options.matching.search_params = cv::makePtr<cv::flann::SearchParams>(std::stoi(v));
+      else if (k == "--max-features") options.features.max_features = std::stoi(v);
+      else if (k == "--threads") options.features.num_threads = options.matching.num_threads = options.bundle.solver.num_threads = std::stoi(v);
       else throw Error("unknown option " + k);
     }
     Timer total;
@@ -43,6 +48,9 @@ int main(int argc, char** argv) {
     Timer sfm_timer;
     const SfmSummary s = RunSfm(options, &scene);
     std::printf("%s\n", s.BriefReport().c_str());
+    rusage ru{};
+    getrusage(RUSAGE_SELF, &ru);
+    std::printf("cpu_seconds %.2f\n", ru.ru_utime.tv_sec + ru.ru_stime.tv_sec + 1e-6 * (ru.ru_utime.tv_usec + ru.ru_stime.tv_usec));
     std::printf("sfm_seconds %.2f total_seconds %.2f peak_rss_mb %.1f registered %d/%d rmse_px %.3f\n",
                 sfm_timer.ElapsedSeconds(), total.ElapsedSeconds(),
                 PeakRssBytes() / 1048576.0, s.num_registered, s.num_images, s.rmse_px);

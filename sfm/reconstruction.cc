@@ -1,6 +1,7 @@
 #include "sfm/reconstruction.h"
 
 #include <omp.h>
+#include <sys/resource.h>
 
 #include <algorithm>
 #include <cmath>
@@ -26,6 +27,15 @@ struct TrackState {
   Eigen::Vector3d xyz = Eigen::Vector3d::Zero();
   std::vector<char> kept;  // per observation of the track
 };
+
+// CPU time (user + system) of the process, for stage logs: on a shared
+// machine wall time says little.
+double ProcessCpuSeconds() {
+  rusage ru{};
+  getrusage(RUSAGE_SELF, &ru);
+  return ru.ru_utime.tv_sec + ru.ru_stime.tv_sec +
+         1e-6 * (ru.ru_utime.tv_usec + ru.ru_stime.tv_usec);
+}
 
 double Median(std::vector<double> v) {
   if (v.empty()) return 0;
@@ -93,6 +103,7 @@ bool SfmOptions::Check(std::string* error) const {
   for (double t : round_thresholds_px)
     if (!(t > 0)) return fail("round thresholds must be > 0");
   if (refine_intrinsics_from_round < 0) return fail("refine_intrinsics_from_round must be >= 0");
+  if (early_round_max_iterations < 1) return fail("early_round_max_iterations must be >= 1");
   if (min_observations_per_image < 3) return fail("min_observations_per_image must be >= 3");
   if (!(min_registered_fraction >= 0 && min_registered_fraction <= 1))
     return fail("min_registered_fraction must be in [0, 1]");
@@ -140,6 +151,7 @@ std::string SfmSummary::ToJson() const {
                       {"iterations", r.iterations},
                       {"seconds", r.seconds}});
   j["bundle_rounds"] = rounds;
+  j["cpu_seconds"] = cpu_seconds;
   return j.dump(2);
 }
 
@@ -176,12 +188,21 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
   // 1. Features.
   std::vector<ImageFeatures> features;
   const std::string cache_dir = options.work_dir.empty() ? "" : options.work_dir + "/features";
+  double cpu = ProcessCpuSeconds();
+  auto cpu_step = [&](const char* stage) {
+    const double now = ProcessCpuSeconds();
+    LogInfo(kStage, Str() << stage << ": " << now - cpu << " s CPU");
+    summary.cpu_seconds[stage] = now - cpu;
+    cpu = now;
+  };
   summary.features = ExtractFeatures(options.features, work, cache_dir, &features);
+  cpu_step("features");
   ThrowIfCancelled();
 
   // 2-3. Pairs, matching, verification.
   const auto pairs = SelectPairs(options.pairs, work, &summary.pairs);
   const auto geometries = MatchPairs(options.matching, features, pairs, &summary.matching);
+  cpu_step("matching");
   ThrowIfCancelled();
   if (geometries.empty()) return fail("no image pair could be verified");
 
@@ -193,6 +214,7 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
   // 5. Initialisation.
   std::vector<char> active;
   summary.init = InitializePoses(options.init, features, geometries, &work, &active);
+  cpu_step("tracks+init");
   if (summary.init.num_initialized < 2) return fail("the layout placed fewer than two images");
 
   // 6. Rounds of re-triangulation, outlier rejection and bundle adjustment.
@@ -254,6 +276,10 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
     ba.refine_principal_point = options.bundle.refine_principal_point && intrinsics;
     ba.refine_distortion = options.bundle.refine_distortion && intrinsics;
     ba.loss_scale_px = std::max(options.bundle.loss_scale_px, threshold / 8.0);
+    ba.solver.max_num_iterations =
+        r + 1 < num_rounds ? std::min(options.early_round_max_iterations,
+                                      options.bundle.solver.max_num_iterations)
+                           : options.bundle.solver.max_num_iterations;
     BundleAdjustmentSummary bs = BundleAdjust(ba, observations, in_ba, camera_priors, &work);
     if (!bs.success) return fail("bundle adjustment failed: " + bs.message);
     summary.bundle_rounds.push_back(bs);
@@ -268,6 +294,7 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
     progress.Step();
   }
   progress.Finish();
+  cpu_step("bundle");
   // Final model: observations within the last threshold.
   refresh(options.round_thresholds_px.back());
 

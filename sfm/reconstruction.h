@@ -8,6 +8,7 @@
 //  8. output: scene (COLMAP text + PLY + poses CSV) in the work folder.
 #pragma once
 
+#include <map>
 #include <string>
 #include <vector>
 
@@ -41,6 +42,9 @@ struct SfmOptions {
   // Intrinsics are refined from this round on (0-based); earlier rounds fix
   // them, since poses are still far off.
   int refine_intrinsics_from_round = 2;
+  // Iteration cap of every round but the last (the rounds in between are
+  // followed by re-triangulation anyway).
+  int early_round_max_iterations = 30;
   // Raise the GNSS prior sigmas to the observed misfit of the camera
   // centres after each round (variance component estimation), so that
   // consumer GNSS claimed at 3 m but 15 m off does not bend the block.
@@ -78,6 +82,7 @@ struct SfmSummary {
   InitializationSummary init;
   std::vector<BundleAdjustmentSummary> bundle_rounds;
   double seconds = 0;
+  std::map<std::string, double> cpu_seconds;  // per stage (process CPU time)
   int64_t peak_rss_bytes = 0;
   std::string BriefReport() const;
   // JSON object (quality report).

@@ -1,0 +1,195 @@
+#include "sfm/bundle_adjustment.h"
+
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "tests/sfm/synthetic.h"
+
+namespace evortho {
+namespace {
+
+// A scene with true poses set and its true points/observations.
+struct Fixture {
+  Scene scene;
+  std::vector<Rigid3d> truth;
+  std::vector<Eigen::Vector3d> points;
+  std::vector<BaObservation> obs;
+};
+
+Fixture MakeFixture(double relief_m = 6, int num_points = 400) {
+  Fixture f;
+  testing::SyntheticSurvey s;
+  s.texture_px = 64;  // pixels are not used here
+  s.tilt_deg = 8;
+  f.scene = testing::RenderSurvey(s, &f.truth);
+  for (size_t i = 0; i < f.truth.size(); ++i) {
+    f.scene.images[i].cam_from_world = f.truth[i];
+    f.scene.images[i].pose_source = PoseSource::kDirect;
+  }
+  testing::MakeObservations(f.scene, num_points, relief_m, 3, &f.points, &f.obs);
+  f.scene.points.resize(f.points.size());
+  for (size_t p = 0; p < f.points.size(); ++p) f.scene.points[p].xyz = f.points[p];
+  return f;
+}
+
+// Perturbs poses (centres by sigma_c m, rotations by ~sigma_r deg) and points.
+void Perturb(Fixture* f, double sigma_c, double sigma_r_deg, double sigma_p, uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> n(0, 1);
+  for (auto& im : f->scene.images) {
+    const Eigen::Vector3d c =
+        CenterInWorld(im.cam_from_world) + sigma_c * Eigen::Vector3d(n(rng), n(rng), n(rng));
+    const Eigen::Vector3d aa = sigma_r_deg * M_PI / 180 * Eigen::Vector3d(n(rng), n(rng), n(rng));
+    const Eigen::Quaterniond dq(Eigen::AngleAxisd(aa.norm(), aa.normalized()));
+    const Eigen::Quaterniond q = (dq * im.cam_from_world.rotation).normalized();
+    im.cam_from_world = Rigid3d(q, -(q * c));
+  }
+  for (auto& p : f->scene.points) p.xyz += sigma_p * Eigen::Vector3d(n(rng), n(rng), n(rng));
+}
+
+double MaxCenterError(const Fixture& f) {
+  double e = 0;
+  for (size_t i = 0; i < f.truth.size(); ++i)
+    e = std::max(e, (CenterInWorld(f.scene.images[i].cam_from_world) - CenterInWorld(f.truth[i])).norm());
+  return e;
+}
+
+double MaxRotationErrorDeg(const Fixture& f) {
+  double e = 0;
+  for (size_t i = 0; i < f.truth.size(); ++i)
+    e = std::max(e, RotationAngleDeg(f.scene.images[i].cam_from_world.rotation, f.truth[i].rotation));
+  return e;
+}
+
+BundleAdjustmentOptions FixedIntrinsics() {
+  BundleAdjustmentOptions o;
+  o.refine_focal = o.refine_principal_point = o.refine_distortion = false;
+  return o;
+}
+
+TEST(BundleAdjustment, RecoversPosesAndPointsFromPerturbation) {
+  Fixture f = MakeFixture();
+  Perturb(&f, 0.5, 0.5, 0.3, 1);
+  // GNSS priors = truth with 2 cm sigma.
+  for (auto& im : f.scene.images) im.prior.sigma_m = Eigen::Vector3d::Constant(0.02);
+  const std::vector<char> active(f.scene.images.size(), 1);
+  const auto s = BundleAdjust(FixedIntrinsics(), f.obs, active, f.scene.cameras, &f.scene);
+  ASSERT_TRUE(s.success) << s.message;
+  EXPECT_GT(s.initial_rmse_px, 5.0);
+  EXPECT_LT(s.final_rmse_px, 1e-3);
+  EXPECT_LT(MaxCenterError(f), 1e-3);
+  EXPECT_LT(MaxRotationErrorDeg(f), 1e-3);
+  double pe = 0;
+  for (size_t p = 0; p < f.points.size(); ++p)
+    pe = std::max(pe, (f.scene.points[p].xyz - f.points[p]).norm());
+  EXPECT_LT(pe, 1e-3);
+  EXPECT_EQ(s.num_gnss_priors, static_cast<int>(f.scene.images.size()));
+}
+
+TEST(BundleAdjustment, GnssPriorWeightingFollowsSigma) {
+  // One camera's GNSS is 1 m off. With a tight sigma the camera follows the
+  // GNSS and the images disagree; with a loose sigma images win.
+  for (double sigma : {0.001, 10.0}) {
+    Fixture f = MakeFixture();
+    f.scene.images[3].prior.position_in_world += Eigen::Vector3d(1.0, 0, 0);
+    for (auto& im : f.scene.images) im.prior.sigma_m = Eigen::Vector3d::Constant(sigma);
+    BundleAdjustmentOptions o = FixedIntrinsics();
+    o.gnss_loss = RobustLoss::kTrivial;
+    const std::vector<char> active(f.scene.images.size(), 1);
+    const auto s = BundleAdjust(o, f.obs, active, f.scene.cameras, &f.scene);
+    ASSERT_TRUE(s.success);
+    // Shift of camera 3 relative to the block (the block as a whole may
+    // move: GNSS sets the gauge).
+    auto dx = [&](int i) {
+      return (CenterInWorld(f.scene.images[i].cam_from_world) - CenterInWorld(f.truth[i])).x();
+    };
+    double others = 0;
+    for (int i = 0; i < static_cast<int>(f.truth.size()); ++i) others += i == 3 ? 0 : dx(i);
+    const double shift = dx(3) - others / (f.truth.size() - 1);
+    if (sigma < 0.01) {
+      EXPECT_GT(shift, 0.9) << "tight prior must pull the camera";
+      EXPECT_GT(s.final_rmse_px, 0.1) << "and the images disagree";
+    } else {
+      // The block may move as a whole (GNSS sets the gauge) but not bend.
+      EXPECT_LT(std::abs(shift), 0.05);
+      EXPECT_LT(s.final_rmse_px, 0.01) << "loose prior must not bend the block";
+    }
+  }
+}
+
+TEST(BundleAdjustment, UnknownGnssSigmaUsesOptionAndFloor) {
+  BundleAdjustmentOptions o;
+  GnssPrior p;
+  EXPECT_EQ(GnssSigma(o, p), Eigen::Vector3d::Constant(3.0));
+  p.sigma_m = Eigen::Vector3d(0.02, 0.02, 0.05);
+  EXPECT_EQ(GnssSigma(o, p), Eigen::Vector3d(0.02, 0.02, 0.05));
+  o.gnss_min_sigma_m = Eigen::Vector3d(1, 1, 2);
+  EXPECT_EQ(GnssSigma(o, p), Eigen::Vector3d(1, 1, 2));
+}
+
+TEST(BundleAdjustment, RobustLossResistsInjectedOutliers) {
+  double err_robust = 0, err_plain = 0;
+  for (RobustLoss loss : {RobustLoss::kCauchy, RobustLoss::kTrivial}) {
+    Fixture f = MakeFixture();
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<double> u(-40, 40);
+    // 8 % gross outliers.
+    for (size_t k = 0; k < f.obs.size(); k += 12) f.obs[k].pixel += Eigen::Vector2d(u(rng), u(rng));
+    Perturb(&f, 0.3, 0.3, 0.2, 2);
+    BundleAdjustmentOptions o = FixedIntrinsics();
+    o.loss = loss;
+    o.gnss_sigma_m = 0.5;
+    const std::vector<char> active(f.scene.images.size(), 1);
+    ASSERT_TRUE(BundleAdjust(o, f.obs, active, f.scene.cameras, &f.scene).success);
+    (loss == RobustLoss::kCauchy ? err_robust : err_plain) = MaxCenterError(f);
+  }
+  EXPECT_LT(err_robust, 0.02);
+  EXPECT_GT(err_plain, 2 * err_robust);
+}
+
+TEST(BundleAdjustment, RecoversIntrinsics) {
+  Fixture f = MakeFixture(/*relief_m=*/15, /*num_points=*/800);
+  Camera truth_cam = f.scene.cameras.at(1);
+  truth_cam.distortion = DistortionModel::kRadTan;
+  truth_cam.coeffs = {-0.05, 0.01, 0, 0};
+  truth_cam.cx += 4;
+  truth_cam.cy -= 3;
+  // Observations with the true (distorted) camera.
+  f.scene.cameras[1] = truth_cam;
+  for (auto& o : f.obs) {
+    const Eigen::Vector3d pc = f.truth[o.image_idx] * f.points[o.point_idx];
+    o.pixel = truth_cam.ImgFromCam(pc);
+  }
+  // Start from a camera 3 % off in focal, centred, without distortion.
+  Camera start = testing::RenderSurvey(testing::SyntheticSurvey{}, &f.truth).cameras.at(1);
+  start.fx *= 1.03;
+  start.fy *= 1.03;
+  f.scene.cameras[1] = start;
+  for (auto& im : f.scene.images) im.prior.sigma_m = Eigen::Vector3d::Constant(0.01);
+  BundleAdjustmentOptions o;
+  o.focal_prior_sigma_rel = 0.1;
+  o.solver.max_num_iterations = 200;
+  const std::vector<char> active(f.scene.images.size(), 1);
+  const auto s = BundleAdjust(o, f.obs, active, f.scene.cameras, &f.scene);
+  ASSERT_TRUE(s.success);
+  const Camera& c = f.scene.cameras.at(1);
+  EXPECT_NEAR(c.fx, truth_cam.fx, 0.002 * truth_cam.fx);
+  EXPECT_NEAR(c.cx, truth_cam.cx, 0.5);
+  EXPECT_NEAR(c.cy, truth_cam.cy, 0.5);
+  EXPECT_NEAR(c.coeffs[0], -0.05, 0.005);
+  EXPECT_LT(s.final_rmse_px, 0.01);
+}
+
+TEST(BundleAdjustment, BadOptionsReportedNotThrown) {
+  Fixture f = MakeFixture();
+  BundleAdjustmentOptions o;
+  o.loss_scale_px = -1;
+  const std::vector<char> active(f.scene.images.size(), 1);
+  const auto s = BundleAdjust(o, f.obs, active, f.scene.cameras, &f.scene);
+  EXPECT_FALSE(s.success);
+  EXPECT_NE(s.message.find("loss_scale_px"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace evortho

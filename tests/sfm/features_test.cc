@@ -1,0 +1,147 @@
+#include "sfm/features.h"
+
+#include <filesystem>
+#include <fstream>
+
+#include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
+
+#include "core/error.h"
+#include "tests/sfm/synthetic.h"
+#include "tests/testing/testing.h"
+
+namespace evortho {
+namespace {
+
+cv::Mat Texture(int size = 320) { return testing::MakeTexture(size, 11); }
+
+TEST(Features, SiftFindsTargetCountAndRootSiftIsUnitL2) {
+  FeatureOptions o;
+  o.features_per_megapixel = 6000;
+  o.min_features = 100;
+  const ImageFeatures f = ExtractImageFeatures(o, Texture());
+  // 320 x 320 = 0.1 MP -> 614 target.
+  EXPECT_GT(f.size(), 400u);
+  EXPECT_LE(f.size(), 620u);
+  ASSERT_EQ(f.descriptors.rows, static_cast<int>(f.size()));
+  EXPECT_EQ(f.descriptors.cols, 128);
+  for (int r = 0; r < f.descriptors.rows; r += 50)
+    EXPECT_NEAR(cv::norm(f.descriptors.row(r)), 1.0, 1e-4);  // sqrt of L1-normalised
+  EXPECT_EQ(f.colors.size(), f.size());
+}
+
+TEST(Features, OrbAndAkazeAreBinary) {
+  for (FeatureType t : {FeatureType::kOrb, FeatureType::kAkaze}) {
+    FeatureOptions o;
+    o.type = t;
+    o.features_per_megapixel = 1000;  // 0.1 MP -> 102, raised to the minimum
+    o.min_features = 300;
+    const ImageFeatures f = ExtractImageFeatures(o, Texture());
+    EXPECT_TRUE(f.IsBinary()) << FeatureTypeName(t);
+    EXPECT_GT(f.size(), 100u) << FeatureTypeName(t);
+    EXPECT_LE(static_cast<int>(f.size()), 300 + 20) << FeatureTypeName(t);
+  }
+}
+
+TEST(Features, DarkSixteenBitImageStillYieldsFeatures) {
+  // The texture squeezed into 1 % of the 16-bit range: almost black.
+  cv::Mat dark16;
+  Texture().convertTo(dark16, CV_16U, 2.5, 100);  // values 100..740 of 65535
+  FeatureOptions o;
+  o.min_features = 300;
+  const ImageFeatures normalized = ExtractImageFeatures(o, dark16);
+  o.contrast = ContrastNormalization::kNone;
+  const ImageFeatures plain = ExtractImageFeatures(o, dark16);
+  EXPECT_GT(normalized.size(), 250u);
+  EXPECT_LT(plain.size(), normalized.size() / 4);
+}
+
+TEST(Features, KeypointsAreInFullResolutionPixelsWhenDownscaled) {
+  // A bright dot: detected at the same place with and without downscaling.
+  cv::Mat img = Texture(640);
+  FeatureOptions o;
+  o.min_features = 200;
+  const ImageFeatures full = ExtractImageFeatures(o, img);
+  o.max_image_size_px = 320;
+  const ImageFeatures half = ExtractImageFeatures(o, img);
+  EXPECT_EQ(half.width, 640);
+  // Most half-resolution keypoints have a full-resolution one within 1.5 px.
+  int close = 0;
+  for (const auto& k : half.keypoints) {
+    double best = 1e9;
+    for (const auto& m : full.keypoints) best = std::min<double>(best, (k - m).norm());
+    close += best < 1.5;
+  }
+  EXPECT_GT(close, 0.5 * half.size());
+}
+
+TEST(Features, CacheIsUsedAndInvalidated) {
+  testing::TempDir dir("sfm_features");
+  Scene scene;
+  for (int i = 0; i < 3; ++i) {
+    Image im;
+    im.image_id = i + 1;
+    im.name = "t" + std::to_string(i) + ".png";
+    im.path = dir.Join(im.name);
+    cv::imwrite(im.path, testing::MakeTexture(256, 20 + i));
+    scene.images.push_back(im);
+  }
+  const std::string cache = dir.Join("work/features");
+  FeatureOptions o;
+  o.min_features = 200;
+  std::vector<ImageFeatures> f1, f2, f3, f4;
+  auto s1 = ExtractFeatures(o, scene, cache, &f1);
+  EXPECT_EQ(s1.num_extracted, 3);
+  EXPECT_EQ(s1.num_cached, 0);
+  auto s2 = ExtractFeatures(o, scene, cache, &f2);
+  EXPECT_EQ(s2.num_cached, 3);
+  ASSERT_EQ(f2[1].size(), f1[1].size());
+  EXPECT_EQ(f2[1].keypoints[7], f1[1].keypoints[7]);
+  EXPECT_EQ(cv::norm(f2[1].descriptors, f1[1].descriptors, cv::NORM_INF), 0);
+  // An option that changes the result invalidates every entry.
+  o.sift_contrast_threshold *= 2;
+  auto s3 = ExtractFeatures(o, scene, cache, &f3);
+  EXPECT_EQ(s3.num_extracted, 3);
+  // A changed image file invalidates its own entry only.
+  cv::imwrite(scene.images[2].path, testing::MakeTexture(256, 99));
+  std::filesystem::last_write_time(scene.images[2].path,
+                                   std::filesystem::file_time_type::clock::now() +
+                                       std::chrono::seconds(5));
+  auto s4 = ExtractFeatures(o, scene, cache, &f4);
+  EXPECT_EQ(s4.num_cached, 2);
+  EXPECT_EQ(s4.num_extracted, 1);
+  // A corrupt cache file is recomputed, not trusted.
+  for (const auto& e : std::filesystem::directory_iterator(cache)) {
+    std::ofstream(e.path(), std::ios::trunc) << "garbage";
+    break;
+  }
+  auto s5 = ExtractFeatures(o, scene, cache, &f4);
+  EXPECT_EQ(s5.num_cached, 2);
+}
+
+TEST(Features, UnreadableImageIsSkippedWithEmptyFeatures) {
+  testing::TempDir dir("sfm_features_bad");
+  Scene scene;
+  Image im;
+  im.name = "broken.jpg";
+  im.path = dir.Join(im.name);
+  testing::WriteTextFile(im.path, "not a jpeg");
+  scene.images.push_back(im);
+  std::vector<ImageFeatures> f;
+  const auto s = ExtractFeatures(FeatureOptions(), scene, "", &f);
+  EXPECT_EQ(s.num_failed, 1);
+  EXPECT_EQ(f[0].size(), 0u);
+}
+
+TEST(Features, OptionsCheck) {
+  FeatureOptions o;
+  std::string err;
+  EXPECT_TRUE(o.Check(&err));
+  o.max_features = 10;
+  EXPECT_FALSE(o.Check(&err));
+  EXPECT_NE(err.find("max_features"), std::string::npos);
+  EXPECT_THROW(FeatureTypeFromName("surf"), Error);
+}
+
+}  // namespace
+}  // namespace evortho

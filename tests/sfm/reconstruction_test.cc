@@ -1,0 +1,155 @@
+#include "sfm/reconstruction.h"
+
+#include <filesystem>
+#include <fstream>
+
+#include <gtest/gtest.h>
+#include <Eigen/Dense>
+
+#include "core/error.h"
+#include "sfm/model_io.h"
+#include "tests/sfm/synthetic.h"
+#include "tests/testing/testing.h"
+
+namespace evortho {
+namespace {
+
+SfmOptions FastOptions() {
+  SfmOptions o;
+  o.features.min_features = 1500;
+  return o;
+}
+
+// Similarity (scale, R, t) aligning `a` to `b` (Umeyama); returns RMS.
+double AlignedRms(const std::vector<Eigen::Vector3d>& a, const std::vector<Eigen::Vector3d>& b) {
+  Eigen::Matrix3Xd A(3, a.size()), B(3, b.size());
+  for (size_t i = 0; i < a.size(); ++i) {
+    A.col(i) = a[i];
+    B.col(i) = b[i];
+  }
+  const Eigen::Matrix4d T = Eigen::umeyama(A, B, true);
+  double sq = 0;
+  for (size_t i = 0; i < a.size(); ++i) {
+    const Eigen::Vector3d p = (T * a[i].homogeneous()).head<3>();
+    sq += (p - b[i]).squaredNorm();
+  }
+  return std::sqrt(sq / a.size());
+}
+
+TEST(Reconstruction, SyntheticSurveyWithPreciseGnss) {
+  testing::SyntheticSurvey s;
+  std::vector<Rigid3d> truth;
+  Scene scene = testing::RenderSurvey(s, &truth);
+  for (auto& im : scene.images) im.prior.sigma_m = Eigen::Vector3d::Constant(0.02);
+  testing::TempDir work("sfm_recon");
+  SfmOptions o = FastOptions();
+  o.work_dir = work.path();
+  const SfmSummary summary = RunSfm(o, &scene);
+  ASSERT_TRUE(summary.success) << summary.message;
+  EXPECT_EQ(summary.num_registered, static_cast<int>(truth.size()));
+  EXPECT_LT(summary.rmse_px, 0.5);
+  EXPECT_GT(summary.num_points, 1000);
+  double sq = 0, max_rot = 0;
+  for (size_t i = 0; i < truth.size(); ++i) {
+    EXPECT_EQ(scene.images[i].pose_source, PoseSource::kSfm);
+    sq += (CenterInWorld(scene.images[i].cam_from_world) - CenterInWorld(truth[i])).squaredNorm();
+    max_rot = std::max(max_rot, RotationAngleDeg(scene.images[i].cam_from_world.rotation,
+                                                 truth[i].rotation));
+  }
+  EXPECT_LT(std::sqrt(sq / truth.size()), 0.03) << "centre RMSE vs truth (m)";
+  EXPECT_LT(max_rot, 0.1);
+  ASSERT_TRUE(scene.ground_up_m.has_value());
+  EXPECT_NEAR(*scene.ground_up_m, 0.0, 0.05);
+  EXPECT_NEAR(scene.cameras.at(1).fx, testing::RenderSurvey(s, &truth).cameras.at(1).fx, 2.0);
+  // Outputs in the work folder.
+  for (const char* f : {"sparse/cameras.txt", "sparse/images.txt", "sparse/points3D.txt",
+                        "sparse.ply", "poses.csv", "sfm_summary.json", "features"})
+    EXPECT_TRUE(std::filesystem::exists(work.Join(f))) << f;
+  // A second run reads the feature cache.
+  Scene again = testing::RenderSurvey(s, &truth);
+  const SfmSummary s2 = RunSfm(o, &again);
+  EXPECT_EQ(s2.features.num_cached, static_cast<int>(truth.size()));
+  EXPECT_TRUE(s2.success);
+}
+
+TEST(Reconstruction, WithoutGnssUpToSimilarity) {
+  testing::SyntheticSurvey s;
+  std::vector<Rigid3d> truth;
+  Scene scene = testing::RenderSurvey(s, &truth);
+  for (auto& im : scene.images) im.prior = GnssPrior();
+  const SfmSummary summary = RunSfm(FastOptions(), &scene);
+  ASSERT_TRUE(summary.success) << summary.message;
+  EXPECT_EQ(summary.num_registered, static_cast<int>(truth.size()));
+  EXPECT_LT(summary.rmse_px, 0.5);
+  std::vector<Eigen::Vector3d> est, tru;
+  for (size_t i = 0; i < truth.size(); ++i) {
+    est.push_back(CenterInWorld(scene.images[i].cam_from_world));
+    tru.push_back(CenterInWorld(truth[i]));
+  }
+  EXPECT_LT(AlignedRms(est, tru), 0.1) << "after similarity alignment (m)";
+}
+
+TEST(Reconstruction, UnmatchableFrameKeepsDirectPoseOrIsDropped) {
+  testing::SyntheticSurvey s;
+  std::vector<Rigid3d> truth;
+  for (bool drop : {false, true}) {
+    Scene scene = testing::RenderSurvey(s, &truth);
+    // Frame 4 becomes pure noise (e.g. a lens cap, motion blur).
+    cv::randu(scene.images[4].pixels, 0, 255);
+    scene.images[4].pose_source = PoseSource::kDirect;
+    const Rigid3d direct = truth[4];
+    scene.images[4].cam_from_world = direct;
+    SfmOptions o = FastOptions();
+    o.drop_unregistered = drop;
+    const SfmSummary summary = RunSfm(o, &scene);
+    ASSERT_TRUE(summary.success) << summary.message;
+    EXPECT_EQ(summary.num_registered, static_cast<int>(truth.size()) - 1);
+    ASSERT_EQ(summary.unregistered.size(), 1u);
+    EXPECT_EQ(summary.unregistered[0], "img_5.png");
+    if (drop) {
+      EXPECT_EQ(scene.images.size(), truth.size() - 1);
+      EXPECT_EQ(scene.FindImage(5), nullptr);
+    } else {
+      ASSERT_EQ(scene.images.size(), truth.size());
+      EXPECT_EQ(scene.images[4].pose_source, PoseSource::kDirect);
+      EXPECT_EQ(scene.images[4].cam_from_world.translation, direct.translation);
+    }
+  }
+}
+
+TEST(Reconstruction, FailureLeavesSceneUntouched) {
+  testing::SyntheticSurvey s;
+  s.per_strip = 3;
+  std::vector<Rigid3d> truth;
+  Scene scene = testing::RenderSurvey(s, &truth);
+  for (auto& im : scene.images) {
+    cv::randu(im.pixels, 0, 255);
+    im.pose_source = PoseSource::kDirect;
+  }
+  const Scene before = scene;
+  const SfmSummary summary = RunSfm(FastOptions(), &scene);
+  EXPECT_FALSE(summary.success);
+  EXPECT_FALSE(summary.message.empty());
+  EXPECT_EQ(scene.points.size(), 0u);
+  for (size_t i = 0; i < scene.images.size(); ++i) {
+    EXPECT_EQ(scene.images[i].pose_source, PoseSource::kDirect);
+    EXPECT_EQ(scene.images[i].cam_from_world.translation, before.images[i].cam_from_world.translation);
+  }
+}
+
+TEST(Reconstruction, InvalidInputThrows) {
+  Scene scene;
+  Image im;
+  im.name = "a.png";
+  im.camera_id = 42;
+  scene.images.push_back(im);
+  EXPECT_THROW(RunSfm(SfmOptions(), &scene), Error);
+  SfmOptions bad;
+  bad.round_thresholds_px.clear();
+  std::string err;
+  EXPECT_FALSE(bad.Check(&err));
+  EXPECT_THROW(RunSfm(bad, &scene), Error);
+}
+
+}  // namespace
+}  // namespace evortho

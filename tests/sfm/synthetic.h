@@ -1,0 +1,44 @@
+// Synthetic SfM scenes with exact truth: a textured ground plane seen by
+// nadir-ish cameras along a lawnmower pattern. Images are rendered exactly
+// by the plane homography, so a pipeline run on them can be checked
+// against the true poses.
+#pragma once
+
+#include <random>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "core/scene.h"
+#include "sfm/bundle_adjustment.h"
+
+namespace evortho::testing {
+
+struct SyntheticSurvey {
+  int strips = 2;
+  int per_strip = 6;
+  double height_m = 40;
+  double spacing_m = 8;       // along-strip
+  double strip_gap_m = 14;    // across
+  double tilt_deg = 2;        // random tilt (uniform +-)
+  int width = 480, height = 360;
+  double hfov_deg = 60;
+  double texture_m = 90;      // square texture extent on the ground
+  int texture_px = 2048;
+  uint32_t seed = 7;
+};
+
+// The texture ground truth (8-bit gray) used by RenderSurvey.
+cv::Mat MakeTexture(int size_px, uint32_t seed);
+
+// Scene with cameras, true poses (pose_source kNone: the truth is in
+// `truth`), GNSS priors = true centres, and in-memory rendered pixels.
+Scene RenderSurvey(const SyntheticSurvey& survey, std::vector<Rigid3d>* truth);
+
+// A random 3D point cloud with relief seen by the scene's true poses:
+// observations (noise-free) for bundle-adjustment tests.
+void MakeObservations(const Scene& scene, int num_points, double relief_m, uint32_t seed,
+                      std::vector<Eigen::Vector3d>* points,
+                      std::vector<BaObservation>* observations);
+
+}  // namespace evortho::testing
