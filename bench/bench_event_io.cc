@@ -195,6 +195,6 @@ int main(int argc, char** argv) {
   }
   }
   std::error_code ec;
-  std::filesystem::remove_all(dir, ec);
+  if (!std::getenv("EVIO_BENCH_KEEP")) std::filesystem::remove_all(dir, ec);
   return 0;
 }

@@ -16,3 +16,6 @@ target_link_libraries(evortho_io
   PRIVATE opencv_imgcodecs opencv_imgproc GDAL::GDAL yaml-cpp OpenMP::OpenMP_CXX
           nlohmann_json::nlohmann_json hdf5::hdf5 ${HDF5_C_LIBRARIES})
 target_include_directories(evortho_io PRIVATE ${HDF5_INCLUDE_DIRS})
+# libdeflate: fast inflate of gzip chunks in the HDF5 event reader
+find_library(EVORTHO_LIBDEFLATE deflate REQUIRED)
+target_link_libraries(evortho_io PRIVATE ${EVORTHO_LIBDEFLATE})

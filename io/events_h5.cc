@@ -1,6 +1,7 @@
 #include "io/events_h5.h"
 
 #include <hdf5.h>
+#include <libdeflate.h>
 
 #include <algorithm>
 #include <cstring>
@@ -464,22 +465,26 @@ class EventsH5Reader : public EventReader {
       ReadRange(&y_, b, n, H5T_NATIVE_UINT16, by_.data());
       ReadRange(&t_, b, n, H5T_NATIVE_INT64, bt_.data());
       ReadRange(&p_, b, n, H5T_NATIVE_INT8, bp_.data());
+      // Sorted check, then the in-window events are one contiguous run.
       int64_t prev = b == i0 ? INT64_MIN : last_read_t_;
       for (int64_t i = 0; i < n; ++i) {
-        const int64_t t = bt_[i];
-        if (t < prev)
+        if (bt_[i] < prev)
           throw Error(Str() << "t is not sorted at index " << (b + i), path_,
                       t_.name);
-        prev = t;
-        if (t < t0_us || t >= t1_us) continue;
-        Event e;
-        e.t_us = t;
-        e.x = bx_[i];
-        e.y = by_[i];
-        e.p = bp_[i] > 0 ? 1 : 0;
-        events->push_back(e);
+        prev = bt_[i];
       }
       last_read_t_ = prev;
+      const int64_t lo = std::lower_bound(bt_.begin(), bt_.begin() + n, t0_us) - bt_.begin();
+      const int64_t hi = std::lower_bound(bt_.begin() + lo, bt_.begin() + n, t1_us) - bt_.begin();
+      const size_t old = events->size();
+      events->resize(old + (hi - lo));
+      Event* out = events->data() + old;
+      for (int64_t i = lo; i < hi; ++i, ++out) {
+        out->t_us = bt_[i];
+        out->x = bx_[i];
+        out->y = by_[i];
+        out->p = bp_[i] > 0 ? 1 : 0;
+      }
     }
   }
 
@@ -511,10 +516,24 @@ class EventsH5Reader : public EventReader {
   }
 
  private:
+  // Fast path for gzip(+shuffle) chunks: read the stored bytes with
+  // H5Dread_chunk and inflate them with libdeflate (2-3x faster than the
+  // zlib inside HDF5's deflate filter), keeping the last decoded chunk.
+  struct FastChunks {
+    bool enabled = false;
+    int shuffle_index = -1;  // position in the filter pipeline, -1 = absent
+    int deflate_index = -1;
+    hsize_t chunk_elems = 0;
+    size_t elem_size = 0;
+    hid_t native_type = -1;  // memory type equal to the file type
+    int64_t cached_chunk = -1;
+    std::vector<uint8_t> raw, inflated, decoded;
+  };
   struct ColumnInfo {
     H5Id dset;
     hsize_t length = 0;
     std::string name;
+    FastChunks fast;
   };
 
   static int64_t FloorDiv(int64_t a, int64_t b) {
@@ -581,11 +600,113 @@ class EventsH5Reader : public EventReader {
                     path_, full);
       }
     }
+    DetectFastPath(&c, type.get(), dcpl.get());
     return c;
+  }
+
+  void DetectFastPath(ColumnInfo* c, hid_t file_type, hid_t dcpl) {
+    FastChunks& f = c->fast;
+    if (H5Pget_layout(dcpl) != H5D_CHUNKED) return;
+    hsize_t chunk = 0;
+    if (H5Pget_chunk(dcpl, 1, &chunk) != 1 || chunk == 0) return;
+    const int nf = H5Pget_nfilters(dcpl);
+    for (int i = 0; i < nf; ++i) {
+      unsigned flags = 0, config = 0;
+      size_t nelem = 0;
+      const H5Z_filter_t id =
+          H5Pget_filter2(dcpl, i, &flags, &nelem, nullptr, 0, nullptr, &config);
+      if (id == H5Z_FILTER_SHUFFLE && f.deflate_index < 0) f.shuffle_index = i;
+      else if (id == H5Z_FILTER_DEFLATE) f.deflate_index = i;
+      else return;  // other filters: leave it to HDF5
+    }
+    if (f.deflate_index < 0) return;  // uncompressed: HDF5 is fast already
+    for (hid_t native : {H5T_NATIVE_UINT16, H5T_NATIVE_INT16, H5T_NATIVE_INT64,
+                         H5T_NATIVE_UINT64, H5T_NATIVE_INT8, H5T_NATIVE_UINT8}) {
+      if (H5Tequal(file_type, native) > 0) f.native_type = native;
+    }
+    if (f.native_type < 0) return;
+    f.elem_size = H5Tget_size(file_type);
+    f.chunk_elems = chunk;
+    f.enabled = true;
+  }
+
+  template <size_t kSize>
+  static void Unshuffle(const uint8_t* in, size_t n, uint8_t* out) {
+    for (size_t i = 0; i < n; ++i)
+      for (size_t k = 0; k < kSize; ++k) out[i * kSize + k] = in[k * n + i];
+  }
+
+  // Decoded bytes of chunk `ci`, or nullptr when the fast path cannot read it
+  // (the caller falls back to H5Dread).
+  const uint8_t* DecodeChunk(ColumnInfo* c, int64_t ci) {
+    FastChunks& f = c->fast;
+    if (f.cached_chunk == ci) return f.decoded.data();
+    const hsize_t offset[1] = {static_cast<hsize_t>(ci) * f.chunk_elems};
+    hsize_t nbytes = 0;
+    if (H5Dget_chunk_storage_size(c->dset.get(), offset, &nbytes) < 0 || nbytes == 0)
+      return nullptr;
+    f.raw.resize(nbytes);
+    uint32_t mask = 0;
+    if (H5Dread_chunk(c->dset.get(), H5P_DEFAULT, offset, &mask, f.raw.data()) < 0)
+      return nullptr;
+    const size_t out_bytes = f.chunk_elems * f.elem_size;
+    const uint8_t* src = f.raw.data();
+    size_t src_bytes = nbytes;
+    if (!(mask & (1u << f.deflate_index))) {
+      if (!inflater_) inflater_.reset(libdeflate_alloc_decompressor());
+      if (!inflater_) return nullptr;
+      f.inflated.resize(out_bytes);
+      size_t actual = 0;
+      if (libdeflate_zlib_decompress(inflater_.get(), src, src_bytes, f.inflated.data(),
+                                     out_bytes, &actual) != LIBDEFLATE_SUCCESS ||
+          actual != out_bytes)
+        return nullptr;
+      src = f.inflated.data();
+      src_bytes = actual;
+    }
+    if (src_bytes != out_bytes) return nullptr;
+    f.decoded.resize(out_bytes);
+    if (f.shuffle_index >= 0 && !(mask & (1u << f.shuffle_index)) && f.elem_size > 1) {
+      switch (f.elem_size) {
+        case 2: Unshuffle<2>(src, f.chunk_elems, f.decoded.data()); break;
+        case 8: Unshuffle<8>(src, f.chunk_elems, f.decoded.data()); break;
+        default: return nullptr;
+      }
+    } else {
+      std::memcpy(f.decoded.data(), src, out_bytes);
+    }
+    f.cached_chunk = ci;
+    return f.decoded.data();
+  }
+
+  bool ReadRangeFast(ColumnInfo* c, int64_t start, int64_t n, hid_t mem_type,
+                     void* out) {
+    FastChunks& f = c->fast;
+    if (!f.enabled || H5Tequal(mem_type, f.native_type) <= 0) return false;
+    uint8_t* o = static_cast<uint8_t*>(out);
+    const int64_t ce = static_cast<int64_t>(f.chunk_elems);
+    const int64_t end = start + n;
+    for (int64_t i = start; i < end;) {
+      const int64_t ci = i / ce;
+      const uint8_t* chunk = DecodeChunk(c, ci);
+      if (!chunk) {
+        f.enabled = false;  // let HDF5 handle this dataset from now on
+        LogDebug("events_h5", "fast chunk path disabled for " + c->name);
+        return false;
+      }
+      const int64_t c0 = ci * ce;
+      const int64_t a = i - c0;
+      const int64_t b = std::min(end - c0, ce);
+      std::memcpy(o + (i - start) * f.elem_size, chunk + a * f.elem_size,
+                  (b - a) * f.elem_size);
+      i = c0 + b;
+    }
+    return true;
   }
 
   void ReadRange(ColumnInfo* c, int64_t start, int64_t n, hid_t mem_type,
                  void* out) {
+    if (n > 0 && ReadRangeFast(c, start, n, mem_type, out)) return;
     H5Id fspace(H5Dget_space(c->dset.get()), H5Sclose);
     const hsize_t s[1] = {static_cast<hsize_t>(start)};
     const hsize_t cnt[1] = {static_cast<hsize_t>(n)};
@@ -678,6 +799,10 @@ class EventsH5Reader : public EventReader {
   std::vector<uint16_t> bx_, by_;
   std::vector<int64_t> bt_;
   std::vector<int8_t> bp_;
+  struct InflaterDeleter {
+    void operator()(libdeflate_decompressor* d) const { libdeflate_free_decompressor(d); }
+  };
+  std::unique_ptr<libdeflate_decompressor, InflaterDeleter> inflater_;
 };
 
 }  // namespace

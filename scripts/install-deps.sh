@@ -5,7 +5,7 @@ set -euo pipefail
 PACKAGES=(
   build-essential cmake pkg-config
   libceres-dev libsuitesparse-dev libopencv-dev libgdal-dev gdal-bin
-  libhdf5-dev hdf5-tools libflann-dev libeigen3-dev libgeographiclib-dev
+  libhdf5-dev hdf5-tools libdeflate-dev libflann-dev libeigen3-dev libgeographiclib-dev
   libcli11-dev nlohmann-json3-dev libyaml-cpp-dev libgtest-dev
   python3-numpy python3-h5py python3-skimage
 )

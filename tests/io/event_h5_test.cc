@@ -123,6 +123,28 @@ TEST(EventsH5, RoundTripAndWindows) {
   EXPECT_TRUE(reader->Triggers().empty());
 }
 
+// Every writer configuration reads back identically (gzip with and without
+// shuffle goes through the libdeflate chunk path, uncompressed through HDF5).
+TEST(EventsH5, RoundTripAllCompressionSettings) {
+  testing::TempDir dir;
+  const auto events = MakeEvents(30'000, 640, 480, 5);
+  for (int level : {0, 1, 6}) {
+    for (bool shuffle : {false, true}) {
+      EventsH5WriterOptions o;
+      o.gzip_level = level;
+      o.shuffle = shuffle;
+      o.chunk_events = 1000 + level * 333;
+      const std::string path = dir.Join(std::to_string(level) + (shuffle ? "s" : "") + ".h5");
+      WriteEventsH5(path, events, {640, 480}, o);
+      auto reader = OpenEventReader(path);
+      std::vector<Event> streamed;
+      for (int64_t t0 = 0; t0 <= events.back().t_us; t0 += 2'345)
+        reader->ReadWindow(t0, t0 + 2'345, &streamed);
+      ExpectSame(streamed, events);
+    }
+  }
+}
+
 TEST(EventsH5, MsMapInvariantAndDtypes) {
   testing::TempDir dir;
   const std::string path = dir.Join("e.h5");
@@ -366,6 +388,38 @@ print(len(t), int(t[-1]))
   std::string out;
   ASSERT_EQ(testing::RunCommand(python + " " + script + " " + path, &out), 0) << out;
   EXPECT_EQ(out, "5000 " + std::to_string(events.back().t_us) + "\n");
+
+  // And the other way: a file written by h5py (gzip + shuffle, odd chunks,
+  // no width/height attributes) reads back exactly.
+  const std::string script2 = dir.Join("write.py");
+  testing::WriteTextFile(script2, R"(import sys, h5py, numpy as np
+n = 12345
+i = np.arange(n)
+t = (i * 7 + i // 100).astype(np.int64)
+with h5py.File(sys.argv[1], 'w') as f:
+    g = f.create_group('prophesee/left')
+    kw = dict(compression='gzip', shuffle=True, chunks=(777,))
+    g.create_dataset('x', data=(i % 640).astype(np.uint16), **kw)
+    g.create_dataset('y', data=(i % 480).astype(np.uint16), **kw)
+    g.create_dataset('t', data=t, **kw)
+    g.create_dataset('p', data=(i % 2).astype(np.int8), **kw)
+    ms = np.searchsorted(t, np.arange(t[-1] // 1000 + 2) * 1000).astype(np.uint64)
+    g.create_dataset('ms_map_idx', data=ms)
+)");
+  const std::string path2 = dir.Join("h5py.h5");
+  ASSERT_EQ(testing::RunCommand(python + " " + script2 + " " + path2, &out), 0) << out;
+  auto reader = OpenEventReader(path2);
+  EXPECT_EQ(reader->Info().num_events, 12345);
+  EXPECT_EQ(reader->Info().geometry.width, 640);  // from the largest x
+  std::vector<Event> all;
+  for (int64_t t0 = 0; t0 < 100'000; t0 += 5'000) reader->ReadWindow(t0, t0 + 5'000, &all);
+  ASSERT_EQ(all.size(), 12345u);
+  for (int64_t i = 0; i < 12345; ++i) {
+    ASSERT_EQ(all[i].t_us, i * 7 + i / 100) << i;
+    ASSERT_EQ(all[i].x, i % 640) << i;
+    ASSERT_EQ(all[i].y, i % 480) << i;
+    ASSERT_EQ(all[i].p, i % 2) << i;
+  }
 }
 
 }  // namespace
