@@ -560,12 +560,20 @@ class EventsH5Reader : public EventReader {
       throw Error("missing dataset " + full, path_, full);
     ColumnInfo c;
     c.name = full;
-    H5Id dapl(H5Pcreate(H5P_DATASET_ACCESS), H5Pclose);
-    // 64 MiB chunk cache so that sequential hyperslab reads decompress each
-    // chunk once.
-    H5Pset_chunk_cache(dapl.get(), 10007, 64u << 20, 1.0);
-    c.dset = H5Id(H5Dopen2(file_.get(), full.c_str(), dapl.get()), H5Dclose);
+    c.dset = H5Id(H5Dopen2(file_.get(), full.c_str(), H5P_DEFAULT), H5Dclose);
     if (!c.dset.valid()) throw Error("cannot open dataset " + full, path_, full);
+    {
+      // Unfiltered chunks are read straight from the file (a chunk cache
+      // only adds copies, and thrashes once the column outgrows it);
+      // filtered ones that HDF5 decodes get a 16 MiB cache so sequential
+      // windows decompress each chunk once.
+      H5Id dcpl0(H5Dget_create_plist(c.dset.get()), H5Pclose);
+      const bool filtered = H5Pget_nfilters(dcpl0.get()) > 0;
+      H5Id dapl(H5Pcreate(H5P_DATASET_ACCESS), H5Pclose);
+      H5Pset_chunk_cache(dapl.get(), 521, filtered ? (16u << 20) : 0, 1.0);
+      c.dset = H5Id(H5Dopen2(file_.get(), full.c_str(), dapl.get()), H5Dclose);
+      if (!c.dset.valid()) throw Error("cannot open dataset " + full, path_, full);
+    }
     H5Id type(H5Dget_type(c.dset.get()), H5Tclose);
     if (H5Tget_class(type.get()) != H5T_INTEGER)
       throw Error("dataset " + full + " must hold integers", path_, full);
