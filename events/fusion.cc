@@ -80,6 +80,31 @@ std::vector<cv::Mat> Split(const cv::Mat& rgb) {
   return ch;
 }
 
+// mean(L) / L for the illumination L = exp(G_sigma * log Y), the Gaussian
+// normalised over valid pixels, computed at 1/8 resolution (sigma is large).
+cv::Mat IlluminationGain(const cv::Mat& y, const cv::Mat& valid, double sigma_px) {
+  cv::Mat mask;
+  if (valid.empty()) mask = cv::Mat(y.size(), CV_32F, cv::Scalar(1));
+  else valid.convertTo(mask, CV_32F, 1.0 / 255.0);
+  cv::Mat log_y;
+  cv::log(cv::max(y, 1e-3), log_y);
+  const double f = 8.0;
+  const cv::Size small(std::max(1, static_cast<int>(y.cols / f)), std::max(1, static_cast<int>(y.rows / f)));
+  cv::Mat ls, ms;
+  cv::resize(log_y.mul(mask), ls, small, 0, 0, cv::INTER_AREA);
+  cv::resize(mask, ms, small, 0, 0, cv::INTER_AREA);
+  const double s = std::max(0.5, sigma_px / f);
+  cv::GaussianBlur(ls, ls, cv::Size(0, 0), s, s, cv::BORDER_REFLECT);
+  cv::GaussianBlur(ms, ms, cv::Size(0, 0), s, s, cv::BORDER_REFLECT);
+  cv::Mat log_l;
+  cv::divide(ls, cv::max(ms, 1e-6), log_l);
+  cv::resize(log_l, log_l, y.size(), 0, 0, cv::INTER_LINEAR);
+  const double mean_log = cv::mean(log_l, valid.empty() ? cv::noArray() : valid)[0];
+  cv::Mat gain;
+  cv::exp(mean_log - log_l, gain);
+  return gain;
+}
+
 }  // namespace
 
 bool FusionOptions::Check(std::string* error) const {
@@ -261,6 +286,10 @@ cv::Mat FuseNight(const FusionOptions& o, const FusionInputs& in) {
   std::vector<cv::Mat> out_ch(3);
   for (int k = 0; k < 3; ++k) {
     out_ch[k] = base[k].mul(factor) + conf_rgb.mul(detail[k]);
+  }
+  if (no.illumination_sigma_frac > 0) {
+    const cv::Mat flat = IlluminationGain(y, in.valid, no.illumination_sigma_frac * y.cols);
+    for (cv::Mat& c : out_ch) c = c.mul(flat);
   }
   LogDebug("fusion", Str() << "night: rgb noise sd " << noise_sd << ", event gain "
                            << gain);

@@ -35,6 +35,11 @@ namespace evortho {
 // a gain fitted at a coarser band where the denoised RGB is trustworthy, and
 // weighted by local event activity. Events are log intensity, so detail is
 // injected multiplicatively: X'_k = B_k * exp((1 - c) * a * g * E_d) + c * D_k.
+// At night the scene is lit by a few lamps: the RGB image is reflectance
+// times a smooth illumination field, while events (log-intensity changes)
+// are nearly blind to that field. The result is therefore divided by the
+// illumination estimated as a very wide (normalised, masked) Gaussian of
+// log Y, rescaled to the mean (homomorphic flattening, as in retinex).
 struct NightFusionOptions {
   // Gaussian sigma of the RGB base / detail split (px).
   double base_sigma_px = 2.0;
@@ -45,6 +50,9 @@ struct NightFusionOptions {
   double activity_half_events = 0.25;
   // Upper limit of the fitted event gain (log units per event unit).
   double max_gain = 5.0;
+  // Sigma of the illumination field as a fraction of the image width
+  // (0 = no flattening).
+  double illumination_sigma_frac = 0.15;
 };
 
 struct FusionOptions {

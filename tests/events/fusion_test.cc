@@ -145,6 +145,7 @@ TEST(Fusion, NightKeepsCleanRgbAndDenoisesWithEvents) {
   cv::Mat clean;
   cv::merge(std::vector<cv::Mat>{tex, tex, tex}, clean);
   FusionOptions o;
+  o.night.illumination_sigma_frac = 0;  // no lamps here (tested below)
   FusionInputs in;
   in.rgb = clean.clone();
   in.pan = tex;
@@ -166,6 +167,24 @@ TEST(Fusion, NightKeepsCleanRgbAndDenoisesWithEvents) {
   };
   EXPECT_LT(rms(fused), 0.6 * rms(in.rgb));
   EXPECT_LT(rms(fused), 0.9 * rms(blurred));
+
+  // 3) A lamp: the clean texture times a smooth illumination pool. With
+  // flattening the result is much closer to the (mean-scaled) texture.
+  cv::Mat lamp(h, w, CV_32F);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      lamp.at<float>(y, x) = 0.2f + 1.6f * std::exp(-((x - 20.f) * (x - 20.f) + (y - 30.f) * (y - 30.f)) / 800.f);
+  cv::Mat lit;
+  cv::merge(std::vector<cv::Mat>{tex.mul(lamp), tex.mul(lamp), tex.mul(lamp)}, lit);
+  in.rgb = lit;
+  FusionOptions flat = o;
+  flat.night.illumination_sigma_frac = 0.15;
+  // Compare after a least-squares scale to the texture (shape only).
+  auto scaled_rms = [&](const cv::Mat& m) {
+    const double a = m.dot(clean) / m.dot(m);
+    return cv::norm(cv::Mat(m * a), clean, cv::NORM_L2) / std::sqrt(clean.total() * 3.0);
+  };
+  EXPECT_LT(scaled_rms(FuseNight(flat, in)), 0.5 * scaled_rms(FuseNight(o, in)));
 }
 
 TEST(Fusion, UnknownMethodAndBadInputs) {
