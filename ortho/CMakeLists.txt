@@ -1,4 +1,5 @@
 evortho_library(evortho_ortho
+  compare.cc
   blend.cc
   evaluation.cc
   exposure.cc

@@ -331,6 +331,12 @@ EvalSummary Evaluate(const EvalOptions& options, const EvalRaster& mosaic,
   if (!options.diff_path.empty())
     WriteDiffFigure(options.diff_path, options.diff_panel_max_px, r.image,
                     r.valid, registered, registered_valid);
+  if (options.keep_registered) {
+    s.registered = registered;
+    s.registered_valid = registered_valid;
+    s.reference = r.image;
+    s.reference_valid = r.valid;
+  }
   s.status = "ok";
   s.seconds = timer.ElapsedSeconds();
   LogInfo("eval", Str() << std::fixed << std::setprecision(3) << "PSNR "

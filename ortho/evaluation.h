@@ -67,6 +67,8 @@ struct EvalOptions {
   std::string diff_path;
   // Longest side of each panel of the diff figure (px).
   int diff_panel_max_px = 1000;
+  // Keep the registered mosaic (reference grid) in the summary, for figures.
+  bool keep_registered = false;
 
   bool Check(std::string* error) const;
 };
@@ -82,6 +84,9 @@ struct EvalSummary {
   LocalShiftStats shifts;
   double reference_gsd_m = 0;  // 0: reference not georeferenced
   int mosaic_decimation = 1;   // mosaic averaged this much before warping
+  // With keep_registered: the mosaic in the reference grid and its validity,
+  // and the reference as compared (same channels).
+  cv::Mat registered, registered_valid, reference, reference_valid;
   double seconds = 0;
 
   bool ok() const { return status == "ok"; }

@@ -1,2 +1,4 @@
 # Tests for e2e/ (see tests/CMakeLists.txt: evortho_test)
 evortho_test(build_example_test build_example_test.cc LIBS evortho_io GDAL::GDAL)
+evortho_test(compare_test compare_test.cc
+  LIBS evortho_ortho evortho_events evortho_io nlohmann_json::nlohmann_json)
