@@ -13,6 +13,10 @@ set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
 option(EVORTHO_BUILD_TESTS "Build the GoogleTest suite" ON)
+# Shared libraries: the installed package then carries only the public
+# dependencies (Ceres, FLANN, HDF5, GDAL stay private).
+option(BUILD_SHARED_LIBS "Build shared libraries" ON)
+set(CMAKE_INSTALL_RPATH "$ORIGIN/../lib;$ORIGIN")
 
 set(EVORTHO_WARNINGS -Wall -Wextra -Wno-unused-parameter -Wno-sign-compare)
 
@@ -45,6 +49,7 @@ add_subdirectory(events)
 add_subdirectory(sfm)
 add_subdirectory(ortho)
 add_subdirectory(tools)
+include(cmake/install.cmake)
 option(EVORTHO_BUILD_BENCH "Build the benchmarks in bench/ (plain executables)" ON)
 if(EVORTHO_BUILD_BENCH AND EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/bench/CMakeLists.txt")
   add_subdirectory(bench)

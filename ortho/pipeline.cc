@@ -116,6 +116,15 @@ BuildSummary BuildMosaicFromScene(const BuildOptions& options, Scene scene,
     if (ss.success) {
       summary.mode_used = "sfm";
       summary.images_registered = ss.num_registered;
+      if (options.level_strips) {
+        LevelingOptions lo = options.leveling;
+        if (!(lo.gnss_sigma_m > 0)) lo.gnss_sigma_m = ss.gnss_rms_h_m;
+        summary.leveling = LevelToGround(lo, &scene);
+        if (!summary.leveling.applied)
+          LogInfo("level", Str() << "not levelled: " << summary.leveling.reason << " (tilt "
+                                 << summary.leveling.tilt_before_deg << " deg, GNSS resolves "
+                                 << summary.leveling.resolvable_tilt_deg << " deg)");
+      }
     } else {
       LogWarning(kStage, "structure from motion failed (" + ss.message +
                              "); falling back to direct georeferencing");

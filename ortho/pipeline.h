@@ -13,6 +13,7 @@
 #include "io/frames_folder.h"
 #include "ortho/orthomosaic.h"
 #include "sfm/direct_georeferencing.h"
+#include "sfm/leveling.h"
 
 namespace evortho {
 
@@ -36,6 +37,9 @@ struct BuildOptions {
   double gnss_sigma_m = 3.0;
   // Drop frames SfM could not register instead of keeping direct poses.
   bool drop_unregistered = false;
+  // Level single-strip reconstructions (sfm/leveling.h).
+  bool level_strips = true;
+  LevelingOptions leveling;
   // Known poses (file,easting,northing,up,qw,qx,qy,qz or the simulator's
   // truth/poses.csv, matched by time); skips SfM.
   std::string poses_path;
@@ -82,6 +86,7 @@ struct BuildSummary {
   FramesFolderSummary input;
   DirectGeorefSummary direct;
   SfmReport sfm;
+  LevelingSummary leveling;
   OrthoSummary ortho;
   std::string mode_used;  // "direct", "sfm", "given poses", "direct (SfM failed)"
   int images_in = 0;

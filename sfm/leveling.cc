@@ -1,0 +1,152 @@
+#include "sfm/leveling.h"
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+
+#include <Eigen/Dense>
+
+#include "core/logging.h"
+
+namespace evortho {
+namespace {
+constexpr double kPi = 3.14159265358979323846;
+
+double Median(std::vector<double> v) {
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return v[v.size() / 2];
+}
+
+// RANSAC plane through points; returns the unit normal (z >= 0) refined by
+// least squares on the inliers.
+bool FitPlane(const std::vector<Eigen::Vector3d>& pts, double inlier_m, Eigen::Vector3d* normal,
+              Eigen::Vector3d* centroid) {
+  std::mt19937 rng(7);
+  std::uniform_int_distribution<size_t> pick(0, pts.size() - 1);
+  size_t best = 0;
+  Eigen::Vector3d best_n(0, 0, 1), best_p = pts[0];
+  for (int it = 0; it < 300; ++it) {
+    const Eigen::Vector3d a = pts[pick(rng)], b = pts[pick(rng)], c = pts[pick(rng)];
+    Eigen::Vector3d n = (b - a).cross(c - a);
+    if (n.norm() < 1e-9) continue;
+    n.normalize();
+    size_t k = 0;
+    for (const auto& p : pts) k += std::abs(n.dot(p - a)) < inlier_m ? 1 : 0;
+    if (k > best) {
+      best = k;
+      best_n = n;
+      best_p = a;
+    }
+  }
+  std::vector<Eigen::Vector3d> in;
+  for (const auto& p : pts)
+    if (std::abs(best_n.dot(p - best_p)) < inlier_m) in.push_back(p);
+  if (in.size() < 3) return false;
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (const auto& p : in) mean += p;
+  mean /= in.size();
+  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+  for (const auto& p : in) cov += (p - mean) * (p - mean).transpose();
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(cov);
+  Eigen::Vector3d n = es.eigenvectors().col(0);
+  if (n.z() < 0) n = -n;
+  *normal = n;
+  *centroid = mean;
+  return true;
+}
+
+}  // namespace
+
+bool LevelingOptions::Check(std::string* error) const {
+  if (!(sigma_factor > 0) || min_points < 3 || !(plane_inlier_fraction > 0) ||
+      !(max_correction_deg > 0)) {
+    *error = "invalid levelling options";
+    return false;
+  }
+  return true;
+}
+
+LevelingSummary LevelToGround(const LevelingOptions& options, Scene* scene) {
+  LevelingSummary s;
+  std::vector<Eigen::Vector3d> centres;
+  std::vector<double> prior_sigmas;
+  for (const auto& im : scene->images) {
+    if (!im.HasPose()) continue;
+    centres.push_back(CenterInWorld(im.cam_from_world));
+    if (im.prior.valid && std::isfinite(im.prior.sigma_m.x())) prior_sigmas.push_back(im.prior.sigma_m.x());
+  }
+  if (centres.size() < 3 || static_cast<int>(scene->points.size()) < options.min_points) {
+    s.reason = "too few cameras or points";
+    return s;
+  }
+  Eigen::Vector2d mean2 = Eigen::Vector2d::Zero();
+  Eigen::Vector3d mean3 = Eigen::Vector3d::Zero();
+  for (const auto& c : centres) {
+    mean2 += c.head<2>();
+    mean3 += c;
+  }
+  mean2 /= centres.size();
+  mean3 /= centres.size();
+  Eigen::Matrix2d cov = Eigen::Matrix2d::Zero();
+  for (const auto& c : centres) cov += (c.head<2>() - mean2) * (c.head<2>() - mean2).transpose();
+  cov /= centres.size();
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> es(cov);
+  const double l_min = std::max(0.0, es.eigenvalues()(0)), l_max = es.eigenvalues()(1);
+  s.strip_width_ratio = l_max > 0 ? std::sqrt(l_min / l_max) : 1.0;
+  // Full width of a uniform spread with this variance: sqrt(12 var).
+  const double spread_m = std::max(1.0, std::sqrt(12.0 * l_min));
+  double sigma = options.gnss_sigma_m;
+  if (!(sigma > 0)) sigma = prior_sigmas.empty() ? 3.0 : Median(prior_sigmas);
+  s.resolvable_tilt_deg = std::atan(sigma / spread_m) * 180 / kPi;
+
+  std::vector<Eigen::Vector3d> pts;
+  std::vector<double> pz;
+  for (const auto& p : scene->points) {
+    pts.push_back(p.xyz);
+    pz.push_back(p.xyz.z());
+  }
+  std::vector<double> heights;
+  for (const auto& c : centres) heights.push_back(c.z());
+  const double flying_height = std::max(1.0, Median(heights) - Median(pz));
+  Eigen::Vector3d n, centroid;
+  if (!FitPlane(pts, options.plane_inlier_fraction * flying_height, &n, &centroid)) {
+    s.reason = "no plane in the sparse points";
+    return s;
+  }
+  s.tilt_before_deg = std::acos(std::min(1.0, n.z())) * 180 / kPi;
+  if (s.tilt_before_deg < options.min_correction_deg) {
+    s.reason = "already level";
+    return s;
+  }
+  if (s.tilt_before_deg > options.sigma_factor * s.resolvable_tilt_deg) {
+    s.reason = "tilt is resolved by GNSS (a real slope)";
+    return s;
+  }
+  if (s.tilt_before_deg > options.max_correction_deg) {
+    s.reason = "tilt too large to be a GNSS gauge error";
+    return s;
+  }
+  // Minimal rotation taking the plane normal to up, about the centroid.
+  const Eigen::Quaterniond q = Eigen::Quaterniond::FromTwoVectors(n, Eigen::Vector3d::UnitZ());
+  const Eigen::Matrix3d R = q.toRotationMatrix();
+  for (auto& im : scene->images) {
+    if (!im.HasPose()) continue;
+    Rigid3d world_from_cam = im.cam_from_world.Inverse();
+    world_from_cam.rotation = (q * world_from_cam.rotation).normalized();
+    world_from_cam.translation = R * (world_from_cam.translation - mean3) + mean3;
+    im.cam_from_world = world_from_cam.Inverse();
+  }
+  for (auto& p : scene->points) p.xyz = R * (p.xyz - mean3) + mean3;
+  std::vector<double> z;
+  for (const auto& p : scene->points) z.push_back(p.xyz.z());
+  scene->ground_up_m = Median(z);
+  s.applied = true;
+  s.rotation_deg = s.tilt_before_deg;
+  s.reason = "tilt within what GNSS cannot resolve: ground assumed level on average";
+  LogInfo("level", Str() << "sparse ground tilted " << s.tilt_before_deg << " deg, GNSS resolves "
+                         << s.resolvable_tilt_deg << " deg (sigma " << sigma << " m over " << spread_m
+                         << " m): block levelled");
+  return s;
+}
+
+}  // namespace evortho

@@ -1,0 +1,50 @@
+// Levelling of a reconstruction whose GNSS geometry does not fix its tilt.
+//
+// GNSS position priors fix the tilt of a block only to about
+// atan(sigma / spread) — with consumer GNSS (metres off) over a block of a
+// hundred metres that is several degrees, and about the axis of a single
+// strip nothing at all. The bundle adjustment may then converge to a tilted
+// ground, which projects into an oblique, stretched orthomosaic. Mapping
+// flights look at ground that is level on average (OpenSfM's "vertical"
+// orientation prior makes the same assumption), so when the tilt of a robust
+// plane fit to the sparse points lies within `sigma_factor` times what GNSS
+// can resolve, the whole scene (cameras and points) is rotated about the
+// centroid of the camera centres until that plane is level. A tilt GNSS
+// clearly supports (RTK on a real slope) is kept.
+#pragma once
+
+#include <string>
+
+#include "core/scene.h"
+
+namespace evortho {
+
+struct LevelingOptions {
+  // Horizontal accuracy of the GNSS after adjustment (m), e.g. the misfit
+  // of the camera centres; <= 0: take the median prior sigma.
+  double gnss_sigma_m = 0;
+  // Level when |tilt| <= sigma_factor * atan(sigma / narrowest spread).
+  double sigma_factor = 3.0;
+  // Never level more than this (deg): beyond, something else is wrong.
+  double max_correction_deg = 30.0;
+  // Minimal number of 3D points for a plane fit.
+  int min_points = 50;
+  // Inlier distance of the plane fit relative to the median flying height.
+  double plane_inlier_fraction = 0.1;
+  // Do nothing below this tilt (deg).
+  double min_correction_deg = 0.5;
+  bool Check(std::string* error) const;
+};
+
+struct LevelingSummary {
+  bool applied = false;
+  std::string reason;           // why (not) applied
+  double strip_width_ratio = 0;  // narrow / wide spread of the camera centres
+  double tilt_before_deg = 0;   // tilt of the point plane
+  double resolvable_tilt_deg = 0;  // what GNSS can fix: atan(sigma / spread)
+  double rotation_deg = 0;      // applied
+};
+
+LevelingSummary LevelToGround(const LevelingOptions& options, Scene* scene);
+
+}  // namespace evortho

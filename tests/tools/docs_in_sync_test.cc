@@ -1,0 +1,41 @@
+// Documentation kept in sync with the code: docs/cli.md is the CLI's --help
+// output, and docs/api.md contains the consumer example verbatim.
+#include <gtest/gtest.h>
+
+#include "tests/testing/testing.h"
+
+namespace evortho {
+namespace {
+using testing::CliPath;
+using testing::ReadTextFile;
+using testing::RunCommand;
+using testing::SourceDir;
+
+TEST(DocsInSync, CliReferenceMatchesHelp) {
+  const std::string doc = ReadTextFile(SourceDir() + "/docs/cli.md");
+  ASSERT_FALSE(doc.empty()) << "docs/cli.md missing: run scripts/gen_cli_docs.sh";
+  for (const std::string cmd : {"", "build", "prepare", "sync", "inspect", "simulate", "eval", "compare", "demo"}) {
+    std::string help;
+    ASSERT_EQ(RunCommand(CliPath() + " " + cmd + " --help", &help), 0) << cmd;
+    EXPECT_NE(doc.find(help), std::string::npos)
+        << "docs/cli.md is stale for '" << cmd << "': run scripts/gen_cli_docs.sh";
+  }
+}
+
+TEST(DocsInSync, ApiExampleIsTheCompiledConsumer) {
+  const std::string doc = ReadTextFile(SourceDir() + "/docs/api.md");
+  const std::string src = ReadTextFile(SourceDir() + "/tests/tools/consumer/main.cc");
+  ASSERT_FALSE(src.empty());
+  EXPECT_NE(doc.find(src), std::string::npos) << "docs/api.md must contain tests/tools/consumer/main.cc";
+}
+
+TEST(Cli, VersionAndUnknownCommand) {
+  std::string out;
+  EXPECT_EQ(RunCommand(CliPath() + " --version", &out), 0);
+  EXPECT_NE(out.find("evortho "), std::string::npos) << out;
+  EXPECT_NE(RunCommand(CliPath() + " frobnicate", &out), 0);
+  EXPECT_NE(RunCommand(CliPath(), &out), 0);
+}
+
+}  // namespace
+}  // namespace evortho
