@@ -2,7 +2,11 @@
 // core: M events/s for hpf, count and cf on a 1280x720 sensor (IMX636), for
 // two synthetic streams: uniformly random pixels (worst case for caches) and
 // a sweeping edge (neighbouring events, like a real flight).
+// Times are thread CPU time (CLOCK_THREAD_CPUTIME_ID), so that a loaded
+// shared machine does not count other processes' time slices.
 // Usage: bench_reconstruction [million_events=20]
+#include <time.h>
+
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -46,12 +50,17 @@ double Run(const std::string& method, const std::vector<Event>& ev, int w, int h
   o.method = method;
   auto r = MakeReconstructor(o, w, h);
   if (method == "cf") r->AddLogFrame(0, cv::Mat(h, w, CV_32F, cv::Scalar(-1.0f)));
-  const auto t0 = std::chrono::steady_clock::now();
+  auto cpu = [] {
+    timespec ts;
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+    return ts.tv_sec + 1e-9 * ts.tv_nsec;
+  };
+  const double t0 = cpu();
   // Batches of 1 M events as prepare feeds them.
   for (size_t i = 0; i < ev.size(); i += 1000000) {
     r->AddEvents(ev.data() + i, std::min<size_t>(1000000, ev.size() - i));
   }
-  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const double s = cpu() - t0;
   volatile float sink = r->Render(ev.back().t_us).at<float>(h / 2, w / 2);
   (void)sink;
   return ev.size() / s / 1e6;
@@ -64,7 +73,7 @@ int main(int argc, char** argv) {
   const int w = 1280, h = 720;
   const std::vector<Event> random = RandomStream(n, w, h);
   const std::vector<Event> edge = EdgeStream(n, w, h);
-  std::printf("events: %zu, sensor %dx%d, one thread\n", n, w, h);
+  std::printf("events: %zu, sensor %dx%d, one thread, CPU time\n", n, w, h);
   std::printf("%-6s %14s %14s\n", "method", "random Mev/s", "edge Mev/s");
   for (const char* m : {"hpf", "count", "cf"}) {
     std::printf("%-6s %14.1f %14.1f\n", m, Run(m, random, w, h), Run(m, edge, w, h));

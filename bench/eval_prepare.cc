@@ -12,6 +12,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -86,7 +87,18 @@ int main(int argc, char** argv) {
       std::printf("prepare: %s\n", ps.BriefReport().c_str());
       for (const auto& [stage, sec] : ps.seconds) std::printf("  %s: %.2f s\n", stage.c_str(), sec);
     }
-    const Camera pinhole = PinholeOf(ReadKalibrCamchain(seq + "/calib.yaml")[0].camera);
+    const Camera cam0 = ReadKalibrCamchain(seq + "/calib.yaml")[0].camera;
+    const Camera pinhole = PinholeOf(cam0);
+    // Prefer the truth frames the simulator wrote with the sequence (always
+    // consistent with it) over re-rendering with the current library.
+    std::map<long long, std::string> truth_files;
+    const std::string truth_dir = seq + "/truth/cam0";
+    if (fs::exists(truth_dir + "/frames.csv")) {
+      const CsvTable tf = CsvTable::Read(truth_dir + "/frames.csv");
+      for (size_t r = 0; r < tf.NumRows(); ++r)
+        truth_files[std::llround(tf.GetDouble(r, tf.Column("t")) * 1e4)] = tf.GetString(r, tf.Column("file"));
+    }
+    const cv::Mat undistort = UndistortMap(cam0, pinhole);
     const CsvTable frames = CsvTable::Read(prep + "/rgb/frames.csv");
     std::vector<std::string> folders = {"rgb", "events"};
     for (const auto& e : fs::directory_iterator(prep)) {
@@ -103,7 +115,13 @@ int main(int argc, char** argv) {
     for (size_t r = frames.NumRows() > 1 ? 1 : 0; r < frames.NumRows(); ++r) {
       const std::string name = frames.GetString(r, 0);
       const double t = frames.GetDouble(r, 1);
-      const cv::Mat truth = RenderTruthIntensity(seq, t, &pinhole);
+      cv::Mat truth;
+      auto it = truth_files.find(std::llround(t * 1e4));
+      if (it != truth_files.end()) {
+        truth = ApplyRemap(GrayOf(ReadImage(truth_dir + "/" + it->second)), undistort);
+      } else {
+        truth = RenderTruthIntensity(seq, t, &pinhole);
+      }
       cv::Mat mask = GrayOf(ReadImage(prep + "/rgb/" + name)) > 0;
       cv::erode(mask, mask, cv::Mat(), cv::Point(-1, -1), 2);
       if (r == montage_row) tiles.push_back(truth);

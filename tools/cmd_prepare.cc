@@ -33,6 +33,8 @@ Command AddPrepareCommand(CLI::App& parent) {
   cmd.app->add_option("--cutoff-hz", o.reconstruction.cutoff_hz, "hpf/cf cutoff frequency (Hz)")->capture_default_str();
   cmd.app->add_option("--cutoff-events", o.reconstruction.cutoff_events, "count filter time constant (events)")
       ->capture_default_str();
+  cmd.app->add_option("--voxel-bins", o.reconstruction.voxel_bins, "onnx: time bins of the voxel grid")
+      ->capture_default_str();
   cmd.app->add_option("--onnx-state-channels", o.reconstruction.onnx_state_channels,
                       "channels of the recurrent state of an onnx model (0 = none)")
       ->capture_default_str();
