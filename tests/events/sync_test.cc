@@ -228,5 +228,27 @@ TEST(Sync, SequenceWithTriggersAndApply) {
   }
 }
 
+TEST(Sync, CliWritesClocksAndFailsCleanly) {
+  const std::string cli = testing::CliPath();
+  if (!std::filesystem::exists(cli)) GTEST_SKIP() << "evortho CLI not built: " << cli;
+  testing::TempDir dir;
+  const std::string seq = dir.Join("seq");
+  std::filesystem::create_directories(seq + "/sync");
+  const TrueClock ev{0.0, 0.0, 1e-6, 0.0};
+  const TrueClock rgb{-0.75, 30.0, 1e-5, 0.01};
+  WriteT(seq + "/sync/events.csv", Pulses(ev, 1000, 4));
+  WriteT(seq + "/sync/rgb.csv", Pulses(rgb, 1000, 5));
+  std::string out;
+  ASSERT_EQ(testing::RunCommand(cli + " -q sync --json " + seq, &out), 0) << out;
+  EXPECT_NE(out.find("\"drift_ppm\""), std::string::npos) << out;
+  EXPECT_TRUE(std::filesystem::exists(seq + "/sync/clocks.yaml"));
+  // No sync folder: one-line error naming it, exit code 1.
+  EXPECT_EQ(testing::RunCommand(cli + " sync " + dir.path(), &out), 1);
+  EXPECT_NE(out.find("sync"), std::string::npos) << out;
+  // A bad pattern option.
+  EXPECT_EQ(testing::RunCommand(cli + " sync --gap-pattern 3,x " + seq, &out), 1) << out;
+  EXPECT_NE(out.find("--gap-pattern"), std::string::npos) << out;
+}
+
 }  // namespace
 }  // namespace evortho
