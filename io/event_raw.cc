@@ -446,45 +446,57 @@ class RawEventReader : public EventReader {
   void ReadWindow(int64_t t0_us, int64_t t1_us,
                   std::vector<Event>* events) override {
     if (t1_us <= t0_us) return;
-    // Events before the previous window's end were handed out and dropped:
-    // a window reaching back before it decodes again from the start.
-    if (t0_us < consumed_until_us_) {
+    auto by_time = [](const Event& x, const Event& y) { return x.t_us < y.t_us; };
+    // Decoded events are kept, sorted, from kHistoryUs before the latest
+    // window start: windows may overlap or step back that far without
+    // decoding again. Further back, decode again from the start.
+    if (t0_us < history_start_us_) {
       stream_.Rewind();
       pending_.clear();
+      begin_ = 0;
+      history_start_us_ = std::numeric_limits<int64_t>::min();
       max_decoded_t_ = std::numeric_limits<int64_t>::min();
     }
-    consumed_until_us_ = t1_us;
     // Decode past t1 by a margin so that events whose TIME_LOW stepped back
     // a little still land in the right window.
     constexpr int64_t kSlackUs = 2000;
-    auto earlier = [t0_us](const Event& e) { return e.t_us < t0_us; };
-    pending_.erase(std::remove_if(pending_.begin(), pending_.end(), earlier),
-                   pending_.end());
     while (!stream_.eof() && max_decoded_t_ < t1_us + kSlackUs) {
       const size_t old = pending_.size();
       if (!stream_.Next(&pending_, nullptr)) break;
-      for (size_t i = old; i < pending_.size(); ++i)
-        max_decoded_t_ = std::max(max_decoded_t_, pending_[i].t_us);
-      // Events before the window are never needed again: drop them as we go
-      // so that a jump far ahead does not hold the skipped events.
-      pending_.erase(std::remove_if(pending_.begin() + old, pending_.end(), earlier),
+      if (pending_.size() == old) continue;
+      // Drop what is older than the history before sorting it in, so that
+      // a jump far ahead does not hold the skipped events.
+      const int64_t keep_from = std::max(history_start_us_, t0_us - kHistoryUs);
+      pending_.erase(std::remove_if(pending_.begin() + old, pending_.end(),
+                                    [keep_from](const Event& e) { return e.t_us < keep_from; }),
                      pending_.end());
-    }
-    const size_t first_out = events->size();
-    size_t keep = 0;
-    for (size_t i = 0; i < pending_.size(); ++i) {
-      const Event& e = pending_[i];
-      if (e.t_us < t1_us) {
-        if (e.t_us >= t0_us) events->push_back(e);
-      } else {
-        pending_[keep++] = e;
+      if (pending_.size() == old) continue;
+      if (!std::is_sorted(pending_.begin() + old, pending_.end(), by_time))
+        std::stable_sort(pending_.begin() + old, pending_.end(), by_time);
+      max_decoded_t_ = std::max(max_decoded_t_, pending_.back().t_us);
+      // Merge with the kept events when the new block starts earlier than
+      // their end (a TIME_LOW back-step across blocks): only the overlap.
+      if (old > begin_ && pending_[old].t_us < pending_[old - 1].t_us) {
+        const auto from = std::upper_bound(pending_.begin() + begin_, pending_.begin() + old,
+                                           pending_[old], by_time);
+        std::inplace_merge(from, pending_.begin() + old, pending_.end(), by_time);
       }
     }
-    pending_.resize(keep);
-    if (!std::is_sorted(events->begin() + first_out, events->end(),
-                        [](const Event& a, const Event& b) { return a.t_us < b.t_us; }))
-      std::stable_sort(events->begin() + first_out, events->end(),
-                       [](const Event& a, const Event& b) { return a.t_us < b.t_us; });
+    const auto first = pending_.begin() + begin_;
+    const auto lo = std::lower_bound(first, pending_.end(), t0_us,
+                                     [](const Event& e, int64_t t) { return e.t_us < t; });
+    const auto hi = std::lower_bound(lo, pending_.end(), t1_us,
+                                     [](const Event& e, int64_t t) { return e.t_us < t; });
+    events->insert(events->end(), lo, hi);
+    // Forget what is older than the history (amortised compaction).
+    history_start_us_ = std::max(history_start_us_, t0_us - kHistoryUs);
+    begin_ = std::lower_bound(first, pending_.end(), history_start_us_,
+                              [](const Event& e, int64_t t) { return e.t_us < t; }) -
+             pending_.begin();
+    if (begin_ > pending_.size() / 2) {
+      pending_.erase(pending_.begin(), pending_.begin() + begin_);
+      begin_ = 0;
+    }
   }
 
  private:
@@ -531,9 +543,12 @@ class RawEventReader : public EventReader {
   std::string path_;
   RawHeader header_;
   RawStream stream_;
-  std::vector<Event> pending_;
+  // How far before the latest window start decoded events are kept.
+  static constexpr int64_t kHistoryUs = 100'000;
+  std::vector<Event> pending_;  // sorted by t from begin_
+  size_t begin_ = 0;
+  int64_t history_start_us_ = std::numeric_limits<int64_t>::min();
   int64_t max_decoded_t_ = std::numeric_limits<int64_t>::min();
-  int64_t consumed_until_us_ = std::numeric_limits<int64_t>::min();
   bool scanned_ = false;
   int64_t num_events_ = 0;
   int64_t t_first_ = 0, t_last_ = 0;

@@ -101,9 +101,10 @@ class DatDecoder {
 };
 
 // Streaming reader over a RAW/DAT file. Info() and Triggers() need one full
-// decoding pass (done once, lazily); ReadWindow decodes forward and rewinds
-// (decodes again from the start) when a window starts before the end of the
-// previous one.
+// decoding pass (done once, lazily); ReadWindow decodes forward, keeps the
+// decoded events of the last 100 ms before the latest window start (so
+// windows may overlap or step back that far for free) and decodes again
+// from the start for a window further back.
 std::unique_ptr<EventReader> OpenRawEventFile(const std::string& path);
 
 // True when the file starts like a Prophesee RAW/DAT header ('%').

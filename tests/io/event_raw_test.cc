@@ -266,6 +266,52 @@ TEST(EventRaw, Evt3TimeLowBackStepAndTimeHighWrap) {
   EXPECT_EQ(triggers[0].value, 1);
 }
 
+// Overlapping and backward windows (within and beyond the kept history) and
+// a TIME_LOW back-step across a window boundary.
+TEST(EventRaw, OverlappingWindowsAndBackStepAcrossWindows) {
+  testing::TempDir dir;
+  const auto events = MakeEvents(30'000, 21, 0);
+  WriteEvt3(dir.Join("a.raw"), events, {});
+  auto reader = OpenEventReader(dir.Join("a.raw"));
+  auto brute = [&](int64_t t0, int64_t t1) {
+    std::vector<Event> out;
+    for (const Event& e : events)
+      if (e.t_us >= t0 && e.t_us < t1) out.push_back(e);
+    return out;
+  };
+  const int64_t t_end = events.back().t_us;
+  std::mt19937 rng(3);
+  std::uniform_int_distribution<int64_t> back(0, 300'000), len(1, 20'000);
+  int64_t t = 0;
+  for (int k = 0; k < 300 && t < t_end; ++k) {
+    const int64_t t0 = std::max<int64_t>(0, t - (k % 7 == 0 ? back(rng) : 0));
+    const int64_t t1 = t0 + len(rng);
+    std::vector<Event> w;
+    reader->ReadWindow(t0, t1, &w);
+    ExpectSameEvents(w, brute(t0, t1));
+    t = t1 + (k % 3 == 0 ? 1'000'000 : 0);
+  }
+  // Hand-made stream: TIME_LOW steps back from 1000 to 995 us.
+  std::string raw = "% evt 3.0\n% format EVT3;height=10;width=10\n% end\n";
+  const std::vector<uint16_t> words = {0x8000, 0x63E8, 0x0001, 0x2001,   // t=1000
+                                       0x63E3, 0x2002,                   // t=995
+                                       0x6400, 0x2003};                  // t=1024
+  raw.append(reinterpret_cast<const char*>(words.data()), words.size() * 2);
+  testing::WriteTextFile(dir.Join("b.raw"), raw);
+  auto r2 = OpenEventReader(dir.Join("b.raw"));
+  EXPECT_EQ(r2->Info().num_events, 3);
+  std::vector<Event> w;
+  r2->ReadWindow(0, 998, &w);
+  ASSERT_EQ(w.size(), 1u);
+  EXPECT_EQ(w[0].t_us, 995);
+  EXPECT_EQ(w[0].x, 2);
+  w.clear();
+  r2->ReadWindow(998, 2000, &w);
+  ASSERT_EQ(w.size(), 2u);
+  EXPECT_EQ(w[0].t_us, 1000);
+  EXPECT_EQ(w[1].t_us, 1024);
+}
+
 TEST(EventRaw, HeaderGeometryAndErrors) {
   testing::TempDir dir;
   testing::WriteTextFile(dir.Join("a.raw"),
