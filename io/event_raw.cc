@@ -544,7 +544,7 @@ class RawEventReader : public EventReader {
   RawHeader header_;
   RawStream stream_;
   // How far before the latest window start decoded events are kept.
-  static constexpr int64_t kHistoryUs = 100'000;
+  static constexpr int64_t kHistoryUs = 20'000;
   std::vector<Event> pending_;  // sorted by t from begin_
   size_t begin_ = 0;
   int64_t history_start_us_ = std::numeric_limits<int64_t>::min();

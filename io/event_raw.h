@@ -102,7 +102,7 @@ class DatDecoder {
 
 // Streaming reader over a RAW/DAT file. Info() and Triggers() need one full
 // decoding pass (done once, lazily); ReadWindow decodes forward, keeps the
-// decoded events of the last 100 ms before the latest window start (so
+// decoded events of the last 20 ms before the latest window start (so
 // windows may overlap or step back that far for free) and decodes again
 // from the start for a window further back.
 std::unique_ptr<EventReader> OpenRawEventFile(const std::string& path);
