@@ -12,6 +12,7 @@
 #include "events/remap.h"
 #include "events/simulator.h"
 #include "io/csv.h"
+#include "io/frames_folder.h"
 #include "io/image_io.h"
 #include "io/kalibr.h"
 #include "tests/testing/testing.h"
@@ -77,6 +78,16 @@ TEST_F(PrepareTiny, WritesFramesFoldersAlignedWithTruth) {
     const cv::Mat img = ReadImage(dir + "/" + frames.GetString(0, 0));
     EXPECT_EQ(img.cols, pinhole.width);
     EXPECT_EQ(img.rows, pinhole.height);
+  }
+  // The frames-folder contract of `evortho build`: every folder loads with
+  // its camera.yaml and geo.csv, one GNSS prior per image.
+  for (const std::string& f : {std::string("rgb"), std::string("events"), std::string("fused_night")}) {
+    FramesFolderSummary fs_summary;
+    const Scene scene = LoadFramesFolder(out + "/" + f, FramesFolderOptions(), &fs_summary);
+    ASSERT_EQ(static_cast<int>(scene.images.size()), s.kept) << f;
+    for (const Image& im : scene.images) EXPECT_TRUE(im.prior.valid) << f << " " << im.name;
+    ASSERT_EQ(scene.cameras.size(), 1u);
+    EXPECT_NEAR(scene.cameras.begin()->second.fx, pinhole.fx, 1e-6);
   }
   const nlohmann::json j = nlohmann::json::parse(testing::ReadTextFile(out + "/prepare.json"));
   EXPECT_EQ(j["kept"].get<int>(), s.kept);
