@@ -6,9 +6,8 @@
 #include <algorithm>
 #include <cstdio>
 #include <cstdlib>
-#include <vector>
-
 #include <opencv2/core.hpp>
+#include <vector>
 
 #include "core/error.h"
 #include "io/event_reader.h"
@@ -17,7 +16,8 @@
 int main(int argc, char** argv) {
   using namespace evortho;
   if (argc < 3) {
-    std::fprintf(stderr, "usage: %s RECORDING OUT.png [t0_us t1_us]\n", argv[0]);
+    std::fprintf(stderr, "usage: %s RECORDING OUT.png [t0_us t1_us]\n",
+                 argv[0]);
     return 2;
   }
   try {
@@ -54,8 +54,8 @@ int main(int argc, char** argv) {
       }
     }
     WriteImageAtomic(argv[2], img);
-    std::printf("%s: %lld events (%s, %dx%d) -> %s\n", argv[1], static_cast<long long>(n),
-                info.format.c_str(), w, h, argv[2]);
+    std::printf("%s: %lld events (%s, %dx%d) -> %s\n", argv[1],
+                static_cast<long long>(n), info.format.c_str(), w, h, argv[2]);
   } catch (const Error& e) {
     std::fprintf(stderr, "error: %s\n", e.what());
     return 1;

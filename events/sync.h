@@ -46,7 +46,6 @@ inline std::vector<int64_t> SyncPulseSlots(const std::vector<int>& gap_pattern,
   return slots;
 }
 
-
 struct SyncOptions {
   // Silence pattern of the start of the train (see the top of this file).
   std::vector<int> gap_pattern = kDefaultSyncGapPattern;
@@ -118,8 +117,8 @@ std::vector<ClockModel> SynchroniseClocks(
 struct SyncSummary {
   std::string reference;
   std::vector<ClockModel> clocks;
-  std::string clocks_path;   // SEQ/sync/clocks.yaml
-  std::string applied_dir;   // synchronised copy, empty when not asked
+  std::string clocks_path;  // SEQ/sync/clocks.yaml
+  std::string applied_dir;  // synchronised copy, empty when not asked
   std::vector<std::string> applied_files;
   double seconds = 0;
   std::string BriefReport() const;

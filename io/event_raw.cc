@@ -17,9 +17,12 @@ namespace evortho {
 
 const char* RawFormatName(RawFormat format) {
   switch (format) {
-    case RawFormat::kEvt3: return "evt3";
-    case RawFormat::kEvt2: return "evt2";
-    case RawFormat::kDat: return "dat";
+    case RawFormat::kEvt3:
+      return "evt3";
+    case RawFormat::kEvt2:
+      return "evt2";
+    case RawFormat::kDat:
+      return "dat";
   }
   return "?";
 }
@@ -29,7 +32,8 @@ const char* RawFormatName(RawFormat format) {
 namespace {
 
 std::string Lower(std::string s) {
-  for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  for (char& c : s)
+    c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
   return s;
 }
 
@@ -86,14 +90,17 @@ RawHeader ReadRawHeader(const std::string& path) {
     std::string line;
     if (!std::getline(f, line)) throw Error("truncated header", path);
     offset += line.size() + 1;
-    if (line.size() > 4096) throw Error("header line too long (not a Prophesee file?)", path);
+    if (line.size() > 4096)
+      throw Error("header line too long (not a Prophesee file?)", path);
     if (!line.empty() && line.back() == '\r') line.pop_back();
     std::string body = Trim(line.substr(1));
     h.lines.push_back(body);
     if (Lower(body) == "end") break;  // openeb >= 3 ends headers with "% end"
     const size_t sp = body.find(' ');
-    const std::string key = Lower(sp == std::string::npos ? body : body.substr(0, sp));
-    const std::string value = sp == std::string::npos ? "" : Trim(body.substr(sp + 1));
+    const std::string key =
+        Lower(sp == std::string::npos ? body : body.substr(0, sp));
+    const std::string value =
+        sp == std::string::npos ? "" : Trim(body.substr(sp + 1));
     h.fields[key] = value;
     if (key == "evt") {
       evt_version = value;
@@ -137,7 +144,8 @@ RawHeader ReadRawHeader(const std::string& path) {
       }
     }
   }
-  if (h.lines.empty()) throw Error("no '%' header: not a Prophesee RAW/DAT file", path);
+  if (h.lines.empty())
+    throw Error("no '%' header: not a Prophesee RAW/DAT file", path);
   h.data_offset = offset;
 
   if (evt_version.rfind("3", 0) == 0 || format_name == "evt3") {
@@ -155,7 +163,8 @@ RawHeader ReadRawHeader(const std::string& path) {
     f.clear();
     f.seekg(static_cast<std::streamoff>(offset));
     if (!f.read(reinterpret_cast<char*>(ts), 2))
-      throw Error("DAT file has no event type/size bytes after the header", path);
+      throw Error("DAT file has no event type/size bytes after the header",
+                  path);
     if (ts[1] != 8)
       throw Error(Str() << "unsupported DAT event size " << int(ts[1])
                         << " (expected 8-byte TD events)",
@@ -333,9 +342,18 @@ class RawStream {
   RawStream(const std::string& path, const RawHeader& header)
       : path_(path), header_(header) {
     switch (header.format) {
-      case RawFormat::kEvt3: word_bytes_ = 2; max_per_word_ = 12; break;
-      case RawFormat::kEvt2: word_bytes_ = 4; max_per_word_ = 1; break;
-      case RawFormat::kDat: word_bytes_ = 8; max_per_word_ = 1; break;
+      case RawFormat::kEvt3:
+        word_bytes_ = 2;
+        max_per_word_ = 12;
+        break;
+      case RawFormat::kEvt2:
+        word_bytes_ = 4;
+        max_per_word_ = 1;
+        break;
+      case RawFormat::kDat:
+        word_bytes_ = 8;
+        max_per_word_ = 1;
+        break;
     }
     file_ = std::fopen(path.c_str(), "rb");
     if (!file_) throw Error("cannot open event file", path);
@@ -348,7 +366,8 @@ class RawStream {
   RawStream& operator=(const RawStream&) = delete;
 
   void Rewind() {
-    if (std::fseek(file_, static_cast<long>(header_.data_offset), SEEK_SET) != 0)
+    if (std::fseek(file_, static_cast<long>(header_.data_offset), SEEK_SET) !=
+        0)
       throw Error("cannot seek to the event data", path_);
     evt3_.Reset();
     evt2_.Reset();
@@ -366,7 +385,8 @@ class RawStream {
     buffer_.resize(kBlockBytes / 8 + 1);
     unsigned char* bytes = reinterpret_cast<unsigned char*>(buffer_.data());
     std::memcpy(bytes, carry_bytes_, carry_);
-    const size_t got = std::fread(bytes + carry_, 1, kBlockBytes - carry_, file_);
+    const size_t got =
+        std::fread(bytes + carry_, 1, kBlockBytes - carry_, file_);
     if (got == 0) {
       eof_ = true;
       if (std::ferror(file_)) throw Error("read error", path_);
@@ -399,7 +419,8 @@ class RawStream {
                            triggers);
           break;
         case RawFormat::kDat:
-          k = dat_.Decode(reinterpret_cast<const uint32_t*>(bytes) + 2 * i, m, out);
+          k = dat_.Decode(reinterpret_cast<const uint32_t*>(bytes) + 2 * i, m,
+                          out);
           break;
       }
       events->insert(events->end(), out, out + k);
@@ -446,7 +467,9 @@ class RawEventReader : public EventReader {
   void ReadWindow(int64_t t0_us, int64_t t1_us,
                   std::vector<Event>* events) override {
     if (t1_us <= t0_us) return;
-    auto by_time = [](const Event& x, const Event& y) { return x.t_us < y.t_us; };
+    auto by_time = [](const Event& x, const Event& y) {
+      return x.t_us < y.t_us;
+    };
     // Decoded events are kept, sorted, from kHistoryUs before the latest
     // window start: windows may overlap or step back that far without
     // decoding again. Further back, decode again from the start.
@@ -468,7 +491,9 @@ class RawEventReader : public EventReader {
       // a jump far ahead does not hold the skipped events.
       const int64_t keep_from = std::max(history_start_us_, t0_us - kHistoryUs);
       pending_.erase(std::remove_if(pending_.begin() + old, pending_.end(),
-                                    [keep_from](const Event& e) { return e.t_us < keep_from; }),
+                                    [keep_from](const Event& e) {
+                                      return e.t_us < keep_from;
+                                    }),
                      pending_.end());
       if (pending_.size() == old) continue;
       if (!std::is_sorted(pending_.begin() + old, pending_.end(), by_time))
@@ -477,22 +502,27 @@ class RawEventReader : public EventReader {
       // Merge with the kept events when the new block starts earlier than
       // their end (a TIME_LOW back-step across blocks): only the overlap.
       if (old > begin_ && pending_[old].t_us < pending_[old - 1].t_us) {
-        const auto from = std::upper_bound(pending_.begin() + begin_, pending_.begin() + old,
-                                           pending_[old], by_time);
-        std::inplace_merge(from, pending_.begin() + old, pending_.end(), by_time);
+        const auto from =
+            std::upper_bound(pending_.begin() + begin_, pending_.begin() + old,
+                             pending_[old], by_time);
+        std::inplace_merge(from, pending_.begin() + old, pending_.end(),
+                           by_time);
       }
     }
     const auto first = pending_.begin() + begin_;
-    const auto lo = std::lower_bound(first, pending_.end(), t0_us,
-                                     [](const Event& e, int64_t t) { return e.t_us < t; });
-    const auto hi = std::lower_bound(lo, pending_.end(), t1_us,
-                                     [](const Event& e, int64_t t) { return e.t_us < t; });
+    const auto lo =
+        std::lower_bound(first, pending_.end(), t0_us,
+                         [](const Event& e, int64_t t) { return e.t_us < t; });
+    const auto hi =
+        std::lower_bound(lo, pending_.end(), t1_us,
+                         [](const Event& e, int64_t t) { return e.t_us < t; });
     events->insert(events->end(), lo, hi);
     // Forget what is older than the history (amortised compaction).
     history_start_us_ = std::max(history_start_us_, t0_us - kHistoryUs);
-    begin_ = std::lower_bound(first, pending_.end(), history_start_us_,
-                              [](const Event& e, int64_t t) { return e.t_us < t; }) -
-             pending_.begin();
+    begin_ =
+        std::lower_bound(first, pending_.end(), history_start_us_,
+                         [](const Event& e, int64_t t) { return e.t_us < t; }) -
+        pending_.begin();
     if (begin_ > pending_.size() / 2) {
       pending_.erase(pending_.begin(), pending_.begin() + begin_);
       begin_ = 0;
@@ -535,8 +565,9 @@ class RawEventReader : public EventReader {
                         << geometry_.height << " sensor given by the header",
                   path_, "geometry");
     }
-    std::stable_sort(triggers_.begin(), triggers_.end(),
-                     [](const Trigger& a, const Trigger& b) { return a.t_us < b.t_us; });
+    std::stable_sort(
+        triggers_.begin(), triggers_.end(),
+        [](const Trigger& a, const Trigger& b) { return a.t_us < b.t_us; });
     scanned_ = true;
   }
 
@@ -573,9 +604,11 @@ void CheckSortedEvents(const std::vector<Event>& events,
   for (size_t i = 0; i < events.size(); ++i) {
     const Event& e = events[i];
     if (e.t_us < 0) throw Error("negative event time", path, "t");
-    if (e.t_us < prev) throw Error(Str() << "events not sorted by time at " << i, path, "t");
+    if (e.t_us < prev)
+      throw Error(Str() << "events not sorted by time at " << i, path, "t");
     if (e.x >= max_coord || e.y >= max_coord)
-      throw Error(Str() << "coordinate beyond the format at event " << i, path, "x/y");
+      throw Error(Str() << "coordinate beyond the format at event " << i, path,
+                  "x/y");
     prev = e.t_us;
   }
   prev = 0;
@@ -727,7 +760,8 @@ void WriteEvt3(const std::string& path, const std::vector<Event>& events,
                const std::vector<Trigger>& triggers,
                const RawWriterOptions& options) {
   CheckSortedEvents(events, triggers, path, 2048);
-  WriteFile(path, Header("EVT3", options), EncodeEvt3(events, triggers, options.vectorize));
+  WriteFile(path, Header("EVT3", options),
+            EncodeEvt3(events, triggers, options.vectorize));
 }
 
 void WriteEvt2(const std::string& path, const std::vector<Event>& events,
@@ -755,7 +789,8 @@ void WriteEvt2(const std::string& path, const std::vector<Event>& events,
         (i >= events.size() || triggers[k].t_us <= events[i].t_us)) {
       const Trigger& tr = triggers[k++];
       set_time(tr.t_us);
-      words.push_back(0xA0000000u | (static_cast<uint32_t>(tr.t_us & 0x3F) << 22) |
+      words.push_back(0xA0000000u |
+                      (static_cast<uint32_t>(tr.t_us & 0x3F) << 22) |
                       ((tr.id & 0x1F) << 8) | (tr.value & 1));
       continue;
     }
@@ -779,7 +814,8 @@ void WriteDat(const std::string& path, const std::vector<Event>& events,
   words.reserve(2 * events.size());
   for (const Event& e : events) {
     words.push_back(static_cast<uint32_t>(e.t_us & 0xFFFFFFFF));
-    words.push_back(static_cast<uint32_t>(e.x) | (static_cast<uint32_t>(e.y) << 14) |
+    words.push_back(static_cast<uint32_t>(e.x) |
+                    (static_cast<uint32_t>(e.y) << 14) |
                     (static_cast<uint32_t>(e.p ? 1 : 0) << 28));
   }
   WriteFile(path, header, words);

@@ -39,9 +39,9 @@ struct RawHeader {
   // From format/geometry/Width/Height lines, else from the sensor name in
   // plugin_name/sensor lines; {0, 0} when the header does not tell.
   EventGeometry geometry;
-  std::vector<std::string> lines;   // header lines without the leading "% "
+  std::vector<std::string> lines;  // header lines without the leading "% "
   std::map<std::string, std::string> fields;  // "key value" lines
-  size_t data_offset = 0;           // first byte of the binary payload
+  size_t data_offset = 0;  // first byte of the binary payload
 };
 
 // Parses the header of a RAW/DAT file. Throws evortho::Error naming the file

@@ -15,15 +15,17 @@ double EventStats::EventRate() const {
 }
 
 double EventStats::TriggerRate() const {
-  const int64_t n = num_rising_triggers > 0 ? num_rising_triggers
-                                            : num_triggers - num_rising_triggers;
+  const int64_t n = num_rising_triggers > 0
+                        ? num_rising_triggers
+                        : num_triggers - num_rising_triggers;
   const double d = (t_last_trigger_us - t_first_trigger_us) * 1e-6;
   return n > 1 && d > 0 ? (n - 1) / d : 0;
 }
 
 bool EventStatsOptions::Check(std::string* error) const {
   if (initial_window_us < 1 || max_events_per_window < 1000) {
-    if (error) *error = "initial_window_us must be >= 1, max_events_per_window >= 1000";
+    if (error)
+      *error = "initial_window_us must be >= 1, max_events_per_window >= 1000";
     return false;
   }
   return true;
@@ -58,7 +60,8 @@ EventStats ComputeEventStats(const std::string& path,
 
   const int64_t t_begin = s.info.t_first_us;
   const int64_t t_end = s.info.t_last_us + 1;
-  ProgressCounter progress("inspect", std::max<int64_t>(1, (t_end - t_begin) / 1000));
+  ProgressCounter progress("inspect",
+                           std::max<int64_t>(1, (t_end - t_begin) / 1000));
   std::vector<Event> window;
   int64_t w = options.initial_window_us;
   int64_t t_min = INT64_MAX, t_max = INT64_MIN;
@@ -80,8 +83,10 @@ EventStats ComputeEventStats(const std::string& path,
     ThrowIfCancelled();
     t0 = t1;
     const int64_t n = static_cast<int64_t>(window.size());
-    if (n > options.max_events_per_window && w > 1) w = std::max<int64_t>(1, w / 2);
-    else if (n < options.max_events_per_window / 8 && w < 10'000'000) w *= 2;
+    if (n > options.max_events_per_window && w > 1)
+      w = std::max<int64_t>(1, w / 2);
+    else if (n < options.max_events_per_window / 8 && w < 10'000'000)
+      w *= 2;
   }
   progress.Finish();
   if (s.num_events > 0) {
@@ -138,7 +143,8 @@ std::vector<std::pair<std::string, std::string>> SequenceSensorCsvs(
     std::vector<std::pair<std::string, std::string>> s;
     for (const auto& entry : fs::directory_iterator(sync, ec)) {
       if (entry.is_regular_file() && entry.path().extension() == ".csv")
-        s.emplace_back("sync/" + entry.path().stem().string(), entry.path().string());
+        s.emplace_back("sync/" + entry.path().stem().string(),
+                       entry.path().string());
     }
     std::sort(s.begin(), s.end());
     out.insert(out.end(), s.begin(), s.end());

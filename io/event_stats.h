@@ -58,8 +58,9 @@ struct SensorCsvStats {
   double t_last_s = 0;
   int64_t non_increasing = 0;  // rows whose t is <= the previous row's
   double RateHz() const {
-    return rows > 1 && t_last_s > t_first_s ? (rows - 1) / (t_last_s - t_first_s)
-                                            : 0;
+    return rows > 1 && t_last_s > t_first_s
+               ? (rows - 1) / (t_last_s - t_first_s)
+               : 0;
   }
 };
 

@@ -73,7 +73,8 @@ std::string JoinPath(const std::string& group, const std::string& name) {
 }
 
 // Creates every group on `path` that does not exist yet.
-void CreateGroups(hid_t file, const std::string& path, const std::string& fname) {
+void CreateGroups(hid_t file, const std::string& path,
+                  const std::string& fname) {
   H5Id lcpl(H5Pcreate(H5P_LINK_CREATE), H5Pclose);
   H5Pset_create_intermediate_group(lcpl.get(), 1);
   H5Id g(CheckId(H5Gcreate2(file, path.c_str(), lcpl.get(), H5P_DEFAULT,
@@ -151,8 +152,7 @@ void WriteSmallDataset(hid_t file, const std::string& path, hid_t file_type,
                        hid_t mem_type, size_t elem_size, const void* data,
                        size_t n, const EventsH5WriterOptions& options,
                        const std::string& fname) {
-  const hsize_t chunk =
-      std::max<hsize_t>(1, std::min<hsize_t>(n, 1 << 16));
+  const hsize_t chunk = std::max<hsize_t>(1, std::min<hsize_t>(n, 1 << 16));
   Column c = CreateColumn(file, path, file_type, mem_type, elem_size, chunk,
                           options, fname);
   AppendColumn(c, data, n, 0, fname);
@@ -189,18 +189,21 @@ class EventsH5Writer::Impl {
  public:
   Impl(const std::string& path, EventGeometry geometry,
        const EventsH5WriterOptions& options)
-      : path_(path), tmp_path_(TemporaryPathFor(path)), geometry_(geometry),
+      : path_(path),
+        tmp_path_(TemporaryPathFor(path)),
+        geometry_(geometry),
         options_(options) {
     std::string error;
-    if (!options.Check(&error)) throw Error("invalid HDF5 writer options: " + error, path);
+    if (!options.Check(&error))
+      throw Error("invalid HDF5 writer options: " + error, path);
     if (geometry.width <= 0 || geometry.height <= 0 || geometry.width > 65536 ||
         geometry.height > 65536)
       throw Error(Str() << "invalid event geometry " << geometry.width << "x"
                         << geometry.height,
                   path, "width/height");
     SilenceHdf5Errors();
-    file_ = H5Id(CheckId(H5Fcreate(tmp_path_.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT,
-                                   H5P_DEFAULT),
+    file_ = H5Id(CheckId(H5Fcreate(tmp_path_.c_str(), H5F_ACC_TRUNC,
+                                   H5P_DEFAULT, H5P_DEFAULT),
                          "cannot create file", path),
                  H5Fclose);
     CreateGroups(file_.get(), options.group, path);
@@ -236,17 +239,19 @@ class EventsH5Writer::Impl {
     for (size_t i = 0; i < n; ++i) {
       const Event& e = events[i];
       if (e.t_us < 0)
-        throw Error(Str() << "negative event time " << e.t_us << " us", path_, "t");
+        throw Error(Str() << "negative event time " << e.t_us << " us", path_,
+                    "t");
       if (e.t_us < last_t_)
-        throw Error(Str() << "events not sorted by time (" << e.t_us << " us after "
-                          << last_t_ << " us)",
+        throw Error(Str() << "events not sorted by time (" << e.t_us
+                          << " us after " << last_t_ << " us)",
                     path_, "t");
       if (e.x >= geometry_.width || e.y >= geometry_.height)
         throw Error(Str() << "event at (" << e.x << "," << e.y
                           << ") outside the sensor " << geometry_.width << "x"
                           << geometry_.height,
                     path_, "x/y");
-      // ms_map_idx: every millisecond boundary passed by this event points here.
+      // ms_map_idx: every millisecond boundary passed by this event points
+      // here.
       while (next_ms_ * 1000 <= e.t_us) {
         ms_map_.push_back(static_cast<uint64_t>(count_));
         ++next_ms_;
@@ -271,12 +276,13 @@ class EventsH5Writer::Impl {
     // Final entry: the boundary after the last event maps to N.
     ms_map_.push_back(static_cast<uint64_t>(count_));
     const EventsH5WriterOptions& o = options_;
-    WriteSmallDataset(file_.get(), JoinPath(o.group, "ms_map_idx"), H5T_STD_U64LE,
-                      H5T_NATIVE_UINT64, 8, ms_map_.data(), ms_map_.size(), o,
-                      path_);
+    WriteSmallDataset(file_.get(), JoinPath(o.group, "ms_map_idx"),
+                      H5T_STD_U64LE, H5T_NATIVE_UINT64, 8, ms_map_.data(),
+                      ms_map_.size(), o, path_);
     if (!triggers_.empty()) {
-      std::stable_sort(triggers_.begin(), triggers_.end(),
-                       [](const Trigger& a, const Trigger& b) { return a.t_us < b.t_us; });
+      std::stable_sort(
+          triggers_.begin(), triggers_.end(),
+          [](const Trigger& a, const Trigger& b) { return a.t_us < b.t_us; });
       std::vector<int64_t> t;
       std::vector<int8_t> p;
       std::vector<int16_t> id;
@@ -309,8 +315,9 @@ class EventsH5Writer::Impl {
     file_.Reset();
     closed_ = true;
     CommitTemporary(tmp_path_, path_);
-    LogDebug("events_h5", Str() << "wrote " << count_ << " events, "
-                                << triggers_.size() << " triggers to " << path_);
+    LogDebug("events_h5", Str()
+                              << "wrote " << count_ << " events, "
+                              << triggers_.size() << " triggers to " << path_);
   }
 
   int64_t num_events() const { return count_; }
@@ -376,18 +383,30 @@ namespace {
 
 const char* FilterName(H5Z_filter_t id) {
   switch (id) {
-    case H5Z_FILTER_DEFLATE: return "gzip/deflate";
-    case H5Z_FILTER_SHUFFLE: return "shuffle";
-    case H5Z_FILTER_FLETCHER32: return "fletcher32";
-    case H5Z_FILTER_SZIP: return "szip";
-    case H5Z_FILTER_NBIT: return "nbit";
-    case H5Z_FILTER_SCALEOFFSET: return "scaleoffset";
-    case 32000: return "LZF";
-    case 32001: return "Blosc";
-    case 32004: return "LZ4";
-    case 32008: return "bitshuffle";
-    case 32015: return "Zstandard";
-    default: return "unknown";
+    case H5Z_FILTER_DEFLATE:
+      return "gzip/deflate";
+    case H5Z_FILTER_SHUFFLE:
+      return "shuffle";
+    case H5Z_FILTER_FLETCHER32:
+      return "fletcher32";
+    case H5Z_FILTER_SZIP:
+      return "szip";
+    case H5Z_FILTER_NBIT:
+      return "nbit";
+    case H5Z_FILTER_SCALEOFFSET:
+      return "scaleoffset";
+    case 32000:
+      return "LZF";
+    case 32001:
+      return "Blosc";
+    case 32004:
+      return "LZ4";
+    case 32008:
+      return "bitshuffle";
+    case 32015:
+      return "Zstandard";
+    default:
+      return "unknown";
   }
 }
 
@@ -411,8 +430,8 @@ class EventsH5Reader : public EventReader {
     num_events_ = static_cast<int64_t>(x_.length);
     for (const ColumnInfo* c : {&y_, &t_, &p_}) {
       if (c->length != x_.length)
-        throw Error(Str() << "dataset length " << c->length << " differs from x ("
-                          << x_.length << ")",
+        throw Error(Str() << "dataset length " << c->length
+                          << " differs from x (" << x_.length << ")",
                     path_, c->name);
     }
     ReadMsMap();
@@ -421,7 +440,8 @@ class EventsH5Reader : public EventReader {
       ReadRange(&t_, 0, 1, H5T_NATIVE_INT64, &t_first_);
       ReadRange(&t_, num_events_ - 1, 1, H5T_NATIVE_INT64, &t_last_);
       if (t_last_ < t_first_)
-        throw Error("t is not sorted (last event before first)", path_, t_.name);
+        throw Error("t is not sorted (last event before first)", path_,
+                    t_.name);
     }
   }
 
@@ -474,8 +494,11 @@ class EventsH5Reader : public EventReader {
         prev = bt_[i];
       }
       last_read_t_ = prev;
-      const int64_t lo = std::lower_bound(bt_.begin(), bt_.begin() + n, t0_us) - bt_.begin();
-      const int64_t hi = std::lower_bound(bt_.begin() + lo, bt_.begin() + n, t1_us) - bt_.begin();
+      const int64_t lo =
+          std::lower_bound(bt_.begin(), bt_.begin() + n, t0_us) - bt_.begin();
+      const int64_t hi =
+          std::lower_bound(bt_.begin() + lo, bt_.begin() + n, t1_us) -
+          bt_.begin();
       const size_t old = events->size();
       events->resize(old + (hi - lo));
       Event* out = events->data() + old;
@@ -561,7 +584,8 @@ class EventsH5Reader : public EventReader {
     ColumnInfo c;
     c.name = full;
     c.dset = H5Id(H5Dopen2(file_.get(), full.c_str(), H5P_DEFAULT), H5Dclose);
-    if (!c.dset.valid()) throw Error("cannot open dataset " + full, path_, full);
+    if (!c.dset.valid())
+      throw Error("cannot open dataset " + full, path_, full);
     {
       // Unfiltered chunks are read straight from the file (a chunk cache
       // only adds copies, and thrashes once the column outgrows it);
@@ -572,7 +596,8 @@ class EventsH5Reader : public EventReader {
       H5Id dapl(H5Pcreate(H5P_DATASET_ACCESS), H5Pclose);
       H5Pset_chunk_cache(dapl.get(), 521, filtered ? (16u << 20) : 0, 1.0);
       c.dset = H5Id(H5Dopen2(file_.get(), full.c_str(), dapl.get()), H5Dclose);
-      if (!c.dset.valid()) throw Error("cannot open dataset " + full, path_, full);
+      if (!c.dset.valid())
+        throw Error("cannot open dataset " + full, path_, full);
     }
     H5Id type(H5Dget_type(c.dset.get()), H5Tclose);
     if (H5Tget_class(type.get()) != H5T_INTEGER)
@@ -594,18 +619,19 @@ class EventsH5Reader : public EventReader {
       unsigned flags = 0, config = 0;
       size_t nelem = 0;
       char name[256] = {};
-      const H5Z_filter_t id = H5Pget_filter2(dcpl.get(), i, &flags, &nelem,
-                                             nullptr, sizeof(name), name, &config);
+      const H5Z_filter_t id = H5Pget_filter2(
+          dcpl.get(), i, &flags, &nelem, nullptr, sizeof(name), name, &config);
       if (id < 0) continue;
       if (H5Zfilter_avail(id) <= 0) {
         const std::string stored = name[0] ? std::string(name) : FilterName(id);
-        throw Error(Str() << "dataset " << full << " is compressed with the HDF5 "
-                          << FilterName(id) << " filter (id " << id
-                          << (stored != FilterName(id) ? ", '" + stored + "'" : "")
-                          << ") which is not available here; install the filter "
-                             "plugin (HDF5_PLUGIN_PATH) or re-encode with gzip, "
-                             "e.g. h5repack -f GZIP=1",
-                    path_, full);
+        throw Error(
+            Str() << "dataset " << full << " is compressed with the HDF5 "
+                  << FilterName(id) << " filter (id " << id
+                  << (stored != FilterName(id) ? ", '" + stored + "'" : "")
+                  << ") which is not available here; install the filter "
+                     "plugin (HDF5_PLUGIN_PATH) or re-encode with gzip, "
+                     "e.g. h5repack -f GZIP=1",
+            path_, full);
       }
     }
     DetectFastPath(&c, type.get(), dcpl.get());
@@ -623,13 +649,17 @@ class EventsH5Reader : public EventReader {
       size_t nelem = 0;
       const H5Z_filter_t id =
           H5Pget_filter2(dcpl, i, &flags, &nelem, nullptr, 0, nullptr, &config);
-      if (id == H5Z_FILTER_SHUFFLE && f.deflate_index < 0) f.shuffle_index = i;
-      else if (id == H5Z_FILTER_DEFLATE) f.deflate_index = i;
-      else return;  // other filters: leave it to HDF5
+      if (id == H5Z_FILTER_SHUFFLE && f.deflate_index < 0)
+        f.shuffle_index = i;
+      else if (id == H5Z_FILTER_DEFLATE)
+        f.deflate_index = i;
+      else
+        return;  // other filters: leave it to HDF5
     }
     if (f.deflate_index < 0) return;  // uncompressed: HDF5 is fast already
-    for (hid_t native : {H5T_NATIVE_UINT16, H5T_NATIVE_INT16, H5T_NATIVE_INT64,
-                         H5T_NATIVE_UINT64, H5T_NATIVE_INT8, H5T_NATIVE_UINT8}) {
+    for (hid_t native :
+         {H5T_NATIVE_UINT16, H5T_NATIVE_INT16, H5T_NATIVE_INT64,
+          H5T_NATIVE_UINT64, H5T_NATIVE_INT8, H5T_NATIVE_UINT8}) {
       if (H5Tequal(file_type, native) > 0) f.native_type = native;
     }
     if (f.native_type < 0) return;
@@ -651,11 +681,13 @@ class EventsH5Reader : public EventReader {
     if (f.cached_chunk == ci) return f.decoded.data();
     const hsize_t offset[1] = {static_cast<hsize_t>(ci) * f.chunk_elems};
     hsize_t nbytes = 0;
-    if (H5Dget_chunk_storage_size(c->dset.get(), offset, &nbytes) < 0 || nbytes == 0)
+    if (H5Dget_chunk_storage_size(c->dset.get(), offset, &nbytes) < 0 ||
+        nbytes == 0)
       return nullptr;
     f.raw.resize(nbytes);
     uint32_t mask = 0;
-    if (H5Dread_chunk(c->dset.get(), H5P_DEFAULT, offset, &mask, f.raw.data()) < 0)
+    if (H5Dread_chunk(c->dset.get(), H5P_DEFAULT, offset, &mask, f.raw.data()) <
+        0)
       return nullptr;
     const size_t out_bytes = f.chunk_elems * f.elem_size;
     const uint8_t* src = f.raw.data();
@@ -665,8 +697,9 @@ class EventsH5Reader : public EventReader {
       if (!inflater_) return nullptr;
       f.inflated.resize(out_bytes);
       size_t actual = 0;
-      if (libdeflate_zlib_decompress(inflater_.get(), src, src_bytes, f.inflated.data(),
-                                     out_bytes, &actual) != LIBDEFLATE_SUCCESS ||
+      if (libdeflate_zlib_decompress(inflater_.get(), src, src_bytes,
+                                     f.inflated.data(), out_bytes,
+                                     &actual) != LIBDEFLATE_SUCCESS ||
           actual != out_bytes)
         return nullptr;
       src = f.inflated.data();
@@ -674,11 +707,17 @@ class EventsH5Reader : public EventReader {
     }
     if (src_bytes != out_bytes) return nullptr;
     f.decoded.resize(out_bytes);
-    if (f.shuffle_index >= 0 && !(mask & (1u << f.shuffle_index)) && f.elem_size > 1) {
+    if (f.shuffle_index >= 0 && !(mask & (1u << f.shuffle_index)) &&
+        f.elem_size > 1) {
       switch (f.elem_size) {
-        case 2: Unshuffle<2>(src, f.chunk_elems, f.decoded.data()); break;
-        case 8: Unshuffle<8>(src, f.chunk_elems, f.decoded.data()); break;
-        default: return nullptr;
+        case 2:
+          Unshuffle<2>(src, f.chunk_elems, f.decoded.data());
+          break;
+        case 8:
+          Unshuffle<8>(src, f.chunk_elems, f.decoded.data());
+          break;
+        default:
+          return nullptr;
       }
     } else {
       std::memcpy(f.decoded.data(), src, out_bytes);
@@ -722,8 +761,8 @@ class EventsH5Reader : public EventReader {
                               nullptr),
           "cannot select hyperslab", path_, c->name);
     H5Id mspace(H5Screate_simple(1, cnt, nullptr), H5Sclose);
-    if (H5Dread(c->dset.get(), mem_type, mspace.get(), fspace.get(), H5P_DEFAULT,
-                out) < 0)
+    if (H5Dread(c->dset.get(), mem_type, mspace.get(), fspace.get(),
+                H5P_DEFAULT, out) < 0)
       throw Error("cannot read dataset (corrupt file or unavailable filter)",
                   path_, c->name);
   }
@@ -735,8 +774,9 @@ class EventsH5Reader : public EventReader {
       ReadRange(&m, 0, m.length, H5T_NATIVE_UINT64, ms_map_.data());
     for (size_t k = 0; k < ms_map_.size(); ++k) {
       if (k > 0 && ms_map_[k] < ms_map_[k - 1])
-        throw Error(Str() << "ms_map_idx is not monotonic at entry " << k << " ("
-                          << ms_map_[k] << " < " << ms_map_[k - 1] << ")",
+        throw Error(Str() << "ms_map_idx is not monotonic at entry " << k
+                          << " (" << ms_map_[k] << " < " << ms_map_[k - 1]
+                          << ")",
                     path_, m.name);
       if (ms_map_[k] > static_cast<uint64_t>(num_events_))
         throw Error(Str() << "ms_map_idx[" << k << "] = " << ms_map_[k]
@@ -766,13 +806,15 @@ class EventsH5Reader : public EventReader {
     }
     // M3ED: calib/resolution = [width, height].
     const std::string res = JoinPath(group_, "calib/resolution");
-    if (H5Lexists(file_.get(), JoinPath(group_, "calib").c_str(), H5P_DEFAULT) > 0 &&
+    if (H5Lexists(file_.get(), JoinPath(group_, "calib").c_str(), H5P_DEFAULT) >
+            0 &&
         H5Lexists(file_.get(), res.c_str(), H5P_DEFAULT) > 0) {
       H5Id d(H5Dopen2(file_.get(), res.c_str(), H5P_DEFAULT), H5Dclose);
       H5Id space(H5Dget_space(d.get()), H5Sclose);
       if (d.valid() && H5Sget_simple_extent_npoints(space.get()) == 2) {
         int wh[2] = {0, 0};
-        if (H5Dread(d.get(), H5T_NATIVE_INT, H5S_ALL, H5S_ALL, H5P_DEFAULT, wh) >= 0 &&
+        if (H5Dread(d.get(), H5T_NATIVE_INT, H5S_ALL, H5S_ALL, H5P_DEFAULT,
+                    wh) >= 0 &&
             wh[0] > 0 && wh[1] > 0) {
           geometry_ = {wh[0], wh[1]};
           return;
@@ -808,7 +850,9 @@ class EventsH5Reader : public EventReader {
   std::vector<int64_t> bt_;
   std::vector<int8_t> bp_;
   struct InflaterDeleter {
-    void operator()(libdeflate_decompressor* d) const { libdeflate_free_decompressor(d); }
+    void operator()(libdeflate_decompressor* d) const {
+      libdeflate_free_decompressor(d);
+    }
   };
   std::unique_ptr<libdeflate_decompressor, InflaterDeleter> inflater_;
 };

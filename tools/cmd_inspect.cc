@@ -3,9 +3,8 @@
 #include <cstdio>
 #include <filesystem>
 #include <memory>
-#include <string>
-
 #include <nlohmann/json.hpp>
+#include <string>
 
 #include "core/error.h"
 #include "io/event_stats.h"
@@ -57,9 +56,12 @@ nlohmann::json CsvJson(const SensorCsvStats& s) {
 
 std::string Rate(double per_s) {
   char buf[64];
-  if (per_s >= 1e6) std::snprintf(buf, sizeof(buf), "%.2f Mev/s", per_s / 1e6);
-  else if (per_s >= 1e3) std::snprintf(buf, sizeof(buf), "%.2f kev/s", per_s / 1e3);
-  else std::snprintf(buf, sizeof(buf), "%.1f ev/s", per_s);
+  if (per_s >= 1e6)
+    std::snprintf(buf, sizeof(buf), "%.2f Mev/s", per_s / 1e6);
+  else if (per_s >= 1e3)
+    std::snprintf(buf, sizeof(buf), "%.2f kev/s", per_s / 1e3);
+  else
+    std::snprintf(buf, sizeof(buf), "%.1f ev/s", per_s);
   return buf;
 }
 
@@ -121,7 +123,8 @@ int RunInspect(const InspectArgs& a) {
     for (const auto& [name, path] : SequenceSensorCsvs(a.input))
       sensors.push_back(SummarizeSensorCsv(path, name));
     if (!have_events && sensors.empty())
-      throw Error("no event recording and no sensor CSVs in this folder", a.input);
+      throw Error("no event recording and no sensor CSVs in this folder",
+                  a.input);
   }
   if (a.json) {
     if (have_events) out["events"] = EventsJson(events);
@@ -147,12 +150,13 @@ int RunInspect(const InspectArgs& a) {
 Command AddInspectCommand(CLI::App& parent) {
   auto args = std::make_shared<InspectArgs>();
   Command cmd;
-  cmd.app = parent.add_subcommand(
-      "inspect",
-      "describe an event recording (HDF5 M3ED, EVT3/EVT2 raw, DAT) or a sequence folder");
+  cmd.app = parent.add_subcommand("inspect",
+                                  "describe an event recording (HDF5 M3ED, "
+                                  "EVT3/EVT2 raw, DAT) or a sequence folder");
   CLI::App* app = cmd.app;
-  app->add_option("input", args->input,
-                  "event file, or sequence folder (events.h5|events.raw + sensor CSVs)")
+  app->add_option(
+         "input", args->input,
+         "event file, or sequence folder (events.h5|events.raw + sensor CSVs)")
       ->required();
   app->add_flag("--json", args->json, "print JSON instead of text");
   app->add_flag("--no-events", args->no_events,

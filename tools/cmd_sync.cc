@@ -1,10 +1,9 @@
 // evortho sync SEQ: fit every sensor's clock from the recorded sync pulses.
 #include <cstdio>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
-
-#include <nlohmann/json.hpp>
 
 #include "core/error.h"
 #include "events/sync.h"
@@ -32,7 +31,8 @@ std::vector<int> ParsePattern(const std::string& text) {
       if (pos != item.size()) throw std::invalid_argument(item);
       out.push_back(v);
     } catch (const std::exception&) {
-      throw Error("expected comma-separated numbers of missing pulses, got '" + text + "'",
+      throw Error("expected comma-separated numbers of missing pulses, got '" +
+                      text + "'",
                   "", "--gap-pattern");
     }
   }
@@ -72,20 +72,24 @@ int RunSync(SyncArgs& a) {
 Command AddSyncCommand(CLI::App& parent) {
   auto args = std::make_shared<SyncArgs>();
   Command cmd;
-  cmd.app = parent.add_subcommand(
-      "sync",
-      "align sensor clocks from sync pulses (SEQ/sync/<sensor>.csv and the event "
-      "camera's triggers); writes SEQ/sync/clocks.yaml");
+  cmd.app =
+      parent.add_subcommand("sync",
+                            "align sensor clocks from sync pulses "
+                            "(SEQ/sync/<sensor>.csv and the event "
+                            "camera's triggers); writes SEQ/sync/clocks.yaml");
   CLI::App* app = cmd.app;
   app->add_option("seq", args->seq, "sequence folder")->required();
-  app->add_option("--apply", args->apply,
-                  "write a synchronised copy of the sequence here (CSVs with t on the "
-                  "reference clock, other files symlinked)");
+  app->add_option(
+      "--apply", args->apply,
+      "write a synchronised copy of the sequence here (CSVs with t on the "
+      "reference clock, other files symlinked)");
   app->add_option("--reference", args->options.reference,
-                  "sensor whose clock becomes the common clock ('events' = event camera)")
+                  "sensor whose clock becomes the common clock ('events' = "
+                  "event camera)")
       ->capture_default_str();
   app->add_option("--gap-pattern", args->pattern,
-                  "missing pulses after the anchor pulse and each pattern pulse (default 3,5,2)");
+                  "missing pulses after the anchor pulse and each pattern "
+                  "pulse (default 3,5,2)");
   app->add_option("--period", args->options.period_s, "pulse period in seconds")
       ->capture_default_str();
   app->add_option("--tolerance", args->options.slot_tolerance,

@@ -1,10 +1,9 @@
+#include <gtest/gtest.h>
 #include <hdf5.h>
 
 #include <algorithm>
 #include <filesystem>
 #include <random>
-
-#include <gtest/gtest.h>
 
 #include "core/error.h"
 #include "io/event_reader.h"
@@ -22,8 +21,8 @@ std::vector<Event> MakeEvents(int n, int width, int height, uint32_t seed) {
   std::vector<Event> events(n);
   int64_t t = 17;
   for (int i = 0; i < n; ++i) {
-    if (i == n / 2) t += 2'500'000;   // 2.5 s silence
-    if (i % 997 == 0) t += 3'456;     // a few empty milliseconds
+    if (i == n / 2) t += 2'500'000;       // 2.5 s silence
+    if (i % 997 == 0) t += 3'456;         // a few empty milliseconds
     t += dt(rng) == 0 ? 0 : dt(rng) / 8;  // many equal timestamps
     events[i].t_us = t;
     events[i].x = ux(rng);
@@ -134,7 +133,8 @@ TEST(EventsH5, RoundTripAllCompressionSettings) {
       o.gzip_level = level;
       o.shuffle = shuffle;
       o.chunk_events = 1000 + level * 333;
-      const std::string path = dir.Join(std::to_string(level) + (shuffle ? "s" : "") + ".h5");
+      const std::string path =
+          dir.Join(std::to_string(level) + (shuffle ? "s" : "") + ".h5");
       WriteEventsH5(path, events, {640, 480}, o);
       auto reader = OpenEventReader(path);
       std::vector<Event> streamed;
@@ -150,7 +150,8 @@ TEST(EventsH5, MsMapInvariantAndDtypes) {
   const std::string path = dir.Join("e.h5");
   const auto events = MakeEvents(20'000, 64, 48, 2);
   WriteEventsH5(path, events, {64, 48});
-  const auto t = ReadDataset<int64_t>(path, "/prophesee/left/t", H5T_NATIVE_INT64);
+  const auto t =
+      ReadDataset<int64_t>(path, "/prophesee/left/t", H5T_NATIVE_INT64);
   const auto ms = ReadDataset<uint64_t>(path, "/prophesee/left/ms_map_idx",
                                         H5T_NATIVE_UINT64);
   ASSERT_EQ(t.size(), events.size());
@@ -267,8 +268,7 @@ void ExpectErrorMentions(const std::string& path, const std::string& words) {
     OpenEventReader(path);
     ADD_FAILURE() << "no error for " << words;
   } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find(words), std::string::npos)
-        << e.what();
+    EXPECT_NE(std::string(e.what()).find(words), std::string::npos) << e.what();
   }
 }
 
@@ -287,7 +287,8 @@ TEST(EventsH5, ReaderValidation) {
     r.Add("t", H5T_STD_I64LE, H5T_NATIVE_INT64, t, 3);
     r.Add("p", H5T_STD_I8LE, H5T_NATIVE_INT8, p, 3);
   }
-  ExpectErrorMentions(dir.Join("missing.h5"), "missing dataset /prophesee/left/ms_map_idx");
+  ExpectErrorMentions(dir.Join("missing.h5"),
+                      "missing dataset /prophesee/left/ms_map_idx");
   {
     RawFile r(dir.Join("float.h5"));
     r.Add("x", H5T_STD_U16LE, H5T_NATIVE_UINT16, x, 3);
@@ -341,19 +342,21 @@ TEST(EventsH5, ReaderValidation) {
     reader->ReadWindow(1000, 2000, &w);
     ADD_FAILURE() << "inconsistent ms_map_idx not detected";
   } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("ms_map_idx[1] = 2"), std::string::npos)
+    EXPECT_NE(std::string(e.what()).find("ms_map_idx[1] = 2"),
+              std::string::npos)
         << e.what();
   }
   if (H5Zfilter_avail(32000) > 0) {
-    GTEST_SKIP() << "an LZF plugin is installed: cannot test the missing-filter error";
+    GTEST_SKIP()
+        << "an LZF plugin is installed: cannot test the missing-filter error";
   }
   ExpectErrorMentions(dir.Join("lzf.h5"), "LZF filter (id 32000)");
-
 }
 
 TEST(EventsH5, NotHdf5AndMissingFile) {
   testing::TempDir dir;
-  testing::WriteTextFile(dir.Join("junk.h5"), "\x89HDF\r\n\x1a\n garbage garbage");
+  testing::WriteTextFile(dir.Join("junk.h5"),
+                         "\x89HDF\r\n\x1a\n garbage garbage");
   EXPECT_THROW(OpenEventsH5(dir.Join("junk.h5")), Error);
   EXPECT_THROW(OpenEventsH5(dir.Join("nope.h5")), Error);
 }
@@ -362,7 +365,8 @@ TEST(EventsH5, NotHdf5AndMissingFile) {
 TEST(EventsH5, H5pySeesM3edLayout) {
   // Prefer the system interpreter (python3-h5py is a Debian package).
   std::string python = "/usr/bin/python3";
-  if (testing::RunCommand(python + " -c 'import h5py'") != 0) python = "python3";
+  if (testing::RunCommand(python + " -c 'import h5py'") != 0)
+    python = "python3";
   if (testing::RunCommand(python + " -c 'import h5py'") != 0)
     GTEST_SKIP() << "python3 h5py not available";
   testing::TempDir dir;
@@ -386,7 +390,8 @@ assert int(g.attrs['width']) == 64 and int(g.attrs['height']) == 48
 print(len(t), int(t[-1]))
 )");
   std::string out;
-  ASSERT_EQ(testing::RunCommand(python + " " + script + " " + path, &out), 0) << out;
+  ASSERT_EQ(testing::RunCommand(python + " " + script + " " + path, &out), 0)
+      << out;
   EXPECT_EQ(out, "5000 " + std::to_string(events.back().t_us) + "\n");
 
   // And the other way: a file written by h5py (gzip + shuffle, odd chunks,
@@ -407,12 +412,14 @@ with h5py.File(sys.argv[1], 'w') as f:
     g.create_dataset('ms_map_idx', data=ms)
 )");
   const std::string path2 = dir.Join("h5py.h5");
-  ASSERT_EQ(testing::RunCommand(python + " " + script2 + " " + path2, &out), 0) << out;
+  ASSERT_EQ(testing::RunCommand(python + " " + script2 + " " + path2, &out), 0)
+      << out;
   auto reader = OpenEventReader(path2);
   EXPECT_EQ(reader->Info().num_events, 12345);
   EXPECT_EQ(reader->Info().geometry.width, 640);  // from the largest x
   std::vector<Event> all;
-  for (int64_t t0 = 0; t0 < 100'000; t0 += 5'000) reader->ReadWindow(t0, t0 + 5'000, &all);
+  for (int64_t t0 = 0; t0 < 100'000; t0 += 5'000)
+    reader->ReadWindow(t0, t0 + 5'000, &all);
   ASSERT_EQ(all.size(), 12345u);
   for (int64_t i = 0; i < 12345; ++i) {
     ASSERT_EQ(all[i].t_us, i * 7 + i / 100) << i;

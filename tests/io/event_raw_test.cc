@@ -1,11 +1,11 @@
 #include "io/event_raw.h"
 
+#include <gtest/gtest.h>
+
 #include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <random>
-
-#include <gtest/gtest.h>
 
 #include "core/error.h"
 #include "io/event_reader.h"
@@ -139,7 +139,8 @@ std::vector<Trigger> MakeTriggers(const std::vector<Event>& events) {
   return triggers;
 }
 
-void ExpectSameEvents(const std::vector<Event>& a, const std::vector<Event>& b) {
+void ExpectSameEvents(const std::vector<Event>& a,
+                      const std::vector<Event>& b) {
   ASSERT_EQ(a.size(), b.size());
   for (size_t i = 0; i < a.size(); ++i) {
     ASSERT_EQ(a[i].t_us, b[i].t_us) << i;
@@ -164,7 +165,7 @@ TEST_P(RawRoundTrip, EventsAndTriggersSurvive) {
   const auto events = MakeEvents(20'000, 11, 123'456);
   const auto triggers = MakeTriggers(events);
   ASSERT_GT(events.back().t_us, int64_t{8} << 24);  // several wraps
-  const std::string path = dir.Join("rec.bin");  // detection by content
+  const std::string path = dir.Join("rec.bin");     // detection by content
   RawWriterOptions options;
   options.geometry = {1280, 720};
   if (format == "evt3") WriteEvt3(path, events, triggers, options);
@@ -202,18 +203,20 @@ TEST_P(RawRoundTrip, EventsAndTriggersSurvive) {
   ExpectSameEvents(w, expect);
   w.clear();
   reader->ReadWindow(0, events[10].t_us, &w);
-  EXPECT_EQ(w.size(), static_cast<size_t>(
-                          std::count_if(events.begin(), events.end(), [&](const Event& e) {
+  EXPECT_EQ(w.size(), static_cast<size_t>(std::count_if(
+                          events.begin(), events.end(), [&](const Event& e) {
                             return e.t_us < events[10].t_us;
                           })));
 }
 
 INSTANTIATE_TEST_SUITE_P(Formats, RawRoundTrip,
-                         ::testing::Values("evt3", "evt3-novect", "evt2", "dat"));
+                         ::testing::Values("evt3", "evt3-novect", "evt2",
+                                           "dat"));
 
 TEST(EventRaw, Evt3VectorisationShrinksTheStream) {
   std::vector<Event> row;
-  for (int x = 100; x < 400; ++x) row.push_back({5000, static_cast<uint16_t>(x), 7, 1});
+  for (int x = 100; x < 400; ++x)
+    row.push_back({5000, static_cast<uint16_t>(x), 7, 1});
   const auto vect = EncodeEvt3(row, {}, true);
   const auto plain = EncodeEvt3(row, {}, false);
   EXPECT_LT(vect.size() * 5, plain.size());
@@ -227,22 +230,22 @@ TEST(EventRaw, Evt3VectorisationShrinksTheStream) {
 // going from 4095 to 0 is.
 TEST(EventRaw, Evt3TimeLowBackStepAndTimeHighWrap) {
   const std::vector<uint16_t> words = {
-      0x2005,          // ADDR_X before any TIME_HIGH: dropped (time unknown)
-      0x8005,          // TIME_HIGH 5
-      0x6064,          // TIME_LOW 100
-      0x0010,          // ADDR_Y 16
-      0x2801,          // ADDR_X 1, ON
-      0x605A,          // TIME_LOW 90 (back-step)
-      0x2002,          // ADDR_X 2, OFF
-      0x8FFF,          // TIME_HIGH 4095
-      0x6001,          // TIME_LOW 1
-      0x2003,          // ADDR_X 3
-      0x8000,          // TIME_HIGH 0: wrapped
-      0x6002,          // TIME_LOW 2
-      0xA101,          // EXT_TRIGGER id 1, value 1
-      0x3804,          // VECT_BASE_X 4, ON
-      0x5005,          // VECT_8 0b101 -> x 4, 6
-      0x4001,          // VECT_12 bit 0 -> x 12
+      0x2005,  // ADDR_X before any TIME_HIGH: dropped (time unknown)
+      0x8005,  // TIME_HIGH 5
+      0x6064,  // TIME_LOW 100
+      0x0010,  // ADDR_Y 16
+      0x2801,  // ADDR_X 1, ON
+      0x605A,  // TIME_LOW 90 (back-step)
+      0x2002,  // ADDR_X 2, OFF
+      0x8FFF,  // TIME_HIGH 4095
+      0x6001,  // TIME_LOW 1
+      0x2003,  // ADDR_X 3
+      0x8000,  // TIME_HIGH 0: wrapped
+      0x6002,  // TIME_LOW 2
+      0xA101,  // EXT_TRIGGER id 1, value 1
+      0x3804,  // VECT_BASE_X 4, ON
+      0x5005,  // VECT_8 0b101 -> x 4, 6
+      0x4001,  // VECT_12 bit 0 -> x 12
   };
   Evt3Decoder d;
   std::vector<Event> out(words.size() * 12);
@@ -293,9 +296,10 @@ TEST(EventRaw, OverlappingWindowsAndBackStepAcrossWindows) {
   }
   // Hand-made stream: TIME_LOW steps back from 1000 to 995 us.
   std::string raw = "% evt 3.0\n% format EVT3;height=10;width=10\n% end\n";
-  const std::vector<uint16_t> words = {0x8000, 0x63E8, 0x0001, 0x2001,   // t=1000
-                                       0x63E3, 0x2002,                   // t=995
-                                       0x6400, 0x2003};                  // t=1024
+  const std::vector<uint16_t> words = {0x8000, 0x63E8,
+                                       0x0001, 0x2001,   // t=1000
+                                       0x63E3, 0x2002,   // t=995
+                                       0x6400, 0x2003};  // t=1024
   raw.append(reinterpret_cast<const char*>(words.data()), words.size() * 2);
   testing::WriteTextFile(dir.Join("b.raw"), raw);
   auto r2 = OpenEventReader(dir.Join("b.raw"));
@@ -332,7 +336,8 @@ TEST(EventRaw, HeaderGeometryAndErrors) {
   testing::WriteTextFile(dir.Join("d.raw"), "no header here");
   EXPECT_THROW(OpenEventReader(dir.Join("d.raw")), Error);
   EXPECT_THROW(OpenEventReader(dir.Join("missing.raw")), Error);
-  testing::WriteTextFile(dir.Join("e.dat"), std::string("% Version 2\n\x00\x10", 14));
+  testing::WriteTextFile(dir.Join("e.dat"),
+                         std::string("% Version 2\n\x00\x10", 14));
   EXPECT_THROW(ReadRawHeader(dir.Join("e.dat")), Error);  // event size 16
   // Events outside the geometry the header claims.
   std::vector<Event> ev = {{10, 700, 10, 1}};
