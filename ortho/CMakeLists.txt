@@ -1,6 +1,7 @@
 evortho_library(evortho_ortho
   compare.cc
   blend.cc
+  dsm.cc
   evaluation.cc
   exposure.cc
   metrics.cc

@@ -123,6 +123,14 @@ void WriteFootprintsGeoJson(const std::string& path, const Scene& scene,
 void WriteSeamlinesGeoJson(const std::string& path, const OrthoGrid& grid,
                            const cv::Mat& labels, int step, int epsg);
 
+// ProjectRegion for a smooth (plane) surface: exact at the global node grid
+// and bilinear inside cells that the frame sees entirely, exact elsewhere.
+// `region` gives the grid position of the arrays.
+void ProjectRegionSmooth(const FrameInfo& f, const cv::Rect& region,
+                         const cv::Mat& x, const cv::Mat& y, const cv::Mat& z,
+                         int border_px, cv::Mat* map_x, cv::Mat* map_y,
+                         cv::Mat* score);
+
 // Renders output tiles: geometry, view selection, sampling, blending.
 class TileRenderer {
  public:
@@ -138,6 +146,12 @@ class TileRenderer {
   int margin() const { return margin_; }
 
  private:
+  // Candidates that can win at least one cell of the region.
+  std::vector<int> PruneCandidates(const std::vector<int>& candidates,
+                                   const cv::Rect& region, const cv::Mat& x,
+                                   const cv::Mat& y, const cv::Mat& z,
+                                   int border) const;
+
   const OrthoGrid& grid_;
   const Surface& surface_;
   const std::vector<FrameInfo>& frames_;

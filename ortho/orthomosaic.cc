@@ -26,7 +26,9 @@ bool OrthoOptions::Check(std::string* error) const {
     if (error) *error = m;
     return false;
   };
+  std::string why;
   if (!std::isfinite(resolution_m)) return fail("resolution must be finite");
+  if (!dsm.Check(&why)) return fail(why);
   if (resolution_m > 100) return fail("resolution must be <= 100 m");
   if (resolution_m > 0 && resolution_m < 1e-4)
     return fail("resolution must be >= 0.1 mm (or <= 0 for auto)");
@@ -39,7 +41,6 @@ bool OrthoOptions::Check(std::string* error) const {
     return fail("max_footprint_range_factor must be > 0");
   if (!(extent_margin_m >= 0)) return fail("extent_margin_m must be >= 0");
   if (num_threads < 0) return fail("num_threads must be >= 0");
-  std::string why;
   if (!plane_fit.Check(&why)) return fail(why);
   if (!blend.Check(&why)) return fail(why);
   if (!exposure.Check(&why)) return fail(why);
@@ -265,8 +266,8 @@ void ProjectRegion(const FrameInfo& f, const cv::Mat& x, const cv::Mat& y,
       // Most nadir ray first, then the nearest frame centre.
       const Eigen::Vector3d d = (pw - f.center).normalized();
       const double off_nadir = std::acos(std::clamp(-d.z(), -1.0, 1.0));
-      const double r_norm =
-          std::hypot(uv.x() - cam.cx, uv.y() - cam.cy) / half_diag;
+      const double du = uv.x() - cam.cx, dv = uv.y() - cam.cy;
+      const double r_norm = std::sqrt(du * du + dv * dv) / half_diag;
       sc[c] = static_cast<float>(-(off_nadir + 0.5 * r_norm));
     }
   }
@@ -364,12 +365,114 @@ std::vector<OverlapStats> CollectOverlaps(const OrthoGrid& grid,
   return out;
 }
 
+void ProjectRegionSmooth(const FrameInfo& f, const cv::Rect& region,
+                         const cv::Mat& x, const cv::Mat& y, const cv::Mat& z,
+                         int border_px, cv::Mat* map_x, cv::Mat* map_y,
+                         cv::Mat* score) {
+  // Exact projections at the global node grid (every kNodeStep px); inside a
+  // node cell whose four corners all see the frame, the image coordinates
+  // and score are bilinear in the corners (the ground -> image map of a
+  // plane is a smooth homography + distortion: the interpolation error over
+  // 16 px is far below 0.01 px). Other cells are projected exactly.
+  const int s = OrthoGrid::kNodeStep;
+  const int c0 = FloorDiv(region.x + s - 1, s) * s - region.x;  // first node col
+  const int r0 = FloorDiv(region.y + s - 1, s) * s - region.y;
+  std::vector<int> cols, rows;
+  for (int c = c0; c < region.width; c += s) cols.push_back(c);
+  for (int r = r0; r < region.height; r += s) rows.push_back(r);
+  map_x->create(x.size(), CV_32F);
+  map_y->create(x.size(), CV_32F);
+  score->create(x.size(), CV_32F);
+  const int nc = static_cast<int>(cols.size()), nr = static_cast<int>(rows.size());
+  cv::Mat nmx, nmy, nsc;
+  if (nc >= 2 && nr >= 2) {
+    cv::Mat sx(nr, nc, CV_64F), sy(nr, nc, CV_64F), sz(nr, nc, CV_64F);
+    for (int j = 0; j < nr; ++j)
+      for (int i = 0; i < nc; ++i) {
+        sx.at<double>(j, i) = x.at<double>(rows[j], cols[i]);
+        sy.at<double>(j, i) = y.at<double>(rows[j], cols[i]);
+        sz.at<double>(j, i) = z.at<double>(rows[j], cols[i]);
+      }
+    ProjectRegion(f, sx, sy, sz, border_px, &nmx, &nmy, &nsc);
+  }
+  // Which pixels are covered by an interpolable cell.
+  cv::Mat done(x.size(), CV_8U, cv::Scalar(0));
+  for (int j = 0; j + 1 < nr; ++j)
+    for (int i = 0; i + 1 < nc; ++i) {
+      const float s00 = nsc.at<float>(j, i), s01 = nsc.at<float>(j, i + 1);
+      const float s10 = nsc.at<float>(j + 1, i), s11 = nsc.at<float>(j + 1, i + 1);
+      if (s00 <= -1e29f || s01 <= -1e29f || s10 <= -1e29f || s11 <= -1e29f) continue;
+      const float u00 = nmx.at<float>(j, i), u01 = nmx.at<float>(j, i + 1);
+      const float u10 = nmx.at<float>(j + 1, i), u11 = nmx.at<float>(j + 1, i + 1);
+      const float v00 = nmy.at<float>(j, i), v01 = nmy.at<float>(j, i + 1);
+      const float v10 = nmy.at<float>(j + 1, i), v11 = nmy.at<float>(j + 1, i + 1);
+      for (int r = rows[j]; r <= rows[j + 1]; ++r) {
+        const float fv = static_cast<float>(r - rows[j]) / s;
+        float* mx = map_x->ptr<float>(r);
+        float* my = map_y->ptr<float>(r);
+        float* sc = score->ptr<float>(r);
+        uchar* d = done.ptr<uchar>(r);
+        for (int c = cols[i]; c <= cols[i + 1]; ++c) {
+          const float fu = static_cast<float>(c - cols[i]) / s;
+          const float w00 = (1 - fu) * (1 - fv), w01 = fu * (1 - fv);
+          const float w10 = (1 - fu) * fv, w11 = fu * fv;
+          mx[c] = w00 * u00 + w01 * u01 + w10 * u10 + w11 * u11;
+          my[c] = w00 * v00 + w01 * v01 + w10 * v10 + w11 * v11;
+          sc[c] = w00 * s00 + w01 * s01 + w10 * s10 + w11 * s11;
+          d[c] = 1;
+        }
+      }
+    }
+  // Exact projection of the rest, row runs at a time.
+  for (int r = 0; r < x.rows; ++r) {
+    const uchar* d = done.ptr<uchar>(r);
+    int c = 0;
+    while (c < x.cols) {
+      if (d[c]) {
+        ++c;
+        continue;
+      }
+      int e = c;
+      while (e < x.cols && !d[e]) ++e;
+      const cv::Rect run(c, r, e - c, 1);
+      cv::Mat rx = (*map_x)(run), ry = (*map_y)(run), rs = (*score)(run);
+      ProjectRegion(f, x(run), y(run), z(run), border_px, &rx, &ry, &rs);
+      c = e;
+    }
+  }
+}
+
 }  // namespace ortho_internal
 
 using namespace ortho_internal;
 
+namespace {
+
+// UTM bounding box of the posed frames' footprints on z = plane_up_m.
+bool FootprintsExtentUtm(const OrthoOptions& options, const Scene& scene,
+                         double plane_up_m, Eigen::Vector2d* lo, Eigen::Vector2d* hi) {
+  bool any = false;
+  for (const auto& im : scene.images) {
+    auto cam = scene.cameras.find(im.camera_id);
+    if (!im.HasPose() || cam == scene.cameras.end()) continue;
+    for (const auto& p : FootprintOnPlane(cam->second, im.cam_from_world, plane_up_m,
+                                          options.max_footprint_range_factor)) {
+      const Eigen::Vector2d u = scene.site.UtmFromEnu(p).head<2>();
+      *lo = any ? lo->cwiseMin(u) : u;
+      *hi = any ? hi->cwiseMax(u) : u;
+      any = true;
+    }
+  }
+  return any;
+}
+
+}  // namespace
+
 OrthoSummary BuildOrthomosaic(const OrthoOptions& options, const Scene& scene,
                               const std::string& output_path) {
+  std::string why;
+  if (!options.Check(&why)) throw Error("invalid ortho options: " + why);
+  if (!scene.site.valid()) throw Error("scene has no site frame (no georeference)");
   const PlaneFitSummary fit = FitGroundPlane(options.plane_fit, scene);
   if (fit.fitted) {
     LogInfo("ortho", Str() << "ground plane fitted to " << fit.num_inliers << "/"
@@ -378,9 +481,48 @@ OrthoSummary BuildOrthomosaic(const OrthoOptions& options, const Scene& scene,
     LogInfo("ortho", Str() << "ground plane z = " << fit.plane[0] << " m ("
                            << fit.message << ")");
   }
-  return BuildOrthomosaic(options, scene,
-                          Surface::Plane(fit.plane[0], fit.plane[1], fit.plane[2]),
-                          output_path);
+  Surface surface = Surface::Plane(fit.plane[0], fit.plane[1], fit.plane[2]);
+  if (options.surface == SurfaceKind::kDsm) {
+    HeightGrid grid;
+    if (!options.dsm_path.empty()) {
+      Eigen::Vector2d lo, hi;
+      if (!FootprintsExtentUtm(options, scene, fit.plane[0], &lo, &hi))
+        throw Error("no frame with a pose sees the ground: nothing to mosaic");
+      grid = LoadDsm(options.dsm_path, scene.site, lo, hi, options.dsm.cell_m);
+    } else {
+      grid = BuildDsmFromPoints(options.dsm, scene);
+    }
+    surface = Surface::Dsm(std::move(grid), fit.plane[0]);
+  }
+  if (!options.write_dsm_path.empty()) {
+    HeightGrid out = surface.grid();
+    if (out.empty()) {
+      // The plane, sampled at 1 m over the footprints.
+      Eigen::Vector2d lo, hi;
+      if (FootprintsExtentUtm(options, scene, fit.plane[0], &lo, &hi)) {
+        out.cell_m = std::max(1.0, std::max(hi.x() - lo.x(), hi.y() - lo.y()) / 4096);
+        out.x0 = std::floor(lo.x() / out.cell_m) * out.cell_m;
+        out.y0 = std::ceil(hi.y() / out.cell_m) * out.cell_m;
+        const int cols = static_cast<int>(std::ceil((hi.x() - out.x0) / out.cell_m));
+        const int rows = static_cast<int>(std::ceil((out.y0 - lo.y()) / out.cell_m));
+        out.heights.create(rows, cols, CV_64F);
+        for (int r = 0; r < rows; ++r)
+          for (int c = 0; c < cols; ++c) {
+            const Eigen::Vector3d enu = scene.site.EnuFromUtm(Eigen::Vector3d(
+                out.x0 + (c + 0.5) * out.cell_m, out.y0 - (r + 0.5) * out.cell_m,
+                scene.site.origin().alt_m + fit.plane[0]));
+            out.heights.at<double>(r, c) =
+                scene.site.origin().alt_m + fit.plane[0] +
+                (surface.PlaneUp(enu.x(), enu.y()) - enu.z());
+          }
+      }
+    }
+    if (!out.empty()) {
+      WriteDsm(options.write_dsm_path, out, scene.site.utm().Epsg());
+      LogInfo("ortho", "surface written to " + options.write_dsm_path);
+    }
+  }
+  return BuildOrthomosaic(options, scene, surface, output_path);
 }
 
 OrthoSummary BuildOrthomosaic(const OrthoOptions& options, const Scene& scene,

@@ -17,12 +17,14 @@
 #include "core/scene.h"
 #include "io/geotiff.h"
 #include "ortho/blend.h"
+#include "ortho/dsm.h"
 #include "ortho/exposure.h"
 #include "ortho/surface.h"
 
 namespace evortho {
 
 enum class OrthoInterpolation { kBilinear, kBicubic };
+enum class SurfaceKind { kPlane, kDsm };
 
 struct OrthoOptions {
   // Output cell size (m). <= 0 means "auto": the median ground sample
@@ -33,9 +35,15 @@ struct OrthoOptions {
   // Output tile size (px); also the GeoTIFF block size.
   int tile_size = 512;
   OrthoInterpolation interpolation = OrthoInterpolation::kBilinear;
-  // Surface used when no DSM is given: ground plane fit (robust) to
-  // scene.points, else scene.ground_up_m.
+  // kPlane: ground plane fit (robust) to scene.points, else
+  // scene.ground_up_m. kDsm: the DSM file `dsm_path` (any CRS) when given,
+  // else a DSM gridded from scene.points; the plane fills where it has no data.
+  SurfaceKind surface = SurfaceKind::kPlane;
   PlaneFitOptions plane_fit;
+  std::string dsm_path;
+  DsmOptions dsm;
+  // Writes the surface used (Float32 GeoTIFF, UTM) when not empty.
+  std::string write_dsm_path;
   // Seam blending (multiband by default).
   BlendOptions blend;
   // Per-frame, per-channel gains from the overlaps.

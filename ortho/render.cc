@@ -20,6 +20,58 @@ TileRenderer::TileRenderer(const OrthoGrid& grid, const Surface& surface,
   margin_ = BlendMargin(options.blend);
 }
 
+std::vector<int> TileRenderer::PruneCandidates(const std::vector<int>& candidates,
+                                               const cv::Rect& region,
+                                               const cv::Mat& x, const cv::Mat& y,
+                                               const cv::Mat& z, int border) const {
+  // Scores on a sparse sample grid (every kNodeStep px, plus the last
+  // row/column). A frame can only win a cell if, at some sample where it
+  // sees the ground, its score comes within kSlack of the lowest best score
+  // of the 3x3 neighbouring samples (view scores change slowly: a 16 px step
+  // moves them by ~1e-2 at usual GSDs). Exact labels are then computed only
+  // for the survivors -- with 2 m frame spacing, 20+ frames touch a tile.
+  if (candidates.size() <= 2) return candidates;
+  constexpr float kSlack = 0.15f;
+  const int s = OrthoGrid::kNodeStep;
+  std::vector<int> cols, rows;
+  for (int c = 0; c < region.width; c += s) cols.push_back(c);
+  if (cols.back() != region.width - 1) cols.push_back(region.width - 1);
+  for (int r = 0; r < region.height; r += s) rows.push_back(r);
+  if (rows.back() != region.height - 1) rows.push_back(region.height - 1);
+  const int nc = static_cast<int>(cols.size()), nr = static_cast<int>(rows.size());
+  cv::Mat sx(nr, nc, CV_64F), sy(nr, nc, CV_64F), sz(nr, nc, CV_64F);
+  for (int j = 0; j < nr; ++j)
+    for (int i = 0; i < nc; ++i) {
+      sx.at<double>(j, i) = x.at<double>(rows[j], cols[i]);
+      sy.at<double>(j, i) = y.at<double>(rows[j], cols[i]);
+      sz.at<double>(j, i) = z.at<double>(rows[j], cols[i]);
+    }
+  std::vector<cv::Mat> scores(candidates.size());
+  cv::Mat best(nr, nc, CV_32F, cv::Scalar(-1e30f));
+  for (size_t k = 0; k < candidates.size(); ++k) {
+    cv::Mat mx, my;
+    ProjectRegion(frames_[candidates[k]], sx, sy, sz, border, &mx, &my, &scores[k]);
+    best = cv::max(best, scores[k]);
+  }
+  cv::Mat best_min;
+  cv::erode(best, best_min, cv::Mat(), cv::Point(-1, -1), 1, cv::BORDER_REPLICATE);
+  std::vector<int> kept;
+  for (size_t k = 0; k < candidates.size(); ++k) {
+    bool keep = false;
+    for (int j = 0; j < nr && !keep; ++j) {
+      const float* sc = scores[k].ptr<float>(j);
+      const float* bm = best_min.ptr<float>(j);
+      for (int i = 0; i < nc; ++i)
+        if (sc[i] > -1e29f && (bm[i] <= -1e29f || sc[i] > bm[i] - kSlack)) {
+          keep = true;
+          break;
+        }
+    }
+    if (keep) kept.push_back(candidates[k]);
+  }
+  return kept;
+}
+
 cv::Mat TileRenderer::Render(const cv::Rect& tile, int64_t* covered,
                              cv::Mat* labels) const {
   const cv::Rect region =
@@ -62,10 +114,15 @@ cv::Mat TileRenderer::Render(const cv::Rect& tile, int64_t* covered,
   std::vector<View> views;
   cv::Mat best(region.size(), CV_32F, cv::Scalar(-1e30f));
   cv::Mat label(region.size(), CV_32S, cv::Scalar(-1));
+  candidates = PruneCandidates(candidates, region, x, y, z, border);
   for (int fi : candidates) {
     View v;
     v.frame = fi;
-    ProjectRegion(frames_[fi], x, y, z, border, &v.map_x, &v.map_y, &v.score);
+    if (surface_.is_dsm())
+      ProjectRegion(frames_[fi], x, y, z, border, &v.map_x, &v.map_y, &v.score);
+    else
+      ProjectRegionSmooth(frames_[fi], region, x, y, z, border, &v.map_x, &v.map_y,
+                          &v.score);
     const int k = static_cast<int>(views.size());
     bool any = false;
     for (int r = 0; r < region.height; ++r) {

@@ -1,4 +1,4 @@
 # Tests for ortho/ (see tests/CMakeLists.txt: evortho_test)
 evortho_test(ortho_eval_test metrics_test.cc registration_test.cc evaluation_test.cc
   LIBS evortho_ortho evortho_io opencv_imgproc opencv_imgcodecs)
-evortho_test(ortho_test orthomosaic_test.cc exposure_test.cc synthetic_scene.cc LIBS evortho_ortho)
+evortho_test(ortho_test orthomosaic_test.cc exposure_test.cc dsm_test.cc synthetic_scene.cc LIBS evortho_ortho)

@@ -1,0 +1,144 @@
+#include "ortho/dsm.h"
+
+#include <cmath>
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "core/error.h"
+#include "io/geotiff.h"
+#include "ortho/orthomosaic.h"
+#include "tests/ortho/synthetic_scene.h"
+#include "tests/testing/testing.h"
+
+namespace evortho {
+namespace {
+
+// Ground: a tilted plane with a 6 m high box (a "building"), in ENU.
+double TrueUp(double x, double y) {
+  const double base = 2.0 + 0.02 * x - 0.01 * y;
+  return (std::abs(x - 5) < 6 && std::abs(y + 3) < 5) ? base + 6 : base;
+}
+
+Scene SceneWithPoints(int n, unsigned seed, double outlier_fraction) {
+  Scene scene;
+  scene.site = testing::SyntheticSite();
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(-30, 30);
+  std::uniform_real_distribution<double> coin(0, 1);
+  for (int i = 0; i < n; ++i) {
+    Point3D p;
+    const double x = u(rng), y = u(rng);
+    double z = TrueUp(x, y);
+    if (coin(rng) < outlier_fraction) z += 40;  // gross SfM outlier
+    p.xyz = Eigen::Vector3d(x, y, z);
+    scene.points.push_back(p);
+  }
+  return scene;
+}
+
+TEST(Dsm, FromPointsRecoversTheSurface) {
+  const Scene scene = SceneWithPoints(20000, 1, 0.02);
+  DsmOptions opt;
+  opt.cell_m = 1.0;
+  opt.smoothing_cells = 0.5;
+  DsmSummary s;
+  const HeightGrid g = BuildDsmFromPoints(opt, scene, &s);
+  EXPECT_EQ(s.num_points, 20000);
+  EXPECT_GT(s.cells_with_points, 3000);
+  int checked = 0, good = 0;
+  for (double x = -25; x <= 25; x += 2.3)
+    for (double y = -25; y <= 25; y += 2.3) {
+      // Away from the box edges (gridding smooths steps over ~1 cell).
+      if (std::abs(std::abs(x - 5) - 6) < 2 || std::abs(std::abs(y + 3) - 5) < 2) continue;
+      const Eigen::Vector3d u = scene.site.UtmFromEnu(Eigen::Vector3d(x, y, 0));
+      const double h = g.HeightAt(u.x(), u.y());
+      const double expected = scene.site.UtmFromEnu(Eigen::Vector3d(x, y, TrueUp(x, y))).z();
+      ++checked;
+      good += std::abs(h - expected) < 0.3;
+    }
+  EXPECT_GT(checked, 200);
+  EXPECT_GT(good, 0.97 * checked);
+}
+
+TEST(Dsm, TooFewPointsIsAnError) {
+  EXPECT_THROW(BuildDsmFromPoints(DsmOptions(), SceneWithPoints(5, 2, 0)), Error);
+}
+
+// An external DSM in EPSG:4326 (another CRS) holding constant height h.
+std::string WriteLonLatDsm(const testing::TempDir& dir, double lon0, double lat0,
+                           double span_deg, double h) {
+  cv::Mat f(100, 100, CV_32F, cv::Scalar(h));
+  GeoTiffWriterOptions opt;
+  opt.alpha = false;
+  opt.tile_size = 64;
+  const std::string path = dir.Join("dsm_ll.tif");
+  WriteGeoTiff(path, f, {lon0, span_deg / 100, 0, lat0, 0, -span_deg / 100}, "EPSG:4326", opt);
+  return path;
+}
+
+TEST(Dsm, ExternalDsmInAnotherCrsIsReprojected) {
+  testing::TempDir dir;
+  const SiteFrame site = testing::SyntheticSite();
+  const std::string path = WriteLonLatDsm(dir, -97.7410, 30.2710, 0.002, 207.5);
+  const Eigen::Vector3d c = site.UtmFromEnu(Eigen::Vector3d(0, 0, 0));
+  DsmSummary s;
+  const HeightGrid g = LoadDsm(path, site, c.head<2>().array() - 40, c.head<2>().array() + 40,
+                               1.0, &s);
+  EXPECT_NEAR(s.coverage, 1.0, 1e-9);
+  EXPECT_NEAR(g.HeightAt(c.x(), c.y()), 207.5, 1e-3);
+  // A mosaic on this DSM: ENU ground at 7.5 m; the synthetic frames see it.
+  testing::SyntheticSceneOptions so;
+  so.ground_up_m = 7.5;
+  so.rows = 1;
+  so.cols = 2;
+  Scene scene = testing::MakeSyntheticScene(so);
+  scene.ground_up_m = 0;  // wrong plane: the DSM must win
+  OrthoOptions o;
+  o.resolution_m = 0.2;
+  o.tile_size = 128;
+  o.surface = SurfaceKind::kDsm;
+  o.dsm_path = path;
+  o.write_dsm_path = dir.Join("used_dsm.tif");
+  BuildOrthomosaic(o, scene, dir.Join("m.tif"));
+  GeoRaster r = GeoRaster::Open(dir.Join("m.tif"));
+  const cv::Mat m = r.ReadAll();
+  double err = 0;
+  int n = 0;
+  for (int y = 0; y < m.rows; y += 3)
+    for (int x = 0; x < m.cols; x += 3) {
+      const cv::Vec4b p = m.at<cv::Vec4b>(y, x);
+      if (p[3] == 0) continue;
+      const Eigen::Vector2d en = r.info().GeoFromPixel(x + 0.5, y + 0.5);
+      err += std::abs(p[1] - testing::TextureAt(en.x(), en.y(), 1));
+      ++n;
+    }
+  ASSERT_GT(n, 1000);
+  EXPECT_LT(err / n, 4.0);
+  const RasterInfo d = ReadRasterInfo(dir.Join("used_dsm.tif"));
+  EXPECT_EQ(d.epsg, 32614);
+  EXPECT_EQ(d.cv_depth, CV_32F);
+}
+
+TEST(Dsm, DsmNotCoveringTheAreaIsAnError) {
+  testing::TempDir dir;
+  const SiteFrame site = testing::SyntheticSite();
+  // 0.2 deg west of the site: no overlap.
+  const std::string path = WriteLonLatDsm(dir, -97.95, 30.2710, 0.002, 200);
+  const Eigen::Vector3d c = site.UtmFromEnu(Eigen::Vector3d(0, 0, 0));
+  EXPECT_THROW(LoadDsm(path, site, c.head<2>().array() - 40, c.head<2>().array() + 40, 1.0),
+               Error);
+  // Partly covering: accepted, coverage reported.
+  const std::string half = WriteLonLatDsm(dir, -97.7400, 30.2710, 0.002, 200);
+  DsmSummary s;
+  LoadDsm(half, site, c.head<2>().array() - 40, c.head<2>().array() + 40, 1.0, &s);
+  EXPECT_GT(s.coverage, 0.2);
+  EXPECT_LT(s.coverage, 0.8);
+  // A DSM without CRS.
+  cv::Mat f(10, 10, CV_32F, cv::Scalar(1));
+  testing::WriteTextFile(dir.Join("x.txt"), "x");
+  EXPECT_THROW(LoadDsm(dir.Join("x.txt"), site, c.head<2>(), c.head<2>(), 1.0), Error);
+}
+
+}  // namespace
+}  // namespace evortho
