@@ -119,6 +119,7 @@ struct Job {
   int index = 0;  // output index
   RgbFrame frame;
   double range_m = 0;
+  bool no_events = false;  // set when its window held no event (stream gap)
 };
 
 }  // namespace
@@ -315,6 +316,16 @@ PrepareSummary Prepare(const PrepareOptions& options, const std::string& seq_dir
 #pragma omp atomic
         summary.events_out_of_sensor += static_cast<int64_t>(n_before - events.size());
         t_read += st.ElapsedSeconds();
+        // A stream gap (e.g. events recorded only around some frames): no
+        // event frame can be made here; the frame is dropped, not faked.
+        const bool window_empty = std::none_of(events.begin(), events.end(), [&](const Event& e) {
+          return e.t_us >= t_end_us - window_us;
+        });
+        if (window_empty) {
+          jobs[k].no_events = true;
+          progress.Step();
+          continue;
+        }
 
         // Reconstruction in the sensor geometry.
         st = Timer();
@@ -414,6 +425,11 @@ PrepareSummary Prepare(const PrepareOptions& options, const std::string& seq_dir
   timer = Timer();
   std::vector<std::vector<std::string>> frames_rows, geo_rows;
   for (const Job& j : jobs) {
+    if (j.no_events) {
+      --summary.kept;
+      ++summary.dropped["no_events"];
+      continue;
+    }
     const std::string name = FrameName(j.index);
     frames_rows.push_back({name, FormatDouble(j.frame.t_s)});
     const std::optional<GnssSample> g = InterpolateTrack(gnss.track, j.frame.t_s);
@@ -423,6 +439,7 @@ PrepareSummary Prepare(const PrepareOptions& options, const std::string& seq_dir
                         std::isfinite(g->h_acc_m) ? FormatDouble(g->h_acc_m, 6) : "",
                         std::isfinite(g->v_acc_m) ? FormatDouble(g->v_acc_m, 6) : ""});
   }
+  if (summary.kept == 0) throw Error("no kept frame has events in its window", seq_dir);
   KalibrCamera pinhole_cam;
   pinhole_cam.name = "cam0";
   pinhole_cam.camera = pinhole0;

@@ -12,6 +12,8 @@
 #include "events/remap.h"
 #include "events/simulator.h"
 #include "io/csv.h"
+#include "io/event_reader.h"
+#include "io/events_h5.h"
 #include "io/frames_folder.h"
 #include "io/image_io.h"
 #include "io/kalibr.h"
@@ -123,6 +125,35 @@ TEST_F(PrepareTiny, FiltersDropLowAndTurningFrames) {
   o.altitude.min_agl_m = 20;
   o.rotation.max_rate_rad_s = 1e-6;  // vibration alone exceeds it
   EXPECT_THROW(Prepare(o, dir_->Join("seq"), out), Error);
+}
+
+TEST_F(PrepareTiny, FramesInAnEventGapAreDropped) {
+  // A copy of the sequence whose events stop between 1.0 s and 2.0 s.
+  const std::string seq = dir_->Join("seq");
+  const std::string gap = dir_->Join("seq_gap");
+  fs::create_directories(gap);
+  for (const auto& e : fs::directory_iterator(seq)) {
+    if (e.path().filename() != "events.h5") fs::create_symlink(e.path(), gap + "/" + e.path().filename().string());
+  }
+  auto reader = OpenEventReader(seq + "/events.h5");
+  const EventStreamInfo info = reader->Info();
+  std::vector<Event> all, kept;
+  reader->ReadWindow(info.t_first_us, info.t_last_us + 1, &all);
+  for (const Event& e : all)
+    if (e.t_us < 1000000 || e.t_us >= 2000000) kept.push_back(e);
+  WriteEventsH5(gap + "/events.h5", kept, info.geometry);
+  PrepareOptions o;
+  o.fusion_methods = {"mean"};
+  o.skip_downsampling = true;
+  const PrepareSummary s = Prepare(o, gap, dir_->Join("prep_gap"));
+  // RGB at 10 Hz: frames at 1.05 ... 1.95 s (window ends 2.5 ms after) fall in the gap.
+  EXPECT_GE(s.dropped.at("no_events"), 9);
+  const CsvTable frames = CsvTable::Read(dir_->Join("prep_gap") + "/events/frames.csv");
+  EXPECT_EQ(static_cast<int>(frames.NumRows()), s.kept);
+  for (size_t r = 0; r < frames.NumRows(); ++r) {
+    const double t = frames.GetDouble(r, 1);
+    EXPECT_FALSE(t > 1.0 && t < 1.9975) << t;
+  }
 }
 
 TEST(Prepare, MissingInputsAreErrors) {
