@@ -72,7 +72,7 @@ struct SimRgbOptions {
   // Read noise (electrons RMS, before gain).
   double read_noise_e = 3.0;
   // Maximum analogue gain the auto exposure may add after max exposure.
-  double max_gain = 16;
+  double max_gain = 8;
   // Auto-exposure target: mean linear level (fraction of full scale).
   double target_level = 0.18;
   // Maximum sub-renders integrated over the exposure (motion blur).

@@ -286,7 +286,7 @@ SimWorld::SimWorld(const SimWorldOptions& options) : options_(options) {
     ++i;
   }
   // Trees and gravel patches.
-  const int num_trees = static_cast<int>(w * h / 180.0);
+  const int num_trees = static_cast<int>(w * h / 70.0);
   for (int i = 0; i < num_trees; ++i) {
     // Clustered: around cluster centres chosen from the hash of i / 8.
     Eigen::Vector2d p(rx(), ry());
@@ -380,8 +380,10 @@ Albedo SimWorld::ProceduralAlbedo(double x, double y, double fp) const {
   // Grass: lush to dry by a 30 m noise, brightness detail from 2 m to 1 cm.
   const float dry = SmoothStep(-0.4f, 0.6f, Fbm(x, y, 40, 5, fp, s + 1));
   Albedo col = Lerp(Albedo(0.06f, 0.13f, 0.04f), Albedo(0.17f, 0.18f, 0.08f), dry);
-  const float grass_detail = Fbm(x, y, 2.0, 0.01, fp, s + 2, 0.7f);
-  col *= 1.0f + 0.35f * grass_detail;
+  // Grass clumps and their shadows: strong contrast from 2 m down to 1 cm
+  // (what makes a real lawn fire events at any GSD).
+  const float grass_detail = Fbm(x, y, 2.0, 0.01, fp, s + 2, 0.75f);
+  col *= std::max(0.15f, 1.0f + 0.6f * grass_detail);
   // Mown stripes (lawn) in part of the area.
   const float stripe = 0.5f + 0.5f * static_cast<float>(std::sin((x * 0.8 + y * 0.6) / 1.5));
   col *= 1.0f + 0.08f * (stripe - 0.5f) * (fp < 0.8 ? 1.f : 0.f);
@@ -439,6 +441,30 @@ Albedo SimWorld::ProceduralAlbedo(double x, double y, double fp) const {
     const float edge_line = Coverage(std::abs(d - (half - 0.35)) - 0.06, fp);
     const float mark = std::max(dash, edge_line);
     asphalt = Lerp(asphalt, Albedo(0.75f, 0.75f, 0.72f), mark * 0.95f);
+    // Parked cars: 4.5 x 1.8 m in the right lane, every ~23-40 m.
+    const double slot = 31.0;
+    const double car_idx = std::floor(along / slot);
+    const uint64_t car_hash = Mix64(static_cast<uint64_t>(car_idx + 1e6) * 977 + s);
+    if ((car_hash & 3) != 0) {
+      const double centre = car_idx * slot + 5 + (car_hash >> 8) % 17;
+      const double lane = 0.25 * r.width_m;
+      const Eigen::Vector2d dir = (r.b - r.a).normalized();
+      const double side = (p - r.a).x() * -dir.y() + (p - r.a).y() * dir.x();
+      const double cd = std::max(std::abs(along - centre) - 2.25, std::abs(side + lane) - 0.9);
+      const float car = Coverage(cd, fp);
+      if (car > 0) {
+        static const Albedo kCarColours[6] = {{0.6f, 0.6f, 0.62f}, {0.05f, 0.05f, 0.06f},
+                                              {0.5f, 0.06f, 0.05f}, {0.08f, 0.15f, 0.4f},
+                                              {0.75f, 0.75f, 0.75f}, {0.3f, 0.3f, 0.32f}};
+        Albedo body = kCarColours[(car_hash >> 20) % 6];
+        // Dark windscreen and rear window.
+        const double u = along - centre;
+        if (std::abs(u) > 0.6 && std::abs(u) < 1.3 && std::abs(side + lane) < 0.75) {
+          body = Albedo(0.03f, 0.035f, 0.04f);
+        }
+        asphalt = Lerp(asphalt, body, car);
+      }
+    }
     col = Lerp(col, asphalt, cov);
   }
   // Roofs / pads.
@@ -568,12 +594,13 @@ Eigen::Vector3f RadianceAt(const SimWorld& world, SimLight light, double x,
     case SimLight::kDusk:
       return Eigen::Vector3f(0.030f, 0.026f, 0.022f);
     case SimLight::kNight: {
-      // Moonlight/sky glow plus sodium-like lamps (Gaussian pools, 6 m).
-      Eigen::Vector3f e(0.0012f, 0.0013f, 0.0016f);
+      // Moonlight/sky glow plus sodium-like lamps (Gaussian pools, sigma 5 m).
+      // Moonlight ~1/2500 of daylight; lamps 1/40 of daylight at their foot.
+      Eigen::Vector3f e(0.00040f, 0.00043f, 0.00052f);
       for (const Eigen::Vector2d& l : world.lamps()) {
         const double d2 = (l.x() - x) * (l.x() - x) + (l.y() - y) * (l.y() - y);
         if (d2 > 400) continue;
-        const float k = static_cast<float>(0.06 * std::exp(-d2 / (2 * 36.0)));
+        const float k = static_cast<float>(0.025 * std::exp(-d2 / (2 * 25.0)));
         e += k * Eigen::Vector3f(1.0f, 0.75f, 0.45f);
       }
       return e;

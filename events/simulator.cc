@@ -296,7 +296,7 @@ void ApplySimulatorPreset(const std::string& name, SimulatorOptions* o) {
     o->flight.line_length_m = 50;
     o->flight.takeoff_agl_m = 12;
     o->flight.climb_rate_mps = 4;
-    o->rgb_rate_hz = 5;
+    o->rgb_rate_hz = 3;
     o->event_window_s = 0.04;
     o->event_window_every = 1;
     o->truth_gsd_m = 0.05;
@@ -312,9 +312,9 @@ void ApplySimulatorPreset(const std::string& name, SimulatorOptions* o) {
     o->flight.line_length_m = 120;
     o->flight.takeoff_agl_m = 2;
     o->flight.climb_rate_mps = 4;
-    o->rgb_rate_hz = 5;
+    o->rgb_rate_hz = 3;
     o->event_window_s = 0.03;
-    o->event_window_every = 2;
+    o->event_window_every = 1;
     o->truth_gsd_m = 0.05;
     o->buildings = std::max(o->buildings, 8);
   } else {
@@ -557,6 +557,37 @@ SimulateSummary Simulate(const SimulatorOptions& options_in, const std::string& 
     std::vector<Event> buffer;
     int64_t done_ms = 0;
     double simulated = 0;
+    // Preview: event counts within +-25 ms of a frame in the middle of the
+    // first survey line (one that has an event window).
+    double preview_t = -1;
+    {
+      double line_mid = 0.5 * duration;
+      for (const SimFlightSegment& seg : flight.segments()) {
+        if (seg.label == "line 0") {
+          line_mid = seg.t0 + 0.5 * seg.duration;
+          break;
+        }
+      }
+      double best = 1e30;
+      for (size_t k = 0; k < frame_t.size(); ++k) {
+        if (o.event_window_s > 0 && k % o.event_window_every != 0) continue;
+        if (std::abs(frame_t[k] - line_mid) < best) {
+          best = std::abs(frame_t[k] - line_mid);
+          preview_t = frame_t[k];
+        }
+      }
+    }
+    const double preview_half = std::min(0.025, o.event_window_s > 0 ? 0.5 * o.event_window_s : 0.025);
+    cv::Mat count_on = cv::Mat::zeros(cam0.height, cam0.width, CV_32F);
+    cv::Mat count_off = cv::Mat::zeros(cam0.height, cam0.width, CV_32F);
+    auto accumulate_preview = [&](const std::vector<Event>& ev) {
+      const int64_t a = static_cast<int64_t>(std::llround((preview_t - preview_half) * 1e6));
+      const int64_t b = static_cast<int64_t>(std::llround((preview_t + preview_half) * 1e6));
+      for (const Event& e : ev) {
+        if (e.t_us < a || e.t_us >= b) continue;
+        (e.p ? count_on : count_off).at<float>(e.y, e.x) += 1;
+      }
+    };
     for (const auto& w : windows) {
       double t = w.first;
       Rigid3d pose = flight.WorldFromCam0(t);
@@ -577,6 +608,7 @@ SimulateSummary Simulate(const SimulatorOptions& options_in, const std::string& 
         simulated += t_next - t;
         t = t_next;
         if (buffer.size() > (1u << 20)) {
+          accumulate_preview(buffer);
           writer.Append(buffer);
           summary.events += static_cast<int64_t>(buffer.size());
           buffer.clear();
@@ -588,9 +620,40 @@ SimulateSummary Simulate(const SimulatorOptions& options_in, const std::string& 
         }
       }
     }
+    accumulate_preview(buffer);
     writer.Append(buffer);
     summary.events += static_cast<int64_t>(buffer.size());
     writer.Close();
+    if (preview_t >= 0) {
+      // Scaled at the 95th percentile of the non-zero counts.
+      std::vector<float> all;
+      for (const cv::Mat* m : {&count_on, &count_off}) {
+        for (int r = 0; r < m->rows; ++r) {
+          for (int c = 0; c < m->cols; ++c) {
+            if (m->at<float>(r, c) > 0) all.push_back(m->at<float>(r, c));
+          }
+        }
+      }
+      float scale = 1;
+      if (!all.empty()) {
+        std::nth_element(all.begin(), all.begin() + all.size() * 95 / 100, all.end());
+        scale = std::max(1.0f, all[all.size() * 95 / 100]);
+      }
+      cv::Mat img(cam0.height, cam0.width, CV_8UC3);
+      for (int r = 0; r < img.rows; ++r) {
+        for (int c = 0; c < img.cols; ++c) {
+          // White background, ON towards red, OFF towards blue.
+          const float a = std::min(1.0f, count_on.at<float>(r, c) / scale);
+          const float b = std::min(1.0f, count_off.at<float>(r, c) / scale);
+          img.at<cv::Vec3b>(r, c) = cv::Vec3b(static_cast<uint8_t>(255 * (1 - a)),
+                                              static_cast<uint8_t>(255 * (1 - a) * (1 - b)),
+                                              static_cast<uint8_t>(255 * (1 - b)));
+        }
+      }
+      WriteImageAtomic(out_dir + "/truth/event_count.png", img);
+      LogInfo("simulate", Str() << "truth/event_count.png: events within +-" << preview_half * 1e3
+                                << " ms of t = " << preview_t << " s");
+    }
     progress.Finish();
   }
 

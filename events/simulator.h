@@ -23,6 +23,9 @@
 //                        frame time (day reflectance luminance, sRGB 8 bit,
 //                        same distorted geometry as the events);
 //                        truth/cam0/frames.csv (file,t)
+//   truth/event_count.png  preview: events within +-25 ms (at most the
+//                        window) of a frame in the middle of the first line
+//                        (white background, ON red, OFF blue)
 //   truth/clocks.yaml    true offsets/drifts of the sensor clocks
 //   truth/meta.json      every parameter and the summary
 #pragma once
