@@ -78,6 +78,36 @@ TEST(Orthomosaic, MatchesTruthAndIsGeoreferenced) {
   EXPECT_LT(area_m2, (42 + 36) * (31.5 + 14) * 1.10);
 }
 
+TEST(Orthomosaic, BicubicMatchesTruth) {
+  testing::TempDir dir;
+  SyntheticSceneOptions so;
+  so.rows = 1;
+  so.cols = 2;
+  OrthoOptions o = SmallOptions();
+  o.interpolation = OrthoInterpolation::kBicubic;
+  BuildOrthomosaic(o, MakeSyntheticScene(so), dir.Join("c.tif"));
+  int64_t covered = 0;
+  EXPECT_LT(MeanErrorVsTruth(dir.Join("c.tif"), &covered), 3.0);
+  EXPECT_GT(covered, 10000);
+}
+
+TEST(Orthomosaic, ZeroOverlapStillBuilds) {
+  // Frames 200 m apart: no overlap, exposure gains stay 1, two islands.
+  testing::TempDir dir;
+  SyntheticSceneOptions so;
+  so.rows = 1;
+  so.cols = 2;
+  so.spacing_x_m = 200;
+  so.gains = {1.0, 0.7};
+  OrthoOptions o = SmallOptions();
+  o.resolution_m = 0.5;
+  const OrthoSummary s = BuildOrthomosaic(o, MakeSyntheticScene(so), dir.Join("z.tif"));
+  EXPECT_EQ(s.exposure.num_overlaps, 0);
+  for (const auto& g : s.exposure.gains) EXPECT_DOUBLE_EQ(g[0], 1.0);
+  EXPECT_GT(s.num_empty_tiles, 0);
+  EXPECT_GT(s.covered_pixels, 2 * 0.9 * (42 * 31.5) / 0.25);
+}
+
 TEST(Orthomosaic, GrayInputGivesGrayAlpha) {
   testing::TempDir dir;
   SyntheticSceneOptions so;
