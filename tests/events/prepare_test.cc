@@ -156,6 +156,26 @@ TEST_F(PrepareTiny, FramesInAnEventGapAreDropped) {
   }
 }
 
+TEST_F(PrepareTiny, CommandLine) {
+  const std::string cli = testing::CliPath();
+  if (cli.empty() || !fs::exists(cli)) GTEST_SKIP() << "evortho CLI not built (EVORTHO_CLI)";
+  const std::string out = dir_->Join("prep_cli");
+  std::string log;
+  const int rc = testing::RunCommand(cli + " -q prepare " + dir_->Join("seq") + " -o " + out +
+                                         " --method count --fusion mean,night --spacing 1 --max-frames 3",
+                                     &log);
+  ASSERT_EQ(rc, 0) << log;
+  EXPECT_EQ(CsvTable::Read(out + "/fused_night/frames.csv").NumRows(), 3u);
+  EXPECT_FALSE(fs::exists(out + "/fused_brovey"));
+  const nlohmann::json j = nlohmann::json::parse(testing::ReadTextFile(out + "/prepare.json"));
+  EXPECT_EQ(j["reconstruction"]["method"].get<std::string>(), "count");
+  // Bad input: one line naming the problem, exit code 1.
+  const int bad = testing::RunCommand(cli + " prepare " + dir_->Join("missing") + " -o " + out, &log);
+  EXPECT_EQ(bad, 1) << log;
+  EXPECT_NE(log.find("sequence folder not found"), std::string::npos) << log;
+  EXPECT_NE(testing::RunCommand(cli + " prepare " + dir_->Join("seq") + " -o " + out + " --fusion magic", &log), 0);
+}
+
 TEST(Prepare, MissingInputsAreErrors) {
   testing::TempDir dir;
   EXPECT_THROW(Prepare(PrepareOptions(), dir.Join("nope"), dir.Join("out")), Error);
