@@ -142,7 +142,7 @@ std::string CompareTableMarkdown(const CompareSummary& s) {
   }
   std::ostringstream o;
   o << "| Sequence | Type | PSNR Color [dB] | PSNR Gray [dB] | SSIM | Non-zero pixels [M] "
-       "| Build [s] | Frames registered | Median shift |\n"
+       "| Build [s] | Frames registered | Median shift (patches matched) |\n"
     << "|---|---|---|---|---|---|---|---|---|\n";
   for (const auto& r : s.rows) {
     o << "| " << s.sequence << " | " << r.type << " | ";
@@ -163,7 +163,9 @@ std::string CompareTableMarkdown(const CompareSummary& s) {
     const auto& sh = r.eval.shifts;
     std::string shift = "-";
     if (sh.patches_used > 0)
-      shift = sh.metric ? Fixed(sh.median_m * 100, 1) + " cm" : Fixed(sh.median_px, 2) + " px";
+      shift = (sh.metric ? Fixed(sh.median_m * 100, 1) + " cm" : Fixed(sh.median_px, 2) + " px") +
+              " (" + std::to_string(sh.patches_used) + "/" + std::to_string(sh.patches_textured) +
+              " patches)";
     o << Fixed(r.build_seconds, 1) << " | " << r.frames_registered << "/" << r.frames
       << " | " << shift << " |\n";
   }

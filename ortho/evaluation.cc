@@ -288,11 +288,15 @@ EvalSummary Evaluate(const EvalOptions& options, const EvalRaster& mosaic,
   }
   s.method = ro.method;
 
-  // Match channels: compare colour with colour, gray with gray.
+  // Match channels. A gray mosaic against a colour reference is expanded to
+  // three equal channels, as cv2.imread(IMREAD_COLOR) does in the seeds'
+  // scripts, so "PSNR colour" also charges the missing colour; a colour
+  // mosaic against a gray reference is compared in gray.
   EvalRaster m = mosaic, r = reference;
-  if (m.image.channels() != r.image.channels()) {
-    if (m.image.channels() == 3) m.image = GrayOf(m.image);
-    if (r.image.channels() == 3) r.image = GrayOf(r.image);
+  if (m.image.channels() == 1 && r.image.channels() == 3) {
+    cv::cvtColor(m.image, m.image, cv::COLOR_GRAY2BGR);
+  } else if (m.image.channels() == 3 && r.image.channels() == 1) {
+    m.image = GrayOf(m.image);
   }
 
   s.registration = Register(ro, m, r, mosaic_info, reference_info);

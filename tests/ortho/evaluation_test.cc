@@ -53,6 +53,21 @@ TEST(EvaluationTest, IdenticalSameGridIsPerfect) {
   EXPECT_TRUE(j["metrics"]["psnr_color_db"].is_null());  // +inf is not JSON
 }
 
+TEST(EvaluationTest, GrayMosaicAgainstColourReference) {
+  // BGR (10, 20, 30) vs gray 20 expanded to (20, 20, 20): channel errors
+  // 10, 0, 10 -> MSE 200/3. Reference gray = round(0.114*10 + 0.587*20 +
+  // 0.299*30) = 22 -> gray MSE 4.
+  const cv::Mat ref(20, 20, CV_8UC3, cv::Scalar(10, 20, 30));
+  const cv::Mat mos(20, 20, CV_8UC1, cv::Scalar(20));
+  EvalOptions o;
+  o.method_given = true;
+  o.registration.method = RegistrationMethod::kSameGrid;
+  const EvalSummary s = Evaluate(o, MakeEvalRaster(mos), MakeEvalRaster(ref));
+  ASSERT_TRUE(s.ok()) << s.reason;
+  EXPECT_DOUBLE_EQ(s.metrics.mse_color, 200.0 / 3.0);
+  EXPECT_DOUBLE_EQ(s.metrics.mse_gray, 4.0);
+}
+
 TEST(EvaluationTest, PhaseCorrelationSignIsMosaicDisplacement) {
   const cv::Mat ref = ColourTexture({256, 256}, 2);
   // The mosaic shows every feature 3 px right and 2 px down of the reference.

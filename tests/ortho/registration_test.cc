@@ -6,6 +6,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "core/error.h"
+#include "tests/testing/testing.h"
 
 namespace evortho {
 namespace {
@@ -89,6 +90,37 @@ TEST(RegistrationTest, TooFewOrDegeneratePointsAreErrors) {
   EXPECT_THROW(FitHomographyDlt(PairsFor(h, {{0, 0}, {50, 0}, {100, 0}, {30, 80}}),
                                 "p.csv"),
                Error);
+}
+
+TEST(RegistrationTest, PointsFileInPixelsAndMapUnits) {
+  testing::TempDir dir;
+  testing::WriteTextFile(dir.Join("px.csv"),
+                         "# clicked in QGIS\nmosaic_x,mosaic_y,ref_x,ref_y\n1,2,3,4\n5.5,6,7,8\n");
+  const auto px = ReadPointPairs(dir.Join("px.csv"), false, nullptr, nullptr);
+  ASSERT_EQ(px.size(), 2u);
+  EXPECT_EQ(px[1].mosaic_px, Eigen::Vector2d(5.5, 6));
+  EXPECT_EQ(px[1].reference_px, Eigen::Vector2d(7, 8));
+  EXPECT_EQ(px[1].line, 4);
+  // Map units: GDAL corner coordinates -> OpenCV centre convention.
+  RasterInfo mi, ri;
+  mi.has_geotransform = ri.has_geotransform = true;
+  mi.geotransform = {500000.0, 0.1, 0, 4000000.0, 0, -0.1};
+  ri.geotransform = {499990.0, 0.5, 0, 4000010.0, 0, -0.5};
+  testing::WriteTextFile(dir.Join("map.csv"), "500001.05,3999998.95,500001.05,3999998.95\n");
+  const auto mp = ReadPointPairs(dir.Join("map.csv"), true, &mi, &ri);
+  ASSERT_EQ(mp.size(), 1u);
+  EXPECT_NEAR(mp[0].mosaic_px.x(), 10.0, 1e-6);
+  EXPECT_NEAR(mp[0].mosaic_px.y(), 10.0, 1e-6);
+  EXPECT_NEAR(mp[0].reference_px.x(), 22.1 - 0.5, 1e-6);
+  EXPECT_NEAR(mp[0].reference_px.y(), 22.1 - 0.5, 1e-6);
+  // A bad line is an error naming file and line.
+  testing::WriteTextFile(dir.Join("bad.csv"), "1,2,3,4\n1,2,x,4\n");
+  try {
+    ReadPointPairs(dir.Join("bad.csv"), false, nullptr, nullptr);
+    FAIL() << "bad line accepted";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.field(), "line 2");
+  }
 }
 
 // Multi-scale random texture (deterministic).
