@@ -490,6 +490,8 @@ SyncSummary SyncSequence(const SyncOptions& options, const std::string& seq_dir,
     for (const auto& e : fs::directory_iterator(seq_dir, ec)) {
       const std::string name = e.path().filename().string();
       if (name == "sync" || name == "rgb") continue;
+      // The copy may live inside the sequence: never link it into itself.
+      if (fs::equivalent(e.path(), fs::path(apply_dir), ec)) continue;
       if (std::find(rewritten.begin(), rewritten.end(), name) !=
           rewritten.end())
         continue;

@@ -231,6 +231,11 @@ TEST(Sync, SequenceWithTriggersAndApply) {
   EXPECT_TRUE(std::filesystem::is_symlink(out + "/rgb/0.png"));
   EXPECT_FALSE(std::filesystem::exists(out + "/sync"));
 
+  // A copy inside the sequence folder does not link itself.
+  SyncSequence({}, seq, seq + "/synced");
+  EXPECT_TRUE(std::filesystem::exists(seq + "/synced/imu.csv"));
+  EXPECT_FALSE(std::filesystem::exists(seq + "/synced/synced"));
+
   // Bad inputs: no sync folder; apply onto the sequence itself; corrupt CSV.
   EXPECT_THROW(SyncSequence({}, dir.path()), Error);
   EXPECT_THROW(SyncSequence({}, seq, seq), Error);
