@@ -15,6 +15,7 @@
 #include "core/geodesy.h"
 #include "core/logging.h"
 #include "events/sync.h"
+#include "io/event_raw.h"
 #include "io/events_h5.h"
 #include "io/geotiff.h"
 #include "io/image_io.h"
@@ -122,6 +123,7 @@ void VisitOptions(Opt& o, F&& f) {
   f("sync.protected_slots", &o.sync.protected_slots);
   f("truth_gsd_m", &o.truth_gsd_m);
   f("truth_frames", &o.truth_frames);
+  f("write_raw", &o.write_raw);
 }
 
 nlohmann::json OptionsToJson(const SimulatorOptions& options) {
@@ -545,9 +547,43 @@ SimulateSummary Simulate(const SimulatorOptions& options_in, const std::string& 
   poses_csv.Commit();
   summary.rgb_frames = static_cast<int>(frame_t.size());
 
+  // ---- sync pulses on each sensor's clock ----
+  std::vector<SimClock> clocks;
+  {
+    std::mt19937_64 rng(o.seed * 4099 + 1);
+    std::uniform_real_distribution<double> off(-3, 3), drift(-40, 40);
+    // The event camera's clock is the synchronised clock (the reference of
+    // `evortho sync`), so a synchronised copy lands on the clock of the main
+    // files; the other sensors have their own offset, drift and jitter.
+    for (const char* s : {"events", "rgb", "imu"}) {
+      SimClock c;
+      c.sensor = s;
+      const bool reference = std::string(s) == "events";
+      c.offset_s = reference ? 0.0 : off(rng);
+      c.drift_ppm = reference ? 0.0 : drift(rng);
+      c.jitter_s = reference ? 1e-6 : (std::string(s) == "imu" ? 5e-5 : 2e-5);
+      clocks.push_back(c);
+    }
+  }
+  const auto sync = SimulateSync(o.sync, clocks, duration, o.seed);
   // ---- events ----
   {
     EventsH5Writer writer(out_dir + "/events.h5", EventGeometry{cam0.width, cam0.height});
+    // The event camera records the sync pulses as external triggers on its
+    // own clock, which is the synchronised clock.
+    std::vector<Trigger> triggers;
+    for (const SimSyncRecord& rec : sync) {
+      if (rec.clock.sensor != "events") continue;
+      for (double t : rec.local_t_s) {
+        Trigger tr;
+        tr.t_us = static_cast<int64_t>(std::llround(t * 1e6));
+        tr.value = 1;
+        tr.id = 0;
+        triggers.push_back(tr);
+      }
+    }
+    writer.AddTriggers(triggers);
+    std::vector<Event> all_events;  // only for write_raw
     SimEventSensor sensor(cam0.width, cam0.height, o.events, o.seed * 7 + 3);
     const auto windows = EventWindows(o, frame_t, duration);
     double total = 0;
@@ -609,6 +645,7 @@ SimulateSummary Simulate(const SimulatorOptions& options_in, const std::string& 
         t = t_next;
         if (buffer.size() > (1u << 20)) {
           accumulate_preview(buffer);
+          if (o.write_raw) all_events.insert(all_events.end(), buffer.begin(), buffer.end());
           writer.Append(buffer);
           summary.events += static_cast<int64_t>(buffer.size());
           buffer.clear();
@@ -621,9 +658,17 @@ SimulateSummary Simulate(const SimulatorOptions& options_in, const std::string& 
       }
     }
     accumulate_preview(buffer);
+    if (o.write_raw) all_events.insert(all_events.end(), buffer.begin(), buffer.end());
     writer.Append(buffer);
     summary.events += static_cast<int64_t>(buffer.size());
     writer.Close();
+    if (o.write_raw) {
+      RawWriterOptions ro;
+      ro.geometry = EventGeometry{cam0.width, cam0.height};
+      WriteEvt3(out_dir + "/events.raw", all_events, triggers, ro);
+      LogInfo("simulate", Str() << "events.raw (EVT 3.0): " << all_events.size() << " events, "
+                                << triggers.size() << " triggers");
+    }
     if (preview_t >= 0) {
       // Scaled at the 95th percentile of the non-zero counts.
       std::vector<float> all;
@@ -715,25 +760,6 @@ SimulateSummary Simulate(const SimulatorOptions& options_in, const std::string& 
   summary.gnss_samples = static_cast<int64_t>(gnss.size());
   summary.range_samples = static_cast<int64_t>(range.size());
 
-  // ---- sync pulses on each sensor's clock ----
-  std::vector<SimClock> clocks;
-  {
-    std::mt19937_64 rng(o.seed * 4099 + 1);
-    std::uniform_real_distribution<double> off(-3, 3), drift(-40, 40);
-    // The event camera's clock is the synchronised clock (the reference of
-    // `evortho sync`), so a synchronised copy lands on the clock of the main
-    // files; the other sensors have their own offset, drift and jitter.
-    for (const char* s : {"events", "rgb", "imu"}) {
-      SimClock c;
-      c.sensor = s;
-      const bool reference = std::string(s) == "events";
-      c.offset_s = reference ? 0.0 : off(rng);
-      c.drift_ppm = reference ? 0.0 : drift(rng);
-      c.jitter_s = reference ? 1e-6 : (std::string(s) == "imu" ? 5e-5 : 2e-5);
-      clocks.push_back(c);
-    }
-  }
-  const auto sync = SimulateSync(o.sync, clocks, duration, o.seed);
   for (const SimSyncRecord& rec : sync) {
     AtomicText f(out_dir + "/sync/" + rec.clock.sensor + ".csv");
     f.out() << "t\n";

@@ -3,7 +3,9 @@
 // folder (docs/formats.md, docs/simulator.md) with its ground truth.
 //
 // Output (SEQ = out_dir):
-//   events.h5            M3ED layout (io/events_h5.h), synchronised clock
+//   events.h5            M3ED layout (io/events_h5.h), synchronised clock;
+//                        the sync pulses as /prophesee/left/ext_trigger
+//   events.raw           EVT 3.0 copy with EXT_TRIGGER (write_raw only)
 //   rgb/NNNNNN.png       RGB frames (cam1), rgb/frames.csv (file,t; t = mid
 //                        exposure, seconds)
 //   imu.csv              t,wx,wy,wz,ax,ay,az (cam0 frame)
@@ -110,6 +112,9 @@ struct SimulatorOptions {
   double truth_gsd_m = 0.04;
   // Write truth/cam0 true-intensity frames.
   bool truth_frames = true;
+  // Also write events.raw (Prophesee EVT 3.0, with the sync pulses as
+  // EXT_TRIGGER); keeps all events in memory.
+  bool write_raw = false;
 
   bool Check(std::string* error) const;
 };

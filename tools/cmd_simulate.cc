@@ -22,6 +22,7 @@ struct SimulateArgs {
   int buildings = 0, lines = 0, event_window_every = 0;
   int event_width = 0, event_height = 0, rgb_width = 0, rgb_height = 0;
   bool no_truth_frames = false;
+  bool raw = false;
 };
 
 }  // namespace
@@ -61,6 +62,7 @@ Command AddSimulateCommand(CLI::App& parent) {
   auto* o_rw = app->add_option("--rgb-width", args->rgb_width, "RGB sensor width, px");
   auto* o_rh = app->add_option("--rgb-height", args->rgb_height, "RGB sensor height, px");
   app->add_flag("--no-truth-frames", args->no_truth_frames, "skip truth/cam0 images");
+  app->add_flag("--raw", args->raw, "also write events.raw (EVT 3.0 with triggers)");
 
   cmd.run = [=]() {
     SimulatorOptions o;
@@ -87,6 +89,7 @@ Command AddSimulateCommand(CLI::App& parent) {
     if (o_rw->count()) o.rgb_width = args->rgb_width;
     if (o_rh->count()) o.rgb_height = args->rgb_height;
     if (args->no_truth_frames) o.truth_frames = false;
+    if (args->raw) o.write_raw = true;
     std::string error;
     if (!o.Check(&error)) throw Error("invalid options: " + error, "", "simulate");
     const SimulateSummary s = Simulate(o, args->out);

@@ -70,6 +70,7 @@ TEST(SimEndToEnd, TinyPresetWritesTheSequenceContract) {
   SimulatorOptions o;
   ApplySimulatorPreset("tiny", &o);
   o.seed = 3;
+  o.write_raw = true;
   const SimulateSummary s = Simulate(o, seq);
   EXPECT_GT(s.rgb_frames, 10);
   EXPECT_GT(s.events, 1000);
@@ -181,6 +182,21 @@ TEST(SimEndToEnd, TinyPresetWritesTheSequenceContract) {
   // The reader of the event-I/O engineer opens it too.
   auto reader = OpenEventsH5(seq + "/events.h5");
   EXPECT_EQ(reader->Info().geometry.width, 160);
+  // Triggers = the event camera's sync pulses (its clock is the reference).
+  std::string sync_header;
+  const auto sync_rows = ReadCsvRows(seq + "/sync/events.csv", &sync_header);
+  const auto triggers = reader->Triggers();
+  ASSERT_EQ(triggers.size(), sync_rows.size());
+  EXPECT_NEAR(triggers[5].t_us * 1e-6, std::stod(sync_rows[5][0]), 2e-6);
+  // The EVT3 copy decodes to the same events.
+  auto raw = OpenEventReader(seq + "/events.raw");
+  std::vector<Event> raw_events;
+  raw->ReadWindow(0, 1000000000LL, &raw_events);
+  ASSERT_EQ(raw_events.size(), t.size());
+  for (size_t i = 0; i < t.size(); i += 97) {
+    EXPECT_EQ(raw_events[i].t_us, t[i]);
+  }
+  EXPECT_EQ(raw->Triggers().size(), sync_rows.size());
 
   // meta.json reproduces the options.
   const SimulatorOptions back = ReadSimulatorOptions(seq + "/truth/meta.json");
