@@ -3,6 +3,7 @@ evortho_library(evortho_sfm
   direct_georeferencing.cc
   features.cc
   initialization.cc
+  leveling.cc
   matching.cc
   model_io.cc
   pair_selection.cc

@@ -104,7 +104,7 @@ BundleAdjustmentOptions::BundleAdjustmentOptions() {
   solver.linear_solver_type = ceres::SPARSE_SCHUR;
   solver.sparse_linear_algebra_library_type = ceres::SUITE_SPARSE;
   solver.max_num_iterations = 100;
-  solver.function_tolerance = 1e-6;
+  solver.function_tolerance = 1e-5;
   solver.num_threads = std::max(1, omp_get_max_threads());
   solver.minimizer_progress_to_stdout = false;
   solver.logging_type = ceres::SILENT;

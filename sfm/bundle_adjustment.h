@@ -58,7 +58,9 @@ struct BundleAdjustmentOptions {
   double principal_point_prior_sigma_rel = 0.02;
   double distortion_prior_sigma = 0.1;
   // The Ceres solver settings, as they are (defaults: SPARSE_SCHUR,
-  // SUITE_SPARSE, 100 iterations, all OpenMP threads, silent).
+  // SUITE_SPARSE, 100 iterations, function tolerance 1e-5 (nearly planar
+  // blocks creep along the focal/height valley for hundreds of iterations
+  // at 1e-6 without a visible change), all OpenMP threads, silent).
   ceres::Solver::Options solver;
 
   BundleAdjustmentOptions();

@@ -1,6 +1,7 @@
 #include "sfm/matching.h"
 
 #include <omp.h>
+#include <time.h>
 
 #include <algorithm>
 #include <memory>
@@ -72,12 +73,18 @@ std::vector<std::pair<int, int>> MatchWithIndexes(const MatchingOptions& o,
   return out;
 }
 
+double ThreadCpuSeconds() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return ts.tv_sec + 1e-9 * ts.tv_nsec;
+}
+
 }  // namespace
 
 MatchingOptions::MatchingOptions()
     : float_index_params(cv::makePtr<cv::flann::KDTreeIndexParams>(4)),
       binary_index_params(cv::makePtr<cv::flann::LshIndexParams>(6, 12, 1)),
-      search_params(cv::makePtr<cv::flann::SearchParams>(64)) {}
+      search_params(cv::makePtr<cv::flann::SearchParams>(16)) {}
 
 bool MatchingOptions::Check(std::string* error) const {
   auto fail = [&](const std::string& m) {
@@ -173,12 +180,17 @@ std::vector<TwoViewGeometry> MatchPairs(const MatchingOptions& options,
 
   std::vector<TwoViewGeometry> results(pairs.size());
   ProgressCounter progress("matching", static_cast<int64_t>(pairs.size()));
-#pragma omp parallel for schedule(dynamic) num_threads(threads)
+  double cpu_match = 0, cpu_verify = 0;
+#pragma omp parallel for schedule(dynamic) num_threads(threads) reduction(+ : cpu_match, cpu_verify)
   for (int k = 0; k < static_cast<int>(pairs.size()); ++k) {
     const int a = pairs[k].first, b = pairs[k].second;
+    const double t0 = ThreadCpuSeconds();
     const auto putative =
         MatchWithIndexes(options, features[a], *indexes[a], features[b], *indexes[b]);
+    const double t1 = ThreadCpuSeconds();
     results[k] = VerifyMatches(options, features[a], features[b], putative);
+    cpu_match += t1 - t0;
+    cpu_verify += ThreadCpuSeconds() - t1;
     results[k].image_a = a;
     results[k].image_b = b;
     progress.Step();
@@ -204,7 +216,8 @@ std::vector<TwoViewGeometry> MatchPairs(const MatchingOptions& options,
   LogInfo("matching", Str() << s.num_verified << " of " << s.num_pairs
                             << " pairs verified (" << s.num_homography
                             << " homography), median " << s.median_inliers
-                            << " inliers, " << s.seconds << " s");
+                            << " inliers, " << s.seconds << " s (CPU: descriptors "
+                            << cpu_match << " s, verification " << cpu_verify << " s)");
   if (summary) *summary = s;
   return verified;
 }

@@ -29,7 +29,8 @@ struct MatchingOptions {
   cv::Ptr<cv::flann::IndexParams> float_index_params;
   // FLANN index for binary descriptors (LshIndexParams(tables, key, probe)).
   cv::Ptr<cv::flann::IndexParams> binary_index_params;
-  // FLANN search parameters (checks = leaves visited).
+  // FLANN search parameters (checks = leaves visited; 16 costs a third of
+  // 64 for ~7 % fewer verified inliers on caliterra, docs/sfm.md).
   cv::Ptr<cv::flann::SearchParams> search_params;
   // Geometric verification: RANSAC variant (cv::USAC_*), inlier threshold
   // (px), confidence, iterations.

@@ -104,6 +104,8 @@ bool SfmOptions::Check(std::string* error) const {
     if (!(t > 0)) return fail("round thresholds must be > 0");
   if (refine_intrinsics_from_round < 0) return fail("refine_intrinsics_from_round must be >= 0");
   if (early_round_max_iterations < 1) return fail("early_round_max_iterations must be >= 1");
+  if (!(early_round_function_tolerance > 0))
+    return fail("early_round_function_tolerance must be > 0");
   if (min_observations_per_image < 3) return fail("min_observations_per_image must be >= 3");
   if (!(min_registered_fraction >= 0 && min_registered_fraction <= 1))
     return fail("min_registered_fraction must be in [0, 1]");
@@ -280,6 +282,10 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
         r + 1 < num_rounds ? std::min(options.early_round_max_iterations,
                                       options.bundle.solver.max_num_iterations)
                            : options.bundle.solver.max_num_iterations;
+    ba.solver.function_tolerance =
+        r + 1 < num_rounds ? std::max(options.early_round_function_tolerance,
+                                      options.bundle.solver.function_tolerance)
+                           : options.bundle.solver.function_tolerance;
     BundleAdjustmentSummary bs = BundleAdjust(ba, observations, in_ba, camera_priors, &work);
     if (!bs.success) return fail("bundle adjustment failed: " + bs.message);
     summary.bundle_rounds.push_back(bs);

@@ -38,13 +38,14 @@ struct SfmOptions {
   // Outlier threshold per bundle-adjustment round (px), decreasing: before
   // each round observations beyond it are removed and tracks are
   // re-triangulated; the last value is the final model's threshold.
-  std::vector<double> round_thresholds_px = {24, 8, 4, 2, 2};
+  std::vector<double> round_thresholds_px = {24, 6, 2};
   // Intrinsics are refined from this round on (0-based); earlier rounds fix
   // them, since poses are still far off.
-  int refine_intrinsics_from_round = 2;
-  // Iteration cap of every round but the last (the rounds in between are
-  // followed by re-triangulation anyway).
+  int refine_intrinsics_from_round = 1;
+  // Iteration cap and function tolerance of every round but the last (each
+  // is followed by re-triangulation anyway).
   int early_round_max_iterations = 30;
+  double early_round_function_tolerance = 1e-4;
   // Raise the GNSS prior sigmas to the observed misfit of the camera
   // centres after each round (variance component estimation), so that
   // consumer GNSS claimed at 3 m but 15 m off does not bend the block.
