@@ -1,5 +1,6 @@
 evortho_library(evortho_ortho
   compare.cc
+  api.cc
   blend.cc
   dsm.cc
   evaluation.cc
@@ -8,6 +9,7 @@ evortho_library(evortho_ortho
   orthomosaic.cc
   outputs.cc
   pipeline.cc
+  report.cc
   registration.cc
   render.cc
   surface.cc
@@ -16,3 +18,4 @@ target_link_libraries(evortho_ortho PUBLIC evortho_sfm evortho_io evortho_core
   PRIVATE OpenMP::OpenMP_CXX GDAL::GDAL)
 # Evaluation exposes nlohmann::json in ortho/evaluation.h.
 target_link_libraries(evortho_ortho PUBLIC nlohmann_json::nlohmann_json opencv_imgproc opencv_features2d opencv_calib3d)
+target_compile_definitions(evortho_ortho PRIVATE EVORTHO_VERSION_STRING="${PROJECT_VERSION}")

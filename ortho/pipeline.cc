@@ -119,11 +119,13 @@ BuildSummary BuildMosaicFromScene(const BuildOptions& options, Scene scene,
       if (options.level_strips) {
         LevelingOptions lo = options.leveling;
         if (!(lo.gnss_sigma_m > 0)) lo.gnss_sigma_m = ss.gnss_rms_h_m;
+        if (!(lo.gnss_sigma_v_m > 0)) lo.gnss_sigma_v_m = ss.gnss_rms_v_m;
         summary.leveling = LevelToGround(lo, &scene);
         if (!summary.leveling.applied)
           LogInfo("level", Str() << "not levelled: " << summary.leveling.reason << " (tilt "
                                  << summary.leveling.tilt_before_deg << " deg, GNSS resolves "
-                                 << summary.leveling.resolvable_tilt_deg << " deg)");
+                                 << summary.leveling.resolvable_tilt_deg << " deg, camera/ground planes "
+                                 << summary.leveling.camera_plane_angle_deg << " deg apart)");
       }
     } else {
       LogWarning(kStage, "structure from motion failed (" + ss.message +

@@ -97,6 +97,9 @@ LevelingSummary LevelToGround(const LevelingOptions& options, Scene* scene) {
   const double spread_m = std::max(1.0, std::sqrt(12.0 * l_min));
   double sigma = options.gnss_sigma_m;
   if (!(sigma > 0)) sigma = prior_sigmas.empty() ? 3.0 : Median(prior_sigmas);
+  // Tilt is fixed by the vertical positions.
+  const double sigma_v = options.gnss_sigma_v_m > 0 ? options.gnss_sigma_v_m : sigma;
+  sigma = std::max(sigma, sigma_v);
   s.resolvable_tilt_deg = std::atan(sigma / spread_m) * 180 / kPi;
 
   std::vector<Eigen::Vector3d> pts;
@@ -118,7 +121,25 @@ LevelingSummary LevelToGround(const LevelingOptions& options, Scene* scene) {
     s.reason = "already level";
     return s;
   }
-  if (s.tilt_before_deg > options.sigma_factor * s.resolvable_tilt_deg) {
+  // Plane through the camera centres (least squares z = a x + b y + c).
+  {
+    Eigen::MatrixXd A(centres.size(), 3);
+    Eigen::VectorXd z(centres.size());
+    for (size_t i = 0; i < centres.size(); ++i) {
+      A.row(i) << centres[i].x() - mean3.x(), centres[i].y() - mean3.y(), 1.0;
+      z(i) = centres[i].z();
+    }
+    if (l_min > 1.0) {  // a 2D spread: the plane is defined
+      const Eigen::Vector3d abc = A.colPivHouseholderQr().solve(z);
+      const Eigen::Vector3d cam_n = Eigen::Vector3d(-abc(0), -abc(1), 1.0).normalized();
+      s.camera_plane_angle_deg = std::acos(std::min(1.0, std::abs(cam_n.dot(n)))) * 180 / kPi;
+    }
+  }
+  const bool resolvable = s.tilt_before_deg > options.sigma_factor * s.resolvable_tilt_deg;
+  const bool drifting = s.camera_plane_angle_deg >= 0 &&
+                        s.camera_plane_angle_deg <= options.parallel_tolerance_deg &&
+                        sigma_v >= options.min_drift_sigma_v_m;
+  if (resolvable && !drifting) {
     s.reason = "tilt is resolved by GNSS (a real slope)";
     return s;
   }
@@ -142,7 +163,8 @@ LevelingSummary LevelToGround(const LevelingOptions& options, Scene* scene) {
   scene->ground_up_m = Median(z);
   s.applied = true;
   s.rotation_deg = s.tilt_before_deg;
-  s.reason = "tilt within what GNSS cannot resolve: ground assumed level on average";
+  s.reason = resolvable ? "cameras parallel to the tilted ground with poor GNSS altitude: altitude drift"
+                        : "tilt within what GNSS cannot resolve: ground assumed level on average";
   LogInfo("level", Str() << "sparse ground tilted " << s.tilt_before_deg << " deg, GNSS resolves "
                          << s.resolvable_tilt_deg << " deg (sigma " << sigma << " m over " << spread_m
                          << " m): block levelled");

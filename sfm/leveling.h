@@ -10,7 +10,11 @@
 // plane fit to the sparse points lies within `sigma_factor` times what GNSS
 // can resolve, the whole scene (cameras and points) is rotated about the
 // centroid of the camera centres until that plane is level. A tilt GNSS
-// clearly supports (RTK on a real slope) is kept.
+// clearly supports (RTK on a real slope) is kept. Consumer GNSS altitude
+// also drifts by tens of metres over a flight; the block then tilts with the
+// drift, cameras and ground alike. So a tilt is also levelled when the camera
+// centres lie on a plane parallel to the ground (constant height above
+// ground, as flown) and the vertical GNSS accuracy is poor.
 #pragma once
 
 #include <string>
@@ -23,10 +27,16 @@ struct LevelingOptions {
   // Horizontal accuracy of the GNSS after adjustment (m), e.g. the misfit
   // of the camera centres; <= 0: take the median prior sigma.
   double gnss_sigma_m = 0;
+  // Vertical accuracy (m), e.g. the vertical misfit; <= 0: as horizontal.
+  double gnss_sigma_v_m = 0;
   // Level when |tilt| <= sigma_factor * atan(sigma / narrowest spread).
   double sigma_factor = 3.0;
+  // Also level when the camera plane is parallel to the ground plane within
+  // this angle (deg) and the vertical sigma exceeds min_drift_sigma_v_m.
+  double parallel_tolerance_deg = 8.0;
+  double min_drift_sigma_v_m = 1.0;
   // Never level more than this (deg): beyond, something else is wrong.
-  double max_correction_deg = 30.0;
+  double max_correction_deg = 45.0;
   // Minimal number of 3D points for a plane fit.
   int min_points = 50;
   // Inlier distance of the plane fit relative to the median flying height.
@@ -42,6 +52,7 @@ struct LevelingSummary {
   double strip_width_ratio = 0;  // narrow / wide spread of the camera centres
   double tilt_before_deg = 0;   // tilt of the point plane
   double resolvable_tilt_deg = 0;  // what GNSS can fix: atan(sigma / spread)
+  double camera_plane_angle_deg = -1;  // between camera and ground planes
   double rotation_deg = 0;      // applied
 };
 

@@ -29,6 +29,14 @@ struct BuildArgs {
   bool drop_unregistered = false;
   std::string poses_sensor;
   bool no_report = false;
+  std::string surface = "plane";
+  std::string dsm;
+  std::string write_dsm;
+  std::string blend = "multiband";
+  std::string interpolation = "bilinear";
+  bool overviews = false;
+  bool cog = false;
+  bool extras = false;
 };
 
 int RunBuild(const BuildArgs& a) {
@@ -56,6 +64,19 @@ int RunBuild(const BuildArgs& a) {
   o.drop_unregistered = a.drop_unregistered;
   o.poses_sensor = a.poses_sensor;
   o.write_report = !a.no_report;
+  o.ortho.surface = a.surface == "dsm" || !a.dsm.empty() ? SurfaceKind::kDsm : SurfaceKind::kPlane;
+  o.ortho.dsm_path = a.dsm;
+  o.ortho.write_dsm_path = a.write_dsm;
+  o.ortho.blend.mode = BlendModeFromName(a.blend);
+  o.ortho.interpolation = a.interpolation == "bicubic" ? OrthoInterpolation::kBicubic : OrthoInterpolation::kBilinear;
+  if (a.overviews) o.ortho.geotiff.overview_factors = {2, 4, 8, 16};
+  o.ortho.geotiff.cog = a.cog;
+  o.ortho.num_threads = Globals().threads;
+  if (a.extras) {
+    o.ortho.footprints_geojson_path = a.output + ".footprints.geojson";
+    o.ortho.seamlines_geojson_path = a.output + ".seamlines.geojson";
+    o.ortho.preview_path = a.output + ".preview.png";
+  }
   const std::filesystem::path out(a.output);
   const auto parent = out.parent_path().empty() ? std::filesystem::path(".") : out.parent_path();
   if (!std::filesystem::is_directory(parent))
@@ -107,6 +128,20 @@ Command AddBuildCommand(CLI::App& parent) {
                 "leave out frames SfM cannot register (default: keep their direct pose)");
   app->add_option("--poses-sensor", args->poses_sensor,
                   "rows of this sensor in a truth poses file (cam0 = event camera, cam1 = RGB)");
+  app->add_option("--surface", args->surface, "plane (robust fit to the sparse points) or dsm (2.5D grid from them)")
+      ->check(CLI::IsMember({"plane", "dsm"}))
+      ->capture_default_str();
+  app->add_option("--dsm", args->dsm, "external DSM GeoTIFF (any CRS); implies --surface dsm");
+  app->add_option("--write-dsm", args->write_dsm, "write the DSM used as a GeoTIFF");
+  app->add_option("--blend", args->blend, "multiband, feather or none")
+      ->check(CLI::IsMember({"multiband", "feather", "none"}))
+      ->capture_default_str();
+  app->add_option("--interpolation", args->interpolation, "bilinear or bicubic")
+      ->check(CLI::IsMember({"bilinear", "bicubic"}))
+      ->capture_default_str();
+  app->add_flag("--overviews", args->overviews, "build overviews (2, 4, 8, 16)");
+  app->add_flag("--cog", args->cog, "write a Cloud Optimized GeoTIFF");
+  app->add_flag("--extras", args->extras, "also write footprints and seamlines GeoJSON and a PNG preview");
   app->add_flag("--no-report", args->no_report, "do not write <mosaic>.report.json/.md");
   cmd.run = [args]() { return RunBuild(*args); };
   return cmd;

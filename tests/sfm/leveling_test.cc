@@ -1,0 +1,117 @@
+#include "sfm/leveling.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include <Eigen/Dense>
+
+namespace evortho {
+namespace {
+
+constexpr double kDeg = 3.14159265358979323846 / 180.0;
+
+// 5x5 cameras 20 m apart, nadir, 50 m above a ground of 400 points.
+// `world_from_true` maps the true layout into the reconstruction's frame
+// (a gauge error); `ground_slope_deg` tilts the true ground about the x axis;
+// cameras follow the ground (constant AGL) when `terrain_following`.
+Scene MakeScene(double gauge_tilt_deg, double ground_slope_deg, bool terrain_following,
+                double sigma_m) {
+  Scene scene;
+  Camera cam = PinholeFromFov(800, 600, 70);
+  cam.camera_id = 1;
+  scene.cameras[1] = cam;
+  const Eigen::Matrix3d gauge = Eigen::AngleAxisd(gauge_tilt_deg * kDeg, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  const double slope = std::tan(ground_slope_deg * kDeg);
+  int id = 1;
+  for (int i = 0; i < 5; ++i)
+    for (int j = 0; j < 5; ++j) {
+      const double x = 20.0 * i, y = 20.0 * j;
+      const double z = 50.0 + (terrain_following ? slope * y : 0.0);
+      Image im;
+      im.image_id = id++;
+      im.camera_id = 1;
+      im.prior.valid = true;
+      im.prior.sigma_m = Eigen::Vector3d::Constant(sigma_m);
+      const Eigen::Vector3d centre = gauge * Eigen::Vector3d(x, y, z);
+      im.prior.position_in_world = centre;
+      const Eigen::Matrix3d world_from_cam = gauge * WorldFromCamRotation(Attitude{0, -90, 0});
+      im.cam_from_world = Rigid3d(Eigen::Quaterniond(world_from_cam), centre).Inverse();
+      im.pose_source = PoseSource::kSfm;
+      scene.images.push_back(im);
+    }
+  for (int i = 0; i < 20; ++i)
+    for (int j = 0; j < 20; ++j) {
+      Point3D p;
+      const double x = -10 + 6.0 * i, y = -10 + 6.0 * j;
+      p.xyz = gauge * Eigen::Vector3d(x, y, slope * y + 0.1 * std::sin(i * 1.7 + j));
+      scene.points.push_back(p);
+    }
+  scene.ground_up_m = 0.0;
+  return scene;
+}
+
+double GroundTiltDeg(const Scene& scene) {
+  // Normal of the least-squares plane through the points.
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (const auto& p : scene.points) mean += p.xyz;
+  mean /= scene.points.size();
+  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+  for (const auto& p : scene.points) cov += (p.xyz - mean) * (p.xyz - mean).transpose();
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(cov);
+  return std::acos(std::abs(es.eigenvectors().col(0).z())) / kDeg;
+}
+
+TEST(Leveling, ConsumerGnssGaugeTiltIsRemoved) {
+  Scene scene = MakeScene(12.0, 0.0, false, 10.0);
+  EXPECT_NEAR(GroundTiltDeg(scene), 12.0, 0.1);
+  const LevelingSummary s = LevelToGround(LevelingOptions(), &scene);
+  EXPECT_TRUE(s.applied) << s.reason;
+  EXPECT_NEAR(s.tilt_before_deg, 12.0, 0.2);
+  EXPECT_LT(GroundTiltDeg(scene), 0.2);
+  // Cameras are nadir again and the layout keeps its size.
+  for (const auto& im : scene.images) {
+    const Eigen::Vector3d axis = im.cam_from_world.rotation.conjugate() * Eigen::Vector3d::UnitZ();
+    EXPECT_LT(std::acos(-axis.z()) / kDeg, 0.3);
+  }
+  EXPECT_NEAR((CenterInWorld(scene.images[0].cam_from_world) - CenterInWorld(scene.images[24].cam_from_world)).norm(),
+              std::hypot(80.0, 80.0), 1e-6);
+}
+
+TEST(Leveling, RtkOnARealSlopeIsKept) {
+  Scene scene = MakeScene(0.0, 15.0, false, 0.02);
+  const LevelingSummary s = LevelToGround(LevelingOptions(), &scene);
+  EXPECT_FALSE(s.applied) << s.reason;
+  EXPECT_NEAR(GroundTiltDeg(scene), 15.0, 0.2);
+}
+
+TEST(Leveling, RtkTerrainFollowingSlopeIsKept) {
+  // Cameras parallel to the ground, but RTK altitude: a real slope.
+  Scene scene = MakeScene(0.0, 15.0, true, 0.02);
+  const LevelingSummary s = LevelToGround(LevelingOptions(), &scene);
+  EXPECT_FALSE(s.applied) << s.reason;
+}
+
+TEST(Leveling, DriftingAltitudeTiltIsRemovedEvenWhenLarge) {
+  // Consumer altitude drift tilts cameras and ground together by 40 deg; the
+  // vertical sigma alone (3 x atan(18 / 98) = 31 deg) would call it resolved.
+  Scene scene = MakeScene(40.0, 0.0, false, 2.0);
+  LevelingOptions o;
+  o.gnss_sigma_m = 2.0;
+  o.gnss_sigma_v_m = 18.0;
+  const LevelingSummary s = LevelToGround(o, &scene);
+  EXPECT_TRUE(s.applied) << s.reason;
+  EXPECT_LT(s.camera_plane_angle_deg, 1.0);
+  EXPECT_LT(GroundTiltDeg(scene), 0.2);
+}
+
+TEST(Leveling, LevelGroundIsLeftAlone) {
+  Scene scene = MakeScene(0.0, 0.0, false, 10.0);
+  const Rigid3d before = scene.images[3].cam_from_world;
+  const LevelingSummary s = LevelToGround(LevelingOptions(), &scene);
+  EXPECT_FALSE(s.applied);
+  EXPECT_LT((scene.images[3].cam_from_world.translation - before.translation).norm(), 1e-12);
+}
+
+}  // namespace
+}  // namespace evortho
