@@ -9,6 +9,7 @@
 #include <gdal_priv.h>
 
 #include "core/error.h"
+#include "io/geotiff.h"
 
 namespace evortho {
 namespace {
@@ -84,7 +85,7 @@ std::optional<double> ParseExifNumber(const std::string& value) {
 
 ExifInfo ReadExif(const std::string& path) {
   if (!std::filesystem::exists(path)) throw Error("file not found", path);
-  GDALAllRegister();
+  EnsureGdalRegistered();  // frames are read from OpenMP threads
   CPLPushErrorHandler(CPLQuietErrorHandler);
   GDALDatasetUniquePtr ds(GDALDataset::Open(path.c_str(), GDAL_OF_RASTER | GDAL_OF_READONLY));
   CPLPopErrorHandler();

@@ -17,12 +17,14 @@
 #include "io/image_io.h"
 
 namespace evortho {
-namespace {
-
-void EnsureGdal() {
+void EnsureGdalRegistered() {
   static std::once_flag once;
   std::call_once(once, [] { GDALAllRegister(); });
 }
+
+namespace {
+
+void EnsureGdal() { EnsureGdalRegistered(); }
 
 // Silences GDAL's stderr printing in a scope; errors are reported by us
 // through evortho::Error with CPLGetLastErrorMsg().

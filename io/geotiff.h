@@ -29,6 +29,9 @@ namespace evortho {
 //   x = gt[0] + col * gt[1] + row * gt[2],  y = gt[3] + col * gt[4] + row * gt[5].
 using GeoTransform = std::array<double, 6>;
 
+// Registers GDAL's drivers once (GDALAllRegister is not thread-safe).
+void EnsureGdalRegistered();
+
 // CRS definition string for an EPSG code ("EPSG:32614"); any string GDAL's
 // OGRSpatialReference::SetFromUserInput accepts can be used where a CRS is
 // asked for (WKT, PROJ, "EPSG:n").

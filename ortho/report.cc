@@ -13,6 +13,7 @@
 
 #include "core/error.h"
 #include "core/logging.h"
+#include "io/geotiff.h"
 #include "io/image_io.h"
 #include "ortho/pipeline.h"
 
@@ -80,6 +81,7 @@ cv::Mat OverlapCounts(const Scene& scene, const Grid& g, int cols, int rows) {
 }
 
 cv::Mat ReadPreview(const std::string& path, int cols, int rows, cv::Mat* alpha) {
+  EnsureGdalRegistered();
   GDALDatasetUniquePtr ds(GDALDataset::Open(path.c_str(), GDAL_OF_RASTER));
   if (!ds) return {};
   const int bands = ds->GetRasterCount();

@@ -39,7 +39,7 @@ Command NotImplementedCommand(CLI::App& parent, const std::string& name,
 int main(int argc, char** argv) {
   using namespace evortho;
   using namespace evortho::tools;
-  CLI::App app{"evortho: orthomosaics from RGB and event cameras"};
+  CLI::App app{"evortho: orthomosaics from RGB and event cameras", "evortho"};
   app.set_version_flag("--version", std::string("evortho ") + EVORTHO_VERSION);
   app.require_subcommand(1);
   app.fallthrough();

@@ -8,6 +8,7 @@
 #include <ogr_spatialref.h>
 
 #include "io/frames_folder.h"
+#include "sfm/direct_georeferencing.h"
 #include "tests/testing/testing.h"
 
 namespace evortho {
@@ -55,30 +56,40 @@ TEST(BuildExample, DirectModeGeoTiffLiesWhereTheGpsSays) {
   ASSERT_TRUE(comp);
   EXPECT_STREQ(comp, "DEFLATE");
 
-  // Extent: contains every camera position, and does not exceed the
-  // footprints (flying height ~45-50 m, half-diagonal FoV ~ 40 deg -> each
-  // footprint reaches < 60 m from its camera).
+  // Extent: contains every camera position, and equals the union of the
+  // frames' ground footprints (direct poses, image corners through the
+  // camera onto the estimated ground) within 2 m.
   FramesFolderOptions o;
   o.verify_pixels = false;
-  const Scene scene = LoadFramesFolder(frames, o);
+  Scene scene = LoadFramesFolder(frames, o);
+  DirectGeoreference(DirectGeorefOptions(), &scene);
   const double x0 = gt[0], y1 = gt[3];
   const double x1 = x0 + gt[1] * ds->GetRasterXSize(), y0 = y1 + gt[5] * ds->GetRasterYSize();
-  double cx0 = 1e300, cx1 = -1e300, cy0 = 1e300, cy1 = -1e300;
+  double fx0 = 1e300, fx1 = -1e300, fy0 = 1e300, fy1 = -1e300;
   for (const auto& im : scene.images) {
     const Eigen::Vector3d utm = scene.site.UtmFromGeodetic(im.prior.geodetic);
     EXPECT_GT(utm.x(), x0);
     EXPECT_LT(utm.x(), x1);
     EXPECT_GT(utm.y(), y0);
     EXPECT_LT(utm.y(), y1);
-    cx0 = std::min(cx0, utm.x());
-    cx1 = std::max(cx1, utm.x());
-    cy0 = std::min(cy0, utm.y());
-    cy1 = std::max(cy1, utm.y());
+    const Camera& cam = scene.cameras.at(im.camera_id);
+    const Rigid3d world_from_cam = im.cam_from_world.Inverse();
+    for (const auto& px : {Eigen::Vector2d(0, 0), Eigen::Vector2d(cam.width - 1, 0),
+                           Eigen::Vector2d(cam.width - 1, cam.height - 1), Eigen::Vector2d(0, cam.height - 1)}) {
+      const Eigen::Vector3d ray = world_from_cam.rotation * cam.CamFromImg(px);
+      const Eigen::Vector3d c = world_from_cam.translation;
+      const double s = (*scene.ground_up_m - c.z()) / ray.z();
+      const Eigen::Vector3d g = scene.site.UtmFromEnu(c + s * ray);
+      fx0 = std::min(fx0, g.x());
+      fx1 = std::max(fx1, g.x());
+      fy0 = std::min(fy0, g.y());
+      fy1 = std::max(fy1, g.y());
+    }
   }
-  EXPECT_GT(x0, cx0 - 60);
-  EXPECT_LT(x1, cx1 + 60);
-  EXPECT_GT(y0, cy0 - 60);
-  EXPECT_LT(y1, cy1 + 60);
+  EXPECT_NEAR(x0, fx0, 2.0);
+  EXPECT_NEAR(x1, fx1, 2.0);
+  EXPECT_NEAR(y0, fy0, 2.0);
+  EXPECT_NEAR(y1, fy1, 2.0);
 
   // The centre pixel under the middle camera is covered (alpha 255).
   const auto& mid = scene.images[scene.images.size() / 2];

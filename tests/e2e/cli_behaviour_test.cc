@@ -21,9 +21,9 @@ TEST(Cli, JsonLogLinesAndQualityReport) {
   TempDir tmp;
   const std::string out = tmp.Join("m.tif");
   std::string log;
-  ASSERT_EQ(RunCommand(CliPath() + " --log-format json build " + SourceDir() +
+  ASSERT_EQ(RunCommand("(" + CliPath() + " --log-format json build " + SourceDir() +
                            "/examples/caliterra -o " + out + " --mode direct --resolution 0.5 2>" +
-                           tmp.Join("log.jsonl"),
+                           tmp.Join("log.jsonl") + ")",
                        &log),
             0)
       << log;
