@@ -473,13 +473,7 @@ PrepareSummary Prepare(const PrepareOptions& options, const std::string& seq_dir
                   {"range_source", range.empty() ? "gnss" : "range.csv"}};
   j["fusion"] = options.fusion_methods;
   const std::string json_path = out_dir + "/prepare.json";
-  const std::string tmp = TemporaryPathFor(json_path);
-  {
-    std::ofstream out(tmp);
-    out << j.dump(2) << "\n";
-    if (!out) throw Error("cannot write", json_path);
-  }
-  CommitTemporary(tmp, json_path);
+  WriteTextFileAtomic(json_path, j.dump(2) + "\n");
   LogInfo("prepare", summary.BriefReport());
   return summary;
 }

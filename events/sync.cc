@@ -323,20 +323,6 @@ std::string YamlQuote(const std::string& s) {
   return q + "\"";
 }
 
-void WriteTextAtomic(const std::string& path, const std::string& text) {
-  const std::string tmp = TemporaryPathFor(path);
-  {
-    std::ofstream f(tmp, std::ios::binary);
-    f << text;
-    if (!f) {
-      std::error_code ec;
-      std::filesystem::remove(tmp, ec);
-      throw Error("cannot write file", path);
-    }
-  }
-  CommitTemporary(tmp, path);
-}
-
 std::vector<double> ReadPulseCsv(const std::string& path) {
   const CsvTable table = CsvTable::Read(path);
   const int ct = table.Column("t");
@@ -433,7 +419,7 @@ SyncSummary SyncSequence(const SyncOptions& options, const std::string& seq_dir,
   summary.reference = options.reference;
   summary.clocks = SynchroniseClocks(pulses, sources, options);
   summary.clocks_path = (sync_dir / "clocks.yaml").string();
-  WriteTextAtomic(summary.clocks_path, ClocksYaml(summary, options));
+  WriteTextFileAtomic(summary.clocks_path, ClocksYaml(summary, options));
 
   if (!apply_dir.empty()) {
     if (fs::exists(apply_dir, ec) &&

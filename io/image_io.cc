@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -48,6 +49,21 @@ void CommitTemporary(const std::string& tmp_path, const std::string& final_path)
     throw Error("cannot move finished file into place: " + ec.message(),
                 final_path);
   }
+}
+
+void WriteTextFileAtomic(const std::string& path, const std::string& text) {
+  const std::string tmp = TemporaryPathFor(path);
+  {
+    std::ofstream f(tmp, std::ios::binary);
+    f << text;
+    if (!f) {
+      f.close();
+      std::error_code ec;
+      std::filesystem::remove(tmp, ec);
+      throw Error("cannot write file", path);
+    }
+  }
+  CommitTemporary(tmp, path);
 }
 
 void WriteImageAtomic(const std::string& path, const cv::Mat& image) {

@@ -25,5 +25,8 @@ bool IsImageFileName(const std::string& name);
 std::string TemporaryPathFor(const std::string& final_path);
 // Renames tmp -> final (throws evortho::Error on failure).
 void CommitTemporary(const std::string& tmp_path, const std::string& final_path);
+// Writes `text` to a temporary sibling, then renames it onto `path`; on
+// failure removes the temporary and throws evortho::Error naming `path`.
+void WriteTextFileAtomic(const std::string& path, const std::string& text);
 
 }  // namespace evortho

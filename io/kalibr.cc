@@ -156,13 +156,7 @@ std::string FormatKalibrCamchain(const std::vector<KalibrCamera>& cameras) {
 
 void WriteKalibrCamchain(const std::string& path,
                          const std::vector<KalibrCamera>& cameras) {
-  const std::string tmp = TemporaryPathFor(path);
-  {
-    std::ofstream f(tmp);
-    if (!f) throw Error("cannot write file", path);
-    f << FormatKalibrCamchain(cameras);
-  }
-  CommitTemporary(tmp, path);
+  WriteTextFileAtomic(path, FormatKalibrCamchain(cameras));
 }
 
 }  // namespace evortho

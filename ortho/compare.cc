@@ -39,20 +39,6 @@ bool CompareOptions::Check(std::string* error) const {
 
 namespace {
 
-void WriteTextAtomic(const std::string& path, const std::string& text) {
-  const std::string tmp = TemporaryPathFor(path);
-  {
-    std::ofstream out(tmp);
-    out << text;
-    if (!out) {
-      std::error_code ec;
-      fs::remove(tmp, ec);
-      throw Error("cannot write file", path);
-    }
-  }
-  CommitTemporary(tmp, path);
-}
-
 bool IsFramesFolder(const fs::path& dir) {
   if (!fs::is_directory(dir)) return false;
   if (fs::exists(dir / "frames.csv")) return true;
@@ -238,7 +224,7 @@ CompareSummary Compare(const CompareOptions& options, const std::string& prep_di
         row.eval = EvaluateFiles(eo, row.mosaic_path, reference_path);
         row.ok = row.eval.ok();
         if (!row.ok) row.failure = row.eval.status + ": " + row.eval.reason;
-        WriteTextAtomic((fs::path(out_dir) / ("eval_" + folder + ".json")).string(),
+        WriteTextFileAtomic((fs::path(out_dir) / ("eval_" + folder + ".json")).string(),
                         EvalSummaryToJson(row.eval).dump(2) + "\n");
       } catch (const Cancelled&) {
         throw;
@@ -263,7 +249,7 @@ CompareSummary Compare(const CompareOptions& options, const std::string& prep_di
   s.csv_path = (fs::path(out_dir) / "compare.csv").string();
   s.json_path = (fs::path(out_dir) / "compare.json").string();
   s.figure_path = (fs::path(out_dir) / "compare.png").string();
-  WriteTextAtomic(s.markdown_path,
+  WriteTextFileAtomic(s.markdown_path,
                   "# evortho compare: " + s.sequence + "\n\nReference: " + reference_path +
                       "\n\n" + s.table_markdown + "\nFigure: compare.png\n");
   std::vector<std::vector<std::string>> csv_rows;
@@ -357,7 +343,7 @@ CompareSummary Compare(const CompareOptions& options, const std::string& prep_di
   j["figure"] = s.figure_path;
   s.seconds = timer.ElapsedSeconds();
   j["seconds"] = s.seconds;
-  WriteTextAtomic(s.json_path, j.dump(2) + "\n");
+  WriteTextFileAtomic(s.json_path, j.dump(2) + "\n");
   LogInfo("compare", Str() << s.rows.size() << " types compared in " << Fixed(s.seconds, 1)
                            << " s; table " << s.markdown_path);
   return s;

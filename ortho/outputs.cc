@@ -22,14 +22,7 @@ nlohmann::json CrsMember(int epsg) {
 }
 
 void WriteJsonAtomic(const std::string& path, const nlohmann::json& j) {
-  const std::string tmp = TemporaryPathFor(path);
-  {
-    std::ofstream out(tmp);
-    if (!out) throw Error("cannot write", path);
-    out << j.dump(1) << "\n";
-    if (!out) throw Error("cannot write", path);
-  }
-  CommitTemporary(tmp, path);
+  WriteTextFileAtomic(path, j.dump(1) + "\n");
 }
 
 }  // namespace

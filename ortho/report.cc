@@ -314,17 +314,8 @@ void WriteBuildReport(const BuildSummary& s, const Scene& scene, const std::stri
      << ")\n\nCamera positions over the mosaic (green: SfM, orange: direct, blue: given; red line to the GNSS position):\n\n![cameras]("
      << fs::path(cameras_png).filename().string() << ")\n";
 
-  auto write = [](const std::string& path, const std::string& text) {
-    const std::string tmp = TemporaryPathFor(path);
-    {
-      std::ofstream f(tmp);
-      if (!f) throw Error("cannot write report", path);
-      f << text;
-    }
-    CommitTemporary(tmp, path);
-  };
-  write(json_path, j.dump(2) + "\n");
-  write(md_path, md.str());
+  WriteTextFileAtomic(json_path, j.dump(2) + "\n");
+  WriteTextFileAtomic(md_path, md.str());
   LogInfo("report", "quality report: " + md_path);
   if (json_path_out) *json_path_out = json_path;
   if (md_path_out) *md_path_out = md_path;

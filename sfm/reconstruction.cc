@@ -404,12 +404,7 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
     WritePly(*scene, options.work_dir + "/sparse.ply");
     if (scene->site.valid()) WritePosesCsv(*scene, options.work_dir + "/poses.csv");
     const std::string json_path = options.work_dir + "/sfm_summary.json";
-    const std::string tmp = TemporaryPathFor(json_path);
-    {
-      std::ofstream f(tmp);
-      f << summary.ToJson() << "\n";
-    }
-    CommitTemporary(tmp, json_path);
+    WriteTextFileAtomic(json_path, summary.ToJson() + "\n");
   }
   LogInfo(kStage, summary.BriefReport());
   return summary;

@@ -28,16 +28,6 @@ struct EvalCliOptions {
   EvalOptions eval;
 };
 
-void WriteTextAtomic(const std::string& path, const std::string& text) {
-  const std::string tmp = TemporaryPathFor(path);
-  {
-    std::ofstream out(tmp);
-    out << text;
-    if (!out) throw Error("cannot write file", path);
-  }
-  CommitTemporary(tmp, path);
-}
-
 int Run(EvalCliOptions& o) {
   const int modes = int(!o.points.empty()) + int(o.use_auto) + int(o.use_geo) +
                     int(o.same_grid);
@@ -65,7 +55,7 @@ int Run(EvalCliOptions& o) {
   std::cout << EvalSummaryText(s);
   if (!o.diff_path.empty() && s.ok()) std::cout << "diff figure:  " << o.diff_path << "\n";
   if (!o.json_path.empty()) {
-    WriteTextAtomic(o.json_path, EvalSummaryToJson(s).dump(2) + "\n");
+    WriteTextFileAtomic(o.json_path, EvalSummaryToJson(s).dump(2) + "\n");
     std::cout << "json:         " << o.json_path << "\n";
   }
   return (!s.ok() && o.fail_exit) ? 4 : 0;
