@@ -8,6 +8,7 @@ evortho_library(evortho_sfm
   model_io.cc
   pair_selection.cc
   reconstruction.cc
+  rotation_averaging.cc
   tracks.cc
   triangulation.cc
 )

@@ -93,6 +93,7 @@ void RefreshTrack(const TriangulationOptions& tri_options, double threshold_px,
 bool SfmOptions::Check(std::string* error) const {
   if (!features.Check(error) || !pairs.Check(error) || !matching.Check(error) ||
       !tracks.Check(error) || !init.Check(error) || !triangulation.Check(error) ||
+      (refine_rotations && !rotation_averaging.Check(error)) ||
       !bundle.Check(error))
     return false;
   auto fail = [&](const std::string& m) {
@@ -144,6 +145,17 @@ std::string SfmSummary::ToJson() const {
   j["matching_seconds"] = matching.seconds;
   j["num_tracks"] = tracks.num_tracks;
   j["ground_up_m"] = init.ground_up_m;
+  if (rotation_averaging.success)
+    j["rotation_averaging"] = {
+        {"relative_rotations", rotation_averaging.relative.num_estimated},
+        {"homography", rotation_averaging.relative.num_homography},
+        {"essential", rotation_averaging.relative.num_essential},
+        {"pairs_used", rotation_averaging.num_pairs_used},
+        {"pairs_rejected", rotation_averaging.num_pairs_rejected},
+        {"median_residual_before_deg", rotation_averaging.median_residual_before_deg},
+        {"median_residual_after_deg", rotation_averaging.median_residual_after_deg},
+        {"median_change_deg", rotation_averaging.median_change_deg},
+        {"seconds", rotation_averaging.seconds}};
   j["seconds"] = seconds;
   j["peak_rss_bytes"] = peak_rss_bytes;
   nlohmann::json rounds = nlohmann::json::array();
@@ -218,6 +230,15 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
   summary.init = InitializePoses(options.init, features, geometries, &work, &active);
   cpu_step("tracks+init");
   if (summary.init.num_initialized < 2) return fail("the layout placed fewer than two images");
+
+  // 5b. Rotations refined from pairwise relative rotations.
+  if (options.refine_rotations) {
+    summary.rotation_averaging = RefineRotations(options.rotation_averaging, features,
+                                                 geometries, active, summary.init.ground_up_m,
+                                                 &work);
+    cpu_step("rotations");
+    ThrowIfCancelled();
+  }
 
   // 6. Rounds of re-triangulation, outlier rejection and bundle adjustment.
   std::vector<TrackState> states(tracks.size());

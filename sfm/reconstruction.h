@@ -18,6 +18,7 @@
 #include "sfm/initialization.h"
 #include "sfm/matching.h"
 #include "sfm/pair_selection.h"
+#include "sfm/rotation_averaging.h"
 #include "sfm/tracks.h"
 #include "sfm/triangulation.h"
 
@@ -29,6 +30,10 @@ struct SfmOptions {
   MatchingOptions matching;
   TrackOptions tracks;
   InitializationOptions init;
+  // Stage 5b: rotations refined from pairwise relative rotations after the
+  // layout (skipped when refine_rotations is false).
+  bool refine_rotations = false;
+  RotationAveragingOptions rotation_averaging;
   TriangulationOptions triangulation;
   BundleAdjustmentOptions bundle;
 
@@ -81,6 +86,7 @@ struct SfmSummary {
   MatchingSummary matching;
   TrackSummary tracks;
   InitializationSummary init;
+  RotationAveragingSummary rotation_averaging;
   std::vector<BundleAdjustmentSummary> bundle_rounds;
   double seconds = 0;
   std::map<std::string, double> cpu_seconds;  // per stage (process CPU time)

@@ -9,3 +9,5 @@ evortho_test(sfm_stages_test features_test.cc tracks_test.cc matching_test.cc mo
 evortho_test(sfm_reconstruction_test reconstruction_test.cc caliterra_test.cc
   LIBS evortho_sfm_testing evortho_sfm)
 evortho_test(sfm_leveling_test leveling_test.cc LIBS evortho_sfm evortho_core)
+evortho_test(sfm_rotation_averaging_test rotation_averaging_test.cc
+  LIBS evortho_sfm_testing evortho_sfm)
