@@ -12,7 +12,7 @@ cd "$(dirname "$0")/.."
   echo '```'
   "$BIN" --help
   echo '```'
-  for cmd in build prepare sync inspect simulate eval compare demo; do
+  for cmd in build prepare sync inspect simulate eval eval-poses compare demo; do
     echo
     echo "## evortho $cmd"
     echo

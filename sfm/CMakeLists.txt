@@ -7,6 +7,7 @@ evortho_library(evortho_sfm
   matching.cc
   model_io.cc
   pair_selection.cc
+  pose_evaluation.cc
   reconstruction.cc
   rotation_averaging.cc
   tracks.cc

@@ -5,6 +5,7 @@ add_executable(evortho
   cmd_compare.cc
   cmd_demo.cc
   cmd_eval.cc
+  cmd_eval_poses.cc
   cmd_inspect.cc
   cmd_prepare.cc
   cmd_simulate.cc

@@ -30,6 +30,7 @@ Command AddSyncCommand(CLI::App& parent);
 Command AddInspectCommand(CLI::App& parent);
 Command AddSimulateCommand(CLI::App& parent);
 Command AddEvalCommand(CLI::App& parent);
+Command AddEvalPosesCommand(CLI::App& parent);
 Command AddCompareCommand(CLI::App& parent);
 Command AddDemoCommand(CLI::App& parent);
 

@@ -56,7 +56,7 @@ int main(int argc, char** argv) {
   std::vector<Command> commands = {
       AddBuildCommand(app),    AddPrepareCommand(app), AddSyncCommand(app),
       AddInspectCommand(app),  AddSimulateCommand(app), AddEvalCommand(app),
-      AddCompareCommand(app),  AddDemoCommand(app)};
+      AddEvalPosesCommand(app), AddCompareCommand(app), AddDemoCommand(app)};
 
   try {
     app.parse(argc, argv);

@@ -1,0 +1,105 @@
+// EvaluatePoses against exactly known perturbations: a similarity applied to
+// the true block (must vanish after alignment, not before), per-image
+// centre offsets and rotations of known size, and the error cases.
+#include "sfm/pose_evaluation.h"
+
+#include <cmath>
+
+#include <Eigen/Geometry>
+#include <gtest/gtest.h>
+
+#include "core/error.h"
+
+namespace evortho {
+namespace {
+
+Scene MakeBlock(int n) {
+  Scene s;
+  for (int i = 0; i < n; ++i) {
+    Image im;
+    im.image_id = i;
+    im.name = "f" + std::to_string(i) + ".png";
+    // A 4 x n/4 grid at 40 m, yawed per image, nadir-looking.
+    const Eigen::Vector3d centre(10.0 * (i % 4), 12.0 * (i / 4), 40.0 + 0.3 * i);
+    const Eigen::Quaterniond world_from_cam =
+        Eigen::AngleAxisd(0.1 * i, Eigen::Vector3d::UnitZ()) *
+        Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX());
+    im.cam_from_world.rotation = world_from_cam.conjugate();
+    im.cam_from_world.translation = -(im.cam_from_world.rotation * centre);
+    im.pose_source = PoseSource::kGiven;
+    s.images.push_back(im);
+  }
+  return s;
+}
+
+void SetPose(Image* im, const Eigen::Quaterniond& world_from_cam, const Eigen::Vector3d& centre) {
+  im->cam_from_world.rotation = world_from_cam.conjugate();
+  im->cam_from_world.translation = -(im->cam_from_world.rotation * centre);
+}
+
+TEST(PoseEvaluation, SimilarityVanishesOnlyAfterAlignment) {
+  const Scene truth = MakeBlock(12);
+  Scene est = truth;
+  const double scale = 1.07;
+  const Eigen::Quaterniond q(Eigen::AngleAxisd(0.2, Eigen::Vector3d(0.1, 0.2, 1).normalized()));
+  const Eigen::Vector3d t(15, -7, 3);
+  for (Image& im : est.images) {
+    const Rigid3d wfc = im.cam_from_world.Inverse();
+    SetPose(&im, q * wfc.rotation, scale * (q * wfc.translation) + t);
+  }
+  PoseEvalOptions options;
+  const PoseEvalSummary absolute = EvaluatePoses(options, est, truth);
+  EXPECT_EQ(absolute.num_compared, 12);
+  EXPECT_GT(absolute.centre_rmse_m, 10.0);
+  EXPECT_NEAR(absolute.rotation_median_deg, 0.2 * 180 / M_PI, 1e-6);
+
+  options.align_similarity = true;
+  const PoseEvalSummary aligned = EvaluatePoses(options, est, truth);
+  EXPECT_NEAR(aligned.scale, 1 / scale, 1e-9);
+  EXPECT_LT(aligned.centre_rmse_m, 1e-9);
+  EXPECT_LT(aligned.rotation_max_deg, 1e-6);
+}
+
+TEST(PoseEvaluation, KnownPerImageErrors) {
+  const Scene truth = MakeBlock(8);
+  Scene est = truth;
+  // Image 3: 3 cm east and 4 cm up; image 5: rotated by 0.5 deg about x.
+  {
+    const Rigid3d wfc = est.images[3].cam_from_world.Inverse();
+    SetPose(&est.images[3], wfc.rotation, wfc.translation + Eigen::Vector3d(0.03, 0, 0.04));
+  }
+  {
+    const Rigid3d wfc = est.images[5].cam_from_world.Inverse();
+    SetPose(&est.images[5],
+            wfc.rotation * Eigen::AngleAxisd(0.5 * M_PI / 180, Eigen::Vector3d::UnitX()),
+            wfc.translation);
+  }
+  est.images[7].pose_source = PoseSource::kNone;  // not registered: missing
+  const PoseEvalSummary s = EvaluatePoses(PoseEvalOptions(), est, truth);
+  EXPECT_EQ(s.num_compared, 7);
+  ASSERT_EQ(s.missing.size(), 1u);
+  EXPECT_EQ(s.missing[0], "f7.png");
+  EXPECT_NEAR(s.per_image[3].centre_m, 0.05, 1e-9);
+  EXPECT_NEAR(s.per_image[3].horizontal_m, 0.03, 1e-9);
+  EXPECT_NEAR(s.per_image[3].vertical_m, 0.04, 1e-9);
+  EXPECT_NEAR(s.per_image[5].rotation_deg, 0.5, 1e-6);
+  EXPECT_NEAR(s.centre_rmse_m, std::sqrt(0.05 * 0.05 / 7), 1e-9);
+  EXPECT_NEAR(s.rotation_max_deg, 0.5, 1e-6);
+  EXPECT_NEAR(s.rotation_median_deg, 0.0, 1e-6);
+}
+
+TEST(PoseEvaluation, MismatchedScenesAreErrors) {
+  const Scene truth = MakeBlock(5);
+  Scene other = truth;
+  other.images[2].name = "x.png";
+  EXPECT_THROW(EvaluatePoses(PoseEvalOptions(), other, truth), Error);
+  Scene fewer = truth;
+  fewer.images.pop_back();
+  EXPECT_THROW(EvaluatePoses(PoseEvalOptions(), fewer, truth), Error);
+  Scene none = truth;
+  for (Image& im : none.images) im.pose_source = PoseSource::kNone;
+  EXPECT_THROW(EvaluatePoses(PoseEvalOptions(), none, truth), Error);
+}
+
+}  // namespace
+}  // namespace evortho
