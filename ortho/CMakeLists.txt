@@ -12,6 +12,7 @@ evortho_library(evortho_ortho
   report.cc
   registration.cc
   render.cc
+  seams.cc
   surface.cc
 )
 target_link_libraries(evortho_ortho PUBLIC evortho_sfm evortho_io evortho_core

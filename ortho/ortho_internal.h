@@ -17,6 +17,7 @@
 #include "core/scene.h"
 #include "ortho/exposure.h"
 #include "ortho/orthomosaic.h"
+#include "ortho/seams.h"
 #include "ortho/surface.h"
 
 namespace evortho::ortho_internal {
@@ -115,6 +116,23 @@ std::vector<OverlapStats> CollectOverlaps(const OrthoGrid& grid,
                                           const ExposureOptions& options,
                                           int num_threads);
 
+// Seam labels on a coarse copy of the grid (ortho/seams.cc): labels(r, c) =
+// frame index (into `frames`) that output cells [c*factor, (c+1)*factor) x
+// [r*factor, (r+1)*factor) take where it sees them; -1 = no override (the
+// refinement kept the score's choice there, or no frame).
+struct CoarseSeamLabels {
+  int factor = 1;
+  cv::Mat labels;  // CV_32S
+};
+
+// Score labels on the coarse grid, refined by RefineSeamLabels when
+// options.mode is kGraphCut (frames downscaled, sampled in their corridors).
+CoarseSeamLabels ComputeSeamLabels(const OrthoGrid& grid, const Surface& surface,
+                                   const std::vector<FrameInfo>& frames,
+                                   const Scene& scene, int out_channels,
+                                   const SeamOptions& options, int num_threads,
+                                   SeamSummary* summary);
+
 // Side outputs (ortho/outputs.cc).
 void WritePreview(const std::string& path, const cv::Mat& preview);
 void WriteFootprintsGeoJson(const std::string& path, const Scene& scene,
@@ -144,6 +162,10 @@ class TileRenderer {
   // Margin (px) computed around a tile so that blending near its border is
   // the same as on the whole canvas.
   int margin() const { return margin_; }
+  // Global coarse seam labels (not owned; nullptr = score labels only). A
+  // cell takes the frame of its coarse label when that frame sees it, else
+  // the best-scoring frame.
+  void SetSeamLabels(const CoarseSeamLabels* seams) { seams_ = seams; }
 
  private:
   // Candidates that can win at least one cell of the region.
@@ -159,6 +181,7 @@ class TileRenderer {
   const OrthoOptions& options_;
   int out_channels_;
   int margin_ = 0;
+  const CoarseSeamLabels* seams_ = nullptr;
 };
 
 }  // namespace evortho::ortho_internal

@@ -44,6 +44,7 @@ bool OrthoOptions::Check(std::string* error) const {
   if (!plane_fit.Check(&why)) return fail(why);
   if (!blend.Check(&why)) return fail(why);
   if (!exposure.Check(&why)) return fail(why);
+  if (!seams.Check(&why)) return fail(why);
   if (blend.mode == BlendMode::kMultiband && tile_size % (1 << blend.levels) != 0)
     return fail("tile_size must be a multiple of 2^blend.levels");
   if (preview_max_px < 16) return fail("preview_max_px must be >= 16");
@@ -697,7 +698,25 @@ OrthoSummary BuildOrthomosaic(const OrthoOptions& options, const Scene& scene,
                               << t_exp.ElapsedSeconds() << " s)");
   }
 
-  // 5. Tiles, rendered in parallel and streamed to the writer.
+  // 5. Seamlines: one global coarse label map (refined by graph cut), so the
+  //    mosaic does not depend on the tiling.
+  CoarseSeamLabels coarse_seams;
+  const bool use_seams = options.seams.mode == SeamMode::kGraphCut && frames.size() > 1;
+  if (use_seams) {
+    coarse_seams = ComputeSeamLabels(grid, surface, frames, scene, out_ch, options.seams,
+                                    threads, &summary.seams);
+    const SeamSummary& ss = summary.seams;
+    LogInfo("seams", Str() << "graph cut on " << ss.width << "x" << ss.height
+                           << " coarse cells (" << ss.cell_px << " px), " << ss.num_layers
+                           << " frames, " << ss.num_moves << " swap moves in "
+                           << ss.num_sweeps << " sweeps, " << ss.num_cells_changed
+                           << " cells moved, seam cost " << ss.energy_before << " -> "
+                           << ss.energy_after << " over " << ss.num_seam_edges_before
+                           << " -> " << ss.num_seam_edges_after << " edges ("
+                           << ss.seconds << " s)");
+  }
+
+  // 6. Tiles, rendered in parallel and streamed to the writer.
   GeoTiffWriterOptions gopt = options.geotiff;
   gopt.tile_size = options.tile_size;
   gopt.alpha = true;
@@ -731,6 +750,7 @@ OrthoSummary BuildOrthomosaic(const OrthoOptions& options, const Scene& scene,
   const int num_tiles = tiles_x * tiles_y;
   summary.num_tiles = num_tiles;
   TileRenderer renderer(grid, surface, frames, cache, options, out_ch);
+  if (use_seams) renderer.SetSeamLabels(&coarse_seams);
   ProgressCounter progress("ortho", num_tiles);
   int64_t covered = 0;
   int empty = 0;

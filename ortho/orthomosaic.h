@@ -7,7 +7,8 @@
 //   between) -> height from the surface -> frames whose precomputed footprint
 //   touches the tile -> cam_from_world + full camera model with distortion ->
 //   bilinear/bicubic sample. Only frames touching a tile are read (LRU cache).
-// View selection: the most nadir ray, then the nearest frame centre.
+// View selection: the most nadir ray, then the nearest frame centre; seams
+// refined on a coarse copy of the grid to avoid edges (ortho/seams.h).
 #pragma once
 
 #include <cstdint>
@@ -19,6 +20,7 @@
 #include "ortho/blend.h"
 #include "ortho/dsm.h"
 #include "ortho/exposure.h"
+#include "ortho/seams.h"
 #include "ortho/surface.h"
 
 namespace evortho {
@@ -48,6 +50,9 @@ struct OrthoOptions {
   BlendOptions blend;
   // Per-frame, per-channel gains from the overlaps.
   ExposureOptions exposure;
+  // Seamlines: refined on a coarse copy of the grid by a graph cut through
+  // low-contrast areas (default), or the view score's boundaries.
+  SeamOptions seams;
   // Optional outputs (empty = not written): the source frame of every pixel
   // as a UInt16 GeoTIFF (frame index in scene.images + 1, 0 = none),
   // footprints and seamlines as GeoJSON (EPSG of the mosaic), and a small
@@ -88,6 +93,7 @@ struct OrthoSummary {
   int64_t covered_pixels = 0;  // alpha > 0
   int64_t frame_reads = 0;     // image decodes (cache misses)
   ExposureSummary exposure;    // gains (empty when disabled)
+  SeamSummary seams;           // seam refinement (mode "score" = none)
   std::string surface;         // "plane z = ..." / "dsm ..."
   double seconds = 0;
   int64_t peak_rss_bytes = 0;

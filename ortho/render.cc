@@ -115,6 +115,26 @@ cv::Mat TileRenderer::Render(const cv::Rect& tile, int64_t* covered,
   cv::Mat best(region.size(), CV_32F, cv::Scalar(-1e30f));
   cv::Mat label(region.size(), CV_32S, cv::Scalar(-1));
   candidates = PruneCandidates(candidates, region, x, y, z, border);
+  if (seams_) {
+    // Frames of the coarse seam labels over the region may win cells the
+    // score would not give them: keep them (sorted, as ties need the order).
+    const int F = seams_->factor;
+    const cv::Rect cr =
+        cv::Rect(cv::Point(region.x / F, region.y / F),
+                 cv::Point((region.x + region.width - 1) / F + 1,
+                           (region.y + region.height - 1) / F + 1)) &
+        cv::Rect(0, 0, seams_->labels.cols, seams_->labels.rows);
+    std::vector<char> use(frames_.size(), 0);
+    for (int fi : candidates) use[fi] = 1;
+    for (int r = cr.y; r < cr.y + cr.height; ++r) {
+      const int* l = seams_->labels.ptr<int>(r);
+      for (int c = cr.x; c < cr.x + cr.width; ++c)
+        if (l[c] >= 0 && frames_[l[c]].Touches(region)) use[l[c]] = 1;
+    }
+    candidates.clear();
+    for (int fi = 0; fi < static_cast<int>(frames_.size()); ++fi)
+      if (use[fi]) candidates.push_back(fi);
+  }
   for (int fi : candidates) {
     View v;
     v.frame = fi;
@@ -141,6 +161,23 @@ cv::Mat TileRenderer::Render(const cv::Rect& tile, int64_t* covered,
     if (any) views.push_back(std::move(v));
   }
   if (views.empty()) return cv::Mat::zeros(tile.size(), out_type);
+  if (seams_) {
+    // The coarse label's frame wherever it sees the cell (nearest coarse
+    // cell, fixed on the global grid), else the best score.
+    const int F = seams_->factor;
+    std::vector<int> view_of(frames_.size(), -1);
+    for (int k = 0; k < static_cast<int>(views.size()); ++k) view_of[views[k].frame] = k;
+    for (int r = 0; r < region.height; ++r) {
+      const int* cl = seams_->labels.ptr<int>((region.y + r) / F);
+      int* l = label.ptr<int>(r);
+      for (int c = 0; c < region.width; ++c) {
+        const int f = cl[(region.x + c) / F];
+        if (f < 0) continue;
+        const int k = view_of[f];
+        if (k >= 0 && k != l[c] && views[k].map_x.at<float>(r, c) >= 0.f) l[c] = k;
+      }
+    }
+  }
 
   // Sample the labelled frames; composite = label-selected values.
   const int interp = options_.interpolation == OrthoInterpolation::kBicubic

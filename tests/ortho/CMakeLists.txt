@@ -2,3 +2,4 @@
 evortho_test(ortho_eval_test metrics_test.cc registration_test.cc evaluation_test.cc
   LIBS evortho_ortho evortho_io opencv_imgproc opencv_imgcodecs)
 evortho_test(ortho_test orthomosaic_test.cc exposure_test.cc dsm_test.cc synthetic_scene.cc LIBS evortho_ortho)
+evortho_test(ortho_seams_test seams_test.cc synthetic_scene.cc LIBS evortho_ortho)
