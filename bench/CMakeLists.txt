@@ -16,4 +16,6 @@ target_compile_options(event_count_image PRIVATE ${EVORTHO_WARNINGS})
 target_link_libraries(event_count_image PRIVATE evortho_io evortho_core opencv_core)
 add_executable(ortho_bench ortho_bench.cc)
 target_compile_options(ortho_bench PRIVATE ${EVORTHO_WARNINGS})
-target_link_libraries(ortho_bench PRIVATE evortho_ortho evortho_io evortho_core opencv_imgcodecs CLI11::CLI11)
+# libtiff: the warped layers for enblend carry XPOSITION/YPOSITION tags.
+find_package(TIFF REQUIRED)
+target_link_libraries(ortho_bench PRIVATE evortho_ortho evortho_io evortho_core opencv_imgcodecs opencv_imgproc CLI11::CLI11 TIFF::TIFF)
