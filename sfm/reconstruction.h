@@ -32,7 +32,7 @@ struct SfmOptions {
   InitializationOptions init;
   // Stage 5b: rotations refined from pairwise relative rotations after the
   // layout (skipped when refine_rotations is false).
-  bool refine_rotations = false;
+  bool refine_rotations = true;
   RotationAveragingOptions rotation_averaging;
   TriangulationOptions triangulation;
   BundleAdjustmentOptions bundle;
