@@ -33,6 +33,7 @@ struct BuildArgs {
   std::string dsm;
   std::string write_dsm;
   std::string blend = "multiband";
+  std::string seams = "graphcut";
   std::string interpolation = "bilinear";
   bool overviews = false;
   bool cog = false;
@@ -68,6 +69,7 @@ int RunBuild(const BuildArgs& a) {
   o.ortho.dsm_path = a.dsm;
   o.ortho.write_dsm_path = a.write_dsm;
   o.ortho.blend.mode = BlendModeFromName(a.blend);
+  o.ortho.seams.mode = SeamModeFromName(a.seams);
   o.ortho.interpolation = a.interpolation == "bicubic" ? OrthoInterpolation::kBicubic : OrthoInterpolation::kBilinear;
   if (a.overviews) o.ortho.geotiff.overview_factors = {2, 4, 8, 16};
   o.ortho.geotiff.cog = a.cog;
@@ -135,6 +137,11 @@ Command AddBuildCommand(CLI::App& parent) {
   app->add_option("--write-dsm", args->write_dsm, "write the DSM used as a GeoTIFF");
   app->add_option("--blend", args->blend, "multiband, feather or none")
       ->check(CLI::IsMember({"multiband", "feather", "none"}))
+      ->capture_default_str();
+  app->add_option("--seams", args->seams,
+                  "graphcut (seamlines moved through low-contrast areas on a coarse grid) or "
+                  "score (boundaries of the most-nadir view)")
+      ->check(CLI::IsMember({"graphcut", "score"}))
       ->capture_default_str();
   app->add_option("--interpolation", args->interpolation, "bilinear or bicubic")
       ->check(CLI::IsMember({"bilinear", "bicubic"}))

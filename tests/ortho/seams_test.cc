@@ -293,6 +293,70 @@ TEST(Seams, RefinedSeamGoesAroundTheRoof) {
   EXPECT_EQ(b.unseen, 0);
 }
 
+// Mean colour step across seamlines against the true texture (as in
+// orthomosaic_test.cc: |(M - T)(p) - (M - T)(q)| for neighbours p, q taken
+// from different frames; the texture's own change cancels).
+double MeanSeamStep(const std::string &mosaic, const std::string &labels) {
+  GeoRaster mr = GeoRaster::Open(mosaic);
+  const cv::Mat m = mr.ReadAll();
+  const cv::Mat l = GeoRaster::Open(labels).ReadAll();
+  const RasterInfo &info = mr.info();
+  auto err = [&](int x, int y, int c) {
+    const Eigen::Vector2d en = info.GeoFromPixel(x + 0.5, y + 0.5);
+    return m.ptr<uchar>(y)[x * 4 + c] - testing::TextureAt(en.x(), en.y(), c);
+  };
+  double sum = 0;
+  int64_t n = 0;
+  for (int y = 0; y + 1 < m.rows; ++y)
+    for (int x = 0; x + 1 < m.cols; ++x) {
+      const int a = l.at<uint16_t>(y, x);
+      if (a == 0)
+        continue;
+      for (auto [dx, dy] : {std::pair{1, 0}, std::pair{0, 1}}) {
+        const int b = l.at<uint16_t>(y + dy, x + dx);
+        if (b == 0 || b == a)
+          continue;
+        for (int c = 0; c < 3; ++c)
+          sum += std::abs(err(x, y, c) - err(x + dx, y + dy, c));
+        n += 3;
+      }
+    }
+  EXPECT_GT(n, 100);
+  return n ? sum / n : 0;
+}
+
+TEST(Seams, SeamStepWithAndWithoutRefinement) {
+  // The exposure scene of orthomosaic_test (gains 0.75..1.2): without
+  // compensation the refined seams avoid the bright (large step) areas.
+  testing::TempDir dir;
+  testing::SyntheticSceneOptions so;
+  so.gains = {1.0, 0.75, 1.2, 0.85, 1.1, 0.8};
+  const Scene scene = testing::MakeSyntheticScene(so);
+  double step[2][2]; // [score, graphcut][raw, gains + multiband]
+  for (int mode = 0; mode < 2; ++mode)
+    for (int fixed = 0; fixed < 2; ++fixed) {
+      OrthoOptions o;
+      o.resolution_m = 0.2;
+      o.tile_size = 128;
+      o.num_threads = 2;
+      o.seams.mode = mode ? SeamMode::kGraphCut : SeamMode::kScore;
+      o.exposure.enabled = fixed;
+      o.blend.mode = fixed ? BlendMode::kMultiband : BlendMode::kNone;
+      const std::string name = std::to_string(mode) + std::to_string(fixed);
+      o.labels_path = dir.Join("l" + name + ".tif");
+      BuildOrthomosaic(o, scene, dir.Join("m" + name + ".tif"));
+      step[mode][fixed] =
+          MeanSeamStep(dir.Join("m" + name + ".tif"), o.labels_path);
+    }
+  std::printf("seam step: score seams: raw %.2f, gains+multiband %.2f; "
+              "graphcut seams: raw "
+              "%.2f, gains+multiband %.2f\n",
+              step[0][0], step[0][1], step[1][0], step[1][1]);
+  EXPECT_LT(step[1][0], step[0][0]);
+  EXPECT_LT(step[1][1], step[1][0] / 3);
+  EXPECT_LT(step[0][1], step[0][0] / 3);
+}
+
 TEST(Seams, TileSizeDoesNotChangeTheRefinedMosaic) {
   testing::TempDir dir;
   testing::SyntheticSceneOptions so;
