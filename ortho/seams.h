@@ -18,10 +18,9 @@
 #pragma once
 
 #include <cstdint>
+#include <opencv2/core.hpp>
 #include <string>
 #include <vector>
-
-#include <opencv2/core.hpp>
 
 namespace evortho {
 
@@ -29,7 +28,7 @@ enum class SeamMode { kScore, kGraphCut };
 
 std::string SeamModeName(SeamMode mode);
 // "score" or "graphcut"; throws evortho::Error otherwise.
-SeamMode SeamModeFromName(const std::string &name);
+SeamMode SeamModeFromName(const std::string& name);
 
 struct SeamOptions {
   // kScore: seams are the view score's boundaries (no refinement).
@@ -57,47 +56,45 @@ struct SeamOptions {
   // Sweeps over the adjacent frame pairs (stops early when nothing moves).
   int max_sweeps = 2;
 
-  bool Check(std::string *error) const;
+  bool Check(std::string* error) const;
 };
 
 struct SeamSummary {
   std::string mode = "score";
-  int cell_px = 0;           // coarse cell (output px)
-  int width = 0, height = 0; // coarse grid
-  int num_layers = 0;        // frames on the coarse grid
-  int num_moves = 0;         // swap moves solved (pairs x sweeps)
+  int cell_px = 0;            // coarse cell (output px)
+  int width = 0, height = 0;  // coarse grid
+  int num_layers = 0;         // frames on the coarse grid
+  int num_moves = 0;          // swap moves solved (pairs x sweeps)
   int num_sweeps = 0;
-  int64_t num_cells_changed = 0; // coarse cells whose frame changed
+  int64_t num_cells_changed = 0;  // coarse cells whose frame changed
   int64_t num_seam_edges_before = 0, num_seam_edges_after = 0;
-  double energy_before = 0; // sum of w over the seams (score labels)
-  double energy_after = 0;  // same after refinement
+  double energy_before = 0;  // sum of w over the seams (score labels)
+  double energy_after = 0;   // same after refinement
   double seconds = 0;
 };
 
 // One frame on the coarse grid.
 struct SeamLayer {
-  cv::Rect roi;    // coarse cells covered by the arrays below
-  cv::Mat colour;  // CV_32FC1 or CV_32FC3 (gains applied)
-  cv::Mat valid;   // CV_8U: the frame sees the cell
-  cv::Mat allowed; // CV_8U: the frame may take the cell (subset of valid)
+  cv::Rect roi;     // coarse cells covered by the arrays below
+  cv::Mat colour;   // CV_32FC1 or CV_32FC3 (gains applied)
+  cv::Mat valid;    // CV_8U: the frame sees the cell
+  cv::Mat allowed;  // CV_8U: the frame may take the cell (subset of valid)
 };
 
 // Cells of `roi` where layer k may take a label: `valid` (roi-sized) and
 // within radius_cells (Euclidean) of its cells in `labels` (CV_32S grid).
-cv::Mat CorridorMask(const cv::Mat &labels, int k, const cv::Rect &roi,
-                     const cv::Mat &valid, int radius_cells);
+cv::Mat CorridorMask(const cv::Mat& labels, int k, const cv::Rect& roi, const cv::Mat& valid,
+                     int radius_cells);
 
 // Refines `labels` (CV_32S coarse grid, layer index or -1 = no frame; in:
 // the score labels, each allowed for its layer) by swap moves. Deterministic
 // (fixed pair order, sequential). Labels only change to an allowed layer.
-SeamSummary RefineSeamLabels(const SeamOptions &options,
-                             const std::vector<SeamLayer> &layers,
-                             cv::Mat *labels);
+SeamSummary RefineSeamLabels(const SeamOptions& options, const std::vector<SeamLayer>& layers,
+                             cv::Mat* labels);
 
 // Energy of a label map (sum of w over all 4-neighbour pairs with different
 // labels, both >= 0); `num_edges` gets the number of such pairs.
-double SeamEnergy(const SeamOptions &options,
-                  const std::vector<SeamLayer> &layers, const cv::Mat &labels,
-                  int64_t *num_edges = nullptr);
+double SeamEnergy(const SeamOptions& options, const std::vector<SeamLayer>& layers,
+                  const cv::Mat& labels, int64_t* num_edges = nullptr);
 
-} // namespace evortho
+}  // namespace evortho

@@ -3,11 +3,11 @@
 // a high-contrast roof (the refined seam must go around it).
 #include "ortho/seams.h"
 
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <cstdio>
 #include <utility>
-
-#include <gtest/gtest.h>
 
 #include "core/attitude.h"
 #include "core/error.h"
@@ -24,17 +24,16 @@ namespace {
 // Ground of the label problems: flat 100 except a checkerboard (50/220)
 // in columns [26, 34].
 float Ground(int r, int c) {
-  if (c >= 26 && c <= 34)
-    return ((r + c) % 2) ? 220.f : 50.f;
+  if (c >= 26 && c <= 34) return ((r + c) % 2) ? 220.f : 50.f;
   return 100.f;
 }
 
 // Two layers on a 40x60 grid: layer 0 sees columns [0, 40), layer 1
 // columns [20, 60) and is misregistered by one column (shift).
-std::vector<SeamLayer> TwoLayers(const cv::Mat &labels, int radius, int shift) {
+std::vector<SeamLayer> TwoLayers(const cv::Mat& labels, int radius, int shift) {
   std::vector<SeamLayer> layers(2);
   for (int k = 0; k < 2; ++k) {
-    SeamLayer &l = layers[k];
+    SeamLayer& l = layers[k];
     l.roi = k == 0 ? cv::Rect(0, 0, 40, 40) : cv::Rect(20, 0, 40, 40);
     l.colour.create(l.roi.size(), CV_32FC3);
     for (int r = 0; r < l.roi.height; ++r)
@@ -60,9 +59,8 @@ TEST(Seams, CutLeavesTheHighContrastBand) {
   const auto layers = TwoLayers(labels, 8, 1);
   SeamOptions o;
   const SeamSummary s = RefineSeamLabels(o, layers, &labels);
-  std::printf("seam cost %.0f -> %.0f, %lld cells moved, %d moves\n",
-              s.energy_before, s.energy_after,
-              static_cast<long long>(s.num_cells_changed), s.num_moves);
+  std::printf("seam cost %.0f -> %.0f, %lld cells moved, %d moves\n", s.energy_before,
+              s.energy_after, static_cast<long long>(s.num_cells_changed), s.num_moves);
   EXPECT_GT(s.num_cells_changed, 0);
   EXPECT_LT(s.energy_after, 0.1 * s.energy_before);
   // Every row still has one seam, now outside the checkerboard, and every
@@ -79,14 +77,13 @@ TEST(Seams, CutLeavesTheHighContrastBand) {
     for (int c = 0; c < labels.cols; ++c) {
       const int k = labels.at<int>(r, c);
       ASSERT_TRUE(k == 0 || k == 1);
-      const SeamLayer &l = layers[k];
+      const SeamLayer& l = layers[k];
       ASSERT_TRUE(l.roi.contains(cv::Point(c, r)));
       EXPECT_TRUE(l.allowed.at<uchar>(r - l.roi.y, c - l.roi.x));
     }
   }
   // Energy reported = energy of the returned labels.
-  EXPECT_NEAR(SeamEnergy(o, layers, labels), s.energy_after,
-              1e-6 * s.energy_before);
+  EXPECT_NEAR(SeamEnergy(o, layers, labels), s.energy_after, 1e-6 * s.energy_before);
 }
 
 TEST(Seams, CorridorBoundsTheMove) {
@@ -149,8 +146,7 @@ double RoofWorld(double x, double y, int ch) {
     const int q = static_cast<int>(std::floor(x / 0.8) + std::floor(y / 0.8));
     return (q % 2 == 0 ? 40 : 230) - 5 * ch;
   }
-  return 120 + 8 * std::sin(2 * M_PI * x / 11) * std::cos(2 * M_PI * y / 13) +
-         10 * ch;
+  return 120 + 8 * std::sin(2 * M_PI * x / 11) * std::cos(2 * M_PI * y / 13) + 10 * ch;
 }
 
 // Two nadir frames 18 m apart at 30 m; the second is rendered from a camera
@@ -167,24 +163,19 @@ Scene RoofScene(double spacing_m = 18) {
     im.image_id = k + 1;
     im.camera_id = 1;
     im.name = "roof" + std::to_string(k) + ".png";
-    const Eigen::Matrix3d cfw =
-        WorldFromCamRotation(Attitude{0, -90, 0}).transpose();
+    const Eigen::Matrix3d cfw = WorldFromCamRotation(Attitude{0, -90, 0}).transpose();
     const Eigen::Vector3d center((k - 0.5) * spacing_m, 0, 30);
     im.cam_from_world = Rigid3d(Eigen::Quaterniond(cfw), -(cfw * center));
     im.pose_source = PoseSource::kGiven;
-    const Eigen::Vector3d truth =
-        center + Eigen::Vector3d(k == 1 ? 0.4 : 0, 0, 0);
-    const Rigid3d wfc =
-        Rigid3d(Eigen::Quaterniond(cfw), -(cfw * truth)).Inverse();
+    const Eigen::Vector3d truth = center + Eigen::Vector3d(k == 1 ? 0.4 : 0, 0, 0);
+    const Rigid3d wfc = Rigid3d(Eigen::Quaterniond(cfw), -(cfw * truth)).Inverse();
     im.pixels.create(cam.height, cam.width, CV_8UC3);
     for (int v = 0; v < cam.height; ++v)
       for (int u = 0; u < cam.width; ++u) {
-        const Eigen::Vector3d ray =
-            wfc.rotation * cam.CamFromImg(Eigen::Vector2d(u, v));
+        const Eigen::Vector3d ray = wfc.rotation * cam.CamFromImg(Eigen::Vector2d(u, v));
         const Eigen::Vector3d p = truth + (-truth.z() / ray.z()) * ray;
         for (int ch = 0; ch < 3; ++ch)
-          im.pixels.at<cv::Vec3b>(v, u)[ch] =
-              cv::saturate_cast<uchar>(RoofWorld(p.x(), p.y(), ch));
+          im.pixels.at<cv::Vec3b>(v, u)[ch] = cv::saturate_cast<uchar>(RoofWorld(p.x(), p.y(), ch));
       }
     scene.images.push_back(im);
   }
@@ -197,59 +188,52 @@ OrthoOptions RoofOptions(SeamMode mode) {
   o.tile_size = 128;
   o.num_threads = 2;
   o.exposure.enabled = false;
-  o.blend.mode = BlendMode::kNone; // the raw seam
+  o.blend.mode = BlendMode::kNone;  // the raw seam
   o.seams.mode = mode;
-  o.seams.cell_px = 2; // 0.4 m coarse cells
+  o.seams.cell_px = 2;  // 0.4 m coarse cells
   o.seams.corridor_m = 6;
   return o;
 }
 
 struct SeamStats {
-  double truth_contrast = 0; // mean |T(p) - T(q)| across seam edges
-  double mosaic_step = 0;    // mean |M(p) - M(q)| across seam edges
+  double truth_contrast = 0;  // mean |T(p) - T(q)| across seam edges
+  double mosaic_step = 0;     // mean |M(p) - M(q)| across seam edges
   int64_t edges = 0;
-  int64_t unseen = 0; // labelled pixels their frame does not see
+  int64_t unseen = 0;  // labelled pixels their frame does not see
 };
 
-SeamStats MeasureRoofSeams(const Scene &scene, const std::string &mosaic,
-                           const std::string &labels_path) {
+SeamStats MeasureRoofSeams(const Scene& scene, const std::string& mosaic,
+                           const std::string& labels_path) {
   GeoRaster mr = GeoRaster::Open(mosaic);
   const cv::Mat m = mr.ReadAll();
   const cv::Mat l = GeoRaster::Open(labels_path).ReadAll();
-  const RasterInfo &info = mr.info();
+  const RasterInfo& info = mr.info();
   auto enu = [&](int x, int y) {
     const Eigen::Vector2d en = info.GeoFromPixel(x + 0.5, y + 0.5);
-    return scene.site.EnuFromUtm(
-        Eigen::Vector3d(en.x(), en.y(), scene.site.origin().alt_m));
+    return scene.site.EnuFromUtm(Eigen::Vector3d(en.x(), en.y(), scene.site.origin().alt_m));
   };
   SeamStats s;
   double sum_t = 0, sum_m = 0;
   for (int y = 0; y < m.rows; ++y)
     for (int x = 0; x < m.cols; ++x) {
       const int a = l.at<uint16_t>(y, x);
-      if (a == 0)
-        continue;
+      if (a == 0) continue;
       // Valid label: the frame sees the ground point of the pixel.
-      const Image &im = scene.images[a - 1];
-      const Camera &cam = scene.cameras.at(im.camera_id);
+      const Image& im = scene.images[a - 1];
+      const Camera& cam = scene.cameras.at(im.camera_id);
       Eigen::Vector3d p = enu(x, y);
-      p.z() = 0; // the ground plane
+      p.z() = 0;  // the ground plane
       const Eigen::Vector2d uv = cam.ImgFromCam(im.cam_from_world * p);
-      if (!(uv.x() >= 0 && uv.y() >= 0 && uv.x() <= cam.width - 1 &&
-            uv.y() <= cam.height - 1))
+      if (!(uv.x() >= 0 && uv.y() >= 0 && uv.x() <= cam.width - 1 && uv.y() <= cam.height - 1))
         ++s.unseen;
       for (auto [dx, dy] : {std::pair{1, 0}, std::pair{0, 1}}) {
-        if (x + dx >= m.cols || y + dy >= m.rows)
-          continue;
+        if (x + dx >= m.cols || y + dy >= m.rows) continue;
         const int b = l.at<uint16_t>(y + dy, x + dx);
-        if (b == 0 || b == a)
-          continue;
+        if (b == 0 || b == a) continue;
         const Eigen::Vector3d q = enu(x + dx, y + dy);
         for (int c = 0; c < 3; ++c) {
-          sum_t +=
-              std::abs(RoofWorld(p.x(), p.y(), c) - RoofWorld(q.x(), q.y(), c));
-          sum_m += std::abs(m.ptr<uchar>(y)[x * 4 + c] -
-                            m.ptr<uchar>(y + dy)[(x + dx) * 4 + c]);
+          sum_t += std::abs(RoofWorld(p.x(), p.y(), c) - RoofWorld(q.x(), q.y(), c));
+          sum_m += std::abs(m.ptr<uchar>(y)[x * 4 + c] - m.ptr<uchar>(y + dy)[(x + dx) * 4 + c]);
         }
         ++s.edges;
       }
@@ -275,18 +259,16 @@ TEST(Seams, RefinedSeamGoesAroundTheRoof) {
   EXPECT_EQ(sc.seams.cell_px, 2);
   EXPECT_GT(sc.seams.num_cells_changed, 50);
   EXPECT_EQ(ss.covered_pixels, sc.covered_pixels);
-  const SeamStats a =
-      MeasureRoofSeams(scene, dir.Join("a.tif"), dir.Join("la.tif"));
-  const SeamStats b =
-      MeasureRoofSeams(scene, dir.Join("b.tif"), dir.Join("lb.tif"));
+  const SeamStats a = MeasureRoofSeams(scene, dir.Join("a.tif"), dir.Join("la.tif"));
+  const SeamStats b = MeasureRoofSeams(scene, dir.Join("b.tif"), dir.Join("lb.tif"));
   std::printf(
       "roof seam: score: contrast %.2f, step %.2f over %lld edges; graphcut: "
       "contrast %.2f, step %.2f over %lld edges\n",
-      a.truth_contrast, a.mosaic_step, static_cast<long long>(a.edges),
-      b.truth_contrast, b.mosaic_step, static_cast<long long>(b.edges));
+      a.truth_contrast, a.mosaic_step, static_cast<long long>(a.edges), b.truth_contrast,
+      b.mosaic_step, static_cast<long long>(b.edges));
   ASSERT_GT(a.edges, 100);
   ASSERT_GT(b.edges, 100);
-  EXPECT_GT(a.truth_contrast, 10); // the score seam does cross the roof
+  EXPECT_GT(a.truth_contrast, 10);  // the score seam does cross the roof
   EXPECT_LT(b.truth_contrast, 0.25 * a.truth_contrast);
   EXPECT_LT(b.mosaic_step, 0.25 * a.mosaic_step);
   EXPECT_EQ(a.unseen, 0);
@@ -296,11 +278,11 @@ TEST(Seams, RefinedSeamGoesAroundTheRoof) {
 // Mean colour step across seamlines against the true texture (as in
 // orthomosaic_test.cc: |(M - T)(p) - (M - T)(q)| for neighbours p, q taken
 // from different frames; the texture's own change cancels).
-double MeanSeamStep(const std::string &mosaic, const std::string &labels) {
+double MeanSeamStep(const std::string& mosaic, const std::string& labels) {
   GeoRaster mr = GeoRaster::Open(mosaic);
   const cv::Mat m = mr.ReadAll();
   const cv::Mat l = GeoRaster::Open(labels).ReadAll();
-  const RasterInfo &info = mr.info();
+  const RasterInfo& info = mr.info();
   auto err = [&](int x, int y, int c) {
     const Eigen::Vector2d en = info.GeoFromPixel(x + 0.5, y + 0.5);
     return m.ptr<uchar>(y)[x * 4 + c] - testing::TextureAt(en.x(), en.y(), c);
@@ -310,14 +292,11 @@ double MeanSeamStep(const std::string &mosaic, const std::string &labels) {
   for (int y = 0; y + 1 < m.rows; ++y)
     for (int x = 0; x + 1 < m.cols; ++x) {
       const int a = l.at<uint16_t>(y, x);
-      if (a == 0)
-        continue;
+      if (a == 0) continue;
       for (auto [dx, dy] : {std::pair{1, 0}, std::pair{0, 1}}) {
         const int b = l.at<uint16_t>(y + dy, x + dx);
-        if (b == 0 || b == a)
-          continue;
-        for (int c = 0; c < 3; ++c)
-          sum += std::abs(err(x, y, c) - err(x + dx, y + dy, c));
+        if (b == 0 || b == a) continue;
+        for (int c = 0; c < 3; ++c) sum += std::abs(err(x, y, c) - err(x + dx, y + dy, c));
         n += 3;
       }
     }
@@ -332,7 +311,7 @@ TEST(Seams, SeamStepWithAndWithoutRefinement) {
   testing::SyntheticSceneOptions so;
   so.gains = {1.0, 0.75, 1.2, 0.85, 1.1, 0.8};
   const Scene scene = testing::MakeSyntheticScene(so);
-  double step[2][2]; // [score, graphcut][raw, gains + multiband]
+  double step[2][2];  // [score, graphcut][raw, gains + multiband]
   for (int mode = 0; mode < 2; ++mode)
     for (int fixed = 0; fixed < 2; ++fixed) {
       OrthoOptions o;
@@ -345,13 +324,13 @@ TEST(Seams, SeamStepWithAndWithoutRefinement) {
       const std::string name = std::to_string(mode) + std::to_string(fixed);
       o.labels_path = dir.Join("l" + name + ".tif");
       BuildOrthomosaic(o, scene, dir.Join("m" + name + ".tif"));
-      step[mode][fixed] =
-          MeanSeamStep(dir.Join("m" + name + ".tif"), o.labels_path);
+      step[mode][fixed] = MeanSeamStep(dir.Join("m" + name + ".tif"), o.labels_path);
     }
-  std::printf("seam step: score seams: raw %.2f, gains+multiband %.2f; "
-              "graphcut seams: raw "
-              "%.2f, gains+multiband %.2f\n",
-              step[0][0], step[0][1], step[1][0], step[1][1]);
+  std::printf(
+      "seam step: score seams: raw %.2f, gains+multiband %.2f; "
+      "graphcut seams: raw "
+      "%.2f, gains+multiband %.2f\n",
+      step[0][0], step[0][1], step[1][0], step[1][1]);
   EXPECT_LT(step[1][0], step[0][0]);
   EXPECT_LT(step[1][1], step[1][0] / 3);
   EXPECT_LT(step[0][1], step[0][0] / 3);
@@ -366,7 +345,7 @@ TEST(Seams, TileSizeDoesNotChangeTheRefinedMosaic) {
   a.resolution_m = 0.2;
   a.num_threads = 2;
   a.seams.mode = SeamMode::kGraphCut;
-  a.seams.cell_px = 3; // not a divisor of the tile sizes
+  a.seams.cell_px = 3;  // not a divisor of the tile sizes
   a.tile_size = 64;
   OrthoOptions b = a;
   b.tile_size = 256;
@@ -403,5 +382,5 @@ TEST(Seams, NoOverlapIsUnchanged) {
   EXPECT_EQ(cv::norm(ma, mb, cv::NORM_INF), 0.0);
 }
 
-} // namespace
-} // namespace evortho
+}  // namespace
+}  // namespace evortho
