@@ -198,6 +198,7 @@ bool EstimateRelativeRotation(const RelativeRotationOptions& options, const Came
           out.b_from_a = q;
           // A normal from a short baseline is too noisy to level with.
           out.normal_in_a = has_normal && t.norm() > 0.05 ? n : Eigen::Vector3d::Zero();
+          out.baseline_over_depth = t.norm();
         }
       }
       if (best == 1e300) return fail("no homography decomposition in front of the camera");
@@ -450,24 +451,28 @@ RotationAveragingSummary RefineRotations(const RotationAveragingOptions& options
     for (int i = 0; i < n; ++i) num_held += active[i] && !free_image[i];
     if (s.success && options.level_with_ground_normals && num_held == 0) {
       std::vector<Eigen::Vector3d> normals;
+      std::vector<double> weights;  // the normal's error ~ 1 / baseline
       for (size_t k = 0; k < pairs.size(); ++k) {
         const auto& p = pairs[k];
         if (!used[k] || p.normal_in_a.squaredNorm() < 0.25) continue;
         normals.push_back(q[p.image_a].conjugate() * p.normal_in_a);
         normals.push_back(q[p.image_b].conjugate() * (p.b_from_a * p.normal_in_a));
+        const double w = p.baseline_over_depth * p.baseline_over_depth * p.num_inliers;
+        weights.push_back(w);
+        weights.push_back(w);
       }
       if (static_cast<int>(normals.size()) >= 2 * options.min_level_pairs) {
         // Mean direction, then again without normals > 3x the median
         // deviation (pairs over relief).
         Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-        for (const auto& v : normals) mean += v;
+        for (size_t k = 0; k < normals.size(); ++k) mean += weights[k] * normals[k];
         mean.normalize();
         std::vector<double> dev;
         for (const auto& v : normals) dev.push_back(AngleBetweenDeg(v, mean));
         const double limit = 3 * std::max(Median(dev), 0.05);
         Eigen::Vector3d robust = Eigen::Vector3d::Zero();
         for (size_t k = 0; k < normals.size(); ++k)
-          if (dev[k] <= limit) robust += normals[k];
+          if (dev[k] <= limit) robust += weights[k] * normals[k];
         if (robust.norm() > 0) mean = robust.normalized();
         // world' = G world; cam_from_world' = cam_from_world G^T.
         const Eigen::Quaterniond g =

@@ -74,6 +74,9 @@ struct RelativeRotation {
   // Homography branch: unit ground-plane normal in camera a, pointing from
   // the camera towards the plane (world "down" seen from camera a).
   Eigen::Vector3d normal_in_a = Eigen::Vector3d::Zero();
+  // Homography branch: |t| / d, baseline over the distance to the plane
+  // (the normal's precision grows with it).
+  double baseline_over_depth = 0;
 };
 
 struct RelativeRotationSummary {
