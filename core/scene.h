@@ -6,6 +6,7 @@
 #include <cmath>
 #include <limits>
 #include <map>
+#include <set>
 #include <optional>
 #include <string>
 #include <vector>
@@ -72,6 +73,10 @@ struct Point3D {
 struct Scene {
   SiteFrame site;
   std::map<int, Camera> cameras;
+  // Cameras whose intrinsics come from a calibration (Kalibr camchain)
+  // rather than EXIF guesses: SfM keeps them fixed by default, because
+  // self-calibrating a flat nadir block bends it (doming).
+  std::set<int> calibrated_camera_ids;
   std::vector<Image> images;
   std::vector<Point3D> points;
   // Ground height in the world frame (m), when estimated.

@@ -129,6 +129,7 @@ Scene LoadFramesFolder(const std::string& dir, const FramesFolderOptions& option
     Camera cam = cams.front().camera;
     cam.camera_id = 1;
     scene.cameras[1] = cam;
+    scene.calibrated_camera_ids.insert(1);
     summary.camera_source = "kalibr " + camera_path;
     for (auto& f : frames) {
       if (!f.ok) continue;

@@ -255,6 +255,10 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options,
   for (int id : cameras_used) {
     double* x = intrinsics[id].data();
     const Camera& cam = scene->cameras.at(id);
+    if (options.constant_camera_ids.count(id)) {
+      problem.SetParameterBlockConstant(x);
+      continue;
+    }
     std::vector<int> constant;
     if (!options.refine_focal) constant.push_back(0);
     if (!options.refine_principal_point) {

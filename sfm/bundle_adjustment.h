@@ -14,6 +14,7 @@
 #pragma once
 
 #include <map>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -52,6 +53,9 @@ struct BundleAdjustmentOptions {
   // k1, k2 of radtan (a camera without distortion becomes radtan) or of
   // equidistant.
   bool refine_distortion = true;
+  // Cameras whose intrinsics are held fixed whatever the flags above say
+  // (calibrated cameras, Scene::calibrated_camera_ids).
+  std::set<int> constant_camera_ids;
   // Intrinsics priors: focal sigma relative to the initial focal, principal
   // point sigma relative to the image width, k1/k2 sigma (absolute).
   double focal_prior_sigma_rel = 0.05;

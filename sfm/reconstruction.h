@@ -47,6 +47,10 @@ struct SfmOptions {
   // Intrinsics are refined from this round on (0-based); earlier rounds fix
   // them, since poses are still far off.
   int refine_intrinsics_from_round = 1;
+  // Also refine cameras that come from a calibration file
+  // (Scene::calibrated_camera_ids). Off: a flat nadir block with loose
+  // (consumer) GNSS trades focal length and k1/k2 against a bent block.
+  bool refine_calibrated_intrinsics = false;
   // Iteration cap and function tolerance of every round but the last (each
   // is followed by re-triangulation anyway).
   int early_round_max_iterations = 30;

@@ -181,6 +181,29 @@ TEST(BundleAdjustment, RecoversIntrinsics) {
   EXPECT_LT(s.final_rmse_px, 0.01);
 }
 
+TEST(BundleAdjustment, CalibratedCameraHeldFixed) {
+  // Observations from the true camera; the intrinsics flags say "refine",
+  // but the camera is listed as calibrated: it must not move, and the poses
+  // must still converge.
+  Fixture f = MakeFixture(/*relief_m=*/15, /*num_points=*/800);
+  const Camera truth_cam = f.scene.cameras.at(1);
+  Perturb(&f, 0.3, 0.5, 0.2, 11);
+  for (auto& im : f.scene.images) im.prior.sigma_m = Eigen::Vector3d::Constant(0.01);
+  BundleAdjustmentOptions o;
+  o.constant_camera_ids = {1};
+  o.solver.max_num_iterations = 200;
+  const std::vector<char> active(f.scene.images.size(), 1);
+  const auto s = BundleAdjust(o, f.obs, active, f.scene.cameras, &f.scene);
+  ASSERT_TRUE(s.success);
+  const Camera& c = f.scene.cameras.at(1);
+  EXPECT_EQ(c.fx, truth_cam.fx);
+  EXPECT_EQ(c.cx, truth_cam.cx);
+  EXPECT_EQ(c.cy, truth_cam.cy);
+  for (size_t k = 0; k < c.coeffs.size(); ++k) EXPECT_EQ(c.coeffs[k], truth_cam.coeffs[k]);
+  EXPECT_LT(MaxCenterError(f), 0.02);
+  EXPECT_LT(s.final_rmse_px, 0.01);
+}
+
 TEST(BundleAdjustment, BadOptionsReportedNotThrown) {
   Fixture f = MakeFixture();
   BundleAdjustmentOptions o;
