@@ -110,6 +110,9 @@ bool SfmOptions::Check(std::string* error) const {
   if (min_observations_per_image < 3) return fail("min_observations_per_image must be >= 3");
   if (!(min_registered_fraction >= 0 && min_registered_fraction <= 1))
     return fail("min_registered_fraction must be in [0, 1]");
+  if (!(max_focal_change > 0)) return fail("max_focal_change must be > 0");
+  if (!(max_gnss_misfit_factor > 0) || !(max_gnss_misfit_offset_m >= 0))
+    return fail("max_gnss_misfit_factor must be > 0 and max_gnss_misfit_offset_m >= 0");
   return true;
 }
 
@@ -388,6 +391,34 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
     summary.gnss_rms_h_m = std::sqrt(0.5 * (rms.x() * rms.x() + rms.y() * rms.y()));
     summary.gnss_rms_v_m = rms.z();
     active = saved;
+  }
+
+  // Plausibility: a focal length far from its prior or centres far from
+  // trusted GNSS mean the block folded on false matches (weak night or
+  // event imagery), even at a small reprojection error.
+  for (const auto& [id, cam] : work.cameras) {
+    const double f0 = camera_priors.at(id).fx;
+    if (std::abs(cam.fx / f0 - 1) > options.max_focal_change)
+      return fail(Str() << "implausible model: focal length moved from " << f0 << " to "
+                        << cam.fx << " px (more than " << 100 * options.max_focal_change
+                        << " %)");
+  }
+  {
+    std::vector<double> claimed_h;
+    for (int i = 0; i < n; ++i) {
+      const GnssPrior& g = work.images[i].prior;
+      if (registered[i] && g.valid && std::isfinite(g.sigma_m.x()) && std::isfinite(g.sigma_m.y()))
+        claimed_h.push_back(std::sqrt(0.5 * (g.sigma_m.x() * g.sigma_m.x() +
+                                             g.sigma_m.y() * g.sigma_m.y())));
+    }
+    if (2 * claimed_h.size() > size_t(num_registered)) {
+      const double limit =
+          options.max_gnss_misfit_factor * Median(claimed_h) + options.max_gnss_misfit_offset_m;
+      if (summary.gnss_rms_h_m > limit)
+        return fail(Str() << "implausible model: camera centres miss the GNSS positions by "
+                          << summary.gnss_rms_h_m << " m RMS horizontally, the receiver claims "
+                          << Median(claimed_h) << " m (limit " << limit << " m)");
+    }
   }
 
   // Commit to the caller's scene.

@@ -64,6 +64,16 @@ struct SfmOptions {
   int min_observations_per_image = 20;
   // SfM as a whole fails below this fraction of images registered.
   double min_registered_fraction = 0.3;
+  // Plausibility of the final model; a model failing them is a failed SfM
+  // (the caller falls back to direct georeferencing) rather than a wrong
+  // mosaic. The focal length may move at most this fraction from its prior.
+  double max_focal_change = 0.2;
+  // The camera centres may miss the receiver-claimed GNSS positions by at
+  // most factor x the median claimed horizontal sigma + offset (RMS, m).
+  // Only applied when most registered images carry a claimed accuracy
+  // (h_acc); EXIF-only positions have none.
+  double max_gnss_misfit_factor = 10.0;
+  double max_gnss_misfit_offset_m = 1.0;
   // Drop unregistered images from the scene instead of keeping their
   // direct pose.
   bool drop_unregistered = false;

@@ -137,6 +137,49 @@ TEST(Reconstruction, FailureLeavesSceneUntouched) {
   }
 }
 
+TEST(Reconstruction, GnssContradictingTheImagesIsImplausible) {
+  // The receiver claims 2 cm, but half of the positions are 6 m off: no
+  // block fits both, so the model is refused (the caller falls back to
+  // direct georeferencing) instead of being reported as a success.
+  testing::SyntheticSurvey s;
+  std::vector<Rigid3d> truth;
+  Scene scene = testing::RenderSurvey(s, &truth);
+  for (size_t i = 0; i < scene.images.size(); ++i) {
+    auto& im = scene.images[i];
+    im.prior.sigma_m = Eigen::Vector3d::Constant(0.02);
+    if (i % 2) im.prior.position_in_world.x() += 6.0;
+    im.pose_source = PoseSource::kDirect;
+  }
+  const Scene before = scene;
+  const SfmSummary summary = RunSfm(FastOptions(), &scene);
+  EXPECT_FALSE(summary.success);
+  EXPECT_NE(summary.message.find("implausible"), std::string::npos) << summary.message;
+  for (size_t i = 0; i < scene.images.size(); ++i) {
+    EXPECT_EQ(scene.images[i].pose_source, PoseSource::kDirect);
+    EXPECT_EQ(scene.images[i].cam_from_world.translation, before.images[i].cam_from_world.translation);
+  }
+  // The same scene with honest consumer-grade sigmas is accepted.
+  Scene honest = before;
+  for (auto& im : honest.images) im.prior.sigma_m = Eigen::Vector3d::Constant(3.0);
+  EXPECT_TRUE(RunSfm(FastOptions(), &honest).success);
+}
+
+TEST(Reconstruction, FocalFarFromItsPriorIsImplausible) {
+  // A start focal 10 % off is pulled back by the images, beyond a tiny limit.
+  testing::SyntheticSurvey s;
+  std::vector<Rigid3d> truth;
+  Scene scene = testing::RenderSurvey(s, &truth);
+  for (auto& im : scene.images) im.prior.sigma_m = Eigen::Vector3d::Constant(0.02);
+  SfmOptions o = FastOptions();
+  o.max_focal_change = 1e-6;
+  o.bundle.focal_prior_sigma_rel = 0.5;
+  scene.cameras.at(1).fx *= 1.1;
+  scene.cameras.at(1).fy *= 1.1;
+  const SfmSummary summary = RunSfm(o, &scene);
+  EXPECT_FALSE(summary.success);
+  EXPECT_NE(summary.message.find("focal length moved"), std::string::npos) << summary.message;
+}
+
 TEST(Reconstruction, InvalidInputThrows) {
   Scene scene;
   Image im;
