@@ -1,12 +1,11 @@
 #include "sfm/rotation_averaging.h"
 
+#include <ceres/rotation.h>
 #include <omp.h>
 
 #include <algorithm>
 #include <cmath>
 #include <memory>
-
-#include <ceres/rotation.h>
 #include <opencv2/calib3d.hpp>
 
 #include "core/error.h"
@@ -128,18 +127,16 @@ std::string RotationAveragingSummary::BriefReport() const {
                << " used, " << num_pairs_rejected << " rejected as outliers; " << num_images
                << " rotations, median residual " << median_residual_before_deg << " -> "
                << median_residual_after_deg << " deg, change median " << median_change_deg
-               << " max " << max_change_deg << " deg, level " << level_correction_deg
-               << " deg, " << rounds << " rounds, " << iterations << " iterations, " << seconds
-               << " s";
+               << " max " << max_change_deg << " deg, level " << level_correction_deg << " deg, "
+               << rounds << " rounds, " << iterations << " iterations, " << seconds << " s";
 }
 
 bool EstimateRelativeRotation(const RelativeRotationOptions& options, const Camera& camera_a,
                               const Camera& camera_b, const ImageFeatures& features_a,
                               const ImageFeatures& features_b, const TwoViewGeometry& geometry,
                               const Eigen::Quaterniond& b_from_a_prior,
-                              const Eigen::Vector3d& down_in_a,
-                              const Eigen::Vector3d& down_in_b, RelativeRotation* result,
-                              std::string* why) {
+                              const Eigen::Vector3d& down_in_a, const Eigen::Vector3d& down_in_b,
+                              RelativeRotation* result, std::string* why) {
   auto fail = [&](const std::string& m) {
     if (why) *why = m;
     return false;
@@ -163,10 +160,9 @@ bool EstimateRelativeRotation(const RelativeRotationOptions& options, const Came
   const double focal = 0.25 * (camera_a.fx + camera_a.fy + camera_b.fx + camera_b.fy);
   const double threshold = options.ransac_threshold_px / focal;
   const cv::Mat identity = cv::Mat::eye(3, 3, CV_64F);
-  const bool use_h =
-      geometry.num_homography_inliers > 0 &&
-      geometry.num_homography_inliers >=
-          options.homography_inlier_fraction * geometry.num_fundamental_inliers;
+  const bool use_h = geometry.num_homography_inliers > 0 &&
+                     geometry.num_homography_inliers >=
+                         options.homography_inlier_fraction * geometry.num_fundamental_inliers;
   RelativeRotation out;
   out.image_a = geometry.image_a;
   out.image_b = geometry.image_b;
@@ -268,10 +264,10 @@ std::vector<RelativeRotation> EstimateRelativeRotations(
     const Eigen::Quaterniond& qb = ib.cam_from_world.rotation;
     const Eigen::Vector3d down(0, 0, -1);
     std::string why;
-    const bool ok = EstimateRelativeRotation(
-        options, scene.cameras.at(ia.camera_id), scene.cameras.at(ib.camera_id),
-        features[geo.image_a], features[geo.image_b], geo, qb * qa.conjugate(), qa * down,
-        qb * down, &results[g], &why);
+    const bool ok = EstimateRelativeRotation(options, scene.cameras.at(ia.camera_id),
+                                             scene.cameras.at(ib.camera_id), features[geo.image_a],
+                                             features[geo.image_b], geo, qb * qa.conjugate(),
+                                             qa * down, qb * down, &results[g], &why);
     outcome[g] = ok ? kOk : (why == "few inliers" ? kFew : kFailed);
   }
   progress.Finish();
@@ -284,9 +280,15 @@ std::vector<RelativeRotation> EstimateRelativeRotations(
         out.push_back(results[g]);
         ++(results[g].model == TwoViewModel::kHomography ? s.num_homography : s.num_essential);
         break;
-      case kFew: ++s.num_few_inliers; break;
-      case kShort: ++s.num_short_baseline; break;
-      default: ++s.num_failed; break;
+      case kFew:
+        ++s.num_few_inliers;
+        break;
+      case kShort:
+        ++s.num_short_baseline;
+        break;
+      default:
+        ++s.num_failed;
+        break;
     }
   }
   s.num_estimated = static_cast<int>(out.size());
@@ -340,10 +342,9 @@ RotationAveragingSummary AverageRotations(const RotationAveragingOptions& option
       if (!free_image[i]) {
         problem.SetParameterBlockConstant(q[i].coeffs().data());
       } else {
-        problem.AddResidualBlock(
-            new ceres::AutoDiffCostFunction<RotationPriorCost, 3, 4>(
-                new RotationPriorCost(initial[i], inv_prior)),
-            nullptr, q[i].coeffs().data());
+        problem.AddResidualBlock(new ceres::AutoDiffCostFunction<RotationPriorCost, 3, 4>(
+                                     new RotationPriorCost(initial[i], inv_prior)),
+                                 nullptr, q[i].coeffs().data());
       }
     };
     int num_used = 0;

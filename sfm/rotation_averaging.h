@@ -29,12 +29,12 @@
 //    with nadir rotations only through that point).
 #pragma once
 
-#include <string>
-#include <vector>
+#include <ceres/ceres.h>
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
-#include <ceres/ceres.h>
+#include <string>
+#include <vector>
 
 #include "core/camera.h"
 #include "core/scene.h"
@@ -80,13 +80,13 @@ struct RelativeRotation {
 };
 
 struct RelativeRotationSummary {
-  int num_pairs = 0;        // verified pairs considered
-  int num_estimated = 0;    // relative rotations returned
-  int num_homography = 0;   // of those, from the homography branch
-  int num_essential = 0;    // from the essential matrix
-  int num_few_inliers = 0;  // rejected: too few inliers
+  int num_pairs = 0;           // verified pairs considered
+  int num_estimated = 0;       // relative rotations returned
+  int num_homography = 0;      // of those, from the homography branch
+  int num_essential = 0;       // from the essential matrix
+  int num_few_inliers = 0;     // rejected: too few inliers
   int num_short_baseline = 0;  // rejected: baseline too small
-  int num_failed = 0;       // rejected: estimation failed
+  int num_failed = 0;          // rejected: estimation failed
   double seconds = 0;
 };
 
@@ -99,9 +99,8 @@ bool EstimateRelativeRotation(const RelativeRotationOptions& options, const Came
                               const Camera& camera_b, const ImageFeatures& features_a,
                               const ImageFeatures& features_b, const TwoViewGeometry& geometry,
                               const Eigen::Quaterniond& b_from_a_prior,
-                              const Eigen::Vector3d& down_in_a,
-                              const Eigen::Vector3d& down_in_b, RelativeRotation* result,
-                              std::string* why = nullptr);
+                              const Eigen::Vector3d& down_in_a, const Eigen::Vector3d& down_in_b,
+                              RelativeRotation* result, std::string* why = nullptr);
 
 // All verified pairs between `active` images, with the scene's current
 // poses as priors and `ground_up_m` (world up of the ground) for the
@@ -147,7 +146,7 @@ struct RotationAveragingSummary {
   bool success = false;
   std::string message;  // why nothing was done, if so
   RelativeRotationSummary relative;
-  int num_images = 0;          // rotations optimised (free)
+  int num_images = 0;  // rotations optimised (free)
   int num_pairs_used = 0;
   int num_pairs_rejected = 0;  // residual above max_residual_deg
   // Median residual angle (deg) of all estimated pairs at the initial

@@ -1,11 +1,11 @@
 #include "sfm/rotation_averaging.h"
 
+#include <gtest/gtest.h>
+
+#include <Eigen/Dense>
 #include <cmath>
 #include <cstdio>
 #include <random>
-
-#include <gtest/gtest.h>
-#include <Eigen/Dense>
 
 #include "core/error.h"
 #include "sfm/initialization.h"
@@ -80,8 +80,8 @@ class TiltedSurvey : public ::testing::Test {
     features_ = new std::vector<ImageFeatures>;
     ExtractFeatures(fo, *scene_, "", features_);
     const auto pairs = SelectPairs(PairSelectionOptions(), *scene_, nullptr);
-    geometries_ = new std::vector<TwoViewGeometry>(
-        MatchPairs(MatchingOptions(), *features_, pairs, nullptr));
+    geometries_ =
+        new std::vector<TwoViewGeometry>(MatchPairs(MatchingOptions(), *features_, pairs, nullptr));
     InitializationOptions io;
     init_ = InitializePoses(io, *features_, *geometries_, scene_, &active_);
   }
@@ -222,11 +222,10 @@ TEST(AverageRotations, CorruptedPairsAreRejected) {
   const int n = 12;
   std::vector<Eigen::Quaterniond> truth, start;
   for (int i = 0; i < n; ++i) {
-    truth.push_back(Eigen::Quaterniond(Eigen::AngleAxisd(tilt(rng) * M_PI / 180,
-                                                         Eigen::Vector3d::UnitX()) *
-                                       Eigen::AngleAxisd(tilt(rng) * M_PI / 180,
-                                                         Eigen::Vector3d::UnitY()) *
-                                       Eigen::AngleAxisd(0.3 * i, Eigen::Vector3d::UnitZ())));
+    truth.push_back(
+        Eigen::Quaterniond(Eigen::AngleAxisd(tilt(rng) * M_PI / 180, Eigen::Vector3d::UnitX()) *
+                           Eigen::AngleAxisd(tilt(rng) * M_PI / 180, Eigen::Vector3d::UnitY()) *
+                           Eigen::AngleAxisd(0.3 * i, Eigen::Vector3d::UnitZ())));
     start.push_back(truth.back() * random_rotation(5.0));
   }
   std::vector<RelativeRotation> pairs;
@@ -238,8 +237,8 @@ TEST(AverageRotations, CorruptedPairsAreRejected) {
       p.image_b = b;
       p.num_inliers = 200 + 50 * (a % 3);
       const Eigen::Vector3d e(noise(rng), noise(rng), noise(rng));
-      p.b_from_a = Eigen::Quaterniond(Eigen::AngleAxisd(e.norm(), e.normalized())) *
-                   truth[b] * truth[a].conjugate();
+      p.b_from_a = Eigen::Quaterniond(Eigen::AngleAxisd(e.norm(), e.normalized())) * truth[b] *
+                   truth[a].conjugate();
       const bool bad = pairs.size() % 6 == 2;  // 6 of 33 pairs
       if (bad) p.b_from_a = random_rotation(15 + 5 * (a % 6)) * p.b_from_a;
       corrupted.push_back(bad);
@@ -250,8 +249,8 @@ TEST(AverageRotations, CorruptedPairsAreRejected) {
   ASSERT_GE(num_bad, 4);
   std::vector<Eigen::Quaterniond> q = start;
   std::vector<char> used;
-  const auto s = AverageRotations(RotationAveragingOptions(), pairs,
-                                  std::vector<char>(n, 1), &q, &used);
+  const auto s =
+      AverageRotations(RotationAveragingOptions(), pairs, std::vector<char>(n, 1), &q, &used);
   ASSERT_TRUE(s.success) << s.message;
   EXPECT_EQ(s.num_pairs_rejected, num_bad);
   for (size_t k = 0; k < pairs.size(); ++k)
@@ -276,8 +275,7 @@ TEST(EstimateRelativeRotation, EssentialBranchWithRelief) {
   const Eigen::Quaterniond qa(Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()) *
                               Eigen::AngleAxisd(0.05, Eigen::Vector3d::UnitY()));
   const Eigen::Quaterniond qb =
-      Eigen::Quaterniond(Eigen::AngleAxisd(0.07, Eigen::Vector3d(0.3, 1, 0.2).normalized())) *
-      qa;
+      Eigen::Quaterniond(Eigen::AngleAxisd(0.07, Eigen::Vector3d(0.3, 1, 0.2).normalized())) * qa;
   const Eigen::Vector3d ca(0, 0, 40), cb(10, 2, 41);
   const Rigid3d a(qa, -(qa * ca)), b(qb, -(qb * cb));
   std::mt19937 rng(5);
@@ -313,8 +311,8 @@ TEST(EstimateRelativeRotation, EssentialBranchWithRelief) {
   // Too few inliers is refused, not guessed.
   geo.inliers.resize(10);
   EXPECT_FALSE(EstimateRelativeRotation(RelativeRotationOptions(), cam, cam, fa, fb, geo,
-                                        Eigen::Quaterniond::Identity(), qa * down, qb * down,
-                                        &r, &why));
+                                        Eigen::Quaterniond::Identity(), qa * down, qb * down, &r,
+                                        &why));
   EXPECT_EQ(why, "few inliers");
 }
 
