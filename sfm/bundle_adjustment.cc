@@ -105,6 +105,10 @@ BundleAdjustmentOptions::BundleAdjustmentOptions() {
   solver.sparse_linear_algebra_library_type = ceres::SUITE_SPARSE;
   solver.max_num_iterations = 100;
   solver.function_tolerance = 1e-5;
+  // Flat nadir blocks slide slowly along the focal/height valley with
+  // monotonic steps (each iteration gains just over function_tolerance, so
+  // the last round ran to its cap); non-monotonic steps converge in 20-30.
+  solver.use_nonmonotonic_steps = true;
   solver.num_threads = std::max(1, omp_get_max_threads());
   solver.minimizer_progress_to_stdout = false;
   solver.logging_type = ceres::SILENT;
