@@ -129,71 +129,78 @@ cv::Mat Replicate(const cv::Mat& single, int channels) {
 
 }  // namespace
 
-cv::Mat BlendImages(const BlendOptions& options,
-                    const std::vector<cv::Mat>& images,
-                    const std::vector<cv::Mat>& masks, const cv::Mat& fallback) {
-  EVORTHO_CHECK(images.size() == masks.size());
-  const int ch = fallback.channels();
-  if (options.mode == BlendMode::kNone || images.empty()) {
-    cv::Mat out = fallback.clone();
-    for (size_t k = 0; k < images.size(); ++k) images[k].copyTo(out, masks[k]);
-    return out;
-  }
-  // A tiny weight for the fallback keeps every denominator positive.
-  const float kEps = 1e-6f;
-  if (options.mode == BlendMode::kFeather) {
-    cv::Mat acc = fallback * kEps;
-    cv::Mat wsum(fallback.size(), CV_32F, cv::Scalar(kEps));
-    for (size_t k = 0; k < images.size(); ++k) {
-      cv::Mat w;
-      masks[k].convertTo(w, CV_32F, 1.0 / 255.0);
-      const int ks = 2 * static_cast<int>(std::ceil(3.5 * options.feather_px)) + 1;
-      cv::GaussianBlur(w, w, cv::Size(ks, ks), options.feather_px, options.feather_px,
-                       cv::BORDER_REFLECT);
-      acc += images[k].mul(Replicate(w, ch));
-      wsum += w;
-    }
-    cv::Mat out;
-    cv::divide(acc, Replicate(wsum, ch), out);
-    return out;
-  }
-  // Multiband.
-  const int L = options.levels;
-  std::vector<cv::Mat> acc, wsum;
-  {
-    std::vector<cv::Mat> g = Gaussian(fallback, L);
-    for (int l = 0; l <= L; ++l) {
-      cv::Mat lap = g[l];
-      if (l < L) {
-        cv::Mat up;
-        cv::pyrUp(g[l + 1], up, g[l].size());
-        lap = g[l] - up;
+// A tiny weight for the fallback keeps every denominator positive.
+constexpr float kFallbackWeight = 1e-6f;
+
+Blender::Blender(const BlendOptions& options, const cv::Mat& fallback)
+    : options_(options), channels_(fallback.channels()) {
+  switch (options.mode) {
+    case BlendMode::kNone:
+      out_ = fallback.clone();
+      break;
+    case BlendMode::kFeather:
+      acc_ = fallback * kFallbackWeight;
+      wsum_ = cv::Mat(fallback.size(), CV_32F, cv::Scalar(kFallbackWeight));
+      break;
+    case BlendMode::kMultiband: {
+      const int L = options.levels;
+      std::vector<cv::Mat> g = Gaussian(fallback, L);
+      for (int l = 0; l <= L; ++l) {
+        cv::Mat lap = g[l];
+        if (l < L) {
+          cv::Mat up;
+          cv::pyrUp(g[l + 1], up, g[l].size());
+          lap = g[l] - up;
+        }
+        bands_.push_back(lap * kFallbackWeight);
+        weights_.push_back(cv::Mat(g[l].size(), CV_32F, cv::Scalar(kFallbackWeight)));
       }
-      acc.push_back(lap * kEps);
-      wsum.push_back(cv::Mat(g[l].size(), CV_32F, cv::Scalar(kEps)));
+      break;
     }
   }
-  for (size_t k = 0; k < images.size(); ++k) {
-    cv::Mat w;
-    masks[k].convertTo(w, CV_32F, 1.0 / 255.0);
-    std::vector<cv::Mat> gw = Gaussian(w, L);
-    std::vector<cv::Mat> gi = Gaussian(images[k], L);
-    for (int l = 0; l <= L; ++l) {
-      cv::Mat lap = gi[l];
-      if (l < L) {
-        cv::Mat up;
-        cv::pyrUp(gi[l + 1], up, gi[l].size());
-        lap = gi[l] - up;
-      }
-      acc[l] += lap.mul(Replicate(gw[l], ch));
-      wsum[l] += gw[l];
-    }
+}
+
+void Blender::Add(const cv::Mat& image, const cv::Mat& mask) {
+  if (options_.mode == BlendMode::kNone) {
+    image.copyTo(out_, mask);
+    return;
   }
+  cv::Mat w;
+  mask.convertTo(w, CV_32F, 1.0 / 255.0);
+  if (options_.mode == BlendMode::kFeather) {
+    const int ks = 2 * static_cast<int>(std::ceil(3.5 * options_.feather_px)) + 1;
+    cv::GaussianBlur(w, w, cv::Size(ks, ks), options_.feather_px, options_.feather_px,
+                     cv::BORDER_REFLECT);
+    acc_ += image.mul(Replicate(w, channels_));
+    wsum_ += w;
+    return;
+  }
+  const int L = options_.levels;
+  std::vector<cv::Mat> gw = Gaussian(w, L);
+  std::vector<cv::Mat> gi = Gaussian(image, L);
+  for (int l = 0; l <= L; ++l) {
+    cv::Mat lap = gi[l];
+    if (l < L) {
+      cv::Mat up;
+      cv::pyrUp(gi[l + 1], up, gi[l].size());
+      lap = gi[l] - up;
+    }
+    bands_[l] += lap.mul(Replicate(gw[l], channels_));
+    weights_[l] += gw[l];
+  }
+}
+
+cv::Mat Blender::Result() const {
+  if (options_.mode == BlendMode::kNone) return out_.clone();
   cv::Mat out;
-  for (int l = L; l >= 0; --l) {
+  if (options_.mode == BlendMode::kFeather) {
+    cv::divide(acc_, Replicate(wsum_, channels_), out);
+    return out;
+  }
+  for (int l = options_.levels; l >= 0; --l) {
     cv::Mat band;
-    cv::divide(acc[l], Replicate(wsum[l], ch), band);
-    if (l == L) {
+    cv::divide(bands_[l], Replicate(weights_[l], channels_), band);
+    if (l == options_.levels) {
       out = band;
     } else {
       cv::Mat up;
@@ -202,6 +209,17 @@ cv::Mat BlendImages(const BlendOptions& options,
     }
   }
   return out;
+}
+
+cv::Mat BlendImages(const BlendOptions& options,
+                    const std::vector<cv::Mat>& images,
+                    const std::vector<cv::Mat>& masks, const cv::Mat& fallback) {
+  EVORTHO_CHECK(images.size() == masks.size());
+  BlendOptions o = options;
+  if (images.empty()) o.mode = BlendMode::kNone;
+  Blender blender(o, fallback);
+  for (size_t k = 0; k < images.size(); ++k) blender.Add(images[k], masks[k]);
+  return blender.Result();
 }
 
 }  // namespace evortho

@@ -46,4 +46,21 @@ cv::Mat BlendImages(const BlendOptions& options,
                     const std::vector<cv::Mat>& images,
                     const std::vector<cv::Mat>& masks, const cv::Mat& fallback);
 
+// The same blend fed one image at a time, so that memory does not grow
+// with the number of frames in a region (BlendImages is built on it).
+class Blender {
+ public:
+  Blender(const BlendOptions& options, const cv::Mat& fallback);
+  // `image` as for BlendImages (float, complete), `mask` CV_8U.
+  void Add(const cv::Mat& image, const cv::Mat& mask);
+  cv::Mat Result() const;
+
+ private:
+  BlendOptions options_;
+  int channels_ = 1;
+  cv::Mat out_;                      // kNone: the composite so far
+  cv::Mat acc_, wsum_;               // kFeather
+  std::vector<cv::Mat> bands_, weights_;  // kMultiband, per level
+};
+
 }  // namespace evortho

@@ -107,9 +107,18 @@ cv::Mat TileRenderer::Render(const cv::Rect& tile, int64_t* covered,
 
   // Projections and view scores; label = best-scoring frame per cell.
   const int border = options_.interpolation == OrthoInterpolation::kBicubic ? 1 : 0;
+  // Only a 1-byte visibility mask is kept per candidate (a tile can have
+  // 100+ candidates at coarse resolutions); the maps of the frames that end
+  // up labelled are recomputed below, exactly as here.
   struct View {
     int frame;
-    cv::Mat map_x, map_y, score;
+    cv::Mat seen;  // CV_8U, 255 where the frame sees the cell (map_x >= 0)
+  };
+  auto project = [&](int fi, cv::Mat* map_x, cv::Mat* map_y, cv::Mat* score) {
+    if (surface_.is_dsm())
+      ProjectRegion(frames_[fi], x, y, z, border, map_x, map_y, score);
+    else
+      ProjectRegionSmooth(frames_[fi], region, x, y, z, border, map_x, map_y, score);
   };
   std::vector<View> views;
   cv::Mat best(region.size(), CV_32F, cv::Scalar(-1e30f));
@@ -138,15 +147,12 @@ cv::Mat TileRenderer::Render(const cv::Rect& tile, int64_t* covered,
   for (int fi : candidates) {
     View v;
     v.frame = fi;
-    if (surface_.is_dsm())
-      ProjectRegion(frames_[fi], x, y, z, border, &v.map_x, &v.map_y, &v.score);
-    else
-      ProjectRegionSmooth(frames_[fi], region, x, y, z, border, &v.map_x, &v.map_y,
-                          &v.score);
+    cv::Mat map_x, map_y, score;
+    project(fi, &map_x, &map_y, &score);
     const int k = static_cast<int>(views.size());
     bool any = false;
     for (int r = 0; r < region.height; ++r) {
-      const float* s = v.score.ptr<float>(r);
+      const float* s = score.ptr<float>(r);
       float* b = best.ptr<float>(r);
       int* l = label.ptr<int>(r);
       for (int c = 0; c < region.width; ++c) {
@@ -158,7 +164,10 @@ cv::Mat TileRenderer::Render(const cv::Rect& tile, int64_t* covered,
         }
       }
     }
-    if (any) views.push_back(std::move(v));
+    if (any) {
+      v.seen = map_x >= 0.f;
+      views.push_back(std::move(v));
+    }
   }
   if (views.empty()) return cv::Mat::zeros(tile.size(), out_type);
   if (seams_) {
@@ -174,7 +183,7 @@ cv::Mat TileRenderer::Render(const cv::Rect& tile, int64_t* covered,
         const int f = cl[(region.x + c) / F];
         if (f < 0) continue;
         const int k = view_of[f];
-        if (k >= 0 && k != l[c] && views[k].map_x.at<float>(r, c) >= 0.f) l[c] = k;
+        if (k >= 0 && k != l[c] && views[k].seen.at<uchar>(r, c)) l[c] = k;
       }
     }
   }
@@ -190,9 +199,11 @@ cv::Mat TileRenderer::Render(const cv::Rect& tile, int64_t* covered,
     cv::Mat mask = label == k;
     if (cv::countNonZero(mask) == 0) continue;
     std::shared_ptr<const cv::Mat> img = cache_.Get(views[k].frame);
+    cv::Mat map_x, map_y, score;
+    project(views[k].frame, &map_x, &map_y, &score);
+    score.release();
     cv::Mat warped;
-    cv::remap(*img, warped, views[k].map_x, views[k].map_y, interp,
-              cv::BORDER_REPLICATE);
+    cv::remap(*img, warped, map_x, map_y, interp, cv::BORDER_REPLICATE);
     cv::Mat wf;
     warped.convertTo(wf, CV_32F);
     const cv::Scalar& g = frames_[views[k].frame].gain;
@@ -201,7 +212,7 @@ cv::Mat TileRenderer::Render(const cv::Rect& tile, int64_t* covered,
     images.push_back(wf);
     masks.push_back(mask);
     // Where this frame does not see the ground it is completed below.
-    seen_masks.push_back(views[k].map_x >= 0.f);
+    seen_masks.push_back(views[k].seen);
   }
   const cv::Mat covered_mask = label >= 0;
   cv::Mat result;
