@@ -21,6 +21,7 @@ RES=${4:-0.01}
 WORK=${WORK:-/tmp/enblend_vs_evortho}
 BENCH="$BUILD/bench/ortho_bench"
 ENBLEND=${ENBLEND:-/usr/bin/enblend}
+[ -x "$ENBLEND" ] || { echo "enblend not installed (apt-get install enblend); it is a benchmark peer, not a dependency"; exit 1; }
 export OMP_NUM_THREADS=2
 mkdir -p "$WORK"
 rm -rf "$WORK/layers"

@@ -7,7 +7,7 @@ PACKAGES=(
   libceres-dev libsuitesparse-dev libopencv-dev libgdal-dev gdal-bin
   libhdf5-dev hdf5-tools libdeflate-dev libflann-dev libeigen3-dev libgeographiclib-dev
   libcli11-dev nlohmann-json3-dev libyaml-cpp-dev libgtest-dev
-  libtiff-dev enblend
+  libtiff-dev
   python3-numpy python3-h5py python3-skimage
 )
 missing=()
