@@ -259,17 +259,15 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options,
   for (int id : cameras_used) {
     double* x = intrinsics[id].data();
     const Camera& cam = scene->cameras.at(id);
-    if (options.constant_camera_ids.count(id)) {
-      problem.SetParameterBlockConstant(x);
-      continue;
-    }
+    const bool calibrated = options.calibrated_camera_ids.count(id) > 0;
     std::vector<int> constant;
-    if (!options.refine_focal) constant.push_back(0);
-    if (!options.refine_principal_point) {
+    if (!options.refine_focal || calibrated) constant.push_back(0);
+    if (!options.refine_principal_point ||
+        (calibrated && !options.refine_calibrated_principal_point)) {
       constant.push_back(1);
       constant.push_back(2);
     }
-    if (!options.refine_distortion || cam.distortion == DistortionModel::kNone) {
+    if (!options.refine_distortion || calibrated || cam.distortion == DistortionModel::kNone) {
       constant.push_back(3);
       constant.push_back(4);
     }

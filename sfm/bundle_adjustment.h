@@ -53,9 +53,13 @@ struct BundleAdjustmentOptions {
   // k1, k2 of radtan (a camera without distortion becomes radtan) or of
   // equidistant.
   bool refine_distortion = true;
-  // Cameras whose intrinsics are held fixed whatever the flags above say
-  // (calibrated cameras, Scene::calibrated_camera_ids).
-  std::set<int> constant_camera_ids;
+  // Calibrated cameras (Scene::calibrated_camera_ids): focal length and
+  // distortion are held whatever the flags above say (self-calibrating
+  // them bends flat blocks); the principal point is still refined when
+  // refine_principal_point && refine_calibrated_principal_point, as half
+  // a pixel of convention or mounting offset costs 0.1 deg of attitude.
+  std::set<int> calibrated_camera_ids;
+  bool refine_calibrated_principal_point = true;
   // Intrinsics priors: focal sigma relative to the initial focal, principal
   // point sigma relative to the image width, k1/k2 sigma (absolute).
   double focal_prior_sigma_rel = 0.05;

@@ -302,8 +302,8 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
     ba.refine_principal_point = options.bundle.refine_principal_point && intrinsics;
     ba.refine_distortion = options.bundle.refine_distortion && intrinsics;
     if (!options.refine_calibrated_intrinsics)
-      ba.constant_camera_ids.insert(work.calibrated_camera_ids.begin(),
-                                    work.calibrated_camera_ids.end());
+      ba.calibrated_camera_ids.insert(work.calibrated_camera_ids.begin(),
+                                      work.calibrated_camera_ids.end());
     ba.loss_scale_px = std::max(options.bundle.loss_scale_px, threshold / 8.0);
     ba.solver.max_num_iterations =
         r + 1 < num_rounds ? std::min(options.early_round_max_iterations,

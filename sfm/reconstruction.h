@@ -47,9 +47,11 @@ struct SfmOptions {
   // Intrinsics are refined from this round on (0-based); earlier rounds fix
   // them, since poses are still far off.
   int refine_intrinsics_from_round = 1;
-  // Also refine cameras that come from a calibration file
-  // (Scene::calibrated_camera_ids). Off: a flat nadir block with loose
-  // (consumer) GNSS trades focal length and k1/k2 against a bent block.
+  // Also refine the focal length and distortion of cameras that come from
+  // a calibration file (Scene::calibrated_camera_ids). Off: a flat nadir
+  // block with loose (consumer) GNSS trades focal length and k1/k2 against
+  // a bent block. Their principal point is refined either way (see
+  // BundleAdjustmentOptions::refine_calibrated_principal_point).
   bool refine_calibrated_intrinsics = false;
   // Iteration cap and function tolerance of every round but the last (each
   // is followed by re-triangulation anyway).

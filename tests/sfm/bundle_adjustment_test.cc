@@ -190,7 +190,8 @@ TEST(BundleAdjustment, CalibratedCameraHeldFixed) {
   Perturb(&f, 0.3, 0.5, 0.2, 11);
   for (auto& im : f.scene.images) im.prior.sigma_m = Eigen::Vector3d::Constant(0.01);
   BundleAdjustmentOptions o;
-  o.constant_camera_ids = {1};
+  o.calibrated_camera_ids = {1};
+  o.refine_calibrated_principal_point = false;
   o.solver.max_num_iterations = 200;
   const std::vector<char> active(f.scene.images.size(), 1);
   const auto s = BundleAdjust(o, f.obs, active, f.scene.cameras, &f.scene);
@@ -201,6 +202,30 @@ TEST(BundleAdjustment, CalibratedCameraHeldFixed) {
   EXPECT_EQ(c.cy, truth_cam.cy);
   for (size_t k = 0; k < c.coeffs.size(); ++k) EXPECT_EQ(c.coeffs[k], truth_cam.coeffs[k]);
   EXPECT_LT(MaxCenterError(f), 0.02);
+  EXPECT_LT(s.final_rmse_px, 0.01);
+}
+
+TEST(BundleAdjustment, CalibratedCameraRefinesOnlyPrincipalPoint) {
+  // The calibration's principal point is 0.8 px off the true one: it is
+  // recovered, while the (correct) focal length and distortion stay put.
+  Fixture f = MakeFixture(/*relief_m=*/15, /*num_points=*/800);
+  const Camera truth_cam = f.scene.cameras.at(1);
+  Camera start = truth_cam;
+  start.cx += 0.8;
+  start.cy -= 0.6;
+  f.scene.cameras[1] = start;
+  for (auto& im : f.scene.images) im.prior.sigma_m = Eigen::Vector3d::Constant(0.01);
+  BundleAdjustmentOptions o;
+  o.calibrated_camera_ids = {1};
+  o.solver.max_num_iterations = 200;
+  const std::vector<char> active(f.scene.images.size(), 1);
+  const auto s = BundleAdjust(o, f.obs, active, f.scene.cameras, &f.scene);
+  ASSERT_TRUE(s.success);
+  const Camera& c = f.scene.cameras.at(1);
+  EXPECT_EQ(c.fx, truth_cam.fx);
+  for (size_t k = 0; k < c.coeffs.size(); ++k) EXPECT_EQ(c.coeffs[k], truth_cam.coeffs[k]);
+  EXPECT_NEAR(c.cx, truth_cam.cx, 0.05);
+  EXPECT_NEAR(c.cy, truth_cam.cy, 0.05);
   EXPECT_LT(s.final_rmse_px, 0.01);
 }
 
