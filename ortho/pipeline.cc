@@ -99,6 +99,7 @@ BuildSummary BuildMosaicFromScene(const BuildOptions& options, Scene scene,
       so.features.type = FeatureTypeFromName(options.features);
       so.bundle.gnss_sigma_m = options.gnss_sigma_m;
       so.drop_unregistered = options.drop_unregistered;
+      so.refine_calibrated_intrinsics = options.refine_calibration;
     }
     if (so.work_dir.empty()) so.work_dir = work_dir;
     std::filesystem::create_directories(so.work_dir);

@@ -37,6 +37,9 @@ struct BuildOptions {
   double gnss_sigma_m = 3.0;
   // Drop frames SfM could not register instead of keeping direct poses.
   bool drop_unregistered = false;
+  // Also refine the focal length and distortion of a calibrated camera
+  // (Kalibr camchain; `sfm` null). Off by default: see docs/sfm.md.
+  bool refine_calibration = false;
   // Level single-strip reconstructions (sfm/leveling.h).
   bool level_strips = true;
   LevelingOptions leveling;

@@ -27,6 +27,7 @@ struct BuildArgs {
   std::string features = "sift";
   double gnss_sigma = 3.0;
   bool drop_unregistered = false;
+  bool refine_calibration = false;
   std::string poses_sensor;
   bool no_report = false;
   std::string surface = "plane";
@@ -63,6 +64,7 @@ int RunBuild(const BuildArgs& a) {
   o.features = a.features;
   o.gnss_sigma_m = a.gnss_sigma;
   o.drop_unregistered = a.drop_unregistered;
+  o.refine_calibration = a.refine_calibration;
   o.poses_sensor = a.poses_sensor;
   o.write_report = !a.no_report;
   o.ortho.surface = a.surface == "dsm" || !a.dsm.empty() ? SurfaceKind::kDsm : SurfaceKind::kPlane;
@@ -128,6 +130,9 @@ Command AddBuildCommand(CLI::App& parent) {
       ->capture_default_str();
   app->add_flag("--drop-unregistered", args->drop_unregistered,
                 "leave out frames SfM cannot register (default: keep their direct pose)");
+  app->add_flag("--refine-calibration", args->refine_calibration,
+                "also refine focal length and distortion of a Kalibr-calibrated camera "
+                "(default: only its principal point)");
   app->add_option("--poses-sensor", args->poses_sensor,
                   "rows of this sensor in a truth poses file (cam0 = event camera, cam1 = RGB)");
   app->add_option("--surface", args->surface, "plane (robust fit to the sparse points) or dsm (2.5D grid from them)")
