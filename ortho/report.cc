@@ -261,6 +261,10 @@ void WriteBuildReport(const BuildSummary& s, const Scene& scene, const std::stri
                  {"resolution_m", o.resolution_m}, {"median_gsd_m", o.median_gsd_m},
                  {"covered_area_m2", covered_m2}, {"frames_used", o.num_frames_used},
                  {"surface", o.surface}};
+  j["seams"] = {{"mode", o.seams.mode}, {"cell_px", o.seams.cell_px},
+                {"cells_changed", o.seams.num_cells_changed},
+                {"seam_cost_before", o.seams.energy_before}, {"seam_cost_after", o.seams.energy_after},
+                {"seconds", o.seams.seconds}};
   json timings = json::array();
   for (const auto& t : s.timings)
     timings.push_back({{"stage", t.stage}, {"seconds", t.seconds}, {"peak_rss_mb", t.peak_rss_bytes / 1048576.0}});

@@ -49,6 +49,10 @@ TEST(Cli, JsonLogLinesAndQualityReport) {
   EXPECT_EQ(report["images"]["in"], 20);
   EXPECT_EQ(report["output"]["epsg"], 32614);
   EXPECT_GT(report["output"]["covered_area_m2"].get<double>(), 1000.0);
+  // Graph-cut seams by default: the refined seams cost less than the score's.
+  EXPECT_EQ(report["seams"]["mode"], "graphcut");
+  EXPECT_LT(report["seams"]["seam_cost_after"].get<double>(),
+            report["seams"]["seam_cost_before"].get<double>());
   ASSERT_TRUE(report["checks"].is_array());
   for (const auto& c : report["checks"])
     EXPECT_TRUE(c["status"] == "green" || c["status"] == "orange" || c["status"] == "red");
