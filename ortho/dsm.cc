@@ -66,11 +66,19 @@ HeightGrid BuildDsmFromPoints(const DsmOptions& options, const Scene& scene,
   if (utm.size() < 10)
     throw Error(Str() << "dsm from points: only " << utm.size()
                       << " sparse points (need >= 10; use --surface plane or --dsm FILE)");
-  Eigen::Vector2d lo = utm[0].head<2>(), hi = lo;
-  for (const auto& u : utm) {
-    lo = lo.cwiseMin(u.head<2>());
-    hi = hi.cwiseMax(u.head<2>());
-  }
+  // Extent from the 0.5-99.5 % quantiles: a few far-off mistriangulated
+  // points must not stretch the grid (and, filled, the mosaic) over
+  // hundreds of metres.
+  auto quantile = [&](int axis, double q) {
+    std::vector<double> v;
+    v.reserve(utm.size());
+    for (const auto& u : utm) v.push_back(u[axis]);
+    const size_t k = std::min(v.size() - 1, static_cast<size_t>(q * (v.size() - 1) + 0.5));
+    std::nth_element(v.begin(), v.begin() + k, v.end());
+    return v[k];
+  };
+  Eigen::Vector2d lo(quantile(0, 0.005), quantile(1, 0.005));
+  Eigen::Vector2d hi(quantile(0, 0.995), quantile(1, 0.995));
   double cell = options.cell_m;
   if (cell <= 0) {
     const double area = std::max(1.0, (hi - lo).prod());
@@ -105,7 +113,21 @@ HeightGrid BuildDsmFromPoints(const DsmOptions& options, const Scene& scene,
       g.heights.at<double>(r, c) = b[b.size() / 2];
       ++with_points;
     }
-  // Spikes / pits: compare with the median of the valid 5x5 neighbours.
+  // Spikes / pits: compare with the median of the valid 5x5 neighbours;
+  // a cell with almost no neighbours is compared with the median of all
+  // cells instead, with a wider margin (relief may vary across the site).
+  std::vector<double> all_cells;
+  for (int r = 0; r < rows; ++r)
+    for (int c = 0; c < cols; ++c) {
+      const double h = g.heights.at<double>(r, c);
+      if (h == h) all_cells.push_back(h);
+    }
+  double global_median = 0;
+  if (!all_cells.empty()) {
+    std::nth_element(all_cells.begin(), all_cells.begin() + all_cells.size() / 2,
+                     all_cells.end());
+    global_median = all_cells[all_cells.size() / 2];
+  }
   int outliers = 0;
   cv::Mat cleaned = g.heights.clone();
   std::vector<double> nb;
@@ -122,7 +144,13 @@ HeightGrid BuildDsmFromPoints(const DsmOptions& options, const Scene& scene,
             if (v == v) nb.push_back(v);
           }
         }
-      if (nb.size() < 3) continue;
+      if (nb.size() < 3) {
+        if (std::abs(h - global_median) > 10 * options.outlier_threshold_m) {
+          cleaned.at<double>(r, c) = nan;
+          ++outliers;
+        }
+        continue;
+      }
       std::nth_element(nb.begin(), nb.begin() + nb.size() / 2, nb.end());
       if (std::abs(h - nb[nb.size() / 2]) > options.outlier_threshold_m) {
         cleaned.at<double>(r, c) = nan;

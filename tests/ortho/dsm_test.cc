@@ -61,6 +61,37 @@ TEST(Dsm, FromPointsRecoversTheSurface) {
   EXPECT_GT(good, 0.97 * checked);
 }
 
+TEST(Dsm, FarOffOutliersNeitherStretchNorPoisonTheGrid) {
+  // 20 mistriangulated points 300 m away and 400 m deep (as SfM produced
+  // on a real run): the grid stays on the data and no cell goes deep.
+  Scene scene = SceneWithPoints(20000, 3, 0.0);
+  for (int i = 0; i < 20; ++i) {
+    Point3D p;
+    p.xyz = Eigen::Vector3d(300 + 7 * i, -250 + 5 * i, -400);
+    scene.points.push_back(p);
+  }
+  DsmOptions opt;
+  opt.cell_m = 1.0;
+  DsmSummary s;
+  const HeightGrid g = BuildDsmFromPoints(opt, scene, &s);
+  // Data span 60 m plus 2 x 5 m margin.
+  EXPECT_LE(g.heights.cols, 72);
+  EXPECT_LE(g.heights.rows, 72);
+  double lo, hi;
+  cv::minMaxLoc(g.heights, &lo, &hi);
+  const double ground = scene.site.UtmFromEnu(Eigen::Vector3d(0, 0, 0)).z();
+  EXPECT_GT(lo, ground - 5);
+  EXPECT_LT(hi, ground + 15);
+  // An isolated deep point inside the extent is rejected too.
+  Scene one = SceneWithPoints(4000, 4, 0.0);
+  Point3D deep;
+  deep.xyz = Eigen::Vector3d(28, 28, -400);
+  one.points.push_back(deep);
+  const HeightGrid g2 = BuildDsmFromPoints(opt, one, &s);
+  cv::minMaxLoc(g2.heights, &lo, &hi);
+  EXPECT_GT(lo, ground - 5);
+}
+
 TEST(Dsm, TooFewPointsIsAnError) {
   EXPECT_THROW(BuildDsmFromPoints(DsmOptions(), SceneWithPoints(5, 2, 0)), Error);
 }
