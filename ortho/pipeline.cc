@@ -87,6 +87,25 @@ BuildSummary BuildMosaicFromScene(const BuildOptions& options, Scene scene,
     if (!rs.unmatched.empty())
       LogWarning(kStage, Str() << rs.unmatched.size() << " images have no pose in "
                                << options.poses_path << " and keep direct poses");
+    // A ground height from image motion used the GNSS baselines and heights;
+    // measure it again on the given poses' centres (consumer GNSS biased it
+    // by metres, which misregisters a mosaic from true poses).
+    if (summary.direct.ground_source.rfind("image motion", 0) == 0) {
+      Scene probe = scene;
+      for (Image& im : probe.images) {
+        if (im.pose_source != PoseSource::kGiven) continue;
+        im.prior.valid = true;
+        im.prior.position_in_world = CenterInWorld(im.cam_from_world);
+        im.prior.relative_altitude_m.reset();
+      }
+      const DirectGeorefSummary ds = DirectGeoreference(options.direct, &probe);
+      if (ds.ground_source.rfind("image motion", 0) == 0 && probe.ground_up_m) {
+        LogInfo(kStage, Str() << "ground from image motion over the given poses: "
+                              << *probe.ground_up_m << " m (over GNSS: " << *scene.ground_up_m
+                              << " m)");
+        scene.ground_up_m = probe.ground_up_m;
+      }
+    }
     summary.mode_used = "given poses";
     summary.images_registered = rs.num_matched;
     LogInfo(kStage, Str() << rs.num_matched << " of " << scene.images.size()
