@@ -12,6 +12,7 @@
 
 #include "core/error.h"
 #include "core/logging.h"
+#include "core/statistics.h"
 #include "io/geotiff.h"
 #include "ortho/blend.h"
 
@@ -73,9 +74,7 @@ HeightGrid BuildDsmFromPoints(const DsmOptions& options, const Scene& scene,
     std::vector<double> v;
     v.reserve(utm.size());
     for (const auto& u : utm) v.push_back(u[axis]);
-    const size_t k = std::min(v.size() - 1, static_cast<size_t>(q * (v.size() - 1) + 0.5));
-    std::nth_element(v.begin(), v.begin() + k, v.end());
-    return v[k];
+    return Quantile(std::move(v), q);
   };
   Eigen::Vector2d lo(quantile(0, 0.005), quantile(1, 0.005));
   Eigen::Vector2d hi(quantile(0, 0.995), quantile(1, 0.995));
@@ -122,12 +121,7 @@ HeightGrid BuildDsmFromPoints(const DsmOptions& options, const Scene& scene,
       const double h = g.heights.at<double>(r, c);
       if (h == h) all_cells.push_back(h);
     }
-  double global_median = 0;
-  if (!all_cells.empty()) {
-    std::nth_element(all_cells.begin(), all_cells.begin() + all_cells.size() / 2,
-                     all_cells.end());
-    global_median = all_cells[all_cells.size() / 2];
-  }
+  const double global_median = Median(std::move(all_cells), 0);
   int outliers = 0;
   cv::Mat cleaned = g.heights.clone();
   std::vector<double> nb;

@@ -13,6 +13,7 @@
 
 #include "core/error.h"
 #include "core/logging.h"
+#include "core/statistics.h"
 #include "io/geotiff.h"
 #include "io/image_io.h"
 #include "ortho/pipeline.h"
@@ -39,12 +40,6 @@ std::string Fmt(double v, int digits = 2) {
   std::ostringstream ss;
   ss << std::fixed << std::setprecision(digits) << v;
   return ss.str();
-}
-
-double Median(std::vector<double> v) {
-  if (v.empty()) return std::nan("");
-  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-  return v[v.size() / 2];
 }
 
 // Mosaic grid: pixel (col,row) -> UTM.

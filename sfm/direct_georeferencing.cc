@@ -10,6 +10,7 @@
 
 #include "core/error.h"
 #include "core/logging.h"
+#include "core/statistics.h"
 #include "io/image_io.h"
 
 namespace evortho {
@@ -17,12 +18,6 @@ namespace {
 
 constexpr const char* kStage = "direct";
 constexpr double kPi = 3.14159265358979323846;
-
-double Median(std::vector<double> v) {
-  if (v.empty()) return std::numeric_limits<double>::quiet_NaN();
-  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-  return v[v.size() / 2];
-}
 
 double WrapDeg(double a) {
   while (a > 180) a -= 360;

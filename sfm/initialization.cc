@@ -12,15 +12,10 @@
 #include "core/attitude.h"
 #include "core/error.h"
 #include "core/logging.h"
+#include "core/statistics.h"
 
 namespace evortho {
 namespace {
-
-double Median(std::vector<double> v) {
-  if (v.empty()) return 0;
-  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-  return v[v.size() / 2];
-}
 
 struct LayoutMatch {
   int a, b;              // local indices within the component
@@ -172,7 +167,7 @@ InitializationSummary InitializePoses(const InitializationOptions& options,
         };
         res[k] = (ground(mt.a, mt.wa) - ground(mt.b, mt.wb)).norm();
       }
-      sigma = std::max(1e-9, 1.4826 * Median(res) / std::sqrt(2.0) * 1.2);
+      sigma = std::max(1e-9, 1.4826 * Median(res, 0) / std::sqrt(2.0) * 1.2);
       for (size_t k = 0; k < matches.size(); ++k) {
         const double r = res[k] / (sigma * std::sqrt(2.0));
         weights[k] = r <= options.huber_k ? 1.0 : options.huber_k / r;
@@ -217,7 +212,7 @@ InitializationSummary InitializePoses(const InitializationOptions& options,
           res.push_back(std::abs(s * std::complex<double>(x(4 * k + 2), x(4 * k + 3)) + tau -
                                  std::complex<double>(g.x(), g.y())));
         }
-        const double scale = std::max(1e-6, 1.4826 * Median(res));
+        const double scale = std::max(1e-6, 1.4826 * Median(res, 0));
         for (size_t q = 0; q < idx.size(); ++q) {
           const double r = res[q] / scale;
           wk[q] = r <= options.huber_k ? 1.0 : options.huber_k / r;
@@ -260,8 +255,8 @@ InitializationSummary InitializePoses(const InitializationOptions& options,
     if (summary.used_gnss && HasGnss(scene->images[i]))
       ground_samples.push_back(scene->images[i].prior.position_in_world.z() - heights[i]);
   }
-  summary.ground_up_m = ground_samples.empty() ? 0.0 : Median(ground_samples);
-  summary.median_height_m = Median(hs);
+  summary.ground_up_m = ground_samples.empty() ? 0.0 : Median(ground_samples, 0);
+  summary.median_height_m = Median(hs, 0);
   for (int i = 0; i < n; ++i) {
     if (!(*initialized)[i]) continue;
     Image& im = scene->images[i];

@@ -7,15 +7,11 @@
 #include <Eigen/Dense>
 
 #include "core/logging.h"
+#include "core/statistics.h"
 
 namespace evortho {
 namespace {
 constexpr double kPi = 3.14159265358979323846;
-
-double Median(std::vector<double> v) {
-  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-  return v[v.size() / 2];
-}
 
 // RANSAC plane through points; returns the unit normal (z >= 0) refined by
 // least squares on the inliers.

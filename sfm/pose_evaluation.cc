@@ -7,24 +7,9 @@
 
 #include "core/error.h"
 #include "core/logging.h"
+#include "core/statistics.h"
 
 namespace evortho {
-namespace {
-
-double Quantile(std::vector<double> v, double q) {
-  if (v.empty()) return 0;
-  const size_t k = std::min(v.size() - 1, size_t(std::floor(q * double(v.size() - 1) + 0.5)));
-  std::nth_element(v.begin(), v.begin() + k, v.end());
-  return v[k];
-}
-
-double Rms(const std::vector<double>& v) {
-  double s = 0;
-  for (double x : v) s += x * x;
-  return v.empty() ? 0 : std::sqrt(s / double(v.size()));
-}
-
-}  // namespace
 
 bool PoseEvalOptions::Check(std::string* /*error*/) const { return true; }
 

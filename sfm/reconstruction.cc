@@ -13,6 +13,7 @@
 
 #include "core/error.h"
 #include "core/logging.h"
+#include "core/statistics.h"
 #include "io/image_io.h"
 #include "sfm/model_io.h"
 
@@ -35,12 +36,6 @@ double ProcessCpuSeconds() {
   getrusage(RUSAGE_SELF, &ru);
   return ru.ru_utime.tv_sec + ru.ru_stime.tv_sec +
          1e-6 * (ru.ru_utime.tv_usec + ru.ru_stime.tv_usec);
-}
-
-double Median(std::vector<double> v) {
-  if (v.empty()) return 0;
-  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-  return v[v.size() / 2];
 }
 
 // Re-checks one track against the current poses: keeps observations within
@@ -413,11 +408,11 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
     }
     if (2 * claimed_h.size() > size_t(num_registered)) {
       const double limit =
-          options.max_gnss_misfit_factor * Median(claimed_h) + options.max_gnss_misfit_offset_m;
+          options.max_gnss_misfit_factor * Median(claimed_h, 0) + options.max_gnss_misfit_offset_m;
       if (summary.gnss_rms_h_m > limit)
         return fail(Str() << "implausible model: camera centres miss the GNSS positions by "
                           << summary.gnss_rms_h_m << " m RMS horizontally, the receiver claims "
-                          << Median(claimed_h) << " m (limit " << limit << " m)");
+                          << Median(claimed_h, 0) << " m (limit " << limit << " m)");
     }
   }
 
@@ -429,7 +424,7 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
     scene->images[i].pose_source = PoseSource::kSfm;
   }
   scene->points = std::move(points);
-  if (!ups.empty()) scene->ground_up_m = Median(ups);
+  if (!ups.empty()) scene->ground_up_m = Median(ups, 0);
   std::vector<ImageFeatures> kept_features = features;
   if (options.drop_unregistered) {
     std::vector<Image> kept;

@@ -11,18 +11,13 @@
 #include "core/error.h"
 #include "core/logging.h"
 #include "core/rigid3.h"
+#include "core/statistics.h"
 
 namespace evortho {
 namespace {
 
 constexpr const char* kStage = "rotations";
 constexpr double kDegPerRad = 180.0 / 3.14159265358979323846;
-
-double Median(std::vector<double> v) {
-  if (v.empty()) return 0;
-  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-  return v[v.size() / 2];
-}
 
 double AngleBetweenDeg(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
   return std::atan2(a.cross(b).norm(), a.dot(b)) * kDegPerRad;
@@ -322,8 +317,8 @@ RotationAveragingSummary AverageRotations(const RotationAveragingOptions& option
     inliers.push_back(std::max(1, p.num_inliers));
     before.push_back(PairResidualDeg(p, initial[p.image_a], initial[p.image_b]));
   }
-  s.median_residual_before_deg = Median(before);
-  const double median_inliers = std::max(1.0, Median(inliers));
+  s.median_residual_before_deg = Median(before, 0);
+  const double median_inliers = std::max(1.0, Median(inliers, 0));
   auto weight = [&](const RelativeRotation& p) {
     const double r = std::max(1, p.num_inliers) / median_inliers;
     return std::clamp(r, 1.0 / options.max_weight_ratio, options.max_weight_ratio);
@@ -409,8 +404,8 @@ RotationAveragingSummary AverageRotations(const RotationAveragingOptions& option
     ++s.num_images;
     change.push_back(RotationAngleDeg(q[i], initial[i]));
   }
-  s.median_residual_after_deg = Median(after);
-  s.median_change_deg = Median(change);
+  s.median_residual_after_deg = Median(after, 0);
+  s.median_change_deg = Median(change, 0);
   s.max_change_deg = change.empty() ? 0 : *std::max_element(change.begin(), change.end());
   *cam_from_world = q;
   if (pair_used) *pair_used = used;
@@ -470,7 +465,7 @@ RotationAveragingSummary RefineRotations(const RotationAveragingOptions& options
         mean.normalize();
         std::vector<double> dev;
         for (const auto& v : normals) dev.push_back(AngleBetweenDeg(v, mean));
-        const double limit = 3 * std::max(Median(dev), 0.05);
+        const double limit = 3 * std::max(Median(dev, 0), 0.05);
         Eigen::Vector3d robust = Eigen::Vector3d::Zero();
         for (size_t k = 0; k < normals.size(); ++k)
           if (dev[k] <= limit) robust += weights[k] * normals[k];
