@@ -41,7 +41,14 @@ struct OrthoGrid {
   // but not a similarity (grid convergence, scale factor).
   void EnuField(const cv::Rect& region, cv::Mat* x, cv::Mat* y,
                 cv::Mat* z_ref) const;
+  // This grid coarsened by `factor` (every factor x factor block of cells is
+  // one cell), as the exposure and seam passes use it.
+  OrthoGrid Coarsened(int factor) const;
 };
+
+// ENU x, y and surface height z of every cell centre of `grid`.
+void GroundField(const OrthoGrid& grid, const Surface& surface, cv::Mat* x, cv::Mat* y,
+                 cv::Mat* z);
 
 struct FrameInfo {
   int image_index = 0;  // into scene.images

@@ -274,6 +274,27 @@ void ProjectRegion(const FrameInfo& f, const cv::Mat& x, const cv::Mat& y,
   }
 }
 
+OrthoGrid OrthoGrid::Coarsened(int factor) const {
+  OrthoGrid cg = *this;
+  cg.res = res * factor;
+  cg.width = (width + factor - 1) / factor;
+  cg.height = (height + factor - 1) / factor;
+  return cg;
+}
+
+void GroundField(const OrthoGrid& grid, const Surface& surface, cv::Mat* x, cv::Mat* y,
+                 cv::Mat* z) {
+  cv::Mat z_ref;
+  grid.EnuField(cv::Rect(0, 0, grid.width, grid.height), x, y, &z_ref);
+  z->create(x->size(), CV_64F);
+  for (int r = 0; r < grid.height; ++r)
+    for (int c = 0; c < grid.width; ++c) {
+      const Eigen::Vector2d en = grid.UtmOfPixel(c, r);
+      z->at<double>(r, c) = surface.Up(en.x(), en.y(), x->at<double>(r, c), y->at<double>(r, c),
+                                       z_ref.at<double>(r, c), grid.h_ref);
+    }
+}
+
 std::vector<OverlapStats> CollectOverlaps(const OrthoGrid& grid,
                                           const Surface& surface,
                                           const std::vector<FrameInfo>& frames,
@@ -283,20 +304,10 @@ std::vector<OverlapStats> CollectOverlaps(const OrthoGrid& grid,
   // Coarse copy of the output grid: every F x F block of cells is one cell.
   const double cells = static_cast<double>(grid.width) * grid.height;
   const int F = std::max(1, static_cast<int>(std::ceil(std::sqrt(cells / options.max_cells))));
-  OrthoGrid cg = grid;
-  cg.res = grid.res * F;
-  cg.width = (grid.width + F - 1) / F;
-  cg.height = (grid.height + F - 1) / F;
+  const OrthoGrid cg = grid.Coarsened(F);
   const cv::Rect all(0, 0, cg.width, cg.height);
-  cv::Mat x, y, z_ref;
-  cg.EnuField(all, &x, &y, &z_ref);
-  cv::Mat z(all.size(), CV_64F);
-  for (int r = 0; r < cg.height; ++r)
-    for (int c = 0; c < cg.width; ++c) {
-      const Eigen::Vector2d en = cg.UtmOfPixel(c, r);
-      z.at<double>(r, c) = surface.Up(en.x(), en.y(), x.at<double>(r, c),
-                                      y.at<double>(r, c), z_ref.at<double>(r, c), cg.h_ref);
-    }
+  cv::Mat x, y, z;
+  GroundField(cg, surface, &x, &y, &z);
   struct Low {
     cv::Rect roi;
     cv::Mat values;  // CV_32FC(out_channels)

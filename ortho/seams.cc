@@ -375,20 +375,10 @@ CoarseSeamLabels ComputeSeamLabels(const OrthoGrid& grid, const Surface& surface
   while (static_cast<double>((grid.width + F - 1) / F) * ((grid.height + F - 1) / F) >
          options.max_cells)
     ++F;
-  OrthoGrid cg = grid;
-  cg.res = grid.res * F;
-  cg.width = (grid.width + F - 1) / F;
-  cg.height = (grid.height + F - 1) / F;
+  const OrthoGrid cg = grid.Coarsened(F);
   const cv::Rect all(0, 0, cg.width, cg.height);
-  cv::Mat x, y, z_ref;
-  cg.EnuField(all, &x, &y, &z_ref);
-  cv::Mat z(all.size(), CV_64F);
-  for (int r = 0; r < cg.height; ++r)
-    for (int c = 0; c < cg.width; ++c) {
-      const Eigen::Vector2d en = cg.UtmOfPixel(c, r);
-      z.at<double>(r, c) = surface.Up(en.x(), en.y(), x.at<double>(r, c), y.at<double>(r, c),
-                                      z_ref.at<double>(r, c), cg.h_ref);
-    }
+  cv::Mat x, y, z;
+  GroundField(cg, surface, &x, &y, &z);
   const int n = static_cast<int>(frames.size());
   std::vector<cv::Rect> rois(n);
   for (int k = 0; k < n; ++k) {
