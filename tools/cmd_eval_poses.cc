@@ -43,7 +43,16 @@ int Run(const EvalPosesArgs& a) {
   const ReadPosesSummary ts = ReadPoses(truth_options, a.truth, &truth);
   PoseEvalOptions options;
   options.align_similarity = a.similarity;
-  const PoseEvalSummary s = EvaluatePoses(options, estimated, truth);
+  PoseEvalSummary s;
+  try {
+    s = EvaluatePoses(options, estimated, truth);
+  } catch (const Cancelled&) {
+    throw;
+  } catch (const Error& e) {
+    // Name the two inputs: the library only sees scenes.
+    throw Error(e.message(), a.estimated + " vs " + a.truth,
+                a.sensor.empty() ? "" : "--sensor " + a.sensor);
+  }
   std::cout << "estimated: " << es.num_matched << "/" << base.images.size() << " images from "
             << a.estimated << "\ntruth:     " << ts.num_matched << "/" << base.images.size()
             << " images from " << a.truth << (ts.by_time ? " (by time)" : "") << "\n"
