@@ -19,3 +19,6 @@ target_compile_options(ortho_bench PRIVATE ${EVORTHO_WARNINGS})
 # libtiff: the warped layers for enblend carry XPOSITION/YPOSITION tags.
 find_package(TIFF REQUIRED)
 target_link_libraries(ortho_bench PRIVATE evortho_ortho evortho_io evortho_core opencv_imgcodecs opencv_imgproc CLI11::CLI11 TIFF::TIFF)
+add_executable(dsm_bench dsm_bench.cc)
+target_compile_options(dsm_bench PRIVATE ${EVORTHO_WARNINGS})
+target_link_libraries(dsm_bench PRIVATE evortho_ortho evortho_sfm evortho_io evortho_core CLI11::CLI11)

@@ -14,6 +14,7 @@ evortho_library(evortho_ortho
   render.cc
   seams.cc
   surface.cc
+  visibility.cc
 )
 target_link_libraries(evortho_ortho PUBLIC evortho_sfm evortho_io evortho_core
   PRIVATE OpenMP::OpenMP_CXX GDAL::GDAL)

@@ -24,6 +24,12 @@ bool DsmOptions::Check(std::string* error) const {
     return false;
   };
   if (!std::isfinite(cell_m) || cell_m > 1000) return fail("dsm: cell_m must be <= 1000 m");
+  if (!(auto_cell_spacings >= 0.25 && auto_cell_spacings <= 20))
+    return fail("dsm: auto_cell_spacings must be in [0.25, 20]");
+  if (!(cell_quantile >= 0 && cell_quantile <= 1))
+    return fail("dsm: cell_quantile must be in [0, 1]");
+  if (median_filter_cells != 0 && median_filter_cells != 3 && median_filter_cells != 5)
+    return fail("dsm: median_filter_cells must be 0, 3 or 5");
   if (!(outlier_threshold_m > 0)) return fail("dsm: outlier_threshold_m must be > 0");
   if (!(smoothing_cells >= 0 && smoothing_cells <= 50))
     return fail("dsm: smoothing_cells must be in [0, 50]");
@@ -34,8 +40,40 @@ bool DsmOptions::Check(std::string* error) const {
 
 namespace {
 
-// Fills NaN cells (push-pull) and smooths.
-void FillAndSmooth(cv::Mat* heights, double sigma) {
+// Grows the valid cells into the NaN ones, one ring per pass, each new cell
+// taking the lowest of its valid 8-neighbours.
+void FillFromLowest(cv::Mat* f, cv::Mat* valid) {
+  const int rows = f->rows, cols = f->cols;
+  std::vector<cv::Point> ring;
+  for (;;) {
+    ring.clear();
+    std::vector<float> value;
+    for (int r = 0; r < rows; ++r)
+      for (int c = 0; c < cols; ++c) {
+        if (valid->at<uchar>(r, c)) continue;
+        float lowest = std::numeric_limits<float>::infinity();
+        for (int dr = -1; dr <= 1; ++dr)
+          for (int dc = -1; dc <= 1; ++dc) {
+            const int rr = r + dr, cc = c + dc;
+            if (rr < 0 || cc < 0 || rr >= rows || cc >= cols || !valid->at<uchar>(rr, cc))
+              continue;
+            lowest = std::min(lowest, f->at<float>(rr, cc));
+          }
+        if (std::isfinite(lowest)) {
+          ring.emplace_back(c, r);
+          value.push_back(lowest);
+        }
+      }
+    if (ring.empty()) return;
+    for (size_t k = 0; k < ring.size(); ++k) {
+      f->at<float>(ring[k]) = value[k];
+      valid->at<uchar>(ring[k]) = 255;
+    }
+  }
+}
+
+// Fills NaN cells and smooths (median, then Gaussian).
+void FillAndSmooth(const DsmOptions& options, cv::Mat* heights) {
   cv::Mat valid = *heights == *heights;  // not NaN
   cv::Mat f;
   heights->convertTo(f, CV_32F);
@@ -45,7 +83,12 @@ void FillAndSmooth(cv::Mat* heights, double sigma) {
   const double mean = cv::mean(f, valid)[0];
   f -= mean;
   f.setTo(0, ~valid);
-  FillInvalid(valid, &f);
+  if (options.fill == DsmFill::kLowest && cv::countNonZero(valid) > 0)
+    FillFromLowest(&f, &valid);
+  else
+    FillInvalid(valid, &f);
+  if (options.median_filter_cells > 0) cv::medianBlur(f, f, options.median_filter_cells);
+  const double sigma = options.smoothing_cells;
   if (sigma > 0) {
     const int k = 2 * static_cast<int>(std::ceil(3 * sigma)) + 1;
     cv::GaussianBlur(f, f, cv::Size(k, k), sigma, sigma, cv::BORDER_REPLICATE);
@@ -81,7 +124,7 @@ HeightGrid BuildDsmFromPoints(const DsmOptions& options, const Scene& scene,
   double cell = options.cell_m;
   if (cell <= 0) {
     const double area = std::max(1.0, (hi - lo).prod());
-    cell = std::max(0.25, 2.0 * std::sqrt(area / utm.size()));
+    cell = std::max(0.25, options.auto_cell_spacings * std::sqrt(area / utm.size()));
   }
   lo.array() -= options.margin_m;
   hi.array() += options.margin_m;
@@ -108,8 +151,7 @@ HeightGrid BuildDsmFromPoints(const DsmOptions& options, const Scene& scene,
     for (int c = 0; c < cols; ++c) {
       auto& b = bins[r * cols + c];
       if (b.empty()) continue;
-      std::nth_element(b.begin(), b.begin() + b.size() / 2, b.end());
-      g.heights.at<double>(r, c) = b[b.size() / 2];
+      g.heights.at<double>(r, c) = Quantile(std::move(b), options.cell_quantile);
       ++with_points;
     }
   // Spikes / pits: compare with the median of the valid 5x5 neighbours;
@@ -152,7 +194,7 @@ HeightGrid BuildDsmFromPoints(const DsmOptions& options, const Scene& scene,
       }
     }
   g.heights = cleaned;
-  FillAndSmooth(&g.heights, options.smoothing_cells);
+  FillAndSmooth(options, &g.heights);
   if (summary) {
     summary->cols = cols;
     summary->rows = rows;
@@ -215,6 +257,47 @@ HeightGrid LoadDsm(const std::string& path, const SiteFrame& site,
                        << cell << " m (EPSG:" << site.utm().Epsg() << "), coverage "
                        << 100 * coverage << " %");
   return g;
+}
+
+DsmErrorStats CompareDsm(const HeightGrid& dsm, const HeightGrid& reference,
+                         double threshold_m, double tolerance_m) {
+  DsmErrorStats st;
+  std::vector<double> ref_all;
+  const cv::Mat& rh = reference.heights;
+  for (int r = 0; r < rh.rows; ++r)
+    for (int c = 0; c < rh.cols; ++c)
+      if (std::isfinite(rh.at<double>(r, c))) ref_all.push_back(rh.at<double>(r, c));
+  st.ground_m = Median(std::move(ref_all), 0);
+  double ss[2] = {0, 0}, sum[2] = {0, 0};
+  int64_t n[2] = {0, 0}, within[2] = {0, 0};
+  for (int r = 0; r < rh.rows; ++r) {
+    const double nn = reference.y0 - (r + 0.5) * reference.cell_m;
+    for (int c = 0; c < rh.cols; ++c) {
+      const double ref = rh.at<double>(r, c);
+      if (!std::isfinite(ref)) continue;
+      const double h = dsm.HeightAt(reference.x0 + (c + 0.5) * reference.cell_m, nn);
+      if (!std::isfinite(h)) continue;
+      const int k = ref > st.ground_m + threshold_m ? 1 : 0;
+      const double e = h - ref;
+      ++n[k];
+      ss[k] += e * e;
+      sum[k] += e;
+      within[k] += std::abs(e) <= tolerance_m;
+    }
+  }
+  st.ground_cells = n[0];
+  st.elevated_cells = n[1];
+  if (n[0]) {
+    st.rmse_ground_m = std::sqrt(ss[0] / n[0]);
+    st.bias_ground_m = sum[0] / n[0];
+    st.within_ground = static_cast<double>(within[0]) / n[0];
+  }
+  if (n[1]) {
+    st.rmse_elevated_m = std::sqrt(ss[1] / n[1]);
+    st.bias_elevated_m = sum[1] / n[1];
+    st.within_elevated = static_cast<double>(within[1]) / n[1];
+  }
+  return st;
 }
 
 void WriteDsm(const std::string& path, const HeightGrid& grid, int epsg) {

@@ -17,14 +17,32 @@
 
 namespace evortho {
 
+// How cells without points (after outlier rejection) are filled.
+enum class DsmFill {
+  kPushPull,  // smooth membrane over the holes (averages roof and ground)
+  kLowest,    // grown from the valid neighbours, taking the lowest: a hole
+              // between a roof and the ground becomes ground, a hole inside
+              // a roof stays roof (no ramps into the ground around buildings)
+};
+
 struct DsmOptions {
-  // Cell size (m); <= 0: auto, twice the mean point spacing (at least 0.25 m).
+  // Cell size (m); <= 0: auto, `auto_cell_spacings` x the mean point
+  // spacing (at least 0.25 m).
   double cell_m = 0;
-  // Points within a cell are reduced to their median height; cells whose
-  // median deviates from the median of their 5x5 neighbourhood by more
-  // than this (m) are treated as outliers (isolated spikes / pits).
+  double auto_cell_spacings = 2.0;
+  // Points within a cell are reduced to this quantile of their heights (0.5
+  // = median; higher keeps roof edges on the roof in mixed cells); cells
+  // whose value deviates from the median of their 5x5 neighbourhood by
+  // more than outlier_threshold_m (m) are treated as outliers (isolated
+  // spikes / pits).
+  double cell_quantile = 0.5;
   double outlier_threshold_m = 3.0;
+  DsmFill fill = DsmFill::kPushPull;
+  // Edge-preserving median filter of the filled grid (window side in
+  // cells: 0 = none, 3 or 5).
+  int median_filter_cells = 0;
   // Gaussian smoothing of the filled grid (sigma in cells; 0 = none).
+  // Smooths across height jumps: roof edges become ramps.
   double smoothing_cells = 1.0;
   // Margin around the points' extent (m).
   double margin_m = 5.0;
@@ -56,6 +74,25 @@ HeightGrid BuildDsmFromPoints(const DsmOptions& options, const Scene& scene,
 HeightGrid LoadDsm(const std::string& path, const SiteFrame& site,
                    const Eigen::Vector2d& lo, const Eigen::Vector2d& hi,
                    double cell_m, DsmSummary* summary = nullptr);
+
+// Height errors of a DSM against a reference DSM, split into ground and
+// elevated (roof) cells of the reference.
+struct DsmErrorStats {
+  double ground_m = 0;      // median reference height (the ground level)
+  int64_t ground_cells = 0;    // reference cells <= ground_m + threshold
+  int64_t elevated_cells = 0;  // reference cells above it
+  double rmse_ground_m = 0, rmse_elevated_m = 0;
+  double bias_ground_m = 0, bias_elevated_m = 0;  // mean (dsm - reference)
+  // Fraction of cells with |dsm - reference| <= tolerance.
+  double within_ground = 0, within_elevated = 0;
+};
+
+// Compares `dsm` (bilinear, as the ortho samples it) with `reference`
+// heights at the reference's cell centres (UTM, same grid convention);
+// cells where either has no data are skipped. Cells above the reference's
+// median by more than `threshold_m` count as elevated.
+DsmErrorStats CompareDsm(const HeightGrid& dsm, const HeightGrid& reference,
+                         double threshold_m = 1.0, double tolerance_m = 0.5);
 
 // Writes a DSM as a Float32 GeoTIFF (nodata -9999) in EPSG `epsg`.
 void WriteDsm(const std::string& path, const HeightGrid& grid, int epsg);

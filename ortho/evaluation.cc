@@ -10,6 +10,7 @@
 
 #include "core/error.h"
 #include "core/logging.h"
+#include "io/geotiff.h"
 #include "io/image_io.h"
 
 namespace evortho {
@@ -35,6 +36,10 @@ bool EvalOptions::Check(std::string* error) const {
   if (!shifts.Check(error)) return false;
   if (diff_panel_max_px < 16) {
     if (error) *error = "diff_panel_max_px must be >= 16";
+    return false;
+  }
+  if (!(elevated_threshold_m >= 0) || !std::isfinite(elevated_threshold_m)) {
+    if (error) *error = "elevated_threshold_m must be >= 0";
     return false;
   }
   return true;
@@ -181,37 +186,43 @@ cv::Point2d WeightedPhaseCorrelate(const cv::Mat& a, const cv::Mat& b,
 
 }  // namespace
 
-LocalShiftStats MeasureLocalShifts(const LocalShiftOptions& options,
-                                   const cv::Mat& reference,
-                                   const cv::Mat& reference_valid,
-                                   const cv::Mat& registered,
-                                   const cv::Mat& registered_valid,
-                                   const GeoTransform* reference_gt) {
-  LocalShiftStats st;
-  const cv::Mat ref_gray = GrayOf(reference), reg_gray = GrayOf(registered);
-  const cv::Mat all(reference.size(), CV_8UC1, cv::Scalar(255));
-  const cv::Mat both = (reference_valid.empty() ? all : (reference_valid != 0)) &
-                       (registered_valid.empty() ? all : (registered_valid != 0));
+namespace {
+
+struct ShiftPatch {
+  cv::Rect rect;
+  double texture;
+};
+
+// Textured patches fully valid in both images (counts into `st`).
+std::vector<ShiftPatch> TexturedPatches(const LocalShiftOptions& options, const cv::Mat& ref_gray,
+                                        const cv::Mat& both, LocalShiftStats* st) {
   const int p = options.patch_px;
-  struct Candidate {
-    cv::Rect rect;
-    double texture;
-  };
-  std::vector<Candidate> cands;
-  for (int y = 0; y + p <= reference.rows; y += options.step_px) {
-    for (int x = 0; x + p <= reference.cols; x += options.step_px) {
+  std::vector<ShiftPatch> cands;
+  for (int y = 0; y + p <= ref_gray.rows; y += options.step_px) {
+    for (int x = 0; x + p <= ref_gray.cols; x += options.step_px) {
       const cv::Rect r(x, y, p, p);
       if (cv::countNonZero(both(r)) != p * p) continue;
-      ++st.patches_candidate;
+      ++st->patches_candidate;
       cv::Scalar mean, sd;
       cv::meanStdDev(ref_gray(r), mean, sd);
       if (sd[0] < options.min_texture_std) continue;
-      ++st.patches_textured;
+      ++st->patches_textured;
       cands.push_back({r, sd[0]});
     }
   }
+  return cands;
+}
+
+// Phase correlation of the most textured max_patches of `cands`; fills the
+// shift statistics of `st`.
+void MeasurePatches(const LocalShiftOptions& options, const cv::Mat& ref_gray,
+                    const cv::Mat& reg_gray, const cv::Mat& both,
+                    std::vector<ShiftPatch> cands, const GeoTransform* reference_gt,
+                    LocalShiftStats* out) {
+  LocalShiftStats& st = *out;
+  const int p = options.patch_px;
   std::sort(cands.begin(), cands.end(),
-            [](const Candidate& a, const Candidate& b) { return a.texture > b.texture; });
+            [](const ShiftPatch& a, const ShiftPatch& b) { return a.texture > b.texture; });
   if (int(cands.size()) > options.max_patches) cands.resize(options.max_patches);
 
   cv::Mat window;
@@ -251,7 +262,7 @@ LocalShiftStats MeasureLocalShifts(const LocalShiftOptions& options,
   if (mag.empty()) {
     st.median_px = st.p90_px = st.mean_dx_px = st.mean_dy_px =
         std::numeric_limits<double>::quiet_NaN();
-    return st;
+    return;
   }
   st.median_px = Percentile(mag, 0.5);
   st.p90_px = Percentile(mag, 0.9);
@@ -267,7 +278,75 @@ LocalShiftStats MeasureLocalShifts(const LocalShiftOptions& options,
     st.mean_east_m = g[1] * st.mean_dx_px + g[2] * st.mean_dy_px;
     st.mean_north_m = g[4] * st.mean_dx_px + g[5] * st.mean_dy_px;
   }
+}
+
+cv::Mat BothValid(const cv::Mat& reference, const cv::Mat& reference_valid,
+                  const cv::Mat& registered_valid) {
+  const cv::Mat all(reference.size(), CV_8UC1, cv::Scalar(255));
+  return (reference_valid.empty() ? all : (reference_valid != 0)) &
+         (registered_valid.empty() ? all : (registered_valid != 0));
+}
+
+}  // namespace
+
+LocalShiftStats MeasureLocalShifts(const LocalShiftOptions& options,
+                                   const cv::Mat& reference,
+                                   const cv::Mat& reference_valid,
+                                   const cv::Mat& registered,
+                                   const cv::Mat& registered_valid,
+                                   const GeoTransform* reference_gt) {
+  LocalShiftStats st;
+  const cv::Mat ref_gray = GrayOf(reference), reg_gray = GrayOf(registered);
+  const cv::Mat both = BothValid(reference, reference_valid, registered_valid);
+  std::vector<ShiftPatch> cands = TexturedPatches(options, ref_gray, both, &st);
+  MeasurePatches(options, ref_gray, reg_gray, both, std::move(cands), reference_gt, &st);
   return st;
+}
+
+HeightShiftStats MeasureLocalShiftsByHeight(const LocalShiftOptions& options,
+                                            const cv::Mat& reference,
+                                            const cv::Mat& reference_valid,
+                                            const cv::Mat& registered,
+                                            const cv::Mat& registered_valid,
+                                            const cv::Mat& heights, double threshold_m,
+                                            const GeoTransform* reference_gt) {
+  EVORTHO_CHECK(heights.type() == CV_64F && heights.size() == reference.size());
+  HeightShiftStats hs;
+  hs.measured = true;
+  hs.threshold_m = threshold_m;
+  const cv::Mat ref_gray = GrayOf(reference), reg_gray = GrayOf(registered);
+  const cv::Mat both = BothValid(reference, reference_valid, registered_valid);
+  std::vector<double> all;
+  for (int r = 0; r < heights.rows; ++r) {
+    const double* h = heights.ptr<double>(r);
+    const uchar* v = reference_valid.empty() ? nullptr : reference_valid.ptr<uchar>(r);
+    for (int c = 0; c < heights.cols; ++c)
+      if (std::isfinite(h[c]) && (!v || v[c])) all.push_back(h[c]);
+  }
+  hs.ground_m = Percentile(all, 0.5);
+  LocalShiftStats counts;
+  const std::vector<ShiftPatch> cands = TexturedPatches(options, ref_gray, both, &counts);
+  std::vector<ShiftPatch> elevated, rest;
+  std::vector<double> ph;
+  for (const auto& c : cands) {
+    ph.clear();
+    for (int r = c.rect.y; r < c.rect.y + c.rect.height; ++r) {
+      const double* h = heights.ptr<double>(r);
+      for (int k = c.rect.x; k < c.rect.x + c.rect.width; ++k)
+        if (std::isfinite(h[k])) ph.push_back(h[k]);
+    }
+    if (ph.empty()) {
+      ++hs.patches_no_height;
+      continue;
+    }
+    (Percentile(ph, 0.5) > hs.ground_m + threshold_m ? elevated : rest).push_back(c);
+  }
+  for (auto* group : {&elevated, &rest}) {
+    LocalShiftStats& st = group == &elevated ? hs.elevated : hs.rest;
+    st.patches_candidate = st.patches_textured = int(group->size());
+    MeasurePatches(options, ref_gray, reg_gray, both, std::move(*group), reference_gt, &st);
+  }
+  return hs;
 }
 
 EvalSummary Evaluate(const EvalOptions& options, const EvalRaster& mosaic,
@@ -332,6 +411,17 @@ EvalSummary Evaluate(const EvalOptions& options, const EvalRaster& mosaic,
   }
   s.shifts = MeasureLocalShifts(options.shifts, r.image, r.valid, registered,
                                 registered_valid, gt);
+  if (!options.dsm_ref_path.empty()) {
+    if (!r.georeferenced)
+      throw Error("a reference DSM needs a georeferenced reference raster", r.path, "dsm_ref");
+    const cv::Mat heights = WarpBandToGrid(options.dsm_ref_path, 1, r.geotransform, r.crs_wkt,
+                                           r.image.size());
+    if (cv::countNonZero(heights == heights) == 0)
+      throw Error("the reference DSM does not cover the reference raster", options.dsm_ref_path);
+    s.shifts_by_height =
+        MeasureLocalShiftsByHeight(options.shifts, r.image, r.valid, registered,
+                                   registered_valid, heights, options.elevated_threshold_m, gt);
+  }
   if (!options.diff_path.empty())
     WriteDiffFigure(options.diff_path, options.diff_panel_max_px, r.image,
                     r.valid, registered, registered_valid);
@@ -459,6 +549,25 @@ nlohmann::json EvalSummaryToJson(const EvalSummary& s) {
       js["mean_north_m"] = Num(sh.mean_north_m);
     }
     j["local_shifts"] = js;
+    const auto& hs = s.shifts_by_height;
+    if (hs.measured) {
+      auto group = [](const LocalShiftStats& g) {
+        nlohmann::json o = {{"patches_textured", g.patches_textured},
+                            {"patches_used", g.patches_used},
+                            {"median_px", Num(g.median_px)},
+                            {"p90_px", Num(g.p90_px)}};
+        if (g.metric) {
+          o["median_m"] = Num(g.median_m);
+          o["p90_m"] = Num(g.p90_m);
+        }
+        return o;
+      };
+      j["local_shifts_by_height"] = {{"ground_m", Num(hs.ground_m)},
+                                     {"threshold_m", hs.threshold_m},
+                                     {"patches_no_height", hs.patches_no_height},
+                                     {"elevated", group(hs.elevated)},
+                                     {"rest", group(hs.rest)}};
+    }
     if (s.reference_gsd_m > 0) j["reference_gsd_m"] = s.reference_gsd_m;
   }
   j["seconds"] = s.seconds;
@@ -516,6 +625,22 @@ std::string EvalSummaryText(const EvalSummary& s) {
         << sh.p90_m << " m, mean east " << sh.mean_east_m << " m, north "
         << sh.mean_north_m << " m (reference GSD " << s.reference_gsd_m
         << " m)\n";
+  }
+  const auto& hs = s.shifts_by_height;
+  if (hs.measured) {
+    o << std::setprecision(2) << "Local shifts by reference height (ground " << hs.ground_m
+      << " m, elevated > +" << hs.threshold_m << " m):\n";
+    for (const auto* g : {&hs.elevated, &hs.rest}) {
+      o << "  " << (g == &hs.elevated ? "elevated" : "rest    ") << ": " << g->patches_used
+        << " of " << g->patches_textured << " textured patches";
+      if (g->patches_used > 0) {
+        o << std::setprecision(3) << ", median " << g->median_px << " px, p90 " << g->p90_px
+          << " px";
+        if (g->metric)
+          o << std::setprecision(4) << " (" << g->median_m << " m, " << g->p90_m << " m)";
+      }
+      o << "\n";
+    }
   }
   return o.str();
 }

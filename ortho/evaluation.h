@@ -56,6 +56,18 @@ struct LocalShiftStats {
   double mean_north_m = 0;
 };
 
+// Local shifts split by the reference DSM: a DSM gain shows on roofs (relief
+// displacement r * h / H under the plane model), which are few among the
+// most textured patches of a mostly flat site.
+struct HeightShiftStats {
+  bool measured = false;
+  double ground_m = 0;     // median height of the reference DSM over the valid area (m)
+  double threshold_m = 0;  // a patch is elevated when its median height exceeds ground + this
+  int patches_no_height = 0;  // textured patches without DSM data
+  LocalShiftStats elevated;   // patches on elevated ground (roofs)
+  LocalShiftStats rest;       // all other textured patches
+};
+
 struct EvalOptions {
   RegistrationOptions registration;
   // Use the registration method given (false = choose: geo when both are
@@ -69,6 +81,12 @@ struct EvalOptions {
   int diff_panel_max_px = 1000;
   // Keep the registered mosaic (reference grid) in the summary, for figures.
   bool keep_registered = false;
+  // Reference DSM (any CRS; empty = none): local shifts are also reported
+  // separately for patches on elevated ground and the rest. Needs a
+  // georeferenced reference.
+  std::string dsm_ref_path;
+  // Height above the DSM's median (m) from which a patch counts as elevated.
+  double elevated_threshold_m = 1.0;
 
   bool Check(std::string* error) const;
 };
@@ -82,6 +100,7 @@ struct EvalSummary {
   Registration registration;  // maps cleared after use
   ImageMetrics metrics;
   LocalShiftStats shifts;
+  HeightShiftStats shifts_by_height;  // with dsm_ref_path
   double reference_gsd_m = 0;  // 0: reference not georeferenced
   int mosaic_decimation = 1;   // mosaic averaged this much before warping
   // With keep_registered: the mosaic in the reference grid and its validity,
@@ -101,6 +120,19 @@ LocalShiftStats MeasureLocalShifts(const LocalShiftOptions& options,
                                    const cv::Mat& registered,
                                    const cv::Mat& registered_valid,
                                    const GeoTransform* reference_gt);
+
+// The same measurement split by `heights` (CV_64F on the reference grid, NaN =
+// no data): textured patches whose median height exceeds the median of all
+// valid heights by more than `threshold_m` are "elevated", the others "rest";
+// each class is measured on its own most textured options.max_patches.
+// The overall LocalShiftStats of MeasureLocalShifts are not changed by this.
+HeightShiftStats MeasureLocalShiftsByHeight(const LocalShiftOptions& options,
+                                            const cv::Mat& reference,
+                                            const cv::Mat& reference_valid,
+                                            const cv::Mat& registered,
+                                            const cv::Mat& registered_valid,
+                                            const cv::Mat& heights, double threshold_m,
+                                            const GeoTransform* reference_gt);
 
 // Evaluates in-memory rasters (the mosaic already read at the resolution
 // wanted). `mosaic_info`/`reference_info` are needed only for map-unit points.

@@ -19,6 +19,7 @@
 #include "ortho/orthomosaic.h"
 #include "ortho/seams.h"
 #include "ortho/surface.h"
+#include "ortho/visibility.h"
 
 namespace evortho::ortho_internal {
 
@@ -56,6 +57,9 @@ struct FrameInfo {
   Eigen::Matrix3d R = Eigen::Matrix3d::Identity();  // cam_from_world
   Eigen::Vector3d t = Eigen::Vector3d::Zero();
   Eigen::Vector3d center = Eigen::Vector3d::Zero();  // in world
+  // DSM occlusion test (not owned; nullptr = none, as for planes):
+  // ProjectRegion treats cells hidden from `center` as not seen.
+  const DsmOcclusion* occlusion = nullptr;
   std::vector<Eigen::Vector3d> footprint_enu;  // on the main plane
   Eigen::Vector2d utm_min = Eigen::Vector2d::Constant(std::numeric_limits<double>::infinity());
   Eigen::Vector2d utm_max = Eigen::Vector2d::Constant(-std::numeric_limits<double>::infinity());

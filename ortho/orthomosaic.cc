@@ -10,6 +10,7 @@
 #include <limits>
 #include <cstring>
 #include <fstream>
+#include <memory>
 #include <mutex>
 
 #include <opencv2/imgproc.hpp>
@@ -29,6 +30,7 @@ bool OrthoOptions::Check(std::string* error) const {
   std::string why;
   if (!std::isfinite(resolution_m)) return fail("resolution must be finite");
   if (!dsm.Check(&why)) return fail(why);
+  if (!visibility.Check(&why)) return fail(why);
   if (resolution_m > 100) return fail("resolution must be <= 100 m");
   if (resolution_m > 0 && resolution_m < 1e-4)
     return fail("resolution must be >= 0.1 mm (or <= 0 for auto)");
@@ -262,6 +264,8 @@ void ProjectRegion(const FrameInfo& f, const cv::Mat& x, const cv::Mat& y,
       if (!(uv.x() >= border_px && uv.y() >= border_px && uv.x() <= umax &&
             uv.y() <= vmax))
         continue;
+      // Hidden behind the DSM (a building between the cell and the camera).
+      if (f.occlusion && f.occlusion->Occluded(pw, f.center)) continue;
       mx[c] = static_cast<float>(uv.x());
       my[c] = static_cast<float>(uv.y());
       // Most nadir ray first, then the nearest frame centre.
@@ -674,6 +678,13 @@ OrthoSummary BuildOrthomosaic(const OrthoOptions& options, const Scene& scene,
     f.px_min = a.array().floor().cast<int>() - 1;
     f.px_max = b.array().ceil().cast<int>() + 1;
   }
+  // Visibility: on a DSM a frame does not see the cells hidden from it
+  // (candidates, exposure overlaps and seams all go through ProjectRegion).
+  std::unique_ptr<DsmOcclusion> occlusion;
+  if (surface.is_dsm() && options.visibility.enabled) {
+    occlusion = std::make_unique<DsmOcclusion>(options.visibility, surface.grid(), scene.site);
+    for (auto& f : frames) f.occlusion = occlusion.get();
+  }
   summary.surface =
       surface.is_dsm()
           ? std::string(Str() << "dsm " << surface.grid().heights.cols << "x"
@@ -820,6 +831,13 @@ OrthoSummary BuildOrthomosaic(const OrthoOptions& options, const Scene& scene,
   summary.covered_pixels = covered;
   summary.num_empty_tiles = empty;
   summary.frame_reads = cache.reads();
+  if (occlusion) {
+    const VisibilityStats vs = occlusion->stats();
+    summary.occlusion_rays = vs.rays;
+    summary.occluded_rays = vs.occluded;
+    LogInfo("visibility", Str() << vs.rays << " occlusion tests, " << vs.occluded
+                                << " cell-frame pairs hidden by the DSM");
+  }
   summary.seconds = timer.ElapsedSeconds();
   summary.peak_rss_bytes = PeakRssBytes();
   LogInfo("ortho", summary.BriefReport());

@@ -22,6 +22,7 @@
 #include "ortho/exposure.h"
 #include "ortho/seams.h"
 #include "ortho/surface.h"
+#include "ortho/visibility.h"
 
 namespace evortho {
 
@@ -44,6 +45,9 @@ struct OrthoOptions {
   PlaneFitOptions plane_fit;
   std::string dsm_path;
   DsmOptions dsm;
+  // Occlusion test on DSM surfaces: a frame is not used for the cells a
+  // building hides from it (true orthophoto). Not used for planes.
+  VisibilityOptions visibility;
   // Writes the surface used (Float32 GeoTIFF, UTM) when not empty.
   std::string write_dsm_path;
   // Seam blending (multiband by default).
@@ -95,6 +99,8 @@ struct OrthoSummary {
   ExposureSummary exposure;    // gains (empty when disabled)
   SeamSummary seams;           // seam refinement (mode "score" = none)
   std::string surface;         // "plane z = ..." / "dsm ..."
+  int64_t occlusion_rays = 0;  // DSM occlusion tests (0 for planes)
+  int64_t occluded_rays = 0;   // of which the cell was hidden from the frame
   double seconds = 0;
   int64_t peak_rss_bytes = 0;
 

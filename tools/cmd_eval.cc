@@ -92,6 +92,13 @@ Command AddEvalCommand(CLI::App& parent) {
   app->add_option("--patch", o->eval.shifts.patch_px,
                   "local-shift patch size (reference px)")
       ->check(CLI::Range(16, 1024));
+  app->add_option("--dsm-ref", o->eval.dsm_ref_path,
+                  "reference DSM (any CRS): local shifts also split into elevated "
+                  "patches (roofs) and the rest")
+      ->check(CLI::ExistingFile);
+  app->add_option("--elevated", o->eval.elevated_threshold_m,
+                  "with --dsm-ref: a patch is elevated above the DSM's median + this (m)")
+      ->check(CLI::Range(0.0, 1000.0));
   app->add_option("--min-inliers", o->eval.registration.auto_options.min_inliers,
                   "auto registration: minimum RANSAC inliers")
       ->check(CLI::Range(4, 100000));
