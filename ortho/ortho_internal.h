@@ -68,6 +68,9 @@ struct FrameInfo {
   int channels_hint = -1;
   // Exposure gain per channel (B, G, R or gray), applied when sampling.
   cv::Scalar gain = cv::Scalar::all(1.0);
+  // Block mode: lattice of gains relative to `gain` (CV_32FC(channels),
+  // blocks x blocks, see ApplyBlockGains); empty = none.
+  cv::Mat block_gains;
 
   bool Touches(const cv::Rect& r) const {
     return px_max.x() >= r.x && px_min.x() < r.x + r.width &&
@@ -119,13 +122,15 @@ void ProjectRegion(const FrameInfo& f, const cv::Mat& x, const cv::Mat& y,
                    cv::Mat* map_y, cv::Mat* score);
 
 // Overlap statistics of every frame pair on a coarse copy of the grid
-// (at most options.max_cells cells), for the exposure solver.
+// (at most options.max_cells cells), for the exposure solver. With `bins`,
+// also the block-mode bins (options.blocks_per_side) of the pairs used.
 std::vector<OverlapStats> CollectOverlaps(const OrthoGrid& grid,
                                           const Surface& surface,
                                           const std::vector<FrameInfo>& frames,
                                           const Scene& scene, int out_channels,
                                           const ExposureOptions& options,
-                                          int num_threads);
+                                          int num_threads,
+                                          std::vector<BlockOverlapStats>* bins = nullptr);
 
 // Seam labels on a coarse copy of the grid (ortho/seams.cc): labels(r, c) =
 // frame index (into `frames`) that output cells [c*factor, (c+1)*factor) x

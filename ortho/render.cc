@@ -208,6 +208,9 @@ cv::Mat TileRenderer::Render(const cv::Rect& tile, int64_t* covered,
     warped.convertTo(wf, CV_32F);
     const cv::Scalar& g = frames_[views[k].frame].gain;
     if (g != cv::Scalar::all(1.0)) cv::multiply(wf, g, wf);
+    const FrameInfo& fk = frames_[views[k].frame];
+    if (!fk.block_gains.empty())
+      ApplyBlockGains(fk.block_gains, fk.camera->width, fk.camera->height, map_x, map_y, &wf);
     wf.copyTo(colour, mask);
     images.push_back(wf);
     masks.push_back(mask);

@@ -1,8 +1,11 @@
 #include "tests/ortho/synthetic_scene.h"
 
+#include <algorithm>
 #include <cmath>
+#include <utility>
 
 #include "core/attitude.h"
+#include "io/geotiff.h"
 
 namespace evortho::testing {
 
@@ -17,10 +20,12 @@ SiteFrame SyntheticSite() { return SiteFrame(Geodetic{30.27, -97.74, 200.0}); }
 
 cv::Mat RenderGround(const SiteFrame& site, const Camera& cam,
                      const Rigid3d& cam_from_world, bool gray, double gain,
-                     const std::function<double(double, double)>& height_up) {
+                     const std::function<double(double, double)>& height_up,
+                     const std::function<double(double, double)>& pixel_gain) {
   const Rigid3d world_from_cam = cam_from_world.Inverse();
   const Eigen::Vector3d c = world_from_cam.translation;
   cv::Mat img(cam.height, cam.width, gray ? CV_8UC1 : CV_8UC3);
+  const double frame_gain = gain;
   for (int v = 0; v < cam.height; ++v)
     for (int u = 0; u < cam.width; ++u) {
       const Eigen::Vector3d ray =
@@ -36,6 +41,9 @@ cv::Mat RenderGround(const SiteFrame& site, const Camera& cam,
         z = z_new;
       }
       const Eigen::Vector3d utm = site.UtmFromEnu(p);
+      const double gain = pixel_gain ? frame_gain * pixel_gain(2.0 * (u + 0.5) / cam.width - 1,
+                                                               2.0 * (v + 0.5) / cam.height - 1)
+                                     : frame_gain;
       if (gray) {
         const double g = 0.114 * TextureAt(utm.x(), utm.y(), 0) +
                          0.587 * TextureAt(utm.x(), utm.y(), 1) +
@@ -79,12 +87,47 @@ Scene MakeSyntheticScene(const SyntheticSceneOptions& o) {
       im.pose_source = PoseSource::kGiven;
       const double gain = o.gains.empty() ? 1.0 : o.gains[(id - 1) % o.gains.size()];
       const double up = o.ground_up_m;
+      std::function<double(double, double)> field;
+      if (o.gain_field) {
+        const int k = id - 1;
+        field = [&o, k](double u, double v) { return o.gain_field(k, u, v); };
+      }
       im.pixels = RenderGround(scene.site, cam, im.cam_from_world, o.gray, gain,
-                               [up](double, double) { return up; });
+                               [up](double, double) { return up; }, field);
       scene.images.push_back(im);
       ++id;
     }
   return scene;
+}
+
+double MeanSeamStep(const std::string& mosaic_path, const std::string& labels_path,
+                    int64_t* num_pairs, bool relative) {
+  GeoRaster mr = GeoRaster::Open(mosaic_path);
+  const cv::Mat m = mr.ReadAll();
+  const cv::Mat l = GeoRaster::Open(labels_path).ReadAll();
+  const RasterInfo& info = mr.info();
+  const int ch = m.channels() - 1;
+  auto err = [&](int x, int y, int c) {
+    const Eigen::Vector2d en = info.GeoFromPixel(x + 0.5, y + 0.5);
+    const double m_value = m.ptr<uchar>(y)[x * m.channels() + c];
+    const double t_value = TextureAt(en.x(), en.y(), c);
+    return relative ? 128 * m_value / std::max(t_value, 16.0) : m_value - t_value;
+  };
+  double sum = 0;
+  int64_t n = 0;
+  for (int y = 0; y + 1 < m.rows; ++y)
+    for (int x = 0; x + 1 < m.cols; ++x) {
+      const int a = l.at<uint16_t>(y, x);
+      if (a == 0) continue;
+      for (auto [dx, dy] : {std::pair{1, 0}, std::pair{0, 1}}) {
+        const int b = l.at<uint16_t>(y + dy, x + dx);
+        if (b == 0 || b == a) continue;
+        for (int c = 0; c < ch; ++c) sum += std::abs(err(x, y, c) - err(x + dx, y + dy, c));
+        n += ch;
+      }
+    }
+  if (num_pairs) *num_pairs = n / std::max(1, ch);
+  return n ? sum / n : 0;
 }
 
 }  // namespace evortho::testing

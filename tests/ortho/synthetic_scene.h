@@ -2,7 +2,9 @@
 // the true mosaic value of every cell is known) rendered into nadir cameras.
 #pragma once
 
+#include <cstdint>
 #include <functional>
+#include <string>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -24,6 +26,10 @@ struct SyntheticSceneOptions {
   std::vector<double> gains;
   // Radial distortion k1 (radtan) for all frames.
   double k1 = 0;
+  // Spatially varying gain inside the frames (vignetting, gradients), times
+  // `gains`: f(frame index from 0, u, v) with u, v in [-1, 1] from the left /
+  // top to the right / bottom image border; empty: none.
+  std::function<double(int, double, double)> gain_field;
 };
 
 // Texture value (0..255) of channel `ch` (0 B, 1 G, 2 R) at UTM (e, n).
@@ -37,9 +43,21 @@ SiteFrame SyntheticSite();
 Scene MakeSyntheticScene(const SyntheticSceneOptions& options);
 
 // Renders one image of the ground for a camera at pose cam_from_world;
-// `height_up` gives the ENU height of the ground at ENU (x, y).
+// `height_up` gives the ENU height of the ground at ENU (x, y);
+// `pixel_gain(u, v)` (optional) multiplies `gain` (u, v as in gain_field).
 cv::Mat RenderGround(const SiteFrame& site, const Camera& cam,
                      const Rigid3d& cam_from_world, bool gray, double gain,
-                     const std::function<double(double, double)>& height_up);
+                     const std::function<double(double, double)>& height_up,
+                     const std::function<double(double, double)>& pixel_gain = {});
+
+// Mean colour step across seamlines against the true texture TextureAt:
+// |(M - T)(p) - (M - T)(q)| over 4-neighbours p, q whose labels (UInt16
+// GeoTIFF written by OrthoOptions::labels_path) are different frames; the
+// texture's own change cancels. Levels; 0 when there is no seam.
+// `relative`: the step of the gain M / T instead, times 128 (levels at mid
+// grey): blind to a smooth gain field common to the frames (which overlaps
+// cannot see and which makes M - T follow the texture's own steps).
+double MeanSeamStep(const std::string& mosaic_path, const std::string& labels_path,
+                    int64_t* num_pairs = nullptr, bool relative = false);
 
 }  // namespace evortho::testing
