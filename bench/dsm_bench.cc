@@ -7,8 +7,9 @@
 // exactly as the build derives it (frames folder + direct georeferencing).
 //
 //   dsm_bench --frames PREP/rgb --sparse W/sparse --truth SEQ/truth/dsm.tif
-//       [--cell 0] [--quantile 0.5] [--fill pushpull|lowest] [--median 0]
+//       [--cell 0] [--quantile 0.5] [--fill pushpull|lowest|nearest] [--median 0]
 //       [--smooth 1] [--write dsm.tif]
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <sstream>
@@ -36,14 +37,18 @@ int main(int argc, char** argv) {
   app.add_option("--cell", o.cell_m, "cell (m), 0 = auto");
   app.add_option("--spacings", o.auto_cell_spacings, "auto cell = this x mean point spacing");
   app.add_option("--quantile", o.cell_quantile, "per-cell height quantile");
-  app.add_option("--fill", fill, "pushpull or lowest");
+  app.add_option("--fill", fill, "pushpull, lowest or nearest");
+  app.add_option("--support", o.min_support, "min supporting neighbours (0 = off)");
+  app.add_option("--outlier", o.outlier_threshold_m, "outlier threshold (m)");
   app.add_option("--median", o.median_filter_cells, "median filter window (0, 3, 5)");
   app.add_option("--smooth", o.smoothing_cells, "Gaussian sigma (cells)");
   app.add_option("--threshold", threshold_m, "elevated above the reference median by (m)");
   app.add_option("--tolerance", tolerance_m, "within-tolerance (m)");
   app.add_option("--write", write_path, "write the DSM (GeoTIFF)");
   CLI11_PARSE(app, argc, argv);
-  o.fill = fill == "lowest" ? DsmFill::kLowest : DsmFill::kPushPull;
+  o.fill = fill == "lowest"    ? DsmFill::kLowest
+           : fill == "nearest" ? DsmFill::kNearest
+                               : DsmFill::kPushPull;
   try {
     Scene scene = LoadFramesFolder(frames, FramesFolderOptions());
     DirectGeoreference(DirectGeorefOptions(), &scene);
@@ -62,6 +67,23 @@ int main(int argc, char** argv) {
     const Eigen::Vector2d lo(dsm.x0, dsm.y0 - dsm.heights.rows * dsm.cell_m);
     const Eigen::Vector2d hi(dsm.x0 + dsm.heights.cols * dsm.cell_m, dsm.y0);
     const HeightGrid ref = LoadDsm(truth, scene.site, lo, hi, 0);
+    {
+      // The points themselves against the reference: on roofs / on the ground.
+      int64_t n_roof = 0, n_ground = 0, roof_ok = 0, ground_ok = 0;
+      const double ground = ref.HeightAt(ref.x0 + ref.cell_m * ref.heights.cols / 2,
+                                         ref.y0 - ref.cell_m * ref.heights.rows / 2);
+      for (const auto& p : scene.points) {
+        const Eigen::Vector3d u = scene.site.UtmFromEnu(p.xyz);
+        const double h = ref.HeightAt(u.x(), u.y());
+        if (!(h == h)) continue;
+        const bool roof = h > ground + threshold_m;
+        (roof ? n_roof : n_ground) += 1;
+        (roof ? roof_ok : ground_ok) += std::abs(u.z() - h) <= tolerance_m;
+      }
+      std::printf("points: %lld over roofs (%lld within tolerance), %lld over ground (%lld)\n",
+                  static_cast<long long>(n_roof), static_cast<long long>(roof_ok),
+                  static_cast<long long>(n_ground), static_cast<long long>(ground_ok));
+    }
     const DsmErrorStats st = CompareDsm(dsm, ref, threshold_m, tolerance_m);
     std::printf(
         "cell %.3f m (%dx%d), %d points, ground %.2f m: ground %lld cells rmse %.3f m bias "

@@ -1,7 +1,8 @@
 // DSM gridding: median per cell (robust to SfM outliers, as in ODM's
 // "idw + median" pipelines), spike rejection against the local median,
 // push-pull fill (Gortler et al., "The Lumigraph", SIGGRAPH 1996, sec. 3.3)
-// and Gaussian smoothing.
+// and a median filter, which keeps roof edges as steps (Gaussian smoothing,
+// optional, turns them into ramps that lift the ground next to buildings).
 #include "ortho/dsm.h"
 
 #include <algorithm>
@@ -35,6 +36,7 @@ bool DsmOptions::Check(std::string* error) const {
     return fail("dsm: smoothing_cells must be in [0, 50]");
   if (!(margin_m >= 0)) return fail("dsm: margin_m must be >= 0");
   if (max_cells < 16) return fail("dsm: max_cells must be >= 16");
+  if (min_support < 0 || min_support > 24) return fail("dsm: min_support must be in [0, 24]");
   return true;
 }
 
@@ -83,10 +85,24 @@ void FillAndSmooth(const DsmOptions& options, cv::Mat* heights) {
   const double mean = cv::mean(f, valid)[0];
   f -= mean;
   f.setTo(0, ~valid);
-  if (options.fill == DsmFill::kLowest && cv::countNonZero(valid) > 0)
+  if (options.fill == DsmFill::kLowest && cv::countNonZero(valid) > 0) {
     FillFromLowest(&f, &valid);
-  else
+  } else if (options.fill == DsmFill::kNearest && cv::countNonZero(valid) > 0) {
+    // Every hole takes the value of the nearest valid cell (exact Euclidean
+    // distance transform with labels): steps stay steps.
+    cv::Mat dist, labels;
+    cv::distanceTransform(~valid, dist, labels, cv::DIST_L2, cv::DIST_MASK_5,
+                          cv::DIST_LABEL_PIXEL);
+    std::vector<float> value_of_label(static_cast<size_t>(f.total()) + 1, 0.f);
+    for (int r = 0; r < f.rows; ++r)
+      for (int c = 0; c < f.cols; ++c)
+        if (valid.at<uchar>(r, c)) value_of_label[labels.at<int>(r, c)] = f.at<float>(r, c);
+    for (int r = 0; r < f.rows; ++r)
+      for (int c = 0; c < f.cols; ++c)
+        if (!valid.at<uchar>(r, c)) f.at<float>(r, c) = value_of_label[labels.at<int>(r, c)];
+  } else {
     FillInvalid(valid, &f);
+  }
   if (options.median_filter_cells > 0) cv::medianBlur(f, f, options.median_filter_cells);
   const double sigma = options.smoothing_cells;
   if (sigma > 0) {
@@ -187,6 +203,11 @@ HeightGrid BuildDsmFromPoints(const DsmOptions& options, const Scene& scene,
         }
         continue;
       }
+      // Supported by enough neighbours at its height (a sparsely matched
+      // roof among ground cells), it is not a spike.
+      int support = 0;
+      for (double v : nb) support += std::abs(v - h) <= options.outlier_threshold_m;
+      if (options.min_support > 0 && support >= options.min_support) continue;
       std::nth_element(nb.begin(), nb.begin() + nb.size() / 2, nb.end());
       if (std::abs(h - nb[nb.size() / 2]) > options.outlier_threshold_m) {
         cleaned.at<double>(r, c) = nan;

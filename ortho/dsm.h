@@ -1,6 +1,7 @@
 // 2.5D surface models for orthorectification: gridded from the sparse SfM
 // points (robust median per cell, outlier rejection against the local
-// median, push-pull hole filling, Gaussian smoothing), or read from an
+// median unless supported by neighbours at the same height, push-pull hole
+// filling, edge-preserving median filter), or read from an
 // external DSM GeoTIFF in any CRS (reprojected with GDALWarp onto a UTM grid).
 //
 // Heights are in the UTM z system of SiteFrame (the GNSS height reference);
@@ -23,6 +24,7 @@ enum class DsmFill {
   kLowest,    // grown from the valid neighbours, taking the lowest: a hole
               // between a roof and the ground becomes ground, a hole inside
               // a roof stays roof (no ramps into the ground around buildings)
+  kNearest,   // the value of the nearest valid cell (steps stay steps)
 };
 
 struct DsmOptions {
@@ -36,14 +38,18 @@ struct DsmOptions {
   // more than outlier_threshold_m (m) are treated as outliers (isolated
   // spikes / pits).
   double cell_quantile = 0.5;
-  double outlier_threshold_m = 3.0;
+  double outlier_threshold_m = 1.0;
+  // A cell with at least this many valid 5x5 neighbours within
+  // outlier_threshold_m of it is kept even when it deviates from their
+  // median (a sparsely matched roof among ground cells); 0 = always test.
+  int min_support = 3;
   DsmFill fill = DsmFill::kPushPull;
   // Edge-preserving median filter of the filled grid (window side in
   // cells: 0 = none, 3 or 5).
-  int median_filter_cells = 0;
+  int median_filter_cells = 3;
   // Gaussian smoothing of the filled grid (sigma in cells; 0 = none).
   // Smooths across height jumps: roof edges become ramps.
-  double smoothing_cells = 1.0;
+  double smoothing_cells = 0.0;
   // Margin around the points' extent (m).
   double margin_m = 5.0;
   // Largest grid (cells) accepted.

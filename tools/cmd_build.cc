@@ -33,6 +33,7 @@ struct BuildArgs {
   std::string surface = "plane";
   std::string dsm;
   std::string write_dsm;
+  bool no_occlusion = false;
   std::string blend = "multiband";
   std::string seams = "graphcut";
   std::string interpolation = "bilinear";
@@ -70,6 +71,7 @@ int RunBuild(const BuildArgs& a) {
   o.ortho.surface = a.surface == "dsm" || !a.dsm.empty() ? SurfaceKind::kDsm : SurfaceKind::kPlane;
   o.ortho.dsm_path = a.dsm;
   o.ortho.write_dsm_path = a.write_dsm;
+  o.ortho.visibility.enabled = !a.no_occlusion;
   o.ortho.blend.mode = BlendModeFromName(a.blend);
   o.ortho.seams.mode = SeamModeFromName(a.seams);
   o.ortho.interpolation = a.interpolation == "bicubic" ? OrthoInterpolation::kBicubic : OrthoInterpolation::kBilinear;
@@ -140,6 +142,8 @@ Command AddBuildCommand(CLI::App& parent) {
       ->capture_default_str();
   app->add_option("--dsm", args->dsm, "external DSM GeoTIFF (any CRS); implies --surface dsm");
   app->add_option("--write-dsm", args->write_dsm, "write the DSM used as a GeoTIFF");
+  app->add_flag("--no-occlusion", args->no_occlusion,
+                "with a DSM: do not test which frames a building hides a cell from");
   app->add_option("--blend", args->blend, "multiband, feather or none")
       ->check(CLI::IsMember({"multiband", "feather", "none"}))
       ->capture_default_str();

@@ -61,6 +61,103 @@ TEST(Dsm, FromPointsRecoversTheSurface) {
   EXPECT_GT(good, 0.97 * checked);
 }
 
+// Height error of the grid at ENU (x, y) against TrueUp.
+double ErrorAt(const HeightGrid& g, const Scene& scene, double x, double y) {
+  const Eigen::Vector3d u = scene.site.UtmFromEnu(Eigen::Vector3d(x, y, 0));
+  const double expected = scene.site.UtmFromEnu(Eigen::Vector3d(x, y, TrueUp(x, y))).z();
+  return g.HeightAt(u.x(), u.y()) - expected;
+}
+
+// The box's edges stay steps: every point farther than one cell from an edge
+// has the roof or ground height (within 0.3 m), for the default gridding
+// (median filter, no smoothing) and the nearest / lowest fills. Gaussian
+// smoothing (sigma 1 cell, the former default) turns the 6 m step into a ramp
+// that misses this by far.
+TEST(Dsm, BoxFromPointsKeepsItsEdgeWithinOneCell) {
+  const Scene scene = SceneWithPoints(20000, 5, 0.02);
+  auto edge_errors = [&](const DsmOptions& opt, double* cell) {
+    DsmSummary s;
+    const HeightGrid g = BuildDsmFromPoints(opt, scene, &s);
+    *cell = s.cell_m;
+    int checked = 0, bad = 0;
+    for (double x = -25; x <= 25; x += 0.37)
+      for (double y = -25; y <= 25; y += 0.41) {
+        // Distance from the box outline (|x - 5| < 6, |y + 3| < 5).
+        const double dx = std::abs(x - 5) - 6, dy = std::abs(y + 3) - 5;
+        const double d = (dx < 0 && dy < 0) ? std::min(-dx, -dy)
+                                            : std::hypot(std::max(dx, 0.0), std::max(dy, 0.0));
+        if (d <= s.cell_m || d > 3 * s.cell_m) continue;  // the band next to the edges
+        ++checked;
+        bad += std::abs(ErrorAt(g, scene, x, y)) > 0.3;
+      }
+    EXPECT_GT(checked, 800);
+    return static_cast<double>(bad) / std::max(1, checked);
+  };
+  double cell = 0;
+  DsmOptions opt;  // defaults
+  EXPECT_LT(edge_errors(opt, &cell), 0.01);
+  EXPECT_NEAR(cell, 2 * 60 / std::sqrt(20000.0), 0.05);  // auto: 2 point spacings
+  opt.fill = DsmFill::kNearest;
+  EXPECT_LT(edge_errors(opt, &cell), 0.01);
+  opt.fill = DsmFill::kLowest;
+  EXPECT_LT(edge_errors(opt, &cell), 0.01);
+  DsmOptions gauss;
+  gauss.smoothing_cells = 1.0;
+  gauss.median_filter_cells = 0;
+  EXPECT_GT(edge_errors(gauss, &cell), 0.2);
+}
+
+// A roof matched by only a few points among dense ground points survives
+// when its cells support each other (and holes take the nearest cell's
+// height: push-pull would average the roof with the ground around it),
+// while lone spikes do not.
+TEST(Dsm, SparseRoofSurvivesSpikesDoNot) {
+  Scene scene;
+  scene.site = testing::SyntheticSite();
+  std::mt19937 rng(9);
+  std::uniform_real_distribution<double> u(-30, 30);
+  for (int i = 0; i < 8000; ++i) {  // ground at 0, nothing on the roof area
+    Point3D p;
+    p.xyz = Eigen::Vector3d(u(rng), u(rng), 0);
+    if (std::abs(p.xyz.x()) < 4 && std::abs(p.xyz.y()) < 4) continue;
+    scene.points.push_back(p);
+  }
+  // An 8 x 8 m roof at 7 m matched at 16 points, 2 m apart (a point in
+  // about one cell of three).
+  for (double x = -3; x <= 3; x += 2)
+    for (double y = -3; y <= 3; y += 2) {
+      Point3D p;
+      p.xyz = Eigen::Vector3d(x, y, 7);
+      scene.points.push_back(p);
+    }
+  // Lone spikes on the ground.
+  for (int i = 0; i < 10; ++i) {
+    Point3D p;
+    p.xyz = Eigen::Vector3d(-25 + 5 * i, 20, 6);
+    scene.points.push_back(p);
+  }
+  DsmOptions opt;
+  opt.cell_m = 1.25;
+  opt.fill = DsmFill::kNearest;
+  const HeightGrid g = BuildDsmFromPoints(opt, scene);
+  auto up = [&](double x, double y) {
+    const Eigen::Vector3d c = scene.site.UtmFromEnu(Eigen::Vector3d(x, y, 0));
+    return g.HeightAt(c.x(), c.y()) - c.z();
+  };
+  EXPECT_NEAR(up(0, 0), 7, 0.3);
+  EXPECT_NEAR(up(1, -1), 7, 0.3);
+  EXPECT_NEAR(up(2, 2), 7, 0.3);
+  for (double x = -3; x <= 3.01; x += 1) EXPECT_NEAR(up(x, 0), 7, 0.3) << x;
+  for (int i = 0; i < 10; ++i) EXPECT_NEAR(up(-25 + 5 * i, 20), 0, 0.3) << i;
+  opt.min_support = 0;
+  const HeightGrid g0 = BuildDsmFromPoints(opt, scene);
+  // Without the support rule the roof's outer cells are taken for spikes.
+  for (double x : {-3.0, 3.0}) {
+    const Eigen::Vector3d c = scene.site.UtmFromEnu(Eigen::Vector3d(x, 0, 0));
+    EXPECT_LT(g0.HeightAt(c.x(), c.y()) - c.z(), 3.5) << x;
+  }
+}
+
 TEST(Dsm, FarOffOutliersNeitherStretchNorPoisonTheGrid) {
   // 20 mistriangulated points 300 m away and 400 m deep (as SfM produced
   // on a real run): the grid stays on the data and no cell goes deep.
