@@ -53,13 +53,14 @@ struct BundleAdjustmentOptions {
   // k1, k2 of radtan (a camera without distortion becomes radtan) or of
   // equidistant.
   bool refine_distortion = true;
-  // Calibrated cameras (Scene::calibrated_camera_ids): focal length and
-  // distortion are held whatever the flags above say (self-calibrating
-  // them bends flat blocks); the principal point is still refined when
-  // refine_principal_point && refine_calibrated_principal_point, as half
-  // a pixel of convention or mounting offset costs 0.1 deg of attitude.
+  // Calibrated cameras (Scene::calibrated_camera_ids): focal length,
+  // distortion and, unless refine_calibrated_principal_point, the principal
+  // point are held whatever the flags above say. Over flat ground a
+  // principal-point shift is the same as a camera shift: left free it
+  // drifts 2-3 px and moves whole survey lines sideways by 0.4 m in
+  // opposite directions (docs/sfm.md).
   std::set<int> calibrated_camera_ids;
-  bool refine_calibrated_principal_point = true;
+  bool refine_calibrated_principal_point = false;
   // Intrinsics priors: focal sigma relative to the initial focal, principal
   // point sigma relative to the image width, k1/k2 sigma (absolute).
   double focal_prior_sigma_rel = 0.05;

@@ -21,6 +21,10 @@ namespace evortho {
 namespace {
 
 constexpr char kCacheMagic[8] = {'E', 'V', 'F', 'E', 'A', 'T', '0', '1'};
+// Localisation bias of OpenCV 4.6 SIFT keypoints in x and y (px), measured
+// by detecting on an image and on its 180-degree rotation
+// (tests/sfm/features_test.cc, DetectorsHaveNoLocalisationBias).
+constexpr float kSiftPyramidBiasPx = 0.25f;
 
 // 8-bit BGR copy of any image, for keypoint colours.
 cv::Mat ToBgr8(const cv::Mat& image) {
@@ -134,7 +138,8 @@ bool FeatureOptions::Check(std::string* error) const {
 }
 
 std::string FeatureOptions::CacheKey() const {
-  return Str() << "v1|" << FeatureTypeName(type) << "|" << root_sift << "|"
+  // v2: SIFT keypoints corrected for OpenCV's 0.25 px pyramid bias.
+  return Str() << "v2|" << FeatureTypeName(type) << "|" << root_sift << "|"
                << features_per_megapixel << "|" << min_features << "|"
                << max_features << "|" << max_image_size_px << "|"
                << static_cast<int>(contrast) << "|" << stretch_low_percent
@@ -231,6 +236,12 @@ ImageFeatures ExtractImageFeatures(const FeatureOptions& o, const cv::Mat& image
                                    o.sift_contrast_threshold,
                                    o.sift_edge_threshold, o.sift_sigma);
       sift->detectAndCompute(gray, cv::noArray(), kps, desc);
+      // OpenCV's SIFT doubles the image with a pixel-centre resize but
+      // reports x_doubled / 2: every keypoint sits +0.25 px right and down
+      // (opencv/opencv#23123; enable_precise_upscale, 4.8+ and off by
+      // default, is not in 4.6). Uncorrected, a calibrated principal point
+      // is 0.25 px off and the attitude 0.06 deg (docs/sfm.md).
+      for (auto& kp : kps) kp.pt -= cv::Point2f(kSiftPyramidBiasPx, kSiftPyramidBiasPx);
       if (o.root_sift && !desc.empty()) {
         for (int r = 0; r < desc.rows; ++r) {
           float* d = desc.ptr<float>(r);

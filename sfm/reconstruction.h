@@ -50,8 +50,8 @@ struct SfmOptions {
   // Also refine the focal length and distortion of cameras that come from
   // a calibration file (Scene::calibrated_camera_ids). Off: a flat nadir
   // block with loose (consumer) GNSS trades focal length and k1/k2 against
-  // a bent block. Their principal point is refined either way (see
-  // BundleAdjustmentOptions::refine_calibrated_principal_point).
+  // a bent block. On: focal, principal point and distortion are refined
+  // (see BundleAdjustmentOptions::refine_calibrated_principal_point).
   bool refine_calibrated_intrinsics = false;
   // Iteration cap and function tolerance of every round but the last (each
   // is followed by re-triangulation anyway).

@@ -190,8 +190,7 @@ TEST(BundleAdjustment, CalibratedCameraHeldFixed) {
   Perturb(&f, 0.3, 0.5, 0.2, 11);
   for (auto& im : f.scene.images) im.prior.sigma_m = Eigen::Vector3d::Constant(0.01);
   BundleAdjustmentOptions o;
-  o.calibrated_camera_ids = {1};
-  o.refine_calibrated_principal_point = false;
+  o.calibrated_camera_ids = {1};  // principal point held by default
   o.solver.max_num_iterations = 200;
   const std::vector<char> active(f.scene.images.size(), 1);
   const auto s = BundleAdjust(o, f.obs, active, f.scene.cameras, &f.scene);
@@ -217,6 +216,7 @@ TEST(BundleAdjustment, CalibratedCameraRefinesOnlyPrincipalPoint) {
   for (auto& im : f.scene.images) im.prior.sigma_m = Eigen::Vector3d::Constant(0.01);
   BundleAdjustmentOptions o;
   o.calibrated_camera_ids = {1};
+  o.refine_calibrated_principal_point = true;
   o.solver.max_num_iterations = 200;
   const std::vector<char> active(f.scene.images.size(), 1);
   const auto s = BundleAdjust(o, f.obs, active, f.scene.cameras, &f.scene);

@@ -75,6 +75,39 @@ TEST(Features, KeypointsAreInFullResolutionPixelsWhenDownscaled) {
   EXPECT_GT(close, 0.5 * half.size());
 }
 
+// A point x of an image is at W-1-x in its 180-degree rotation, so for
+// keypoints found in both, x + x' - (W-1) is twice the detector's bias.
+// OpenCV 4.6 SIFT alone gives +0.25 px in x and y (opencv#23123).
+TEST(Features, DetectorsHaveNoLocalisationBias) {
+  const cv::Mat img = Texture(480);
+  cv::Mat rotated;
+  cv::flip(img, rotated, -1);
+  for (FeatureType type : {FeatureType::kSift, FeatureType::kOrb, FeatureType::kAkaze}) {
+    FeatureOptions o;
+    o.type = type;
+    o.min_features = 1500;
+    const ImageFeatures a = ExtractImageFeatures(o, img);
+    const ImageFeatures b = ExtractImageFeatures(o, rotated);
+    Eigen::Vector2d sum = Eigen::Vector2d::Zero();
+    int n = 0;
+    for (const auto& k : a.keypoints) {
+      for (const auto& m : b.keypoints) {
+        const Eigen::Vector2d back(img.cols - 1 - m.x(), img.rows - 1 - m.y());
+        const Eigen::Vector2d d = k.cast<double>() - back;
+        if (d.norm() < 0.8) {
+          sum += d;
+          ++n;
+          break;
+        }
+      }
+    }
+    ASSERT_GT(n, 50) << FeatureTypeName(type);
+    const Eigen::Vector2d bias = sum / (2.0 * n);
+    EXPECT_LT(std::abs(bias.x()), 0.08) << FeatureTypeName(type) << " bias x " << bias.x();
+    EXPECT_LT(std::abs(bias.y()), 0.08) << FeatureTypeName(type) << " bias y " << bias.y();
+  }
+}
+
 TEST(Features, CacheIsUsedAndInvalidated) {
   testing::TempDir dir("sfm_features");
   Scene scene;
