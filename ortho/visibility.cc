@@ -72,6 +72,23 @@ DsmOcclusion::DsmOcclusion(const VisibilityOptions& options, const HeightGrid& g
     }
   }
   if (!std::isfinite(max_height_)) max_height_ = h_min = 0;
+  // Coarser levels, 4x4 blocks of the level below each, up to a few blocks
+  // over the grid: a ray far from buildings clears metres per lookup.
+  levels_.push_back({B, block_max_});
+  while (levels_.back().max.rows > 2 || levels_.back().max.cols > 2) {
+    const Level& fine = levels_.back();
+    Level coarse;
+    coarse.cells = fine.cells * 4;
+    coarse.max = cv::Mat((fine.max.rows + 3) / 4, (fine.max.cols + 3) / 4, CV_64F,
+                         cv::Scalar(lowest));
+    for (int r = 0; r < fine.max.rows; ++r)
+      for (int c = 0; c < fine.max.cols; ++c) {
+        double& m = coarse.max.at<double>(r / 4, c / 4);
+        m = std::max(m, fine.max.at<double>(r, c));
+      }
+    levels_.push_back(std::move(coarse));
+    if (levels_.size() >= 6) break;
+  }
   // ENU -> UTM over the grid's extent and height range: least squares on
   // exact conversions (UTM is smooth; a quadratic absorbs the scale,
   // convergence and earth-curvature terms over a site).
@@ -123,7 +140,6 @@ bool DsmOcclusion::OccludedUtm(const Eigen::Vector3d& p, const Eigen::Vector3d& 
   double s_end = length;
   if (slope > 0) s_end = std::min(s_end, (max_height_ + clear - p.z()) / slope);
   const HeightGrid& g = grid_;
-  const int B = options_.block_cells;
   const int rows = g.heights.rows, cols = g.heights.cols;
   double s = step_m_;
   while (s < s_end) {
@@ -131,21 +147,26 @@ bool DsmOcclusion::OccludedUtm(const Eigen::Vector3d& p, const Eigen::Vector3d& 
     const double z = p.z() + s * slope;
     const double u = (e - g.x0) / g.cell_m - 0.5, v = (g.y0 - n) / g.cell_m - 0.5;
     if (slope >= 0 && u >= 0 && v >= 0 && u < cols && v < rows) {
-      const int bc = static_cast<int>(u) / B, br = static_cast<int>(v) / B;
-      if (block_max_.at<double>(br, bc) <= z + clear) {
-        // The rising ray clears the whole block: jump to where it leaves it.
+      // The coarsest block the rising ray clears from here: jump to where it
+      // leaves it.
+      bool jumped = false;
+      for (int L = static_cast<int>(levels_.size()) - 1; L >= 0 && !jumped; --L) {
+        const int Bl = levels_[L].cells;
+        const int bc = static_cast<int>(u) / Bl, br = static_cast<int>(v) / Bl;
+        if (levels_[L].max.at<double>(br, bc) > z + clear) continue;
         double s_exit = std::numeric_limits<double>::infinity();
         if (dir.x() > 1e-12)
-          s_exit = std::min(s_exit, (g.x0 + ((bc + 1) * B + 0.5) * g.cell_m - p.x()) / dir.x());
+          s_exit = std::min(s_exit, (g.x0 + ((bc + 1) * Bl + 0.5) * g.cell_m - p.x()) / dir.x());
         else if (dir.x() < -1e-12)
-          s_exit = std::min(s_exit, (g.x0 + (bc * B + 0.5) * g.cell_m - p.x()) / dir.x());
+          s_exit = std::min(s_exit, (g.x0 + (bc * Bl + 0.5) * g.cell_m - p.x()) / dir.x());
         if (dir.y() > 1e-12)
-          s_exit = std::min(s_exit, (g.y0 - (br * B + 0.5) * g.cell_m - p.y()) / dir.y());
+          s_exit = std::min(s_exit, (g.y0 - (br * Bl + 0.5) * g.cell_m - p.y()) / dir.y());
         else if (dir.y() < -1e-12)
-          s_exit = std::min(s_exit, (g.y0 - ((br + 1) * B + 0.5) * g.cell_m - p.y()) / dir.y());
+          s_exit = std::min(s_exit, (g.y0 - ((br + 1) * Bl + 0.5) * g.cell_m - p.y()) / dir.y());
         s = std::max(s + 1e-6, s_exit + 1e-6);
-        continue;
+        jumped = true;
       }
+      if (jumped) continue;
     }
     const double h = g.HeightAt(e, n);
     if (h == h && h > z + clear) {

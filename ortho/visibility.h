@@ -12,6 +12,7 @@
 #include <atomic>
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
@@ -32,7 +33,8 @@ struct VisibilityOptions {
   // The ray counts as blocked only where the DSM is this much above it (m):
   // tolerance for bilinear interpolation on the point's own cell.
   double clearance_m = 0.25;
-  // Side of the blocks of the max-height pyramid level used to skip (cells).
+  // Side of the finest blocks of the max-height pyramid used to skip
+  // (cells); each coarser level groups 4 x 4 blocks.
   int block_cells = 8;
 
   bool Check(std::string* error) const;
@@ -70,6 +72,11 @@ class DsmOcclusion {
   double step_m_ = 0.1;
   double max_height_ = 0;
   cv::Mat block_max_;  // CV_64F, max height over each block (+1 cell border)
+  struct Level {
+    int cells = 0;  // block side in DSM cells
+    cv::Mat max;    // CV_64F
+  };
+  std::vector<Level> levels_;  // block_max_, then 4x coarser each
   // utm = coef_ * [1, x, y, z, x^2, y^2, x y, z x, z y] (x, y scaled)
   Eigen::Matrix<double, 3, 9> coef_;
   double scale_ = 1;  // of the fit's x, y features (m)

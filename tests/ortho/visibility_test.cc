@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <limits>
+#include <random>
 
 #include <gtest/gtest.h>
 
@@ -85,6 +86,50 @@ TEST(Visibility, EnuQueriesMatchUtmQueries) {
   EXPECT_TRUE(occ.Occluded(site.EnuFromUtm(site.UtmFromEnu(Eigen::Vector3d(110, -50, 0))), cam));
   EXPECT_FALSE(occ.Occluded(Eigen::Vector3d(85, -50, 0), cam));
   EXPECT_FALSE(occ.Occluded(Eigen::Vector3d(100, -50, 12), cam));  // roof
+}
+
+// Block skipping answers as a plain march of every step does, on a DSM of
+// random boxes (a few grazing rays may differ: the samples move after a jump).
+TEST(Visibility, BlockSkippingAgreesWithAPlainMarch) {
+  const SiteFrame site = SyntheticSite();
+  const Eigen::Vector3d o = site.UtmFromEnu(Eigen::Vector3d::Zero());
+  std::mt19937 rng(4);
+  std::uniform_real_distribution<double> pos(-70, 70), size(3, 12), height(3, 15);
+  struct B { double x, y, w, d, h; };
+  std::vector<B> boxes;
+  for (int i = 0; i < 40; ++i) boxes.push_back({pos(rng), pos(rng), size(rng), size(rng), height(rng)});
+  const HeightGrid grid = GridAround(o, 80, 0.2, [&](double x, double y) {
+    double h = 0;
+    for (const auto& b : boxes)
+      if (std::abs(x - b.x) < b.w / 2 && std::abs(y - b.y) < b.d / 2) h = std::max(h, b.h);
+    return h;
+  });
+  VisibilityOptions vo;
+  const DsmOcclusion occ(vo, grid, site);
+  const double step = std::max(vo.step_cells * grid.cell_m, vo.min_step_m);
+  auto plain = [&](const Eigen::Vector3d& p, const Eigen::Vector3d& c) {
+    const Eigen::Vector3d d = c - p;
+    const double len = d.head<2>().norm();
+    for (double s = step; s < len; s += step) {
+      const Eigen::Vector3d q = p + d * (s / len);
+      const double h = grid.HeightAt(q.x(), q.y());
+      if (h == h && h > q.z() + vo.clearance_m) return true;
+    }
+    return false;
+  };
+  int n = 0, occluded = 0, differ = 0;
+  std::uniform_real_distribution<double> cam(-40, 40);
+  for (int i = 0; i < 4000; ++i) {
+    const Eigen::Vector3d c = o + Eigen::Vector3d(cam(rng), cam(rng), 40);
+    const double x = pos(rng), y = pos(rng);
+    const Eigen::Vector3d p(o.x() + x, o.y() + y, grid.HeightAt(o.x() + x, o.y() + y));
+    const bool a = occ.OccludedUtm(p, c), b = plain(p, c);
+    ++n;
+    occluded += b;
+    differ += a != b;
+  }
+  EXPECT_GT(occluded, 200);  // the boxes do hide a good share
+  EXPECT_LE(differ, n / 200);
 }
 
 TEST(Visibility, OptionChecks) {
