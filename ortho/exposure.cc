@@ -1,5 +1,6 @@
 #include "ortho/exposure.h"
 
+#include <Eigen/IterativeLinearSolvers>
 #include <Eigen/Sparse>
 #include <algorithm>
 #include <cmath>
@@ -34,6 +35,7 @@ bool ExposureOptions::Check(std::string* error) const {
     return fail("exposure: blocks_per_side must be in [2, 16]");
   if (!(block_smoothness >= 0) || !std::isfinite(block_smoothness))
     return fail("exposure: block_smoothness must be finite and >= 0");
+  if (!(block_sigma_g > 0)) return fail("exposure: block_sigma_g must be > 0");
   return true;
 }
 
@@ -209,21 +211,21 @@ void SolveBlockGains(const ExposureOptions& options, int num_frames, int channel
       summary->block_gains[k] = cv::Mat(B, B, CV_MAKETYPE(CV_32F, channels), cv::Scalar::all(1));
     }
   const double inv_n2 = 1.0 / (options.sigma_n * options.sigma_n);
-  const double inv_g2 = 1.0 / (options.sigma_g * options.sigma_g);
+  const double inv_b2 = 1.0 / (options.block_sigma_g * options.block_sigma_g);
   double ss_before = 0, ss_after = 0, n_sum = 0;
   double hmin = 1e30, hmax = -1e30;
   using SpMat = Eigen::SparseMatrix<double>;
+  // Bins of one pair are consecutive (pair order as given).
+  std::stable_sort(used.begin(), used.end(),
+                   [](const BlockOverlapStats* a, const BlockOverlapStats* b) {
+                     return a->i != b->i ? a->i < b->i : a->j < b->j;
+                   });
+  int iterations = 0;
   for (int ch = 0; ch < channels; ++ch) {
-    // Lower triangle only (SimplicialLDLT reads the lower part); triplets
-    // are folded into A in chunks to bound their memory.
-    SpMat A(num_unknowns, num_unknowns);
+    // Normal equations, lower triangle. Data terms are summed in dense
+    // node x node blocks (per frame: its own nodes; per pair: j's rows
+    // against i's columns) and emitted once per block, not per bin.
     std::vector<Eigen::Triplet<double>> trip;
-    auto fold = [&]() {
-      SpMat part(num_unknowns, num_unknowns);
-      part.setFromTriplets(trip.begin(), trip.end());
-      A += part;
-      trip.clear();
-    };
     auto add = [&](int r, int c, double v) {
       if (r >= c)
         trip.emplace_back(r, c, v);
@@ -231,50 +233,83 @@ void SolveBlockGains(const ExposureOptions& options, int num_frames, int channel
         trip.emplace_back(c, r, v);
     };
     Eigen::VectorXd rhs = Eigen::VectorXd::Zero(num_unknowns);
+    std::vector<Eigen::MatrixXd> own(num_frames);
     for (int k = 0; k < num_frames; ++k) {
       if (offset[k] < 0) continue;
+      own[k] = Eigen::MatrixXd::Zero(nodes, nodes);
       const double d = cells[k] / nodes;  // mean overlap cells per node
       const double mean = value_sum[k][ch] / cells[k];
-      const double prior = d * inv_g2;
+      const double prior = d * inv_b2;
       const double smooth = options.block_smoothness * d * mean * mean * inv_n2;
+      // Mean of the frame's relative gains = 1, ten times as strong as its
+      // data: the per-frame gain keeps the frame's level, so a gradient
+      // shared by the frames of a line cannot build up into a drifting world
+      // field along it (which the overlaps alone cannot see).
+      const double w_mean = 10 * cells[k] * mean * mean * inv_n2 / (double(nodes) * nodes);
+      own[k].array() += w_mean;
+      rhs.segment(offset[k], nodes).array() += w_mean * nodes;
       for (int y = 0; y < B; ++y)
         for (int x = 0; x < B; ++x) {
-          const int u = offset[k] + y * B + x;
-          add(u, u, prior);
-          rhs[u] += prior;
+          const int u = y * B + x;
+          own[k](u, u) += prior;
+          rhs[offset[k] + u] += prior;
           for (int v : {x + 1 < B ? u + 1 : -1, y + 1 < B ? u + B : -1}) {
             if (v < 0 || smooth <= 0) continue;
-            add(u, u, smooth);
-            add(v, v, smooth);
-            add(v, u, -smooth);
+            own[k](u, u) += smooth;
+            own[k](v, v) += smooth;
+            own[k](v, u) -= smooth;
+            own[k](u, v) -= smooth;
           }
         }
     }
-    for (const BlockOverlapStats* b : used) {
-      const double a = g[b->i][ch] * b->mean_i[ch], c = g[b->j][ch] * b->mean_j[ch];
-      int idx[8];
-      double jac[8];
-      Bilinear2D(b->gx_i[ch], b->gy_i[ch], B, idx, jac);
-      Bilinear2D(b->gx_j[ch], b->gy_j[ch], B, idx + 4, jac + 4);
-      for (int q = 0; q < 4; ++q) {
-        idx[q] += offset[b->i];
-        idx[q + 4] += offset[b->j];
-        jac[q] *= a;
-        jac[q + 4] *= -c;
+    Eigen::MatrixXd cross(nodes, nodes);  // rows: nodes of j, columns: of i
+    for (size_t start = 0; start < used.size();) {
+      const int i = used[start]->i, j = used[start]->j;
+      size_t end = start;
+      cross.setZero();
+      for (; end < used.size() && used[end]->i == i && used[end]->j == j; ++end) {
+        const BlockOverlapStats* b = used[end];
+        const double a = g[i][ch] * b->mean_i[ch], c = g[j][ch] * b->mean_j[ch];
+        int ii[4], jj[4];
+        double wi[4], wj[4];
+        Bilinear2D(b->gx_i[ch], b->gy_i[ch], B, ii, wi);
+        Bilinear2D(b->gx_j[ch], b->gy_j[ch], B, jj, wj);
+        const double w = b->n * inv_n2;
+        // Residual a h_i - c h_j: J = (a wi, -c wj); w J J^T.
+        for (int p = 0; p < 4; ++p)
+          for (int q = 0; q < 4; ++q) {
+            own[i](ii[p], ii[q]) += w * a * a * wi[p] * wi[q];
+            own[j](jj[p], jj[q]) += w * c * c * wj[p] * wj[q];
+            cross(jj[p], ii[q]) -= w * a * c * wj[p] * wi[q];
+          }
       }
-      const double w = b->n * inv_n2;
-      // w J J^T, lower triangle (ordered pairs; duplicates are summed).
-      for (int p = 0; p < 8; ++p)
-        for (int q = 0; q < 8; ++q)
-          if (idx[p] >= idx[q]) trip.emplace_back(idx[p], idx[q], w * jac[p] * jac[q]);
-      if (trip.size() > (1u << 22)) fold();
+      for (int c = 0; c < nodes; ++c)
+        for (int r = 0; r < nodes; ++r)
+          if (cross(r, c) != 0) add(offset[j] + r, offset[i] + c, cross(r, c));
+      start = end;
     }
-    fold();
-    Eigen::SimplicialLDLT<SpMat> solver(A);
+    for (int k = 0; k < num_frames; ++k) {
+      if (offset[k] < 0) continue;
+      for (int c = 0; c < nodes; ++c)
+        for (int r = c; r < nodes; ++r)
+          if (own[k](r, c) != 0) trip.emplace_back(offset[k] + r, offset[k] + c, own[k](r, c));
+    }
+    SpMat A(num_unknowns, num_unknowns);
+    A.setFromTriplets(trip.begin(), trip.end());
+    trip.clear();
+    trip.shrink_to_fit();
+    // Conjugate gradients from h = 1 (the system is symmetric positive
+    // definite and well conditioned by the prior; a sparse Cholesky fills in
+    // badly when each frame overlaps tens of others).
+    Eigen::ConjugateGradient<SpMat, Eigen::Lower> solver;
+    solver.setTolerance(1e-10);
+    solver.setMaxIterations(2000);
+    solver.compute(A);
     Eigen::VectorXd h = Eigen::VectorXd::Ones(num_unknowns);
     if (solver.info() == Eigen::Success) {
-      const Eigen::VectorXd s = solver.solve(rhs);
-      if (solver.info() == Eigen::Success && s.allFinite()) h = s;
+      const Eigen::VectorXd s = solver.solveWithGuess(rhs, h);
+      if (s.allFinite()) h = s;
+      iterations = std::max(iterations, static_cast<int>(solver.iterations()));
     }
     for (int k = 0; k < num_frames; ++k) {
       if (offset[k] < 0) continue;
@@ -301,6 +336,7 @@ void SolveBlockGains(const ExposureOptions& options, int num_frames, int channel
   summary->block_gain_max = hmax;
   summary->block_rms_before = std::sqrt(ss_before / n_sum);
   summary->block_rms_after = std::sqrt(ss_after / n_sum);
+  summary->block_iterations = iterations;
 }
 
 }  // namespace evortho

@@ -21,11 +21,16 @@
 // so that sum_c I(c) h(u_c) = h(u) sum_c I(c) holds exactly for a field
 // affine inside the patch. Energy, per channel:
 //   e = sum_bins n (g_i I_i h_i(u_i) - g_j I_j h_j(u_j))^2 / sigma_n^2
-//     + sum_k sum_nodes D_k (1 - h)^2 / sigma_g^2
+//     + sum_k sum_nodes D_k (1 - h)^2 / sigma_b^2
 //     + lambda sum_k sum_neighbour nodes D_k (I_k / sigma_n)^2 (h - h')^2
-// with D_k the mean overlap cells per node of frame k and I_k its mean value:
-// the smoothness lambda is relative to the data term, so blocks without
-// overlap follow their neighbours whatever the intensity scale.
+//     + 10 sum_k N_k (I_k / sigma_n)^2 (mean_nodes(h) - 1)^2
+// with N_k the overlap cells of frame k (over all its pairs), D_k = N_k /
+// B^2 and I_k its mean value: the smoothness lambda is relative to the data
+// term, so blocks without overlap follow their neighbours whatever the
+// intensity scale. The last term leaves the frame's level to its per-frame
+// gain: a gradient shared by the frames of a flight line is removed inside
+// each frame instead of building up into a world-fixed ramp along the line
+// (overlaps cannot see such a field; it looks like scene illumination).
 #pragma once
 
 #include <opencv2/core.hpp>
@@ -65,6 +70,11 @@ struct ExposureOptions {
   // neighbouring nodes of a frame, relative to the data term of one node's
   // overlap (dimensionless; larger = smoother field).
   double block_smoothness = 0.1;
+  // Block mode: prior standard deviation of a relative block gain around 1.
+  // Overlaps cannot see a smooth gain field common to all frames (it looks
+  // like scene illumination), so this prior is what keeps the field from
+  // drifting where the overlaps disagree (misregistration, event frames).
+  double block_sigma_g = 0.5;
 
   bool Check(std::string* error) const;
 };
@@ -107,6 +117,7 @@ struct ExposureSummary {
   double block_gain_max = 1;
   double block_rms_before = 0;  // cell-weighted RMS step over the bins
   double block_rms_after = 0;   // with per-frame gains / with block gains
+  int block_iterations = 0;     // conjugate-gradient iterations (largest channel)
   double seconds = 0;           // whole exposure pass (set by the caller)
 };
 

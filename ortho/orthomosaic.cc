@@ -826,7 +826,8 @@ OrthoSummary BuildOrthomosaic(const OrthoOptions& options, const Scene& scene,
                                 << " per frame, " << e.num_block_bins << " overlap bins, relative "
                                 << "block gains " << e.block_gain_min << ".." << e.block_gain_max
                                 << ", bin step rms " << e.block_rms_before << " -> "
-                                << e.block_rms_after << " levels ("
+                                << e.block_rms_after << " levels, " << e.block_iterations
+                                << " CG iterations ("
                                 << t_exp.ElapsedSeconds() << " s)");
     }
     summary.exposure.seconds = t_exp.ElapsedSeconds();
