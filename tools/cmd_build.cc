@@ -36,6 +36,7 @@ struct BuildArgs {
   bool no_occlusion = false;
   std::string blend = "multiband";
   std::string seams = "graphcut";
+  std::string exposure = "frame";
   std::string interpolation = "bilinear";
   bool overviews = false;
   bool cog = false;
@@ -74,6 +75,8 @@ int RunBuild(const BuildArgs& a) {
   o.ortho.visibility.enabled = !a.no_occlusion;
   o.ortho.blend.mode = BlendModeFromName(a.blend);
   o.ortho.seams.mode = SeamModeFromName(a.seams);
+  o.ortho.exposure.enabled = a.exposure != "none";
+  if (a.exposure != "none") o.ortho.exposure.mode = ExposureModeFromName(a.exposure);
   o.ortho.interpolation = a.interpolation == "bicubic" ? OrthoInterpolation::kBicubic : OrthoInterpolation::kBilinear;
   if (a.overviews) o.ortho.geotiff.overview_factors = {2, 4, 8, 16};
   o.ortho.geotiff.cog = a.cog;
@@ -151,6 +154,12 @@ Command AddBuildCommand(CLI::App& parent) {
                   "graphcut (seamlines moved through low-contrast areas on a coarse grid) or "
                   "score (boundaries of the most-nadir view)")
       ->check(CLI::IsMember({"graphcut", "score"}))
+      ->capture_default_str();
+  app->add_option("--exposure", args->exposure,
+                  "exposure compensation: frame (one gain per frame and channel), block (plus a "
+                  "smooth 8x8 field of block gains per frame: vignetting, uneven event frames) "
+                  "or none")
+      ->check(CLI::IsMember({"frame", "block", "none"}))
       ->capture_default_str();
   app->add_option("--interpolation", args->interpolation, "bilinear or bicubic")
       ->check(CLI::IsMember({"bilinear", "bicubic"}))
