@@ -106,6 +106,8 @@ bool SfmOptions::Check(std::string* error) const {
   if (!(min_registered_fraction >= 0 && min_registered_fraction <= 1))
     return fail("min_registered_fraction must be in [0, 1]");
   if (!(max_focal_change > 0)) return fail("max_focal_change must be > 0");
+  if (!(max_attitude_change_deg > 0 && max_attitude_change_deg <= 180))
+    return fail("max_attitude_change_deg must be in (0, 180]");
   if (!(max_gnss_misfit_factor > 0) || !(max_gnss_misfit_offset_m >= 0))
     return fail("max_gnss_misfit_factor must be > 0 and max_gnss_misfit_offset_m >= 0");
   return true;
@@ -228,6 +230,8 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
   summary.init = InitializePoses(options.init, features, geometries, &work, &active);
   cpu_step("tracks+init");
   if (summary.init.num_initialized < 2) return fail("the layout placed fewer than two images");
+  std::vector<Eigen::Quaterniond> initial_cam_from_world(n);
+  for (int i = 0; i < n; ++i) initial_cam_from_world[i] = work.images[i].cam_from_world.rotation;
 
   // 5b. Rotations refined from pairwise relative rotations.
   if (options.refine_rotations) {
@@ -414,6 +418,26 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
                           << summary.gnss_rms_h_m << " m RMS horizontally, the receiver claims "
                           << Median(claimed_h, 0) << " m (limit " << limit << " m)");
     }
+  }
+
+  {
+    std::vector<double> axis_change_deg;
+    for (int i = 0; i < n; ++i) {
+      // Only given attitudes (IMU, gimbal) are trusted; an assumed nadir is
+      // not (caliterra_small looks 38 deg off nadir).
+      if (!registered[i] || !active[i] || !options.init.use_given_attitude ||
+          !work.images[i].attitude)
+        continue;
+      const Eigen::Vector3d z = Eigen::Vector3d::UnitZ();
+      const Eigen::Vector3d before = initial_cam_from_world[i].conjugate() * z;
+      const Eigen::Vector3d after = work.images[i].cam_from_world.rotation.conjugate() * z;
+      axis_change_deg.push_back(std::acos(std::clamp(before.dot(after), -1.0, 1.0)) * 180 / M_PI);
+    }
+    const double change = Median(axis_change_deg, 0);
+    if (change > options.max_attitude_change_deg)
+      return fail(Str() << "implausible model: optical axes turned by " << change
+                        << " deg (median) from the initial attitudes (limit "
+                        << options.max_attitude_change_deg << " deg)");
   }
 
   // Commit to the caller's scene.

@@ -76,6 +76,11 @@ struct SfmOptions {
   // (h_acc); EXIF-only positions have none.
   double max_gnss_misfit_factor = 10.0;
   double max_gnss_misfit_offset_m = 1.0;
+  // The median angle between an image's optical axis after SfM and its
+  // given attitude (IMU, gimbal; images without one are not checked) may
+  // be at most this (deg): a strip can roll about its own line and still
+  // reproject well (simulated event frames rolled 39 deg).
+  double max_attitude_change_deg = 20.0;
   // Drop unregistered images from the scene instead of keeping their
   // direct pose.
   bool drop_unregistered = false;

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 #include <Eigen/Dense>
 
+#include "core/attitude.h"
 #include "core/error.h"
 #include "sfm/model_io.h"
 #include "tests/sfm/synthetic.h"
@@ -178,6 +179,31 @@ TEST(Reconstruction, FocalFarFromItsPriorIsImplausible) {
   const SfmSummary summary = RunSfm(o, &scene);
   EXPECT_FALSE(summary.success);
   EXPECT_NE(summary.message.find("focal length moved"), std::string::npos) << summary.message;
+}
+
+TEST(Reconstruction, OpticalAxesTurnedFarFromTheInitialAttitudesIsImplausible) {
+  // Given attitudes: the true ones tilted 1 deg about the camera x axis.
+  // SfM turns the axes back by about 1 deg: accepted under the default
+  // limit, refused under a 0.5 deg one.
+  testing::SyntheticSurvey s;
+  std::vector<Rigid3d> truth;
+  Scene scene = testing::RenderSurvey(s, &truth);
+  const Eigen::Matrix3d tilt =
+      Eigen::AngleAxisd(1.0 * M_PI / 180, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  for (size_t i = 0; i < scene.images.size(); ++i) {
+    auto& im = scene.images[i];
+    im.prior.sigma_m = Eigen::Vector3d::Constant(0.02);
+    const Eigen::Matrix3d world_from_cam = truth[i].rotation.conjugate().toRotationMatrix();
+    im.attitude = AttitudeFromWorldFromCam(world_from_cam * tilt);
+  }
+  Scene strict = scene;
+  const SfmSummary ok = RunSfm(FastOptions(), &scene);
+  ASSERT_TRUE(ok.success) << ok.message;
+  SfmOptions o = FastOptions();
+  o.max_attitude_change_deg = 0.5;
+  const SfmSummary refused = RunSfm(o, &strict);
+  EXPECT_FALSE(refused.success);
+  EXPECT_NE(refused.message.find("optical axes turned"), std::string::npos) << refused.message;
 }
 
 TEST(Reconstruction, InvalidInputThrows) {
