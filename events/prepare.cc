@@ -301,10 +301,11 @@ PrepareSummary Prepare(const PrepareOptions& options, const std::string& seq_dir
         Timer st;
         const int64_t t_end_us = static_cast<int64_t>(std::llround(job.frame.t_s * 1e6)) + window_us / 2;
         const int64_t t_begin_us = t_end_us - span_us;
+        const int64_t t_read_end_us = t_end_us + (ro.NeedsFuture() ? span_us - window_us : 0);
         events.clear();
         {
           std::lock_guard<std::mutex> lock(reader_mutex);
-          reader->ReadWindow(t_begin_us, t_end_us, &events);
+          reader->ReadWindow(t_begin_us, t_read_end_us, &events);
         }
         // Events outside the sensor would corrupt the per-pixel state.
         const size_t n_before = events.size();
@@ -319,7 +320,7 @@ PrepareSummary Prepare(const PrepareOptions& options, const std::string& seq_dir
         // A stream gap (e.g. events recorded only around some frames): no
         // event frame can be made here; the frame is dropped, not faked.
         const bool window_empty = std::none_of(events.begin(), events.end(), [&](const Event& e) {
-          return e.t_us >= t_end_us - window_us;
+          return e.t_us >= t_end_us - window_us && e.t_us <= t_end_us;
         });
         if (window_empty) {
           jobs[k].no_events = true;
@@ -360,7 +361,7 @@ PrepareSummary Prepare(const PrepareOptions& options, const std::string& seq_dir
         // Activity: events of the last window, per pixel.
         std::vector<Event> last;
         for (const Event& e : events)
-          if (e.t_us >= t_end_us - window_us) last.push_back(e);
+          if (e.t_us >= t_end_us - window_us && e.t_us <= t_end_us) last.push_back(e);
         const cv::Mat activity = ApplyRemap(EventCountImage(last, cam0.width, cam0.height), undistort_map);
         t_recon += st.ElapsedSeconds();
 

@@ -107,6 +107,45 @@ class HpfReconstructor : public EventFrameReconstructor {
   bool first_ = true;
 };
 
+// Zero-phase high-pass: the hpf run forward over the events before t and
+// backward (time reversed, polarity negated) over the events after t, then
+// averaged. The forward filter leaves log I minus an exponential average of
+// the past, i.e. a trail behind the motion: frames of one scene flown in
+// opposite directions come out with opposite relief and do not match. The
+// two-sided average subtracts a symmetric average instead, so the frame no
+// longer depends on the direction of motion (offline only: it needs events
+// after the frame).
+class ZeroPhaseHpfReconstructor : public EventFrameReconstructor {
+ public:
+  ZeroPhaseHpfReconstructor(const ReconstructionOptions& o, int w, int h)
+      : forward_(o, w, h), backward_(o, w, h) {}
+  void Reset() override {
+    events_.clear();
+    forward_.Reset();
+    backward_.Reset();
+  }
+  void AddEvents(const Event* ev, size_t n) override { events_.insert(events_.end(), ev, ev + n); }
+  cv::Mat Render(int64_t t_us) override {
+    const auto split = std::upper_bound(events_.begin(), events_.end(), t_us,
+                                        [](int64_t t, const Event& e) { return t < e.t_us; });
+    forward_.Reset();
+    forward_.AddEvents(events_.data(), static_cast<size_t>(split - events_.begin()));
+    std::vector<Event> reversed(events_.rbegin(), std::make_reverse_iterator(split));
+    for (Event& e : reversed) {
+      e.t_us = -e.t_us;
+      e.p = e.p ? 0 : 1;
+    }
+    backward_.Reset();
+    backward_.AddEvents(reversed.data(), reversed.size());
+    cv::Mat out = forward_.Render(t_us) + backward_.Render(-t_us);
+    return 0.5 * out;
+  }
+
+ private:
+  std::vector<Event> events_;
+  HpfReconstructor forward_, backward_;
+};
+
 // Scheerlinck et al. 2018, eq. (12): complementary filter with log frames.
 class CfReconstructor : public EventFrameReconstructor {
  public:
@@ -331,9 +370,9 @@ class OnnxReconstructor : public EventFrameReconstructor {
 }  // namespace
 
 bool ReconstructionOptions::Check(std::string* error) const {
-  if (method != "hpf" && method != "count" && method != "cf" &&
+  if (method != "hpf" && method != "hpf2" && method != "count" && method != "cf" &&
       method.rfind("onnx:", 0) != 0) {
-    *error = "method must be hpf, count, cf or onnx:MODEL, got '" + method + "'";
+    *error = "method must be hpf, hpf2, count, cf or onnx:MODEL, got '" + method + "'";
     return false;
   }
   if (method.rfind("onnx:", 0) == 0 && method.size() <= 5) {
@@ -366,6 +405,8 @@ std::unique_ptr<EventFrameReconstructor> MakeReconstructor(
   if (width <= 0 || height <= 0) throw Error("reconstruction: empty sensor geometry");
   if (options.method == "hpf")
     return std::make_unique<HpfReconstructor>(options, width, height);
+  if (options.method == "hpf2")
+    return std::make_unique<ZeroPhaseHpfReconstructor>(options, width, height);
   if (options.method == "cf")
     return std::make_unique<CfReconstructor>(options, width, height);
   if (options.method == "count")

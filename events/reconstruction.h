@@ -3,6 +3,9 @@
 //  - hpf: per-pixel high-pass filter of Scheerlinck, Barnes, Mahony,
 //    "Continuous-time intensity estimation using event cameras", ACCV 2018:
 //    L <- exp(-alpha*dt) * L + C*p, alpha = 2*pi*f_c, decayed to render time.
+//  - hpf2: the same filter run forward over the past and backward over the
+//    future of the frame, averaged (zero phase): a frame that does not
+//    depend on the direction of motion (offline; reads history_s after it).
 //  - cf: the complementary filter of the same paper, fusing log frames L_F:
 //    L <- L_F + exp(-alpha*dt) * (L - L_F) + C*p, frames replace L_F.
 //  - count: a per-pixel filter on the event *sequence* (time measured in
@@ -26,7 +29,7 @@
 namespace evortho {
 
 struct ReconstructionOptions {
-  // "hpf", "count", "cf" or "onnx:<path to model.onnx>".
+  // "hpf", "hpf2", "count", "cf" or "onnx:<path to model.onnx>".
   std::string method = "hpf";
   // Length of the event window that ends at each frame time (s). Stateless
   // methods (count) see only this window.
@@ -56,6 +59,8 @@ struct ReconstructionOptions {
 
   bool IsStateful() const { return method != "count"; }
   bool NeedsFrames() const { return method == "cf"; }
+  // Events after the frame (history_s of them) are needed too.
+  bool NeedsFuture() const { return method == "hpf2"; }
 };
 
 class EventFrameReconstructor {

@@ -23,7 +23,7 @@ Command AddPrepareCommand(CLI::App& parent) {
   cmd.app->add_option("SEQ", args->seq, "sensor-sequence folder (events.h5 or events.raw, rgb/, imu.csv, gnss.csv, range.csv, calib.yaml)")
       ->required();
   cmd.app->add_option("-o,--output", args->out, "output folder PREP")->required();
-  cmd.app->add_option("--method", o.reconstruction.method, "event reconstruction: hpf, count, cf or onnx:MODEL.onnx")
+  cmd.app->add_option("--method", o.reconstruction.method, "event reconstruction: hpf, hpf2 (two-sided hpf, independent of the direction of motion), count, cf or onnx:MODEL.onnx")
       ->capture_default_str();
   cmd.app->add_option("--window", args->window_ms, "event window per frame (ms)")->capture_default_str();
   cmd.app->add_option("--history", args->history_ms, "extra span before the window for hpf/cf/onnx (ms)")

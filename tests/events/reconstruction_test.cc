@@ -53,6 +53,78 @@ TEST(Hpf, ZeroCutoffIntegratesLogIntensity) {
   EXPECT_NEAR(r->Render(20000).at<float>(1, 0), 0.6, 1e-6);
 }
 
+// Events of a 1-D texture log I(x) = texture(x - v t) sliding past a 64 x 1
+// sensor at v px/s, sampled every 0.5 ms, one event per threshold crossing.
+std::vector<Event> SlidingTextureEvents(double v_px_s, double c) {
+  auto texture = [](double x) {
+    return 0.6 * std::sin(0.21 * x) + 0.4 * std::sin(0.53 * x + 1.0) + 0.3 * std::sin(1.1 * x + 2.0);
+  };
+  std::vector<Event> ev;
+  std::vector<double> ref(64);
+  for (int x = 0; x < 64; ++x) ref[x] = texture(x);
+  for (int k = 1; k <= 2000; ++k) {
+    const double t = k * 0.0005;
+    for (int x = 0; x < 64; ++x) {
+      const double l = texture(x - v_px_s * t);
+      while (l - ref[x] >= c) { ref[x] += c; ev.push_back(Ev(std::llround(t * 1e6), x, 0, 1)); }
+      while (ref[x] - l >= c) { ref[x] -= c; ev.push_back(Ev(std::llround(t * 1e6), x, 0, 0)); }
+    }
+  }
+  return ev;
+}
+
+double Correlation(const cv::Mat& a, const cv::Mat& b) {
+  cv::Scalar ma, sa, mb, sb;
+  cv::meanStdDev(a, ma, sa);
+  cv::meanStdDev(b, mb, sb);
+  return cv::mean((a - ma[0]).mul(b - mb[0]))[0] / (sa[0] * sb[0]);
+}
+
+TEST(Hpf2, FrameDoesNotDependOnTheDirectionOfMotion) {
+  // The same texture seen at t = 0.5 s sliding right and sliding left: the
+  // two-sided filter gives the same frame, the one-sided one does not.
+  const double v = 40, c = 0.05;
+  auto run = [&](const std::string& method, double velocity) {
+    ReconstructionOptions o;
+    o.method = method;
+    o.cutoff_hz = 2.0;
+    o.contrast_threshold = c;
+    auto r = MakeReconstructor(o, 64, 1);
+    std::vector<Event> ev = SlidingTextureEvents(velocity, c);
+    r->AddEvents(ev.data(), ev.size());
+    return r->Render(500000);
+  };
+  // At 0.5 s pixel x shows texture(x - 20) sliding right, texture(x + 20)
+  // sliding left: pixel x of the first is pixel x - 40 of the second.
+  const cv::Mat hpf_r = run("hpf", v), hpf_l = run("hpf", -v);
+  const cv::Mat two_r = run("hpf2", v), two_l = run("hpf2", -v);
+  const cv::Rect right(40, 0, 24, 1), left(0, 0, 24, 1);
+  const double c_one = Correlation(hpf_r(right), hpf_l(left));
+  const double c_two = Correlation(two_r(right), two_l(left));
+  EXPECT_GT(c_two, 0.95) << "one-sided " << c_one;
+  EXPECT_LT(c_one, c_two - 0.15);
+}
+
+TEST(Hpf2, OnlyPastEventsAndOnlyFutureEventsAreMirrored) {
+  // One ON event before t and one ON event after t (at the same distance):
+  // forward +C e^{-a dt}, backward -C e^{-a dt}: the average is 0; two ON
+  // events before t give C e^{-a dt1} + C e^{-a dt2}, halved.
+  ReconstructionOptions o;
+  o.method = "hpf2";
+  o.cutoff_hz = 1.0;
+  o.contrast_threshold = 0.2;
+  auto r = MakeReconstructor(o, 2, 1);
+  std::vector<Event> ev = {Ev(100000, 0, 0, 1), Ev(200000, 1, 0, 1), Ev(250000, 1, 0, 1),
+                           Ev(300000, 0, 0, 1)};
+  r->AddEvents(ev.data(), ev.size());
+  const cv::Mat out = r->Render(200000);
+  const double a = kTwoPi * 1.0;
+  EXPECT_NEAR(out.at<float>(0, 0), 0.5 * (0.2 * std::exp(-a * 0.1) - 0.2 * std::exp(-a * 0.1)), 1e-5);
+  // Pixel 1: the event at t itself is in the past; the one 50 ms later is
+  // undone by the backward pass.
+  EXPECT_NEAR(out.at<float>(0, 1), 0.5 * (0.2 - 0.2 * std::exp(-a * 0.05)), 1e-5);
+}
+
 TEST(ComplementaryFilter, BlendsFramesAndEvents) {
   ReconstructionOptions o;
   o.method = "cf";
