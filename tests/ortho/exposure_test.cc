@@ -365,6 +365,33 @@ TEST(ExposureBlocks, PerFrameExposureNotWorseWithBlocks) {
   EXPECT_LT(multi[2], multi[0] / 3);
 }
 
+TEST(ExposureBlocks, GrayFramesGetOneChannelLattices) {
+  testing::TempDir dir;
+  testing::SyntheticSceneOptions so = VignettedScene();
+  so.gray = true;
+  const Scene scene = testing::MakeSyntheticScene(so);
+  const OrthoSummary s = BuildOrthomosaic(SmallOrtho(ExposureMode::kBlock, true, BlendMode::kNone),
+                                          scene, dir.Join("g.tif"));
+  EXPECT_EQ(s.bands, 2);
+  ASSERT_EQ(s.exposure.block_gains.size(), 6u);
+  for (const cv::Mat& m : s.exposure.block_gains) {
+    ASSERT_FALSE(m.empty());
+    EXPECT_EQ(m.type(), CV_32FC1);
+    EXPECT_EQ(m.rows, 8);
+    EXPECT_EQ(m.cols, 8);
+  }
+  // Vignetting darkens the frame corners: their relative gains exceed the
+  // centre's in every frame.
+  for (const cv::Mat& m : s.exposure.block_gains) {
+    const float centre =
+        0.25f * (m.at<float>(3, 3) + m.at<float>(3, 4) + m.at<float>(4, 3) + m.at<float>(4, 4));
+    const float corners =
+        0.25f * (m.at<float>(0, 0) + m.at<float>(0, 7) + m.at<float>(7, 0) + m.at<float>(7, 7));
+    EXPECT_GT(corners, centre + 0.05f);
+  }
+  EXPECT_GT(s.exposure.block_rms_before, 2 * s.exposure.block_rms_after);
+}
+
 TEST(ExposureBlocks, TileSizeDoesNotChangeTheMosaic) {
   testing::TempDir dir;
   const Scene scene = testing::MakeSyntheticScene(VignettedScene());
