@@ -1,9 +1,10 @@
 #include "ortho/exposure.h"
 
-#include <Eigen/IterativeLinearSolvers>
-#include <Eigen/Sparse>
 #include <algorithm>
 #include <cmath>
+
+#include <Eigen/IterativeLinearSolvers>
+#include <Eigen/Sparse>
 
 #include "core/error.h"
 

@@ -33,9 +33,10 @@
 // (overlaps cannot see such a field; it looks like scene illumination).
 #pragma once
 
-#include <opencv2/core.hpp>
 #include <string>
 #include <vector>
+
+#include <opencv2/core.hpp>
 
 namespace evortho {
 
@@ -70,10 +71,10 @@ struct ExposureOptions {
   // neighbouring nodes of a frame, relative to the data term of one node's
   // overlap (dimensionless; larger = smoother field).
   double block_smoothness = 0.1;
-  // Block mode: prior standard deviation of a relative block gain around 1.
-  // Overlaps cannot see a smooth gain field common to all frames (it looks
-  // like scene illumination), so this prior is what keeps the field from
-  // drifting where the overlaps disagree (misregistration, event frames).
+  // Block mode: prior standard deviation sigma_b of a relative block gain
+  // around 1. The frame's level is held by the mean term above; this keeps
+  // nodes with little or inconsistent overlap (misregistration, event
+  // frames) near 1.
   double block_sigma_g = 0.5;
 
   bool Check(std::string* error) const;

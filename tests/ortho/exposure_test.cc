@@ -1,11 +1,11 @@
 #include "ortho/exposure.h"
 
-#include <gtest/gtest.h>
-
 #include <cmath>
 #include <cstdio>
 #include <map>
 #include <random>
+
+#include <gtest/gtest.h>
 
 #include "core/error.h"
 #include "io/geotiff.h"
