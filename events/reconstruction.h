@@ -29,8 +29,10 @@
 namespace evortho {
 
 struct ReconstructionOptions {
-  // "hpf", "hpf2", "count", "cf" or "onnx:<path to model.onnx>".
-  std::string method = "hpf";
+  // "hpf", "hpf2", "count", "cf" or "onnx:<path to model.onnx>". hpf2 by
+  // default: mapping is offline, and only hpf2 frames of adjacent survey
+  // lines flown in opposite directions match (docs/events.md).
+  std::string method = "hpf2";
   // Length of the event window that ends at each frame time (s). Stateless
   // methods (count) see only this window.
   double window_s = 0.005;

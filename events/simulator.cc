@@ -315,7 +315,10 @@ void ApplySimulatorPreset(const std::string& name, SimulatorOptions* o) {
     o->flight.takeoff_agl_m = 2;
     o->flight.climb_rate_mps = 4;
     o->rgb_rate_hz = 3;
-    o->event_window_s = 0.03;
+    // Events over the whole flight: reconstruction needs history on both
+    // sides of a frame (30 ms windows gave bare edge maps that never
+    // registered). About 10 min and 350 MB on 2 cores.
+    o->event_window_s = 0;
     o->event_window_every = 1;
     o->truth_gsd_m = 0.05;
     o->buildings = std::max(o->buildings, 8);
