@@ -260,6 +260,21 @@ void WriteBuildReport(const BuildSummary& s, const Scene& scene, const std::stri
                 {"cells_changed", o.seams.num_cells_changed},
                 {"seam_cost_before", o.seams.energy_before}, {"seam_cost_after", o.seams.energy_after},
                 {"seconds", o.seams.seconds}};
+  {
+    const ExposureSummary& e = o.exposure;
+    double gmin = 1, gmax = 1;
+    for (const cv::Scalar& g : e.gains)
+      for (int c = 0; c < 4; ++c)
+        if (g[c] > 0) gmin = std::min(gmin, g[c]), gmax = std::max(gmax, g[c]);
+    j["exposure"] = {{"mode", e.gains.empty() ? "none" : e.mode}, {"overlaps", e.num_overlaps},
+                     {"gain_min", gmin}, {"gain_max", gmax},
+                     {"rms_step_before", e.rms_step_before}, {"rms_step_after", e.rms_step_after},
+                     {"blocks_per_side", e.blocks_per_side}, {"block_bins", e.num_block_bins},
+                     {"block_gain_min", e.block_gain_min}, {"block_gain_max", e.block_gain_max},
+                     {"block_rms_before", e.block_rms_before}, {"block_rms_after", e.block_rms_after},
+                     {"seconds", e.seconds}};
+  }
+  j["occlusion"] = {{"rays_tested", o.occlusion_rays}, {"rays_hidden", o.occluded_rays}};
   json timings = json::array();
   for (const auto& t : s.timings)
     timings.push_back({{"stage", t.stage}, {"seconds", t.seconds}, {"peak_rss_mb", t.peak_rss_bytes / 1048576.0}});

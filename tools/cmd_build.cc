@@ -136,8 +136,8 @@ Command AddBuildCommand(CLI::App& parent) {
   app->add_flag("--drop-unregistered", args->drop_unregistered,
                 "leave out frames SfM cannot register (default: keep their direct pose)");
   app->add_flag("--refine-calibration", args->refine_calibration,
-                "also refine focal length and distortion of a Kalibr-calibrated camera "
-                "(default: only its principal point)");
+                "also refine focal length, principal point and distortion of a "
+                "Kalibr-calibrated camera (default: hold them)");
   app->add_option("--poses-sensor", args->poses_sensor,
                   "rows of this sensor in a truth poses file (cam0 = event camera, cam1 = RGB)");
   app->add_option("--surface", args->surface, "plane (robust fit to the sparse points) or dsm (2.5D grid from them)")
