@@ -117,6 +117,7 @@ BuildSummary BuildMosaicFromScene(const BuildOptions& options, Scene scene,
     if (!options.sfm) {
       so.features.type = FeatureTypeFromName(options.features);
       so.bundle.gnss_sigma_m = options.gnss_sigma_m;
+      so.bundle.gnss_bias_knot_s = options.gnss_bias_knot_s;
       so.drop_unregistered = options.drop_unregistered;
       so.refine_calibrated_intrinsics = options.refine_calibration;
     }

@@ -35,6 +35,9 @@ struct BuildOptions {
   std::string features = "sift";
   // GNSS sigma (m) when the input has no accuracy columns (`sfm` null).
   double gnss_sigma_m = 3.0;
+  // GNSS bias model knot spacing (s, 0 = off; `sfm` null): see
+  // BundleAdjustmentOptions::gnss_bias_knot_s.
+  double gnss_bias_knot_s = 10;
   // Drop frames SfM could not register instead of keeping direct poses.
   bool drop_unregistered = false;
   // Also refine the focal length and distortion of a calibrated camera

@@ -2,6 +2,7 @@
 
 #include <omp.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <memory>
@@ -11,6 +12,7 @@
 
 #include "core/error.h"
 #include "core/logging.h"
+#include "core/statistics.h"
 
 namespace evortho {
 namespace {
@@ -62,6 +64,35 @@ struct PositionPriorCost {
     return true;
   }
   Eigen::Vector3d prior_, inv_sigma_;
+};
+
+// Position prior with a time-correlated GNSS bias b(t), linear between two
+// knots: (C - g + (1 - w) b_k + w b_k1) / sigma_white (g = truth + b + white).
+struct BiasedPositionPriorCost {
+  BiasedPositionPriorCost(const Eigen::Vector3d& prior, const Eigen::Vector3d& sigma, double w)
+      : prior_(prior), inv_sigma_(sigma.cwiseInverse()), w_(w) {}
+  template <typename T>
+  bool operator()(const T* center, const T* b0, const T* b1, T* r) const {
+    for (int k = 0; k < 3; ++k)
+      r[k] = (center[k] - T(prior_(k)) + T(1 - w_) * b0[k] + T(w_) * b1[k]) * T(inv_sigma_(k));
+    return true;
+  }
+  Eigen::Vector3d prior_, inv_sigma_;
+  double w_;
+};
+
+// First-order Gauss-Markov prior between consecutive bias knots:
+// (b1 - phi b0) / (sigma sqrt(1 - phi^2)).
+struct GaussMarkovCost {
+  GaussMarkovCost(double phi, const Eigen::Vector3d& sigma)
+      : phi_(phi), inv_sigma_(sigma.cwiseInverse() / std::sqrt(std::max(1e-12, 1 - phi * phi))) {}
+  template <typename T>
+  bool operator()(const T* b0, const T* b1, T* r) const {
+    for (int k = 0; k < 3; ++k) r[k] = (b1[k] - T(phi_) * b0[k]) * T(inv_sigma_(k));
+    return true;
+  }
+  double phi_;
+  Eigen::Vector3d inv_sigma_;
 };
 
 // Intrinsics prior: (x - x0) / sigma for each of the 5 parameters.
@@ -124,6 +155,9 @@ bool BundleAdjustmentOptions::Check(std::string* error) const {
   if (!gnss_min_sigma_m.allFinite() || (gnss_min_sigma_m.array() < 0).any())
     return fail("gnss_min_sigma_m must be finite and >= 0");
   if (!(gnss_loss_scale > 0)) return fail("gnss_loss_scale must be > 0");
+  if (!(gnss_bias_knot_s >= 0) || !(gnss_bias_fraction >= 0 && gnss_bias_fraction < 1) ||
+      !(gnss_bias_tau_s > 0))
+    return fail("gnss_bias_knot_s must be >= 0, gnss_bias_fraction in [0, 1), gnss_bias_tau_s > 0");
   if (!(gauge_sigma_m > 0)) return fail("gauge_sigma_m must be > 0");
   if (!(focal_prior_sigma_rel > 0) || !(principal_point_prior_sigma_rel > 0) ||
       !(distortion_prior_sigma > 0))
@@ -229,6 +263,39 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options,
   bool any_gnss = false;
   for (int i = 0; i < n_images; ++i)
     any_gnss |= image_used[i] && options.use_gnss_prior && scene->images[i].prior.valid;
+  // GNSS bias knots over the time span of the timed, GNSS-carrying images.
+  double t_first = std::numeric_limits<double>::infinity(), t_last = -t_first;
+  std::vector<Eigen::Vector3d> sigmas;
+  for (int i = 0; i < n_images; ++i) {
+    const Image& im = scene->images[i];
+    if (!image_used[i] || !im.prior.valid || !std::isfinite(im.t_s)) continue;
+    t_first = std::min(t_first, im.t_s);
+    t_last = std::max(t_last, im.t_s);
+    sigmas.push_back(GnssSigma(options, im.prior));
+  }
+  std::vector<Eigen::Vector3d> bias_knots;
+  Eigen::Vector3d bias_sigma = Eigen::Vector3d::Zero();
+  const double white_fraction =
+      std::sqrt(std::max(0.0, 1 - options.gnss_bias_fraction * options.gnss_bias_fraction));
+  if (any_gnss && options.refine_poses && options.gnss_bias_knot_s > 0 && t_last > t_first &&
+      2 * sigmas.size() > static_cast<size_t>(std::count(image_used.begin(), image_used.end(), 1))) {
+    const int num_knots = static_cast<int>(std::floor((t_last - t_first) / options.gnss_bias_knot_s)) + 2;
+    bias_knots.assign(num_knots, Eigen::Vector3d::Zero());
+    for (int k = 0; k < 3; ++k) {
+      std::vector<double> v;
+      for (const auto& sg : sigmas) v.push_back(sg(k));
+      bias_sigma(k) = options.gnss_bias_fraction * Median(v, 0);
+    }
+    // b_0 ~ N(0, sigma_b^2), then the Gauss-Markov steps.
+    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<PositionPriorCost, 3, 3>(
+                                 new PositionPriorCost(Eigen::Vector3d::Zero(), bias_sigma)),
+                             nullptr, bias_knots[0].data());
+    const double phi = std::exp(-options.gnss_bias_knot_s / options.gnss_bias_tau_s);
+    for (int k = 1; k < num_knots; ++k)
+      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<GaussMarkovCost, 3, 3, 3>(
+                                   new GaussMarkovCost(phi, bias_sigma)),
+                               nullptr, bias_knots[k - 1].data(), bias_knots[k].data());
+  }
   for (int i = 0; i < n_images; ++i) {
     if (!image_used[i]) continue;
     ++summary.num_images;
@@ -241,10 +308,23 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options,
     const GnssPrior& prior = scene->images[i].prior;
     if (any_gnss) {
       if (prior.valid && prior.position_in_world.allFinite()) {
-        problem.AddResidualBlock(
-            new ceres::AutoDiffCostFunction<PositionPriorCost, 3, 3>(
-                new PositionPriorCost(prior.position_in_world, GnssSigma(options, prior))),
-            MakeLoss(options.gnss_loss, options.gnss_loss_scale), centers[i].data());
+        const double t = scene->images[i].t_s;
+        if (!bias_knots.empty() && std::isfinite(t)) {
+          const double u = (t - t_first) / options.gnss_bias_knot_s;
+          const int k = std::clamp(static_cast<int>(std::floor(u)), 0,
+                                   static_cast<int>(bias_knots.size()) - 2);
+          problem.AddResidualBlock(
+              new ceres::AutoDiffCostFunction<BiasedPositionPriorCost, 3, 3, 3, 3>(
+                  new BiasedPositionPriorCost(prior.position_in_world,
+                                              white_fraction * GnssSigma(options, prior), u - k)),
+              MakeLoss(options.gnss_loss, options.gnss_loss_scale), centers[i].data(),
+              bias_knots[k].data(), bias_knots[k + 1].data());
+        } else {
+          problem.AddResidualBlock(
+              new ceres::AutoDiffCostFunction<PositionPriorCost, 3, 3>(
+                  new PositionPriorCost(prior.position_in_world, GnssSigma(options, prior))),
+              MakeLoss(options.gnss_loss, options.gnss_loss_scale), centers[i].data());
+        }
         ++summary.num_gnss_priors;
       }
     } else {
@@ -324,13 +404,24 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options,
     const double e = ObservationErrorPx(*scene, o);
     final_sq += std::isfinite(e) ? e * e : 1e6;
   }
+  summary.num_gnss_bias_knots = static_cast<int>(bias_knots.size());
+  if (!bias_knots.empty()) {
+    double sq = 0;
+    for (const auto& b : bias_knots) sq += b.squaredNorm();
+    summary.gnss_bias_rms_m = std::sqrt(sq / bias_knots.size());
+  }
   summary.initial_rmse_px = std::sqrt(initial_sq / num_residuals);
   summary.final_rmse_px = std::sqrt(final_sq / num_residuals);
   summary.seconds = timer.ElapsedSeconds();
   summary.message = ceres_summary.message;
   LogInfo("bundle", Str() << summary.num_images << " images, " << summary.num_points
                           << " points, " << num_residuals << " observations, "
-                          << summary.num_gnss_priors << " GNSS priors: RMSE "
+                          << summary.num_gnss_priors << " GNSS priors"
+                          << (bias_knots.empty() ? std::string()
+                                                 : std::string(Str() << " (bias: " << bias_knots.size()
+                                                                     << " knots, RMS "
+                                                                     << summary.gnss_bias_rms_m << " m)"))
+                          << ": RMSE "
                           << summary.initial_rmse_px << " -> " << summary.final_rmse_px
                           << " px in " << summary.iterations << " iterations, "
                           << summary.seconds << " s");

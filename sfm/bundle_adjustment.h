@@ -39,6 +39,17 @@ struct BundleAdjustmentOptions {
   // Lower bounds of the prior sigmas east/north/up (m), e.g. raised by
   // variance component estimation when the GNSS is worse than claimed.
   Eigen::Vector3d gnss_min_sigma_m = Eigen::Vector3d::Zero();
+  // Time-correlated GNSS error: the claimed sigma is split into a white part
+  // sqrt(1 - f^2) sigma and a bias b(t) of sigma f sigma, linear between
+  // knots every gnss_bias_knot_s seconds of image time (Image::t_s), with a
+  // first-order Gauss-Markov prior of correlation time gnss_bias_tau_s
+  // (the GNSS shift-and-drift correction of classic aerial triangulation,
+  // made continuous). 0 = off; images without a time keep the plain prior.
+  // On the simulated survey: consumer centres after a similarity 7.9 ->
+  // 3.8 cm, RTK centres 3.7 -> 3.5 cm; caliterra unchanged (docs/sfm.md).
+  double gnss_bias_knot_s = 10;
+  double gnss_bias_fraction = 0.8;
+  double gnss_bias_tau_s = 60;
   // Robust loss on the GNSS prior (in sigma units; trivial = Gaussian).
   RobustLoss gnss_loss = RobustLoss::kHuber;
   double gnss_loss_scale = 3.0;
@@ -91,6 +102,8 @@ struct BundleAdjustmentSummary {
   int num_points = 0;
   int num_observations = 0;
   int num_gnss_priors = 0;
+  int num_gnss_bias_knots = 0;  // 0 = bias model off
+  double gnss_bias_rms_m = 0;   // RMS of the estimated bias knots (3D)
   double initial_rmse_px = 0;
   double final_rmse_px = 0;
   int iterations = 0;

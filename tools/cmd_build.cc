@@ -26,6 +26,7 @@ struct BuildArgs {
   int tile_size = 512;
   std::string features = "sift";
   double gnss_sigma = 3.0;
+  double gnss_bias_knots = 10;
   bool drop_unregistered = false;
   bool refine_calibration = false;
   std::string poses_sensor;
@@ -65,6 +66,7 @@ int RunBuild(const BuildArgs& a) {
   o.ortho.tile_size = a.tile_size;
   o.features = a.features;
   o.gnss_sigma_m = a.gnss_sigma;
+  o.gnss_bias_knot_s = a.gnss_bias_knots;
   o.drop_unregistered = a.drop_unregistered;
   o.refine_calibration = a.refine_calibration;
   o.poses_sensor = a.poses_sensor;
@@ -128,6 +130,11 @@ Command AddBuildCommand(CLI::App& parent) {
       ->capture_default_str();
   app->add_option("--features", args->features, "feature type for SfM: sift (RootSIFT), orb or akaze")
       ->check(CLI::IsMember({"sift", "orb", "akaze"}))
+      ->capture_default_str();
+  app->add_option("--gnss-bias-knots", args->gnss_bias_knots,
+                  "model a slowly varying GNSS bias with knots every S seconds of frame time "
+                  "(Gauss-Markov, 60 s; 0 = off)")
+      ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
   app->add_option("--gnss-sigma", args->gnss_sigma,
                   "GNSS position sigma (m) when the input has no h_acc/v_acc columns")

@@ -229,6 +229,47 @@ TEST(BundleAdjustment, CalibratedCameraRefinesOnlyPrincipalPoint) {
   EXPECT_LT(s.final_rmse_px, 0.01);
 }
 
+TEST(BundleAdjustment, GnssBiasModelTakesUpADriftingReceiver) {
+  // Exact images; the fixes drift linearly in time from -0.3 to +0.3 m east
+  // (claimed 0.3 m). Over two strips such a drift is largely a rotation and
+  // scale of the block, which no model can tell from the datum, so the knots
+  // take up only part of it (measured RMS 0.063 m of 0.17); with exact fixes
+  // they stay at zero.
+  auto run = [](double drift_m, Fixture* out) {
+    Fixture f = MakeFixture(/*relief_m=*/6, /*num_points=*/400);
+    const size_t n = f.scene.images.size();
+    for (size_t i = 0; i < n; ++i) {
+      auto& im = f.scene.images[i];
+      im.t_s = static_cast<double>(i);
+      const double u = 2.0 * i / (n - 1) - 1;  // -1 .. 1
+      im.prior.valid = true;
+      im.prior.position_in_world = CenterInWorld(f.truth[i]) + Eigen::Vector3d(drift_m * u, 0, 0);
+      im.prior.sigma_m = Eigen::Vector3d::Constant(0.3);
+    }
+    BundleAdjustmentOptions o = FixedIntrinsics();
+    o.gnss_bias_knot_s = 1;
+    o.gnss_bias_tau_s = 60;
+    o.solver.max_num_iterations = 200;
+    const std::vector<char> active(n, 1);
+    const auto s = BundleAdjust(o, f.obs, active, f.scene.cameras, &f.scene);
+    EXPECT_TRUE(s.success);
+    EXPECT_EQ(s.num_gnss_bias_knots, static_cast<int>(n) + 1);
+    *out = f;
+    return s.gnss_bias_rms_m;
+  };
+  Fixture drifting, steady;
+  const double rms_drift = run(0.3, &drifting), rms_steady = run(0.0, &steady);
+  EXPECT_GT(rms_drift, 0.04);
+  EXPECT_LT(rms_drift, 0.3 / std::sqrt(3.0) + 0.02);
+  EXPECT_LT(rms_steady, 0.01);
+  EXPECT_LT(MaxCenterError(steady), 0.01);
+  BundleAdjustmentOptions bad;
+  bad.gnss_bias_fraction = 1.0;
+  std::string why;
+  EXPECT_FALSE(bad.Check(&why));
+  EXPECT_NE(why.find("gnss_bias"), std::string::npos);
+}
+
 TEST(BundleAdjustment, BadOptionsReportedNotThrown) {
   Fixture f = MakeFixture();
   BundleAdjustmentOptions o;
