@@ -95,6 +95,12 @@ ExposureSummary SolveGains(const ExposureOptions& options, int num_frames, int c
       ss_after += d * d;
     }
   }
+  summary.gain_min = summary.gain_max = summary.gains[0][0];
+  for (const cv::Scalar& g : summary.gains)
+    for (int ch = 0; ch < channels; ++ch) {
+      summary.gain_min = std::min(summary.gain_min, g[ch]);
+      summary.gain_max = std::max(summary.gain_max, g[ch]);
+    }
   if (!used.empty()) {
     summary.rms_step_before = std::sqrt(ss_before / (used.size() * channels));
     summary.rms_step_after = std::sqrt(ss_after / (used.size() * channels));

@@ -802,16 +802,10 @@ OrthoSummary BuildOrthomosaic(const OrthoOptions& options, const Scene& scene,
                                           options.exposure, threads, blocks ? &bins : nullptr);
     summary.exposure = SolveGains(options.exposure, static_cast<int>(frames.size()),
                                   out_ch, overlaps);
-    double gmin = 1e9, gmax = 0;
-    for (size_t k = 0; k < frames.size(); ++k) {
-      frames[k].gain = summary.exposure.gains[k];
-      for (int c = 0; c < out_ch; ++c) {
-        gmin = std::min(gmin, frames[k].gain[c]);
-        gmax = std::max(gmax, frames[k].gain[c]);
-      }
-    }
+    for (size_t k = 0; k < frames.size(); ++k) frames[k].gain = summary.exposure.gains[k];
     LogInfo("exposure", Str() << summary.exposure.num_overlaps << " overlaps, gains "
-                              << gmin << ".." << gmax << ", overlap step rms "
+                              << summary.exposure.gain_min << ".." << summary.exposure.gain_max
+                              << ", overlap step rms "
                               << summary.exposure.rms_step_before << " -> "
                               << summary.exposure.rms_step_after << " levels ("
                               << t_exp.ElapsedSeconds() << " s)");

@@ -262,12 +262,8 @@ void WriteBuildReport(const BuildSummary& s, const Scene& scene, const std::stri
                 {"seconds", o.seams.seconds}};
   {
     const ExposureSummary& e = o.exposure;
-    double gmin = 1, gmax = 1;
-    for (const cv::Scalar& g : e.gains)
-      for (int c = 0; c < 4; ++c)
-        if (g[c] > 0) gmin = std::min(gmin, g[c]), gmax = std::max(gmax, g[c]);
     j["exposure"] = {{"mode", e.gains.empty() ? "none" : e.mode}, {"overlaps", e.num_overlaps},
-                     {"gain_min", gmin}, {"gain_max", gmax},
+                     {"gain_min", e.gain_min}, {"gain_max", e.gain_max},
                      {"rms_step_before", e.rms_step_before}, {"rms_step_after", e.rms_step_after},
                      {"blocks_per_side", e.blocks_per_side}, {"block_bins", e.num_block_bins},
                      {"block_gain_min", e.block_gain_min}, {"block_gain_max", e.block_gain_max},
