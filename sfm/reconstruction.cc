@@ -11,6 +11,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "core/attitude.h"
 #include "core/error.h"
 #include "core/logging.h"
 #include "core/statistics.h"
@@ -230,8 +231,6 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
   summary.init = InitializePoses(options.init, features, geometries, &work, &active);
   cpu_step("tracks+init");
   if (summary.init.num_initialized < 2) return fail("the layout placed fewer than two images");
-  std::vector<Eigen::Quaterniond> initial_cam_from_world(n);
-  for (int i = 0; i < n; ++i) initial_cam_from_world[i] = work.images[i].cam_from_world.rotation;
 
   // 5b. Rotations refined from pairwise relative rotations.
   if (options.refine_rotations) {
@@ -429,14 +428,14 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
           !work.images[i].attitude)
         continue;
       const Eigen::Vector3d z = Eigen::Vector3d::UnitZ();
-      const Eigen::Vector3d before = initial_cam_from_world[i].conjugate() * z;
+      const Eigen::Vector3d before = WorldFromCamRotation(*work.images[i].attitude) * z;
       const Eigen::Vector3d after = work.images[i].cam_from_world.rotation.conjugate() * z;
       axis_change_deg.push_back(std::acos(std::clamp(before.dot(after), -1.0, 1.0)) * 180 / M_PI);
     }
     const double change = Median(axis_change_deg, 0);
     if (change > options.max_attitude_change_deg)
       return fail(Str() << "implausible model: optical axes turned by " << change
-                        << " deg (median) from the initial attitudes (limit "
+                        << " deg (median) from the given attitudes (limit "
                         << options.max_attitude_change_deg << " deg)");
   }
 
