@@ -8,35 +8,16 @@
 
 #include "io/geotiff.h"
 #include "io/image_io.h"
+#include "tests/ortho/colour_texture.h"
 #include "tests/testing/testing.h"
 
 namespace evortho {
 namespace {
 
-cv::Mat ColourTexture(cv::Size size, unsigned seed) {
-  cv::RNG rng(seed);
-  std::vector<cv::Mat> ch;
-  for (int c = 0; c < 3; ++c) {
-    cv::Mat acc = cv::Mat::zeros(size, CV_32F);
-    for (double sigma : {1.5, 3.0, 9.0}) {
-      cv::Mat n(size, CV_32F);
-      rng.fill(n, cv::RNG::NORMAL, 0, 1);
-      cv::GaussianBlur(n, n, {0, 0}, sigma);
-      cv::normalize(n, n, 0, 1, cv::NORM_MINMAX);
-      acc += n;
-    }
-    cv::normalize(acc, acc, 20, 235, cv::NORM_MINMAX);
-    cv::Mat u8;
-    acc.convertTo(u8, CV_8U);
-    ch.push_back(u8);
-  }
-  cv::Mat out;
-  cv::merge(ch, out);
-  return out;
-}
+using testing::ColourNoiseTexture;
 
 TEST(EvaluationTest, IdenticalSameGridIsPerfect) {
-  const cv::Mat img = ColourTexture({128, 96}, 1);
+  const cv::Mat img = ColourNoiseTexture({128, 96}, 1);
   EvalOptions o;
   o.method_given = true;
   o.registration.method = RegistrationMethod::kSameGrid;
@@ -69,7 +50,7 @@ TEST(EvaluationTest, GrayMosaicAgainstColourReference) {
 }
 
 TEST(EvaluationTest, PhaseCorrelationSignIsMosaicDisplacement) {
-  const cv::Mat ref = ColourTexture({256, 256}, 2);
+  const cv::Mat ref = ColourNoiseTexture({256, 256}, 2);
   // The mosaic shows every feature 3 px right and 2 px down of the reference.
   cv::Mat mos;
   const cv::Mat t = (cv::Mat_<double>(2, 3) << 1, 0, 3, 0, 1, 2);
@@ -90,7 +71,7 @@ TEST(EvaluationTest, PhaseCorrelationSignIsMosaicDisplacement) {
 TEST(EvaluationTest, GeoReportsKnownShiftInMetres) {
   testing::TempDir dir;
   const double gsd = 0.02;
-  const cv::Mat ref = ColourTexture({320, 256}, 3);
+  const cv::Mat ref = ColourNoiseTexture({320, 256}, 3);
   const GeoTransform ref_gt = {500000.0, gsd, 0, 4000000.0, 0, -gsd};
   GeoTiffWriterOptions wo;
   wo.alpha = false;
@@ -133,7 +114,7 @@ TEST(EvaluationTest, GeoReportsKnownShiftInMetres) {
 
 TEST(EvaluationTest, NoOverlapIsARegistrationFailure) {
   testing::TempDir dir;
-  const cv::Mat img = ColourTexture({64, 64}, 4);
+  const cv::Mat img = ColourNoiseTexture({64, 64}, 4);
   GeoTiffWriterOptions wo;
   wo.alpha = false;
   WriteGeoTiff(dir.Join("a.tif"), img, {500000.0, 0.1, 0, 4000000.0, 0, -0.1},
@@ -148,7 +129,7 @@ TEST(EvaluationTest, NoOverlapIsARegistrationFailure) {
 
 TEST(EvaluationTest, MostTexturedRegionFindsTheTexture) {
   cv::Mat img(400, 600, CV_8UC3, cv::Scalar::all(128));
-  ColourTexture({100, 100}, 5).copyTo(img(cv::Rect(420, 250, 100, 100)));
+  ColourNoiseTexture({100, 100}, 5).copyTo(img(cv::Rect(420, 250, 100, 100)));
   const cv::Rect r = MostTexturedRegion(img, {}, 100);
   EXPECT_EQ(r.size(), cv::Size(100, 100));
   EXPECT_GT((r & cv::Rect(420, 250, 100, 100)).area(), 5000);

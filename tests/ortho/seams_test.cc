@@ -275,33 +275,12 @@ TEST(Seams, RefinedSeamGoesAroundTheRoof) {
   EXPECT_EQ(b.unseen, 0);
 }
 
-// Mean colour step across seamlines against the true texture (as in
-// orthomosaic_test.cc: |(M - T)(p) - (M - T)(q)| for neighbours p, q taken
-// from different frames; the texture's own change cancels).
+// testing::MeanSeamStep of an RGB mosaic, which must have seams to measure.
 double MeanSeamStep(const std::string& mosaic, const std::string& labels) {
-  GeoRaster mr = GeoRaster::Open(mosaic);
-  const cv::Mat m = mr.ReadAll();
-  const cv::Mat l = GeoRaster::Open(labels).ReadAll();
-  const RasterInfo& info = mr.info();
-  auto err = [&](int x, int y, int c) {
-    const Eigen::Vector2d en = info.GeoFromPixel(x + 0.5, y + 0.5);
-    return m.ptr<uchar>(y)[x * 4 + c] - testing::TextureAt(en.x(), en.y(), c);
-  };
-  double sum = 0;
-  int64_t n = 0;
-  for (int y = 0; y + 1 < m.rows; ++y)
-    for (int x = 0; x + 1 < m.cols; ++x) {
-      const int a = l.at<uint16_t>(y, x);
-      if (a == 0) continue;
-      for (auto [dx, dy] : {std::pair{1, 0}, std::pair{0, 1}}) {
-        const int b = l.at<uint16_t>(y + dy, x + dx);
-        if (b == 0 || b == a) continue;
-        for (int c = 0; c < 3; ++c) sum += std::abs(err(x, y, c) - err(x + dx, y + dy, c));
-        n += 3;
-      }
-    }
-  EXPECT_GT(n, 100);
-  return n ? sum / n : 0;
+  int64_t pairs = 0;
+  const double step = testing::MeanSeamStep(mosaic, labels, &pairs);
+  EXPECT_GT(3 * pairs, 100);
+  return step;
 }
 
 TEST(Seams, SeamStepWithAndWithoutRefinement) {

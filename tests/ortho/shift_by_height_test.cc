@@ -7,32 +7,13 @@
 #include "core/error.h"
 #include "io/geotiff.h"
 #include "ortho/evaluation.h"
+#include "tests/ortho/colour_texture.h"
 #include "tests/testing/testing.h"
 
 namespace evortho {
 namespace {
 
-cv::Mat Texture(cv::Size size, unsigned seed) {
-  cv::RNG rng(seed);
-  std::vector<cv::Mat> ch;
-  for (int c = 0; c < 3; ++c) {
-    cv::Mat acc = cv::Mat::zeros(size, CV_32F);
-    for (double sigma : {1.5, 3.0, 9.0}) {
-      cv::Mat n(size, CV_32F);
-      rng.fill(n, cv::RNG::NORMAL, 0, 1);
-      cv::GaussianBlur(n, n, {0, 0}, sigma);
-      cv::normalize(n, n, 0, 1, cv::NORM_MINMAX);
-      acc += n;
-    }
-    cv::normalize(acc, acc, 20, 235, cv::NORM_MINMAX);
-    cv::Mat u8;
-    acc.convertTo(u8, CV_8U);
-    ch.push_back(u8);
-  }
-  cv::Mat out;
-  cv::merge(ch, out);
-  return out;
-}
+using testing::ColourNoiseTexture;
 
 // A 512 px reference whose "roof" square [128, 384)^2 is displaced by
 // (3, 2) px in the mosaic (relief displacement), the ground not at all.
@@ -43,7 +24,7 @@ struct RoofCase {
 
 RoofCase MakeRoofCase() {
   RoofCase rc;
-  rc.reference = Texture({512, 512}, 11);
+  rc.reference = ColourNoiseTexture({512, 512}, 11);
   rc.mosaic = rc.reference.clone();
   const cv::Mat shift = (cv::Mat_<double>(2, 3) << 1, 0, 3, 0, 1, 2);
   cv::Mat moved;
