@@ -121,6 +121,14 @@ ceres::LossFunction* MakeLoss(RobustLoss loss, double scale) {
   return nullptr;
 }
 
+// The robust loss in pixels, weighted by 1/sigma^2.
+ceres::LossFunction* ReprojectionLoss(const BundleAdjustmentOptions& o) {
+  ceres::LossFunction* loss = MakeLoss(o.loss, o.loss_scale_px);
+  if (o.reprojection_sigma_px == 1.0) return loss;
+  return new ceres::ScaledLoss(loss, 1.0 / (o.reprojection_sigma_px * o.reprojection_sigma_px),
+                               ceres::TAKE_OWNERSHIP);
+}
+
 void IntrinsicsFromCamera(const Camera& c, double* x) {
   x[0] = c.fx;
   x[1] = c.cx;
@@ -151,6 +159,8 @@ bool BundleAdjustmentOptions::Check(std::string* error) const {
     return false;
   };
   if (!(loss_scale_px > 0)) return fail("loss_scale_px must be > 0");
+  if (!(reprojection_sigma_px > 0) || !std::isfinite(reprojection_sigma_px))
+    return fail("reprojection_sigma_px must be > 0");
   if (!(gnss_sigma_m > 0)) return fail("gnss_sigma_m must be > 0");
   if (!gnss_min_sigma_m.allFinite() || (gnss_min_sigma_m.array() < 0).any())
     return fail("gnss_min_sigma_m must be finite and >= 0");
@@ -242,7 +252,7 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options,
     problem.AddResidualBlock(
         ReprojectionCost::Create(o.pixel, cam.distortion, cam.fy / cam.fx, cam.coeffs[2],
                                  cam.coeffs[3]),
-        MakeLoss(options.loss, options.loss_scale_px), q_cw[o.image_idx].data(),
+        ReprojectionLoss(options), q_cw[o.image_idx].data(),
         centers[o.image_idx].data(), intrinsics[im.camera_id].data(),
         scene->points[o.point_idx].xyz.data());
     image_used[o.image_idx] = 1;
@@ -398,12 +408,18 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options,
     cam.coeffs[0] = x[3];
     cam.coeffs[1] = x[4];
   }
-  double final_sq = 0;
+  double final_sq = 0, finite_sq = 0;
   for (const auto& o : observations) {
     if (!image_active[o.image_idx] || active_obs_count[o.point_idx] < 2) continue;
     const double e = ObservationErrorPx(*scene, o);
     final_sq += std::isfinite(e) ? e * e : 1e6;
+    if (std::isfinite(e)) finite_sq += e * e;
   }
+  // A posteriori sigma of unit weight: squared residuals over the redundancy
+  // (2 coordinates per observation minus 3 per point and 6 per image).
+  const double redundancy =
+      2.0 * num_residuals - 3.0 * summary.num_points - 6.0 * summary.num_images;
+  if (redundancy > 0) summary.final_sigma_px = std::sqrt(finite_sq / redundancy);
   summary.num_gnss_bias_knots = static_cast<int>(bias_knots.size());
   if (!bias_knots.empty()) {
     double sq = 0;
@@ -423,7 +439,8 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options,
                                                                      << summary.gnss_bias_rms_m << " m)"))
                           << ": RMSE "
                           << summary.initial_rmse_px << " -> " << summary.final_rmse_px
-                          << " px in " << summary.iterations << " iterations, "
+                          << " px (image sigma " << options.reprojection_sigma_px << " -> "
+                          << summary.final_sigma_px << " px) in " << summary.iterations << " iterations, "
                           << summary.seconds << " s");
   return summary;
 }

@@ -32,6 +32,12 @@ struct BundleAdjustmentOptions {
   // beyond the scale are down-weighted (see ceres/loss_function.h).
   RobustLoss loss = RobustLoss::kCauchy;
   double loss_scale_px = 1.0;
+  // Standard deviation of one image coordinate (px): reprojection residuals
+  // are weighted by 1/sigma^2 (a ceres::ScaledLoss around the robust loss,
+  // so the down-weighting in pixels is unchanged). It sets the weight of the
+  // images against the GNSS and intrinsics priors; at 1 px for 0.2 px
+  // features, RTK white noise bends the block (docs/sfm.md).
+  double reprojection_sigma_px = 1.0;
   // Camera position priors from GNSS.
   bool use_gnss_prior = true;
   // Prior sigma (m) per axis when the receiver gives none.
@@ -106,6 +112,10 @@ struct BundleAdjustmentSummary {
   double gnss_bias_rms_m = 0;   // RMS of the estimated bias knots (3D)
   double initial_rmse_px = 0;
   double final_rmse_px = 0;
+  // Sigma of one image coordinate after the solve (px): the a posteriori
+  // sigma of unit weight, sqrt(sum of squared residuals / redundancy), for
+  // variance component estimation.
+  double final_sigma_px = 0;
   int iterations = 0;
   double seconds = 0;
   std::string ceres_brief;

@@ -163,6 +163,7 @@ std::string SfmSummary::ToJson() const {
   for (const auto& r : bundle_rounds)
     rounds.push_back({{"rmse_initial_px", r.initial_rmse_px},
                       {"rmse_final_px", r.final_rmse_px},
+                      {"sigma_final_px", r.final_sigma_px},
                       {"iterations", r.iterations},
                       {"seconds", r.seconds}});
   j["bundle_rounds"] = rounds;
@@ -315,6 +316,11 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
     if (!bs.success) return fail("bundle adjustment failed: " + bs.message);
     summary.bundle_rounds.push_back(bs);
     for (size_t p = 0; p < work.points.size(); ++p) states[point_track[p]].xyz = work.points[p].xyz;
+    if (options.estimate_reprojection_sigma && bs.final_sigma_px > 0) {
+      ba.reprojection_sigma_px = std::max(options.min_reprojection_sigma_px, bs.final_sigma_px);
+      LogDebug(kStage, Str() << "round " << r + 1 << ": image coordinate sigma "
+                             << ba.reprojection_sigma_px << " px for the next round");
+    }
     if (options.estimate_gnss_sigma && ba.use_gnss_prior) {
       Eigen::Vector3d rms;
       if (gnss_misfit(&rms) >= 3) {

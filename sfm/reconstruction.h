@@ -61,6 +61,12 @@ struct SfmOptions {
   // centres after each round (variance component estimation), so that
   // consumer GNSS claimed at 3 m but 15 m off does not bend the block.
   bool estimate_gnss_sigma = true;
+  // The same on the image side: weight the reprojection residuals of each
+  // round by the robust sigma of the previous round (not below the floor),
+  // instead of a fixed 1 px. RTK survey: centre RMSE 3.5 -> 2.8 cm, because
+  // 0.2 px features no longer yield to the GNSS white noise (docs/sfm.md).
+  bool estimate_reprojection_sigma = true;
+  double min_reprojection_sigma_px = 0.05;
   // An image counts as registered with at least this many observations in
   // the final model.
   int min_observations_per_image = 20;

@@ -118,6 +118,42 @@ TEST(BundleAdjustment, GnssPriorWeightingFollowsSigma) {
   }
 }
 
+TEST(BundleAdjustment, ImageSigmaWeighsImagesAgainstGnss) {
+  // 0.1 px image noise and 2 cm white GNSS noise: at the default 1 px the
+  // centres follow the GNSS noise; weighted at the true 0.1 px the images
+  // hold the block and the centres come closer to the truth. The a
+  // posteriori sigma recovers the 0.1 px.
+  double rms_default = 0, rms_weighted = 0;
+  for (double sigma_px : {1.0, 0.1}) {
+    Fixture f = MakeFixture();
+    std::mt19937 rng(7);
+    std::normal_distribution<double> n(0, 1);
+    for (auto& o : f.obs) o.pixel += 0.1 * Eigen::Vector2d(n(rng), n(rng));
+    for (auto& im : f.scene.images) {
+      im.prior.position_in_world += 0.02 * Eigen::Vector3d(n(rng), n(rng), n(rng));
+      im.prior.sigma_m = Eigen::Vector3d::Constant(0.02);
+    }
+    BundleAdjustmentOptions o = FixedIntrinsics();
+    o.gnss_bias_knot_s = 0;
+    o.reprojection_sigma_px = sigma_px;
+    const std::vector<char> active(f.scene.images.size(), 1);
+    const auto s = BundleAdjust(o, f.obs, active, f.scene.cameras, &f.scene);
+    ASSERT_TRUE(s.success) << s.message;
+    EXPECT_NEAR(s.final_sigma_px, 0.1, 0.015) << "a posteriori sigma at " << sigma_px << " px";
+    // Centre errors after removing the common shift (the GNSS datum).
+    Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+    std::vector<Eigen::Vector3d> d;
+    for (size_t i = 0; i < f.truth.size(); ++i) {
+      d.push_back(CenterInWorld(f.scene.images[i].cam_from_world) - CenterInWorld(f.truth[i]));
+      mean += d.back() / f.truth.size();
+    }
+    double sq = 0;
+    for (const auto& e : d) sq += (e - mean).squaredNorm();
+    (sigma_px == 1.0 ? rms_default : rms_weighted) = std::sqrt(sq / d.size());
+  }
+  EXPECT_LT(rms_weighted, 0.7 * rms_default) << rms_weighted << " vs " << rms_default;
+}
+
 TEST(BundleAdjustment, UnknownGnssSigmaUsesOptionAndFloor) {
   BundleAdjustmentOptions o;
   GnssPrior p;
@@ -278,6 +314,11 @@ TEST(BundleAdjustment, BadOptionsReportedNotThrown) {
   const auto s = BundleAdjust(o, f.obs, active, f.scene.cameras, &f.scene);
   EXPECT_FALSE(s.success);
   EXPECT_NE(s.message.find("loss_scale_px"), std::string::npos);
+  BundleAdjustmentOptions zero_sigma;
+  zero_sigma.reprojection_sigma_px = 0;
+  std::string why;
+  EXPECT_FALSE(zero_sigma.Check(&why));
+  EXPECT_NE(why.find("reprojection_sigma_px"), std::string::npos);
 }
 
 }  // namespace
