@@ -1,6 +1,7 @@
 evortho_library(evortho_events
   placeholder.cc
   motion_filters.cc
+  motion_compensation.cc
   reconstruction.cc
   remap.cc
   fusion.cc

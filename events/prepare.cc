@@ -6,7 +6,9 @@
 #include <exception>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <mutex>
+#include <optional>
 
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
@@ -14,6 +16,7 @@
 #include "core/error.h"
 #include "core/geodesy.h"
 #include "core/logging.h"
+#include "events/motion_compensation.h"
 #include "events/remap.h"
 #include "io/csv.h"
 #include "io/event_reader.h"
@@ -140,6 +143,10 @@ bool PrepareOptions::Check(std::string* error) const {
     *error = "range_median_s and max_frames must be >= 0";
     return false;
   }
+  if (!(min_time_rate > 0 && min_time_rate <= 1)) {
+    *error = "min_time_rate must be in (0, 1]";
+    return false;
+  }
   return true;
 }
 
@@ -193,7 +200,23 @@ PrepareSummary Prepare(const PrepareOptions& options, const std::string& seq_dir
   if (!options.skip_rotation_filter) {
     if (!fs::exists(imu_path)) throw Error("missing IMU (needed by the rotation filter)", imu_path);
     imu = ReadImu(imu_path);
+  } else if (options.rotation_compensation && fs::exists(imu_path)) {
+    imu = ReadImu(imu_path);
   }
+  std::unique_ptr<GyroRotations> gyro;
+  std::unique_ptr<EventRotationWarper> warper;
+  if (options.rotation_compensation) {
+    if (imu.empty()) {
+      LogWarning("prepare", Str() << "no IMU samples (" << imu_path
+                                  << "): events are not rotation-compensated");
+    } else {
+      const Eigen::Quaterniond cam_from_imu =
+          cams[0].cam_from_imu ? cams[0].cam_from_imu->rotation : Eigen::Quaterniond::Identity();
+      gyro = std::make_unique<GyroRotations>(imu, cam_from_imu);
+      warper = std::make_unique<EventRotationWarper>(cam0);
+    }
+  }
+  std::vector<double> compensated_deg;
   std::vector<RangeSample> range;
   const std::string range_path = seq_dir + "/range.csv";
   if (fs::exists(range_path)) {
@@ -281,6 +304,32 @@ PrepareSummary Prepare(const PrepareOptions& options, const std::string& seq_dir
   cv::Mat undistort_valid;
   ApplyRemap(cv::Mat(cam0.height, cam0.width, CV_8U, cv::Scalar(0)), undistort_map, &undistort_valid);
   std::mutex reader_mutex;
+  // Speed-normalised time for the filters (MotionClock): horizontal speed
+  // over +-0.5 s of GNSS track, relative to the median of the kept frames.
+  const bool speed_clock = options.speed_normalised_time && (ro.method == "hpf" || ro.method == "hpf2");
+  auto speed_at = [&](double t) {
+    double a = t - 0.5, b = t + 0.5;
+    while (!interp.Covers(a) && a < t) a += 0.05;
+    while (!interp.Covers(b) && b > t) b -= 0.05;
+    if (!(b > a)) return 0.0;
+    const Eigen::Vector3d d = interp.PositionAt(b) - interp.PositionAt(a);
+    return std::hypot(d.x(), d.y()) / (b - a);
+  };
+  double reference_speed = 0;
+  if (speed_clock) {
+    std::vector<double> speeds;
+    for (const Job& j : jobs) speeds.push_back(speed_at(j.frame.t_s));
+    std::nth_element(speeds.begin(), speeds.begin() + speeds.size() / 2, speeds.end());
+    reference_speed = speeds[speeds.size() / 2];
+    LogInfo("prepare", Str() << "speed-normalised filter time: reference speed " << reference_speed
+                             << " m/s (median of the kept frames), rate clamped to ["
+                             << options.min_time_rate << ", " << 1 / options.min_time_rate << "]");
+  }
+  const double min_rate = options.min_time_rate;
+  const std::function<double(double)> time_rate = [&](double t) {
+    if (!(reference_speed > 0)) return 1.0;
+    return std::clamp(speed_at(t) / reference_speed, min_rate, 1 / min_rate);
+  };
   std::exception_ptr failure;
   double t_read = 0, t_recon = 0, t_remap = 0, t_fuse = 0, t_write = 0;
   ProgressCounter progress("prepare", static_cast<int64_t>(jobs.size()));
@@ -300,8 +349,15 @@ PrepareSummary Prepare(const PrepareOptions& options, const std::string& seq_dir
         const Job& job = jobs[k];
         Timer st;
         const int64_t t_end_us = static_cast<int64_t>(std::llround(job.frame.t_s * 1e6)) + window_us / 2;
-        const int64_t t_begin_us = t_end_us - span_us;
-        const int64_t t_read_end_us = t_end_us + (ro.NeedsFuture() ? span_us - window_us : 0);
+        int64_t t_begin_us = t_end_us - span_us;
+        int64_t t_read_end_us = t_end_us + (ro.NeedsFuture() ? span_us - window_us : 0);
+        std::optional<MotionClock> clock;
+        if (speed_clock) {
+          clock.emplace(time_rate, 1e-6 * t_end_us, 1e-6 * (t_end_us - t_begin_us),
+                        1e-6 * (t_read_end_us - t_end_us));
+          t_begin_us = static_cast<int64_t>(std::floor(clock->begin_s() * 1e6));
+          t_read_end_us = static_cast<int64_t>(std::ceil(clock->end_s() * 1e6));
+        }
         events.clear();
         {
           std::lock_guard<std::mutex> lock(reader_mutex);
@@ -316,6 +372,15 @@ PrepareSummary Prepare(const PrepareOptions& options, const std::string& seq_dir
         summary.events_read += static_cast<int64_t>(n_before);
 #pragma omp atomic
         summary.events_out_of_sensor += static_cast<int64_t>(n_before - events.size());
+        if (warper && gyro->Covers(1e-6 * t_begin_us, 1e-6 * t_read_end_us)) {
+          const RotationCompensationSummary rc = warper->Warp(*gyro, t_end_us, &events);
+#pragma omp critical(prepare_compensation)
+          {
+            ++summary.frames_rotation_compensated;
+            summary.events_compensated_out += static_cast<int64_t>(rc.left_sensor);
+            compensated_deg.push_back(rc.max_angle_deg);
+          }
+        }
         t_read += st.ElapsedSeconds();
         // A stream gap (e.g. events recorded only around some frames): no
         // event frame can be made here; the frame is dropped, not faked.
@@ -326,6 +391,16 @@ PrepareSummary Prepare(const PrepareOptions& options, const std::string& seq_dir
           jobs[k].no_events = true;
           progress.Step();
           continue;
+        }
+
+        // Activity: events of the last window, per pixel (real time).
+        std::vector<Event> last;
+        for (const Event& e : events)
+          if (e.t_us >= t_end_us - window_us && e.t_us <= t_end_us) last.push_back(e);
+        int64_t t_render_us = t_end_us;
+        if (clock) {
+          clock->Apply(&events);
+          t_render_us = static_cast<int64_t>(std::llround(1e6 * clock->TauAt(1e-6 * t_end_us)));
         }
 
         // Reconstruction in the sensor geometry.
@@ -355,13 +430,9 @@ PrepareSummary Prepare(const PrepareOptions& options, const std::string& seq_dir
         } else {
           recon->AddEvents(events.data(), events.size());
         }
-        const cv::Mat raw = recon->Render(t_end_us);
+        const cv::Mat raw = recon->Render(t_render_us);
         const cv::Mat raw_pinhole = ApplyRemap(raw, undistort_map);
         const cv::Mat events8 = NormalizeContrast(raw_pinhole, ro.percentile_low, ro.percentile_high, undistort_valid);
-        // Activity: events of the last window, per pixel.
-        std::vector<Event> last;
-        for (const Event& e : events)
-          if (e.t_us >= t_end_us - window_us && e.t_us <= t_end_us) last.push_back(e);
         const cv::Mat activity = ApplyRemap(EventCountImage(last, cam0.width, cam0.height), undistort_map);
         t_recon += st.ElapsedSeconds();
 
@@ -453,6 +524,16 @@ PrepareSummary Prepare(const PrepareOptions& options, const std::string& seq_dir
   }
   summary.seconds["write_metadata"] = timer.ElapsedSeconds();
   summary.total_seconds = total_timer.ElapsedSeconds();
+  if (!compensated_deg.empty()) {
+    std::nth_element(compensated_deg.begin(), compensated_deg.begin() + compensated_deg.size() / 2,
+                     compensated_deg.end());
+    summary.median_compensated_rotation_deg = compensated_deg[compensated_deg.size() / 2];
+  }
+  if (warper)
+    LogInfo("prepare", Str() << "rotation compensation: " << summary.frames_rotation_compensated << " of "
+                             << summary.kept << " frames, median largest rotation removed "
+                             << summary.median_compensated_rotation_deg << " deg, "
+                             << summary.events_compensated_out << " events moved out of the sensor");
 
   nlohmann::json j;
   j["sequence"] = fs::absolute(seq_dir).string();
@@ -461,6 +542,12 @@ PrepareSummary Prepare(const PrepareOptions& options, const std::string& seq_dir
   j["dropped"] = summary.dropped;
   j["events_read"] = summary.events_read;
   j["events_out_of_sensor"] = summary.events_out_of_sensor;
+  j["speed_normalised_time"] = {{"enabled", speed_clock}, {"reference_speed_m_s", reference_speed},
+                                {"min_rate", options.min_time_rate}};
+  j["rotation_compensation"] = {{"enabled", warper != nullptr},
+                                {"frames", summary.frames_rotation_compensated},
+                                {"events_moved_out", summary.events_compensated_out},
+                                {"median_largest_rotation_deg", summary.median_compensated_rotation_deg}};
   j["flight_duration_s"] = summary.flight_duration_s;
   j["seconds"] = summary.seconds;
   j["total_seconds"] = summary.total_seconds;

@@ -33,6 +33,15 @@ struct PrepareOptions {
   bool skip_rotation_filter = false;
   bool skip_altitude_filter = false;
   bool skip_downsampling = false;
+  // Move each event to the camera orientation at its frame time with the
+  // integrated gyro before reconstruction (events/motion_compensation.h).
+  // Without imu.csv the events are left as they are, with a warning.
+  bool rotation_compensation = true;
+  // hpf/hpf2: run the filter on speed-normalised time (MotionClock), the
+  // rate clamped to [min_time_rate, 1/min_time_rate] of the median speed of
+  // the kept frames; slow frames read up to 1/min_time_rate times longer.
+  bool speed_normalised_time = true;
+  double min_time_rate = 0.25;
   // Half-width of the window of range readings whose median gives the
   // ground distance for the RGB remap (s).
   double range_median_s = 0.1;
@@ -50,6 +59,11 @@ struct PrepareSummary {
   std::map<std::string, int> dropped;
   int64_t events_read = 0;
   int64_t events_out_of_sensor = 0;  // x/y outside the sensor, ignored
+  // Rotation compensation: frames compensated, events warped out of the
+  // sensor (dropped), median over frames of the largest rotation removed.
+  int frames_rotation_compensated = 0;
+  int64_t events_compensated_out = 0;
+  double median_compensated_rotation_deg = 0;
   double flight_duration_s = 0;      // last - first RGB frame time
   std::map<std::string, double> seconds;  // per stage
   double total_seconds = 0;

@@ -50,6 +50,10 @@ Command AddPrepareCommand(CLI::App& parent) {
       ->capture_default_str();
   cmd.app->add_option("--max-frames", o.max_frames, "keep at most N frames (0 = all)")->capture_default_str();
   cmd.app->add_flag("--no-rotation-filter", o.skip_rotation_filter, "keep frames during turns");
+  cmd.app->add_flag("--no-rotation-compensation{false}", o.rotation_compensation,
+                    "do not move events to the frame-time camera orientation with the gyro");
+  cmd.app->add_flag("--no-speed-normalised-time{false}", o.speed_normalised_time,
+                    "run hpf/hpf2 on seconds, not on time scaled by the ground speed");
   cmd.app->add_flag("--no-altitude-filter", o.skip_altitude_filter, "keep low frames");
   cmd.app->add_flag("--no-downsampling", o.skip_downsampling, "keep every frame that passes the filters");
   cmd.run = [args]() {

@@ -1,6 +1,7 @@
 # Tests for events/ (see tests/CMakeLists.txt: evortho_test)
 evortho_test(prepare_stages_test
   motion_filters_test.cc
+  motion_compensation_test.cc
   reconstruction_test.cc
   remap_test.cc
   fusion_test.cc
