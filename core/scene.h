@@ -37,6 +37,8 @@ enum class PoseSource {
   kNone,        // no pose yet
   kDirect,      // direct georeferencing from GNSS + attitude/heading
   kSfm,         // registered by bundle adjustment
+  kNeighbour,   // not registered: own GNSS position, offset and attitude of
+                // the nearest registered image in time
   kGiven,       // from --poses
 };
 

@@ -21,6 +21,7 @@ SfmReport ToReport(const SfmSummary& s) {
   r.num_images = s.num_images;
   r.num_registered = s.num_registered;
   r.unregistered = s.unregistered;
+  r.num_neighbour_poses = s.num_neighbour_poses;
   r.num_points = s.num_points;
   r.median_keypoints = s.features.median_keypoints;
   r.median_matches = s.matching.median_inliers;

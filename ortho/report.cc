@@ -234,6 +234,7 @@ void WriteBuildReport(const BuildSummary& s, const Scene& scene, const std::stri
                  {"registered", registered},
                  {"skipped", s.input.skipped},
                  {"unregistered", s.sfm.unregistered},
+                 {"neighbour_poses", s.sfm.num_neighbour_poses},
                  {"position_source", s.input.position_source},
                  {"camera_source", s.input.camera_source}};
   j["direct"] = {{"ground_source", s.direct.ground_source},
@@ -295,7 +296,11 @@ void WriteBuildReport(const BuildSummary& s, const Scene& scene, const std::stri
   md << "\n## Images\n\n- found " << s.input.images_found << ", loaded " << s.input.images_loaded
      << " (positions: " << s.input.position_source << "; camera: " << s.input.camera_source << ")\n";
   for (const auto& k : s.input.skipped) md << "- skipped: " << k << "\n";
-  for (const auto& u : s.sfm.unregistered) md << "- not registered by SfM (kept direct pose): " << u << "\n";
+  for (const auto& u : s.sfm.unregistered) md << "- not registered by SfM: " << u << "\n";
+  if (!s.sfm.unregistered.empty())
+    md << "- of the unregistered images, " << s.sfm.num_neighbour_poses
+       << " take their GNSS position and the offset and attitude of the nearest registered image in time;"
+          " the others keep their direct pose (`source` in poses.csv)\n";
   if (sfm_ran) {
     md << "\n## Structure from motion\n\n" << (s.sfm.success ? "" : "**Failed**: ") << s.sfm.message << "\n\n"
        << "- median keypoints per image: " << s.sfm.median_keypoints << "\n"

@@ -167,4 +167,68 @@ LevelingSummary LevelToGround(const LevelingOptions& options, Scene* scene) {
   return s;
 }
 
+ComponentLevelingSummary LevelComponentAboutAxis(const std::vector<Rigid3d*>& cam_from_world,
+                                                 const std::vector<Eigen::Vector3d*>& points,
+                                                 double resolvable_spread_m, int min_points) {
+  ComponentLevelingSummary s;
+  s.num_points = static_cast<int>(points.size());
+  if (cam_from_world.size() < 2) {
+    s.reason = "fewer than 2 images";
+    return s;
+  }
+  Eigen::Vector3d c_mean = Eigen::Vector3d::Zero();
+  std::vector<Eigen::Vector3d> centres;
+  for (const Rigid3d* p : cam_from_world) {
+    centres.push_back(CenterInWorld(*p));
+    c_mean += centres.back() / cam_from_world.size();
+  }
+  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+  for (const auto& c : centres) cov += (c - c_mean) * (c - c_mean).transpose() / centres.size();
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(cov);
+  const Eigen::Vector3d axis = es.eigenvectors().col(2);
+  s.across_spread_m = std::sqrt(std::max(0.0, es.eigenvalues()(1)));
+  if (s.across_spread_m > resolvable_spread_m) {
+    s.reason = "centres spread across the line: GNSS fixes the roll";
+    return s;
+  }
+  if (s.num_points < min_points) {
+    s.reason = "too few points";
+    return s;
+  }
+  std::vector<Eigen::Vector3d> pts;
+  std::vector<double> dist;
+  for (const Eigen::Vector3d* p : points) {
+    pts.push_back(*p);
+    dist.push_back((*p - c_mean).norm());
+  }
+  Eigen::Vector3d n, p_mean;
+  if (!FitPlane(pts, 0.1 * Median(dist, 1.0), &n, &p_mean)) {
+    s.reason = "no ground plane";
+    return s;
+  }
+  if (n.dot(c_mean - p_mean) < 0) n = -n;  // towards the cameras
+  // Roll about the axis that takes the normal's part across the axis to the
+  // part of "up" across the axis.
+  const Eigen::Vector3d up(0, 0, 1);
+  Eigen::Vector3d n_across = n - n.dot(axis) * axis, up_across = up - up.dot(axis) * axis;
+  if (n_across.norm() < 1e-6 || up_across.norm() < 1e-6) {
+    s.reason = "line is vertical";
+    return s;
+  }
+  n_across.normalize();
+  up_across.normalize();
+  const double angle = std::atan2(n_across.cross(up_across).dot(axis), n_across.dot(up_across));
+  const Eigen::Quaterniond r(Eigen::AngleAxisd(angle, axis));
+  for (Rigid3d* p : cam_from_world) {
+    const Eigen::Vector3d c = r * (CenterInWorld(*p) - c_mean) + c_mean;
+    const Eigen::Quaterniond q = (p->rotation * r.conjugate()).normalized();
+    *p = Rigid3d(q, -(q * c));
+  }
+  for (Eigen::Vector3d* p : points) *p = r * (*p - c_mean) + c_mean;
+  s.applied = true;
+  s.rotation_deg = angle * 180 / kPi;
+  s.reason = "levelled about the line of its centres";
+  return s;
+}
+
 }  // namespace evortho

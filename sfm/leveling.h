@@ -18,6 +18,9 @@
 #pragma once
 
 #include <string>
+#include <vector>
+
+#include <Eigen/Core>
 
 #include "core/scene.h"
 
@@ -57,5 +60,26 @@ struct LevelingSummary {
 };
 
 LevelingSummary LevelToGround(const LevelingOptions& options, Scene* scene);
+
+// A connected component of a model whose camera centres lie on a line (a
+// short transit leg between survey lines that matched only itself): GNSS
+// fixes its yaw and pitch but not its roll about that line, which the
+// bundle adjustment leaves wherever the initialisation put it (on the event
+// survey 16-150 deg). The component is rotated about the line, through the
+// centroid of its centres, until its ground points are level across the
+// line with the cameras above them; along the line GNSS decides. Nothing is
+// done when the centres spread across the line by more than
+// `resolvable_spread_m` (GNSS resolves the roll there).
+struct ComponentLevelingSummary {
+  bool applied = false;
+  std::string reason;
+  int num_points = 0;
+  double across_spread_m = 0;  // RMS distance of the centres from the line
+  double rotation_deg = 0;
+};
+
+ComponentLevelingSummary LevelComponentAboutAxis(const std::vector<Rigid3d*>& cam_from_world,
+                                                 const std::vector<Eigen::Vector3d*>& points,
+                                                 double resolvable_spread_m, int min_points = 30);
 
 }  // namespace evortho

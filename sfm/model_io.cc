@@ -189,6 +189,7 @@ void WritePosesCsv(const Scene& scene, const std::string& path) {
     const Eigen::Quaterniond q(EnuFromUtmRotation(scene.site, c).transpose() * world_from_cam);
     const char* source = im.pose_source == PoseSource::kSfm      ? "sfm"
                          : im.pose_source == PoseSource::kDirect ? "direct"
+                         : im.pose_source == PoseSource::kNeighbour ? "neighbour"
                                                                  : "given";
     rows.push_back({im.name, FormatDouble(utm.x()), FormatDouble(utm.y()),
                     FormatDouble(utm.z()), FormatDouble(q.w()), FormatDouble(q.x()),

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <functional>
 #include <fstream>
 #include <map>
 
@@ -16,6 +17,7 @@
 #include "core/logging.h"
 #include "core/statistics.h"
 #include "io/image_io.h"
+#include "sfm/leveling.h"
 #include "sfm/model_io.h"
 
 namespace evortho {
@@ -130,6 +132,8 @@ std::string SfmSummary::ToJson() const {
   j["num_images"] = num_images;
   j["num_registered"] = num_registered;
   j["unregistered"] = unregistered;
+  j["num_neighbour_poses"] = num_neighbour_poses;
+  j["num_levelled_components"] = num_levelled_components;
   j["num_points"] = num_points;
   j["num_observations"] = num_observations;
   j["rmse_px"] = rmse_px;
@@ -349,6 +353,76 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
   if (num_registered < 2 || num_registered < options.min_registered_fraction * n)
     return fail(Str() << "only " << num_registered << " of " << n << " images registered");
 
+  // Secondary components (connected through points) whose centres lie on a
+  // line have a free roll about it: level each about its line, or drop it
+  // when that cannot be done. The largest component is left to the
+  // pipeline's LevelToGround.
+  {
+    std::vector<int> parent(n);
+    for (int i = 0; i < n; ++i) parent[i] = i;
+    std::function<int(int)> find = [&](int i) { return parent[i] == i ? i : parent[i] = find(parent[i]); };
+    for (size_t t = 0; t < tracks.size(); ++t) {
+      if (!states[t].valid) continue;
+      int first = -1;
+      for (size_t k = 0; k < tracks[t].size(); ++k) {
+        const int im = tracks[t][k].image_idx;
+        if (!states[t].kept[k] || !registered[im]) continue;
+        if (first < 0) first = im;
+        else parent[find(im)] = find(first);
+      }
+    }
+    std::map<int, std::vector<int>> components;
+    for (int i = 0; i < n; ++i)
+      if (registered[i]) components[find(i)].push_back(i);
+    if (components.size() > 1) {
+      int largest = components.begin()->first;
+      for (const auto& [root, members] : components)
+        if (members.size() > components[largest].size()) largest = root;
+      std::map<int, std::vector<Eigen::Vector3d*>> component_points;
+      for (size_t t = 0; t < tracks.size(); ++t) {
+        if (!states[t].valid) continue;
+        for (size_t k = 0; k < tracks[t].size(); ++k)
+          if (states[t].kept[k] && registered[tracks[t][k].image_idx]) {
+            component_points[find(tracks[t][k].image_idx)].push_back(&states[t].xyz);
+            break;
+          }
+      }
+      std::vector<double> sigmas;
+      for (int i = 0; i < n; ++i)
+        if (registered[i] && work.images[i].prior.valid)
+          sigmas.push_back(GnssSigma(ba, work.images[i].prior).head<2>().norm() / std::sqrt(2.0));
+      const double sigma_h = Median(sigmas, ba.gnss_sigma_m);
+      for (auto& [root, members] : components) {
+        if (root == largest) continue;
+        std::vector<Rigid3d*> poses;
+        for (int i : members) poses.push_back(&work.images[i].cam_from_world);
+        // GNSS resolves a roll of atan(sigma / spread): trust it below 1 deg.
+        const ComponentLevelingSummary cl = LevelComponentAboutAxis(
+            poses, component_points[root], sigma_h / std::tan(M_PI / 180), 30);
+        const std::string names =
+            Str() << work.images[members.front()].name << " .. " << work.images[members.back()].name;
+        if (cl.applied) {
+          ++summary.num_levelled_components;
+          LogInfo(kStage, Str() << "component of " << members.size() << " images (" << names
+                                << ", " << cl.num_points << " points, centres " << cl.across_spread_m
+                                << " m across their line): rolled " << cl.rotation_deg
+                                << " deg about the line to level its ground");
+        } else if (cl.reason == "too few points" || cl.reason == "no ground plane") {
+          for (int i : members) registered[i] = 0;
+          LogWarning(kStage, Str() << "component of " << members.size() << " images (" << names
+                                   << ") dropped: its roll about its line is free and " << cl.reason);
+        }
+      }
+      num_registered = 0;
+      summary.unregistered.clear();
+      for (int i = 0; i < n; ++i) {
+        num_registered += registered[i];
+        if (!registered[i]) summary.unregistered.push_back(work.images[i].name);
+      }
+      summary.num_registered = num_registered;
+    }
+  }
+
   // Final points: observations in registered images only, >= 2 of them.
   std::map<int, int> id_of_idx;
   std::vector<Point3D> points;
@@ -452,6 +526,34 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
     scene->images[i].cam_from_world = work.images[i].cam_from_world;
     scene->images[i].pose_source = PoseSource::kSfm;
   }
+  // Unregistered images: GNSS position with the offset of the nearest
+  // registered image in time, and its attitude unless one is given.
+  if (options.neighbour_pose_max_gap_s > 0) {
+    for (int i = 0; i < n; ++i) {
+      const Image& im = work.images[i];
+      if (registered[i] || !im.prior.valid || !std::isfinite(im.t_s)) continue;
+      int best = -1;
+      for (int j = 0; j < n; ++j) {
+        const Image& r = work.images[j];
+        if (!registered[j] || !r.prior.valid || !std::isfinite(r.t_s)) continue;
+        if (std::abs(r.t_s - im.t_s) > options.neighbour_pose_max_gap_s) continue;
+        if (best < 0 || std::abs(r.t_s - im.t_s) < std::abs(work.images[best].t_s - im.t_s)) best = j;
+      }
+      if (best < 0) continue;
+      const Image& r = work.images[best];
+      const Eigen::Vector3d offset = CenterInWorld(r.cam_from_world) - r.prior.position_in_world;
+      const Eigen::Vector3d centre = im.prior.position_in_world + offset;
+      const Eigen::Quaterniond q =
+          options.init.use_given_attitude && scene->images[i].attitude && scene->images[i].HasPose()
+              ? scene->images[i].cam_from_world.rotation
+              : r.cam_from_world.rotation;
+      scene->images[i].cam_from_world = Rigid3d(q, -(q * centre));
+      scene->images[i].pose_source = PoseSource::kNeighbour;
+      ++summary.num_neighbour_poses;
+      LogInfo(kStage, Str() << im.name << " not registered: posed from " << r.name << " ("
+                            << std::abs(r.t_s - im.t_s) << " s away)");
+    }
+  }
   scene->points = std::move(points);
   if (!ups.empty()) scene->ground_up_m = Median(ups, 0);
   std::vector<ImageFeatures> kept_features = features;
@@ -468,8 +570,11 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
   } else {
     for (int i = 0; i < n; ++i)
       if (!registered[i])
-        LogWarning(kStage, Str() << scene->images[i].name << " not registered; keeps "
-                                 << (scene->images[i].HasPose() ? "its direct pose" : "no pose"));
+        LogWarning(kStage, Str() << scene->images[i].name << " not registered; "
+                                 << (scene->images[i].pose_source == PoseSource::kNeighbour
+                                         ? "pose from its nearest registered neighbour"
+                                         : scene->images[i].HasPose() ? "keeps its direct pose"
+                                                                      : "no pose"));
   }
   if (!scene->cameras.empty()) summary.focal_final_px = scene->cameras.begin()->second.fx;
   summary.success = true;

@@ -90,6 +90,12 @@ struct SfmOptions {
   // Drop unregistered images from the scene instead of keeping their
   // direct pose.
   bool drop_unregistered = false;
+  // An unregistered image with GNSS and a time keeps its GNSS position
+  // shifted like the nearest registered image in time (within this gap, s)
+  // and, unless it has a given attitude, that image's attitude: a direct
+  // pose estimated from weak image motion can be 30 deg and 2 m off, and the
+  // frame still goes into the mosaic. 0 = keep direct poses.
+  double neighbour_pose_max_gap_s = 5.0;
 
   bool Check(std::string* error) const;
 };
@@ -99,6 +105,8 @@ struct SfmSummary {
   std::string message;  // why it failed, or a one-line result
   int num_images = 0;
   int num_registered = 0;
+  int num_neighbour_poses = 0;  // unregistered images posed from a neighbour
+  int num_levelled_components = 0;  // secondary strip components levelled
   std::vector<std::string> unregistered;  // names
   int num_points = 0;
   int num_observations = 0;

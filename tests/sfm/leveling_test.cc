@@ -115,3 +115,80 @@ TEST(Leveling, LevelGroundIsLeftAlone) {
 
 }  // namespace
 }  // namespace evortho
+
+namespace evortho {
+namespace {
+
+// A transit leg: 5 nadir cameras 2 m apart along the line y = 3 x (40 m up),
+// above flat ground at z = 0, then the whole leg rolled by `roll_deg` about
+// that line (the freedom GNSS leaves it).
+struct Leg {
+  std::vector<Rigid3d> poses;
+  std::vector<Eigen::Vector3d> points;
+  std::vector<Rigid3d> true_poses;
+};
+
+Leg MakeLeg(double roll_deg, double across_m = 0) {
+  Leg leg;
+  const Eigen::Vector3d dir = Eigen::Vector3d(1, 3, 0).normalized();
+  const Eigen::Vector3d across = Eigen::Vector3d(0, 0, 1).cross(dir);
+  // Nadir camera with x along the line: camera z = down, y = x cross z.
+  Eigen::Matrix3d world_from_cam;
+  world_from_cam.col(0) = dir;
+  world_from_cam.col(2) = -Eigen::Vector3d::UnitZ();
+  world_from_cam.col(1) = world_from_cam.col(2).cross(world_from_cam.col(0));
+  const Eigen::Quaterniond q_cw(world_from_cam.transpose());
+  for (int i = 0; i < 5; ++i) {
+    const Eigen::Vector3d c = 2.0 * i * dir + Eigen::Vector3d(0, 0, 40) + (i % 2 ? across_m : 0) * across;
+    leg.true_poses.push_back(Rigid3d(q_cw, -(q_cw * c)));
+  }
+  for (int k = 0; k < 200; ++k)
+    leg.points.push_back(((k * 37) % 50 - 25.0) * across + ((k * 13) % 40 - 12.0) * 0.25 * dir);
+  const Eigen::Vector3d centre = 4.0 * dir + Eigen::Vector3d(0, 0, 40);
+  const Eigen::Quaterniond r(Eigen::AngleAxisd(roll_deg * kDeg, dir));
+  for (const Rigid3d& p : leg.true_poses) {
+    const Eigen::Vector3d c = r * (CenterInWorld(p) - centre) + centre;
+    const Eigen::Quaterniond q = p.rotation * r.conjugate();
+    leg.poses.push_back(Rigid3d(q, -(q * c)));
+  }
+  for (auto& x : leg.points) x = r * (x - centre) + centre;
+  return leg;
+}
+
+ComponentLevelingSummary Level(Leg* leg, double resolvable_m) {
+  std::vector<Rigid3d*> poses;
+  std::vector<Eigen::Vector3d*> points;
+  for (auto& p : leg->poses) poses.push_back(&p);
+  for (auto& x : leg->points) points.push_back(&x);
+  return LevelComponentAboutAxis(poses, points, resolvable_m);
+}
+
+TEST(ComponentLeveling, RollOfATransitLegAboutItsLineIsUndone) {
+  for (double roll : {-150.0, -30.0, 5.0, 85.0, 170.0}) {
+    Leg leg = MakeLeg(roll);
+    const ComponentLevelingSummary s = Level(&leg, 1.0);
+    ASSERT_TRUE(s.applied) << roll << ": " << s.reason;
+    EXPECT_NEAR(std::abs(s.rotation_deg), std::abs(roll), 1e-6);  // sign: axis orientation
+    for (size_t i = 0; i < leg.poses.size(); ++i) {
+      EXPECT_LT(RotationAngleDeg(leg.poses[i].rotation, leg.true_poses[i].rotation), 1e-6) << roll;
+      EXPECT_LT((CenterInWorld(leg.poses[i]) - CenterInWorld(leg.true_poses[i])).norm(), 1e-6);
+    }
+    for (const auto& x : leg.points) EXPECT_NEAR(x.z(), 0, 1e-6);
+  }
+}
+
+TEST(ComponentLeveling, LegSpreadAcrossItsLineIsLeftToGnss) {
+  // Centres 3 m either side of the line: GNSS resolves the roll.
+  Leg leg = MakeLeg(20, 3.0);
+  const std::vector<Rigid3d> before = leg.poses;
+  const ComponentLevelingSummary s = Level(&leg, 1.0);
+  EXPECT_FALSE(s.applied);
+  EXPECT_GT(s.across_spread_m, 1.0);
+  EXPECT_LT(RotationAngleDeg(leg.poses[0].rotation, before[0].rotation), 1e-12);
+  Leg few = MakeLeg(20);
+  few.points.resize(10);
+  EXPECT_FALSE(Level(&few, 1.0).applied);
+}
+
+}  // namespace
+}  // namespace evortho

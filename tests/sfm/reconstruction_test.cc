@@ -90,30 +90,45 @@ TEST(Reconstruction, WithoutGnssUpToSimilarity) {
   EXPECT_LT(AlignedRms(est, tru), 0.1) << "after similarity alignment (m)";
 }
 
-TEST(Reconstruction, UnmatchableFrameKeepsDirectPoseOrIsDropped) {
+TEST(Reconstruction, UnmatchableFrameIsPosedFromItsNeighbourKeepsDirectPoseOrIsDropped) {
   testing::SyntheticSurvey s;
   std::vector<Rigid3d> truth;
-  for (bool drop : {false, true}) {
+  enum Mode { kNeighbour, kDirect, kDrop };
+  for (Mode mode : {kNeighbour, kDirect, kDrop}) {
     Scene scene = testing::RenderSurvey(s, &truth);
-    // Frame 4 becomes pure noise (e.g. a lens cap, motion blur).
+    // Frame 4 becomes pure noise (e.g. a lens cap, motion blur), with a
+    // direct pose turned 20 deg and 3 m off.
     cv::randu(scene.images[4].pixels, 0, 255);
     scene.images[4].pose_source = PoseSource::kDirect;
-    const Rigid3d direct = truth[4];
+    const Eigen::Quaterniond q_off =
+        truth[4].rotation * Eigen::Quaterniond(Eigen::AngleAxisd(0.35, Eigen::Vector3d::UnitZ()));
+    const Rigid3d direct(q_off, -(q_off * (CenterInWorld(truth[4]) + Eigen::Vector3d(0, 0, 3))));
     scene.images[4].cam_from_world = direct;
+    ASSERT_TRUE(std::isfinite(scene.images[4].t_s));
     SfmOptions o = FastOptions();
-    o.drop_unregistered = drop;
+    o.drop_unregistered = mode == kDrop;
+    if (mode == kDirect) o.neighbour_pose_max_gap_s = 0;
     const SfmSummary summary = RunSfm(o, &scene);
     ASSERT_TRUE(summary.success) << summary.message;
     EXPECT_EQ(summary.num_registered, static_cast<int>(truth.size()) - 1);
     ASSERT_EQ(summary.unregistered.size(), 1u);
     EXPECT_EQ(summary.unregistered[0], "img_5.png");
-    if (drop) {
+    if (mode == kDrop) {
       EXPECT_EQ(scene.images.size(), truth.size() - 1);
       EXPECT_EQ(scene.FindImage(5), nullptr);
-    } else {
+    } else if (mode == kDirect) {
       ASSERT_EQ(scene.images.size(), truth.size());
       EXPECT_EQ(scene.images[4].pose_source, PoseSource::kDirect);
       EXPECT_EQ(scene.images[4].cam_from_world.translation, direct.translation);
+      EXPECT_EQ(summary.num_neighbour_poses, 0);
+    } else {
+      // GNSS position (the synthetic GNSS is the truth) and a neighbour's
+      // attitude (same strip, same heading): close to the truth.
+      ASSERT_EQ(scene.images.size(), truth.size());
+      EXPECT_EQ(scene.images[4].pose_source, PoseSource::kNeighbour);
+      EXPECT_EQ(summary.num_neighbour_poses, 1);
+      EXPECT_LT((CenterInWorld(scene.images[4].cam_from_world) - CenterInWorld(truth[4])).norm(), 0.1);
+      EXPECT_LT(RotationAngleDeg(scene.images[4].cam_from_world.rotation, truth[4].rotation), 2.0);
     }
   }
 }
