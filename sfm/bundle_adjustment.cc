@@ -54,6 +54,24 @@ struct ReprojectionCost {
   double aspect_, c2_, c3_;
 };
 
+// (optical axis in the world - prior axis) / sigma: a weak attitude prior
+// that holds the tilt, not the heading.
+struct AxisPriorCost {
+  AxisPriorCost(const Eigen::Vector3d& axis_in_world, double sigma_rad)
+      : axis_(axis_in_world.normalized()), inv_sigma_(1.0 / sigma_rad) {}
+  template <typename T>
+  bool operator()(const T* q_cw, T* residual) const {
+    const T q_wc[4] = {q_cw[0], -q_cw[1], -q_cw[2], -q_cw[3]};
+    const T z[3] = {T(0), T(0), T(1)};
+    T a[3];
+    ceres::UnitQuaternionRotatePoint(q_wc, z, a);
+    for (int k = 0; k < 3; ++k) residual[k] = (a[k] - T(axis_(k))) * T(inv_sigma_);
+    return true;
+  }
+  Eigen::Vector3d axis_;
+  double inv_sigma_;
+};
+
 // (C - C_prior) / sigma per axis.
 struct PositionPriorCost {
   PositionPriorCost(const Eigen::Vector3d& prior, const Eigen::Vector3d& sigma)
@@ -161,6 +179,7 @@ bool BundleAdjustmentOptions::Check(std::string* error) const {
   if (!(loss_scale_px > 0)) return fail("loss_scale_px must be > 0");
   if (!(reprojection_sigma_px > 0) || !std::isfinite(reprojection_sigma_px))
     return fail("reprojection_sigma_px must be > 0");
+  if (!(optical_axis_prior_sigma_deg > 0)) return fail("optical_axis_prior_sigma_deg must be > 0");
   if (!(gnss_sigma_m > 0)) return fail("gnss_sigma_m must be > 0");
   if (!gnss_min_sigma_m.allFinite() || (gnss_min_sigma_m.array() < 0).any())
     return fail("gnss_min_sigma_m must be finite and >= 0");
@@ -315,6 +334,10 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options,
       problem.SetParameterBlockConstant(centers[i].data());
       continue;
     }
+    if (const auto it = options.optical_axis_priors.find(i); it != options.optical_axis_priors.end())
+      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<AxisPriorCost, 3, 4>(new AxisPriorCost(
+                                   it->second, options.optical_axis_prior_sigma_deg * M_PI / 180)),
+                               nullptr, q_cw[i].data());
     const GnssPrior& prior = scene->images[i].prior;
     if (any_gnss) {
       if (prior.valid && prior.position_in_world.allFinite()) {

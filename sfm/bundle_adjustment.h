@@ -56,6 +56,12 @@ struct BundleAdjustmentOptions {
   double gnss_bias_knot_s = 10;
   double gnss_bias_fraction = 0.8;
   double gnss_bias_tau_s = 60;
+  // Weak priors on the optical axis (camera z in the world) of some images,
+  // by index into scene.images: they fix the roll of a strip of images
+  // whose centres lie on a line, which GNSS leaves free (the solver would
+  // wander along it; sfm/leveling.h).
+  std::map<int, Eigen::Vector3d> optical_axis_priors;
+  double optical_axis_prior_sigma_deg = 10.0;
   // Robust loss on the GNSS prior (in sigma units; trivial = Gaussian).
   RobustLoss gnss_loss = RobustLoss::kHuber;
   double gnss_loss_scale = 3.0;

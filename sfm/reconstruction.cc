@@ -26,6 +26,16 @@ namespace {
 constexpr const char* kStage = "sfm";
 
 // Per-track state across rounds.
+// RMS distance of points from their principal line (m).
+double AcrossLineSpread(const std::vector<Eigen::Vector3d>& xs) {
+  if (xs.size() < 2) return 0;
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (const auto& x : xs) mean += x / xs.size();
+  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+  for (const auto& x : xs) cov += (x - mean) * (x - mean).transpose() / xs.size();
+  return std::sqrt(std::max(0.0, Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(cov).eigenvalues()(1)));
+}
+
 struct TrackState {
   bool valid = false;
   Eigen::Vector3d xyz = Eigen::Vector3d::Zero();
@@ -276,6 +286,62 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
                    .cast<double>()});
     }
   };
+  // Connected components of the member images through tracks (kept
+  // observations of valid tracks once triangulated, else all of them).
+  auto components_of = [&](const std::vector<char>& member, bool triangulated) {
+    std::vector<int> parent(n);
+    for (int i = 0; i < n; ++i) parent[i] = i;
+    std::function<int(int)> find = [&](int i) { return parent[i] == i ? i : parent[i] = find(parent[i]); };
+    for (size_t t = 0; t < tracks.size(); ++t) {
+      if (triangulated && !states[t].valid) continue;
+      int first = -1;
+      for (size_t k = 0; k < tracks[t].size(); ++k) {
+        const int im = tracks[t][k].image_idx;
+        if ((triangulated && !states[t].kept[k]) || !member[im]) continue;
+        if (first < 0) first = im;
+        else parent[find(im)] = find(first);
+      }
+    }
+    std::map<int, std::vector<int>> components;
+    for (int i = 0; i < n; ++i)
+      if (member[i]) components[find(i)].push_back(i);
+    std::vector<std::vector<int>> out;
+    for (auto& [root, members] : components) out.push_back(std::move(members));
+    std::sort(out.begin(), out.end(), [](const auto& a, const auto& b) { return a.size() > b.size(); });
+    return out;
+  };
+  // GNSS resolves the roll of a strip about its line to atan(sigma / spread
+  // across the line): below 1 deg it is trusted.
+  std::vector<double> sigmas_h;
+  for (int i = 0; i < n; ++i)
+    if (work.images[i].prior.valid)
+      sigmas_h.push_back(GnssSigma(ba, work.images[i].prior).head<2>().norm() / std::sqrt(2.0));
+  const double resolvable_spread_m = Median(sigmas_h, ba.gnss_sigma_m) / std::tan(M_PI / 180);
+  auto is_free_strip = [&](const std::vector<int>& members) {
+    std::vector<Eigen::Vector3d> xs;
+    for (int i : members)
+      if (work.images[i].prior.valid) xs.push_back(work.images[i].prior.position_in_world);
+    return xs.size() >= 2 && AcrossLineSpread(xs) <= resolvable_spread_m;
+  };
+  {
+    // Secondary strip components keep their level initial tilt under a weak
+    // prior: the solver would otherwise wander along their free roll and
+    // lose their points behind the cameras.
+    const auto components = components_of(active, false);
+    int strips = 0, strip_images = 0;
+    for (size_t c = 1; c < components.size(); ++c) {
+      if (components[c].size() < 2 || !is_free_strip(components[c])) continue;
+      ++strips;
+      for (int i : components[c]) {
+        ba.optical_axis_priors[i] = work.images[i].cam_from_world.rotation.conjugate() * Eigen::Vector3d::UnitZ();
+        ++strip_images;
+      }
+    }
+    if (strips > 0)
+      LogInfo(kStage, Str() << strips << " secondary component(s) of " << strip_images
+                            << " images on a line (roll free under GNSS): weak optical-axis priors ("
+                            << ba.optical_axis_prior_sigma_deg << " deg)");
+  }
   auto gnss_misfit = [&](Eigen::Vector3d* rms) {
     Eigen::Vector3d sq = Eigen::Vector3d::Zero();
     int count = 0;
@@ -353,52 +419,30 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
   if (num_registered < 2 || num_registered < options.min_registered_fraction * n)
     return fail(Str() << "only " << num_registered << " of " << n << " images registered");
 
-  // Secondary components (connected through points) whose centres lie on a
-  // line have a free roll about it: level each about its line, or drop it
-  // when that cannot be done. The largest component is left to the
-  // pipeline's LevelToGround.
+  // Secondary components whose centres lie on a line: level each about its
+  // line (the weak prior kept them near their initial tilt), or drop it when
+  // that cannot be done. The largest is left to the pipeline's LevelToGround.
   {
-    std::vector<int> parent(n);
-    for (int i = 0; i < n; ++i) parent[i] = i;
-    std::function<int(int)> find = [&](int i) { return parent[i] == i ? i : parent[i] = find(parent[i]); };
-    for (size_t t = 0; t < tracks.size(); ++t) {
-      if (!states[t].valid) continue;
-      int first = -1;
-      for (size_t k = 0; k < tracks[t].size(); ++k) {
-        const int im = tracks[t][k].image_idx;
-        if (!states[t].kept[k] || !registered[im]) continue;
-        if (first < 0) first = im;
-        else parent[find(im)] = find(first);
-      }
-    }
-    std::map<int, std::vector<int>> components;
-    for (int i = 0; i < n; ++i)
-      if (registered[i]) components[find(i)].push_back(i);
+    const auto components = components_of(registered, true);
     if (components.size() > 1) {
-      int largest = components.begin()->first;
-      for (const auto& [root, members] : components)
-        if (members.size() > components[largest].size()) largest = root;
-      std::map<int, std::vector<Eigen::Vector3d*>> component_points;
+      std::map<int, int> component_of;
+      for (size_t c = 0; c < components.size(); ++c)
+        for (int i : components[c]) component_of[i] = static_cast<int>(c);
+      std::vector<std::vector<Eigen::Vector3d*>> component_points(components.size());
       for (size_t t = 0; t < tracks.size(); ++t) {
         if (!states[t].valid) continue;
         for (size_t k = 0; k < tracks[t].size(); ++k)
           if (states[t].kept[k] && registered[tracks[t][k].image_idx]) {
-            component_points[find(tracks[t][k].image_idx)].push_back(&states[t].xyz);
+            component_points[component_of[tracks[t][k].image_idx]].push_back(&states[t].xyz);
             break;
           }
       }
-      std::vector<double> sigmas;
-      for (int i = 0; i < n; ++i)
-        if (registered[i] && work.images[i].prior.valid)
-          sigmas.push_back(GnssSigma(ba, work.images[i].prior).head<2>().norm() / std::sqrt(2.0));
-      const double sigma_h = Median(sigmas, ba.gnss_sigma_m);
-      for (auto& [root, members] : components) {
-        if (root == largest) continue;
+      for (size_t c = 1; c < components.size(); ++c) {
+        const auto& members = components[c];
         std::vector<Rigid3d*> poses;
         for (int i : members) poses.push_back(&work.images[i].cam_from_world);
-        // GNSS resolves a roll of atan(sigma / spread): trust it below 1 deg.
-        const ComponentLevelingSummary cl = LevelComponentAboutAxis(
-            poses, component_points[root], sigma_h / std::tan(M_PI / 180), 30);
+        const ComponentLevelingSummary cl =
+            LevelComponentAboutAxis(poses, component_points[c], resolvable_spread_m, 30);
         const std::string names =
             Str() << work.images[members.front()].name << " .. " << work.images[members.back()].name;
         if (cl.applied) {

@@ -154,6 +154,37 @@ TEST(BundleAdjustment, ImageSigmaWeighsImagesAgainstGnss) {
   EXPECT_LT(rms_weighted, 0.7 * rms_default) << rms_weighted << " vs " << rms_default;
 }
 
+TEST(BundleAdjustment, OpticalAxisPriorHoldsTheTilt) {
+  // A prior axis 3 deg off the true one: tight, camera 2 follows it (and the
+  // images disagree); loose, the images win.
+  for (double sigma_deg : {1e-4, 100.0}) {
+    Fixture f = MakeFixture();
+    for (auto& im : f.scene.images) im.prior.sigma_m = Eigen::Vector3d::Constant(0.02);
+    const Eigen::Vector3d true_axis = f.truth[2].rotation.conjugate() * Eigen::Vector3d::UnitZ();
+    const Eigen::Vector3d prior_axis =
+        Eigen::AngleAxisd(3 * M_PI / 180, Eigen::Vector3d::UnitX()) * true_axis;
+    BundleAdjustmentOptions o = FixedIntrinsics();
+    o.optical_axis_priors[2] = prior_axis;
+    o.optical_axis_prior_sigma_deg = sigma_deg;
+    const std::vector<char> active(f.scene.images.size(), 1);
+    const auto s = BundleAdjust(o, f.obs, active, f.scene.cameras, &f.scene);
+    ASSERT_TRUE(s.success) << s.message;
+    const Eigen::Vector3d axis = f.scene.images[2].cam_from_world.rotation.conjugate() * Eigen::Vector3d::UnitZ();
+    const double to_prior = std::acos(std::min(1.0, axis.dot(prior_axis))) * 180 / M_PI;
+    const double to_truth = std::acos(std::min(1.0, axis.dot(true_axis))) * 180 / M_PI;
+    if (sigma_deg < 1) {
+      EXPECT_LT(to_prior, 0.01);
+      EXPECT_GT(s.final_rmse_px, 0.1);
+    } else {
+      EXPECT_LT(to_truth, 0.01);
+    }
+  }
+  BundleAdjustmentOptions bad;
+  bad.optical_axis_prior_sigma_deg = 0;
+  std::string why;
+  EXPECT_FALSE(bad.Check(&why));
+}
+
 TEST(BundleAdjustment, UnknownGnssSigmaUsesOptionAndFloor) {
   BundleAdjustmentOptions o;
   GnssPrior p;
