@@ -118,6 +118,8 @@ bool SfmOptions::Check(std::string* error) const {
   if (min_observations_per_image < 3) return fail("min_observations_per_image must be >= 3");
   if (!(min_registered_fraction >= 0 && min_registered_fraction <= 1))
     return fail("min_registered_fraction must be in [0, 1]");
+  if (!(min_reprojection_sigma_px > 0 && min_reprojection_sigma_px <= max_reprojection_sigma_px))
+    return fail("need 0 < min_reprojection_sigma_px <= max_reprojection_sigma_px");
   if (!(max_focal_change > 0)) return fail("max_focal_change must be > 0");
   if (!(max_attitude_change_deg > 0 && max_attitude_change_deg <= 180))
     return fail("max_attitude_change_deg must be in (0, 180]");
@@ -387,7 +389,8 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
     summary.bundle_rounds.push_back(bs);
     for (size_t p = 0; p < work.points.size(); ++p) states[point_track[p]].xyz = work.points[p].xyz;
     if (options.estimate_reprojection_sigma && bs.final_sigma_px > 0) {
-      ba.reprojection_sigma_px = std::max(options.min_reprojection_sigma_px, bs.final_sigma_px);
+      ba.reprojection_sigma_px = std::clamp(bs.final_sigma_px, options.min_reprojection_sigma_px,
+                                            options.max_reprojection_sigma_px);
       LogDebug(kStage, Str() << "round " << r + 1 << ": image coordinate sigma "
                              << ba.reprojection_sigma_px << " px for the next round");
     }

@@ -65,8 +65,11 @@ struct SfmOptions {
   // round by the robust sigma of the previous round (not below the floor),
   // instead of a fixed 1 px. RTK survey: centre RMSE 3.5 -> 2.8 cm, because
   // 0.2 px features no longer yield to the GNSS white noise (docs/sfm.md).
+  // Capped at max: a round that diverged (a few points flung far away under
+  // the robust loss) must not make the images powerless in the next one.
   bool estimate_reprojection_sigma = true;
   double min_reprojection_sigma_px = 0.05;
+  double max_reprojection_sigma_px = 1.0;
   // An image counts as registered with at least this many observations in
   // the final model.
   int min_observations_per_image = 20;
