@@ -133,6 +133,41 @@ TEST(Reconstruction, UnmatchableFrameIsPosedFromItsNeighbourKeepsDirectPoseOrIsD
   }
 }
 
+// A strip that matches no other (here: another texture; on the event
+// surveys, the transit legs) is a component of its own whose centres lie on
+// a line, so GNSS cannot see its roll about that line. Its given attitudes
+// are rolled 8 deg about the line (an IMU roll error): the images and GNSS
+// agree with that roll, only the ground's tilt does not. RunSfm must level
+// the component about its line and keep it registered.
+TEST(Reconstruction, StripComponentRolledAboutItsLineIsLevelled) {
+  testing::SyntheticSurvey s;
+  s.strips = 3;
+  s.foreign_strip = 2;
+  std::vector<Rigid3d> truth;
+  Scene scene = testing::RenderSurvey(s, &truth);
+  const Eigen::Matrix3d roll = Eigen::AngleAxisd(8 * M_PI / 180, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  std::vector<int> strip;
+  for (size_t i = 0; i < truth.size(); ++i) {
+    scene.images[i].prior.sigma_m = Eigen::Vector3d::Constant(0.02);
+    if (static_cast<int>(i) / s.per_strip != s.foreign_strip) continue;
+    strip.push_back(static_cast<int>(i));
+    const Eigen::Matrix3d world_from_cam = truth[i].rotation.toRotationMatrix().transpose();
+    scene.images[i].attitude = AttitudeFromWorldFromCam(roll * world_from_cam);
+  }
+  const SfmSummary summary = RunSfm(FastOptions(), &scene);
+  ASSERT_TRUE(summary.success) << summary.message;
+  EXPECT_EQ(summary.num_registered, static_cast<int>(truth.size()));
+  EXPECT_EQ(summary.num_levelled_components, 1);
+  for (int i : strip) {
+    EXPECT_EQ(scene.images[i].pose_source, PoseSource::kSfm) << i;
+    EXPECT_LT(RotationAngleDeg(scene.images[i].cam_from_world.rotation, truth[i].rotation), 1.0) << i;
+    EXPECT_LT((CenterInWorld(scene.images[i].cam_from_world) - CenterInWorld(truth[i])).norm(), 0.1) << i;
+  }
+  for (size_t i = 0; i < truth.size(); ++i)
+    if (static_cast<int>(i) / s.per_strip != s.foreign_strip)
+      EXPECT_LT(RotationAngleDeg(scene.images[i].cam_from_world.rotation, truth[i].rotation), 0.2) << i;
+}
+
 TEST(Reconstruction, FailureLeavesSceneUntouched) {
   testing::SyntheticSurvey s;
   s.per_strip = 3;

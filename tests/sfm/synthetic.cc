@@ -33,7 +33,9 @@ Scene RenderSurvey(const SyntheticSurvey& s, std::vector<Rigid3d>* truth) {
   Camera cam = PinholeFromFov(s.width, s.height, s.hfov_deg);
   cam.camera_id = 1;
   scene.cameras[1] = cam;
-  const cv::Mat tex = MakeTexture(s.texture_px, s.seed);
+  const cv::Mat own_tex = MakeTexture(s.texture_px, s.seed);
+  const cv::Mat foreign_tex =
+      s.foreign_strip >= 0 ? MakeTexture(s.texture_px, s.seed + 1) : cv::Mat();
   const double m_per_px = s.texture_m / s.texture_px;
   std::mt19937 rng(s.seed);
   std::uniform_real_distribution<double> tilt(-s.tilt_deg, s.tilt_deg);
@@ -42,6 +44,7 @@ Scene RenderSurvey(const SyntheticSurvey& s, std::vector<Rigid3d>* truth) {
   const double x0 = -0.5 * (s.per_strip - 1) * s.spacing_m;
   const double y0 = -0.5 * (s.strips - 1) * s.strip_gap_m;
   for (int strip = 0; strip < s.strips; ++strip) {
+    const cv::Mat& tex = strip == s.foreign_strip ? foreign_tex : own_tex;
     for (int k = 0; k < s.per_strip; ++k) {
       const int kk = strip % 2 ? s.per_strip - 1 - k : k;
       const Eigen::Vector3d center(x0 + kk * s.spacing_m, y0 + strip * s.strip_gap_m,

@@ -26,6 +26,9 @@ struct SyntheticSurvey {
   double texture_m = 90;      // square texture extent on the ground
   int texture_px = 2048;
   uint32_t seed = 7;
+  // Strip rendered from another texture (seed + 1): it matches no other
+  // strip, a separate component on a line (-1 = none).
+  int foreign_strip = -1;
 };
 
 // The texture ground truth (8-bit gray) used by RenderSurvey.
