@@ -22,6 +22,7 @@ SfmReport ToReport(const SfmSummary& s) {
   r.num_registered = s.num_registered;
   r.unregistered = s.unregistered;
   r.num_neighbour_poses = s.num_neighbour_poses;
+  r.num_axis_outliers = s.num_axis_outliers;
   r.num_points = s.num_points;
   r.median_keypoints = s.features.median_keypoints;
   r.median_matches = s.matching.median_inliers;

@@ -69,6 +69,7 @@ struct SfmReport {
   int num_registered = 0;
   std::vector<std::string> unregistered;
   int num_neighbour_poses = 0;  // unregistered, posed from a registered neighbour
+  int num_axis_outliers = 0;  // unregistered: optical axis far from the others
   int num_points = 0;
   int median_keypoints = 0;
   int median_matches = 0;  // median verified inliers per pair

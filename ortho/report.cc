@@ -297,6 +297,10 @@ void WriteBuildReport(const BuildSummary& s, const Scene& scene, const std::stri
      << " (positions: " << s.input.position_source << "; camera: " << s.input.camera_source << ")\n";
   for (const auto& k : s.input.skipped) md << "- skipped: " << k << "\n";
   for (const auto& u : s.sfm.unregistered) md << "- not registered by SfM: " << u << "\n";
+  if (s.sfm.num_axis_outliers > 0)
+    md << "- of those, " << s.sfm.num_axis_outliers
+       << " were reconstructed looking far from the other images of their camera (false matches)"
+          " and set aside\n";
   if (!s.sfm.unregistered.empty())
     md << "- of the unregistered images, " << s.sfm.num_neighbour_poses
        << " take their GNSS position and the offset and attitude of the nearest registered image in time;"

@@ -19,6 +19,7 @@ namespace {
 
 struct LayoutMatch {
   int a, b;              // local indices within the component
+  size_t pair;           // index into the geometries
   Eigen::Vector2d wa, wb;  // (x, -y) normalised
 };
 
@@ -38,6 +39,9 @@ bool InitializationOptions::Check(std::string* error) const {
   if (irls_iterations < 1) return fail("irls_iterations must be >= 1");
   if (!(huber_k > 0)) return fail("huber_k must be > 0");
   if (min_component_size < 2) return fail("min_component_size must be >= 2");
+  if (!(min_anchor_sigma_m > 0)) return fail("min_anchor_sigma_m must be > 0");
+  if (!(anchor_tilt_deg >= 0 && anchor_tilt_deg < 45)) return fail("anchor_tilt_deg must be in [0, 45)");
+  if (!(max_pair_residual_sigmas > 0)) return fail("max_pair_residual_sigmas must be > 0");
   return true;
 }
 
@@ -111,7 +115,8 @@ InitializationSummary InitializePoses(const InitializationOptions& options,
         const Eigen::Vector2f& pb = features[g.image_b].keypoints[mt.second];
         const Eigen::Vector3d ra = ca.CamFromImg(pa.cast<double>());
         const Eigen::Vector3d rb = cb.CamFromImg(pb.cast<double>());
-        matches.push_back({ia->second, ib->second, Eigen::Vector2d(ra.x(), -ra.y()),
+        matches.push_back({ia->second, ib->second, static_cast<size_t>(&g - geometries.data()),
+                           Eigen::Vector2d(ra.x(), -ra.y()),
                            Eigen::Vector2d(rb.x(), -rb.y())});
       }
     }
@@ -124,39 +129,25 @@ InitializationSummary InitializePoses(const InitializationOptions& options,
     double sigma = 0.01;
     std::vector<double> weights(matches.size(), 1.0);
     Eigen::VectorXd x = Eigen::VectorXd::Zero(4 * m);
-    for (int iter = 0; iter < options.irls_iterations; ++iter) {
-      std::vector<Eigen::Triplet<double>> trip;
-      Eigen::VectorXd rhs = Eigen::VectorXd::Zero(4 * m);
-      trip.reserve(matches.size() * 64 + 16 * m);
-      auto add_block = [&](int r0, int c0, const Eigen::Matrix4d& blk) {
-        for (int r = 0; r < 4; ++r)
-          for (int cc = 0; cc < 4; ++cc)
-            if (blk(r, cc) != 0) trip.emplace_back(r0 + r, c0 + cc, blk(r, cc));
-      };
-      for (size_t k = 0; k < matches.size(); ++k) {
-        const auto& mt = matches[k];
-        Eigen::Matrix<double, 2, 4> Aa, Ab;
-        Aa << mt.wa.x(), -mt.wa.y(), 1, 0, mt.wa.y(), mt.wa.x(), 0, 1;
-        Ab << mt.wb.x(), -mt.wb.y(), 1, 0, mt.wb.y(), mt.wb.x(), 0, 1;
-        const double w = weights[k] / (sigma * sigma);
-        add_block(4 * mt.a, 4 * mt.a, w * Aa.transpose() * Aa);
-        add_block(4 * mt.b, 4 * mt.b, w * Ab.transpose() * Ab);
-        add_block(4 * mt.a, 4 * mt.b, -w * Aa.transpose() * Ab);
-        add_block(4 * mt.b, 4 * mt.a, -w * Ab.transpose() * Aa);
-      }
-      for (int k = 0; k < m; ++k)  // tiny Tikhonov term: isolated unknowns
-        for (int d = 0; d < 4; ++d) trip.emplace_back(4 * k + d, 4 * k + d, 1e-9);
-      // Gauge: the reference image at a = 1, b = 0, t = 0. (Soft GNSS priors
-      // here would let the whole layout shrink towards zero.)
-      const double w_ref = 1e8;
-      for (int d = 0; d < 4; ++d) trip.emplace_back(4 * ref + d, 4 * ref + d, w_ref);
-      rhs(4 * ref) += w_ref;
-      Eigen::SparseMatrix<double> N(4 * m, 4 * m);
-      N.setFromTriplets(trip.begin(), trip.end());
-      Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver(N);
-      if (solver.info() != Eigen::Success) break;
-      x = solver.solve(rhs);
-      // Residuals -> robust sigma (MAD) and Huber weights.
+    // Local indices with GNSS and their receiver sigma (m).
+    std::vector<int> idx;
+    std::vector<double> gnss_sigma;
+    for (int k = 0; k < m; ++k) {
+      const Image& im = scene->images[members[k]];
+      if (!HasGnss(im)) continue;
+      idx.push_back(k);
+      const double sh = std::hypot(im.prior.sigma_m.x(), im.prior.sigma_m.y()) / std::sqrt(2.0);
+      gnss_sigma.push_back(std::isfinite(sh) && sh > 0 ? sh : options.gnss_sigma_m);
+    }
+    // Image point below the camera (normalised (x, -y)), shared by the
+    // component: the layout maps it to the camera's horizontal position.
+    Eigen::Vector2d w_nadir = Eigen::Vector2d::Zero();
+    // IRLS passes. Free: the reference image fixes the gauge (a = 1, b = 0,
+    // t = 0). Anchored (after the similarity to GNSS, x in metres): t_i ~
+    // GNSS_i fix the gauge, and pairs that contradict the GNSS layout (false
+    // matches of weak night frames placed images tens of metres off) are
+    // rejected whole.
+    auto residuals = [&]() {
       std::vector<double> res(matches.size());
       for (size_t k = 0; k < matches.size(); ++k) {
         const auto& mt = matches[k];
@@ -167,19 +158,101 @@ InitializationSummary InitializePoses(const InitializationOptions& options,
         };
         res[k] = (ground(mt.a, mt.wa) - ground(mt.b, mt.wb)).norm();
       }
-      sigma = std::max(1e-9, 1.4826 * Median(res, 0) / std::sqrt(2.0) * 1.2);
-      for (size_t k = 0; k < matches.size(); ++k) {
-        const double r = res[k] / (sigma * std::sqrt(2.0));
-        weights[k] = r <= options.huber_k ? 1.0 : options.huber_k / r;
+      return res;
+    };
+    std::vector<double> anchor_sigma;
+    Eigen::VectorXd u_scale;
+    std::vector<double> pair_size(geometries.size(), 0);
+    for (const auto& mt : matches) pair_size[mt.pair] += 1;
+    double c_scale = 0;
+    auto irls = [&](int iterations, bool anchored) {
+      for (int iter = 0; iter < iterations; ++iter) {
+        std::vector<Eigen::Triplet<double>> trip;
+        Eigen::VectorXd rhs = Eigen::VectorXd::Zero(4 * m);
+        trip.reserve(matches.size() * 64 + 16 * m);
+        auto add_block = [&](int r0, int c0, const Eigen::Matrix4d& blk) {
+          for (int r = 0; r < 4; ++r)
+            for (int cc = 0; cc < 4; ++cc)
+              if (blk(r, cc) != 0) trip.emplace_back(r0 + r, c0 + cc, blk(r, cc));
+        };
+        for (size_t k = 0; k < matches.size(); ++k) {
+          if (weights[k] <= 0) continue;
+          const auto& mt = matches[k];
+          Eigen::Matrix<double, 2, 4> Aa, Ab;
+          Aa << mt.wa.x(), -mt.wa.y(), 1, 0, mt.wa.y(), mt.wa.x(), 0, 1;
+          Ab << mt.wb.x(), -mt.wb.y(), 1, 0, mt.wb.y(), mt.wb.x(), 0, 1;
+          // Anchored: each pair weighs as one match (its matches share the
+          // errors of the planar model), else the matches outweigh the
+          // anchors and the layout shrinks towards its centre.
+          const double w = weights[k] / (sigma * sigma) / (anchored ? pair_size[mt.pair] : 1);
+          add_block(4 * mt.a, 4 * mt.a, w * Aa.transpose() * Aa);
+          add_block(4 * mt.b, 4 * mt.b, w * Ab.transpose() * Ab);
+          add_block(4 * mt.a, 4 * mt.b, -w * Aa.transpose() * Ab);
+          add_block(4 * mt.b, 4 * mt.a, -w * Ab.transpose() * Aa);
+        }
+        for (int k = 0; k < m; ++k)  // tiny Tikhonov term: isolated unknowns
+          for (int d = 0; d < 4; ++d) trip.emplace_back(4 * k + d, 4 * k + d, 1e-9);
+        if (anchored) {
+          Eigen::Matrix<double, 2, 4> An;
+          An << w_nadir.x(), -w_nadir.y(), 1, 0, w_nadir.y(), w_nadir.x(), 0, 1;
+          for (size_t q = 0; q < idx.size(); ++q) {
+            const int k = idx[q];
+            const auto& g = scene->images[members[k]].prior.position_in_world;
+            const double w = 1.0 / (anchor_sigma[q] * anchor_sigma[q]);
+            add_block(4 * k, 4 * k, w * An.transpose() * An);
+            rhs.segment<4>(4 * k) += w * An.transpose() * g.head<2>();
+          }
+        } else {
+          // Gauge: the reference image at a = 1, b = 0, t = 0. (Soft GNSS
+          // priors before the scale is known would let the layout shrink.)
+          const double w_ref = 1e8;
+          for (int d = 0; d < 4; ++d) trip.emplace_back(4 * ref + d, 4 * ref + d, w_ref);
+          rhs(4 * ref) += w_ref;
+        }
+        Eigen::SparseMatrix<double> N(4 * m, 4 * m);
+        N.setFromTriplets(trip.begin(), trip.end());
+        Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver(N);
+        if (solver.info() != Eigen::Success) break;
+        x = solver.solve(rhs);
+        if (anchored) {
+          // Scale gauge: ground residuals shrink with the layout, so the
+          // mean height along each image's first-layout heading is held at
+          // the median first-layout height (one linear constraint, exact by
+          // a rank-one correction).
+          const Eigen::VectorXd v = solver.solve(u_scale);
+          const double uv = u_scale.dot(v);
+          if (uv > 0) x -= v * ((u_scale.dot(x) - c_scale) / uv);
+        }
+        // Residuals -> robust sigma (MAD) and Huber weights.
+        const std::vector<double> res = residuals();
+        // The robust spread of these residuals sets the Huber weights and
+        // the pair test. Anchored, the sigma of the normal equations stays
+        // that of the first layout: re-estimated, it would follow a
+        // shrinking layout down and shrink it further.
+        const double spread = std::max(1e-9, 1.4826 * Median(res, 0) / std::sqrt(2.0) * 1.2);
+        if (!anchored) sigma = spread;
+        for (size_t k = 0; k < matches.size(); ++k) {
+          const double r = res[k] / (spread * std::sqrt(2.0));
+          weights[k] = r <= options.huber_k ? 1.0 : options.huber_k / r;
+        }
+        if (anchored) {
+          // A pair whose median residual is far beyond the others' is false.
+          std::vector<std::vector<double>> per_pair(geometries.size());
+          for (size_t k = 0; k < matches.size(); ++k) per_pair[matches[k].pair].push_back(res[k]);
+          std::vector<double> pair_median(geometries.size(), 0);
+          for (size_t p = 0; p < geometries.size(); ++p)
+            if (!per_pair[p].empty()) pair_median[p] = Median(per_pair[p], 0);
+          for (size_t k = 0; k < matches.size(); ++k)
+            if (pair_median[matches[k].pair] > options.max_pair_residual_sigmas * spread)
+              weights[k] = 0;
+        }
       }
-    }
+    };
+    irls(options.irls_iterations, false);
     // With GNSS: the 2D similarity (complex s, tau: g -> s g + tau) that
     // maps layout centres to GNSS positions, robust (Huber IRLS), then
     // applied to every image: m_i -> s m_i, t_i -> s t_i + tau.
     if (use_gnss) {
-      std::vector<int> idx;
-      for (int k = 0; k < m; ++k)
-        if (HasGnss(scene->images[members[k]])) idx.push_back(k);
       std::vector<double> wk(idx.size(), 1.0);
       std::complex<double> s(1, 0), tau(0, 0);
       for (int iter = 0; iter < 6; ++iter) {
@@ -228,6 +301,66 @@ InitializationSummary InitializePoses(const InitializationOptions& options,
         x(4 * k + 3) = tk.imag();
       }
       sigma *= std::abs(s);
+      if (options.anchor_to_gnss && idx.size() >= 3) {
+        std::vector<double> wx, wy, hs;
+        for (int k : idx) {
+          const double a = x(4 * k), b = x(4 * k + 1), n2 = a * a + b * b;
+          if (!(n2 > 0)) continue;
+          const Eigen::Vector2d d =
+              scene->images[members[k]].prior.position_in_world.head<2>() - x.segment<2>(4 * k + 2);
+          wx.push_back((a * d.x() + b * d.y()) / n2);
+          wy.push_back((-b * d.x() + a * d.y()) / n2);
+          hs.push_back(std::sqrt(n2));
+        }
+        w_nadir = Eigen::Vector2d(Median(wx, 0), Median(wy, 0));
+        std::vector<double> all_h;
+        for (int k = 0; k < m; ++k) all_h.push_back(x.segment<2>(4 * k).norm());
+        // Height from GNSS baselines: per pair, the first layout's baseline
+        // in units of the pair's height is scale-free and local, so GNSS
+        // baseline / that ratio is the height even where the layout drifted.
+        std::vector<double> pair_h;
+        for (const auto& g : geometries) {
+          auto ia = local.find(g.image_a), ib = local.find(g.image_b);
+          if (ia == local.end() || ib == local.end()) continue;
+          const Image& A = scene->images[g.image_a];
+          const Image& B = scene->images[g.image_b];
+          if (!HasGnss(A) || !HasGnss(B)) continue;
+          const double baseline_m =
+              (A.prior.position_in_world - B.prior.position_in_world).head<2>().norm();
+          const double h_layout = 0.5 * (all_h[ia->second] + all_h[ib->second]);
+          const double ratio =
+              (x.segment<2>(4 * ia->second + 2) - x.segment<2>(4 * ib->second + 2)).norm() / h_layout;
+          if (baseline_m > 3 * gnss_sigma[0] && baseline_m > 0.5 && ratio > 1e-3 && std::isfinite(ratio))
+            pair_h.push_back(baseline_m / ratio);
+        }
+        const double h_med = pair_h.size() >= 3 ? Median(pair_h, 0) : Median(all_h, 0);
+        u_scale = Eigen::VectorXd::Zero(4 * m);
+        c_scale = 0;
+        for (int k = 0; k < m; ++k) {
+          if (!(all_h[k] > 0)) continue;
+          u_scale.segment<2>(4 * k) = x.segment<2>(4 * k) / all_h[k];
+          c_scale += h_med;
+        }
+        // Tilts move the nadir point by about height x tilt per image.
+        const double floor_m = std::max(options.min_anchor_sigma_m,
+                                        Median(hs, 0) * std::tan(options.anchor_tilt_deg * M_PI / 180));
+        for (double sg : gnss_sigma) anchor_sigma.push_back(std::max(sg, floor_m));
+        irls(options.irls_iterations, true);
+        {
+          int accepted_matches = 0;
+          for (double wgt : weights) accepted_matches += wgt > 0;
+          LogDebug("init", Str() << "component of " << m << " images anchored to GNSS: "
+                                 << accepted_matches << " of " << matches.size()
+                                 << " matches in accepted pairs, anchor sigma >= " << floor_m
+                                 << " m, height scale " << (c_scale / m) << " m");
+        }
+        // Images left without an accepted match are not placed.
+        std::vector<int> accepted(m, 0);
+        for (size_t k = 0; k < matches.size(); ++k)
+          if (weights[k] > 0) ++accepted[matches[k].a], ++accepted[matches[k].b];
+        for (int k = 0; k < m; ++k)
+          if (accepted[k] == 0) x.segment<2>(4 * k).setZero();
+      }
     }
     match_sigmas.push_back(sigma);
     for (int k = 0; k < m; ++k) {

@@ -8,14 +8,18 @@
 // from all verified matches (g_a = g_b), in the spirit of global
 // image-mosaicking by least squares (e.g. Kekec et al. 2014; Capel 2004).
 // Then h_i = |(a_i, b_i)| is the height above ground, atan2(-b_i, a_i) the
-// heading of the image top and t_i the horizontal camera centre. With GNSS,
-// soft priors t_i ~ GNSS(i) fix the gauge and the metric scale, so a noisy
-// GNSS (metres) only sets a global similarity while the relative layout
-// comes from the images; the ground height is median(GNSS up - h_i). Without
-// GNSS one image is fixed at a = 1, b = 0, t = 0 (arbitrary units). Given
-// attitudes (CSV / XMP) override the estimated rotations. Iteratively
-// reweighted (Huber) against wrong matches and relief. Bundle adjustment
-// then refines tilt, relief and everything else.
+// heading of the image top and t_i the ground point of the principal ray.
+// First pass from the images alone (one reference image fixes the gauge),
+// mapped to GNSS by a robust 2D similarity. Then, with GNSS, a second pass
+// anchors each camera's nadir point (an image point shared by the
+// component, measured on the first pass) to its GNSS position, holds the
+// scale by one linear constraint (heights from GNSS baselines) and rejects
+// pairs that contradict the anchored layout: false pairs of weak night
+// frames bend a layout from images alone by tens of metres. The ground
+// height is median(GNSS up - h_i). Without GNSS the first pass is the
+// result (arbitrary units). Given attitudes (CSV / XMP) override the
+// estimated rotations. Iteratively reweighted (Huber) against wrong matches
+// and relief. Bundle adjustment then refines tilt, relief and the rest.
 #pragma once
 
 #include <string>
@@ -39,6 +43,18 @@ struct InitializationOptions {
   // Connected components (by verified pairs) smaller than this are not
   // initialised (they stay unregistered).
   int min_component_size = 3;
+  // With GNSS, after the similarity: re-solve the layout with priors that
+  // put each camera's nadir point (an image point shared by the component,
+  // from the first layout) on its GNSS position, sigma = the receiver's, at
+  // least height x tan(anchor_tilt_deg) (tilts move the nadir point) and
+  // min_anchor_sigma_m; pairs whose median residual exceeds
+  // max_pair_residual_sigmas robust sigmas are rejected whole. A layout from
+  // images alone drifts on false pairs (night RGB frames: 28 m RMS from RTK
+  // GNSS, heights 7 m for 40 m).
+  bool anchor_to_gnss = true;
+  double anchor_tilt_deg = 1.0;
+  double min_anchor_sigma_m = 0.05;
+  double max_pair_residual_sigmas = 5.0;
   // Use Image::attitude for rotations when given.
   bool use_given_attitude = true;
   bool Check(std::string* error) const;

@@ -123,6 +123,8 @@ bool SfmOptions::Check(std::string* error) const {
   if (!(max_focal_change > 0)) return fail("max_focal_change must be > 0");
   if (!(max_attitude_change_deg > 0 && max_attitude_change_deg <= 180))
     return fail("max_attitude_change_deg must be in (0, 180]");
+  if (!(max_axis_deviation_deg >= 0 && max_axis_deviation_deg <= 180))
+    return fail("max_axis_deviation_deg must be in [0, 180]");
   if (!(max_gnss_misfit_factor > 0) || !(max_gnss_misfit_offset_m >= 0))
     return fail("max_gnss_misfit_factor must be > 0 and max_gnss_misfit_offset_m >= 0");
   return true;
@@ -146,6 +148,7 @@ std::string SfmSummary::ToJson() const {
   j["unregistered"] = unregistered;
   j["num_neighbour_poses"] = num_neighbour_poses;
   j["num_levelled_components"] = num_levelled_components;
+  j["num_axis_outliers"] = num_axis_outliers;
   j["num_points"] = num_points;
   j["num_observations"] = num_observations;
   j["rmse_px"] = rmse_px;
@@ -467,6 +470,52 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
         if (!registered[i]) summary.unregistered.push_back(work.images[i].name);
       }
       summary.num_registered = num_registered;
+    }
+  }
+
+  // Images looking far away from where the others of their camera look
+  // reproject well on a few false matches but are not registered.
+  if (options.max_axis_deviation_deg > 0) {
+    std::map<int, std::vector<int>> by_camera;
+    for (int i = 0; i < n; ++i)
+      if (registered[i]) by_camera[work.images[i].camera_id].push_back(i);
+    auto axis_of = [&](int i) {
+      return Eigen::Vector3d(work.images[i].cam_from_world.rotation.conjugate() * Eigen::Vector3d::UnitZ());
+    };
+    for (const auto& [camera_id, members] : by_camera) {
+      if (members.size() < 5) continue;
+      std::vector<double> xs, ys, zs;
+      for (int i : members) {
+        const Eigen::Vector3d a = axis_of(i);
+        xs.push_back(a.x());
+        ys.push_back(a.y());
+        zs.push_back(a.z());
+      }
+      // The component-wise median: robust while most images are right.
+      const Eigen::Vector3d median_axis =
+          Eigen::Vector3d(Median(xs, 0), Median(ys, 0), Median(zs, 0)).normalized();
+      for (int i : members) {
+        const double deviation_deg =
+            std::acos(std::clamp(axis_of(i).dot(median_axis), -1.0, 1.0)) * 180 / M_PI;
+        if (deviation_deg <= options.max_axis_deviation_deg) continue;
+        registered[i] = 0;
+        ++summary.num_axis_outliers;
+        LogWarning(kStage, Str() << work.images[i].name << " unregistered: its optical axis is "
+                                 << deviation_deg << " deg from the median of camera " << camera_id
+                                 << " (limit " << options.max_axis_deviation_deg << " deg)");
+      }
+    }
+    if (summary.num_axis_outliers > 0) {
+      num_registered = 0;
+      summary.unregistered.clear();
+      for (int i = 0; i < n; ++i) {
+        num_registered += registered[i];
+        if (!registered[i]) summary.unregistered.push_back(work.images[i].name);
+      }
+      summary.num_registered = num_registered;
+      if (num_registered < 2 || num_registered < options.min_registered_fraction * n)
+        return fail(Str() << "only " << num_registered << " of " << n << " images registered after "
+                          << summary.num_axis_outliers << " axis outliers");
     }
   }
 

@@ -90,6 +90,12 @@ struct SfmOptions {
   // be at most this (deg): a strip can roll about its own line and still
   // reproject well (simulated event frames rolled 39 deg).
   double max_attitude_change_deg = 20.0;
+  // A registered image whose optical axis is more than this (deg) from the
+  // median axis of its camera's registered images is unregistered: weak
+  // night frames folded into small blocks that look 45-95 deg sideways at
+  // a 0.65 px RMSE. 0 = off (a camera whose pointing changes in flight,
+  // e.g. nadir and oblique shots in one folder).
+  double max_axis_deviation_deg = 30.0;
   // Drop unregistered images from the scene instead of keeping their
   // direct pose.
   bool drop_unregistered = false;
@@ -110,6 +116,7 @@ struct SfmSummary {
   int num_registered = 0;
   int num_neighbour_poses = 0;  // unregistered images posed from a neighbour
   int num_levelled_components = 0;  // secondary strip components levelled
+  int num_axis_outliers = 0;  // unregistered: optical axis far from the others
   std::vector<std::string> unregistered;  // names
   int num_points = 0;
   int num_observations = 0;

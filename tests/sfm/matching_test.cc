@@ -87,6 +87,71 @@ TEST(Initialization, LayoutRecoversHeadingCentreAndHeight) {
   }
 }
 
+// Coherent false pairs (repeated structure, noise patterns at night): 20
+// random pairs of 80 matches each, related by a similarity turned 120 deg
+// and shifted. The layout from images alone bends towards them (median
+// height 23 m for 40, 14 m RMS from GNSS); anchored to GNSS they are
+// rejected whole and the poses stay right.
+TEST(Initialization, LayoutAnchoredToGnssRejectsCoherentFalsePairs) {
+  testing::SyntheticSurvey s;
+  s.strips = 3;
+  std::vector<Rigid3d> truth;
+  Scene scene = testing::RenderSurvey(s, &truth);
+  std::vector<ImageFeatures> features;
+  ExtractFeatures(FeatureOptions(), scene, "", &features);
+  auto geoms = MatchPairs(MatchingOptions(), features, SelectPairs(PairSelectionOptions(), scene));
+  const int true_pairs = static_cast<int>(geoms.size());
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> ux(0, s.width - 1), uy(0, s.height - 1);
+  const Eigen::Rotation2Df turn(2.1f);
+  std::uniform_int_distribution<int> pick(0, s.strips * s.per_strip - 1);
+  for (int f = 0; f < 20; ++f) {
+    const int a = pick(rng), b = pick(rng);
+    if (a == b) continue;
+    TwoViewGeometry g;
+    g.image_a = a;
+    g.image_b = b;
+    g.model = TwoViewModel::kHomography;
+    for (int k = 0; k < 80; ++k) {
+      const Eigen::Vector2f p(ux(rng), uy(rng));
+      const Eigen::Vector2f c(0.5f * s.width, 0.5f * s.height);
+      const Eigen::Vector2f q = turn * (p - c) * 0.8f + c + Eigen::Vector2f(60, -40);
+      features[a].keypoints.push_back(p);
+      features[b].keypoints.push_back(q);
+      g.inliers.emplace_back(static_cast<int>(features[a].keypoints.size()) - 1,
+                             static_cast<int>(features[b].keypoints.size()) - 1);
+    }
+    geoms.push_back(g);
+  }
+  ASSERT_GT(true_pairs, 30);
+  for (auto& im : scene.images) im.prior.sigma_m = Eigen::Vector3d::Constant(0.02);
+  auto worst = [&](bool anchored, double* max_centre_m, double* max_rot_deg, double* height_m) {
+    Scene sc = scene;
+    InitializationOptions o;
+    o.anchor_to_gnss = anchored;
+    std::vector<char> init;
+    const auto summary = InitializePoses(o, features, geoms, &sc, &init);
+    EXPECT_EQ(summary.num_initialized, static_cast<int>(sc.images.size())) << anchored;
+    *max_centre_m = *max_rot_deg = 0;
+    for (size_t i = 0; i < truth.size(); ++i) {
+      if (!init[i]) continue;
+      const Eigen::Vector3d c = CenterInWorld(sc.images[i].cam_from_world);
+      *max_centre_m = std::max(*max_centre_m, (c - CenterInWorld(truth[i])).head<2>().norm());
+      *max_rot_deg = std::max(*max_rot_deg, RotationAngleDeg(sc.images[i].cam_from_world.rotation, truth[i].rotation));
+    }
+    *height_m = summary.median_height_m;
+  };
+  double free_centre, free_rot, free_h, anchored_centre, anchored_rot, anchored_h;
+  worst(false, &free_centre, &free_rot, &free_h);
+  worst(true, &anchored_centre, &anchored_rot, &anchored_h);
+  EXPECT_LT(anchored_centre, 3.0);
+  EXPECT_LT(anchored_rot, 5.0);
+  EXPECT_NEAR(anchored_h, s.height_m, 0.1 * s.height_m);
+  // The false pairs do bend the free layout.
+  EXPECT_GT(std::max(free_rot / 5.0, free_centre / 3.0), 1.0)
+      << "free layout: centres " << free_centre << " m, rotations " << free_rot << " deg";
+}
+
 TEST(Initialization, NadirRotationLooksDownWithImageTopAtHeading) {
   const Eigen::Matrix3d r = NadirWorldFromCam(90);  // image top towards east
   EXPECT_NEAR(r.col(2).z(), -1.0, 1e-12);

@@ -163,9 +163,45 @@ TEST(Reconstruction, StripComponentRolledAboutItsLineIsLevelled) {
     EXPECT_LT(RotationAngleDeg(scene.images[i].cam_from_world.rotation, truth[i].rotation), 1.0) << i;
     EXPECT_LT((CenterInWorld(scene.images[i].cam_from_world) - CenterInWorld(truth[i])).norm(), 0.1) << i;
   }
-  for (size_t i = 0; i < truth.size(); ++i)
-    if (static_cast<int>(i) / s.per_strip != s.foreign_strip)
-      EXPECT_LT(RotationAngleDeg(scene.images[i].cam_from_world.rotation, truth[i].rotation), 0.2) << i;
+  for (size_t i = 0; i < truth.size(); ++i) {
+    if (static_cast<int>(i) / s.per_strip == s.foreign_strip) continue;
+    EXPECT_LT(RotationAngleDeg(scene.images[i].cam_from_world.rotation, truth[i].rotation), 0.2) << i;
+  }
+}
+
+// An image that looks far away from the others of its camera is set aside
+// (weak night blocks fold onto false matches looking 45-95 deg sideways):
+// here a true 15 deg oblique against a 10 deg limit, so that the same frame
+// can be checked registered when the check is off.
+TEST(Reconstruction, ImageLookingAwayFromItsCameraIsSetAside) {
+  testing::SyntheticSurvey s;
+  s.oblique_image = 2;
+  s.oblique_deg = 15;
+  std::vector<Rigid3d> truth;
+  for (double limit : {10.0, 0.0}) {
+    Scene scene = testing::RenderSurvey(s, &truth);
+    for (auto& im : scene.images) im.prior.sigma_m = Eigen::Vector3d::Constant(0.02);
+    SfmOptions o = FastOptions();
+    o.max_axis_deviation_deg = limit;
+    const SfmSummary summary = RunSfm(o, &scene);
+    ASSERT_TRUE(summary.success) << summary.message;
+    const Image& im = scene.images[2];
+    if (limit > 0) {
+      EXPECT_EQ(summary.num_axis_outliers, 1);
+      EXPECT_EQ(summary.num_registered, static_cast<int>(truth.size()) - 1);
+      ASSERT_EQ(summary.unregistered.size(), 1u);
+      EXPECT_EQ(summary.unregistered[0], im.name);
+      // Posed from its neighbour: the GNSS position, a nadir attitude.
+      EXPECT_EQ(im.pose_source, PoseSource::kNeighbour);
+      EXPECT_LT((CenterInWorld(im.cam_from_world) - CenterInWorld(truth[2])).norm(), 0.1);
+      EXPECT_NEAR(RotationAngleDeg(im.cam_from_world.rotation, truth[2].rotation), 15, 4);
+    } else {
+      EXPECT_EQ(summary.num_axis_outliers, 0);
+      EXPECT_EQ(summary.num_registered, static_cast<int>(truth.size()));
+      EXPECT_EQ(im.pose_source, PoseSource::kSfm);
+      EXPECT_LT(RotationAngleDeg(im.cam_from_world.rotation, truth[2].rotation), 0.2);
+    }
+  }
 }
 
 TEST(Reconstruction, FailureLeavesSceneUntouched) {
@@ -268,6 +304,10 @@ TEST(Reconstruction, InvalidInputThrows) {
   std::string err;
   EXPECT_FALSE(bad.Check(&err));
   EXPECT_THROW(RunSfm(bad, &scene), Error);
+  SfmOptions bad_axis;
+  bad_axis.max_axis_deviation_deg = -1;
+  EXPECT_FALSE(bad_axis.Check(&err));
+  EXPECT_NE(err.find("max_axis_deviation_deg"), std::string::npos) << err;
 }
 
 }  // namespace

@@ -50,8 +50,9 @@ Scene RenderSurvey(const SyntheticSurvey& s, std::vector<Rigid3d>* truth) {
       const Eigen::Vector3d center(x0 + kk * s.spacing_m, y0 + strip * s.strip_gap_m,
                                    s.height_m);
       // Heading along the strip (east or west), small tilts.
-      const Attitude att{strip % 2 ? 270.0 + tilt(rng) : 90.0 + tilt(rng), -90 + tilt(rng),
-                         tilt(rng)};
+      Attitude att{strip % 2 ? 270.0 + tilt(rng) : 90.0 + tilt(rng), -90 + tilt(rng),
+                   tilt(rng)};
+      if (id - 1 == s.oblique_image) att.pitch_deg += s.oblique_deg;
       const Eigen::Matrix3d world_from_cam = WorldFromCamRotation(att);
       const Eigen::Quaterniond q(world_from_cam.transpose());
       const Rigid3d cam_from_world(q, -(q * center));

@@ -29,6 +29,9 @@ struct SyntheticSurvey {
   // Strip rendered from another texture (seed + 1): it matches no other
   // strip, a separate component on a line (-1 = none).
   int foreign_strip = -1;
+  // Image (0-based) pitched forward by oblique_deg more than the others.
+  int oblique_image = -1;
+  double oblique_deg = 0;
 };
 
 // The texture ground truth (8-bit gray) used by RenderSurvey.
