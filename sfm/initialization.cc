@@ -42,6 +42,7 @@ bool InitializationOptions::Check(std::string* error) const {
   if (!(min_anchor_sigma_m > 0)) return fail("min_anchor_sigma_m must be > 0");
   if (!(anchor_tilt_deg >= 0 && anchor_tilt_deg < 45)) return fail("anchor_tilt_deg must be in [0, 45)");
   if (!(max_pair_residual_sigmas > 0)) return fail("max_pair_residual_sigmas must be > 0");
+  if (!(min_pair_residual_fraction >= 0)) return fail("min_pair_residual_fraction must be >= 0");
   return true;
 }
 
@@ -164,7 +165,7 @@ InitializationSummary InitializePoses(const InitializationOptions& options,
     Eigen::VectorXd u_scale;
     std::vector<double> pair_size(geometries.size(), 0);
     for (const auto& mt : matches) pair_size[mt.pair] += 1;
-    double c_scale = 0;
+    double c_scale = 0, h_scale = 0;
     auto irls = [&](int iterations, bool anchored) {
       for (int iter = 0; iter < iterations; ++iter) {
         std::vector<Eigen::Triplet<double>> trip;
@@ -243,7 +244,9 @@ InitializationSummary InitializePoses(const InitializationOptions& options,
           for (size_t p = 0; p < geometries.size(); ++p)
             if (!per_pair[p].empty()) pair_median[p] = Median(per_pair[p], 0);
           for (size_t k = 0; k < matches.size(); ++k)
-            if (pair_median[matches[k].pair] > options.max_pair_residual_sigmas * spread)
+            if (pair_median[matches[k].pair] >
+                std::max(options.max_pair_residual_sigmas * spread,
+                         options.min_pair_residual_fraction * h_scale))
               weights[k] = 0;
         }
       }
@@ -334,6 +337,7 @@ InitializationSummary InitializePoses(const InitializationOptions& options,
             pair_h.push_back(baseline_m / ratio);
         }
         const double h_med = pair_h.size() >= 3 ? Median(pair_h, 0) : Median(all_h, 0);
+        h_scale = h_med;
         u_scale = Eigen::VectorXd::Zero(4 * m);
         c_scale = 0;
         for (int k = 0; k < m; ++k) {
@@ -345,6 +349,7 @@ InitializationSummary InitializePoses(const InitializationOptions& options,
         const double floor_m = std::max(options.min_anchor_sigma_m,
                                         Median(hs, 0) * std::tan(options.anchor_tilt_deg * M_PI / 180));
         for (double sg : gnss_sigma) anchor_sigma.push_back(std::max(sg, floor_m));
+        const Eigen::VectorXd x_first = x;
         irls(options.irls_iterations, true);
         {
           int accepted_matches = 0;
@@ -354,12 +359,13 @@ InitializationSummary InitializePoses(const InitializationOptions& options,
                                  << " matches in accepted pairs, anchor sigma >= " << floor_m
                                  << " m, height scale " << (c_scale / m) << " m");
         }
-        // Images left without an accepted match are not placed.
+        // Images left without an accepted pair keep their first-pass
+        // placement (their similarity is otherwise undetermined).
         std::vector<int> accepted(m, 0);
         for (size_t k = 0; k < matches.size(); ++k)
           if (weights[k] > 0) ++accepted[matches[k].a], ++accepted[matches[k].b];
         for (int k = 0; k < m; ++k)
-          if (accepted[k] == 0) x.segment<2>(4 * k).setZero();
+          if (accepted[k] == 0) x.segment<4>(4 * k) = x_first.segment<4>(4 * k);
       }
     }
     match_sigmas.push_back(sigma);

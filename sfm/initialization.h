@@ -48,13 +48,17 @@ struct InitializationOptions {
   // from the first layout) on its GNSS position, sigma = the receiver's, at
   // least height x tan(anchor_tilt_deg) (tilts move the nadir point) and
   // min_anchor_sigma_m; pairs whose median residual exceeds
-  // max_pair_residual_sigmas robust sigmas are rejected whole. A layout from
-  // images alone drifts on false pairs (night RGB frames: 28 m RMS from RTK
-  // GNSS, heights 7 m for 40 m).
+  // max_pair_residual_sigmas robust sigmas (and min_pair_residual_fraction
+  // of the height) are rejected whole. A layout from images alone drifts on
+  // false pairs (night RGB frames: 28 m RMS from RTK GNSS, heights 7 m for
+  // 40 m).
   bool anchor_to_gnss = true;
   double anchor_tilt_deg = 1.0;
   double min_anchor_sigma_m = 0.05;
   double max_pair_residual_sigmas = 5.0;
+  // ... and at least this fraction of the height (the planar layout leaves
+  // true pairs across lines a few decimetres; false ones are metres off).
+  double min_pair_residual_fraction = 0.05;
   // Use Image::attitude for rotations when given.
   bool use_given_attitude = true;
   bool Check(std::string* error) const;
