@@ -623,8 +623,31 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
     scene->images[i].pose_source = PoseSource::kSfm;
   }
   // Unregistered images: GNSS position with the offset of the nearest
-  // registered image in time, and its attitude unless one is given.
+  // registered image in time on the same leg, and its attitude unless one
+  // is given. A neighbour across a turn (the image does not lie on its line
+  // of travel) has another heading: without one on the same leg the image
+  // keeps its direct pose.
   if (options.neighbour_pose_max_gap_s > 0) {
+    std::vector<int> by_time;
+    for (int i = 0; i < n; ++i)
+      if (work.images[i].prior.valid && std::isfinite(work.images[i].t_s)) by_time.push_back(i);
+    std::sort(by_time.begin(), by_time.end(),
+              [&](int a, int b) { return work.images[a].t_s < work.images[b].t_s; });
+    std::vector<int> rank(n, -1);
+    for (size_t k = 0; k < by_time.size(); ++k) rank[by_time[k]] = static_cast<int>(k);
+    auto gnss = [&](int i) { return Eigen::Vector2d(work.images[i].prior.position_in_world.head<2>()); };
+    // Does i lie on j's line of travel? j's direction is taken on its side
+    // away from i (towards i it may already be turning).
+    auto same_leg = [&](int j, int i) {
+      const int k = rank[j];
+      const bool i_before = work.images[i].t_s < work.images[j].t_s;
+      Eigen::Vector2d travel = Eigen::Vector2d::Zero();
+      if (i_before && k + 1 < static_cast<int>(by_time.size())) travel = gnss(by_time[k + 1]) - gnss(j);
+      if (!i_before && k > 0) travel = gnss(j) - gnss(by_time[k - 1]);
+      const Eigen::Vector2d d = gnss(i) - gnss(j);
+      if (travel.norm() < 0.5 || d.norm() < 0.5) return true;  // hovering or next to it
+      return std::abs(travel.normalized().dot(d.normalized())) > std::cos(30 * M_PI / 180);
+    };
     for (int i = 0; i < n; ++i) {
       const Image& im = work.images[i];
       if (registered[i] || !im.prior.valid || !std::isfinite(im.t_s)) continue;
@@ -633,6 +656,7 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
         const Image& r = work.images[j];
         if (!registered[j] || !r.prior.valid || !std::isfinite(r.t_s)) continue;
         if (std::abs(r.t_s - im.t_s) > options.neighbour_pose_max_gap_s) continue;
+        if (!same_leg(j, i)) continue;
         if (best < 0 || std::abs(r.t_s - im.t_s) < std::abs(work.images[best].t_s - im.t_s)) best = j;
       }
       if (best < 0) continue;

@@ -101,9 +101,10 @@ struct SfmOptions {
   bool drop_unregistered = false;
   // An unregistered image with GNSS and a time keeps its GNSS position
   // shifted like the nearest registered image in time (within this gap, s)
-  // and, unless it has a given attitude, that image's attitude: a direct
-  // pose estimated from weak image motion can be 30 deg and 2 m off, and the
-  // frame still goes into the mosaic. 0 = keep direct poses.
+  // on the same leg (the image lies within 30 deg of that image's line of
+  // travel) and, unless it has a given attitude, that image's attitude: a
+  // direct pose estimated from weak image motion can be 30 deg and 2 m off,
+  // and the frame still goes into the mosaic. 0 = keep direct poses.
   double neighbour_pose_max_gap_s = 5.0;
 
   bool Check(std::string* error) const;

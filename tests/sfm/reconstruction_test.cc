@@ -133,6 +133,25 @@ TEST(Reconstruction, UnmatchableFrameIsPosedFromItsNeighbourKeepsDirectPoseOrIsD
   }
 }
 
+// The last frame of a strip, unmatchable and taken closer in time to the
+// first frame of the next strip (flown the other way): it must take the
+// attitude of its own strip's neighbour, not one 180 deg off in yaw.
+TEST(Reconstruction, UnregisteredFrameAtATurnIsPosedFromItsOwnLeg) {
+  testing::SyntheticSurvey s;
+  std::vector<Rigid3d> truth;
+  Scene scene = testing::RenderSurvey(s, &truth);
+  const int last = s.per_strip - 1;  // index 5, t = 6
+  cv::randu(scene.images[last].pixels, 0, 255);
+  scene.images[last].t_s = last + 1.2;  // 1.2 s after its own neighbour, 0.8 s before the next strip
+  const SfmSummary summary = RunSfm(FastOptions(), &scene);
+  ASSERT_TRUE(summary.success) << summary.message;
+  ASSERT_EQ(summary.unregistered.size(), 1u);
+  const Image& im = scene.images[last];
+  EXPECT_EQ(im.pose_source, PoseSource::kNeighbour);
+  EXPECT_LT(RotationAngleDeg(im.cam_from_world.rotation, truth[last].rotation), 6.0);
+  EXPECT_LT((CenterInWorld(im.cam_from_world) - CenterInWorld(truth[last])).norm(), 0.1);
+}
+
 // A strip that matches no other (here: another texture; on the event
 // surveys, the transit legs) is a component of its own whose centres lie on
 // a line, so GNSS cannot see its roll about that line. Its given attitudes
