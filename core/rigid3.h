@@ -43,6 +43,11 @@ inline Eigen::Vector3d CenterInWorld(const Rigid3d& cam_from_world) {
   return cam_from_world.Inverse().translation;
 }
 
+// Optical axis (camera +z) in world coordinates from cam_from_world.
+inline Eigen::Vector3d OpticalAxisInWorld(const Rigid3d& cam_from_world) {
+  return cam_from_world.rotation.conjugate() * Eigen::Vector3d::UnitZ();
+}
+
 // Angle between two rotations in degrees.
 inline double RotationAngleDeg(const Eigen::Quaterniond& a,
                                const Eigen::Quaterniond& b) {

@@ -357,7 +357,7 @@ InitializationSummary InitializePoses(const InitializationOptions& options,
           LogDebug("init", Str() << "component of " << m << " images anchored to GNSS: "
                                  << accepted_matches << " of " << matches.size()
                                  << " matches in accepted pairs, anchor sigma >= " << floor_m
-                                 << " m, height scale " << (c_scale / m) << " m");
+                                 << " m, height scale " << h_scale << " m");
         }
         // Images left without an accepted pair keep their first-pass
         // placement (their similarity is otherwise undetermined).

@@ -338,7 +338,7 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
       if (components[c].size() < 2 || !is_free_strip(components[c])) continue;
       ++strips;
       for (int i : components[c]) {
-        ba.optical_axis_priors[i] = work.images[i].cam_from_world.rotation.conjugate() * Eigen::Vector3d::UnitZ();
+        ba.optical_axis_priors[i] = OpticalAxisInWorld(work.images[i].cam_from_world);
         ++strip_images;
       }
     }
@@ -418,10 +418,17 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
   for (int i = 0; i < n; ++i)
     registered[i] = active[i] && per_image[i] >= options.min_observations_per_image;
   int num_registered = 0;
-  for (int i = 0; i < n; ++i) num_registered += registered[i];
-  summary.num_registered = num_registered;
-  for (int i = 0; i < n; ++i)
-    if (!registered[i]) summary.unregistered.push_back(work.images[i].name);
+  // Tallies `registered` into the count and the summary's list.
+  auto recount = [&]() {
+    num_registered = 0;
+    summary.unregistered.clear();
+    for (int i = 0; i < n; ++i) {
+      num_registered += registered[i];
+      if (!registered[i]) summary.unregistered.push_back(work.images[i].name);
+    }
+    summary.num_registered = num_registered;
+  };
+  recount();
   if (num_registered < 2 || num_registered < options.min_registered_fraction * n)
     return fail(Str() << "only " << num_registered << " of " << n << " images registered");
 
@@ -463,13 +470,7 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
                                    << ") dropped: its roll about its line is free and " << cl.reason);
         }
       }
-      num_registered = 0;
-      summary.unregistered.clear();
-      for (int i = 0; i < n; ++i) {
-        num_registered += registered[i];
-        if (!registered[i]) summary.unregistered.push_back(work.images[i].name);
-      }
-      summary.num_registered = num_registered;
+      recount();
     }
   }
 
@@ -479,9 +480,7 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
     std::map<int, std::vector<int>> by_camera;
     for (int i = 0; i < n; ++i)
       if (registered[i]) by_camera[work.images[i].camera_id].push_back(i);
-    auto axis_of = [&](int i) {
-      return Eigen::Vector3d(work.images[i].cam_from_world.rotation.conjugate() * Eigen::Vector3d::UnitZ());
-    };
+    auto axis_of = [&](int i) { return OpticalAxisInWorld(work.images[i].cam_from_world); };
     for (const auto& [camera_id, members] : by_camera) {
       if (members.size() < 5) continue;
       std::vector<double> xs, ys, zs;
@@ -506,13 +505,7 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
       }
     }
     if (summary.num_axis_outliers > 0) {
-      num_registered = 0;
-      summary.unregistered.clear();
-      for (int i = 0; i < n; ++i) {
-        num_registered += registered[i];
-        if (!registered[i]) summary.unregistered.push_back(work.images[i].name);
-      }
-      summary.num_registered = num_registered;
+      recount();
       if (num_registered < 2 || num_registered < options.min_registered_fraction * n)
         return fail(Str() << "only " << num_registered << " of " << n << " images registered after "
                           << summary.num_axis_outliers << " axis outliers");
@@ -603,9 +596,8 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
       if (!registered[i] || !active[i] || !options.init.use_given_attitude ||
           !work.images[i].attitude)
         continue;
-      const Eigen::Vector3d z = Eigen::Vector3d::UnitZ();
-      const Eigen::Vector3d before = WorldFromCamRotation(*work.images[i].attitude) * z;
-      const Eigen::Vector3d after = work.images[i].cam_from_world.rotation.conjugate() * z;
+      const Eigen::Vector3d before = WorldFromCamRotation(*work.images[i].attitude).col(2);
+      const Eigen::Vector3d after = OpticalAxisInWorld(work.images[i].cam_from_world);
       axis_change_deg.push_back(std::acos(std::clamp(before.dot(after), -1.0, 1.0)) * 180 / M_PI);
     }
     const double change = Median(axis_change_deg, 0);
