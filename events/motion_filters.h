@@ -9,17 +9,9 @@
 
 #include <Eigen/Core>
 
+#include "io/sensor_samples.h"
+
 namespace evortho {
-
-struct ImuRateSample {
-  double t_s = 0;
-  Eigen::Vector3d omega_rad_s = Eigen::Vector3d::Zero();  // body rates
-};
-
-struct RangeSample {
-  double t_s = 0;
-  double range_m = 0;  // distance to ground; <= 0 or non-finite = no return
-};
 
 // A GNSS fix in the local site frame (ENU metres).
 struct TrackSample {
