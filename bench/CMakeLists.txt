@@ -22,3 +22,8 @@ target_link_libraries(ortho_bench PRIVATE evortho_ortho evortho_io evortho_core 
 add_executable(dsm_bench dsm_bench.cc)
 target_compile_options(dsm_bench PRIVATE ${EVORTHO_WARNINGS})
 target_link_libraries(dsm_bench PRIVATE evortho_ortho evortho_sfm evortho_io evortho_core CLI11::CLI11)
+# Bags: MCAP read throughput / memory, sequence folder -> bag (test writers).
+add_executable(bench_bag bench_bag.cc ../tests/testing/sequence_bag.cc ../tests/io/mcap_writer.cc)
+target_compile_options(bench_bag PRIVATE ${EVORTHO_WARNINGS})
+target_include_directories(bench_bag PRIVATE ${PROJECT_SOURCE_DIR})
+target_link_libraries(bench_bag PRIVATE evortho_events evortho_io evortho_core opencv_imgcodecs zstd lz4 ${EVORTHO_LIBDEFLATE})

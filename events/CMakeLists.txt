@@ -7,6 +7,11 @@ evortho_library(evortho_events
   fusion.cc
   sync.cc
   prepare.cc
+  recording.cc
+  sequence_recording.cc
+  bag_recording.cc
+  bag_topics.cc
+  m3ed_recording.cc
   sim_camera.cc
   sim_flight.cc
   sim_sensors.cc

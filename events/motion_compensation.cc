@@ -7,8 +7,42 @@
 
 namespace evortho {
 
-GyroRotations::GyroRotations(const std::vector<ImuRateSample>& imu,
-                             const Eigen::Quaterniond& cam_from_imu) {
+namespace {
+
+// Centred moving average of the rates over +-half_s, counted in samples of
+// the median spacing (a time test would flip at samples that lie exactly on
+// the window edge); the window is cut at the ends of the record.
+std::vector<Eigen::Vector3d> SmoothedRates(const std::vector<ImuRateSample>& imu, double half_s) {
+  if (imu.size() < 3) {
+    std::vector<Eigen::Vector3d> out;
+    for (const ImuRateSample& s : imu) out.push_back(s.omega_rad_s);
+    return out;
+  }
+  std::vector<double> dt;
+  for (size_t k = 1; k < imu.size(); ++k) dt.push_back(imu[k].t_s - imu[k - 1].t_s);
+  std::nth_element(dt.begin(), dt.begin() + dt.size() / 2, dt.end());
+  const double step = dt[dt.size() / 2];
+  const ptrdiff_t n = step > 0 ? static_cast<ptrdiff_t>(std::llround(half_s / step)) : 0;
+  std::vector<Eigen::Vector3d> prefix(imu.size() + 1, Eigen::Vector3d::Zero());
+  for (size_t k = 0; k < imu.size(); ++k) prefix[k + 1] = prefix[k] + imu[k].omega_rad_s;
+  std::vector<Eigen::Vector3d> out(imu.size());
+  const ptrdiff_t size = static_cast<ptrdiff_t>(imu.size());
+  for (ptrdiff_t k = 0; k < size; ++k) {
+    const ptrdiff_t lo = std::max<ptrdiff_t>(0, k - n), hi = std::min<ptrdiff_t>(size - 1, k + n);
+    out[k] = (prefix[hi + 1] - prefix[lo]) / static_cast<double>(hi + 1 - lo);
+  }
+  return out;
+}
+
+}  // namespace
+
+GyroRotations::GyroRotations(const std::vector<ImuRateSample>& imu_in,
+                             const Eigen::Quaterniond& cam_from_imu, double smoothing_s) {
+  std::vector<ImuRateSample> imu = imu_in;
+  if (smoothing_s > 0) {
+    const std::vector<Eigen::Vector3d> w = SmoothedRates(imu_in, 0.5 * smoothing_s);
+    for (size_t k = 0; k < imu.size(); ++k) imu[k].omega_rad_s = w[k];
+  }
   t_s_.reserve(imu.size());
   world_from_cam_.reserve(imu.size());
   Eigen::Quaterniond q = Eigen::Quaterniond::Identity();

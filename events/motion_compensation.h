@@ -32,8 +32,13 @@ class GyroRotations {
  public:
   // `imu` in time order; rates are rotated into the camera by
   // `cam_from_imu` (identity when the IMU is given in the camera frame).
+  // Rates are first averaged over a centred window of `smoothing_s`
+  // (|H(f)| = |sinc(f W)|, zeros at multiples of 1/W): motor vibration that
+  // shakes the IMU mount but not the camera (soft mounts, gimbals) would
+  // otherwise be "compensated" into the events; turns are slower than 1/W.
   GyroRotations(const std::vector<ImuRateSample>& imu,
-                const Eigen::Quaterniond& cam_from_imu = Eigen::Quaterniond::Identity());
+                const Eigen::Quaterniond& cam_from_imu = Eigen::Quaterniond::Identity(),
+                double smoothing_s = 0.1);
   bool Covers(double t0_s, double t1_s) const;
   // Maps a direction in the camera at t_s into the camera at t_ref_s.
   Eigen::Quaterniond RefFromT(double t_ref_s, double t_s) const;

@@ -2,8 +2,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <iomanip>
+#include <sstream>
 
 #include "core/error.h"
+#include "core/statistics.h"
 
 namespace evortho {
 
@@ -35,6 +39,10 @@ bool RotationFilterOptions::Check(std::string* error) const {
     *error = "max_rate_rad_s must be > 0";
     return false;
   }
+  if (!(averaging_window_s >= 0 && averaging_window_s <= 10)) {
+    *error = "averaging_window_s must be in [0, 10] s";
+    return false;
+  }
   if (!(guard_s >= 0) || !std::isfinite(guard_s)) {
     *error = "guard_s must be >= 0";
     return false;
@@ -42,11 +50,95 @@ bool RotationFilterOptions::Check(std::string* error) const {
   return true;
 }
 
+namespace {
+
+// Trapezoid integral of omega from the first sample: integral_[k] is the
+// integral up to imu[k].t_s, so any sub-span costs two lookups.
+class RateIntegral {
+ public:
+  explicit RateIntegral(const std::vector<ImuRateSample>& imu) : imu_(imu) {
+    integral_.resize(imu.size(), Eigen::Vector3d::Zero());
+    for (size_t k = 1; k < imu.size(); ++k) {
+      const double dt = imu[k].t_s - imu[k - 1].t_s;
+      integral_[k] = integral_[k - 1] +
+                     0.5 * dt * (imu[k - 1].omega_rad_s + imu[k].omega_rad_s);
+    }
+  }
+
+  // Mean omega over [t0, t1] clipped to the samples.
+  Eigen::Vector3d Mean(double t0, double t1) const {
+    t0 = std::max(t0, imu_.front().t_s);
+    t1 = std::min(t1, imu_.back().t_s);
+    // Empty or inverted after clipping: the rate at the nearest instant.
+    if (!(t1 - t0 > 1e-12)) return RateAt(std::min(t0, imu_.back().t_s));
+    return (At(t1) - At(t0)) / (t1 - t0);
+  }
+
+ private:
+  // Index k with t_k <= t < t_{k+1} (last segment for t = t_back).
+  size_t Segment(double t) const {
+    auto it = std::upper_bound(
+        imu_.begin(), imu_.end(), t,
+        [](double v, const ImuRateSample& s) { return v < s.t_s; });
+    size_t k = it == imu_.begin() ? 0 : static_cast<size_t>(it - imu_.begin()) - 1;
+    return std::min(k, imu_.size() >= 2 ? imu_.size() - 2 : 0);
+  }
+  Eigen::Vector3d RateAt(double t) const {
+    if (imu_.size() == 1) return imu_[0].omega_rad_s;
+    const size_t k = Segment(t);
+    const double span = imu_[k + 1].t_s - imu_[k].t_s;
+    const double w = span > 0 ? (t - imu_[k].t_s) / span : 0;
+    return (1 - w) * imu_[k].omega_rad_s + w * imu_[k + 1].omega_rad_s;
+  }
+  Eigen::Vector3d At(double t) const {
+    if (imu_.size() == 1) return Eigen::Vector3d::Zero();
+    const size_t k = Segment(t);
+    const double dt = t - imu_[k].t_s;
+    return integral_[k] + 0.5 * dt * (imu_[k].omega_rad_s + RateAt(t));
+  }
+
+  const std::vector<ImuRateSample>& imu_;
+  std::vector<Eigen::Vector3d> integral_;
+};
+
+}  // namespace
+
+double NetRotationRate(const std::vector<ImuRateSample>& imu, double t0_s,
+                       double t1_s) {
+  if (imu.empty()) return 0;
+  return RateIntegral(imu).Mean(t0_s, t1_s).norm();
+}
+
+RotationRates ComputeRotationRates(const RotationFilterOptions& options,
+                                   const std::vector<ImuRateSample>& imu) {
+  RotationRates rates;
+  rates.raw_rad_s.reserve(imu.size());
+  for (const ImuRateSample& s : imu) rates.raw_rad_s.push_back(s.omega_rad_s.norm());
+  if (options.averaging_window_s <= 0 || imu.empty()) {
+    rates.filtered_rad_s = rates.raw_rad_s;
+    return rates;
+  }
+  const RateIntegral integral(imu);
+  const double half = 0.5 * options.averaging_window_s;
+  rates.filtered_rad_s.reserve(imu.size());
+  const double front = imu.front().t_s, back = imu.back().t_s;
+  for (const ImuRateSample& s : imu) {
+    // At the ends of the record the window slides inside it rather than
+    // shrinking, so the first and last frames get the same averaging.
+    double t0 = s.t_s - half, t1 = s.t_s + half;
+    if (t0 < front) t1 += front - t0, t0 = front;
+    if (t1 > back) t0 -= t1 - back, t1 = back;
+    rates.filtered_rad_s.push_back(integral.Mean(t0, t1).norm());
+  }
+  return rates;
+}
+
 std::vector<TimeSpan> RotationRejectSpans(const RotationFilterOptions& options,
                                           const std::vector<ImuRateSample>& imu) {
+  const std::vector<double> rate = ComputeRotationRates(options, imu).filtered_rad_s;
   std::vector<TimeSpan> spans;
   for (size_t i = 0; i < imu.size(); ++i) {
-    if (imu[i].omega_rad_s.norm() <= options.max_rate_rad_s) continue;
+    if (rate[i] <= options.max_rate_rad_s) continue;
     const double t_prev = i > 0 ? imu[i - 1].t_s : imu[i].t_s;
     const double t_next = i + 1 < imu.size() ? imu[i + 1].t_s : imu[i].t_s;
     spans.push_back({t_prev - options.guard_s, t_next + options.guard_s});
@@ -232,6 +324,83 @@ std::vector<size_t> SelectBySpacing(const DownsampleOptions& options,
     }
   }
   return kept;
+}
+
+FilterDropVerdict JudgeFilterDrops(const FilterDropStats& stats) {
+  if (stats.kept_frames <= 0) return FilterDropVerdict::kAllDropped;
+  for (const auto& [reason, n] : stats.dropped) {
+    if (2 * static_cast<int64_t>(n) > stats.total_frames) return FilterDropVerdict::kMostDropped;
+  }
+  return FilterDropVerdict::kFine;
+}
+
+namespace {
+
+// "p50/p90/p99 = a/b/c unit" or "none seen".
+std::string Percentiles(const std::vector<double>& v, const std::vector<double>& qs,
+                        const char* unit) {
+  if (v.empty()) return "none seen";
+  std::ostringstream names, values;
+  values << std::fixed << std::setprecision(2);
+  for (size_t k = 0; k < qs.size(); ++k) {
+    names << (k ? "/p" : "p") << static_cast<int>(std::lround(100 * qs[k]));
+    values << (k ? "/" : "") << Quantile(v, qs[k]);
+  }
+  return names.str() + " = " + values.str() + " " + unit;
+}
+
+}  // namespace
+
+std::string FilterDropMessage(const FilterDropStats& stats,
+                              const RotationFilterOptions& rotation,
+                              const AltitudeFilterOptions& altitude) {
+  std::ostringstream m;
+  m << std::setprecision(3);
+  m << stats.kept_frames << " of " << stats.total_frames << " frames survive the filters";
+  if (!stats.dropped.empty()) {
+    m << "; dropped:";
+    bool first = true;
+    for (const auto& [reason, n] : stats.dropped) {
+      m << (first ? " " : ", ") << reason << " " << n;
+      first = false;
+    }
+  }
+  const auto count = [&](const char* reason) {
+    auto it = stats.dropped.find(reason);
+    return it == stats.dropped.end() ? 0 : it->second;
+  };
+  m << ". |omega| " << Percentiles(stats.raw_rate_rad_s, {0.5, 0.9, 0.99}, "rad/s")
+    << " raw, " << Percentiles(stats.filtered_rate_rad_s, {0.5, 0.9, 0.99}, "rad/s")
+    << " averaged over " << rotation.averaging_window_s << " s (limit "
+    << rotation.max_rate_rad_s << " rad/s). AGL "
+    << Percentiles(stats.agl_m, {0.05, 0.5, 0.95}, "m") << " (limit "
+    << altitude.min_agl_m << " m).";
+  // Point at the flags of the filters that did the dropping.
+  std::vector<std::string> hints;
+  if (count("rotation") > 0) {
+    const double p90 = Quantile(stats.filtered_rate_rad_s, 0.9, 0);
+    std::ostringstream h;
+    h << std::setprecision(3);
+    h << "raise --max-rate (now " << rotation.max_rate_rad_s;
+    if (p90 > 0) h << ", averaged p90 " << p90;
+    h << ") or lengthen --rotation-window (now " << rotation.averaging_window_s
+      << " s; vibration averages out, turns do not), or pass --no-rotation-filter";
+    hints.push_back(h.str());
+  }
+  if (count("altitude") > 0) {
+    std::ostringstream h;
+    h << std::setprecision(3);
+    h << "lower --min-agl (now " << altitude.min_agl_m << " m";
+    if (!stats.agl_m.empty()) h << ", median AGL " << Quantile(stats.agl_m, 0.5) << " m";
+    h << ") or pass --no-altitude-filter";
+    hints.push_back(h.str());
+  }
+  if (!hints.empty()) {
+    m << " To keep more frames: ";
+    for (size_t k = 0; k < hints.size(); ++k) m << (k ? "; " : "") << hints[k];
+    m << ".";
+  }
+  return m.str();
 }
 
 }  // namespace evortho

@@ -1,9 +1,11 @@
 // Frame selection for `evortho prepare` (issue 6, stages 1-3), following the
 // EvMAPPER preprocessing (Cladera et al.): drop data while the platform turns
-// (|omega| > 0.4 rad/s), drop data below 20 m above ground, then keep one
-// frame every 2 m of GNSS track.
+// (|omega| > 0.4 rad/s, here averaged over the frame's event window so that
+// motor vibration does not count), drop data below 20 m above ground, then
+// keep one frame every 2 m of GNSS track.
 #pragma once
 
+#include <map>
 #include <string>
 #include <vector>
 
@@ -31,18 +33,57 @@ bool InSpans(const std::vector<TimeSpan>& spans, double t_s);
 std::vector<TimeSpan> MergeSpans(std::vector<TimeSpan> spans);
 
 // --- 1. Rotation filter -----------------------------------------------------
+// What blurs or smears a frame is the net rotation over the time it
+// integrates (RGB exposure 5-15 ms; the event reconstruction reads
+// ReconstructionOptions::history_s = 250 ms before each frame), not one
+// 400 Hz gyro sample. The filter therefore judges
+//   rate(t) = | (1/W) * integral_{t-W/2}^{t+W/2} omega(tau) dtau |,
+// the norm of the centred moving average (boxcar) of the omega VECTOR, i.e.
+// the net rotation over W divided by W. Per axis its frequency response is
+//   |H(f)| = |sin(pi f W) / (pi f W)|   (zeros at f = k / W),
+// so zero-mean motor vibration cancels while a turn does not: a vibration of
+// amplitude A (rad) at any frequency contributes at most 2 A / W, whereas a
+// turn at rate w lasting longer than W keeps its full rate w.
+// With W = 0.25 s: 0.2 deg of vibration -> <= 0.028 rad/s per tone and axis
+// (three such tones on three axes in phase <= 0.145 rad/s, 2.8x below
+// 0.4 rad/s); a 0.75 rad/s turn of >= 1 s still reads 0.75 rad/s for all but
+// W * (1/2 - 0.4/0.75) ~ 8 ms at each of its ends.
 struct RotationFilterOptions {
-  // Spans where the body rate norm exceeds this are dropped (rad/s).
+  // Spans where the averaged body rate norm exceeds this are dropped (rad/s).
   double max_rate_rad_s = 0.4;
+  // Width W of the centred moving average of omega (s); 0 = judge every raw
+  // sample (the EvMAPPER rule, which rejects straight lines under ordinary
+  // motor vibration). The default is the event reconstruction's history
+  // (ReconstructionOptions::history_s): a caller reconstructing with another
+  // history should pass that. Must be >= 0 and <= 10 s.
+  double averaging_window_s = 0.25;
   // Margin added before and after every span above the limit (s): motion blur
   // and IMU/camera latency make frames right next to a turn unreliable.
   double guard_s = 0.2;
   bool Check(std::string* error) const;
 };
 
-// Spans to drop. A sample above the limit covers the time up to its
-// neighbouring samples, then the guard is added; overlapping spans merge.
-// `imu` must be sorted by time.
+// |mean omega| over [t0_s, t1_s] (rad/s): the net rotation over the span
+// divided by its length, from the trapezoid integral of the samples (the
+// span is clipped to the samples; a single instant or one sample gives the
+// interpolated rate there). For a caller that knows a frame's event span.
+// `imu` must be sorted by time; 0 when empty.
+double NetRotationRate(const std::vector<ImuRateSample>& imu, double t0_s,
+                       double t1_s);
+
+// The rate the filter judges at each IMU sample, next to the raw norm, for
+// diagnostics (same order and size as `imu`). Near the ends of the record the
+// window slides inside it instead of shrinking.
+struct RotationRates {
+  std::vector<double> raw_rad_s;       // |omega| of the sample
+  std::vector<double> filtered_rad_s;  // |moving average of omega| over W
+};
+RotationRates ComputeRotationRates(const RotationFilterOptions& options,
+                                   const std::vector<ImuRateSample>& imu);
+
+// Spans to drop. A sample whose filtered rate is above the limit covers the
+// time up to its neighbouring samples, then the guard is added; overlapping
+// spans merge. `imu` must be sorted by time.
 std::vector<TimeSpan> RotationRejectSpans(const RotationFilterOptions& options,
                                           const std::vector<ImuRateSample>& imu);
 
@@ -128,5 +169,33 @@ struct DownsampleOptions {
 std::vector<size_t> SelectBySpacing(const DownsampleOptions& options,
                                     const TrackInterpolator& track,
                                     const std::vector<double>& candidate_times_s);
+
+// --- Diagnostics ------------------------------------------------------------
+// What the filters saw, for the message printed when they drop most frames.
+struct FilterDropStats {
+  int total_frames = 0;  // frames offered to the filters
+  int kept_frames = 0;   // frames left after all of them
+  // Dropped frames per reason, as in PrepareSummary::dropped ("rotation",
+  // "altitude", "no_gnss", "no_events", "spacing", ...).
+  std::map<std::string, int> dropped;
+  std::vector<double> raw_rate_rad_s;       // RotationRates::raw_rad_s
+  std::vector<double> filtered_rate_rad_s;  // RotationRates::filtered_rad_s
+  std::vector<double> agl_m;                // AltitudeDecision::agl_m seen
+};
+
+enum class FilterDropVerdict {
+  kFine,         // every filter kept at least half of the frames
+  kMostDropped,  // some filter dropped more than half of the frames
+  kAllDropped,   // nothing is left (the caller exits non-zero)
+};
+FilterDropVerdict JudgeFilterDrops(const FilterDropStats& stats);
+
+// One paragraph: frames dropped per filter, |omega| percentiles 50/90/99 raw
+// and filtered, AGL percentiles 5/50/95 against the limits, and the prepare
+// flags that change the outcome (--max-rate, --rotation-window,
+// --no-rotation-filter, --min-agl, --no-altitude-filter).
+std::string FilterDropMessage(const FilterDropStats& stats,
+                              const RotationFilterOptions& rotation,
+                              const AltitudeFilterOptions& altitude);
 
 }  // namespace evortho

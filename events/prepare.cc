@@ -24,63 +24,14 @@
 #include "io/image_io.h"
 #include "io/kalibr.h"
 
+#ifdef _OPENMP
+#include <omp.h>
+#endif
+
 namespace evortho {
 namespace {
 
 namespace fs = std::filesystem;
-
-struct RgbFrame {
-  std::string file;  // path relative to SEQ/rgb
-  double t_s = 0;
-};
-
-std::vector<RgbFrame> ReadRgbFrames(const std::string& seq_dir) {
-  const std::string path = seq_dir + "/rgb/frames.csv";
-  if (!fs::exists(path)) throw Error("missing RGB frame list", path);
-  const CsvTable table = CsvTable::Read(path);
-  const int cf = table.Column("file"), ct = table.Column("t");
-  std::vector<RgbFrame> frames;
-  for (size_t r = 0; r < table.NumRows(); ++r) {
-    RgbFrame f{table.GetString(r, cf), table.GetDouble(r, ct)};
-    if (!frames.empty() && f.t_s <= frames.back().t_s) {
-      throw Error("frame times must increase (" + table.Where(r, ct) + ")", path, "t");
-    }
-    frames.push_back(f);
-  }
-  if (frames.empty()) throw Error("no RGB frames", path);
-  return frames;
-}
-
-std::vector<ImuRateSample> ReadImu(const std::string& path) {
-  const CsvTable table = CsvTable::Read(path);
-  const int ct = table.Column("t"), cx = table.Column("wx"),
-            cy = table.Column("wy"), cz = table.Column("wz");
-  std::vector<ImuRateSample> imu(table.NumRows());
-  for (size_t r = 0; r < table.NumRows(); ++r) {
-    imu[r].t_s = table.GetDouble(r, ct);
-    imu[r].omega_rad_s = Eigen::Vector3d(table.GetDouble(r, cx), table.GetDouble(r, cy),
-                                         table.GetDouble(r, cz));
-    if (r > 0 && imu[r].t_s < imu[r - 1].t_s) {
-      throw Error("IMU times must not decrease (" + table.Where(r, ct) + ")", path, "t");
-    }
-  }
-  return imu;
-}
-
-std::vector<RangeSample> ReadRange(const std::string& path) {
-  const CsvTable table = CsvTable::Read(path);
-  const int ct = table.Column("t"), cr = table.Column("range_m");
-  std::vector<RangeSample> range(table.NumRows());
-  for (size_t r = 0; r < table.NumRows(); ++r) {
-    range[r].t_s = table.GetDouble(r, ct);
-    // Empty / NaN cells are "no return", filtered by the altitude stage.
-    range[r].range_m = table.GetDoubleOr(r, cr, NAN);
-    if (r > 0 && range[r].t_s < range[r - 1].t_s) {
-      throw Error("range times must not decrease (" + table.Where(r, ct) + ")", path, "t");
-    }
-  }
-  return range;
-}
 
 // Median of valid range readings within +-half_s of t; NaN if none.
 double MedianRange(const std::vector<RangeSample>& range, double t_s, double half_s) {
@@ -117,10 +68,27 @@ cv::Mat ToByte(const cv::Mat& f01, const cv::Mat& valid) {
   return b;
 }
 
+// Everything read from the recording, on its common clock.
+struct PrepareInputs {
+  std::string calib_source;
+  std::vector<KalibrCamera> cams;
+  Camera cam0, cam1, pinhole0;
+  Rigid3d cam1_from_cam0;
+  std::vector<RecordingFrame> frames;
+  std::string gnss_source;
+  std::vector<GnssSample> gnss;
+  std::vector<TrackSample> track;  // site frame
+  std::vector<ImuRateSample> imu;
+  std::vector<RangeSample> range;
+  std::unique_ptr<EventReader> reader;
+  EventStreamInfo info;
+};
+
 // A kept frame and what it needs.
 struct Job {
-  int index = 0;  // output index
-  RgbFrame frame;
+  int index = 0;       // output index
+  size_t frame = 0;    // index into PrepareInputs::frames
+  double t_s = 0;
   double range_m = 0;
   bool no_events = false;  // set when its window held no event (stream gap)
 };
@@ -129,7 +97,7 @@ struct Job {
 
 bool PrepareOptions::Check(std::string* error) const {
   if (!rotation.Check(error) || !altitude.Check(error) || !downsample.Check(error) ||
-      !reconstruction.Check(error) || !fusion.Check(error)) {
+      !reconstruction.Check(error) || !fusion.Check(error) || !recording.Check(error)) {
     return false;
   }
   for (const std::string& m : fusion_methods) {
@@ -141,6 +109,10 @@ bool PrepareOptions::Check(std::string* error) const {
   }
   if (!(range_median_s >= 0) || max_frames < 0) {
     *error = "range_median_s and max_frames must be >= 0";
+    return false;
+  }
+  if (!(gyro_smoothing_s >= 0)) {
+    *error = "gyro_smoothing_s must be >= 0";
     return false;
   }
   if (!(min_time_rate > 0 && min_time_rate <= 1)) {
@@ -159,324 +131,372 @@ std::string PrepareSummary::BriefReport() const {
   return s;
 }
 
-PrepareSummary Prepare(const PrepareOptions& options, const std::string& seq_dir,
-                       const std::string& out_dir) {
-  std::string error;
-  if (!options.Check(&error)) throw Error("prepare options: " + error);
-  if (!fs::is_directory(seq_dir)) throw Error("sequence folder not found", seq_dir);
-  const Timer total_timer;
-  PrepareSummary summary;
-  for (const char* r : {"no_gnss", "no_events", "rotation", "altitude", "spacing", "max_frames"})
-    summary.dropped[r] = 0;
+namespace {
 
-  // --- Inputs --------------------------------------------------------------
-  Timer timer;
-  const std::string calib_path = seq_dir + "/calib.yaml";
-  if (!fs::exists(calib_path)) throw Error("missing calibration", calib_path);
-  const std::vector<KalibrCamera> cams = ReadKalibrCamchain(calib_path);
-  if (cams.size() < 2) throw Error("needs cam0 (events) and cam1 (RGB)", calib_path, "cam1");
-  if (!cams[1].cn_from_cnm1) throw Error("cam1 needs T_cn_cnm1 (cam1_from_cam0)", calib_path, "cam1.T_cn_cnm1");
-  const Camera cam0 = cams[0].camera;
-  const Camera cam1 = cams[1].camera;
-  const Rigid3d cam1_from_cam0 = *cams[1].cn_from_cnm1;
-  const Camera pinhole0 = PinholeOf(cam0);
-
-  const std::vector<RgbFrame> frames = ReadRgbFrames(seq_dir);
-  summary.rgb_frames = static_cast<int>(frames.size());
-  summary.flight_duration_s = frames.back().t_s - frames.front().t_s;
-
-  const std::string gnss_path = seq_dir + "/gnss.csv";
-  if (!fs::exists(gnss_path)) throw Error("missing GNSS track", gnss_path);
-  const GnssFile gnss = ReadGnssFile(gnss_path);
-  if (gnss.kind != GnssFile::Kind::kTrack || gnss.track.empty()) {
-    throw Error("expected a GNSS track with column t", gnss_path, "t");
+// --- Inputs ------------------------------------------------------------------
+PrepareInputs ReadInputs(const PrepareOptions& options, Recording& rec, PrepareSummary* summary) {
+  PrepareInputs in;
+  in.calib_source = rec.CalibrationSource();
+  in.cams = rec.Cameras();
+  if (in.cams.size() < 2) throw Error("needs cam0 (events) and cam1 (RGB)", in.calib_source, "cam1");
+  if (!in.cams[1].cn_from_cnm1) {
+    throw Error("cam1 needs T_cn_cnm1 (cam1_from_cam0)", in.calib_source, "cam1.T_cn_cnm1");
   }
-  const SiteFrame site(gnss.track.front().geodetic);
-  std::vector<TrackSample> track;
-  for (const GnssSample& g : gnss.track) track.push_back({g.t_s, site.EnuFromGeodetic(g.geodetic)});
+  in.cam0 = in.cams[0].camera;
+  in.cam1 = in.cams[1].camera;
+  in.cam1_from_cam0 = *in.cams[1].cn_from_cnm1;
+  in.pinhole0 = PinholeOf(in.cam0);
 
-  std::vector<ImuRateSample> imu;
-  const std::string imu_path = seq_dir + "/imu.csv";
-  if (!options.skip_rotation_filter) {
-    if (!fs::exists(imu_path)) throw Error("missing IMU (needed by the rotation filter)", imu_path);
-    imu = ReadImu(imu_path);
-  } else if (options.rotation_compensation && fs::exists(imu_path)) {
-    imu = ReadImu(imu_path);
-  }
-  std::unique_ptr<GyroRotations> gyro;
-  std::unique_ptr<EventRotationWarper> warper;
-  if (options.rotation_compensation) {
-    if (imu.empty()) {
-      LogWarning("prepare", Str() << "no IMU samples (" << imu_path
-                                  << "): events are not rotation-compensated");
-    } else {
-      const Eigen::Quaterniond cam_from_imu =
-          cams[0].cam_from_imu ? cams[0].cam_from_imu->rotation : Eigen::Quaterniond::Identity();
-      gyro = std::make_unique<GyroRotations>(imu, cam_from_imu);
-      warper = std::make_unique<EventRotationWarper>(cam0);
-    }
-  }
-  std::vector<double> compensated_deg;
-  std::vector<RangeSample> range;
-  const std::string range_path = seq_dir + "/range.csv";
-  if (fs::exists(range_path)) {
-    range = ReadRange(range_path);
-  } else {
-    LogWarning("prepare", "no range.csv: altitude from GNSS above take-off, remap at that height");
-  }
+  in.frames = rec.RgbFrames();
+  if (in.frames.empty()) throw Error("no RGB frames", rec.Describe().path);
+  summary->rgb_frames = static_cast<int>(in.frames.size());
+  summary->flight_duration_s = in.frames.back().t_s - in.frames.front().t_s;
 
-  std::unique_ptr<EventReader> reader = OpenEventReader(seq_dir);
-  const EventStreamInfo info = reader->Info();
-  if (info.geometry.width != cam0.width || info.geometry.height != cam0.height) {
-    throw Error(Str() << "event sensor is " << info.geometry.width << "x" << info.geometry.height
-                      << " but calib.yaml cam0 is " << cam0.width << "x" << cam0.height,
-                calib_path, "cam0.resolution");
-  }
-  summary.seconds["read_inputs"] = timer.ElapsedSeconds();
+  in.gnss_source = rec.GnssSource();
+  in.gnss = rec.GnssTrack();
+  if (in.gnss.empty()) throw Error("no GNSS fixes", in.gnss_source);
+  const SiteFrame site(in.gnss.front().geodetic);
+  for (const GnssSample& g : in.gnss) in.track.push_back({g.t_s, site.EnuFromGeodetic(g.geodetic)});
 
-  // --- 1-3. Filters and downsampling ---------------------------------------
-  timer = Timer();
-  const std::vector<TimeSpan> rotation_spans =
-      options.skip_rotation_filter ? std::vector<TimeSpan>{}
-                                   : RotationRejectSpans(options.rotation, imu);
-  const AltitudeFilter altitude(options.altitude, range, track);
-  const TrackInterpolator interp(track, options.downsample.gnss_smoothing_s,
-                                 options.downsample.horizontal);
+  if (!options.skip_rotation_filter || options.rotation_compensation) in.imu = rec.Imu();
+  if (!options.skip_rotation_filter && in.imu.empty()) {
+    throw Error("no IMU samples (needed by the rotation filter; --no-rotation-filter to go without)",
+                rec.Describe().path, "imu");
+  }
+  in.range = rec.Range();
+  if (in.range.empty()) {
+    LogWarning("prepare", "no range finder: altitude from GNSS above take-off, remap at that height");
+  }
+  in.reader = rec.OpenEvents();
+  in.info = in.reader->Info();
+  if (in.info.geometry.width != in.cam0.width || in.info.geometry.height != in.cam0.height) {
+    throw Error(Str() << "event sensor is " << in.info.geometry.width << "x" << in.info.geometry.height
+                      << " but the calibration's cam0 is " << in.cam0.width << "x" << in.cam0.height,
+                in.calib_source, "cam0.resolution");
+  }
+  return in;
+}
+
+// --- 1-3. Filters and downsampling --------------------------------------------
+std::vector<Job> SelectFrames(const PrepareOptions& options, const PrepareInputs& in,
+                              const std::string& source, PrepareSummary* summary,
+                              std::vector<TimeSpan>* rotation_spans) {
+  *rotation_spans = options.skip_rotation_filter ? std::vector<TimeSpan>{}
+                                                 : RotationRejectSpans(options.rotation, in.imu);
+  const AltitudeFilter altitude(options.altitude, in.range, in.track);
+  const TrackInterpolator interp(in.track, options.downsample.gnss_smoothing_s, options.downsample.horizontal);
   const double w_s = options.reconstruction.window_s;
   std::vector<size_t> candidates;
-  for (size_t i = 0; i < frames.size(); ++i) {
-    const double t = frames[i].t_s;
+  FilterDropStats stats;
+  stats.total_frames = static_cast<int>(in.frames.size());
+  for (size_t i = 0; i < in.frames.size(); ++i) {
+    const double t = in.frames[i].t_s;
     if (!interp.Covers(t)) {
-      ++summary.dropped["no_gnss"];
-    } else if (t - w_s < info.t_first_us * 1e-6 || t > info.t_last_us * 1e-6) {
-      ++summary.dropped["no_events"];
-    } else if (InSpans(rotation_spans, t)) {
-      ++summary.dropped["rotation"];
-    } else if (!options.skip_altitude_filter && !altitude.At(t).keep) {
-      ++summary.dropped["altitude"];
+      ++summary->dropped["no_gnss"];
+      continue;
+    }
+    const AltitudeDecision agl = altitude.At(t);
+    if (std::isfinite(agl.agl_m)) stats.agl_m.push_back(agl.agl_m);
+    if (t - w_s < in.info.t_first_us * 1e-6 || t > in.info.t_last_us * 1e-6) {
+      ++summary->dropped["no_events"];
+    } else if (InSpans(*rotation_spans, t)) {
+      ++summary->dropped["rotation"];
+    } else if (!options.skip_altitude_filter && !agl.keep) {
+      ++summary->dropped["altitude"];
     } else {
       candidates.push_back(i);
     }
+  }
+  // A filter that drops most frames is usually a setting, not the flight:
+  // say which, with the numbers behind it.
+  stats.kept_frames = static_cast<int>(candidates.size());
+  for (const char* r : {"no_gnss", "no_events", "rotation", "altitude"}) stats.dropped[r] = summary->dropped[r];
+  if (!options.skip_rotation_filter) {
+    RotationRates rates = ComputeRotationRates(options.rotation, in.imu);
+    stats.raw_rate_rad_s = std::move(rates.raw_rad_s);
+    stats.filtered_rate_rad_s = std::move(rates.filtered_rad_s);
+  }
+  const FilterDropVerdict verdict = JudgeFilterDrops(stats);
+  if (verdict == FilterDropVerdict::kAllDropped) {
+    throw Error("no frame survives the filters: " + FilterDropMessage(stats, options.rotation, options.altitude),
+                source);
+  }
+  if (verdict == FilterDropVerdict::kMostDropped) {
+    LogWarning("prepare", FilterDropMessage(stats, options.rotation, options.altitude));
   }
   std::vector<size_t> kept;
   if (options.skip_downsampling) {
     kept = candidates;
   } else {
     std::vector<double> times;
-    for (size_t i : candidates) times.push_back(frames[i].t_s);
+    for (size_t i : candidates) times.push_back(in.frames[i].t_s);
     for (size_t k : SelectBySpacing(options.downsample, interp, times)) kept.push_back(candidates[k]);
-    summary.dropped["spacing"] = static_cast<int>(candidates.size() - kept.size());
+    summary->dropped["spacing"] = static_cast<int>(candidates.size() - kept.size());
   }
   if (options.max_frames > 0 && static_cast<int>(kept.size()) > options.max_frames) {
-    summary.dropped["max_frames"] = static_cast<int>(kept.size()) - options.max_frames;
+    summary->dropped["max_frames"] = static_cast<int>(kept.size()) - options.max_frames;
     kept.resize(options.max_frames);
   }
-  summary.kept = static_cast<int>(kept.size());
-  LogInfo("prepare", Str() << "filters: " << kept.size() << " of " << frames.size()
-                           << " frames kept (" << rotation_spans.size()
-                           << " rotation spans, take-off altitude "
+  summary->kept = static_cast<int>(kept.size());
+  LogInfo("prepare", Str() << "filters: " << kept.size() << " of " << in.frames.size() << " frames kept ("
+                           << rotation_spans->size() << " rotation spans, take-off altitude "
                            << altitude.takeoff_up_m() << " m in the site frame)");
-  if (kept.empty()) throw Error("no frame survives the filters", seq_dir);
+  if (kept.empty()) throw Error("no frame survives the filters", source);
   std::vector<Job> jobs;
   for (size_t k = 0; k < kept.size(); ++k) {
     Job j;
     j.index = static_cast<int>(k);
-    j.frame = frames[kept[k]];
-    j.range_m = MedianRange(range, j.frame.t_s, options.range_median_s);
-    if (!std::isfinite(j.range_m)) j.range_m = altitude.At(j.frame.t_s).agl_m;
-    if (!(j.range_m > 0.5)) throw Error(Str() << "no usable ground distance at t = " << j.frame.t_s, range_path);
+    j.frame = kept[k];
+    j.t_s = in.frames[kept[k]].t_s;
+    j.range_m = MedianRange(in.range, j.t_s, options.range_median_s);
+    if (!std::isfinite(j.range_m)) j.range_m = altitude.At(j.t_s).agl_m;
+    if (!(j.range_m > 0.5)) throw Error(Str() << "no usable ground distance at t = " << j.t_s, source, "range");
     jobs.push_back(j);
   }
-  summary.seconds["filters"] = timer.ElapsedSeconds();
+  return jobs;
+}
 
-  // --- Output folders --------------------------------------------------------
-  std::vector<std::string> folder_names = {"rgb", "events"};
-  for (const std::string& m : options.fusion_methods) folder_names.push_back("fused_" + m);
-  for (const std::string& f : folder_names) {
-    std::error_code ec;
-    fs::create_directories(out_dir + "/" + f, ec);
-    if (ec) throw Error("cannot create output folder: " + ec.message(), out_dir + "/" + f);
-  }
-
-  // --- 4-6. Per frame: reconstruction, remap, fusion ----------------------------
-  const ReconstructionOptions& ro = options.reconstruction;
-  const cv::Mat undistort_map = UndistortMap(cam0, pinhole0);
-  cv::Mat undistort_valid;
-  ApplyRemap(cv::Mat(cam0.height, cam0.width, CV_8U, cv::Scalar(0)), undistort_map, &undistort_valid);
-  std::mutex reader_mutex;
-  // Speed-normalised time for the filters (MotionClock): horizontal speed
-  // over +-0.5 s of GNSS track, relative to the median of the kept frames.
-  const bool speed_clock = options.speed_normalised_time && (ro.method == "hpf" || ro.method == "hpf2");
-  auto speed_at = [&](double t) {
-    double a = t - 0.5, b = t + 0.5;
-    while (!interp.Covers(a) && a < t) a += 0.05;
-    while (!interp.Covers(b) && b > t) b -= 0.05;
-    if (!(b > a)) return 0.0;
-    const Eigen::Vector3d d = interp.PositionAt(b) - interp.PositionAt(a);
-    return std::hypot(d.x(), d.y()) / (b - a);
-  };
-  double reference_speed = 0;
-  if (speed_clock) {
+// Speed-normalised filter time (MotionClock): horizontal speed over +-0.5 s of
+// GNSS track, relative to the median of the kept frames.
+class SpeedRate {
+ public:
+  SpeedRate(const PrepareOptions& options, const PrepareInputs& in, const std::vector<Job>& jobs)
+      : interp_(in.track, options.downsample.gnss_smoothing_s, options.downsample.horizontal),
+        min_rate_(options.min_time_rate) {
+    const std::string& m = options.reconstruction.method;
+    enabled_ = options.speed_normalised_time && (m == "hpf" || m == "hpf2");
+    if (!enabled_) return;
     std::vector<double> speeds;
-    for (const Job& j : jobs) speeds.push_back(speed_at(j.frame.t_s));
+    for (const Job& j : jobs) speeds.push_back(SpeedAt(j.t_s));
     std::nth_element(speeds.begin(), speeds.begin() + speeds.size() / 2, speeds.end());
-    reference_speed = speeds[speeds.size() / 2];
-    LogInfo("prepare", Str() << "speed-normalised filter time: reference speed " << reference_speed
-                             << " m/s (median of the kept frames), rate clamped to ["
-                             << options.min_time_rate << ", " << 1 / options.min_time_rate << "]");
+    reference_speed_ = speeds[speeds.size() / 2];
+    LogInfo("prepare", Str() << "speed-normalised filter time: reference speed " << reference_speed_
+                             << " m/s (median of the kept frames), rate clamped to [" << min_rate_ << ", "
+                             << 1 / min_rate_ << "]");
   }
-  const double min_rate = options.min_time_rate;
-  const std::function<double(double)> time_rate = [&](double t) {
-    if (!(reference_speed > 0)) return 1.0;
-    return std::clamp(speed_at(t) / reference_speed, min_rate, 1 / min_rate);
-  };
-  std::exception_ptr failure;
-  double t_read = 0, t_recon = 0, t_remap = 0, t_fuse = 0, t_write = 0;
-  ProgressCounter progress("prepare", static_cast<int64_t>(jobs.size()));
-  const int64_t span_us = static_cast<int64_t>(std::llround(
-      (ro.IsStateful() ? ro.history_s + ro.window_s : ro.window_s) * 1e6));
-  const int64_t window_us = static_cast<int64_t>(std::llround(ro.window_s * 1e6));
+  bool enabled() const { return enabled_; }
+  double reference_speed() const { return reference_speed_; }
+  double Rate(double t) const {
+    if (!(reference_speed_ > 0)) return 1.0;
+    return std::clamp(SpeedAt(t) / reference_speed_, min_rate_, 1 / min_rate_);
+  }
 
-#pragma omp parallel
+ private:
+  double SpeedAt(double t) const {
+    double a = t - 0.5, b = t + 0.5;
+    while (!interp_.Covers(a) && a < t) a += 0.05;
+    while (!interp_.Covers(b) && b > t) b -= 0.05;
+    if (!(b > a)) return 0.0;
+    const Eigen::Vector3d d = interp_.PositionAt(b) - interp_.PositionAt(a);
+    return std::hypot(d.x(), d.y()) / (b - a);
+  }
+  TrackInterpolator interp_;
+  double min_rate_ = 0.25;
+  bool enabled_ = false;
+  double reference_speed_ = 0;
+};
+
+// Shared, read-only state of the per-frame steps.
+struct FrameContext {
+  const PrepareOptions& options;
+  Recording& rec;
+  PrepareInputs& in;
+  const std::string& out_dir;
+  const SpeedRate& speed;
+  const GyroRotations* gyro = nullptr;
+  const EventRotationWarper* warper = nullptr;
+  cv::Mat undistort_map, undistort_valid;
+  std::mutex reader_mutex;
+};
+
+// Per-thread accumulators (merged in a fixed order after the loop).
+struct FrameTotals {
+  double t_read = 0, t_recon = 0, t_remap = 0, t_fuse = 0, t_write = 0;
+  int64_t events_read = 0, events_out_of_sensor = 0;
+  int frames_compensated = 0;
+  int64_t events_compensated_out = 0;
+  std::vector<double> compensated_deg;
+};
+
+// The events a frame's reconstruction needs, rotation-compensated, with the
+// time it renders at (speed-normalised when enabled). False: empty window.
+bool ReadFrameEvents(FrameContext& ctx, const Job& job, std::vector<Event>* events,
+                     std::vector<Event>* last, int64_t* t_render_us, int64_t* t_begin_out, int64_t* t_end_out,
+                     FrameTotals* totals) {
+  const ReconstructionOptions& ro = ctx.options.reconstruction;
+  const int64_t span_us = static_cast<int64_t>(
+      std::llround((ro.IsStateful() ? ro.history_s + ro.window_s : ro.window_s) * 1e6));
+  const int64_t window_us = static_cast<int64_t>(std::llround(ro.window_s * 1e6));
+  const int64_t t_end_us = static_cast<int64_t>(std::llround(job.t_s * 1e6)) + window_us / 2;
+  int64_t t_begin_us = t_end_us - span_us;
+  int64_t t_read_end_us = t_end_us + (ro.NeedsFuture() ? span_us - window_us : 0);
+  std::optional<MotionClock> clock;
+  if (ctx.speed.enabled()) {
+    const SpeedRate& speed = ctx.speed;
+    clock.emplace([&speed](double t) { return speed.Rate(t); }, 1e-6 * t_end_us, 1e-6 * (t_end_us - t_begin_us),
+                  1e-6 * (t_read_end_us - t_end_us));
+    t_begin_us = static_cast<int64_t>(std::floor(clock->begin_s() * 1e6));
+    t_read_end_us = static_cast<int64_t>(std::ceil(clock->end_s() * 1e6));
+  }
+  events->clear();
   {
+    std::lock_guard<std::mutex> lock(ctx.reader_mutex);
+    ctx.in.reader->ReadWindow(t_begin_us, t_read_end_us, events);
+  }
+  // Events outside the sensor would corrupt the per-pixel state.
+  const size_t n_before = events->size();
+  const Camera& cam0 = ctx.in.cam0;
+  events->erase(std::remove_if(events->begin(), events->end(),
+                               [&](const Event& e) { return e.x >= cam0.width || e.y >= cam0.height; }),
+                events->end());
+  totals->events_read += static_cast<int64_t>(n_before);
+  totals->events_out_of_sensor += static_cast<int64_t>(n_before - events->size());
+  if (ctx.warper && ctx.gyro->Covers(1e-6 * t_begin_us, 1e-6 * t_read_end_us)) {
+    const RotationCompensationSummary rc = ctx.warper->Warp(*ctx.gyro, t_end_us, events);
+    ++totals->frames_compensated;
+    totals->events_compensated_out += static_cast<int64_t>(rc.left_sensor);
+    totals->compensated_deg.push_back(rc.max_angle_deg);
+  }
+  // Activity: events of the last window, per pixel (real time).
+  last->clear();
+  for (const Event& e : *events)
+    if (e.t_us >= t_end_us - window_us && e.t_us <= t_end_us) last->push_back(e);
+  // A stream gap (e.g. events recorded only around some frames): no event
+  // frame can be made here; the frame is dropped, not faked.
+  if (last->empty()) return false;
+  *t_render_us = t_end_us;
+  if (clock) {
+    clock->Apply(events);
+    *t_render_us = static_cast<int64_t>(std::llround(1e6 * clock->TauAt(1e-6 * t_end_us)));
+  }
+  *t_begin_out = t_begin_us;
+  *t_end_out = t_end_us;
+  return true;
+}
+
+// Log intensity of the frames inside [t_begin, t_end] fed between the events
+// (complementary filter), then the remaining events.
+void FeedEventsAndFrames(FrameContext& ctx, const Job& job, const std::vector<Event>& events, int64_t t_begin_us,
+                         int64_t t_end_us, EventFrameReconstructor* recon) {
+  if (!ctx.options.reconstruction.NeedsFrames()) {
+    recon->AddEvents(events.data(), events.size());
+    return;
+  }
+  size_t next = 0;
+  for (size_t i = 0; i < ctx.in.frames.size(); ++i) {
+    const int64_t tf = static_cast<int64_t>(std::llround(ctx.in.frames[i].t_s * 1e6));
+    if (tf < t_begin_us || tf > t_end_us) continue;
+    size_t upto = next;
+    while (upto < events.size() && events[upto].t_us < tf) ++upto;
+    recon->AddEvents(events.data() + next, upto - next);
+    next = upto;
+    double d = MedianRange(ctx.in.range, ctx.in.frames[i].t_s, ctx.options.range_median_s);
+    if (!std::isfinite(d)) d = job.range_m;
+    const cv::Mat gray = ToGray8(ctx.rec.ReadRgb(i));
+    const cv::Mat in0 = ApplyRemap(ToFloat01(gray), GroundPlaneRemapMap(ctx.in.cam0, ctx.in.cam1,
+                                                                        ctx.in.cam1_from_cam0, d));
+    cv::Mat log_frame;
+    cv::log(cv::max(in0, 1.0 / 255.0), log_frame);
+    recon->AddLogFrame(tf, log_frame);
+  }
+  recon->AddEvents(events.data() + next, events.size() - next);
+}
+
+// RGB frame of the job remapped into the undistorted event camera (8-bit BGR).
+cv::Mat RemapRgb(FrameContext& ctx, const Job& job, cv::Mat* rgb_valid) {
+  const cv::Mat rgb_src = ctx.rec.ReadRgb(job.frame);
+  cv::Mat rgb_bgr;
+  if (rgb_src.channels() == 1) cv::cvtColor(rgb_src, rgb_bgr, cv::COLOR_GRAY2BGR);
+  else rgb_bgr = rgb_src;
+  if (rgb_bgr.depth() != CV_8U) rgb_bgr.convertTo(rgb_bgr, CV_8U, 1.0 / 257.0);
+  const Camera& cam1 = ctx.in.cam1;
+  if (rgb_bgr.cols != cam1.width || rgb_bgr.rows != cam1.height) {
+    throw Error(Str() << "image is " << rgb_bgr.cols << "x" << rgb_bgr.rows << ", the calibration's cam1 is "
+                      << cam1.width << "x" << cam1.height,
+                ctx.in.frames[job.frame].name);
+  }
+  return ApplyRemap(rgb_bgr, GroundPlaneRemapMap(ctx.in.pinhole0, cam1, ctx.in.cam1_from_cam0, job.range_m),
+                    rgb_valid);
+}
+
+// Steps 4-6 for one frame; false when its event window was empty.
+bool ProcessFrame(FrameContext& ctx, const Job& job, std::unique_ptr<EventFrameReconstructor>* recon,
+                  FrameTotals* totals) {
+  const PrepareOptions& options = ctx.options;
+  const ReconstructionOptions& ro = options.reconstruction;
+  const Camera& cam0 = ctx.in.cam0;
+  Timer st;
+  std::vector<Event> events, last;
+  int64_t t_render_us = 0, t_begin_us = 0, t_end_us = 0;
+  const bool have = ReadFrameEvents(ctx, job, &events, &last, &t_render_us, &t_begin_us, &t_end_us, totals);
+  totals->t_read += st.ElapsedSeconds();
+  if (!have) return false;
+
+  st = Timer();
+  if (!*recon) *recon = MakeReconstructor(ro, cam0.width, cam0.height);
+  (*recon)->Reset();
+  FeedEventsAndFrames(ctx, job, events, t_begin_us, t_end_us, recon->get());
+  const cv::Mat raw = (*recon)->Render(t_render_us);
+  const cv::Mat raw_pinhole = ApplyRemap(raw, ctx.undistort_map);
+  const cv::Mat events8 = NormalizeContrast(raw_pinhole, ro.percentile_low, ro.percentile_high, ctx.undistort_valid);
+  const cv::Mat activity = ApplyRemap(EventCountImage(last, cam0.width, cam0.height), ctx.undistort_map);
+  totals->t_recon += st.ElapsedSeconds();
+
+  st = Timer();
+  cv::Mat rgb_valid;
+  const cv::Mat rgb0 = RemapRgb(ctx, job, &rgb_valid);
+  cv::Mat valid;
+  cv::bitwise_and(rgb_valid, ctx.undistort_valid, valid);
+  totals->t_remap += st.ElapsedSeconds();
+
+  st = Timer();
+  std::vector<cv::Mat> fused;
+  if (!options.fusion_methods.empty()) {
+    FusionInputs fin;
+    fin.rgb = ToFloat01(rgb0);
+    fin.pan = ToFloat01(events8);
+    fin.log_events = raw_pinhole;
+    fin.activity = activity;
+    fin.valid = valid;
+    for (const std::string& m : options.fusion_methods) fused.push_back(ToByte(Fuse(m, options.fusion, fin), valid));
+  }
+  totals->t_fuse += st.ElapsedSeconds();
+
+  st = Timer();
+  const std::string name = FrameName(job.index);
+  cv::Mat rgb_out = rgb0.clone();
+  cv::Mat black = cv::Mat::zeros(rgb_out.size(), rgb_out.type());
+  black.copyTo(rgb_out, 255 - rgb_valid);
+  WriteImageAtomic(ctx.out_dir + "/rgb/" + name, rgb_out);
+  WriteImageAtomic(ctx.out_dir + "/events/" + name, events8);
+  for (size_t m = 0; m < fused.size(); ++m)
+    WriteImageAtomic(ctx.out_dir + "/fused_" + options.fusion_methods[m] + "/" + name, fused[m]);
+  totals->t_write += st.ElapsedSeconds();
+  return true;
+}
+
+// Steps 4-6 over every job, in parallel; per-thread totals merged in order.
+FrameTotals ProcessFrames(FrameContext& ctx, std::vector<Job>* jobs) {
+  int threads = 1;
+#ifdef _OPENMP
+  threads = omp_get_max_threads();
+#endif
+  std::vector<FrameTotals> per_thread(threads);
+  std::exception_ptr failure;
+  ProgressCounter progress("prepare", static_cast<int64_t>(jobs->size()));
+#pragma omp parallel num_threads(threads)
+  {
+    int tid = 0;
+#ifdef _OPENMP
+    tid = omp_get_thread_num();
+#endif
     std::unique_ptr<EventFrameReconstructor> recon;
-    std::vector<Event> events;
-#pragma omp for schedule(dynamic) reduction(+ : t_read, t_recon, t_remap, t_fuse, t_write)
-    for (size_t k = 0; k < jobs.size(); ++k) {
+#pragma omp for schedule(dynamic)
+    for (size_t k = 0; k < jobs->size(); ++k) {
       if (failure) continue;
       try {
         if (Sink().IsCancelled()) throw Cancelled();
-        const Job& job = jobs[k];
-        Timer st;
-        const int64_t t_end_us = static_cast<int64_t>(std::llround(job.frame.t_s * 1e6)) + window_us / 2;
-        int64_t t_begin_us = t_end_us - span_us;
-        int64_t t_read_end_us = t_end_us + (ro.NeedsFuture() ? span_us - window_us : 0);
-        std::optional<MotionClock> clock;
-        if (speed_clock) {
-          clock.emplace(time_rate, 1e-6 * t_end_us, 1e-6 * (t_end_us - t_begin_us),
-                        1e-6 * (t_read_end_us - t_end_us));
-          t_begin_us = static_cast<int64_t>(std::floor(clock->begin_s() * 1e6));
-          t_read_end_us = static_cast<int64_t>(std::ceil(clock->end_s() * 1e6));
-        }
-        events.clear();
-        {
-          std::lock_guard<std::mutex> lock(reader_mutex);
-          reader->ReadWindow(t_begin_us, t_read_end_us, &events);
-        }
-        // Events outside the sensor would corrupt the per-pixel state.
-        const size_t n_before = events.size();
-        events.erase(std::remove_if(events.begin(), events.end(),
-                                    [&](const Event& e) { return e.x >= cam0.width || e.y >= cam0.height; }),
-                     events.end());
-#pragma omp atomic
-        summary.events_read += static_cast<int64_t>(n_before);
-#pragma omp atomic
-        summary.events_out_of_sensor += static_cast<int64_t>(n_before - events.size());
-        if (warper && gyro->Covers(1e-6 * t_begin_us, 1e-6 * t_read_end_us)) {
-          const RotationCompensationSummary rc = warper->Warp(*gyro, t_end_us, &events);
-#pragma omp critical(prepare_compensation)
-          {
-            ++summary.frames_rotation_compensated;
-            summary.events_compensated_out += static_cast<int64_t>(rc.left_sensor);
-            compensated_deg.push_back(rc.max_angle_deg);
-          }
-        }
-        t_read += st.ElapsedSeconds();
-        // A stream gap (e.g. events recorded only around some frames): no
-        // event frame can be made here; the frame is dropped, not faked.
-        const bool window_empty = std::none_of(events.begin(), events.end(), [&](const Event& e) {
-          return e.t_us >= t_end_us - window_us && e.t_us <= t_end_us;
-        });
-        if (window_empty) {
-          jobs[k].no_events = true;
-          progress.Step();
-          continue;
-        }
-
-        // Activity: events of the last window, per pixel (real time).
-        std::vector<Event> last;
-        for (const Event& e : events)
-          if (e.t_us >= t_end_us - window_us && e.t_us <= t_end_us) last.push_back(e);
-        int64_t t_render_us = t_end_us;
-        if (clock) {
-          clock->Apply(&events);
-          t_render_us = static_cast<int64_t>(std::llround(1e6 * clock->TauAt(1e-6 * t_end_us)));
-        }
-
-        // Reconstruction in the sensor geometry.
-        st = Timer();
-        if (!recon) recon = MakeReconstructor(ro, cam0.width, cam0.height);
-        recon->Reset();
-        if (ro.NeedsFrames()) {
-          // RGB frames inside the span, remapped into the distorted sensor,
-          // interleaved with the events in time.
-          size_t next = 0;
-          for (const RgbFrame& f : frames) {
-            const int64_t tf = static_cast<int64_t>(std::llround(f.t_s * 1e6));
-            if (tf < t_begin_us || tf > t_end_us) continue;
-            size_t upto = next;
-            while (upto < events.size() && events[upto].t_us < tf) ++upto;
-            recon->AddEvents(events.data() + next, upto - next);
-            next = upto;
-            double d = MedianRange(range, f.t_s, options.range_median_s);
-            if (!std::isfinite(d)) d = job.range_m;
-            const cv::Mat gray = ToGray8(ReadImage(seq_dir + "/rgb/" + f.file));
-            const cv::Mat in0 = ApplyRemap(ToFloat01(gray), GroundPlaneRemapMap(cam0, cam1, cam1_from_cam0, d));
-            cv::Mat log_frame;
-            cv::log(cv::max(in0, 1.0 / 255.0), log_frame);
-            recon->AddLogFrame(tf, log_frame);
-          }
-          recon->AddEvents(events.data() + next, events.size() - next);
-        } else {
-          recon->AddEvents(events.data(), events.size());
-        }
-        const cv::Mat raw = recon->Render(t_render_us);
-        const cv::Mat raw_pinhole = ApplyRemap(raw, undistort_map);
-        const cv::Mat events8 = NormalizeContrast(raw_pinhole, ro.percentile_low, ro.percentile_high, undistort_valid);
-        const cv::Mat activity = ApplyRemap(EventCountImage(last, cam0.width, cam0.height), undistort_map);
-        t_recon += st.ElapsedSeconds();
-
-        // RGB remap into the undistorted event camera.
-        st = Timer();
-        const cv::Mat rgb_src = ReadImage(seq_dir + "/rgb/" + job.frame.file);
-        cv::Mat rgb_bgr;
-        if (rgb_src.channels() == 1) cv::cvtColor(rgb_src, rgb_bgr, cv::COLOR_GRAY2BGR);
-        else rgb_bgr = rgb_src;
-        if (rgb_bgr.depth() != CV_8U) rgb_bgr.convertTo(rgb_bgr, CV_8U, 1.0 / 257.0);
-        if (rgb_bgr.cols != cam1.width || rgb_bgr.rows != cam1.height) {
-          throw Error(Str() << "image is " << rgb_bgr.cols << "x" << rgb_bgr.rows << ", calib.yaml cam1 is "
-                            << cam1.width << "x" << cam1.height, seq_dir + "/rgb/" + job.frame.file);
-        }
-        cv::Mat rgb_valid;
-        const cv::Mat rgb0 = ApplyRemap(rgb_bgr, GroundPlaneRemapMap(pinhole0, cam1, cam1_from_cam0, job.range_m), &rgb_valid);
-        cv::Mat valid;
-        cv::bitwise_and(rgb_valid, undistort_valid, valid);
-        t_remap += st.ElapsedSeconds();
-
-        // Fusion.
-        st = Timer();
-        std::vector<cv::Mat> fused;
-        if (!options.fusion_methods.empty()) {
-          FusionInputs in;
-          in.rgb = ToFloat01(rgb0);
-          in.pan = ToFloat01(events8);
-          in.log_events = raw_pinhole;
-          in.activity = activity;
-          in.valid = valid;
-          for (const std::string& m : options.fusion_methods) fused.push_back(ToByte(Fuse(m, options.fusion, in), valid));
-        }
-        t_fuse += st.ElapsedSeconds();
-
-        st = Timer();
-        const std::string name = FrameName(job.index);
-        cv::Mat rgb_out = rgb0.clone();
-        cv::Mat black = cv::Mat::zeros(rgb_out.size(), rgb_out.type());
-        black.copyTo(rgb_out, 255 - rgb_valid);
-        WriteImageAtomic(out_dir + "/rgb/" + name, rgb_out);
-        WriteImageAtomic(out_dir + "/events/" + name, events8);
-        for (size_t m = 0; m < fused.size(); ++m)
-          WriteImageAtomic(out_dir + "/fused_" + options.fusion_methods[m] + "/" + name, fused[m]);
-        t_write += st.ElapsedSeconds();
+        if (!ProcessFrame(ctx, (*jobs)[k], &recon, &per_thread[tid])) (*jobs)[k].no_events = true;
         progress.Step();
       } catch (...) {
 #pragma omp critical(prepare_failure)
@@ -486,65 +506,72 @@ PrepareSummary Prepare(const PrepareOptions& options, const std::string& seq_dir
   }
   progress.Finish();
   if (failure) std::rethrow_exception(failure);
-  // Thread-summed times (CPU seconds across workers).
-  summary.seconds["events_read"] = t_read;
-  summary.seconds["reconstruction"] = t_recon;
-  summary.seconds["remap"] = t_remap;
-  summary.seconds["fusion"] = t_fuse;
-  summary.seconds["write_images"] = t_write;
+  FrameTotals total;
+  for (const FrameTotals& t : per_thread) {
+    total.t_read += t.t_read;
+    total.t_recon += t.t_recon;
+    total.t_remap += t.t_remap;
+    total.t_fuse += t.t_fuse;
+    total.t_write += t.t_write;
+    total.events_read += t.events_read;
+    total.events_out_of_sensor += t.events_out_of_sensor;
+    total.frames_compensated += t.frames_compensated;
+    total.events_compensated_out += t.events_compensated_out;
+    total.compensated_deg.insert(total.compensated_deg.end(), t.compensated_deg.begin(), t.compensated_deg.end());
+  }
+  return total;
+}
 
-  // --- 7. Frames-folder metadata ----------------------------------------------
-  timer = Timer();
+// --- 7. Frames-folder metadata -------------------------------------------------
+void WriteFolderMetadata(const PrepareInputs& in, const std::vector<Job>& jobs,
+                         const std::vector<std::string>& folder_names, const std::string& out_dir,
+                         const std::string& source, PrepareSummary* summary) {
   std::vector<std::vector<std::string>> frames_rows, geo_rows;
   for (const Job& j : jobs) {
     if (j.no_events) {
-      --summary.kept;
-      ++summary.dropped["no_events"];
+      --summary->kept;
+      ++summary->dropped["no_events"];
       continue;
     }
     const std::string name = FrameName(j.index);
-    frames_rows.push_back({name, FormatDouble(j.frame.t_s)});
-    const std::optional<GnssSample> g = InterpolateTrack(gnss.track, j.frame.t_s);
-    if (!g) throw Error(Str() << "frame time " << j.frame.t_s << " outside the GNSS track", gnss_path);
+    frames_rows.push_back({name, FormatDouble(j.t_s)});
+    const std::optional<GnssSample> g = InterpolateTrack(in.gnss, j.t_s);
+    if (!g) throw Error(Str() << "frame time " << j.t_s << " outside the GNSS track", in.gnss_source);
     geo_rows.push_back({name, FormatDouble(g->geodetic.lat_deg, 12), FormatDouble(g->geodetic.lon_deg, 12),
                         FormatDouble(g->geodetic.alt_m, 6),
                         std::isfinite(g->h_acc_m) ? FormatDouble(g->h_acc_m, 6) : "",
                         std::isfinite(g->v_acc_m) ? FormatDouble(g->v_acc_m, 6) : ""});
   }
-  if (summary.kept == 0) throw Error("no kept frame has events in its window", seq_dir);
+  if (summary->kept == 0) throw Error("no kept frame has events in its window", source);
   KalibrCamera pinhole_cam;
   pinhole_cam.name = "cam0";
-  pinhole_cam.camera = pinhole0;
+  pinhole_cam.camera = in.pinhole0;
   for (const std::string& f : folder_names) {
     const std::string dir = out_dir + "/" + f;
     WriteCsvAtomic(dir + "/frames.csv", {"file", "t"}, frames_rows);
     WriteCsvAtomic(dir + "/geo.csv", {"file", "lat", "lon", "alt", "h_acc", "v_acc"}, geo_rows);
     WriteKalibrCamchain(dir + "/camera.yaml", {pinhole_cam});
-    summary.folders.push_back(fs::absolute(dir).string());
+    summary->folders.push_back(fs::absolute(dir).string());
   }
-  summary.seconds["write_metadata"] = timer.ElapsedSeconds();
-  summary.total_seconds = total_timer.ElapsedSeconds();
-  if (!compensated_deg.empty()) {
-    std::nth_element(compensated_deg.begin(), compensated_deg.begin() + compensated_deg.size() / 2,
-                     compensated_deg.end());
-    summary.median_compensated_rotation_deg = compensated_deg[compensated_deg.size() / 2];
-  }
-  if (warper)
-    LogInfo("prepare", Str() << "rotation compensation: " << summary.frames_rotation_compensated << " of "
-                             << summary.kept << " frames, median largest rotation removed "
-                             << summary.median_compensated_rotation_deg << " deg, "
-                             << summary.events_compensated_out << " events moved out of the sensor");
+}
 
+void WritePrepareJson(const PrepareOptions& options, const RecordingDescription& desc, const PrepareInputs& in,
+                      const SpeedRate& speed, bool compensated, size_t rotation_spans,
+                      const std::vector<std::string>& folder_names, const PrepareSummary& summary,
+                      const std::string& out_dir) {
+  const ReconstructionOptions& ro = options.reconstruction;
   nlohmann::json j;
-  j["sequence"] = fs::absolute(seq_dir).string();
+  j["sequence"] = fs::absolute(desc.path).string();
+  j["recording"] = {{"kind", RecordingKindName(desc.kind)}, {"files", desc.files},
+                    {"calibration", desc.calibration_source}, {"notes", desc.notes}};
   j["rgb_frames"] = summary.rgb_frames;
   j["kept"] = summary.kept;
   j["dropped"] = summary.dropped;
   j["events_read"] = summary.events_read;
   j["events_out_of_sensor"] = summary.events_out_of_sensor;
-  j["speed_normalised_time"] = {{"enabled", speed_clock}, {"reference_speed_m_s", reference_speed},
+  j["speed_normalised_time"] = {{"enabled", speed.enabled()}, {"reference_speed_m_s", speed.reference_speed()},
                                 {"min_rate", options.min_time_rate}};
-  j["rotation_compensation"] = {{"enabled", warper != nullptr},
+  j["rotation_compensation"] = {{"enabled", compensated},
                                 {"frames", summary.frames_rotation_compensated},
                                 {"events_moved_out", summary.events_compensated_out},
                                 {"median_largest_rotation_deg", summary.median_compensated_rotation_deg}};
@@ -556,14 +583,96 @@ PrepareSummary Prepare(const PrepareOptions& options, const std::string& seq_dir
                          {"contrast_threshold", ro.contrast_threshold}, {"cutoff_hz", ro.cutoff_hz},
                          {"cutoff_events", ro.cutoff_events}};
   j["filters"] = {{"max_rate_rad_s", options.rotation.max_rate_rad_s}, {"rotation_guard_s", options.rotation.guard_s},
-                  {"rotation_spans", rotation_spans.size()}, {"min_agl_m", options.altitude.min_agl_m},
+                  {"rotation_spans", rotation_spans}, {"min_agl_m", options.altitude.min_agl_m},
                   {"spacing_m", options.downsample.spacing_m},
-                  {"range_source", range.empty() ? "gnss" : "range.csv"}};
+                  {"range_source", in.range.empty() ? "gnss" : "range finder"}};
   j["fusion"] = options.fusion_methods;
-  const std::string json_path = out_dir + "/prepare.json";
-  WriteTextFileAtomic(json_path, j.dump(2) + "\n");
+  WriteTextFileAtomic(out_dir + "/prepare.json", j.dump(2) + "\n");
+}
+
+}  // namespace
+
+PrepareSummary Prepare(const PrepareOptions& options, Recording& rec, const std::string& out_dir) {
+  std::string error;
+  if (!options.Check(&error)) throw Error("prepare options: " + error);
+  const Timer total_timer;
+  PrepareSummary summary;
+  for (const char* r : {"no_gnss", "no_events", "rotation", "altitude", "spacing", "max_frames"})
+    summary.dropped[r] = 0;
+  const RecordingDescription desc = rec.Describe();
+  const std::string& source = desc.path;
+
+  Timer timer;
+  PrepareInputs in = ReadInputs(options, rec, &summary);
+  std::unique_ptr<GyroRotations> gyro;
+  std::unique_ptr<EventRotationWarper> warper;
+  if (options.rotation_compensation) {
+    if (in.imu.empty()) {
+      LogWarning("prepare", Str() << "no IMU samples in " << source << ": events are not rotation-compensated");
+    } else {
+      const Eigen::Quaterniond cam_from_imu =
+          in.cams[0].cam_from_imu ? in.cams[0].cam_from_imu->rotation : Eigen::Quaterniond::Identity();
+      gyro = std::make_unique<GyroRotations>(in.imu, cam_from_imu, options.gyro_smoothing_s);
+      warper = std::make_unique<EventRotationWarper>(in.cam0);
+    }
+  }
+  summary.seconds["read_inputs"] = timer.ElapsedSeconds();
+
+  timer = Timer();
+  std::vector<TimeSpan> rotation_spans;
+  std::vector<Job> jobs = SelectFrames(options, in, source, &summary, &rotation_spans);
+  summary.seconds["filters"] = timer.ElapsedSeconds();
+
+  std::vector<std::string> folder_names = {"rgb", "events"};
+  for (const std::string& m : options.fusion_methods) folder_names.push_back("fused_" + m);
+  for (const std::string& f : folder_names) {
+    std::error_code ec;
+    fs::create_directories(out_dir + "/" + f, ec);
+    if (ec) throw Error("cannot create output folder: " + ec.message(), out_dir + "/" + f);
+  }
+
+  const SpeedRate speed(options, in, jobs);
+  FrameContext ctx{options, rec, in, out_dir, speed, gyro.get(), warper.get(), {}, {}, {}};
+  ctx.undistort_map = UndistortMap(in.cam0, in.pinhole0);
+  ApplyRemap(cv::Mat(in.cam0.height, in.cam0.width, CV_8U, cv::Scalar(0)), ctx.undistort_map, &ctx.undistort_valid);
+  FrameTotals totals = ProcessFrames(ctx, &jobs);
+  summary.events_read = totals.events_read;
+  summary.events_out_of_sensor = totals.events_out_of_sensor;
+  summary.frames_rotation_compensated = totals.frames_compensated;
+  summary.events_compensated_out = totals.events_compensated_out;
+  // Thread-summed times (CPU seconds across workers).
+  summary.seconds["events_read"] = totals.t_read;
+  summary.seconds["reconstruction"] = totals.t_recon;
+  summary.seconds["remap"] = totals.t_remap;
+  summary.seconds["fusion"] = totals.t_fuse;
+  summary.seconds["write_images"] = totals.t_write;
+
+  timer = Timer();
+  WriteFolderMetadata(in, jobs, folder_names, out_dir, source, &summary);
+  summary.seconds["write_metadata"] = timer.ElapsedSeconds();
+  summary.total_seconds = total_timer.ElapsedSeconds();
+  std::vector<double>& deg = totals.compensated_deg;
+  if (!deg.empty()) {
+    std::nth_element(deg.begin(), deg.begin() + deg.size() / 2, deg.end());
+    summary.median_compensated_rotation_deg = deg[deg.size() / 2];
+  }
+  if (warper)
+    LogInfo("prepare", Str() << "rotation compensation: " << summary.frames_rotation_compensated << " of "
+                             << summary.kept << " frames, median largest rotation removed "
+                             << summary.median_compensated_rotation_deg << " deg, "
+                             << summary.events_compensated_out << " events moved out of the sensor");
+  WritePrepareJson(options, desc, in, speed, warper != nullptr, rotation_spans.size(), folder_names, summary,
+                   out_dir);
   LogInfo("prepare", summary.BriefReport());
   return summary;
+}
+
+PrepareSummary Prepare(const PrepareOptions& options, const std::string& recording_path,
+                       const std::string& out_dir) {
+  std::string error;
+  if (!options.Check(&error)) throw Error("prepare options: " + error);
+  const std::unique_ptr<Recording> rec = OpenRecording(recording_path, options.recording);
+  return Prepare(options, *rec, out_dir);
 }
 
 }  // namespace evortho

@@ -17,10 +17,13 @@
 #include "events/fusion.h"
 #include "events/motion_filters.h"
 #include "events/reconstruction.h"
+#include "events/recording.h"
 
 namespace evortho {
 
 struct PrepareOptions {
+  // How the recording is opened (calibration, GNSS file, topics, Bayer, sync).
+  RecordingOptions recording;
   RotationFilterOptions rotation;
   AltitudeFilterOptions altitude;
   DownsampleOptions downsample;
@@ -37,6 +40,9 @@ struct PrepareOptions {
   // integrated gyro before reconstruction (events/motion_compensation.h).
   // Without imu.csv the events are left as they are, with a warning.
   bool rotation_compensation = true;
+  // Centred averaging window of the gyro rates used by the compensation (s):
+  // IMU-mount vibration must not be warped into the events.
+  double gyro_smoothing_s = 0.1;
   // hpf/hpf2: run the filter on speed-normalised time (MotionClock), the
   // rate clamped to [min_time_rate, 1/min_time_rate] of the median speed of
   // the kept frames; slow frames read up to 1/min_time_rate times longer.
@@ -71,9 +77,14 @@ struct PrepareSummary {
   std::string BriefReport() const;
 };
 
-// Runs the pipeline. Throws evortho::Error naming the file and field for
-// missing or inconsistent inputs; outputs are written atomically per file.
-PrepareSummary Prepare(const PrepareOptions& options, const std::string& seq_dir,
+// Runs the pipeline on a recording. Throws evortho::Error naming the file
+// and field for missing or inconsistent inputs; outputs are written
+// atomically per file.
+PrepareSummary Prepare(const PrepareOptions& options, Recording& recording,
+                       const std::string& out_dir);
+// Opens `recording_path` (any kind OpenRecording reads) with
+// options.recording, then runs the pipeline.
+PrepareSummary Prepare(const PrepareOptions& options, const std::string& recording_path,
                        const std::string& out_dir);
 
 }  // namespace evortho

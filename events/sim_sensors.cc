@@ -19,8 +19,64 @@ bool SimImuOptions::Check(std::string* error) const {
     *error = "IMU noise parameters must be >= 0";
     return false;
   }
+  if (!(vibration_deg >= 0 && vibration_deg < 5) ||
+      !(vibration_yaw_fraction >= 0 && vibration_yaw_fraction <= 1)) {
+    *error = "IMU vibration: amplitude in [0, 5) deg, yaw fraction in [0, 1]";
+    return false;
+  }
+  for (double f : vibration_hz) {
+    // Below Nyquist so that the sampled tone is the tone.
+    if (!(f > 0 && f < 0.5 * rate_hz)) {
+      *error = "IMU vibration frequencies must be in (0, rate_hz / 2)";
+      return false;
+    }
+  }
   return true;
 }
+
+namespace {
+
+// Small-angle mount vibration: angle vector theta(t) and its rate.
+class MountVibration {
+ public:
+  MountVibration(const SimImuOptions& o, uint64_t seed) {
+    if (o.vibration_deg <= 0) return;
+    // Own stream: the noise draws of SimulateImu stay as without vibration.
+    std::mt19937_64 rng(seed * 53 + 3);
+    std::uniform_real_distribution<double> phase(0, 2 * M_PI);
+    const double a = o.vibration_deg * M_PI / 180;
+    for (double f : o.vibration_hz) {
+      Tone t;
+      t.w = 2 * M_PI * f;
+      t.amplitude = Eigen::Vector3d(a, a, o.vibration_yaw_fraction * a);
+      t.phase = Eigen::Vector3d(phase(rng), phase(rng), phase(rng));
+      tones_.push_back(t);
+    }
+  }
+  Eigen::Vector3d Angle(double t) const {
+    Eigen::Vector3d theta = Eigen::Vector3d::Zero();
+    for (const Tone& k : tones_) {
+      for (int i = 0; i < 3; ++i) theta[i] += k.amplitude[i] * std::sin(k.w * t + k.phase[i]);
+    }
+    return theta;
+  }
+  Eigen::Vector3d Rate(double t) const {
+    Eigen::Vector3d w = Eigen::Vector3d::Zero();
+    for (const Tone& k : tones_) {
+      for (int i = 0; i < 3; ++i) w[i] += k.amplitude[i] * k.w * std::cos(k.w * t + k.phase[i]);
+    }
+    return w;
+  }
+
+ private:
+  struct Tone {
+    double w = 0;
+    Eigen::Vector3d amplitude = Eigen::Vector3d::Zero(), phase = Eigen::Vector3d::Zero();
+  };
+  std::vector<Tone> tones_;
+};
+
+}  // namespace
 
 std::vector<SimImuSample> SimulateImu(const SimFlight& flight,
                                       const SimImuOptions& o, double t0,
@@ -35,6 +91,7 @@ std::vector<SimImuSample> SimulateImu(const SimFlight& flight,
   const int64_t n = static_cast<int64_t>(std::floor((t1 - t0) * o.rate_hz)) + 1;
   out.reserve(n);
   const Eigen::Vector3d g_world(0, 0, -kSimGravity);
+  const MountVibration vibration(o, seed);
   for (int64_t k = 0; k < n; ++k) {
     SimImuSample s;
     s.t_s = t0 + k / o.rate_hz;
@@ -44,8 +101,12 @@ std::vector<SimImuSample> SimulateImu(const SimFlight& flight,
     // Specific force: what an accelerometer at rest on the ground reads as
     // +g upwards.
     const Eigen::Vector3d f = world_from_cam0.rotation.conjugate() * (a - g_world);
-    s.gyro = w + o.gyro_bias_sigma * bg + sg * Eigen::Vector3d(n01(rng), n01(rng), n01(rng));
-    s.accel = f + o.accel_bias_sigma * ba + sa * Eigen::Vector3d(n01(rng), n01(rng), n01(rng));
+    // Mount vibration: extra body rate, and the specific force seen in the
+    // rotated mount (R^T f = f - theta x f for small theta).
+    const Eigen::Vector3d f_mount = f - vibration.Angle(s.t_s).cross(f);
+    s.gyro = w + vibration.Rate(s.t_s) + o.gyro_bias_sigma * bg +
+             sg * Eigen::Vector3d(n01(rng), n01(rng), n01(rng));
+    s.accel = f_mount + o.accel_bias_sigma * ba + sa * Eigen::Vector3d(n01(rng), n01(rng), n01(rng));
     out.push_back(s);
   }
   return out;

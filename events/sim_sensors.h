@@ -21,6 +21,18 @@ struct SimImuOptions {
   // Standard deviation of the constant turn-on biases.
   double gyro_bias_sigma = 2e-3;   // rad/s
   double accel_bias_sigma = 0.05;  // m/s^2
+  // Vibration of the IMU mount at motor/propeller harmonics, which the
+  // soft-mounted cameras do not share (SimFlightOptions::vibration_deg is
+  // the small vibration they do share): the gyro reads it, the frames are not
+  // blurred by it. Real rigs read 0.2 deg at 10-30 Hz, |omega| peaks of
+  // 0.2-0.66 rad/s per tone, above the 0.4 rad/s rotation limit; prepare's
+  // averaged rotation filter must pass it. Per tone an angle
+  // A sin(2 pi f t + phase) about roll and pitch and yaw_fraction * A about
+  // yaw, random phases from the seed; the accelerometer sees gravity
+  // rotated by the same small angles.
+  double vibration_deg = 0.2;                              // A per tone, 0 = off
+  std::vector<double> vibration_hz = {11.0, 17.0, 27.0};  // tone frequencies
+  double vibration_yaw_fraction = 0.3;                     // yaw amplitude / A
   bool Check(std::string* error) const;
 };
 

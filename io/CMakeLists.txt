@@ -1,4 +1,5 @@
 evortho_library(evortho_io
+  bayer.cc
   csv.cc
   event_raw.cc
   event_reader.cc
@@ -8,8 +9,14 @@ evortho_library(evortho_io
   frames_folder.cc
   geotiff.cc
   gnss.cc
+  hdf5_lzf.cc
+  hdf5_util.cc
   image_io.cc
   kalibr.cc
+  m3ed.cc
+  mcap.cc
+  ros2_image.cc
+  ros2_messages.cc
 )
 target_link_libraries(evortho_io
   PUBLIC evortho_core opencv_core
@@ -19,3 +26,8 @@ target_include_directories(evortho_io PRIVATE ${HDF5_INCLUDE_DIRS})
 # libdeflate: fast inflate of gzip chunks in the HDF5 event reader
 find_library(EVORTHO_LIBDEFLATE deflate REQUIRED)
 target_link_libraries(evortho_io PRIVATE ${EVORTHO_LIBDEFLATE})
+# liblzf: the in-process HDF5 LZF filter (io/hdf5_lzf.cc) for M3ED files
+find_package(liblzf CONFIG REQUIRED)
+target_link_libraries(evortho_io PRIVATE liblzf::liblzf)
+# MCAP chunks: zstd and LZ4 frames (CRC32 from libdeflate)
+target_link_libraries(evortho_io PRIVATE zstd lz4)

@@ -35,10 +35,19 @@ EventStats ComputeEventStats(const std::string& path,
                              const EventStatsOptions& options) {
   std::string error;
   if (!options.Check(&error)) throw Error("invalid inspect options: " + error);
+  const std::string resolved = ResolveEventRecording(path);
+  auto reader = OpenEventReader(resolved);
+  return ComputeEventStats(*reader, resolved, options);
+}
+
+EventStats ComputeEventStats(EventReader& reader_ref, const std::string& name,
+                             const EventStatsOptions& options) {
+  std::string error;
+  if (!options.Check(&error)) throw Error("invalid inspect options: " + error);
+  EventReader* reader = &reader_ref;
   Timer timer;
   EventStats s;
-  s.path = ResolveEventRecording(path);
-  auto reader = OpenEventReader(s.path);
+  s.path = name;
   s.info = reader->Info();
   const std::vector<Trigger> triggers = reader->Triggers();
   s.num_triggers = static_cast<int64_t>(triggers.size());

@@ -48,6 +48,10 @@ struct EventStatsOptions {
 // corrupt input (from the reader).
 EventStats ComputeEventStats(const std::string& path,
                              const EventStatsOptions& options = {});
+// The same over an open reader (e.g. the event topic of a bag); `name`
+// becomes EventStats::path.
+EventStats ComputeEventStats(EventReader& reader, const std::string& name,
+                             const EventStatsOptions& options = {});
 
 struct SensorCsvStats {
   std::string path;

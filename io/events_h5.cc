@@ -10,51 +10,14 @@
 
 #include "core/error.h"
 #include "core/logging.h"
+#include "io/hdf5_lzf.h"
+#include "io/hdf5_util.h"
 #include "io/image_io.h"
 
 namespace evortho {
 namespace {
 
-// Owning HDF5 identifier; closes with the matching H5?close.
-class H5Id {
- public:
-  using Closer = herr_t (*)(hid_t);
-  H5Id() = default;
-  H5Id(hid_t id, Closer closer) : id_(id), closer_(closer) {}
-  ~H5Id() { Reset(); }
-  H5Id(H5Id&& o) noexcept : id_(o.id_), closer_(o.closer_) { o.id_ = -1; }
-  H5Id& operator=(H5Id&& o) noexcept {
-    if (this != &o) {
-      Reset();
-      id_ = o.id_;
-      closer_ = o.closer_;
-      o.id_ = -1;
-    }
-    return *this;
-  }
-  H5Id(const H5Id&) = delete;
-  H5Id& operator=(const H5Id&) = delete;
-  void Reset() {
-    if (id_ >= 0 && closer_) closer_(id_);
-    id_ = -1;
-  }
-  hid_t get() const { return id_; }
-  bool valid() const { return id_ >= 0; }
-
- private:
-  hid_t id_ = -1;
-  Closer closer_ = nullptr;
-};
-
-// HDF5 prints its error stack to stderr by default; we report through
-// evortho::Error instead.
-void SilenceHdf5Errors() {
-  static const bool done = [] {
-    H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
-    return true;
-  }();
-  (void)done;
-}
+using hdf5::H5Id;
 
 void Check(herr_t status, const std::string& what, const std::string& file,
            const std::string& field = "") {
@@ -113,11 +76,19 @@ Column CreateColumn(hid_t file, const std::string& path, hid_t file_type,
   const hsize_t chunk_dims[1] = {chunk};
   Check(H5Pset_chunk(dcpl.get(), 1, chunk_dims), "cannot set chunking", fname,
         path);
-  if (options.gzip_level > 0) {
-    if (options.shuffle && elem_size > 1) H5Pset_shuffle(dcpl.get());
+  using Compression = EventsH5WriterOptions::Compression;
+  const bool gzip =
+      options.compression == Compression::kGzip && options.gzip_level > 0;
+  const bool lzf = options.compression == Compression::kLzf;
+  if ((gzip || lzf) && options.shuffle && elem_size > 1)
+    H5Pset_shuffle(dcpl.get());
+  if (gzip)
     Check(H5Pset_deflate(dcpl.get(), options.gzip_level),
           "cannot enable gzip (deflate filter unavailable?)", fname, path);
-  }
+  if (lzf)  // optional, as h5py sets it: incompressible chunks stay raw
+    Check(H5Pset_filter(dcpl.get(), kLzfFilterId, H5Z_FLAG_OPTIONAL, 0,
+                        nullptr),
+          "cannot enable the LZF filter", fname, path);
   Column c;
   c.dset = H5Id(CheckId(H5Dcreate2(file, path.c_str(), file_type, space.get(),
                                    H5P_DEFAULT, dcpl.get(), H5P_DEFAULT),
@@ -169,6 +140,11 @@ bool EventsH5WriterOptions::Check(std::string* error) const {
     if (error) *error = "chunk_events must be >= 1";
     return false;
   }
+  if (compression != Compression::kNone && compression != Compression::kGzip &&
+      compression != Compression::kLzf) {
+    if (error) *error = "unknown compression";
+    return false;
+  }
   if (gzip_level < 0 || gzip_level > 9) {
     if (error) *error = "gzip_level must be in 0..9";
     return false;
@@ -201,7 +177,7 @@ class EventsH5Writer::Impl {
       throw Error(Str() << "invalid event geometry " << geometry.width << "x"
                         << geometry.height,
                   path, "width/height");
-    SilenceHdf5Errors();
+    hdf5::PrepareHdf5();
     file_ = H5Id(CheckId(H5Fcreate(tmp_path_.c_str(), H5F_ACC_TRUNC,
                                    H5P_DEFAULT, H5P_DEFAULT),
                          "cannot create file", path),
@@ -381,40 +357,11 @@ void WriteEventsH5(const std::string& path, const std::vector<Event>& events,
 
 namespace {
 
-const char* FilterName(H5Z_filter_t id) {
-  switch (id) {
-    case H5Z_FILTER_DEFLATE:
-      return "gzip/deflate";
-    case H5Z_FILTER_SHUFFLE:
-      return "shuffle";
-    case H5Z_FILTER_FLETCHER32:
-      return "fletcher32";
-    case H5Z_FILTER_SZIP:
-      return "szip";
-    case H5Z_FILTER_NBIT:
-      return "nbit";
-    case H5Z_FILTER_SCALEOFFSET:
-      return "scaleoffset";
-    case 32000:
-      return "LZF";
-    case 32001:
-      return "Blosc";
-    case 32004:
-      return "LZ4";
-    case 32008:
-      return "bitshuffle";
-    case 32015:
-      return "Zstandard";
-    default:
-      return "unknown";
-  }
-}
-
 class EventsH5Reader : public EventReader {
  public:
   EventsH5Reader(const std::string& path, const std::string& group)
       : path_(path), group_(group) {
-    SilenceHdf5Errors();
+    hdf5::PrepareHdf5();
     if (!std::filesystem::exists(path)) throw Error("file not found", path);
     if (!IsHdf5File(path)) throw Error("not an HDF5 file", path);
     H5Id fapl(H5Pcreate(H5P_FILE_ACCESS), H5Pclose);
@@ -458,7 +405,7 @@ class EventsH5Reader : public EventReader {
   void ReadWindow(int64_t t0_us, int64_t t1_us,
                   std::vector<Event>* events) override {
     if (t1_us <= t0_us || num_events_ == 0) return;
-    const int64_t i0 = MsIndex(FloorDiv(t0_us, 1000));
+    const int64_t i0 = MsIndexLowerBound(FloorDiv(t0_us, 1000));
     const int64_t i1 = MsIndex(FloorDiv(t1_us - 1, 1000) + 1);
     // Invariant check at the start boundary: the event before i0 (if any)
     // must be earlier than the millisecond the map says it starts.
@@ -539,13 +486,16 @@ class EventsH5Reader : public EventReader {
   }
 
  private:
-  // Fast path for gzip(+shuffle) chunks: read the stored bytes with
-  // H5Dread_chunk and inflate them with libdeflate (2-3x faster than the
-  // zlib inside HDF5's deflate filter), keeping the last decoded chunk.
+  // Fast path for gzip(+shuffle) and LZF(+shuffle) chunks: read the stored
+  // bytes with H5Dread_chunk and decode them here (libdeflate is 2-3x faster
+  // than the zlib inside HDF5's deflate filter; LZF skips HDF5's filter
+  // buffers and copies), keeping the last decoded chunk.
   struct FastChunks {
+    enum class Codec { kDeflate, kLzf };
     bool enabled = false;
     int shuffle_index = -1;  // position in the filter pipeline, -1 = absent
-    int deflate_index = -1;
+    int codec_index = -1;    // position of the decompressor
+    Codec codec = Codec::kDeflate;
     hsize_t chunk_elems = 0;
     size_t elem_size = 0;
     hid_t native_type = -1;  // memory type equal to the file type
@@ -565,11 +515,20 @@ class EventsH5Reader : public EventReader {
     return q;
   }
 
-  // Index of the first event with t >= k ms.
+  // Index of the first event with t >= k ms; N beyond the map (an upper
+  // bound for window ends).
   int64_t MsIndex(int64_t k) const {
     if (k <= 0) return 0;
     if (k >= static_cast<int64_t>(ms_map_.size())) return num_events_;
     return static_cast<int64_t>(ms_map_[k]);
+  }
+  // A lower bound of that index for window starts. M3ED's own files map only
+  // k < floor(t_last / 1 ms), so the events after the last mapped
+  // millisecond start at or after ms_map_idx's last entry, not at N.
+  int64_t MsIndexLowerBound(int64_t k) const {
+    if (k >= static_cast<int64_t>(ms_map_.size()) && !ms_map_.empty())
+      return static_cast<int64_t>(ms_map_.back());
+    return MsIndex(k);
   }
 
   ColumnInfo OpenColumn(const std::string& name, size_t max_size,
@@ -614,26 +573,7 @@ class EventsH5Reader : public EventReader {
     H5Sget_simple_extent_dims(space.get(), &c.length, nullptr);
     // Every filter in the pipeline must be available to decode the data.
     H5Id dcpl(H5Dget_create_plist(c.dset.get()), H5Pclose);
-    const int nf = H5Pget_nfilters(dcpl.get());
-    for (int i = 0; i < nf; ++i) {
-      unsigned flags = 0, config = 0;
-      size_t nelem = 0;
-      char name[256] = {};
-      const H5Z_filter_t id = H5Pget_filter2(
-          dcpl.get(), i, &flags, &nelem, nullptr, sizeof(name), name, &config);
-      if (id < 0) continue;
-      if (H5Zfilter_avail(id) <= 0) {
-        const std::string stored = name[0] ? std::string(name) : FilterName(id);
-        throw Error(
-            Str() << "dataset " << full << " is compressed with the HDF5 "
-                  << FilterName(id) << " filter (id " << id
-                  << (stored != FilterName(id) ? ", '" + stored + "'" : "")
-                  << ") which is not available here; install the filter "
-                     "plugin (HDF5_PLUGIN_PATH) or re-encode with gzip, "
-                     "e.g. h5repack -f GZIP=1",
-            path_, full);
-      }
-    }
+    hdf5::CheckFiltersAvailable(dcpl.get(), path_, full);
     DetectFastPath(&c, type.get(), dcpl.get());
     return c;
   }
@@ -649,14 +589,19 @@ class EventsH5Reader : public EventReader {
       size_t nelem = 0;
       const H5Z_filter_t id =
           H5Pget_filter2(dcpl, i, &flags, &nelem, nullptr, 0, nullptr, &config);
-      if (id == H5Z_FILTER_SHUFFLE && f.deflate_index < 0)
+      if (id == H5Z_FILTER_SHUFFLE && f.codec_index < 0 &&
+          f.shuffle_index < 0) {
         f.shuffle_index = i;
-      else if (id == H5Z_FILTER_DEFLATE)
-        f.deflate_index = i;
-      else
-        return;  // other filters: leave it to HDF5
+      } else if ((id == H5Z_FILTER_DEFLATE || id == kLzfFilterId) &&
+                 f.codec_index < 0) {
+        f.codec_index = i;
+        f.codec = id == H5Z_FILTER_DEFLATE ? FastChunks::Codec::kDeflate
+                                           : FastChunks::Codec::kLzf;
+      } else {
+        return;  // other filters or orders: leave it to HDF5
+      }
     }
-    if (f.deflate_index < 0) return;  // uncompressed: HDF5 is fast already
+    if (f.codec_index < 0) return;  // uncompressed: HDF5 is fast already
     for (hid_t native :
          {H5T_NATIVE_UINT16, H5T_NATIVE_INT16, H5T_NATIVE_INT64,
           H5T_NATIVE_UINT64, H5T_NATIVE_INT8, H5T_NATIVE_UINT8}) {
@@ -692,7 +637,14 @@ class EventsH5Reader : public EventReader {
     const size_t out_bytes = f.chunk_elems * f.elem_size;
     const uint8_t* src = f.raw.data();
     size_t src_bytes = nbytes;
-    if (!(mask & (1u << f.deflate_index))) {
+    if (!(mask & (1u << f.codec_index)) &&
+        f.codec == FastChunks::Codec::kLzf) {
+      f.inflated.resize(out_bytes);
+      if (!LzfDecompressChunk(src, src_bytes, f.inflated.data(), out_bytes))
+        return nullptr;
+      src = f.inflated.data();
+      src_bytes = out_bytes;
+    } else if (!(mask & (1u << f.codec_index))) {
       if (!inflater_) inflater_.reset(libdeflate_alloc_decompressor());
       if (!inflater_) return nullptr;
       f.inflated.resize(out_bytes);

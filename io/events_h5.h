@@ -10,8 +10,10 @@
 //   attributes width, height (int32) on /prophesee/left
 // evortho extension (optional): external triggers (sync pulses) in
 //   /prophesee/left/ext_trigger/{t int64 us, p int8 edge, id int16 channel}.
-// The writer streams chunked + gzip datasets; the reader streams time windows
-// through ms_map_idx with hyperslab reads, never the whole file.
+// The writer streams chunked + gzip (or LZF) datasets; the reader streams time
+// windows through ms_map_idx with hyperslab reads, never the whole file, and
+// decodes gzip, LZF (filter 32000, built in: see io/hdf5_lzf.h) and
+// uncompressed data.
 #pragma once
 
 #include <memory>
@@ -27,9 +29,15 @@ struct EventsH5WriterOptions {
   std::string group = "/prophesee/left";
   // Events per HDF5 chunk (also the write buffer size), >= 1.
   int chunk_events = 1 << 16;
-  // gzip (deflate) level 0-9; 0 = no compression filter.
+  // Chunk compression. kLzf is what M3ED writes (h5py compression="lzf",
+  // HDF5 filter 32000, registered in-process by io/hdf5_lzf.h): about 3x
+  // faster to decode than gzip for somewhat larger files.
+  enum class Compression { kNone, kGzip, kLzf };
+  Compression compression = Compression::kGzip;
+  // gzip (deflate) level 0-9 for kGzip; 0 = no compression filter.
   int gzip_level = 1;
-  // Byte-shuffle filter before gzip (much better ratios on x, y, t).
+  // Byte-shuffle filter before gzip or LZF (much better ratios on x, y, t).
+  // M3ED's own files use LZF without shuffle.
   bool shuffle = true;
 
   bool Check(std::string* error) const;
@@ -74,7 +82,8 @@ bool IsHdf5File(const std::string& path);
 
 // Opens an M3ED-layout file. `group` is where x, y, t, p, ms_map_idx live.
 // Throws evortho::Error naming the file and dataset for missing datasets,
-// wrong dtypes, unequal lengths, unavailable filters (e.g. LZF, id 32000) or a
+// wrong dtypes, unequal lengths, unavailable filters (any but gzip, shuffle and
+// LZF, e.g. Zstandard 32015: the message names the filter) or a
 // non-monotonic ms_map_idx.
 std::unique_ptr<EventReader> OpenEventsH5(
     const std::string& path, const std::string& group = "/prophesee/left");

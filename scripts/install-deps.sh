@@ -5,9 +5,9 @@ set -euo pipefail
 PACKAGES=(
   build-essential cmake pkg-config
   libceres-dev libsuitesparse-dev libopencv-dev libgdal-dev gdal-bin
-  libhdf5-dev hdf5-tools libdeflate-dev libflann-dev libeigen3-dev libgeographiclib-dev
+  libhdf5-dev hdf5-tools libdeflate-dev liblzf-dev libflann-dev libeigen3-dev libgeographiclib-dev
   libcli11-dev nlohmann-json3-dev libyaml-cpp-dev libgtest-dev
-  libtiff-dev
+  libtiff-dev libzstd-dev liblz4-dev
   python3-numpy python3-h5py python3-skimage
 )
 missing=()

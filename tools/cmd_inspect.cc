@@ -7,6 +7,7 @@
 #include <string>
 
 #include "core/error.h"
+#include "events/recording.h"
 #include "io/event_stats.h"
 #include "tools/commands.h"
 
@@ -17,6 +18,8 @@ struct InspectArgs {
   std::string input;
   bool json = false;
   bool no_events = false;
+  RecordingOptions recording;
+  std::vector<std::string> topics;  // role=topic
 };
 
 nlohmann::json EventsJson(const EventStats& s) {
@@ -96,10 +99,75 @@ void PrintCsv(const SensorCsvStats& s) {
                                : "");
 }
 
+nlohmann::json DescriptionJson(const RecordingDescription& d) {
+  nlohmann::json j;
+  j["kind"] = RecordingKindName(d.kind);
+  j["path"] = d.path;
+  j["files"] = d.files;
+  j["calibration"] = d.calibration_source;
+  j["notes"] = d.notes;
+  nlohmann::json streams = nlohmann::json::array();
+  for (const RecordingStream& s : d.streams) {
+    streams.push_back({{"name", s.name}, {"type", s.type}, {"role", s.role}, {"messages", s.messages},
+                       {"t_first_s", s.t_first_s}, {"t_last_s", s.t_last_s}, {"supported", s.supported}});
+  }
+  j["streams"] = streams;
+  return j;
+}
+
+void PrintDescription(const RecordingDescription& d) {
+  std::printf("%s: %s\n", d.path.c_str(), RecordingKindName(d.kind));
+  for (const std::string& f : d.files) std::printf("  file        %s\n", f.c_str());
+  std::printf("  calibration %s\n", d.calibration_source.empty() ? "(none: give --calib camchain.yaml)"
+                                                                 : d.calibration_source.c_str());
+  for (const RecordingStream& s : d.streams) {
+    const double span = s.t_last_s - s.t_first_s;
+    std::printf("  %-28s %-40s %-8s %9lld msgs  %.3f s  %.2f Hz%s\n", s.name.c_str(), s.type.c_str(),
+                s.role.empty() ? "-" : s.role.c_str(), static_cast<long long>(s.messages), span,
+                s.messages > 1 && span > 0 ? (s.messages - 1) / span : 0.0, s.supported ? "" : "  (unknown type: skipped)");
+  }
+  for (const std::string& n : d.notes) std::printf("  note        %s\n", n.c_str());
+}
+
+// Bags and M3ED files: every stream, then the event stream's statistics.
+int RunInspectRecording(const InspectArgs& a) {
+  RecordingOptions ro = a.recording;
+  for (const std::string& t : a.topics) {
+    const size_t eq = t.find('=');
+    if (eq == std::string::npos) throw Error("--topic wants ROLE=TOPIC, got '" + t + "'");
+    ro.topics[t.substr(0, eq)] = t.substr(eq + 1);
+  }
+  const std::unique_ptr<Recording> rec = OpenRecording(a.input, ro);
+  const RecordingDescription d = rec->Describe();
+  nlohmann::json out;
+  out["recording"] = DescriptionJson(d);
+  EventStats events;
+  const bool have_events = !a.no_events;
+  if (have_events) {
+    std::unique_ptr<EventReader> reader = rec->OpenEvents();
+    events = ComputeEventStats(*reader, a.input);
+    out["events"] = EventsJson(events);
+  }
+  if (a.json) {
+    std::printf("%s\n", out.dump(2).c_str());
+    return 0;
+  }
+  PrintDescription(d);
+  if (have_events) PrintEvents(events);
+  return 0;
+}
+
+bool IsRecordingContainer(const std::string& path) {
+  const RecordingKind kind = DetectRecordingKind(path);
+  if (kind == RecordingKind::kMcap || kind == RecordingKind::kRosBagFolder) return true;
+  return kind == RecordingKind::kM3edHdf5 && IsM3edRecordingFile(path);
+}
+
 int RunInspect(const InspectArgs& a) {
   namespace fs = std::filesystem;
   std::error_code ec;
   if (!fs::exists(a.input, ec)) throw Error("no such file or folder", a.input);
+  if (IsRecordingContainer(a.input)) return RunInspectRecording(a);
   const bool is_seq = fs::is_directory(a.input, ec);
   nlohmann::json out;
   bool have_events = false;
@@ -151,13 +219,14 @@ Command AddInspectCommand(CLI::App& parent) {
   auto args = std::make_shared<InspectArgs>();
   Command cmd;
   cmd.app = parent.add_subcommand("inspect",
-                                  "describe an event recording (HDF5 M3ED, "
-                                  "EVT3/EVT2 raw, DAT) or a sequence folder");
+                                  "describe a recording: ROS 2 bag (.mcap or bag folder), M3ED HDF5, "
+                                  "event file (HDF5, EVT3/EVT2 raw, DAT) or sequence folder");
   CLI::App* app = cmd.app;
   app->add_option(
          "input", args->input,
-         "event file, or sequence folder (events.h5|events.raw + sensor CSVs)")
+         "bag (.mcap, or folder with metadata.yaml), M3ED .h5, event file, or sequence folder")
       ->required();
+  app->add_option("--topic", args->topics, "bag topic per role, ROLE=TOPIC (roles: events, rgb, imu, gnss, range, trigger)");
   app->add_flag("--json", args->json, "print JSON instead of text");
   app->add_flag("--no-events", args->no_events,
                 "skip the event stream (sensor CSVs only)");

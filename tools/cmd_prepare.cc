@@ -1,4 +1,4 @@
-// evortho prepare SEQ -o PREP: sensor sequence -> frames folders (events/prepare.h).
+// evortho prepare REC -o PREP: recording (bag, M3ED file, sequence) -> frames folders (events/prepare.h).
 #include <cstdio>
 #include <sstream>
 
@@ -14,14 +14,29 @@ Command AddPrepareCommand(CLI::App& parent) {
     std::string fusion = "brovey,esri,mean,gsa,glp,night";
     double window_ms = 5.0;
     double history_ms = 250.0;
+    std::vector<std::string> topics;  // role=topic
     PrepareOptions options;
   };
   auto args = std::make_shared<Args>();
   PrepareOptions& o = args->options;
   Command cmd;
   cmd.app = parent.add_subcommand("prepare", "turn a sensor sequence into frames folders (rgb, events, fused_<method>)");
-  cmd.app->add_option("SEQ", args->seq, "sensor-sequence folder (events.h5 or events.raw, rgb/, imu.csv, gnss.csv, range.csv, calib.yaml)")
+  cmd.app->add_option("REC", args->seq,
+                      "recording: ROS 2 bag (.mcap file, or folder with metadata.yaml + splits), M3ED-layout .h5, "
+                      "or sensor-sequence folder (events.h5|events.raw, rgb/, imu.csv, gnss.csv, range.csv, calib.yaml)")
       ->required();
+  cmd.app->add_option("--calib", o.recording.calib_path,
+                      "Kalibr camchain: cam0 = event camera, cam1 = RGB with T_cn_cnm1 (required for bags; "
+                      "overrides the calibration inside an M3ED file)");
+  cmd.app->add_option("--gnss", o.recording.gnss_path, "GNSS track CSV (t,lat,lon,alt[,h_acc,v_acc]) for recordings without GNSS");
+  cmd.app->add_option("--topic", args->topics,
+                      "bag topic per role, ROLE=TOPIC (roles: events, rgb, imu, gnss, range, trigger); "
+                      "default: the reference rig's topics, else the single topic of the right type");
+  cmd.app->add_option("--bayer", o.recording.bayer,
+                      "single-channel RGB frames: auto (detect the mosaic and its pattern), none, RG, BG, GR, GB")
+      ->capture_default_str();
+  cmd.app->add_flag("--no-sync{false}", o.recording.sync,
+                    "bags: trust the message stamps instead of aligning clocks from the trigger pulses");
   cmd.app->add_option("-o,--output", args->out, "output folder PREP")->required();
   cmd.app->add_option("--method", o.reconstruction.method, "event reconstruction: hpf, hpf2 (two-sided hpf, independent of the direction of motion), count, cf or onnx:MODEL.onnx")
       ->capture_default_str();
@@ -40,6 +55,13 @@ Command AddPrepareCommand(CLI::App& parent) {
       ->capture_default_str();
   cmd.app->add_option("--max-rate", o.rotation.max_rate_rad_s, "rotation filter: max |omega| (rad/s)")->capture_default_str();
   cmd.app->add_option("--rate-guard", o.rotation.guard_s, "rotation filter: guard margin (s)")->capture_default_str();
+  cmd.app->add_option("--rotation-window", o.rotation.averaging_window_s,
+                      "rotation filter: |omega| is the norm of the rate vector averaged over this window (s; "
+                      "0 = single samples): vibration averages out, turns do not")
+      ->capture_default_str();
+  cmd.app->add_option("--gyro-smoothing", o.gyro_smoothing_s,
+                      "rotation compensation: average the gyro rates over this window first (s)")
+      ->capture_default_str();
   cmd.app->add_option("--min-agl", o.altitude.min_agl_m, "altitude filter: min height above ground (m)")
       ->capture_default_str();
   cmd.app->add_option("--range-latency", o.altitude.range_latency_s, "range finder latency tolerance (s)")
@@ -58,6 +80,11 @@ Command AddPrepareCommand(CLI::App& parent) {
   cmd.app->add_flag("--no-downsampling", o.skip_downsampling, "keep every frame that passes the filters");
   cmd.run = [args]() {
     PrepareOptions opts = args->options;
+    for (const std::string& t : args->topics) {
+      const size_t eq = t.find('=');
+      if (eq == std::string::npos) throw Error("--topic wants ROLE=TOPIC, got '" + t + "'");
+      opts.recording.topics[t.substr(0, eq)] = t.substr(eq + 1);
+    }
     opts.reconstruction.window_s = args->window_ms * 1e-3;
     opts.reconstruction.history_s = args->history_ms * 1e-3;
     opts.fusion_methods.clear();

@@ -18,3 +18,9 @@ evortho_test(prepare_test prepare_test.cc
   LIBS evortho_events evortho_io opencv_imgproc nlohmann_json::nlohmann_json)
 # clock synchronisation (evortho sync)
 evortho_test(sync_test sync_test.cc LIBS evortho_events evortho_io)
+# recordings: bags (MCAP), M3ED files, sequence folders (issue 14)
+add_library(evortho_sequence_bag STATIC ../testing/sequence_bag.cc)
+target_include_directories(evortho_sequence_bag PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(evortho_sequence_bag PUBLIC evortho_io evortho_mcap_writer opencv_imgcodecs)
+evortho_test(recording_test recording_test.cc
+  LIBS evortho_events evortho_sequence_bag evortho_io opencv_imgcodecs opencv_imgproc nlohmann_json::nlohmann_json)

@@ -172,7 +172,7 @@ TEST_F(PrepareTiny, CommandLine) {
   // Bad input: one line naming the problem, exit code 1.
   const int bad = testing::RunCommand(cli + " prepare " + dir_->Join("missing") + " -o " + out, &log);
   EXPECT_EQ(bad, 1) << log;
-  EXPECT_NE(log.find("sequence folder not found"), std::string::npos) << log;
+  EXPECT_NE(log.find("no such file or folder"), std::string::npos) << log;
   EXPECT_NE(testing::RunCommand(cli + " prepare " + dir_->Join("seq") + " -o " + out + " --fusion magic", &log), 0);
 }
 

@@ -3,11 +3,13 @@
 // rotation, specific force vs gravity, the sync pattern recovered by the
 // sync engineer's slot assignment and clock fit, flight-plan features that
 // prepare's filters rely on.
+#include <algorithm>
 #include <cmath>
 
 #include <gtest/gtest.h>
 
 #include "core/error.h"
+#include "events/motion_filters.h"
 #include "events/sim_flight.h"
 #include "events/sim_sensors.h"
 #include "events/sim_world.h"
@@ -71,6 +73,8 @@ TEST(SimImu, GyroIntegratesToTheTrueRotationAndAccelSeesGravity) {
   SimImuOptions o;
   o.gyro_noise_density = o.accel_noise_density = 0;
   o.gyro_bias_sigma = o.accel_bias_sigma = 0;
+  // The mount vibration is rotation the cameras do not share: off here.
+  o.vibration_deg = 0;
   // Across the first turn.
   double t0 = -1, t1 = -1;
   for (const SimFlightSegment& s : flight.segments()) {
@@ -98,6 +102,88 @@ TEST(SimImu, GyroIntegratesToTheTrueRotationAndAccelSeesGravity) {
     EXPECT_NEAR(s.accel.z(), -kSimGravity, 0.02);
     EXPECT_NEAR(s.accel.head<2>().norm(), 0, 0.2);
   }
+}
+
+TEST(SimImu, MountVibrationHasItsAmplitudeAndFrequencies) {
+  const SimFlight flight(TestFlight(), 71);
+  SimImuOptions on;  // defaults: 0.2 deg at 11, 17, 27 Hz
+  SimImuOptions off = on;
+  off.vibration_deg = 0;
+  std::string err;
+  ASSERT_TRUE(on.Check(&err)) << err;
+  // 4 s at 400 Hz: every tone (and 14 Hz) falls on a DFT bin.
+  const auto a = SimulateImu(flight, on, 10, 14 - 1.0 / 400, 3);
+  const auto b = SimulateImu(flight, off, 10, 14 - 1.0 / 400, 3);
+  ASSERT_EQ(a.size(), 1600u);
+  ASSERT_EQ(b.size(), a.size());
+  // Same noise draws with and without: the difference is the vibration.
+  const auto amplitude = [&](double f, int axis) {
+    double c = 0, s = 0;
+    for (size_t i = 0; i < a.size(); ++i) {
+      const double d = a[i].gyro[axis] - b[i].gyro[axis];
+      c += d * std::cos(2 * M_PI * f * a[i].t_s);
+      s += d * std::sin(2 * M_PI * f * a[i].t_s);
+    }
+    return 2 * std::hypot(c, s) / a.size();
+  };
+  for (double f : on.vibration_hz) {
+    const double rate = 2 * M_PI * f * on.vibration_deg * M_PI / 180;
+    EXPECT_NEAR(amplitude(f, 0), rate, 0.01 * rate) << f;
+    EXPECT_NEAR(amplitude(f, 1), rate, 0.01 * rate) << f;
+    EXPECT_NEAR(amplitude(f, 2), on.vibration_yaw_fraction * rate, 0.01 * rate) << f;
+  }
+  EXPECT_LT(amplitude(14, 0), 1e-6);
+  // The peak rate is what trips a per-sample 0.4 rad/s rule ...
+  double peak = 0;
+  for (const auto& s : a) peak = std::max(peak, s.gyro.norm());
+  EXPECT_GT(peak, 0.4);
+  // ... while the flight's true rotation is untouched and the accelerometer
+  // sees gravity tilted by at most the vibration angle (3 tones x 0.2 deg).
+  for (size_t i = 0; i < a.size(); i += 40) {
+    EXPECT_LT((a[i].accel - b[i].accel).norm(), kSimGravity * 3 * 0.2 * M_PI / 180 * 1.5);
+  }
+  // Seeded: the same seed repeats, another one moves the phases.
+  const auto a2 = SimulateImu(flight, on, 10, 11, 3);
+  const auto a3 = SimulateImu(flight, on, 10, 11, 4);
+  EXPECT_EQ(a2[100].gyro, a[100].gyro);
+  EXPECT_GT((a3[100].gyro - a2[100].gyro).norm(), 1e-3);
+  on.vibration_hz = {250};  // above Nyquist at 400 Hz
+  EXPECT_FALSE(on.Check(&err));
+}
+
+TEST(SimImu, DefaultVibrationPassesTheRotationFilterAndTurnsDoNot) {
+  const SimFlight flight(TestFlight(), 71);
+  const auto sim = SimulateImu(flight, SimImuOptions(), 0, flight.duration_s(), 7);
+  std::vector<ImuRateSample> imu(sim.size());
+  for (size_t i = 0; i < sim.size(); ++i) {
+    imu[i].t_s = sim[i].t_s;
+    imu[i].omega_rad_s = sim[i].gyro;
+  }
+  const auto spans = RotationRejectSpans(RotationFilterOptions(), imu);
+  RotationFilterOptions raw;
+  raw.averaging_window_s = 0;
+  const auto raw_spans = RotationRejectSpans(raw, imu);
+  int line_samples = 0, line_rejected = 0, line_rejected_raw = 0, turn_rejected = 0;
+  int turn_samples = 0;
+  for (double t = 0; t < flight.duration_s(); t += 0.05) {
+    const std::string label = flight.SegmentLabel(t);
+    if (label.rfind("line", 0) == 0) {
+      ++line_samples;
+      line_rejected += InSpans(spans, t);
+      line_rejected_raw += InSpans(raw_spans, t);
+    }
+    // The middle of a turn (at full yaw rate).
+    if (label == "turn" && flight.AngularVelocityInCam0(t).norm() > 0.7) {
+      ++turn_samples;
+      turn_rejected += InSpans(spans, t);
+    }
+  }
+  ASSERT_GT(line_samples, 100);
+  ASSERT_GT(turn_samples, 5);
+  // Away from the turns (a line's ends are within the guard), nothing goes.
+  EXPECT_LT(line_rejected, line_samples / 10);
+  EXPECT_GT(line_rejected_raw, line_samples / 2);  // the per-sample rule
+  EXPECT_EQ(turn_rejected, turn_samples);
 }
 
 TEST(SimGnss, ErrorStatisticsMatchSigma) {

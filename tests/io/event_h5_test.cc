@@ -122,20 +122,42 @@ TEST(EventsH5, RoundTripAndWindows) {
   EXPECT_TRUE(reader->Triggers().empty());
 }
 
-// Every writer configuration reads back identically (gzip with and without
-// shuffle goes through the libdeflate chunk path, uncompressed through HDF5).
+// Every writer configuration reads back identically (gzip and LZF with and
+// without shuffle go through the direct-chunk path, uncompressed through
+// HDF5). Level -1 stands for LZF here.
 TEST(EventsH5, RoundTripAllCompressionSettings) {
   testing::TempDir dir;
   const auto events = MakeEvents(30'000, 640, 480, 5);
-  for (int level : {0, 1, 6}) {
+  for (int level : {0, 1, 6, -1}) {
     for (bool shuffle : {false, true}) {
       EventsH5WriterOptions o;
-      o.gzip_level = level;
+      if (level < 0)
+        o.compression = EventsH5WriterOptions::Compression::kLzf;
+      else
+        o.gzip_level = level;
       o.shuffle = shuffle;
       o.chunk_events = 1000 + level * 333;
       const std::string path =
           dir.Join(std::to_string(level) + (shuffle ? "s" : "") + ".h5");
       WriteEventsH5(path, events, {640, 480}, o);
+      if (level < 0) {
+        // The pipeline holds LZF (optional, as h5py sets it) with h5py's
+        // cd_values: revision, API version, chunk bytes.
+        hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+        hid_t d = H5Dopen2(f, "/prophesee/left/t", H5P_DEFAULT);
+        hid_t dcpl = H5Dget_create_plist(d);
+        unsigned flags = 0, cd[8] = {};
+        size_t ncd = 8;
+        ASSERT_GE(H5Pget_filter_by_id2(dcpl, 32000, &flags, &ncd, cd, 0,
+                                       nullptr, nullptr),
+                  0);
+        EXPECT_TRUE(flags & H5Z_FLAG_OPTIONAL);
+        ASSERT_GE(ncd, 3u);
+        EXPECT_EQ(cd[2], static_cast<unsigned>(o.chunk_events * 8));
+        H5Pclose(dcpl);
+        H5Dclose(d);
+        H5Fclose(f);
+      }
       auto reader = OpenEventReader(path);
       std::vector<Event> streamed;
       for (int64_t t0 = 0; t0 <= events.back().t_us; t0 += 2'345)
@@ -317,10 +339,11 @@ TEST(EventsH5, ReaderValidation) {
   }
   ExpectErrorMentions(dir.Join("short.h5"), "differs from x");
   {
-    // LZF (32000) is a plugin filter that plain libhdf5 lacks; as an optional
-    // filter it is recorded in the pipeline even though it cannot run.
-    RawFile r(dir.Join("lzf.h5"));
-    r.Add("x", H5T_STD_U16LE, H5T_NATIVE_UINT16, x, 3, 32000);
+    // Zstandard (32015) is a plugin filter that plain libhdf5 lacks (LZF is
+    // built in now); as an optional filter it is recorded in the pipeline
+    // even though it cannot run.
+    RawFile r(dir.Join("zstd.h5"));
+    r.Add("x", H5T_STD_U16LE, H5T_NATIVE_UINT16, x, 3, 32015);
     r.Add("y", H5T_STD_U16LE, H5T_NATIVE_UINT16, x, 3);
     r.Add("t", H5T_STD_I64LE, H5T_NATIVE_INT64, t, 3);
     r.Add("p", H5T_STD_I8LE, H5T_NATIVE_INT8, p, 3);
@@ -346,11 +369,11 @@ TEST(EventsH5, ReaderValidation) {
               std::string::npos)
         << e.what();
   }
-  if (H5Zfilter_avail(32000) > 0) {
-    GTEST_SKIP()
-        << "an LZF plugin is installed: cannot test the missing-filter error";
+  if (H5Zfilter_avail(32015) > 0) {
+    GTEST_SKIP() << "a Zstandard plugin is installed: cannot test the "
+                    "missing-filter error";
   }
-  ExpectErrorMentions(dir.Join("lzf.h5"), "LZF filter (id 32000)");
+  ExpectErrorMentions(dir.Join("zstd.h5"), "Zstandard filter (id 32015)");
 }
 
 TEST(EventsH5, NotHdf5AndMissingFile) {

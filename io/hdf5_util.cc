@@ -1,0 +1,139 @@
+#include "io/hdf5_util.h"
+
+#include "core/error.h"
+#include "core/logging.h"
+#include "io/hdf5_lzf.h"
+
+namespace evortho::hdf5 {
+
+void PrepareHdf5() {
+  static const bool done = [] {
+    H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+    return true;
+  }();
+  (void)done;
+  EnsureLzfFilterRegistered();
+}
+
+const char* FilterName(H5Z_filter_t id) {
+  switch (id) {
+    case H5Z_FILTER_DEFLATE:
+      return "gzip/deflate";
+    case H5Z_FILTER_SHUFFLE:
+      return "shuffle";
+    case H5Z_FILTER_FLETCHER32:
+      return "fletcher32";
+    case H5Z_FILTER_SZIP:
+      return "szip";
+    case H5Z_FILTER_NBIT:
+      return "nbit";
+    case H5Z_FILTER_SCALEOFFSET:
+      return "scaleoffset";
+    case 32000:
+      return "LZF";
+    case 32001:
+      return "Blosc";
+    case 32004:
+      return "LZ4";
+    case 32008:
+      return "bitshuffle";
+    case 32015:
+      return "Zstandard";
+    default:
+      return "unknown";
+  }
+}
+
+void CheckFiltersAvailable(hid_t dcpl, const std::string& file,
+                           const std::string& dataset) {
+  const int nf = H5Pget_nfilters(dcpl);
+  for (int i = 0; i < nf; ++i) {
+    unsigned flags = 0, config = 0;
+    size_t nelem = 0;
+    char name[256] = {};
+    const H5Z_filter_t id = H5Pget_filter2(dcpl, i, &flags, &nelem, nullptr,
+                                           sizeof(name), name, &config);
+    if (id < 0 || H5Zfilter_avail(id) > 0) continue;
+    const std::string known = FilterName(id);
+    const std::string stored = name[0] ? std::string(name) : known;
+    throw Error(Str() << "dataset " << dataset
+                      << " is compressed with the HDF5 " << known
+                      << " filter (id " << id
+                      << (stored != known ? ", '" + stored + "'" : "")
+                      << ") which is not available here; install the filter "
+                         "plugin (HDF5_PLUGIN_PATH) or re-encode with gzip, "
+                         "e.g. h5repack -f GZIP=1",
+                file, dataset);
+  }
+}
+
+std::string FilterPipeline(hid_t dcpl) {
+  std::string out;
+  const int nf = H5Pget_nfilters(dcpl);
+  for (int i = 0; i < nf; ++i) {
+    unsigned flags = 0, config = 0;
+    size_t nelem = 0;
+    const H5Z_filter_t id =
+        H5Pget_filter2(dcpl, i, &flags, &nelem, nullptr, 0, nullptr, &config);
+    if (!out.empty()) out += "+";
+    switch (id) {
+      case H5Z_FILTER_DEFLATE:
+        out += "gzip";
+        break;
+      case H5Z_FILTER_SHUFFLE:
+        out += "shuffle";
+        break;
+      case 32000:
+        out += "lzf";
+        break;
+      default:
+        out += (Str() << FilterName(id) << "(" << id << ")").str();
+    }
+  }
+  return out;
+}
+
+bool PathExists(hid_t file, const std::string& path) {
+  if (path.empty() || path[0] != '/') return false;
+  size_t pos = 0;
+  while (pos < path.size()) {
+    size_t next = path.find('/', pos + 1);
+    if (next == std::string::npos) next = path.size();
+    const std::string prefix = path.substr(0, next);
+    if (prefix.size() > 1 && H5Lexists(file, prefix.c_str(), H5P_DEFAULT) <= 0)
+      return false;
+    pos = next;
+  }
+  return true;
+}
+
+std::vector<hsize_t> Dims(hid_t dset) {
+  H5Id space(H5Dget_space(dset), H5Sclose);
+  if (!space.valid()) return {};
+  const int nd = H5Sget_simple_extent_ndims(space.get());
+  if (nd <= 0) return {};
+  std::vector<hsize_t> dims(nd);
+  H5Sget_simple_extent_dims(space.get(), dims.data(), nullptr);
+  return dims;
+}
+
+std::string TypeName(hid_t type) {
+  const size_t size = H5Tget_size(type);
+  switch (H5Tget_class(type)) {
+    case H5T_INTEGER:
+      return Str() << (H5Tget_sign(type) == H5T_SGN_NONE ? "u" : "i")
+                   << size * 8;
+    case H5T_FLOAT:
+      return Str() << "f" << size * 8;
+    case H5T_STRING:
+      return "str";
+    case H5T_COMPOUND:
+      return "compound";
+    case H5T_ENUM:
+      return "enum";
+    default:
+      return "other";
+  }
+}
+
+}  // namespace evortho::hdf5
