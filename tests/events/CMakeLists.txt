@@ -22,5 +22,7 @@ evortho_test(sync_test sync_test.cc LIBS evortho_events evortho_io)
 add_library(evortho_sequence_bag STATIC ../testing/sequence_bag.cc)
 target_include_directories(evortho_sequence_bag PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(evortho_sequence_bag PUBLIC evortho_io evortho_mcap_writer opencv_imgcodecs)
-evortho_test(recording_test recording_test.cc
-  LIBS evortho_events evortho_sequence_bag evortho_io opencv_imgcodecs opencv_imgproc nlohmann_json::nlohmann_json)
+evortho_test(recording_test recording_test.cc ../io/m3ed_writer.cc
+  LIBS evortho_events evortho_sequence_bag evortho_io opencv_imgcodecs opencv_imgproc nlohmann_json::nlohmann_json
+       hdf5::hdf5 ${HDF5_C_LIBRARIES})
+target_include_directories(recording_test PRIVATE ${HDF5_INCLUDE_DIRS})

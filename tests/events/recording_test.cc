@@ -16,6 +16,10 @@
 #include "events/simulator.h"
 #include "io/csv.h"
 #include "io/image_io.h"
+#include "io/event_reader.h"
+#include "io/gnss.h"
+#include "io/kalibr.h"
+#include "tests/io/m3ed_writer.h"
 #include "tests/testing/sequence_bag.h"
 #include "tests/testing/testing.h"
 
@@ -198,6 +202,99 @@ TEST_F(BagRecording, TruncatedBagIsReadUpToTheCut) {
     EXPECT_TRUE(noted) << frac;
     EXPECT_LT(rec->RgbFrames().size(), CsvTable::Read(dir_->Join("seq") + "/rgb/frames.csv").NumRows());
   }
+}
+
+
+Eigen::Matrix4d Matrix(const Rigid3d& b_from_a) {
+  Eigen::Matrix4d m = Eigen::Matrix4d::Identity();
+  m.topLeftCorner<3, 3>() = b_from_a.rotation.toRotationMatrix();
+  m.topRightCorner<3, 1>() = b_from_a.translation;
+  return m;
+}
+
+// The sequence folder as an M3ED-layout file (LZF), GNSS in /ublox.
+void WriteSequenceAsM3ed(const std::string& seq, const std::string& path) {
+  testing::M3edFileData d;
+  std::unique_ptr<EventReader> reader = OpenEventReader(seq);
+  const EventStreamInfo info = reader->Info();
+  reader->ReadWindow(info.t_first_us, info.t_last_us + 1, &d.events);
+  const CsvTable frames = CsvTable::Read(seq + "/rgb/frames.csv");
+  for (size_t r = 0; r < frames.NumRows(); ++r) {
+    d.frames.push_back(ReadImage(seq + "/rgb/" + frames.GetString(r, 0)));
+    d.frame_ts_us.push_back(std::llround(frames.GetDouble(r, 1) * 1e6));
+  }
+  const CsvTable imu = CsvTable::Read(seq + "/imu.csv");
+  for (size_t r = 0; r < imu.NumRows(); ++r) {
+    d.imu_ts_us.push_back(std::llround(imu.GetDouble(r, 0) * 1e6));
+    d.imu_omega.emplace_back(imu.GetDouble(r, imu.Column("wx")), imu.GetDouble(r, imu.Column("wy")),
+                             imu.GetDouble(r, imu.Column("wz")));
+    d.imu_accel.emplace_back(imu.GetDouble(r, imu.Column("ax")), imu.GetDouble(r, imu.Column("ay")),
+                             imu.GetDouble(r, imu.Column("az")));
+  }
+  const std::vector<KalibrCamera> cams = ReadKalibrCamchain(seq + "/calib.yaml");
+  d.event_calib = testing::M3edCalibData{cams[0].camera, DistortionModelName(cams[0].camera.distortion),
+                                         Eigen::Matrix4d::Identity()};
+  // T_to_prophesee_left = prophesee_left_from_cam.
+  d.frame_calib = testing::M3edCalibData{cams[1].camera, DistortionModelName(cams[1].camera.distortion),
+                                         Matrix(cams[1].cn_from_cnm1->Inverse())};
+  if (cams[0].cam_from_imu) d.imu_T_to_prophesee_left = Matrix(*cams[0].cam_from_imu);
+  const GnssFile gnss = ReadGnssFile(seq + "/gnss.csv");
+  for (const GnssSample& g : gnss.track) {
+    d.gnss_ts_us.push_back(std::llround(g.t_s * 1e6));
+    d.gnss_fix.emplace_back(g.geodetic.lat_deg, g.geodetic.lon_deg, g.geodetic.alt_m);
+    d.gnss_h_acc.push_back(g.h_acc_m);
+    d.gnss_v_acc.push_back(g.v_acc_m);
+  }
+  const CsvTable range = CsvTable::Read(seq + "/range.csv");
+  for (size_t r = 0; r < range.NumRows(); ++r) {
+    d.range_ts_us.push_back(std::llround(range.GetDouble(r, 0) * 1e6));
+    d.range_m.push_back(range.GetDoubleOr(r, range.Column("range_m"), NAN));
+  }
+  testing::WriteM3edFile(path, d);
+}
+
+TEST_F(BagRecording, M3edFileWithCalibrationPreparesTheSame) {
+  const std::string h5 = dir_->Join("flight_m3ed.h5");
+  WriteSequenceAsM3ed(dir_->Join("seq"), h5);
+  EXPECT_EQ(DetectRecordingKind(h5), RecordingKind::kM3edHdf5);
+  std::unique_ptr<Recording> rec = OpenRecording(h5);
+  // The camera chain from the calib groups equals calib.yaml.
+  const std::vector<KalibrCamera> a = ReadKalibrCamchain(dir_->Join("seq") + "/calib.yaml");
+  const std::vector<KalibrCamera> b = rec->Cameras();
+  ASSERT_EQ(b.size(), 2u);
+  EXPECT_NEAR(b[1].camera.fx, a[1].camera.fx, 1e-9);
+  EXPECT_NEAR((b[1].cn_from_cnm1->translation - a[1].cn_from_cnm1->translation).norm(), 0, 1e-9);
+  EXPECT_NEAR(b[1].cn_from_cnm1->rotation.angularDistance(a[1].cn_from_cnm1->rotation), 0, 1e-9);
+  const PrepareSummary s = Prepare(Options(), *rec, dir_->Join("prep_m3ed"));
+  EXPECT_EQ(s.kept, seq_summary_->kept);
+  EXPECT_EQ(s.events_read, seq_summary_->events_read);
+  // Times are whole microseconds in the file; the CSVs' decimals differ by
+  // under 0.5 us, which can move a range reading across the median window.
+  ExpectSameOutput(dir_->Join("prep_m3ed"), 0.5);
+}
+
+TEST_F(BagRecording, CommandLineInspectAndPrepareABag) {
+  const std::string cli = testing::CliPath();
+  if (cli.empty() || !fs::exists(cli)) GTEST_SKIP() << "evortho CLI not built (EVORTHO_CLI)";
+  testing::SequenceBagOptions bo;
+  const std::string bag = dir_->Join("cli.mcap");
+  testing::WriteSequenceAsBag(dir_->Join("seq"), bag, bo);
+  std::string out;
+  ASSERT_EQ(testing::RunCommand(cli + " inspect " + bag, &out), 0) << out;
+  EXPECT_NE(out.find("/event_camera/events"), std::string::npos) << out;
+  EXPECT_NE(out.find("unknown type: skipped"), std::string::npos) << out;
+  EXPECT_NE(out.find("aligned from sync pulses"), std::string::npos) << out;
+  // No calibration in a bag and no --calib: one line saying so, exit 1.
+  EXPECT_EQ(testing::RunCommand(cli + " -q prepare " + bag + " -o " + dir_->Join("prep_cli"), &out), 1) << out;
+  EXPECT_NE(out.find("--calib"), std::string::npos) << out;
+  ASSERT_EQ(testing::RunCommand(cli + " -q prepare " + bag + " --calib " + dir_->Join("seq") + "/calib.yaml -o " +
+                                    dir_->Join("prep_cli") + " --fusion mean --max-frames 3",
+                                &out),
+            0)
+      << out;
+  EXPECT_EQ(CsvTable::Read(dir_->Join("prep_cli") + "/events/frames.csv").NumRows(), 3u);
+  EXPECT_NE(testing::RunCommand(cli + " prepare " + bag + " --topic imu=/nope -o " + dir_->Join("x"), &out), 0);
+  EXPECT_NE(out.find("/nope"), std::string::npos) << out;
 }
 
 BagTopic Topic(const std::string& name, RosType type) {
