@@ -71,9 +71,10 @@ int Write(int64_t n, const std::string& path, const std::string& compression) {
   cv::imencode(".png", cv::Mat(16, 16, CV_8UC3, cv::Scalar(90, 120, 150)), png);
   int64_t written = 0;
   uint32_t seq = 0;
+  Evt3PacketEncoder encoder;
   for (int64_t t0 = 0; written < n; t0 += 1000) {
     MakePacket(rng, t0, &ev);
-    const std::vector<uint16_t> words = EncodeEvt3(ev, {});
+    const std::vector<uint16_t> words = encoder.Encode(ev, {});
     RosEventPacket p;
     p.header.stamp.sec = static_cast<int32_t>(t0 / 1000000);
     p.header.stamp.nanosec = static_cast<uint32_t>((t0 % 1000000) * 1000);

@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <deque>
 #include <filesystem>
 #include <mutex>
 #include <optional>
@@ -32,28 +33,45 @@ namespace {
 namespace fs = std::filesystem;
 
 // EVT3 or EVT2 words of event packets, decoder state carried across packets.
+// Decodes into an internal buffer that only grows (no per-packet zeroing of
+// the worst-case 12 events per word).
 class PacketDecoder {
  public:
-  // Appends the packet's events (sensor microseconds) and triggers.
-  void Decode(const RosEventPacket& packet, std::vector<Event>* events, std::vector<Trigger>* triggers,
-              const std::string& where) {
+  // Decodes one packet; the events (sensor microseconds) stay valid until
+  // the next call. Triggers are appended.
+  struct Decoded {
+    const Event* data = nullptr;
+    size_t size = 0;
+    const Event* begin() const { return data; }
+    const Event* end() const { return data + size; }
+    bool empty() const { return size == 0; }
+    const Event& front() const { return data[0]; }
+  };
+  Decoded Decode(const RosEventPacket& packet, std::vector<Trigger>* triggers, const std::string& where) {
     if (packet.is_bigendian) throw Error("big-endian event packets are not supported", where, "is_bigendian");
-    const size_t base = events->size();
+    size_t n_out = 0;
     if (packet.encoding == "evt3") {
       const size_t n = packet.events.size / 2;
       words16_.resize(n);
       if (n) std::memcpy(words16_.data(), packet.events.data, n * 2);
-      events->resize(base + n * Evt3Decoder::kMaxEventsPerWord);
-      events->resize(base + evt3_.Decode(words16_.data(), n, events->data() + base, triggers));
+      Grow(n * Evt3Decoder::kMaxEventsPerWord);
+      n_out = evt3_.Decode(words16_.data(), n, buffer_.data(), triggers);
     } else if (packet.encoding == "evt2") {
       const size_t n = packet.events.size / 4;
       words32_.resize(n);
       if (n) std::memcpy(words32_.data(), packet.events.data, n * 4);
-      events->resize(base + n);
-      events->resize(base + evt2_.Decode(words32_.data(), n, events->data() + base, triggers));
+      Grow(n);
+      n_out = evt2_.Decode(words32_.data(), n, buffer_.data(), triggers);
     } else {
       throw Error("event encoding '" + packet.encoding + "' is not supported (evt3, evt2)", where, "encoding");
     }
+    return {buffer_.data(), n_out};
+  }
+  // Appends one packet's events to *events.
+  void DecodeAppend(const RosEventPacket& packet, std::vector<Event>* events, std::vector<Trigger>* triggers,
+                    const std::string& where) {
+    const Decoded e = Decode(packet, triggers, where);
+    events->insert(events->end(), e.begin(), e.end());
   }
   // Copies the decoding state (not the scratch buffers).
   PacketDecoder StateCopy() const {
@@ -64,10 +82,14 @@ class PacketDecoder {
   }
 
  private:
+  void Grow(size_t n) {
+    if (buffer_.size() < n) buffer_.resize(n);
+  }
   Evt3Decoder evt3_;
   Evt2Decoder evt2_;
   std::vector<uint16_t> words16_;
   std::vector<uint32_t> words32_;
+  std::vector<Event> buffer_;
 };
 
 // Where the event packets of one chunk start, and the decoder state there.
@@ -77,6 +99,7 @@ struct EventCheckpoint {
   PacketDecoder state;
   int64_t t_first_us = INT64_MAX;  // first event decoded from here on
   int64_t t_last_us = INT64_MIN;
+  int64_t num_events = 0;  // in this chunk's packets
 };
 
 // Where one image message lives.
@@ -153,18 +176,18 @@ void IndexEventPacket(const McapStreamMessage& m, const std::string& file, int64
     t->last_chunk = m.message.chunk_offset;
   }
   if (t->geometry.width == 0) t->geometry = {static_cast<int>(packet.width), static_cast<int>(packet.height)};
-  scratch->clear();
-  t->decoder.Decode(packet, scratch, &t->triggers, where);
-  if (scratch->empty()) return;
+  const PacketDecoder::Decoded events = t->decoder.Decode(packet, &t->triggers, where);
+  if (events.empty()) return;
   EventCheckpoint& c = t->checkpoints.back();
-  for (const Event& e : *scratch) {
+  c.num_events += static_cast<int64_t>(events.size);
+  for (const Event& e : events) {
     c.t_first_us = std::min(c.t_first_us, e.t_us);
     c.t_last_us = std::max(c.t_last_us, e.t_us);
   }
   t->t_first_us = std::min(t->t_first_us, c.t_first_us);
   t->t_last_us = std::max(t->t_last_us, c.t_last_us);
-  t->num_events += static_cast<int64_t>(scratch->size());
-  t->stamp_minus_sensor_s.push_back(Rel(packet.header.stamp, base_ns) - scratch->front().t_us * 1e-6);
+  t->num_events += static_cast<int64_t>(events.size);
+  t->stamp_minus_sensor_s.push_back(Rel(packet.header.stamp, base_ns) - events.front().t_us * 1e-6);
 }
 
 void IndexMessage(const McapStreamMessage& m, const std::string& file, int64_t base_ns, TopicIndex* t,
@@ -267,8 +290,9 @@ void AlignClocks(const RecordingOptions& options, BagIndex* index) {
 class BagRecording;
 
 // Event stream of the bag's event topic, decoded chunk by chunk from the
-// checkpoint before each window; keeps ~1 s of decoded events behind the
-// latest window so overlapping windows (hpf2) cost nothing.
+// checkpoint before each window. Decoded chunks are kept as blocks while
+// they reach into the last kKeepBehindUs before the latest window, so
+// overlapping windows (hpf2) cost nothing; older blocks are freed whole.
 class BagEventReader : public EventReader {
  public:
   BagEventReader(std::shared_ptr<McapMultiReader> reader, std::shared_ptr<std::mutex> mutex,
@@ -278,7 +302,7 @@ class BagEventReader : public EventReader {
 
   EventStreamInfo Info() override {
     EventStreamInfo info;
-    info.format = "ros2-" + (topic_->checkpoints.empty() ? std::string("evt3") : std::string("event-packets"));
+    info.format = "ros2-event-packets";
     info.geometry = topic_->geometry;
     info.num_events = topic_->num_events;
     info.t_first_us = topic_->num_events ? topic_->t_first_us : 0;
@@ -291,25 +315,36 @@ class BagEventReader : public EventReader {
   void ReadWindow(int64_t t0_us, int64_t t1_us, std::vector<Event>* events) override {
     if (t1_us <= t0_us || topic_->checkpoints.empty()) return;
     if (!positioned_ || t0_us < covered_from_us_) Seek(t0_us);
-    while (next_ < topic_->checkpoints.size() && (buffer_.empty() || buffer_.back().t_us < t1_us)) DecodeChunk();
-    const auto lo = std::lower_bound(buffer_.begin(), buffer_.end(), t0_us,
-                                     [](const Event& e, int64_t t) { return e.t_us < t; });
-    const auto hi = std::lower_bound(lo, buffer_.end(), t1_us, [](const Event& e, int64_t t) { return e.t_us < t; });
-    events->insert(events->end(), lo, hi);
-    // Forget what lies well behind this window.
+    while (next_ < topic_->checkpoints.size() && (blocks_.empty() || last_t_us_ < t1_us)) DecodeChunk();
+    const size_t before = events->size();
+    bool several = false;
+    for (const Block& b : blocks_) {
+      if (b.events.empty() || b.events.back().t_us < t0_us || b.events.front().t_us >= t1_us) continue;
+      several |= events->size() > before;
+      const auto lo = std::lower_bound(b.events.begin(), b.events.end(), t0_us, EarlierThan);
+      const auto hi = std::lower_bound(lo, b.events.end(), t1_us, EarlierThan);
+      events->insert(events->end(), lo, hi);
+    }
+    // Blocks may overlap by the small backward steps of TIME_LOW.
+    if (several && !std::is_sorted(events->begin() + before, events->end(), ByTime)) {
+      std::stable_sort(events->begin() + before, events->end(), ByTime);
+    }
+    // Free blocks that end well before this window.
     const int64_t keep_from = t0_us - kKeepBehindUs;
-    if (keep_from > covered_from_us_) {
-      const auto cut = std::lower_bound(buffer_.begin(), buffer_.end(), keep_from,
-                                        [](const Event& e, int64_t t) { return e.t_us < t; });
-      if (cut - buffer_.begin() > static_cast<ptrdiff_t>(buffer_.size() / 2)) {
-        buffer_.erase(buffer_.begin(), cut);
-        covered_from_us_ = keep_from;
-      }
+    while (blocks_.size() > 1 && blocks_.front().t_last_us < keep_from) {
+      covered_from_us_ = std::max(covered_from_us_, blocks_.front().t_last_us + 1);
+      blocks_.pop_front();
     }
   }
 
  private:
   static constexpr int64_t kKeepBehindUs = 1'000'000;
+  struct Block {
+    std::vector<Event> events;  // sorted by time
+    int64_t t_last_us = INT64_MIN;
+  };
+  static bool ByTime(const Event& a, const Event& b) { return a.t_us < b.t_us; }
+  static bool EarlierThan(const Event& e, int64_t t) { return e.t_us < t; }
 
   void Seek(int64_t t0_us) {
     const std::vector<EventCheckpoint>& cps = topic_->checkpoints;
@@ -319,8 +354,9 @@ class BagEventReader : public EventReader {
     for (size_t i = 0; i < cps.size(); ++i) {
       if (cps[i].t_first_us != INT64_MAX && cps[i].t_first_us <= t0_us - 1000) k = i;
     }
-    buffer_.clear();
+    blocks_.clear();
     next_ = k;
+    last_t_us_ = INT64_MIN;
     decoder_ = cps[k].state.StateCopy();
     covered_from_us_ = k == 0 ? INT64_MIN : cps[k].t_first_us + 1000;
     positioned_ = true;
@@ -329,23 +365,25 @@ class BagEventReader : public EventReader {
   void DecodeChunk() {
     const EventCheckpoint& c = topic_->checkpoints[next_++];
     const std::string& name = topic_->topic.name;
-    const size_t before = buffer_.size();
+    Block b;
+    b.events.reserve(static_cast<size_t>(std::max<int64_t>(0, c.num_events)));
     {
       std::lock_guard<std::mutex> lock(*mutex_);
       reader_->file(c.file).ReadMessagesAt(c.chunk_offset, [&](const McapMessageView& v) {
         if (!v.channel || v.channel->topic != name) return true;
         const RosEventPacket p = DecodeEventPacket(v.data, v.size);
-        decoder_.Decode(p, &buffer_, &scratch_triggers_, index_->files[c.file]);
+        decoder_.DecodeAppend(p, &b.events, &scratch_triggers_, index_->files[c.file]);
         return true;
       });
     }
     scratch_triggers_.clear();
-    // Keep the buffer sorted (TIME_LOW may step back a little).
-    if (!std::is_sorted(buffer_.begin() + before, buffer_.end(),
-                        [](const Event& a, const Event& b) { return a.t_us < b.t_us; }) ||
-        (before > 0 && before < buffer_.size() && buffer_[before].t_us < buffer_[before - 1].t_us)) {
-      std::stable_sort(buffer_.begin(), buffer_.end(), [](const Event& a, const Event& b) { return a.t_us < b.t_us; });
+    if (!std::is_sorted(b.events.begin(), b.events.end(), ByTime)) {
+      std::stable_sort(b.events.begin(), b.events.end(), ByTime);
     }
+    if (b.events.empty()) return;
+    b.t_last_us = b.events.back().t_us;
+    last_t_us_ = std::max(last_t_us_, b.t_last_us);
+    blocks_.push_back(std::move(b));
   }
 
   std::shared_ptr<McapMultiReader> reader_;
@@ -353,9 +391,10 @@ class BagEventReader : public EventReader {
   std::shared_ptr<const BagIndex> index_;
   const TopicIndex* topic_;
   PacketDecoder decoder_;
-  std::vector<Event> buffer_;
+  std::deque<Block> blocks_;
   std::vector<Trigger> scratch_triggers_;
   size_t next_ = 0;
+  int64_t last_t_us_ = INT64_MIN;
   int64_t covered_from_us_ = INT64_MIN;
   bool positioned_ = false;
 };

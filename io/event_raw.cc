@@ -652,6 +652,11 @@ void WriteFile(const std::string& path, const std::string& header,
 class Evt3Encoder {
  public:
   explicit Evt3Encoder(std::vector<uint16_t>* out) : out_(out) {}
+  Evt3Encoder(std::vector<uint16_t>* out, int64_t high, int low, int y)
+      : out_(out), high_(high), low_(low), y_(y) {}
+  int64_t high() const { return high_; }
+  int low() const { return low_; }
+  int y() const { return y_; }
 
   // Emits TIME_HIGH/TIME_LOW so that the decoder's time becomes t.
   void SetTime(int64_t t) {
@@ -727,18 +732,16 @@ void EncodeRun(const Event* e, size_t n, bool vectorize, Evt3Encoder* enc) {
 
 }  // namespace
 
-std::vector<uint16_t> EncodeEvt3(const std::vector<Event>& events,
-                                 const std::vector<Trigger>& triggers,
-                                 bool vectorize) {
-  std::vector<uint16_t> words;
-  words.reserve(events.size() + events.size() / 2 + 16);
-  Evt3Encoder enc(&words);
+namespace {
+
+void EncodeEvt3Into(const std::vector<Event>& events, const std::vector<Trigger>& triggers, bool vectorize,
+                    Evt3Encoder* enc) {
   size_t i = 0, k = 0;
   while (i < events.size() || k < triggers.size()) {
     if (k < triggers.size() &&
         (i >= events.size() || triggers[k].t_us <= events[i].t_us)) {
-      enc.SetTime(triggers[k].t_us);
-      enc.Trig(triggers[k]);
+      enc->SetTime(triggers[k].t_us);
+      enc->Trig(triggers[k]);
       ++k;
       continue;
     }
@@ -748,11 +751,34 @@ std::vector<uint16_t> EncodeEvt3(const std::vector<Event>& events,
            events[j].y == events[i].y && events[j].p == events[i].p &&
            events[j].x > events[j - 1].x)
       ++j;
-    enc.SetTime(events[i].t_us);
-    enc.SetY(events[i].y);
-    EncodeRun(events.data() + i, j - i, vectorize, &enc);
+    enc->SetTime(events[i].t_us);
+    enc->SetY(events[i].y);
+    EncodeRun(events.data() + i, j - i, vectorize, enc);
     i = j;
   }
+}
+
+}  // namespace
+
+std::vector<uint16_t> EncodeEvt3(const std::vector<Event>& events,
+                                 const std::vector<Trigger>& triggers,
+                                 bool vectorize) {
+  std::vector<uint16_t> words;
+  words.reserve(events.size() + events.size() / 2 + 16);
+  Evt3Encoder enc(&words);
+  EncodeEvt3Into(events, triggers, vectorize, &enc);
+  return words;
+}
+
+std::vector<uint16_t> Evt3PacketEncoder::Encode(const std::vector<Event>& events,
+                                                const std::vector<Trigger>& triggers, bool vectorize) {
+  std::vector<uint16_t> words;
+  words.reserve(events.size() + events.size() / 2 + 16);
+  Evt3Encoder enc(&words, high_, low_, y_);
+  EncodeEvt3Into(events, triggers, vectorize, &enc);
+  high_ = enc.high();
+  low_ = enc.low();
+  y_ = enc.y();
   return words;
 }
 

@@ -130,6 +130,20 @@ void WriteEvt2(const std::string& path, const std::vector<Event>& events,
 std::vector<uint16_t> EncodeEvt3(const std::vector<Event>& events,
                                  const std::vector<Trigger>& triggers,
                                  bool vectorize = true);
+// EVT3 in packets as a sensor driver publishes them (ROS 2 EventPacket):
+// time and row state carry across calls, as in the decoder, so a decoder
+// fed the packets in order sees one continuous stream (a fresh encoder per
+// packet would restart TIME_HIGH at 0, which reads as a wrap-around).
+class Evt3PacketEncoder {
+ public:
+  std::vector<uint16_t> Encode(const std::vector<Event>& events, const std::vector<Trigger>& triggers,
+                               bool vectorize = true);
+
+ private:
+  int64_t high_ = -1;
+  int low_ = -1;
+  int y_ = -1;
+};
 // DAT (TD, version 2) writer, for round-trip tests.
 void WriteDat(const std::string& path, const std::vector<Event>& events,
               EventGeometry geometry);

@@ -361,3 +361,30 @@ TEST(EventRaw, SequenceFolderResolution) {
 
 }  // namespace
 }  // namespace evortho
+
+namespace evortho {
+namespace {
+
+// Packets of a long stream (past the 2^24 us TIME_HIGH wrap and past half of
+// it, where a restarted encoder would read as a wrap) decode to the original
+// times with one decoder fed packet by packet.
+TEST(Evt3PacketEncoder, PacketsOfALongStreamDecodeContinuously) {
+  std::vector<Event> all;
+  for (int64_t t = 0; t < 40'000'000; t += 997) all.push_back({t, static_cast<uint16_t>(t % 640), 5, 1});
+  Evt3PacketEncoder enc;
+  Evt3Decoder dec;
+  std::vector<Event> out;
+  for (size_t i = 0; i < all.size(); i += 1000) {
+    const std::vector<Event> packet(all.begin() + i, all.begin() + std::min(all.size(), i + 1000));
+    const std::vector<uint16_t> words = enc.Encode(packet, {});
+    std::vector<Event> buf(words.size() * Evt3Decoder::kMaxEventsPerWord);
+    buf.resize(dec.Decode(words.data(), words.size(), buf.data(), nullptr));
+    out.insert(out.end(), buf.begin(), buf.end());
+  }
+  ASSERT_EQ(out.size(), all.size());
+  for (size_t i = 0; i < all.size(); i += 101) EXPECT_EQ(out[i].t_us, all[i].t_us) << i;
+  EXPECT_EQ(out.back().t_us, all.back().t_us);
+}
+
+}  // namespace
+}  // namespace evortho

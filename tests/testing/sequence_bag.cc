@@ -81,6 +81,7 @@ int64_t WriteSequenceAsBag(const std::string& seq_dir, const std::string& out_pa
   const std::vector<Trigger> triggers = reader->Triggers();
   const int64_t packet_us = static_cast<int64_t>(std::llround(options.packet_s * 1e6));
   int64_t written = 0;
+  Evt3PacketEncoder encoder;
   size_t next_trigger = 0;
   uint64_t seq = 0;
   for (int64_t t0 = info.t_first_us; t0 <= info.t_last_us; t0 += packet_us) {
@@ -91,7 +92,7 @@ int64_t WriteSequenceAsBag(const std::string& seq_dir, const std::string& out_pa
       tr.push_back(triggers[next_trigger++]);
     }
     if (ev.empty() && tr.empty()) continue;
-    const std::vector<uint16_t> words = EncodeEvt3(ev, tr);
+    const std::vector<uint16_t> words = encoder.Encode(ev, tr);
     RosEventPacket p;
     const int64_t t_first = ev.empty() ? tr.front().t_us : std::min(ev.front().t_us, tr.empty() ? INT64_MAX : tr.front().t_us);
     p.header.stamp = clock.Stamp(t_first * 1e-6);
