@@ -262,9 +262,23 @@ void AlignClocks(const RecordingOptions& options, BagIndex* index) {
     const TopicIndex& tr = index->topics.at(trig->second);
     SyncOptions so;
     so.reference = "events";
-    const std::vector<ClockModel> clocks = SynchroniseClocks(
-        {{"events", event_pulses}, {"host", tr.trigger_stamps_s}},
-        {{"events", ev.topic.name + " (EXT_TRIGGER)"}, {"host", tr.topic.name}}, so);
+    std::vector<ClockModel> clocks;
+    try {
+      clocks = SynchroniseClocks({{"events", event_pulses}, {"host", tr.trigger_stamps_s}},
+                                 {{"events", ev.topic.name + " (EXT_TRIGGER)"}, {"host", tr.topic.name}}, so);
+    } catch (const Error& e) {
+      // Pulses without the start pattern cannot be matched one to one.
+      index->notes.push_back("clock sync failed (" + e.message() + "): falling back to the stamps");
+      LogWarning("prepare", index->notes.back());
+      clocks.clear();
+    }
+    if (clocks.empty()) {
+      const double offset = Median(ev.stamp_minus_sensor_s);
+      if (!std::isfinite(offset)) throw Error("no event decoded from " + ev.topic.name, index->path);
+      model.offset_s = -offset;
+      model.source = ev.topic.name + " header stamps";
+      return;
+    }
     for (const ClockModel& c : clocks)
       if (c.sensor == "host") model = c;
     index->notes.push_back(Str() << "clocks aligned from sync pulses: " << model.matched << " of " << model.pulses
@@ -497,13 +511,15 @@ class BagRecording : public Recording {
   }
 
   std::string GnssSource() override {
+    if (!options_.gnss_path.empty()) return options_.gnss_path;
     if (index_->chosen.count(SensorRole::kGnss)) return index_->path + ":" + index_->chosen.at(SensorRole::kGnss);
-    return options_.gnss_path;
+    return "";
   }
 
+  // --gnss first (as for sequence folders), else the NavSatFix topic.
   std::vector<GnssSample> GnssTrack() override {
     std::vector<GnssSample> track;
-    if (index_->chosen.count(SensorRole::kGnss)) {
+    if (options_.gnss_path.empty() && index_->chosen.count(SensorRole::kGnss)) {
       track = Role(SensorRole::kGnss).gnss;
     } else if (!options_.gnss_path.empty()) {
       const GnssFile f = ReadGnssFile(options_.gnss_path);

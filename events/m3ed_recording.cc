@@ -17,7 +17,9 @@ class M3edFileRecording : public Recording {
   M3edFileRecording(const std::string& path, const RecordingOptions& options)
       : path_(path), options_(options), file_(path) {
     if (file_.frame_group().empty()) {
-      throw Error("M3ED file without camera frames (/ovc/rgb/data or /ovc/left/data)", path, "/ovc");
+      throw Error("HDF5 file without camera frames (/ovc/rgb/data or /ovc/left/data): an event file, not a whole "
+                  "recording; put it in a sequence folder as events.h5",
+                  path, "/ovc");
     }
   }
 
@@ -79,13 +81,14 @@ class M3edFileRecording : public Recording {
   }
 
   std::string GnssSource() override {
-    std::lock_guard<std::mutex> lock(mutex_);
-    return file_.ReadGnss().empty() ? options_.gnss_path : path_ + ":/ublox";
+    if (!options_.gnss_path.empty()) return options_.gnss_path;
+    return path_ + ":/ublox";
   }
 
+  // --gnss first (as for sequence folders), else /ublox.
   std::vector<GnssSample> GnssTrack() override {
     std::vector<GnssSample> track;
-    {
+    if (options_.gnss_path.empty()) {
       std::lock_guard<std::mutex> lock(mutex_);
       track = file_.ReadGnss();
     }
@@ -132,13 +135,6 @@ std::unique_ptr<Recording> OpenM3edRecording(const std::string& path, const Reco
   return std::make_unique<M3edFileRecording>(path, options);
 }
 
-bool IsM3edRecordingFile(const std::string& path) {
-  try {
-    M3edRecording file(path);
-    return !file.frame_group().empty();
-  } catch (const Error&) {
-    return false;
-  }
-}
+bool IsM3edRecordingFile(const std::string& path) { return HasM3edFrames(path); }
 
 }  // namespace evortho

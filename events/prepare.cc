@@ -407,6 +407,7 @@ cv::Mat RemapRgb(FrameContext& ctx, const Job& job, cv::Mat* rgb_valid) {
   const cv::Mat rgb_src = ctx.rec.ReadRgb(job.frame);
   cv::Mat rgb_bgr;
   if (rgb_src.channels() == 1) cv::cvtColor(rgb_src, rgb_bgr, cv::COLOR_GRAY2BGR);
+  else if (rgb_src.channels() == 4) cv::cvtColor(rgb_src, rgb_bgr, cv::COLOR_BGRA2BGR);
   else rgb_bgr = rgb_src;
   if (rgb_bgr.depth() != CV_8U) rgb_bgr.convertTo(rgb_bgr, CV_8U, 1.0 / 257.0);
   const Camera& cam1 = ctx.in.cam1;
@@ -661,8 +662,9 @@ PrepareSummary Prepare(const PrepareOptions& options, Recording& rec, const std:
                              << summary.kept << " frames, median largest rotation removed "
                              << summary.median_compensated_rotation_deg << " deg, "
                              << summary.events_compensated_out << " events moved out of the sensor");
-  WritePrepareJson(options, desc, in, speed, warper != nullptr, rotation_spans.size(), folder_names, summary,
-                   out_dir);
+  // Described again: some notes (the Bayer decision) come from reading frames.
+  WritePrepareJson(options, rec.Describe(), in, speed, warper != nullptr, rotation_spans.size(), folder_names,
+                   summary, out_dir);
   LogInfo("prepare", summary.BriefReport());
   return summary;
 }

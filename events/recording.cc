@@ -6,6 +6,7 @@
 
 #include "core/error.h"
 #include "events/recording_kinds.h"
+#include "io/bayer.h"
 #include "io/events_h5.h"
 #include "io/mcap.h"
 
@@ -54,10 +55,10 @@ bool RecordingOptions::Check(std::string* error) const {
       return false;
     }
   }
-  static const char* kBayer[] = {"auto", "none", "RG", "BG", "GR", "GB"};
-  bool bayer_ok = false;
-  for (const char* b : kBayer) bayer_ok |= bayer == b;
-  if (!bayer_ok) {
+  try {
+    bool detect = false;
+    ParseBayerOption(bayer, &detect);
+  } catch (const Error& e) {
     *error = "bayer must be auto, none, RG, BG, GR or GB (got '" + bayer + "')";
     return false;
   }
@@ -77,6 +78,10 @@ bool StartsWith(const std::string& path, const char* magic, size_t n) {
 RecordingKind DetectRecordingKind(const std::string& path) {
   std::error_code ec;
   if (fs::is_directory(path, ec)) {
+    // metadata.yaml makes a bag; else a folder with rgb/ is a sequence even
+    // with a stray .mcap in it; else *.mcap splits (a recorder that died).
+    if (fs::exists(fs::path(path) / "metadata.yaml", ec)) return RecordingKind::kRosBagFolder;
+    if (fs::is_directory(fs::path(path) / "rgb", ec)) return RecordingKind::kSequenceFolder;
     return IsRosBagFolder(path) ? RecordingKind::kRosBagFolder : RecordingKind::kSequenceFolder;
   }
   if (!fs::exists(path, ec)) throw Error("no such file or folder", path);
@@ -94,12 +99,8 @@ std::unique_ptr<Recording> OpenRecording(const std::string& path, const Recordin
     case RecordingKind::kMcap: return OpenBagRecording(path, options, RecordingKind::kMcap);
     case RecordingKind::kRosBagFolder: return OpenBagRecording(path, options, RecordingKind::kRosBagFolder);
     case RecordingKind::kM3edHdf5:
-      // An HDF5 file with only an event stream is an event file, not a recording.
-      if (!IsM3edRecordingFile(path)) {
-        throw Error("HDF5 file without camera frames (/ovc): an event file, not a whole recording; "
-                    "put it in a sequence folder as events.h5",
-                    path);
-      }
+      // Throws naming the dataset at fault, or saying that a file without
+      // camera frames is an event file (put it in a sequence folder).
       return OpenM3edRecording(path, options);
   }
   throw Error("unknown recording kind", path);

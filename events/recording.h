@@ -97,8 +97,9 @@ class Recording {
 };
 
 // Opens a recording by content: a folder with metadata.yaml (bag), a folder
-// (sequence), a file starting with the MCAP magic, an HDF5 file with
-// /ovc or /prophesee groups. Throws evortho::Error naming the path.
+// with rgb/ (sequence), a folder of *.mcap splits (bag without metadata), a
+// file starting with the MCAP magic, or an HDF5 file (M3ED: it must hold
+// camera frames under /ovc). Throws evortho::Error naming the path.
 std::unique_ptr<Recording> OpenRecording(const std::string& path,
                                          const RecordingOptions& options = {});
 

@@ -488,7 +488,7 @@ std::vector<GnssSample> M3edRecording::Impl::ReadGnss() const {
     file_.RequireRows(d, ts.rows(), ts);
     const std::vector<double> c = file_.ReadDoubles(d);
     for (size_t i = 0; i < ts.rows(); ++i) {
-      h_acc.push_back(std::sqrt(std::max(c[9 * i], c[9 * i + 4])));
+      h_acc.push_back(std::sqrt(0.5 * (c[9 * i] + c[9 * i + 4])));  // as NavSatFix::h_acc_m
       v_acc.push_back(std::sqrt(c[9 * i + 8]));
     }
   }
@@ -654,5 +654,12 @@ std::vector<RangeSample> M3edRecording::ReadRange() const {
   return impl_->ReadRange();
 }
 std::string M3edRecording::Describe() const { return impl_->Describe(); }
+
+bool HasM3edFrames(const std::string& path) {
+  hdf5::PrepareHdf5();
+  const H5Id file(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
+  if (file.get() < 0) return false;
+  return hdf5::PathExists(file.get(), "/ovc/rgb/data") || hdf5::PathExists(file.get(), "/ovc/left/data");
+}
 
 }  // namespace evortho

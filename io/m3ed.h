@@ -121,4 +121,9 @@ class M3edRecording {
   std::unique_ptr<Impl> impl_;
 };
 
+// True when an HDF5 file holds M3ED camera frames (/ovc/rgb/data or
+// /ovc/left/data): a whole recording, not only an event stream. Opens the
+// file's metadata only; false for unreadable files.
+bool HasM3edFrames(const std::string& path);
+
 }  // namespace evortho

@@ -227,6 +227,8 @@ Command AddInspectCommand(CLI::App& parent) {
          "bag (.mcap, or folder with metadata.yaml), M3ED .h5, event file, or sequence folder")
       ->required();
   app->add_option("--topic", args->topics, "bag topic per role, ROLE=TOPIC (roles: events, rgb, imu, gnss, range, trigger)");
+  app->add_option("--calib", args->recording.calib_path, "Kalibr camchain to show as the calibration (bags hold none)");
+  app->add_flag("--no-sync{false}", args->recording.sync, "bags: do not align clocks from the trigger pulses");
   app->add_flag("--json", args->json, "print JSON instead of text");
   app->add_flag("--no-events", args->no_events,
                 "skip the event stream (sensor CSVs only)");

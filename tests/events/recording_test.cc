@@ -117,7 +117,7 @@ TEST_F(BagRecording, HostClockIsAlignedFromTheTriggerPulses) {
   const std::vector<RecordingFrame> frames = rec->RgbFrames();
   const CsvTable truth = CsvTable::Read(dir_->Join("seq") + "/rgb/frames.csv");
   ASSERT_EQ(frames.size(), truth.NumRows());
-  for (size_t i = 0; i < frames.size(); ++i) EXPECT_NEAR(frames[i].t_s, truth.GetDouble(i, 1), 2e-6);
+  for (size_t i = 0; i < frames.size(); ++i) EXPECT_NEAR(frames[i].t_s, truth.GetDouble(i, 1), 1e-8);
   const PrepareSummary s = Prepare(BagOptions(true), *rec, dir_->Join("prep_host"));
   EXPECT_EQ(s.kept, seq_summary_->kept);
   EXPECT_EQ(s.events_read, seq_summary_->events_read);
