@@ -124,7 +124,17 @@ TEST_F(PrepareTiny, FiltersDropLowAndTurningFrames) {
   EXPECT_THROW(Prepare(o, dir_->Join("seq"), out), Error);
   o.altitude.min_agl_m = 20;
   o.rotation.max_rate_rad_s = 1e-6;  // vibration alone exceeds it
-  EXPECT_THROW(Prepare(o, dir_->Join("seq"), out), Error);
+  try {
+    Prepare(o, dir_->Join("seq"), out);
+    FAIL() << "nothing survives: an error";
+  } catch (const Error& e) {
+    // The message says which filter dropped how many, the rates seen and
+    // the flag that changes it.
+    const std::string m = e.what();
+    EXPECT_NE(m.find("rotation"), std::string::npos) << m;
+    EXPECT_NE(m.find("--max-rate"), std::string::npos) << m;
+    EXPECT_NE(m.find("rad/s"), std::string::npos) << m;
+  }
 }
 
 TEST_F(PrepareTiny, FramesInAnEventGapAreDropped) {
