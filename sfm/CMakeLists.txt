@@ -2,6 +2,7 @@ evortho_library(evortho_sfm
   bundle_adjustment.cc
   direct_georeferencing.cc
   features.cc
+  gnss_noise.cc
   initialization.cc
   leveling.cc
   matching.cc

@@ -99,6 +99,33 @@ struct BiasedPositionPriorCost {
   double w_;
 };
 
+// No scale in the bias: (sum_k c_k . b_k) / sigma, where c_k collects, over
+// the images interpolated from knot k, weight * (fix - centroid) / (N * mean
+// radius), so the residual is the mean radial bias over the mean radius.
+class BiasScaleCost : public ceres::CostFunction {
+ public:
+  BiasScaleCost(std::vector<Eigen::Vector3d> coefficients, double sigma)
+      : c_(std::move(coefficients)), inv_sigma_(1 / sigma) {
+    set_num_residuals(1);
+    for (size_t k = 0; k < c_.size(); ++k) mutable_parameter_block_sizes()->push_back(3);
+  }
+  bool Evaluate(double const* const* b, double* r, double** jac) const override {
+    double sum = 0;
+    for (size_t k = 0; k < c_.size(); ++k) sum += c_[k].dot(Eigen::Vector3d(b[k][0], b[k][1], b[k][2]));
+    r[0] = sum * inv_sigma_;
+    if (jac) {
+      for (size_t k = 0; k < c_.size(); ++k)
+        if (jac[k])
+          for (int a = 0; a < 3; ++a) jac[k][a] = c_[k](a) * inv_sigma_;
+    }
+    return true;
+  }
+
+ private:
+  std::vector<Eigen::Vector3d> c_;
+  double inv_sigma_;
+};
+
 // First-order Gauss-Markov prior between consecutive bias knots:
 // (b1 - phi b0) / (sigma sqrt(1 - phi^2)).
 struct GaussMarkovCost {
@@ -185,8 +212,10 @@ bool BundleAdjustmentOptions::Check(std::string* error) const {
     return fail("gnss_min_sigma_m must be finite and >= 0");
   if (!(gnss_loss_scale > 0)) return fail("gnss_loss_scale must be > 0");
   if (!(gnss_bias_knot_s >= 0) || !(gnss_bias_fraction >= 0 && gnss_bias_fraction < 1) ||
-      !(gnss_bias_tau_s > 0))
-    return fail("gnss_bias_knot_s must be >= 0, gnss_bias_fraction in [0, 1), gnss_bias_tau_s > 0");
+      !(gnss_bias_tau_s > 0) || !(gnss_bias_scale_sigma > 0))
+    return fail("gnss_bias_knot_s must be >= 0, gnss_bias_fraction in [0, 1), gnss_bias_tau_s > 0, "
+                "gnss_bias_scale_sigma > 0");
+  if (!(gnss_sigma_v_m >= 0)) return fail("gnss_sigma_v_m must be >= 0");
   if (!(gauge_sigma_m > 0)) return fail("gauge_sigma_m must be > 0");
   if (!(focal_prior_sigma_rel > 0) || !(principal_point_prior_sigma_rel > 0) ||
       !(distortion_prior_sigma > 0))
@@ -196,11 +225,59 @@ bool BundleAdjustmentOptions::Check(std::string* error) const {
   return true;
 }
 
+namespace {
+
+// Coefficients c_k of the bias knots whose sum c_k . b_k is the mean radial
+// bias of the timed fixes over their mean radius (a scale); empty when
+// there are too few fixes.
+std::vector<Eigen::Vector3d> BiasScaleCoefficients(const BundleAdjustmentOptions& options, const Scene& scene,
+                                                   const std::vector<char>& image_used, double t_first,
+                                                   size_t num_knots) {
+  std::vector<int> idx;
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+  for (size_t i = 0; i < scene.images.size(); ++i) {
+    const Image& im = scene.images[i];
+    if (!image_used[i] || !im.prior.valid || !std::isfinite(im.t_s) || !im.prior.position_in_world.allFinite())
+      continue;
+    idx.push_back(static_cast<int>(i));
+    centroid += im.prior.position_in_world;
+  }
+  if (idx.size() < 3) return {};
+  centroid /= static_cast<double>(idx.size());
+  double radius = 0;
+  for (int i : idx) radius += (scene.images[i].prior.position_in_world - centroid).norm();
+  radius /= static_cast<double>(idx.size());
+  if (!(radius > 0)) return {};
+  std::vector<Eigen::Vector3d> c(num_knots, Eigen::Vector3d::Zero());
+  const double norm = 1.0 / (static_cast<double>(idx.size()) * radius * radius);
+  for (int i : idx) {
+    const Image& im = scene.images[i];
+    const double u = (im.t_s - t_first) / options.gnss_bias_knot_s;
+    const int k = std::clamp(static_cast<int>(std::floor(u)), 0, static_cast<int>(num_knots) - 2);
+    const Eigen::Vector3d d = (im.prior.position_in_world - centroid) * norm;
+    c[k] += (1 - (u - k)) * d;
+    c[k + 1] += (u - k) * d;
+  }
+  return c;
+}
+
+// Holds the bias free of a scale of the fixes about their centroid.
+void AddBiasScaleConstraint(const BundleAdjustmentOptions& options, std::vector<Eigen::Vector3d> c,
+                            std::vector<Eigen::Vector3d>* knots, ceres::Problem* problem) {
+  if (c.empty()) return;
+  std::vector<double*> blocks;
+  for (auto& b : *knots) blocks.push_back(b.data());
+  problem->AddResidualBlock(new BiasScaleCost(std::move(c), options.gnss_bias_scale_sigma), nullptr, blocks);
+}
+
+}  // namespace
+
 Eigen::Vector3d GnssSigma(const BundleAdjustmentOptions& o, const GnssPrior& prior) {
   Eigen::Vector3d s;
   for (int k = 0; k < 3; ++k) {
     const double given = prior.sigma_m(k);
-    s(k) = (std::isfinite(given) && given > 0) ? given : o.gnss_sigma_m;
+    const double fallback = (k == 2 && o.gnss_sigma_v_m > 0) ? o.gnss_sigma_v_m : o.gnss_sigma_m;
+    s(k) = (std::isfinite(given) && given > 0) ? given : fallback;
     s(k) = std::max(s(k), o.gnss_min_sigma_m(k));
   }
   return s;
@@ -302,7 +379,7 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options,
     t_last = std::max(t_last, im.t_s);
     sigmas.push_back(GnssSigma(options, im.prior));
   }
-  std::vector<Eigen::Vector3d> bias_knots;
+  std::vector<Eigen::Vector3d> bias_knots, bias_scale_c;
   Eigen::Vector3d bias_sigma = Eigen::Vector3d::Zero();
   const double white_fraction =
       std::sqrt(std::max(0.0, 1 - options.gnss_bias_fraction * options.gnss_bias_fraction));
@@ -319,6 +396,8 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options,
     problem.AddResidualBlock(new ceres::AutoDiffCostFunction<PositionPriorCost, 3, 3>(
                                  new PositionPriorCost(Eigen::Vector3d::Zero(), bias_sigma)),
                              nullptr, bias_knots[0].data());
+    bias_scale_c = BiasScaleCoefficients(options, *scene, image_used, t_first, bias_knots.size());
+    AddBiasScaleConstraint(options, bias_scale_c, &bias_knots, &problem);
     const double phi = std::exp(-options.gnss_bias_knot_s / options.gnss_bias_tau_s);
     for (int k = 1; k < num_knots; ++k)
       problem.AddResidualBlock(new ceres::AutoDiffCostFunction<GaussMarkovCost, 3, 3, 3>(
@@ -448,6 +527,7 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options,
     double sq = 0;
     for (const auto& b : bias_knots) sq += b.squaredNorm();
     summary.gnss_bias_rms_m = std::sqrt(sq / bias_knots.size());
+    for (size_t k = 0; k < bias_scale_c.size(); ++k) summary.gnss_bias_scale += bias_scale_c[k].dot(bias_knots[k]);
   }
   summary.initial_rmse_px = std::sqrt(initial_sq / num_residuals);
   summary.final_rmse_px = std::sqrt(final_sq / num_residuals);

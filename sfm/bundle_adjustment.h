@@ -40,8 +40,10 @@ struct BundleAdjustmentOptions {
   double reprojection_sigma_px = 1.0;
   // Camera position priors from GNSS.
   bool use_gnss_prior = true;
-  // Prior sigma (m) per axis when the receiver gives none.
+  // Prior sigma (m) per axis when the receiver gives none (vertical:
+  // gnss_sigma_v_m when > 0, else gnss_sigma_m).
   double gnss_sigma_m = 3.0;
+  double gnss_sigma_v_m = 0;
   // Lower bounds of the prior sigmas east/north/up (m), e.g. raised by
   // variance component estimation when the GNSS is worse than claimed.
   Eigen::Vector3d gnss_min_sigma_m = Eigen::Vector3d::Zero();
@@ -56,6 +58,11 @@ struct BundleAdjustmentOptions {
   double gnss_bias_knot_s = 10;
   double gnss_bias_fraction = 0.8;
   double gnss_bias_tau_s = 60;
+  // The bias must not absorb a scale change of the block (a bias growing
+  // with the distance from the site centre is a scale): its mean component
+  // along the radial direction of the fixes from their centroid is held to
+  // 0 with this sigma, relative to the mean radius (1e-4 = 100 ppm).
+  double gnss_bias_scale_sigma = 1e-4;
   // Weak priors on the optical axis (camera z in the world) of some images,
   // by index into scene.images: they fix the roll of a strip of images
   // whose centres lie on a line, which GNSS leaves free (the solver would
@@ -116,6 +123,9 @@ struct BundleAdjustmentSummary {
   int num_gnss_priors = 0;
   int num_gnss_bias_knots = 0;  // 0 = bias model off
   double gnss_bias_rms_m = 0;   // RMS of the estimated bias knots (3D)
+  // Mean radial component of the bias at the fixes over their mean radius:
+  // the scale the bias took up (held near 0 by gnss_bias_scale_sigma).
+  double gnss_bias_scale = 0;
   double initial_rmse_px = 0;
   double final_rmse_px = 0;
   // Sigma of one image coordinate after the solve (px): the a posteriori

@@ -14,6 +14,7 @@
 
 #include "core/scene.h"
 #include "sfm/bundle_adjustment.h"
+#include "sfm/gnss_noise.h"
 #include "sfm/features.h"
 #include "sfm/initialization.h"
 #include "sfm/matching.h"
@@ -61,6 +62,13 @@ struct SfmOptions {
   // centres after each round (variance component estimation), so that
   // consumer GNSS claimed at 3 m but 15 m off does not bend the block.
   bool estimate_gnss_sigma = true;
+  // When most images carry no claimed accuracy, start from the GNSS white
+  // noise seen in the track itself (sfm/gnss_noise.h) instead of the
+  // consumer-grade bundle.gnss_sigma_m: RTK fixes without accuracy columns
+  // are then weighted as RTK. The prior is set so that its white part
+  // (BundleAdjustmentOptions::gnss_bias_fraction) equals the estimate.
+  bool estimate_gnss_noise_from_track = true;
+  GnssNoiseOptions gnss_noise;
   // The same on the image side: weight the reprojection residuals of each
   // round by the robust sigma of the previous round (not below the floor),
   // instead of a fixed 1 px. RTK survey: centre RMSE 3.5 -> 2.8 cm, because
@@ -119,6 +127,7 @@ struct SfmSummary {
   int num_levelled_components = 0;  // secondary strip components levelled
   int num_axis_outliers = 0;  // unregistered: optical axis far from the others
   std::vector<std::string> unregistered;  // names
+  GnssNoiseEstimate gnss_noise;  // valid when estimated and used
   int num_points = 0;
   int num_observations = 0;
   double rmse_px = 0;           // final reprojection RMSE over kept observations

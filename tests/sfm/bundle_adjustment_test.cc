@@ -337,6 +337,76 @@ TEST(BundleAdjustment, GnssBiasModelTakesUpADriftingReceiver) {
   EXPECT_NE(why.find("gnss_bias"), std::string::npos);
 }
 
+TEST(BundleAdjustment, GnssBiasCannotAbsorbAScaleOfTheFixes) {
+  // The fixes say the block is 3 % larger horizontally at the same height;
+  // the images with their held focal length say it is not. A bias free to
+  // grow with the distance from the centre would take that up (and hide a
+  // scale error of the map); with the constraint it cannot, and the
+  // residual conflict stays in the GNSS misfit where it is reported.
+  auto run = [](double scale_sigma, double* centre_scale) {
+    // Every other image 15 m higher: vertical baselines let the images tell
+    // scale from a shift of the ground, so they resist the fixes' stretch.
+    Fixture f;
+    testing::SyntheticSurvey sv;
+    sv.texture_px = 64;
+    sv.tilt_deg = 8;
+    f.scene = testing::RenderSurvey(sv, &f.truth);
+    for (size_t i = 0; i < f.truth.size(); ++i) {
+      if (i % 2) {
+        const Eigen::Vector3d c = CenterInWorld(f.truth[i]) + Eigen::Vector3d(0, 0, 15);
+        f.truth[i] = Rigid3d(f.truth[i].rotation, -(f.truth[i].rotation * c));
+      }
+      f.scene.images[i].cam_from_world = f.truth[i];
+      f.scene.images[i].pose_source = PoseSource::kDirect;
+    }
+    testing::MakeObservations(f.scene, 400, 6, 3, &f.points, &f.obs);
+    f.scene.points.resize(f.points.size());
+    for (size_t p = 0; p < f.points.size(); ++p) f.scene.points[p].xyz = f.points[p];
+    const size_t n = f.scene.images.size();
+    Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+    for (const auto& t : f.truth) centroid += CenterInWorld(t);
+    centroid /= static_cast<double>(n);
+    for (size_t i = 0; i < n; ++i) {
+      auto& im = f.scene.images[i];
+      im.t_s = static_cast<double>(i);
+      Eigen::Vector3d d = CenterInWorld(f.truth[i]) - centroid;
+      d.head<2>() *= 1.03;
+      im.prior.valid = true;
+      im.prior.position_in_world = centroid + d;
+      im.prior.sigma_m = Eigen::Vector3d::Constant(0.3);
+    }
+    BundleAdjustmentOptions o = FixedIntrinsics();
+    o.gnss_bias_knot_s = 1;
+    o.gnss_bias_tau_s = 60;
+    o.gnss_bias_scale_sigma = scale_sigma;
+    o.solver.max_num_iterations = 200;
+    const std::vector<char> active(n, 1);
+    const auto s = BundleAdjust(o, f.obs, active, f.scene.cameras, &f.scene);
+    EXPECT_TRUE(s.success) << s.message;
+    double num = 0, den = 0;
+    for (size_t i = 0; i < n; ++i) {
+      const Eigen::Vector2d d0 = (CenterInWorld(f.truth[i]) - centroid).head<2>();
+      num += d0.norm();
+      Eigen::Vector3d c = Eigen::Vector3d::Zero();
+      for (size_t j = 0; j < n; ++j) c += CenterInWorld(f.scene.images[j].cam_from_world);
+      den += (CenterInWorld(f.scene.images[i].cam_from_world) - c / n).head<2>().norm();
+    }
+    *centre_scale = den / num;
+    return s.gnss_bias_scale;
+  };
+  double held_scale = 0, free_scale = 0;
+  const double held = run(1e-4, &held_scale);
+  const double free = run(1e6, &free_scale);
+  EXPECT_LT(std::abs(held), 1e-4) << held;
+  // Without the constraint the bias does take up part of the 3 % (measured
+  // 1.0e-3; held 4e-6), and the camera layout follows the fixes less
+  // (1.0245 against 1.0256): the test can fail.
+  EXPECT_GT(std::abs(free), 5e-4) << free;
+  EXPECT_GT(held_scale, free_scale);
+  std::printf("bias scale held %.2e free %.2e, centre layout scale held %.4f free %.4f\n", held, free, held_scale,
+              free_scale);
+}
+
 TEST(BundleAdjustment, BadOptionsReportedNotThrown) {
   Fixture f = MakeFixture();
   BundleAdjustmentOptions o;
