@@ -33,6 +33,14 @@ SfmReport ToReport(const SfmSummary& s) {
   r.gnss_rms_v_m = s.gnss_rms_v_m;
   r.focal_initial_px = s.focal_initial_px;
   r.focal_final_px = s.focal_final_px;
+  r.datum_valid = s.datum.valid;
+  r.scale_sigma_percent = 100 * s.datum.scale_sigma;
+  r.horizontal_sigma_m = s.datum.horizontal_sigma_m;
+  r.height_sigma_m = s.datum.height_sigma_m;
+  r.ground_height_sigma_m = s.datum.ground_height_sigma_m;
+  r.horizontal_95_m = s.datum.horizontal_95_m;
+  r.datum_source = s.datum.gnss_source;
+  r.datum_advice = s.datum.advice;
   r.seconds = s.seconds;
   r.json = s.ToJson();
   return r;

@@ -80,6 +80,15 @@ struct SfmReport {
   double gnss_rms_v_m = 0;
   double focal_initial_px = 0;
   double focal_final_px = 0;
+  // How well the GNSS fixes the datum (sfm/datum_uncertainty.h).
+  bool datum_valid = false;
+  double scale_sigma_percent = 0;
+  double horizontal_sigma_m = 0;
+  double height_sigma_m = 0;
+  double ground_height_sigma_m = 0;
+  double horizontal_95_m = 0;
+  std::string datum_source;  // where the GNSS sigmas came from
+  std::string datum_advice;
   double seconds = 0;
   std::string json;  // the SfM summary as JSON
 };

@@ -220,6 +220,17 @@ void WriteBuildReport(const BuildSummary& s, const Scene& scene, const std::stri
     checks.push_back({"Focal length change", Fmt(focal_change, 2) + " %", Grade(focal_change, 5, 15, false),
                       "green <= 5 %, orange <= 15 %"});
   }
+  if (sfm_ran && s.sfm.datum_valid) {
+    // Scale and place are only as good as what fixed them (the GNSS here).
+    checks.push_back({"Ground scale uncertainty (1 sigma)",
+                      Fmt(s.sfm.scale_sigma_percent, 3) + " % (GNSS " + s.sfm.datum_source + ")" +
+                          (s.sfm.datum_advice.empty() ? "" : "; " + s.sfm.datum_advice),
+                      Grade(s.sfm.scale_sigma_percent, 1, 3, false), "green <= 1 %, orange <= 3 %"});
+    checks.push_back({"Absolute horizontal accuracy at the edge (95 %)", Fmt(s.sfm.horizontal_95_m, 3) + " m",
+                      Grade(s.sfm.horizontal_95_m, 1e9, 1e9, false), "reported (1 sigma position " +
+                          Fmt(s.sfm.horizontal_sigma_m, 3) + " m, ground height " +
+                          Fmt(s.sfm.ground_height_sigma_m, 3) + " m)"});
+  }
   checks.push_back({"Camera positions vs GNSS (horizontal RMSE)", Fmt(rms_h, 3) + " m",
                     Grade(rms_h, 5, 15, false), "green <= 5 m, orange <= 15 m"});
   checks.push_back({"Median overlap", Fmt(median_overlap, 1) + " frames", Grade(median_overlap, 5, 2, true),

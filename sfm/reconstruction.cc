@@ -155,6 +155,21 @@ std::string SfmSummary::ToJson() const {
   j["mean_track_length"] = mean_track_length;
   j["gnss_rms_h_m"] = gnss_rms_h_m;
   j["gnss_rms_v_m"] = gnss_rms_v_m;
+  if (gnss_noise.valid)
+    j["gnss_noise_from_track"] = {{"sigma_h_m", gnss_noise.sigma_h_m}, {"sigma_v_m", gnss_noise.sigma_v_m},
+                                  {"fits", gnss_noise.fits}};
+  if (datum.valid)
+    j["datum_uncertainty"] = {{"gnss_source", datum.gnss_source},
+                              {"fixes", datum.fixes},
+                              {"bias_periods", datum.bias_periods},
+                              {"scale_sigma_percent", 100 * datum.scale_sigma},
+                              {"horizontal_sigma_m", datum.horizontal_sigma_m},
+                              {"height_sigma_m", datum.height_sigma_m},
+                              {"ground_height_sigma_m", datum.ground_height_sigma_m},
+                              {"edge_horizontal_sigma_m", datum.edge_horizontal_sigma_m},
+                              {"horizontal_95_m", datum.horizontal_95_m},
+                              {"check", DatumCheckName(datum.check)},
+                              {"advice", datum.advice}};
   j["focal_initial_px"] = focal_initial_px;
   j["focal_final_px"] = focal_final_px;
   j["median_keypoints"] = features.median_keypoints;
@@ -570,6 +585,19 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
     summary.gnss_rms_h_m = std::sqrt(0.5 * (rms.x() * rms.x() + rms.y() * rms.y()));
     summary.gnss_rms_v_m = rms.z();
     active = saved;
+  }
+  {
+    int claimed = 0, with_gnss = 0;
+    for (int i = 0; i < n; ++i) {
+      if (!registered[i] || !work.images[i].prior.valid) continue;
+      ++with_gnss;
+      claimed += work.images[i].prior.sigma_m.allFinite();
+    }
+    const std::string source = 2 * claimed >= with_gnss && with_gnss > 0 ? "claimed by the receiver"
+                               : summary.gnss_noise.valid               ? "estimated from the track"
+                                                                        : "default sigma";
+    summary.datum = EstimateDatumUncertainty(options.datum, ba, work, registered, source);
+    if (summary.datum.valid) LogInfo(kStage, summary.datum.BriefReport());
   }
 
   // Plausibility: a focal length far from its prior or centres far from

@@ -14,6 +14,7 @@
 
 #include "core/scene.h"
 #include "sfm/bundle_adjustment.h"
+#include "sfm/datum_uncertainty.h"
 #include "sfm/gnss_noise.h"
 #include "sfm/features.h"
 #include "sfm/initialization.h"
@@ -69,6 +70,8 @@ struct SfmOptions {
   // (BundleAdjustmentOptions::gnss_bias_fraction) equals the estimate.
   bool estimate_gnss_noise_from_track = true;
   GnssNoiseOptions gnss_noise;
+  // Datum uncertainty of the final model and its report thresholds.
+  DatumUncertaintyOptions datum;
   // The same on the image side: weight the reprojection residuals of each
   // round by the robust sigma of the previous round (not below the floor),
   // instead of a fixed 1 px. RTK survey: centre RMSE 3.5 -> 2.8 cm, because
@@ -128,6 +131,7 @@ struct SfmSummary {
   int num_axis_outliers = 0;  // unregistered: optical axis far from the others
   std::vector<std::string> unregistered;  // names
   GnssNoiseEstimate gnss_noise;  // valid when estimated and used
+  DatumUncertainty datum;        // how well the GNSS fixes scale and place
   int num_points = 0;
   int num_observations = 0;
   double rmse_px = 0;           // final reprojection RMSE over kept observations
