@@ -1,10 +1,16 @@
 // Camera pose accuracy against known truth (simulator truth/poses.csv, an
-// RTK/INS log): camera centre and rotation errors per image, optionally
-// after a 7-DoF similarity alignment (Umeyama 1991, least squares over the
-// camera centres), which is how relative accuracy is judged when the block
-// is only georeferenced by biased consumer GNSS.
+// RTK/INS log). Absolute figures always come first: camera centre errors
+// with no fit at all (horizontal and vertical separately, the mean height
+// error) and the layout scale, the scale of the least-squares similarity
+// that maps the true centres onto the estimated ones (Umeyama 1991),
+// reported but not applied. A scale or height error therefore shows here
+// even when the block is internally sound. Optionally a second block after
+// a 7-DoF similarity alignment (estimate onto truth), which is how relative
+// accuracy is judged when the block is only georeferenced by biased
+// consumer GNSS: that block removes exactly the scale and height error.
 #pragma once
 
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -15,8 +21,9 @@
 namespace evortho {
 
 struct PoseEvalOptions {
-  // Align the estimated centres to the true ones by a similarity (scale,
-  // rotation, translation) before measuring; false = absolute errors.
+  // Also measure after aligning the estimated centres to the true ones by a
+  // similarity (scale, rotation, translation); the absolute figures are
+  // always measured.
   bool align_similarity = false;
   bool Check(std::string* error) const;
 };
@@ -25,24 +32,48 @@ struct PoseError {
   std::string name;
   double centre_m = 0;      // |C_est - C_true|
   double horizontal_m = 0;  // east/north part
-  double vertical_m = 0;    // signed up difference (est - true)
+  double vertical_m = 0;    // signed up difference (est - true): the height error
   double rotation_deg = 0;  // angle of R_true^T R_est (world_from_cam)
+};
+
+// Error statistics over the compared images (m, deg).
+struct PoseErrorStats {
+  double centre_rmse_m = 0, centre_median_m = 0, centre_max_m = 0;
+  double horizontal_rmse_m = 0, horizontal_median_m = 0, horizontal_max_m = 0;
+  // Of the signed height error (est - true): RMS, median and max of |dz|,
+  // and the mean (the height bias: > 0 = cameras too high).
+  double vertical_rmse_m = 0, vertical_median_m = 0, vertical_max_m = 0;
+  double height_bias_m = 0;
+  double rotation_median_deg = 0, rotation_p90_deg = 0, rotation_max_deg = 0;
+  std::vector<PoseError> per_image;
 };
 
 struct PoseEvalSummary {
   int num_images = 0;    // images in the scenes
   int num_compared = 0;  // with a pose in both
   std::vector<std::string> missing;  // images without a pose in one of them
-  double centre_rmse_m = 0, centre_median_m = 0, centre_max_m = 0;
-  double horizontal_rmse_m = 0, vertical_rmse_m = 0;
-  double rotation_median_deg = 0, rotation_p90_deg = 0, rotation_max_deg = 0;
-  // The alignment applied (identity without align_similarity):
-  // C_aligned = scale * R * C_est + t (local ENU, m).
-  double scale = 1;
-  Eigen::Matrix3d rotation = Eigen::Matrix3d::Identity();
-  Eigen::Vector3d translation = Eigen::Vector3d::Zero();
-  std::vector<PoseError> per_image;
 
+  // Absolute errors: estimate against truth, no fit of any kind.
+  PoseErrorStats absolute;
+  // Layout scale before any fit: the scale of the least-squares similarity
+  // mapping the true centres onto the estimated ones (C_est ~ s R C_true + t),
+  // reported, not applied. < 1: the estimated block is too small (a mosaic
+  // from it is too small by the same factor). NaN with fewer than 3 images.
+  double layout_scale = std::numeric_limits<double>::quiet_NaN();
+  double layout_scale_ppm = std::numeric_limits<double>::quiet_NaN();  // (s - 1) * 1e6
+
+  // With align_similarity: the errors after aligning the estimate to the
+  // truth by C_aligned = alignment_scale * alignment_rotation * C_est +
+  // alignment_translation (local ENU, m); rotations are compared after the
+  // alignment rotation too.
+  bool aligned = false;
+  PoseErrorStats after_similarity;
+  double alignment_scale = 1;
+  Eigen::Matrix3d alignment_rotation = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d alignment_translation = Eigen::Vector3d::Zero();
+
+  // Absolute figures first, then the after-similarity block (if any), one
+  // line each, each saying which it is.
   std::string BriefReport() const;
 };
 

@@ -1,7 +1,8 @@
 // evortho eval-poses FRAMES --estimated POSES --truth TRUTH: camera centre and
 // rotation errors of a build's poses (WORK/poses.csv) against known poses
-// (the simulator's truth/poses.csv, an RTK/INS log), absolute or after a
-// similarity alignment.
+// (the simulator's truth/poses.csv, an RTK/INS log): absolute errors and the
+// layout scale always, with --similarity also after a similarity alignment.
+#include <cmath>
 #include <iostream>
 #include <memory>
 
@@ -27,6 +28,50 @@ struct EvalPosesArgs {
   std::string json_path;
   bool similarity = false;
 };
+
+nlohmann::json Num(double v) {
+  return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr);
+}
+
+nlohmann::json StatsJson(const PoseErrorStats& st) {
+  nlohmann::json j = {{"centre_rmse_m", st.centre_rmse_m},
+                      {"centre_median_m", st.centre_median_m},
+                      {"centre_max_m", st.centre_max_m},
+                      {"horizontal_rmse_m", st.horizontal_rmse_m},
+                      {"horizontal_median_m", st.horizontal_median_m},
+                      {"horizontal_max_m", st.horizontal_max_m},
+                      {"vertical_rmse_m", st.vertical_rmse_m},
+                      {"vertical_median_m", st.vertical_median_m},
+                      {"vertical_max_m", st.vertical_max_m},
+                      {"height_bias_m", st.height_bias_m},
+                      {"rotation_median_deg", st.rotation_median_deg},
+                      {"rotation_p90_deg", st.rotation_p90_deg},
+                      {"rotation_max_deg", st.rotation_max_deg}};
+  auto& per = j["per_image"] = nlohmann::json::array();
+  for (const PoseError& e : st.per_image)
+    per.push_back({{"file", e.name}, {"centre_m", e.centre_m}, {"horizontal_m", e.horizontal_m},
+                   {"height_error_m", e.vertical_m}, {"rotation_deg", e.rotation_deg}});
+  return j;
+}
+
+// "absolute" (no fit) always; "after_similarity" only with --similarity.
+nlohmann::json PoseEvalJson(const PoseEvalSummary& s) {
+  nlohmann::json j;
+  j["images"] = s.num_images;
+  j["compared"] = s.num_compared;
+  j["missing"] = s.missing;
+  j["absolute"] = StatsJson(s.absolute);
+  j["absolute"]["layout_scale"] = Num(s.layout_scale);
+  j["absolute"]["layout_scale_ppm"] = Num(s.layout_scale_ppm);
+  j["similarity"] = s.aligned;
+  if (s.aligned) {
+    nlohmann::json& a = j["after_similarity"] = StatsJson(s.after_similarity);
+    a["alignment_scale"] = s.alignment_scale;
+    a["alignment_translation_m"] = {s.alignment_translation.x(), s.alignment_translation.y(),
+                                    s.alignment_translation.z()};
+  }
+  return j;
+}
 
 int Run(const EvalPosesArgs& a) {
   FramesFolderOptions ff;
@@ -57,30 +102,7 @@ int Run(const EvalPosesArgs& a) {
             << a.estimated << "\ntruth:     " << ts.num_matched << "/" << base.images.size()
             << " images from " << a.truth << (ts.by_time ? " (by time)" : "") << "\n"
             << s.BriefReport() << "\n";
-  if (a.similarity)
-    std::cout << "similarity: scale " << s.scale << ", translation " << s.translation.transpose()
-              << " m\n";
-  if (!a.json_path.empty()) {
-    nlohmann::json j;
-    j["images"] = s.num_images;
-    j["compared"] = s.num_compared;
-    j["similarity"] = a.similarity;
-    j["scale"] = s.scale;
-    j["centre_rmse_m"] = s.centre_rmse_m;
-    j["centre_median_m"] = s.centre_median_m;
-    j["centre_max_m"] = s.centre_max_m;
-    j["horizontal_rmse_m"] = s.horizontal_rmse_m;
-    j["vertical_rmse_m"] = s.vertical_rmse_m;
-    j["rotation_median_deg"] = s.rotation_median_deg;
-    j["rotation_p90_deg"] = s.rotation_p90_deg;
-    j["rotation_max_deg"] = s.rotation_max_deg;
-    j["missing"] = s.missing;
-    auto& per = j["per_image"] = nlohmann::json::array();
-    for (const PoseError& e : s.per_image)
-      per.push_back({{"file", e.name}, {"centre_m", e.centre_m}, {"horizontal_m", e.horizontal_m},
-                     {"vertical_m", e.vertical_m}, {"rotation_deg", e.rotation_deg}});
-    WriteTextFileAtomic(a.json_path, j.dump(2) + "\n");
-  }
+  if (!a.json_path.empty()) WriteTextFileAtomic(a.json_path, PoseEvalJson(s).dump(2) + "\n");
   return 0;
 }
 
@@ -106,7 +128,9 @@ Command AddEvalPosesCommand(CLI::App& parent) {
   app->add_option("--camera", a->camera, "Kalibr camchain (default: camera.yaml in the folder)");
   app->add_option("--gnss", a->gnss, "GNSS file (default: geo.csv/geo.txt in the folder, EXIF)");
   app->add_flag("--similarity", a->similarity,
-                "align the estimated centres to the truth by a similarity first");
+                "also report the errors after aligning the estimated centres to the truth by "
+                "a similarity (removes scale and height errors; the absolute figures come "
+                "first)");
   app->add_option("--json", a->json_path, "write the figures and per-image errors as JSON");
   cmd.run = [a]() { return Run(*a); };
   return cmd;
