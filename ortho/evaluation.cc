@@ -5,11 +5,15 @@
 #include <iomanip>
 #include <sstream>
 
+#include <Eigen/Core>
+#include <Eigen/Eigenvalues>
+#include <Eigen/Geometry>
 #include <ogr_spatialref.h>
 #include <opencv2/imgproc.hpp>
 
 #include "core/error.h"
 #include "core/logging.h"
+#include "core/statistics.h"
 #include "io/geotiff.h"
 #include "io/image_io.h"
 
@@ -30,8 +34,23 @@ bool LocalShiftOptions::Check(std::string* error) const {
   return true;
 }
 
+bool SimilarityFitOptions::Check(std::string* error) const {
+  auto fail = [&](const std::string& m) {
+    if (error) *error = "similarity fit: " + m;
+    return false;
+  };
+  if (!(reject_sigmas > 0)) return fail("reject_sigmas must be > 0");
+  if (!(min_reject_px >= 0)) return fail("min_reject_px must be >= 0");
+  if (rounds < 0) return fail("rounds must be >= 0");
+  for (int f : coarse_factors)
+    if (f < 2) return fail("coarse factors must be >= 2");
+  if (min_level_points < 3) return fail("min_level_points must be >= 3");
+  return true;
+}
+
 bool EvalOptions::Check(std::string* error) const {
   if (!registration.Check(error)) return false;
+  if (!similarity.Check(error)) return false;
   if (!ssim.Check(error)) return false;
   if (!shifts.Check(error)) return false;
   if (diff_panel_max_px < 16) {
@@ -250,6 +269,7 @@ void MeasurePatches(const LocalShiftOptions& options, const cv::Mat& ref_gray,
       if (r2 >= options.min_response && std::abs(rest.x) < 1 && std::abs(rest.y) < 1)
         d = cv::Point2d(whole) + rest;
     }
+    st.samples.push_back({cv::Point2d(c.rect.x + p / 2.0, c.rect.y + p / 2.0), d});
     dx.push_back(d.x);
     dy.push_back(d.y);
     mag.push_back(std::hypot(d.x, d.y));
@@ -301,6 +321,233 @@ LocalShiftStats MeasureLocalShifts(const LocalShiftOptions& options,
   std::vector<ShiftPatch> cands = TexturedPatches(options, ref_gray, both, &st);
   MeasurePatches(options, ref_gray, reg_gray, both, std::move(cands), reference_gt, &st);
   return st;
+}
+
+namespace {
+
+// Least-squares 2-D similarity q ~ s R p + t over the flagged samples
+// (Umeyama 1991); false when fewer than 3 or (nearly) collinear.
+bool FitSimilarity2d(const std::vector<Eigen::Vector2d>& p, const std::vector<Eigen::Vector2d>& q,
+                     const std::vector<char>& use, double min_spread,
+                     Eigen::Matrix<double, 2, 3>* q_from_p) {
+  const int n = int(std::count(use.begin(), use.end(), 1));
+  if (n < 3) return false;
+  Eigen::Matrix2Xd src(2, n), dst(2, n);
+  for (size_t i = 0, k = 0; i < p.size(); ++i)
+    if (use[i]) {
+      src.col(k) = p[i];
+      dst.col(k++) = q[i];
+    }
+  const Eigen::Matrix2Xd centred = src.colwise() - src.rowwise().mean();
+  const Eigen::Matrix2d cov = centred * centred.transpose() / double(n);
+  if (Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(cov).eigenvalues()(0) <
+      min_spread * min_spread)
+    return false;
+  const Eigen::Matrix3d T = Eigen::umeyama(src, dst, true);
+  *q_from_p = T.topRows<2>();
+  return true;
+}
+
+}  // namespace
+
+namespace {
+
+using Affine2d = Eigen::Matrix<double, 2, 3>;
+
+// The reference geotransform, or for a plain reference pixels with +y up.
+GeoTransform MapGeoTransform(const GeoTransform* reference_gt) {
+  return reference_gt ? *reference_gt : GeoTransform{0, 1, 0, 0, 0, -1};
+}
+
+Eigen::Vector2d ToMap(const GeoTransform& t, const cv::Point2d& x) {
+  return {t[0] + t[1] * x.x + t[2] * x.y, t[3] + t[4] * x.x + t[5] * x.y};
+}
+
+double UnitPerPixel(const GeoTransform& t) { return std::sqrt(std::abs(t[1] * t[5] - t[2] * t[4])); }
+
+// a o b (apply b first).
+Affine2d Compose(const Affine2d& a, const Affine2d& b) {
+  Affine2d c;
+  c.leftCols<2>() = a.leftCols<2>() * b.leftCols<2>();
+  c.col(2) = a.leftCols<2>() * b.col(2) + a.col(2);
+  return c;
+}
+
+// Scale, rotation and the translation at centroid `c` of `T` into `g`.
+void SetParameters(const Affine2d& T, const Eigen::Vector2d& c, GlobalSimilarity* g) {
+  const Eigen::Matrix2d sR = T.leftCols<2>();
+  g->scale = std::sqrt(sR.determinant());
+  g->scale_ppm = (g->scale - 1) * 1e6;
+  g->rotation_deg = std::atan2(sR(1, 0), sR(0, 0)) * 180.0 / M_PI;
+  const Eigen::Vector2d t = sR * c + T.col(2) - c;
+  g->centroid_east_m = c.x();
+  g->centroid_north_m = c.y();
+  g->translation_east_m = t.x();
+  g->translation_north_m = t.y();
+  for (int i = 0; i < 6; ++i) g->mosaic_from_reference[i] = T(i / 3, i % 3);
+}
+
+Affine2d TransformOf(const GlobalSimilarity& g) {
+  Affine2d T;
+  for (int i = 0; i < 6; ++i) T(i / 3, i % 3) = g.mosaic_from_reference[i];
+  return T;
+}
+
+// `image` (reference grid) resampled so that out(P) = image(T(P)) for map
+// points P: undoes the similarity T. Validity by nearest neighbour, eroded
+// by one pixel so that no bilinear sample touches invalid pixels.
+void WarpBySimilarity(const cv::Mat& image, const cv::Mat& valid, const GeoTransform& gt,
+                      const Affine2d& T, cv::Mat* out, cv::Mat* out_valid) {
+  // Pixel -> map -> T -> pixel, as one affine map of pixel coordinates.
+  Affine2d map_from_px, px_from_map;
+  map_from_px << gt[1], gt[2], gt[0], gt[4], gt[5], gt[3];
+  const Eigen::Matrix2d inv = map_from_px.leftCols<2>().inverse();
+  px_from_map.leftCols<2>() = inv;
+  px_from_map.col(2) = -inv * map_from_px.col(2);
+  // GDAL pixel coordinates have (0, 0) at the corner; OpenCV's at the centre.
+  Affine2d cv_from_gdal, gdal_from_cv;
+  cv_from_gdal << 1, 0, -0.5, 0, 1, -0.5;
+  gdal_from_cv << 1, 0, 0.5, 0, 1, 0.5;
+  const Affine2d A =
+      Compose(cv_from_gdal, Compose(px_from_map, Compose(T, Compose(map_from_px, gdal_from_cv))));
+  const cv::Mat M = (cv::Mat_<double>(2, 3) << A(0, 0), A(0, 1), A(0, 2), A(1, 0), A(1, 1),
+                     A(1, 2));
+  cv::warpAffine(image, *out, M, image.size(), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP,
+                 cv::BORDER_CONSTANT);
+  const cv::Mat v = valid.empty() ? cv::Mat(image.size(), CV_8U, cv::Scalar(255)) : valid;
+  cv::warpAffine(v, *out_valid, M, image.size(), cv::INTER_NEAREST | cv::WARP_INVERSE_MAP,
+                 cv::BORDER_CONSTANT, cv::Scalar(0));
+  cv::erode(*out_valid, *out_valid, cv::Mat(), cv::Point(-1, -1), 1, cv::BORDER_CONSTANT,
+            cv::Scalar(0));
+}
+
+cv::Mat Decimate(const cv::Mat& image, int f) {
+  cv::Mat out;
+  cv::resize(image, out, cv::Size(std::max(1, image.cols / f), std::max(1, image.rows / f)), 0,
+             0, cv::INTER_AREA);
+  return out;
+}
+
+// Valid where every averaged pixel was valid.
+cv::Mat DecimateValid(const cv::Mat& valid, cv::Size full, int f) {
+  if (valid.empty()) return cv::Mat(Decimate(cv::Mat(full, CV_8U), f).size(), CV_8U,
+                                    cv::Scalar(255));
+  return Decimate((valid != 0), f) == 255;
+}
+
+}  // namespace
+
+GlobalSimilarity FitGlobalSimilarity(const SimilarityFitOptions& options,
+                                     const LocalShiftStats& shifts,
+                                     const GeoTransform* reference_gt) {
+  GlobalSimilarity g;
+  g.metric = reference_gt != nullptr;
+  g.absolute_median_shift_m = g.metric ? shifts.median_m : shifts.median_px;
+  const GeoTransform gt = MapGeoTransform(reference_gt);
+  const double unit = UnitPerPixel(gt);
+  const size_t n = shifts.samples.size();
+  std::vector<Eigen::Vector2d> p(n), q(n);
+  for (size_t i = 0; i < n; ++i) {
+    p[i] = ToMap(gt, shifts.samples[i].centre_px);
+    q[i] = ToMap(gt, shifts.samples[i].centre_px + shifts.samples[i].shift_px);
+  }
+  // 1. Fit, reject beyond the robust threshold, refit until stable.
+  std::vector<char> use(n, 1);
+  std::vector<double> residual(n);
+  Affine2d T;
+  for (int round = 0;; ++round) {
+    if (!FitSimilarity2d(p, q, use, 0.5 * unit, &T)) return g;
+    std::vector<double> used;
+    for (size_t i = 0; i < n; ++i) {
+      residual[i] = (T.leftCols<2>() * p[i] + T.col(2) - q[i]).norm();
+      if (use[i]) used.push_back(residual[i]);
+    }
+    if (round == options.rounds) break;
+    const double threshold = std::max(options.reject_sigmas * 1.4826 * Percentile(used, 0.5),
+                                      options.min_reject_px * unit);
+    std::vector<char> next(n);
+    for (size_t i = 0; i < n; ++i) next[i] = residual[i] <= threshold;
+    if (next == use) break;
+    use = next;
+  }
+  // 2. Parameters and residuals of the final fit.
+  Eigen::Vector2d c = Eigen::Vector2d::Zero();
+  std::vector<double> used;
+  for (size_t i = 0; i < n; ++i)
+    if (use[i]) {
+      c += p[i];
+      used.push_back(residual[i]);
+    }
+  c /= double(used.size());
+  g.fitted = true;
+  SetParameters(T, c, &g);
+  g.points_used = int(used.size());
+  g.points_rejected = int(n) - g.points_used;
+  g.residual_rms_m = Rms(used);
+  g.residual_median_m = Percentile(used, 0.5);
+  g.residual_rms_px = g.residual_rms_m / unit;
+  g.residual_median_px = g.residual_median_m / unit;
+  g.levels = {1};
+  return g;
+}
+
+GlobalSimilarity MeasureGlobalSimilarity(const SimilarityFitOptions& options,
+                                         const LocalShiftOptions& shift_options,
+                                         const cv::Mat& reference, const cv::Mat& reference_valid,
+                                         const cv::Mat& registered,
+                                         const cv::Mat& registered_valid,
+                                         const GeoTransform* reference_gt,
+                                         const LocalShiftStats& full_resolution) {
+  const GeoTransform gt = MapGeoTransform(reference_gt);
+  Affine2d total;
+  total << 1, 0, 0, 0, 1, 0;
+  std::vector<int> levels;
+  // 1. Coarse levels, each on the mosaic warped by the similarity so far.
+  for (int f : options.coarse_factors) {
+    cv::Mat warped = registered, warped_valid = registered_valid;
+    if (!levels.empty())
+      WarpBySimilarity(registered, registered_valid, gt, total, &warped, &warped_valid);
+    GeoTransform coarse_gt = gt;
+    for (int i : {1, 2, 4, 5}) coarse_gt[i] *= f;
+    LocalShiftOptions coarse_options = shift_options;  // overlapping patches: more samples
+    coarse_options.step_px = std::max(1, shift_options.patch_px / 2);
+    const LocalShiftStats st = MeasureLocalShifts(
+        coarse_options, Decimate(reference, f), DecimateValid(reference_valid, reference.size(), f),
+        Decimate(warped, f), DecimateValid(warped_valid, reference.size(), f), &coarse_gt);
+    const GlobalSimilarity level = FitGlobalSimilarity(options, st, &coarse_gt);
+    if (!level.fitted || level.points_used < options.min_level_points) continue;
+    total = Compose(total, TransformOf(level));
+    levels.push_back(f);
+  }
+  // 2. Full resolution: the shifts already measured, or those left after
+  // the coarse similarity.
+  GlobalSimilarity g;
+  if (levels.empty()) {
+    g = FitGlobalSimilarity(options, full_resolution, reference_gt);
+  } else {
+    cv::Mat warped, warped_valid;
+    WarpBySimilarity(registered, registered_valid, gt, total, &warped, &warped_valid);
+    const LocalShiftStats st = MeasureLocalShifts(shift_options, reference, reference_valid,
+                                                  warped, warped_valid, &gt);
+    g = FitGlobalSimilarity(options, st, &gt);
+    if (!g.fitted) return g;  // residual field unusable
+    SetParameters(Compose(total, TransformOf(g)),
+                  Eigen::Vector2d(g.centroid_east_m, g.centroid_north_m), &g);
+    // Each patch's whole displacement: the coarse warp (a search aid) plus
+    // the shift measured on the warped mosaic.
+    std::vector<double> whole;
+    for (const PatchShift& x : st.samples) {
+      const Eigen::Vector2d p = ToMap(gt, x.centre_px), q = ToMap(gt, x.centre_px + x.shift_px);
+      whole.push_back((total.leftCols<2>() * q + total.col(2) - p).norm());
+    }
+    g.absolute_median_shift_m = Percentile(whole, 0.5);
+  }
+  g.metric = reference_gt != nullptr;
+  if (levels.empty())
+    g.absolute_median_shift_m = g.metric ? full_resolution.median_m : full_resolution.median_px;
+  levels.push_back(1);
+  g.levels = levels;
+  return g;
 }
 
 HeightShiftStats MeasureLocalShiftsByHeight(const LocalShiftOptions& options,
@@ -411,6 +658,8 @@ EvalSummary Evaluate(const EvalOptions& options, const EvalRaster& mosaic,
   }
   s.shifts = MeasureLocalShifts(options.shifts, r.image, r.valid, registered,
                                 registered_valid, gt);
+  s.similarity = MeasureGlobalSimilarity(options.similarity, options.shifts, r.image, r.valid,
+                                         registered, registered_valid, gt, s.shifts);
   if (!options.dsm_ref_path.empty()) {
     if (!r.georeferenced)
       throw Error("a reference DSM needs a georeferenced reference raster", r.path, "dsm_ref");
@@ -488,6 +737,59 @@ EvalSummary EvaluateFiles(const EvalOptions& options,
   return s;
 }
 
+namespace {
+
+// Units follow `metric`: "_m" fields are in reference pixels (+y up) when the
+// reference has no projected CRS, and "units" says which.
+nlohmann::json GlobalSimilarityToJson(const GlobalSimilarity& g) {
+  nlohmann::json j = {{"fitted", g.fitted},
+                      {"what", "reference -> mosaic, fitted to the local shifts; absolute"},
+                      {"units", g.metric ? "m" : "px"},
+                      {"points_used", g.points_used},
+                      {"points_rejected", g.points_rejected},
+                      {"absolute_median_shift_m", Num(g.absolute_median_shift_m)}};
+  if (!g.fitted) return j;
+  j["scale"] = g.scale;
+  j["scale_ppm"] = g.scale_ppm;
+  j["rotation_deg"] = g.rotation_deg;
+  j["translation_east_m"] = g.translation_east_m;
+  j["translation_north_m"] = g.translation_north_m;
+  j["centroid_east_m"] = g.centroid_east_m;
+  j["centroid_north_m"] = g.centroid_north_m;
+  j["residual_rms_m"] = g.residual_rms_m;
+  j["residual_median_m"] = g.residual_median_m;
+  j["residual_rms_px"] = g.residual_rms_px;
+  j["residual_median_px"] = g.residual_median_px;
+  j["mosaic_from_reference"] = g.mosaic_from_reference;
+  j["levels"] = g.levels;
+  return j;
+}
+
+void WriteSimilarityText(const GlobalSimilarity& g, std::ostream& o) {
+  const char* u = g.metric ? " m" : " px";
+  o << "Reference -> mosaic similarity (absolute, from the local shifts): ";
+  if (!g.fitted) {
+    o << "not fitted (fewer than 3 patches not on one line)\n";
+    return;
+  }
+  o << g.points_used << " patches (" << g.points_rejected << " rejected";
+  if (g.levels.size() > 1) {
+    o << "; coarse to fine at decimation";
+    for (int f : g.levels) o << " " << f;
+  }
+  o << ")\n"
+    << std::setprecision(6) << "  scale " << g.scale << " (" << std::setprecision(0)
+    << g.scale_ppm << " ppm), rotation " << std::setprecision(4) << g.rotation_deg
+    << " deg, translation east " << g.translation_east_m << u << ", north "
+    << g.translation_north_m << u << " (at the patch centroid)\n"
+    << "  median shift before any fit " << g.absolute_median_shift_m << u
+    << "; residual after the similarity RMS " << g.residual_rms_m << u << ", median "
+    << g.residual_median_m << u << " (" << std::setprecision(3) << g.residual_rms_px << ", "
+    << g.residual_median_px << " px)\n";
+}
+
+}  // namespace
+
 nlohmann::json EvalSummaryToJson(const EvalSummary& s) {
   nlohmann::json j;
   j["status"] = s.status;
@@ -549,6 +851,7 @@ nlohmann::json EvalSummaryToJson(const EvalSummary& s) {
       js["mean_north_m"] = Num(sh.mean_north_m);
     }
     j["local_shifts"] = js;
+    j["similarity"] = GlobalSimilarityToJson(s.similarity);
     const auto& hs = s.shifts_by_height;
     if (hs.measured) {
       auto group = [](const LocalShiftStats& g) {
@@ -626,6 +929,7 @@ std::string EvalSummaryText(const EvalSummary& s) {
         << sh.mean_north_m << " m (reference GSD " << s.reference_gsd_m
         << " m)\n";
   }
+  WriteSimilarityText(s.similarity, o);
   const auto& hs = s.shifts_by_height;
   if (hs.measured) {
     o << std::setprecision(2) << "Local shifts by reference height (ground " << hs.ground_m

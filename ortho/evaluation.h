@@ -6,6 +6,7 @@
 // (status "registration_failed" with the reason), not an exception.
 #pragma once
 
+#include <array>
 #include <string>
 #include <vector>
 
@@ -37,6 +38,14 @@ struct LocalShiftOptions {
   bool Check(std::string* error) const;
 };
 
+// One measured patch: its centre in the reference grid (px, continuous
+// coordinates with (0, 0) the top-left corner of the top-left pixel, as in a
+// GDAL geotransform) and the displacement of the mosaic content there (px).
+struct PatchShift {
+  cv::Point2d centre_px;
+  cv::Point2d shift_px;
+};
+
 struct LocalShiftStats {
   int patches_candidate = 0;  // patches fully valid in both images
   int patches_textured = 0;   // of which textured enough
@@ -54,6 +63,62 @@ struct LocalShiftStats {
   double p90_m = 0;
   double mean_east_m = 0;
   double mean_north_m = 0;
+  // Every used patch (for the similarity fit).
+  std::vector<PatchShift> samples;
+};
+
+struct SimilarityFitOptions {
+  // Samples whose residual exceeds max(this x 1.4826 x the median residual,
+  // min_reject_px) are rejected and the fit repeated (robust sigmas).
+  double reject_sigmas = 3.0;
+  // Floor of the rejection threshold (reference px).
+  double min_reject_px = 0.5;
+  // Rejection rounds.
+  int rounds = 3;
+  // Decimation factors measured first, coarse to fine, each level on the
+  // mosaic warped by the similarity so far, then full resolution: local
+  // shifts only see a quarter patch (16 px), a scale error of 10 % is tens
+  // of pixels at the edges. A level with fewer than min_level_points usable
+  // patches is skipped (coarse levels use patches overlapping by half).
+  // Empty = full resolution only.
+  std::vector<int> coarse_factors = {16, 4};
+  int min_level_points = 6;
+
+  bool Check(std::string* error) const;
+};
+
+// The 2-D similarity that maps the reference onto the mosaic, fitted by
+// least squares (Umeyama 1991) to the local-shift samples:
+//   p_mosaic = c + t + scale * R(rotation) * (p_ref - c),
+// p in map coordinates (east, north; m) when the reference has a projected
+// CRS, else in reference pixels with +y up; c = the centroid of the samples
+// used. A mosaic at the right scale has scale 1 (0 ppm); one 11.5 % too
+// small has scale 0.885. Nothing is fitted before it: these are absolute.
+struct GlobalSimilarity {
+  bool fitted = false;  // >= 3 samples not all on one line
+  bool metric = false;  // map metres (else reference px, +y up)
+  int points_used = 0;
+  int points_rejected = 0;
+  double scale = 1;
+  double scale_ppm = 0;     // (scale - 1) * 1e6
+  double rotation_deg = 0;  // counter-clockwise (east towards north)
+  // Displacement of the mosaic at the centroid c (m east/north; px when not
+  // metric, +x right, +y up).
+  double translation_east_m = 0, translation_north_m = 0;
+  double centroid_east_m = 0, centroid_north_m = 0;
+  // Residual distances of the samples used after the fit (m; px when not metric).
+  double residual_rms_m = 0, residual_median_m = 0;
+  // The same in reference pixels.
+  double residual_rms_px = 0, residual_median_px = 0;
+  // Median shift magnitude before any fit (m; px when not metric): the
+  // median over the full-resolution patches of their whole displacement
+  // (coarse warp + measured shift). Without coarse levels it is the local
+  // shift field's median; with them it also sees the displacements beyond a
+  // quarter patch that the plain shift field discards or aliases.
+  double absolute_median_shift_m = 0;
+  // The fitted map: p_mosaic = A p_ref + b as [a11 a12 b1; a21 a22 b2].
+  std::array<double, 6> mosaic_from_reference{1, 0, 0, 0, 1, 0};
+  std::vector<int> levels;  // decimation factors used (last: 1)
 };
 
 // Local shifts split by the reference DSM: a DSM gain shows on roofs (relief
@@ -75,6 +140,7 @@ struct EvalOptions {
   bool method_given = false;
   SsimOptions ssim;
   LocalShiftOptions shifts;
+  SimilarityFitOptions similarity;
   // Write "reference | registered | difference" here (PNG); empty = none.
   std::string diff_path;
   // Longest side of each panel of the diff figure (px).
@@ -100,6 +166,7 @@ struct EvalSummary {
   Registration registration;  // maps cleared after use
   ImageMetrics metrics;
   LocalShiftStats shifts;
+  GlobalSimilarity similarity;  // reference -> mosaic, from shifts.samples
   HeightShiftStats shifts_by_height;  // with dsm_ref_path
   double reference_gsd_m = 0;  // 0: reference not georeferenced
   int mosaic_decimation = 1;   // mosaic averaged this much before warping
@@ -120,6 +187,27 @@ LocalShiftStats MeasureLocalShifts(const LocalShiftOptions& options,
                                    const cv::Mat& registered,
                                    const cv::Mat& registered_valid,
                                    const GeoTransform* reference_gt);
+
+// Fits the reference -> mosaic similarity to `shifts.samples` (robustly,
+// see SimilarityFitOptions); `reference_gt` (metric, may be null) gives map
+// coordinates. Not fitted (fitted = false) with < 3 usable samples.
+GlobalSimilarity FitGlobalSimilarity(const SimilarityFitOptions& options,
+                                     const LocalShiftStats& shifts,
+                                     const GeoTransform* reference_gt);
+
+// Measures the reference -> mosaic similarity coarse to fine
+// (options.coarse_factors, then full resolution): each level measures local
+// shifts between the reference and the mosaic warped by the similarity so
+// far, fits the remaining similarity and composes it. Inputs as for
+// MeasureLocalShifts; `full_resolution` are the shifts measured there
+// (gives absolute_median_shift_m).
+GlobalSimilarity MeasureGlobalSimilarity(const SimilarityFitOptions& options,
+                                         const LocalShiftOptions& shift_options,
+                                         const cv::Mat& reference, const cv::Mat& reference_valid,
+                                         const cv::Mat& registered,
+                                         const cv::Mat& registered_valid,
+                                         const GeoTransform* reference_gt,
+                                         const LocalShiftStats& full_resolution);
 
 // The same measurement split by `heights` (CV_64F on the reference grid, NaN =
 // no data): textured patches whose median height exceeds the median of all

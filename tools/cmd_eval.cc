@@ -1,6 +1,7 @@
 // evortho eval MOSAIC --reference REF: register a mosaic to a reference and
 // report the seeds' metrics (PSNR colour/gray, SSIM, non-zero pixels), the
-// coverage and local shifts. A failed registration is a result (exit 0 with
+// coverage, local shifts and the reference -> mosaic similarity (scale,
+// rotation, translation: absolute with --geo). A failed registration is a result (exit 0 with
 // status "registration_failed"; exit code 4 with --fail-on-registration).
 #include <fstream>
 #include <iostream>
@@ -67,7 +68,9 @@ Command AddEvalCommand(CLI::App& parent) {
   auto o = std::make_shared<EvalCliOptions>();
   Command cmd;
   cmd.app = parent.add_subcommand(
-      "eval", "evaluate a mosaic against a reference (PSNR, SSIM, coverage, shifts)");
+      "eval",
+      "evaluate a mosaic against a reference (PSNR, SSIM, coverage, shifts, and the scale, "
+      "rotation and translation of the reference -> mosaic similarity)");
   auto* app = cmd.app;
   app->add_option("mosaic", o->mosaic, "mosaic raster (GeoTIFF, PNG, ...)")
       ->required()

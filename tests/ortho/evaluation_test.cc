@@ -112,6 +112,112 @@ TEST(EvaluationTest, GeoReportsKnownShiftInMetres) {
   EXPECT_NEAR(j["local_shifts"]["mean_east_m"].get<double>(), 0.07, 0.01);
 }
 
+// A mosaic that is the reference scaled by `scale` and rotated by
+// `rotation_deg` about the reference centre c0 and moved by t0 (map
+// coordinates: p_mosaic = c0 + t0 + s R (p_ref - c0)), written as a
+// georeferenced GeoTIFF on a larger grid; eval --geo must report that
+// similarity, not only a shift field.
+struct SimilarityCase {
+  double scale, rotation_deg, t0_east_m, t0_north_m;
+  int ref_px;
+};
+
+EvalSummary EvaluateSimilarMosaic(const SimilarityCase& k, testing::TempDir* dir) {
+  const double gsd = 0.02;
+  const int margin = k.ref_px / 4, world_px = k.ref_px + 2 * margin;
+  const cv::Mat world = ColourNoiseTexture({world_px, world_px}, 7);
+  const GeoTransform world_gt = {500000.0, gsd, 0, 4000000.0, 0, -gsd};
+  const GeoTransform ref_gt = {500000.0 + margin * gsd, gsd, 0, 4000000.0 - margin * gsd, 0,
+                               -gsd};
+  GeoTiffWriterOptions wo;
+  wo.alpha = false;
+  WriteGeoTiff(dir->Join("ref.tif"), world(cv::Rect(margin, margin, k.ref_px, k.ref_px)), ref_gt,
+               "EPSG:32633", wo);
+  // Mosaic grid = world grid: mosaic pixel (OpenCV centre coordinates) ->
+  // map M -> world point X = S^-1(M) -> world pixel.
+  const double c0x = ref_gt[0] + gsd * k.ref_px / 2, c0y = ref_gt[3] - gsd * k.ref_px / 2;
+  const double th = k.rotation_deg * M_PI / 180, cs = std::cos(th), sn = std::sin(th);
+  cv::Mat map_x(world.size(), CV_32F), map_y(world.size(), CV_32F);
+  for (int v = 0; v < world_px; ++v)
+    for (int u = 0; u < world_px; ++u) {
+      const double mx = world_gt[0] + gsd * (u + 0.5) - c0x - k.t0_east_m;
+      const double my = world_gt[3] - gsd * (v + 0.5) - c0y - k.t0_north_m;
+      const double xx = (cs * mx + sn * my) / k.scale + c0x;  // R^T (M - c0 - t0) / s + c0
+      const double xy = (-sn * mx + cs * my) / k.scale + c0y;
+      map_x.at<float>(v, u) = float((xx - world_gt[0]) / gsd - 0.5);
+      map_y.at<float>(v, u) = float((world_gt[3] - xy) / gsd - 0.5);
+    }
+  cv::Mat mos, alpha;
+  cv::remap(world, mos, map_x, map_y, cv::INTER_CUBIC, cv::BORDER_CONSTANT);
+  cv::remap(cv::Mat(world.size(), CV_8U, cv::Scalar(255)), alpha, map_x, map_y,
+            cv::INTER_NEAREST, cv::BORDER_CONSTANT, cv::Scalar(0));
+  cv::Mat bgra;
+  cv::merge(std::vector<cv::Mat>{mos, alpha}, bgra);
+  wo.alpha = true;
+  WriteGeoTiff(dir->Join("mosaic.tif"), bgra, world_gt, "EPSG:32633", wo);
+  EvalOptions o;
+  o.method_given = true;
+  o.registration.method = RegistrationMethod::kGeo;
+  return EvaluateFiles(o, dir->Join("mosaic.tif"), dir->Join("ref.tif"));
+}
+
+void ExpectSimilarity(const SimilarityCase& k, const EvalSummary& s, double tol_ppm) {
+  ASSERT_TRUE(s.ok()) << s.reason;
+  const GlobalSimilarity& g = s.similarity;
+  ASSERT_TRUE(g.fitted);
+  ASSERT_TRUE(g.metric);
+  EXPECT_GT(g.points_used, 20);
+  EXPECT_NEAR(g.scale, k.scale, tol_ppm * 1e-6);
+  EXPECT_NEAR(g.scale_ppm, (k.scale - 1) * 1e6, tol_ppm);
+  EXPECT_NEAR(g.rotation_deg, k.rotation_deg, 0.02);
+  // Translation at the reported centroid c: t0 + (s R - I)(c - c0).
+  const double gsd = 0.02, margin = k.ref_px / 4;
+  const double c0x = 500000.0 + gsd * (margin + k.ref_px / 2.0);
+  const double c0y = 4000000.0 - gsd * (margin + k.ref_px / 2.0);
+  const double th = k.rotation_deg * M_PI / 180;
+  const double dx = g.centroid_east_m - c0x, dy = g.centroid_north_m - c0y;
+  const double ex = k.t0_east_m + k.scale * (std::cos(th) * dx - std::sin(th) * dy) - dx;
+  const double ey = k.t0_north_m + k.scale * (std::sin(th) * dx + std::cos(th) * dy) - dy;
+  EXPECT_NEAR(g.translation_east_m, ex, 0.004);  // 0.2 px
+  EXPECT_NEAR(g.translation_north_m, ey, 0.004);
+  EXPECT_LT(g.residual_rms_px, 0.2);
+  if (g.levels.size() == 1) {
+    EXPECT_NEAR(g.absolute_median_shift_m, s.shifts.median_m, 1e-12);
+  }
+  const nlohmann::json j = EvalSummaryToJson(s);
+  EXPECT_NEAR(j["similarity"]["scale_ppm"].get<double>(), g.scale_ppm, 1e-9);
+  EXPECT_NEAR(j["similarity"]["rotation_deg"].get<double>(), g.rotation_deg, 1e-12);
+  EXPECT_TRUE(j["similarity"].contains("translation_east_m"));
+  EXPECT_TRUE(j["similarity"].contains("residual_rms_m"));
+  EXPECT_TRUE(j["similarity"].contains("absolute_median_shift_m"));
+  const std::string text = EvalSummaryText(s);
+  EXPECT_NE(text.find("Reference -> mosaic similarity"), std::string::npos) << text;
+  EXPECT_NE(text.find("median shift before any fit"), std::string::npos) << text;
+}
+
+TEST(EvaluationTest, GeoReportsScaleRotationAndTranslation) {
+  testing::TempDir dir;
+  const SimilarityCase k{1.02, 0.8, 0.06, -0.04, 640};
+  const EvalSummary s = EvaluateSimilarMosaic(k, &dir);
+  ExpectSimilarity(k, s, 100);
+}
+
+// The issue-15 mosaic: 11.5 % too small. Tens of pixels at the edges, beyond
+// the local shifts' quarter patch: found coarse to fine.
+TEST(EvaluationTest, GeoFindsALargeScaleErrorCoarseToFine) {
+  testing::TempDir dir;
+  const SimilarityCase k{0.885, 0.8, 0.10, 0.05, 1024};
+  const EvalSummary s = EvaluateSimilarMosaic(k, &dir);
+  ExpectSimilarity(k, s, 300);
+  EXPECT_GT(s.similarity.levels.size(), 1u);
+  // The whole displacement: ~11.5 % of the distance from the centre (the
+  // median distance of the patches from the centre of the 20 x 20 m
+  // reference is ~7 m: 0.83 m measured), which the plain shift field (a
+  // quarter patch, 0.32 m at most; it reads 6 cm) cannot see.
+  EXPECT_GT(s.similarity.absolute_median_shift_m, 0.6);
+  EXPECT_GT(s.similarity.absolute_median_shift_m, 3 * s.shifts.median_m);
+}
+
 TEST(EvaluationTest, NoOverlapIsARegistrationFailure) {
   testing::TempDir dir;
   const cv::Mat img = ColourNoiseTexture({64, 64}, 4);
