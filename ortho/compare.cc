@@ -91,6 +91,20 @@ cv::Mat AssembleFigure(const std::vector<Column>& cols) {
   return fig;
 }
 
+// Median shift before any fit: the similarity's (which also sees shifts
+// beyond a quarter patch) when fitted, else the local shift field's (m when
+// metric, else px).
+double AbsoluteMedianShift(const EvalSummary& e) {
+  if (e.similarity.fitted) return e.similarity.absolute_median_shift_m;
+  return e.shifts.metric ? e.shifts.median_m : e.shifts.median_px;
+}
+
+// "0.98500 (-15000)": the reference -> mosaic scale and its ppm.
+std::string ScaleCell(const GlobalSimilarity& g) {
+  if (!g.fitted) return "-";
+  return Fixed(g.scale, 5) + " (" + Fixed(g.scale_ppm, 0) + ")";
+}
+
 }  // namespace
 
 std::vector<std::string> ListFramesFolders(const std::string& prep_dir) {
@@ -128,13 +142,14 @@ std::string CompareTableMarkdown(const CompareSummary& s) {
   }
   std::ostringstream o;
   o << "| Sequence | Type | PSNR Color [dB] | PSNR Gray [dB] | SSIM | Non-zero pixels [M] "
-       "| Build [s] | Frames registered | Median shift (patches matched) |\n"
-    << "|---|---|---|---|---|---|---|---|---|\n";
+       "| Build [s] | Frames registered | Absolute median shift (patches matched) "
+       "| Scale (ppm) |\n"
+    << "|---|---|---|---|---|---|---|---|---|---|\n";
   for (const auto& r : s.rows) {
     o << "| " << s.sequence << " | " << r.type << " | ";
     if (!r.ok) {
       o << "failed | failed | failed | failed | " << Fixed(r.build_seconds, 1)
-        << " | " << r.frames_registered << "/" << r.frames << " | - |\n";
+        << " | " << r.frames_registered << "/" << r.frames << " | - | - |\n";
       continue;
     }
     const auto& m = r.eval.metrics;
@@ -149,11 +164,12 @@ std::string CompareTableMarkdown(const CompareSummary& s) {
     const auto& sh = r.eval.shifts;
     std::string shift = "-";
     if (sh.patches_used > 0)
-      shift = (sh.metric ? Fixed(sh.median_m * 100, 1) + " cm" : Fixed(sh.median_px, 2) + " px") +
+      shift = (sh.metric ? Fixed(AbsoluteMedianShift(r.eval) * 100, 1) + " cm"
+                         : Fixed(AbsoluteMedianShift(r.eval), 2) + " px") +
               " (" + std::to_string(sh.patches_used) + "/" + std::to_string(sh.patches_textured) +
               " patches)";
     o << Fixed(r.build_seconds, 1) << " | " << r.frames_registered << "/" << r.frames
-      << " | " << shift << " |\n";
+      << " | " << shift << " | " << ScaleCell(r.eval.similarity) << " |\n";
   }
   bool any_failed = false;
   for (const auto& r : s.rows) any_failed = any_failed || !r.ok;
@@ -260,10 +276,20 @@ CompareSummary Compare(const CompareOptions& options, const std::string& prep_di
   for (const auto& r : s.rows) {
     const auto& m = r.eval.metrics;
     auto num = [&](double v, int d) { return r.ok ? Fixed(v, d) : std::string("failed"); };
+    const GlobalSimilarity& g = r.eval.similarity;
+    const bool metric = r.ok && r.eval.shifts.metric;
+    auto sim = [&](double v, int d) { return r.ok && g.fitted ? Fixed(v, d) : std::string(""); };
     csv_rows.push_back({s.sequence, r.type, num(m.psnr_color_db, 4), num(m.psnr_gray_db, 4),
                         num(m.ssim, 5), num(m.nonzero_pixels * 1e-6, 6),
                         Fixed(r.build_seconds, 2), std::to_string(r.frames_registered),
-                        std::to_string(r.frames), r.ok ? "ok" : r.failure});
+                        std::to_string(r.frames),
+                        metric && r.eval.shifts.patches_used > 0
+                            ? Fixed(AbsoluteMedianShift(r.eval), 4)
+                            : std::string(""),
+                        sim(g.scale, 6), sim(g.scale_ppm, 0), sim(g.rotation_deg, 4),
+                        metric ? sim(g.translation_east_m, 4) : "",
+                        metric ? sim(g.translation_north_m, 4) : "",
+                        metric ? sim(g.residual_rms_m, 4) : "", r.ok ? "ok" : r.failure});
     nlohmann::json jr = {{"folder", r.folder},
                          {"type", r.type},
                          {"status", r.ok ? "ok" : "failed"},
@@ -273,13 +299,22 @@ CompareSummary Compare(const CompareOptions& options, const std::string& prep_di
                          {"frames_registered", r.frames_registered},
                          {"frames_used", r.frames_used}};
     if (!r.ok) jr["failure"] = r.failure;
+    if (r.ok && g.fitted) {
+      jr["scale"] = g.scale;
+      jr["scale_ppm"] = g.scale_ppm;
+      jr["rotation_deg"] = g.rotation_deg;
+    }
+    if (metric && r.eval.shifts.patches_used > 0)
+      jr["absolute_median_shift_m"] = AbsoluteMedianShift(r.eval);
     if (r.built && !r.eval.status.empty()) jr["eval"] = EvalSummaryToJson(r.eval);
     j["rows"].push_back(jr);
   }
   WriteCsvAtomic(s.csv_path,
                  {"Sequence", "Type", "PSNR Color [dB]", "PSNR Gray [dB]", "SSIM",
                   "Non-zero pixels [M]", "Build [s]", "Frames registered", "Frames",
-                  "Status"},
+                  "Absolute median shift [m]", "Scale", "Scale [ppm]", "Rotation [deg]",
+                  "Translation east [m]", "Translation north [m]",
+                  "Residual after similarity RMS [m]", "Status"},
                  csv_rows);
 
   // Figure: reference + every mosaic in the reference grid at one scale.
@@ -326,7 +361,10 @@ CompareSummary Compare(const CompareOptions& options, const std::string& prep_di
     if (r.ok && r.eval.registered.size() == ref.image.size()) {
       cols.push_back(make_column(r.eval.registered, r.eval.registered_valid, r.type,
                                  Str() << "PSNR " << Fixed(r.eval.metrics.psnr_color_db, 2)
-                                       << " dB  SSIM " << Fixed(r.eval.metrics.ssim, 3)));
+                                       << " dB  SSIM " << Fixed(r.eval.metrics.ssim, 3)
+                                       << (r.eval.similarity.fitted
+                                               ? "  scale " + Fixed(r.eval.similarity.scale, 4)
+                                               : std::string())));
     } else {
       Column c;
       c.title = r.type;

@@ -3,7 +3,8 @@
 // evaluates each against the reference (ortho/evaluation.h) and writes the
 // seeds' table (EvMAPPER, Cladera et al.: Sequence, Type, PSNR Color [dB],
 // PSNR Gray [dB], SSIM, Non-zero pixels [M]; best per column in bold,
-// failures listed as failures) as Markdown, CSV and JSON, plus one figure:
+// failures listed as failures; plus the absolute median shift and the scale
+// of the reference -> mosaic similarity, so a mosaic at the wrong scale shows) as Markdown, CSV and JSON, plus one figure:
 // the registered mosaics side by side at the reference scale with a zoomed
 // detail crop.
 #pragma once

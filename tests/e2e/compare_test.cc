@@ -2,6 +2,8 @@
 // build and compare them against the true orthophoto, through the library
 // and through `evortho eval` / `evortho compare`.
 #include <filesystem>
+#include <iomanip>
+#include <sstream>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -83,11 +85,28 @@ TEST_F(CompareE2eTest, TablesAndFigureAreWritten) {
                     "Non-zero pixels [M] |"),
             std::string::npos);
   EXPECT_NE(md.find("**"), std::string::npos);  // a best value in bold
+  // Absolute geometry beside the seeds' metrics: the scale of the
+  // reference -> mosaic similarity and the median shift before any fit.
+  EXPECT_NE(md.find("| Absolute median shift (patches matched) | Scale (ppm) |"),
+            std::string::npos)
+      << md;
   const std::string csv = testing::ReadTextFile(s.csv_path);
   EXPECT_EQ(csv.rfind("Sequence,Type,PSNR Color [dB]", 0), 0u) << csv;
+  EXPECT_NE(csv.find("Absolute median shift [m],Scale,Scale [ppm],Rotation [deg]"),
+            std::string::npos)
+      << csv;
   const auto j = nlohmann::json::parse(testing::ReadTextFile(s.json_path));
   ASSERT_EQ(j["rows"].size(), 3u);
   EXPECT_EQ(j["rows"][0]["type"], "RGB");
+  const auto& rgb = s.rows[0];
+  if (rgb.ok && rgb.eval.similarity.fitted) {
+    // Direct georeferencing of the tiny flight: the right scale within 3 %.
+    EXPECT_NEAR(j["rows"][0]["scale"].get<double>(), 1.0, 0.03);
+    std::ostringstream cell;
+    cell << std::fixed << std::setprecision(5) << rgb.eval.similarity.scale << " ("
+         << std::setprecision(0) << rgb.eval.similarity.scale_ppm << ") |";
+    EXPECT_NE(md.find(cell.str()), std::string::npos) << md;
+  }
   const cv::Mat fig = ReadImage(s.figure_path);
   EXPECT_GT(fig.cols, 4 * 64);  // reference + 3 columns
   EXPECT_GT(s.detail.area(), 0);
