@@ -1,3 +1,4 @@
+#include "tests/io/event_testing.h"
 #include "io/event_raw.h"
 
 #include <gtest/gtest.h>
@@ -139,16 +140,6 @@ std::vector<Trigger> MakeTriggers(const std::vector<Event>& events) {
   return triggers;
 }
 
-void ExpectSameEvents(const std::vector<Event>& a,
-                      const std::vector<Event>& b) {
-  ASSERT_EQ(a.size(), b.size());
-  for (size_t i = 0; i < a.size(); ++i) {
-    ASSERT_EQ(a[i].t_us, b[i].t_us) << i;
-    ASSERT_EQ(a[i].x, b[i].x) << i;
-    ASSERT_EQ(a[i].y, b[i].y) << i;
-    ASSERT_EQ(a[i].p, b[i].p) << i;
-  }
-}
 
 std::vector<Event> ReadAll(EventReader* reader) {
   const auto info = reader->Info();
@@ -183,7 +174,7 @@ TEST_P(RawRoundTrip, EventsAndTriggersSurvive) {
   EXPECT_EQ(info.num_events, static_cast<int64_t>(events.size()));
   EXPECT_EQ(info.t_first_us, events.front().t_us);
   EXPECT_EQ(info.t_last_us, events.back().t_us);
-  ExpectSameEvents(ReadAll(reader.get()), events);
+  testing::ExpectSameEvents(ReadAll(reader.get()), events);
   if (format != "dat") {
     const auto read = reader->Triggers();
     ASSERT_EQ(read.size(), triggers.size());
@@ -200,7 +191,7 @@ TEST_P(RawRoundTrip, EventsAndTriggersSurvive) {
   std::vector<Event> expect;
   for (const Event& e : events)
     if (e.t_us >= a && e.t_us < b) expect.push_back(e);
-  ExpectSameEvents(w, expect);
+  testing::ExpectSameEvents(w, expect);
   w.clear();
   reader->ReadWindow(0, events[10].t_us, &w);
   EXPECT_EQ(w.size(), static_cast<size_t>(std::count_if(
@@ -223,7 +214,7 @@ TEST(EventRaw, Evt3VectorisationShrinksTheStream) {
   Evt3Decoder d;
   std::vector<Event> out(vect.size() * Evt3Decoder::kMaxEventsPerWord);
   out.resize(d.Decode(vect.data(), vect.size(), out.data(), nullptr));
-  ExpectSameEvents(out, row);
+  testing::ExpectSameEvents(out, row);
 }
 
 // Hand-written EVT3 words: TIME_LOW stepping back is not a wrap, TIME_HIGH
@@ -291,7 +282,7 @@ TEST(EventRaw, OverlappingWindowsAndBackStepAcrossWindows) {
     const int64_t t1 = t0 + len(rng);
     std::vector<Event> w;
     reader->ReadWindow(t0, t1, &w);
-    ExpectSameEvents(w, brute(t0, t1));
+    testing::ExpectSameEvents(w, brute(t0, t1));
     t = t1 + (k % 3 == 0 ? 1'000'000 : 0);
   }
   // Hand-made stream: TIME_LOW steps back from 1000 to 995 us.

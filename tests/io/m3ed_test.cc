@@ -1,3 +1,4 @@
+#include "tests/io/event_testing.h"
 #include "io/m3ed.h"
 
 #include <gtest/gtest.h>
@@ -106,16 +107,6 @@ M3edFileData MakeRecording() {
   return d;
 }
 
-void ExpectSameEvents(const std::vector<Event>& a,
-                      const std::vector<Event>& b) {
-  ASSERT_EQ(a.size(), b.size());
-  for (size_t i = 0; i < a.size(); ++i) {
-    ASSERT_EQ(a[i].t_us, b[i].t_us) << i;
-    ASSERT_EQ(a[i].x, b[i].x) << i;
-    ASSERT_EQ(a[i].y, b[i].y) << i;
-    ASSERT_EQ(a[i].p, b[i].p) << i;
-  }
-}
 
 // Filter id and mask of the first chunk of a dataset, stored vs raw bytes.
 struct ChunkFacts {
@@ -166,10 +157,10 @@ TEST(M3ed, RoundTripAllStreams) {
   EXPECT_EQ(events->Info().num_events, 100'000);
   std::vector<Event> all, streamed;
   events->ReadWindow(0, d.events.back().t_us + 1, &all);
-  ExpectSameEvents(all, d.events);
+  testing::ExpectSameEvents(all, d.events);
   for (int64_t t0 = 0; t0 <= d.events.back().t_us; t0 += 3'217)
     events->ReadWindow(t0, t0 + 3'217, &streamed);
-  ExpectSameEvents(streamed, d.events);
+  testing::ExpectSameEvents(streamed, d.events);
   std::vector<Event> tail;
   const int64_t last_ms = d.events.back().t_us / 1000 * 1000;
   events->ReadWindow(last_ms, last_ms + 1000, &tail);
@@ -346,7 +337,7 @@ TEST(M3ed, ReadsH5pyLzfFixture) {
   }
   for (int64_t t0 = 0; t0 < 12'000; t0 += 700)
     events->ReadWindow(t0, t0 + 700, &streamed);
-  ExpectSameEvents(streamed, all);
+  testing::ExpectSameEvents(streamed, all);
 
   ASSERT_EQ(rec.num_frames(), 2u);
   EXPECT_EQ(rec.frame_times_us(), (std::vector<int64_t>{2000, 42000}));
