@@ -72,6 +72,20 @@ struct Point3D {
   std::vector<TrackElement> track;
 };
 
+// A ground control point or checkpoint (ODM gcp_list.txt), in the world
+// frame, with the images that see it.
+struct ControlPoint {
+  std::string name;
+  Eigen::Vector3d position_in_world = Eigen::Vector3d::Zero();
+  Eigen::Vector3d sigma_m = Eigen::Vector3d(0.02, 0.02, 0.03);  // east, north, up
+  bool checkpoint = false;  // held out of the adjustment, only evaluated
+  struct Observation {
+    int image_idx = 0;                            // into Scene::images
+    Eigen::Vector2d pixel = Eigen::Vector2d::Zero();  // distorted, pixel centres at integers
+  };
+  std::vector<Observation> observations;
+};
+
 struct Scene {
   SiteFrame site;
   std::map<int, Camera> cameras;
@@ -83,6 +97,8 @@ struct Scene {
   std::vector<Point3D> points;
   // Ground height in the world frame (m), when estimated.
   std::optional<double> ground_up_m;
+  // Ground control points (in the adjustment) and checkpoints (held out).
+  std::vector<ControlPoint> control_points;
 
   Image* FindImage(int image_id);
   const Image* FindImage(int image_id) const;

@@ -7,6 +7,7 @@ evortho_library(evortho_io
   events_h5.cc
   exif.cc
   frames_folder.cc
+  gcp.cc
   geotiff.cc
   gnss.cc
   hdf5_lzf.cc

@@ -1,5 +1,6 @@
 evortho_library(evortho_sfm
   bundle_adjustment.cc
+  control_points.cc
   datum_uncertainty.cc
   direct_georeferencing.cc
   features.cc

@@ -354,6 +354,32 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options,
     image_used[o.image_idx] = 1;
     cameras_used.insert(im.camera_id);
   }
+  // Ground control points: their given position with its sigma, seen by
+  // the active images (checkpoints stay out: they are only evaluated).
+  std::vector<Eigen::Vector3d> gcp_xyz(scene->control_points.size());
+  for (size_t c = 0; c < scene->control_points.size(); ++c) {
+    const ControlPoint& cp = scene->control_points[c];
+    if (cp.checkpoint) continue;
+    gcp_xyz[c] = cp.position_in_world;
+    int seen = 0;
+    for (const ControlPoint::Observation& o : cp.observations) {
+      if (o.image_idx < 0 || o.image_idx >= n_images || !image_used[o.image_idx]) continue;
+      const Image& im = scene->images[o.image_idx];
+      const Camera& cam = scene->cameras.at(im.camera_id);
+      problem.AddResidualBlock(
+          ReprojectionCost::Create(o.pixel, cam.distortion, cam.fy / cam.fx, cam.coeffs[2], cam.coeffs[3]),
+          // Measured by hand and trusted: no robust loss, which would give up
+          // exactly the GCPs that disagree most with a biased GNSS datum.
+          nullptr, q_cw[o.image_idx].data(), centers[o.image_idx].data(), intrinsics[im.camera_id].data(),
+          gcp_xyz[c].data());
+      ++seen;
+    }
+    if (seen == 0) continue;
+    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<PositionPriorCost, 3, 3>(
+                                 new PositionPriorCost(cp.position_in_world, cp.sigma_m)),
+                             nullptr, gcp_xyz[c].data());
+    ++summary.num_control_points;
+  }
   summary.num_observations = num_residuals;
   if (num_residuals == 0) {
     summary.message = "no observations to adjust";
@@ -397,7 +423,9 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options,
                                  new PositionPriorCost(Eigen::Vector3d::Zero(), bias_sigma)),
                              nullptr, bias_knots[0].data());
     bias_scale_c = BiasScaleCoefficients(options, *scene, image_used, t_first, bias_knots.size());
-    AddBiasScaleConstraint(options, bias_scale_c, &bias_knots, &problem);
+    // Three or more GCPs fix the scale themselves: the bias may then take up
+    // a scale error of the receiver.
+    if (summary.num_control_points < 3) AddBiasScaleConstraint(options, bias_scale_c, &bias_knots, &problem);
     const double phi = std::exp(-options.gnss_bias_knot_s / options.gnss_bias_tau_s);
     for (int k = 1; k < num_knots; ++k)
       problem.AddResidualBlock(new ceres::AutoDiffCostFunction<GaussMarkovCost, 3, 3, 3>(

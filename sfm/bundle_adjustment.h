@@ -61,7 +61,8 @@ struct BundleAdjustmentOptions {
   // The bias must not absorb a scale change of the block (a bias growing
   // with the distance from the site centre is a scale): its mean component
   // along the radial direction of the fixes from their centroid is held to
-  // 0 with this sigma, relative to the mean radius (1e-4 = 100 ppm).
+  // 0 with this sigma, relative to the mean radius (1e-4 = 100 ppm), unless
+  // three or more ground control points fix the scale.
   double gnss_bias_scale_sigma = 1e-4;
   // Weak priors on the optical axis (camera z in the world) of some images,
   // by index into scene.images: they fix the roll of a strip of images
@@ -121,6 +122,7 @@ struct BundleAdjustmentSummary {
   int num_points = 0;
   int num_observations = 0;
   int num_gnss_priors = 0;
+  int num_control_points = 0;  // GCPs in the adjustment (seen by active images)
   int num_gnss_bias_knots = 0;  // 0 = bias model off
   double gnss_bias_rms_m = 0;   // RMS of the estimated bias knots (3D)
   // Mean radial component of the bias at the fixes over their mean radius:
