@@ -133,6 +133,10 @@ BuildSummary BuildMosaicFromScene(const BuildOptions& options, Scene scene,
     }
     if (so.work_dir.empty()) so.work_dir = work_dir;
     std::filesystem::create_directories(so.work_dir);
+    if (!options.gcp_path.empty())
+      AddControlPoints(options.control_points, ReadGcpFile(options.gcp_path), false, &scene);
+    if (!options.checkpoints_path.empty())
+      AddControlPoints(options.control_points, ReadGcpFile(options.checkpoints_path), true, &scene);
     Scene backup = scene;
     SfmSummary ss;
     try {
@@ -144,6 +148,10 @@ BuildSummary BuildMosaicFromScene(const BuildOptions& options, Scene scene,
       ss.message = e.what();
     }
     summary.sfm = ToReport(ss);
+    if (ss.success && !scene.control_points.empty()) {
+      summary.control_points = EvaluateControlPoints(scene);
+      LogInfo(kStage, "control points: " + summary.control_points.BriefReport());
+    }
     if (ss.success) {
       summary.mode_used = "sfm";
       summary.images_registered = ss.num_registered;

@@ -12,6 +12,7 @@
 
 #include "io/frames_folder.h"
 #include "ortho/orthomosaic.h"
+#include "sfm/control_points.h"
 #include "sfm/direct_georeferencing.h"
 #include "sfm/leveling.h"
 
@@ -49,6 +50,11 @@ struct BuildOptions {
   // Known poses (file,easting,northing,up,qw,qx,qy,qz or the simulator's
   // truth/poses.csv, matched by time); skips SfM.
   std::string poses_path;
+  // Ground control points (ODM gcp_list.txt) in the adjustment, and
+  // checkpoints held out and evaluated (sfm/control_points.h).
+  std::string gcp_path;
+  std::string checkpoints_path;
+  ControlPointOptions control_points;
   // Sensor rows to use from a truth poses file ("cam0" event, "cam1" RGB);
   // empty = all rows.
   std::string poses_sensor;
@@ -103,6 +109,7 @@ struct BuildSummary {
   FramesFolderSummary input;
   DirectGeorefSummary direct;
   SfmReport sfm;
+  ControlPointSummary control_points;  // GCP / checkpoint errors after SfM
   LevelingSummary leveling;
   OrthoSummary ortho;
   std::string mode_used;  // "direct", "sfm", "given poses", "direct (SfM failed)"

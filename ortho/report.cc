@@ -231,14 +231,40 @@ void WriteBuildReport(const BuildSummary& s, const Scene& scene, const std::stri
                           Fmt(s.sfm.horizontal_sigma_m, 3) + " m, ground height " +
                           Fmt(s.sfm.ground_height_sigma_m, 3) + " m)"});
   }
+  const ControlPointSummary& cps = s.control_points;
+  if (cps.checkpoints_evaluated > 0) {
+    const double h = cps.checkpoint_rmse_m.head<2>().norm() / std::sqrt(2.0);
+    checks.push_back({"Checkpoints (held out) RMSE X / Y / Z",
+                      Fmt(cps.checkpoint_rmse_m.x(), 3) + " / " + Fmt(cps.checkpoint_rmse_m.y(), 3) + " / " +
+                          Fmt(cps.checkpoint_rmse_m.z(), 3) + " m (" + std::to_string(cps.checkpoints_evaluated) +
+                          " points)",
+                      Grade(h, 0.05, 0.2, false), "green <= 5 cm per horizontal axis, orange <= 20 cm"});
+  }
+  if (cps.gcps_evaluated > 0) {
+    checks.push_back({"GCP residuals RMSE X / Y / Z",
+                      Fmt(cps.gcp_rmse_m.x(), 3) + " / " + Fmt(cps.gcp_rmse_m.y(), 3) + " / " +
+                          Fmt(cps.gcp_rmse_m.z(), 3) + " m (" + std::to_string(cps.gcps_evaluated) + " points)",
+                      Grade(cps.gcp_rmse_m.norm(), 0.1, 0.3, false), "green <= 10 cm, orange <= 30 cm"});
+  }
   checks.push_back({"Camera positions vs GNSS (horizontal RMSE)", Fmt(rms_h, 3) + " m",
                     Grade(rms_h, 5, 15, false), "green <= 5 m, orange <= 15 m"});
   checks.push_back({"Median overlap", Fmt(median_overlap, 1) + " frames", Grade(median_overlap, 5, 2, true),
                     "green >= 5 frames, orange >= 2"});
 
+  json j_cp;
+  if (!cps.points.empty()) {
+    json pts = json::array();
+    for (const ControlPointError& e : cps.points)
+      pts.push_back({{"name", e.name}, {"checkpoint", e.checkpoint}, {"views", e.views},
+                     {"error_m", e.views >= 2 ? json::array({e.error_m.x(), e.error_m.y(), e.error_m.z()}) : json()}});
+    j_cp = {{"points", pts},
+            {"gcp_rmse_m", {cps.gcp_rmse_m.x(), cps.gcp_rmse_m.y(), cps.gcp_rmse_m.z()}},
+            {"checkpoint_rmse_m", {cps.checkpoint_rmse_m.x(), cps.checkpoint_rmse_m.y(), cps.checkpoint_rmse_m.z()}}};
+  }
   json j;
   j["mosaic"] = mosaic_path;
   j["mode"] = s.mode_used;
+  if (!j_cp.is_null()) j["control_points"] = j_cp;
   j["images"] = {{"found", s.input.images_found},
                  {"loaded", s.input.images_loaded},
                  {"in", s.images_in},

@@ -22,6 +22,7 @@ struct BuildArgs {
   double ground_alt = std::nan("");
   bool strict = false;
   std::string poses;
+  std::string gcp, checkpoints;
   std::string work;
   int tile_size = 512;
   std::string features = "sift";
@@ -52,6 +53,8 @@ int RunBuild(const BuildArgs& a) {
   o.mode = a.mode == "direct" ? BuildMode::kDirect : BuildMode::kSfm;
   if (std::isfinite(a.ground_alt)) o.direct.ground_alt_m = a.ground_alt;
   o.poses_path = a.poses;
+  o.gcp_path = a.gcp;
+  o.checkpoints_path = a.checkpoints;
   o.work_dir = a.work;
   if (a.resolution == "auto") {
     o.ortho.resolution_m = 0;
@@ -124,6 +127,10 @@ Command AddBuildCommand(CLI::App& parent) {
   app->add_option("--ground-alt", args->ground_alt, "ground altitude (m, GNSS altitude reference); default: estimated");
   app->add_flag("--strict", args->strict, "corrupt images or images without position are errors, not warnings");
   app->add_option("--poses", args->poses, "known poses CSV (skips SfM)");
+  app->add_option("--gcp", args->gcp,
+                  "ground control points, ODM gcp_list.txt (projection line, then geo_x geo_y geo_z im_x im_y image [name])");
+  app->add_option("--check-points", args->checkpoints,
+                  "checkpoints in the gcp_list.txt format: held out of the adjustment, errors reported (RMSE X/Y/Z)");
   app->add_option("--work", args->work, "work folder for caches (default <output>.work)");
   app->add_option("--tile-size", args->tile_size, "output tile size in pixels")
       ->check(CLI::Range(64, 8192))
