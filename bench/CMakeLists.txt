@@ -27,3 +27,7 @@ add_executable(bench_bag bench_bag.cc ../tests/testing/sequence_bag.cc ../tests/
 target_compile_options(bench_bag PRIVATE ${EVORTHO_WARNINGS})
 target_include_directories(bench_bag PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(bench_bag PRIVATE evortho_events evortho_io evortho_core opencv_imgcodecs zstd lz4 ${EVORTHO_LIBDEFLATE})
+# Matching diagnostic (issue 22): per-pair counts, FLANN against brute force.
+add_executable(matching_diagnostic matching_diagnostic.cc)
+target_compile_options(matching_diagnostic PRIVATE ${EVORTHO_WARNINGS})
+target_link_libraries(matching_diagnostic PRIVATE evortho_sfm evortho_io evortho_core OpenMP::OpenMP_CXX)

@@ -4,7 +4,10 @@
 #include <time.h>
 
 #include <algorithm>
+#include <cmath>
 #include <memory>
+
+#include <opencv2/features2d.hpp>
 
 #include "core/error.h"
 #include "core/logging.h"
@@ -22,6 +25,7 @@ std::unique_ptr<FlannIndex> BuildIndex(const MatchingOptions& o, const ImageFeat
   auto idx = std::make_unique<FlannIndex>();
   if (f.size() < 2) return idx;
   idx->data = f.descriptors;
+  if (o.brute_force) return idx;  // exact search needs the data only
   if (f.IsBinary()) {
     idx->index = std::make_unique<cv::flann::Index>(idx->data, *o.binary_index_params,
                                                     cvflann::FLANN_DIST_HAMMING);
@@ -32,14 +36,45 @@ std::unique_ptr<FlannIndex> BuildIndex(const MatchingOptions& o, const ImageFeat
   return idx;
 }
 
+// Exact two nearest neighbours (cv::BFMatcher); its L2 distances are not
+// squared.
+std::vector<int> RatioMatchesExact(const MatchingOptions& o, const cv::Mat& train,
+                                   const cv::Mat& query, bool binary) {
+  std::vector<int> best(query.rows, -1);
+  if (train.rows < 2 || query.rows == 0) return best;
+  cv::BFMatcher bf(binary ? cv::NORM_HAMMING : cv::NORM_L2);
+  std::vector<std::vector<cv::DMatch>> knn;
+  bf.knnMatch(query, train, knn, 2);
+  for (int i = 0; i < static_cast<int>(knn.size()); ++i) {
+    const auto& m = knn[i];
+    if (m.empty()) continue;
+    if (m.size() < 2 || m[0].distance < o.ratio * m[1].distance) best[m[0].queryIdx] = m[0].trainIdx;
+  }
+  return best;
+}
+
 // Best match in `index` for each row of `query` passing the ratio test, -1
 // otherwise.
 std::vector<int> RatioMatches(const MatchingOptions& o, const FlannIndex& index,
                               const cv::Mat& query, bool binary) {
+  if (o.brute_force) return RatioMatchesExact(o, index.data, query, binary);
   std::vector<int> best(query.rows, -1);
   if (!index.index || query.rows == 0) return best;
   cv::Mat indices, dists;
-  index.index->knnSearch(query, indices, dists, 2, *o.search_params);
+  const int base_checks = o.search_params->getInt("checks", 32);
+  const int checks =
+      binary ? base_checks
+             : std::max(base_checks, static_cast<int>(std::lround(
+                                         o.checks_per_1000_descriptors * index.data.rows / 1000.0)));
+  if (checks == base_checks) {
+    index.index->knnSearch(query, indices, dists, 2, *o.search_params);
+  } else {
+    // FLANN's parameter map casts exactly (eps is a float, sorted a bool):
+    // only `checks` is read back; the scaled search uses FLANN's defaults
+    // for the rest (eps 0, sorted).
+    const cv::flann::SearchParams scaled(checks);
+    index.index->knnSearch(query, indices, dists, 2, scaled);
+  }
   cv::Mat d;
   dists.convertTo(d, CV_64F);
   // L2 distances from FLANN are squared; Hamming distances are not.
@@ -56,8 +91,13 @@ std::vector<std::pair<int, int>> MatchWithIndexes(const MatchingOptions& o,
                                                   const ImageFeatures& a,
                                                   const FlannIndex& ia,
                                                   const ImageFeatures& b,
-                                                  const FlannIndex& ib) {
+                                                  const FlannIndex& ib,
+                                                  MatchStageCounts* counts = nullptr) {
   std::vector<std::pair<int, int>> out;
+  MatchStageCounts c;
+  c.num_a = static_cast<int>(a.size());
+  c.num_b = static_cast<int>(b.size());
+  if (counts) *counts = c;
   if (a.size() < 2 || b.size() < 2 || a.IsBinary() != b.IsBinary() ||
       a.descriptors.cols != b.descriptors.cols)
     return out;
@@ -67,9 +107,13 @@ std::vector<std::pair<int, int>> MatchWithIndexes(const MatchingOptions& o,
   for (int i = 0; i < static_cast<int>(ab.size()); ++i) {
     const int j = ab[i];
     if (j < 0) continue;
+    ++c.ratio_ab;
     if (o.mutual_check && ba[j] != i) continue;
     out.emplace_back(i, j);
   }
+  for (int v : ba) c.ratio_ba += v >= 0;
+  c.mutual = static_cast<int>(out.size());
+  if (counts) *counts = c;
   return out;
 }
 
@@ -94,6 +138,8 @@ bool MatchingOptions::Check(std::string* error) const {
   if (!(ratio > 0 && ratio <= 1)) return fail("ratio must be in (0, 1]");
   if (!float_index_params || !binary_index_params || !search_params)
     return fail("FLANN parameters must be set");
+  if (!(checks_per_1000_descriptors >= 0))
+    return fail("checks_per_1000_descriptors must be >= 0");
   if (!(ransac_threshold_px > 0)) return fail("ransac_threshold_px must be > 0");
   if (!(ransac_confidence > 0 && ransac_confidence < 1))
     return fail("ransac_confidence must be in (0, 1)");
@@ -107,10 +153,11 @@ bool MatchingOptions::Check(std::string* error) const {
 
 std::vector<std::pair<int, int>> MatchDescriptors(const MatchingOptions& options,
                                                   const ImageFeatures& a,
-                                                  const ImageFeatures& b) {
+                                                  const ImageFeatures& b,
+                                                  MatchStageCounts* counts) {
   auto ia = BuildIndex(options, a);
   auto ib = BuildIndex(options, b);
-  return MatchWithIndexes(options, a, *ia, b, *ib);
+  return MatchWithIndexes(options, a, *ia, b, *ib, counts);
 }
 
 TwoViewGeometry VerifyMatches(const MatchingOptions& o, const ImageFeatures& a,

@@ -29,9 +29,21 @@ struct MatchingOptions {
   cv::Ptr<cv::flann::IndexParams> float_index_params;
   // FLANN index for binary descriptors (LshIndexParams(tables, key, probe)).
   cv::Ptr<cv::flann::IndexParams> binary_index_params;
-  // FLANN search parameters (checks = leaves visited; 16 costs a third of
-  // 64 for ~7 % fewer verified inliers on caliterra, docs/sfm.md).
+  // FLANN search parameters; their `checks` (leaves visited) is the floor
+  // of the scaled count below.
   cv::Ptr<cv::flann::SearchParams> search_params;
+  // KD-tree checks per 1000 descriptors of the searched image: a fixed
+  // count finds fewer true nearest neighbours as the trees grow. checks =
+  // max(search_params' checks, this x n / 1000); 0 = fixed checks. 11 (33
+  // checks at 3000 RootSIFT) keeps 94-97 % of the inliers of exact search
+  // on seneca and caliterra where a fixed 16 kept 85-92 %; 20 keeps 98-99 %
+  // for about 1.4x the matching CPU of 11 (bench/matching_diagnostic,
+  // docs/sfm.md). Float descriptors only; a scaled search keeps FLANN's
+  // default eps (0).
+  double checks_per_1000_descriptors = 11;
+  // Exact nearest neighbours (cv::BFMatcher, L2 or Hamming) instead of
+  // FLANN: the reference of bench/matching_diagnostic, slower.
+  bool brute_force = false;
   // Geometric verification: RANSAC variant (cv::USAC_*), inlier threshold
   // (px), confidence, iterations.
   int ransac_method = cv::USAC_ACCURATE;
@@ -64,6 +76,14 @@ struct TwoViewGeometry {
   bool verified() const { return model != TwoViewModel::kNone; }
 };
 
+// How many matches survive each step of descriptor matching (one pair).
+struct MatchStageCounts {
+  int num_a = 0, num_b = 0;  // descriptors (every one is a query)
+  int ratio_ab = 0;          // a -> b nearest neighbours passing the ratio test
+  int ratio_ba = 0;          // b -> a (0 without the mutual check)
+  int mutual = 0;            // a -> b matches that are also b's best (= putative)
+};
+
 struct MatchingSummary {
   int num_pairs = 0;
   int num_verified = 0;
@@ -74,9 +94,11 @@ struct MatchingSummary {
 };
 
 // Putative matches (ratio + mutual) between two feature sets; indices a, b.
+// `counts`, when given, gets the number left after each step.
 std::vector<std::pair<int, int>> MatchDescriptors(const MatchingOptions& options,
                                                   const ImageFeatures& a,
-                                                  const ImageFeatures& b);
+                                                  const ImageFeatures& b,
+                                                  MatchStageCounts* counts = nullptr);
 
 // Verification of putative matches.
 TwoViewGeometry VerifyMatches(const MatchingOptions& options, const ImageFeatures& a,
