@@ -1,5 +1,9 @@
 #include "sfm/matching.h"
 
+#include <algorithm>
+#include <numeric>
+#include <random>
+
 #include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
 
@@ -60,6 +64,56 @@ TEST(Matching, BinaryDescriptorsUseLsh) {
   const TwoViewGeometry g = VerifyMatches(mo, a, b, MatchDescriptors(mo, a, b));
   ASSERT_TRUE(g.verified());
   EXPECT_GT(g.inliers.size(), 50u);
+}
+
+// Descriptors of b are those of a, permuted and slightly perturbed: exact
+// search (brute force) finds every correspondence; FLANN with few checks
+// loses some, and the checks scaled with the descriptor count win them back.
+TEST(Matching, BruteForceIsExactAndScaledChecksRecoverFlannLosses) {
+  const int n = 3000;
+  std::mt19937 rng(7);
+  std::normal_distribution<float> g(0, 1), noise(0, 0.02f);
+  ImageFeatures a, b;
+  a.descriptors.create(n, 128, CV_32F);
+  b.descriptors.create(n, 128, CV_32F);
+  std::vector<int> perm(n);
+  std::iota(perm.begin(), perm.end(), 0);
+  std::shuffle(perm.begin(), perm.end(), rng);
+  for (int i = 0; i < n; ++i) {
+    cv::Mat row = a.descriptors.row(i);
+    for (int c = 0; c < 128; ++c) row.at<float>(c) = std::abs(g(rng));
+    cv::normalize(row, row);
+    for (int c = 0; c < 128; ++c)
+      b.descriptors.at<float>(perm[i], c) = row.at<float>(c) + noise(rng);
+  }
+  a.keypoints.assign(n, Eigen::Vector2f::Zero());
+  b.keypoints.assign(n, Eigen::Vector2f::Zero());
+  auto correct = [&](const std::vector<std::pair<int, int>>& m) {
+    int k = 0;
+    for (const auto& [i, j] : m) k += perm[i] == j;
+    return k;
+  };
+  MatchingOptions exact;
+  exact.brute_force = true;
+  MatchStageCounts c;
+  const auto m_exact = MatchDescriptors(exact, a, b, &c);
+  EXPECT_EQ(c.num_a, n);
+  EXPECT_EQ(c.num_b, n);
+  EXPECT_GE(c.ratio_ab, c.mutual);
+  EXPECT_EQ(c.mutual, static_cast<int>(m_exact.size()));
+  EXPECT_GT(correct(m_exact), 0.99 * n);
+
+  MatchingOptions fixed;  // a fixed 4 checks
+  fixed.search_params = cv::makePtr<cv::flann::SearchParams>(4);
+  fixed.checks_per_1000_descriptors = 0;
+  MatchingOptions scaled = fixed;  // 4 floor, 60 checks at 3000
+  scaled.checks_per_1000_descriptors = 20;
+  const int n_fixed = correct(MatchDescriptors(fixed, a, b));
+  const int n_scaled = correct(MatchDescriptors(scaled, a, b));
+  EXPECT_LT(n_fixed, 0.95 * correct(m_exact));
+  EXPECT_GT(n_scaled, n_fixed);
+  std::printf("correct matches: exact %d, FLANN 4 checks %d, scaled (60) %d of %d\n",
+              correct(m_exact), n_fixed, n_scaled, n);
 }
 
 TEST(Initialization, LayoutRecoversHeadingCentreAndHeight) {
