@@ -37,7 +37,7 @@ struct MatchingOptions {
   // max(search_params' checks, this x n / 1000); 0 = fixed checks. 11 (33
   // checks at 3000 RootSIFT) keeps 94-97 % of the inliers of exact search
   // on seneca and caliterra where a fixed 16 kept 85-92 %; 20 keeps 98-99 %
-  // for about 1.4x the matching CPU of 11 (bench/matching_diagnostic,
+  // for about 1.3x the matching CPU of 11 (bench/matching_diagnostic,
   // docs/sfm.md). Float descriptors only; a scaled search keeps FLANN's
   // default eps (0).
   double checks_per_1000_descriptors = 11;
