@@ -157,8 +157,15 @@ int RunInspectRecording(const InspectArgs& a) {
   return 0;
 }
 
+// Bags and whole M3ED files; event files (RAW, DAT, events-only HDF5) and
+// sequence folders keep the event-file view below.
 bool IsRecordingContainer(const std::string& path) {
-  const RecordingKind kind = DetectRecordingKind(path);
+  RecordingKind kind;
+  try {
+    kind = DetectRecordingKind(path);
+  } catch (const Error&) {
+    return false;  // not a container: the event-file path names the problem
+  }
   if (kind == RecordingKind::kMcap || kind == RecordingKind::kRosBagFolder) return true;
   return kind == RecordingKind::kM3edHdf5 && IsM3edRecordingFile(path);
 }
