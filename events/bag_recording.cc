@@ -157,9 +157,7 @@ struct BagIndex {
 
 namespace {
 
-void IndexEventPacket(const McapStreamMessage& m, const std::string& file, int64_t base_ns, TopicIndex* t,
-                      std::vector<Event>* scratch) {
-  const std::string where = file;
+void IndexEventPacket(const McapStreamMessage& m, const std::string& file, int64_t base_ns, TopicIndex* t) {
   RosEventPacket packet;
   try {
     packet = DecodeEventPacket(m.message.data, m.message.size);
@@ -176,7 +174,7 @@ void IndexEventPacket(const McapStreamMessage& m, const std::string& file, int64
     t->last_chunk = m.message.chunk_offset;
   }
   if (t->geometry.width == 0) t->geometry = {static_cast<int>(packet.width), static_cast<int>(packet.height)};
-  const PacketDecoder::Decoded events = t->decoder.Decode(packet, &t->triggers, where);
+  const PacketDecoder::Decoded events = t->decoder.Decode(packet, &t->triggers, file);
   if (events.empty()) return;
   EventCheckpoint& c = t->checkpoints.back();
   c.num_events += static_cast<int64_t>(events.size);
@@ -190,13 +188,12 @@ void IndexEventPacket(const McapStreamMessage& m, const std::string& file, int64
   t->stamp_minus_sensor_s.push_back(Rel(packet.header.stamp, base_ns) - events.front().t_us * 1e-6);
 }
 
-void IndexMessage(const McapStreamMessage& m, const std::string& file, int64_t base_ns, TopicIndex* t,
-                  std::vector<Event>* scratch) {
+void IndexMessage(const McapStreamMessage& m, const std::string& file, int64_t base_ns, TopicIndex* t) {
   const McapMessageView& v = m.message;
   const std::string where = t->topic.name;
   try {
     switch (t->topic.ros_type) {
-      case RosType::kEventPacket: IndexEventPacket(m, file, base_ns, t, scratch); return;
+      case RosType::kEventPacket: IndexEventPacket(m, file, base_ns, t); return;
       case RosType::kCompressedImage:
       case RosType::kImage: {
         if (m.file_index != t->last_file || v.chunk_offset != t->last_chunk) {
@@ -247,6 +244,18 @@ void IndexMessage(const McapStreamMessage& m, const std::string& file, int64_t b
   }
 }
 
+// Event sensor time placed on the host clock by the median packet stamp
+// offset ("trust the stamps"); `why` goes into the note.
+void ClockFromStamps(const TopicIndex& ev, const std::string& why, bool warn, BagIndex* index) {
+  const double offset = Median(ev.stamp_minus_sensor_s);
+  if (!std::isfinite(offset)) throw Error("no event decoded from " + ev.topic.name, index->path);
+  index->host_to_events.offset_s = -offset;
+  index->host_to_events.source = ev.topic.name + " header stamps";
+  index->notes.push_back(Str() << "clocks from stamps (" << why << "): event sensor time placed by the median "
+                               << "packet stamp offset " << offset << " s");
+  if (warn) LogWarning("prepare", index->notes.back());
+}
+
 // Host stamps -> event clock: from the sync pulses, else from the stamps of
 // the event packets (median offset), with a note saying which.
 void AlignClocks(const RecordingOptions& options, BagIndex* index) {
@@ -258,45 +267,26 @@ void AlignClocks(const RecordingOptions& options, BagIndex* index) {
   std::vector<double> event_pulses;
   for (const Trigger& t : ev.triggers)
     if (t.value == 1) event_pulses.push_back(t.t_us * 1e-6);
-  if (options.sync && trig != index->chosen.end() && !event_pulses.empty()) {
-    const TopicIndex& tr = index->topics.at(trig->second);
-    SyncOptions so;
-    so.reference = "events";
-    std::vector<ClockModel> clocks;
-    try {
-      clocks = SynchroniseClocks({{"events", event_pulses}, {"host", tr.trigger_stamps_s}},
-                                 {{"events", ev.topic.name + " (EXT_TRIGGER)"}, {"host", tr.topic.name}}, so);
-    } catch (const Error& e) {
-      // Pulses without the start pattern cannot be matched one to one.
-      index->notes.push_back("clock sync failed (" + e.message() + "): falling back to the stamps");
-      LogWarning("prepare", index->notes.back());
-      clocks.clear();
-    }
-    if (clocks.empty()) {
-      const double offset = Median(ev.stamp_minus_sensor_s);
-      if (!std::isfinite(offset)) throw Error("no event decoded from " + ev.topic.name, index->path);
-      model.offset_s = -offset;
-      model.source = ev.topic.name + " header stamps";
-      return;
-    }
-    for (const ClockModel& c : clocks)
-      if (c.sensor == "host") model = c;
-    index->notes.push_back(Str() << "clocks aligned from sync pulses: " << model.matched << " of " << model.pulses
-                                 << " pulses of " << tr.topic.name << " matched to EXT_TRIGGER, offset "
-                                 << model.offset_s << " s, drift " << model.drift_ppm << " ppm, residual RMS "
-                                 << model.residual_rms_s * 1e6 << " us");
-    return;
+  if (!options.sync) return ClockFromStamps(ev, "--no-sync", false, index);
+  if (trig == index->chosen.end()) return ClockFromStamps(ev, "no trigger topic", true, index);
+  if (event_pulses.empty()) return ClockFromStamps(ev, "no EXT_TRIGGER in the event stream", true, index);
+  const TopicIndex& tr = index->topics.at(trig->second);
+  SyncOptions so;
+  so.reference = "events";
+  std::vector<ClockModel> clocks;
+  try {
+    clocks = SynchroniseClocks({{"events", event_pulses}, {"host", tr.trigger_stamps_s}},
+                               {{"events", ev.topic.name + " (EXT_TRIGGER)"}, {"host", tr.topic.name}}, so);
+  } catch (const Error& e) {
+    // Pulses without the start pattern cannot be matched one to one.
+    return ClockFromStamps(ev, "clock sync failed: " + e.message(), true, index);
   }
-  const double offset = Median(ev.stamp_minus_sensor_s);
-  if (!std::isfinite(offset)) throw Error("no event decoded from " + ev.topic.name, index->path);
-  model.offset_s = -offset;
-  model.source = ev.topic.name + " header stamps";
-  const std::string why = !options.sync ? "--no-sync"
-                          : trig == index->chosen.end() ? "no trigger topic"
-                                                        : "no EXT_TRIGGER in the event stream";
-  index->notes.push_back(Str() << "clocks from stamps (" << why << "): event sensor time placed by the median "
-                               << "packet stamp offset " << offset << " s");
-  if (options.sync) LogWarning("prepare", index->notes.back());
+  for (const ClockModel& c : clocks)
+    if (c.sensor == "host") model = c;
+  index->notes.push_back(Str() << "clocks aligned from sync pulses: " << model.matched << " of " << model.pulses
+                               << " pulses of " << tr.topic.name << " matched to EXT_TRIGGER, offset "
+                               << model.offset_s << " s, drift " << model.drift_ppm << " ppm, residual RMS "
+                               << model.residual_rms_s * 1e6 << " us");
 }
 
 }  // namespace
@@ -425,7 +415,6 @@ class BagRecording : public Recording {
     index->chosen = ChooseBagTopics(TopicList(*index), options.topics, path);
     AlignClocks(options, index.get());
     index_ = index;
-    const Timer t;
     LogInfo("prepare", Str() << "bag " << path << ": " << index_->files.size() << " file(s), "
                              << index_->topics.size() << " topics");
   }
@@ -605,7 +594,6 @@ class BagRecording : public Recording {
   }
 
   void Scan(BagIndex* index) {
-    std::vector<Event> scratch;
     bool have_base = false;
     const McapMultiScanSummary sum = reader_->ForEachMessage([&](const McapStreamMessage& m) {
       const McapMessageView& v = m.message;
@@ -624,7 +612,7 @@ class BagRecording : public Recording {
         index->base_ns = static_cast<int64_t>(v.log_time_ns / 1000000000) * 1000000000;
         have_base = true;
       }
-      IndexMessage(m, index->files[m.file_index], index->base_ns, &t, &scratch);
+      IndexMessage(m, index->files[m.file_index], index->base_ns, &t);
       return true;
     });
     for (size_t i = 0; i < sum.files.size(); ++i) {

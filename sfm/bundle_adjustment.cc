@@ -272,6 +272,11 @@ void AddBiasScaleConstraint(const BundleAdjustmentOptions& options, std::vector<
 
 }  // namespace
 
+double GnssWhiteFraction(const BundleAdjustmentOptions& o) {
+  if (!(o.gnss_bias_knot_s > 0)) return 1.0;
+  return std::sqrt(std::max(0.0, 1 - o.gnss_bias_fraction * o.gnss_bias_fraction));
+}
+
 Eigen::Vector3d GnssSigma(const BundleAdjustmentOptions& o, const GnssPrior& prior) {
   Eigen::Vector3d s;
   for (int k = 0; k < 3; ++k) {
@@ -407,8 +412,7 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options,
   }
   std::vector<Eigen::Vector3d> bias_knots, bias_scale_c;
   Eigen::Vector3d bias_sigma = Eigen::Vector3d::Zero();
-  const double white_fraction =
-      std::sqrt(std::max(0.0, 1 - options.gnss_bias_fraction * options.gnss_bias_fraction));
+  const double white_fraction = GnssWhiteFraction(options);
   if (any_gnss && options.refine_poses && options.gnss_bias_knot_s > 0 && t_last > t_first &&
       2 * sigmas.size() > static_cast<size_t>(std::count(image_used.begin(), image_used.end(), 1))) {
     const int num_knots = static_cast<int>(std::floor((t_last - t_first) / options.gnss_bias_knot_s)) + 2;

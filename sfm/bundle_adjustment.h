@@ -154,6 +154,10 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options,
 // values; +inf when the point is behind the camera.
 double ObservationErrorPx(const Scene& scene, const BaObservation& obs);
 
+// Share of a GNSS prior sigma that is white noise: sqrt(1 - f^2) with the
+// bias model on (f = gnss_bias_fraction), else 1.
+double GnssWhiteFraction(const BundleAdjustmentOptions& options);
+
 // GNSS prior sigma (m, east/north/up) of an image under these options.
 Eigen::Vector3d GnssSigma(const BundleAdjustmentOptions& options, const GnssPrior& prior);
 

@@ -69,7 +69,7 @@ DatumUncertainty EstimateDatumUncertainty(const DatumUncertaintyOptions& options
   const double n = static_cast<double>(fixes.size());
   const Eigen::Vector3d sigma = sigma_sum / n;
   const double f = biased ? ba.gnss_bias_fraction : 0.0;
-  const double white = std::sqrt(1 - f * f);
+  const double white = GnssWhiteFraction(ba);
   u.sigma_white_h_m = white * 0.5 * (sigma.x() + sigma.y());
   u.sigma_bias_h_m = f * 0.5 * (sigma.x() + sigma.y());
   u.sigma_white_v_m = white * sigma.z();

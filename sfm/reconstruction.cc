@@ -282,8 +282,7 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
   if (options.estimate_gnss_noise_from_track && ba.use_gnss_prior) {
     const GnssNoiseEstimate ge = EstimateGnssNoise(options.gnss_noise, work);
     if (ge.valid && 2 * ge.images_with_claimed_accuracy < ge.images_with_gnss) {
-      const double white = std::sqrt(std::max(1e-6, 1 - ba.gnss_bias_fraction * ba.gnss_bias_fraction));
-      const double f = ba.gnss_bias_knot_s > 0 ? white : 1.0;
+      const double f = GnssWhiteFraction(ba);
       ba.gnss_sigma_m = ge.sigma_h_m / f;
       ba.gnss_sigma_v_m = ge.sigma_v_m / f;
       summary.gnss_noise = ge;
