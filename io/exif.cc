@@ -42,9 +42,10 @@ std::optional<std::string> Item(GDALDataset* ds, const char* key,
 }
 
 std::optional<double> XmpValue(const std::string& xmp, const std::string& key) {
-  // Attribute form drone-dji:Key="1.0" or element form <drone-dji:Key>1.0<.
-  const std::regex attr(key + "=\"([-+0-9.eE]+)\"");
-  const std::regex elem("<" + key + ">([-+0-9.eE]+)<");
+  // Attribute form drone-dji:Key="1.0" (or '1.0') or element form
+  // <drone-dji:Key>1.0<.
+  const std::regex attr(key + "\\s*=\\s*[\"']\\s*([-+0-9.eE]+)\\s*[\"']");
+  const std::regex elem("<" + key + ">\\s*([-+0-9.eE]+)\\s*<");
   std::smatch m;
   if (std::regex_search(xmp, m, attr) || std::regex_search(xmp, m, elem)) {
     const double v = std::strtod(m[1].str().c_str(), nullptr);
@@ -129,10 +130,15 @@ ExifInfo ReadExif(const std::string& path) {
   if (xmp && xmp[0]) {
     const std::string x(xmp[0]);
     info.relative_altitude_m = XmpValue(x, "drone-dji:RelativeAltitude");
-    auto gy = XmpValue(x, "drone-dji:GimbalYawDegree");
-    auto gp = XmpValue(x, "drone-dji:GimbalPitchDegree");
-    auto gr = XmpValue(x, "drone-dji:GimbalRollDegree");
-    if (gy && gp) info.gimbal = Attitude{*gy, *gp, gr.value_or(0.0)};
+    const auto fy = XmpValue(x, "drone-dji:FlightYawDegree");
+    const auto fp = XmpValue(x, "drone-dji:FlightPitchDegree");
+    const auto fr = XmpValue(x, "drone-dji:FlightRollDegree");
+    if (fy && fp && fr) info.flight = Attitude{*fy, *fp, *fr};
+    const auto gy = XmpValue(x, "drone-dji:GimbalYawDegree");
+    const auto gp = XmpValue(x, "drone-dji:GimbalPitchDegree");
+    const auto gr = XmpValue(x, "drone-dji:GimbalRollDegree");
+    const auto yaw = gy ? gy : fy;
+    if (yaw && gp) info.gimbal = Attitude{*yaw, *gp, gr.value_or(0.0)};
   }
   return info;
 }

@@ -22,9 +22,17 @@ struct ExifInfo {
   std::optional<double> focal_plane_x_res;  // pixels per unit
   std::optional<int> focal_plane_unit;      // 2 inch, 3 cm, 4 mm, 5 um
 
-  // DJI XMP (drone-dji:...).
+  // DJI XMP (drone-dji:...), degrees in DJI's NED ground frame: yaw
+  // clockwise from north, pitch positive up (-90 = nadir), roll positive
+  // right side down, intrinsic z-y-x (core/attitude.h).
   std::optional<double> relative_altitude_m;
-  std::optional<Attitude> gimbal;  // GimbalYaw/Pitch/RollDegree
+  // The camera: GimbalYaw/Pitch/RollDegree (roll 0 when absent; the yaw
+  // falls back to FlightYawDegree when only the pitch is written).
+  std::optional<Attitude> gimbal;
+  // The aircraft body: FlightYaw/Pitch/RollDegree. Not the camera's
+  // attitude (the gimbal holds the camera level and may turn it), kept for
+  // diagnostics.
+  std::optional<Attitude> flight;
 };
 
 // Reads the metadata; throws evortho::Error if the file cannot be opened.

@@ -5,6 +5,7 @@ evortho_library(evortho_sfm
   direct_georeferencing.cc
   features.cc
   gnss_noise.cc
+  given_attitudes.cc
   initialization.cc
   leveling.cc
   matching.cc

@@ -399,9 +399,9 @@ InitializationSummary InitializePoses(const InitializationOptions& options,
   for (int i = 0; i < n; ++i) {
     if (!(*initialized)[i]) continue;
     Image& im = scene->images[i];
-    Eigen::Matrix3d world_from_cam = NadirWorldFromCam(headings[i]);
-    if (options.use_given_attitude && im.attitude)
-      world_from_cam = WorldFromCamRotation(*im.attitude);
+    // Nadir at the layout's heading; given attitudes are applied after
+    // the layout (sfm/given_attitudes.h).
+    const Eigen::Matrix3d world_from_cam = NadirWorldFromCam(headings[i]);
     const Eigen::Vector3d center(centers[i].x(), centers[i].y(),
                                  summary.ground_up_m + heights[i]);
     const Eigen::Quaterniond q_cw(world_from_cam.transpose());

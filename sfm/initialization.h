@@ -17,9 +17,11 @@
 // pairs that contradict the anchored layout: false pairs of weak night
 // frames bend a layout from images alone by tens of metres. The ground
 // height is median(GNSS up - h_i). Without GNSS the first pass is the
-// result (arbitrary units). Given attitudes (CSV / XMP) override the
-// estimated rotations. Iteratively reweighted (Huber) against wrong matches
-// and relief. Bundle adjustment then refines tilt, relief and the rest.
+// result (arbitrary units). Rotations are nadir at the layout's heading;
+// given attitudes (CSV / XMP) are checked against them and applied by
+// sfm/given_attitudes.h. Iteratively reweighted (Huber) against wrong
+// matches and relief. Bundle adjustment then refines tilt, relief and the
+// rest.
 #pragma once
 
 #include <string>
@@ -59,8 +61,6 @@ struct InitializationOptions {
   // ... and at least this fraction of the height (the planar layout leaves
   // true pairs across lines a few decimetres; false ones are metres off).
   double min_pair_residual_fraction = 0.05;
-  // Use Image::attitude for rotations when given.
-  bool use_given_attitude = true;
   bool Check(std::string* error) const;
 };
 

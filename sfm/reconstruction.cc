@@ -100,7 +100,8 @@ void RefreshTrack(const TriangulationOptions& tri_options, double threshold_px,
 
 bool SfmOptions::Check(std::string* error) const {
   if (!features.Check(error) || !pairs.Check(error) || !matching.Check(error) ||
-      !tracks.Check(error) || !init.Check(error) || !triangulation.Check(error) ||
+      !tracks.Check(error) || !init.Check(error) || !given_attitudes.Check(error) ||
+      !triangulation.Check(error) ||
       (refine_rotations && !rotation_averaging.Check(error)) ||
       !bundle.Check(error))
     return false;
@@ -180,6 +181,7 @@ std::string SfmSummary::ToJson() const {
   j["matching_seconds"] = matching.seconds;
   j["num_tracks"] = tracks.num_tracks;
   j["ground_up_m"] = init.ground_up_m;
+  if (given_attitudes.num_given > 0) j["given_attitudes"] = nlohmann::json::parse(given_attitudes.ToJson());
   if (rotation_averaging.success)
     j["rotation_averaging"] = {
         {"relative_rotations", rotation_averaging.relative.num_estimated},
@@ -266,6 +268,9 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
   summary.init = InitializePoses(options.init, features, geometries, &work, &active);
   cpu_step("tracks+init");
   if (summary.init.num_initialized < 2) return fail("the layout placed fewer than two images");
+  summary.given_attitudes = ApplyGivenAttitudes(options.given_attitudes, active,
+                                                summary.init.used_gnss, summary.init.ground_up_m,
+                                                &work);
 
   // 5b. Rotations refined from pairwise relative rotations.
   if (options.refine_rotations) {
@@ -632,9 +637,8 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
     for (int i = 0; i < n; ++i) {
       // Only given attitudes (IMU, gimbal) are trusted; an assumed nadir is
       // not (caliterra_small looks 38 deg off nadir).
-      if (!registered[i] || !active[i] || !options.init.use_given_attitude ||
-          !work.images[i].attitude)
-        continue;
+      // Attitudes the images already contradicted were reported and set aside.
+      if (!registered[i] || !active[i] || !summary.given_attitudes.trusted[i]) continue;
       const Eigen::Vector3d before = WorldFromCamRotation(*work.images[i].attitude).col(2);
       const Eigen::Vector3d after = OpticalAxisInWorld(work.images[i].cam_from_world);
       axis_change_deg.push_back(std::acos(std::clamp(before.dot(after), -1.0, 1.0)) * 180 / M_PI);
@@ -695,7 +699,8 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
       const Eigen::Vector3d offset = CenterInWorld(r.cam_from_world) - r.prior.position_in_world;
       const Eigen::Vector3d centre = im.prior.position_in_world + offset;
       const Eigen::Quaterniond q =
-          options.init.use_given_attitude && scene->images[i].attitude && scene->images[i].HasPose()
+          options.given_attitudes.use && scene->images[i].attitude && scene->images[i].HasPose() &&
+                  (!active[i] || summary.given_attitudes.trusted[i])
               ? scene->images[i].cam_from_world.rotation
               : r.cam_from_world.rotation;
       scene->images[i].cam_from_world = Rigid3d(q, -(q * centre));

@@ -17,6 +17,7 @@
 #include "sfm/datum_uncertainty.h"
 #include "sfm/gnss_noise.h"
 #include "sfm/features.h"
+#include "sfm/given_attitudes.h"
 #include "sfm/initialization.h"
 #include "sfm/matching.h"
 #include "sfm/pair_selection.h"
@@ -32,6 +33,9 @@ struct SfmOptions {
   MatchingOptions matching;
   TrackOptions tracks;
   InitializationOptions init;
+  // Stage 5a': given attitudes (XMP gimbal, CSV) against the layout: their
+  // tilt is used, the images decide the heading, contradictions reported.
+  GivenAttitudeOptions given_attitudes;
   // Stage 5b: rotations refined from pairwise relative rotations after the
   // layout (skipped when refine_rotations is false).
   bool refine_rotations = true;
@@ -145,6 +149,7 @@ struct SfmSummary {
   MatchingSummary matching;
   TrackSummary tracks;
   InitializationSummary init;
+  GivenAttitudeSummary given_attitudes;
   RotationAveragingSummary rotation_averaging;
   std::vector<BundleAdjustmentSummary> bundle_rounds;
   double seconds = 0;

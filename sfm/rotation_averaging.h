@@ -125,7 +125,10 @@ struct RotationAveragingOptions {
   double max_residual_deg = 2.0;
   int max_rounds = 4;
   // Images with a given attitude (Image::attitude) keep their rotation.
-  bool hold_given_attitudes = true;
+  // Off: a given attitude is only part of the start (its tilt, the images'
+  // heading: sfm/given_attitudes.h) and of the gauge prior; held, a gimbal
+  // survey whose every image has one has nothing left to average.
+  bool hold_given_attitudes = false;
   // Level the block so that the mean measured ground normal (homography
   // pairs) points straight down; assumes the ground is level on average.
   bool level_with_ground_normals = false;
