@@ -32,15 +32,16 @@ Attitude AttitudeFromWorldFromCam(const Eigen::Matrix3d& r) {
   const Eigen::Vector3d z = r.col(2);
   Attitude a;
   a.pitch_deg = std::asin(std::max(-1.0, std::min(1.0, z.z()))) / kDegToRad;
-  // Horizontal direction of the image top (-y) gives the yaw once roll is
-  // removed; near nadir use -y, otherwise the optical axis.
-  Eigen::Vector3d forward;
-  if (std::abs(z.z()) > 0.999) {
-    forward = -r.col(1);
+  // Yaw from the optical axis' horizontal direction and the rest as a roll
+  // about the axis: exact for any tilt, however close to nadir (taking the
+  // yaw from the image top there instead would leave the axis a tilt x
+  // roll off). Straight down or up the yaw takes the whole turn.
+  if (std::hypot(z.x(), z.y()) > 1e-9) {
+    a.yaw_deg = std::atan2(z.x(), z.y()) / kDegToRad;
   } else {
-    forward = z;
+    const Eigen::Vector3d top = z.z() < 0 ? Eigen::Vector3d(-r.col(1)) : Eigen::Vector3d(r.col(1));
+    a.yaw_deg = std::atan2(top.x(), top.y()) / kDegToRad;
   }
-  a.yaw_deg = std::atan2(forward.x(), forward.y()) / kDegToRad;
   const Attitude no_roll{a.yaw_deg, a.pitch_deg, 0};
   const Eigen::Matrix3d r0 = WorldFromCamRotation(no_roll);
   const Eigen::Matrix3d rel = r0.transpose() * r;  // rotation about z

@@ -1,10 +1,13 @@
 // Camera orientation from aircraft/gimbal angles.
 //
-// Convention (DJI gimbal style, documented in docs/formats.md):
-//   yaw   = heading of the image top, degrees clockwise from north;
-//   pitch = 0 looking at the horizon, -90 looking straight down (nadir);
-//   roll  = rotation about the optical axis, degrees, positive clockwise as
-//           seen by the camera.
+// Convention: DJI's gimbal angles (XMP GimbalYaw/Pitch/RollDegree,
+// docs/formats.md): intrinsic z-y-x Euler angles of the camera in the local
+// north-east-down frame, in degrees, with the camera's optical axis along
+// the gimbal's x (forward) axis at zero pitch:
+//   yaw   = heading, clockwise from north;
+//   pitch = 0 looking at the horizon, positive up, -90 straight down;
+//   roll  = about the optical axis, positive right side down.
+// At nadir the image top points along the yaw (roll adds to it).
 #pragma once
 
 #include <Eigen/Core>
@@ -21,8 +24,9 @@ struct Attitude {
 // world_from_cam rotation (world = ENU) for the given attitude.
 Eigen::Matrix3d WorldFromCamRotation(const Attitude& attitude);
 
-// Inverse of WorldFromCamRotation (up to the gimbal-lock case pitch = -90,
-// where yaw absorbs roll).
+// Inverse of WorldFromCamRotation: WorldFromCamRotation of the result is
+// the input for every rotation. The angles are not unique: straight down
+// (pitch -90) the yaw takes the whole turn about the axis and the roll is 0.
 Attitude AttitudeFromWorldFromCam(const Eigen::Matrix3d& world_from_cam);
 
 }  // namespace evortho

@@ -123,7 +123,10 @@ GnssFile ReadGeoTxt(const std::string& path, const std::string& text) {
     ImageGnss g;
     g.geodetic = Geodetic{y, x, v[2]};
     CheckGeodetic(g.geodetic, path + ": line " + std::to_string(line_no));
-    if (v.size() >= 6) g.attitude = Attitude{v[3], v[4], v[5]};
+    // ODM's geo.txt writes "0 0 0" for angles it does not have; read as
+    // attitudes they would be cameras looking at the horizon.
+    if (v.size() >= 6 && !(v[3] == 0 && v[4] == 0 && v[5] == 0))
+      g.attitude = Attitude{v[3], v[4], v[5]};
     if (v.size() >= 8) {
       g.h_acc_m = v[6];
       g.v_acc_m = v[7];

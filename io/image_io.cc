@@ -34,6 +34,33 @@ cv::Mat ReadImage(const std::string& path) {
   return img;
 }
 
+cv::Mat ReadImageReduced(const std::string& path, int factor, int* applied) {
+  if (factor != 1 && factor != 2 && factor != 4 && factor != 8)
+    throw Error("image reduction factor must be 1, 2, 4 or 8", path);
+  *applied = 1;
+  if (factor == 1) return ReadImage(path);
+  unsigned char magic[3] = {0, 0, 0};
+  {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) throw Error("file not found", path);
+    in.read(reinterpret_cast<char*>(magic), 3);
+  }
+  const bool jpeg = magic[0] == 0xFF && magic[1] == 0xD8 && magic[2] == 0xFF;
+  if (!jpeg) return ReadImage(path);
+  const int flag = factor == 2 ? cv::IMREAD_REDUCED_COLOR_2
+                   : factor == 4 ? cv::IMREAD_REDUCED_COLOR_4
+                                 : cv::IMREAD_REDUCED_COLOR_8;
+  cv::Mat img;
+  try {
+    img = cv::imread(path, flag | cv::IMREAD_IGNORE_ORIENTATION);
+  } catch (const cv::Exception& e) {
+    throw Error(std::string("cannot decode image: ") + e.what(), path);
+  }
+  if (img.empty()) throw Error("cannot decode image (corrupt or unsupported)", path);
+  *applied = factor;
+  return img;
+}
+
 std::string TemporaryPathFor(const std::string& final_path) {
   const std::filesystem::path p(final_path);
   const std::string name = "." + p.filename().string() + ".tmp" +

@@ -12,6 +12,14 @@ namespace evortho {
 // Throws evortho::Error naming the file when it is missing or corrupt.
 cv::Mat ReadImage(const std::string& path);
 
+// Reads an image reduced by `factor` (1, 2, 4 or 8): JPEG files are decoded
+// at that scale by the decoder itself (libjpeg's scaled inverse DCT: pixel
+// i covers pixels [factor i, factor i + factor) of the full image, at a
+// fraction of the time and memory of a full decode), as 8-bit BGR; other
+// formats, and factor 1, as ReadImage. Returns the factor applied (1 when
+// the file was read at full resolution) in `applied`.
+cv::Mat ReadImageReduced(const std::string& path, int factor, int* applied);
+
 // Writes an image atomically: to a temporary name, then rename.
 void WriteImageAtomic(const std::string& path, const cv::Mat& image);
 

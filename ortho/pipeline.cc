@@ -41,6 +41,15 @@ SfmReport ToReport(const SfmSummary& s) {
   r.horizontal_95_m = s.datum.horizontal_95_m;
   r.datum_source = s.datum.gnss_source;
   r.datum_advice = s.datum.advice;
+  if (s.given_attitudes.num_given > 0) r.given_attitudes = s.given_attitudes.BriefReport();
+  for (const GivenAttitudeCheck& c : s.given_attitudes.contradicted)
+    r.attitude_contradictions.push_back(
+        Str() << c.name << ": " << GivenAttitudeOutcomeName(c.outcome)
+              << (c.outcome == GivenAttitudeOutcome::kTiltContradicted
+                      ? std::string(Str() << " (optical axis " << c.tilt_from_nadir_deg
+                                          << " deg from nadir)")
+                      : std::string(Str() << " (" << c.heading_difference_deg
+                                          << " deg off the images' heading)")));
   r.seconds = s.seconds;
   r.json = s.ToJson();
   return r;

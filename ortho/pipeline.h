@@ -95,6 +95,11 @@ struct SfmReport {
   double horizontal_95_m = 0;
   std::string datum_source;  // where the GNSS sigmas came from
   std::string datum_advice;
+  // Given attitudes (XMP gimbal, CSV) against the images
+  // (sfm/given_attitudes.h): a one-line summary (empty: none given) and one
+  // line per image whose attitude the images contradicted.
+  std::string given_attitudes;
+  std::vector<std::string> attitude_contradictions;
   double seconds = 0;
   std::string json;  // the SfM summary as JSON
 };

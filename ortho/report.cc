@@ -350,6 +350,9 @@ void WriteBuildReport(const BuildSummary& s, const Scene& scene, const std::stri
        << "- reprojection RMSE: " << Fmt(s.sfm.rmse_px, 3) << " px\n"
        << "- focal length: initial " << Fmt(s.sfm.focal_initial_px, 1) << " px, optimised "
        << Fmt(s.sfm.focal_final_px, 1) << " px\n";
+    if (!s.sfm.given_attitudes.empty()) md << "- " << s.sfm.given_attitudes << "\n";
+    for (const auto& c : s.sfm.attitude_contradictions)
+      md << "- given attitude contradicted by the images, not used as given: " << c << "\n";
   }
   md << "\n## Cameras (final intrinsics)\n\n| id | size | fx | fy | cx | cy | distortion |\n|---|---|---|---|---|---|---|\n";
   for (const auto& [id, c] : scene.cameras)

@@ -5,9 +5,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <condition_variable>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <mutex>
 #include <numeric>
 
 #include <opencv2/features2d.hpp>
@@ -25,6 +27,42 @@ constexpr char kCacheMagic[8] = {'E', 'V', 'F', 'E', 'A', 'T', '0', '1'};
 // by detecting on an image and on its 180-degree rotation
 // (tests/sfm/features_test.cc, DetectorsHaveNoLocalisationBias).
 constexpr float kSiftPyramidBiasPx = 0.25f;
+// Peak working memory of OpenCV 4.6 SIFT per pixel of its input (Gaussian
+// and DoG pyramids in float, first octave at twice the size), measured:
+// 0.67 GB at 2000x1500, 1.71 GB at 3200x2400.
+constexpr double kSiftBytesPerPixel = 230;
+// Scales this close (relative) to a power of two are rounded to it: the
+// JPEG decoder then does the downscaling.
+constexpr double kPowerOfTwoSnap = 0.1;
+
+// Counting semaphore over megabytes for the parallel extraction.
+class MemoryBudget {
+ public:
+  explicit MemoryBudget(double budget_mb) : budget_mb_(budget_mb) {}
+  // Waits until `mb` (capped at the budget) fits beside what is in use.
+  double Acquire(double mb) {
+    if (!(budget_mb_ > 0)) return 0;
+    mb = std::min(mb, budget_mb_);
+    std::unique_lock<std::mutex> lock(mutex_);
+    freed_.wait(lock, [&] { return used_mb_ + mb <= budget_mb_ || used_mb_ == 0; });
+    used_mb_ += mb;
+    return mb;
+  }
+  void Release(double mb) {
+    if (!(budget_mb_ > 0)) return;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      used_mb_ -= mb;
+    }
+    freed_.notify_all();
+  }
+
+ private:
+  double budget_mb_;
+  double used_mb_ = 0;
+  std::mutex mutex_;
+  std::condition_variable freed_;
+};
 
 // 8-bit BGR copy of any image, for keypoint colours.
 cv::Mat ToBgr8(const cv::Mat& image) {
@@ -122,6 +160,8 @@ bool FeatureOptions::Check(std::string* error) const {
   if (min_features < 1 || max_features < min_features)
     return fail("need 1 <= min_features <= max_features");
   if (max_image_size_px < 0) return fail("max_image_size_px must be >= 0");
+  if (!(working_megapixels >= 0)) return fail("working_megapixels must be >= 0");
+  if (!(max_parallel_memory_mb >= 0)) return fail("max_parallel_memory_mb must be >= 0");
   if (!(stretch_low_percent >= 0 && stretch_low_percent < stretch_high_percent &&
         stretch_high_percent <= 100))
     return fail("need 0 <= stretch_low_percent < stretch_high_percent <= 100");
@@ -138,10 +178,11 @@ bool FeatureOptions::Check(std::string* error) const {
 }
 
 std::string FeatureOptions::CacheKey() const {
-  // v2: SIFT keypoints corrected for OpenCV's 0.25 px pyramid bias.
-  return Str() << "v2|" << FeatureTypeName(type) << "|" << root_sift << "|"
+  // v2: SIFT keypoints corrected for OpenCV's 0.25 px pyramid bias. v3:
+  // working resolution, contrast normalised after the downscaling.
+  return Str() << "v3|" << FeatureTypeName(type) << "|" << root_sift << "|"
                << features_per_megapixel << "|" << min_features << "|"
-               << max_features << "|" << max_image_size_px << "|"
+               << max_features << "|" << working_megapixels << "|" << max_image_size_px << "|"
                << static_cast<int>(contrast) << "|" << stretch_low_percent
                << "|" << stretch_high_percent << "|" << clahe_clip_limit << "|"
                << clahe_tile_grid << "|" << sift_contrast_threshold << "|"
@@ -212,20 +253,47 @@ cv::Mat NormalizeContrast(const FeatureOptions& o, const cv::Mat& image) {
   return out;
 }
 
-ImageFeatures ExtractImageFeatures(const FeatureOptions& o, const cv::Mat& image) {
-  ImageFeatures feats;
-  feats.width = image.cols;
-  feats.height = image.rows;
-  if (image.empty()) return feats;
-  cv::Mat gray = NormalizeContrast(o, image);
-  double scale = 1.0;  // extraction px -> full px
-  const int longest = std::max(image.cols, image.rows);
-  if (o.max_image_size_px > 0 && longest > o.max_image_size_px) {
-    scale = static_cast<double>(longest) / o.max_image_size_px;
-    cv::Mat small;
-    cv::resize(gray, small, cv::Size(), 1.0 / scale, 1.0 / scale, cv::INTER_AREA);
-    gray = small;
+double WorkingScale(const FeatureOptions& o, int width, int height) {
+  double s = 1.0;
+  if (o.working_megapixels > 0)
+    s = std::max(s, std::sqrt(width * static_cast<double>(height) / 1e6 / o.working_megapixels));
+  if (o.max_image_size_px > 0)
+    s = std::max(s, std::max(width, height) / static_cast<double>(o.max_image_size_px));
+  if (s > 1) {
+    const double p = std::exp2(std::round(std::log2(s)));
+    if (std::abs(s - p) <= kPowerOfTwoSnap * s) s = p;
   }
+  return s;
+}
+
+int DecodeReduction(double working_scale) {
+  int r = 1;
+  while (r < 8 && 2 * r <= working_scale * (1 + 1e-9)) r *= 2;
+  return r;
+}
+
+ImageFeatures ExtractImageFeatures(const FeatureOptions& o, const cv::Mat& image) {
+  return ExtractImageFeatures(o, image, image.cols, image.rows, 1);
+}
+
+ImageFeatures ExtractImageFeatures(const FeatureOptions& o, const cv::Mat& image, int full_width,
+                                   int full_height, int reduction) {
+  ImageFeatures feats;
+  feats.width = full_width;
+  feats.height = full_height;
+  if (image.empty()) return feats;
+  // Working image: the (reduced) input area-averaged down to the working
+  // size, never up. Pixel i of it covers full pixels [s i, s i + s).
+  const double scale = WorkingScale(o, full_width, full_height);
+  const int work_w = std::max(1, static_cast<int>(std::lround(full_width / scale)));
+  const int work_h = std::max(1, static_cast<int>(std::lround(full_height / scale)));
+  cv::Mat work = image;
+  if (image.cols > work_w || image.rows > work_h)
+    cv::resize(image, work, cv::Size(std::min(work_w, image.cols), std::min(work_h, image.rows)), 0, 0,
+               cv::INTER_AREA);
+  const double scale_x = reduction * static_cast<double>(image.cols) / work.cols;
+  const double scale_y = reduction * static_cast<double>(image.rows) / work.rows;
+  const cv::Mat gray = NormalizeContrast(o, work);
   const int target = TargetCount(o, gray.cols, gray.rows);
 
   std::vector<cv::KeyPoint> kps;
@@ -285,16 +353,16 @@ ImageFeatures ExtractImageFeatures(const FeatureOptions& o, const cv::Mat& image
       break;
     }
   }
-  const cv::Mat bgr = ToBgr8(image);
+  const cv::Mat bgr = ToBgr8(work);
   feats.keypoints.reserve(kps.size());
   for (const auto& kp : kps) {
-    // OpenCV keypoints at the downscaled image: map pixel centres back.
-    const float x = static_cast<float>((kp.pt.x + 0.5) * scale - 0.5);
-    const float y = static_cast<float>((kp.pt.y + 0.5) * scale - 0.5);
+    // OpenCV keypoints at the working image: map pixel centres back.
+    const float x = static_cast<float>((kp.pt.x + 0.5) * scale_x - 0.5);
+    const float y = static_cast<float>((kp.pt.y + 0.5) * scale_y - 0.5);
     feats.keypoints.emplace_back(x, y);
-    feats.scales.push_back(static_cast<float>(kp.size * scale));
-    const int xi = std::clamp(static_cast<int>(std::lround(x)), 0, bgr.cols - 1);
-    const int yi = std::clamp(static_cast<int>(std::lround(y)), 0, bgr.rows - 1);
+    feats.scales.push_back(static_cast<float>(kp.size * 0.5 * (scale_x + scale_y)));
+    const int xi = std::clamp(static_cast<int>(std::lround(kp.pt.x)), 0, bgr.cols - 1);
+    const int yi = std::clamp(static_cast<int>(std::lround(kp.pt.y)), 0, bgr.rows - 1);
     const cv::Vec3b c = bgr.at<cv::Vec3b>(yi, xi);
     feats.colors.emplace_back(c[2], c[1], c[0]);
   }
@@ -371,6 +439,8 @@ FeatureSummary ExtractFeatures(const FeatureOptions& options, const Scene& scene
   const uint64_t option_key = Fnv1a64(key_str.data(), key_str.size());
 
   ProgressCounter progress("features", n);
+  MemoryBudget budget(options.max_parallel_memory_mb);
+  std::vector<double> work_mp(n, 0);  // working megapixels of extracted images
   int extracted = 0, cached = 0, failed = 0;
   const int threads = options.num_threads > 0 ? options.num_threads : omp_get_max_threads();
 #pragma omp parallel for schedule(dynamic) num_threads(threads) \
@@ -386,15 +456,44 @@ FeatureSummary ExtractFeatures(const FeatureOptions& options, const Scene& scene
     if (!cache_path.empty() && ReadFeatureCache(cache_path, key, &f)) {
       ++cached;
     } else {
+      // Size from the image's camera (files are read reduced by the JPEG
+      // decoder when the working resolution allows), else from the pixels.
+      const auto cam = scene.cameras.find(im.camera_id);
+      const bool sized = in_memory || (cam != scene.cameras.end() && cam->second.width > 0 &&
+                                       cam->second.height > 0);
+      const int full_w = in_memory ? im.pixels.cols : sized ? cam->second.width : 0;
+      const int full_h = in_memory ? im.pixels.rows : sized ? cam->second.height : 0;
+      const double scale = sized ? WorkingScale(options, full_w, full_h) : 1.0;
+      const double work_px = sized ? full_w * static_cast<double>(full_h) / (scale * scale) : 0;
+      const int reduction = sized && !in_memory ? DecodeReduction(scale) : 1;
+      const double decoded_px = sized ? full_w * static_cast<double>(full_h) / (reduction * reduction) : 0;
+      const double held_mb =
+          budget.Acquire((work_px * kSiftBytesPerPixel + decoded_px * 4) / 1e6);
       cv::Mat pixels;
+      int applied = 1;
       try {
-        pixels = in_memory ? im.pixels : ReadImage(im.path);
+        pixels = in_memory ? im.pixels : ReadImageReduced(im.path, reduction, &applied);
       } catch (const Error& e) {
         LogWarning("features", Str() << "skipping unreadable image: " << e.what());
         ++failed;
       }
+      // A file whose size is not its camera's is read in full (the
+      // reduction's pixel mapping assumes the camera's size).
+      if (applied > 1 && (pixels.cols != (full_w + applied - 1) / applied ||
+                          pixels.rows != (full_h + applied - 1) / applied)) {
+        try {
+          pixels = ReadImage(im.path);
+        } catch (const Error& e) {
+          pixels.release();
+        }
+        applied = 1;
+      }
       if (!pixels.empty()) {
-        f = ExtractImageFeatures(options, pixels);
+        const int w = applied > 1 ? full_w : pixels.cols;
+        const int h = applied > 1 ? full_h : pixels.rows;
+        f = ExtractImageFeatures(options, pixels, w, h, applied);
+        work_mp[i] = w * static_cast<double>(h) / 1e6 /
+                     std::pow(WorkingScale(options, w, h), 2);
         ++extracted;
         if (!cache_path.empty()) {
           try {
@@ -404,6 +503,7 @@ FeatureSummary ExtractFeatures(const FeatureOptions& options, const Scene& scene
           }
         }
       }
+      budget.Release(held_mb);
     }
     progress.Step();
   }
@@ -421,11 +521,21 @@ FeatureSummary ExtractFeatures(const FeatureOptions& options, const Scene& scene
     summary.median_keypoints = counts[counts.size() / 2];
   }
   summary.seconds = timer.ElapsedSeconds();
+  std::vector<double> extracted_mp;
+  for (double mp : work_mp)
+    if (mp > 0) extracted_mp.push_back(mp);
+  std::sort(extracted_mp.begin(), extracted_mp.end());
+  summary.median_working_megapixels =
+      extracted_mp.empty() ? 0 : extracted_mp[extracted_mp.size() / 2];
   LogInfo("features", Str() << FeatureTypeName(options.type) << ": " << n
                             << " images (" << extracted << " extracted, " << cached
                             << " cached, " << failed << " failed), median "
-                            << summary.median_keypoints << " keypoints, "
-                            << summary.seconds << " s");
+                            << summary.median_keypoints << " keypoints"
+                            << (extracted > 0 ? std::string(Str() << " at "
+                                                                  << summary.median_working_megapixels
+                                                                  << " MP working resolution")
+                                              : std::string())
+                            << ", " << summary.seconds << " s");
   return summary;
 }
 

@@ -4,9 +4,12 @@
 // (Arandjelovic & Zisserman, "Three things everyone should know to improve
 // object retrieval", CVPR 2012) by default; ORB and AKAZE as options.
 // Input is contrast-normalised (percentile stretch + CLAHE) so that dark,
-// noisy or event-reconstructed frames still yield features. Results are
-// cached per image in a work folder, keyed by the image file (path, size,
-// mtime) or pixels and by every option that changes the result.
+// noisy or event-reconstructed frames still yield features. Features are
+// found at a working resolution (default 3 MP: 12 MP images at half size,
+// JPEGs decoded at that size by the decoder) and returned in full-resolution
+// pixels: cameras, SfM and the orthomosaic stay at full resolution. Results
+// are cached per image in a work folder, keyed by the image file (path,
+// size, mtime) or pixels and by every option that changes the result.
 #pragma once
 
 #include <cstdint>
@@ -35,15 +38,26 @@ struct FeatureOptions {
   FeatureType type = FeatureType::kSift;
   // RootSIFT: L1-normalise, then square root (SIFT only).
   bool root_sift = true;
-  // Target keypoints per megapixel of the (possibly downscaled) image. The
-  // seeds ask for >= 12000 at 2048x1536 (3.1 MP), i.e. ~3900 per MP.
+  // Target keypoints per megapixel of the working image (see below). The
+  // seeds ask for >= 12000 at 2048x1536 (3.1 MP), i.e. ~3900 per MP: 12000
+  // at the default 3 MP working resolution, 3000 at 1000x750.
   double features_per_megapixel = 4000;
   // Bounds of the per-image target (keypoints).
   int min_features = 1000;
   int max_features = 16000;
-  // Images larger than this (longest side, px) are downscaled for
-  // extraction; keypoints are returned in full-resolution pixels. 0 = never.
-  int max_image_size_px = 3200;
+  // Working resolution: images larger than this (megapixels) are
+  // downscaled to it for extraction (0 = full resolution). Keypoints are
+  // returned in full-resolution pixels. 3 MP: 4000x3000 at half size (SIFT's
+  // pyramids, built at twice the size, take ~0.7 GB there; 1.8 GB at
+  // 3200x2400).
+  double working_megapixels = 3.0;
+  // Also cap the working image's longest side (px; 0 = no cap).
+  int max_image_size_px = 0;
+  // Images are extracted in parallel only while their estimated working
+  // memory (SIFT's pyramids: ~230 bytes per working pixel, plus the decoded
+  // image) fits in this budget (MB; 0 = no limit); one image larger than it
+  // runs alone. Same output for any budget and thread count.
+  double max_parallel_memory_mb = 600;
   ContrastNormalization contrast = ContrastNormalization::kStretchClahe;
   // Percentiles (0..100) mapped to 0 and 255 by the stretch.
   double stretch_low_percent = 0.5;
@@ -91,6 +105,7 @@ struct FeatureSummary {
   int num_failed = 0;     // unreadable images (empty features, warned)
   int64_t total_keypoints = 0;
   int median_keypoints = 0;
+  double median_working_megapixels = 0;  // of the images extracted now
   double seconds = 0;
 };
 
@@ -101,9 +116,21 @@ FeatureSummary ExtractFeatures(const FeatureOptions& options,
                                const Scene& scene, const std::string& cache_dir,
                                std::vector<ImageFeatures>* features);
 
-// Extraction for one in-memory image (any depth/channels).
+// Extraction for one in-memory image (any depth/channels) at the working
+// resolution.
 ImageFeatures ExtractImageFeatures(const FeatureOptions& options,
                                    const cv::Mat& image);
+// The same for an image already reduced by an integer `reduction` (pixel i
+// covers full pixels [reduction i, reduction i + reduction), as
+// ReadImageReduced returns it) from a full_width x full_height original.
+ImageFeatures ExtractImageFeatures(const FeatureOptions& options, const cv::Mat& image,
+                                   int full_width, int full_height, int reduction);
+
+// Full-resolution pixels per working pixel (>= 1) for a width x height
+// image, and the JPEG decoder reduction (1, 2, 4, 8: the largest power of
+// two not above it).
+double WorkingScale(const FeatureOptions& options, int width, int height);
+int DecodeReduction(double working_scale);
 
 // Contrast normalisation to 8-bit gray as used before detection.
 cv::Mat NormalizeContrast(const FeatureOptions& options, const cv::Mat& image);

@@ -108,6 +108,21 @@ TEST(Attitude, HorizonLookingEast) {
   EXPECT_LT((r.col(1) - Eigen::Vector3d(0, 0, -1)).norm(), 1e-12);
 }
 
+// Any rotation, however close to nadir, comes back exactly (the synthetic
+// surveys tilt +-2 deg from nadir).
+TEST(Attitude, RoundTripNearNadirIsExact) {
+  for (double yaw : {-150.0, 0.0, 75.0})
+    for (double pitch : {-90.0, -89.99, -89.0, -88.0, -85.0, -95.0})
+      for (double roll : {-170.0, -5.0, 0.0, 2.0, 180.0}) {
+        const Eigen::Matrix3d r = WorldFromCamRotation(Attitude{yaw, pitch, roll});
+        const Eigen::Matrix3d back = WorldFromCamRotation(AttitudeFromWorldFromCam(r));
+        EXPECT_LT((back - r).norm(), 1e-9) << yaw << " " << pitch << " " << roll;
+      }
+  const Attitude nadir = AttitudeFromWorldFromCam(WorldFromCamRotation(Attitude{30, -90, 20}));
+  EXPECT_NEAR(nadir.yaw_deg, 50, 1e-6);
+  EXPECT_NEAR(nadir.roll_deg, 0, 1e-6);
+}
+
 TEST(Attitude, RoundTrip) {
   for (double yaw : {-170.0, -30.0, 0.0, 45.0, 135.0})
     for (double pitch : {-80.0, -45.0, -10.0})

@@ -86,7 +86,9 @@ TEST(Gnss, PerImageWithAttitude) {
 TEST(Gnss, GeoTxtWgs84AndUtm) {
   TempDir dir;
   const std::string p1 = dir.Join("geo.txt");
-  WriteTextFile(p1, "EPSG:4326\nIMG_1.JPG -98.09 30.17 350 0 -90 0 1.5 3\nIMG_2.JPG -98.091 30.171 351\n");
+  WriteTextFile(p1,
+                "EPSG:4326\nIMG_1.JPG -98.09 30.17 350 0 -90 0 1.5 3\nIMG_2.JPG -98.091 30.171 351\n"
+                "IMG_3.JPG -98.092 30.172 352 0 0 0 2 4\n");
   const GnssFile g = ReadGnssFile(p1);
   ASSERT_EQ(g.kind, GnssFile::Kind::kGeoTxt);
   EXPECT_NEAR(g.images.at("IMG_1.JPG").geodetic.lat_deg, 30.17, 1e-12);
@@ -94,6 +96,9 @@ TEST(Gnss, GeoTxtWgs84AndUtm) {
   EXPECT_DOUBLE_EQ(g.images.at("IMG_1.JPG").h_acc_m, 1.5);
   EXPECT_TRUE(g.images.at("IMG_1.JPG").attitude);
   EXPECT_FALSE(g.images.at("IMG_2.JPG").attitude);
+  // ODM: "camera angles can be set to 0 if they are not available".
+  EXPECT_FALSE(g.images.at("IMG_3.JPG").attitude);
+  EXPECT_DOUBLE_EQ(g.images.at("IMG_3.JPG").h_acc_m, 2);
   // UTM 18N: the central meridian -75 at the equator is (500000, 0).
   const std::string p2 = dir.Join("geo_utm.txt");
   WriteTextFile(p2, "EPSG:32618\nA.jpg 500000 0 10\n");

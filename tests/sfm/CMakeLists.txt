@@ -6,7 +6,7 @@ evortho_test(sfm_bundle_adjustment_test bundle_adjustment_test.cc
   LIBS evortho_sfm_testing evortho_sfm)
 evortho_test(sfm_stages_test features_test.cc tracks_test.cc matching_test.cc model_io_test.cc
   LIBS evortho_sfm_testing evortho_sfm opencv_imgcodecs)
-evortho_test(sfm_reconstruction_test reconstruction_test.cc caliterra_test.cc seneca_test.cc
+evortho_test(sfm_reconstruction_test reconstruction_test.cc given_attitudes_test.cc caliterra_test.cc seneca_test.cc
   LIBS evortho_sfm_testing evortho_sfm)
 evortho_test(sfm_leveling_test leveling_test.cc LIBS evortho_sfm evortho_core)
 evortho_test(sfm_rotation_averaging_test rotation_averaging_test.cc

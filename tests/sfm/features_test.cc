@@ -75,6 +75,98 @@ TEST(Features, KeypointsAreInFullResolutionPixelsWhenDownscaled) {
   EXPECT_GT(close, 0.5 * half.size());
 }
 
+// Mean offset (full-resolution px) of the keypoints of `a` from their
+// nearest neighbour in `b` within 1 px, and how many there are.
+Eigen::Vector2d MeanOffset(const ImageFeatures& a, const ImageFeatures& b, int* count) {
+  Eigen::Vector2d sum = Eigen::Vector2d::Zero();
+  *count = 0;
+  for (const auto& k : a.keypoints) {
+    double best = 1.0;
+    Eigen::Vector2d d_best = Eigen::Vector2d::Zero();
+    for (const auto& m : b.keypoints) {
+      const Eigen::Vector2d d = (k - m).cast<double>();
+      if (d.norm() < best) {
+        best = d.norm();
+        d_best = d;
+      }
+    }
+    if (best < 1.0) {
+      sum += d_best;
+      ++*count;
+    }
+  }
+  return *count ? Eigen::Vector2d(sum / *count) : sum;
+}
+
+// Working resolution: a 1024x768 JPEG read at half size by the decoder
+// (working 0.197 MP), and the same pixels in memory area-averaged by 1.5 and
+// by 2: the keypoints land where the full-resolution ones are, without a
+// shift (a pixel-centre slip would show as 0.25-0.5 px).
+TEST(Features, WorkingResolutionKeypointsAreFullResolutionPixels) {
+  testing::TempDir dir("features_working");
+  const cv::Mat img = testing::MakeTexture(1024, 5)(cv::Rect(0, 0, 1024, 768)).clone();
+  const std::string path = dir.Join("a.jpg");
+  cv::imwrite(path, img, {cv::IMWRITE_JPEG_QUALITY, 97});
+  FeatureOptions full_o;
+  full_o.working_megapixels = 0;
+  full_o.min_features = 2500;
+  full_o.max_features = 2500;
+  const ImageFeatures full = ExtractImageFeatures(full_o, cv::imread(path, cv::IMREAD_UNCHANGED));
+  EXPECT_DOUBLE_EQ(WorkingScale(full_o, 1024, 768), 1.0);
+
+  Scene scene;
+  Camera cam;
+  cam.width = 1024;
+  cam.height = 768;
+  cam.fx = cam.fy = 800;
+  cam.cx = 512;
+  cam.cy = 384;
+  scene.cameras[1] = cam;
+  Image im;
+  im.name = "a.jpg";
+  im.path = path;
+  im.camera_id = 1;
+  scene.images.push_back(im);
+  FeatureOptions half_o = full_o;
+  half_o.working_megapixels = 1024 * 768 / 4 / 1e6;
+  half_o.min_features = half_o.max_features = 1000;
+  EXPECT_DOUBLE_EQ(WorkingScale(half_o, 1024, 768), 2.0);
+  EXPECT_EQ(DecodeReduction(2.0), 2);
+  std::vector<ImageFeatures> decoded;
+  const FeatureSummary fs = ExtractFeatures(half_o, scene, "", &decoded);
+  EXPECT_NEAR(fs.median_working_megapixels, 1024 * 768 / 4 / 1e6, 1e-9);
+  ASSERT_EQ(decoded.size(), 1u);
+  EXPECT_EQ(decoded[0].width, 1024);
+  EXPECT_EQ(decoded[0].height, 768);
+
+  FeatureOptions third_o = half_o;
+  third_o.working_megapixels = 1024 * 768 / 1e6 / (1.5 * 1.5);
+  EXPECT_NEAR(WorkingScale(third_o, 1024, 768), 1.5, 1e-9);
+  EXPECT_EQ(DecodeReduction(1.5), 1);
+  const cv::Mat pixels = cv::imread(path, cv::IMREAD_UNCHANGED);
+  for (const ImageFeatures* f : {&decoded[0]}) {
+    int n = 0;
+    const Eigen::Vector2d bias = MeanOffset(*f, full, &n);
+    EXPECT_GT(n, 200);
+    std::printf("decoder-reduced by 2: %d keypoints, mean offset %.3f %.3f px\n", n, bias.x(), bias.y());
+    EXPECT_LT(bias.norm(), 0.06) << "decoder-reduced: " << bias.transpose();
+  }
+  for (const FeatureOptions& o : {half_o, third_o}) {
+    const ImageFeatures f = ExtractImageFeatures(o, pixels);
+    EXPECT_EQ(f.width, 1024);
+    int n = 0;
+    const Eigen::Vector2d bias = MeanOffset(f, full, &n);
+    EXPECT_GT(n, 200);
+    std::printf("area-averaged to %.3f MP: %d keypoints, mean offset %.3f %.3f px\n",
+                o.working_megapixels, n, bias.x(), bias.y());
+    EXPECT_LT(bias.norm(), 0.06) << o.working_megapixels << " MP: " << bias.transpose();
+    for (const auto& k : f.keypoints) {
+      ASSERT_GE(k.x(), -0.5f);
+      ASSERT_LT(k.x(), 1023.5f);
+    }
+  }
+}
+
 // A point x of an image is at W-1-x in its 180-degree rotation, so for
 // keypoints found in both, x + x' - (W-1) is twice the detector's bias.
 // OpenCV 4.6 SIFT alone gives +0.25 px in x and y (opencv#23123).

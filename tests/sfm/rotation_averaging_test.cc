@@ -185,8 +185,9 @@ TEST_F(TiltedSurvey, GivenAttitudesAreHeld) {
   Scene scene = *scene_;
   scene.images[0].attitude = Attitude{90, -90, 0};
   const Eigen::Quaterniond before = scene.images[0].cam_from_world.rotation;
-  const auto s = RefineRotations(RotationAveragingOptions(), *features_, *geometries_, active_,
-                                 init_.ground_up_m, &scene);
+  RotationAveragingOptions o;
+  o.hold_given_attitudes = true;
+  const auto s = RefineRotations(o, *features_, *geometries_, active_, init_.ground_up_m, &scene);
   ASSERT_TRUE(s.success);
   EXPECT_EQ(s.num_images, static_cast<int>(truth_.size()) - 1);
   EXPECT_LT(RotationAngleDeg(scene.images[0].cam_from_world.rotation, before), 1e-9);
