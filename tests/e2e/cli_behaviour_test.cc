@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
 
 #include "tests/testing/testing.h"
 
@@ -176,13 +177,31 @@ TEST(Cli, NumericOptionsRejectNanInfAndOutOfRangeWithTheRange) {
   EXPECT_NE(log.find("--threads 9999 exceeds the"), std::string::npos) << log;
 }
 
-// Starts a direct build at 1 cm/px, waits until the mosaic's temporary file
-// exists (the ortho stage is writing), sends `signal`, and returns the log
-// with the exit status as "rc=N".
+// Three small nadir frames with attitude and a camera: a direct build needs
+// no image motion, so the ortho stage starts within a second or two.
+std::string SyntheticFrames(const TempDir& tmp) {
+  const std::string dir = tmp.Join("syn");
+  fs::create_directories(dir);
+  std::string geo = "file,lat,lon,alt,yaw,pitch,roll\n";
+  for (int i = 0; i < 3; ++i) {
+    cv::Mat img(120, 160, CV_8UC1);
+    cv::RNG(i + 1).fill(img, cv::RNG::UNIFORM, 0, 256);
+    cv::imwrite(dir + "/" + std::to_string(i) + ".png", img);
+    geo += std::to_string(i) + ".png," + std::to_string(39.95 + 0.00018 * i) + ",-75.19,100,0,-90,0\n";
+  }
+  testing::WriteTextFile(dir + "/geo.csv", geo);
+  testing::WriteTextFile(dir + "/camera.yaml",
+                         "cam0: {camera_model: pinhole, intrinsics: [160, 160, 80, 60], resolution: [160, 120]}\n");
+  return dir;
+}
+
+// Starts a direct build at 1 cm/px (10k x 11k px), waits until the mosaic's
+// temporary file exists (the ortho stage is writing), sends `signal`, and
+// returns the log with the exit status as "rc=N".
 std::string InterruptWhileWriting(const TempDir& tmp, const std::string& frames, const std::string& signal) {
   const std::string out = tmp.Join("m.tif");
   const std::string cmd = "(" + CliPath() + " build " + frames + " -o " + out +
-                          " --mode direct --resolution 0.01 & pid=$!; for i in $(seq 600); do "
+                          " --mode direct --ground-alt 0 --resolution 0.01 & pid=$!; for i in $(seq 600); do "
                           "ls -a " + tmp.path() + " | grep -q '^\\.m\\.tif\\.tmp' && break; sleep 0.1; done; "
                           "kill -" + signal + " $pid; wait $pid; echo rc=$?)";
   std::string log;
@@ -192,7 +211,7 @@ std::string InterruptWhileWriting(const TempDir& tmp, const std::string& frames,
 
 TEST(Cli, SigtermAndSighupCancelCleanlyWhileWriting) {
   TempDir tmp;
-  const std::string frames = CopyFrames(tmp);
+  const std::string frames = SyntheticFrames(tmp);
   for (const auto& [signal, rc] : {std::make_pair("TERM", 143), std::make_pair("HUP", 129)}) {
     const std::string log = InterruptWhileWriting(tmp, frames, signal);
     EXPECT_NE(log.find("rc=" + std::to_string(rc)), std::string::npos) << log;
@@ -205,7 +224,7 @@ TEST(Cli, SigtermAndSighupCancelCleanlyWhileWriting) {
 
 TEST(Cli, TemporaryLeftBySigkillIsRemovedByTheNextRun) {
   TempDir tmp;
-  const std::string frames = CopyFrames(tmp);
+  const std::string frames = SyntheticFrames(tmp);
   const std::string log = InterruptWhileWriting(tmp, frames, "KILL");
   EXPECT_NE(log.find("rc=137"), std::string::npos) << log;
   std::string stale;
@@ -213,7 +232,7 @@ TEST(Cli, TemporaryLeftBySigkillIsRemovedByTheNextRun) {
     if (name.find(".m.tif.tmp") == 0) stale = name;
   ASSERT_FALSE(stale.empty()) << "SIGKILL left no temporary to clean up";
   std::string rerun;
-  ASSERT_EQ(RunCommand(CliPath() + " build " + frames + " -o " + tmp.Join("m.tif") + " --mode direct --resolution 0.5",
+  ASSERT_EQ(RunCommand(CliPath() + " build " + frames + " -o " + tmp.Join("m.tif") + " --mode direct --ground-alt 0 --resolution 0.5",
                        &rerun),
             0)
       << rerun;
