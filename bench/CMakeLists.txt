@@ -31,3 +31,10 @@ target_link_libraries(bench_bag PRIVATE evortho_events evortho_io evortho_core o
 add_executable(matching_diagnostic matching_diagnostic.cc)
 target_compile_options(matching_diagnostic PRIVATE ${EVORTHO_WARNINGS})
 target_link_libraries(matching_diagnostic PRIVATE evortho_sfm evortho_io evortho_core OpenMP::OpenMP_CXX)
+# Soak (issue 18): N builds of a synthetic survey in one process, RSS and
+# equality per run (the test-suite version is tests/e2e/soak_test).
+add_executable(soak_bench soak_bench.cc ../tests/e2e/repro_build.cc ../tests/sfm/synthetic.cc)
+target_compile_options(soak_bench PRIVATE ${EVORTHO_WARNINGS})
+target_include_directories(soak_bench PRIVATE ${PROJECT_SOURCE_DIR})
+target_link_libraries(soak_bench PRIVATE evortho_ortho evortho_sfm evortho_core CLI11::CLI11 GDAL::GDAL
+  nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX opencv_imgproc)

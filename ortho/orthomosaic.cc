@@ -588,6 +588,9 @@ OrthoSummary BuildOrthomosaic(const OrthoOptions& options, const Scene& scene,
   if (fit.fitted) {
     LogInfo("ortho", Str() << "ground plane fitted to " << fit.num_inliers << "/"
                            << fit.num_points << " points, rms " << fit.rms_m << " m");
+  } else if (fit.weak) {
+    LogWarning("ortho", Str() << "ground plane z = " << fit.plane[0] << " m (" << fit.message
+                              << "; the points do not lie on one plane)");
   } else {
     LogInfo("ortho", Str() << "ground plane z = " << fit.plane[0] << " m ("
                            << fit.message << ")");

@@ -14,6 +14,7 @@
 
 #include "core/error.h"
 #include "core/logging.h"
+#include "core/seed.h"
 #include "ortho/metrics.h"
 
 namespace evortho {
@@ -194,9 +195,13 @@ MatchResult MatchFeatures(const Features& m, const Features& r, double ratio) {
   MatchResult out;
   if (m.descriptors.empty() || r.descriptors.rows < 2) return out;
   // Approximate nearest neighbours (kd-trees): brute force is quadratic.
+  // The trees are random: seeded from the data (core/seed.h).
   cv::FlannBasedMatcher matcher;
   std::vector<std::vector<cv::DMatch>> knn;
-  matcher.knnMatch(m.descriptors, r.descriptors, knn, 2);
+  {
+    const ScopedCvRngSeed seed(SeedFromMat(r.descriptors, SeedFromMat(m.descriptors)));
+    matcher.knnMatch(m.descriptors, r.descriptors, knn, 2);
+  }
   for (const auto& k : knn) {
     if (k.size() < 2 || k[0].distance >= ratio * k[1].distance) continue;
     const cv::Point2f pm = m.keypoints[k[0].queryIdx].pt;

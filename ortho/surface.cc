@@ -59,6 +59,8 @@ bool PlaneFitOptions::Check(std::string* error) const {
   if (iterations < 1) return fail("plane fit: iterations must be >= 1");
   if (!(max_tilt_deg > 0 && max_tilt_deg < 90))
     return fail("plane fit: max_tilt_deg must be in (0, 90)");
+  if (!(min_inlier_fraction >= 0 && min_inlier_fraction <= 1))
+    return fail("plane fit: min_inlier_fraction must be in [0, 1]");
   return true;
 }
 
@@ -155,6 +157,13 @@ PlaneFitSummary FitGroundPlane(const PlaneFitOptions& options,
   }
   if (std::hypot(plane[1], plane[2]) > max_slope)
     return fallback("fitted plane steeper than max_tilt_deg");
+  if (inliers.size() < options.min_inlier_fraction * pts.size()) {
+    summary.weak = true;
+    summary.num_inliers = static_cast<int>(inliers.size());
+    return fallback(Str() << "plane fit weak: " << inliers.size() << " of " << pts.size()
+                          << " points within " << options.inlier_threshold_m << " m (< "
+                          << 100 * options.min_inlier_fraction << " %)");
+  }
   double ss = 0;
   for (int i : inliers) {
     const auto& p = pts[i];

@@ -83,6 +83,11 @@ struct PlaneFitOptions {
   int iterations = 500;
   // Largest accepted tilt of the fitted plane (deg); steeper = rejected.
   double max_tilt_deg = 15;
+  // Least fraction of the points within inlier_threshold_m of the plane.
+  // Below, the points do not lie on one plane (a tilted block, relief,
+  // noise) and a plane through a few hundred of them would decide the
+  // mosaic's scale: the fit is weak and the flat fallback is used.
+  double min_inlier_fraction = 0.2;
   // Fixed seed for reproducible fits.
   unsigned seed = 7;
 
@@ -91,8 +96,9 @@ struct PlaneFitOptions {
 
 struct PlaneFitSummary {
   bool fitted = false;  // false: fell back to ground_up_m
+  bool weak = false;    // a plane was found but on too few points
   int num_points = 0;
-  int num_inliers = 0;
+  int num_inliers = 0;  // of the fitted plane (also when weak)
   Eigen::Vector3d plane = Eigen::Vector3d::Zero();  // z = a + b x + c y
   double rms_m = 0;     // inlier vertical RMS
   std::string message;  // why it fell back
@@ -100,7 +106,8 @@ struct PlaneFitSummary {
 
 // Robust ground plane: RANSAC on the points (vertical distances) refined by
 // least squares on the inliers. Falls back to z = scene.ground_up_m (then to
-// the median point height; throws evortho::Error if nothing is known).
+// the median point height; throws evortho::Error if nothing is known) when
+// there are too few points, no plane within the tilt limit or a weak one.
 PlaneFitSummary FitGroundPlane(const PlaneFitOptions& options,
                                const Scene& scene);
 

@@ -1,7 +1,5 @@
 #include "sfm/bundle_adjustment.h"
 
-#include <omp.h>
-
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -193,7 +191,11 @@ BundleAdjustmentOptions::BundleAdjustmentOptions() {
   // monotonic steps (each iteration gains just over function_tolerance, so
   // the last round ran to its cap); non-monotonic steps converge in 20-30.
   solver.use_nonmonotonic_steps = true;
-  solver.num_threads = std::max(1, omp_get_max_threads());
+  // One thread: Ceres sums cost and gradient per thread and the Schur
+  // eliminator accumulates into shared blocks in whatever order threads
+  // finish, so more threads change the solution's last bits run to run
+  // (docs/reliability.md).
+  solver.num_threads = 1;
   solver.minimizer_progress_to_stdout = false;
   solver.logging_type = ceres::SILENT;
 }

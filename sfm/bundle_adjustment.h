@@ -100,7 +100,8 @@ struct BundleAdjustmentOptions {
   // The Ceres solver settings, as they are (defaults: SPARSE_SCHUR,
   // SUITE_SPARSE, 100 iterations, function tolerance 1e-5 (nearly planar
   // blocks creep along the focal/height valley for hundreds of iterations
-  // at 1e-6 without a visible change), all OpenMP threads, silent).
+  // at 1e-6 without a visible change), one thread (more are not
+  // reproducible: see bundle_adjustment.cc), silent).
   ceres::Solver::Options solver;
 
   BundleAdjustmentOptions();

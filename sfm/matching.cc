@@ -11,6 +11,7 @@
 
 #include "core/error.h"
 #include "core/logging.h"
+#include "core/seed.h"
 
 namespace evortho {
 namespace {
@@ -26,6 +27,9 @@ std::unique_ptr<FlannIndex> BuildIndex(const MatchingOptions& o, const ImageFeat
   if (f.size() < 2) return idx;
   idx->data = f.descriptors;
   if (o.brute_force) return idx;  // exact search needs the data only
+  // The trees are random: seed them from the descriptors, not from the
+  // state of whichever thread builds this index.
+  const ScopedCvRngSeed seed(SeedFromMat(f.descriptors));
   if (f.IsBinary()) {
     idx->index = std::make_unique<cv::flann::Index>(idx->data, *o.binary_index_params,
                                                     cvflann::FLANN_DIST_HAMMING);

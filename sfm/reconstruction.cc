@@ -290,7 +290,7 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
                             << " m horizontal, " << ba.gnss_sigma_v_m << " m vertical");
     }
   }
-  const int threads = ba.solver.num_threads;
+  const int threads = std::max(1, omp_get_max_threads());
   std::vector<BaObservation> observations;
   std::vector<int> point_track;
   auto refresh = [&](double threshold) {

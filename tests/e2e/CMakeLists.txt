@@ -3,3 +3,11 @@ evortho_test(build_example_test build_example_test.cc LIBS evortho_sfm evortho_i
 evortho_test(compare_test compare_test.cc
   LIBS evortho_ortho evortho_events evortho_io nlohmann_json::nlohmann_json)
 evortho_test(cli_behaviour_test cli_behaviour_test.cc LIBS nlohmann_json::nlohmann_json)
+# Same output for any thread count, run after run, in one process and
+# concurrently (synthetic survey through the public API).
+add_library(evortho_repro_build STATIC repro_build.cc)
+target_link_libraries(evortho_repro_build PUBLIC evortho_ortho evortho_sfm_testing
+  PRIVATE GDAL::GDAL nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX opencv_imgproc)
+target_include_directories(evortho_repro_build PUBLIC ${PROJECT_SOURCE_DIR})
+evortho_test(determinism_test determinism_test.cc LIBS evortho_repro_build)
+evortho_test(soak_test soak_test.cc LIBS evortho_repro_build)

@@ -52,6 +52,40 @@ TEST(Matching, RejectsUnrelatedImages) {
   EXPECT_FALSE(VerifyMatches(mo, a, b, MatchDescriptors(mo, a, b)).verified());
 }
 
+// FLANN's trees and LSH tables draw from the calling thread's cv::theRNG(),
+// whose state depends on what that thread did before: the matches of a pair
+// changed with the thread count and between runs until the index was seeded
+// from the descriptors. RANSAC/USAC seed themselves (guarded here too).
+TEST(Matching, SameMatchesWhateverTheThreadsRandomState) {
+  testing::SyntheticSurvey s;
+  s.per_strip = 2;
+  s.strips = 1;
+  std::vector<Rigid3d> truth;
+  const Scene scene = testing::RenderSurvey(s, &truth);
+  for (FeatureType type : {FeatureType::kSift, FeatureType::kOrb}) {
+    FeatureOptions fo;
+    fo.type = type;
+    const ImageFeatures a = ExtractImageFeatures(fo, scene.images[0].pixels);
+    const ImageFeatures b = ExtractImageFeatures(fo, scene.images[1].pixels);
+    MatchingOptions mo;
+    std::vector<std::pair<int, int>> first_putative;
+    TwoViewGeometry first;
+    for (uint64_t state : {1ull, 0x9e3779b97f4a7c15ull, 12345ull}) {
+      cv::theRNG().state = state;
+      const auto putative = MatchDescriptors(mo, a, b);
+      const TwoViewGeometry g = VerifyMatches(mo, a, b, putative);
+      if (state == 1) {
+        first_putative = putative;
+        first = g;
+        ASSERT_TRUE(g.verified());
+        continue;
+      }
+      EXPECT_EQ(putative, first_putative) << FeatureTypeName(type) << " state " << state;
+      EXPECT_EQ(g.inliers, first.inliers) << FeatureTypeName(type) << " state " << state;
+    }
+  }
+}
+
 TEST(Matching, BinaryDescriptorsUseLsh) {
   const cv::Mat x = testing::MakeTexture(400, 1);
   cv::Mat y;

@@ -1,0 +1,65 @@
+// Long-run and load: builds through the public API, repeated in one process
+// and run concurrently, give the same result as one build and do not grow
+// the process (bench/soak_bench runs the 50-build version).
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <thread>
+
+#include "tests/e2e/repro_build.h"
+#include "tests/testing/testing.h"
+
+namespace evortho {
+namespace {
+
+TEST(Soak, RepeatedBuildsInOneProcessAreEqualAndDoNotGrow) {
+  const testing::ReproScene scene = testing::MakeReproScene();
+  testing::TempDir tmp("soak");
+  constexpr int kRuns = 6;
+  testing::BuildChecksums first;
+  int64_t rss_first = 0, rss_last = 0;
+  for (int run = 0; run < kRuns; ++run) {
+    const std::string dir = tmp.Join("run" + std::to_string(run));
+    const testing::BuildChecksums c = testing::BuildAndHash(scene, dir);
+    std::filesystem::remove_all(dir);
+    if (run == 0) {
+      first = c;
+      rss_first = testing::CurrentRssBytes();
+    } else {
+      EXPECT_EQ(c.mosaic, first.mosaic) << "run " << run;
+      EXPECT_EQ(c.report, first.report) << "run " << run;
+    }
+    rss_last = testing::CurrentRssBytes();
+  }
+  EXPECT_LE(rss_last, rss_first * 1.05) << "RSS after the first run " << rss_first / 1048576.0
+                                        << " MB, after run " << kRuns << " "
+                                        << rss_last / 1048576.0 << " MB";
+}
+
+TEST(Soak, TwoConcurrentBuildsEqualOneAfterAnother) {
+  const testing::ReproScene scene = testing::MakeReproScene();
+  testing::TempDir tmp("concurrent");
+  const testing::BuildChecksums alone = testing::BuildAndHash(scene, tmp.Join("alone"));
+  testing::BuildChecksums a, b;
+  std::string error_a, error_b;
+  auto run = [&](const std::string& dir, testing::BuildChecksums* out, std::string* error) {
+    try {
+      *out = testing::BuildAndHash(scene, dir);
+    } catch (const std::exception& e) {
+      *error = e.what();
+    }
+  };
+  std::thread ta(run, tmp.Join("a"), &a, &error_a);
+  std::thread tb(run, tmp.Join("b"), &b, &error_b);
+  ta.join();
+  tb.join();
+  ASSERT_EQ(error_a, "");
+  ASSERT_EQ(error_b, "");
+  EXPECT_EQ(a.mosaic, alone.mosaic);
+  EXPECT_EQ(a.report, alone.report);
+  EXPECT_EQ(b.mosaic, alone.mosaic);
+  EXPECT_EQ(b.report, alone.report);
+}
+
+}  // namespace
+}  // namespace evortho
