@@ -4,7 +4,8 @@
 // equal the first run's. Exit 1 when a run differs or the RSS after the
 // last run exceeds the RSS after the first by more than --rss-tolerance.
 //
-//   soak_bench [--runs 50] [--frames-per-strip 6] [--rss-tolerance 0.05] [--quiet]
+//   soak_bench [--runs 50] [--frames-per-strip 6] [--width 480] [--rss-tolerance 0.05]
+//       [--quiet]
 #include <malloc.h>
 
 #include <cstdio>
@@ -30,20 +31,21 @@ class QuietSink : public ProgressSink {
 
 int main(int argc, char** argv) {
   CLI::App app("build the same small survey N times in one process; report RSS and equality");
-  int runs = 50, per_strip = 6;
+  int runs = 50, per_strip = 6, width = 480;
   double tolerance = 0.05;
   bool quiet = false;
   std::string dir = (std::filesystem::temp_directory_path() / "evortho_soak").string();
   app.add_option("--runs", runs, "number of builds")->check(CLI::PositiveNumber);
   app.add_option("--frames-per-strip", per_strip, "frames per strip (two strips)")
       ->check(CLI::Range(3, 50));
+  app.add_option("--width", width, "frame width (px; height = 3/4 of it)")->check(CLI::Range(160, 4000));
   app.add_option("--rss-tolerance", tolerance, "allowed RSS growth after the first run (fraction)");
   app.add_option("--dir", dir, "scratch folder (removed between runs)");
   app.add_flag("--quiet", quiet, "only warnings from the builds");
   CLI11_PARSE(app, argc, argv);
   if (quiet) SetSink(std::make_shared<QuietSink>());
 
-  const testing::ReproScene scene = testing::MakeReproScene(per_strip);
+  const testing::ReproScene scene = testing::MakeReproScene(per_strip, width, width * 3 / 4);
   testing::BuildChecksums first;
   int64_t rss_first = 0, rss_last = 0;
   int differing = 0;
