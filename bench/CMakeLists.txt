@@ -38,3 +38,8 @@ target_compile_options(soak_bench PRIVATE ${EVORTHO_WARNINGS})
 target_include_directories(soak_bench PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(soak_bench PRIVATE evortho_ortho evortho_sfm evortho_core CLI11::CLI11 GDAL::GDAL
   nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX opencv_imgproc)
+# Invalid events for scripts/reliability_cases.sh (issue 18).
+add_executable(make_invalid_events make_invalid_events.cc)
+target_compile_options(make_invalid_events PRIVATE ${EVORTHO_WARNINGS})
+target_include_directories(make_invalid_events PRIVATE ${HDF5_INCLUDE_DIRS})
+target_link_libraries(make_invalid_events PRIVATE evortho_io evortho_core hdf5::hdf5 ${HDF5_C_LIBRARIES})

@@ -51,9 +51,20 @@ struct PrepareOptions {
   // Half-width of the window of range readings whose median gives the
   // ground distance for the RGB remap (s).
   double range_median_s = 0.1;
+  // Sigma of the range written per frame (frames.csv range_sigma, used by
+  // build as a prior on the camera-to-ground distance): the spread of the
+  // readings in the window over sqrt(n), the vertical speed times this
+  // latency allowance (the range finder is not hardware-synchronised), and
+  // this floor (sensor accuracy, the beam hitting another spot than the
+  // optical axis sees), added in quadrature.
+  double range_latency_allowance_s = 0.05;
+  double range_sigma_floor_m = 0.05;
   // Keep at most this many frames after downsampling (0 = all), for quick
   // looks and tests.
   int max_frames = 0;
+  // Invalid events in the recording (outside the sensor, polarity not 0/1)
+  // are an error instead of being dropped with a warning.
+  bool strict = false;
   bool Check(std::string* error) const;
 };
 
@@ -65,6 +76,7 @@ struct PrepareSummary {
   std::map<std::string, int> dropped;
   int64_t events_read = 0;
   int64_t events_out_of_sensor = 0;  // x/y outside the sensor, ignored
+  int64_t events_bad_polarity = 0;   // polarity other than 0/1, ignored
   // Rotation compensation: frames compensated, events warped out of the
   // sensor (dropped), median over frames of the largest rotation removed.
   int frames_rotation_compensated = 0;
@@ -79,7 +91,8 @@ struct PrepareSummary {
 
 // Runs the pipeline on a recording. Throws evortho::Error naming the file
 // and field for missing or inconsistent inputs; outputs are written
-// atomically per file.
+// atomically per file, and the output folders a failed or cancelled run
+// created are removed again.
 PrepareSummary Prepare(const PrepareOptions& options, Recording& recording,
                        const std::string& out_dir);
 // Opens `recording_path` (any kind OpenRecording reads) with
