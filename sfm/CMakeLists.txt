@@ -5,12 +5,16 @@ evortho_library(evortho_sfm
   direct_georeferencing.cc
   features.cc
   gnss_noise.cc
+  guided_matching.cc
   initialization.cc
   leveling.cc
   matching.cc
   model_io.cc
+  neighbour_poses.cc
   pair_selection.cc
   pose_evaluation.cc
+  register_leftovers.cc
+  registration_report.cc
   reconstruction.cc
   rotation_averaging.cc
   tracks.cc

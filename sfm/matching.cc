@@ -208,7 +208,8 @@ TwoViewGeometry VerifyMatches(const MatchingOptions& o, const ImageFeatures& a,
 std::vector<TwoViewGeometry> MatchPairs(const MatchingOptions& options,
                                         const std::vector<ImageFeatures>& features,
                                         const std::vector<std::pair<int, int>>& pairs,
-                                        MatchingSummary* summary) {
+                                        MatchingSummary* summary,
+                                        std::vector<TwoViewGeometry>* failed) {
   std::string err;
   if (!options.Check(&err)) throw Error(err);
   Timer timer;
@@ -247,8 +248,12 @@ std::vector<TwoViewGeometry> MatchPairs(const MatchingOptions& options,
   MatchingSummary s;
   s.num_pairs = static_cast<int>(pairs.size());
   std::vector<int> counts;
+  if (failed) failed->clear();
   for (auto& g : results) {
-    if (!g.verified()) continue;
+    if (!g.verified()) {
+      if (failed) failed->push_back(std::move(g));
+      continue;
+    }
     s.num_homography += g.model == TwoViewModel::kHomography;
     s.num_inlier_matches += g.inliers.size();
     counts.push_back(static_cast<int>(g.inliers.size()));

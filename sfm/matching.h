@@ -105,10 +105,12 @@ TwoViewGeometry VerifyMatches(const MatchingOptions& options, const ImageFeature
                               const ImageFeatures& b,
                               const std::vector<std::pair<int, int>>& putative);
 
-// Matches and verifies all pairs; returns only the verified ones.
+// Matches and verifies all pairs; returns only the verified ones. `failed`,
+// when given, gets the others (counts and fitted models, no inliers).
 std::vector<TwoViewGeometry> MatchPairs(const MatchingOptions& options,
                                         const std::vector<ImageFeatures>& features,
                                         const std::vector<std::pair<int, int>>& pairs,
-                                        MatchingSummary* summary = nullptr);
+                                        MatchingSummary* summary = nullptr,
+                                        std::vector<TwoViewGeometry>* failed = nullptr);
 
 }  // namespace evortho

@@ -19,13 +19,14 @@
 #include "io/image_io.h"
 #include "sfm/leveling.h"
 #include "sfm/model_io.h"
+#include "sfm/neighbour_poses.h"
+#include "sfm/register_leftovers.h"
 
 namespace evortho {
 namespace {
 
 constexpr const char* kStage = "sfm";
 
-// Per-track state across rounds.
 // RMS distance of points from their principal line (m).
 double AcrossLineSpread(const std::vector<Eigen::Vector3d>& xs) {
   if (xs.size() < 2) return 0;
@@ -35,12 +36,6 @@ double AcrossLineSpread(const std::vector<Eigen::Vector3d>& xs) {
   for (const auto& x : xs) cov += (x - mean) * (x - mean).transpose() / xs.size();
   return std::sqrt(std::max(0.0, Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(cov).eigenvalues()(1)));
 }
-
-struct TrackState {
-  bool valid = false;
-  Eigen::Vector3d xyz = Eigen::Vector3d::Zero();
-  std::vector<char> kept;  // per observation of the track
-};
 
 // CPU time (user + system) of the process, for stage logs: on a shared
 // machine wall time says little.
@@ -102,7 +97,7 @@ bool SfmOptions::Check(std::string* error) const {
   if (!features.Check(error) || !pairs.Check(error) || !matching.Check(error) ||
       !tracks.Check(error) || !init.Check(error) || !triangulation.Check(error) ||
       (refine_rotations && !rotation_averaging.Check(error)) ||
-      !bundle.Check(error))
+      !bundle.Check(error) || !guided.Check(error) || !leftovers.Check(error))
     return false;
   auto fail = [&](const std::string& m) {
     if (error) *error = "sfm: " + m;
@@ -202,6 +197,27 @@ std::string SfmSummary::ToJson() const {
                       {"seconds", r.seconds}});
   j["bundle_rounds"] = rounds;
   j["cpu_seconds"] = cpu_seconds;
+  nlohmann::json why = nlohmann::json::array();
+  for (const auto& u : unregistered_images) {
+    nlohmann::json tried = nlohmann::json::array();
+    for (const auto& p : u.pairs)
+      tried.push_back({{"partner", p.partner}, {"stage", MatchStageName(p.stage)},
+                       {"outcome", PairOutcomeName(p.outcome)}, {"putative", p.num_putative},
+                       {"inliers", p.num_inliers}});
+    why.push_back({{"name", u.name}, {"reason", UnregisteredReasonName(u.reason)}, {"detail", u.detail},
+                   {"overlap_with_registered", u.overlap_with_registered}, {"pairs", tried}});
+  }
+  j["unregistered_images"] = why;
+  j["prior_guided_matching"] = {{"failed_pairs", prior_guided.num_failed}, {"tried", prior_guided.num_tried},
+                                {"no_overlap", prior_guided.num_no_overlap}, {"no_pose", prior_guided.num_no_pose},
+                                {"recovered", prior_guided.num_recovered},
+                                {"inliers", prior_guided.num_inlier_matches}, {"seconds", prior_guided.seconds}};
+  j["leftover_registration"] = {{"passes", leftovers.passes}, {"leftovers", leftovers.num_leftovers},
+                                {"pairs_rematched", leftovers.num_pairs_rematched},
+                                {"pairs_recovered", leftovers.num_pairs_recovered},
+                                {"pnp_tried", leftovers.num_pnp_tried},
+                                {"registered_by_pnp", leftovers.num_registered_by_pnp},
+                                {"seconds", leftovers.seconds}};
   return j.dump(2);
 }
 
@@ -251,7 +267,14 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
 
   // 2-3. Pairs, matching, verification.
   const auto pairs = SelectPairs(options.pairs, work, &summary.pairs);
-  const auto geometries = MatchPairs(options.matching, features, pairs, &summary.matching);
+  std::vector<TwoViewGeometry> failed_pairs;
+  auto geometries = MatchPairs(options.matching, features, pairs, &summary.matching, &failed_pairs);
+  RegistrationLog log;
+  LogUnguidedAttempts(options.matching, geometries, failed_pairs, &log.attempts);
+  // 3b. Lost pairs matched again near where the direct poses predict.
+  if (options.guided_prior_matching)
+    summary.prior_guided = MatchFailedPairsByPriors(options.guided, options.matching, features,
+                                                    *scene, failed_pairs, &geometries, &log.attempts);
   cpu_step("matching");
   ThrowIfCancelled();
   if (geometries.empty()) return fail("no image pair could be verified");
@@ -259,13 +282,14 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
   // 4. Tracks.
   std::vector<int> num_keypoints(n);
   for (int i = 0; i < n; ++i) num_keypoints[i] = static_cast<int>(features[i].size());
-  const auto tracks = BuildTracks(options.tracks, num_keypoints, geometries, &summary.tracks);
+  auto tracks = BuildTracks(options.tracks, num_keypoints, geometries, &summary.tracks);
 
   // 5. Initialisation.
   std::vector<char> active;
   summary.init = InitializePoses(options.init, features, geometries, &work, &active);
   cpu_step("tracks+init");
   if (summary.init.num_initialized < 2) return fail("the layout placed fewer than two images");
+  const std::vector<char> placed = active;
 
   // 5b. Rotations refined from pairwise relative rotations.
   if (options.refine_rotations) {
@@ -387,55 +411,79 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
     return count;
   };
   const int num_rounds = static_cast<int>(options.round_thresholds_px.size());
-  ProgressCounter progress("bundle", num_rounds);
-  for (int r = 0; r < num_rounds; ++r) {
-    ThrowIfCancelled();
-    const double threshold = options.round_thresholds_px[r];
-    refresh(threshold);
-    // Images with too few observations sit this round out.
-    std::vector<int> per_image(n, 0);
-    for (const auto& o : observations) ++per_image[o.image_idx];
-    std::vector<char> in_ba(n, 0);
-    for (int i = 0; i < n; ++i) in_ba[i] = active[i] && per_image[i] >= 6;
-    const bool intrinsics = r >= options.refine_intrinsics_from_round;
-    ba.refine_focal = options.bundle.refine_focal && intrinsics;
-    ba.refine_principal_point = options.bundle.refine_principal_point && intrinsics;
-    ba.refine_distortion = options.bundle.refine_distortion && intrinsics;
-    if (!options.refine_calibrated_intrinsics)
-      ba.calibrated_camera_ids.insert(work.calibrated_camera_ids.begin(),
-                                      work.calibrated_camera_ids.end());
-    ba.loss_scale_px = std::max(options.bundle.loss_scale_px, threshold / 8.0);
-    ba.solver.max_num_iterations =
-        r + 1 < num_rounds ? std::min(options.early_round_max_iterations,
-                                      options.bundle.solver.max_num_iterations)
-                           : options.bundle.solver.max_num_iterations;
-    ba.solver.function_tolerance =
-        r + 1 < num_rounds ? std::max(options.early_round_function_tolerance,
-                                      options.bundle.solver.function_tolerance)
-                           : options.bundle.solver.function_tolerance;
-    BundleAdjustmentSummary bs = BundleAdjust(ba, observations, in_ba, camera_priors, &work);
-    if (!bs.success) return fail("bundle adjustment failed: " + bs.message);
-    summary.bundle_rounds.push_back(bs);
-    for (size_t p = 0; p < work.points.size(); ++p) states[point_track[p]].xyz = work.points[p].xyz;
-    if (options.estimate_reprojection_sigma && bs.final_sigma_px > 0) {
-      ba.reprojection_sigma_px = std::clamp(bs.final_sigma_px, options.min_reprojection_sigma_px,
-                                            options.max_reprojection_sigma_px);
-      LogDebug(kStage, Str() << "round " << r + 1 << ": image coordinate sigma "
-                             << ba.reprojection_sigma_px << " px for the next round");
-    }
-    if (options.estimate_gnss_sigma && ba.use_gnss_prior) {
-      Eigen::Vector3d rms;
-      if (gnss_misfit(&rms) >= 3) {
-        const double h = std::sqrt(0.5 * (rms.x() * rms.x() + rms.y() * rms.y()));
-        ba.gnss_min_sigma_m = options.bundle.gnss_min_sigma_m.cwiseMax(Eigen::Vector3d(h, h, rms.z()));
+  std::string ba_failure;
+  // Rounds `first`.. of adjustment; false when one fails (ba_failure: why).
+  auto bundle_rounds = [&](int first) {
+    ProgressCounter progress("bundle", num_rounds - first);
+    for (int r = first; r < num_rounds; ++r) {
+      ThrowIfCancelled();
+      const double threshold = options.round_thresholds_px[r];
+      refresh(threshold);
+      // Images with too few observations sit this round out.
+      std::vector<int> per_image(n, 0);
+      for (const auto& o : observations) ++per_image[o.image_idx];
+      std::vector<char> in_ba(n, 0);
+      for (int i = 0; i < n; ++i) in_ba[i] = active[i] && per_image[i] >= 6;
+      const bool intrinsics = r >= options.refine_intrinsics_from_round;
+      ba.refine_focal = options.bundle.refine_focal && intrinsics;
+      ba.refine_principal_point = options.bundle.refine_principal_point && intrinsics;
+      ba.refine_distortion = options.bundle.refine_distortion && intrinsics;
+      if (!options.refine_calibrated_intrinsics)
+        ba.calibrated_camera_ids.insert(work.calibrated_camera_ids.begin(),
+                                        work.calibrated_camera_ids.end());
+      ba.loss_scale_px = std::max(options.bundle.loss_scale_px, threshold / 8.0);
+      ba.solver.max_num_iterations =
+          r + 1 < num_rounds ? std::min(options.early_round_max_iterations,
+                                        options.bundle.solver.max_num_iterations)
+                             : options.bundle.solver.max_num_iterations;
+      ba.solver.function_tolerance =
+          r + 1 < num_rounds ? std::max(options.early_round_function_tolerance,
+                                        options.bundle.solver.function_tolerance)
+                             : options.bundle.solver.function_tolerance;
+      BundleAdjustmentSummary bs = BundleAdjust(ba, observations, in_ba, camera_priors, &work);
+      if (!bs.success) {
+        ba_failure = bs.message;
+        return false;
       }
+      summary.bundle_rounds.push_back(bs);
+      for (size_t p = 0; p < work.points.size(); ++p) states[point_track[p]].xyz = work.points[p].xyz;
+      if (options.estimate_reprojection_sigma && bs.final_sigma_px > 0) {
+        ba.reprojection_sigma_px = std::clamp(bs.final_sigma_px, options.min_reprojection_sigma_px,
+                                              options.max_reprojection_sigma_px);
+        LogDebug(kStage, Str() << "round " << r + 1 << ": image coordinate sigma "
+                               << ba.reprojection_sigma_px << " px for the next round");
+      }
+      if (options.estimate_gnss_sigma && ba.use_gnss_prior) {
+        Eigen::Vector3d rms;
+        if (gnss_misfit(&rms) >= 3) {
+          const double h = std::sqrt(0.5 * (rms.x() * rms.x() + rms.y() * rms.y()));
+          ba.gnss_min_sigma_m = options.bundle.gnss_min_sigma_m.cwiseMax(Eigen::Vector3d(h, h, rms.z()));
+        }
+      }
+      progress.Step();
     }
-    progress.Step();
-  }
-  progress.Finish();
+    progress.Finish();
+    // Final model: observations within the last threshold.
+    refresh(options.round_thresholds_px.back());
+    return true;
+  };
+  if (!bundle_rounds(0)) return fail("bundle adjustment failed: " + ba_failure);
   cpu_step("bundle");
-  // Final model: observations within the last threshold.
-  refresh(options.round_thresholds_px.back());
+
+  // 6e. Left-over images by PnP and lost pairs, guided by the model; the
+  // tracks are rebuilt and the last rounds run again after each pass.
+  for (int pass = 0; pass < options.leftovers.max_passes; ++pass) {
+    const LeftoverInputs in{&features, &pairs, scene, &tracks, &states,
+                            options.min_observations_per_image, options.neighbour_pose_max_gap_s};
+    if (RegisterLeftoversPass(options.leftovers, options.guided, options.matching, in, &work,
+                              &active, &geometries, &log, &summary.leftovers) == 0)
+      break;
+    tracks = BuildTracks(options.tracks, num_keypoints, geometries, &summary.tracks);
+    states.assign(tracks.size(), TrackState());
+    if (!bundle_rounds(num_rounds - std::min(num_rounds, options.leftovers.bundle_rounds)))
+      return fail("bundle adjustment failed: " + ba_failure);
+  }
+  cpu_step("leftovers");
 
   // 7. Registration decision and fallbacks.
   std::vector<int> per_image(n, 0);
@@ -491,7 +539,10 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
                                 << " m across their line): rolled " << cl.rotation_deg
                                 << " deg about the line to level its ground");
         } else if (cl.reason == "too few points" || cl.reason == "no ground plane") {
-          for (int i : members) registered[i] = 0;
+          for (int i : members) {
+            registered[i] = 0;
+            log.Decide(i, UnregisteredReason::kComponentDropped, "roll about its line free, " + cl.reason);
+          }
           LogWarning(kStage, Str() << "component of " << members.size() << " images (" << names
                                    << ") dropped: its roll about its line is free and " << cl.reason);
         }
@@ -524,6 +575,7 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
             std::acos(std::clamp(axis_of(i).dot(median_axis), -1.0, 1.0)) * 180 / M_PI;
         if (deviation_deg <= options.max_axis_deviation_deg) continue;
         registered[i] = 0;
+        log.Decide(i, UnregisteredReason::kAxisOutlier, Str() << deviation_deg << " deg from its camera's median axis");
         ++summary.num_axis_outliers;
         LogWarning(kStage, Str() << work.images[i].name << " unregistered: its optical axis is "
                                  << deviation_deg << " deg from the median of camera " << camera_id
@@ -653,60 +705,16 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
     scene->images[i].cam_from_world = work.images[i].cam_from_world;
     scene->images[i].pose_source = PoseSource::kSfm;
   }
-  // Unregistered images: GNSS position with the offset of the nearest
-  // registered image in time on the same leg, and its attitude unless one
-  // is given. A neighbour across a turn (the image does not lie on its line
-  // of travel) has another heading: without one on the same leg the image
-  // keeps its direct pose.
-  if (options.neighbour_pose_max_gap_s > 0) {
-    std::vector<int> by_time;
-    for (int i = 0; i < n; ++i)
-      if (work.images[i].prior.valid && std::isfinite(work.images[i].t_s)) by_time.push_back(i);
-    std::sort(by_time.begin(), by_time.end(),
-              [&](int a, int b) { return work.images[a].t_s < work.images[b].t_s; });
-    std::vector<int> rank(n, -1);
-    for (size_t k = 0; k < by_time.size(); ++k) rank[by_time[k]] = static_cast<int>(k);
-    auto gnss = [&](int i) { return Eigen::Vector2d(work.images[i].prior.position_in_world.head<2>()); };
-    // Does i lie on j's line of travel? j's direction is taken on its side
-    // away from i (towards i it may already be turning).
-    auto same_leg = [&](int j, int i) {
-      const int k = rank[j];
-      const bool i_before = work.images[i].t_s < work.images[j].t_s;
-      Eigen::Vector2d travel = Eigen::Vector2d::Zero();
-      if (i_before && k + 1 < static_cast<int>(by_time.size())) travel = gnss(by_time[k + 1]) - gnss(j);
-      if (!i_before && k > 0) travel = gnss(j) - gnss(by_time[k - 1]);
-      const Eigen::Vector2d d = gnss(i) - gnss(j);
-      if (travel.norm() < 0.5 || d.norm() < 0.5) return true;  // hovering or next to it
-      return std::abs(travel.normalized().dot(d.normalized())) > std::cos(30 * M_PI / 180);
-    };
-    for (int i = 0; i < n; ++i) {
-      const Image& im = work.images[i];
-      if (registered[i] || !im.prior.valid || !std::isfinite(im.t_s)) continue;
-      int best = -1;
-      for (int j = 0; j < n; ++j) {
-        const Image& r = work.images[j];
-        if (!registered[j] || !r.prior.valid || !std::isfinite(r.t_s)) continue;
-        if (std::abs(r.t_s - im.t_s) > options.neighbour_pose_max_gap_s) continue;
-        if (!same_leg(j, i)) continue;
-        if (best < 0 || std::abs(r.t_s - im.t_s) < std::abs(work.images[best].t_s - im.t_s)) best = j;
-      }
-      if (best < 0) continue;
-      const Image& r = work.images[best];
-      const Eigen::Vector3d offset = CenterInWorld(r.cam_from_world) - r.prior.position_in_world;
-      const Eigen::Vector3d centre = im.prior.position_in_world + offset;
-      const Eigen::Quaterniond q =
-          options.init.use_given_attitude && scene->images[i].attitude && scene->images[i].HasPose()
-              ? scene->images[i].cam_from_world.rotation
-              : r.cam_from_world.rotation;
-      scene->images[i].cam_from_world = Rigid3d(q, -(q * centre));
-      scene->images[i].pose_source = PoseSource::kNeighbour;
-      ++summary.num_neighbour_poses;
-      LogInfo(kStage, Str() << im.name << " not registered: posed from " << r.name << " ("
-                            << std::abs(r.t_s - im.t_s) << " s away)");
-    }
-  }
+  // Unregistered images: posed from their registered neighbour on the same
+  // leg, else they keep their direct pose.
+  if (options.neighbour_pose_max_gap_s > 0)
+    summary.num_neighbour_poses = PoseUnregisteredFromNeighbours(
+        work, registered, options.neighbour_pose_max_gap_s, options.init.use_given_attitude, scene);
   scene->points = std::move(points);
   if (!ups.empty()) scene->ground_up_m = Median(ups, 0);
+  summary.unregistered_images = ExplainUnregistered(
+      {scene, &registered, &placed, &num_keypoints, &pairs, &log, options.min_observations_per_image,
+       scene->ground_up_m.value_or(0)});
   std::vector<ImageFeatures> kept_features = features;
   if (options.drop_unregistered) {
     std::vector<Image> kept;

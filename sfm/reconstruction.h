@@ -1,7 +1,10 @@
 // Structure from motion, the whole pipeline (issue 4), as numbered stages:
-//  1. features  2. pair selection  3. matching + verification  4. tracks
+//  1. features  2. pair selection  3. matching + verification
+//  3b. lost pairs matched again, guided by the direct poses  4. tracks
 //  5. initialisation (GNSS-seeded layout) + triangulation
 //  6. bundle adjustment rounds with outlier rejection and re-triangulation
+//  6e. left-over images registered by PnP and lost pairs matched again,
+//     guided by the model; the last rounds again
 //  7. fallbacks: frames that cannot be registered keep their direct pose and
 //     are flagged (or dropped); a failed SfM leaves the scene untouched and
 //     says so in the summary
@@ -17,9 +20,12 @@
 #include "sfm/datum_uncertainty.h"
 #include "sfm/gnss_noise.h"
 #include "sfm/features.h"
+#include "sfm/guided_matching.h"
 #include "sfm/initialization.h"
 #include "sfm/matching.h"
 #include "sfm/pair_selection.h"
+#include "sfm/register_leftovers.h"
+#include "sfm/registration_report.h"
 #include "sfm/rotation_averaging.h"
 #include "sfm/tracks.h"
 #include "sfm/triangulation.h"
@@ -30,6 +36,11 @@ struct SfmOptions {
   FeatureOptions features;
   PairSelectionOptions pairs;
   MatchingOptions matching;
+  // Stage 3b: candidate pairs that matching lost, matched again in bands
+  // predicted by the direct poses (off: no direct poses are trusted). The
+  // guided options also serve stage 6e.
+  bool guided_prior_matching = true;
+  GuidedMatchingOptions guided;
   TrackOptions tracks;
   InitializationOptions init;
   // Stage 5b: rotations refined from pairwise relative rotations after the
@@ -38,6 +49,8 @@ struct SfmOptions {
   RotationAveragingOptions rotation_averaging;
   TriangulationOptions triangulation;
   BundleAdjustmentOptions bundle;
+  // Stage 6e: left-over images and lost pairs after the first model.
+  LeftoverOptions leftovers;
 
   // Work folder: feature cache (features/) and outputs (sparse/, sparse.ply,
   // poses.csv). Empty = no cache, no outputs.
@@ -130,6 +143,10 @@ struct SfmSummary {
   int num_levelled_components = 0;  // secondary strip components levelled
   int num_axis_outliers = 0;  // unregistered: optical axis far from the others
   std::vector<std::string> unregistered;  // names
+  // Every unregistered image with its reason and the pairs tried.
+  std::vector<UnregisteredImage> unregistered_images;
+  PriorGuidedSummary prior_guided;  // stage 3b
+  LeftoverSummary leftovers;        // stage 6e
   GnssNoiseEstimate gnss_noise;  // valid when estimated and used
   DatumUncertainty datum;        // how well the GNSS fixes scale and place
   int num_points = 0;

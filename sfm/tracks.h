@@ -17,6 +17,14 @@ struct TrackObservation {
 };
 using Track = std::vector<TrackObservation>;
 
+// A track across the bundle-adjustment rounds: its point, and which of its
+// observations are kept (within the round's threshold).
+struct TrackState {
+  bool valid = false;
+  Eigen::Vector3d xyz = Eigen::Vector3d::Zero();
+  std::vector<char> kept;  // per observation of the track
+};
+
 struct TrackOptions {
   // Tracks with fewer observations are dropped.
   int min_length = 2;

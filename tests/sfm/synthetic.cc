@@ -33,7 +33,12 @@ Scene RenderSurvey(const SyntheticSurvey& s, std::vector<Rigid3d>* truth) {
   Camera cam = PinholeFromFov(s.width, s.height, s.hfov_deg);
   cam.camera_id = 1;
   scene.cameras[1] = cam;
-  const cv::Mat own_tex = MakeTexture(s.texture_px, s.seed);
+  cv::Mat own_tex = MakeTexture(s.texture_px, s.seed);
+  if (s.tile_px > 0) {
+    const int reps = (s.texture_px + s.tile_px - 1) / s.tile_px;
+    cv::repeat(MakeTexture(s.tile_px, s.seed), reps, reps, own_tex);
+    own_tex = own_tex(cv::Rect(0, 0, s.texture_px, s.texture_px)).clone();
+  }
   const cv::Mat foreign_tex =
       s.foreign_strip >= 0 ? MakeTexture(s.texture_px, s.seed + 1) : cv::Mat();
   const double m_per_px = s.texture_m / s.texture_px;

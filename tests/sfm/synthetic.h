@@ -26,6 +26,9 @@ struct SyntheticSurvey {
   double texture_m = 90;      // square texture extent on the ground
   int texture_px = 2048;
   uint32_t seed = 7;
+  // > 0: the ground texture is one tile of this size (texture px) repeated,
+  // a heavily repetitive ground (crop rows, plot grids).
+  int tile_px = 0;
   // Strip rendered from another texture (seed + 1): it matches no other
   // strip, a separate component on a line (-1 = none).
   int foreign_strip = -1;
