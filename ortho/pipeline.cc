@@ -21,6 +21,7 @@ SfmReport ToReport(const SfmSummary& s) {
   r.num_images = s.num_images;
   r.num_registered = s.num_registered;
   r.unregistered = s.unregistered;
+  r.unregistered_images = s.unregistered_images;
   r.num_neighbour_poses = s.num_neighbour_poses;
   r.num_axis_outliers = s.num_axis_outliers;
   r.num_points = s.num_points;

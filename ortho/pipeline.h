@@ -15,6 +15,7 @@
 #include "sfm/control_points.h"
 #include "sfm/direct_georeferencing.h"
 #include "sfm/leveling.h"
+#include "sfm/registration_report.h"
 
 namespace evortho {
 
@@ -74,6 +75,8 @@ struct SfmReport {
   int num_images = 0;
   int num_registered = 0;
   std::vector<std::string> unregistered;
+  // Each unregistered image with its reason and the pairs tried.
+  std::vector<UnregisteredImage> unregistered_images;
   int num_neighbour_poses = 0;  // unregistered, posed from a registered neighbour
   int num_axis_outliers = 0;  // unregistered: optical axis far from the others
   int num_points = 0;

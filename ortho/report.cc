@@ -219,6 +219,17 @@ void WriteBuildReport(const BuildSummary& s, const Scene& scene, const std::stri
                                     : std::nan("");
     checks.push_back({"Focal length change", Fmt(focal_change, 2) + " %", Grade(focal_change, 5, 15, false),
                       "green <= 5 %, orange <= 15 %"});
+    // An image the registered ones mostly see should have registered.
+    std::string overlapped;
+    int num_overlapped = 0;
+    for (const auto& u : s.sfm.unregistered_images)
+      if (u.overlap_with_registered >= 0.5) {
+        overlapped += (num_overlapped++ ? ", " : ": ") + u.name;
+      }
+    checks.push_back({"Unregistered images >= 50 % seen by registered ones",
+                      std::to_string(num_overlapped) + overlapped,
+                      num_overlapped == 0 ? Quality::kGreen : Quality::kRed,
+                      "green: none (reasons under Images)"});
   }
   if (sfm_ran && s.sfm.datum_valid) {
     // Scale and place are only as good as what fixed them (the GNSS here).
@@ -333,7 +344,17 @@ void WriteBuildReport(const BuildSummary& s, const Scene& scene, const std::stri
   md << "\n## Images\n\n- found " << s.input.images_found << ", loaded " << s.input.images_loaded
      << " (positions: " << s.input.position_source << "; camera: " << s.input.camera_source << ")\n";
   for (const auto& k : s.input.skipped) md << "- skipped: " << k << "\n";
-  for (const auto& u : s.sfm.unregistered) md << "- not registered by SfM: " << u << "\n";
+  if (s.sfm.unregistered_images.size() == s.sfm.unregistered.size()) {
+    for (const auto& u : s.sfm.unregistered_images) {
+      md << "- not registered by SfM: " << u.name << ": **" << UnregisteredReasonName(u.reason) << "** ("
+         << u.detail << ")";
+      if (u.overlap_with_registered >= 0)
+        md << "; registered images see " << std::lround(100 * u.overlap_with_registered) << " % of it";
+      md << "\n";
+    }
+  } else {
+    for (const auto& u : s.sfm.unregistered) md << "- not registered by SfM: " << u << "\n";
+  }
   if (s.sfm.num_axis_outliers > 0)
     md << "- of those, " << s.sfm.num_axis_outliers
        << " were reconstructed looking far from the other images of their camera (false matches)"
@@ -342,6 +363,14 @@ void WriteBuildReport(const BuildSummary& s, const Scene& scene, const std::stri
     md << "- of the unregistered images, " << s.sfm.num_neighbour_poses
        << " take their GNSS position and the offset and attitude of the nearest registered image in time;"
           " the others keep their direct pose (`source` in poses.csv)\n";
+  if (!s.sfm.unregistered_images.empty()) {
+    md << "\n### Pairs tried for the unregistered images\n\n| image | with | matcher | outcome | putative | inliers |\n"
+          "|---|---|---|---|---|---|\n";
+    for (const auto& u : s.sfm.unregistered_images)
+      for (const auto& p : u.pairs)
+        md << "| " << u.name << " | " << p.partner << " | " << MatchStageName(p.stage) << " | "
+           << PairOutcomeName(p.outcome) << " | " << p.num_putative << " | " << p.num_inliers << " |\n";
+  }
   if (sfm_ran) {
     md << "\n## Structure from motion\n\n" << (s.sfm.success ? "" : "**Failed**: ") << s.sfm.message << "\n\n"
        << "- median keypoints per image: " << s.sfm.median_keypoints << "\n"

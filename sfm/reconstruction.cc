@@ -473,8 +473,7 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
   // 6e. Left-over images by PnP and lost pairs, guided by the model; the
   // tracks are rebuilt and the last rounds run again after each pass.
   for (int pass = 0; pass < options.leftovers.max_passes; ++pass) {
-    const LeftoverInputs in{&features, &pairs, scene, &tracks, &states,
-                            options.min_observations_per_image, options.neighbour_pose_max_gap_s};
+    const LeftoverInputs in{&features, &pairs, scene, &tracks, &states, options.min_observations_per_image};
     if (RegisterLeftoversPass(options.leftovers, options.guided, options.matching, in, &work,
                               &active, &geometries, &log, &summary.leftovers) == 0)
       break;

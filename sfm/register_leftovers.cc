@@ -30,7 +30,8 @@ struct ModelFacts {
   std::vector<int> neighbour;  // registered neighbour in time, -1
 };
 
-ModelFacts Facts(const LeftoverInputs& in, const Scene& work, const std::vector<char>& active) {
+ModelFacts Facts(const LeftoverOptions& o, const LeftoverInputs& in, const Scene& work,
+                 const std::vector<char>& active) {
   const int n = static_cast<int>(work.images.size());
   ModelFacts f;
   std::vector<int> per_image(n, 0);
@@ -80,7 +81,7 @@ ModelFacts Facts(const LeftoverInputs& in, const Scene& work, const std::vector<
     }
     f.median_axis[camera] = Eigen::Vector3d(Median(xs), Median(ys), Median(zs)).normalized();
   }
-  f.neighbour = NearestRegisteredNeighbours(work, f.registered, in.neighbour_max_gap_s);
+  f.neighbour = NearestRegisteredNeighbours(work, f.registered, o.neighbour_max_gap_s);
   return f;
 }
 
@@ -366,6 +367,7 @@ bool LeftoverOptions::Check(std::string* error) const {
   if (!(min_pnp_inlier_ratio >= 0 && min_pnp_inlier_ratio <= 1))
     return fail("min_pnp_inlier_ratio must be in [0, 1]");
   if (!(max_centre_offset_m >= 0)) return fail("max_centre_offset_m must be >= 0");
+  if (!(neighbour_max_gap_s >= 0)) return fail("neighbour_max_gap_s must be >= 0");
   if (!(max_axis_deviation_deg > 0 && max_axis_deviation_deg <= 180))
     return fail("max_axis_deviation_deg must be in (0, 180]");
   return true;
@@ -450,7 +452,7 @@ int RegisterLeftoversPass(const LeftoverOptions& o, const GuidedMatchingOptions&
   if (!o.Check(&err) || !guided.Check(&err) || !verification.Check(&err)) throw Error(err);
   EVORTHO_CHECK(in.features && in.candidate_pairs && in.direct && in.tracks && in.states);
   Timer timer;
-  const ModelFacts f = Facts(in, *work, *active);
+  const ModelFacts f = Facts(o, in, *work, *active);
   ++summary->passes;
   int added = 0;
   if (o.rematch_registered_pairs)

@@ -39,6 +39,9 @@ struct LeftoverOptions {
   bool rematch_registered_pairs = true;
   // A left-over image is matched with at most this many registered images.
   int max_partners = 12;
+  // Its first pose guess comes from its registered neighbour in time on the
+  // same leg within this gap (s; sfm/neighbour_poses.h).
+  double neighbour_max_gap_s = 5.0;
   // PnP RANSAC inlier threshold (px), confidence and iterations.
   double pnp_threshold_px = 4.0;
   double pnp_confidence = 0.9999;
@@ -75,7 +78,6 @@ struct LeftoverInputs {
   const std::vector<Track>* tracks = nullptr;
   const std::vector<TrackState>* states = nullptr;  // after the last round
   int min_observations = 20;  // an image counts as registered with this many
-  double neighbour_max_gap_s = 5.0;  // pose guess from a neighbour within (s)
 };
 
 // One pass. Images posed by PnP get their pose in `work` and the `active`

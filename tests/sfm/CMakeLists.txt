@@ -8,6 +8,7 @@ evortho_test(sfm_stages_test features_test.cc tracks_test.cc matching_test.cc mo
   guided_matching_test.cc
   LIBS evortho_sfm_testing evortho_sfm opencv_imgcodecs)
 evortho_test(sfm_reconstruction_test reconstruction_test.cc caliterra_test.cc seneca_test.cc
+  register_leftovers_test.cc
   LIBS evortho_sfm_testing evortho_sfm)
 evortho_test(sfm_leveling_test leveling_test.cc LIBS evortho_sfm evortho_core)
 evortho_test(sfm_rotation_averaging_test rotation_averaging_test.cc

@@ -1,6 +1,10 @@
 #include "sfm/guided_matching.h"
 
+#include <random>
+
 #include <gtest/gtest.h>
+
+#include "sfm/reconstruction.h"
 
 #include "tests/sfm/synthetic.h"
 
@@ -107,6 +111,49 @@ TEST(GuidedMatching, WideBandIsMatchedCoarseToFine) {
     good += (TrueTransfer(cam, truth[0], truth[1], a.keypoints[i].cast<double>()) -
              b.keypoints[j].cast<double>()).norm() < 2.0;
   EXPECT_GT(good, 0.95 * g.inliers.size());
+}
+
+// In the pipeline (stage 3b): a weak image (blurred, noisy) whose unguided
+// pairs all fail, with good direct poses (RTK + IMU). Guided by them its
+// lost pairs verify, the layout places it and it is registered at its
+// true pose; without stage 3b (and 6e) it stays out.
+TEST(GuidedMatching, LostPairsOfAWeakImageAreRecoveredByTheDirectPoses) {
+  testing::SyntheticSurvey s;
+  s.tilt_deg = 0.5;
+  std::vector<Rigid3d> truth;
+  Scene base = testing::RenderSurvey(s, &truth);
+  const int weak = 3;
+  testing::DegradeImage(1.5, 40, 5, &base.images[weak].pixels);
+  base.ground_up_m = 0.0;
+  std::mt19937 rng(11);
+  std::normal_distribution<double> pos(0, 0.15);
+  for (size_t i = 0; i < base.images.size(); ++i) {
+    auto& im = base.images[i];
+    im.prior.sigma_m = Eigen::Vector3d::Constant(0.05);
+    im.pose_source = PoseSource::kDirect;
+    im.cam_from_world = Perturbed(truth[i], Eigen::Vector3d(pos(rng), pos(rng), pos(rng)), 0.3);
+  }
+  for (bool guided : {true, false}) {
+    Scene scene = base;
+    SfmOptions o;
+    o.guided = RtkImuOptions();
+    o.guided_prior_matching = guided;
+    o.leftovers.max_passes = 0;
+    o.neighbour_pose_max_gap_s = 0;
+    const SfmSummary summary = RunSfm(o, &scene);
+    ASSERT_TRUE(summary.success) << summary.message;
+    const Image& im = scene.images[weak];
+    if (guided) {
+      EXPECT_GE(summary.prior_guided.num_recovered, 3);
+      EXPECT_EQ(summary.num_registered, static_cast<int>(truth.size()));
+      EXPECT_EQ(im.pose_source, PoseSource::kSfm);
+      EXPECT_LT((CenterInWorld(im.cam_from_world) - CenterInWorld(truth[weak])).norm(), 0.1);
+      EXPECT_LT(RotationAngleDeg(im.cam_from_world.rotation, truth[weak].rotation), 0.2);
+    } else {
+      EXPECT_EQ(summary.num_registered, static_cast<int>(truth.size()) - 1);
+      EXPECT_EQ(im.pose_source, PoseSource::kDirect);
+    }
+  }
 }
 
 TEST(GuidedMatching, PredictedOverlapFollowsTheBaseline) {

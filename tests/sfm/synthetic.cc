@@ -93,6 +93,16 @@ Scene RenderSurvey(const SyntheticSurvey& s, std::vector<Rigid3d>* truth) {
   return scene;
 }
 
+void DegradeImage(double blur_px, double noise_sigma, uint32_t seed, cv::Mat* image) {
+  cv::GaussianBlur(*image, *image, cv::Size(0, 0), blur_px);
+  cv::Mat noise(image->size(), CV_16SC(image->channels()));
+  cv::RNG(seed).fill(noise, cv::RNG::NORMAL, 0, noise_sigma);
+  cv::Mat sum;
+  image->convertTo(sum, CV_16S);
+  sum += noise;
+  sum.convertTo(*image, CV_8U);
+}
+
 void MakeObservations(const Scene& scene, int num_points, double relief_m, uint32_t seed,
                       std::vector<Eigen::Vector3d>* points,
                       std::vector<BaObservation>* observations) {

@@ -44,6 +44,10 @@ cv::Mat MakeTexture(int size_px, uint32_t seed);
 // `truth`), GNSS priors = true centres, and in-memory rendered pixels.
 Scene RenderSurvey(const SyntheticSurvey& survey, std::vector<Rigid3d>* truth);
 
+// Blurs (sigma, px) and adds Gaussian noise (sigma, grey levels; seeded) to
+// an 8-bit image: a weak exposure whose matches drown among junk.
+void DegradeImage(double blur_px, double noise_sigma, uint32_t seed, cv::Mat* image);
+
 // A random 3D point cloud with relief seen by the scene's true poses:
 // observations (noise-free) for bundle-adjustment tests.
 void MakeObservations(const Scene& scene, int num_points, double relief_m, uint32_t seed,
