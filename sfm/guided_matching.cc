@@ -11,6 +11,7 @@
 
 #include "core/error.h"
 #include "core/logging.h"
+#include "core/statistics.h"
 
 namespace evortho {
 namespace {
@@ -80,26 +81,38 @@ double DescriptorDistance(const cv::Mat& a, int i, const cv::Mat& b, int j) {
   return cv::hal::normL2Sqr_(a.ptr<float>(i), b.ptr<float>(j), a.cols);
 }
 
-// Best candidate of `query` (row q of `from`) among the keypoints of `to`
-// in the region, -1 when none passes the ratio test (squared distances for
-// float descriptors, so the ratio is squared there).
+// Best candidate of row q of `from` among the keypoints of `to` in the
+// region, -1 unless it is nearer than max_descriptor_distance and passes the
+// ratio test against the second nearest in the region widened to
+// ratio_min_radius_px (keypoints within 2 px of the best left out). Distances of
+// float descriptors are squared, so are the limits.
 int BestInRegion(const GuidedMatchingOptions& o, const ImageFeatures& from, int q,
                  const ImageFeatures& to, const KeypointGrid& grid, const Region& region) {
-  double d1 = std::numeric_limits<double>::infinity(), d2 = d1;
+  Region wide = region;
+  wide.radius = std::max(region.radius, o.ratio_min_radius_px);
+  wide.has_line = false;
+  double d1 = std::numeric_limits<double>::infinity();
   int best = -1;
-  grid.ForEachNear(region, [&](int j) {
-    if (!region.Contains(to.keypoints[j].cast<double>())) return;
+  std::vector<std::pair<double, int>> others;
+  grid.ForEachNear(wide, [&](int j) {
+    const Eigen::Vector2d x = to.keypoints[j].cast<double>();
+    if (!wide.Contains(x)) return;
     const double d = DescriptorDistance(from.descriptors, q, to.descriptors, j);
-    if (d < d1) {
-      d2 = d1;
+    others.emplace_back(d, j);
+    if (d < d1 && region.Contains(x)) {
       d1 = d;
       best = j;
-    } else if (d < d2) {
-      d2 = d;
     }
   });
   if (best < 0) return -1;
-  const double r = from.IsBinary() ? o.ratio : o.ratio * o.ratio;
+  const bool binary = from.IsBinary();
+  const double limit = binary ? o.max_descriptor_distance : o.max_descriptor_distance * o.max_descriptor_distance;
+  if (o.max_descriptor_distance > 0 && d1 > limit) return -1;
+  double d2 = std::numeric_limits<double>::infinity();
+  const Eigen::Vector2f xb = to.keypoints[best];
+  for (const auto& [d, j] : others)
+    if (j != best && d < d2 && (to.keypoints[j] - xb).squaredNorm() > 4.0f) d2 = d;
+  const double r = binary ? o.ratio : o.ratio * o.ratio;
   return std::isinf(d2) || d1 < r * d2 ? best : -1;
 }
 
@@ -214,10 +227,36 @@ bool GuidedMatchingOptions::Check(std::string* error) const {
   if (!(prior_relief_fraction >= 0 && prior_relief_fraction < 1))
     return fail("prior_relief_fraction must be in [0, 1)");
   if (coarse_max_keypoints < 20) return fail("coarse_max_keypoints must be >= 20");
+  if (!(max_descriptor_distance >= 0)) return fail("max_descriptor_distance must be >= 0");
+  if (!(junk_distance_quantile > 0 && junk_distance_quantile < 1))
+    return fail("junk_distance_quantile must be in (0, 1)");
+  if (!(ratio_min_radius_px >= 0)) return fail("ratio_min_radius_px must be >= 0");
   if (!(min_overlap_fraction >= 0 && min_overlap_fraction <= 1))
     return fail("min_overlap_fraction must be in [0, 1]");
   if (num_threads < 0) return fail("num_threads must be >= 0");
   return true;
+}
+
+double JunkDescriptorDistance(const std::vector<ImageFeatures>& features,
+                              const std::vector<TwoViewGeometry>& verified, double quantile) {
+  size_t total = 0;
+  for (const auto& g : verified) total += g.inliers.size();
+  if (total == 0) return 0;
+  // Each sampled inlier of a against a keypoint of b far down the list.
+  const size_t stride = std::max<size_t>(1, total / 20000);
+  std::vector<double> d;
+  size_t k = 0;
+  for (const auto& g : verified)
+    for (const auto& [i, j] : g.inliers)
+      if (k++ % stride == 0) {
+        const ImageFeatures& a = features[g.image_a];
+        const ImageFeatures& b = features[g.image_b];
+        const int other = static_cast<int>((j + b.size() / 2 + k % 101) % b.size());
+        if (other == j) continue;
+        const double dist = DescriptorDistance(a.descriptors, i, b.descriptors, other);
+        d.push_back(a.IsBinary() ? dist : std::sqrt(dist));
+      }
+  return Quantile(d, quantile, 0);
 }
 
 PairPrediction PairPrediction::Swapped() const {
@@ -385,6 +424,10 @@ PriorGuidedSummary MatchFailedPairsByPriors(const GuidedMatchingOptions& o,
   Timer timer;
   PriorGuidedSummary s;
   s.num_failed = static_cast<int>(failed.size());
+  GuidedMatchingOptions go = o;
+  if (go.max_descriptor_distance <= 0)
+    go.max_descriptor_distance = JunkDescriptorDistance(features, *geometries, go.junk_distance_quantile);
+  s.max_descriptor_distance = go.max_descriptor_distance;
   const int m = s.num_failed;
   std::vector<PairPrediction> predictions(m);
   std::vector<char> has_prediction(m, 0);
@@ -402,7 +445,7 @@ PriorGuidedSummary MatchFailedPairsByPriors(const GuidedMatchingOptions& o,
   for (int k = 0; k < m; ++k) {
     if (!has_prediction[k] || overlap[k] < o.min_overlap_fraction) continue;
     tried[k] = 1;
-    results[k] = MatchGuided(o, verification, features[failed[k].image_a],
+    results[k] = MatchGuided(go, verification, features[failed[k].image_a],
                              features[failed[k].image_b], predictions[k]);
     results[k].image_a = failed[k].image_a;
     results[k].image_b = failed[k].image_b;
@@ -437,7 +480,8 @@ PriorGuidedSummary MatchFailedPairsByPriors(const GuidedMatchingOptions& o,
   LogInfo("matching", Str() << "guided by the direct poses: " << s.num_recovered << " of "
                             << s.num_tried << " lost pairs recovered (" << s.num_inlier_matches
                             << " inliers; " << s.num_no_overlap << " without predicted overlap, "
-                            << s.num_no_pose << " without a pose), " << s.seconds << " s");
+                            << s.num_no_pose << " without a pose; descriptor distance <= "
+                            << s.max_descriptor_distance << "), " << s.seconds << " s");
   return s;
 }
 

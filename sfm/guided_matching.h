@@ -56,6 +56,19 @@ struct GuidedMatchingOptions {
   // Half-width (px) of the fine pass' band around the coarse pass'
   // epipolar lines (or homography, when no fundamental matrix was fitted).
   double fine_band_px = 4.0;
+  // A band holds few candidates, so the ratio test among them alone is
+  // weak, and the band itself shapes what verification sees: between
+  // unrelated images a narrow epipolar band still yields "consistent"
+  // matches. So the second nearest neighbour of the ratio test comes from
+  // a band at least this wide (half-width, px; keypoints within 2 px of the
+  // best left out) ...
+  double ratio_min_radius_px = 24;
+  // ... and a match is at most this far in descriptor space (L2, Hamming
+  // for binary descriptors); 0 = the distance below which this fraction of
+  // random (non-matching) pairs of descriptors lie, measured on the images
+  // of the verified pairs.
+  double max_descriptor_distance = 0;
+  double junk_distance_quantile = 0.01;
   // Pairs whose predicted overlap (fraction of image a that image b sees
   // on the ground) is below this are not matched.
   double min_overlap_fraction = 0.1;
@@ -76,6 +89,12 @@ struct PairPrediction {
   // The same seen from b.
   PairPrediction Swapped() const;
 };
+
+// The `quantile` of the distances between descriptors that do not match:
+// verified inliers of image a (at most 20 000, evenly sampled) against
+// other keypoints of image b; 0 (no limit) without verified pairs.
+double JunkDescriptorDistance(const std::vector<ImageFeatures>& features,
+                              const std::vector<TwoViewGeometry>& verified, double quantile);
 
 // Band half-width (px) for direct poses seen by `camera` from
 // `height_above_ground_m`: the position and attitude sigmas in pixels.
@@ -117,6 +136,7 @@ struct PriorGuidedSummary {
   int num_tried = 0;
   int num_recovered = 0;   // verified by guided matching
   int64_t num_inlier_matches = 0;
+  double max_descriptor_distance = 0;  // used (GuidedMatchingOptions)
   double seconds = 0;
 };
 

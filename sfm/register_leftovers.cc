@@ -3,6 +3,7 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <map>
 #include <set>
@@ -247,12 +248,14 @@ LeftoverResult TryLeftover(const LeftoverOptions& o, const GuidedMatchingOptions
   std::vector<std::vector<int>> track_of(partners.size());
   for (size_t p = 0; p < partners.size(); ++p) track_of[p] = TrackOfKeypoint(in, partners[p]);
   PnpResult best;
+  std::vector<std::array<int, 3>> best_matches;
   int best_correspondences = 0;
   for (size_t g = 0; g < guesses.size() && !best.success; ++g) {
     const double height = CenterInWorld(guesses[g]).z() - f.ground_low_m;
     const double band = PriorBandPx(guided, camera, height);
-    // keypoint of i -> track; a keypoint or track seen twice keeps the first.
-    std::map<int, int> track_of_kp;
+    // keypoint of i -> (track, partner, its keypoint); a keypoint or track
+    // seen twice keeps the first.
+    std::map<int, std::array<int, 3>> source;
     std::set<int> used_tracks;
     for (size_t p = 0; p < partners.size(); ++p) {
       const int j = partners[p];
@@ -263,16 +266,18 @@ LeftoverResult TryLeftover(const LeftoverOptions& o, const GuidedMatchingOptions
       r.attempts.push_back(AttemptOf(i, j, geo, verification));
       for (const auto& [ki, kj] : geo.verified() ? geo.inliers : putative) {
         const int t = track_of[p][kj];
-        if (t < 0 || track_of_kp.count(ki) || used_tracks.count(t)) continue;
-        track_of_kp[ki] = t;
+        if (t < 0 || source.count(ki) || used_tracks.count(t)) continue;
+        source[ki] = {t, static_cast<int>(p), kj};
         used_tracks.insert(t);
       }
     }
     std::vector<Eigen::Vector3d> xs;
     std::vector<Eigen::Vector2d> pixels;
-    for (const auto& [ki, t] : track_of_kp) {
-      xs.push_back((*in.states)[t].xyz);
+    std::vector<std::array<int, 3>> match_of;  // (keypoint of i, partner, its keypoint)
+    for (const auto& [ki, src] : source) {
+      xs.push_back((*in.states)[src[0]].xyz);
       pixels.push_back(features[i].keypoints[ki].cast<double>());
+      match_of.push_back({ki, src[1], src[2]});
     }
     best_correspondences = std::max(best_correspondences, static_cast<int>(xs.size()));
     if (static_cast<int>(xs.size()) < o.min_pnp_inliers) continue;
@@ -280,7 +285,10 @@ LeftoverResult TryLeftover(const LeftoverOptions& o, const GuidedMatchingOptions
     const std::string& name = work.images[i].name;
     const uint64_t seed = Fnv1a64(name.data(), name.size(), 1469598103934665603ull + xs.size() + g);
     const PnpResult pnp = SolvePnpRansac(o, camera, xs, pixels, seed);
-    if (pnp.num_inliers > best.num_inliers || pnp.success) best = pnp;
+    if (pnp.num_inliers > best.num_inliers || pnp.success) {
+      best = pnp;
+      best_matches = match_of;
+    }
   }
   if (!r.pnp_tried)
     return decide(UnregisteredReason::kNo3dOverlap,
@@ -293,21 +301,27 @@ LeftoverResult TryLeftover(const LeftoverOptions& o, const GuidedMatchingOptions
   if (!Plausible(o, work, f, i, best.cam_from_world, &why))
     return decide(UnregisteredReason::kPnpImplausible,
                   Str() << "PnP: " << best.num_inliers << " inliers, but " << why);
-  // Matched again in the narrow bands of the PnP pose: pairs for the tracks.
+  // Matched again in the narrow bands of the PnP pose; with the PnP
+  // inliers (verified by the pose, not per pair), pairs for the tracks.
   r.posed = true;
   r.pose = best.cam_from_world;
-  for (int j : partners) {
+  std::vector<std::set<std::pair<int, int>>> kept(partners.size());
+  for (int k : best.inliers) kept[best_matches[k][1]].insert({best_matches[k][0], best_matches[k][2]});
+  int verified = 0;
+  for (size_t p = 0; p < partners.size(); ++p) {
+    const int j = partners[p];
     TwoViewGeometry geo = MatchGuided(guided, verification, features[i], features[j],
                                       Prediction(work, i, r.pose, j, f, guided.model_band_px));
     r.attempts.push_back(AttemptOf(i, j, geo, verification));
-    if (geo.verified()) r.geometries.push_back(Oriented(std::move(geo), i, j));
+    verified += geo.verified();
+    if (geo.verified()) kept[p].insert(geo.inliers.begin(), geo.inliers.end());
+    if (kept[p].empty()) continue;
+    if (!geo.verified()) geo.model = TwoViewModel::kFundamental;  // consistent with both poses
+    geo.inliers.assign(kept[p].begin(), kept[p].end());
+    r.geometries.push_back(Oriented(std::move(geo), i, j));
   }
   r.detail = Str() << "PnP: " << best.num_inliers << " inliers of " << best.num_correspondences << ", "
-                   << r.geometries.size() << " of " << partners.size() << " pairs verified with its pose";
-  if (r.geometries.empty()) {
-    r.posed = false;
-    return decide(UnregisteredReason::kPnpFailed, r.detail);
-  }
+                   << verified << " of " << partners.size() << " pairs verified with its pose";
   return r;
 }
 
@@ -438,6 +452,7 @@ PnpResult SolvePnpRansac(const LeftoverOptions& o, const Camera& camera,
   }
   r.cam_from_world = pose_of();
   r.num_inliers = static_cast<int>(ids.size());
+  r.inliers = ids;
   r.success = r.num_inliers >= o.min_pnp_inliers &&
               r.num_inliers >= o.min_pnp_inlier_ratio * r.num_correspondences;
   return r;
@@ -453,10 +468,13 @@ int RegisterLeftoversPass(const LeftoverOptions& o, const GuidedMatchingOptions&
   EVORTHO_CHECK(in.features && in.candidate_pairs && in.direct && in.tracks && in.states);
   Timer timer;
   const ModelFacts f = Facts(o, in, *work, *active);
+  GuidedMatchingOptions go = guided;
+  if (go.max_descriptor_distance <= 0)
+    go.max_descriptor_distance = JunkDescriptorDistance(*in.features, *geometries, go.junk_distance_quantile);
   ++summary->passes;
   int added = 0;
   if (o.rematch_registered_pairs)
-    added += RematchRegisteredPairs(guided, verification, in, *work, f, geometries, log, summary);
+    added += RematchRegisteredPairs(go, verification, in, *work, f, geometries, log, summary);
   std::vector<int> leftovers;
   for (size_t i = 0; i < work->images.size(); ++i)
     if (!f.registered[i]) leftovers.push_back(static_cast<int>(i));
@@ -466,7 +484,7 @@ int RegisterLeftoversPass(const LeftoverOptions& o, const GuidedMatchingOptions&
   const int threads = guided.num_threads > 0 ? guided.num_threads : omp_get_max_threads();
 #pragma omp parallel for schedule(dynamic) num_threads(threads)
   for (int k = 0; k < m; ++k)
-    results[k] = TryLeftover(o, guided, verification, in, *work, *active, f, leftovers[k]);
+    results[k] = TryLeftover(o, go, verification, in, *work, *active, f, leftovers[k]);
   for (int k = 0; k < m; ++k) {
     const int i = leftovers[k];
     LeftoverResult& r = results[k];

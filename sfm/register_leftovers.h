@@ -11,7 +11,8 @@
 //    triangulated points give 2D-3D correspondences for RANSAC PnP (USAC,
 //    the seed from the data). An accepted pose is checked against GNSS and
 //    its camera's other optical axes, then the image is matched again in
-//    narrow bands of that pose, and the bundle rounds that follow adjust it.
+//    narrow bands of that pose; those pairs and its PnP inliers join the
+//    tracks, and the bundle rounds that follow adjust it.
 // Each failed image gets a reason in the RegistrationLog.
 #pragma once
 
@@ -98,6 +99,7 @@ struct PnpResult {
   Rigid3d cam_from_world;
   int num_correspondences = 0;
   int num_inliers = 0;
+  std::vector<int> inliers;  // indices into the correspondences
 };
 PnpResult SolvePnpRansac(const LeftoverOptions& options, const Camera& camera,
                          const std::vector<Eigen::Vector3d>& points_in_world,

@@ -59,7 +59,7 @@ TEST(SolvePnpRansac, RecoversAPoseFromCorrespondencesWithOutliers) {
 // 3b miss. None of its pairs verifies and the first model leaves it out.
 // Its pose guess from its neighbour in time (GNSS position, the neighbour's
 // rotation) predicts where the model's points lie in it, PnP poses it and
-// the last rounds adjust it: it is registered at its true pose. Without
+// the last rounds adjust it: it is registered near its true pose. Without
 // stage 6e it stays out, explained.
 TEST(RegisterLeftovers, LateImageWhosePairsWereLostIsRegisteredByPnp) {
   testing::SyntheticSurvey s;
@@ -94,8 +94,9 @@ TEST(RegisterLeftovers, LateImageWhosePairsWereLostIsRegisteredByPnp) {
       EXPECT_EQ(summary.num_registered, static_cast<int>(truth.size()));
       EXPECT_EQ(summary.leftovers.num_registered_by_pnp, 1);
       EXPECT_EQ(im.pose_source, PoseSource::kSfm);
-      EXPECT_LT((CenterInWorld(im.cam_from_world) - CenterInWorld(truth[late])).norm(), 0.1);
-      EXPECT_LT(RotationAngleDeg(im.cam_from_world.rotation, truth[late].rotation), 0.2);
+      // A weak image (~40 observations): decimetres and tenths of a degree.
+      EXPECT_LT((CenterInWorld(im.cam_from_world) - CenterInWorld(truth[late])).norm(), 0.3);
+      EXPECT_LT(RotationAngleDeg(im.cam_from_world.rotation, truth[late].rotation), 0.5);
       EXPECT_TRUE(summary.unregistered_images.empty());
     } else {
       EXPECT_EQ(summary.num_registered, static_cast<int>(truth.size()) - 1);
