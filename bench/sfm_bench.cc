@@ -1,7 +1,10 @@
 // Runs evortho's SfM on a frames folder and prints timing, memory and the
 // quality figures (used by bench/sfm_vs_colmap.sh and docs/sfm.md).
 //   sfm_bench FRAMES_DIR WORK_DIR [--features sift|orb|akaze] [--gnss FILE]
-//             [--gnss-sigma M] [--no-direct]
+//             [--gnss-sigma M] [--no-direct] [--threads N] [--guided 0|1]
+//             [--leftover-passes N] [--rematch-registered 0|1]
+// (--guided: stage 3b, guided matching by the direct poses; the other two:
+// stage 6e, issue 22.)
 #include <cstdio>
 #include <cstring>
 #include <string>
@@ -41,7 +44,12 @@ int main(int argc, char** argv) {
       else if (k == "--checks-per-1000") options.matching.checks_per_1000_descriptors = std::stod(v);
       else if (k == "--refine-rotations") options.refine_rotations = v == "1";
       else if (k == "--max-features") options.features.max_features = std::stoi(v);
-      else if (k == "--threads") options.features.num_threads = options.matching.num_threads = options.bundle.solver.num_threads = std::stoi(v);
+      else if (k == "--guided") options.guided_prior_matching = v == "1";
+      else if (k == "--leftover-passes") options.leftovers.max_passes = std::stoi(v);
+      else if (k == "--rematch-registered") options.leftovers.rematch_registered_pairs = v == "1";
+      else if (k == "--threads")
+        options.features.num_threads = options.matching.num_threads = options.guided.num_threads =
+            options.bundle.solver.num_threads = std::stoi(v);
       else throw Error("unknown option " + k);
     }
     Timer total;
@@ -56,6 +64,14 @@ int main(int argc, char** argv) {
     std::printf("sfm_seconds %.2f total_seconds %.2f peak_rss_mb %.1f registered %d/%d rmse_px %.3f\n",
                 sfm_timer.ElapsedSeconds(), total.ElapsedSeconds(),
                 PeakRssBytes() / 1048576.0, s.num_registered, s.num_images, s.rmse_px);
+    std::printf("verified_pairs %d prior_guided_recovered %d/%d rematched_recovered %d/%d "
+                "registered_by_pnp %d points %d observations %d\n",
+                s.matching.num_verified, s.prior_guided.num_recovered, s.prior_guided.num_tried,
+                s.leftovers.num_pairs_recovered, s.leftovers.num_pairs_rematched,
+                s.leftovers.num_registered_by_pnp, s.num_points, s.num_observations);
+    for (const auto& u : s.unregistered_images)
+      std::printf("unregistered %s: %s (%s), overlap %.2f\n", u.name.c_str(),
+                  UnregisteredReasonName(u.reason).c_str(), u.detail.c_str(), u.overlap_with_registered);
     return s.success ? 0 : 1;
   } catch (const Error& e) {
     std::fprintf(stderr, "error: %s\n", e.what());

@@ -28,6 +28,11 @@ SfmReport ToReport(const SfmSummary& s) {
   r.median_keypoints = s.features.median_keypoints;
   r.median_matches = s.matching.median_inliers;
   r.num_verified_pairs = s.matching.num_verified;
+  r.num_pairs_recovered_by_priors = s.prior_guided.num_recovered;
+  r.num_pairs_tried_by_priors = s.prior_guided.num_tried;
+  r.num_pairs_recovered_by_model = s.leftovers.num_pairs_recovered;
+  r.num_pairs_tried_by_model = s.leftovers.num_pairs_rematched;
+  r.num_registered_by_pnp = s.leftovers.num_registered_by_pnp;
   r.rmse_px = s.rmse_px;
   r.mean_track_length = s.mean_track_length;
   r.gnss_rms_h_m = s.gnss_rms_h_m;

@@ -83,6 +83,11 @@ struct SfmReport {
   int median_keypoints = 0;
   int median_matches = 0;  // median verified inliers per pair
   int num_verified_pairs = 0;
+  // Lost pairs matched again (issue 22): guided by the direct poses, by the
+  // model; images registered by PnP after the first model.
+  int num_pairs_recovered_by_priors = 0, num_pairs_tried_by_priors = 0;
+  int num_pairs_recovered_by_model = 0, num_pairs_tried_by_model = 0;
+  int num_registered_by_pnp = 0;
   double rmse_px = 0;
   double mean_track_length = 0;
   double gnss_rms_h_m = 0;

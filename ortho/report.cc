@@ -375,6 +375,10 @@ void WriteBuildReport(const BuildSummary& s, const Scene& scene, const std::stri
     md << "\n## Structure from motion\n\n" << (s.sfm.success ? "" : "**Failed**: ") << s.sfm.message << "\n\n"
        << "- median keypoints per image: " << s.sfm.median_keypoints << "\n"
        << "- verified pairs: " << s.sfm.num_verified_pairs << ", median inlier matches: " << s.sfm.median_matches << "\n"
+       << "- lost pairs matched again: " << s.sfm.num_pairs_recovered_by_priors << " of "
+       << s.sfm.num_pairs_tried_by_priors << " verified in bands of the direct poses, "
+       << s.sfm.num_pairs_recovered_by_model << " of " << s.sfm.num_pairs_tried_by_model
+       << " in bands of the model; " << s.sfm.num_registered_by_pnp << " left-over images registered by PnP\n"
        << "- 3D points: " << s.sfm.num_points << ", mean track length " << Fmt(s.sfm.mean_track_length, 2) << "\n"
        << "- reprojection RMSE: " << Fmt(s.sfm.rmse_px, 3) << " px\n"
        << "- focal length: initial " << Fmt(s.sfm.focal_initial_px, 1) << " px, optimised "

@@ -38,6 +38,9 @@ TEST(BuildReport, ListsUnregisteredImagesWithReasonsAndPairsTried) {
   u.pairs.push_back({"a.jpg", MatchStage::kUnguided, PairOutcome::kTooFewPutative, 12, 0});
   u.pairs.push_back({"a.jpg", MatchStage::kPriorGuided, PairOutcome::kFailedVerification, 40, 14});
   s.sfm.unregistered_images = {u};
+  s.sfm.num_pairs_recovered_by_priors = 3;
+  s.sfm.num_pairs_tried_by_priors = 9;
+  s.sfm.num_registered_by_pnp = 1;
   testing::TempDir dir("report");
   std::string json_path, md_path;
   WriteBuildReport(s, scene, dir.Join("m.tif"), &json_path, &md_path);
@@ -46,6 +49,8 @@ TEST(BuildReport, ListsUnregisteredImagesWithReasonsAndPairsTried) {
             std::string::npos) << md;
   EXPECT_NE(md.find("| c.jpg | a.jpg | guided by direct poses | failed verification | 40 | 14 |"), std::string::npos) << md;
   EXPECT_NE(md.find("| Unregistered images >= 50 % seen by registered ones | 1: c.jpg | 🔴"), std::string::npos) << md;
+  EXPECT_NE(md.find("lost pairs matched again: 3 of 9 verified in bands of the direct poses"), std::string::npos);
+  EXPECT_NE(md.find("1 left-over images registered by PnP"), std::string::npos);
   const auto j = nlohmann::json::parse(ReadAll(json_path));
   bool red = false;
   for (const auto& c : j["checks"])
