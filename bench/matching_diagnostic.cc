@@ -7,7 +7,7 @@
 //
 //   matching_diagnostic FRAMES_DIR WORK_DIR [--csv FILE] [--checks N]
 //       [--checks-per-1000 X] [--trees N] [--ratio R] [--max-features N]
-//       [--threads N] [--no-brute-force]
+//       [--threads N] [--no-brute-force] [--no-guided]
 //
 // CSV (default WORK/matching_diagnostic.csv), one row per pair and matcher:
 //   image_a,image_b,matcher,num_a,num_b,ratio_ab,ratio_ba,mutual,
@@ -18,7 +18,11 @@
 // of the putatives). `--checks` sets the FLANN floor, `--checks-per-1000`
 // the scaling (MatchingOptions; 0 = fixed checks). Prints a summary per
 // matcher: verified pairs, inliers (median over verified pairs, and total),
-// and the pairs one verifies that the other does not.
+// and the pairs one verifies that the other does not. Then, unless
+// --no-guided, the pairs FLANN did not verify are matched as SfM's stage 3b
+// does (sfm/guided_matching.h: bands predicted by the direct poses, the
+// descriptor limit from FLANN's verified pairs), rows with matcher
+// "guided" (pairs predicted to overlap less than the minimum are left out).
 #include <omp.h>
 #include <time.h>
 
@@ -31,7 +35,9 @@
 #include "core/error.h"
 #include "core/logging.h"
 #include "io/frames_folder.h"
+#include "sfm/direct_georeferencing.h"
 #include "sfm/features.h"
+#include "sfm/guided_matching.h"
 #include "sfm/matching.h"
 #include "sfm/pair_selection.h"
 #include "sfm/reconstruction.h"
@@ -81,11 +87,16 @@ int main(int argc, char** argv) {
     const std::string work = argv[2];
     std::string csv_path = work + "/matching_diagnostic.csv";
     bool brute_force = true;
+    bool guided = true;
     int threads = 0;
     for (int a = 3; a < argc; ++a) {
       const std::string k = argv[a];
       if (k == "--no-brute-force") {
         brute_force = false;
+        continue;
+      }
+      if (k == "--no-guided") {
+        guided = false;
         continue;
       }
       if (a + 1 >= argc) throw Error("missing value for " + k);
@@ -103,6 +114,7 @@ int main(int argc, char** argv) {
     const int nthreads = threads > 0 ? threads : omp_get_max_threads();
 
     Scene scene = LoadFramesFolder(argv[1], FramesFolderOptions());
+    if (guided) DirectGeoreference(DirectGeorefOptions(), &scene);
     std::vector<ImageFeatures> features;
     const FeatureSummary fs =
         ExtractFeatures(sfm.features, scene, work + "/features", &features);
@@ -134,8 +146,46 @@ int main(int argc, char** argv) {
         const auto putative = MatchDescriptors(matchers[m], features[a], features[b], &r.counts);
         const double t1 = ThreadCpuSeconds();
         r.geometry = VerifyMatches(matchers[m], features[a], features[b], putative);
+        r.geometry.image_a = a;
+        r.geometry.image_b = b;
         r.match_cpu_s = t1 - t0;
         r.verify_cpu_s = ThreadCpuSeconds() - t1;
+      }
+    }
+
+    // Stage 3b on the pairs FLANN lost.
+    std::vector<PairResult> guided_results(pairs.size());
+    std::vector<char> guided_tried(pairs.size(), 0);
+    int guided_no_overlap = 0;
+    double guided_limit = 0;
+    if (guided && scene.ground_up_m) {
+      GuidedMatchingOptions go = sfm.guided;
+      std::vector<TwoViewGeometry> verified;
+      for (const auto& r : results[0])
+        if (r.geometry.verified()) verified.push_back(r.geometry);
+      go.max_descriptor_distance = guided_limit =
+          JunkDescriptorDistance(features, verified, go.junk_distance_quantile);
+      std::vector<PairPrediction> predictions(pairs.size());
+      for (size_t k = 0; k < pairs.size(); ++k) {
+        if (results[0][k].geometry.verified()) continue;
+        PairPrediction& p = predictions[k];
+        if (!PriorPrediction(go, scene, pairs[k].first, pairs[k].second, *scene.ground_up_m, &p)) continue;
+        if (std::max(PredictedOverlap(p), PredictedOverlap(p.Swapped())) < go.min_overlap_fraction) {
+          ++guided_no_overlap;
+          continue;
+        }
+        guided_tried[k] = 1;
+      }
+#pragma omp parallel for schedule(dynamic) num_threads(nthreads)
+      for (int k = 0; k < static_cast<int>(pairs.size()); ++k) {
+        if (!guided_tried[k]) continue;
+        PairResult& r = guided_results[k];
+        GuidedMatchCounts gc;
+        const double t0 = ThreadCpuSeconds();
+        r.geometry = MatchGuided(go, sfm.matching, features[pairs[k].first], features[pairs[k].second],
+                                 predictions[k], &gc);
+        r.counts = gc.final_counts;
+        r.match_cpu_s = ThreadCpuSeconds() - t0;
       }
     }
 
@@ -154,6 +204,17 @@ int main(int argc, char** argv) {
             << ModelName(g.model) << "," << matchers[m].ransac_threshold_px << ","
             << g.inliers.size() << "," << (g.verified() ? 1 : 0) << "\n";
       }
+    for (size_t k = 0; k < pairs.size(); ++k) {
+      if (!guided_tried[k]) continue;
+      const PairResult& r = guided_results[k];
+      const TwoViewGeometry& g = r.geometry;
+      csv << scene.images[pairs[k].first].name << "," << scene.images[pairs[k].second].name
+          << ",guided," << r.counts.num_a << "," << r.counts.num_b << "," << r.counts.ratio_ab << ","
+          << r.counts.ratio_ba << "," << r.counts.mutual << "," << g.num_homography_inliers << ","
+          << g.num_fundamental_inliers << "," << ModelName(g.model) << ","
+          << sfm.matching.ransac_threshold_px << "," << g.inliers.size() << ","
+          << (g.verified() ? 1 : 0) << "\n";
+    }
 
     for (size_t m = 0; m < matchers.size(); ++m) {
       std::vector<int> inl, mutual, ratio;
@@ -190,6 +251,25 @@ int main(int argc, char** argv) {
       std::printf("pairs verified by bf only %d, by flann only %d; flann/bf inliers on "
                   "pairs both verify: median %.3f\n",
                   only_bf, only_flann, Median(permille) / 1000.0);
+    }
+    if (guided) {
+      int tried = 0, recovered = 0;
+      int64_t total = 0;
+      double cpu = 0;
+      std::vector<int> inl;
+      for (size_t k = 0; k < pairs.size(); ++k) {
+        if (!guided_tried[k]) continue;
+        ++tried;
+        cpu += guided_results[k].match_cpu_s;
+        if (!guided_results[k].geometry.verified()) continue;
+        ++recovered;
+        total += guided_results[k].geometry.inliers.size();
+        inl.push_back(static_cast<int>(guided_results[k].geometry.inliers.size()));
+      }
+      std::printf("guided (direct poses) on the pairs flann lost: %d tried, %d below the predicted overlap, "
+                  "%d verified, inliers median %d total %lld, descriptor limit %.3f, CPU %.1f s\n",
+                  tried, guided_no_overlap, recovered, Median(inl), static_cast<long long>(total),
+                  guided_limit, cpu);
     }
     std::printf("csv %s\n", csv_path.c_str());
     return 0;

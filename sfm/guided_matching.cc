@@ -93,7 +93,8 @@ int BestInRegion(const GuidedMatchingOptions& o, const ImageFeatures& from, int 
   wide.has_line = false;
   double d1 = std::numeric_limits<double>::infinity();
   int best = -1;
-  std::vector<std::pair<double, int>> others;
+  thread_local std::vector<std::pair<double, int>> others;
+  others.clear();
   grid.ForEachNear(wide, [&](int j) {
     const Eigen::Vector2d x = to.keypoints[j].cast<double>();
     if (!wide.Contains(x)) return;
