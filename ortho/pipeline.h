@@ -16,6 +16,7 @@
 #include "sfm/control_points.h"
 #include "sfm/direct_georeferencing.h"
 #include "sfm/leveling.h"
+#include "sfm/registration_report.h"
 
 namespace evortho {
 
@@ -83,12 +84,19 @@ struct SfmReport {
   int num_images = 0;
   int num_registered = 0;
   std::vector<std::string> unregistered;
+  // Each unregistered image with its reason and the pairs tried.
+  std::vector<UnregisteredImage> unregistered_images;
   int num_neighbour_poses = 0;  // unregistered, posed from a registered neighbour
   int num_axis_outliers = 0;  // unregistered: optical axis far from the others
   int num_points = 0;
   int median_keypoints = 0;
   int median_matches = 0;  // median verified inliers per pair
   int num_verified_pairs = 0;
+  // Lost pairs matched again (issue 22): guided by the direct poses, by the
+  // model; images registered by PnP after the first model.
+  int num_pairs_recovered_by_priors = 0, num_pairs_tried_by_priors = 0;
+  int num_pairs_recovered_by_model = 0, num_pairs_tried_by_model = 0;
+  int num_registered_by_pnp = 0;
   double rmse_px = 0;
   double mean_track_length = 0;
   double gnss_rms_h_m = 0;
