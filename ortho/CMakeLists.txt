@@ -5,6 +5,7 @@ evortho_library(evortho_ortho
   dsm.cc
   evaluation.cc
   exposure.cc
+  frame_selection.cc
   metrics.cc
   orthomosaic.cc
   outputs.cc

@@ -56,6 +56,7 @@ void Stage(BuildSummary* s, const std::string& name, const Timer& t) {
 bool BuildOptions::Check(std::string* error) const {
   if (!direct.Check(error)) return false;
   if (!ortho.Check(error)) return false;
+  if (!selection.Check(error)) return false;
   if (!(gnss_sigma_m > 0)) {
     *error = "gnss sigma must be positive";
     return false;
@@ -77,6 +78,8 @@ BuildSummary BuildMosaicFromScene(const BuildOptions& options, Scene scene,
   summary.images_in = static_cast<int>(scene.images.size());
   const std::string work_dir =
       options.work_dir.empty() ? output_path + ".work" : options.work_dir;
+
+  bool sfm_poses = false;  // the poses come from a successful SfM
 
   // 1. Direct georeferencing: always, as fallback and SfM initialisation.
   {
@@ -100,7 +103,7 @@ BuildSummary BuildMosaicFromScene(const BuildOptions& options, Scene scene,
     // A ground height from image motion used the GNSS baselines and heights;
     // measure it again on the given poses' centres (consumer GNSS biased it
     // by metres, which misregisters a mosaic from true poses).
-    if (summary.direct.ground_source.rfind("image motion", 0) == 0) {
+    if (summary.direct.ground_source == GroundSource::kImageMotion) {
       Scene probe = scene;
       for (Image& im : probe.images) {
         if (im.pose_source != PoseSource::kGiven) continue;
@@ -109,7 +112,7 @@ BuildSummary BuildMosaicFromScene(const BuildOptions& options, Scene scene,
         im.prior.relative_altitude_m.reset();
       }
       const DirectGeorefSummary ds = DirectGeoreference(options.direct, &probe);
-      if (ds.ground_source.rfind("image motion", 0) == 0 && probe.ground_up_m) {
+      if (ds.ground_source == GroundSource::kImageMotion && probe.ground_up_m) {
         LogInfo(kStage, Str() << "ground from image motion over the given poses: "
                               << *probe.ground_up_m << " m (over GNSS: " << *scene.ground_up_m
                               << " m)");
@@ -153,6 +156,7 @@ BuildSummary BuildMosaicFromScene(const BuildOptions& options, Scene scene,
       LogInfo(kStage, "control points: " + summary.control_points.BriefReport());
     }
     if (ss.success) {
+      sfm_poses = true;
       summary.mode_used = "sfm";
       summary.images_registered = ss.num_registered;
       if (options.level_strips) {
@@ -175,16 +179,37 @@ BuildSummary BuildMosaicFromScene(const BuildOptions& options, Scene scene,
     Stage(&summary, "structure from motion", t);
   }
 
-  // 3. Orthomosaic.
+  // Direct poses are written like SfM's (for eval-poses).
+  if (options.poses_path.empty() && !sfm_poses && scene.site.valid()) {
+    std::filesystem::create_directories(work_dir);
+    WritePosesCsv(scene, work_dir + "/poses.csv");
+  }
+
+  // 3. Frames for the mosaic: none below --min-agl, none climbing (direct
+  //    poses). Given poses are taken as they are.
+  if (options.poses_path.empty()) {
+    summary.selection = sfm_poses ? SelectFramesOverPoints(options.selection, scene, options.ortho.plane_fit)
+                                  : SelectFramesDirect(options.selection, scene, summary.direct);
+  }
+
+  // 4. Orthomosaic; the left-out frames are unposed while it runs and keep
+  //    their poses for poses.csv and the report.
   {
     Timer t;
+    std::vector<PoseSource> kept_source;
+    for (int i : summary.selection.left_out) {
+      kept_source.push_back(scene.images[i].pose_source);
+      scene.images[i].pose_source = PoseSource::kNone;
+    }
     summary.ortho = BuildOrthomosaic(options.ortho, scene, output_path);
+    for (size_t k = 0; k < kept_source.size(); ++k)
+      scene.images[summary.selection.left_out[k]].pose_source = kept_source[k];
     Stage(&summary, "orthomosaic", t);
   }
   summary.seconds = total.ElapsedSeconds();
   summary.peak_rss_bytes = PeakRssBytes();
 
-  // 4. Quality report.
+  // 5. Quality report.
   if (options.write_report) {
     Timer t;
     WriteBuildReport(summary, scene, output_path, &summary.report_json_path,

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "io/frames_folder.h"
+#include "ortho/frame_selection.h"
 #include "ortho/orthomosaic.h"
 #include "sfm/control_points.h"
 #include "sfm/direct_georeferencing.h"
@@ -29,6 +30,9 @@ struct BuildOptions {
   BuildMode mode = BuildMode::kSfm;
   FramesFolderOptions input;
   DirectGeorefOptions direct;
+  // Frames left out of the mosaic (--min-agl; climbs with direct poses).
+  // Not applied to given poses (--poses).
+  FrameSelectionOptions selection;
   OrthoOptions ortho;
   // Full SfM options; null = defaults adjusted by the fields below.
   std::shared_ptr<const SfmOptions> sfm;
@@ -111,6 +115,7 @@ struct BuildSummary {
   SfmReport sfm;
   ControlPointSummary control_points;  // GCP / checkpoint errors after SfM
   LevelingSummary leveling;
+  FrameSelectionSummary selection;  // frames left out of the mosaic
   OrthoSummary ortho;
   std::string mode_used;  // "direct", "sfm", "given poses", "direct (SfM failed)"
   int images_in = 0;

@@ -274,10 +274,27 @@ void WriteBuildReport(const BuildSummary& s, const Scene& scene, const std::stri
                  {"neighbour_poses", s.sfm.num_neighbour_poses},
                  {"position_source", s.input.position_source},
                  {"camera_source", s.input.camera_source}};
-  j["direct"] = {{"ground_source", s.direct.ground_source},
+  j["direct"] = {{"ground_source", GroundSourceName(s.direct.ground_source)},
                  {"ground_up_m", s.direct.ground_up_m},
                  {"median_agl_m", s.direct.median_agl_m},
-                 {"pairs_measured", s.direct.pairs_measured}};
+                 {"pairs_measured", s.direct.pairs_measured},
+                 {"pairs_height", s.direct.pairs_height},
+                 {"pairs_scale_change", s.direct.pairs_scale_change},
+                 {"heights_from_image_motion", s.direct.heights_from_image_motion},
+                 {"heights_refused", s.direct.heights_refused},
+                 {"frames_vertical_motion", s.direct.frames_vertical_motion}};
+  {
+    const FrameSelectionSummary& fs = s.selection;
+    json left_out = json::array();
+    for (int i : fs.left_out) left_out.push_back(scene.images.at(i).name);
+    j["mosaic_frames"] = {{"applied", fs.applied},
+                          {"ground", SelectionGroundName(fs.ground)},
+                          {"posed", fs.frames_posed},
+                          {"below_min_agl", fs.below_min_agl},
+                          {"vertical_motion", fs.vertical_motion},
+                          {"median_agl_m", fs.median_agl_m},
+                          {"left_out", left_out}};
+  }
   if (sfm_ran) j["sfm"] = json::parse(s.sfm.json.empty() ? "{}" : s.sfm.json, nullptr, false);
   j["sfm_brief"] = {{"ran", sfm_ran}, {"success", s.sfm.success}, {"message", s.sfm.message},
                     {"median_keypoints", s.sfm.median_keypoints}, {"median_matches", s.sfm.median_matches},
@@ -333,6 +350,11 @@ void WriteBuildReport(const BuildSummary& s, const Scene& scene, const std::stri
   md << "\n## Images\n\n- found " << s.input.images_found << ", loaded " << s.input.images_loaded
      << " (positions: " << s.input.position_source << "; camera: " << s.input.camera_source << ")\n";
   for (const auto& k : s.input.skipped) md << "- skipped: " << k << "\n";
+  if (!s.selection.left_out.empty())
+    md << "- left out of the mosaic: " << s.selection.below_min_agl << " below --min-agl, "
+       << s.selection.vertical_motion << " climbing or descending (heights over the "
+       << SelectionGroundName(s.selection.ground) << ", median " << Fmt(s.selection.median_agl_m, 1)
+       << " m)\n";
   for (const auto& u : s.sfm.unregistered) md << "- not registered by SfM: " << u << "\n";
   if (s.sfm.num_axis_outliers > 0)
     md << "- of those, " << s.sfm.num_axis_outliers
@@ -361,7 +383,7 @@ void WriteBuildReport(const BuildSummary& s, const Scene& scene, const std::stri
   md << "\n## Output\n\n- " << o.width << " x " << o.height << " px at " << Fmt(o.resolution_m, 4)
      << " m/px (median input GSD " << Fmt(o.median_gsd_m, 4) << " m), EPSG:" << o.epsg << "\n"
      << "- covered area " << Fmt(covered_m2, 0) << " m² (" << Fmt(covered_m2 / 1e4, 3) << " ha)\n"
-     << "- surface: " << o.surface << "; ground from " << s.direct.ground_source << "\n";
+     << "- surface: " << o.surface << "; ground from " << GroundSourceName(s.direct.ground_source) << "\n";
   md << "\n## Time and memory\n\n| stage | seconds | peak RSS (MB) |\n|---|---|---|\n";
   for (const auto& t : s.timings)
     md << "| " << t.stage << " | " << Fmt(t.seconds, 1) << " | " << Fmt(t.peak_rss_bytes / 1048576.0, 0) << " |\n";

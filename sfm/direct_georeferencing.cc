@@ -18,6 +18,7 @@ namespace {
 
 constexpr const char* kStage = "direct";
 constexpr double kPi = 3.14159265358979323846;
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 double WrapDeg(double a) {
   while (a > 180) a -= 360;
@@ -35,30 +36,56 @@ double CircularMeanDeg(const std::vector<double>& a) {
   return std::atan2(s, c) * 180 / kPi;
 }
 
+// 1.4826 x the median absolute deviation from the median (0 when empty).
+double RobustSigma(const std::vector<double>& v) {
+  if (v.empty()) return 0;
+  const double m = Median(v);
+  std::vector<double> dev;
+  dev.reserve(v.size());
+  for (double x : v) dev.push_back(std::abs(x - m));
+  return 1.4826 * Median(dev);
+}
+
 struct Features {
-  std::vector<cv::KeyPoint> keypoints;
+  std::vector<cv::KeyPoint> keypoints;  // on the downscaled copy
   cv::Mat descriptors;
-  double scale = 1;  // full-resolution px per downscaled px
+  // Keypoints undistorted, as pinhole pixels relative to the principal
+  // point (focal (fx + fy) / 2): lens distortion shrinks the motion towards
+  // the corners (barrel), which read as a flying height several % too high.
+  std::vector<cv::Point2f> ideal;
 };
 
-Features Detect(const Image& im, int size_px) {
+Features Detect(const Image& im, const Camera& cam, int size_px) {
   cv::Mat gray = ToGray8(im.pixels.empty() ? ReadImage(im.path) : im.pixels);
   Features f;
   const int long_side = std::max(gray.cols, gray.rows);
   if (long_side > size_px) {
-    f.scale = double(long_side) / size_px;
-    cv::resize(gray, gray, cv::Size(), 1 / f.scale, 1 / f.scale, cv::INTER_AREA);
+    const double scale = double(long_side) / size_px;
+    cv::resize(gray, gray, cv::Size(), 1 / scale, 1 / scale, cv::INTER_AREA);
   }
   cv::Ptr<cv::CLAHE> clahe = cv::createCLAHE(2.0, cv::Size(8, 8));
   clahe->apply(gray, gray);
   cv::Ptr<cv::ORB> orb = cv::ORB::create(3000);
   orb->detectAndCompute(gray, cv::noArray(), f.keypoints, f.descriptors);
+  const double focal = 0.5 * (cam.fx + cam.fy);
+  const double to_full = double(long_side) / std::max(gray.cols, gray.rows);
+  f.ideal.reserve(f.keypoints.size());
+  for (const cv::KeyPoint& k : f.keypoints) {
+    const Eigen::Vector3d ray = cam.CamFromImg(Eigen::Vector2d(k.pt.x * to_full, k.pt.y * to_full));
+    f.ideal.emplace_back(focal * ray.x() / ray.z(), focal * ray.y() / ray.z());
+  }
   return f;
 }
 
-// Image flow (px, full resolution) of the image centre from a to b, or empty.
-std::optional<Eigen::Vector2d> CentreFlow(const Features& a, const Features& b,
-                                          const Camera& cam) {
+// The similarity p_b = scale R p_a + t between two nadir frames. With
+// flying heights H_a, H_b and horizontal baseline B: scale = H_a / H_b and
+// the principal point's ground point moves by f B / H_b (`centre_flow`).
+struct PairMotion {
+  Eigen::Vector2d centre_flow = Eigen::Vector2d::Zero();  // full-resolution px
+  double scale = 1;
+};
+
+std::optional<PairMotion> MeasurePairMotion(const Features& a, const Features& b) {
   if (a.descriptors.rows < 20 || b.descriptors.rows < 20) return std::nullopt;
   cv::BFMatcher matcher(cv::NORM_HAMMING);
   std::vector<std::vector<cv::DMatch>> knn;
@@ -66,29 +93,331 @@ std::optional<Eigen::Vector2d> CentreFlow(const Features& a, const Features& b,
   std::vector<cv::Point2f> pa, pb;
   for (const auto& m : knn) {
     if (m.size() == 2 && m[0].distance < 0.8 * m[1].distance) {
-      pa.push_back(a.keypoints[m[0].queryIdx].pt * a.scale);
-      pb.push_back(b.keypoints[m[0].trainIdx].pt * b.scale);
+      pa.push_back(a.ideal[m[0].queryIdx]);
+      pb.push_back(b.ideal[m[0].trainIdx]);
     }
   }
   if (pa.size() < 20) return std::nullopt;
   std::vector<uchar> inliers;
   const cv::Mat A = cv::estimateAffinePartial2D(pa, pb, inliers, cv::RANSAC, 3.0);
   if (A.empty() || cv::countNonZero(inliers) < 20) return std::nullopt;
-  const double cx = cam.cx, cy = cam.cy;
-  const double x = A.at<double>(0, 0) * cx + A.at<double>(0, 1) * cy + A.at<double>(0, 2);
-  const double y = A.at<double>(1, 0) * cx + A.at<double>(1, 1) * cy + A.at<double>(1, 2);
-  return Eigen::Vector2d(x - cx, y - cy);
+  PairMotion m;  // the principal point is the origin: its flow is the translation
+  m.centre_flow = Eigen::Vector2d(A.at<double>(0, 2), A.at<double>(1, 2));
+  m.scale = std::hypot(A.at<double>(0, 0), A.at<double>(1, 0));
+  if (!(m.scale > 0.2 && m.scale < 5) || !m.centre_flow.allFinite()) return std::nullopt;
+  return m;
+}
+
+// Least-squares line through one coordinate of the GNSS positions of the
+// images within +-half_window_s of image order[k]: its value and slope at
+// that image's time. With `widen`, fewer than three images in the window
+// take the nearest one on each side; otherwise the fit needs three.
+struct LineFit {
+  bool ok = false;
+  double value = 0, slope = 0;
+};
+LineFit LocalLineFit(const std::vector<Image>& images, const std::vector<size_t>& order, size_t k,
+                     double half_window_s, int axis, bool widen) {
+  LineFit fit;
+  const double t0 = images[order[k]].t_s;
+  if (!std::isfinite(t0)) return fit;
+  size_t lo = k, hi = k;
+  while (lo > 0 && images[order[lo - 1]].t_s >= t0 - half_window_s) --lo;
+  while (hi + 1 < order.size() && images[order[hi + 1]].t_s <= t0 + half_window_s) ++hi;
+  if (hi - lo < 2) {
+    if (!widen) return fit;
+    lo = k > 0 ? std::min(lo, k - 1) : lo;
+    hi = std::max(hi, std::min(order.size() - 1, k + 1));
+  }
+  double st = 0, sv = 0, n = 0;
+  for (size_t j = lo; j <= hi; ++j) {
+    st += images[order[j]].t_s - t0;
+    sv += images[order[j]].prior.position_in_world[axis];
+    ++n;
+  }
+  double stt = 0, stv = 0;
+  for (size_t j = lo; j <= hi; ++j) {
+    const double dt = images[order[j]].t_s - t0 - st / n;
+    stt += dt * dt;
+    stv += dt * (images[order[j]].prior.position_in_world[axis] - sv / n);
+  }
+  if (n < 2 || !(stt > 0.05)) return fit;  // a span of ~0.5 s at least
+  fit.ok = true;
+  fit.slope = stv / stt;
+  fit.value = sv / n - fit.slope * st / n;
+  return fit;
+}
+
+// GNSS vertical speed of each image (NaN where unknown).
+std::vector<double> GnssVerticalSpeeds(const DirectGeorefOptions& options,
+                                       const std::vector<Image>& images,
+                                       const std::vector<size_t>& order) {
+  std::vector<double> speed(images.size(), kNaN);
+  for (size_t k = 0; k < order.size(); ++k) {
+    const LineFit f = LocalLineFit(images, order, k, 0.5 * options.vertical_speed_window_s, 2, true);
+    if (f.ok) speed[order[k]] = f.slope;
+  }
+  return speed;
+}
+
+// Horizontal GNSS positions smoothed by a local line over
+// baseline_smoothing_s (raw where the window holds fewer than three
+// images): the white noise of a consumer receiver is metres between fixes,
+// and a noisy baseline is a biased one (|b + n| > |b| on average), which
+// made flying heights from image motion 15 % too high.
+std::vector<Eigen::Vector2d> SmoothedPositions(const DirectGeorefOptions& options,
+                                               const std::vector<Image>& images,
+                                               const std::vector<size_t>& order) {
+  std::vector<Eigen::Vector2d> out(images.size());
+  for (size_t k = 0; k < order.size(); ++k) {
+    const size_t i = order[k];
+    out[i] = images[i].prior.position_in_world.head<2>();
+    if (!(options.baseline_smoothing_s > 0)) continue;
+    const double half = 0.5 * options.baseline_smoothing_s;
+    const LineFit x = LocalLineFit(images, order, k, half, 0, false);
+    const LineFit y = LocalLineFit(images, order, k, half, 1, false);
+    if (x.ok && y.ok) out[i] = Eigen::Vector2d(x.value, y.value);
+  }
+  return out;
+}
+
+struct MeasuredPair {
+  size_t a = 0, b = 0;  // a before b in time
+  PairMotion motion;
+};
+
+// Step 1: ORB features on downscaled copies and the similarity of each frame
+// to its next `pair_neighbours` frames in time.
+std::vector<MeasuredPair> MeasureImageMotion(const DirectGeorefOptions& options,
+                                             const Scene& scene,
+                                             const std::vector<size_t>& order) {
+  const auto& images = scene.images;
+  std::vector<Features> feats(images.size());
+  std::vector<char> failed(images.size(), 0);
+  {
+    ProgressCounter progress("direct/features", static_cast<int64_t>(images.size()));
+#pragma omp parallel for schedule(dynamic)
+    for (size_t i = 0; i < images.size(); ++i) {
+      try {
+        feats[i] = Detect(images[i], scene.cameras.at(images[i].camera_id), options.motion_image_size_px);
+      } catch (const Error&) {
+        failed[i] = 1;
+      }
+      progress.Step();
+    }
+  }
+  std::vector<std::pair<size_t, size_t>> pairs;
+  for (size_t k = 0; k + 1 < order.size(); ++k) {
+    const size_t end = std::min(order.size(), k + 1 + static_cast<size_t>(options.pair_neighbours));
+    for (size_t j = k + 1; j < end; ++j) pairs.push_back({order[k], order[j]});
+  }
+  std::vector<std::optional<PairMotion>> motions(pairs.size());
+#pragma omp parallel for schedule(dynamic)
+  for (size_t p = 0; p < pairs.size(); ++p) {
+    const auto [a, b] = pairs[p];
+    if (failed[a] || failed[b]) continue;
+    if (images[a].camera_id != images[b].camera_id) continue;
+    const Eigen::Vector3d base = images[b].prior.position_in_world - images[a].prior.position_in_world;
+    if (base.head<2>().norm() > options.max_pair_baseline_m) continue;
+    motions[p] = MeasurePairMotion(feats[a], feats[b]);
+  }
+  std::vector<MeasuredPair> out;
+  for (size_t p = 0; p < pairs.size(); ++p)
+    if (motions[p]) out.push_back({pairs[p].first, pairs[p].second, *motions[p]});
+  return out;
+}
+
+// What the measured pairs say about each image.
+struct MotionEstimates {
+  std::vector<std::vector<double>> yaw_deg;   // per image: yaw of the image top
+  std::vector<std::vector<double>> height_m;  // per image: flying heights
+  std::vector<double> pair_ground_up_m;       // per height pair: GNSS up - height
+};
+
+// Step 2: yaw from the flow direction against the GNSS baseline, flying
+// heights from pairs without a scale change (H_b = f B / flow, H_a = scale
+// H_b) whose frames are not climbing. Climbing pairs measure only vertical
+// motion (read later from their scale).
+MotionEstimates InterpretImageMotion(const DirectGeorefOptions& options, const Scene& scene,
+                                     const std::vector<MeasuredPair>& pairs,
+                                     const std::vector<Eigen::Vector2d>& xy,
+                                     const std::vector<char>& gnss_vertical,
+                                     DirectGeorefSummary* summary) {
+  const auto& images = scene.images;
+  MotionEstimates e;
+  e.yaw_deg.resize(images.size());
+  e.height_m.resize(images.size());
+  for (const MeasuredPair& p : pairs) {
+    ++summary->pairs_measured;
+    const Camera& cam = scene.cameras.at(images[p.a].camera_id);
+    const Eigen::Vector2d base = xy[p.b] - xy[p.a];
+    const double bl = base.norm();
+    const Eigen::Vector2d& flow = p.motion.centre_flow;
+    const bool scale_change = std::abs(p.motion.scale - 1) > options.max_pair_scale_change;
+    if (scale_change) ++summary->pairs_scale_change;
+    if (bl < options.min_pair_baseline_m || flow.norm() < 2.0) continue;
+    const double beta = std::atan2(base.x(), base.y()) * 180 / kPi;
+    // Nadir camera with image top at yaw psi: flow ∝ (-sin(b-psi), cos(b-psi)).
+    const double psi = WrapDeg(beta - std::atan2(-flow.x(), flow.y()) * 180 / kPi);
+    e.yaw_deg[p.a].push_back(psi);
+    e.yaw_deg[p.b].push_back(psi);
+    if (scale_change || gnss_vertical[p.a] || gnss_vertical[p.b]) continue;
+    const double f = 0.5 * (cam.fx + cam.fy);
+    const double h_b = f * bl / flow.norm();
+    const double h_a = p.motion.scale * h_b;
+    e.height_m[p.a].push_back(h_a);
+    e.height_m[p.b].push_back(h_b);
+    e.pair_ground_up_m.push_back(0.5 * (images[p.a].prior.position_in_world.z() - h_a +
+                                        images[p.b].prior.position_in_world.z() - h_b));
+    ++summary->pairs_height;
+  }
+  return e;
+}
+
+// Step 3: orientation from the given attitude, else nadir with the yaw from
+// image motion, else the track heading.
+void OrientImages(const std::vector<std::vector<double>>& yaw_deg, const std::vector<size_t>& order,
+                  Scene* scene, DirectGeorefSummary* summary) {
+  auto& images = scene->images;
+  std::vector<double> track_heading(images.size(), kNaN);
+  for (size_t k = 0; k < order.size(); ++k) {
+    const size_t lo = order[k == 0 ? 0 : k - 1];
+    const size_t hi = order[std::min(order.size() - 1, k + 1)];
+    const Eigen::Vector3d d = images[hi].prior.position_in_world - images[lo].prior.position_in_world;
+    if (d.head<2>().norm() > 0.1) track_heading[order[k]] = std::atan2(d.x(), d.y()) * 180 / kPi;
+  }
+  for (size_t i = 0; i < images.size(); ++i) {
+    Image& im = images[i];
+    Attitude att;
+    if (im.attitude) {
+      att = *im.attitude;
+      ++summary->images_with_attitude;
+    } else {
+      att.pitch_deg = -90;
+      att.roll_deg = 0;
+      if (!yaw_deg[i].empty())
+        att.yaw_deg = CircularMeanDeg(yaw_deg[i]);
+      else if (std::isfinite(track_heading[i]))
+        att.yaw_deg = track_heading[i];
+      else
+        att.yaw_deg = 0;
+    }
+    const Eigen::Matrix3d world_from_cam = WorldFromCamRotation(att);
+    const Rigid3d world_from_cam_pose(Eigen::Quaterniond(world_from_cam), im.prior.position_in_world);
+    im.cam_from_world = world_from_cam_pose.Inverse();
+    im.pose_source = PoseSource::kDirect;
+    ++summary->images_posed;
+  }
+}
+
+// Step 4: the ground height, from the first source that has it.
+void EstimateGround(const DirectGeorefOptions& options, const Scene& scene,
+                    const MotionEstimates& motion, DirectGeorefSummary* summary) {
+  std::vector<double> rel_ground, cam_up;
+  for (const auto& im : scene.images) {
+    if (im.prior.relative_altitude_m)
+      rel_ground.push_back(im.prior.position_in_world.z() - *im.prior.relative_altitude_m);
+    cam_up.push_back(im.prior.position_in_world.z());
+  }
+  if (options.ground_alt_m) {
+    summary->ground_source = GroundSource::kGroundAlt;
+    // ENU up at the site centre equals altitude minus the origin altitude.
+    summary->ground_up_m = *options.ground_alt_m - scene.site.origin().alt_m;
+  } else if (!rel_ground.empty()) {
+    summary->ground_source = GroundSource::kRelativeAltitude;
+    summary->ground_up_m = Median(rel_ground);
+  } else if (motion.pair_ground_up_m.size() >= 3) {
+    summary->ground_source = GroundSource::kImageMotion;
+    summary->ground_up_m = Median(motion.pair_ground_up_m);
+    summary->ground_scatter_m = RobustSigma(motion.pair_ground_up_m);
+  } else {
+    summary->ground_source = GroundSource::kFallback;
+    summary->ground_up_m = Median(cam_up) - options.fallback_agl_m;
+    LogWarning(kStage, Str() << "cannot estimate the ground height from the data; assuming "
+                             << options.fallback_agl_m << " m below the median camera height (use --ground-alt)");
+  }
+}
+
+// Step 5: vertical speed from the image scale between neighbours (the
+// height ratio over the time between them, at the frames' GNSS height
+// above the ground), and the frames climbing or descending too fast.
+void FlagVerticalMotion(const DirectGeorefOptions& options, const Scene& scene,
+                        const std::vector<MeasuredPair>& pairs, DirectGeorefSummary* summary) {
+  const auto& images = scene.images;
+  std::vector<std::vector<double>> image_speed(images.size());
+  for (const MeasuredPair& p : pairs) {
+    const double dt = images[p.b].t_s - images[p.a].t_s;
+    if (!(dt > 0)) continue;
+    const double agl = std::max(1.0, 0.5 * (images[p.a].prior.position_in_world.z() +
+                                            images[p.b].prior.position_in_world.z()) -
+                                         summary->ground_up_m);
+    const double v = -agl * std::log(p.motion.scale) / dt;
+    image_speed[p.a].push_back(v);
+    image_speed[p.b].push_back(v);
+  }
+  for (size_t i = 0; i < images.size(); ++i) {
+    DirectFrame& f = summary->frames[i];
+    if (!image_speed[i].empty()) f.image_vertical_speed_mps = Median(image_speed[i]);
+    const double limit = options.max_vertical_speed_mps;
+    f.vertical_motion = limit > 0 && (std::abs(f.vertical_speed_mps) > limit ||
+                                      std::abs(f.image_vertical_speed_mps) > limit);
+    if (f.vertical_motion) ++summary->frames_vertical_motion;
+  }
+}
+
+// Step 6: consumer GNSS altitude drifts by metres over a flight while the
+// image scale does not: with the ground from image motion, place each
+// level-flying camera at its own measured flying height (median of its
+// pairs), unless that disagrees with its GNSS height above the ground by
+// more than height_check_sigmas.
+void ApplyImageMotionHeights(const DirectGeorefOptions& options, const MotionEstimates& motion,
+                             Scene* scene, DirectGeorefSummary* summary) {
+  auto& images = scene->images;
+  for (size_t i = 0; i < images.size(); ++i) {
+    DirectFrame& f = summary->frames[i];
+    if (motion.height_m[i].empty() || images[i].attitude || f.vertical_motion) continue;
+    const double agl = Median(motion.height_m[i]);
+    const double gnss_agl = images[i].prior.position_in_world.z() - summary->ground_up_m;
+    const double claimed = images[i].prior.sigma_m.z();
+    const double sigma = std::max(std::isfinite(claimed) ? claimed : options.gnss_sigma_v_m,
+                                  summary->ground_scatter_m);
+    if (std::abs(agl - gnss_agl) > options.height_check_sigmas * sigma) {
+      f.height_source = DirectHeightSource::kRefused;
+      ++summary->heights_refused;
+      LogInfo(kStage, Str() << images[i].name << ": flying height from image motion " << agl
+                            << " m refused: GNSS puts it " << gnss_agl
+                            << " m above the ground (sigma " << sigma << " m)");
+      continue;
+    }
+    Rigid3d world_from_cam = images[i].cam_from_world.Inverse();
+    world_from_cam.translation.z() = summary->ground_up_m + agl;
+    images[i].cam_from_world = world_from_cam.Inverse();
+    f.height_source = DirectHeightSource::kImageMotion;
+    ++summary->heights_from_image_motion;
+  }
 }
 
 }  // namespace
+
+const char* GroundSourceName(GroundSource source) {
+  switch (source) {
+    case GroundSource::kGroundAlt: return "--ground-alt";
+    case GroundSource::kRelativeAltitude: return "relative altitude (XMP)";
+    case GroundSource::kImageMotion: return "image motion";
+    case GroundSource::kFallback: return "fallback (assumed flying height)";
+  }
+  return "?";
+}
 
 bool DirectGeorefOptions::Check(std::string* error) const {
   if (ground_alt_m && !std::isfinite(*ground_alt_m)) {
     *error = "ground altitude must be finite";
     return false;
   }
-  if (motion_image_size_px < 100 || !(max_pair_baseline_m > 0) ||
-      !(fallback_agl_m > 0)) {
+  if (motion_image_size_px < 100 || pair_neighbours < 1 || !(max_pair_baseline_m > 0) ||
+      !(min_pair_baseline_m >= 0) || !(max_pair_scale_change > 0) ||
+      !(height_check_sigmas > 0) || !(gnss_sigma_v_m > 0) || !(max_vertical_speed_mps >= 0) ||
+      !(vertical_speed_window_s > 0) || !(baseline_smoothing_s >= 0) || !(fallback_agl_m > 0)) {
     *error = "invalid direct georeferencing options";
     return false;
   }
@@ -101,145 +430,40 @@ DirectGeorefSummary DirectGeoreference(const DirectGeorefOptions& options, Scene
   Timer timer;
   DirectGeorefSummary summary;
   auto& images = scene->images;
+  summary.frames.resize(images.size());
   std::vector<size_t> order(images.size());
   std::iota(order.begin(), order.end(), 0);
   std::stable_sort(order.begin(), order.end(),
                    [&](size_t a, size_t b) { return images[a].t_s < images[b].t_s; });
 
-  // Track heading per image (bearing of the motion through it).
-  std::vector<double> track_heading(images.size(), std::numeric_limits<double>::quiet_NaN());
-  for (size_t k = 0; k < order.size(); ++k) {
-    const size_t lo = order[k == 0 ? 0 : k - 1];
-    const size_t hi = order[std::min(order.size() - 1, k + 1)];
-    const Eigen::Vector3d d = images[hi].prior.position_in_world - images[lo].prior.position_in_world;
-    if (d.head<2>().norm() > 0.1) track_heading[order[k]] = std::atan2(d.x(), d.y()) * 180 / kPi;
-  }
-
-  // Image motion between consecutive frames: yaw of the image top and the
-  // flying height (H = f * baseline / flow).
-  std::vector<std::vector<double>> yaw_estimates(images.size());
-  std::vector<double> heights;  // camera height above ground per pair
-  std::vector<double> cam_up_for_height;
-  std::vector<std::vector<double>> image_heights(images.size());  // per image
-  if (options.use_image_motion && images.size() >= 2) {
-    std::vector<Features> feats(images.size());
-    std::vector<char> failed(images.size(), 0);
-    {
-      ProgressCounter progress("direct/features", static_cast<int64_t>(images.size()));
-#pragma omp parallel for schedule(dynamic)
-      for (size_t i = 0; i < images.size(); ++i) {
-        try {
-          feats[i] = Detect(images[i], options.motion_image_size_px);
-        } catch (const Error&) {
-          failed[i] = 1;
-        }
-        progress.Step();
-      }
-    }
-    std::vector<std::pair<size_t, size_t>> pairs;
-    for (size_t k = 0; k + 1 < order.size(); ++k) {
-      for (size_t j = k + 1; j < std::min(order.size(), k + 3); ++j) pairs.push_back({order[k], order[j]});
-    }
-    std::vector<std::optional<Eigen::Vector2d>> flows(pairs.size());
-#pragma omp parallel for schedule(dynamic)
-    for (size_t p = 0; p < pairs.size(); ++p) {
-      const auto [a, b] = pairs[p];
-      if (failed[a] || failed[b]) continue;
-      if (images[a].camera_id != images[b].camera_id) continue;
-      const Eigen::Vector3d base = images[b].prior.position_in_world - images[a].prior.position_in_world;
-      const double bl = base.head<2>().norm();
-      if (bl < options.min_pair_baseline_m || bl > options.max_pair_baseline_m) continue;
-      flows[p] = CentreFlow(feats[a], feats[b], scene->cameras.at(images[a].camera_id));
-    }
-    for (size_t p = 0; p < pairs.size(); ++p) {
-      if (!flows[p] || flows[p]->norm() < 2.0) continue;
-      const auto [a, b] = pairs[p];
-      const Camera& cam = scene->cameras.at(images[a].camera_id);
-      const Eigen::Vector3d base = images[b].prior.position_in_world - images[a].prior.position_in_world;
-      const double beta = std::atan2(base.x(), base.y()) * 180 / kPi;
-      const Eigen::Vector2d& flow = *flows[p];
-      // Nadir camera with image top at yaw psi: flow ∝ (-sin(b-psi), cos(b-psi)).
-      const double psi = WrapDeg(beta - std::atan2(-flow.x(), flow.y()) * 180 / kPi);
-      yaw_estimates[a].push_back(psi);
-      yaw_estimates[b].push_back(psi);
-      const double f = 0.5 * (cam.fx + cam.fy);
-      heights.push_back(f * base.head<2>().norm() / flow.norm());
-      image_heights[a].push_back(heights.back());
-      image_heights[b].push_back(heights.back());
-      cam_up_for_height.push_back(0.5 * (images[a].prior.position_in_world.z() +
-                                         images[b].prior.position_in_world.z()));
-      ++summary.pairs_measured;
-    }
-  }
-
-  // Orientation.
+  const std::vector<double> gnss_speed = GnssVerticalSpeeds(options, images, order);
+  std::vector<char> gnss_vertical(images.size(), 0);
   for (size_t i = 0; i < images.size(); ++i) {
-    Image& im = images[i];
-    Attitude att;
-    if (im.attitude) {
-      att = *im.attitude;
-      ++summary.images_with_attitude;
-    } else {
-      att.pitch_deg = -90;
-      att.roll_deg = 0;
-      if (!yaw_estimates[i].empty())
-        att.yaw_deg = CircularMeanDeg(yaw_estimates[i]);
-      else if (std::isfinite(track_heading[i]))
-        att.yaw_deg = track_heading[i];
-      else
-        att.yaw_deg = 0;
-    }
-    const Eigen::Matrix3d world_from_cam = WorldFromCamRotation(att);
-    const Rigid3d world_from_cam_pose(Eigen::Quaterniond(world_from_cam), im.prior.position_in_world);
-    im.cam_from_world = world_from_cam_pose.Inverse();
-    im.pose_source = PoseSource::kDirect;
-    ++summary.images_posed;
+    summary.frames[i].vertical_speed_mps = gnss_speed[i];
+    gnss_vertical[i] = options.max_vertical_speed_mps > 0 &&
+                       std::abs(gnss_speed[i]) > options.max_vertical_speed_mps;
   }
-
-  // Ground height.
-  std::vector<double> rel_ground;
-  for (const auto& im : images)
-    if (im.prior.relative_altitude_m) rel_ground.push_back(im.prior.position_in_world.z() - *im.prior.relative_altitude_m);
-  std::vector<double> cam_up;
-  for (const auto& im : images) cam_up.push_back(im.prior.position_in_world.z());
-  if (options.ground_alt_m) {
-    summary.ground_source = "--ground-alt";
-    // ENU up at the site centre equals altitude minus the origin altitude.
-    summary.ground_up_m = *options.ground_alt_m - scene->site.origin().alt_m;
-  } else if (!rel_ground.empty()) {
-    summary.ground_source = "relative altitude (XMP)";
-    summary.ground_up_m = Median(rel_ground);
-  } else if (heights.size() >= 3) {
-    std::vector<double> ground;
-    for (size_t k = 0; k < heights.size(); ++k) ground.push_back(cam_up_for_height[k] - heights[k]);
-    summary.ground_source = Str() << "image motion (" << heights.size() << " pairs)";
-    summary.ground_up_m = Median(ground);
-  } else {
-    summary.ground_source = "fallback (no data: assumed flying height)";
-    summary.ground_up_m = Median(cam_up) - options.fallback_agl_m;
-    LogWarning(kStage, Str() << "cannot estimate the ground height from the data; assuming "
-                             << options.fallback_agl_m << " m below the median camera height (use --ground-alt)");
-  }
+  std::vector<MeasuredPair> pairs;
+  if (options.use_image_motion && images.size() >= 2) pairs = MeasureImageMotion(options, *scene, order);
+  const std::vector<Eigen::Vector2d> xy = SmoothedPositions(options, images, order);
+  const MotionEstimates motion = InterpretImageMotion(options, *scene, pairs, xy, gnss_vertical, &summary);
+  OrientImages(motion.yaw_deg, order, scene, &summary);
+  EstimateGround(options, *scene, motion, &summary);
   scene->ground_up_m = summary.ground_up_m;
+  FlagVerticalMotion(options, *scene, pairs, &summary);
+  if (options.use_image_motion_heights && summary.ground_source == GroundSource::kImageMotion)
+    ApplyImageMotionHeights(options, motion, scene, &summary);
 
-  // Consumer GNSS altitude drifts by tens of metres over a flight while the
-  // image scale does not: with the ground from image motion, place each
-  // camera at its own measured flying height (median of its pairs).
-  if (options.use_image_motion_heights && summary.ground_source.rfind("image motion", 0) == 0) {
-    for (size_t i = 0; i < images.size(); ++i) {
-      if (image_heights[i].empty() || images[i].attitude) continue;
-      const double agl = Median(image_heights[i]);
-      Rigid3d world_from_cam = images[i].cam_from_world.Inverse();
-      world_from_cam.translation.z() = summary.ground_up_m + agl;
-      images[i].cam_from_world = world_from_cam.Inverse();
-      ++summary.heights_from_image_motion;
-    }
+  std::vector<double> level_agl, all_agl;
+  for (size_t i = 0; i < images.size(); ++i) {
+    DirectFrame& f = summary.frames[i];
+    f.agl_m = CenterInWorld(images[i].cam_from_world).z() - summary.ground_up_m;
+    all_agl.push_back(f.agl_m);
+    if (!f.vertical_motion) level_agl.push_back(f.agl_m);
   }
-  cam_up.clear();
-  for (const auto& im : images) cam_up.push_back(CenterInWorld(im.cam_from_world).z());
-  summary.median_agl_m = Median(cam_up) - summary.ground_up_m;
+  summary.median_agl_m = Median(level_agl.empty() ? all_agl : level_agl);
   if (!(summary.median_agl_m > 1.0)) {
-    throw Error(Str() << "estimated ground (" << summary.ground_source
+    throw Error(Str() << "estimated ground (" << GroundSourceName(summary.ground_source)
                       << ") lies above the cameras: median height above ground "
                       << summary.median_agl_m << " m; give --ground-alt");
   }
@@ -247,8 +471,13 @@ DirectGeorefSummary DirectGeoreference(const DirectGeorefOptions& options, Scene
   LogInfo(kStage, Str() << summary.images_posed << " images posed ("
                         << summary.images_with_attitude << " with given attitude, "
                         << summary.heights_from_image_motion << " heights from image motion, "
-                        << summary.pairs_measured << " frame pairs measured); ground from "
-                        << summary.ground_source << ": median flying height "
+                        << summary.heights_refused << " refused against GNSS); "
+                        << summary.pairs_measured << " frame pairs measured ("
+                        << summary.pairs_height << " give the flying height, "
+                        << summary.pairs_scale_change << " a scale change); "
+                        << summary.frames_vertical_motion << " frames climbing or descending faster than "
+                        << options.max_vertical_speed_mps << " m/s; ground from "
+                        << GroundSourceName(summary.ground_source) << ": median flying height "
                         << summary.median_agl_m << " m, in " << summary.seconds << " s");
   return summary;
 }

@@ -3,10 +3,20 @@
 // the track), and the ground height estimated from the data. This is the
 // documented fallback mode (`build --mode direct`) and the initialisation of
 // structure from motion.
+//
+// Image motion between frames close in time is a similarity (ORB + RANSAC):
+// its translation over a GNSS baseline gives the flying height, its scale the
+// ratio of the two heights. A pair whose scale changes (a climb or descent)
+// measures vertical motion, not height. Frames in a fast climb or descent
+// (GNSS vertical speed or image scale rate) are flagged for the mosaic to
+// leave out, and so are frames too low above the ground (ortho/pipeline.h
+// applies the build's --min-agl to `DirectFrame::agl_m`).
 #pragma once
 
+#include <limits>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "core/scene.h"
 
@@ -20,27 +30,91 @@ struct DirectGeorefOptions {
   bool use_image_motion = true;
   // Long side of the downscaled copies used for image motion (px).
   int motion_image_size_px = 800;
+  // Each frame is paired with the next this many frames in time (>= 1).
+  int pair_neighbours = 2;
   // Frames farther apart than this (m) are not paired for image motion.
   double max_pair_baseline_m = 60;
-  // Minimal GNSS baseline for a pair to be used (m): shorter ones are noise.
+  // Minimal GNSS baseline for a pair to measure height or heading (m):
+  // shorter ones are GNSS noise. Shorter pairs still measure scale change.
   double min_pair_baseline_m = 1.0;
+  // Window of the local line through the horizontal GNSS positions that
+  // gives the baselines of image motion (s; 0 = raw positions).
+  double baseline_smoothing_s = 3;
+  // A pair whose image scale differs from 1 by more than this (relative)
+  // measures vertical motion, not height: flying heights of 35 m and 34.3 m
+  // give 2 %.
+  double max_pair_scale_change = 0.01;
   // When the ground comes from image motion, also set each camera's height
   // from its own image motion (consumer GNSS altitude drifts).
   bool use_image_motion_heights = true;
+  // A camera's height from image motion is refused (it keeps its GNSS
+  // height) when it differs from its GNSS height above the ground by more
+  // than this many sigmas of the difference; the sigma is the larger of the
+  // GNSS vertical sigma and the robust scatter of all pairs' ground heights.
+  double height_check_sigmas = 3;
+  // GNSS vertical sigma when the input gives none (m).
+  double gnss_sigma_v_m = 3;
+  // Frames climbing or descending faster than this (m/s) are flagged for the
+  // mosaic to leave out; 0 = no limit. Survey lines are flown level, so
+  // this is the take-off and landing; the GNSS vertical speed of a consumer
+  // receiver (2.5 m white-noise-heavy altitude) over the window below is
+  // good to about 0.5 m/s.
+  double max_vertical_speed_mps = 1.5;
+  // Width of the window of the least-squares line through the GNSS heights
+  // that gives a frame's vertical speed (s; the nearest frame on each side
+  // is added when the window holds fewer than three).
+  double vertical_speed_window_s = 4;
   // Used when nothing else gives the ground: flying height above ground (m).
   double fallback_agl_m = 50;
 
   bool Check(std::string* error) const;
 };
 
+// Where the ground height of direct georeferencing comes from.
+enum class GroundSource {
+  kGroundAlt,         // --ground-alt
+  kRelativeAltitude,  // DJI RelativeAltitude (XMP) below the GNSS altitudes
+  kImageMotion,       // flying heights from image motion below the GNSS heights
+  kFallback,          // no data: the assumed flying height below the cameras
+};
+// "--ground-alt", "relative altitude (XMP)", "image motion", "fallback
+// (assumed flying height)".
+const char* GroundSourceName(GroundSource source);
+
+// Where a camera's height comes from.
+enum class DirectHeightSource {
+  kGnss,         // its GNSS (or given) altitude
+  kImageMotion,  // its flying height from image motion over the ground
+  kRefused,      // image motion measured one that disagreed with GNSS: GNSS kept
+};
+
+// What direct georeferencing found for one image (index-aligned with
+// Scene::images).
+struct DirectFrame {
+  double agl_m = 0;  // camera height above the estimated ground (m)
+  // GNSS vertical speed (m/s, + = climbing); NaN when too few neighbours.
+  double vertical_speed_mps = std::numeric_limits<double>::quiet_NaN();
+  // Vertical speed from the image scale change to its neighbours (m/s);
+  // NaN without a measured pair.
+  double image_vertical_speed_mps = std::numeric_limits<double>::quiet_NaN();
+  bool vertical_motion = false;  // faster than max_vertical_speed_mps
+  DirectHeightSource height_source = DirectHeightSource::kGnss;
+};
+
 struct DirectGeorefSummary {
   int images_posed = 0;
   int images_with_attitude = 0;   // given yaw/pitch/roll
-  int pairs_measured = 0;         // consecutive pairs with image motion
+  int pairs_measured = 0;         // pairs with a similarity from image motion
+  int pairs_height = 0;           // of those, measuring the flying height
+  int pairs_scale_change = 0;     // of those, measuring vertical motion (scale != 1)
   int heights_from_image_motion = 0;  // cameras placed at their measured height
-  std::string ground_source;      // "--ground-alt", "relative altitude", "image motion", "fallback"
+  int heights_refused = 0;        // image-motion heights that disagreed with GNSS
+  int frames_vertical_motion = 0; // frames in a fast climb or descent
+  GroundSource ground_source = GroundSource::kFallback;
   double ground_up_m = 0;         // ground height in the world frame
+  double ground_scatter_m = 0;    // robust sigma of the pairs' ground heights (image motion)
   double median_agl_m = 0;        // flying height above that ground
+  std::vector<DirectFrame> frames;  // per image
   double seconds = 0;
 };
 

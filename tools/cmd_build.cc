@@ -20,6 +20,7 @@ struct BuildArgs {
   std::string resolution = "0.01";
   std::string mode = "sfm";
   double ground_alt = std::nan("");
+  double min_agl = 20;
   bool strict = false;
   std::string poses;
   std::string gcp, checkpoints;
@@ -52,6 +53,7 @@ int RunBuild(const BuildArgs& a) {
   o.input.strict = a.strict;
   o.mode = a.mode == "direct" ? BuildMode::kDirect : BuildMode::kSfm;
   if (std::isfinite(a.ground_alt)) o.direct.ground_alt_m = a.ground_alt;
+  o.selection.min_agl_m = a.min_agl;
   o.poses_path = a.poses;
   o.gcp_path = a.gcp;
   o.checkpoints_path = a.checkpoints;
@@ -125,6 +127,12 @@ Command AddBuildCommand(CLI::App& parent) {
       ->check(CLI::IsMember({"sfm", "direct"}))
       ->capture_default_str();
   app->add_option("--ground-alt", args->ground_alt, "ground altitude (m, GNSS altitude reference); default: estimated");
+  app->add_option("--min-agl", args->min_agl,
+                  "leave frames lower than this above the ground (m) out of the mosaic, as prepare "
+                  "does (take-off, landing; 0 keeps all); with direct poses also frames climbing "
+                  "or descending faster than 1.5 m/s")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   app->add_flag("--strict", args->strict, "corrupt images or images without position are errors, not warnings");
   app->add_option("--poses", args->poses, "known poses CSV (skips SfM)");
   app->add_option("--gcp", args->gcp,
