@@ -4,6 +4,8 @@
 #include <cmath>
 #include <numeric>
 
+#include <Eigen/Dense>
+
 #include <opencv2/calib3d.hpp>
 #include <opencv2/features2d.hpp>
 #include <opencv2/imgproc.hpp>
@@ -108,43 +110,46 @@ std::optional<PairMotion> MeasurePairMotion(const Features& a, const Features& b
   return m;
 }
 
-// Least-squares line through one coordinate of the GNSS positions of the
-// images within +-half_window_s of image order[k]: its value and slope at
-// that image's time. With `widen`, fewer than three images in the window
-// take the nearest one on each side; otherwise the fit needs three.
-struct LineFit {
+// Least-squares polynomial (degree 1 or 2) in time through one coordinate
+// of the GNSS positions of the images within +-half_window_s of image
+// order[k]: its value and slope at that image's time. With `widen`, fewer
+// than three images in the window take the nearest one on each side;
+// otherwise the fit needs degree + 2 images.
+struct LocalFit {
   bool ok = false;
   double value = 0, slope = 0;
 };
-LineFit LocalLineFit(const std::vector<Image>& images, const std::vector<size_t>& order, size_t k,
-                     double half_window_s, int axis, bool widen) {
-  LineFit fit;
+LocalFit LocalPolyFit(const std::vector<Image>& images, const std::vector<size_t>& order, size_t k,
+                      double half_window_s, int axis, int degree, bool widen) {
+  LocalFit fit;
   const double t0 = images[order[k]].t_s;
   if (!std::isfinite(t0)) return fit;
   size_t lo = k, hi = k;
   while (lo > 0 && images[order[lo - 1]].t_s >= t0 - half_window_s) --lo;
   while (hi + 1 < order.size() && images[order[hi + 1]].t_s <= t0 + half_window_s) ++hi;
-  if (hi - lo < 2) {
-    if (!widen) return fit;
+  if (widen && hi - lo < 2) {
     lo = k > 0 ? std::min(lo, k - 1) : lo;
     hi = std::max(hi, std::min(order.size() - 1, k + 1));
   }
-  double st = 0, sv = 0, n = 0;
-  for (size_t j = lo; j <= hi; ++j) {
-    st += images[order[j]].t_s - t0;
-    sv += images[order[j]].prior.position_in_world[axis];
-    ++n;
+  const int n = static_cast<int>(hi - lo + 1);
+  if (n < (widen ? 2 : degree + 2)) return fit;
+  Eigen::MatrixXd A(n, degree + 1);
+  Eigen::VectorXd b(n);
+  double t_min = 0, t_max = 0;
+  for (int r = 0; r < n; ++r) {
+    const Image& im = images[order[lo + r]];
+    const double dt = im.t_s - t0;
+    t_min = std::min(t_min, dt);
+    t_max = std::max(t_max, dt);
+    for (int c = 0; c <= degree; ++c) A(r, c) = std::pow(dt, c);
+    b[r] = im.prior.position_in_world[axis];
   }
-  double stt = 0, stv = 0;
-  for (size_t j = lo; j <= hi; ++j) {
-    const double dt = images[order[j]].t_s - t0 - st / n;
-    stt += dt * dt;
-    stv += dt * (images[order[j]].prior.position_in_world[axis] - sv / n);
-  }
-  if (n < 2 || !(stt > 0.05)) return fit;  // a span of ~0.5 s at least
+  if (!(t_max - t_min >= 0.5) || n < degree + 1) return fit;  // a span of 0.5 s at least
+  const Eigen::VectorXd x = A.colPivHouseholderQr().solve(b);
+  if (!x.allFinite()) return fit;
   fit.ok = true;
-  fit.slope = stv / stt;
-  fit.value = sv / n - fit.slope * st / n;
+  fit.value = x[0];
+  fit.slope = x[1];
   return fit;
 }
 
@@ -154,15 +159,15 @@ std::vector<double> GnssVerticalSpeeds(const DirectGeorefOptions& options,
                                        const std::vector<size_t>& order) {
   std::vector<double> speed(images.size(), kNaN);
   for (size_t k = 0; k < order.size(); ++k) {
-    const LineFit f = LocalLineFit(images, order, k, 0.5 * options.vertical_speed_window_s, 2, true);
+    const LocalFit f = LocalPolyFit(images, order, k, 0.5 * options.vertical_speed_window_s, 2, 1, true);
     if (f.ok) speed[order[k]] = f.slope;
   }
   return speed;
 }
 
-// Horizontal GNSS positions smoothed by a local line over
-// baseline_smoothing_s (raw where the window holds fewer than three
-// images): the white noise of a consumer receiver is metres between fixes,
+// Horizontal GNSS positions smoothed by a local quadratic over
+// baseline_smoothing_s (a line would cut the speed ramps at the line ends;
+// raw where the window holds fewer than four images): the white noise of a consumer receiver is metres between fixes,
 // and a noisy baseline is a biased one (|b + n| > |b| on average), which
 // made flying heights from image motion 15 % too high.
 std::vector<Eigen::Vector2d> SmoothedPositions(const DirectGeorefOptions& options,
@@ -174,8 +179,8 @@ std::vector<Eigen::Vector2d> SmoothedPositions(const DirectGeorefOptions& option
     out[i] = images[i].prior.position_in_world.head<2>();
     if (!(options.baseline_smoothing_s > 0)) continue;
     const double half = 0.5 * options.baseline_smoothing_s;
-    const LineFit x = LocalLineFit(images, order, k, half, 0, false);
-    const LineFit y = LocalLineFit(images, order, k, half, 1, false);
+    const LocalFit x = LocalPolyFit(images, order, k, half, 0, 2, false);
+    const LocalFit y = LocalPolyFit(images, order, k, half, 1, 2, false);
     if (x.ok && y.ok) out[i] = Eigen::Vector2d(x.value, y.value);
   }
   return out;
@@ -367,16 +372,28 @@ void FlagVerticalMotion(const DirectGeorefOptions& options, const Scene& scene,
 
 // Step 6: consumer GNSS altitude drifts by metres over a flight while the
 // image scale does not: with the ground from image motion, place each
-// level-flying camera at its own measured flying height (median of its
-// pairs), unless that disagrees with its GNSS height above the ground by
-// more than height_check_sigmas.
+// level-flying camera at its measured flying height (the median of the
+// pairs of the level frames within height_window_s: one frame's few pairs
+// are noisy), unless that disagrees with its GNSS height above the ground
+// by more than height_check_sigmas.
 void ApplyImageMotionHeights(const DirectGeorefOptions& options, const MotionEstimates& motion,
-                             Scene* scene, DirectGeorefSummary* summary) {
+                             const std::vector<size_t>& order, Scene* scene,
+                             DirectGeorefSummary* summary) {
   auto& images = scene->images;
-  for (size_t i = 0; i < images.size(); ++i) {
+  const double half = 0.5 * options.height_window_s;
+  for (size_t k = 0; k < order.size(); ++k) {
+    const size_t i = order[k];
     DirectFrame& f = summary->frames[i];
-    if (motion.height_m[i].empty() || images[i].attitude || f.vertical_motion) continue;
-    const double agl = Median(motion.height_m[i]);
+    if (images[i].attitude || f.vertical_motion) continue;
+    std::vector<double> heights = motion.height_m[i];
+    for (size_t j = k; j-- > 0 && images[order[j]].t_s >= images[i].t_s - half;)
+      if (!summary->frames[order[j]].vertical_motion)
+        heights.insert(heights.end(), motion.height_m[order[j]].begin(), motion.height_m[order[j]].end());
+    for (size_t j = k + 1; j < order.size() && images[order[j]].t_s <= images[i].t_s + half; ++j)
+      if (!summary->frames[order[j]].vertical_motion)
+        heights.insert(heights.end(), motion.height_m[order[j]].begin(), motion.height_m[order[j]].end());
+    if (heights.empty()) continue;
+    const double agl = Median(heights);
     const double gnss_agl = images[i].prior.position_in_world.z() - summary->ground_up_m;
     const double claimed = images[i].prior.sigma_m.z();
     const double sigma = std::max(std::isfinite(claimed) ? claimed : options.gnss_sigma_v_m,
@@ -417,7 +434,7 @@ bool DirectGeorefOptions::Check(std::string* error) const {
   if (motion_image_size_px < 100 || pair_neighbours < 1 || !(max_pair_baseline_m > 0) ||
       !(min_pair_baseline_m >= 0) || !(max_pair_scale_change > 0) ||
       !(height_check_sigmas > 0) || !(gnss_sigma_v_m > 0) || !(max_vertical_speed_mps >= 0) ||
-      !(vertical_speed_window_s > 0) || !(baseline_smoothing_s >= 0) || !(fallback_agl_m > 0)) {
+      !(vertical_speed_window_s > 0) || !(height_window_s >= 0) || !(baseline_smoothing_s >= 0) || !(fallback_agl_m > 0)) {
     *error = "invalid direct georeferencing options";
     return false;
   }
@@ -452,7 +469,7 @@ DirectGeorefSummary DirectGeoreference(const DirectGeorefOptions& options, Scene
   scene->ground_up_m = summary.ground_up_m;
   FlagVerticalMotion(options, *scene, pairs, &summary);
   if (options.use_image_motion_heights && summary.ground_source == GroundSource::kImageMotion)
-    ApplyImageMotionHeights(options, motion, scene, &summary);
+    ApplyImageMotionHeights(options, motion, order, scene, &summary);
 
   std::vector<double> level_agl, all_agl;
   for (size_t i = 0; i < images.size(); ++i) {

@@ -37,8 +37,8 @@ struct DirectGeorefOptions {
   // Minimal GNSS baseline for a pair to measure height or heading (m):
   // shorter ones are GNSS noise. Shorter pairs still measure scale change.
   double min_pair_baseline_m = 1.0;
-  // Window of the local line through the horizontal GNSS positions that
-  // gives the baselines of image motion (s; 0 = raw positions).
+  // Window of the local quadratic through the horizontal GNSS positions
+  // that gives the baselines of image motion (s; 0 = raw positions).
   double baseline_smoothing_s = 3;
   // A pair whose image scale differs from 1 by more than this (relative)
   // measures vertical motion, not height: flying heights of 35 m and 34.3 m
@@ -47,6 +47,10 @@ struct DirectGeorefOptions {
   // When the ground comes from image motion, also set each camera's height
   // from its own image motion (consumer GNSS altitude drifts).
   bool use_image_motion_heights = true;
+  // A camera's height from image motion is the median of the pairs of the
+  // level frames within this window around it (s; 0 = its own pairs only):
+  // one frame's few pairs are noisy under consumer GNSS.
+  double height_window_s = 3;
   // A camera's height from image motion is refused (it keeps its GNSS
   // height) when it differs from its GNSS height above the ground by more
   // than this many sigmas of the difference; the sigma is the larger of the

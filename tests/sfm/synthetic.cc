@@ -88,6 +88,44 @@ Scene RenderSurvey(const SyntheticSurvey& s, std::vector<Rigid3d>* truth) {
   return scene;
 }
 
+Scene RenderPoses(const SyntheticSurvey& s, const std::vector<Rigid3d>& cam_from_world,
+                  const std::vector<double>& times_s) {
+  Scene scene;
+  scene.site = SiteFrame(Geodetic{30.0, -97.0, 100.0});
+  Camera cam = PinholeFromFov(s.width, s.height, s.hfov_deg);
+  cam.camera_id = 1;
+  scene.cameras[1] = cam;
+  const cv::Mat tex = MakeTexture(s.texture_px, s.seed);
+  const double m_per_px = s.texture_m / s.texture_px;
+  const double c = 0.5 * (s.texture_px - 1);
+  Eigen::Matrix3d world_from_tex;  // texture px -> ground (X, Y, 1), as RenderSurvey
+  world_from_tex << m_per_px, 0, -c * m_per_px, 0, -m_per_px, c * m_per_px, 0, 0, 1;
+  for (size_t k = 0; k < cam_from_world.size(); ++k) {
+    const Eigen::Matrix3d R = cam_from_world[k].rotation.toRotationMatrix();
+    Eigen::Matrix3d P;
+    P.col(0) = R.col(0);
+    P.col(1) = R.col(1);
+    P.col(2) = cam_from_world[k].translation;
+    const Eigen::Matrix3d H = cam.K() * P * world_from_tex;
+    cv::Mat Hcv(3, 3, CV_64F);
+    for (int r = 0; r < 3; ++r)
+      for (int cc = 0; cc < 3; ++cc) Hcv.at<double>(r, cc) = H(r, cc);
+    Image im;
+    im.image_id = static_cast<int>(k) + 1;
+    im.camera_id = 1;
+    im.name = "img_" + std::to_string(k + 1) + ".png";
+    im.t_s = times_s.at(k);
+    cv::warpPerspective(tex, im.pixels, Hcv, cv::Size(s.width, s.height), cv::INTER_LINEAR,
+                        cv::BORDER_REFLECT);
+    const Eigen::Vector3d center = CenterInWorld(cam_from_world[k]);
+    im.prior.valid = true;
+    im.prior.position_in_world = center;
+    im.prior.geodetic = scene.site.GeodeticFromEnu(center);
+    scene.images.push_back(im);
+  }
+  return scene;
+}
+
 void MakeObservations(const Scene& scene, int num_points, double relief_m, uint32_t seed,
                       std::vector<Eigen::Vector3d>* points,
                       std::vector<BaObservation>* observations) {

@@ -41,6 +41,12 @@ cv::Mat MakeTexture(int size_px, uint32_t seed);
 // `truth`), GNSS priors = true centres, and in-memory rendered pixels.
 Scene RenderSurvey(const SyntheticSurvey& survey, std::vector<Rigid3d>* truth);
 
+// Scene with one image per pose (cam_from_world; times_s the image times),
+// rendered from the survey's texture on the ground z = 0 (its size, field
+// of view, texture and seed; not its layout). GNSS priors = true centres.
+Scene RenderPoses(const SyntheticSurvey& survey, const std::vector<Rigid3d>& cam_from_world,
+                  const std::vector<double>& times_s);
+
 // A random 3D point cloud with relief seen by the scene's true poses:
 // observations (noise-free) for bundle-adjustment tests.
 void MakeObservations(const Scene& scene, int num_points, double relief_m, uint32_t seed,
