@@ -279,7 +279,7 @@ void WriteBuildReport(const BuildSummary& s, const Scene& scene, const std::stri
                  {"median_agl_m", s.direct.median_agl_m},
                  {"pairs_measured", s.direct.pairs_measured},
                  {"pairs_height", s.direct.pairs_height},
-                 {"pairs_scale_change", s.direct.pairs_scale_change},
+                 {"pairs_zoom", s.direct.pairs_zoom},
                  {"heights_from_image_motion", s.direct.heights_from_image_motion},
                  {"heights_refused", s.direct.heights_refused},
                  {"frames_vertical_motion", s.direct.frames_vertical_motion}};

@@ -48,6 +48,26 @@ double RobustSigma(const std::vector<double>& v) {
   return 1.4826 * Median(dev);
 }
 
+// A value with its weight (inverse variance, up to a factor).
+struct Weighted {
+  double value = 0;
+  double weight = 1;
+};
+
+// The value at half the total weight (upper side), NaN when empty.
+double WeightedMedian(std::vector<Weighted> v) {
+  if (v.empty()) return kNaN;
+  std::sort(v.begin(), v.end(), [](const Weighted& a, const Weighted& b) { return a.value < b.value; });
+  double total = 0;
+  for (const Weighted& w : v) total += w.weight;
+  double sum = 0;
+  for (const Weighted& w : v) {
+    sum += w.weight;
+    if (sum >= 0.5 * total) return w.value;
+  }
+  return v.back().value;
+}
+
 struct Features {
   std::vector<cv::KeyPoint> keypoints;  // on the downscaled copy
   cv::Mat descriptors;
@@ -235,8 +255,12 @@ std::vector<MeasuredPair> MeasureImageMotion(const DirectGeorefOptions& options,
 // What the measured pairs say about each image.
 struct MotionEstimates {
   std::vector<std::vector<double>> yaw_deg;   // per image: yaw of the image top
-  std::vector<std::vector<double>> height_m;  // per image: flying heights
-  std::vector<double> pair_ground_up_m;       // per height pair: GNSS up - height
+  // Per image: flying heights, weighted by the squared baseline (the GNSS
+  // noise of a baseline is about the same for all, so a height's relative
+  // error is inversely proportional to it: a stationary turn's pairs with a
+  // metre of noise for a baseline are worth little).
+  std::vector<std::vector<Weighted>> height_m;
+  std::vector<Weighted> pair_ground_up_m;  // per height pair: GNSS up - height
 };
 
 // Step 2: yaw from the flow direction against the GNSS baseline, flying
@@ -258,22 +282,25 @@ MotionEstimates InterpretImageMotion(const DirectGeorefOptions& options, const S
     const Eigen::Vector2d base = xy[p.b] - xy[p.a];
     const double bl = base.norm();
     const Eigen::Vector2d& flow = p.motion.centre_flow;
-    const bool scale_change = std::abs(p.motion.scale - 1) > options.max_pair_scale_change;
-    if (scale_change) ++summary->pairs_scale_change;
+    const double zoom_px = std::abs(p.motion.scale - 1) * 0.5 * std::hypot(cam.width, cam.height);
+    const bool zoom = flow.norm() < options.min_translation_over_zoom * zoom_px;
+    if (zoom) ++summary->pairs_zoom;
     if (bl < options.min_pair_baseline_m || flow.norm() < 2.0) continue;
     const double beta = std::atan2(base.x(), base.y()) * 180 / kPi;
     // Nadir camera with image top at yaw psi: flow ∝ (-sin(b-psi), cos(b-psi)).
     const double psi = WrapDeg(beta - std::atan2(-flow.x(), flow.y()) * 180 / kPi);
     e.yaw_deg[p.a].push_back(psi);
     e.yaw_deg[p.b].push_back(psi);
-    if (scale_change || gnss_vertical[p.a] || gnss_vertical[p.b]) continue;
+    if (zoom || gnss_vertical[p.a] || gnss_vertical[p.b]) continue;
     const double f = 0.5 * (cam.fx + cam.fy);
     const double h_b = f * bl / flow.norm();
     const double h_a = p.motion.scale * h_b;
-    e.height_m[p.a].push_back(h_a);
-    e.height_m[p.b].push_back(h_b);
-    e.pair_ground_up_m.push_back(0.5 * (images[p.a].prior.position_in_world.z() - h_a +
-                                        images[p.b].prior.position_in_world.z() - h_b));
+    const double w = bl * bl;
+    e.height_m[p.a].push_back({h_a, w});
+    e.height_m[p.b].push_back({h_b, w});
+    e.pair_ground_up_m.push_back({0.5 * (images[p.a].prior.position_in_world.z() - h_a +
+                                         images[p.b].prior.position_in_world.z() - h_b),
+                                  w});
     ++summary->pairs_height;
   }
   return e;
@@ -333,8 +360,10 @@ void EstimateGround(const DirectGeorefOptions& options, const Scene& scene,
     summary->ground_up_m = Median(rel_ground);
   } else if (motion.pair_ground_up_m.size() >= 3) {
     summary->ground_source = GroundSource::kImageMotion;
-    summary->ground_up_m = Median(motion.pair_ground_up_m);
-    summary->ground_scatter_m = RobustSigma(motion.pair_ground_up_m);
+    summary->ground_up_m = WeightedMedian(motion.pair_ground_up_m);
+    std::vector<double> ground;
+    for (const Weighted& g : motion.pair_ground_up_m) ground.push_back(g.value);
+    summary->ground_scatter_m = RobustSigma(ground);
   } else {
     summary->ground_source = GroundSource::kFallback;
     summary->ground_up_m = Median(cam_up) - options.fallback_agl_m;
@@ -345,7 +374,8 @@ void EstimateGround(const DirectGeorefOptions& options, const Scene& scene,
 
 // Step 5: vertical speed from the image scale between neighbours (the
 // height ratio over the time between them, at the frames' GNSS height
-// above the ground), and the frames climbing or descending too fast.
+// above the ground), and the frames climbing or descending too fast: by the
+// image scale where measured, else by the GNSS vertical speed.
 void FlagVerticalMotion(const DirectGeorefOptions& options, const Scene& scene,
                         const std::vector<MeasuredPair>& pairs, DirectGeorefSummary* summary) {
   const auto& images = scene.images;
@@ -364,50 +394,64 @@ void FlagVerticalMotion(const DirectGeorefOptions& options, const Scene& scene,
     DirectFrame& f = summary->frames[i];
     if (!image_speed[i].empty()) f.image_vertical_speed_mps = Median(image_speed[i]);
     const double limit = options.max_vertical_speed_mps;
-    f.vertical_motion = limit > 0 && (std::abs(f.vertical_speed_mps) > limit ||
-                                      std::abs(f.image_vertical_speed_mps) > limit);
-    if (f.vertical_motion) ++summary->frames_vertical_motion;
+    // The image scale is the direct measurement; a consumer receiver's
+    // altitude jumps by metres (examples/caliterra: 2.5 m/s over frames
+    // whose scale says 0.06 m/s).
+    const double speed = std::isfinite(f.image_vertical_speed_mps) ? f.image_vertical_speed_mps
+                                                                    : f.vertical_speed_mps;
+    f.vertical_motion = limit > 0 && std::abs(speed) > limit;
+    if (!f.vertical_motion) continue;
+    if (++summary->frames_vertical_motion <= 3)
+      LogInfo(kStage, Str() << images[i].name << ": climbing or descending (GNSS " << f.vertical_speed_mps
+                            << " m/s, image scale " << f.image_vertical_speed_mps << " m/s)");
   }
 }
 
 // Step 6: consumer GNSS altitude drifts by metres over a flight while the
-// image scale does not: with the ground from image motion, place each
-// level-flying camera at its measured flying height (the median of the
-// pairs of the level frames within height_window_s: one frame's few pairs
-// are noisy), unless that disagrees with its GNSS height above the ground
-// by more than height_check_sigmas.
+// image scale does not: with the ground from image motion, each level-flying
+// camera's height above it is the GNSS one and the one measured by image
+// motion (the pairs of the level frames within height_window_s), weighted
+// by their sigmas; the image one's is the robust spread of those pairs (a
+// turn's pairs, with a baseline of GNSS noise, spread widely). An image
+// height farther from the GNSS one than height_check_sigmas is refused.
 void ApplyImageMotionHeights(const DirectGeorefOptions& options, const MotionEstimates& motion,
                              const std::vector<size_t>& order, Scene* scene,
                              DirectGeorefSummary* summary) {
   auto& images = scene->images;
   const double half = 0.5 * options.height_window_s;
+  auto add_level = [&](size_t j, std::vector<Weighted>* heights) {
+    if (summary->frames[j].vertical_motion) return;
+    heights->insert(heights->end(), motion.height_m[j].begin(), motion.height_m[j].end());
+  };
   for (size_t k = 0; k < order.size(); ++k) {
     const size_t i = order[k];
     DirectFrame& f = summary->frames[i];
     if (images[i].attitude || f.vertical_motion) continue;
-    std::vector<double> heights = motion.height_m[i];
-    for (size_t j = k; j-- > 0 && images[order[j]].t_s >= images[i].t_s - half;)
-      if (!summary->frames[order[j]].vertical_motion)
-        heights.insert(heights.end(), motion.height_m[order[j]].begin(), motion.height_m[order[j]].end());
+    std::vector<Weighted> heights;
+    add_level(i, &heights);
+    for (size_t j = k; j-- > 0 && images[order[j]].t_s >= images[i].t_s - half;) add_level(order[j], &heights);
     for (size_t j = k + 1; j < order.size() && images[order[j]].t_s <= images[i].t_s + half; ++j)
-      if (!summary->frames[order[j]].vertical_motion)
-        heights.insert(heights.end(), motion.height_m[order[j]].begin(), motion.height_m[order[j]].end());
+      add_level(order[j], &heights);
     if (heights.empty()) continue;
-    const double agl = Median(heights);
+    const double image_agl = WeightedMedian(heights);
+    std::vector<Weighted> dev = heights;
+    for (Weighted& d : dev) d.value = std::abs(d.value - image_agl);
+    const double image_sigma = std::max(1.4826 * WeightedMedian(dev), 0.01 * image_agl);
     const double gnss_agl = images[i].prior.position_in_world.z() - summary->ground_up_m;
     const double claimed = images[i].prior.sigma_m.z();
-    const double sigma = std::max(std::isfinite(claimed) ? claimed : options.gnss_sigma_v_m,
-                                  summary->ground_scatter_m);
-    if (std::abs(agl - gnss_agl) > options.height_check_sigmas * sigma) {
+    const double gnss_sigma = std::isfinite(claimed) && claimed > 0 ? claimed : options.gnss_sigma_v_m;
+    const double sigma = std::hypot(gnss_sigma, image_sigma);
+    if (std::abs(image_agl - gnss_agl) > options.height_check_sigmas * sigma) {
       f.height_source = DirectHeightSource::kRefused;
       ++summary->heights_refused;
-      LogInfo(kStage, Str() << images[i].name << ": flying height from image motion " << agl
-                            << " m refused: GNSS puts it " << gnss_agl
-                            << " m above the ground (sigma " << sigma << " m)");
+      LogInfo(kStage, Str() << images[i].name << ": flying height from image motion " << image_agl
+                            << " m refused: GNSS puts it " << gnss_agl << " m above the ground (sigma "
+                            << sigma << " m)");
       continue;
     }
+    const double wg = 1 / (gnss_sigma * gnss_sigma), wi = 1 / (image_sigma * image_sigma);
     Rigid3d world_from_cam = images[i].cam_from_world.Inverse();
-    world_from_cam.translation.z() = summary->ground_up_m + agl;
+    world_from_cam.translation.z() = summary->ground_up_m + (wg * gnss_agl + wi * image_agl) / (wg + wi);
     images[i].cam_from_world = world_from_cam.Inverse();
     f.height_source = DirectHeightSource::kImageMotion;
     ++summary->heights_from_image_motion;
@@ -432,7 +476,7 @@ bool DirectGeorefOptions::Check(std::string* error) const {
     return false;
   }
   if (motion_image_size_px < 100 || pair_neighbours < 1 || !(max_pair_baseline_m > 0) ||
-      !(min_pair_baseline_m >= 0) || !(max_pair_scale_change > 0) ||
+      !(min_pair_baseline_m >= 0) || !(min_translation_over_zoom > 0) ||
       !(height_check_sigmas > 0) || !(gnss_sigma_v_m > 0) || !(max_vertical_speed_mps >= 0) ||
       !(vertical_speed_window_s > 0) || !(height_window_s >= 0) || !(baseline_smoothing_s >= 0) || !(fallback_agl_m > 0)) {
     *error = "invalid direct georeferencing options";
@@ -491,7 +535,7 @@ DirectGeorefSummary DirectGeoreference(const DirectGeorefOptions& options, Scene
                         << summary.heights_refused << " refused against GNSS); "
                         << summary.pairs_measured << " frame pairs measured ("
                         << summary.pairs_height << " give the flying height, "
-                        << summary.pairs_scale_change << " a scale change); "
+                        << summary.pairs_zoom << " zoom-like: vertical motion); "
                         << summary.frames_vertical_motion << " frames climbing or descending faster than "
                         << options.max_vertical_speed_mps << " m/s; ground from "
                         << GroundSourceName(summary.ground_source) << ": median flying height "

@@ -31,7 +31,7 @@ struct DirectGeorefOptions {
   // Long side of the downscaled copies used for image motion (px).
   int motion_image_size_px = 800;
   // Each frame is paired with the next this many frames in time (>= 1).
-  int pair_neighbours = 2;
+  int pair_neighbours = 4;
   // Frames farther apart than this (m) are not paired for image motion.
   double max_pair_baseline_m = 60;
   // Minimal GNSS baseline for a pair to measure height or heading (m):
@@ -40,29 +40,33 @@ struct DirectGeorefOptions {
   // Window of the local quadratic through the horizontal GNSS positions
   // that gives the baselines of image motion (s; 0 = raw positions).
   double baseline_smoothing_s = 3;
-  // A pair whose image scale differs from 1 by more than this (relative)
-  // measures vertical motion, not height: flying heights of 35 m and 34.3 m
-  // give 2 %.
-  double max_pair_scale_change = 0.01;
-  // When the ground comes from image motion, also set each camera's height
-  // from its own image motion (consumer GNSS altitude drifts).
+  // A pair measures the flying height only when its image centre moves at
+  // least this many times farther than the scale change moves the image
+  // corners (|scale - 1| x half the diagonal); a zoom-like pair (a climb:
+  // heights 34 m and 35 m differ by 3 %, 10 px at the corners of a 400 x 300
+  // frame) measures vertical motion, not height.
+  double min_translation_over_zoom = 3;
+  // When the ground comes from image motion, also use each camera's flying
+  // height from image motion (consumer GNSS altitude drifts): weighted with
+  // its GNSS height by their sigmas.
   bool use_image_motion_heights = true;
-  // A camera's height from image motion is the median of the pairs of the
-  // level frames within this window around it (s; 0 = its own pairs only):
-  // one frame's few pairs are noisy under consumer GNSS.
+  // A camera's height from image motion is the weighted median of the pairs
+  // of the level frames within this window around it (s; 0 = its own pairs
+  // only), its sigma their robust spread: one frame's few pairs are noisy
+  // under consumer GNSS.
   double height_window_s = 3;
   // A camera's height from image motion is refused (it keeps its GNSS
   // height) when it differs from its GNSS height above the ground by more
-  // than this many sigmas of the difference; the sigma is the larger of the
-  // GNSS vertical sigma and the robust scatter of all pairs' ground heights.
+  // than this many sigmas of the difference (GNSS vertical and image sigmas
+  // combined).
   double height_check_sigmas = 3;
   // GNSS vertical sigma when the input gives none (m).
   double gnss_sigma_v_m = 3;
   // Frames climbing or descending faster than this (m/s) are flagged for the
   // mosaic to leave out; 0 = no limit. Survey lines are flown level, so
-  // this is the take-off and landing; the GNSS vertical speed of a consumer
-  // receiver (2.5 m white-noise-heavy altitude) over the window below is
-  // good to about 0.5 m/s.
+  // this is the take-off and landing. The speed is the image scale rate
+  // where a pair measures it, else the GNSS vertical speed (over the window
+  // below, good to about 0.5 m/s with a consumer receiver's 2.5 m).
   double max_vertical_speed_mps = 1.5;
   // Width of the window of the least-squares line through the GNSS heights
   // that gives a frame's vertical speed (s; the nearest frame on each side
@@ -88,7 +92,7 @@ const char* GroundSourceName(GroundSource source);
 // Where a camera's height comes from.
 enum class DirectHeightSource {
   kGnss,         // its GNSS (or given) altitude
-  kImageMotion,  // its flying height from image motion over the ground
+  kImageMotion,  // GNSS and image motion heights above the ground, weighted by their sigmas
   kRefused,      // image motion measured one that disagreed with GNSS: GNSS kept
 };
 
@@ -110,8 +114,8 @@ struct DirectGeorefSummary {
   int images_with_attitude = 0;   // given yaw/pitch/roll
   int pairs_measured = 0;         // pairs with a similarity from image motion
   int pairs_height = 0;           // of those, measuring the flying height
-  int pairs_scale_change = 0;     // of those, measuring vertical motion (scale != 1)
-  int heights_from_image_motion = 0;  // cameras placed at their measured height
+  int pairs_zoom = 0;             // of those, zoom-like: measuring vertical motion
+  int heights_from_image_motion = 0;  // cameras whose height uses image motion
   int heights_refused = 0;        // image-motion heights that disagreed with GNSS
   int frames_vertical_motion = 0; // frames in a fast climb or descent
   GroundSource ground_source = GroundSource::kFallback;

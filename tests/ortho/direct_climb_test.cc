@@ -26,8 +26,8 @@ SimulatorOptions ClimbFlight() {
   o.seed = 3;
   o.gnss_noise = "consumer";
   o.flight.takeoff_agl_m = 4;  // climb through the 20 m limit
-  o.flight.line_length_m = 40;
-  o.rgb_rate_hz = 2;
+  o.flight.line_length_m = 30;
+  o.rgb_rate_hz = 1.5;
   o.rgb_width = 320;
   o.rgb_height = 240;
   // Events are not used: one 2 ms window for the whole flight.
@@ -80,7 +80,7 @@ TEST(DirectClimb, MosaicHasTheFlownExtentAndScaleWithoutTheClimbFrames) {
 
   BuildOptions o;
   o.mode = BuildMode::kDirect;
-  o.ortho.resolution_m = 0.2;
+  o.ortho.resolution_m = 0.25;
   o.write_report = false;
   o.work_dir = tmp.Join("work");
   const std::string mosaic = tmp.Join("m.tif");

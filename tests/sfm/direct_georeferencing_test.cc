@@ -65,7 +65,7 @@ TEST(DirectGeoreference, ClimbIsVerticalMotionNotHeight) {
   EXPECT_EQ(s.ground_source, GroundSource::kImageMotion);
   EXPECT_STREQ(GroundSourceName(s.ground_source), "image motion");
   EXPECT_NEAR(s.ground_up_m, 0.0, 0.8);  // 2 % of the flying height
-  EXPECT_GT(s.pairs_scale_change, 15);
+  EXPECT_GT(s.pairs_zoom, 15);
   ASSERT_EQ(s.frames.size(), scene.images.size());
   for (size_t i = 0; i < scene.images.size(); ++i) {
     const double t = f.times_s[i];
@@ -111,7 +111,9 @@ TEST(DirectGeoreference, HeightThatDisagreesWithGnssIsRefused) {
   // The image scale changes at the roof's edges as in a climb: only there
   // may a frame be flagged.
   for (int k = 0; k < 16; ++k) {
-    if (k != 5 && k != 6 && k != 10 && k != 11) EXPECT_FALSE(s.frames[k].vertical_motion) << k;
+    if (k != 5 && k != 6 && k != 10 && k != 11) {
+      EXPECT_FALSE(s.frames[k].vertical_motion) << k;
+    }
   }
 }
 
@@ -119,7 +121,7 @@ TEST(DirectGeoreference, OptionsAreChecked) {
   std::string why;
   DirectGeorefOptions o;
   EXPECT_TRUE(o.Check(&why));
-  o.max_pair_scale_change = 0;
+  o.min_translation_over_zoom = 0;
   EXPECT_FALSE(o.Check(&why));
   o = DirectGeorefOptions();
   o.max_vertical_speed_mps = -1;
