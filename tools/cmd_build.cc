@@ -26,6 +26,7 @@ struct BuildArgs {
   double ground_alt = std::nan("");
   double flight_height = std::nan("");
   double ground_sigma = std::nan("");
+  double min_agl = 20;
   bool strict = false;
   std::string poses;
   std::string gcp, checkpoints;
@@ -94,6 +95,7 @@ int RunBuild(const BuildArgs& a) {
   if (!std::isnan(a.ground_alt)) o.direct.ground_alt_m = a.ground_alt;
   if (!std::isnan(a.flight_height)) o.flight_height_m = a.flight_height;
   if (!std::isnan(a.ground_sigma)) o.ground_alt_sigma_m = o.flight_height_sigma_m = a.ground_sigma;
+  o.selection.min_agl_m = a.min_agl;
   o.poses_path = a.poses;
   o.gcp_path = a.gcp;
   o.checkpoints_path = a.checkpoints;
@@ -181,6 +183,12 @@ Command AddBuildCommand(CLI::App& parent) {
   app->add_option("--ground-sigma", args->ground_sigma,
                   "sigma of --ground-alt (default 0.5 m) or --flight-height (default 1 m)")
       ->check(FiniteRange(0, 1000, "m", /*lo_open=*/true));
+  app->add_option("--min-agl", args->min_agl,
+                  "leave frames lower than this above the ground (m) out of the mosaic, as prepare "
+                  "does (take-off, landing; 0 keeps all); with direct poses also frames climbing "
+                  "or descending faster than 1.5 m/s")
+      ->check(FiniteRange(0, 10000, "m"))
+      ->capture_default_str();
   app->add_flag("--strict", args->strict, "corrupt images or images without position are errors, not warnings");
   app->add_option("--poses", args->poses, "known poses CSV (skips SfM)");
   app->add_option("--gcp", args->gcp,
