@@ -12,6 +12,7 @@
 #include "io/exif.h"
 #include "io/gnss.h"
 #include "io/image_io.h"
+#include "io/input_checks.h"
 #include "io/kalibr.h"
 
 namespace evortho {
@@ -24,6 +25,8 @@ struct Frame {
   std::string name;
   std::string path;
   double t_s = std::numeric_limits<double>::quiet_NaN();
+  double range_m = std::numeric_limits<double>::quiet_NaN();
+  double range_sigma_m = std::numeric_limits<double>::quiet_NaN();
   ExifInfo exif;
   bool ok = true;
   std::string why;
@@ -35,6 +38,38 @@ void Skip(Frame* f, const std::string& why, bool strict, FramesFolderSummary* s)
   f->why = why;
   LogWarning(kStage, f->name + ": " + why + " (skipped)");
   s->skipped.push_back(f->name + ": " + why);
+}
+
+// Decoder warnings of an image that did decode (e.g. "Corrupt JPEG data"):
+// named, and an error under --strict.
+void ReportDecoderWarnings(const Frame& f, const std::vector<std::string>& warnings, bool strict) {
+  if (warnings.empty() || !f.ok) return;
+  std::string all;
+  for (const std::string& w : warnings) all += (all.empty() ? "" : "; ") + w;
+  if (strict) throw Error("decoder warnings (refused under --strict): " + all, f.path);
+  LogWarning(kStage, f.name + ": " + all + " (used; --strict refuses it)");
+}
+
+// When every image was skipped, the first reason is the error (e.g. a
+// camera.yaml of another resolution), not a later "no position" one.
+void RefuseIfNoneUsable(const std::vector<Frame>& frames, const std::string& dir) {
+  for (const Frame& f : frames)
+    if (f.ok) return;
+  throw Error(Str() << "none of the " << frames.size() << " images is usable; first: " << frames.front().name
+                    << ": " << frames.front().why,
+              dir);
+}
+
+// Camera positions as a whole (io/input_checks.h).
+void CheckPositions(const std::vector<Frame>& frames, const std::vector<std::optional<ImageGnss>>& positions,
+                    bool strict, const std::string& source) {
+  std::vector<Geodetic> g;
+  for (size_t i = 0; i < frames.size(); ++i)
+    if (frames[i].ok && positions[i]) g.push_back(positions[i]->geodetic);
+  for (const std::string& problem : CheckCameraPositions(g)) {
+    if (strict) throw Error(problem + " (refused under --strict)", source);
+    LogWarning(kStage, source + ": " + problem);
+  }
 }
 
 }  // namespace
@@ -69,6 +104,12 @@ Scene LoadFramesFolder(const std::string& dir, const FramesFolderOptions& option
     const CsvTable t = CsvTable::Read(frames_csv);
     const int cf = t.Column("file");
     const int ct = t.Column("t");
+    RefuseDuplicateImageRows(t, cf);
+    // Optional range finder columns (prepare writes them): distance along
+    // the optical axis and its sigma, both in metres.
+    const int cr = t.HasColumn("range") ? t.Column("range") : -1;
+    const int crs = t.HasColumn("range_sigma") ? t.Column("range_sigma") : -1;
+    if (cr >= 0 && crs < 0) throw Error("a range column needs a range_sigma column", frames_csv, "range_sigma");
     const std::set<std::string> present(names.begin(), names.end());
     double last_t = -std::numeric_limits<double>::infinity();
     for (size_t r = 0; r < t.NumRows(); ++r) {
@@ -78,6 +119,15 @@ Scene LoadFramesFolder(const std::string& dir, const FramesFolderOptions& option
       if (!(f.t_s > last_t))
         throw Error("time is not strictly increasing", frames_csv, t.Where(r, ct));
       last_t = f.t_s;
+      if (cr >= 0) {
+        f.range_m = t.GetDoubleOr(r, cr, std::numeric_limits<double>::quiet_NaN());
+        f.range_sigma_m = t.GetDoubleOr(r, crs, std::numeric_limits<double>::quiet_NaN());
+        if (!std::isnan(f.range_m) && !(std::isfinite(f.range_m) && f.range_m > 0))
+          throw Error("range must be a positive distance in metres (or empty)", frames_csv, t.Where(r, cr));
+        if (!std::isnan(f.range_m) && !(std::isfinite(f.range_sigma_m) && f.range_sigma_m > 0))
+          throw Error("range_sigma must be a positive distance in metres where range is given", frames_csv,
+                      t.Where(r, crs));
+      }
       if (!present.count(f.name))
         throw Error("listed image not found in the folder: " + f.name, frames_csv, t.Where(r, cf));
       f.path = (fs::path(dir) / f.name).string();
@@ -98,6 +148,7 @@ Scene LoadFramesFolder(const std::string& dir, const FramesFolderOptions& option
 
   // Metadata and (optionally) full decode, in parallel.
   std::vector<std::string> errors(frames.size());
+  std::vector<std::vector<std::string>> warnings(frames.size());
   {
     ProgressCounter progress("load", static_cast<int64_t>(frames.size()));
 #pragma omp parallel for schedule(dynamic)
@@ -105,7 +156,7 @@ Scene LoadFramesFolder(const std::string& dir, const FramesFolderOptions& option
       try {
         frames[i].exif = ReadExif(frames[i].path);
         if (options.verify_pixels) {
-          const cv::Mat img = ReadImage(frames[i].path);
+          const cv::Mat img = ReadImage(frames[i].path, &warnings[i]);
           frames[i].exif.width = img.cols;
           frames[i].exif.height = img.rows;
         }
@@ -115,8 +166,10 @@ Scene LoadFramesFolder(const std::string& dir, const FramesFolderOptions& option
       progress.Step();
     }
   }
-  for (size_t i = 0; i < frames.size(); ++i)
+  for (size_t i = 0; i < frames.size(); ++i) {
     if (!errors[i].empty()) Skip(&frames[i], errors[i], options.strict, &summary);
+    ReportDecoderWarnings(frames[i], warnings[i], options.strict);
+  }
 
   // Camera.
   Scene scene;
@@ -163,6 +216,8 @@ Scene LoadFramesFolder(const std::string& dir, const FramesFolderOptions& option
       }
     }
   }
+
+  RefuseIfNoneUsable(frames, dir);
 
   // Positions, the first that applies.
   std::string gnss_path = options.gnss_path;
@@ -224,8 +279,16 @@ Scene LoadFramesFolder(const std::string& dir, const FramesFolderOptions& option
         continue;
       }
       positions[i] = ImageGnss{*frames[i].exif.gps, frames[i].exif.gimbal};
+      // A claimed accuracy must be a positive finite distance to be used.
+      const auto acc = [](const std::optional<double>& a) {
+        return a && std::isfinite(*a) && *a > 0 ? *a : std::numeric_limits<double>::quiet_NaN();
+      };
+      positions[i]->h_acc_m = acc(frames[i].exif.gps_h_acc_m);
+      positions[i]->v_acc_m = acc(frames[i].exif.gps_v_acc_m);
     }
   }
+
+  CheckPositions(frames, positions, options.strict, gnss_path.empty() ? dir : gnss_path);
 
   // Site frame at the mean position (lowest altitude as origin height).
   double lat = 0, lon = 0, alt_min = std::numeric_limits<double>::infinity();
@@ -258,6 +321,8 @@ Scene LoadFramesFolder(const std::string& dir, const FramesFolderOptions& option
     const double h = positions[i]->h_acc_m, v = positions[i]->v_acc_m;
     im.prior.sigma_m = Eigen::Vector3d(h, h, v);
     im.prior.relative_altitude_m = frames[i].exif.relative_altitude_m;
+    im.range_m = frames[i].range_m;
+    im.range_sigma_m = frames[i].range_sigma_m;
     im.attitude = positions[i]->attitude;
     if (!im.attitude && frames[i].exif.gimbal) im.attitude = frames[i].exif.gimbal;
     scene.images.push_back(std::move(im));

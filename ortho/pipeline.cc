@@ -1,10 +1,13 @@
 #include "ortho/pipeline.h"
 
 #include <algorithm>
+#include <cmath>
+#include <optional>
 #include <filesystem>
 
 #include "core/error.h"
 #include "core/logging.h"
+#include "core/statistics.h"
 #include "ortho/report.h"
 #include "sfm/model_io.h"
 #include "sfm/reconstruction.h"
@@ -21,12 +24,18 @@ SfmReport ToReport(const SfmSummary& s) {
   r.num_images = s.num_images;
   r.num_registered = s.num_registered;
   r.unregistered = s.unregistered;
+  r.unregistered_images = s.unregistered_images;
   r.num_neighbour_poses = s.num_neighbour_poses;
   r.num_axis_outliers = s.num_axis_outliers;
   r.num_points = s.num_points;
   r.median_keypoints = s.features.median_keypoints;
   r.median_matches = s.matching.median_inliers;
   r.num_verified_pairs = s.matching.num_verified;
+  r.num_pairs_recovered_by_priors = s.prior_guided.num_recovered;
+  r.num_pairs_tried_by_priors = s.prior_guided.num_tried;
+  r.num_pairs_recovered_by_model = s.leftovers.num_pairs_recovered;
+  r.num_pairs_tried_by_model = s.leftovers.num_pairs_rematched;
+  r.num_registered_by_pnp = s.leftovers.num_registered_by_pnp;
   r.rmse_px = s.rmse_px;
   r.mean_track_length = s.mean_track_length;
   r.gnss_rms_h_m = s.gnss_rms_h_m;
@@ -40,6 +49,7 @@ SfmReport ToReport(const SfmSummary& s) {
   r.ground_height_sigma_m = s.datum.ground_height_sigma_m;
   r.horizontal_95_m = s.datum.horizontal_95_m;
   r.datum_source = s.datum.gnss_source;
+  r.scale_sources = s.datum.ScaleSourcesBrief();
   r.datum_advice = s.datum.advice;
   if (s.given_attitudes.num_given > 0) r.given_attitudes = s.given_attitudes.BriefReport();
   for (const GivenAttitudeCheck& c : s.given_attitudes.contradicted)
@@ -65,6 +75,7 @@ void Stage(BuildSummary* s, const std::string& name, const Timer& t) {
 bool BuildOptions::Check(std::string* error) const {
   if (!direct.Check(error)) return false;
   if (!ortho.Check(error)) return false;
+  if (!selection.Check(error)) return false;
   if (!(gnss_sigma_m > 0)) {
     *error = "gnss sigma must be positive";
     return false;
@@ -74,8 +85,46 @@ bool BuildOptions::Check(std::string* error) const {
     return false;
   }
   if (sfm && !sfm->Check(error)) return false;
+  if (!(ground_alt_sigma_m > 0) || !std::isfinite(ground_alt_sigma_m) || !(flight_height_sigma_m > 0) ||
+      !std::isfinite(flight_height_sigma_m)) {
+    *error = "ground altitude and flight height sigmas must be finite and > 0";
+    return false;
+  }
+  if (flight_height_m && !(std::isfinite(*flight_height_m) && *flight_height_m > 0)) {
+    *error = "flight height must be a positive number of metres";
+    return false;
+  }
+  if (flight_height_m && direct.ground_alt_m) {
+    *error = "give either a ground altitude or a flight height, not both";
+    return false;
+  }
   return true;
 }
+
+namespace {
+
+// The ground height the user gave (--ground-alt or --flight-height), in the
+// world frame, with its sigma; nullopt when neither was given.
+struct GivenGround {
+  double up_m = 0;
+  double sigma_m = 0;
+  std::string source;
+};
+std::optional<GivenGround> GroundFromOptions(const BuildOptions& options, const Scene& scene) {
+  if (options.direct.ground_alt_m) {
+    // ENU up at the site centre equals altitude minus the origin altitude.
+    return GivenGround{*options.direct.ground_alt_m - scene.site.origin().alt_m, options.ground_alt_sigma_m,
+                       "--ground-alt"};
+  }
+  if (!options.flight_height_m) return std::nullopt;
+  std::vector<double> up;
+  for (const Image& im : scene.images)
+    if (im.prior.valid) up.push_back(im.prior.position_in_world.z());
+  if (up.empty()) throw Error("--flight-height needs GNSS positions", "", "--flight-height");
+  return GivenGround{Median(up, 0) - *options.flight_height_m, options.flight_height_sigma_m, "--flight-height"};
+}
+
+}  // namespace
 
 BuildSummary BuildMosaicFromScene(const BuildOptions& options, Scene scene,
                                   const std::string& output_path, Scene* final_scene) {
@@ -87,10 +136,15 @@ BuildSummary BuildMosaicFromScene(const BuildOptions& options, Scene scene,
   const std::string work_dir =
       options.work_dir.empty() ? output_path + ".work" : options.work_dir;
 
+  bool sfm_poses = false;  // the poses come from a successful SfM
+
   // 1. Direct georeferencing: always, as fallback and SfM initialisation.
   {
     Timer t;
-    summary.direct = DirectGeoreference(options.direct, &scene);
+    DirectGeorefOptions direct = options.direct;
+    if (const auto g = GroundFromOptions(options, scene); g && options.flight_height_m)
+      direct.ground_alt_m = g->up_m + scene.site.origin().alt_m;
+    summary.direct = DirectGeoreference(direct, &scene);
     summary.mode_used = "direct";
     Stage(&summary, "direct georeferencing", t);
   }
@@ -109,7 +163,7 @@ BuildSummary BuildMosaicFromScene(const BuildOptions& options, Scene scene,
     // A ground height from image motion used the GNSS baselines and heights;
     // measure it again on the given poses' centres (consumer GNSS biased it
     // by metres, which misregisters a mosaic from true poses).
-    if (summary.direct.ground_source.rfind("image motion", 0) == 0) {
+    if (summary.direct.ground_source == GroundSource::kImageMotion) {
       Scene probe = scene;
       for (Image& im : probe.images) {
         if (im.pose_source != PoseSource::kGiven) continue;
@@ -118,7 +172,7 @@ BuildSummary BuildMosaicFromScene(const BuildOptions& options, Scene scene,
         im.prior.relative_altitude_m.reset();
       }
       const DirectGeorefSummary ds = DirectGeoreference(options.direct, &probe);
-      if (ds.ground_source.rfind("image motion", 0) == 0 && probe.ground_up_m) {
+      if (ds.ground_source == GroundSource::kImageMotion && probe.ground_up_m) {
         LogInfo(kStage, Str() << "ground from image motion over the given poses: "
                               << *probe.ground_up_m << " m (over GNSS: " << *scene.ground_up_m
                               << " m)");
@@ -139,6 +193,12 @@ BuildSummary BuildMosaicFromScene(const BuildOptions& options, Scene scene,
       so.bundle.gnss_bias_knot_s = options.gnss_bias_knot_s;
       so.drop_unregistered = options.drop_unregistered;
       so.refine_calibrated_intrinsics = options.refine_calibration;
+    }
+    if (const auto g = GroundFromOptions(options, scene)) {
+      so.bundle.ground_up_m = g->up_m;
+      so.bundle.ground_up_sigma_m = g->sigma_m;
+      LogInfo(kStage, Str() << "ground height prior from " << g->source << ": " << g->up_m << " +- " << g->sigma_m
+                            << " m in the site frame");
     }
     if (so.work_dir.empty()) so.work_dir = work_dir;
     std::filesystem::create_directories(so.work_dir);
@@ -162,6 +222,7 @@ BuildSummary BuildMosaicFromScene(const BuildOptions& options, Scene scene,
       LogInfo(kStage, "control points: " + summary.control_points.BriefReport());
     }
     if (ss.success) {
+      sfm_poses = true;
       summary.mode_used = "sfm";
       summary.images_registered = ss.num_registered;
       if (options.level_strips) {
@@ -184,16 +245,37 @@ BuildSummary BuildMosaicFromScene(const BuildOptions& options, Scene scene,
     Stage(&summary, "structure from motion", t);
   }
 
-  // 3. Orthomosaic.
+  // Direct poses are written like SfM's (for eval-poses).
+  if (options.poses_path.empty() && !sfm_poses && scene.site.valid()) {
+    std::filesystem::create_directories(work_dir);
+    WritePosesCsv(scene, work_dir + "/poses.csv");
+  }
+
+  // 3. Frames for the mosaic: none below --min-agl, none climbing (direct
+  //    poses). Given poses are taken as they are.
+  if (options.poses_path.empty()) {
+    summary.selection = sfm_poses ? SelectFramesOverPoints(options.selection, scene, options.ortho.plane_fit)
+                                  : SelectFramesDirect(options.selection, scene, summary.direct);
+  }
+
+  // 4. Orthomosaic; the left-out frames are unposed while it runs and keep
+  //    their poses for poses.csv and the report.
   {
     Timer t;
+    std::vector<PoseSource> kept_source;
+    for (int i : summary.selection.left_out) {
+      kept_source.push_back(scene.images[i].pose_source);
+      scene.images[i].pose_source = PoseSource::kNone;
+    }
     summary.ortho = BuildOrthomosaic(options.ortho, scene, output_path);
+    for (size_t k = 0; k < kept_source.size(); ++k)
+      scene.images[summary.selection.left_out[k]].pose_source = kept_source[k];
     Stage(&summary, "orthomosaic", t);
   }
   summary.seconds = total.ElapsedSeconds();
   summary.peak_rss_bytes = PeakRssBytes();
 
-  // 4. Quality report.
+  // 5. Quality report.
   if (options.write_report) {
     Timer t;
     WriteBuildReport(summary, scene, output_path, &summary.report_json_path,

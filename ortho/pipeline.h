@@ -7,14 +7,17 @@
 #pragma once
 
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "io/frames_folder.h"
+#include "ortho/frame_selection.h"
 #include "ortho/orthomosaic.h"
 #include "sfm/control_points.h"
 #include "sfm/direct_georeferencing.h"
 #include "sfm/leveling.h"
+#include "sfm/registration_report.h"
 
 namespace evortho {
 
@@ -29,6 +32,9 @@ struct BuildOptions {
   BuildMode mode = BuildMode::kSfm;
   FramesFolderOptions input;
   DirectGeorefOptions direct;
+  // Frames left out of the mosaic (--min-agl; climbs with direct poses).
+  // Not applied to given poses (--poses).
+  FrameSelectionOptions selection;
   OrthoOptions ortho;
   // Full SfM options; null = defaults adjusted by the fields below.
   std::shared_ptr<const SfmOptions> sfm;
@@ -39,6 +45,14 @@ struct BuildOptions {
   // GNSS bias model knot spacing (s, 0 = off; `sfm` null): see
   // BundleAdjustmentOptions::gnss_bias_knot_s.
   double gnss_bias_knot_s = 10;
+  // Ground height sources for the adjustment and direct mode (issue 15):
+  // direct.ground_alt_m (--ground-alt, m in the GNSS altitude reference)
+  // with sigma ground_alt_sigma_m, or the flying height above the mapped
+  // ground (--flight-height, m; the ground is then the median GNSS
+  // altitude of the images minus it) with sigma flight_height_sigma_m.
+  double ground_alt_sigma_m = 0.5;
+  std::optional<double> flight_height_m;
+  double flight_height_sigma_m = 1.0;
   // Drop frames SfM could not register instead of keeping direct poses.
   bool drop_unregistered = false;
   // Also refine the focal length and distortion of a calibrated camera
@@ -74,12 +88,19 @@ struct SfmReport {
   int num_images = 0;
   int num_registered = 0;
   std::vector<std::string> unregistered;
+  // Each unregistered image with its reason and the pairs tried.
+  std::vector<UnregisteredImage> unregistered_images;
   int num_neighbour_poses = 0;  // unregistered, posed from a registered neighbour
   int num_axis_outliers = 0;  // unregistered: optical axis far from the others
   int num_points = 0;
   int median_keypoints = 0;
   int median_matches = 0;  // median verified inliers per pair
   int num_verified_pairs = 0;
+  // Lost pairs matched again (issue 22): guided by the direct poses, by the
+  // model; images registered by PnP after the first model.
+  int num_pairs_recovered_by_priors = 0, num_pairs_tried_by_priors = 0;
+  int num_pairs_recovered_by_model = 0, num_pairs_tried_by_model = 0;
+  int num_registered_by_pnp = 0;
   double rmse_px = 0;
   double mean_track_length = 0;
   double gnss_rms_h_m = 0;
@@ -94,6 +115,7 @@ struct SfmReport {
   double ground_height_sigma_m = 0;
   double horizontal_95_m = 0;
   std::string datum_source;  // where the GNSS sigmas came from
+  std::string scale_sources;  // scale sigma per source (DatumUncertainty::ScaleSourcesBrief)
   std::string datum_advice;
   // Given attitudes (XMP gimbal, CSV) against the images
   // (sfm/given_attitudes.h): a one-line summary (empty: none given) and one
@@ -116,6 +138,7 @@ struct BuildSummary {
   SfmReport sfm;
   ControlPointSummary control_points;  // GCP / checkpoint errors after SfM
   LevelingSummary leveling;
+  FrameSelectionSummary selection;  // frames left out of the mosaic
   OrthoSummary ortho;
   std::string mode_used;  // "direct", "sfm", "given poses", "direct (SfM failed)"
   int images_in = 0;

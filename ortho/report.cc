@@ -219,11 +219,23 @@ void WriteBuildReport(const BuildSummary& s, const Scene& scene, const std::stri
                                     : std::nan("");
     checks.push_back({"Focal length change", Fmt(focal_change, 2) + " %", Grade(focal_change, 5, 15, false),
                       "green <= 5 %, orange <= 15 %"});
+    // An image the registered ones mostly see should have registered.
+    std::string overlapped;
+    int num_overlapped = 0;
+    for (const auto& u : s.sfm.unregistered_images)
+      if (u.overlap_with_registered >= 0.5) {
+        overlapped += (num_overlapped++ ? ", " : ": ") + u.name;
+      }
+    checks.push_back({"Unregistered images >= 50 % seen by registered ones",
+                      std::to_string(num_overlapped) + overlapped,
+                      num_overlapped == 0 ? Quality::kGreen : Quality::kRed,
+                      "green: none (reasons under Images)"});
   }
   if (sfm_ran && s.sfm.datum_valid) {
-    // Scale and place are only as good as what fixed them (the GNSS here).
+    // Scale and place are only as good as what fixed them.
     checks.push_back({"Ground scale uncertainty (1 sigma)",
-                      Fmt(s.sfm.scale_sigma_percent, 3) + " % (GNSS " + s.sfm.datum_source + ")" +
+                      Fmt(s.sfm.scale_sigma_percent, 3) + " % (from " + s.sfm.scale_sources + "; GNSS sigma " +
+                          s.sfm.datum_source + ")" +
                           (s.sfm.datum_advice.empty() ? "" : "; " + s.sfm.datum_advice),
                       Grade(s.sfm.scale_sigma_percent, 1, 3, false), "green <= 1 %, orange <= 3 %"});
     checks.push_back({"Absolute horizontal accuracy at the edge (95 %)", Fmt(s.sfm.horizontal_95_m, 3) + " m",
@@ -274,10 +286,27 @@ void WriteBuildReport(const BuildSummary& s, const Scene& scene, const std::stri
                  {"neighbour_poses", s.sfm.num_neighbour_poses},
                  {"position_source", s.input.position_source},
                  {"camera_source", s.input.camera_source}};
-  j["direct"] = {{"ground_source", s.direct.ground_source},
+  j["direct"] = {{"ground_source", GroundSourceName(s.direct.ground_source)},
                  {"ground_up_m", s.direct.ground_up_m},
                  {"median_agl_m", s.direct.median_agl_m},
-                 {"pairs_measured", s.direct.pairs_measured}};
+                 {"pairs_measured", s.direct.pairs_measured},
+                 {"pairs_height", s.direct.pairs_height},
+                 {"pairs_zoom", s.direct.pairs_zoom},
+                 {"heights_from_image_motion", s.direct.heights_from_image_motion},
+                 {"heights_refused", s.direct.heights_refused},
+                 {"frames_vertical_motion", s.direct.frames_vertical_motion}};
+  {
+    const FrameSelectionSummary& fs = s.selection;
+    json left_out = json::array();
+    for (int i : fs.left_out) left_out.push_back(scene.images.at(i).name);
+    j["mosaic_frames"] = {{"applied", fs.applied},
+                          {"ground", SelectionGroundName(fs.ground)},
+                          {"posed", fs.frames_posed},
+                          {"below_min_agl", fs.below_min_agl},
+                          {"vertical_motion", fs.vertical_motion},
+                          {"median_agl_m", fs.median_agl_m},
+                          {"left_out", left_out}};
+  }
   if (sfm_ran) j["sfm"] = json::parse(s.sfm.json.empty() ? "{}" : s.sfm.json, nullptr, false);
   j["sfm_brief"] = {{"ran", sfm_ran}, {"success", s.sfm.success}, {"message", s.sfm.message},
                     {"median_keypoints", s.sfm.median_keypoints}, {"median_matches", s.sfm.median_matches},
@@ -333,7 +362,22 @@ void WriteBuildReport(const BuildSummary& s, const Scene& scene, const std::stri
   md << "\n## Images\n\n- found " << s.input.images_found << ", loaded " << s.input.images_loaded
      << " (positions: " << s.input.position_source << "; camera: " << s.input.camera_source << ")\n";
   for (const auto& k : s.input.skipped) md << "- skipped: " << k << "\n";
-  for (const auto& u : s.sfm.unregistered) md << "- not registered by SfM: " << u << "\n";
+  if (!s.selection.left_out.empty())
+    md << "- left out of the mosaic: " << s.selection.below_min_agl << " below --min-agl, "
+       << s.selection.vertical_motion << " climbing or descending (heights over the "
+       << SelectionGroundName(s.selection.ground) << ", median " << Fmt(s.selection.median_agl_m, 1)
+       << " m)\n";
+  if (s.sfm.unregistered_images.size() == s.sfm.unregistered.size()) {
+    for (const auto& u : s.sfm.unregistered_images) {
+      md << "- not registered by SfM: " << u.name << ": **" << UnregisteredReasonName(u.reason) << "** ("
+         << u.detail << ")";
+      if (u.overlap_with_registered >= 0)
+        md << "; registered images see " << std::lround(100 * u.overlap_with_registered) << " % of it";
+      md << "\n";
+    }
+  } else {
+    for (const auto& u : s.sfm.unregistered) md << "- not registered by SfM: " << u << "\n";
+  }
   if (s.sfm.num_axis_outliers > 0)
     md << "- of those, " << s.sfm.num_axis_outliers
        << " were reconstructed looking far from the other images of their camera (false matches)"
@@ -342,10 +386,22 @@ void WriteBuildReport(const BuildSummary& s, const Scene& scene, const std::stri
     md << "- of the unregistered images, " << s.sfm.num_neighbour_poses
        << " take their GNSS position and the offset and attitude of the nearest registered image in time;"
           " the others keep their direct pose (`source` in poses.csv)\n";
+  if (!s.sfm.unregistered_images.empty()) {
+    md << "\n### Pairs tried for the unregistered images\n\n| image | with | matcher | outcome | putative | inliers |\n"
+          "|---|---|---|---|---|---|\n";
+    for (const auto& u : s.sfm.unregistered_images)
+      for (const auto& p : u.pairs)
+        md << "| " << u.name << " | " << p.partner << " | " << MatchStageName(p.stage) << " | "
+           << PairOutcomeName(p.outcome) << " | " << p.num_putative << " | " << p.num_inliers << " |\n";
+  }
   if (sfm_ran) {
     md << "\n## Structure from motion\n\n" << (s.sfm.success ? "" : "**Failed**: ") << s.sfm.message << "\n\n"
        << "- median keypoints per image: " << s.sfm.median_keypoints << "\n"
        << "- verified pairs: " << s.sfm.num_verified_pairs << ", median inlier matches: " << s.sfm.median_matches << "\n"
+       << "- lost pairs matched again: " << s.sfm.num_pairs_recovered_by_priors << " of "
+       << s.sfm.num_pairs_tried_by_priors << " verified in bands of the direct poses, "
+       << s.sfm.num_pairs_recovered_by_model << " of " << s.sfm.num_pairs_tried_by_model
+       << " in bands of the model; " << s.sfm.num_registered_by_pnp << " left-over images registered by PnP\n"
        << "- 3D points: " << s.sfm.num_points << ", mean track length " << Fmt(s.sfm.mean_track_length, 2) << "\n"
        << "- reprojection RMSE: " << Fmt(s.sfm.rmse_px, 3) << " px\n"
        << "- focal length: initial " << Fmt(s.sfm.focal_initial_px, 1) << " px, optimised "
@@ -364,7 +420,7 @@ void WriteBuildReport(const BuildSummary& s, const Scene& scene, const std::stri
   md << "\n## Output\n\n- " << o.width << " x " << o.height << " px at " << Fmt(o.resolution_m, 4)
      << " m/px (median input GSD " << Fmt(o.median_gsd_m, 4) << " m), EPSG:" << o.epsg << "\n"
      << "- covered area " << Fmt(covered_m2, 0) << " m² (" << Fmt(covered_m2 / 1e4, 3) << " ha)\n"
-     << "- surface: " << o.surface << "; ground from " << s.direct.ground_source << "\n";
+     << "- surface: " << o.surface << "; ground from " << GroundSourceName(s.direct.ground_source) << "\n";
   md << "\n## Time and memory\n\n| stage | seconds | peak RSS (MB) |\n|---|---|---|\n";
   for (const auto& t : s.timings)
     md << "| " << t.stage << " | " << Fmt(t.seconds, 1) << " | " << Fmt(t.peak_rss_bytes / 1048576.0, 0) << " |\n";

@@ -11,6 +11,7 @@
 
 #include "core/error.h"
 #include "core/logging.h"
+#include "core/seed.h"
 
 namespace evortho {
 namespace {
@@ -26,6 +27,9 @@ std::unique_ptr<FlannIndex> BuildIndex(const MatchingOptions& o, const ImageFeat
   if (f.size() < 2) return idx;
   idx->data = f.descriptors;
   if (o.brute_force) return idx;  // exact search needs the data only
+  // The trees are random: seed them from the descriptors, not from the
+  // state of whichever thread builds this index.
+  const ScopedCvRngSeed seed(SeedFromMat(f.descriptors));
   if (f.IsBinary()) {
     idx->index = std::make_unique<cv::flann::Index>(idx->data, *o.binary_index_params,
                                                     cvflann::FLANN_DIST_HAMMING);
@@ -208,7 +212,8 @@ TwoViewGeometry VerifyMatches(const MatchingOptions& o, const ImageFeatures& a,
 std::vector<TwoViewGeometry> MatchPairs(const MatchingOptions& options,
                                         const std::vector<ImageFeatures>& features,
                                         const std::vector<std::pair<int, int>>& pairs,
-                                        MatchingSummary* summary) {
+                                        MatchingSummary* summary,
+                                        std::vector<TwoViewGeometry>* failed) {
   std::string err;
   if (!options.Check(&err)) throw Error(err);
   Timer timer;
@@ -223,13 +228,15 @@ std::vector<TwoViewGeometry> MatchPairs(const MatchingOptions& options,
   std::vector<std::unique_ptr<FlannIndex>> indexes(n);
 #pragma omp parallel for schedule(dynamic) num_threads(threads)
   for (int i = 0; i < n; ++i)
-    if (used[i]) indexes[i] = BuildIndex(options, features[i]);
+    if (used[i] && !Sink().IsCancelled()) indexes[i] = BuildIndex(options, features[i]);
+  ThrowIfCancelled();
 
   std::vector<TwoViewGeometry> results(pairs.size());
   ProgressCounter progress("matching", static_cast<int64_t>(pairs.size()));
   double cpu_match = 0, cpu_verify = 0;
 #pragma omp parallel for schedule(dynamic) num_threads(threads) reduction(+ : cpu_match, cpu_verify)
   for (int k = 0; k < static_cast<int>(pairs.size()); ++k) {
+    if (Sink().IsCancelled()) continue;  // no throw inside OpenMP: skip, throw after
     const int a = pairs[k].first, b = pairs[k].second;
     const double t0 = ThreadCpuSeconds();
     const auto putative =
@@ -242,13 +249,18 @@ std::vector<TwoViewGeometry> MatchPairs(const MatchingOptions& options,
     results[k].image_b = b;
     progress.Step();
   }
+  ThrowIfCancelled();
   progress.Finish();
   std::vector<TwoViewGeometry> verified;
   MatchingSummary s;
   s.num_pairs = static_cast<int>(pairs.size());
   std::vector<int> counts;
+  if (failed) failed->clear();
   for (auto& g : results) {
-    if (!g.verified()) continue;
+    if (!g.verified()) {
+      if (failed) failed->push_back(std::move(g));
+      continue;
+    }
     s.num_homography += g.model == TwoViewModel::kHomography;
     s.num_inlier_matches += g.inliers.size();
     counts.push_back(static_cast<int>(g.inliers.size()));

@@ -10,7 +10,9 @@
 #include "core/error.h"
 #include "io/image_io.h"
 #include "ortho/evaluation.h"
+#include "io/output_paths.h"
 #include "tools/commands.h"
+#include "tools/option_checks.h"
 
 namespace evortho::tools {
 namespace {
@@ -34,6 +36,10 @@ int Run(EvalCliOptions& o) {
                     int(o.same_grid);
   if (modes > 1)
     throw Error("choose one of --points, --auto, --geo, --same-grid");
+  OutputPathOptions po;
+  po.input_files = {o.mosaic, o.reference, o.points, o.eval.dsm_ref_path};
+  if (!o.json_path.empty()) CheckOutputFile(o.json_path, "--json", po);
+  if (!o.diff_path.empty()) CheckOutputFile(o.diff_path, "--diff", po);
   EvalOptions eo = o.eval;
   eo.diff_path = o.diff_path;
   if (modes == 1) {
@@ -101,7 +107,7 @@ Command AddEvalCommand(CLI::App& parent) {
       ->check(CLI::ExistingFile);
   app->add_option("--elevated", o->eval.elevated_threshold_m,
                   "with --dsm-ref: a patch is elevated above the DSM's median + this (m)")
-      ->check(CLI::Range(0.0, 1000.0));
+      ->check(FiniteRange(0, 1000, "m"));
   app->add_option("--min-inliers", o->eval.registration.auto_options.min_inliers,
                   "auto registration: minimum RANSAC inliers")
       ->check(CLI::Range(4, 100000));

@@ -74,6 +74,36 @@ TEST(FramesFolder, TrackInterpolatedAtFrameTimes16BitGray) {
   EXPECT_GT(scene.images[2].prior.position_in_world.y(), scene.images[0].prior.position_in_world.y() + 100);
 }
 
+TEST(FramesFolder, RangeFinderColumnsOfFramesCsv) {
+  TempDir tmp;
+  const std::string dir = tmp.Join("frames");
+  MakeSyntheticFolder(dir);
+  WriteTextFile(dir + "/geo.csv", "file,lat,lon,alt\n00000.png,39.95,-75.19,100\n00001.png,39.9501,-75.19,100\n"
+                                  "00002.png,39.9502,-75.19,100\n");
+  WriteTextFile(dir + "/frames.csv",
+                "file,t,range,range_sigma\n00000.png,1,39.5,0.05\n00001.png,2,,\n00002.png,3,41.25,0.125\n");
+  const Scene scene = LoadFramesFolder(dir, {});
+  ASSERT_EQ(scene.images.size(), 3u);
+  EXPECT_TRUE(scene.images[0].HasRange());
+  EXPECT_DOUBLE_EQ(scene.images[0].range_m, 39.5);
+  EXPECT_DOUBLE_EQ(scene.images[0].range_sigma_m, 0.05);
+  EXPECT_FALSE(scene.images[1].HasRange());  // empty cell: no reading
+  EXPECT_DOUBLE_EQ(scene.images[2].range_sigma_m, 0.125);
+  // Without the columns: no ranges.
+  WriteTextFile(dir + "/frames.csv", "file,t\n00000.png,1\n00001.png,2\n00002.png,3\n");
+  EXPECT_FALSE(LoadFramesFolder(dir, {}).images[0].HasRange());
+  // Errors name the file and the cell.
+  WriteTextFile(dir + "/frames.csv", "file,t,range\n00000.png,1,39\n");
+  EXPECT_NE(ErrorOf(dir).find("range_sigma"), std::string::npos) << ErrorOf(dir);
+  WriteTextFile(dir + "/frames.csv", "file,t,range,range_sigma\n00000.png,1,-3,0.1\n");
+  EXPECT_NE(ErrorOf(dir).find("range must be a positive distance"), std::string::npos) << ErrorOf(dir);
+  EXPECT_NE(ErrorOf(dir).find("frames.csv"), std::string::npos) << ErrorOf(dir);
+  WriteTextFile(dir + "/frames.csv", "file,t,range,range_sigma\n00000.png,1,40,\n");
+  EXPECT_NE(ErrorOf(dir).find("range_sigma must be a positive"), std::string::npos) << ErrorOf(dir);
+  WriteTextFile(dir + "/frames.csv", "file,t,range,range_sigma\n00000.png,1,inf,0.1\n");
+  EXPECT_NE(ErrorOf(dir).find("NaN or infinite"), std::string::npos) << ErrorOf(dir);
+}
+
 TEST(FramesFolder, GeoCsvInFolderIsUsedWithoutGnssOption) {
   TempDir tmp;
   const std::string dir = tmp.Join("f");
@@ -153,6 +183,74 @@ TEST(FramesFolder, CalibrationSizeMismatchIsReported) {
   strict.strict = true;
   const std::string err = ErrorOf(dir, strict);
   EXPECT_NE(err.find("resolution"), std::string::npos) << err;
+}
+
+TEST(FramesFolder, CalibrationSizeMismatchNamesTheCameraFile) {
+  // Without --strict every image is skipped; the error used to be a false
+  // "images have no EXIF GPS position".
+  TempDir tmp;
+  const std::string dir = tmp.Join("f");
+  MakeSyntheticFolder(dir, 2);
+  WriteTextFile(dir + "/camera.yaml",
+                "cam0: {camera_model: pinhole, intrinsics: [70, 70, 40, 30], resolution: [640, 480]}\n");
+  const std::string err = ErrorOf(dir);
+  EXPECT_NE(err.find("camera.yaml"), std::string::npos) << err;
+  EXPECT_NE(err.find("differs from the calibration's resolution 640x480"), std::string::npos) << err;
+  EXPECT_EQ(err.find("EXIF GPS"), std::string::npos) << err;
+}
+
+TEST(FramesFolder, ImageListedTwiceInFramesCsv) {
+  TempDir tmp;
+  const std::string dir = tmp.Join("f");
+  MakeSyntheticFolder(dir, 2);
+  WriteTextFile(dir + "/frames.csv", "file,t\n00000.png,1\n00001.png,2\n00000.png,3\n");
+  WriteTextFile(dir + "/geo.csv", "file,lat,lon,alt\n00000.png,39.95,-75.19,100\n00001.png,39.9501,-75.19,100\n");
+  const std::string err = ErrorOf(dir);
+  EXPECT_NE(err.find("frames.csv"), std::string::npos) << err;
+  EXPECT_NE(err.find("00000.png is listed twice"), std::string::npos) << err;
+}
+
+TEST(FramesFolder, TruncatedJpegSkippedWithWarningOrStrictError) {
+  TempDir tmp;
+  const std::string dir = tmp.Join("f");
+  fs::create_directories(dir);
+  cv::Mat img(120, 160, CV_8UC3);
+  cv::RNG(3).fill(img, cv::RNG::UNIFORM, 0, 256);
+  std::string geo = "file,lat,lon,alt\n";
+  for (int i = 0; i < 3; ++i) {
+    const std::string name = "im" + std::to_string(i) + ".jpg";
+    cv::imwrite(dir + "/" + name, img);
+    geo += name + ",39.95,-75.19" + std::to_string(i) + ",100\n";
+  }
+  WriteTextFile(dir + "/geo.csv", geo);
+  WriteTextFile(dir + "/camera.yaml",
+                "cam0: {camera_model: pinhole, intrinsics: [140, 140, 80, 60], resolution: [160, 120]}\n");
+  const std::string bytes = testing::ReadTextFile(dir + "/im1.jpg");
+  WriteTextFile(dir + "/im1.jpg", bytes.substr(0, bytes.size() / 2));
+  FramesFolderSummary s;
+  const Scene scene = LoadFramesFolder(dir, {}, &s);
+  EXPECT_EQ(scene.images.size(), 2u);
+  ASSERT_EQ(s.skipped.size(), 1u);
+  EXPECT_NE(s.skipped[0].find("im1.jpg: truncated JPEG"), std::string::npos) << s.skipped[0];
+  FramesFolderOptions strict;
+  strict.strict = true;
+  const std::string err = ErrorOf(dir, strict);
+  EXPECT_NE(err.find("im1.jpg"), std::string::npos) << err;
+  EXPECT_NE(err.find("truncated JPEG"), std::string::npos) << err;
+}
+
+TEST(FramesFolder, CamerasAllAtOnePositionWarnOrStrictError) {
+  TempDir tmp;
+  const std::string dir = tmp.Join("f");
+  MakeSyntheticFolder(dir, 3);
+  WriteTextFile(dir + "/geo.csv", "file,lat,lon,alt\n00000.png,39.95,-75.19,100\n00001.png,39.95,-75.19,100\n"
+                                  "00002.png,39.95,-75.19,100\n");
+  EXPECT_EQ(LoadFramesFolder(dir, {}).images.size(), 3u);  // a warning
+  FramesFolderOptions strict;
+  strict.strict = true;
+  const std::string err = ErrorOf(dir, strict);
+  EXPECT_NE(err.find("geo.csv"), std::string::npos) << err;
+  EXPECT_NE(err.find("camera positions lie within"), std::string::npos) << err;
 }
 
 }  // namespace

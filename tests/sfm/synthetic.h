@@ -26,6 +26,9 @@ struct SyntheticSurvey {
   double texture_m = 90;      // square texture extent on the ground
   int texture_px = 2048;
   uint32_t seed = 7;
+  // > 0: the ground texture is one tile of this size (texture px) repeated,
+  // a heavily repetitive ground (crop rows, plot grids).
+  int tile_px = 0;
   // Strip rendered from another texture (seed + 1): it matches no other
   // strip, a separate component on a line (-1 = none).
   int foreign_strip = -1;
@@ -40,6 +43,16 @@ cv::Mat MakeTexture(int size_px, uint32_t seed);
 // Scene with cameras, true poses (pose_source kNone: the truth is in
 // `truth`), GNSS priors = true centres, and in-memory rendered pixels.
 Scene RenderSurvey(const SyntheticSurvey& survey, std::vector<Rigid3d>* truth);
+
+// Blurs (sigma, px) and adds Gaussian noise (sigma, grey levels; seeded) to
+// an 8-bit image: a weak exposure whose matches drown among junk.
+void DegradeImage(double blur_px, double noise_sigma, uint32_t seed, cv::Mat* image);
+
+// Scene with one image per pose (cam_from_world; times_s the image times),
+// rendered from the survey's texture on the ground z = 0 (its size, field
+// of view, texture and seed; not its layout). GNSS priors = true centres.
+Scene RenderPoses(const SyntheticSurvey& survey, const std::vector<Rigid3d>& cam_from_world,
+                  const std::vector<double>& times_s);
 
 // A random 3D point cloud with relief seen by the scene's true poses:
 // observations (noise-free) for bundle-adjustment tests.
