@@ -5,6 +5,7 @@
 #include <numeric>
 
 #include <Eigen/Dense>
+#include <Eigen/Sparse>
 
 #include <opencv2/calib3d.hpp>
 #include <opencv2/features2d.hpp>
@@ -14,6 +15,7 @@
 #include "core/logging.h"
 #include "core/statistics.h"
 #include "io/image_io.h"
+#include "sfm/gnss_noise.h"
 
 namespace evortho {
 namespace {
@@ -26,16 +28,6 @@ double WrapDeg(double a) {
   while (a > 180) a -= 360;
   while (a <= -180) a += 360;
   return a;
-}
-
-// Circular mean of angles in degrees.
-double CircularMeanDeg(const std::vector<double>& a) {
-  double s = 0, c = 0;
-  for (double x : a) {
-    s += std::sin(x * kPi / 180);
-    c += std::cos(x * kPi / 180);
-  }
-  return std::atan2(s, c) * 180 / kPi;
 }
 
 // 1.4826 x the median absolute deviation from the median (0 when empty).
@@ -87,7 +79,10 @@ Features Detect(const Image& im, const Camera& cam, int size_px) {
   }
   cv::Ptr<cv::CLAHE> clahe = cv::createCLAHE(2.0, cv::Size(8, 8));
   clahe->apply(gray, gray);
-  cv::Ptr<cv::ORB> orb = cv::ORB::create(3000);
+  // 3000 features on an 800 x 600 copy, fewer on smaller frames (brute-force
+  // matching costs the square).
+  const int count = std::clamp(static_cast<int>(3000.0 * gray.total() / (800 * 600)), 1000, 3000);
+  cv::Ptr<cv::ORB> orb = cv::ORB::create(count);
   orb->detectAndCompute(gray, cv::noArray(), f.keypoints, f.descriptors);
   const double focal = 0.5 * (cam.fx + cam.fy);
   const double to_full = double(long_side) / std::max(gray.cols, gray.rows);
@@ -105,6 +100,8 @@ Features Detect(const Image& im, const Camera& cam, int size_px) {
 struct PairMotion {
   Eigen::Vector2d centre_flow = Eigen::Vector2d::Zero();  // full-resolution px
   double scale = 1;
+  // Image rotation (deg, x right / y down); the yaw of b is that of a minus it.
+  double rotation_deg = 0;
 };
 
 std::optional<PairMotion> MeasurePairMotion(const Features& a, const Features& b) {
@@ -126,6 +123,7 @@ std::optional<PairMotion> MeasurePairMotion(const Features& a, const Features& b
   PairMotion m;  // the principal point is the origin: its flow is the translation
   m.centre_flow = Eigen::Vector2d(A.at<double>(0, 2), A.at<double>(1, 2));
   m.scale = std::hypot(A.at<double>(0, 0), A.at<double>(1, 0));
+  m.rotation_deg = std::atan2(A.at<double>(1, 0), A.at<double>(0, 0)) * 180 / kPi;
   if (!(m.scale > 0.2 && m.scale < 5) || !m.centre_flow.allFinite()) return std::nullopt;
   return m;
 }
@@ -186,19 +184,20 @@ std::vector<double> GnssVerticalSpeeds(const DirectGeorefOptions& options,
 }
 
 // Horizontal GNSS positions smoothed by a local quadratic over
-// baseline_smoothing_s (a line would cut the speed ramps at the line ends;
-// raw where the window holds fewer than four images): the white noise of a consumer receiver is metres between fixes,
+// smoothing_window_s (a line would cut the speed ramps at the line ends;
+// raw where the window holds fewer than four images, or with `smooth`
+// false): the white noise of a consumer receiver is a metre between fixes,
 // and a noisy baseline is a biased one (|b + n| > |b| on average), which
 // made flying heights from image motion 15 % too high.
 std::vector<Eigen::Vector2d> SmoothedPositions(const DirectGeorefOptions& options,
                                                const std::vector<Image>& images,
-                                               const std::vector<size_t>& order) {
+                                               const std::vector<size_t>& order, bool smooth) {
   std::vector<Eigen::Vector2d> out(images.size());
   for (size_t k = 0; k < order.size(); ++k) {
     const size_t i = order[k];
     out[i] = images[i].prior.position_in_world.head<2>();
-    if (!(options.baseline_smoothing_s > 0)) continue;
-    const double half = 0.5 * options.baseline_smoothing_s;
+    if (!smooth) continue;
+    const double half = 0.5 * options.smoothing_window_s;
     const LocalFit x = LocalPolyFit(images, order, k, half, 0, 2, false);
     const LocalFit y = LocalPolyFit(images, order, k, half, 1, 2, false);
     if (x.ok && y.ok) out[i] = Eigen::Vector2d(x.value, y.value);
@@ -254,7 +253,13 @@ std::vector<MeasuredPair> MeasureImageMotion(const DirectGeorefOptions& options,
 
 // What the measured pairs say about each image.
 struct MotionEstimates {
-  std::vector<std::vector<double>> yaw_deg;   // per image: yaw of the image top
+  // Yaw of image b's top from the flow direction against the GNSS baseline,
+  // with its sigma (deg): about atan(baseline noise / baseline).
+  struct YawObservation {
+    size_t b = 0;
+    double yaw_deg = 0, sigma_deg = 0;
+  };
+  std::vector<YawObservation> yaw;
   // Per image: flying heights, weighted by the squared baseline (the GNSS
   // noise of a baseline is about the same for all, so a height's relative
   // error is inversely proportional to it: a stationary turn's pairs with a
@@ -270,11 +275,11 @@ struct MotionEstimates {
 MotionEstimates InterpretImageMotion(const DirectGeorefOptions& options, const Scene& scene,
                                      const std::vector<MeasuredPair>& pairs,
                                      const std::vector<Eigen::Vector2d>& xy,
+                                     double baseline_noise_m,
                                      const std::vector<char>& gnss_vertical,
                                      DirectGeorefSummary* summary) {
   const auto& images = scene.images;
   MotionEstimates e;
-  e.yaw_deg.resize(images.size());
   e.height_m.resize(images.size());
   for (const MeasuredPair& p : pairs) {
     ++summary->pairs_measured;
@@ -289,8 +294,8 @@ MotionEstimates InterpretImageMotion(const DirectGeorefOptions& options, const S
     const double beta = std::atan2(base.x(), base.y()) * 180 / kPi;
     // Nadir camera with image top at yaw psi: flow ∝ (-sin(b-psi), cos(b-psi)).
     const double psi = WrapDeg(beta - std::atan2(-flow.x(), flow.y()) * 180 / kPi);
-    e.yaw_deg[p.a].push_back(psi);
-    e.yaw_deg[p.b].push_back(psi);
+    // The flow is in b's image: it gives b's yaw.
+    e.yaw.push_back({p.b, psi, std::min(45.0, std::atan2(baseline_noise_m, bl) * 180 / kPi)});
     if (zoom || gnss_vertical[p.a] || gnss_vertical[p.b]) continue;
     const double f = 0.5 * (cam.fx + cam.fy);
     const double h_b = f * bl / flow.norm();
@@ -306,10 +311,78 @@ MotionEstimates InterpretImageMotion(const DirectGeorefOptions& options, const S
   return e;
 }
 
-// Step 3: orientation from the given attitude, else nadir with the yaw from
-// image motion, else the track heading.
-void OrientImages(const std::vector<std::vector<double>>& yaw_deg, const std::vector<size_t>& order,
-                  Scene* scene, DirectGeorefSummary* summary) {
+// Step 3a: the yaw of every image without a given attitude, by least
+// squares over the yaw observations (noisy: a few degrees) and the image
+// rotations between pairs (precise: yaw_b = yaw_a - rotation), Huber-
+// weighted; each image's circular mean of observations is the start. A
+// frame's own observations alone left the frames of a line rotated by
+// several degrees against each other under consumer GNSS. NaN = no data.
+std::vector<double> SolveYaws(const DirectGeorefOptions& options, const Scene& scene,
+                              const std::vector<MeasuredPair>& pairs, const MotionEstimates& motion) {
+  const auto& images = scene.images;
+  const size_t n = images.size();
+  std::vector<double> yaw(n, kNaN);
+  {
+    std::vector<double> s(n, 0), c(n, 0);
+    for (const auto& o : motion.yaw) {
+      const double w = 1 / (o.sigma_deg * o.sigma_deg);
+      s[o.b] += w * std::sin(o.yaw_deg * kPi / 180);
+      c[o.b] += w * std::cos(o.yaw_deg * kPi / 180);
+    }
+    for (size_t i = 0; i < n; ++i)
+      if (s[i] != 0 || c[i] != 0) yaw[i] = std::atan2(s[i], c[i]) * 180 / kPi;
+  }
+  // Frames without an observation start from a neighbour through the pair rotation.
+  for (int sweep = 0; sweep < 3; ++sweep)
+    for (const MeasuredPair& p : pairs) {
+      if (std::isnan(yaw[p.b]) && !std::isnan(yaw[p.a])) yaw[p.b] = WrapDeg(yaw[p.a] - p.motion.rotation_deg);
+      if (std::isnan(yaw[p.a]) && !std::isnan(yaw[p.b])) yaw[p.a] = WrapDeg(yaw[p.b] + p.motion.rotation_deg);
+    }
+  std::vector<int> var(n, -1);
+  int nv = 0;
+  for (size_t i = 0; i < n; ++i)
+    if (!images[i].attitude && !std::isnan(yaw[i])) var[i] = nv++;
+  if (nv == 0) return yaw;
+  for (int iteration = 0; iteration < 4; ++iteration) {
+    std::vector<Eigen::Triplet<double>> h;
+    Eigen::VectorXd g = Eigen::VectorXd::Zero(nv);
+    // A residual r (deg) with sigma s on a + (or -) b: Huber beyond 2 sigma.
+    auto add = [&](int i, int j, double r, double s) {
+      double w = 1 / (s * s);
+      if (std::abs(r) > 2 * s) w *= 2 * s / std::abs(r);
+      h.emplace_back(i, i, w);
+      g[i] -= w * r;
+      if (j < 0) return;
+      h.emplace_back(j, j, w);
+      h.emplace_back(i, j, -w);
+      h.emplace_back(j, i, -w);
+      g[j] += w * r;
+    };
+    for (const auto& o : motion.yaw)
+      if (var[o.b] >= 0) add(var[o.b], -1, WrapDeg(yaw[o.b] - o.yaw_deg), o.sigma_deg);
+    for (const MeasuredPair& p : pairs)
+      if (var[p.a] >= 0 && var[p.b] >= 0)
+        add(var[p.b], var[p.a], WrapDeg(yaw[p.b] - yaw[p.a] + p.motion.rotation_deg),
+            options.pair_rotation_sigma_deg);
+    for (int i = 0; i < nv; ++i) h.emplace_back(i, i, 1e-9);  // gauge of isolated frames
+    Eigen::SparseMatrix<double> H(nv, nv);
+    H.setFromTriplets(h.begin(), h.end());
+    const Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver(H);
+    if (solver.info() != Eigen::Success) break;
+    const Eigen::VectorXd step = solver.solve(g);
+    if (!step.allFinite()) break;
+    for (size_t i = 0; i < n; ++i)
+      if (var[i] >= 0) yaw[i] = WrapDeg(yaw[i] + step[var[i]]);
+    if (step.cwiseAbs().maxCoeff() < 1e-3) break;
+  }
+  return yaw;
+}
+
+// Step 3b: orientation from the given attitude, else nadir with the yaw from
+// image motion, else the track heading; position at `xy` (smoothed or raw
+// GNSS) and the GNSS height.
+void OrientImages(const std::vector<double>& yaw_deg, const std::vector<Eigen::Vector2d>& xy,
+                  const std::vector<size_t>& order, Scene* scene, DirectGeorefSummary* summary) {
   auto& images = scene->images;
   std::vector<double> track_heading(images.size(), kNaN);
   for (size_t k = 0; k < order.size(); ++k) {
@@ -327,15 +400,16 @@ void OrientImages(const std::vector<std::vector<double>>& yaw_deg, const std::ve
     } else {
       att.pitch_deg = -90;
       att.roll_deg = 0;
-      if (!yaw_deg[i].empty())
-        att.yaw_deg = CircularMeanDeg(yaw_deg[i]);
+      if (std::isfinite(yaw_deg[i]))
+        att.yaw_deg = yaw_deg[i];
       else if (std::isfinite(track_heading[i]))
         att.yaw_deg = track_heading[i];
       else
         att.yaw_deg = 0;
     }
     const Eigen::Matrix3d world_from_cam = WorldFromCamRotation(att);
-    const Rigid3d world_from_cam_pose(Eigen::Quaterniond(world_from_cam), im.prior.position_in_world);
+    const Eigen::Vector3d centre(xy[i].x(), xy[i].y(), im.prior.position_in_world.z());
+    const Rigid3d world_from_cam_pose(Eigen::Quaterniond(world_from_cam), centre);
     im.cam_from_world = world_from_cam_pose.Inverse();
     im.pose_source = PoseSource::kDirect;
     ++summary->images_posed;
@@ -476,9 +550,10 @@ bool DirectGeorefOptions::Check(std::string* error) const {
     return false;
   }
   if (motion_image_size_px < 100 || pair_neighbours < 1 || !(max_pair_baseline_m > 0) ||
-      !(min_pair_baseline_m >= 0) || !(min_translation_over_zoom > 0) ||
+      !(min_pair_baseline_m >= 0) || !(min_translation_over_zoom > 0) || !(min_noise_to_smooth_m >= 0) ||
+      !(pair_rotation_sigma_deg > 0) ||
       !(height_check_sigmas > 0) || !(gnss_sigma_v_m > 0) || !(max_vertical_speed_mps >= 0) ||
-      !(vertical_speed_window_s > 0) || !(height_window_s >= 0) || !(baseline_smoothing_s >= 0) || !(fallback_agl_m > 0)) {
+      !(vertical_speed_window_s > 0) || !(height_window_s >= 0) || !(smoothing_window_s >= 0) || !(fallback_agl_m > 0)) {
     *error = "invalid direct georeferencing options";
     return false;
   }
@@ -506,9 +581,21 @@ DirectGeorefSummary DirectGeoreference(const DirectGeorefOptions& options, Scene
   }
   std::vector<MeasuredPair> pairs;
   if (options.use_image_motion && images.size() >= 2) pairs = MeasureImageMotion(options, *scene, order);
-  const std::vector<Eigen::Vector2d> xy = SmoothedPositions(options, images, order);
-  const MotionEstimates motion = InterpretImageMotion(options, *scene, pairs, xy, gnss_vertical, &summary);
-  OrientImages(motion.yaw_deg, order, scene, &summary);
+  // Smooth the track only where its white noise is above what the local
+  // quadratic misses at speed ramps (RTK fixes are better raw).
+  const GnssNoiseEstimate noise = EstimateGnssNoise(GnssNoiseOptions(), *scene);
+  summary.gnss_white_noise_m = noise.valid ? noise.sigma_h_m : kNaN;
+  summary.positions_smoothed = options.smoothing_window_s > 0 && noise.valid &&
+                               noise.sigma_h_m >= options.min_noise_to_smooth_m;
+  const std::vector<Eigen::Vector2d> xy = SmoothedPositions(options, images, order, summary.positions_smoothed);
+  // Baseline noise for the yaw sigmas: two fixes' white noise, halved by the smoothing.
+  const double baseline_noise_m =
+      std::max(0.02, noise.valid ? std::sqrt(2.0) * noise.sigma_h_m * (summary.positions_smoothed ? 0.5 : 1) : 0.5);
+  const MotionEstimates motion =
+      InterpretImageMotion(options, *scene, pairs, xy, baseline_noise_m, gnss_vertical, &summary);
+  const std::vector<Eigen::Vector2d> pose_xy =
+      options.smooth_positions ? xy : SmoothedPositions(options, images, order, false);
+  OrientImages(SolveYaws(options, *scene, pairs, motion), pose_xy, order, scene, &summary);
   EstimateGround(options, *scene, motion, &summary);
   scene->ground_up_m = summary.ground_up_m;
   FlagVerticalMotion(options, *scene, pairs, &summary);
@@ -536,6 +623,8 @@ DirectGeorefSummary DirectGeoreference(const DirectGeorefOptions& options, Scene
                         << summary.pairs_measured << " frame pairs measured ("
                         << summary.pairs_height << " give the flying height, "
                         << summary.pairs_zoom << " zoom-like: vertical motion); "
+                        << "GNSS white noise " << summary.gnss_white_noise_m << " m"
+                        << (summary.positions_smoothed ? " (track smoothed)" : "") << "; "
                         << summary.frames_vertical_motion << " frames climbing or descending faster than "
                         << options.max_vertical_speed_mps << " m/s; ground from "
                         << GroundSourceName(summary.ground_source) << ": median flying height "

@@ -38,8 +38,17 @@ struct DirectGeorefOptions {
   // shorter ones are GNSS noise. Shorter pairs still measure scale change.
   double min_pair_baseline_m = 1.0;
   // Window of the local quadratic through the horizontal GNSS positions
-  // that gives the baselines of image motion (s; 0 = raw positions).
-  double baseline_smoothing_s = 3;
+  // that smooths them (s; 0 = raw positions), for the baselines of image
+  // motion and (smooth_positions) the camera positions; only when the
+  // white noise of the track (sfm/gnss_noise.h) is at least
+  // min_noise_to_smooth_m: the quadratic misses a few decimetres at speed
+  // ramps, less than consumer noise (a metre), more than RTK's.
+  double smoothing_window_s = 3;
+  double min_noise_to_smooth_m = 0.2;
+  bool smooth_positions = true;
+  // Sigma of the image rotation between two frames (deg), against the
+  // yaws from baselines.
+  double pair_rotation_sigma_deg = 0.3;
   // A pair measures the flying height only when its image centre moves at
   // least this many times farther than the scale change moves the image
   // corners (|scale - 1| x half the diagonal); a zoom-like pair (a climb:
@@ -118,6 +127,8 @@ struct DirectGeorefSummary {
   int heights_from_image_motion = 0;  // cameras whose height uses image motion
   int heights_refused = 0;        // image-motion heights that disagreed with GNSS
   int frames_vertical_motion = 0; // frames in a fast climb or descent
+  double gnss_white_noise_m = 0;  // per horizontal axis, from the track (NaN: too few fixes)
+  bool positions_smoothed = false;  // baselines (and positions) from the smoothed track
   GroundSource ground_source = GroundSource::kFallback;
   double ground_up_m = 0;         // ground height in the world frame
   double ground_scatter_m = 0;    // robust sigma of the pairs' ground heights (image motion)

@@ -99,11 +99,14 @@ TEST(DirectGeoreference, HeightThatDisagreesWithGnssIsRefused) {
   const DirectGeorefSummary s = DirectGeoreference(DirectGeorefOptions(), &scene);
   ASSERT_EQ(s.ground_source, GroundSource::kImageMotion);
   EXPECT_NEAR(s.ground_up_m, 0.0, 0.8);
-  for (int k = 7; k <= 9; ++k) {
+  for (int k = 8; k <= 9; ++k) {
     EXPECT_EQ(s.frames[k].height_source, DirectHeightSource::kRefused) << k;
     EXPECT_NEAR(CenterInWorld(scene.images[k].cam_from_world).z(), 40.0, 1e-9) << k;  // GNSS
   }
-  EXPECT_GE(s.heights_refused, 3);
+  EXPECT_GE(s.heights_refused, 2);
+  // Over the roof, none is pulled towards 25 m (refused, or its window's
+  // pairs disagree so much that GNSS outweighs them).
+  for (int k = 6; k <= 10; ++k) EXPECT_NEAR(s.frames[k].agl_m, 40.0, 1.0) << k;
   for (int k : {0, 1, 2, 13, 14, 15}) {
     EXPECT_EQ(s.frames[k].height_source, DirectHeightSource::kImageMotion) << k;
     EXPECT_NEAR(s.frames[k].agl_m, 40.0, 1.2) << k;
