@@ -1,5 +1,6 @@
 #include "io/exif.h"
 
+#include <algorithm>
 #include <cmath>
 #include <ctime>
 #include <filesystem>
@@ -42,9 +43,10 @@ std::optional<std::string> Item(GDALDataset* ds, const char* key,
 }
 
 std::optional<double> XmpValue(const std::string& xmp, const std::string& key) {
-  // Attribute form drone-dji:Key="1.0" or element form <drone-dji:Key>1.0<.
-  const std::regex attr(key + "=\"([-+0-9.eE]+)\"");
-  const std::regex elem("<" + key + ">([-+0-9.eE]+)<");
+  // Attribute form drone-dji:Key="1.0" (or '1.0') or element form
+  // <drone-dji:Key>1.0<.
+  const std::regex attr(key + "\\s*=\\s*[\"']\\s*([-+0-9.eE]+)\\s*[\"']");
+  const std::regex elem("<" + key + ">\\s*([-+0-9.eE]+)\\s*<");
   std::smatch m;
   if (std::regex_search(xmp, m, attr) || std::regex_search(xmp, m, elem)) {
     const double v = std::strtod(m[1].str().c_str(), nullptr);
@@ -118,6 +120,7 @@ ExifInfo ReadExif(const std::string& path) {
       info.gps = g;
     }
   }
+  if (auto v = Item(ds.get(), "EXIF_GPSHPositioningError")) info.gps_h_acc_m = ParseExifNumber(*v);
   if (auto v = Item(ds.get(), "EXIF_FocalLength")) info.focal_length_mm = ParseExifNumber(*v);
   if (auto v = Item(ds.get(), "EXIF_FocalLengthIn35mmFilm")) info.focal_length_35mm = ParseExifNumber(*v);
   if (auto v = Item(ds.get(), "EXIF_FocalPlaneXResolution")) info.focal_plane_x_res = ParseExifNumber(*v);
@@ -129,10 +132,18 @@ ExifInfo ReadExif(const std::string& path) {
   if (xmp && xmp[0]) {
     const std::string x(xmp[0]);
     info.relative_altitude_m = XmpValue(x, "drone-dji:RelativeAltitude");
-    auto gy = XmpValue(x, "drone-dji:GimbalYawDegree");
-    auto gp = XmpValue(x, "drone-dji:GimbalPitchDegree");
-    auto gr = XmpValue(x, "drone-dji:GimbalRollDegree");
-    if (gy && gp) info.gimbal = Attitude{*gy, *gp, gr.value_or(0.0)};
+    const auto std_lon = XmpValue(x, "drone-dji:RtkStdLon"), std_lat = XmpValue(x, "drone-dji:RtkStdLat");
+    if (std_lon && std_lat) info.gps_h_acc_m = std::max(*std_lon, *std_lat);
+    if (auto h = XmpValue(x, "drone-dji:RtkStdHgt")) info.gps_v_acc_m = *h;
+    const auto fy = XmpValue(x, "drone-dji:FlightYawDegree");
+    const auto fp = XmpValue(x, "drone-dji:FlightPitchDegree");
+    const auto fr = XmpValue(x, "drone-dji:FlightRollDegree");
+    if (fy && fp && fr) info.flight = Attitude{*fy, *fp, *fr};
+    const auto gy = XmpValue(x, "drone-dji:GimbalYawDegree");
+    const auto gp = XmpValue(x, "drone-dji:GimbalPitchDegree");
+    const auto gr = XmpValue(x, "drone-dji:GimbalRollDegree");
+    const auto yaw = gy ? gy : fy;
+    if (yaw && gp) info.gimbal = Attitude{*yaw, *gp, gr.value_or(0.0)};
   }
   return info;
 }

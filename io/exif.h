@@ -17,14 +17,26 @@ struct ExifInfo {
   std::optional<double> t_s;  // DateTimeOriginal as seconds since epoch (UTC assumed)
 
   std::optional<Geodetic> gps;           // GPSLatitude/Longitude/Altitude
+  // Claimed accuracy (m, 1 sigma) when the file states it: EXIF
+  // GPSHPositioningError, DJI RTK XMP RtkStdLon/RtkStdLat (horizontal, the
+  // larger) and RtkStdHgt (vertical).
+  std::optional<double> gps_h_acc_m, gps_v_acc_m;
   std::optional<double> focal_length_mm;
   std::optional<double> focal_length_35mm;
   std::optional<double> focal_plane_x_res;  // pixels per unit
   std::optional<int> focal_plane_unit;      // 2 inch, 3 cm, 4 mm, 5 um
 
-  // DJI XMP (drone-dji:...).
+  // DJI XMP (drone-dji:...), degrees in DJI's NED ground frame: yaw
+  // clockwise from north, pitch positive up (-90 = nadir), roll positive
+  // right side down, intrinsic z-y-x (core/attitude.h).
   std::optional<double> relative_altitude_m;
-  std::optional<Attitude> gimbal;  // GimbalYaw/Pitch/RollDegree
+  // The camera: GimbalYaw/Pitch/RollDegree (roll 0 when absent; the yaw
+  // falls back to FlightYawDegree when only the pitch is written).
+  std::optional<Attitude> gimbal;
+  // The aircraft body: FlightYaw/Pitch/RollDegree. Not the camera's
+  // attitude (the gimbal holds the camera level and may turn it), kept for
+  // diagnostics.
+  std::optional<Attitude> flight;
 };
 
 // Reads the metadata; throws evortho::Error if the file cannot be opened.

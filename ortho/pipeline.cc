@@ -1,10 +1,13 @@
 #include "ortho/pipeline.h"
 
 #include <algorithm>
+#include <cmath>
+#include <optional>
 #include <filesystem>
 
 #include "core/error.h"
 #include "core/logging.h"
+#include "core/statistics.h"
 #include "ortho/report.h"
 #include "sfm/model_io.h"
 #include "sfm/reconstruction.h"
@@ -21,12 +24,18 @@ SfmReport ToReport(const SfmSummary& s) {
   r.num_images = s.num_images;
   r.num_registered = s.num_registered;
   r.unregistered = s.unregistered;
+  r.unregistered_images = s.unregistered_images;
   r.num_neighbour_poses = s.num_neighbour_poses;
   r.num_axis_outliers = s.num_axis_outliers;
   r.num_points = s.num_points;
   r.median_keypoints = s.features.median_keypoints;
   r.median_matches = s.matching.median_inliers;
   r.num_verified_pairs = s.matching.num_verified;
+  r.num_pairs_recovered_by_priors = s.prior_guided.num_recovered;
+  r.num_pairs_tried_by_priors = s.prior_guided.num_tried;
+  r.num_pairs_recovered_by_model = s.leftovers.num_pairs_recovered;
+  r.num_pairs_tried_by_model = s.leftovers.num_pairs_rematched;
+  r.num_registered_by_pnp = s.leftovers.num_registered_by_pnp;
   r.rmse_px = s.rmse_px;
   r.mean_track_length = s.mean_track_length;
   r.gnss_rms_h_m = s.gnss_rms_h_m;
@@ -40,7 +49,17 @@ SfmReport ToReport(const SfmSummary& s) {
   r.ground_height_sigma_m = s.datum.ground_height_sigma_m;
   r.horizontal_95_m = s.datum.horizontal_95_m;
   r.datum_source = s.datum.gnss_source;
+  r.scale_sources = s.datum.ScaleSourcesBrief();
   r.datum_advice = s.datum.advice;
+  if (s.given_attitudes.num_given > 0) r.given_attitudes = s.given_attitudes.BriefReport();
+  for (const GivenAttitudeCheck& c : s.given_attitudes.contradicted)
+    r.attitude_contradictions.push_back(
+        Str() << c.name << ": " << GivenAttitudeOutcomeName(c.outcome)
+              << (c.outcome == GivenAttitudeOutcome::kTiltContradicted
+                      ? std::string(Str() << " (optical axis " << c.tilt_from_nadir_deg
+                                          << " deg from nadir)")
+                      : std::string(Str() << " (" << c.heading_difference_deg
+                                          << " deg off the images' heading)")));
   r.seconds = s.seconds;
   r.json = s.ToJson();
   return r;
@@ -66,8 +85,46 @@ bool BuildOptions::Check(std::string* error) const {
     return false;
   }
   if (sfm && !sfm->Check(error)) return false;
+  if (!(ground_alt_sigma_m > 0) || !std::isfinite(ground_alt_sigma_m) || !(flight_height_sigma_m > 0) ||
+      !std::isfinite(flight_height_sigma_m)) {
+    *error = "ground altitude and flight height sigmas must be finite and > 0";
+    return false;
+  }
+  if (flight_height_m && !(std::isfinite(*flight_height_m) && *flight_height_m > 0)) {
+    *error = "flight height must be a positive number of metres";
+    return false;
+  }
+  if (flight_height_m && direct.ground_alt_m) {
+    *error = "give either a ground altitude or a flight height, not both";
+    return false;
+  }
   return true;
 }
+
+namespace {
+
+// The ground height the user gave (--ground-alt or --flight-height), in the
+// world frame, with its sigma; nullopt when neither was given.
+struct GivenGround {
+  double up_m = 0;
+  double sigma_m = 0;
+  std::string source;
+};
+std::optional<GivenGround> GroundFromOptions(const BuildOptions& options, const Scene& scene) {
+  if (options.direct.ground_alt_m) {
+    // ENU up at the site centre equals altitude minus the origin altitude.
+    return GivenGround{*options.direct.ground_alt_m - scene.site.origin().alt_m, options.ground_alt_sigma_m,
+                       "--ground-alt"};
+  }
+  if (!options.flight_height_m) return std::nullopt;
+  std::vector<double> up;
+  for (const Image& im : scene.images)
+    if (im.prior.valid) up.push_back(im.prior.position_in_world.z());
+  if (up.empty()) throw Error("--flight-height needs GNSS positions", "", "--flight-height");
+  return GivenGround{Median(up, 0) - *options.flight_height_m, options.flight_height_sigma_m, "--flight-height"};
+}
+
+}  // namespace
 
 BuildSummary BuildMosaicFromScene(const BuildOptions& options, Scene scene,
                                   const std::string& output_path, Scene* final_scene) {
@@ -84,7 +141,10 @@ BuildSummary BuildMosaicFromScene(const BuildOptions& options, Scene scene,
   // 1. Direct georeferencing: always, as fallback and SfM initialisation.
   {
     Timer t;
-    summary.direct = DirectGeoreference(options.direct, &scene);
+    DirectGeorefOptions direct = options.direct;
+    if (const auto g = GroundFromOptions(options, scene); g && options.flight_height_m)
+      direct.ground_alt_m = g->up_m + scene.site.origin().alt_m;
+    summary.direct = DirectGeoreference(direct, &scene);
     summary.mode_used = "direct";
     Stage(&summary, "direct georeferencing", t);
   }
@@ -133,6 +193,12 @@ BuildSummary BuildMosaicFromScene(const BuildOptions& options, Scene scene,
       so.bundle.gnss_bias_knot_s = options.gnss_bias_knot_s;
       so.drop_unregistered = options.drop_unregistered;
       so.refine_calibrated_intrinsics = options.refine_calibration;
+    }
+    if (const auto g = GroundFromOptions(options, scene)) {
+      so.bundle.ground_up_m = g->up_m;
+      so.bundle.ground_up_sigma_m = g->sigma_m;
+      LogInfo(kStage, Str() << "ground height prior from " << g->source << ": " << g->up_m << " +- " << g->sigma_m
+                            << " m in the site frame");
     }
     if (so.work_dir.empty()) so.work_dir = work_dir;
     std::filesystem::create_directories(so.work_dir);

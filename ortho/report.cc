@@ -219,11 +219,23 @@ void WriteBuildReport(const BuildSummary& s, const Scene& scene, const std::stri
                                     : std::nan("");
     checks.push_back({"Focal length change", Fmt(focal_change, 2) + " %", Grade(focal_change, 5, 15, false),
                       "green <= 5 %, orange <= 15 %"});
+    // An image the registered ones mostly see should have registered.
+    std::string overlapped;
+    int num_overlapped = 0;
+    for (const auto& u : s.sfm.unregistered_images)
+      if (u.overlap_with_registered >= 0.5) {
+        overlapped += (num_overlapped++ ? ", " : ": ") + u.name;
+      }
+    checks.push_back({"Unregistered images >= 50 % seen by registered ones",
+                      std::to_string(num_overlapped) + overlapped,
+                      num_overlapped == 0 ? Quality::kGreen : Quality::kRed,
+                      "green: none (reasons under Images)"});
   }
   if (sfm_ran && s.sfm.datum_valid) {
-    // Scale and place are only as good as what fixed them (the GNSS here).
+    // Scale and place are only as good as what fixed them.
     checks.push_back({"Ground scale uncertainty (1 sigma)",
-                      Fmt(s.sfm.scale_sigma_percent, 3) + " % (GNSS " + s.sfm.datum_source + ")" +
+                      Fmt(s.sfm.scale_sigma_percent, 3) + " % (from " + s.sfm.scale_sources + "; GNSS sigma " +
+                          s.sfm.datum_source + ")" +
                           (s.sfm.datum_advice.empty() ? "" : "; " + s.sfm.datum_advice),
                       Grade(s.sfm.scale_sigma_percent, 1, 3, false), "green <= 1 %, orange <= 3 %"});
     checks.push_back({"Absolute horizontal accuracy at the edge (95 %)", Fmt(s.sfm.horizontal_95_m, 3) + " m",
@@ -355,7 +367,17 @@ void WriteBuildReport(const BuildSummary& s, const Scene& scene, const std::stri
        << s.selection.vertical_motion << " climbing or descending (heights over the "
        << SelectionGroundName(s.selection.ground) << ", median " << Fmt(s.selection.median_agl_m, 1)
        << " m)\n";
-  for (const auto& u : s.sfm.unregistered) md << "- not registered by SfM: " << u << "\n";
+  if (s.sfm.unregistered_images.size() == s.sfm.unregistered.size()) {
+    for (const auto& u : s.sfm.unregistered_images) {
+      md << "- not registered by SfM: " << u.name << ": **" << UnregisteredReasonName(u.reason) << "** ("
+         << u.detail << ")";
+      if (u.overlap_with_registered >= 0)
+        md << "; registered images see " << std::lround(100 * u.overlap_with_registered) << " % of it";
+      md << "\n";
+    }
+  } else {
+    for (const auto& u : s.sfm.unregistered) md << "- not registered by SfM: " << u << "\n";
+  }
   if (s.sfm.num_axis_outliers > 0)
     md << "- of those, " << s.sfm.num_axis_outliers
        << " were reconstructed looking far from the other images of their camera (false matches)"
@@ -364,14 +386,29 @@ void WriteBuildReport(const BuildSummary& s, const Scene& scene, const std::stri
     md << "- of the unregistered images, " << s.sfm.num_neighbour_poses
        << " take their GNSS position and the offset and attitude of the nearest registered image in time;"
           " the others keep their direct pose (`source` in poses.csv)\n";
+  if (!s.sfm.unregistered_images.empty()) {
+    md << "\n### Pairs tried for the unregistered images\n\n| image | with | matcher | outcome | putative | inliers |\n"
+          "|---|---|---|---|---|---|\n";
+    for (const auto& u : s.sfm.unregistered_images)
+      for (const auto& p : u.pairs)
+        md << "| " << u.name << " | " << p.partner << " | " << MatchStageName(p.stage) << " | "
+           << PairOutcomeName(p.outcome) << " | " << p.num_putative << " | " << p.num_inliers << " |\n";
+  }
   if (sfm_ran) {
     md << "\n## Structure from motion\n\n" << (s.sfm.success ? "" : "**Failed**: ") << s.sfm.message << "\n\n"
        << "- median keypoints per image: " << s.sfm.median_keypoints << "\n"
        << "- verified pairs: " << s.sfm.num_verified_pairs << ", median inlier matches: " << s.sfm.median_matches << "\n"
+       << "- lost pairs matched again: " << s.sfm.num_pairs_recovered_by_priors << " of "
+       << s.sfm.num_pairs_tried_by_priors << " verified in bands of the direct poses, "
+       << s.sfm.num_pairs_recovered_by_model << " of " << s.sfm.num_pairs_tried_by_model
+       << " in bands of the model; " << s.sfm.num_registered_by_pnp << " left-over images registered by PnP\n"
        << "- 3D points: " << s.sfm.num_points << ", mean track length " << Fmt(s.sfm.mean_track_length, 2) << "\n"
        << "- reprojection RMSE: " << Fmt(s.sfm.rmse_px, 3) << " px\n"
        << "- focal length: initial " << Fmt(s.sfm.focal_initial_px, 1) << " px, optimised "
        << Fmt(s.sfm.focal_final_px, 1) << " px\n";
+    if (!s.sfm.given_attitudes.empty()) md << "- " << s.sfm.given_attitudes << "\n";
+    for (const auto& c : s.sfm.attitude_contradictions)
+      md << "- given attitude contradicted by the images, not used as given: " << c << "\n";
   }
   md << "\n## Cameras (final intrinsics)\n\n| id | size | fx | fy | cx | cy | distortion |\n|---|---|---|---|---|---|---|\n";
   for (const auto& [id, c] : scene.cameras)

@@ -222,6 +222,7 @@ std::vector<MeasuredPair> MeasureImageMotion(const DirectGeorefOptions& options,
     ProgressCounter progress("direct/features", static_cast<int64_t>(images.size()));
 #pragma omp parallel for schedule(dynamic)
     for (size_t i = 0; i < images.size(); ++i) {
+      if (Sink().IsCancelled()) continue;  // no throw inside OpenMP: skip, throw after
       try {
         feats[i] = Detect(images[i], scene.cameras.at(images[i].camera_id), options.motion_image_size_px);
       } catch (const Error&) {
@@ -230,6 +231,7 @@ std::vector<MeasuredPair> MeasureImageMotion(const DirectGeorefOptions& options,
       progress.Step();
     }
   }
+  ThrowIfCancelled();
   std::vector<std::pair<size_t, size_t>> pairs;
   for (size_t k = 0; k + 1 < order.size(); ++k) {
     const size_t end = std::min(order.size(), k + 1 + static_cast<size_t>(options.pair_neighbours));

@@ -9,7 +9,9 @@
 
 #include "core/error.h"
 #include "ortho/compare.h"
+#include "io/output_paths.h"
 #include "tools/commands.h"
+#include "tools/option_checks.h"
 
 namespace evortho::tools {
 namespace {
@@ -79,7 +81,7 @@ Command AddCompareCommand(CLI::App& parent) {
   app->add_option("--mode", a->mode, "build mode for every type: sfm or direct")
       ->check(CLI::IsMember({"sfm", "direct"}));
   app->add_option("--resolution", a->resolution_m, "mosaic resolution in m/px (0 = median GSD)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(FiniteRange(0, 1000, "m"));
   app->add_option("--sequence", a->sequence, "name for the Sequence column");
   app->add_flag("--auto", a->auto_registration,
                 "register with SIFT + RANSAC instead of the georeferencing");
@@ -92,6 +94,10 @@ Command AddCompareCommand(CLI::App& parent) {
       o.eval.method_given = true;
       o.eval.registration.method = RegistrationMethod::kAuto;
     }
+    OutputPathOptions po;
+    po.input_folders = {a->prep};
+    po.input_files = {a->reference};
+    CheckOutputFolder(a->out, "-o", po);
     const CompareSummary s = Compare(o, a->prep, a->reference, a->out);
     PrintCompareSummary(s);
     return 0;
