@@ -294,7 +294,9 @@ void WriteBuildReport(const BuildSummary& s, const Scene& scene, const std::stri
                  {"pairs_zoom", s.direct.pairs_zoom},
                  {"heights_from_image_motion", s.direct.heights_from_image_motion},
                  {"heights_refused", s.direct.heights_refused},
-                 {"frames_vertical_motion", s.direct.frames_vertical_motion}};
+                 {"frames_vertical_motion", s.direct.frames_vertical_motion},
+                 {"gnss_white_noise_m", std::isfinite(s.direct.gnss_white_noise_m) ? json(s.direct.gnss_white_noise_m) : json()},
+                 {"positions_smoothed", s.direct.positions_smoothed}};
   {
     const FrameSelectionSummary& fs = s.selection;
     json left_out = json::array();

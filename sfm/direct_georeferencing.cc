@@ -421,16 +421,21 @@ void OrientImages(const std::vector<double>& yaw_deg, const std::vector<Eigen::V
 // Step 4: the ground height, from the first source that has it.
 void EstimateGround(const DirectGeorefOptions& options, const Scene& scene,
                     const MotionEstimates& motion, DirectGeorefSummary* summary) {
-  std::vector<double> rel_ground, cam_up;
+  std::vector<double> rel_ground, range_ground, cam_up;
   for (const auto& im : scene.images) {
     if (im.prior.relative_altitude_m)
       rel_ground.push_back(im.prior.position_in_world.z() - *im.prior.relative_altitude_m);
+    // The range is along the optical axis: the height for a nadir camera.
+    if (im.HasRange()) range_ground.push_back(im.prior.position_in_world.z() - im.range_m);
     cam_up.push_back(im.prior.position_in_world.z());
   }
   if (options.ground_alt_m) {
     summary->ground_source = GroundSource::kGroundAlt;
     // ENU up at the site centre equals altitude minus the origin altitude.
     summary->ground_up_m = *options.ground_alt_m - scene.site.origin().alt_m;
+  } else if (range_ground.size() >= 3) {
+    summary->ground_source = GroundSource::kRange;
+    summary->ground_up_m = Median(range_ground);
   } else if (!rel_ground.empty()) {
     summary->ground_source = GroundSource::kRelativeAltitude;
     summary->ground_up_m = Median(rel_ground);
@@ -484,15 +489,15 @@ void FlagVerticalMotion(const DirectGeorefOptions& options, const Scene& scene,
 }
 
 // Step 6: consumer GNSS altitude drifts by metres over a flight while the
-// image scale does not: with the ground from image motion, each level-flying
-// camera's height above it is the GNSS one and the one measured by image
-// motion (the pairs of the level frames within height_window_s), weighted
-// by their sigmas; the image one's is the robust spread of those pairs (a
-// turn's pairs, with a baseline of GNSS noise, spread widely). An image
-// height farther from the GNSS one than height_check_sigmas is refused.
-void ApplyImageMotionHeights(const DirectGeorefOptions& options, const MotionEstimates& motion,
-                             const std::vector<size_t>& order, Scene* scene,
-                             DirectGeorefSummary* summary) {
+// image scale does not: with the ground from image motion or the range
+// finder, each level-flying camera's height above it is the reference one
+// (its range, else GNSS) and the one measured by image motion (the pairs of
+// the level frames within height_window_s), weighted by their sigmas; the
+// image one's is the robust spread of those pairs (a turn's pairs, with a
+// baseline of GNSS noise, spread widely). An image height farther from the
+// reference than height_check_sigmas is refused.
+void ApplyHeights(const DirectGeorefOptions& options, const MotionEstimates& motion,
+                  const std::vector<size_t>& order, Scene* scene, DirectGeorefSummary* summary) {
   auto& images = scene->images;
   const double half = 0.5 * options.height_window_s;
   auto add_level = [&](size_t j, std::vector<Weighted>* heights) {
@@ -502,35 +507,46 @@ void ApplyImageMotionHeights(const DirectGeorefOptions& options, const MotionEst
   for (size_t k = 0; k < order.size(); ++k) {
     const size_t i = order[k];
     DirectFrame& f = summary->frames[i];
-    if (images[i].attitude || f.vertical_motion) continue;
+    const Image& im = images[i];
+    if (im.attitude) continue;
+    const bool range = im.HasRange();
+    const double ref_agl = range ? im.range_m : im.prior.position_in_world.z() - summary->ground_up_m;
+    const double claimed = range ? im.range_sigma_m : im.prior.sigma_m.z();
+    const double ref_sigma = std::isfinite(claimed) && claimed > 0
+                                 ? claimed
+                                 : (range ? options.range_sigma_m : options.gnss_sigma_v_m);
     std::vector<Weighted> heights;
-    add_level(i, &heights);
-    for (size_t j = k; j-- > 0 && images[order[j]].t_s >= images[i].t_s - half;) add_level(order[j], &heights);
-    for (size_t j = k + 1; j < order.size() && images[order[j]].t_s <= images[i].t_s + half; ++j)
-      add_level(order[j], &heights);
-    if (heights.empty()) continue;
-    const double image_agl = WeightedMedian(heights);
-    std::vector<Weighted> dev = heights;
-    for (Weighted& d : dev) d.value = std::abs(d.value - image_agl);
-    const double image_sigma = std::max(1.4826 * WeightedMedian(dev), 0.01 * image_agl);
-    const double gnss_agl = images[i].prior.position_in_world.z() - summary->ground_up_m;
-    const double claimed = images[i].prior.sigma_m.z();
-    const double gnss_sigma = std::isfinite(claimed) && claimed > 0 ? claimed : options.gnss_sigma_v_m;
-    const double sigma = std::hypot(gnss_sigma, image_sigma);
-    if (std::abs(image_agl - gnss_agl) > options.height_check_sigmas * sigma) {
-      f.height_source = DirectHeightSource::kRefused;
-      ++summary->heights_refused;
-      LogInfo(kStage, Str() << images[i].name << ": flying height from image motion " << image_agl
-                            << " m refused: GNSS puts it " << gnss_agl << " m above the ground (sigma "
-                            << sigma << " m)");
-      continue;
+    if (options.use_image_motion_heights && !f.vertical_motion) {
+      add_level(i, &heights);
+      for (size_t j = k; j-- > 0 && images[order[j]].t_s >= im.t_s - half;) add_level(order[j], &heights);
+      for (size_t j = k + 1; j < order.size() && images[order[j]].t_s <= im.t_s + half; ++j)
+        add_level(order[j], &heights);
     }
-    const double wg = 1 / (gnss_sigma * gnss_sigma), wi = 1 / (image_sigma * image_sigma);
+    double agl = ref_agl;
+    if (!heights.empty()) {
+      const double image_agl = WeightedMedian(heights);
+      std::vector<Weighted> dev = heights;
+      for (Weighted& d : dev) d.value = std::abs(d.value - image_agl);
+      const double image_sigma = std::max(1.4826 * WeightedMedian(dev), 0.01 * image_agl);
+      const double sigma = std::hypot(ref_sigma, image_sigma);
+      if (std::abs(image_agl - ref_agl) > options.height_check_sigmas * sigma) {
+        f.height_source = DirectHeightSource::kRefused;
+        ++summary->heights_refused;
+        LogInfo(kStage, Str() << im.name << ": flying height from image motion " << image_agl << " m refused: "
+                              << (range ? "the range finder" : "GNSS") << " puts it " << ref_agl
+                              << " m above the ground (sigma " << sigma << " m)");
+      } else {
+        const double wr = 1 / (ref_sigma * ref_sigma), wi = 1 / (image_sigma * image_sigma);
+        agl = (wr * ref_agl + wi * image_agl) / (wr + wi);
+        f.height_source = DirectHeightSource::kImageMotion;
+        ++summary->heights_from_image_motion;
+      }
+    }
+    if (!range && f.height_source != DirectHeightSource::kImageMotion) continue;  // GNSS as it is
+    if (range && f.height_source != DirectHeightSource::kImageMotion) f.height_source = DirectHeightSource::kRange;
     Rigid3d world_from_cam = images[i].cam_from_world.Inverse();
-    world_from_cam.translation.z() = summary->ground_up_m + (wg * gnss_agl + wi * image_agl) / (wg + wi);
+    world_from_cam.translation.z() = summary->ground_up_m + agl;
     images[i].cam_from_world = world_from_cam.Inverse();
-    f.height_source = DirectHeightSource::kImageMotion;
-    ++summary->heights_from_image_motion;
   }
 }
 
@@ -539,6 +555,7 @@ void ApplyImageMotionHeights(const DirectGeorefOptions& options, const MotionEst
 const char* GroundSourceName(GroundSource source) {
   switch (source) {
     case GroundSource::kGroundAlt: return "--ground-alt";
+    case GroundSource::kRange: return "range finder";
     case GroundSource::kRelativeAltitude: return "relative altitude (XMP)";
     case GroundSource::kImageMotion: return "image motion";
     case GroundSource::kFallback: return "fallback (assumed flying height)";
@@ -554,7 +571,7 @@ bool DirectGeorefOptions::Check(std::string* error) const {
   if (motion_image_size_px < 100 || pair_neighbours < 1 || !(max_pair_baseline_m > 0) ||
       !(min_pair_baseline_m >= 0) || !(min_translation_over_zoom > 0) || !(min_noise_to_smooth_m >= 0) ||
       !(pair_rotation_sigma_deg > 0) ||
-      !(height_check_sigmas > 0) || !(gnss_sigma_v_m > 0) || !(max_vertical_speed_mps >= 0) ||
+      !(height_check_sigmas > 0) || !(gnss_sigma_v_m > 0) || !(range_sigma_m > 0) || !(max_vertical_speed_mps >= 0) ||
       !(vertical_speed_window_s > 0) || !(height_window_s >= 0) || !(smoothing_window_s >= 0) || !(fallback_agl_m > 0)) {
     *error = "invalid direct georeferencing options";
     return false;
@@ -601,8 +618,8 @@ DirectGeorefSummary DirectGeoreference(const DirectGeorefOptions& options, Scene
   EstimateGround(options, *scene, motion, &summary);
   scene->ground_up_m = summary.ground_up_m;
   FlagVerticalMotion(options, *scene, pairs, &summary);
-  if (options.use_image_motion_heights && summary.ground_source == GroundSource::kImageMotion)
-    ApplyImageMotionHeights(options, motion, order, scene, &summary);
+  if (summary.ground_source == GroundSource::kImageMotion || summary.ground_source == GroundSource::kRange)
+    ApplyHeights(options, motion, order, scene, &summary);
 
   std::vector<double> level_agl, all_agl;
   for (size_t i = 0; i < images.size(); ++i) {
@@ -621,7 +638,7 @@ DirectGeorefSummary DirectGeoreference(const DirectGeorefOptions& options, Scene
   LogInfo(kStage, Str() << summary.images_posed << " images posed ("
                         << summary.images_with_attitude << " with given attitude, "
                         << summary.heights_from_image_motion << " heights from image motion, "
-                        << summary.heights_refused << " refused against GNSS); "
+                        << summary.heights_refused << " refused against GNSS or range); "
                         << summary.pairs_measured << " frame pairs measured ("
                         << summary.pairs_height << " give the flying height, "
                         << summary.pairs_zoom << " zoom-like: vertical motion); "

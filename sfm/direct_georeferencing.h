@@ -55,9 +55,10 @@ struct DirectGeorefOptions {
   // heights 34 m and 35 m differ by 3 %, 10 px at the corners of a 400 x 300
   // frame) measures vertical motion, not height.
   double min_translation_over_zoom = 3;
-  // When the ground comes from image motion, also use each camera's flying
-  // height from image motion (consumer GNSS altitude drifts): weighted with
-  // its GNSS height by their sigmas.
+  // When the ground comes from image motion or the range finder, also use
+  // each camera's flying height from image motion (consumer GNSS altitude
+  // drifts): weighted with its range or GNSS height by their sigmas. A
+  // camera with a range reading is placed at it (above that ground).
   bool use_image_motion_heights = true;
   // A camera's height from image motion is the weighted median of the pairs
   // of the level frames within this window around it (s; 0 = its own pairs
@@ -71,6 +72,8 @@ struct DirectGeorefOptions {
   double height_check_sigmas = 3;
   // GNSS vertical sigma when the input gives none (m).
   double gnss_sigma_v_m = 3;
+  // Range finder sigma when the frames folder gives none (m).
+  double range_sigma_m = 0.3;
   // Frames climbing or descending faster than this (m/s) are flagged for the
   // mosaic to leave out; 0 = no limit. Survey lines are flown level, so
   // this is the take-off and landing. The speed is the image scale rate
@@ -90,19 +93,21 @@ struct DirectGeorefOptions {
 // Where the ground height of direct georeferencing comes from.
 enum class GroundSource {
   kGroundAlt,         // --ground-alt
+  kRange,             // the range finder (Image::range_m) below the GNSS altitudes
   kRelativeAltitude,  // DJI RelativeAltitude (XMP) below the GNSS altitudes
   kImageMotion,       // flying heights from image motion below the GNSS heights
   kFallback,          // no data: the assumed flying height below the cameras
 };
-// "--ground-alt", "relative altitude (XMP)", "image motion", "fallback
-// (assumed flying height)".
+// "--ground-alt", "range finder", "relative altitude (XMP)", "image motion",
+// "fallback (assumed flying height)".
 const char* GroundSourceName(GroundSource source);
 
 // Where a camera's height comes from.
 enum class DirectHeightSource {
   kGnss,         // its GNSS (or given) altitude
-  kImageMotion,  // GNSS and image motion heights above the ground, weighted by their sigmas
-  kRefused,      // image motion measured one that disagreed with GNSS: GNSS kept
+  kImageMotion,  // GNSS (or range) and image motion heights, weighted by their sigmas
+  kRange,        // its range finder reading (nadir: the height above the ground)
+  kRefused,      // image motion measured one that disagreed with GNSS / range: those kept
 };
 
 // What direct georeferencing found for one image (index-aligned with

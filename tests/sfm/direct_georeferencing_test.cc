@@ -120,6 +120,30 @@ TEST(DirectGeoreference, HeightThatDisagreesWithGnssIsRefused) {
   }
 }
 
+TEST(DirectGeoreference, RangeFinderGivesGroundAndHeights) {
+  const Flight f = ClimbThenLine();
+  Scene scene = testing::RenderPoses(Look(), f.poses, f.times_s);
+  // GNSS altitude 4 m too high with 1.5 m of white noise; the range finder
+  // reads the true height (nadir) to 0.1 m.
+  std::mt19937 rng(9);
+  std::normal_distribution<double> noise(0, 1.5);
+  std::vector<double> true_agl;
+  for (Image& im : scene.images) {
+    true_agl.push_back(im.prior.position_in_world.z());
+    im.range_m = im.prior.position_in_world.z();
+    im.range_sigma_m = 0.1;
+    im.prior.position_in_world.z() += 4 + noise(rng);
+  }
+  const DirectGeorefSummary s = DirectGeoreference(DirectGeorefOptions(), &scene);
+  EXPECT_EQ(s.ground_source, GroundSource::kRange);
+  EXPECT_STREQ(GroundSourceName(s.ground_source), "range finder");
+  EXPECT_NEAR(s.ground_up_m, 4.0, 0.7);  // the GNSS bias
+  for (size_t i = 0; i < scene.images.size(); ++i) {
+    EXPECT_NE(s.frames[i].height_source, DirectHeightSource::kGnss) << i;
+    EXPECT_NEAR(s.frames[i].agl_m, true_agl[i], 0.5) << i;  // low climb frames too
+  }
+}
+
 TEST(DirectGeoreference, OptionsAreChecked) {
   std::string why;
   DirectGeorefOptions o;
