@@ -292,13 +292,14 @@ MotionEstimates InterpretImageMotion(const DirectGeorefOptions& options, const S
     const double zoom_px = std::abs(p.motion.scale - 1) * 0.5 * std::hypot(cam.width, cam.height);
     const bool zoom = flow.norm() < options.min_translation_over_zoom * zoom_px;
     if (zoom) ++summary->pairs_zoom;
-    if (bl < options.min_pair_baseline_m || flow.norm() < 2.0) continue;
+    // A zoom-like pair's flow is noise: its rotation still chains the yaw.
+    if (zoom || bl < options.min_pair_baseline_m || flow.norm() < 2.0) continue;
     const double beta = std::atan2(base.x(), base.y()) * 180 / kPi;
     // Nadir camera with image top at yaw psi: flow ∝ (-sin(b-psi), cos(b-psi)).
     const double psi = WrapDeg(beta - std::atan2(-flow.x(), flow.y()) * 180 / kPi);
     // The flow is in b's image: it gives b's yaw.
     e.yaw.push_back({p.b, psi, std::min(45.0, std::atan2(baseline_noise_m, bl) * 180 / kPi)});
-    if (zoom || gnss_vertical[p.a] || gnss_vertical[p.b]) continue;
+    if (gnss_vertical[p.a] || gnss_vertical[p.b]) continue;
     const double f = 0.5 * (cam.fx + cam.fy);
     const double h_b = f * bl / flow.norm();
     const double h_a = p.motion.scale * h_b;
@@ -335,11 +336,20 @@ std::vector<double> SolveYaws(const DirectGeorefOptions& options, const Scene& s
       if (s[i] != 0 || c[i] != 0) yaw[i] = std::atan2(s[i], c[i]) * 180 / kPi;
   }
   // Frames without an observation start from a neighbour through the pair rotation.
-  for (int sweep = 0; sweep < 3; ++sweep)
+  for (bool changed = true; changed;) {
+    changed = false;
     for (const MeasuredPair& p : pairs) {
-      if (std::isnan(yaw[p.b]) && !std::isnan(yaw[p.a])) yaw[p.b] = WrapDeg(yaw[p.a] - p.motion.rotation_deg);
-      if (std::isnan(yaw[p.a]) && !std::isnan(yaw[p.b])) yaw[p.a] = WrapDeg(yaw[p.b] + p.motion.rotation_deg);
+      if (images[p.a].attitude || images[p.b].attitude) continue;
+      if (std::isnan(yaw[p.b]) && !std::isnan(yaw[p.a])) {
+        yaw[p.b] = WrapDeg(yaw[p.a] - p.motion.rotation_deg);
+        changed = true;
+      }
+      if (std::isnan(yaw[p.a]) && !std::isnan(yaw[p.b])) {
+        yaw[p.a] = WrapDeg(yaw[p.b] + p.motion.rotation_deg);
+        changed = true;
+      }
     }
+  }
   std::vector<int> var(n, -1);
   int nv = 0;
   for (size_t i = 0; i < n; ++i)
