@@ -38,17 +38,27 @@ struct DirectGeorefOptions {
   // shorter ones are GNSS noise. Shorter pairs still measure scale change.
   double min_pair_baseline_m = 1.0;
   // Window of the local quadratic through the horizontal GNSS positions
-  // that gives the baselines of image motion (s; 0 = raw positions).
-  double baseline_smoothing_s = 3;
+  // that smooths them (s; 0 = raw positions), for the baselines of image
+  // motion and (smooth_positions) the camera positions; only when the
+  // white noise of the track (sfm/gnss_noise.h) is at least
+  // min_noise_to_smooth_m: the quadratic misses a few decimetres at speed
+  // ramps, less than consumer noise (a metre), more than RTK's.
+  double smoothing_window_s = 3;
+  double min_noise_to_smooth_m = 0.2;
+  bool smooth_positions = true;
+  // Sigma of the image rotation between two frames (deg), against the
+  // yaws from baselines.
+  double pair_rotation_sigma_deg = 0.3;
   // A pair measures the flying height only when its image centre moves at
   // least this many times farther than the scale change moves the image
   // corners (|scale - 1| x half the diagonal); a zoom-like pair (a climb:
   // heights 34 m and 35 m differ by 3 %, 10 px at the corners of a 400 x 300
   // frame) measures vertical motion, not height.
   double min_translation_over_zoom = 3;
-  // When the ground comes from image motion, also use each camera's flying
-  // height from image motion (consumer GNSS altitude drifts): weighted with
-  // its GNSS height by their sigmas.
+  // When the ground comes from image motion or the range finder, also use
+  // each camera's flying height from image motion (consumer GNSS altitude
+  // drifts): weighted with its range or GNSS height by their sigmas. A
+  // camera with a range reading is placed at it (above that ground).
   bool use_image_motion_heights = true;
   // A camera's height from image motion is the weighted median of the pairs
   // of the level frames within this window around it (s; 0 = its own pairs
@@ -62,6 +72,8 @@ struct DirectGeorefOptions {
   double height_check_sigmas = 3;
   // GNSS vertical sigma when the input gives none (m).
   double gnss_sigma_v_m = 3;
+  // Range finder sigma when the frames folder gives none (m).
+  double range_sigma_m = 0.3;
   // Frames climbing or descending faster than this (m/s) are flagged for the
   // mosaic to leave out; 0 = no limit. Survey lines are flown level, so
   // this is the take-off and landing. The speed is the image scale rate
@@ -81,19 +93,21 @@ struct DirectGeorefOptions {
 // Where the ground height of direct georeferencing comes from.
 enum class GroundSource {
   kGroundAlt,         // --ground-alt
+  kRange,             // the range finder (Image::range_m) below the GNSS altitudes
   kRelativeAltitude,  // DJI RelativeAltitude (XMP) below the GNSS altitudes
   kImageMotion,       // flying heights from image motion below the GNSS heights
   kFallback,          // no data: the assumed flying height below the cameras
 };
-// "--ground-alt", "relative altitude (XMP)", "image motion", "fallback
-// (assumed flying height)".
+// "--ground-alt", "range finder", "relative altitude (XMP)", "image motion",
+// "fallback (assumed flying height)".
 const char* GroundSourceName(GroundSource source);
 
 // Where a camera's height comes from.
 enum class DirectHeightSource {
   kGnss,         // its GNSS (or given) altitude
-  kImageMotion,  // GNSS and image motion heights above the ground, weighted by their sigmas
-  kRefused,      // image motion measured one that disagreed with GNSS: GNSS kept
+  kImageMotion,  // GNSS (or range) and image motion heights, weighted by their sigmas
+  kRange,        // its range finder reading (nadir: the height above the ground)
+  kRefused,      // image motion measured one that disagreed with GNSS / range: those kept
 };
 
 // What direct georeferencing found for one image (index-aligned with
@@ -118,6 +132,8 @@ struct DirectGeorefSummary {
   int heights_from_image_motion = 0;  // cameras whose height uses image motion
   int heights_refused = 0;        // image-motion heights that disagreed with GNSS
   int frames_vertical_motion = 0; // frames in a fast climb or descent
+  double gnss_white_noise_m = 0;  // per horizontal axis, from the track (NaN: too few fixes)
+  bool positions_smoothed = false;  // baselines (and positions) from the smoothed track
   GroundSource ground_source = GroundSource::kFallback;
   double ground_up_m = 0;         // ground height in the world frame
   double ground_scatter_m = 0;    // robust sigma of the pairs' ground heights (image motion)

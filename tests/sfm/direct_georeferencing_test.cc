@@ -99,11 +99,14 @@ TEST(DirectGeoreference, HeightThatDisagreesWithGnssIsRefused) {
   const DirectGeorefSummary s = DirectGeoreference(DirectGeorefOptions(), &scene);
   ASSERT_EQ(s.ground_source, GroundSource::kImageMotion);
   EXPECT_NEAR(s.ground_up_m, 0.0, 0.8);
-  for (int k = 7; k <= 9; ++k) {
+  for (int k = 8; k <= 9; ++k) {
     EXPECT_EQ(s.frames[k].height_source, DirectHeightSource::kRefused) << k;
     EXPECT_NEAR(CenterInWorld(scene.images[k].cam_from_world).z(), 40.0, 1e-9) << k;  // GNSS
   }
-  EXPECT_GE(s.heights_refused, 3);
+  EXPECT_GE(s.heights_refused, 2);
+  // Over the roof, none is pulled towards 25 m (refused, or its window's
+  // pairs disagree so much that GNSS outweighs them).
+  for (int k = 6; k <= 10; ++k) EXPECT_NEAR(s.frames[k].agl_m, 40.0, 1.0) << k;
   for (int k : {0, 1, 2, 13, 14, 15}) {
     EXPECT_EQ(s.frames[k].height_source, DirectHeightSource::kImageMotion) << k;
     EXPECT_NEAR(s.frames[k].agl_m, 40.0, 1.2) << k;
@@ -114,6 +117,30 @@ TEST(DirectGeoreference, HeightThatDisagreesWithGnssIsRefused) {
     if (k != 5 && k != 6 && k != 10 && k != 11) {
       EXPECT_FALSE(s.frames[k].vertical_motion) << k;
     }
+  }
+}
+
+TEST(DirectGeoreference, RangeFinderGivesGroundAndHeights) {
+  const Flight f = ClimbThenLine();
+  Scene scene = testing::RenderPoses(Look(), f.poses, f.times_s);
+  // GNSS altitude 4 m too high with 1.5 m of white noise; the range finder
+  // reads the true height (nadir) to 0.1 m.
+  std::mt19937 rng(9);
+  std::normal_distribution<double> noise(0, 1.5);
+  std::vector<double> true_agl;
+  for (Image& im : scene.images) {
+    true_agl.push_back(im.prior.position_in_world.z());
+    im.range_m = im.prior.position_in_world.z();
+    im.range_sigma_m = 0.1;
+    im.prior.position_in_world.z() += 4 + noise(rng);
+  }
+  const DirectGeorefSummary s = DirectGeoreference(DirectGeorefOptions(), &scene);
+  EXPECT_EQ(s.ground_source, GroundSource::kRange);
+  EXPECT_STREQ(GroundSourceName(s.ground_source), "range finder");
+  EXPECT_NEAR(s.ground_up_m, 4.0, 0.7);  // the GNSS bias
+  for (size_t i = 0; i < scene.images.size(); ++i) {
+    EXPECT_NE(s.frames[i].height_source, DirectHeightSource::kGnss) << i;
+    EXPECT_NEAR(s.frames[i].agl_m, true_agl[i], 0.5) << i;  // low climb frames too
   }
 }
 
