@@ -34,11 +34,30 @@ list(APPEND CMAKE_MODULE_PATH "/usr/share/cmake/geographiclib" "${CMAKE_CURRENT_
 find_package(GeographicLib REQUIRED)
 
 # Helper: a library of this project with warnings and repository-rooted includes.
-function(evortho_library name)
+# Layers (docs/architecture.md, "Layers"): a library sees the headers of its
+# own folder and of the folders listed for it, nothing else. Its include root
+# is a folder of symbolic links in the build tree, so an upward or sideways
+# include does not compile. tests/tools/layers_test.cc checks this table
+# against the docs and every #include of the tree.
+set(EVORTHO_LAYERS_core core)
+set(EVORTHO_LAYERS_io core io)
+set(EVORTHO_LAYERS_events core io events)
+set(EVORTHO_LAYERS_sim core io events sim)
+set(EVORTHO_LAYERS_sfm core io sfm)
+set(EVORTHO_LAYERS_ortho core io sfm ortho)
+set(EVORTHO_LAYERS_eval core io eval)
+set(EVORTHO_LAYERS_pipeline core io events sfm ortho eval pipeline)
+
+function(evortho_library name layer)
   add_library(${name} ${ARGN})
   target_compile_options(${name} PRIVATE ${EVORTHO_WARNINGS})
+  set(root ${PROJECT_BINARY_DIR}/layers/${layer})
+  file(MAKE_DIRECTORY ${root})
+  foreach(dir ${EVORTHO_LAYERS_${layer}})
+    file(CREATE_LINK ${PROJECT_SOURCE_DIR}/${dir} ${root}/${dir} SYMBOLIC)
+  endforeach()
   target_include_directories(${name} PUBLIC
-    $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
+    $<BUILD_INTERFACE:${root}>
     $<INSTALL_INTERFACE:include/evortho>)
 endfunction()
 
@@ -46,8 +65,11 @@ endfunction()
 add_subdirectory(core)
 add_subdirectory(io)
 add_subdirectory(events)
+add_subdirectory(sim)
 add_subdirectory(sfm)
 add_subdirectory(ortho)
+add_subdirectory(eval)
+add_subdirectory(pipeline)
 add_subdirectory(tools)
 include(cmake/install.cmake)
 option(EVORTHO_BUILD_BENCH "Build the benchmarks in bench/ (plain executables)" ON)

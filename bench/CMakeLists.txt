@@ -7,7 +7,7 @@ target_compile_options(bench_reconstruction PRIVATE ${EVORTHO_WARNINGS})
 target_link_libraries(bench_reconstruction PRIVATE evortho_events)
 add_executable(eval_prepare eval_prepare.cc)
 target_compile_options(eval_prepare PRIVATE ${EVORTHO_WARNINGS})
-target_link_libraries(eval_prepare PRIVATE evortho_ortho evortho_events evortho_io opencv_imgproc)
+target_link_libraries(eval_prepare PRIVATE evortho_pipeline evortho_sim evortho_eval evortho_events evortho_io opencv_imgproc)
 add_executable(bench_event_io bench_event_io.cc)
 target_compile_options(bench_event_io PRIVATE ${EVORTHO_WARNINGS})
 target_link_libraries(bench_event_io PRIVATE evortho_io evortho_core)
@@ -36,7 +36,7 @@ target_link_libraries(matching_diagnostic PRIVATE evortho_sfm evortho_io evortho
 add_executable(soak_bench soak_bench.cc ../tests/e2e/repro_build.cc ../tests/sfm/synthetic.cc)
 target_compile_options(soak_bench PRIVATE ${EVORTHO_WARNINGS})
 target_include_directories(soak_bench PRIVATE ${PROJECT_SOURCE_DIR})
-target_link_libraries(soak_bench PRIVATE evortho_ortho evortho_sfm evortho_core CLI11::CLI11 GDAL::GDAL
+target_link_libraries(soak_bench PRIVATE evortho_pipeline evortho_sfm evortho_core CLI11::CLI11 GDAL::GDAL
   nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX opencv_imgproc)
 # Invalid events for scripts/reliability_cases.sh (issue 18).
 add_executable(make_invalid_events make_invalid_events.cc)

@@ -1,8 +1,8 @@
 // Quality of `evortho prepare` outputs against the simulator's true intensity
-// at the event camera (events/simulator.h RenderTruthIntensity through the
+// at the event camera (sim/simulator.h RenderTruthIntensity through the
 // undistorted pinhole): per frames folder of PREP, each frame's gray image is
 // fitted to the truth by an affine intensity map (least squares a*x + b over
-// the pixels the RGB remap covers), then PSNR and SSIM (ortho/metrics.h) are
+// the pixels the RGB remap covers), then PSNR and SSIM (eval/metrics.h) are
 // averaged over frames. Prints a Markdown table; optionally writes a montage
 // (truth | rgb | events | fused_...) of one frame.
 // Usage: eval_prepare [--prepare METHOD] SEQ PREP [label] [montage.png]
@@ -18,13 +18,13 @@
 
 #include <opencv2/imgproc.hpp>
 
-#include "events/prepare.h"
+#include "pipeline/prepare.h"
 #include "events/remap.h"
-#include "events/simulator.h"
+#include "sim/simulator.h"
 #include "io/csv.h"
 #include "io/image_io.h"
 #include "io/kalibr.h"
-#include "ortho/metrics.h"
+#include "eval/metrics.h"
 
 using namespace evortho;
 namespace fs = std::filesystem;

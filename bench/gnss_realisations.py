@@ -2,7 +2,7 @@
 """Camera-centre accuracy of `evortho build` over independent GNSS noise
 realisations of one simulated flight (not a test: it takes minutes).
 
-The simulator's receiver model (events/sim_sensors.cc) is re-drawn with new
+The simulator's receiver model (sim/sensors.cc) is re-drawn with new
 seeds: 5 Hz samples of 0.6 sigma white noise plus a 0.8 sigma first-order
 Gauss-Markov bias (tau 60 s), linearly interpolated to the frame times and
 added to the true camera centres. Each realisation is built with the same

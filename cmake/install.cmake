@@ -7,19 +7,21 @@ include(CMakePackageConfigHelpers)
 # evortho::evortho = every layer.
 add_library(evortho_all INTERFACE)
 set_target_properties(evortho_all PROPERTIES EXPORT_NAME evortho)
-target_link_libraries(evortho_all INTERFACE evortho_ortho evortho_events evortho_sfm evortho_io evortho_core)
+target_link_libraries(evortho_all INTERFACE evortho_pipeline evortho_sim evortho_eval evortho_ortho
+  evortho_events evortho_sfm evortho_io evortho_core)
 target_include_directories(evortho_all INTERFACE $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 
-install(TARGETS evortho_core evortho_io evortho_events evortho_sfm evortho_ortho evortho_all
+install(TARGETS evortho_core evortho_io evortho_events evortho_sim evortho_sfm evortho_ortho
+  evortho_eval evortho_pipeline evortho_all
   EXPORT evorthoTargets
   LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
   RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
-foreach(layer core io events sfm ortho)
+foreach(layer core io events sim sfm ortho eval pipeline)
   install(DIRECTORY ${PROJECT_SOURCE_DIR}/${layer}/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/evortho/${layer}
     FILES_MATCHING PATTERN "*.h" PATTERN "*_internal.h" EXCLUDE)
 endforeach()
-install(FILES ${PROJECT_SOURCE_DIR}/ortho/evortho.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/evortho)
+install(FILES ${PROJECT_SOURCE_DIR}/pipeline/evortho.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/evortho)
 install(EXPORT evorthoTargets NAMESPACE evortho:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/evortho)
 configure_package_config_file(${PROJECT_SOURCE_DIR}/cmake/evorthoConfig.cmake.in
   ${PROJECT_BINARY_DIR}/evorthoConfig.cmake

@@ -1,4 +1,4 @@
-evortho_library(evortho_core
+evortho_library(evortho_core core
   attitude.cc
   camera.cc
   error.cc

@@ -18,4 +18,8 @@ Error::Error(const std::string& message, std::string file, std::string field)
       file_(std::move(file)),
       field_(std::move(field)) {}
 
+InternalError::InternalError(const char* file, int line, const char* condition)
+    : Error(std::string("internal error (a bug; please report it): check failed: ") + condition,
+            file, "line " + std::to_string(line)) {}
+
 }  // namespace evortho

@@ -1,5 +1,6 @@
 // One exception type for user and data errors, carrying file/field context.
-// Programmer errors use EVORTHO_CHECK (aborts with a message).
+// Programmer errors use EVORTHO_CHECK, which throws InternalError: a library
+// embedded in another program reports them instead of aborting it.
 #pragma once
 
 #include <cstdio>
@@ -26,6 +27,12 @@ class Error : public std::runtime_error {
   std::string field_;
 };
 
+// A broken internal invariant (EVORTHO_CHECK): a bug, not bad input.
+class InternalError : public Error {
+ public:
+  InternalError(const char* file, int line, const char* condition);
+};
+
 // Thrown when the user cancelled (Ctrl-C or a callback).
 class Cancelled : public Error {
  public:
@@ -34,11 +41,7 @@ class Cancelled : public Error {
 
 }  // namespace evortho
 
-#define EVORTHO_CHECK(cond)                                                 \
-  do {                                                                      \
-    if (!(cond)) {                                                          \
-      std::fprintf(stderr, "%s:%d: check failed: %s\n", __FILE__, __LINE__, \
-                   #cond);                                                  \
-      std::abort();                                                         \
-    }                                                                       \
+#define EVORTHO_CHECK(cond)                                               \
+  do {                                                                    \
+    if (!(cond)) throw ::evortho::InternalError(__FILE__, __LINE__, #cond); \
   } while (0)

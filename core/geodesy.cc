@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include <Eigen/Dense>
+
 #include <GeographicLib/LocalCartesian.hpp>
 #include <GeographicLib/UTMUPS.hpp>
 
@@ -78,6 +80,22 @@ Eigen::Vector3d SiteFrame::UtmFromEnu(const Eigen::Vector3d& enu) const {
 
 Eigen::Vector3d SiteFrame::EnuFromUtm(const Eigen::Vector3d& utm) const {
   return EnuFromGeodetic(GeodeticFromUtm(utm));
+}
+
+Eigen::Matrix3d EnuFromUtmRotation(const SiteFrame& site, const Eigen::Vector3d& enu) {
+  const Eigen::Vector3d utm = site.UtmFromEnu(enu);
+  constexpr double kStep = 1.0;
+  Eigen::Matrix3d m;
+  for (int k = 0; k < 3; ++k) {
+    Eigen::Vector3d d = Eigen::Vector3d::Zero();
+    d(k) = kStep;
+    m.col(k) = (site.EnuFromUtm(utm + d) - site.EnuFromUtm(utm - d)) / (2 * kStep);
+  }
+  // Nearest rotation (drops the UTM scale factor).
+  Eigen::JacobiSVD<Eigen::Matrix3d> svd(m, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3d r = svd.matrixU() * svd.matrixV().transpose();
+  if (r.determinant() < 0) r = -r;
+  return r;
 }
 
 }  // namespace evortho

@@ -53,4 +53,8 @@ class SiteFrame {
   bool valid_ = false;
 };
 
+// Rotation from the UTM grid axes to the local ENU axes at a point given in
+// ENU (meridian convergence, m), orthonormalised.
+Eigen::Matrix3d EnuFromUtmRotation(const SiteFrame& site, const Eigen::Vector3d& enu);
+
 }  // namespace evortho

@@ -28,9 +28,9 @@ const char* LevelName(LogLevel level) {
 }
 }  // namespace
 
-ProgressSink& Sink() {
+std::shared_ptr<ProgressSink> Sink() {
   std::lock_guard<std::mutex> lock(SinkMutex());
-  return *SinkPtr();
+  return SinkPtr();
 }
 
 void SetSink(std::shared_ptr<ProgressSink> sink) {
@@ -55,18 +55,18 @@ void StderrSink::Progress(const std::string& stage, int64_t done,
 }
 
 void Log(LogLevel level, const std::string& stage, const std::string& message) {
-  Sink().Log(level, stage, message);
+  Sink()->Log(level, stage, message);
 }
 
 void ThrowIfCancelled() {
-  if (Sink().IsCancelled()) throw Cancelled();
+  if (Sink()->IsCancelled()) throw Cancelled();
 }
 
 ProgressCounter::ProgressCounter(std::string stage, int64_t total)
     : stage_(std::move(stage)),
       total_(total),
       start_(std::chrono::steady_clock::now()) {
-  Sink().Progress(stage_, 0, total_);
+  Sink()->Progress(stage_, 0, total_);
 }
 
 ProgressCounter::~ProgressCounter() {
@@ -81,13 +81,13 @@ void ProgressCounter::Step(int64_t n) {
   int64_t last = last_report_ms_.load();
   if (now_ms - last >= 100 &&
       last_report_ms_.compare_exchange_strong(last, now_ms)) {
-    Sink().Progress(stage_, done, total_);
+    Sink()->Progress(stage_, done, total_);
   }
 }
 
 void ProgressCounter::Finish() {
   finished_ = true;
-  Sink().Progress(stage_, total_ > 0 ? total_ : done_.load(),
+  Sink()->Progress(stage_, total_ > 0 ? total_ : done_.load(),
                   total_ > 0 ? total_ : done_.load());
 }
 

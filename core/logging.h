@@ -25,8 +25,9 @@ class ProgressSink {
   virtual bool IsCancelled() const { return false; }
 };
 
-// The process-wide sink (default: plain lines on stderr, level >= info).
-ProgressSink& Sink();
+// The process-wide sink (default: plain lines on stderr, level >= info). The
+// returned pointer keeps it alive even if another thread calls SetSink.
+std::shared_ptr<ProgressSink> Sink();
 void SetSink(std::shared_ptr<ProgressSink> sink);
 
 // A sink that prints plain lines to stderr.

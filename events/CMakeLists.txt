@@ -1,4 +1,4 @@
-evortho_library(evortho_events
+evortho_library(evortho_events events
   placeholder.cc
   motion_filters.cc
   motion_compensation.cc
@@ -6,18 +6,11 @@ evortho_library(evortho_events
   remap.cc
   fusion.cc
   sync.cc
-  prepare.cc
-  prepare_outputs.cc
   recording.cc
   sequence_recording.cc
   bag_recording.cc
   bag_topics.cc
   m3ed_recording.cc
-  sim_camera.cc
-  sim_flight.cc
-  sim_sensors.cc
-  sim_world.cc
-  simulator.cc
 )
 target_link_libraries(evortho_events PUBLIC evortho_io evortho_core
   PRIVATE OpenMP::OpenMP_CXX)

@@ -1,4 +1,4 @@
-evortho_library(evortho_io
+evortho_library(evortho_io io
   bayer.cc
   csv.cc
   event_raw.cc
@@ -19,6 +19,7 @@ evortho_library(evortho_io
   m3ed.cc
   mcap.cc
   output_paths.cc
+  poses_csv.cc
   ros2_image.cc
   ros2_messages.cc
 )

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <memory>
 #include <mutex>
 
 #include <cpl_conv.h>
@@ -521,22 +522,30 @@ cv::Mat WarpBandToGrid(const std::string& path, int band,
   dst->GetRasterBand(1)->SetNoDataValue(nan);
   dst->GetRasterBand(1)->Fill(nan);
 
-  GDALDatasetH src_ds = GDALOpen(path.c_str(), GA_ReadOnly);
-  if (!src_ds) throw Error("cannot open raster" + LastGdalError(), path);
-  GDALWarpOptions* wo = GDALCreateWarpOptions();
-  wo->hSrcDS = src_ds;
-  wo->hDstDS = dst.get();
-  wo->nBandCount = 1;
-  wo->panSrcBands = static_cast<int*>(CPLMalloc(sizeof(int)));
-  wo->panDstBands = static_cast<int*>(CPLMalloc(sizeof(int)));
-  wo->panSrcBands[0] = band;
-  wo->panDstBands[0] = 1;
   GDALResampleAlg alg = GRA_Bilinear;
   if (resampling == "near") alg = GRA_NearestNeighbour;
   else if (resampling == "cubic") alg = GRA_Cubic;
   else if (resampling == "average") alg = GRA_Average;
   else if (resampling != "bilinear")
     throw Error("unknown resampling '" + resampling + "'", path);
+  // Every GDAL handle is owned, so a throw below leaks nothing.
+  struct CloseDataset { void operator()(void* ds) const { GDALClose(ds); } };
+  struct DestroyWarpOptions {
+    void operator()(GDALWarpOptions* wo) const {
+      if (wo->pTransformerArg) GDALDestroyGenImgProjTransformer(wo->pTransformerArg);
+      GDALDestroyWarpOptions(wo);
+    }
+  };
+  std::unique_ptr<void, CloseDataset> src_ds(GDALOpen(path.c_str(), GA_ReadOnly));
+  if (!src_ds) throw Error("cannot open raster" + LastGdalError(), path);
+  std::unique_ptr<GDALWarpOptions, DestroyWarpOptions> wo(GDALCreateWarpOptions());
+  wo->hSrcDS = src_ds.get();
+  wo->hDstDS = dst.get();
+  wo->nBandCount = 1;
+  wo->panSrcBands = static_cast<int*>(CPLMalloc(sizeof(int)));
+  wo->panDstBands = static_cast<int*>(CPLMalloc(sizeof(int)));
+  wo->panSrcBands[0] = band;
+  wo->panDstBands[0] = 1;
   wo->eResampleAlg = alg;
   if (const auto& nd = info.nodata[band - 1]) {
     wo->padfSrcNoDataReal = static_cast<double*>(CPLMalloc(sizeof(double)));
@@ -545,22 +554,18 @@ cv::Mat WarpBandToGrid(const std::string& path, int band,
   wo->padfDstNoDataReal = static_cast<double*>(CPLMalloc(sizeof(double)));
   wo->padfDstNoDataReal[0] = nan;
   wo->papszWarpOptions = CSLSetNameValue(wo->papszWarpOptions, "INIT_DEST", "NO_DATA");
-  wo->pTransformerArg = GDALCreateGenImgProjTransformer2(src_ds, dst.get(), nullptr);
-  if (!wo->pTransformerArg) {
-    const std::string why = LastGdalError();
-    GDALDestroyWarpOptions(wo);
-    GDALClose(src_ds);
-    throw Error("cannot transform between the raster's CRS and " + dst_crs + why,
+  wo->pTransformerArg = GDALCreateGenImgProjTransformer2(src_ds.get(), dst.get(), nullptr);
+  if (!wo->pTransformerArg)
+    throw Error("cannot transform between the raster's CRS and " + dst_crs + LastGdalError(),
                 path, "crs");
-  }
   wo->pfnTransformer = GDALGenImgProjTransform;
-  GDALWarpOperation op;
-  CPLErr err = op.Initialize(wo);
-  if (err == CE_None) err = op.ChunkAndWarpImage(0, 0, size.width, size.height);
+  CPLErr err = CE_None;
+  {
+    GDALWarpOperation op;
+    err = op.Initialize(wo.get());
+    if (err == CE_None) err = op.ChunkAndWarpImage(0, 0, size.width, size.height);
+  }
   const std::string why = LastGdalError();
-  GDALDestroyGenImgProjTransformer(wo->pTransformerArg);
-  GDALDestroyWarpOptions(wo);
-  GDALClose(src_ds);
   if (err != CE_None) throw Error("cannot warp raster" + why, path);
   cv::Mat out(size, CV_64F);
   if (dst->GetRasterBand(1)->RasterIO(GF_Read, 0, 0, size.width, size.height,

@@ -12,7 +12,8 @@ cd "$(dirname "$0")/.."
   echo '```'
   "$BIN" --help
   echo '```'
-  for cmd in build prepare sync inspect simulate eval eval-poses compare demo; do
+  # every subcommand the top-level help lists
+  for cmd in $("$BIN" --help | awk '/^Subcommands:/ {f = 1; next} f && /^  [a-z]/ {print $1}'); do
     echo
     echo "## evortho $cmd"
     echo

@@ -1,4 +1,4 @@
-evortho_library(evortho_sfm
+evortho_library(evortho_sfm sfm
   bundle_adjustment.cc
   height_priors.cc
   control_points.cc
@@ -14,7 +14,6 @@ evortho_library(evortho_sfm
   model_io.cc
   neighbour_poses.cc
   pair_selection.cc
-  pose_evaluation.cc
   register_leftovers.cc
   registration_report.cc
   reconstruction.cc

@@ -9,7 +9,7 @@
 // ratio of the two heights. A pair whose scale changes (a climb or descent)
 // measures vertical motion, not height. Frames in a fast climb or descent
 // (GNSS vertical speed or image scale rate) are flagged for the mosaic to
-// leave out, and so are frames too low above the ground (ortho/pipeline.h
+// leave out, and so are frames too low above the ground (pipeline/build.h
 // applies the build's --min-agl to `DirectFrame::agl_m`).
 #pragma once
 

@@ -446,7 +446,7 @@ FeatureSummary ExtractFeatures(const FeatureOptions& options, const Scene& scene
 #pragma omp parallel for schedule(dynamic) num_threads(threads) \
     reduction(+ : extracted, cached, failed)
   for (int i = 0; i < n; ++i) {
-    if (Sink().IsCancelled()) continue;  // no throw inside OpenMP: skip, throw after
+    if (Sink()->IsCancelled()) continue;  // no throw inside OpenMP: skip, throw after
     const Image& im = scene.images[i];
     const bool in_memory = !im.pixels.empty();
     const uint64_t key = in_memory ? PixelKey(im.pixels, option_key)

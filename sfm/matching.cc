@@ -228,7 +228,7 @@ std::vector<TwoViewGeometry> MatchPairs(const MatchingOptions& options,
   std::vector<std::unique_ptr<FlannIndex>> indexes(n);
 #pragma omp parallel for schedule(dynamic) num_threads(threads)
   for (int i = 0; i < n; ++i)
-    if (used[i] && !Sink().IsCancelled()) indexes[i] = BuildIndex(options, features[i]);
+    if (used[i] && !Sink()->IsCancelled()) indexes[i] = BuildIndex(options, features[i]);
   ThrowIfCancelled();
 
   std::vector<TwoViewGeometry> results(pairs.size());
@@ -236,7 +236,7 @@ std::vector<TwoViewGeometry> MatchPairs(const MatchingOptions& options,
   double cpu_match = 0, cpu_verify = 0;
 #pragma omp parallel for schedule(dynamic) num_threads(threads) reduction(+ : cpu_match, cpu_verify)
   for (int k = 0; k < static_cast<int>(pairs.size()); ++k) {
-    if (Sink().IsCancelled()) continue;  // no throw inside OpenMP: skip, throw after
+    if (Sink()->IsCancelled()) continue;  // no throw inside OpenMP: skip, throw after
     const int a = pairs[k].first, b = pairs[k].second;
     const double t0 = ThreadCpuSeconds();
     const auto putative =

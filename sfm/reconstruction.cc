@@ -18,6 +18,7 @@
 #include "core/statistics.h"
 #include "io/image_io.h"
 #include "sfm/leveling.h"
+#include "io/poses_csv.h"
 #include "sfm/model_io.h"
 #include "sfm/neighbour_poses.h"
 #include "sfm/register_leftovers.h"

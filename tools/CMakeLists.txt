@@ -16,6 +16,6 @@ target_compile_options(evortho PRIVATE ${EVORTHO_WARNINGS})
 target_compile_definitions(evortho PRIVATE EVORTHO_VERSION="${PROJECT_VERSION}")
 target_include_directories(evortho PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(evortho PRIVATE
-  evortho_ortho evortho_events evortho_sfm evortho_io evortho_core
-  CLI11::CLI11 nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)
+  evortho_pipeline evortho_sim evortho_eval evortho_ortho evortho_events evortho_sfm evortho_io
+  evortho_core CLI11::CLI11 nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)
 install(TARGETS evortho RUNTIME DESTINATION bin)

@@ -9,7 +9,7 @@
 #include "io/frames_folder.h"
 #include "io/image_io.h"
 #include "io/output_paths.h"
-#include "ortho/pipeline.h"
+#include "pipeline/build.h"
 #include "tools/commands.h"
 #include "tools/option_checks.h"
 

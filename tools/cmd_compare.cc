@@ -8,7 +8,7 @@
 #include <sstream>
 
 #include "core/error.h"
-#include "ortho/compare.h"
+#include "pipeline/compare.h"
 #include "io/output_paths.h"
 #include "tools/commands.h"
 #include "tools/option_checks.h"

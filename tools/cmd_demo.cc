@@ -8,9 +8,9 @@
 
 #include "core/error.h"
 #include "core/logging.h"
-#include "events/prepare.h"
-#include "events/simulator.h"
-#include "ortho/compare.h"
+#include "pipeline/prepare.h"
+#include "sim/simulator.h"
+#include "pipeline/compare.h"
 #include "io/output_paths.h"
 #include "tools/commands.h"
 

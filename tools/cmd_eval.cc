@@ -9,7 +9,7 @@
 
 #include "core/error.h"
 #include "io/image_io.h"
-#include "ortho/evaluation.h"
+#include "eval/evaluation.h"
 #include "io/output_paths.h"
 #include "tools/commands.h"
 #include "tools/option_checks.h"

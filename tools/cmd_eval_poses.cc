@@ -11,8 +11,8 @@
 #include "core/error.h"
 #include "io/frames_folder.h"
 #include "io/image_io.h"
-#include "sfm/model_io.h"
-#include "sfm/pose_evaluation.h"
+#include "io/poses_csv.h"
+#include "eval/pose_evaluation.h"
 #include "io/output_paths.h"
 #include "tools/commands.h"
 

@@ -1,11 +1,11 @@
-// evortho prepare REC -o PREP: recording (bag, M3ED file, sequence) -> frames folders (events/prepare.h).
+// evortho prepare REC -o PREP: recording (bag, M3ED file, sequence) -> frames folders (pipeline/prepare.h).
 #include <cstdio>
 #include <filesystem>
 #include <sstream>
 
 #include "core/error.h"
 #include "core/logging.h"
-#include "events/prepare.h"
+#include "pipeline/prepare.h"
 #include "io/image_io.h"
 #include "io/output_paths.h"
 #include "tools/commands.h"

@@ -1,10 +1,10 @@
 // `evortho simulate`: writes a synchronised event + RGB + IMU + GNSS flight
-// with its ground truth (events/simulator.h, docs/simulator.md).
+// with its ground truth (sim/simulator.h, docs/simulator.md).
 #include <cstdio>
 #include <memory>
 
 #include "core/error.h"
-#include "events/simulator.h"
+#include "sim/simulator.h"
 #include "io/output_paths.h"
 #include "tools/commands.h"
 #include "tools/option_checks.h"

@@ -1,2 +1,2 @@
-evortho_test(core_test camera_test.cc geodesy_test.cc attitude_test.cc
+evortho_test(core_test camera_test.cc geodesy_test.cc attitude_test.cc error_test.cc
   LIBS evortho_core opencv_calib3d GDAL::GDAL)

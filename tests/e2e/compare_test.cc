@@ -8,10 +8,10 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "events/prepare.h"
-#include "events/simulator.h"
+#include "pipeline/prepare.h"
+#include "sim/simulator.h"
 #include "io/image_io.h"
-#include "ortho/compare.h"
+#include "pipeline/compare.h"
 #include "tests/testing/testing.h"
 
 namespace evortho {

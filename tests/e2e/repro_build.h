@@ -1,4 +1,4 @@
-// A small synthetic survey built through the public API (ortho/evortho.h),
+// A small synthetic survey built through the public API (pipeline/evortho.h),
 // and checksums of what a build writes: the mosaic's pixels and georeference,
 // and the report without its timings. Shared by the determinism,
 // concurrency and soak tests and by bench/soak_bench.
@@ -8,7 +8,7 @@
 #include <string>
 #include <vector>
 
-#include "ortho/evortho.h"
+#include "pipeline/evortho.h"
 
 namespace evortho::testing {
 

@@ -12,8 +12,8 @@
 
 #include "core/error.h"
 #include "events/bag_topics.h"
-#include "events/prepare.h"
-#include "events/simulator.h"
+#include "pipeline/prepare.h"
+#include "sim/simulator.h"
 #include "io/csv.h"
 #include "io/image_io.h"
 #include "io/event_reader.h"

@@ -13,7 +13,6 @@ evortho_test(sfm_reconstruction_test reconstruction_test.cc given_attitudes_test
 evortho_test(sfm_leveling_test leveling_test.cc LIBS evortho_sfm evortho_core)
 evortho_test(sfm_rotation_averaging_test rotation_averaging_test.cc
   LIBS evortho_sfm_testing evortho_sfm)
-evortho_test(sfm_pose_evaluation_test pose_evaluation_test.cc LIBS evortho_sfm evortho_core)
 evortho_test(sfm_gnss_noise_test gnss_noise_test.cc LIBS evortho_sfm evortho_core)
 evortho_test(sfm_direct_georeferencing_test direct_georeferencing_test.cc
   LIBS evortho_sfm_testing evortho_sfm)

@@ -7,6 +7,8 @@
 #include <gtest/gtest.h>
 
 #include "core/error.h"
+#include "core/geodesy.h"
+#include "io/poses_csv.h"
 #include "tests/sfm/synthetic.h"
 #include "tests/testing/testing.h"
 

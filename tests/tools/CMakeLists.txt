@@ -4,3 +4,16 @@ evortho_test(docs_in_sync_test docs_in_sync_test.cc LIBS evortho_core)
 add_test(NAME install_consumer
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install_consumer_test.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
 set_tests_properties(install_consumer PROPERTIES TIMEOUT 600)
+# Layers: the table in docs/architecture.md against CMake and every #include,
+# and the build refusing an upward include (sfm -> ortho) but not a permitted one.
+evortho_test(layers_test layers_test.cc LIBS evortho_core)
+foreach(probe upward permitted)
+  add_library(${probe}_include_probe OBJECT EXCLUDE_FROM_ALL ${probe}_include_probe.cc)
+  target_link_libraries(${probe}_include_probe PRIVATE evortho_sfm)
+endforeach()
+add_test(NAME Layers.UpwardIncludeDoesNotCompile
+  COMMAND ${CMAKE_COMMAND} --build ${PROJECT_BINARY_DIR} --target upward_include_probe)
+set_tests_properties(Layers.UpwardIncludeDoesNotCompile PROPERTIES
+  PASS_REGULAR_EXPRESSION "ortho/orthomosaic.h: No such file or directory")
+add_test(NAME Layers.PermittedIncludeCompiles
+  COMMAND ${CMAKE_COMMAND} --build ${PROJECT_BINARY_DIR} --target permitted_include_probe)

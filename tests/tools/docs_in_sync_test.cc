@@ -2,8 +2,10 @@
 // output, and docs/api.md contains the consumer example verbatim.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <regex>
 #include <sstream>
+#include <vector>
 
 #include "tests/testing/testing.h"
 
@@ -17,7 +19,23 @@ using testing::SourceDir;
 TEST(DocsInSync, CliReferenceMatchesHelp) {
   const std::string doc = ReadTextFile(SourceDir() + "/docs/cli.md");
   ASSERT_FALSE(doc.empty()) << "docs/cli.md missing: run scripts/gen_cli_docs.sh";
-  for (const std::string cmd : {"", "build", "prepare", "sync", "inspect", "simulate", "eval", "compare", "demo"}) {
+  // Every subcommand the top-level --help lists, so a new one cannot be missed.
+  std::string top;
+  ASSERT_EQ(RunCommand(CliPath() + " --help", &top), 0);
+  std::vector<std::string> commands = {""};
+  const size_t list = top.find("Subcommands:");
+  ASSERT_NE(list, std::string::npos) << top;
+  std::istringstream rows(top.substr(list));
+  std::string row;
+  std::getline(rows, row);
+  const std::regex name(R"(^  ([a-z][a-z-]*) )");
+  while (std::getline(rows, row)) {
+    std::smatch m;
+    if (std::regex_search(row, m, name)) commands.push_back(m[1]);
+  }
+  EXPECT_GE(commands.size(), 10u) << top;
+  EXPECT_NE(std::find(commands.begin(), commands.end(), "eval-poses"), commands.end());
+  for (const std::string& cmd : commands) {
     std::string help;
     ASSERT_EQ(RunCommand(CliPath() + " " + cmd + " --help", &help), 0) << cmd;
     EXPECT_NE(doc.find(help), std::string::npos)

@@ -1,0 +1,13 @@
+# Orchestration: prepare and build, the quality report, compare, the public API.
+evortho_library(evortho_pipeline pipeline
+  api.cc
+  build.cc
+  compare.cc
+  prepare.cc
+  prepare_outputs.cc
+  report.cc
+)
+target_link_libraries(evortho_pipeline PUBLIC evortho_eval evortho_ortho evortho_sfm evortho_events
+  evortho_io evortho_core
+  PRIVATE OpenMP::OpenMP_CXX GDAL::GDAL opencv_imgproc opencv_imgcodecs nlohmann_json::nlohmann_json)
+target_compile_definitions(evortho_pipeline PRIVATE EVORTHO_VERSION_STRING="${PROJECT_VERSION}")

@@ -1,0 +1,314 @@
+#include "pipeline/build.h"
+
+#include <algorithm>
+#include <cmath>
+#include <optional>
+#include <filesystem>
+
+#include "core/error.h"
+#include "core/logging.h"
+#include "core/statistics.h"
+#include "pipeline/report.h"
+#include "io/poses_csv.h"
+#include "sfm/reconstruction.h"
+
+namespace evortho {
+namespace {
+constexpr const char* kStage = "build";
+
+SfmReport ToReport(const SfmSummary& s) {
+  SfmReport r;
+  r.ran = true;
+  r.success = s.success;
+  r.message = s.message;
+  r.num_images = s.num_images;
+  r.num_registered = s.num_registered;
+  r.unregistered = s.unregistered;
+  r.unregistered_images = s.unregistered_images;
+  r.num_neighbour_poses = s.num_neighbour_poses;
+  r.num_axis_outliers = s.num_axis_outliers;
+  r.num_points = s.num_points;
+  r.median_keypoints = s.features.median_keypoints;
+  r.median_matches = s.matching.median_inliers;
+  r.num_verified_pairs = s.matching.num_verified;
+  r.num_pairs_recovered_by_priors = s.prior_guided.num_recovered;
+  r.num_pairs_tried_by_priors = s.prior_guided.num_tried;
+  r.num_pairs_recovered_by_model = s.leftovers.num_pairs_recovered;
+  r.num_pairs_tried_by_model = s.leftovers.num_pairs_rematched;
+  r.num_registered_by_pnp = s.leftovers.num_registered_by_pnp;
+  r.rmse_px = s.rmse_px;
+  r.mean_track_length = s.mean_track_length;
+  r.gnss_rms_h_m = s.gnss_rms_h_m;
+  r.gnss_rms_v_m = s.gnss_rms_v_m;
+  r.focal_initial_px = s.focal_initial_px;
+  r.focal_final_px = s.focal_final_px;
+  r.datum_valid = s.datum.valid;
+  r.scale_sigma_percent = 100 * s.datum.scale_sigma;
+  r.horizontal_sigma_m = s.datum.horizontal_sigma_m;
+  r.height_sigma_m = s.datum.height_sigma_m;
+  r.ground_height_sigma_m = s.datum.ground_height_sigma_m;
+  r.horizontal_95_m = s.datum.horizontal_95_m;
+  r.datum_source = s.datum.gnss_source;
+  r.scale_sources = s.datum.ScaleSourcesBrief();
+  r.datum_advice = s.datum.advice;
+  if (s.given_attitudes.num_given > 0) r.given_attitudes = s.given_attitudes.BriefReport();
+  for (const GivenAttitudeCheck& c : s.given_attitudes.contradicted)
+    r.attitude_contradictions.push_back(
+        Str() << c.name << ": " << GivenAttitudeOutcomeName(c.outcome)
+              << (c.outcome == GivenAttitudeOutcome::kTiltContradicted
+                      ? std::string(Str() << " (optical axis " << c.tilt_from_nadir_deg
+                                          << " deg from nadir)")
+                      : std::string(Str() << " (" << c.heading_difference_deg
+                                          << " deg off the images' heading)")));
+  r.seconds = s.seconds;
+  r.json = s.ToJson();
+  return r;
+}
+
+void Stage(BuildSummary* s, const std::string& name, const Timer& t) {
+  s->timings.push_back({name, t.ElapsedSeconds(), PeakRssBytes()});
+  ThrowIfCancelled();
+}
+
+}  // namespace
+
+bool BuildOptions::Check(std::string* error) const {
+  if (!direct.Check(error)) return false;
+  if (!ortho.Check(error)) return false;
+  if (!selection.Check(error)) return false;
+  if (!(gnss_sigma_m > 0)) {
+    *error = "gnss sigma must be positive";
+    return false;
+  }
+  if (features != "sift" && features != "orb" && features != "akaze") {
+    *error = "features must be sift, orb or akaze";
+    return false;
+  }
+  if (sfm && !sfm->Check(error)) return false;
+  if (!(ground_alt_sigma_m > 0) || !std::isfinite(ground_alt_sigma_m) || !(flight_height_sigma_m > 0) ||
+      !std::isfinite(flight_height_sigma_m)) {
+    *error = "ground altitude and flight height sigmas must be finite and > 0";
+    return false;
+  }
+  if (flight_height_m && !(std::isfinite(*flight_height_m) && *flight_height_m > 0)) {
+    *error = "flight height must be a positive number of metres";
+    return false;
+  }
+  if (flight_height_m && direct.ground_alt_m) {
+    *error = "give either a ground altitude or a flight height, not both";
+    return false;
+  }
+  return true;
+}
+
+namespace {
+
+// The ground height the user gave (--ground-alt or --flight-height), in the
+// world frame, with its sigma; nullopt when neither was given.
+struct GivenGround {
+  double up_m = 0;
+  double sigma_m = 0;
+  std::string source;
+};
+std::optional<GivenGround> GroundFromOptions(const BuildOptions& options, const Scene& scene) {
+  if (options.direct.ground_alt_m) {
+    // ENU up at the site centre equals altitude minus the origin altitude.
+    return GivenGround{*options.direct.ground_alt_m - scene.site.origin().alt_m, options.ground_alt_sigma_m,
+                       "--ground-alt"};
+  }
+  if (!options.flight_height_m) return std::nullopt;
+  std::vector<double> up;
+  for (const Image& im : scene.images)
+    if (im.prior.valid) up.push_back(im.prior.position_in_world.z());
+  if (up.empty()) throw Error("--flight-height needs GNSS positions", "", "--flight-height");
+  return GivenGround{Median(up, 0) - *options.flight_height_m, options.flight_height_sigma_m, "--flight-height"};
+}
+
+}  // namespace
+
+BuildSummary BuildMosaicFromScene(const BuildOptions& options, Scene scene,
+                                  const std::string& output_path, Scene* final_scene) {
+  std::string why;
+  if (!options.Check(&why)) throw Error(why, "", "build options");
+  Timer total;
+  BuildSummary summary;
+  summary.images_in = static_cast<int>(scene.images.size());
+  const std::string work_dir =
+      options.work_dir.empty() ? output_path + ".work" : options.work_dir;
+
+  bool sfm_poses = false;  // the poses come from a successful SfM
+
+  // 1. Direct georeferencing: always, as fallback and SfM initialisation.
+  {
+    Timer t;
+    DirectGeorefOptions direct = options.direct;
+    if (const auto g = GroundFromOptions(options, scene); g && options.flight_height_m)
+      direct.ground_alt_m = g->up_m + scene.site.origin().alt_m;
+    summary.direct = DirectGeoreference(direct, &scene);
+    summary.mode_used = "direct";
+    Stage(&summary, "direct georeferencing", t);
+  }
+
+  // 2. Poses: given, or structure from motion.
+  if (!options.poses_path.empty()) {
+    Timer t;
+    ReadPosesOptions ro;
+    ro.sensor = options.poses_sensor;
+    const ReadPosesSummary rs = ReadPoses(ro, options.poses_path, &scene);
+    if (rs.num_matched == 0)
+      throw Error("no image matches a pose (by file name or time)", options.poses_path);
+    if (!rs.unmatched.empty())
+      LogWarning(kStage, Str() << rs.unmatched.size() << " images have no pose in "
+                               << options.poses_path << " and keep direct poses");
+    // A ground height from image motion used the GNSS baselines and heights;
+    // measure it again on the given poses' centres (consumer GNSS biased it
+    // by metres, which misregisters a mosaic from true poses).
+    if (summary.direct.ground_source == GroundSource::kImageMotion) {
+      Scene probe = scene;
+      for (Image& im : probe.images) {
+        if (im.pose_source != PoseSource::kGiven) continue;
+        im.prior.valid = true;
+        im.prior.position_in_world = CenterInWorld(im.cam_from_world);
+        im.prior.relative_altitude_m.reset();
+      }
+      const DirectGeorefSummary ds = DirectGeoreference(options.direct, &probe);
+      if (ds.ground_source == GroundSource::kImageMotion && probe.ground_up_m) {
+        LogInfo(kStage, Str() << "ground from image motion over the given poses: "
+                              << *probe.ground_up_m << " m (over GNSS: " << *scene.ground_up_m
+                              << " m)");
+        scene.ground_up_m = probe.ground_up_m;
+      }
+    }
+    summary.mode_used = "given poses";
+    summary.images_registered = rs.num_matched;
+    LogInfo(kStage, Str() << rs.num_matched << " of " << scene.images.size()
+                          << " images posed from " << options.poses_path);
+    Stage(&summary, "given poses", t);
+  } else if (options.mode == BuildMode::kSfm) {
+    Timer t;
+    SfmOptions so = options.sfm ? *options.sfm : SfmOptions();
+    if (!options.sfm) {
+      so.features.type = FeatureTypeFromName(options.features);
+      so.bundle.gnss_sigma_m = options.gnss_sigma_m;
+      so.bundle.gnss_bias_knot_s = options.gnss_bias_knot_s;
+      so.drop_unregistered = options.drop_unregistered;
+      so.refine_calibrated_intrinsics = options.refine_calibration;
+    }
+    if (const auto g = GroundFromOptions(options, scene)) {
+      so.bundle.ground_up_m = g->up_m;
+      so.bundle.ground_up_sigma_m = g->sigma_m;
+      LogInfo(kStage, Str() << "ground height prior from " << g->source << ": " << g->up_m << " +- " << g->sigma_m
+                            << " m in the site frame");
+    }
+    if (so.work_dir.empty()) so.work_dir = work_dir;
+    std::filesystem::create_directories(so.work_dir);
+    if (!options.gcp_path.empty())
+      AddControlPoints(options.control_points, ReadGcpFile(options.gcp_path), false, &scene);
+    if (!options.checkpoints_path.empty())
+      AddControlPoints(options.control_points, ReadGcpFile(options.checkpoints_path), true, &scene);
+    Scene backup = scene;
+    SfmSummary ss;
+    try {
+      ss = RunSfm(so, &scene);
+    } catch (const Cancelled&) {
+      throw;
+    } catch (const Error& e) {
+      ss.success = false;
+      ss.message = e.what();
+    }
+    summary.sfm = ToReport(ss);
+    if (ss.success && !scene.control_points.empty()) {
+      summary.control_points = EvaluateControlPoints(scene);
+      LogInfo(kStage, "control points: " + summary.control_points.BriefReport());
+    }
+    if (ss.success) {
+      sfm_poses = true;
+      summary.mode_used = "sfm";
+      summary.images_registered = ss.num_registered;
+      if (options.level_strips) {
+        LevelingOptions lo = options.leveling;
+        if (!(lo.gnss_sigma_m > 0)) lo.gnss_sigma_m = ss.gnss_rms_h_m;
+        if (!(lo.gnss_sigma_v_m > 0)) lo.gnss_sigma_v_m = ss.gnss_rms_v_m;
+        summary.leveling = LevelToGround(lo, &scene);
+        if (!summary.leveling.applied)
+          LogInfo("level", Str() << "not levelled: " << summary.leveling.reason << " (tilt "
+                                 << summary.leveling.tilt_before_deg << " deg, GNSS resolves "
+                                 << summary.leveling.resolvable_tilt_deg << " deg, camera/ground planes "
+                                 << summary.leveling.camera_plane_angle_deg << " deg apart)");
+      }
+    } else {
+      LogWarning(kStage, "structure from motion failed (" + ss.message +
+                             "); falling back to direct georeferencing");
+      scene = std::move(backup);
+      summary.mode_used = "direct (SfM failed)";
+    }
+    Stage(&summary, "structure from motion", t);
+  }
+
+  // Direct poses are written like SfM's (for eval-poses).
+  if (options.poses_path.empty() && !sfm_poses && scene.site.valid()) {
+    std::filesystem::create_directories(work_dir);
+    WritePosesCsv(scene, work_dir + "/poses.csv");
+  }
+
+  // 3. Frames for the mosaic: none below --min-agl, none climbing (direct
+  //    poses). Given poses are taken as they are.
+  if (options.poses_path.empty()) {
+    summary.selection = sfm_poses ? SelectFramesOverPoints(options.selection, scene, options.ortho.plane_fit)
+                                  : SelectFramesDirect(options.selection, scene, summary.direct);
+  }
+
+  // 4. Orthomosaic; the left-out frames are unposed while it runs and keep
+  //    their poses for poses.csv and the report.
+  {
+    Timer t;
+    std::vector<PoseSource> kept_source;
+    for (int i : summary.selection.left_out) {
+      kept_source.push_back(scene.images[i].pose_source);
+      scene.images[i].pose_source = PoseSource::kNone;
+    }
+    summary.ortho = BuildOrthomosaic(options.ortho, scene, output_path);
+    for (size_t k = 0; k < kept_source.size(); ++k)
+      scene.images[summary.selection.left_out[k]].pose_source = kept_source[k];
+    Stage(&summary, "orthomosaic", t);
+  }
+  summary.seconds = total.ElapsedSeconds();
+  summary.peak_rss_bytes = PeakRssBytes();
+
+  // 5. Quality report.
+  if (options.write_report) {
+    Timer t;
+    WriteBuildReport(summary, scene, output_path, &summary.report_json_path,
+                     &summary.report_md_path);
+    summary.timings.push_back({"report", t.ElapsedSeconds(), PeakRssBytes()});
+  }
+  if (final_scene) *final_scene = std::move(scene);
+  return summary;
+}
+
+BuildSummary BuildMosaic(const BuildOptions& options, const std::string& frames_dir,
+                         const std::string& output_path) {
+  Timer t;
+  FramesFolderSummary input;
+  Scene scene = LoadFramesFolder(frames_dir, options.input, &input);
+  const double load_s = t.ElapsedSeconds();
+  ThrowIfCancelled();
+  BuildOptions o = options;
+  BuildSummary summary;
+  // The report needs the input summary: run without it, then write it.
+  o.write_report = false;
+  Scene final_scene;
+  summary = BuildMosaicFromScene(o, std::move(scene), output_path, &final_scene);
+  summary.input = input;
+  summary.timings.insert(summary.timings.begin(), {"load frames", load_s, 0});
+  summary.seconds += load_s;
+  if (options.write_report) {
+    Timer r;
+    WriteBuildReport(summary, final_scene, output_path, &summary.report_json_path,
+                     &summary.report_md_path);
+    summary.timings.push_back({"report", r.ElapsedSeconds(), PeakRssBytes()});
+  }
+  return summary;
+}
+
+}  // namespace evortho

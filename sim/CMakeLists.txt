@@ -1,0 +1,10 @@
+# The flight simulator: worlds, cameras (frames and events), sensors, flights.
+evortho_library(evortho_sim sim
+  camera.cc
+  flight.cc
+  sensors.cc
+  world.cc
+  simulator.cc
+)
+target_link_libraries(evortho_sim PUBLIC evortho_events evortho_io evortho_core opencv_core
+  PRIVATE OpenMP::OpenMP_CXX opencv_imgproc nlohmann_json::nlohmann_json)

@@ -1,0 +1,7 @@
+# Tests for pipeline/ (see tests/CMakeLists.txt: evortho_test)
+evortho_test(pipeline_test pipeline_poses_test.cc report_test.cc direct_climb_test.cc
+  LIBS evortho_pipeline evortho_sim evortho_sfm_testing)
+evortho_test(prepare_test prepare_test.cc
+  LIBS evortho_pipeline evortho_sim evortho_events evortho_io opencv_imgproc nlohmann_json::nlohmann_json
+       hdf5::hdf5 ${HDF5_C_LIBRARIES})
+target_include_directories(prepare_test PRIVATE ${HDF5_INCLUDE_DIRS})
