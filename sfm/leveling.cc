@@ -7,6 +7,7 @@
 #include <Eigen/Dense>
 
 #include "core/logging.h"
+#include "core/rigid3.h"
 #include "core/statistics.h"
 
 namespace evortho {
@@ -16,7 +17,7 @@ constexpr double kPi = 3.14159265358979323846;
 // RANSAC plane through points; returns the unit normal (z >= 0) refined by
 // least squares on the inliers.
 bool FitPlane(const std::vector<Eigen::Vector3d>& pts, double inlier_m, Eigen::Vector3d* normal,
-              Eigen::Vector3d* centroid) {
+              Eigen::Vector3d* centroid, size_t* num_inliers) {
   std::mt19937 rng(7);
   std::uniform_int_distribution<size_t> pick(0, pts.size() - 1);
   size_t best = 0;
@@ -48,6 +49,7 @@ bool FitPlane(const std::vector<Eigen::Vector3d>& pts, double inlier_m, Eigen::V
   if (n.z() < 0) n = -n;
   *normal = n;
   *centroid = mean;
+  *num_inliers = in.size();
   return true;
 }
 
@@ -55,7 +57,9 @@ bool FitPlane(const std::vector<Eigen::Vector3d>& pts, double inlier_m, Eigen::V
 
 bool LevelingOptions::Check(std::string* error) const {
   if (!(sigma_factor > 0) || min_points < 3 || !(plane_inlier_fraction > 0) ||
-      !(max_correction_deg > 0)) {
+      !(max_correction_deg > 0) || !(max_drift_correction_deg >= max_correction_deg) ||
+      !(max_drift_correction_deg < 90) || !(max_axis_to_normal_deg >= 0) ||
+      !(min_plane_support >= 0 && min_plane_support <= 1)) {
     *error = "invalid levelling options";
     return false;
   }
@@ -108,10 +112,12 @@ LevelingSummary LevelToGround(const LevelingOptions& options, Scene* scene) {
   for (const auto& c : centres) heights.push_back(c.z());
   const double flying_height = std::max(1.0, Median(heights) - Median(pz));
   Eigen::Vector3d n, centroid;
-  if (!FitPlane(pts, options.plane_inlier_fraction * flying_height, &n, &centroid)) {
+  size_t num_inliers = 0;
+  if (!FitPlane(pts, options.plane_inlier_fraction * flying_height, &n, &centroid, &num_inliers)) {
     s.reason = "no plane in the sparse points";
     return s;
   }
+  s.plane_support = double(num_inliers) / pts.size();
   s.tilt_before_deg = std::acos(std::min(1.0, n.z())) * 180 / kPi;
   if (s.tilt_before_deg < options.min_correction_deg) {
     s.reason = "already level";
@@ -139,8 +145,20 @@ LevelingSummary LevelToGround(const LevelingOptions& options, Scene* scene) {
     s.reason = "tilt is resolved by GNSS (a real slope)";
     return s;
   }
-  if (s.tilt_before_deg > options.max_correction_deg) {
-    s.reason = "tilt too large to be a GNSS gauge error";
+  std::vector<double> axis_angles;
+  for (const auto& im : scene->images)
+    if (im.HasPose())
+      axis_angles.push_back(
+          std::acos(std::clamp(-OpticalAxisInWorld(im.cam_from_world).dot(n), -1.0, 1.0)) * 180 / kPi);
+  s.axis_to_normal_deg = Median(axis_angles, -1);
+  const bool tilted_nadir_block = drifting && s.axis_to_normal_deg >= 0 &&
+                                  s.axis_to_normal_deg <= options.max_axis_to_normal_deg &&
+                                  s.plane_support >= options.min_plane_support;
+  if (s.tilt_before_deg > (tilted_nadir_block ? options.max_drift_correction_deg
+                                              : options.max_correction_deg)) {
+    s.reason = Str() << "tilt too large to be a GNSS gauge error (cameras "
+                     << s.axis_to_normal_deg << " deg from the ground normal, "
+                     << 100 * s.plane_support << " % of the points on the plane)";
     return s;
   }
   // Minimal rotation taking the plane normal to up, about the centroid.
@@ -202,7 +220,8 @@ ComponentLevelingSummary LevelComponentAboutAxis(const std::vector<Rigid3d*>& ca
     dist.push_back((*p - c_mean).norm());
   }
   Eigen::Vector3d n, p_mean;
-  if (!FitPlane(pts, 0.1 * Median(dist, 1.0), &n, &p_mean)) {
+  size_t num_inliers = 0;
+  if (!FitPlane(pts, 0.1 * Median(dist, 1.0), &n, &p_mean, &num_inliers)) {
     s.reason = "no ground plane";
     return s;
   }

@@ -38,8 +38,18 @@ struct LevelingOptions {
   // this angle (deg) and the vertical sigma exceeds min_drift_sigma_v_m.
   double parallel_tolerance_deg = 8.0;
   double min_drift_sigma_v_m = 1.0;
-  // Never level more than this (deg): beyond, something else is wrong.
+  // Never level more than this (deg): beyond, something else is wrong...
   double max_correction_deg = 45.0;
+  // ...unless the altitude drifts (above), the cameras look along the tilted
+  // ground's normal (median within max_axis_to_normal_deg: a nadir block
+  // tilted as a whole) and at least min_plane_support of the points lie on
+  // that ground: then up to max_drift_correction_deg. A narrow block under
+  // drifting altitude tilts far (examples/caliterra: 25 m between two strips
+  // 18 m apart, 57 deg), and left tilted its mosaic hinged on a ground plane
+  // through a few hundred points.
+  double max_drift_correction_deg = 80.0;
+  double max_axis_to_normal_deg = 15.0;
+  double min_plane_support = 0.5;
   // Minimal number of 3D points for a plane fit.
   int min_points = 50;
   // Inlier distance of the plane fit relative to the median flying height.
@@ -56,6 +66,8 @@ struct LevelingSummary {
   double tilt_before_deg = 0;   // tilt of the point plane
   double resolvable_tilt_deg = 0;  // what GNSS can fix: atan(sigma / spread)
   double camera_plane_angle_deg = -1;  // between camera and ground planes
+  double plane_support = 0;     // fraction of the points on the ground plane
+  double axis_to_normal_deg = -1;  // median optical axis to the ground normal
   double rotation_deg = 0;      // applied
 };
 

@@ -12,7 +12,7 @@ namespace evortho {
 namespace {
 
 TEST(Determinism, SameMosaicAndReportForOneTwoAndFourThreads) {
-  const testing::ReproScene scene = testing::MakeReproScene();
+  const testing::ReproScene scene = testing::MakeReproScene(5, 400, 300);
   testing::TempDir tmp("determinism");
   const testing::BuildChecksums one = testing::BuildAndHash(scene, tmp.Join("t1"), 1);
   ASSERT_EQ(one.mode_used, "sfm");  // the path with every random choice

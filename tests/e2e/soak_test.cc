@@ -13,7 +13,7 @@ namespace evortho {
 namespace {
 
 TEST(Soak, RepeatedBuildsInOneProcessAreEqualAndDoNotGrow) {
-  const testing::ReproScene scene = testing::MakeReproScene();
+  const testing::ReproScene scene = testing::MakeReproScene(4, 320, 240);
   testing::TempDir tmp("soak");
   constexpr int kRuns = 6;
   testing::BuildChecksums first;
@@ -37,7 +37,7 @@ TEST(Soak, RepeatedBuildsInOneProcessAreEqualAndDoNotGrow) {
 }
 
 TEST(Soak, TwoConcurrentBuildsEqualOneAfterAnother) {
-  const testing::ReproScene scene = testing::MakeReproScene();
+  const testing::ReproScene scene = testing::MakeReproScene(4, 320, 240);
   testing::TempDir tmp("concurrent");
   const testing::BuildChecksums alone = testing::BuildAndHash(scene, tmp.Join("alone"));
   testing::BuildChecksums a, b;

@@ -105,6 +105,41 @@ TEST(Leveling, DriftingAltitudeTiltIsRemovedEvenWhenLarge) {
   EXPECT_LT(GroundTiltDeg(scene), 0.2);
 }
 
+TEST(Leveling, DriftTiltOfANadirBlockBeyond45DegIsRemoved) {
+  // examples/caliterra: 25 m of altitude drift between two strips 18 m
+  // apart tilted the block 57 deg; it was left tilted (above the 45 deg cap)
+  // and its mosaic hinged on a ground plane through 89 of 11,641 points.
+  Scene scene = MakeScene(57.0, 0.0, false, 2.0);
+  LevelingOptions o;
+  o.gnss_sigma_m = 2.0;
+  o.gnss_sigma_v_m = 18.0;
+  const LevelingSummary s = LevelToGround(o, &scene);
+  EXPECT_TRUE(s.applied) << s.reason;
+  EXPECT_LT(s.axis_to_normal_deg, 1.0);
+  EXPECT_GT(s.plane_support, 0.9);
+  EXPECT_LT(GroundTiltDeg(scene), 0.2);
+}
+
+TEST(Leveling, LargeTiltIsKeptWhenTheCamerasDoNotLookAlongTheGround) {
+  Scene scene = MakeScene(57.0, 0.0, false, 2.0);
+  // Optical axes 40 deg off the ground normal: not a nadir block tilted as
+  // a whole, so beyond 45 deg something else is wrong.
+  const Eigen::Vector3d across = Eigen::AngleAxisd(57 * kDeg, Eigen::Vector3d::UnitX()) * Eigen::Vector3d::UnitY();
+  const Eigen::Quaterniond turn(Eigen::AngleAxisd(40 * kDeg, across));
+  for (auto& im : scene.images) {
+    Rigid3d world_from_cam = im.cam_from_world.Inverse();
+    world_from_cam.rotation = (turn * world_from_cam.rotation).normalized();
+    im.cam_from_world = world_from_cam.Inverse();
+  }
+  LevelingOptions o;
+  o.gnss_sigma_m = 2.0;
+  o.gnss_sigma_v_m = 18.0;
+  const LevelingSummary s = LevelToGround(o, &scene);
+  EXPECT_FALSE(s.applied);
+  EXPECT_NEAR(s.axis_to_normal_deg, 40.0, 1.0);
+  EXPECT_NEAR(GroundTiltDeg(scene), 57.0, 0.2);
+}
+
 TEST(Leveling, LevelGroundIsLeftAlone) {
   Scene scene = MakeScene(0.0, 0.0, false, 10.0);
   const Rigid3d before = scene.images[3].cam_from_world;
