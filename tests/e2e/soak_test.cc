@@ -2,6 +2,7 @@
 // and run concurrently, give the same result as one build and do not grow
 // the process (bench/soak_bench runs the 50-build version).
 #include <gtest/gtest.h>
+#include <malloc.h>
 
 #include <filesystem>
 #include <thread>
@@ -22,6 +23,9 @@ TEST(Soak, RepeatedBuildsInOneProcessAreEqualAndDoNotGrow) {
     const std::string dir = tmp.Join("run" + std::to_string(run));
     const testing::BuildChecksums c = testing::BuildAndHash(scene, dir);
     std::filesystem::remove_all(dir);
+    // Memory the process holds, not what glibc keeps cached in its arenas
+    // (untrimmed, the RSS flips between two levels 40 MB apart run to run).
+    malloc_trim(0);
     if (run == 0) {
       first = c;
       rss_first = testing::CurrentRssBytes();
