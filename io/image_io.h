@@ -16,6 +16,14 @@ namespace evortho {
 // data") reach `warnings` instead of stderr; they are dropped when it is null.
 cv::Mat ReadImage(const std::string& path, std::vector<std::string>* warnings = nullptr);
 
+// Reads an image reduced by `factor` (1, 2, 4 or 8): JPEG files are decoded
+// at that scale by the decoder itself (libjpeg's scaled inverse DCT: pixel
+// i covers pixels [factor i, factor i + factor) of the full image, at a
+// fraction of the time and memory of a full decode), as 8-bit BGR; other
+// formats, and factor 1, as ReadImage. Returns the factor applied (1 when
+// the file was read at full resolution) in `applied`.
+cv::Mat ReadImageReduced(const std::string& path, int factor, int* applied);
+
 // Writes an image atomically: to a temporary name, then rename.
 void WriteImageAtomic(const std::string& path, const cv::Mat& image);
 

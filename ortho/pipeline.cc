@@ -24,12 +24,18 @@ SfmReport ToReport(const SfmSummary& s) {
   r.num_images = s.num_images;
   r.num_registered = s.num_registered;
   r.unregistered = s.unregistered;
+  r.unregistered_images = s.unregistered_images;
   r.num_neighbour_poses = s.num_neighbour_poses;
   r.num_axis_outliers = s.num_axis_outliers;
   r.num_points = s.num_points;
   r.median_keypoints = s.features.median_keypoints;
   r.median_matches = s.matching.median_inliers;
   r.num_verified_pairs = s.matching.num_verified;
+  r.num_pairs_recovered_by_priors = s.prior_guided.num_recovered;
+  r.num_pairs_tried_by_priors = s.prior_guided.num_tried;
+  r.num_pairs_recovered_by_model = s.leftovers.num_pairs_recovered;
+  r.num_pairs_tried_by_model = s.leftovers.num_pairs_rematched;
+  r.num_registered_by_pnp = s.leftovers.num_registered_by_pnp;
   r.rmse_px = s.rmse_px;
   r.mean_track_length = s.mean_track_length;
   r.gnss_rms_h_m = s.gnss_rms_h_m;
@@ -45,6 +51,15 @@ SfmReport ToReport(const SfmSummary& s) {
   r.datum_source = s.datum.gnss_source;
   r.scale_sources = s.datum.ScaleSourcesBrief();
   r.datum_advice = s.datum.advice;
+  if (s.given_attitudes.num_given > 0) r.given_attitudes = s.given_attitudes.BriefReport();
+  for (const GivenAttitudeCheck& c : s.given_attitudes.contradicted)
+    r.attitude_contradictions.push_back(
+        Str() << c.name << ": " << GivenAttitudeOutcomeName(c.outcome)
+              << (c.outcome == GivenAttitudeOutcome::kTiltContradicted
+                      ? std::string(Str() << " (optical axis " << c.tilt_from_nadir_deg
+                                          << " deg from nadir)")
+                      : std::string(Str() << " (" << c.heading_difference_deg
+                                          << " deg off the images' heading)")));
   r.seconds = s.seconds;
   r.json = s.ToJson();
   return r;
@@ -60,6 +75,7 @@ void Stage(BuildSummary* s, const std::string& name, const Timer& t) {
 bool BuildOptions::Check(std::string* error) const {
   if (!direct.Check(error)) return false;
   if (!ortho.Check(error)) return false;
+  if (!selection.Check(error)) return false;
   if (!(gnss_sigma_m > 0)) {
     *error = "gnss sigma must be positive";
     return false;
@@ -120,6 +136,8 @@ BuildSummary BuildMosaicFromScene(const BuildOptions& options, Scene scene,
   const std::string work_dir =
       options.work_dir.empty() ? output_path + ".work" : options.work_dir;
 
+  bool sfm_poses = false;  // the poses come from a successful SfM
+
   // 1. Direct georeferencing: always, as fallback and SfM initialisation.
   {
     Timer t;
@@ -145,7 +163,7 @@ BuildSummary BuildMosaicFromScene(const BuildOptions& options, Scene scene,
     // A ground height from image motion used the GNSS baselines and heights;
     // measure it again on the given poses' centres (consumer GNSS biased it
     // by metres, which misregisters a mosaic from true poses).
-    if (summary.direct.ground_source.rfind("image motion", 0) == 0) {
+    if (summary.direct.ground_source == GroundSource::kImageMotion) {
       Scene probe = scene;
       for (Image& im : probe.images) {
         if (im.pose_source != PoseSource::kGiven) continue;
@@ -154,7 +172,7 @@ BuildSummary BuildMosaicFromScene(const BuildOptions& options, Scene scene,
         im.prior.relative_altitude_m.reset();
       }
       const DirectGeorefSummary ds = DirectGeoreference(options.direct, &probe);
-      if (ds.ground_source.rfind("image motion", 0) == 0 && probe.ground_up_m) {
+      if (ds.ground_source == GroundSource::kImageMotion && probe.ground_up_m) {
         LogInfo(kStage, Str() << "ground from image motion over the given poses: "
                               << *probe.ground_up_m << " m (over GNSS: " << *scene.ground_up_m
                               << " m)");
@@ -204,6 +222,7 @@ BuildSummary BuildMosaicFromScene(const BuildOptions& options, Scene scene,
       LogInfo(kStage, "control points: " + summary.control_points.BriefReport());
     }
     if (ss.success) {
+      sfm_poses = true;
       summary.mode_used = "sfm";
       summary.images_registered = ss.num_registered;
       if (options.level_strips) {
@@ -226,16 +245,37 @@ BuildSummary BuildMosaicFromScene(const BuildOptions& options, Scene scene,
     Stage(&summary, "structure from motion", t);
   }
 
-  // 3. Orthomosaic.
+  // Direct poses are written like SfM's (for eval-poses).
+  if (options.poses_path.empty() && !sfm_poses && scene.site.valid()) {
+    std::filesystem::create_directories(work_dir);
+    WritePosesCsv(scene, work_dir + "/poses.csv");
+  }
+
+  // 3. Frames for the mosaic: none below --min-agl, none climbing (direct
+  //    poses). Given poses are taken as they are.
+  if (options.poses_path.empty()) {
+    summary.selection = sfm_poses ? SelectFramesOverPoints(options.selection, scene, options.ortho.plane_fit)
+                                  : SelectFramesDirect(options.selection, scene, summary.direct);
+  }
+
+  // 4. Orthomosaic; the left-out frames are unposed while it runs and keep
+  //    their poses for poses.csv and the report.
   {
     Timer t;
+    std::vector<PoseSource> kept_source;
+    for (int i : summary.selection.left_out) {
+      kept_source.push_back(scene.images[i].pose_source);
+      scene.images[i].pose_source = PoseSource::kNone;
+    }
     summary.ortho = BuildOrthomosaic(options.ortho, scene, output_path);
+    for (size_t k = 0; k < kept_source.size(); ++k)
+      scene.images[summary.selection.left_out[k]].pose_source = kept_source[k];
     Stage(&summary, "orthomosaic", t);
   }
   summary.seconds = total.ElapsedSeconds();
   summary.peak_rss_bytes = PeakRssBytes();
 
-  // 4. Quality report.
+  // 5. Quality report.
   if (options.write_report) {
     Timer t;
     WriteBuildReport(summary, scene, output_path, &summary.report_json_path,

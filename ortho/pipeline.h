@@ -12,10 +12,12 @@
 #include <vector>
 
 #include "io/frames_folder.h"
+#include "ortho/frame_selection.h"
 #include "ortho/orthomosaic.h"
 #include "sfm/control_points.h"
 #include "sfm/direct_georeferencing.h"
 #include "sfm/leveling.h"
+#include "sfm/registration_report.h"
 
 namespace evortho {
 
@@ -30,6 +32,9 @@ struct BuildOptions {
   BuildMode mode = BuildMode::kSfm;
   FramesFolderOptions input;
   DirectGeorefOptions direct;
+  // Frames left out of the mosaic (--min-agl; climbs with direct poses).
+  // Not applied to given poses (--poses).
+  FrameSelectionOptions selection;
   OrthoOptions ortho;
   // Full SfM options; null = defaults adjusted by the fields below.
   std::shared_ptr<const SfmOptions> sfm;
@@ -83,12 +88,19 @@ struct SfmReport {
   int num_images = 0;
   int num_registered = 0;
   std::vector<std::string> unregistered;
+  // Each unregistered image with its reason and the pairs tried.
+  std::vector<UnregisteredImage> unregistered_images;
   int num_neighbour_poses = 0;  // unregistered, posed from a registered neighbour
   int num_axis_outliers = 0;  // unregistered: optical axis far from the others
   int num_points = 0;
   int median_keypoints = 0;
   int median_matches = 0;  // median verified inliers per pair
   int num_verified_pairs = 0;
+  // Lost pairs matched again (issue 22): guided by the direct poses, by the
+  // model; images registered by PnP after the first model.
+  int num_pairs_recovered_by_priors = 0, num_pairs_tried_by_priors = 0;
+  int num_pairs_recovered_by_model = 0, num_pairs_tried_by_model = 0;
+  int num_registered_by_pnp = 0;
   double rmse_px = 0;
   double mean_track_length = 0;
   double gnss_rms_h_m = 0;
@@ -105,6 +117,11 @@ struct SfmReport {
   std::string datum_source;  // where the GNSS sigmas came from
   std::string scale_sources;  // scale sigma per source (DatumUncertainty::ScaleSourcesBrief)
   std::string datum_advice;
+  // Given attitudes (XMP gimbal, CSV) against the images
+  // (sfm/given_attitudes.h): a one-line summary (empty: none given) and one
+  // line per image whose attitude the images contradicted.
+  std::string given_attitudes;
+  std::vector<std::string> attitude_contradictions;
   double seconds = 0;
   std::string json;  // the SfM summary as JSON
 };
@@ -121,6 +138,7 @@ struct BuildSummary {
   SfmReport sfm;
   ControlPointSummary control_points;  // GCP / checkpoint errors after SfM
   LevelingSummary leveling;
+  FrameSelectionSummary selection;  // frames left out of the mosaic
   OrthoSummary ortho;
   std::string mode_used;  // "direct", "sfm", "given poses", "direct (SfM failed)"
   int images_in = 0;

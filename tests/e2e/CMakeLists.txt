@@ -2,7 +2,7 @@
 evortho_test(build_example_test build_example_test.cc LIBS evortho_sfm evortho_io GDAL::GDAL)
 evortho_test(compare_test compare_test.cc
   LIBS evortho_ortho evortho_events evortho_io nlohmann_json::nlohmann_json)
-evortho_test(cli_behaviour_test cli_behaviour_test.cc LIBS nlohmann_json::nlohmann_json)
+evortho_test(cli_behaviour_test cli_behaviour_test.cc LIBS nlohmann_json::nlohmann_json opencv_core opencv_imgcodecs)
 # Same output for any thread count, run after run, in one process and
 # concurrently (synthetic survey through the public API).
 add_library(evortho_repro_build STATIC repro_build.cc)
