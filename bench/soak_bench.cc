@@ -47,9 +47,9 @@ int main(int argc, char** argv) {
 
   const testing::ReproScene scene = testing::MakeReproScene(per_strip, width, width * 3 / 4);
   testing::BuildChecksums first;
-  int64_t rss_first = 0, rss_last = 0;
+  int64_t rss_first = 0, rss_last = 0, heap_first = 0, heap_last = 0;
   int differing = 0;
-  std::printf("run,seconds,rss_mb,rss_trimmed_mb,same\n");
+  std::printf("run,seconds,rss_mb,rss_trimmed_mb,heap_in_use_mb,same\n");
   for (int run = 0; run < runs; ++run) {
     const std::string run_dir = dir + "/run";
     Timer t;
@@ -59,20 +59,25 @@ int main(int argc, char** argv) {
     const int64_t rss = testing::CurrentRssBytes();
     malloc_trim(0);  // what stays after the allocator returns its free pages
     rss_last = testing::CurrentRssBytes();
+    const int64_t heap = testing::HeapInUseBytes();
+    heap_last = heap;
     if (run == 0) {
       first = c;
       rss_first = rss_last;
+      heap_first = heap;
     }
     const bool same = c == first;
     differing += !same;
-    std::printf("%d,%.2f,%.1f,%.1f,%s\n", run + 1, seconds, rss / 1048576.0, rss_last / 1048576.0,
-                same ? "yes" : "NO");
+    std::printf("%d,%.2f,%.1f,%.1f,%.1f,%s\n", run + 1, seconds, rss / 1048576.0,
+                rss_last / 1048576.0, heap / 1048576.0, same ? "yes" : "NO");
     std::fflush(stdout);
   }
   std::filesystem::remove_all(dir);
   const double growth = double(rss_last) / rss_first - 1;
   std::printf("# %d runs: %d differ from the first; RSS (after malloc_trim) %.1f MB after run 1, "
-              "%.1f MB after run %d (%+.1f %%)\n",
-              runs, differing, rss_first / 1048576.0, rss_last / 1048576.0, runs, 100 * growth);
+              "%.1f MB after run %d (%+.1f %%); heap in use %.1f -> %.1f MB (%+.1f %%)\n",
+              runs, differing, rss_first / 1048576.0, rss_last / 1048576.0, runs, 100 * growth,
+              heap_first / 1048576.0, heap_last / 1048576.0,
+              100 * (double(heap_last) / heap_first - 1));
   return differing == 0 && growth <= tolerance ? 0 : 1;
 }

@@ -1,5 +1,6 @@
 #include "tests/e2e/repro_build.h"
 
+#include <malloc.h>
 #include <omp.h>
 #include <unistd.h>
 
@@ -127,6 +128,11 @@ int64_t CurrentRssBytes() {
   int64_t size = 0, resident = 0;
   in >> size >> resident;
   return resident * sysconf(_SC_PAGESIZE);
+}
+
+int64_t HeapInUseBytes() {
+  const struct mallinfo2 m = mallinfo2();
+  return static_cast<int64_t>(m.uordblks + m.hblkhd);
 }
 
 }  // namespace evortho::testing

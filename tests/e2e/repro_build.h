@@ -45,4 +45,9 @@ std::string ReportWithoutTimings(const std::string& json_path);
 // Resident set size of this process now (bytes; /proc/self/statm).
 int64_t CurrentRssBytes();
 
+// Bytes the process has allocated and not freed (glibc mallinfo2: in-use
+// chunks of every arena plus mmapped blocks): what a leak grows, without the
+// free memory the allocator keeps in its arenas.
+int64_t HeapInUseBytes();
+
 }  // namespace evortho::testing

@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <thread>
 
+#include "core/logging.h"
 #include "tests/e2e/repro_build.h"
 #include "tests/testing/testing.h"
 
@@ -18,26 +19,34 @@ TEST(Soak, RepeatedBuildsInOneProcessAreEqualAndDoNotGrow) {
   testing::TempDir tmp("soak");
   constexpr int kRuns = 6;
   testing::BuildChecksums first;
-  int64_t rss_first = 0, rss_last = 0;
+  int64_t heap_first = 0, rss_first = 0, heap_last = 0, rss_last = 0;
   for (int run = 0; run < kRuns; ++run) {
     const std::string dir = tmp.Join("run" + std::to_string(run));
     const testing::BuildChecksums c = testing::BuildAndHash(scene, dir);
     std::filesystem::remove_all(dir);
-    // Memory the process holds, not what glibc keeps cached in its arenas
+    // What the process holds, not what glibc keeps cached in its arenas
     // (untrimmed, the RSS flips between two levels 40 MB apart run to run).
     malloc_trim(0);
+    heap_last = testing::HeapInUseBytes();
+    rss_last = testing::CurrentRssBytes();
     if (run == 0) {
       first = c;
-      rss_first = testing::CurrentRssBytes();
+      heap_first = heap_last;
+      rss_first = rss_last;
     } else {
       EXPECT_EQ(c.mosaic, first.mosaic) << "run " << run;
       EXPECT_EQ(c.report, first.report) << "run " << run;
     }
-    rss_last = testing::CurrentRssBytes();
   }
-  EXPECT_LE(rss_last, rss_first * 1.05) << "RSS after the first run " << rss_first / 1048576.0
-                                        << " MB, after run " << kRuns << " "
-                                        << rss_last / 1048576.0 << " MB";
+  const std::string figures = Str() << "heap in use " << heap_first / 1048576.0 << " -> "
+                                    << heap_last / 1048576.0 << " MB, RSS " << rss_first / 1048576.0
+                                    << " -> " << rss_last / 1048576.0 << " MB after run 1 -> " << kRuns;
+  // A leak grows the heap in use. The RSS also carries the arenas glibc
+  // creates for OpenMP threads as they contend: a one-time step of up to
+  // ~5 % after the first run, then flat (bench/soak_bench, 50 runs).
+  RecordProperty("figures", figures);
+  EXPECT_LE(heap_last, heap_first * 1.05) << figures;
+  EXPECT_LE(rss_last, rss_first * 1.10) << figures;
 }
 
 TEST(Soak, TwoConcurrentBuildsEqualOneAfterAnother) {
