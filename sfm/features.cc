@@ -1,5 +1,6 @@
 #include "sfm/features.h"
 
+#include <malloc.h>
 #include <omp.h>
 #include <sys/stat.h>
 
@@ -34,6 +35,9 @@ constexpr double kSiftBytesPerPixel = 230;
 // Scales this close (relative) to a power of two are rounded to it: the
 // JPEG decoder then does the downscaling.
 constexpr double kPowerOfTwoSnap = 0.1;
+// Working images at least this large (pixels) return the memory of their
+// extraction to the system at once.
+constexpr double kTrimAboveWorkingPixels = 1e6;
 
 // Counting semaphore over megabytes for the parallel extraction.
 class MemoryBudget {
@@ -505,6 +509,10 @@ FeatureSummary ExtractFeatures(const FeatureOptions& options, const Scene& scene
         }
       }
       budget.Release(held_mb);
+      // glibc keeps the freed pyramid levels below its mmap threshold in
+      // each thread's arena (~0.2 GB per thread at 3 MP): give them back
+      // before the next image's pyramid is built.
+      if (work_px >= kTrimAboveWorkingPixels) malloc_trim(0);
     }
     progress.Step();
   }

@@ -134,8 +134,10 @@ TEST(GivenAttitudes, OptionsAreChecked) {
 // The whole pipeline on the synthetic survey with gimbal attitudes whose
 // yaw is wrong by 45-180 deg for four of twelve images (and 3 deg for the
 // rest, a compass offset): every image registers at its true rotation, and
-// the four are reported with how far off they were. Trusting the given
-// heading (the behaviour before) loses images.
+// the four are reported with how far off they were, and no image needs the
+// left-over pass. Trusting the given heading (the behaviour before) drops
+// images out of the first model: the left-over pass (PnP) has to bring
+// them back.
 TEST(GivenAttitudes, WrongXmpYawLosesAndEveryImageRegisters) {
   testing::SyntheticSurvey survey;
   std::vector<Rigid3d> truth;
@@ -157,6 +159,7 @@ TEST(GivenAttitudes, WrongXmpYawLosesAndEveryImageRegisters) {
     EXPECT_EQ(scene.images[i].pose_source, PoseSource::kSfm) << i;
     EXPECT_LT(RotationAngleDeg(scene.images[i].cam_from_world.rotation, truth[i].rotation), 0.2) << i;
   }
+  EXPECT_EQ(s.leftovers.num_leftovers, 0);
   const GivenAttitudeSummary& g = s.given_attitudes;
   EXPECT_EQ(g.num_given, static_cast<int>(truth.size()));
   EXPECT_EQ(g.num_heading_contradicted, static_cast<int>(wrong.size()));
@@ -172,8 +175,8 @@ TEST(GivenAttitudes, WrongXmpYawLosesAndEveryImageRegisters) {
   old.given_attitudes.keep_given_heading = true;
   old.rotation_averaging.hold_given_attitudes = true;
   const SfmSummary t = RunSfm(old, &trusted);
-  EXPECT_TRUE(!t.success || t.num_registered < static_cast<int>(truth.size()))
-      << "trusting the wrong headings registered " << t.num_registered;
+  EXPECT_TRUE(!t.success || t.leftovers.num_leftovers > 0)
+      << "trusting the wrong headings registered " << t.num_registered << " in the first model";
 }
 
 }  // namespace
