@@ -102,9 +102,9 @@ int main(int argc, char** argv) {
       if (a + 1 >= argc) throw Error("missing value for " + k);
       const std::string v = argv[++a];
       if (k == "--csv") csv_path = v;
-      else if (k == "--checks") sfm.matching.search_params = cv::makePtr<cv::flann::SearchParams>(std::stoi(v));
+      else if (k == "--checks") sfm.matching.min_checks = std::stoi(v);
       else if (k == "--checks-per-1000") sfm.matching.checks_per_1000_descriptors = std::stod(v);
-      else if (k == "--trees") sfm.matching.float_index_params = cv::makePtr<cv::flann::KDTreeIndexParams>(std::stoi(v));
+      else if (k == "--trees") sfm.matching.kd_trees = std::stoi(v);
       else if (k == "--ratio") sfm.matching.ratio = std::stod(v);
       else if (k == "--max-features") sfm.features.max_features = std::stoi(v);
       else if (k == "--threads") threads = std::stoi(v);

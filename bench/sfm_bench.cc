@@ -40,7 +40,7 @@ int main(int argc, char** argv) {
       else if (k == "--gnss") ff.gnss_path = v;
       else if (k == "--gnss-sigma") options.bundle.gnss_sigma_m = options.init.gnss_sigma_m = std::stod(v);
       else if (k == "--ransac") options.matching.ransac_method = std::stoi(v);
-      else if (k == "--checks") options.matching.search_params = cv::makePtr<cv::flann::SearchParams>(std::stoi(v));
+      else if (k == "--checks") options.matching.min_checks = std::stoi(v);
       else if (k == "--checks-per-1000") options.matching.checks_per_1000_descriptors = std::stod(v);
       else if (k == "--refine-rotations") options.refine_rotations = v == "1";
       else if (k == "--max-features") options.features.max_features = std::stoi(v);
@@ -49,7 +49,7 @@ int main(int argc, char** argv) {
       else if (k == "--rematch-registered") options.leftovers.rematch_registered_pairs = v == "1";
       else if (k == "--threads")
         options.features.num_threads = options.matching.num_threads = options.guided.num_threads =
-            options.bundle.solver.num_threads = std::stoi(v);
+            options.bundle.solver_threads = std::stoi(v);
       else throw Error("unknown option " + k);
     }
     Timer total;

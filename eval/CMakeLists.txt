@@ -7,4 +7,4 @@ evortho_library(evortho_eval eval
 )
 # eval/evaluation.h exposes nlohmann::json.
 target_link_libraries(evortho_eval PUBLIC evortho_io evortho_core nlohmann_json::nlohmann_json
-  PRIVATE OpenMP::OpenMP_CXX opencv_imgproc opencv_features2d opencv_calib3d)
+  PRIVATE OpenMP::OpenMP_CXX GDAL::GDAL opencv_imgproc opencv_features2d opencv_calib3d)

@@ -11,7 +11,7 @@
 #include "core/error.h"
 #include "core/logging.h"
 #include "io/hdf5_lzf.h"
-#include "io/hdf5_util.h"
+#include "io/hdf5_util_internal.h"
 #include "io/image_io.h"
 
 namespace evortho {

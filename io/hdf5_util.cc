@@ -1,4 +1,4 @@
-#include "io/hdf5_util.h"
+#include "io/hdf5_util_internal.h"
 
 #include "core/error.h"
 #include "core/logging.h"

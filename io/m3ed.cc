@@ -11,7 +11,7 @@
 #include "core/error.h"
 #include "core/logging.h"
 #include "io/events_h5.h"
-#include "io/hdf5_util.h"
+#include "io/hdf5_util_internal.h"
 
 namespace evortho {
 namespace {

@@ -76,15 +76,7 @@ bool BuildOptions::Check(std::string* error) const {
   if (!direct.Check(error)) return false;
   if (!ortho.Check(error)) return false;
   if (!selection.Check(error)) return false;
-  if (!(gnss_sigma_m > 0)) {
-    *error = "gnss sigma must be positive";
-    return false;
-  }
-  if (features != "sift" && features != "orb" && features != "akaze") {
-    *error = "features must be sift, orb or akaze";
-    return false;
-  }
-  if (sfm && !sfm->Check(error)) return false;
+  if (!sfm.Check(error)) return false;
   if (!(ground_alt_sigma_m > 0) || !std::isfinite(ground_alt_sigma_m) || !(flight_height_sigma_m > 0) ||
       !std::isfinite(flight_height_sigma_m)) {
     *error = "ground altitude and flight height sigmas must be finite and > 0";
@@ -186,14 +178,7 @@ BuildSummary BuildMosaicFromScene(const BuildOptions& options, Scene scene,
     Stage(&summary, "given poses", t);
   } else if (options.mode == BuildMode::kSfm) {
     Timer t;
-    SfmOptions so = options.sfm ? *options.sfm : SfmOptions();
-    if (!options.sfm) {
-      so.features.type = FeatureTypeFromName(options.features);
-      so.bundle.gnss_sigma_m = options.gnss_sigma_m;
-      so.bundle.gnss_bias_knot_s = options.gnss_bias_knot_s;
-      so.drop_unregistered = options.drop_unregistered;
-      so.refine_calibrated_intrinsics = options.refine_calibration;
-    }
+    SfmOptions so = options.sfm;
     if (const auto g = GroundFromOptions(options, scene)) {
       so.bundle.ground_up_m = g->up_m;
       so.bundle.ground_up_sigma_m = g->sigma_m;

@@ -1,9 +1,8 @@
 // The `build` pipeline: frames folder -> direct georeferencing -> structure
 // from motion (unless --mode direct or --poses) -> orthomosaic GeoTIFF ->
 // quality report. Stages are numbered and skippable, each with its own
-// options and summary. Public header: no Ceres/FLANN types (the SfM options
-// are passed through an opaque pointer; include sfm/reconstruction.h to set
-// them in full).
+// options and summary. Public header: no solver or IO library types (the
+// SfM options are plain settings; Ceres and FLANN stay in sfm/*.cc).
 #pragma once
 
 #include <memory>
@@ -17,11 +16,10 @@
 #include "sfm/control_points.h"
 #include "sfm/direct_georeferencing.h"
 #include "sfm/leveling.h"
+#include "sfm/reconstruction.h"
 #include "sfm/registration_report.h"
 
 namespace evortho {
-
-struct SfmOptions;  // sfm/reconstruction.h
 
 enum class BuildMode {
   kDirect,  // GNSS + attitude only (documented fallback)
@@ -36,15 +34,9 @@ struct BuildOptions {
   // Not applied to given poses (--poses).
   FrameSelectionOptions selection;
   OrthoOptions ortho;
-  // Full SfM options; null = defaults adjusted by the fields below.
-  std::shared_ptr<const SfmOptions> sfm;
-  // Feature type when `sfm` is null: "sift", "orb" or "akaze".
-  std::string features = "sift";
-  // GNSS sigma (m) when the input has no accuracy columns (`sfm` null).
-  double gnss_sigma_m = 3.0;
-  // GNSS bias model knot spacing (s, 0 = off; `sfm` null): see
-  // BundleAdjustmentOptions::gnss_bias_knot_s.
-  double gnss_bias_knot_s = 10;
+  // Structure from motion: features, matching, bundle adjustment (GNSS
+  // sigma and bias model), registration; its defaults are the build's.
+  SfmOptions sfm;
   // Ground height sources for the adjustment and direct mode (issue 15):
   // direct.ground_alt_m (--ground-alt, m in the GNSS altitude reference)
   // with sigma ground_alt_sigma_m, or the flying height above the mapped
@@ -53,11 +45,6 @@ struct BuildOptions {
   double ground_alt_sigma_m = 0.5;
   std::optional<double> flight_height_m;
   double flight_height_sigma_m = 1.0;
-  // Drop frames SfM could not register instead of keeping direct poses.
-  bool drop_unregistered = false;
-  // Also refine the focal length and distortion of a calibrated camera
-  // (Kalibr camchain; `sfm` null). Off by default: see docs/sfm.md.
-  bool refine_calibration = false;
   // Level single-strip reconstructions (sfm/leveling.h).
   bool level_strips = true;
   LevelingOptions leveling;

@@ -21,6 +21,6 @@ evortho_library(evortho_sfm sfm
   tracks.cc
   triangulation.cc
 )
-target_link_libraries(evortho_sfm PUBLIC evortho_io evortho_core Ceres::ceres
-    opencv_features2d opencv_calib3d opencv_flann
-  PRIVATE OpenMP::OpenMP_CXX opencv_imgproc nlohmann_json::nlohmann_json)
+# Ceres and FLANN are private: no sfm/ header names their types.
+target_link_libraries(evortho_sfm PUBLIC evortho_io evortho_core opencv_features2d opencv_calib3d
+  PRIVATE Ceres::ceres opencv_flann OpenMP::OpenMP_CXX opencv_imgproc nlohmann_json::nlohmann_json)

@@ -6,12 +6,13 @@
 #include <memory>
 #include <set>
 
+#include <ceres/ceres.h>
 #include <ceres/rotation.h>
 
 #include "core/error.h"
 #include "core/logging.h"
 #include "core/statistics.h"
-#include "sfm/height_priors.h"
+#include "sfm/height_priors_internal.h"
 
 namespace evortho {
 namespace {
@@ -183,24 +184,6 @@ void IntrinsicsFromCamera(const Camera& c, double* x) {
 
 }  // namespace
 
-BundleAdjustmentOptions::BundleAdjustmentOptions() {
-  solver.linear_solver_type = ceres::SPARSE_SCHUR;
-  solver.sparse_linear_algebra_library_type = ceres::SUITE_SPARSE;
-  solver.max_num_iterations = 100;
-  solver.function_tolerance = 1e-5;
-  // Flat nadir blocks slide slowly along the focal/height valley with
-  // monotonic steps (each iteration gains just over function_tolerance, so
-  // the last round ran to its cap); non-monotonic steps converge in 20-30.
-  solver.use_nonmonotonic_steps = true;
-  // One thread: Ceres sums cost and gradient per thread and the Schur
-  // eliminator accumulates into shared blocks in whatever order threads
-  // finish, so more threads change the solution's last bits run to run
-  // (docs/reliability.md).
-  solver.num_threads = 1;
-  solver.minimizer_progress_to_stdout = false;
-  solver.logging_type = ceres::SILENT;
-}
-
 bool BundleAdjustmentOptions::Check(std::string* error) const {
   auto fail = [&](const std::string& m) {
     if (error) *error = "bundle adjustment: " + m;
@@ -231,10 +214,34 @@ bool BundleAdjustmentOptions::Check(std::string* error) const {
   if (!(focal_prior_sigma_rel > 0) || !(principal_point_prior_sigma_rel > 0) ||
       !(distortion_prior_sigma > 0))
     return fail("intrinsics prior sigmas must be > 0");
-  std::string ceres_error;
-  if (!solver.IsValid(&ceres_error)) return fail("ceres: " + ceres_error);
+  if (max_iterations < 1 || !(function_tolerance > 0) || solver_threads < 1)
+    return fail("max_iterations and solver_threads must be >= 1, function_tolerance > 0");
   return true;
 }
+
+namespace {
+
+ceres::Solver::Options CeresOptions(const BundleAdjustmentOptions& o) {
+  ceres::Solver::Options solver;
+  solver.linear_solver_type = ceres::SPARSE_SCHUR;
+  solver.sparse_linear_algebra_library_type = ceres::SUITE_SPARSE;
+  solver.max_num_iterations = o.max_iterations;
+  solver.function_tolerance = o.function_tolerance;
+  // Flat nadir blocks slide slowly along the focal/height valley with
+  // monotonic steps (each iteration gains just over function_tolerance, so
+  // the last round ran to its cap); non-monotonic steps converge in 20-30.
+  solver.use_nonmonotonic_steps = true;
+  // Ceres sums cost and gradient per thread and the Schur eliminator
+  // accumulates into shared blocks in whatever order threads finish, so
+  // more than one thread changes the solution's last bits run to run
+  // (docs/reliability.md).
+  solver.num_threads = o.solver_threads;
+  solver.minimizer_progress_to_stdout = false;
+  solver.logging_type = ceres::SILENT;
+  return solver;
+}
+
+}  // namespace
 
 namespace {
 
@@ -553,7 +560,7 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options,
   }
 
   ceres::Solver::Summary ceres_summary;
-  ceres::Solve(options.solver, &problem, &ceres_summary);
+  ceres::Solve(CeresOptions(options), &problem, &ceres_summary);
   summary.iterations = static_cast<int>(ceres_summary.iterations.size());
   summary.ceres_brief = ceres_summary.BriefReport();
   summary.success = ceres_summary.IsSolutionUsable();

@@ -19,7 +19,6 @@
 #include <string>
 #include <vector>
 
-#include <ceres/ceres.h>
 #include <Eigen/Core>
 
 #include "core/scene.h"
@@ -71,7 +70,7 @@ struct BundleAdjustmentOptions {
   // wander along it; sfm/leveling.h).
   std::map<int, Eigen::Vector3d> optical_axis_priors;
   double optical_axis_prior_sigma_deg = 10.0;
-  // Camera-to-ground priors (sfm/height_priors.h): sources other than the
+  // Camera-to-ground priors (sfm/height_priors_internal.h): sources other than the
   // GNSS that fix the block's scale and ground height. "The ground under a
   // camera" is the mean of the points it sees nearest its principal point.
   // Range finder (Image::range_m along the optical axis): their mean depth
@@ -123,14 +122,16 @@ struct BundleAdjustmentOptions {
   double focal_prior_sigma_rel = 0.05;
   double principal_point_prior_sigma_rel = 0.02;
   double distortion_prior_sigma = 0.1;
-  // The Ceres solver settings, as they are (defaults: SPARSE_SCHUR,
-  // SUITE_SPARSE, 100 iterations, function tolerance 1e-5 (nearly planar
+  // Solver (Ceres, sparse Schur with SuiteSparse, non-monotonic steps,
+  // silent: bundle_adjustment.cc). Function tolerance 1e-5: nearly planar
   // blocks creep along the focal/height valley for hundreds of iterations
-  // at 1e-6 without a visible change), one thread (more are not
-  // reproducible: see bundle_adjustment.cc), silent).
-  ceres::Solver::Options solver;
+  // at 1e-6 without a visible change.
+  int max_iterations = 100;
+  double function_tolerance = 1e-5;
+  // Solver threads: 1, because more are not reproducible (see
+  // bundle_adjustment.cc).
+  int solver_threads = 1;
 
-  BundleAdjustmentOptions();
   bool Check(std::string* error) const;
 };
 
@@ -155,7 +156,7 @@ struct BundleAdjustmentSummary {
   // Mean radial component of the bias at the fixes over their mean radius:
   // the scale the bias took up (held near 0 by gnss_bias_scale_sigma).
   double gnss_bias_scale = 0;
-  // Camera-to-ground priors in the adjustment (sfm/height_priors.h).
+  // Camera-to-ground priors in the adjustment (sfm/height_priors_internal.h).
   int num_range_priors = 0;
   int num_relative_altitude_priors = 0;
   int num_ground_up_priors = 0;

@@ -1,4 +1,4 @@
-#include "sfm/height_priors.h"
+#include "sfm/height_priors_internal.h"
 
 #include <algorithm>
 #include <cmath>

@@ -8,6 +8,7 @@
 #include <memory>
 
 #include <opencv2/features2d.hpp>
+#include <opencv2/flann.hpp>
 
 #include "core/error.h"
 #include "core/logging.h"
@@ -31,11 +32,11 @@ std::unique_ptr<FlannIndex> BuildIndex(const MatchingOptions& o, const ImageFeat
   // state of whichever thread builds this index.
   const ScopedCvRngSeed seed(SeedFromMat(f.descriptors));
   if (f.IsBinary()) {
-    idx->index = std::make_unique<cv::flann::Index>(idx->data, *o.binary_index_params,
-                                                    cvflann::FLANN_DIST_HAMMING);
+    const cv::flann::LshIndexParams params(o.lsh_tables, o.lsh_key_bits, o.lsh_probe_level);
+    idx->index = std::make_unique<cv::flann::Index>(idx->data, params, cvflann::FLANN_DIST_HAMMING);
   } else {
-    idx->index = std::make_unique<cv::flann::Index>(idx->data, *o.float_index_params,
-                                                    cvflann::FLANN_DIST_L2);
+    const cv::flann::KDTreeIndexParams params(o.kd_trees);
+    idx->index = std::make_unique<cv::flann::Index>(idx->data, params, cvflann::FLANN_DIST_L2);
   }
   return idx;
 }
@@ -65,19 +66,15 @@ std::vector<int> RatioMatches(const MatchingOptions& o, const FlannIndex& index,
   std::vector<int> best(query.rows, -1);
   if (!index.index || query.rows == 0) return best;
   cv::Mat indices, dists;
-  const int base_checks = o.search_params->getInt("checks", 32);
+  const int base_checks = o.min_checks;
   const int checks =
       binary ? base_checks
              : std::max(base_checks, static_cast<int>(std::lround(
                                          o.checks_per_1000_descriptors * index.data.rows / 1000.0)));
-  if (checks == base_checks) {
-    index.index->knnSearch(query, indices, dists, 2, *o.search_params);
-  } else {
-    // FLANN's parameter map casts exactly (eps is a float, sorted a bool):
-    // only `checks` is read back; the scaled search uses FLANN's defaults
-    // for the rest (eps 0, sorted).
-    const cv::flann::SearchParams scaled(checks);
-    index.index->knnSearch(query, indices, dists, 2, scaled);
+  {
+    // FLANN's defaults for the rest (eps 0, sorted).
+    const cv::flann::SearchParams search(checks);
+    index.index->knnSearch(query, indices, dists, 2, search);
   }
   cv::Mat d;
   dists.convertTo(d, CV_64F);
@@ -129,19 +126,16 @@ double ThreadCpuSeconds() {
 
 }  // namespace
 
-MatchingOptions::MatchingOptions()
-    : float_index_params(cv::makePtr<cv::flann::KDTreeIndexParams>(4)),
-      binary_index_params(cv::makePtr<cv::flann::LshIndexParams>(6, 12, 1)),
-      search_params(cv::makePtr<cv::flann::SearchParams>(16)) {}
-
 bool MatchingOptions::Check(std::string* error) const {
   auto fail = [&](const std::string& m) {
     if (error) *error = "matching: " + m;
     return false;
   };
   if (!(ratio > 0 && ratio <= 1)) return fail("ratio must be in (0, 1]");
-  if (!float_index_params || !binary_index_params || !search_params)
-    return fail("FLANN parameters must be set");
+  if (kd_trees < 1 || lsh_tables < 1 || lsh_key_bits < 1 || lsh_key_bits > 32 ||
+      lsh_probe_level < 0 || min_checks < 1)
+    return fail("FLANN parameters out of range (kd_trees, lsh_tables >= 1, lsh_key_bits in [1, 32], "
+                "lsh_probe_level >= 0, min_checks >= 1)");
   if (!(checks_per_1000_descriptors >= 0))
     return fail("checks_per_1000_descriptors must be >= 0");
   if (!(ransac_threshold_px > 0)) return fail("ransac_threshold_px must be > 0");

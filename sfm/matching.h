@@ -14,7 +14,6 @@
 #include <vector>
 
 #include <opencv2/calib3d.hpp>
-#include <opencv2/flann.hpp>
 
 #include "sfm/features.h"
 
@@ -25,16 +24,19 @@ struct MatchingOptions {
   double ratio = 0.8;
   // Keep a match only if it is also the best match in the other direction.
   bool mutual_check = true;
-  // FLANN index for float descriptors (cv::flann::KDTreeIndexParams(trees)).
-  cv::Ptr<cv::flann::IndexParams> float_index_params;
-  // FLANN index for binary descriptors (LshIndexParams(tables, key, probe)).
-  cv::Ptr<cv::flann::IndexParams> binary_index_params;
-  // FLANN search parameters; their `checks` (leaves visited) is the floor
-  // of the scaled count below.
-  cv::Ptr<cv::flann::SearchParams> search_params;
+  // FLANN index for float descriptors: randomised KD-trees.
+  int kd_trees = 4;
+  // FLANN index for binary descriptors: LSH tables, key bits, multi-probe
+  // level.
+  int lsh_tables = 6;
+  int lsh_key_bits = 12;
+  int lsh_probe_level = 1;
+  // Leaves visited per query (FLANN "checks"): the floor of the scaled
+  // count below, and the count for binary descriptors.
+  int min_checks = 16;
   // KD-tree checks per 1000 descriptors of the searched image: a fixed
   // count finds fewer true nearest neighbours as the trees grow. checks =
-  // max(search_params' checks, this x n / 1000); 0 = fixed checks. 11 (33
+  // max(min_checks, this x n / 1000); 0 = fixed checks. 11 (33
   // checks at 3000 RootSIFT) keeps 94-97 % of the inliers of exact search
   // on seneca and caliterra where a fixed 16 kept 85-92 %; 20 keeps 98-99 %
   // for about 1.3x the matching CPU of 11 (bench/matching_diagnostic,
@@ -57,7 +59,6 @@ struct MatchingOptions {
   // Threads over pairs (0 = OpenMP default).
   int num_threads = 0;
 
-  MatchingOptions();
   bool Check(std::string* error) const;
 };
 

@@ -10,6 +10,7 @@
 #include <fstream>
 #include <map>
 
+#include <Eigen/Dense>
 #include <nlohmann/json.hpp>
 
 #include "core/attitude.h"
@@ -444,14 +445,14 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
         ba.calibrated_camera_ids.insert(work.calibrated_camera_ids.begin(),
                                         work.calibrated_camera_ids.end());
       ba.loss_scale_px = std::max(options.bundle.loss_scale_px, threshold / 8.0);
-      ba.solver.max_num_iterations =
+      ba.max_iterations =
           r + 1 < num_rounds ? std::min(options.early_round_max_iterations,
-                                        options.bundle.solver.max_num_iterations)
-                             : options.bundle.solver.max_num_iterations;
-      ba.solver.function_tolerance =
+                                        options.bundle.max_iterations)
+                             : options.bundle.max_iterations;
+      ba.function_tolerance =
           r + 1 < num_rounds ? std::max(options.early_round_function_tolerance,
-                                        options.bundle.solver.function_tolerance)
-                             : options.bundle.solver.function_tolerance;
+                                        options.bundle.function_tolerance)
+                             : options.bundle.function_tolerance;
       BundleAdjustmentSummary bs = BundleAdjust(ba, observations, in_ba, camera_priors, &work);
       if (!bs.success) {
         ba_failure = bs.message;

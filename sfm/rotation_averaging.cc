@@ -1,5 +1,6 @@
 #include "sfm/rotation_averaging.h"
 
+#include <ceres/ceres.h>
 #include <ceres/rotation.h>
 #include <omp.h>
 
@@ -88,14 +89,6 @@ bool RelativeRotationOptions::Check(std::string* error) const {
   return true;
 }
 
-RotationAveragingOptions::RotationAveragingOptions() {
-  solver.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
-  solver.max_num_iterations = 50;
-  solver.num_threads = 1;
-  solver.logging_type = ceres::SILENT;
-  solver.minimizer_progress_to_stdout = false;
-}
-
 bool RotationAveragingOptions::Check(std::string* error) const {
   if (!relative.Check(error)) return false;
   auto fail = [&](const std::string& m) {
@@ -108,8 +101,7 @@ bool RotationAveragingOptions::Check(std::string* error) const {
   if (!(max_residual_deg > 0)) return fail("max_residual_deg must be > 0");
   if (max_rounds < 1) return fail("max_rounds must be >= 1");
   if (min_level_pairs < 1) return fail("min_level_pairs must be >= 1");
-  std::string solver_error;
-  if (!solver.IsValid(&solver_error)) return fail("solver: " + solver_error);
+  if (max_iterations < 1) return fail("max_iterations must be >= 1");
   return true;
 }
 
@@ -358,7 +350,13 @@ RotationAveragingSummary AverageRotations(const RotationAveragingOptions& option
     s.rounds = round + 1;
     if (num_used == 0) break;
     ceres::Solver::Summary cs;
-    ceres::Solve(options.solver, &problem, &cs);
+    ceres::Solver::Options solver;
+    solver.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
+    solver.max_num_iterations = options.max_iterations;
+    solver.num_threads = 1;
+    solver.logging_type = ceres::SILENT;
+    solver.minimizer_progress_to_stdout = false;
+    ceres::Solve(solver, &problem, &cs);
     s.iterations += static_cast<int>(cs.iterations.size());
     if (!cs.IsSolutionUsable()) {
       *cam_from_world = initial;

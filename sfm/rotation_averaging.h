@@ -29,7 +29,6 @@
 //    with nadir rotations only through that point).
 #pragma once
 
-#include <ceres/ceres.h>
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
@@ -137,11 +136,10 @@ struct RotationAveragingOptions {
   // Move each camera centre so that its principal ray still meets the
   // ground (ground_up_m) where it did before (height kept).
   bool keep_principal_ground_point = true;
-  // The Ceres settings (defaults: SPARSE_NORMAL_CHOLESKY, 50 iterations,
-  // silent).
-  ceres::Solver::Options solver;
+  // Solver iterations per round (Ceres, sparse normal Cholesky, one
+  // thread, silent).
+  int max_iterations = 50;
 
-  RotationAveragingOptions();
   bool Check(std::string* error) const;
 };
 

@@ -111,11 +111,11 @@ int RunBuild(const BuildArgs& a) {
     o.ortho.resolution_m = r;
   }
   o.ortho.tile_size = a.tile_size;
-  o.features = a.features;
-  o.gnss_sigma_m = a.gnss_sigma;
-  o.gnss_bias_knot_s = a.gnss_bias_knots;
-  o.drop_unregistered = a.drop_unregistered;
-  o.refine_calibration = a.refine_calibration;
+  o.sfm.features.type = FeatureTypeFromName(a.features);
+  o.sfm.bundle.gnss_sigma_m = a.gnss_sigma;
+  o.sfm.bundle.gnss_bias_knot_s = a.gnss_bias_knots;
+  o.sfm.drop_unregistered = a.drop_unregistered;
+  o.sfm.refine_calibrated_intrinsics = a.refine_calibration;
   o.poses_sensor = a.poses_sensor;
   o.write_report = !a.no_report;
   o.ortho.surface = a.surface == "dsm" || !a.dsm.empty() ? SurfaceKind::kDsm : SurfaceKind::kPlane;

@@ -6,7 +6,7 @@
 #include <algorithm>
 
 #include "io/hdf5_lzf.h"
-#include "io/hdf5_util.h"
+#include "io/hdf5_util_internal.h"
 
 namespace evortho::testing {
 namespace {

@@ -236,7 +236,7 @@ TEST(BundleAdjustment, RecoversIntrinsics) {
   for (auto& im : f.scene.images) im.prior.sigma_m = Eigen::Vector3d::Constant(0.01);
   BundleAdjustmentOptions o;
   o.focal_prior_sigma_rel = 0.1;
-  o.solver.max_num_iterations = 200;
+  o.max_iterations = 200;
   const std::vector<char> active(f.scene.images.size(), 1);
   const auto s = BundleAdjust(o, f.obs, active, f.scene.cameras, &f.scene);
   ASSERT_TRUE(s.success);
@@ -258,7 +258,7 @@ TEST(BundleAdjustment, CalibratedCameraHeldFixed) {
   for (auto& im : f.scene.images) im.prior.sigma_m = Eigen::Vector3d::Constant(0.01);
   BundleAdjustmentOptions o;
   o.calibrated_camera_ids = {1};  // principal point held by default
-  o.solver.max_num_iterations = 200;
+  o.max_iterations = 200;
   const std::vector<char> active(f.scene.images.size(), 1);
   const auto s = BundleAdjust(o, f.obs, active, f.scene.cameras, &f.scene);
   ASSERT_TRUE(s.success);
@@ -284,7 +284,7 @@ TEST(BundleAdjustment, CalibratedCameraRefinesOnlyPrincipalPoint) {
   BundleAdjustmentOptions o;
   o.calibrated_camera_ids = {1};
   o.refine_calibrated_principal_point = true;
-  o.solver.max_num_iterations = 200;
+  o.max_iterations = 200;
   const std::vector<char> active(f.scene.images.size(), 1);
   const auto s = BundleAdjust(o, f.obs, active, f.scene.cameras, &f.scene);
   ASSERT_TRUE(s.success);
@@ -316,7 +316,7 @@ TEST(BundleAdjustment, GnssBiasModelTakesUpADriftingReceiver) {
     BundleAdjustmentOptions o = FixedIntrinsics();
     o.gnss_bias_knot_s = 1;
     o.gnss_bias_tau_s = 60;
-    o.solver.max_num_iterations = 200;
+    o.max_iterations = 200;
     const std::vector<char> active(n, 1);
     const auto s = BundleAdjust(o, f.obs, active, f.scene.cameras, &f.scene);
     EXPECT_TRUE(s.success);
@@ -379,7 +379,7 @@ TEST(BundleAdjustment, GnssBiasCannotAbsorbAScaleOfTheFixes) {
     o.gnss_bias_knot_s = 1;
     o.gnss_bias_tau_s = 60;
     o.gnss_bias_scale_sigma = scale_sigma;
-    o.solver.max_num_iterations = 200;
+    o.max_iterations = 200;
     const std::vector<char> active(n, 1);
     const auto s = BundleAdjust(o, f.obs, active, f.scene.cameras, &f.scene);
     EXPECT_TRUE(s.success) << s.message;

@@ -1,6 +1,6 @@
-// Camera-to-ground priors (sfm/height_priors.h) and the datum uncertainty
+// Camera-to-ground priors (sfm/height_priors_internal.h) and the datum uncertainty
 // they feed (sfm/datum_uncertainty.h), on synthetic blocks with exact truth.
-#include "sfm/height_priors.h"
+#include "sfm/height_priors_internal.h"
 
 #include <cstdio>
 #include <random>

@@ -138,7 +138,7 @@ TEST(Matching, BruteForceIsExactAndScaledChecksRecoverFlannLosses) {
   EXPECT_GT(correct(m_exact), 0.99 * n);
 
   MatchingOptions fixed;  // a fixed 4 checks
-  fixed.search_params = cv::makePtr<cv::flann::SearchParams>(4);
+  fixed.min_checks = 4;
   fixed.checks_per_1000_descriptors = 0;
   MatchingOptions scaled = fixed;  // 4 floor, 60 checks at 3000
   scaled.checks_per_1000_descriptors = 20;
