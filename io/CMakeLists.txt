@@ -19,6 +19,7 @@ evortho_library(evortho_io
   m3ed.cc
   mcap.cc
   output_paths.cc
+  stage_cache.cc
   ros2_image.cc
   ros2_messages.cc
 )

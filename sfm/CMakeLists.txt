@@ -19,6 +19,7 @@ evortho_library(evortho_sfm
   registration_report.cc
   reconstruction.cc
   rotation_averaging.cc
+  stage_keys.cc
   tracks.cc
   triangulation.cc
 )

@@ -134,6 +134,12 @@ std::string CacheFileName(const std::string& dir, const Image& im, size_t idx) {
 
 }  // namespace
 
+uint64_t ImageFeatureCacheKey(const FeatureOptions& options, const Image& image) {
+  const std::string key_str = options.CacheKey();
+  const uint64_t option_key = Fnv1a64(key_str.data(), key_str.size());
+  return image.pixels.empty() ? FileKey(image.path, option_key) : PixelKey(image.pixels, option_key);
+}
+
 std::string FeatureTypeName(FeatureType type) {
   switch (type) {
     case FeatureType::kSift: return "sift";

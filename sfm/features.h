@@ -142,6 +142,10 @@ bool ReadFeatureCache(const std::string& path, uint64_t key,
 void WriteFeatureCache(const std::string& path, uint64_t key,
                        const ImageFeatures& features);
 
+// The key of an image's cache entry: its file (path, size, mtime) or its
+// in-memory pixels, and every option that changes its features.
+uint64_t ImageFeatureCacheKey(const FeatureOptions& options, const Image& image);
+
 // 64-bit FNV-1a hash.
 uint64_t Fnv1a64(const void* data, size_t size, uint64_t seed = 1469598103934665603ull);
 
