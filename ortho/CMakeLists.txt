@@ -14,6 +14,7 @@ evortho_library(evortho_ortho
   registration.cc
   render.cc
   seams.cc
+  sfm_result_cache.cc
   surface.cc
   visibility.cc
 )

@@ -10,7 +10,9 @@
 #include "core/statistics.h"
 #include "ortho/report.h"
 #include "sfm/model_io.h"
+#include "ortho/sfm_result_cache.h"
 #include "sfm/reconstruction.h"
+#include "sfm/stage_keys.h"
 
 namespace evortho {
 namespace {
@@ -65,12 +67,75 @@ SfmReport ToReport(const SfmSummary& s) {
   return r;
 }
 
+// SfM, or its result from the work folder's cache (sfm_result_cache.h)
+// when an earlier run with the same scene and options wrote it; fills
+// summary->sfm and summary->resumed. An error inside SfM is a failed SfM.
+void RunOrResumeSfm(const SfmOptions& options, Scene* scene, BuildSummary* summary) {
+  const std::string path = options.work_dir + "/sfm/result.bin";
+  const uint64_t key = SfmResultKey(options, *scene);
+  ResumeSummary& resumed = summary->resumed;
+  if (options.read_cache) {
+    std::string why;
+    const CacheReadOutcome outcome = ReadSfmResultCache(path, key, &summary->sfm, scene, &why);
+    if (outcome == CacheReadOutcome::kOk) {
+      resumed.sfm = true;
+      resumed.sfm_cache_path = path;
+      resumed.features_cached = resumed.features_total = summary->sfm.num_images;
+      resumed.matches = true;
+      resumed.num_verified_pairs = summary->sfm.num_verified_pairs;
+      resumed.saved_seconds = summary->sfm.seconds;
+      LogInfo("sfm", Str() << "resumed from " << path << ": " << summary->sfm.num_registered << " of "
+                           << summary->sfm.num_images << " images registered, " << summary->sfm.num_points
+                           << " points (saved " << resumed.saved_seconds << " s)");
+      return;
+    }
+    if (outcome == CacheReadOutcome::kCorrupt)
+      LogWarning("sfm", Str() << "ignoring the SfM cache " << path << " (" << why << "): running SfM again");
+    else if (outcome == CacheReadOutcome::kStale)
+      LogInfo("sfm", Str() << "SfM cache " << path << " is for " << why << ": running SfM again");
+  }
+  const Scene before = *scene;
+  SfmSummary ss;
+  bool completed = false;
+  try {
+    ss = RunSfm(options, scene);
+    completed = true;
+  } catch (const Cancelled&) {
+    throw;
+  } catch (const Error& e) {
+    ss.success = false;
+    ss.message = e.what();
+  }
+  summary->sfm = ToReport(ss);
+  resumed.features_cached = ss.features.num_cached;
+  resumed.features_total = ss.features.num_images;
+  resumed.matches = ss.matches_resumed;
+  resumed.num_verified_pairs = ss.matching.num_verified;
+  if (ss.matches_resumed) resumed.saved_seconds += ss.matching.seconds + ss.prior_guided.seconds;
+  if (!completed) return;
+  try {
+    WriteSfmResultCache(path, key, summary->sfm, before, *scene);
+  } catch (const Error& e) {
+    LogWarning("sfm", Str() << "SfM cache not written: " << e.what());
+  }
+}
+
 void Stage(BuildSummary* s, const std::string& name, const Timer& t) {
   s->timings.push_back({name, t.ElapsedSeconds(), PeakRssBytes()});
   ThrowIfCancelled();
 }
 
 }  // namespace
+
+std::string ResumeSummary::BriefReport() const {
+  if (!any()) return "nothing resumed";
+  Str s;
+  s << "resumed: features " << features_cached << "/" << features_total;
+  if (matches) s << ", matches " << num_verified_pairs << " pairs";
+  if (sfm) s << ", SfM from " << sfm_cache_path;
+  if (saved_seconds > 0) s << " (saved " << saved_seconds << " s)";
+  return s;
+}
 
 bool BuildOptions::Check(std::string* error) const {
   if (!direct.Check(error)) return false;
@@ -207,16 +272,10 @@ BuildSummary BuildMosaicFromScene(const BuildOptions& options, Scene scene,
     if (!options.checkpoints_path.empty())
       AddControlPoints(options.control_points, ReadGcpFile(options.checkpoints_path), true, &scene);
     Scene backup = scene;
-    SfmSummary ss;
-    try {
-      ss = RunSfm(so, &scene);
-    } catch (const Cancelled&) {
-      throw;
-    } catch (const Error& e) {
-      ss.success = false;
-      ss.message = e.what();
-    }
-    summary.sfm = ToReport(ss);
+    so.read_cache = options.read_cache;
+    RunOrResumeSfm(so, &scene, &summary);
+    if (summary.resumed.any()) LogInfo(kStage, summary.resumed.BriefReport());
+    const SfmReport& ss = summary.sfm;
     if (ss.success && !scene.control_points.empty()) {
       summary.control_points = EvaluateControlPoints(scene);
       LogInfo(kStage, "control points: " + summary.control_points.BriefReport());

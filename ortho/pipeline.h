@@ -74,6 +74,10 @@ struct BuildOptions {
   std::string poses_sensor;
   // Work folder for caches and the SfM model; empty = <output>.work
   std::string work_dir;
+  // Resume from the work folder: features, matches and the SfM result of an
+  // earlier (possibly killed) run with the same inputs and options are used
+  // instead of computed (--no-cache: off; the caches are still written).
+  bool read_cache = true;
   // Write <output>.report.json and <output>.report.md with pictures.
   bool write_report = true;
 
@@ -132,10 +136,26 @@ struct StageTiming {
   int64_t peak_rss_bytes = 0;  // process peak after the stage
 };
 
+// What a build took from the work folder instead of computing it (issue 18).
+struct ResumeSummary {
+  int features_cached = 0;  // images whose features were read from the cache
+  int features_total = 0;
+  bool matches = false;     // verified pairs read from the match cache
+  int num_verified_pairs = 0;
+  bool sfm = false;         // the whole SfM result read from the cache
+  std::string sfm_cache_path;
+  // Time the resumed stages took in the run that cached them (s).
+  double saved_seconds = 0;
+  bool any() const { return features_cached > 0 || matches || sfm; }
+  // "resumed: features 75/75, matches 412 pairs, SfM from ... (saved N s)"
+  std::string BriefReport() const;
+};
+
 struct BuildSummary {
   FramesFolderSummary input;
   DirectGeorefSummary direct;
   SfmReport sfm;
+  ResumeSummary resumed;
   ControlPointSummary control_points;  // GCP / checkpoint errors after SfM
   LevelingSummary leveling;
   FrameSelectionSummary selection;  // frames left out of the mosaic

@@ -309,6 +309,12 @@ void WriteBuildReport(const BuildSummary& s, const Scene& scene, const std::stri
                           {"median_agl_m", fs.median_agl_m},
                           {"left_out", left_out}};
   }
+  {
+    const ResumeSummary& r = s.resumed;
+    j["resumed"] = {{"features_cached", r.features_cached}, {"features_total", r.features_total},
+                    {"matches", r.matches}, {"sfm", r.sfm}, {"saved_seconds", r.saved_seconds}};
+    if (r.sfm) j["resumed"]["sfm_cache"] = r.sfm_cache_path;
+  }
   if (sfm_ran) j["sfm"] = json::parse(s.sfm.json.empty() ? "{}" : s.sfm.json, nullptr, false);
   j["sfm_brief"] = {{"ran", sfm_ran}, {"success", s.sfm.success}, {"message", s.sfm.message},
                     {"median_keypoints", s.sfm.median_keypoints}, {"median_matches", s.sfm.median_matches},
@@ -398,6 +404,7 @@ void WriteBuildReport(const BuildSummary& s, const Scene& scene, const std::stri
   }
   if (sfm_ran) {
     md << "\n## Structure from motion\n\n" << (s.sfm.success ? "" : "**Failed**: ") << s.sfm.message << "\n\n"
+       << (s.resumed.any() ? "- " + s.resumed.BriefReport() + " (work folder; --no-cache to recompute)\n" : "")
        << "- median keypoints per image: " << s.sfm.median_keypoints << "\n"
        << "- verified pairs: " << s.sfm.num_verified_pairs << ", median inlier matches: " << s.sfm.median_matches << "\n"
        << "- lost pairs matched again: " << s.sfm.num_pairs_recovered_by_priors << " of "

@@ -10,6 +10,7 @@ evortho_library(evortho_sfm
   guided_matching.cc
   initialization.cc
   leveling.cc
+  match_stage.cc
   matching.cc
   model_io.cc
   neighbour_poses.cc

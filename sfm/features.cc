@@ -432,7 +432,7 @@ void WriteFeatureCache(const std::string& path, uint64_t key, const ImageFeature
 
 FeatureSummary ExtractFeatures(const FeatureOptions& options, const Scene& scene,
                                const std::string& cache_dir,
-                               std::vector<ImageFeatures>* features) {
+                               std::vector<ImageFeatures>* features, bool read_cache) {
   std::string err;
   if (!options.Check(&err)) throw Error(err);
   Timer timer;
@@ -460,7 +460,7 @@ FeatureSummary ExtractFeatures(const FeatureOptions& options, const Scene& scene
     const std::string cache_path =
         cache_dir.empty() ? std::string() : CacheFileName(cache_dir, im, i);
     ImageFeatures& f = (*features)[i];
-    if (!cache_path.empty() && ReadFeatureCache(cache_path, key, &f)) {
+    if (read_cache && !cache_path.empty() && ReadFeatureCache(cache_path, key, &f)) {
       ++cached;
     } else {
       // Size from the image's camera (files are read reduced by the JPEG

@@ -110,11 +110,12 @@ struct FeatureSummary {
 };
 
 // Extracts features for all images of `scene` (pixels from Image::pixels or
-// Image::path). `cache_dir` empty disables the cache. `features` gets one
+// Image::path). `cache_dir` empty disables the cache; `read_cache` false
+// extracts every image again (and rewrites the cache). `features` gets one
 // entry per scene image, in order.
 FeatureSummary ExtractFeatures(const FeatureOptions& options,
                                const Scene& scene, const std::string& cache_dir,
-                               std::vector<ImageFeatures>* features);
+                               std::vector<ImageFeatures>* features, bool read_cache = true);
 
 // Extraction for one in-memory image (any depth/channels) at the working
 // resolution.

@@ -18,6 +18,7 @@
 #include "core/statistics.h"
 #include "io/image_io.h"
 #include "sfm/leveling.h"
+#include "sfm/match_stage.h"
 #include "sfm/model_io.h"
 #include "sfm/neighbour_poses.h"
 #include "sfm/register_leftovers.h"
@@ -269,20 +270,21 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
     summary.cpu_seconds[stage] = now - cpu;
     cpu = now;
   };
-  summary.features = ExtractFeatures(options.features, work, cache_dir, &features);
+  summary.features = ExtractFeatures(options.features, work, cache_dir, &features, options.read_cache);
   cpu_step("features");
   ThrowIfCancelled();
 
-  // 2-3. Pairs, matching, verification.
-  const auto pairs = SelectPairs(options.pairs, work, &summary.pairs);
-  std::vector<TwoViewGeometry> failed_pairs;
-  auto geometries = MatchPairs(options.matching, features, pairs, &summary.matching, &failed_pairs);
+  // 2-3b. Pairs, matching, verification; lost pairs matched again near
+  // where the direct poses predict. Resumed from the work folder's cache.
+  MatchStageResult match_stage = MatchOrResume(options, features, *scene);
+  const auto pairs = std::move(match_stage.pairs);
+  auto geometries = std::move(match_stage.geometries);
+  summary.pairs = match_stage.pair_summary;
+  summary.matching = match_stage.matching;
+  summary.prior_guided = match_stage.prior_guided;
+  summary.matches_resumed = match_stage.resumed;
   RegistrationLog log;
-  LogUnguidedAttempts(options.matching, geometries, failed_pairs, &log.attempts);
-  // 3b. Lost pairs matched again near where the direct poses predict.
-  if (options.guided_prior_matching)
-    summary.prior_guided = MatchFailedPairsByPriors(options.guided, options.matching, features,
-                                                    *scene, failed_pairs, &geometries, &log.attempts);
+  log.attempts = std::move(match_stage.attempts);
   cpu_step("matching");
   ThrowIfCancelled();
   if (geometries.empty()) return fail("no image pair could be verified");

@@ -56,9 +56,14 @@ struct SfmOptions {
   // Stage 6e: left-over images and lost pairs after the first model.
   LeftoverOptions leftovers;
 
-  // Work folder: feature cache (features/) and outputs (sparse/, sparse.ply,
-  // poses.csv). Empty = no cache, no outputs.
+  // Work folder: feature cache (features/), match cache (sfm/matches.bin)
+  // and outputs (sparse/, sparse.ply, poses.csv). Empty = no cache, no
+  // outputs.
   std::string work_dir;
+  // Use what the work folder holds from an earlier (possibly killed) run
+  // for the same inputs and options: features and matches (--no-cache:
+  // off; the caches are still written). Not part of any cache key.
+  bool read_cache = true;
   // Outlier threshold per bundle-adjustment round (px), decreasing: before
   // each round observations beyond it are removed and tracks are
   // re-triangulated; the last value is the final model's threshold.
@@ -162,6 +167,9 @@ struct SfmSummary {
   double focal_initial_px = 0;  // first camera
   double focal_final_px = 0;
   FeatureSummary features;
+  // Stages 2-3b were read from the work folder's match cache (the
+  // summaries below are the ones of the run that wrote it).
+  bool matches_resumed = false;
   PairSelectionSummary pairs;
   MatchingSummary matching;
   TrackSummary tracks;

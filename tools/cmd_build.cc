@@ -31,6 +31,7 @@ struct BuildArgs {
   std::string poses;
   std::string gcp, checkpoints;
   std::string work;
+  bool no_cache = false;
   int tile_size = 512;
   std::string features = "sift";
   double gnss_sigma = 3.0;
@@ -100,6 +101,7 @@ int RunBuild(const BuildArgs& a) {
   o.gcp_path = a.gcp;
   o.checkpoints_path = a.checkpoints;
   o.work_dir = a.work;
+  o.read_cache = !a.no_cache;
   if (a.resolution == "auto") {
     o.ortho.resolution_m = 0;
   } else {
@@ -196,6 +198,8 @@ Command AddBuildCommand(CLI::App& parent) {
   app->add_option("--check-points", args->checkpoints,
                   "checkpoints in the gcp_list.txt format: held out of the adjustment, errors reported (RMSE X/Y/Z)");
   app->add_option("--work", args->work, "work folder for caches (default <output>.work)");
+  app->add_flag("--no-cache", args->no_cache,
+                "recompute features, matches and SfM instead of resuming from the work folder (caches are rewritten)");
   app->add_option("--tile-size", args->tile_size, "output tile size in pixels")
       ->check(MultipleInRange(16, 64, 4096))
       ->capture_default_str();
