@@ -11,3 +11,5 @@ target_link_libraries(evortho_repro_build PUBLIC evortho_ortho evortho_sfm_testi
 target_include_directories(evortho_repro_build PUBLIC ${PROJECT_SOURCE_DIR})
 evortho_test(determinism_test determinism_test.cc LIBS evortho_repro_build)
 evortho_test(soak_test soak_test.cc LIBS evortho_repro_build)
+# Resuming from the work folder after a kill (issue 18).
+evortho_test(resume_test resume_test.cc LIBS evortho_repro_build nlohmann_json::nlohmann_json)
