@@ -241,5 +241,32 @@ TEST(Cli, TemporaryLeftBySigkillIsRemovedByTheNextRun) {
   for (const std::string& name : Listing(tmp.path())) EXPECT_EQ(name.find(".tmp"), std::string::npos) << name;
 }
 
+// SIGKILL once the SfM result is cached (the ortho stage is running): the
+// rerun takes features, matches and SfM from the work folder, says so, and
+// writes the same mosaic as a clean run.
+TEST(Cli, RerunAfterSigkillResumesFromTheWorkFolder) {
+  TempDir tmp;
+  const std::string frames = CopyFrames(tmp, 3);
+  const std::string build = CliPath() + " build " + frames + " --resolution 0.05";
+  std::string clean_log;
+  ASSERT_EQ(RunCommand(build + " -o " + tmp.Join("clean.tif") + " --work " + tmp.Join("clean.work"), &clean_log), 0)
+      << clean_log;
+  const std::string work = tmp.Join("work");
+  std::string log;
+  RunCommand("(" + build + " -o " + tmp.Join("m.tif") + " --work " + work + " & pid=$!; for i in $(seq 1200); do " +
+                 "test -e " + work + "/sfm/result.bin && break; sleep 0.05; done; kill -KILL $pid; wait $pid; echo rc=$?)",
+             &log);
+  ASSERT_NE(log.find("rc=137"), std::string::npos) << log;
+  ASSERT_FALSE(fs::exists(tmp.Join("m.tif"))) << "killed too late: " << log;
+  std::string rerun;
+  ASSERT_EQ(RunCommand(build + " -o " + tmp.Join("m.tif") + " --work " + work, &rerun), 0) << rerun;
+  EXPECT_NE(rerun.find("resumed: features 3/3, matches "), std::string::npos) << rerun;
+  EXPECT_NE(rerun.find("SfM from " + work + "/sfm/result.bin (saved "), std::string::npos) << rerun;
+  EXPECT_EQ(rerun.find("[bundle]"), std::string::npos) << "SfM ran again: " << rerun;
+  EXPECT_EQ(testing::ReadTextFile(tmp.Join("m.tif")), testing::ReadTextFile(tmp.Join("clean.tif")));
+  const auto report = nlohmann::json::parse(testing::ReadTextFile(tmp.Join("m.tif.report.json")));
+  EXPECT_TRUE(report["resumed"]["sfm"].get<bool>());
+}
+
 }  // namespace
 }  // namespace evortho
