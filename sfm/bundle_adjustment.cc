@@ -16,6 +16,15 @@
 namespace evortho {
 namespace {
 
+// Polled by Ceres after every iteration: a long solve stops within one
+// iteration of a cancellation (Ctrl-C, SIGTERM, a library sink).
+class CancelOnRequest : public ceres::IterationCallback {
+ public:
+  ceres::CallbackReturnType operator()(const ceres::IterationSummary&) override {
+    return Sink().IsCancelled() ? ceres::SOLVER_ABORT : ceres::SOLVER_CONTINUE;
+  }
+};
+
 // Intrinsics block: f, cx, cy, k1, k2. fy = f * aspect; the remaining two
 // distortion coefficients stay fixed.
 constexpr int kNumIntrinsics = 5;
@@ -553,7 +562,11 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options,
   }
 
   ceres::Solver::Summary ceres_summary;
-  ceres::Solve(options.solver, &problem, &ceres_summary);
+  CancelOnRequest cancel;
+  ceres::Solver::Options solver = options.solver;
+  solver.callbacks.push_back(&cancel);
+  ceres::Solve(solver, &problem, &ceres_summary);
+  ThrowIfCancelled();  // aborted by the callback: the scene is left as it was
   summary.iterations = static_cast<int>(ceres_summary.iterations.size());
   summary.ceres_brief = ceres_summary.BriefReport();
   summary.success = ceres_summary.IsSolutionUsable();

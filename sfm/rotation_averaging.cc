@@ -16,6 +16,15 @@
 namespace evortho {
 namespace {
 
+// Polled by Ceres after every iteration: a long solve stops within one
+// iteration of a cancellation (Ctrl-C, SIGTERM, a library sink).
+class CancelOnRequest : public ceres::IterationCallback {
+ public:
+  ceres::CallbackReturnType operator()(const ceres::IterationSummary&) override {
+    return Sink().IsCancelled() ? ceres::SOLVER_ABORT : ceres::SOLVER_CONTINUE;
+  }
+};
+
 constexpr const char* kStage = "rotations";
 constexpr double kDegPerRad = 180.0 / 3.14159265358979323846;
 
@@ -358,7 +367,11 @@ RotationAveragingSummary AverageRotations(const RotationAveragingOptions& option
     s.rounds = round + 1;
     if (num_used == 0) break;
     ceres::Solver::Summary cs;
-    ceres::Solve(options.solver, &problem, &cs);
+    CancelOnRequest cancel;
+    ceres::Solver::Options solver = options.solver;
+    solver.callbacks.push_back(&cancel);
+    ceres::Solve(solver, &problem, &cs);
+    ThrowIfCancelled();
     s.iterations += static_cast<int>(cs.iterations.size());
     if (!cs.IsSolutionUsable()) {
       *cam_from_world = initial;

@@ -1,9 +1,12 @@
 #include "sfm/bundle_adjustment.h"
 
+#include <memory>
 #include <random>
 
 #include <gtest/gtest.h>
 
+#include "core/error.h"
+#include "core/logging.h"
 #include "tests/sfm/synthetic.h"
 
 namespace evortho {
@@ -85,6 +88,38 @@ TEST(BundleAdjustment, RecoversPosesAndPointsFromPerturbation) {
     pe = std::max(pe, (f.scene.points[p].xyz - f.points[p]).norm());
   EXPECT_LT(pe, 1e-3);
   EXPECT_EQ(s.num_gnss_priors, static_cast<int>(f.scene.images.size()));
+}
+
+// A sink that asks to stop from its `after`-th poll on.
+class CancelAfterPolls : public ProgressSink {
+ public:
+  explicit CancelAfterPolls(int after) : after_(after) {}
+  void Log(LogLevel, const std::string&, const std::string&) override {}
+  void Progress(const std::string&, int64_t, int64_t) override {}
+  bool IsCancelled() const override { return ++polls_ >= after_; }
+  int polls() const { return polls_; }
+
+ private:
+  int after_;
+  mutable int polls_ = 0;
+};
+
+TEST(BundleAdjustment, LongSolveStopsWithinAnIterationOfACancellation) {
+  Fixture f = MakeFixture();
+  Perturb(&f, 0.5, 0.5, 0.3, 1);
+  for (auto& im : f.scene.images) im.prior.sigma_m = Eigen::Vector3d::Constant(0.02);
+  const std::vector<char> active(f.scene.images.size(), 1);
+  const Scene before = f.scene;
+  BundleAdjustmentOptions o = FixedIntrinsics();
+  o.solver.max_num_iterations = 500;
+  auto sink = std::make_shared<CancelAfterPolls>(3);
+  SetSink(sink);
+  EXPECT_THROW(BundleAdjust(o, f.obs, active, f.scene.cameras, &f.scene), Cancelled);
+  SetSink(std::make_shared<StderrSink>());
+  // Polled once per iteration: stopped at the third, not after the solve.
+  EXPECT_EQ(sink->polls(), 4);
+  for (size_t i = 0; i < f.scene.images.size(); ++i)
+    EXPECT_EQ(f.scene.images[i].cam_from_world.translation, before.images[i].cam_from_world.translation);
 }
 
 TEST(BundleAdjustment, GnssPriorWeightingFollowsSigma) {
