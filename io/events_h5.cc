@@ -423,6 +423,7 @@ class EventsH5Reader : public EventReader {
     constexpr int64_t kBlock = 1 << 20;
     events->reserve(events->size() + (i1 - i0));
     for (int64_t b = i0; b < i1; b += kBlock) {
+      ThrowIfCancelled();  // a window can span the whole recording
       const int64_t n = std::min(kBlock, i1 - b);
       bx_.resize(n);
       by_.resize(n);
@@ -790,6 +791,7 @@ class EventsH5Reader : public EventReader {
     constexpr int64_t kBlock = 1 << 20;
     std::vector<uint16_t> buf;
     for (int64_t b = 0; b < num_events_; b += kBlock) {
+      ThrowIfCancelled();  // a whole recording: minutes for billions of events
       const int64_t n = std::min(kBlock, num_events_ - b);
       buf.resize(n);
       ReadRange(&x_, b, n, H5T_NATIVE_UINT16, buf.data());

@@ -6,6 +6,7 @@
 #include <random>
 
 #include "core/error.h"
+#include "core/logging.h"
 #include "io/event_reader.h"
 #include "io/events_h5.h"
 #include "tests/testing/testing.h"
@@ -208,6 +209,27 @@ TEST(EventsH5, MsMapInvariantAndDtypes) {
   EXPECT_STREQ(type_of("/prophesee/left/p"), "i8");
   EXPECT_STREQ(type_of("/prophesee/left/ms_map_idx"), "u64");
   H5Fclose(f);
+}
+
+// A sink that asks every long loop to stop.
+class CancelledSink : public ProgressSink {
+ public:
+  void Log(LogLevel, const std::string&, const std::string&) override {}
+  void Progress(const std::string&, int64_t, int64_t) override {}
+  bool IsCancelled() const override { return true; }
+};
+
+TEST(EventsH5, LongWindowReadStopsOnCancellation) {
+  testing::TempDir dir;
+  const std::string path = dir.Join("e.h5");
+  const auto events = MakeEvents(20'000, 64, 48, 3);
+  WriteEventsH5(path, events, {64, 48});
+  auto reader = OpenEventReader(path);
+  SetSink(std::make_shared<CancelledSink>());
+  std::vector<Event> w;
+  EXPECT_THROW(reader->ReadWindow(0, events.back().t_us + 1, &w), Cancelled);
+  SetSink(std::make_shared<StderrSink>());
+  EXPECT_TRUE(w.empty());
 }
 
 TEST(EventsH5, TriggersAndEmptyStream) {

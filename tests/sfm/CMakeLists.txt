@@ -4,7 +4,7 @@ target_link_libraries(evortho_sfm_testing PUBLIC evortho_sfm evortho_core opencv
 target_include_directories(evortho_sfm_testing PUBLIC ${PROJECT_SOURCE_DIR})
 evortho_test(sfm_bundle_adjustment_test bundle_adjustment_test.cc height_priors_test.cc
   LIBS evortho_sfm_testing evortho_sfm)
-evortho_test(sfm_stages_test features_test.cc tracks_test.cc matching_test.cc model_io_test.cc
+evortho_test(sfm_stages_test features_test.cc stage_keys_test.cc tracks_test.cc matching_test.cc model_io_test.cc
   guided_matching_test.cc
   LIBS evortho_sfm_testing evortho_sfm opencv_imgcodecs)
 evortho_test(sfm_reconstruction_test reconstruction_test.cc given_attitudes_test.cc caliterra_test.cc
