@@ -9,8 +9,8 @@
 #include "core/logging.h"
 #include "core/statistics.h"
 #include "ortho/report.h"
-#include "sfm/model_io.h"
 #include "ortho/sfm_result_cache.h"
+#include "sfm/model_io.h"
 #include "sfm/reconstruction.h"
 #include "sfm/stage_keys.h"
 

@@ -78,7 +78,7 @@ void CheckBuildOutputs(const BuildArgs& a) {
   std::vector<std::string> outputs = {a.output, a.write_dsm};
   for (const std::string& suffix : side) outputs.push_back(a.output + suffix);
   const std::string work = a.work.empty() ? a.output + ".work" : a.work;
-  for (const char* sub : {"", "/features", "/sparse"})
+  for (const char* sub : {"", "/features", "/sparse", "/sfm"})
     if (std::filesystem::is_directory(work + sub)) outputs.push_back(work + sub);
   for (const std::string& out : outputs) {
     if (out.empty()) continue;
