@@ -99,7 +99,8 @@ testing::ReproScene* Resume::scene_ = nullptr;
 testing::TempDir* Resume::tmp_ = nullptr;
 Build* Resume::clean_ = nullptr;
 
-TEST_F(Resume, SecondBuildResumesSfmAndGivesTheSameMosaicAndReport) {
+// Each ctest process runs the clean build once; the cases of a test share it.
+TEST_F(Resume, SecondBuildResumesAndDamagedCachesAreRecomputed) {
   ASSERT_EQ(clean_->summary.mode_used, "sfm");
   EXPECT_FALSE(clean_->summary.resumed.any());
   EXPECT_TRUE(fs::exists(tmp_->Join("clean/work/sfm/matches.bin")));
@@ -116,45 +117,12 @@ TEST_F(Resume, SecondBuildResumesSfmAndGivesTheSameMosaicAndReport) {
   EXPECT_EQ(again.report, clean_->report);
   const auto report = nlohmann::json::parse(testing::ReadTextFile(again.summary.report_json_path));
   EXPECT_TRUE(report["resumed"]["sfm"].get<bool>());
-}
 
-TEST_F(Resume, MatchesAloneAreResumedWhenTheSfmResultIsMissing) {
-  const std::string dir = CopyOfCleanWork("matches_only");
-  fs::remove(dir + "/work/sfm/result.bin");
-  const Build b = RunBuild(*scene_, dir);
-  EXPECT_FALSE(b.summary.resumed.sfm);
-  EXPECT_TRUE(b.summary.resumed.matches);
-  EXPECT_EQ(b.summary.resumed.features_cached, 12);
-  EXPECT_NE(b.log.find("[matching] resumed: "), std::string::npos) << b.log;
-  EXPECT_EQ(b.mosaic, clean_->mosaic);
-  EXPECT_EQ(b.report, clean_->report);
-}
-
-TEST_F(Resume, ChangedMatcherRatioIsNotResumed) {
-  const std::string dir = CopyOfCleanWork("ratio");
-  const Build b = RunBuild(*scene_, dir, 0.7);
-  EXPECT_FALSE(b.summary.resumed.sfm);
-  EXPECT_FALSE(b.summary.resumed.matches);
-  // Features do not depend on the matcher: still resumed.
-  EXPECT_EQ(b.summary.resumed.features_cached, 12);
-  EXPECT_NE(b.log.find("is for other inputs or options"), std::string::npos) << b.log;
-  EXPECT_NE(b.log.find("[bundle]"), std::string::npos) << b.log;
-}
-
-TEST_F(Resume, NoCacheRecomputesEverything) {
-  const std::string dir = CopyOfCleanWork("no_cache");
-  const Build b = RunBuild(*scene_, dir, 0.8, false);
-  EXPECT_FALSE(b.summary.resumed.any());
-  EXPECT_EQ(b.mosaic, clean_->mosaic);
-  EXPECT_EQ(b.report, clean_->report);
-}
-
-TEST_F(Resume, TruncatedOrDamagedCachesAreIgnoredWithAWarning) {
-  const std::string dir = CopyOfCleanWork("corrupt");
+  // A truncated SfM cache and a match cache with one byte flipped in the
+  // middle: warnings, computed again, the same result.
   const std::string result = dir + "/work/sfm/result.bin", matches = dir + "/work/sfm/matches.bin";
   fs::resize_file(result, fs::file_size(result) / 2);
   {
-    // One byte in the middle of the payload flipped.
     std::fstream f(matches, std::ios::in | std::ios::out | std::ios::binary);
     f.seekg(static_cast<std::streamoff>(fs::file_size(matches) / 2));
     char c = 0;
@@ -172,10 +140,42 @@ TEST_F(Resume, TruncatedOrDamagedCachesAreIgnoredWithAWarning) {
       << b.log;
   EXPECT_EQ(b.mosaic, clean_->mosaic);
   EXPECT_EQ(b.report, clean_->report);
-  // Rewritten intact: the next build resumes.
+  // Rewritten intact: the next build resumes again.
   const Build next = RunBuild(*scene_, dir);
   EXPECT_TRUE(next.summary.resumed.sfm);
   EXPECT_EQ(next.mosaic, clean_->mosaic);
+}
+
+TEST_F(Resume, MatchesAloneChangedOptionsAndNoCache) {
+  {
+    // No SfM result (killed during the bundle rounds): matches resumed.
+    const std::string dir = CopyOfCleanWork("matches_only");
+    fs::remove(dir + "/work/sfm/result.bin");
+    const Build b = RunBuild(*scene_, dir);
+    EXPECT_FALSE(b.summary.resumed.sfm);
+    EXPECT_TRUE(b.summary.resumed.matches);
+    EXPECT_EQ(b.summary.resumed.features_cached, 12);
+    EXPECT_NE(b.log.find("[matching] resumed: "), std::string::npos) << b.log;
+    EXPECT_EQ(b.mosaic, clean_->mosaic);
+    EXPECT_EQ(b.report, clean_->report);
+  }
+  {
+    const std::string dir = CopyOfCleanWork("ratio");
+    const Build b = RunBuild(*scene_, dir, 0.7);
+    EXPECT_FALSE(b.summary.resumed.sfm);
+    EXPECT_FALSE(b.summary.resumed.matches);
+    // Features do not depend on the matcher: still resumed.
+    EXPECT_EQ(b.summary.resumed.features_cached, 12);
+    EXPECT_NE(b.log.find("is for other inputs or options"), std::string::npos) << b.log;
+    EXPECT_NE(b.log.find("[bundle]"), std::string::npos) << b.log;
+  }
+  {
+    const std::string dir = CopyOfCleanWork("no_cache");
+    const Build b = RunBuild(*scene_, dir, 0.8, false);
+    EXPECT_FALSE(b.summary.resumed.any());
+    EXPECT_EQ(b.mosaic, clean_->mosaic);
+    EXPECT_EQ(b.report, clean_->report);
+  }
 }
 
 }  // namespace
