@@ -20,6 +20,7 @@ evortho_library(evortho_io io
   mcap.cc
   output_paths.cc
   poses_csv.cc
+  stage_cache.cc
   ros2_image.cc
   ros2_messages.cc
 )

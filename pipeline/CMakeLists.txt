@@ -6,6 +6,7 @@ evortho_library(evortho_pipeline pipeline
   prepare.cc
   prepare_outputs.cc
   report.cc
+  sfm_result_cache.cc
 )
 target_link_libraries(evortho_pipeline PUBLIC evortho_eval evortho_ortho evortho_sfm evortho_events
   evortho_io evortho_core

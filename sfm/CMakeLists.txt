@@ -10,6 +10,7 @@ evortho_library(evortho_sfm sfm
   guided_matching.cc
   initialization.cc
   leveling.cc
+  match_stage.cc
   matching.cc
   model_io.cc
   neighbour_poses.cc
@@ -18,6 +19,7 @@ evortho_library(evortho_sfm sfm
   registration_report.cc
   reconstruction.cc
   rotation_averaging.cc
+  stage_keys.cc
   tracks.cc
   triangulation.cc
 )

@@ -138,6 +138,12 @@ std::string CacheFileName(const std::string& dir, const Image& im, size_t idx) {
 
 }  // namespace
 
+uint64_t ImageFeatureCacheKey(const FeatureOptions& options, const Image& image) {
+  const std::string key_str = options.CacheKey();
+  const uint64_t option_key = Fnv1a64(key_str.data(), key_str.size());
+  return image.pixels.empty() ? FileKey(image.path, option_key) : PixelKey(image.pixels, option_key);
+}
+
 std::string FeatureTypeName(FeatureType type) {
   switch (type) {
     case FeatureType::kSift: return "sift";
@@ -430,7 +436,7 @@ void WriteFeatureCache(const std::string& path, uint64_t key, const ImageFeature
 
 FeatureSummary ExtractFeatures(const FeatureOptions& options, const Scene& scene,
                                const std::string& cache_dir,
-                               std::vector<ImageFeatures>* features) {
+                               std::vector<ImageFeatures>* features, bool read_cache) {
   std::string err;
   if (!options.Check(&err)) throw Error(err);
   Timer timer;
@@ -458,7 +464,7 @@ FeatureSummary ExtractFeatures(const FeatureOptions& options, const Scene& scene
     const std::string cache_path =
         cache_dir.empty() ? std::string() : CacheFileName(cache_dir, im, i);
     ImageFeatures& f = (*features)[i];
-    if (!cache_path.empty() && ReadFeatureCache(cache_path, key, &f)) {
+    if (read_cache && !cache_path.empty() && ReadFeatureCache(cache_path, key, &f)) {
       ++cached;
     } else {
       // Size from the image's camera (files are read reduced by the JPEG

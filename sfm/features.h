@@ -110,11 +110,12 @@ struct FeatureSummary {
 };
 
 // Extracts features for all images of `scene` (pixels from Image::pixels or
-// Image::path). `cache_dir` empty disables the cache. `features` gets one
+// Image::path). `cache_dir` empty disables the cache; `read_cache` false
+// extracts every image again (and rewrites the cache). `features` gets one
 // entry per scene image, in order.
 FeatureSummary ExtractFeatures(const FeatureOptions& options,
                                const Scene& scene, const std::string& cache_dir,
-                               std::vector<ImageFeatures>* features);
+                               std::vector<ImageFeatures>* features, bool read_cache = true);
 
 // Extraction for one in-memory image (any depth/channels) at the working
 // resolution.
@@ -141,6 +142,10 @@ bool ReadFeatureCache(const std::string& path, uint64_t key,
                       ImageFeatures* features);
 void WriteFeatureCache(const std::string& path, uint64_t key,
                        const ImageFeatures& features);
+
+// The key of an image's cache entry: its file (path, size, mtime) or its
+// in-memory pixels, and every option that changes its features.
+uint64_t ImageFeatureCacheKey(const FeatureOptions& options, const Image& image);
 
 // 64-bit FNV-1a hash.
 uint64_t Fnv1a64(const void* data, size_t size, uint64_t seed = 1469598103934665603ull);

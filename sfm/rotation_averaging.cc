@@ -17,6 +17,15 @@
 namespace evortho {
 namespace {
 
+// Polled by Ceres after every iteration: a long solve stops within one
+// iteration of a cancellation (Ctrl-C, SIGTERM, a library sink).
+class CancelOnRequest : public ceres::IterationCallback {
+ public:
+  ceres::CallbackReturnType operator()(const ceres::IterationSummary&) override {
+    return Sink().IsCancelled() ? ceres::SOLVER_ABORT : ceres::SOLVER_CONTINUE;
+  }
+};
+
 constexpr const char* kStage = "rotations";
 constexpr double kDegPerRad = 180.0 / 3.14159265358979323846;
 
@@ -356,7 +365,10 @@ RotationAveragingSummary AverageRotations(const RotationAveragingOptions& option
     solver.num_threads = 1;
     solver.logging_type = ceres::SILENT;
     solver.minimizer_progress_to_stdout = false;
+    CancelOnRequest cancel;
+    solver.callbacks.push_back(&cancel);
     ceres::Solve(solver, &problem, &cs);
+    ThrowIfCancelled();
     s.iterations += static_cast<int>(cs.iterations.size());
     if (!cs.IsSolutionUsable()) {
       *cam_from_world = initial;
