@@ -111,7 +111,7 @@ TEST(BundleAdjustment, LongSolveStopsWithinAnIterationOfACancellation) {
   const std::vector<char> active(f.scene.images.size(), 1);
   const Scene before = f.scene;
   BundleAdjustmentOptions o = FixedIntrinsics();
-  o.solver.max_num_iterations = 500;
+  o.max_iterations = 500;
   auto sink = std::make_shared<CancelAfterPolls>(3);
   SetSink(sink);
   EXPECT_THROW(BundleAdjust(o, f.obs, active, f.scene.cameras, &f.scene), Cancelled);

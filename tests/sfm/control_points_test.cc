@@ -138,7 +138,7 @@ TEST(ControlPoints, GcpsFixABiasedGnssDatumAndCheckpointsMeasureIt) {
     o.refine_focal = o.refine_principal_point = o.refine_distortion = false;
     // One fix a second: the bias model takes up the receiver's offset.
     for (size_t i = 0; i < b.scene.images.size(); ++i) b.scene.images[i].t_s = static_cast<double>(i);
-    o.solver.max_num_iterations = 200;
+    o.max_iterations = 200;
     const std::vector<char> active(b.scene.images.size(), 1);
     const BundleAdjustmentSummary s = BundleAdjust(o, b.obs, active, b.scene.cameras, &b.scene);
     EXPECT_TRUE(s.success) << s.message;

@@ -97,8 +97,8 @@ BundleAdjustmentOptions Options() {
   BundleAdjustmentOptions o;
   o.refine_focal = o.refine_principal_point = o.refine_distortion = false;
   o.gnss_bias_knot_s = 0;
-  o.solver.max_num_iterations = 200;
-  o.solver.num_threads = 1;
+  o.max_iterations = 200;
+  o.solver_threads = 1;
   return o;
 }
 

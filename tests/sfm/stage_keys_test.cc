@@ -32,7 +32,7 @@ TEST(StageKeys, EveryInputAndOptionThatMattersChangesTheKey) {
   EXPECT_NE(SfmResultKey(ratio, scene), sfm);
   // A bundle option changes the SfM result, not the matches.
   SfmOptions bundle = options;
-  bundle.bundle.solver.max_num_iterations += 1;
+  bundle.bundle.max_iterations += 1;
   EXPECT_EQ(MatchStageKey(bundle, scene), matches);
   EXPECT_NE(SfmResultKey(bundle, scene), sfm);
   SfmOptions ground = options;
