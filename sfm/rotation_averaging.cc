@@ -22,7 +22,7 @@ namespace {
 class CancelOnRequest : public ceres::IterationCallback {
  public:
   ceres::CallbackReturnType operator()(const ceres::IterationSummary&) override {
-    return Sink().IsCancelled() ? ceres::SOLVER_ABORT : ceres::SOLVER_CONTINUE;
+    return Sink()->IsCancelled() ? ceres::SOLVER_ABORT : ceres::SOLVER_CONTINUE;
   }
 };
 

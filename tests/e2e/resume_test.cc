@@ -51,9 +51,7 @@ Build RunBuild(const testing::ReproScene& scene, const std::string& dir, double 
   o.ortho.resolution_m = 0.1;
   o.work_dir = dir + "/work";
   o.read_cache = read_cache;
-  auto sfm = std::make_shared<SfmOptions>();
-  sfm->matching.ratio = ratio;
-  o.sfm = sfm;
+  o.sfm.matching.ratio = ratio;
   auto sink = std::make_shared<CaptureSink>();
   SetSink(sink);
   Build b;
