@@ -13,6 +13,9 @@ set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
 option(EVORTHO_BUILD_TESTS "Build the GoogleTest suite" ON)
+# libFuzzer targets of the parsers (tests/fuzz, clang only; scripts/fuzz.sh
+# configures a separate sanitizer build with it).
+option(EVORTHO_FUZZ "Build the libFuzzer targets with ASan/UBSan" OFF)
 # Shared libraries: the installed package then carries only the public
 # dependencies (Ceres, FLANN, HDF5, GDAL stay private).
 option(BUILD_SHARED_LIBS "Build shared libraries" ON)
@@ -55,6 +58,9 @@ if(EVORTHO_BUILD_BENCH AND EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/bench/CMakeLists.
   add_subdirectory(bench)
 endif()
 
+if(EVORTHO_FUZZ)
+  add_subdirectory(tests/fuzz)
+endif()
 if(EVORTHO_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)

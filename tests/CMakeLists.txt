@@ -26,3 +26,6 @@ add_subdirectory(sfm)
 add_subdirectory(ortho)
 add_subdirectory(tools)
 add_subdirectory(e2e)
+if(NOT EVORTHO_FUZZ)
+  add_subdirectory(fuzz)  # replay of the fuzz regressions and corpus
+endif()
