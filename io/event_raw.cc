@@ -89,7 +89,8 @@ RawHeader ReadRawHeader(const std::string& path) {
     if (c != '%') break;
     std::string line;
     if (!std::getline(f, line)) throw Error("truncated header", path);
-    offset += line.size() + 1;
+    // A last header line without '\n' ends the file: no newline to skip.
+    offset += line.size() + (f.eof() ? 0 : 1);
     if (line.size() > 4096)
       throw Error("header line too long (not a Prophesee file?)", path);
     if (!line.empty() && line.back() == '\r') line.pop_back();

@@ -89,6 +89,11 @@ std::vector<KalibrCamera> ParseKalibrCamchain(const std::string& text,
       cam.fy = k[1];
       cam.cx = k[2];
       cam.cy = k[3];
+      // Checked before the cast: a double beyond int is undefined behaviour.
+      for (int j = 0; j < 2; ++j)
+        if (!(res[j] >= 1 && res[j] <= 65536 && res[j] == std::floor(res[j])))
+          throw Error("resolution must be two whole numbers of pixels in [1, 65536]", path,
+                      name + ".resolution");
       cam.width = static_cast<int>(res[0]);
       cam.height = static_cast<int>(res[1]);
       const std::string dist =

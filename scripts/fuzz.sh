@@ -39,6 +39,7 @@ echo "fuzz: built ${#TARGETS[@]} targets in $(( $(date +%s) - start )) s"
 # Leak checks stay on; ASan must abort (not just report) so libFuzzer sees it.
 export ASAN_OPTIONS=${ASAN_OPTIONS:-abort_on_error=1:detect_leaks=1:allocator_may_return_null=0}
 export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
+export LSAN_OPTIONS=${LSAN_OPTIONS:-suppressions=$PWD/tests/fuzz/lsan.supp}
 failed=()
 for t in "${TARGETS[@]}"; do
   corpus="$WORK/corpus/$t"

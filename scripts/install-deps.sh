@@ -9,6 +9,7 @@ PACKAGES=(
   libcli11-dev nlohmann-json3-dev libyaml-cpp-dev libgtest-dev
   libtiff-dev libzstd-dev liblz4-dev
   python3-numpy python3-h5py python3-skimage
+  clang libclang-rt-14-dev libomp-dev  # scripts/fuzz.sh: libFuzzer, ASan/UBSan, OpenMP for clang
 )
 missing=()
 for p in "${PACKAGES[@]}"; do

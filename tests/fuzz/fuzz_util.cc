@@ -35,15 +35,17 @@ void Init() {
 }
 
 const std::string& TempDir() {
-  static const std::string dir = [] {
+  // Never destroyed: the atexit handler that removes the folder runs after
+  // the destructors of statics constructed before it was registered.
+  static const std::string* dir = [] {
     const char* base = std::getenv("TMPDIR");
-    std::string d = std::string(base && *base ? base : "/tmp") + "/evortho-fuzz-" +
-                    std::to_string(::getpid());
-    std::filesystem::create_directories(d);
+    auto* d = new std::string(std::string(base && *base ? base : "/tmp") + "/evortho-fuzz-" +
+                              std::to_string(::getpid()));
+    std::filesystem::create_directories(*d);
     std::atexit(RemoveTempDir);
     return d;
   }();
-  return dir;
+  return *dir;
 }
 
 std::string WriteTemp(const std::string& name, const uint8_t* data, size_t size) {

@@ -322,6 +322,10 @@ TEST(EventRaw, HeaderGeometryAndErrors) {
   EXPECT_EQ(GeometryFromSensorName("hal_plugin_imx636_evk4").width, 1280);
   EXPECT_EQ(GeometryFromSensorName("hal_plugin_gen3_fx3").height, 480);
 
+  // Found by fuzzing: a last header line without '\n' put the payload one
+  // byte beyond the end of the file.
+  testing::WriteTextFile(dir.Join("h.raw"), "% evt 3.0\n% end");
+  EXPECT_EQ(ReadRawHeader(dir.Join("h.raw")).data_offset, 15u);
   testing::WriteTextFile(dir.Join("c.raw"), "% evt 4.0\n");
   EXPECT_THROW(ReadRawHeader(dir.Join("c.raw")), Error);
   testing::WriteTextFile(dir.Join("d.raw"), "no header here");

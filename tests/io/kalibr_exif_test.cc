@@ -75,6 +75,10 @@ TEST(Kalibr, BadFieldsNameTheKey) {
   expect("cam0: {camera_model: omni, intrinsics: [1, 2, 3, 4], resolution: [10, 10]}", "camera_model");
   expect("cam0: {intrinsics: [1, 2, 3, 4], resolution: [10, 10], distortion_model: fov, distortion_coeffs: [1]}", "distortion_model");
   expect("cam0: {intrinsics: [-1, 2, 3, 4], resolution: [10, 10]}", "focal");
+  // Found by fuzzing: a resolution beyond int was cast (undefined behaviour).
+  expect("cam0: {intrinsics: [1, 2, 3, 4], resolution: [6.7e97, 10]}", "cam0.resolution");
+  expect("cam0: {intrinsics: [1, 2, 3, 4], resolution: [10.5, 10]}", "cam0.resolution");
+  expect("cam0: {intrinsics: [1, 2, 3, 4], resolution: [10, 0]}", "cam0.resolution");
   expect("foo: 1", "cam0");
   expect("cam0: [", "YAML");
 }
