@@ -358,6 +358,12 @@ class RawStream {
     }
     file_ = std::fopen(path.c_str(), "rb");
     if (!file_) throw Error("cannot open event file", path);
+    // Small files get small buffers (one block holds the whole payload).
+    if (std::fseek(file_, 0, SEEK_END) == 0) {
+      const long end = std::ftell(file_);
+      if (end >= 0 && static_cast<size_t>(end) < header.data_offset + kBlockBytes)
+        block_bytes_ = std::max<size_t>(static_cast<size_t>(end) - std::min<size_t>(end, header.data_offset), 8);
+    }
     Rewind();
   }
   ~RawStream() {
@@ -382,12 +388,11 @@ class RawStream {
   // Appends the events of the next block to *events; returns false at EOF.
   bool Next(std::vector<Event>* events, std::vector<Trigger>* triggers) {
     if (eof_) return false;
-    constexpr size_t kBlockBytes = 1 << 18;
-    buffer_.resize(kBlockBytes / 8 + 1);
+    buffer_.resize(block_bytes_ / 8 + 2);
     unsigned char* bytes = reinterpret_cast<unsigned char*>(buffer_.data());
     std::memcpy(bytes, carry_bytes_, carry_);
     const size_t got =
-        std::fread(bytes + carry_, 1, kBlockBytes - carry_, file_);
+        std::fread(bytes + carry_, 1, block_bytes_, file_);
     if (got == 0) {
       eof_ = true;
       if (std::ferror(file_)) throw Error("read error", path_);
@@ -404,11 +409,12 @@ class RawStream {
     // case (12 events per EVT3 word) and append only the decoded events:
     // resizing *events to the worst case would zero-fill 12x the memory.
     constexpr size_t kSubWords = 4096;
-    if (scratch_.size() < kSubWords * max_per_word_)
-      scratch_.resize(kSubWords * max_per_word_);
+    const size_t sub_words = std::min(kSubWords, n);
+    if (scratch_.size() < sub_words * max_per_word_)
+      scratch_.resize(sub_words * max_per_word_);
     Event* out = scratch_.data();
-    for (size_t i = 0; i < n; i += kSubWords) {
-      const size_t m = std::min(kSubWords, n - i);
+    for (size_t i = 0; i < n; i += sub_words) {
+      const size_t m = std::min(sub_words, n - i);
       size_t k = 0;
       switch (header_.format) {
         case RawFormat::kEvt3:
@@ -432,7 +438,9 @@ class RawStream {
  private:
   std::string path_;
   RawHeader header_;
+  static constexpr size_t kBlockBytes = 1 << 18;
   FILE* file_ = nullptr;
+  size_t block_bytes_ = kBlockBytes;  // bytes read per block (after the carry)
   size_t word_bytes_ = 2, max_per_word_ = 12;
   std::vector<uint64_t> buffer_;  // 8-byte aligned
   std::vector<Event> scratch_;

@@ -276,7 +276,7 @@ class PositionalFile {
       PreadFully(offset, dst, n);
       return true;
     }
-    buf_.resize(kBufferBytes);
+    if (buf_.size() < kBufferBytes) buf_.resize(size_t(std::min<uint64_t>(kBufferBytes, size_)));  // small file: small buffer
     buf_size_ = size_t(std::min<uint64_t>(kBufferBytes, size_ - offset));
     buf_offset_ = offset;
     PreadFully(offset, buf_.data(), buf_size_);

@@ -37,7 +37,9 @@ cmake --build "$BUILD_DIR" -j "$JOBS" --target "${TARGETS[@]/#/fuzz_}"
 echo "fuzz: built ${#TARGETS[@]} targets in $(( $(date +%s) - start )) s"
 
 # Leak checks stay on; ASan must abort (not just report) so libFuzzer sees it.
-export ASAN_OPTIONS=${ASAN_OPTIONS:-abort_on_error=1:detect_leaks=1:allocator_may_return_null=0}
+# A failed malloc returns NULL as in production (libhdf5 checks it; in
+# evortho code it becomes std::bad_alloc, which still fails the target).
+export ASAN_OPTIONS=${ASAN_OPTIONS:-abort_on_error=1:detect_leaks=1:allocator_may_return_null=1}
 export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
 export LSAN_OPTIONS=${LSAN_OPTIONS:-suppressions=$PWD/tests/fuzz/lsan.supp}
 failed=()
