@@ -381,8 +381,6 @@ class EventsH5Reader : public EventReader {
                           << " differs from x (" << x_.length << ")",
                     path_, c->name);
     }
-    ReadMsMap();
-    ReadGeometry();
     if (num_events_ > 0) {
       ReadRange(&t_, 0, 1, H5T_NATIVE_INT64, &t_first_);
       ReadRange(&t_, num_events_ - 1, 1, H5T_NATIVE_INT64, &t_last_);
@@ -390,6 +388,8 @@ class EventsH5Reader : public EventReader {
         throw Error("t is not sorted (last event before first)", path_,
                     t_.name);
     }
+    ReadMsMap();  // after t: its length is checked against t_last
+    ReadGeometry();
   }
 
   EventStreamInfo Info() override {
@@ -492,6 +492,8 @@ class EventsH5Reader : public EventReader {
       out[i].value = vp[i];
       out[i].id = vid[i];
     }
+    // The interface promises time order; files may store them otherwise.
+    std::stable_sort(out.begin(), out.end(), [](const Trigger& a, const Trigger& b) { return a.t_us < b.t_us; });
     return out;
   }
 
@@ -581,6 +583,14 @@ class EventsH5Reader : public EventReader {
     if (H5Sget_simple_extent_ndims(space.get()) != 1)
       throw Error("dataset " + full + " must be one-dimensional", path_, full);
     H5Sget_simple_extent_dims(space.get(), &c.length, nullptr);
+    // A length the stored bytes cannot hold (chunks never written, which
+    // HDF5 reads as fill values) is a corrupt file, and reading it would
+    // allocate the declared size. 4096:1 is beyond any gzip/LZF ratio.
+    const double stored = static_cast<double>(H5Dget_storage_size(c.dset.get()));
+    if (static_cast<double>(c.length) * size > 4096.0 * stored + (1 << 20))
+      throw Error(Str() << "dataset " << full << " declares " << c.length << " values but stores only "
+                        << static_cast<uint64_t>(stored) << " bytes (corrupt file?)",
+                  path_, full);
     // Every filter in the pipeline must be available to decode the data.
     H5Id dcpl(H5Dget_create_plist(c.dset.get()), H5Pclose);
     hdf5::CheckFiltersAvailable(dcpl.get(), path_, full);
@@ -731,6 +741,13 @@ class EventsH5Reader : public EventReader {
 
   void ReadMsMap() {
     ColumnInfo m = OpenColumn("ms_map_idx", 8, true);
+    // One entry per millisecond up to t_last (M3ED: floor(t_last / 1 ms));
+    // a longer map is corrupt, and would be loaded whole (8 bytes a ms).
+    const uint64_t max_entries = num_events_ > 0 && t_last_ >= 0 ? uint64_t(t_last_ / 1000) + 2 : 2;
+    if (m.length > max_entries)
+      throw Error(Str() << "ms_map_idx has " << m.length << " entries but the events end at t = " << t_last_
+                        << " us (expected at most " << max_entries << ")",
+                  path_, m.name);
     ms_map_.resize(m.length);
     if (m.length > 0)
       ReadRange(&m, 0, m.length, H5T_NATIVE_UINT64, ms_map_.data());

@@ -1,7 +1,7 @@
 // Replays fuzz inputs through a target's LLVMFuzzerTestOneInput in a normal
 // (non-libFuzzer) build: tests/fuzz/CMakeLists.txt runs it under CTest on
 // tests/fuzz/regressions/<target>/ and corpus/<target>/. Arguments: files or
-// folders (every regular file inside, sorted).
+// folders (every regular file inside, sorted); missing paths are skipped.
 #include <algorithm>
 #include <cstdint>
 #include <cstdio>

@@ -2,4 +2,4 @@
 # kept crash inputs in regressions/<name>/ (scripts/fuzz.sh runs them all).
 set(EVORTHO_FUZZ_TARGETS
   evt3 evt2 dat events_h5 mcap ros2_messages
-  csv gnss gcp frames_folder kalibr exif jpeg)
+  events_h5_layout csv gnss gcp frames_folder kalibr exif jpeg)
