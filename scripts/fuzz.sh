@@ -21,7 +21,7 @@ WORK=${EVORTHO_FUZZ_WORK:-$BUILD_DIR/work}
 TARGETS=("$@")
 if [ ${#TARGETS[@]} -eq 0 ]; then
   read -r -a TARGETS <<<"$(sed -n '/^set(EVORTHO_FUZZ_TARGETS/,/)/p' tests/fuzz/targets.cmake |
-    tr -d '()' | sed 's/set EVORTHO_FUZZ_TARGETS//' | tr '\n' ' ')"
+    sed 's/set(EVORTHO_FUZZ_TARGETS//; s/)//' | tr '\n' ' ')"
 fi
 
 LAUNCHER=()

@@ -7,5 +7,5 @@ scripts/build.sh
 BUILD_DIR=${EVORTHO_BUILD_DIR:-build}
 ctest --test-dir "$BUILD_DIR" --output-on-failure -j "${JOBS:-$(nproc)}" --timeout 900
 # Fuzz the parsers briefly under ASan/UBSan (separate build-fuzz folder):
-# 13 targets x EVORTHO_FUZZ_SECONDS (default 10 s here); 0 skips.
+# 14 targets x EVORTHO_FUZZ_SECONDS (default 10 s here); 0 skips.
 scripts/fuzz.sh "${EVORTHO_FUZZ_SECONDS:-10}"

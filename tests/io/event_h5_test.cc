@@ -376,6 +376,62 @@ TEST(EventsH5, ReaderValidation) {
   ExpectErrorMentions(dir.Join("zstd.h5"), "Zstandard filter (id 32015)");
 }
 
+// Found by fuzzing (tests/fuzz/events_h5_layout_fuzzer.cc).
+TEST(EventsH5, CorruptLengthsAreRefusedAndTriggersSorted) {
+  testing::TempDir dir;
+  const uint16_t x[3] = {1, 2, 3};
+  const int64_t t[3] = {10, 1500, 2500};
+  const int8_t p[3] = {0, 1, 0};
+  const uint64_t ms_ok[4] = {0, 1, 2, 3};
+  auto events = [&](RawFile& r) {
+    r.Add("x", H5T_STD_U16LE, H5T_NATIVE_UINT16, x, 3);
+    r.Add("y", H5T_STD_U16LE, H5T_NATIVE_UINT16, x, 3);
+    r.Add("t", H5T_STD_I64LE, H5T_NATIVE_INT64, t, 3);
+    r.Add("p", H5T_STD_I8LE, H5T_NATIVE_INT8, p, 3);
+  };
+  {
+    // A map longer than t_last allows was loaded whole (2^30 entries: 8 GB).
+    const std::vector<uint64_t> ms(10, 3);
+    RawFile r(dir.Join("long_map.h5"));
+    events(r);
+    r.Add("ms_map_idx", H5T_STD_U64LE, H5T_NATIVE_UINT64, ms.data(), ms.size());
+  }
+  ExpectErrorMentions(dir.Join("long_map.h5"), "ms_map_idx has 10 entries");
+  {
+    // A declared length with no stored chunks (read as fill values).
+    RawFile r(dir.Join("declared.h5"));
+    events(r);
+    hsize_t n = hsize_t{1} << 28, chunk = 64, unlimited = H5S_UNLIMITED;
+    hid_t s = H5Screate_simple(1, &n, &unlimited);
+    hid_t dcpl = H5Pcreate(H5P_DATASET_CREATE);
+    H5Pset_chunk(dcpl, 1, &chunk);
+    hid_t d = H5Dcreate2(r.f, "/prophesee/left/ms_map_idx", H5T_STD_U64LE, s, H5P_DEFAULT, dcpl, H5P_DEFAULT);
+    H5Dclose(d);
+    H5Pclose(dcpl);
+    H5Sclose(s);
+  }
+  ExpectErrorMentions(dir.Join("declared.h5"), "declares 268435456 values but stores only 0 bytes");
+  {
+    // Triggers stored out of order come back in time order.
+    RawFile r(dir.Join("triggers.h5"));
+    events(r);
+    r.Add("ms_map_idx", H5T_STD_U64LE, H5T_NATIVE_UINT64, ms_ok, 4);
+    H5Gclose(H5Gcreate2(r.f, "/prophesee/left/ext_trigger", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
+    const int64_t tt[3] = {900, 100, 500};
+    const int8_t tp[3] = {1, 0, 1};
+    const int16_t ti[3] = {0, 1, 2};
+    r.Add("ext_trigger/t", H5T_STD_I64LE, H5T_NATIVE_INT64, tt, 3);
+    r.Add("ext_trigger/p", H5T_STD_I8LE, H5T_NATIVE_INT8, tp, 3);
+    r.Add("ext_trigger/id", H5T_STD_I16LE, H5T_NATIVE_INT16, ti, 3);
+  }
+  const std::vector<Trigger> tr = OpenEventReader(dir.Join("triggers.h5"))->Triggers();
+  ASSERT_EQ(tr.size(), 3u);
+  EXPECT_EQ(tr[0].t_us, 100);
+  EXPECT_EQ(tr[0].id, 1);
+  EXPECT_EQ(tr[1].t_us, 500);
+  EXPECT_EQ(tr[2].t_us, 900);
+}
+
 TEST(EventsH5, InvalidEventsAreCountedAndDropped) {
   testing::TempDir dir;
   // x = 700 beyond a 640-wide sensor, p = 5.
