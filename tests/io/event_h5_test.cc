@@ -424,6 +424,28 @@ TEST(EventsH5, CorruptLengthsAreRefusedAndTriggersSorted) {
     r.Add("ext_trigger/p", H5T_STD_I8LE, H5T_NATIVE_INT8, tp, 3);
     r.Add("ext_trigger/id", H5T_STD_I16LE, H5T_NATIVE_INT16, ti, 3);
   }
+  {
+    // A chunk stored with its gzip filter skipped (filter mask) but shorter
+    // than a chunk: libhdf5 1.10 read past its buffer (ASan overflow).
+    RawFile r(dir.Join("short_chunk.h5"));
+    r.Add("x", H5T_STD_U16LE, H5T_NATIVE_UINT16, x, 3);
+    r.Add("y", H5T_STD_U16LE, H5T_NATIVE_UINT16, x, 3);
+    r.Add("p", H5T_STD_I8LE, H5T_NATIVE_INT8, p, 3);
+    r.Add("ms_map_idx", H5T_STD_U64LE, H5T_NATIVE_UINT64, ms_ok, 4);
+    hsize_t n = 3;
+    hid_t s = H5Screate_simple(1, &n, nullptr);
+    hid_t dcpl = H5Pcreate(H5P_DATASET_CREATE);
+    H5Pset_chunk(dcpl, 1, &n);
+    H5Pset_deflate(dcpl, 1);
+    hid_t d = H5Dcreate2(r.f, "/prophesee/left/t", H5T_STD_I64LE, s, H5P_DEFAULT, dcpl, H5P_DEFAULT);
+    const hsize_t offset[1] = {0};
+    const char raw[10] = {1, 2, 3, 4, 5, 6, 7, 8, 9, 10};
+    EXPECT_GE(H5Dwrite_chunk(d, H5P_DEFAULT, /*filter mask: gzip skipped*/ 1, offset, sizeof(raw), raw), 0);
+    H5Dclose(d);
+    H5Pclose(dcpl);
+    H5Sclose(s);
+  }
+  ExpectErrorMentions(dir.Join("short_chunk.h5"), "chunk 0 of /prophesee/left/t stores 10 bytes, expected 24");
   const std::vector<Trigger> tr = OpenEventReader(dir.Join("triggers.h5"))->Triggers();
   ASSERT_EQ(tr.size(), 3u);
   EXPECT_EQ(tr[0].t_us, 100);
