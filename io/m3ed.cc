@@ -123,6 +123,9 @@ class H5File {
     return v;
   }
 
+  // Calibration strings ("radtan", "pinhole") are short.
+  static constexpr hsize_t kMaxStringBytes = 1 << 20;
+
   // A scalar (or one-element) string, variable or fixed length (h5py writes
   // Python str as variable-length UTF-8).
   std::string ReadString(const Dataset& d) const {
@@ -141,6 +144,9 @@ class H5File {
       H5free_memory(p);
     } else {
       const size_t size = H5Tget_size(type.get());
+      if (size > kMaxStringBytes)
+        throw Error(Str() << "dataset " << d.name << " holds a string of " << size << " bytes (corrupt file?)",
+                    path_, d.name);
       H5Tset_size(mem.get(), size + 1);
       H5Tset_strpad(mem.get(), H5T_STR_NULLTERM);
       std::vector<char> buf(size + 1, '\0');
