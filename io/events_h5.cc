@@ -381,8 +381,6 @@ class EventsH5Reader : public EventReader {
                           << " differs from x (" << x_.length << ")",
                     path_, c->name);
     }
-    ReadMsMap();
-    ReadGeometry();
     if (num_events_ > 0) {
       ReadRange(&t_, 0, 1, H5T_NATIVE_INT64, &t_first_);
       ReadRange(&t_, num_events_ - 1, 1, H5T_NATIVE_INT64, &t_last_);
@@ -390,6 +388,8 @@ class EventsH5Reader : public EventReader {
         throw Error("t is not sorted (last event before first)", path_,
                     t_.name);
     }
+    ReadMsMap();  // after t: its length is checked against t_last
+    ReadGeometry();
   }
 
   EventStreamInfo Info() override {
@@ -493,6 +493,8 @@ class EventsH5Reader : public EventReader {
       out[i].value = vp[i];
       out[i].id = vid[i];
     }
+    // The interface promises time order; files may store them otherwise.
+    std::stable_sort(out.begin(), out.end(), [](const Trigger& a, const Trigger& b) { return a.t_us < b.t_us; });
     return out;
   }
 
@@ -518,6 +520,9 @@ class EventsH5Reader : public EventReader {
     hsize_t length = 0;
     std::string name;
     FastChunks fast;
+    hsize_t chunk_elems = 0;  // 0: not chunked
+    size_t elem_size = 0;
+    std::vector<H5Z_filter_t> filters;  // the pipeline, in order
   };
 
   static int64_t FloorDiv(int64_t a, int64_t b) {
@@ -582,9 +587,25 @@ class EventsH5Reader : public EventReader {
     if (H5Sget_simple_extent_ndims(space.get()) != 1)
       throw Error("dataset " + full + " must be one-dimensional", path_, full);
     H5Sget_simple_extent_dims(space.get(), &c.length, nullptr);
+    // A length the stored bytes cannot hold (chunks never written, which
+    // HDF5 reads as fill values) is a corrupt file, and reading it would
+    // allocate the declared size. 4096:1 is beyond any gzip/LZF ratio.
+    const double stored = static_cast<double>(H5Dget_storage_size(c.dset.get()));
+    if (static_cast<double>(c.length) * size > 4096.0 * stored + (1 << 20))
+      throw Error(Str() << "dataset " << full << " declares " << c.length << " values but stores only "
+                        << static_cast<uint64_t>(stored) << " bytes (corrupt file?)",
+                  path_, full);
     // Every filter in the pipeline must be available to decode the data.
     H5Id dcpl(H5Dget_create_plist(c.dset.get()), H5Pclose);
     hdf5::CheckFiltersAvailable(dcpl.get(), path_, full);
+    c.elem_size = size;
+    hsize_t chunk = 0;
+    if (H5Pget_layout(dcpl.get()) == H5D_CHUNKED && H5Pget_chunk(dcpl.get(), 1, &chunk) == 1) c.chunk_elems = chunk;
+    for (int i = 0, nf = H5Pget_nfilters(dcpl.get()); i < nf; ++i) {
+      unsigned flags = 0, config = 0;
+      size_t nelem = 0;
+      c.filters.push_back(H5Pget_filter2(dcpl.get(), i, &flags, &nelem, nullptr, 0, nullptr, &config));
+    }
     DetectFastPath(&c, type.get(), dcpl.get());
     return c;
   }
@@ -714,9 +735,34 @@ class EventsH5Reader : public EventReader {
     return true;
   }
 
+  // libhdf5 1.10 copies a chunk stored with its size-changing filters
+  // skipped (filter mask) at the size the chunk should have, whatever size
+  // was stored: a corrupt chunk makes H5Dread read past its buffer (found by
+  // fuzzing). Such chunks must hold exactly chunk_elems * elem_size bytes.
+  void CheckStoredChunkSizes(const ColumnInfo* c, int64_t start, int64_t n) const {
+    if (c->chunk_elems == 0 || n <= 0) return;
+    const int64_t ce = static_cast<int64_t>(c->chunk_elems);
+    for (int64_t ci = start / ce; ci <= (start + n - 1) / ce; ++ci) {
+      const hsize_t offset[1] = {static_cast<hsize_t>(ci * ce)};
+      unsigned mask = 0;
+      haddr_t addr = HADDR_UNDEF;
+      hsize_t stored = 0;
+      if (H5Dget_chunk_info_by_coord(c->dset.get(), offset, &mask, &addr, &stored) < 0 || addr == HADDR_UNDEF)
+        continue;  // not written: HDF5 returns fill values
+      bool raw_size = true;
+      for (size_t i = 0; i < c->filters.size(); ++i)
+        if (!(mask & (1u << i)) && c->filters[i] != H5Z_FILTER_SHUFFLE) raw_size = false;
+      if (raw_size && stored != c->chunk_elems * c->elem_size)
+        throw Error(Str() << "chunk " << ci << " of " << c->name << " stores " << stored << " bytes, expected "
+                          << c->chunk_elems * c->elem_size << " (corrupt file)",
+                    path_, c->name);
+    }
+  }
+
   void ReadRange(ColumnInfo* c, int64_t start, int64_t n, hid_t mem_type,
                  void* out) {
     if (n > 0 && ReadRangeFast(c, start, n, mem_type, out)) return;
+    CheckStoredChunkSizes(c, start, n);
     H5Id fspace(H5Dget_space(c->dset.get()), H5Sclose);
     const hsize_t s[1] = {static_cast<hsize_t>(start)};
     const hsize_t cnt[1] = {static_cast<hsize_t>(n)};
@@ -732,6 +778,13 @@ class EventsH5Reader : public EventReader {
 
   void ReadMsMap() {
     ColumnInfo m = OpenColumn("ms_map_idx", 8, true);
+    // One entry per millisecond up to t_last (M3ED: floor(t_last / 1 ms));
+    // a longer map is corrupt, and would be loaded whole (8 bytes a ms).
+    const uint64_t max_entries = num_events_ > 0 && t_last_ >= 0 ? uint64_t(t_last_ / 1000) + 2 : 2;
+    if (m.length > max_entries)
+      throw Error(Str() << "ms_map_idx has " << m.length << " entries but the events end at t = " << t_last_
+                        << " us (expected at most " << max_entries << ")",
+                  path_, m.name);
     ms_map_.resize(m.length);
     if (m.length > 0)
       ReadRange(&m, 0, m.length, H5T_NATIVE_UINT64, ms_map_.data());

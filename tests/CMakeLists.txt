@@ -29,3 +29,6 @@ add_subdirectory(eval)
 add_subdirectory(pipeline)
 add_subdirectory(tools)
 add_subdirectory(e2e)
+if(NOT EVORTHO_FUZZ)
+  add_subdirectory(fuzz)  # replay of the fuzz regressions and corpus
+endif()
