@@ -4,7 +4,9 @@
 # (apt-get install colmap) and a built bench/sfm_bench.
 #   bench/sfm_vs_colmap.sh [IMAGES_DIR] [BUILD_DIR] [THREADS]
 # Prints wall time, CPU time (user+sys) and peak RSS of both, the number of
-# registered images and the ratio. Both start without caches.
+# registered images and the ratio. Both start without caches. The load
+# average is printed at the start and after each program; the COLMAP database
+# ($OUT/colmap.db) is kept for bench/matching_vs_colmap.sh.
 set -euo pipefail
 IMAGES=${1:-../shared/data/caliterra_small/images}
 BUILD=${2:-build}
@@ -22,7 +24,9 @@ sum_times() {  # files... -> "wall cpu max_rss_mb"
 }
 
 echo "images: $IMAGES ($(ls "$IMAGES" | wc -l) files), threads: $THREADS, out: $OUT"
+echo "start $(date -u +%FT%TZ), load: $(uptime | sed 's/.*load average: //')"
 OMP_NUM_THREADS=$THREADS measure evortho "$BUILD/bench/sfm_bench" "$IMAGES" "$OUT/evortho_work" --no-direct
+echo "evortho done $(date -u +%FT%TZ), load: $(uptime | sed 's/.*load average: //')"
 EV_REG=$(grep -o 'registered [0-9]*/[0-9]*' "$OUT/evortho.log" | tail -1 | awk '{print $2}')
 EV_RMSE=$(grep -o 'rmse_px [0-9.]*' "$OUT/evortho.log" | tail -1 | awk '{print $2}')
 
@@ -34,6 +38,7 @@ measure colmap_matcher colmap spatial_matcher --database_path "$DB" --SiftMatchi
   --SiftMatching.num_threads "$THREADS"
 measure colmap_mapper colmap mapper --database_path "$DB" --image_path "$IMAGES" \
   --output_path "$OUT/colmap_sparse" --Mapper.num_threads "$THREADS"
+echo "colmap done $(date -u +%FT%TZ), load: $(uptime | sed 's/.*load average: //')"
 COLMAP_REG=0
 COLMAP_ERR=nan
 for m in "$OUT"/colmap_sparse/*/; do
