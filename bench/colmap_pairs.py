@@ -132,7 +132,14 @@ def main():
     if not args.evortho:
         return
     ev = read_evortho(args.evortho)
-    candidates = sorted(ev.get("flann", {}))
+    # Candidate pairs COLMAP matched (all of them after matches_importer on the
+    # candidate list; a spatial matcher picks its own pairs).
+    candidates = sorted(k for k in ev.get("flann", {}) if k in colmap)
+    untried = [k for k in ev.get("flann", {}) if k not in colmap]
+    print(f"evortho: {len(ev.get('flann', {}))} candidate pairs, {len(untried)} of them not matched "
+          f"by COLMAP ({sum(1 for k in untried if ev['flann'][k][1])} of those verified by evortho's "
+          f"FLANN); COLMAP-verified pairs that are not evortho candidates: "
+          f"{sum(1 for k in verified if k not in ev.get('flann', {}))}")
     # What the pipeline keeps: FLANN, else the guided rematch of the pairs it lost (stage 3b).
     if "guided" in ev:
         ev["flann+guided"] = dict(ev["flann"])
@@ -144,7 +151,7 @@ def main():
             continue
         print(f"evortho {matcher}:")
         compare("all COLMAP-verified pairs", sorted(verified), colmap, ev[matcher])
-        compare("evortho's candidate pairs", candidates, colmap, ev[matcher])
+        compare("evortho's candidate pairs that COLMAP matched", candidates, colmap, ev[matcher])
 
 
 if __name__ == "__main__":
