@@ -73,7 +73,7 @@ if [ ! -s "$WORK/matching_diagnostic.csv" ]; then
   load "diagnostic done"
 fi
 grep -v '^\[' "$OUT/diagnostic.log" 2>/dev/null || echo "(diagnostic log not in $OUT)"
-if [ "$(db_rows two_view_geometries)" = 0 ]; then
+if [ "$MATCHER" = candidates ] || [ "$(db_rows two_view_geometries)" = 0 ]; then  # COLMAP skips pairs it has
   colmap_matcher
   load "colmap matching done"
 fi
