@@ -7,7 +7,7 @@
 //
 //   matching_diagnostic FRAMES_DIR WORK_DIR [--csv FILE] [--checks N]
 //       [--checks-per-1000 X] [--trees N] [--ratio R] [--max-features N]
-//       [--threads N] [--no-brute-force] [--no-guided]
+//       [--features-per-mp X] [--threads N] [--no-brute-force] [--no-guided]
 //
 // CSV (default WORK/matching_diagnostic.csv), one row per pair and matcher:
 //   image_a,image_b,matcher,num_a,num_b,ratio_ab,ratio_ba,mutual,
@@ -78,7 +78,8 @@ int main(int argc, char** argv) {
   if (argc < 3) {
     std::fprintf(stderr,
                  "usage: %s FRAMES_DIR WORK_DIR [--csv FILE] [--checks N] [--trees N] "
-                 "[--checks-per-1000 X] [--ratio R] [--max-features N] [--threads N] [--no-brute-force]\n",
+                 "[--checks-per-1000 X] [--ratio R] [--max-features N] [--features-per-mp X] [--threads N] "
+                 "[--no-brute-force] [--no-guided]\n",
                  argv[0]);
     return 2;
   }
@@ -107,6 +108,7 @@ int main(int argc, char** argv) {
       else if (k == "--trees") sfm.matching.float_index_params = cv::makePtr<cv::flann::KDTreeIndexParams>(std::stoi(v));
       else if (k == "--ratio") sfm.matching.ratio = std::stod(v);
       else if (k == "--max-features") sfm.features.max_features = std::stoi(v);
+      else if (k == "--features-per-mp") sfm.features.features_per_megapixel = std::stod(v);
       else if (k == "--threads") threads = std::stoi(v);
       else throw Error("unknown option " + k);
     }
