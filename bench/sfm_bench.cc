@@ -3,6 +3,7 @@
 //   sfm_bench FRAMES_DIR WORK_DIR [--features sift|orb|akaze] [--gnss FILE]
 //             [--gnss-sigma M] [--no-direct] [--threads N] [--guided 0|1]
 //             [--leftover-passes N] [--rematch-registered 0|1]
+//             [--max-features N] [--features-per-mp X]
 // (--guided: stage 3b, guided matching by the direct poses; the other two:
 // stage 6e, issue 22.)
 #include <cstdio>
@@ -44,6 +45,7 @@ int main(int argc, char** argv) {
       else if (k == "--checks-per-1000") options.matching.checks_per_1000_descriptors = std::stod(v);
       else if (k == "--refine-rotations") options.refine_rotations = v == "1";
       else if (k == "--max-features") options.features.max_features = std::stoi(v);
+      else if (k == "--features-per-mp") options.features.features_per_megapixel = std::stod(v);
       else if (k == "--guided") options.guided_prior_matching = v == "1";
       else if (k == "--leftover-passes") options.leftovers.max_passes = std::stoi(v);
       else if (k == "--rematch-registered") options.leftovers.rematch_registered_pairs = v == "1";
