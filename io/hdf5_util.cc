@@ -136,4 +136,53 @@ std::string TypeName(hid_t type) {
   }
 }
 
+void CheckStoredChunkSizes(hid_t dset, const std::vector<hsize_t>& start,
+                           const std::vector<hsize_t>& count, const std::string& file,
+                           const std::string& dataset) {
+  H5Id dcpl(H5Dget_create_plist(dset), H5Pclose);
+  if (!dcpl.valid() || H5Pget_layout(dcpl.get()) != H5D_CHUNKED) return;
+  const int rank = H5Pget_chunk(dcpl.get(), 0, nullptr);
+  if (rank <= 0 || rank != static_cast<int>(start.size()) || start.size() != count.size()) return;
+  std::vector<hsize_t> chunk(rank);
+  H5Pget_chunk(dcpl.get(), rank, chunk.data());
+  std::vector<bool> size_changing;
+  for (int f = 0; f < H5Pget_nfilters(dcpl.get()); ++f) {
+    unsigned flags = 0, config = 0;
+    size_t n = 0;
+    const H5Z_filter_t id = H5Pget_filter2(dcpl.get(), f, &flags, &n, nullptr, 0, nullptr, &config);
+    size_changing.push_back(id != H5Z_FILTER_SHUFFLE);
+  }
+  H5Id type(H5Dget_type(dset), H5Tclose);
+  hsize_t chunk_bytes = type.valid() ? H5Tget_size(type.get()) : 0;
+  for (hsize_t c : chunk) chunk_bytes *= c;
+  std::vector<hsize_t> first(rank), last(rank), at(rank);
+  for (int d = 0; d < rank; ++d) {
+    if (count[d] == 0 || chunk[d] == 0) return;
+    first[d] = start[d] / chunk[d];
+    last[d] = (start[d] + count[d] - 1) / chunk[d];
+  }
+  at = first;
+  while (true) {
+    std::vector<hsize_t> offset(rank);
+    for (int d = 0; d < rank; ++d) offset[d] = at[d] * chunk[d];
+    unsigned mask = 0;
+    haddr_t addr = HADDR_UNDEF;
+    hsize_t stored = 0;
+    if (H5Dget_chunk_info_by_coord(dset, offset.data(), &mask, &addr, &stored) >= 0 && addr != HADDR_UNDEF) {
+      bool raw_size = true;
+      for (size_t f = 0; f < size_changing.size(); ++f)
+        if (size_changing[f] && !(mask & (1u << f))) raw_size = false;
+      if (raw_size && stored != chunk_bytes)
+        throw Error(Str() << "a chunk of " << dataset << " stores " << stored << " bytes, expected " << chunk_bytes
+                          << " (corrupt file)",
+                    file, dataset);
+    }
+    int d = rank - 1;
+    while (d >= 0 && at[d] == last[d]) at[d--] = 0;
+    if (d < 0) break;
+    for (int e = d + 1; e < rank; ++e) at[e] = first[e];
+    ++at[d];
+  }
+}
+
 }  // namespace evortho::hdf5

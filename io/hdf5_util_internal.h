@@ -63,6 +63,16 @@ std::string FilterPipeline(hid_t dcpl);
 // fails on a missing intermediate group).
 bool PathExists(hid_t file, const std::string& path);
 
+// libhdf5 1.10 copies a chunk stored with its size-changing filters skipped
+// (filter mask) at the size the chunk should have, whatever size was stored,
+// so a corrupt chunk makes H5Dread read past its buffer (found by fuzzing).
+// Throws evortho::Error naming `file` and `dataset` when a chunk that meets
+// the hyperslab start/count (one entry per dimension) is stored at another
+// size. Contiguous and compact datasets pass.
+void CheckStoredChunkSizes(hid_t dset, const std::vector<hsize_t>& start,
+                           const std::vector<hsize_t>& count, const std::string& file,
+                           const std::string& dataset);
+
 // Shape of a dataset (empty for a scalar).
 std::vector<hsize_t> Dims(hid_t dset);
 

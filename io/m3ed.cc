@@ -364,6 +364,8 @@ class M3edRecording::Impl {
     const hsize_t count[4] = {1, static_cast<hsize_t>(height_),
                               static_cast<hsize_t>(width_),
                               static_cast<hsize_t>(channels_)};
+    hdf5::CheckStoredChunkSizes(frames_.id.get(), std::vector<hsize_t>(start, start + rank),
+                          std::vector<hsize_t>(count, count + rank), file_.path(), frames_.name);
     H5Id fspace(H5Dget_space(frames_.id.get()), H5Sclose);
     H5Id mspace(H5Screate_simple(rank, count, nullptr), H5Sclose);
     if (H5Sselect_hyperslab(fspace.get(), H5S_SELECT_SET, start, nullptr, count,
