@@ -145,16 +145,32 @@ void CheckStoredChunkSizes(hid_t dset, const std::vector<hsize_t>& start,
   if (rank <= 0 || rank != static_cast<int>(start.size()) || start.size() != count.size()) return;
   std::vector<hsize_t> chunk(rank);
   H5Pget_chunk(dcpl.get(), rank, chunk.data());
-  std::vector<bool> size_changing;
-  for (int f = 0; f < H5Pget_nfilters(dcpl.get()); ++f) {
-    unsigned flags = 0, config = 0;
-    size_t n = 0;
-    const H5Z_filter_t id = H5Pget_filter2(dcpl.get(), f, &flags, &n, nullptr, 0, nullptr, &config);
-    size_changing.push_back(id != H5Z_FILTER_SHUFFLE);
-  }
+  // A chunk larger than a fixed dimension cannot be created by libhdf5; in a
+  // corrupt file it makes the filter output and the chunk buffer disagree.
+  H5Id space(H5Dget_space(dset), H5Sclose);
+  std::vector<hsize_t> dims(rank), max_dims(rank);
+  if (!space.valid() || H5Sget_simple_extent_dims(space.get(), dims.data(), max_dims.data()) != rank)
+    throw Error("cannot read the shape (corrupt file)", file, dataset);
+  for (int d = 0; d < rank; ++d)
+    if (max_dims[d] != H5S_UNLIMITED && chunk[d] > max_dims[d])
+      throw Error(Str() << "chunk size " << chunk[d] << " in dimension " << d << " exceeds its fixed size "
+                        << max_dims[d] << " (corrupt file)",
+                  file, dataset);
   H5Id type(H5Dget_type(dset), H5Tclose);
   hsize_t chunk_bytes = type.valid() ? H5Tget_size(type.get()) : 0;
   for (hsize_t c : chunk) chunk_bytes *= c;
+  std::vector<bool> size_changing;
+  for (int f = 0; f < H5Pget_nfilters(dcpl.get()); ++f) {
+    unsigned flags = 0, config = 0, cd[8] = {0};
+    size_t n = 8;
+    const H5Z_filter_t id = H5Pget_filter2(dcpl.get(), f, &flags, &n, cd, 0, nullptr, &config);
+    size_changing.push_back(id != H5Z_FILTER_SHUFFLE);
+    // LZF (h5py's filter) records the chunk size it decompresses to.
+    if (id == kLzfFilterId && n >= 3 && cd[2] != chunk_bytes)
+      throw Error(Str() << "LZF filter decompresses chunks to " << cd[2] << " bytes but a chunk is " << chunk_bytes
+                        << " bytes (corrupt file)",
+                  file, dataset);
+  }
   std::vector<hsize_t> first(rank), last(rank), at(rank);
   for (int d = 0; d < rank; ++d) {
     if (count[d] == 0 || chunk[d] == 0) return;
