@@ -165,8 +165,8 @@ void CheckStoredChunkSizes(hid_t dset, const std::vector<hsize_t>& start,
     size_t n = 8;
     const H5Z_filter_t id = H5Pget_filter2(dcpl.get(), f, &flags, &n, cd, 0, nullptr, &config);
     size_changing.push_back(id != H5Z_FILTER_SHUFFLE);
-    // LZF (h5py's filter) records the chunk size it decompresses to.
-    if (id == kLzfFilterId && n >= 3 && cd[2] != chunk_bytes)
+    // LZF (h5py's filter) records the chunk size it decompresses to (0 = not recorded).
+    if (id == kLzfFilterId && n >= 3 && cd[2] != 0 && cd[2] != chunk_bytes)
       throw Error(Str() << "LZF filter decompresses chunks to " << cd[2] << " bytes but a chunk is " << chunk_bytes
                         << " bytes (corrupt file)",
                   file, dataset);

@@ -586,6 +586,18 @@ TEST(M3ed, ErrorsNameFileAndDataset) {
   ExpectError([&] { corrupt.ReadFrame(5); }, "/ovc/rgb/data", "out of range");
 }
 
+// A fuzzed recording whose frame chunks are declared larger than the frame
+// (262147 channels of 3) made libhdf5's H5Dread run past its buffer (SEGV):
+// the read is refused before H5Dread, naming the dataset.
+TEST(M3ed, FrameChunkLargerThanTheFrameIsRefused) {
+  const std::string path =
+      testing::SourceDir() + "/tests/fuzz/regressions/events_h5/m3ed_readframe_segv";
+  M3edRecording rec(path);
+  ASSERT_GT(rec.num_frames(), 0u);
+  ExpectError([&] { rec.ReadFrame(0); }, "/ovc/rgb/data",
+              "chunk size 262147 in dimension 3 exceeds its fixed size 3 (corrupt file)");
+}
+
 // M3ED leaves IMU slots it could not fill as NaN (ts NaN cast to INT64_MIN).
 TEST(M3ed, ImuRowsWithoutDataAreDropped) {
   testing::TempDir dir;
