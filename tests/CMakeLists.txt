@@ -1,5 +1,11 @@
 include(GoogleTest)
 
+# CTest labels: `ctest -L fast` runs the unit tests, `ctest -L slow` the
+# binaries that build whole mosaics, read the real sets or drive the CLI.
+set(EVORTHO_SLOW_TESTS build_example_test compare_test cli_behaviour_test determinism_test soak_test
+  resume_test recording_test prepare_test pipeline_test sfm_reconstruction_test sfm_rotation_averaging_test
+  ortho_visibility_test sim_test)
+
 # evortho_test(NAME SOURCES... LIBS libs...): one GoogleTest executable.
 function(evortho_test name)
   cmake_parse_arguments(ARG "" "" "LIBS" ${ARGN})
@@ -7,8 +13,12 @@ function(evortho_test name)
   target_compile_options(${name} PRIVATE ${EVORTHO_WARNINGS})
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR})
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} evortho_testing GTest::gtest GTest::gtest_main)
+  set(label fast)
+  if(name IN_LIST EVORTHO_SLOW_TESTS)
+    set(label slow)
+  endif()
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 120
-    PROPERTIES ENVIRONMENT "EVORTHO_CLI=$<TARGET_FILE:evortho>")
+    PROPERTIES ENVIRONMENT "EVORTHO_CLI=$<TARGET_FILE:evortho>" LABELS ${label})
 endfunction()
 
 add_library(evortho_testing STATIC testing/testing.cc)

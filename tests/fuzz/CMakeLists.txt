@@ -13,6 +13,7 @@ if(NOT EVORTHO_FUZZ)
     # regressions/<t> may not exist yet: the replay skips missing folders.
     add_test(NAME fuzz_replay.${t} COMMAND fuzz_replay_${t}
       ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${t} ${CMAKE_CURRENT_SOURCE_DIR}/regressions/${t})
+    set_tests_properties(fuzz_replay.${t} PROPERTIES LABELS fast)
   endforeach()
   target_link_libraries(fuzz_replay_frames_folder PRIVATE opencv_imgcodecs)
   target_link_libraries(fuzz_replay_events_h5_layout PRIVATE hdf5::hdf5 ${HDF5_C_LIBRARIES})

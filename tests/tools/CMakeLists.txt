@@ -3,7 +3,7 @@ evortho_test(docs_in_sync_test docs_in_sync_test.cc LIBS evortho_core)
 # The installed package works for an external project (find_package(evortho)).
 add_test(NAME install_consumer
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install_consumer_test.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
-set_tests_properties(install_consumer PROPERTIES TIMEOUT 600)
+set_tests_properties(install_consumer PROPERTIES TIMEOUT 600 LABELS slow)
 # Layers: the table in docs/architecture.md against CMake and every #include,
 # and the build refusing an upward include (sfm -> ortho) but not a permitted one.
 evortho_test(layers_test layers_test.cc LIBS evortho_core)
@@ -14,6 +14,7 @@ endforeach()
 add_test(NAME Layers.UpwardIncludeDoesNotCompile
   COMMAND ${CMAKE_COMMAND} --build ${PROJECT_BINARY_DIR} --target upward_include_probe)
 set_tests_properties(Layers.UpwardIncludeDoesNotCompile PROPERTIES
-  PASS_REGULAR_EXPRESSION "ortho/orthomosaic.h: No such file or directory")
+  PASS_REGULAR_EXPRESSION "ortho/orthomosaic.h: No such file or directory" LABELS fast)
 add_test(NAME Layers.PermittedIncludeCompiles
   COMMAND ${CMAKE_COMMAND} --build ${PROJECT_BINARY_DIR} --target permitted_include_probe)
+set_tests_properties(Layers.PermittedIncludeCompiles PROPERTIES LABELS fast)
