@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cstring>
 #include <filesystem>
+#include <limits>
 #include <fstream>
 
 #include "core/error.h"
@@ -661,6 +662,12 @@ class EventsH5Reader : public EventReader {
     if (H5Dget_chunk_storage_size(c->dset.get(), offset, &nbytes) < 0 ||
         nbytes == 0)
       return nullptr;
+    // A stored chunk cannot be larger than the file (a corrupt chunk index
+    // claimed 1.9 GB in a 60 kB file: found by fuzzing).
+    if (nbytes > FileBytes())
+      throw Error(Str() << "chunk " << ci << " of " << c->name << " claims " << nbytes
+                        << " stored bytes, more than the file holds (corrupt file)",
+                  path_, c->name);
     f.raw.resize(nbytes);
     uint32_t mask = 0;
     if (H5Dread_chunk(c->dset.get(), H5P_DEFAULT, offset, &mask, f.raw.data()) <
@@ -855,7 +862,17 @@ class EventsH5Reader : public EventReader {
     geometry_ = {max_x + 1, max_y + 1};
   }
 
+  uint64_t FileBytes() {
+    if (file_bytes_ == 0) {
+      std::error_code ec;
+      const auto n = std::filesystem::file_size(path_, ec);
+      file_bytes_ = ec ? std::numeric_limits<uint64_t>::max() : static_cast<uint64_t>(n);
+    }
+    return file_bytes_;
+  }
+
   std::string path_, group_;
+  uint64_t file_bytes_ = 0;
   H5Id file_;
   ColumnInfo x_, y_, t_, p_;
   std::vector<uint64_t> ms_map_;

@@ -5,7 +5,9 @@
 # of memory. Usage: scripts/fuzz.sh [SECONDS_PER_TARGET] [TARGET...]
 #   SECONDS_PER_TARGET  default $EVORTHO_FUZZ_SECONDS or 20; 0 = skip
 #   TARGET              default: every target in tests/fuzz/targets.cmake
-# Environment: EVORTHO_FUZZ_BUILD_DIR (build-fuzz), JOBS (nproc),
+# Environment: EVORTHO_FUZZ_SEED (libFuzzer -seed; CI sets 1 so that a run
+#   repeats the same mutations and a slower machine explores a prefix of
+#   them; unset = random), EVORTHO_FUZZ_BUILD_DIR (build-fuzz), JOBS (nproc),
 #   EVORTHO_FUZZ_WORK (build-fuzz/work: grown corpora and crash files).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -52,6 +54,7 @@ for t in "${TARGETS[@]}"; do
   log="$WORK/$t.log"
   # The grown corpus goes first (new inputs land there); seeds only read.
   if "$BUILD_DIR/tests/fuzz/fuzz_$t" "$corpus" "${seeds[@]}" \
+      ${EVORTHO_FUZZ_SEED:+-seed="$EVORTHO_FUZZ_SEED"} \
       -max_total_time="$SECONDS_PER_TARGET" -rss_limit_mb=2048 -timeout=10 \
       -max_len=65536 -artifact_prefix="$artifacts" -print_final_stats=1 >"$log" 2>&1; then
     echo "fuzz: $t ok: $(grep -E '^stat::number_of_executed_units' "$log" | awk '{print $2}') runs in ${SECONDS_PER_TARGET} s"
