@@ -523,7 +523,6 @@ class EventsH5Reader : public EventReader {
     FastChunks fast;
     hsize_t chunk_elems = 0;  // 0: not chunked
     size_t elem_size = 0;
-    std::vector<H5Z_filter_t> filters;  // the pipeline, in order
   };
 
   static int64_t FloorDiv(int64_t a, int64_t b) {
@@ -602,11 +601,6 @@ class EventsH5Reader : public EventReader {
     c.elem_size = size;
     hsize_t chunk = 0;
     if (H5Pget_layout(dcpl.get()) == H5D_CHUNKED && H5Pget_chunk(dcpl.get(), 1, &chunk) == 1) c.chunk_elems = chunk;
-    for (int i = 0, nf = H5Pget_nfilters(dcpl.get()); i < nf; ++i) {
-      unsigned flags = 0, config = 0;
-      size_t nelem = 0;
-      c.filters.push_back(H5Pget_filter2(dcpl.get(), i, &flags, &nelem, nullptr, 0, nullptr, &config));
-    }
     DetectFastPath(&c, type.get(), dcpl.get());
     return c;
   }
@@ -742,34 +736,13 @@ class EventsH5Reader : public EventReader {
     return true;
   }
 
-  // libhdf5 1.10 copies a chunk stored with its size-changing filters
-  // skipped (filter mask) at the size the chunk should have, whatever size
-  // was stored: a corrupt chunk makes H5Dread read past its buffer (found by
-  // fuzzing). Such chunks must hold exactly chunk_elems * elem_size bytes.
-  void CheckStoredChunkSizes(const ColumnInfo* c, int64_t start, int64_t n) const {
-    if (c->chunk_elems == 0 || n <= 0) return;
-    const int64_t ce = static_cast<int64_t>(c->chunk_elems);
-    for (int64_t ci = start / ce; ci <= (start + n - 1) / ce; ++ci) {
-      const hsize_t offset[1] = {static_cast<hsize_t>(ci * ce)};
-      unsigned mask = 0;
-      haddr_t addr = HADDR_UNDEF;
-      hsize_t stored = 0;
-      if (H5Dget_chunk_info_by_coord(c->dset.get(), offset, &mask, &addr, &stored) < 0 || addr == HADDR_UNDEF)
-        continue;  // not written: HDF5 returns fill values
-      bool raw_size = true;
-      for (size_t i = 0; i < c->filters.size(); ++i)
-        if (!(mask & (1u << i)) && c->filters[i] != H5Z_FILTER_SHUFFLE) raw_size = false;
-      if (raw_size && stored != c->chunk_elems * c->elem_size)
-        throw Error(Str() << "chunk " << ci << " of " << c->name << " stores " << stored << " bytes, expected "
-                          << c->chunk_elems * c->elem_size << " (corrupt file)",
-                    path_, c->name);
-    }
-  }
-
   void ReadRange(ColumnInfo* c, int64_t start, int64_t n, hid_t mem_type,
                  void* out) {
     if (n > 0 && ReadRangeFast(c, start, n, mem_type, out)) return;
-    CheckStoredChunkSizes(c, start, n);
+    // A corrupt chunk would make H5Dread read past its buffer (fuzzing).
+    if (n > 0)
+      hdf5::CheckStoredChunkSizes(c->dset.get(), {static_cast<hsize_t>(start)}, {static_cast<hsize_t>(n)}, path_,
+                                  c->name);
     H5Id fspace(H5Dget_space(c->dset.get()), H5Sclose);
     const hsize_t s[1] = {static_cast<hsize_t>(start)};
     const hsize_t cnt[1] = {static_cast<hsize_t>(n)};

@@ -188,10 +188,13 @@ void CheckStoredChunkSizes(hid_t dset, const std::vector<hsize_t>& start,
       bool raw_size = true;
       for (size_t f = 0; f < size_changing.size(); ++f)
         if (size_changing[f] && !(mask & (1u << f))) raw_size = false;
-      if (raw_size && stored != chunk_bytes)
-        throw Error(Str() << "a chunk of " << dataset << " stores " << stored << " bytes, expected " << chunk_bytes
-                          << " (corrupt file)",
+      if (raw_size && stored != chunk_bytes) {
+        hsize_t index = 0;  // row-major over the chunk grid
+        for (int e = 0; e < rank; ++e) index = index * ((dims[e] + chunk[e] - 1) / chunk[e]) + at[e];
+        throw Error(Str() << "chunk " << index << " of " << dataset << " stores " << stored << " bytes, expected "
+                          << chunk_bytes << " (corrupt file)",
                     file, dataset);
+      }
     }
     int d = rank - 1;
     while (d >= 0 && at[d] == last[d]) at[d--] = 0;
