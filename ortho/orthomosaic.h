@@ -66,8 +66,10 @@ struct OrthoOptions {
   std::string seamlines_geojson_path;
   std::string preview_path;
   int preview_max_px = 1024;
-  // Memory budget of the decoded-frame cache (MB).
-  int cache_mb = 768;
+  // Memory budget of the decoded-frame cache (MB): ten 12 MP RGB frames, so
+  // that 12 MP surveys build within 1 GB (docs/ortho.md); smaller frames are
+  // all held (170 of 1000x750).
+  int cache_mb = 384;
   // Largest ground distance of a footprint corner from the nadir point, as a
   // multiple of the flying height (clips near-horizon rays).
   double max_footprint_range_factor = 4.0;
