@@ -18,3 +18,12 @@ set_tests_properties(Layers.UpwardIncludeDoesNotCompile PROPERTIES
 add_test(NAME Layers.PermittedIncludeCompiles
   COMMAND ${CMAKE_COMMAND} --build ${PROJECT_BINARY_DIR} --target permitted_include_probe)
 set_tests_properties(Layers.PermittedIncludeCompiles PROPERTIES LABELS fast)
+# No library function over 150 lines unless tests/tools/long_functions_allowlist.txt
+# lists it (and then it may not grow); the tool's own test on a fixture.
+find_package(Python3 REQUIRED COMPONENTS Interpreter)
+add_test(NAME FunctionLengths.Library
+  COMMAND Python3::Interpreter ${PROJECT_SOURCE_DIR}/scripts/function_lengths.py --root ${PROJECT_SOURCE_DIR}
+    --max-lines 150 --allowlist ${CMAKE_CURRENT_SOURCE_DIR}/long_functions_allowlist.txt)
+add_test(NAME FunctionLengths.SelfTest
+  COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURCE_DIR}/function_lengths_test.py)
+set_tests_properties(FunctionLengths.Library FunctionLengths.SelfTest PROPERTIES LABELS fast)
