@@ -12,6 +12,7 @@
 #include "core/error.h"
 #include "core/logging.h"
 #include "core/statistics.h"
+#include "sfm/bundle_problem_internal.h"
 #include "sfm/height_priors_internal.h"
 
 namespace evortho {
@@ -25,171 +26,6 @@ class CancelOnRequest : public ceres::IterationCallback {
     return Sink()->IsCancelled() ? ceres::SOLVER_ABORT : ceres::SOLVER_CONTINUE;
   }
 };
-
-// Intrinsics block: f, cx, cy, k1, k2. fy = f * aspect; the remaining two
-// distortion coefficients stay fixed.
-constexpr int kNumIntrinsics = 5;
-
-struct ReprojectionCost {
-  ReprojectionCost(const Eigen::Vector2d& obs, DistortionModel model, double aspect,
-                   double c2, double c3)
-      : obs_(obs), model_(model), aspect_(aspect), c2_(c2), c3_(c3) {}
-
-  template <typename T>
-  bool operator()(const T* q_cw, const T* center, const T* intr, const T* X,
-                  T* residual) const {
-    const T d[3] = {X[0] - center[0], X[1] - center[1], X[2] - center[2]};
-    T p[3];
-    ceres::QuaternionRotatePoint(q_cw, d, p);
-    // Points behind the camera give a large but finite residual.
-    const T z = p[2] > T(1e-6) ? p[2] : T(1e-6);
-    const T u = p[0] / z, v = p[1] / z;
-    const T coeffs[4] = {intr[3], intr[4], T(c2_), T(c3_)};
-    T ud = T(0), vd = T(0);
-    DistortNormalized(model_, coeffs, u, v, &ud, &vd);
-    residual[0] = intr[0] * ud + intr[1] - T(obs_.x());
-    residual[1] = intr[0] * T(aspect_) * vd + intr[2] - T(obs_.y());
-    return true;
-  }
-
-  static ceres::CostFunction* Create(const Eigen::Vector2d& obs, DistortionModel model,
-                                     double aspect, double c2, double c3) {
-    return new ceres::AutoDiffCostFunction<ReprojectionCost, 2, 4, 3, kNumIntrinsics, 3>(
-        new ReprojectionCost(obs, model, aspect, c2, c3));
-  }
-
-  Eigen::Vector2d obs_;
-  DistortionModel model_;
-  double aspect_, c2_, c3_;
-};
-
-// (optical axis in the world - prior axis) / sigma: a weak attitude prior
-// that holds the tilt, not the heading.
-struct AxisPriorCost {
-  AxisPriorCost(const Eigen::Vector3d& axis_in_world, double sigma_rad)
-      : axis_(axis_in_world.normalized()), inv_sigma_(1.0 / sigma_rad) {}
-  template <typename T>
-  bool operator()(const T* q_cw, T* residual) const {
-    const T q_wc[4] = {q_cw[0], -q_cw[1], -q_cw[2], -q_cw[3]};
-    const T z[3] = {T(0), T(0), T(1)};
-    T a[3];
-    ceres::UnitQuaternionRotatePoint(q_wc, z, a);
-    for (int k = 0; k < 3; ++k) residual[k] = (a[k] - T(axis_(k))) * T(inv_sigma_);
-    return true;
-  }
-  Eigen::Vector3d axis_;
-  double inv_sigma_;
-};
-
-// (C - C_prior) / sigma per axis.
-struct PositionPriorCost {
-  PositionPriorCost(const Eigen::Vector3d& prior, const Eigen::Vector3d& sigma)
-      : prior_(prior), inv_sigma_(sigma.cwiseInverse()) {}
-  template <typename T>
-  bool operator()(const T* center, T* r) const {
-    for (int k = 0; k < 3; ++k) r[k] = (center[k] - T(prior_(k))) * T(inv_sigma_(k));
-    return true;
-  }
-  Eigen::Vector3d prior_, inv_sigma_;
-};
-
-// Position prior with a time-correlated GNSS bias b(t), linear between two
-// knots: (C - g + (1 - w) b_k + w b_k1) / sigma_white (g = truth + b + white).
-struct BiasedPositionPriorCost {
-  BiasedPositionPriorCost(const Eigen::Vector3d& prior, const Eigen::Vector3d& sigma, double w)
-      : prior_(prior), inv_sigma_(sigma.cwiseInverse()), w_(w) {}
-  template <typename T>
-  bool operator()(const T* center, const T* b0, const T* b1, T* r) const {
-    for (int k = 0; k < 3; ++k)
-      r[k] = (center[k] - T(prior_(k)) + T(1 - w_) * b0[k] + T(w_) * b1[k]) * T(inv_sigma_(k));
-    return true;
-  }
-  Eigen::Vector3d prior_, inv_sigma_;
-  double w_;
-};
-
-// No scale in the bias: (sum_k c_k . b_k) / sigma, where c_k collects, over
-// the images interpolated from knot k, weight * (fix - centroid) / (N * mean
-// radius), so the residual is the mean radial bias over the mean radius.
-class BiasScaleCost : public ceres::CostFunction {
- public:
-  BiasScaleCost(std::vector<Eigen::Vector3d> coefficients, double sigma)
-      : c_(std::move(coefficients)), inv_sigma_(1 / sigma) {
-    set_num_residuals(1);
-    for (size_t k = 0; k < c_.size(); ++k) mutable_parameter_block_sizes()->push_back(3);
-  }
-  bool Evaluate(double const* const* b, double* r, double** jac) const override {
-    double sum = 0;
-    for (size_t k = 0; k < c_.size(); ++k) sum += c_[k].dot(Eigen::Vector3d(b[k][0], b[k][1], b[k][2]));
-    r[0] = sum * inv_sigma_;
-    if (jac) {
-      for (size_t k = 0; k < c_.size(); ++k)
-        if (jac[k])
-          for (int a = 0; a < 3; ++a) jac[k][a] = c_[k](a) * inv_sigma_;
-    }
-    return true;
-  }
-
- private:
-  std::vector<Eigen::Vector3d> c_;
-  double inv_sigma_;
-};
-
-// First-order Gauss-Markov prior between consecutive bias knots:
-// (b1 - phi b0) / (sigma sqrt(1 - phi^2)).
-struct GaussMarkovCost {
-  GaussMarkovCost(double phi, const Eigen::Vector3d& sigma)
-      : phi_(phi), inv_sigma_(sigma.cwiseInverse() / std::sqrt(std::max(1e-12, 1 - phi * phi))) {}
-  template <typename T>
-  bool operator()(const T* b0, const T* b1, T* r) const {
-    for (int k = 0; k < 3; ++k) r[k] = (b1[k] - T(phi_) * b0[k]) * T(inv_sigma_(k));
-    return true;
-  }
-  double phi_;
-  Eigen::Vector3d inv_sigma_;
-};
-
-// Intrinsics prior: (x - x0) / sigma for each of the 5 parameters.
-struct IntrinsicsPriorCost {
-  IntrinsicsPriorCost(const double* x0, const double* sigma) {
-    for (int k = 0; k < kNumIntrinsics; ++k) {
-      x0_[k] = x0[k];
-      inv_sigma_[k] = 1.0 / sigma[k];
-    }
-  }
-  template <typename T>
-  bool operator()(const T* x, T* r) const {
-    for (int k = 0; k < kNumIntrinsics; ++k) r[k] = (x[k] - T(x0_[k])) * T(inv_sigma_[k]);
-    return true;
-  }
-  double x0_[kNumIntrinsics], inv_sigma_[kNumIntrinsics];
-};
-
-ceres::LossFunction* MakeLoss(RobustLoss loss, double scale) {
-  switch (loss) {
-    case RobustLoss::kTrivial: return nullptr;
-    case RobustLoss::kHuber: return new ceres::HuberLoss(scale);
-    case RobustLoss::kSoftL1: return new ceres::SoftLOneLoss(scale);
-    case RobustLoss::kCauchy: return new ceres::CauchyLoss(scale);
-  }
-  return nullptr;
-}
-
-// The robust loss in pixels, weighted by 1/sigma^2.
-ceres::LossFunction* ReprojectionLoss(const BundleAdjustmentOptions& o) {
-  ceres::LossFunction* loss = MakeLoss(o.loss, o.loss_scale_px);
-  if (o.reprojection_sigma_px == 1.0) return loss;
-  return new ceres::ScaledLoss(loss, 1.0 / (o.reprojection_sigma_px * o.reprojection_sigma_px),
-                               ceres::TAKE_OWNERSHIP);
-}
-
-void IntrinsicsFromCamera(const Camera& c, double* x) {
-  x[0] = c.fx;
-  x[1] = c.cx;
-  x[2] = c.cy;
-  x[3] = c.coeffs[0];
-  x[4] = c.coeffs[1];
-}
 
 }  // namespace
 
@@ -254,49 +90,6 @@ ceres::Solver::Options CeresOptions(const BundleAdjustmentOptions& o) {
 
 namespace {
 
-// Coefficients c_k of the bias knots whose sum c_k . b_k is the mean radial
-// bias of the timed fixes over their mean radius (a scale); empty when
-// there are too few fixes.
-std::vector<Eigen::Vector3d> BiasScaleCoefficients(const BundleAdjustmentOptions& options, const Scene& scene,
-                                                   const std::vector<char>& image_used, double t_first,
-                                                   size_t num_knots) {
-  std::vector<int> idx;
-  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
-  for (size_t i = 0; i < scene.images.size(); ++i) {
-    const Image& im = scene.images[i];
-    if (!image_used[i] || !im.prior.valid || !std::isfinite(im.t_s) || !im.prior.position_in_world.allFinite())
-      continue;
-    idx.push_back(static_cast<int>(i));
-    centroid += im.prior.position_in_world;
-  }
-  if (idx.size() < 3) return {};
-  centroid /= static_cast<double>(idx.size());
-  double radius = 0;
-  for (int i : idx) radius += (scene.images[i].prior.position_in_world - centroid).norm();
-  radius /= static_cast<double>(idx.size());
-  if (!(radius > 0)) return {};
-  std::vector<Eigen::Vector3d> c(num_knots, Eigen::Vector3d::Zero());
-  const double norm = 1.0 / (static_cast<double>(idx.size()) * radius * radius);
-  for (int i : idx) {
-    const Image& im = scene.images[i];
-    const double u = (im.t_s - t_first) / options.gnss_bias_knot_s;
-    const int k = std::clamp(static_cast<int>(std::floor(u)), 0, static_cast<int>(num_knots) - 2);
-    const Eigen::Vector3d d = (im.prior.position_in_world - centroid) * norm;
-    c[k] += (1 - (u - k)) * d;
-    c[k + 1] += (u - k) * d;
-  }
-  return c;
-}
-
-// Holds the bias free of a scale of the fixes about their centroid.
-void AddBiasScaleConstraint(const BundleAdjustmentOptions& options, std::vector<Eigen::Vector3d> c,
-                            std::vector<Eigen::Vector3d>* knots, ceres::Problem* problem) {
-  if (c.empty()) return;
-  std::vector<double*> blocks;
-  for (auto& b : *knots) blocks.push_back(b.data());
-  problem->AddResidualBlock(new BiasScaleCost(std::move(c), options.gnss_bias_scale_sigma), nullptr, blocks);
-}
-
 // ", 40 range priors (RMS 0.03 m)" etc. for the log; empty without priors.
 std::string HeightPriorsBrief(const BundleAdjustmentSummary& s) {
   std::string out;
@@ -335,6 +128,85 @@ double ObservationErrorPx(const Scene& scene, const BaObservation& obs) {
   return (cam.ImgFromCam(pc) - obs.pixel).norm();
 }
 
+namespace {
+
+// Camera-to-ground priors (range finder, relative altitude, ground height)
+// on the points under each used image.
+void AddCameraToGroundPriors(const BundleAdjustmentOptions& options,
+                             const std::vector<BaObservation>& observations, Scene* scene,
+                             BundleProblem* bp, ceres::Problem* problem, BundleAdjustmentSummary* summary) {
+  std::vector<char> point_used(scene->points.size(), 0);
+  for (size_t p = 0; p < scene->points.size(); ++p) point_used[p] = bp->active_obs_count[p] >= 2;
+  bp->ground_points =
+      GroundPointsUnderImages(*scene, observations, bp->image_used, point_used, options.ground_points_per_image,
+                              options.ground_point_radius);
+  if (options.refine_poses) {
+    const HeightPriorCounts hc = AddHeightPriors(options, bp->ground_points, scene,
+                                                 {&bp->q_cw, &bp->centers, &bp->relative_altitude_offset}, problem);
+    summary->num_range_priors = hc.range;
+    summary->num_relative_altitude_priors = hc.relative_altitude;
+    summary->num_ground_up_priors = hc.ground_up;
+  }
+}
+
+// The solved blocks into the scene: poses of the used images, intrinsics of
+// the used cameras.
+void WriteBackBlocks(const BundleProblem& bp, Scene* scene) {
+  for (size_t i = 0; i < scene->images.size(); ++i) {
+    if (!bp.image_used[i]) continue;
+    const auto& q_cw = bp.q_cw;
+    const Eigen::Quaterniond q(q_cw[i][0], q_cw[i][1], q_cw[i][2], q_cw[i][3]);
+    Rigid3d pose(q, Eigen::Vector3d::Zero());
+    pose.translation = -(pose.rotation * bp.centers[i]);
+    scene->images[i].cam_from_world = pose;
+  }
+  for (int id : bp.cameras_used) {
+    Camera& cam = scene->cameras.at(id);
+    const double* x = bp.intrinsics.at(id).data();
+    const double aspect = cam.fy / cam.fx;
+    cam.fx = x[0];
+    cam.fy = x[0] * aspect;
+    cam.cx = x[1];
+    cam.cy = x[2];
+    cam.coeffs[0] = x[3];
+    cam.coeffs[1] = x[4];
+  }
+}
+
+// Final errors, a posteriori sigma and the GNSS bias figures.
+void SummarizeSolution(const std::vector<BaObservation>& observations, const std::vector<char>& image_active,
+                       const BundleProblem& bp, const Scene& scene, BundleAdjustmentSummary* s) {
+  BundleAdjustmentSummary& summary = *s;
+  const int num_residuals = bp.num_residuals;
+  double final_sq = 0, finite_sq = 0;
+  for (const auto& o : observations) {
+    if (!image_active[o.image_idx] || bp.active_obs_count[o.point_idx] < 2) continue;
+    const double e = ObservationErrorPx(scene, o);
+    final_sq += std::isfinite(e) ? e * e : 1e6;
+    if (std::isfinite(e)) finite_sq += e * e;
+  }
+  // A posteriori sigma of unit weight: squared residuals over the redundancy
+  // (2 coordinates per observation minus 3 per point and 6 per image).
+  const double redundancy =
+      2.0 * num_residuals - 3.0 * summary.num_points - 6.0 * summary.num_images;
+  if (redundancy > 0) summary.final_sigma_px = std::sqrt(finite_sq / redundancy);
+  const auto& bias_knots = bp.bias_knots;
+  summary.num_gnss_bias_knots = static_cast<int>(bias_knots.size());
+  if (!bias_knots.empty()) {
+    double sq = 0;
+    for (const auto& b : bias_knots) sq += b.squaredNorm();
+    summary.gnss_bias_rms_m = std::sqrt(sq / bias_knots.size());
+    for (size_t k = 0; k < bp.bias_scale_c.size(); ++k)
+      summary.gnss_bias_scale += bp.bias_scale_c[k].dot(bias_knots[k]);
+  }
+  summary.relative_altitude_offset_m = bp.relative_altitude_offset;
+  if (summary.num_range_priors > 0) summary.range_residual_rms_m = RangeResidualRms(scene, bp.ground_points);
+  summary.initial_rmse_px = std::sqrt(bp.initial_sq / num_residuals);
+  summary.final_rmse_px = std::sqrt(final_sq / num_residuals);
+}
+
+}  // namespace
+
 BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options,
                                      const std::vector<BaObservation>& observations,
                                      const std::vector<char>& image_active,
@@ -350,223 +222,30 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options,
   const int n_images = static_cast<int>(scene->images.size());
   EVORTHO_CHECK(static_cast<int>(image_active.size()) == n_images);
 
-  // Points with >= 2 active observations take part.
-  std::vector<int> active_obs_count(scene->points.size(), 0);
-  for (const auto& o : observations) {
-    EVORTHO_CHECK(o.image_idx >= 0 && o.image_idx < n_images);
-    EVORTHO_CHECK(o.point_idx >= 0 && o.point_idx < static_cast<int>(scene->points.size()));
-    if (image_active[o.image_idx]) ++active_obs_count[o.point_idx];
-  }
-
-  // Parameter blocks.
-  std::vector<std::array<double, 4>> q_cw(n_images);
-  std::vector<Eigen::Vector3d> centers(n_images);
-  for (int i = 0; i < n_images; ++i) {
-    const Rigid3d& p = scene->images[i].cam_from_world;
-    q_cw[i] = {p.rotation.w(), p.rotation.x(), p.rotation.y(), p.rotation.z()};
-    centers[i] = CenterInWorld(p);
-  }
-  std::map<int, std::array<double, kNumIntrinsics>> intrinsics;
-  for (auto& [id, cam] : scene->cameras) {
-    if (cam.distortion == DistortionModel::kNone && options.refine_distortion) {
-      cam.distortion = DistortionModel::kRadTan;
-      cam.coeffs = {0, 0, 0, 0};
-    }
-    IntrinsicsFromCamera(cam, intrinsics[id].data());
-  }
-
+  // The problem, part by part (sfm/bundle_problem_internal.h).
+  BundleProblem bp;
+  InitBundleBlocks(options, observations, image_active, scene, &bp);
   ceres::Problem::Options problem_options;
   problem_options.manifold_ownership = ceres::TAKE_OWNERSHIP;
   ceres::Problem problem(problem_options);
-  std::vector<char> image_used(n_images, 0);
-  std::set<int> cameras_used;
-  double initial_sq = 0;
-  int num_residuals = 0;
-  for (const auto& o : observations) {
-    if (!image_active[o.image_idx] || active_obs_count[o.point_idx] < 2) continue;
-    const Image& im = scene->images[o.image_idx];
-    const Camera& cam = scene->cameras.at(im.camera_id);
-    const double e = ObservationErrorPx(*scene, o);
-    initial_sq += std::isfinite(e) ? e * e : 1e6;
-    ++num_residuals;
-    problem.AddResidualBlock(
-        ReprojectionCost::Create(o.pixel, cam.distortion, cam.fy / cam.fx, cam.coeffs[2],
-                                 cam.coeffs[3]),
-        ReprojectionLoss(options), q_cw[o.image_idx].data(),
-        centers[o.image_idx].data(), intrinsics[im.camera_id].data(),
-        scene->points[o.point_idx].xyz.data());
-    image_used[o.image_idx] = 1;
-    cameras_used.insert(im.camera_id);
-  }
-  // Ground control points: their given position with its sigma, seen by
-  // the active images (checkpoints stay out: they are only evaluated).
-  std::vector<Eigen::Vector3d> gcp_xyz(scene->control_points.size());
-  for (size_t c = 0; c < scene->control_points.size(); ++c) {
-    const ControlPoint& cp = scene->control_points[c];
-    if (cp.checkpoint) continue;
-    gcp_xyz[c] = cp.position_in_world;
-    int seen = 0;
-    for (const ControlPoint::Observation& o : cp.observations) {
-      if (o.image_idx < 0 || o.image_idx >= n_images || !image_used[o.image_idx]) continue;
-      const Image& im = scene->images[o.image_idx];
-      const Camera& cam = scene->cameras.at(im.camera_id);
-      problem.AddResidualBlock(
-          ReprojectionCost::Create(o.pixel, cam.distortion, cam.fy / cam.fx, cam.coeffs[2], cam.coeffs[3]),
-          // Measured by hand and trusted: no robust loss, which would give up
-          // exactly the GCPs that disagree most with a biased GNSS datum.
-          nullptr, q_cw[o.image_idx].data(), centers[o.image_idx].data(), intrinsics[im.camera_id].data(),
-          gcp_xyz[c].data());
-      ++seen;
-    }
-    if (seen == 0) continue;
-    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<PositionPriorCost, 3, 3>(
-                                 new PositionPriorCost(cp.position_in_world, cp.sigma_m)),
-                             nullptr, gcp_xyz[c].data());
-    ++summary.num_control_points;
-  }
+  AddReprojectionResiduals(options, observations, image_active, scene, &bp, &problem);
+  summary.num_control_points = AddControlPoints(*scene, &bp, &problem);
+  const int num_residuals = bp.num_residuals;
   summary.num_observations = num_residuals;
   if (num_residuals == 0) {
     summary.message = "no observations to adjust";
     return summary;
   }
   for (size_t p = 0; p < scene->points.size(); ++p)
-    if (active_obs_count[p] >= 2) {
+    if (bp.active_obs_count[p] >= 2) {
       ++summary.num_points;
       if (!options.refine_points) problem.SetParameterBlockConstant(scene->points[p].xyz.data());
     }
-
-  // Pose blocks, GNSS / gauge priors.
-  bool any_gnss = false;
-  for (int i = 0; i < n_images; ++i)
-    any_gnss |= image_used[i] && options.use_gnss_prior && scene->images[i].prior.valid;
-  // GNSS bias knots over the time span of the timed, GNSS-carrying images.
-  double t_first = std::numeric_limits<double>::infinity(), t_last = -t_first;
-  std::vector<Eigen::Vector3d> sigmas;
-  for (int i = 0; i < n_images; ++i) {
-    const Image& im = scene->images[i];
-    if (!image_used[i] || !im.prior.valid || !std::isfinite(im.t_s)) continue;
-    t_first = std::min(t_first, im.t_s);
-    t_last = std::max(t_last, im.t_s);
-    sigmas.push_back(GnssSigma(options, im.prior));
-  }
-  std::vector<Eigen::Vector3d> bias_knots, bias_scale_c;
-  Eigen::Vector3d bias_sigma = Eigen::Vector3d::Zero();
-  const double white_fraction = GnssWhiteFraction(options);
-  if (any_gnss && options.refine_poses && options.gnss_bias_knot_s > 0 && t_last > t_first &&
-      2 * sigmas.size() > static_cast<size_t>(std::count(image_used.begin(), image_used.end(), 1))) {
-    const int num_knots = static_cast<int>(std::floor((t_last - t_first) / options.gnss_bias_knot_s)) + 2;
-    bias_knots.assign(num_knots, Eigen::Vector3d::Zero());
-    for (int k = 0; k < 3; ++k) {
-      std::vector<double> v;
-      for (const auto& sg : sigmas) v.push_back(sg(k));
-      bias_sigma(k) = options.gnss_bias_fraction * Median(v, 0);
-    }
-    // b_0 ~ N(0, sigma_b^2), then the Gauss-Markov steps.
-    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<PositionPriorCost, 3, 3>(
-                                 new PositionPriorCost(Eigen::Vector3d::Zero(), bias_sigma)),
-                             nullptr, bias_knots[0].data());
-    bias_scale_c = BiasScaleCoefficients(options, *scene, image_used, t_first, bias_knots.size());
-    // Three or more GCPs fix the scale themselves: the bias may then take up
-    // a scale error of the receiver.
-    if (summary.num_control_points < 3) AddBiasScaleConstraint(options, bias_scale_c, &bias_knots, &problem);
-    const double phi = std::exp(-options.gnss_bias_knot_s / options.gnss_bias_tau_s);
-    for (int k = 1; k < num_knots; ++k)
-      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<GaussMarkovCost, 3, 3, 3>(
-                                   new GaussMarkovCost(phi, bias_sigma)),
-                               nullptr, bias_knots[k - 1].data(), bias_knots[k].data());
-  }
-  for (int i = 0; i < n_images; ++i) {
-    if (!image_used[i]) continue;
-    ++summary.num_images;
-    problem.SetManifold(q_cw[i].data(), new ceres::QuaternionManifold());
-    if (!options.refine_poses) {
-      problem.SetParameterBlockConstant(q_cw[i].data());
-      problem.SetParameterBlockConstant(centers[i].data());
-      continue;
-    }
-    if (const auto it = options.optical_axis_priors.find(i); it != options.optical_axis_priors.end())
-      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<AxisPriorCost, 3, 4>(new AxisPriorCost(
-                                   it->second, options.optical_axis_prior_sigma_deg * M_PI / 180)),
-                               nullptr, q_cw[i].data());
-    const GnssPrior& prior = scene->images[i].prior;
-    if (any_gnss) {
-      if (prior.valid && prior.position_in_world.allFinite()) {
-        const double t = scene->images[i].t_s;
-        if (!bias_knots.empty() && std::isfinite(t)) {
-          const double u = (t - t_first) / options.gnss_bias_knot_s;
-          const int k = std::clamp(static_cast<int>(std::floor(u)), 0,
-                                   static_cast<int>(bias_knots.size()) - 2);
-          problem.AddResidualBlock(
-              new ceres::AutoDiffCostFunction<BiasedPositionPriorCost, 3, 3, 3, 3>(
-                  new BiasedPositionPriorCost(prior.position_in_world,
-                                              white_fraction * GnssSigma(options, prior), u - k)),
-              MakeLoss(options.gnss_loss, options.gnss_loss_scale), centers[i].data(),
-              bias_knots[k].data(), bias_knots[k + 1].data());
-        } else {
-          problem.AddResidualBlock(
-              new ceres::AutoDiffCostFunction<PositionPriorCost, 3, 3>(
-                  new PositionPriorCost(prior.position_in_world, GnssSigma(options, prior))),
-              MakeLoss(options.gnss_loss, options.gnss_loss_scale), centers[i].data());
-        }
-        ++summary.num_gnss_priors;
-      }
-    } else {
-      problem.AddResidualBlock(
-          new ceres::AutoDiffCostFunction<PositionPriorCost, 3, 3>(new PositionPriorCost(
-              centers[i], Eigen::Vector3d::Constant(options.gauge_sigma_m))),
-          nullptr, centers[i].data());
-    }
-  }
-
-  // Camera-to-ground priors (range finder, relative altitude, ground height).
-  std::vector<char> point_used(scene->points.size(), 0);
-  for (size_t p = 0; p < scene->points.size(); ++p) point_used[p] = active_obs_count[p] >= 2;
-  const std::vector<std::vector<int>> ground_points =
-      GroundPointsUnderImages(*scene, observations, image_used, point_used, options.ground_points_per_image,
-                              options.ground_point_radius);
-  double relative_altitude_offset = 0;
-  if (options.refine_poses) {
-    const HeightPriorCounts hc =
-        AddHeightPriors(options, ground_points, scene, {&q_cw, &centers, &relative_altitude_offset}, &problem);
-    summary.num_range_priors = hc.range;
-    summary.num_relative_altitude_priors = hc.relative_altitude;
-    summary.num_ground_up_priors = hc.ground_up;
-  }
-
-  // Intrinsics: subset manifolds for what is held, priors for the rest.
-  for (int id : cameras_used) {
-    double* x = intrinsics[id].data();
-    const Camera& cam = scene->cameras.at(id);
-    const bool calibrated = options.calibrated_camera_ids.count(id) > 0;
-    std::vector<int> constant;
-    if (!options.refine_focal || calibrated) constant.push_back(0);
-    if (!options.refine_principal_point ||
-        (calibrated && !options.refine_calibrated_principal_point)) {
-      constant.push_back(1);
-      constant.push_back(2);
-    }
-    if (!options.refine_distortion || calibrated || cam.distortion == DistortionModel::kNone) {
-      constant.push_back(3);
-      constant.push_back(4);
-    }
-    if (constant.size() == kNumIntrinsics) {
-      problem.SetParameterBlockConstant(x);
-      continue;
-    }
-    if (!constant.empty()) problem.SetManifold(x, new ceres::SubsetManifold(kNumIntrinsics, constant));
-    auto it = camera_priors.find(id);
-    double x0[kNumIntrinsics];
-    IntrinsicsFromCamera(it != camera_priors.end() ? it->second : cam, x0);
-    const double sigma[kNumIntrinsics] = {
-        options.focal_prior_sigma_rel * x0[0],
-        options.principal_point_prior_sigma_rel * cam.width,
-        options.principal_point_prior_sigma_rel * cam.width,
-        options.distortion_prior_sigma, options.distortion_prior_sigma};
-    problem.AddResidualBlock(
-        new ceres::AutoDiffCostFunction<IntrinsicsPriorCost, kNumIntrinsics, kNumIntrinsics>(
-            new IntrinsicsPriorCost(x0, sigma)),
-        nullptr, x);
-  }
+  AddGnssBiasKnots(options, *scene, summary.num_control_points, &bp, &problem);
+  summary.num_images = static_cast<int>(std::count(bp.image_used.begin(), bp.image_used.end(), 1));
+  summary.num_gnss_priors = AddPosePriors(options, *scene, &bp, &problem);
+  AddCameraToGroundPriors(options, observations, scene, &bp, &problem, &summary);
+  AddIntrinsics(options, camera_priors, *scene, &bp, &problem);
 
   ceres::Solver::Summary ceres_summary;
   CancelOnRequest cancel;
@@ -581,48 +260,9 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options,
     summary.message = ceres_summary.message;
     return summary;
   }
-  // Write back.
-  for (int i = 0; i < n_images; ++i) {
-    if (!image_used[i]) continue;
-    const Eigen::Quaterniond q(q_cw[i][0], q_cw[i][1], q_cw[i][2], q_cw[i][3]);
-    Rigid3d pose(q, Eigen::Vector3d::Zero());
-    pose.translation = -(pose.rotation * centers[i]);
-    scene->images[i].cam_from_world = pose;
-  }
-  for (int id : cameras_used) {
-    Camera& cam = scene->cameras.at(id);
-    const double* x = intrinsics[id].data();
-    const double aspect = cam.fy / cam.fx;
-    cam.fx = x[0];
-    cam.fy = x[0] * aspect;
-    cam.cx = x[1];
-    cam.cy = x[2];
-    cam.coeffs[0] = x[3];
-    cam.coeffs[1] = x[4];
-  }
-  double final_sq = 0, finite_sq = 0;
-  for (const auto& o : observations) {
-    if (!image_active[o.image_idx] || active_obs_count[o.point_idx] < 2) continue;
-    const double e = ObservationErrorPx(*scene, o);
-    final_sq += std::isfinite(e) ? e * e : 1e6;
-    if (std::isfinite(e)) finite_sq += e * e;
-  }
-  // A posteriori sigma of unit weight: squared residuals over the redundancy
-  // (2 coordinates per observation minus 3 per point and 6 per image).
-  const double redundancy =
-      2.0 * num_residuals - 3.0 * summary.num_points - 6.0 * summary.num_images;
-  if (redundancy > 0) summary.final_sigma_px = std::sqrt(finite_sq / redundancy);
-  summary.num_gnss_bias_knots = static_cast<int>(bias_knots.size());
-  if (!bias_knots.empty()) {
-    double sq = 0;
-    for (const auto& b : bias_knots) sq += b.squaredNorm();
-    summary.gnss_bias_rms_m = std::sqrt(sq / bias_knots.size());
-    for (size_t k = 0; k < bias_scale_c.size(); ++k) summary.gnss_bias_scale += bias_scale_c[k].dot(bias_knots[k]);
-  }
-  summary.relative_altitude_offset_m = relative_altitude_offset;
-  if (summary.num_range_priors > 0) summary.range_residual_rms_m = RangeResidualRms(*scene, ground_points);
-  summary.initial_rmse_px = std::sqrt(initial_sq / num_residuals);
-  summary.final_rmse_px = std::sqrt(final_sq / num_residuals);
+  WriteBackBlocks(bp, scene);
+  SummarizeSolution(observations, image_active, bp, *scene, &summary);
+  const auto& bias_knots = bp.bias_knots;
   summary.seconds = timer.ElapsedSeconds();
   summary.message = ceres_summary.message;
   LogInfo("bundle", Str() << summary.num_images << " images, " << summary.num_points

@@ -192,6 +192,7 @@ ComponentLevelingSummary LevelComponentAboutAxis(const std::vector<Rigid3d*>& ca
   s.num_points = static_cast<int>(points.size());
   if (cam_from_world.size() < 2) {
     s.reason = "fewer than 2 images";
+    s.outcome = ComponentLevelingOutcome::kTooFewImages;
     return s;
   }
   Eigen::Vector3d c_mean = Eigen::Vector3d::Zero();
@@ -207,10 +208,12 @@ ComponentLevelingSummary LevelComponentAboutAxis(const std::vector<Rigid3d*>& ca
   s.across_spread_m = std::sqrt(std::max(0.0, es.eigenvalues()(1)));
   if (s.across_spread_m > resolvable_spread_m) {
     s.reason = "centres spread across the line: GNSS fixes the roll";
+    s.outcome = ComponentLevelingOutcome::kGnssFixesRoll;
     return s;
   }
   if (s.num_points < min_points) {
     s.reason = "too few points";
+    s.outcome = ComponentLevelingOutcome::kTooFewPoints;
     return s;
   }
   std::vector<Eigen::Vector3d> pts;
@@ -223,6 +226,7 @@ ComponentLevelingSummary LevelComponentAboutAxis(const std::vector<Rigid3d*>& ca
   size_t num_inliers = 0;
   if (!FitPlane(pts, 0.1 * Median(dist, 1.0), &n, &p_mean, &num_inliers)) {
     s.reason = "no ground plane";
+    s.outcome = ComponentLevelingOutcome::kNoGroundPlane;
     return s;
   }
   if (n.dot(c_mean - p_mean) < 0) n = -n;  // towards the cameras
@@ -232,6 +236,7 @@ ComponentLevelingSummary LevelComponentAboutAxis(const std::vector<Rigid3d*>& ca
   Eigen::Vector3d n_across = n - n.dot(axis) * axis, up_across = up - up.dot(axis) * axis;
   if (n_across.norm() < 1e-6 || up_across.norm() < 1e-6) {
     s.reason = "line is vertical";
+    s.outcome = ComponentLevelingOutcome::kVerticalLine;
     return s;
   }
   n_across.normalize();
@@ -247,6 +252,7 @@ ComponentLevelingSummary LevelComponentAboutAxis(const std::vector<Rigid3d*>& ca
   s.applied = true;
   s.rotation_deg = angle * 180 / kPi;
   s.reason = "levelled about the line of its centres";
+  s.outcome = ComponentLevelingOutcome::kLevelled;
   return s;
 }
 

@@ -82,9 +82,19 @@ LevelingSummary LevelToGround(const LevelingOptions& options, Scene* scene);
 // line with the cameras above them; along the line GNSS decides. Nothing is
 // done when the centres spread across the line by more than
 // `resolvable_spread_m` (GNSS resolves the roll there).
+enum class ComponentLevelingOutcome {
+  kLevelled,
+  kTooFewImages,
+  kGnssFixesRoll,   // centres spread across the line: nothing to do
+  kTooFewPoints,    // roll free, and too few points to level it
+  kNoGroundPlane,   // roll free, and no plane in the points
+  kVerticalLine,
+};
+
 struct ComponentLevelingSummary {
   bool applied = false;
-  std::string reason;
+  ComponentLevelingOutcome outcome = ComponentLevelingOutcome::kTooFewImages;
+  std::string reason;  // the outcome in words, for logs
   int num_points = 0;
   double across_spread_m = 0;  // RMS distance of the centres from the line
   double rotation_deg = 0;

@@ -76,4 +76,14 @@ int PoseUnregisteredFromNeighbours(const Scene& work, const std::vector<char>& r
   return posed;
 }
 
+int PoseFromNeighbours(double max_gap_s, bool use_given_attitudes, const Scene& work,
+                       const std::vector<char>& registered, const std::vector<char>& placed,
+                       const std::vector<char>& trusted, Scene* scene) {
+  if (!(max_gap_s > 0)) return 0;
+  const size_t n = registered.size();
+  std::vector<char> own_attitude(n, 0);
+  for (size_t i = 0; i < n; ++i) own_attitude[i] = use_given_attitudes && (!placed[i] || trusted[i]);
+  return PoseUnregisteredFromNeighbours(work, registered, max_gap_s, own_attitude, scene);
+}
+
 }  // namespace evortho

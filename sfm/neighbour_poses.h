@@ -31,4 +31,13 @@ int PoseUnregisteredFromNeighbours(const Scene& work, const std::vector<char>& r
                                    double max_gap_s, const std::vector<char>& use_given_attitude,
                                    Scene* scene);
 
+// SfM stage 7: PoseUnregisteredFromNeighbours on the caller's scene after
+// the model is committed (nothing when max_gap_s <= 0). An image keeps its
+// own given attitude when given attitudes are used and the images did not
+// contradict it: it was not placed by the layout, or its attitude is
+// `trusted` (GivenAttitudeSummary::trusted). Returns how many were posed.
+int PoseFromNeighbours(double max_gap_s, bool use_given_attitudes, const Scene& work,
+                       const std::vector<char>& registered, const std::vector<char>& placed,
+                       const std::vector<char>& trusted, Scene* scene);
+
 }  // namespace evortho

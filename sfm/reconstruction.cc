@@ -1,44 +1,36 @@
 #include "sfm/reconstruction.h"
 
-#include <omp.h>
 #include <sys/resource.h>
 
 #include <algorithm>
 #include <cmath>
-#include <filesystem>
-#include <functional>
-#include <fstream>
 #include <map>
 
 #include <Eigen/Dense>
 #include <nlohmann/json.hpp>
 
-#include "core/attitude.h"
 #include "core/error.h"
 #include "core/logging.h"
 #include "core/statistics.h"
-#include "io/image_io.h"
-#include "sfm/leveling.h"
-#include "io/poses_csv.h"
+#include "sfm/adjust_in_rounds.h"
+#include "sfm/axis_outliers.h"
+#include "sfm/decide_registration.h"
+#include "sfm/level_components.h"
 #include "sfm/match_stage.h"
-#include "sfm/model_io.h"
+#include "sfm/model_points.h"
 #include "sfm/neighbour_poses.h"
+#include "sfm/plausibility.h"
 #include "sfm/register_leftovers.h"
+#include "sfm/round_options.h"
+#include "sfm/sfm_outputs.h"
+#include "sfm/strip_priors.h"
+#include "sfm/track_components.h"
+#include "sfm/triangulate_tracks.h"
 
 namespace evortho {
 namespace {
 
 constexpr const char* kStage = "sfm";
-
-// RMS distance of points from their principal line (m).
-double AcrossLineSpread(const std::vector<Eigen::Vector3d>& xs) {
-  if (xs.size() < 2) return 0;
-  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-  for (const auto& x : xs) mean += x / xs.size();
-  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
-  for (const auto& x : xs) cov += (x - mean) * (x - mean).transpose() / xs.size();
-  return std::sqrt(std::max(0.0, Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(cov).eigenvalues()(1)));
-}
 
 // CPU time (user + system) of the process, for stage logs: on a shared
 // machine wall time says little.
@@ -49,50 +41,282 @@ double ProcessCpuSeconds() {
          1e-6 * (ru.ru_utime.tv_usec + ru.ru_stime.tv_usec);
 }
 
-// Re-checks one track against the current poses: keeps observations within
-// `threshold_px`; re-triangulates when fewer than two remain.
-void RefreshTrack(const TriangulationOptions& tri_options, double threshold_px,
-                  const Track& track, const Scene& scene, const std::vector<char>& active,
-                  const std::vector<ImageFeatures>& features, TrackState* state) {
-  std::vector<TriangulationView> views;
-  std::vector<int> view_obs;
-  for (size_t k = 0; k < track.size(); ++k) {
-    const auto& ob = track[k];
-    if (!active[ob.image_idx]) continue;
-    const Image& im = scene.images[ob.image_idx];
-    TriangulationView v;
-    v.camera = &scene.cameras.at(im.camera_id);
-    v.cam_from_world = &im.cam_from_world;
-    v.pixel = features[ob.image_idx].keypoints[ob.keypoint_idx].cast<double>();
-    views.push_back(v);
-    view_obs.push_back(static_cast<int>(k));
+SfmFailure FailureOf(PlausibilityOutcome outcome) {
+  switch (outcome) {
+    case PlausibilityOutcome::kPlausible: return SfmFailure::kNone;
+    case PlausibilityOutcome::kFocalMoved: return SfmFailure::kImplausibleFocal;
+    case PlausibilityOutcome::kGnssMisfit: return SfmFailure::kImplausibleGnssMisfit;
+    case PlausibilityOutcome::kAttitudeTurned: return SfmFailure::kImplausibleAttitude;
   }
-  state->kept.assign(track.size(), 0);
-  if (views.size() < 2) {
-    state->valid = false;
-    return;
-  }
-  if (state->valid) {
-    int n_kept = 0;
-    std::vector<TriangulationView> kept_views;
-    for (size_t v = 0; v < views.size(); ++v) {
-      if (ReprojectionErrorPx(views[v], state->xyz) <= threshold_px) {
-        state->kept[view_obs[v]] = 1;
-        kept_views.push_back(views[v]);
-        ++n_kept;
+  return SfmFailure::kNone;
+}
+
+// The stages of RunSfm in order (reconstruction.h), on a copy of the
+// caller's scene that is committed only when SfM succeeds. Each step
+// returns false when SfM failed there (the summary says why).
+class SfmRun {
+ public:
+  SfmRun(const SfmOptions& options, Scene* scene)
+      : options_(options), scene_(scene), n_(static_cast<int>(scene->images.size())) {}
+
+  SfmSummary Run() {
+    summary_.num_images = n_;
+    if (!scene_->cameras.empty()) summary_.focal_initial_px = scene_->cameras.begin()->second.fx;
+    if (n_ < 2) {
+      Fail(SfmFailure::kTooFewImages, "fewer than two images");
+      return summary_;
+    }
+    // Work on a copy: a failed SfM leaves the caller's scene untouched.
+    work_ = *scene_;
+    camera_priors_ = scene_->cameras;
+    if (MatchImages() && PlaceImages() && Adjust() && Register()) {
+      Measure();
+      if (CheckModel()) {
+        Commit();
+        WriteOutputs();
       }
     }
-    if (n_kept >= 2 && MaxRayAngleDeg(kept_views, state->xyz) >= tri_options.min_angle_deg)
-      return;
+    return summary_;
   }
-  TriangulationOptions o = tri_options;
-  o.max_error_px = threshold_px;
-  std::vector<char> inlier;
-  state->valid = TriangulateRobust(o, views, &state->xyz, &inlier);
-  state->kept.assign(track.size(), 0);
-  if (state->valid)
-    for (size_t v = 0; v < views.size(); ++v) state->kept[view_obs[v]] = inlier[v];
-}
+
+ private:
+  bool Fail(SfmFailure failure, const std::string& why) {
+    summary_.success = false;
+    summary_.failure = failure;
+    summary_.message = why;
+    summary_.seconds = timer_.ElapsedSeconds();
+    summary_.peak_rss_bytes = PeakRssBytes();
+    LogWarning(kStage, summary_.BriefReport());
+    return false;
+  }
+
+  void CpuStep(const char* stage) {
+    const double now = ProcessCpuSeconds();
+    LogInfo(kStage, Str() << stage << ": " << now - cpu_ << " s CPU");
+    summary_.cpu_seconds[stage] = now - cpu_;
+    cpu_ = now;
+  }
+
+  void Recount() {
+    num_registered_ = CountRegistered(work_, registered_, &summary_.unregistered);
+    summary_.num_registered = num_registered_;
+  }
+
+  // 1-4. Features, pairs, matching (with the lost pairs matched again near
+  // where the direct poses predict; resumed from the work folder's cache),
+  // tracks.
+  bool MatchImages() {
+    const std::string cache_dir = options_.work_dir.empty() ? "" : options_.work_dir + "/features";
+    cpu_ = ProcessCpuSeconds();
+    summary_.features = ExtractFeatures(options_.features, work_, cache_dir, &features_, options_.read_cache);
+    CpuStep("features");
+    ThrowIfCancelled();
+    MatchStageResult match_stage = MatchOrResume(options_, features_, *scene_);
+    pairs_ = std::move(match_stage.pairs);
+    geometries_ = std::move(match_stage.geometries);
+    summary_.pairs = match_stage.pair_summary;
+    summary_.matching = match_stage.matching;
+    summary_.prior_guided = match_stage.prior_guided;
+    summary_.matches_resumed = match_stage.resumed;
+    log_.attempts = std::move(match_stage.attempts);
+    CpuStep("matching");
+    ThrowIfCancelled();
+    if (geometries_.empty()) return Fail(SfmFailure::kNoVerifiedPair, "no image pair could be verified");
+    num_keypoints_.resize(n_);
+    for (int i = 0; i < n_; ++i) num_keypoints_[i] = static_cast<int>(features_[i].size());
+    model_.tracks = BuildTracks(options_.tracks, num_keypoints_, geometries_, &summary_.tracks);
+    return true;
+  }
+
+  // 5-5b. GNSS-seeded layout, given attitudes, rotation averaging.
+  bool PlaceImages() {
+    summary_.init = InitializePoses(options_.init, features_, geometries_, &work_, &active_);
+    CpuStep("tracks+init");
+    if (summary_.init.num_initialized < 2)
+      return Fail(SfmFailure::kLayoutTooSmall, "the layout placed fewer than two images");
+    summary_.given_attitudes = ApplyGivenAttitudes(options_.given_attitudes, active_,
+                                                   summary_.init.used_gnss, summary_.init.ground_up_m,
+                                                   &work_);
+    placed_ = active_;
+    if (options_.refine_rotations) {
+      summary_.rotation_averaging = RefineRotations(options_.rotation_averaging, features_,
+                                                    geometries_, active_, summary_.init.ground_up_m,
+                                                    &work_);
+      CpuStep("rotations");
+      ThrowIfCancelled();
+    }
+    return true;
+  }
+
+  // 6. Rounds of re-triangulation, outlier rejection and bundle adjustment;
+  // 6e. left-over images by PnP and lost pairs, guided by the model: the
+  // tracks are rebuilt and the last rounds run again after each pass.
+  bool Adjust() {
+    model_.states.assign(model_.tracks.size(), TrackState());
+    ba_ = options_.bundle;
+    summary_.gnss_noise = WeighGnssFromTrack(options_, work_, &ba_);
+    resolvable_spread_m_ = ResolvableSpreadM(ba_, work_);
+    AddStripAxisPriors(TrackComponents(model_, n_, active_, false), work_, resolvable_spread_m_, &ba_);
+    const int num_rounds = static_cast<int>(options_.round_thresholds_px.size());
+    const RoundInputs in{&features_, &camera_priors_, &active_};
+    RoundsResult rounds = AdjustInRounds(options_, 0, in, &work_, &model_, &ba_, &summary_.bundle_rounds);
+    if (rounds.outcome != RoundsOutcome::kAdjusted)
+      return Fail(SfmFailure::kBundleFailed, "bundle adjustment failed: " + rounds.message);
+    CpuStep("bundle");
+    for (int pass = 0; pass < options_.leftovers.max_passes; ++pass) {
+      const LeftoverInputs lin{&features_, &pairs_, scene_, &model_.tracks, &model_.states,
+                               options_.min_observations_per_image};
+      if (RegisterLeftoversPass(options_.leftovers, options_.guided, options_.matching, lin, &work_,
+                                &active_, &geometries_, &log_, &summary_.leftovers) == 0)
+        break;
+      model_.tracks = BuildTracks(options_.tracks, num_keypoints_, geometries_, &summary_.tracks);
+      model_.states.assign(model_.tracks.size(), TrackState());
+      rounds = AdjustInRounds(options_, num_rounds - std::min(num_rounds, options_.leftovers.bundle_rounds), in,
+                              &work_, &model_, &ba_, &summary_.bundle_rounds);
+      if (rounds.outcome != RoundsOutcome::kAdjusted)
+        return Fail(SfmFailure::kBundleFailed, "bundle adjustment failed: " + rounds.message);
+    }
+    CpuStep("leftovers");
+    return true;
+  }
+
+  // 7. Registration decision; secondary components on a line levelled or
+  // dropped; optical-axis outliers unregistered.
+  bool Register() {
+    registered_ = DecideRegistration(options_.min_observations_per_image, model_.observations, active_);
+    Recount();
+    if (!EnoughRegistered(num_registered_, n_, options_.min_registered_fraction))
+      return Fail(SfmFailure::kTooFewRegistered,
+                  Str() << "only " << num_registered_ << " of " << n_ << " images registered");
+    const auto components = TrackComponents(model_, n_, registered_, true);
+    if (components.size() > 1) {
+      summary_.num_levelled_components =
+          LevelComponents(components, resolvable_spread_m_, &model_, &work_, &registered_, &log_).num_levelled;
+      Recount();
+    }
+    if (options_.max_axis_deviation_deg > 0) {
+      summary_.num_axis_outliers =
+          RejectAxisOutliers(options_.max_axis_deviation_deg, work_, &registered_, &log_);
+      if (summary_.num_axis_outliers > 0) {
+        Recount();
+        if (!EnoughRegistered(num_registered_, n_, options_.min_registered_fraction))
+          return Fail(SfmFailure::kTooFewRegistered,
+                      Str() << "only " << num_registered_ << " of " << n_ << " images registered after "
+                            << summary_.num_axis_outliers << " axis outliers");
+      }
+    }
+    return true;
+  }
+
+  // Final points (observations in registered images only, >= 2 of them),
+  // centres against GNSS, datum uncertainty.
+  void Measure() {
+    ModelPoints mp = CollectModelPoints(model_, features_, work_, registered_);
+    summary_.num_points = static_cast<int>(mp.points.size());
+    summary_.num_observations = static_cast<int>(mp.num_observations);
+    summary_.rmse_px = mp.rmse_px;
+    summary_.mean_track_length = mp.mean_track_length;
+    points_ = std::move(mp.points);
+    heights_up_m_ = std::move(mp.heights_up_m);
+    Eigen::Vector3d rms;
+    GnssMisfitRms(work_, registered_, &rms);
+    summary_.gnss_rms_h_m = std::sqrt(0.5 * (rms.x() * rms.x() + rms.y() * rms.y()));
+    summary_.gnss_rms_v_m = rms.z();
+    int claimed = 0, with_gnss = 0;
+    for (int i = 0; i < n_; ++i) {
+      if (!registered_[i] || !work_.images[i].prior.valid) continue;
+      ++with_gnss;
+      claimed += work_.images[i].prior.sigma_m.allFinite();
+    }
+    const std::string source = 2 * claimed >= with_gnss && with_gnss > 0 ? "claimed by the receiver"
+                               : summary_.gnss_noise.valid               ? "estimated from the track"
+                                                                         : "default sigma";
+    summary_.datum = EstimateDatumUncertainty(options_.datum, ba_, work_, registered_, source);
+    if (summary_.datum.valid) LogInfo(kStage, summary_.datum.BriefReport());
+  }
+
+  bool CheckModel() {
+    const PlausibilityCheck check = CheckPlausibility(
+        options_, {&work_, &camera_priors_, &registered_, &active_, &summary_.given_attitudes.trusted,
+                   summary_.gnss_rms_h_m});
+    if (check.outcome == PlausibilityOutcome::kPlausible) return true;
+    return Fail(FailureOf(check.outcome), check.message);
+  }
+
+  // Commit to the caller's scene. Unregistered images: posed from their
+  // registered neighbour on the same leg, else they keep their direct pose;
+  // explained, then dropped or kept.
+  void Commit() {
+    scene_->cameras = work_.cameras;
+    for (int i = 0; i < n_; ++i) {
+      if (!registered_[i]) continue;
+      scene_->images[i].cam_from_world = work_.images[i].cam_from_world;
+      scene_->images[i].pose_source = PoseSource::kSfm;
+    }
+    summary_.num_neighbour_poses =
+        PoseFromNeighbours(options_.neighbour_pose_max_gap_s, options_.given_attitudes.use, work_, registered_,
+                           placed_, summary_.given_attitudes.trusted, scene_);
+    scene_->points = std::move(points_);
+    if (!heights_up_m_.empty()) scene_->ground_up_m = Median(heights_up_m_, 0);
+    summary_.unregistered_images = ExplainUnregistered(
+        {scene_, &registered_, &placed_, &num_keypoints_, &pairs_, &log_, options_.min_observations_per_image,
+         scene_->ground_up_m.value_or(0)});
+    kept_features_ = std::move(features_);
+    if (options_.drop_unregistered) {
+      std::vector<Image> kept;
+      std::vector<ImageFeatures> kf;
+      for (int i = 0; i < n_; ++i)
+        if (registered_[i]) {
+          kept.push_back(std::move(scene_->images[i]));
+          kf.push_back(std::move(kept_features_[i]));
+        }
+      scene_->images = std::move(kept);
+      kept_features_ = std::move(kf);
+    } else {
+      for (int i = 0; i < n_; ++i)
+        if (!registered_[i])
+          LogWarning(kStage, Str() << scene_->images[i].name << " not registered; "
+                                   << (scene_->images[i].pose_source == PoseSource::kNeighbour
+                                           ? "pose from its nearest registered neighbour"
+                                           : scene_->images[i].HasPose() ? "keeps its direct pose"
+                                                                         : "no pose"));
+    }
+    if (!scene_->cameras.empty()) summary_.focal_final_px = scene_->cameras.begin()->second.fx;
+    summary_.success = true;
+    summary_.seconds = timer_.ElapsedSeconds();
+    summary_.peak_rss_bytes = PeakRssBytes();
+  }
+
+  // 8. Outputs.
+  void WriteOutputs() {
+    if (!options_.work_dir.empty())
+      WriteSfmOutputs(options_.work_dir, *scene_, kept_features_, summary_.ToJson());
+    LogInfo(kStage, summary_.BriefReport());
+  }
+
+  const SfmOptions& options_;
+  Scene* scene_;  // the caller's
+  const int n_;
+  Timer timer_;
+  double cpu_ = 0;
+  SfmSummary summary_;
+  Scene work_;
+  std::map<int, Camera> camera_priors_;  // cameras before SfM
+  std::vector<ImageFeatures> features_, kept_features_;
+  std::vector<std::pair<int, int>> pairs_;  // candidate pairs
+  std::vector<TwoViewGeometry> geometries_;
+  RegistrationLog log_;
+  std::vector<int> num_keypoints_;
+  TrackModel model_;
+  std::vector<char> active_;      // in the model
+  std::vector<char> placed_;      // placed by the layout
+  std::vector<char> registered_;  // in the final model
+  int num_registered_ = 0;
+  BundleAdjustmentOptions ba_;    // the last round's
+  double resolvable_spread_m_ = 0;
+  std::vector<Point3D> points_;
+  std::vector<double> heights_up_m_;
+};
 
 }  // namespace
 
@@ -243,532 +467,7 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
     std::string cam_err;
     if (!it->second.IsValid(&cam_err)) throw Error("invalid camera: " + cam_err, im.name);
   }
-  Timer timer;
-  SfmSummary summary;
-  const int n = static_cast<int>(scene->images.size());
-  summary.num_images = n;
-  if (!scene->cameras.empty()) summary.focal_initial_px = scene->cameras.begin()->second.fx;
-  auto fail = [&](const std::string& why) {
-    summary.success = false;
-    summary.message = why;
-    summary.seconds = timer.ElapsedSeconds();
-    summary.peak_rss_bytes = PeakRssBytes();
-    LogWarning(kStage, summary.BriefReport());
-    return summary;
-  };
-  if (n < 2) return fail("fewer than two images");
-
-  // Work on a copy: a failed SfM leaves the caller's scene untouched.
-  Scene work = *scene;
-  const std::map<int, Camera> camera_priors = scene->cameras;
-
-  // 1. Features.
-  std::vector<ImageFeatures> features;
-  const std::string cache_dir = options.work_dir.empty() ? "" : options.work_dir + "/features";
-  double cpu = ProcessCpuSeconds();
-  auto cpu_step = [&](const char* stage) {
-    const double now = ProcessCpuSeconds();
-    LogInfo(kStage, Str() << stage << ": " << now - cpu << " s CPU");
-    summary.cpu_seconds[stage] = now - cpu;
-    cpu = now;
-  };
-  summary.features = ExtractFeatures(options.features, work, cache_dir, &features, options.read_cache);
-  cpu_step("features");
-  ThrowIfCancelled();
-
-  // 2-3b. Pairs, matching, verification; lost pairs matched again near
-  // where the direct poses predict. Resumed from the work folder's cache.
-  MatchStageResult match_stage = MatchOrResume(options, features, *scene);
-  const auto pairs = std::move(match_stage.pairs);
-  auto geometries = std::move(match_stage.geometries);
-  summary.pairs = match_stage.pair_summary;
-  summary.matching = match_stage.matching;
-  summary.prior_guided = match_stage.prior_guided;
-  summary.matches_resumed = match_stage.resumed;
-  RegistrationLog log;
-  log.attempts = std::move(match_stage.attempts);
-  cpu_step("matching");
-  ThrowIfCancelled();
-  if (geometries.empty()) return fail("no image pair could be verified");
-
-  // 4. Tracks.
-  std::vector<int> num_keypoints(n);
-  for (int i = 0; i < n; ++i) num_keypoints[i] = static_cast<int>(features[i].size());
-  auto tracks = BuildTracks(options.tracks, num_keypoints, geometries, &summary.tracks);
-
-  // 5. Initialisation.
-  std::vector<char> active;
-  summary.init = InitializePoses(options.init, features, geometries, &work, &active);
-  cpu_step("tracks+init");
-  if (summary.init.num_initialized < 2) return fail("the layout placed fewer than two images");
-  summary.given_attitudes = ApplyGivenAttitudes(options.given_attitudes, active,
-                                                summary.init.used_gnss, summary.init.ground_up_m,
-                                                &work);
-  const std::vector<char> placed = active;
-
-  // 5b. Rotations refined from pairwise relative rotations.
-  if (options.refine_rotations) {
-    summary.rotation_averaging = RefineRotations(options.rotation_averaging, features,
-                                                 geometries, active, summary.init.ground_up_m,
-                                                 &work);
-    cpu_step("rotations");
-    ThrowIfCancelled();
-  }
-
-  // 6. Rounds of re-triangulation, outlier rejection and bundle adjustment.
-  std::vector<TrackState> states(tracks.size());
-  BundleAdjustmentOptions ba = options.bundle;
-  if (options.estimate_gnss_noise_from_track && ba.use_gnss_prior) {
-    const GnssNoiseEstimate ge = EstimateGnssNoise(options.gnss_noise, work);
-    if (ge.valid && 2 * ge.images_with_claimed_accuracy < ge.images_with_gnss) {
-      const double f = GnssWhiteFraction(ba);
-      ba.gnss_sigma_m = ge.sigma_h_m / f;
-      ba.gnss_sigma_v_m = ge.sigma_v_m / f;
-      summary.gnss_noise = ge;
-      LogInfo(kStage, Str() << ge.BriefReport() << ": positions without accuracy get " << ba.gnss_sigma_m
-                            << " m horizontal, " << ba.gnss_sigma_v_m << " m vertical");
-    }
-  }
-  const int threads = std::max(1, omp_get_max_threads());
-  std::vector<BaObservation> observations;
-  std::vector<int> point_track;
-  auto refresh = [&](double threshold) {
-#pragma omp parallel for schedule(dynamic, 256) num_threads(threads)
-    for (int t = 0; t < static_cast<int>(tracks.size()); ++t)
-      RefreshTrack(options.triangulation, threshold, tracks[t], work, active, features,
-                   &states[t]);
-    // Scene points and observations from the valid tracks.
-    work.points.clear();
-    observations.clear();
-    point_track.clear();
-    for (size_t t = 0; t < tracks.size(); ++t) {
-      if (!states[t].valid) continue;
-      const int p = static_cast<int>(work.points.size());
-      Point3D pt;
-      pt.xyz = states[t].xyz;
-      work.points.push_back(pt);
-      point_track.push_back(static_cast<int>(t));
-      for (size_t k = 0; k < tracks[t].size(); ++k)
-        if (states[t].kept[k])
-          observations.push_back(
-              {tracks[t][k].image_idx, p,
-               features[tracks[t][k].image_idx].keypoints[tracks[t][k].keypoint_idx]
-                   .cast<double>()});
-    }
-  };
-  // Connected components of the member images through tracks (kept
-  // observations of valid tracks once triangulated, else all of them).
-  auto components_of = [&](const std::vector<char>& member, bool triangulated) {
-    std::vector<int> parent(n);
-    for (int i = 0; i < n; ++i) parent[i] = i;
-    std::function<int(int)> find = [&](int i) { return parent[i] == i ? i : parent[i] = find(parent[i]); };
-    for (size_t t = 0; t < tracks.size(); ++t) {
-      if (triangulated && !states[t].valid) continue;
-      int first = -1;
-      for (size_t k = 0; k < tracks[t].size(); ++k) {
-        const int im = tracks[t][k].image_idx;
-        if ((triangulated && !states[t].kept[k]) || !member[im]) continue;
-        if (first < 0) first = im;
-        else parent[find(im)] = find(first);
-      }
-    }
-    std::map<int, std::vector<int>> components;
-    for (int i = 0; i < n; ++i)
-      if (member[i]) components[find(i)].push_back(i);
-    std::vector<std::vector<int>> out;
-    for (auto& [root, members] : components) out.push_back(std::move(members));
-    std::sort(out.begin(), out.end(), [](const auto& a, const auto& b) { return a.size() > b.size(); });
-    return out;
-  };
-  // GNSS resolves the roll of a strip about its line to atan(sigma / spread
-  // across the line): below 1 deg it is trusted.
-  std::vector<double> sigmas_h;
-  for (int i = 0; i < n; ++i)
-    if (work.images[i].prior.valid)
-      sigmas_h.push_back(GnssSigma(ba, work.images[i].prior).head<2>().norm() / std::sqrt(2.0));
-  const double resolvable_spread_m = Median(sigmas_h, ba.gnss_sigma_m) / std::tan(M_PI / 180);
-  auto is_free_strip = [&](const std::vector<int>& members) {
-    std::vector<Eigen::Vector3d> xs;
-    for (int i : members)
-      if (work.images[i].prior.valid) xs.push_back(work.images[i].prior.position_in_world);
-    return xs.size() >= 2 && AcrossLineSpread(xs) <= resolvable_spread_m;
-  };
-  {
-    // Secondary strip components keep their level initial tilt under a weak
-    // prior: the solver would otherwise wander along their free roll and
-    // lose their points behind the cameras.
-    const auto components = components_of(active, false);
-    int strips = 0, strip_images = 0;
-    for (size_t c = 1; c < components.size(); ++c) {
-      if (components[c].size() < 2 || !is_free_strip(components[c])) continue;
-      ++strips;
-      for (int i : components[c]) {
-        ba.optical_axis_priors[i] = OpticalAxisInWorld(work.images[i].cam_from_world);
-        ++strip_images;
-      }
-    }
-    if (strips > 0)
-      LogInfo(kStage, Str() << strips << " secondary component(s) of " << strip_images
-                            << " images on a line (roll free under GNSS): weak optical-axis priors ("
-                            << ba.optical_axis_prior_sigma_deg << " deg)");
-  }
-  auto gnss_misfit = [&](Eigen::Vector3d* rms) {
-    Eigen::Vector3d sq = Eigen::Vector3d::Zero();
-    int count = 0;
-    for (int i = 0; i < n; ++i) {
-      const auto& p = work.images[i].prior;
-      if (!active[i] || !p.valid || !p.position_in_world.allFinite()) continue;
-      sq += (CenterInWorld(work.images[i].cam_from_world) - p.position_in_world)
-                .cwiseAbs2();
-      ++count;
-    }
-    *rms = count ? Eigen::Vector3d((sq / count).cwiseSqrt()) : Eigen::Vector3d::Zero();
-    return count;
-  };
-  const int num_rounds = static_cast<int>(options.round_thresholds_px.size());
-  std::string ba_failure;
-  // Rounds `first`.. of adjustment; false when one fails (ba_failure: why).
-  auto bundle_rounds = [&](int first) {
-    ProgressCounter progress("bundle", num_rounds - first);
-    for (int r = first; r < num_rounds; ++r) {
-      ThrowIfCancelled();
-      const double threshold = options.round_thresholds_px[r];
-      refresh(threshold);
-      // Images with too few observations sit this round out.
-      std::vector<int> per_image(n, 0);
-      for (const auto& o : observations) ++per_image[o.image_idx];
-      std::vector<char> in_ba(n, 0);
-      for (int i = 0; i < n; ++i) in_ba[i] = active[i] && per_image[i] >= 6;
-      const bool intrinsics = r >= options.refine_intrinsics_from_round;
-      ba.refine_focal = options.bundle.refine_focal && intrinsics;
-      ba.refine_principal_point = options.bundle.refine_principal_point && intrinsics;
-      ba.refine_distortion = options.bundle.refine_distortion && intrinsics;
-      if (!options.refine_calibrated_intrinsics)
-        ba.calibrated_camera_ids.insert(work.calibrated_camera_ids.begin(),
-                                        work.calibrated_camera_ids.end());
-      ba.loss_scale_px = std::max(options.bundle.loss_scale_px, threshold / 8.0);
-      ba.max_iterations =
-          r + 1 < num_rounds ? std::min(options.early_round_max_iterations,
-                                        options.bundle.max_iterations)
-                             : options.bundle.max_iterations;
-      ba.function_tolerance =
-          r + 1 < num_rounds ? std::max(options.early_round_function_tolerance,
-                                        options.bundle.function_tolerance)
-                             : options.bundle.function_tolerance;
-      BundleAdjustmentSummary bs = BundleAdjust(ba, observations, in_ba, camera_priors, &work);
-      if (!bs.success) {
-        ba_failure = bs.message;
-        return false;
-      }
-      summary.bundle_rounds.push_back(bs);
-      for (size_t p = 0; p < work.points.size(); ++p) states[point_track[p]].xyz = work.points[p].xyz;
-      if (options.estimate_reprojection_sigma && bs.final_sigma_px > 0) {
-        ba.reprojection_sigma_px = std::clamp(bs.final_sigma_px, options.min_reprojection_sigma_px,
-                                              options.max_reprojection_sigma_px);
-        LogDebug(kStage, Str() << "round " << r + 1 << ": image coordinate sigma "
-                               << ba.reprojection_sigma_px << " px for the next round");
-      }
-      if (options.estimate_gnss_sigma && ba.use_gnss_prior) {
-        Eigen::Vector3d rms;
-        if (gnss_misfit(&rms) >= 3) {
-          const double h = std::sqrt(0.5 * (rms.x() * rms.x() + rms.y() * rms.y()));
-          ba.gnss_min_sigma_m = options.bundle.gnss_min_sigma_m.cwiseMax(Eigen::Vector3d(h, h, rms.z()));
-        }
-      }
-      progress.Step();
-    }
-    progress.Finish();
-    // Final model: observations within the last threshold.
-    refresh(options.round_thresholds_px.back());
-    return true;
-  };
-  if (!bundle_rounds(0)) return fail("bundle adjustment failed: " + ba_failure);
-  cpu_step("bundle");
-
-  // 6e. Left-over images by PnP and lost pairs, guided by the model; the
-  // tracks are rebuilt and the last rounds run again after each pass.
-  for (int pass = 0; pass < options.leftovers.max_passes; ++pass) {
-    const LeftoverInputs in{&features, &pairs, scene, &tracks, &states, options.min_observations_per_image};
-    if (RegisterLeftoversPass(options.leftovers, options.guided, options.matching, in, &work,
-                              &active, &geometries, &log, &summary.leftovers) == 0)
-      break;
-    tracks = BuildTracks(options.tracks, num_keypoints, geometries, &summary.tracks);
-    states.assign(tracks.size(), TrackState());
-    if (!bundle_rounds(num_rounds - std::min(num_rounds, options.leftovers.bundle_rounds)))
-      return fail("bundle adjustment failed: " + ba_failure);
-  }
-  cpu_step("leftovers");
-
-  // 7. Registration decision and fallbacks.
-  std::vector<int> per_image(n, 0);
-  for (const auto& o : observations) ++per_image[o.image_idx];
-  std::vector<char> registered(n, 0);
-  for (int i = 0; i < n; ++i)
-    registered[i] = active[i] && per_image[i] >= options.min_observations_per_image;
-  int num_registered = 0;
-  // Tallies `registered` into the count and the summary's list.
-  auto recount = [&]() {
-    num_registered = 0;
-    summary.unregistered.clear();
-    for (int i = 0; i < n; ++i) {
-      num_registered += registered[i];
-      if (!registered[i]) summary.unregistered.push_back(work.images[i].name);
-    }
-    summary.num_registered = num_registered;
-  };
-  recount();
-  if (num_registered < 2 || num_registered < options.min_registered_fraction * n)
-    return fail(Str() << "only " << num_registered << " of " << n << " images registered");
-
-  // Secondary components whose centres lie on a line: level each about its
-  // line (the weak prior kept them near their initial tilt), or drop it when
-  // that cannot be done. The largest is left to the pipeline's LevelToGround.
-  {
-    const auto components = components_of(registered, true);
-    if (components.size() > 1) {
-      std::map<int, int> component_of;
-      for (size_t c = 0; c < components.size(); ++c)
-        for (int i : components[c]) component_of[i] = static_cast<int>(c);
-      std::vector<std::vector<Eigen::Vector3d*>> component_points(components.size());
-      for (size_t t = 0; t < tracks.size(); ++t) {
-        if (!states[t].valid) continue;
-        for (size_t k = 0; k < tracks[t].size(); ++k)
-          if (states[t].kept[k] && registered[tracks[t][k].image_idx]) {
-            component_points[component_of[tracks[t][k].image_idx]].push_back(&states[t].xyz);
-            break;
-          }
-      }
-      for (size_t c = 1; c < components.size(); ++c) {
-        const auto& members = components[c];
-        std::vector<Rigid3d*> poses;
-        for (int i : members) poses.push_back(&work.images[i].cam_from_world);
-        const ComponentLevelingSummary cl =
-            LevelComponentAboutAxis(poses, component_points[c], resolvable_spread_m, 30);
-        const std::string names =
-            Str() << work.images[members.front()].name << " .. " << work.images[members.back()].name;
-        if (cl.applied) {
-          ++summary.num_levelled_components;
-          LogInfo(kStage, Str() << "component of " << members.size() << " images (" << names
-                                << ", " << cl.num_points << " points, centres " << cl.across_spread_m
-                                << " m across their line): rolled " << cl.rotation_deg
-                                << " deg about the line to level its ground");
-        } else if (cl.reason == "too few points" || cl.reason == "no ground plane") {
-          for (int i : members) {
-            registered[i] = 0;
-            log.Decide(i, UnregisteredReason::kComponentDropped, "roll about its line free, " + cl.reason);
-          }
-          LogWarning(kStage, Str() << "component of " << members.size() << " images (" << names
-                                   << ") dropped: its roll about its line is free and " << cl.reason);
-        }
-      }
-      recount();
-    }
-  }
-
-  // Images looking far away from where the others of their camera look
-  // reproject well on a few false matches but are not registered.
-  if (options.max_axis_deviation_deg > 0) {
-    std::map<int, std::vector<int>> by_camera;
-    for (int i = 0; i < n; ++i)
-      if (registered[i]) by_camera[work.images[i].camera_id].push_back(i);
-    auto axis_of = [&](int i) { return OpticalAxisInWorld(work.images[i].cam_from_world); };
-    for (const auto& [camera_id, members] : by_camera) {
-      if (members.size() < 5) continue;
-      std::vector<double> xs, ys, zs;
-      for (int i : members) {
-        const Eigen::Vector3d a = axis_of(i);
-        xs.push_back(a.x());
-        ys.push_back(a.y());
-        zs.push_back(a.z());
-      }
-      // The component-wise median: robust while most images are right.
-      const Eigen::Vector3d median_axis =
-          Eigen::Vector3d(Median(xs, 0), Median(ys, 0), Median(zs, 0)).normalized();
-      for (int i : members) {
-        const double deviation_deg =
-            std::acos(std::clamp(axis_of(i).dot(median_axis), -1.0, 1.0)) * 180 / M_PI;
-        if (deviation_deg <= options.max_axis_deviation_deg) continue;
-        registered[i] = 0;
-        log.Decide(i, UnregisteredReason::kAxisOutlier, Str() << deviation_deg << " deg from its camera's median axis");
-        ++summary.num_axis_outliers;
-        LogWarning(kStage, Str() << work.images[i].name << " unregistered: its optical axis is "
-                                 << deviation_deg << " deg from the median of camera " << camera_id
-                                 << " (limit " << options.max_axis_deviation_deg << " deg)");
-      }
-    }
-    if (summary.num_axis_outliers > 0) {
-      recount();
-      if (num_registered < 2 || num_registered < options.min_registered_fraction * n)
-        return fail(Str() << "only " << num_registered << " of " << n << " images registered after "
-                          << summary.num_axis_outliers << " axis outliers");
-    }
-  }
-
-  // Final points: observations in registered images only, >= 2 of them.
-  std::map<int, int> id_of_idx;
-  std::vector<Point3D> points;
-  double sq = 0;
-  int64_t n_obs = 0;
-  std::vector<double> ups;
-  for (size_t t = 0; t < tracks.size(); ++t) {
-    if (!states[t].valid) continue;
-    Point3D pt;
-    pt.xyz = states[t].xyz;
-    double err_sum = 0;
-    std::vector<double> errs;
-    for (size_t k = 0; k < tracks[t].size(); ++k) {
-      const auto& ob = tracks[t][k];
-      if (!states[t].kept[k] || !registered[ob.image_idx]) continue;
-      const Image& im = work.images[ob.image_idx];
-      TriangulationView v{&work.cameras.at(im.camera_id), &im.cam_from_world,
-                          features[ob.image_idx].keypoints[ob.keypoint_idx].cast<double>()};
-      const double e = ReprojectionErrorPx(v, pt.xyz);
-      errs.push_back(e);
-      pt.track.push_back({im.image_id, ob.keypoint_idx});
-    }
-    if (pt.track.size() < 2) continue;
-    for (double e : errs) {
-      err_sum += e;
-      sq += e * e;
-    }
-    n_obs += errs.size();
-    pt.error_px = err_sum / errs.size();
-    const auto& first = tracks[t].front();
-    pt.color = features[first.image_idx].colors[first.keypoint_idx];
-    ups.push_back(pt.xyz.z());
-    points.push_back(std::move(pt));
-  }
-  summary.num_points = static_cast<int>(points.size());
-  summary.num_observations = static_cast<int>(n_obs);
-  summary.rmse_px = n_obs ? std::sqrt(sq / n_obs) : 0;
-  summary.mean_track_length = points.empty() ? 0 : double(n_obs) / points.size();
-  {
-    std::vector<char> saved = active;
-    active = registered;
-    Eigen::Vector3d rms;
-    gnss_misfit(&rms);
-    summary.gnss_rms_h_m = std::sqrt(0.5 * (rms.x() * rms.x() + rms.y() * rms.y()));
-    summary.gnss_rms_v_m = rms.z();
-    active = saved;
-  }
-  {
-    int claimed = 0, with_gnss = 0;
-    for (int i = 0; i < n; ++i) {
-      if (!registered[i] || !work.images[i].prior.valid) continue;
-      ++with_gnss;
-      claimed += work.images[i].prior.sigma_m.allFinite();
-    }
-    const std::string source = 2 * claimed >= with_gnss && with_gnss > 0 ? "claimed by the receiver"
-                               : summary.gnss_noise.valid               ? "estimated from the track"
-                                                                        : "default sigma";
-    summary.datum = EstimateDatumUncertainty(options.datum, ba, work, registered, source);
-    if (summary.datum.valid) LogInfo(kStage, summary.datum.BriefReport());
-  }
-
-  // Plausibility: a focal length far from its prior or centres far from
-  // trusted GNSS mean the block folded on false matches (weak night or
-  // event imagery), even at a small reprojection error.
-  for (const auto& [id, cam] : work.cameras) {
-    const double f0 = camera_priors.at(id).fx;
-    if (std::abs(cam.fx / f0 - 1) > options.max_focal_change)
-      return fail(Str() << "implausible model: focal length moved from " << f0 << " to "
-                        << cam.fx << " px (more than " << 100 * options.max_focal_change
-                        << " %)");
-  }
-  {
-    std::vector<double> claimed_h;
-    for (int i = 0; i < n; ++i) {
-      const GnssPrior& g = work.images[i].prior;
-      if (registered[i] && g.valid && std::isfinite(g.sigma_m.x()) && std::isfinite(g.sigma_m.y()))
-        claimed_h.push_back(std::sqrt(0.5 * (g.sigma_m.x() * g.sigma_m.x() +
-                                             g.sigma_m.y() * g.sigma_m.y())));
-    }
-    if (2 * claimed_h.size() > size_t(num_registered)) {
-      const double limit =
-          options.max_gnss_misfit_factor * Median(claimed_h, 0) + options.max_gnss_misfit_offset_m;
-      if (summary.gnss_rms_h_m > limit)
-        return fail(Str() << "implausible model: camera centres miss the GNSS positions by "
-                          << summary.gnss_rms_h_m << " m RMS horizontally, the receiver claims "
-                          << Median(claimed_h, 0) << " m (limit " << limit << " m)");
-    }
-  }
-
-  {
-    std::vector<double> axis_change_deg;
-    for (int i = 0; i < n; ++i) {
-      // Only given attitudes (IMU, gimbal) are trusted; an assumed nadir is
-      // not (caliterra_small looks 38 deg off nadir).
-      // Attitudes the images already contradicted were reported and set aside.
-      if (!registered[i] || !active[i] || !summary.given_attitudes.trusted[i]) continue;
-      const Eigen::Vector3d before = WorldFromCamRotation(*work.images[i].attitude).col(2);
-      const Eigen::Vector3d after = OpticalAxisInWorld(work.images[i].cam_from_world);
-      axis_change_deg.push_back(std::acos(std::clamp(before.dot(after), -1.0, 1.0)) * 180 / M_PI);
-    }
-    const double change = Median(axis_change_deg, 0);
-    if (change > options.max_attitude_change_deg)
-      return fail(Str() << "implausible model: optical axes turned by " << change
-                        << " deg (median) from the given attitudes (limit "
-                        << options.max_attitude_change_deg << " deg)");
-  }
-
-  // Commit to the caller's scene.
-  scene->cameras = work.cameras;
-  for (int i = 0; i < n; ++i) {
-    if (!registered[i]) continue;
-    scene->images[i].cam_from_world = work.images[i].cam_from_world;
-    scene->images[i].pose_source = PoseSource::kSfm;
-  }
-  // Unregistered images: posed from their registered neighbour on the same
-  // leg, else they keep their direct pose. Their own given attitude is kept
-  // unless the images contradicted it (or given attitudes are off).
-  if (options.neighbour_pose_max_gap_s > 0) {
-    std::vector<char> own_attitude(n, 0);
-    for (int i = 0; i < n; ++i)
-      own_attitude[i] = options.given_attitudes.use && (!placed[i] || summary.given_attitudes.trusted[i]);
-    summary.num_neighbour_poses = PoseUnregisteredFromNeighbours(
-        work, registered, options.neighbour_pose_max_gap_s, own_attitude, scene);
-  }
-  scene->points = std::move(points);
-  if (!ups.empty()) scene->ground_up_m = Median(ups, 0);
-  summary.unregistered_images = ExplainUnregistered(
-      {scene, &registered, &placed, &num_keypoints, &pairs, &log, options.min_observations_per_image,
-       scene->ground_up_m.value_or(0)});
-  std::vector<ImageFeatures> kept_features = features;
-  if (options.drop_unregistered) {
-    std::vector<Image> kept;
-    std::vector<ImageFeatures> kf;
-    for (int i = 0; i < n; ++i)
-      if (registered[i]) {
-        kept.push_back(std::move(scene->images[i]));
-        kf.push_back(std::move(kept_features[i]));
-      }
-    scene->images = std::move(kept);
-    kept_features = std::move(kf);
-  } else {
-    for (int i = 0; i < n; ++i)
-      if (!registered[i])
-        LogWarning(kStage, Str() << scene->images[i].name << " not registered; "
-                                 << (scene->images[i].pose_source == PoseSource::kNeighbour
-                                         ? "pose from its nearest registered neighbour"
-                                         : scene->images[i].HasPose() ? "keeps its direct pose"
-                                                                      : "no pose"));
-  }
-  if (!scene->cameras.empty()) summary.focal_final_px = scene->cameras.begin()->second.fx;
-  summary.success = true;
-  summary.seconds = timer.ElapsedSeconds();
-  summary.peak_rss_bytes = PeakRssBytes();
-
-  // 8. Outputs.
-  if (!options.work_dir.empty()) {
-    std::filesystem::create_directories(options.work_dir);
-    WriteColmapText(*scene, &kept_features, options.work_dir + "/sparse");
-    WritePly(*scene, options.work_dir + "/sparse.ply");
-    if (scene->site.valid()) WritePosesCsv(*scene, options.work_dir + "/poses.csv");
-    const std::string json_path = options.work_dir + "/sfm_summary.json";
-    WriteTextFileAtomic(json_path, summary.ToJson() + "\n");
-  }
-  LogInfo(kStage, summary.BriefReport());
-  return summary;
+  return SfmRun(options, scene).Run();
 }
 
 }  // namespace evortho

@@ -1,4 +1,6 @@
-// Structure from motion, the whole pipeline (issue 4), as numbered stages:
+// Structure from motion, the whole pipeline (issue 4), as numbered stages
+// (RunSfm runs them in order, each in a file that says what it does:
+// docs/sfm.md, "Stages"):
 //  1. features  2. pair selection  3. matching + verification
 //  3b. lost pairs matched again, guided by the direct poses  4. tracks
 //  5. initialisation (GNSS-seeded layout) + triangulation
@@ -143,8 +145,22 @@ struct SfmOptions {
   bool Check(std::string* error) const;
 };
 
+// Where SfM failed (SfmSummary::message says it with the figures).
+enum class SfmFailure {
+  kNone,
+  kTooFewImages,           // fewer than two images
+  kNoVerifiedPair,         // no image pair could be verified
+  kLayoutTooSmall,         // the layout placed fewer than two images
+  kBundleFailed,           // a bundle-adjustment round gave no usable solution
+  kTooFewRegistered,       // below min_registered_fraction (or 2)
+  kImplausibleFocal,       // focal length moved more than max_focal_change
+  kImplausibleGnssMisfit,  // centres miss the receiver-claimed GNSS
+  kImplausibleAttitude,    // optical axes turned from the given attitudes
+};
+
 struct SfmSummary {
   bool success = false;
+  SfmFailure failure = SfmFailure::kNone;
   std::string message;  // why it failed, or a one-line result
   int num_images = 0;
   int num_registered = 0;

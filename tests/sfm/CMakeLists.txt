@@ -17,3 +17,11 @@ evortho_test(sfm_gnss_noise_test gnss_noise_test.cc LIBS evortho_sfm evortho_cor
 evortho_test(sfm_direct_georeferencing_test direct_georeferencing_test.cc
   LIBS evortho_sfm_testing evortho_sfm)
 evortho_test(sfm_control_points_test control_points_test.cc LIBS evortho_sfm_testing evortho_sfm evortho_io)
+# The stages of RunSfm and InitializePoses, each on a small synthetic scene.
+evortho_test(sfm_stage_units_test triangulate_tracks_test.cc track_components_test.cc strip_priors_test.cc
+  round_options_test.cc adjust_in_rounds_test.cc decide_registration_test.cc level_components_test.cc
+  axis_outliers_test.cc model_points_test.cc plausibility_test.cc neighbour_poses_test.cc sfm_outputs_test.cc
+  initialization_test.cc
+  LIBS evortho_sfm_testing evortho_sfm evortho_io)
+# The parts of the bundle-adjustment problem builder (internal: they name Ceres).
+evortho_test(sfm_bundle_problem_test bundle_problem_test.cc LIBS evortho_sfm_testing evortho_sfm Ceres::ceres)

@@ -203,6 +203,7 @@ TEST(ComponentLeveling, RollOfATransitLegAboutItsLineIsUndone) {
     Leg leg = MakeLeg(roll);
     const ComponentLevelingSummary s = Level(&leg, 1.0);
     ASSERT_TRUE(s.applied) << roll << ": " << s.reason;
+    EXPECT_EQ(s.outcome, ComponentLevelingOutcome::kLevelled);
     EXPECT_NEAR(std::abs(s.rotation_deg), std::abs(roll), 1e-6);  // sign: axis orientation
     for (size_t i = 0; i < leg.poses.size(); ++i) {
       EXPECT_LT(RotationAngleDeg(leg.poses[i].rotation, leg.true_poses[i].rotation), 1e-6) << roll;
@@ -218,11 +219,14 @@ TEST(ComponentLeveling, LegSpreadAcrossItsLineIsLeftToGnss) {
   const std::vector<Rigid3d> before = leg.poses;
   const ComponentLevelingSummary s = Level(&leg, 1.0);
   EXPECT_FALSE(s.applied);
+  EXPECT_EQ(s.outcome, ComponentLevelingOutcome::kGnssFixesRoll);
   EXPECT_GT(s.across_spread_m, 1.0);
   EXPECT_LT(RotationAngleDeg(leg.poses[0].rotation, before[0].rotation), 1e-12);
   Leg few = MakeLeg(20);
   few.points.resize(10);
-  EXPECT_FALSE(Level(&few, 1.0).applied);
+  const ComponentLevelingSummary f = Level(&few, 1.0);
+  EXPECT_FALSE(f.applied);
+  EXPECT_EQ(f.outcome, ComponentLevelingOutcome::kTooFewPoints);
 }
 
 }  // namespace

@@ -174,4 +174,32 @@ void MakeObservations(const Scene& scene, int num_points, double relief_m, uint3
   }
 }
 
+void MakeTracks(size_t num_images, size_t num_points, const std::vector<BaObservation>& observations,
+                std::vector<ImageFeatures>* features, std::vector<Track>* tracks) {
+  features->assign(num_images, ImageFeatures());
+  tracks->assign(num_points, Track());
+  for (const BaObservation& o : observations) {
+    ImageFeatures& f = (*features)[o.image_idx];
+    (*tracks)[o.point_idx].push_back({o.image_idx, static_cast<int>(f.keypoints.size())});
+    f.keypoints.push_back(o.pixel.cast<float>());
+    f.colors.push_back(Eigen::Matrix<uint8_t, 3, 1>(o.point_idx % 256, 0, 0));
+    f.scales.push_back(2);
+  }
+}
+
+StageFixture MakeStageFixture(const SyntheticSurvey& survey, int num_points, double relief_m, uint32_t seed) {
+  StageFixture f;
+  SyntheticSurvey s = survey;
+  s.texture_px = 64;  // pixels are not used
+  f.scene = RenderSurvey(s, &f.truth);
+  for (size_t i = 0; i < f.truth.size(); ++i) {
+    f.scene.images[i].cam_from_world = f.truth[i];
+    f.scene.images[i].pose_source = PoseSource::kDirect;
+    f.scene.images[i].pixels = cv::Mat();
+  }
+  MakeObservations(f.scene, num_points, relief_m, seed, &f.points, &f.observations);
+  MakeTracks(f.scene.images.size(), f.points.size(), f.observations, &f.features, &f.tracks);
+  return f;
+}
+
 }  // namespace evortho::testing

@@ -11,6 +11,8 @@
 
 #include "core/scene.h"
 #include "sfm/bundle_adjustment.h"
+#include "sfm/features.h"
+#include "sfm/tracks.h"
 
 namespace evortho::testing {
 
@@ -59,5 +61,23 @@ Scene RenderPoses(const SyntheticSurvey& survey, const std::vector<Rigid3d>& cam
 void MakeObservations(const Scene& scene, int num_points, double relief_m, uint32_t seed,
                       std::vector<Eigen::Vector3d>* points,
                       std::vector<BaObservation>* observations);
+
+// Features (one keypoint per observation, at its pixel) and one track per
+// point, from observations such as MakeObservations gives.
+void MakeTracks(size_t num_images, size_t num_points, const std::vector<BaObservation>& observations,
+                std::vector<ImageFeatures>* features, std::vector<Track>* tracks);
+
+// A scene with the survey's cameras at their true poses (pose_source
+// kDirect, GNSS priors = true centres; no pixels), its points and their
+// observations: for the tests of the SfM stages.
+struct StageFixture {
+  Scene scene;
+  std::vector<Rigid3d> truth;
+  std::vector<Eigen::Vector3d> points;
+  std::vector<BaObservation> observations;
+  std::vector<ImageFeatures> features;
+  std::vector<Track> tracks;
+};
+StageFixture MakeStageFixture(const SyntheticSurvey& survey, int num_points, double relief_m, uint32_t seed);
 
 }  // namespace evortho::testing
