@@ -166,13 +166,17 @@ class SfmRun {
     for (int pass = 0; pass < options_.leftovers.max_passes; ++pass) {
       const LeftoverInputs lin{&features_, &pairs_, scene_, &model_.tracks, &model_.states,
                                options_.min_observations_per_image};
+      const int posed_before = summary_.leftovers.num_registered_by_pnp;
       if (RegisterLeftoversPass(options_.leftovers, options_.guided, options_.matching, lin, &work_,
                                 &active_, &geometries_, &log_, &summary_.leftovers) == 0)
         break;
+      const int pass_rounds = summary_.leftovers.num_registered_by_pnp > posed_before
+                                  ? options_.leftovers.bundle_rounds
+                                  : options_.leftovers.bundle_rounds_pairs_only;
       model_.tracks = BuildTracks(options_.tracks, num_keypoints_, geometries_, &summary_.tracks);
       model_.states.assign(model_.tracks.size(), TrackState());
-      rounds = AdjustInRounds(options_, num_rounds - std::min(num_rounds, options_.leftovers.bundle_rounds), in,
-                              &work_, &model_, &ba_, &summary_.bundle_rounds);
+      rounds = AdjustInRounds(options_, num_rounds - std::min(num_rounds, pass_rounds), in, &work_, &model_,
+                              &ba_, &summary_.bundle_rounds);
       if (rounds.outcome != RoundsOutcome::kAdjusted)
         return Fail(SfmFailure::kBundleFailed, "bundle adjustment failed: " + rounds.message);
     }

@@ -372,7 +372,8 @@ bool LeftoverOptions::Check(std::string* error) const {
     return false;
   };
   if (max_passes < 0) return fail("max_passes must be >= 0");
-  if (bundle_rounds < 1) return fail("bundle_rounds must be >= 1");
+  if (bundle_rounds < 1 || bundle_rounds_pairs_only < 1)
+    return fail("bundle_rounds and bundle_rounds_pairs_only must be >= 1");
   if (max_partners < 1) return fail("max_partners must be >= 1");
   if (!(pnp_threshold_px > 0)) return fail("pnp_threshold_px must be > 0");
   if (!(pnp_confidence > 0 && pnp_confidence < 1)) return fail("pnp_confidence must be in (0, 1)");

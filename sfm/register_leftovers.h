@@ -35,6 +35,10 @@ struct LeftoverOptions {
   // Bundle rounds after a pass: the last this many of
   // SfmOptions::round_thresholds_px.
   int bundle_rounds = 2;
+  // The same after a pass that posed no image by PnP (only pairs of
+  // registered images recovered): their poses are final-round poses, so the
+  // rebuilt tracks need only the last round.
+  int bundle_rounds_pairs_only = 1;
   // Match again the lost candidate pairs of two registered images (more
   // and longer tracks).
   bool rematch_registered_pairs = true;

@@ -232,6 +232,7 @@ void Key(CacheKeyBuilder* k, const BundleAdjustmentOptions& o) {  // sfm/bundle_
 void Key(CacheKeyBuilder* k, const LeftoverOptions& o) {  // sfm/register_leftovers.h
   Key(k, o.max_passes);  // int
   Key(k, o.bundle_rounds);  // int
+  Key(k, o.bundle_rounds_pairs_only);  // int
   Key(k, o.rematch_registered_pairs);  // bool
   Key(k, o.max_partners);  // int
   Key(k, o.neighbour_max_gap_s);  // double
