@@ -20,6 +20,7 @@
 #include "io/geotiff.h"
 #include "io/image_io.h"
 #include "io/kalibr.h"
+#include "sim/simulate_internal.h"
 
 namespace evortho {
 namespace {
@@ -133,34 +134,7 @@ nlohmann::json OptionsToJson(const SimulatorOptions& options) {
   return j;
 }
 
-// ---- small writers ------------------------------------------------------------
-
-// A text file written to a temporary name and renamed by Commit().
-class AtomicText {
- public:
-  explicit AtomicText(std::string path)
-      : path_(std::move(path)), tmp_(TemporaryPathFor(path_)), out_(tmp_) {
-    if (!out_) throw Error("cannot write file", path_);
-  }
-  ~AtomicText() {
-    if (!committed_) {
-      out_.close();
-      std::remove(tmp_.c_str());
-    }
-  }
-  std::ofstream& out() { return out_; }
-  void Commit() {
-    out_.close();
-    if (!out_) throw Error("write failed", path_);
-    CommitTemporary(tmp_, path_);
-    committed_ = true;
-  }
-
- private:
-  std::string path_, tmp_;
-  std::ofstream out_;
-  bool committed_ = false;
-};
+// ---- small helpers ------------------------------------------------------------
 
 Camera MakeCamera(int w, int h, double hfov, const std::array<double, 4>& k, int id) {
   Camera c = PinholeFromFov(w, h, hfov);
@@ -181,6 +155,10 @@ int64_t FolderBytes(const std::string& dir) {
   return total;
 }
 
+}  // namespace
+
+namespace sim_internal {
+
 std::string FrameName(int k) {
   char buf[32];
   std::snprintf(buf, sizeof(buf), "%06d.png", k);
@@ -200,29 +178,9 @@ cv::Mat LinearToSrgb8(const cv::Mat& lum) {
   return out;
 }
 
-// Event windows [t0, t1) around every `every`-th frame, merged when they
-// overlap; or the whole flight.
-std::vector<std::pair<double, double>> EventWindows(const SimulatorOptions& o,
-                                                    const std::vector<double>& frame_t,
-                                                    double duration) {
-  std::vector<std::pair<double, double>> w;
-  if (o.event_window_s <= 0) {
-    w.emplace_back(0.0, duration);
-    return w;
-  }
-  for (size_t k = 0; k < frame_t.size(); k += o.event_window_every) {
-    const double a = std::max(0.0, frame_t[k] - 0.5 * o.event_window_s);
-    const double b = std::min(duration, frame_t[k] + 0.5 * o.event_window_s);
-    if (!w.empty() && a <= w.back().second) {
-      w.back().second = std::max(w.back().second, b);
-    } else {
-      w.emplace_back(a, b);
-    }
-  }
-  return w;
-}
+}  // namespace sim_internal
 
-}  // namespace
+using sim_internal::LinearToSrgb8;
 
 // ---- options ------------------------------------------------------------------
 
@@ -436,7 +394,72 @@ cv::Mat RenderTruthIntensity(const std::string& seq_dir, double t_s, const Camer
 
 // ---- the simulation -----------------------------------------------------------------
 
+namespace {
+
+// calib.yaml: Kalibr camchain, cam0 = events, cam1 = RGB (T_cn_cnm1).
+void WriteCalibration(const SimulatorOptions& o, const std::string& out_dir) {
+  const Camera cam0 = SimEventCamera(o);
+  const Camera cam1 = SimRgbCamera(o);
+  const Rigid3d cam1_from_cam0 = SimCam1FromCam0(o);
+  KalibrCamera k0;
+  k0.name = "cam0";
+  k0.camera = cam0;
+  k0.rostopic = "/prophesee/left/events";
+  KalibrCamera k1;
+  k1.name = "cam1";
+  k1.camera = cam1;
+  k1.cn_from_cnm1 = cam1_from_cam0;
+  k1.rostopic = "/rgb/image_raw";
+  WriteKalibrCamchain(out_dir + "/calib.yaml", {k0, k1});
+}
+
+// truth/meta.json: every option, the frames, the flight and the summary.
+void WriteMetaJson(const SimulatorOptions& o, const SimScene& scene,
+                   const nlohmann::json& exposures, const SimulateSummary& summary,
+                   const std::string& out_dir) {
+  using sim_internal::AtomicText;
+  const SimFlight& flight = scene.flight();
+  const Eigen::Vector3d origin = scene.origin();
+  nlohmann::json meta;
+  meta["generator"] = "evortho simulate";
+  meta["options"] = OptionsToJson(o);
+  meta["crs"] = scene.crs();
+  meta["epsg"] = EpsgFromCrs(scene.crs());
+  meta["grid_origin"] = {origin.x(), origin.y(), origin.z()};
+  meta["frames"] = {
+      {"grid", "x = easting - grid_origin[0], y = northing - grid_origin[1], "
+               "z = height - grid_origin[2]"},
+      {"imu", "cam0 (event camera) frame"},
+      {"gnss_antenna", "cam0 centre"}};
+  meta["flight_segments"] = nlohmann::json::array();
+  for (const SimFlightSegment& s : flight.segments()) {
+    meta["flight_segments"].push_back(
+        {{"label", s.label}, {"t0", s.t0}, {"duration", s.duration}});
+  }
+  meta["line_spacing_m"] = flight.line_spacing_m();
+  meta["contrast_on"] = o.events.contrast_on;
+  meta["contrast_off"] = o.events.contrast_off;
+  meta["rgb_exposures"] = exposures;
+  meta["summary"] = {{"rgb_frames", summary.rgb_frames},
+                     {"events", summary.events},
+                     {"event_time_s", summary.event_time_s},
+                     {"event_renders", summary.event_renders},
+                     {"flight_duration_s", summary.flight_duration_s},
+                     {"imu_samples", summary.imu_samples},
+                     {"gnss_samples", summary.gnss_samples},
+                     {"range_samples", summary.range_samples},
+                     {"seconds", summary.seconds}};
+  AtomicText f(out_dir + "/truth/meta.json");
+  f.out() << meta.dump(2) << "\n";
+  f.Commit();
+}
+
+}  // namespace
+
+// Steps: folders -> RGB frames -> clocks and sync pulses -> events -> IMU,
+// GNSS, range and sync logs -> calibration -> truth rasters -> meta.json.
 SimulateSummary Simulate(const SimulatorOptions& options_in, const std::string& out_dir) {
+  using namespace sim_internal;
   Timer timer;
   SimulateSummary summary;
   SimulatorOptions o = options_in;
@@ -453,457 +476,25 @@ SimulateSummary Simulate(const SimulatorOptions& options_in, const std::string& 
 
   SimScene scene(o);
   const SimFlight& flight = scene.flight();
-  const SimWorld& world = scene.world();
-  const Camera cam0 = SimEventCamera(o);
-  const Camera cam1 = SimRgbCamera(o);
-  const Rigid3d cam1_from_cam0 = SimCam1FromCam0(o);
-  const Rigid3d cam0_from_cam1 = cam1_from_cam0.Inverse();
   const double duration = flight.duration_s();
   summary.flight_duration_s = duration;
   LogInfo("simulate", Str() << "flight " << duration << " s, " << o.flight.num_lines
                             << " lines, spacing " << flight.line_spacing_m() << " m, light "
                             << o.light << ", seed " << o.seed);
 
-  SimRenderer rgb_renderer(world, scene.radiance(), cam1);
-  SimRenderer ev_renderer(world, scene.radiance(), cam0);
-  SimRenderer truth_renderer(world, scene.truth(), cam0);
-
-  // Poses are written in the output CRS: grid + origin.
-  const Eigen::Vector3d origin = scene.origin();
-  auto pose_row = [&](std::ostream& out, const char* sensor, double t, const Rigid3d& w) {
-    const Eigen::Vector3d p = w.translation + origin;
-    const Eigen::Quaterniond q = w.rotation.normalized();
-    char buf[256];
-    std::snprintf(buf, sizeof(buf), "%s,%.6f,%.4f,%.4f,%.4f,%.9f,%.9f,%.9f,%.9f\n", sensor, t,
-                  p.x(), p.y(), p.z(), q.w(), q.x(), q.y(), q.z());
-    out << buf;
-  };
-
-  // ---- RGB frames (and the truth at the event camera) ----
-  std::vector<double> frame_t;
-  for (int k = 0;; ++k) {
-    const double t = 0.5 / o.rgb_rate_hz + k / o.rgb_rate_hz;
-    if (t > duration - 0.5 * o.rgb.exposure_max_s) break;
-    frame_t.push_back(t);
-  }
-  AtomicText frames_csv(out_dir + "/rgb/frames.csv");
-  AtomicText truth_frames_csv(out_dir + "/truth/cam0/frames.csv");
-  AtomicText poses_csv(out_dir + "/truth/poses.csv");
-  frames_csv.out() << "file,t\n";
-  truth_frames_csv.out() << "file,t\n";
-  poses_csv.out() << "sensor,t,easting,northing,up,qw,qx,qy,qz\n";
-  nlohmann::json exposures = nlohmann::json::array();
-  {
-    // Prime the auto exposure on the first frame's scene.
-    SimExposure exposure;
-    {
-      const cv::Mat first =
-          rgb_renderer.RenderLuminance(flight.WorldFromCam0(frame_t.empty() ? 0 : frame_t[0]) *
-                                       cam0_from_cam1);
-      exposure = AutoExposure(o.rgb, cv::mean(first)[0]);
-    }
-    ProgressCounter progress("simulate rgb", static_cast<int64_t>(frame_t.size()));
-    for (size_t k = 0; k < frame_t.size(); ++k) {
-      ThrowIfCancelled();
-      const double t = frame_t[k];
-      const double ta = t - 0.5 * exposure.exposure_s, tb = t + 0.5 * exposure.exposure_s;
-      const Rigid3d wa = flight.WorldFromCam0(ta) * cam0_from_cam1;
-      const Rigid3d wb = flight.WorldFromCam0(tb) * cam0_from_cam1;
-      const double blur_px = rgb_renderer.MaxPixelMotion(wa, wb);
-      const int n = std::clamp(static_cast<int>(std::ceil(2 * blur_px)), 1,
-                               o.rgb.max_blur_samples);
-      cv::Mat acc = cv::Mat::zeros(cam1.height, cam1.width, CV_32FC3);
-      for (int s = 0; s < n; ++s) {
-        const double ts = n == 1 ? t : ta + (tb - ta) * s / (n - 1);
-        acc += rgb_renderer.RenderRgb(flight.WorldFromCam0(ts) * cam0_from_cam1);
-      }
-      acc *= 1.0 / n;
-      const cv::Mat img = RgbSensorImage(o.rgb, acc, exposure, o.seed * 1000003ULL + k);
-      const std::string name = FrameName(static_cast<int>(k));
-      WriteImageAtomic(out_dir + "/rgb/" + name, img);
-      char tbuf[64];
-      std::snprintf(tbuf, sizeof(tbuf), "%.6f", t);
-      frames_csv.out() << name << "," << tbuf << "\n";
-      exposures.push_back({{"file", name}, {"t", t}, {"exposure_s", exposure.exposure_s},
-                           {"gain", exposure.gain}, {"blur_samples", n}, {"blur_px", blur_px}});
-      const Rigid3d w0 = flight.WorldFromCam0(t);
-      pose_row(poses_csv.out(), "events", t, w0);
-      pose_row(poses_csv.out(), "rgb", t, w0 * cam0_from_cam1);
-      if (o.truth_frames) {
-        const cv::Mat truth = truth_renderer.RenderLuminance(w0);
-        WriteImageAtomic(out_dir + "/truth/cam0/" + name, LinearToSrgb8(truth));
-        truth_frames_csv.out() << name << "," << tbuf << "\n";
-      }
-      // Auto exposure for the next frame from this frame's mean scene level.
-      cv::Mat lum;
-      cv::Mat ch[3];
-      cv::split(acc, ch);
-      lum = 0.2126 * ch[0] + 0.7152 * ch[1] + 0.0722 * ch[2];
-      // Metering ignores the brightest 2 % (glare) like centre-weighted AE.
-      exposure = AutoExposure(o.rgb, cv::mean(lum)[0]);
-      progress.Step();
-    }
-    progress.Finish();
-  }
-  frames_csv.Commit();
-  truth_frames_csv.Commit();
-  poses_csv.Commit();
+  const std::vector<double> frame_t = RgbFrameTimes(o, duration);
+  const nlohmann::json exposures = WriteRgbFrames(o, scene, frame_t, out_dir);
   summary.rgb_frames = static_cast<int>(frame_t.size());
-
-  // ---- sync pulses on each sensor's clock ----
-  std::vector<SimClock> clocks;
-  {
-    std::mt19937_64 rng(o.seed * 4099 + 1);
-    std::uniform_real_distribution<double> off(-3, 3), drift(-40, 40);
-    // The event camera's clock is the synchronised clock (the reference of
-    // `evortho sync`), so a synchronised copy lands on the clock of the main
-    // files; the other sensors have their own offset, drift and jitter.
-    for (const char* s : {"events", "rgb", "imu"}) {
-      SimClock c;
-      c.sensor = s;
-      const bool reference = std::string(s) == "events";
-      c.offset_s = reference ? 0.0 : off(rng);
-      c.drift_ppm = reference ? 0.0 : drift(rng);
-      c.jitter_s = reference ? 1e-6 : (std::string(s) == "imu" ? 5e-5 : 2e-5);
-      clocks.push_back(c);
-    }
-  }
-  const auto sync = SimulateSync(o.sync, clocks, duration, o.seed);
-  // ---- events ----
-  {
-    EventsH5Writer writer(out_dir + "/events.h5", EventGeometry{cam0.width, cam0.height});
-    // The event camera records the sync pulses as external triggers on its
-    // own clock, which is the synchronised clock.
-    std::vector<Trigger> triggers;
-    for (const SimSyncRecord& rec : sync) {
-      if (rec.clock.sensor != "events") continue;
-      for (double t : rec.local_t_s) {
-        Trigger tr;
-        tr.t_us = static_cast<int64_t>(std::llround(t * 1e6));
-        tr.value = 1;
-        tr.id = 0;
-        triggers.push_back(tr);
-      }
-    }
-    writer.AddTriggers(triggers);
-    std::vector<Event> all_events;  // only for write_raw
-    SimEventSensor sensor(cam0.width, cam0.height, o.events, o.seed * 7 + 3);
-    const auto windows = EventWindows(o, frame_t, duration);
-    double total = 0;
-    for (const auto& w : windows) total += w.second - w.first;
-    summary.event_time_s = total;
-    ProgressCounter progress("simulate events", static_cast<int64_t>(std::ceil(total * 1000)));
-    std::vector<Event> buffer;
-    int64_t done_ms = 0;
-    double simulated = 0;
-    // Preview: event counts within +-25 ms of a frame in the middle of the
-    // first survey line (one that has an event window).
-    double preview_t = -1;
-    {
-      double line_mid = 0.5 * duration;
-      for (const SimFlightSegment& seg : flight.segments()) {
-        if (seg.label == "line 0") {
-          line_mid = seg.t0 + 0.5 * seg.duration;
-          break;
-        }
-      }
-      double best = 1e30;
-      for (size_t k = 0; k < frame_t.size(); ++k) {
-        if (o.event_window_s > 0 && k % o.event_window_every != 0) continue;
-        if (std::abs(frame_t[k] - line_mid) < best) {
-          best = std::abs(frame_t[k] - line_mid);
-          preview_t = frame_t[k];
-        }
-      }
-    }
-    const double preview_half = std::min(0.025, o.event_window_s > 0 ? 0.5 * o.event_window_s : 0.025);
-    cv::Mat count_on = cv::Mat::zeros(cam0.height, cam0.width, CV_32F);
-    cv::Mat count_off = cv::Mat::zeros(cam0.height, cam0.width, CV_32F);
-    auto accumulate_preview = [&](const std::vector<Event>& ev) {
-      const int64_t a = static_cast<int64_t>(std::llround((preview_t - preview_half) * 1e6));
-      const int64_t b = static_cast<int64_t>(std::llround((preview_t + preview_half) * 1e6));
-      for (const Event& e : ev) {
-        if (e.t_us < a || e.t_us >= b) continue;
-        (e.p ? count_on : count_off).at<float>(e.y, e.x) += 1;
-      }
-    };
-    for (const auto& w : windows) {
-      double t = w.first;
-      Rigid3d pose = flight.WorldFromCam0(t);
-      sensor.Reset(ev_renderer.RenderLuminance(pose), t);
-      ++summary.event_renders;
-      while (t < w.second - 1e-9) {
-        ThrowIfCancelled();
-        // Adaptive step: at most event_max_step_px of image motion.
-        const double probe = 1.0 / o.event_max_rate_hz;
-        const double motion =
-            ev_renderer.MaxPixelMotion(pose, flight.WorldFromCam0(t + probe)) / probe;
-        double dt = motion > 0 ? o.event_max_step_px / motion : 1.0 / o.event_min_rate_hz;
-        dt = std::clamp(dt, 1.0 / o.event_max_rate_hz, 1.0 / o.event_min_rate_hz);
-        const double t_next = std::min(w.second, t + dt);
-        pose = flight.WorldFromCam0(t_next);
-        sensor.Step(ev_renderer.RenderLuminance(pose), t_next, &buffer);
-        ++summary.event_renders;
-        simulated += t_next - t;
-        t = t_next;
-        if (buffer.size() > (1u << 20)) {
-          accumulate_preview(buffer);
-          if (o.write_raw) all_events.insert(all_events.end(), buffer.begin(), buffer.end());
-          writer.Append(buffer);
-          summary.events += static_cast<int64_t>(buffer.size());
-          buffer.clear();
-        }
-        const int64_t ms = static_cast<int64_t>(simulated * 1000);
-        if (ms > done_ms) {
-          progress.Step(ms - done_ms);
-          done_ms = ms;
-        }
-      }
-    }
-    accumulate_preview(buffer);
-    if (o.write_raw) all_events.insert(all_events.end(), buffer.begin(), buffer.end());
-    writer.Append(buffer);
-    summary.events += static_cast<int64_t>(buffer.size());
-    writer.Close();
-    if (o.write_raw) {
-      RawWriterOptions ro;
-      ro.geometry = EventGeometry{cam0.width, cam0.height};
-      WriteEvt3(out_dir + "/events.raw", all_events, triggers, ro);
-      LogInfo("simulate", Str() << "events.raw (EVT 3.0): " << all_events.size() << " events, "
-                                << triggers.size() << " triggers");
-    }
-    if (preview_t >= 0) {
-      // Scaled at the 95th percentile of the non-zero counts.
-      std::vector<float> all;
-      for (const cv::Mat* m : {&count_on, &count_off}) {
-        for (int r = 0; r < m->rows; ++r) {
-          for (int c = 0; c < m->cols; ++c) {
-            if (m->at<float>(r, c) > 0) all.push_back(m->at<float>(r, c));
-          }
-        }
-      }
-      float scale = 1;
-      if (!all.empty()) {
-        std::nth_element(all.begin(), all.begin() + all.size() * 95 / 100, all.end());
-        scale = std::max(1.0f, all[all.size() * 95 / 100]);
-      }
-      cv::Mat img(cam0.height, cam0.width, CV_8UC3);
-      for (int r = 0; r < img.rows; ++r) {
-        for (int c = 0; c < img.cols; ++c) {
-          // White background, ON towards red, OFF towards blue.
-          const float a = std::min(1.0f, count_on.at<float>(r, c) / scale);
-          const float b = std::min(1.0f, count_off.at<float>(r, c) / scale);
-          img.at<cv::Vec3b>(r, c) = cv::Vec3b(static_cast<uint8_t>(255 * (1 - a)),
-                                              static_cast<uint8_t>(255 * (1 - a) * (1 - b)),
-                                              static_cast<uint8_t>(255 * (1 - b)));
-        }
-      }
-      WriteImageAtomic(out_dir + "/truth/event_count.png", img);
-      LogInfo("simulate", Str() << "truth/event_count.png: events within +-" << preview_half * 1e3
-                                << " ms of t = " << preview_t << " s");
-    }
-    progress.Finish();
-  }
-
-  // ---- IMU, GNSS, range ----
-  const auto imu = SimulateImu(flight, o.imu, 0, duration, o.seed);
-  {
-    AtomicText f(out_dir + "/imu.csv");
-    f.out() << "t,wx,wy,wz,ax,ay,az\n";
-    char buf[256];
-    for (const SimImuSample& s : imu) {
-      std::snprintf(buf, sizeof(buf), "%.6f,%.7f,%.7f,%.7f,%.6f,%.6f,%.6f\n", s.t_s, s.gyro.x(),
-                    s.gyro.y(), s.gyro.z(), s.accel.x(), s.accel.y(), s.accel.z());
-      f.out() << buf;
-    }
-    f.Commit();
-  }
-  const SimGnssOptions gnss_options = [&] {
-    SimGnssOptions g = GnssOptionsFromName(o.gnss_noise);
-    return g;
-  }();
-  const auto gnss = SimulateGnss(flight, gnss_options, 0, duration, o.seed);
-  {
-    // Grid -> WGS84: exact UTM inverse (procedural) or the raster's CRS.
-    std::vector<Eigen::Vector3d> pts;
-    for (const SimGnssSample& s : gnss) pts.push_back(s.measured + origin);
-    std::vector<Eigen::Vector3d> lonlat;
-    if (world.raster_crs().empty()) {
-      const SiteFrame site(Geodetic{o.lat_deg, o.lon_deg, o.ground_height_m});
-      for (const auto& p : pts) {
-        const Geodetic g = site.GeodeticFromUtm(p);
-        lonlat.emplace_back(g.lon_deg, g.lat_deg, g.alt_m);
-      }
-    } else {
-      lonlat = TransformPoints(scene.crs(), "EPSG:4326", pts);
-    }
-    AtomicText f(out_dir + "/gnss.csv");
-    f.out() << "t,lat,lon,alt,h_acc,v_acc\n";
-    char buf[256];
-    for (size_t i = 0; i < gnss.size(); ++i) {
-      std::snprintf(buf, sizeof(buf), "%.6f,%.10f,%.10f,%.4f,%.4f,%.4f\n", gnss[i].t_s,
-                    lonlat[i].y(), lonlat[i].x(), lonlat[i].z(), gnss_options.sigma_h_m,
-                    gnss_options.sigma_v_m);
-      f.out() << buf;
-    }
-    f.Commit();
-  }
-  const auto range = SimulateRange(flight, world, o.range, 0, duration, o.seed);
-  {
-    AtomicText f(out_dir + "/range.csv");
-    f.out() << "t,range_m\n";
-    char buf[64];
-    for (const SimRangeSample& s : range) {
-      std::snprintf(buf, sizeof(buf), "%.6f,%.4f\n", s.t_s, s.range_m);
-      f.out() << buf;
-    }
-    f.Commit();
-  }
-  summary.imu_samples = static_cast<int64_t>(imu.size());
-  summary.gnss_samples = static_cast<int64_t>(gnss.size());
-  summary.range_samples = static_cast<int64_t>(range.size());
-
-  for (const SimSyncRecord& rec : sync) {
-    AtomicText f(out_dir + "/sync/" + rec.clock.sensor + ".csv");
-    f.out() << "t\n";
-    char buf[64];
-    for (double t : rec.local_t_s) {
-      std::snprintf(buf, sizeof(buf), "%.7f\n", t);
-      f.out() << buf;
-    }
-    f.Commit();
-  }
-  {
-    AtomicText f(out_dir + "/truth/clocks.yaml");
-    f.out() << "# local_t = offset_s + (1 + drift_ppm * 1e-6) * t + N(0, jitter_s)\n"
-            << "# t = the synchronised clock of events.h5 and the CSVs (seconds)\n"
-            << "sync:\n  period_s: " << o.sync.period_s << "\n  anchor_t_s: " << o.sync.start_s
-            << "\n  gap_pattern: [";
-    const std::vector<int>& pat = o.sync.gap_pattern.empty() ? kDefaultSyncGapPattern
-                                                             : o.sync.gap_pattern;
-    for (size_t i = 0; i < pat.size(); ++i) f.out() << (i ? ", " : "") << pat[i];
-    f.out() << "]\nsensors:\n";
-    for (const SimSyncRecord& rec : sync) {
-      char buf[512];
-      std::snprintf(buf, sizeof(buf),
-                    "  %s:\n    offset_s: %.9f\n    drift_ppm: %.6f\n    jitter_s: %.3g\n"
-                    "    lost_probability: %.4g\n    pulses_emitted: %lld\n"
-                    "    pulses_recorded: %zu\n",
-                    rec.clock.sensor.c_str(), rec.clock.offset_s, rec.clock.drift_ppm,
-                    rec.clock.jitter_s, rec.clock.lost_probability,
-                    static_cast<long long>(rec.emitted), rec.local_t_s.size());
-      f.out() << buf;
-    }
-    f.Commit();
-  }
-
-  // ---- calibration ----
-  {
-    KalibrCamera k0;
-    k0.name = "cam0";
-    k0.camera = cam0;
-    k0.rostopic = "/prophesee/left/events";
-    KalibrCamera k1;
-    k1.name = "cam1";
-    k1.camera = cam1;
-    k1.cn_from_cnm1 = cam1_from_cam0;
-    k1.rostopic = "/rgb/image_raw";
-    WriteKalibrCamchain(out_dir + "/calib.yaml", {k0, k1});
-  }
-
-  // ---- truth/world.tif (and dsm.tif) ----
-  {
-    const Eigen::Vector4d b = flight.TrackBounds();
-    const double half_w = o.flight.altitude_m * std::tan(0.5 * o.rgb_hfov_deg * kDeg) * 1.2 + 5;
-    const double gsd = o.truth_gsd_m;
-    const double x0 = std::floor((b[0] - half_w) / gsd) * gsd;
-    const double y1 = std::ceil((b[3] + half_w) / gsd) * gsd;
-    const int width = static_cast<int>(std::ceil((b[2] + half_w - x0) / gsd));
-    const int height = static_cast<int>(std::ceil((y1 - (b[1] - half_w)) / gsd));
-    const GeoTransform gt{x0 + origin.x(), gsd, 0, y1 + origin.y(), 0, -gsd};
-    GeoTiffWriterOptions wopt;
-    wopt.alpha = false;
-    wopt.overview_factors = {2, 4, 8};
-    GeoTiffWriter tif(out_dir + "/truth/world.tif", width, height, 3, CV_8U, gt, scene.crs(),
-                      wopt);
-    const bool dsm = o.buildings > 0;
-    std::unique_ptr<GeoTiffWriter> dsm_tif;
-    if (dsm) {
-      GeoTiffWriterOptions dopt;
-      dopt.alpha = false;
-      dsm_tif = std::make_unique<GeoTiffWriter>(out_dir + "/truth/dsm.tif", width, height, 1,
-                                                CV_32F, gt, scene.crs(), dopt);
-    }
-    const int tile = 512;
-    const int tiles_x = (width + tile - 1) / tile, tiles_y = (height + tile - 1) / tile;
-    ProgressCounter progress("simulate world.tif", static_cast<int64_t>(tiles_x) * tiles_y);
-    for (int ty = 0; ty < tiles_y; ++ty) {
-      for (int tx = 0; tx < tiles_x; ++tx) {
-        const int w = std::min(tile, width - tx * tile), h = std::min(tile, height - ty * tile);
-        cv::Mat block(h, w, CV_8UC3);
-        cv::Mat dsm_block(h, w, CV_32FC1);
-#pragma omp parallel for schedule(dynamic, 8)
-        for (int r = 0; r < h; ++r) {
-          for (int c = 0; c < w; ++c) {
-            const double x = x0 + (tx * tile + c + 0.5) * gsd;
-            const double y = y1 - (ty * tile + r + 0.5) * gsd;
-            const Albedo a = world.AlbedoAt(x, y, gsd);
-            block.at<cv::Vec3b>(r, c) =
-                cv::Vec3b(static_cast<uint8_t>(std::lround(255 * LinearToSrgb(a[2]))),
-                          static_cast<uint8_t>(std::lround(255 * LinearToSrgb(a[1]))),
-                          static_cast<uint8_t>(std::lround(255 * LinearToSrgb(a[0]))));
-            if (dsm) dsm_block.at<float>(r, c) = static_cast<float>(world.HeightAt(x, y) + origin.z());
-          }
-        }
-        tif.Write(tx * tile, ty * tile, block);
-        if (dsm_tif) dsm_tif->Write(tx * tile, ty * tile, dsm_block);
-        progress.Step();
-      }
-    }
-    tif.Close();
-    if (dsm_tif) dsm_tif->Close();
-    progress.Finish();
-    LogInfo("simulate", Str() << "truth/world.tif " << width << "x" << height << " px at "
-                              << gsd << " m/px");
-  }
+  const auto sync = SimulateSync(o.sync, SimulateClocks(o), duration, o.seed);
+  WriteEventStream(o, scene, sync, frame_t, out_dir, &summary);
+  WriteSensorLogs(o, scene, out_dir, &summary);
+  WriteSyncFiles(o, sync, out_dir);
+  WriteCalibration(o, out_dir);
+  WriteTruthRasters(o, scene, out_dir);
 
   summary.seconds = timer.ElapsedSeconds();
   summary.bytes = FolderBytes(out_dir);
-  // ---- meta.json ----
-  {
-    nlohmann::json meta;
-    meta["generator"] = "evortho simulate";
-    meta["options"] = OptionsToJson(o);
-    meta["crs"] = scene.crs();
-    meta["epsg"] = EpsgFromCrs(scene.crs());
-    meta["grid_origin"] = {origin.x(), origin.y(), origin.z()};
-    meta["frames"] = {
-        {"grid", "x = easting - grid_origin[0], y = northing - grid_origin[1], "
-                 "z = height - grid_origin[2]"},
-        {"imu", "cam0 (event camera) frame"},
-        {"gnss_antenna", "cam0 centre"}};
-    meta["flight_segments"] = nlohmann::json::array();
-    for (const SimFlightSegment& s : flight.segments()) {
-      meta["flight_segments"].push_back(
-          {{"label", s.label}, {"t0", s.t0}, {"duration", s.duration}});
-    }
-    meta["line_spacing_m"] = flight.line_spacing_m();
-    meta["contrast_on"] = o.events.contrast_on;
-    meta["contrast_off"] = o.events.contrast_off;
-    meta["rgb_exposures"] = exposures;
-    meta["summary"] = {{"rgb_frames", summary.rgb_frames},
-                       {"events", summary.events},
-                       {"event_time_s", summary.event_time_s},
-                       {"event_renders", summary.event_renders},
-                       {"flight_duration_s", summary.flight_duration_s},
-                       {"imu_samples", summary.imu_samples},
-                       {"gnss_samples", summary.gnss_samples},
-                       {"range_samples", summary.range_samples},
-                       {"seconds", summary.seconds}};
-    AtomicText f(out_dir + "/truth/meta.json");
-    f.out() << meta.dump(2) << "\n";
-    f.Commit();
-  }
+  WriteMetaJson(o, scene, exposures, summary, out_dir);
   summary.bytes = FolderBytes(out_dir);
   summary.message = summary.BriefReport();
   LogInfo("simulate", summary.message);

@@ -150,70 +150,61 @@ struct SimWorld::Raster {
   double pixel_m = 1;
 };
 
-SimWorld::SimWorld(const SimWorldOptions& options) : options_(options) {
-  std::string error;
-  if (!options_.Check(&error)) throw Error(error, "", "world");
-  std::mt19937_64 rng(Mix64(options_.seed * 7919 + 17));
-  std::uniform_real_distribution<double> uni(0, 1);
+// A GDAL raster with a projected CRS: the flight is centred on it.
+void SimWorld::LoadRaster() {
+  GeoRaster raster = GeoRaster::Open(options_.kind);
+  const RasterInfo& info = raster.info();
+  if (!info.has_geotransform || info.crs_wkt.empty()) {
+    throw Error("raster has no georeferencing (geotransform + CRS)",
+                options_.kind, "crs");
+  }
+  if (std::abs(info.geotransform[2]) > 1e-12 ||
+      std::abs(info.geotransform[4]) > 1e-12) {
+    throw Error("rotated rasters are not supported", options_.kind,
+                "geotransform");
+  }
+  cv::Mat img = raster.ReadAll(true);
+  if (img.channels() == 4) {
+    cv::Mat bgr;
+    cv::Mat ch[4];
+    cv::split(img, ch);
+    cv::merge(std::vector<cv::Mat>{ch[0], ch[1], ch[2]}, bgr);
+    img = bgr;
+  } else if (img.channels() == 1) {
+    cv::Mat bgr;
+    cv::merge(std::vector<cv::Mat>{img, img, img}, bgr);
+    img = bgr;
+  } else if (img.channels() != 3) {
+    throw Error("raster must have 1, 3 or 4 bands", options_.kind, "bands");
+  }
+  double scale = 1.0 / 255.0;
+  if (img.depth() == CV_16U) scale = 1.0 / 65535.0;
+  if (img.depth() == CV_32F || img.depth() == CV_64F) scale = 1.0;
+  raster_ = std::make_unique<Raster>();
+  img.convertTo(raster_->linear, CV_32FC3, scale);
+  for (int r = 0; r < raster_->linear.rows; ++r) {
+    auto* row = raster_->linear.ptr<cv::Vec3f>(r);
+    for (int c = 0; c < raster_->linear.cols; ++c) {
+      cv::Vec3f v = row[c];
+      // BGR sRGB -> RGB linear.
+      row[c] = cv::Vec3f(SrgbToLinear(std::clamp(v[2], 0.f, 1.f)),
+                         SrgbToLinear(std::clamp(v[1], 0.f, 1.f)),
+                         SrgbToLinear(std::clamp(v[0], 0.f, 1.f)));
+    }
+  }
+  raster_->gt = info.geotransform;
+  raster_->pixel_m = std::abs(info.geotransform[1]);
+  raster_crs_ = info.crs_wkt;
+  raster_origin_ = info.GeoFromPixel(0.5 * info.width, 0.5 * info.height);
+  LogInfo("simulate", Str() << "world raster " << options_.kind << ": "
+                            << info.width << "x" << info.height << " px, "
+                            << raster_->pixel_m << " m/px");
+}
+
+// Roads: long straight lines crossing the area near its centre, with lamps.
+void SimWorld::PlaceRoads(std::mt19937_64& rng, std::uniform_real_distribution<double>& uni) {
   const double w = options_.x_max - options_.x_min;
   const double h = options_.y_max - options_.y_min;
-  auto rx = [&]() { return options_.x_min + uni(rng) * w; };
-  auto ry = [&]() { return options_.y_min + uni(rng) * h; };
-
-  if (options_.kind != "procedural" && options_.kind != "checkerboard") {
-    // A GDAL raster with a projected CRS: the flight is centred on it.
-    GeoRaster raster = GeoRaster::Open(options_.kind);
-    const RasterInfo& info = raster.info();
-    if (!info.has_geotransform || info.crs_wkt.empty()) {
-      throw Error("raster has no georeferencing (geotransform + CRS)",
-                  options_.kind, "crs");
-    }
-    if (std::abs(info.geotransform[2]) > 1e-12 ||
-        std::abs(info.geotransform[4]) > 1e-12) {
-      throw Error("rotated rasters are not supported", options_.kind,
-                  "geotransform");
-    }
-    cv::Mat img = raster.ReadAll(true);
-    if (img.channels() == 4) {
-      cv::Mat bgr;
-      cv::Mat ch[4];
-      cv::split(img, ch);
-      cv::merge(std::vector<cv::Mat>{ch[0], ch[1], ch[2]}, bgr);
-      img = bgr;
-    } else if (img.channels() == 1) {
-      cv::Mat bgr;
-      cv::merge(std::vector<cv::Mat>{img, img, img}, bgr);
-      img = bgr;
-    } else if (img.channels() != 3) {
-      throw Error("raster must have 1, 3 or 4 bands", options_.kind, "bands");
-    }
-    double scale = 1.0 / 255.0;
-    if (img.depth() == CV_16U) scale = 1.0 / 65535.0;
-    if (img.depth() == CV_32F || img.depth() == CV_64F) scale = 1.0;
-    raster_ = std::make_unique<Raster>();
-    img.convertTo(raster_->linear, CV_32FC3, scale);
-    for (int r = 0; r < raster_->linear.rows; ++r) {
-      auto* row = raster_->linear.ptr<cv::Vec3f>(r);
-      for (int c = 0; c < raster_->linear.cols; ++c) {
-        cv::Vec3f v = row[c];
-        // BGR sRGB -> RGB linear.
-        row[c] = cv::Vec3f(SrgbToLinear(std::clamp(v[2], 0.f, 1.f)),
-                           SrgbToLinear(std::clamp(v[1], 0.f, 1.f)),
-                           SrgbToLinear(std::clamp(v[0], 0.f, 1.f)));
-      }
-    }
-    raster_->gt = info.geotransform;
-    raster_->pixel_m = std::abs(info.geotransform[1]);
-    raster_crs_ = info.crs_wkt;
-    raster_origin_ = info.GeoFromPixel(0.5 * info.width, 0.5 * info.height);
-    LogInfo("simulate", Str() << "world raster " << options_.kind << ": "
-                              << info.width << "x" << info.height << " px, "
-                              << raster_->pixel_m << " m/px");
-    return;
-  }
-  if (options_.kind == "checkerboard") return;
-
-  // Roads: long straight lines crossing the area near its centre.
   const int num_roads = 2 + static_cast<int>(uni(rng) * 2);
   for (int i = 0; i < num_roads; ++i) {
     const double ang = (i == 0 ? 0.1 : i * 1.3) + uni(rng) * 0.5;
@@ -240,14 +231,24 @@ SimWorld::SimWorld(const SimWorldOptions& options) : options_(options) {
       }
     }
   }
-  auto road_distance = [&](const Eigen::Vector2d& p) {
-    double best = 1e30, along;
-    for (const SimRoad& r : roads_) {
-      best = std::min(best, DistToSegment(p, r.a, r.b, &along) - 0.5 * r.width_m);
-    }
-    return best;
-  };
-  // Buildings / flat pads: rectangles away from roads.
+}
+
+double SimWorld::RoadDistance(const Eigen::Vector2d& p) const {
+  double best = 1e30, along;
+  for (const SimRoad& r : roads_) {
+    best = std::min(best, DistToSegment(p, r.a, r.b, &along) - 0.5 * r.width_m);
+  }
+  return best;
+}
+
+// Buildings / flat pads: rectangles away from roads and from each other;
+// the first options_.buildings have a height.
+void SimWorld::PlaceRoofs(std::mt19937_64& rng, std::uniform_real_distribution<double>& uni) {
+  const double w = options_.x_max - options_.x_min;
+  const double h = options_.y_max - options_.y_min;
+  auto rx = [&]() { return options_.x_min + uni(rng) * w; };
+  auto ry = [&]() { return options_.y_min + uni(rng) * h; };
+  auto road_distance = [&](const Eigen::Vector2d& p) { return RoadDistance(p); };
   const int num_pads = std::max(3, static_cast<int>(w * h / 2500.0));
   const int total = num_pads + options_.buildings;
   for (int i = 0, tries = 0; static_cast<int>(buildings_.size()) < total &&
@@ -285,7 +286,16 @@ SimWorld::SimWorld(const SimWorldOptions& options) : options_(options) {
     buildings_.push_back(b);
     ++i;
   }
-  // Trees and gravel patches.
+}
+
+// Trees (clustered by a woodland noise, off roads and roofs) and gravel.
+void SimWorld::PlaceTreesAndGravel(std::mt19937_64& rng,
+                                   std::uniform_real_distribution<double>& uni) {
+  const double w = options_.x_max - options_.x_min;
+  const double h = options_.y_max - options_.y_min;
+  auto rx = [&]() { return options_.x_min + uni(rng) * w; };
+  auto ry = [&]() { return options_.y_min + uni(rng) * h; };
+  auto road_distance = [&](const Eigen::Vector2d& p) { return RoadDistance(p); };
   const int num_trees = static_cast<int>(w * h / 70.0);
   for (int i = 0; i < num_trees; ++i) {
     // Clustered: around cluster centres chosen from the hash of i / 8.
@@ -308,7 +318,10 @@ SimWorld::SimWorld(const SimWorldOptions& options) : options_(options) {
   for (int i = 0; i < num_gravel; ++i) {
     gravel_.emplace_back(rx(), ry(), 4 + uni(rng) * 10);
   }
-  // Spatial hash.
+}
+
+// Spatial hash of the roofs and trees (cells of cell_m_).
+void SimWorld::BuildSpatialHash() {
   auto add_box = [&](std::unordered_map<int64_t, std::vector<int>>* cells,
                      double x0, double y0, double x1, double y1, int idx) {
     for (int64_t cx = static_cast<int64_t>(std::floor(x0 / cell_m_));
@@ -328,6 +341,23 @@ SimWorld::SimWorld(const SimWorldOptions& options) : options_(options) {
     add_box(&tree_cells_, t.x() - t.z(), t.y() - t.z(), t.x() + t.z(),
             t.y() + t.z(), i);
   }
+}
+
+// Steps: raster | (roads -> roofs -> trees and gravel -> spatial hash).
+SimWorld::SimWorld(const SimWorldOptions& options) : options_(options) {
+  std::string error;
+  if (!options_.Check(&error)) throw Error(error, "", "world");
+  std::mt19937_64 rng(Mix64(options_.seed * 7919 + 17));
+  std::uniform_real_distribution<double> uni(0, 1);
+  if (options_.kind != "procedural" && options_.kind != "checkerboard") {
+    LoadRaster();
+    return;
+  }
+  if (options_.kind == "checkerboard") return;
+  PlaceRoads(rng, uni);
+  PlaceRoofs(rng, uni);
+  PlaceTreesAndGravel(rng, uni);
+  BuildSpatialHash();
   LogInfo("simulate", Str() << "procedural world seed " << options_.seed << ": "
                             << roads_.size() << " roads, " << buildings_.size()
                             << " roofs (" << options_.buildings << " with height), "
@@ -730,3 +760,4 @@ Albedo SimTextureCache::Sample(double x, double y, double footprint_m) const {
 }
 
 }  // namespace evortho
+

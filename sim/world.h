@@ -20,6 +20,7 @@
 #include <functional>
 #include <memory>
 #include <mutex>
+#include <random>
 #include <string>
 #include <unordered_map>
 #include <vector>
@@ -99,6 +100,15 @@ class SimWorld {
 
  private:
   struct Raster;
+  // Construction steps. The procedural ones draw from one generator, in
+  // this order: roads (and lamps), roofs, trees and gravel.
+  void LoadRaster();
+  void PlaceRoads(std::mt19937_64& rng, std::uniform_real_distribution<double>& uni);
+  void PlaceRoofs(std::mt19937_64& rng, std::uniform_real_distribution<double>& uni);
+  void PlaceTreesAndGravel(std::mt19937_64& rng, std::uniform_real_distribution<double>& uni);
+  void BuildSpatialHash();
+  // Distance (m) from p to the nearest road edge (< 0 on a road).
+  double RoadDistance(const Eigen::Vector2d& p) const;
   Albedo ProceduralAlbedo(double x, double y, double footprint_m) const;
   SimWorldOptions options_;
   std::vector<SimBuilding> buildings_;
