@@ -2,12 +2,16 @@ evortho_library(evortho_ortho ortho
   blend.cc
   dsm.cc
   exposure.cc
+  exposure_overlaps.cc
   frame_selection.cc
+  mosaic_frames.cc
+  mosaic_grid.cc
   orthomosaic.cc
   outputs.cc
   render.cc
   seams.cc
   surface.cc
+  tile_stream.cc
   visibility.cc
 )
 target_link_libraries(evortho_ortho PUBLIC evortho_sfm evortho_io evortho_core

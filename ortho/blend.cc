@@ -146,11 +146,15 @@ Blender::Blender(const BlendOptions& options, const cv::Mat& fallback)
       const int L = options.levels;
       std::vector<cv::Mat> g = Gaussian(fallback, L);
       for (int l = 0; l <= L; ++l) {
-        cv::Mat lap = g[l];
+        // A new buffer for the band: g[0] is the caller's fallback, which
+        // an assignment into a Mat sharing it would overwrite.
+        cv::Mat lap;
         if (l < L) {
           cv::Mat up;
           cv::pyrUp(g[l + 1], up, g[l].size());
           lap = g[l] - up;
+        } else {
+          lap = g[l];
         }
         bands_.push_back(lap * kFallbackWeight);
         weights_.push_back(cv::Mat(g[l].size(), CV_32F, cv::Scalar(kFallbackWeight)));
@@ -179,11 +183,13 @@ void Blender::Add(const cv::Mat& image, const cv::Mat& mask) {
   std::vector<cv::Mat> gw = Gaussian(w, L);
   std::vector<cv::Mat> gi = Gaussian(image, L);
   for (int l = 0; l <= L; ++l) {
-    cv::Mat lap = gi[l];
+    cv::Mat lap;  // not gi[l]'s buffer: gi[0] is the caller's image
     if (l < L) {
       cv::Mat up;
       cv::pyrUp(gi[l + 1], up, gi[l].size());
       lap = gi[l] - up;
+    } else {
+      lap = gi[l];
     }
     bands_[l] += lap.mul(Replicate(gw[l], channels_));
     weights_[l] += gw[l];

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <utility>
 
 #include <Eigen/IterativeLinearSolvers>
 #include <Eigen/Sparse>
@@ -178,6 +179,108 @@ void ApplyBlockGains(const cv::Mat& block_gains, int width, int height, const cv
   }
 }
 
+namespace {
+
+// Normal equations (lower triangle) of the block gains of channel `ch`:
+// the data terms of the bins `used` (sorted by pair), the prior towards 1,
+// the smoothness between neighbouring nodes and the unit mean per frame.
+// Frame k's nodes are unknowns offset[k] .. offset[k] + B*B - 1 (-1: none).
+void BlockNormalEquations(const ExposureOptions& options,
+                          const std::vector<const BlockOverlapStats*>& used,
+                          const std::vector<double>& cells,
+                          const std::vector<cv::Scalar>& value_sum,
+                          const std::vector<cv::Scalar>& g, const std::vector<int>& offset,
+                          int num_unknowns, int ch, Eigen::SparseMatrix<double>* A_out,
+                          Eigen::VectorXd* rhs_out) {
+  using SpMat = Eigen::SparseMatrix<double>;
+  const int num_frames = static_cast<int>(offset.size());
+  const int B = options.blocks_per_side, nodes = B * B;
+  const double inv_n2 = 1.0 / (options.sigma_n * options.sigma_n);
+  const double inv_b2 = 1.0 / (options.block_sigma_g * options.block_sigma_g);
+  // Normal equations, lower triangle. Data terms are summed in dense
+  // node x node blocks (per frame: its own nodes; per pair: j's rows
+  // against i's columns) and emitted once per block, not per bin.
+  std::vector<Eigen::Triplet<double>> trip;
+  auto add = [&](int r, int c, double v) {
+    if (r >= c)
+      trip.emplace_back(r, c, v);
+    else
+      trip.emplace_back(c, r, v);
+  };
+  Eigen::VectorXd rhs = Eigen::VectorXd::Zero(num_unknowns);
+  std::vector<Eigen::MatrixXd> own(num_frames);
+  for (int k = 0; k < num_frames; ++k) {
+    if (offset[k] < 0) continue;
+    own[k] = Eigen::MatrixXd::Zero(nodes, nodes);
+    const double d = cells[k] / nodes;  // mean overlap cells per node
+    const double mean = value_sum[k][ch] / cells[k];
+    const double prior = d * inv_b2;
+    const double smooth = options.block_smoothness * d * mean * mean * inv_n2;
+    // Mean of the frame's relative gains = 1, ten times as strong as its
+    // data: the per-frame gain keeps the frame's level, so a gradient
+    // shared by the frames of a line cannot build up into a drifting world
+    // field along it (which the overlaps alone cannot see).
+    const double w_mean = 10 * cells[k] * mean * mean * inv_n2 / (double(nodes) * nodes);
+    own[k].array() += w_mean;
+    rhs.segment(offset[k], nodes).array() += w_mean * nodes;
+    for (int y = 0; y < B; ++y)
+      for (int x = 0; x < B; ++x) {
+        const int u = y * B + x;
+        own[k](u, u) += prior;
+        rhs[offset[k] + u] += prior;
+        for (int v : {x + 1 < B ? u + 1 : -1, y + 1 < B ? u + B : -1}) {
+          if (v < 0 || smooth <= 0) continue;
+          own[k](u, u) += smooth;
+          own[k](v, v) += smooth;
+          own[k](v, u) -= smooth;
+          own[k](u, v) -= smooth;
+        }
+      }
+  }
+  Eigen::MatrixXd cross(nodes, nodes);  // rows: nodes of j, columns: of i
+  for (size_t start = 0; start < used.size();) {
+    const int i = used[start]->i, j = used[start]->j;
+    size_t end = start;
+    cross.setZero();
+    for (; end < used.size() && used[end]->i == i && used[end]->j == j; ++end) {
+      const BlockOverlapStats* b = used[end];
+      const double a = g[i][ch] * b->mean_i[ch], c = g[j][ch] * b->mean_j[ch];
+      int ii[4], jj[4];
+      double wi[4], wj[4];
+      Bilinear2D(b->gx_i[ch], b->gy_i[ch], B, ii, wi);
+      Bilinear2D(b->gx_j[ch], b->gy_j[ch], B, jj, wj);
+      const double w = b->n * inv_n2;
+      // Residual a h_i - c h_j: J = (a wi, -c wj); w J J^T.
+      for (int p = 0; p < 4; ++p)
+        for (int q = 0; q < 4; ++q) {
+          own[i](ii[p], ii[q]) += w * a * a * wi[p] * wi[q];
+          own[j](jj[p], jj[q]) += w * c * c * wj[p] * wj[q];
+          cross(jj[p], ii[q]) -= w * a * c * wj[p] * wi[q];
+        }
+    }
+    for (int c = 0; c < nodes; ++c)
+      for (int r = 0; r < nodes; ++r)
+        if (cross(r, c) != 0) add(offset[j] + r, offset[i] + c, cross(r, c));
+    start = end;
+  }
+  for (int k = 0; k < num_frames; ++k) {
+    if (offset[k] < 0) continue;
+    for (int c = 0; c < nodes; ++c)
+      for (int r = c; r < nodes; ++r)
+        if (own[k](r, c) != 0) trip.emplace_back(offset[k] + r, offset[k] + c, own[k](r, c));
+  }
+  SpMat A(num_unknowns, num_unknowns);
+  A.setFromTriplets(trip.begin(), trip.end());
+  trip.clear();
+  trip.shrink_to_fit();
+  *A_out = std::move(A);
+  *rhs_out = std::move(rhs);
+}
+
+}  // namespace
+
+// Steps per channel: normal equations -> conjugate gradients from h = 1 ->
+// clamped gains -> residuals before and after.
 void SolveBlockGains(const ExposureOptions& options, int num_frames, int channels,
                      const std::vector<BlockOverlapStats>& bins, ExposureSummary* summary) {
   std::string why;
@@ -217,8 +320,6 @@ void SolveBlockGains(const ExposureOptions& options, int num_frames, int channel
       num_unknowns += nodes;
       summary->block_gains[k] = cv::Mat(B, B, CV_MAKETYPE(CV_32F, channels), cv::Scalar::all(1));
     }
-  const double inv_n2 = 1.0 / (options.sigma_n * options.sigma_n);
-  const double inv_b2 = 1.0 / (options.block_sigma_g * options.block_sigma_g);
   double ss_before = 0, ss_after = 0, n_sum = 0;
   double hmin = 1e30, hmax = -1e30;
   using SpMat = Eigen::SparseMatrix<double>;
@@ -229,82 +330,9 @@ void SolveBlockGains(const ExposureOptions& options, int num_frames, int channel
                    });
   int iterations = 0;
   for (int ch = 0; ch < channels; ++ch) {
-    // Normal equations, lower triangle. Data terms are summed in dense
-    // node x node blocks (per frame: its own nodes; per pair: j's rows
-    // against i's columns) and emitted once per block, not per bin.
-    std::vector<Eigen::Triplet<double>> trip;
-    auto add = [&](int r, int c, double v) {
-      if (r >= c)
-        trip.emplace_back(r, c, v);
-      else
-        trip.emplace_back(c, r, v);
-    };
-    Eigen::VectorXd rhs = Eigen::VectorXd::Zero(num_unknowns);
-    std::vector<Eigen::MatrixXd> own(num_frames);
-    for (int k = 0; k < num_frames; ++k) {
-      if (offset[k] < 0) continue;
-      own[k] = Eigen::MatrixXd::Zero(nodes, nodes);
-      const double d = cells[k] / nodes;  // mean overlap cells per node
-      const double mean = value_sum[k][ch] / cells[k];
-      const double prior = d * inv_b2;
-      const double smooth = options.block_smoothness * d * mean * mean * inv_n2;
-      // Mean of the frame's relative gains = 1, ten times as strong as its
-      // data: the per-frame gain keeps the frame's level, so a gradient
-      // shared by the frames of a line cannot build up into a drifting world
-      // field along it (which the overlaps alone cannot see).
-      const double w_mean = 10 * cells[k] * mean * mean * inv_n2 / (double(nodes) * nodes);
-      own[k].array() += w_mean;
-      rhs.segment(offset[k], nodes).array() += w_mean * nodes;
-      for (int y = 0; y < B; ++y)
-        for (int x = 0; x < B; ++x) {
-          const int u = y * B + x;
-          own[k](u, u) += prior;
-          rhs[offset[k] + u] += prior;
-          for (int v : {x + 1 < B ? u + 1 : -1, y + 1 < B ? u + B : -1}) {
-            if (v < 0 || smooth <= 0) continue;
-            own[k](u, u) += smooth;
-            own[k](v, v) += smooth;
-            own[k](v, u) -= smooth;
-            own[k](u, v) -= smooth;
-          }
-        }
-    }
-    Eigen::MatrixXd cross(nodes, nodes);  // rows: nodes of j, columns: of i
-    for (size_t start = 0; start < used.size();) {
-      const int i = used[start]->i, j = used[start]->j;
-      size_t end = start;
-      cross.setZero();
-      for (; end < used.size() && used[end]->i == i && used[end]->j == j; ++end) {
-        const BlockOverlapStats* b = used[end];
-        const double a = g[i][ch] * b->mean_i[ch], c = g[j][ch] * b->mean_j[ch];
-        int ii[4], jj[4];
-        double wi[4], wj[4];
-        Bilinear2D(b->gx_i[ch], b->gy_i[ch], B, ii, wi);
-        Bilinear2D(b->gx_j[ch], b->gy_j[ch], B, jj, wj);
-        const double w = b->n * inv_n2;
-        // Residual a h_i - c h_j: J = (a wi, -c wj); w J J^T.
-        for (int p = 0; p < 4; ++p)
-          for (int q = 0; q < 4; ++q) {
-            own[i](ii[p], ii[q]) += w * a * a * wi[p] * wi[q];
-            own[j](jj[p], jj[q]) += w * c * c * wj[p] * wj[q];
-            cross(jj[p], ii[q]) -= w * a * c * wj[p] * wi[q];
-          }
-      }
-      for (int c = 0; c < nodes; ++c)
-        for (int r = 0; r < nodes; ++r)
-          if (cross(r, c) != 0) add(offset[j] + r, offset[i] + c, cross(r, c));
-      start = end;
-    }
-    for (int k = 0; k < num_frames; ++k) {
-      if (offset[k] < 0) continue;
-      for (int c = 0; c < nodes; ++c)
-        for (int r = c; r < nodes; ++r)
-          if (own[k](r, c) != 0) trip.emplace_back(offset[k] + r, offset[k] + c, own[k](r, c));
-    }
-    SpMat A(num_unknowns, num_unknowns);
-    A.setFromTriplets(trip.begin(), trip.end());
-    trip.clear();
-    trip.shrink_to_fit();
+    Eigen::SparseMatrix<double> A;
+    Eigen::VectorXd rhs;
+    BlockNormalEquations(options, used, cells, value_sum, g, offset, num_unknowns, ch, &A, &rhs);
     // Conjugate gradients from h = 1 (the system is symmetric positive
     // definite and well conditioned by the prior; a sparse Cholesky fills in
     // badly when each frame overlaps tens of others).

@@ -132,6 +132,34 @@ std::vector<OverlapStats> CollectOverlaps(const OrthoGrid& grid,
                                           int num_threads,
                                           std::vector<BlockOverlapStats>* bins = nullptr);
 
+// Steps of BuildOrthomosaic, one file each.
+
+// Step 1 (ortho/mosaic_frames.cc): every posed image that sees the ground,
+// with its footprint and UTM bounds (not yet the grid bounds); the finite
+// GSDs (m) into `gsds`, skipped images counted in `summary`. Throws
+// evortho::Error when no frame is left.
+std::vector<FrameInfo> CollectFrames(const OrthoOptions& options, const Scene& scene,
+                                     const Surface& surface, OrthoSummary* summary,
+                                     std::vector<double>* gsds);
+// Output channels: 3 (BGR) when any frame is in colour, else 1 (gray).
+int MosaicChannels(const Scene& scene, const std::vector<FrameInfo>& frames);
+
+// Step 2 (ortho/mosaic_grid.cc): the output cell (m), options.resolution_m
+// or the median GSD for auto (<= 0); sets summary->median_gsd_m and warns
+// when the resolution oversamples the input.
+double ChooseResolution(const OrthoOptions& options, std::vector<double> gsds,
+                        OrthoSummary* summary);
+// Step 3: the grid over the union of the footprints plus the margin,
+// snapped to `res`; sets every frame's grid bounds (px_min, px_max).
+OrthoGrid MakeOutputGrid(const OrthoOptions& options, const Scene& scene, double plane_up_m,
+                         double res, std::vector<FrameInfo>* frames);
+
+// Step 4 (ortho/exposure_overlaps.cc): gains per frame (and per block in
+// block mode) from CollectOverlaps, set on the frames; summary->exposure.
+void BalanceExposure(const OrthoOptions& options, const OrthoGrid& grid, const Surface& surface,
+                     const Scene& scene, int out_channels, int num_threads,
+                     std::vector<FrameInfo>* frames, OrthoSummary* summary);
+
 // Seam labels on a coarse copy of the grid (ortho/seams.cc): labels(r, c) =
 // frame index (into `frames`) that output cells [c*factor, (c+1)*factor) x
 // [r*factor, (r+1)*factor) take where it sees them; -1 = no override (the
@@ -148,6 +176,15 @@ CoarseSeamLabels ComputeSeamLabels(const OrthoGrid& grid, const Surface& surface
                                    const Scene& scene, int out_channels,
                                    const SeamOptions& options, int num_threads,
                                    SeamSummary* summary);
+
+// Step 6 (ortho/tile_stream.cc): renders every tile in parallel and streams
+// it to `output_path` (and options.labels_path), then the preview, the
+// footprints and the seamlines; sets the tile, coverage and read counts of
+// `summary` (whose geotransform and epsg are set).
+void StreamTiles(const OrthoOptions& options, const Scene& scene, const OrthoGrid& grid,
+                 const Surface& surface, const std::vector<FrameInfo>& frames, int out_channels,
+                 const CoarseSeamLabels* seams, int num_threads, const std::string& output_path,
+                 OrthoSummary* summary);
 
 // Side outputs (ortho/outputs.cc).
 void WritePreview(const std::string& path, const cv::Mat& preview);
@@ -184,6 +221,37 @@ class TileRenderer {
   void SetSeamLabels(const CoarseSeamLabels* seams) { seams_ = seams; }
 
  private:
+  // The ground point of every cell of a region: ENU x, y and the surface
+  // height z (CV_64F), and the image border the interpolation needs.
+  struct RegionPoints {
+    cv::Rect region;
+    cv::Mat x, y, z;
+    int border = 0;
+  };
+  // A candidate that sees part of the region. Only a 1-byte mask is kept
+  // (a tile can have 100+ candidates); the maps are recomputed for the
+  // frames that end up labelled.
+  struct View {
+    int frame;
+    cv::Mat seen;  // CV_8U, 255 where the frame sees the cell (map_x >= 0)
+  };
+  RegionPoints SurfacePoints(const cv::Rect& region) const;
+  // Image coordinates and view scores of the region's points in frame `fi`.
+  void Project(int fi, const RegionPoints& points, cv::Mat* map_x, cv::Mat* map_y,
+               cv::Mat* score) const;
+  // The candidates plus the frames of the coarse seam labels over the
+  // region that touch it, in frame order.
+  std::vector<int> AddSeamFrames(std::vector<int> candidates, const cv::Rect& region) const;
+  // label(r, c) = index into the returned views of the best-scoring frame
+  // (-1 = none; ties keep the earlier frame).
+  std::vector<View> LabelByScore(const std::vector<int>& candidates, const RegionPoints& points,
+                                 cv::Mat* label) const;
+  // The coarse seam label's frame wherever it sees the cell.
+  void ApplySeamLabels(const cv::Rect& region, const std::vector<View>& views,
+                       cv::Mat* label) const;
+  // The labelled frames sampled (gains applied) and blended: CV_32FC(n).
+  cv::Mat SampleAndBlend(const RegionPoints& points, const std::vector<View>& views,
+                         const cv::Mat& label) const;
   // Candidates that can win at least one cell of the region.
   std::vector<int> PruneCandidates(const std::vector<int>& candidates,
                                    const cv::Rect& region, const cv::Mat& x,

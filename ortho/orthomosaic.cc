@@ -299,183 +299,6 @@ void GroundField(const OrthoGrid& grid, const Surface& surface, cv::Mat* x, cv::
     }
 }
 
-std::vector<OverlapStats> CollectOverlaps(const OrthoGrid& grid,
-                                          const Surface& surface,
-                                          const std::vector<FrameInfo>& frames,
-                                          const Scene& scene, int out_channels,
-                                          const ExposureOptions& options,
-                                          int num_threads,
-                                          std::vector<BlockOverlapStats>* bins) {
-  // Coarse copy of the output grid: every F x F block of cells is one cell.
-  const double cells = static_cast<double>(grid.width) * grid.height;
-  const int F = std::max(1, static_cast<int>(std::ceil(std::sqrt(cells / options.max_cells))));
-  const OrthoGrid cg = grid.Coarsened(F);
-  const cv::Rect all(0, 0, cg.width, cg.height);
-  cv::Mat x, y, z;
-  GroundField(cg, surface, &x, &y, &z);
-  struct Low {
-    cv::Rect roi;
-    cv::Mat values;  // CV_32FC(out_channels)
-    cv::Mat valid;   // CV_8U
-    cv::Mat gx, gy;  // CV_32F lattice coordinates in the frame (block mode)
-  };
-  const int B = options.blocks_per_side;
-  std::vector<Low> low(frames.size());
-  ProgressCounter progress("exposure", static_cast<int64_t>(frames.size()));
-  std::exception_ptr failure;
-#pragma omp parallel for schedule(dynamic, 1) num_threads(num_threads)
-  for (int k = 0; k < static_cast<int>(frames.size()); ++k) {
-    try {
-      const FrameInfo& f = frames[k];
-      const cv::Rect roi =
-          cv::Rect(cv::Point(FloorDiv(f.px_min.x(), F), FloorDiv(f.px_min.y(), F)),
-                   cv::Point(f.px_max.x() / F + 2, f.px_max.y() / F + 2)) & all;
-      if (roi.area() <= 0) continue;
-      const Image& im = scene.images[f.image_index];
-      cv::Mat img = ConvertForMosaic(im.pixels.empty() ? ReadImage(im.path) : im.pixels,
-                                     out_channels, im.path);
-      // Downscale to about the coarse cell size before sampling (anti-alias).
-      const double gsd = GroundSampleDistance(*f.camera, scene.images[f.image_index].cam_from_world,
-                                              surface.plane()[0]);
-      int s = std::isfinite(gsd) ? static_cast<int>(cg.res / gsd) : 1;
-      s = std::clamp(s, 1, std::max(1, std::min(img.cols, img.rows) / 8));
-      if (s > 1) cv::resize(img, img, cv::Size(img.cols / s, img.rows / s), 0, 0, cv::INTER_AREA);
-      cv::Mat mx, my, score;
-      ProjectRegion(f, x(roi), y(roi), z(roi), 0, &mx, &my, &score);
-      Low l;
-      l.roi = roi;
-      l.valid = mx >= 0.f;
-      if (bins) {
-        // (x + 0.5) * B / size - 0.5, as LatticeCoordinate.
-        const double kx = static_cast<double>(B) / f.camera->width;
-        const double ky = static_cast<double>(B) / f.camera->height;
-        mx.convertTo(l.gx, CV_32F, kx, 0.5 * kx - 0.5);
-        my.convertTo(l.gy, CV_32F, ky, 0.5 * ky - 0.5);
-      }
-      const float sx = static_cast<float>(img.cols) / f.camera->width;
-      const float sy = static_cast<float>(img.rows) / f.camera->height;
-      mx = (mx + 0.5f) * sx - 0.5f;
-      my = (my + 0.5f) * sy - 0.5f;
-      cv::Mat w;
-      cv::remap(img, w, mx, my, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
-      w.convertTo(l.values, CV_32F);
-      low[k] = std::move(l);
-      progress.Step();
-    } catch (...) {
-#pragma omp critical(ortho_exposure_failure)
-      if (!failure) failure = std::current_exception();
-    }
-  }
-  if (failure) std::rethrow_exception(failure);
-  progress.Finish();
-  std::vector<OverlapStats> out;
-  for (int i = 0; i < static_cast<int>(low.size()); ++i) {
-    if (low[i].values.empty()) continue;
-    for (int j = i + 1; j < static_cast<int>(low.size()); ++j) {
-      if (low[j].values.empty()) continue;
-      const cv::Rect r = low[i].roi & low[j].roi;
-      if (r.area() <= 0) continue;
-      const cv::Rect ri = r - low[i].roi.tl(), rj = r - low[j].roi.tl();
-      const cv::Mat both = low[i].valid(ri) & low[j].valid(rj);
-      const int n = cv::countNonZero(both);
-      if (n < options.min_overlap_cells) continue;
-      OverlapStats o;
-      o.i = i;
-      o.j = j;
-      o.n = n;
-      o.sum_i = cv::mean(low[i].values(ri), both) * n;
-      o.sum_j = cv::mean(low[j].values(rj), both) * n;
-      out.push_back(o);
-    }
-  }
-  if (bins) {
-    // Block bins of every pair used: cells binned by the bilinear patch of
-    // each frame's lattice (patch p covers lattice coordinates [p-1, p)).
-    const int P = B + 1;
-    const int nc = out_channels;
-    struct Acc {
-      double n = 0;
-      double si[4], sj[4];              // value sums
-      double xi[4], yi[4], xj[4], yj[4];  // value-weighted coordinate sums
-      double ux_i = 0, uy_i = 0, ux_j = 0, uy_j = 0;  // unweighted
-    };
-    std::vector<std::vector<BlockOverlapStats>> per_pair(out.size());
-    auto patch = [&](float g) { return std::clamp(static_cast<int>(std::floor(g)) + 1, 0, B); };
-#pragma omp parallel num_threads(num_threads)
-    {
-      std::vector<Acc> table(static_cast<size_t>(P) * P * P * P);
-      std::vector<int> touched;
-#pragma omp for schedule(dynamic, 4)
-      for (int p = 0; p < static_cast<int>(out.size()); ++p) {
-        const Low& li = low[out[p].i];
-        const Low& lj = low[out[p].j];
-        const cv::Rect r = li.roi & lj.roi;
-        const cv::Rect ri = r - li.roi.tl(), rj = r - lj.roi.tl();
-        touched.clear();
-        for (int y = 0; y < r.height; ++y) {
-          const uchar* vi = li.valid.ptr<uchar>(ri.y + y) + ri.x;
-          const uchar* vj = lj.valid.ptr<uchar>(rj.y + y) + rj.x;
-          const float* xi = li.gx.ptr<float>(ri.y + y) + ri.x;
-          const float* yi = li.gy.ptr<float>(ri.y + y) + ri.x;
-          const float* xj = lj.gx.ptr<float>(rj.y + y) + rj.x;
-          const float* yj = lj.gy.ptr<float>(rj.y + y) + rj.x;
-          const float* ci = li.values.ptr<float>(ri.y + y) + ri.x * nc;
-          const float* cj = lj.values.ptr<float>(rj.y + y) + rj.x * nc;
-          for (int x = 0; x < r.width; ++x) {
-            if (!vi[x] || !vj[x]) continue;
-            const int bin = (patch(yi[x]) * P + patch(xi[x])) * P * P + patch(yj[x]) * P +
-                            patch(xj[x]);
-            Acc& a = table[bin];
-            if (a.n == 0) {
-              a = Acc();
-              for (int c = 0; c < 4; ++c)
-                a.si[c] = a.sj[c] = a.xi[c] = a.yi[c] = a.xj[c] = a.yj[c] = 0;
-              touched.push_back(bin);
-            }
-            a.n += 1;
-            a.ux_i += xi[x];
-            a.uy_i += yi[x];
-            a.ux_j += xj[x];
-            a.uy_j += yj[x];
-            for (int c = 0; c < nc; ++c) {
-              const double v = ci[x * nc + c], w = cj[x * nc + c];
-              a.si[c] += v;
-              a.sj[c] += w;
-              a.xi[c] += v * xi[x];
-              a.yi[c] += v * yi[x];
-              a.xj[c] += w * xj[x];
-              a.yj[c] += w * yj[x];
-            }
-          }
-        }
-        auto& dst = per_pair[p];
-        dst.reserve(touched.size());
-        for (int bin : touched) {
-          Acc& a = table[bin];
-          BlockOverlapStats b;
-          b.i = out[p].i;
-          b.j = out[p].j;
-          b.n = a.n;
-          for (int c = 0; c < nc; ++c) {
-            b.mean_i[c] = a.si[c] / a.n;
-            b.mean_j[c] = a.sj[c] / a.n;
-            // A black bin carries no gain information; any position will do.
-            b.gx_i[c] = a.si[c] > 0 ? a.xi[c] / a.si[c] : a.ux_i / a.n;
-            b.gy_i[c] = a.si[c] > 0 ? a.yi[c] / a.si[c] : a.uy_i / a.n;
-            b.gx_j[c] = a.sj[c] > 0 ? a.xj[c] / a.sj[c] : a.ux_j / a.n;
-            b.gy_j[c] = a.sj[c] > 0 ? a.yj[c] / a.sj[c] : a.uy_j / a.n;
-          }
-          dst.push_back(b);
-          a.n = 0;
-        }
-      }
-    }
-    bins->clear();
-    for (auto& v : per_pair) bins->insert(bins->end(), v.begin(), v.end());
-  }
-  return out;
-}
-
 void ProjectRegionSmooth(const FrameInfo& f, const cv::Rect& region,
                          const cv::Mat& x, const cv::Mat& y, const cv::Mat& z,
                          int border_px, cv::Mat* map_x, cv::Mat* map_y,
@@ -639,6 +462,8 @@ OrthoSummary BuildOrthomosaic(const OrthoOptions& options, const Scene& scene,
   return BuildOrthomosaic(options, scene, surface, output_path);
 }
 
+// Steps: frames -> resolution -> output grid (and occlusion) -> exposure ->
+// seamlines -> tiles streamed to the GeoTIFF.
 OrthoSummary BuildOrthomosaic(const OrthoOptions& options, const Scene& scene,
                               const Surface& surface,
                               const std::string& output_path) {
@@ -653,129 +478,21 @@ OrthoSummary BuildOrthomosaic(const OrthoOptions& options, const Scene& scene,
   // 1. Frames: poses, cameras, footprints on the surface's plane (or the
   //    DSM height range, whose extremes bound where rays can land).
   const double plane_up = surface.plane()[0];
-  double z_lo = plane_up, z_hi = plane_up;
-  if (surface.is_dsm()) {
-    double mn, mx;
-    cv::Mat h = surface.grid().heights.clone();
-    cv::Mat valid = h == h;
-    h.setTo(0, ~valid);
-    cv::minMaxLoc(h, &mn, &mx, nullptr, nullptr, valid);
-    const double off = scene.site.origin().alt_m;
-    z_lo = std::min(z_lo, mn - off);
-    z_hi = std::max(z_hi, mx - off);
-  }
-  std::vector<FrameInfo> frames;
   std::vector<double> gsds;
-  bool any_colour = false;
-  for (int i = 0; i < static_cast<int>(scene.images.size()); ++i) {
-    const Image& im = scene.images[i];
-    auto cam_it = scene.cameras.find(im.camera_id);
-    if (!im.HasPose() || cam_it == scene.cameras.end()) {
-      ++summary.num_frames_skipped;
-      continue;
-    }
-    FrameInfo f;
-    f.image_index = i;
-    f.camera = &cam_it->second;
-    f.R = im.cam_from_world.rotation.toRotationMatrix();
-    f.t = im.cam_from_world.translation;
-    f.center = CenterInWorld(im.cam_from_world);
-    if (!f.R.allFinite() || !f.t.allFinite()) {
-      ++summary.num_frames_skipped;
-      LogWarning("ortho", Str() << im.name << ": non-finite pose, skipped");
-      continue;
-    }
-    std::vector<Eigen::Vector3d> poly;
-    for (double z : {z_lo, z_hi}) {
-      auto p = FootprintOnPlane(*f.camera, im.cam_from_world, z,
-                                options.max_footprint_range_factor);
-      poly.insert(poly.end(), p.begin(), p.end());
-    }
-    if (poly.empty()) {
-      ++summary.num_frames_skipped;
-      LogWarning("ortho", Str() << im.name << ": does not see the ground, skipped");
-      continue;
-    }
-    f.footprint_enu = FootprintOnPlane(*f.camera, im.cam_from_world, plane_up,
-                                       options.max_footprint_range_factor);
-    for (const auto& p : poly) {
-      const Eigen::Vector3d u = scene.site.UtmFromEnu(p);
-      f.utm_min = f.utm_min.cwiseMin(u.head<2>());
-      f.utm_max = f.utm_max.cwiseMax(u.head<2>());
-    }
-    const double gsd = GroundSampleDistance(*f.camera, im.cam_from_world, plane_up);
-    if (std::isfinite(gsd)) gsds.push_back(gsd);
-    const int ch = im.pixels.empty() ? -1 : im.pixels.channels();
-    f.channels_hint = ch;
-    frames.push_back(f);
-  }
-  if (frames.empty())
-    throw Error("no frame with a pose sees the ground: nothing to mosaic");
-  // Colour or gray output: gray only when every input is gray. Reading one
-  // header per file would be cheaper; decoding is what the cache does anyway.
-  for (auto& f : frames) {
-    int ch = f.channels_hint;
-    if (ch < 0) {
-      const Image& im = scene.images[f.image_index];
-      ch = ReadImage(im.path).channels();
-    }
-    if (ch >= 3) {
-      any_colour = true;
-      break;
-    }
-  }
-  const int out_ch = any_colour ? 3 : 1;
+  std::vector<FrameInfo> frames = CollectFrames(options, scene, surface, &summary, &gsds);
+  const int out_ch = MosaicChannels(scene, frames);
   summary.bands = out_ch + 1;
   summary.num_frames_used = static_cast<int>(frames.size());
 
   // 2. Resolution.
-  if (!gsds.empty()) {
-    std::nth_element(gsds.begin(), gsds.begin() + gsds.size() / 2, gsds.end());
-    summary.median_gsd_m = gsds[gsds.size() / 2];
-  }
-  double res = options.resolution_m;
-  if (res <= 0) {
-    if (!(summary.median_gsd_m > 0)) throw Error("resolution auto: no GSD could be computed");
-    res = summary.median_gsd_m;
-    LogInfo("ortho", Str() << "resolution auto = median GSD " << res << " m/px");
-  } else if (summary.median_gsd_m > 0 &&
-             summary.median_gsd_m / res > options.oversampling_warn_factor) {
-    LogWarning("ortho", Str() << "resolution " << res << " m/px oversamples the input (median GSD "
-                              << summary.median_gsd_m << " m/px, "
-                              << summary.median_gsd_m / res << "x)");
-  }
+  const double res = ChooseResolution(options, gsds, &summary);
   summary.resolution_m = res;
 
   // 3. Output grid over the union of the footprints, snapped to the cell.
-  Eigen::Vector2d lo = frames[0].utm_min, hi = frames[0].utm_max;
-  for (const auto& f : frames) {
-    lo = lo.cwiseMin(f.utm_min);
-    hi = hi.cwiseMax(f.utm_max);
-  }
-  lo.array() -= options.extent_margin_m;
-  hi.array() += options.extent_margin_m;
-  OrthoGrid grid;
-  grid.site = scene.site;
-  grid.res = res;
-  grid.x0 = std::floor(lo.x() / res) * res;
-  grid.y0 = std::ceil(hi.y() / res) * res;
-  const double w_d = std::ceil((hi.x() - grid.x0) / res);
-  const double h_d = std::ceil((grid.y0 - lo.y()) / res);
-  if (w_d * h_d > 4e10 || w_d > 2e6 || h_d > 2e6)
-    throw Error(Str() << "output would be " << w_d << "x" << h_d
-                      << " px: check the poses or the resolution");
-  grid.width = std::max(1, static_cast<int>(w_d));
-  grid.height = std::max(1, static_cast<int>(h_d));
-  grid.h_ref = scene.site.origin().alt_m + plane_up;
+  const OrthoGrid grid = MakeOutputGrid(options, scene, plane_up, res, &frames);
   summary.width = grid.width;
   summary.height = grid.height;
   summary.geotransform = {grid.x0, res, 0, grid.y0, 0, -res};
-  for (auto& f : frames) {
-    const Eigen::Vector2d a = grid.PixelOfUtm(f.utm_min.x(), f.utm_max.y());
-    const Eigen::Vector2d b = grid.PixelOfUtm(f.utm_max.x(), f.utm_min.y());
-    f.px_min = a.array().floor().cast<int>() - 1;
-    f.px_max = b.array().ceil().cast<int>() + 1;
-  }
   // Visibility: on a DSM a frame does not see the cells hidden from it
   // (candidates, exposure overlaps and seams all go through ProjectRegion).
   std::unique_ptr<DsmOcclusion> occlusion;
@@ -797,38 +514,8 @@ OrthoSummary BuildOrthomosaic(const OrthoOptions& options, const Scene& scene,
   const int threads = options.num_threads > 0 ? options.num_threads : omp_get_max_threads();
 
   // 4. Exposure: gains from the overlaps on a coarse copy of the grid.
-  if (options.exposure.enabled && frames.size() > 1) {
-    Timer t_exp;
-    const bool blocks = options.exposure.mode == ExposureMode::kBlock;
-    std::vector<BlockOverlapStats> bins;
-    const auto overlaps = CollectOverlaps(grid, surface, frames, scene, out_ch,
-                                          options.exposure, threads, blocks ? &bins : nullptr);
-    summary.exposure = SolveGains(options.exposure, static_cast<int>(frames.size()),
-                                  out_ch, overlaps);
-    for (size_t k = 0; k < frames.size(); ++k) frames[k].gain = summary.exposure.gains[k];
-    LogInfo("exposure", Str() << summary.exposure.num_overlaps << " overlaps, gains "
-                              << summary.exposure.gain_min << ".." << summary.exposure.gain_max
-                              << ", overlap step rms "
-                              << summary.exposure.rms_step_before << " -> "
-                              << summary.exposure.rms_step_after << " levels ("
-                              << t_exp.ElapsedSeconds() << " s)");
-    if (blocks) {
-      // Relative block gains on top of the per-frame gains.
-      SolveBlockGains(options.exposure, static_cast<int>(frames.size()), out_ch, bins,
-                      &summary.exposure);
-      for (size_t k = 0; k < frames.size(); ++k)
-        frames[k].block_gains = summary.exposure.block_gains[k];
-      const ExposureSummary& e = summary.exposure;
-      LogInfo("exposure", Str() << "blocks " << e.blocks_per_side << "x" << e.blocks_per_side
-                                << " per frame, " << e.num_block_bins << " overlap bins, relative "
-                                << "block gains " << e.block_gain_min << ".." << e.block_gain_max
-                                << ", bin step rms " << e.block_rms_before << " -> "
-                                << e.block_rms_after << " levels, " << e.block_iterations
-                                << " CG iterations ("
-                                << t_exp.ElapsedSeconds() << " s)");
-    }
-    summary.exposure.seconds = t_exp.ElapsedSeconds();
-  }
+  if (options.exposure.enabled && frames.size() > 1)
+    BalanceExposure(options, grid, surface, scene, out_ch, threads, &frames, &summary);
 
   // 5. Seamlines: one global coarse label map (refined by graph cut), so the
   //    mosaic does not depend on the tiling.
@@ -849,98 +536,8 @@ OrthoSummary BuildOrthomosaic(const OrthoOptions& options, const Scene& scene,
   }
 
   // 6. Tiles, rendered in parallel and streamed to the writer.
-  GeoTiffWriterOptions gopt = options.geotiff;
-  gopt.tile_size = options.tile_size;
-  gopt.alpha = true;
-  GeoTiffWriter writer(output_path, grid.width, grid.height, out_ch + 1, CV_8U,
-                       summary.geotransform, CrsFromEpsg(summary.epsg), gopt);
-  std::unique_ptr<GeoTiffWriter> label_writer;
-  if (!options.labels_path.empty()) {
-    GeoTiffWriterOptions lopt = gopt;
-    lopt.alpha = false;
-    lopt.cog = false;
-    lopt.overview_factors.clear();
-    lopt.nodata = 0;
-    label_writer = std::make_unique<GeoTiffWriter>(
-        options.labels_path, grid.width, grid.height, 1, CV_16U,
-        summary.geotransform, CrsFromEpsg(summary.epsg), lopt);
-  }
-  // Small decimated copies for the preview and the seamlines.
-  const int preview_step = std::max(
-      1, (std::max(grid.width, grid.height) + options.preview_max_px - 1) / options.preview_max_px);
-  cv::Mat preview((grid.height + preview_step - 1) / preview_step,
-                  (grid.width + preview_step - 1) / preview_step,
-                  CV_MAKETYPE(CV_8U, out_ch + 1), cv::Scalar::all(0));
-  const int seam_step = std::max(1, (std::max(grid.width, grid.height) + 2047) / 2048);
-  cv::Mat seam_labels((grid.height + seam_step - 1) / seam_step,
-                      (grid.width + seam_step - 1) / seam_step, CV_16U, cv::Scalar(0));
-  ImageCache cache(scene, frames, out_ch,
-                   static_cast<int64_t>(options.cache_mb) << 20);
-  const int ts = options.tile_size;
-  const int tiles_x = (grid.width + ts - 1) / ts;
-  const int tiles_y = (grid.height + ts - 1) / ts;
-  const int num_tiles = tiles_x * tiles_y;
-  summary.num_tiles = num_tiles;
-  TileRenderer renderer(grid, surface, frames, cache, options, out_ch);
-  if (use_seams) renderer.SetSeamLabels(&coarse_seams);
-  ProgressCounter progress("ortho", num_tiles);
-  int64_t covered = 0;
-  int empty = 0;
-  std::exception_ptr failure;
-  std::mutex failure_mutex;
-#pragma omp parallel for schedule(dynamic, 1) num_threads(threads) reduction(+ : covered, empty)
-  for (int t = 0; t < num_tiles; ++t) {
-    {
-      std::lock_guard<std::mutex> lock(failure_mutex);
-      if (failure) continue;
-    }
-    try {
-      ThrowIfCancelled();
-      const int tx = t % tiles_x, ty = t / tiles_x;
-      const cv::Rect tile(tx * ts, ty * ts, std::min(ts, grid.width - tx * ts),
-                          std::min(ts, grid.height - ty * ts));
-      int64_t n_cov = 0;
-      cv::Mat labels;
-      cv::Mat out = renderer.Render(tile, &n_cov, &labels);
-      covered += n_cov;
-      // Decimated copies (disjoint pixels per tile: no lock needed).
-      auto decimate = [&](const cv::Mat& src, cv::Mat* dst, int step) {
-        const int es = static_cast<int>(src.elemSize());
-        for (int r = (step - tile.y % step) % step; r < tile.height; r += step)
-          for (int c = (step - tile.x % step) % step; c < tile.width; c += step)
-            std::memcpy(dst->ptr((tile.y + r) / step) + ((tile.x + c) / step) * es,
-                        src.ptr(r) + c * es, es);
-      };
-      decimate(out, &preview, preview_step);
-      decimate(labels, &seam_labels, seam_step);
-      if (n_cov == 0) {
-        ++empty;
-      } else {
-#pragma omp critical(ortho_geotiff_write)
-        {
-          writer.Write(tile.x, tile.y, out);
-          if (label_writer) label_writer->Write(tile.x, tile.y, labels);
-        }
-      }
-      progress.Step();
-    } catch (...) {
-      std::lock_guard<std::mutex> lock(failure_mutex);
-      if (!failure) failure = std::current_exception();
-    }
-  }
-  if (failure) std::rethrow_exception(failure);
-  progress.Finish();
-  writer.Close();
-  if (label_writer) label_writer->Close();
-  if (!options.preview_path.empty()) WritePreview(options.preview_path, preview);
-  if (!options.footprints_geojson_path.empty())
-    WriteFootprintsGeoJson(options.footprints_geojson_path, scene, frames, summary.epsg);
-  if (!options.seamlines_geojson_path.empty())
-    WriteSeamlinesGeoJson(options.seamlines_geojson_path, grid, seam_labels, seam_step,
-                          summary.epsg);
-  summary.covered_pixels = covered;
-  summary.num_empty_tiles = empty;
-  summary.frame_reads = cache.reads();
+  StreamTiles(options, scene, grid, surface, frames, out_ch, use_seams ? &coarse_seams : nullptr,
+              threads, output_path, &summary);
   if (occlusion) {
     const VisibilityStats vs = occlusion->stats();
     summary.occlusion_rays = vs.rays;

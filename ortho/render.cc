@@ -72,27 +72,16 @@ std::vector<int> TileRenderer::PruneCandidates(const std::vector<int>& candidate
   return kept;
 }
 
-cv::Mat TileRenderer::Render(const cv::Rect& tile, int64_t* covered,
-                             cv::Mat* labels) const {
-  const cv::Rect region =
-      cv::Rect(tile.x - margin_, tile.y - margin_, tile.width + 2 * margin_,
-               tile.height + 2 * margin_) &
-      cv::Rect(0, 0, grid_.width, grid_.height);
-  const cv::Rect inner(tile.x - region.x, tile.y - region.y, tile.width,
-                       tile.height);
-  const int out_type = CV_MAKETYPE(CV_8U, out_channels_ + 1);
-  *covered = 0;
-
-  std::vector<int> candidates;
-  for (int i = 0; i < static_cast<int>(frames_.size()); ++i)
-    if (frames_[i].Touches(region)) candidates.push_back(i);
-  if (labels) *labels = cv::Mat::zeros(tile.size(), CV_16U);
-  if (candidates.empty()) return cv::Mat::zeros(tile.size(), out_type);
-
-  // World point of every cell: ENU horizontal position, height from surface.
-  cv::Mat x, y, z_ref;
+TileRenderer::RegionPoints TileRenderer::SurfacePoints(const cv::Rect& region) const {
+  RegionPoints p;
+  p.region = region;
+  p.border = options_.interpolation == OrthoInterpolation::kBicubic ? 1 : 0;
+  cv::Mat& x = p.x;
+  cv::Mat& y = p.y;
+  cv::Mat& z = p.z;
+  cv::Mat z_ref;
   grid_.EnuField(region, &x, &y, &z_ref);
-  cv::Mat z(region.size(), CV_64F);
+  z.create(region.size(), CV_64F);
   for (int r = 0; r < region.height; ++r) {
     const double n = grid_.y0 - (region.y + r + 0.5) * grid_.res;
     const double* px = x.ptr<double>(r);
@@ -104,51 +93,53 @@ cv::Mat TileRenderer::Render(const cv::Rect& tile, int64_t* covered,
       pz[c] = surface_.Up(e, n, px[c], py[c], pzr[c], grid_.h_ref);
     }
   }
+  return p;
+}
 
-  // Projections and view scores; label = best-scoring frame per cell.
-  const int border = options_.interpolation == OrthoInterpolation::kBicubic ? 1 : 0;
-  // Only a 1-byte visibility mask is kept per candidate (a tile can have
-  // 100+ candidates at coarse resolutions); the maps of the frames that end
-  // up labelled are recomputed below, exactly as here.
-  struct View {
-    int frame;
-    cv::Mat seen;  // CV_8U, 255 where the frame sees the cell (map_x >= 0)
-  };
-  auto project = [&](int fi, cv::Mat* map_x, cv::Mat* map_y, cv::Mat* score) {
-    if (surface_.is_dsm())
-      ProjectRegion(frames_[fi], x, y, z, border, map_x, map_y, score);
-    else
-      ProjectRegionSmooth(frames_[fi], region, x, y, z, border, map_x, map_y, score);
-  };
+void TileRenderer::Project(int fi, const RegionPoints& p, cv::Mat* map_x, cv::Mat* map_y,
+                           cv::Mat* score) const {
+  if (surface_.is_dsm())
+    ProjectRegion(frames_[fi], p.x, p.y, p.z, p.border, map_x, map_y, score);
+  else
+    ProjectRegionSmooth(frames_[fi], p.region, p.x, p.y, p.z, p.border, map_x, map_y, score);
+}
+
+std::vector<int> TileRenderer::AddSeamFrames(std::vector<int> candidates,
+                                             const cv::Rect& region) const {
+  // Frames of the coarse seam labels over the region may win cells the
+  // score would not give them: keep them (sorted, as ties need the order).
+  const int F = seams_->factor;
+  const cv::Rect cr =
+      cv::Rect(cv::Point(region.x / F, region.y / F),
+               cv::Point((region.x + region.width - 1) / F + 1,
+                         (region.y + region.height - 1) / F + 1)) &
+      cv::Rect(0, 0, seams_->labels.cols, seams_->labels.rows);
+  std::vector<char> use(frames_.size(), 0);
+  for (int fi : candidates) use[fi] = 1;
+  for (int r = cr.y; r < cr.y + cr.height; ++r) {
+    const int* l = seams_->labels.ptr<int>(r);
+    for (int c = cr.x; c < cr.x + cr.width; ++c)
+      if (l[c] >= 0 && frames_[l[c]].Touches(region)) use[l[c]] = 1;
+  }
+  candidates.clear();
+  for (int fi = 0; fi < static_cast<int>(frames_.size()); ++fi)
+    if (use[fi]) candidates.push_back(fi);
+  return candidates;
+}
+
+std::vector<TileRenderer::View> TileRenderer::LabelByScore(const std::vector<int>& candidates,
+                                                           const RegionPoints& p,
+                                                           cv::Mat* label_out) const {
+  const cv::Rect& region = p.region;
+  cv::Mat& label = *label_out;
   std::vector<View> views;
   cv::Mat best(region.size(), CV_32F, cv::Scalar(-1e30f));
-  cv::Mat label(region.size(), CV_32S, cv::Scalar(-1));
-  candidates = PruneCandidates(candidates, region, x, y, z, border);
-  if (seams_) {
-    // Frames of the coarse seam labels over the region may win cells the
-    // score would not give them: keep them (sorted, as ties need the order).
-    const int F = seams_->factor;
-    const cv::Rect cr =
-        cv::Rect(cv::Point(region.x / F, region.y / F),
-                 cv::Point((region.x + region.width - 1) / F + 1,
-                           (region.y + region.height - 1) / F + 1)) &
-        cv::Rect(0, 0, seams_->labels.cols, seams_->labels.rows);
-    std::vector<char> use(frames_.size(), 0);
-    for (int fi : candidates) use[fi] = 1;
-    for (int r = cr.y; r < cr.y + cr.height; ++r) {
-      const int* l = seams_->labels.ptr<int>(r);
-      for (int c = cr.x; c < cr.x + cr.width; ++c)
-        if (l[c] >= 0 && frames_[l[c]].Touches(region)) use[l[c]] = 1;
-    }
-    candidates.clear();
-    for (int fi = 0; fi < static_cast<int>(frames_.size()); ++fi)
-      if (use[fi]) candidates.push_back(fi);
-  }
+  label = cv::Mat(region.size(), CV_32S, cv::Scalar(-1));
   for (int fi : candidates) {
     View v;
     v.frame = fi;
     cv::Mat map_x, map_y, score;
-    project(fi, &map_x, &map_y, &score);
+    Project(fi, p, &map_x, &map_y, &score);
     const int k = static_cast<int>(views.size());
     bool any = false;
     for (int r = 0; r < region.height; ++r) {
@@ -169,26 +160,32 @@ cv::Mat TileRenderer::Render(const cv::Rect& tile, int64_t* covered,
       views.push_back(std::move(v));
     }
   }
-  if (views.empty()) return cv::Mat::zeros(tile.size(), out_type);
-  if (seams_) {
-    // The coarse label's frame wherever it sees the cell (nearest coarse
-    // cell, fixed on the global grid), else the best score.
-    const int F = seams_->factor;
-    std::vector<int> view_of(frames_.size(), -1);
-    for (int k = 0; k < static_cast<int>(views.size()); ++k) view_of[views[k].frame] = k;
-    for (int r = 0; r < region.height; ++r) {
-      const int* cl = seams_->labels.ptr<int>((region.y + r) / F);
-      int* l = label.ptr<int>(r);
-      for (int c = 0; c < region.width; ++c) {
-        const int f = cl[(region.x + c) / F];
-        if (f < 0) continue;
-        const int k = view_of[f];
-        if (k >= 0 && k != l[c] && views[k].seen.at<uchar>(r, c)) l[c] = k;
-      }
+  return views;
+}
+
+void TileRenderer::ApplySeamLabels(const cv::Rect& region, const std::vector<View>& views,
+                                   cv::Mat* label_io) const {
+  cv::Mat& label = *label_io;
+  // The coarse label's frame wherever it sees the cell (nearest coarse
+  // cell, fixed on the global grid), else the best score.
+  const int F = seams_->factor;
+  std::vector<int> view_of(frames_.size(), -1);
+  for (int k = 0; k < static_cast<int>(views.size()); ++k) view_of[views[k].frame] = k;
+  for (int r = 0; r < region.height; ++r) {
+    const int* cl = seams_->labels.ptr<int>((region.y + r) / F);
+    int* l = label.ptr<int>(r);
+    for (int c = 0; c < region.width; ++c) {
+      const int f = cl[(region.x + c) / F];
+      if (f < 0) continue;
+      const int k = view_of[f];
+      if (k >= 0 && k != l[c] && views[k].seen.at<uchar>(r, c)) l[c] = k;
     }
   }
+}
 
-  // Sample the labelled frames; composite = label-selected values.
+cv::Mat TileRenderer::SampleAndBlend(const RegionPoints& p, const std::vector<View>& views,
+                                     const cv::Mat& label) const {
+  const cv::Rect& region = p.region;
   const int interp = options_.interpolation == OrthoInterpolation::kBicubic
                          ? cv::INTER_CUBIC
                          : cv::INTER_LINEAR;
@@ -200,7 +197,7 @@ cv::Mat TileRenderer::Render(const cv::Rect& tile, int64_t* covered,
     if (cv::countNonZero(mask) == 0) continue;
     std::shared_ptr<const cv::Mat> img = cache_.Get(views[k].frame);
     cv::Mat map_x, map_y, score;
-    project(views[k].frame, &map_x, &map_y, &score);
+    Project(views[k].frame, p, &map_x, &map_y, &score);
     score.release();
     cv::Mat warped;
     cv::remap(*img, warped, map_x, map_y, interp, cv::BORDER_REPLICATE);
@@ -230,6 +227,45 @@ cv::Mat TileRenderer::Render(const cv::Rect& tile, int64_t* covered,
     }
     result = BlendImages(options_.blend, images, masks, colour);
   }
+  return result;
+}
+
+// Steps: candidates -> ground points -> pruning (and seam frames) -> score
+// labels -> seam labels -> sampling and blending -> alpha and labels.
+cv::Mat TileRenderer::Render(const cv::Rect& tile, int64_t* covered,
+                             cv::Mat* labels) const {
+  const cv::Rect region =
+      cv::Rect(tile.x - margin_, tile.y - margin_, tile.width + 2 * margin_,
+               tile.height + 2 * margin_) &
+      cv::Rect(0, 0, grid_.width, grid_.height);
+  const cv::Rect inner(tile.x - region.x, tile.y - region.y, tile.width,
+                       tile.height);
+  const int out_type = CV_MAKETYPE(CV_8U, out_channels_ + 1);
+  *covered = 0;
+
+  std::vector<int> candidates;
+  for (int i = 0; i < static_cast<int>(frames_.size()); ++i)
+    if (frames_[i].Touches(region)) candidates.push_back(i);
+  if (labels) *labels = cv::Mat::zeros(tile.size(), CV_16U);
+  if (candidates.empty()) return cv::Mat::zeros(tile.size(), out_type);
+
+  // World point of every cell: ENU horizontal position, height from surface.
+  const RegionPoints pts = SurfacePoints(region);
+
+  // Projections and view scores; label = best-scoring frame per cell.
+  // Only a 1-byte visibility mask is kept per candidate (a tile can have
+  // 100+ candidates at coarse resolutions); the maps of the frames that end
+  // up labelled are recomputed below, exactly as here.
+  candidates = PruneCandidates(candidates, region, pts.x, pts.y, pts.z, pts.border);
+  if (seams_) candidates = AddSeamFrames(std::move(candidates), region);
+  cv::Mat label;
+  const std::vector<View> views = LabelByScore(candidates, pts, &label);
+  if (views.empty()) return cv::Mat::zeros(tile.size(), out_type);
+  if (seams_) ApplySeamLabels(region, views, &label);
+
+  // Sample the labelled frames; composite = label-selected values.
+  const cv::Mat result = SampleAndBlend(pts, views, label);
+  const cv::Mat covered_mask = label >= 0;
 
   cv::Mat out_region;
   result.convertTo(out_region, CV_8U);  // rounds and saturates

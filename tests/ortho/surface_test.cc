@@ -85,5 +85,49 @@ TEST(FitGroundPlane, ATiltedBlockFallsBackToTheMedianHeight) {
   EXPECT_EQ(s.plane, Eigen::Vector3d(MedianZ(pts), 0, 0)) << s.message;
 }
 
+// A DSM of a tilted plane: bilinear interpolation is exact for it inside the
+// grid; NaN outside it and next to a no-data cell.
+TEST(HeightGrid, InterpolatesAPlaneExactlyAndRefusesOutside) {
+  HeightGrid g;
+  g.x0 = 1000;
+  g.y0 = 2000;
+  g.cell_m = 2;
+  g.heights.create(5, 6, CV_64F);
+  auto plane = [](double e, double n) { return 10 + 0.1 * (e - 1000) - 0.05 * (2000 - n); };
+  for (int r = 0; r < 5; ++r)
+    for (int c = 0; c < 6; ++c)
+      g.heights.at<double>(r, c) = plane(g.x0 + (c + 0.5) * g.cell_m, g.y0 - (r + 0.5) * g.cell_m);
+  for (double e : {1001.0, 1002.3, 1005.0, 1010.9})
+    for (double n : {1999.0, 1996.2, 1991.1})
+      EXPECT_NEAR(g.HeightAt(e, n), plane(e, n), 1e-9) << e << " " << n;
+  EXPECT_TRUE(std::isnan(g.HeightAt(999.0, 1995)));   // west of the grid
+  EXPECT_TRUE(std::isnan(g.HeightAt(1005, 2001.0)));  // north of it
+  g.heights.at<double>(2, 2) = std::nan("");
+  EXPECT_TRUE(std::isnan(g.HeightAt(1005.5, 1994.5)));  // next to the hole
+  EXPECT_FALSE(std::isnan(g.HeightAt(1001, 1999)));      // far from it
+}
+
+TEST(Surface, PlaneAndDsmWithItsFallback) {
+  const Surface p = Surface::Plane(3.0, 0.5, -0.25);
+  EXPECT_FALSE(p.is_dsm());
+  EXPECT_DOUBLE_EQ(p.PlaneUp(2, 4), 3.0 + 1.0 - 1.0);
+  bool from_dsm = true;
+  EXPECT_DOUBLE_EQ(p.Up(0, 0, 2, 4, 0, 0, &from_dsm), 3.0);
+  EXPECT_FALSE(from_dsm);
+  HeightGrid g;
+  g.x0 = 0;
+  g.y0 = 10;
+  g.cell_m = 1;
+  g.heights = cv::Mat(10, 10, CV_64F, cv::Scalar(107.0));
+  const Surface d = Surface::Dsm(g, 1.5);
+  EXPECT_TRUE(d.is_dsm());
+  // Inside: ENU up at the cell = z_ref + (DSM height - h_ref).
+  EXPECT_DOUBLE_EQ(d.Up(5, 5, 0, 0, 2.0, 100.0, &from_dsm), 9.0);
+  EXPECT_TRUE(from_dsm);
+  // Outside the DSM: the fallback plane.
+  EXPECT_DOUBLE_EQ(d.Up(50, 5, 0, 0, 2.0, 100.0, &from_dsm), 1.5);
+  EXPECT_FALSE(from_dsm);
+}
+
 }  // namespace
 }  // namespace evortho
