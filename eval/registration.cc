@@ -629,6 +629,229 @@ bool GeoWindowOfMosaic(const RasterInfo& mosaic, const RasterInfo& reference,
   return true;
 }
 
+namespace {
+
+// The registration methods: each fills `reg` (maps, homography, figures)
+// and returns false with the reason when it cannot register (points: bad
+// point files throw).
+
+bool RegisterSameGrid(const EvalRaster& mosaic, const cv::Size& ref_size, Registration* out,
+                      std::string* failure) {
+  Registration& reg = *out;
+  auto fail = [&](const std::string& reason) {
+    *failure = reason;
+    return false;
+  };
+  if (mosaic.image.size() != ref_size)
+    return fail(Str() << "same-grid registration needs equal sizes, mosaic "
+                      << mosaic.image.cols << "x" << mosaic.image.rows
+                      << " vs reference " << ref_size.width << "x"
+                      << ref_size.height);
+  reg.has_homography = true;
+  MapsFromHomography(Eigen::Matrix3d::Identity(), ref_size, &reg.mosaic_x,
+                     &reg.mosaic_y);
+  return true;
+}
+
+void RegisterByPoints(const RegistrationOptions& options, const EvalRaster& mosaic,
+                      const EvalRaster& reference, const RasterInfo* mosaic_info,
+                      const RasterInfo* reference_info, Registration* out) {
+  Registration& reg = *out;
+  const cv::Size ref_size = reference.image.size();
+  auto pairs = ReadPointPairs(options.points_path, options.points_map_units,
+                              mosaic_info, reference_info);
+  // Points are in full-resolution pixels; the images may be decimated.
+  for (auto& p : pairs) {
+    p.mosaic_px = (p.mosaic_px.array() + 0.5) / mosaic.decimation - 0.5;
+    p.reference_px =
+        (p.reference_px.array() + 0.5) / reference.decimation - 0.5;
+  }
+  const HomographyFit fit = FitHomographyDlt(pairs, options.points_path);
+  reg.reference_from_mosaic = ScaleMatrix(reference.decimation) *
+                              fit.reference_from_mosaic *
+                              ScaleMatrix(1.0 / mosaic.decimation);
+  reg.has_homography = true;
+  reg.residuals = fit.residuals;
+  reg.rms_px = fit.rms_px * reference.decimation;
+  for (auto& r : reg.residuals) {
+    r.residual_px *= reference.decimation;
+    r.leave_one_out_px *= reference.decimation;
+  }
+  if (pairs.size() == 5)
+    reg.notes.push_back(
+        "5 points leave only 2 redundant equations: a wrong point cannot "
+        "be told apart from the others; add more points to check them");
+  for (const auto& r : reg.residuals)
+    if (r.suspect)
+      reg.notes.push_back(Str() << "point " << r.index + 1 << " (line "
+                                << r.line << ") looks wrong: "
+                                << r.leave_one_out_px
+                                << " px from where the other points put it");
+  MapsFromHomography(fit.reference_from_mosaic, ref_size, &reg.mosaic_x,
+                     &reg.mosaic_y);
+}
+
+// SIFT matches and RANSAC on coarse copies, refined by matches guided by
+// the coarse homography at higher resolution.
+bool RegisterAuto(const RegistrationOptions& options, const EvalRaster& mosaic,
+                  const EvalRaster& reference, Registration* out, std::string* failure) {
+  Registration& reg = *out;
+  const cv::Size ref_size = reference.image.size();
+  std::string why;
+  auto fail = [&](const std::string& reason) {
+    *failure = reason;
+    return false;
+  };
+  const auto& ao = options.auto_options;
+  auto scale_for = [](cv::Size s, int max_px) {
+    return std::min(1.0, double(max_px) / std::max(s.width, s.height));
+  };
+  const double sm = scale_for(mosaic.image.size(), ao.coarse_max_px);
+  const double sr = scale_for(ref_size, ao.coarse_max_px);
+  Timer timer;
+  const Features fm = Detect(mosaic, sm, ao.max_features);
+  const Features fr = Detect(reference, sr, ao.max_features);
+  MatchResult mr = MatchFeatures(fm, fr, ao.ratio);
+  LogInfo("eval", Str() << "auto registration: " << fm.keypoints.size()
+                        << " / " << fr.keypoints.size() << " SIFT features, "
+                        << mr.mosaic.size() << " ratio-test matches");
+  if (int(mr.mosaic.size()) < ao.min_inliers)
+    return fail(Str() << "only " << mr.mosaic.size()
+                      << " feature matches (need " << ao.min_inliers << ")");
+  std::vector<uchar> inl;
+  cv::Mat h = cv::findHomography(mr.mosaic, mr.reference, cv::RANSAC,
+                                 ao.coarse_ransac_px / fr.scale, inl, 5000,
+                                 0.999);
+  const int coarse_inliers = cv::countNonZero(inl);
+  if (h.empty() || coarse_inliers < ao.min_inliers)
+    return fail(Str() << "only " << coarse_inliers
+                      << " RANSAC inliers among " << mr.mosaic.size()
+                      << " matches (need " << ao.min_inliers << ")");
+  Eigen::Matrix3d hc = ToEigen(h);
+  reg.matches = int(mr.mosaic.size());
+  reg.inliers = coarse_inliers;
+  std::vector<cv::Point2f> in_m, in_r;
+  for (size_t i = 0; i < inl.size(); ++i)
+    if (inl[i]) {
+      in_m.push_back(mr.mosaic[i]);
+      in_r.push_back(mr.reference[i]);
+    }
+  if (ao.refine && (sm < 1.0 || sr < 1.0)) {
+    const double fm_s = scale_for(mosaic.image.size(), ao.refine_max_px);
+    const double fr_s = scale_for(ref_size, ao.refine_max_px);
+    const Features gm = Detect(mosaic, fm_s, ao.max_features);
+    const Features gr = Detect(reference, fr_s, ao.max_features);
+    MatchResult all = MatchFeatures(gm, gr, ao.ratio);
+    MatchResult guided;
+    for (size_t i = 0; i < all.mosaic.size(); ++i) {
+      const Eigen::Vector2d pr = ApplyHomography(
+          hc, Eigen::Vector2d(all.mosaic[i].x, all.mosaic[i].y));
+      if ((pr - Eigen::Vector2d(all.reference[i].x, all.reference[i].y))
+              .norm() < ao.guide_px) {
+        guided.mosaic.push_back(all.mosaic[i]);
+        guided.reference.push_back(all.reference[i]);
+      }
+    }
+    std::vector<uchar> inl2;
+    cv::Mat h2;
+    if (int(guided.mosaic.size()) >= ao.min_inliers)
+      h2 = cv::findHomography(guided.mosaic, guided.reference, cv::RANSAC,
+                              ao.refine_ransac_px / gr.scale, inl2, 5000,
+                              0.999);
+    const int n2 = h2.empty() ? 0 : cv::countNonZero(inl2);
+    if (n2 >= ao.min_inliers) {
+      hc = ToEigen(h2);
+      reg.matches = int(guided.mosaic.size());
+      reg.inliers = n2;
+      in_m.clear();
+      in_r.clear();
+      for (size_t i = 0; i < inl2.size(); ++i)
+        if (inl2[i]) {
+          in_m.push_back(guided.mosaic[i]);
+          in_r.push_back(guided.reference[i]);
+        }
+    } else {
+      reg.notes.push_back(Str() << "full-resolution refinement found only "
+                                << n2 << " inliers; coarse homography kept");
+    }
+  }
+  double s2 = 0;
+  for (size_t i = 0; i < in_m.size(); ++i)
+    s2 += (ApplyHomography(hc, Eigen::Vector2d(in_m[i].x, in_m[i].y)) -
+           Eigen::Vector2d(in_r[i].x, in_r[i].y))
+              .squaredNorm();
+  reg.rms_px = in_m.empty() ? 0 : std::sqrt(s2 / in_m.size());
+  if (!PlausibleHomography(hc, mosaic.image.size(), &why)) return fail(why);
+  reg.reference_from_mosaic = hc;
+  reg.has_homography = true;
+  LogInfo("eval", Str() << "auto registration: " << reg.inliers
+                        << " inliers, RMS " << reg.rms_px << " px, "
+                        << timer.ElapsedSeconds() << " s");
+  MapsFromHomography(hc, ref_size, &reg.mosaic_x, &reg.mosaic_y);
+  return true;
+}
+
+// Reference pixels -> mosaic pixels through both georeferences, exact on a
+// grid of geo_grid_px and bilinear in between.
+bool RegisterByGeo(const RegistrationOptions& options, const EvalRaster& mosaic,
+                   const EvalRaster& reference, Registration* out, std::string* failure) {
+  Registration& reg = *out;
+  const cv::Size ref_size = reference.image.size();
+  auto fail = [&](const std::string& reason) {
+    *failure = reason;
+    return false;
+  };
+  if (!mosaic.georeferenced || !reference.georeferenced)
+    throw Error(
+        "--geo needs both rasters georeferenced (geotransform and CRS)",
+        !mosaic.georeferenced ? mosaic.path : reference.path);
+  const int step = options.geo_grid_px;
+  const int gw = (ref_size.width - 1 + step - 1) / step + 1;
+  const int gh = (ref_size.height - 1 + step - 1) / step + 1;
+  std::vector<Eigen::Vector2d> grid;
+  grid.reserve(size_t(gw) * gh);
+  for (int j = 0; j < gh; ++j)
+    for (int i = 0; i < gw; ++i)
+      grid.push_back({std::min(i * step, ref_size.width - 1) + 0.5,
+                      std::min(j * step, ref_size.height - 1) + 0.5});
+  const auto mp = MosaicPixelsOfReferencePixels(
+      reference.geotransform, reference.crs_wkt, mosaic.geotransform,
+      mosaic.crs_wkt, grid);
+  reg.mosaic_x.create(ref_size, CV_32F);
+  reg.mosaic_y.create(ref_size, CV_32F);
+  int inside = 0;
+  for (int y = 0; y < ref_size.height; ++y) {
+    const int j0 = std::min(y / step, gh - 1), j1 = std::min(j0 + 1, gh - 1);
+    const double y0 = std::min(j0 * step, ref_size.height - 1);
+    const double y1 = std::min(j1 * step, ref_size.height - 1);
+    const double ty = y1 > y0 ? (y - y0) / (y1 - y0) : 0.0;
+    float* px = reg.mosaic_x.ptr<float>(y);
+    float* py = reg.mosaic_y.ptr<float>(y);
+    for (int x = 0; x < ref_size.width; ++x) {
+      const int i0 = std::min(x / step, gw - 1), i1 = std::min(i0 + 1, gw - 1);
+      const double x0 = std::min(i0 * step, ref_size.width - 1);
+      const double x1 = std::min(i1 * step, ref_size.width - 1);
+      const double tx = x1 > x0 ? (x - x0) / (x1 - x0) : 0.0;
+      const Eigen::Vector2d p =
+          (1 - ty) * ((1 - tx) * mp[j0 * gw + i0] + tx * mp[j0 * gw + i1]) +
+          ty * ((1 - tx) * mp[j1 * gw + i0] + tx * mp[j1 * gw + i1]);
+      if (!p.allFinite()) {
+        px[x] = py[x] = kOutside;
+        continue;
+      }
+      // GDAL corner convention -> OpenCV centre convention.
+      px[x] = float(p.x() - 0.5);
+      py[x] = float(p.y() - 0.5);
+      inside += (px[x] >= 0 && py[x] >= 0 && px[x] <= mosaic.image.cols - 1 &&
+                 py[x] <= mosaic.image.rows - 1);
+    }
+  }
+  if (inside == 0) return fail("the mosaic and the reference do not overlap");
+  return true;
+}
+
+}  // namespace
+
 Registration Register(const RegistrationOptions& options,
                       const EvalRaster& mosaic, const EvalRaster& reference,
                       const RasterInfo* mosaic_info,
@@ -645,190 +868,20 @@ Registration Register(const RegistrationOptions& options,
     return reg;
   };
 
+  std::string failure;
   switch (options.method) {
-    case RegistrationMethod::kSameGrid: {
-      if (mosaic.image.size() != ref_size)
-        return fail(Str() << "same-grid registration needs equal sizes, mosaic "
-                          << mosaic.image.cols << "x" << mosaic.image.rows
-                          << " vs reference " << ref_size.width << "x"
-                          << ref_size.height);
-      reg.has_homography = true;
-      MapsFromHomography(Eigen::Matrix3d::Identity(), ref_size, &reg.mosaic_x,
-                         &reg.mosaic_y);
+    case RegistrationMethod::kSameGrid:
+      if (!RegisterSameGrid(mosaic, ref_size, &reg, &failure)) return fail(failure);
       break;
-    }
-    case RegistrationMethod::kPoints: {
-      auto pairs = ReadPointPairs(options.points_path, options.points_map_units,
-                                  mosaic_info, reference_info);
-      // Points are in full-resolution pixels; the images may be decimated.
-      for (auto& p : pairs) {
-        p.mosaic_px = (p.mosaic_px.array() + 0.5) / mosaic.decimation - 0.5;
-        p.reference_px =
-            (p.reference_px.array() + 0.5) / reference.decimation - 0.5;
-      }
-      const HomographyFit fit = FitHomographyDlt(pairs, options.points_path);
-      reg.reference_from_mosaic = ScaleMatrix(reference.decimation) *
-                                  fit.reference_from_mosaic *
-                                  ScaleMatrix(1.0 / mosaic.decimation);
-      reg.has_homography = true;
-      reg.residuals = fit.residuals;
-      reg.rms_px = fit.rms_px * reference.decimation;
-      for (auto& r : reg.residuals) {
-        r.residual_px *= reference.decimation;
-        r.leave_one_out_px *= reference.decimation;
-      }
-      if (pairs.size() == 5)
-        reg.notes.push_back(
-            "5 points leave only 2 redundant equations: a wrong point cannot "
-            "be told apart from the others; add more points to check them");
-      for (const auto& r : reg.residuals)
-        if (r.suspect)
-          reg.notes.push_back(Str() << "point " << r.index + 1 << " (line "
-                                    << r.line << ") looks wrong: "
-                                    << r.leave_one_out_px
-                                    << " px from where the other points put it");
-      MapsFromHomography(fit.reference_from_mosaic, ref_size, &reg.mosaic_x,
-                         &reg.mosaic_y);
+    case RegistrationMethod::kPoints:
+      RegisterByPoints(options, mosaic, reference, mosaic_info, reference_info, &reg);
       break;
-    }
-    case RegistrationMethod::kAuto: {
-      const auto& ao = options.auto_options;
-      auto scale_for = [](cv::Size s, int max_px) {
-        return std::min(1.0, double(max_px) / std::max(s.width, s.height));
-      };
-      const double sm = scale_for(mosaic.image.size(), ao.coarse_max_px);
-      const double sr = scale_for(ref_size, ao.coarse_max_px);
-      Timer timer;
-      const Features fm = Detect(mosaic, sm, ao.max_features);
-      const Features fr = Detect(reference, sr, ao.max_features);
-      MatchResult mr = MatchFeatures(fm, fr, ao.ratio);
-      LogInfo("eval", Str() << "auto registration: " << fm.keypoints.size()
-                            << " / " << fr.keypoints.size() << " SIFT features, "
-                            << mr.mosaic.size() << " ratio-test matches");
-      if (int(mr.mosaic.size()) < ao.min_inliers)
-        return fail(Str() << "only " << mr.mosaic.size()
-                          << " feature matches (need " << ao.min_inliers << ")");
-      std::vector<uchar> inl;
-      cv::Mat h = cv::findHomography(mr.mosaic, mr.reference, cv::RANSAC,
-                                     ao.coarse_ransac_px / fr.scale, inl, 5000,
-                                     0.999);
-      const int coarse_inliers = cv::countNonZero(inl);
-      if (h.empty() || coarse_inliers < ao.min_inliers)
-        return fail(Str() << "only " << coarse_inliers
-                          << " RANSAC inliers among " << mr.mosaic.size()
-                          << " matches (need " << ao.min_inliers << ")");
-      Eigen::Matrix3d hc = ToEigen(h);
-      reg.matches = int(mr.mosaic.size());
-      reg.inliers = coarse_inliers;
-      std::vector<cv::Point2f> in_m, in_r;
-      for (size_t i = 0; i < inl.size(); ++i)
-        if (inl[i]) {
-          in_m.push_back(mr.mosaic[i]);
-          in_r.push_back(mr.reference[i]);
-        }
-      if (ao.refine && (sm < 1.0 || sr < 1.0)) {
-        const double fm_s = scale_for(mosaic.image.size(), ao.refine_max_px);
-        const double fr_s = scale_for(ref_size, ao.refine_max_px);
-        const Features gm = Detect(mosaic, fm_s, ao.max_features);
-        const Features gr = Detect(reference, fr_s, ao.max_features);
-        MatchResult all = MatchFeatures(gm, gr, ao.ratio);
-        MatchResult guided;
-        for (size_t i = 0; i < all.mosaic.size(); ++i) {
-          const Eigen::Vector2d pr = ApplyHomography(
-              hc, Eigen::Vector2d(all.mosaic[i].x, all.mosaic[i].y));
-          if ((pr - Eigen::Vector2d(all.reference[i].x, all.reference[i].y))
-                  .norm() < ao.guide_px) {
-            guided.mosaic.push_back(all.mosaic[i]);
-            guided.reference.push_back(all.reference[i]);
-          }
-        }
-        std::vector<uchar> inl2;
-        cv::Mat h2;
-        if (int(guided.mosaic.size()) >= ao.min_inliers)
-          h2 = cv::findHomography(guided.mosaic, guided.reference, cv::RANSAC,
-                                  ao.refine_ransac_px / gr.scale, inl2, 5000,
-                                  0.999);
-        const int n2 = h2.empty() ? 0 : cv::countNonZero(inl2);
-        if (n2 >= ao.min_inliers) {
-          hc = ToEigen(h2);
-          reg.matches = int(guided.mosaic.size());
-          reg.inliers = n2;
-          in_m.clear();
-          in_r.clear();
-          for (size_t i = 0; i < inl2.size(); ++i)
-            if (inl2[i]) {
-              in_m.push_back(guided.mosaic[i]);
-              in_r.push_back(guided.reference[i]);
-            }
-        } else {
-          reg.notes.push_back(Str() << "full-resolution refinement found only "
-                                    << n2 << " inliers; coarse homography kept");
-        }
-      }
-      double s2 = 0;
-      for (size_t i = 0; i < in_m.size(); ++i)
-        s2 += (ApplyHomography(hc, Eigen::Vector2d(in_m[i].x, in_m[i].y)) -
-               Eigen::Vector2d(in_r[i].x, in_r[i].y))
-                  .squaredNorm();
-      reg.rms_px = in_m.empty() ? 0 : std::sqrt(s2 / in_m.size());
-      if (!PlausibleHomography(hc, mosaic.image.size(), &why)) return fail(why);
-      reg.reference_from_mosaic = hc;
-      reg.has_homography = true;
-      LogInfo("eval", Str() << "auto registration: " << reg.inliers
-                            << " inliers, RMS " << reg.rms_px << " px, "
-                            << timer.ElapsedSeconds() << " s");
-      MapsFromHomography(hc, ref_size, &reg.mosaic_x, &reg.mosaic_y);
+    case RegistrationMethod::kAuto:
+      if (!RegisterAuto(options, mosaic, reference, &reg, &failure)) return fail(failure);
       break;
-    }
-    case RegistrationMethod::kGeo: {
-      if (!mosaic.georeferenced || !reference.georeferenced)
-        throw Error(
-            "--geo needs both rasters georeferenced (geotransform and CRS)",
-            !mosaic.georeferenced ? mosaic.path : reference.path);
-      const int step = options.geo_grid_px;
-      const int gw = (ref_size.width - 1 + step - 1) / step + 1;
-      const int gh = (ref_size.height - 1 + step - 1) / step + 1;
-      std::vector<Eigen::Vector2d> grid;
-      grid.reserve(size_t(gw) * gh);
-      for (int j = 0; j < gh; ++j)
-        for (int i = 0; i < gw; ++i)
-          grid.push_back({std::min(i * step, ref_size.width - 1) + 0.5,
-                          std::min(j * step, ref_size.height - 1) + 0.5});
-      const auto mp = MosaicPixelsOfReferencePixels(
-          reference.geotransform, reference.crs_wkt, mosaic.geotransform,
-          mosaic.crs_wkt, grid);
-      reg.mosaic_x.create(ref_size, CV_32F);
-      reg.mosaic_y.create(ref_size, CV_32F);
-      int inside = 0;
-      for (int y = 0; y < ref_size.height; ++y) {
-        const int j0 = std::min(y / step, gh - 1), j1 = std::min(j0 + 1, gh - 1);
-        const double y0 = std::min(j0 * step, ref_size.height - 1);
-        const double y1 = std::min(j1 * step, ref_size.height - 1);
-        const double ty = y1 > y0 ? (y - y0) / (y1 - y0) : 0.0;
-        float* px = reg.mosaic_x.ptr<float>(y);
-        float* py = reg.mosaic_y.ptr<float>(y);
-        for (int x = 0; x < ref_size.width; ++x) {
-          const int i0 = std::min(x / step, gw - 1), i1 = std::min(i0 + 1, gw - 1);
-          const double x0 = std::min(i0 * step, ref_size.width - 1);
-          const double x1 = std::min(i1 * step, ref_size.width - 1);
-          const double tx = x1 > x0 ? (x - x0) / (x1 - x0) : 0.0;
-          const Eigen::Vector2d p =
-              (1 - ty) * ((1 - tx) * mp[j0 * gw + i0] + tx * mp[j0 * gw + i1]) +
-              ty * ((1 - tx) * mp[j1 * gw + i0] + tx * mp[j1 * gw + i1]);
-          if (!p.allFinite()) {
-            px[x] = py[x] = kOutside;
-            continue;
-          }
-          // GDAL corner convention -> OpenCV centre convention.
-          px[x] = float(p.x() - 0.5);
-          py[x] = float(p.y() - 0.5);
-          inside += (px[x] >= 0 && py[x] >= 0 && px[x] <= mosaic.image.cols - 1 &&
-                     py[x] <= mosaic.image.rows - 1);
-        }
-      }
-      if (inside == 0) return fail("the mosaic and the reference do not overlap");
+    case RegistrationMethod::kGeo:
+      if (!RegisterByGeo(options, mosaic, reference, &reg, &failure)) return fail(failure);
       break;
-    }
   }
   reg.ok = true;
   return reg;

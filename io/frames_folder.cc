@@ -72,34 +72,11 @@ void CheckPositions(const std::vector<Frame>& frames, const std::vector<std::opt
   }
 }
 
-}  // namespace
-
-std::vector<std::string> ListImageFiles(const std::string& dir) {
-  std::vector<std::string> names;
-  for (const auto& e : fs::directory_iterator(dir)) {
-    if (!e.is_regular_file()) continue;
-    const std::string name = e.path().filename().string();
-    if (name.empty() || name[0] == '.') continue;
-    if (IsImageFileName(name)) names.push_back(name);
-  }
-  std::sort(names.begin(), names.end());
-  return names;
-}
-
-Scene LoadFramesFolder(const std::string& dir, const FramesFolderOptions& options,
-                       FramesFolderSummary* summary_out) {
-  Timer timer;
-  FramesFolderSummary summary;
-  if (!fs::exists(dir)) throw Error("frames folder not found", dir);
-  if (!fs::is_directory(dir)) throw Error("not a folder (expected a frames folder)", dir);
-  const std::vector<std::string> names = ListImageFiles(dir);
-  if (names.empty())
-    throw Error("no images (*.png *.jpg *.jpeg *.tif *.tiff) in frames folder", dir);
-  summary.images_found = static_cast<int>(names.size());
-
-  // Frame list and times: frames.csv defines order and time when present.
+// The frames in order: frames.csv (file,t[,range,range_sigma]) when
+// present, else every image of the folder by name.
+std::vector<Frame> ListFrames(const std::string& dir, const std::vector<std::string>& names,
+                              const std::string& frames_csv) {
   std::vector<Frame> frames;
-  const std::string frames_csv = (fs::path(dir) / "frames.csv").string();
   if (fs::exists(frames_csv)) {
     const CsvTable t = CsvTable::Read(frames_csv);
     const int cf = t.Column("file");
@@ -145,8 +122,15 @@ Scene LoadFramesFolder(const std::string& dir, const FramesFolderOptions& option
       frames.push_back(f);
     }
   }
+  return frames;
+}
 
-  // Metadata and (optionally) full decode, in parallel.
+// EXIF of every frame (and a full decode with verify_pixels), in parallel;
+// unreadable frames skipped.
+void ReadFrameMetadata(const FramesFolderOptions& options, std::vector<Frame>* frames_io,
+                       FramesFolderSummary* out) {
+  std::vector<Frame>& frames = *frames_io;
+  FramesFolderSummary& summary = *out;
   std::vector<std::string> errors(frames.size());
   std::vector<std::vector<std::string>> warnings(frames.size());
   {
@@ -170,12 +154,18 @@ Scene LoadFramesFolder(const std::string& dir, const FramesFolderOptions& option
     if (!errors[i].empty()) Skip(&frames[i], errors[i], options.strict, &summary);
     ReportDecoderWarnings(frames[i], warnings[i], options.strict);
   }
+}
 
-  // Camera.
-  Scene scene;
-  std::string camera_path = options.camera_path;
-  if (camera_path.empty() && fs::exists(fs::path(dir) / "camera.yaml"))
-    camera_path = (fs::path(dir) / "camera.yaml").string();
+// Cameras: the Kalibr file (`camera_path`, all frames of its resolution) or
+// one camera per image size from the EXIF focal length; returns the EXIF
+// cameras by size.
+std::map<std::pair<int, int>, int> SetUpCameras(const FramesFolderOptions& options,
+                                                const std::string& camera_path,
+                                                std::vector<Frame>* frames_io, Scene* scene_io,
+                                                FramesFolderSummary* out) {
+  std::vector<Frame>& frames = *frames_io;
+  Scene& scene = *scene_io;
+  FramesFolderSummary& summary = *out;
   std::map<std::pair<int, int>, int> size_to_camera;
   if (!camera_path.empty()) {
     const auto cams = ReadKalibrCamchain(camera_path);
@@ -216,18 +206,19 @@ Scene LoadFramesFolder(const std::string& dir, const FramesFolderOptions& option
       }
     }
   }
+  return size_to_camera;
+}
 
-  RefuseIfNoneUsable(frames, dir);
-
-  // Positions, the first that applies.
-  std::string gnss_path = options.gnss_path;
-  if (gnss_path.empty()) {
-    for (const char* n : {"geo.csv", "geo.txt"})
-      if (fs::exists(fs::path(dir) / n)) {
-        gnss_path = (fs::path(dir) / n).string();
-        break;
-      }
-  }
+// Positions from the first source that applies: `gnss_path` (a track at the
+// frame times, per image or geo.txt), else EXIF GPS.
+std::vector<std::optional<ImageGnss>> FramePositions(const std::string& dir,
+                                                     const FramesFolderOptions& options,
+                                                     const std::string& gnss_path,
+                                                     const std::string& frames_csv,
+                                                     std::vector<Frame>* frames_io,
+                                                     FramesFolderSummary* out) {
+  std::vector<Frame>& frames = *frames_io;
+  FramesFolderSummary& summary = *out;
   std::vector<std::optional<ImageGnss>> positions(frames.size());
   if (!gnss_path.empty()) {
     const GnssFile g = ReadGnssFile(gnss_path);
@@ -287,10 +278,16 @@ Scene LoadFramesFolder(const std::string& dir, const FramesFolderOptions& option
       positions[i]->v_acc_m = acc(frames[i].exif.gps_v_acc_m);
     }
   }
+  return positions;
+}
 
-  CheckPositions(frames, positions, options.strict, gnss_path.empty() ? dir : gnss_path);
-
-  // Site frame at the mean position (lowest altitude as origin height).
+// The site frame at the mean position (lowest altitude as origin height) and
+// one image per usable frame with its prior, camera and time.
+void AddImages(const std::string& dir, const std::vector<Frame>& frames,
+               const std::vector<std::optional<ImageGnss>>& positions,
+               const std::string& camera_path,
+               const std::map<std::pair<int, int>, int>& size_to_camera, Scene* scene_io) {
+  Scene& scene = *scene_io;
   double lat = 0, lon = 0, alt_min = std::numeric_limits<double>::infinity();
   int n = 0;
   for (size_t i = 0; i < frames.size(); ++i) {
@@ -327,6 +324,65 @@ Scene LoadFramesFolder(const std::string& dir, const FramesFolderOptions& option
     if (!im.attitude && frames[i].exif.gimbal) im.attitude = frames[i].exif.gimbal;
     scene.images.push_back(std::move(im));
   }
+}
+
+}  // namespace
+
+std::vector<std::string> ListImageFiles(const std::string& dir) {
+  std::vector<std::string> names;
+  for (const auto& e : fs::directory_iterator(dir)) {
+    if (!e.is_regular_file()) continue;
+    const std::string name = e.path().filename().string();
+    if (name.empty() || name[0] == '.') continue;
+    if (IsImageFileName(name)) names.push_back(name);
+  }
+  std::sort(names.begin(), names.end());
+  return names;
+}
+
+Scene LoadFramesFolder(const std::string& dir, const FramesFolderOptions& options,
+                       FramesFolderSummary* summary_out) {
+  Timer timer;
+  FramesFolderSummary summary;
+  if (!fs::exists(dir)) throw Error("frames folder not found", dir);
+  if (!fs::is_directory(dir)) throw Error("not a folder (expected a frames folder)", dir);
+  const std::vector<std::string> names = ListImageFiles(dir);
+  if (names.empty())
+    throw Error("no images (*.png *.jpg *.jpeg *.tif *.tiff) in frames folder", dir);
+  summary.images_found = static_cast<int>(names.size());
+
+  // Frame list and times: frames.csv defines order and time when present.
+  const std::string frames_csv = (fs::path(dir) / "frames.csv").string();
+  std::vector<Frame> frames = ListFrames(dir, names, frames_csv);
+
+  // Metadata and (optionally) full decode, in parallel.
+  ReadFrameMetadata(options, &frames, &summary);
+
+  // Camera.
+  Scene scene;
+  std::string camera_path = options.camera_path;
+  if (camera_path.empty() && fs::exists(fs::path(dir) / "camera.yaml"))
+    camera_path = (fs::path(dir) / "camera.yaml").string();
+  const std::map<std::pair<int, int>, int> size_to_camera =
+      SetUpCameras(options, camera_path, &frames, &scene, &summary);
+
+  RefuseIfNoneUsable(frames, dir);
+
+  // Positions, the first that applies.
+  std::string gnss_path = options.gnss_path;
+  if (gnss_path.empty()) {
+    for (const char* n : {"geo.csv", "geo.txt"})
+      if (fs::exists(fs::path(dir) / n)) {
+        gnss_path = (fs::path(dir) / n).string();
+        break;
+      }
+  }
+  const std::vector<std::optional<ImageGnss>> positions =
+      FramePositions(dir, options, gnss_path, frames_csv, &frames, &summary);
+
+  CheckPositions(frames, positions, options.strict, gnss_path.empty() ? dir : gnss_path);
+
+  AddImages(dir, frames, positions, camera_path, size_to_camera, &scene);
   summary.images_loaded = static_cast<int>(scene.images.size());
   summary.seconds = timer.ElapsedSeconds();
   LogInfo(kStage, Str() << summary.images_loaded << " of " << summary.images_found

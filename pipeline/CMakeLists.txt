@@ -6,6 +6,10 @@ evortho_library(evortho_pipeline pipeline
   prepare.cc
   prepare_outputs.cc
   report.cc
+  report_checks.cc
+  report_json.cc
+  report_markdown.cc
+  report_pictures.cc
   sfm_result_cache.cc
 )
 target_link_libraries(evortho_pipeline PUBLIC evortho_eval evortho_ortho evortho_sfm evortho_events

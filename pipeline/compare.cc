@@ -181,85 +181,68 @@ std::string CompareTableMarkdown(const CompareSummary& s) {
   return o.str();
 }
 
-CompareSummary Compare(const CompareOptions& options, const std::string& prep_dir,
-                       const std::string& reference_path, const std::string& out_dir) {
-  std::string why;
-  if (!options.Check(&why)) throw Error("bad compare options: " + why);
-  if (!fs::is_directory(prep_dir)) throw Error("prepare output folder not found", prep_dir);
-  if (!fs::exists(reference_path)) throw Error("reference not found", reference_path);
-  Timer timer;
-  fs::create_directories(out_dir);
+namespace {
 
-  CompareSummary s;
-  s.sequence = options.sequence_name;
-  if (s.sequence.empty()) {
-    fs::path p = fs::absolute(prep_dir).lexically_normal();
-    if (p.filename().empty()) p = p.parent_path();
-    s.sequence = p.filename().string();
-    if (s.sequence == "prep" && p.has_parent_path())
-      s.sequence = p.parent_path().filename().string();
+// Builds one frames folder of PREP and evaluates its mosaic against the
+// reference; a failed build or evaluation is a row with its reason.
+CompareRow BuildAndEvaluate(const CompareOptions& options, const std::string& prep_dir,
+                            const std::string& reference_path, const std::string& out_dir,
+                            const std::string& folder) {
+  CompareRow row;
+  row.folder = folder;
+  row.type = TypeLabel(folder);
+  row.mosaic_path = (fs::path(out_dir) / (folder + ".tif")).string();
+  const std::string dir = (fs::path(prep_dir) / folder).string();
+  LogInfo("compare", Str() << "building " << row.type << " from " << dir);
+  Timer build_timer;
+  try {
+    if (!fs::is_directory(dir)) throw Error("frames folder not found", dir);
+    BuildOptions bo = options.build;
+    if (!bo.work_dir.empty()) bo.work_dir = (fs::path(bo.work_dir) / folder).string();
+    const BuildSummary b = BuildMosaic(bo, dir, row.mosaic_path);
+    row.built = true;
+    row.frames = b.input.images_loaded;
+    // SfM: frames registered by SfM; direct mode: frames with a pose.
+    row.frames_registered =
+        b.images_registered > 0 || b.mode_used == "sfm" ? b.images_registered
+                                                        : b.direct.images_posed;
+    row.frames_used = b.ortho.num_frames_used;
+  } catch (const Cancelled&) {
+    throw;
+  } catch (const Error& e) {
+    row.failure = std::string("build failed: ") + e.what();
   }
-  std::vector<std::string> folders = options.types;
-  if (folders.empty()) folders = ListFramesFolders(prep_dir);
-  if (folders.empty())
-    throw Error("no frames folders (rgb, events, fused_*) in the prepare output", prep_dir);
-
-  ProgressCounter progress("compare", int64_t(folders.size()));
-  for (const auto& folder : folders) {
-    ThrowIfCancelled();
-    CompareRow row;
-    row.folder = folder;
-    row.type = TypeLabel(folder);
-    row.mosaic_path = (fs::path(out_dir) / (folder + ".tif")).string();
-    const std::string dir = (fs::path(prep_dir) / folder).string();
-    LogInfo("compare", Str() << "building " << row.type << " from " << dir);
-    Timer build_timer;
+  row.build_seconds = build_timer.ElapsedSeconds();
+  if (row.built) {
+    EvalOptions eo = options.eval;
+    eo.keep_registered = true;
+    eo.diff_path = (fs::path(out_dir) / ("diff_" + folder + ".png")).string();
     try {
-      if (!fs::is_directory(dir)) throw Error("frames folder not found", dir);
-      BuildOptions bo = options.build;
-      if (!bo.work_dir.empty()) bo.work_dir = (fs::path(bo.work_dir) / folder).string();
-      const BuildSummary b = BuildMosaic(bo, dir, row.mosaic_path);
-      row.built = true;
-      row.frames = b.input.images_loaded;
-      // SfM: frames registered by SfM; direct mode: frames with a pose.
-      row.frames_registered =
-          b.images_registered > 0 || b.mode_used == "sfm" ? b.images_registered
-                                                          : b.direct.images_posed;
-      row.frames_used = b.ortho.num_frames_used;
+      row.eval = EvaluateFiles(eo, row.mosaic_path, reference_path);
+      row.ok = row.eval.ok();
+      if (!row.ok) row.failure = row.eval.status + ": " + row.eval.reason;
+      WriteTextFileAtomic((fs::path(out_dir) / ("eval_" + folder + ".json")).string(),
+                      EvalSummaryToJson(row.eval).dump(2) + "\n");
     } catch (const Cancelled&) {
       throw;
     } catch (const Error& e) {
-      row.failure = std::string("build failed: ") + e.what();
+      row.failure = std::string("evaluation failed: ") + e.what();
     }
-    row.build_seconds = build_timer.ElapsedSeconds();
-    if (row.built) {
-      EvalOptions eo = options.eval;
-      eo.keep_registered = true;
-      eo.diff_path = (fs::path(out_dir) / ("diff_" + folder + ".png")).string();
-      try {
-        row.eval = EvaluateFiles(eo, row.mosaic_path, reference_path);
-        row.ok = row.eval.ok();
-        if (!row.ok) row.failure = row.eval.status + ": " + row.eval.reason;
-        WriteTextFileAtomic((fs::path(out_dir) / ("eval_" + folder + ".json")).string(),
-                        EvalSummaryToJson(row.eval).dump(2) + "\n");
-      } catch (const Cancelled&) {
-        throw;
-      } catch (const Error& e) {
-        row.failure = std::string("evaluation failed: ") + e.what();
-      }
-    }
-    LogInfo("compare", Str() << row.type << ": "
-                             << (row.ok ? Str() << "PSNR " << Fixed(row.eval.metrics.psnr_color_db, 2)
-                                                << " dB, SSIM " << Fixed(row.eval.metrics.ssim, 3)
-                                        : Str() << "failed (" << row.failure << ")")
-                                    .str()
-                             << ", build " << Fixed(row.build_seconds, 1) << " s");
-    s.rows.push_back(std::move(row));
-    progress.Step();
   }
-  progress.Finish();
+  LogInfo("compare", Str() << row.type << ": "
+                           << (row.ok ? Str() << "PSNR " << Fixed(row.eval.metrics.psnr_color_db, 2)
+                                              << " dB, SSIM " << Fixed(row.eval.metrics.ssim, 3)
+                                      : Str() << "failed (" << row.failure << ")")
+                                  .str()
+                           << ", build " << Fixed(row.build_seconds, 1) << " s");
+  return row;
+}
 
-  // Tables.
+// compare.md, compare.csv and the rows of compare.json (returned; the
+// figure and the time are added to it).
+nlohmann::json WriteTables(const std::string& reference_path, const std::string& out_dir,
+                           CompareSummary* summary) {
+  CompareSummary& s = *summary;
   s.table_markdown = CompareTableMarkdown(s);
   s.markdown_path = (fs::path(out_dir) / "compare.md").string();
   s.csv_path = (fs::path(out_dir) / "compare.csv").string();
@@ -316,8 +299,14 @@ CompareSummary Compare(const CompareOptions& options, const std::string& prep_di
                   "Translation east [m]", "Translation north [m]",
                   "Residual after similarity RMS [m]", "Status"},
                  csv_rows);
+  return j;
+}
 
-  // Figure: reference + every mosaic in the reference grid at one scale.
+// compare.png: the reference and every mosaic in the reference grid at one
+// scale, with a detail crop (options.detail or the most textured area).
+void WriteFigure(const CompareOptions& options, const std::string& reference_path,
+                 CompareSummary* summary) {
+  CompareSummary& s = *summary;
   const EvalRaster ref = ReadEvalRaster(reference_path);
   cv::Mat covered = cv::Mat::zeros(ref.image.size(), CV_8U);
   for (const auto& r : s.rows)
@@ -377,6 +366,47 @@ CompareSummary Compare(const CompareOptions& options, const std::string& prep_di
     }
   }
   WriteImageAtomic(s.figure_path, AssembleFigure(cols));
+}
+
+}  // namespace
+
+// Steps: every frames folder built and evaluated -> tables -> figure.
+CompareSummary Compare(const CompareOptions& options, const std::string& prep_dir,
+                       const std::string& reference_path, const std::string& out_dir) {
+  std::string why;
+  if (!options.Check(&why)) throw Error("bad compare options: " + why);
+  if (!fs::is_directory(prep_dir)) throw Error("prepare output folder not found", prep_dir);
+  if (!fs::exists(reference_path)) throw Error("reference not found", reference_path);
+  Timer timer;
+  fs::create_directories(out_dir);
+
+  CompareSummary s;
+  s.sequence = options.sequence_name;
+  if (s.sequence.empty()) {
+    fs::path p = fs::absolute(prep_dir).lexically_normal();
+    if (p.filename().empty()) p = p.parent_path();
+    s.sequence = p.filename().string();
+    if (s.sequence == "prep" && p.has_parent_path())
+      s.sequence = p.parent_path().filename().string();
+  }
+  std::vector<std::string> folders = options.types;
+  if (folders.empty()) folders = ListFramesFolders(prep_dir);
+  if (folders.empty())
+    throw Error("no frames folders (rgb, events, fused_*) in the prepare output", prep_dir);
+
+  ProgressCounter progress("compare", int64_t(folders.size()));
+  for (const auto& folder : folders) {
+    ThrowIfCancelled();
+    s.rows.push_back(BuildAndEvaluate(options, prep_dir, reference_path, out_dir, folder));
+    progress.Step();
+  }
+  progress.Finish();
+
+  // Tables.
+  nlohmann::json j = WriteTables(reference_path, out_dir, &s);
+
+  // Figure: reference + every mosaic in the reference grid at one scale.
+  WriteFigure(options, reference_path, &s);
   j["detail"] = {s.detail.x, s.detail.y, s.detail.width, s.detail.height};
   j["figure"] = s.figure_path;
   s.seconds = timer.ElapsedSeconds();

@@ -5,3 +5,6 @@ evortho_test(prepare_test prepare_test.cc
   LIBS evortho_pipeline evortho_sim evortho_events evortho_io opencv_imgproc nlohmann_json::nlohmann_json
        hdf5::hdf5 ${HDF5_C_LIBRARIES})
 target_include_directories(prepare_test PRIVATE ${HDF5_INCLUDE_DIRS})
+# The named steps of the quality report (fast, no pipeline run).
+evortho_test(pipeline_report_steps_test report_steps_test.cc
+  LIBS evortho_pipeline nlohmann_json::nlohmann_json)
