@@ -3,6 +3,7 @@ evortho_library(evortho_eval eval
   evaluation.cc
   metrics.cc
   pose_evaluation.cc
+  pose_files.cc
   registration.cc
 )
 # eval/evaluation.h exposes nlohmann::json.

@@ -11,45 +11,22 @@
 #include "io/output_paths.h"
 #include "pipeline/build.h"
 #include "tools/commands.h"
+#include "tools/option_binder.h"
 #include "tools/option_checks.h"
 
 namespace evortho::tools {
 namespace {
 
+// The library's options, bound to the options below (tools/option_binder.h:
+// their defaults are the library's), and what only the CLI has.
 struct BuildArgs {
   std::string frames_dir;
   std::string output;
-  std::string gnss;
-  std::string camera;
-  std::string resolution = "0.01";
-  std::string mode = "sfm";
-  double ground_alt = std::nan("");
-  double flight_height = std::nan("");
-  double ground_sigma = std::nan("");
-  double min_agl = 20;
-  bool strict = false;
-  std::string poses;
-  std::string gcp, checkpoints;
-  std::string work;
-  bool no_cache = false;
-  int tile_size = 512;
-  std::string features = "sift";
-  double gnss_sigma = 3.0;
-  double gnss_bias_knots = 10;
-  bool drop_unregistered = false;
-  bool refine_calibration = false;
-  std::string poses_sensor;
-  bool no_report = false;
-  std::string surface = "plane";
-  std::string dsm;
-  std::string write_dsm;
-  bool no_occlusion = false;
-  std::string blend = "multiband";
-  std::string seams = "graphcut";
-  std::string exposure = "frame";
-  std::string interpolation = "bilinear";
+  BuildOptions options;
+  // Spellings that map onto several fields, initialised from `options`.
+  std::string resolution;  // metres or "auto" (ortho.resolution_m <= 0)
+  std::string exposure;    // frame | block | none (ortho.exposure)
   bool overviews = false;
-  bool cog = false;
   bool extras = false;
   bool overwrite = false;
   bool force = false;
@@ -58,8 +35,12 @@ struct BuildArgs {
 // Refuses outputs that would destroy something, before any work (io/output_paths.h),
 // and removes temporaries that killed runs left at the output paths.
 void CheckBuildOutputs(const BuildArgs& a) {
+  const BuildOptions& o = a.options;
+  const std::string& work_dir = o.work_dir;
+  const std::string& write_dsm = o.ortho.write_dsm_path;
   OutputPathOptions po;
-  po.input_files = {a.gnss, a.camera, a.poses, a.gcp, a.checkpoints, a.dsm};
+  po.input_files = {o.input.gnss_path, o.input.camera_path, o.poses_path, o.gcp_path,
+                    o.checkpoints_path, o.ortho.dsm_path};
   po.input_folders = {a.frames_dir};
   if (std::filesystem::is_directory(a.frames_dir))
     for (const std::string& name : ListImageFiles(a.frames_dir))
@@ -68,16 +49,17 @@ void CheckBuildOutputs(const BuildArgs& a) {
   po.overwrite = a.overwrite;
   po.replaceable_magics = TiffMagics();
   CheckOutputFile(a.output, "-o", po);
-  if (!a.write_dsm.empty()) CheckOutputFile(a.write_dsm, "--write-dsm", po);
+  if (!write_dsm.empty()) CheckOutputFile(write_dsm, "--write-dsm", po);
   // Side outputs named after the mosaic: never an input or a non-file.
   po.replaceable_magics.clear();
   std::vector<std::string> side = {".report.json", ".report.md", ".overlap.png", ".cameras.png"};
   if (a.extras) side.insert(side.end(), {".footprints.geojson", ".seamlines.geojson", ".preview.png"});
   for (const std::string& suffix : side) CheckOutputFile(a.output + suffix, "-o", po);
-  CheckOutputFolder(a.work.empty() ? a.output + ".work" : a.work, a.work.empty() ? "-o" : "--work", po);
-  std::vector<std::string> outputs = {a.output, a.write_dsm};
+  CheckOutputFolder(work_dir.empty() ? a.output + ".work" : work_dir,
+                    work_dir.empty() ? "-o" : "--work", po);
+  std::vector<std::string> outputs = {a.output, write_dsm};
   for (const std::string& suffix : side) outputs.push_back(a.output + suffix);
-  const std::string work = a.work.empty() ? a.output + ".work" : a.work;
+  const std::string work = work_dir.empty() ? a.output + ".work" : work_dir;
   for (const char* sub : {"", "/features", "/sparse", "/sfm"})
     if (std::filesystem::is_directory(work + sub)) outputs.push_back(work + sub);
   for (const std::string& out : outputs) {
@@ -88,20 +70,7 @@ void CheckBuildOutputs(const BuildArgs& a) {
 }
 
 int RunBuild(const BuildArgs& a) {
-  BuildOptions o;
-  o.input.gnss_path = a.gnss;
-  o.input.camera_path = a.camera;
-  o.input.strict = a.strict;
-  o.mode = a.mode == "direct" ? BuildMode::kDirect : BuildMode::kSfm;
-  if (!std::isnan(a.ground_alt)) o.direct.ground_alt_m = a.ground_alt;
-  if (!std::isnan(a.flight_height)) o.flight_height_m = a.flight_height;
-  if (!std::isnan(a.ground_sigma)) o.ground_alt_sigma_m = o.flight_height_sigma_m = a.ground_sigma;
-  o.selection.min_agl_m = a.min_agl;
-  o.poses_path = a.poses;
-  o.gcp_path = a.gcp;
-  o.checkpoints_path = a.checkpoints;
-  o.work_dir = a.work;
-  o.read_cache = !a.no_cache;
+  BuildOptions o = a.options;
   if (a.resolution == "auto") {
     o.ortho.resolution_m = 0;
   } else {
@@ -112,25 +81,10 @@ int RunBuild(const BuildArgs& a) {
                   "", "--resolution");
     o.ortho.resolution_m = r;
   }
-  o.ortho.tile_size = a.tile_size;
-  o.sfm.features.type = FeatureTypeFromName(a.features);
-  o.sfm.bundle.gnss_sigma_m = a.gnss_sigma;
-  o.sfm.bundle.gnss_bias_knot_s = a.gnss_bias_knots;
-  o.sfm.drop_unregistered = a.drop_unregistered;
-  o.sfm.refine_calibrated_intrinsics = a.refine_calibration;
-  o.poses_sensor = a.poses_sensor;
-  o.write_report = !a.no_report;
-  o.ortho.surface = a.surface == "dsm" || !a.dsm.empty() ? SurfaceKind::kDsm : SurfaceKind::kPlane;
-  o.ortho.dsm_path = a.dsm;
-  o.ortho.write_dsm_path = a.write_dsm;
-  o.ortho.visibility.enabled = !a.no_occlusion;
-  o.ortho.blend.mode = BlendModeFromName(a.blend);
-  o.ortho.seams.mode = SeamModeFromName(a.seams);
+  if (!o.ortho.dsm_path.empty()) o.ortho.surface = SurfaceKind::kDsm;
   o.ortho.exposure.enabled = a.exposure != "none";
   if (a.exposure != "none") o.ortho.exposure.mode = ExposureModeFromName(a.exposure);
-  o.ortho.interpolation = a.interpolation == "bicubic" ? OrthoInterpolation::kBicubic : OrthoInterpolation::kBilinear;
   if (a.overviews) o.ortho.geotiff.overview_factors = {2, 4, 8, 16};
-  o.ortho.geotiff.cog = a.cog;
   o.ortho.num_threads = Globals().threads;
   if (a.extras) {
     o.ortho.footprints_geojson_path = a.output + ".footprints.geojson";
@@ -153,9 +107,13 @@ int RunBuild(const BuildArgs& a) {
 
 Command AddBuildCommand(CLI::App& parent) {
   auto args = std::make_shared<BuildArgs>();
+  BuildOptions& o = args->options;
+  args->resolution = o.ortho.resolution_m > 0 ? DefaultText(o.ortho.resolution_m) : "auto";
+  args->exposure = o.ortho.exposure.enabled ? ExposureModeName(o.ortho.exposure.mode) : "none";
   Command cmd;
   cmd.app = parent.add_subcommand("build", "build an orthomosaic GeoTIFF from a frames folder");
   CLI::App* app = cmd.app;
+  OptionBinder bind(app);
   app->add_option("frames", args->frames_dir, "frames folder (images, optional frames.csv, camera.yaml, geo.csv)")
       ->required();
   app->add_option("-o,--output", args->output,
@@ -166,90 +124,88 @@ Command AddBuildCommand(CLI::App& parent) {
                 "replace an existing -o / --write-dsm file even when it is not a GeoTIFF");
   app->add_flag("--force", args->force,
                 "write outputs inside the frames folder (the next build would read a .tif mosaic there as an image)");
-  app->add_option("--gnss", args->gnss,
-                  "GNSS file: track (t,lat,lon,alt[,h_acc,v_acc]), per image (file,lat,lon,alt[,yaw,pitch,roll]) or ODM geo.txt");
-  app->add_option("--camera", args->camera, "Kalibr camchain YAML (cam0 used); default camera.yaml in the folder, else EXIF");
-  app->add_option("--resolution", args->resolution,
-                  "output cell size in metres (0, 1000], or 'auto' (median GSD)")
-      ->capture_default_str();
-  app->add_option("--mode", args->mode, "sfm (structure from motion seeded by GNSS) or direct (GNSS + attitude only)")
-      ->check(CLI::IsMember({"sfm", "direct"}))
-      ->capture_default_str();
-  app->add_option("--ground-alt", args->ground_alt,
-                  "ground altitude (m, GNSS altitude reference): fixes the ground height and, with the GNSS "
-                  "heights, the scale; default: estimated")
+  bind.Optional("--gnss", &o.input.gnss_path,
+                "GNSS file: track (t,lat,lon,alt[,h_acc,v_acc]), per image (file,lat,lon,alt[,yaw,pitch,roll]) or ODM geo.txt");
+  bind.Optional("--camera", &o.input.camera_path,
+                "Kalibr camchain YAML (cam0 used); default camera.yaml in the folder, else EXIF");
+  bind.Value("--resolution", &args->resolution,
+             "output cell size in metres (0, 1000], or 'auto' (median GSD)");
+  bind.Enum("--mode", &o.mode, {{"sfm", BuildMode::kSfm}, {"direct", BuildMode::kDirect}},
+            "sfm (structure from motion seeded by GNSS) or direct (GNSS + attitude only)");
+  bind.Optional("--ground-alt", &o.direct.ground_alt_m,
+                "ground altitude (m, GNSS altitude reference): fixes the ground height and, with the GNSS "
+                "heights, the scale; default: estimated")
       ->check(FiniteRange(-1000, 20000, "m"));
-  app->add_option("--flight-height", args->flight_height,
-                  "flying height above the mapped ground (m): the ground is the median GNSS altitude minus it")
+  bind.Optional("--flight-height", &o.flight_height_m,
+                "flying height above the mapped ground (m): the ground is the median GNSS altitude minus it")
       ->check(FiniteRange(0, 10000, "m", /*lo_open=*/true));
-  app->add_option("--ground-sigma", args->ground_sigma,
-                  "sigma of --ground-alt (default 0.5 m) or --flight-height (default 1 m)")
+  app->add_option_function<double>(
+         "--ground-sigma", [args](double v) {
+           args->options.ground_alt_sigma_m = args->options.flight_height_sigma_m = v;
+         },
+         "sigma of --ground-alt (default " + DefaultText(o.ground_alt_sigma_m) +
+             " m) or --flight-height (default " + DefaultText(o.flight_height_sigma_m) + " m)")
       ->check(FiniteRange(0, 1000, "m", /*lo_open=*/true));
-  app->add_option("--min-agl", args->min_agl,
-                  "leave frames lower than this above the ground (m) out of the mosaic, as prepare "
-                  "does (take-off, landing; 0 keeps all); with direct poses also frames climbing "
-                  "or descending faster than 1.5 m/s")
-      ->check(FiniteRange(0, 10000, "m"))
-      ->capture_default_str();
-  app->add_flag("--strict", args->strict, "corrupt images or images without position are errors, not warnings");
-  app->add_option("--poses", args->poses, "known poses CSV (skips SfM)");
-  app->add_option("--gcp", args->gcp,
-                  "ground control points, ODM gcp_list.txt (projection line, then geo_x geo_y geo_z im_x im_y image [name])");
-  app->add_option("--check-points", args->checkpoints,
-                  "checkpoints in the gcp_list.txt format: held out of the adjustment, errors reported (RMSE X/Y/Z)");
-  app->add_option("--work", args->work, "work folder for caches (default <output>.work)");
-  app->add_flag("--no-cache", args->no_cache,
-                "recompute features, matches and SfM instead of resuming from the work folder (caches are rewritten)");
-  app->add_option("--tile-size", args->tile_size, "output tile size in pixels")
-      ->check(MultipleInRange(16, 64, 4096))
-      ->capture_default_str();
-  app->add_option("--features", args->features, "feature type for SfM: sift (RootSIFT), orb or akaze")
-      ->check(CLI::IsMember({"sift", "orb", "akaze"}))
-      ->capture_default_str();
-  app->add_option("--gnss-bias-knots", args->gnss_bias_knots,
-                  "model a slowly varying GNSS bias with knots every S seconds of frame time "
-                  "(Gauss-Markov, 60 s; 0 = off)")
-      ->check(FiniteRange(0, 1e6, "s"))
-      ->capture_default_str();
-  app->add_option("--gnss-sigma", args->gnss_sigma,
-                  "GNSS position sigma (m) when the input has no h_acc/v_acc columns")
-      ->check(FiniteRange(0, 1000, "m", /*lo_open=*/true))
-      ->capture_default_str();
-  app->add_flag("--drop-unregistered", args->drop_unregistered,
-                "leave out frames SfM cannot register (default: keep their direct pose)");
-  app->add_flag("--refine-calibration", args->refine_calibration,
-                "also refine focal length, principal point and distortion of a "
-                "Kalibr-calibrated camera (default: hold them)");
-  app->add_option("--poses-sensor", args->poses_sensor,
-                  "rows of this sensor in a truth poses file (cam0 = event camera, cam1 = RGB)");
-  app->add_option("--surface", args->surface, "plane (robust fit to the sparse points) or dsm (2.5D grid from them)")
-      ->check(CLI::IsMember({"plane", "dsm"}))
-      ->capture_default_str();
-  app->add_option("--dsm", args->dsm, "external DSM GeoTIFF (any CRS); implies --surface dsm");
-  app->add_option("--write-dsm", args->write_dsm, "write the DSM used as a GeoTIFF");
-  app->add_flag("--no-occlusion", args->no_occlusion,
-                "with a DSM: do not test which frames a building hides a cell from");
-  app->add_option("--blend", args->blend, "multiband, feather or none")
-      ->check(CLI::IsMember({"multiband", "feather", "none"}))
-      ->capture_default_str();
-  app->add_option("--seams", args->seams,
-                  "graphcut (seamlines moved through low-contrast areas on a coarse grid) or "
-                  "score (boundaries of the most-nadir view)")
-      ->check(CLI::IsMember({"graphcut", "score"}))
-      ->capture_default_str();
-  app->add_option("--exposure", args->exposure,
-                  "exposure compensation: frame (one gain per frame and channel), block (plus a "
-                  "smooth 8x8 field of block gains per frame: vignetting, uneven event frames) "
-                  "or none")
-      ->check(CLI::IsMember({"frame", "block", "none"}))
-      ->capture_default_str();
-  app->add_option("--interpolation", args->interpolation, "bilinear or bicubic")
-      ->check(CLI::IsMember({"bilinear", "bicubic"}))
-      ->capture_default_str();
+  bind.Value("--min-agl", &o.selection.min_agl_m,
+             "leave frames lower than this above the ground (m) out of the mosaic, as prepare "
+             "does (take-off, landing; 0 keeps all); with direct poses also frames climbing "
+             "or descending faster than 1.5 m/s")
+      ->check(FiniteRange(0, 10000, "m"));
+  bind.Flag("--strict", &o.input.strict, true,
+            "corrupt images or images without position are errors, not warnings");
+  bind.Optional("--poses", &o.poses_path, "known poses CSV (skips SfM)");
+  bind.Optional("--gcp", &o.gcp_path,
+                "ground control points, ODM gcp_list.txt (projection line, then geo_x geo_y geo_z im_x im_y image [name])");
+  bind.Optional("--check-points", &o.checkpoints_path,
+                "checkpoints in the gcp_list.txt format: held out of the adjustment, errors reported (RMSE X/Y/Z)");
+  bind.Optional("--work", &o.work_dir, "work folder for caches (default <output>.work)");
+  bind.Flag("--no-cache", &o.read_cache, false,
+            "recompute features, matches and SfM instead of resuming from the work folder (caches are rewritten)");
+  bind.Value("--tile-size", &o.ortho.tile_size, "output tile size in pixels")
+      ->check(MultipleInRange(16, 64, 4096));
+  bind.Enum("--features", &o.sfm.features.type,
+            NamedValues({FeatureType::kSift, FeatureType::kOrb, FeatureType::kAkaze}, FeatureTypeName),
+            "feature type for SfM: sift (RootSIFT), orb or akaze");
+  bind.Value("--gnss-bias-knots", &o.sfm.bundle.gnss_bias_knot_s,
+             "model a slowly varying GNSS bias with knots every S seconds of frame time "
+             "(Gauss-Markov, 60 s; 0 = off)")
+      ->check(FiniteRange(0, 1e6, "s"));
+  bind.Value("--gnss-sigma", &o.sfm.bundle.gnss_sigma_m,
+             "GNSS position sigma (m) when the input has no h_acc/v_acc columns")
+      ->check(FiniteRange(0, 1000, "m", /*lo_open=*/true));
+  bind.Flag("--drop-unregistered", &o.sfm.drop_unregistered, true,
+            "leave out frames SfM cannot register (default: keep their direct pose)");
+  bind.Flag("--refine-calibration", &o.sfm.refine_calibrated_intrinsics, true,
+            "also refine focal length, principal point and distortion of a "
+            "Kalibr-calibrated camera (default: hold them)");
+  bind.Optional("--poses-sensor", &o.poses_sensor,
+                "rows of this sensor in a truth poses file (cam0 = event camera, cam1 = RGB)");
+  bind.Enum("--surface", &o.ortho.surface, {{"plane", SurfaceKind::kPlane}, {"dsm", SurfaceKind::kDsm}},
+            "plane (robust fit to the sparse points) or dsm (2.5D grid from them)");
+  bind.Optional("--dsm", &o.ortho.dsm_path, "external DSM GeoTIFF (any CRS); implies --surface dsm");
+  bind.Optional("--write-dsm", &o.ortho.write_dsm_path, "write the DSM used as a GeoTIFF");
+  bind.Flag("--no-occlusion", &o.ortho.visibility.enabled, false,
+            "with a DSM: do not test which frames a building hides a cell from");
+  bind.Enum("--blend", &o.ortho.blend.mode,
+            NamedValues({BlendMode::kMultiband, BlendMode::kFeather, BlendMode::kNone}, BlendModeName),
+            "multiband, feather or none");
+  bind.Enum("--seams", &o.ortho.seams.mode,
+            NamedValues({SeamMode::kGraphCut, SeamMode::kScore}, SeamModeName),
+            "graphcut (seamlines moved through low-contrast areas on a coarse grid) or "
+            "score (boundaries of the most-nadir view)");
+  bind.Value("--exposure", &args->exposure,
+             "exposure compensation: frame (one gain per frame and channel), block (plus a "
+             "smooth 8x8 field of block gains per frame: vignetting, uneven event frames) "
+             "or none")
+      ->check(CLI::IsMember({ExposureModeName(ExposureMode::kFrame),
+                             ExposureModeName(ExposureMode::kBlock), std::string("none")}));
+  bind.Enum("--interpolation", &o.ortho.interpolation,
+            {{"bilinear", OrthoInterpolation::kBilinear}, {"bicubic", OrthoInterpolation::kBicubic}},
+            "bilinear or bicubic");
   app->add_flag("--overviews", args->overviews, "build overviews (2, 4, 8, 16)");
-  app->add_flag("--cog", args->cog, "write a Cloud Optimized GeoTIFF");
+  bind.Flag("--cog", &o.ortho.geotiff.cog, true, "write a Cloud Optimized GeoTIFF");
   app->add_flag("--extras", args->extras, "also write footprints and seamlines GeoJSON and a PNG preview");
-  app->add_flag("--no-report", args->no_report, "do not write <mosaic>.report.json/.md");
+  bind.Flag("--no-report", &o.write_report, false, "do not write <mosaic>.report.json/.md");
   cmd.run = [args]() { return RunBuild(*args); };
   return cmd;
 }

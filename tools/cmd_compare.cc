@@ -11,6 +11,7 @@
 #include "pipeline/compare.h"
 #include "io/output_paths.h"
 #include "tools/commands.h"
+#include "tools/compare_cli.h"
 #include "tools/option_checks.h"
 
 namespace evortho::tools {
@@ -45,7 +46,6 @@ cv::Rect ParseDetail(const std::string& text) {
 
 }  // namespace
 
-// Shared with cmd_demo.cc: the compare settings the CLI uses.
 CompareOptions MakeCompareOptions(const std::string& mode, double resolution_m) {
   CompareOptions o;
   o.build.mode = mode == "direct" ? BuildMode::kDirect : BuildMode::kSfm;

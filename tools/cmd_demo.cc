@@ -13,13 +13,9 @@
 #include "pipeline/compare.h"
 #include "io/output_paths.h"
 #include "tools/commands.h"
+#include "tools/compare_cli.h"
 
 namespace evortho::tools {
-
-// From cmd_compare.cc.
-CompareOptions MakeCompareOptions(const std::string& mode, double resolution_m);
-void PrintCompareSummary(const CompareSummary& s);
-
 namespace {
 
 namespace fs = std::filesystem;

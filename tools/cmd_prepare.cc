@@ -9,6 +9,7 @@
 #include "io/image_io.h"
 #include "io/output_paths.h"
 #include "tools/commands.h"
+#include "tools/option_binder.h"
 #include "tools/option_checks.h"
 
 namespace evortho::tools {
@@ -41,11 +42,10 @@ void CheckPrepareOutput(const Args& a, const PrepareOptions& o) {
 }  // namespace
 
 Command AddPrepareCommand(CLI::App& parent) {
+  // The library's options, bound below (tools/option_binder.h: their
+  // defaults are the library's), and what only the CLI has.
   struct Args {
     std::string seq, out;
-    std::string fusion = "brovey,esri,mean,gsa,glp,night";
-    double window_ms = 5.0;
-    double history_ms = 250.0;
     std::vector<std::string> topics;  // role=topic
     bool force = false;
     PrepareOptions options;
@@ -54,6 +54,7 @@ Command AddPrepareCommand(CLI::App& parent) {
   PrepareOptions& o = args->options;
   Command cmd;
   cmd.app = parent.add_subcommand("prepare", "turn a sensor sequence into frames folders (rgb, events, fused_<method>)");
+  OptionBinder bind(cmd.app);
   cmd.app->add_option("REC", args->seq,
                       "recording: ROS 2 bag (.mcap file, or folder with metadata.yaml + splits), M3ED-layout .h5, "
                       "or sensor-sequence folder (events.h5|events.raw, rgb/, imu.csv, gnss.csv, range.csv, calib.yaml)")
@@ -79,9 +80,10 @@ Command AddPrepareCommand(CLI::App& parent) {
                     "invalid events (outside the sensor, polarity not 0/1) are an error, not a warning");
   cmd.app->add_option("--method", o.reconstruction.method, "event reconstruction: hpf, hpf2 (two-sided hpf, independent of the direction of motion), count, cf or onnx:MODEL.onnx")
       ->capture_default_str();
-  cmd.app->add_option("--window", args->window_ms, "event window per frame (ms)")->check(FiniteRange(0, 1000, "ms", true))->capture_default_str();
-  cmd.app->add_option("--history", args->history_ms, "extra span before the window for hpf/cf/onnx (ms)")
-      ->check(FiniteRange(0, 10000, "ms"))->capture_default_str();
+  bind.Scaled("--window", &o.reconstruction.window_s, 1e-3, "event window per frame (ms)")
+      ->check(FiniteRange(0, 1000, "ms", true));
+  bind.Scaled("--history", &o.reconstruction.history_s, 1e-3, "extra span before the window for hpf/cf/onnx (ms)")
+      ->check(FiniteRange(0, 10000, "ms"));
   cmd.app->add_option("--contrast", o.reconstruction.contrast_threshold, "contrast threshold C (log units per event)")
       ->check(FiniteRange(0, 10, "", true))->capture_default_str();
   cmd.app->add_option("--cutoff-hz", o.reconstruction.cutoff_hz, "hpf/cf cutoff frequency (Hz)")->check(FiniteRange(0, 1000, "Hz"))->capture_default_str();
@@ -107,8 +109,8 @@ Command AddPrepareCommand(CLI::App& parent) {
       ->check(FiniteRange(0, 10, "s"))->capture_default_str();
   cmd.app->add_option("--spacing", o.downsample.spacing_m, "one frame every this many metres of GNSS track")
       ->check(FiniteRange(0, 10000, "m"))->capture_default_str();
-  cmd.app->add_option("--fusion", args->fusion, "comma-separated fusion methods (brovey,esri,mean,gsa,glp,night; 'none')")
-      ->capture_default_str();
+  bind.CommaList("--fusion", &o.fusion_methods, "none",
+                 "comma-separated fusion methods (brovey,esri,mean,gsa,glp,night; 'none')");
   cmd.app->add_option("--max-frames", o.max_frames, "keep at most N frames (0 = all)")->check(FiniteRange(0, 1e9))->capture_default_str();
   cmd.app->add_flag("--no-rotation-filter", o.skip_rotation_filter, "keep frames during turns");
   cmd.app->add_flag("--no-rotation-compensation{false}", o.rotation_compensation,
@@ -123,16 +125,6 @@ Command AddPrepareCommand(CLI::App& parent) {
       const size_t eq = t.find('=');
       if (eq == std::string::npos) throw Error("--topic wants ROLE=TOPIC, got '" + t + "'");
       opts.recording.topics[t.substr(0, eq)] = t.substr(eq + 1);
-    }
-    opts.reconstruction.window_s = args->window_ms * 1e-3;
-    opts.reconstruction.history_s = args->history_ms * 1e-3;
-    opts.fusion_methods.clear();
-    if (args->fusion != "none" && !args->fusion.empty()) {
-      std::stringstream ss(args->fusion);
-      std::string m;
-      while (std::getline(ss, m, ',')) {
-        if (!m.empty()) opts.fusion_methods.push_back(m);
-      }
     }
     std::string error;
     if (!opts.Check(&error)) throw Error(error);

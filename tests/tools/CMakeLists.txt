@@ -1,5 +1,7 @@
 # Tests for tools/ (see tests/CMakeLists.txt: evortho_test)
 evortho_test(docs_in_sync_test docs_in_sync_test.cc LIBS evortho_core)
+# The defaults --help shows are the options structs' (tools/option_binder.h).
+evortho_test(cli_defaults_test cli_defaults_test.cc LIBS evortho_pipeline)
 # The installed package works for an external project (find_package(evortho)).
 add_test(NAME install_consumer
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install_consumer_test.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
