@@ -1,5 +1,6 @@
 evortho_library(evortho_core core
   attitude.cc
+  call_context.cc
   camera.cc
   error.cc
   geodesy.cc
@@ -8,5 +9,5 @@ evortho_library(evortho_core core
 )
 target_link_libraries(evortho_core
   PUBLIC Eigen3::Eigen opencv_core
-  PRIVATE ${GeographicLib_LIBRARIES})
+  PRIVATE ${GeographicLib_LIBRARIES} OpenMP::OpenMP_CXX)
 target_include_directories(evortho_core PRIVATE ${GeographicLib_INCLUDE_DIRS})

@@ -17,6 +17,9 @@ std::shared_ptr<ProgressSink>& SinkPtr() {
   static std::shared_ptr<ProgressSink> sink = std::make_shared<StderrSink>();
   return sink;
 }
+// The innermost ScopedSink of this thread (null: the process-wide sink). A
+// pointer to the caller's shared_ptr: installing one costs no reference count.
+thread_local const std::shared_ptr<ProgressSink>* t_sink = nullptr;
 const char* LevelName(LogLevel level) {
   switch (level) {
     case LogLevel::kDebug: return "debug";
@@ -29,9 +32,17 @@ const char* LevelName(LogLevel level) {
 }  // namespace
 
 std::shared_ptr<ProgressSink> Sink() {
+  if (t_sink) return *t_sink;
   std::lock_guard<std::mutex> lock(SinkMutex());
   return SinkPtr();
 }
+
+ScopedSink::ScopedSink(const std::shared_ptr<ProgressSink>& sink) : previous_(t_sink) {
+  EVORTHO_CHECK(sink != nullptr);
+  t_sink = &sink;
+}
+
+ScopedSink::~ScopedSink() { t_sink = previous_; }
 
 void SetSink(std::shared_ptr<ProgressSink> sink) {
   std::lock_guard<std::mutex> lock(SinkMutex());
@@ -55,18 +66,20 @@ void StderrSink::Progress(const std::string& stage, int64_t done,
 }
 
 void Log(LogLevel level, const std::string& stage, const std::string& message) {
+  if (t_sink) return (*t_sink)->Log(level, stage, message);
   Sink()->Log(level, stage, message);
 }
 
 void ThrowIfCancelled() {
-  if (Sink()->IsCancelled()) throw Cancelled();
+  if (t_sink ? (*t_sink)->IsCancelled() : Sink()->IsCancelled()) throw Cancelled();
 }
 
 ProgressCounter::ProgressCounter(std::string stage, int64_t total)
-    : stage_(std::move(stage)),
+    : sink_(Sink()),
+      stage_(std::move(stage)),
       total_(total),
       start_(std::chrono::steady_clock::now()) {
-  Sink()->Progress(stage_, 0, total_);
+  sink_->Progress(stage_, 0, total_);
 }
 
 ProgressCounter::~ProgressCounter() {
@@ -81,13 +94,13 @@ void ProgressCounter::Step(int64_t n) {
   int64_t last = last_report_ms_.load();
   if (now_ms - last >= 100 &&
       last_report_ms_.compare_exchange_strong(last, now_ms)) {
-    Sink()->Progress(stage_, done, total_);
+    sink_->Progress(stage_, done, total_);
   }
 }
 
 void ProgressCounter::Finish() {
   finished_ = true;
-  Sink()->Progress(stage_, total_ > 0 ? total_ : done_.load(),
+  sink_->Progress(stage_, total_ > 0 ? total_ : done_.load(),
                   total_ > 0 ? total_ : done_.load());
 }
 

@@ -25,10 +25,35 @@ class ProgressSink {
   virtual bool IsCancelled() const { return false; }
 };
 
-// The process-wide sink (default: plain lines on stderr, level >= info). The
-// returned pointer keeps it alive even if another thread calls SetSink.
+// The calling thread's sink: the innermost ScopedSink alive on this thread
+// (a library call's own context, core/call_context.h), else the process-wide
+// sink (default: plain lines on stderr, level >= info). The returned pointer
+// keeps it alive even if another thread calls SetSink.
 std::shared_ptr<ProgressSink> Sink();
+// Replaces the process-wide sink (null: plain lines on stderr again). Calls
+// running under a context of their own are not affected.
 void SetSink(std::shared_ptr<ProgressSink> sink);
+
+// Makes `sink` the calling thread's sink (what Sink(), Log() and
+// ThrowIfCancelled() use) until destroyed; nests, restoring the previous one.
+// `sink` must outlive this object. OpenMP workers do not inherit
+// thread-locals: a parallel loop whose body logs or polls cancellation
+// installs the sink captured on the calling thread, usually the loop's
+// ProgressCounter's:
+//   ProgressCounter progress("stage", n);
+//   #pragma omp parallel for
+//   for (int i = 0; i < n; ++i) { const ScopedSink in_worker(progress.sink()); ... }
+class ScopedSink {
+ public:
+  explicit ScopedSink(const std::shared_ptr<ProgressSink>& sink);
+  ScopedSink(std::shared_ptr<ProgressSink>&&) = delete;  // would dangle
+  ~ScopedSink();
+  ScopedSink(const ScopedSink&) = delete;
+  ScopedSink& operator=(const ScopedSink&) = delete;
+
+ private:
+  const std::shared_ptr<ProgressSink>* previous_;
+};
 
 // A sink that prints plain lines to stderr.
 class StderrSink : public ProgressSink {
@@ -57,15 +82,19 @@ inline void LogDebug(const std::string& stage, const std::string& message) {
 // Throws evortho::Cancelled when the sink asks to stop.
 void ThrowIfCancelled();
 
-// Thread-safe progress counter for one stage; reports at most ~10 times/s.
+// Thread-safe progress counter for one stage; reports at most ~10 times/s
+// to the sink of the thread that constructed it (also from OpenMP workers).
 class ProgressCounter {
  public:
   ProgressCounter(std::string stage, int64_t total);
   ~ProgressCounter();
   void Step(int64_t n = 1);  // safe from OpenMP threads
   void Finish();
+  // The sink captured at construction: for ScopedSink in OpenMP workers.
+  const std::shared_ptr<ProgressSink>& sink() const { return sink_; }
 
  private:
+  std::shared_ptr<ProgressSink> sink_;
   std::string stage_;
   int64_t total_;
   std::atomic<int64_t> done_{0};

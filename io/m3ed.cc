@@ -4,7 +4,9 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
 #include <limits>
+#include <optional>
 #include <opencv2/imgproc.hpp>
 #include <sstream>
 
@@ -126,6 +128,27 @@ class H5File {
   // Calibration strings ("radtan", "pinhole") are short.
   static constexpr hsize_t kMaxStringBytes = 1 << 20;
 
+  // The length a stored variable-length string claims: its element in the
+  // file is a 4-byte little-endian length and the global heap ID (HDF5 file
+  // format spec, "Variable-length data"). libhdf5 allocates and clears that
+  // many bytes before reading the heap (H5T__conv_vlen), so a corrupt length
+  // must be refused before H5Dread. Empty: not stored contiguously in this
+  // file (compact or external storage, not what h5py writes), not checked.
+  std::optional<uint32_t> StoredVlenLength(const Dataset& d) const {
+    H5Id dcpl(H5Dget_create_plist(d.id.get()), H5Pclose);
+    if (!dcpl.valid() || H5Pget_layout(dcpl.get()) != H5D_CONTIGUOUS) return std::nullopt;
+    const haddr_t offset = H5Dget_offset(d.id.get());
+    if (offset == HADDR_UNDEF) return std::nullopt;
+    std::ifstream in(path_, std::ios::binary);
+    unsigned char b[4] = {0, 0, 0, 0};
+    if (!in.seekg(static_cast<std::streamoff>(offset)) || !in.read(reinterpret_cast<char*>(b), 4))
+      throw Error(Str() << "dataset " << d.name << " is stored at byte " << offset
+                        << ", beyond the end of the file (corrupt file)",
+                  path_, d.name);
+    return static_cast<uint32_t>(b[0]) | static_cast<uint32_t>(b[1]) << 8 |
+           static_cast<uint32_t>(b[2]) << 16 | static_cast<uint32_t>(b[3]) << 24;
+  }
+
   // A scalar (or one-element) string, variable or fixed length (h5py writes
   // Python str as variable-length UTF-8).
   std::string ReadString(const Dataset& d) const {
@@ -136,6 +159,11 @@ class H5File {
     H5Tset_cset(mem.get(), H5Tget_cset(type.get()));
     std::string out;
     if (H5Tis_variable_str(type.get()) > 0) {
+      const std::optional<uint32_t> claimed = StoredVlenLength(d);
+      if (claimed && *claimed > kMaxStringBytes)
+        throw Error(Str() << "dataset " << d.name << " claims a string of " << *claimed
+                          << " bytes (corrupt file?)",
+                    path_, d.name);
       H5Tset_size(mem.get(), H5T_VARIABLE);
       char* p = nullptr;
       if (H5Dread(d.id.get(), mem.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, &p) < 0)

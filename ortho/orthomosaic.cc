@@ -890,6 +890,7 @@ OrthoSummary BuildOrthomosaic(const OrthoOptions& options, const Scene& scene,
   std::mutex failure_mutex;
 #pragma omp parallel for schedule(dynamic, 1) num_threads(threads) reduction(+ : covered, empty)
   for (int t = 0; t < num_tiles; ++t) {
+    const ScopedSink in_worker(progress.sink());  // the call's sink (core/call_context.h)
     {
       std::lock_guard<std::mutex> lock(failure_mutex);
       if (failure) continue;

@@ -425,6 +425,7 @@ CoarseSeamLabels ComputeSeamLabels(const OrthoGrid& grid, const Surface& surface
     std::exception_ptr failure;
 #pragma omp parallel for schedule(dynamic, 1) num_threads(num_threads)
     for (int k = 0; k < n; ++k) {
+      const ScopedSink in_worker(progress.sink());  // the call's sink (core/call_context.h)
       try {
         ThrowIfCancelled();
         progress.Step();

@@ -47,4 +47,36 @@ BuildSummary BuildMosaicFromFrames(const BuildOptions& options, const Camera& ca
   return BuildMosaicFromScene(options, std::move(scene), output_path);
 }
 
+BuildSummary BuildMosaic(const CallContext& context, const BuildOptions& options,
+                         const std::string& frames_dir, const std::string& output_path) {
+  const ScopedCallContext scoped(context);
+  return BuildMosaic(options, frames_dir, output_path);
+}
+
+BuildSummary BuildMosaicFromScene(const CallContext& context, const BuildOptions& options,
+                                  Scene scene, const std::string& output_path,
+                                  Scene* final_scene) {
+  const ScopedCallContext scoped(context);
+  return BuildMosaicFromScene(options, std::move(scene), output_path, final_scene);
+}
+
+BuildSummary BuildMosaicFromFrames(const CallContext& context, const BuildOptions& options,
+                                   const Camera& camera, const std::vector<Frame>& frames,
+                                   const std::string& output_path) {
+  const ScopedCallContext scoped(context);
+  return BuildMosaicFromFrames(options, camera, frames, output_path);
+}
+
+PrepareSummary Prepare(const CallContext& context, const PrepareOptions& options,
+                       Recording& recording, const std::string& out_dir) {
+  const ScopedCallContext scoped(context);
+  return Prepare(options, recording, out_dir);
+}
+
+PrepareSummary Prepare(const CallContext& context, const PrepareOptions& options,
+                       const std::string& recording_path, const std::string& out_dir) {
+  const ScopedCallContext scoped(context);
+  return Prepare(options, recording_path, out_dir);
+}
+
 }  // namespace evortho

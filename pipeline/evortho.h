@@ -5,8 +5,17 @@
 //   evortho::BuildSummary s = evortho::BuildMosaic(options, "frames/", "mosaic.tif");
 //
 // Errors are thrown as evortho::Error (message + file + field). Progress,
-// logs and cancellation go through evortho::ProgressSink (SetSink). No Ceres,
-// FLANN, HDF5 or GDAL types appear in these headers.
+// logs and cancellation go through evortho::ProgressSink: the process-wide
+// one (SetSink), or per call through an evortho::CallContext given as the
+// first argument (own sink, cancel flag and thread count; two builds on two
+// threads then keep their logs and cancellation apart):
+//
+//   evortho::CallContext context;
+//   context.sink = my_sink;  context.cancel = my_flag;  context.num_threads = 4;
+//   evortho::BuildMosaic(context, options, "frames/", "mosaic.tif");
+//
+// Other functions run under a context with evortho::ScopedCallContext. No
+// Ceres, FLANN, HDF5 or GDAL types appear in these headers.
 #pragma once
 
 #include <optional>
@@ -16,6 +25,7 @@
 #include <opencv2/core.hpp>
 
 #include "core/attitude.h"
+#include "core/call_context.h"
 #include "core/camera.h"
 #include "core/error.h"
 #include "core/geodesy.h"
@@ -47,5 +57,21 @@ struct Frame {
 BuildSummary BuildMosaicFromFrames(const BuildOptions& options, const Camera& camera,
                                    const std::vector<Frame>& frames,
                                    const std::string& output_path);
+
+// The entry points under a per-call context (core/call_context.h): the call
+// logs to context.sink (null: the calling thread's sink), is cancelled by
+// context.cancel or the sink, and runs context.num_threads OpenMP threads.
+BuildSummary BuildMosaic(const CallContext& context, const BuildOptions& options,
+                         const std::string& frames_dir, const std::string& output_path);
+BuildSummary BuildMosaicFromScene(const CallContext& context, const BuildOptions& options,
+                                  Scene scene, const std::string& output_path,
+                                  Scene* final_scene = nullptr);
+BuildSummary BuildMosaicFromFrames(const CallContext& context, const BuildOptions& options,
+                                   const Camera& camera, const std::vector<Frame>& frames,
+                                   const std::string& output_path);
+PrepareSummary Prepare(const CallContext& context, const PrepareOptions& options,
+                       Recording& recording, const std::string& out_dir);
+PrepareSummary Prepare(const CallContext& context, const PrepareOptions& options,
+                       const std::string& recording_path, const std::string& out_dir);
 
 }  // namespace evortho

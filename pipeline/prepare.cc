@@ -527,6 +527,7 @@ FrameTotals ProcessFrames(FrameContext& ctx, std::vector<Job>* jobs) {
   ProgressCounter progress("prepare", static_cast<int64_t>(jobs->size()));
 #pragma omp parallel num_threads(threads)
   {
+    const ScopedSink in_worker(progress.sink());  // the call's sink (core/call_context.h)
     int tid = 0;
 #ifdef _OPENMP
     tid = omp_get_thread_num();

@@ -222,7 +222,7 @@ std::vector<MeasuredPair> MeasureImageMotion(const DirectGeorefOptions& options,
     ProgressCounter progress("direct/features", static_cast<int64_t>(images.size()));
 #pragma omp parallel for schedule(dynamic)
     for (size_t i = 0; i < images.size(); ++i) {
-      if (Sink()->IsCancelled()) continue;  // no throw inside OpenMP: skip, throw after
+      if (progress.sink()->IsCancelled()) continue;  // no throw inside OpenMP: skip, throw after
       try {
         feats[i] = Detect(images[i], scene.cameras.at(images[i].camera_id), options.motion_image_size_px);
       } catch (const Error&) {

@@ -456,6 +456,7 @@ FeatureSummary ExtractFeatures(const FeatureOptions& options, const Scene& scene
 #pragma omp parallel for schedule(dynamic) num_threads(threads) \
     reduction(+ : extracted, cached, failed)
   for (int i = 0; i < n; ++i) {
+    const ScopedSink in_worker(progress.sink());  // the call's sink (core/call_context.h)
     if (Sink()->IsCancelled()) continue;  // no throw inside OpenMP: skip, throw after
     const Image& im = scene.images[i];
     const bool in_memory = !im.pixels.empty();

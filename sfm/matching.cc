@@ -220,9 +220,10 @@ std::vector<TwoViewGeometry> MatchPairs(const MatchingOptions& options,
     used[p.first] = used[p.second] = 1;
   }
   std::vector<std::unique_ptr<FlannIndex>> indexes(n);
+  const std::shared_ptr<ProgressSink> sink = Sink();  // workers do not see the caller's
 #pragma omp parallel for schedule(dynamic) num_threads(threads)
   for (int i = 0; i < n; ++i)
-    if (used[i] && !Sink()->IsCancelled()) indexes[i] = BuildIndex(options, features[i]);
+    if (used[i] && !sink->IsCancelled()) indexes[i] = BuildIndex(options, features[i]);
   ThrowIfCancelled();
 
   std::vector<TwoViewGeometry> results(pairs.size());
@@ -230,7 +231,7 @@ std::vector<TwoViewGeometry> MatchPairs(const MatchingOptions& options,
   double cpu_match = 0, cpu_verify = 0;
 #pragma omp parallel for schedule(dynamic) num_threads(threads) reduction(+ : cpu_match, cpu_verify)
   for (int k = 0; k < static_cast<int>(pairs.size()); ++k) {
-    if (Sink()->IsCancelled()) continue;  // no throw inside OpenMP: skip, throw after
+    if (progress.sink()->IsCancelled()) continue;  // no throw inside OpenMP: skip, throw after
     const int a = pairs[k].first, b = pairs[k].second;
     const double t0 = ThreadCpuSeconds();
     const auto putative =

@@ -1,7 +1,6 @@
 #include "tests/e2e/repro_build.h"
 
 #include <malloc.h>
-#include <omp.h>
 #include <unistd.h>
 
 #include <filesystem>
@@ -14,6 +13,22 @@
 
 #include "core/seed.h"
 #include "tests/sfm/synthetic.h"
+
+// Under AddressSanitizer, malloc is ASan's: glibc's mallinfo2 sees nothing.
+#if defined(__SANITIZE_ADDRESS__)
+#define EVORTHO_ASAN 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define EVORTHO_ASAN 1
+#endif
+#endif
+#ifndef EVORTHO_ASAN
+#define EVORTHO_ASAN 0
+#endif
+#if EVORTHO_ASAN
+// The sanitizer runtime's count (gcc ships no allocator_interface.h).
+extern "C" size_t __sanitizer_get_current_allocated_bytes();
+#endif
 
 namespace evortho::testing {
 
@@ -41,23 +56,18 @@ ReproScene MakeReproScene(int per_strip, int width, int height) {
 }
 
 BuildChecksums BuildAndHash(const ReproScene& scene, const std::string& dir, int threads) {
+  CallContext context;
+  context.num_threads = threads;
+  return BuildAndHash(context, scene, dir);
+}
+
+BuildChecksums BuildAndHash(const CallContext& context, const ReproScene& scene,
+                            const std::string& dir) {
   std::filesystem::create_directories(dir);
   BuildOptions o;
   o.ortho.resolution_m = 0.1;
   o.work_dir = dir + "/work";
-  const int saved = omp_get_max_threads();
-  if (threads > 0) {
-    omp_set_num_threads(threads);
-    o.ortho.num_threads = threads;
-  }
-  BuildSummary s;
-  try {
-    s = BuildMosaicFromFrames(o, scene.camera, scene.frames, dir + "/m.tif");
-  } catch (...) {
-    omp_set_num_threads(saved);
-    throw;
-  }
-  omp_set_num_threads(saved);
+  const BuildSummary s = BuildMosaicFromFrames(context, o, scene.camera, scene.frames, dir + "/m.tif");
   BuildChecksums c;
   c.mosaic = HashMosaic(dir + "/m.tif");
   c.report = ReportWithoutTimings(s.report_json_path);
@@ -131,8 +141,12 @@ int64_t CurrentRssBytes() {
 }
 
 int64_t HeapInUseBytes() {
+#if EVORTHO_ASAN
+  return static_cast<int64_t>(__sanitizer_get_current_allocated_bytes());
+#else
   const struct mallinfo2 m = mallinfo2();
   return static_cast<int64_t>(m.uordblks + m.hblkhd);
+#endif
 }
 
 }  // namespace evortho::testing

@@ -31,9 +31,12 @@ struct BuildChecksums {
 };
 
 // Builds `scene` with SfM into `dir`/m.tif (work folder `dir`/work) at
-// 0.1 m/px; `threads` > 0 sets the OpenMP threads of the calling thread
-// and the ortho stage for this build (and restores the former count).
+// 0.1 m/px; `threads` > 0 sets the OpenMP threads of this build (a per-call
+// context; the calling thread's setting comes back afterwards).
 BuildChecksums BuildAndHash(const ReproScene& scene, const std::string& dir, int threads = 0);
+// The same under `context` (its sink, cancel flag and threads).
+BuildChecksums BuildAndHash(const CallContext& context, const ReproScene& scene,
+                            const std::string& dir);
 
 // Hash of a GeoTIFF's size, geotransform, CRS and pixels (GDAL).
 uint64_t HashMosaic(const std::string& path);
@@ -46,8 +49,9 @@ std::string ReportWithoutTimings(const std::string& json_path);
 int64_t CurrentRssBytes();
 
 // Bytes the process has allocated and not freed (glibc mallinfo2: in-use
-// chunks of every arena plus mmapped blocks): what a leak grows, without the
-// free memory the allocator keeps in its arenas.
+// chunks of every arena plus mmapped blocks; under ASan its allocator's
+// count, without the quarantine): what a leak grows, without the free memory
+// the allocator keeps in its arenas.
 int64_t HeapInUseBytes();
 
 }  // namespace evortho::testing

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 #include <limits>
 #include <opencv2/imgproc.hpp>
 #include <random>
@@ -596,6 +597,40 @@ TEST(M3ed, FrameChunkLargerThanTheFrameIsRefused) {
   ASSERT_GT(rec.num_frames(), 0u);
   ExpectError([&] { rec.ReadFrame(0); }, "/ovc/rgb/data",
               "chunk size 262147 in dimension 3 exceeds its fixed size 3 (corrupt file)");
+}
+
+// A variable-length string whose stored length is corrupt (the fuzz
+// timeout: libhdf5 allocated and cleared the claimed 548 MB) is refused
+// before libhdf5 reads it; the string as written still reads.
+TEST(M3ed, VariableLengthStringClaimingTooManyBytesIsRefused) {
+  testing::TempDir dir;
+  M3edFileData d = MakeRecording();
+  d.events.resize(5'000);
+  const std::string path = dir.Join("vlen.h5");
+  testing::WriteM3edFile(path, d);
+  const std::string dataset = "/prophesee/left/calib/camera_model";
+  haddr_t offset = HADDR_UNDEF;
+  {
+    const hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+    const hid_t ds = H5Dopen2(f, dataset.c_str(), H5P_DEFAULT);
+    offset = H5Dget_offset(ds);
+    H5Dclose(ds);
+    H5Fclose(f);
+  }
+  ASSERT_NE(offset, HADDR_UNDEF);
+  EXPECT_NO_THROW(M3edRecording(path).CameraChain());
+  {
+    std::fstream io(path, std::ios::binary | std::ios::in | std::ios::out);
+    io.seekp(static_cast<std::streamoff>(offset));
+    const unsigned char length[4] = {0x01, 0xb0, 0xb3, 0x20};  // 548,646,913 bytes
+    io.write(reinterpret_cast<const char*>(length), 4);
+  }
+  ExpectError([&] { M3edRecording(path).CameraChain(); }, dataset,
+              "claims a string of 548646913 bytes (corrupt file?)");
+  const std::string fuzz_input =
+      testing::SourceDir() + "/tests/fuzz/regressions/events_h5/m3ed_vlen_string_timeout";
+  ExpectError([&] { M3edRecording(fuzz_input).CameraChain(); }, dataset,
+              "claims a string of 548646913 bytes (corrupt file?)");
 }
 
 // M3ED leaves IMU slots it could not fill as NaN (ts NaN cast to INT64_MIN).

@@ -4,7 +4,7 @@
 
 #include <evortho/evortho.h>
 
-// Receives logs and progress; could also cancel by returning true.
+// Receives this build's logs and progress; could also cancel by returning true.
 class CountingSink : public evortho::ProgressSink {
  public:
   void Log(evortho::LogLevel level, const std::string& stage, const std::string& message) override {
@@ -20,8 +20,12 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "usage: consumer FRAMES_DIR OUT.tif\n");
     return 2;
   }
+  // The build's own sink and thread count (evortho::SetSink would set the
+  // process-wide sink instead, shared by every call without a context).
   auto sink = std::make_shared<CountingSink>();
-  evortho::SetSink(sink);
+  evortho::CallContext context;
+  context.sink = sink;
+  context.num_threads = 2;
 
   evortho::BuildOptions options;
   options.mode = evortho::BuildMode::kDirect;  // GNSS + attitude, no SfM
@@ -32,7 +36,7 @@ int main(int argc, char** argv) {
     return 1;
   }
   try {
-    const evortho::BuildSummary s = evortho::BuildMosaic(options, argv[1], argv[2]);
+    const evortho::BuildSummary s = evortho::BuildMosaic(context, options, argv[1], argv[2]);
     std::printf("evortho %s: %s, %d x %d px, EPSG:%d, %d frames, %d progress updates\n",
                 evortho::Version(), s.ortho.output_path.c_str(), s.ortho.width, s.ortho.height,
                 s.ortho.epsg, s.ortho.num_frames_used, sink->updates);
