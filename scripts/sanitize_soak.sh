@@ -11,12 +11,19 @@
 #   EVORTHO_SOAK_RSS_TOLERANCE (soak_bench --rss-tolerance, default 0.05).
 # gcc, not clang: the Debian libraries (Ceres, OpenCV, GDAL) and OpenMP
 # (libgomp) come from gcc; none of them is instrumented, only evortho is.
+# -O1 -g1: line numbers in the reports, a cheaper compile than -O2 -g.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 RUNS=${1:-50}
 BUILD_DIR=${EVORTHO_ASAN_BUILD_DIR:-build-asan}
 JOBS=${JOBS:-$(nproc)}
 TOLERANCE=${EVORTHO_SOAK_RSS_TOLERANCE:-0.05}
+
+# Leaks are reported at exit (also at the test listing the build runs); the
+# suppressions name only leaks inside the uninstrumented libraries.
+export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:halt_on_error=1:abort_on_error=0:detect_stack_use_after_return=0}
+export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
+export LSAN_OPTIONS=${LSAN_OPTIONS:-suppressions=$PWD/tests/e2e/lsan.supp:print_suppressions=1}
 
 LAUNCHER=()
 command -v ccache >/dev/null && LAUNCHER=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache -DCMAKE_C_COMPILER_LAUNCHER=ccache)
@@ -25,6 +32,7 @@ if [ ! -f "$BUILD_DIR/CMakeCache.txt" ]; then
   cmake -S . -B "$BUILD_DIR" -DCMAKE_BUILD_TYPE=RelWithDebInfo \
     -DCMAKE_C_COMPILER=gcc -DCMAKE_CXX_COMPILER=g++ "${LAUNCHER[@]}" \
     -DCMAKE_C_FLAGS="$SAN" -DCMAKE_CXX_FLAGS="$SAN" \
+    -DCMAKE_C_FLAGS_RELWITHDEBINFO="-O1 -g1 -DNDEBUG" -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1 -DNDEBUG" \
     -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=address,undefined" \
     -DCMAKE_SHARED_LINKER_FLAGS="-fsanitize=address,undefined" >/dev/null
 fi
@@ -32,11 +40,6 @@ start=$(date +%s)
 cmake --build "$BUILD_DIR" -j "$JOBS" --target soak_test soak_bench
 echo "sanitize_soak: built in $(( $(date +%s) - start )) s"
 
-# Leaks are reported at exit; the suppressions name only leaks inside the
-# uninstrumented libraries (see the file).
-export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:halt_on_error=1:abort_on_error=0:detect_stack_use_after_return=0}
-export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
-export LSAN_OPTIONS=${LSAN_OPTIONS:-suppressions=$PWD/tests/e2e/lsan.supp:print_suppressions=1}
 log_dir="$BUILD_DIR/sanitize_soak"
 mkdir -p "$log_dir"
 

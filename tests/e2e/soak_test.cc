@@ -180,6 +180,12 @@ class ContextBuilds : public ::testing::Test {
   void TearDown() override { SetSink(nullptr); }
 
   struct Run {
+    // A build into tmp/`name` with `threads` OpenMP threads; its log sets
+    // the cancel flag when stage `cancel_at` starts.
+    Run(const std::string& name, int threads, const std::string& cancel_at = "")
+        : log(std::make_shared<BuildLog>(tmp_->Join(name), cancel_at)),
+          dir(tmp_->Join(name)),
+          threads(threads) {}
     std::shared_ptr<BuildLog> log;
     std::string dir;
     int threads = 0;
@@ -217,8 +223,7 @@ testing::BuildChecksums* ContextBuilds::alone_ = nullptr;
 // one build (the alone build's, numbers masked) and none of the other's
 // folder, and nothing reaches the process-wide sink.
 TEST_F(ContextBuilds, ConcurrentBuildsKeepTheirOwnLogs) {
-  Run a{std::make_shared<BuildLog>(tmp_->Join("build_a")), tmp_->Join("build_a"), 1};
-  Run b{std::make_shared<BuildLog>(tmp_->Join("build_b")), tmp_->Join("build_b"), 2};
+  Run a("build_a", 1), b("build_b", 2);
   std::thread ta(Start, &a), tb(Start, &b);
   ta.join();
   tb.join();
@@ -241,8 +246,7 @@ TEST_F(ContextBuilds, ConcurrentBuildsKeepTheirOwnLogs) {
 // starts) stops that build with evortho::Cancelled and no mosaic; the other
 // runs to the end with the same outputs and log as a build alone.
 TEST_F(ContextBuilds, CancellingOneBuildLeavesTheOther) {
-  Run a{std::make_shared<BuildLog>(tmp_->Join("cancelled"), "matching"), tmp_->Join("cancelled"), 2};
-  Run b{std::make_shared<BuildLog>(tmp_->Join("kept")), tmp_->Join("kept"), 2};
+  Run a("cancelled", 2, "matching"), b("kept", 2);
   ASSERT_TRUE(alone_log_->Stages().count("matching"));
   std::thread ta(Start, &a), tb(Start, &b);
   ta.join();
