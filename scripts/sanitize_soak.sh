@@ -8,7 +8,7 @@
 # sanitizer report, unequal build or failed test.
 #   scripts/sanitize_soak.sh [RUNS]    default 50
 # Environment: EVORTHO_ASAN_BUILD_DIR (build-asan), JOBS (nproc),
-#   EVORTHO_SOAK_RSS_TOLERANCE (soak_bench --rss-tolerance, default 0.05).
+#   EVORTHO_SOAK_RSS_TOLERANCE (soak_bench --rss-tolerance, default 0.3).
 # gcc, not clang: the Debian libraries (Ceres, OpenCV, GDAL) and OpenMP
 # (libgomp) come from gcc; none of them is instrumented, only evortho is.
 # -O1 -g1: line numbers in the reports, a cheaper compile than -O2 -g.
@@ -17,7 +17,7 @@ cd "$(dirname "$0")/.."
 RUNS=${1:-50}
 BUILD_DIR=${EVORTHO_ASAN_BUILD_DIR:-build-asan}
 JOBS=${JOBS:-$(nproc)}
-TOLERANCE=${EVORTHO_SOAK_RSS_TOLERANCE:-0.05}
+TOLERANCE=${EVORTHO_SOAK_RSS_TOLERANCE:-0.3}  # ASan shadow + quarantine: RSS +19 % in 50 builds
 
 # Leaks are reported at exit (also at the test listing the build runs); the
 # suppressions name only leaks inside the uninstrumented libraries.
