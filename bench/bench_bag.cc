@@ -49,10 +49,12 @@ void MakePacket(std::mt19937& rng, int64_t t0_us, std::vector<Event>* ev) {
     const int y = uy(rng), p = up(rng);
     int x = ux(rng);
     const int len = ulen(rng);
-    for (int i = 0; i < len; ++i) ev->push_back({t, static_cast<uint16_t>(x + i), static_cast<uint16_t>(y),
-                                                  static_cast<int8_t>(p)});
+    for (int i = 0; i < len; ++i)
+      ev->push_back(
+          {t, static_cast<uint16_t>(x + i), static_cast<uint16_t>(y), static_cast<int8_t>(p)});
     for (int i = 0; i < 3; ++i)
-      ev->push_back({t, static_cast<uint16_t>(ux(rng)), static_cast<uint16_t>(uy(rng)), static_cast<int8_t>(up(rng))});
+      ev->push_back({t, static_cast<uint16_t>(ux(rng)), static_cast<uint16_t>(uy(rng)),
+                     static_cast<int8_t>(up(rng))});
   }
 }
 
@@ -61,8 +63,8 @@ int Write(int64_t n, const std::string& path, const std::string& compression) {
   o.compression = compression == "none" ? "" : compression;
   o.chunk_target_bytes = 4 << 20;  // rosbag2's MCAP default chunk size is 4 MiB
   testing::McapWriter w(path, o);
-  const uint16_t ev_ch = w.AddChannel(w.AddSchema("event_camera_msgs/msg/EventPacket", "ros2msg", ""),
-                                      "/event_camera/events");
+  const uint16_t ev_ch = w.AddChannel(
+      w.AddSchema("event_camera_msgs/msg/EventPacket", "ros2msg", ""), "/event_camera/events");
   const uint16_t im_ch = w.AddChannel(w.AddSchema("sensor_msgs/msg/CompressedImage", "ros2msg", ""),
                                       "/flir/image_raw/compressed");
   std::mt19937 rng(7);
@@ -120,10 +122,13 @@ int Read(const std::string& path) {
     count += static_cast<int64_t>(window.size());
   }
   const double c_read = CpuNow() - c0, w_read = WallNow() - w0;
-  std::printf("%s: %lld events (index says %lld), %.1f s of stream\n", path.c_str(), static_cast<long long>(count),
-              static_cast<long long>(info.num_events), (info.t_last_us - info.t_first_us) * 1e-6);
-  std::printf("  index scan : %.2f CPU s, %.2f wall s, %.1f Mev/s (CPU)\n", c_index, w_index, count / c_index / 1e6);
-  std::printf("  10 ms reads: %.2f CPU s, %.2f wall s, %.1f Mev/s (CPU)\n", c_read, w_read, count / c_read / 1e6);
+  std::printf("%s: %lld events (index says %lld), %.1f s of stream\n", path.c_str(),
+              static_cast<long long>(count), static_cast<long long>(info.num_events),
+              (info.t_last_us - info.t_first_us) * 1e-6);
+  std::printf("  index scan : %.2f CPU s, %.2f wall s, %.1f Mev/s (CPU)\n", c_index, w_index,
+              count / c_index / 1e6);
+  std::printf("  10 ms reads: %.2f CPU s, %.2f wall s, %.1f Mev/s (CPU)\n", c_read, w_read,
+              count / c_read / 1e6);
   std::printf("  peak RSS   : %.0f MB\n", PeakRssBytes() / 1048576.0);
   return count == info.num_events ? 0 : 1;
 }
@@ -134,7 +139,8 @@ int main(int argc, char** argv) {
   SetSink(std::make_shared<StderrSink>(LogLevel::kWarning));
   const std::string mode = argc > 1 ? argv[1] : "";
   try {
-    if (mode == "write" && argc >= 4) return Write(std::atoll(argv[2]), argv[3], argc > 4 ? argv[4] : "zstd");
+    if (mode == "write" && argc >= 4)
+      return Write(std::atoll(argv[2]), argv[3], argc > 4 ? argv[4] : "zstd");
     if (mode == "read" && argc >= 3) return Read(argv[2]);
     if (mode == "seq" && argc >= 4) {
       testing::SequenceBagOptions o;
@@ -146,6 +152,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "bench_bag: %s\n", e.what());
     return 1;
   }
-  std::fprintf(stderr, "usage: bench_bag write EVENTS PATH [zstd|lz4|none] | read PATH | seq SEQ PATH\n");
+  std::fprintf(stderr,
+               "usage: bench_bag write EVENTS PATH [zstd|lz4|none] | read PATH | seq SEQ PATH\n");
   return 2;
 }

@@ -18,13 +18,13 @@
 
 #include <opencv2/imgproc.hpp>
 
-#include "pipeline/prepare.h"
+#include "eval/metrics.h"
 #include "events/remap.h"
-#include "sim/simulator.h"
 #include "io/csv.h"
 #include "io/image_io.h"
 #include "io/kalibr.h"
-#include "eval/metrics.h"
+#include "pipeline/prepare.h"
+#include "sim/simulator.h"
 
 using namespace evortho;
 namespace fs = std::filesystem;
@@ -96,7 +96,8 @@ int main(int argc, char** argv) {
     if (fs::exists(truth_dir + "/frames.csv")) {
       const CsvTable tf = CsvTable::Read(truth_dir + "/frames.csv");
       for (size_t r = 0; r < tf.NumRows(); ++r)
-        truth_files[std::llround(tf.GetDouble(r, tf.Column("t")) * 1e4)] = tf.GetString(r, tf.Column("file"));
+        truth_files[std::llround(tf.GetDouble(r, tf.Column("t")) * 1e4)] =
+            tf.GetString(r, tf.Column("file"));
     }
     const cv::Mat undistort = UndistortMap(cam0, pinhole);
     const CsvTable frames = CsvTable::Read(prep + "/rgb/frames.csv");
@@ -136,15 +137,15 @@ int main(int argc, char** argv) {
     }
     std::printf("| light | image | PSNR (dB) | SSIM | frames |\n|---|---|---|---|---|\n");
     for (size_t f = 0; f < folders.size(); ++f) {
-      std::printf("| %s | %s | %.2f | %.3f | %d |\n", label.c_str(), folders[f].c_str(), psnr[f] / used,
-                  ssim[f] / used, used);
+      std::printf("| %s | %s | %.2f | %.3f | %d |\n", label.c_str(), folders[f].c_str(),
+                  psnr[f] / used, ssim[f] / used, used);
     }
     if (!montage_path.empty() && !tiles.empty()) {
       std::vector<cv::Mat> row;
       for (cv::Mat t : tiles) {
         if (t.channels() == 1) cv::cvtColor(t, t, cv::COLOR_GRAY2BGR);
-        cv::putText(t, row.empty() ? std::string("truth") : folders[row.size() - 1], cv::Point(3, 14),
-                    cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 255, 255), 1);
+        cv::putText(t, row.empty() ? std::string("truth") : folders[row.size() - 1],
+                    cv::Point(3, 14), cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 255, 255), 1);
         row.push_back(t);
       }
       // Two rows for readability.

@@ -16,8 +16,7 @@
 int main(int argc, char** argv) {
   using namespace evortho;
   if (argc < 3) {
-    std::fprintf(stderr, "usage: %s RECORDING OUT.png [t0_us t1_us]\n",
-                 argv[0]);
+    std::fprintf(stderr, "usage: %s RECORDING OUT.png [t0_us t1_us]\n", argv[0]);
     return 2;
   }
   try {
@@ -54,8 +53,8 @@ int main(int argc, char** argv) {
       }
     }
     WriteImageAtomic(argv[2], img);
-    std::printf("%s: %lld events (%s, %dx%d) -> %s\n", argv[1],
-                static_cast<long long>(n), info.format.c_str(), w, h, argv[2]);
+    std::printf("%s: %lld events (%s, %dx%d) -> %s\n", argv[1], static_cast<long long>(n),
+                info.format.c_str(), w, h, argv[2]);
   } catch (const Error& e) {
     std::fprintf(stderr, "error: %s\n", e.what());
     return 1;

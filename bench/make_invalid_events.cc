@@ -48,7 +48,8 @@ int main(int argc, char** argv) {
   H5Dclose(dp);
   H5Dclose(dx);
   H5Fclose(f);
-  std::printf("%s: %zu events, %lld with x beyond the %d-px width, %lld with p = 5\n", argv[2], all.size(),
-              static_cast<long long>(outside), info.geometry.width, static_cast<long long>(bad_p));
+  std::printf("%s: %zu events, %lld with x beyond the %d-px width, %lld with p = 5\n", argv[2],
+              all.size(), static_cast<long long>(outside), info.geometry.width,
+              static_cast<long long>(bad_p));
   return ok ? 0 : 1;
 }

@@ -54,9 +54,12 @@ struct PairResult {
 
 const char* ModelName(TwoViewModel m) {
   switch (m) {
-    case TwoViewModel::kHomography: return "H";
-    case TwoViewModel::kFundamental: return "F";
-    default: return "none";
+    case TwoViewModel::kHomography:
+      return "H";
+    case TwoViewModel::kFundamental:
+      return "F";
+    default:
+      return "none";
   }
 }
 
@@ -76,11 +79,12 @@ double ThreadCpuSeconds() {
 
 int main(int argc, char** argv) {
   if (argc < 3) {
-    std::fprintf(stderr,
-                 "usage: %s FRAMES_DIR WORK_DIR [--csv FILE] [--checks N] [--trees N] "
-                 "[--checks-per-1000 X] [--ratio R] [--max-features N] [--features-per-mp X] [--threads N] "
-                 "[--no-brute-force] [--no-guided]\n",
-                 argv[0]);
+    std::fprintf(
+        stderr,
+        "usage: %s FRAMES_DIR WORK_DIR [--csv FILE] [--checks N] [--trees N] "
+        "[--checks-per-1000 X] [--ratio R] [--max-features N] [--features-per-mp X] [--threads N] "
+        "[--no-brute-force] [--no-guided]\n",
+        argv[0]);
     return 2;
   }
   try {
@@ -102,15 +106,24 @@ int main(int argc, char** argv) {
       }
       if (a + 1 >= argc) throw Error("missing value for " + k);
       const std::string v = argv[++a];
-      if (k == "--csv") csv_path = v;
-      else if (k == "--checks") sfm.matching.min_checks = std::stoi(v);
-      else if (k == "--checks-per-1000") sfm.matching.checks_per_1000_descriptors = std::stod(v);
-      else if (k == "--trees") sfm.matching.kd_trees = std::stoi(v);
-      else if (k == "--ratio") sfm.matching.ratio = std::stod(v);
-      else if (k == "--max-features") sfm.features.max_features = std::stoi(v);
-      else if (k == "--features-per-mp") sfm.features.features_per_megapixel = std::stod(v);
-      else if (k == "--threads") threads = std::stoi(v);
-      else throw Error("unknown option " + k);
+      if (k == "--csv")
+        csv_path = v;
+      else if (k == "--checks")
+        sfm.matching.min_checks = std::stoi(v);
+      else if (k == "--checks-per-1000")
+        sfm.matching.checks_per_1000_descriptors = std::stod(v);
+      else if (k == "--trees")
+        sfm.matching.kd_trees = std::stoi(v);
+      else if (k == "--ratio")
+        sfm.matching.ratio = std::stod(v);
+      else if (k == "--max-features")
+        sfm.features.max_features = std::stoi(v);
+      else if (k == "--features-per-mp")
+        sfm.features.features_per_megapixel = std::stod(v);
+      else if (k == "--threads")
+        threads = std::stoi(v);
+      else
+        throw Error("unknown option " + k);
     }
     if (threads > 0) sfm.features.num_threads = threads;
     const int nthreads = threads > 0 ? threads : omp_get_max_threads();
@@ -118,12 +131,11 @@ int main(int argc, char** argv) {
     Scene scene = LoadFramesFolder(argv[1], FramesFolderOptions());
     if (guided) DirectGeoreference(DirectGeorefOptions(), &scene);
     std::vector<ImageFeatures> features;
-    const FeatureSummary fs =
-        ExtractFeatures(sfm.features, scene, work + "/features", &features);
+    const FeatureSummary fs = ExtractFeatures(sfm.features, scene, work + "/features", &features);
     PairSelectionSummary ps;
     const auto pairs = SelectPairs(sfm.pairs, scene, &ps);
-    std::printf("%zu images, median %d keypoints, %zu candidate pairs\n",
-                scene.images.size(), fs.median_keypoints, pairs.size());
+    std::printf("%zu images, median %d keypoints, %zu candidate pairs\n", scene.images.size(),
+                fs.median_keypoints, pairs.size());
 
     std::vector<MatchingOptions> matchers = {sfm.matching};
     std::vector<std::string> names = {"flann"};
@@ -133,13 +145,13 @@ int main(int argc, char** argv) {
       matchers.push_back(bf);
       names.push_back("bf");
     }
-    std::vector<std::vector<PairResult>> results(
-        matchers.size(), std::vector<PairResult>(pairs.size()));
+    std::vector<std::vector<PairResult>> results(matchers.size(),
+                                                 std::vector<PairResult>(pairs.size()));
     for (size_t m = 0; m < matchers.size(); ++m) {
       std::string err;
       if (!matchers[m].Check(&err)) throw Error(err);
-      // One pair at a time per thread; each builds its own two indexes
-      // (the pipeline builds one per image and shares it: same search).
+        // One pair at a time per thread; each builds its own two indexes
+        // (the pipeline builds one per image and shares it: same search).
 #pragma omp parallel for schedule(dynamic) num_threads(nthreads)
       for (int k = 0; k < static_cast<int>(pairs.size()); ++k) {
         const int a = pairs[k].first, b = pairs[k].second;
@@ -171,8 +183,10 @@ int main(int argc, char** argv) {
       for (size_t k = 0; k < pairs.size(); ++k) {
         if (results[0][k].geometry.verified()) continue;
         PairPrediction& p = predictions[k];
-        if (!PriorPrediction(go, scene, pairs[k].first, pairs[k].second, *scene.ground_up_m, &p)) continue;
-        if (std::max(PredictedOverlap(p), PredictedOverlap(p.Swapped())) < go.min_overlap_fraction) {
+        if (!PriorPrediction(go, scene, pairs[k].first, pairs[k].second, *scene.ground_up_m, &p))
+          continue;
+        if (std::max(PredictedOverlap(p), PredictedOverlap(p.Swapped())) <
+            go.min_overlap_fraction) {
           ++guided_no_overlap;
           continue;
         }
@@ -184,8 +198,8 @@ int main(int argc, char** argv) {
         PairResult& r = guided_results[k];
         GuidedMatchCounts gc;
         const double t0 = ThreadCpuSeconds();
-        r.geometry = MatchGuided(go, sfm.matching, features[pairs[k].first], features[pairs[k].second],
-                                 predictions[k], &gc);
+        r.geometry = MatchGuided(go, sfm.matching, features[pairs[k].first],
+                                 features[pairs[k].second], predictions[k], &gc);
         r.counts = gc.final_counts;
         r.match_cpu_s = ThreadCpuSeconds() - t0;
       }
@@ -199,8 +213,8 @@ int main(int argc, char** argv) {
       for (size_t m = 0; m < matchers.size(); ++m) {
         const PairResult& r = results[m][k];
         const TwoViewGeometry& g = r.geometry;
-        csv << scene.images[pairs[k].first].name << "," << scene.images[pairs[k].second].name
-            << "," << names[m] << "," << r.counts.num_a << "," << r.counts.num_b << ","
+        csv << scene.images[pairs[k].first].name << "," << scene.images[pairs[k].second].name << ","
+            << names[m] << "," << r.counts.num_a << "," << r.counts.num_b << ","
             << r.counts.ratio_ab << "," << r.counts.ratio_ba << "," << r.counts.mutual << ","
             << g.num_homography_inliers << "," << g.num_fundamental_inliers << ","
             << ModelName(g.model) << "," << matchers[m].ransac_threshold_px << ","
@@ -211,9 +225,9 @@ int main(int argc, char** argv) {
       const PairResult& r = guided_results[k];
       const TwoViewGeometry& g = r.geometry;
       csv << scene.images[pairs[k].first].name << "," << scene.images[pairs[k].second].name
-          << ",guided," << r.counts.num_a << "," << r.counts.num_b << "," << r.counts.ratio_ab << ","
-          << r.counts.ratio_ba << "," << r.counts.mutual << "," << g.num_homography_inliers << ","
-          << g.num_fundamental_inliers << "," << ModelName(g.model) << ","
+          << ",guided," << r.counts.num_a << "," << r.counts.num_b << "," << r.counts.ratio_ab
+          << "," << r.counts.ratio_ba << "," << r.counts.mutual << "," << g.num_homography_inliers
+          << "," << g.num_fundamental_inliers << "," << ModelName(g.model) << ","
           << sfm.matching.ransac_threshold_px << "," << g.inliers.size() << ","
           << (g.verified() ? 1 : 0) << "\n";
     }
@@ -232,12 +246,13 @@ int main(int argc, char** argv) {
         total += r.geometry.inliers.size();
         homography += r.geometry.model == TwoViewModel::kHomography;
       }
-      std::printf("%-6s verified %zu / %zu pairs (%lld H), inliers median %d total %lld; "
-                  "median per pair: ratio a->b %d, mutual %d; CPU matching %.1f s, "
-                  "verification %.1f s\n",
-                  names[m].c_str(), inl.size(), pairs.size(),
-                  static_cast<long long>(homography), Median(inl),
-                  static_cast<long long>(total), Median(ratio), Median(mutual), match_cpu, verify_cpu);
+      std::printf(
+          "%-6s verified %zu / %zu pairs (%lld H), inliers median %d total %lld; "
+          "median per pair: ratio a->b %d, mutual %d; CPU matching %.1f s, "
+          "verification %.1f s\n",
+          names[m].c_str(), inl.size(), pairs.size(), static_cast<long long>(homography),
+          Median(inl), static_cast<long long>(total), Median(ratio), Median(mutual), match_cpu,
+          verify_cpu);
     }
     if (matchers.size() == 2) {
       int only_bf = 0, only_flann = 0;
@@ -250,9 +265,10 @@ int main(int argc, char** argv) {
         if (f.verified() && b.verified())
           permille.push_back(static_cast<int>(1000.0 * f.inliers.size() / b.inliers.size()));
       }
-      std::printf("pairs verified by bf only %d, by flann only %d; flann/bf inliers on "
-                  "pairs both verify: median %.3f\n",
-                  only_bf, only_flann, Median(permille) / 1000.0);
+      std::printf(
+          "pairs verified by bf only %d, by flann only %d; flann/bf inliers on "
+          "pairs both verify: median %.3f\n",
+          only_bf, only_flann, Median(permille) / 1000.0);
     }
     if (guided) {
       int tried = 0, recovered = 0;
@@ -268,10 +284,12 @@ int main(int argc, char** argv) {
         total += guided_results[k].geometry.inliers.size();
         inl.push_back(static_cast<int>(guided_results[k].geometry.inliers.size()));
       }
-      std::printf("guided (direct poses) on the pairs flann lost: %d tried, %d below the predicted overlap, "
-                  "%d verified, inliers median %d total %lld, descriptor limit %.3f, CPU %.1f s\n",
-                  tried, guided_no_overlap, recovered, Median(inl), static_cast<long long>(total),
-                  guided_limit, cpu);
+      std::printf(
+          "guided (direct poses) on the pairs flann lost: %d tried, %d below the predicted "
+          "overlap, "
+          "%d verified, inliers median %d total %lld, descriptor limit %.3f, CPU %.1f s\n",
+          tried, guided_no_overlap, recovered, Median(inl), static_cast<long long>(total),
+          guided_limit, cpu);
     }
     std::printf("csv %s\n", csv_path.c_str());
     return 0;

@@ -21,10 +21,10 @@
 #include <string>
 #include <vector>
 
+#include <tiffio.h>
 #include <CLI/CLI.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
-#include <tiffio.h>
 
 #include "core/attitude.h"
 #include "core/error.h"
@@ -199,7 +199,8 @@ int main(int argc, char** argv) {
             const Eigen::Vector3d p = center + (-altitude / ray.z()) * ray;
             // Small site: UTM ~ ENU + offset is good enough for a benchmark.
             for (int ch = 0; ch < 3; ++ch)
-              img.at<cv::Vec3b>(v, u)[ch] = cv::saturate_cast<uchar>(gain * TextureAt(p.x(), p.y(), ch));
+              img.at<cv::Vec3b>(v, u)[ch] =
+                  cv::saturate_cast<uchar>(gain * TextureAt(p.x(), p.y(), ch));
           }
         cv::imwrite(im.path, img);
       }
@@ -220,11 +221,12 @@ int main(int argc, char** argv) {
   std::printf("output %d x %d = %.1f MP (%.1f MP covered) at %.3f m/px, %d frames, blend %s\n",
               s.width, s.height, mp, s.covered_pixels / 1e6, resolution, s.num_frames_used,
               blend.c_str());
-  std::printf("wall %.1f s, cpu %.1f s, %.2f MP/s wall, %.2f MP/s per cpu-second, peak RSS %.0f MB\n",
-              wall, cpu, mp / wall, mp / cpu, PeakRssBytes() / 1048576.0);
+  std::printf(
+      "wall %.1f s, cpu %.1f s, %.2f MP/s wall, %.2f MP/s per cpu-second, peak RSS %.0f MB\n", wall,
+      cpu, mp / wall, mp / cpu, PeakRssBytes() / 1048576.0);
   std::printf("seams %s: %.2f s (%d x %d coarse cells of %d px, %lld cells moved)\n",
-              s.seams.mode.c_str(), s.seams.seconds, s.seams.width, s.seams.height,
-              s.seams.cell_px, static_cast<long long>(s.seams.num_cells_changed));
+              s.seams.mode.c_str(), s.seams.seconds, s.seams.width, s.seams.height, s.seams.cell_px,
+              static_cast<long long>(s.seams.num_cells_changed));
   std::fflush(stdout);
   if (!export_warped.empty()) {
     Timer te;

@@ -23,7 +23,8 @@ namespace {
 class QuietSink : public ProgressSink {
  public:
   void Log(LogLevel level, const std::string& stage, const std::string& message) override {
-    if (level >= LogLevel::kWarning) std::fprintf(stderr, "[%s] %s\n", stage.c_str(), message.c_str());
+    if (level >= LogLevel::kWarning)
+      std::fprintf(stderr, "[%s] %s\n", stage.c_str(), message.c_str());
   }
   void Progress(const std::string&, int64_t, int64_t) override {}
 };
@@ -38,7 +39,8 @@ int main(int argc, char** argv) {
   app.add_option("--runs", runs, "number of builds")->check(CLI::PositiveNumber);
   app.add_option("--frames-per-strip", per_strip, "frames per strip (two strips)")
       ->check(CLI::Range(3, 50));
-  app.add_option("--width", width, "frame width (px; height = 3/4 of it)")->check(CLI::Range(160, 4000));
+  app.add_option("--width", width, "frame width (px; height = 3/4 of it)")
+      ->check(CLI::Range(160, 4000));
   app.add_option("--rss-tolerance", tolerance, "allowed RSS growth after the first run (fraction)");
   app.add_option("--dir", dir, "scratch folder (removed between runs)");
   app.add_flag("--quiet", quiet, "only warnings from the builds");
@@ -74,10 +76,10 @@ int main(int argc, char** argv) {
   }
   std::filesystem::remove_all(dir);
   const double growth = double(rss_last) / rss_first - 1;
-  std::printf("# %d runs: %d differ from the first; RSS (after malloc_trim) %.1f MB after run 1, "
-              "%.1f MB after run %d (%+.1f %%); heap in use %.1f -> %.1f MB (%+.1f %%)\n",
-              runs, differing, rss_first / 1048576.0, rss_last / 1048576.0, runs, 100 * growth,
-              heap_first / 1048576.0, heap_last / 1048576.0,
-              100 * (double(heap_last) / heap_first - 1));
+  std::printf(
+      "# %d runs: %d differ from the first; RSS (after malloc_trim) %.1f MB after run 1, "
+      "%.1f MB after run %d (%+.1f %%); heap in use %.1f -> %.1f MB (%+.1f %%)\n",
+      runs, differing, rss_first / 1048576.0, rss_last / 1048576.0, runs, 100 * growth,
+      heap_first / 1048576.0, heap_last / 1048576.0, 100 * (double(heap_last) / heap_first - 1));
   return differing == 0 && growth <= tolerance ? 0 : 1;
 }

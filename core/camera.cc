@@ -8,21 +8,21 @@ namespace evortho {
 
 std::string DistortionModelName(DistortionModel model) {
   switch (model) {
-    case DistortionModel::kNone: return "none";
-    case DistortionModel::kRadTan: return "radtan";
-    case DistortionModel::kEquidistant: return "equidistant";
+    case DistortionModel::kNone:
+      return "none";
+    case DistortionModel::kRadTan:
+      return "radtan";
+    case DistortionModel::kEquidistant:
+      return "equidistant";
   }
   return "none";
 }
 
 DistortionModel DistortionModelFromName(const std::string& name) {
-  if (name == "none" || name == "pinhole" || name.empty())
-    return DistortionModel::kNone;
+  if (name == "none" || name == "pinhole" || name.empty()) return DistortionModel::kNone;
   if (name == "radtan" || name == "plumb_bob") return DistortionModel::kRadTan;
-  if (name == "equidistant" || name == "fisheye")
-    return DistortionModel::kEquidistant;
-  throw Error("unknown distortion model '" + name +
-              "' (expected radtan, equidistant or none)");
+  if (name == "equidistant" || name == "fisheye") return DistortionModel::kEquidistant;
+  throw Error("unknown distortion model '" + name + "' (expected radtan, equidistant or none)");
 }
 
 Eigen::Vector2d Camera::Distort(const Eigen::Vector2d& n) const {
@@ -53,8 +53,7 @@ Eigen::Vector2d Camera::ImgFromCam(const Eigen::Vector3d& p) const {
 }
 
 Eigen::Vector3d Camera::CamFromImg(const Eigen::Vector2d& px) const {
-  const Eigen::Vector2d n =
-      Undistort(Eigen::Vector2d((px.x() - cx) / fx, (px.y() - cy) / fy));
+  const Eigen::Vector2d n = Undistort(Eigen::Vector2d((px.x() - cx) / fx, (px.y() - cy) / fy));
   return Eigen::Vector3d(n.x(), n.y(), 1.0);
 }
 
@@ -72,8 +71,7 @@ bool Camera::IsValid(std::string* error) const {
   if (width <= 0 || height <= 0) return fail("resolution must be positive");
   if (!(fx > 0) || !(fy > 0) || !std::isfinite(fx) || !std::isfinite(fy))
     return fail("focal lengths must be positive and finite");
-  if (!std::isfinite(cx) || !std::isfinite(cy))
-    return fail("principal point must be finite");
+  if (!std::isfinite(cx) || !std::isfinite(cy)) return fail("principal point must be finite");
   for (double c : coeffs)
     if (!std::isfinite(c)) return fail("distortion coefficients must be finite");
   return true;
@@ -83,8 +81,7 @@ Camera PinholeFromFov(int width, int height, double hfov_deg) {
   Camera cam;
   cam.width = width;
   cam.height = height;
-  cam.fx = cam.fy =
-      0.5 * width / std::tan(0.5 * hfov_deg * 3.14159265358979323846 / 180.0);
+  cam.fx = cam.fy = 0.5 * width / std::tan(0.5 * hfov_deg * 3.14159265358979323846 / 180.0);
   cam.cx = 0.5 * (width - 1);
   cam.cy = 0.5 * (height - 1);
   return cam;

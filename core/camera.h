@@ -22,8 +22,8 @@ DistortionModel DistortionModelFromName(const std::string& name);
 // Templated so that Ceres cost functions can use it with Jets.
 // radtan: coeffs k1 k2 p1 p2; equidistant: k1 k2 k3 k4.
 template <typename T>
-void DistortNormalized(DistortionModel model, const T* coeffs, const T& u,
-                       const T& v, T* ud, T* vd) {
+void DistortNormalized(DistortionModel model, const T* coeffs, const T& u, const T& v, T* ud,
+                       T* vd) {
   using std::atan;
   using std::sqrt;
   switch (model) {
@@ -50,9 +50,8 @@ void DistortNormalized(DistortionModel model, const T* coeffs, const T& u,
       const T theta = atan(r);
       const T t2 = theta * theta;
       const T t4 = t2 * t2;
-      const T theta_d =
-          theta * (T(1) + coeffs[0] * t2 + coeffs[1] * t4 +
-                   coeffs[2] * t4 * t2 + coeffs[3] * t4 * t4);
+      const T theta_d = theta * (T(1) + coeffs[0] * t2 + coeffs[1] * t4 + coeffs[2] * t4 * t2 +
+                                 coeffs[3] * t4 * t4);
       const T scale = theta_d / r;
       *ud = u * scale;
       *vd = v * scale;

@@ -2,8 +2,7 @@
 
 namespace evortho {
 namespace {
-std::string Compose(const std::string& message, const std::string& file,
-                    const std::string& field) {
+std::string Compose(const std::string& message, const std::string& file, const std::string& field) {
   std::string out;
   if (!file.empty()) out += file;
   if (!field.empty()) out += (out.empty() ? "" : ": ") + field;

@@ -14,8 +14,7 @@ class Error : public std::runtime_error {
  public:
   // `file` is the input file (or folder) at fault, `field` the column, key,
   // line or dataset within it. Both may be empty.
-  explicit Error(const std::string& message, std::string file = "",
-                 std::string field = "");
+  explicit Error(const std::string& message, std::string file = "", std::string field = "");
 
   const std::string& file() const { return file_; }
   const std::string& field() const { return field_; }
@@ -41,7 +40,7 @@ class Cancelled : public Error {
 
 }  // namespace evortho
 
-#define EVORTHO_CHECK(cond)                                               \
-  do {                                                                    \
+#define EVORTHO_CHECK(cond)                                                 \
+  do {                                                                      \
     if (!(cond)) throw ::evortho::InternalError(__FILE__, __LINE__, #cond); \
   } while (0)

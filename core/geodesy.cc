@@ -11,9 +11,7 @@
 
 namespace evortho {
 
-std::string UtmZone::Name() const {
-  return "UTM " + std::to_string(zone) + (north ? "N" : "S");
-}
+std::string UtmZone::Name() const { return "UTM " + std::to_string(zone) + (north ? "N" : "S"); }
 
 UtmZone UtmZoneFor(double lat_deg, double lon_deg) {
   UtmZone z;
@@ -27,8 +25,7 @@ UtmZone UtmZoneFor(double lat_deg, double lon_deg) {
 
 void CheckGeodetic(const Geodetic& g, const std::string& where) {
   if (!std::isfinite(g.lat_deg) || g.lat_deg < -80 || g.lat_deg > 84)
-    throw Error("latitude out of range (-80..84 deg for UTM) or NaN", where,
-                "lat");
+    throw Error("latitude out of range (-80..84 deg for UTM) or NaN", where, "lat");
   if (!std::isfinite(g.lon_deg) || g.lon_deg < -180 || g.lon_deg > 180)
     throw Error("longitude out of range or NaN", where, "lon");
   if (!std::isfinite(g.alt_m) || g.alt_m < -1000 || g.alt_m > 20000)
@@ -36,20 +33,17 @@ void CheckGeodetic(const Geodetic& g, const std::string& where) {
 }
 
 SiteFrame::SiteFrame(const Geodetic& origin)
-    : origin_(origin), utm_(UtmZoneFor(origin.lat_deg, origin.lon_deg)),
-      valid_(true) {}
+    : origin_(origin), utm_(UtmZoneFor(origin.lat_deg, origin.lon_deg)), valid_(true) {}
 
 Eigen::Vector3d SiteFrame::EnuFromGeodetic(const Geodetic& g) const {
-  const GeographicLib::LocalCartesian lc(origin_.lat_deg, origin_.lon_deg,
-                                         origin_.alt_m);
+  const GeographicLib::LocalCartesian lc(origin_.lat_deg, origin_.lon_deg, origin_.alt_m);
   Eigen::Vector3d enu;
   lc.Forward(g.lat_deg, g.lon_deg, g.alt_m, enu.x(), enu.y(), enu.z());
   return enu;
 }
 
 Geodetic SiteFrame::GeodeticFromEnu(const Eigen::Vector3d& enu) const {
-  const GeographicLib::LocalCartesian lc(origin_.lat_deg, origin_.lon_deg,
-                                         origin_.alt_m);
+  const GeographicLib::LocalCartesian lc(origin_.lat_deg, origin_.lon_deg, origin_.alt_m);
   Geodetic g;
   lc.Reverse(enu.x(), enu.y(), enu.z(), g.lat_deg, g.lon_deg, g.alt_m);
   return g;
@@ -59,8 +53,8 @@ Eigen::Vector3d SiteFrame::UtmFromGeodetic(const Geodetic& g) const {
   int zone_out;
   bool north_out;
   double x, y, gamma, k;
-  GeographicLib::UTMUPS::Forward(g.lat_deg, g.lon_deg, zone_out, north_out, x,
-                                 y, gamma, k, utm_.zone);
+  GeographicLib::UTMUPS::Forward(g.lat_deg, g.lon_deg, zone_out, north_out, x, y, gamma, k,
+                                 utm_.zone);
   // Force the hemisphere of the site so northings are continuous.
   if (north_out != utm_.north) y += utm_.north ? -10000000.0 : 10000000.0;
   return Eigen::Vector3d(x, y, g.alt_m);
@@ -68,8 +62,7 @@ Eigen::Vector3d SiteFrame::UtmFromGeodetic(const Geodetic& g) const {
 
 Geodetic SiteFrame::GeodeticFromUtm(const Eigen::Vector3d& utm) const {
   Geodetic g;
-  GeographicLib::UTMUPS::Reverse(utm_.zone, utm_.north, utm.x(), utm.y(),
-                                 g.lat_deg, g.lon_deg);
+  GeographicLib::UTMUPS::Reverse(utm_.zone, utm_.north, utm.x(), utm.y(), g.lat_deg, g.lon_deg);
   g.alt_m = utm.z();
   return g;
 }

@@ -22,10 +22,14 @@ std::shared_ptr<ProgressSink>& SinkPtr() {
 thread_local const std::shared_ptr<ProgressSink>* t_sink = nullptr;
 const char* LevelName(LogLevel level) {
   switch (level) {
-    case LogLevel::kDebug: return "debug";
-    case LogLevel::kInfo: return "info";
-    case LogLevel::kWarning: return "warning";
-    case LogLevel::kError: return "error";
+    case LogLevel::kDebug:
+      return "debug";
+    case LogLevel::kInfo:
+      return "info";
+    case LogLevel::kWarning:
+      return "warning";
+    case LogLevel::kError:
+      return "error";
   }
   return "?";
 }
@@ -49,20 +53,18 @@ void SetSink(std::shared_ptr<ProgressSink> sink) {
   SinkPtr() = sink ? std::move(sink) : std::make_shared<StderrSink>();
 }
 
-void StderrSink::Log(LogLevel level, const std::string& stage,
-                     const std::string& message) {
+void StderrSink::Log(LogLevel level, const std::string& stage, const std::string& message) {
   if (level < min_level_) return;
   std::fprintf(stderr, "[%s] %s%s%s\n", stage.c_str(),
                level >= LogLevel::kWarning ? LevelName(level) : "",
                level >= LogLevel::kWarning ? ": " : "", message.c_str());
 }
 
-void StderrSink::Progress(const std::string& stage, int64_t done,
-                          int64_t total) {
+void StderrSink::Progress(const std::string& stage, int64_t done, int64_t total) {
   if (min_level_ > LogLevel::kInfo) return;
   if (total > 0 && done < total) return;  // plain mode: only the end line
-  std::fprintf(stderr, "[%s] %lld/%lld done\n", stage.c_str(),
-               static_cast<long long>(done), static_cast<long long>(total));
+  std::fprintf(stderr, "[%s] %lld/%lld done\n", stage.c_str(), static_cast<long long>(done),
+               static_cast<long long>(total));
 }
 
 void Log(LogLevel level, const std::string& stage, const std::string& message) {
@@ -92,16 +94,14 @@ void ProgressCounter::Step(int64_t n) {
                              std::chrono::steady_clock::now() - start_)
                              .count();
   int64_t last = last_report_ms_.load();
-  if (now_ms - last >= 100 &&
-      last_report_ms_.compare_exchange_strong(last, now_ms)) {
+  if (now_ms - last >= 100 && last_report_ms_.compare_exchange_strong(last, now_ms)) {
     sink_->Progress(stage_, done, total_);
   }
 }
 
 void ProgressCounter::Finish() {
   finished_ = true;
-  sink_->Progress(stage_, total_ > 0 ? total_ : done_.load(),
-                  total_ > 0 ? total_ : done_.load());
+  sink_->Progress(stage_, total_ > 0 ? total_ : done_.load(), total_ > 0 ? total_ : done_.load());
 }
 
 int64_t PeakRssBytes() {

@@ -16,11 +16,9 @@ enum class LogLevel { kDebug = 0, kInfo = 1, kWarning = 2, kError = 3 };
 class ProgressSink {
  public:
   virtual ~ProgressSink() = default;
-  virtual void Log(LogLevel level, const std::string& stage,
-                   const std::string& message) = 0;
+  virtual void Log(LogLevel level, const std::string& stage, const std::string& message) = 0;
   // `done` of `total` units of `stage`; total <= 0 means unknown.
-  virtual void Progress(const std::string& stage, int64_t done,
-                        int64_t total) = 0;
+  virtual void Progress(const std::string& stage, int64_t done, int64_t total) = 0;
   // Polled by long loops; return true to stop (they throw evortho::Cancelled).
   virtual bool IsCancelled() const { return false; }
 };
@@ -58,10 +56,8 @@ class ScopedSink {
 // A sink that prints plain lines to stderr.
 class StderrSink : public ProgressSink {
  public:
-  explicit StderrSink(LogLevel min_level = LogLevel::kInfo)
-      : min_level_(min_level) {}
-  void Log(LogLevel level, const std::string& stage,
-           const std::string& message) override;
+  explicit StderrSink(LogLevel min_level = LogLevel::kInfo) : min_level_(min_level) {}
+  void Log(LogLevel level, const std::string& stage, const std::string& message) override;
   void Progress(const std::string& stage, int64_t done, int64_t total) override;
 
  private:
@@ -108,9 +104,7 @@ class Timer {
  public:
   Timer() : start_(std::chrono::steady_clock::now()) {}
   double ElapsedSeconds() const {
-    return std::chrono::duration<double>(std::chrono::steady_clock::now() -
-                                         start_)
-        .count();
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
   }
 
  private:

@@ -19,8 +19,7 @@ struct Rigid3d {
   }
   // (c_from_b * b_from_a) = c_from_a.
   Rigid3d operator*(const Rigid3d& b_from_a) const {
-    return Rigid3d(rotation * b_from_a.rotation,
-                   rotation * b_from_a.translation + translation);
+    return Rigid3d(rotation * b_from_a.rotation, rotation * b_from_a.translation + translation);
   }
   Rigid3d Inverse() const {
     const Eigen::Quaterniond inv = rotation.conjugate();
@@ -49,8 +48,7 @@ inline Eigen::Vector3d OpticalAxisInWorld(const Rigid3d& cam_from_world) {
 }
 
 // Angle between two rotations in degrees.
-inline double RotationAngleDeg(const Eigen::Quaterniond& a,
-                               const Eigen::Quaterniond& b) {
+inline double RotationAngleDeg(const Eigen::Quaterniond& a, const Eigen::Quaterniond& b) {
   return a.angularDistance(b) * 180.0 / 3.14159265358979323846;
 }
 

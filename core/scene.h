@@ -6,8 +6,8 @@
 #include <cmath>
 #include <limits>
 #include <map>
-#include <set>
 #include <optional>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -23,30 +23,29 @@ namespace evortho {
 
 struct GnssPrior {
   bool valid = false;
-  Geodetic geodetic;                            // as read
+  Geodetic geodetic;                                            // as read
   Eigen::Vector3d position_in_world = Eigen::Vector3d::Zero();  // ENU, m
   // Standard deviations east, north, up (m); NaN = unknown (use default).
-  Eigen::Vector3d sigma_m = Eigen::Vector3d::Constant(
-      std::numeric_limits<double>::quiet_NaN());
+  Eigen::Vector3d sigma_m = Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
   // Height above the take-off point when known (DJI RelativeAltitude).
   std::optional<double> relative_altitude_m;
 };
 
 // Why an image has the pose it has.
 enum class PoseSource {
-  kNone,        // no pose yet
-  kDirect,      // direct georeferencing from GNSS + attitude/heading
-  kSfm,         // registered by bundle adjustment
-  kNeighbour,   // not registered: own GNSS position, offset and attitude of
-                // the nearest registered image in time
-  kGiven,       // from --poses
+  kNone,       // no pose yet
+  kDirect,     // direct georeferencing from GNSS + attitude/heading
+  kSfm,        // registered by bundle adjustment
+  kNeighbour,  // not registered: own GNSS position, offset and attitude of
+               // the nearest registered image in time
+  kGiven,      // from --poses
 };
 
 struct Image {
   int image_id = 0;
   int camera_id = 0;
-  std::string name;  // file name within the frames folder
-  std::string path;  // full path to read the pixels from
+  std::string name;                                       // file name within the frames folder
+  std::string path;                                       // full path to read the pixels from
   double t_s = std::numeric_limits<double>::quiet_NaN();  // GNSS clock
 
   GnssPrior prior;
@@ -86,7 +85,7 @@ struct ControlPoint {
   Eigen::Vector3d sigma_m = Eigen::Vector3d(0.02, 0.02, 0.03);  // east, north, up
   bool checkpoint = false;  // held out of the adjustment, only evaluated
   struct Observation {
-    int image_idx = 0;                            // into Scene::images
+    int image_idx = 0;                                // into Scene::images
     Eigen::Vector2d pixel = Eigen::Vector2d::Zero();  // distorted, pixel centres at integers
   };
   std::vector<Observation> observations;

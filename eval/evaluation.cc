@@ -5,10 +5,10 @@
 #include <iomanip>
 #include <sstream>
 
+#include <ogr_spatialref.h>
 #include <Eigen/Core>
 #include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
-#include <ogr_spatialref.h>
 #include <opencv2/imgproc.hpp>
 
 #include "core/error.h"
@@ -27,8 +27,7 @@ bool LocalShiftOptions::Check(std::string* error) const {
   if (patch_px < 16) return fail("patch_px must be >= 16");
   if (step_px < 1) return fail("step_px must be >= 1");
   if (!(min_texture_std >= 0)) return fail("min_texture_std must be >= 0");
-  if (!(min_response >= 0 && min_response < 1))
-    return fail("min_response must be in [0, 1)");
+  if (!(min_response >= 0 && min_response < 1)) return fail("min_response must be in [0, 1)");
   if (max_patches < 1) return fail("max_patches must be >= 1");
   if (!(spectral_sigma > 0)) return fail("spectral_sigma must be > 0");
   return true;
@@ -100,14 +99,14 @@ cv::Mat FitPanel(const cv::Mat& m, int max_px) {
   const double s = std::min(1.0, double(max_px) / std::max(m.cols, m.rows));
   if (s >= 1.0) return m;
   cv::Mat out;
-  cv::resize(m, out, cv::Size(std::max(1, int(m.cols * s)), std::max(1, int(m.rows * s))),
-             0, 0, cv::INTER_AREA);
+  cv::resize(m, out, cv::Size(std::max(1, int(m.cols * s)), std::max(1, int(m.rows * s))), 0, 0,
+             cv::INTER_AREA);
   return out;
 }
 
-void WriteDiffFigure(const std::string& path, int panel_max_px,
-                     const cv::Mat& reference, const cv::Mat& reference_valid,
-                     const cv::Mat& registered, const cv::Mat& registered_valid) {
+void WriteDiffFigure(const std::string& path, int panel_max_px, const cv::Mat& reference,
+                     const cv::Mat& reference_valid, const cv::Mat& registered,
+                     const cv::Mat& registered_valid) {
   const cv::Mat both = reference_valid & registered_valid;
   cv::Mat diff;
   cv::absdiff(GrayOf(reference), GrayOf(registered), diff);
@@ -132,13 +131,12 @@ void WriteDiffFigure(const std::string& path, int panel_max_px,
   int x = gap;
   for (const auto& p : panels) {
     p.first.copyTo(canvas(cv::Rect(x, label_h, p.first.cols, p.first.rows)));
-    cv::putText(canvas, p.second, {x, label_h - 8}, cv::FONT_HERSHEY_SIMPLEX,
-                0.6, cv::Scalar::all(0), 1, cv::LINE_AA);
+    cv::putText(canvas, p.second, {x, label_h - 8}, cv::FONT_HERSHEY_SIMPLEX, 0.6,
+                cv::Scalar::all(0), 1, cv::LINE_AA);
     x += p.first.cols + gap;
   }
   WriteImageAtomic(path, canvas);
 }
-
 
 // Gaussian weight over DFT frequencies (cycles/px), sigma `sigma_f`, in the
 // unshifted DFT layout; normalised to sum 1.
@@ -164,9 +162,8 @@ cv::Mat SpectralWeight(int n, double sigma_f) {
 // unweighted noisy high frequencies). Returns the displacement d of b's
 // content relative to a's (b(x) ~ a(x - d)); `response` is the peak height
 // relative to a perfect match (1).
-cv::Point2d WeightedPhaseCorrelate(const cv::Mat& a, const cv::Mat& b,
-                                   const cv::Mat& window, const cv::Mat& weight,
-                                   double* response) {
+cv::Point2d WeightedPhaseCorrelate(const cv::Mat& a, const cv::Mat& b, const cv::Mat& window,
+                                   const cv::Mat& weight, double* response) {
   const int n = a.rows;
   cv::Mat fa, fb, c;
   cv::dft(a.mul(window), fa, cv::DFT_COMPLEX_OUTPUT);
@@ -235,9 +232,8 @@ std::vector<ShiftPatch> TexturedPatches(const LocalShiftOptions& options, const 
 // Phase correlation of the most textured max_patches of `cands`; fills the
 // shift statistics of `st`.
 void MeasurePatches(const LocalShiftOptions& options, const cv::Mat& ref_gray,
-                    const cv::Mat& reg_gray, const cv::Mat& both,
-                    std::vector<ShiftPatch> cands, const GeoTransform* reference_gt,
-                    LocalShiftStats* out) {
+                    const cv::Mat& reg_gray, const cv::Mat& both, std::vector<ShiftPatch> cands,
+                    const GeoTransform* reference_gt, LocalShiftStats* out) {
   LocalShiftStats& st = *out;
   const int p = options.patch_px;
   std::sort(cands.begin(), cands.end(),
@@ -309,10 +305,8 @@ cv::Mat BothValid(const cv::Mat& reference, const cv::Mat& reference_valid,
 
 }  // namespace
 
-LocalShiftStats MeasureLocalShifts(const LocalShiftOptions& options,
-                                   const cv::Mat& reference,
-                                   const cv::Mat& reference_valid,
-                                   const cv::Mat& registered,
+LocalShiftStats MeasureLocalShifts(const LocalShiftOptions& options, const cv::Mat& reference,
+                                   const cv::Mat& reference_valid, const cv::Mat& registered,
                                    const cv::Mat& registered_valid,
                                    const GeoTransform* reference_gt) {
   LocalShiftStats st;
@@ -363,7 +357,9 @@ Eigen::Vector2d ToMap(const GeoTransform& t, const cv::Point2d& x) {
   return {t[0] + t[1] * x.x + t[2] * x.y, t[3] + t[4] * x.x + t[5] * x.y};
 }
 
-double UnitPerPixel(const GeoTransform& t) { return std::sqrt(std::abs(t[1] * t[5] - t[2] * t[4])); }
+double UnitPerPixel(const GeoTransform& t) {
+  return std::sqrt(std::abs(t[1] * t[5] - t[2] * t[4]));
+}
 
 // a o b (apply b first).
 Affine2d Compose(const Affine2d& a, const Affine2d& b) {
@@ -410,8 +406,8 @@ void WarpBySimilarity(const cv::Mat& image, const cv::Mat& valid, const GeoTrans
   gdal_from_cv << 1, 0, 0.5, 0, 1, 0.5;
   const Affine2d A =
       Compose(cv_from_gdal, Compose(px_from_map, Compose(T, Compose(map_from_px, gdal_from_cv))));
-  const cv::Mat M = (cv::Mat_<double>(2, 3) << A(0, 0), A(0, 1), A(0, 2), A(1, 0), A(1, 1),
-                     A(1, 2));
+  const cv::Mat M =
+      (cv::Mat_<double>(2, 3) << A(0, 0), A(0, 1), A(0, 2), A(1, 0), A(1, 1), A(1, 2));
   cv::warpAffine(image, *out, M, image.size(), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP,
                  cv::BORDER_CONSTANT);
   const cv::Mat v = valid.empty() ? cv::Mat(image.size(), CV_8U, cv::Scalar(255)) : valid;
@@ -423,15 +419,15 @@ void WarpBySimilarity(const cv::Mat& image, const cv::Mat& valid, const GeoTrans
 
 cv::Mat Decimate(const cv::Mat& image, int f) {
   cv::Mat out;
-  cv::resize(image, out, cv::Size(std::max(1, image.cols / f), std::max(1, image.rows / f)), 0,
-             0, cv::INTER_AREA);
+  cv::resize(image, out, cv::Size(std::max(1, image.cols / f), std::max(1, image.rows / f)), 0, 0,
+             cv::INTER_AREA);
   return out;
 }
 
 // Valid where every averaged pixel was valid.
 cv::Mat DecimateValid(const cv::Mat& valid, cv::Size full, int f) {
-  if (valid.empty()) return cv::Mat(Decimate(cv::Mat(full, CV_8U), f).size(), CV_8U,
-                                    cv::Scalar(255));
+  if (valid.empty())
+    return cv::Mat(Decimate(cv::Mat(full, CV_8U), f).size(), CV_8U, cv::Scalar(255));
   return Decimate((valid != 0), f) == 255;
 }
 
@@ -494,8 +490,7 @@ GlobalSimilarity FitGlobalSimilarity(const SimilarityFitOptions& options,
 GlobalSimilarity MeasureGlobalSimilarity(const SimilarityFitOptions& options,
                                          const LocalShiftOptions& shift_options,
                                          const cv::Mat& reference, const cv::Mat& reference_valid,
-                                         const cv::Mat& registered,
-                                         const cv::Mat& registered_valid,
+                                         const cv::Mat& registered, const cv::Mat& registered_valid,
                                          const GeoTransform* reference_gt,
                                          const LocalShiftStats& full_resolution) {
   const GeoTransform gt = MapGeoTransform(reference_gt);
@@ -527,8 +522,8 @@ GlobalSimilarity MeasureGlobalSimilarity(const SimilarityFitOptions& options,
   } else {
     cv::Mat warped, warped_valid;
     WarpBySimilarity(registered, registered_valid, gt, total, &warped, &warped_valid);
-    const LocalShiftStats st = MeasureLocalShifts(shift_options, reference, reference_valid,
-                                                  warped, warped_valid, &gt);
+    const LocalShiftStats st =
+        MeasureLocalShifts(shift_options, reference, reference_valid, warped, warped_valid, &gt);
     g = FitGlobalSimilarity(options, st, &gt);
     if (!g.fitted) return g;  // residual field unusable
     SetParameters(Compose(total, TransformOf(g)),
@@ -554,9 +549,8 @@ HeightShiftStats MeasureLocalShiftsByHeight(const LocalShiftOptions& options,
                                             const cv::Mat& reference,
                                             const cv::Mat& reference_valid,
                                             const cv::Mat& registered,
-                                            const cv::Mat& registered_valid,
-                                            const cv::Mat& heights, double threshold_m,
-                                            const GeoTransform* reference_gt) {
+                                            const cv::Mat& registered_valid, const cv::Mat& heights,
+                                            double threshold_m, const GeoTransform* reference_gt) {
   EVORTHO_CHECK(heights.type() == CV_64F && heights.size() == reference.size());
   HeightShiftStats hs;
   hs.measured = true;
@@ -608,9 +602,8 @@ EvalSummary Evaluate(const EvalOptions& options, const EvalRaster& mosaic,
   s.mosaic_decimation = mosaic.decimation;
   RegistrationOptions ro = options.registration;
   if (!options.method_given) {
-    ro.method = (mosaic.georeferenced && reference.georeferenced)
-                    ? RegistrationMethod::kGeo
-                    : RegistrationMethod::kAuto;
+    ro.method = (mosaic.georeferenced && reference.georeferenced) ? RegistrationMethod::kGeo
+                                                                  : RegistrationMethod::kAuto;
   }
   s.method = ro.method;
 
@@ -637,8 +630,7 @@ EvalSummary Evaluate(const EvalOptions& options, const EvalRaster& mosaic,
   s.registration.mosaic_x.release();
   s.registration.mosaic_y.release();
 
-  s.metrics = ComputeImageMetrics(options.ssim, r.image, r.valid, registered,
-                                  registered_valid);
+  s.metrics = ComputeImageMetrics(options.ssim, r.image, r.valid, registered, registered_valid);
   if (s.metrics.valid_pixels == 0) {
     s.status = "registration_failed";
     s.reason = "no pixel is valid in both the registered mosaic and the reference";
@@ -652,28 +644,27 @@ EvalSummary Evaluate(const EvalOptions& options, const EvalRaster& mosaic,
     if (k > 0) {
       for (int i = 0; i < 6; ++i) metric_gt[i] = r.geotransform[i] * k;
       gt = &metric_gt;
-      s.reference_gsd_m = std::sqrt(std::abs(metric_gt[1] * metric_gt[5] -
-                                             metric_gt[2] * metric_gt[4]));
+      s.reference_gsd_m =
+          std::sqrt(std::abs(metric_gt[1] * metric_gt[5] - metric_gt[2] * metric_gt[4]));
     }
   }
-  s.shifts = MeasureLocalShifts(options.shifts, r.image, r.valid, registered,
-                                registered_valid, gt);
+  s.shifts = MeasureLocalShifts(options.shifts, r.image, r.valid, registered, registered_valid, gt);
   s.similarity = MeasureGlobalSimilarity(options.similarity, options.shifts, r.image, r.valid,
                                          registered, registered_valid, gt, s.shifts);
   if (!options.dsm_ref_path.empty()) {
     if (!r.georeferenced)
       throw Error("a reference DSM needs a georeferenced reference raster", r.path, "dsm_ref");
-    const cv::Mat heights = WarpBandToGrid(options.dsm_ref_path, 1, r.geotransform, r.crs_wkt,
-                                           r.image.size());
+    const cv::Mat heights =
+        WarpBandToGrid(options.dsm_ref_path, 1, r.geotransform, r.crs_wkt, r.image.size());
     if (cv::countNonZero(heights == heights) == 0)
       throw Error("the reference DSM does not cover the reference raster", options.dsm_ref_path);
     s.shifts_by_height =
-        MeasureLocalShiftsByHeight(options.shifts, r.image, r.valid, registered,
-                                   registered_valid, heights, options.elevated_threshold_m, gt);
+        MeasureLocalShiftsByHeight(options.shifts, r.image, r.valid, registered, registered_valid,
+                                   heights, options.elevated_threshold_m, gt);
   }
   if (!options.diff_path.empty())
-    WriteDiffFigure(options.diff_path, options.diff_panel_max_px, r.image,
-                    r.valid, registered, registered_valid);
+    WriteDiffFigure(options.diff_path, options.diff_panel_max_px, r.image, r.valid, registered,
+                    registered_valid);
   if (options.keep_registered) {
     s.registered = registered;
     s.registered_valid = registered_valid;
@@ -682,35 +673,29 @@ EvalSummary Evaluate(const EvalOptions& options, const EvalRaster& mosaic,
   }
   s.status = "ok";
   s.seconds = timer.ElapsedSeconds();
-  LogInfo("eval", Str() << std::fixed << std::setprecision(3) << "PSNR "
-                        << s.metrics.psnr_color_db << " dB (gray "
-                        << s.metrics.psnr_gray_db << "), SSIM " << s.metrics.ssim
+  LogInfo("eval", Str() << std::fixed << std::setprecision(3) << "PSNR " << s.metrics.psnr_color_db
+                        << " dB (gray " << s.metrics.psnr_gray_db << "), SSIM " << s.metrics.ssim
                         << ", coverage " << 100 * s.metrics.coverage << " %, "
-                        << s.shifts.patches_used << " shift patches, "
-                        << s.seconds << " s");
+                        << s.shifts.patches_used << " shift patches, " << s.seconds << " s");
   return s;
 }
 
-EvalSummary EvaluateFiles(const EvalOptions& options,
-                          const std::string& mosaic_path,
+EvalSummary EvaluateFiles(const EvalOptions& options, const std::string& mosaic_path,
                           const std::string& reference_path) {
   Timer timer;
   const RasterInfo mi = ReadRasterInfo(mosaic_path);
   const RasterInfo ri = ReadRasterInfo(reference_path);
-  const bool both_geo = mi.has_geotransform && !mi.crs_wkt.empty() &&
-                        ri.has_geotransform && !ri.crs_wkt.empty();
+  const bool both_geo =
+      mi.has_geotransform && !mi.crs_wkt.empty() && ri.has_geotransform && !ri.crs_wkt.empty();
   const RegistrationMethod method =
       options.method_given ? options.registration.method
-                           : (both_geo ? RegistrationMethod::kGeo
-                                       : RegistrationMethod::kAuto);
+                           : (both_geo ? RegistrationMethod::kGeo : RegistrationMethod::kAuto);
   const EvalRaster reference = ReadEvalRaster(reference_path);
   EvalRaster mosaic;
   if (method == RegistrationMethod::kGeo) {
     if (!both_geo)
-      throw Error(
-          "--geo needs both rasters georeferenced (geotransform and CRS)",
-          mi.has_geotransform && !mi.crs_wkt.empty() ? reference_path
-                                                     : mosaic_path);
+      throw Error("--geo needs both rasters georeferenced (geotransform and CRS)",
+                  mi.has_geotransform && !mi.crs_wkt.empty() ? reference_path : mosaic_path);
     cv::Rect window;
     int decimation = 1;
     if (!GeoWindowOfMosaic(mi, ri, &window, &decimation)) {
@@ -723,8 +708,8 @@ EvalSummary EvaluateFiles(const EvalOptions& options,
       s.seconds = timer.ElapsedSeconds();
       return s;
     }
-    LogInfo("eval", Str() << "reading mosaic window " << window.width << "x"
-                          << window.height << " at decimation " << decimation);
+    LogInfo("eval", Str() << "reading mosaic window " << window.width << "x" << window.height
+                          << " at decimation " << decimation);
     mosaic = ReadEvalRaster(mosaic_path, window, decimation);
   } else {
     mosaic = ReadEvalRaster(mosaic_path);
@@ -778,10 +763,10 @@ void WriteSimilarityText(const GlobalSimilarity& g, std::ostream& o) {
     for (int f : g.levels) o << " " << f;
   }
   o << ")\n"
-    << std::setprecision(6) << "  scale " << g.scale << " (" << std::setprecision(0)
-    << g.scale_ppm << " ppm), rotation " << std::setprecision(4) << g.rotation_deg
-    << " deg, translation east " << g.translation_east_m << u << ", north "
-    << g.translation_north_m << u << " (at the patch centroid)\n"
+    << std::setprecision(6) << "  scale " << g.scale << " (" << std::setprecision(0) << g.scale_ppm
+    << " ppm), rotation " << std::setprecision(4) << g.rotation_deg << " deg, translation east "
+    << g.translation_east_m << u << ", north " << g.translation_north_m << u
+    << " (at the patch centroid)\n"
     << "  median shift before any fit " << g.absolute_median_shift_m << u
     << "; residual after the similarity RMS " << g.residual_rms_m << u << ", median "
     << g.residual_median_m << u << " (" << std::setprecision(3) << g.residual_rms_px << ", "
@@ -821,8 +806,7 @@ nlohmann::json EvalSummaryToJson(const EvalSummary& s) {
       j["registration"]["inliers"] = reg.inliers;
       j["registration"]["rms_px"] = Num(reg.rms_px);
     }
-    if (s.mosaic_decimation > 1)
-      j["registration"]["mosaic_decimation"] = s.mosaic_decimation;
+    if (s.mosaic_decimation > 1) j["registration"]["mosaic_decimation"] = s.mosaic_decimation;
     j["registration"]["notes"] = reg.notes;
     const auto& m = s.metrics;
     j["metrics"] = {{"psnr_color_db", Num(m.psnr_color_db)},
@@ -894,9 +878,9 @@ std::string EvalSummaryText(const EvalSummary& s) {
   if (s.method == RegistrationMethod::kPoints) {
     o << std::setprecision(2) << "  point  line  residual [px]  leave-one-out [px]\n";
     for (const auto& p : reg.residuals)
-      o << "  " << std::setw(5) << p.index + 1 << std::setw(6) << p.line
-        << std::setw(15) << p.residual_px << std::setw(20) << p.leave_one_out_px
-        << (p.suspect ? "  <- suspect" : "") << "\n";
+      o << "  " << std::setw(5) << p.index + 1 << std::setw(6) << p.line << std::setw(15)
+        << p.residual_px << std::setw(20) << p.leave_one_out_px << (p.suspect ? "  <- suspect" : "")
+        << "\n";
     o << "  RMS " << reg.rms_px << " px\n";
   }
   if (s.method == RegistrationMethod::kAuto)
@@ -914,20 +898,17 @@ std::string EvalSummaryText(const EvalSummary& s) {
     << "PSNR gray [dB]              " << db(m.psnr_gray_db) << "\n"
     << "SSIM                        " << m.ssim << "\n"
     << "Non-zero pixels [M]         " << m.nonzero_pixels * 1e-6 << "\n"
-    << "Coverage of reference [%]   " << std::setprecision(2) << 100 * m.coverage
-    << "\n";
+    << "Coverage of reference [%]   " << std::setprecision(2) << 100 * m.coverage << "\n";
   const auto& sh = s.shifts;
   o << "Local shifts: " << sh.patches_used << " of " << sh.patches_textured
     << " textured patches\n";
   if (sh.patches_used > 0) {
-    o << std::setprecision(3) << "  median " << sh.median_px << " px, p90 "
-      << sh.p90_px << " px, mean (" << sh.mean_dx_px << ", " << sh.mean_dy_px
-      << ") px\n";
+    o << std::setprecision(3) << "  median " << sh.median_px << " px, p90 " << sh.p90_px
+      << " px, mean (" << sh.mean_dx_px << ", " << sh.mean_dy_px << ") px\n";
     if (sh.metric)
-      o << std::setprecision(4) << "  median " << sh.median_m << " m, p90 "
-        << sh.p90_m << " m, mean east " << sh.mean_east_m << " m, north "
-        << sh.mean_north_m << " m (reference GSD " << s.reference_gsd_m
-        << " m)\n";
+      o << std::setprecision(4) << "  median " << sh.median_m << " m, p90 " << sh.p90_m
+        << " m, mean east " << sh.mean_east_m << " m, north " << sh.mean_north_m
+        << " m (reference GSD " << s.reference_gsd_m << " m)\n";
   }
   WriteSimilarityText(s.similarity, o);
   const auto& hs = s.shifts_by_height;
@@ -949,14 +930,13 @@ std::string EvalSummaryText(const EvalSummary& s) {
   return o.str();
 }
 
-cv::Rect MostTexturedRegion(const cv::Mat& image, const cv::Mat& valid,
-                            int size_px) {
+cv::Rect MostTexturedRegion(const cv::Mat& image, const cv::Mat& valid, int size_px) {
   const cv::Mat gray = GrayOf(image);
   size_px = std::max(1, std::min({size_px, gray.cols, gray.rows}));
   // Work on a copy of at most ~1024 px for speed.
   const double s = std::min(1.0, 1024.0 / std::max(gray.cols, gray.rows));
-  cv::Mat g = gray, v = valid.empty() ? cv::Mat(gray.size(), CV_8UC1, cv::Scalar(255))
-                                     : (valid != 0);
+  cv::Mat g = gray,
+          v = valid.empty() ? cv::Mat(gray.size(), CV_8UC1, cv::Scalar(255)) : (valid != 0);
   if (s < 1.0) {
     const cv::Size sz(std::max(1, int(gray.cols * s)), std::max(1, int(gray.rows * s)));
     cv::resize(gray, g, sz, 0, 0, cv::INTER_AREA);
@@ -978,8 +958,8 @@ cv::Rect MostTexturedRegion(const cv::Mat& image, const cv::Mat& valid,
   for (int y = 0; y + w <= g.rows; y += stride)
     for (int x = 0; x + w <= g.cols; x += stride) {
       auto sum = [&](const cv::Mat& I) {
-        return I.at<double>(y + w, x + w) - I.at<double>(y, x + w) -
-               I.at<double>(y + w, x) + I.at<double>(y, x);
+        return I.at<double>(y + w, x + w) - I.at<double>(y, x + w) - I.at<double>(y + w, x) +
+               I.at<double>(y, x);
       };
       if (sum(iv) < 0.95 * w * w) continue;
       const double e = sum(ie);

@@ -2,8 +2,8 @@
 // (eval/registration.h), the seeds' metrics (eval/metrics.h), coverage and
 // the geometric error as local shifts measured by phase correlation
 // (Kuglin & Hines 1975; Hanning window, Gaussian-weighted cross-power
-// spectrum, log-parabola sub-pixel peak) on a grid of textured patches. A mosaic that cannot be registered is a result
-// (status "registration_failed" with the reason), not an exception.
+// spectrum, log-parabola sub-pixel peak) on a grid of textured patches. A mosaic that cannot be
+// registered is a result (status "registration_failed" with the reason), not an exception.
 #pragma once
 
 #include <array>
@@ -126,8 +126,8 @@ struct GlobalSimilarity {
 // most textured patches of a mostly flat site.
 struct HeightShiftStats {
   bool measured = false;
-  double ground_m = 0;     // median height of the reference DSM over the valid area (m)
-  double threshold_m = 0;  // a patch is elevated when its median height exceeds ground + this
+  double ground_m = 0;        // median height of the reference DSM over the valid area (m)
+  double threshold_m = 0;     // a patch is elevated when its median height exceeds ground + this
   int patches_no_height = 0;  // textured patches without DSM data
   LocalShiftStats elevated;   // patches on elevated ground (roofs)
   LocalShiftStats rest;       // all other textured patches
@@ -166,10 +166,10 @@ struct EvalSummary {
   Registration registration;  // maps cleared after use
   ImageMetrics metrics;
   LocalShiftStats shifts;
-  GlobalSimilarity similarity;  // reference -> mosaic, from shifts.samples
+  GlobalSimilarity similarity;        // reference -> mosaic, from shifts.samples
   HeightShiftStats shifts_by_height;  // with dsm_ref_path
-  double reference_gsd_m = 0;  // 0: reference not georeferenced
-  int mosaic_decimation = 1;   // mosaic averaged this much before warping
+  double reference_gsd_m = 0;         // 0: reference not georeferenced
+  int mosaic_decimation = 1;          // mosaic averaged this much before warping
   // With keep_registered: the mosaic in the reference grid and its validity,
   // and the reference as compared (same channels).
   cv::Mat registered, registered_valid, reference, reference_valid;
@@ -181,10 +181,8 @@ struct EvalSummary {
 // Measures local shifts between the reference and the registered mosaic,
 // both in the reference grid (8-bit, same channels) with validity masks.
 // `reference_gt` (may be null) converts to metres.
-LocalShiftStats MeasureLocalShifts(const LocalShiftOptions& options,
-                                   const cv::Mat& reference,
-                                   const cv::Mat& reference_valid,
-                                   const cv::Mat& registered,
+LocalShiftStats MeasureLocalShifts(const LocalShiftOptions& options, const cv::Mat& reference,
+                                   const cv::Mat& reference_valid, const cv::Mat& registered,
                                    const cv::Mat& registered_valid,
                                    const GeoTransform* reference_gt);
 
@@ -204,8 +202,7 @@ GlobalSimilarity FitGlobalSimilarity(const SimilarityFitOptions& options,
 GlobalSimilarity MeasureGlobalSimilarity(const SimilarityFitOptions& options,
                                          const LocalShiftOptions& shift_options,
                                          const cv::Mat& reference, const cv::Mat& reference_valid,
-                                         const cv::Mat& registered,
-                                         const cv::Mat& registered_valid,
+                                         const cv::Mat& registered, const cv::Mat& registered_valid,
                                          const GeoTransform* reference_gt,
                                          const LocalShiftStats& full_resolution);
 
@@ -218,22 +215,19 @@ HeightShiftStats MeasureLocalShiftsByHeight(const LocalShiftOptions& options,
                                             const cv::Mat& reference,
                                             const cv::Mat& reference_valid,
                                             const cv::Mat& registered,
-                                            const cv::Mat& registered_valid,
-                                            const cv::Mat& heights, double threshold_m,
-                                            const GeoTransform* reference_gt);
+                                            const cv::Mat& registered_valid, const cv::Mat& heights,
+                                            double threshold_m, const GeoTransform* reference_gt);
 
 // Evaluates in-memory rasters (the mosaic already read at the resolution
 // wanted). `mosaic_info`/`reference_info` are needed only for map-unit points.
 EvalSummary Evaluate(const EvalOptions& options, const EvalRaster& mosaic,
-                     const EvalRaster& reference,
-                     const RasterInfo* mosaic_info = nullptr,
+                     const EvalRaster& reference, const RasterInfo* mosaic_info = nullptr,
                      const RasterInfo* reference_info = nullptr);
 
 // Reads both files (for geo registration only the part of the mosaic over
 // the reference, area-averaged to about the reference pixel size) and
 // evaluates. Unreadable files throw evortho::Error.
-EvalSummary EvaluateFiles(const EvalOptions& options,
-                          const std::string& mosaic_path,
+EvalSummary EvaluateFiles(const EvalOptions& options, const std::string& mosaic_path,
                           const std::string& reference_path);
 
 // Machine-readable summary (NaN/inf become null).
@@ -243,7 +237,6 @@ std::string EvalSummaryText(const EvalSummary& summary);
 
 // The most textured square of side `size_px` in an 8-bit image (gray
 // gradient energy over valid pixels, coarse search), e.g. for detail crops.
-cv::Rect MostTexturedRegion(const cv::Mat& image, const cv::Mat& valid,
-                            int size_px);
+cv::Rect MostTexturedRegion(const cv::Mat& image, const cv::Mat& valid, int size_px);
 
 }  // namespace evortho

@@ -15,8 +15,7 @@ bool SsimOptions::Check(std::string* error) const {
     if (error) *error = m;
     return false;
   };
-  if (window_px < 3 || window_px % 2 == 0)
-    return fail("ssim.window_px must be odd and >= 3");
+  if (window_px < 3 || window_px % 2 == 0) return fail("ssim.window_px must be odd and >= 3");
   if (!(sigma_px > 0)) return fail("ssim.sigma_px must be > 0");
   if (!(k1 > 0) || !(k2 > 0)) return fail("ssim.k1 and ssim.k2 must be > 0");
   if (!(data_range > 0)) return fail("ssim.data_range must be > 0");
@@ -30,14 +29,12 @@ void CheckPair(const cv::Mat& a, const cv::Mat& b, const cv::Mat& mask) {
   EVORTHO_CHECK(a.size() == b.size());
   EVORTHO_CHECK(a.type() == b.type());
   EVORTHO_CHECK(a.depth() == CV_8U);
-  EVORTHO_CHECK(mask.empty() ||
-                (mask.size() == a.size() && mask.type() == CV_8UC1));
+  EVORTHO_CHECK(mask.empty() || (mask.size() == a.size() && mask.type() == CV_8UC1));
 }
 
 }  // namespace
 
-double MeanSquaredError(const cv::Mat& a, const cv::Mat& b, const cv::Mat& mask,
-                        int64_t* count) {
+double MeanSquaredError(const cv::Mat& a, const cv::Mat& b, const cv::Mat& mask, int64_t* count) {
   CheckPair(a, b, mask);
   const int channels = a.channels();
   const int row_values = a.cols * channels;
@@ -71,9 +68,8 @@ double PsnrFromMse(double mse, double data_range) {
   return 10.0 * std::log10(data_range * data_range / mse);
 }
 
-double MeanSsim(const cv::Mat& a_gray, const cv::Mat& b_gray,
-                const cv::Mat& mask, const SsimOptions& options,
-                int64_t* pixels, cv::Mat* ssim_map) {
+double MeanSsim(const cv::Mat& a_gray, const cv::Mat& b_gray, const cv::Mat& mask,
+                const SsimOptions& options, int64_t* pixels, cv::Mat* ssim_map) {
   CheckPair(a_gray, b_gray, mask);
   EVORTHO_CHECK(a_gray.channels() == 1);
   std::string why;
@@ -85,19 +81,16 @@ double MeanSsim(const cv::Mat& a_gray, const cv::Mat& b_gray,
   // valid mask (erosion with a zero border).
   cv::Mat centres;
   {
-    cv::Mat m = mask.empty() ? cv::Mat(a_gray.size(), CV_8UC1, cv::Scalar(255))
-                             : (mask != 0);
+    cv::Mat m = mask.empty() ? cv::Mat(a_gray.size(), CV_8UC1, cv::Scalar(255)) : (mask != 0);
     cv::erode(m, centres,
-              cv::getStructuringElement(cv::MORPH_RECT,
-                                        {options.window_px, options.window_px}),
+              cv::getStructuringElement(cv::MORPH_RECT, {options.window_px, options.window_px}),
               {-1, -1}, 1, cv::BORDER_CONSTANT, cv::Scalar(0));
   }
   if (ssim_map) *ssim_map = cv::Mat::zeros(a_gray.size(), CV_32F);
 
   const double c1 = std::pow(options.k1 * options.data_range, 2);
   const double c2 = std::pow(options.k2 * options.data_range, 2);
-  const cv::Mat kernel =
-      cv::getGaussianKernel(options.window_px, options.sigma_px, CV_64F);
+  const cv::Mat kernel = cv::getGaussianKernel(options.window_px, options.sigma_px, CV_64F);
   double sum = 0.0;
   int64_t n = 0;
   for (int y0 = 0; y0 < h; y0 += options.strip_rows) {
@@ -110,8 +103,7 @@ double MeanSsim(const cv::Mat& a_gray, const cv::Mat& b_gray,
     b_gray.rowRange(s0, s1).convertTo(b, CV_64F);
     auto blur = [&](const cv::Mat& src) {
       cv::Mat dst;
-      cv::sepFilter2D(src, dst, CV_64F, kernel, kernel, {-1, -1}, 0,
-                      cv::BORDER_REFLECT);
+      cv::sepFilter2D(src, dst, CV_64F, kernel, kernel, {-1, -1}, 0, cv::BORDER_REFLECT);
       return dst;
     };
     const cv::Mat mu_a = blur(a), mu_b = blur(b);
@@ -131,8 +123,7 @@ double MeanSsim(const cv::Mat& a_gray, const cv::Mat& b_gray,
         const double var_b = sbb[x] - mb[x] * mb[x];
         const double cov = sab[x] - ma[x] * mb[x];
         const double s = ((2 * ma[x] * mb[x] + c1) * (2 * cov + c2)) /
-                         ((ma[x] * ma[x] + mb[x] * mb[x] + c1) *
-                          (var_a + var_b + c2));
+                         ((ma[x] * ma[x] + mb[x] * mb[x] + c1) * (var_a + var_b + c2));
         sum += s;
         ++n;
         if (out) out[x] = float(s);
@@ -146,8 +137,7 @@ double MeanSsim(const cv::Mat& a_gray, const cv::Mat& b_gray,
 
 int64_t CountNonZeroPixels(const cv::Mat& image, const cv::Mat& mask) {
   EVORTHO_CHECK(image.depth() == CV_8U);
-  EVORTHO_CHECK(mask.empty() ||
-                (mask.size() == image.size() && mask.type() == CV_8UC1));
+  EVORTHO_CHECK(mask.empty() || (mask.size() == image.size() && mask.type() == CV_8UC1));
   const int c = image.channels();
   int64_t n = 0;
   for (int y = 0; y < image.rows; ++y) {
@@ -167,22 +157,18 @@ cv::Mat GrayOf(const cv::Mat& image8) {
   EVORTHO_CHECK(image8.depth() == CV_8U);
   if (image8.channels() == 1) return image8;
   cv::Mat gray;
-  cv::cvtColor(image8, gray,
-               image8.channels() == 4 ? cv::COLOR_BGRA2GRAY : cv::COLOR_BGR2GRAY);
+  cv::cvtColor(image8, gray, image8.channels() == 4 ? cv::COLOR_BGRA2GRAY : cv::COLOR_BGR2GRAY);
   return gray;
 }
 
-ImageMetrics ComputeImageMetrics(const SsimOptions& ssim_options,
-                                 const cv::Mat& reference,
-                                 const cv::Mat& reference_valid,
-                                 const cv::Mat& registered,
+ImageMetrics ComputeImageMetrics(const SsimOptions& ssim_options, const cv::Mat& reference,
+                                 const cv::Mat& reference_valid, const cv::Mat& registered,
                                  const cv::Mat& registered_valid) {
   CheckPair(reference, registered, reference_valid);
   CheckPair(reference, registered, registered_valid);
   const cv::Mat all(reference.size(), CV_8UC1, cv::Scalar(255));
   const cv::Mat ref_valid = reference_valid.empty() ? all : (reference_valid != 0);
-  const cv::Mat reg_valid =
-      registered_valid.empty() ? all : (registered_valid != 0);
+  const cv::Mat reg_valid = registered_valid.empty() ? all : (registered_valid != 0);
   const cv::Mat both = ref_valid & reg_valid;
 
   ImageMetrics m;

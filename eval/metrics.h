@@ -71,9 +71,8 @@ double PsnrFromMse(double mse, double data_range = 255.0);
 // inside `mask` (empty mask = all valid) and the image. `pixels` receives the
 // number of window centres averaged (0 -> result NaN). `ssim_map` (optional)
 // receives the CV_32F map (0 outside the counted pixels).
-double MeanSsim(const cv::Mat& a_gray, const cv::Mat& b_gray,
-                const cv::Mat& mask, const SsimOptions& options,
-                int64_t* pixels = nullptr, cv::Mat* ssim_map = nullptr);
+double MeanSsim(const cv::Mat& a_gray, const cv::Mat& b_gray, const cv::Mat& mask,
+                const SsimOptions& options, int64_t* pixels = nullptr, cv::Mat* ssim_map = nullptr);
 
 // Pixels where `mask` is set (empty = all) and any channel is non-zero.
 int64_t CountNonZeroPixels(const cv::Mat& image, const cv::Mat& mask);
@@ -85,10 +84,8 @@ cv::Mat GrayOf(const cv::Mat& image8);
 // All metrics of a registered mosaic against the reference. Both images are
 // 8-bit in the same pixel grid with the same channels (gray or BGR); the
 // masks are CV_8U (non-zero = valid, empty = all valid).
-ImageMetrics ComputeImageMetrics(const SsimOptions& ssim_options,
-                                 const cv::Mat& reference,
-                                 const cv::Mat& reference_valid,
-                                 const cv::Mat& registered,
+ImageMetrics ComputeImageMetrics(const SsimOptions& ssim_options, const cv::Mat& reference,
+                                 const cv::Mat& reference_valid, const cv::Mat& registered,
                                  const cv::Mat& registered_valid);
 
 }  // namespace evortho

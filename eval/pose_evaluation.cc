@@ -40,8 +40,7 @@ std::vector<int> CommonPosedImages(const Scene& estimated, const Scene& truth,
 // world_from_cam rotations by R) against the truth.
 PoseErrorStats MeasureErrors(const Scene& estimated, const Scene& truth,
                              const std::vector<int>& both, double scale,
-                             const Eigen::Matrix3d& rotation,
-                             const Eigen::Vector3d& translation) {
+                             const Eigen::Matrix3d& rotation, const Eigen::Vector3d& translation) {
   PoseErrorStats st;
   std::vector<double> centre, horizontal, vertical_abs, rot;
   double dz_sum = 0;
@@ -158,8 +157,8 @@ std::string PoseEvalSummary::BriefReport() const {
     o << "n/a (fewer than 3 images)";
   if (aligned)
     o << "\nafter a similarity fit (scale " << alignment_scale << ", translation "
-      << alignment_translation.transpose() << " m, applied to the estimate): "
-      << StatsLine(after_similarity);
+      << alignment_translation.transpose()
+      << " m, applied to the estimate): " << StatsLine(after_similarity);
   return o.str();
 }
 

@@ -49,8 +49,8 @@ struct PoseErrorStats {
 };
 
 struct PoseEvalSummary {
-  int num_images = 0;    // images in the scenes
-  int num_compared = 0;  // with a pose in both
+  int num_images = 0;                // images in the scenes
+  int num_compared = 0;              // with a pose in both
   std::vector<std::string> missing;  // images without a pose in one of them
 
   // Absolute errors: estimate against truth, no fit of any kind.

@@ -28,8 +28,11 @@ nlohmann::json StatsJson(const PoseErrorStats& st) {
                       {"rotation_max_deg", st.rotation_max_deg}};
   auto& per = j["per_image"] = nlohmann::json::array();
   for (const PoseError& e : st.per_image)
-    per.push_back({{"file", e.name}, {"centre_m", e.centre_m}, {"horizontal_m", e.horizontal_m},
-                   {"height_error_m", e.vertical_m}, {"rotation_deg", e.rotation_deg}});
+    per.push_back({{"file", e.name},
+                   {"centre_m", e.centre_m},
+                   {"horizontal_m", e.horizontal_m},
+                   {"height_error_m", e.vertical_m},
+                   {"rotation_deg", e.rotation_deg}});
   return j;
 }
 

@@ -26,7 +26,7 @@ struct PoseFilesOptions {
 };
 
 struct PoseFilesSummary {
-  int num_images = 0;         // images in the frames folder
+  int num_images = 0;          // images in the frames folder
   ReadPosesSummary estimated;  // rows of the estimated file matched to images
   ReadPosesSummary truth;
   PoseEvalSummary eval;

@@ -25,13 +25,19 @@ constexpr float kOutside = -1e6f;  // map value for "no mosaic pixel"
 cv::Mat To8Bit(const cv::Mat& m, const std::string& path) {
   cv::Mat out;
   switch (m.depth()) {
-    case CV_8U: return m;
-    case CV_16U: m.convertTo(out, CV_8U, 1.0 / 257.0); return out;
+    case CV_8U:
+      return m;
+    case CV_16U:
+      m.convertTo(out, CV_8U, 1.0 / 257.0);
+      return out;
     case CV_16S:
     case CV_32S:
     case CV_32F:
-    case CV_64F: m.convertTo(out, CV_8U); return out;  // saturating
-    default: throw Error("unsupported pixel type for evaluation", path);
+    case CV_64F:
+      m.convertTo(out, CV_8U);
+      return out;  // saturating
+    default:
+      throw Error("unsupported pixel type for evaluation", path);
   }
 }
 
@@ -46,8 +52,7 @@ Eigen::Matrix3d ScaleMatrix(double s) {
 
 // Hartley normalisation: centroid to the origin, mean distance sqrt(2).
 // Returns false when all points coincide.
-bool NormalisingTransform(const std::vector<Eigen::Vector2d>& p,
-                          Eigen::Matrix3d* t) {
+bool NormalisingTransform(const std::vector<Eigen::Vector2d>& p, Eigen::Matrix3d* t) {
   Eigen::Vector2d c = Eigen::Vector2d::Zero();
   for (const auto& q : p) c += q;
   c /= double(p.size());
@@ -74,9 +79,8 @@ double Spread(const std::vector<Eigen::Vector2d>& p) {
 
 // Plain normalised DLT (no residual analysis). Returns false if degenerate;
 // `why` says what.
-bool Dlt(const std::vector<Eigen::Vector2d>& m,
-         const std::vector<Eigen::Vector2d>& r, Eigen::Matrix3d* h,
-         double* conditioning, std::string* why) {
+bool Dlt(const std::vector<Eigen::Vector2d>& m, const std::vector<Eigen::Vector2d>& r,
+         Eigen::Matrix3d* h, double* conditioning, std::string* why) {
   const int n = int(m.size());
   if (n < 4) {
     *why = "fewer than 4 points";
@@ -97,10 +101,8 @@ bool Dlt(const std::vector<Eigen::Vector2d>& m,
     const Eigen::Vector3d x = tm * m[i].homogeneous();
     const Eigen::Vector3d u = tr * r[i].homogeneous();
     // Rows of x' cross (H x) = 0 with w' = 1 (Hartley & Zisserman eq. 4.3).
-    a.row(2 * i) << 0, 0, 0, -x.x(), -x.y(), -1, u.y() * x.x(), u.y() * x.y(),
-        u.y();
-    a.row(2 * i + 1) << x.x(), x.y(), 1, 0, 0, 0, -u.x() * x.x(),
-        -u.x() * x.y(), -u.x();
+    a.row(2 * i) << 0, 0, 0, -x.x(), -x.y(), -1, u.y() * x.x(), u.y() * x.y(), u.y();
+    a.row(2 * i + 1) << x.x(), x.y(), 1, 0, 0, 0, -u.x() * x.x(), -u.x() * x.y(), -u.x();
   }
   Eigen::JacobiSVD<Eigen::MatrixXd> svd(a, Eigen::ComputeFullV);
   const Eigen::VectorXd& s = svd.singularValues();
@@ -133,8 +135,7 @@ bool Dlt(const std::vector<Eigen::Vector2d>& m,
 double Rms(const Eigen::Matrix3d& h, const std::vector<Eigen::Vector2d>& m,
            const std::vector<Eigen::Vector2d>& r) {
   double s = 0;
-  for (size_t i = 0; i < m.size(); ++i)
-    s += (ApplyHomography(h, m[i]) - r[i]).squaredNorm();
+  for (size_t i = 0; i < m.size(); ++i) s += (ApplyHomography(h, m[i]) - r[i]).squaredNorm();
   return std::sqrt(s / double(m.size()));
 }
 
@@ -179,8 +180,8 @@ Features Detect(const EvalRaster& raster, double s, int max_features) {
     f.scale = double(size.width) / raster.image.cols;
   }
   // Keep away from the mosaic edge: the alpha border is a strong false edge.
-  cv::erode(valid, valid, cv::getStructuringElement(cv::MORPH_RECT, {9, 9}),
-            {-1, -1}, 1, cv::BORDER_CONSTANT, cv::Scalar(0));
+  cv::erode(valid, valid, cv::getStructuringElement(cv::MORPH_RECT, {9, 9}), {-1, -1}, 1,
+            cv::BORDER_CONSTANT, cv::Scalar(0));
   cv::Ptr<cv::SIFT> sift = cv::SIFT::create(max_features);
   sift->detectAndCompute(gray, valid, f.keypoints, f.descriptors);
   return f;
@@ -207,10 +208,8 @@ MatchResult MatchFeatures(const Features& m, const Features& r, double ratio) {
     const cv::Point2f pm = m.keypoints[k[0].queryIdx].pt;
     const cv::Point2f pr = r.keypoints[k[0].trainIdx].pt;
     // Back to full resolution (inverse of ScaleMatrix).
-    out.mosaic.emplace_back((pm.x + 0.5) / m.scale - 0.5,
-                            (pm.y + 0.5) / m.scale - 0.5);
-    out.reference.emplace_back((pr.x + 0.5) / r.scale - 0.5,
-                               (pr.y + 0.5) / r.scale - 0.5);
+    out.mosaic.emplace_back((pm.x + 0.5) / m.scale - 0.5, (pm.y + 0.5) / m.scale - 0.5);
+    out.reference.emplace_back((pr.x + 0.5) / r.scale - 0.5, (pr.y + 0.5) / r.scale - 0.5);
   }
   return out;
 }
@@ -224,11 +223,9 @@ Eigen::Matrix3d ToEigen(const cv::Mat& h) {
 
 // The homography maps the mosaic sensibly: no mirror, no vanishing line
 // through the mosaic, a scale within 1/50..50.
-bool PlausibleHomography(const Eigen::Matrix3d& h, cv::Size mosaic,
-                         std::string* why) {
+bool PlausibleHomography(const Eigen::Matrix3d& h, cv::Size mosaic, std::string* why) {
   const double w = mosaic.width, ht = mosaic.height;
-  const std::vector<Eigen::Vector2d> corners = {
-      {0, 0}, {w - 1, 0}, {w - 1, ht - 1}, {0, ht - 1}};
+  const std::vector<Eigen::Vector2d> corners = {{0, 0}, {w - 1, 0}, {w - 1, ht - 1}, {0, ht - 1}};
   for (const auto& c : corners) {
     const Eigen::Vector3d p = h * c.homogeneous();
     if (!(p.z() > 0)) {
@@ -248,8 +245,8 @@ bool PlausibleHomography(const Eigen::Matrix3d& h, cv::Size mosaic,
   return true;
 }
 
-void MapsFromHomography(const Eigen::Matrix3d& reference_from_mosaic,
-                        cv::Size ref_size, cv::Mat* mx, cv::Mat* my) {
+void MapsFromHomography(const Eigen::Matrix3d& reference_from_mosaic, cv::Size ref_size,
+                        cv::Mat* mx, cv::Mat* my) {
   const Eigen::Matrix3d m_from_r = reference_from_mosaic.inverse();
   mx->create(ref_size, CV_32F);
   my->create(ref_size, CV_32F);
@@ -272,8 +269,7 @@ Eigen::Vector2d GeoFromGt(const GeoTransform& gt, double col, double row) {
   return {gt[0] + col * gt[1] + row * gt[2], gt[3] + col * gt[4] + row * gt[5]};
 }
 
-bool PixelFromGt(const GeoTransform& gt, const Eigen::Vector2d& g,
-                 Eigen::Vector2d* px) {
+bool PixelFromGt(const GeoTransform& gt, const Eigen::Vector2d& g, Eigen::Vector2d* px) {
   const double det = gt[1] * gt[5] - gt[2] * gt[4];
   if (!(std::abs(det) > 0)) return false;
   const double dx = g.x() - gt[0], dy = g.y() - gt[3];
@@ -285,9 +281,8 @@ bool PixelFromGt(const GeoTransform& gt, const Eigen::Vector2d& g,
 // (corner convention), through both georeferencings; NaN when the CRS
 // transformation fails.
 std::vector<Eigen::Vector2d> MosaicPixelsOfReferencePixels(
-    const GeoTransform& ref_gt, const std::string& ref_crs,
-    const GeoTransform& mos_gt, const std::string& mos_crs,
-    const std::vector<Eigen::Vector2d>& ref_px) {
+    const GeoTransform& ref_gt, const std::string& ref_crs, const GeoTransform& mos_gt,
+    const std::string& mos_crs, const std::vector<Eigen::Vector2d>& ref_px) {
   std::vector<Eigen::Vector3d> g(ref_px.size());
   for (size_t i = 0; i < ref_px.size(); ++i)
     g[i] << GeoFromGt(ref_gt, ref_px[i].x(), ref_px[i].y()), 0.0;
@@ -304,8 +299,7 @@ std::vector<Eigen::Vector2d> MosaicPixelsOfReferencePixels(
 
 }  // namespace
 
-EvalRaster ReadEvalRaster(const std::string& path, cv::Rect window,
-                          int decimation) {
+EvalRaster ReadEvalRaster(const std::string& path, cv::Rect window, int decimation) {
   EVORTHO_CHECK(decimation >= 1);
   GeoRaster raster = GeoRaster::Open(path);
   const RasterInfo& info = raster.info();
@@ -331,9 +325,8 @@ EvalRaster ReadEvalRaster(const std::string& path, cv::Rect window,
     cv::Mat all_nodata(data.size(), CV_8UC1, cv::Scalar(255));
     for (int b = 0; b < std::min(colour_bands, 3); ++b) {
       const int file_band = (colour_bands >= 3 && b < 3) ? 3 - b : b + 1;
-      const auto& nd = info.nodata.size() >= size_t(file_band)
-                           ? info.nodata[file_band - 1]
-                           : std::optional<double>();
+      const auto& nd = info.nodata.size() >= size_t(file_band) ? info.nodata[file_band - 1]
+                                                               : std::optional<double>();
       if (!nd) {
         all_nodata.setTo(0);
         continue;
@@ -381,29 +374,30 @@ EvalRaster MakeEvalRaster(const cv::Mat& image8, const cv::Mat& valid) {
   EVORTHO_CHECK(image8.channels() == 1 || image8.channels() == 3);
   EvalRaster r;
   r.image = image8;
-  r.valid = valid.empty() ? cv::Mat(image8.size(), CV_8UC1, cv::Scalar(255))
-                          : (valid != 0);
+  r.valid = valid.empty() ? cv::Mat(image8.size(), CV_8UC1, cv::Scalar(255)) : (valid != 0);
   return r;
 }
 
 std::string RegistrationMethodName(RegistrationMethod method) {
   switch (method) {
-    case RegistrationMethod::kGeo: return "geo";
-    case RegistrationMethod::kPoints: return "points";
-    case RegistrationMethod::kAuto: return "auto";
-    case RegistrationMethod::kSameGrid: return "same-grid";
+    case RegistrationMethod::kGeo:
+      return "geo";
+    case RegistrationMethod::kPoints:
+      return "points";
+    case RegistrationMethod::kAuto:
+      return "auto";
+    case RegistrationMethod::kSameGrid:
+      return "same-grid";
   }
   return "?";
 }
 
-Eigen::Vector2d ApplyHomography(const Eigen::Matrix3d& h,
-                                const Eigen::Vector2d& p) {
+Eigen::Vector2d ApplyHomography(const Eigen::Matrix3d& h, const Eigen::Vector2d& p) {
   const Eigen::Vector3d q = h * p.homogeneous();
   return q.head<2>() / q.z();
 }
 
-HomographyFit FitHomographyDlt(const std::vector<PointPair>& pairs,
-                               const std::string& source) {
+HomographyFit FitHomographyDlt(const std::vector<PointPair>& pairs, const std::string& source) {
   // Usable pairs: finite and not a repeat of an earlier pair.
   std::vector<int> used;
   for (int i = 0; i < int(pairs.size()); ++i) {
@@ -454,8 +448,7 @@ HomographyFit FitHomographyDlt(const std::vector<PointPair>& pairs,
       for (int k = 0; k < n; ++k)
         if (k != i) keep.push_back(k);
       Eigen::Matrix3d h;
-      if (fit_without(keep, &h))
-        res.leave_one_out_px = (ApplyHomography(h, m[i]) - r[i]).norm();
+      if (fit_without(keep, &h)) res.leave_one_out_px = (ApplyHomography(h, m[i]) - r[i]).norm();
     }
   }
   // Outlier naming: repeatedly take the point whose removal leaves the most
@@ -498,8 +491,7 @@ std::vector<PointPair> ReadPointPairs(const std::string& path, bool map_units,
                                       const RasterInfo* reference_info) {
   std::ifstream in(path);
   if (!in) throw Error("cannot open points file", path);
-  if (map_units && (!mosaic_info || !reference_info ||
-                    !mosaic_info->has_geotransform ||
+  if (map_units && (!mosaic_info || !reference_info || !mosaic_info->has_geotransform ||
                     !reference_info->has_geotransform))
     throw Error(
         "points in map units need both the mosaic and the reference to be "
@@ -518,13 +510,11 @@ std::vector<PointPair> ReadPointPairs(const std::string& path, bool map_units,
     bool numeric = f.size() == 4;
     for (int k = 0; numeric && k < 4; ++k) numeric = ParseDouble(f[k], &v[k]);
     if (!numeric) {
-      if (!seen_data && !pairs.size() && f.size() == 4 &&
-          !ParseDouble(f[0], &v[0])) {
+      if (!seen_data && !pairs.size() && f.size() == 4 && !ParseDouble(f[0], &v[0])) {
         seen_data = true;  // header line
         continue;
       }
-      throw Error(Str() << "expected 4 numbers mosaic_x,mosaic_y,ref_x,ref_y, got '"
-                        << line << "'",
+      throw Error(Str() << "expected 4 numbers mosaic_x,mosaic_y,ref_x,ref_y, got '" << line << "'",
                   path, Str() << "line " << line_no);
     }
     seen_data = true;
@@ -536,8 +526,7 @@ std::vector<PointPair> ReadPointPairs(const std::string& path, bool map_units,
     if (map_units) {
       // Map -> GDAL pixel (corner convention) -> OpenCV centre convention.
       p.mosaic_px = mosaic_info->PixelFromGeo(v[0], v[1]) - Eigen::Vector2d(0.5, 0.5);
-      p.reference_px =
-          reference_info->PixelFromGeo(v[2], v[3]) - Eigen::Vector2d(0.5, 0.5);
+      p.reference_px = reference_info->PixelFromGeo(v[2], v[3]) - Eigen::Vector2d(0.5, 0.5);
     } else {
       p.mosaic_px = {v[0], v[1]};
       p.reference_px = {v[2], v[3]};
@@ -558,8 +547,7 @@ bool AutoRegistrationOptions::Check(std::string* error) const {
   if (!(coarse_ransac_px > 0) || !(refine_ransac_px > 0) || !(guide_px > 0))
     return fail("thresholds must be > 0");
   if (min_inliers < 4) return fail("min_inliers must be >= 4");
-  if (refine_max_px < coarse_max_px)
-    return fail("refine_max_px must be >= coarse_max_px");
+  if (refine_max_px < coarse_max_px) return fail("refine_max_px must be >= coarse_max_px");
   if (max_features < 10) return fail("max_features must be >= 10");
   return true;
 }
@@ -576,8 +564,8 @@ bool RegistrationOptions::Check(std::string* error) const {
   return auto_options.Check(error);
 }
 
-bool GeoWindowOfMosaic(const RasterInfo& mosaic, const RasterInfo& reference,
-                       cv::Rect* window, int* decimation) {
+bool GeoWindowOfMosaic(const RasterInfo& mosaic, const RasterInfo& reference, cv::Rect* window,
+                       int* decimation) {
   // Sample the reference outline and centre; bound their mosaic pixels.
   std::vector<Eigen::Vector2d> ref_px;
   constexpr int kSteps = 16;
@@ -592,9 +580,8 @@ bool GeoWindowOfMosaic(const RasterInfo& mosaic, const RasterInfo& reference,
   ref_px.push_back(c);
   ref_px.push_back(c + Eigen::Vector2d(1, 0));
   ref_px.push_back(c + Eigen::Vector2d(0, 1));
-  const auto mp = MosaicPixelsOfReferencePixels(
-      reference.geotransform, reference.crs_wkt, mosaic.geotransform,
-      mosaic.crs_wkt, ref_px);
+  const auto mp = MosaicPixelsOfReferencePixels(reference.geotransform, reference.crs_wkt,
+                                                mosaic.geotransform, mosaic.crs_wkt, ref_px);
   double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
   for (const auto& p : mp) {
     if (!p.allFinite()) continue;
@@ -643,13 +630,11 @@ bool RegisterSameGrid(const EvalRaster& mosaic, const cv::Size& ref_size, Regist
     return false;
   };
   if (mosaic.image.size() != ref_size)
-    return fail(Str() << "same-grid registration needs equal sizes, mosaic "
-                      << mosaic.image.cols << "x" << mosaic.image.rows
-                      << " vs reference " << ref_size.width << "x"
+    return fail(Str() << "same-grid registration needs equal sizes, mosaic " << mosaic.image.cols
+                      << "x" << mosaic.image.rows << " vs reference " << ref_size.width << "x"
                       << ref_size.height);
   reg.has_homography = true;
-  MapsFromHomography(Eigen::Matrix3d::Identity(), ref_size, &reg.mosaic_x,
-                     &reg.mosaic_y);
+  MapsFromHomography(Eigen::Matrix3d::Identity(), ref_size, &reg.mosaic_x, &reg.mosaic_y);
   return true;
 }
 
@@ -658,17 +643,15 @@ void RegisterByPoints(const RegistrationOptions& options, const EvalRaster& mosa
                       const RasterInfo* reference_info, Registration* out) {
   Registration& reg = *out;
   const cv::Size ref_size = reference.image.size();
-  auto pairs = ReadPointPairs(options.points_path, options.points_map_units,
-                              mosaic_info, reference_info);
+  auto pairs =
+      ReadPointPairs(options.points_path, options.points_map_units, mosaic_info, reference_info);
   // Points are in full-resolution pixels; the images may be decimated.
   for (auto& p : pairs) {
     p.mosaic_px = (p.mosaic_px.array() + 0.5) / mosaic.decimation - 0.5;
-    p.reference_px =
-        (p.reference_px.array() + 0.5) / reference.decimation - 0.5;
+    p.reference_px = (p.reference_px.array() + 0.5) / reference.decimation - 0.5;
   }
   const HomographyFit fit = FitHomographyDlt(pairs, options.points_path);
-  reg.reference_from_mosaic = ScaleMatrix(reference.decimation) *
-                              fit.reference_from_mosaic *
+  reg.reference_from_mosaic = ScaleMatrix(reference.decimation) * fit.reference_from_mosaic *
                               ScaleMatrix(1.0 / mosaic.decimation);
   reg.has_homography = true;
   reg.residuals = fit.residuals;
@@ -683,12 +666,10 @@ void RegisterByPoints(const RegistrationOptions& options, const EvalRaster& mosa
         "be told apart from the others; add more points to check them");
   for (const auto& r : reg.residuals)
     if (r.suspect)
-      reg.notes.push_back(Str() << "point " << r.index + 1 << " (line "
-                                << r.line << ") looks wrong: "
-                                << r.leave_one_out_px
+      reg.notes.push_back(Str() << "point " << r.index + 1 << " (line " << r.line
+                                << ") looks wrong: " << r.leave_one_out_px
                                 << " px from where the other points put it");
-  MapsFromHomography(fit.reference_from_mosaic, ref_size, &reg.mosaic_x,
-                     &reg.mosaic_y);
+  MapsFromHomography(fit.reference_from_mosaic, ref_size, &reg.mosaic_x, &reg.mosaic_y);
 }
 
 // SIFT matches and RANSAC on coarse copies, refined by matches guided by
@@ -712,20 +693,18 @@ bool RegisterAuto(const RegistrationOptions& options, const EvalRaster& mosaic,
   const Features fm = Detect(mosaic, sm, ao.max_features);
   const Features fr = Detect(reference, sr, ao.max_features);
   MatchResult mr = MatchFeatures(fm, fr, ao.ratio);
-  LogInfo("eval", Str() << "auto registration: " << fm.keypoints.size()
-                        << " / " << fr.keypoints.size() << " SIFT features, "
-                        << mr.mosaic.size() << " ratio-test matches");
+  LogInfo("eval", Str() << "auto registration: " << fm.keypoints.size() << " / "
+                        << fr.keypoints.size() << " SIFT features, " << mr.mosaic.size()
+                        << " ratio-test matches");
   if (int(mr.mosaic.size()) < ao.min_inliers)
-    return fail(Str() << "only " << mr.mosaic.size()
-                      << " feature matches (need " << ao.min_inliers << ")");
+    return fail(Str() << "only " << mr.mosaic.size() << " feature matches (need " << ao.min_inliers
+                      << ")");
   std::vector<uchar> inl;
   cv::Mat h = cv::findHomography(mr.mosaic, mr.reference, cv::RANSAC,
-                                 ao.coarse_ransac_px / fr.scale, inl, 5000,
-                                 0.999);
+                                 ao.coarse_ransac_px / fr.scale, inl, 5000, 0.999);
   const int coarse_inliers = cv::countNonZero(inl);
   if (h.empty() || coarse_inliers < ao.min_inliers)
-    return fail(Str() << "only " << coarse_inliers
-                      << " RANSAC inliers among " << mr.mosaic.size()
+    return fail(Str() << "only " << coarse_inliers << " RANSAC inliers among " << mr.mosaic.size()
                       << " matches (need " << ao.min_inliers << ")");
   Eigen::Matrix3d hc = ToEigen(h);
   reg.matches = int(mr.mosaic.size());
@@ -744,10 +723,9 @@ bool RegisterAuto(const RegistrationOptions& options, const EvalRaster& mosaic,
     MatchResult all = MatchFeatures(gm, gr, ao.ratio);
     MatchResult guided;
     for (size_t i = 0; i < all.mosaic.size(); ++i) {
-      const Eigen::Vector2d pr = ApplyHomography(
-          hc, Eigen::Vector2d(all.mosaic[i].x, all.mosaic[i].y));
-      if ((pr - Eigen::Vector2d(all.reference[i].x, all.reference[i].y))
-              .norm() < ao.guide_px) {
+      const Eigen::Vector2d pr =
+          ApplyHomography(hc, Eigen::Vector2d(all.mosaic[i].x, all.mosaic[i].y));
+      if ((pr - Eigen::Vector2d(all.reference[i].x, all.reference[i].y)).norm() < ao.guide_px) {
         guided.mosaic.push_back(all.mosaic[i]);
         guided.reference.push_back(all.reference[i]);
       }
@@ -756,8 +734,7 @@ bool RegisterAuto(const RegistrationOptions& options, const EvalRaster& mosaic,
     cv::Mat h2;
     if (int(guided.mosaic.size()) >= ao.min_inliers)
       h2 = cv::findHomography(guided.mosaic, guided.reference, cv::RANSAC,
-                              ao.refine_ransac_px / gr.scale, inl2, 5000,
-                              0.999);
+                              ao.refine_ransac_px / gr.scale, inl2, 5000, 0.999);
     const int n2 = h2.empty() ? 0 : cv::countNonZero(inl2);
     if (n2 >= ao.min_inliers) {
       hc = ToEigen(h2);
@@ -771,8 +748,8 @@ bool RegisterAuto(const RegistrationOptions& options, const EvalRaster& mosaic,
           in_r.push_back(guided.reference[i]);
         }
     } else {
-      reg.notes.push_back(Str() << "full-resolution refinement found only "
-                                << n2 << " inliers; coarse homography kept");
+      reg.notes.push_back(Str() << "full-resolution refinement found only " << n2
+                                << " inliers; coarse homography kept");
     }
   }
   double s2 = 0;
@@ -784,9 +761,8 @@ bool RegisterAuto(const RegistrationOptions& options, const EvalRaster& mosaic,
   if (!PlausibleHomography(hc, mosaic.image.size(), &why)) return fail(why);
   reg.reference_from_mosaic = hc;
   reg.has_homography = true;
-  LogInfo("eval", Str() << "auto registration: " << reg.inliers
-                        << " inliers, RMS " << reg.rms_px << " px, "
-                        << timer.ElapsedSeconds() << " s");
+  LogInfo("eval", Str() << "auto registration: " << reg.inliers << " inliers, RMS " << reg.rms_px
+                        << " px, " << timer.ElapsedSeconds() << " s");
   MapsFromHomography(hc, ref_size, &reg.mosaic_x, &reg.mosaic_y);
   return true;
 }
@@ -802,9 +778,8 @@ bool RegisterByGeo(const RegistrationOptions& options, const EvalRaster& mosaic,
     return false;
   };
   if (!mosaic.georeferenced || !reference.georeferenced)
-    throw Error(
-        "--geo needs both rasters georeferenced (geotransform and CRS)",
-        !mosaic.georeferenced ? mosaic.path : reference.path);
+    throw Error("--geo needs both rasters georeferenced (geotransform and CRS)",
+                !mosaic.georeferenced ? mosaic.path : reference.path);
   const int step = options.geo_grid_px;
   const int gw = (ref_size.width - 1 + step - 1) / step + 1;
   const int gh = (ref_size.height - 1 + step - 1) / step + 1;
@@ -814,9 +789,8 @@ bool RegisterByGeo(const RegistrationOptions& options, const EvalRaster& mosaic,
     for (int i = 0; i < gw; ++i)
       grid.push_back({std::min(i * step, ref_size.width - 1) + 0.5,
                       std::min(j * step, ref_size.height - 1) + 0.5});
-  const auto mp = MosaicPixelsOfReferencePixels(
-      reference.geotransform, reference.crs_wkt, mosaic.geotransform,
-      mosaic.crs_wkt, grid);
+  const auto mp = MosaicPixelsOfReferencePixels(reference.geotransform, reference.crs_wkt,
+                                                mosaic.geotransform, mosaic.crs_wkt, grid);
   reg.mosaic_x.create(ref_size, CV_32F);
   reg.mosaic_y.create(ref_size, CV_32F);
   int inside = 0;
@@ -832,9 +806,8 @@ bool RegisterByGeo(const RegistrationOptions& options, const EvalRaster& mosaic,
       const double x0 = std::min(i0 * step, ref_size.width - 1);
       const double x1 = std::min(i1 * step, ref_size.width - 1);
       const double tx = x1 > x0 ? (x - x0) / (x1 - x0) : 0.0;
-      const Eigen::Vector2d p =
-          (1 - ty) * ((1 - tx) * mp[j0 * gw + i0] + tx * mp[j0 * gw + i1]) +
-          ty * ((1 - tx) * mp[j1 * gw + i0] + tx * mp[j1 * gw + i1]);
+      const Eigen::Vector2d p = (1 - ty) * ((1 - tx) * mp[j0 * gw + i0] + tx * mp[j0 * gw + i1]) +
+                                ty * ((1 - tx) * mp[j1 * gw + i0] + tx * mp[j1 * gw + i1]);
       if (!p.allFinite()) {
         px[x] = py[x] = kOutside;
         continue;
@@ -852,9 +825,8 @@ bool RegisterByGeo(const RegistrationOptions& options, const EvalRaster& mosaic,
 
 }  // namespace
 
-Registration Register(const RegistrationOptions& options,
-                      const EvalRaster& mosaic, const EvalRaster& reference,
-                      const RasterInfo* mosaic_info,
+Registration Register(const RegistrationOptions& options, const EvalRaster& mosaic,
+                      const EvalRaster& reference, const RasterInfo* mosaic_info,
                       const RasterInfo* reference_info) {
   std::string why;
   if (!options.Check(&why)) throw Error("bad registration options: " + why);
@@ -887,14 +859,14 @@ Registration Register(const RegistrationOptions& options,
   return reg;
 }
 
-void WarpToReference(const Registration& registration, const EvalRaster& mosaic,
-                     cv::Mat* image, cv::Mat* valid) {
+void WarpToReference(const Registration& registration, const EvalRaster& mosaic, cv::Mat* image,
+                     cv::Mat* valid) {
   EVORTHO_CHECK(registration.ok);
-  cv::remap(mosaic.image, *image, registration.mosaic_x, registration.mosaic_y,
-            cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar::all(0));
+  cv::remap(mosaic.image, *image, registration.mosaic_x, registration.mosaic_y, cv::INTER_LINEAR,
+            cv::BORDER_CONSTANT, cv::Scalar::all(0));
   cv::Mat v;
-  cv::remap(mosaic.valid, v, registration.mosaic_x, registration.mosaic_y,
-            cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(0));
+  cv::remap(mosaic.valid, v, registration.mosaic_x, registration.mosaic_y, cv::INTER_LINEAR,
+            cv::BORDER_CONSTANT, cv::Scalar(0));
   *valid = v == 255;
   image->setTo(cv::Scalar::all(0), *valid == 0);
 }

@@ -25,9 +25,9 @@ namespace evortho {
 // An 8-bit raster for evaluation with its validity mask and georeferencing.
 struct EvalRaster {
   std::string path;
-  cv::Mat image;  // CV_8UC1 gray or CV_8UC3 BGR
-  cv::Mat valid;  // CV_8UC1, 255 = valid (alpha > 0 / not nodata)
-  bool georeferenced = false;  // has a geotransform and a CRS
+  cv::Mat image;                                // CV_8UC1 gray or CV_8UC3 BGR
+  cv::Mat valid;                                // CV_8UC1, 255 = valid (alpha > 0 / not nodata)
+  bool georeferenced = false;                   // has a geotransform and a CRS
   GeoTransform geotransform{0, 1, 0, 0, 0, 1};  // of `image` (after decimation)
   std::string crs_wkt;
   int decimation = 1;  // image = file pixels averaged in decimation^2 blocks
@@ -37,8 +37,7 @@ struct EvalRaster {
 // 1/257, alpha and nodata become `valid`. `window` (file pixels, empty = all)
 // and `decimation` (>= 1, area average) bound memory on large mosaics.
 // Throws evortho::Error naming the file.
-EvalRaster ReadEvalRaster(const std::string& path, cv::Rect window = {},
-                          int decimation = 1);
+EvalRaster ReadEvalRaster(const std::string& path, cv::Rect window = {}, int decimation = 1);
 
 // Wraps an in-memory image (tests, non-file callers).
 EvalRaster MakeEvalRaster(const cv::Mat& image8, const cv::Mat& valid = {});
@@ -85,12 +84,10 @@ struct HomographyFit {
 // max(3 px, 3x the median leave-one-out error); with exactly 5 points an
 // outlier cannot be told apart (2 redundant equations), so nothing is
 // flagged there and the report says so.
-HomographyFit FitHomographyDlt(const std::vector<PointPair>& pairs,
-                               const std::string& source = "");
+HomographyFit FitHomographyDlt(const std::vector<PointPair>& pairs, const std::string& source = "");
 
 // Applies a homography to a point.
-Eigen::Vector2d ApplyHomography(const Eigen::Matrix3d& h,
-                                const Eigen::Vector2d& p);
+Eigen::Vector2d ApplyHomography(const Eigen::Matrix3d& h, const Eigen::Vector2d& p);
 
 // Reads "mosaic_x,mosaic_y,ref_x,ref_y" pairs (header optional, '#' comments).
 // With `map_units`, the values are map coordinates in each raster's own CRS
@@ -160,21 +157,20 @@ struct Registration {
 // bad input (unreadable points file, degenerate points) throws evortho::Error.
 // `mosaic_info`/`reference_info` (full-resolution file info) are used for
 // map-unit points; may be null otherwise.
-Registration Register(const RegistrationOptions& options,
-                      const EvalRaster& mosaic, const EvalRaster& reference,
-                      const RasterInfo* mosaic_info = nullptr,
+Registration Register(const RegistrationOptions& options, const EvalRaster& mosaic,
+                      const EvalRaster& reference, const RasterInfo* mosaic_info = nullptr,
                       const RasterInfo* reference_info = nullptr);
 
 // For kGeo: the part of the mosaic file (full-resolution pixels) that the
 // reference covers, and the decimation that brings the mosaic near the
 // reference's pixel size. Lets callers read only what is needed.
 // Returns false when the two do not overlap.
-bool GeoWindowOfMosaic(const RasterInfo& mosaic, const RasterInfo& reference,
-                       cv::Rect* window, int* decimation);
+bool GeoWindowOfMosaic(const RasterInfo& mosaic, const RasterInfo& reference, cv::Rect* window,
+                       int* decimation);
 
 // Samples the mosaic in the reference grid through `registration`: bilinear
 // colour, and `valid` where all four source pixels are valid.
-void WarpToReference(const Registration& registration, const EvalRaster& mosaic,
-                     cv::Mat* image, cv::Mat* valid);
+void WarpToReference(const Registration& registration, const EvalRaster& mosaic, cv::Mat* image,
+                     cv::Mat* valid);
 
 }  // namespace evortho

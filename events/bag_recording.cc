@@ -47,8 +47,10 @@ class PacketDecoder {
     bool empty() const { return size == 0; }
     const Event& front() const { return data[0]; }
   };
-  Decoded Decode(const RosEventPacket& packet, std::vector<Trigger>* triggers, const std::string& where) {
-    if (packet.is_bigendian) throw Error("big-endian event packets are not supported", where, "is_bigendian");
+  Decoded Decode(const RosEventPacket& packet, std::vector<Trigger>* triggers,
+                 const std::string& where) {
+    if (packet.is_bigendian)
+      throw Error("big-endian event packets are not supported", where, "is_bigendian");
     size_t n_out = 0;
     if (packet.encoding == "evt3") {
       const size_t n = packet.events.size / 2;
@@ -63,13 +65,14 @@ class PacketDecoder {
       Grow(n);
       n_out = evt2_.Decode(words32_.data(), n, buffer_.data(), triggers);
     } else {
-      throw Error("event encoding '" + packet.encoding + "' is not supported (evt3, evt2)", where, "encoding");
+      throw Error("event encoding '" + packet.encoding + "' is not supported (evt3, evt2)", where,
+                  "encoding");
     }
     return {buffer_.data(), n_out};
   }
   // Appends one packet's events to *events.
-  void DecodeAppend(const RosEventPacket& packet, std::vector<Event>* events, std::vector<Trigger>* triggers,
-                    const std::string& where) {
+  void DecodeAppend(const RosEventPacket& packet, std::vector<Event>* events,
+                    std::vector<Trigger>* triggers, const std::string& where) {
     const Decoded e = Decode(packet, triggers, where);
     events->insert(events->end(), e.begin(), e.end());
   }
@@ -134,7 +137,9 @@ struct TopicIndex {
 // Host stamps relative to the bag's first second: doubles near 1.7e9 s keep
 // only 0.2 us, which would shift event windows and bend the clock fit.
 // Division (correctly rounded) gives the double a decimal CSV would give.
-double Rel(const RosTime& stamp, int64_t base_ns) { return static_cast<double>(stamp.ns() - base_ns) / 1e9; }
+double Rel(const RosTime& stamp, int64_t base_ns) {
+  return static_cast<double>(stamp.ns() - base_ns) / 1e9;
+}
 
 double Median(std::vector<double> v) {
   if (v.empty()) return NAN;
@@ -157,7 +162,8 @@ struct BagIndex {
 
 namespace {
 
-void IndexEventPacket(const McapStreamMessage& m, const std::string& file, int64_t base_ns, TopicIndex* t) {
+void IndexEventPacket(const McapStreamMessage& m, const std::string& file, int64_t base_ns,
+                      TopicIndex* t) {
   RosEventPacket packet;
   try {
     packet = DecodeEventPacket(m.message.data, m.message.size);
@@ -173,7 +179,8 @@ void IndexEventPacket(const McapStreamMessage& m, const std::string& file, int64
     t->last_file = m.file_index;
     t->last_chunk = m.message.chunk_offset;
   }
-  if (t->geometry.width == 0) t->geometry = {static_cast<int>(packet.width), static_cast<int>(packet.height)};
+  if (t->geometry.width == 0)
+    t->geometry = {static_cast<int>(packet.width), static_cast<int>(packet.height)};
   const PacketDecoder::Decoded events = t->decoder.Decode(packet, &t->triggers, file);
   if (events.empty()) return;
   EventCheckpoint& c = t->checkpoints.back();
@@ -188,12 +195,15 @@ void IndexEventPacket(const McapStreamMessage& m, const std::string& file, int64
   t->stamp_minus_sensor_s.push_back(Rel(packet.header.stamp, base_ns) - events.front().t_us * 1e-6);
 }
 
-void IndexMessage(const McapStreamMessage& m, const std::string& file, int64_t base_ns, TopicIndex* t) {
+void IndexMessage(const McapStreamMessage& m, const std::string& file, int64_t base_ns,
+                  TopicIndex* t) {
   const McapMessageView& v = m.message;
   const std::string where = t->topic.name;
   try {
     switch (t->topic.ros_type) {
-      case RosType::kEventPacket: IndexEventPacket(m, file, base_ns, t); return;
+      case RosType::kEventPacket:
+        IndexEventPacket(m, file, base_ns, t);
+        return;
       case RosType::kCompressedImage:
       case RosType::kImage: {
         if (m.file_index != t->last_file || v.chunk_offset != t->last_chunk) {
@@ -209,7 +219,8 @@ void IndexMessage(const McapStreamMessage& m, const std::string& file, int64_t b
         const RosImu imu = DecodeImu(v.data, v.size);
         ImuRateSample s;
         s.t_s = Rel(imu.header.stamp, base_ns);
-        s.omega_rad_s = {imu.angular_velocity_rad_s[0], imu.angular_velocity_rad_s[1], imu.angular_velocity_rad_s[2]};
+        s.omega_rad_s = {imu.angular_velocity_rad_s[0], imu.angular_velocity_rad_s[1],
+                         imu.angular_velocity_rad_s[2]};
         s.accel_m_s2 = {imu.linear_acceleration_m_s2[0], imu.linear_acceleration_m_s2[1],
                         imu.linear_acceleration_m_s2[2]};
         t->imu.push_back(s);
@@ -231,16 +242,22 @@ void IndexMessage(const McapStreamMessage& m, const std::string& file, int64_t b
       }
       case RosType::kRange: {
         const RosRange r = DecodeRange(v.data, v.size);
-        const bool valid = std::isfinite(r.range_m) && r.range_m >= r.min_range_m && r.range_m <= r.max_range_m;
-        t->range.push_back({Rel(r.header.stamp, base_ns), valid ? static_cast<double>(r.range_m) : NAN});
+        const bool valid =
+            std::isfinite(r.range_m) && r.range_m >= r.min_range_m && r.range_m <= r.max_range_m;
+        t->range.push_back(
+            {Rel(r.header.stamp, base_ns), valid ? static_cast<double>(r.range_m) : NAN});
         return;
       }
-      case RosType::kHeader: t->trigger_stamps_s.push_back(Rel(DecodeHeader(v.data, v.size).stamp, base_ns)); return;
-      case RosType::kUnknown: return;
+      case RosType::kHeader:
+        t->trigger_stamps_s.push_back(Rel(DecodeHeader(v.data, v.size).stamp, base_ns));
+        return;
+      case RosType::kUnknown:
+        return;
     }
   } catch (const Error& e) {
     if (!e.file().empty()) throw;
-    throw Error(e.message(), file, where + " message " + std::to_string(v.sequence) + ": " + e.field());
+    throw Error(e.message(), file,
+                where + " message " + std::to_string(v.sequence) + ": " + e.field());
   }
 }
 
@@ -251,7 +268,8 @@ void ClockFromStamps(const TopicIndex& ev, const std::string& why, bool warn, Ba
   if (!std::isfinite(offset)) throw Error("no event decoded from " + ev.topic.name, index->path);
   index->host_to_events.offset_s = -offset;
   index->host_to_events.source = ev.topic.name + " header stamps";
-  index->notes.push_back(Str() << "clocks from stamps (" << why << "): event sensor time placed by the median "
+  index->notes.push_back(Str() << "clocks from stamps (" << why
+                               << "): event sensor time placed by the median "
                                << "packet stamp offset " << offset << " s");
   if (warn) LogWarning("prepare", index->notes.back());
 }
@@ -269,23 +287,26 @@ void AlignClocks(const RecordingOptions& options, BagIndex* index) {
     if (t.value == 1) event_pulses.push_back(t.t_us * 1e-6);
   if (!options.sync) return ClockFromStamps(ev, "--no-sync", false, index);
   if (trig == index->chosen.end()) return ClockFromStamps(ev, "no trigger topic", true, index);
-  if (event_pulses.empty()) return ClockFromStamps(ev, "no EXT_TRIGGER in the event stream", true, index);
+  if (event_pulses.empty())
+    return ClockFromStamps(ev, "no EXT_TRIGGER in the event stream", true, index);
   const TopicIndex& tr = index->topics.at(trig->second);
   SyncOptions so;
   so.reference = "events";
   std::vector<ClockModel> clocks;
   try {
-    clocks = SynchroniseClocks({{"events", event_pulses}, {"host", tr.trigger_stamps_s}},
-                               {{"events", ev.topic.name + " (EXT_TRIGGER)"}, {"host", tr.topic.name}}, so);
+    clocks = SynchroniseClocks(
+        {{"events", event_pulses}, {"host", tr.trigger_stamps_s}},
+        {{"events", ev.topic.name + " (EXT_TRIGGER)"}, {"host", tr.topic.name}}, so);
   } catch (const Error& e) {
     // Pulses without the start pattern cannot be matched one to one.
     return ClockFromStamps(ev, "clock sync failed: " + e.message(), true, index);
   }
   for (const ClockModel& c : clocks)
     if (c.sensor == "host") model = c;
-  index->notes.push_back(Str() << "clocks aligned from sync pulses: " << model.matched << " of " << model.pulses
-                               << " pulses of " << tr.topic.name << " matched to EXT_TRIGGER, offset "
-                               << model.offset_s << " s, drift " << model.drift_ppm << " ppm, residual RMS "
+  index->notes.push_back(Str() << "clocks aligned from sync pulses: " << model.matched << " of "
+                               << model.pulses << " pulses of " << tr.topic.name
+                               << " matched to EXT_TRIGGER, offset " << model.offset_s
+                               << " s, drift " << model.drift_ppm << " ppm, residual RMS "
                                << model.residual_rms_s * 1e6 << " us");
 }
 
@@ -301,7 +322,9 @@ class BagEventReader : public EventReader {
  public:
   BagEventReader(std::shared_ptr<McapMultiReader> reader, std::shared_ptr<std::mutex> mutex,
                  std::shared_ptr<const BagIndex> index)
-      : reader_(std::move(reader)), mutex_(std::move(mutex)), index_(std::move(index)),
+      : reader_(std::move(reader)),
+        mutex_(std::move(mutex)),
+        index_(std::move(index)),
         topic_(&index_->topics.at(index_->chosen.at(SensorRole::kEvents))) {}
 
   EventStreamInfo Info() override {
@@ -319,11 +342,13 @@ class BagEventReader : public EventReader {
   void ReadWindow(int64_t t0_us, int64_t t1_us, std::vector<Event>* events) override {
     if (t1_us <= t0_us || topic_->checkpoints.empty()) return;
     if (!positioned_ || t0_us < covered_from_us_) Seek(t0_us);
-    while (next_ < topic_->checkpoints.size() && (blocks_.empty() || last_t_us_ < t1_us)) DecodeChunk();
+    while (next_ < topic_->checkpoints.size() && (blocks_.empty() || last_t_us_ < t1_us))
+      DecodeChunk();
     const size_t before = events->size();
     bool several = false;
     for (const Block& b : blocks_) {
-      if (b.events.empty() || b.events.back().t_us < t0_us || b.events.front().t_us >= t1_us) continue;
+      if (b.events.empty() || b.events.back().t_us < t0_us || b.events.front().t_us >= t1_us)
+        continue;
       several |= events->size() > before;
       const auto lo = std::lower_bound(b.events.begin(), b.events.end(), t0_us, EarlierThan);
       const auto hi = std::lower_bound(lo, b.events.end(), t1_us, EarlierThan);
@@ -410,7 +435,8 @@ class BagRecording : public Recording {
     reader_ = std::make_shared<McapMultiReader>(McapMultiReader::Open(path));
     auto index = std::make_shared<BagIndex>();
     index->path = path;
-    for (size_t i = 0; i < reader_->file_count(); ++i) index->files.push_back(reader_->file(i).path());
+    for (size_t i = 0; i < reader_->file_count(); ++i)
+      index->files.push_back(reader_->file(i).path());
     Scan(index.get());
     index->chosen = ChooseBagTopics(TopicList(*index), options.topics, path);
     AlignClocks(options, index.get());
@@ -444,9 +470,11 @@ class BagRecording : public Recording {
 
   std::string CalibrationSource() override {
     if (options_.calib_path.empty()) {
-      throw Error("this bag holds no camera calibration: give --calib camchain.yaml (Kalibr; cam0 = event camera, "
-                  "cam1 = RGB camera with T_cn_cnm1)",
-                  index_->path);
+      throw Error(
+          "this bag holds no camera calibration: give --calib camchain.yaml (Kalibr; cam0 = event "
+          "camera, "
+          "cam1 = RGB camera with T_cn_cnm1)",
+          index_->path);
     }
     return options_.calib_path;
   }
@@ -459,7 +487,8 @@ class BagRecording : public Recording {
     for (size_t i = 0; i < t.images.size(); ++i) {
       frames.push_back({Host(t.images[i].stamp_s), t.topic.name + " #" + std::to_string(i)});
       if (i > 0 && !(frames[i].t_s > frames[i - 1].t_s)) {
-        throw Error("image stamps must increase (message " + std::to_string(i) + ")", index_->path, t.topic.name);
+        throw Error("image stamps must increase (message " + std::to_string(i) + ")", index_->path,
+                    t.topic.name);
       }
     }
     return frames;
@@ -489,19 +518,22 @@ class BagRecording : public Recording {
         }
         return false;
       });
-      if (!found) throw Error("image message not found again", index_->files[ref.file], t.topic.name);
+      if (!found)
+        throw Error("image message not found again", index_->files[ref.file], t.topic.name);
     }
     const std::string where = t.topic.name + " #" + std::to_string(i);
     if (raw.empty()) {
       raw = cv::imdecode(bytes, cv::IMREAD_UNCHANGED);
-      if (raw.empty()) throw Error("cannot decode image (format '" + format + "')", index_->path, where);
+      if (raw.empty())
+        throw Error("cannot decode image (format '" + format + "')", index_->path, where);
     }
     return Debayer(raw, where);
   }
 
   std::string GnssSource() override {
     if (!options_.gnss_path.empty()) return options_.gnss_path;
-    if (index_->chosen.count(SensorRole::kGnss)) return index_->path + ":" + index_->chosen.at(SensorRole::kGnss);
+    if (index_->chosen.count(SensorRole::kGnss))
+      return index_->path + ":" + index_->chosen.at(SensorRole::kGnss);
     return "";
   }
 
@@ -512,12 +544,15 @@ class BagRecording : public Recording {
       track = Role(SensorRole::kGnss).gnss;
     } else if (!options_.gnss_path.empty()) {
       const GnssFile f = ReadGnssFile(options_.gnss_path);
-      if (f.kind != GnssFile::Kind::kTrack) throw Error("expected a GNSS track with column t", options_.gnss_path, "t");
+      if (f.kind != GnssFile::Kind::kTrack)
+        throw Error("expected a GNSS track with column t", options_.gnss_path, "t");
       track = f.track;
       for (GnssSample& g : track) g.t_s -= index_->base_ns * 1e-9;
     } else {
-      throw Error("the bag has no NavSatFix topic: give --gnss track.csv (t on the bag's clock) or --topic gnss=...",
-                  index_->path);
+      throw Error(
+          "the bag has no NavSatFix topic: give --gnss track.csv (t on the bag's clock) or --topic "
+          "gnss=...",
+          index_->path);
     }
     for (GnssSample& g : track) g.t_s = Host(g.t_s);
     SortByTime(&track, "gnss");
@@ -550,8 +585,8 @@ class BagRecording : public Recording {
   const TopicIndex& Role(SensorRole role) const {
     const auto it = index_->chosen.find(role);
     if (it == index_->chosen.end()) {
-      throw Error(std::string("the bag has no ") + SensorRoleName(role) + " topic (--topic " + SensorRoleName(role) +
-                      "=/name)",
+      throw Error(std::string("the bag has no ") + SensorRoleName(role) + " topic (--topic " +
+                      SensorRoleName(role) + "=/name)",
                   index_->path);
     }
     return index_->topics.at(it->second);
@@ -564,7 +599,8 @@ class BagRecording : public Recording {
     const auto by_t = [](const T& a, const T& b) { return a.t_s < b.t_s; };
     if (!std::is_sorted(v->begin(), v->end(), by_t)) {
       std::stable_sort(v->begin(), v->end(), by_t);
-      LogWarning("prepare", Str() << index_->path << ": " << what << " stamps out of order, sorted");
+      LogWarning("prepare",
+                 Str() << index_->path << ": " << what << " stamps out of order, sorted");
     }
   }
 
@@ -603,7 +639,8 @@ class BagRecording : public Recording {
         t.topic.name = v.channel->topic;
         const McapSchema* schema = SchemaOf(m.file_index, v.channel->schema_id);
         t.topic.type = schema ? schema->name : "";
-        t.topic.ros_type = v.channel->message_encoding == "cdr" ? RosTypeFromName(t.topic.type) : RosType::kUnknown;
+        t.topic.ros_type = v.channel->message_encoding == "cdr" ? RosTypeFromName(t.topic.type)
+                                                                : RosType::kUnknown;
         t.topic.t_first_s = v.log_time_ns * 1e-9;
       }
       ++t.topic.messages;
@@ -640,8 +677,8 @@ class BagRecording : public Recording {
   std::string bayer_note_;
 };
 
-std::unique_ptr<Recording> OpenBagRecording(const std::string& path, const RecordingOptions& options,
-                                            RecordingKind kind) {
+std::unique_ptr<Recording> OpenBagRecording(const std::string& path,
+                                            const RecordingOptions& options, RecordingKind kind) {
   return std::make_unique<BagRecording>(path, options, kind);
 }
 

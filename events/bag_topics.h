@@ -30,8 +30,8 @@ bool TopicFitsRole(RosType type, SensorRole role);
 // Topic per role. Throws evortho::Error naming `path` when an override names
 // a missing topic or one of the wrong type, when several topics could serve
 // a role without a default (listing them), or when events or RGB are absent.
-std::map<SensorRole, std::string> ChooseBagTopics(const std::vector<BagTopic>& topics,
-                                                  const std::map<std::string, std::string>& overrides,
-                                                  const std::string& path);
+std::map<SensorRole, std::string> ChooseBagTopics(
+    const std::vector<BagTopic>& topics, const std::map<std::string, std::string>& overrides,
+    const std::string& path);
 
 }  // namespace evortho

@@ -15,8 +15,8 @@ namespace {
 constexpr float kEps = 1e-6f;
 
 void CheckInputs(const cv::Mat& rgb, const cv::Mat& pan, const char* method) {
-  if (rgb.empty() || pan.empty() || rgb.type() != CV_32FC3 ||
-      pan.type() != CV_32F || rgb.size() != pan.size()) {
+  if (rgb.empty() || pan.empty() || rgb.type() != CV_32FC3 || pan.type() != CV_32F ||
+      rgb.size() != pan.size()) {
     throw Error(Str() << "fusion " << method
                       << ": needs CV_32FC3 rgb and CV_32F pan of equal size");
   }
@@ -84,12 +84,15 @@ std::vector<cv::Mat> Split(const cv::Mat& rgb) {
 // normalised over valid pixels, computed at 1/8 resolution (sigma is large).
 cv::Mat IlluminationGain(const cv::Mat& y, const cv::Mat& valid, double sigma_px) {
   cv::Mat mask;
-  if (valid.empty()) mask = cv::Mat(y.size(), CV_32F, cv::Scalar(1));
-  else valid.convertTo(mask, CV_32F, 1.0 / 255.0);
+  if (valid.empty())
+    mask = cv::Mat(y.size(), CV_32F, cv::Scalar(1));
+  else
+    valid.convertTo(mask, CV_32F, 1.0 / 255.0);
   cv::Mat log_y;
   cv::log(cv::max(y, 1e-3), log_y);
   const double f = 8.0;
-  const cv::Size small(std::max(1, static_cast<int>(y.cols / f)), std::max(1, static_cast<int>(y.rows / f)));
+  const cv::Size small(std::max(1, static_cast<int>(y.cols / f)),
+                       std::max(1, static_cast<int>(y.rows / f)));
   cv::Mat ls, ms;
   cv::resize(log_y.mul(mask), ls, small, 0, 0, cv::INTER_AREA);
   cv::resize(mask, ms, small, 0, 0, cv::INTER_AREA);
@@ -109,13 +112,12 @@ cv::Mat IlluminationGain(const cv::Mat& y, const cv::Mat& valid, double sigma_px
 
 bool FusionOptions::Check(std::string* error) const {
   const double s = weights_rgb[0] + weights_rgb[1] + weights_rgb[2];
-  if (std::abs(s - 1.0) > 1e-6 || weights_rgb[0] < 0 || weights_rgb[1] < 0 ||
-      weights_rgb[2] < 0) {
+  if (std::abs(s - 1.0) > 1e-6 || weights_rgb[0] < 0 || weights_rgb[1] < 0 || weights_rgb[2] < 0) {
     *error = "weights_rgb must be >= 0 and sum to 1";
     return false;
   }
-  if (!(lowpass_sigma_px >= 0) || !(night.base_sigma_px > 0) ||
-      !(night.local_sigma_px > 0) || !(night.max_gain > 0)) {
+  if (!(lowpass_sigma_px >= 0) || !(night.base_sigma_px > 0) || !(night.local_sigma_px > 0) ||
+      !(night.max_gain > 0)) {
     *error = "lowpass_sigma_px must be >= 0; night sigmas and max_gain > 0";
     return false;
   }
@@ -123,8 +125,7 @@ bool FusionOptions::Check(std::string* error) const {
 }
 
 const std::vector<std::string>& FusionMethodNames() {
-  static const std::vector<std::string> names = {"brovey", "esri", "mean",
-                                                 "gsa",    "glp",  "night"};
+  static const std::vector<std::string> names = {"brovey", "esri", "mean", "gsa", "glp", "night"};
   return names;
 }
 
@@ -260,8 +261,8 @@ cv::Mat FuseNight(const FusionOptions& o, const FusionInputs& in) {
   const cv::Mat y_detail = y - Blur(y, sb);
   const cv::Mat local_var = Blur(y_detail.mul(y_detail), no.local_sigma_px);
   // The band y - G_sb*y keeps about (1 - 1/(4 pi sb^2)) of white-noise power.
-  const double n2 = noise_sd * noise_sd * 0.65 * 0.65 *
-                    (1.0 - 1.0 / (4.0 * 3.14159265 * sb * sb)) / (1.0 - 1.0 / (4.0 * 3.14159265));
+  const double n2 = noise_sd * noise_sd * 0.65 * 0.65 * (1.0 - 1.0 / (4.0 * 3.14159265 * sb * sb)) /
+                    (1.0 - 1.0 / (4.0 * 3.14159265));
   cv::Mat conf_rgb;
   cv::max(local_var - n2, 0.0, conf_rgb);
   cv::divide(conf_rgb, cv::max(local_var, 1e-12), conf_rgb);
@@ -291,15 +292,13 @@ cv::Mat FuseNight(const FusionOptions& o, const FusionInputs& in) {
     const cv::Mat flat = IlluminationGain(y, in.valid, no.illumination_sigma_frac * y.cols);
     for (cv::Mat& c : out_ch) c = c.mul(flat);
   }
-  LogDebug("fusion", Str() << "night: rgb noise sd " << noise_sd << ", event gain "
-                           << gain);
+  LogDebug("fusion", Str() << "night: rgb noise sd " << noise_sd << ", event gain " << gain);
   cv::Mat out;
   cv::merge(out_ch, out);
   return Clamp01(out);
 }
 
-cv::Mat Fuse(const std::string& method, const FusionOptions& options,
-             const FusionInputs& in) {
+cv::Mat Fuse(const std::string& method, const FusionOptions& options, const FusionInputs& in) {
   std::string error;
   if (!options.Check(&error)) throw Error("fusion options: " + error);
   if (method == "brovey") return FuseBrovey(options, in.rgb, in.pan);
@@ -308,8 +307,8 @@ cv::Mat Fuse(const std::string& method, const FusionOptions& options,
   if (method == "gsa") return FuseGsa(options, in.rgb, in.pan, in.valid);
   if (method == "glp") return FuseGlp(options, in.rgb, in.pan, in.valid);
   if (method == "night") return FuseNight(options, in);
-  throw Error("unknown fusion method '" + method +
-              "' (brovey, esri, mean, gsa, glp, night)", "", "--fusion");
+  throw Error("unknown fusion method '" + method + "' (brovey, esri, mean, gsa, glp, night)", "",
+              "--fusion");
 }
 
 }  // namespace evortho

@@ -77,8 +77,7 @@ const std::vector<std::string>& FusionMethodNames();
 
 // Fuses with the named method; throws evortho::Error for an unknown name or
 // mismatched inputs. Returns CV_32FC3 in [0, 1].
-cv::Mat Fuse(const std::string& method, const FusionOptions& options,
-             const FusionInputs& inputs);
+cv::Mat Fuse(const std::string& method, const FusionOptions& options, const FusionInputs& inputs);
 
 cv::Mat FuseBrovey(const FusionOptions& o, const cv::Mat& rgb, const cv::Mat& pan);
 cv::Mat FuseEsri(const FusionOptions& o, const cv::Mat& rgb, const cv::Mat& pan);

@@ -17,9 +17,11 @@ class M3edFileRecording : public Recording {
   M3edFileRecording(const std::string& path, const RecordingOptions& options)
       : path_(path), options_(options), file_(path) {
     if (file_.frame_group().empty()) {
-      throw Error("HDF5 file without camera frames (/ovc/rgb/data or /ovc/left/data): an event file, not a whole "
-                  "recording; put it in a sequence folder as events.h5",
-                  path, "/ovc");
+      throw Error(
+          "HDF5 file without camera frames (/ovc/rgb/data or /ovc/left/data): an event file, not a "
+          "whole "
+          "recording; put it in a sequence folder as events.h5",
+          path, "/ovc");
     }
   }
 
@@ -31,22 +33,24 @@ class M3edFileRecording : public Recording {
     d.files = {path_};
     d.calibration_source = CalibrationSourceLocked();
     const std::vector<double> t = file_.FrameTimesS();
-    d.streams.push_back({file_.frame_group() + "/data", "frames " + std::to_string(file_.frame_width()) + "x" +
-                                                             std::to_string(file_.frame_height()) + "x" +
-                                                             std::to_string(file_.frame_channels()),
-                         "rgb", static_cast<int64_t>(t.size()), t.empty() ? 0 : t.front(), t.empty() ? 0 : t.back()});
+    d.streams.push_back({file_.frame_group() + "/data",
+                         "frames " + std::to_string(file_.frame_width()) + "x" +
+                             std::to_string(file_.frame_height()) + "x" +
+                             std::to_string(file_.frame_channels()),
+                         "rgb", static_cast<int64_t>(t.size()), t.empty() ? 0 : t.front(),
+                         t.empty() ? 0 : t.back()});
     const std::vector<ImuRateSample> imu = file_.ReadImu();
     if (!imu.empty())
-      d.streams.push_back({"/ovc/imu", "omega, accel", "imu", static_cast<int64_t>(imu.size()), imu.front().t_s,
-                           imu.back().t_s});
+      d.streams.push_back({"/ovc/imu", "omega, accel", "imu", static_cast<int64_t>(imu.size()),
+                           imu.front().t_s, imu.back().t_s});
     const std::vector<GnssSample> gnss = file_.ReadGnss();
     if (!gnss.empty())
-      d.streams.push_back({"/ublox", "fix", "gnss", static_cast<int64_t>(gnss.size()), gnss.front().t_s,
-                           gnss.back().t_s});
+      d.streams.push_back({"/ublox", "fix", "gnss", static_cast<int64_t>(gnss.size()),
+                           gnss.front().t_s, gnss.back().t_s});
     const std::vector<RangeSample> range = file_.ReadRange();
     if (!range.empty())
-      d.streams.push_back({"range", "range", "range", static_cast<int64_t>(range.size()), range.front().t_s,
-                           range.back().t_s});
+      d.streams.push_back({"range", "range", "range", static_cast<int64_t>(range.size()),
+                           range.front().t_s, range.back().t_s});
     std::istringstream lines(file_.Describe());
     for (std::string line; std::getline(lines, line);)
       if (!line.empty()) d.notes.push_back(line);
@@ -62,7 +66,8 @@ class M3edFileRecording : public Recording {
     if (!options_.calib_path.empty()) return ReadKalibrCamchain(options_.calib_path);
     std::lock_guard<std::mutex> lock(mutex_);
     if (!file_.has_calibration()) {
-      throw Error("the file holds no calibration groups: give --calib camchain.yaml", path_, "calib");
+      throw Error("the file holds no calibration groups: give --calib camchain.yaml", path_,
+                  "calib");
     }
     return file_.CameraChain();
   }
@@ -71,7 +76,8 @@ class M3edFileRecording : public Recording {
     std::lock_guard<std::mutex> lock(mutex_);
     std::vector<RecordingFrame> frames;
     const std::vector<double> t = file_.FrameTimesS();
-    for (size_t i = 0; i < t.size(); ++i) frames.push_back({t[i], file_.frame_group() + " #" + std::to_string(i)});
+    for (size_t i = 0; i < t.size(); ++i)
+      frames.push_back({t[i], file_.frame_group() + " #" + std::to_string(i)});
     return frames;
   }
 
@@ -94,11 +100,14 @@ class M3edFileRecording : public Recording {
     }
     if (!track.empty()) return track;
     if (options_.gnss_path.empty()) {
-      throw Error("no /ublox group (M3ED writes no GNSS): give --gnss track.csv (t in seconds on the file's clock)",
-                  path_, "/ublox");
+      throw Error(
+          "no /ublox group (M3ED writes no GNSS): give --gnss track.csv (t in seconds on the "
+          "file's clock)",
+          path_, "/ublox");
     }
     const GnssFile f = ReadGnssFile(options_.gnss_path);
-    if (f.kind != GnssFile::Kind::kTrack) throw Error("expected a GNSS track with column t", options_.gnss_path, "t");
+    if (f.kind != GnssFile::Kind::kTrack)
+      throw Error("expected a GNSS track with column t", options_.gnss_path, "t");
     return f.track;
   }
 
@@ -131,7 +140,8 @@ class M3edFileRecording : public Recording {
 
 }  // namespace
 
-std::unique_ptr<Recording> OpenM3edRecording(const std::string& path, const RecordingOptions& options) {
+std::unique_ptr<Recording> OpenM3edRecording(const std::string& path,
+                                             const RecordingOptions& options) {
   return std::make_unique<M3edFileRecording>(path, options);
 }
 

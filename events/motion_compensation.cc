@@ -50,9 +50,11 @@ GyroRotations::GyroRotations(const std::vector<ImuRateSample>& imu_in,
     if (k > 0) {
       const double dt = imu[k].t_s - imu[k - 1].t_s;
       if (!(dt > 0)) continue;  // duplicate or unordered stamp: skip the sample
-      const Eigen::Vector3d w = cam_from_imu * (0.5 * (imu[k].omega_rad_s + imu[k - 1].omega_rad_s));
+      const Eigen::Vector3d w =
+          cam_from_imu * (0.5 * (imu[k].omega_rad_s + imu[k - 1].omega_rad_s));
       const double angle = w.norm() * dt;
-      if (angle > 0) q = (q * Eigen::Quaterniond(Eigen::AngleAxisd(angle, w.normalized()))).normalized();
+      if (angle > 0)
+        q = (q * Eigen::Quaterniond(Eigen::AngleAxisd(angle, w.normalized()))).normalized();
     }
     t_s_.push_back(imu[k].t_s);
     world_from_cam_.push_back(q);
@@ -67,7 +69,8 @@ Eigen::Quaterniond GyroRotations::WorldFromCam(double t_s) const {
   EVORTHO_CHECK(!t_s_.empty());
   if (t_s <= t_s_.front()) return world_from_cam_.front();
   if (t_s >= t_s_.back()) return world_from_cam_.back();
-  const size_t k = static_cast<size_t>(std::upper_bound(t_s_.begin(), t_s_.end(), t_s) - t_s_.begin());
+  const size_t k =
+      static_cast<size_t>(std::upper_bound(t_s_.begin(), t_s_.end(), t_s) - t_s_.begin());
   const double w = (t_s - t_s_[k - 1]) / (t_s_[k] - t_s_[k - 1]);
   return world_from_cam_[k - 1].slerp(w, world_from_cam_[k]);
 }
@@ -99,8 +102,8 @@ RotationCompensationSummary EventRotationWarper::Warp(const GyroRotations& gyro,
     while (j < events->size() && (*events)[j].t_us < bin_start + bin_us) ++j;
     const double t_mid_s = 1e-6 * (0.5 * (bin_start + (*events)[j - 1].t_us));
     const Eigen::Quaterniond r = gyro.RefFromT(1e-6 * t_ref_us, t_mid_s);
-    s.max_angle_deg = std::max(s.max_angle_deg,
-                               2 * std::acos(std::min(1.0, std::abs(r.w()))) * 180 / M_PI);
+    s.max_angle_deg =
+        std::max(s.max_angle_deg, 2 * std::acos(std::min(1.0, std::abs(r.w()))) * 180 / M_PI);
     const Eigen::Matrix3f m = r.toRotationMatrix().cast<float>();
     for (size_t k = i; k < j; ++k) {
       Event e = (*events)[k];
@@ -147,7 +150,8 @@ MotionClock::MotionClock(const std::function<double(double)>& rate, double t_ref
 double MotionClock::TauAt(double t_s) const {
   if (t_s <= t_s_.front()) return tau_s_.front() - (t_s_.front() - t_s);
   if (t_s >= t_s_.back()) return tau_s_.back() + (t_s - t_s_.back());
-  const size_t k = static_cast<size_t>(std::upper_bound(t_s_.begin(), t_s_.end(), t_s) - t_s_.begin());
+  const size_t k =
+      static_cast<size_t>(std::upper_bound(t_s_.begin(), t_s_.end(), t_s) - t_s_.begin());
   const double w = (t_s - t_s_[k - 1]) / (t_s_[k] - t_s_[k - 1]);
   return tau_s_[k - 1] + w * (tau_s_[k] - tau_s_[k - 1]);
 }

@@ -51,7 +51,7 @@ class GyroRotations {
 
 struct RotationCompensationSummary {
   size_t events = 0;
-  size_t left_sensor = 0;  // warped outside the sensor: dropped
+  size_t left_sensor = 0;    // warped outside the sensor: dropped
   double max_angle_deg = 0;  // largest rotation from the reference time
 };
 

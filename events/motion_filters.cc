@@ -12,9 +12,8 @@
 namespace evortho {
 
 bool InSpans(const std::vector<TimeSpan>& spans, double t_s) {
-  auto it = std::upper_bound(
-      spans.begin(), spans.end(), t_s,
-      [](double t, const TimeSpan& s) { return t < s.t0_s; });
+  auto it = std::upper_bound(spans.begin(), spans.end(), t_s,
+                             [](double t, const TimeSpan& s) { return t < s.t0_s; });
   if (it == spans.begin()) return false;
   --it;
   return t_s <= it->t1_s;
@@ -60,8 +59,7 @@ class RateIntegral {
     integral_.resize(imu.size(), Eigen::Vector3d::Zero());
     for (size_t k = 1; k < imu.size(); ++k) {
       const double dt = imu[k].t_s - imu[k - 1].t_s;
-      integral_[k] = integral_[k - 1] +
-                     0.5 * dt * (imu[k - 1].omega_rad_s + imu[k].omega_rad_s);
+      integral_[k] = integral_[k - 1] + 0.5 * dt * (imu[k - 1].omega_rad_s + imu[k].omega_rad_s);
     }
   }
 
@@ -77,9 +75,8 @@ class RateIntegral {
  private:
   // Index k with t_k <= t < t_{k+1} (last segment for t = t_back).
   size_t Segment(double t) const {
-    auto it = std::upper_bound(
-        imu_.begin(), imu_.end(), t,
-        [](double v, const ImuRateSample& s) { return v < s.t_s; });
+    auto it = std::upper_bound(imu_.begin(), imu_.end(), t,
+                               [](double v, const ImuRateSample& s) { return v < s.t_s; });
     size_t k = it == imu_.begin() ? 0 : static_cast<size_t>(it - imu_.begin()) - 1;
     return std::min(k, imu_.size() >= 2 ? imu_.size() - 2 : 0);
   }
@@ -103,8 +100,7 @@ class RateIntegral {
 
 }  // namespace
 
-double NetRotationRate(const std::vector<ImuRateSample>& imu, double t0_s,
-                       double t1_s) {
+double NetRotationRate(const std::vector<ImuRateSample>& imu, double t0_s, double t1_s) {
   if (imu.empty()) return 0;
   return RateIntegral(imu).Mean(t0_s, t1_s).norm();
 }
@@ -151,8 +147,8 @@ bool AltitudeFilterOptions::Check(std::string* error) const {
     *error = "min_agl_m must be finite";
     return false;
   }
-  if (!(range_latency_s >= 0) || !(max_range_gap_s > 0) ||
-      !(takeoff_window_s >= 0) || !(max_valid_range_m > 0)) {
+  if (!(range_latency_s >= 0) || !(max_range_gap_s > 0) || !(takeoff_window_s >= 0) ||
+      !(max_valid_range_m > 0)) {
     *error =
         "range_latency_s, takeoff_window_s must be >= 0 and max_range_gap_s, "
         "max_valid_range_m > 0";
@@ -161,13 +157,11 @@ bool AltitudeFilterOptions::Check(std::string* error) const {
   return true;
 }
 
-AltitudeFilter::AltitudeFilter(const AltitudeFilterOptions& options,
-                               std::vector<RangeSample> range,
+AltitudeFilter::AltitudeFilter(const AltitudeFilterOptions& options, std::vector<RangeSample> range,
                                std::vector<TrackSample> track)
     : options_(options), track_(std::move(track)) {
   for (const RangeSample& r : range) {
-    if (std::isfinite(r.range_m) && r.range_m > 0 &&
-        r.range_m <= options_.max_valid_range_m) {
+    if (std::isfinite(r.range_m) && r.range_m > 0 && r.range_m <= options_.max_valid_range_m) {
       range_.push_back(r);
     }
   }
@@ -186,18 +180,16 @@ AltitudeDecision AltitudeFilter::At(double t_s) const {
   AltitudeDecision d;
   // Range readings within +-latency: the lowest one decides.
   const double lat = options_.range_latency_s;
-  auto lo = std::lower_bound(
-      range_.begin(), range_.end(), t_s - lat,
-      [](const RangeSample& r, double t) { return r.t_s < t; });
+  auto lo = std::lower_bound(range_.begin(), range_.end(), t_s - lat,
+                             [](const RangeSample& r, double t) { return r.t_s < t; });
   double lowest = INFINITY;
   for (auto it = lo; it != range_.end() && it->t_s <= t_s + lat; ++it) {
     lowest = std::min(lowest, it->range_m);
   }
   if (!std::isfinite(lowest)) {
     // No reading within the latency band: accept the nearest one if close.
-    auto after = std::lower_bound(
-        range_.begin(), range_.end(), t_s,
-        [](const RangeSample& r, double t) { return r.t_s < t; });
+    auto after = std::lower_bound(range_.begin(), range_.end(), t_s,
+                                  [](const RangeSample& r, double t) { return r.t_s < t; });
     double best_dt = INFINITY;
     if (after != range_.end()) {
       best_dt = after->t_s - t_s;
@@ -220,11 +212,9 @@ AltitudeDecision AltitudeFilter::At(double t_s) const {
     return d;
   }
   // GNSS fallback: altitude above the take-off point.
-  if (track_.size() >= 1 && t_s >= track_.front().t_s &&
-      t_s <= track_.back().t_s) {
-    auto it = std::lower_bound(
-        track_.begin(), track_.end(), t_s,
-        [](const TrackSample& s, double t) { return s.t_s < t; });
+  if (track_.size() >= 1 && t_s >= track_.front().t_s && t_s <= track_.back().t_s) {
+    auto it = std::lower_bound(track_.begin(), track_.end(), t_s,
+                               [](const TrackSample& s, double t) { return s.t_s < t; });
     double up;
     if (it == track_.begin()) {
       up = it->enu_m.z();
@@ -241,8 +231,7 @@ AltitudeDecision AltitudeFilter::At(double t_s) const {
   return d;
 }
 
-TrackInterpolator::TrackInterpolator(std::vector<TrackSample> track,
-                                     double smoothing_s,
+TrackInterpolator::TrackInterpolator(std::vector<TrackSample> track, double smoothing_s,
                                      bool horizontal_distance)
     : raw_(std::move(track)) {
   const size_t n = raw_.size();
@@ -270,8 +259,8 @@ bool TrackInterpolator::Covers(double t_s) const {
   return !t_.empty() && t_s >= t_.front() && t_s <= t_.back();
 }
 
-double TrackInterpolator::Interp(const std::vector<double>& t,
-                                 const std::vector<double>& v, double t_s) {
+double TrackInterpolator::Interp(const std::vector<double>& t, const std::vector<double>& v,
+                                 double t_s) {
   if (t.size() == 1) return v[0];
   auto it = std::lower_bound(t.begin(), t.end(), t_s);
   if (it == t.begin()) return v.front();
@@ -351,8 +340,7 @@ std::string Percentiles(const std::vector<double>& v, const std::vector<double>&
 
 }  // namespace
 
-std::string FilterDropMessage(const FilterDropStats& stats,
-                              const RotationFilterOptions& rotation,
+std::string FilterDropMessage(const FilterDropStats& stats, const RotationFilterOptions& rotation,
                               const AltitudeFilterOptions& altitude) {
   std::ostringstream m;
   m << std::setprecision(3);
@@ -369,12 +357,11 @@ std::string FilterDropMessage(const FilterDropStats& stats,
     auto it = stats.dropped.find(reason);
     return it == stats.dropped.end() ? 0 : it->second;
   };
-  m << ". |omega| " << Percentiles(stats.raw_rate_rad_s, {0.5, 0.9, 0.99}, "rad/s")
-    << " raw, " << Percentiles(stats.filtered_rate_rad_s, {0.5, 0.9, 0.99}, "rad/s")
-    << " averaged over " << rotation.averaging_window_s << " s (limit "
-    << rotation.max_rate_rad_s << " rad/s). AGL "
-    << Percentiles(stats.agl_m, {0.05, 0.5, 0.95}, "m") << " (limit "
-    << altitude.min_agl_m << " m).";
+  m << ". |omega| " << Percentiles(stats.raw_rate_rad_s, {0.5, 0.9, 0.99}, "rad/s") << " raw, "
+    << Percentiles(stats.filtered_rate_rad_s, {0.5, 0.9, 0.99}, "rad/s") << " averaged over "
+    << rotation.averaging_window_s << " s (limit " << rotation.max_rate_rad_s << " rad/s). AGL "
+    << Percentiles(stats.agl_m, {0.05, 0.5, 0.95}, "m") << " (limit " << altitude.min_agl_m
+    << " m).";
   // Point at the flags of the filters that did the dropping.
   std::vector<std::string> hints;
   if (count("rotation") > 0) {

@@ -68,8 +68,7 @@ struct RotationFilterOptions {
 // span is clipped to the samples; a single instant or one sample gives the
 // interpolated rate there). For a caller that knows a frame's event span.
 // `imu` must be sorted by time; 0 when empty.
-double NetRotationRate(const std::vector<ImuRateSample>& imu, double t0_s,
-                       double t1_s);
+double NetRotationRate(const std::vector<ImuRateSample>& imu, double t0_s, double t1_s);
 
 // The rate the filter judges at each IMU sample, next to the raw norm, for
 // diagnostics (same order and size as `imu`). Near the ends of the record the
@@ -108,16 +107,15 @@ struct AltitudeFilterOptions {
 
 struct AltitudeDecision {
   bool keep = false;
-  double agl_m = 0;        // the (lowest) height used for the decision
-  bool from_range = false; // false: GNSS fallback (or no data at all)
-  bool has_data = false;   // false: neither range nor GNSS covers t
+  double agl_m = 0;         // the (lowest) height used for the decision
+  bool from_range = false;  // false: GNSS fallback (or no data at all)
+  bool has_data = false;    // false: neither range nor GNSS covers t
 };
 
 class AltitudeFilter {
  public:
   // `range` and `track` must be sorted by time; either may be empty.
-  AltitudeFilter(const AltitudeFilterOptions& options,
-                 std::vector<RangeSample> range,
+  AltitudeFilter(const AltitudeFilterOptions& options, std::vector<RangeSample> range,
                  std::vector<TrackSample> track);
   AltitudeDecision At(double t_s) const;
   double takeoff_up_m() const { return takeoff_up_m_; }
@@ -145,8 +143,7 @@ class TrackInterpolator {
   size_t size() const { return raw_.size(); }
 
  private:
-  static double Interp(const std::vector<double>& t,
-                       const std::vector<double>& v, double t_s);
+  static double Interp(const std::vector<double>& t, const std::vector<double>& v, double t_s);
   std::vector<double> t_;
   std::vector<TrackSample> raw_;
   std::vector<double> arc_m_;
@@ -194,8 +191,7 @@ FilterDropVerdict JudgeFilterDrops(const FilterDropStats& stats);
 // and filtered, AGL percentiles 5/50/95 against the limits, and the prepare
 // flags that change the outcome (--max-rate, --rotation-window,
 // --no-rotation-filter, --min-agl, --no-altitude-filter).
-std::string FilterDropMessage(const FilterDropStats& stats,
-                              const RotationFilterOptions& rotation,
+std::string FilterDropMessage(const FilterDropStats& stats, const RotationFilterOptions& rotation,
                               const AltitudeFilterOptions& altitude);
 
 }  // namespace evortho

@@ -20,12 +20,13 @@ constexpr double kTwoPi = 6.283185307179586;
 // < 2e-7, and exactly 0 beyond x = 87.
 inline float FastExpNeg(float x) {
   if (!(x < 87.f)) return 0.f;
-  const float y = -x * 1.44269504f;  // log2(e)
+  const float y = -x * 1.44269504f;     // log2(e)
   int32_t n = static_cast<int32_t>(y);  // truncates towards 0 (y <= 0)
   if (static_cast<float>(n) > y) --n;
   const float f = y - static_cast<float>(n);  // [0, 1)
   const float p =
-      1.f + f * (0.693147182f + f * (0.240226337f + f * (0.0555036f + f * (0.00961355f + f * 0.00133335f))));
+      1.f + f * (0.693147182f +
+                 f * (0.240226337f + f * (0.0555036f + f * (0.00961355f + f * 0.00133335f))));
   const int32_t bits = (n + 127) << 23;
   float scale;
   std::memcpy(&scale, &bits, sizeof(scale));
@@ -58,7 +59,8 @@ struct PixelTime {
 class HpfReconstructor : public EventFrameReconstructor {
  public:
   HpfReconstructor(const ReconstructionOptions& o, int w, int h)
-      : width_(w), height_(h),
+      : width_(w),
+        height_(h),
         alpha_per_us_(static_cast<float>(kTwoPi * o.cutoff_hz * 1e-6)),
         c_(static_cast<float>(o.contrast_threshold)) {
     Reset();
@@ -150,7 +152,8 @@ class ZeroPhaseHpfReconstructor : public EventFrameReconstructor {
 class CfReconstructor : public EventFrameReconstructor {
  public:
   CfReconstructor(const ReconstructionOptions& o, int w, int h)
-      : width_(w), height_(h),
+      : width_(w),
+        height_(h),
         alpha_per_us_(static_cast<float>(kTwoPi * o.cutoff_hz * 1e-6)),
         c_(static_cast<float>(o.contrast_threshold)) {
     Reset();
@@ -175,8 +178,7 @@ class CfReconstructor : public EventFrameReconstructor {
     }
   }
   void AddLogFrame(int64_t t_us, const cv::Mat& log_frame) override {
-    if (log_frame.rows != height_ || log_frame.cols != width_ ||
-        log_frame.type() != CV_32F) {
+    if (log_frame.rows != height_ || log_frame.cols != width_ || log_frame.type() != CV_32F) {
       throw Error("complementary filter: log frame has the wrong size or type");
     }
     StartClock(t_us);
@@ -234,7 +236,8 @@ class CfReconstructor : public EventFrameReconstructor {
 class CountReconstructor : public EventFrameReconstructor {
  public:
   CountReconstructor(const ReconstructionOptions& o, int w, int h)
-      : width_(w), height_(h),
+      : width_(w),
+        height_(h),
         lambda_(static_cast<float>(std::exp(-1.0 / o.cutoff_events))),
         c_(static_cast<float>(o.contrast_threshold)),
         quiet_us_(static_cast<int64_t>(o.quiet_s * 1e6)) {
@@ -285,8 +288,7 @@ class CountReconstructor : public EventFrameReconstructor {
 // `window_s`; each window becomes a voxel grid and one recurrent step.
 class OnnxReconstructor : public EventFrameReconstructor {
  public:
-  OnnxReconstructor(const ReconstructionOptions& o, const std::string& path,
-                    int w, int h)
+  OnnxReconstructor(const ReconstructionOptions& o, const std::string& path, int w, int h)
       : options_(o), path_(path), width_(w), height_(h) {
     try {
       net_ = cv::dnn::readNetFromONNX(path);
@@ -379,8 +381,8 @@ bool ReconstructionOptions::Check(std::string* error) const {
     *error = "onnx: needs a model path (onnx:/path/model.onnx)";
     return false;
   }
-  if (!(window_s > 0) || !(history_s >= 0) || !(contrast_threshold > 0) ||
-      !(cutoff_hz >= 0) || !(cutoff_events > 0) || !(quiet_s >= 0)) {
+  if (!(window_s > 0) || !(history_s >= 0) || !(contrast_threshold > 0) || !(cutoff_hz >= 0) ||
+      !(cutoff_events > 0) || !(quiet_s >= 0)) {
     *error =
         "window_s, contrast_threshold, cutoff_events must be > 0; history_s, "
         "cutoff_hz, quiet_s >= 0";
@@ -390,33 +392,29 @@ bool ReconstructionOptions::Check(std::string* error) const {
     *error = "voxel_bins must be >= 1 and onnx_state_channels >= 0";
     return false;
   }
-  if (!(percentile_low >= 0 && percentile_low < percentile_high &&
-        percentile_high <= 100)) {
+  if (!(percentile_low >= 0 && percentile_low < percentile_high && percentile_high <= 100)) {
     *error = "need 0 <= percentile_low < percentile_high <= 100";
     return false;
   }
   return true;
 }
 
-std::unique_ptr<EventFrameReconstructor> MakeReconstructor(
-    const ReconstructionOptions& options, int width, int height) {
+std::unique_ptr<EventFrameReconstructor> MakeReconstructor(const ReconstructionOptions& options,
+                                                           int width, int height) {
   std::string error;
   if (!options.Check(&error)) throw Error("reconstruction options: " + error);
   if (width <= 0 || height <= 0) throw Error("reconstruction: empty sensor geometry");
-  if (options.method == "hpf")
-    return std::make_unique<HpfReconstructor>(options, width, height);
+  if (options.method == "hpf") return std::make_unique<HpfReconstructor>(options, width, height);
   if (options.method == "hpf2")
     return std::make_unique<ZeroPhaseHpfReconstructor>(options, width, height);
-  if (options.method == "cf")
-    return std::make_unique<CfReconstructor>(options, width, height);
+  if (options.method == "cf") return std::make_unique<CfReconstructor>(options, width, height);
   if (options.method == "count")
     return std::make_unique<CountReconstructor>(options, width, height);
-  return std::make_unique<OnnxReconstructor>(options, options.method.substr(5),
-                                             width, height);
+  return std::make_unique<OnnxReconstructor>(options, options.method.substr(5), width, height);
 }
 
-cv::Mat NormalizeContrast(const cv::Mat& image_f32, double percentile_low,
-                          double percentile_high, const cv::Mat& mask) {
+cv::Mat NormalizeContrast(const cv::Mat& image_f32, double percentile_low, double percentile_high,
+                          const cv::Mat& mask) {
   EVORTHO_CHECK(image_f32.type() == CV_32F);
   std::vector<float> values;
   values.reserve(image_f32.total());
@@ -430,8 +428,8 @@ cv::Mat NormalizeContrast(const cv::Mat& image_f32, double percentile_low,
   cv::Mat out(image_f32.size(), CV_8U, cv::Scalar(0));
   if (values.empty()) return out;
   auto pick = [&](double pct) {
-    const size_t k = std::min(values.size() - 1,
-                              static_cast<size_t>(pct / 100.0 * (values.size() - 1) + 0.5));
+    const size_t k =
+        std::min(values.size() - 1, static_cast<size_t>(pct / 100.0 * (values.size() - 1) + 0.5));
     std::nth_element(values.begin(), values.begin() + k, values.end());
     return values[k];
   };
@@ -458,8 +456,8 @@ cv::Mat EventCountImage(const std::vector<Event>& events, int width, int height)
   return count;
 }
 
-cv::Mat VoxelGrid(const Event* events, size_t n, int64_t t0_us, int64_t t1_us,
-                  int bins, int width, int height) {
+cv::Mat VoxelGrid(const Event* events, size_t n, int64_t t0_us, int64_t t1_us, int bins, int width,
+                  int height) {
   const int shape[4] = {1, bins, height, width};
   cv::Mat voxel(4, shape, CV_32F, cv::Scalar(0));
   float* v = voxel.ptr<float>();

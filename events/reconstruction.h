@@ -81,13 +81,13 @@ class EventFrameReconstructor {
 };
 
 // Throws evortho::Error for an unknown method or an unreadable ONNX model.
-std::unique_ptr<EventFrameReconstructor> MakeReconstructor(
-    const ReconstructionOptions& options, int width, int height);
+std::unique_ptr<EventFrameReconstructor> MakeReconstructor(const ReconstructionOptions& options,
+                                                           int width, int height);
 
 // Robust contrast normalisation: maps the [low, high] percentiles of the
 // finite values where mask != 0 (all pixels if mask is empty) to [0, 255].
-cv::Mat NormalizeContrast(const cv::Mat& image_f32, double percentile_low,
-                          double percentile_high, const cv::Mat& mask = {});
+cv::Mat NormalizeContrast(const cv::Mat& image_f32, double percentile_low, double percentile_high,
+                          const cv::Mat& mask = {});
 
 // Events per pixel (CV_32F) of a batch: the activity map used by fusion.
 cv::Mat EventCountImage(const std::vector<Event>& events, int width, int height);
@@ -95,7 +95,7 @@ cv::Mat EventCountImage(const std::vector<Event>& events, int width, int height)
 // The voxel grid of E2VID: `bins` time bins over [t0_us, t1_us], polarity
 // +-1 spread bilinearly in time, then non-zero cells normalised to zero mean
 // and unit standard deviation. Returns a 4-D blob 1 x bins x height x width.
-cv::Mat VoxelGrid(const Event* events, size_t n, int64_t t0_us, int64_t t1_us,
-                  int bins, int width, int height);
+cv::Mat VoxelGrid(const Event* events, size_t n, int64_t t0_us, int64_t t1_us, int bins, int width,
+                  int height);
 
 }  // namespace evortho

@@ -16,29 +16,40 @@ namespace fs = std::filesystem;
 
 const char* RecordingKindName(RecordingKind kind) {
   switch (kind) {
-    case RecordingKind::kSequenceFolder: return "sequence";
-    case RecordingKind::kMcap: return "mcap";
-    case RecordingKind::kRosBagFolder: return "ros2-bag";
-    case RecordingKind::kM3edHdf5: return "m3ed-hdf5";
+    case RecordingKind::kSequenceFolder:
+      return "sequence";
+    case RecordingKind::kMcap:
+      return "mcap";
+    case RecordingKind::kRosBagFolder:
+      return "ros2-bag";
+    case RecordingKind::kM3edHdf5:
+      return "m3ed-hdf5";
   }
   return "?";
 }
 
 const char* SensorRoleName(SensorRole role) {
   switch (role) {
-    case SensorRole::kEvents: return "events";
-    case SensorRole::kRgb: return "rgb";
-    case SensorRole::kImu: return "imu";
-    case SensorRole::kGnss: return "gnss";
-    case SensorRole::kRange: return "range";
-    case SensorRole::kTrigger: return "trigger";
+    case SensorRole::kEvents:
+      return "events";
+    case SensorRole::kRgb:
+      return "rgb";
+    case SensorRole::kImu:
+      return "imu";
+    case SensorRole::kGnss:
+      return "gnss";
+    case SensorRole::kRange:
+      return "range";
+    case SensorRole::kTrigger:
+      return "trigger";
   }
   return "?";
 }
 
 const std::vector<SensorRole>& AllSensorRoles() {
-  static const std::vector<SensorRole> roles = {SensorRole::kEvents, SensorRole::kRgb,   SensorRole::kImu,
-                                                SensorRole::kGnss,   SensorRole::kRange, SensorRole::kTrigger};
+  static const std::vector<SensorRole> roles = {SensorRole::kEvents, SensorRole::kRgb,
+                                                SensorRole::kImu,    SensorRole::kGnss,
+                                                SensorRole::kRange,  SensorRole::kTrigger};
   return roles;
 }
 
@@ -70,7 +81,8 @@ namespace {
 bool StartsWith(const std::string& path, const char* magic, size_t n) {
   std::ifstream in(path, std::ios::binary);
   std::string head(n, '\0');
-  return in.read(&head[0], static_cast<std::streamsize>(n)) && std::memcmp(head.data(), magic, n) == 0;
+  return in.read(&head[0], static_cast<std::streamsize>(n)) &&
+         std::memcmp(head.data(), magic, n) == 0;
 }
 
 }  // namespace
@@ -88,16 +100,20 @@ RecordingKind DetectRecordingKind(const std::string& path) {
   if (!fs::is_regular_file(path, ec)) throw Error("not a regular file or folder", path);
   if (StartsWith(path, "\x89MCAP0\r\n", 8)) return RecordingKind::kMcap;
   if (IsHdf5File(path)) return RecordingKind::kM3edHdf5;
-  throw Error("not a recording evortho reads (sequence folder, ROS 2 bag folder, .mcap or M3ED .h5)", path);
+  throw Error(
+      "not a recording evortho reads (sequence folder, ROS 2 bag folder, .mcap or M3ED .h5)", path);
 }
 
 std::unique_ptr<Recording> OpenRecording(const std::string& path, const RecordingOptions& options) {
   std::string error;
   if (!options.Check(&error)) throw Error("recording options: " + error, path);
   switch (DetectRecordingKind(path)) {
-    case RecordingKind::kSequenceFolder: return OpenSequenceRecording(path, options);
-    case RecordingKind::kMcap: return OpenBagRecording(path, options, RecordingKind::kMcap);
-    case RecordingKind::kRosBagFolder: return OpenBagRecording(path, options, RecordingKind::kRosBagFolder);
+    case RecordingKind::kSequenceFolder:
+      return OpenSequenceRecording(path, options);
+    case RecordingKind::kMcap:
+      return OpenBagRecording(path, options, RecordingKind::kMcap);
+    case RecordingKind::kRosBagFolder:
+      return OpenBagRecording(path, options, RecordingKind::kRosBagFolder);
     case RecordingKind::kM3edHdf5:
       // Throws naming the dataset at fault, or saying that a file without
       // camera frames is an event file (put it in a sequence folder).

@@ -51,17 +51,17 @@ struct RecordingOptions {
 
 // One RGB frame of the recording.
 struct RecordingFrame {
-  double t_s = 0;     // common clock
-  std::string name;   // for messages: file name or "topic #n"
+  double t_s = 0;    // common clock
+  std::string name;  // for messages: file name or "topic #n"
 };
 
 // A topic/dataset of the recording and what became of it.
 struct RecordingStream {
-  std::string name;       // topic or dataset or file
-  std::string type;       // ROS type, dataset kind, "csv", ...
-  std::string role;       // SensorRoleName, or "" when not used
+  std::string name;  // topic or dataset or file
+  std::string type;  // ROS type, dataset kind, "csv", ...
+  std::string role;  // SensorRoleName, or "" when not used
   int64_t messages = 0;
-  double t_first_s = 0;   // on the stream's own clock
+  double t_first_s = 0;  // on the stream's own clock
   double t_last_s = 0;
   bool supported = true;  // false: type unknown, skipped
 };

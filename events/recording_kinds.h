@@ -10,13 +10,15 @@
 namespace evortho {
 
 // A sensor-sequence folder (docs/formats.md), streams already on one clock.
-std::unique_ptr<Recording> OpenSequenceRecording(const std::string& dir, const RecordingOptions& options);
+std::unique_ptr<Recording> OpenSequenceRecording(const std::string& dir,
+                                                 const RecordingOptions& options);
 
 // A ROS 2 bag: one .mcap file (kMcap) or a rosbag2 folder (kRosBagFolder).
-std::unique_ptr<Recording> OpenBagRecording(const std::string& path, const RecordingOptions& options,
-                                            RecordingKind kind);
+std::unique_ptr<Recording> OpenBagRecording(const std::string& path,
+                                            const RecordingOptions& options, RecordingKind kind);
 
 // An M3ED-layout HDF5 file with camera frames under /ovc.
-std::unique_ptr<Recording> OpenM3edRecording(const std::string& path, const RecordingOptions& options);
+std::unique_ptr<Recording> OpenM3edRecording(const std::string& path,
+                                             const RecordingOptions& options);
 
 }  // namespace evortho

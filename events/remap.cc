@@ -48,11 +48,10 @@ Camera PinholeOf(const Camera& camera) {
   return pinhole;
 }
 
-cv::Mat ApplyRemap(const cv::Mat& source_image, const cv::Mat& map,
-                   cv::Mat* valid) {
+cv::Mat ApplyRemap(const cv::Mat& source_image, const cv::Mat& map, cv::Mat* valid) {
   cv::Mat out;
-  cv::remap(source_image, out, map, cv::noArray(), cv::INTER_LINEAR,
-            cv::BORDER_CONSTANT, cv::Scalar::all(0));
+  cv::remap(source_image, out, map, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_CONSTANT,
+            cv::Scalar::all(0));
   if (valid != nullptr) {
     // Valid only where all four bilinear taps lie inside the source.
     *valid = cv::Mat(map.size(), CV_8U);

@@ -31,7 +31,6 @@ Camera PinholeOf(const Camera& camera);
 
 // cv::remap with bilinear interpolation and a black border; `valid` (if not
 // null) receives 255 where the source covered the pixel.
-cv::Mat ApplyRemap(const cv::Mat& source_image, const cv::Mat& map,
-                   cv::Mat* valid = nullptr);
+cv::Mat ApplyRemap(const cv::Mat& source_image, const cv::Mat& map, cv::Mat* valid = nullptr);
 
 }  // namespace evortho

@@ -26,9 +26,11 @@ std::vector<ImuRateSample> ReadImuCsv(const std::string& path) {
   std::vector<ImuRateSample> imu(table.NumRows());
   for (size_t r = 0; r < table.NumRows(); ++r) {
     imu[r].t_s = table.GetDouble(r, ct);
-    imu[r].omega_rad_s = Eigen::Vector3d(table.GetDouble(r, cx), table.GetDouble(r, cy), table.GetDouble(r, cz));
+    imu[r].omega_rad_s =
+        Eigen::Vector3d(table.GetDouble(r, cx), table.GetDouble(r, cy), table.GetDouble(r, cz));
     if (ax >= 0 && ay >= 0 && az >= 0) {
-      imu[r].accel_m_s2 = Eigen::Vector3d(table.GetDouble(r, ax), table.GetDouble(r, ay), table.GetDouble(r, az));
+      imu[r].accel_m_s2 =
+          Eigen::Vector3d(table.GetDouble(r, ax), table.GetDouble(r, ay), table.GetDouble(r, az));
     }
     if (r > 0 && imu[r].t_s < imu[r - 1].t_s) {
       throw Error("IMU times must not decrease (" + table.Where(r, ct) + ")", path, "t");
@@ -110,7 +112,8 @@ class SequenceRecording : public Recording {
   }
 
   cv::Mat ReadRgb(size_t index) override {
-    if (index >= files_.size()) throw Error("RGB frame index out of range (call RgbFrames first)", dir_);
+    if (index >= files_.size())
+      throw Error("RGB frame index out of range (call RgbFrames first)", dir_);
     return ReadImage(files_[index]);
   }
 
@@ -156,7 +159,8 @@ class SequenceRecording : public Recording {
 
 }  // namespace
 
-std::unique_ptr<Recording> OpenSequenceRecording(const std::string& dir, const RecordingOptions& options) {
+std::unique_ptr<Recording> OpenSequenceRecording(const std::string& dir,
+                                                 const RecordingOptions& options) {
   return std::make_unique<SequenceRecording>(dir, options);
 }
 

@@ -24,17 +24,14 @@ bool SyncOptions::Check(std::string* error) const {
   if (gap_pattern.empty()) return fail("gap_pattern must not be empty");
   for (int g : gap_pattern)
     if (g < 1) return fail("gap_pattern entries must be >= 1 missing pulses");
-  if (!(period_s > 0) || !std::isfinite(period_s))
-    return fail("period_s must be > 0");
+  if (!(period_s > 0) || !std::isfinite(period_s)) return fail("period_s must be > 0");
   if (!(slot_tolerance > 0 && slot_tolerance < 0.5))
     return fail("slot_tolerance must be in (0, 0.5)");
   if (!(outlier_sigma > 0)) return fail("outlier_sigma must be > 0");
-  if (!(min_outlier_threshold_s >= 0))
-    return fail("min_outlier_threshold_s must be >= 0");
+  if (!(min_outlier_threshold_s >= 0)) return fail("min_outlier_threshold_s must be >= 0");
   if (min_matched_pulses < 2) return fail("min_matched_pulses must be >= 2");
   if (reference.empty()) return fail("reference sensor must be named");
-  if (trigger_edge < -1 || trigger_edge > 1)
-    return fail("trigger_edge must be -1, 0 or 1");
+  if (trigger_edge < -1 || trigger_edge > 1) return fail("trigger_edge must be -1, 0 or 1");
   return true;
 }
 
@@ -44,9 +41,8 @@ namespace {
 // whole number of periods (robust to drift: errors do not accumulate).
 // Stops once a slot beyond `max_slot` is reached. rel[j - a] = -1 marks a
 // pulse off the train.
-std::vector<int64_t> RelativeSlots(const std::vector<double>& t, size_t a,
-                                   double period, double tol,
-                                   int64_t max_slot) {
+std::vector<int64_t> RelativeSlots(const std::vector<double>& t, size_t a, double period,
+                                   double tol, int64_t max_slot) {
   std::vector<int64_t> rel;
   rel.push_back(0);
   size_t last = a;
@@ -68,23 +64,19 @@ std::vector<int64_t> RelativeSlots(const std::vector<double>& t, size_t a,
 
 }  // namespace
 
-PulseSlots AssignPulseSlots(const std::vector<double>& t,
-                            const SyncOptions& options,
+PulseSlots AssignPulseSlots(const std::vector<double>& t, const SyncOptions& options,
                             const std::string& source) {
   std::string error;
   if (!options.Check(&error)) throw Error("invalid sync options: " + error);
   for (size_t i = 0; i < t.size(); ++i) {
     if (!std::isfinite(t[i]))
-      throw Error(Str() << "pulse " << i << " has a non-finite time", source,
-                  "t");
+      throw Error(Str() << "pulse " << i << " has a non-finite time", source, "t");
     if (i > 0 && t[i] < t[i - 1])
-      throw Error(Str() << "pulse times are not sorted (pulse " << i << ")",
-                  source, "t");
+      throw Error(Str() << "pulse times are not sorted (pulse " << i << ")", source, "t");
   }
   const std::vector<int64_t> pattern = SyncPulseSlots(options.gap_pattern, 1);
   const int64_t s_last = pattern.back();
-  constexpr int64_t kRegularCheck =
-      10;  // regular slots checked after the pattern
+  constexpr int64_t kRegularCheck = 10;  // regular slots checked after the pattern
   constexpr int64_t kRegularNeeded = 7;
   std::vector<bool> is_pattern(s_last + 1, false);
   for (int64_t s : pattern) is_pattern[s] = true;
@@ -93,8 +85,7 @@ PulseSlots AssignPulseSlots(const std::vector<double>& t,
   const double tol = options.slot_tolerance;
   int64_t found_a = -1, found_s = -1;
   for (size_t a = 0; a < t.size() && found_a < 0; ++a) {
-    const std::vector<int64_t> rel =
-        RelativeSlots(t, a, period, tol, s_last + kRegularCheck);
+    const std::vector<int64_t> rel = RelativeSlots(t, a, period, tol, s_last + kRegularCheck);
     // Hypotheses: pulse a is pattern pulse s (s > 0: the earlier ones lost).
     for (int64_t s : pattern) {
       int silent_hits = 0, present = 0, regular = 0;
@@ -123,12 +114,11 @@ PulseSlots AssignPulseSlots(const std::vector<double>& t,
         Str() << "sync start pattern (gaps " <<
             [&] {
               std::string p;
-              for (int g : options.gap_pattern)
-                p += (p.empty() ? "" : ",") + std::to_string(g);
+              for (int g : options.gap_pattern) p += (p.empty() ? "" : ",") + std::to_string(g);
               return p;
             }()
-              << " missing pulses at " << 1.0 / period << " Hz) not found in "
-              << t.size() << " pulses",
+              << " missing pulses at " << 1.0 / period << " Hz) not found in " << t.size()
+              << " pulses",
         source, "t");
 
   PulseSlots out;
@@ -155,8 +145,7 @@ PulseSlots AssignPulseSlots(const std::vector<double>& t,
   return out;
 }
 
-ClockModel FitClock(const std::vector<double>& x_in,
-                    const std::vector<double>& y_in,
+ClockModel FitClock(const std::vector<double>& x_in, const std::vector<double>& y_in,
                     const SyncOptions& options) {
   EVORTHO_CHECK(x_in.size() == y_in.size());
   const size_t n = x_in.size();
@@ -194,11 +183,10 @@ ClockModel FitClock(const std::vector<double>& x_in,
     std::vector<double> abs_r;
     for (size_t i = 0; i < n; ++i)
       if (inlier[i]) abs_r.push_back(std::abs(r[i]));
-    std::nth_element(abs_r.begin(), abs_r.begin() + abs_r.size() / 2,
-                     abs_r.end());
+    std::nth_element(abs_r.begin(), abs_r.begin() + abs_r.size() / 2, abs_r.end());
     const double mad = abs_r[abs_r.size() / 2];
-    const double threshold = std::max(options.min_outlier_threshold_s,
-                                      options.outlier_sigma * 1.4826 * mad);
+    const double threshold =
+        std::max(options.min_outlier_threshold_s, options.outlier_sigma * 1.4826 * mad);
     bool changed = false;
     for (size_t i = 0; i < n; ++i) {
       const bool in = std::abs(r[i]) <= threshold;
@@ -229,10 +217,9 @@ ClockModel FitClock(const std::vector<double>& x_in,
   return m;
 }
 
-std::vector<ClockModel> SynchroniseClocks(
-    const std::map<std::string, std::vector<double>>& pulses,
-    const std::map<std::string, std::string>& sources,
-    const SyncOptions& options) {
+std::vector<ClockModel> SynchroniseClocks(const std::map<std::string, std::vector<double>>& pulses,
+                                          const std::map<std::string, std::string>& sources,
+                                          const SyncOptions& options) {
   std::string error;
   if (!options.Check(&error)) throw Error("invalid sync options: " + error);
   auto source_of = [&](const std::string& s) {
@@ -241,17 +228,14 @@ std::vector<ClockModel> SynchroniseClocks(
   };
   const auto ref_it = pulses.find(options.reference);
   if (ref_it == pulses.end())
-    throw Error(
-        "no sync pulses for the reference sensor '" + options.reference + "'",
-        "", "--reference");
+    throw Error("no sync pulses for the reference sensor '" + options.reference + "'", "",
+                "--reference");
   std::map<std::string, PulseSlots> slots;
   for (const auto& [sensor, t] : pulses) {
     slots[sensor] = AssignPulseSlots(t, options, source_of(sensor));
-    LogInfo("sync",
-            Str() << sensor << ": " << t.size() << " pulses, "
-                  << slots[sensor].num_assigned << " on the train"
-                  << (slots[sensor].anchor_index < 0 ? " (anchor pulse lost)"
-                                                     : ""));
+    LogInfo("sync", Str() << sensor << ": " << t.size() << " pulses, " << slots[sensor].num_assigned
+                          << " on the train"
+                          << (slots[sensor].anchor_index < 0 ? " (anchor pulse lost)" : ""));
   }
   const std::vector<double>& t_ref = ref_it->second;
   std::unordered_map<int64_t, double> ref_by_slot;
@@ -272,11 +256,10 @@ std::vector<ClockModel> SynchroniseClocks(
     }
     if (static_cast<int>(x.size()) < options.min_matched_pulses)
       throw Error(Str() << "only " << x.size() << " pulses of '" << sensor
-                        << "' match the reference '" << options.reference
-                        << "' (need " << options.min_matched_pulses << ")",
+                        << "' match the reference '" << options.reference << "' (need "
+                        << options.min_matched_pulses << ")",
                   source_of(sensor), "t");
-    ClockModel m =
-        sensor == options.reference ? ClockModel() : FitClock(x, y, options);
+    ClockModel m = sensor == options.reference ? ClockModel() : FitClock(x, y, options);
     m.sensor = sensor;
     m.source = source_of(sensor);
     m.pulses = static_cast<int64_t>(t.size());
@@ -284,10 +267,9 @@ std::vector<ClockModel> SynchroniseClocks(
     // A residual near the period means pulses were paired with the wrong
     // slots: refuse rather than write a wrong clock.
     if (m.residual_rms_s > 0.25 * options.period_s)
-      throw Error(
-          Str() << "clock fit of '" << sensor << "' leaves " << m.residual_rms_s
-                << " s RMS residual: pulses do not form a consistent train",
-          m.source, "t");
+      throw Error(Str() << "clock fit of '" << sensor << "' leaves " << m.residual_rms_s
+                        << " s RMS residual: pulses do not form a consistent train",
+                  m.source, "t");
     clocks.push_back(m);
   }
   return clocks;
@@ -297,14 +279,12 @@ std::string SyncSummary::BriefReport() const {
   std::string s = Str() << "reference clock: " << reference << "\n";
   for (const ClockModel& c : clocks) {
     char buf[512];
-    std::snprintf(
-        buf, sizeof(buf),
-        "  %-10s offset %+.9f s, drift %+.3f ppm, %lld/%lld pulses matched, "
-        "%lld rejected, residual RMS %.2f us (max %.2f us)\n",
-        c.sensor.c_str(), c.offset_s, c.drift_ppm,
-        static_cast<long long>(c.matched), static_cast<long long>(c.pulses),
-        static_cast<long long>(c.rejected), c.residual_rms_s * 1e6,
-        c.residual_max_s * 1e6);
+    std::snprintf(buf, sizeof(buf),
+                  "  %-10s offset %+.9f s, drift %+.3f ppm, %lld/%lld pulses matched, "
+                  "%lld rejected, residual RMS %.2f us (max %.2f us)\n",
+                  c.sensor.c_str(), c.offset_s, c.drift_ppm, static_cast<long long>(c.matched),
+                  static_cast<long long>(c.pulses), static_cast<long long>(c.rejected),
+                  c.residual_rms_s * 1e6, c.residual_max_s * 1e6);
     s += buf;
   }
   if (!clocks_path.empty()) s += "clocks: " + clocks_path + "\n";
@@ -346,15 +326,14 @@ std::string ClocksYaml(const SyncSummary& summary, const SyncOptions& options) {
     y += (i ? ", " : "") + std::to_string(options.gap_pattern[i]);
   y += "]\nsensors:\n";
   for (const ClockModel& c : summary.clocks) {
-    std::snprintf(
-        buf, sizeof(buf),
-        "  %s:\n    source: %s\n    offset_s: %.9f\n    drift_ppm: %.6f\n"
-        "    pulses_recorded: %lld\n    pulses_matched: %lld\n"
-        "    pulses_rejected: %lld\n    residual_rms_s: %.3e\n"
-        "    residual_max_s: %.3e\n",
-        c.sensor.c_str(), YamlQuote(c.source).c_str(), c.offset_s, c.drift_ppm,
-        static_cast<long long>(c.pulses), static_cast<long long>(c.matched),
-        static_cast<long long>(c.rejected), c.residual_rms_s, c.residual_max_s);
+    std::snprintf(buf, sizeof(buf),
+                  "  %s:\n    source: %s\n    offset_s: %.9f\n    drift_ppm: %.6f\n"
+                  "    pulses_recorded: %lld\n    pulses_matched: %lld\n"
+                  "    pulses_rejected: %lld\n    residual_rms_s: %.3e\n"
+                  "    residual_max_s: %.3e\n",
+                  c.sensor.c_str(), YamlQuote(c.source).c_str(), c.offset_s, c.drift_ppm,
+                  static_cast<long long>(c.pulses), static_cast<long long>(c.matched),
+                  static_cast<long long>(c.rejected), c.residual_rms_s, c.residual_max_s);
     y += buf;
   }
   return y;
@@ -367,19 +346,16 @@ SyncSummary SyncSequence(const SyncOptions& options, const std::string& seq_dir,
   std::string error;
   if (!options.Check(&error)) throw Error("invalid sync options: " + error);
   std::error_code ec;
-  if (!fs::is_directory(seq_dir, ec))
-    throw Error("sequence folder not found", seq_dir);
+  if (!fs::is_directory(seq_dir, ec)) throw Error("sequence folder not found", seq_dir);
   const fs::path sync_dir = fs::path(seq_dir) / "sync";
   if (!fs::is_directory(sync_dir, ec))
-    throw Error("no sync/ folder with <sensor>.csv pulse times",
-                sync_dir.string());
+    throw Error("no sync/ folder with <sensor>.csv pulse times", sync_dir.string());
 
   std::map<std::string, std::vector<double>> pulses;
   std::map<std::string, std::string> sources;
   std::vector<fs::path> csvs;
   for (const auto& e : fs::directory_iterator(sync_dir, ec))
-    if (e.is_regular_file() && e.path().extension() == ".csv")
-      csvs.push_back(e.path());
+    if (e.is_regular_file() && e.path().extension() == ".csv") csvs.push_back(e.path());
   std::sort(csvs.begin(), csvs.end());
   for (const fs::path& p : csvs) {
     const std::string sensor = p.stem().string();
@@ -396,15 +372,14 @@ SyncSummary SyncSequence(const SyncOptions& options, const std::string& seq_dir,
     auto reader = OpenEventReader(recording);
     std::vector<double> t;
     for (const Trigger& tr : reader->Triggers()) {
-      if (options.trigger_edge >= 0 && tr.value != options.trigger_edge)
-        continue;
+      if (options.trigger_edge >= 0 && tr.value != options.trigger_edge) continue;
       if (options.trigger_id >= 0 && tr.id != options.trigger_id) continue;
       t.push_back(tr.t_us * 1e-6);
     }
     if (!t.empty()) {
       if (pulses.count("events"))
-        LogWarning("sync", "using the trigger events of " + recording +
-                               ", not " + sources["events"]);
+        LogWarning("sync",
+                   "using the trigger events of " + recording + ", not " + sources["events"]);
       pulses["events"] = t;
       sources["events"] = recording;
     }
@@ -422,31 +397,25 @@ SyncSummary SyncSequence(const SyncOptions& options, const std::string& seq_dir,
   WriteTextFileAtomic(summary.clocks_path, ClocksYaml(summary, options));
 
   if (!apply_dir.empty()) {
-    if (fs::exists(apply_dir, ec) &&
-        fs::equivalent(fs::path(apply_dir), fs::path(seq_dir), ec))
-      throw Error("the synchronised copy must not overwrite the sequence",
-                  apply_dir, "--apply");
+    if (fs::exists(apply_dir, ec) && fs::equivalent(fs::path(apply_dir), fs::path(seq_dir), ec))
+      throw Error("the synchronised copy must not overwrite the sequence", apply_dir, "--apply");
     const bool has_rgb = fs::is_directory(fs::path(seq_dir) / "rgb", ec);
-    fs::create_directories(
-        has_rgb ? fs::path(apply_dir) / "rgb" : fs::path(apply_dir), ec);
-    if (ec)
-      throw Error("cannot create folder: " + ec.message(), apply_dir,
-                  "--apply");
+    fs::create_directories(has_rgb ? fs::path(apply_dir) / "rgb" : fs::path(apply_dir), ec);
+    if (ec) throw Error("cannot create folder: " + ec.message(), apply_dir, "--apply");
     std::map<std::string, const ClockModel*> by_sensor;
     for (const ClockModel& c : summary.clocks) by_sensor[c.sensor] = &c;
-    const std::vector<std::pair<std::string, std::string>> data = {
-        {"imu", "imu.csv"},
-        {"gnss", "gnss.csv"},
-        {"range", "range.csv"},
-        {"rgb", "rgb/frames.csv"}};
+    const std::vector<std::pair<std::string, std::string>> data = {{"imu", "imu.csv"},
+                                                                   {"gnss", "gnss.csv"},
+                                                                   {"range", "range.csv"},
+                                                                   {"rgb", "rgb/frames.csv"}};
     std::vector<std::string> rewritten;
     for (const auto& [sensor, rel] : data) {
       const fs::path in = fs::path(seq_dir) / rel;
       if (!fs::is_regular_file(in, ec)) continue;
       const auto it = by_sensor.find(sensor);
       if (it == by_sensor.end()) {
-        LogWarning("sync", Str() << rel << ": no sync pulses for '" << sensor
-                                 << "', copied unchanged");
+        LogWarning("sync",
+                   Str() << rel << ": no sync pulses for '" << sensor << "', copied unchanged");
         continue;
       }
       const CsvTable table = CsvTable::Read(in.string());
@@ -455,11 +424,9 @@ SyncSummary SyncSequence(const SyncOptions& options, const std::string& seq_dir,
       for (size_t r = 0; r < table.NumRows(); ++r) {
         rows[r].resize(table.header().size());
         for (size_t c = 0; c < table.header().size(); ++c)
-          rows[r][c] =
-              static_cast<int>(c) == ct
-                  ? FormatDouble(
-                        it->second->ToReference(table.GetDouble(r, ct)), 16)
-                  : table.GetString(r, static_cast<int>(c));
+          rows[r][c] = static_cast<int>(c) == ct
+                           ? FormatDouble(it->second->ToReference(table.GetDouble(r, ct)), 16)
+                           : table.GetString(r, static_cast<int>(c));
       }
       const std::string out = (fs::path(apply_dir) / rel).string();
       WriteCsvAtomic(out, table.header(), rows);
@@ -470,17 +437,14 @@ SyncSummary SyncSequence(const SyncOptions& options, const std::string& seq_dir,
     auto link = [&](const fs::path& from, const fs::path& to) {
       fs::remove(to, ec);
       fs::create_symlink(fs::absolute(from), to, ec);
-      if (ec)
-        throw Error("cannot create symlink: " + ec.message(), to.string());
+      if (ec) throw Error("cannot create symlink: " + ec.message(), to.string());
     };
     for (const auto& e : fs::directory_iterator(seq_dir, ec)) {
       const std::string name = e.path().filename().string();
       if (name == "sync" || name == "rgb") continue;
       // The copy may live inside the sequence: never link it into itself.
       if (fs::equivalent(e.path(), fs::path(apply_dir), ec)) continue;
-      if (std::find(rewritten.begin(), rewritten.end(), name) !=
-          rewritten.end())
-        continue;
+      if (std::find(rewritten.begin(), rewritten.end(), name) != rewritten.end()) continue;
       link(e.path(), fs::path(apply_dir) / name);
     }
     const fs::path rgb = fs::path(seq_dir) / "rgb";
@@ -488,22 +452,18 @@ SyncSummary SyncSequence(const SyncOptions& options, const std::string& seq_dir,
       for (const auto& e : fs::directory_iterator(rgb, ec)) {
         const std::string name = e.path().filename().string();
         if (name == "frames.csv" &&
-            std::find(rewritten.begin(), rewritten.end(), "rgb/frames.csv") !=
-                rewritten.end())
+            std::find(rewritten.begin(), rewritten.end(), "rgb/frames.csv") != rewritten.end())
           continue;
         link(e.path(), fs::path(apply_dir) / "rgb" / name);
       }
     }
     if (options.reference != "events" && by_sensor.count("events"))
-      LogWarning(
-          "sync",
-          "the event recording stays on its own clock (see clocks.yaml)");
+      LogWarning("sync", "the event recording stays on its own clock (see clocks.yaml)");
     summary.applied_dir = apply_dir;
   }
   summary.seconds = timer.ElapsedSeconds();
-  LogInfo("sync", Str() << summary.clocks.size() << " clocks fitted against '"
-                        << summary.reference << "' in " << summary.seconds
-                        << " s");
+  LogInfo("sync", Str() << summary.clocks.size() << " clocks fitted against '" << summary.reference
+                        << "' in " << summary.seconds << " s");
   return summary;
 }
 

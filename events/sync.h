@@ -81,8 +81,7 @@ struct PulseSlots {
   int64_t num_assigned = 0;
   int64_t num_unassigned = 0;
 };
-PulseSlots AssignPulseSlots(const std::vector<double>& t_local_s,
-                            const SyncOptions& options,
+PulseSlots AssignPulseSlots(const std::vector<double>& t_local_s, const SyncOptions& options,
                             const std::string& source);
 
 // Clock of one sensor against the reference:
@@ -103,16 +102,14 @@ struct ClockModel {
 };
 
 // Robust line fit of t_ref against t_local (equal lengths, >= 2 pairs).
-ClockModel FitClock(const std::vector<double>& t_local_s,
-                    const std::vector<double>& t_ref_s,
+ClockModel FitClock(const std::vector<double>& t_local_s, const std::vector<double>& t_ref_s,
                     const SyncOptions& options);
 
 // Pulse trains of every sensor (local seconds) -> one clock per sensor
 // against `options.reference` (its own model is the identity).
 std::vector<ClockModel> SynchroniseClocks(
     const std::map<std::string, std::vector<double>>& pulses_s,
-    const std::map<std::string, std::string>& sources,
-    const SyncOptions& options);
+    const std::map<std::string, std::string>& sources, const SyncOptions& options);
 
 struct SyncSummary {
   std::string reference;

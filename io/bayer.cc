@@ -14,11 +14,16 @@ namespace evortho {
 
 const char* BayerPatternName(BayerPattern pattern) {
   switch (pattern) {
-    case BayerPattern::kRGGB: return "RGGB";
-    case BayerPattern::kBGGR: return "BGGR";
-    case BayerPattern::kGRBG: return "GRBG";
-    case BayerPattern::kGBRG: return "GBRG";
-    case BayerPattern::kNone: break;
+    case BayerPattern::kRGGB:
+      return "RGGB";
+    case BayerPattern::kBGGR:
+      return "BGGR";
+    case BayerPattern::kGRBG:
+      return "GRBG";
+    case BayerPattern::kGBRG:
+      return "GBRG";
+    case BayerPattern::kNone:
+      break;
   }
   return "none";
 }
@@ -26,11 +31,16 @@ const char* BayerPatternName(BayerPattern pattern) {
 int OpenCvBayerToBgrCode(BayerPattern pattern, bool edge_aware) {
   // OpenCV names the pattern by the second row's middle pair (see bayer.h).
   switch (pattern) {
-    case BayerPattern::kRGGB: return edge_aware ? cv::COLOR_BayerBG2BGR_EA : cv::COLOR_BayerBG2BGR;
-    case BayerPattern::kBGGR: return edge_aware ? cv::COLOR_BayerRG2BGR_EA : cv::COLOR_BayerRG2BGR;
-    case BayerPattern::kGRBG: return edge_aware ? cv::COLOR_BayerGB2BGR_EA : cv::COLOR_BayerGB2BGR;
-    case BayerPattern::kGBRG: return edge_aware ? cv::COLOR_BayerGR2BGR_EA : cv::COLOR_BayerGR2BGR;
-    case BayerPattern::kNone: break;
+    case BayerPattern::kRGGB:
+      return edge_aware ? cv::COLOR_BayerBG2BGR_EA : cv::COLOR_BayerBG2BGR;
+    case BayerPattern::kBGGR:
+      return edge_aware ? cv::COLOR_BayerRG2BGR_EA : cv::COLOR_BayerRG2BGR;
+    case BayerPattern::kGRBG:
+      return edge_aware ? cv::COLOR_BayerGB2BGR_EA : cv::COLOR_BayerGB2BGR;
+    case BayerPattern::kGBRG:
+      return edge_aware ? cv::COLOR_BayerGR2BGR_EA : cv::COLOR_BayerGR2BGR;
+    case BayerPattern::kNone:
+      break;
   }
   return -1;
 }
@@ -103,10 +113,10 @@ double DetailCorrelation(const cv::Mat& x, const cv::Mat& y) {
 }
 
 struct Carriers {
-  double cos23 = 0;       // cosine of the (pi,0) and (0,pi) carriers
-  double rms23 = 0;       // their RMS
-  double rms1 = 0;        // RMS of the (pi,pi) carrier
-  double lum_std = 0;     // std of the low-passed luminance
+  double cos23 = 0;    // cosine of the (pi,0) and (0,pi) carriers
+  double rms23 = 0;    // their RMS
+  double rms1 = 0;     // RMS of the (pi,pi) carrier
+  double lum_std = 0;  // std of the low-passed luminance
 };
 
 Carriers MeasureCarriers(const cv::Mat& f) {
@@ -227,7 +237,8 @@ BayerPattern ParseBayerOption(const std::string& value, bool* detect) {
   }
   if (detect != nullptr) *detect = false;
   if (v == "auto") {
-    if (detect == nullptr) throw Error("--bayer auto: this caller needs a fixed pattern", "", "--bayer");
+    if (detect == nullptr)
+      throw Error("--bayer auto: this caller needs a fixed pattern", "", "--bayer");
     *detect = true;
     return BayerPattern::kNone;
   }
@@ -236,9 +247,11 @@ BayerPattern ParseBayerOption(const std::string& value, bool* detect) {
   if (v == "bg" || v == "bggr") return BayerPattern::kBGGR;
   if (v == "gr" || v == "grbg") return BayerPattern::kGRBG;
   if (v == "gb" || v == "gbrg") return BayerPattern::kGBRG;
-  throw Error("--bayer must be auto, none, RG, BG, GR or GB (the first row of the 2x2 block, "
-              "as in ROS bayer_rggb8), got '" + value + "'",
-              "", "--bayer");
+  throw Error(
+      "--bayer must be auto, none, RG, BG, GR or GB (the first row of the 2x2 block, "
+      "as in ROS bayer_rggb8), got '" +
+          value + "'",
+      "", "--bayer");
 }
 
 }  // namespace evortho

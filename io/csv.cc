@@ -56,8 +56,7 @@ CsvTable CsvTable::Parse(const std::string& text, const std::string& path) {
   int line_no = 0;
   while (std::getline(in, line)) {
     ++line_no;
-    if (line_no == 1 && line.size() >= 3 &&
-        static_cast<unsigned char>(line[0]) == 0xEF)
+    if (line_no == 1 && line.size() >= 3 && static_cast<unsigned char>(line[0]) == 0xEF)
       line = line.substr(3);  // UTF-8 BOM
     const std::string trimmed = Trim(line);
     if (trimmed.empty() || trimmed[0] == '#') continue;
@@ -70,14 +69,15 @@ CsvTable CsvTable::Parse(const std::string& text, const std::string& path) {
                             "', not ',': write comma-separated values",
                         path, "line " + std::to_string(line_no));
       for (auto& c : cells) {
-        if (c.empty()) throw Error("empty column name in header", path, "line " + std::to_string(line_no));
+        if (c.empty())
+          throw Error("empty column name in header", path, "line " + std::to_string(line_no));
       }
       t.header_ = std::move(cells);
       continue;
     }
     if (cells.size() != t.header_.size())
-      throw Error("expected " + std::to_string(t.header_.size()) +
-                      " columns, found " + std::to_string(cells.size()),
+      throw Error("expected " + std::to_string(t.header_.size()) + " columns, found " +
+                      std::to_string(cells.size()),
                   path, "line " + std::to_string(line_no));
     t.rows_.push_back(std::move(cells));
     t.line_numbers_.push_back(line_no);
@@ -101,13 +101,10 @@ int CsvTable::Column(const std::string& name) const {
               "column '" + name + "'");
 }
 
-const std::string& CsvTable::GetString(size_t row, int col) const {
-  return rows_.at(row).at(col);
-}
+const std::string& CsvTable::GetString(size_t row, int col) const { return rows_.at(row).at(col); }
 
 std::string CsvTable::Where(size_t row, int col) const {
-  return "line " + std::to_string(line_numbers_[row]) + ", column '" +
-         header_[col] + "'";
+  return "line " + std::to_string(line_numbers_[row]) + ", column '" + header_[col] + "'";
 }
 
 double CsvTable::GetDouble(size_t row, int col) const {
@@ -118,8 +115,7 @@ double CsvTable::GetDouble(size_t row, int col) const {
   const double v = std::strtod(s.c_str(), &end);
   if (end == s.c_str() || *end != '\0' || errno == ERANGE)
     throw Error("not a number: '" + s + "'", path_, Where(row, col));
-  if (!std::isfinite(v))
-    throw Error("value is NaN or infinite", path_, Where(row, col));
+  if (!std::isfinite(v)) throw Error("value is NaN or infinite", path_, Where(row, col));
   return v;
 }
 
@@ -135,8 +131,7 @@ std::string FormatDouble(double v, int precision) {
   return buf;
 }
 
-void WriteCsvAtomic(const std::string& path,
-                    const std::vector<std::string>& header,
+void WriteCsvAtomic(const std::string& path, const std::vector<std::string>& header,
                     const std::vector<std::vector<std::string>>& rows) {
   const std::string tmp = TemporaryPathFor(path);
   {

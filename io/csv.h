@@ -39,8 +39,7 @@ class CsvTable {
 };
 
 // Writes CSV rows atomically (temporary file + rename).
-void WriteCsvAtomic(const std::string& path,
-                    const std::vector<std::string>& header,
+void WriteCsvAtomic(const std::string& path, const std::vector<std::string>& header,
                     const std::vector<std::vector<std::string>>& rows);
 
 // Formats a double with enough digits for a lossless round trip.

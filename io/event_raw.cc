@@ -32,8 +32,7 @@ const char* RawFormatName(RawFormat format) {
 namespace {
 
 std::string Lower(std::string s) {
-  for (char& c : s)
-    c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
   return s;
 }
 
@@ -61,8 +60,7 @@ bool ParsePositiveInt(const std::string& s, int* v) {
 EventGeometry GeometryFromSensorName(const std::string& name) {
   const std::string n = Lower(name);
   auto has = [&](const char* s) { return n.find(s) != std::string::npos; };
-  if (has("gen41") || has("gen4") || has("imx636") || has("imx646") ||
-      has("imx_636"))
+  if (has("gen41") || has("gen4") || has("imx636") || has("imx646") || has("imx_636"))
     return {1280, 720};
   if (has("imx8") || has("genx320") || has("imx_8")) return {320, 320};
   if (has("gen31") || has("gen3") || has("vga")) return {640, 480};
@@ -91,17 +89,14 @@ RawHeader ReadRawHeader(const std::string& path) {
     if (!std::getline(f, line)) throw Error("truncated header", path);
     // A last header line without '\n' ends the file: no newline to skip.
     offset += line.size() + (f.eof() ? 0 : 1);
-    if (line.size() > 4096)
-      throw Error("header line too long (not a Prophesee file?)", path);
+    if (line.size() > 4096) throw Error("header line too long (not a Prophesee file?)", path);
     if (!line.empty() && line.back() == '\r') line.pop_back();
     std::string body = Trim(line.substr(1));
     h.lines.push_back(body);
     if (Lower(body) == "end") break;  // openeb >= 3 ends headers with "% end"
     const size_t sp = body.find(' ');
-    const std::string key =
-        Lower(sp == std::string::npos ? body : body.substr(0, sp));
-    const std::string value =
-        sp == std::string::npos ? "" : Trim(body.substr(sp + 1));
+    const std::string key = Lower(sp == std::string::npos ? body : body.substr(0, sp));
+    const std::string value = sp == std::string::npos ? "" : Trim(body.substr(sp + 1));
     h.fields[key] = value;
     if (key == "evt") {
       evt_version = value;
@@ -131,9 +126,8 @@ RawHeader ReadRawHeader(const std::string& path) {
       ParsePositiveInt(value, &width);
     } else if (key == "height") {
       ParsePositiveInt(value, &height);
-    } else if (key == "plugin_name" || key == "sensor_name" ||
-               key == "sensor_generation" || key == "camera_integrator_name" ||
-               key == "system_id" || key == "sensor") {
+    } else if (key == "plugin_name" || key == "sensor_name" || key == "sensor_generation" ||
+               key == "camera_integrator_name" || key == "system_id" || key == "sensor") {
       if (sensor_geometry.width == 0) {
         EventGeometry g = GeometryFromSensorName(value);
         if (key == "sensor_generation") {
@@ -145,8 +139,7 @@ RawHeader ReadRawHeader(const std::string& path) {
       }
     }
   }
-  if (h.lines.empty())
-    throw Error("no '%' header: not a Prophesee RAW/DAT file", path);
+  if (h.lines.empty()) throw Error("no '%' header: not a Prophesee RAW/DAT file", path);
   h.data_offset = offset;
 
   if (evt_version.rfind("3", 0) == 0 || format_name == "evt3") {
@@ -164,12 +157,11 @@ RawHeader ReadRawHeader(const std::string& path) {
     f.clear();
     f.seekg(static_cast<std::streamoff>(offset));
     if (!f.read(reinterpret_cast<char*>(ts), 2))
-      throw Error("DAT file has no event type/size bytes after the header",
-                  path);
+      throw Error("DAT file has no event type/size bytes after the header", path);
     if (ts[1] != 8)
-      throw Error(Str() << "unsupported DAT event size " << int(ts[1])
-                        << " (expected 8-byte TD events)",
-                  path, "event size");
+      throw Error(
+          Str() << "unsupported DAT event size " << int(ts[1]) << " (expected 8-byte TD events)",
+          path, "event size");
     h.format = RawFormat::kDat;
     h.data_offset = offset + 2;
   }
@@ -254,8 +246,7 @@ size_t Evt3Decoder::Decode(const uint16_t* words, size_t n, Event* out,
         const uint32_t h = w & 0xFFF;
         // A backward jump of more than half the 12-bit range is the 2^24 us
         // wrap-around of the time base.
-        if (have_time && h < last_high && last_high - h > 2048)
-          high_us += int64_t{1} << 24;
+        if (have_time && h < last_high && last_high - h > 2048) high_us += int64_t{1} << 24;
         high_us = (high_us & ~((int64_t{1} << 24) - 1)) | (int64_t{h} << 12);
         t = high_us | (t & 0xFFF);
         last_high = h;
@@ -264,8 +255,8 @@ size_t Evt3Decoder::Decode(const uint16_t* words, size_t n, Event* out,
       }
       case 0xA:  // EXT_TRIGGER
         if (triggers && have_time)
-          triggers->push_back({t, static_cast<int8_t>(w & 1),
-                               static_cast<int16_t>((w >> 8) & 0xF)});
+          triggers->push_back(
+              {t, static_cast<int8_t>(w & 1), static_cast<int16_t>((w >> 8) & 0xF)});
         break;
       default:  // CONTINUED_4/12, OTHERS: not needed for CD events
         break;
@@ -300,15 +291,13 @@ size_t Evt2Decoder::Decode(const uint32_t* words, size_t n, Event* out,
       }
     } else if (type == 0x8) {  // TIME_HIGH: 28 bits, wraps every 2^34 us
       const uint32_t h = w & 0x0FFFFFFF;
-      if (have_time && h < last_high && last_high - h > (1u << 27))
-        high_us += int64_t{1} << 34;
+      if (have_time && h < last_high && last_high - h > (1u << 27)) high_us += int64_t{1} << 34;
       high_us = (high_us & ~((int64_t{1} << 34) - 1)) | (int64_t{h} << 6);
       last_high = h;
       have_time = true;
     } else if (type == 0xA) {  // EXT_TRIGGER
       if (triggers && have_time)
-        triggers->push_back({high_us | ((w >> 22) & 0x3F),
-                             static_cast<int8_t>(w & 1),
+        triggers->push_back({high_us | ((w >> 22) & 0x3F), static_cast<int8_t>(w & 1),
                              static_cast<int16_t>((w >> 8) & 0x1F)});
     }
   }
@@ -340,8 +329,7 @@ namespace {
 // Decodes a RAW/DAT payload block by block.
 class RawStream {
  public:
-  RawStream(const std::string& path, const RawHeader& header)
-      : path_(path), header_(header) {
+  RawStream(const std::string& path, const RawHeader& header) : path_(path), header_(header) {
     switch (header.format) {
       case RawFormat::kEvt3:
         word_bytes_ = 2;
@@ -362,7 +350,8 @@ class RawStream {
     if (std::fseek(file_, 0, SEEK_END) == 0) {
       const long end = std::ftell(file_);
       if (end >= 0 && static_cast<size_t>(end) < header.data_offset + kBlockBytes)
-        block_bytes_ = std::max<size_t>(static_cast<size_t>(end) - std::min<size_t>(end, header.data_offset), 8);
+        block_bytes_ = std::max<size_t>(
+            static_cast<size_t>(end) - std::min<size_t>(end, header.data_offset), 8);
     }
     Rewind();
   }
@@ -373,8 +362,7 @@ class RawStream {
   RawStream& operator=(const RawStream&) = delete;
 
   void Rewind() {
-    if (std::fseek(file_, static_cast<long>(header_.data_offset), SEEK_SET) !=
-        0)
+    if (std::fseek(file_, static_cast<long>(header_.data_offset), SEEK_SET) != 0)
       throw Error("cannot seek to the event data", path_);
     evt3_.Reset();
     evt2_.Reset();
@@ -391,14 +379,13 @@ class RawStream {
     buffer_.resize(block_bytes_ / 8 + 2);
     unsigned char* bytes = reinterpret_cast<unsigned char*>(buffer_.data());
     std::memcpy(bytes, carry_bytes_, carry_);
-    const size_t got =
-        std::fread(bytes + carry_, 1, block_bytes_, file_);
+    const size_t got = std::fread(bytes + carry_, 1, block_bytes_, file_);
     if (got == 0) {
       eof_ = true;
       if (std::ferror(file_)) throw Error("read error", path_);
       if (carry_ > 0)
-        LogWarning("events", Str() << path_ << ": ignoring " << carry_
-                                   << " trailing bytes (truncated word)");
+        LogWarning("events",
+                   Str() << path_ << ": ignoring " << carry_ << " trailing bytes (truncated word)");
       return false;
     }
     const size_t total = carry_ + got;
@@ -410,24 +397,20 @@ class RawStream {
     // resizing *events to the worst case would zero-fill 12x the memory.
     constexpr size_t kSubWords = 4096;
     const size_t sub_words = std::min(kSubWords, n);
-    if (scratch_.size() < sub_words * max_per_word_)
-      scratch_.resize(sub_words * max_per_word_);
+    if (scratch_.size() < sub_words * max_per_word_) scratch_.resize(sub_words * max_per_word_);
     Event* out = scratch_.data();
     for (size_t i = 0; i < n; i += sub_words) {
       const size_t m = std::min(sub_words, n - i);
       size_t k = 0;
       switch (header_.format) {
         case RawFormat::kEvt3:
-          k = evt3_.Decode(reinterpret_cast<const uint16_t*>(bytes) + i, m, out,
-                           triggers);
+          k = evt3_.Decode(reinterpret_cast<const uint16_t*>(bytes) + i, m, out, triggers);
           break;
         case RawFormat::kEvt2:
-          k = evt2_.Decode(reinterpret_cast<const uint32_t*>(bytes) + i, m, out,
-                           triggers);
+          k = evt2_.Decode(reinterpret_cast<const uint32_t*>(bytes) + i, m, out, triggers);
           break;
         case RawFormat::kDat:
-          k = dat_.Decode(reinterpret_cast<const uint32_t*>(bytes) + 2 * i, m,
-                          out);
+          k = dat_.Decode(reinterpret_cast<const uint32_t*>(bytes) + 2 * i, m, out);
           break;
       }
       events->insert(events->end(), out, out + k);
@@ -473,12 +456,9 @@ class RawEventReader : public EventReader {
     return triggers_;
   }
 
-  void ReadWindow(int64_t t0_us, int64_t t1_us,
-                  std::vector<Event>* events) override {
+  void ReadWindow(int64_t t0_us, int64_t t1_us, std::vector<Event>* events) override {
     if (t1_us <= t0_us) return;
-    auto by_time = [](const Event& x, const Event& y) {
-      return x.t_us < y.t_us;
-    };
+    auto by_time = [](const Event& x, const Event& y) { return x.t_us < y.t_us; };
     // Decoded events are kept, sorted, from kHistoryUs before the latest
     // window start: windows may overlap or step back that far without
     // decoding again. Further back, decode again from the start.
@@ -500,9 +480,7 @@ class RawEventReader : public EventReader {
       // a jump far ahead does not hold the skipped events.
       const int64_t keep_from = std::max(history_start_us_, t0_us - kHistoryUs);
       pending_.erase(std::remove_if(pending_.begin() + old, pending_.end(),
-                                    [keep_from](const Event& e) {
-                                      return e.t_us < keep_from;
-                                    }),
+                                    [keep_from](const Event& e) { return e.t_us < keep_from; }),
                      pending_.end());
       if (pending_.size() == old) continue;
       if (!std::is_sorted(pending_.begin() + old, pending_.end(), by_time))
@@ -511,27 +489,22 @@ class RawEventReader : public EventReader {
       // Merge with the kept events when the new block starts earlier than
       // their end (a TIME_LOW back-step across blocks): only the overlap.
       if (old > begin_ && pending_[old].t_us < pending_[old - 1].t_us) {
-        const auto from =
-            std::upper_bound(pending_.begin() + begin_, pending_.begin() + old,
-                             pending_[old], by_time);
-        std::inplace_merge(from, pending_.begin() + old, pending_.end(),
-                           by_time);
+        const auto from = std::upper_bound(pending_.begin() + begin_, pending_.begin() + old,
+                                           pending_[old], by_time);
+        std::inplace_merge(from, pending_.begin() + old, pending_.end(), by_time);
       }
     }
     const auto first = pending_.begin() + begin_;
-    const auto lo =
-        std::lower_bound(first, pending_.end(), t0_us,
-                         [](const Event& e, int64_t t) { return e.t_us < t; });
-    const auto hi =
-        std::lower_bound(lo, pending_.end(), t1_us,
-                         [](const Event& e, int64_t t) { return e.t_us < t; });
+    const auto lo = std::lower_bound(first, pending_.end(), t0_us,
+                                     [](const Event& e, int64_t t) { return e.t_us < t; });
+    const auto hi = std::lower_bound(lo, pending_.end(), t1_us,
+                                     [](const Event& e, int64_t t) { return e.t_us < t; });
     events->insert(events->end(), lo, hi);
     // Forget what is older than the history (amortised compaction).
     history_start_us_ = std::max(history_start_us_, t0_us - kHistoryUs);
-    begin_ =
-        std::lower_bound(first, pending_.end(), history_start_us_,
-                         [](const Event& e, int64_t t) { return e.t_us < t; }) -
-        pending_.begin();
+    begin_ = std::lower_bound(first, pending_.end(), history_start_us_,
+                              [](const Event& e, int64_t t) { return e.t_us < t; }) -
+             pending_.begin();
     if (begin_ > pending_.size() / 2) {
       pending_.erase(pending_.begin(), pending_.begin() + begin_);
       begin_ = 0;
@@ -569,14 +542,13 @@ class RawEventReader : public EventReader {
       geometry_ = {max_x + 1, max_y + 1};
       if (num_events_ == 0) geometry_ = {0, 0};
     } else if (max_x >= geometry_.width || max_y >= geometry_.height) {
-      throw Error(Str() << "event at x=" << max_x << " or y=" << max_y
-                        << " outside the " << geometry_.width << "x"
-                        << geometry_.height << " sensor given by the header",
+      throw Error(Str() << "event at x=" << max_x << " or y=" << max_y << " outside the "
+                        << geometry_.width << "x" << geometry_.height
+                        << " sensor given by the header",
                   path_, "geometry");
     }
-    std::stable_sort(
-        triggers_.begin(), triggers_.end(),
-        [](const Trigger& a, const Trigger& b) { return a.t_us < b.t_us; });
+    std::stable_sort(triggers_.begin(), triggers_.end(),
+                     [](const Trigger& a, const Trigger& b) { return a.t_us < b.t_us; });
     scanned_ = true;
   }
 
@@ -606,18 +578,15 @@ std::unique_ptr<EventReader> OpenRawEventFile(const std::string& path) {
 
 namespace {
 
-void CheckSortedEvents(const std::vector<Event>& events,
-                       const std::vector<Trigger>& triggers,
+void CheckSortedEvents(const std::vector<Event>& events, const std::vector<Trigger>& triggers,
                        const std::string& path, int max_coord) {
   int64_t prev = 0;
   for (size_t i = 0; i < events.size(); ++i) {
     const Event& e = events[i];
     if (e.t_us < 0) throw Error("negative event time", path, "t");
-    if (e.t_us < prev)
-      throw Error(Str() << "events not sorted by time at " << i, path, "t");
+    if (e.t_us < prev) throw Error(Str() << "events not sorted by time at " << i, path, "t");
     if (e.x >= max_coord || e.y >= max_coord)
-      throw Error(Str() << "coordinate beyond the format at event " << i, path,
-                  "x/y");
+      throw Error(Str() << "coordinate beyond the format at event " << i, path, "x/y");
     prev = e.t_us;
   }
   prev = 0;
@@ -631,8 +600,8 @@ void CheckSortedEvents(const std::vector<Event>& events,
 std::string Header(const std::string& evt, const RawWriterOptions& o) {
   std::ostringstream h;
   h << "% evt " << (evt == "EVT3" ? "3.0" : "2.0") << "\n";
-  h << "% format " << evt << ";height=" << o.geometry.height
-    << ";width=" << o.geometry.width << "\n";
+  h << "% format " << evt << ";height=" << o.geometry.height << ";width=" << o.geometry.width
+    << "\n";
   h << "% geometry " << o.geometry.width << "x" << o.geometry.height << "\n";
   h << "% integrator_name evortho\n";
   h << "% end\n";
@@ -640,8 +609,7 @@ std::string Header(const std::string& evt, const RawWriterOptions& o) {
 }
 
 template <typename Word>
-void WriteFile(const std::string& path, const std::string& header,
-               const std::vector<Word>& words) {
+void WriteFile(const std::string& path, const std::string& header, const std::vector<Word>& words) {
   const std::string tmp = TemporaryPathFor(path);
   {
     std::ofstream f(tmp, std::ios::binary);
@@ -699,9 +667,7 @@ class Evt3Encoder {
   void VectBase(int x, int p) { Push(0x3000 | (p ? 0x800 : 0) | (x & 0x7FF)); }
   void Vect12(uint32_t mask) { Push(0x4000 | (mask & 0xFFF)); }
   void Vect8(uint32_t mask) { Push(0x5000 | (mask & 0xFF)); }
-  void Trig(const Trigger& tr) {
-    Push(0xA000 | ((tr.id & 0xF) << 8) | (tr.value & 1));
-  }
+  void Trig(const Trigger& tr) { Push(0xA000 | ((tr.id & 0xF) << 8) | (tr.value & 1)); }
 
  private:
   void Push(int w) { out_->push_back(static_cast<uint16_t>(w)); }
@@ -743,12 +709,11 @@ void EncodeRun(const Event* e, size_t n, bool vectorize, Evt3Encoder* enc) {
 
 namespace {
 
-void EncodeEvt3Into(const std::vector<Event>& events, const std::vector<Trigger>& triggers, bool vectorize,
-                    Evt3Encoder* enc) {
+void EncodeEvt3Into(const std::vector<Event>& events, const std::vector<Trigger>& triggers,
+                    bool vectorize, Evt3Encoder* enc) {
   size_t i = 0, k = 0;
   while (i < events.size() || k < triggers.size()) {
-    if (k < triggers.size() &&
-        (i >= events.size() || triggers[k].t_us <= events[i].t_us)) {
+    if (k < triggers.size() && (i >= events.size() || triggers[k].t_us <= events[i].t_us)) {
       enc->SetTime(triggers[k].t_us);
       enc->Trig(triggers[k]);
       ++k;
@@ -756,9 +721,8 @@ void EncodeEvt3Into(const std::vector<Event>& events, const std::vector<Trigger>
     }
     // Run of equal t, y, p with strictly increasing x.
     size_t j = i + 1;
-    while (j < events.size() && events[j].t_us == events[i].t_us &&
-           events[j].y == events[i].y && events[j].p == events[i].p &&
-           events[j].x > events[j - 1].x)
+    while (j < events.size() && events[j].t_us == events[i].t_us && events[j].y == events[i].y &&
+           events[j].p == events[i].p && events[j].x > events[j - 1].x)
       ++j;
     enc->SetTime(events[i].t_us);
     enc->SetY(events[i].y);
@@ -770,8 +734,7 @@ void EncodeEvt3Into(const std::vector<Event>& events, const std::vector<Trigger>
 }  // namespace
 
 std::vector<uint16_t> EncodeEvt3(const std::vector<Event>& events,
-                                 const std::vector<Trigger>& triggers,
-                                 bool vectorize) {
+                                 const std::vector<Trigger>& triggers, bool vectorize) {
   std::vector<uint16_t> words;
   words.reserve(events.size() + events.size() / 2 + 16);
   Evt3Encoder enc(&words);
@@ -780,7 +743,8 @@ std::vector<uint16_t> EncodeEvt3(const std::vector<Event>& events,
 }
 
 std::vector<uint16_t> Evt3PacketEncoder::Encode(const std::vector<Event>& events,
-                                                const std::vector<Trigger>& triggers, bool vectorize) {
+                                                const std::vector<Trigger>& triggers,
+                                                bool vectorize) {
   std::vector<uint16_t> words;
   words.reserve(events.size() + events.size() / 2 + 16);
   Evt3Encoder enc(&words, high_, low_, y_);
@@ -792,16 +756,13 @@ std::vector<uint16_t> Evt3PacketEncoder::Encode(const std::vector<Event>& events
 }
 
 void WriteEvt3(const std::string& path, const std::vector<Event>& events,
-               const std::vector<Trigger>& triggers,
-               const RawWriterOptions& options) {
+               const std::vector<Trigger>& triggers, const RawWriterOptions& options) {
   CheckSortedEvents(events, triggers, path, 2048);
-  WriteFile(path, Header("EVT3", options),
-            EncodeEvt3(events, triggers, options.vectorize));
+  WriteFile(path, Header("EVT3", options), EncodeEvt3(events, triggers, options.vectorize));
 }
 
 void WriteEvt2(const std::string& path, const std::vector<Event>& events,
-               const std::vector<Trigger>& triggers,
-               const RawWriterOptions& options) {
+               const std::vector<Trigger>& triggers, const RawWriterOptions& options) {
   CheckSortedEvents(events, triggers, path, 2048);
   std::vector<uint32_t> words;
   words.reserve(events.size() + 16);
@@ -820,12 +781,10 @@ void WriteEvt2(const std::string& path, const std::vector<Event>& events,
   };
   size_t i = 0, k = 0;
   while (i < events.size() || k < triggers.size()) {
-    if (k < triggers.size() &&
-        (i >= events.size() || triggers[k].t_us <= events[i].t_us)) {
+    if (k < triggers.size() && (i >= events.size() || triggers[k].t_us <= events[i].t_us)) {
       const Trigger& tr = triggers[k++];
       set_time(tr.t_us);
-      words.push_back(0xA0000000u |
-                      (static_cast<uint32_t>(tr.t_us & 0x3F) << 22) |
+      words.push_back(0xA0000000u | (static_cast<uint32_t>(tr.t_us & 0x3F) << 22) |
                       ((tr.id & 0x1F) << 8) | (tr.value & 1));
       continue;
     }
@@ -838,19 +797,16 @@ void WriteEvt2(const std::string& path, const std::vector<Event>& events,
   WriteFile(path, Header("EVT2", options), words);
 }
 
-void WriteDat(const std::string& path, const std::vector<Event>& events,
-              EventGeometry geometry) {
+void WriteDat(const std::string& path, const std::vector<Event>& events, EventGeometry geometry) {
   CheckSortedEvents(events, {}, path, 0x4000);
   std::string header = "% Data file containing Event2D events.\n% Version 2\n";
-  header += Str() << "% Width " << geometry.width << "\n% Height "
-                  << geometry.height << "\n";
+  header += Str() << "% Width " << geometry.width << "\n% Height " << geometry.height << "\n";
   header += std::string("\x00\x08", 2);
   std::vector<uint32_t> words;
   words.reserve(2 * events.size());
   for (const Event& e : events) {
     words.push_back(static_cast<uint32_t>(e.t_us & 0xFFFFFFFF));
-    words.push_back(static_cast<uint32_t>(e.x) |
-                    (static_cast<uint32_t>(e.y) << 14) |
+    words.push_back(static_cast<uint32_t>(e.x) | (static_cast<uint32_t>(e.y) << 14) |
                     (static_cast<uint32_t>(e.p ? 1 : 0) << 28));
   }
   WriteFile(path, header, words);

@@ -39,9 +39,9 @@ struct RawHeader {
   // From format/geometry/Width/Height lines, else from the sensor name in
   // plugin_name/sensor lines; {0, 0} when the header does not tell.
   EventGeometry geometry;
-  std::vector<std::string> lines;  // header lines without the leading "% "
+  std::vector<std::string> lines;             // header lines without the leading "% "
   std::map<std::string, std::string> fields;  // "key value" lines
-  size_t data_offset = 0;  // first byte of the binary payload
+  size_t data_offset = 0;                     // first byte of the binary payload
 };
 
 // Parses the header of a RAW/DAT file. Throws evortho::Error naming the file
@@ -61,8 +61,7 @@ class Evt3Decoder {
   // Decodes n words into out (capacity >= n * kMaxEventsPerWord); returns the
   // number of events written. Triggers are appended when triggers != nullptr.
   // CD events before the first TIME_HIGH are dropped (time unknown).
-  size_t Decode(const uint16_t* words, size_t n, Event* out,
-                std::vector<Trigger>* triggers);
+  size_t Decode(const uint16_t* words, size_t n, Event* out, std::vector<Trigger>* triggers);
   void Reset() { *this = Evt3Decoder(); }
 
  private:
@@ -78,8 +77,7 @@ class Evt3Decoder {
 class Evt2Decoder {
  public:
   static constexpr size_t kMaxEventsPerWord = 1;
-  size_t Decode(const uint32_t* words, size_t n, Event* out,
-                std::vector<Trigger>* triggers);
+  size_t Decode(const uint32_t* words, size_t n, Event* out, std::vector<Trigger>* triggers);
   void Reset() { *this = Evt2Decoder(); }
 
  private:
@@ -121,23 +119,20 @@ struct RawWriterOptions {
 // raw, to a temporary name renamed into place. Throws evortho::Error for
 // unsorted or negative times or coordinates beyond the format (x, y < 2048).
 void WriteEvt3(const std::string& path, const std::vector<Event>& events,
-               const std::vector<Trigger>& triggers,
-               const RawWriterOptions& options = {});
+               const std::vector<Trigger>& triggers, const RawWriterOptions& options = {});
 void WriteEvt2(const std::string& path, const std::vector<Event>& events,
-               const std::vector<Trigger>& triggers,
-               const RawWriterOptions& options = {});
+               const std::vector<Trigger>& triggers, const RawWriterOptions& options = {});
 // In-memory EVT3 encoding of the payload (no header), for benchmarks.
 std::vector<uint16_t> EncodeEvt3(const std::vector<Event>& events,
-                                 const std::vector<Trigger>& triggers,
-                                 bool vectorize = true);
+                                 const std::vector<Trigger>& triggers, bool vectorize = true);
 // EVT3 in packets as a sensor driver publishes them (ROS 2 EventPacket):
 // time and row state carry across calls, as in the decoder, so a decoder
 // fed the packets in order sees one continuous stream (a fresh encoder per
 // packet would restart TIME_HIGH at 0, which reads as a wrap-around).
 class Evt3PacketEncoder {
  public:
-  std::vector<uint16_t> Encode(const std::vector<Event>& events, const std::vector<Trigger>& triggers,
-                               bool vectorize = true);
+  std::vector<uint16_t> Encode(const std::vector<Event>& events,
+                               const std::vector<Trigger>& triggers, bool vectorize = true);
 
  private:
   int64_t high_ = -1;
@@ -145,7 +140,6 @@ class Evt3PacketEncoder {
   int y_ = -1;
 };
 // DAT (TD, version 2) writer, for round-trip tests.
-void WriteDat(const std::string& path, const std::vector<Event>& events,
-              EventGeometry geometry);
+void WriteDat(const std::string& path, const std::vector<Event>& events, EventGeometry geometry);
 
 }  // namespace evortho

@@ -12,10 +12,11 @@ namespace evortho {
 std::string EventDefects::Describe(const EventGeometry& geometry) const {
   std::string s;
   if (outside_sensor > 0)
-    s += std::to_string(outside_sensor) + " events outside the " + std::to_string(geometry.width) + "x" +
-         std::to_string(geometry.height) + " sensor";
+    s += std::to_string(outside_sensor) + " events outside the " + std::to_string(geometry.width) +
+         "x" + std::to_string(geometry.height) + " sensor";
   if (bad_polarity > 0)
-    s += (s.empty() ? "" : ", ") + std::to_string(bad_polarity) + " events with a polarity other than 0/1";
+    s += (s.empty() ? "" : ", ") + std::to_string(bad_polarity) +
+         " events with a polarity other than 0/1";
   return s;
 }
 
@@ -27,8 +28,7 @@ std::string ResolveEventRecording(const std::string& path) {
       const fs::path p = fs::path(path) / name;
       if (fs::is_regular_file(p, ec)) return p.string();
     }
-    throw Error("sequence folder has no events.h5, events.raw or events.dat",
-                path);
+    throw Error("sequence folder has no events.h5, events.raw or events.dat", path);
   }
   if (!fs::exists(path, ec)) throw Error("file not found", path);
   return path;

@@ -61,8 +61,7 @@ class EventReader {
   // Appends the events with t0_us <= t < t1_us, in time order, to *events.
   // Windows may be requested in increasing order of t0_us (streaming);
   // implementations may support random access (HDF5 through ms_map_idx).
-  virtual void ReadWindow(int64_t t0_us, int64_t t1_us,
-                          std::vector<Event>* events) = 0;
+  virtual void ReadWindow(int64_t t0_us, int64_t t1_us, std::vector<Event>* events) = 0;
 
   // All trigger events of the recording (sync pulses), in time order.
   virtual std::vector<Trigger> Triggers() = 0;

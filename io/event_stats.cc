@@ -15,24 +15,21 @@ double EventStats::EventRate() const {
 }
 
 double EventStats::TriggerRate() const {
-  const int64_t n = num_rising_triggers > 0
-                        ? num_rising_triggers
-                        : num_triggers - num_rising_triggers;
+  const int64_t n =
+      num_rising_triggers > 0 ? num_rising_triggers : num_triggers - num_rising_triggers;
   const double d = (t_last_trigger_us - t_first_trigger_us) * 1e-6;
   return n > 1 && d > 0 ? (n - 1) / d : 0;
 }
 
 bool EventStatsOptions::Check(std::string* error) const {
   if (initial_window_us < 1 || max_events_per_window < 1000) {
-    if (error)
-      *error = "initial_window_us must be >= 1, max_events_per_window >= 1000";
+    if (error) *error = "initial_window_us must be >= 1, max_events_per_window >= 1000";
     return false;
   }
   return true;
 }
 
-EventStats ComputeEventStats(const std::string& path,
-                             const EventStatsOptions& options) {
+EventStats ComputeEventStats(const std::string& path, const EventStatsOptions& options) {
   std::string error;
   if (!options.Check(&error)) throw Error("invalid inspect options: " + error);
   const std::string resolved = ResolveEventRecording(path);
@@ -69,8 +66,7 @@ EventStats ComputeEventStats(EventReader& reader_ref, const std::string& name,
 
   const int64_t t_begin = s.info.t_first_us;
   const int64_t t_end = s.info.t_last_us + 1;
-  ProgressCounter progress("inspect",
-                           std::max<int64_t>(1, (t_end - t_begin) / 1000));
+  ProgressCounter progress("inspect", std::max<int64_t>(1, (t_end - t_begin) / 1000));
   std::vector<Event> window;
   int64_t w = options.initial_window_us;
   int64_t t_min = INT64_MAX, t_max = INT64_MIN;
@@ -106,19 +102,16 @@ EventStats ComputeEventStats(EventReader& reader_ref, const std::string& name,
   if (s.defects.Total() > 0)
     LogWarning("inspect", s.path + ": " + s.defects.Describe(s.info.geometry) + " (dropped)");
   if (s.info.num_events >= 0 && s.info.num_events != s.num_events + s.defects.Total())
-    throw Error(Str() << "the file declares " << s.info.num_events
-                      << " events but " << s.num_events
+    throw Error(Str() << "the file declares " << s.info.num_events << " events but " << s.num_events
                       << " lie in its time range (unsorted or corrupt)",
                 s.path);
   s.seconds = timer.ElapsedSeconds();
-  LogInfo("inspect", Str() << s.path << ": " << s.num_events << " events, "
-                           << s.num_triggers << " triggers in " << s.seconds
-                           << " s");
+  LogInfo("inspect", Str() << s.path << ": " << s.num_events << " events, " << s.num_triggers
+                           << " triggers in " << s.seconds << " s");
   return s;
 }
 
-SensorCsvStats SummarizeSensorCsv(const std::string& path,
-                                  const std::string& name) {
+SensorCsvStats SummarizeSensorCsv(const std::string& path, const std::string& name) {
   const CsvTable table = CsvTable::Read(path);
   SensorCsvStats s;
   s.path = path;
@@ -141,8 +134,7 @@ SensorCsvStats SummarizeSensorCsv(const std::string& path,
   return s;
 }
 
-std::vector<std::pair<std::string, std::string>> SequenceSensorCsvs(
-    const std::string& seq_dir) {
+std::vector<std::pair<std::string, std::string>> SequenceSensorCsvs(const std::string& seq_dir) {
   namespace fs = std::filesystem;
   std::vector<std::pair<std::string, std::string>> out;
   std::error_code ec;
@@ -155,8 +147,7 @@ std::vector<std::pair<std::string, std::string>> SequenceSensorCsvs(
     std::vector<std::pair<std::string, std::string>> s;
     for (const auto& entry : fs::directory_iterator(sync, ec)) {
       if (entry.is_regular_file() && entry.path().extension() == ".csv")
-        s.emplace_back("sync/" + entry.path().stem().string(),
-                       entry.path().string());
+        s.emplace_back("sync/" + entry.path().stem().string(), entry.path().string());
     }
     std::sort(s.begin(), s.end());
     out.insert(out.end(), s.begin(), s.end());

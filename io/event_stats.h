@@ -31,9 +31,7 @@ struct EventStats {
   double EventRate() const;
   // Rising trigger edges per second (falling edges when there are none).
   double TriggerRate() const;
-  double OnFraction() const {
-    return num_events > 0 ? double(num_on) / double(num_events) : 0;
-  }
+  double OnFraction() const { return num_events > 0 ? double(num_on) / double(num_events) : 0; }
 };
 
 struct EventStatsOptions {
@@ -47,8 +45,7 @@ struct EventStatsOptions {
 
 // Streams every event of the recording once. Throws evortho::Error for
 // corrupt input (from the reader).
-EventStats ComputeEventStats(const std::string& path,
-                             const EventStatsOptions& options = {});
+EventStats ComputeEventStats(const std::string& path, const EventStatsOptions& options = {});
 // The same over an open reader (e.g. the event topic of a bag); `name`
 // becomes EventStats::path.
 EventStats ComputeEventStats(EventReader& reader, const std::string& name,
@@ -63,20 +60,16 @@ struct SensorCsvStats {
   double t_last_s = 0;
   int64_t non_increasing = 0;  // rows whose t is <= the previous row's
   double RateHz() const {
-    return rows > 1 && t_last_s > t_first_s
-               ? (rows - 1) / (t_last_s - t_first_s)
-               : 0;
+    return rows > 1 && t_last_s > t_first_s ? (rows - 1) / (t_last_s - t_first_s) : 0;
   }
 };
 
 // Reads a CSV with a numeric column `t` (seconds). Throws evortho::Error
 // naming the file, line and column when it is missing, ragged or not numeric.
-SensorCsvStats SummarizeSensorCsv(const std::string& path,
-                                  const std::string& name);
+SensorCsvStats SummarizeSensorCsv(const std::string& path, const std::string& name);
 
 // The sensor CSVs present in a sequence folder, in a fixed order: imu.csv,
 // gnss.csv, range.csv, rgb/frames.csv, then sync/*.csv (sorted).
-std::vector<std::pair<std::string, std::string>> SequenceSensorCsvs(
-    const std::string& seq_dir);
+std::vector<std::pair<std::string, std::string>> SequenceSensorCsvs(const std::string& seq_dir);
 
 }  // namespace evortho

@@ -6,8 +6,8 @@
 #include <algorithm>
 #include <cstring>
 #include <filesystem>
-#include <limits>
 #include <fstream>
+#include <limits>
 
 #include "core/error.h"
 #include "core/logging.h"
@@ -37,25 +37,20 @@ std::string JoinPath(const std::string& group, const std::string& name) {
 }
 
 // Creates every group on `path` that does not exist yet.
-void CreateGroups(hid_t file, const std::string& path,
-                  const std::string& fname) {
+void CreateGroups(hid_t file, const std::string& path, const std::string& fname) {
   H5Id lcpl(H5Pcreate(H5P_LINK_CREATE), H5Pclose);
   H5Pset_create_intermediate_group(lcpl.get(), 1);
-  H5Id g(CheckId(H5Gcreate2(file, path.c_str(), lcpl.get(), H5P_DEFAULT,
-                            H5P_DEFAULT),
+  H5Id g(CheckId(H5Gcreate2(file, path.c_str(), lcpl.get(), H5P_DEFAULT, H5P_DEFAULT),
                  "cannot create group", fname, path),
          H5Gclose);
 }
 
-void WriteIntAttribute(hid_t obj, const char* name, int value,
-                       const std::string& fname) {
+void WriteIntAttribute(hid_t obj, const char* name, int value, const std::string& fname) {
   H5Id space(H5Screate(H5S_SCALAR), H5Sclose);
-  H5Id attr(CheckId(H5Acreate2(obj, name, H5T_STD_I32LE, space.get(),
-                               H5P_DEFAULT, H5P_DEFAULT),
+  H5Id attr(CheckId(H5Acreate2(obj, name, H5T_STD_I32LE, space.get(), H5P_DEFAULT, H5P_DEFAULT),
                     "cannot create attribute", fname, name),
             H5Aclose);
-  Check(H5Awrite(attr.get(), H5T_NATIVE_INT, &value), "cannot write attribute",
-        fname, name);
+  Check(H5Awrite(attr.get(), H5T_NATIVE_INT, &value), "cannot write attribute", fname, name);
 }
 
 // One extendible 1-D dataset, appended in chunk-sized blocks.
@@ -66,33 +61,28 @@ struct Column {
   std::string name;
 };
 
-Column CreateColumn(hid_t file, const std::string& path, hid_t file_type,
-                    hid_t mem_type, size_t elem_size, hsize_t chunk,
-                    const EventsH5WriterOptions& options,
+Column CreateColumn(hid_t file, const std::string& path, hid_t file_type, hid_t mem_type,
+                    size_t elem_size, hsize_t chunk, const EventsH5WriterOptions& options,
                     const std::string& fname) {
   const hsize_t dims[1] = {0};
   const hsize_t maxdims[1] = {H5S_UNLIMITED};
   H5Id space(H5Screate_simple(1, dims, maxdims), H5Sclose);
   H5Id dcpl(H5Pcreate(H5P_DATASET_CREATE), H5Pclose);
   const hsize_t chunk_dims[1] = {chunk};
-  Check(H5Pset_chunk(dcpl.get(), 1, chunk_dims), "cannot set chunking", fname,
-        path);
+  Check(H5Pset_chunk(dcpl.get(), 1, chunk_dims), "cannot set chunking", fname, path);
   using Compression = EventsH5WriterOptions::Compression;
-  const bool gzip =
-      options.compression == Compression::kGzip && options.gzip_level > 0;
+  const bool gzip = options.compression == Compression::kGzip && options.gzip_level > 0;
   const bool lzf = options.compression == Compression::kLzf;
-  if ((gzip || lzf) && options.shuffle && elem_size > 1)
-    H5Pset_shuffle(dcpl.get());
+  if ((gzip || lzf) && options.shuffle && elem_size > 1) H5Pset_shuffle(dcpl.get());
   if (gzip)
     Check(H5Pset_deflate(dcpl.get(), options.gzip_level),
           "cannot enable gzip (deflate filter unavailable?)", fname, path);
   if (lzf)  // optional, as h5py sets it: incompressible chunks stay raw
-    Check(H5Pset_filter(dcpl.get(), kLzfFilterId, H5Z_FLAG_OPTIONAL, 0,
-                        nullptr),
+    Check(H5Pset_filter(dcpl.get(), kLzfFilterId, H5Z_FLAG_OPTIONAL, 0, nullptr),
           "cannot enable the LZF filter", fname, path);
   Column c;
-  c.dset = H5Id(CheckId(H5Dcreate2(file, path.c_str(), file_type, space.get(),
-                                   H5P_DEFAULT, dcpl.get(), H5P_DEFAULT),
+  c.dset = H5Id(CheckId(H5Dcreate2(file, path.c_str(), file_type, space.get(), H5P_DEFAULT,
+                                   dcpl.get(), H5P_DEFAULT),
                         "cannot create dataset", fname, path),
                 H5Dclose);
   c.mem_type = mem_type;
@@ -101,32 +91,26 @@ Column CreateColumn(hid_t file, const std::string& path, hid_t file_type,
   return c;
 }
 
-void AppendColumn(Column& c, const void* data, size_t n, hsize_t offset,
-                  const std::string& fname) {
+void AppendColumn(Column& c, const void* data, size_t n, hsize_t offset, const std::string& fname) {
   if (n == 0) return;
   const hsize_t new_size[1] = {offset + n};
-  Check(H5Dset_extent(c.dset.get(), new_size), "cannot extend dataset", fname,
-        c.name);
+  Check(H5Dset_extent(c.dset.get(), new_size), "cannot extend dataset", fname, c.name);
   H5Id fspace(H5Dget_space(c.dset.get()), H5Sclose);
   const hsize_t start[1] = {offset};
   const hsize_t count[1] = {n};
-  Check(H5Sselect_hyperslab(fspace.get(), H5S_SELECT_SET, start, nullptr, count,
-                            nullptr),
+  Check(H5Sselect_hyperslab(fspace.get(), H5S_SELECT_SET, start, nullptr, count, nullptr),
         "cannot select hyperslab", fname, c.name);
   H5Id mspace(H5Screate_simple(1, count, nullptr), H5Sclose);
-  Check(H5Dwrite(c.dset.get(), c.mem_type, mspace.get(), fspace.get(),
-                 H5P_DEFAULT, data),
+  Check(H5Dwrite(c.dset.get(), c.mem_type, mspace.get(), fspace.get(), H5P_DEFAULT, data),
         "cannot write dataset", fname, c.name);
 }
 
 // Writes a complete (small) 1-D dataset, chunked + compressed when non-empty.
-void WriteSmallDataset(hid_t file, const std::string& path, hid_t file_type,
-                       hid_t mem_type, size_t elem_size, const void* data,
-                       size_t n, const EventsH5WriterOptions& options,
-                       const std::string& fname) {
+void WriteSmallDataset(hid_t file, const std::string& path, hid_t file_type, hid_t mem_type,
+                       size_t elem_size, const void* data, size_t n,
+                       const EventsH5WriterOptions& options, const std::string& fname) {
   const hsize_t chunk = std::max<hsize_t>(1, std::min<hsize_t>(n, 1 << 16));
-  Column c = CreateColumn(file, path, file_type, mem_type, elem_size, chunk,
-                          options, fname);
+  Column c = CreateColumn(file, path, file_type, mem_type, elem_size, chunk, options, fname);
   AppendColumn(c, data, n, 0, fname);
 }
 
@@ -164,35 +148,28 @@ bool IsHdf5File(const std::string& path) {
 
 class EventsH5Writer::Impl {
  public:
-  Impl(const std::string& path, EventGeometry geometry,
-       const EventsH5WriterOptions& options)
-      : path_(path),
-        tmp_path_(TemporaryPathFor(path)),
-        geometry_(geometry),
-        options_(options) {
+  Impl(const std::string& path, EventGeometry geometry, const EventsH5WriterOptions& options)
+      : path_(path), tmp_path_(TemporaryPathFor(path)), geometry_(geometry), options_(options) {
     std::string error;
-    if (!options.Check(&error))
-      throw Error("invalid HDF5 writer options: " + error, path);
+    if (!options.Check(&error)) throw Error("invalid HDF5 writer options: " + error, path);
     if (geometry.width <= 0 || geometry.height <= 0 || geometry.width > 65536 ||
         geometry.height > 65536)
-      throw Error(Str() << "invalid event geometry " << geometry.width << "x"
-                        << geometry.height,
+      throw Error(Str() << "invalid event geometry " << geometry.width << "x" << geometry.height,
                   path, "width/height");
     hdf5::PrepareHdf5();
-    file_ = H5Id(CheckId(H5Fcreate(tmp_path_.c_str(), H5F_ACC_TRUNC,
-                                   H5P_DEFAULT, H5P_DEFAULT),
+    file_ = H5Id(CheckId(H5Fcreate(tmp_path_.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT),
                          "cannot create file", path),
                  H5Fclose);
     CreateGroups(file_.get(), options.group, path);
     const hsize_t chunk = options.chunk_events;
-    x_ = CreateColumn(file_.get(), JoinPath(options.group, "x"), H5T_STD_U16LE,
-                      H5T_NATIVE_UINT16, 2, chunk, options, path);
-    y_ = CreateColumn(file_.get(), JoinPath(options.group, "y"), H5T_STD_U16LE,
-                      H5T_NATIVE_UINT16, 2, chunk, options, path);
-    t_ = CreateColumn(file_.get(), JoinPath(options.group, "t"), H5T_STD_I64LE,
-                      H5T_NATIVE_INT64, 8, chunk, options, path);
-    p_ = CreateColumn(file_.get(), JoinPath(options.group, "p"), H5T_STD_I8LE,
-                      H5T_NATIVE_INT8, 1, chunk, options, path);
+    x_ = CreateColumn(file_.get(), JoinPath(options.group, "x"), H5T_STD_U16LE, H5T_NATIVE_UINT16,
+                      2, chunk, options, path);
+    y_ = CreateColumn(file_.get(), JoinPath(options.group, "y"), H5T_STD_U16LE, H5T_NATIVE_UINT16,
+                      2, chunk, options, path);
+    t_ = CreateColumn(file_.get(), JoinPath(options.group, "t"), H5T_STD_I64LE, H5T_NATIVE_INT64, 8,
+                      chunk, options, path);
+    p_ = CreateColumn(file_.get(), JoinPath(options.group, "p"), H5T_STD_I8LE, H5T_NATIVE_INT8, 1,
+                      chunk, options, path);
     bx_.reserve(chunk);
     by_.reserve(chunk);
     bt_.reserve(chunk);
@@ -215,17 +192,14 @@ class EventsH5Writer::Impl {
     if (closed_) throw Error("HDF5 writer already closed", path_);
     for (size_t i = 0; i < n; ++i) {
       const Event& e = events[i];
-      if (e.t_us < 0)
-        throw Error(Str() << "negative event time " << e.t_us << " us", path_,
-                    "t");
+      if (e.t_us < 0) throw Error(Str() << "negative event time " << e.t_us << " us", path_, "t");
       if (e.t_us < last_t_)
-        throw Error(Str() << "events not sorted by time (" << e.t_us
-                          << " us after " << last_t_ << " us)",
-                    path_, "t");
+        throw Error(
+            Str() << "events not sorted by time (" << e.t_us << " us after " << last_t_ << " us)",
+            path_, "t");
       if (e.x >= geometry_.width || e.y >= geometry_.height)
-        throw Error(Str() << "event at (" << e.x << "," << e.y
-                          << ") outside the sensor " << geometry_.width << "x"
-                          << geometry_.height,
+        throw Error(Str() << "event at (" << e.x << "," << e.y << ") outside the sensor "
+                          << geometry_.width << "x" << geometry_.height,
                     path_, "x/y");
       // ms_map_idx: every millisecond boundary passed by this event points
       // here.
@@ -253,13 +227,11 @@ class EventsH5Writer::Impl {
     // Final entry: the boundary after the last event maps to N.
     ms_map_.push_back(static_cast<uint64_t>(count_));
     const EventsH5WriterOptions& o = options_;
-    WriteSmallDataset(file_.get(), JoinPath(o.group, "ms_map_idx"),
-                      H5T_STD_U64LE, H5T_NATIVE_UINT64, 8, ms_map_.data(),
-                      ms_map_.size(), o, path_);
+    WriteSmallDataset(file_.get(), JoinPath(o.group, "ms_map_idx"), H5T_STD_U64LE,
+                      H5T_NATIVE_UINT64, 8, ms_map_.data(), ms_map_.size(), o, path_);
     if (!triggers_.empty()) {
-      std::stable_sort(
-          triggers_.begin(), triggers_.end(),
-          [](const Trigger& a, const Trigger& b) { return a.t_us < b.t_us; });
+      std::stable_sort(triggers_.begin(), triggers_.end(),
+                       [](const Trigger& a, const Trigger& b) { return a.t_us < b.t_us; });
       std::vector<int64_t> t;
       std::vector<int8_t> p;
       std::vector<int16_t> id;
@@ -270,16 +242,16 @@ class EventsH5Writer::Impl {
       }
       const std::string g = JoinPath(o.group, "ext_trigger");
       CreateGroups(file_.get(), g, path_);
-      WriteSmallDataset(file_.get(), JoinPath(g, "t"), H5T_STD_I64LE,
-                        H5T_NATIVE_INT64, 8, t.data(), t.size(), o, path_);
-      WriteSmallDataset(file_.get(), JoinPath(g, "p"), H5T_STD_I8LE,
-                        H5T_NATIVE_INT8, 1, p.data(), p.size(), o, path_);
-      WriteSmallDataset(file_.get(), JoinPath(g, "id"), H5T_STD_I16LE,
-                        H5T_NATIVE_INT16, 2, id.data(), id.size(), o, path_);
+      WriteSmallDataset(file_.get(), JoinPath(g, "t"), H5T_STD_I64LE, H5T_NATIVE_INT64, 8, t.data(),
+                        t.size(), o, path_);
+      WriteSmallDataset(file_.get(), JoinPath(g, "p"), H5T_STD_I8LE, H5T_NATIVE_INT8, 1, p.data(),
+                        p.size(), o, path_);
+      WriteSmallDataset(file_.get(), JoinPath(g, "id"), H5T_STD_I16LE, H5T_NATIVE_INT16, 2,
+                        id.data(), id.size(), o, path_);
     }
     {
-      H5Id group(CheckId(H5Gopen2(file_.get(), o.group.c_str(), H5P_DEFAULT),
-                         "cannot open group", path_, o.group),
+      H5Id group(CheckId(H5Gopen2(file_.get(), o.group.c_str(), H5P_DEFAULT), "cannot open group",
+                         path_, o.group),
                  H5Gclose);
       WriteIntAttribute(group.get(), "width", geometry_.width, path_);
       WriteIntAttribute(group.get(), "height", geometry_.height, path_);
@@ -292,9 +264,8 @@ class EventsH5Writer::Impl {
     file_.Reset();
     closed_ = true;
     CommitTemporary(tmp_path_, path_);
-    LogDebug("events_h5", Str()
-                              << "wrote " << count_ << " events, "
-                              << triggers_.size() << " triggers to " << path_);
+    LogDebug("events_h5", Str() << "wrote " << count_ << " events, " << triggers_.size()
+                                << " triggers to " << path_);
   }
 
   int64_t num_events() const { return count_; }
@@ -336,9 +307,7 @@ EventsH5Writer::EventsH5Writer(const std::string& path, EventGeometry geometry,
                                const EventsH5WriterOptions& options)
     : impl_(std::make_unique<Impl>(path, geometry, options)) {}
 EventsH5Writer::~EventsH5Writer() = default;
-void EventsH5Writer::Append(const Event* events, size_t n) {
-  impl_->Append(events, n);
-}
+void EventsH5Writer::Append(const Event* events, size_t n) { impl_->Append(events, n); }
 void EventsH5Writer::AddTriggers(const std::vector<Trigger>& triggers) {
   impl_->AddTriggers(triggers);
 }
@@ -360,8 +329,7 @@ namespace {
 
 class EventsH5Reader : public EventReader {
  public:
-  EventsH5Reader(const std::string& path, const std::string& group)
-      : path_(path), group_(group) {
+  EventsH5Reader(const std::string& path, const std::string& group) : path_(path), group_(group) {
     hdf5::PrepareHdf5();
     if (!std::filesystem::exists(path)) throw Error("file not found", path);
     if (!IsHdf5File(path)) throw Error("not an HDF5 file", path);
@@ -378,16 +346,15 @@ class EventsH5Reader : public EventReader {
     num_events_ = static_cast<int64_t>(x_.length);
     for (const ColumnInfo* c : {&y_, &t_, &p_}) {
       if (c->length != x_.length)
-        throw Error(Str() << "dataset length " << c->length
-                          << " differs from x (" << x_.length << ")",
-                    path_, c->name);
+        throw Error(
+            Str() << "dataset length " << c->length << " differs from x (" << x_.length << ")",
+            path_, c->name);
     }
     if (num_events_ > 0) {
       ReadRange(&t_, 0, 1, H5T_NATIVE_INT64, &t_first_);
       ReadRange(&t_, num_events_ - 1, 1, H5T_NATIVE_INT64, &t_last_);
       if (t_last_ < t_first_)
-        throw Error("t is not sorted (last event before first)", path_,
-                    t_.name);
+        throw Error("t is not sorted (last event before first)", path_, t_.name);
     }
     ReadMsMap();  // after t: its length is checked against t_last
     ReadGeometry();
@@ -403,8 +370,7 @@ class EventsH5Reader : public EventReader {
     return info;
   }
 
-  void ReadWindow(int64_t t0_us, int64_t t1_us,
-                  std::vector<Event>* events) override {
+  void ReadWindow(int64_t t0_us, int64_t t1_us, std::vector<Event>* events) override {
     if (t1_us <= t0_us || num_events_ == 0) return;
     const int64_t i0 = MsIndexLowerBound(FloorDiv(t0_us, 1000));
     const int64_t i1 = MsIndex(FloorDiv(t1_us - 1, 1000) + 1);
@@ -415,9 +381,8 @@ class EventsH5Reader : public EventReader {
       int64_t t_prev = 0;
       ReadRange(&t_, i0 - 1, 1, H5T_NATIVE_INT64, &t_prev);
       if (t_prev >= k0 * 1000)
-        throw Error(Str() << "ms_map_idx[" << k0 << "] = " << i0
-                          << " but event " << (i0 - 1) << " has t = " << t_prev
-                          << " us >= " << k0 * 1000 << " us",
+        throw Error(Str() << "ms_map_idx[" << k0 << "] = " << i0 << " but event " << (i0 - 1)
+                          << " has t = " << t_prev << " us >= " << k0 * 1000 << " us",
                     path_, JoinPath(group_, "ms_map_idx"));
     }
     if (i1 <= i0) return;
@@ -438,23 +403,20 @@ class EventsH5Reader : public EventReader {
       int64_t prev = b == i0 ? INT64_MIN : last_read_t_;
       for (int64_t i = 0; i < n; ++i) {
         if (bt_[i] < prev)
-          throw Error(Str() << "t is not sorted at index " << (b + i), path_,
-                      t_.name);
+          throw Error(Str() << "t is not sorted at index " << (b + i), path_, t_.name);
         prev = bt_[i];
       }
       last_read_t_ = prev;
-      const int64_t lo =
-          std::lower_bound(bt_.begin(), bt_.begin() + n, t0_us) - bt_.begin();
-      const int64_t hi =
-          std::lower_bound(bt_.begin() + lo, bt_.begin() + n, t1_us) -
-          bt_.begin();
+      const int64_t lo = std::lower_bound(bt_.begin(), bt_.begin() + n, t0_us) - bt_.begin();
+      const int64_t hi = std::lower_bound(bt_.begin() + lo, bt_.begin() + n, t1_us) - bt_.begin();
       const size_t old = events->size();
       events->resize(old + (hi - lo));
       Event* out = events->data() + old;
       for (int64_t i = lo; i < hi; ++i) {
         const bool outside = bx_[i] >= geometry_.width || by_[i] >= geometry_.height;
         if (outside || (bp_[i] != 0 && bp_[i] != 1)) {
-          if (b + i >= defects_counted_to_) ++(outside ? defects_.outside_sensor : defects_.bad_polarity);
+          if (b + i >= defects_counted_to_)
+            ++(outside ? defects_.outside_sensor : defects_.bad_polarity);
           continue;
         }
         out->t_us = bt_[i];
@@ -495,7 +457,8 @@ class EventsH5Reader : public EventReader {
       out[i].id = vid[i];
     }
     // The interface promises time order; files may store them otherwise.
-    std::stable_sort(out.begin(), out.end(), [](const Trigger& a, const Trigger& b) { return a.t_us < b.t_us; });
+    std::stable_sort(out.begin(), out.end(),
+                     [](const Trigger& a, const Trigger& b) { return a.t_us < b.t_us; });
     return out;
   }
 
@@ -547,20 +510,17 @@ class EventsH5Reader : public EventReader {
     return MsIndex(k);
   }
 
-  ColumnInfo OpenColumn(const std::string& name, size_t max_size,
-                        bool allow_signed) {
+  ColumnInfo OpenColumn(const std::string& name, size_t max_size, bool allow_signed) {
     return OpenColumnAt(JoinPath(group_, name), max_size, allow_signed);
   }
 
-  ColumnInfo OpenColumnAt(const std::string& full, size_t max_size,
-                          bool allow_signed) {
+  ColumnInfo OpenColumnAt(const std::string& full, size_t max_size, bool allow_signed) {
     if (H5Lexists(file_.get(), full.c_str(), H5P_DEFAULT) <= 0)
       throw Error("missing dataset " + full, path_, full);
     ColumnInfo c;
     c.name = full;
     c.dset = H5Id(H5Dopen2(file_.get(), full.c_str(), H5P_DEFAULT), H5Dclose);
-    if (!c.dset.valid())
-      throw Error("cannot open dataset " + full, path_, full);
+    if (!c.dset.valid()) throw Error("cannot open dataset " + full, path_, full);
     {
       // Unfiltered chunks are read straight from the file (a chunk cache
       // only adds copies, and thrashes once the column outgrows it);
@@ -571,8 +531,7 @@ class EventsH5Reader : public EventReader {
       H5Id dapl(H5Pcreate(H5P_DATASET_ACCESS), H5Pclose);
       H5Pset_chunk_cache(dapl.get(), 521, filtered ? (16u << 20) : 0, 1.0);
       c.dset = H5Id(H5Dopen2(file_.get(), full.c_str(), dapl.get()), H5Dclose);
-      if (!c.dset.valid())
-        throw Error("cannot open dataset " + full, path_, full);
+      if (!c.dset.valid()) throw Error("cannot open dataset " + full, path_, full);
     }
     H5Id type(H5Dget_type(c.dset.get()), H5Tclose);
     if (H5Tget_class(type.get()) != H5T_INTEGER)
@@ -592,15 +551,17 @@ class EventsH5Reader : public EventReader {
     // allocate the declared size. 4096:1 is beyond any gzip/LZF ratio.
     const double stored = static_cast<double>(H5Dget_storage_size(c.dset.get()));
     if (static_cast<double>(c.length) * size > 4096.0 * stored + (1 << 20))
-      throw Error(Str() << "dataset " << full << " declares " << c.length << " values but stores only "
-                        << static_cast<uint64_t>(stored) << " bytes (corrupt file?)",
+      throw Error(Str() << "dataset " << full << " declares " << c.length
+                        << " values but stores only " << static_cast<uint64_t>(stored)
+                        << " bytes (corrupt file?)",
                   path_, full);
     // Every filter in the pipeline must be available to decode the data.
     H5Id dcpl(H5Dget_create_plist(c.dset.get()), H5Pclose);
     hdf5::CheckFiltersAvailable(dcpl.get(), path_, full);
     c.elem_size = size;
     hsize_t chunk = 0;
-    if (H5Pget_layout(dcpl.get()) == H5D_CHUNKED && H5Pget_chunk(dcpl.get(), 1, &chunk) == 1) c.chunk_elems = chunk;
+    if (H5Pget_layout(dcpl.get()) == H5D_CHUNKED && H5Pget_chunk(dcpl.get(), 1, &chunk) == 1)
+      c.chunk_elems = chunk;
     DetectFastPath(&c, type.get(), dcpl.get());
     return c;
   }
@@ -614,24 +575,19 @@ class EventsH5Reader : public EventReader {
     for (int i = 0; i < nf; ++i) {
       unsigned flags = 0, config = 0;
       size_t nelem = 0;
-      const H5Z_filter_t id =
-          H5Pget_filter2(dcpl, i, &flags, &nelem, nullptr, 0, nullptr, &config);
-      if (id == H5Z_FILTER_SHUFFLE && f.codec_index < 0 &&
-          f.shuffle_index < 0) {
+      const H5Z_filter_t id = H5Pget_filter2(dcpl, i, &flags, &nelem, nullptr, 0, nullptr, &config);
+      if (id == H5Z_FILTER_SHUFFLE && f.codec_index < 0 && f.shuffle_index < 0) {
         f.shuffle_index = i;
-      } else if ((id == H5Z_FILTER_DEFLATE || id == kLzfFilterId) &&
-                 f.codec_index < 0) {
+      } else if ((id == H5Z_FILTER_DEFLATE || id == kLzfFilterId) && f.codec_index < 0) {
         f.codec_index = i;
-        f.codec = id == H5Z_FILTER_DEFLATE ? FastChunks::Codec::kDeflate
-                                           : FastChunks::Codec::kLzf;
+        f.codec = id == H5Z_FILTER_DEFLATE ? FastChunks::Codec::kDeflate : FastChunks::Codec::kLzf;
       } else {
         return;  // other filters or orders: leave it to HDF5
       }
     }
     if (f.codec_index < 0) return;  // uncompressed: HDF5 is fast already
-    for (hid_t native :
-         {H5T_NATIVE_UINT16, H5T_NATIVE_INT16, H5T_NATIVE_INT64,
-          H5T_NATIVE_UINT64, H5T_NATIVE_INT8, H5T_NATIVE_UINT8}) {
+    for (hid_t native : {H5T_NATIVE_UINT16, H5T_NATIVE_INT16, H5T_NATIVE_INT64, H5T_NATIVE_UINT64,
+                         H5T_NATIVE_INT8, H5T_NATIVE_UINT8}) {
       if (H5Tequal(file_type, native) > 0) f.native_type = native;
     }
     if (f.native_type < 0) return;
@@ -653,8 +609,7 @@ class EventsH5Reader : public EventReader {
     if (f.cached_chunk == ci) return f.decoded.data();
     const hsize_t offset[1] = {static_cast<hsize_t>(ci) * f.chunk_elems};
     hsize_t nbytes = 0;
-    if (H5Dget_chunk_storage_size(c->dset.get(), offset, &nbytes) < 0 ||
-        nbytes == 0)
+    if (H5Dget_chunk_storage_size(c->dset.get(), offset, &nbytes) < 0 || nbytes == 0)
       return nullptr;
     // A stored chunk cannot be larger than the file (a corrupt chunk index
     // claimed 1.9 GB in a 60 kB file: found by fuzzing).
@@ -664,17 +619,13 @@ class EventsH5Reader : public EventReader {
                   path_, c->name);
     f.raw.resize(nbytes);
     uint32_t mask = 0;
-    if (H5Dread_chunk(c->dset.get(), H5P_DEFAULT, offset, &mask, f.raw.data()) <
-        0)
-      return nullptr;
+    if (H5Dread_chunk(c->dset.get(), H5P_DEFAULT, offset, &mask, f.raw.data()) < 0) return nullptr;
     const size_t out_bytes = f.chunk_elems * f.elem_size;
     const uint8_t* src = f.raw.data();
     size_t src_bytes = nbytes;
-    if (!(mask & (1u << f.codec_index)) &&
-        f.codec == FastChunks::Codec::kLzf) {
+    if (!(mask & (1u << f.codec_index)) && f.codec == FastChunks::Codec::kLzf) {
       f.inflated.resize(out_bytes);
-      if (!LzfDecompressChunk(src, src_bytes, f.inflated.data(), out_bytes))
-        return nullptr;
+      if (!LzfDecompressChunk(src, src_bytes, f.inflated.data(), out_bytes)) return nullptr;
       src = f.inflated.data();
       src_bytes = out_bytes;
     } else if (!(mask & (1u << f.codec_index))) {
@@ -682,8 +633,7 @@ class EventsH5Reader : public EventReader {
       if (!inflater_) return nullptr;
       f.inflated.resize(out_bytes);
       size_t actual = 0;
-      if (libdeflate_zlib_decompress(inflater_.get(), src, src_bytes,
-                                     f.inflated.data(), out_bytes,
+      if (libdeflate_zlib_decompress(inflater_.get(), src, src_bytes, f.inflated.data(), out_bytes,
                                      &actual) != LIBDEFLATE_SUCCESS ||
           actual != out_bytes)
         return nullptr;
@@ -692,8 +642,7 @@ class EventsH5Reader : public EventReader {
     }
     if (src_bytes != out_bytes) return nullptr;
     f.decoded.resize(out_bytes);
-    if (f.shuffle_index >= 0 && !(mask & (1u << f.shuffle_index)) &&
-        f.elem_size > 1) {
+    if (f.shuffle_index >= 0 && !(mask & (1u << f.shuffle_index)) && f.elem_size > 1) {
       switch (f.elem_size) {
         case 2:
           Unshuffle<2>(src, f.chunk_elems, f.decoded.data());
@@ -711,8 +660,7 @@ class EventsH5Reader : public EventReader {
     return f.decoded.data();
   }
 
-  bool ReadRangeFast(ColumnInfo* c, int64_t start, int64_t n, hid_t mem_type,
-                     void* out) {
+  bool ReadRangeFast(ColumnInfo* c, int64_t start, int64_t n, hid_t mem_type, void* out) {
     FastChunks& f = c->fast;
     if (!f.enabled || H5Tequal(mem_type, f.native_type) <= 0) return false;
     uint8_t* o = static_cast<uint8_t*>(out);
@@ -729,31 +677,26 @@ class EventsH5Reader : public EventReader {
       const int64_t c0 = ci * ce;
       const int64_t a = i - c0;
       const int64_t b = std::min(end - c0, ce);
-      std::memcpy(o + (i - start) * f.elem_size, chunk + a * f.elem_size,
-                  (b - a) * f.elem_size);
+      std::memcpy(o + (i - start) * f.elem_size, chunk + a * f.elem_size, (b - a) * f.elem_size);
       i = c0 + b;
     }
     return true;
   }
 
-  void ReadRange(ColumnInfo* c, int64_t start, int64_t n, hid_t mem_type,
-                 void* out) {
+  void ReadRange(ColumnInfo* c, int64_t start, int64_t n, hid_t mem_type, void* out) {
     if (n > 0 && ReadRangeFast(c, start, n, mem_type, out)) return;
     // A corrupt chunk would make H5Dread read past its buffer (fuzzing).
     if (n > 0)
-      hdf5::CheckStoredChunkSizes(c->dset.get(), {static_cast<hsize_t>(start)}, {static_cast<hsize_t>(n)}, path_,
-                                  c->name);
+      hdf5::CheckStoredChunkSizes(c->dset.get(), {static_cast<hsize_t>(start)},
+                                  {static_cast<hsize_t>(n)}, path_, c->name);
     H5Id fspace(H5Dget_space(c->dset.get()), H5Sclose);
     const hsize_t s[1] = {static_cast<hsize_t>(start)};
     const hsize_t cnt[1] = {static_cast<hsize_t>(n)};
-    Check(H5Sselect_hyperslab(fspace.get(), H5S_SELECT_SET, s, nullptr, cnt,
-                              nullptr),
+    Check(H5Sselect_hyperslab(fspace.get(), H5S_SELECT_SET, s, nullptr, cnt, nullptr),
           "cannot select hyperslab", path_, c->name);
     H5Id mspace(H5Screate_simple(1, cnt, nullptr), H5Sclose);
-    if (H5Dread(c->dset.get(), mem_type, mspace.get(), fspace.get(),
-                H5P_DEFAULT, out) < 0)
-      throw Error("cannot read dataset (corrupt file or unavailable filter)",
-                  path_, c->name);
+    if (H5Dread(c->dset.get(), mem_type, mspace.get(), fspace.get(), H5P_DEFAULT, out) < 0)
+      throw Error("cannot read dataset (corrupt file or unavailable filter)", path_, c->name);
   }
 
   void ReadMsMap() {
@@ -762,17 +705,15 @@ class EventsH5Reader : public EventReader {
     // a longer map is corrupt, and would be loaded whole (8 bytes a ms).
     const uint64_t max_entries = num_events_ > 0 && t_last_ >= 0 ? uint64_t(t_last_ / 1000) + 2 : 2;
     if (m.length > max_entries)
-      throw Error(Str() << "ms_map_idx has " << m.length << " entries but the events end at t = " << t_last_
-                        << " us (expected at most " << max_entries << ")",
+      throw Error(Str() << "ms_map_idx has " << m.length << " entries but the events end at t = "
+                        << t_last_ << " us (expected at most " << max_entries << ")",
                   path_, m.name);
     ms_map_.resize(m.length);
-    if (m.length > 0)
-      ReadRange(&m, 0, m.length, H5T_NATIVE_UINT64, ms_map_.data());
+    if (m.length > 0) ReadRange(&m, 0, m.length, H5T_NATIVE_UINT64, ms_map_.data());
     for (size_t k = 0; k < ms_map_.size(); ++k) {
       if (k > 0 && ms_map_[k] < ms_map_[k - 1])
-        throw Error(Str() << "ms_map_idx is not monotonic at entry " << k
-                          << " (" << ms_map_[k] << " < " << ms_map_[k - 1]
-                          << ")",
+        throw Error(Str() << "ms_map_idx is not monotonic at entry " << k << " (" << ms_map_[k]
+                          << " < " << ms_map_[k - 1] << ")",
                     path_, m.name);
       if (ms_map_[k] > static_cast<uint64_t>(num_events_))
         throw Error(Str() << "ms_map_idx[" << k << "] = " << ms_map_[k]
@@ -802,24 +743,22 @@ class EventsH5Reader : public EventReader {
     }
     // M3ED: calib/resolution = [width, height].
     const std::string res = JoinPath(group_, "calib/resolution");
-    if (H5Lexists(file_.get(), JoinPath(group_, "calib").c_str(), H5P_DEFAULT) >
-            0 &&
+    if (H5Lexists(file_.get(), JoinPath(group_, "calib").c_str(), H5P_DEFAULT) > 0 &&
         H5Lexists(file_.get(), res.c_str(), H5P_DEFAULT) > 0) {
       H5Id d(H5Dopen2(file_.get(), res.c_str(), H5P_DEFAULT), H5Dclose);
       H5Id space(H5Dget_space(d.get()), H5Sclose);
       if (d.valid() && H5Sget_simple_extent_npoints(space.get()) == 2) {
         int wh[2] = {0, 0};
-        if (H5Dread(d.get(), H5T_NATIVE_INT, H5S_ALL, H5S_ALL, H5P_DEFAULT,
-                    wh) >= 0 &&
-            wh[0] > 0 && wh[1] > 0) {
+        if (H5Dread(d.get(), H5T_NATIVE_INT, H5S_ALL, H5S_ALL, H5P_DEFAULT, wh) >= 0 && wh[0] > 0 &&
+            wh[1] > 0) {
           geometry_ = {wh[0], wh[1]};
           return;
         }
       }
     }
     // Fall back to the largest coordinates (streamed scan).
-    LogWarning("events_h5", "no width/height attributes in " + path_ +
-                                ": scanning x, y for the sensor size");
+    LogWarning("events_h5",
+               "no width/height attributes in " + path_ + ": scanning x, y for the sensor size");
     int max_x = -1, max_y = -1;
     constexpr int64_t kBlock = 1 << 20;
     std::vector<uint16_t> buf;
@@ -859,17 +798,14 @@ class EventsH5Reader : public EventReader {
   std::vector<int64_t> bt_;
   std::vector<int8_t> bp_;
   struct InflaterDeleter {
-    void operator()(libdeflate_decompressor* d) const {
-      libdeflate_free_decompressor(d);
-    }
+    void operator()(libdeflate_decompressor* d) const { libdeflate_free_decompressor(d); }
   };
   std::unique_ptr<libdeflate_decompressor, InflaterDeleter> inflater_;
 };
 
 }  // namespace
 
-std::unique_ptr<EventReader> OpenEventsH5(const std::string& path,
-                                          const std::string& group) {
+std::unique_ptr<EventReader> OpenEventsH5(const std::string& path, const std::string& group) {
   return std::make_unique<EventsH5Reader>(path, group);
 }
 

@@ -57,9 +57,7 @@ class EventsH5Writer {
   EventsH5Writer& operator=(const EventsH5Writer&) = delete;
 
   void Append(const Event* events, size_t n);
-  void Append(const std::vector<Event>& events) {
-    Append(events.data(), events.size());
-  }
+  void Append(const std::vector<Event>& events) { Append(events.data(), events.size()); }
   // Triggers are kept in memory and written by Close() (they are few).
   void AddTriggers(const std::vector<Trigger>& triggers);
 
@@ -73,8 +71,7 @@ class EventsH5Writer {
 
 // Writes `events` (sorted by t) in one go.
 void WriteEventsH5(const std::string& path, const std::vector<Event>& events,
-                   EventGeometry geometry,
-                   const EventsH5WriterOptions& options = {},
+                   EventGeometry geometry, const EventsH5WriterOptions& options = {},
                    const std::vector<Trigger>& triggers = {});
 
 // True when the file starts with the HDF5 signature.
@@ -85,7 +82,7 @@ bool IsHdf5File(const std::string& path);
 // wrong dtypes, unequal lengths, unavailable filters (any but gzip, shuffle and
 // LZF, e.g. Zstandard 32015: the message names the filter) or a
 // non-monotonic ms_map_idx.
-std::unique_ptr<EventReader> OpenEventsH5(
-    const std::string& path, const std::string& group = "/prophesee/left");
+std::unique_ptr<EventReader> OpenEventsH5(const std::string& path,
+                                          const std::string& group = "/prophesee/left");
 
 }  // namespace evortho

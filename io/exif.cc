@@ -35,8 +35,7 @@ std::vector<double> ParseNumbers(const std::string& value) {
   return out;
 }
 
-std::optional<std::string> Item(GDALDataset* ds, const char* key,
-                                const char* domain = nullptr) {
+std::optional<std::string> Item(GDALDataset* ds, const char* key, const char* domain = nullptr) {
   const char* v = ds->GetMetadataItem(key, domain);
   if (!v || !*v) return std::nullopt;
   return std::string(v);
@@ -57,8 +56,8 @@ std::optional<double> XmpValue(const std::string& xmp, const std::string& key) {
 
 std::optional<double> ParseDateTime(const std::string& s) {
   std::tm tm{};
-  if (sscanf(s.c_str(), "%d:%d:%d %d:%d:%d", &tm.tm_year, &tm.tm_mon,
-             &tm.tm_mday, &tm.tm_hour, &tm.tm_min, &tm.tm_sec) != 6)
+  if (sscanf(s.c_str(), "%d:%d:%d %d:%d:%d", &tm.tm_year, &tm.tm_mon, &tm.tm_mday, &tm.tm_hour,
+             &tm.tm_min, &tm.tm_sec) != 6)
     return std::nullopt;
   tm.tm_year -= 1900;
   tm.tm_mon -= 1;
@@ -107,8 +106,10 @@ ExifInfo ReadExif(const std::string& path) {
       Geodetic g;
       g.lat_deg = *la;
       g.lon_deg = *lo;
-      if (auto r = Item(ds.get(), "EXIF_GPSLatitudeRef"); r && (*r)[0] == 'S') g.lat_deg = -g.lat_deg;
-      if (auto r = Item(ds.get(), "EXIF_GPSLongitudeRef"); r && (*r)[0] == 'W') g.lon_deg = -g.lon_deg;
+      if (auto r = Item(ds.get(), "EXIF_GPSLatitudeRef"); r && (*r)[0] == 'S')
+        g.lat_deg = -g.lat_deg;
+      if (auto r = Item(ds.get(), "EXIF_GPSLongitudeRef"); r && (*r)[0] == 'W')
+        g.lon_deg = -g.lon_deg;
       g.alt_m = 0;
       if (auto a = Item(ds.get(), "EXIF_GPSAltitude")) {
         if (auto av = ParseExifNumber(*a)) g.alt_m = *av;
@@ -122,8 +123,10 @@ ExifInfo ReadExif(const std::string& path) {
   }
   if (auto v = Item(ds.get(), "EXIF_GPSHPositioningError")) info.gps_h_acc_m = ParseExifNumber(*v);
   if (auto v = Item(ds.get(), "EXIF_FocalLength")) info.focal_length_mm = ParseExifNumber(*v);
-  if (auto v = Item(ds.get(), "EXIF_FocalLengthIn35mmFilm")) info.focal_length_35mm = ParseExifNumber(*v);
-  if (auto v = Item(ds.get(), "EXIF_FocalPlaneXResolution")) info.focal_plane_x_res = ParseExifNumber(*v);
+  if (auto v = Item(ds.get(), "EXIF_FocalLengthIn35mmFilm"))
+    info.focal_length_35mm = ParseExifNumber(*v);
+  if (auto v = Item(ds.get(), "EXIF_FocalPlaneXResolution"))
+    info.focal_plane_x_res = ParseExifNumber(*v);
   if (auto v = Item(ds.get(), "EXIF_FocalPlaneResolutionUnit")) {
     if (auto u = ParseExifNumber(*v)) info.focal_plane_unit = static_cast<int>(*u);
   }
@@ -132,7 +135,8 @@ ExifInfo ReadExif(const std::string& path) {
   if (xmp && xmp[0]) {
     const std::string x(xmp[0]);
     info.relative_altitude_m = XmpValue(x, "drone-dji:RelativeAltitude");
-    const auto std_lon = XmpValue(x, "drone-dji:RtkStdLon"), std_lat = XmpValue(x, "drone-dji:RtkStdLat");
+    const auto std_lon = XmpValue(x, "drone-dji:RtkStdLon"),
+               std_lat = XmpValue(x, "drone-dji:RtkStdLat");
     if (std_lon && std_lat) info.gps_h_acc_m = std::max(*std_lon, *std_lat);
     if (auto h = XmpValue(x, "drone-dji:RtkStdHgt")) info.gps_v_acc_m = *h;
     const auto fy = XmpValue(x, "drone-dji:FlightYawDegree");
@@ -153,10 +157,17 @@ std::optional<double> FocalLengthPixels(const ExifInfo& e) {
       *e.focal_plane_x_res > 0) {
     double unit_mm = 25.4;
     switch (e.focal_plane_unit.value_or(2)) {
-      case 3: unit_mm = 10.0; break;
-      case 4: unit_mm = 1.0; break;
-      case 5: unit_mm = 0.001; break;
-      default: unit_mm = 25.4;
+      case 3:
+        unit_mm = 10.0;
+        break;
+      case 4:
+        unit_mm = 1.0;
+        break;
+      case 5:
+        unit_mm = 0.001;
+        break;
+      default:
+        unit_mm = 25.4;
     }
     return *e.focal_length_mm * *e.focal_plane_x_res / unit_mm;
   }

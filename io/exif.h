@@ -16,7 +16,7 @@ struct ExifInfo {
   std::string make, model;
   std::optional<double> t_s;  // DateTimeOriginal as seconds since epoch (UTC assumed)
 
-  std::optional<Geodetic> gps;           // GPSLatitude/Longitude/Altitude
+  std::optional<Geodetic> gps;  // GPSLatitude/Longitude/Altitude
   // Claimed accuracy (m, 1 sigma) when the file states it: EXIF
   // GPSHPositioningError, DJI RTK XMP RtkStdLon/RtkStdLat (horizontal, the
   // larger) and RtkStdHgt (vertical).

@@ -55,14 +55,15 @@ void ReportDecoderWarnings(const Frame& f, const std::vector<std::string>& warni
 void RefuseIfNoneUsable(const std::vector<Frame>& frames, const std::string& dir) {
   for (const Frame& f : frames)
     if (f.ok) return;
-  throw Error(Str() << "none of the " << frames.size() << " images is usable; first: " << frames.front().name
-                    << ": " << frames.front().why,
+  throw Error(Str() << "none of the " << frames.size() << " images is usable; first: "
+                    << frames.front().name << ": " << frames.front().why,
               dir);
 }
 
 // Camera positions as a whole (io/input_checks.h).
-void CheckPositions(const std::vector<Frame>& frames, const std::vector<std::optional<ImageGnss>>& positions,
-                    bool strict, const std::string& source) {
+void CheckPositions(const std::vector<Frame>& frames,
+                    const std::vector<std::optional<ImageGnss>>& positions, bool strict,
+                    const std::string& source) {
   std::vector<Geodetic> g;
   for (size_t i = 0; i < frames.size(); ++i)
     if (frames[i].ok && positions[i]) g.push_back(positions[i]->geodetic);
@@ -86,7 +87,8 @@ std::vector<Frame> ListFrames(const std::string& dir, const std::vector<std::str
     // the optical axis and its sigma, both in metres.
     const int cr = t.HasColumn("range") ? t.Column("range") : -1;
     const int crs = t.HasColumn("range_sigma") ? t.Column("range_sigma") : -1;
-    if (cr >= 0 && crs < 0) throw Error("a range column needs a range_sigma column", frames_csv, "range_sigma");
+    if (cr >= 0 && crs < 0)
+      throw Error("a range column needs a range_sigma column", frames_csv, "range_sigma");
     const std::set<std::string> present(names.begin(), names.end());
     double last_t = -std::numeric_limits<double>::infinity();
     for (size_t r = 0; r < t.NumRows(); ++r) {
@@ -100,10 +102,11 @@ std::vector<Frame> ListFrames(const std::string& dir, const std::vector<std::str
         f.range_m = t.GetDoubleOr(r, cr, std::numeric_limits<double>::quiet_NaN());
         f.range_sigma_m = t.GetDoubleOr(r, crs, std::numeric_limits<double>::quiet_NaN());
         if (!std::isnan(f.range_m) && !(std::isfinite(f.range_m) && f.range_m > 0))
-          throw Error("range must be a positive distance in metres (or empty)", frames_csv, t.Where(r, cr));
+          throw Error("range must be a positive distance in metres (or empty)", frames_csv,
+                      t.Where(r, cr));
         if (!std::isnan(f.range_m) && !(std::isfinite(f.range_sigma_m) && f.range_sigma_m > 0))
-          throw Error("range_sigma must be a positive distance in metres where range is given", frames_csv,
-                      t.Where(r, crs));
+          throw Error("range_sigma must be a positive distance in metres where range is given",
+                      frames_csv, t.Where(r, crs));
       }
       if (!present.count(f.name))
         throw Error("listed image not found in the folder: " + f.name, frames_csv, t.Where(r, cf));
@@ -177,9 +180,10 @@ std::map<std::pair<int, int>, int> SetUpCameras(const FramesFolderOptions& optio
     for (auto& f : frames) {
       if (!f.ok) continue;
       if (f.exif.width != cam.width || f.exif.height != cam.height)
-        Skip(&f, Str() << "image size " << f.exif.width << "x" << f.exif.height
-                       << " differs from the calibration's resolution " << cam.width
-                       << "x" << cam.height << " (" << camera_path << ")",
+        Skip(&f,
+             Str() << "image size " << f.exif.width << "x" << f.exif.height
+                   << " differs from the calibration's resolution " << cam.width << "x"
+                   << cam.height << " (" << camera_path << ")",
              options.strict, &summary);
     }
   } else {
@@ -211,12 +215,9 @@ std::map<std::pair<int, int>, int> SetUpCameras(const FramesFolderOptions& optio
 
 // Positions from the first source that applies: `gnss_path` (a track at the
 // frame times, per image or geo.txt), else EXIF GPS.
-std::vector<std::optional<ImageGnss>> FramePositions(const std::string& dir,
-                                                     const FramesFolderOptions& options,
-                                                     const std::string& gnss_path,
-                                                     const std::string& frames_csv,
-                                                     std::vector<Frame>* frames_io,
-                                                     FramesFolderSummary* out) {
+std::vector<std::optional<ImageGnss>> FramePositions(
+    const std::string& dir, const FramesFolderOptions& options, const std::string& gnss_path,
+    const std::string& frames_csv, std::vector<Frame>* frames_io, FramesFolderSummary* out) {
   std::vector<Frame>& frames = *frames_io;
   FramesFolderSummary& summary = *out;
   std::vector<std::optional<ImageGnss>> positions(frames.size());
@@ -225,13 +226,15 @@ std::vector<std::optional<ImageGnss>> FramePositions(const std::string& dir,
     if (g.kind == GnssFile::Kind::kTrack) {
       summary.position_source = "gnss track " + gnss_path;
       if (!fs::exists(frames_csv))
-        throw Error("a GNSS track (t column) needs frame times: add frames.csv (file,t) to the folder",
-                    gnss_path, "t");
+        throw Error(
+            "a GNSS track (t column) needs frame times: add frames.csv (file,t) to the folder",
+            gnss_path, "t");
       for (size_t i = 0; i < frames.size(); ++i) {
         if (!frames[i].ok) continue;
         const auto s = InterpolateTrack(g.track, frames[i].t_s);
         if (!s)
-          throw Error(Str() << "frame " << frames[i].name << " at t=" << FormatDouble(frames[i].t_s, 12)
+          throw Error(Str() << "frame " << frames[i].name
+                            << " at t=" << FormatDouble(frames[i].t_s, 12)
                             << " s is outside the GNSS time range ["
                             << FormatDouble(g.track.front().t_s, 12) << ", "
                             << FormatDouble(g.track.back().t_s, 12) << "]",
@@ -307,9 +310,8 @@ void AddImages(const std::string& dir, const std::vector<Frame>& frames,
     im.image_id = next_id++;
     im.name = frames[i].name;
     im.path = frames[i].path;
-    im.camera_id = camera_path.empty()
-                       ? size_to_camera.at({frames[i].exif.width, frames[i].exif.height})
-                       : 1;
+    im.camera_id =
+        camera_path.empty() ? size_to_camera.at({frames[i].exif.width, frames[i].exif.height}) : 1;
     im.t_s = std::isfinite(frames[i].t_s) ? frames[i].t_s
                                           : frames[i].exif.t_s.value_or(static_cast<double>(i));
     im.prior.valid = true;
@@ -385,11 +387,11 @@ Scene LoadFramesFolder(const std::string& dir, const FramesFolderOptions& option
   AddImages(dir, frames, positions, camera_path, size_to_camera, &scene);
   summary.images_loaded = static_cast<int>(scene.images.size());
   summary.seconds = timer.ElapsedSeconds();
-  LogInfo(kStage, Str() << summary.images_loaded << " of " << summary.images_found
-                        << " images loaded from " << dir << " (positions: "
-                        << summary.position_source << ", camera: " << summary.camera_source
-                        << ", site " << scene.site.utm().Name() << ") in "
-                        << FormatDouble(summary.seconds, 3) << " s");
+  LogInfo(kStage,
+          Str() << summary.images_loaded << " of " << summary.images_found << " images loaded from "
+                << dir << " (positions: " << summary.position_source
+                << ", camera: " << summary.camera_source << ", site " << scene.site.utm().Name()
+                << ") in " << FormatDouble(summary.seconds, 3) << " s");
   if (summary_out) *summary_out = summary;
   return scene;
 }

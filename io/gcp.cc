@@ -43,7 +43,8 @@ double Number(const std::string& tok, const std::string& path, int line, const c
 std::vector<std::string> GcpFile::PointNames() const {
   std::vector<std::string> names;
   for (const GcpObservation& o : observations)
-    if (std::find(names.begin(), names.end(), o.gcp_name) == names.end()) names.push_back(o.gcp_name);
+    if (std::find(names.begin(), names.end(), o.gcp_name) == names.end())
+      names.push_back(o.gcp_name);
   return names;
 }
 
@@ -56,10 +57,12 @@ GcpFile ReadGcpFile(const std::string& path) {
   int line_no = 0;
   while (std::getline(in, line)) {
     ++line_no;
-    while (!line.empty() && (line.back() == '\r' || line.back() == ' ' || line.back() == '\t')) line.pop_back();
+    while (!line.empty() && (line.back() == '\r' || line.back() == ' ' || line.back() == '\t'))
+      line.pop_back();
     if (!line.empty() && line[0] != '#') break;
   }
-  if (line.empty()) throw Error("empty ground control point file (line 1 must name the projection)", path);
+  if (line.empty())
+    throw Error("empty ground control point file (line 1 must name the projection)", path);
   f.crs = line;
   OGRSpatialReference src;
   src.SetAxisMappingStrategy(OAMS_TRADITIONAL_GIS_ORDER);
@@ -77,13 +80,15 @@ GcpFile ReadGcpFile(const std::string& path) {
     for (std::string t; ls >> t;) tok.push_back(t);
     if (tok.empty() || tok[0][0] == '#') continue;
     const std::string where = "line " + std::to_string(line_no);
-    if (tok.size() < 6) throw Error("expected 'geo_x geo_y geo_z im_x im_y image_name [gcp_name]'", path, where);
+    if (tok.size() < 6)
+      throw Error("expected 'geo_x geo_y geo_z im_x im_y image_name [gcp_name]'", path, where);
     GcpObservation o;
     o.line = line_no;
     double x = Number(tok[0], path, line_no, "geo_x"), y = Number(tok[1], path, line_no, "geo_y");
     double z = Number(tok[2], path, line_no, "geo_z");
     const double z_given = z;
-    o.pixel_from_corner = {Number(tok[3], path, line_no, "im_x"), Number(tok[4], path, line_no, "im_y")};
+    o.pixel_from_corner = {Number(tok[3], path, line_no, "im_x"),
+                           Number(tok[4], path, line_no, "im_y")};
     if (o.pixel_from_corner.x() < 0 || o.pixel_from_corner.y() < 0)
       throw Error("negative pixel coordinates", path, where);
     o.image_name = tok[5];

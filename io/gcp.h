@@ -22,7 +22,7 @@ struct GcpObservation {
   std::string gcp_name;    // given, else "x y z" of the row
   std::string image_name;  // as written (matched against file names)
   Eigen::Vector2d pixel_from_corner = Eigen::Vector2d::Zero();
-  Geodetic geodetic;       // WGS84; height as given (ellipsoidal if the CRS is)
+  Geodetic geodetic;  // WGS84; height as given (ellipsoidal if the CRS is)
   int line = 0;
 };
 

@@ -45,26 +45,41 @@ std::string LastGdalError() {
 
 GDALDataType GdalTypeFromDepth(int depth) {
   switch (depth) {
-    case CV_8U: return GDT_Byte;
-    case CV_16U: return GDT_UInt16;
-    case CV_16S: return GDT_Int16;
-    case CV_32S: return GDT_Int32;
-    case CV_32F: return GDT_Float32;
-    case CV_64F: return GDT_Float64;
-    default: return GDT_Unknown;
+    case CV_8U:
+      return GDT_Byte;
+    case CV_16U:
+      return GDT_UInt16;
+    case CV_16S:
+      return GDT_Int16;
+    case CV_32S:
+      return GDT_Int32;
+    case CV_32F:
+      return GDT_Float32;
+    case CV_64F:
+      return GDT_Float64;
+    default:
+      return GDT_Unknown;
   }
 }
 
 int DepthFromGdalType(GDALDataType t) {
   switch (t) {
-    case GDT_Byte: return CV_8U;
-    case GDT_UInt16: return CV_16U;
-    case GDT_Int16: return CV_16S;
-    case GDT_Int32: return CV_32S;
-    case GDT_UInt32: return CV_64F;  // no OpenCV u32: widened
-    case GDT_Float32: return CV_32F;
-    case GDT_Float64: return CV_64F;
-    default: return -1;
+    case GDT_Byte:
+      return CV_8U;
+    case GDT_UInt16:
+      return CV_16U;
+    case GDT_Int16:
+      return CV_16S;
+    case GDT_Int32:
+      return CV_32S;
+    case GDT_UInt32:
+      return CV_64F;  // no OpenCV u32: widened
+    case GDT_Float32:
+      return CV_32F;
+    case GDT_Float64:
+      return CV_64F;
+    default:
+      return -1;
   }
 }
 
@@ -92,8 +107,7 @@ RasterInfo InfoFromDataset(GDALDataset* ds, const std::string& path) {
   GDALRasterBand* b1 = ds->GetRasterBand(1);
   info.cv_depth = DepthFromGdalType(b1->GetRasterDataType());
   if (info.cv_depth < 0)
-    throw Error(Str() << "unsupported pixel type "
-                      << GDALGetDataTypeName(b1->GetRasterDataType()),
+    throw Error(Str() << "unsupported pixel type " << GDALGetDataTypeName(b1->GetRasterDataType()),
                 path, "band 1");
   double gt[6];
   if (ds->GetGeoTransform(gt) == CE_None) {
@@ -112,8 +126,7 @@ RasterInfo InfoFromDataset(GDALDataset* ds, const std::string& path) {
   }
   for (int b = 1; b <= info.bands; ++b) {
     GDALRasterBand* band = ds->GetRasterBand(b);
-    info.color_interp.push_back(
-        GDALGetColorInterpretationName(band->GetColorInterpretation()));
+    info.color_interp.push_back(GDALGetColorInterpretationName(band->GetColorInterpretation()));
     int has = 0;
     const double nd = band->GetNoDataValue(&has);
     info.nodata.push_back(has ? std::optional<double>(nd) : std::nullopt);
@@ -134,8 +147,7 @@ RasterInfo InfoFromDataset(GDALDataset* ds, const std::string& path) {
   if (info.driver == "GTiff" || info.driver == "COG") {
     if (FILE* f = std::fopen(path.c_str(), "rb")) {
       unsigned char h[4] = {0, 0, 0, 0};
-      if (std::fread(h, 1, 4, f) == 4)
-        info.bigtiff = (h[0] == 'I' ? h[2] : h[3]) == 43;
+      if (std::fread(h, 1, 4, f) == 4) info.bigtiff = (h[0] == 'I' ? h[2] : h[3]) == 43;
       std::fclose(f);
     }
   }
@@ -160,8 +172,7 @@ int EpsgFromCrs(const std::string& crs) {
 
 Eigen::Vector2d RasterInfo::GeoFromPixel(double col, double row) const {
   const auto& g = geotransform;
-  return Eigen::Vector2d(g[0] + col * g[1] + row * g[2],
-                         g[3] + col * g[4] + row * g[5]);
+  return Eigen::Vector2d(g[0] + col * g[1] + row * g[2], g[3] + col * g[4] + row * g[5]);
 }
 
 Eigen::Vector2d RasterInfo::PixelFromGeo(double x, double y) const {
@@ -169,8 +180,7 @@ Eigen::Vector2d RasterInfo::PixelFromGeo(double x, double y) const {
   const double det = g[1] * g[5] - g[2] * g[4];
   if (std::abs(det) < 1e-300) throw Error("geotransform not invertible", path);
   const double dx = x - g[0], dy = y - g[3];
-  return Eigen::Vector2d((g[5] * dx - g[2] * dy) / det,
-                         (-g[4] * dx + g[1] * dy) / det);
+  return Eigen::Vector2d((g[5] * dx - g[2] * dy) / det, (-g[4] * dx + g[1] * dy) / det);
 }
 
 // ---------------------------------------------------------------- reader
@@ -190,9 +200,8 @@ GeoRaster GeoRaster::Open(const std::string& path) {
   if (!std::filesystem::exists(path)) throw Error("file not found", path);
   QuietGdal quiet;
   auto impl = std::make_unique<Impl>();
-  impl->ds = GDALDatasetUniquePtr(GDALDataset::Open(
-      path.c_str(), GDAL_OF_RASTER | GDAL_OF_READONLY, nullptr, nullptr,
-      nullptr));
+  impl->ds = GDALDatasetUniquePtr(GDALDataset::Open(path.c_str(), GDAL_OF_RASTER | GDAL_OF_READONLY,
+                                                    nullptr, nullptr, nullptr));
   if (!impl->ds) throw Error("cannot open raster" + LastGdalError(), path);
   impl->info = InfoFromDataset(impl->ds.get(), path);
   return GeoRaster(std::move(impl));
@@ -203,17 +212,15 @@ const RasterInfo& GeoRaster::info() const { return impl_->info; }
 cv::Mat GeoRaster::Read(const cv::Rect& window, bool bgr_order) const {
   const RasterInfo& info = impl_->info;
   const cv::Rect r = window & cv::Rect(0, 0, info.width, info.height);
-  cv::Mat out(std::max(r.height, 0), std::max(r.width, 0),
-              CV_MAKETYPE(info.cv_depth, info.bands));
+  cv::Mat out(std::max(r.height, 0), std::max(r.width, 0), CV_MAKETYPE(info.cv_depth, info.bands));
   if (r.area() <= 0) return out;
   std::vector<int> map = BandMap(info.bands, bgr_order && info.is_rgb);
   const int es = static_cast<int>(out.elemSize1());
   QuietGdal quiet;
-  const CPLErr err = impl_->ds->RasterIO(
-      GF_Read, r.x, r.y, r.width, r.height, out.data, r.width, r.height,
-      GdalTypeFromDepth(info.cv_depth), info.bands, map.data(),
-      static_cast<GSpacing>(es) * info.bands, static_cast<GSpacing>(out.step),
-      es, nullptr);
+  const CPLErr err = impl_->ds->RasterIO(GF_Read, r.x, r.y, r.width, r.height, out.data, r.width,
+                                         r.height, GdalTypeFromDepth(info.cv_depth), info.bands,
+                                         map.data(), static_cast<GSpacing>(es) * info.bands,
+                                         static_cast<GSpacing>(out.step), es, nullptr);
   if (err != CE_None) throw Error("cannot read pixels" + LastGdalError(), info.path);
   return out;
 }
@@ -224,18 +231,15 @@ cv::Mat GeoRaster::ReadAll(bool bgr_order) const {
 
 cv::Mat GeoRaster::ReadBandAsDouble(int band, const cv::Rect& window) const {
   const RasterInfo& info = impl_->info;
-  if (band < 1 || band > info.bands)
-    throw Error(Str() << "no band " << band, info.path);
+  if (band < 1 || band > info.bands) throw Error(Str() << "no band " << band, info.path);
   const cv::Rect r = window & cv::Rect(0, 0, info.width, info.height);
   cv::Mat out(std::max(r.height, 0), std::max(r.width, 0), CV_64F);
   if (r.area() <= 0) return out;
   QuietGdal quiet;
   GDALRasterBand* b = impl_->ds->GetRasterBand(band);
-  if (b->RasterIO(GF_Read, r.x, r.y, r.width, r.height, out.data, r.width,
-                  r.height, GDT_Float64, sizeof(double),
-                  static_cast<GSpacing>(out.step), nullptr) != CE_None)
-    throw Error("cannot read pixels" + LastGdalError(), info.path,
-                Str() << "band " << band);
+  if (b->RasterIO(GF_Read, r.x, r.y, r.width, r.height, out.data, r.width, r.height, GDT_Float64,
+                  sizeof(double), static_cast<GSpacing>(out.step), nullptr) != CE_None)
+    throw Error("cannot read pixels" + LastGdalError(), info.path, Str() << "band " << band);
   if (const auto& nd = info.nodata[band - 1]) {
     for (int y = 0; y < out.rows; ++y) {
       double* p = out.ptr<double>(y);
@@ -247,9 +251,7 @@ cv::Mat GeoRaster::ReadBandAsDouble(int band, const cv::Rect& window) const {
   return out;
 }
 
-RasterInfo ReadRasterInfo(const std::string& path) {
-  return GeoRaster::Open(path).info();
-}
+RasterInfo ReadRasterInfo(const std::string& path) { return GeoRaster::Open(path).info(); }
 
 // ---------------------------------------------------------------- writer
 
@@ -260,18 +262,15 @@ bool GeoTiffWriterOptions::Check(std::string* error) const {
   };
   if (tile_size < 16 || tile_size % 16 != 0 || tile_size > 8192)
     return fail("tile_size must be a multiple of 16 in [16, 8192]");
-  if (compress != "DEFLATE" && compress != "LZW" && compress != "ZSTD" &&
-      compress != "NONE")
+  if (compress != "DEFLATE" && compress != "LZW" && compress != "ZSTD" && compress != "NONE")
     return fail("compress must be DEFLATE, LZW, ZSTD or NONE");
-  if (bigtiff != "IF_SAFER" && bigtiff != "YES" && bigtiff != "NO" &&
-      bigtiff != "IF_NEEDED")
+  if (bigtiff != "IF_SAFER" && bigtiff != "YES" && bigtiff != "NO" && bigtiff != "IF_NEEDED")
     return fail("bigtiff must be IF_SAFER, YES, NO or IF_NEEDED");
   for (int f : overview_factors)
     if (f < 2) return fail("overview factors must be >= 2");
   if (gdal_cache_mb < 8) return fail("gdal_cache_mb must be >= 8");
   for (const auto& o : extra_creation_options)
-    if (o.find('=') == std::string::npos)
-      return fail("creation option without '=': " + o);
+    if (o.find('=') == std::string::npos) return fail("creation option without '=': " + o);
   return true;
 }
 
@@ -297,14 +296,11 @@ struct GeoTiffWriter::Impl {
       if (for_cog)
         co.SetNameValue("PREDICTOR", "YES");
       else
-        co.SetNameValue("PREDICTOR",
-                        (depth == CV_32F || depth == CV_64F) ? "3" : "2");
+        co.SetNameValue("PREDICTOR", (depth == CV_32F || depth == CV_64F) ? "3" : "2");
     }
     co.SetNameValue("BIGTIFF", options.bigtiff.c_str());
     if (!for_cog) {
-      co.SetNameValue("PHOTOMETRIC", bands - (options.alpha ? 1 : 0) >= 3
-                                         ? "RGB"
-                                         : "MINISBLACK");
+      co.SetNameValue("PHOTOMETRIC", bands - (options.alpha ? 1 : 0) >= 3 ? "RGB" : "MINISBLACK");
       if (options.alpha) co.SetNameValue("ALPHA", "UNASSOCIATED");
     }
     for (const auto& o : options.extra_creation_options) co.AddString(o.c_str());
@@ -312,20 +308,16 @@ struct GeoTiffWriter::Impl {
   }
 };
 
-GeoTiffWriter::GeoTiffWriter(const std::string& path, int width, int height,
-                             int bands, int cv_depth,
-                             const GeoTransform& geotransform,
-                             const std::string& crs,
+GeoTiffWriter::GeoTiffWriter(const std::string& path, int width, int height, int bands,
+                             int cv_depth, const GeoTransform& geotransform, const std::string& crs,
                              const GeoTiffWriterOptions& options)
     : impl_(std::make_unique<Impl>()) {
   EnsureGdal();
   std::string why;
   if (!options.Check(&why)) throw Error("invalid GeoTIFF options: " + why, path);
   if (width <= 0 || height <= 0 || bands <= 0)
-    throw Error(Str() << "invalid raster size " << width << "x" << height << "x"
-                      << bands, path);
-  if (options.alpha && bands < 2)
-    throw Error("an alpha band needs at least 2 bands", path);
+    throw Error(Str() << "invalid raster size " << width << "x" << height << "x" << bands, path);
+  if (options.alpha && bands < 2) throw Error("an alpha band needs at least 2 bands", path);
   const GDALDataType type = GdalTypeFromDepth(cv_depth);
   if (type == GDT_Unknown) throw Error("unsupported pixel depth", path);
   Impl& m = *impl_;
@@ -350,8 +342,8 @@ GeoTiffWriter::GeoTiffWriter(const std::string& path, int width, int height,
   if (!drv) throw Error("GDAL has no GTiff driver", path);
   QuietGdal quiet;
   CPLStringList co = m.CreationOptions(false);
-  m.ds = GDALDatasetUniquePtr(
-      drv->Create(m.tmp_path.c_str(), width, height, bands, type, co.List()));
+  m.ds =
+      GDALDatasetUniquePtr(drv->Create(m.tmp_path.c_str(), width, height, bands, type, co.List()));
   if (!m.ds) throw Error("cannot create GeoTIFF" + LastGdalError(), path);
   double gt[6];
   for (int i = 0; i < 6; ++i) gt[i] = geotransform[i];
@@ -387,18 +379,16 @@ void GeoTiffWriter::Write(int x, int y, const cv::Mat& block) {
   Impl& m = *impl_;
   EVORTHO_CHECK(!m.closed && m.ds);
   EVORTHO_CHECK(block.channels() == m.bands && block.depth() == m.depth);
-  EVORTHO_CHECK(x >= 0 && y >= 0 && x + block.cols <= m.width &&
-                y + block.rows <= m.height);
+  EVORTHO_CHECK(x >= 0 && y >= 0 && x + block.cols <= m.width && y + block.rows <= m.height);
   if (block.empty()) return;
   const bool swap = m.bands - (m.options.alpha ? 1 : 0) >= 3;
   std::vector<int> map = BandMap(m.bands, swap);
   const int es = static_cast<int>(block.elemSize1());
   QuietGdal quiet;
   const CPLErr err = m.ds->RasterIO(
-      GF_Write, x, y, block.cols, block.rows, const_cast<uchar*>(block.data),
-      block.cols, block.rows, GdalTypeFromDepth(m.depth), m.bands, map.data(),
-      static_cast<GSpacing>(es) * m.bands, static_cast<GSpacing>(block.step), es,
-      nullptr);
+      GF_Write, x, y, block.cols, block.rows, const_cast<uchar*>(block.data), block.cols,
+      block.rows, GdalTypeFromDepth(m.depth), m.bands, map.data(),
+      static_cast<GSpacing>(es) * m.bands, static_cast<GSpacing>(block.step), es, nullptr);
   if (err != CE_None) throw Error("cannot write pixels" + LastGdalError(), m.path);
 }
 
@@ -410,12 +400,11 @@ void GeoTiffWriter::Close() {
     std::vector<int> f = m.options.overview_factors;
     // Overviews inside the file, compressed like it.
     CPLSetThreadLocalConfigOption("COMPRESS_OVERVIEW", m.options.compress.c_str());
-    const CPLErr err = m.ds->BuildOverviews(
-        m.options.overview_resampling.c_str(), static_cast<int>(f.size()),
-        f.data(), 0, nullptr, nullptr, nullptr, nullptr);
+    const CPLErr err =
+        m.ds->BuildOverviews(m.options.overview_resampling.c_str(), static_cast<int>(f.size()),
+                             f.data(), 0, nullptr, nullptr, nullptr, nullptr);
     CPLSetThreadLocalConfigOption("COMPRESS_OVERVIEW", nullptr);
-    if (err != CE_None)
-      throw Error("cannot build overviews" + LastGdalError(), m.path);
+    if (err != CE_None) throw Error("cannot build overviews" + LastGdalError(), m.path);
   }
   m.ds->FlushCache(true);
   if (CPLGetLastErrorType() == CE_Failure)
@@ -436,8 +425,7 @@ void GeoTiffWriter::Close() {
     GDALTranslateOptions* topt = GDALTranslateOptionsNew(argv.List(), nullptr);
     GDALDatasetH src = GDALOpen(m.tmp_path.c_str(), GA_ReadOnly);
     int usage_error = 0;
-    GDALDatasetH dst = src ? GDALTranslate(cog_tmp.c_str(), src, topt, &usage_error)
-                           : nullptr;
+    GDALDatasetH dst = src ? GDALTranslate(cog_tmp.c_str(), src, topt, &usage_error) : nullptr;
     const std::string why = LastGdalError();
     GDALTranslateOptionsFree(topt);
     if (dst) GDALClose(dst);
@@ -455,27 +443,24 @@ void GeoTiffWriter::Close() {
   CommitTemporary(m.tmp_path, m.path);
 }
 
-void WriteGeoTiff(const std::string& path, const cv::Mat& image,
-                  const GeoTransform& geotransform, const std::string& crs,
-                  const GeoTiffWriterOptions& options) {
-  GeoTiffWriter w(path, image.cols, image.rows, image.channels(), image.depth(),
-                  geotransform, crs, options);
+void WriteGeoTiff(const std::string& path, const cv::Mat& image, const GeoTransform& geotransform,
+                  const std::string& crs, const GeoTiffWriterOptions& options) {
+  GeoTiffWriter w(path, image.cols, image.rows, image.channels(), image.depth(), geotransform, crs,
+                  options);
   w.Write(0, 0, image);
   w.Close();
 }
 
 // ---------------------------------------------------------------- reprojection
 
-std::vector<Eigen::Vector3d> TransformPoints(
-    const std::string& src_crs, const std::string& dst_crs,
-    const std::vector<Eigen::Vector3d>& points) {
+std::vector<Eigen::Vector3d> TransformPoints(const std::string& src_crs, const std::string& dst_crs,
+                                             const std::vector<Eigen::Vector3d>& points) {
   EnsureGdal();
   QuietGdal quiet;
   OGRSpatialReference src, dst;
   if (!SetSrs(&src, src_crs)) throw Error("unknown CRS '" + src_crs + "'", "", "crs");
   if (!SetSrs(&dst, dst_crs)) throw Error("unknown CRS '" + dst_crs + "'", "", "crs");
-  std::unique_ptr<OGRCoordinateTransformation> ct(
-      OGRCreateCoordinateTransformation(&src, &dst));
+  std::unique_ptr<OGRCoordinateTransformation> ct(OGRCreateCoordinateTransformation(&src, &dst));
   if (!ct) throw Error("no transformation between CRSs" + LastGdalError());
   std::vector<double> x(points.size()), y(points.size()), z(points.size());
   for (size_t i = 0; i < points.size(); ++i) {
@@ -485,22 +470,18 @@ std::vector<Eigen::Vector3d> TransformPoints(
   }
   std::vector<int> ok(points.size(), 0);
   if (!points.empty() &&
-      !ct->Transform(static_cast<int>(points.size()), x.data(), y.data(),
-                     z.data(), ok.data())) {
+      !ct->Transform(static_cast<int>(points.size()), x.data(), y.data(), z.data(), ok.data())) {
     // Some points failed; the per-point flags say which.
   }
   std::vector<Eigen::Vector3d> out(points.size());
   const double nan = std::numeric_limits<double>::quiet_NaN();
   for (size_t i = 0; i < points.size(); ++i)
-    out[i] = ok[i] ? Eigen::Vector3d(x[i], y[i], z[i])
-                   : Eigen::Vector3d(nan, nan, nan);
+    out[i] = ok[i] ? Eigen::Vector3d(x[i], y[i], z[i]) : Eigen::Vector3d(nan, nan, nan);
   return out;
 }
 
-cv::Mat WarpBandToGrid(const std::string& path, int band,
-                       const GeoTransform& dst_geotransform,
-                       const std::string& dst_crs, cv::Size size,
-                       const std::string& resampling) {
+cv::Mat WarpBandToGrid(const std::string& path, int band, const GeoTransform& dst_geotransform,
+                       const std::string& dst_crs, cv::Size size, const std::string& resampling) {
   EnsureGdal();
   GeoRaster src = GeoRaster::Open(path);
   const RasterInfo& info = src.info();
@@ -509,11 +490,9 @@ cv::Mat WarpBandToGrid(const std::string& path, int band,
   if (band < 1 || band > info.bands) throw Error(Str() << "no band " << band, path);
   QuietGdal quiet;
   OGRSpatialReference dst_srs;
-  if (!SetSrs(&dst_srs, dst_crs))
-    throw Error("unknown CRS '" + dst_crs + "'", path, "crs");
+  if (!SetSrs(&dst_srs, dst_crs)) throw Error("unknown CRS '" + dst_crs + "'", path, "crs");
   GDALDriver* mem = GetGDALDriverManager()->GetDriverByName("MEM");
-  GDALDatasetUniquePtr dst(
-      mem->Create("", size.width, size.height, 1, GDT_Float64, nullptr));
+  GDALDatasetUniquePtr dst(mem->Create("", size.width, size.height, 1, GDT_Float64, nullptr));
   double gt[6];
   for (int i = 0; i < 6; ++i) gt[i] = dst_geotransform[i];
   dst->SetGeoTransform(gt);
@@ -523,13 +502,18 @@ cv::Mat WarpBandToGrid(const std::string& path, int band,
   dst->GetRasterBand(1)->Fill(nan);
 
   GDALResampleAlg alg = GRA_Bilinear;
-  if (resampling == "near") alg = GRA_NearestNeighbour;
-  else if (resampling == "cubic") alg = GRA_Cubic;
-  else if (resampling == "average") alg = GRA_Average;
+  if (resampling == "near")
+    alg = GRA_NearestNeighbour;
+  else if (resampling == "cubic")
+    alg = GRA_Cubic;
+  else if (resampling == "average")
+    alg = GRA_Average;
   else if (resampling != "bilinear")
     throw Error("unknown resampling '" + resampling + "'", path);
   // Every GDAL handle is owned, so a throw below leaks nothing.
-  struct CloseDataset { void operator()(void* ds) const { GDALClose(ds); } };
+  struct CloseDataset {
+    void operator()(void* ds) const { GDALClose(ds); }
+  };
   struct DestroyWarpOptions {
     void operator()(GDALWarpOptions* wo) const {
       if (wo->pTransformerArg) GDALDestroyGenImgProjTransformer(wo->pTransformerArg);
@@ -556,8 +540,8 @@ cv::Mat WarpBandToGrid(const std::string& path, int band,
   wo->papszWarpOptions = CSLSetNameValue(wo->papszWarpOptions, "INIT_DEST", "NO_DATA");
   wo->pTransformerArg = GDALCreateGenImgProjTransformer2(src_ds.get(), dst.get(), nullptr);
   if (!wo->pTransformerArg)
-    throw Error("cannot transform between the raster's CRS and " + dst_crs + LastGdalError(),
-                path, "crs");
+    throw Error("cannot transform between the raster's CRS and " + dst_crs + LastGdalError(), path,
+                "crs");
   wo->pfnTransformer = GDALGenImgProjTransform;
   CPLErr err = CE_None;
   {
@@ -568,9 +552,8 @@ cv::Mat WarpBandToGrid(const std::string& path, int band,
   const std::string why = LastGdalError();
   if (err != CE_None) throw Error("cannot warp raster" + why, path);
   cv::Mat out(size, CV_64F);
-  if (dst->GetRasterBand(1)->RasterIO(GF_Read, 0, 0, size.width, size.height,
-                                      out.data, size.width, size.height,
-                                      GDT_Float64, 0, 0, nullptr) != CE_None)
+  if (dst->GetRasterBand(1)->RasterIO(GF_Read, 0, 0, size.width, size.height, out.data, size.width,
+                                      size.height, GDT_Float64, 0, 0, nullptr) != CE_None)
     throw Error("cannot read warped raster" + LastGdalError(), path);
   return out;
 }

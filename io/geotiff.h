@@ -54,15 +54,15 @@ struct RasterInfo {
   // "Undefined", ...
   std::vector<std::string> color_interp;
   std::vector<std::optional<double>> nodata;  // per band
-  bool has_alpha = false;  // the last band is an alpha band
-  bool is_rgb = false;     // bands 1..3 are R, G, B
-  int block_width = 0;     // natural block size of band 1
+  bool has_alpha = false;                     // the last band is an alpha band
+  bool is_rgb = false;                        // bands 1..3 are R, G, B
+  int block_width = 0;                        // natural block size of band 1
   int block_height = 0;
-  int overview_count = 0;    // of band 1
-  std::string compression;   // IMAGE_STRUCTURE COMPRESSION ("DEFLATE", ...)
-  std::string layout;        // IMAGE_STRUCTURE LAYOUT ("COG" for COGs)
-  std::string predictor;     // IMAGE_STRUCTURE PREDICTOR, when set
-  bool bigtiff = false;      // file is BigTIFF
+  int overview_count = 0;   // of band 1
+  std::string compression;  // IMAGE_STRUCTURE COMPRESSION ("DEFLATE", ...)
+  std::string layout;       // IMAGE_STRUCTURE LAYOUT ("COG" for COGs)
+  std::string predictor;    // IMAGE_STRUCTURE PREDICTOR, when set
+  bool bigtiff = false;     // file is BigTIFF
 
   // Georeferenced position (x, y) of pixel-corner coordinates (col, row).
   Eigen::Vector2d GeoFromPixel(double col, double row) const;
@@ -133,9 +133,9 @@ struct GeoTiffWriterOptions {
 class GeoTiffWriter {
  public:
   // `crs`: "EPSG:n", WKT or PROJ. `cv_depth`: CV_8U, CV_16U, CV_32F, ...
-  GeoTiffWriter(const std::string& path, int width, int height, int bands,
-                int cv_depth, const GeoTransform& geotransform,
-                const std::string& crs, const GeoTiffWriterOptions& options);
+  GeoTiffWriter(const std::string& path, int width, int height, int bands, int cv_depth,
+                const GeoTransform& geotransform, const std::string& crs,
+                const GeoTiffWriterOptions& options);
   ~GeoTiffWriter();
   GeoTiffWriter(const GeoTiffWriter&) = delete;
   GeoTiffWriter& operator=(const GeoTiffWriter&) = delete;
@@ -158,22 +158,19 @@ class GeoTiffWriter {
 };
 
 // Writes a whole in-memory image as a GeoTIFF (small rasters, tests).
-void WriteGeoTiff(const std::string& path, const cv::Mat& image,
-                  const GeoTransform& geotransform, const std::string& crs,
-                  const GeoTiffWriterOptions& options);
+void WriteGeoTiff(const std::string& path, const cv::Mat& image, const GeoTransform& geotransform,
+                  const std::string& crs, const GeoTiffWriterOptions& options);
 
 // Transforms points (x, y, z) between two CRSs with traditional GIS axis order
 // (x = longitude / easting). Throws evortho::Error if the CRSs are invalid.
-std::vector<Eigen::Vector3d> TransformPoints(
-    const std::string& src_crs, const std::string& dst_crs,
-    const std::vector<Eigen::Vector3d>& points);
+std::vector<Eigen::Vector3d> TransformPoints(const std::string& src_crs, const std::string& dst_crs,
+                                             const std::vector<Eigen::Vector3d>& points);
 
 // Warps band `band` (1-based) of the raster at `path` (any CRS) onto a grid in
 // `dst_crs` (GDALWarp; resampling "near", "bilinear", "cubic", "average").
 // Returns CV_64F of `size` with NaN where the source has no data or does not
 // reach. Throws evortho::Error when the source has no CRS or geotransform.
-cv::Mat WarpBandToGrid(const std::string& path, int band,
-                       const GeoTransform& dst_geotransform,
+cv::Mat WarpBandToGrid(const std::string& path, int band, const GeoTransform& dst_geotransform,
                        const std::string& dst_crs, cv::Size size,
                        const std::string& resampling = "bilinear");
 

@@ -32,7 +32,8 @@ Geodetic ReadLatLonAlt(const CsvTable& t, size_t row) {
   try {
     CheckGeodetic(g, t.path());
   } catch (const Error& e) {
-    throw Error(e.message(), t.path(), "line " + std::to_string(t.LineNumber(row)) + ", column '" + e.field() + "'");
+    throw Error(e.message(), t.path(),
+                "line " + std::to_string(t.LineNumber(row)) + ", column '" + e.field() + "'");
   }
   return g;
 }
@@ -99,8 +100,7 @@ GnssFile ReadGeoTxt(const std::string& path, const std::string& text) {
   OGRSpatialReference wgs84;
   wgs84.SetWellKnownGeogCS("WGS84");
   wgs84.SetAxisMappingStrategy(OAMS_TRADITIONAL_GIS_ORDER);
-  std::unique_ptr<OGRCoordinateTransformation> ct(
-      OGRCreateCoordinateTransformation(&src, &wgs84));
+  std::unique_ptr<OGRCoordinateTransformation> ct(OGRCreateCoordinateTransformation(&src, &wgs84));
   if (!ct) throw Error("cannot transform CRS '" + line + "' to WGS84", path, "line 1");
   struct Row {
     std::string name;
@@ -137,11 +137,12 @@ GnssFile ReadGeoTxt(const std::string& path, const std::string& text) {
     ys.push_back(r.v[1]);
   }
   if (src.IsProjected() && LooksLikeDegrees(xs, ys))
-    throw Error(Str() << "coordinates look like degrees (x = " << xs.front() << ", y = " << ys.front()
-                      << ") but the CRS on line 1 ('" << crs_line
-                      << "') is projected, in metres: write EPSG:4326 on line 1 for longitude/latitude, or "
-                         "give projected coordinates",
-                path, "line " + std::to_string(rows.front().line_no));
+    throw Error(
+        Str() << "coordinates look like degrees (x = " << xs.front() << ", y = " << ys.front()
+              << ") but the CRS on line 1 ('" << crs_line
+              << "') is projected, in metres: write EPSG:4326 on line 1 for longitude/latitude, or "
+                 "give projected coordinates",
+        path, "line " + std::to_string(rows.front().line_no));
   for (const Row& r : rows) {
     const std::vector<double>& v = r.v;
     const std::string where = "line " + std::to_string(r.line_no);
@@ -175,21 +176,21 @@ GnssFile ReadGnssFile(const std::string& path) {
   if (first.find(',') == std::string::npos) {
     for (const char sep : {';', '\t'})
       if (first.find(sep) != std::string::npos)
-        throw Error(std::string("the first line is separated by '") + (sep == ';' ? ";" : "\\t") +
-                        "': GNSS CSV files are comma-separated (t,lat,lon,alt or file,lat,lon,alt), "
-                        "and a geo.txt starts with a CRS line",
-                    path, "line 1");
+        throw Error(
+            std::string("the first line is separated by '") + (sep == ';' ? ";" : "\\t") +
+                "': GNSS CSV files are comma-separated (t,lat,lon,alt or file,lat,lon,alt), "
+                "and a geo.txt starts with a CRS line",
+            path, "line 1");
     return ReadGeoTxt(path, text);
   }
   const CsvTable t = CsvTable::Parse(text, path);
   if (t.HasColumn("t")) return ReadTrack(t);
   if (t.HasColumn("file")) return ReadPerImage(t);
-  throw Error("GNSS CSV needs a 't' column (track) or a 'file' column (per image)", path,
-              "header");
+  throw Error("GNSS CSV needs a 't' column (track) or a 'file' column (per image)", path, "header");
 }
 
-std::optional<GnssSample> InterpolateTrack(const std::vector<GnssSample>& track,
-                                           double t_s, double tolerance_s) {
+std::optional<GnssSample> InterpolateTrack(const std::vector<GnssSample>& track, double t_s,
+                                           double tolerance_s) {
   if (track.empty()) return std::nullopt;
   if (t_s < track.front().t_s - tolerance_s || t_s > track.back().t_s + tolerance_s)
     return std::nullopt;

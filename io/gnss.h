@@ -33,8 +33,8 @@ struct GnssFile {
   enum class Kind { kTrack, kPerImage, kGeoTxt };
   Kind kind = Kind::kTrack;
   std::string path;
-  std::vector<GnssSample> track;             // kTrack, sorted by t
-  std::map<std::string, ImageGnss> images;   // kPerImage / kGeoTxt, by file name
+  std::vector<GnssSample> track;            // kTrack, sorted by t
+  std::map<std::string, ImageGnss> images;  // kPerImage / kGeoTxt, by file name
 };
 
 // Reads any of the three forms, detected from the header / first line.
@@ -44,7 +44,7 @@ GnssFile ReadGnssFile(const std::string& path);
 
 // Linear interpolation of a track at t_s (lat/lon/alt and accuracies).
 // Empty when t_s lies outside [first, last] by more than `tolerance_s`.
-std::optional<GnssSample> InterpolateTrack(const std::vector<GnssSample>& track,
-                                           double t_s, double tolerance_s = 1e-6);
+std::optional<GnssSample> InterpolateTrack(const std::vector<GnssSample>& track, double t_s,
+                                           double tolerance_s = 1e-6);
 
 }  // namespace evortho

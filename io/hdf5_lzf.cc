@@ -25,8 +25,7 @@ herr_t LzfSetLocal(hid_t dcpl, hid_t type, hid_t /*space*/) {
   unsigned flags = 0;
   size_t nelements = 8;
   unsigned values[8] = {0, 0, 0, 0, 0, 0, 0, 0};
-  if (H5Pget_filter_by_id2(dcpl, kLzfFilterId, &flags, &nelements, values, 0,
-                           nullptr, nullptr) < 0)
+  if (H5Pget_filter_by_id2(dcpl, kLzfFilterId, &flags, &nelements, values, 0, nullptr, nullptr) < 0)
     return -1;
   if (nelements < 3) nelements = 3;
   if (nelements > 8) nelements = 8;
@@ -45,8 +44,7 @@ herr_t LzfSetLocal(hid_t dcpl, hid_t type, hid_t /*space*/) {
 }
 
 // Replaces *buf (of *buf_size bytes) by a new HDF5-allocated buffer.
-size_t ReplaceBuffer(void* out, size_t out_size, size_t result, void** buf,
-                     size_t* buf_size) {
+size_t ReplaceBuffer(void* out, size_t out_size, size_t result, void** buf, size_t* buf_size) {
   H5free_memory(*buf);
   *buf = out;
   *buf_size = out_size;
@@ -55,16 +53,16 @@ size_t ReplaceBuffer(void* out, size_t out_size, size_t result, void** buf,
 
 // The filter function: compresses (forward) or decompresses (H5Z_FLAG_REVERSE)
 // `nbytes` of *buf; returns the new data size, 0 on failure.
-size_t LzfFilter(unsigned flags, size_t cd_nelmts, const unsigned cd_values[],
-                 size_t nbytes, size_t* buf_size, void** buf) {
+size_t LzfFilter(unsigned flags, size_t cd_nelmts, const unsigned cd_values[], size_t nbytes,
+                 size_t* buf_size, void** buf) {
   if (!(flags & H5Z_FLAG_REVERSE)) {
     // Output no larger than the input: a chunk that does not shrink fails
     // here and HDF5 stores it unfiltered (the filter is optional).
     if (nbytes == 0 || nbytes > 0xFFFFFFFFu) return 0;
     void* out = H5allocate_memory(nbytes, false);
     if (!out) return 0;
-    const unsigned n = lzf_compress(*buf, static_cast<unsigned>(nbytes), out,
-                                    static_cast<unsigned>(nbytes));
+    const unsigned n =
+        lzf_compress(*buf, static_cast<unsigned>(nbytes), out, static_cast<unsigned>(nbytes));
     if (n == 0) {
       H5free_memory(out);
       return 0;
@@ -72,16 +70,15 @@ size_t LzfFilter(unsigned flags, size_t cd_nelmts, const unsigned cd_values[],
     return ReplaceBuffer(out, nbytes, n, buf, buf_size);
   }
   if (nbytes > 0xFFFFFFFFu) return 0;
-  size_t out_size =
-      (cd_nelmts >= 3 && cd_values[2] != 0) ? cd_values[2] : *buf_size;
+  size_t out_size = (cd_nelmts >= 3 && cd_values[2] != 0) ? cd_values[2] : *buf_size;
   if (out_size == 0) out_size = 1;
   while (out_size <= kMaxDecodedBytes) {
     void* out = H5allocate_memory(out_size, false);
     if (!out) return 0;
     errno = 0;
-    const unsigned n = lzf_decompress(
-        *buf, static_cast<unsigned>(nbytes), out,
-        static_cast<unsigned>(std::min<size_t>(out_size, 0xFFFFFFFFu)));
+    const unsigned n =
+        lzf_decompress(*buf, static_cast<unsigned>(nbytes), out,
+                       static_cast<unsigned>(std::min<size_t>(out_size, 0xFFFFFFFFu)));
     if (n != 0) return ReplaceBuffer(out, out_size, n, buf, buf_size);
     H5free_memory(out);
     if (errno != E2BIG) return 0;  // EINVAL: corrupt data
@@ -111,16 +108,14 @@ void EnsureLzfFilterRegistered() {
     // dlopen the broken system plugin) is needed.
     status = H5Zregister(&lzf_class);
   });
-  if (status < 0)
-    throw Error("HDF5 refused to register the LZF filter (id 32000)");
+  if (status < 0) throw Error("HDF5 refused to register the LZF filter (id 32000)");
 }
 
-bool LzfDecompressChunk(const void* in, size_t in_size, void* out,
-                        size_t out_size) {
+bool LzfDecompressChunk(const void* in, size_t in_size, void* out, size_t out_size) {
   if (in_size > 0xFFFFFFFFu || out_size > 0xFFFFFFFFu) return false;
   if (out_size == 0) return in_size == 0;
-  const unsigned n = lzf_decompress(in, static_cast<unsigned>(in_size), out,
-                                    static_cast<unsigned>(out_size));
+  const unsigned n =
+      lzf_decompress(in, static_cast<unsigned>(in_size), out, static_cast<unsigned>(out_size));
   return n == out_size;
 }
 

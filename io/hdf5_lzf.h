@@ -28,7 +28,6 @@ void EnsureLzfFilterRegistered();
 
 // Decodes one raw LZF chunk into exactly `out_size` bytes (the direct-chunk
 // read path). False when the data is corrupt or decodes to another size.
-bool LzfDecompressChunk(const void* in, size_t in_size, void* out,
-                        size_t out_size);
+bool LzfDecompressChunk(const void* in, size_t in_size, void* out, size_t out_size);
 
 }  // namespace evortho

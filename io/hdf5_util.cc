@@ -44,22 +44,19 @@ const char* FilterName(H5Z_filter_t id) {
   }
 }
 
-void CheckFiltersAvailable(hid_t dcpl, const std::string& file,
-                           const std::string& dataset) {
+void CheckFiltersAvailable(hid_t dcpl, const std::string& file, const std::string& dataset) {
   const int nf = H5Pget_nfilters(dcpl);
   for (int i = 0; i < nf; ++i) {
     unsigned flags = 0, config = 0;
     size_t nelem = 0;
     char name[256] = {};
-    const H5Z_filter_t id = H5Pget_filter2(dcpl, i, &flags, &nelem, nullptr,
-                                           sizeof(name), name, &config);
+    const H5Z_filter_t id =
+        H5Pget_filter2(dcpl, i, &flags, &nelem, nullptr, sizeof(name), name, &config);
     if (id < 0 || H5Zfilter_avail(id) > 0) continue;
     const std::string known = FilterName(id);
     const std::string stored = name[0] ? std::string(name) : known;
-    throw Error(Str() << "dataset " << dataset
-                      << " is compressed with the HDF5 " << known
-                      << " filter (id " << id
-                      << (stored != known ? ", '" + stored + "'" : "")
+    throw Error(Str() << "dataset " << dataset << " is compressed with the HDF5 " << known
+                      << " filter (id " << id << (stored != known ? ", '" + stored + "'" : "")
                       << ") which is not available here; install the filter "
                          "plugin (HDF5_PLUGIN_PATH) or re-encode with gzip, "
                          "e.g. h5repack -f GZIP=1",
@@ -73,8 +70,7 @@ std::string FilterPipeline(hid_t dcpl) {
   for (int i = 0; i < nf; ++i) {
     unsigned flags = 0, config = 0;
     size_t nelem = 0;
-    const H5Z_filter_t id =
-        H5Pget_filter2(dcpl, i, &flags, &nelem, nullptr, 0, nullptr, &config);
+    const H5Z_filter_t id = H5Pget_filter2(dcpl, i, &flags, &nelem, nullptr, 0, nullptr, &config);
     if (!out.empty()) out += "+";
     switch (id) {
       case H5Z_FILTER_DEFLATE:
@@ -100,8 +96,7 @@ bool PathExists(hid_t file, const std::string& path) {
     size_t next = path.find('/', pos + 1);
     if (next == std::string::npos) next = path.size();
     const std::string prefix = path.substr(0, next);
-    if (prefix.size() > 1 && H5Lexists(file, prefix.c_str(), H5P_DEFAULT) <= 0)
-      return false;
+    if (prefix.size() > 1 && H5Lexists(file, prefix.c_str(), H5P_DEFAULT) <= 0) return false;
     pos = next;
   }
   return true;
@@ -121,8 +116,7 @@ std::string TypeName(hid_t type) {
   const size_t size = H5Tget_size(type);
   switch (H5Tget_class(type)) {
     case H5T_INTEGER:
-      return Str() << (H5Tget_sign(type) == H5T_SGN_NONE ? "u" : "i")
-                   << size * 8;
+      return Str() << (H5Tget_sign(type) == H5T_SGN_NONE ? "u" : "i") << size * 8;
     case H5T_FLOAT:
       return Str() << "f" << size * 8;
     case H5T_STRING:
@@ -149,12 +143,13 @@ void CheckStoredChunkSizes(hid_t dset, const std::vector<hsize_t>& start,
   // corrupt file it makes the filter output and the chunk buffer disagree.
   H5Id space(H5Dget_space(dset), H5Sclose);
   std::vector<hsize_t> dims(rank), max_dims(rank);
-  if (!space.valid() || H5Sget_simple_extent_dims(space.get(), dims.data(), max_dims.data()) != rank)
+  if (!space.valid() ||
+      H5Sget_simple_extent_dims(space.get(), dims.data(), max_dims.data()) != rank)
     throw Error("cannot read the shape (corrupt file)", file, dataset);
   for (int d = 0; d < rank; ++d)
     if (max_dims[d] != H5S_UNLIMITED && chunk[d] > max_dims[d])
-      throw Error(Str() << "chunk size " << chunk[d] << " in dimension " << d << " exceeds its fixed size "
-                        << max_dims[d] << " (corrupt file)",
+      throw Error(Str() << "chunk size " << chunk[d] << " in dimension " << d
+                        << " exceeds its fixed size " << max_dims[d] << " (corrupt file)",
                   file, dataset);
   H5Id type(H5Dget_type(dset), H5Tclose);
   hsize_t chunk_bytes = type.valid() ? H5Tget_size(type.get()) : 0;
@@ -167,8 +162,8 @@ void CheckStoredChunkSizes(hid_t dset, const std::vector<hsize_t>& start,
     size_changing.push_back(id != H5Z_FILTER_SHUFFLE);
     // LZF (h5py's filter) records the chunk size it decompresses to (0 = not recorded).
     if (id == kLzfFilterId && n >= 3 && cd[2] != 0 && cd[2] != chunk_bytes)
-      throw Error(Str() << "LZF filter decompresses chunks to " << cd[2] << " bytes but a chunk is " << chunk_bytes
-                        << " bytes (corrupt file)",
+      throw Error(Str() << "LZF filter decompresses chunks to " << cd[2] << " bytes but a chunk is "
+                        << chunk_bytes << " bytes (corrupt file)",
                   file, dataset);
   }
   std::vector<hsize_t> first(rank), last(rank), at(rank);
@@ -184,15 +179,17 @@ void CheckStoredChunkSizes(hid_t dset, const std::vector<hsize_t>& start,
     unsigned mask = 0;
     haddr_t addr = HADDR_UNDEF;
     hsize_t stored = 0;
-    if (H5Dget_chunk_info_by_coord(dset, offset.data(), &mask, &addr, &stored) >= 0 && addr != HADDR_UNDEF) {
+    if (H5Dget_chunk_info_by_coord(dset, offset.data(), &mask, &addr, &stored) >= 0 &&
+        addr != HADDR_UNDEF) {
       bool raw_size = true;
       for (size_t f = 0; f < size_changing.size(); ++f)
         if (size_changing[f] && !(mask & (1u << f))) raw_size = false;
       if (raw_size && stored != chunk_bytes) {
         hsize_t index = 0;  // row-major over the chunk grid
-        for (int e = 0; e < rank; ++e) index = index * ((dims[e] + chunk[e] - 1) / chunk[e]) + at[e];
-        throw Error(Str() << "chunk " << index << " of " << dataset << " stores " << stored << " bytes, expected "
-                          << chunk_bytes << " (corrupt file)",
+        for (int e = 0; e < rank; ++e)
+          index = index * ((dims[e] + chunk[e] - 1) / chunk[e]) + at[e];
+        throw Error(Str() << "chunk " << index << " of " << dataset << " stores " << stored
+                          << " bytes, expected " << chunk_bytes << " (corrupt file)",
                     file, dataset);
       }
     }

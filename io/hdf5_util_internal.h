@@ -53,8 +53,7 @@ const char* FilterName(H5Z_filter_t id);
 // dataset's pipeline cannot run here (missing plugin), e.g.
 // "dataset /x is compressed with the HDF5 Zstandard filter (id 32015) which is
 // not available here; ...".
-void CheckFiltersAvailable(hid_t dcpl, const std::string& file,
-                           const std::string& dataset);
+void CheckFiltersAvailable(hid_t dcpl, const std::string& file, const std::string& dataset);
 
 // The filter pipeline as text: "lzf", "shuffle+gzip", "" when none.
 std::string FilterPipeline(hid_t dcpl);

@@ -95,7 +95,7 @@ cv::Mat ReadImageReduced(const std::string& path, int factor, int* applied) {
   }
   const bool jpeg = magic[0] == 0xFF && magic[1] == 0xD8 && magic[2] == 0xFF;
   if (!jpeg) return ReadImage(path);
-  const int flag = factor == 2 ? cv::IMREAD_REDUCED_COLOR_2
+  const int flag = factor == 2   ? cv::IMREAD_REDUCED_COLOR_2
                    : factor == 4 ? cv::IMREAD_REDUCED_COLOR_4
                                  : cv::IMREAD_REDUCED_COLOR_8;
   cv::Mat img;
@@ -111,8 +111,8 @@ cv::Mat ReadImageReduced(const std::string& path, int factor, int* applied) {
 
 std::string TemporaryPathFor(const std::string& final_path) {
   const std::filesystem::path p(final_path);
-  const std::string name = "." + p.filename().string() + ".tmp" +
-                           std::to_string(::getpid()) + p.extension().string();
+  const std::string name =
+      "." + p.filename().string() + ".tmp" + std::to_string(::getpid()) + p.extension().string();
   return (p.parent_path() / name).string();
 }
 
@@ -156,7 +156,8 @@ std::vector<std::string> RemoveStaleTemporaries(const std::string& final_path) {
     const long pid = TemporaryPid(file, name);
     if (pid <= 0 || ProcessAlive(pid)) continue;
     std::error_code rm;
-    if (it->is_regular_file(rm) && fs::remove(it->path(), rm)) removed.push_back(it->path().string());
+    if (it->is_regular_file(rm) && fs::remove(it->path(), rm))
+      removed.push_back(it->path().string());
   }
   std::sort(removed.begin(), removed.end());
   return removed;
@@ -218,8 +219,7 @@ cv::Mat ToGray8(const cv::Mat& image) {
 bool IsImageFileName(const std::string& name) {
   std::string ext = std::filesystem::path(name).extension().string();
   std::transform(ext.begin(), ext.end(), ext.begin(), ::tolower);
-  return ext == ".png" || ext == ".jpg" || ext == ".jpeg" || ext == ".tif" ||
-         ext == ".tiff";
+  return ext == ".png" || ext == ".jpg" || ext == ".jpeg" || ext == ".tif" || ext == ".tiff";
 }
 
 }  // namespace evortho

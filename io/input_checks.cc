@@ -39,12 +39,14 @@ std::vector<std::string> CheckCameraPositions(const std::vector<Geodetic>& posit
     all_zero = all_zero && g.alt_m == 0;
   }
   if (hi - lo > options.max_altitude_span_m)
-    problems.push_back(Str() << "camera altitudes span " << FormatDouble(hi - lo, 6) << " m (" << FormatDouble(lo, 6)
-                             << " to " << FormatDouble(hi, 6)
-                             << " m): not one survey flight (mixed altitude references or corrupt rows?)");
+    problems.push_back(
+        Str() << "camera altitudes span " << FormatDouble(hi - lo, 6) << " m ("
+              << FormatDouble(lo, 6) << " to " << FormatDouble(hi, 6)
+              << " m): not one survey flight (mixed altitude references or corrupt rows?)");
   if (all_zero)
-    problems.push_back("every camera altitude is exactly 0 m: the positions carry no altitude "
-                       "(give --ground-alt and altitudes, or a GNSS file with them)");
+    problems.push_back(
+        "every camera altitude is exactly 0 m: the positions carry no altitude "
+        "(give --ground-alt and altitudes, or a GNSS file with them)");
   return problems;
 }
 

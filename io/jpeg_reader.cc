@@ -74,8 +74,7 @@ JpegDecodeResult DecodeJpeg(const std::string& bytes) {
     return result;
   }
   jpeg_start_decompress(&cinfo);
-  result.image.create(static_cast<int>(cinfo.output_height),
-                      static_cast<int>(cinfo.output_width),
+  result.image.create(static_cast<int>(cinfo.output_height), static_cast<int>(cinfo.output_width),
                       cinfo.output_components == 1 ? CV_8UC1 : CV_8UC3);
   while (cinfo.output_scanline < cinfo.output_height) {
     JSAMPROW row = result.image.ptr<unsigned char>(static_cast<int>(cinfo.output_scanline));

@@ -14,8 +14,7 @@ namespace {
 
 std::vector<double> ReadNumbers(const YAML::Node& node, const std::string& path,
                                 const std::string& key, size_t expected) {
-  if (!node || !node.IsSequence())
-    throw Error("missing or not a list", path, key);
+  if (!node || !node.IsSequence()) throw Error("missing or not a list", path, key);
   std::vector<double> out;
   for (const auto& v : node) {
     if (v.IsSequence()) {
@@ -25,23 +24,21 @@ std::vector<double> ReadNumbers(const YAML::Node& node, const std::string& path,
     }
   }
   if (expected && out.size() != expected)
-    throw Error("expected " + std::to_string(expected) + " numbers, found " +
-                    std::to_string(out.size()),
-                path, key);
+    throw Error(
+        "expected " + std::to_string(expected) + " numbers, found " + std::to_string(out.size()),
+        path, key);
   for (double d : out)
     if (!std::isfinite(d)) throw Error("value is NaN or infinite", path, key);
   return out;
 }
 
-Rigid3d ReadTransform(const YAML::Node& node, const std::string& path,
-                      const std::string& key) {
+Rigid3d ReadTransform(const YAML::Node& node, const std::string& path, const std::string& key) {
   const auto v = ReadNumbers(node, path, key, 16);
   Eigen::Matrix4d m;
   for (int r = 0; r < 4; ++r)
     for (int c = 0; c < 4; ++c) m(r, c) = v[r * 4 + c];
   const Eigen::Matrix3d R = m.topLeftCorner<3, 3>();
-  if ((R * R.transpose() - Eigen::Matrix3d::Identity()).norm() > 1e-3 ||
-      R.determinant() < 0)
+  if ((R * R.transpose() - Eigen::Matrix3d::Identity()).norm() > 1e-3 || R.determinant() < 0)
     throw Error("rotation part is not a rotation matrix", path, key);
   return Rigid3d::FromMatrix(m);
 }
@@ -59,8 +56,7 @@ void EmitTransform(YAML::Emitter& out, const std::string& key, const Rigid3d& t)
 
 }  // namespace
 
-std::vector<KalibrCamera> ParseKalibrCamchain(const std::string& text,
-                                              const std::string& path) {
+std::vector<KalibrCamera> ParseKalibrCamchain(const std::string& text, const std::string& path) {
   YAML::Node root;
   try {
     root = YAML::Load(text);
@@ -79,8 +75,8 @@ std::vector<KalibrCamera> ParseKalibrCamchain(const std::string& text,
       const std::string model =
           node["camera_model"] ? node["camera_model"].as<std::string>() : "pinhole";
       if (model != "pinhole")
-        throw Error("unsupported camera_model '" + model + "' (only pinhole)",
-                    path, name + ".camera_model");
+        throw Error("unsupported camera_model '" + model + "' (only pinhole)", path,
+                    name + ".camera_model");
       const auto k = ReadNumbers(node["intrinsics"], path, name + ".intrinsics", 4);
       const auto res = ReadNumbers(node["resolution"], path, name + ".resolution", 2);
       Camera& cam = kc.camera;
@@ -104,8 +100,7 @@ std::vector<KalibrCamera> ParseKalibrCamchain(const std::string& text,
         throw Error(e.message(), path, name + ".distortion_model");
       }
       if (cam.distortion != DistortionModel::kNone) {
-        const auto d = ReadNumbers(node["distortion_coeffs"], path,
-                                   name + ".distortion_coeffs", 4);
+        const auto d = ReadNumbers(node["distortion_coeffs"], path, name + ".distortion_coeffs", 4);
         for (int j = 0; j < 4; ++j) cam.coeffs[j] = d[j];
       }
       std::string why;
@@ -143,15 +138,15 @@ std::string FormatKalibrCamchain(const std::vector<KalibrCamera>& cameras) {
     if (kc.cam_from_imu) EmitTransform(out, "T_cam_imu", *kc.cam_from_imu);
     if (kc.cn_from_cnm1) EmitTransform(out, "T_cn_cnm1", *kc.cn_from_cnm1);
     out << YAML::Key << "camera_model" << YAML::Value << "pinhole";
-    out << YAML::Key << "intrinsics" << YAML::Value << YAML::Flow << YAML::BeginSeq
-        << c.fx << c.fy << c.cx << c.cy << YAML::EndSeq;
+    out << YAML::Key << "intrinsics" << YAML::Value << YAML::Flow << YAML::BeginSeq << c.fx << c.fy
+        << c.cx << c.cy << YAML::EndSeq;
     out << YAML::Key << "distortion_model" << YAML::Value << DistortionModelName(c.distortion);
     out << YAML::Key << "distortion_coeffs" << YAML::Value << YAML::Flow << YAML::BeginSeq;
     if (c.distortion != DistortionModel::kNone)
       for (double d : c.coeffs) out << d;
     out << YAML::EndSeq;
-    out << YAML::Key << "resolution" << YAML::Value << YAML::Flow << YAML::BeginSeq
-        << c.width << c.height << YAML::EndSeq;
+    out << YAML::Key << "resolution" << YAML::Value << YAML::Flow << YAML::BeginSeq << c.width
+        << c.height << YAML::EndSeq;
     if (!kc.rostopic.empty()) out << YAML::Key << "rostopic" << YAML::Value << kc.rostopic;
     out << YAML::EndMap;
   }
@@ -159,8 +154,7 @@ std::string FormatKalibrCamchain(const std::vector<KalibrCamera>& cameras) {
   return std::string(out.c_str()) + "\n";
 }
 
-void WriteKalibrCamchain(const std::string& path,
-                         const std::vector<KalibrCamera>& cameras) {
+void WriteKalibrCamchain(const std::string& path, const std::vector<KalibrCamera>& cameras) {
   WriteTextFileAtomic(path, FormatKalibrCamchain(cameras));
 }
 

@@ -24,12 +24,10 @@ struct KalibrCamera {
 // Reads all camN entries in order. Throws evortho::Error naming the file and
 // key for missing/invalid fields.
 std::vector<KalibrCamera> ReadKalibrCamchain(const std::string& path);
-std::vector<KalibrCamera> ParseKalibrCamchain(const std::string& text,
-                                              const std::string& path);
+std::vector<KalibrCamera> ParseKalibrCamchain(const std::string& text, const std::string& path);
 
 // Writes a camchain atomically.
-void WriteKalibrCamchain(const std::string& path,
-                         const std::vector<KalibrCamera>& cameras);
+void WriteKalibrCamchain(const std::string& path, const std::vector<KalibrCamera>& cameras);
 std::string FormatKalibrCamchain(const std::vector<KalibrCamera>& cameras);
 
 }  // namespace evortho

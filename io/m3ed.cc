@@ -6,8 +6,8 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
-#include <optional>
 #include <opencv2/imgproc.hpp>
+#include <optional>
 #include <sstream>
 
 #include "core/error.h"
@@ -63,9 +63,7 @@ class H5File {
 
   const std::string& path() const { return path_; }
   hid_t get() const { return file_.get(); }
-  bool Exists(const std::string& name) const {
-    return hdf5::PathExists(file_.get(), name);
-  }
+  bool Exists(const std::string& name) const { return hdf5::PathExists(file_.get(), name); }
 
   Dataset Open(const std::string& name) const {
     if (!Exists(name)) throw Error("missing dataset " + name, path_, name);
@@ -73,8 +71,7 @@ class H5File {
     d.name = name;
     d.id = H5Id(H5Dopen2(file_.get(), name.c_str(), H5P_DEFAULT), H5Dclose);
     if (!d.id.valid())
-      throw Error("cannot open dataset " + name + " (not a dataset?)", path_,
-                  name);
+      throw Error("cannot open dataset " + name + " (not a dataset?)", path_, name);
     H5Id dcpl(H5Dget_create_plist(d.id.get()), H5Pclose);
     hdf5::CheckFiltersAvailable(dcpl.get(), path_, name);
     d.dims = hdf5::Dims(d.id.get());
@@ -91,18 +88,16 @@ class H5File {
     for (size_t i = 0; ok && i < expected.size(); ++i)
       ok = expected[i] < 0 || d.dims[i] == static_cast<hsize_t>(expected[i]);
     if (!ok)
-      throw Error(Str() << "dataset " << d.name << " must have shape " << what
-                        << ", found " << ShapeText(d.dims),
+      throw Error(Str() << "dataset " << d.name << " must have shape " << what << ", found "
+                        << ShapeText(d.dims),
                   path_, d.name);
   }
 
   void RequireNumeric(const Dataset& d, bool integer_only) const {
-    const bool ok = d.type_class == H5T_INTEGER ||
-                    (!integer_only && d.type_class == H5T_FLOAT);
+    const bool ok = d.type_class == H5T_INTEGER || (!integer_only && d.type_class == H5T_FLOAT);
     if (!ok)
       throw Error(Str() << "dataset " << d.name << " must hold "
-                        << (integer_only ? "integers" : "numbers") << ", found "
-                        << d.type_name,
+                        << (integer_only ? "integers" : "numbers") << ", found " << d.type_name,
                   path_, d.name);
   }
 
@@ -173,35 +168,32 @@ class H5File {
     } else {
       const size_t size = H5Tget_size(type.get());
       if (size > kMaxStringBytes)
-        throw Error(Str() << "dataset " << d.name << " holds a string of " << size << " bytes (corrupt file?)",
+        throw Error(Str() << "dataset " << d.name << " holds a string of " << size
+                          << " bytes (corrupt file?)",
                     path_, d.name);
       H5Tset_size(mem.get(), size + 1);
       H5Tset_strpad(mem.get(), H5T_STR_NULLTERM);
       std::vector<char> buf(size + 1, '\0');
-      if (H5Dread(d.id.get(), mem.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT,
-                  buf.data()) < 0)
+      if (H5Dread(d.id.get(), mem.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, buf.data()) < 0)
         throw Error("cannot read dataset " + d.name, path_, d.name);
       out = buf.data();
     }
-    while (!out.empty() && (out.back() == ' ' || out.back() == '\0'))
-      out.pop_back();
+    while (!out.empty() && (out.back() == ' ' || out.back() == '\0')) out.pop_back();
     return out;
   }
 
-  void RequireSorted(const std::vector<int64_t>& t,
-                     const std::string& name) const {
+  void RequireSorted(const std::vector<int64_t>& t, const std::string& name) const {
     for (size_t i = 1; i < t.size(); ++i)
       if (t[i] < t[i - 1])
-        throw Error(Str() << "dataset " << name << " is not sorted at index "
-                          << i << " (" << t[i] << " us after " << t[i - 1]
-                          << " us)",
+        throw Error(Str() << "dataset " << name << " is not sorted at index " << i << " (" << t[i]
+                          << " us after " << t[i - 1] << " us)",
                     path_, name);
   }
 
   void RequireRows(const Dataset& d, hsize_t rows, const Dataset& ref) const {
     if (d.rows() != rows)
-      throw Error(Str() << "dataset " << d.name << " has " << d.rows()
-                        << " rows but " << ref.name << " has " << rows,
+      throw Error(Str() << "dataset " << d.name << " has " << d.rows() << " rows but " << ref.name
+                        << " has " << rows,
                   path_, d.name);
   }
 
@@ -209,9 +201,8 @@ class H5File {
   void Read(const Dataset& d, hid_t mem_type, void* out, size_t n) const {
     if (n == 0) return;
     if (H5Dread(d.id.get(), mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, out) < 0)
-      throw Error("cannot read dataset " + d.name +
-                      " (corrupt file or unavailable filter)",
-                  path_, d.name);
+      throw Error("cannot read dataset " + d.name + " (corrupt file or unavailable filter)", path_,
+                  d.name);
   }
 
   std::string path_;
@@ -241,14 +232,10 @@ Rigid3d ReadTransform(const H5File& f, const std::string& name) {
   for (int r = 0; r < 4; ++r)
     for (int c = 0; c < 4; ++c) m(r, c) = v[r * 4 + c];
   const Eigen::Matrix3d rot = m.topLeftCorner<3, 3>();
-  const double ortho = (rot * rot.transpose() - Eigen::Matrix3d::Identity())
-                           .cwiseAbs()
-                           .maxCoeff();
-  const bool last_row_ok =
-      (m.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).cwiseAbs().maxCoeff() < 1e-9;
+  const double ortho = (rot * rot.transpose() - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
+  const bool last_row_ok = (m.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).cwiseAbs().maxCoeff() < 1e-9;
   if (!m.allFinite() || !last_row_ok || ortho > 1e-4 || rot.determinant() < 0)
-    throw Error("dataset " + name + " is not a rigid 4x4 transform", f.path(),
-                name);
+    throw Error("dataset " + name + " is not a rigid 4x4 transform", f.path(), name);
   return Rigid3d::FromMatrix(m);
 }
 
@@ -271,27 +258,21 @@ Camera ReadCalibCamera(const H5File& f, const std::string& group) {
     const Dataset cm = f.Open(Join(calib, "camera_model"));
     const std::string model = f.ReadString(cm);
     if (model != "pinhole")
-      throw Error("camera model '" + model + "' is not supported (pinhole)",
-                  f.path(), cm.name);
+      throw Error("camera model '" + model + "' is not supported (pinhole)", f.path(), cm.name);
   }
   const Dataset dm = f.Open(Join(calib, "distortion_model"));
   cam.distortion = ParseDistortion(f.ReadString(dm), f.path(), dm.name);
   const Dataset dc = f.Open(Join(calib, "distortion_coeffs"));
   const std::vector<double> c = f.ReadDoubles(dc);
   const size_t expected = cam.distortion == DistortionModel::kNone ? 0 : 4;
-  const bool zeros =
-      std::all_of(c.begin(), c.end(), [](double x) { return x == 0; });
+  const bool zeros = std::all_of(c.begin(), c.end(), [](double x) { return x == 0; });
   if (dc.dims.size() != 1 || (c.size() != expected && !zeros))
-    throw Error(Str() << "dataset " << dc.name << " must hold " << expected
-                      << " coefficients for "
-                      << DistortionModelName(cam.distortion) << ", found "
-                      << ShapeText(dc.dims),
+    throw Error(Str() << "dataset " << dc.name << " must hold " << expected << " coefficients for "
+                      << DistortionModelName(cam.distortion) << ", found " << ShapeText(dc.dims),
                 f.path(), dc.name);
-  for (size_t i = 0; i < std::min<size_t>(4, c.size()); ++i)
-    cam.coeffs[i] = c[i];
+  for (size_t i = 0; i < std::min<size_t>(4, c.size()); ++i) cam.coeffs[i] = c[i];
   std::string error;
-  if (!cam.IsValid(&error))
-    throw Error("invalid calibration: " + error, f.path(), calib);
+  if (!cam.IsValid(&error)) throw Error("invalid calibration: " + error, f.path(), calib);
   return cam;
 }
 
@@ -305,18 +286,15 @@ bool M3edOptions::Check(std::string* error) const {
   if (event_group.empty() || event_group[0] != '/')
     return fail("event_group must be an absolute HDF5 path");
   for (const std::string& g : frame_groups)
-    if (g.empty() || g[0] != '/')
-      return fail("frame_groups must be absolute HDF5 paths");
+    if (g.empty() || g[0] != '/') return fail("frame_groups must be absolute HDF5 paths");
   return true;
 }
 
 class M3edRecording::Impl {
  public:
-  Impl(const std::string& path, const M3edOptions& options)
-      : options_(options), file_(path) {
+  Impl(const std::string& path, const M3edOptions& options) : options_(options), file_(path) {
     std::string error;
-    if (!options.Check(&error))
-      throw Error("invalid M3ED options: " + error, path);
+    if (!options.Check(&error)) throw Error("invalid M3ED options: " + error, path);
     OpenFrames();
   }
 
@@ -340,29 +318,26 @@ class M3edRecording::Impl {
     if (!rank_ok || d.type_class != H5T_INTEGER || d.type_name != "u8" ||
         (d.dims.size() == 4 && d.dims[3] != 1 && d.dims[3] != 3))
       throw Error(Str() << "dataset " << d.name
-                        << " must be u8 [N, H, W, 3] or [N, H, W, 1], found "
-                        << d.type_name << " " << ShapeText(d.dims),
+                        << " must be u8 [N, H, W, 3] or [N, H, W, 1], found " << d.type_name << " "
+                        << ShapeText(d.dims),
                   file_.path(), d.name);
     height_ = static_cast<int>(d.dims[1]);
     width_ = static_cast<int>(d.dims[2]);
     channels_ = d.dims.size() == 4 ? static_cast<int>(d.dims[3]) : 1;
     // /ovc/ts is shared by the OVC imagers (the frame group's parent).
-    const std::string parent =
-        frame_group_.substr(0, frame_group_.find_last_of('/'));
+    const std::string parent = frame_group_.substr(0, frame_group_.find_last_of('/'));
     const Dataset ts = file_.Open(Join(parent.empty() ? "/" : parent, "ts"));
     file_.RequireShape(ts, {-1}, "[N]");
     if (ts.rows() != d.rows())
-      throw Error(Str() << "frame count mismatch: " << d.name << " has "
-                        << d.rows() << " frames but " << ts.name << " has "
-                        << ts.rows() << " times",
+      throw Error(Str() << "frame count mismatch: " << d.name << " has " << d.rows()
+                        << " frames but " << ts.name << " has " << ts.rows() << " times",
                   file_.path(), ts.name);
     frame_ts_us_ = file_.ReadInt64(ts);
     file_.RequireSorted(frame_ts_us_, ts.name);
     // "/prophesee/left" -> "ts_map_prophesee_left_t".
     std::string suffix = options_.event_group;
     std::replace(suffix.begin(), suffix.end(), '/', '_');
-    const std::string map_name =
-        Join(parent.empty() ? "/" : parent, "ts_map" + suffix + "_t");
+    const std::string map_name = Join(parent.empty() ? "/" : parent, "ts_map" + suffix + "_t");
     if (file_.Exists(map_name)) {
       const Dataset map = file_.Open(map_name);
       file_.RequireShape(map, {-1}, "[N]");
@@ -370,8 +345,7 @@ class M3edRecording::Impl {
       frame_event_index_ = file_.ReadUint64(map);
       for (size_t i = 1; i < frame_event_index_.size(); ++i)
         if (frame_event_index_[i] < frame_event_index_[i - 1])
-          throw Error(Str() << "dataset " << map_name
-                            << " is not monotonic at index " << i,
+          throw Error(Str() << "dataset " << map_name << " is not monotonic at index " << i,
                       file_.path(), map_name);
     }
   }
@@ -383,28 +357,24 @@ class M3edRecording::Impl {
           "of the frame groups)",
           file_.path());
     if (i >= frame_ts_us_.size())
-      throw Error(Str() << "frame " << i << " out of range ("
-                        << frame_ts_us_.size() << " frames)",
+      throw Error(Str() << "frame " << i << " out of range (" << frame_ts_us_.size() << " frames)",
                   file_.path(), frames_.name);
     cv::Mat frame(height_, width_, CV_8UC(channels_));
     const int rank = static_cast<int>(frames_.dims.size());
     const hsize_t start[4] = {static_cast<hsize_t>(i), 0, 0, 0};
-    const hsize_t count[4] = {1, static_cast<hsize_t>(height_),
-                              static_cast<hsize_t>(width_),
+    const hsize_t count[4] = {1, static_cast<hsize_t>(height_), static_cast<hsize_t>(width_),
                               static_cast<hsize_t>(channels_)};
     hdf5::CheckStoredChunkSizes(frames_.id.get(), std::vector<hsize_t>(start, start + rank),
-                          std::vector<hsize_t>(count, count + rank), file_.path(), frames_.name);
+                                std::vector<hsize_t>(count, count + rank), file_.path(),
+                                frames_.name);
     H5Id fspace(H5Dget_space(frames_.id.get()), H5Sclose);
     H5Id mspace(H5Screate_simple(rank, count, nullptr), H5Sclose);
-    if (H5Sselect_hyperslab(fspace.get(), H5S_SELECT_SET, start, nullptr, count,
-                            nullptr) < 0 ||
-        H5Dread(frames_.id.get(), H5T_NATIVE_UINT8, mspace.get(), fspace.get(),
-                H5P_DEFAULT, frame.data) < 0)
-      throw Error(Str() << "cannot read frame " << i
-                        << " (corrupt file or unavailable filter)",
+    if (H5Sselect_hyperslab(fspace.get(), H5S_SELECT_SET, start, nullptr, count, nullptr) < 0 ||
+        H5Dread(frames_.id.get(), H5T_NATIVE_UINT8, mspace.get(), fspace.get(), H5P_DEFAULT,
+                frame.data) < 0)
+      throw Error(Str() << "cannot read frame " << i << " (corrupt file or unavailable filter)",
                   file_.path(), frames_.name);
-    if (channels_ == 3 &&
-        options_.stored_color_order == M3edOptions::ColorOrder::kRgb)
+    if (channels_ == 3 && options_.stored_color_order == M3edOptions::ColorOrder::kRgb)
       cv::cvtColor(frame, frame, cv::COLOR_RGB2BGR);
     return frame;
   }
@@ -432,13 +402,11 @@ class M3edRecording::Impl {
     for (size_t i = 0; i < t.size(); ++i) {
       ImuRateSample s;
       s.omega_rad_s = Eigen::Vector3d(w[3 * i], w[3 * i + 1], w[3 * i + 2]);
-      if (t[i] == std::numeric_limits<int64_t>::min() ||
-          !s.omega_rad_s.allFinite()) {
+      if (t[i] == std::numeric_limits<int64_t>::min() || !s.omega_rad_s.allFinite()) {
         ++dropped;
         continue;
       }
-      if (!a.empty())
-        s.accel_m_s2 = Eigen::Vector3d(a[3 * i], a[3 * i + 1], a[3 * i + 2]);
+      if (!a.empty()) s.accel_m_s2 = Eigen::Vector3d(a[3 * i], a[3 * i + 1], a[3 * i + 2]);
       s.t_s = t[i] * 1e-6;
       kept_t.push_back(t[i]);
       out.push_back(s);
@@ -446,8 +414,7 @@ class M3edRecording::Impl {
     file_.RequireSorted(kept_t, ts.name);
     if (dropped > 0)
       LogWarning("m3ed", Str() << "dropped " << dropped << " of " << t.size()
-                               << " IMU rows without data (NaN) in "
-                               << file_.path());
+                               << " IMU rows without data (NaN) in " << file_.path());
     return out;
   }
 
@@ -533,14 +500,13 @@ std::vector<GnssSample> M3edRecording::Impl::ReadGnss() const {
     GnssSample s;
     s.t_s = t[i] * 1e-6;
     s.geodetic = {f[3 * i], f[3 * i + 1], f[3 * i + 2]};
-    if (!std::isfinite(s.geodetic.lat_deg) ||
-        !std::isfinite(s.geodetic.lon_deg) || !std::isfinite(s.geodetic.alt_m))
+    if (!std::isfinite(s.geodetic.lat_deg) || !std::isfinite(s.geodetic.lon_deg) ||
+        !std::isfinite(s.geodetic.alt_m))
       continue;  // no fix
     if (std::abs(s.geodetic.lat_deg) > 90 || std::abs(s.geodetic.lon_deg) > 180)
-      throw Error(
-          Str() << "fix " << i << " has latitude/longitude out of range ("
-                << s.geodetic.lat_deg << ", " << s.geodetic.lon_deg << ")",
-          file_.path(), fix.name);
+      throw Error(Str() << "fix " << i << " has latitude/longitude out of range ("
+                        << s.geodetic.lat_deg << ", " << s.geodetic.lon_deg << ")",
+                  file_.path(), fix.name);
     if (!h_acc.empty()) s.h_acc_m = h_acc[i];
     if (!v_acc.empty()) s.v_acc_m = v_acc[i];
     kept_t.push_back(t[i]);
@@ -578,8 +544,7 @@ struct DescribeState {
   std::ostringstream* out;
 };
 
-herr_t DescribeLink(hid_t group, const char* name, const H5L_info_t* info,
-                    void* data) {
+herr_t DescribeLink(hid_t group, const char* name, const H5L_info_t* info, void* data) {
   if (info->type != H5L_TYPE_HARD) return 0;
   auto* state = static_cast<DescribeState*>(data);
   H5Id obj(H5Oopen(group, name, H5P_DEFAULT), H5Oclose);
@@ -592,8 +557,7 @@ herr_t DescribeLink(hid_t group, const char* name, const H5L_info_t* info,
   if (H5Pget_layout(dcpl.get()) == H5D_CHUNKED) {
     hsize_t chunk[32];
     const int nd = H5Pget_chunk(dcpl.get(), 32, chunk);
-    line << " chunks "
-         << ShapeText(std::vector<hsize_t>(chunk, chunk + std::max(nd, 0)));
+    line << " chunks " << ShapeText(std::vector<hsize_t>(chunk, chunk + std::max(nd, 0)));
   }
   const std::string filters = hdf5::FilterPipeline(dcpl.get());
   if (!filters.empty()) line << " " << filters;
@@ -619,20 +583,16 @@ std::string M3edRecording::Impl::Describe() const {
   };
   if (frame_group_.empty()) {
     expected.push_back(
-        {Join(options_.frame_groups.empty() ? std::string("/ovc/rgb")
-                                            : options_.frame_groups[0],
+        {Join(options_.frame_groups.empty() ? std::string("/ovc/rgb") : options_.frame_groups[0],
               "data"),
          "frames"});
   } else {
-    expected.push_back(
-        {Join(frame_group_, "calib"), "frame camera calibration"});
-    if (frame_event_index_.empty())
-      expected.push_back({"/ovc/ts_map_*_t", "frame-to-event index"});
-    out << "frames: " << frame_group_ << " " << frame_ts_us_.size() << " x "
-        << width_ << "x" << height_ << "x" << channels_;
+    expected.push_back({Join(frame_group_, "calib"), "frame camera calibration"});
+    if (frame_event_index_.empty()) expected.push_back({"/ovc/ts_map_*_t", "frame-to-event index"});
+    out << "frames: " << frame_group_ << " " << frame_ts_us_.size() << " x " << width_ << "x"
+        << height_ << "x" << channels_;
     if (!frame_ts_us_.empty())
-      out << ", t " << frame_ts_us_.front() * 1e-6 << " .. "
-          << frame_ts_us_.back() * 1e-6 << " s";
+      out << ", t " << frame_ts_us_.front() * 1e-6 << " .. " << frame_ts_us_.back() * 1e-6 << " s";
     out << "\n";
   }
   const bool has_range = file_.Exists("/sf000") || file_.Exists("/range");
@@ -645,27 +605,18 @@ std::string M3edRecording::Impl::Describe() const {
   return out.str();
 }
 
-M3edRecording::M3edRecording(const std::string& path,
-                             const M3edOptions& options)
+M3edRecording::M3edRecording(const std::string& path, const M3edOptions& options)
     : impl_(std::make_unique<Impl>(path, options)) {}
 M3edRecording::~M3edRecording() = default;
 const std::string& M3edRecording::path() const { return impl_->path(); }
-std::unique_ptr<EventReader> M3edRecording::OpenEvents() const {
-  return impl_->OpenEvents();
-}
-const std::string& M3edRecording::frame_group() const {
-  return impl_->frame_group_;
-}
+std::unique_ptr<EventReader> M3edRecording::OpenEvents() const { return impl_->OpenEvents(); }
+const std::string& M3edRecording::frame_group() const { return impl_->frame_group_; }
 size_t M3edRecording::num_frames() const { return impl_->frame_ts_us_.size(); }
 int M3edRecording::frame_width() const { return impl_->width_; }
 int M3edRecording::frame_height() const { return impl_->height_; }
 int M3edRecording::frame_channels() const { return impl_->channels_; }
-const std::vector<int64_t>& M3edRecording::frame_times_us() const {
-  return impl_->frame_ts_us_;
-}
-double M3edRecording::FrameTimeS(size_t i) const {
-  return impl_->frame_ts_us_.at(i) * 1e-6;
-}
+const std::vector<int64_t>& M3edRecording::frame_times_us() const { return impl_->frame_ts_us_; }
+double M3edRecording::FrameTimeS(size_t i) const { return impl_->frame_ts_us_.at(i) * 1e-6; }
 std::vector<double> M3edRecording::FrameTimesS() const {
   std::vector<double> t;
   t.reserve(impl_->frame_ts_us_.size());
@@ -676,26 +627,19 @@ const std::vector<uint64_t>& M3edRecording::frame_event_index() const {
   return impl_->frame_event_index_;
 }
 cv::Mat M3edRecording::ReadFrame(size_t i) { return impl_->ReadFrame(i); }
-std::vector<ImuRateSample> M3edRecording::ReadImu() const {
-  return impl_->ReadImu();
-}
+std::vector<ImuRateSample> M3edRecording::ReadImu() const { return impl_->ReadImu(); }
 bool M3edRecording::has_calibration() const { return impl_->has_calibration(); }
-std::vector<KalibrCamera> M3edRecording::CameraChain() const {
-  return impl_->CameraChain();
-}
-std::vector<GnssSample> M3edRecording::ReadGnss() const {
-  return impl_->ReadGnss();
-}
-std::vector<RangeSample> M3edRecording::ReadRange() const {
-  return impl_->ReadRange();
-}
+std::vector<KalibrCamera> M3edRecording::CameraChain() const { return impl_->CameraChain(); }
+std::vector<GnssSample> M3edRecording::ReadGnss() const { return impl_->ReadGnss(); }
+std::vector<RangeSample> M3edRecording::ReadRange() const { return impl_->ReadRange(); }
 std::string M3edRecording::Describe() const { return impl_->Describe(); }
 
 bool HasM3edFrames(const std::string& path) {
   hdf5::PrepareHdf5();
   const H5Id file(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
   if (file.get() < 0) return false;
-  return hdf5::PathExists(file.get(), "/ovc/rgb/data") || hdf5::PathExists(file.get(), "/ovc/left/data");
+  return hdf5::PathExists(file.get(), "/ovc/rgb/data") ||
+         hdf5::PathExists(file.get(), "/ovc/left/data");
 }
 
 }  // namespace evortho

@@ -67,8 +67,7 @@ struct M3edOptions {
 // unavailable compression filters. Not thread-safe.
 class M3edRecording {
  public:
-  explicit M3edRecording(const std::string& path,
-                         const M3edOptions& options = {});
+  explicit M3edRecording(const std::string& path, const M3edOptions& options = {});
   ~M3edRecording();
   M3edRecording(const M3edRecording&) = delete;
   M3edRecording& operator=(const M3edRecording&) = delete;

@@ -92,8 +92,8 @@ const char* OpcodeName(uint8_t op) {
 
 // "Channel record at byte 123" (the field of an evortho::Error).
 std::string RecordAt(uint8_t op, uint64_t offset) {
-  return Str() << OpcodeName(op) << " record (opcode 0x" << std::hex << int(op)
-               << std::dec << ") at byte " << offset;
+  return Str() << OpcodeName(op) << " record (opcode 0x" << std::hex << int(op) << std::dec
+               << ") at byte " << offset;
 }
 
 // Thrown by Cursor when a field runs past its record; rethrown as
@@ -142,8 +142,8 @@ class Cursor {
   void Need(uint64_t n, const char* name) const {
     if (n > remaining())
       throw Malformed{Str() << "field '" << name << "' (" << n
-                            << " bytes) runs past the end of the record ("
-                            << remaining() << " bytes left)"};
+                            << " bytes) runs past the end of the record (" << remaining()
+                            << " bytes left)"};
   }
   const uint8_t* p_;
   const uint8_t* end_;
@@ -250,8 +250,7 @@ class PositionalFile {
  public:
   explicit PositionalFile(const std::string& path) : path_(path) {
     fd_ = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-    if (fd_ < 0)
-      throw Error(Str() << "cannot open: " << std::strerror(errno), path);
+    if (fd_ < 0) throw Error(Str() << "cannot open: " << std::strerror(errno), path);
     struct stat st;
     if (::fstat(fd_, &st) != 0 || !S_ISREG(st.st_mode)) {
       ::close(fd_);
@@ -276,7 +275,8 @@ class PositionalFile {
       PreadFully(offset, dst, n);
       return true;
     }
-    if (buf_.size() < kBufferBytes) buf_.resize(size_t(std::min<uint64_t>(kBufferBytes, size_)));  // small file: small buffer
+    if (buf_.size() < kBufferBytes)
+      buf_.resize(size_t(std::min<uint64_t>(kBufferBytes, size_)));  // small file: small buffer
     buf_size_ = size_t(std::min<uint64_t>(kBufferBytes, size_ - offset));
     buf_offset_ = offset;
     PreadFully(offset, buf_.data(), buf_size_);
@@ -316,8 +316,7 @@ class PositionalFile {
 // declared while scanning, so the cache is reset when one is).
 class FilterCache {
  public:
-  FilterCache(const McapFilter& filter,
-              const std::map<uint16_t, McapChannel>& channels)
+  FilterCache(const McapFilter& filter, const std::map<uint16_t, McapChannel>& channels)
       : filter_(filter), channels_(channels) {
     if (!filter.empty()) state_.assign(65536, -1);
   }
@@ -333,8 +332,7 @@ class FilterCache {
 
  private:
   bool Decide(uint16_t channel_id) const {
-    if (!filter_.channel_ids.empty() && !filter_.channel_ids.count(channel_id))
-      return false;
+    if (!filter_.channel_ids.empty() && !filter_.channel_ids.count(channel_id)) return false;
     if (filter_.topics.empty()) return true;
     auto it = channels_.find(channel_id);
     return it != channels_.end() && filter_.topics.count(it->second.topic);
@@ -372,8 +370,7 @@ bool McapMultiScanSummary::truncated() const {
 }
 
 struct McapReader::Impl {
-  Impl(const std::string& p, const McapReaderOptions& o)
-      : path(p), options(o), file(p) {}
+  Impl(const std::string& p, const McapReaderOptions& o) : path(p), options(o), file(p) {}
   ~Impl() {
     ZSTD_freeDCtx(zstd);
     if (lz4) LZ4F_freeDecompressionContext(lz4);
@@ -382,16 +379,14 @@ struct McapReader::Impl {
   void ReadHeader();
   void ReadSummary();
   bool ParseSummary(const uint8_t* data, size_t size, uint64_t base);
-  const uint8_t* LoadBody(uint64_t offset, uint64_t length,
-                          std::vector<uint8_t>* buf, uint8_t opcode);
+  const uint8_t* LoadBody(uint64_t offset, uint64_t length, std::vector<uint8_t>* buf,
+                          uint8_t opcode);
   const uint8_t* DecodeChunk(const ChunkHead& h, std::vector<uint8_t>* out,
                              const std::string& where);
-  void Decompress(const ChunkHead& h, std::vector<uint8_t>* out,
-                  const std::string& where);
+  void Decompress(const ChunkHead& h, std::vector<uint8_t>* out, const std::string& where);
   bool WalkChunk(const uint8_t* records, uint64_t size, uint64_t chunk_offset,
                  const std::string& where, Delivery* d);
-  bool DeliverMessage(const uint8_t* body, uint64_t size, uint64_t chunk_offset,
-                      Delivery* d);
+  bool DeliverMessage(const uint8_t* body, uint64_t size, uint64_t chunk_offset, Delivery* d);
   void AddChannel(McapChannel ch, FilterCache* cache);
   void ParseMetadata(Cursor c);
   bool ChunkUnwanted(uint64_t offset, FilterCache* cache) const;
@@ -427,14 +422,12 @@ void McapReader::Impl::Warn(const std::string& message) const {
 
 void McapReader::Impl::ReadHeader() {
   uint8_t magic[kMagicBytes];
-  if (!file.Read(0, magic, kMagicBytes) ||
-      std::memcmp(magic, kMagic, kMagicBytes) != 0)
+  if (!file.Read(0, magic, kMagicBytes) || std::memcmp(magic, kMagic, kMagicBytes) != 0)
     throw Error("not an MCAP file (no \\x89MCAP0\\r\\n magic)", path);
   uint8_t head[kRecordHeadBytes];
   if (!file.Read(kMagicBytes, head, kRecordHeadBytes)) return;  // truncated
   if (head[0] != kHeader)
-    throw Error("the first record is not a Header", path,
-                RecordAt(head[0], kMagicBytes));
+    throw Error("the first record is not a Header", path, RecordAt(head[0], kMagicBytes));
   uint64_t length;
   std::memcpy(&length, head + 1, 8);
   if (length > file.size() - kMagicBytes - kRecordHeadBytes) return;
@@ -454,8 +447,7 @@ void McapReader::Impl::ReadHeader() {
 // summary is only a warning: the data section can still be scanned.
 void McapReader::Impl::ReadSummary() {
   const uint64_t size = file.size();
-  if (!header_complete || size < data_start + kFooterRecordBytes + kMagicBytes)
-    return;
+  if (!header_complete || size < data_start + kFooterRecordBytes + kMagicBytes) return;
   const uint64_t footer_at = size - kMagicBytes - kFooterRecordBytes;
   uint8_t tail[kFooterRecordBytes + kMagicBytes];
   file.Read(footer_at, tail, sizeof(tail));
@@ -496,8 +488,7 @@ void McapReader::Impl::ReadSummary() {
   has_summary = true;
 }
 
-bool McapReader::Impl::ParseSummary(const uint8_t* data, size_t size,
-                                    uint64_t base) {
+bool McapReader::Impl::ParseSummary(const uint8_t* data, size_t size, uint64_t base) {
   Cursor c(data, size);
   while (c.remaining() > 0) {
     const uint64_t at = base + uint64_t(c.position() - data);
@@ -521,8 +512,7 @@ bool McapReader::Impl::ParseSummary(const uint8_t* data, size_t size,
         has_statistics = true;
       }
     } catch (const Malformed& e) {
-      Warn(Str() << "summary " << RecordAt(op, at) << ": " << e.what
-                 << "; ignoring the summary");
+      Warn(Str() << "summary " << RecordAt(op, at) << ": " << e.what << "; ignoring the summary");
       return false;
     }
   }
@@ -532,17 +522,14 @@ bool McapReader::Impl::ParseSummary(const uint8_t* data, size_t size,
 // The content of the record at `offset` (after its 9-byte head), read into
 // `buf`. The caller has checked that the record lies within the file.
 const uint8_t* McapReader::Impl::LoadBody(uint64_t offset, uint64_t length,
-                                          std::vector<uint8_t>* buf,
-                                          uint8_t opcode) {
+                                          std::vector<uint8_t>* buf, uint8_t opcode) {
   if (length > options.max_record_bytes)
-    throw Error(Str() << "record of " << length
-                      << " bytes exceeds max_record_bytes ("
+    throw Error(Str() << "record of " << length << " bytes exceeds max_record_bytes ("
                       << options.max_record_bytes << ")",
                 path, RecordAt(opcode, offset));
   GrowTo(buf, std::max<uint64_t>(length, 1));
   if (!file.Read(offset + kRecordHeadBytes, buf->data(), size_t(length)))
-    throw Error("record runs past the end of the file", path,
-                RecordAt(opcode, offset));
+    throw Error("record runs past the end of the file", path, RecordAt(opcode, offset));
   return buf->data();
 }
 
@@ -552,34 +539,27 @@ void McapReader::Impl::Decompress(const ChunkHead& h, std::vector<uint8_t>* out,
                                   const std::string& where) {
   const size_t n = size_t(h.uncompressed_size);
   if (h.compression == "zstd") {
-    const unsigned long long declared =
-        ZSTD_getFrameContentSize(h.records, h.records_size);
+    const unsigned long long declared = ZSTD_getFrameContentSize(h.records, h.records_size);
     if (declared == ZSTD_CONTENTSIZE_ERROR)
       throw Error("zstd data is not a valid frame", path, where);
     if (declared != ZSTD_CONTENTSIZE_UNKNOWN && declared != n)
-      throw Error(Str() << "zstd frame holds " << declared
-                        << " bytes, chunk declares " << n,
-                  path, where);
+      throw Error(Str() << "zstd frame holds " << declared << " bytes, chunk declares " << n, path,
+                  where);
     GrowTo(out, std::max<uint64_t>(n, 1));
     uint8_t* dst = out->data();
     if (!zstd) zstd = ZSTD_createDCtx();
-    const size_t got =
-        ZSTD_decompressDCtx(zstd, dst, n, h.records, h.records_size);
+    const size_t got = ZSTD_decompressDCtx(zstd, dst, n, h.records, h.records_size);
     if (ZSTD_isError(got))
-      throw Error(
-          Str() << "zstd decompression failed: " << ZSTD_getErrorName(got),
-          path, where);
+      throw Error(Str() << "zstd decompression failed: " << ZSTD_getErrorName(got), path, where);
     if (got != n)
-      throw Error(
-          Str() << "zstd gave " << got << " bytes, chunk declares " << n, path,
-          where);
+      throw Error(Str() << "zstd gave " << got << " bytes, chunk declares " << n, path, where);
     return;
   }
   // lz4: the LZ4 frame format (one or more frames). LZ4 cannot expand more
   // than ~255x, which bounds a corrupt declared size.
   if (n / 255 > h.records_size + 64)
-    throw Error(Str() << "chunk declares " << n << " uncompressed bytes from "
-                      << h.records_size << " lz4 bytes: impossible",
+    throw Error(Str() << "chunk declares " << n << " uncompressed bytes from " << h.records_size
+                      << " lz4 bytes: impossible",
                 path, where);
   GrowTo(out, std::max<uint64_t>(n, 1));
   uint8_t* dst = out->data();
@@ -590,26 +570,22 @@ void McapReader::Impl::Decompress(const ChunkHead& h, std::vector<uint8_t>* out,
   while (in_done < h.records_size) {  // a new frame may follow a finished one
     size_t in_size = size_t(h.records_size) - in_done;
     size_t out_size = n - out_done;
-    hint = LZ4F_decompress(lz4, dst + out_done, &out_size, h.records + in_done,
-                           &in_size, nullptr);
+    hint = LZ4F_decompress(lz4, dst + out_done, &out_size, h.records + in_done, &in_size, nullptr);
     if (LZ4F_isError(hint))
-      throw Error(
-          Str() << "lz4 decompression failed: " << LZ4F_getErrorName(hint),
-          path, where);
+      throw Error(Str() << "lz4 decompression failed: " << LZ4F_getErrorName(hint), path, where);
     in_done += in_size;
     out_done += out_size;
     if (in_size == 0 && out_size == 0) break;  // output full, input left
   }
   if (hint != 0 || out_done != n)
-    throw Error(Str() << "lz4 data does not decode to the declared " << n
-                      << " bytes (got " << out_done << ")",
+    throw Error(Str() << "lz4 data does not decode to the declared " << n << " bytes (got "
+                      << out_done << ")",
                 path, where);
 }
 
 // The uncompressed records of a chunk: the stored bytes themselves when
 // uncompressed, else decoded into `out`. Checks the CRC32.
-const uint8_t* McapReader::Impl::DecodeChunk(const ChunkHead& h,
-                                             std::vector<uint8_t>* out,
+const uint8_t* McapReader::Impl::DecodeChunk(const ChunkHead& h, std::vector<uint8_t>* out,
                                              const std::string& where) {
   const uint8_t* records = h.records;
   if (h.compression.empty()) {
@@ -625,17 +601,15 @@ const uint8_t* McapReader::Impl::DecodeChunk(const ChunkHead& h,
     Decompress(h, out, where);
     records = out->data();
   } else {
-    throw Error("unsupported chunk compression '" + h.compression +
-                    "' (supported: zstd, lz4, none)",
-                path, where);
+    throw Error(
+        "unsupported chunk compression '" + h.compression + "' (supported: zstd, lz4, none)", path,
+        where);
   }
   if (options.check_crc && h.uncompressed_crc != 0) {
-    const uint32_t crc =
-        libdeflate_crc32(0, records, size_t(h.uncompressed_size));
+    const uint32_t crc = libdeflate_crc32(0, records, size_t(h.uncompressed_size));
     if (crc != h.uncompressed_crc)
-      throw Error(Str() << "chunk CRC32 mismatch (stored 0x" << std::hex
-                        << h.uncompressed_crc << ", computed 0x" << crc
-                        << "): corrupt data",
+      throw Error(Str() << "chunk CRC32 mismatch (stored 0x" << std::hex << h.uncompressed_crc
+                        << ", computed 0x" << crc << "): corrupt data",
                   path, where);
   }
   return records;
@@ -652,8 +626,8 @@ void McapReader::Impl::ParseMetadata(Cursor c) {
   metadata[name] = ReadStringMap(&c, "metadata");
 }
 
-bool McapReader::Impl::DeliverMessage(const uint8_t* body, uint64_t size,
-                                      uint64_t chunk_offset, Delivery* d) {
+bool McapReader::Impl::DeliverMessage(const uint8_t* body, uint64_t size, uint64_t chunk_offset,
+                                      Delivery* d) {
   if (size < kMessageFixedBytes)
     throw Malformed{Str() << "Message record of " << size
                           << " bytes is shorter than its fixed fields"};
@@ -673,8 +647,7 @@ bool McapReader::Impl::DeliverMessage(const uint8_t* body, uint64_t size,
 }
 
 // Walks the records inside one uncompressed chunk; false when fn said stop.
-bool McapReader::Impl::WalkChunk(const uint8_t* records, uint64_t size,
-                                 uint64_t chunk_offset,
+bool McapReader::Impl::WalkChunk(const uint8_t* records, uint64_t size, uint64_t chunk_offset,
                                  const std::string& where, Delivery* d) {
   Cursor c(records, size_t(size));
   while (c.remaining() > 0) {
@@ -694,15 +667,13 @@ bool McapReader::Impl::WalkChunk(const uint8_t* records, uint64_t size,
       }  // other records are not allowed in chunks; skip them
     } catch (const Malformed& e) {
       throw Error(e.what, path,
-                  Str() << where << ", " << OpcodeName(op)
-                        << " record at chunk byte " << at);
+                  Str() << where << ", " << OpcodeName(op) << " record at chunk byte " << at);
     }
   }
   return true;
 }
 
-bool McapReader::Impl::ChunkUnwanted(uint64_t offset,
-                                     FilterCache* cache) const {
+bool McapReader::Impl::ChunkUnwanted(uint64_t offset, FilterCache* cache) const {
   if (!options.skip_unwanted_chunks) return false;
   auto it = chunk_index_at.find(offset);
   if (it == chunk_index_at.end()) return false;
@@ -713,8 +684,7 @@ bool McapReader::Impl::ChunkUnwanted(uint64_t offset,
   return true;
 }
 
-McapReader::McapReader(const std::string& path,
-                       const McapReaderOptions& options) {
+McapReader::McapReader(const std::string& path, const McapReaderOptions& options) {
   std::string error;
   if (!options.Check(&error)) throw Error(error, path, "McapReaderOptions");
   impl_ = std::make_unique<Impl>(path, options);
@@ -729,23 +699,15 @@ uint64_t McapReader::file_size_bytes() const { return impl_->file.size(); }
 const std::string& McapReader::profile() const { return impl_->profile; }
 const std::string& McapReader::library() const { return impl_->library; }
 bool McapReader::has_summary() const { return impl_->has_summary; }
-const std::map<uint16_t, McapSchema>& McapReader::schemas() const {
-  return impl_->schemas;
-}
-const std::map<uint16_t, McapChannel>& McapReader::channels() const {
-  return impl_->channels;
-}
-const std::vector<McapChunkInfo>& McapReader::chunk_indexes() const {
-  return impl_->chunk_indexes;
-}
-const std::map<std::string, std::map<std::string, std::string>>&
-McapReader::metadata() const {
+const std::map<uint16_t, McapSchema>& McapReader::schemas() const { return impl_->schemas; }
+const std::map<uint16_t, McapChannel>& McapReader::channels() const { return impl_->channels; }
+const std::vector<McapChunkInfo>& McapReader::chunk_indexes() const { return impl_->chunk_indexes; }
+const std::map<std::string, std::map<std::string, std::string>>& McapReader::metadata() const {
   return impl_->metadata;
 }
 
-McapScanSummary McapReader::ForEachMessage(
-    const std::function<bool(const McapMessageView&)>& fn,
-    const McapFilter& filter) {
+McapScanSummary McapReader::ForEachMessage(const std::function<bool(const McapMessageView&)>& fn,
+                                           const McapFilter& filter) {
   Impl& m = *impl_;
   McapScanSummary s;
   Delivery d{fn, FilterCache(filter, m.channels)};
@@ -757,9 +719,8 @@ McapScanSummary McapReader::ForEachMessage(
     s.truncated = truncated;
     if (truncated) {
       s.stopped_at_byte = pos;
-      m.Warn(Str() << "file ends inside the record at byte " << pos << " of "
-                   << size << " (truncated recording?); read " << d.delivered
-                   << " messages before it");
+      m.Warn(Str() << "file ends inside the record at byte " << pos << " of " << size
+                   << " (truncated recording?); read " << d.delivered << " messages before it");
     }
     return s;
   };
@@ -772,9 +733,8 @@ McapScanSummary McapReader::ForEachMessage(
     if (have_head) std::memcpy(&length, head + 1, 8);
     if (!have_head || length > size - pos - kRecordHeadBytes) {
       if (m.tail_valid && have_head)
-        throw Error(Str() << "record length " << length
-                          << " runs past the end of the file",
-                    m.path, RecordAt(head[0], pos));
+        throw Error(Str() << "record length " << length << " runs past the end of the file", m.path,
+                    RecordAt(head[0], pos));
       return finish(true);
     }
     const uint8_t op = head[0];
@@ -784,14 +744,12 @@ McapScanSummary McapReader::ForEachMessage(
       pos = next;
       if (!m.file.Read(next, magic, kMagicBytes)) return finish(true);
       if (std::memcmp(magic, kMagic, kMagicBytes) != 0)
-        throw Error("no MCAP magic after the Footer", m.path,
-                    Str() << "byte " << next);
+        throw Error("no MCAP magic after the Footer", m.path, Str() << "byte " << next);
       s.reached_footer = true;
       return finish(false);
     }
     if (op == kChunk) {
-      const std::string where = Str() << "chunk " << chunk_number << " at byte "
-                                      << pos;
+      const std::string where = Str() << "chunk " << chunk_number << " at byte " << pos;
       ++chunk_number;
       if (!filter.empty() && m.ChunkUnwanted(pos, &d.filter)) {
         ++s.chunks_skipped;
@@ -810,8 +768,7 @@ McapScanSummary McapReader::ForEachMessage(
           return finish(false);
         }
       }
-    } else if (op == kMessage || op == kSchema || op == kChannel ||
-               op == kMetadata) {
+    } else if (op == kMessage || op == kSchema || op == kChannel || op == kMetadata) {
       const uint8_t* body = m.LoadBody(pos, length, &m.scan_body, op);
       try {
         Cursor c(body, size_t(length));
@@ -836,27 +793,23 @@ McapScanSummary McapReader::ForEachMessage(
   }
 }
 
-void McapReader::ReadMessagesAt(
-    uint64_t chunk_offset,
-    const std::function<bool(const McapMessageView&)>& fn,
-    const McapFilter& filter) {
+void McapReader::ReadMessagesAt(uint64_t chunk_offset,
+                                const std::function<bool(const McapMessageView&)>& fn,
+                                const McapFilter& filter) {
   Impl& m = *impl_;
   const std::string where = Str() << "record at byte " << chunk_offset;
   uint8_t head[kRecordHeadBytes];
-  if (chunk_offset < m.data_start ||
-      !m.file.Read(chunk_offset, head, kRecordHeadBytes))
+  if (chunk_offset < m.data_start || !m.file.Read(chunk_offset, head, kRecordHeadBytes))
     throw Error("no record at this offset", m.path, where);
   uint64_t length;
   std::memcpy(&length, head + 1, 8);
   if (length > m.file.size() - chunk_offset - kRecordHeadBytes)
     throw Error("record runs past the end of the file", m.path, where);
   if (head[0] != kChunk && head[0] != kMessage)
-    throw Error(Str() << "expected a Chunk or Message record, found "
-                      << OpcodeName(head[0]),
+    throw Error(Str() << "expected a Chunk or Message record, found " << OpcodeName(head[0]),
                 m.path, where);
   Delivery d{fn, FilterCache(filter, m.channels)};
-  const uint8_t* body =
-      m.LoadBody(chunk_offset, length, &m.random_body, head[0]);
+  const uint8_t* body = m.LoadBody(chunk_offset, length, &m.random_body, head[0]);
   if (head[0] == kMessage) {
     try {
       m.DeliverMessage(body, length, chunk_offset, &d);
@@ -879,8 +832,7 @@ void McapReader::ReadMessagesAt(
 McapDescription McapReader::Describe() {
   Impl& m = *impl_;
   McapDescription out;
-  if (m.has_summary && m.has_statistics &&
-      !m.statistics.channel_message_counts.empty()) {
+  if (m.has_summary && m.has_statistics && !m.statistics.channel_message_counts.empty()) {
     out.from_summary = true;
     out.message_count = m.statistics.message_count;
     out.start_time_ns = m.statistics.start_time_ns;
@@ -894,9 +846,8 @@ McapDescription McapReader::Describe() {
         if (std::find(info.channel_ids.begin(), info.channel_ids.end(), id) ==
             info.channel_ids.end())
           continue;
-        c.start_time_ns =
-            seen ? std::min(c.start_time_ns, info.message_start_time_ns)
-                 : info.message_start_time_ns;
+        c.start_time_ns = seen ? std::min(c.start_time_ns, info.message_start_time_ns)
+                               : info.message_start_time_ns;
         c.end_time_ns = std::max(c.end_time_ns, info.message_end_time_ns);
         seen = true;
       }
@@ -909,8 +860,7 @@ McapDescription McapReader::Describe() {
   }
   out.scan = ForEachMessage([&](const McapMessageView& v) {
     McapChannelStats& c = out.channels[v.channel_id];
-    if (c.message_count == 0 || v.log_time_ns < c.start_time_ns)
-      c.start_time_ns = v.log_time_ns;
+    if (c.message_count == 0 || v.log_time_ns < c.start_time_ns) c.start_time_ns = v.log_time_ns;
     c.end_time_ns = std::max(c.end_time_ns, v.log_time_ns);
     ++c.message_count;
     if (out.message_count == 0 || v.log_time_ns < out.start_time_ns)
@@ -948,8 +898,7 @@ std::vector<std::string> McapFilesBySplitNumber(const fs::path& dir) {
     const std::string stem = e.path().stem().string();
     const size_t us = stem.find_last_of('_');
     uint64_t number = 0;
-    const std::string digits =
-        us == std::string::npos ? "" : stem.substr(us + 1);
+    const std::string digits = us == std::string::npos ? "" : stem.substr(us + 1);
     if (!digits.empty() && digits.size() < 19 &&
         std::all_of(digits.begin(), digits.end(),
                     [](unsigned char ch) { return std::isdigit(ch) != 0; }))
@@ -963,8 +912,7 @@ std::vector<std::string> McapFilesBySplitNumber(const fs::path& dir) {
 }
 
 // Files named by metadata.yaml (empty when it names none that exist).
-std::vector<std::string> FilesFromMetadata(const fs::path& dir,
-                                           const std::string& yaml_path) {
+std::vector<std::string> FilesFromMetadata(const fs::path& dir, const std::string& yaml_path) {
   YAML::Node info;
   try {
     info = YAML::LoadFile(yaml_path)["rosbag2_bagfile_information"];
@@ -972,14 +920,12 @@ std::vector<std::string> FilesFromMetadata(const fs::path& dir,
     throw Error(Str() << "cannot parse: " << e.what(), yaml_path);
   }
   if (!info || !info.IsMap())
-    throw Error("no rosbag2_bagfile_information map", yaml_path,
-                "rosbag2_bagfile_information");
+    throw Error("no rosbag2_bagfile_information map", yaml_path, "rosbag2_bagfile_information");
   try {
     if (info["storage_identifier"]) {
       const std::string storage = info["storage_identifier"].as<std::string>();
       if (storage != "mcap")
-        throw Error("storage '" + storage +
-                        "' is not supported (only mcap bags are read)",
+        throw Error("storage '" + storage + "' is not supported (only mcap bags are read)",
                     yaml_path, "storage_identifier");
     }
     std::vector<std::string> out;
@@ -994,16 +940,15 @@ std::vector<std::string> FilesFromMetadata(const fs::path& dir,
                     yaml_path, "relative_file_paths");
       const fs::path file = dir / name;
       if (!fs::exists(file)) {
-        LogWarning("mcap", Str() << yaml_path << ": listed split file "
-                                 << file.string() << " is missing; skipped");
+        LogWarning("mcap", Str() << yaml_path << ": listed split file " << file.string()
+                                 << " is missing; skipped");
         continue;
       }
       out.push_back(file.string());
     }
     return out;
   } catch (const YAML::Exception& e) {
-    throw Error(Str() << "bad value: " << e.what(), yaml_path,
-                "rosbag2_bagfile_information");
+    throw Error(Str() << "bad value: " << e.what(), yaml_path, "rosbag2_bagfile_information");
   }
 }
 
@@ -1033,21 +978,18 @@ std::vector<std::string> RosBagMcapFiles(const std::string& dir) {
 
 McapMultiReader::McapMultiReader(const std::vector<std::string>& paths,
                                  const McapReaderOptions& options) {
-  for (const std::string& p : paths)
-    readers_.push_back(std::make_unique<McapReader>(p, options));
+  for (const std::string& p : paths) readers_.push_back(std::make_unique<McapReader>(p, options));
 }
 
 McapMultiReader McapMultiReader::Open(const std::string& bag_path,
                                       const McapReaderOptions& options) {
   std::error_code ec;
-  if (fs::is_directory(bag_path, ec))
-    return McapMultiReader(RosBagMcapFiles(bag_path), options);
+  if (fs::is_directory(bag_path, ec)) return McapMultiReader(RosBagMcapFiles(bag_path), options);
   return McapMultiReader({bag_path}, options);
 }
 
 McapMultiScanSummary McapMultiReader::ForEachMessage(
-    const std::function<bool(const McapStreamMessage&)>& fn,
-    const std::set<std::string>& topics) {
+    const std::function<bool(const McapStreamMessage&)>& fn, const std::set<std::string>& topics) {
   McapMultiScanSummary out;
   McapFilter filter;
   filter.topics = topics;

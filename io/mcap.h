@@ -141,8 +141,7 @@ struct McapDescription {
 // ForEachMessage().
 class McapReader {
  public:
-  explicit McapReader(const std::string& path,
-                      const McapReaderOptions& options = {});
+  explicit McapReader(const std::string& path, const McapReaderOptions& options = {});
   ~McapReader();
   McapReader(const McapReader&) = delete;
   McapReader& operator=(const McapReader&) = delete;
@@ -161,21 +160,18 @@ class McapReader {
   // From the summary's ChunkIndex records (empty without summary).
   const std::vector<McapChunkInfo>& chunk_indexes() const;
   // Metadata records (name -> key/values) met by scans so far.
-  const std::map<std::string, std::map<std::string, std::string>>& metadata()
-      const;
+  const std::map<std::string, std::map<std::string, std::string>>& metadata() const;
 
   // Calls fn for each message passing `filter`, in file order; fn returns
   // false to stop. Logs a warning naming the file and byte offset when the
   // file is truncated.
-  McapScanSummary ForEachMessage(
-      const std::function<bool(const McapMessageView&)>& fn,
-      const McapFilter& filter = {});
+  McapScanSummary ForEachMessage(const std::function<bool(const McapMessageView&)>& fn,
+                                 const McapFilter& filter = {});
 
   // Random access: calls fn for the messages of the Chunk (or the single
   // Message) record at `chunk_offset`, a McapMessageView::chunk_offset from an
   // earlier scan. Throws evortho::Error when no such record is there.
-  void ReadMessagesAt(uint64_t chunk_offset,
-                      const std::function<bool(const McapMessageView&)>& fn,
+  void ReadMessagesAt(uint64_t chunk_offset, const std::function<bool(const McapMessageView&)>& fn,
                       const McapFilter& filter = {});
 
   // Message counts and time ranges: from the Statistics record when the
@@ -221,17 +217,15 @@ class McapMultiReader {
   explicit McapMultiReader(const std::vector<std::string>& paths,
                            const McapReaderOptions& options = {});
   // The files of a rosbag2 folder (RosBagMcapFiles) or a single .mcap file.
-  static McapMultiReader Open(const std::string& bag_path,
-                              const McapReaderOptions& options = {});
+  static McapMultiReader Open(const std::string& bag_path, const McapReaderOptions& options = {});
 
   size_t file_count() const { return readers_.size(); }
   McapReader& file(size_t index) { return *readers_.at(index); }
 
   // Files in order, messages in file order; a truncated file is read up to
   // its cut and the stream goes on with the next file.
-  McapMultiScanSummary ForEachMessage(
-      const std::function<bool(const McapStreamMessage&)>& fn,
-      const std::set<std::string>& topics = {});
+  McapMultiScanSummary ForEachMessage(const std::function<bool(const McapStreamMessage&)>& fn,
+                                      const std::set<std::string>& topics = {});
 
  private:
   std::vector<std::unique_ptr<McapReader>> readers_;

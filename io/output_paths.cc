@@ -36,12 +36,18 @@ bool SameFile(const fs::path& a, const fs::path& b) {
 
 const char* KindName(fs::file_type t) {
   switch (t) {
-    case fs::file_type::directory: return "a folder";
-    case fs::file_type::block: return "a block device";
-    case fs::file_type::character: return "a character device";
-    case fs::file_type::fifo: return "a FIFO";
-    case fs::file_type::socket: return "a socket";
-    default: return "not a regular file";
+    case fs::file_type::directory:
+      return "a folder";
+    case fs::file_type::block:
+      return "a block device";
+    case fs::file_type::character:
+      return "a character device";
+    case fs::file_type::fifo:
+      return "a FIFO";
+    case fs::file_type::socket:
+      return "a socket";
+    default:
+      return "not a regular file";
   }
 }
 
@@ -65,8 +71,7 @@ void CheckAgainstInputs(const fs::path& out, const std::string& path, const std:
   for (const std::string& in : o.input_folders) {
     if (in.empty()) continue;
     const fs::path folder = Normal(in);
-    if (out == folder)
-      throw Error("the output names an input folder (" + in + ")", path, option);
+    if (out == folder) throw Error("the output names an input folder (" + in + ")", path, option);
     if (IsInside(out, folder) && !o.allow_inside_input_folder)
       throw Error("the output lies inside the input folder " + in +
                       " (it would be read back as input; --force to write it there anyway)",
@@ -93,14 +98,16 @@ void CheckOutputFile(const std::string& path, const std::string& option,
                 path, option);
   CheckAgainstInputs(out, path, option, o);
   const fs::path parent = out.parent_path();
-  if (!fs::is_directory(parent, ec)) throw Error("output folder does not exist", parent.string(), option);
+  if (!fs::is_directory(parent, ec))
+    throw Error("output folder does not exist", parent.string(), option);
   if (::access(parent.c_str(), W_OK) != 0)
     throw Error("output folder is not writable", parent.string(), option);
   if (fs::exists(st) && !o.overwrite && !o.replaceable_magics.empty() &&
       fs::file_size(out, ec) > 0 && !StartsWithAny(out.string(), o.replaceable_magics))
-    throw Error("the output path holds a file that is not an earlier output of this kind; "
-                "--overwrite to replace it",
-                path, option);
+    throw Error(
+        "the output path holds a file that is not an earlier output of this kind; "
+        "--overwrite to replace it",
+        path, option);
 }
 
 void CheckOutputFolder(const std::string& path, const std::string& option,

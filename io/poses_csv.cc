@@ -15,9 +15,7 @@
 namespace evortho {
 namespace {
 
-std::string BaseName(const std::string& p) {
-  return std::filesystem::path(p).filename().string();
-}
+std::string BaseName(const std::string& p) { return std::filesystem::path(p).filename().string(); }
 
 }  // namespace
 
@@ -27,15 +25,16 @@ void WritePosesCsv(const Scene& scene, const std::string& path) {
     if (!im.HasPose()) continue;
     const Eigen::Vector3d c = CenterInWorld(im.cam_from_world);
     const Eigen::Vector3d utm = scene.site.UtmFromEnu(c);
-    const Eigen::Matrix3d world_from_cam = im.cam_from_world.rotation.conjugate().toRotationMatrix();
+    const Eigen::Matrix3d world_from_cam =
+        im.cam_from_world.rotation.conjugate().toRotationMatrix();
     const Eigen::Quaterniond q(EnuFromUtmRotation(scene.site, c).transpose() * world_from_cam);
-    const char* source = im.pose_source == PoseSource::kSfm      ? "sfm"
-                         : im.pose_source == PoseSource::kDirect ? "direct"
+    const char* source = im.pose_source == PoseSource::kSfm         ? "sfm"
+                         : im.pose_source == PoseSource::kDirect    ? "direct"
                          : im.pose_source == PoseSource::kNeighbour ? "neighbour"
-                                                                 : "given";
-    rows.push_back({im.name, FormatDouble(utm.x()), FormatDouble(utm.y()),
-                    FormatDouble(utm.z()), FormatDouble(q.w()), FormatDouble(q.x()),
-                    FormatDouble(q.y()), FormatDouble(q.z()), source});
+                                                                    : "given";
+    rows.push_back({im.name, FormatDouble(utm.x()), FormatDouble(utm.y()), FormatDouble(utm.z()),
+                    FormatDouble(q.w()), FormatDouble(q.x()), FormatDouble(q.y()),
+                    FormatDouble(q.z()), source});
   }
   WriteCsvAtomic(path, {"file", "easting", "northing", "up", "qw", "qx", "qy", "qz", "source"},
                  rows);
@@ -49,8 +48,7 @@ bool ReadPosesOptions::Check(std::string* error) const {
   return true;
 }
 
-ReadPosesSummary ReadPoses(const ReadPosesOptions& options, const std::string& path,
-                           Scene* scene) {
+ReadPosesSummary ReadPoses(const ReadPosesOptions& options, const std::string& path, Scene* scene) {
   std::string err;
   if (!options.Check(&err)) throw Error(err, path);
   if (!scene->site.valid()) throw Error("the scene has no site frame for UTM poses", path);
@@ -60,9 +58,9 @@ ReadPosesSummary ReadPoses(const ReadPosesOptions& options, const std::string& p
   summary.by_time = !by_name;
   if (!by_name && !table.HasColumn("t"))
     throw Error("pose file needs a 'file' or a 't' column", path, "header");
-  const int ce = table.Column("easting"), cn = table.Column("northing"),
-            cu = table.Column("up"), cqw = table.Column("qw"), cqx = table.Column("qx"),
-            cqy = table.Column("qy"), cqz = table.Column("qz");
+  const int ce = table.Column("easting"), cn = table.Column("northing"), cu = table.Column("up"),
+            cqw = table.Column("qw"), cqx = table.Column("qx"), cqy = table.Column("qy"),
+            cqz = table.Column("qz");
   const int csensor = table.HasColumn("sensor") ? table.Column("sensor") : -1;
   struct Row {
     std::string key;
@@ -72,8 +70,7 @@ ReadPosesSummary ReadPoses(const ReadPosesOptions& options, const std::string& p
   };
   std::vector<Row> rows;
   for (size_t r = 0; r < table.NumRows(); ++r) {
-    if (!options.sensor.empty() && csensor >= 0 &&
-        table.GetString(r, csensor) != options.sensor)
+    if (!options.sensor.empty() && csensor >= 0 && table.GetString(r, csensor) != options.sensor)
       continue;
     Row row;
     if (by_name) {
@@ -81,8 +78,8 @@ ReadPosesSummary ReadPoses(const ReadPosesOptions& options, const std::string& p
     } else {
       row.t = table.GetDouble(r, table.Column("t"));
     }
-    row.utm = Eigen::Vector3d(table.GetDouble(r, ce), table.GetDouble(r, cn),
-                              table.GetDouble(r, cu));
+    row.utm =
+        Eigen::Vector3d(table.GetDouble(r, ce), table.GetDouble(r, cn), table.GetDouble(r, cu));
     const Eigen::Vector4d qv(table.GetDouble(r, cqw), table.GetDouble(r, cqx),
                              table.GetDouble(r, cqy), table.GetDouble(r, cqz));
     if (std::abs(qv.norm() - 1.0) > 1e-3)
@@ -96,7 +93,8 @@ ReadPosesSummary ReadPoses(const ReadPosesOptions& options, const std::string& p
   summary.num_rows = static_cast<int>(rows.size());
   auto set_pose = [&](Image& im, const Eigen::Vector3d& utm, const Eigen::Quaterniond& q_utm) {
     const Eigen::Vector3d c = scene->site.EnuFromUtm(utm);
-    const Eigen::Matrix3d world_from_cam = EnuFromUtmRotation(scene->site, c) * q_utm.toRotationMatrix();
+    const Eigen::Matrix3d world_from_cam =
+        EnuFromUtmRotation(scene->site, c) * q_utm.toRotationMatrix();
     const Eigen::Quaterniond q_cw(world_from_cam.transpose());
     im.cam_from_world = Rigid3d(q_cw, -(q_cw * c));
     im.pose_source = PoseSource::kGiven;
@@ -144,8 +142,8 @@ ReadPosesSummary ReadPoses(const ReadPosesOptions& options, const std::string& p
   }
   LogInfo("poses", Str() << "read " << summary.num_rows << " poses from " << path << ": "
                          << summary.num_matched << " images matched "
-                         << (by_name ? "by name" : "by time") << ", "
-                         << summary.unmatched.size() << " without a pose");
+                         << (by_name ? "by name" : "by time") << ", " << summary.unmatched.size()
+                         << " without a pose");
   return summary;
 }
 

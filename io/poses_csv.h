@@ -34,7 +34,6 @@ struct ReadPosesSummary {
 // Sets cam_from_world and PoseSource::kGiven for every image with a pose in
 // `path` (by file name, else by time). Throws evortho::Error naming the file
 // and line for missing columns, bad numbers or non-unit quaternions.
-ReadPosesSummary ReadPoses(const ReadPosesOptions& options, const std::string& path,
-                           Scene* scene);
+ReadPosesSummary ReadPoses(const ReadPosesOptions& options, const std::string& path, Scene* scene);
 
 }  // namespace evortho

@@ -35,7 +35,6 @@ const RosImageEncoding* FindRosImageEncoding(const std::string& encoding);
 // *bayer_pattern is "" for non-Bayer images. A 0x0 image gives an empty Mat.
 // Throws evortho::Error (field "sensor_msgs/msg/Image.<field>") for an
 // unknown encoding, step < width * pixel size, or too little data.
-cv::Mat RosImageToMat(const RosImage& image,
-                      std::string* bayer_pattern = nullptr);
+cv::Mat RosImageToMat(const RosImage& image, std::string* bayer_pattern = nullptr);
 
 }  // namespace evortho

@@ -12,9 +12,8 @@ namespace evortho {
 namespace {
 
 // Encapsulation kinds (DDS-XTypes 1.3 §7.6.3.1.2, Table 60).
-constexpr uint8_t kCdrBe = 0x00, kCdrLe = 0x01, kPlCdrBe = 0x02,
-                  kPlCdrLe = 0x03, kCdr2Be = 0x06, kCdr2Le = 0x07,
-                  kDCdr2Be = 0x08, kDCdr2Le = 0x09, kPlCdr2Be = 0x0a,
+constexpr uint8_t kCdrBe = 0x00, kCdrLe = 0x01, kPlCdrBe = 0x02, kPlCdrLe = 0x03, kCdr2Be = 0x06,
+                  kCdr2Le = 0x07, kDCdr2Be = 0x08, kDCdr2Le = 0x09, kPlCdr2Be = 0x0a,
                   kPlCdr2Le = 0x0b;
 
 bool HostIsBigEndian() {
@@ -29,8 +28,7 @@ T Load(const uint8_t* p, bool swap) {
   uint8_t bytes[sizeof(T)];
   std::memcpy(bytes, p, sizeof(T));
   if (swap) {
-    for (size_t i = 0; i < sizeof(T) / 2; ++i)
-      std::swap(bytes[i], bytes[sizeof(T) - 1 - i]);
+    for (size_t i = 0; i < sizeof(T) / 2; ++i) std::swap(bytes[i], bytes[sizeof(T) - 1 - i]);
   }
   T value;
   std::memcpy(&value, bytes, sizeof(T));
@@ -64,8 +62,7 @@ std::string Hex2(uint8_t a, uint8_t b) {
 
 }  // namespace
 
-CdrReader::CdrReader(const uint8_t* data, size_t size, const char* type)
-    : type_(type) {
+CdrReader::CdrReader(const uint8_t* data, size_t size, const char* type) : type_(type) {
   if (data == nullptr) Fail("encapsulation", "no message data");
   if (size < kHeaderSize) {
     Fail("encapsulation", "message has " + std::to_string(size) +
@@ -81,10 +78,9 @@ CdrReader::CdrReader(const uint8_t* data, size_t size, const char* type)
     little = kind == kCdr2Le;
     max_align_ = 4;
   } else {
-    Fail("encapsulation",
-         "unsupported CDR encapsulation " + Hex2(data[0], kind) + " (" +
-             KindName(kind) +
-             "); expected 00 01 (CDR little-endian) or 00 00 (big-endian)");
+    Fail("encapsulation", "unsupported CDR encapsulation " + Hex2(data[0], kind) + " (" +
+                              KindName(kind) +
+                              "); expected 00 01 (CDR little-endian) or 00 00 (big-endian)");
   }
   big_endian_ = !little;
   data_ = data + kHeaderSize;
@@ -102,8 +98,7 @@ const uint8_t* CdrReader::Take(size_t n, size_t align, const char* field) {
   // start <= size_ check first so the subtraction cannot wrap.
   if (start > size_ || n > size_ - start) {
     Fail(field, "needs " + std::to_string(n) + " byte(s) at byte " +
-                    std::to_string(kHeaderSize + start) +
-                    ", message ends at byte " +
+                    std::to_string(kHeaderSize + start) + ", message ends at byte " +
                     std::to_string(kHeaderSize + size_));
   }
   pos_ = start + n;
@@ -137,9 +132,8 @@ void CdrReader::F64s(double* out, size_t n, const char* field) {
   // One bounds check for the whole run: elements after the first need no
   // padding since 8 is a multiple of every max alignment.
   if (n > remaining() / 8 + 1) {  // also keeps 8 * n from overflowing
-    Fail(field, std::to_string(n) + " float64 at byte " +
-                    std::to_string(offset()) + " exceed the " +
-                    std::to_string(remaining()) + " byte(s) left");
+    Fail(field, std::to_string(n) + " float64 at byte " + std::to_string(offset()) +
+                    " exceed the " + std::to_string(remaining()) + " byte(s) left");
   }
   const uint8_t* p = Take(8 * n, 8, field);
   const bool swap = big_endian_ != HostIsBigEndian();
@@ -152,14 +146,13 @@ std::string CdrReader::String(const char* field) {
   if (length == 0) return std::string();
   if (length > remaining()) {
     Fail(field, "string length " + std::to_string(length) + " at byte " +
-                    std::to_string(offset() - 4) + " exceeds the " +
-                    std::to_string(remaining()) + " byte(s) left");
+                    std::to_string(offset() - 4) + " exceeds the " + std::to_string(remaining()) +
+                    " byte(s) left");
   }
   const char* p = reinterpret_cast<const char*>(Take(length, 1, field));
   if (p[length - 1] != '\0') {
-    Fail(field, "string of " + std::to_string(length) +
-                    " byte(s) ending at byte " + std::to_string(offset()) +
-                    " has no terminating NUL");
+    Fail(field, "string of " + std::to_string(length) + " byte(s) ending at byte " +
+                    std::to_string(offset()) + " has no terminating NUL");
   }
   return std::string(p, length - 1);
 }
@@ -199,8 +192,7 @@ RosHeader ReadRosHeader(CdrReader* r, bool nested) {
 double RosNavSatFix::h_acc_m() const {
   if (position_covariance_type == kCovarianceUnknown)
     return std::numeric_limits<double>::quiet_NaN();
-  return std::sqrt(0.5 *
-                   (position_covariance_m2[0] + position_covariance_m2[4]));
+  return std::sqrt(0.5 * (position_covariance_m2[0] + position_covariance_m2[4]));
 }
 
 double RosNavSatFix::v_acc_m() const {
@@ -221,11 +213,9 @@ RosImu DecodeImu(const uint8_t* data, size_t size) {
   r.F64s(m.orientation_xyzw.data(), 4, "orientation");
   r.F64s(m.orientation_covariance.data(), 9, "orientation_covariance");
   r.F64s(m.angular_velocity_rad_s.data(), 3, "angular_velocity");
-  r.F64s(m.angular_velocity_covariance.data(), 9,
-         "angular_velocity_covariance");
+  r.F64s(m.angular_velocity_covariance.data(), 9, "angular_velocity_covariance");
   r.F64s(m.linear_acceleration_m_s2.data(), 3, "linear_acceleration");
-  r.F64s(m.linear_acceleration_covariance.data(), 9,
-         "linear_acceleration_covariance");
+  r.F64s(m.linear_acceleration_covariance.data(), 9, "linear_acceleration_covariance");
   return m;
 }
 

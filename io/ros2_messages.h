@@ -97,8 +97,8 @@ struct RosNavSatStatus {
   static constexpr int8_t kStatusFix = 0;
   static constexpr int8_t kStatusSbasFix = 1;
   static constexpr int8_t kStatusGbasFix = 2;
-  static constexpr uint16_t kServiceGps = 1, kServiceGlonass = 2,
-                            kServiceCompass = 4, kServiceGalileo = 8;
+  static constexpr uint16_t kServiceGps = 1, kServiceGlonass = 2, kServiceCompass = 4,
+                            kServiceGalileo = 8;
   int8_t status = kStatusUnknown;
   uint16_t service = 0;  // bit mask of kService*
 };
@@ -229,8 +229,7 @@ RosHeader ReadRosHeader(CdrReader* reader, bool nested = true);
 // (middlewares pad). Views in the result point into `data`.
 // DecodeHeader also reads the leading header of any message that starts with
 // one (all types below): pass that type name for the error messages.
-RosHeader DecodeHeader(const uint8_t* data, size_t size,
-                       const char* type = "std_msgs/msg/Header");
+RosHeader DecodeHeader(const uint8_t* data, size_t size, const char* type = "std_msgs/msg/Header");
 RosImu DecodeImu(const uint8_t* data, size_t size);
 RosNavSatFix DecodeNavSatFix(const uint8_t* data, size_t size);
 RosRange DecodeRange(const uint8_t* data, size_t size);

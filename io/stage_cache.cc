@@ -18,10 +18,14 @@ constexpr size_t kHeaderBytes = 8 + 4 + 8 + 8 + 8;
 
 std::string CacheReadOutcomeName(CacheReadOutcome outcome) {
   switch (outcome) {
-    case CacheReadOutcome::kMissing: return "missing";
-    case CacheReadOutcome::kStale: return "stale";
-    case CacheReadOutcome::kCorrupt: return "corrupt";
-    case CacheReadOutcome::kOk: return "ok";
+    case CacheReadOutcome::kMissing:
+      return "missing";
+    case CacheReadOutcome::kStale:
+      return "stale";
+    case CacheReadOutcome::kCorrupt:
+      return "corrupt";
+    case CacheReadOutcome::kOk:
+      return "ok";
   }
   return "?";
 }
@@ -74,8 +78,10 @@ CacheReadOutcome ReadStageCache(const std::string& path, const char* magic, uint
     return CacheReadOutcome::kStale;
   }
   if (length != bytes.size() - kHeaderBytes)
-    return corrupt(Str() << "length " << bytes.size() - kHeaderBytes << " bytes, header says " << length);
-  if (SeedFromBytes(bytes.data() + kHeaderBytes, length) != checksum) return corrupt("checksum mismatch");
+    return corrupt(Str() << "length " << bytes.size() - kHeaderBytes << " bytes, header says "
+                         << length);
+  if (SeedFromBytes(bytes.data() + kHeaderBytes, length) != checksum)
+    return corrupt("checksum mismatch");
   payload->assign(bytes, kHeaderBytes, std::string::npos);
   return CacheReadOutcome::kOk;
 }

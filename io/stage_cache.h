@@ -7,9 +7,9 @@
 // and never trusted.
 #pragma once
 
-#include <cstdint>
 #include <algorithm>
 #include <array>
+#include <cstdint>
 #include <cstring>
 #include <string>
 #include <type_traits>

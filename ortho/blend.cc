@@ -11,9 +11,12 @@ namespace evortho {
 
 std::string BlendModeName(BlendMode mode) {
   switch (mode) {
-    case BlendMode::kNone: return "none";
-    case BlendMode::kFeather: return "feather";
-    case BlendMode::kMultiband: return "multiband";
+    case BlendMode::kNone:
+      return "none";
+    case BlendMode::kFeather:
+      return "feather";
+    case BlendMode::kMultiband:
+      return "multiband";
   }
   return "?";
 }
@@ -22,8 +25,7 @@ BlendMode BlendModeFromName(const std::string& name) {
   if (name == "none") return BlendMode::kNone;
   if (name == "feather") return BlendMode::kFeather;
   if (name == "multiband") return BlendMode::kMultiband;
-  throw Error("unknown blend mode '" + name + "' (none, feather, multiband)", "",
-              "--blend");
+  throw Error("unknown blend mode '" + name + "' (none, feather, multiband)", "", "--blend");
 }
 
 bool BlendOptions::Check(std::string* error) const {
@@ -32,8 +34,7 @@ bool BlendOptions::Check(std::string* error) const {
     return false;
   };
   if (levels < 1 || levels > 8) return fail("blend: levels must be in [1, 8]");
-  if (!(feather_px > 0 && feather_px <= 200))
-    return fail("blend: feather_px must be in (0, 200]");
+  if (!(feather_px > 0 && feather_px <= 200)) return fail("blend: feather_px must be in (0, 200]");
   return true;
 }
 
@@ -46,9 +47,8 @@ int BlendMargin(const BlendOptions& options) {
   } else if (options.mode == BlendMode::kFeather) {
     m = static_cast<int>(std::ceil(4 * options.feather_px));
   }
-  const int align = std::max(16, options.mode == BlendMode::kMultiband
-                                     ? (1 << options.levels)
-                                     : 16);
+  const int align =
+      std::max(16, options.mode == BlendMode::kMultiband ? (1 << options.levels) : 16);
   return (m + align - 1) / align * align;
 }
 
@@ -217,8 +217,7 @@ cv::Mat Blender::Result() const {
   return out;
 }
 
-cv::Mat BlendImages(const BlendOptions& options,
-                    const std::vector<cv::Mat>& images,
+cv::Mat BlendImages(const BlendOptions& options, const std::vector<cv::Mat>& images,
                     const std::vector<cv::Mat>& masks, const cv::Mat& fallback) {
   EVORTHO_CHECK(images.size() == masks.size());
   BlendOptions o = options;

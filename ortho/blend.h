@@ -42,8 +42,7 @@ void FillInvalid(const cv::Mat& valid, cv::Mat* image);
 // Blends float images (same size and type, complete: invalid pixels already
 // filled) with CV_8U seam masks (disjoint; their union may leave holes,
 // where `fallback` is used).
-cv::Mat BlendImages(const BlendOptions& options,
-                    const std::vector<cv::Mat>& images,
+cv::Mat BlendImages(const BlendOptions& options, const std::vector<cv::Mat>& images,
                     const std::vector<cv::Mat>& masks, const cv::Mat& fallback);
 
 // The same blend fed one image at a time, so that memory does not grow
@@ -58,8 +57,8 @@ class Blender {
  private:
   BlendOptions options_;
   int channels_ = 1;
-  cv::Mat out_;                      // kNone: the composite so far
-  cv::Mat acc_, wsum_;               // kFeather
+  cv::Mat out_;                           // kNone: the composite so far
+  cv::Mat acc_, wsum_;                    // kFeather
   std::vector<cv::Mat> bands_, weights_;  // kMultiband, per level
 };
 

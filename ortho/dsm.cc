@@ -57,8 +57,7 @@ void FillFromLowest(cv::Mat* f, cv::Mat* valid) {
         for (int dr = -1; dr <= 1; ++dr)
           for (int dc = -1; dc <= 1; ++dc) {
             const int rr = r + dr, cc = c + dc;
-            if (rr < 0 || cc < 0 || rr >= rows || cc >= cols || !valid->at<uchar>(rr, cc))
-              continue;
+            if (rr < 0 || cc < 0 || rr >= rows || cc >= cols || !valid->at<uchar>(rr, cc)) continue;
             lowest = std::min(lowest, f->at<float>(rr, cc));
           }
         if (std::isfinite(lowest)) {
@@ -91,8 +90,7 @@ void FillAndSmooth(const DsmOptions& options, cv::Mat* heights) {
     // Every hole takes the value of the nearest valid cell (exact Euclidean
     // distance transform with labels): steps stay steps.
     cv::Mat dist, labels;
-    cv::distanceTransform(~valid, dist, labels, cv::DIST_L2, cv::DIST_MASK_5,
-                          cv::DIST_LABEL_PIXEL);
+    cv::distanceTransform(~valid, dist, labels, cv::DIST_L2, cv::DIST_MASK_5, cv::DIST_LABEL_PIXEL);
     std::vector<float> value_of_label(static_cast<size_t>(f.total()) + 1, 0.f);
     for (int r = 0; r < f.rows; ++r)
       for (int c = 0; c < f.cols; ++c)
@@ -115,8 +113,7 @@ void FillAndSmooth(const DsmOptions& options, cv::Mat* heights) {
 
 }  // namespace
 
-HeightGrid BuildDsmFromPoints(const DsmOptions& options, const Scene& scene,
-                              DsmSummary* summary) {
+HeightGrid BuildDsmFromPoints(const DsmOptions& options, const Scene& scene, DsmSummary* summary) {
   std::string why;
   if (!options.Check(&why)) throw Error(why);
   if (!scene.site.valid()) throw Error("dsm: scene has no site frame");
@@ -151,8 +148,7 @@ HeightGrid BuildDsmFromPoints(const DsmOptions& options, const Scene& scene,
   const int cols = static_cast<int>(std::ceil((hi.x() - g.x0) / cell));
   const int rows = static_cast<int>(std::ceil((g.y0 - lo.y()) / cell));
   if (static_cast<double>(cols) * rows > options.max_cells)
-    throw Error(Str() << "dsm would have " << cols << "x" << rows
-                      << " cells: raise cell_m");
+    throw Error(Str() << "dsm would have " << cols << "x" << rows << " cells: raise cell_m");
   // Median per cell.
   std::vector<std::vector<double>> bins(static_cast<size_t>(cols) * rows);
   for (const auto& u : utm) {
@@ -232,9 +228,8 @@ HeightGrid BuildDsmFromPoints(const DsmOptions& options, const Scene& scene,
   return g;
 }
 
-HeightGrid LoadDsm(const std::string& path, const SiteFrame& site,
-                   const Eigen::Vector2d& lo, const Eigen::Vector2d& hi,
-                   double cell_m, DsmSummary* summary) {
+HeightGrid LoadDsm(const std::string& path, const SiteFrame& site, const Eigen::Vector2d& lo,
+                   const Eigen::Vector2d& hi, double cell_m, DsmSummary* summary) {
   const RasterInfo info = ReadRasterInfo(path);
   if (!info.has_geotransform) throw Error("DSM has no geotransform", path);
   if (info.crs_wkt.empty()) throw Error("DSM has no CRS", path, "crs");
@@ -257,7 +252,8 @@ HeightGrid LoadDsm(const std::string& path, const SiteFrame& site,
   const int rows = std::max(1, static_cast<int>(std::ceil((g.y0 - lo.y()) / cell)));
   if (static_cast<double>(cols) * rows > (64 << 20))
     throw Error(Str() << "DSM grid over the mosaic would be " << cols << "x" << rows
-                      << " cells: give a coarser DSM cell size", path);
+                      << " cells: give a coarser DSM cell size",
+                path);
   g.heights = WarpBandToGrid(path, 1, g.Geotransform(), utm_crs, cv::Size(cols, rows));
   const cv::Mat valid = g.heights == g.heights;
   const double coverage = static_cast<double>(cv::countNonZero(valid)) / (cols * rows);
@@ -280,8 +276,8 @@ HeightGrid LoadDsm(const std::string& path, const SiteFrame& site,
   return g;
 }
 
-DsmErrorStats CompareDsm(const HeightGrid& dsm, const HeightGrid& reference,
-                         double threshold_m, double tolerance_m) {
+DsmErrorStats CompareDsm(const HeightGrid& dsm, const HeightGrid& reference, double threshold_m,
+                         double tolerance_m) {
   DsmErrorStats st;
   std::vector<double> ref_all;
   const cv::Mat& rh = reference.heights;

@@ -77,14 +77,13 @@ HeightGrid BuildDsmFromPoints(const DsmOptions& options, const Scene& scene,
 // zone covering [lo, hi] (UTM, m) with cells of `cell_m` (<= 0: the DSM's
 // own resolution, converted to metres approximately). Throws evortho::Error
 // when the file has no CRS, or does not cover the extent at all.
-HeightGrid LoadDsm(const std::string& path, const SiteFrame& site,
-                   const Eigen::Vector2d& lo, const Eigen::Vector2d& hi,
-                   double cell_m, DsmSummary* summary = nullptr);
+HeightGrid LoadDsm(const std::string& path, const SiteFrame& site, const Eigen::Vector2d& lo,
+                   const Eigen::Vector2d& hi, double cell_m, DsmSummary* summary = nullptr);
 
 // Height errors of a DSM against a reference DSM, split into ground and
 // elevated (roof) cells of the reference.
 struct DsmErrorStats {
-  double ground_m = 0;      // median reference height (the ground level)
+  double ground_m = 0;         // median reference height (the ground level)
   int64_t ground_cells = 0;    // reference cells <= ground_m + threshold
   int64_t elevated_cells = 0;  // reference cells above it
   double rmse_ground_m = 0, rmse_elevated_m = 0;

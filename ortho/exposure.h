@@ -103,10 +103,10 @@ struct BlockOverlapStats {
 };
 
 struct ExposureSummary {
-  std::vector<cv::Scalar> gains;  // per frame, per channel
-  int num_overlaps = 0;           // pairs used
-  double rms_step_before = 0;     // RMS of I_ij - I_ji over pairs (levels)
-  double rms_step_after = 0;      // same with gains applied
+  std::vector<cv::Scalar> gains;      // per frame, per channel
+  int num_overlaps = 0;               // pairs used
+  double rms_step_before = 0;         // RMS of I_ij - I_ji over pairs (levels)
+  double rms_step_after = 0;          // same with gains applied
   double gain_min = 1, gain_max = 1;  // over frames and channels
   // Block mode (else "frame" and the rest zero / empty).
   std::string mode = "frame";

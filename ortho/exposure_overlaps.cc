@@ -25,8 +25,8 @@ struct Low {
 // Every frame sampled on the coarse grid `cg` (cells of F x F output
 // cells; x, y, z its ground points), downscaled first to about the cell
 // size; with `bins`, also its lattice coordinates.
-std::vector<Low> SampleFramesCoarse(const OrthoGrid& cg, int F, const cv::Mat& x,
-                                    const cv::Mat& y, const cv::Mat& z, const Surface& surface,
+std::vector<Low> SampleFramesCoarse(const OrthoGrid& cg, int F, const cv::Mat& x, const cv::Mat& y,
+                                    const cv::Mat& z, const Surface& surface,
                                     const std::vector<FrameInfo>& frames, const Scene& scene,
                                     int out_channels, const ExposureOptions& options,
                                     int num_threads, bool bins) {
@@ -39,9 +39,9 @@ std::vector<Low> SampleFramesCoarse(const OrthoGrid& cg, int F, const cv::Mat& x
   for (int k = 0; k < static_cast<int>(frames.size()); ++k) {
     try {
       const FrameInfo& f = frames[k];
-      const cv::Rect roi =
-          cv::Rect(cv::Point(FloorDiv(f.px_min.x(), F), FloorDiv(f.px_min.y(), F)),
-                   cv::Point(f.px_max.x() / F + 2, f.px_max.y() / F + 2)) & all;
+      const cv::Rect roi = cv::Rect(cv::Point(FloorDiv(f.px_min.x(), F), FloorDiv(f.px_min.y(), F)),
+                                    cv::Point(f.px_max.x() / F + 2, f.px_max.y() / F + 2)) &
+                           all;
       if (roi.area() <= 0) continue;
       const Image& im = scene.images[f.image_index];
       cv::Mat img = ConvertForMosaic(im.pixels.empty() ? ReadImage(im.path) : im.pixels,
@@ -114,16 +114,15 @@ std::vector<OverlapStats> PairOverlaps(const std::vector<Low>& low,
 // each frame's lattice (patch p covers lattice coordinates [p-1, p)).
 std::vector<BlockOverlapStats> BinBlockOverlaps(const std::vector<Low>& low,
                                                 const std::vector<OverlapStats>& out,
-                                                int out_channels,
-                                                const ExposureOptions& options,
+                                                int out_channels, const ExposureOptions& options,
                                                 int num_threads) {
   const int B = options.blocks_per_side;
   const int P = B + 1;
   const int nc = out_channels;
   struct Acc {
     double n = 0;
-    double si[4], sj[4];              // value sums
-    double xi[4], yi[4], xj[4], yj[4];  // value-weighted coordinate sums
+    double si[4], sj[4];                            // value sums
+    double xi[4], yi[4], xj[4], yj[4];              // value-weighted coordinate sums
     double ux_i = 0, uy_i = 0, ux_j = 0, uy_j = 0;  // unweighted
   };
   std::vector<std::vector<BlockOverlapStats>> per_pair(out.size());
@@ -150,8 +149,8 @@ std::vector<BlockOverlapStats> BinBlockOverlaps(const std::vector<Low>& low,
         const float* cj = lj.values.ptr<float>(rj.y + y) + rj.x * nc;
         for (int x = 0; x < r.width; ++x) {
           if (!vi[x] || !vj[x]) continue;
-          const int bin = (patch(yi[x]) * P + patch(xi[x])) * P * P + patch(yj[x]) * P +
-                          patch(xj[x]);
+          const int bin =
+              (patch(yi[x]) * P + patch(xi[x])) * P * P + patch(yj[x]) * P + patch(xj[x]);
           Acc& a = table[bin];
           if (a.n == 0) {
             a = Acc();
@@ -204,44 +203,39 @@ std::vector<BlockOverlapStats> BinBlockOverlaps(const std::vector<Low>& low,
 
 }  // namespace
 
-std::vector<OverlapStats> CollectOverlaps(const OrthoGrid& grid,
-                                          const Surface& surface,
-                                          const std::vector<FrameInfo>& frames,
-                                          const Scene& scene, int out_channels,
-                                          const ExposureOptions& options,
-                                          int num_threads,
-                                          std::vector<BlockOverlapStats>* bins) {
+std::vector<OverlapStats> CollectOverlaps(const OrthoGrid& grid, const Surface& surface,
+                                          const std::vector<FrameInfo>& frames, const Scene& scene,
+                                          int out_channels, const ExposureOptions& options,
+                                          int num_threads, std::vector<BlockOverlapStats>* bins) {
   // Coarse copy of the output grid: every F x F block of cells is one cell.
   const double cells = static_cast<double>(grid.width) * grid.height;
   const int F = std::max(1, static_cast<int>(std::ceil(std::sqrt(cells / options.max_cells))));
   const OrthoGrid cg = grid.Coarsened(F);
   cv::Mat x, y, z;
   GroundField(cg, surface, &x, &y, &z);
-  const std::vector<Low> low = SampleFramesCoarse(cg, F, x, y, z, surface, frames, scene,
-                                                  out_channels, options, num_threads,
-                                                  bins != nullptr);
+  const std::vector<Low> low = SampleFramesCoarse(
+      cg, F, x, y, z, surface, frames, scene, out_channels, options, num_threads, bins != nullptr);
   std::vector<OverlapStats> out = PairOverlaps(low, options);
   if (bins) *bins = BinBlockOverlaps(low, out, out_channels, options, num_threads);
   return out;
 }
 
 void BalanceExposure(const OrthoOptions& options, const OrthoGrid& grid, const Surface& surface,
-                     const Scene& scene, int out_ch, int threads,
-                     std::vector<FrameInfo>* frames_io, OrthoSummary* out) {
+                     const Scene& scene, int out_ch, int threads, std::vector<FrameInfo>* frames_io,
+                     OrthoSummary* out) {
   std::vector<FrameInfo>& frames = *frames_io;
   OrthoSummary& summary = *out;
   Timer t_exp;
   const bool blocks = options.exposure.mode == ExposureMode::kBlock;
   std::vector<BlockOverlapStats> bins;
-  const auto overlaps = CollectOverlaps(grid, surface, frames, scene, out_ch,
-                                        options.exposure, threads, blocks ? &bins : nullptr);
-  summary.exposure = SolveGains(options.exposure, static_cast<int>(frames.size()),
-                                out_ch, overlaps);
+  const auto overlaps = CollectOverlaps(grid, surface, frames, scene, out_ch, options.exposure,
+                                        threads, blocks ? &bins : nullptr);
+  summary.exposure =
+      SolveGains(options.exposure, static_cast<int>(frames.size()), out_ch, overlaps);
   for (size_t k = 0; k < frames.size(); ++k) frames[k].gain = summary.exposure.gains[k];
   LogInfo("exposure", Str() << summary.exposure.num_overlaps << " overlaps, gains "
                             << summary.exposure.gain_min << ".." << summary.exposure.gain_max
-                            << ", overlap step rms "
-                            << summary.exposure.rms_step_before << " -> "
+                            << ", overlap step rms " << summary.exposure.rms_step_before << " -> "
                             << summary.exposure.rms_step_after << " levels ("
                             << t_exp.ElapsedSeconds() << " s)");
   if (blocks) {
@@ -256,8 +250,7 @@ void BalanceExposure(const OrthoOptions& options, const OrthoGrid& grid, const S
                               << "block gains " << e.block_gain_min << ".." << e.block_gain_max
                               << ", bin step rms " << e.block_rms_before << " -> "
                               << e.block_rms_after << " levels, " << e.block_iterations
-                              << " CG iterations ("
-                              << t_exp.ElapsedSeconds() << " s)");
+                              << " CG iterations (" << t_exp.ElapsedSeconds() << " s)");
   }
   summary.exposure.seconds = t_exp.ElapsedSeconds();
 }

@@ -37,9 +37,10 @@ FrameSelectionSummary Select(const FrameSelectionOptions& options, const Scene& 
   }
   s.median_agl_m = Median(posed_agl, 0);
   if (s.frames_posed > 0 && static_cast<int>(s.left_out.size()) == s.frames_posed) {
-    throw Error(Str() << "every one of the " << s.frames_posed << " posed frames is left out of the mosaic ("
-                      << s.BriefReport() << "): lower --min-agl (median height above the ground "
-                      << s.median_agl_m << " m) or set it to 0",
+    throw Error(Str() << "every one of the " << s.frames_posed
+                      << " posed frames is left out of the mosaic (" << s.BriefReport()
+                      << "): lower --min-agl (median height above the ground " << s.median_agl_m
+                      << " m) or set it to 0",
                 "", "--min-agl");
   }
   LogInfo(kStage, s.BriefReport());
@@ -62,8 +63,10 @@ bool FrameSelectionOptions::Check(std::string* error) const {
 
 const char* SelectionGroundName(SelectionGround ground) {
   switch (ground) {
-    case SelectionGround::kDirect: return "direct ground";
-    case SelectionGround::kSfmPlane: return "SfM ground plane";
+    case SelectionGround::kDirect:
+      return "direct ground";
+    case SelectionGround::kSfmPlane:
+      return "SfM ground plane";
   }
   return "?";
 }

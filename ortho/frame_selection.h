@@ -28,18 +28,18 @@ struct FrameSelectionOptions {
 
 // What the heights above the ground were measured against.
 enum class SelectionGround {
-  kDirect,     // direct georeferencing's ground (DirectGeorefSummary)
-  kSfmPlane,   // the ground plane fitted to the SfM points (or its fallback)
+  kDirect,    // direct georeferencing's ground (DirectGeorefSummary)
+  kSfmPlane,  // the ground plane fitted to the SfM points (or its fallback)
 };
 const char* SelectionGroundName(SelectionGround ground);  // "direct ground", "SfM ground plane"
 
 struct FrameSelectionSummary {
-  bool applied = false;   // false: every frame offered (e.g. given poses)
+  bool applied = false;  // false: every frame offered (e.g. given poses)
   SelectionGround ground = SelectionGround::kDirect;
-  int frames_posed = 0;   // posed frames offered
-  int below_min_agl = 0;  // left out: lower than min_agl_m
-  int vertical_motion = 0;  // left out: climbing or descending (direct poses only)
-  double median_agl_m = 0;  // over the posed frames
+  int frames_posed = 0;       // posed frames offered
+  int below_min_agl = 0;      // left out: lower than min_agl_m
+  int vertical_motion = 0;    // left out: climbing or descending (direct poses only)
+  double median_agl_m = 0;    // over the posed frames
   std::vector<int> left_out;  // indices into Scene::images, ascending
 
   std::string BriefReport() const;

@@ -51,8 +51,8 @@ std::vector<FrameInfo> CollectFrames(const OrthoOptions& options, const Scene& s
     }
     std::vector<Eigen::Vector3d> poly;
     for (double z : {z_lo, z_hi}) {
-      auto p = FootprintOnPlane(*f.camera, im.cam_from_world, z,
-                                options.max_footprint_range_factor);
+      auto p =
+          FootprintOnPlane(*f.camera, im.cam_from_world, z, options.max_footprint_range_factor);
       poly.insert(poly.end(), p.begin(), p.end());
     }
     if (poly.empty()) {
@@ -73,8 +73,7 @@ std::vector<FrameInfo> CollectFrames(const OrthoOptions& options, const Scene& s
     f.channels_hint = ch;
     frames.push_back(f);
   }
-  if (frames.empty())
-    throw Error("no frame with a pose sees the ground: nothing to mosaic");
+  if (frames.empty()) throw Error("no frame with a pose sees the ground: nothing to mosaic");
   return frames;
 }
 

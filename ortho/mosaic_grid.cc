@@ -9,8 +9,7 @@
 
 namespace evortho::ortho_internal {
 
-double ChooseResolution(const OrthoOptions& options, std::vector<double> gsds,
-                        OrthoSummary* out) {
+double ChooseResolution(const OrthoOptions& options, std::vector<double> gsds, OrthoSummary* out) {
   OrthoSummary& summary = *out;
   if (!gsds.empty()) {
     std::nth_element(gsds.begin(), gsds.begin() + gsds.size() / 2, gsds.end());
@@ -24,8 +23,8 @@ double ChooseResolution(const OrthoOptions& options, std::vector<double> gsds,
   } else if (summary.median_gsd_m > 0 &&
              summary.median_gsd_m / res > options.oversampling_warn_factor) {
     LogWarning("ortho", Str() << "resolution " << res << " m/px oversamples the input (median GSD "
-                              << summary.median_gsd_m << " m/px, "
-                              << summary.median_gsd_m / res << "x)");
+                              << summary.median_gsd_m << " m/px, " << summary.median_gsd_m / res
+                              << "x)");
   }
   return res;
 }

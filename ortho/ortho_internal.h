@@ -40,16 +40,14 @@ struct OrthoGrid {
   // `region` (grid pixel coordinates; may extend beyond the grid). Exact at
   // the global node grid, bilinear in between: the UTM -> ENU map is smooth
   // but not a similarity (grid convergence, scale factor).
-  void EnuField(const cv::Rect& region, cv::Mat* x, cv::Mat* y,
-                cv::Mat* z_ref) const;
+  void EnuField(const cv::Rect& region, cv::Mat* x, cv::Mat* y, cv::Mat* z_ref) const;
   // This grid coarsened by `factor` (every factor x factor block of cells is
   // one cell), as the exposure and seam passes use it.
   OrthoGrid Coarsened(int factor) const;
 };
 
 // ENU x, y and surface height z of every cell centre of `grid`.
-void GroundField(const OrthoGrid& grid, const Surface& surface, cv::Mat* x, cv::Mat* y,
-                 cv::Mat* z);
+void GroundField(const OrthoGrid& grid, const Surface& surface, cv::Mat* x, cv::Mat* y, cv::Mat* z);
 
 struct FrameInfo {
   int image_index = 0;  // into scene.images
@@ -73,20 +71,19 @@ struct FrameInfo {
   cv::Mat block_gains;
 
   bool Touches(const cv::Rect& r) const {
-    return px_max.x() >= r.x && px_min.x() < r.x + r.width &&
-           px_max.y() >= r.y && px_min.y() < r.y + r.height;
+    return px_max.x() >= r.x && px_min.x() < r.x + r.width && px_max.y() >= r.y &&
+           px_min.y() < r.y + r.height;
   }
 };
 
 // 8-bit, `out_channels` (1 gray or 3 BGR) version of a decoded frame.
-cv::Mat ConvertForMosaic(const cv::Mat& raw, int out_channels,
-                         const std::string& path);
+cv::Mat ConvertForMosaic(const cv::Mat& raw, int out_channels, const std::string& path);
 
 // LRU cache of decoded frames with a memory budget; thread-safe.
 class ImageCache {
  public:
-  ImageCache(const Scene& scene, const std::vector<FrameInfo>& frames,
-             int out_channels, int64_t budget_bytes);
+  ImageCache(const Scene& scene, const std::vector<FrameInfo>& frames, int out_channels,
+             int64_t budget_bytes);
   std::shared_ptr<const cv::Mat> Get(int frame);
   int64_t reads() const;
 
@@ -109,26 +106,21 @@ class ImageCache {
 
 // Footprint polygon (ENU) of an image border on the plane z = plane_up_m;
 // rays near or above the horizon are clipped at max_range_factor x height.
-std::vector<Eigen::Vector3d> FootprintOnPlane(const Camera& cam,
-                                              const Rigid3d& cam_from_world,
-                                              double plane_up_m,
-                                              double max_range_factor);
+std::vector<Eigen::Vector3d> FootprintOnPlane(const Camera& cam, const Rigid3d& cam_from_world,
+                                              double plane_up_m, double max_range_factor);
 
 // Projects world points (x, y, z per pixel) into frame `f`: image coordinates
 // (-1 where not seen at least border_px inside the image) and the view score
 // (higher is better; -1e30 where not seen).
-void ProjectRegion(const FrameInfo& f, const cv::Mat& x, const cv::Mat& y,
-                   const cv::Mat& z, int border_px, cv::Mat* map_x,
-                   cv::Mat* map_y, cv::Mat* score);
+void ProjectRegion(const FrameInfo& f, const cv::Mat& x, const cv::Mat& y, const cv::Mat& z,
+                   int border_px, cv::Mat* map_x, cv::Mat* map_y, cv::Mat* score);
 
 // Overlap statistics of every frame pair on a coarse copy of the grid
 // (at most options.max_cells cells), for the exposure solver. With `bins`,
 // also the block-mode bins (options.blocks_per_side) of the pairs used.
-std::vector<OverlapStats> CollectOverlaps(const OrthoGrid& grid,
-                                          const Surface& surface,
-                                          const std::vector<FrameInfo>& frames,
-                                          const Scene& scene, int out_channels,
-                                          const ExposureOptions& options,
+std::vector<OverlapStats> CollectOverlaps(const OrthoGrid& grid, const Surface& surface,
+                                          const std::vector<FrameInfo>& frames, const Scene& scene,
+                                          int out_channels, const ExposureOptions& options,
                                           int num_threads,
                                           std::vector<BlockOverlapStats>* bins = nullptr);
 
@@ -172,9 +164,8 @@ struct CoarseSeamLabels {
 // Score labels on the coarse grid, refined by RefineSeamLabels when
 // options.mode is kGraphCut (frames downscaled, sampled in their corridors).
 CoarseSeamLabels ComputeSeamLabels(const OrthoGrid& grid, const Surface& surface,
-                                   const std::vector<FrameInfo>& frames,
-                                   const Scene& scene, int out_channels,
-                                   const SeamOptions& options, int num_threads,
+                                   const std::vector<FrameInfo>& frames, const Scene& scene,
+                                   int out_channels, const SeamOptions& options, int num_threads,
                                    SeamSummary* summary);
 
 // Step 6 (ortho/tile_stream.cc): renders every tile in parallel and streams
@@ -191,27 +182,24 @@ void WritePreview(const std::string& path, const cv::Mat& preview);
 void WriteFootprintsGeoJson(const std::string& path, const Scene& scene,
                             const std::vector<FrameInfo>& frames, int epsg);
 // `labels`: decimated source map (every step-th pixel), image index + 1.
-void WriteSeamlinesGeoJson(const std::string& path, const OrthoGrid& grid,
-                           const cv::Mat& labels, int step, int epsg);
+void WriteSeamlinesGeoJson(const std::string& path, const OrthoGrid& grid, const cv::Mat& labels,
+                           int step, int epsg);
 
 // ProjectRegion for a smooth (plane) surface: exact at the global node grid
 // and bilinear inside cells that the frame sees entirely, exact elsewhere.
 // `region` gives the grid position of the arrays.
-void ProjectRegionSmooth(const FrameInfo& f, const cv::Rect& region,
-                         const cv::Mat& x, const cv::Mat& y, const cv::Mat& z,
-                         int border_px, cv::Mat* map_x, cv::Mat* map_y,
-                         cv::Mat* score);
+void ProjectRegionSmooth(const FrameInfo& f, const cv::Rect& region, const cv::Mat& x,
+                         const cv::Mat& y, const cv::Mat& z, int border_px, cv::Mat* map_x,
+                         cv::Mat* map_y, cv::Mat* score);
 
 // Renders output tiles: geometry, view selection, sampling, blending.
 class TileRenderer {
  public:
-  TileRenderer(const OrthoGrid& grid, const Surface& surface,
-               const std::vector<FrameInfo>& frames, ImageCache& cache,
-               const OrthoOptions& options, int out_channels);
+  TileRenderer(const OrthoGrid& grid, const Surface& surface, const std::vector<FrameInfo>& frames,
+               ImageCache& cache, const OrthoOptions& options, int out_channels);
   // The 8-bit tile (colour/gray + alpha) and its number of covered pixels;
   // optionally the source of every pixel (frame index + 1, 0 = none).
-  cv::Mat Render(const cv::Rect& tile, int64_t* covered,
-                 cv::Mat* labels = nullptr) const;
+  cv::Mat Render(const cv::Rect& tile, int64_t* covered, cv::Mat* labels = nullptr) const;
   // Margin (px) computed around a tile so that blending near its border is
   // the same as on the whole canvas.
   int margin() const { return margin_; }
@@ -253,9 +241,8 @@ class TileRenderer {
   cv::Mat SampleAndBlend(const RegionPoints& points, const std::vector<View>& views,
                          const cv::Mat& label) const;
   // Candidates that can win at least one cell of the region.
-  std::vector<int> PruneCandidates(const std::vector<int>& candidates,
-                                   const cv::Rect& region, const cv::Mat& x,
-                                   const cv::Mat& y, const cv::Mat& z,
+  std::vector<int> PruneCandidates(const std::vector<int>& candidates, const cv::Rect& region,
+                                   const cv::Mat& x, const cv::Mat& y, const cv::Mat& z,
                                    int border) const;
 
   const OrthoGrid& grid_;

@@ -7,9 +7,9 @@
 
 #include <algorithm>
 #include <cmath>
-#include <limits>
 #include <cstring>
 #include <fstream>
+#include <limits>
 #include <memory>
 #include <mutex>
 
@@ -34,13 +34,11 @@ bool OrthoOptions::Check(std::string* error) const {
   if (resolution_m > 100) return fail("resolution must be <= 100 m");
   if (resolution_m > 0 && resolution_m < 1e-4)
     return fail("resolution must be >= 0.1 mm (or <= 0 for auto)");
-  if (!(oversampling_warn_factor >= 1))
-    return fail("oversampling_warn_factor must be >= 1");
+  if (!(oversampling_warn_factor >= 1)) return fail("oversampling_warn_factor must be >= 1");
   if (tile_size < 64 || tile_size % 16 != 0 || tile_size > 4096)
     return fail("tile_size must be a multiple of 16 in [64, 4096]");
   if (cache_mb < 16) return fail("cache_mb must be >= 16");
-  if (!(max_footprint_range_factor > 0))
-    return fail("max_footprint_range_factor must be > 0");
+  if (!(max_footprint_range_factor > 0)) return fail("max_footprint_range_factor must be > 0");
   if (!(extent_margin_m >= 0)) return fail("extent_margin_m must be >= 0");
   if (num_threads < 0) return fail("num_threads must be >= 0");
   if (!plane_fit.Check(&why)) return fail(why);
@@ -57,12 +55,11 @@ bool OrthoOptions::Check(std::string* error) const {
 }
 
 std::string OrthoSummary::BriefReport() const {
-  return Str() << width << "x" << height << " px at " << resolution_m
-               << " m/px (EPSG:" << epsg << "), " << num_frames_used
-               << " frames, " << num_tiles << " tiles (" << num_empty_tiles
-               << " empty), " << frame_reads << " frame reads, surface "
-               << surface << ", " << seconds << " s, peak RSS "
-               << peak_rss_bytes / (1 << 20) << " MB";
+  return Str() << width << "x" << height << " px at " << resolution_m << " m/px (EPSG:" << epsg
+               << "), " << num_frames_used << " frames, " << num_tiles << " tiles ("
+               << num_empty_tiles << " empty), " << frame_reads << " frame reads, surface "
+               << surface << ", " << seconds << " s, peak RSS " << peak_rss_bytes / (1 << 20)
+               << " MB";
 }
 
 double GroundSampleDistance(const Camera& camera, const Rigid3d& cam_from_world,
@@ -90,8 +87,7 @@ Eigen::Vector2d OrthoGrid::PixelOfUtm(double e, double n) const {
   return Eigen::Vector2d((e - x0) / res - 0.5, (y0 - n) / res - 0.5);
 }
 
-void OrthoGrid::EnuField(const cv::Rect& region, cv::Mat* x, cv::Mat* y,
-                         cv::Mat* z_ref) const {
+void OrthoGrid::EnuField(const cv::Rect& region, cv::Mat* x, cv::Mat* y, cv::Mat* z_ref) const {
   // Nodes at global pixel coordinates multiple of kNodeStep, so that every
   // tiling interpolates from the same nodes (tile-border invariance).
   const int s = kNodeStep;
@@ -135,10 +131,9 @@ void OrthoGrid::EnuField(const cv::Rect& region, cv::Mat* x, cv::Mat* y,
 
 // ---------------------------------------------------------------- cache
 
-ImageCache::ImageCache(const Scene& scene, const std::vector<FrameInfo>& frames,
-                       int out_channels, int64_t budget_bytes)
-    : scene_(scene), frames_(frames), out_channels_(out_channels),
-      budget_bytes_(budget_bytes) {}
+ImageCache::ImageCache(const Scene& scene, const std::vector<FrameInfo>& frames, int out_channels,
+                       int64_t budget_bytes)
+    : scene_(scene), frames_(frames), out_channels_(out_channels), budget_bytes_(budget_bytes) {}
 
 std::shared_ptr<const cv::Mat> ImageCache::Get(int frame) {
   {
@@ -155,8 +150,8 @@ std::shared_ptr<const cv::Mat> ImageCache::Get(int frame) {
   auto img = std::make_shared<cv::Mat>(ConvertForMosaic(raw, out_channels_, im.path));
   const Camera& cam = *frames_[frame].camera;
   if (img->cols != cam.width || img->rows != cam.height)
-    throw Error(Str() << "image is " << img->cols << "x" << img->rows
-                      << " but its camera says " << cam.width << "x" << cam.height,
+    throw Error(Str() << "image is " << img->cols << "x" << img->rows << " but its camera says "
+                      << cam.width << "x" << cam.height,
                 im.path.empty() ? im.name : im.path, "resolution");
   std::lock_guard<std::mutex> lock(mutex_);
   auto it = entries_.find(frame);
@@ -183,10 +178,10 @@ int64_t ImageCache::reads() const {
   return reads_;
 }
 
-cv::Mat ConvertForMosaic(const cv::Mat& raw, int out_channels,
-                         const std::string& path) {
+cv::Mat ConvertForMosaic(const cv::Mat& raw, int out_channels, const std::string& path) {
   cv::Mat img = raw;
-  if (img.depth() == CV_16U) img.convertTo(img, CV_8U, 1.0 / 257.0);
+  if (img.depth() == CV_16U)
+    img.convertTo(img, CV_8U, 1.0 / 257.0);
   else if (img.depth() != CV_8U)
     throw Error("unsupported pixel depth (8 or 16 bit expected)", path);
   if (img.channels() == 4) cv::cvtColor(img, img, cv::COLOR_BGRA2BGR);
@@ -199,10 +194,8 @@ cv::Mat ConvertForMosaic(const cv::Mat& raw, int out_channels,
 
 // ---------------------------------------------------------------- frames
 
-std::vector<Eigen::Vector3d> FootprintOnPlane(const Camera& cam,
-                                              const Rigid3d& cam_from_world,
-                                              double plane_up_m,
-                                              double max_range_factor) {
+std::vector<Eigen::Vector3d> FootprintOnPlane(const Camera& cam, const Rigid3d& cam_from_world,
+                                              double plane_up_m, double max_range_factor) {
   const Rigid3d world_from_cam = cam_from_world.Inverse();
   const Eigen::Vector3d c = world_from_cam.translation;
   const double height = c.z() - plane_up_m;
@@ -235,9 +228,8 @@ std::vector<Eigen::Vector3d> FootprintOnPlane(const Camera& cam,
   return poly;
 }
 
-void ProjectRegion(const FrameInfo& f, const cv::Mat& x, const cv::Mat& y,
-                   const cv::Mat& z, int border_px, cv::Mat* map_x,
-                   cv::Mat* map_y, cv::Mat* score) {
+void ProjectRegion(const FrameInfo& f, const cv::Mat& x, const cv::Mat& y, const cv::Mat& z,
+                   int border_px, cv::Mat* map_x, cv::Mat* map_y, cv::Mat* score) {
   const Camera& cam = *f.camera;
   map_x->create(x.size(), CV_32F);
   map_y->create(x.size(), CV_32F);
@@ -261,8 +253,7 @@ void ProjectRegion(const FrameInfo& f, const cv::Mat& x, const cv::Mat& y,
       mx[c] = my[c] = -1.f;
       if (!(pc.z() > 1e-6) || !std::isfinite(pz[c])) continue;
       const Eigen::Vector2d uv = cam.ImgFromCam(pc);
-      if (!(uv.x() >= border_px && uv.y() >= border_px && uv.x() <= umax &&
-            uv.y() <= vmax))
+      if (!(uv.x() >= border_px && uv.y() >= border_px && uv.x() <= umax && uv.y() <= vmax))
         continue;
       // Hidden behind the DSM (a building between the cell and the camera).
       if (f.occlusion && f.occlusion->Occluded(pw, f.center)) continue;
@@ -299,10 +290,9 @@ void GroundField(const OrthoGrid& grid, const Surface& surface, cv::Mat* x, cv::
     }
 }
 
-void ProjectRegionSmooth(const FrameInfo& f, const cv::Rect& region,
-                         const cv::Mat& x, const cv::Mat& y, const cv::Mat& z,
-                         int border_px, cv::Mat* map_x, cv::Mat* map_y,
-                         cv::Mat* score) {
+void ProjectRegionSmooth(const FrameInfo& f, const cv::Rect& region, const cv::Mat& x,
+                         const cv::Mat& y, const cv::Mat& z, int border_px, cv::Mat* map_x,
+                         cv::Mat* map_y, cv::Mat* score) {
   // Exact projections at the global node grid (every kNodeStep px); inside a
   // node cell whose four corners all see the frame, the image coordinates
   // and score are bilinear in the corners (the ground -> image map of a
@@ -383,8 +373,8 @@ using namespace ortho_internal;
 namespace {
 
 // UTM bounding box of the posed frames' footprints on z = plane_up_m.
-bool FootprintsExtentUtm(const OrthoOptions& options, const Scene& scene,
-                         double plane_up_m, Eigen::Vector2d* lo, Eigen::Vector2d* hi) {
+bool FootprintsExtentUtm(const OrthoOptions& options, const Scene& scene, double plane_up_m,
+                         Eigen::Vector2d* lo, Eigen::Vector2d* hi) {
   bool any = false;
   for (const auto& im : scene.images) {
     auto cam = scene.cameras.find(im.camera_id);
@@ -409,14 +399,13 @@ OrthoSummary BuildOrthomosaic(const OrthoOptions& options, const Scene& scene,
   if (!scene.site.valid()) throw Error("scene has no site frame (no georeference)");
   const PlaneFitSummary fit = FitGroundPlane(options.plane_fit, scene);
   if (fit.fitted) {
-    LogInfo("ortho", Str() << "ground plane fitted to " << fit.num_inliers << "/"
-                           << fit.num_points << " points, rms " << fit.rms_m << " m");
+    LogInfo("ortho", Str() << "ground plane fitted to " << fit.num_inliers << "/" << fit.num_points
+                           << " points, rms " << fit.rms_m << " m");
   } else if (fit.weak) {
     LogWarning("ortho", Str() << "ground plane z = " << fit.plane[0] << " m (" << fit.message
                               << "; the points do not lie on one plane)");
   } else {
-    LogInfo("ortho", Str() << "ground plane z = " << fit.plane[0] << " m ("
-                           << fit.message << ")");
+    LogInfo("ortho", Str() << "ground plane z = " << fit.plane[0] << " m (" << fit.message << ")");
   }
   Surface surface = Surface::Plane(fit.plane[0], fit.plane[1], fit.plane[2]);
   if (options.surface == SurfaceKind::kDsm) {
@@ -445,12 +434,11 @@ OrthoSummary BuildOrthomosaic(const OrthoOptions& options, const Scene& scene,
         out.heights.create(rows, cols, CV_64F);
         for (int r = 0; r < rows; ++r)
           for (int c = 0; c < cols; ++c) {
-            const Eigen::Vector3d enu = scene.site.EnuFromUtm(Eigen::Vector3d(
-                out.x0 + (c + 0.5) * out.cell_m, out.y0 - (r + 0.5) * out.cell_m,
-                scene.site.origin().alt_m + fit.plane[0]));
-            out.heights.at<double>(r, c) =
-                scene.site.origin().alt_m + fit.plane[0] +
-                (surface.PlaneUp(enu.x(), enu.y()) - enu.z());
+            const Eigen::Vector3d enu = scene.site.EnuFromUtm(
+                Eigen::Vector3d(out.x0 + (c + 0.5) * out.cell_m, out.y0 - (r + 0.5) * out.cell_m,
+                                scene.site.origin().alt_m + fit.plane[0]));
+            out.heights.at<double>(r, c) = scene.site.origin().alt_m + fit.plane[0] +
+                                           (surface.PlaneUp(enu.x(), enu.y()) - enu.z());
           }
       }
     }
@@ -465,8 +453,7 @@ OrthoSummary BuildOrthomosaic(const OrthoOptions& options, const Scene& scene,
 // Steps: frames -> resolution -> output grid (and occlusion) -> exposure ->
 // seamlines -> tiles streamed to the GeoTIFF.
 OrthoSummary BuildOrthomosaic(const OrthoOptions& options, const Scene& scene,
-                              const Surface& surface,
-                              const std::string& output_path) {
+                              const Surface& surface, const std::string& output_path) {
   Timer timer;
   std::string why;
   if (!options.Check(&why)) throw Error("invalid ortho options: " + why);
@@ -500,16 +487,15 @@ OrthoSummary BuildOrthomosaic(const OrthoOptions& options, const Scene& scene,
     occlusion = std::make_unique<DsmOcclusion>(options.visibility, surface.grid(), scene.site);
     for (auto& f : frames) f.occlusion = occlusion.get();
   }
-  summary.surface =
-      surface.is_dsm()
-          ? std::string(Str() << "dsm " << surface.grid().heights.cols << "x"
-                              << surface.grid().heights.rows << " @ "
-                              << surface.grid().cell_m << " m")
-          : std::string(Str() << "plane z = " << surface.plane()[0] << " + "
-                              << surface.plane()[1] << " x + " << surface.plane()[2] << " y");
-  LogInfo("ortho", Str() << frames.size() << " frames, output " << grid.width << "x"
-                         << grid.height << " px at " << res << " m/px, EPSG:"
-                         << summary.epsg << ", surface " << summary.surface);
+  summary.surface = surface.is_dsm() ? std::string(Str() << "dsm " << surface.grid().heights.cols
+                                                         << "x" << surface.grid().heights.rows
+                                                         << " @ " << surface.grid().cell_m << " m")
+                                     : std::string(Str() << "plane z = " << surface.plane()[0]
+                                                         << " + " << surface.plane()[1] << " x + "
+                                                         << surface.plane()[2] << " y");
+  LogInfo("ortho", Str() << frames.size() << " frames, output " << grid.width << "x" << grid.height
+                         << " px at " << res << " m/px, EPSG:" << summary.epsg << ", surface "
+                         << summary.surface);
 
   const int threads = options.num_threads > 0 ? options.num_threads : omp_get_max_threads();
 
@@ -522,17 +508,16 @@ OrthoSummary BuildOrthomosaic(const OrthoOptions& options, const Scene& scene,
   CoarseSeamLabels coarse_seams;
   const bool use_seams = options.seams.mode == SeamMode::kGraphCut && frames.size() > 1;
   if (use_seams) {
-    coarse_seams = ComputeSeamLabels(grid, surface, frames, scene, out_ch, options.seams,
-                                    threads, &summary.seams);
+    coarse_seams = ComputeSeamLabels(grid, surface, frames, scene, out_ch, options.seams, threads,
+                                     &summary.seams);
     const SeamSummary& ss = summary.seams;
-    LogInfo("seams", Str() << "graph cut on " << ss.width << "x" << ss.height
-                           << " coarse cells (" << ss.cell_px << " px), " << ss.num_layers
-                           << " frames, " << ss.num_moves << " swap moves in "
-                           << ss.num_sweeps << " sweeps, " << ss.num_cells_changed
-                           << " cells moved, seam cost " << ss.energy_before << " -> "
-                           << ss.energy_after << " over " << ss.num_seam_edges_before
-                           << " -> " << ss.num_seam_edges_after << " edges ("
-                           << ss.seconds << " s)");
+    LogInfo("seams", Str() << "graph cut on " << ss.width << "x" << ss.height << " coarse cells ("
+                           << ss.cell_px << " px), " << ss.num_layers << " frames, " << ss.num_moves
+                           << " swap moves in " << ss.num_sweeps << " sweeps, "
+                           << ss.num_cells_changed << " cells moved, seam cost " << ss.energy_before
+                           << " -> " << ss.energy_after << " over " << ss.num_seam_edges_before
+                           << " -> " << ss.num_seam_edges_after << " edges (" << ss.seconds
+                           << " s)");
   }
 
   // 6. Tiles, rendered in parallel and streamed to the writer.

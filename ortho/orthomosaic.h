@@ -117,8 +117,7 @@ OrthoSummary BuildOrthomosaic(const OrthoOptions& options, const Scene& scene,
 
 // Same with an explicit surface (plane or DSM).
 OrthoSummary BuildOrthomosaic(const OrthoOptions& options, const Scene& scene,
-                              const Surface& surface,
-                              const std::string& output_path);
+                              const Surface& surface, const std::string& output_path);
 
 // Ground sample distance (m/px) of an image at its principal point on a
 // horizontal plane z = ground_up_m; NaN when the camera does not see it.

@@ -56,20 +56,18 @@ void WriteFootprintsGeoJson(const std::string& path, const Scene& scene,
                         {"properties", {{"image_id", im.image_id}, {"name", im.name}}},
                         {"geometry", {{"type", "Polygon"}, {"coordinates", {ring}}}}});
   }
-  WriteJsonAtomic(path, {{"type", "FeatureCollection"},
-                         {"crs", CrsMember(epsg)},
-                         {"features", features}});
+  WriteJsonAtomic(
+      path, {{"type", "FeatureCollection"}, {"crs", CrsMember(epsg)}, {"features", features}});
 }
 
-void WriteSeamlinesGeoJson(const std::string& path, const OrthoGrid& grid,
-                           const cv::Mat& labels, int step, int epsg) {
+void WriteSeamlinesGeoJson(const std::string& path, const OrthoGrid& grid, const cv::Mat& labels,
+                           int step, int epsg) {
   // Boundaries between cells of different source frames, as unit segments
   // of the decimated label grid grouped per frame pair.
   std::map<std::pair<int, int>, nlohmann::json> lines;
   auto corner = [&](int cx, int cy) {
-    return nlohmann::json::array(
-        {grid.x0 + static_cast<double>(cx) * step * grid.res,
-         grid.y0 - static_cast<double>(cy) * step * grid.res});
+    return nlohmann::json::array({grid.x0 + static_cast<double>(cx) * step * grid.res,
+                                  grid.y0 - static_cast<double>(cy) * step * grid.res});
   };
   auto add = [&](int a, int b, nlohmann::json seg) {
     auto key = std::make_pair(std::min(a, b), std::max(a, b));
@@ -96,9 +94,8 @@ void WriteSeamlinesGeoJson(const std::string& path, const OrthoGrid& grid,
         {{"type", "Feature"},
          {"properties", {{"image_index_a", key.first - 1}, {"image_index_b", key.second - 1}}},
          {"geometry", {{"type", "MultiLineString"}, {"coordinates", segs}}}});
-  WriteJsonAtomic(path, {{"type", "FeatureCollection"},
-                         {"crs", CrsMember(epsg)},
-                         {"features", features}});
+  WriteJsonAtomic(
+      path, {{"type", "FeatureCollection"}, {"crs", CrsMember(epsg)}, {"features", features}});
 }
 
 }  // namespace evortho::ortho_internal

@@ -12,18 +12,21 @@
 namespace evortho::ortho_internal {
 
 TileRenderer::TileRenderer(const OrthoGrid& grid, const Surface& surface,
-                           const std::vector<FrameInfo>& frames,
-                           ImageCache& cache, const OrthoOptions& options,
-                           int out_channels)
-    : grid_(grid), surface_(surface), frames_(frames), cache_(cache),
-      options_(options), out_channels_(out_channels) {
+                           const std::vector<FrameInfo>& frames, ImageCache& cache,
+                           const OrthoOptions& options, int out_channels)
+    : grid_(grid),
+      surface_(surface),
+      frames_(frames),
+      cache_(cache),
+      options_(options),
+      out_channels_(out_channels) {
   margin_ = BlendMargin(options.blend);
 }
 
 std::vector<int> TileRenderer::PruneCandidates(const std::vector<int>& candidates,
-                                               const cv::Rect& region,
-                                               const cv::Mat& x, const cv::Mat& y,
-                                               const cv::Mat& z, int border) const {
+                                               const cv::Rect& region, const cv::Mat& x,
+                                               const cv::Mat& y, const cv::Mat& z,
+                                               int border) const {
   // Scores on a sparse sample grid (every kNodeStep px, plus the last
   // row/column). A frame can only win a cell if, at some sample where it
   // sees the ground, its score comes within kSlack of the lowest best score
@@ -109,11 +112,10 @@ std::vector<int> TileRenderer::AddSeamFrames(std::vector<int> candidates,
   // Frames of the coarse seam labels over the region may win cells the
   // score would not give them: keep them (sorted, as ties need the order).
   const int F = seams_->factor;
-  const cv::Rect cr =
-      cv::Rect(cv::Point(region.x / F, region.y / F),
-               cv::Point((region.x + region.width - 1) / F + 1,
-                         (region.y + region.height - 1) / F + 1)) &
-      cv::Rect(0, 0, seams_->labels.cols, seams_->labels.rows);
+  const cv::Rect cr = cv::Rect(cv::Point(region.x / F, region.y / F),
+                               cv::Point((region.x + region.width - 1) / F + 1,
+                                         (region.y + region.height - 1) / F + 1)) &
+                      cv::Rect(0, 0, seams_->labels.cols, seams_->labels.rows);
   std::vector<char> use(frames_.size(), 0);
   for (int fi : candidates) use[fi] = 1;
   for (int r = cr.y; r < cr.y + cr.height; ++r) {
@@ -186,9 +188,8 @@ void TileRenderer::ApplySeamLabels(const cv::Rect& region, const std::vector<Vie
 cv::Mat TileRenderer::SampleAndBlend(const RegionPoints& p, const std::vector<View>& views,
                                      const cv::Mat& label) const {
   const cv::Rect& region = p.region;
-  const int interp = options_.interpolation == OrthoInterpolation::kBicubic
-                         ? cv::INTER_CUBIC
-                         : cv::INTER_LINEAR;
+  const int interp =
+      options_.interpolation == OrthoInterpolation::kBicubic ? cv::INTER_CUBIC : cv::INTER_LINEAR;
   const int ftype = CV_MAKETYPE(CV_32F, out_channels_);
   cv::Mat colour(region.size(), ftype, cv::Scalar::all(0));
   std::vector<cv::Mat> images, masks, seen_masks;
@@ -232,14 +233,11 @@ cv::Mat TileRenderer::SampleAndBlend(const RegionPoints& p, const std::vector<Vi
 
 // Steps: candidates -> ground points -> pruning (and seam frames) -> score
 // labels -> seam labels -> sampling and blending -> alpha and labels.
-cv::Mat TileRenderer::Render(const cv::Rect& tile, int64_t* covered,
-                             cv::Mat* labels) const {
-  const cv::Rect region =
-      cv::Rect(tile.x - margin_, tile.y - margin_, tile.width + 2 * margin_,
-               tile.height + 2 * margin_) &
-      cv::Rect(0, 0, grid_.width, grid_.height);
-  const cv::Rect inner(tile.x - region.x, tile.y - region.y, tile.width,
-                       tile.height);
+cv::Mat TileRenderer::Render(const cv::Rect& tile, int64_t* covered, cv::Mat* labels) const {
+  const cv::Rect region = cv::Rect(tile.x - margin_, tile.y - margin_, tile.width + 2 * margin_,
+                                   tile.height + 2 * margin_) &
+                          cv::Rect(0, 0, grid_.width, grid_.height);
+  const cv::Rect inner(tile.x - region.x, tile.y - region.y, tile.width, tile.height);
   const int out_type = CV_MAKETYPE(CV_8U, out_channels_ + 1);
   *covered = 0;
 
@@ -283,7 +281,9 @@ cv::Mat TileRenderer::Render(const cv::Rect& tile, int64_t* covered,
       const int* l = label.ptr<int>(inner.y + r) + inner.x;
       uint16_t* o = labels->ptr<uint16_t>(r);
       for (int c = 0; c < tile.width; ++c)
-        o[c] = l[c] < 0 ? 0 : static_cast<uint16_t>(std::min(frames_[views[l[c]].frame].image_index + 1, 65535));
+        o[c] = l[c] < 0 ? 0
+                        : static_cast<uint16_t>(
+                              std::min(frames_[views[l[c]].frame].image_index + 1, 65535));
     }
   }
   return out;

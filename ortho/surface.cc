@@ -20,9 +20,7 @@ double HeightGrid::HeightAt(double e, double n) const {
   // Continuous cell coordinates with cell centres at integers.
   const double u = (e - x0) / cell_m - 0.5;
   const double v = (y0 - n) / cell_m - 0.5;
-  if (!(u >= -0.5 && v >= -0.5 && u <= heights.cols - 0.5 &&
-        v <= heights.rows - 0.5))
-    return nan;
+  if (!(u >= -0.5 && v >= -0.5 && u <= heights.cols - 0.5 && v <= heights.rows - 0.5)) return nan;
   const double uc = std::clamp(u, 0.0, heights.cols - 1.0);
   const double vc = std::clamp(v, 0.0, heights.rows - 1.0);
   const int c0 = std::min(static_cast<int>(uc), heights.cols - 1);
@@ -67,8 +65,8 @@ bool PlaneFitOptions::Check(std::string* error) const {
 namespace {
 
 // Least squares z = a + b x + c y.
-bool FitPlaneLs(const std::vector<Eigen::Vector3d>& pts,
-                const std::vector<int>& idx, Eigen::Vector3d* plane) {
+bool FitPlaneLs(const std::vector<Eigen::Vector3d>& pts, const std::vector<int>& idx,
+                Eigen::Vector3d* plane) {
   if (idx.size() < 3) return false;
   Eigen::MatrixXd A(idx.size(), 3);
   Eigen::VectorXd z(idx.size());
@@ -91,8 +89,7 @@ bool FitPlaneLs(const std::vector<Eigen::Vector3d>& pts,
 
 }  // namespace
 
-PlaneFitSummary FitGroundPlane(const PlaneFitOptions& options,
-                               const Scene& scene) {
+PlaneFitSummary FitGroundPlane(const PlaneFitOptions& options, const Scene& scene) {
   std::string why;
   if (!options.Check(&why)) throw Error(why);
   PlaneFitSummary summary;
@@ -112,8 +109,9 @@ PlaneFitSummary FitGroundPlane(const PlaneFitOptions& options,
       summary.plane = Eigen::Vector3d(z[z.size() / 2], 0, 0);
       summary.message += "; using the median point height";
     } else {
-      throw Error("no ground height: the scene has neither sparse points nor "
-                  "ground_up_m (give --ground-alt)");
+      throw Error(
+          "no ground height: the scene has neither sparse points nor "
+          "ground_up_m (give --ground-alt)");
     }
     return summary;
   };

@@ -30,9 +30,7 @@ struct HeightGrid {
   bool empty() const { return heights.empty(); }
   // Bilinear height at UTM (e, n); NaN outside or next to no-data cells.
   double HeightAt(double e, double n) const;
-  GeoTransform Geotransform() const {
-    return {x0, cell_m, 0, y0, 0, -cell_m};
-  }
+  GeoTransform Geotransform() const { return {x0, cell_m, 0, y0, 0, -cell_m}; }
 };
 
 class Surface {
@@ -65,9 +63,7 @@ class Surface {
     return plane_[0] + plane_[1] * x + plane_[2] * y;
   }
   // Plane / fallback height at ENU (x, y).
-  double PlaneUp(double x, double y) const {
-    return plane_[0] + plane_[1] * x + plane_[2] * y;
-  }
+  double PlaneUp(double x, double y) const { return plane_[0] + plane_[1] * x + plane_[2] * y; }
 
  private:
   Eigen::Vector3d plane_ = Eigen::Vector3d::Zero();  // a, b, c
@@ -98,17 +94,16 @@ struct PlaneFitSummary {
   bool fitted = false;  // false: fell back to ground_up_m
   bool weak = false;    // a plane was found but on too few points
   int num_points = 0;
-  int num_inliers = 0;  // of the fitted plane (also when weak)
+  int num_inliers = 0;                              // of the fitted plane (also when weak)
   Eigen::Vector3d plane = Eigen::Vector3d::Zero();  // z = a + b x + c y
-  double rms_m = 0;     // inlier vertical RMS
-  std::string message;  // why it fell back
+  double rms_m = 0;                                 // inlier vertical RMS
+  std::string message;                              // why it fell back
 };
 
 // Robust ground plane: RANSAC on the points (vertical distances) refined by
 // least squares on the inliers. Falls back to z = scene.ground_up_m (then to
 // the median point height; throws evortho::Error if nothing is known) when
 // there are too few points, no plane within the tilt limit or a weak one.
-PlaneFitSummary FitGroundPlane(const PlaneFitOptions& options,
-                               const Scene& scene);
+PlaneFitSummary FitGroundPlane(const PlaneFitOptions& options, const Scene& scene);
 
 }  // namespace evortho

@@ -31,21 +31,20 @@ void StreamTiles(const OrthoOptions& options, const Scene& scene, const OrthoGri
     lopt.cog = false;
     lopt.overview_factors.clear();
     lopt.nodata = 0;
-    label_writer = std::make_unique<GeoTiffWriter>(
-        options.labels_path, grid.width, grid.height, 1, CV_16U,
-        summary.geotransform, CrsFromEpsg(summary.epsg), lopt);
+    label_writer =
+        std::make_unique<GeoTiffWriter>(options.labels_path, grid.width, grid.height, 1, CV_16U,
+                                        summary.geotransform, CrsFromEpsg(summary.epsg), lopt);
   }
   // Small decimated copies for the preview and the seamlines.
   const int preview_step = std::max(
       1, (std::max(grid.width, grid.height) + options.preview_max_px - 1) / options.preview_max_px);
   cv::Mat preview((grid.height + preview_step - 1) / preview_step,
-                  (grid.width + preview_step - 1) / preview_step,
-                  CV_MAKETYPE(CV_8U, out_ch + 1), cv::Scalar::all(0));
+                  (grid.width + preview_step - 1) / preview_step, CV_MAKETYPE(CV_8U, out_ch + 1),
+                  cv::Scalar::all(0));
   const int seam_step = std::max(1, (std::max(grid.width, grid.height) + 2047) / 2048);
   cv::Mat seam_labels((grid.height + seam_step - 1) / seam_step,
                       (grid.width + seam_step - 1) / seam_step, CV_16U, cv::Scalar(0));
-  ImageCache cache(scene, frames, out_ch,
-                   static_cast<int64_t>(options.cache_mb) << 20);
+  ImageCache cache(scene, frames, out_ch, static_cast<int64_t>(options.cache_mb) << 20);
   const int ts = options.tile_size;
   const int tiles_x = (grid.width + ts - 1) / ts;
   const int tiles_y = (grid.height + ts - 1) / ts;

@@ -79,8 +79,8 @@ DsmOcclusion::DsmOcclusion(const VisibilityOptions& options, const HeightGrid& g
     const Level& fine = levels_.back();
     Level coarse;
     coarse.cells = fine.cells * 4;
-    coarse.max = cv::Mat((fine.max.rows + 3) / 4, (fine.max.cols + 3) / 4, CV_64F,
-                         cv::Scalar(lowest));
+    coarse.max =
+        cv::Mat((fine.max.rows + 3) / 4, (fine.max.cols + 3) / 4, CV_64F, cv::Scalar(lowest));
     for (int r = 0; r < fine.max.rows; ++r)
       for (int c = 0; c < fine.max.cols; ++c) {
         double& m = coarse.max.at<double>(r / 4, c / 4);

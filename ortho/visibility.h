@@ -51,8 +51,7 @@ struct VisibilityStats {
 // below a millimetre over a survey site). Thread-safe.
 class DsmOcclusion {
  public:
-  DsmOcclusion(const VisibilityOptions& options, const HeightGrid& grid,
-               const SiteFrame& site);
+  DsmOcclusion(const VisibilityOptions& options, const HeightGrid& grid, const SiteFrame& site);
 
   // True when the straight segment from the surface point `point_enu` to
   // the camera centre `center_enu` passes below the DSM (by more than

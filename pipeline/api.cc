@@ -17,7 +17,8 @@ BuildSummary BuildMosaicFromFrames(const BuildOptions& options, const Camera& ca
   double lat = 0, lon = 0, alt_min = std::numeric_limits<double>::infinity();
   for (size_t i = 0; i < frames.size(); ++i) {
     const Frame& f = frames[i];
-    const std::string where = "frame " + std::to_string(i) + (f.name.empty() ? "" : " (" + f.name + ")");
+    const std::string where =
+        "frame " + std::to_string(i) + (f.name.empty() ? "" : " (" + f.name + ")");
     if (f.image.empty()) throw Error("empty image", where, "image");
     if (f.image.cols != cam.width || f.image.rows != cam.height)
       throw Error("image size differs from the camera resolution", where, "image");
@@ -54,8 +55,7 @@ BuildSummary BuildMosaic(const CallContext& context, const BuildOptions& options
 }
 
 BuildSummary BuildMosaicFromScene(const CallContext& context, const BuildOptions& options,
-                                  Scene scene, const std::string& output_path,
-                                  Scene* final_scene) {
+                                  Scene scene, const std::string& output_path, Scene* final_scene) {
   const ScopedCallContext scoped(context);
   return BuildMosaicFromScene(options, std::move(scene), output_path, final_scene);
 }

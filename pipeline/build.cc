@@ -2,8 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
-#include <optional>
 #include <filesystem>
+#include <optional>
 
 #include "core/error.h"
 #include "core/logging.h"
@@ -84,13 +84,15 @@ void RunOrResumeSfm(const SfmOptions& options, Scene* scene, BuildSummary* summa
       resumed.matches = true;
       resumed.num_verified_pairs = summary->sfm.num_verified_pairs;
       resumed.saved_seconds = summary->sfm.seconds;
-      LogInfo("sfm", Str() << "resumed from " << path << ": " << summary->sfm.num_registered << " of "
-                           << summary->sfm.num_images << " images registered, " << summary->sfm.num_points
-                           << " points (saved " << resumed.saved_seconds << " s)");
+      LogInfo("sfm", Str() << "resumed from " << path << ": " << summary->sfm.num_registered
+                           << " of " << summary->sfm.num_images << " images registered, "
+                           << summary->sfm.num_points << " points (saved " << resumed.saved_seconds
+                           << " s)");
       return;
     }
     if (outcome == CacheReadOutcome::kCorrupt)
-      LogWarning("sfm", Str() << "ignoring the SfM cache " << path << " (" << why << "): running SfM again");
+      LogWarning("sfm", Str() << "ignoring the SfM cache " << path << " (" << why
+                              << "): running SfM again");
     else if (outcome == CacheReadOutcome::kStale)
       LogInfo("sfm", Str() << "SfM cache " << path << " is for " << why << ": running SfM again");
   }
@@ -142,8 +144,8 @@ bool BuildOptions::Check(std::string* error) const {
   if (!ortho.Check(error)) return false;
   if (!selection.Check(error)) return false;
   if (!sfm.Check(error)) return false;
-  if (!(ground_alt_sigma_m > 0) || !std::isfinite(ground_alt_sigma_m) || !(flight_height_sigma_m > 0) ||
-      !std::isfinite(flight_height_sigma_m)) {
+  if (!(ground_alt_sigma_m > 0) || !std::isfinite(ground_alt_sigma_m) ||
+      !(flight_height_sigma_m > 0) || !std::isfinite(flight_height_sigma_m)) {
     *error = "ground altitude and flight height sigmas must be finite and > 0";
     return false;
   }
@@ -170,15 +172,16 @@ struct GivenGround {
 std::optional<GivenGround> GroundFromOptions(const BuildOptions& options, const Scene& scene) {
   if (options.direct.ground_alt_m) {
     // ENU up at the site centre equals altitude minus the origin altitude.
-    return GivenGround{*options.direct.ground_alt_m - scene.site.origin().alt_m, options.ground_alt_sigma_m,
-                       "--ground-alt"};
+    return GivenGround{*options.direct.ground_alt_m - scene.site.origin().alt_m,
+                       options.ground_alt_sigma_m, "--ground-alt"};
   }
   if (!options.flight_height_m) return std::nullopt;
   std::vector<double> up;
   for (const Image& im : scene.images)
     if (im.prior.valid) up.push_back(im.prior.position_in_world.z());
   if (up.empty()) throw Error("--flight-height needs GNSS positions", "", "--flight-height");
-  return GivenGround{Median(up, 0) - *options.flight_height_m, options.flight_height_sigma_m, "--flight-height"};
+  return GivenGround{Median(up, 0) - *options.flight_height_m, options.flight_height_sigma_m,
+                     "--flight-height"};
 }
 
 }  // namespace
@@ -190,8 +193,7 @@ BuildSummary BuildMosaicFromScene(const BuildOptions& options, Scene scene,
   Timer total;
   BuildSummary summary;
   summary.images_in = static_cast<int>(scene.images.size());
-  const std::string work_dir =
-      options.work_dir.empty() ? output_path + ".work" : options.work_dir;
+  const std::string work_dir = options.work_dir.empty() ? output_path + ".work" : options.work_dir;
 
   bool sfm_poses = false;  // the poses come from a successful SfM
 
@@ -230,9 +232,9 @@ BuildSummary BuildMosaicFromScene(const BuildOptions& options, Scene scene,
       }
       const DirectGeorefSummary ds = DirectGeoreference(options.direct, &probe);
       if (ds.ground_source == GroundSource::kImageMotion && probe.ground_up_m) {
-        LogInfo(kStage, Str() << "ground from image motion over the given poses: "
-                              << *probe.ground_up_m << " m (over GNSS: " << *scene.ground_up_m
-                              << " m)");
+        LogInfo(kStage,
+                Str() << "ground from image motion over the given poses: " << *probe.ground_up_m
+                      << " m (over GNSS: " << *scene.ground_up_m << " m)");
         scene.ground_up_m = probe.ground_up_m;
       }
     }
@@ -247,8 +249,8 @@ BuildSummary BuildMosaicFromScene(const BuildOptions& options, Scene scene,
     if (const auto g = GroundFromOptions(options, scene)) {
       so.bundle.ground_up_m = g->up_m;
       so.bundle.ground_up_sigma_m = g->sigma_m;
-      LogInfo(kStage, Str() << "ground height prior from " << g->source << ": " << g->up_m << " +- " << g->sigma_m
-                            << " m in the site frame");
+      LogInfo(kStage, Str() << "ground height prior from " << g->source << ": " << g->up_m << " +- "
+                            << g->sigma_m << " m in the site frame");
     }
     if (so.work_dir.empty()) so.work_dir = work_dir;
     std::filesystem::create_directories(so.work_dir);
@@ -277,7 +279,8 @@ BuildSummary BuildMosaicFromScene(const BuildOptions& options, Scene scene,
         if (!summary.leveling.applied)
           LogInfo("level", Str() << "not levelled: " << summary.leveling.reason << " (tilt "
                                  << summary.leveling.tilt_before_deg << " deg, GNSS resolves "
-                                 << summary.leveling.resolvable_tilt_deg << " deg, camera/ground planes "
+                                 << summary.leveling.resolvable_tilt_deg
+                                 << " deg, camera/ground planes "
                                  << summary.leveling.camera_plane_angle_deg << " deg apart)");
       }
     } else {
@@ -298,8 +301,9 @@ BuildSummary BuildMosaicFromScene(const BuildOptions& options, Scene scene,
   // 3. Frames for the mosaic: none below --min-agl, none climbing (direct
   //    poses). Given poses are taken as they are.
   if (options.poses_path.empty()) {
-    summary.selection = sfm_poses ? SelectFramesOverPoints(options.selection, scene, options.ortho.plane_fit)
-                                  : SelectFramesDirect(options.selection, scene, summary.direct);
+    summary.selection =
+        sfm_poses ? SelectFramesOverPoints(options.selection, scene, options.ortho.plane_fit)
+                  : SelectFramesDirect(options.selection, scene, summary.direct);
   }
 
   // 4. Orthomosaic; the left-out frames are unposed while it runs and keep

@@ -82,7 +82,7 @@ struct SfmReport {
   // Each unregistered image with its reason and the pairs tried.
   std::vector<UnregisteredImage> unregistered_images;
   int num_neighbour_poses = 0;  // unregistered, posed from a registered neighbour
-  int num_axis_outliers = 0;  // unregistered: optical axis far from the others
+  int num_axis_outliers = 0;    // unregistered: optical axis far from the others
   int num_points = 0;
   int median_keypoints = 0;
   int median_matches = 0;  // median verified inliers per pair
@@ -105,7 +105,7 @@ struct SfmReport {
   double height_sigma_m = 0;
   double ground_height_sigma_m = 0;
   double horizontal_95_m = 0;
-  std::string datum_source;  // where the GNSS sigmas came from
+  std::string datum_source;   // where the GNSS sigmas came from
   std::string scale_sources;  // scale sigma per source (DatumUncertainty::ScaleSourcesBrief)
   std::string datum_advice;
   // Given attitudes (XMP gimbal, CSV) against the images
@@ -127,9 +127,9 @@ struct StageTiming {
 struct ResumeSummary {
   int features_cached = 0;  // images whose features were read from the cache
   int features_total = 0;
-  bool matches = false;     // verified pairs read from the match cache
+  bool matches = false;  // verified pairs read from the match cache
   int num_verified_pairs = 0;
-  bool sfm = false;         // the whole SfM result read from the cache
+  bool sfm = false;  // the whole SfM result read from the cache
   std::string sfm_cache_path;
   // Time the resumed stages took in the run that cached them (s).
   double saved_seconds = 0;
@@ -164,7 +164,6 @@ BuildSummary BuildMosaic(const BuildOptions& options, const std::string& frames_
 // Same from a scene already in memory (library use). `final_scene`, when
 // given, receives the scene with the poses used.
 BuildSummary BuildMosaicFromScene(const BuildOptions& options, Scene scene,
-                                  const std::string& output_path,
-                                  Scene* final_scene = nullptr);
+                                  const std::string& output_path, Scene* final_scene = nullptr);
 
 }  // namespace evortho

@@ -76,14 +76,13 @@ cv::Mat AssembleFigure(const std::vector<Column>& cols) {
     over_h = std::max(over_h, c.overview.rows);
     det_h = std::max(det_h, c.detail.rows);
   }
-  cv::Mat fig(title_h + over_h + gap + det_h + gap, width, CV_8UC3,
-              cv::Scalar::all(255));
+  cv::Mat fig(title_h + over_h + gap + det_h + gap, width, CV_8UC3, cv::Scalar::all(255));
   int x = gap;
   for (const auto& c : cols) {
-    cv::putText(fig, c.title, {x, 18}, cv::FONT_HERSHEY_SIMPLEX, 0.55,
-                cv::Scalar::all(0), 1, cv::LINE_AA);
-    cv::putText(fig, c.subtitle, {x, 36}, cv::FONT_HERSHEY_SIMPLEX, 0.42,
-                cv::Scalar::all(60), 1, cv::LINE_AA);
+    cv::putText(fig, c.title, {x, 18}, cv::FONT_HERSHEY_SIMPLEX, 0.55, cv::Scalar::all(0), 1,
+                cv::LINE_AA);
+    cv::putText(fig, c.subtitle, {x, 36}, cv::FONT_HERSHEY_SIMPLEX, 0.42, cv::Scalar::all(60), 1,
+                cv::LINE_AA);
     c.overview.copyTo(fig(cv::Rect(x, title_h, c.overview.cols, c.overview.rows)));
     c.detail.copyTo(fig(cv::Rect(x, title_h + over_h + gap, c.detail.cols, c.detail.rows)));
     x += c.overview.cols + gap;
@@ -135,8 +134,7 @@ std::string CompareTableMarkdown(const CompareSummary& s) {
   for (const auto& r : s.rows) {
     if (!r.ok) continue;
     const auto& m = r.eval.metrics;
-    const double v[4] = {m.psnr_color_db, m.psnr_gray_db, m.ssim,
-                         m.nonzero_pixels * 1e-6};
+    const double v[4] = {m.psnr_color_db, m.psnr_gray_db, m.ssim, m.nonzero_pixels * 1e-6};
     for (int k = 0; k < 4; ++k)
       if (!std::isnan(v[k])) best[k] = std::max(best[k], v[k]);
   }
@@ -148,13 +146,12 @@ std::string CompareTableMarkdown(const CompareSummary& s) {
   for (const auto& r : s.rows) {
     o << "| " << s.sequence << " | " << r.type << " | ";
     if (!r.ok) {
-      o << "failed | failed | failed | failed | " << Fixed(r.build_seconds, 1)
-        << " | " << r.frames_registered << "/" << r.frames << " | - | - |\n";
+      o << "failed | failed | failed | failed | " << Fixed(r.build_seconds, 1) << " | "
+        << r.frames_registered << "/" << r.frames << " | - | - |\n";
       continue;
     }
     const auto& m = r.eval.metrics;
-    const double v[4] = {m.psnr_color_db, m.psnr_gray_db, m.ssim,
-                         m.nonzero_pixels * 1e-6};
+    const double v[4] = {m.psnr_color_db, m.psnr_gray_db, m.ssim, m.nonzero_pixels * 1e-6};
     const int digits[4] = {2, 2, 3, 3};
     for (int k = 0; k < 4; ++k) {
       const std::string cell = Fixed(v[k], digits[k]);
@@ -168,8 +165,8 @@ std::string CompareTableMarkdown(const CompareSummary& s) {
                          : Fixed(AbsoluteMedianShift(r.eval), 2) + " px") +
               " (" + std::to_string(sh.patches_used) + "/" + std::to_string(sh.patches_textured) +
               " patches)";
-    o << Fixed(r.build_seconds, 1) << " | " << r.frames_registered << "/" << r.frames
-      << " | " << shift << " | " << ScaleCell(r.eval.similarity) << " |\n";
+    o << Fixed(r.build_seconds, 1) << " | " << r.frames_registered << "/" << r.frames << " | "
+      << shift << " | " << ScaleCell(r.eval.similarity) << " |\n";
   }
   bool any_failed = false;
   for (const auto& r : s.rows) any_failed = any_failed || !r.ok;
@@ -203,9 +200,8 @@ CompareRow BuildAndEvaluate(const CompareOptions& options, const std::string& pr
     row.built = true;
     row.frames = b.input.images_loaded;
     // SfM: frames registered by SfM; direct mode: frames with a pose.
-    row.frames_registered =
-        b.images_registered > 0 || b.mode_used == "sfm" ? b.images_registered
-                                                        : b.direct.images_posed;
+    row.frames_registered = b.images_registered > 0 || b.mode_used == "sfm" ? b.images_registered
+                                                                            : b.direct.images_posed;
     row.frames_used = b.ortho.num_frames_used;
   } catch (const Cancelled&) {
     throw;
@@ -222,7 +218,7 @@ CompareRow BuildAndEvaluate(const CompareOptions& options, const std::string& pr
       row.ok = row.eval.ok();
       if (!row.ok) row.failure = row.eval.status + ": " + row.eval.reason;
       WriteTextFileAtomic((fs::path(out_dir) / ("eval_" + folder + ".json")).string(),
-                      EvalSummaryToJson(row.eval).dump(2) + "\n");
+                          EvalSummaryToJson(row.eval).dump(2) + "\n");
     } catch (const Cancelled&) {
       throw;
     } catch (const Error& e) {
@@ -248,9 +244,9 @@ nlohmann::json WriteTables(const std::string& reference_path, const std::string&
   s.csv_path = (fs::path(out_dir) / "compare.csv").string();
   s.json_path = (fs::path(out_dir) / "compare.json").string();
   s.figure_path = (fs::path(out_dir) / "compare.png").string();
-  WriteTextFileAtomic(s.markdown_path,
-                  "# evortho compare: " + s.sequence + "\n\nReference: " + reference_path +
-                      "\n\n" + s.table_markdown + "\nFigure: compare.png\n");
+  WriteTextFileAtomic(s.markdown_path, "# evortho compare: " + s.sequence +
+                                           "\n\nReference: " + reference_path + "\n\n" +
+                                           s.table_markdown + "\nFigure: compare.png\n");
   std::vector<std::vector<std::string>> csv_rows;
   nlohmann::json j;
   j["sequence"] = s.sequence;
@@ -262,17 +258,15 @@ nlohmann::json WriteTables(const std::string& reference_path, const std::string&
     const GlobalSimilarity& g = r.eval.similarity;
     const bool metric = r.ok && r.eval.shifts.metric;
     auto sim = [&](double v, int d) { return r.ok && g.fitted ? Fixed(v, d) : std::string(""); };
-    csv_rows.push_back({s.sequence, r.type, num(m.psnr_color_db, 4), num(m.psnr_gray_db, 4),
-                        num(m.ssim, 5), num(m.nonzero_pixels * 1e-6, 6),
-                        Fixed(r.build_seconds, 2), std::to_string(r.frames_registered),
-                        std::to_string(r.frames),
-                        metric && r.eval.shifts.patches_used > 0
-                            ? Fixed(AbsoluteMedianShift(r.eval), 4)
-                            : std::string(""),
-                        sim(g.scale, 6), sim(g.scale_ppm, 0), sim(g.rotation_deg, 4),
-                        metric ? sim(g.translation_east_m, 4) : "",
-                        metric ? sim(g.translation_north_m, 4) : "",
-                        metric ? sim(g.residual_rms_m, 4) : "", r.ok ? "ok" : r.failure});
+    csv_rows.push_back(
+        {s.sequence, r.type, num(m.psnr_color_db, 4), num(m.psnr_gray_db, 4), num(m.ssim, 5),
+         num(m.nonzero_pixels * 1e-6, 6), Fixed(r.build_seconds, 2),
+         std::to_string(r.frames_registered), std::to_string(r.frames),
+         metric && r.eval.shifts.patches_used > 0 ? Fixed(AbsoluteMedianShift(r.eval), 4)
+                                                  : std::string(""),
+         sim(g.scale, 6), sim(g.scale_ppm, 0), sim(g.rotation_deg, 4),
+         metric ? sim(g.translation_east_m, 4) : "", metric ? sim(g.translation_north_m, 4) : "",
+         metric ? sim(g.residual_rms_m, 4) : "", r.ok ? "ok" : r.failure});
     nlohmann::json jr = {{"folder", r.folder},
                          {"type", r.type},
                          {"status", r.ok ? "ok" : "failed"},
@@ -292,13 +286,13 @@ nlohmann::json WriteTables(const std::string& reference_path, const std::string&
     if (r.built && !r.eval.status.empty()) jr["eval"] = EvalSummaryToJson(r.eval);
     j["rows"].push_back(jr);
   }
-  WriteCsvAtomic(s.csv_path,
-                 {"Sequence", "Type", "PSNR Color [dB]", "PSNR Gray [dB]", "SSIM",
-                  "Non-zero pixels [M]", "Build [s]", "Frames registered", "Frames",
-                  "Absolute median shift [m]", "Scale", "Scale [ppm]", "Rotation [deg]",
-                  "Translation east [m]", "Translation north [m]",
-                  "Residual after similarity RMS [m]", "Status"},
-                 csv_rows);
+  WriteCsvAtomic(
+      s.csv_path,
+      {"Sequence", "Type", "PSNR Color [dB]", "PSNR Gray [dB]", "SSIM", "Non-zero pixels [M]",
+       "Build [s]", "Frames registered", "Frames", "Absolute median shift [m]", "Scale",
+       "Scale [ppm]", "Rotation [deg]", "Translation east [m]", "Translation north [m]",
+       "Residual after similarity RMS [m]", "Status"},
+      csv_rows);
   return j;
 }
 
@@ -321,13 +315,13 @@ void WriteFigure(const CompareOptions& options, const std::string& reference_pat
     s.detail = MostTexturedRegion(ref.image, cv::countNonZero(covered) > 0 ? covered : ref.valid,
                                   options.detail_px);
   }
-  const double scale = std::min(1.0, double(options.figure_panel_px) /
-                                         std::max(ref.image.cols, ref.image.rows));
+  const double scale =
+      std::min(1.0, double(options.figure_panel_px) / std::max(ref.image.cols, ref.image.rows));
   const cv::Size panel(std::max(1, int(ref.image.cols * scale)),
                        std::max(1, int(ref.image.rows * scale)));
   const int detail_w = panel.width;
-  const int detail_h = std::max(1, int(std::lround(detail_w * double(s.detail.height) /
-                                                   s.detail.width)));
+  const int detail_h =
+      std::max(1, int(std::lround(detail_w * double(s.detail.height) / s.detail.width)));
   auto make_column = [&](const cv::Mat& img, const cv::Mat& valid, const std::string& title,
                          const std::string& subtitle) {
     Column c;
@@ -348,20 +342,20 @@ void WriteFigure(const CompareOptions& options, const std::string& reference_pat
   cols.push_back(make_column(ref.image, ref.valid, "Reference", s.sequence));
   for (const auto& r : s.rows) {
     if (r.ok && r.eval.registered.size() == ref.image.size()) {
-      cols.push_back(make_column(r.eval.registered, r.eval.registered_valid, r.type,
-                                 Str() << "PSNR " << Fixed(r.eval.metrics.psnr_color_db, 2)
-                                       << " dB  SSIM " << Fixed(r.eval.metrics.ssim, 3)
-                                       << (r.eval.similarity.fitted
-                                               ? "  scale " + Fixed(r.eval.similarity.scale, 4)
-                                               : std::string())));
+      cols.push_back(make_column(
+          r.eval.registered, r.eval.registered_valid, r.type,
+          Str() << "PSNR " << Fixed(r.eval.metrics.psnr_color_db, 2) << " dB  SSIM "
+                << Fixed(r.eval.metrics.ssim, 3)
+                << (r.eval.similarity.fitted ? "  scale " + Fixed(r.eval.similarity.scale, 4)
+                                             : std::string())));
     } else {
       Column c;
       c.title = r.type;
       c.subtitle = "failed";
       c.overview = cv::Mat(panel, CV_8UC3, cv::Scalar::all(200));
       c.detail = cv::Mat(detail_h, detail_w, CV_8UC3, cv::Scalar::all(200));
-      cv::putText(c.overview, "failed", {10, panel.height / 2}, cv::FONT_HERSHEY_SIMPLEX,
-                  0.8, cv::Scalar(0, 0, 160), 2, cv::LINE_AA);
+      cv::putText(c.overview, "failed", {10, panel.height / 2}, cv::FONT_HERSHEY_SIMPLEX, 0.8,
+                  cv::Scalar(0, 0, 160), 2, cv::LINE_AA);
       cols.push_back(c);
     }
   }

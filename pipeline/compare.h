@@ -4,8 +4,8 @@
 // seeds' table (EvMAPPER, Cladera et al.: Sequence, Type, PSNR Color [dB],
 // PSNR Gray [dB], SSIM, Non-zero pixels [M]; best per column in bold,
 // failures listed as failures; plus the absolute median shift and the scale
-// of the reference -> mosaic similarity, so a mosaic at the wrong scale shows) as Markdown, CSV and JSON, plus one figure:
-// the registered mosaics side by side at the reference scale with a zoomed
+// of the reference -> mosaic similarity, so a mosaic at the wrong scale shows) as Markdown, CSV and
+// JSON, plus one figure: the registered mosaics side by side at the reference scale with a zoomed
 // detail crop.
 #pragma once
 
@@ -41,12 +41,12 @@ struct CompareOptions {
 };
 
 struct CompareRow {
-  std::string folder;   // frames folder name ("rgb", "fused_mean")
-  std::string type;     // table label ("RGB", "Events", "Fused mean")
+  std::string folder;  // frames folder name ("rgb", "fused_mean")
+  std::string type;    // table label ("RGB", "Events", "Fused mean")
   std::string mosaic_path;
   bool built = false;
-  bool ok = false;      // built and registered
-  std::string failure;  // why not
+  bool ok = false;            // built and registered
+  std::string failure;        // why not
   int frames = 0;             // frames loaded from the folder
   int frames_registered = 0;  // frames with a pose in the build
   int frames_used = 0;        // frames that contributed to the mosaic

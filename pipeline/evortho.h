@@ -31,9 +31,9 @@
 #include "core/geodesy.h"
 #include "core/logging.h"
 #include "core/scene.h"
-#include "pipeline/prepare.h"
 #include "eval/evaluation.h"
 #include "pipeline/build.h"
+#include "pipeline/prepare.h"
 
 namespace evortho {
 
@@ -42,10 +42,10 @@ const char* Version();
 
 // One in-memory frame with its position (library use without a folder).
 struct Frame {
-  cv::Mat image;     // 8/16-bit, gray or BGR
-  std::string name;  // used in logs and reports
-  double t_s = 0;    // time on the GNSS clock (orders the frames)
-  Geodetic gnss;     // WGS84 degrees, metres
+  cv::Mat image;                     // 8/16-bit, gray or BGR
+  std::string name;                  // used in logs and reports
+  double t_s = 0;                    // time on the GNSS clock (orders the frames)
+  Geodetic gnss;                     // WGS84 degrees, metres
   std::optional<Attitude> attitude;  // yaw/pitch/roll (docs/formats.md)
   double h_acc_m = std::numeric_limits<double>::quiet_NaN();  // 1-sigma
   double v_acc_m = std::numeric_limits<double>::quiet_NaN();

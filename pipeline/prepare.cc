@@ -18,13 +18,13 @@
 #include "core/logging.h"
 #include "core/statistics.h"
 #include "events/motion_compensation.h"
-#include "pipeline/prepare_outputs.h"
 #include "events/remap.h"
 #include "io/csv.h"
 #include "io/event_reader.h"
 #include "io/gnss.h"
 #include "io/image_io.h"
 #include "io/kalibr.h"
+#include "pipeline/prepare_outputs.h"
 
 #ifdef _OPENMP
 #include <omp.h>
@@ -54,8 +54,9 @@ struct RangeEstimate {
   double range_m = NAN;
   double sigma_m = NAN;
 };
-RangeEstimate EstimateRange(const std::vector<RangeSample>& range, const std::vector<TrackSample>& track,
-                            double t_s, const PrepareOptions& options) {
+RangeEstimate EstimateRange(const std::vector<RangeSample>& range,
+                            const std::vector<TrackSample>& track, double t_s,
+                            const PrepareOptions& options) {
   RangeEstimate e;
   const double half_s = options.range_median_s;
   std::vector<double> v;
@@ -68,8 +69,9 @@ RangeEstimate EstimateRange(const std::vector<RangeSample>& range, const std::ve
   std::vector<double> dev;
   for (double x : v) dev.push_back(std::abs(x - e.range_m));
   // 1.4826 MAD = sigma of a normal; the median's sigma is 1.25 sigma / sqrt(n).
-  const double spread = v.size() >= 3 ? 1.2533 * 1.4826 * Median(dev, 0) / std::sqrt(double(v.size()))
-                                      : 0.1 * e.range_m;
+  const double spread = v.size() >= 3
+                            ? 1.2533 * 1.4826 * Median(dev, 0) / std::sqrt(double(v.size()))
+                            : 0.1 * e.range_m;
   double v_up = 0;
   auto tk = std::lower_bound(track.begin(), track.end(), t_s,
                              [](const TrackSample& s, double t) { return s.t_s < t; });
@@ -122,12 +124,12 @@ struct PrepareInputs {
 
 // A kept frame and what it needs.
 struct Job {
-  int index = 0;       // output index
-  size_t frame = 0;    // index into PrepareInputs::frames
+  int index = 0;     // output index
+  size_t frame = 0;  // index into PrepareInputs::frames
   double t_s = 0;
-  double range_m = 0;        // ground distance for the remap (range finder, else AGL)
+  double range_m = 0;          // ground distance for the remap (range finder, else AGL)
   double range_sigma_m = NAN;  // finite only when range_m is a range finder reading
-  bool no_events = false;  // set when its window held no event (stream gap)
+  bool no_events = false;      // set when its window held no event (stream gap)
 };
 
 }  // namespace
@@ -145,8 +147,11 @@ bool PrepareOptions::Check(std::string* error) const {
     }
   }
   if (!(range_median_s >= 0) || max_frames < 0 || !(range_latency_allowance_s >= 0) ||
-      !(range_sigma_floor_m > 0) || !std::isfinite(range_latency_allowance_s + range_sigma_floor_m)) {
-    *error = "range_median_s, range_latency_allowance_s and max_frames must be >= 0, range_sigma_floor_m > 0";
+      !(range_sigma_floor_m > 0) ||
+      !std::isfinite(range_latency_allowance_s + range_sigma_floor_m)) {
+    *error =
+        "range_median_s, range_latency_allowance_s and max_frames must be >= 0, "
+        "range_sigma_floor_m > 0";
     return false;
   }
   if (!(gyro_smoothing_s >= 0)) {
@@ -164,8 +169,8 @@ std::string PrepareSummary::BriefReport() const {
   Str s;
   s << kept << " of " << rgb_frames << " frames kept (dropped:";
   for (const auto& [reason, n] : dropped) s << " " << reason << " " << n;
-  s << "), " << events_read << " events read, " << total_seconds << " s for "
-    << flight_duration_s << " s of flight";
+  s << "), " << events_read << " events read, " << total_seconds << " s for " << flight_duration_s
+    << " s of flight";
   return s;
 }
 
@@ -176,7 +181,8 @@ PrepareInputs ReadInputs(const PrepareOptions& options, Recording& rec, PrepareS
   PrepareInputs in;
   in.calib_source = rec.CalibrationSource();
   in.cams = rec.Cameras();
-  if (in.cams.size() < 2) throw Error("needs cam0 (events) and cam1 (RGB)", in.calib_source, "cam1");
+  if (in.cams.size() < 2)
+    throw Error("needs cam0 (events) and cam1 (RGB)", in.calib_source, "cam1");
   if (!in.cams[1].cn_from_cnm1) {
     throw Error("cam1 needs T_cn_cnm1 (cam1_from_cam0)", in.calib_source, "cam1.T_cn_cnm1");
   }
@@ -198,18 +204,21 @@ PrepareInputs ReadInputs(const PrepareOptions& options, Recording& rec, PrepareS
 
   if (!options.skip_rotation_filter || options.rotation_compensation) in.imu = rec.Imu();
   if (!options.skip_rotation_filter && in.imu.empty()) {
-    throw Error("no IMU samples (needed by the rotation filter; --no-rotation-filter to go without)",
-                rec.Describe().path, "imu");
+    throw Error(
+        "no IMU samples (needed by the rotation filter; --no-rotation-filter to go without)",
+        rec.Describe().path, "imu");
   }
   in.range = rec.Range();
   if (in.range.empty()) {
-    LogWarning("prepare", "no range finder: altitude from GNSS above take-off, remap at that height");
+    LogWarning("prepare",
+               "no range finder: altitude from GNSS above take-off, remap at that height");
   }
   in.reader = rec.OpenEvents();
   in.info = in.reader->Info();
   if (in.info.geometry.width != in.cam0.width || in.info.geometry.height != in.cam0.height) {
-    throw Error(Str() << "event sensor is " << in.info.geometry.width << "x" << in.info.geometry.height
-                      << " but the calibration's cam0 is " << in.cam0.width << "x" << in.cam0.height,
+    throw Error(Str() << "event sensor is " << in.info.geometry.width << "x"
+                      << in.info.geometry.height << " but the calibration's cam0 is "
+                      << in.cam0.width << "x" << in.cam0.height,
                 in.calib_source, "cam0.resolution");
   }
   return in;
@@ -222,7 +231,8 @@ std::vector<Job> SelectFrames(const PrepareOptions& options, const PrepareInputs
   *rotation_spans = options.skip_rotation_filter ? std::vector<TimeSpan>{}
                                                  : RotationRejectSpans(options.rotation, in.imu);
   const AltitudeFilter altitude(options.altitude, in.range, in.track);
-  const TrackInterpolator interp(in.track, options.downsample.gnss_smoothing_s, options.downsample.horizontal);
+  const TrackInterpolator interp(in.track, options.downsample.gnss_smoothing_s,
+                                 options.downsample.horizontal);
   const double w_s = options.reconstruction.window_s;
   std::vector<size_t> candidates;
   FilterDropStats stats;
@@ -248,7 +258,8 @@ std::vector<Job> SelectFrames(const PrepareOptions& options, const PrepareInputs
   // A filter that drops most frames is usually a setting, not the flight:
   // say which, with the numbers behind it.
   stats.kept_frames = static_cast<int>(candidates.size());
-  for (const char* r : {"no_gnss", "no_events", "rotation", "altitude"}) stats.dropped[r] = summary->dropped[r];
+  for (const char* r : {"no_gnss", "no_events", "rotation", "altitude"})
+    stats.dropped[r] = summary->dropped[r];
   if (!options.skip_rotation_filter) {
     RotationRates rates = ComputeRotationRates(options.rotation, in.imu);
     stats.raw_rate_rad_s = std::move(rates.raw_rad_s);
@@ -256,7 +267,8 @@ std::vector<Job> SelectFrames(const PrepareOptions& options, const PrepareInputs
   }
   const FilterDropVerdict verdict = JudgeFilterDrops(stats);
   if (verdict == FilterDropVerdict::kAllDropped) {
-    throw Error("no frame survives the filters: " + FilterDropMessage(stats, options.rotation, options.altitude),
+    throw Error("no frame survives the filters: " +
+                    FilterDropMessage(stats, options.rotation, options.altitude),
                 source);
   }
   if (verdict == FilterDropVerdict::kMostDropped) {
@@ -268,7 +280,8 @@ std::vector<Job> SelectFrames(const PrepareOptions& options, const PrepareInputs
   } else {
     std::vector<double> times;
     for (size_t i : candidates) times.push_back(in.frames[i].t_s);
-    for (size_t k : SelectBySpacing(options.downsample, interp, times)) kept.push_back(candidates[k]);
+    for (size_t k : SelectBySpacing(options.downsample, interp, times))
+      kept.push_back(candidates[k]);
     summary->dropped["spacing"] = static_cast<int>(candidates.size() - kept.size());
   }
   if (options.max_frames > 0 && static_cast<int>(kept.size()) > options.max_frames) {
@@ -276,9 +289,10 @@ std::vector<Job> SelectFrames(const PrepareOptions& options, const PrepareInputs
     kept.resize(options.max_frames);
   }
   summary->kept = static_cast<int>(kept.size());
-  LogInfo("prepare", Str() << "filters: " << kept.size() << " of " << in.frames.size() << " frames kept ("
-                           << rotation_spans->size() << " rotation spans, take-off altitude "
-                           << altitude.takeoff_up_m() << " m in the site frame)");
+  LogInfo("prepare", Str() << "filters: " << kept.size() << " of " << in.frames.size()
+                           << " frames kept (" << rotation_spans->size()
+                           << " rotation spans, take-off altitude " << altitude.takeoff_up_m()
+                           << " m in the site frame)");
   if (kept.empty()) throw Error("no frame survives the filters", source);
   std::vector<Job> jobs;
   for (size_t k = 0; k < kept.size(); ++k) {
@@ -290,7 +304,8 @@ std::vector<Job> SelectFrames(const PrepareOptions& options, const PrepareInputs
     j.range_m = re.range_m;
     j.range_sigma_m = re.sigma_m;
     if (!std::isfinite(j.range_m)) j.range_m = altitude.At(j.t_s).agl_m;
-    if (!(j.range_m > 0.5)) throw Error(Str() << "no usable ground distance at t = " << j.t_s, source, "range");
+    if (!(j.range_m > 0.5))
+      throw Error(Str() << "no usable ground distance at t = " << j.t_s, source, "range");
     jobs.push_back(j);
   }
   return jobs;
@@ -311,8 +326,8 @@ class SpeedRate {
     std::nth_element(speeds.begin(), speeds.begin() + speeds.size() / 2, speeds.end());
     reference_speed_ = speeds[speeds.size() / 2];
     LogInfo("prepare", Str() << "speed-normalised filter time: reference speed " << reference_speed_
-                             << " m/s (median of the kept frames), rate clamped to [" << min_rate_ << ", "
-                             << 1 / min_rate_ << "]");
+                             << " m/s (median of the kept frames), rate clamped to [" << min_rate_
+                             << ", " << 1 / min_rate_ << "]");
   }
   bool enabled() const { return enabled_; }
   double reference_speed() const { return reference_speed_; }
@@ -361,8 +376,8 @@ struct FrameTotals {
 // The events a frame's reconstruction needs, rotation-compensated, with the
 // time it renders at (speed-normalised when enabled). False: empty window.
 bool ReadFrameEvents(FrameContext& ctx, const Job& job, std::vector<Event>* events,
-                     std::vector<Event>* last, int64_t* t_render_us, int64_t* t_begin_out, int64_t* t_end_out,
-                     FrameTotals* totals) {
+                     std::vector<Event>* last, int64_t* t_render_us, int64_t* t_begin_out,
+                     int64_t* t_end_out, FrameTotals* totals) {
   const ReconstructionOptions& ro = ctx.options.reconstruction;
   const int64_t span_us = static_cast<int64_t>(
       std::llround((ro.IsStateful() ? ro.history_s + ro.window_s : ro.window_s) * 1e6));
@@ -373,8 +388,8 @@ bool ReadFrameEvents(FrameContext& ctx, const Job& job, std::vector<Event>* even
   std::optional<MotionClock> clock;
   if (ctx.speed.enabled()) {
     const SpeedRate& speed = ctx.speed;
-    clock.emplace([&speed](double t) { return speed.Rate(t); }, 1e-6 * t_end_us, 1e-6 * (t_end_us - t_begin_us),
-                  1e-6 * (t_read_end_us - t_end_us));
+    clock.emplace([&speed](double t) { return speed.Rate(t); }, 1e-6 * t_end_us,
+                  1e-6 * (t_end_us - t_begin_us), 1e-6 * (t_read_end_us - t_end_us));
     t_begin_us = static_cast<int64_t>(std::floor(clock->begin_s() * 1e6));
     t_read_end_us = static_cast<int64_t>(std::ceil(clock->end_s() * 1e6));
   }
@@ -386,9 +401,10 @@ bool ReadFrameEvents(FrameContext& ctx, const Job& job, std::vector<Event>* even
   // Events outside the sensor would corrupt the per-pixel state.
   const size_t n_before = events->size();
   const Camera& cam0 = ctx.in.cam0;
-  events->erase(std::remove_if(events->begin(), events->end(),
-                               [&](const Event& e) { return e.x >= cam0.width || e.y >= cam0.height; }),
-                events->end());
+  events->erase(
+      std::remove_if(events->begin(), events->end(),
+                     [&](const Event& e) { return e.x >= cam0.width || e.y >= cam0.height; }),
+      events->end());
   totals->events_read += static_cast<int64_t>(n_before);
   totals->events_out_of_sensor += static_cast<int64_t>(n_before - events->size());
   if (ctx.warper && ctx.gyro->Covers(1e-6 * t_begin_us, 1e-6 * t_read_end_us)) {
@@ -416,8 +432,8 @@ bool ReadFrameEvents(FrameContext& ctx, const Job& job, std::vector<Event>* even
 
 // Log intensity of the frames inside [t_begin, t_end] fed between the events
 // (complementary filter), then the remaining events.
-void FeedEventsAndFrames(FrameContext& ctx, const Job& job, const std::vector<Event>& events, int64_t t_begin_us,
-                         int64_t t_end_us, EventFrameReconstructor* recon) {
+void FeedEventsAndFrames(FrameContext& ctx, const Job& job, const std::vector<Event>& events,
+                         int64_t t_begin_us, int64_t t_end_us, EventFrameReconstructor* recon) {
   if (!ctx.options.reconstruction.NeedsFrames()) {
     recon->AddEvents(events.data(), events.size());
     return;
@@ -433,8 +449,8 @@ void FeedEventsAndFrames(FrameContext& ctx, const Job& job, const std::vector<Ev
     double d = MedianRange(ctx.in.range, ctx.in.frames[i].t_s, ctx.options.range_median_s);
     if (!std::isfinite(d)) d = job.range_m;
     const cv::Mat gray = ToGray8(ctx.rec.ReadRgb(i));
-    const cv::Mat in0 = ApplyRemap(ToFloat01(gray), GroundPlaneRemapMap(ctx.in.cam0, ctx.in.cam1,
-                                                                        ctx.in.cam1_from_cam0, d));
+    const cv::Mat in0 = ApplyRemap(
+        ToFloat01(gray), GroundPlaneRemapMap(ctx.in.cam0, ctx.in.cam1, ctx.in.cam1_from_cam0, d));
     cv::Mat log_frame;
     cv::log(cv::max(in0, 1.0 / 255.0), log_frame);
     recon->AddLogFrame(tf, log_frame);
@@ -446,30 +462,35 @@ void FeedEventsAndFrames(FrameContext& ctx, const Job& job, const std::vector<Ev
 cv::Mat RemapRgb(FrameContext& ctx, const Job& job, cv::Mat* rgb_valid) {
   const cv::Mat rgb_src = ctx.rec.ReadRgb(job.frame);
   cv::Mat rgb_bgr;
-  if (rgb_src.channels() == 1) cv::cvtColor(rgb_src, rgb_bgr, cv::COLOR_GRAY2BGR);
-  else if (rgb_src.channels() == 4) cv::cvtColor(rgb_src, rgb_bgr, cv::COLOR_BGRA2BGR);
-  else rgb_bgr = rgb_src;
+  if (rgb_src.channels() == 1)
+    cv::cvtColor(rgb_src, rgb_bgr, cv::COLOR_GRAY2BGR);
+  else if (rgb_src.channels() == 4)
+    cv::cvtColor(rgb_src, rgb_bgr, cv::COLOR_BGRA2BGR);
+  else
+    rgb_bgr = rgb_src;
   if (rgb_bgr.depth() != CV_8U) rgb_bgr.convertTo(rgb_bgr, CV_8U, 1.0 / 257.0);
   const Camera& cam1 = ctx.in.cam1;
   if (rgb_bgr.cols != cam1.width || rgb_bgr.rows != cam1.height) {
-    throw Error(Str() << "image is " << rgb_bgr.cols << "x" << rgb_bgr.rows << ", the calibration's cam1 is "
-                      << cam1.width << "x" << cam1.height,
+    throw Error(Str() << "image is " << rgb_bgr.cols << "x" << rgb_bgr.rows
+                      << ", the calibration's cam1 is " << cam1.width << "x" << cam1.height,
                 ctx.in.frames[job.frame].name);
   }
-  return ApplyRemap(rgb_bgr, GroundPlaneRemapMap(ctx.in.pinhole0, cam1, ctx.in.cam1_from_cam0, job.range_m),
+  return ApplyRemap(rgb_bgr,
+                    GroundPlaneRemapMap(ctx.in.pinhole0, cam1, ctx.in.cam1_from_cam0, job.range_m),
                     rgb_valid);
 }
 
 // Steps 4-6 for one frame; false when its event window was empty.
-bool ProcessFrame(FrameContext& ctx, const Job& job, std::unique_ptr<EventFrameReconstructor>* recon,
-                  FrameTotals* totals) {
+bool ProcessFrame(FrameContext& ctx, const Job& job,
+                  std::unique_ptr<EventFrameReconstructor>* recon, FrameTotals* totals) {
   const PrepareOptions& options = ctx.options;
   const ReconstructionOptions& ro = options.reconstruction;
   const Camera& cam0 = ctx.in.cam0;
   Timer st;
   std::vector<Event> events, last;
   int64_t t_render_us = 0, t_begin_us = 0, t_end_us = 0;
-  const bool have = ReadFrameEvents(ctx, job, &events, &last, &t_render_us, &t_begin_us, &t_end_us, totals);
+  const bool have =
+      ReadFrameEvents(ctx, job, &events, &last, &t_render_us, &t_begin_us, &t_end_us, totals);
   totals->t_read += st.ElapsedSeconds();
   if (!have) return false;
 
@@ -479,8 +500,10 @@ bool ProcessFrame(FrameContext& ctx, const Job& job, std::unique_ptr<EventFrameR
   FeedEventsAndFrames(ctx, job, events, t_begin_us, t_end_us, recon->get());
   const cv::Mat raw = (*recon)->Render(t_render_us);
   const cv::Mat raw_pinhole = ApplyRemap(raw, ctx.undistort_map);
-  const cv::Mat events8 = NormalizeContrast(raw_pinhole, ro.percentile_low, ro.percentile_high, ctx.undistort_valid);
-  const cv::Mat activity = ApplyRemap(EventCountImage(last, cam0.width, cam0.height), ctx.undistort_map);
+  const cv::Mat events8 =
+      NormalizeContrast(raw_pinhole, ro.percentile_low, ro.percentile_high, ctx.undistort_valid);
+  const cv::Mat activity =
+      ApplyRemap(EventCountImage(last, cam0.width, cam0.height), ctx.undistort_map);
   totals->t_recon += st.ElapsedSeconds();
 
   st = Timer();
@@ -499,7 +522,8 @@ bool ProcessFrame(FrameContext& ctx, const Job& job, std::unique_ptr<EventFrameR
     fin.log_events = raw_pinhole;
     fin.activity = activity;
     fin.valid = valid;
-    for (const std::string& m : options.fusion_methods) fused.push_back(ToByte(Fuse(m, options.fusion, fin), valid));
+    for (const std::string& m : options.fusion_methods)
+      fused.push_back(ToByte(Fuse(m, options.fusion, fin), valid));
   }
   totals->t_fuse += st.ElapsedSeconds();
 
@@ -559,7 +583,8 @@ FrameTotals ProcessFrames(FrameContext& ctx, std::vector<Job>* jobs) {
     total.events_out_of_sensor += t.events_out_of_sensor;
     total.frames_compensated += t.frames_compensated;
     total.events_compensated_out += t.events_compensated_out;
-    total.compensated_deg.insert(total.compensated_deg.end(), t.compensated_deg.begin(), t.compensated_deg.end());
+    total.compensated_deg.insert(total.compensated_deg.end(), t.compensated_deg.begin(),
+                                 t.compensated_deg.end());
   }
   return total;
 }
@@ -580,9 +605,10 @@ void WriteFolderMetadata(const PrepareInputs& in, const std::vector<Job>& jobs,
     frames_rows.push_back({name, FormatDouble(j.t_s), ranged ? FormatDouble(j.range_m, 6) : "",
                            ranged ? FormatDouble(j.range_sigma_m, 4) : ""});
     const std::optional<GnssSample> g = InterpolateTrack(in.gnss, j.t_s);
-    if (!g) throw Error(Str() << "frame time " << j.t_s << " outside the GNSS track", in.gnss_source);
-    geo_rows.push_back({name, FormatDouble(g->geodetic.lat_deg, 12), FormatDouble(g->geodetic.lon_deg, 12),
-                        FormatDouble(g->geodetic.alt_m, 6),
+    if (!g)
+      throw Error(Str() << "frame time " << j.t_s << " outside the GNSS track", in.gnss_source);
+    geo_rows.push_back({name, FormatDouble(g->geodetic.lat_deg, 12),
+                        FormatDouble(g->geodetic.lon_deg, 12), FormatDouble(g->geodetic.alt_m, 6),
                         std::isfinite(g->h_acc_m) ? FormatDouble(g->h_acc_m, 6) : "",
                         std::isfinite(g->v_acc_m) ? FormatDouble(g->v_acc_m, 6) : ""});
   }
@@ -599,36 +625,42 @@ void WriteFolderMetadata(const PrepareInputs& in, const std::vector<Job>& jobs,
   }
 }
 
-void WritePrepareJson(const PrepareOptions& options, const RecordingDescription& desc, const PrepareInputs& in,
-                      const SpeedRate& speed, bool compensated, size_t rotation_spans,
-                      const std::vector<std::string>& folder_names, const PrepareSummary& summary,
-                      const std::string& out_dir) {
+void WritePrepareJson(const PrepareOptions& options, const RecordingDescription& desc,
+                      const PrepareInputs& in, const SpeedRate& speed, bool compensated,
+                      size_t rotation_spans, const std::vector<std::string>& folder_names,
+                      const PrepareSummary& summary, const std::string& out_dir) {
   const ReconstructionOptions& ro = options.reconstruction;
   nlohmann::json j;
   j["sequence"] = fs::absolute(desc.path).string();
-  j["recording"] = {{"kind", RecordingKindName(desc.kind)}, {"files", desc.files},
-                    {"calibration", desc.calibration_source}, {"notes", desc.notes}};
+  j["recording"] = {{"kind", RecordingKindName(desc.kind)},
+                    {"files", desc.files},
+                    {"calibration", desc.calibration_source},
+                    {"notes", desc.notes}};
   j["rgb_frames"] = summary.rgb_frames;
   j["kept"] = summary.kept;
   j["dropped"] = summary.dropped;
   j["events_read"] = summary.events_read;
   j["events_out_of_sensor"] = summary.events_out_of_sensor;
   j["events_bad_polarity"] = summary.events_bad_polarity;
-  j["speed_normalised_time"] = {{"enabled", speed.enabled()}, {"reference_speed_m_s", speed.reference_speed()},
+  j["speed_normalised_time"] = {{"enabled", speed.enabled()},
+                                {"reference_speed_m_s", speed.reference_speed()},
                                 {"min_rate", options.min_time_rate}};
-  j["rotation_compensation"] = {{"enabled", compensated},
-                                {"frames", summary.frames_rotation_compensated},
-                                {"events_moved_out", summary.events_compensated_out},
-                                {"median_largest_rotation_deg", summary.median_compensated_rotation_deg}};
+  j["rotation_compensation"] = {
+      {"enabled", compensated},
+      {"frames", summary.frames_rotation_compensated},
+      {"events_moved_out", summary.events_compensated_out},
+      {"median_largest_rotation_deg", summary.median_compensated_rotation_deg}};
   j["flight_duration_s"] = summary.flight_duration_s;
   j["seconds"] = summary.seconds;
   j["total_seconds"] = summary.total_seconds;
   j["folders"] = folder_names;
-  j["reconstruction"] = {{"method", ro.method}, {"window_s", ro.window_s}, {"history_s", ro.history_s},
-                         {"contrast_threshold", ro.contrast_threshold}, {"cutoff_hz", ro.cutoff_hz},
-                         {"cutoff_events", ro.cutoff_events}};
-  j["filters"] = {{"max_rate_rad_s", options.rotation.max_rate_rad_s}, {"rotation_guard_s", options.rotation.guard_s},
-                  {"rotation_spans", rotation_spans}, {"min_agl_m", options.altitude.min_agl_m},
+  j["reconstruction"] = {{"method", ro.method},       {"window_s", ro.window_s},
+                         {"history_s", ro.history_s}, {"contrast_threshold", ro.contrast_threshold},
+                         {"cutoff_hz", ro.cutoff_hz}, {"cutoff_events", ro.cutoff_events}};
+  j["filters"] = {{"max_rate_rad_s", options.rotation.max_rate_rad_s},
+                  {"rotation_guard_s", options.rotation.guard_s},
+                  {"rotation_spans", rotation_spans},
+                  {"min_agl_m", options.altitude.min_agl_m},
                   {"spacing_m", options.downsample.spacing_m},
                   {"range_source", in.range.empty() ? "gnss" : "range finder"}};
   j["fusion"] = options.fusion_methods;
@@ -653,10 +685,12 @@ PrepareSummary Prepare(const PrepareOptions& options, Recording& rec, const std:
   std::unique_ptr<EventRotationWarper> warper;
   if (options.rotation_compensation) {
     if (in.imu.empty()) {
-      LogWarning("prepare", Str() << "no IMU samples in " << source << ": events are not rotation-compensated");
+      LogWarning("prepare", Str() << "no IMU samples in " << source
+                                  << ": events are not rotation-compensated");
     } else {
-      const Eigen::Quaterniond cam_from_imu =
-          in.cams[0].cam_from_imu ? in.cams[0].cam_from_imu->rotation : Eigen::Quaterniond::Identity();
+      const Eigen::Quaterniond cam_from_imu = in.cams[0].cam_from_imu
+                                                  ? in.cams[0].cam_from_imu->rotation
+                                                  : Eigen::Quaterniond::Identity();
       gyro = std::make_unique<GyroRotations>(in.imu, cam_from_imu, options.gyro_smoothing_s);
       warper = std::make_unique<EventRotationWarper>(in.cam0);
     }
@@ -676,7 +710,8 @@ PrepareSummary Prepare(const PrepareOptions& options, Recording& rec, const std:
   const SpeedRate speed(options, in, jobs);
   FrameContext ctx{options, rec, in, out_dir, speed, gyro.get(), warper.get(), {}, {}, {}};
   ctx.undistort_map = UndistortMap(in.cam0, in.pinhole0);
-  ApplyRemap(cv::Mat(in.cam0.height, in.cam0.width, CV_8U, cv::Scalar(0)), ctx.undistort_map, &ctx.undistort_valid);
+  ApplyRemap(cv::Mat(in.cam0.height, in.cam0.width, CV_8U, cv::Scalar(0)), ctx.undistort_map,
+             &ctx.undistort_valid);
   FrameTotals totals = ProcessFrames(ctx, &jobs);
   summary.events_read = totals.events_read;
   summary.events_out_of_sensor = totals.events_out_of_sensor;
@@ -706,13 +741,14 @@ PrepareSummary Prepare(const PrepareOptions& options, Recording& rec, const std:
     summary.median_compensated_rotation_deg = deg[deg.size() / 2];
   }
   if (warper)
-    LogInfo("prepare", Str() << "rotation compensation: " << summary.frames_rotation_compensated << " of "
-                             << summary.kept << " frames, median largest rotation removed "
-                             << summary.median_compensated_rotation_deg << " deg, "
-                             << summary.events_compensated_out << " events moved out of the sensor");
+    LogInfo("prepare",
+            Str() << "rotation compensation: " << summary.frames_rotation_compensated << " of "
+                  << summary.kept << " frames, median largest rotation removed "
+                  << summary.median_compensated_rotation_deg << " deg, "
+                  << summary.events_compensated_out << " events moved out of the sensor");
   // Described again: some notes (the Bayer decision) come from reading frames.
-  WritePrepareJson(options, rec.Describe(), in, speed, warper != nullptr, rotation_spans.size(), folder_names,
-                   summary, out_dir);
+  WritePrepareJson(options, rec.Describe(), in, speed, warper != nullptr, rotation_spans.size(),
+                   folder_names, summary, out_dir);
   created.Keep();
   LogInfo("prepare", summary.BriefReport());
   return summary;

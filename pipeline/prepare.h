@@ -30,8 +30,7 @@ struct PrepareOptions {
   ReconstructionOptions reconstruction;
   FusionOptions fusion;
   // Fusion methods to write (FusionMethodNames()); empty = none.
-  std::vector<std::string> fusion_methods = {"brovey", "esri", "mean",
-                                             "gsa",    "glp",  "night"};
+  std::vector<std::string> fusion_methods = {"brovey", "esri", "mean", "gsa", "glp", "night"};
   // Skip stages (GLOMAP style) — e.g. to keep every RGB frame.
   bool skip_rotation_filter = false;
   bool skip_altitude_filter = false;
@@ -69,7 +68,7 @@ struct PrepareOptions {
 };
 
 struct PrepareSummary {
-  int rgb_frames = 0;         // candidates (rows of rgb/frames.csv)
+  int rgb_frames = 0;  // candidates (rows of rgb/frames.csv)
   int kept = 0;
   // Dropped frames per reason: "no_gnss", "no_events", "rotation",
   // "altitude", "spacing", "max_frames".
@@ -82,7 +81,7 @@ struct PrepareSummary {
   int frames_rotation_compensated = 0;
   int64_t events_compensated_out = 0;
   double median_compensated_rotation_deg = 0;
-  double flight_duration_s = 0;      // last - first RGB frame time
+  double flight_duration_s = 0;           // last - first RGB frame time
   std::map<std::string, double> seconds;  // per stage
   double total_seconds = 0;
   std::vector<std::string> folders;  // written frames folders (absolute)

@@ -36,8 +36,9 @@ void ReportEventDefects(const EventDefects& defects, const EventGeometry& geomet
   std::string what = defects.Describe(geometry);
   if (outside_calibration > 0)
     what += (what.empty() ? "" : "; ") + std::to_string(outside_calibration) +
-            " events (counted per frame window) outside the calibrated " + std::to_string(calibrated.width) +
-            "x" + std::to_string(calibrated.height) + " event camera";
+            " events (counted per frame window) outside the calibrated " +
+            std::to_string(calibrated.width) + "x" + std::to_string(calibrated.height) +
+            " event camera";
   if (what.empty()) return;
   if (strict) throw Error(what + " (refused under --strict)", source, "x, y, p");
   LogWarning("prepare", source + ": " + what + ", dropped (--strict refuses such a recording)");

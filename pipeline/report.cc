@@ -9,9 +9,12 @@ namespace evortho {
 
 std::string QualityName(Quality q) {
   switch (q) {
-    case Quality::kGreen: return "green";
-    case Quality::kOrange: return "orange";
-    case Quality::kRed: return "red";
+    case Quality::kGreen:
+      return "green";
+    case Quality::kOrange:
+      return "orange";
+    case Quality::kRed:
+      return "red";
   }
   return "red";
 }

@@ -17,7 +17,6 @@ std::string QualityName(Quality q);
 
 // Writes the report files beside `mosaic_path`; returns their paths.
 void WriteBuildReport(const BuildSummary& summary, const Scene& scene,
-                      const std::string& mosaic_path, std::string* json_path,
-                      std::string* md_path);
+                      const std::string& mosaic_path, std::string* json_path, std::string* md_path);
 
 }  // namespace evortho

@@ -12,7 +12,8 @@ namespace evortho::report_internal {
 
 Quality Grade(double v, double green, double orange, bool higher_is_better) {
   if (!std::isfinite(v)) return Quality::kRed;
-  if (higher_is_better) return v >= green ? Quality::kGreen : v >= orange ? Quality::kOrange : Quality::kRed;
+  if (higher_is_better)
+    return v >= green ? Quality::kGreen : v >= orange ? Quality::kOrange : Quality::kRed;
   return v <= green ? Quality::kGreen : v <= orange ? Quality::kOrange : Quality::kRed;
 }
 
@@ -62,20 +63,25 @@ std::vector<Check> QualityChecks(const BuildSummary& s, const ReportFigures& f) 
   // Checks (Pix4D-style thresholds, scaled to this pipeline).
   std::vector<Check> checks;
   const bool sfm_ran = s.sfm.ran;
-  checks.push_back({"Images registered", Str() << registered << " of " << s.images_in << " (" << Fmt(registered_pct, 1) << " %)",
-                    Grade(registered_pct, 95, 60, true), "green >= 95 %, orange >= 60 %"});
+  checks.push_back(
+      {"Images registered",
+       Str() << registered << " of " << s.images_in << " (" << Fmt(registered_pct, 1) << " %)",
+       Grade(registered_pct, 95, 60, true), "green >= 95 %, orange >= 60 %"});
   if (sfm_ran) {
     checks.push_back({"Median keypoints per image", std::to_string(s.sfm.median_keypoints),
-                      Grade(s.sfm.median_keypoints, 2000, 500, true), "green >= 2000, orange >= 500"});
+                      Grade(s.sfm.median_keypoints, 2000, 500, true),
+                      "green >= 2000, orange >= 500"});
     checks.push_back({"Median matches per verified pair", std::to_string(s.sfm.median_matches),
                       Grade(s.sfm.median_matches, 200, 50, true), "green >= 200, orange >= 50"});
-    checks.push_back({"Reprojection RMSE", Fmt(s.sfm.rmse_px, 3) + " px", Grade(s.sfm.rmse_px, 1.0, 2.0, false),
-                      "green <= 1 px, orange <= 2 px"});
+    checks.push_back({"Reprojection RMSE", Fmt(s.sfm.rmse_px, 3) + " px",
+                      Grade(s.sfm.rmse_px, 1.0, 2.0, false), "green <= 1 px, orange <= 2 px"});
     const double focal_change = s.sfm.focal_initial_px > 0
-                                    ? 100.0 * std::abs(s.sfm.focal_final_px - s.sfm.focal_initial_px) / s.sfm.focal_initial_px
+                                    ? 100.0 *
+                                          std::abs(s.sfm.focal_final_px - s.sfm.focal_initial_px) /
+                                          s.sfm.focal_initial_px
                                     : std::nan("");
-    checks.push_back({"Focal length change", Fmt(focal_change, 2) + " %", Grade(focal_change, 5, 15, false),
-                      "green <= 5 %, orange <= 15 %"});
+    checks.push_back({"Focal length change", Fmt(focal_change, 2) + " %",
+                      Grade(focal_change, 5, 15, false), "green <= 5 %, orange <= 15 %"});
     // An image the registered ones mostly see should have registered.
     std::string overlapped;
     int num_overlapped = 0;
@@ -91,34 +97,38 @@ std::vector<Check> QualityChecks(const BuildSummary& s, const ReportFigures& f) 
   if (sfm_ran && s.sfm.datum_valid) {
     // Scale and place are only as good as what fixed them.
     checks.push_back({"Ground scale uncertainty (1 sigma)",
-                      Fmt(s.sfm.scale_sigma_percent, 3) + " % (from " + s.sfm.scale_sources + "; GNSS sigma " +
-                          s.sfm.datum_source + ")" +
+                      Fmt(s.sfm.scale_sigma_percent, 3) + " % (from " + s.sfm.scale_sources +
+                          "; GNSS sigma " + s.sfm.datum_source + ")" +
                           (s.sfm.datum_advice.empty() ? "" : "; " + s.sfm.datum_advice),
-                      Grade(s.sfm.scale_sigma_percent, 1, 3, false), "green <= 1 %, orange <= 3 %"});
-    checks.push_back({"Absolute horizontal accuracy at the edge (95 %)", Fmt(s.sfm.horizontal_95_m, 3) + " m",
-                      Grade(s.sfm.horizontal_95_m, 1e9, 1e9, false), "reported (1 sigma position " +
-                          Fmt(s.sfm.horizontal_sigma_m, 3) + " m, ground height " +
-                          Fmt(s.sfm.ground_height_sigma_m, 3) + " m)"});
+                      Grade(s.sfm.scale_sigma_percent, 1, 3, false),
+                      "green <= 1 %, orange <= 3 %"});
+    checks.push_back({"Absolute horizontal accuracy at the edge (95 %)",
+                      Fmt(s.sfm.horizontal_95_m, 3) + " m",
+                      Grade(s.sfm.horizontal_95_m, 1e9, 1e9, false),
+                      "reported (1 sigma position " + Fmt(s.sfm.horizontal_sigma_m, 3) +
+                          " m, ground height " + Fmt(s.sfm.ground_height_sigma_m, 3) + " m)"});
   }
   const ControlPointSummary& cps = s.control_points;
   if (cps.checkpoints_evaluated > 0) {
     const double h = cps.checkpoint_rmse_m.head<2>().norm() / std::sqrt(2.0);
-    checks.push_back({"Checkpoints (held out) RMSE X / Y / Z",
-                      Fmt(cps.checkpoint_rmse_m.x(), 3) + " / " + Fmt(cps.checkpoint_rmse_m.y(), 3) + " / " +
-                          Fmt(cps.checkpoint_rmse_m.z(), 3) + " m (" + std::to_string(cps.checkpoints_evaluated) +
-                          " points)",
-                      Grade(h, 0.05, 0.2, false), "green <= 5 cm per horizontal axis, orange <= 20 cm"});
+    checks.push_back(
+        {"Checkpoints (held out) RMSE X / Y / Z",
+         Fmt(cps.checkpoint_rmse_m.x(), 3) + " / " + Fmt(cps.checkpoint_rmse_m.y(), 3) + " / " +
+             Fmt(cps.checkpoint_rmse_m.z(), 3) + " m (" +
+             std::to_string(cps.checkpoints_evaluated) + " points)",
+         Grade(h, 0.05, 0.2, false), "green <= 5 cm per horizontal axis, orange <= 20 cm"});
   }
   if (cps.gcps_evaluated > 0) {
-    checks.push_back({"GCP residuals RMSE X / Y / Z",
-                      Fmt(cps.gcp_rmse_m.x(), 3) + " / " + Fmt(cps.gcp_rmse_m.y(), 3) + " / " +
-                          Fmt(cps.gcp_rmse_m.z(), 3) + " m (" + std::to_string(cps.gcps_evaluated) + " points)",
-                      Grade(cps.gcp_rmse_m.norm(), 0.1, 0.3, false), "green <= 10 cm, orange <= 30 cm"});
+    checks.push_back(
+        {"GCP residuals RMSE X / Y / Z",
+         Fmt(cps.gcp_rmse_m.x(), 3) + " / " + Fmt(cps.gcp_rmse_m.y(), 3) + " / " +
+             Fmt(cps.gcp_rmse_m.z(), 3) + " m (" + std::to_string(cps.gcps_evaluated) + " points)",
+         Grade(cps.gcp_rmse_m.norm(), 0.1, 0.3, false), "green <= 10 cm, orange <= 30 cm"});
   }
   checks.push_back({"Camera positions vs GNSS (horizontal RMSE)", Fmt(rms_h, 3) + " m",
                     Grade(rms_h, 5, 15, false), "green <= 5 m, orange <= 15 m"});
-  checks.push_back({"Median overlap", Fmt(median_overlap, 1) + " frames", Grade(median_overlap, 5, 2, true),
-                    "green >= 5 frames, orange >= 2"});
+  checks.push_back({"Median overlap", Fmt(median_overlap, 1) + " frames",
+                    Grade(median_overlap, 5, 2, true), "green >= 5 frames, orange >= 2"});
   return checks;
 }
 

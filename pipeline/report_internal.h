@@ -37,7 +37,7 @@ struct ReportFigures {
   // largest horizontal residual (m).
   std::vector<double> res_h, res_v;
   double rms_h = 0, rms_v = 0, max_h = 0;
-  double covered_m2 = 0;  // mosaic pixels with data x cell area
+  double covered_m2 = 0;                 // mosaic pixels with data x cell area
   double median_overlap = std::nan("");  // frames per covered cell
   std::string overlap_png, cameras_png;  // picture paths
 };
@@ -55,9 +55,8 @@ double WriteReportPictures(const BuildSummary& s, const Scene& scene,
                            const std::string& mosaic_path, const ReportFigures& figures);
 
 // <mosaic>.report.json (pipeline/report_json.cc).
-nlohmann::json ReportJson(const BuildSummary& s, const Scene& scene,
-                          const std::string& mosaic_path, const ReportFigures& figures,
-                          const std::vector<Check>& checks);
+nlohmann::json ReportJson(const BuildSummary& s, const Scene& scene, const std::string& mosaic_path,
+                          const ReportFigures& figures, const std::vector<Check>& checks);
 // <mosaic>.report.md (pipeline/report_markdown.cc).
 std::string ReportMarkdown(const BuildSummary& s, const Scene& scene,
                            const std::string& mosaic_path, const ReportFigures& figures,

@@ -21,14 +21,19 @@ std::string ReportMarkdown(const BuildSummary& s, const Scene& scene,
   const std::string& cameras_png = f.cameras_png;
   std::ostringstream md;
   md << "# Quality report: " << fs::path(mosaic_path).filename().string() << "\n\n";
-  md << "Mode: **" << s.mode_used << "**. " << s.images_in << " images in, " << registered << " registered";
+  md << "Mode: **" << s.mode_used << "**. " << s.images_in << " images in, " << registered
+     << " registered";
   if (!s.input.skipped.empty()) md << ", " << s.input.skipped.size() << " skipped at load";
   md << ".\n\n## Checks\n\n| check | value | status | rule |\n|---|---|---|---|\n";
   for (const auto& c : checks)
-    md << "| " << c.name << " | " << c.value << " | " << (c.quality == Quality::kGreen ? "🟢" : c.quality == Quality::kOrange ? "🟠" : "🔴")
+    md << "| " << c.name << " | " << c.value << " | "
+       << (c.quality == Quality::kGreen    ? "🟢"
+           : c.quality == Quality::kOrange ? "🟠"
+                                           : "🔴")
        << " " << QualityName(c.quality) << " | " << c.rule << " |\n";
   md << "\n## Images\n\n- found " << s.input.images_found << ", loaded " << s.input.images_loaded
-     << " (positions: " << s.input.position_source << "; camera: " << s.input.camera_source << ")\n";
+     << " (positions: " << s.input.position_source << "; camera: " << s.input.camera_source
+     << ")\n";
   for (const auto& k : s.input.skipped) md << "- skipped: " << k << "\n";
   if (!s.selection.left_out.empty())
     md << "- left out of the mosaic: " << s.selection.below_min_agl << " below --min-agl, "
@@ -37,10 +42,11 @@ std::string ReportMarkdown(const BuildSummary& s, const Scene& scene,
        << " m)\n";
   if (s.sfm.unregistered_images.size() == s.sfm.unregistered.size()) {
     for (const auto& u : s.sfm.unregistered_images) {
-      md << "- not registered by SfM: " << u.name << ": **" << UnregisteredReasonName(u.reason) << "** ("
-         << u.detail << ")";
+      md << "- not registered by SfM: " << u.name << ": **" << UnregisteredReasonName(u.reason)
+         << "** (" << u.detail << ")";
       if (u.overlap_with_registered >= 0)
-        md << "; registered images see " << std::lround(100 * u.overlap_with_registered) << " % of it";
+        md << "; registered images see " << std::lround(100 * u.overlap_with_registered)
+           << " % of it";
       md << "\n";
     }
   } else {
@@ -52,26 +58,35 @@ std::string ReportMarkdown(const BuildSummary& s, const Scene& scene,
           " and set aside\n";
   if (!s.sfm.unregistered.empty())
     md << "- of the unregistered images, " << s.sfm.num_neighbour_poses
-       << " take their GNSS position and the offset and attitude of the nearest registered image in time;"
+       << " take their GNSS position and the offset and attitude of the nearest registered image "
+          "in time;"
           " the others keep their direct pose (`source` in poses.csv)\n";
   if (!s.sfm.unregistered_images.empty()) {
-    md << "\n### Pairs tried for the unregistered images\n\n| image | with | matcher | outcome | putative | inliers |\n"
+    md << "\n### Pairs tried for the unregistered images\n\n| image | with | matcher | outcome | "
+          "putative | inliers |\n"
           "|---|---|---|---|---|---|\n";
     for (const auto& u : s.sfm.unregistered_images)
       for (const auto& p : u.pairs)
         md << "| " << u.name << " | " << p.partner << " | " << MatchStageName(p.stage) << " | "
-           << PairOutcomeName(p.outcome) << " | " << p.num_putative << " | " << p.num_inliers << " |\n";
+           << PairOutcomeName(p.outcome) << " | " << p.num_putative << " | " << p.num_inliers
+           << " |\n";
   }
   if (sfm_ran) {
-    md << "\n## Structure from motion\n\n" << (s.sfm.success ? "" : "**Failed**: ") << s.sfm.message << "\n\n"
-       << (s.resumed.any() ? "- " + s.resumed.BriefReport() + " (work folder; --no-cache to recompute)\n" : "")
+    md << "\n## Structure from motion\n\n"
+       << (s.sfm.success ? "" : "**Failed**: ") << s.sfm.message << "\n\n"
+       << (s.resumed.any()
+               ? "- " + s.resumed.BriefReport() + " (work folder; --no-cache to recompute)\n"
+               : "")
        << "- median keypoints per image: " << s.sfm.median_keypoints << "\n"
-       << "- verified pairs: " << s.sfm.num_verified_pairs << ", median inlier matches: " << s.sfm.median_matches << "\n"
+       << "- verified pairs: " << s.sfm.num_verified_pairs
+       << ", median inlier matches: " << s.sfm.median_matches << "\n"
        << "- lost pairs matched again: " << s.sfm.num_pairs_recovered_by_priors << " of "
        << s.sfm.num_pairs_tried_by_priors << " verified in bands of the direct poses, "
        << s.sfm.num_pairs_recovered_by_model << " of " << s.sfm.num_pairs_tried_by_model
-       << " in bands of the model; " << s.sfm.num_registered_by_pnp << " left-over images registered by PnP\n"
-       << "- 3D points: " << s.sfm.num_points << ", mean track length " << Fmt(s.sfm.mean_track_length, 2) << "\n"
+       << " in bands of the model; " << s.sfm.num_registered_by_pnp
+       << " left-over images registered by PnP\n"
+       << "- 3D points: " << s.sfm.num_points << ", mean track length "
+       << Fmt(s.sfm.mean_track_length, 2) << "\n"
        << "- reprojection RMSE: " << Fmt(s.sfm.rmse_px, 3) << " px\n"
        << "- focal length: initial " << Fmt(s.sfm.focal_initial_px, 1) << " px, optimised "
        << Fmt(s.sfm.focal_final_px, 1) << " px\n";
@@ -79,23 +94,31 @@ std::string ReportMarkdown(const BuildSummary& s, const Scene& scene,
     for (const auto& c : s.sfm.attitude_contradictions)
       md << "- given attitude contradicted by the images, not used as given: " << c << "\n";
   }
-  md << "\n## Cameras (final intrinsics)\n\n| id | size | fx | fy | cx | cy | distortion |\n|---|---|---|---|---|---|---|\n";
+  md << "\n## Cameras (final intrinsics)\n\n| id | size | fx | fy | cx | cy | distortion "
+        "|\n|---|---|---|---|---|---|---|\n";
   for (const auto& [id, c] : scene.cameras)
-    md << "| " << id << " | " << c.width << "x" << c.height << " | " << Fmt(c.fx, 1) << " | " << Fmt(c.fy, 1) << " | "
-       << Fmt(c.cx, 1) << " | " << Fmt(c.cy, 1) << " | " << DistortionModelName(c.distortion) << " "
-       << Fmt(c.coeffs[0], 4) << " " << Fmt(c.coeffs[1], 4) << " |\n";
-  md << "\n## Camera positions vs GNSS\n\nhorizontal RMSE " << Fmt(rms_h, 3) << " m (max " << Fmt(max_h, 3)
-     << " m), vertical RMSE " << Fmt(rms_v, 3) << " m over " << res_h.size() << " images.\n";
+    md << "| " << id << " | " << c.width << "x" << c.height << " | " << Fmt(c.fx, 1) << " | "
+       << Fmt(c.fy, 1) << " | " << Fmt(c.cx, 1) << " | " << Fmt(c.cy, 1) << " | "
+       << DistortionModelName(c.distortion) << " " << Fmt(c.coeffs[0], 4) << " "
+       << Fmt(c.coeffs[1], 4) << " |\n";
+  md << "\n## Camera positions vs GNSS\n\nhorizontal RMSE " << Fmt(rms_h, 3) << " m (max "
+     << Fmt(max_h, 3) << " m), vertical RMSE " << Fmt(rms_v, 3) << " m over " << res_h.size()
+     << " images.\n";
   md << "\n## Output\n\n- " << o.width << " x " << o.height << " px at " << Fmt(o.resolution_m, 4)
      << " m/px (median input GSD " << Fmt(o.median_gsd_m, 4) << " m), EPSG:" << o.epsg << "\n"
      << "- covered area " << Fmt(covered_m2, 0) << " m² (" << Fmt(covered_m2 / 1e4, 3) << " ha)\n"
-     << "- surface: " << o.surface << "; ground from " << GroundSourceName(s.direct.ground_source) << "\n";
+     << "- surface: " << o.surface << "; ground from " << GroundSourceName(s.direct.ground_source)
+     << "\n";
   md << "\n## Time and memory\n\n| stage | seconds | peak RSS (MB) |\n|---|---|---|\n";
   for (const auto& t : s.timings)
-    md << "| " << t.stage << " | " << Fmt(t.seconds, 1) << " | " << Fmt(t.peak_rss_bytes / 1048576.0, 0) << " |\n";
-  md << "| **total** | " << Fmt(s.seconds, 1) << " | " << Fmt(s.peak_rss_bytes / 1048576.0, 0) << " |\n";
-  md << "\n## Pictures\n\nOverlap (frames seeing each ground cell):\n\n![overlap](" << fs::path(overlap_png).filename().string()
-     << ")\n\nCamera positions over the mosaic (green: SfM, orange: direct, blue: given; red line to the GNSS position):\n\n![cameras]("
+    md << "| " << t.stage << " | " << Fmt(t.seconds, 1) << " | "
+       << Fmt(t.peak_rss_bytes / 1048576.0, 0) << " |\n";
+  md << "| **total** | " << Fmt(s.seconds, 1) << " | " << Fmt(s.peak_rss_bytes / 1048576.0, 0)
+     << " |\n";
+  md << "\n## Pictures\n\nOverlap (frames seeing each ground cell):\n\n![overlap]("
+     << fs::path(overlap_png).filename().string()
+     << ")\n\nCamera positions over the mosaic (green: SfM, orange: direct, blue: given; red line "
+        "to the GNSS position):\n\n![cameras]("
      << fs::path(cameras_png).filename().string() << ")\n";
   return md.str();
 }

@@ -84,7 +84,8 @@ double WriteReportPictures(const BuildSummary& s, const Scene& scene,
   const std::string& overlap_png = f.overlap_png;
   const std::string& cameras_png = f.cameras_png;
   const OrthoSummary& o = s.ortho;
-  Grid g{o.geotransform[0], o.geotransform[3], o.geotransform[1], o.geotransform[5], o.width, o.height};
+  Grid g{o.geotransform[0], o.geotransform[3], o.geotransform[1],
+         o.geotransform[5], o.width,           o.height};
   const double scale = 512.0 / std::max(1, std::max(o.width, o.height));
   const int cols = std::max(1, static_cast<int>(std::round(o.width * std::min(1.0, scale))));
   const int rows = std::max(1, static_cast<int>(std::round(o.height * std::min(1.0, scale))));
@@ -108,13 +109,16 @@ double WriteReportPictures(const BuildSummary& s, const Scene& scene,
       cv::Mat sc;
       cv::applyColorMap(swatch, sc, cv::COLORMAP_VIRIDIS);
       const cv::Vec3b v = sc.at<cv::Vec3b>(0, 0);
-      cv::rectangle(colour, cv::Rect(4 + (k - 1) * 14, 4, 14, 10), cv::Scalar(v[0], v[1], v[2]), cv::FILLED);
+      cv::rectangle(colour, cv::Rect(4 + (k - 1) * 14, 4, 14, 10), cv::Scalar(v[0], v[1], v[2]),
+                    cv::FILLED);
     }
-    cv::putText(colour, "1..10+ frames", cv::Point(4, 28), cv::FONT_HERSHEY_SIMPLEX, 0.4, cv::Scalar(0, 0, 0), 1);
+    cv::putText(colour, "1..10+ frames", cv::Point(4, 28), cv::FONT_HERSHEY_SIMPLEX, 0.4,
+                cv::Scalar(0, 0, 0), 1);
     WriteImageAtomic(overlap_png, colour);
 
     cv::Mat alpha;
-    cv::Mat preview = ReadPreview(o.output_path.empty() ? mosaic_path : o.output_path, cols, rows, &alpha);
+    cv::Mat preview =
+        ReadPreview(o.output_path.empty() ? mosaic_path : o.output_path, cols, rows, &alpha);
     if (!preview.empty()) {
       preview.setTo(cv::Scalar(255, 255, 255), alpha == 0);
       for (const auto& im : scene.images) {

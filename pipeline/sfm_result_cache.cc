@@ -23,14 +23,16 @@ void PutReport(const SfmReport& s, CacheWriter* w) {
   w->Put(s.ran);
   w->Put(s.success);
   w->PutString(s.message);
-  for (int v : {s.num_images, s.num_registered, s.num_neighbour_poses, s.num_axis_outliers, s.num_points,
-                s.median_keypoints, s.median_matches, s.num_verified_pairs, s.num_pairs_recovered_by_priors,
-                s.num_pairs_tried_by_priors, s.num_pairs_recovered_by_model, s.num_pairs_tried_by_model,
-                s.num_registered_by_pnp})
+  for (int v :
+       {s.num_images, s.num_registered, s.num_neighbour_poses, s.num_axis_outliers, s.num_points,
+        s.median_keypoints, s.median_matches, s.num_verified_pairs, s.num_pairs_recovered_by_priors,
+        s.num_pairs_tried_by_priors, s.num_pairs_recovered_by_model, s.num_pairs_tried_by_model,
+        s.num_registered_by_pnp})
     w->Put<int32_t>(v);
-  for (double v : {s.rmse_px, s.mean_track_length, s.gnss_rms_h_m, s.gnss_rms_v_m, s.focal_initial_px,
-                   s.focal_final_px, s.scale_sigma_percent, s.horizontal_sigma_m, s.height_sigma_m,
-                   s.ground_height_sigma_m, s.horizontal_95_m, s.seconds})
+  for (double v :
+       {s.rmse_px, s.mean_track_length, s.gnss_rms_h_m, s.gnss_rms_v_m, s.focal_initial_px,
+        s.focal_final_px, s.scale_sigma_percent, s.horizontal_sigma_m, s.height_sigma_m,
+        s.ground_height_sigma_m, s.horizontal_95_m, s.seconds})
     w->Put(v);
   w->Put(s.datum_valid);
   PutStrings(s.unregistered, w);
@@ -58,14 +60,16 @@ SfmReport GetReport(CacheReader* r) {
   s.ran = r->Get<bool>();
   s.success = r->Get<bool>();
   s.message = r->GetString();
-  for (int* v : {&s.num_images, &s.num_registered, &s.num_neighbour_poses, &s.num_axis_outliers, &s.num_points,
-                 &s.median_keypoints, &s.median_matches, &s.num_verified_pairs, &s.num_pairs_recovered_by_priors,
-                 &s.num_pairs_tried_by_priors, &s.num_pairs_recovered_by_model, &s.num_pairs_tried_by_model,
-                 &s.num_registered_by_pnp})
+  for (int* v :
+       {&s.num_images, &s.num_registered, &s.num_neighbour_poses, &s.num_axis_outliers,
+        &s.num_points, &s.median_keypoints, &s.median_matches, &s.num_verified_pairs,
+        &s.num_pairs_recovered_by_priors, &s.num_pairs_tried_by_priors,
+        &s.num_pairs_recovered_by_model, &s.num_pairs_tried_by_model, &s.num_registered_by_pnp})
     *v = r->Get<int32_t>();
-  for (double* v : {&s.rmse_px, &s.mean_track_length, &s.gnss_rms_h_m, &s.gnss_rms_v_m, &s.focal_initial_px,
-                    &s.focal_final_px, &s.scale_sigma_percent, &s.horizontal_sigma_m, &s.height_sigma_m,
-                    &s.ground_height_sigma_m, &s.horizontal_95_m, &s.seconds})
+  for (double* v :
+       {&s.rmse_px, &s.mean_track_length, &s.gnss_rms_h_m, &s.gnss_rms_v_m, &s.focal_initial_px,
+        &s.focal_final_px, &s.scale_sigma_percent, &s.horizontal_sigma_m, &s.height_sigma_m,
+        &s.ground_height_sigma_m, &s.horizontal_95_m, &s.seconds})
     *v = r->Get<double>();
   s.datum_valid = r->Get<bool>();
   s.unregistered = GetStrings(r);
@@ -143,7 +147,8 @@ void WriteSfmResultCache(const std::string& path, uint64_t key, const SfmReport&
       while (from < before.images.size() &&
              (before.images[from].image_id != im.image_id || before.images[from].name != im.name))
         ++from;
-      if (from == before.images.size()) throw Error("SfM result cache: an image not in the input: " + im.name, path);
+      if (from == before.images.size())
+        throw Error("SfM result cache: an image not in the input: " + im.name, path);
       CachedImage ci;
       ci.index = static_cast<int32_t>(from++);
       ci.pose_source = im.pose_source;
@@ -200,7 +205,8 @@ CacheReadOutcome ReadSfmResultCache(const std::string& path, uint64_t key, SfmRe
       if (ci.index < 0 || ci.index >= static_cast<int>(scene->images.size())) return malformed();
       Image im = scene->images[ci.index];
       im.pose_source = ci.pose_source;
-      im.cam_from_world.rotation.coeffs() << ci.rotation[0], ci.rotation[1], ci.rotation[2], ci.rotation[3];
+      im.cam_from_world.rotation.coeffs() << ci.rotation[0], ci.rotation[1], ci.rotation[2],
+          ci.rotation[3];
       for (int k = 0; k < 3; ++k) im.cam_from_world.translation[k] = ci.translation[k];
       out.images.push_back(std::move(im));
     }

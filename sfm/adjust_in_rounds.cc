@@ -6,7 +6,8 @@
 namespace evortho {
 
 RoundsResult AdjustInRounds(const SfmOptions& options, int first, const RoundInputs& in,
-                            Scene* work_scene, TrackModel* model, BundleAdjustmentOptions* ba_options,
+                            Scene* work_scene, TrackModel* model,
+                            BundleAdjustmentOptions* ba_options,
                             std::vector<BundleAdjustmentSummary>* rounds) {
   Scene& work = *work_scene;
   BundleAdjustmentOptions& ba = *ba_options;
@@ -25,7 +26,8 @@ RoundsResult AdjustInRounds(const SfmOptions& options, int first, const RoundInp
     std::vector<char> in_ba(n, 0);
     for (int i = 0; i < n; ++i) in_ba[i] = active[i] && per_image[i] >= 6;
     ba = RoundOptions(options, ba, r, work.calibrated_camera_ids);
-    BundleAdjustmentSummary bs = BundleAdjust(ba, model->observations, in_ba, *in.camera_priors, &work);
+    BundleAdjustmentSummary bs =
+        BundleAdjust(ba, model->observations, in_ba, *in.camera_priors, &work);
     if (!bs.success) {
       result.outcome = RoundsOutcome::kBundleFailed;
       result.message = bs.message;
@@ -39,8 +41,8 @@ RoundsResult AdjustInRounds(const SfmOptions& options, int first, const RoundInp
   }
   progress.Finish();
   // Final model: observations within the last threshold.
-  TriangulateTracks(options.triangulation, options.round_thresholds_px.back(), *in.features, active, &work,
-                    model);
+  TriangulateTracks(options.triangulation, options.round_thresholds_px.back(), *in.features, active,
+                    &work, model);
   return result;
 }
 

@@ -14,8 +14,8 @@ constexpr const char* kStage = "sfm";
 
 }  // namespace
 
-int RejectAxisOutliers(double max_axis_deviation_deg, const Scene& work, std::vector<char>* registered_flags,
-                       RegistrationLog* log_out) {
+int RejectAxisOutliers(double max_axis_deviation_deg, const Scene& work,
+                       std::vector<char>* registered_flags, RegistrationLog* log_out) {
   std::vector<char>& registered = *registered_flags;
   RegistrationLog& log = *log_out;
   const int n = static_cast<int>(registered.size());
@@ -41,7 +41,8 @@ int RejectAxisOutliers(double max_axis_deviation_deg, const Scene& work, std::ve
           std::acos(std::clamp(axis_of(i).dot(median_axis), -1.0, 1.0)) * 180 / M_PI;
       if (deviation_deg <= max_axis_deviation_deg) continue;
       registered[i] = 0;
-      log.Decide(i, UnregisteredReason::kAxisOutlier, Str() << deviation_deg << " deg from its camera's median axis");
+      log.Decide(i, UnregisteredReason::kAxisOutlier,
+                 Str() << deviation_deg << " deg from its camera's median axis");
       ++num_axis_outliers;
       LogWarning(kStage, Str() << work.images[i].name << " unregistered: its optical axis is "
                                << deviation_deg << " deg from the median of camera " << camera_id

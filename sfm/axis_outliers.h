@@ -16,7 +16,7 @@ namespace evortho {
 // Unregisters every registered image whose optical axis is more than
 // max_axis_deviation_deg from its camera's median axis (reason
 // kAxisOutlier in `log`, a warning each). Returns how many.
-int RejectAxisOutliers(double max_axis_deviation_deg, const Scene& work, std::vector<char>* registered,
-                       RegistrationLog* log);
+int RejectAxisOutliers(double max_axis_deviation_deg, const Scene& work,
+                       std::vector<char>* registered, RegistrationLog* log);
 
 }  // namespace evortho

@@ -44,15 +44,18 @@ bool BundleAdjustmentOptions::Check(std::string* error) const {
   if (!(gnss_loss_scale > 0)) return fail("gnss_loss_scale must be > 0");
   if (!(gnss_bias_knot_s >= 0) || !(gnss_bias_fraction >= 0 && gnss_bias_fraction < 1) ||
       !(gnss_bias_tau_s > 0) || !(gnss_bias_scale_sigma > 0))
-    return fail("gnss_bias_knot_s must be >= 0, gnss_bias_fraction in [0, 1), gnss_bias_tau_s > 0, "
-                "gnss_bias_scale_sigma > 0");
+    return fail(
+        "gnss_bias_knot_s must be >= 0, gnss_bias_fraction in [0, 1), gnss_bias_tau_s > 0, "
+        "gnss_bias_scale_sigma > 0");
   if (!(gnss_sigma_v_m >= 0)) return fail("gnss_sigma_v_m must be >= 0");
   if (!(gauge_sigma_m > 0)) return fail("gauge_sigma_m must be > 0");
-  if (!(relative_altitude_sigma_m > 0) || !(relative_altitude_offset_sigma_m > 0) || !(ground_up_sigma_m > 0) ||
-      !(height_loss_scale > 0) || !std::isfinite(relative_altitude_sigma_m + relative_altitude_offset_sigma_m +
-                                                 ground_up_sigma_m + height_loss_scale))
-    return fail("relative_altitude_sigma_m, relative_altitude_offset_sigma_m, ground_up_sigma_m and "
-                "height_loss_scale must be finite and > 0");
+  if (!(relative_altitude_sigma_m > 0) || !(relative_altitude_offset_sigma_m > 0) ||
+      !(ground_up_sigma_m > 0) || !(height_loss_scale > 0) ||
+      !std::isfinite(relative_altitude_sigma_m + relative_altitude_offset_sigma_m +
+                     ground_up_sigma_m + height_loss_scale))
+    return fail(
+        "relative_altitude_sigma_m, relative_altitude_offset_sigma_m, ground_up_sigma_m and "
+        "height_loss_scale must be finite and > 0");
   if (ground_up_m && !std::isfinite(*ground_up_m)) return fail("ground_up_m must be finite");
   if (ground_points_per_image < 3 || !(ground_point_radius > 0 && ground_point_radius <= 1))
     return fail("ground_points_per_image must be >= 3 and ground_point_radius in (0, 1]");
@@ -94,11 +97,13 @@ namespace {
 std::string HeightPriorsBrief(const BundleAdjustmentSummary& s) {
   std::string out;
   if (s.num_range_priors > 0)
-    out += Str() << ", " << s.num_range_priors << " range priors (RMS " << s.range_residual_rms_m << " m)";
+    out += Str() << ", " << s.num_range_priors << " range priors (RMS " << s.range_residual_rms_m
+                 << " m)";
   if (s.num_relative_altitude_priors > 0)
     out += Str() << ", " << s.num_relative_altitude_priors << " relative altitude priors (offset "
                  << s.relative_altitude_offset_m << " m)";
-  if (s.num_ground_up_priors > 0) out += Str() << ", ground height prior on " << s.num_ground_up_priors << " images";
+  if (s.num_ground_up_priors > 0)
+    out += Str() << ", ground height prior on " << s.num_ground_up_priors << " images";
   return out;
 }
 
@@ -134,15 +139,17 @@ namespace {
 // on the points under each used image.
 void AddCameraToGroundPriors(const BundleAdjustmentOptions& options,
                              const std::vector<BaObservation>& observations, Scene* scene,
-                             BundleProblem* bp, ceres::Problem* problem, BundleAdjustmentSummary* summary) {
+                             BundleProblem* bp, ceres::Problem* problem,
+                             BundleAdjustmentSummary* summary) {
   std::vector<char> point_used(scene->points.size(), 0);
   for (size_t p = 0; p < scene->points.size(); ++p) point_used[p] = bp->active_obs_count[p] >= 2;
   bp->ground_points =
-      GroundPointsUnderImages(*scene, observations, bp->image_used, point_used, options.ground_points_per_image,
-                              options.ground_point_radius);
+      GroundPointsUnderImages(*scene, observations, bp->image_used, point_used,
+                              options.ground_points_per_image, options.ground_point_radius);
   if (options.refine_poses) {
-    const HeightPriorCounts hc = AddHeightPriors(options, bp->ground_points, scene,
-                                                 {&bp->q_cw, &bp->centers, &bp->relative_altitude_offset}, problem);
+    const HeightPriorCounts hc =
+        AddHeightPriors(options, bp->ground_points, scene,
+                        {&bp->q_cw, &bp->centers, &bp->relative_altitude_offset}, problem);
     summary->num_range_priors = hc.range;
     summary->num_relative_altitude_priors = hc.relative_altitude;
     summary->num_ground_up_priors = hc.ground_up;
@@ -174,8 +181,9 @@ void WriteBackBlocks(const BundleProblem& bp, Scene* scene) {
 }
 
 // Final errors, a posteriori sigma and the GNSS bias figures.
-void SummarizeSolution(const std::vector<BaObservation>& observations, const std::vector<char>& image_active,
-                       const BundleProblem& bp, const Scene& scene, BundleAdjustmentSummary* s) {
+void SummarizeSolution(const std::vector<BaObservation>& observations,
+                       const std::vector<char>& image_active, const BundleProblem& bp,
+                       const Scene& scene, BundleAdjustmentSummary* s) {
   BundleAdjustmentSummary& summary = *s;
   const int num_residuals = bp.num_residuals;
   double final_sq = 0, finite_sq = 0;
@@ -200,7 +208,8 @@ void SummarizeSolution(const std::vector<BaObservation>& observations, const std
       summary.gnss_bias_scale += bp.bias_scale_c[k].dot(bias_knots[k]);
   }
   summary.relative_altitude_offset_m = bp.relative_altitude_offset;
-  if (summary.num_range_priors > 0) summary.range_residual_rms_m = RangeResidualRms(scene, bp.ground_points);
+  if (summary.num_range_priors > 0)
+    summary.range_residual_rms_m = RangeResidualRms(scene, bp.ground_points);
   summary.initial_rmse_px = std::sqrt(bp.initial_sq / num_residuals);
   summary.final_rmse_px = std::sqrt(final_sq / num_residuals);
 }
@@ -210,8 +219,7 @@ void SummarizeSolution(const std::vector<BaObservation>& observations, const std
 BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options,
                                      const std::vector<BaObservation>& observations,
                                      const std::vector<char>& image_active,
-                                     const std::map<int, Camera>& camera_priors,
-                                     Scene* scene) {
+                                     const std::map<int, Camera>& camera_priors, Scene* scene) {
   BundleAdjustmentSummary summary;
   std::string err;
   if (!options.Check(&err)) {
@@ -265,18 +273,17 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options,
   const auto& bias_knots = bp.bias_knots;
   summary.seconds = timer.ElapsedSeconds();
   summary.message = ceres_summary.message;
-  LogInfo("bundle", Str() << summary.num_images << " images, " << summary.num_points
-                          << " points, " << num_residuals << " observations, "
-                          << summary.num_gnss_priors << " GNSS priors"
-                          << (bias_knots.empty() ? std::string()
-                                                 : std::string(Str() << " (bias: " << bias_knots.size()
-                                                                     << " knots, RMS "
-                                                                     << summary.gnss_bias_rms_m << " m)"))
-                          << HeightPriorsBrief(summary) << ": RMSE "
-                          << summary.initial_rmse_px << " -> " << summary.final_rmse_px
-                          << " px (image sigma " << options.reprojection_sigma_px << " -> "
-                          << summary.final_sigma_px << " px) in " << summary.iterations << " iterations, "
-                          << summary.seconds << " s");
+  LogInfo("bundle",
+          Str() << summary.num_images << " images, " << summary.num_points << " points, "
+                << num_residuals << " observations, " << summary.num_gnss_priors << " GNSS priors"
+                << (bias_knots.empty()
+                        ? std::string()
+                        : std::string(Str() << " (bias: " << bias_knots.size() << " knots, RMS "
+                                            << summary.gnss_bias_rms_m << " m)"))
+                << HeightPriorsBrief(summary) << ": RMSE " << summary.initial_rmse_px << " -> "
+                << summary.final_rmse_px << " px (image sigma " << options.reprojection_sigma_px
+                << " -> " << summary.final_sigma_px << " px) in " << summary.iterations
+                << " iterations, " << summary.seconds << " s");
   return summary;
 }
 

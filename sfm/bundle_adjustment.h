@@ -150,7 +150,7 @@ struct BundleAdjustmentSummary {
   int num_points = 0;
   int num_observations = 0;
   int num_gnss_priors = 0;
-  int num_control_points = 0;  // GCPs in the adjustment (seen by active images)
+  int num_control_points = 0;   // GCPs in the adjustment (seen by active images)
   int num_gnss_bias_knots = 0;  // 0 = bias model off
   double gnss_bias_rms_m = 0;   // RMS of the estimated bias knots (3D)
   // Mean radial component of the bias at the fixes over their mean radius:
@@ -160,8 +160,8 @@ struct BundleAdjustmentSummary {
   int num_range_priors = 0;
   int num_relative_altitude_priors = 0;
   int num_ground_up_priors = 0;
-  double range_residual_rms_m = 0;         // mean depth near the centre - range
-  double relative_altitude_offset_m = 0;   // the flight's offset o
+  double range_residual_rms_m = 0;        // mean depth near the centre - range
+  double relative_altitude_offset_m = 0;  // the flight's offset o
   double initial_rmse_px = 0;
   double final_rmse_px = 0;
   // Sigma of one image coordinate after the solve (px): the a posteriori
@@ -181,8 +181,7 @@ struct BundleAdjustmentSummary {
 BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options,
                                      const std::vector<BaObservation>& observations,
                                      const std::vector<char>& image_active,
-                                     const std::map<int, Camera>& camera_priors,
-                                     Scene* scene);
+                                     const std::map<int, Camera>& camera_priors, Scene* scene);
 
 // Reprojection error (px) of one observation with the scene's current
 // values; +inf when the point is behind the camera.

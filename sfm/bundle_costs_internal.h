@@ -7,9 +7,9 @@
 #include <cmath>
 #include <vector>
 
-#include <Eigen/Core>
 #include <ceres/ceres.h>
 #include <ceres/rotation.h>
+#include <Eigen/Core>
 
 #include "core/camera.h"
 #include "sfm/bundle_adjustment.h"
@@ -21,13 +21,12 @@ namespace evortho {
 inline constexpr int kNumIntrinsics = 5;
 
 struct ReprojectionCost {
-  ReprojectionCost(const Eigen::Vector2d& obs, DistortionModel model, double aspect,
-                   double c2, double c3)
+  ReprojectionCost(const Eigen::Vector2d& obs, DistortionModel model, double aspect, double c2,
+                   double c3)
       : obs_(obs), model_(model), aspect_(aspect), c2_(c2), c3_(c3) {}
 
   template <typename T>
-  bool operator()(const T* q_cw, const T* center, const T* intr, const T* X,
-                  T* residual) const {
+  bool operator()(const T* q_cw, const T* center, const T* intr, const T* X, T* residual) const {
     const T d[3] = {X[0] - center[0], X[1] - center[1], X[2] - center[2]};
     T p[3];
     ceres::QuaternionRotatePoint(q_cw, d, p);
@@ -110,7 +109,8 @@ class BiasScaleCost : public ceres::CostFunction {
   }
   bool Evaluate(double const* const* b, double* r, double** jac) const override {
     double sum = 0;
-    for (size_t k = 0; k < c_.size(); ++k) sum += c_[k].dot(Eigen::Vector3d(b[k][0], b[k][1], b[k][2]));
+    for (size_t k = 0; k < c_.size(); ++k)
+      sum += c_[k].dot(Eigen::Vector3d(b[k][0], b[k][1], b[k][2]));
     r[0] = sum * inv_sigma_;
     if (jac) {
       for (size_t k = 0; k < c_.size(); ++k)
@@ -157,10 +157,14 @@ struct IntrinsicsPriorCost {
 
 inline ceres::LossFunction* MakeLoss(RobustLoss loss, double scale) {
   switch (loss) {
-    case RobustLoss::kTrivial: return nullptr;
-    case RobustLoss::kHuber: return new ceres::HuberLoss(scale);
-    case RobustLoss::kSoftL1: return new ceres::SoftLOneLoss(scale);
-    case RobustLoss::kCauchy: return new ceres::CauchyLoss(scale);
+    case RobustLoss::kTrivial:
+      return nullptr;
+    case RobustLoss::kHuber:
+      return new ceres::HuberLoss(scale);
+    case RobustLoss::kSoftL1:
+      return new ceres::SoftLOneLoss(scale);
+    case RobustLoss::kCauchy:
+      return new ceres::CauchyLoss(scale);
   }
   return nullptr;
 }

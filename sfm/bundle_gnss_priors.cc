@@ -17,10 +17,12 @@ void AddBiasScaleConstraint(const BundleAdjustmentOptions& options, std::vector<
   if (c.empty()) return;
   std::vector<double*> blocks;
   for (auto& b : *knots) blocks.push_back(b.data());
-  problem->AddResidualBlock(new BiasScaleCost(std::move(c), options.gnss_bias_scale_sigma), nullptr, blocks);
+  problem->AddResidualBlock(new BiasScaleCost(std::move(c), options.gnss_bias_scale_sigma), nullptr,
+                            blocks);
 }
 
-bool AnyGnssPrior(const BundleAdjustmentOptions& options, const Scene& scene, const std::vector<char>& image_used) {
+bool AnyGnssPrior(const BundleAdjustmentOptions& options, const Scene& scene,
+                  const std::vector<char>& image_used) {
   bool any_gnss = false;
   for (size_t i = 0; i < scene.images.size(); ++i)
     any_gnss |= image_used[i] && options.use_gnss_prior && scene.images[i].prior.valid;
@@ -29,14 +31,16 @@ bool AnyGnssPrior(const BundleAdjustmentOptions& options, const Scene& scene, co
 
 }  // namespace
 
-std::vector<Eigen::Vector3d> BiasScaleCoefficients(const BundleAdjustmentOptions& options, const Scene& scene,
-                                                   const std::vector<char>& image_used, double t_first,
-                                                   size_t num_knots) {
+std::vector<Eigen::Vector3d> BiasScaleCoefficients(const BundleAdjustmentOptions& options,
+                                                   const Scene& scene,
+                                                   const std::vector<char>& image_used,
+                                                   double t_first, size_t num_knots) {
   std::vector<int> idx;
   Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
   for (size_t i = 0; i < scene.images.size(); ++i) {
     const Image& im = scene.images[i];
-    if (!image_used[i] || !im.prior.valid || !std::isfinite(im.t_s) || !im.prior.position_in_world.allFinite())
+    if (!image_used[i] || !im.prior.valid || !std::isfinite(im.t_s) ||
+        !im.prior.position_in_world.allFinite())
       continue;
     idx.push_back(static_cast<int>(i));
     centroid += im.prior.position_in_world;
@@ -60,8 +64,8 @@ std::vector<Eigen::Vector3d> BiasScaleCoefficients(const BundleAdjustmentOptions
   return c;
 }
 
-void AddGnssBiasKnots(const BundleAdjustmentOptions& options, const Scene& scene, int num_control_points,
-                      BundleProblem* bp, ceres::Problem* problem) {
+void AddGnssBiasKnots(const BundleAdjustmentOptions& options, const Scene& scene,
+                      int num_control_points, BundleProblem* bp, ceres::Problem* problem) {
   const int n_images = static_cast<int>(scene.images.size());
   const std::vector<char>& image_used = bp->image_used;
   const bool any_gnss = AnyGnssPrior(options, scene, image_used);
@@ -79,8 +83,10 @@ void AddGnssBiasKnots(const BundleAdjustmentOptions& options, const Scene& scene
   std::vector<Eigen::Vector3d>& bias_knots = bp->bias_knots;
   Eigen::Vector3d bias_sigma = Eigen::Vector3d::Zero();
   if (any_gnss && options.refine_poses && options.gnss_bias_knot_s > 0 && t_last > t_first &&
-      2 * sigmas.size() > static_cast<size_t>(std::count(image_used.begin(), image_used.end(), 1))) {
-    const int num_knots = static_cast<int>(std::floor((t_last - t_first) / options.gnss_bias_knot_s)) + 2;
+      2 * sigmas.size() >
+          static_cast<size_t>(std::count(image_used.begin(), image_used.end(), 1))) {
+    const int num_knots =
+        static_cast<int>(std::floor((t_last - t_first) / options.gnss_bias_knot_s)) + 2;
     bias_knots.assign(num_knots, Eigen::Vector3d::Zero());
     for (int k = 0; k < 3; ++k) {
       std::vector<double> v;
@@ -91,10 +97,12 @@ void AddGnssBiasKnots(const BundleAdjustmentOptions& options, const Scene& scene
     problem->AddResidualBlock(new ceres::AutoDiffCostFunction<PositionPriorCost, 3, 3>(
                                   new PositionPriorCost(Eigen::Vector3d::Zero(), bias_sigma)),
                               nullptr, bias_knots[0].data());
-    bp->bias_scale_c = BiasScaleCoefficients(options, scene, image_used, t_first, bias_knots.size());
+    bp->bias_scale_c =
+        BiasScaleCoefficients(options, scene, image_used, t_first, bias_knots.size());
     // Three or more GCPs fix the scale themselves: the bias may then take up
     // a scale error of the receiver.
-    if (num_control_points < 3) AddBiasScaleConstraint(options, bp->bias_scale_c, &bias_knots, problem);
+    if (num_control_points < 3)
+      AddBiasScaleConstraint(options, bp->bias_scale_c, &bias_knots, problem);
     const double phi = std::exp(-options.gnss_bias_knot_s / options.gnss_bias_tau_s);
     for (int k = 1; k < num_knots; ++k)
       problem->AddResidualBlock(new ceres::AutoDiffCostFunction<GaussMarkovCost, 3, 3, 3>(
@@ -118,10 +126,12 @@ int AddPosePriors(const BundleAdjustmentOptions& options, const Scene& scene, Bu
       problem->SetParameterBlockConstant(bp->centers[i].data());
       continue;
     }
-    if (const auto it = options.optical_axis_priors.find(i); it != options.optical_axis_priors.end())
-      problem->AddResidualBlock(new ceres::AutoDiffCostFunction<AxisPriorCost, 3, 4>(new AxisPriorCost(
-                                    it->second, options.optical_axis_prior_sigma_deg * M_PI / 180)),
-                                nullptr, bp->q_cw[i].data());
+    if (const auto it = options.optical_axis_priors.find(i);
+        it != options.optical_axis_priors.end())
+      problem->AddResidualBlock(
+          new ceres::AutoDiffCostFunction<AxisPriorCost, 3, 4>(
+              new AxisPriorCost(it->second, options.optical_axis_prior_sigma_deg * M_PI / 180)),
+          nullptr, bp->q_cw[i].data());
     const GnssPrior& prior = scene.images[i].prior;
     if (any_gnss) {
       if (prior.valid && prior.position_in_world.allFinite()) {

@@ -8,8 +8,9 @@ namespace evortho {
 
 static_assert(kNumIntrinsics == 5, "BundleProblem::intrinsics holds f, cx, cy, k1, k2");
 
-void AddIntrinsics(const BundleAdjustmentOptions& options, const std::map<int, Camera>& camera_priors,
-                   const Scene& scene, BundleProblem* bp, ceres::Problem* problem) {
+void AddIntrinsics(const BundleAdjustmentOptions& options,
+                   const std::map<int, Camera>& camera_priors, const Scene& scene,
+                   BundleProblem* bp, ceres::Problem* problem) {
   // Intrinsics: subset manifolds for what is held, priors for the rest.
   for (int id : bp->cameras_used) {
     double* x = bp->intrinsics[id].data();
@@ -30,15 +31,15 @@ void AddIntrinsics(const BundleAdjustmentOptions& options, const std::map<int, C
       problem->SetParameterBlockConstant(x);
       continue;
     }
-    if (!constant.empty()) problem->SetManifold(x, new ceres::SubsetManifold(kNumIntrinsics, constant));
+    if (!constant.empty())
+      problem->SetManifold(x, new ceres::SubsetManifold(kNumIntrinsics, constant));
     auto it = camera_priors.find(id);
     double x0[kNumIntrinsics];
     IntrinsicsFromCamera(it != camera_priors.end() ? it->second : cam, x0);
     const double sigma[kNumIntrinsics] = {
-        options.focal_prior_sigma_rel * x0[0],
-        options.principal_point_prior_sigma_rel * cam.width,
-        options.principal_point_prior_sigma_rel * cam.width,
-        options.distortion_prior_sigma, options.distortion_prior_sigma};
+        options.focal_prior_sigma_rel * x0[0], options.principal_point_prior_sigma_rel * cam.width,
+        options.principal_point_prior_sigma_rel * cam.width, options.distortion_prior_sigma,
+        options.distortion_prior_sigma};
     problem->AddResidualBlock(
         new ceres::AutoDiffCostFunction<IntrinsicsPriorCost, kNumIntrinsics, kNumIntrinsics>(
             new IntrinsicsPriorCost(x0, sigma)),

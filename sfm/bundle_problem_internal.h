@@ -24,8 +24,8 @@ namespace evortho {
 
 // Parameter blocks and bookkeeping of one adjustment.
 struct BundleProblem {
-  std::vector<std::array<double, 4>> q_cw;  // cam_from_world quaternions (w, x, y, z)
-  std::vector<Eigen::Vector3d> centers;     // camera centres in the world
+  std::vector<std::array<double, 4>> q_cw;          // cam_from_world quaternions (w, x, y, z)
+  std::vector<Eigen::Vector3d> centers;             // camera centres in the world
   std::map<int, std::array<double, 5>> intrinsics;  // f, cx, cy, k1, k2 per camera
   std::vector<int> active_obs_count;  // per scene point: observations in active images
   std::vector<char> image_used;       // images with a reprojection residual
@@ -37,22 +37,23 @@ struct BundleProblem {
   double t_first = 0;
   double relative_altitude_offset = 0;
   std::vector<std::vector<int>> ground_points;  // sfm/height_priors_internal.h
-  double initial_sq = 0;  // sum of squared initial reprojection errors (px^2)
-  int num_residuals = 0;  // reprojection residuals of the images
+  double initial_sq = 0;                        // sum of squared initial reprojection errors (px^2)
+  int num_residuals = 0;                        // reprojection residuals of the images
 };
 
 // Blocks from the scene's current poses and cameras (a camera without
 // distortion becomes radtan when distortion is refined); counts the active
 // observations of every point.
-void InitBundleBlocks(const BundleAdjustmentOptions& options, const std::vector<BaObservation>& observations,
+void InitBundleBlocks(const BundleAdjustmentOptions& options,
+                      const std::vector<BaObservation>& observations,
                       const std::vector<char>& image_active, Scene* scene, BundleProblem* bp);
 
 // One robust residual per observation of an active image on a point with
 // >= 2 such observations; marks the images and cameras used.
 void AddReprojectionResiduals(const BundleAdjustmentOptions& options,
                               const std::vector<BaObservation>& observations,
-                              const std::vector<char>& image_active, Scene* scene, BundleProblem* bp,
-                              ceres::Problem* problem);
+                              const std::vector<char>& image_active, Scene* scene,
+                              BundleProblem* bp, ceres::Problem* problem);
 
 // Ground control points (not checkpoints) seen by used images: their
 // observations without a robust loss and a position prior each. Returns
@@ -64,15 +65,16 @@ int AddControlPoints(const Scene& scene, BundleProblem* bp, ceres::Problem* prob
 // first-order Gauss-Markov step between consecutive ones and, with fewer
 // than 3 control points, the constraint that the bias takes up no scale.
 // Nothing when the bias model is off or the poses are held.
-void AddGnssBiasKnots(const BundleAdjustmentOptions& options, const Scene& scene, int num_control_points,
-                      BundleProblem* bp, ceres::Problem* problem);
+void AddGnssBiasKnots(const BundleAdjustmentOptions& options, const Scene& scene,
+                      int num_control_points, BundleProblem* bp, ceres::Problem* problem);
 
 // Coefficients c_k of the bias knots whose sum c_k . b_k is the mean radial
 // bias of the timed fixes over their mean radius (a scale); empty when
 // there are too few fixes.
-std::vector<Eigen::Vector3d> BiasScaleCoefficients(const BundleAdjustmentOptions& options, const Scene& scene,
-                                                   const std::vector<char>& image_used, double t_first,
-                                                   size_t num_knots);
+std::vector<Eigen::Vector3d> BiasScaleCoefficients(const BundleAdjustmentOptions& options,
+                                                   const Scene& scene,
+                                                   const std::vector<char>& image_used,
+                                                   double t_first, size_t num_knots);
 
 // Per used image: the quaternion manifold; held poses, or an optical-axis
 // prior where asked and a GNSS position prior (with the bias knots when
@@ -84,7 +86,8 @@ int AddPosePriors(const BundleAdjustmentOptions& options, const Scene& scene, Bu
 // Per used camera: held parts (focal and distortion of calibrated cameras,
 // the principal point unless asked) as a subset manifold or a constant
 // block, priors against `camera_priors` (else the current values) on the rest.
-void AddIntrinsics(const BundleAdjustmentOptions& options, const std::map<int, Camera>& camera_priors,
-                   const Scene& scene, BundleProblem* bp, ceres::Problem* problem);
+void AddIntrinsics(const BundleAdjustmentOptions& options,
+                   const std::map<int, Camera>& camera_priors, const Scene& scene,
+                   BundleProblem* bp, ceres::Problem* problem);
 
 }  // namespace evortho

@@ -8,7 +8,8 @@
 
 namespace evortho {
 
-void InitBundleBlocks(const BundleAdjustmentOptions& options, const std::vector<BaObservation>& observations,
+void InitBundleBlocks(const BundleAdjustmentOptions& options,
+                      const std::vector<BaObservation>& observations,
                       const std::vector<char>& image_active, Scene* scene, BundleProblem* bp) {
   const int n_images = static_cast<int>(scene->images.size());
   // Points with >= 2 active observations take part.
@@ -37,8 +38,8 @@ void InitBundleBlocks(const BundleAdjustmentOptions& options, const std::vector<
 
 void AddReprojectionResiduals(const BundleAdjustmentOptions& options,
                               const std::vector<BaObservation>& observations,
-                              const std::vector<char>& image_active, Scene* scene, BundleProblem* bp,
-                              ceres::Problem* problem) {
+                              const std::vector<char>& image_active, Scene* scene,
+                              BundleProblem* bp, ceres::Problem* problem) {
   for (const auto& o : observations) {
     if (!image_active[o.image_idx] || bp->active_obs_count[o.point_idx] < 2) continue;
     const Image& im = scene->images[o.image_idx];
@@ -46,12 +47,11 @@ void AddReprojectionResiduals(const BundleAdjustmentOptions& options,
     const double e = ObservationErrorPx(*scene, o);
     bp->initial_sq += std::isfinite(e) ? e * e : 1e6;
     ++bp->num_residuals;
-    problem->AddResidualBlock(
-        ReprojectionCost::Create(o.pixel, cam.distortion, cam.fy / cam.fx, cam.coeffs[2],
-                                 cam.coeffs[3]),
-        ReprojectionLoss(options), bp->q_cw[o.image_idx].data(),
-        bp->centers[o.image_idx].data(), bp->intrinsics[im.camera_id].data(),
-        scene->points[o.point_idx].xyz.data());
+    problem->AddResidualBlock(ReprojectionCost::Create(o.pixel, cam.distortion, cam.fy / cam.fx,
+                                                       cam.coeffs[2], cam.coeffs[3]),
+                              ReprojectionLoss(options), bp->q_cw[o.image_idx].data(),
+                              bp->centers[o.image_idx].data(), bp->intrinsics[im.camera_id].data(),
+                              scene->points[o.point_idx].xyz.data());
     bp->image_used[o.image_idx] = 1;
     bp->cameras_used.insert(im.camera_id);
   }
@@ -72,12 +72,13 @@ int AddControlPoints(const Scene& scene, BundleProblem* bp, ceres::Problem* prob
       if (o.image_idx < 0 || o.image_idx >= n_images || !bp->image_used[o.image_idx]) continue;
       const Image& im = scene.images[o.image_idx];
       const Camera& cam = scene.cameras.at(im.camera_id);
-      problem->AddResidualBlock(
-          ReprojectionCost::Create(o.pixel, cam.distortion, cam.fy / cam.fx, cam.coeffs[2], cam.coeffs[3]),
-          // Measured by hand and trusted: no robust loss, which would give up
-          // exactly the GCPs that disagree most with a biased GNSS datum.
-          nullptr, bp->q_cw[o.image_idx].data(), bp->centers[o.image_idx].data(),
-          bp->intrinsics[im.camera_id].data(), bp->gcp_xyz[c].data());
+      problem->AddResidualBlock(ReprojectionCost::Create(o.pixel, cam.distortion, cam.fy / cam.fx,
+                                                         cam.coeffs[2], cam.coeffs[3]),
+                                // Measured by hand and trusted: no robust loss, which would give up
+                                // exactly the GCPs that disagree most with a biased GNSS datum.
+                                nullptr, bp->q_cw[o.image_idx].data(),
+                                bp->centers[o.image_idx].data(),
+                                bp->intrinsics[im.camera_id].data(), bp->gcp_xyz[c].data());
       ++seen;
     }
     if (seen == 0) continue;

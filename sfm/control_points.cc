@@ -18,16 +18,18 @@ bool ControlPointOptions::Check(std::string* error) const {
 }
 
 std::string ControlPointSummary::BriefReport() const {
-  return Str() << gcps_evaluated << " GCPs (RMSE X " << gcp_rmse_m.x() << ", Y " << gcp_rmse_m.y() << ", Z "
-               << gcp_rmse_m.z() << " m), " << checkpoints_evaluated << " checkpoints (RMSE X "
-               << checkpoint_rmse_m.x() << ", Y " << checkpoint_rmse_m.y() << ", Z " << checkpoint_rmse_m.z()
-               << " m)";
+  return Str() << gcps_evaluated << " GCPs (RMSE X " << gcp_rmse_m.x() << ", Y " << gcp_rmse_m.y()
+               << ", Z " << gcp_rmse_m.z() << " m), " << checkpoints_evaluated
+               << " checkpoints (RMSE X " << checkpoint_rmse_m.x() << ", Y "
+               << checkpoint_rmse_m.y() << ", Z " << checkpoint_rmse_m.z() << " m)";
 }
 
-int AddControlPoints(const ControlPointOptions& options, const GcpFile& file, bool checkpoint, Scene* scene) {
+int AddControlPoints(const ControlPointOptions& options, const GcpFile& file, bool checkpoint,
+                     Scene* scene) {
   std::string error;
   if (!options.Check(&error)) throw Error("control point options: " + error, file.path);
-  if (!scene->site.valid()) throw Error("ground control points need a site frame (GNSS positions)", file.path);
+  if (!scene->site.valid())
+    throw Error("ground control points need a site frame (GNSS positions)", file.path);
   std::map<std::string, int> by_name;
   for (size_t i = 0; i < scene->images.size(); ++i) {
     by_name[scene->images[i].name] = static_cast<int>(i);
@@ -58,10 +60,12 @@ int AddControlPoints(const ControlPointOptions& options, const GcpFile& file, bo
     ++matched;
   }
   if (unknown > 0)
-    LogWarning("gcp", Str() << file.path << ": " << unknown << " rows name images that are not in the folder");
+    LogWarning("gcp", Str() << file.path << ": " << unknown
+                            << " rows name images that are not in the folder");
   if (matched == 0) throw Error("no row names an image of the frames folder", file.path);
-  LogInfo("gcp", Str() << file.path << ": " << point_of.size() << (checkpoint ? " checkpoints" : " GCPs") << ", "
-                       << matched << " observations");
+  LogInfo("gcp", Str() << file.path << ": " << point_of.size()
+                       << (checkpoint ? " checkpoints" : " GCPs") << ", " << matched
+                       << " observations");
   return matched;
 }
 

@@ -24,19 +24,21 @@ struct ControlPointOptions {
 // held out), matching image names against Scene::images names (and their
 // file names without folder). Returns the number of observations matched;
 // rows naming an unknown image are skipped with a warning.
-int AddControlPoints(const ControlPointOptions& options, const GcpFile& file, bool checkpoint, Scene* scene);
+int AddControlPoints(const ControlPointOptions& options, const GcpFile& file, bool checkpoint,
+                     Scene* scene);
 
 struct ControlPointError {
   std::string name;
   bool checkpoint = false;
-  int views = 0;                    // registered images used
-  Eigen::Vector3d error_m = Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());  // model - given, ENU
+  int views = 0;  // registered images used
+  Eigen::Vector3d error_m =
+      Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());  // model - given, ENU
 };
 
 struct ControlPointSummary {
   std::vector<ControlPointError> points;
   int gcps_evaluated = 0, checkpoints_evaluated = 0;
-  Eigen::Vector3d gcp_rmse_m = Eigen::Vector3d::Zero();         // X (east), Y (north), Z (up)
+  Eigen::Vector3d gcp_rmse_m = Eigen::Vector3d::Zero();  // X (east), Y (north), Z (up)
   Eigen::Vector3d checkpoint_rmse_m = Eigen::Vector3d::Zero();
   std::string BriefReport() const;
 };

@@ -12,9 +12,12 @@ namespace evortho {
 
 const char* DatumCheckName(DatumCheck check) {
   switch (check) {
-    case DatumCheck::kGood: return "good";
-    case DatumCheck::kOrange: return "orange";
-    case DatumCheck::kRed: return "red";
+    case DatumCheck::kGood:
+      return "good";
+    case DatumCheck::kOrange:
+      return "orange";
+    case DatumCheck::kRed:
+      return "red";
   }
   return "?";
 }
@@ -39,8 +42,10 @@ std::string Percent(double fraction) {
 std::string DatumUncertainty::ScaleSourcesBrief() const {
   std::string sources = "GNSS " + Percent(scale_sigma_gnss);
   if (scale_sigma_range > 0) sources += ", range finder " + Percent(scale_sigma_range);
-  if (scale_sigma_relative_altitude > 0) sources += ", relative altitude " + Percent(scale_sigma_relative_altitude);
-  if (scale_sigma_ground_height > 0) sources += ", ground height " + Percent(scale_sigma_ground_height);
+  if (scale_sigma_relative_altitude > 0)
+    sources += ", relative altitude " + Percent(scale_sigma_relative_altitude);
+  if (scale_sigma_ground_height > 0)
+    sources += ", ground height " + Percent(scale_sigma_ground_height);
   return sources;
 }
 
@@ -49,8 +54,9 @@ std::string DatumUncertainty::BriefReport() const {
   return Str() << "datum (GNSS " << gnss_source << ", " << fixes << " fixes, " << bias_periods
                << " bias periods): scale +-" << 100 * scale_sigma << " % (" << ScaleSourcesBrief()
                << "), position +-" << horizontal_sigma_m << " m, height +-" << height_sigma_m
-               << " m, ground height +-" << ground_height_sigma_m << " m, 95 % horizontal at the edge "
-               << horizontal_95_m << " m (" << DatumCheckName(check) << ")";
+               << " m, ground height +-" << ground_height_sigma_m
+               << " m, 95 % horizontal at the edge " << horizontal_95_m << " m ("
+               << DatumCheckName(check) << ")";
 }
 
 namespace {
@@ -72,17 +78,20 @@ double BiasCorrelation(const Fix& a, const Fix& b, double tau_s) {
 
 DatumUncertainty EstimateDatumUncertainty(const DatumUncertaintyOptions& options,
                                           const BundleAdjustmentOptions& ba, const Scene& scene,
-                                          const std::vector<char>& registered, const std::string& gnss_source) {
+                                          const std::vector<char>& registered,
+                                          const std::string& gnss_source) {
   DatumUncertainty u;
   u.gnss_source = gnss_source;
   std::vector<Fix> fixes;
   Eigen::Vector3d sigma_sum = Eigen::Vector3d::Zero();
   const bool biased = ba.gnss_bias_knot_s > 0;
-  const double ground = scene.ground_up_m ? *scene.ground_up_m : std::numeric_limits<double>::quiet_NaN();
+  const double ground =
+      scene.ground_up_m ? *scene.ground_up_m : std::numeric_limits<double>::quiet_NaN();
   for (size_t i = 0; i < scene.images.size(); ++i) {
     const Image& im = scene.images[i];
     if (!registered[i] || !im.prior.valid || !im.prior.position_in_world.allFinite()) continue;
-    fixes.push_back({im.prior.position_in_world, CenterInWorld(im.cam_from_world).z() - ground, im.t_s});
+    fixes.push_back(
+        {im.prior.position_in_world, CenterInWorld(im.cam_from_world).z() - ground, im.t_s});
     sigma_sum += GnssSigma(ba, im.prior);
   }
   if (fixes.size() < 3) return u;
@@ -90,13 +99,16 @@ DatumUncertainty EstimateDatumUncertainty(const DatumUncertaintyOptions& options
   double range_info = 0;
   for (size_t i = 0; i < scene.images.size(); ++i) {
     const Image& im = scene.images[i];
-    if (!registered[i] || !ba.use_range_prior || !im.HasRange() || !(im.range_sigma_m > 0)) continue;
+    if (!registered[i] || !ba.use_range_prior || !im.HasRange() || !(im.range_sigma_m > 0))
+      continue;
     range_info += std::pow(im.range_m / im.range_sigma_m, 2);
     ++u.ranged_images;
   }
   int relative = 0;
   for (size_t i = 0; i < scene.images.size(); ++i)
-    relative += registered[i] && ba.use_relative_altitude && scene.images[i].prior.relative_altitude_m ? 1 : 0;
+    relative +=
+        registered[i] && ba.use_relative_altitude && scene.images[i].prior.relative_altitude_m ? 1
+                                                                                               : 0;
   const double n = static_cast<double>(fixes.size());
   const Eigen::Vector3d sigma = sigma_sum / n;
   const double f = biased ? ba.gnss_bias_fraction : 0.0;
@@ -116,7 +128,8 @@ DatumUncertainty EstimateDatumUncertainty(const DatumUncertaintyOptions& options
     d[i] = fixes[i].p.head<2>() - centroid;
     big_d += d[i].squaredNorm();
     r_max = std::max(r_max, d[i].norm());
-    if (std::isfinite(fixes[i].height_above_ground_m)) heights.push_back(fixes[i].height_above_ground_m);
+    if (std::isfinite(fixes[i].height_above_ground_m))
+      heights.push_back(fixes[i].height_above_ground_m);
     if (std::isfinite(fixes[i].t_s)) {
       t_min = std::min(t_min, fixes[i].t_s);
       t_max = std::max(t_max, fixes[i].t_s);
@@ -145,8 +158,10 @@ DatumUncertainty EstimateDatumUncertainty(const DatumUncertaintyOptions& options
   u.bias_periods = std::isfinite(t_min) && biased
                        ? 1 + static_cast<int>(std::floor((t_max - t_min) / ba.gnss_bias_tau_s))
                        : 1;
-  const double wh2 = u.sigma_white_h_m * u.sigma_white_h_m, bh2 = u.sigma_bias_h_m * u.sigma_bias_h_m;
-  const double wv2 = u.sigma_white_v_m * u.sigma_white_v_m, bv2 = u.sigma_bias_v_m * u.sigma_bias_v_m;
+  const double wh2 = u.sigma_white_h_m * u.sigma_white_h_m,
+               bh2 = u.sigma_bias_h_m * u.sigma_bias_h_m;
+  const double wv2 = u.sigma_white_v_m * u.sigma_white_v_m,
+               bv2 = u.sigma_bias_v_m * u.sigma_bias_v_m;
   u.scale_sigma_gnss = std::sqrt(wh2 * scale_white + bh2 * scale_bias) / big_d;
   u.horizontal_sigma_m = std::sqrt(wh2 / n + bh2 * shift_bias / (n * n));
   u.height_sigma_m = std::sqrt(wv2 / n + bv2 * shift_bias / (n * n));
@@ -162,7 +177,8 @@ DatumUncertainty EstimateDatumUncertainty(const DatumUncertaintyOptions& options
   }
   if (relative > 0 && h_agl > 0) {
     u.scale_sigma_relative_altitude =
-        std::hypot(ba.relative_altitude_offset_sigma_m, ba.relative_altitude_sigma_m / std::sqrt(double(relative))) /
+        std::hypot(ba.relative_altitude_offset_sigma_m,
+                   ba.relative_altitude_sigma_m / std::sqrt(double(relative))) /
         h_agl;
     info += 1 / std::pow(u.scale_sigma_relative_altitude, 2);
   }
@@ -174,17 +190,20 @@ DatumUncertainty EstimateDatumUncertainty(const DatumUncertaintyOptions& options
   u.scale_sigma = 1 / std::sqrt(info);
   u.ground_height_sigma_m = std::hypot(u.height_sigma_m, u.scale_sigma * h_agl);
   if (ba.ground_up_m)
-    u.ground_height_sigma_m = 1 / std::sqrt(1 / std::pow(u.ground_height_sigma_m, 2) + 1 / std::pow(ba.ground_up_sigma_m, 2));
+    u.ground_height_sigma_m = 1 / std::sqrt(1 / std::pow(u.ground_height_sigma_m, 2) +
+                                            1 / std::pow(ba.ground_up_sigma_m, 2));
   u.edge_horizontal_sigma_m = std::hypot(u.horizontal_sigma_m, u.scale_sigma * r_max);
   u.horizontal_95_m = 2.448 * u.edge_horizontal_sigma_m;
   u.check = u.scale_sigma > options.red_scale_sigma      ? DatumCheck::kRed
             : u.scale_sigma > options.orange_scale_sigma ? DatumCheck::kOrange
                                                          : DatumCheck::kGood;
   if (u.check != DatumCheck::kGood) {
-    u.advice = Str() << "the GNSS (" << gnss_source << ", " << u.sigma_white_h_m << " m white, " << u.sigma_bias_h_m
-                     << " m bias) fixes the scale only to " << 100 * u.scale_sigma
-                     << " %: fly longer lines or a wider block, use RTK/PPK positions, ground control points "
-                        "(--gcp), a range finder (prepare writes its readings), --flight-height or --ground-alt";
+    u.advice =
+        Str()
+        << "the GNSS (" << gnss_source << ", " << u.sigma_white_h_m << " m white, "
+        << u.sigma_bias_h_m << " m bias) fixes the scale only to " << 100 * u.scale_sigma
+        << " %: fly longer lines or a wider block, use RTK/PPK positions, ground control points "
+           "(--gcp), a range finder (prepare writes its readings), --flight-height or --ground-alt";
   }
   u.valid = true;
   return u;

@@ -35,7 +35,7 @@ struct DatumUncertainty {
   int bias_periods = 0;  // flight duration in correlation times, rounded up
   double sigma_white_h_m = 0, sigma_bias_h_m = 0;  // the model used
   double sigma_white_v_m = 0, sigma_bias_v_m = 0;
-  double scale_sigma = 0;            // relative (0.01 = 1 %), all sources
+  double scale_sigma = 0;  // relative (0.01 = 1 %), all sources
   // The scale sigma each source alone would give (0 = source absent):
   // GNSS layout, range finder, relative altitude, known ground height.
   // Independent sources combine as 1 / sigma^2 = sum of 1 / sigma_k^2.
@@ -44,9 +44,9 @@ struct DatumUncertainty {
   double scale_sigma_relative_altitude = 0;
   double scale_sigma_ground_height = 0;
   int ranged_images = 0;
-  double horizontal_sigma_m = 0;     // datum position, per axis
-  double height_sigma_m = 0;         // vertical datum
-  double ground_height_sigma_m = 0;  // height of the ground under the cameras
+  double horizontal_sigma_m = 0;       // datum position, per axis
+  double height_sigma_m = 0;           // vertical datum
+  double ground_height_sigma_m = 0;    // height of the ground under the cameras
   double edge_horizontal_sigma_m = 0;  // at the farthest fix: position + scale
   double horizontal_95_m = 0;          // at the farthest fix, 95 %
   std::string gnss_source;  // "claimed by the receiver", "estimated from the track", "default"
@@ -67,7 +67,8 @@ struct DatumUncertaintyOptions {
 // From the final adjustment's options (sigmas after variance component
 // estimation) and the registered images (registered[i] != 0).
 DatumUncertainty EstimateDatumUncertainty(const DatumUncertaintyOptions& options,
-                                          const BundleAdjustmentOptions& final_bundle, const Scene& scene,
-                                          const std::vector<char>& registered, const std::string& gnss_source);
+                                          const BundleAdjustmentOptions& final_bundle,
+                                          const Scene& scene, const std::vector<char>& registered,
+                                          const std::string& gnss_source);
 
 }  // namespace evortho

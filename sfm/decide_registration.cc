@@ -2,14 +2,14 @@
 
 namespace evortho {
 
-std::vector<char> DecideRegistration(int min_observations, const std::vector<BaObservation>& observations,
+std::vector<char> DecideRegistration(int min_observations,
+                                     const std::vector<BaObservation>& observations,
                                      const std::vector<char>& active) {
   const int n = static_cast<int>(active.size());
   std::vector<int> per_image(n, 0);
   for (const auto& o : observations) ++per_image[o.image_idx];
   std::vector<char> registered(n, 0);
-  for (int i = 0; i < n; ++i)
-    registered[i] = active[i] && per_image[i] >= min_observations;
+  for (int i = 0; i < n; ++i) registered[i] = active[i] && per_image[i] >= min_observations;
   return registered;
 }
 

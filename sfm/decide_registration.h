@@ -14,7 +14,8 @@ namespace evortho {
 
 // registered[i] = active[i] and image i has >= min_observations of
 // `observations`.
-std::vector<char> DecideRegistration(int min_observations, const std::vector<BaObservation>& observations,
+std::vector<char> DecideRegistration(int min_observations,
+                                     const std::vector<BaObservation>& observations,
                                      const std::vector<char>& active);
 
 // How many images are registered; the names of the others, in scene order.

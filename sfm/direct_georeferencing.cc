@@ -49,7 +49,8 @@ struct Weighted {
 // The value at half the total weight (upper side), NaN when empty.
 double WeightedMedian(std::vector<Weighted> v) {
   if (v.empty()) return kNaN;
-  std::sort(v.begin(), v.end(), [](const Weighted& a, const Weighted& b) { return a.value < b.value; });
+  std::sort(v.begin(), v.end(),
+            [](const Weighted& a, const Weighted& b) { return a.value < b.value; });
   double total = 0;
   for (const Weighted& w : v) total += w.weight;
   double sum = 0;
@@ -177,7 +178,8 @@ std::vector<double> GnssVerticalSpeeds(const DirectGeorefOptions& options,
                                        const std::vector<size_t>& order) {
   std::vector<double> speed(images.size(), kNaN);
   for (size_t k = 0; k < order.size(); ++k) {
-    const LocalFit f = LocalPolyFit(images, order, k, 0.5 * options.vertical_speed_window_s, 2, 1, true);
+    const LocalFit f =
+        LocalPolyFit(images, order, k, 0.5 * options.vertical_speed_window_s, 2, 1, true);
     if (f.ok) speed[order[k]] = f.slope;
   }
   return speed;
@@ -212,8 +214,7 @@ struct MeasuredPair {
 
 // Step 1: ORB features on downscaled copies and the similarity of each frame
 // to its next `pair_neighbours` frames in time.
-std::vector<MeasuredPair> MeasureImageMotion(const DirectGeorefOptions& options,
-                                             const Scene& scene,
+std::vector<MeasuredPair> MeasureImageMotion(const DirectGeorefOptions& options, const Scene& scene,
                                              const std::vector<size_t>& order) {
   const auto& images = scene.images;
   std::vector<Features> feats(images.size());
@@ -224,7 +225,8 @@ std::vector<MeasuredPair> MeasureImageMotion(const DirectGeorefOptions& options,
     for (size_t i = 0; i < images.size(); ++i) {
       if (progress.sink()->IsCancelled()) continue;  // no throw inside OpenMP: skip, throw after
       try {
-        feats[i] = Detect(images[i], scene.cameras.at(images[i].camera_id), options.motion_image_size_px);
+        feats[i] =
+            Detect(images[i], scene.cameras.at(images[i].camera_id), options.motion_image_size_px);
       } catch (const Error&) {
         failed[i] = 1;
       }
@@ -243,7 +245,8 @@ std::vector<MeasuredPair> MeasureImageMotion(const DirectGeorefOptions& options,
     const auto [a, b] = pairs[p];
     if (failed[a] || failed[b]) continue;
     if (images[a].camera_id != images[b].camera_id) continue;
-    const Eigen::Vector3d base = images[b].prior.position_in_world - images[a].prior.position_in_world;
+    const Eigen::Vector3d base =
+        images[b].prior.position_in_world - images[a].prior.position_in_world;
     if (base.head<2>().norm() > options.max_pair_baseline_m) continue;
     motions[p] = MeasurePairMotion(feats[a], feats[b]);
   }
@@ -321,7 +324,8 @@ MotionEstimates InterpretImageMotion(const DirectGeorefOptions& options, const S
 // frame's own observations alone left the frames of a line rotated by
 // several degrees against each other under consumer GNSS. NaN = no data.
 std::vector<double> SolveYaws(const DirectGeorefOptions& options, const Scene& scene,
-                              const std::vector<MeasuredPair>& pairs, const MotionEstimates& motion) {
+                              const std::vector<MeasuredPair>& pairs,
+                              const MotionEstimates& motion) {
   const auto& images = scene.images;
   const size_t n = images.size();
   std::vector<double> yaw(n, kNaN);
@@ -400,7 +404,8 @@ void OrientImages(const std::vector<double>& yaw_deg, const std::vector<Eigen::V
   for (size_t k = 0; k < order.size(); ++k) {
     const size_t lo = order[k == 0 ? 0 : k - 1];
     const size_t hi = order[std::min(order.size() - 1, k + 1)];
-    const Eigen::Vector3d d = images[hi].prior.position_in_world - images[lo].prior.position_in_world;
+    const Eigen::Vector3d d =
+        images[hi].prior.position_in_world - images[lo].prior.position_in_world;
     if (d.head<2>().norm() > 0.1) track_heading[order[k]] = std::atan2(d.x(), d.y()) * 180 / kPi;
   }
   for (size_t i = 0; i < images.size(); ++i) {
@@ -459,7 +464,8 @@ void EstimateGround(const DirectGeorefOptions& options, const Scene& scene,
     summary->ground_source = GroundSource::kFallback;
     summary->ground_up_m = Median(cam_up) - options.fallback_agl_m;
     LogWarning(kStage, Str() << "cannot estimate the ground height from the data; assuming "
-                             << options.fallback_agl_m << " m below the median camera height (use --ground-alt)");
+                             << options.fallback_agl_m
+                             << " m below the median camera height (use --ground-alt)");
   }
 }
 
@@ -489,12 +495,13 @@ void FlagVerticalMotion(const DirectGeorefOptions& options, const Scene& scene,
     // altitude jumps by metres (examples/caliterra: 2.5 m/s over frames
     // whose scale says 0.06 m/s).
     const double speed = std::isfinite(f.image_vertical_speed_mps) ? f.image_vertical_speed_mps
-                                                                    : f.vertical_speed_mps;
+                                                                   : f.vertical_speed_mps;
     f.vertical_motion = limit > 0 && std::abs(speed) > limit;
     if (!f.vertical_motion) continue;
     if (++summary->frames_vertical_motion <= 3)
-      LogInfo(kStage, Str() << images[i].name << ": climbing or descending (GNSS " << f.vertical_speed_mps
-                            << " m/s, image scale " << f.image_vertical_speed_mps << " m/s)");
+      LogInfo(kStage, Str() << images[i].name << ": climbing or descending (GNSS "
+                            << f.vertical_speed_mps << " m/s, image scale "
+                            << f.image_vertical_speed_mps << " m/s)");
   }
 }
 
@@ -520,7 +527,8 @@ void ApplyHeights(const DirectGeorefOptions& options, const MotionEstimates& mot
     const Image& im = images[i];
     if (im.attitude) continue;
     const bool range = im.HasRange();
-    const double ref_agl = range ? im.range_m : im.prior.position_in_world.z() - summary->ground_up_m;
+    const double ref_agl =
+        range ? im.range_m : im.prior.position_in_world.z() - summary->ground_up_m;
     const double claimed = range ? im.range_sigma_m : im.prior.sigma_m.z();
     const double ref_sigma = std::isfinite(claimed) && claimed > 0
                                  ? claimed
@@ -528,7 +536,8 @@ void ApplyHeights(const DirectGeorefOptions& options, const MotionEstimates& mot
     std::vector<Weighted> heights;
     if (options.use_image_motion_heights && !f.vertical_motion) {
       add_level(i, &heights);
-      for (size_t j = k; j-- > 0 && images[order[j]].t_s >= im.t_s - half;) add_level(order[j], &heights);
+      for (size_t j = k; j-- > 0 && images[order[j]].t_s >= im.t_s - half;)
+        add_level(order[j], &heights);
       for (size_t j = k + 1; j < order.size() && images[order[j]].t_s <= im.t_s + half; ++j)
         add_level(order[j], &heights);
     }
@@ -542,9 +551,10 @@ void ApplyHeights(const DirectGeorefOptions& options, const MotionEstimates& mot
       if (std::abs(image_agl - ref_agl) > options.height_check_sigmas * sigma) {
         f.height_source = DirectHeightSource::kRefused;
         ++summary->heights_refused;
-        LogInfo(kStage, Str() << im.name << ": flying height from image motion " << image_agl << " m refused: "
-                              << (range ? "the range finder" : "GNSS") << " puts it " << ref_agl
-                              << " m above the ground (sigma " << sigma << " m)");
+        LogInfo(kStage, Str() << im.name << ": flying height from image motion " << image_agl
+                              << " m refused: " << (range ? "the range finder" : "GNSS")
+                              << " puts it " << ref_agl << " m above the ground (sigma " << sigma
+                              << " m)");
       } else {
         const double wr = 1 / (ref_sigma * ref_sigma), wi = 1 / (image_sigma * image_sigma);
         agl = (wr * ref_agl + wi * image_agl) / (wr + wi);
@@ -553,7 +563,8 @@ void ApplyHeights(const DirectGeorefOptions& options, const MotionEstimates& mot
       }
     }
     if (!range && f.height_source != DirectHeightSource::kImageMotion) continue;  // GNSS as it is
-    if (range && f.height_source != DirectHeightSource::kImageMotion) f.height_source = DirectHeightSource::kRange;
+    if (range && f.height_source != DirectHeightSource::kImageMotion)
+      f.height_source = DirectHeightSource::kRange;
     Rigid3d world_from_cam = images[i].cam_from_world.Inverse();
     world_from_cam.translation.z() = summary->ground_up_m + agl;
     images[i].cam_from_world = world_from_cam.Inverse();
@@ -564,11 +575,16 @@ void ApplyHeights(const DirectGeorefOptions& options, const MotionEstimates& mot
 
 const char* GroundSourceName(GroundSource source) {
   switch (source) {
-    case GroundSource::kGroundAlt: return "--ground-alt";
-    case GroundSource::kRange: return "range finder";
-    case GroundSource::kRelativeAltitude: return "relative altitude (XMP)";
-    case GroundSource::kImageMotion: return "image motion";
-    case GroundSource::kFallback: return "fallback (assumed flying height)";
+    case GroundSource::kGroundAlt:
+      return "--ground-alt";
+    case GroundSource::kRange:
+      return "range finder";
+    case GroundSource::kRelativeAltitude:
+      return "relative altitude (XMP)";
+    case GroundSource::kImageMotion:
+      return "image motion";
+    case GroundSource::kFallback:
+      return "fallback (assumed flying height)";
   }
   return "?";
 }
@@ -579,10 +595,11 @@ bool DirectGeorefOptions::Check(std::string* error) const {
     return false;
   }
   if (motion_image_size_px < 100 || pair_neighbours < 1 || !(max_pair_baseline_m > 0) ||
-      !(min_pair_baseline_m >= 0) || !(min_translation_over_zoom > 0) || !(min_noise_to_smooth_m >= 0) ||
-      !(pair_rotation_sigma_deg > 0) ||
-      !(height_check_sigmas > 0) || !(gnss_sigma_v_m > 0) || !(range_sigma_m > 0) || !(max_vertical_speed_mps >= 0) ||
-      !(vertical_speed_window_s > 0) || !(height_window_s >= 0) || !(smoothing_window_s >= 0) || !(fallback_agl_m > 0)) {
+      !(min_pair_baseline_m >= 0) || !(min_translation_over_zoom > 0) ||
+      !(min_noise_to_smooth_m >= 0) || !(pair_rotation_sigma_deg > 0) ||
+      !(height_check_sigmas > 0) || !(gnss_sigma_v_m > 0) || !(range_sigma_m > 0) ||
+      !(max_vertical_speed_mps >= 0) || !(vertical_speed_window_s > 0) || !(height_window_s >= 0) ||
+      !(smoothing_window_s >= 0) || !(fallback_agl_m > 0)) {
     *error = "invalid direct georeferencing options";
     return false;
   }
@@ -609,17 +626,20 @@ DirectGeorefSummary DirectGeoreference(const DirectGeorefOptions& options, Scene
                        std::abs(gnss_speed[i]) > options.max_vertical_speed_mps;
   }
   std::vector<MeasuredPair> pairs;
-  if (options.use_image_motion && images.size() >= 2) pairs = MeasureImageMotion(options, *scene, order);
+  if (options.use_image_motion && images.size() >= 2)
+    pairs = MeasureImageMotion(options, *scene, order);
   // Smooth the track only where its white noise is above what the local
   // quadratic misses at speed ramps (RTK fixes are better raw).
   const GnssNoiseEstimate noise = EstimateGnssNoise(GnssNoiseOptions(), *scene);
   summary.gnss_white_noise_m = noise.valid ? noise.sigma_h_m : kNaN;
   summary.positions_smoothed = options.smoothing_window_s > 0 && noise.valid &&
                                noise.sigma_h_m >= options.min_noise_to_smooth_m;
-  const std::vector<Eigen::Vector2d> xy = SmoothedPositions(options, images, order, summary.positions_smoothed);
+  const std::vector<Eigen::Vector2d> xy =
+      SmoothedPositions(options, images, order, summary.positions_smoothed);
   // Baseline noise for the yaw sigmas: two fixes' white noise, halved by the smoothing.
-  const double baseline_noise_m =
-      std::max(0.02, noise.valid ? std::sqrt(2.0) * noise.sigma_h_m * (summary.positions_smoothed ? 0.5 : 1) : 0.5);
+  const double baseline_noise_m = std::max(
+      0.02, noise.valid ? std::sqrt(2.0) * noise.sigma_h_m * (summary.positions_smoothed ? 0.5 : 1)
+                        : 0.5);
   const MotionEstimates motion =
       InterpretImageMotion(options, *scene, pairs, xy, baseline_noise_m, gnss_vertical, &summary);
   const std::vector<Eigen::Vector2d> pose_xy =
@@ -628,7 +648,8 @@ DirectGeorefSummary DirectGeoreference(const DirectGeorefOptions& options, Scene
   EstimateGround(options, *scene, motion, &summary);
   scene->ground_up_m = summary.ground_up_m;
   FlagVerticalMotion(options, *scene, pairs, &summary);
-  if (summary.ground_source == GroundSource::kImageMotion || summary.ground_source == GroundSource::kRange)
+  if (summary.ground_source == GroundSource::kImageMotion ||
+      summary.ground_source == GroundSource::kRange)
     ApplyHeights(options, motion, order, scene, &summary);
 
   std::vector<double> level_agl, all_agl;
@@ -645,19 +666,19 @@ DirectGeorefSummary DirectGeoreference(const DirectGeorefOptions& options, Scene
                       << summary.median_agl_m << " m; give --ground-alt");
   }
   summary.seconds = timer.ElapsedSeconds();
-  LogInfo(kStage, Str() << summary.images_posed << " images posed ("
-                        << summary.images_with_attitude << " with given attitude, "
-                        << summary.heights_from_image_motion << " heights from image motion, "
-                        << summary.heights_refused << " refused against GNSS or range); "
-                        << summary.pairs_measured << " frame pairs measured ("
-                        << summary.pairs_height << " give the flying height, "
-                        << summary.pairs_zoom << " zoom-like: vertical motion); "
-                        << "GNSS white noise " << summary.gnss_white_noise_m << " m"
-                        << (summary.positions_smoothed ? " (track smoothed)" : "") << "; "
-                        << summary.frames_vertical_motion << " frames climbing or descending faster than "
-                        << options.max_vertical_speed_mps << " m/s; ground from "
-                        << GroundSourceName(summary.ground_source) << ": median flying height "
-                        << summary.median_agl_m << " m, in " << summary.seconds << " s");
+  LogInfo(kStage,
+          Str() << summary.images_posed << " images posed (" << summary.images_with_attitude
+                << " with given attitude, " << summary.heights_from_image_motion
+                << " heights from image motion, " << summary.heights_refused
+                << " refused against GNSS or range); " << summary.pairs_measured
+                << " frame pairs measured (" << summary.pairs_height << " give the flying height, "
+                << summary.pairs_zoom << " zoom-like: vertical motion); "
+                << "GNSS white noise " << summary.gnss_white_noise_m << " m"
+                << (summary.positions_smoothed ? " (track smoothed)" : "") << "; "
+                << summary.frames_vertical_motion << " frames climbing or descending faster than "
+                << options.max_vertical_speed_mps << " m/s; ground from "
+                << GroundSourceName(summary.ground_source) << ": median flying height "
+                << summary.median_agl_m << " m, in " << summary.seconds << " s");
   return summary;
 }
 

@@ -125,19 +125,19 @@ struct DirectFrame {
 
 struct DirectGeorefSummary {
   int images_posed = 0;
-  int images_with_attitude = 0;   // given yaw/pitch/roll
-  int pairs_measured = 0;         // pairs with a similarity from image motion
-  int pairs_height = 0;           // of those, measuring the flying height
-  int pairs_zoom = 0;             // of those, zoom-like: measuring vertical motion
+  int images_with_attitude = 0;       // given yaw/pitch/roll
+  int pairs_measured = 0;             // pairs with a similarity from image motion
+  int pairs_height = 0;               // of those, measuring the flying height
+  int pairs_zoom = 0;                 // of those, zoom-like: measuring vertical motion
   int heights_from_image_motion = 0;  // cameras whose height uses image motion
-  int heights_refused = 0;        // image-motion heights that disagreed with GNSS
-  int frames_vertical_motion = 0; // frames in a fast climb or descent
-  double gnss_white_noise_m = 0;  // per horizontal axis, from the track (NaN: too few fixes)
-  bool positions_smoothed = false;  // baselines (and positions) from the smoothed track
+  int heights_refused = 0;            // image-motion heights that disagreed with GNSS
+  int frames_vertical_motion = 0;     // frames in a fast climb or descent
+  double gnss_white_noise_m = 0;      // per horizontal axis, from the track (NaN: too few fixes)
+  bool positions_smoothed = false;    // baselines (and positions) from the smoothed track
   GroundSource ground_source = GroundSource::kFallback;
-  double ground_up_m = 0;         // ground height in the world frame
-  double ground_scatter_m = 0;    // robust sigma of the pairs' ground heights (image motion)
-  double median_agl_m = 0;        // flying height above that ground
+  double ground_up_m = 0;           // ground height in the world frame
+  double ground_scatter_m = 0;      // robust sigma of the pairs' ground heights (image motion)
+  double median_agl_m = 0;          // flying height above that ground
   std::vector<DirectFrame> frames;  // per image
   double seconds = 0;
 };

@@ -114,8 +114,7 @@ uint64_t FileKey(const std::string& path, uint64_t option_key) {
   struct stat st {};
   std::string s = path;
   if (::stat(path.c_str(), &st) == 0) {
-    s += Str() << "|" << st.st_size << "|" << st.st_mtim.tv_sec << "."
-               << st.st_mtim.tv_nsec;
+    s += Str() << "|" << st.st_size << "|" << st.st_mtim.tv_sec << "." << st.st_mtim.tv_nsec;
   }
   return Fnv1a64(s.data(), s.size(), option_key);
 }
@@ -124,8 +123,7 @@ uint64_t PixelKey(const cv::Mat& m, uint64_t option_key) {
   uint64_t h = option_key;
   const int dims[4] = {m.rows, m.cols, m.type(), 0};
   h = Fnv1a64(dims, sizeof(dims), h);
-  for (int r = 0; r < m.rows; ++r)
-    h = Fnv1a64(m.ptr(r), m.cols * m.elemSize(), h);
+  for (int r = 0; r < m.rows; ++r) h = Fnv1a64(m.ptr(r), m.cols * m.elemSize(), h);
   return h;
 }
 
@@ -141,14 +139,18 @@ std::string CacheFileName(const std::string& dir, const Image& im, size_t idx) {
 uint64_t ImageFeatureCacheKey(const FeatureOptions& options, const Image& image) {
   const std::string key_str = options.CacheKey();
   const uint64_t option_key = Fnv1a64(key_str.data(), key_str.size());
-  return image.pixels.empty() ? FileKey(image.path, option_key) : PixelKey(image.pixels, option_key);
+  return image.pixels.empty() ? FileKey(image.path, option_key)
+                              : PixelKey(image.pixels, option_key);
 }
 
 std::string FeatureTypeName(FeatureType type) {
   switch (type) {
-    case FeatureType::kSift: return "sift";
-    case FeatureType::kOrb: return "orb";
-    case FeatureType::kAkaze: return "akaze";
+    case FeatureType::kSift:
+      return "sift";
+    case FeatureType::kOrb:
+      return "orb";
+    case FeatureType::kAkaze:
+      return "akaze";
   }
   return "sift";
 }
@@ -157,8 +159,8 @@ FeatureType FeatureTypeFromName(const std::string& name) {
   if (name == "sift") return FeatureType::kSift;
   if (name == "orb") return FeatureType::kOrb;
   if (name == "akaze") return FeatureType::kAkaze;
-  throw Error("unknown feature type '" + name + "' (expected sift, orb or akaze)",
-              "", "--features");
+  throw Error("unknown feature type '" + name + "' (expected sift, orb or akaze)", "",
+              "--features");
 }
 
 bool FeatureOptions::Check(std::string* error) const {
@@ -177,8 +179,8 @@ bool FeatureOptions::Check(std::string* error) const {
     return fail("need 0 <= stretch_low_percent < stretch_high_percent <= 100");
   if (!(clahe_clip_limit > 0) || clahe_tile_grid < 1)
     return fail("CLAHE clip limit and tile grid must be positive");
-  if (!(sift_contrast_threshold > 0) || !(sift_edge_threshold > 0) ||
-      sift_octave_layers < 1 || !(sift_sigma > 0))
+  if (!(sift_contrast_threshold > 0) || !(sift_edge_threshold > 0) || sift_octave_layers < 1 ||
+      !(sift_sigma > 0))
     return fail("SIFT parameters must be positive");
   if (!(orb_scale_factor > 1) || orb_levels < 1 || orb_fast_threshold < 1)
     return fail("ORB parameters out of range");
@@ -191,14 +193,13 @@ std::string FeatureOptions::CacheKey() const {
   // v2: SIFT keypoints corrected for OpenCV's 0.25 px pyramid bias. v3:
   // working resolution, contrast normalised after the downscaling.
   return Str() << "v3|" << FeatureTypeName(type) << "|" << root_sift << "|"
-               << features_per_megapixel << "|" << min_features << "|"
-               << max_features << "|" << working_megapixels << "|" << max_image_size_px << "|"
-               << static_cast<int>(contrast) << "|" << stretch_low_percent
-               << "|" << stretch_high_percent << "|" << clahe_clip_limit << "|"
-               << clahe_tile_grid << "|" << sift_contrast_threshold << "|"
-               << sift_edge_threshold << "|" << sift_octave_layers << "|"
-               << sift_sigma << "|" << orb_scale_factor << "|" << orb_levels
-               << "|" << orb_fast_threshold << "|" << akaze_threshold;
+               << features_per_megapixel << "|" << min_features << "|" << max_features << "|"
+               << working_megapixels << "|" << max_image_size_px << "|"
+               << static_cast<int>(contrast) << "|" << stretch_low_percent << "|"
+               << stretch_high_percent << "|" << clahe_clip_limit << "|" << clahe_tile_grid << "|"
+               << sift_contrast_threshold << "|" << sift_edge_threshold << "|" << sift_octave_layers
+               << "|" << sift_sigma << "|" << orb_scale_factor << "|" << orb_levels << "|"
+               << orb_fast_threshold << "|" << akaze_threshold;
 }
 
 uint64_t Fnv1a64(const void* data, size_t size, uint64_t seed) {
@@ -254,8 +255,8 @@ cv::Mat NormalizeContrast(const FeatureOptions& o, const cv::Mat& image) {
   if (!(hi > lo)) hi = lo + 1;
   f.convertTo(out, CV_8U, 255.0 / (hi - lo), -lo * 255.0 / (hi - lo));
   if (o.contrast == ContrastNormalization::kStretchClahe) {
-    auto clahe = cv::createCLAHE(o.clahe_clip_limit,
-                                 cv::Size(o.clahe_tile_grid, o.clahe_tile_grid));
+    auto clahe =
+        cv::createCLAHE(o.clahe_clip_limit, cv::Size(o.clahe_tile_grid, o.clahe_tile_grid));
     cv::Mat eq;
     clahe->apply(out, eq);
     out = eq;
@@ -299,8 +300,8 @@ ImageFeatures ExtractImageFeatures(const FeatureOptions& o, const cv::Mat& image
   const int work_h = std::max(1, static_cast<int>(std::lround(full_height / scale)));
   cv::Mat work = image;
   if (image.cols > work_w || image.rows > work_h)
-    cv::resize(image, work, cv::Size(std::min(work_w, image.cols), std::min(work_h, image.rows)), 0, 0,
-               cv::INTER_AREA);
+    cv::resize(image, work, cv::Size(std::min(work_w, image.cols), std::min(work_h, image.rows)), 0,
+               0, cv::INTER_AREA);
   const double scale_x = reduction * static_cast<double>(image.cols) / work.cols;
   const double scale_y = reduction * static_cast<double>(image.rows) / work.rows;
   const cv::Mat gray = NormalizeContrast(o, work);
@@ -310,8 +311,7 @@ ImageFeatures ExtractImageFeatures(const FeatureOptions& o, const cv::Mat& image
   cv::Mat desc;
   switch (o.type) {
     case FeatureType::kSift: {
-      auto sift = cv::SIFT::create(target, o.sift_octave_layers,
-                                   o.sift_contrast_threshold,
+      auto sift = cv::SIFT::create(target, o.sift_octave_layers, o.sift_contrast_threshold,
                                    o.sift_edge_threshold, o.sift_sigma);
       sift->detectAndCompute(gray, cv::noArray(), kps, desc);
       // OpenCV's SIFT doubles the image with a pixel-centre resize but
@@ -333,9 +333,8 @@ ImageFeatures ExtractImageFeatures(const FeatureOptions& o, const cv::Mat& image
       break;
     }
     case FeatureType::kOrb: {
-      auto orb = cv::ORB::create(target, static_cast<float>(o.orb_scale_factor),
-                                 o.orb_levels, 31, 0, 2, cv::ORB::HARRIS_SCORE,
-                                 31, o.orb_fast_threshold);
+      auto orb = cv::ORB::create(target, static_cast<float>(o.orb_scale_factor), o.orb_levels, 31,
+                                 0, 2, cv::ORB::HARRIS_SCORE, 31, o.orb_fast_threshold);
       orb->detectAndCompute(gray, cv::noArray(), kps, desc);
       break;
     }
@@ -391,11 +390,9 @@ bool ReadFeatureCache(const std::string& path, uint64_t key, ImageFeatures* f) {
   in.read(magic, 8);
   in.read(reinterpret_cast<char*>(&stored_key), 8);
   in.read(reinterpret_cast<char*>(header), sizeof(header));
-  if (!in || std::memcmp(magic, kCacheMagic, 8) != 0 || stored_key != key)
-    return false;
+  if (!in || std::memcmp(magic, kCacheMagic, 8) != 0 || stored_key != key) return false;
   const int n = header[2], cols = header[3], type = header[4];
-  if (n < 0 || cols < 0 || cols > 4096 || (type != CV_32F && type != CV_8U))
-    return false;
+  if (n < 0 || cols < 0 || cols > 4096 || (type != CV_32F && type != CV_8U)) return false;
   f->width = header[0];
   f->height = header[1];
   f->keypoints.resize(n);
@@ -417,8 +414,8 @@ void WriteFeatureCache(const std::string& path, uint64_t key, const ImageFeature
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
     if (!out) throw Error("cannot write feature cache", tmp);
     const cv::Mat desc = f.descriptors.isContinuous() ? f.descriptors : f.descriptors.clone();
-    const int32_t header[5] = {f.width, f.height, static_cast<int32_t>(f.size()),
-                               desc.cols, desc.type()};
+    const int32_t header[5] = {f.width, f.height, static_cast<int32_t>(f.size()), desc.cols,
+                               desc.type()};
     out.write(kCacheMagic, 8);
     out.write(reinterpret_cast<const char*>(&key), 8);
     out.write(reinterpret_cast<const char*>(header), sizeof(header));
@@ -435,8 +432,8 @@ void WriteFeatureCache(const std::string& path, uint64_t key, const ImageFeature
 }
 
 FeatureSummary ExtractFeatures(const FeatureOptions& options, const Scene& scene,
-                               const std::string& cache_dir,
-                               std::vector<ImageFeatures>* features, bool read_cache) {
+                               const std::string& cache_dir, std::vector<ImageFeatures>* features,
+                               bool read_cache) {
   std::string err;
   if (!options.Check(&err)) throw Error(err);
   Timer timer;
@@ -457,11 +454,10 @@ FeatureSummary ExtractFeatures(const FeatureOptions& options, const Scene& scene
     reduction(+ : extracted, cached, failed)
   for (int i = 0; i < n; ++i) {
     const ScopedSink in_worker(progress.sink());  // the call's sink (core/call_context.h)
-    if (Sink()->IsCancelled()) continue;  // no throw inside OpenMP: skip, throw after
+    if (Sink()->IsCancelled()) continue;          // no throw inside OpenMP: skip, throw after
     const Image& im = scene.images[i];
     const bool in_memory = !im.pixels.empty();
-    const uint64_t key = in_memory ? PixelKey(im.pixels, option_key)
-                                   : FileKey(im.path, option_key);
+    const uint64_t key = in_memory ? PixelKey(im.pixels, option_key) : FileKey(im.path, option_key);
     const std::string cache_path =
         cache_dir.empty() ? std::string() : CacheFileName(cache_dir, im, i);
     ImageFeatures& f = (*features)[i];
@@ -478,9 +474,9 @@ FeatureSummary ExtractFeatures(const FeatureOptions& options, const Scene& scene
       const double scale = sized ? WorkingScale(options, full_w, full_h) : 1.0;
       const double work_px = sized ? full_w * static_cast<double>(full_h) / (scale * scale) : 0;
       const int reduction = sized && !in_memory ? DecodeReduction(scale) : 1;
-      const double decoded_px = sized ? full_w * static_cast<double>(full_h) / (reduction * reduction) : 0;
-      const double held_mb =
-          budget.Acquire((work_px * kSiftBytesPerPixel + decoded_px * 4) / 1e6);
+      const double decoded_px =
+          sized ? full_w * static_cast<double>(full_h) / (reduction * reduction) : 0;
+      const double held_mb = budget.Acquire((work_px * kSiftBytesPerPixel + decoded_px * 4) / 1e6);
       cv::Mat pixels;
       int applied = 1;
       try {
@@ -504,8 +500,7 @@ FeatureSummary ExtractFeatures(const FeatureOptions& options, const Scene& scene
         const int w = applied > 1 ? full_w : pixels.cols;
         const int h = applied > 1 ? full_h : pixels.rows;
         f = ExtractImageFeatures(options, pixels, w, h, applied);
-        work_mp[i] = w * static_cast<double>(h) / 1e6 /
-                     std::pow(WorkingScale(options, w, h), 2);
+        work_mp[i] = w * static_cast<double>(h) / 1e6 / std::pow(WorkingScale(options, w, h), 2);
         ++extracted;
         if (!cache_path.empty()) {
           try {
@@ -544,15 +539,14 @@ FeatureSummary ExtractFeatures(const FeatureOptions& options, const Scene& scene
   std::sort(extracted_mp.begin(), extracted_mp.end());
   summary.median_working_megapixels =
       extracted_mp.empty() ? 0 : extracted_mp[extracted_mp.size() / 2];
-  LogInfo("features", Str() << FeatureTypeName(options.type) << ": " << n
-                            << " images (" << extracted << " extracted, " << cached
-                            << " cached, " << failed << " failed), median "
-                            << summary.median_keypoints << " keypoints"
-                            << (extracted > 0 ? std::string(Str() << " at "
-                                                                  << summary.median_working_megapixels
-                                                                  << " MP working resolution")
-                                              : std::string())
-                            << ", " << summary.seconds << " s");
+  LogInfo("features",
+          Str() << FeatureTypeName(options.type) << ": " << n << " images (" << extracted
+                << " extracted, " << cached << " cached, " << failed << " failed), median "
+                << summary.median_keypoints << " keypoints"
+                << (extracted > 0 ? std::string(Str() << " at " << summary.median_working_megapixels
+                                                      << " MP working resolution")
+                                  : std::string())
+                << ", " << summary.seconds << " s");
   return summary;
 }
 

@@ -91,9 +91,9 @@ struct FeatureOptions {
 struct ImageFeatures {
   int width = 0, height = 0;
   std::vector<Eigen::Vector2f> keypoints;
-  std::vector<float> scales;                     // keypoint size, px
+  std::vector<float> scales;                         // keypoint size, px
   std::vector<Eigen::Matrix<uint8_t, 3, 1>> colors;  // RGB at the keypoint
-  cv::Mat descriptors;  // one row per keypoint; CV_32F (SIFT) or CV_8U
+  cv::Mat descriptors;                               // one row per keypoint; CV_32F (SIFT) or CV_8U
   bool IsBinary() const { return descriptors.type() == CV_8U; }
   size_t size() const { return keypoints.size(); }
 };
@@ -113,14 +113,13 @@ struct FeatureSummary {
 // Image::path). `cache_dir` empty disables the cache; `read_cache` false
 // extracts every image again (and rewrites the cache). `features` gets one
 // entry per scene image, in order.
-FeatureSummary ExtractFeatures(const FeatureOptions& options,
-                               const Scene& scene, const std::string& cache_dir,
-                               std::vector<ImageFeatures>* features, bool read_cache = true);
+FeatureSummary ExtractFeatures(const FeatureOptions& options, const Scene& scene,
+                               const std::string& cache_dir, std::vector<ImageFeatures>* features,
+                               bool read_cache = true);
 
 // Extraction for one in-memory image (any depth/channels) at the working
 // resolution.
-ImageFeatures ExtractImageFeatures(const FeatureOptions& options,
-                                   const cv::Mat& image);
+ImageFeatures ExtractImageFeatures(const FeatureOptions& options, const cv::Mat& image);
 // The same for an image already reduced by an integer `reduction` (pixel i
 // covers full pixels [reduction i, reduction i + reduction), as
 // ReadImageReduced returns it) from a full_width x full_height original.
@@ -138,10 +137,8 @@ cv::Mat NormalizeContrast(const FeatureOptions& options, const cv::Mat& image);
 
 // Cache file I/O (binary). ReadFeatureCache returns false when the file is
 // absent, corrupt or was written with another key.
-bool ReadFeatureCache(const std::string& path, uint64_t key,
-                      ImageFeatures* features);
-void WriteFeatureCache(const std::string& path, uint64_t key,
-                       const ImageFeatures& features);
+bool ReadFeatureCache(const std::string& path, uint64_t key, ImageFeatures* features);
+void WriteFeatureCache(const std::string& path, uint64_t key, const ImageFeatures& features);
 
 // The key of an image's cache entry: its file (path, size, mtime) or its
 // in-memory pixels, and every option that changes its features.

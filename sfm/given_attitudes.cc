@@ -47,9 +47,12 @@ bool GivenAttitudeOptions::Check(std::string* error) const {
 
 std::string GivenAttitudeOutcomeName(GivenAttitudeOutcome outcome) {
   switch (outcome) {
-    case GivenAttitudeOutcome::kAgrees: return "agrees";
-    case GivenAttitudeOutcome::kHeadingContradicted: return "heading contradicted";
-    case GivenAttitudeOutcome::kTiltContradicted: return "tilt contradicted";
+    case GivenAttitudeOutcome::kAgrees:
+      return "agrees";
+    case GivenAttitudeOutcome::kHeadingContradicted:
+      return "heading contradicted";
+    case GivenAttitudeOutcome::kTiltContradicted:
+      return "tilt contradicted";
   }
   return "agrees";
 }
@@ -65,9 +68,8 @@ std::string GivenAttitudeSummary::BriefReport() const {
     << num_heading_contradicted << " with a heading more than the limit off, "
     << num_tilt_contradicted << " looking far from nadir; given minus image heading "
     << median_heading_difference_deg << " deg median"
-    << (absolute_heading ? "" : " (taken as the block's heading: no GNSS)")
-    << ", per image " << median_abs_difference_deg << " deg median, " << max_abs_difference_deg
-    << " deg max";
+    << (absolute_heading ? "" : " (taken as the block's heading: no GNSS)") << ", per image "
+    << median_abs_difference_deg << " deg median, " << max_abs_difference_deg << " deg max";
   return s;
 }
 
@@ -137,8 +139,7 @@ GivenAttitudeSummary ApplyGivenAttitudes(const GivenAttitudeOptions& options,
       summary.contradicted.push_back(c);
       LogWarning(kStage, Str() << im.name << ": given attitude (yaw " << im.attitude->yaw_deg
                                << ", pitch " << im.attitude->pitch_deg << ", roll "
-                               << im.attitude->roll_deg << " deg) looks "
-                               << c.tilt_from_nadir_deg
+                               << im.attitude->roll_deg << " deg) looks " << c.tilt_from_nadir_deg
                                << " deg from nadir, the images place it as a nadir view: not used");
       continue;
     }
@@ -154,7 +155,8 @@ GivenAttitudeSummary ApplyGivenAttitudes(const GivenAttitudeOptions& options,
         Eigen::AngleAxisd(theta_deg / kDeg, Eigen::Vector3d::UnitZ()).toRotationMatrix() * given;
     // Keep the principal ray's ground point (the layout's t_i).
     Eigen::Vector3d centre = CenterInWorld(im.cam_from_world);
-    const Eigen::Vector3d axis_before = im.cam_from_world.rotation.conjugate() * Eigen::Vector3d::UnitZ();
+    const Eigen::Vector3d axis_before =
+        im.cam_from_world.rotation.conjugate() * Eigen::Vector3d::UnitZ();
     const Eigen::Vector3d axis_after = world_from_cam.col(2);
     const double h = centre.z() - ground_up_m;
     if (h > 0 && axis_before.z() < -0.5 && axis_after.z() < -0.5) {
@@ -169,20 +171,22 @@ GivenAttitudeSummary ApplyGivenAttitudes(const GivenAttitudeOptions& options,
     } else {
       ++summary.num_heading_contradicted;
       summary.contradicted.push_back(c);
-      LogWarning(kStage, Str() << im.name << ": given heading (yaw " << im.attitude->yaw_deg
-                               << " deg) is " << c.heading_difference_deg
-                               << " deg off the images' heading (limit "
-                               << options.max_heading_difference_deg << " deg): "
-                               << (options.keep_given_heading ? "kept as given"
-                                                              : "the images' heading is used"));
+      LogWarning(
+          kStage,
+          Str() << im.name << ": given heading (yaw " << im.attitude->yaw_deg << " deg) is "
+                << c.heading_difference_deg << " deg off the images' heading (limit "
+                << options.max_heading_difference_deg << " deg): "
+                << (options.keep_given_heading ? "kept as given" : "the images' heading is used"));
     }
   }
   summary.median_abs_difference_deg = Median(abs_difference, 0);
   summary.max_abs_difference_deg =
       abs_difference.empty() ? 0 : *std::max_element(abs_difference.begin(), abs_difference.end());
-  if (absolute_heading && std::abs(summary.median_heading_difference_deg) > options.max_heading_difference_deg)
-    LogWarning(kStage, Str() << "the given headings are " << summary.median_heading_difference_deg
-                             << " deg off the images' on median (compass or magnetic declination?)");
+  if (absolute_heading &&
+      std::abs(summary.median_heading_difference_deg) > options.max_heading_difference_deg)
+    LogWarning(kStage,
+               Str() << "the given headings are " << summary.median_heading_difference_deg
+                     << " deg off the images' on median (compass or magnetic declination?)");
   LogInfo(kStage, summary.BriefReport());
   return summary;
 }

@@ -63,7 +63,7 @@ struct GivenAttitudeCheck {
 };
 
 struct GivenAttitudeSummary {
-  int num_given = 0;    // placed images with a given attitude
+  int num_given = 0;  // placed images with a given attitude
   int num_agree = 0;
   int num_heading_contradicted = 0;
   int num_tilt_contradicted = 0;

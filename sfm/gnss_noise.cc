@@ -54,7 +54,8 @@ GnssNoiseEstimate EstimateGnssNoise(const GnssNoiseOptions& options, const Scene
   }
   // Without times the images' order stands in for time.
   if (timed) {
-    std::stable_sort(fixes.begin(), fixes.end(), [](const Fix& a, const Fix& b) { return a.t < b.t; });
+    std::stable_sort(fixes.begin(), fixes.end(),
+                     [](const Fix& a, const Fix& b) { return a.t < b.t; });
   } else {
     for (size_t i = 0; i < fixes.size(); ++i) fixes[i].t = static_cast<double>(i);
   }

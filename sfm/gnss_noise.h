@@ -32,7 +32,7 @@ struct GnssNoiseEstimate {
   bool valid = false;
   double sigma_h_m = 0;  // per horizontal axis, 1 sigma
   double sigma_v_m = 0;
-  int fits = 0;          // local fits used
+  int fits = 0;  // local fits used
   int images_with_claimed_accuracy = 0;
   int images_with_gnss = 0;
   std::string BriefReport() const;

@@ -76,8 +76,7 @@ class KeypointGrid {
 };
 
 double DescriptorDistance(const cv::Mat& a, int i, const cv::Mat& b, int j) {
-  if (a.type() == CV_8U)
-    return cv::hal::normHamming(a.ptr<uchar>(i), b.ptr<uchar>(j), a.cols);
+  if (a.type() == CV_8U) return cv::hal::normHamming(a.ptr<uchar>(i), b.ptr<uchar>(j), a.cols);
   return cv::hal::normL2Sqr_(a.ptr<float>(i), b.ptr<float>(j), a.cols);
 }
 
@@ -107,7 +106,8 @@ int BestInRegion(const GuidedMatchingOptions& o, const ImageFeatures& from, int 
   });
   if (best < 0) return -1;
   const bool binary = from.IsBinary();
-  const double limit = binary ? o.max_descriptor_distance : o.max_descriptor_distance * o.max_descriptor_distance;
+  const double limit =
+      binary ? o.max_descriptor_distance : o.max_descriptor_distance * o.max_descriptor_distance;
   if (o.max_descriptor_distance > 0 && d1 > limit) return -1;
   double d2 = std::numeric_limits<double>::infinity();
   const Eigen::Vector2f xb = to.keypoints[best];
@@ -207,7 +207,7 @@ Eigen::Vector2d Apply(const cv::Mat& H, const Eigen::Vector2d& x) {
   for (int r = 0; r < 3; ++r)
     y(r) = H.at<double>(r, 0) * x.x() + H.at<double>(r, 1) * x.y() + H.at<double>(r, 2);
   return std::abs(y.z()) > 1e-12 ? Eigen::Vector2d(y.head<2>() / y.z())
-                                  : Eigen::Vector2d::Constant(-1e9);
+                                 : Eigen::Vector2d::Constant(-1e9);
 }
 
 }  // namespace
@@ -286,7 +286,8 @@ double PredictedOverlap(const PairPrediction& p) {
   int inside = 0;
   for (int gy = 0; gy < kGrid; ++gy)
     for (int gx = 0; gx < kGrid; ++gx) {
-      const Eigen::Vector2d x((ca.width - 1) * (gx + 0.5) / kGrid, (ca.height - 1) * (gy + 0.5) / kGrid);
+      const Eigen::Vector2d x((ca.width - 1) * (gx + 0.5) / kGrid,
+                              (ca.height - 1) * (gy + 0.5) / kGrid);
       const Eigen::Vector3d d = world_from_a * ca.CamFromImg(x);
       if (d.z() > -1e-6 || z >= c.z()) continue;
       const Eigen::Vector3d pc = p.b_from_world * (c + (z - c.z()) / d.z() * d);
@@ -322,7 +323,8 @@ TwoViewGeometry MatchGuided(const GuidedMatchingOptions& o, const MatchingOption
   // Coarse: an even subset of a's keypoints in the wide band.
   gc.coarse = true;
   std::vector<int> subset;
-  const size_t stride = std::max<size_t>(1, (a.size() + o.coarse_max_keypoints - 1) / o.coarse_max_keypoints);
+  const size_t stride =
+      std::max<size_t>(1, (a.size() + o.coarse_max_keypoints - 1) / o.coarse_max_keypoints);
   for (size_t i = 0; i < a.size(); i += stride) subset.push_back(static_cast<int>(i));
   MatchStageCounts coarse_counts;
   auto pc = MatchInRegions(o, a, b, subset, ab, ba, wide_cell, &coarse_counts);
@@ -427,7 +429,8 @@ PriorGuidedSummary MatchFailedPairsByPriors(const GuidedMatchingOptions& o,
   s.num_failed = static_cast<int>(failed.size());
   GuidedMatchingOptions go = o;
   if (go.max_descriptor_distance <= 0)
-    go.max_descriptor_distance = JunkDescriptorDistance(features, *geometries, go.junk_distance_quantile);
+    go.max_descriptor_distance =
+        JunkDescriptorDistance(features, *geometries, go.junk_distance_quantile);
   s.max_descriptor_distance = go.max_descriptor_distance;
   const int m = s.num_failed;
   std::vector<PairPrediction> predictions(m);
@@ -437,7 +440,8 @@ PriorGuidedSummary MatchFailedPairsByPriors(const GuidedMatchingOptions& o,
     has_prediction[k] = PriorPrediction(o, scene, failed[k].image_a, failed[k].image_b,
                                         *scene.ground_up_m, &predictions[k]);
     if (has_prediction[k])
-      overlap[k] = std::max(PredictedOverlap(predictions[k]), PredictedOverlap(predictions[k].Swapped()));
+      overlap[k] =
+          std::max(PredictedOverlap(predictions[k]), PredictedOverlap(predictions[k].Swapped()));
   }
   std::vector<TwoViewGeometry> results(m);
   std::vector<char> tried(m, 0);

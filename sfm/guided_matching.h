@@ -107,9 +107,9 @@ double PredictedOverlap(const PairPrediction& prediction);
 
 // What guided matching found for one pair.
 struct GuidedMatchCounts {
-  bool coarse = false;       // coarse to fine (a wide band)
-  int coarse_putative = 0;   // putatives of the coarse pass
-  int coarse_inliers = 0;    // its verified inliers (0 when it failed)
+  bool coarse = false;            // coarse to fine (a wide band)
+  int coarse_putative = 0;        // putatives of the coarse pass
+  int coarse_inliers = 0;         // its verified inliers (0 when it failed)
   MatchStageCounts final_counts;  // the last pass' ratio and mutual counts
 };
 
@@ -134,7 +134,7 @@ struct PriorGuidedSummary {
   int num_no_pose = 0;     // an image without a direct pose (or no ground height)
   int num_no_overlap = 0;  // predicted overlap below min_overlap_fraction
   int num_tried = 0;
-  int num_recovered = 0;   // verified by guided matching
+  int num_recovered = 0;  // verified by guided matching
   int64_t num_inlier_matches = 0;
   double max_descriptor_distance = 0;  // used (GuidedMatchingOptions)
   double seconds = 0;

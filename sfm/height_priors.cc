@@ -79,7 +79,8 @@ struct ScalarPriorCost {
 };
 
 template <typename Functor>
-ceres::DynamicAutoDiffCostFunction<Functor, 4>* MakeCost(Functor* f, const std::vector<int>& block_sizes) {
+ceres::DynamicAutoDiffCostFunction<Functor, 4>* MakeCost(Functor* f,
+                                                         const std::vector<int>& block_sizes) {
   auto* cost = new ceres::DynamicAutoDiffCostFunction<Functor, 4>(f);
   for (int b : block_sizes) cost->AddParameterBlock(b);
   cost->SetNumResiduals(1);
@@ -87,7 +88,8 @@ ceres::DynamicAutoDiffCostFunction<Functor, 4>* MakeCost(Functor* f, const std::
 }
 
 // Depths of the points in the camera and their spread (m).
-std::pair<double, double> DepthMeanAndSpread(const Scene& scene, const Image& im, const std::vector<int>& pts) {
+std::pair<double, double> DepthMeanAndSpread(const Scene& scene, const Image& im,
+                                             const std::vector<int>& pts) {
   double sum = 0, sq = 0;
   for (int p : pts) {
     const double z = (im.cam_from_world * scene.points[p].xyz).z();
@@ -101,11 +103,10 @@ std::pair<double, double> DepthMeanAndSpread(const Scene& scene, const Image& im
 
 }  // namespace
 
-std::vector<std::vector<int>> GroundPointsUnderImages(const Scene& scene,
-                                                      const std::vector<BaObservation>& observations,
-                                                      const std::vector<char>& image_used,
-                                                      const std::vector<char>& point_used, int per_image,
-                                                      double radius) {
+std::vector<std::vector<int>> GroundPointsUnderImages(
+    const Scene& scene, const std::vector<BaObservation>& observations,
+    const std::vector<char>& image_used, const std::vector<char>& point_used, int per_image,
+    double radius) {
   std::vector<std::vector<std::pair<double, int>>> near(scene.images.size());
   for (const BaObservation& o : observations) {
     if (!image_used[o.image_idx] || !point_used[o.point_idx]) continue;
@@ -118,10 +119,12 @@ std::vector<std::vector<int>> GroundPointsUnderImages(const Scene& scene,
   for (size_t i = 0; i < near.size(); ++i) {
     auto& v = near[i];
     std::sort(v.begin(), v.end());
-    v.erase(std::unique(v.begin(), v.end(), [](const auto& a, const auto& b) { return a.second == b.second; }),
+    v.erase(std::unique(v.begin(), v.end(),
+                        [](const auto& a, const auto& b) { return a.second == b.second; }),
             v.end());
     if (v.size() < 3) continue;
-    for (size_t k = 0; k < v.size() && static_cast<int>(k) < per_image; ++k) out[i].push_back(v[k].second);
+    for (size_t k = 0; k < v.size() && static_cast<int>(k) < per_image; ++k)
+      out[i].push_back(v[k].second);
     std::sort(out[i].begin(), out[i].end());
   }
   return out;
@@ -142,7 +145,8 @@ HeightPriorCounts AddHeightPriors(const BundleAdjustmentOptions& options,
     const int n = static_cast<int>(pts.size());
     std::vector<double*> xyz;
     for (int p : pts) xyz.push_back(scene->points[p].xyz.data());
-    if (options.use_range_prior && im.HasRange() && std::isfinite(im.range_sigma_m) && im.range_sigma_m > 0) {
+    if (options.use_range_prior && im.HasRange() && std::isfinite(im.range_sigma_m) &&
+        im.range_sigma_m > 0) {
       // The points average a patch the beam does not: their spread in depth
       // (relief, tilt) widens the prior.
       const double spread = DepthMeanAndSpread(*scene, im, pts).second;
@@ -170,16 +174,19 @@ HeightPriorCounts AddHeightPriors(const BundleAdjustmentOptions& options,
       std::vector<int> sizes = {3, 1};
       sizes.insert(sizes.end(), n, 3);
       problem->AddResidualBlock(
-          MakeCost(new RelativeAltitudeCost(*im.prior.relative_altitude_m, options.relative_altitude_sigma_m, n),
+          MakeCost(new RelativeAltitudeCost(*im.prior.relative_altitude_m,
+                                            options.relative_altitude_sigma_m, n),
                    sizes),
           new ceres::HuberLoss(options.height_loss_scale), b);
       ++counts.relative_altitude;
     }
     if (options.ground_up_m) {
       // One measurement for the block, shared out over the images.
-      const double sigma = options.ground_up_sigma_m * std::sqrt(static_cast<double>(ground_images));
-      problem->AddResidualBlock(MakeCost(new GroundUpCost(*options.ground_up_m, sigma, n), std::vector<int>(n, 3)),
-                                new ceres::HuberLoss(options.height_loss_scale), xyz);
+      const double sigma =
+          options.ground_up_sigma_m * std::sqrt(static_cast<double>(ground_images));
+      problem->AddResidualBlock(
+          MakeCost(new GroundUpCost(*options.ground_up_m, sigma, n), std::vector<int>(n, 3)),
+          new ceres::HuberLoss(options.height_loss_scale), xyz);
       ++counts.ground_up;
     }
   }

@@ -30,11 +30,10 @@ namespace evortho {
 // observations in that image lie nearest its principal point, within
 // `radius` x the image diagonal (empty when fewer than 3). Only points
 // with point_used[p] != 0 and images with image_used[i] != 0 count.
-std::vector<std::vector<int>> GroundPointsUnderImages(const Scene& scene,
-                                                      const std::vector<BaObservation>& observations,
-                                                      const std::vector<char>& image_used,
-                                                      const std::vector<char>& point_used, int per_image,
-                                                      double radius);
+std::vector<std::vector<int>> GroundPointsUnderImages(
+    const Scene& scene, const std::vector<BaObservation>& observations,
+    const std::vector<char>& image_used, const std::vector<char>& point_used, int per_image,
+    double radius);
 
 // Parameter blocks the priors act on (owned by BundleAdjust).
 struct HeightPriorBlocks {

@@ -29,7 +29,8 @@ bool InitializationOptions::Check(std::string* error) const {
   if (!(huber_k > 0)) return fail("huber_k must be > 0");
   if (min_component_size < 2) return fail("min_component_size must be >= 2");
   if (!(min_anchor_sigma_m > 0)) return fail("min_anchor_sigma_m must be > 0");
-  if (!(anchor_tilt_deg >= 0 && anchor_tilt_deg < 45)) return fail("anchor_tilt_deg must be in [0, 45)");
+  if (!(anchor_tilt_deg >= 0 && anchor_tilt_deg < 45))
+    return fail("anchor_tilt_deg must be in [0, 45)");
   if (!(max_pair_residual_sigmas > 0)) return fail("max_pair_residual_sigmas must be > 0");
   if (!(min_pair_residual_fraction >= 0)) return fail("min_pair_residual_fraction must be >= 0");
   return true;
@@ -39,7 +40,8 @@ Eigen::Matrix3d NadirWorldFromCam(double heading_deg) {
   return WorldFromCamRotation(Attitude{heading_deg, -90, 0});
 }
 
-std::vector<std::vector<int>> PairGraphComponents(int n, const std::vector<TwoViewGeometry>& geometries,
+std::vector<std::vector<int>> PairGraphComponents(int n,
+                                                  const std::vector<TwoViewGeometry>& geometries,
                                                   std::vector<std::vector<int>>* adjacency) {
   std::vector<int> comp(n, -1);
   std::vector<std::vector<int>>& adj = *adjacency;
@@ -69,8 +71,8 @@ std::vector<std::vector<int>> PairGraphComponents(int n, const std::vector<TwoVi
 
 std::vector<LayoutMatch> CollectLayoutMatches(const InitializationOptions& options,
                                               const std::vector<ImageFeatures>& features,
-                                              const std::vector<TwoViewGeometry>& geometries, const Scene& scene,
-                                              const std::map<int, int>& local) {
+                                              const std::vector<TwoViewGeometry>& geometries,
+                                              const Scene& scene, const std::map<int, int>& local) {
   std::vector<LayoutMatch> matches;
   for (const auto& g : geometries) {
     auto ia = local.find(g.image_a), ib = local.find(g.image_b);
@@ -85,8 +87,7 @@ std::vector<LayoutMatch> CollectLayoutMatches(const InitializationOptions& optio
       const Eigen::Vector3d ra = ca.CamFromImg(pa.cast<double>());
       const Eigen::Vector3d rb = cb.CamFromImg(pb.cast<double>());
       matches.push_back({ia->second, ib->second, static_cast<size_t>(&g - geometries.data()),
-                         Eigen::Vector2d(ra.x(), -ra.y()),
-                         Eigen::Vector2d(rb.x(), -rb.y())});
+                         Eigen::Vector2d(ra.x(), -ra.y()), Eigen::Vector2d(rb.x(), -rb.y())});
     }
   }
   return matches;
@@ -108,10 +109,11 @@ struct ComponentPlacement {
 
 // The layout of one component: free IRLS, then with GNSS the similarity to
 // the fixes and the anchored pass.
-ComponentPlacement LayoutComponent(const InitializationOptions& options, const std::vector<ImageFeatures>& features,
-                                   const std::vector<TwoViewGeometry>& geometries, const Scene& scene_in,
-                                   const std::vector<int>& members, const std::vector<std::vector<int>>& adj,
-                                   bool use_gnss) {
+ComponentPlacement LayoutComponent(const InitializationOptions& options,
+                                   const std::vector<ImageFeatures>& features,
+                                   const std::vector<TwoViewGeometry>& geometries,
+                                   const Scene& scene_in, const std::vector<int>& members,
+                                   const std::vector<std::vector<int>>& adj, bool use_gnss) {
   const Scene* scene = &scene_in;
   std::map<int, int> local;
   for (size_t k = 0; k < members.size(); ++k) local[members[k]] = static_cast<int>(k);
@@ -188,8 +190,8 @@ ComponentPlacement LayoutComponent(const InitializationOptions& options, const s
 
 InitializationSummary InitializePoses(const InitializationOptions& options,
                                       const std::vector<ImageFeatures>& features,
-                                      const std::vector<TwoViewGeometry>& geometries,
-                                      Scene* scene, std::vector<char>* initialized) {
+                                      const std::vector<TwoViewGeometry>& geometries, Scene* scene,
+                                      std::vector<char>* initialized) {
   std::string err;
   if (!options.Check(&err)) throw Error(err);
   Timer timer;
@@ -225,11 +227,12 @@ InitializationSummary InitializePoses(const InitializationOptions& options,
       centers[i] = p.center;
       (*initialized)[i] = 1;
       if (use_gnss && HasGnssPosition(scene->images[i]))
-        gnss_sq.push_back((centers[i] - scene->images[i].prior.position_in_world.head<2>())
-                              .squaredNorm());
+        gnss_sq.push_back(
+            (centers[i] - scene->images[i].prior.position_in_world.head<2>()).squaredNorm());
     }
     ++summary.num_components;
-    summary.largest_component = std::max<int>(summary.largest_component, static_cast<int>(members.size()));
+    summary.largest_component =
+        std::max<int>(summary.largest_component, static_cast<int>(members.size()));
   }
 
   // Ground height from GNSS up minus the layout height.
@@ -248,8 +251,7 @@ InitializationSummary InitializePoses(const InitializationOptions& options,
     // Nadir at the layout's heading; given attitudes are applied after
     // the layout (sfm/given_attitudes.h).
     const Eigen::Matrix3d world_from_cam = NadirWorldFromCam(headings[i]);
-    const Eigen::Vector3d center(centers[i].x(), centers[i].y(),
-                                 summary.ground_up_m + heights[i]);
+    const Eigen::Vector3d center(centers[i].x(), centers[i].y(), summary.ground_up_m + heights[i]);
     const Eigen::Quaterniond q_cw(world_from_cam.transpose());
     im.cam_from_world = Rigid3d(q_cw, -(q_cw * center));
     ++summary.num_initialized;
@@ -263,9 +265,9 @@ InitializationSummary InitializePoses(const InitializationOptions& options,
                         << " images placed by the layout (" << summary.num_components
                         << " component(s), largest " << summary.largest_component
                         << (summary.used_gnss ? ", GNSS" : ", no GNSS") << "), ground up "
-                        << summary.ground_up_m << " m, median height "
-                        << summary.median_height_m << ", GNSS horizontal RMS "
-                        << summary.gnss_rms_m << " m, " << summary.seconds << " s");
+                        << summary.ground_up_m << " m, median height " << summary.median_height_m
+                        << ", GNSS horizontal RMS " << summary.gnss_rms_m << " m, "
+                        << summary.seconds << " s");
   return summary;
 }
 

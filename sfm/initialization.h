@@ -65,14 +65,14 @@ struct InitializationOptions {
 };
 
 struct InitializationSummary {
-  int num_components = 0;       // with >= min_component_size images
+  int num_components = 0;  // with >= min_component_size images
   int largest_component = 0;
   int num_initialized = 0;
   bool used_gnss = false;
-  double ground_up_m = 0;       // estimated ground height (world up, m)
-  double median_height_m = 0;   // median h_i (m, or layout units without GNSS)
-  double gnss_rms_m = 0;        // horizontal RMS of layout centres vs GNSS
-  double match_sigma_m = 0;     // robust std of match residuals on the ground
+  double ground_up_m = 0;      // estimated ground height (world up, m)
+  double median_height_m = 0;  // median h_i (m, or layout units without GNSS)
+  double gnss_rms_m = 0;       // horizontal RMS of layout centres vs GNSS
+  double match_sigma_m = 0;    // robust std of match residuals on the ground
   double seconds = 0;
 };
 
@@ -80,8 +80,8 @@ struct InitializationSummary {
 // marks them in `initialized` (one flag per scene image).
 InitializationSummary InitializePoses(const InitializationOptions& options,
                                       const std::vector<ImageFeatures>& features,
-                                      const std::vector<TwoViewGeometry>& geometries,
-                                      Scene* scene, std::vector<char>* initialized);
+                                      const std::vector<TwoViewGeometry>& geometries, Scene* scene,
+                                      std::vector<char>* initialized);
 
 // The nadir world_from_cam rotation for a heading (degrees clockwise from
 // north of the image top).

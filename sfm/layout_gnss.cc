@@ -8,8 +8,8 @@
 
 namespace evortho {
 
-std::complex<double> MapLayoutToGnss(const InitializationOptions& options, const LayoutProblem& problem,
-                                     Eigen::VectorXd* x_layout) {
+std::complex<double> MapLayoutToGnss(const InitializationOptions& options,
+                                     const LayoutProblem& problem, Eigen::VectorXd* x_layout) {
   Eigen::VectorXd& x = *x_layout;
   const std::vector<int>& idx = problem.idx;
   const int m = problem.m;
@@ -54,8 +54,7 @@ std::complex<double> MapLayoutToGnss(const InitializationOptions& options, const
   }
   for (int k = 0; k < m; ++k) {
     const std::complex<double> mk = s * std::complex<double>(x(4 * k), x(4 * k + 1));
-    const std::complex<double> tk =
-        s * std::complex<double>(x(4 * k + 2), x(4 * k + 3)) + tau;
+    const std::complex<double> tk = s * std::complex<double>(x(4 * k + 2), x(4 * k + 3)) + tau;
     x(4 * k) = mk.real();
     x(4 * k + 1) = mk.imag();
     x(4 * k + 2) = tk.real();
@@ -64,8 +63,9 @@ std::complex<double> MapLayoutToGnss(const InitializationOptions& options, const
   return s;
 }
 
-double PrepareGnssAnchors(const InitializationOptions& options, const std::vector<TwoViewGeometry>& geometries,
-                          const Scene& scene, const std::map<int, int>& local, const Eigen::VectorXd& x,
+double PrepareGnssAnchors(const InitializationOptions& options,
+                          const std::vector<TwoViewGeometry>& geometries, const Scene& scene,
+                          const std::map<int, int>& local, const Eigen::VectorXd& x,
                           LayoutProblem* problem) {
   const int m = problem->m;
   std::vector<double> wx, wy, hs;
@@ -96,7 +96,8 @@ double PrepareGnssAnchors(const InitializationOptions& options, const std::vecto
     const double h_layout = 0.5 * (all_h[ia->second] + all_h[ib->second]);
     const double ratio =
         (x.segment<2>(4 * ia->second + 2) - x.segment<2>(4 * ib->second + 2)).norm() / h_layout;
-    if (baseline_m > 3 * problem->gnss_sigma[0] && baseline_m > 0.5 && ratio > 1e-3 && std::isfinite(ratio))
+    if (baseline_m > 3 * problem->gnss_sigma[0] && baseline_m > 0.5 && ratio > 1e-3 &&
+        std::isfinite(ratio))
       pair_h.push_back(baseline_m / ratio);
   }
   const double h_med = pair_h.size() >= 3 ? Median(pair_h, 0) : Median(all_h, 0);

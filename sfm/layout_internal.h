@@ -55,15 +55,16 @@ bool HasGnssPosition(const Image& im);
 
 // Connected components of the verified-pair graph, largest first (images
 // without a verified pair are in none); `adjacency` per image.
-std::vector<std::vector<int>> PairGraphComponents(int num_images, const std::vector<TwoViewGeometry>& geometries,
+std::vector<std::vector<int>> PairGraphComponents(int num_images,
+                                                  const std::vector<TwoViewGeometry>& geometries,
                                                   std::vector<std::vector<int>>* adjacency);
 
 // Up to max_matches_per_pair evenly sampled inliers of every pair within
 // the component (`local`: scene index -> local index), undistorted.
 std::vector<LayoutMatch> CollectLayoutMatches(const InitializationOptions& options,
                                               const std::vector<ImageFeatures>& features,
-                                              const std::vector<TwoViewGeometry>& geometries, const Scene& scene,
-                                              const std::map<int, int>& local);
+                                              const std::vector<TwoViewGeometry>& geometries,
+                                              const Scene& scene, const std::map<int, int>& local);
 
 // Ground distance between the two ends of each match under layout x.
 std::vector<double> LayoutResiduals(const LayoutProblem& problem, const Eigen::VectorXd& x);
@@ -72,21 +73,22 @@ std::vector<double> LayoutResiduals(const LayoutProblem& problem, const Eigen::V
 // t = 0). Anchored (x in metres): each GNSS image's nadir point on its
 // GNSS position, the scale held by one constraint, and pairs that
 // contradict the layout rejected whole.
-void SolveLayoutIrls(const InitializationOptions& options, const LayoutProblem& problem, int iterations,
-                     bool anchored, LayoutState* state);
+void SolveLayoutIrls(const InitializationOptions& options, const LayoutProblem& problem,
+                     int iterations, bool anchored, LayoutState* state);
 
 // The robust (Huber IRLS) 2D similarity g -> s g + tau from the layout
 // centres of the GNSS images to their GNSS positions, applied to every
 // image (m_k -> s m_k, t_k -> s t_k + tau); returns s.
-std::complex<double> MapLayoutToGnss(const InitializationOptions& options, const LayoutProblem& problem,
-                                     Eigen::VectorXd* x);
+std::complex<double> MapLayoutToGnss(const InitializationOptions& options,
+                                     const LayoutProblem& problem, Eigen::VectorXd* x);
 
 // The anchors of the second pass from the first layout x (in metres): the
 // nadir point, the scale constraint (heights from GNSS baselines of the
 // component's pairs) and the anchor sigmas. Returns the anchor sigma floor
 // (m).
-double PrepareGnssAnchors(const InitializationOptions& options, const std::vector<TwoViewGeometry>& geometries,
-                          const Scene& scene, const std::map<int, int>& local, const Eigen::VectorXd& x,
+double PrepareGnssAnchors(const InitializationOptions& options,
+                          const std::vector<TwoViewGeometry>& geometries, const Scene& scene,
+                          const std::map<int, int>& local, const Eigen::VectorXd& x,
                           LayoutProblem* problem);
 
 }  // namespace evortho

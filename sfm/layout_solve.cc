@@ -26,8 +26,8 @@ std::vector<double> LayoutResiduals(const LayoutProblem& problem, const Eigen::V
   return res;
 }
 
-void SolveLayoutIrls(const InitializationOptions& options, const LayoutProblem& problem, int iterations,
-                     bool anchored, LayoutState* state) {
+void SolveLayoutIrls(const InitializationOptions& options, const LayoutProblem& problem,
+                     int iterations, bool anchored, LayoutState* state) {
   const int m = problem.m;
   const std::vector<LayoutMatch>& matches = problem.matches;
   const size_t num_pairs = problem.pair_size.size();
@@ -75,7 +75,8 @@ void SolveLayoutIrls(const InitializationOptions& options, const LayoutProblem& 
       // Gauge: the reference image at a = 1, b = 0, t = 0. (Soft GNSS
       // priors before the scale is known would let the layout shrink.)
       const double w_ref = 1e8;
-      for (int d = 0; d < 4; ++d) trip.emplace_back(4 * problem.ref + d, 4 * problem.ref + d, w_ref);
+      for (int d = 0; d < 4; ++d)
+        trip.emplace_back(4 * problem.ref + d, 4 * problem.ref + d, w_ref);
       rhs(4 * problem.ref) += w_ref;
     }
     Eigen::SparseMatrix<double> N(4 * m, 4 * m);

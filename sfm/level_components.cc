@@ -14,8 +14,9 @@ constexpr const char* kStage = "sfm";
 }  // namespace
 
 LevelComponentsSummary LevelComponents(const std::vector<std::vector<int>>& components,
-                                       double resolvable_spread_m, TrackModel* model, Scene* work_scene,
-                                       std::vector<char>* registered_flags, RegistrationLog* log_out) {
+                                       double resolvable_spread_m, TrackModel* model,
+                                       Scene* work_scene, std::vector<char>* registered_flags,
+                                       RegistrationLog* log_out) {
   LevelComponentsSummary summary;
   if (components.size() < 2) return summary;
   const std::vector<Track>& tracks = model->tracks;
@@ -41,12 +42,12 @@ LevelComponentsSummary LevelComponents(const std::vector<std::vector<int>>& comp
     for (int i : members) poses.push_back(&work.images[i].cam_from_world);
     const ComponentLevelingSummary cl =
         LevelComponentAboutAxis(poses, component_points[c], resolvable_spread_m, 30);
-    const std::string names =
-        Str() << work.images[members.front()].name << " .. " << work.images[members.back()].name;
+    const std::string names = Str() << work.images[members.front()].name << " .. "
+                                    << work.images[members.back()].name;
     if (cl.applied) {
       ++summary.num_levelled;
-      LogInfo(kStage, Str() << "component of " << members.size() << " images (" << names
-                            << ", " << cl.num_points << " points, centres " << cl.across_spread_m
+      LogInfo(kStage, Str() << "component of " << members.size() << " images (" << names << ", "
+                            << cl.num_points << " points, centres " << cl.across_spread_m
                             << " m across their line): rolled " << cl.rotation_deg
                             << " deg about the line to level its ground");
     } else if (cl.outcome == ComponentLevelingOutcome::kTooFewPoints ||
@@ -54,7 +55,8 @@ LevelComponentsSummary LevelComponents(const std::vector<std::vector<int>>& comp
       ++summary.num_dropped;
       for (int i : members) {
         registered[i] = 0;
-        log.Decide(i, UnregisteredReason::kComponentDropped, "roll about its line free, " + cl.reason);
+        log.Decide(i, UnregisteredReason::kComponentDropped,
+                   "roll about its line free, " + cl.reason);
       }
       LogWarning(kStage, Str() << "component of " << members.size() << " images (" << names
                                << ") dropped: its roll about its line is free and " << cl.reason);

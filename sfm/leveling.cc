@@ -73,7 +73,8 @@ LevelingSummary LevelToGround(const LevelingOptions& options, Scene* scene) {
   for (const auto& im : scene->images) {
     if (!im.HasPose()) continue;
     centres.push_back(CenterInWorld(im.cam_from_world));
-    if (im.prior.valid && std::isfinite(im.prior.sigma_m.x())) prior_sigmas.push_back(im.prior.sigma_m.x());
+    if (im.prior.valid && std::isfinite(im.prior.sigma_m.x()))
+      prior_sigmas.push_back(im.prior.sigma_m.x());
   }
   if (centres.size() < 3 || static_cast<int>(scene->points.size()) < options.min_points) {
     s.reason = "too few cameras or points";
@@ -149,16 +150,17 @@ LevelingSummary LevelToGround(const LevelingOptions& options, Scene* scene) {
   for (const auto& im : scene->images)
     if (im.HasPose())
       axis_angles.push_back(
-          std::acos(std::clamp(-OpticalAxisInWorld(im.cam_from_world).dot(n), -1.0, 1.0)) * 180 / kPi);
+          std::acos(std::clamp(-OpticalAxisInWorld(im.cam_from_world).dot(n), -1.0, 1.0)) * 180 /
+          kPi);
   s.axis_to_normal_deg = Median(axis_angles, -1);
   const bool tilted_nadir_block = drifting && s.axis_to_normal_deg >= 0 &&
                                   s.axis_to_normal_deg <= options.max_axis_to_normal_deg &&
                                   s.plane_support >= options.min_plane_support;
-  if (s.tilt_before_deg > (tilted_nadir_block ? options.max_drift_correction_deg
-                                              : options.max_correction_deg)) {
-    s.reason = Str() << "tilt too large to be a GNSS gauge error (cameras "
-                     << s.axis_to_normal_deg << " deg from the ground normal, "
-                     << 100 * s.plane_support << " % of the points on the plane)";
+  if (s.tilt_before_deg >
+      (tilted_nadir_block ? options.max_drift_correction_deg : options.max_correction_deg)) {
+    s.reason = Str() << "tilt too large to be a GNSS gauge error (cameras " << s.axis_to_normal_deg
+                     << " deg from the ground normal, " << 100 * s.plane_support
+                     << " % of the points on the plane)";
     return s;
   }
   // Minimal rotation taking the plane normal to up, about the centroid.
@@ -177,11 +179,12 @@ LevelingSummary LevelToGround(const LevelingOptions& options, Scene* scene) {
   scene->ground_up_m = Median(z);
   s.applied = true;
   s.rotation_deg = s.tilt_before_deg;
-  s.reason = resolvable ? "cameras parallel to the tilted ground with poor GNSS altitude: altitude drift"
-                        : "tilt within what GNSS cannot resolve: ground assumed level on average";
+  s.reason = resolvable
+                 ? "cameras parallel to the tilted ground with poor GNSS altitude: altitude drift"
+                 : "tilt within what GNSS cannot resolve: ground assumed level on average";
   LogInfo("level", Str() << "sparse ground tilted " << s.tilt_before_deg << " deg, GNSS resolves "
-                         << s.resolvable_tilt_deg << " deg (sigma " << sigma << " m over " << spread_m
-                         << " m): block levelled");
+                         << s.resolvable_tilt_deg << " deg (sigma " << sigma << " m over "
+                         << spread_m << " m): block levelled");
   return s;
 }
 

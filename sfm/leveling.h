@@ -61,14 +61,14 @@ struct LevelingOptions {
 
 struct LevelingSummary {
   bool applied = false;
-  std::string reason;           // why (not) applied
-  double strip_width_ratio = 0;  // narrow / wide spread of the camera centres
-  double tilt_before_deg = 0;   // tilt of the point plane
-  double resolvable_tilt_deg = 0;  // what GNSS can fix: atan(sigma / spread)
+  std::string reason;                  // why (not) applied
+  double strip_width_ratio = 0;        // narrow / wide spread of the camera centres
+  double tilt_before_deg = 0;          // tilt of the point plane
+  double resolvable_tilt_deg = 0;      // what GNSS can fix: atan(sigma / spread)
   double camera_plane_angle_deg = -1;  // between camera and ground planes
-  double plane_support = 0;     // fraction of the points on the ground plane
-  double axis_to_normal_deg = -1;  // median optical axis to the ground normal
-  double rotation_deg = 0;      // applied
+  double plane_support = 0;            // fraction of the points on the ground plane
+  double axis_to_normal_deg = -1;      // median optical axis to the ground normal
+  double rotation_deg = 0;             // applied
 };
 
 LevelingSummary LevelToGround(const LevelingOptions& options, Scene* scene);
@@ -85,9 +85,9 @@ LevelingSummary LevelToGround(const LevelingOptions& options, Scene* scene);
 enum class ComponentLevelingOutcome {
   kLevelled,
   kTooFewImages,
-  kGnssFixesRoll,   // centres spread across the line: nothing to do
-  kTooFewPoints,    // roll free, and too few points to level it
-  kNoGroundPlane,   // roll free, and no plane in the points
+  kGnssFixesRoll,  // centres spread across the line: nothing to do
+  kTooFewPoints,   // roll free, and too few points to level it
+  kNoGroundPlane,  // roll free, and no plane in the points
   kVerticalLine,
 };
 

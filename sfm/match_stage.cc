@@ -104,8 +104,8 @@ CacheReadOutcome ReadMatchCache(const std::string& path, uint64_t key, MatchStag
   return CacheReadOutcome::kOk;
 }
 
-MatchStageResult MatchOrResume(const SfmOptions& options, const std::vector<ImageFeatures>& features,
-                               const Scene& scene) {
+MatchStageResult MatchOrResume(const SfmOptions& options,
+                               const std::vector<ImageFeatures>& features, const Scene& scene) {
   MatchStageResult m;
   uint64_t key = 0;
   if (!options.work_dir.empty()) {
@@ -118,16 +118,18 @@ MatchStageResult MatchOrResume(const SfmOptions& options, const std::vector<Imag
       if (outcome == CacheReadOutcome::kOk) {
         cached.resumed = true;
         cached.cache_path = m.cache_path;
-        LogInfo("matching", Str() << "resumed: " << cached.geometries.size() << " verified pairs of "
-                                  << cached.pairs.size() << " from " << m.cache_path << " (saved "
-                                  << cached.matching.seconds + cached.prior_guided.seconds << " s)");
+        LogInfo("matching",
+                Str() << "resumed: " << cached.geometries.size() << " verified pairs of "
+                      << cached.pairs.size() << " from " << m.cache_path << " (saved "
+                      << cached.matching.seconds + cached.prior_guided.seconds << " s)");
         return cached;
       }
       if (outcome == CacheReadOutcome::kCorrupt)
         LogWarning("matching", Str() << "ignoring the match cache " << m.cache_path << " (" << why
                                      << "): matching again");
       else if (outcome == CacheReadOutcome::kStale)
-        LogInfo("matching", Str() << "match cache " << m.cache_path << " is for " << why << ": matching again");
+        LogInfo("matching",
+                Str() << "match cache " << m.cache_path << " is for " << why << ": matching again");
     }
   }
   m.pairs = SelectPairs(options.pairs, scene, &m.pair_summary);
@@ -135,8 +137,8 @@ MatchStageResult MatchOrResume(const SfmOptions& options, const std::vector<Imag
   m.geometries = MatchPairs(options.matching, features, m.pairs, &m.matching, &failed);
   LogUnguidedAttempts(options.matching, m.geometries, failed, &m.attempts);
   if (options.guided_prior_matching)
-    m.prior_guided = MatchFailedPairsByPriors(options.guided, options.matching, features, scene, failed,
-                                              &m.geometries, &m.attempts);
+    m.prior_guided = MatchFailedPairsByPriors(options.guided, options.matching, features, scene,
+                                              failed, &m.geometries, &m.attempts);
   ThrowIfCancelled();
   if (!m.cache_path.empty()) {
     try {

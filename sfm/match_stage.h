@@ -28,16 +28,16 @@ struct MatchStageResult {
   MatchingSummary matching;
   PriorGuidedSummary prior_guided;
   std::vector<PairAttempt> attempts;  // every pair tried (registration report)
-  bool resumed = false;  // read from the cache
-  std::string cache_path;  // empty: no cache
+  bool resumed = false;               // read from the cache
+  std::string cache_path;             // empty: no cache
 };
 
 // Runs stages 2-3b on `scene` (as SfM receives it) and `features`, or reads
 // their result from `<options.work_dir>/sfm/matches.bin` when it was written
 // for the same inputs and options (and options.read_cache). A stale cache is
 // replaced; a corrupt one is reported with a warning, ignored and replaced.
-MatchStageResult MatchOrResume(const SfmOptions& options, const std::vector<ImageFeatures>& features,
-                               const Scene& scene);
+MatchStageResult MatchOrResume(const SfmOptions& options,
+                               const std::vector<ImageFeatures>& features, const Scene& scene);
 
 // The cache file I/O (binary); Read returns kOk only for an intact file
 // written under `key`.

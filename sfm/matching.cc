@@ -53,7 +53,8 @@ std::vector<int> RatioMatchesExact(const MatchingOptions& o, const cv::Mat& trai
   for (int i = 0; i < static_cast<int>(knn.size()); ++i) {
     const auto& m = knn[i];
     if (m.empty()) continue;
-    if (m.size() < 2 || m[0].distance < o.ratio * m[1].distance) best[m[0].queryIdx] = m[0].trainIdx;
+    if (m.size() < 2 || m[0].distance < o.ratio * m[1].distance)
+      best[m[0].queryIdx] = m[0].trainIdx;
   }
   return best;
 }
@@ -69,8 +70,8 @@ std::vector<int> RatioMatches(const MatchingOptions& o, const FlannIndex& index,
   const int base_checks = o.min_checks;
   const int checks =
       binary ? base_checks
-             : std::max(base_checks, static_cast<int>(std::lround(
-                                         o.checks_per_1000_descriptors * index.data.rows / 1000.0)));
+             : std::max(base_checks, static_cast<int>(std::lround(o.checks_per_1000_descriptors *
+                                                                  index.data.rows / 1000.0)));
   {
     // FLANN's defaults for the rest (eps 0, sorted).
     const cv::flann::SearchParams search(checks);
@@ -88,10 +89,8 @@ std::vector<int> RatioMatches(const MatchingOptions& o, const FlannIndex& index,
   return best;
 }
 
-std::vector<std::pair<int, int>> MatchWithIndexes(const MatchingOptions& o,
-                                                  const ImageFeatures& a,
-                                                  const FlannIndex& ia,
-                                                  const ImageFeatures& b,
+std::vector<std::pair<int, int>> MatchWithIndexes(const MatchingOptions& o, const ImageFeatures& a,
+                                                  const FlannIndex& ia, const ImageFeatures& b,
                                                   const FlannIndex& ib,
                                                   MatchStageCounts* counts = nullptr) {
   std::vector<std::pair<int, int>> out;
@@ -134,10 +133,10 @@ bool MatchingOptions::Check(std::string* error) const {
   if (!(ratio > 0 && ratio <= 1)) return fail("ratio must be in (0, 1]");
   if (kd_trees < 1 || lsh_tables < 1 || lsh_key_bits < 1 || lsh_key_bits > 32 ||
       lsh_probe_level < 0 || min_checks < 1)
-    return fail("FLANN parameters out of range (kd_trees, lsh_tables >= 1, lsh_key_bits in [1, 32], "
-                "lsh_probe_level >= 0, min_checks >= 1)");
-  if (!(checks_per_1000_descriptors >= 0))
-    return fail("checks_per_1000_descriptors must be >= 0");
+    return fail(
+        "FLANN parameters out of range (kd_trees, lsh_tables >= 1, lsh_key_bits in [1, 32], "
+        "lsh_probe_level >= 0, min_checks >= 1)");
+  if (!(checks_per_1000_descriptors >= 0)) return fail("checks_per_1000_descriptors must be >= 0");
   if (!(ransac_threshold_px > 0)) return fail("ransac_threshold_px must be > 0");
   if (!(ransac_confidence > 0 && ransac_confidence < 1))
     return fail("ransac_confidence must be in (0, 1)");
@@ -150,8 +149,7 @@ bool MatchingOptions::Check(std::string* error) const {
 }
 
 std::vector<std::pair<int, int>> MatchDescriptors(const MatchingOptions& options,
-                                                  const ImageFeatures& a,
-                                                  const ImageFeatures& b,
+                                                  const ImageFeatures& a, const ImageFeatures& b,
                                                   MatchStageCounts* counts) {
   auto ia = BuildIndex(options, a);
   auto ib = BuildIndex(options, b);
@@ -192,8 +190,8 @@ TwoViewGeometry VerifyMatches(const MatchingOptions& o, const ImageFeatures& a,
     g.num_fundamental_inliers = cv::countNonZero(mask_f);
   else
     g.F.release();
-  const bool use_h = g.num_homography_inliers > 0 &&
-                     g.num_homography_inliers >= g.num_fundamental_inliers;
+  const bool use_h =
+      g.num_homography_inliers > 0 && g.num_homography_inliers >= g.num_fundamental_inliers;
   const int best = use_h ? g.num_homography_inliers : g.num_fundamental_inliers;
   const std::vector<uchar>& mask = use_h ? mask_h : mask_f;
   if (best < o.min_inliers || best < o.min_inlier_ratio * g.num_putative) return g;
@@ -267,11 +265,10 @@ std::vector<TwoViewGeometry> MatchPairs(const MatchingOptions& options,
     s.median_inliers = counts[counts.size() / 2];
   }
   s.seconds = timer.ElapsedSeconds();
-  LogInfo("matching", Str() << s.num_verified << " of " << s.num_pairs
-                            << " pairs verified (" << s.num_homography
-                            << " homography), median " << s.median_inliers
-                            << " inliers, " << s.seconds << " s (CPU: descriptors "
-                            << cpu_match << " s, verification " << cpu_verify << " s)");
+  LogInfo("matching", Str() << s.num_verified << " of " << s.num_pairs << " pairs verified ("
+                            << s.num_homography << " homography), median " << s.median_inliers
+                            << " inliers, " << s.seconds << " s (CPU: descriptors " << cpu_match
+                            << " s, verification " << cpu_verify << " s)");
   if (summary) *summary = s;
   return verified;
 }

@@ -97,8 +97,7 @@ struct MatchingSummary {
 // Putative matches (ratio + mutual) between two feature sets; indices a, b.
 // `counts`, when given, gets the number left after each step.
 std::vector<std::pair<int, int>> MatchDescriptors(const MatchingOptions& options,
-                                                  const ImageFeatures& a,
-                                                  const ImageFeatures& b,
+                                                  const ImageFeatures& a, const ImageFeatures& b,
                                                   MatchStageCounts* counts = nullptr);
 
 // Verification of putative matches.

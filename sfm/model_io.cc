@@ -53,17 +53,17 @@ void WriteColmapText(const Scene& scene, const std::vector<ImageFeatures>* featu
       const double cx = c.cx + 0.5, cy = c.cy + 0.5;
       switch (c.distortion) {
         case DistortionModel::kNone:
-          f.out() << "PINHOLE " << c.width << " " << c.height << " " << c.fx << " " << c.fy
-                  << " " << cx << " " << cy;
+          f.out() << "PINHOLE " << c.width << " " << c.height << " " << c.fx << " " << c.fy << " "
+                  << cx << " " << cy;
           break;
         case DistortionModel::kRadTan:
-          f.out() << "OPENCV " << c.width << " " << c.height << " " << c.fx << " " << c.fy
-                  << " " << cx << " " << cy;
+          f.out() << "OPENCV " << c.width << " " << c.height << " " << c.fx << " " << c.fy << " "
+                  << cx << " " << cy;
           for (double k : c.coeffs) f.out() << " " << k;
           break;
         case DistortionModel::kEquidistant:
-          f.out() << "OPENCV_FISHEYE " << c.width << " " << c.height << " " << c.fx << " "
-                  << c.fy << " " << cx << " " << cy;
+          f.out() << "OPENCV_FISHEYE " << c.width << " " << c.height << " " << c.fx << " " << c.fy
+                  << " " << cx << " " << cy;
           for (double k : c.coeffs) f.out() << " " << k;
           break;
       }
@@ -95,9 +95,9 @@ void WriteColmapText(const Scene& scene, const std::vector<ImageFeatures>* featu
       if (!im.HasPose()) continue;
       const auto& q = im.cam_from_world.rotation;
       const auto& t = im.cam_from_world.translation;
-      f.out() << im.image_id << " " << q.w() << " " << q.x() << " " << q.y() << " " << q.z()
-              << " " << t.x() << " " << t.y() << " " << t.z() << " " << im.camera_id << " "
-              << im.name << "\n";
+      f.out() << im.image_id << " " << q.w() << " " << q.x() << " " << q.y() << " " << q.z() << " "
+              << t.x() << " " << t.y() << " " << t.z() << " " << im.camera_id << " " << im.name
+              << "\n";
       if (features) {
         const ImageFeatures& fe = (*features)[i];
         std::vector<int> point_of(fe.size(), -1);
@@ -154,8 +154,8 @@ void WritePly(const Scene& scene, const std::string& path) {
           << "property double x\nproperty double y\nproperty double z\n"
           << "property uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n";
   for (const auto& p : scene.points)
-    f.out() << p.xyz.x() << " " << p.xyz.y() << " " << p.xyz.z() << " " << int(p.color(0))
-            << " " << int(p.color(1)) << " " << int(p.color(2)) << "\n";
+    f.out() << p.xyz.x() << " " << p.xyz.y() << " " << p.xyz.z() << " " << int(p.color(0)) << " "
+            << int(p.color(1)) << " " << int(p.color(2)) << "\n";
   f.Commit();
 }
 

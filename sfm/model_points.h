@@ -14,7 +14,7 @@
 namespace evortho {
 
 struct ModelPoints {
-  std::vector<Point3D> points;  // tracks reference Image::image_id
+  std::vector<Point3D> points;       // tracks reference Image::image_id
   std::vector<double> heights_up_m;  // point heights (for the ground height)
   int64_t num_observations = 0;
   double rmse_px = 0;  // over the observations of the points

@@ -18,14 +18,17 @@ std::vector<int> NearestRegisteredNeighbours(const Scene& work, const std::vecto
             [&](int a, int b) { return work.images[a].t_s < work.images[b].t_s; });
   std::vector<int> rank(n, -1);
   for (size_t k = 0; k < by_time.size(); ++k) rank[by_time[k]] = static_cast<int>(k);
-  auto gnss = [&](int i) { return Eigen::Vector2d(work.images[i].prior.position_in_world.head<2>()); };
+  auto gnss = [&](int i) {
+    return Eigen::Vector2d(work.images[i].prior.position_in_world.head<2>());
+  };
   // Does i lie on j's line of travel? j's direction is taken on its side
   // away from i (towards i it may already be turning).
   auto same_leg = [&](int j, int i) {
     const int k = rank[j];
     const bool i_before = work.images[i].t_s < work.images[j].t_s;
     Eigen::Vector2d travel = Eigen::Vector2d::Zero();
-    if (i_before && k + 1 < static_cast<int>(by_time.size())) travel = gnss(by_time[k + 1]) - gnss(j);
+    if (i_before && k + 1 < static_cast<int>(by_time.size()))
+      travel = gnss(by_time[k + 1]) - gnss(j);
     if (!i_before && k > 0) travel = gnss(j) - gnss(by_time[k - 1]);
     const Eigen::Vector2d d = gnss(i) - gnss(j);
     if (travel.norm() < 0.5 || d.norm() < 0.5) return true;  // hovering or next to it
@@ -65,8 +68,8 @@ int PoseUnregisteredFromNeighbours(const Scene& work, const std::vector<char>& r
     if (j < 0) continue;
     Image& im = scene->images[i];
     const Eigen::Quaterniond own = im.cam_from_world.rotation;
-    const bool keep_own = i < use_given_attitude.size() && use_given_attitude[i] && im.attitude &&
-                          im.HasPose();
+    const bool keep_own =
+        i < use_given_attitude.size() && use_given_attitude[i] && im.attitude && im.HasPose();
     im.cam_from_world = PoseFromNeighbour(work, static_cast<int>(i), j, keep_own ? &own : nullptr);
     im.pose_source = PoseSource::kNeighbour;
     ++posed;
@@ -82,7 +85,8 @@ int PoseFromNeighbours(double max_gap_s, bool use_given_attitudes, const Scene& 
   if (!(max_gap_s > 0)) return 0;
   const size_t n = registered.size();
   std::vector<char> own_attitude(n, 0);
-  for (size_t i = 0; i < n; ++i) own_attitude[i] = use_given_attitudes && (!placed[i] || trusted[i]);
+  for (size_t i = 0; i < n; ++i)
+    own_attitude[i] = use_given_attitudes && (!placed[i] || trusted[i]);
   return PoseUnregisteredFromNeighbours(work, registered, max_gap_s, own_attitude, scene);
 }
 

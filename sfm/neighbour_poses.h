@@ -16,8 +16,7 @@ namespace evortho {
 // image lies within 30 deg of that image's line of travel; across a turn the
 // heading differs), else -1. -1 for registered images.
 std::vector<int> NearestRegisteredNeighbours(const Scene& scene,
-                                             const std::vector<char>& registered,
-                                             double max_gap_s);
+                                             const std::vector<char>& registered, double max_gap_s);
 
 // The pose of image i from its neighbour j in `work` (the model): i's GNSS
 // position plus j's offset from its GNSS, j's rotation or `own_rotation`.

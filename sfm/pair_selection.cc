@@ -22,8 +22,7 @@ bool PairSelectionOptions::Check(std::string* error) const {
 }
 
 std::vector<std::pair<int, int>> SelectPairs(const PairSelectionOptions& options,
-                                             const Scene& scene,
-                                             PairSelectionSummary* summary) {
+                                             const Scene& scene, PairSelectionSummary* summary) {
   std::string err;
   if (!options.Check(&err)) throw Error(err);
   const int n = static_cast<int>(scene.images.size());
@@ -47,8 +46,7 @@ std::vector<std::pair<int, int>> SelectPairs(const PairSelectionOptions& options
     std::vector<std::pair<double, int>> d;
     for (int j : with_pos) {
       if (j == i) continue;
-      const double dist =
-          (scene.images[j].prior.position_in_world.head<2>() - pi).norm();
+      const double dist = (scene.images[j].prior.position_in_world.head<2>() - pi).norm();
       if (dist <= options.max_distance_m) d.emplace_back(dist, j);
     }
     const size_t k = std::min<size_t>(options.num_neighbors, d.size());
@@ -67,8 +65,7 @@ std::vector<std::pair<int, int>> SelectPairs(const PairSelectionOptions& options
     return scene.images[a].name < scene.images[b].name;
   });
   for (int r = 0; r < n; ++r)
-    for (int s = 1; s <= options.num_sequential && r + s < n; ++s)
-      add(order[r], order[r + s]);
+    for (int s = 1; s <= options.num_sequential && r + s < n; ++s) add(order[r], order[r + s]);
 
   std::vector<std::pair<int, int>> out(pairs.begin(), pairs.end());
   if (summary) {

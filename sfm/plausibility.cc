@@ -27,16 +27,16 @@ PlausibilityCheck CheckPlausibility(const SfmOptions& options, const Plausibilit
     if (std::abs(cam.fx / f0 - 1) > options.max_focal_change)
       return Implausible(PlausibilityOutcome::kFocalMoved,
                          Str() << "implausible model: focal length moved from " << f0 << " to "
-                        << cam.fx << " px (more than " << 100 * options.max_focal_change
-                        << " %)");
+                               << cam.fx << " px (more than " << 100 * options.max_focal_change
+                               << " %)");
   }
   {
     std::vector<double> claimed_h;
     for (int i = 0; i < n; ++i) {
       const GnssPrior& g = work.images[i].prior;
       if (registered[i] && g.valid && std::isfinite(g.sigma_m.x()) && std::isfinite(g.sigma_m.y()))
-        claimed_h.push_back(std::sqrt(0.5 * (g.sigma_m.x() * g.sigma_m.x() +
-                                             g.sigma_m.y() * g.sigma_m.y())));
+        claimed_h.push_back(
+            std::sqrt(0.5 * (g.sigma_m.x() * g.sigma_m.x() + g.sigma_m.y() * g.sigma_m.y())));
     }
     if (2 * claimed_h.size() > size_t(num_registered)) {
       const double limit =
@@ -44,8 +44,8 @@ PlausibilityCheck CheckPlausibility(const SfmOptions& options, const Plausibilit
       if (in.gnss_rms_h_m > limit)
         return Implausible(PlausibilityOutcome::kGnssMisfit,
                            Str() << "implausible model: camera centres miss the GNSS positions by "
-                          << in.gnss_rms_h_m << " m RMS horizontally, the receiver claims "
-                          << Median(claimed_h, 0) << " m (limit " << limit << " m)");
+                                 << in.gnss_rms_h_m << " m RMS horizontally, the receiver claims "
+                                 << Median(claimed_h, 0) << " m (limit " << limit << " m)");
     }
   }
   std::vector<double> axis_change_deg;
@@ -62,8 +62,8 @@ PlausibilityCheck CheckPlausibility(const SfmOptions& options, const Plausibilit
   if (change > options.max_attitude_change_deg)
     return Implausible(PlausibilityOutcome::kAttitudeTurned,
                        Str() << "implausible model: optical axes turned by " << change
-                        << " deg (median) from the given attitudes (limit "
-                        << options.max_attitude_change_deg << " deg)");
+                             << " deg (median) from the given attitudes (limit "
+                             << options.max_attitude_change_deg << " deg)");
   return {};
 }
 

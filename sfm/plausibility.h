@@ -28,7 +28,7 @@ struct PlausibilityCheck {
 };
 
 struct PlausibilityInputs {
-  const Scene* work = nullptr;                          // the model
+  const Scene* work = nullptr;                           // the model
   const std::map<int, Camera>* camera_priors = nullptr;  // cameras before SfM
   const std::vector<char>* registered = nullptr;
   const std::vector<char>* active = nullptr;

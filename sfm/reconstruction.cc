@@ -43,10 +43,14 @@ double ProcessCpuSeconds() {
 
 SfmFailure FailureOf(PlausibilityOutcome outcome) {
   switch (outcome) {
-    case PlausibilityOutcome::kPlausible: return SfmFailure::kNone;
-    case PlausibilityOutcome::kFocalMoved: return SfmFailure::kImplausibleFocal;
-    case PlausibilityOutcome::kGnssMisfit: return SfmFailure::kImplausibleGnssMisfit;
-    case PlausibilityOutcome::kAttitudeTurned: return SfmFailure::kImplausibleAttitude;
+    case PlausibilityOutcome::kPlausible:
+      return SfmFailure::kNone;
+    case PlausibilityOutcome::kFocalMoved:
+      return SfmFailure::kImplausibleFocal;
+    case PlausibilityOutcome::kGnssMisfit:
+      return SfmFailure::kImplausibleGnssMisfit;
+    case PlausibilityOutcome::kAttitudeTurned:
+      return SfmFailure::kImplausibleAttitude;
   }
   return SfmFailure::kNone;
 }
@@ -108,7 +112,8 @@ class SfmRun {
   bool MatchImages() {
     const std::string cache_dir = options_.work_dir.empty() ? "" : options_.work_dir + "/features";
     cpu_ = ProcessCpuSeconds();
-    summary_.features = ExtractFeatures(options_.features, work_, cache_dir, &features_, options_.read_cache);
+    summary_.features =
+        ExtractFeatures(options_.features, work_, cache_dir, &features_, options_.read_cache);
     CpuStep("features");
     ThrowIfCancelled();
     MatchStageResult match_stage = MatchOrResume(options_, features_, *scene_);
@@ -121,7 +126,8 @@ class SfmRun {
     log_.attempts = std::move(match_stage.attempts);
     CpuStep("matching");
     ThrowIfCancelled();
-    if (geometries_.empty()) return Fail(SfmFailure::kNoVerifiedPair, "no image pair could be verified");
+    if (geometries_.empty())
+      return Fail(SfmFailure::kNoVerifiedPair, "no image pair could be verified");
     num_keypoints_.resize(n_);
     for (int i = 0; i < n_; ++i) num_keypoints_[i] = static_cast<int>(features_[i].size());
     model_.tracks = BuildTracks(options_.tracks, num_keypoints_, geometries_, &summary_.tracks);
@@ -134,14 +140,14 @@ class SfmRun {
     CpuStep("tracks+init");
     if (summary_.init.num_initialized < 2)
       return Fail(SfmFailure::kLayoutTooSmall, "the layout placed fewer than two images");
-    summary_.given_attitudes = ApplyGivenAttitudes(options_.given_attitudes, active_,
-                                                   summary_.init.used_gnss, summary_.init.ground_up_m,
-                                                   &work_);
+    summary_.given_attitudes =
+        ApplyGivenAttitudes(options_.given_attitudes, active_, summary_.init.used_gnss,
+                            summary_.init.ground_up_m, &work_);
     placed_ = active_;
     if (options_.refine_rotations) {
-      summary_.rotation_averaging = RefineRotations(options_.rotation_averaging, features_,
-                                                    geometries_, active_, summary_.init.ground_up_m,
-                                                    &work_);
+      summary_.rotation_averaging =
+          RefineRotations(options_.rotation_averaging, features_, geometries_, active_,
+                          summary_.init.ground_up_m, &work_);
       CpuStep("rotations");
       ThrowIfCancelled();
     }
@@ -156,16 +162,18 @@ class SfmRun {
     ba_ = options_.bundle;
     summary_.gnss_noise = WeighGnssFromTrack(options_, work_, &ba_);
     resolvable_spread_m_ = ResolvableSpreadM(ba_, work_);
-    AddStripAxisPriors(TrackComponents(model_, n_, active_, false), work_, resolvable_spread_m_, &ba_);
+    AddStripAxisPriors(TrackComponents(model_, n_, active_, false), work_, resolvable_spread_m_,
+                       &ba_);
     const int num_rounds = static_cast<int>(options_.round_thresholds_px.size());
     const RoundInputs in{&features_, &camera_priors_, &active_};
-    RoundsResult rounds = AdjustInRounds(options_, 0, in, &work_, &model_, &ba_, &summary_.bundle_rounds);
+    RoundsResult rounds =
+        AdjustInRounds(options_, 0, in, &work_, &model_, &ba_, &summary_.bundle_rounds);
     if (rounds.outcome != RoundsOutcome::kAdjusted)
       return Fail(SfmFailure::kBundleFailed, "bundle adjustment failed: " + rounds.message);
     CpuStep("bundle");
     for (int pass = 0; pass < options_.leftovers.max_passes; ++pass) {
-      const LeftoverInputs lin{&features_, &pairs_, scene_, &model_.tracks, &model_.states,
-                               options_.min_observations_per_image};
+      const LeftoverInputs lin{&features_,     &pairs_,        scene_,
+                               &model_.tracks, &model_.states, options_.min_observations_per_image};
       const int posed_before = summary_.leftovers.num_registered_by_pnp;
       if (RegisterLeftoversPass(options_.leftovers, options_.guided, options_.matching, lin, &work_,
                                 &active_, &geometries_, &log_, &summary_.leftovers) == 0)
@@ -175,8 +183,8 @@ class SfmRun {
                                   : options_.leftovers.bundle_rounds_pairs_only;
       model_.tracks = BuildTracks(options_.tracks, num_keypoints_, geometries_, &summary_.tracks);
       model_.states.assign(model_.tracks.size(), TrackState());
-      rounds = AdjustInRounds(options_, num_rounds - std::min(num_rounds, pass_rounds), in, &work_, &model_,
-                              &ba_, &summary_.bundle_rounds);
+      rounds = AdjustInRounds(options_, num_rounds - std::min(num_rounds, pass_rounds), in, &work_,
+                              &model_, &ba_, &summary_.bundle_rounds);
       if (rounds.outcome != RoundsOutcome::kAdjusted)
         return Fail(SfmFailure::kBundleFailed, "bundle adjustment failed: " + rounds.message);
     }
@@ -187,7 +195,8 @@ class SfmRun {
   // 7. Registration decision; secondary components on a line levelled or
   // dropped; optical-axis outliers unregistered.
   bool Register() {
-    registered_ = DecideRegistration(options_.min_observations_per_image, model_.observations, active_);
+    registered_ =
+        DecideRegistration(options_.min_observations_per_image, model_.observations, active_);
     Recount();
     if (!EnoughRegistered(num_registered_, n_, options_.min_registered_fraction))
       return Fail(SfmFailure::kTooFewRegistered,
@@ -195,7 +204,8 @@ class SfmRun {
     const auto components = TrackComponents(model_, n_, registered_, true);
     if (components.size() > 1) {
       summary_.num_levelled_components =
-          LevelComponents(components, resolvable_spread_m_, &model_, &work_, &registered_, &log_).num_levelled;
+          LevelComponents(components, resolvable_spread_m_, &model_, &work_, &registered_, &log_)
+              .num_levelled;
       Recount();
     }
     if (options_.max_axis_deviation_deg > 0) {
@@ -204,9 +214,10 @@ class SfmRun {
       if (summary_.num_axis_outliers > 0) {
         Recount();
         if (!EnoughRegistered(num_registered_, n_, options_.min_registered_fraction))
-          return Fail(SfmFailure::kTooFewRegistered,
-                      Str() << "only " << num_registered_ << " of " << n_ << " images registered after "
-                            << summary_.num_axis_outliers << " axis outliers");
+          return Fail(SfmFailure::kTooFewRegistered, Str() << "only " << num_registered_ << " of "
+                                                           << n_ << " images registered after "
+                                                           << summary_.num_axis_outliers
+                                                           << " axis outliers");
       }
     }
     return true;
@@ -233,16 +244,16 @@ class SfmRun {
       claimed += work_.images[i].prior.sigma_m.allFinite();
     }
     const std::string source = 2 * claimed >= with_gnss && with_gnss > 0 ? "claimed by the receiver"
-                               : summary_.gnss_noise.valid               ? "estimated from the track"
-                                                                         : "default sigma";
+                               : summary_.gnss_noise.valid ? "estimated from the track"
+                                                           : "default sigma";
     summary_.datum = EstimateDatumUncertainty(options_.datum, ba_, work_, registered_, source);
     if (summary_.datum.valid) LogInfo(kStage, summary_.datum.BriefReport());
   }
 
   bool CheckModel() {
-    const PlausibilityCheck check = CheckPlausibility(
-        options_, {&work_, &camera_priors_, &registered_, &active_, &summary_.given_attitudes.trusted,
-                   summary_.gnss_rms_h_m});
+    const PlausibilityCheck check =
+        CheckPlausibility(options_, {&work_, &camera_priors_, &registered_, &active_,
+                                     &summary_.given_attitudes.trusted, summary_.gnss_rms_h_m});
     if (check.outcome == PlausibilityOutcome::kPlausible) return true;
     return Fail(FailureOf(check.outcome), check.message);
   }
@@ -258,13 +269,13 @@ class SfmRun {
       scene_->images[i].pose_source = PoseSource::kSfm;
     }
     summary_.num_neighbour_poses =
-        PoseFromNeighbours(options_.neighbour_pose_max_gap_s, options_.given_attitudes.use, work_, registered_,
-                           placed_, summary_.given_attitudes.trusted, scene_);
+        PoseFromNeighbours(options_.neighbour_pose_max_gap_s, options_.given_attitudes.use, work_,
+                           registered_, placed_, summary_.given_attitudes.trusted, scene_);
     scene_->points = std::move(points_);
     if (!heights_up_m_.empty()) scene_->ground_up_m = Median(heights_up_m_, 0);
-    summary_.unregistered_images = ExplainUnregistered(
-        {scene_, &registered_, &placed_, &num_keypoints_, &pairs_, &log_, options_.min_observations_per_image,
-         scene_->ground_up_m.value_or(0)});
+    summary_.unregistered_images =
+        ExplainUnregistered({scene_, &registered_, &placed_, &num_keypoints_, &pairs_, &log_,
+                             options_.min_observations_per_image, scene_->ground_up_m.value_or(0)});
     kept_features_ = std::move(features_);
     if (options_.drop_unregistered) {
       std::vector<Image> kept;
@@ -282,8 +293,8 @@ class SfmRun {
           LogWarning(kStage, Str() << scene_->images[i].name << " not registered; "
                                    << (scene_->images[i].pose_source == PoseSource::kNeighbour
                                            ? "pose from its nearest registered neighbour"
-                                           : scene_->images[i].HasPose() ? "keeps its direct pose"
-                                                                         : "no pose"));
+                                       : scene_->images[i].HasPose() ? "keeps its direct pose"
+                                                                     : "no pose"));
     }
     if (!scene_->cameras.empty()) summary_.focal_final_px = scene_->cameras.begin()->second.fx;
     summary_.success = true;
@@ -316,7 +327,7 @@ class SfmRun {
   std::vector<char> placed_;      // placed by the layout
   std::vector<char> registered_;  // in the final model
   int num_registered_ = 0;
-  BundleAdjustmentOptions ba_;    // the last round's
+  BundleAdjustmentOptions ba_;  // the last round's
   double resolvable_spread_m_ = 0;
   std::vector<Point3D> points_;
   std::vector<double> heights_up_m_;
@@ -327,8 +338,7 @@ class SfmRun {
 bool SfmOptions::Check(std::string* error) const {
   if (!features.Check(error) || !pairs.Check(error) || !matching.Check(error) ||
       !tracks.Check(error) || !init.Check(error) || !given_attitudes.Check(error) ||
-      !triangulation.Check(error) ||
-      (refine_rotations && !rotation_averaging.Check(error)) ||
+      !triangulation.Check(error) || (refine_rotations && !rotation_averaging.Check(error)) ||
       !bundle.Check(error) || !guided.Check(error) || !leftovers.Check(error))
     return false;
   auto fail = [&](const std::string& m) {
@@ -360,10 +370,9 @@ bool SfmOptions::Check(std::string* error) const {
 std::string SfmSummary::BriefReport() const {
   return Str() << (success ? "SfM: " : "SfM failed: ") << num_registered << " of " << num_images
                << " images registered, " << num_points << " points, " << num_observations
-               << " observations, RMSE " << rmse_px << " px, focal " << focal_initial_px
-               << " -> " << focal_final_px << " px, GNSS misfit " << gnss_rms_h_m << " m (h) "
-               << gnss_rms_v_m << " m (v), " << seconds << " s"
-               << (message.empty() ? "" : " (" + message + ")");
+               << " observations, RMSE " << rmse_px << " px, focal " << focal_initial_px << " -> "
+               << focal_final_px << " px, GNSS misfit " << gnss_rms_h_m << " m (h) " << gnss_rms_v_m
+               << " m (v), " << seconds << " s" << (message.empty() ? "" : " (" + message + ")");
 }
 
 std::string SfmSummary::ToJson() const {
@@ -383,7 +392,8 @@ std::string SfmSummary::ToJson() const {
   j["gnss_rms_h_m"] = gnss_rms_h_m;
   j["gnss_rms_v_m"] = gnss_rms_v_m;
   if (gnss_noise.valid)
-    j["gnss_noise_from_track"] = {{"sigma_h_m", gnss_noise.sigma_h_m}, {"sigma_v_m", gnss_noise.sigma_v_m},
+    j["gnss_noise_from_track"] = {{"sigma_h_m", gnss_noise.sigma_h_m},
+                                  {"sigma_v_m", gnss_noise.sigma_v_m},
                                   {"fits", gnss_noise.fits}};
   if (datum.valid)
     j["datum_uncertainty"] = {{"gnss_source", datum.gnss_source},
@@ -413,7 +423,8 @@ std::string SfmSummary::ToJson() const {
   j["matching_seconds"] = matching.seconds;
   j["num_tracks"] = tracks.num_tracks;
   j["ground_up_m"] = init.ground_up_m;
-  if (given_attitudes.num_given > 0) j["given_attitudes"] = nlohmann::json::parse(given_attitudes.ToJson());
+  if (given_attitudes.num_given > 0)
+    j["given_attitudes"] = nlohmann::json::parse(given_attitudes.ToJson());
   if (rotation_averaging.success)
     j["rotation_averaging"] = {
         {"relative_rotations", rotation_averaging.relative.num_estimated},
@@ -440,18 +451,27 @@ std::string SfmSummary::ToJson() const {
   for (const auto& u : unregistered_images) {
     nlohmann::json tried = nlohmann::json::array();
     for (const auto& p : u.pairs)
-      tried.push_back({{"partner", p.partner}, {"stage", MatchStageName(p.stage)},
-                       {"outcome", PairOutcomeName(p.outcome)}, {"putative", p.num_putative},
+      tried.push_back({{"partner", p.partner},
+                       {"stage", MatchStageName(p.stage)},
+                       {"outcome", PairOutcomeName(p.outcome)},
+                       {"putative", p.num_putative},
                        {"inliers", p.num_inliers}});
-    why.push_back({{"name", u.name}, {"reason", UnregisteredReasonName(u.reason)}, {"detail", u.detail},
-                   {"overlap_with_registered", u.overlap_with_registered}, {"pairs", tried}});
+    why.push_back({{"name", u.name},
+                   {"reason", UnregisteredReasonName(u.reason)},
+                   {"detail", u.detail},
+                   {"overlap_with_registered", u.overlap_with_registered},
+                   {"pairs", tried}});
   }
   j["unregistered_images"] = why;
-  j["prior_guided_matching"] = {{"failed_pairs", prior_guided.num_failed}, {"tried", prior_guided.num_tried},
-                                {"no_overlap", prior_guided.num_no_overlap}, {"no_pose", prior_guided.num_no_pose},
+  j["prior_guided_matching"] = {{"failed_pairs", prior_guided.num_failed},
+                                {"tried", prior_guided.num_tried},
+                                {"no_overlap", prior_guided.num_no_overlap},
+                                {"no_pose", prior_guided.num_no_pose},
                                 {"recovered", prior_guided.num_recovered},
-                                {"inliers", prior_guided.num_inlier_matches}, {"seconds", prior_guided.seconds}};
-  j["leftover_registration"] = {{"passes", leftovers.passes}, {"leftovers", leftovers.num_leftovers},
+                                {"inliers", prior_guided.num_inlier_matches},
+                                {"seconds", prior_guided.seconds}};
+  j["leftover_registration"] = {{"passes", leftovers.passes},
+                                {"leftovers", leftovers.num_leftovers},
                                 {"pairs_rematched", leftovers.num_pairs_rematched},
                                 {"pairs_recovered", leftovers.num_pairs_recovered},
                                 {"pnp_tried", leftovers.num_pnp_tried},
@@ -466,8 +486,7 @@ SfmSummary RunSfm(const SfmOptions& options, Scene* scene) {
   for (const auto& im : scene->images) {
     auto it = scene->cameras.find(im.camera_id);
     if (it == scene->cameras.end())
-      throw Error(Str() << "image refers to unknown camera " << im.camera_id, im.name,
-                  "camera_id");
+      throw Error(Str() << "image refers to unknown camera " << im.camera_id, im.name, "camera_id");
     std::string cam_err;
     if (!it->second.IsValid(&cam_err)) throw Error("invalid camera: " + cam_err, im.name);
   }

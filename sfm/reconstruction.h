@@ -20,9 +20,9 @@
 #include "core/scene.h"
 #include "sfm/bundle_adjustment.h"
 #include "sfm/datum_uncertainty.h"
-#include "sfm/gnss_noise.h"
 #include "sfm/features.h"
 #include "sfm/given_attitudes.h"
+#include "sfm/gnss_noise.h"
 #include "sfm/guided_matching.h"
 #include "sfm/initialization.h"
 #include "sfm/matching.h"
@@ -164,19 +164,19 @@ struct SfmSummary {
   std::string message;  // why it failed, or a one-line result
   int num_images = 0;
   int num_registered = 0;
-  int num_neighbour_poses = 0;  // unregistered images posed from a neighbour
-  int num_levelled_components = 0;  // secondary strip components levelled
-  int num_axis_outliers = 0;  // unregistered: optical axis far from the others
+  int num_neighbour_poses = 0;            // unregistered images posed from a neighbour
+  int num_levelled_components = 0;        // secondary strip components levelled
+  int num_axis_outliers = 0;              // unregistered: optical axis far from the others
   std::vector<std::string> unregistered;  // names
   // Every unregistered image with its reason and the pairs tried.
   std::vector<UnregisteredImage> unregistered_images;
   PriorGuidedSummary prior_guided;  // stage 3b
   LeftoverSummary leftovers;        // stage 6e
-  GnssNoiseEstimate gnss_noise;  // valid when estimated and used
-  DatumUncertainty datum;        // how well the GNSS fixes scale and place
+  GnssNoiseEstimate gnss_noise;     // valid when estimated and used
+  DatumUncertainty datum;           // how well the GNSS fixes scale and place
   int num_points = 0;
   int num_observations = 0;
-  double rmse_px = 0;           // final reprojection RMSE over kept observations
+  double rmse_px = 0;  // final reprojection RMSE over kept observations
   double mean_track_length = 0;
   double gnss_rms_h_m = 0;      // camera centres vs GNSS, horizontal RMS
   double gnss_rms_v_m = 0;      // vertical RMS

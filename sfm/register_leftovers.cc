@@ -26,9 +26,9 @@ struct ModelFacts {
   double ground_low_m = 0, ground_high_m = 0;
   bool has_offset = false;
   Eigen::Vector3d median_offset = Eigen::Vector3d::Zero();  // centre - GNSS
-  double offset_rms_m = 0;  // scatter of the offsets about their median
+  double offset_rms_m = 0;                     // scatter of the offsets about their median
   std::map<int, Eigen::Vector3d> median_axis;  // per camera
-  std::vector<int> neighbour;  // registered neighbour in time, -1
+  std::vector<int> neighbour;                  // registered neighbour in time, -1
 };
 
 ModelFacts Facts(const LeftoverOptions& o, const LeftoverInputs& in, const Scene& work,
@@ -206,7 +206,8 @@ bool Plausible(const LeftoverOptions& o, const Scene& work, const ModelFacts& f,
     const double off = (c - im.prior.position_in_world - f.median_offset).norm();
     const double limit = o.max_centre_offset_m + 3 * f.offset_rms_m;
     if (off > limit) {
-      *why = Str() << "centre " << off << " m from its shifted GNSS position (limit " << limit << " m)";
+      *why = Str() << "centre " << off << " m from its shifted GNSS position (limit " << limit
+                   << " m)";
       return false;
     }
   }
@@ -228,8 +229,8 @@ bool Plausible(const LeftoverOptions& o, const Scene& work, const ModelFacts& f,
 
 LeftoverResult TryLeftover(const LeftoverOptions& o, const GuidedMatchingOptions& guided,
                            const MatchingOptions& verification, const LeftoverInputs& in,
-                           const Scene& work, const std::vector<char>& active,
-                           const ModelFacts& f, int i) {
+                           const Scene& work, const std::vector<char>& active, const ModelFacts& f,
+                           int i) {
   LeftoverResult r;
   auto decide = [&](UnregisteredReason reason, const std::string& detail) {
     r.decided = true;
@@ -239,7 +240,8 @@ LeftoverResult TryLeftover(const LeftoverOptions& o, const GuidedMatchingOptions
   };
   const std::vector<Rigid3d> guesses = PoseGuesses(in, work, active, f, i);
   if (guesses.empty())
-    return decide(UnregisteredReason::kNo3dOverlap, "no pose guess (no GNSS neighbour, no direct pose)");
+    return decide(UnregisteredReason::kNo3dOverlap,
+                  "no pose guess (no GNSS neighbour, no direct pose)");
   const std::vector<int> partners = Partners(o, guided, in, work, f, i, guesses.front());
   if (partners.empty())
     return decide(UnregisteredReason::kNo3dOverlap, "no registered image overlaps it");
@@ -260,9 +262,9 @@ LeftoverResult TryLeftover(const LeftoverOptions& o, const GuidedMatchingOptions
     for (size_t p = 0; p < partners.size(); ++p) {
       const int j = partners[p];
       std::vector<std::pair<int, int>> putative;
-      const TwoViewGeometry geo = MatchGuided(guided, verification, features[i], features[j],
-                                              Prediction(work, i, guesses[g], j, f, band), nullptr,
-                                              &putative);
+      const TwoViewGeometry geo =
+          MatchGuided(guided, verification, features[i], features[j],
+                      Prediction(work, i, guesses[g], j, f, band), nullptr, &putative);
       r.attempts.push_back(AttemptOf(i, j, geo, verification));
       for (const auto& [ki, kj] : geo.verified() ? geo.inliers : putative) {
         const int t = track_of[p][kj];
@@ -295,7 +297,8 @@ LeftoverResult TryLeftover(const LeftoverOptions& o, const GuidedMatchingOptions
                   Str() << best_correspondences << " 2D-3D correspondences with " << partners.size()
                         << " registered images (PnP needs " << o.min_pnp_inliers << ")");
   if (!best.success)
-    return decide(UnregisteredReason::kPnpFailed, Str() << "PnP: " << best.num_inliers << " inliers of "
+    return decide(UnregisteredReason::kPnpFailed, Str() << "PnP: " << best.num_inliers
+                                                        << " inliers of "
                                                         << best.num_correspondences);
   std::string why;
   if (!Plausible(o, work, f, i, best.cam_from_world, &why))
@@ -306,7 +309,8 @@ LeftoverResult TryLeftover(const LeftoverOptions& o, const GuidedMatchingOptions
   r.posed = true;
   r.pose = best.cam_from_world;
   std::vector<std::set<std::pair<int, int>>> kept(partners.size());
-  for (int k : best.inliers) kept[best_matches[k][1]].insert({best_matches[k][0], best_matches[k][2]});
+  for (int k : best.inliers)
+    kept[best_matches[k][1]].insert({best_matches[k][0], best_matches[k][2]});
   int verified = 0;
   for (size_t p = 0; p < partners.size(); ++p) {
     const int j = partners[p];
@@ -320,8 +324,9 @@ LeftoverResult TryLeftover(const LeftoverOptions& o, const GuidedMatchingOptions
     geo.inliers.assign(kept[p].begin(), kept[p].end());
     r.geometries.push_back(Oriented(std::move(geo), i, j));
   }
-  r.detail = Str() << "PnP: " << best.num_inliers << " inliers of " << best.num_correspondences << ", "
-                   << verified << " of " << partners.size() << " pairs verified with its pose";
+  r.detail = Str() << "PnP: " << best.num_inliers << " inliers of " << best.num_correspondences
+                   << ", " << verified << " of " << partners.size()
+                   << " pairs verified with its pose";
   return r;
 }
 
@@ -332,7 +337,8 @@ int RematchRegisteredPairs(const GuidedMatchingOptions& guided, const MatchingOp
                            std::vector<TwoViewGeometry>* geometries, RegistrationLog* log,
                            LeftoverSummary* summary) {
   std::set<std::pair<int, int>> done;
-  for (const auto& g : *geometries) done.insert({std::min(g.image_a, g.image_b), std::max(g.image_a, g.image_b)});
+  for (const auto& g : *geometries)
+    done.insert({std::min(g.image_a, g.image_b), std::max(g.image_a, g.image_b)});
   for (const auto& at : log->attempts)
     if (at.stage == MatchStage::kModelGuided) done.insert({at.image_a, at.image_b});
   std::vector<std::pair<int, int>> todo;
@@ -340,8 +346,10 @@ int RematchRegisteredPairs(const GuidedMatchingOptions& guided, const MatchingOp
   for (const auto& [a0, b0] : *in.candidate_pairs) {
     const int a = std::min(a0, b0), b = std::max(a0, b0);
     if (!f.registered[a] || !f.registered[b] || done.count({a, b})) continue;
-    const PairPrediction p = Prediction(work, a, work.images[a].cam_from_world, b, f, guided.model_band_px);
-    if (std::max(PredictedOverlap(p), PredictedOverlap(p.Swapped())) < guided.min_overlap_fraction) continue;
+    const PairPrediction p =
+        Prediction(work, a, work.images[a].cam_from_world, b, f, guided.model_band_px);
+    if (std::max(PredictedOverlap(p), PredictedOverlap(p.Swapped())) < guided.min_overlap_fraction)
+      continue;
     todo.push_back({a, b});
     predictions.push_back(p);
   }
@@ -404,9 +412,11 @@ PnpResult SolvePnpRansac(const LeftoverOptions& o, const Camera& camera,
     const Eigen::Vector3d x = xs[k] - mean;
     obj.emplace_back(x.x(), x.y(), x.z());
     const Eigen::Vector3d ray = camera.CamFromImg(pixels[k]);
-    img.emplace_back(camera.fx * ray.x() / ray.z() + camera.cx, camera.fy * ray.y() / ray.z() + camera.cy);
+    img.emplace_back(camera.fx * ray.x() / ray.z() + camera.cx,
+                     camera.fy * ray.y() / ray.z() + camera.cy);
   }
-  const cv::Mat K = (cv::Mat_<double>(3, 3) << camera.fx, 0, camera.cx, 0, camera.fy, camera.cy, 0, 0, 1);
+  const cv::Mat K =
+      (cv::Mat_<double>(3, 3) << camera.fx, 0, camera.cx, 0, camera.fy, camera.cy, 0, 0, 1);
   cv::UsacParams params;
   params.threshold = o.pnp_threshold_px;
   params.confidence = o.pnp_confidence;
@@ -471,7 +481,8 @@ int RegisterLeftoversPass(const LeftoverOptions& o, const GuidedMatchingOptions&
   const ModelFacts f = Facts(o, in, *work, *active);
   GuidedMatchingOptions go = guided;
   if (go.max_descriptor_distance <= 0)
-    go.max_descriptor_distance = JunkDescriptorDistance(*in.features, *geometries, go.junk_distance_quantile);
+    go.max_descriptor_distance =
+        JunkDescriptorDistance(*in.features, *geometries, go.junk_distance_quantile);
   ++summary->passes;
   int added = 0;
   if (o.rematch_registered_pairs)
@@ -493,8 +504,8 @@ int RegisterLeftoversPass(const LeftoverOptions& o, const GuidedMatchingOptions&
     summary->num_pnp_tried += r.pnp_tried;
     if (r.decided) {
       log->Decide(i, r.reason, r.detail);
-      LogInfo(kStage, Str() << work->images[i].name << " left over: " << UnregisteredReasonName(r.reason)
-                            << " (" << r.detail << ")");
+      LogInfo(kStage, Str() << work->images[i].name << " left over: "
+                            << UnregisteredReasonName(r.reason) << " (" << r.detail << ")");
       continue;
     }
     if (!r.posed) continue;
@@ -511,8 +522,8 @@ int RegisterLeftoversPass(const LeftoverOptions& o, const GuidedMatchingOptions&
   LogInfo(kStage, Str() << "leftover pass " << summary->passes << ": " << m << " images left over, "
                         << summary->num_registered_by_pnp << " posed by PnP so far, "
                         << summary->num_pairs_recovered << " of " << summary->num_pairs_rematched
-                        << " lost pairs of registered images recovered, " << added << " pairs added, "
-                        << timer.ElapsedSeconds() << " s");
+                        << " lost pairs of registered images recovered, " << added
+                        << " pairs added, " << timer.ElapsedSeconds() << " s");
   return added;
 }
 

@@ -82,7 +82,7 @@ struct LeftoverInputs {
   const Scene* direct = nullptr;  // direct poses (RunSfm's input scene)
   const std::vector<Track>* tracks = nullptr;
   const std::vector<TrackState>* states = nullptr;  // after the last round
-  int min_observations = 20;  // an image counts as registered with this many
+  int min_observations = 20;                        // an image counts as registered with this many
 };
 
 // One pass. Images posed by PnP get their pose in `work` and the `active`

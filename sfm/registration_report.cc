@@ -10,35 +10,52 @@ namespace evortho {
 
 std::string MatchStageName(MatchStage stage) {
   switch (stage) {
-    case MatchStage::kUnguided: return "unguided";
-    case MatchStage::kPriorGuided: return "guided by direct poses";
-    case MatchStage::kModelGuided: return "guided by the model";
+    case MatchStage::kUnguided:
+      return "unguided";
+    case MatchStage::kPriorGuided:
+      return "guided by direct poses";
+    case MatchStage::kModelGuided:
+      return "guided by the model";
   }
   return "?";
 }
 
 std::string PairOutcomeName(PairOutcome outcome) {
   switch (outcome) {
-    case PairOutcome::kVerified: return "verified";
-    case PairOutcome::kNoPredictedOverlap: return "no predicted overlap";
-    case PairOutcome::kTooFewPutative: return "too few putative matches";
-    case PairOutcome::kFailedVerification: return "failed verification";
+    case PairOutcome::kVerified:
+      return "verified";
+    case PairOutcome::kNoPredictedOverlap:
+      return "no predicted overlap";
+    case PairOutcome::kTooFewPutative:
+      return "too few putative matches";
+    case PairOutcome::kFailedVerification:
+      return "failed verification";
   }
   return "?";
 }
 
 std::string UnregisteredReasonName(UnregisteredReason reason) {
   switch (reason) {
-    case UnregisteredReason::kNoFeatures: return "no features";
-    case UnregisteredReason::kNoCandidatePairs: return "no candidate pairs";
-    case UnregisteredReason::kNoVerifiedPair: return "no verified pair";
-    case UnregisteredReason::kSmallComponent: return "small component";
-    case UnregisteredReason::kTooFewObservations: return "too few observations";
-    case UnregisteredReason::kNo3dOverlap: return "no 3D overlap";
-    case UnregisteredReason::kPnpFailed: return "PnP failed";
-    case UnregisteredReason::kPnpImplausible: return "PnP pose implausible";
-    case UnregisteredReason::kComponentDropped: return "component dropped";
-    case UnregisteredReason::kAxisOutlier: return "optical axis outlier";
+    case UnregisteredReason::kNoFeatures:
+      return "no features";
+    case UnregisteredReason::kNoCandidatePairs:
+      return "no candidate pairs";
+    case UnregisteredReason::kNoVerifiedPair:
+      return "no verified pair";
+    case UnregisteredReason::kSmallComponent:
+      return "small component";
+    case UnregisteredReason::kTooFewObservations:
+      return "too few observations";
+    case UnregisteredReason::kNo3dOverlap:
+      return "no 3D overlap";
+    case UnregisteredReason::kPnpFailed:
+      return "PnP failed";
+    case UnregisteredReason::kPnpImplausible:
+      return "PnP pose implausible";
+    case UnregisteredReason::kComponentDropped:
+      return "component dropped";
+    case UnregisteredReason::kAxisOutlier:
+      return "optical axis outlier";
   }
   return "?";
 }
@@ -54,7 +71,8 @@ double OverlapWithImages(const Scene& scene, int i, const std::vector<char>& oth
   int inside = 0;
   for (int gy = 0; gy < kGrid; ++gy)
     for (int gx = 0; gx < kGrid; ++gx) {
-      const Eigen::Vector2d x((cam.width - 1) * (gx + 0.5) / kGrid, (cam.height - 1) * (gy + 0.5) / kGrid);
+      const Eigen::Vector2d x((cam.width - 1) * (gx + 0.5) / kGrid,
+                              (cam.height - 1) * (gy + 0.5) / kGrid);
       const Eigen::Vector3d d = world_from_cam * cam.CamFromImg(x);
       if (d.z() > -1e-6) continue;
       const Eigen::Vector3d X = c + (ground_up_m - c.z()) / d.z() * d;
@@ -94,7 +112,8 @@ std::vector<UnregisteredImage> ExplainUnregistered(const ExplainInputs& in) {
     for (const PairAttempt& at : in.log->attempts) {
       if (at.image_a != i && at.image_b != i) continue;
       const int other = at.image_a == i ? at.image_b : at.image_a;
-      u.pairs.push_back({scene.images[other].name, at.stage, at.outcome, at.num_putative, at.num_inliers});
+      u.pairs.push_back(
+          {scene.images[other].name, at.stage, at.outcome, at.num_putative, at.num_inliers});
       verified += at.outcome == PairOutcome::kVerified;
       best_inliers = std::max(best_inliers, at.num_inliers);
       ++by_outcome[at.outcome];
@@ -103,8 +122,8 @@ std::vector<UnregisteredImage> ExplainUnregistered(const ExplainInputs& in) {
     for (const auto& [outcome, count] : by_outcome)
       tally += Str() << (tally.empty() ? "" : ", ") << count << " " << PairOutcomeName(outcome);
     const std::string pairs_line = Str() << num_candidates[i] << " candidate pairs; "
-                                         << u.pairs.size() << " attempts (" << tally
-                                         << "), best " << best_inliers << " inliers";
+                                         << u.pairs.size() << " attempts (" << tally << "), best "
+                                         << best_inliers << " inliers";
     auto decided = in.log->decided.find(i);
     if (decided != in.log->decided.end()) {
       u.reason = decided->second.first;
@@ -120,15 +139,17 @@ std::vector<UnregisteredImage> ExplainUnregistered(const ExplainInputs& in) {
       u.detail = pairs_line;
     } else if (!(*in.initialized)[i]) {
       u.reason = UnregisteredReason::kSmallComponent;
-      u.detail = Str() << verified << " verified pairs, in a component too small to place; " << pairs_line;
+      u.detail = Str() << verified << " verified pairs, in a component too small to place; "
+                       << pairs_line;
     } else {
       u.reason = UnregisteredReason::kTooFewObservations;
       u.detail = pairs_line;
     }
     if (scene.images[i].HasPose())
       u.overlap_with_registered = OverlapWithImages(scene, i, *in.registered, in.ground_up_m);
-    const std::string line = Str() << u.name << " not registered: " << UnregisteredReasonName(u.reason)
-                                   << " (" << u.detail << ")";
+    const std::string line = Str()
+                             << u.name << " not registered: " << UnregisteredReasonName(u.reason)
+                             << " (" << u.detail << ")";
     if (u.overlap_with_registered >= in.overlap_warning_fraction)
       LogWarning("sfm", Str() << line << "; registered images see "
                               << std::lround(100 * u.overlap_with_registered) << " % of it");

@@ -22,9 +22,9 @@ enum class MatchStage {
 
 enum class PairOutcome {
   kVerified,
-  kNoPredictedOverlap,   // the poses say the two images see no common ground
-  kTooFewPutative,       // fewer putative matches than verification needs
-  kFailedVerification,   // no homography / fundamental matrix with enough inliers
+  kNoPredictedOverlap,  // the poses say the two images see no common ground
+  kTooFewPutative,      // fewer putative matches than verification needs
+  kFailedVerification,  // no homography / fundamental matrix with enough inliers
 };
 
 struct PairAttempt {
@@ -36,16 +36,16 @@ struct PairAttempt {
 };
 
 enum class UnregisteredReason {
-  kNoFeatures,           // the image gave too few keypoints (unreadable, blank)
-  kNoCandidatePairs,     // pair selection paired it with nothing
-  kNoVerifiedPair,       // every pair tried failed matching or verification
-  kSmallComponent,       // verified pairs only within a group too small to place
-  kTooFewObservations,   // placed, but too few observations survived the rounds
-  kNo3dOverlap,          // PnP: its matches reach too few triangulated points
-  kPnpFailed,            // PnP: RANSAC found too few inliers
-  kPnpImplausible,       // PnP: the pose is far from the GNSS position
-  kComponentDropped,     // a separate strip whose roll could not be levelled
-  kAxisOutlier,          // its optical axis is far from its camera's others
+  kNoFeatures,          // the image gave too few keypoints (unreadable, blank)
+  kNoCandidatePairs,    // pair selection paired it with nothing
+  kNoVerifiedPair,      // every pair tried failed matching or verification
+  kSmallComponent,      // verified pairs only within a group too small to place
+  kTooFewObservations,  // placed, but too few observations survived the rounds
+  kNo3dOverlap,         // PnP: its matches reach too few triangulated points
+  kPnpFailed,           // PnP: RANSAC found too few inliers
+  kPnpImplausible,      // PnP: the pose is far from the GNSS position
+  kComponentDropped,    // a separate strip whose roll could not be levelled
+  kAxisOutlier,         // its optical axis is far from its camera's others
 };
 
 std::string MatchStageName(MatchStage stage);
@@ -88,8 +88,8 @@ struct ExplainInputs {
   const std::vector<int>* num_keypoints = nullptr;
   const std::vector<std::pair<int, int>>* candidate_pairs = nullptr;
   const RegistrationLog* log = nullptr;
-  int min_keypoints = 20;        // fewer = kNoFeatures
-  double ground_up_m = 0;        // for the overlap with registered images
+  int min_keypoints = 20;  // fewer = kNoFeatures
+  double ground_up_m = 0;  // for the overlap with registered images
   // An image with at least this overlap is logged as a warning.
   double overlap_warning_fraction = 0.5;
 };

@@ -29,7 +29,6 @@
 //    with nadir rotations only through that point).
 #pragma once
 
-
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <string>

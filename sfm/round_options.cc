@@ -21,16 +21,18 @@ GnssNoiseEstimate WeighGnssFromTrack(const SfmOptions& options, const Scene& wor
       const double f = GnssWhiteFraction(ba);
       ba.gnss_sigma_m = ge.sigma_h_m / f;
       ba.gnss_sigma_v_m = ge.sigma_v_m / f;
-      LogInfo(kStage, Str() << ge.BriefReport() << ": positions without accuracy get " << ba.gnss_sigma_m
-                            << " m horizontal, " << ba.gnss_sigma_v_m << " m vertical");
+      LogInfo(kStage, Str() << ge.BriefReport() << ": positions without accuracy get "
+                            << ba.gnss_sigma_m << " m horizontal, " << ba.gnss_sigma_v_m
+                            << " m vertical");
       return ge;
     }
   }
   return GnssNoiseEstimate();
 }
 
-BundleAdjustmentOptions RoundOptions(const SfmOptions& options, const BundleAdjustmentOptions& carried,
-                                     int r, const std::set<int>& calibrated_camera_ids) {
+BundleAdjustmentOptions RoundOptions(const SfmOptions& options,
+                                     const BundleAdjustmentOptions& carried, int r,
+                                     const std::set<int>& calibrated_camera_ids) {
   BundleAdjustmentOptions ba = carried;
   const int num_rounds = static_cast<int>(options.round_thresholds_px.size());
   const double threshold = options.round_thresholds_px[r];
@@ -41,14 +43,12 @@ BundleAdjustmentOptions RoundOptions(const SfmOptions& options, const BundleAdju
   if (!options.refine_calibrated_intrinsics)
     ba.calibrated_camera_ids.insert(calibrated_camera_ids.begin(), calibrated_camera_ids.end());
   ba.loss_scale_px = std::max(options.bundle.loss_scale_px, threshold / 8.0);
-  ba.max_iterations =
-      r + 1 < num_rounds ? std::min(options.early_round_max_iterations,
-                                    options.bundle.max_iterations)
-                         : options.bundle.max_iterations;
-  ba.function_tolerance =
-      r + 1 < num_rounds ? std::max(options.early_round_function_tolerance,
-                                    options.bundle.function_tolerance)
-                         : options.bundle.function_tolerance;
+  ba.max_iterations = r + 1 < num_rounds ? std::min(options.early_round_max_iterations,
+                                                    options.bundle.max_iterations)
+                                         : options.bundle.max_iterations;
+  ba.function_tolerance = r + 1 < num_rounds ? std::max(options.early_round_function_tolerance,
+                                                        options.bundle.function_tolerance)
+                                             : options.bundle.function_tolerance;
   return ba;
 }
 
@@ -58,8 +58,7 @@ int GnssMisfitRms(const Scene& work, const std::vector<char>& active, Eigen::Vec
   for (size_t i = 0; i < work.images.size(); ++i) {
     const auto& p = work.images[i].prior;
     if (!active[i] || !p.valid || !p.position_in_world.allFinite()) continue;
-    sq += (CenterInWorld(work.images[i].cam_from_world) - p.position_in_world)
-              .cwiseAbs2();
+    sq += (CenterInWorld(work.images[i].cam_from_world) - p.position_in_world).cwiseAbs2();
     ++count;
   }
   *rms = count ? Eigen::Vector3d((sq / count).cwiseSqrt()) : Eigen::Vector3d::Zero();
@@ -67,7 +66,8 @@ int GnssMisfitRms(const Scene& work, const std::vector<char>& active, Eigen::Vec
 }
 
 void UpdateRoundWeights(const SfmOptions& options, int r, const BundleAdjustmentSummary& bs,
-                        const Scene& work, const std::vector<char>& active, BundleAdjustmentOptions* ba_options) {
+                        const Scene& work, const std::vector<char>& active,
+                        BundleAdjustmentOptions* ba_options) {
   BundleAdjustmentOptions& ba = *ba_options;
   if (options.estimate_reprojection_sigma && bs.final_sigma_px > 0) {
     ba.reprojection_sigma_px = std::clamp(bs.final_sigma_px, options.min_reprojection_sigma_px,
@@ -79,7 +79,8 @@ void UpdateRoundWeights(const SfmOptions& options, int r, const BundleAdjustment
     Eigen::Vector3d rms;
     if (GnssMisfitRms(work, active, &rms) >= 3) {
       const double h = std::sqrt(0.5 * (rms.x() * rms.x() + rms.y() * rms.y()));
-      ba.gnss_min_sigma_m = options.bundle.gnss_min_sigma_m.cwiseMax(Eigen::Vector3d(h, h, rms.z()));
+      ba.gnss_min_sigma_m =
+          options.bundle.gnss_min_sigma_m.cwiseMax(Eigen::Vector3d(h, h, rms.z()));
     }
   }
 }

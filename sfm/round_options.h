@@ -29,8 +29,9 @@ GnssNoiseEstimate WeighGnssFromTrack(const SfmOptions& options, const Scene& wor
 // `carried` (the weights so far) with the round's refinement flags, loss
 // scale, iteration cap and tolerance; calibrated cameras held unless
 // options.refine_calibrated_intrinsics.
-BundleAdjustmentOptions RoundOptions(const SfmOptions& options, const BundleAdjustmentOptions& carried,
-                                     int round, const std::set<int>& calibrated_camera_ids);
+BundleAdjustmentOptions RoundOptions(const SfmOptions& options,
+                                     const BundleAdjustmentOptions& carried, int round,
+                                     const std::set<int>& calibrated_camera_ids);
 
 // RMS per axis (east, north, up; m) of the camera centres of the `active`
 // images with a finite GNSS prior against it; returns how many there were
@@ -41,6 +42,7 @@ int GnssMisfitRms(const Scene& scene, const std::vector<char>& active, Eigen::Ve
 // its a posteriori sigma (clamped) and the GNSS sigma floors raised to the
 // centres' misfit (>= 3 images), as the options ask.
 void UpdateRoundWeights(const SfmOptions& options, int round, const BundleAdjustmentSummary& result,
-                        const Scene& work, const std::vector<char>& active, BundleAdjustmentOptions* ba);
+                        const Scene& work, const std::vector<char>& active,
+                        BundleAdjustmentOptions* ba);
 
 }  // namespace evortho

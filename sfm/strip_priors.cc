@@ -21,7 +21,8 @@ double AcrossLineSpread(const std::vector<Eigen::Vector3d>& xs) {
   for (const auto& x : xs) mean += x / xs.size();
   Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
   for (const auto& x : xs) cov += (x - mean) * (x - mean).transpose() / xs.size();
-  return std::sqrt(std::max(0.0, Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(cov).eigenvalues()(1)));
+  return std::sqrt(
+      std::max(0.0, Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(cov).eigenvalues()(1)));
 }
 
 double ResolvableSpreadM(const BundleAdjustmentOptions& ba, const Scene& work) {
@@ -44,7 +45,8 @@ int AddStripAxisPriors(const std::vector<std::vector<int>>& components, const Sc
   BundleAdjustmentOptions& ba = *options;
   int strips = 0, strip_images = 0;
   for (size_t c = 1; c < components.size(); ++c) {
-    if (components[c].size() < 2 || !IsFreeStrip(work, components[c], resolvable_spread_m)) continue;
+    if (components[c].size() < 2 || !IsFreeStrip(work, components[c], resolvable_spread_m))
+      continue;
     ++strips;
     for (int i : components[c]) {
       ba.optical_axis_priors[i] = OpticalAxisInWorld(work.images[i].cam_from_world);

@@ -12,15 +12,19 @@ std::vector<std::vector<int>> TrackComponents(const TrackModel& model, int n,
   const std::vector<TrackState>& states = model.states;
   std::vector<int> parent(n);
   for (int i = 0; i < n; ++i) parent[i] = i;
-  std::function<int(int)> find = [&](int i) { return parent[i] == i ? i : parent[i] = find(parent[i]); };
+  std::function<int(int)> find = [&](int i) {
+    return parent[i] == i ? i : parent[i] = find(parent[i]);
+  };
   for (size_t t = 0; t < tracks.size(); ++t) {
     if (triangulated && !states[t].valid) continue;
     int first = -1;
     for (size_t k = 0; k < tracks[t].size(); ++k) {
       const int im = tracks[t][k].image_idx;
       if ((triangulated && !states[t].kept[k]) || !member[im]) continue;
-      if (first < 0) first = im;
-      else parent[find(im)] = find(first);
+      if (first < 0)
+        first = im;
+      else
+        parent[find(im)] = find(first);
     }
   }
   std::map<int, std::vector<int>> components;
@@ -28,7 +32,8 @@ std::vector<std::vector<int>> TrackComponents(const TrackModel& model, int n,
     if (member[i]) components[find(i)].push_back(i);
   std::vector<std::vector<int>> out;
   for (auto& [root, members] : components) out.push_back(std::move(members));
-  std::sort(out.begin(), out.end(), [](const auto& a, const auto& b) { return a.size() > b.size(); });
+  std::sort(out.begin(), out.end(),
+            [](const auto& a, const auto& b) { return a.size() > b.size(); });
   return out;
 }
 

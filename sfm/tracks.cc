@@ -46,8 +46,7 @@ bool TrackOptions::Check(std::string* error) const {
   return true;
 }
 
-std::vector<Track> BuildTracks(const TrackOptions& options,
-                               const std::vector<int>& num_keypoints,
+std::vector<Track> BuildTracks(const TrackOptions& options, const std::vector<int>& num_keypoints,
                                const std::vector<TwoViewGeometry>& geometries,
                                TrackSummary* summary) {
   std::string err;
@@ -102,8 +101,8 @@ std::vector<Track> BuildTracks(const TrackOptions& options,
     summary->mean_length = kept.empty() ? 0 : total_len / kept.size();
   }
   LogInfo("tracks", Str() << kept.size() << " tracks (mean length "
-                          << (kept.empty() ? 0 : total_len / kept.size()) << "), "
-                          << conflicting << " conflicting dropped");
+                          << (kept.empty() ? 0 : total_len / kept.size()) << "), " << conflicting
+                          << " conflicting dropped");
   return kept;
 }
 

@@ -38,8 +38,7 @@ struct TrackSummary {
 };
 
 // `num_keypoints[i]` = keypoints of image i.
-std::vector<Track> BuildTracks(const TrackOptions& options,
-                               const std::vector<int>& num_keypoints,
+std::vector<Track> BuildTracks(const TrackOptions& options, const std::vector<int>& num_keypoints,
                                const std::vector<TwoViewGeometry>& geometries,
                                TrackSummary* summary = nullptr);
 

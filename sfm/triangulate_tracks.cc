@@ -6,8 +6,8 @@
 
 namespace evortho {
 
-void RefreshTrack(const TriangulationOptions& tri_options, double threshold_px,
-                  const Track& track, const Scene& scene, const std::vector<char>& active,
+void RefreshTrack(const TriangulationOptions& tri_options, double threshold_px, const Track& track,
+                  const Scene& scene, const std::vector<char>& active,
                   const std::vector<ImageFeatures>& features, TrackState* state) {
   std::vector<TriangulationView> views;
   std::vector<int> view_obs;
@@ -37,8 +37,7 @@ void RefreshTrack(const TriangulationOptions& tri_options, double threshold_px,
         ++n_kept;
       }
     }
-    if (n_kept >= 2 && MaxRayAngleDeg(kept_views, state->xyz) >= tri_options.min_angle_deg)
-      return;
+    if (n_kept >= 2 && MaxRayAngleDeg(kept_views, state->xyz) >= tri_options.min_angle_deg) return;
   }
   TriangulationOptions o = tri_options;
   o.max_error_px = threshold_px;
@@ -58,8 +57,7 @@ void TriangulateTracks(const TriangulationOptions& options, double threshold,
   Scene& work = *work_scene;
 #pragma omp parallel for schedule(dynamic, 256) num_threads(threads)
   for (int t = 0; t < static_cast<int>(tracks.size()); ++t)
-    RefreshTrack(options, threshold, tracks[t], work, active, features,
-                 &states[t]);
+    RefreshTrack(options, threshold, tracks[t], work, active, features, &states[t]);
   // Scene points and observations from the valid tracks.
   work.points.clear();
   model->observations.clear();
@@ -75,8 +73,7 @@ void TriangulateTracks(const TriangulationOptions& options, double threshold,
       if (states[t].kept[k])
         model->observations.push_back(
             {tracks[t][k].image_idx, p,
-             features[tracks[t][k].image_idx].keypoints[tracks[t][k].keypoint_idx]
-                 .cast<double>()});
+             features[tracks[t][k].image_idx].keypoints[tracks[t][k].keypoint_idx].cast<double>()});
   }
 }
 

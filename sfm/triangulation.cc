@@ -15,14 +15,12 @@ bool TriangulationOptions::Check(std::string* error) const {
   return true;
 }
 
-bool TriangulateDlt(const std::vector<TriangulationView>& views,
-                    Eigen::Vector3d* point_in_world) {
+bool TriangulateDlt(const std::vector<TriangulationView>& views, Eigen::Vector3d* point_in_world) {
   if (views.size() < 2) return false;
   Eigen::MatrixXd A(2 * views.size(), 4);
   for (size_t k = 0; k < views.size(); ++k) {
     const Eigen::Vector3d ray = views[k].camera->CamFromImg(views[k].pixel).normalized();
-    const Eigen::Matrix<double, 3, 4> P =
-        views[k].cam_from_world->ToMatrix().topRows<3>();
+    const Eigen::Matrix<double, 3, 4> P = views[k].cam_from_world->ToMatrix().topRows<3>();
     // Rows of [ray]_x P, two independent ones chosen for a unit-norm ray.
     A.row(2 * k) = ray.x() * P.row(2) - ray.z() * P.row(0);
     A.row(2 * k + 1) = ray.y() * P.row(2) - ray.z() * P.row(1);
@@ -40,12 +38,10 @@ double ReprojectionErrorPx(const TriangulationView& v, const Eigen::Vector3d& p)
   return (v.camera->ImgFromCam(pc) - v.pixel).norm();
 }
 
-double MaxRayAngleDeg(const std::vector<TriangulationView>& views,
-                      const Eigen::Vector3d& p) {
+double MaxRayAngleDeg(const std::vector<TriangulationView>& views, const Eigen::Vector3d& p) {
   double max_angle = 0;
   std::vector<Eigen::Vector3d> rays;
-  for (const auto& v : views)
-    rays.push_back((p - CenterInWorld(*v.cam_from_world)).normalized());
+  for (const auto& v : views) rays.push_back((p - CenterInWorld(*v.cam_from_world)).normalized());
   for (size_t a = 0; a < rays.size(); ++a)
     for (size_t b = a + 1; b < rays.size(); ++b) {
       const double c = std::clamp(rays[a].dot(rays[b]), -1.0, 1.0);
@@ -54,8 +50,7 @@ double MaxRayAngleDeg(const std::vector<TriangulationView>& views,
   return max_angle * 180.0 / M_PI;
 }
 
-bool TriangulateRobust(const TriangulationOptions& o,
-                       const std::vector<TriangulationView>& views,
+bool TriangulateRobust(const TriangulationOptions& o, const std::vector<TriangulationView>& views,
                        Eigen::Vector3d* point, std::vector<char>* inlier) {
   inlier->assign(views.size(), 1);
   std::vector<int> active(views.size());

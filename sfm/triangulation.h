@@ -32,12 +32,10 @@ struct TriangulationView {
 };
 
 // DLT from >= 2 views; false if degenerate.
-bool TriangulateDlt(const std::vector<TriangulationView>& views,
-                    Eigen::Vector3d* point_in_world);
+bool TriangulateDlt(const std::vector<TriangulationView>& views, Eigen::Vector3d* point_in_world);
 
 // Reprojection error (px) of a point in one view; +inf behind the camera.
-double ReprojectionErrorPx(const TriangulationView& view,
-                           const Eigen::Vector3d& point_in_world);
+double ReprojectionErrorPx(const TriangulationView& view, const Eigen::Vector3d& point_in_world);
 
 // Largest angle (degrees) between viewing rays of the point.
 double MaxRayAngleDeg(const std::vector<TriangulationView>& views,
@@ -47,7 +45,7 @@ double MaxRayAngleDeg(const std::vector<TriangulationView>& views,
 // max_error_px; `inlier` (resized to views.size()) marks kept views.
 // Returns false when fewer than two views remain or the angle is too small.
 bool TriangulateRobust(const TriangulationOptions& options,
-                       const std::vector<TriangulationView>& views,
-                       Eigen::Vector3d* point_in_world, std::vector<char>* inlier);
+                       const std::vector<TriangulationView>& views, Eigen::Vector3d* point_in_world,
+                       std::vector<char>* inlier);
 
 }  // namespace evortho

@@ -138,8 +138,7 @@ double SimRenderer::MaxPixelMotion(const Rigid3d& a, const Rigid3d& b) const {
   return best;
 }
 
-std::unique_ptr<SimTextureCache> MakeRadianceCache(const SimWorld& world,
-                                                   SimLight light,
+std::unique_ptr<SimTextureCache> MakeRadianceCache(const SimWorld& world, SimLight light,
                                                    double base_texel_m) {
   const SimWorld* w = &world;
   return std::make_unique<SimTextureCache>(
@@ -229,16 +228,17 @@ bool SimEventOptions::Check(std::string* error) const {
   if (!(contrast_on > 0.01 && contrast_on < 5 && contrast_off > 0.01 && contrast_off < 5))
     return fail("event contrast thresholds must be in (0.01, 5)");
   if (!(contrast_sigma >= 0 && contrast_sigma < 1)) return fail("contrast sigma must be in [0, 1)");
-  if (!(refractory_s >= 0 && refractory_s < 0.1)) return fail("refractory period must be in [0, 0.1) s");
-  if (!(noise_rate_hz >= 0 && noise_rate_hz < 1000)) return fail("noise rate must be in [0, 1000) Hz");
+  if (!(refractory_s >= 0 && refractory_s < 0.1))
+    return fail("refractory period must be in [0, 0.1) s");
+  if (!(noise_rate_hz >= 0 && noise_rate_hz < 1000))
+    return fail("noise rate must be in [0, 1000) Hz");
   if (!(log_eps > 0)) return fail("log eps must be > 0");
   return true;
 }
 
 double ContrastFromBias(double bias) { return 0.15 + 0.0025 * bias; }
 
-SimEventSensor::SimEventSensor(int width, int height, const SimEventOptions& options,
-                               uint64_t seed)
+SimEventSensor::SimEventSensor(int width, int height, const SimEventOptions& options, uint64_t seed)
     : width_(width), height_(height), options_(options), seed_(seed) {
   const size_t n = static_cast<size_t>(width) * height;
   reference_.assign(n, 0);
@@ -308,7 +308,7 @@ void SimEventSensor::Step(const cv::Mat& lum, double t_s, std::vector<Event>* ev
         frac = std::clamp(frac, 0.0, 1.0);
         double tc = t0 + frac * dt;
         if (tc < last_t + refr) {
-          tc = last_t + refr;  // blind during the refractory period
+          tc = last_t + refr;   // blind during the refractory period
           if (tc > t_s) break;  // catch up in a later step
         }
         Event e;

@@ -21,8 +21,8 @@
 
 #include "core/camera.h"
 #include "core/rigid3.h"
-#include "sim/world.h"
 #include "io/event_reader.h"
+#include "sim/world.h"
 
 namespace evortho {
 
@@ -30,8 +30,7 @@ namespace evortho {
 class SimRenderer {
  public:
   // `radiance` caches the field to render (albedo x light).
-  SimRenderer(const SimWorld& world, const SimTextureCache& radiance,
-              const Camera& camera);
+  SimRenderer(const SimWorld& world, const SimTextureCache& radiance, const Camera& camera);
   const Camera& camera() const { return camera_; }
 
   // Linear RGB radiance image (CV_32FC3, channels R, G, B) seen from
@@ -40,11 +39,9 @@ class SimRenderer {
   // Luminance (CV_32FC1): 0.2126 R + 0.7152 G + 0.0722 B.
   cv::Mat RenderLuminance(const Rigid3d& world_from_cam) const;
   // Largest image motion (pixels) of sample points between two poses.
-  double MaxPixelMotion(const Rigid3d& world_from_cam_a,
-                        const Rigid3d& world_from_cam_b) const;
+  double MaxPixelMotion(const Rigid3d& world_from_cam_a, const Rigid3d& world_from_cam_b) const;
   // The ground point seen through pixel (u, v) (false if missed).
-  bool GroundPoint(const Rigid3d& world_from_cam, double u, double v,
-                   Eigen::Vector3d* point) const;
+  bool GroundPoint(const Rigid3d& world_from_cam, double u, double v, Eigen::Vector3d* point) const;
 
  private:
   template <typename F>
@@ -56,8 +53,7 @@ class SimRenderer {
 };
 
 // A texture field of radiance = albedo * light for a light condition.
-std::unique_ptr<SimTextureCache> MakeRadianceCache(const SimWorld& world,
-                                                   SimLight light,
+std::unique_ptr<SimTextureCache> MakeRadianceCache(const SimWorld& world, SimLight light,
                                                    double base_texel_m);
 
 struct SimRgbOptions {
@@ -125,8 +121,7 @@ double ContrastFromBias(double bias);
 // ESIM per-pixel event generator. Feed luminance images in time order.
 class SimEventSensor {
  public:
-  SimEventSensor(int width, int height, const SimEventOptions& options,
-                 uint64_t seed);
+  SimEventSensor(int width, int height, const SimEventOptions& options, uint64_t seed);
 
   // Starts (or restarts after a gap) at time t: the reference levels are set
   // to the current image, no events.

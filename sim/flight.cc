@@ -21,10 +21,12 @@ bool SimFlightOptions::Check(std::string* error) const {
   if (!(altitude_m > 1 && altitude_m < 1000)) return fail("altitude must be in (1, 1000) m");
   if (!(speed_mps > 0.1 && speed_mps < 40)) return fail("speed must be in (0.1, 40) m/s");
   if (!std::isfinite(heading_deg)) return fail("heading must be finite");
-  if (!(line_length_m > 0 && line_length_m < 10000)) return fail("line length must be in (0, 10000) m");
+  if (!(line_length_m > 0 && line_length_m < 10000))
+    return fail("line length must be in (0, 10000) m");
   if (num_lines < 1 || num_lines > 200) return fail("lines must be in [1, 200]");
   if (!(line_spacing_m >= 0)) return fail("line spacing must be >= 0");
-  if (!(side_overlap >= 0 && side_overlap <= 0.95)) return fail("side overlap must be in [0, 0.95]");
+  if (!(side_overlap >= 0 && side_overlap <= 0.95))
+    return fail("side overlap must be in [0, 0.95]");
   if (takeoff_agl_m >= altitude_m) return fail("take-off height must be below the altitude");
   if (!(climb_rate_mps > 0.1)) return fail("climb rate must be > 0.1 m/s");
   if (!(accel_time_s > 0)) return fail("accel time must be > 0");
@@ -95,8 +97,7 @@ void SimFlight::Build(double cross_track_fov_deg) {
     if (s.kind == SimFlightSegment::kMove) {
       SmoothProfile((s.p1 - s.p0).norm(), s.peak_rate, s.ramp_s, 0, &s.duration);
     } else if (s.kind == SimFlightSegment::kTurn) {
-      SmoothProfile(std::abs(s.yaw1_deg - s.yaw0_deg), s.peak_rate, s.ramp_s, 0,
-                    &s.duration);
+      SmoothProfile(std::abs(s.yaw1_deg - s.yaw0_deg), s.peak_rate, s.ramp_s, 0, &s.duration);
     }
     t += s.duration;
     segments_.push_back(s);

@@ -69,7 +69,7 @@ struct SimFlightSegment {
   double yaw0_deg = 0, yaw1_deg = 0;
   double peak_rate = 0;  // m/s or deg/s
   double ramp_s = 0;
-  std::string label;     // "takeoff", "line 0", "turn", "landing", ...
+  std::string label;  // "takeoff", "line 0", "turn", "landing", ...
 };
 
 class SimFlight {
@@ -113,7 +113,6 @@ class SimFlight {
 // Smooth rest-to-rest profile over distance d with peak speed v and ramp
 // time ramp: returns the travelled distance at time t (0..duration), and the
 // duration through *duration.
-double SmoothProfile(double d, double v, double ramp, double t,
-                     double* duration = nullptr);
+double SmoothProfile(double d, double v, double ramp, double t, double* duration = nullptr);
 
 }  // namespace evortho

@@ -14,8 +14,8 @@ bool SimImuOptions::Check(std::string* error) const {
     *error = "IMU rate must be in (1, 10000] Hz";
     return false;
   }
-  if (!(gyro_noise_density >= 0 && accel_noise_density >= 0 &&
-        gyro_bias_sigma >= 0 && accel_bias_sigma >= 0)) {
+  if (!(gyro_noise_density >= 0 && accel_noise_density >= 0 && gyro_bias_sigma >= 0 &&
+        accel_bias_sigma >= 0)) {
     *error = "IMU noise parameters must be >= 0";
     return false;
   }
@@ -78,8 +78,7 @@ class MountVibration {
 
 }  // namespace
 
-std::vector<SimImuSample> SimulateImu(const SimFlight& flight,
-                                      const SimImuOptions& o, double t0,
+std::vector<SimImuSample> SimulateImu(const SimFlight& flight, const SimImuOptions& o, double t0,
                                       double t1, uint64_t seed) {
   std::mt19937_64 rng(seed * 31 + 1);
   std::normal_distribution<double> n01(0, 1);
@@ -106,7 +105,8 @@ std::vector<SimImuSample> SimulateImu(const SimFlight& flight,
     const Eigen::Vector3d f_mount = f - vibration.Angle(s.t_s).cross(f);
     s.gyro = w + vibration.Rate(s.t_s) + o.gyro_bias_sigma * bg +
              sg * Eigen::Vector3d(n01(rng), n01(rng), n01(rng));
-    s.accel = f_mount + o.accel_bias_sigma * ba + sa * Eigen::Vector3d(n01(rng), n01(rng), n01(rng));
+    s.accel =
+        f_mount + o.accel_bias_sigma * ba + sa * Eigen::Vector3d(n01(rng), n01(rng), n01(rng));
     out.push_back(s);
   }
   return out;
@@ -150,8 +150,7 @@ SimGnssOptions GnssOptionsFromName(const std::string& name) {
   return o;
 }
 
-std::vector<SimGnssSample> SimulateGnss(const SimFlight& flight,
-                                        const SimGnssOptions& o, double t0,
+std::vector<SimGnssSample> SimulateGnss(const SimFlight& flight, const SimGnssOptions& o, double t0,
                                         double t1, uint64_t seed) {
   std::mt19937_64 rng(seed * 131 + 7);
   std::normal_distribution<double> n01(0, 1);
@@ -176,18 +175,17 @@ std::vector<SimGnssSample> SimulateGnss(const SimFlight& flight,
 }
 
 bool SimRangeOptions::Check(std::string* error) const {
-  if (!(rate_hz > 0 && rate_hz <= 1000) || !(latency_s >= 0 && latency_s < 1) ||
-      !(noise_m >= 0) || !(max_range_m > 1)) {
+  if (!(rate_hz > 0 && rate_hz <= 1000) || !(latency_s >= 0 && latency_s < 1) || !(noise_m >= 0) ||
+      !(max_range_m > 1)) {
     *error = "range finder: rate (0, 1000] Hz, latency [0, 1) s, noise >= 0, max range > 1 m";
     return false;
   }
   return true;
 }
 
-std::vector<SimRangeSample> SimulateRange(const SimFlight& flight,
-                                          const SimWorld& world,
-                                          const SimRangeOptions& o, double t0,
-                                          double t1, uint64_t seed) {
+std::vector<SimRangeSample> SimulateRange(const SimFlight& flight, const SimWorld& world,
+                                          const SimRangeOptions& o, double t0, double t1,
+                                          uint64_t seed) {
   std::mt19937_64 rng(seed * 17 + 5);
   std::normal_distribution<double> n01(0, 1);
   std::vector<SimRangeSample> out;
@@ -224,10 +222,9 @@ bool SimSyncOptions::Check(std::string* error) const {
 }
 
 std::vector<SimSyncRecord> SimulateSync(const SimSyncOptions& o,
-                                        const std::vector<SimClock>& clocks,
-                                        double t_end, uint64_t seed) {
-  const std::vector<int>& pattern =
-      o.gap_pattern.empty() ? kDefaultSyncGapPattern : o.gap_pattern;
+                                        const std::vector<SimClock>& clocks, double t_end,
+                                        uint64_t seed) {
+  const std::vector<int>& pattern = o.gap_pattern.empty() ? kDefaultSyncGapPattern : o.gap_pattern;
   int64_t pattern_len = 0;
   for (int g : pattern) pattern_len += g + 1;
   const int64_t total_slots =
@@ -248,8 +245,7 @@ std::vector<SimSyncRecord> SimulateSync(const SimSyncOptions& o,
       if (slot >= o.protected_slots && uni(rng) < c.lost_probability) continue;
       rec.slots.push_back(slot);
       rec.true_t_s.push_back(t);
-      rec.local_t_s.push_back(c.offset_s + (1 + c.drift_ppm * 1e-6) * t +
-                              c.jitter_s * n01(rng));
+      rec.local_t_s.push_back(c.offset_s + (1 + c.drift_ppm * 1e-6) * t + c.jitter_s * n01(rng));
     }
     out.push_back(std::move(rec));
   }

@@ -30,9 +30,9 @@ struct SimImuOptions {
   // A sin(2 pi f t + phase) about roll and pitch and yaw_fraction * A about
   // yaw, random phases from the seed; the accelerometer sees gravity
   // rotated by the same small angles.
-  double vibration_deg = 0.2;                              // A per tone, 0 = off
+  double vibration_deg = 0.2;                             // A per tone, 0 = off
   std::vector<double> vibration_hz = {11.0, 17.0, 27.0};  // tone frequencies
-  double vibration_yaw_fraction = 0.3;                     // yaw amplitude / A
+  double vibration_yaw_fraction = 0.3;                    // yaw amplitude / A
   bool Check(std::string* error) const;
 };
 
@@ -46,9 +46,8 @@ struct SimImuSample {
 inline constexpr double kSimGravity = 9.80665;
 
 // Samples the IMU (rigidly in the cam0 frame) from t0 to t1.
-std::vector<SimImuSample> SimulateImu(const SimFlight& flight,
-                                      const SimImuOptions& options, double t0_s,
-                                      double t1_s, uint64_t seed);
+std::vector<SimImuSample> SimulateImu(const SimFlight& flight, const SimImuOptions& options,
+                                      double t0_s, double t1_s, uint64_t seed);
 
 struct SimGnssOptions {
   double rate_hz = 5;
@@ -74,8 +73,7 @@ struct SimGnssSample {
 };
 
 // Antenna = cam0 centre (no lever arm).
-std::vector<SimGnssSample> SimulateGnss(const SimFlight& flight,
-                                        const SimGnssOptions& options,
+std::vector<SimGnssSample> SimulateGnss(const SimFlight& flight, const SimGnssOptions& options,
                                         double t0_s, double t1_s, uint64_t seed);
 
 struct SimRangeOptions {
@@ -93,10 +91,8 @@ struct SimRangeSample {
 };
 
 // Distance along the cam0 optical axis to the surface (ground or roof).
-std::vector<SimRangeSample> SimulateRange(const SimFlight& flight,
-                                          const SimWorld& world,
-                                          const SimRangeOptions& options,
-                                          double t0_s, double t1_s,
+std::vector<SimRangeSample> SimulateRange(const SimFlight& flight, const SimWorld& world,
+                                          const SimRangeOptions& options, double t0_s, double t1_s,
                                           uint64_t seed);
 
 // One sensor's clock: local = offset_s + (1 + drift_ppm * 1e-6) * t + jitter.
@@ -119,16 +115,16 @@ struct SimSyncOptions {
 
 struct SimSyncRecord {
   SimClock clock;
-  std::vector<int64_t> slots;    // slot number of each recorded pulse
-  std::vector<double> true_t_s;  // true emission times
-  std::vector<double> local_t_s; // times recorded on the sensor clock
-  int64_t emitted = 0;           // pulses the board emitted
+  std::vector<int64_t> slots;     // slot number of each recorded pulse
+  std::vector<double> true_t_s;   // true emission times
+  std::vector<double> local_t_s;  // times recorded on the sensor clock
+  int64_t emitted = 0;            // pulses the board emitted
 };
 
 // The sync board's pulses (slots per events/sync.h) up to t_end, recorded by
 // every clock.
 std::vector<SimSyncRecord> SimulateSync(const SimSyncOptions& options,
-                                        const std::vector<SimClock>& clocks,
-                                        double t_end_s, uint64_t seed);
+                                        const std::vector<SimClock>& clocks, double t_end_s,
+                                        uint64_t seed);
 
 }  // namespace evortho

@@ -128,7 +128,8 @@ void WriteEventStream(const SimulatorOptions& o, const SimScene& scene,
   // Preview: event counts within +-25 ms of a frame in the middle of the
   // first survey line (one that has an event window).
   const double preview_t = PreviewTime(o, flight, frame_t);
-  const double preview_half = std::min(0.025, o.event_window_s > 0 ? 0.5 * o.event_window_s : 0.025);
+  const double preview_half =
+      std::min(0.025, o.event_window_s > 0 ? 0.5 * o.event_window_s : 0.025);
   cv::Mat count_on = cv::Mat::zeros(cam0.height, cam0.width, CV_32F);
   cv::Mat count_off = cv::Mat::zeros(cam0.height, cam0.width, CV_32F);
   auto accumulate_preview = [&](const std::vector<Event>& ev) {

@@ -53,9 +53,8 @@ nlohmann::json WriteRgbFrames(const SimulatorOptions& o, const SimScene& scene,
     // Prime the auto exposure on the first frame's scene.
     SimExposure exposure;
     {
-      const cv::Mat first =
-          rgb_renderer.RenderLuminance(flight.WorldFromCam0(frame_t.empty() ? 0 : frame_t[0]) *
-                                       cam0_from_cam1);
+      const cv::Mat first = rgb_renderer.RenderLuminance(
+          flight.WorldFromCam0(frame_t.empty() ? 0 : frame_t[0]) * cam0_from_cam1);
       exposure = AutoExposure(o.rgb, cv::mean(first)[0]);
     }
     ProgressCounter progress("simulate rgb", static_cast<int64_t>(frame_t.size()));
@@ -66,8 +65,7 @@ nlohmann::json WriteRgbFrames(const SimulatorOptions& o, const SimScene& scene,
       const Rigid3d wa = flight.WorldFromCam0(ta) * cam0_from_cam1;
       const Rigid3d wb = flight.WorldFromCam0(tb) * cam0_from_cam1;
       const double blur_px = rgb_renderer.MaxPixelMotion(wa, wb);
-      const int n = std::clamp(static_cast<int>(std::ceil(2 * blur_px)), 1,
-                               o.rgb.max_blur_samples);
+      const int n = std::clamp(static_cast<int>(std::ceil(2 * blur_px)), 1, o.rgb.max_blur_samples);
       cv::Mat acc = cv::Mat::zeros(cam1.height, cam1.width, CV_32FC3);
       for (int s = 0; s < n; ++s) {
         const double ts = n == 1 ? t : ta + (tb - ta) * s / (n - 1);
@@ -80,8 +78,12 @@ nlohmann::json WriteRgbFrames(const SimulatorOptions& o, const SimScene& scene,
       char tbuf[64];
       std::snprintf(tbuf, sizeof(tbuf), "%.6f", t);
       frames_csv.out() << name << "," << tbuf << "\n";
-      exposures.push_back({{"file", name}, {"t", t}, {"exposure_s", exposure.exposure_s},
-                           {"gain", exposure.gain}, {"blur_samples", n}, {"blur_px", blur_px}});
+      exposures.push_back({{"file", name},
+                           {"t", t},
+                           {"exposure_s", exposure.exposure_s},
+                           {"gain", exposure.gain},
+                           {"blur_samples", n},
+                           {"blur_px", blur_px}});
       const Rigid3d w0 = flight.WorldFromCam0(t);
       pose_row(poses_csv.out(), "events", t, w0);
       pose_row(poses_csv.out(), "rgb", t, w0 * cam0_from_cam1);

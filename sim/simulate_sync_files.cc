@@ -45,8 +45,8 @@ void WriteSyncFiles(const SimulatorOptions& o, const std::vector<SimSyncRecord>&
             << "# t = the synchronised clock of events.h5 and the CSVs (seconds)\n"
             << "sync:\n  period_s: " << o.sync.period_s << "\n  anchor_t_s: " << o.sync.start_s
             << "\n  gap_pattern: [";
-    const std::vector<int>& pat = o.sync.gap_pattern.empty() ? kDefaultSyncGapPattern
-                                                             : o.sync.gap_pattern;
+    const std::vector<int>& pat =
+        o.sync.gap_pattern.empty() ? kDefaultSyncGapPattern : o.sync.gap_pattern;
     for (size_t i = 0; i < pat.size(); ++i) f.out() << (i ? ", " : "") << pat[i];
     f.out() << "]\nsensors:\n";
     for (const SimSyncRecord& rec : sync) {

@@ -27,15 +27,14 @@ void WriteTruthRasters(const SimulatorOptions& o, const SimScene& scene,
   GeoTiffWriterOptions wopt;
   wopt.alpha = false;
   wopt.overview_factors = {2, 4, 8};
-  GeoTiffWriter tif(out_dir + "/truth/world.tif", width, height, 3, CV_8U, gt, scene.crs(),
-                    wopt);
+  GeoTiffWriter tif(out_dir + "/truth/world.tif", width, height, 3, CV_8U, gt, scene.crs(), wopt);
   const bool dsm = o.buildings > 0;
   std::unique_ptr<GeoTiffWriter> dsm_tif;
   if (dsm) {
     GeoTiffWriterOptions dopt;
     dopt.alpha = false;
-    dsm_tif = std::make_unique<GeoTiffWriter>(out_dir + "/truth/dsm.tif", width, height, 1,
-                                              CV_32F, gt, scene.crs(), dopt);
+    dsm_tif = std::make_unique<GeoTiffWriter>(out_dir + "/truth/dsm.tif", width, height, 1, CV_32F,
+                                              gt, scene.crs(), dopt);
   }
   const int tile = 512;
   const int tiles_x = (width + tile - 1) / tile, tiles_y = (height + tile - 1) / tile;
@@ -55,7 +54,8 @@ void WriteTruthRasters(const SimulatorOptions& o, const SimScene& scene,
               cv::Vec3b(static_cast<uint8_t>(std::lround(255 * LinearToSrgb(a[2]))),
                         static_cast<uint8_t>(std::lround(255 * LinearToSrgb(a[1]))),
                         static_cast<uint8_t>(std::lround(255 * LinearToSrgb(a[0]))));
-          if (dsm) dsm_block.at<float>(r, c) = static_cast<float>(world.HeightAt(x, y) + origin.z());
+          if (dsm)
+            dsm_block.at<float>(r, c) = static_cast<float>(world.HeightAt(x, y) + origin.z());
         }
       }
       tif.Write(tx * tile, ty * tile, block);
@@ -66,8 +66,8 @@ void WriteTruthRasters(const SimulatorOptions& o, const SimScene& scene,
   tif.Close();
   if (dsm_tif) dsm_tif->Close();
   progress.Finish();
-  LogInfo("simulate", Str() << "truth/world.tif " << width << "x" << height << " px at "
-                            << gsd << " m/px");
+  LogInfo("simulate",
+          Str() << "truth/world.tif " << width << "x" << height << " px at " << gsd << " m/px");
 }
 
 }  // namespace evortho::sim_internal

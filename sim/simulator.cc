@@ -211,8 +211,10 @@ bool SimulatorOptions::Check(std::string* error) const {
   if (!rgb.Check(error)) return false;
   if (!(bias >= 0 && bias <= 100)) return fail("bias must be in [0, 100]");
   if (!events.Check(error)) return false;
-  if (!(event_max_step_px > 0.01 && event_max_step_px <= 5)) return fail("event max step must be in (0.01, 5] px");
-  if (!(event_min_rate_hz > 1 && event_max_rate_hz >= event_min_rate_hz && event_max_rate_hz <= 1e5))
+  if (!(event_max_step_px > 0.01 && event_max_step_px <= 5))
+    return fail("event max step must be in (0.01, 5] px");
+  if (!(event_min_rate_hz > 1 && event_max_rate_hz >= event_min_rate_hz &&
+        event_max_rate_hz <= 1e5))
     return fail("event render rates must satisfy 1 < min <= max <= 1e5 Hz");
   if (!(event_window_s >= 0)) return fail("event window must be >= 0 s");
   if (event_window_every < 1) return fail("event window every must be >= 1");
@@ -224,7 +226,8 @@ bool SimulatorOptions::Check(std::string* error) const {
   }
   if (!range.Check(error)) return false;
   if (!sync.Check(error)) return false;
-  if (!(truth_gsd_m >= 0.005 && truth_gsd_m <= 10)) return fail("truth GSD must be in [0.005, 10] m");
+  if (!(truth_gsd_m >= 0.005 && truth_gsd_m <= 10))
+    return fail("truth GSD must be in [0.005, 10] m");
   return true;
 }
 
@@ -287,11 +290,10 @@ void ApplySimulatorPreset(const std::string& name, SimulatorOptions* o) {
 
 std::string SimulateSummary::BriefReport() const {
   return Str() << rgb_frames << " RGB frames, " << events << " events ("
-               << (event_time_s > 0 ? events / event_time_s / 1e6 : 0.0)
-               << " Mev/s over " << event_time_s << " s of event time, "
-               << event_renders << " renders), flight " << flight_duration_s
-               << " s, " << imu_samples << " IMU, " << gnss_samples << " GNSS, "
-               << range_samples << " range samples; " << bytes / 1e6 << " MB in "
+               << (event_time_s > 0 ? events / event_time_s / 1e6 : 0.0) << " Mev/s over "
+               << event_time_s << " s of event time, " << event_renders << " renders), flight "
+               << flight_duration_s << " s, " << imu_samples << " IMU, " << gnss_samples
+               << " GNSS, " << range_samples << " range samples; " << bytes / 1e6 << " MB in "
                << seconds << " s";
 }
 
@@ -426,15 +428,14 @@ void WriteMetaJson(const SimulatorOptions& o, const SimScene& scene,
   meta["crs"] = scene.crs();
   meta["epsg"] = EpsgFromCrs(scene.crs());
   meta["grid_origin"] = {origin.x(), origin.y(), origin.z()};
-  meta["frames"] = {
-      {"grid", "x = easting - grid_origin[0], y = northing - grid_origin[1], "
-               "z = height - grid_origin[2]"},
-      {"imu", "cam0 (event camera) frame"},
-      {"gnss_antenna", "cam0 centre"}};
+  meta["frames"] = {{"grid",
+                     "x = easting - grid_origin[0], y = northing - grid_origin[1], "
+                     "z = height - grid_origin[2]"},
+                    {"imu", "cam0 (event camera) frame"},
+                    {"gnss_antenna", "cam0 centre"}};
   meta["flight_segments"] = nlohmann::json::array();
   for (const SimFlightSegment& s : flight.segments()) {
-    meta["flight_segments"].push_back(
-        {{"label", s.label}, {"t0", s.t0}, {"duration", s.duration}});
+    meta["flight_segments"].push_back({{"label", s.label}, {"t0", s.t0}, {"duration", s.duration}});
   }
   meta["line_spacing_m"] = flight.line_spacing_m();
   meta["contrast_on"] = o.events.contrast_on;

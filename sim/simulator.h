@@ -128,19 +128,18 @@ struct SimulateSummary {
   int rgb_frames = 0;
   int64_t events = 0;
   double flight_duration_s = 0;
-  double event_time_s = 0;       // simulated event-camera time (windows)
-  int64_t event_renders = 0;     // internal renders of the event camera
+  double event_time_s = 0;    // simulated event-camera time (windows)
+  int64_t event_renders = 0;  // internal renders of the event camera
   int64_t imu_samples = 0, gnss_samples = 0, range_samples = 0;
-  double seconds = 0;            // wall time
-  int64_t bytes = 0;             // total size of the written folder
+  double seconds = 0;  // wall time
+  int64_t bytes = 0;   // total size of the written folder
   std::string message;
   std::string BriefReport() const;
 };
 
 // Runs the simulation and writes the sequence folder (created if needed).
 // Throws evortho::Error for invalid options or unwritable outputs.
-SimulateSummary Simulate(const SimulatorOptions& options,
-                         const std::string& out_dir);
+SimulateSummary Simulate(const SimulatorOptions& options, const std::string& out_dir);
 
 // The cameras the options describe (cam0 = events, cam1 = RGB).
 Camera SimEventCamera(const SimulatorOptions& options);

@@ -23,8 +23,8 @@ inline uint64_t Mix64(uint64_t z) {
 
 // Uniform in [-1, 1] for an integer lattice point.
 inline float LatticeValue(int64_t i, int64_t j, uint64_t seed) {
-  const uint64_t h = Mix64(seed ^ Mix64(static_cast<uint64_t>(i) * 0x632be59bd9b4e019ULL ^
-                                        static_cast<uint64_t>(j)));
+  const uint64_t h = Mix64(
+      seed ^ Mix64(static_cast<uint64_t>(i) * 0x632be59bd9b4e019ULL ^ static_cast<uint64_t>(j)));
   return static_cast<float>((h >> 40) * (1.0 / 8388608.0) - 1.0);
 }
 
@@ -42,8 +42,8 @@ float ValueNoise(double x, double y, uint64_t seed) {
 
 // fBm from wavelength `largest_m` down to the footprint; octaves with
 // wavelength below 2 footprints are faded out (band limiting). About [-1, 1].
-float Fbm(double x, double y, double largest_m, double smallest_m,
-          double footprint_m, uint64_t seed, float gain = 0.55f) {
+float Fbm(double x, double y, double largest_m, double smallest_m, double footprint_m,
+          uint64_t seed, float gain = 0.55f) {
   float sum = 0, norm = 0, amp = 1;
   double wl = largest_m;
   int octave = 0;
@@ -77,12 +77,10 @@ inline float Coverage(double d, double footprint_m) {
   return static_cast<float>(std::clamp(0.5 - d / w, 0.0, 1.0));
 }
 
-inline int64_t CellKey(int64_t cx, int64_t cy) {
-  return (cx << 32) ^ (cy & 0xffffffffLL);
-}
+inline int64_t CellKey(int64_t cx, int64_t cy) { return (cx << 32) ^ (cy & 0xffffffffLL); }
 
-double DistToSegment(const Eigen::Vector2d& p, const Eigen::Vector2d& a,
-                     const Eigen::Vector2d& b, double* along) {
+double DistToSegment(const Eigen::Vector2d& p, const Eigen::Vector2d& a, const Eigen::Vector2d& b,
+                     double* along) {
   const Eigen::Vector2d ab = b - a;
   const double len2 = ab.squaredNorm();
   double t = len2 > 0 ? (p - a).dot(ab) / len2 : 0;
@@ -91,9 +89,7 @@ double DistToSegment(const Eigen::Vector2d& p, const Eigen::Vector2d& a,
   return (p - (a + t * ab)).norm();
 }
 
-inline Albedo Lerp(const Albedo& a, const Albedo& b, float t) {
-  return a + (b - a) * t;
-}
+inline Albedo Lerp(const Albedo& a, const Albedo& b, float t) { return a + (b - a) * t; }
 
 inline float SrgbToLinear(float v) {
   return v <= 0.04045f ? v / 12.92f : std::pow((v + 0.055f) / 1.055f, 2.4f);
@@ -108,8 +104,8 @@ bool SimWorldOptions::Check(std::string* error) const {
     *error = "world kind is empty";
     return false;
   }
-  if (!(x_max > x_min) || !(y_max > y_min) || !std::isfinite(x_min) ||
-      !std::isfinite(x_max) || !std::isfinite(y_min) || !std::isfinite(y_max)) {
+  if (!(x_max > x_min) || !(y_max > y_min) || !std::isfinite(x_min) || !std::isfinite(x_max) ||
+      !std::isfinite(y_min) || !std::isfinite(y_max)) {
     *error = "world area is empty or not finite";
     return false;
   }
@@ -134,10 +130,14 @@ SimLight SimLightFromName(const std::string& name) {
 
 std::string SimLightName(SimLight light) {
   switch (light) {
-    case SimLight::kDay: return "day";
-    case SimLight::kHdr: return "hdr";
-    case SimLight::kDusk: return "dusk";
-    case SimLight::kNight: return "night";
+    case SimLight::kDay:
+      return "day";
+    case SimLight::kHdr:
+      return "hdr";
+    case SimLight::kDusk:
+      return "dusk";
+    case SimLight::kNight:
+      return "night";
   }
   return "day";
 }
@@ -155,13 +155,10 @@ void SimWorld::LoadRaster() {
   GeoRaster raster = GeoRaster::Open(options_.kind);
   const RasterInfo& info = raster.info();
   if (!info.has_geotransform || info.crs_wkt.empty()) {
-    throw Error("raster has no georeferencing (geotransform + CRS)",
-                options_.kind, "crs");
+    throw Error("raster has no georeferencing (geotransform + CRS)", options_.kind, "crs");
   }
-  if (std::abs(info.geotransform[2]) > 1e-12 ||
-      std::abs(info.geotransform[4]) > 1e-12) {
-    throw Error("rotated rasters are not supported", options_.kind,
-                "geotransform");
+  if (std::abs(info.geotransform[2]) > 1e-12 || std::abs(info.geotransform[4]) > 1e-12) {
+    throw Error("rotated rasters are not supported", options_.kind, "geotransform");
   }
   cv::Mat img = raster.ReadAll(true);
   if (img.channels() == 4) {
@@ -196,9 +193,8 @@ void SimWorld::LoadRaster() {
   raster_->pixel_m = std::abs(info.geotransform[1]);
   raster_crs_ = info.crs_wkt;
   raster_origin_ = info.GeoFromPixel(0.5 * info.width, 0.5 * info.height);
-  LogInfo("simulate", Str() << "world raster " << options_.kind << ": "
-                            << info.width << "x" << info.height << " px, "
-                            << raster_->pixel_m << " m/px");
+  LogInfo("simulate", Str() << "world raster " << options_.kind << ": " << info.width << "x"
+                            << info.height << " px, " << raster_->pixel_m << " m/px");
 }
 
 // Roads: long straight lines crossing the area near its centre, with lamps.
@@ -212,8 +208,7 @@ void SimWorld::PlaceRoads(std::mt19937_64& rng, std::uniform_real_distribution<d
     const Eigen::Vector2d normal(-dir.y(), dir.x());
     const Eigen::Vector2d centre(0.5 * (options_.x_min + options_.x_max),
                                  0.5 * (options_.y_min + options_.y_max));
-    const Eigen::Vector2d c =
-        centre + normal * ((uni(rng) - 0.5) * 0.6 * std::min(w, h));
+    const Eigen::Vector2d c = centre + normal * ((uni(rng) - 0.5) * 0.6 * std::min(w, h));
     const double len = 2 * std::hypot(w, h);
     SimRoad road;
     road.a = c - dir * len * 0.5;
@@ -223,10 +218,10 @@ void SimWorld::PlaceRoads(std::mt19937_64& rng, std::uniform_real_distribution<d
     // Lamps along the road, 25 m apart, on alternate sides.
     const int n = static_cast<int>(len / 25);
     for (int k = 0; k < n; ++k) {
-      const Eigen::Vector2d p = road.a + dir * (k * 25.0) +
-                                normal * ((k % 2 ? 1 : -1) * (road.width_m * 0.5 + 1));
-      if (p.x() >= options_.x_min && p.x() <= options_.x_max &&
-          p.y() >= options_.y_min && p.y() <= options_.y_max) {
+      const Eigen::Vector2d p =
+          road.a + dir * (k * 25.0) + normal * ((k % 2 ? 1 : -1) * (road.width_m * 0.5 + 1));
+      if (p.x() >= options_.x_min && p.x() <= options_.x_max && p.y() >= options_.y_min &&
+          p.y() <= options_.y_max) {
         lamps_.push_back(p);
       }
     }
@@ -251,8 +246,7 @@ void SimWorld::PlaceRoofs(std::mt19937_64& rng, std::uniform_real_distribution<d
   auto road_distance = [&](const Eigen::Vector2d& p) { return RoadDistance(p); };
   const int num_pads = std::max(3, static_cast<int>(w * h / 2500.0));
   const int total = num_pads + options_.buildings;
-  for (int i = 0, tries = 0; static_cast<int>(buildings_.size()) < total &&
-                             tries < total * 50;
+  for (int i = 0, tries = 0; static_cast<int>(buildings_.size()) < total && tries < total * 50;
        ++tries) {
     SimBuilding b;
     const double bw = 6 + uni(rng) * 14, bh = 6 + uni(rng) * 12;
@@ -322,8 +316,8 @@ void SimWorld::PlaceTreesAndGravel(std::mt19937_64& rng,
 
 // Spatial hash of the roofs and trees (cells of cell_m_).
 void SimWorld::BuildSpatialHash() {
-  auto add_box = [&](std::unordered_map<int64_t, std::vector<int>>* cells,
-                     double x0, double y0, double x1, double y1, int idx) {
+  auto add_box = [&](std::unordered_map<int64_t, std::vector<int>>* cells, double x0, double y0,
+                     double x1, double y1, int idx) {
     for (int64_t cx = static_cast<int64_t>(std::floor(x0 / cell_m_));
          cx <= static_cast<int64_t>(std::floor(x1 / cell_m_)); ++cx) {
       for (int64_t cy = static_cast<int64_t>(std::floor(y0 / cell_m_));
@@ -338,8 +332,7 @@ void SimWorld::BuildSpatialHash() {
   }
   for (int i = 0; i < static_cast<int>(trees_.size()); ++i) {
     const Eigen::Vector3d& t = trees_[i];
-    add_box(&tree_cells_, t.x() - t.z(), t.y() - t.z(), t.x() + t.z(),
-            t.y() + t.z(), i);
+    add_box(&tree_cells_, t.x() - t.z(), t.y() - t.z(), t.x() + t.z(), t.y() + t.z(), i);
   }
 }
 
@@ -358,10 +351,9 @@ SimWorld::SimWorld(const SimWorldOptions& options) : options_(options) {
   PlaceRoofs(rng, uni);
   PlaceTreesAndGravel(rng, uni);
   BuildSpatialHash();
-  LogInfo("simulate", Str() << "procedural world seed " << options_.seed << ": "
-                            << roads_.size() << " roads, " << buildings_.size()
-                            << " roofs (" << options_.buildings << " with height), "
-                            << trees_.size() << " trees, " << lamps_.size()
+  LogInfo("simulate", Str() << "procedural world seed " << options_.seed << ": " << roads_.size()
+                            << " roads, " << buildings_.size() << " roofs (" << options_.buildings
+                            << " with height), " << trees_.size() << " trees, " << lamps_.size()
                             << " lamps");
 }
 
@@ -373,8 +365,8 @@ Albedo SimWorld::AlbedoAt(double x, double y, double footprint_m) const {
     const double s = options_.checker_size_m;
     // Signed distance to the nearest square edge gives an antialiased edge.
     const double u = x / s, v = y / s;
-    const bool odd = (static_cast<int64_t>(std::floor(u)) +
-                      static_cast<int64_t>(std::floor(v))) & 1;
+    const bool odd =
+        (static_cast<int64_t>(std::floor(u)) + static_cast<int64_t>(std::floor(v))) & 1;
     const double du = std::abs(u - std::round(u)) * s;
     const double dv = std::abs(v - std::round(v)) * s;
     const double d = std::min(du, dv);
@@ -395,11 +387,11 @@ Albedo SimWorld::AlbedoAt(double x, double y, double footprint_m) const {
     }
     const float fc = static_cast<float>(col - c0), fr = static_cast<float>(row - r0);
     const cv::Vec3f a = r.linear.at<cv::Vec3f>(r0, c0), b = r.linear.at<cv::Vec3f>(r0, c0 + 1);
-    const cv::Vec3f c = r.linear.at<cv::Vec3f>(r0 + 1, c0), d = r.linear.at<cv::Vec3f>(r0 + 1, c0 + 1);
+    const cv::Vec3f c = r.linear.at<cv::Vec3f>(r0 + 1, c0),
+                    d = r.linear.at<cv::Vec3f>(r0 + 1, c0 + 1);
     const cv::Vec3f v = (a * (1 - fc) + b * fc) * (1 - fr) + (c * (1 - fc) + d * fc) * fr;
     // Procedural detail below the raster resolution (multiplicative).
-    const float detail =
-        1.0f + 0.25f * Fbm(x, y, r.pixel_m, 0.01, footprint_m, options_.seed + 77);
+    const float detail = 1.0f + 0.25f * Fbm(x, y, r.pixel_m, 0.01, footprint_m, options_.seed + 77);
     return Albedo(v[0], v[1], v[2]) * detail;
   }
   return ProceduralAlbedo(x, y, footprint_m);
@@ -420,8 +412,8 @@ Albedo SimWorld::ProceduralAlbedo(double x, double y, double fp) const {
   // Bare soil patches.
   const float soil = SmoothStep(0.35f, 0.5f, Fbm(x, y, 25, 3, fp, s + 3));
   if (soil > 0) {
-    const Albedo soil_col = Albedo(0.22f, 0.16f, 0.11f) *
-                            (1.0f + 0.3f * Fbm(x, y, 1.0, 0.01, fp, s + 4));
+    const Albedo soil_col =
+        Albedo(0.22f, 0.16f, 0.11f) * (1.0f + 0.3f * Fbm(x, y, 1.0, 0.01, fp, s + 4));
     col = Lerp(col, soil_col, soil);
   }
   const Eigen::Vector2d p(x, y);
@@ -448,8 +440,8 @@ Albedo SimWorld::ProceduralAlbedo(double x, double y, double fp) const {
       if (cov <= 0) continue;
       const float clumps = Fbm(x, y, 0.8, 0.02, fp, s + 8, 0.65f);
       const float rim = static_cast<float>(std::clamp(d / t.z(), 0.0, 1.0));
-      Albedo tree = Albedo(0.035f, 0.085f, 0.03f) * (1.0f + 0.5f * clumps) *
-                    (1.0f - 0.4f * rim * rim);
+      Albedo tree =
+          Albedo(0.035f, 0.085f, 0.03f) * (1.0f + 0.5f * clumps) * (1.0f - 0.4f * rim * rim);
       col = Lerp(col, tree, cov);
     }
   }
@@ -461,12 +453,12 @@ Albedo SimWorld::ProceduralAlbedo(double x, double y, double fp) const {
     if (d > half + 1) continue;
     const float cov = Coverage(d - half, fp);
     if (cov <= 0) continue;
-    Albedo asphalt = Albedo(0.075f, 0.075f, 0.08f) *
-                     (1.0f + 0.25f * Fbm(x, y, 3.0, 0.01, fp, s + 9, 0.7f));
+    Albedo asphalt =
+        Albedo(0.075f, 0.075f, 0.08f) * (1.0f + 0.25f * Fbm(x, y, 3.0, 0.01, fp, s + 9, 0.7f));
     // Centre dashes: 3 m marks, 6 m gaps, 15 cm wide; edge lines 12 cm.
     const double dash_phase = std::fmod(along, 9.0);
-    const double dash_d = std::max(std::abs(d) - 0.075,
-                                   std::max(0.0, std::max(-dash_phase, dash_phase - 3.0)));
+    const double dash_d =
+        std::max(std::abs(d) - 0.075, std::max(0.0, std::max(-dash_phase, dash_phase - 3.0)));
     const float dash = Coverage(dash_d, fp);
     const float edge_line = Coverage(std::abs(d - (half - 0.35)) - 0.06, fp);
     const float mark = std::max(dash, edge_line);
@@ -483,8 +475,8 @@ Albedo SimWorld::ProceduralAlbedo(double x, double y, double fp) const {
       const double cd = std::max(std::abs(along - centre) - 2.25, std::abs(side + lane) - 0.9);
       const float car = Coverage(cd, fp);
       if (car > 0) {
-        static const Albedo kCarColours[6] = {{0.6f, 0.6f, 0.62f}, {0.05f, 0.05f, 0.06f},
-                                              {0.5f, 0.06f, 0.05f}, {0.08f, 0.15f, 0.4f},
+        static const Albedo kCarColours[6] = {{0.6f, 0.6f, 0.62f},   {0.05f, 0.05f, 0.06f},
+                                              {0.5f, 0.06f, 0.05f},  {0.08f, 0.15f, 0.4f},
                                               {0.75f, 0.75f, 0.75f}, {0.3f, 0.3f, 0.32f}};
         Albedo body = kCarColours[(car_hash >> 20) % 6];
         // Dark windscreen and rear window.
@@ -533,8 +525,8 @@ double SimWorld::HeightAt(double x, double y) const {
   return h;
 }
 
-bool SimWorld::Intersect(const Eigen::Vector3d& o, const Eigen::Vector3d& d,
-                         Eigen::Vector3d* hit, int* surface) const {
+bool SimWorld::Intersect(const Eigen::Vector3d& o, const Eigen::Vector3d& d, Eigen::Vector3d* hit,
+                         int* surface) const {
   if (d.z() >= -1e-9) return false;
   const double t_ground = -o.z() / d.z();
   *hit = o + t_ground * d;
@@ -609,8 +601,8 @@ float SimWorld::GlareAt(double x, double y) const {
   return g;
 }
 
-Eigen::Vector3f RadianceAt(const SimWorld& world, SimLight light, double x,
-                           double y, double footprint_m, int surface) {
+Eigen::Vector3f RadianceAt(const SimWorld& world, SimLight light, double x, double y,
+                           double footprint_m, int surface) {
   (void)footprint_m;
   (void)surface;
   switch (light) {
@@ -674,8 +666,8 @@ SimTextureCache::SimTextureCache(Field field, double base_texel_m, int max_tiles
   EVORTHO_CHECK(base_texel_m > 0 && max_tiles > 16);
 }
 
-std::shared_ptr<const SimTextureCache::Tile> SimTextureCache::GetTile(
-    int level, int64_t tx, int64_t ty) const {
+std::shared_ptr<const SimTextureCache::Tile> SimTextureCache::GetTile(int level, int64_t tx,
+                                                                      int64_t ty) const {
   const uint64_t key = (static_cast<uint64_t>(level) << 58) ^
                        ((static_cast<uint64_t>(tx) & 0x1fffffffULL) << 29) ^
                        (static_cast<uint64_t>(ty) & 0x1fffffffULL);
@@ -760,4 +752,3 @@ Albedo SimTextureCache::Sample(double x, double y, double footprint_m) const {
 }
 
 }  // namespace evortho
-

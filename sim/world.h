@@ -36,7 +36,7 @@ using Albedo = Eigen::Vector3f;
 // An axis-aligned building (box) in the grid frame.
 struct SimBuilding {
   double x0 = 0, y0 = 0, x1 = 0, y1 = 0;  // footprint, metres
-  double height_m = 0;                     // roof height above ground
+  double height_m = 0;                    // roof height above ground
   Albedo roof{0.3f, 0.3f, 0.3f};
   bool glare = false;  // metal/glass roof: specular glare in the hdr light
 };
@@ -81,8 +81,8 @@ class SimWorld {
   // Intersects a ray (origin, unit direction, world grid frame) with ground
   // and buildings. Returns false if the ray does not hit (points upwards).
   // On a hit: *hit = point, *roof = building index or -1 (ground/wall -2).
-  bool Intersect(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir,
-                 Eigen::Vector3d* hit, int* surface) const;
+  bool Intersect(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, Eigen::Vector3d* hit,
+                 int* surface) const;
 
   // Glare mask in [0, 1] at (x, y): wet pavement / metal roofs that the hdr
   // light makes far brighter than the RGB range.
@@ -114,8 +114,8 @@ class SimWorld {
   std::vector<SimBuilding> buildings_;
   std::vector<SimRoad> roads_;
   std::vector<Eigen::Vector2d> lamps_;
-  std::vector<Eigen::Vector3d> trees_;    // x, y, radius
-  std::vector<Eigen::Vector3d> gravel_;   // x, y, radius
+  std::vector<Eigen::Vector3d> trees_;   // x, y, radius
+  std::vector<Eigen::Vector3d> gravel_;  // x, y, radius
   // Spatial hash over features: cell -> indices (buildings, trees).
   double cell_m_ = 10;
   std::unordered_map<int64_t, std::vector<int>> building_cells_;
@@ -133,8 +133,8 @@ std::string SimLightName(SimLight light);
 
 // Linear RGB radiance at a ground point under a light (relative units: a
 // white surface in daylight = 1).
-Eigen::Vector3f RadianceAt(const SimWorld& world, SimLight light, double x,
-                           double y, double footprint_m, int surface);
+Eigen::Vector3f RadianceAt(const SimWorld& world, SimLight light, double x, double y,
+                           double footprint_m, int surface);
 
 // Tile pyramid over a field f(x, y, footprint) -> linear RGB (for example
 // SimWorld::AlbedoAt times the light): level l has texel size
@@ -161,9 +161,7 @@ class SimTextureCache {
   double base_texel_m_;
   size_t max_tiles_;
   mutable std::mutex mutex_;
-  mutable std::unordered_map<uint64_t, std::pair<std::shared_ptr<const Tile>,
-                                                 uint64_t>>
-      tiles_;
+  mutable std::unordered_map<uint64_t, std::pair<std::shared_ptr<const Tile>, uint64_t>> tiles_;
   mutable uint64_t clock_ = 0;
 };
 

@@ -39,8 +39,8 @@ void CheckBuildOutputs(const BuildArgs& a) {
   const std::string& work_dir = o.work_dir;
   const std::string& write_dsm = o.ortho.write_dsm_path;
   OutputPathOptions po;
-  po.input_files = {o.input.gnss_path, o.input.camera_path, o.poses_path, o.gcp_path,
-                    o.checkpoints_path, o.ortho.dsm_path};
+  po.input_files = {o.input.gnss_path, o.input.camera_path, o.poses_path,
+                    o.gcp_path,        o.checkpoints_path,  o.ortho.dsm_path};
   po.input_folders = {a.frames_dir};
   if (std::filesystem::is_directory(a.frames_dir))
     for (const std::string& name : ListImageFiles(a.frames_dir))
@@ -53,7 +53,8 @@ void CheckBuildOutputs(const BuildArgs& a) {
   // Side outputs named after the mosaic: never an input or a non-file.
   po.replaceable_magics.clear();
   std::vector<std::string> side = {".report.json", ".report.md", ".overlap.png", ".cameras.png"};
-  if (a.extras) side.insert(side.end(), {".footprints.geojson", ".seamlines.geojson", ".preview.png"});
+  if (a.extras)
+    side.insert(side.end(), {".footprints.geojson", ".seamlines.geojson", ".preview.png"});
   for (const std::string& suffix : side) CheckOutputFile(a.output + suffix, "-o", po);
   CheckOutputFolder(work_dir.empty() ? a.output + ".work" : work_dir,
                     work_dir.empty() ? "-o" : "--work", po);
@@ -95,10 +96,10 @@ int RunBuild(const BuildArgs& a) {
 
   const BuildSummary s = BuildMosaic(o, a.frames_dir, a.output);
   std::printf("mosaic: %s\n", s.ortho.output_path.c_str());
-  std::printf("  %d x %d px at %.4f m/px, EPSG:%d, %d frames used, %s mode, %.1f s, peak memory %.0f MB\n",
-              s.ortho.width, s.ortho.height, s.ortho.resolution_m, s.ortho.epsg,
-              s.ortho.num_frames_used, s.mode_used.c_str(), s.seconds,
-              s.peak_rss_bytes / 1048576.0);
+  std::printf(
+      "  %d x %d px at %.4f m/px, EPSG:%d, %d frames used, %s mode, %.1f s, peak memory %.0f MB\n",
+      s.ortho.width, s.ortho.height, s.ortho.resolution_m, s.ortho.epsg, s.ortho.num_frames_used,
+      s.mode_used.c_str(), s.seconds, s.peak_rss_bytes / 1048576.0);
   if (!s.report_md_path.empty()) std::printf("report: %s\n", s.report_md_path.c_str());
   return 0;
 }
@@ -114,18 +115,22 @@ Command AddBuildCommand(CLI::App& parent) {
   cmd.app = parent.add_subcommand("build", "build an orthomosaic GeoTIFF from a frames folder");
   CLI::App* app = cmd.app;
   OptionBinder bind(app);
-  app->add_option("frames", args->frames_dir, "frames folder (images, optional frames.csv, camera.yaml, geo.csv)")
+  app->add_option("frames", args->frames_dir,
+                  "frames folder (images, optional frames.csv, camera.yaml, geo.csv)")
       ->required();
-  app->add_option("-o,--output", args->output,
-                  "output GeoTIFF (e.g. mosaic.tif); an earlier GeoTIFF there is replaced atomically "
-                  "when the new one is complete, any other file only with --overwrite")
+  app->add_option(
+         "-o,--output", args->output,
+         "output GeoTIFF (e.g. mosaic.tif); an earlier GeoTIFF there is replaced atomically "
+         "when the new one is complete, any other file only with --overwrite")
       ->required();
   app->add_flag("--overwrite", args->overwrite,
                 "replace an existing -o / --write-dsm file even when it is not a GeoTIFF");
   app->add_flag("--force", args->force,
-                "write outputs inside the frames folder (the next build would read a .tif mosaic there as an image)");
+                "write outputs inside the frames folder (the next build would read a .tif mosaic "
+                "there as an image)");
   bind.Optional("--gnss", &o.input.gnss_path,
-                "GNSS file: track (t,lat,lon,alt[,h_acc,v_acc]), per image (file,lat,lon,alt[,yaw,pitch,roll]) or ODM geo.txt");
+                "GNSS file: track (t,lat,lon,alt[,h_acc,v_acc]), per image "
+                "(file,lat,lon,alt[,yaw,pitch,roll]) or ODM geo.txt");
   bind.Optional("--camera", &o.input.camera_path,
                 "Kalibr camchain YAML (cam0 used); default camera.yaml in the folder, else EXIF");
   bind.Value("--resolution", &args->resolution,
@@ -133,14 +138,17 @@ Command AddBuildCommand(CLI::App& parent) {
   bind.Enum("--mode", &o.mode, {{"sfm", BuildMode::kSfm}, {"direct", BuildMode::kDirect}},
             "sfm (structure from motion seeded by GNSS) or direct (GNSS + attitude only)");
   bind.Optional("--ground-alt", &o.direct.ground_alt_m,
-                "ground altitude (m, GNSS altitude reference): fixes the ground height and, with the GNSS "
+                "ground altitude (m, GNSS altitude reference): fixes the ground height and, with "
+                "the GNSS "
                 "heights, the scale; default: estimated")
       ->check(FiniteRange(-1000, 20000, "m"));
   bind.Optional("--flight-height", &o.flight_height_m,
-                "flying height above the mapped ground (m): the ground is the median GNSS altitude minus it")
+                "flying height above the mapped ground (m): the ground is the median GNSS altitude "
+                "minus it")
       ->check(FiniteRange(0, 10000, "m", /*lo_open=*/true));
   app->add_option_function<double>(
-         "--ground-sigma", [args](double v) {
+         "--ground-sigma",
+         [args](double v) {
            args->options.ground_alt_sigma_m = args->options.flight_height_sigma_m = v;
          },
          "sigma of --ground-alt (default " + DefaultText(o.ground_alt_sigma_m) +
@@ -155,17 +163,21 @@ Command AddBuildCommand(CLI::App& parent) {
             "corrupt images or images without position are errors, not warnings");
   bind.Optional("--poses", &o.poses_path, "known poses CSV (skips SfM)");
   bind.Optional("--gcp", &o.gcp_path,
-                "ground control points, ODM gcp_list.txt (projection line, then geo_x geo_y geo_z im_x im_y image [name])");
+                "ground control points, ODM gcp_list.txt (projection line, then geo_x geo_y geo_z "
+                "im_x im_y image [name])");
   bind.Optional("--check-points", &o.checkpoints_path,
-                "checkpoints in the gcp_list.txt format: held out of the adjustment, errors reported (RMSE X/Y/Z)");
+                "checkpoints in the gcp_list.txt format: held out of the adjustment, errors "
+                "reported (RMSE X/Y/Z)");
   bind.Optional("--work", &o.work_dir, "work folder for caches (default <output>.work)");
   bind.Flag("--no-cache", &o.read_cache, false,
-            "recompute features, matches and SfM instead of resuming from the work folder (caches are rewritten)");
+            "recompute features, matches and SfM instead of resuming from the work folder (caches "
+            "are rewritten)");
   bind.Value("--tile-size", &o.ortho.tile_size, "output tile size in pixels")
       ->check(MultipleInRange(16, 64, 4096));
-  bind.Enum("--features", &o.sfm.features.type,
-            NamedValues({FeatureType::kSift, FeatureType::kOrb, FeatureType::kAkaze}, FeatureTypeName),
-            "feature type for SfM: sift (RootSIFT), orb or akaze");
+  bind.Enum(
+      "--features", &o.sfm.features.type,
+      NamedValues({FeatureType::kSift, FeatureType::kOrb, FeatureType::kAkaze}, FeatureTypeName),
+      "feature type for SfM: sift (RootSIFT), orb or akaze");
   bind.Value("--gnss-bias-knots", &o.sfm.bundle.gnss_bias_knot_s,
              "model a slowly varying GNSS bias with knots every S seconds of frame time "
              "(Gauss-Markov, 60 s; 0 = off)")
@@ -180,15 +192,18 @@ Command AddBuildCommand(CLI::App& parent) {
             "Kalibr-calibrated camera (default: hold them)");
   bind.Optional("--poses-sensor", &o.poses_sensor,
                 "rows of this sensor in a truth poses file (cam0 = event camera, cam1 = RGB)");
-  bind.Enum("--surface", &o.ortho.surface, {{"plane", SurfaceKind::kPlane}, {"dsm", SurfaceKind::kDsm}},
+  bind.Enum("--surface", &o.ortho.surface,
+            {{"plane", SurfaceKind::kPlane}, {"dsm", SurfaceKind::kDsm}},
             "plane (robust fit to the sparse points) or dsm (2.5D grid from them)");
-  bind.Optional("--dsm", &o.ortho.dsm_path, "external DSM GeoTIFF (any CRS); implies --surface dsm");
+  bind.Optional("--dsm", &o.ortho.dsm_path,
+                "external DSM GeoTIFF (any CRS); implies --surface dsm");
   bind.Optional("--write-dsm", &o.ortho.write_dsm_path, "write the DSM used as a GeoTIFF");
   bind.Flag("--no-occlusion", &o.ortho.visibility.enabled, false,
             "with a DSM: do not test which frames a building hides a cell from");
-  bind.Enum("--blend", &o.ortho.blend.mode,
-            NamedValues({BlendMode::kMultiband, BlendMode::kFeather, BlendMode::kNone}, BlendModeName),
-            "multiband, feather or none");
+  bind.Enum(
+      "--blend", &o.ortho.blend.mode,
+      NamedValues({BlendMode::kMultiband, BlendMode::kFeather, BlendMode::kNone}, BlendModeName),
+      "multiband, feather or none");
   bind.Enum("--seams", &o.ortho.seams.mode,
             NamedValues({SeamMode::kGraphCut, SeamMode::kScore}, SeamModeName),
             "graphcut (seamlines moved through low-contrast areas on a coarse grid) or "
@@ -199,12 +214,14 @@ Command AddBuildCommand(CLI::App& parent) {
              "or none")
       ->check(CLI::IsMember({ExposureModeName(ExposureMode::kFrame),
                              ExposureModeName(ExposureMode::kBlock), std::string("none")}));
-  bind.Enum("--interpolation", &o.ortho.interpolation,
-            {{"bilinear", OrthoInterpolation::kBilinear}, {"bicubic", OrthoInterpolation::kBicubic}},
-            "bilinear or bicubic");
+  bind.Enum(
+      "--interpolation", &o.ortho.interpolation,
+      {{"bilinear", OrthoInterpolation::kBilinear}, {"bicubic", OrthoInterpolation::kBicubic}},
+      "bilinear or bicubic");
   app->add_flag("--overviews", args->overviews, "build overviews (2, 4, 8, 16)");
   bind.Flag("--cog", &o.ortho.geotiff.cog, true, "write a Cloud Optimized GeoTIFF");
-  app->add_flag("--extras", args->extras, "also write footprints and seamlines GeoJSON and a PNG preview");
+  app->add_flag("--extras", args->extras,
+                "also write footprints and seamlines GeoJSON and a PNG preview");
   bind.Flag("--no-report", &o.write_report, false, "do not write <mosaic>.report.json/.md");
   cmd.run = [args]() { return RunBuild(*args); };
   return cmd;

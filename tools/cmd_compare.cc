@@ -8,8 +8,8 @@
 #include <sstream>
 
 #include "core/error.h"
-#include "pipeline/compare.h"
 #include "io/output_paths.h"
+#include "pipeline/compare.h"
 #include "tools/commands.h"
 #include "tools/compare_cli.h"
 #include "tools/option_checks.h"
@@ -36,7 +36,8 @@ cv::Rect ParseDetail(const std::string& text) {
   while (std::getline(ss, item, ',')) {
     char* end = nullptr;
     const long x = std::strtol(item.c_str(), &end, 10);
-    if (end == item.c_str() || *end) throw Error("expected x,y,w,h integers, got '" + text + "'", "", "--detail");
+    if (end == item.c_str() || *end)
+      throw Error("expected x,y,w,h integers, got '" + text + "'", "", "--detail");
     v.push_back(int(x));
   }
   if (v.size() != 4 || v[2] <= 0 || v[3] <= 0)
@@ -54,7 +55,8 @@ CompareOptions MakeCompareOptions(const std::string& mode, double resolution_m) 
 }
 
 void PrintCompareSummary(const CompareSummary& s) {
-  std::cout << "\n" << s.table_markdown << "\n"
+  std::cout << "\n"
+            << s.table_markdown << "\n"
             << "table:   " << s.markdown_path << " (also " << s.csv_path << ", " << s.json_path
             << ")\nfigure:  " << s.figure_path << "\nmosaics:";
   for (const auto& r : s.rows)
@@ -66,7 +68,8 @@ Command AddCompareCommand(CLI::App& parent) {
   auto a = std::make_shared<CompareArgs>();
   Command cmd;
   cmd.app = parent.add_subcommand(
-      "compare", "build and evaluate every frames folder of a prepare output (RGB vs events vs fusion)");
+      "compare",
+      "build and evaluate every frames folder of a prepare output (RGB vs events vs fusion)");
   auto* app = cmd.app;
   app->add_option("prep", a->prep, "output folder of evortho prepare")
       ->required()

@@ -8,10 +8,10 @@
 
 #include "core/error.h"
 #include "core/logging.h"
+#include "io/output_paths.h"
+#include "pipeline/compare.h"
 #include "pipeline/prepare.h"
 #include "sim/simulator.h"
-#include "pipeline/compare.h"
-#include "io/output_paths.h"
 #include "tools/commands.h"
 #include "tools/compare_cli.h"
 
@@ -57,7 +57,8 @@ int RunDemo(const DemoArgs& a) {
     const PrepareSummary ps = Prepare(po, seq, prep);
     LogInfo("demo", ps.BriefReport());
 
-    LogInfo("demo", Str() << "[" << ++step << "/" << steps << "] building and comparing -> " << cmp);
+    LogInfo("demo",
+            Str() << "[" << ++step << "/" << steps << "] building and comparing -> " << cmp);
     CompareOptions co = MakeCompareOptions(a.mode, 0.0);
     co.sequence_name = light == "day" ? "Day" : light == "night" ? "Night" : light;
     results.push_back(Compare(co, prep, (fs::path(seq) / "truth" / "world.tif").string(), cmp));

@@ -8,8 +8,8 @@
 #include <memory>
 
 #include "core/error.h"
-#include "io/image_io.h"
 #include "eval/evaluation.h"
+#include "io/image_io.h"
 #include "io/output_paths.h"
 #include "tools/commands.h"
 #include "tools/option_checks.h"
@@ -32,10 +32,8 @@ struct EvalCliOptions {
 };
 
 int Run(EvalCliOptions& o) {
-  const int modes = int(!o.points.empty()) + int(o.use_auto) + int(o.use_geo) +
-                    int(o.same_grid);
-  if (modes > 1)
-    throw Error("choose one of --points, --auto, --geo, --same-grid");
+  const int modes = int(!o.points.empty()) + int(o.use_auto) + int(o.use_geo) + int(o.same_grid);
+  if (modes > 1) throw Error("choose one of --points, --auto, --geo, --same-grid");
   OutputPathOptions po;
   po.input_files = {o.mosaic, o.reference, o.points, o.eval.dsm_ref_path};
   if (!o.json_path.empty()) CheckOutputFile(o.json_path, "--json", po);
@@ -93,13 +91,10 @@ Command AddEvalCommand(CLI::App& parent) {
   app->add_flag("--auto", o->use_auto, "SIFT + RANSAC homography");
   app->add_flag("--geo", o->use_geo,
                 "through the georeferencing (default when both are georeferenced)");
-  app->add_flag("--same-grid", o->same_grid,
-                "the mosaic is already in the reference pixel grid");
+  app->add_flag("--same-grid", o->same_grid, "the mosaic is already in the reference pixel grid");
   app->add_option("--json", o->json_path, "write the summary as JSON");
-  app->add_option("--diff", o->diff_path,
-                  "write reference | registered | difference as PNG");
-  app->add_option("--patch", o->eval.shifts.patch_px,
-                  "local-shift patch size (reference px)")
+  app->add_option("--diff", o->diff_path, "write reference | registered | difference as PNG");
+  app->add_option("--patch", o->eval.shifts.patch_px, "local-shift patch size (reference px)")
       ->check(CLI::Range(16, 1024));
   app->add_option("--dsm-ref", o->eval.dsm_ref_path,
                   "reference DSM (any CRS): local shifts also split into elevated "
@@ -111,8 +106,7 @@ Command AddEvalCommand(CLI::App& parent) {
   app->add_option("--min-inliers", o->eval.registration.auto_options.min_inliers,
                   "auto registration: minimum RANSAC inliers")
       ->check(CLI::Range(4, 100000));
-  app->add_flag("--fail-on-registration", o->fail_exit,
-                "exit with code 4 when registration fails");
+  app->add_flag("--fail-on-registration", o->fail_exit, "exit with code 4 when registration fails");
   cmd.run = [o]() { return Run(*o); };
   return cmd;
 }

@@ -55,8 +55,10 @@ Command AddEvalPosesCommand(CLI::App& parent) {
       ->check(CLI::ExistingFile);
   app->add_option("--sensor", a->options.truth_sensor,
                   "rows of this sensor in the truth file (simulator: events = cam0, rgb = cam1)");
-  app->add_option("--camera", a->options.camera_path, "Kalibr camchain (default: camera.yaml in the folder)");
-  app->add_option("--gnss", a->options.gnss_path, "GNSS file (default: geo.csv/geo.txt in the folder, EXIF)");
+  app->add_option("--camera", a->options.camera_path,
+                  "Kalibr camchain (default: camera.yaml in the folder)");
+  app->add_option("--gnss", a->options.gnss_path,
+                  "GNSS file (default: geo.csv/geo.txt in the folder, EXIF)");
   app->add_flag("--similarity", a->options.eval.align_similarity,
                 "also report the errors after aligning the estimated centres to the truth by "
                 "a similarity (removes scale and height errors; the absolute figures come "

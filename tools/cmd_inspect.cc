@@ -73,15 +73,15 @@ std::string Rate(double per_s) {
 void PrintEvents(const EventStats& s) {
   std::printf("%s\n", s.path.c_str());
   std::printf("  format      %s\n", s.info.format.c_str());
-  std::printf("  geometry    %d x %d (largest x, y seen: %d, %d)\n",
-              s.info.geometry.width, s.info.geometry.height, s.max_x, s.max_y);
+  std::printf("  geometry    %d x %d (largest x, y seen: %d, %d)\n", s.info.geometry.width,
+              s.info.geometry.height, s.max_x, s.max_y);
   std::printf("  events      %lld (ON %.1f %%, OFF %.1f %%)\n",
               static_cast<long long>(s.num_events), 100 * s.OnFraction(),
               s.num_events ? 100 * (1 - s.OnFraction()) : 0.0);
   if (s.defects.Total() > 0)
     std::printf("  invalid     %s (dropped)\n", s.defects.Describe(s.info.geometry).c_str());
-  std::printf("  time        %.6f .. %.6f s (duration %.6f s)\n",
-              s.t_first_us * 1e-6, s.t_last_us * 1e-6, s.DurationS());
+  std::printf("  time        %.6f .. %.6f s (duration %.6f s)\n", s.t_first_us * 1e-6,
+              s.t_last_us * 1e-6, s.DurationS());
   std::printf("  event rate  %s\n", Rate(s.EventRate()).c_str());
   if (s.num_triggers > 0) {
     std::printf("  triggers    %lld (%lld rising), %.3f Hz, %.6f .. %.6f s\n",
@@ -94,13 +94,11 @@ void PrintEvents(const EventStats& s) {
 }
 
 void PrintCsv(const SensorCsvStats& s) {
-  std::printf("%-14s %8lld rows, t %.6f .. %.6f s (%.3f s), %.3f Hz%s\n",
-              s.name.c_str(), static_cast<long long>(s.rows), s.t_first_s,
-              s.t_last_s, s.t_last_s - s.t_first_s, s.RateHz(),
-              s.non_increasing ? (" , " + std::to_string(s.non_increasing) +
-                                  " non-increasing t")
-                                     .c_str()
-                               : "");
+  std::printf(
+      "%-14s %8lld rows, t %.6f .. %.6f s (%.3f s), %.3f Hz%s\n", s.name.c_str(),
+      static_cast<long long>(s.rows), s.t_first_s, s.t_last_s, s.t_last_s - s.t_first_s, s.RateHz(),
+      s.non_increasing ? (" , " + std::to_string(s.non_increasing) + " non-increasing t").c_str()
+                       : "");
 }
 
 nlohmann::json DescriptionJson(const RecordingDescription& d) {
@@ -112,8 +110,13 @@ nlohmann::json DescriptionJson(const RecordingDescription& d) {
   j["notes"] = d.notes;
   nlohmann::json streams = nlohmann::json::array();
   for (const RecordingStream& s : d.streams) {
-    streams.push_back({{"name", s.name}, {"type", s.type}, {"role", s.role}, {"messages", s.messages},
-                       {"t_first_s", s.t_first_s}, {"t_last_s", s.t_last_s}, {"supported", s.supported}});
+    streams.push_back({{"name", s.name},
+                       {"type", s.type},
+                       {"role", s.role},
+                       {"messages", s.messages},
+                       {"t_first_s", s.t_first_s},
+                       {"t_last_s", s.t_last_s},
+                       {"supported", s.supported}});
   }
   j["streams"] = streams;
   return j;
@@ -122,13 +125,16 @@ nlohmann::json DescriptionJson(const RecordingDescription& d) {
 void PrintDescription(const RecordingDescription& d) {
   std::printf("%s: %s\n", d.path.c_str(), RecordingKindName(d.kind));
   for (const std::string& f : d.files) std::printf("  file        %s\n", f.c_str());
-  std::printf("  calibration %s\n", d.calibration_source.empty() ? "(none: give --calib camchain.yaml)"
-                                                                 : d.calibration_source.c_str());
+  std::printf("  calibration %s\n", d.calibration_source.empty()
+                                        ? "(none: give --calib camchain.yaml)"
+                                        : d.calibration_source.c_str());
   for (const RecordingStream& s : d.streams) {
     const double span = s.t_last_s - s.t_first_s;
-    std::printf("  %-28s %-40s %-8s %9lld msgs  %.3f s  %.2f Hz%s\n", s.name.c_str(), s.type.c_str(),
-                s.role.empty() ? "-" : s.role.c_str(), static_cast<long long>(s.messages), span,
-                s.messages > 1 && span > 0 ? (s.messages - 1) / span : 0.0, s.supported ? "" : "  (unknown type: skipped)");
+    std::printf("  %-28s %-40s %-8s %9lld msgs  %.3f s  %.2f Hz%s\n", s.name.c_str(),
+                s.type.c_str(), s.role.empty() ? "-" : s.role.c_str(),
+                static_cast<long long>(s.messages), span,
+                s.messages > 1 && span > 0 ? (s.messages - 1) / span : 0.0,
+                s.supported ? "" : "  (unknown type: skipped)");
   }
   for (const std::string& n : d.notes) std::printf("  note        %s\n", n.c_str());
 }
@@ -202,8 +208,7 @@ int RunInspect(const InspectArgs& a) {
     for (const auto& [name, path] : SequenceSensorCsvs(a.input))
       sensors.push_back(SummarizeSensorCsv(path, name));
     if (!have_events && sensors.empty())
-      throw Error("no event recording and no sensor CSVs in this folder",
-                  a.input);
+      throw Error("no event recording and no sensor CSVs in this folder", a.input);
   }
   if (a.json) {
     if (have_events) out["events"] = EventsJson(events);
@@ -229,20 +234,23 @@ int RunInspect(const InspectArgs& a) {
 Command AddInspectCommand(CLI::App& parent) {
   auto args = std::make_shared<InspectArgs>();
   Command cmd;
-  cmd.app = parent.add_subcommand("inspect",
-                                  "describe a recording: ROS 2 bag (.mcap or bag folder), M3ED HDF5, "
-                                  "event file (HDF5, EVT3/EVT2 raw, DAT) or sequence folder");
+  cmd.app =
+      parent.add_subcommand("inspect",
+                            "describe a recording: ROS 2 bag (.mcap or bag folder), M3ED HDF5, "
+                            "event file (HDF5, EVT3/EVT2 raw, DAT) or sequence folder");
   CLI::App* app = cmd.app;
   app->add_option(
          "input", args->input,
          "bag (.mcap, or folder with metadata.yaml), M3ED .h5, event file, or sequence folder")
       ->required();
-  app->add_option("--topic", args->topics, "bag topic per role, ROLE=TOPIC (roles: events, rgb, imu, gnss, range, trigger)");
-  app->add_option("--calib", args->recording.calib_path, "Kalibr camchain to show as the calibration (bags hold none)");
-  app->add_flag("--no-sync{false}", args->recording.sync, "bags: do not align clocks from the trigger pulses");
+  app->add_option("--topic", args->topics,
+                  "bag topic per role, ROLE=TOPIC (roles: events, rgb, imu, gnss, range, trigger)");
+  app->add_option("--calib", args->recording.calib_path,
+                  "Kalibr camchain to show as the calibration (bags hold none)");
+  app->add_flag("--no-sync{false}", args->recording.sync,
+                "bags: do not align clocks from the trigger pulses");
   app->add_flag("--json", args->json, "print JSON instead of text");
-  app->add_flag("--no-events", args->no_events,
-                "skip the event stream (sensor CSVs only)");
+  app->add_flag("--no-events", args->no_events, "skip the event stream (sensor CSVs only)");
   cmd.run = [args]() { return RunInspect(*args); };
   return cmd;
 }

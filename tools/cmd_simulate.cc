@@ -4,8 +4,8 @@
 #include <memory>
 
 #include "core/error.h"
-#include "sim/simulator.h"
 #include "io/output_paths.h"
+#include "sim/simulator.h"
 #include "tools/commands.h"
 #include "tools/option_checks.h"
 
@@ -43,27 +43,43 @@ Command AddSimulateCommand(CLI::App& parent) {
   app->add_option("--world", args->world,
                   "procedural, checkerboard or a GDAL raster with a projected CRS");
   app->add_option("--seed", args->seed, "random seed");
-  auto* o_alt = app->add_option("--altitude", args->altitude_m, "flight height above ground, m")->check(FiniteRange(0, 10000, "m", true));
-  auto* o_speed = app->add_option("--speed", args->speed_mps, "ground speed on the lines, m/s")->check(FiniteRange(0, 100, "m/s", true));
-  auto* o_heading = app->add_option("--heading", args->heading_deg, "first line heading, deg")->check(FiniteRange(-360, 360, "deg"));
-  auto* o_len = app->add_option("--line-length", args->line_length_m, "survey line length, m")->check(FiniteRange(0, 100000, "m", true));
-  auto* o_lines = app->add_option("--lines", args->lines, "number of survey lines")->check(FiniteRange(1, 1000));
-  auto* o_overlap = app->add_option("--side-overlap", args->overlap, "side overlap 0..0.95")->check(FiniteRange(0, 0.95));
-  auto* o_bias = app->add_option("--bias", args->bias, "event bias 0..100 (C = 0.15 + 0.0025 bias)")->check(FiniteRange(0, 100));
-  auto* o_bld = app->add_option("--buildings", args->buildings, "procedural buildings with heights")->check(FiniteRange(0, 100000));
+  auto* o_alt = app->add_option("--altitude", args->altitude_m, "flight height above ground, m")
+                    ->check(FiniteRange(0, 10000, "m", true));
+  auto* o_speed = app->add_option("--speed", args->speed_mps, "ground speed on the lines, m/s")
+                      ->check(FiniteRange(0, 100, "m/s", true));
+  auto* o_heading = app->add_option("--heading", args->heading_deg, "first line heading, deg")
+                        ->check(FiniteRange(-360, 360, "deg"));
+  auto* o_len = app->add_option("--line-length", args->line_length_m, "survey line length, m")
+                    ->check(FiniteRange(0, 100000, "m", true));
+  auto* o_lines = app->add_option("--lines", args->lines, "number of survey lines")
+                      ->check(FiniteRange(1, 1000));
+  auto* o_overlap = app->add_option("--side-overlap", args->overlap, "side overlap 0..0.95")
+                        ->check(FiniteRange(0, 0.95));
+  auto* o_bias = app->add_option("--bias", args->bias, "event bias 0..100 (C = 0.15 + 0.0025 bias)")
+                     ->check(FiniteRange(0, 100));
+  auto* o_bld = app->add_option("--buildings", args->buildings, "procedural buildings with heights")
+                    ->check(FiniteRange(0, 100000));
   auto* o_gnss = app->add_option("--gnss-noise", args->gnss_noise, "rtk, consumer or sigma in m");
-  auto* o_lat = app->add_option("--lat", args->lat_deg, "site latitude, deg")->check(FiniteRange(-80, 84, "deg"));
-  auto* o_lon = app->add_option("--lon", args->lon_deg, "site longitude, deg")->check(FiniteRange(-180, 180, "deg"));
-  auto* o_rate = app->add_option("--rgb-rate", args->rgb_rate_hz, "RGB frame rate, Hz")->check(FiniteRange(0, 1000, "Hz", true));
+  auto* o_lat = app->add_option("--lat", args->lat_deg, "site latitude, deg")
+                    ->check(FiniteRange(-80, 84, "deg"));
+  auto* o_lon = app->add_option("--lon", args->lon_deg, "site longitude, deg")
+                    ->check(FiniteRange(-180, 180, "deg"));
+  auto* o_rate = app->add_option("--rgb-rate", args->rgb_rate_hz, "RGB frame rate, Hz")
+                     ->check(FiniteRange(0, 1000, "Hz", true));
   auto* o_win = app->add_option("--event-window", args->event_window_s,
                                 "events only in windows of this length (s) around frames; 0 = all")
-                   ->check(FiniteRange(0, 10, "s"));
+                    ->check(FiniteRange(0, 10, "s"));
   auto* o_every = app->add_option("--event-window-every", args->event_window_every,
-                                  "window around every N-th RGB frame")->check(FiniteRange(1, 1000000));
-  auto* o_ew = app->add_option("--event-width", args->event_width, "event sensor width, px")->check(FiniteRange(16, 8192, "px"));
-  auto* o_eh = app->add_option("--event-height", args->event_height, "event sensor height, px")->check(FiniteRange(16, 8192, "px"));
-  auto* o_rw = app->add_option("--rgb-width", args->rgb_width, "RGB sensor width, px")->check(FiniteRange(16, 16384, "px"));
-  auto* o_rh = app->add_option("--rgb-height", args->rgb_height, "RGB sensor height, px")->check(FiniteRange(16, 16384, "px"));
+                                  "window around every N-th RGB frame")
+                      ->check(FiniteRange(1, 1000000));
+  auto* o_ew = app->add_option("--event-width", args->event_width, "event sensor width, px")
+                   ->check(FiniteRange(16, 8192, "px"));
+  auto* o_eh = app->add_option("--event-height", args->event_height, "event sensor height, px")
+                   ->check(FiniteRange(16, 8192, "px"));
+  auto* o_rw = app->add_option("--rgb-width", args->rgb_width, "RGB sensor width, px")
+                   ->check(FiniteRange(16, 16384, "px"));
+  auto* o_rh = app->add_option("--rgb-height", args->rgb_height, "RGB sensor height, px")
+                   ->check(FiniteRange(16, 16384, "px"));
   app->add_flag("--no-truth-frames", args->no_truth_frames, "skip truth/cam0 images");
   app->add_flag("--raw", args->raw, "also write events.raw (EVT 3.0 with triggers)");
 

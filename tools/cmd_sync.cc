@@ -33,9 +33,8 @@ std::vector<int> ParsePattern(const std::string& text) {
       if (pos != item.size()) throw std::invalid_argument(item);
       out.push_back(v);
     } catch (const std::exception&) {
-      throw Error("expected comma-separated numbers of missing pulses, got '" +
-                      text + "'",
-                  "", "--gap-pattern");
+      throw Error("expected comma-separated numbers of missing pulses, got '" + text + "'", "",
+                  "--gap-pattern");
     }
   }
   return out;
@@ -79,17 +78,15 @@ int RunSync(SyncArgs& a) {
 Command AddSyncCommand(CLI::App& parent) {
   auto args = std::make_shared<SyncArgs>();
   Command cmd;
-  cmd.app =
-      parent.add_subcommand("sync",
-                            "align sensor clocks from sync pulses "
-                            "(SEQ/sync/<sensor>.csv and the event "
-                            "camera's triggers); writes SEQ/sync/clocks.yaml");
+  cmd.app = parent.add_subcommand("sync",
+                                  "align sensor clocks from sync pulses "
+                                  "(SEQ/sync/<sensor>.csv and the event "
+                                  "camera's triggers); writes SEQ/sync/clocks.yaml");
   CLI::App* app = cmd.app;
   app->add_option("seq", args->seq, "sequence folder")->required();
-  app->add_option(
-      "--apply", args->apply,
-      "write a synchronised copy of the sequence here (CSVs with t on the "
-      "reference clock, other files symlinked)");
+  app->add_option("--apply", args->apply,
+                  "write a synchronised copy of the sequence here (CSVs with t on the "
+                  "reference clock, other files symlinked)");
   app->add_option("--reference", args->options.reference,
                   "sensor whose clock becomes the common clock ('events' = "
                   "event camera)")
@@ -98,19 +95,23 @@ Command AddSyncCommand(CLI::App& parent) {
                   "missing pulses after the anchor pulse and each pattern "
                   "pulse (default 3,5,2)");
   app->add_option("--period", args->options.period_s, "pulse period in seconds")
-      ->check(FiniteRange(0, 10, "s", true))->capture_default_str();
+      ->check(FiniteRange(0, 10, "s", true))
+      ->capture_default_str();
   app->add_option("--tolerance", args->options.slot_tolerance,
                   "max pulse jitter as a fraction of the period")
-      ->check(FiniteRange(0, 0.5, "", true))->capture_default_str();
+      ->check(FiniteRange(0, 0.5, "", true))
+      ->capture_default_str();
   app->add_option("--outlier-sigma", args->options.outlier_sigma,
                   "reject fit residuals beyond this many robust sigmas")
-      ->check(FiniteRange(0, 1000, "", true))->capture_default_str();
+      ->check(FiniteRange(0, 1000, "", true))
+      ->capture_default_str();
   app->add_option("--trigger-edge", args->options.trigger_edge,
                   "event-camera trigger edge: 1 rising, 0 falling, -1 both")
-      ->check(FiniteRange(-1, 1))->capture_default_str();
-  app->add_option("--trigger-id", args->options.trigger_id,
-                  "event-camera trigger channel (-1 any)")
-      ->check(FiniteRange(-1, 32767))->capture_default_str();
+      ->check(FiniteRange(-1, 1))
+      ->capture_default_str();
+  app->add_option("--trigger-id", args->options.trigger_id, "event-camera trigger channel (-1 any)")
+      ->check(FiniteRange(-1, 32767))
+      ->capture_default_str();
   app->add_flag("--json", args->json, "print the clock models as JSON");
   cmd.run = [args]() { return RunSync(*args); };
   return cmd;

@@ -9,8 +9,8 @@ namespace evortho::tools {
 
 // Global options shared by all commands (set in main.cc).
 struct GlobalOptions {
-  std::string log_level = "info";  // debug|info|warning|error
-  std::string log_format = "text"; // text|json
+  std::string log_level = "info";   // debug|info|warning|error
+  std::string log_format = "text";  // text|json
   bool quiet = false;
   int threads = 0;  // 0 = all cores
 };
@@ -36,7 +36,6 @@ Command AddDemoCommand(CLI::App& parent);
 
 // For commands not built yet: says so and exits with code 2.
 Command NotImplementedCommand(CLI::App& parent, const std::string& name,
-                              const std::string& description,
-                              const std::string& issue);
+                              const std::string& description, const std::string& issue);
 
 }  // namespace evortho::tools

@@ -24,14 +24,12 @@ GlobalOptions g_options;
 const GlobalOptions& Globals() { return g_options; }
 
 Command NotImplementedCommand(CLI::App& parent, const std::string& name,
-                              const std::string& description,
-                              const std::string& issue) {
+                              const std::string& description, const std::string& issue) {
   Command cmd;
   cmd.app = parent.add_subcommand(name, description + " (not built yet)");
   cmd.app->allow_extras();
   cmd.run = [name, issue]() {
-    std::fprintf(stderr, "evortho %s: not built yet (see issue %s)\n",
-                 name.c_str(), issue.c_str());
+    std::fprintf(stderr, "evortho %s: not built yet (see issue %s)\n", name.c_str(), issue.c_str());
     return 2;
   };
   return cmd;
@@ -45,8 +43,7 @@ int main(int argc, char** argv) {
   app.set_version_flag("--version", std::string("evortho ") + EVORTHO_VERSION);
   app.require_subcommand(1);
   app.fallthrough();
-  app.add_option("--log-level", g_options.log_level,
-                 "debug, info, warning or error")
+  app.add_option("--log-level", g_options.log_level, "debug, info, warning or error")
       ->check(CLI::IsMember({"debug", "info", "warning", "error"}));
   app.add_option("--log-format", g_options.log_format,
                  "text (progress bars / plain lines) or json (one object per line)")
@@ -57,9 +54,9 @@ int main(int argc, char** argv) {
       ->check(FiniteRange(0, 65536));
 
   std::vector<Command> commands = {
-      AddBuildCommand(app),    AddPrepareCommand(app), AddSyncCommand(app),
-      AddInspectCommand(app),  AddSimulateCommand(app), AddEvalCommand(app),
-      AddEvalPosesCommand(app), AddCompareCommand(app), AddDemoCommand(app)};
+      AddBuildCommand(app),     AddPrepareCommand(app),  AddSyncCommand(app),
+      AddInspectCommand(app),   AddSimulateCommand(app), AddEvalCommand(app),
+      AddEvalPosesCommand(app), AddCompareCommand(app),  AddDemoCommand(app)};
 
   try {
     app.parse(argc, argv);
@@ -82,18 +79,21 @@ int main(int argc, char** argv) {
     } catch (const Cancelled&) {
       const int sig = CancelSignal();
       const std::string stage = LastStage();
-      std::fprintf(stderr, "evortho %s: cancelled by %s%s; no output written, temporary files removed\n",
+      std::fprintf(stderr,
+                   "evortho %s: cancelled by %s%s; no output written, temporary files removed\n",
                    cmd.app->get_name().c_str(),
-                   sig == SIGTERM ? "SIGTERM" : sig == SIGHUP ? "SIGHUP" : sig == SIGINT ? "SIGINT (Ctrl-C)" : "the caller",
+                   sig == SIGTERM  ? "SIGTERM"
+                   : sig == SIGHUP ? "SIGHUP"
+                   : sig == SIGINT ? "SIGINT (Ctrl-C)"
+                                   : "the caller",
                    stage.empty() ? "" : (" during stage '" + stage + "'").c_str());
       return sig > 0 ? 128 + sig : 130;
     } catch (const Error& e) {
-      std::fprintf(stderr, "evortho %s: error: %s\n",
-                   cmd.app->get_name().c_str(), e.what());
+      std::fprintf(stderr, "evortho %s: error: %s\n", cmd.app->get_name().c_str(), e.what());
       return 1;
     } catch (const std::exception& e) {
-      std::fprintf(stderr, "evortho %s: internal error: %s\n",
-                   cmd.app->get_name().c_str(), e.what());
+      std::fprintf(stderr, "evortho %s: internal error: %s\n", cmd.app->get_name().c_str(),
+                   e.what());
       return 3;
     }
   }

@@ -51,8 +51,7 @@ class OptionBinder {
 
   // An optional value: set only when given; no default shown.
   template <typename T>
-  CLI::Option* Optional(const std::string& name, std::optional<T>* field,
-                        const std::string& help) {
+  CLI::Option* Optional(const std::string& name, std::optional<T>* field, const std::string& help) {
     return app_->add_option_function<T>(
         name, [field](const T& v) { *field = v; }, help);
   }

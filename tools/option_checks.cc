@@ -30,16 +30,15 @@ bool ParseNumber(const std::string& s, double* v) {
 }  // namespace
 
 CLI::Validator FiniteRange(double lo, double hi, const std::string& unit, bool lo_open) {
-  const std::string range = (lo_open ? "(" : "[") + Num(lo) + ", " + Num(hi) + "]" +
-                            (unit.empty() ? "" : " " + unit);
+  const std::string range =
+      (lo_open ? "(" : "[") + Num(lo) + ", " + Num(hi) + "]" + (unit.empty() ? "" : " " + unit);
   return CLI::Validator(
       [=](std::string& s) -> std::string {
         double v = 0;
         if (!ParseNumber(s, &v)) return "must be a number in " + range + ", got '" + s + "'";
         if (!std::isfinite(v) || errno == ERANGE)
           return "must be a finite number in " + range + ", got '" + s + "'";
-        if (v < lo || v > hi || (lo_open && v == lo))
-          return "must be in " + range + ", got " + s;
+        if (v < lo || v > hi || (lo_open && v == lo)) return "must be in " + range + ", got " + s;
         return "";
       },
       "in " + range);

@@ -42,10 +42,14 @@ LogLevel ParseLevel(const std::string& s) {
 
 const char* LevelName(LogLevel l) {
   switch (l) {
-    case LogLevel::kDebug: return "debug";
-    case LogLevel::kInfo: return "info";
-    case LogLevel::kWarning: return "warning";
-    case LogLevel::kError: return "error";
+    case LogLevel::kDebug:
+      return "debug";
+    case LogLevel::kInfo:
+      return "info";
+    case LogLevel::kWarning:
+      return "warning";
+    case LogLevel::kError:
+      return "error";
   }
   return "info";
 }
@@ -55,14 +59,13 @@ class TerminalSink : public ProgressSink {
   TerminalSink(LogLevel min_level, bool json)
       : min_level_(min_level), json_(json), tty_(isatty(STDERR_FILENO)) {}
 
-  void Log(LogLevel level, const std::string& stage,
-           const std::string& message) override {
+  void Log(LogLevel level, const std::string& stage, const std::string& message) override {
     NoteStage(stage);
     if (level < min_level_) return;
     std::lock_guard<std::mutex> lock(mutex_);
     if (json_) {
-      nlohmann::json j = {{"type", "log"}, {"level", LevelName(level)},
-                          {"stage", stage}, {"message", message}};
+      nlohmann::json j = {
+          {"type", "log"}, {"level", LevelName(level)}, {"stage", stage}, {"message", message}};
       std::fprintf(stderr, "%s\n", j.dump().c_str());
       return;
     }
@@ -72,8 +75,7 @@ class TerminalSink : public ProgressSink {
                  level >= LogLevel::kWarning ? ": " : "", message.c_str());
   }
 
-  void Progress(const std::string& stage, int64_t done,
-                int64_t total) override {
+  void Progress(const std::string& stage, int64_t done, int64_t total) override {
     NoteStage(stage);
     if (min_level_ > LogLevel::kInfo) return;
     std::lock_guard<std::mutex> lock(mutex_);
@@ -84,19 +86,20 @@ class TerminalSink : public ProgressSink {
     if (end) ended_[stage] = done;
     if (done == 0) ended_.erase(stage);
     if (done == 0 || !starts_.count(stage)) starts_[stage] = now;
-    const double elapsed =
-        std::chrono::duration<double>(now - starts_[stage]).count();
+    const double elapsed = std::chrono::duration<double>(now - starts_[stage]).count();
     if (json_) {
-      nlohmann::json j = {{"type", "progress"}, {"stage", stage},
-                          {"done", done},       {"total", total},
+      nlohmann::json j = {{"type", "progress"},
+                          {"stage", stage},
+                          {"done", done},
+                          {"total", total},
                           {"elapsed", elapsed}};
       std::fprintf(stderr, "%s\n", j.dump().c_str());
       return;
     }
     if (!tty_) {
       if (end)
-        std::fprintf(stderr, "[%s] %lld/%lld done in %.1f s\n", stage.c_str(),
-                     (long long)done, (long long)total, elapsed);
+        std::fprintf(stderr, "[%s] %lld/%lld done in %.1f s\n", stage.c_str(), (long long)done,
+                     (long long)total, elapsed);
       return;
     }
     char line[256];
@@ -108,11 +111,11 @@ class TerminalSink : public ProgressSink {
       bar.resize(width, '.');
       const double eta = frac > 0 ? elapsed * (1 - frac) / frac : 0;
       std::snprintf(line, sizeof(line), "\r[%s] [%s] %lld/%lld %3.0f%% %.0fs ETA %.0fs",
-                    stage.c_str(), bar.c_str(), (long long)done,
-                    (long long)total, frac * 100, elapsed, eta);
+                    stage.c_str(), bar.c_str(), (long long)done, (long long)total, frac * 100,
+                    elapsed, eta);
     } else {
-      std::snprintf(line, sizeof(line), "\r[%s] %lld %.0fs", stage.c_str(),
-                    (long long)done, elapsed);
+      std::snprintf(line, sizeof(line), "\r[%s] %lld %.0fs", stage.c_str(), (long long)done,
+                    elapsed);
     }
     std::fputs(line, stderr);
     bar_shown_ = true;

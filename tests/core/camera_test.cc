@@ -44,7 +44,8 @@ TEST(Camera, RadTanMatchesOpenCV) {
   const Camera cam = MakeCamera(DistortionModel::kRadTan);
   const auto pts = GridPoints();
   cv::Mat K = (cv::Mat_<double>(3, 3) << cam.fx, 0, cam.cx, 0, cam.fy, cam.cy, 0, 0, 1);
-  cv::Mat dist = (cv::Mat_<double>(1, 4) << cam.coeffs[0], cam.coeffs[1], cam.coeffs[2], cam.coeffs[3]);
+  cv::Mat dist =
+      (cv::Mat_<double>(1, 4) << cam.coeffs[0], cam.coeffs[1], cam.coeffs[2], cam.coeffs[3]);
   std::vector<cv::Point2d> proj;
   cv::projectPoints(pts, cv::Vec3d(0, 0, 0), cv::Vec3d(0, 0, 0), K, dist, proj);
   for (size_t i = 0; i < pts.size(); ++i) {
@@ -83,11 +84,13 @@ TEST(Camera, UndistortInvertsDistortBothModels) {
 TEST(Camera, UndistortMatchesOpenCVUndistortPoints) {
   const Camera cam = MakeCamera(DistortionModel::kRadTan);
   cv::Mat K = (cv::Mat_<double>(3, 3) << cam.fx, 0, cam.cx, 0, cam.fy, cam.cy, 0, 0, 1);
-  cv::Mat dist = (cv::Mat_<double>(1, 4) << cam.coeffs[0], cam.coeffs[1], cam.coeffs[2], cam.coeffs[3]);
+  cv::Mat dist =
+      (cv::Mat_<double>(1, 4) << cam.coeffs[0], cam.coeffs[1], cam.coeffs[2], cam.coeffs[3]);
   std::vector<cv::Point2d> px = {{100, 80}, {640, 360}, {1200, 700}, {30, 650}};
   std::vector<cv::Point2d> und;
-  cv::undistortPoints(px, und, K, dist, cv::noArray(), cv::noArray(),
-                      cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 100, 1e-14));
+  cv::undistortPoints(
+      px, und, K, dist, cv::noArray(), cv::noArray(),
+      cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 100, 1e-14));
   for (size_t i = 0; i < px.size(); ++i) {
     const Eigen::Vector3d ray = cam.CamFromImg(Eigen::Vector2d(px[i].x, px[i].y));
     EXPECT_NEAR(ray.x(), und[i].x, 1e-6);

@@ -24,9 +24,8 @@ TEST(BuildExample, DirectModeGeoTiffLiesWhereTheGpsSays) {
   const std::string frames = SourceDir() + "/examples/caliterra";
   const std::string out = tmp.Join("mosaic.tif");
   std::string log;
-  const int rc = RunCommand(CliPath() + " build " + frames + " -o " + out +
-                                " --mode direct --resolution 0.25",
-                            &log);
+  const int rc = RunCommand(
+      CliPath() + " build " + frames + " -o " + out + " --mode direct --resolution 0.25", &log);
   ASSERT_EQ(rc, 0) << log;
   ASSERT_TRUE(fs::exists(out)) << log;
 
@@ -74,8 +73,9 @@ TEST(BuildExample, DirectModeGeoTiffLiesWhereTheGpsSays) {
     EXPECT_LT(utm.y(), y1);
     const Camera& cam = scene.cameras.at(im.camera_id);
     const Rigid3d world_from_cam = im.cam_from_world.Inverse();
-    for (const auto& px : {Eigen::Vector2d(0, 0), Eigen::Vector2d(cam.width - 1, 0),
-                           Eigen::Vector2d(cam.width - 1, cam.height - 1), Eigen::Vector2d(0, cam.height - 1)}) {
+    for (const auto& px :
+         {Eigen::Vector2d(0, 0), Eigen::Vector2d(cam.width - 1, 0),
+          Eigen::Vector2d(cam.width - 1, cam.height - 1), Eigen::Vector2d(0, cam.height - 1)}) {
       const Eigen::Vector3d ray = world_from_cam.rotation * cam.CamFromImg(px);
       const Eigen::Vector3d c = world_from_cam.translation;
       const double s = (*scene.ground_up_m - c.z()) / ray.z();
@@ -97,7 +97,8 @@ TEST(BuildExample, DirectModeGeoTiffLiesWhereTheGpsSays) {
   const int px = static_cast<int>((c.x() - x0) / gt[1]);
   const int py = static_cast<int>((c.y() - y1) / gt[5]);
   uint8_t alpha = 0;
-  ASSERT_EQ(ds->GetRasterBand(4)->RasterIO(GF_Read, px, py, 1, 1, &alpha, 1, 1, GDT_Byte, 0, 0), CE_None);
+  ASSERT_EQ(ds->GetRasterBand(4)->RasterIO(GF_Read, px, py, 1, 1, &alpha, 1, 1, GDT_Byte, 0, 0),
+            CE_None);
   EXPECT_EQ(alpha, 255);
   // No temporary files left beside the output.
   for (const auto& e : fs::directory_iterator(tmp.path()))

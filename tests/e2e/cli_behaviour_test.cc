@@ -38,7 +38,9 @@ TEST(Cli, JsonLogLinesAndQualityReport) {
     ASSERT_FALSE(j.is_discarded()) << "not JSON: " << line;
     if (j["type"] == "progress") {
       ++progress;
-      EXPECT_TRUE(j.contains("stage") && j.contains("done") && j.contains("total") && j.contains("elapsed")) << line;
+      EXPECT_TRUE(j.contains("stage") && j.contains("done") && j.contains("total") &&
+                  j.contains("elapsed"))
+          << line;
     } else {
       ++logs;
       EXPECT_TRUE(j.contains("stage") && j.contains("message") && j.contains("level")) << line;
@@ -71,8 +73,8 @@ TEST(Cli, CtrlCStopsCleanlyWithoutPartialOutput) {
   TempDir tmp;
   const std::string out = tmp.Join("m.tif");
   // A 1 cm/px SfM build takes far longer than 4 s; interrupt it.
-  const std::string cmd = "(" + CliPath() + " build " + SourceDir() + "/examples/caliterra -o " + out +
-                          " --resolution 0.01 --work " + tmp.Join("work") +
+  const std::string cmd = "(" + CliPath() + " build " + SourceDir() + "/examples/caliterra -o " +
+                          out + " --resolution 0.01 --work " + tmp.Join("work") +
                           " & pid=$!; sleep 4; kill -INT $pid; wait $pid; echo rc=$?)";
   std::string log;
   RunCommand(cmd, &log);
@@ -122,7 +124,8 @@ TEST(Cli, OutputsThatWouldDestroySomethingAreRefusedBeforeAnyWork) {
   };
   for (const Case& c : cases) {
     std::string log;
-    const int rc = RunCommand(CliPath() + " build " + frames + " -o " + c.output + " --mode direct " + c.extra, &log);
+    const int rc = RunCommand(
+        CliPath() + " build " + frames + " -o " + c.output + " --mode direct " + c.extra, &log);
     EXPECT_EQ(rc, 1) << c.output << ": " << log;
     EXPECT_NE(log.find(c.expect), std::string::npos) << c.output << ": " << log;
     EXPECT_EQ(log.find("[load]"), std::string::npos) << "work started before the check: " << log;
@@ -155,16 +158,20 @@ TEST(Cli, NumericOptionsRejectNanInfAndOutOfRangeWithTheRange) {
   testing::WriteTextFile(tmp.Join("a.png"), "");
   const std::string build = CliPath() + " build " + tmp.path() + " -o " + tmp.Join("m.tif");
   const std::vector<std::pair<std::string, std::string>> cases = {
-      {build + " --ground-alt nan", "--ground-alt: must be a finite number in [-1000, 20000] m, got 'nan'"},
+      {build + " --ground-alt nan",
+       "--ground-alt: must be a finite number in [-1000, 20000] m, got 'nan'"},
       {build + " --ground-alt 1e9", "--ground-alt: must be in [-1000, 20000] m"},
       {build + " --gnss-sigma inf", "--gnss-sigma: must be a finite number in (0, 1000] m"},
       {build + " --gnss-sigma 0", "--gnss-sigma: must be in (0, 1000] m"},
       {build + " --tile-size 8192", "--tile-size: must be a multiple of 16 in [64, 4096]"},
       {build + " --gnss-bias-knots -1", "--gnss-bias-knots: must be in [0, 1e+06] s"},
       {build + " --resolution nan", "--resolution: must be a number of metres in (0, 1000]"},
-      {CliPath() + " simulate -o " + tmp.Join("s") + " --altitude nan", "--altitude: must be a finite number"},
-      {CliPath() + " sync " + tmp.path() + " --period -inf", "--period: must be a finite number in (0, 10] s"},
-      {CliPath() + " eval " + tmp.Join("a.png") + " -r " + tmp.Join("a.png") + " --elevated nan", "--elevated: must be a finite number in [0, 1000] m"},
+      {CliPath() + " simulate -o " + tmp.Join("s") + " --altitude nan",
+       "--altitude: must be a finite number"},
+      {CliPath() + " sync " + tmp.path() + " --period -inf",
+       "--period: must be a finite number in (0, 10] s"},
+      {CliPath() + " eval " + tmp.Join("a.png") + " -r " + tmp.Join("a.png") + " --elevated nan",
+       "--elevated: must be a finite number in [0, 1000] m"},
   };
   for (const auto& [cmd, expect] : cases) {
     std::string log;
@@ -173,7 +180,8 @@ TEST(Cli, NumericOptionsRejectNanInfAndOutOfRangeWithTheRange) {
   }
   // --threads beyond the cores: capped, with a warning.
   std::string log;
-  RunCommand(CliPath() + " --threads 9999 build " + tmp.Join("none") + " -o " + tmp.Join("m.tif"), &log);
+  RunCommand(CliPath() + " --threads 9999 build " + tmp.Join("none") + " -o " + tmp.Join("m.tif"),
+             &log);
   EXPECT_NE(log.find("--threads 9999 exceeds the"), std::string::npos) << log;
 }
 
@@ -187,23 +195,30 @@ std::string SyntheticFrames(const TempDir& tmp) {
     cv::Mat img(120, 160, CV_8UC1);
     cv::RNG(i + 1).fill(img, cv::RNG::UNIFORM, 0, 256);
     cv::imwrite(dir + "/" + std::to_string(i) + ".png", img);
-    geo += std::to_string(i) + ".png," + std::to_string(39.95 + 0.00018 * i) + ",-75.19,100,0,-90,0\n";
+    geo +=
+        std::to_string(i) + ".png," + std::to_string(39.95 + 0.00018 * i) + ",-75.19,100,0,-90,0\n";
   }
   testing::WriteTextFile(dir + "/geo.csv", geo);
-  testing::WriteTextFile(dir + "/camera.yaml",
-                         "cam0: {camera_model: pinhole, intrinsics: [160, 160, 80, 60], resolution: [160, 120]}\n");
+  testing::WriteTextFile(
+      dir + "/camera.yaml",
+      "cam0: {camera_model: pinhole, intrinsics: [160, 160, 80, 60], resolution: [160, 120]}\n");
   return dir;
 }
 
 // Starts a direct build at 1 cm/px (10k x 11k px), waits until the mosaic's
 // temporary file exists (the ortho stage is writing), sends `signal`, and
 // returns the log with the exit status as "rc=N".
-std::string InterruptWhileWriting(const TempDir& tmp, const std::string& frames, const std::string& signal) {
+std::string InterruptWhileWriting(const TempDir& tmp, const std::string& frames,
+                                  const std::string& signal) {
   const std::string out = tmp.Join("m.tif");
-  const std::string cmd = "(" + CliPath() + " build " + frames + " -o " + out +
-                          " --mode direct --ground-alt 0 --resolution 0.01 & pid=$!; for i in $(seq 600); do "
-                          "ls -a " + tmp.path() + " | grep -q '^\\.m\\.tif\\.tmp' && break; sleep 0.1; done; "
-                          "kill -" + signal + " $pid; wait $pid; echo rc=$?)";
+  const std::string cmd =
+      "(" + CliPath() + " build " + frames + " -o " + out +
+      " --mode direct --ground-alt 0 --resolution 0.01 & pid=$!; for i in $(seq 600); do "
+      "ls -a " +
+      tmp.path() +
+      " | grep -q '^\\.m\\.tif\\.tmp' && break; sleep 0.1; done; "
+      "kill -" +
+      signal + " $pid; wait $pid; echo rc=$?)";
   std::string log;
   RunCommand(cmd, &log);
   return log;
@@ -215,7 +230,9 @@ TEST(Cli, SigtermAndSighupCancelCleanlyWhileWriting) {
   for (const auto& [signal, rc] : {std::make_pair("TERM", 143), std::make_pair("HUP", 129)}) {
     const std::string log = InterruptWhileWriting(tmp, frames, signal);
     EXPECT_NE(log.find("rc=" + std::to_string(rc)), std::string::npos) << log;
-    EXPECT_NE(log.find(std::string("cancelled by SIG") + signal + " during stage"), std::string::npos) << log;
+    EXPECT_NE(log.find(std::string("cancelled by SIG") + signal + " during stage"),
+              std::string::npos)
+        << log;
     EXPECT_FALSE(fs::exists(tmp.Join("m.tif")));
     for (const std::string& name : Listing(tmp.path()))
       EXPECT_EQ(name.find(".tmp"), std::string::npos) << signal << ": " << name;
@@ -232,13 +249,16 @@ TEST(Cli, TemporaryLeftBySigkillIsRemovedByTheNextRun) {
     if (name.find(".m.tif.tmp") == 0) stale = name;
   ASSERT_FALSE(stale.empty()) << "SIGKILL left no temporary to clean up";
   std::string rerun;
-  ASSERT_EQ(RunCommand(CliPath() + " build " + frames + " -o " + tmp.Join("m.tif") + " --mode direct --ground-alt 0 --resolution 0.5",
+  ASSERT_EQ(RunCommand(CliPath() + " build " + frames + " -o " + tmp.Join("m.tif") +
+                           " --mode direct --ground-alt 0 --resolution 0.5",
                        &rerun),
             0)
       << rerun;
-  EXPECT_NE(rerun.find("removed " + tmp.Join(stale) + ", a temporary file left by a killed run"), std::string::npos)
+  EXPECT_NE(rerun.find("removed " + tmp.Join(stale) + ", a temporary file left by a killed run"),
+            std::string::npos)
       << rerun;
-  for (const std::string& name : Listing(tmp.path())) EXPECT_EQ(name.find(".tmp"), std::string::npos) << name;
+  for (const std::string& name : Listing(tmp.path()))
+    EXPECT_EQ(name.find(".tmp"), std::string::npos) << name;
 }
 
 // SIGKILL once the SfM result is cached (the ortho stage is running): the
@@ -249,13 +269,17 @@ TEST(Cli, RerunAfterSigkillResumesFromTheWorkFolder) {
   const std::string frames = CopyFrames(tmp, 3);
   const std::string build = CliPath() + " build " + frames + " --resolution 0.05";
   std::string clean_log;
-  ASSERT_EQ(RunCommand(build + " -o " + tmp.Join("clean.tif") + " --work " + tmp.Join("clean.work"), &clean_log), 0)
+  ASSERT_EQ(RunCommand(build + " -o " + tmp.Join("clean.tif") + " --work " + tmp.Join("clean.work"),
+                       &clean_log),
+            0)
       << clean_log;
   const std::string work = tmp.Join("work");
   std::string log;
-  RunCommand("(" + build + " -o " + tmp.Join("m.tif") + " --work " + work + " & pid=$!; for i in $(seq 1200); do " +
-                 "test -e " + work + "/sfm/result.bin && break; sleep 0.05; done; kill -KILL $pid; wait $pid; echo rc=$?)",
-             &log);
+  RunCommand(
+      "(" + build + " -o " + tmp.Join("m.tif") + " --work " + work +
+          " & pid=$!; for i in $(seq 1200); do " + "test -e " + work +
+          "/sfm/result.bin && break; sleep 0.05; done; kill -KILL $pid; wait $pid; echo rc=$?)",
+      &log);
   ASSERT_NE(log.find("rc=137"), std::string::npos) << log;
   ASSERT_FALSE(fs::exists(tmp.Join("m.tif"))) << "killed too late: " << log;
   std::string rerun;

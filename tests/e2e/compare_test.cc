@@ -8,10 +8,10 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "pipeline/prepare.h"
-#include "sim/simulator.h"
 #include "io/image_io.h"
 #include "pipeline/compare.h"
+#include "pipeline/prepare.h"
+#include "sim/simulator.h"
 #include "tests/testing/testing.h"
 
 namespace evortho {
@@ -87,8 +87,7 @@ TEST_F(CompareE2eTest, TablesAndFigureAreWritten) {
   EXPECT_NE(md.find("**"), std::string::npos);  // a best value in bold
   // Absolute geometry beside the seeds' metrics: the scale of the
   // reference -> mosaic similarity and the median shift before any fit.
-  EXPECT_NE(md.find("| Absolute median shift (patches matched) | Scale (ppm) |"),
-            std::string::npos)
+  EXPECT_NE(md.find("| Absolute median shift (patches matched) | Scale (ppm) |"), std::string::npos)
       << md;
   const std::string csv = testing::ReadTextFile(s.csv_path);
   EXPECT_EQ(csv.rfind("Sequence,Type,PSNR Color [dB]", 0), 0u) << csv;
@@ -136,10 +135,10 @@ TEST_F(CompareE2eTest, EvalCliReportsRegistrationFailureAsAResult) {
   WriteImageAtomic(dir_->Join("flat.png"), flat);
   const std::string json = dir_->Join("fail.json");
   std::string out;
-  const int rc = testing::RunCommand(testing::CliPath() + " eval " + dir_->Join("flat.png") +
-                                         " --reference " + dir_->Join("seq/truth/world.tif") +
-                                         " --auto --json " + json,
-                                     &out);
+  const int rc =
+      testing::RunCommand(testing::CliPath() + " eval " + dir_->Join("flat.png") + " --reference " +
+                              dir_->Join("seq/truth/world.tif") + " --auto --json " + json,
+                          &out);
   EXPECT_EQ(rc, 0) << out;
   const auto j = nlohmann::json::parse(testing::ReadTextFile(json));
   EXPECT_EQ(j["status"], "registration_failed");

@@ -67,7 +67,8 @@ BuildChecksums BuildAndHash(const CallContext& context, const ReproScene& scene,
   BuildOptions o;
   o.ortho.resolution_m = 0.1;
   o.work_dir = dir + "/work";
-  const BuildSummary s = BuildMosaicFromFrames(context, o, scene.camera, scene.frames, dir + "/m.tif");
+  const BuildSummary s =
+      BuildMosaicFromFrames(context, o, scene.camera, scene.frames, dir + "/m.tif");
   BuildChecksums c;
   c.mosaic = HashMosaic(dir + "/m.tif");
   c.report = ReportWithoutTimings(s.report_json_path);

@@ -109,7 +109,8 @@ TEST_F(Resume, SecondBuildResumesAndDamagedCachesAreRecomputed) {
   EXPECT_TRUE(again.summary.resumed.matches);
   EXPECT_GT(again.summary.resumed.saved_seconds, 0);
   EXPECT_NE(again.log.find("resumed: features 12/12, matches "), std::string::npos) << again.log;
-  EXPECT_NE(again.log.find("SfM from " + dir + "/work/sfm/result.bin"), std::string::npos) << again.log;
+  EXPECT_NE(again.log.find("SfM from " + dir + "/work/sfm/result.bin"), std::string::npos)
+      << again.log;
   EXPECT_EQ(again.log.find("[bundle]"), std::string::npos) << "SfM ran again:\n" << again.log;
   EXPECT_EQ(again.mosaic, clean_->mosaic);
   EXPECT_EQ(again.report, clean_->report);
@@ -132,7 +133,8 @@ TEST_F(Resume, SecondBuildResumesAndDamagedCachesAreRecomputed) {
   const Build b = RunBuild(*scene_, dir);
   EXPECT_FALSE(b.summary.resumed.sfm);
   EXPECT_FALSE(b.summary.resumed.matches);
-  EXPECT_NE(b.log.find("W [sfm] ignoring the SfM cache " + result + " (length"), std::string::npos) << b.log;
+  EXPECT_NE(b.log.find("W [sfm] ignoring the SfM cache " + result + " (length"), std::string::npos)
+      << b.log;
   EXPECT_NE(b.log.find("W [matching] ignoring the match cache " + matches + " (checksum mismatch)"),
             std::string::npos)
       << b.log;

@@ -43,9 +43,10 @@ TEST(Soak, RepeatedBuildsInOneProcessAreEqualAndDoNotGrow) {
       EXPECT_EQ(c.report, first.report) << "run " << run;
     }
   }
-  const std::string figures = Str() << "heap in use " << heap_first / 1048576.0 << " -> "
-                                    << heap_last / 1048576.0 << " MB, RSS " << rss_first / 1048576.0
-                                    << " -> " << rss_last / 1048576.0 << " MB after run 1 -> " << kRuns;
+  const std::string figures = Str()
+                              << "heap in use " << heap_first / 1048576.0 << " -> "
+                              << heap_last / 1048576.0 << " MB, RSS " << rss_first / 1048576.0
+                              << " -> " << rss_last / 1048576.0 << " MB after run 1 -> " << kRuns;
   // A leak grows the heap in use. The RSS also carries the arenas glibc
   // creates for OpenMP threads as they contend: a one-time step of up to
   // ~5 % after the first run, then flat (bench/soak_bench, 50 runs).
@@ -88,7 +89,8 @@ class BuildLog : public ProgressSink {
       : dir_(std::move(dir)), cancel_at_(std::move(cancel_at)) {}
   void Log(LogLevel level, const std::string& stage, const std::string& message) override {
     std::string masked = message;
-    for (size_t at; (at = masked.find(dir_)) != std::string::npos;) masked.replace(at, dir_.size(), "DIR");
+    for (size_t at; (at = masked.find(dir_)) != std::string::npos;)
+      masked.replace(at, dir_.size(), "DIR");
     masked = std::regex_replace(masked, std::regex("[0-9]+"), "#");
     std::lock_guard<std::mutex> lock(mutex_);
     raw_.push_back(stage + ": " + message);
@@ -142,7 +144,8 @@ class StraySink : public ProgressSink {
   }
   std::string Report() const {
     std::lock_guard<std::mutex> lock(mutex_);
-    std::string r = std::to_string(polls_) + " cancellation polls, " + std::to_string(lines_.size()) + " lines";
+    std::string r =
+        std::to_string(polls_) + " cancellation polls, " + std::to_string(lines_.size()) + " lines";
     for (size_t i = 0; i < lines_.size() && i < 10; ++i) r += "\n  " + lines_[i];
     return r;
   }
@@ -237,8 +240,10 @@ TEST_F(ContextBuilds, ConcurrentBuildsKeepTheirOwnLogs) {
   EXPECT_EQ(b.log->Masked(), alone_log_->Masked());
   EXPECT_EQ(a.log->Stages(), alone_log_->Stages());
   EXPECT_EQ(b.log->Stages(), alone_log_->Stages());
-  for (const std::string& line : a.log->Raw()) EXPECT_EQ(line.find(b.dir + "/"), std::string::npos) << line;
-  for (const std::string& line : b.log->Raw()) EXPECT_EQ(line.find(a.dir + "/"), std::string::npos) << line;
+  for (const std::string& line : a.log->Raw())
+    EXPECT_EQ(line.find(b.dir + "/"), std::string::npos) << line;
+  for (const std::string& line : b.log->Raw())
+    EXPECT_EQ(line.find(a.dir + "/"), std::string::npos) << line;
   EXPECT_TRUE(stray_->Untouched()) << stray_->Report();
 }
 

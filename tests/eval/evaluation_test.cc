@@ -58,8 +58,7 @@ TEST(EvaluationTest, PhaseCorrelationSignIsMosaicDisplacement) {
   cv::Mat valid(ref.size(), CV_8U, cv::Scalar(255));
   valid(cv::Rect(0, 0, 256, 2)).setTo(0);
   valid(cv::Rect(0, 0, 3, 256)).setTo(0);
-  const LocalShiftStats st =
-      MeasureLocalShifts(LocalShiftOptions(), ref, {}, mos, valid, nullptr);
+  const LocalShiftStats st = MeasureLocalShifts(LocalShiftOptions(), ref, {}, mos, valid, nullptr);
   ASSERT_GT(st.patches_used, 5);
   EXPECT_NEAR(st.mean_dx_px, 3.0, 0.05);
   EXPECT_NEAR(st.mean_dy_px, 2.0, 0.05);
@@ -127,8 +126,7 @@ EvalSummary EvaluateSimilarMosaic(const SimilarityCase& k, testing::TempDir* dir
   const int margin = k.ref_px / 4, world_px = k.ref_px + 2 * margin;
   const cv::Mat world = ColourNoiseTexture({world_px, world_px}, 7);
   const GeoTransform world_gt = {500000.0, gsd, 0, 4000000.0, 0, -gsd};
-  const GeoTransform ref_gt = {500000.0 + margin * gsd, gsd, 0, 4000000.0 - margin * gsd, 0,
-                               -gsd};
+  const GeoTransform ref_gt = {500000.0 + margin * gsd, gsd, 0, 4000000.0 - margin * gsd, 0, -gsd};
   GeoTiffWriterOptions wo;
   wo.alpha = false;
   WriteGeoTiff(dir->Join("ref.tif"), world(cv::Rect(margin, margin, k.ref_px, k.ref_px)), ref_gt,
@@ -149,8 +147,8 @@ EvalSummary EvaluateSimilarMosaic(const SimilarityCase& k, testing::TempDir* dir
     }
   cv::Mat mos, alpha;
   cv::remap(world, mos, map_x, map_y, cv::INTER_CUBIC, cv::BORDER_CONSTANT);
-  cv::remap(cv::Mat(world.size(), CV_8U, cv::Scalar(255)), alpha, map_x, map_y,
-            cv::INTER_NEAREST, cv::BORDER_CONSTANT, cv::Scalar(0));
+  cv::remap(cv::Mat(world.size(), CV_8U, cv::Scalar(255)), alpha, map_x, map_y, cv::INTER_NEAREST,
+            cv::BORDER_CONSTANT, cv::Scalar(0));
   cv::Mat bgra;
   cv::merge(std::vector<cv::Mat>{mos, alpha}, bgra);
   wo.alpha = true;
@@ -223,10 +221,8 @@ TEST(EvaluationTest, NoOverlapIsARegistrationFailure) {
   const cv::Mat img = ColourNoiseTexture({64, 64}, 4);
   GeoTiffWriterOptions wo;
   wo.alpha = false;
-  WriteGeoTiff(dir.Join("a.tif"), img, {500000.0, 0.1, 0, 4000000.0, 0, -0.1},
-               "EPSG:32633", wo);
-  WriteGeoTiff(dir.Join("b.tif"), img, {600000.0, 0.1, 0, 4000000.0, 0, -0.1},
-               "EPSG:32633", wo);
+  WriteGeoTiff(dir.Join("a.tif"), img, {500000.0, 0.1, 0, 4000000.0, 0, -0.1}, "EPSG:32633", wo);
+  WriteGeoTiff(dir.Join("b.tif"), img, {600000.0, 0.1, 0, 4000000.0, 0, -0.1}, "EPSG:32633", wo);
   const EvalSummary s = EvaluateFiles(EvalOptions(), dir.Join("a.tif"), dir.Join("b.tif"));
   EXPECT_EQ(s.status, "registration_failed");
   EXPECT_NE(s.reason.find("overlap"), std::string::npos);

@@ -6,8 +6,8 @@
 
 #include <cmath>
 
-#include <Eigen/Geometry>
 #include <gtest/gtest.h>
+#include <Eigen/Geometry>
 
 #include "core/error.h"
 
@@ -22,9 +22,8 @@ Scene MakeBlock(int n) {
     im.name = "f" + std::to_string(i) + ".png";
     // A 4 x n/4 grid at 40 m, yawed per image, nadir-looking.
     const Eigen::Vector3d centre(10.0 * (i % 4), 12.0 * (i / 4), 40.0 + 0.3 * i);
-    const Eigen::Quaterniond world_from_cam =
-        Eigen::AngleAxisd(0.1 * i, Eigen::Vector3d::UnitZ()) *
-        Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX());
+    const Eigen::Quaterniond world_from_cam = Eigen::AngleAxisd(0.1 * i, Eigen::Vector3d::UnitZ()) *
+                                              Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX());
     im.cam_from_world.rotation = world_from_cam.conjugate();
     im.cam_from_world.translation = -(im.cam_from_world.rotation * centre);
     im.pose_source = PoseSource::kGiven;
@@ -137,8 +136,7 @@ TEST(PoseEvaluation, ScaleAndHeightErrorsAreAbsoluteNotAfterFit) {
   EXPECT_LT(s.after_similarity.centre_max_m, 1e-9);
   EXPECT_NEAR(s.after_similarity.height_bias_m, 0.0, 1e-9);
   const std::string report = s.BriefReport();
-  EXPECT_EQ(report.rfind("absolute (no fit): 16/16 images compared: centre RMSE", 0), 0u)
-      << report;
+  EXPECT_EQ(report.rfind("absolute (no fit): 16/16 images compared: centre RMSE", 0), 0u) << report;
   EXPECT_NE(report.find("layout scale (similarity truth -> estimate, not applied): 0.885"),
             std::string::npos)
       << report;

@@ -28,9 +28,10 @@ std::string MakeFrames(const TempDir& tmp) {
     geo += name + ",39.95," + std::to_string(-75.19 + 1e-4 * i) + ",100\n";
   }
   WriteTextFile(dir + "/geo.csv", geo);
-  WriteTextFile(dir + "/camera.yaml",
-                "cam0: {camera_model: pinhole, intrinsics: [70, 70, 40, 30], distortion_model: none, "
-                "distortion_coeffs: [], resolution: [80, 60]}\n");
+  WriteTextFile(
+      dir + "/camera.yaml",
+      "cam0: {camera_model: pinhole, intrinsics: [70, 70, 40, 30], distortion_model: none, "
+      "distortion_coeffs: [], resolution: [80, 60]}\n");
   return dir;
 }
 

@@ -41,8 +41,8 @@ TEST(RegistrationTest, FivePointsRecoverKnownWarp) {
   for (int y = 0; y <= 750; y += 50)
     for (int x = 0; x <= 1000; x += 50) {
       const Eigen::Vector2d p(x, y);
-      worst = std::max(worst, (ApplyHomography(fit.reference_from_mosaic, p) -
-                               ApplyHomography(h, p)).norm());
+      worst = std::max(
+          worst, (ApplyHomography(fit.reference_from_mosaic, p) - ApplyHomography(h, p)).norm());
     }
   EXPECT_LT(worst, 0.1);
   ASSERT_EQ(fit.residuals.size(), 5u);
@@ -54,8 +54,9 @@ TEST(RegistrationTest, FivePointsRecoverKnownWarp) {
 
 TEST(RegistrationTest, PointOffBy20PxIsNamed) {
   const Eigen::Matrix3d h = KnownWarp();
-  auto pairs = PairsFor(h, {{40, 30}, {950, 60}, {900, 700}, {70, 720},
-                            {480, 400}, {300, 150}, {700, 520}, {200, 600}});
+  auto pairs = PairsFor(
+      h,
+      {{40, 30}, {950, 60}, {900, 700}, {70, 720}, {480, 400}, {300, 150}, {700, 520}, {200, 600}});
   pairs[5].reference_px += Eigen::Vector2d(12, -16);  // 20 px off
   const HomographyFit fit = FitHomographyDlt(pairs, "test");
   for (const auto& r : fit.residuals) {
@@ -71,24 +72,21 @@ TEST(RegistrationTest, PointOffBy20PxIsNamed) {
 
 TEST(RegistrationTest, TooFewOrDegeneratePointsAreErrors) {
   const Eigen::Matrix3d h = KnownWarp();
-  EXPECT_THROW(FitHomographyDlt(PairsFor(h, {{0, 0}, {100, 0}, {0, 100}}), "p.csv"),
-               Error);
+  EXPECT_THROW(FitHomographyDlt(PairsFor(h, {{0, 0}, {100, 0}, {0, 100}}), "p.csv"), Error);
   // Duplicates are not usable: 5 pairs, 3 distinct.
-  EXPECT_THROW(FitHomographyDlt(PairsFor(h, {{0, 0}, {100, 0}, {0, 100},
-                                             {0, 0}, {100, 0}}), "p.csv"),
-               Error);
+  EXPECT_THROW(
+      FitHomographyDlt(PairsFor(h, {{0, 0}, {100, 0}, {0, 100}, {0, 0}, {100, 0}}), "p.csv"),
+      Error);
   // All collinear.
   try {
-    FitHomographyDlt(PairsFor(h, {{0, 0}, {10, 10}, {20, 20}, {30, 30}, {50, 50}}),
-                     "p.csv");
+    FitHomographyDlt(PairsFor(h, {{0, 0}, {10, 10}, {20, 20}, {30, 30}, {50, 50}}), "p.csv");
     FAIL() << "collinear points accepted";
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("collinear"), std::string::npos) << e.what();
     EXPECT_EQ(e.file(), "p.csv");
   }
   // Four points, three of them collinear.
-  EXPECT_THROW(FitHomographyDlt(PairsFor(h, {{0, 0}, {50, 0}, {100, 0}, {30, 80}}),
-                                "p.csv"),
+  EXPECT_THROW(FitHomographyDlt(PairsFor(h, {{0, 0}, {50, 0}, {100, 0}, {30, 80}}), "p.csv"),
                Error);
 }
 
@@ -148,8 +146,7 @@ TEST(RegistrationTest, AutoRecoversKnownWarp) {
   for (int i = 0; i < 3; ++i)
     for (int k = 0; k < 3; ++k) hcv.at<double>(i, k) = h(i, k);
   cv::Mat mosaic;
-  cv::warpPerspective(ref, mosaic, hcv, {900, 700},
-                      cv::INTER_LINEAR | cv::WARP_INVERSE_MAP);
+  cv::warpPerspective(ref, mosaic, hcv, {900, 700}, cv::INTER_LINEAR | cv::WARP_INVERSE_MAP);
   RegistrationOptions o;
   o.method = RegistrationMethod::kAuto;
   o.auto_options.coarse_max_px = 400;  // exercise the full-resolution refinement
@@ -157,11 +154,11 @@ TEST(RegistrationTest, AutoRecoversKnownWarp) {
   ASSERT_TRUE(reg.ok) << reg.failure_reason;
   EXPECT_GE(reg.inliers, 50);
   double worst = 0;
-  for (const Eigen::Vector2d& p : {Eigen::Vector2d(100, 100), Eigen::Vector2d(800, 120),
-                                  Eigen::Vector2d(450, 350), Eigen::Vector2d(150, 600),
-                                  Eigen::Vector2d(750, 600)})
-    worst = std::max(worst, (ApplyHomography(reg.reference_from_mosaic, p) -
-                             ApplyHomography(h, p)).norm());
+  for (const Eigen::Vector2d& p :
+       {Eigen::Vector2d(100, 100), Eigen::Vector2d(800, 120), Eigen::Vector2d(450, 350),
+        Eigen::Vector2d(150, 600), Eigen::Vector2d(750, 600)})
+    worst = std::max(
+        worst, (ApplyHomography(reg.reference_from_mosaic, p) - ApplyHomography(h, p)).norm());
   EXPECT_LT(worst, 0.5);
 }
 
@@ -172,8 +169,7 @@ TEST(RegistrationTest, AutoOnUnrelatedImagesFailsAsAResult) {
   o.method = RegistrationMethod::kAuto;
   const Registration reg = Register(o, MakeEvalRaster(a), MakeEvalRaster(b));
   EXPECT_FALSE(reg.ok);
-  EXPECT_NE(reg.failure_reason.find("matches"), std::string::npos)
-      << reg.failure_reason;
+  EXPECT_NE(reg.failure_reason.find("matches"), std::string::npos) << reg.failure_reason;
 }
 
 TEST(RegistrationTest, GeoNeedsGeoreferencing) {

@@ -5,8 +5,8 @@
 #include <opencv2/imgproc.hpp>
 
 #include "core/error.h"
-#include "io/geotiff.h"
 #include "eval/evaluation.h"
+#include "io/geotiff.h"
 #include "tests/ortho/colour_texture.h"
 #include "tests/testing/testing.h"
 
@@ -43,7 +43,7 @@ TEST(ShiftByHeight, RoofPatchesCarryTheRoofShiftGroundPatchesNone) {
   const HeightShiftStats hs =
       MeasureLocalShiftsByHeight(o, rc.reference, {}, rc.mosaic, {}, rc.heights, 1.0, &gt);
   ASSERT_TRUE(hs.measured);
-  EXPECT_DOUBLE_EQ(hs.ground_m, 100.0);  // 75 % of the area is ground
+  EXPECT_DOUBLE_EQ(hs.ground_m, 100.0);         // 75 % of the area is ground
   EXPECT_EQ(hs.elevated.patches_textured, 16);  // 4 x 4 patches of 64 px on the roof
   EXPECT_EQ(hs.rest.patches_textured, 64 - 16);
   ASSERT_GT(hs.elevated.patches_used, 12);
@@ -71,8 +71,7 @@ TEST(ShiftByHeight, EvaluateFilesWithAReferenceDsm) {
   cv::resize(rc.heights, h, {128, 128}, 0, 0, cv::INTER_AREA);
   cv::Mat hf;
   h.convertTo(hf, CV_32F);
-  WriteGeoTiff(dir.Join("dsm.tif"), hf, {500000.0, 0.2, 0, 4000000.0, 0, -0.2}, "EPSG:32633",
-               wo);
+  WriteGeoTiff(dir.Join("dsm.tif"), hf, {500000.0, 0.2, 0, 4000000.0, 0, -0.2}, "EPSG:32633", wo);
   EvalOptions o;
   o.dsm_ref_path = dir.Join("dsm.tif");
   const EvalSummary s = EvaluateFiles(o, dir.Join("mosaic.tif"), dir.Join("ref.tif"));
@@ -84,8 +83,7 @@ TEST(ShiftByHeight, EvaluateFilesWithAReferenceDsm) {
   EXPECT_EQ(j["local_shifts_by_height"]["elevated"]["patches_textured"], 16);
   EXPECT_NE(EvalSummaryText(s).find("elevated: "), std::string::npos);
   // A DSM that does not cover the reference is a data error.
-  WriteGeoTiff(dir.Join("far.tif"), hf, {600000.0, 0.2, 0, 4000000.0, 0, -0.2}, "EPSG:32633",
-               wo);
+  WriteGeoTiff(dir.Join("far.tif"), hf, {600000.0, 0.2, 0, 4000000.0, 0, -0.2}, "EPSG:32633", wo);
   o.dsm_ref_path = dir.Join("far.tif");
   EXPECT_THROW(EvaluateFiles(o, dir.Join("mosaic.tif"), dir.Join("ref.tif")), Error);
 }

@@ -3,8 +3,8 @@
 #include <cmath>
 #include <random>
 
-#include <Eigen/Dense>
 #include <gtest/gtest.h>
+#include <Eigen/Dense>
 #include <opencv2/imgproc.hpp>
 
 #include "core/error.h"
@@ -127,7 +127,8 @@ TEST(Fusion, GlpHandComputed) {
     const double g = cov / (sw[0] * sw[0]);
     const int y = 3, x = 4;
     const double expect = std::clamp(
-        rgb_low.at<cv::Vec3f>(y, x)[k] + g * (pm.at<float>(y, x) - pm_low.at<float>(y, x)), 0.0, 1.0);
+        rgb_low.at<cv::Vec3f>(y, x)[k] + g * (pm.at<float>(y, x) - pm_low.at<float>(y, x)), 0.0,
+        1.0);
     EXPECT_NEAR(out.at<cv::Vec3f>(y, x)[k], expect, 1e-4);
   }
 }
@@ -173,7 +174,8 @@ TEST(Fusion, NightKeepsCleanRgbAndDenoisesWithEvents) {
   cv::Mat lamp(h, w, CV_32F);
   for (int y = 0; y < h; ++y)
     for (int x = 0; x < w; ++x)
-      lamp.at<float>(y, x) = 0.2f + 1.6f * std::exp(-((x - 20.f) * (x - 20.f) + (y - 30.f) * (y - 30.f)) / 800.f);
+      lamp.at<float>(y, x) =
+          0.2f + 1.6f * std::exp(-((x - 20.f) * (x - 20.f) + (y - 30.f) * (y - 30.f)) / 800.f);
   cv::Mat lit;
   cv::merge(std::vector<cv::Mat>{tex.mul(lamp), tex.mul(lamp), tex.mul(lamp)}, lit);
   in.rgb = lit;

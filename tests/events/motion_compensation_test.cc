@@ -7,7 +7,8 @@
 namespace evortho {
 namespace {
 
-std::vector<ImuRateSample> ConstantRate(const Eigen::Vector3d& w, double t0, double t1, double hz = 400) {
+std::vector<ImuRateSample> ConstantRate(const Eigen::Vector3d& w, double t0, double t1,
+                                        double hz = 400) {
   std::vector<ImuRateSample> imu;
   for (double t = t0; t <= t1 + 1e-9; t += 1 / hz) imu.push_back({t, w});
   return imu;

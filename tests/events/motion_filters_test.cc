@@ -34,8 +34,8 @@ TEST(RotationFilter, DropsTurnWithGuard) {
   EXPECT_NEAR(spans[0].t0_s, 5.0 - 0.0025 - 0.2, 1e-9);
   EXPECT_NEAR(spans[0].t1_s, 6.0 + 0.0025 + 0.2, 1e-9);
   EXPECT_TRUE(InSpans(spans, 5.5));
-  EXPECT_TRUE(InSpans(spans, 4.85));   // guard before
-  EXPECT_TRUE(InSpans(spans, 6.15));   // guard after
+  EXPECT_TRUE(InSpans(spans, 4.85));  // guard before
+  EXPECT_TRUE(InSpans(spans, 6.15));  // guard after
   EXPECT_FALSE(InSpans(spans, 4.7));
   EXPECT_FALSE(InSpans(spans, 6.3));
   // Norm, not a single axis: 0.3 on two axes is 0.42 > 0.4.
@@ -64,9 +64,8 @@ constexpr double kDeg = M_PI / 180;
 // roll and pitch (A = amplitude_deg) and on yaw (0.3 A, yaw vibrates less),
 // random phases per tone and axis; white noise of `noise_density`
 // (rad/s/sqrt(Hz)) and a constant bias; plus `yaw_rate(t)` on z.
-std::vector<ImuRateSample> VibratingImu(const std::vector<double>& tones_hz,
-                                        double amplitude_deg, double duration_s,
-                                        uint32_t seed,
+std::vector<ImuRateSample> VibratingImu(const std::vector<double>& tones_hz, double amplitude_deg,
+                                        double duration_s, uint32_t seed,
                                         const std::function<double(double)>& yaw_rate) {
   std::mt19937 rng(seed);
   std::uniform_real_distribution<double> phase(0, 2 * M_PI);
@@ -88,8 +87,8 @@ std::vector<ImuRateSample> VibratingImu(const std::vector<double>& tones_hz,
       const double w = 2 * M_PI * tones_hz[k];
       for (int a = 0; a < 3; ++a) {
         // d/dt of A sin(w t + phase): the rate of a small-angle vibration.
-        s.omega_rad_s[a] += scale[a] * amplitude_deg * kDeg * w *
-                            std::cos(w * s.t_s + phases[k][a]);
+        s.omega_rad_s[a] +=
+            scale[a] * amplitude_deg * kDeg * w * std::cos(w * s.t_s + phases[k][a]);
       }
     }
     s.omega_rad_s += bias + sigma * Eigen::Vector3d(n01(rng), n01(rng), n01(rng));
@@ -103,8 +102,7 @@ double MaxOf(const std::vector<double>& v) {
   return v.empty() ? 0 : *std::max_element(v.begin(), v.end());
 }
 
-const std::vector<std::vector<double>> kVibrationCases = {
-    {10}, {17}, {30}, {10, 17, 30}};
+const std::vector<std::vector<double>> kVibrationCases = {{10}, {17}, {30}, {10, 17, 30}};
 
 TEST(RotationFilter, MotorVibrationOnAStraightLineIsNotRejected) {
   const auto straight = [](double) { return 0.0; };
@@ -130,8 +128,7 @@ TEST(RotationFilter, MotorVibrationOnAStraightLineIsNotRejected) {
   // Any single frequency in the 10-30 Hz band, with margin.
   for (double f = 10; f <= 30; f += 0.5) {
     const auto imu = VibratingImu({f}, 0.2, 4, 3, straight);
-    EXPECT_LT(MaxOf(ComputeRotationRates(RotationFilterOptions(), imu).filtered_rad_s),
-              0.5 * 0.4)
+    EXPECT_LT(MaxOf(ComputeRotationRates(RotationFilterOptions(), imu).filtered_rad_s), 0.5 * 0.4)
         << f << " Hz";
   }
 }
@@ -212,9 +209,10 @@ TEST(FilterDiagnostics, VerdictAndMessageNameCountsPercentilesAndFlags) {
   }
   EXPECT_EQ(JudgeFilterDrops(st), FilterDropVerdict::kMostDropped);
   const std::string m = FilterDropMessage(st, RotationFilterOptions(), AltitudeFilterOptions());
-  for (const char* want : {"30 of 100", "rotation 60", "altitude 10", "p50/p90/p99 = 0.50/0.89/0.98",
-                           "p5/p50/p95 = 5.00/50.00/94.00", "--max-rate", "--rotation-window",
-                           "--no-rotation-filter", "--min-agl", "--no-altitude-filter", "0.25 s"}) {
+  for (const char* want :
+       {"30 of 100", "rotation 60", "altitude 10", "p50/p90/p99 = 0.50/0.89/0.98",
+        "p5/p50/p95 = 5.00/50.00/94.00", "--max-rate", "--rotation-window", "--no-rotation-filter",
+        "--min-agl", "--no-altitude-filter", "0.25 s"}) {
     EXPECT_NE(m.find(want), std::string::npos) << want << "\n" << m;
   }
   st.kept_frames = 0;
@@ -228,7 +226,6 @@ TEST(FilterDiagnostics, VerdictAndMessageNameCountsPercentilesAndFlags) {
   EXPECT_NE(m2.find("none seen"), std::string::npos) << m2;
   EXPECT_EQ(m2.find("--max-rate"), std::string::npos) << m2;  // rotation dropped nothing
 }
-
 
 TEST(AltitudeFilter, RangeWithLatencyAndGnssFallback) {
   // Climb at 2 m/s from 0 to 40 m AGL over 20 s. The range finder reports

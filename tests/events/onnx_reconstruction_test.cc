@@ -49,18 +49,20 @@ class Pb {
 
 Pb ValueInfo(const std::string& name, const std::vector<int64_t>& dims) {
   Pb shape;
-  for (int64_t d : dims) shape.Msg(1, Pb().Varint(1, d));      // dim { dim_value }
+  for (int64_t d : dims) shape.Msg(1, Pb().Varint(1, d));  // dim { dim_value }
   Pb tensor_type;
-  tensor_type.Varint(1, 1).Msg(2, shape);                      // elem_type FLOAT, shape
-  return Pb().Bytes(1, name).Msg(2, Pb().Msg(1, tensor_type)); // name, type.tensor_type
+  tensor_type.Varint(1, 1).Msg(2, shape);                       // elem_type FLOAT, shape
+  return Pb().Bytes(1, name).Msg(2, Pb().Msg(1, tensor_type));  // name, type.tensor_type
 }
 
-Pb Tensor(const std::string& name, const std::vector<int64_t>& dims, const std::vector<float>& values) {
+Pb Tensor(const std::string& name, const std::vector<int64_t>& dims,
+          const std::vector<float>& values) {
   Pb t;
   for (int64_t d : dims) t.Varint(1, d);
   t.Varint(2, 1);  // FLOAT
   t.Bytes(8, name);
-  t.Bytes(9, std::string(reinterpret_cast<const char*>(values.data()), values.size() * sizeof(float)));
+  t.Bytes(9,
+          std::string(reinterpret_cast<const char*>(values.data()), values.size() * sizeof(float)));
   return t;
 }
 
@@ -93,9 +95,9 @@ std::string TinyRecurrentModel(int bins, int h, int w) {
   graph.Msg(12, ValueInfo("image", {1, 1, h, w}));
   graph.Msg(12, ValueInfo("state_out", {1, 1, h, w}));
   Pb model;
-  model.Varint(1, 7);                                        // ir_version
-  model.Bytes(2, "evortho-test");                            // producer_name
-  model.Msg(8, Pb().Bytes(1, "").Varint(2, 11));             // opset 11
+  model.Varint(1, 7);                             // ir_version
+  model.Bytes(2, "evortho-test");                 // producer_name
+  model.Msg(8, Pb().Bytes(1, "").Varint(2, 11));  // opset 11
   model.Msg(7, graph);
   return model.str();
 }
@@ -123,7 +125,7 @@ TEST(OnnxReconstruction, TinyRecurrentModelMatchesIndependentEvaluation) {
   o.voxel_bins = bins;
   o.onnx_state_channels = 1;
   auto r = MakeReconstructor(o, w, h);
-  std::vector<Event> ev = {Ev(0, 1, 1, 1),    Ev(300, 2, 1, 0), Ev(700, 1, 1, 1),
+  std::vector<Event> ev = {Ev(0, 1, 1, 1),    Ev(300, 2, 1, 0),  Ev(700, 1, 1, 1),
                            Ev(1100, 4, 3, 1), Ev(1500, 1, 1, 0), Ev(1900, 5, 0, 1)};
   r->AddEvents(ev.data(), ev.size());
   const cv::Mat out = r->Render(2000);
@@ -142,7 +144,8 @@ TEST(OnnxReconstruction, TinyRecurrentModelMatchesIndependentEvaluation) {
     }
   }
   for (int y = 0; y < h; ++y)
-    for (int x = 0; x < w; ++x) EXPECT_NEAR(out.at<float>(y, x), image[y * w + x], 1e-4) << x << "," << y;
+    for (int x = 0; x < w; ++x)
+      EXPECT_NEAR(out.at<float>(y, x), image[y * w + x], 1e-4) << x << "," << y;
   EXPECT_NE(out.at<float>(1, 1), 0.f);
 }
 

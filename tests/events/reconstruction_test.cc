@@ -57,7 +57,8 @@ TEST(Hpf, ZeroCutoffIntegratesLogIntensity) {
 // sensor at v px/s, sampled every 0.5 ms, one event per threshold crossing.
 std::vector<Event> SlidingTextureEvents(double v_px_s, double c) {
   auto texture = [](double x) {
-    return 0.6 * std::sin(0.21 * x) + 0.4 * std::sin(0.53 * x + 1.0) + 0.3 * std::sin(1.1 * x + 2.0);
+    return 0.6 * std::sin(0.21 * x) + 0.4 * std::sin(0.53 * x + 1.0) +
+           0.3 * std::sin(1.1 * x + 2.0);
   };
   std::vector<Event> ev;
   std::vector<double> ref(64);
@@ -66,8 +67,14 @@ std::vector<Event> SlidingTextureEvents(double v_px_s, double c) {
     const double t = k * 0.0005;
     for (int x = 0; x < 64; ++x) {
       const double l = texture(x - v_px_s * t);
-      while (l - ref[x] >= c) { ref[x] += c; ev.push_back(Ev(std::llround(t * 1e6), x, 0, 1)); }
-      while (ref[x] - l >= c) { ref[x] -= c; ev.push_back(Ev(std::llround(t * 1e6), x, 0, 0)); }
+      while (l - ref[x] >= c) {
+        ref[x] += c;
+        ev.push_back(Ev(std::llround(t * 1e6), x, 0, 1));
+      }
+      while (ref[x] - l >= c) {
+        ref[x] -= c;
+        ev.push_back(Ev(std::llround(t * 1e6), x, 0, 0));
+      }
     }
   }
   return ev;
@@ -119,7 +126,8 @@ TEST(Hpf2, OnlyPastEventsAndOnlyFutureEventsAreMirrored) {
   r->AddEvents(ev.data(), ev.size());
   const cv::Mat out = r->Render(200000);
   const double a = kTwoPi * 1.0;
-  EXPECT_NEAR(out.at<float>(0, 0), 0.5 * (0.2 * std::exp(-a * 0.1) - 0.2 * std::exp(-a * 0.1)), 1e-5);
+  EXPECT_NEAR(out.at<float>(0, 0), 0.5 * (0.2 * std::exp(-a * 0.1) - 0.2 * std::exp(-a * 0.1)),
+              1e-5);
   // Pixel 1: the event at t itself is in the past; the one 50 ms later is
   // undone by the backward pass.
   EXPECT_NEAR(out.at<float>(0, 1), 0.5 * (0.2 - 0.2 * std::exp(-a * 0.05)), 1e-5);
@@ -207,10 +215,10 @@ TEST(VoxelGrid, BilinearAndNormalised) {
   const float* p = v.ptr<float>();
   // Raw non-zero cells {1, -0.5, -0.5}: mean 0, sd sqrt(0.5).
   const double sd = std::sqrt(0.5);
-  EXPECT_NEAR(p[0], 1.0 / sd, 1e-5);    // bin 0, pixel 0
-  EXPECT_NEAR(p[1], 0.0, 1e-7);         // bin 0, pixel 1
-  EXPECT_NEAR(p[3], -0.5 / sd, 1e-5);   // bin 1, pixel 1
-  EXPECT_NEAR(p[5], -0.5 / sd, 1e-5);   // bin 2, pixel 1
+  EXPECT_NEAR(p[0], 1.0 / sd, 1e-5);   // bin 0, pixel 0
+  EXPECT_NEAR(p[1], 0.0, 1e-7);        // bin 0, pixel 1
+  EXPECT_NEAR(p[3], -0.5 / sd, 1e-5);  // bin 1, pixel 1
+  EXPECT_NEAR(p[5], -0.5 / sd, 1e-5);  // bin 2, pixel 1
 }
 
 TEST(EventCount, CountsPerPixel) {

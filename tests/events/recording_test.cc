@@ -12,13 +12,13 @@
 
 #include "core/error.h"
 #include "events/bag_topics.h"
-#include "pipeline/prepare.h"
-#include "sim/simulator.h"
 #include "io/csv.h"
-#include "io/image_io.h"
 #include "io/event_reader.h"
 #include "io/gnss.h"
+#include "io/image_io.h"
 #include "io/kalibr.h"
+#include "pipeline/prepare.h"
+#include "sim/simulator.h"
 #include "tests/io/m3ed_writer.h"
 #include "tests/testing/sequence_bag.h"
 #include "tests/testing/testing.h"
@@ -70,7 +70,8 @@ class BagRecording : public ::testing::Test {
         cv::Mat d;
         cv::absdiff(ia, ib, d);
         const cv::Scalar m = cv::mean(d);
-        EXPECT_LE((m[0] + m[1] + m[2]) / ia.channels(), max_mean_abs_diff) << f << " " << a.GetString(r, 0);
+        EXPECT_LE((m[0] + m[1] + m[2]) / ia.channels(), max_mean_abs_diff)
+            << f << " " << a.GetString(r, 0);
       }
       const CsvTable ga = CsvTable::Read(dir_->Join("prep_seq") + "/" + f + "/geo.csv");
       const CsvTable gb = CsvTable::Read(prep + "/" + f + "/geo.csv");
@@ -112,12 +113,14 @@ TEST_F(BagRecording, HostClockIsAlignedFromTheTriggerPulses) {
   std::unique_ptr<Recording> rec = OpenRecording(bag, BagOptions(true).recording);
   const RecordingDescription d = rec->Describe();
   bool synced = false;
-  for (const std::string& n : d.notes) synced |= n.find("aligned from sync pulses") != std::string::npos;
+  for (const std::string& n : d.notes)
+    synced |= n.find("aligned from sync pulses") != std::string::npos;
   EXPECT_TRUE(synced);
   const std::vector<RecordingFrame> frames = rec->RgbFrames();
   const CsvTable truth = CsvTable::Read(dir_->Join("seq") + "/rgb/frames.csv");
   ASSERT_EQ(frames.size(), truth.NumRows());
-  for (size_t i = 0; i < frames.size(); ++i) EXPECT_NEAR(frames[i].t_s, truth.GetDouble(i, 1), 1e-8);
+  for (size_t i = 0; i < frames.size(); ++i)
+    EXPECT_NEAR(frames[i].t_s, truth.GetDouble(i, 1), 1e-8);
   const PrepareSummary s = Prepare(BagOptions(true), *rec, dir_->Join("prep_host"));
   EXPECT_EQ(s.kept, seq_summary_->kept);
   EXPECT_EQ(s.events_read, seq_summary_->events_read);
@@ -155,11 +158,13 @@ TEST_F(BagRecording, BayerFramesAreDetectedAndDemosaiced) {
     rec->RgbFrames();
     const cv::Mat rgb = rec->ReadRgb(5);
     ASSERT_EQ(rgb.channels(), 3);
-    const cv::Mat truth = ReadImage(dir_->Join("seq") + "/rgb/" +
-                                    CsvTable::Read(dir_->Join("seq") + "/rgb/frames.csv").GetString(5, 0));
+    const cv::Mat truth =
+        ReadImage(dir_->Join("seq") + "/rgb/" +
+                  CsvTable::Read(dir_->Join("seq") + "/rgb/frames.csv").GetString(5, 0));
     EXPECT_GT(cv::PSNR(rgb, truth), 25.0) << pattern;
     bool noted = false;
-    for (const std::string& n : rec->Describe().notes) noted |= n.find("Bayer") != std::string::npos;
+    for (const std::string& n : rec->Describe().notes)
+      noted |= n.find("Bayer") != std::string::npos;
     EXPECT_TRUE(noted) << pattern;
   }
 }
@@ -198,12 +203,13 @@ TEST_F(BagRecording, TruncatedBagIsReadUpToTheCut) {
     fs::resize_file(cut, static_cast<uintmax_t>(size * frac));
     std::unique_ptr<Recording> rec = OpenRecording(cut, BagOptions(false).recording);
     bool noted = false;
-    for (const std::string& n : rec->Describe().notes) noted |= n.find("truncated at byte") != std::string::npos;
+    for (const std::string& n : rec->Describe().notes)
+      noted |= n.find("truncated at byte") != std::string::npos;
     EXPECT_TRUE(noted) << frac;
-    EXPECT_LT(rec->RgbFrames().size(), CsvTable::Read(dir_->Join("seq") + "/rgb/frames.csv").NumRows());
+    EXPECT_LT(rec->RgbFrames().size(),
+              CsvTable::Read(dir_->Join("seq") + "/rgb/frames.csv").NumRows());
   }
 }
-
 
 Eigen::Matrix4d Matrix(const Rigid3d& b_from_a) {
   Eigen::Matrix4d m = Eigen::Matrix4d::Identity();
@@ -232,11 +238,12 @@ void WriteSequenceAsM3ed(const std::string& seq, const std::string& path) {
                              imu.GetDouble(r, imu.Column("az")));
   }
   const std::vector<KalibrCamera> cams = ReadKalibrCamchain(seq + "/calib.yaml");
-  d.event_calib = testing::M3edCalibData{cams[0].camera, DistortionModelName(cams[0].camera.distortion),
-                                         Eigen::Matrix4d::Identity()};
+  d.event_calib = testing::M3edCalibData{
+      cams[0].camera, DistortionModelName(cams[0].camera.distortion), Eigen::Matrix4d::Identity()};
   // T_to_prophesee_left = prophesee_left_from_cam.
-  d.frame_calib = testing::M3edCalibData{cams[1].camera, DistortionModelName(cams[1].camera.distortion),
-                                         Matrix(cams[1].cn_from_cnm1->Inverse())};
+  d.frame_calib =
+      testing::M3edCalibData{cams[1].camera, DistortionModelName(cams[1].camera.distortion),
+                             Matrix(cams[1].cn_from_cnm1->Inverse())};
   if (cams[0].cam_from_imu) d.imu_T_to_prophesee_left = Matrix(*cams[0].cam_from_imu);
   const GnssFile gnss = ReadGnssFile(seq + "/gnss.csv");
   for (const GnssSample& g : gnss.track) {
@@ -285,15 +292,20 @@ TEST_F(BagRecording, CommandLineInspectAndPrepareABag) {
   EXPECT_NE(out.find("unknown type: skipped"), std::string::npos) << out;
   EXPECT_NE(out.find("aligned from sync pulses"), std::string::npos) << out;
   // No calibration in a bag and no --calib: one line saying so, exit 1.
-  EXPECT_EQ(testing::RunCommand(cli + " -q prepare " + bag + " -o " + dir_->Join("prep_cli"), &out), 1) << out;
+  EXPECT_EQ(testing::RunCommand(cli + " -q prepare " + bag + " -o " + dir_->Join("prep_cli"), &out),
+            1)
+      << out;
   EXPECT_NE(out.find("--calib"), std::string::npos) << out;
-  ASSERT_EQ(testing::RunCommand(cli + " -q prepare " + bag + " --calib " + dir_->Join("seq") + "/calib.yaml -o " +
-                                    dir_->Join("prep_cli") + " --fusion mean --max-frames 3",
+  ASSERT_EQ(testing::RunCommand(cli + " -q prepare " + bag + " --calib " + dir_->Join("seq") +
+                                    "/calib.yaml -o " + dir_->Join("prep_cli") +
+                                    " --fusion mean --max-frames 3",
                                 &out),
             0)
       << out;
   EXPECT_EQ(CsvTable::Read(dir_->Join("prep_cli") + "/events/frames.csv").NumRows(), 3u);
-  EXPECT_NE(testing::RunCommand(cli + " prepare " + bag + " --topic imu=/nope -o " + dir_->Join("x"), &out), 0);
+  EXPECT_NE(testing::RunCommand(
+                cli + " prepare " + bag + " --topic imu=/nope -o " + dir_->Join("x"), &out),
+            0);
   EXPECT_NE(out.find("/nope"), std::string::npos) << out;
 }
 
@@ -307,8 +319,8 @@ BagTopic Topic(const std::string& name, RosType type) {
 
 TEST(BagTopics, DefaultsOverridesSingleOfTypeAndAmbiguity) {
   std::vector<BagTopic> topics = {Topic("/event_camera/events", RosType::kEventPacket),
-                                  Topic("/cam/a", RosType::kCompressedImage), Topic("/imu0", RosType::kImu),
-                                  Topic("/imu1", RosType::kImu)};
+                                  Topic("/cam/a", RosType::kCompressedImage),
+                                  Topic("/imu0", RosType::kImu), Topic("/imu1", RosType::kImu)};
   // Two IMUs and no default: ambiguous, the error lists both.
   try {
     ChooseBagTopics(topics, {}, "bag");

@@ -2,14 +2,13 @@
 
 #include <cmath>
 
-#include <Eigen/Geometry>
 #include <gtest/gtest.h>
+#include <Eigen/Geometry>
 
 namespace evortho {
 namespace {
 
-Camera MakeCamera(int w, int h, double f, DistortionModel model,
-                  std::array<double, 4> coeffs) {
+Camera MakeCamera(int w, int h, double f, DistortionModel model, std::array<double, 4> coeffs) {
   Camera c;
   c.width = w;
   c.height = h;
@@ -24,7 +23,8 @@ Camera MakeCamera(int w, int h, double f, DistortionModel model,
 
 Rigid3d Extrinsics() {
   // cam1_from_cam0: ~1 degree rotation, a few cm offset (the simulator rig).
-  const Eigen::Quaterniond q(Eigen::AngleAxisd(0.017, Eigen::Vector3d(0.3, -0.5, 0.8).normalized()));
+  const Eigen::Quaterniond q(
+      Eigen::AngleAxisd(0.017, Eigen::Vector3d(0.3, -0.5, 0.8).normalized()));
   return Rigid3d(q, Eigen::Vector3d(0.05, -0.03, 0.01));
 }
 
@@ -36,8 +36,8 @@ TEST(GroundPlaneRemap, MatchesPlaneHomographyForPinholes) {
   const cv::Mat map = GroundPlaneRemapMap(cam0, cam1, t10, d);
   // H = K1 (R + t n^T / d) K0^-1 with n = (0, 0, 1) in cam0.
   const Eigen::Vector3d n(0, 0, 1);
-  const Eigen::Matrix3d H = cam1.K() *
-      (t10.rotation.toRotationMatrix() + t10.translation * n.transpose() / d) *
+  const Eigen::Matrix3d H =
+      cam1.K() * (t10.rotation.toRotationMatrix() + t10.translation * n.transpose() / d) *
       cam0.K().inverse();
   double max_err = 0;
   for (int y = 0; y < cam0.height; y += 7) {
@@ -56,8 +56,10 @@ double Texture(double x, double y) {
 }
 
 TEST(GroundPlaneRemap, RemappedDistortedRgbMatchesDirectRender) {
-  const Camera cam0 = MakeCamera(160, 120, 150, DistortionModel::kRadTan, {-0.15, 0.05, 0.001, -0.002});
-  const Camera cam1 = MakeCamera(200, 150, 170, DistortionModel::kRadTan, {0.1, -0.02, -0.001, 0.001});
+  const Camera cam0 =
+      MakeCamera(160, 120, 150, DistortionModel::kRadTan, {-0.15, 0.05, 0.001, -0.002});
+  const Camera cam1 =
+      MakeCamera(200, 150, 170, DistortionModel::kRadTan, {0.1, -0.02, -0.001, 0.001});
   const Rigid3d t10 = Extrinsics();
   const Eigen::Matrix3d r01 = t10.rotation.toRotationMatrix().transpose();
   const Eigen::Vector3d t01 = -(r01 * t10.translation);
@@ -93,7 +95,8 @@ TEST(GroundPlaneRemap, RemappedDistortedRgbMatchesDirectRender) {
 }
 
 TEST(Undistort, MapInvertsDistortion) {
-  const Camera cam = MakeCamera(160, 120, 150, DistortionModel::kRadTan, {-0.2, 0.05, 0.001, -0.002});
+  const Camera cam =
+      MakeCamera(160, 120, 150, DistortionModel::kRadTan, {-0.2, 0.05, 0.001, -0.002});
   const Camera pin = PinholeOf(cam);
   EXPECT_EQ(pin.distortion, DistortionModel::kNone);
   const cv::Mat map = UndistortMap(cam, pin);

@@ -25,34 +25,30 @@ struct TrueClock {
 
 constexpr double kAnchorS = 0.7;
 
-std::vector<double> Pulses(const TrueClock& c, int64_t num_regular,
-                           uint32_t seed, std::vector<int64_t> drop_slots = {},
+std::vector<double> Pulses(const TrueClock& c, int64_t num_regular, uint32_t seed,
+                           std::vector<int64_t> drop_slots = {},
                            std::vector<int64_t>* slots_out = nullptr) {
   std::mt19937 rng(seed);
   std::normal_distribution<double> n01(0, 1);
   std::uniform_real_distribution<double> u(0, 1);
   std::vector<double> t;
   for (int64_t slot : SyncPulseSlots(kDefaultSyncGapPattern, num_regular)) {
-    if (std::find(drop_slots.begin(), drop_slots.end(), slot) !=
-        drop_slots.end())
-      continue;
+    if (std::find(drop_slots.begin(), drop_slots.end(), slot) != drop_slots.end()) continue;
     if (slot > 13 && u(rng) < c.lost) continue;
-    t.push_back(c.Local(kAnchorS + slot * kDefaultSyncPeriodS) +
-                c.jitter_s * n01(rng));
+    t.push_back(c.Local(kAnchorS + slot * kDefaultSyncPeriodS) + c.jitter_s * n01(rng));
     if (slots_out) slots_out->push_back(slot);
   }
   return t;
 }
 
 // Expected model of `s` against reference `r`: t_ref = (1+D) t_local + O.
-void ExpectModel(const ClockModel& m, const TrueClock& s, const TrueClock& r,
-                 double drift_tol_ppm, double time_tol_s) {
+void ExpectModel(const ClockModel& m, const TrueClock& s, const TrueClock& r, double drift_tol_ppm,
+                 double time_tol_s) {
   const double k = (1 + r.drift_ppm * 1e-6) / (1 + s.drift_ppm * 1e-6);
   EXPECT_NEAR(m.drift_ppm, (k - 1) * 1e6, drift_tol_ppm) << m.sensor;
   // Compare mapped times over the recording rather than the raw offset.
   for (double t : {0.0, 30.0, 60.0}) {
-    EXPECT_NEAR(m.ToReference(s.Local(t)), r.Local(t), time_tol_s)
-        << m.sensor << " t=" << t;
+    EXPECT_NEAR(m.ToReference(s.Local(t)), r.Local(t), time_tol_s) << m.sensor << " t=" << t;
   }
 }
 
@@ -68,8 +64,7 @@ TEST(Sync, SlotsOfACleanTrain) {
 
 TEST(Sync, LostAnchorLostPatternPulseAndSpuriousPulse) {
   for (const std::vector<int64_t>& drop :
-       {std::vector<int64_t>{0}, std::vector<int64_t>{10},
-        std::vector<int64_t>{4, 20, 21}}) {
+       {std::vector<int64_t>{0}, std::vector<int64_t>{10}, std::vector<int64_t>{4, 20, 21}}) {
     std::vector<int64_t> truth;
     auto t = Pulses({-2.0, -15, 2e-5, 0.01}, 500, 2, drop, &truth);
     // A glitch half-way between two pulses, and noise before the train.
@@ -80,8 +75,7 @@ TEST(Sync, LostAnchorLostPatternPulseAndSpuriousPulse) {
     const PulseSlots s = AssignPulseSlots(t, {}, "test");
     EXPECT_EQ(s.anchor_index, drop[0] == 0 ? -1 : 1);
     ASSERT_EQ(s.slot.size(), truth.size());
-    for (size_t i = 0; i < truth.size(); ++i)
-      ASSERT_EQ(s.slot[i], truth[i]) << i;
+    for (size_t i = 0; i < truth.size(); ++i) ASSERT_EQ(s.slot[i], truth[i]) << i;
   }
 }
 
@@ -107,9 +101,7 @@ TEST(Sync, RecoversOffsetAndDriftWithJitterLostPulsesAndOutliers) {
   const TrueClock imu{1234.5, 80.0, 5e-5, 0.02};
   const int64_t n = 3000;  // 60 s
   std::map<std::string, std::vector<double>> pulses = {
-      {"events", Pulses(events, n, 10)},
-      {"rgb", Pulses(rgb, n, 11)},
-      {"imu", Pulses(imu, n, 12)}};
+      {"events", Pulses(events, n, 10)}, {"rgb", Pulses(rgb, n, 11)}, {"imu", Pulses(imu, n, 12)}};
   // Outliers: a few rgb pulses late by 3 ms (still within the slot).
   for (int i = 100; i < 2900; i += 300) pulses["rgb"][i] += 0.003;
   SyncOptions options;
@@ -124,8 +116,7 @@ TEST(Sync, RecoversOffsetAndDriftWithJitterLostPulsesAndOutliers) {
     const TrueClock& truth = m.sensor == "rgb" ? rgb : imu;
     ExpectModel(m, truth, events, 0.3, 1.5e-5);
     EXPECT_GT(m.matched, 2800);
-    EXPECT_LT(m.residual_rms_s,
-              1.5 * std::hypot(truth.jitter_s, events.jitter_s));
+    EXPECT_LT(m.residual_rms_s, 1.5 * std::hypot(truth.jitter_s, events.jitter_s));
     if (m.sensor == "rgb") {
       EXPECT_GE(m.rejected, 9);  // the 3 ms outliers (and little else)
       EXPECT_LT(m.rejected, 40);
@@ -137,10 +128,9 @@ TEST(Sync, LongDropoutWithStrongDrift) {
   const TrueClock ref{0, 0, 0, 0};
   const TrueClock s{5.0, 200.0, 1e-5, 0};
   std::vector<int64_t> drop;
-  for (int64_t k = 200; k < 200 + 5000; ++k)
-    drop.push_back(k);  // 100 s silence
-  std::map<std::string, std::vector<double>> pulses = {
-      {"events", Pulses(ref, 20000, 1)}, {"s", Pulses(s, 20000, 2, drop)}};
+  for (int64_t k = 200; k < 200 + 5000; ++k) drop.push_back(k);  // 100 s silence
+  std::map<std::string, std::vector<double>> pulses = {{"events", Pulses(ref, 20000, 1)},
+                                                       {"s", Pulses(s, 20000, 2, drop)}};
   const auto clocks = SynchroniseClocks(pulses, {}, {});
   const ClockModel& m = clocks[1].sensor == "s" ? clocks[1] : clocks[0];
   ExpectModel(m, s, ref, 0.05, 1e-5);
@@ -148,8 +138,7 @@ TEST(Sync, LongDropoutWithStrongDrift) {
 }
 
 TEST(Sync, MissingReferenceOrTooFewPulses) {
-  std::map<std::string, std::vector<double>> pulses = {
-      {"rgb", Pulses({}, 100, 1)}};
+  std::map<std::string, std::vector<double>> pulses = {{"rgb", Pulses({}, 100, 1)}};
   EXPECT_THROW(SynchroniseClocks(pulses, {}, {}), Error);
   pulses["events"] = Pulses({}, 100, 2);
   SyncOptions o;
@@ -185,18 +174,14 @@ TEST(Sync, SequenceWithTriggersAndApply) {
   {
     std::vector<std::vector<std::string>> rows;
     for (int i = 0; i < 100; ++i)
-      rows.push_back({FormatDouble(imu.Local(1.0 + i * 0.0025)), "0.1", "0",
-                      "0", "0", "0", "9.8"});
-    WriteCsvAtomic(seq + "/imu.csv", {"t", "wx", "wy", "wz", "ax", "ay", "az"},
-                   rows);
+      rows.push_back({FormatDouble(imu.Local(1.0 + i * 0.0025)), "0.1", "0", "0", "0", "0", "9.8"});
+    WriteCsvAtomic(seq + "/imu.csv", {"t", "wx", "wy", "wz", "ax", "ay", "az"}, rows);
     rows.clear();
     for (int i = 0; i < 10; ++i)
-      rows.push_back(
-          {std::to_string(i) + ".png", FormatDouble(rgb.Local(2.0 + i * 0.1))});
+      rows.push_back({std::to_string(i) + ".png", FormatDouble(rgb.Local(2.0 + i * 0.1))});
     WriteCsvAtomic(seq + "/rgb/frames.csv", {"file", "t"}, rows);
     testing::WriteTextFile(seq + "/rgb/0.png", "not really a png");
-    testing::WriteTextFile(seq + "/gnss.csv",
-                           "t,lat,lon,alt,h_acc,v_acc\n1,0,0,0,1,1\n");
+    testing::WriteTextFile(seq + "/gnss.csv", "t,lat,lon,alt,h_acc,v_acc\n1,0,0,0,1,1\n");
   }
   const std::string out = dir.Join("synced");
   const SyncSummary s = SyncSequence({}, seq, out);
@@ -223,11 +208,9 @@ TEST(Sync, SequenceWithTriggersAndApply) {
   EXPECT_EQ(imu_out.GetString(5, 1), "0.1");
   const CsvTable frames_out = CsvTable::Read(out + "/rgb/frames.csv");
   for (size_t r = 0; r < frames_out.NumRows(); ++r)
-    EXPECT_NEAR(frames_out.GetDouble(r, frames_out.Column("t")), 2.0 + r * 0.1,
-                2e-5);
+    EXPECT_NEAR(frames_out.GetDouble(r, frames_out.Column("t")), 2.0 + r * 0.1, 2e-5);
   EXPECT_TRUE(std::filesystem::is_symlink(out + "/events.h5"));
-  EXPECT_TRUE(
-      std::filesystem::is_symlink(out + "/gnss.csv"));  // no gnss pulses
+  EXPECT_TRUE(std::filesystem::is_symlink(out + "/gnss.csv"));  // no gnss pulses
   EXPECT_TRUE(std::filesystem::is_symlink(out + "/rgb/0.png"));
   EXPECT_FALSE(std::filesystem::exists(out + "/sync"));
 
@@ -244,15 +227,13 @@ TEST(Sync, SequenceWithTriggersAndApply) {
     SyncSequence({}, seq);
     ADD_FAILURE() << "corrupt pulse file accepted";
   } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("imu.csv"), std::string::npos)
-        << e.what();
+    EXPECT_NE(std::string(e.what()).find("imu.csv"), std::string::npos) << e.what();
   }
 }
 
 TEST(Sync, CliWritesClocksAndFailsCleanly) {
   const std::string cli = testing::CliPath();
-  if (!std::filesystem::exists(cli))
-    GTEST_SKIP() << "evortho CLI not built: " << cli;
+  if (!std::filesystem::exists(cli)) GTEST_SKIP() << "evortho CLI not built: " << cli;
   testing::TempDir dir;
   const std::string seq = dir.Join("seq");
   std::filesystem::create_directories(seq + "/sync");
@@ -261,17 +242,14 @@ TEST(Sync, CliWritesClocksAndFailsCleanly) {
   WriteT(seq + "/sync/events.csv", Pulses(ev, 1000, 4));
   WriteT(seq + "/sync/rgb.csv", Pulses(rgb, 1000, 5));
   std::string out;
-  ASSERT_EQ(testing::RunCommand(cli + " -q sync --json " + seq, &out), 0)
-      << out;
+  ASSERT_EQ(testing::RunCommand(cli + " -q sync --json " + seq, &out), 0) << out;
   EXPECT_NE(out.find("\"drift_ppm\""), std::string::npos) << out;
   EXPECT_TRUE(std::filesystem::exists(seq + "/sync/clocks.yaml"));
   // No sync folder: one-line error naming it, exit code 1.
   EXPECT_EQ(testing::RunCommand(cli + " sync " + dir.path(), &out), 1);
   EXPECT_NE(out.find("sync"), std::string::npos) << out;
   // A bad pattern option.
-  EXPECT_EQ(testing::RunCommand(cli + " sync --gap-pattern 3,x " + seq, &out),
-            1)
-      << out;
+  EXPECT_EQ(testing::RunCommand(cli + " sync --gap-pattern 3,x " + seq, &out), 1) << out;
   EXPECT_NE(out.find("--gap-pattern"), std::string::npos) << out;
 }
 

@@ -20,8 +20,8 @@
 namespace evortho {
 namespace {
 
-const BayerPattern kPatterns[] = {BayerPattern::kRGGB, BayerPattern::kBGGR,
-                                  BayerPattern::kGRBG, BayerPattern::kGBRG};
+const BayerPattern kPatterns[] = {BayerPattern::kRGGB, BayerPattern::kBGGR, BayerPattern::kGRBG,
+                                  BayerPattern::kGBRG};
 
 // BGR channel index (0 B, 1 G, 2 R) at phase (row & 1, col & 1), from the
 // ROS name: the 2x2 block read row by row.
@@ -202,7 +202,8 @@ TEST(Bayer, SixteenBit) {
       ASSERT_EQ(back.type(), CV_16UC3);
       cv::Mat back8;
       back.convertTo(back8, CV_8UC3, 1.0 / 16);
-      EXPECT_GT(Psnr(back8, c.bgr), kPsnrFloorDb.at(c.name)) << c.name << " " << BayerPatternName(p);
+      EXPECT_GT(Psnr(back8, c.bgr), kPsnrFloorDb.at(c.name))
+          << c.name << " " << BayerPatternName(p);
     }
   }
   EXPECT_THROW(Demosaic(cv::Mat(8, 8, CV_32FC1), BayerPattern::kRGGB), Error);
@@ -224,8 +225,9 @@ TEST(Bayer, DetectionRateWithNoise) {
           ++total;
           mosaic_found += d.is_mosaic;
           right += d.pattern == p;
-          if (d.pattern != p) std::printf("  miss: %s %s seed %u: %s\n", c.name.c_str(),
-                                          BayerPatternName(p), seed, d.reason.c_str());
+          if (d.pattern != p)
+            std::printf("  miss: %s %s seed %u: %s\n", c.name.c_str(), BayerPatternName(p), seed,
+                        d.reason.c_str());
           if (sigma == 0) break;  // deterministic
         }
       }
@@ -236,9 +238,10 @@ TEST(Bayer, DetectionRateWithNoise) {
         ++gray_total;
       }
     }
-    std::printf("noise sigma %4.1f: pattern right %d/%d, mosaic found %d/%d, gray called "
-                "mosaic %d/%d\n",
-                sigma, right, total, mosaic_found, total, false_pos, gray_total);
+    std::printf(
+        "noise sigma %4.1f: pattern right %d/%d, mosaic found %d/%d, gray called "
+        "mosaic %d/%d\n",
+        sigma, right, total, mosaic_found, total, false_pos, gray_total);
     RecordProperty("rate_sigma_" + std::to_string(int(sigma)),
                    std::to_string(double(right) / total));
     EXPECT_EQ(false_pos, 0) << sigma;

@@ -24,8 +24,8 @@ struct CdrWriterOptions {
 class CdrWriter {
  public:
   explicit CdrWriter(const CdrWriterOptions& options = {}) : options_(options) {
-    const uint8_t kind = options.xcdr2 ? (options.big_endian ? 0x06 : 0x07)
-                                       : (options.big_endian ? 0x00 : 0x01);
+    const uint8_t kind =
+        options.xcdr2 ? (options.big_endian ? 0x06 : 0x07) : (options.big_endian ? 0x00 : 0x01);
     bytes_ = {0x00, kind, 0x00, 0x00};
   }
 
@@ -83,15 +83,13 @@ class CdrWriter {
   std::vector<uint8_t> bytes_;
 };
 
-inline std::vector<uint8_t> EncodeHeader(const RosHeader& m,
-                                         const CdrWriterOptions& o = {}) {
+inline std::vector<uint8_t> EncodeHeader(const RosHeader& m, const CdrWriterOptions& o = {}) {
   CdrWriter w(o);
   w.Header(m);
   return w.bytes();
 }
 
-inline std::vector<uint8_t> EncodeImu(const RosImu& m,
-                                      const CdrWriterOptions& o = {}) {
+inline std::vector<uint8_t> EncodeImu(const RosImu& m, const CdrWriterOptions& o = {}) {
   CdrWriter w(o);
   w.Header(m.header);
   w.F64s(m.orientation_xyzw);
@@ -103,8 +101,7 @@ inline std::vector<uint8_t> EncodeImu(const RosImu& m,
   return w.bytes();
 }
 
-inline std::vector<uint8_t> EncodeNavSatFix(const RosNavSatFix& m,
-                                            const CdrWriterOptions& o = {}) {
+inline std::vector<uint8_t> EncodeNavSatFix(const RosNavSatFix& m, const CdrWriterOptions& o = {}) {
   CdrWriter w(o);
   w.Header(m.header);
   w.I8(m.status.status);
@@ -117,8 +114,7 @@ inline std::vector<uint8_t> EncodeNavSatFix(const RosNavSatFix& m,
   return w.bytes();
 }
 
-inline std::vector<uint8_t> EncodeRange(const RosRange& m,
-                                        const CdrWriterOptions& o = {}) {
+inline std::vector<uint8_t> EncodeRange(const RosRange& m, const CdrWriterOptions& o = {}) {
   CdrWriter w(o);
   w.Header(m.header);
   w.U8(m.radiation_type);
@@ -129,8 +125,8 @@ inline std::vector<uint8_t> EncodeRange(const RosRange& m,
   return w.bytes();
 }
 
-inline std::vector<uint8_t> EncodeCompressedImage(
-    const RosCompressedImage& m, const CdrWriterOptions& o = {}) {
+inline std::vector<uint8_t> EncodeCompressedImage(const RosCompressedImage& m,
+                                                  const CdrWriterOptions& o = {}) {
   CdrWriter w(o);
   w.Header(m.header);
   w.String(m.format);
@@ -138,8 +134,7 @@ inline std::vector<uint8_t> EncodeCompressedImage(
   return w.bytes();
 }
 
-inline std::vector<uint8_t> EncodeImage(const RosImage& m,
-                                        const CdrWriterOptions& o = {}) {
+inline std::vector<uint8_t> EncodeImage(const RosImage& m, const CdrWriterOptions& o = {}) {
   CdrWriter w(o);
   w.Header(m.header);
   w.U32(m.height);

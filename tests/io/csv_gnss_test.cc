@@ -58,7 +58,9 @@ TEST(Csv, WriteReadRoundTrip) {
 TEST(Gnss, TrackWithAccuracyAndInterpolation) {
   TempDir dir;
   const std::string path = dir.Join("gnss.csv");
-  WriteTextFile(path, "t,lat,lon,alt,h_acc,v_acc\n0,39.0,-75.0,100,0.02,0.04\n1,39.001,-75.002,110,0.04,0.08\n");
+  WriteTextFile(
+      path,
+      "t,lat,lon,alt,h_acc,v_acc\n0,39.0,-75.0,100,0.02,0.04\n1,39.001,-75.002,110,0.04,0.08\n");
   const GnssFile g = ReadGnssFile(path);
   ASSERT_EQ(g.kind, GnssFile::Kind::kTrack);
   ASSERT_EQ(g.track.size(), 2u);
@@ -75,7 +77,9 @@ TEST(Gnss, TrackWithAccuracyAndInterpolation) {
 TEST(Gnss, PerImageWithAttitude) {
   TempDir dir;
   const std::string path = dir.Join("geo.csv");
-  WriteTextFile(path, "file,lat,lon,alt,yaw,pitch,roll\nframes/a.png,39,-75,100,10,-90,1\nb.png,39.1,-75,100,20,-85,0\n");
+  WriteTextFile(path,
+                "file,lat,lon,alt,yaw,pitch,roll\nframes/"
+                "a.png,39,-75,100,10,-90,1\nb.png,39.1,-75,100,20,-85,0\n");
   const GnssFile g = ReadGnssFile(path);
   ASSERT_EQ(g.kind, GnssFile::Kind::kPerImage);
   ASSERT_EQ(g.images.count("a.png"), 1u);
@@ -87,9 +91,10 @@ TEST(Gnss, PerImageWithAttitude) {
 TEST(Gnss, GeoTxtWgs84AndUtm) {
   TempDir dir;
   const std::string p1 = dir.Join("geo.txt");
-  WriteTextFile(p1,
-                "EPSG:4326\nIMG_1.JPG -98.09 30.17 350 0 -90 0 1.5 3\nIMG_2.JPG -98.091 30.171 351\n"
-                "IMG_3.JPG -98.092 30.172 352 0 0 0 2 4\n");
+  WriteTextFile(
+      p1,
+      "EPSG:4326\nIMG_1.JPG -98.09 30.17 350 0 -90 0 1.5 3\nIMG_2.JPG -98.091 30.171 351\n"
+      "IMG_3.JPG -98.092 30.172 352 0 0 0 2 4\n");
   const GnssFile g = ReadGnssFile(p1);
   ASSERT_EQ(g.kind, GnssFile::Kind::kGeoTxt);
   EXPECT_NEAR(g.images.at("IMG_1.JPG").geodetic.lat_deg, 30.17, 1e-12);
@@ -143,10 +148,13 @@ TEST(Gnss, WrongSeparatorAndDegreesUnderAProjectedCrs) {
   ExpectError([&] { CsvTable::Parse("file;t\na.png;1\n", "frames.csv"); },
               {"frames.csv", "line 1", "separated by ';'"});
   // Longitude/latitude under a UTM code used to land near the equator, exit 0.
-  const auto degrees = write("geo.txt", "EPSG:32614\nA.jpg -98.09 30.17 350\nB.jpg -98.091 30.171 351\n");
-  ExpectError([&] { ReadGnssFile(degrees); }, {"geo.txt", "line 2", "look like degrees", "EPSG:4326"});
+  const auto degrees =
+      write("geo.txt", "EPSG:32614\nA.jpg -98.09 30.17 350\nB.jpg -98.091 30.171 351\n");
+  ExpectError([&] { ReadGnssFile(degrees); },
+              {"geo.txt", "line 2", "look like degrees", "EPSG:4326"});
   // Real UTM values (and degrees under EPSG:4326) still read.
-  const auto utm = write("geo_utm.txt", "EPSG:32614\nA.jpg 591000 3338000 350\nB.jpg 591010 3338000 350\n");
+  const auto utm =
+      write("geo_utm.txt", "EPSG:32614\nA.jpg 591000 3338000 350\nB.jpg 591010 3338000 350\n");
   EXPECT_EQ(ReadGnssFile(utm).images.size(), 2u);
 }
 
@@ -154,7 +162,8 @@ TEST(InputChecks, CameraPositionsAsAWhole) {
   std::vector<Geodetic> spread = {{30.17, -98.09, 350}, {30.171, -98.09, 352}};
   EXPECT_TRUE(CheckCameraPositions(spread).empty());
   // One position in every row (2 cm apart at most).
-  std::vector<Geodetic> same = {{30.17, -98.09, 350}, {30.17, -98.09, 351}, {30.1700002, -98.09, 350}};
+  std::vector<Geodetic> same = {
+      {30.17, -98.09, 350}, {30.17, -98.09, 351}, {30.1700002, -98.09, 350}};
   const auto p = CheckCameraPositions(same);
   ASSERT_EQ(p.size(), 1u);
   EXPECT_NE(p[0].find("all 3 camera positions lie within"), std::string::npos) << p[0];
@@ -167,8 +176,10 @@ TEST(InputChecks, CameraPositionsAsAWhole) {
 
 TEST(InputChecks, DuplicateImageRows) {
   const CsvTable t = CsvTable::Parse("file,t\na.png,1\nb.png,2\nsub/a.png,3\n", "frames.csv");
-  ExpectError([&] { RefuseDuplicateImageRows(t, 0); }, {"frames.csv", "line 4", "a.png is listed twice", "line 2"});
-  EXPECT_NO_THROW(RefuseDuplicateImageRows(CsvTable::Parse("file,t\na.png,1\nb.png,2\n", "f.csv"), 0));
+  ExpectError([&] { RefuseDuplicateImageRows(t, 0); },
+              {"frames.csv", "line 4", "a.png is listed twice", "line 2"});
+  EXPECT_NO_THROW(
+      RefuseDuplicateImageRows(CsvTable::Parse("file,t\na.png,1\nb.png,2\n", "f.csv"), 0));
 }
 
 }  // namespace

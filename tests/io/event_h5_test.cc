@@ -17,8 +17,7 @@ namespace {
 // Sorted random events with dense bursts, ms-scale gaps and one long gap.
 std::vector<Event> MakeEvents(int n, int width, int height, uint32_t seed) {
   std::mt19937 rng(seed);
-  std::uniform_int_distribution<int> ux(0, width - 1), uy(0, height - 1),
-      up(0, 1), dt(0, 40);
+  std::uniform_int_distribution<int> ux(0, width - 1), uy(0, height - 1), up(0, 1), dt(0, 40);
   std::vector<Event> events(n);
   int64_t t = 17;
   for (int i = 0; i < n; ++i) {
@@ -33,8 +32,7 @@ std::vector<Event> MakeEvents(int n, int width, int height, uint32_t seed) {
   return events;
 }
 
-std::vector<Event> BruteWindow(const std::vector<Event>& all, int64_t t0,
-                               int64_t t1) {
+std::vector<Event> BruteWindow(const std::vector<Event>& all, int64_t t0, int64_t t1) {
   std::vector<Event> out;
   for (const Event& e : all)
     if (e.t_us >= t0 && e.t_us < t1) out.push_back(e);
@@ -52,8 +50,7 @@ void ExpectSame(const std::vector<Event>& a, const std::vector<Event>& b) {
 }
 
 template <typename T>
-std::vector<T> ReadDataset(const std::string& path, const std::string& name,
-                           hid_t mem_type) {
+std::vector<T> ReadDataset(const std::string& path, const std::string& name, hid_t mem_type) {
   hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
   EXPECT_GE(f, 0);
   hid_t d = H5Dopen2(f, name.c_str(), H5P_DEFAULT);
@@ -112,8 +109,7 @@ TEST(EventsH5, RoundTripAndWindows) {
 
   // Random access windows, including ones inside the long gap.
   std::mt19937 rng(7);
-  std::uniform_int_distribution<int64_t> ut(-2000, info.t_last_us + 2000),
-      ulen(0, 30'000);
+  std::uniform_int_distribution<int64_t> ut(-2000, info.t_last_us + 2000), ulen(0, 30'000);
   for (int k = 0; k < 200; ++k) {
     const int64_t t0 = ut(rng), t1 = t0 + ulen(rng);
     std::vector<Event> w;
@@ -138,8 +134,7 @@ TEST(EventsH5, RoundTripAllCompressionSettings) {
         o.gzip_level = level;
       o.shuffle = shuffle;
       o.chunk_events = 1000 + level * 333;
-      const std::string path =
-          dir.Join(std::to_string(level) + (shuffle ? "s" : "") + ".h5");
+      const std::string path = dir.Join(std::to_string(level) + (shuffle ? "s" : "") + ".h5");
       WriteEventsH5(path, events, {640, 480}, o);
       if (level < 0) {
         // The pipeline holds LZF (optional, as h5py sets it) with h5py's
@@ -149,9 +144,7 @@ TEST(EventsH5, RoundTripAllCompressionSettings) {
         hid_t dcpl = H5Dget_create_plist(d);
         unsigned flags = 0, cd[8] = {};
         size_t ncd = 8;
-        ASSERT_GE(H5Pget_filter_by_id2(dcpl, 32000, &flags, &ncd, cd, 0,
-                                       nullptr, nullptr),
-                  0);
+        ASSERT_GE(H5Pget_filter_by_id2(dcpl, 32000, &flags, &ncd, cd, 0, nullptr, nullptr), 0);
         EXPECT_TRUE(flags & H5Z_FLAG_OPTIONAL);
         ASSERT_GE(ncd, 3u);
         EXPECT_EQ(cd[2], static_cast<unsigned>(o.chunk_events * 8));
@@ -173,10 +166,8 @@ TEST(EventsH5, MsMapInvariantAndDtypes) {
   const std::string path = dir.Join("e.h5");
   const auto events = MakeEvents(20'000, 64, 48, 2);
   WriteEventsH5(path, events, {64, 48});
-  const auto t =
-      ReadDataset<int64_t>(path, "/prophesee/left/t", H5T_NATIVE_INT64);
-  const auto ms = ReadDataset<uint64_t>(path, "/prophesee/left/ms_map_idx",
-                                        H5T_NATIVE_UINT64);
+  const auto t = ReadDataset<int64_t>(path, "/prophesee/left/t", H5T_NATIVE_INT64);
+  const auto ms = ReadDataset<uint64_t>(path, "/prophesee/left/ms_map_idx", H5T_NATIVE_UINT64);
   ASSERT_EQ(t.size(), events.size());
   ASSERT_EQ(ms.size(), static_cast<size_t>(events.back().t_us / 1000 + 2));
   for (size_t k = 0; k < ms.size(); ++k) {
@@ -287,8 +278,8 @@ struct RawFile {
     H5Pclose(lcpl);
   }
   ~RawFile() { H5Fclose(f); }
-  void Add(const char* name, hid_t file_type, hid_t mem_type, const void* data,
-           hsize_t n, H5Z_filter_t filter = -1) {
+  void Add(const char* name, hid_t file_type, hid_t mem_type, const void* data, hsize_t n,
+           H5Z_filter_t filter = -1) {
     hid_t s = H5Screate_simple(1, &n, nullptr);
     hid_t dcpl = H5Pcreate(H5P_DATASET_CREATE);
     if (filter >= 0) {
@@ -296,8 +287,8 @@ struct RawFile {
       H5Pset_chunk(dcpl, 1, &chunk);
       H5Pset_filter(dcpl, filter, H5Z_FLAG_OPTIONAL, 0, nullptr);
     }
-    hid_t d = H5Dcreate2(f, (std::string("/prophesee/left/") + name).c_str(),
-                         file_type, s, H5P_DEFAULT, dcpl, H5P_DEFAULT);
+    hid_t d = H5Dcreate2(f, (std::string("/prophesee/left/") + name).c_str(), file_type, s,
+                         H5P_DEFAULT, dcpl, H5P_DEFAULT);
     EXPECT_GE(d, 0) << name;
     H5Dwrite(d, mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data);
     H5Dclose(d);
@@ -331,8 +322,7 @@ TEST(EventsH5, ReaderValidation) {
     r.Add("t", H5T_STD_I64LE, H5T_NATIVE_INT64, t, 3);
     r.Add("p", H5T_STD_I8LE, H5T_NATIVE_INT8, p, 3);
   }
-  ExpectErrorMentions(dir.Join("missing.h5"),
-                      "missing dataset /prophesee/left/ms_map_idx");
+  ExpectErrorMentions(dir.Join("missing.h5"), "missing dataset /prophesee/left/ms_map_idx");
   {
     RawFile r(dir.Join("float.h5"));
     r.Add("x", H5T_STD_U16LE, H5T_NATIVE_UINT16, x, 3);
@@ -387,9 +377,7 @@ TEST(EventsH5, ReaderValidation) {
     reader->ReadWindow(1000, 2000, &w);
     ADD_FAILURE() << "inconsistent ms_map_idx not detected";
   } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("ms_map_idx[1] = 2"),
-              std::string::npos)
-        << e.what();
+    EXPECT_NE(std::string(e.what()).find("ms_map_idx[1] = 2"), std::string::npos) << e.what();
   }
   if (H5Zfilter_avail(32015) > 0) {
     GTEST_SKIP() << "a Zstandard plugin is installed: cannot test the "
@@ -427,7 +415,8 @@ TEST(EventsH5, CorruptLengthsAreRefusedAndTriggersSorted) {
     hid_t s = H5Screate_simple(1, &n, &unlimited);
     hid_t dcpl = H5Pcreate(H5P_DATASET_CREATE);
     H5Pset_chunk(dcpl, 1, &chunk);
-    hid_t d = H5Dcreate2(r.f, "/prophesee/left/ms_map_idx", H5T_STD_U64LE, s, H5P_DEFAULT, dcpl, H5P_DEFAULT);
+    hid_t d = H5Dcreate2(r.f, "/prophesee/left/ms_map_idx", H5T_STD_U64LE, s, H5P_DEFAULT, dcpl,
+                         H5P_DEFAULT);
     H5Dclose(d);
     H5Pclose(dcpl);
     H5Sclose(s);
@@ -459,15 +448,19 @@ TEST(EventsH5, CorruptLengthsAreRefusedAndTriggersSorted) {
     hid_t dcpl = H5Pcreate(H5P_DATASET_CREATE);
     H5Pset_chunk(dcpl, 1, &n);
     H5Pset_deflate(dcpl, 1);
-    hid_t d = H5Dcreate2(r.f, "/prophesee/left/t", H5T_STD_I64LE, s, H5P_DEFAULT, dcpl, H5P_DEFAULT);
+    hid_t d =
+        H5Dcreate2(r.f, "/prophesee/left/t", H5T_STD_I64LE, s, H5P_DEFAULT, dcpl, H5P_DEFAULT);
     const hsize_t offset[1] = {0};
     const char raw[10] = {1, 2, 3, 4, 5, 6, 7, 8, 9, 10};
-    EXPECT_GE(H5Dwrite_chunk(d, H5P_DEFAULT, /*filter mask: gzip skipped*/ 1, offset, sizeof(raw), raw), 0);
+    EXPECT_GE(
+        H5Dwrite_chunk(d, H5P_DEFAULT, /*filter mask: gzip skipped*/ 1, offset, sizeof(raw), raw),
+        0);
     H5Dclose(d);
     H5Pclose(dcpl);
     H5Sclose(s);
   }
-  ExpectErrorMentions(dir.Join("short_chunk.h5"), "chunk 0 of /prophesee/left/t stores 10 bytes, expected 24");
+  ExpectErrorMentions(dir.Join("short_chunk.h5"),
+                      "chunk 0 of /prophesee/left/t stores 10 bytes, expected 24");
   const std::vector<Trigger> tr = OpenEventReader(dir.Join("triggers.h5"))->Triggers();
   ASSERT_EQ(tr.size(), 3u);
   EXPECT_EQ(tr[0].t_us, 100);
@@ -505,7 +498,7 @@ TEST(EventsH5, InvalidEventsAreCountedAndDropped) {
   std::vector<Event> ev;
   reader->ReadWindow(0, 2000, &ev);
   reader->ReadWindow(1000, 3000, &ev);  // overlapping: counted once
-  ASSERT_EQ(ev.size(), 2u);  // the valid ones only
+  ASSERT_EQ(ev.size(), 2u);             // the valid ones only
   EXPECT_EQ(ev[0].x, 1);
   EXPECT_EQ(ev[1].x, 4);
   const EventDefects d = reader->Defects();
@@ -517,8 +510,7 @@ TEST(EventsH5, InvalidEventsAreCountedAndDropped) {
 
 TEST(EventsH5, NotHdf5AndMissingFile) {
   testing::TempDir dir;
-  testing::WriteTextFile(dir.Join("junk.h5"),
-                         "\x89HDF\r\n\x1a\n garbage garbage");
+  testing::WriteTextFile(dir.Join("junk.h5"), "\x89HDF\r\n\x1a\n garbage garbage");
   EXPECT_THROW(OpenEventsH5(dir.Join("junk.h5")), Error);
   EXPECT_THROW(OpenEventsH5(dir.Join("nope.h5")), Error);
 }
@@ -527,8 +519,7 @@ TEST(EventsH5, NotHdf5AndMissingFile) {
 TEST(EventsH5, H5pySeesM3edLayout) {
   // Prefer the system interpreter (python3-h5py is a Debian package).
   std::string python = "/usr/bin/python3";
-  if (testing::RunCommand(python + " -c 'import h5py'") != 0)
-    python = "python3";
+  if (testing::RunCommand(python + " -c 'import h5py'") != 0) python = "python3";
   if (testing::RunCommand(python + " -c 'import h5py'") != 0)
     GTEST_SKIP() << "python3 h5py not available";
   testing::TempDir dir;
@@ -552,8 +543,7 @@ assert int(g.attrs['width']) == 64 and int(g.attrs['height']) == 48
 print(len(t), int(t[-1]))
 )");
   std::string out;
-  ASSERT_EQ(testing::RunCommand(python + " " + script + " " + path, &out), 0)
-      << out;
+  ASSERT_EQ(testing::RunCommand(python + " " + script + " " + path, &out), 0) << out;
   EXPECT_EQ(out, "5000 " + std::to_string(events.back().t_us) + "\n");
 
   // And the other way: a file written by h5py (gzip + shuffle, odd chunks,
@@ -574,14 +564,12 @@ with h5py.File(sys.argv[1], 'w') as f:
     g.create_dataset('ms_map_idx', data=ms)
 )");
   const std::string path2 = dir.Join("h5py.h5");
-  ASSERT_EQ(testing::RunCommand(python + " " + script2 + " " + path2, &out), 0)
-      << out;
+  ASSERT_EQ(testing::RunCommand(python + " " + script2 + " " + path2, &out), 0) << out;
   auto reader = OpenEventReader(path2);
   EXPECT_EQ(reader->Info().num_events, 12345);
   EXPECT_EQ(reader->Info().geometry.width, 640);  // from the largest x
   std::vector<Event> all;
-  for (int64_t t0 = 0; t0 < 100'000; t0 += 5'000)
-    reader->ReadWindow(t0, t0 + 5'000, &all);
+  for (int64_t t0 = 0; t0 < 100'000; t0 += 5'000) reader->ReadWindow(t0, t0 + 5'000, &all);
   ASSERT_EQ(all.size(), 12345u);
   for (int64_t i = 0; i < 12345; ++i) {
     ASSERT_EQ(all[i].t_us, i * 7 + i / 100) << i;

@@ -1,5 +1,5 @@
-#include "tests/io/event_testing.h"
 #include "io/event_raw.h"
+#include "tests/io/event_testing.h"
 
 #include <gtest/gtest.h>
 
@@ -15,9 +15,7 @@
 namespace evortho {
 namespace {
 
-std::string Fixture(const std::string& name) {
-  return testing::TestDataDir() + "/events/" + name;
-}
+std::string Fixture(const std::string& name) { return testing::TestDataDir() + "/events/" + name; }
 
 struct Stats {
   int64_t count = 0, on = 0;
@@ -107,8 +105,7 @@ TEST(EventRaw, RealDatCountsMatchTruth) {
 // spanning several EVT3 time-high wrap-arounds (2^24 us) and triggers.
 std::vector<Event> MakeEvents(int n, uint32_t seed, int64_t t_start) {
   std::mt19937 rng(seed);
-  std::uniform_int_distribution<int> ux(0, 1279), uy(0, 719), up(0, 1),
-      urun(0, 9), udt(0, 30);
+  std::uniform_int_distribution<int> ux(0, 1279), uy(0, 719), up(0, 1), urun(0, 9), udt(0, 30);
   std::vector<Event> events;
   int64_t t = t_start;
   for (int iter = 1; static_cast<int>(events.size()) < n; ++iter) {
@@ -120,13 +117,13 @@ std::vector<Event> MakeEvents(int n, uint32_t seed, int64_t t_start) {
       int x = ux(rng) % 1100;
       const int len = 3 + urun(rng) * 4;
       for (int i = 0; i < len && x < 1280; ++i) {
-        events.push_back({t, static_cast<uint16_t>(x), static_cast<uint16_t>(y),
-                          static_cast<int8_t>(p)});
+        events.push_back(
+            {t, static_cast<uint16_t>(x), static_cast<uint16_t>(y), static_cast<int8_t>(p)});
         x += 1 + (urun(rng) == 0 ? 13 : urun(rng) % 3);
       }
     } else {
-      events.push_back({t, static_cast<uint16_t>(ux(rng)),
-                        static_cast<uint16_t>(y), static_cast<int8_t>(p)});
+      events.push_back(
+          {t, static_cast<uint16_t>(ux(rng)), static_cast<uint16_t>(y), static_cast<int8_t>(p)});
     }
   }
   return events;
@@ -135,11 +132,10 @@ std::vector<Event> MakeEvents(int n, uint32_t seed, int64_t t_start) {
 std::vector<Trigger> MakeTriggers(const std::vector<Event>& events) {
   std::vector<Trigger> triggers;
   for (int64_t t = events.front().t_us; t < events.back().t_us; t += 7'777'777)
-    triggers.push_back({t, static_cast<int8_t>(triggers.size() % 2),
-                        static_cast<int16_t>(triggers.size() % 3)});
+    triggers.push_back(
+        {t, static_cast<int8_t>(triggers.size() % 2), static_cast<int16_t>(triggers.size() % 3)});
   return triggers;
 }
-
 
 std::vector<Event> ReadAll(EventReader* reader) {
   const auto info = reader->Info();
@@ -194,20 +190,18 @@ TEST_P(RawRoundTrip, EventsAndTriggersSurvive) {
   testing::ExpectSameEvents(w, expect);
   w.clear();
   reader->ReadWindow(0, events[10].t_us, &w);
-  EXPECT_EQ(w.size(), static_cast<size_t>(std::count_if(
-                          events.begin(), events.end(), [&](const Event& e) {
-                            return e.t_us < events[10].t_us;
-                          })));
+  EXPECT_EQ(w.size(),
+            static_cast<size_t>(std::count_if(events.begin(), events.end(), [&](const Event& e) {
+              return e.t_us < events[10].t_us;
+            })));
 }
 
 INSTANTIATE_TEST_SUITE_P(Formats, RawRoundTrip,
-                         ::testing::Values("evt3", "evt3-novect", "evt2",
-                                           "dat"));
+                         ::testing::Values("evt3", "evt3-novect", "evt2", "dat"));
 
 TEST(EventRaw, Evt3VectorisationShrinksTheStream) {
   std::vector<Event> row;
-  for (int x = 100; x < 400; ++x)
-    row.push_back({5000, static_cast<uint16_t>(x), 7, 1});
+  for (int x = 100; x < 400; ++x) row.push_back({5000, static_cast<uint16_t>(x), 7, 1});
   const auto vect = EncodeEvt3(row, {}, true);
   const auto plain = EncodeEvt3(row, {}, false);
   EXPECT_LT(vect.size() * 5, plain.size());
@@ -287,10 +281,9 @@ TEST(EventRaw, OverlappingWindowsAndBackStepAcrossWindows) {
   }
   // Hand-made stream: TIME_LOW steps back from 1000 to 995 us.
   std::string raw = "% evt 3.0\n% format EVT3;height=10;width=10\n% end\n";
-  const std::vector<uint16_t> words = {0x8000, 0x63E8,
-                                       0x0001, 0x2001,   // t=1000
-                                       0x63E3, 0x2002,   // t=995
-                                       0x6400, 0x2003};  // t=1024
+  const std::vector<uint16_t> words = {0x8000, 0x63E8, 0x0001, 0x2001,  // t=1000
+                                       0x63E3, 0x2002,                  // t=995
+                                       0x6400, 0x2003};                 // t=1024
   raw.append(reinterpret_cast<const char*>(words.data()), words.size() * 2);
   testing::WriteTextFile(dir.Join("b.raw"), raw);
   auto r2 = OpenEventReader(dir.Join("b.raw"));
@@ -309,8 +302,7 @@ TEST(EventRaw, OverlappingWindowsAndBackStepAcrossWindows) {
 
 TEST(EventRaw, HeaderGeometryAndErrors) {
   testing::TempDir dir;
-  testing::WriteTextFile(dir.Join("a.raw"),
-                         "% evt 3.0\n% format EVT3;height=480;width=640\n");
+  testing::WriteTextFile(dir.Join("a.raw"), "% evt 3.0\n% format EVT3;height=480;width=640\n");
   RawHeader h = ReadRawHeader(dir.Join("a.raw"));
   EXPECT_EQ(h.format, RawFormat::kEvt3);
   EXPECT_EQ(h.geometry.width, 640);
@@ -331,8 +323,7 @@ TEST(EventRaw, HeaderGeometryAndErrors) {
   testing::WriteTextFile(dir.Join("d.raw"), "no header here");
   EXPECT_THROW(OpenEventReader(dir.Join("d.raw")), Error);
   EXPECT_THROW(OpenEventReader(dir.Join("missing.raw")), Error);
-  testing::WriteTextFile(dir.Join("e.dat"),
-                         std::string("% Version 2\n\x00\x10", 14));
+  testing::WriteTextFile(dir.Join("e.dat"), std::string("% Version 2\n\x00\x10", 14));
   EXPECT_THROW(ReadRawHeader(dir.Join("e.dat")), Error);  // event size 16
   // Events outside the geometry the header claims.
   std::vector<Event> ev = {{10, 700, 10, 1}};
@@ -365,7 +356,8 @@ namespace {
 // times with one decoder fed packet by packet.
 TEST(Evt3PacketEncoder, PacketsOfALongStreamDecodeContinuously) {
   std::vector<Event> all;
-  for (int64_t t = 0; t < 40'000'000; t += 997) all.push_back({t, static_cast<uint16_t>(t % 640), 5, 1});
+  for (int64_t t = 0; t < 40'000'000; t += 997)
+    all.push_back({t, static_cast<uint16_t>(t % 640), 5, 1});
   Evt3PacketEncoder enc;
   Evt3Decoder dec;
   std::vector<Event> out;

@@ -18,8 +18,7 @@ namespace {
 void MakeSequence(const std::string& dir, bool raw) {
   std::vector<Event> events;
   for (int64_t t = 1'000'000; t < 3'000'000; t += 100)
-    events.push_back({t, static_cast<uint16_t>(t % 640),
-                      static_cast<uint16_t>(t % 480),
+    events.push_back({t, static_cast<uint16_t>(t % 640), static_cast<uint16_t>(t % 480),
                       static_cast<int8_t>((t / 100) % 3 == 0)});
   std::vector<Trigger> triggers;
   for (int64_t t = 1'000'000; t <= 3'000'000; t += 20'000) {
@@ -34,14 +33,12 @@ void MakeSequence(const std::string& dir, bool raw) {
     WriteEventsH5(dir + "/events.h5", events, {640, 480}, {}, triggers);
   }
   std::string imu = "t,wx,wy,wz,ax,ay,az\n";
-  for (int i = 0; i < 800; ++i)
-    imu += std::to_string(1.0 + i / 400.0) + ",0,0,0,0,0,9.81\n";
+  for (int i = 0; i < 800; ++i) imu += std::to_string(1.0 + i / 400.0) + ",0,0,0,0,0,9.81\n";
   testing::WriteTextFile(dir + "/imu.csv", imu);
   std::filesystem::create_directories(dir + "/rgb");
   std::string frames = "file,t\n";
   for (int i = 0; i < 21; ++i)
-    frames +=
-        std::to_string(i) + ".png," + std::to_string(1.0 + i * 0.1) + "\n";
+    frames += std::to_string(i) + ".png," + std::to_string(1.0 + i * 0.1) + "\n";
   testing::WriteTextFile(dir + "/rgb/frames.csv", frames);
   std::filesystem::create_directories(dir + "/sync");
   testing::WriteTextFile(dir + "/sync/rgb.csv", "t\n0.5\n0.52\n0.54\n");
@@ -67,12 +64,11 @@ TEST_P(EventStatsTest, CountsRatesAndTriggers) {
   EXPECT_NEAR(s.TriggerRate(), 50.0, 1e-9);
 }
 
-INSTANTIATE_TEST_SUITE_P(Formats, EventStatsTest,
-                         ::testing::Values(false, true));
+INSTANTIATE_TEST_SUITE_P(Formats, EventStatsTest, ::testing::Values(false, true));
 
 TEST(EventStats, RealEvt2File) {
-  const EventStats s = ComputeEventStats(testing::TestDataDir() +
-                                         "/events/evt2_test_sparklers.raw");
+  const EventStats s =
+      ComputeEventStats(testing::TestDataDir() + "/events/evt2_test_sparklers.raw");
   EXPECT_EQ(s.num_events, 521252);
   EXPECT_EQ(s.num_on, 185861);
   EXPECT_EQ(s.num_triggers, 0);
@@ -91,8 +87,7 @@ TEST(EventStats, SensorCsvs) {
   EXPECT_NEAR(imu.RateHz(), 400.0, 1e-6);
   EXPECT_NEAR(imu.t_first_s, 1.0, 1e-9);
   EXPECT_EQ(imu.non_increasing, 0);
-  const SensorCsvStats frames =
-      SummarizeSensorCsv(csvs[1].second, "rgb/frames");
+  const SensorCsvStats frames = SummarizeSensorCsv(csvs[1].second, "rgb/frames");
   EXPECT_EQ(frames.rows, 21);
   EXPECT_NEAR(frames.RateHz(), 10.0, 1e-6);
 
@@ -105,14 +100,11 @@ TEST(EventStats, SensorCsvs) {
 
 TEST(EventStats, InspectCliJsonOnSequence) {
   const std::string cli = testing::CliPath();
-  if (!std::filesystem::exists(cli))
-    GTEST_SKIP() << "evortho CLI not built: " << cli;
+  if (!std::filesystem::exists(cli)) GTEST_SKIP() << "evortho CLI not built: " << cli;
   testing::TempDir dir;
   MakeSequence(dir.path(), false);
   std::string out;
-  ASSERT_EQ(testing::RunCommand(cli + " -q inspect --json " + dir.path(), &out),
-            0)
-      << out;
+  ASSERT_EQ(testing::RunCommand(cli + " -q inspect --json " + dir.path(), &out), 0) << out;
   const auto j = nlohmann::json::parse(out);
   EXPECT_EQ(j["events"]["events"], 20000);
   EXPECT_EQ(j["events"]["format"], "hdf5-m3ed");
@@ -121,15 +113,14 @@ TEST(EventStats, InspectCliJsonOnSequence) {
   EXPECT_EQ(j["sensors"]["imu"]["rows"], 800);
   EXPECT_NEAR(j["sensors"]["imu"]["rate_hz"].get<double>(), 400.0, 1e-6);
   // Text output of a single file, and a clear error for a missing one.
-  ASSERT_EQ(testing::RunCommand(cli + " inspect " + testing::TestDataDir() +
-                                    "/events/evt3_test_pedestrians.raw",
-                                &out),
-            0)
+  ASSERT_EQ(
+      testing::RunCommand(
+          cli + " inspect " + testing::TestDataDir() + "/events/evt3_test_pedestrians.raw", &out),
+      0)
       << out;
   EXPECT_NE(out.find("5000"), std::string::npos) << out;
   EXPECT_NE(out.find("1280 x 720"), std::string::npos) << out;
-  EXPECT_EQ(testing::RunCommand(cli + " inspect " + dir.Join("nope.h5"), &out),
-            1);
+  EXPECT_EQ(testing::RunCommand(cli + " inspect " + dir.Join("nope.h5"), &out), 1);
   EXPECT_NE(out.find("nope.h5"), std::string::npos) << out;
 }
 

@@ -170,8 +170,9 @@ TEST(ExifXmp, DjiRtkStandardDeviationsBecomeTheGnssSigma) {
   testing::TempDir dir("exif_xmp_rtk");
   const std::string src = testing::SourceDir() + "/examples/caliterra/IMG_9362.jpg";
   std::string xmp = DjiXmp(0, -90, 0, 0);
-  const std::string rtk = "   drone-dji:RtkStdLon=\"0.01234\"\n   drone-dji:RtkStdLat=\"0.02100\"\n"
-                          "   drone-dji:RtkStdHgt=\"0.03500\"\n";
+  const std::string rtk =
+      "   drone-dji:RtkStdLon=\"0.01234\"\n   drone-dji:RtkStdLat=\"0.02100\"\n"
+      "   drone-dji:RtkStdHgt=\"0.03500\"\n";
   xmp.insert(xmp.find("   drone-dji:AbsoluteAltitude"), rtk);
   WriteJpegWithXmp(src, dir.Join("IMG_9362.jpg"), xmp);
   const ExifInfo e = ReadExif(dir.Join("IMG_9362.jpg"));
@@ -179,8 +180,8 @@ TEST(ExifXmp, DjiRtkStandardDeviationsBecomeTheGnssSigma) {
   EXPECT_DOUBLE_EQ(*e.gps_h_acc_m, 0.021);  // the larger of lon / lat
   EXPECT_DOUBLE_EQ(*e.gps_v_acc_m, 0.035);
   // A second image without RTK tags: no claimed accuracy (NaN = default).
-  WriteJpegWithXmp(testing::SourceDir() + "/examples/caliterra/IMG_9363.jpg", dir.Join("IMG_9363.jpg"),
-                   DjiXmp(0, -90, 0, 0));
+  WriteJpegWithXmp(testing::SourceDir() + "/examples/caliterra/IMG_9363.jpg",
+                   dir.Join("IMG_9363.jpg"), DjiXmp(0, -90, 0, 0));
   const Scene scene = LoadFramesFolder(dir.path(), FramesFolderOptions());
   ASSERT_EQ(scene.images.size(), 2u);
   EXPECT_DOUBLE_EQ(scene.images[0].prior.sigma_m.x(), 0.021);

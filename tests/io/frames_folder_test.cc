@@ -31,9 +31,10 @@ void MakeSyntheticFolder(const std::string& dir, int n = 3) {
     cv::Mat img(60, 80, CV_16UC1, cv::Scalar(1000 * (i + 1)));
     cv::imwrite(dir + "/" + std::to_string(100000 + i).substr(1) + ".png", img);
   }
-  WriteTextFile(dir + "/camera.yaml",
-                "cam0: {camera_model: pinhole, intrinsics: [70, 70, 40, 30], distortion_model: none, "
-                "distortion_coeffs: [], resolution: [80, 60]}\n");
+  WriteTextFile(
+      dir + "/camera.yaml",
+      "cam0: {camera_model: pinhole, intrinsics: [70, 70, 40, 30], distortion_model: none, "
+      "distortion_coeffs: [], resolution: [80, 60]}\n");
 }
 
 TEST(FramesFolder, RealCaliterraExifOnly) {
@@ -59,7 +60,9 @@ TEST(FramesFolder, TrackInterpolatedAtFrameTimes16BitGray) {
   const std::string dir = tmp.Join("frames");
   MakeSyntheticFolder(dir);
   WriteTextFile(dir + "/frames.csv", "file,t\n00000.png,10.0\n00001.png,10.5\n00002.png,11.0\n");
-  WriteTextFile(tmp.Join("gnss.csv"), "t,lat,lon,alt,h_acc,v_acc\n9,39.95,-75.19,100,0.02,0.05\n12,39.953,-75.19,130,0.02,0.05\n");
+  WriteTextFile(
+      tmp.Join("gnss.csv"),
+      "t,lat,lon,alt,h_acc,v_acc\n9,39.95,-75.19,100,0.02,0.05\n12,39.953,-75.19,130,0.02,0.05\n");
   FramesFolderOptions o;
   o.gnss_path = tmp.Join("gnss.csv");
   FramesFolderSummary s;
@@ -71,17 +74,20 @@ TEST(FramesFolder, TrackInterpolatedAtFrameTimes16BitGray) {
   EXPECT_NEAR(scene.images[1].prior.sigma_m.z(), 0.05, 1e-12);
   EXPECT_EQ(scene.cameras.at(1).width, 80);
   // North-going track: ENU y grows.
-  EXPECT_GT(scene.images[2].prior.position_in_world.y(), scene.images[0].prior.position_in_world.y() + 100);
+  EXPECT_GT(scene.images[2].prior.position_in_world.y(),
+            scene.images[0].prior.position_in_world.y() + 100);
 }
 
 TEST(FramesFolder, RangeFinderColumnsOfFramesCsv) {
   TempDir tmp;
   const std::string dir = tmp.Join("frames");
   MakeSyntheticFolder(dir);
-  WriteTextFile(dir + "/geo.csv", "file,lat,lon,alt\n00000.png,39.95,-75.19,100\n00001.png,39.9501,-75.19,100\n"
-                                  "00002.png,39.9502,-75.19,100\n");
-  WriteTextFile(dir + "/frames.csv",
-                "file,t,range,range_sigma\n00000.png,1,39.5,0.05\n00001.png,2,,\n00002.png,3,41.25,0.125\n");
+  WriteTextFile(dir + "/geo.csv",
+                "file,lat,lon,alt\n00000.png,39.95,-75.19,100\n00001.png,39.9501,-75.19,100\n"
+                "00002.png,39.9502,-75.19,100\n");
+  WriteTextFile(
+      dir + "/frames.csv",
+      "file,t,range,range_sigma\n00000.png,1,39.5,0.05\n00001.png,2,,\n00002.png,3,41.25,0.125\n");
   const Scene scene = LoadFramesFolder(dir, {});
   ASSERT_EQ(scene.images.size(), 3u);
   EXPECT_TRUE(scene.images[0].HasRange());
@@ -96,7 +102,8 @@ TEST(FramesFolder, RangeFinderColumnsOfFramesCsv) {
   WriteTextFile(dir + "/frames.csv", "file,t,range\n00000.png,1,39\n");
   EXPECT_NE(ErrorOf(dir).find("range_sigma"), std::string::npos) << ErrorOf(dir);
   WriteTextFile(dir + "/frames.csv", "file,t,range,range_sigma\n00000.png,1,-3,0.1\n");
-  EXPECT_NE(ErrorOf(dir).find("range must be a positive distance"), std::string::npos) << ErrorOf(dir);
+  EXPECT_NE(ErrorOf(dir).find("range must be a positive distance"), std::string::npos)
+      << ErrorOf(dir);
   EXPECT_NE(ErrorOf(dir).find("frames.csv"), std::string::npos) << ErrorOf(dir);
   WriteTextFile(dir + "/frames.csv", "file,t,range,range_sigma\n00000.png,1,40,\n");
   EXPECT_NE(ErrorOf(dir).find("range_sigma must be a positive"), std::string::npos) << ErrorOf(dir);
@@ -108,7 +115,8 @@ TEST(FramesFolder, GeoCsvInFolderIsUsedWithoutGnssOption) {
   TempDir tmp;
   const std::string dir = tmp.Join("f");
   MakeSyntheticFolder(dir, 2);
-  WriteTextFile(dir + "/geo.csv", "file,lat,lon,alt\n00000.png,39.95,-75.19,100\n00001.png,39.9501,-75.19,100\n");
+  WriteTextFile(dir + "/geo.csv",
+                "file,lat,lon,alt\n00000.png,39.95,-75.19,100\n00001.png,39.9501,-75.19,100\n");
   FramesFolderSummary s;
   const Scene scene = LoadFramesFolder(dir, {}, &s);
   EXPECT_EQ(scene.images.size(), 2u);
@@ -176,9 +184,11 @@ TEST(FramesFolder, CalibrationSizeMismatchIsReported) {
   TempDir tmp;
   const std::string dir = tmp.Join("f");
   MakeSyntheticFolder(dir, 2);
-  WriteTextFile(dir + "/camera.yaml",
-                "cam0: {camera_model: pinhole, intrinsics: [70, 70, 40, 30], resolution: [640, 480]}\n");
-  WriteTextFile(dir + "/geo.csv", "file,lat,lon,alt\n00000.png,39.95,-75.19,100\n00001.png,39.9501,-75.19,100\n");
+  WriteTextFile(
+      dir + "/camera.yaml",
+      "cam0: {camera_model: pinhole, intrinsics: [70, 70, 40, 30], resolution: [640, 480]}\n");
+  WriteTextFile(dir + "/geo.csv",
+                "file,lat,lon,alt\n00000.png,39.95,-75.19,100\n00001.png,39.9501,-75.19,100\n");
   FramesFolderOptions strict;
   strict.strict = true;
   const std::string err = ErrorOf(dir, strict);
@@ -191,11 +201,13 @@ TEST(FramesFolder, CalibrationSizeMismatchNamesTheCameraFile) {
   TempDir tmp;
   const std::string dir = tmp.Join("f");
   MakeSyntheticFolder(dir, 2);
-  WriteTextFile(dir + "/camera.yaml",
-                "cam0: {camera_model: pinhole, intrinsics: [70, 70, 40, 30], resolution: [640, 480]}\n");
+  WriteTextFile(
+      dir + "/camera.yaml",
+      "cam0: {camera_model: pinhole, intrinsics: [70, 70, 40, 30], resolution: [640, 480]}\n");
   const std::string err = ErrorOf(dir);
   EXPECT_NE(err.find("camera.yaml"), std::string::npos) << err;
-  EXPECT_NE(err.find("differs from the calibration's resolution 640x480"), std::string::npos) << err;
+  EXPECT_NE(err.find("differs from the calibration's resolution 640x480"), std::string::npos)
+      << err;
   EXPECT_EQ(err.find("EXIF GPS"), std::string::npos) << err;
 }
 
@@ -204,7 +216,8 @@ TEST(FramesFolder, ImageListedTwiceInFramesCsv) {
   const std::string dir = tmp.Join("f");
   MakeSyntheticFolder(dir, 2);
   WriteTextFile(dir + "/frames.csv", "file,t\n00000.png,1\n00001.png,2\n00000.png,3\n");
-  WriteTextFile(dir + "/geo.csv", "file,lat,lon,alt\n00000.png,39.95,-75.19,100\n00001.png,39.9501,-75.19,100\n");
+  WriteTextFile(dir + "/geo.csv",
+                "file,lat,lon,alt\n00000.png,39.95,-75.19,100\n00001.png,39.9501,-75.19,100\n");
   const std::string err = ErrorOf(dir);
   EXPECT_NE(err.find("frames.csv"), std::string::npos) << err;
   EXPECT_NE(err.find("00000.png is listed twice"), std::string::npos) << err;
@@ -223,8 +236,9 @@ TEST(FramesFolder, TruncatedJpegSkippedWithWarningOrStrictError) {
     geo += name + ",39.95,-75.19" + std::to_string(i) + ",100\n";
   }
   WriteTextFile(dir + "/geo.csv", geo);
-  WriteTextFile(dir + "/camera.yaml",
-                "cam0: {camera_model: pinhole, intrinsics: [140, 140, 80, 60], resolution: [160, 120]}\n");
+  WriteTextFile(
+      dir + "/camera.yaml",
+      "cam0: {camera_model: pinhole, intrinsics: [140, 140, 80, 60], resolution: [160, 120]}\n");
   const std::string bytes = testing::ReadTextFile(dir + "/im1.jpg");
   WriteTextFile(dir + "/im1.jpg", bytes.substr(0, bytes.size() / 2));
   FramesFolderSummary s;
@@ -243,8 +257,9 @@ TEST(FramesFolder, CamerasAllAtOnePositionWarnOrStrictError) {
   TempDir tmp;
   const std::string dir = tmp.Join("f");
   MakeSyntheticFolder(dir, 3);
-  WriteTextFile(dir + "/geo.csv", "file,lat,lon,alt\n00000.png,39.95,-75.19,100\n00001.png,39.95,-75.19,100\n"
-                                  "00002.png,39.95,-75.19,100\n");
+  WriteTextFile(dir + "/geo.csv",
+                "file,lat,lon,alt\n00000.png,39.95,-75.19,100\n00001.png,39.95,-75.19,100\n"
+                "00002.png,39.95,-75.19,100\n");
   EXPECT_EQ(LoadFramesFolder(dir, {}).images.size(), 3u);  // a warning
   FramesFolderOptions strict;
   strict.strict = true;

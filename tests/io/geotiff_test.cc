@@ -126,8 +126,7 @@ TEST(GeoTiff, BadInputs) {
   EXPECT_THROW(GeoRaster::Open(dir.Join("missing.tif")), Error);
   testing::WriteTextFile(dir.Join("junk.tif"), "not a tiff");
   EXPECT_THROW(GeoRaster::Open(dir.Join("junk.tif")), Error);
-  EXPECT_THROW(GeoTiffWriter(dir.Join("y.tif"), 8, 8, 2, CV_8U, kGt, "EPSG:999999", {}),
-               Error);
+  EXPECT_THROW(GeoTiffWriter(dir.Join("y.tif"), 8, 8, 2, CV_8U, kGt, "EPSG:999999", {}), Error);
   GeoTiffWriterOptions bad;
   bad.tile_size = 100;
   std::string why;
@@ -152,17 +151,21 @@ TEST(GeoTiff, WarpFromAnotherCrs) {
   const int w = 200, h = 200;
   const GeoTransform gt_ll{-97.745, 0.01 / w, 0, 30.275, 0, -0.01 / h};
   cv::Mat f(h, w, CV_32F);
-  auto field = [](double lon, double lat) { return 100 + 2000 * (lon + 97.745) + 5000 * (lat - 30.265); };
+  auto field = [](double lon, double lat) {
+    return 100 + 2000 * (lon + 97.745) + 5000 * (lat - 30.265);
+  };
   for (int y = 0; y < h; ++y)
     for (int x = 0; x < w; ++x)
-      f.at<float>(y, x) = static_cast<float>(field(gt_ll[0] + (x + 0.5) * gt_ll[1], gt_ll[3] + (y + 0.5) * gt_ll[5]));
+      f.at<float>(y, x) = static_cast<float>(
+          field(gt_ll[0] + (x + 0.5) * gt_ll[1], gt_ll[3] + (y + 0.5) * gt_ll[5]));
   GeoTiffWriterOptions opt;
   opt.alpha = false;
   opt.tile_size = 64;
   WriteGeoTiff(dir.Join("ll.tif"), f, gt_ll, "EPSG:4326", opt);
   const auto c = TransformPoints("EPSG:4326", "EPSG:32614", {{-97.74, 30.27, 0}})[0];
   const GeoTransform gt_utm{c.x() - 200, 10, 0, c.y() + 200, 0, -10};
-  const cv::Mat warped = WarpBandToGrid(dir.Join("ll.tif"), 1, gt_utm, "EPSG:32614", cv::Size(40, 40));
+  const cv::Mat warped =
+      WarpBandToGrid(dir.Join("ll.tif"), 1, gt_utm, "EPSG:32614", cv::Size(40, 40));
   int checked = 0;
   for (int y = 0; y < 40; y += 7)
     for (int x = 0; x < 40; x += 7) {

@@ -71,9 +71,14 @@ TEST(Kalibr, BadFieldsNameTheKey) {
       EXPECT_NE(std::string(e.what()).find("cam.yaml"), std::string::npos) << e.what();
     }
   };
-  expect("cam0: {camera_model: pinhole, intrinsics: [1, 2, 3], resolution: [10, 10]}", "cam0.intrinsics");
-  expect("cam0: {camera_model: omni, intrinsics: [1, 2, 3, 4], resolution: [10, 10]}", "camera_model");
-  expect("cam0: {intrinsics: [1, 2, 3, 4], resolution: [10, 10], distortion_model: fov, distortion_coeffs: [1]}", "distortion_model");
+  expect("cam0: {camera_model: pinhole, intrinsics: [1, 2, 3], resolution: [10, 10]}",
+         "cam0.intrinsics");
+  expect("cam0: {camera_model: omni, intrinsics: [1, 2, 3, 4], resolution: [10, 10]}",
+         "camera_model");
+  expect(
+      "cam0: {intrinsics: [1, 2, 3, 4], resolution: [10, 10], distortion_model: fov, "
+      "distortion_coeffs: [1]}",
+      "distortion_model");
   expect("cam0: {intrinsics: [-1, 2, 3, 4], resolution: [10, 10]}", "focal");
   // Found by fuzzing: a resolution beyond int was cast (undefined behaviour).
   expect("cam0: {intrinsics: [1, 2, 3, 4], resolution: [6.7e97, 10]}", "cam0.resolution");

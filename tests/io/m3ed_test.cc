@@ -1,5 +1,5 @@
-#include "tests/io/event_testing.h"
 #include "io/m3ed.h"
+#include "tests/io/event_testing.h"
 
 #include <gtest/gtest.h>
 #include <hdf5.h>
@@ -25,14 +25,13 @@ using testing::M3edFileData;
 
 std::vector<Event> MakeEvents(int n, int width, int height, uint32_t seed) {
   std::mt19937 rng(seed);
-  std::uniform_int_distribution<int> ux(0, width - 1), uy(0, height - 1),
-      up(0, 1), dt(0, 6);
+  std::uniform_int_distribution<int> ux(0, width - 1), uy(0, height - 1), up(0, 1), dt(0, 6);
   std::vector<Event> events(n);
   int64_t t = 123;
   for (int i = 0; i < n; ++i) {
     t += dt(rng);  // many equal timestamps
-    events[i] = {t, static_cast<uint16_t>(ux(rng)),
-                 static_cast<uint16_t>(uy(rng)), static_cast<int8_t>(up(rng))};
+    events[i] = {t, static_cast<uint16_t>(ux(rng)), static_cast<uint16_t>(uy(rng)),
+                 static_cast<int8_t>(up(rng))};
   }
   return events;
 }
@@ -52,11 +51,9 @@ cv::Mat RandomTexture(int w, int h, int channels, uint32_t seed) {
   return out;
 }
 
-Eigen::Matrix4d MakeTransform(const Eigen::Vector3d& axis, double angle,
-                              const Eigen::Vector3d& t) {
+Eigen::Matrix4d MakeTransform(const Eigen::Vector3d& axis, double angle, const Eigen::Vector3d& t) {
   Eigen::Matrix4d m = Eigen::Matrix4d::Identity();
-  m.topLeftCorner<3, 3>() =
-      Eigen::AngleAxisd(angle, axis.normalized()).toRotationMatrix();
+  m.topLeftCorner<3, 3>() = Eigen::AngleAxisd(angle, axis.normalized()).toRotationMatrix();
   m.topRightCorner<3, 1>() = t;
   return m;
 }
@@ -89,14 +86,12 @@ M3edFileData MakeRecording() {
     d.imu_omega.push_back({0.01 * j, -0.003 * j, std::sin(j * 0.1)});
     d.imu_accel.push_back({0.1, 9.81 - 0.001 * j, std::cos(j * 0.2)});
   }
-  d.event_calib =
-      M3edCalibData{MakeCamera(64, 48, 50, DistortionModel::kRadTan), "radtan",
-                    Eigen::Matrix4d::Identity()};
-  d.frame_calib = M3edCalibData{
-      MakeCamera(40, 30, 35, DistortionModel::kEquidistant), "equidistant",
-      MakeTransform({0.2, 1, 0.1}, 0.3, {0.05, -0.02, 0.01})};
-  d.imu_T_to_prophesee_left =
-      MakeTransform({1, 0, 0.3}, -1.2, {0.1, 0.2, -0.3});
+  d.event_calib = M3edCalibData{MakeCamera(64, 48, 50, DistortionModel::kRadTan), "radtan",
+                                Eigen::Matrix4d::Identity()};
+  d.frame_calib =
+      M3edCalibData{MakeCamera(40, 30, 35, DistortionModel::kEquidistant), "equidistant",
+                    MakeTransform({0.2, 1, 0.1}, 0.3, {0.05, -0.02, 0.01})};
+  d.imu_T_to_prophesee_left = MakeTransform({1, 0, 0.3}, -1.2, {0.1, 0.2, -0.3});
   for (int k = 0; k < 4; ++k) {
     d.gnss_ts_us.push_back(k * 200'000);
     d.gnss_fix.push_back({39.95 + 1e-5 * k, -75.19 - 2e-5 * k, 30 + 0.5 * k});
@@ -107,7 +102,6 @@ M3edFileData MakeRecording() {
   d.range_m = {35.5, 35.75, 36.0};
   return d;
 }
-
 
 // Filter id and mask of the first chunk of a dataset, stored vs raw bytes.
 struct ChunkFacts {
@@ -122,8 +116,8 @@ ChunkFacts FirstChunk(const std::string& path, const std::string& name) {
   hid_t dcpl = H5Dget_create_plist(d);
   unsigned flags = 0;
   size_t ncd = 0;
-  c.has_lzf = H5Pget_filter_by_id2(dcpl, kLzfFilterId, &flags, &ncd, nullptr, 0,
-                                   nullptr, nullptr) >= 0;
+  c.has_lzf =
+      H5Pget_filter_by_id2(dcpl, kLzfFilterId, &flags, &ncd, nullptr, 0, nullptr, nullptr) >= 0;
   hsize_t offset[4] = {0, 0, 0, 0};
   haddr_t addr = 0;
   H5Dget_chunk_info_by_coord(d, offset, &c.mask, &addr, &c.stored);
@@ -194,9 +188,7 @@ TEST(M3ed, RoundTripAllStreams) {
   rgb.stored_color_order = M3edOptions::ColorOrder::kRgb;
   cv::Mat swapped;
   cv::cvtColor(d.frames[2], swapped, cv::COLOR_RGB2BGR);
-  EXPECT_EQ(
-      cv::norm(M3edRecording(path, rgb).ReadFrame(2), swapped, cv::NORM_INF),
-      0);
+  EXPECT_EQ(cv::norm(M3edRecording(path, rgb).ReadFrame(2), swapped, cv::NORM_INF), 0);
 
   // IMU.
   const auto imu = rec.ReadImu();
@@ -228,8 +220,7 @@ TEST(M3ed, RoundTripAllStreams) {
                       "lzf"),
             std::string::npos)
       << text;
-  EXPECT_NE(text.find("/prophesee/left/t  i64 [100000] chunks [40000] lzf"),
-            std::string::npos)
+  EXPECT_NE(text.find("/prophesee/left/t  i64 [100000] chunks [40000] lzf"), std::string::npos)
       << text;
   EXPECT_NE(text.find("missing: nothing"), std::string::npos) << text;
 }
@@ -267,21 +258,17 @@ TEST(M3ed, CameraChainTransformDirection) {
   const Eigen::Vector3d x_rgb(0.3, -0.2, 4.0);
   Eigen::Vector3d x_pl;
   for (int r = 0; r < 3; ++r)
-    x_pl[r] =
-        T(r, 0) * x_rgb[0] + T(r, 1) * x_rgb[1] + T(r, 2) * x_rgb[2] + T(r, 3);
+    x_pl[r] = T(r, 0) * x_rgb[0] + T(r, 1) * x_rgb[1] + T(r, 2) * x_rgb[2] + T(r, 3);
   EXPECT_LT((*chain[1].cn_from_cnm1 * x_pl - x_rgb).norm(), 1e-12);
 
   // The IMU: cam0_from_imu = T_imu (prophesee_left = cam0), cam1_from_imu
   // chains through prophesee_left.
   const Eigen::Matrix4d& Ti = *d.imu_T_to_prophesee_left;
   const Eigen::Vector3d x_imu(-1.0, 0.5, 2.0);
-  const Eigen::Vector3d x_pl_imu =
-      Ti.topLeftCorner<3, 3>() * x_imu + Ti.topRightCorner<3, 1>();
+  const Eigen::Vector3d x_pl_imu = Ti.topLeftCorner<3, 3>() * x_imu + Ti.topRightCorner<3, 1>();
   ASSERT_TRUE(chain[0].cam_from_imu && chain[1].cam_from_imu);
   EXPECT_LT((*chain[0].cam_from_imu * x_imu - x_pl_imu).norm(), 1e-12);
-  EXPECT_LT((*chain[1].cam_from_imu * x_imu - *chain[1].cn_from_cnm1 * x_pl_imu)
-                .norm(),
-            1e-12);
+  EXPECT_LT((*chain[1].cam_from_imu * x_imu - *chain[1].cn_from_cnm1 * x_pl_imu).norm(), 1e-12);
 }
 
 TEST(M3ed, MonoFramesAndAbsentOptionalGroups) {
@@ -314,8 +301,7 @@ TEST(M3ed, MonoFramesAndAbsentOptionalGroups) {
     EXPECT_EQ(e.field(), "/prophesee/left/calib/intrinsics") << e.what();
   }
   const std::string text = rec.Describe();
-  EXPECT_NE(text.find("/ublox/fix (GNSS (pass --gnss))"), std::string::npos)
-      << text;
+  EXPECT_NE(text.find("/ublox/fix (GNSS (pass --gnss))"), std::string::npos) << text;
   EXPECT_NE(text.find("/ovc/imu/ts (IMU)"), std::string::npos) << text;
 }
 
@@ -336,8 +322,7 @@ TEST(M3ed, ReadsH5pyLzfFixture) {
     ASSERT_EQ(all[i].t_us, 500 + i * 9 + (i / 100) * 1000) << i;
     ASSERT_EQ(all[i].p, (i * i + i / 3) % 2) << i;
   }
-  for (int64_t t0 = 0; t0 < 12'000; t0 += 700)
-    events->ReadWindow(t0, t0 + 700, &streamed);
+  for (int64_t t0 = 0; t0 < 12'000; t0 += 700) events->ReadWindow(t0, t0 + 700, &streamed);
   testing::ExpectSameEvents(streamed, all);
 
   ASSERT_EQ(rec.num_frames(), 2u);
@@ -350,8 +335,7 @@ TEST(M3ed, ReadsH5pyLzfFixture) {
     for (int r = 0; r < 6; ++r)
       for (int c = 0; c < 8; ++c)
         for (int ch = 0; ch < 3; ++ch)
-          ASSERT_EQ(f.at<cv::Vec3b>(r, c)[ch],
-                    (fr * 100 + (r / 2) * 10 + ch * 50) % 256);
+          ASSERT_EQ(f.at<cv::Vec3b>(r, c)[ch], (fr * 100 + (r / 2) * 10 + ch * 50) % 256);
   }
   ASSERT_EQ(rec.frame_event_index().size(), 2u);
   EXPECT_EQ(rec.frame_event_index()[1], 600u);
@@ -374,13 +358,11 @@ TEST(M3ed, ReadsH5pyLzfFixture) {
   // T_to_prophesee_left of the RGB camera: x_pl = Rz(90) x_rgb + t, so
   // x_rgb = (1, 0, 0) lands at (0.05, 0.99, 0.002) in prophesee_left.
   const Eigen::Vector3d x_pl(0.05, 1 - 0.01, 0.002);
-  EXPECT_LT((*chain[1].cn_from_cnm1 * x_pl - Eigen::Vector3d(1, 0, 0)).norm(),
-            1e-12);
+  EXPECT_LT((*chain[1].cn_from_cnm1 * x_pl - Eigen::Vector3d(1, 0, 0)).norm(), 1e-12);
   // IMU (1, 0, 0) lands at (1.1, 0.2, -0.3) in prophesee_left = cam0.
-  EXPECT_LT((*chain[0].cam_from_imu * Eigen::Vector3d(1, 0, 0) -
-             Eigen::Vector3d(1.1, 0.2, -0.3))
-                .norm(),
-            1e-12);
+  EXPECT_LT(
+      (*chain[0].cam_from_imu * Eigen::Vector3d(1, 0, 0) - Eigen::Vector3d(1.1, 0.2, -0.3)).norm(),
+      1e-12);
 
   const auto gnss = rec.ReadGnss();
   ASSERT_EQ(gnss.size(), 2u);
@@ -413,30 +395,26 @@ print(int(f['prophesee/left/t'][:].sum()), int(f['prophesee/left/x'][:].sum()),
       int(f['ovc/rgb/data'][3].astype(np.int64).sum()))
 )");
   std::string out;
-  ASSERT_EQ(testing::RunCommand(python + " " + script + " " + path, &out), 0)
-      << out;
+  ASSERT_EQ(testing::RunCommand(python + " " + script + " " + path, &out), 0) << out;
   int64_t t_sum = 0, x_sum = 0;
   for (const Event& e : d.events) {
     t_sum += e.t_us;
     x_sum += e.x;
   }
-  const int64_t frame_sum =
-      static_cast<int64_t>(cv::sum(d.frames[3])[0] + cv::sum(d.frames[3])[1] +
-                           cv::sum(d.frames[3])[2]);
+  const int64_t frame_sum = static_cast<int64_t>(cv::sum(d.frames[3])[0] + cv::sum(d.frames[3])[1] +
+                                                 cv::sum(d.frames[3])[2]);
   EXPECT_EQ(out, std::to_string(t_sum) + " " + std::to_string(x_sum) + " " +
                      std::to_string(frame_sum) + "\n");
 }
 
 // Rewrites dataset `name` of an existing file with new contents.
-void ReplaceDataset(const std::string& path, const std::string& name,
-                    hid_t file_type, hid_t mem_type,
-                    const std::vector<hsize_t>& dims, const void* data,
+void ReplaceDataset(const std::string& path, const std::string& name, hid_t file_type,
+                    hid_t mem_type, const std::vector<hsize_t>& dims, const void* data,
                     H5Z_filter_t filter = -1) {
   hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
   ASSERT_GE(f, 0);
   H5Ldelete(f, name.c_str(), H5P_DEFAULT);
-  hid_t s =
-      H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr);
+  hid_t s = H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr);
   hid_t dcpl = H5Pcreate(H5P_DATASET_CREATE);
   if (filter >= 0) {
     std::vector<hsize_t> chunk = dims;
@@ -444,8 +422,7 @@ void ReplaceDataset(const std::string& path, const std::string& name,
     H5Pset_chunk(dcpl, static_cast<int>(chunk.size()), chunk.data());
     H5Pset_filter(dcpl, filter, H5Z_FLAG_OPTIONAL, 0, nullptr);
   }
-  hid_t d =
-      H5Dcreate2(f, name.c_str(), file_type, s, H5P_DEFAULT, dcpl, H5P_DEFAULT);
+  hid_t d = H5Dcreate2(f, name.c_str(), file_type, s, H5P_DEFAULT, dcpl, H5P_DEFAULT);
   EXPECT_GE(d, 0) << name;
   H5Dwrite(d, mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data);
   H5Dclose(d);
@@ -491,19 +468,16 @@ TEST(M3ed, ErrorsNameFileAndDataset) {
 
   std::string p = fresh("no_ts.h5");
   DeleteDataset(p, "/ovc/ts");
-  ExpectError([&] { M3edRecording r(p); }, "/ovc/ts",
-              "missing dataset /ovc/ts");
+  ExpectError([&] { M3edRecording r(p); }, "/ovc/ts", "missing dataset /ovc/ts");
 
   p = fresh("short_ts.h5");
-  ReplaceDataset(p, "/ovc/ts", H5T_STD_I64LE, H5T_NATIVE_INT64, {4},
-                 ts4.data());
+  ReplaceDataset(p, "/ovc/ts", H5T_STD_I64LE, H5T_NATIVE_INT64, {4}, ts4.data());
   ExpectError([&] { M3edRecording r(p); }, "/ovc/ts",
               "frame count mismatch: /ovc/rgb/data has 5 frames but /ovc/ts "
               "has 4");
 
   p = fresh("unsorted_ts.h5");
-  ReplaceDataset(p, "/ovc/ts", H5T_STD_I64LE, H5T_NATIVE_INT64, {5},
-                 ts_unsorted.data());
+  ReplaceDataset(p, "/ovc/ts", H5T_STD_I64LE, H5T_NATIVE_INT64, {5}, ts_unsorted.data());
   ExpectError([&] { M3edRecording r(p); }, "/ovc/ts", "not sorted at index 3");
 
   p = fresh("float_ts.h5");
@@ -513,14 +487,12 @@ TEST(M3ed, ErrorsNameFileAndDataset) {
 
   p = fresh("imu_rows.h5");
   const std::vector<double> omega(3 * 7, 0.5);
-  ReplaceDataset(p, "/ovc/imu/omega", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, {7, 3},
-                 omega.data());
+  ReplaceDataset(p, "/ovc/imu/omega", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, {7, 3}, omega.data());
   ExpectError([&] { M3edRecording(p).ReadImu(); }, "/ovc/imu/omega",
               "has 7 rows but /ovc/imu/ts has");
 
   p = fresh("imu_shape.h5");
-  ReplaceDataset(p, "/ovc/imu/omega", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, {7},
-                 omega.data());
+  ReplaceDataset(p, "/ovc/imu/omega", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, {7}, omega.data());
   ExpectError([&] { M3edRecording(p).ReadImu(); }, "/ovc/imu/omega",
               "must have shape [M, 3], found [7]");
 
@@ -528,25 +500,25 @@ TEST(M3ed, ErrorsNameFileAndDataset) {
   // optional, so HDF5 records it without being able to run it).
   p = fresh("zstd.h5");
   std::vector<uint8_t> frames(5 * 30 * 40 * 3, 7);
-  ReplaceDataset(p, "/ovc/rgb/data", H5T_STD_U8LE, H5T_NATIVE_UINT8,
-                 {5, 30, 40, 3}, frames.data(), 32015);
+  ReplaceDataset(p, "/ovc/rgb/data", H5T_STD_U8LE, H5T_NATIVE_UINT8, {5, 30, 40, 3}, frames.data(),
+                 32015);
   if (H5Zfilter_avail(32015) <= 0)
     ExpectError([&] { M3edRecording r(p); }, "/ovc/rgb/data",
                 "Zstandard filter (id 32015) which is not available here");
 
   p = fresh("u16_frames.h5");
   std::vector<uint16_t> frames16(5 * 30 * 40 * 3, 7);
-  ReplaceDataset(p, "/ovc/rgb/data", H5T_STD_U16LE, H5T_NATIVE_UINT16,
-                 {5, 30, 40, 3}, frames16.data());
+  ReplaceDataset(p, "/ovc/rgb/data", H5T_STD_U16LE, H5T_NATIVE_UINT16, {5, 30, 40, 3},
+                 frames16.data());
   ExpectError([&] { M3edRecording r(p); }, "/ovc/rgb/data",
               "must be u8 [N, H, W, 3] or [N, H, W, 1], found u16");
 
   p = fresh("bad_T.h5");
   const double not_rigid[16] = {2, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
-  ReplaceDataset(p, "/ovc/rgb/calib/T_to_prophesee_left", H5T_IEEE_F64LE,
-                 H5T_NATIVE_DOUBLE, {4, 4}, not_rigid);
-  ExpectError([&] { M3edRecording(p).CameraChain(); },
-              "/ovc/rgb/calib/T_to_prophesee_left", "not a rigid 4x4");
+  ReplaceDataset(p, "/ovc/rgb/calib/T_to_prophesee_left", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, {4, 4},
+                 not_rigid);
+  ExpectError([&] { M3edRecording(p).CameraChain(); }, "/ovc/rgb/calib/T_to_prophesee_left",
+              "not a rigid 4x4");
 
   p = fresh("bad_model.h5");
   {
@@ -555,16 +527,15 @@ TEST(M3ed, ErrorsNameFileAndDataset) {
     hid_t type = H5Tcopy(H5T_C_S1);
     H5Tset_size(type, 4);  // fixed-length string, as numpy bytes write it
     hid_t s = H5Screate(H5S_SCALAR);
-    hid_t ds = H5Dcreate2(f, "/ovc/rgb/calib/distortion_model", type, s,
-                          H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
+    hid_t ds = H5Dcreate2(f, "/ovc/rgb/calib/distortion_model", type, s, H5P_DEFAULT, H5P_DEFAULT,
+                          H5P_DEFAULT);
     H5Dwrite(ds, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, "fov ");
     H5Dclose(ds);
     H5Sclose(s);
     H5Tclose(type);
     H5Fclose(f);
   }
-  ExpectError([&] { M3edRecording(p).CameraChain(); },
-              "/ovc/rgb/calib/distortion_model",
+  ExpectError([&] { M3edRecording(p).CameraChain(); }, "/ovc/rgb/calib/distortion_model",
               "unknown distortion model 'fov'");
 
   // A corrupt LZF chunk fails the read of that frame only.
@@ -575,15 +546,13 @@ TEST(M3ed, ErrorsNameFileAndDataset) {
     const hsize_t offset[4] = {2, 0, 0, 0};
     const uint8_t junk[16] = {0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF,
                               0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF};
-    EXPECT_GE(H5Dwrite_chunk(ds, H5P_DEFAULT, 0, offset, sizeof(junk), junk),
-              0);
+    EXPECT_GE(H5Dwrite_chunk(ds, H5P_DEFAULT, 0, offset, sizeof(junk), junk), 0);
     H5Dclose(ds);
     H5Fclose(f);
   }
   M3edRecording corrupt(p);
   EXPECT_EQ(cv::norm(corrupt.ReadFrame(1), d.frames[1], cv::NORM_INF), 0);
-  ExpectError([&] { corrupt.ReadFrame(2); }, "/ovc/rgb/data",
-              "cannot read frame 2");
+  ExpectError([&] { corrupt.ReadFrame(2); }, "/ovc/rgb/data", "cannot read frame 2");
   ExpectError([&] { corrupt.ReadFrame(5); }, "/ovc/rgb/data", "out of range");
 }
 

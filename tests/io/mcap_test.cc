@@ -36,8 +36,7 @@ class CapturedWarnings {
 
  private:
   struct Sink : ProgressSink {
-    void Log(LogLevel level, const std::string&,
-             const std::string& m) override {
+    void Log(LogLevel level, const std::string&, const std::string& m) override {
       if (level == LogLevel::kWarning) lines.push_back(m);
     }
     void Progress(const std::string&, int64_t, int64_t) override {}
@@ -52,8 +51,8 @@ struct Msg {
   uint64_t log_ns = 0, publish_ns = 0;
   std::string data;
   bool operator==(const Msg& o) const {
-    return channel == o.channel && sequence == o.sequence &&
-           log_ns == o.log_ns && publish_ns == o.publish_ns && data == o.data;
+    return channel == o.channel && sequence == o.sequence && log_ns == o.log_ns &&
+           publish_ns == o.publish_ns && data == o.data;
   }
 };
 
@@ -62,8 +61,7 @@ Msg FromView(const McapMessageView& v) {
              std::string(reinterpret_cast<const char*>(v.data), v.size)};
 }
 
-const char* kTopics[] = {"/event_camera/events", "/flir/image_raw/compressed",
-                         "/VN100T/imu"};
+const char* kTopics[] = {"/event_camera/events", "/flir/image_raw/compressed", "/VN100T/imu"};
 
 // Random messages on 3 channels (ids 0..2), increasing log times.
 std::vector<Msg> RandomMessages(int n, uint32_t seed, size_t max_bytes = 1500) {
@@ -87,12 +85,10 @@ std::vector<Msg> RandomMessages(int n, uint32_t seed, size_t max_bytes = 1500) {
 
 // Writes `messages` with 3 channels declared first; returns the writer
 // (closed) for its layout.
-std::unique_ptr<McapWriter> WriteFile(const std::string& path,
-                                      const std::vector<Msg>& messages,
+std::unique_ptr<McapWriter> WriteFile(const std::string& path, const std::vector<Msg>& messages,
                                       const McapWriterOptions& options) {
   auto w = std::make_unique<McapWriter>(path, options);
-  const uint16_t schema =
-      w->AddSchema("evortho_test/msg/Blob", "ros2msg", "uint8[] data");
+  const uint16_t schema = w->AddSchema("evortho_test/msg/Blob", "ros2msg", "uint8[] data");
   for (int c = 0; c < 3; ++c)
     w->AddChannel(schema, kTopics[c], "cdr", {{"offered_qos_profiles", ""}});
   for (const Msg& m : messages)
@@ -161,8 +157,7 @@ TEST_P(McapRoundTrip, ReadsExactMessagesChannelsAndCounts) {
     EXPECT_EQ(reader.channels().at(c).topic, kTopics[c]);
     EXPECT_EQ(reader.channels().at(c).message_encoding, "cdr");
     EXPECT_EQ(reader.channels().at(c).schema_id, 1);
-    EXPECT_EQ(reader.channels().at(c).metadata.count("offered_qos_profiles"),
-              1u);
+    EXPECT_EQ(reader.channels().at(c).metadata.count("offered_qos_profiles"), 1u);
   }
   ASSERT_EQ(reader.schemas().size(), 1u);
   EXPECT_EQ(reader.schemas().at(1).name, "evortho_test/msg/Blob");
@@ -194,15 +189,12 @@ TEST_P(McapRoundTrip, ReadsExactMessagesChannelsAndCounts) {
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(Layouts, McapRoundTrip,
-                         ::testing::Values(Layout{false, "", false, false},
-                                           Layout{false, "", false, true},
-                                           Layout{true, "", true, true},
-                                           Layout{true, "zstd", true, true},
-                                           Layout{true, "lz4", true, true},
-                                           Layout{true, "zstd", false, false},
-                                           Layout{true, "lz4", true, false},
-                                           Layout{true, "zstd", false, true}));
+INSTANTIATE_TEST_SUITE_P(
+    Layouts, McapRoundTrip,
+    ::testing::Values(Layout{false, "", false, false}, Layout{false, "", false, true},
+                      Layout{true, "", true, true}, Layout{true, "zstd", true, true},
+                      Layout{true, "lz4", true, true}, Layout{true, "zstd", false, false},
+                      Layout{true, "lz4", true, false}, Layout{true, "zstd", false, true}));
 
 TEST(McapReader, RandomAccessReturnsTheSameMessages) {
   for (bool chunked : {true, false}) {
@@ -242,13 +234,10 @@ TEST(McapReader, RandomAccessReturnsTheSameMessages) {
     for (const Msg& m : truth)
       if (m.channel == 1 && m.sequence % 7 == 0) want.push_back(m);
     EXPECT_EQ(nested, want);
-    EXPECT_THROW(
-        reader.ReadMessagesAt(3, [](const McapMessageView&) { return true; }),
-        Error);
-    EXPECT_THROW(
-        reader.ReadMessagesAt(reader.file_size_bytes() - 4,
-                              [](const McapMessageView&) { return true; }),
-        Error);
+    EXPECT_THROW(reader.ReadMessagesAt(3, [](const McapMessageView&) { return true; }), Error);
+    EXPECT_THROW(reader.ReadMessagesAt(reader.file_size_bytes() - 4,
+                                       [](const McapMessageView&) { return true; }),
+                 Error);
   }
 }
 
@@ -258,8 +247,7 @@ TEST(McapReader, FiltersByChannelAndTopicAndSkipsChunks) {
   // Channel 0 alone in the first half, channels 1/2 in the second: the chunk
   // index lets a scan for channel 0 skip the second half's chunks.
   std::vector<Msg> truth = RandomMessages(300, 3, 500);
-  for (size_t i = 0; i < truth.size(); ++i)
-    truth[i].channel = i < 150 ? 0 : uint16_t(1 + i % 2);
+  for (size_t i = 0; i < truth.size(); ++i) truth[i].channel = i < 150 ? 0 : uint16_t(1 + i % 2);
   McapWriterOptions opt;
   opt.chunk_target_bytes = 2048;
   WriteFile(path, truth, opt);
@@ -359,15 +347,14 @@ TEST(McapReader, TruncatedFilesKeepEveryCompleteMessage) {
     auto w = WriteFile(path, truth, opt);
     const std::string& bytes = w->bytes();
     const auto& records = w->record_offsets();
-    std::vector<uint64_t> cuts = {
-        8,                          // magic only
-        13,                         // inside the header
-        records[1],                 // between records (after the header)
-        records[5] + 3,             // inside a record head
-        w->data_end_offset(),       // before DataEnd
-        w->data_end_offset() + 13,  // after DataEnd, before the footer
-        w->footer_offset() + 10,    // inside the footer
-        bytes.size() - 3};          // inside the trailing magic
+    std::vector<uint64_t> cuts = {8,                          // magic only
+                                  13,                         // inside the header
+                                  records[1],                 // between records (after the header)
+                                  records[5] + 3,             // inside a record head
+                                  w->data_end_offset(),       // before DataEnd
+                                  w->data_end_offset() + 13,  // after DataEnd, before the footer
+                                  w->footer_offset() + 10,    // inside the footer
+                                  bytes.size() - 3};          // inside the trailing magic
     if (chunked) {
       const auto& c = w->chunks()[3];
       cuts.push_back(c.offset + c.length / 2);  // inside a chunk
@@ -387,14 +374,11 @@ TEST(McapReader, TruncatedFilesKeepEveryCompleteMessage) {
       // One warning naming the file and the byte where the data stopped.
       ASSERT_EQ(warnings.lines().size(), 1u);
       EXPECT_NE(warnings.lines()[0].find(cut_path), std::string::npos);
-      EXPECT_NE(warnings.lines()[0].find("byte " +
-                                         std::to_string(ItemStartAt(*w, cut))),
+      EXPECT_NE(warnings.lines()[0].find("byte " + std::to_string(ItemStartAt(*w, cut))),
                 std::string::npos)
           << warnings.lines()[0];
       size_t complete = 0;
-      while (complete < truth.size() &&
-             w->message_complete_offsets()[complete] <= cut)
-        ++complete;
+      while (complete < truth.size() && w->message_complete_offsets()[complete] <= cut) ++complete;
       ASSERT_EQ(got.size(), complete);
       EXPECT_TRUE(std::equal(got.begin(), got.end(), truth.begin()));
       EXPECT_TRUE(s.truncated);
@@ -419,9 +403,8 @@ TEST(McapReader, CorruptChunkWithCrcThrowsNamingTheChunk) {
     const McapChunkLayout c = w->chunks().at(2);
     std::string bytes = w->bytes();
     // The last byte of the records is payload of the chunk's last message.
-    const uint64_t at = compression.empty()
-                            ? c.records_offset + c.records_size - 1
-                            : c.records_offset + c.records_size / 2;
+    const uint64_t at = compression.empty() ? c.records_offset + c.records_size - 1
+                                            : c.records_offset + c.records_size / 2;
     bytes[at] = char(bytes[at] ^ 0x5A);
     WriteBytes(path, bytes);
     McapReader reader(path);
@@ -430,14 +413,12 @@ TEST(McapReader, CorruptChunkWithCrcThrowsNamingTheChunk) {
       FAIL() << "no error";
     } catch (const Error& e) {
       EXPECT_EQ(e.file(), path);
-      EXPECT_EQ(e.field(), "chunk 2 at byte " + std::to_string(c.offset))
-          << e.what();
+      EXPECT_EQ(e.field(), "chunk 2 at byte " + std::to_string(c.offset)) << e.what();
       if (compression.empty()) {
         EXPECT_NE(e.message().find("CRC32 mismatch"), std::string::npos);
       }
     }
-    EXPECT_THROW(reader.ReadMessagesAt(
-                     c.offset, [](const McapMessageView&) { return true; }),
+    EXPECT_THROW(reader.ReadMessagesAt(c.offset, [](const McapMessageView&) { return true; }),
                  Error);
   }
 }
@@ -470,9 +451,7 @@ TEST(McapReader, UnknownCompressionIsAnError) {
   McapWriterOptions opt;
   opt.compression = "";
   std::string chunk;
-  auto put64 = [&](uint64_t v) {
-    chunk.append(reinterpret_cast<char*>(&v), 8);
-  };
+  auto put64 = [&](uint64_t v) { chunk.append(reinterpret_cast<char*>(&v), 8); };
   put64(0);
   put64(0);
   put64(0);
@@ -497,23 +476,20 @@ TEST(McapReader, UnknownCompressionIsAnError) {
 std::vector<McapTestMessage> BagMessages(int n, uint32_t seed) {
   std::vector<McapTestMessage> out;
   for (const Msg& m : RandomMessages(n, seed, 300))
-    out.push_back(
-        {kTopics[m.channel], m.sequence, m.log_ns, m.publish_ns, m.data});
+    out.push_back({kTopics[m.channel], m.sequence, m.log_ns, m.publish_ns, m.data});
   return out;
 }
 
-std::vector<McapTestMessage> ReadStream(McapMultiReader& reader,
-                                        McapMultiScanSummary* s = nullptr,
+std::vector<McapTestMessage> ReadStream(McapMultiReader& reader, McapMultiScanSummary* s = nullptr,
                                         const std::set<std::string>& t = {}) {
   std::vector<McapTestMessage> got;
   McapMultiScanSummary sum = reader.ForEachMessage(
       [&](const McapStreamMessage& sm) {
         const McapMessageView& v = sm.message;
         EXPECT_NE(v.channel, nullptr);
-        got.push_back(
-            {v.channel ? v.channel->topic : "", v.sequence, v.log_time_ns,
-             v.publish_time_ns,
-             std::string(reinterpret_cast<const char*>(v.data), v.size)});
+        got.push_back({v.channel ? v.channel->topic : "", v.sequence, v.log_time_ns,
+                       v.publish_time_ns,
+                       std::string(reinterpret_cast<const char*>(v.data), v.size)});
         return true;
       },
       t);
@@ -522,8 +498,7 @@ std::vector<McapTestMessage> ReadStream(McapMultiReader& reader,
 }
 
 bool Same(const McapTestMessage& a, const McapTestMessage& b) {
-  return a.topic == b.topic && a.sequence == b.sequence &&
-         a.log_time_ns == b.log_time_ns &&
+  return a.topic == b.topic && a.sequence == b.sequence && a.log_time_ns == b.log_time_ns &&
          a.publish_time_ns == b.publish_time_ns && a.data == b.data;
 }
 
@@ -533,8 +508,7 @@ TEST(McapBag, SplitFolderReadsAsOneStream) {
   const auto truth = BagMessages(500, 21);
   McapWriterOptions opt;
   opt.chunk_target_bytes = 4096;
-  const auto files = testing::WriteRosBagFolder(
-      bag, "rosbag2_2024_05_01-10_00_00", truth, 3, opt);
+  const auto files = testing::WriteRosBagFolder(bag, "rosbag2_2024_05_01-10_00_00", truth, 3, opt);
   EXPECT_TRUE(IsRosBagFolder(bag));
   EXPECT_FALSE(IsRosBagFolder(dir.Join("nothing")));
   EXPECT_EQ(RosBagMcapFiles(bag), files);
@@ -546,8 +520,7 @@ TEST(McapBag, SplitFolderReadsAsOneStream) {
   McapMultiScanSummary s;
   const auto got = ReadStream(reader, &s);
   ASSERT_EQ(got.size(), truth.size());
-  for (size_t i = 0; i < got.size(); ++i)
-    ASSERT_TRUE(Same(got[i], truth[i])) << i;
+  for (size_t i = 0; i < got.size(); ++i) ASSERT_TRUE(Same(got[i], truth[i])) << i;
   EXPECT_EQ(s.files.size(), 3u);
   EXPECT_FALSE(s.truncated());
 
@@ -566,13 +539,11 @@ TEST(McapBag, WithoutMetadataSortsSplitsByNumberAndReadsTruncatedTail) {
   const auto truth = BagMessages(240, 4);
   McapWriterOptions opt;
   opt.summary = false;  // like a recording that died
-  const auto files =
-      testing::WriteRosBagFolder(bag, "flight", truth, 12, opt, false);
+  const auto files = testing::WriteRosBagFolder(bag, "flight", truth, 12, opt, false);
   EXPECT_TRUE(IsRosBagFolder(bag));
   EXPECT_EQ(RosBagMcapFiles(bag), files);  // flight_2 before flight_10
   // Cut the last split inside its data.
-  std::filesystem::resize_file(files.back(),
-                               std::filesystem::file_size(files.back()) / 2);
+  std::filesystem::resize_file(files.back(), std::filesystem::file_size(files.back()) / 2);
   McapMultiReader reader = McapMultiReader::Open(bag);
   McapMultiScanSummary s;
   const auto got = ReadStream(reader, &s);
@@ -590,8 +561,7 @@ TEST(McapBag, MetadataErrors) {
   const std::string yaml = bag + "/metadata.yaml";
   std::string text = testing::ReadTextFile(yaml);
   const std::string good = text;
-  text.replace(text.find("storage_identifier: mcap"), 24,
-               "storage_identifier: sqlite3");
+  text.replace(text.find("storage_identifier: mcap"), 24, "storage_identifier: sqlite3");
   testing::WriteTextFile(yaml, text);
   try {
     RosBagMcapFiles(bag);
@@ -625,8 +595,7 @@ TEST(McapReader, FuzzedFilesReadOrThrow) {
     opt.compression = l.compression;
     opt.chunk_target_bytes = 700;
     originals.push_back(
-        WriteFile(dir.Join("orig.mcap"), RandomMessages(30, 17, 120), opt)
-            ->bytes());
+        WriteFile(dir.Join("orig.mcap"), RandomMessages(30, 17, 120), opt)->bytes());
   }
   CapturedWarnings quiet;
   const char* env = std::getenv("EVORTHO_MCAP_FUZZ_ITERATIONS");
@@ -679,8 +648,7 @@ TEST(McapReader, DISABLED_ThroughputZstdEventPackets) {
   for (int p = 0; p < packets; ++p) {
     // EVT3-like words: low-entropy type nibbles, random coordinates.
     for (size_t i = 0; i + 1 < packet_bytes; i += 2) {
-      const uint16_t word =
-          uint16_t((rng() % 3 == 0 ? 0x6000 : 0x2000) | (rng() & 0x7FF));
+      const uint16_t word = uint16_t((rng() % 3 == 0 ? 0x6000 : 0x2000) | (rng() & 0x7FF));
       std::memcpy(&packet[i], &word, 2);
     }
     w.AddMessage(ch, p, 1000 + p, 1000 + p, packet);
@@ -694,15 +662,13 @@ TEST(McapReader, DISABLED_ThroughputZstdEventPackets) {
     sum += v.data[v.size / 2];  // touch the payload
     return true;
   });
-  const double s =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0)
-          .count();
+  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const double mev_per_s = bytes / 2.0 / s / 1e6;
   std::printf(
       "read %.0f MB of payload in %.3f s: %.0f MB/s = %.0f M events/s "
       "(file %.0f MB, checksum %llu)\n",
-      bytes / 1e6, s, bytes / 1e6 / s, mev_per_s,
-      reader.file_size_bytes() / 1e6, (unsigned long long)sum);
+      bytes / 1e6, s, bytes / 1e6 / s, mev_per_s, reader.file_size_bytes() / 1e6,
+      (unsigned long long)sum);
   EXPECT_EQ(bytes, uint64_t(packets) * packet_bytes);
   EXPECT_GE(mev_per_s, 50.0);
 }

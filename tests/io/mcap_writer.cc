@@ -37,16 +37,13 @@ std::string RecordBytes(uint8_t opcode, const std::string& content) {
   Put<uint64_t>(&r, content.size());
   return r + content;
 }
-uint32_t Crc32(const std::string& s) {
-  return libdeflate_crc32(0, s.data(), s.size());
-}
+uint32_t Crc32(const std::string& s) { return libdeflate_crc32(0, s.data(), s.size()); }
 
 std::string Compress(const std::string& compression, const std::string& in) {
   if (compression.empty()) return in;
   if (compression == "zstd") {
     std::string out(ZSTD_compressBound(in.size()), '\0');
-    const size_t n =
-        ZSTD_compress(out.data(), out.size(), in.data(), in.size(), 3);
+    const size_t n = ZSTD_compress(out.data(), out.size(), in.data(), in.size(), 3);
     if (ZSTD_isError(n)) throw std::runtime_error("zstd compression failed");
     out.resize(n);
     return out;
@@ -54,8 +51,7 @@ std::string Compress(const std::string& compression, const std::string& in) {
   if (compression == "lz4") {
     LZ4F_preferences_t prefs{};
     std::string out(LZ4F_compressFrameBound(in.size(), &prefs), '\0');
-    const size_t n = LZ4F_compressFrame(out.data(), out.size(), in.data(),
-                                        in.size(), &prefs);
+    const size_t n = LZ4F_compressFrame(out.data(), out.size(), in.data(), in.size(), &prefs);
     if (LZ4F_isError(n)) throw std::runtime_error("lz4 compression failed");
     out.resize(n);
     return out;
@@ -92,8 +88,7 @@ void McapWriter::ChunkRecord(uint8_t opcode, const std::string& content) {
   chunk_ += RecordBytes(opcode, content);
 }
 
-uint16_t McapWriter::AddSchema(const std::string& name,
-                               const std::string& encoding,
+uint16_t McapWriter::AddSchema(const std::string& name, const std::string& encoding,
                                const std::string& data) {
   const uint16_t id = next_schema_id_++;
   std::string c;
@@ -106,10 +101,9 @@ uint16_t McapWriter::AddSchema(const std::string& name,
   return id;
 }
 
-uint16_t McapWriter::AddChannel(
-    uint16_t schema_id, const std::string& topic,
-    const std::string& message_encoding,
-    const std::map<std::string, std::string>& metadata) {
+uint16_t McapWriter::AddChannel(uint16_t schema_id, const std::string& topic,
+                                const std::string& message_encoding,
+                                const std::map<std::string, std::string>& metadata) {
   const uint16_t id = next_channel_id_++;
   std::string c;
   Put<uint16_t>(&c, id);
@@ -122,9 +116,8 @@ uint16_t McapWriter::AddChannel(
   return id;
 }
 
-void McapWriter::AddMessage(uint16_t channel_id, uint32_t sequence,
-                            uint64_t log_time_ns, uint64_t publish_time_ns,
-                            const std::string& data) {
+void McapWriter::AddMessage(uint16_t channel_id, uint32_t sequence, uint64_t log_time_ns,
+                            uint64_t publish_time_ns, const std::string& data) {
   std::string c;
   Put<uint16_t>(&c, channel_id);
   Put<uint32_t>(&c, sequence);
@@ -142,10 +135,8 @@ void McapWriter::AddMessage(uint16_t channel_id, uint32_t sequence,
     message_complete_[index] = out_.size();
     return;
   }
-  if (!chunk_has_messages_ || log_time_ns < chunk_start_ns_)
-    chunk_start_ns_ = log_time_ns;
-  if (!chunk_has_messages_ || log_time_ns > chunk_end_ns_)
-    chunk_end_ns_ = log_time_ns;
+  if (!chunk_has_messages_ || log_time_ns < chunk_start_ns_) chunk_start_ns_ = log_time_ns;
+  if (!chunk_has_messages_ || log_time_ns > chunk_end_ns_) chunk_end_ns_ = log_time_ns;
   chunk_has_messages_ = true;
   chunk_index_[channel_id].emplace_back(log_time_ns, chunk_.size());
   chunk_ += RecordBytes(0x05, c);
@@ -153,8 +144,7 @@ void McapWriter::AddMessage(uint16_t channel_id, uint32_t sequence,
   if (chunk_.size() >= options_.chunk_target_bytes) FlushChunk();
 }
 
-void McapWriter::AddMetadata(const std::string& name,
-                             const std::map<std::string, std::string>& m) {
+void McapWriter::AddMetadata(const std::string& name, const std::map<std::string, std::string>& m) {
   FlushChunk();
   std::string c;
   PutString(&c, name);
@@ -274,10 +264,9 @@ void McapWriter::WriteSummary() {
   std::string footer(1, char(0x02));
   Put<uint64_t>(&footer, 20);
   footer += f;
-  const uint32_t crc =
-      libdeflate_crc32(libdeflate_crc32(0, out_.data() + summary_start,
-                                        out_.size() - summary_start),
-                       footer.data(), footer.size());
+  const uint32_t crc = libdeflate_crc32(
+      libdeflate_crc32(0, out_.data() + summary_start, out_.size() - summary_start), footer.data(),
+      footer.size());
   Put<uint32_t>(&f, crc);
   Record(0x02, f);
 }
@@ -306,10 +295,9 @@ void McapWriter::Close() {
   if (!file) throw std::runtime_error("test writer cannot write " + path_);
 }
 
-std::vector<std::string> WriteRosBagFolder(
-    const std::string& dir, const std::string& name,
-    const std::vector<McapTestMessage>& messages, int splits,
-    const McapWriterOptions& options, bool write_metadata) {
+std::vector<std::string> WriteRosBagFolder(const std::string& dir, const std::string& name,
+                                           const std::vector<McapTestMessage>& messages, int splits,
+                                           const McapWriterOptions& options, bool write_metadata) {
   std::filesystem::create_directories(dir);
   std::vector<std::string> files, relative;
   std::map<std::string, uint64_t> topic_counts;
@@ -328,8 +316,7 @@ std::vector<std::string> WriteRosBagFolder(
     // Declare channels in reverse order of first use so ids differ per file.
     std::vector<std::string> topics;
     for (size_t i = begin; i < end; ++i)
-      if (std::find(topics.begin(), topics.end(), messages[i].topic) ==
-          topics.end())
+      if (std::find(topics.begin(), topics.end(), messages[i].topic) == topics.end())
         topics.push_back(messages[i].topic);
     std::map<std::string, std::string> type_of;
     for (size_t i = begin; i < end; ++i) type_of[messages[i].topic] = messages[i].type;
@@ -342,16 +329,14 @@ std::vector<std::string> WriteRosBagFolder(
     uint64_t first = 0, last = 0;
     for (size_t i = begin; i < end; ++i) {
       const McapTestMessage& m = messages[i];
-      w.AddMessage(channel_of[m.topic], m.sequence, m.log_time_ns,
-                   m.publish_time_ns, m.data);
+      w.AddMessage(channel_of[m.topic], m.sequence, m.log_time_ns, m.publish_time_ns, m.data);
       ++topic_counts[m.topic];
       if (i == begin) first = m.log_time_ns;
       last = std::max(last, m.log_time_ns);
     }
     w.Close();
     per_file << "    - path: " << file_name << "\n"
-             << "      starting_time:\n        nanoseconds_since_epoch: "
-             << first
+             << "      starting_time:\n        nanoseconds_since_epoch: " << first
              << "\n      duration:\n        nanoseconds: " << (last - first)
              << "\n      message_count: " << (end - begin) << "\n";
   }

@@ -45,15 +45,13 @@ class McapWriter {
   McapWriter(const McapWriter&) = delete;
   McapWriter& operator=(const McapWriter&) = delete;
 
-  uint16_t AddSchema(const std::string& name, const std::string& encoding,
-                     const std::string& data);
+  uint16_t AddSchema(const std::string& name, const std::string& encoding, const std::string& data);
   uint16_t AddChannel(uint16_t schema_id, const std::string& topic,
                       const std::string& message_encoding = "cdr",
                       const std::map<std::string, std::string>& metadata = {});
   void AddMessage(uint16_t channel_id, uint32_t sequence, uint64_t log_time_ns,
                   uint64_t publish_time_ns, const std::string& data);
-  void AddMetadata(const std::string& name,
-                   const std::map<std::string, std::string>& metadata);
+  void AddMetadata(const std::string& name, const std::map<std::string, std::string>& metadata);
   // A raw top-level record (e.g. an unknown opcode); closes the open chunk.
   void AddRecord(uint8_t opcode, const std::string& content);
   void FlushChunk();
@@ -64,9 +62,7 @@ class McapWriter {
   const std::vector<uint64_t>& record_offsets() const { return records_; }
   // For each message in order: the end offset of the top-level record that
   // holds it (its chunk, or itself). A cut at or after it keeps the message.
-  const std::vector<uint64_t>& message_complete_offsets() const {
-    return message_complete_;
-  }
+  const std::vector<uint64_t>& message_complete_offsets() const { return message_complete_; }
   const std::vector<McapChunkLayout>& chunks() const { return chunks_; }
   uint64_t data_end_offset() const { return data_end_offset_; }
   uint64_t footer_offset() const { return footer_offset_; }
@@ -116,9 +112,9 @@ struct McapTestMessage {
 // equal message counts each; each file declares the channels it uses, in its
 // own id order) plus a rosbag2 metadata.yaml when `write_metadata`. Returns
 // the file paths in order.
-std::vector<std::string> WriteRosBagFolder(
-    const std::string& dir, const std::string& name,
-    const std::vector<McapTestMessage>& messages, int splits,
-    const McapWriterOptions& options = {}, bool write_metadata = true);
+std::vector<std::string> WriteRosBagFolder(const std::string& dir, const std::string& name,
+                                           const std::vector<McapTestMessage>& messages, int splits,
+                                           const McapWriterOptions& options = {},
+                                           bool write_metadata = true);
 
 }  // namespace evortho::testing

@@ -49,8 +49,7 @@ void ExpectError(const std::function<void()>& fn, const std::string& text) {
     fn();
     ADD_FAILURE() << "no exception, expected one containing: " << text;
   } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find(text), std::string::npos)
-        << "message: " << e.what();
+    EXPECT_NE(std::string(e.what()).find(text), std::string::npos) << "message: " << e.what();
   }
 }
 
@@ -203,8 +202,7 @@ TEST(CdrEventPacket, HandWrittenAlignsFromOrigin) {
   EXPECT_EQ(testing::EncodeEventPacket(p), b);
 }
 
-RosEventPacket MakeEventPacket(const std::string& frame_id,
-                               const Bytes& events) {
+RosEventPacket MakeEventPacket(const std::string& frame_id, const Bytes& events) {
   RosEventPacket p;
   p.header = MakeHeader(frame_id);
   p.height = 720;
@@ -222,8 +220,7 @@ TEST(CdrEventPacket, RoundTripIsAView) {
   for (size_t i = 0; i < events.size(); ++i) events[i] = uint8_t(i * 7);
   for (const CdrWriterOptions& o : AllVariants()) {
     for (const std::string id : {"", "x", "event_camera", "evcam"}) {
-      const Bytes b =
-          testing::EncodeEventPacket(MakeEventPacket(id, events), o);
+      const Bytes b = testing::EncodeEventPacket(MakeEventPacket(id, events), o);
       const RosEventPacket d = DecodeEventPacket(b.data(), b.size());
       EXPECT_EQ(d.header.frame_id, id) << VariantName(o);
       EXPECT_EQ(d.header.stamp.sec, 1700000123);
@@ -271,12 +268,10 @@ TEST(CdrImu, RoundTripEveryPadding) {
       EXPECT_EQ(d.angular_velocity_rad_s, m.angular_velocity_rad_s);
       EXPECT_EQ(d.angular_velocity_covariance, m.angular_velocity_covariance);
       EXPECT_EQ(d.linear_acceleration_m_s2, m.linear_acceleration_m_s2);
-      EXPECT_EQ(d.linear_acceleration_covariance,
-                m.linear_acceleration_covariance);
+      EXPECT_EQ(d.linear_acceleration_covariance, m.linear_acceleration_covariance);
       // The leading header of any message decodes on its own.
-      EXPECT_EQ(
-          DecodeHeader(b.data(), b.size(), "sensor_msgs/msg/Imu").frame_id,
-          m.header.frame_id);
+      EXPECT_EQ(DecodeHeader(b.data(), b.size(), "sensor_msgs/msg/Imu").frame_id,
+                m.header.frame_id);
     }
   }
 }
@@ -318,8 +313,7 @@ TEST(CdrImu, ErrorNamesTypeAndField) {
 
 TEST(CdrEventPacket, TruncatedAtEveryLengthThrows) {
   const Bytes events(37, 0x5A);
-  const Bytes full =
-      testing::EncodeEventPacket(MakeEventPacket("event_cam", events));
+  const Bytes full = testing::EncodeEventPacket(MakeEventPacket("event_cam", events));
   for (size_t n = 0; n < full.size(); ++n) {
     const Bytes cut(full.begin(), full.begin() + n);
     EXPECT_THROW(DecodeEventPacket(cut.data(), cut.size()), Error) << n;
@@ -334,8 +328,7 @@ TEST(CdrNavSatFix, RoundTripAndAccuracy) {
     RosNavSatFix m;
     m.header = MakeHeader("gps");  // status int8 at 16, uint16 at 18
     m.status.status = RosNavSatStatus::kStatusGbasFix;
-    m.status.service =
-        RosNavSatStatus::kServiceGps | RosNavSatStatus::kServiceGalileo;
+    m.status.service = RosNavSatStatus::kServiceGps | RosNavSatStatus::kServiceGalileo;
     m.latitude_deg = 39.9522188;
     m.longitude_deg = -75.1932137;
     m.altitude_m = 12.25;
@@ -438,8 +431,7 @@ TEST(CdrReader, BadStringsAndCounts) {
   b[12] = 0xFF;  // string length 0x00FFFFFF
   b[13] = 0xFF;
   b[14] = 0xFF;
-  ExpectError([&] { DecodeHeader(b.data(), b.size()); },
-              "exceeds the 6 byte(s) left");
+  ExpectError([&] { DecodeHeader(b.data(), b.size()); }, "exceeds the 6 byte(s) left");
 
   const Bytes events(8, 1);
   Bytes p = testing::EncodeEventPacket(MakeEventPacket("e", events));
@@ -464,8 +456,7 @@ TEST(CdrReader, RandomGarbageNeverCrashes) {
       [](const Bytes& b) { DecodeEventPacket(b.data(), b.size()); },
   };
   const Bytes events(50, 3);
-  const Bytes valid =
-      testing::EncodeEventPacket(MakeEventPacket("event_cam", events));
+  const Bytes valid = testing::EncodeEventPacket(MakeEventPacket("event_cam", events));
   int errors = 0, decoded = 0;
   for (int iter = 0; iter < 3000; ++iter) {
     Bytes b;
@@ -478,8 +469,7 @@ TEST(CdrReader, RandomGarbageNeverCrashes) {
       }
     } else {  // a valid message with a few bytes flipped
       b = valid;
-      for (int k = 0; k < 3; ++k)
-        b[4 + rng() % (b.size() - 4)] = uint8_t(rng());
+      for (int k = 0; k < 3; ++k) b[4 + rng() % (b.size() - 4)] = uint8_t(rng());
     }
     for (const auto& decode : decoders) {
       try {
@@ -500,8 +490,7 @@ TEST(RosTypes, Table) {
     EXPECT_EQ(RosTypeName(RosTypeFromName(name)), name);
   }
   EXPECT_EQ(SupportedRosTypes().size(), 7u);
-  EXPECT_EQ(RosTypeFromName("event_camera_msgs/msg/EventPacket"),
-            RosType::kEventPacket);
+  EXPECT_EQ(RosTypeFromName("event_camera_msgs/msg/EventPacket"), RosType::kEventPacket);
   EXPECT_EQ(RosTypeFromName("sensor_msgs/msg/Imu"), RosType::kImu);
   EXPECT_FALSE(IsSupportedRosType("sensor_msgs/Imu"));  // ROS 1 spelling
   EXPECT_FALSE(IsSupportedRosType("flir_camera_msgs/msg/ImageMetaData"));
@@ -512,8 +501,8 @@ TEST(RosTypes, Table) {
 // RosImageToMat
 
 // An Image whose data lives in `storage`.
-RosImage MakeImage(const std::string& encoding, uint32_t w, uint32_t h,
-                   uint32_t step, const Bytes& storage, uint8_t big = 0) {
+RosImage MakeImage(const std::string& encoding, uint32_t w, uint32_t h, uint32_t step,
+                   const Bytes& storage, uint8_t big = 0) {
   RosImage m;
   m.encoding = encoding;
   m.width = w;
@@ -538,9 +527,7 @@ TEST(RosImageToMat, Mono8WithRowPadding) {
   EXPECT_NE(static_cast<const void*>(m.data), d.data());  // owned copy
   // The last row may omit its padding.
   const Bytes short_last = {1, 2, 3, 0xEE, 0xEE, 4, 5, 6};
-  EXPECT_EQ(
-      RosImageToMat(MakeImage("mono8", 3, 2, 5, short_last)).at<uint8_t>(1, 2),
-      6);
+  EXPECT_EQ(RosImageToMat(MakeImage("mono8", 3, 2, 5, short_last)).at<uint8_t>(1, 2), 6);
 }
 
 TEST(RosImageToMat, Mono16BothEndians) {
@@ -563,8 +550,8 @@ TEST(RosImageToMat, Colour8) {
   // One row, 2 pixels: (R,G,B) = (10,20,30), (40,50,60), step padded to 8.
   const Bytes rgb = {10, 20, 30, 40, 50, 60, 0xEE, 0xEE};
   const Bytes bgr = {30, 20, 10, 60, 50, 40, 0xEE, 0xEE};
-  for (const auto& [enc, bytes] : std::vector<std::pair<std::string, Bytes>>{
-           {"rgb8", rgb}, {"bgr8", bgr}}) {
+  for (const auto& [enc, bytes] :
+       std::vector<std::pair<std::string, Bytes>>{{"rgb8", rgb}, {"bgr8", bgr}}) {
     const cv::Mat m = RosImageToMat(MakeImage(enc, 2, 1, 8, bytes));
     ASSERT_EQ(m.type(), CV_8UC3) << enc;
     EXPECT_EQ(m.at<cv::Vec3b>(0, 0), cv::Vec3b(30, 20, 10)) << enc;
@@ -572,8 +559,8 @@ TEST(RosImageToMat, Colour8) {
   }
   const Bytes rgba = {10, 20, 30, 255, 40, 50, 60, 128, 0xEE};
   const Bytes bgra = {30, 20, 10, 255, 60, 50, 40, 128, 0xEE};
-  for (const auto& [enc, bytes] : std::vector<std::pair<std::string, Bytes>>{
-           {"rgba8", rgba}, {"bgra8", bgra}}) {
+  for (const auto& [enc, bytes] :
+       std::vector<std::pair<std::string, Bytes>>{{"rgba8", rgba}, {"bgra8", bgra}}) {
     const cv::Mat m = RosImageToMat(MakeImage(enc, 2, 1, 9, bytes));
     ASSERT_EQ(m.type(), CV_8UC4) << enc;
     EXPECT_EQ(m.at<cv::Vec4b>(0, 0), cv::Vec4b(30, 20, 10, 255)) << enc;
@@ -604,14 +591,12 @@ TEST(RosImageToMat, BayerIsRawMosaicWithPattern) {
   const Bytes d16 = {0, 1, 0, 2, 0xEE, 0xEE, 0, 3, 0, 4, 0xEE, 0xEE};
   for (const std::string p : {"rggb", "bggr", "gbrg", "grbg"}) {
     std::string pattern;
-    const cv::Mat m8 =
-        RosImageToMat(MakeImage("bayer_" + p + "8", 4, 2, 5, d8), &pattern);
+    const cv::Mat m8 = RosImageToMat(MakeImage("bayer_" + p + "8", 4, 2, 5, d8), &pattern);
     EXPECT_EQ(pattern, p);
     ASSERT_EQ(m8.type(), CV_8UC1);
     EXPECT_EQ(m8.at<uint8_t>(1, 3), 8);
     pattern.clear();
-    const cv::Mat m16 = RosImageToMat(
-        MakeImage("bayer_" + p + "16", 2, 2, 6, d16, 1), &pattern);
+    const cv::Mat m16 = RosImageToMat(MakeImage("bayer_" + p + "16", 2, 2, 6, d16, 1), &pattern);
     EXPECT_EQ(pattern, p);
     ASSERT_EQ(m16.type(), CV_16UC1);
     EXPECT_EQ(m16.at<uint16_t>(1, 1), 4);
@@ -627,9 +612,8 @@ TEST(RosImageToMat, Errors) {
               "sensor_msgs/msg/Image.step: step 5 < width 2");
   ExpectError([&] { RosImageToMat(MakeImage("mono8", 4, 5, 4, d)); },
               "sensor_msgs/msg/Image.data: has 16 bytes");
-  ExpectError(
-      [&] { RosImageToMat(MakeImage("mono8", 4, 0xFFFFFFF, 0xFFFFFFFF, d)); },
-      "sensor_msgs/msg/Image.data");
+  ExpectError([&] { RosImageToMat(MakeImage("mono8", 4, 0xFFFFFFF, 0xFFFFFFFF, d)); },
+              "sensor_msgs/msg/Image.data");
   EXPECT_TRUE(RosImageToMat(MakeImage("mono8", 0, 0, 0, {})).empty());
 }
 

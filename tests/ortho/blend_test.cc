@@ -80,7 +80,8 @@ TEST(Blend, SeamsAreMonotoneTransitionsAndFarSidesKeepTheirValues) {
     EXPECT_GT(at_seam, 12) << BlendModeName(mode);
     EXPECT_LT(at_seam, 28) << BlendModeName(mode);
     for (int c = 1; c < kSize; ++c)
-      EXPECT_GE(out.at<float>(r, c), out.at<float>(r, c - 1) - 1e-3f) << BlendModeName(mode) << " " << c;
+      EXPECT_GE(out.at<float>(r, c), out.at<float>(r, c - 1) - 1e-3f)
+          << BlendModeName(mode) << " " << c;
     // Every row is the same (the seam is vertical).
     for (int rr = 0; rr < kSize; ++rr)
       EXPECT_NEAR(out.at<float>(rr, kSize / 2), at_seam, 1e-3) << BlendModeName(mode);

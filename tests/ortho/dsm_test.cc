@@ -194,8 +194,8 @@ TEST(Dsm, TooFewPointsIsAnError) {
 }
 
 // An external DSM in EPSG:4326 (another CRS) holding constant height h.
-std::string WriteLonLatDsm(const testing::TempDir& dir, double lon0, double lat0,
-                           double span_deg, double h) {
+std::string WriteLonLatDsm(const testing::TempDir& dir, double lon0, double lat0, double span_deg,
+                           double h) {
   cv::Mat f(100, 100, CV_32F, cv::Scalar(h));
   GeoTiffWriterOptions opt;
   opt.alpha = false;
@@ -211,8 +211,8 @@ TEST(Dsm, ExternalDsmInAnotherCrsIsReprojected) {
   const std::string path = WriteLonLatDsm(dir, -97.7410, 30.2710, 0.002, 207.5);
   const Eigen::Vector3d c = site.UtmFromEnu(Eigen::Vector3d(0, 0, 0));
   DsmSummary s;
-  const HeightGrid g = LoadDsm(path, site, c.head<2>().array() - 40, c.head<2>().array() + 40,
-                               1.0, &s);
+  const HeightGrid g =
+      LoadDsm(path, site, c.head<2>().array() - 40, c.head<2>().array() + 40, 1.0, &s);
   EXPECT_NEAR(s.coverage, 1.0, 1e-9);
   EXPECT_NEAR(g.HeightAt(c.x(), c.y()), 207.5, 1e-3);
   // A mosaic on this DSM: ENU ground at 7.5 m; the synthetic frames see it.
@@ -254,8 +254,7 @@ TEST(Dsm, DsmNotCoveringTheAreaIsAnError) {
   // 0.2 deg west of the site: no overlap.
   const std::string path = WriteLonLatDsm(dir, -97.95, 30.2710, 0.002, 200);
   const Eigen::Vector3d c = site.UtmFromEnu(Eigen::Vector3d(0, 0, 0));
-  EXPECT_THROW(LoadDsm(path, site, c.head<2>().array() - 40, c.head<2>().array() + 40, 1.0),
-               Error);
+  EXPECT_THROW(LoadDsm(path, site, c.head<2>().array() - 40, c.head<2>().array() + 40, 1.0), Error);
   // Partly covering: accepted, coverage reported.
   const std::string half = WriteLonLatDsm(dir, -97.7400, 30.2710, 0.002, 200);
   DsmSummary s;

@@ -24,7 +24,8 @@ Scene SceneAt(const std::vector<Eigen::Vector3d>& centres) {
   return scene;
 }
 
-DirectGeorefSummary DirectFrames(const std::vector<double>& agl, const std::vector<bool>& vertical) {
+DirectGeorefSummary DirectFrames(const std::vector<double>& agl,
+                                 const std::vector<bool>& vertical) {
   DirectGeorefSummary d;
   for (size_t i = 0; i < agl.size(); ++i) {
     DirectFrame f;
@@ -81,7 +82,8 @@ TEST(FrameSelection, SfmHeightsAreOverTheGroundPlaneOfThePoints) {
       scene.points.push_back(p);
     }
   // The SfM poses are not checked for vertical motion.
-  const FrameSelectionSummary s = SelectFramesOverPoints(FrameSelectionOptions(), scene, PlaneFitOptions());
+  const FrameSelectionSummary s =
+      SelectFramesOverPoints(FrameSelectionOptions(), scene, PlaneFitOptions());
   EXPECT_EQ(s.ground, SelectionGround::kSfmPlane);
   EXPECT_EQ(s.left_out, (std::vector<int>{0, 3}));
   EXPECT_EQ(s.below_min_agl, 2);

@@ -114,7 +114,8 @@ TEST(Orthomosaic, GrayInputGivesGrayAlpha) {
   so.gray = true;
   so.rows = 1;
   so.cols = 2;
-  const OrthoSummary s = BuildOrthomosaic(SmallOptions(), MakeSyntheticScene(so), dir.Join("g.tif"));
+  const OrthoSummary s =
+      BuildOrthomosaic(SmallOptions(), MakeSyntheticScene(so), dir.Join("g.tif"));
   EXPECT_EQ(s.bands, 2);
   const RasterInfo info = ReadRasterInfo(dir.Join("g.tif"));
   EXPECT_EQ(info.bands, 2);
@@ -167,8 +168,8 @@ TEST(Orthomosaic, ExposureAndBlendingRemoveSeams) {
   const double before = MeanSeamStep(dir.Join("a.tif"), dir.Join("la.tif"));
   const double after = MeanSeamStep(dir.Join("b.tif"), dir.Join("lb.tif"));
   const double after_feather = MeanSeamStep(dir.Join("c.tif"), dir.Join("lc.tif"));
-  std::printf("seam step: none %.2f, multiband+gains %.2f, feather+gains %.2f\n", before,
-              after, after_feather);
+  std::printf("seam step: none %.2f, multiband+gains %.2f, feather+gains %.2f\n", before, after,
+              after_feather);
   EXPECT_GT(before, 10);
   EXPECT_LT(after, before / 3);
   EXPECT_LT(after_feather, before / 3);
@@ -246,7 +247,8 @@ TEST(Orthomosaic, ProjectionRoundTrip) {
   for (int r = 0; r < 200; r += 9)
     for (int c = 0; c < 200; c += 9) {
       if (mx.at<float>(r, c) < 0) continue;
-      const Eigen::Vector3d ray = world_from_cam.rotation *
+      const Eigen::Vector3d ray =
+          world_from_cam.rotation *
           f.camera->CamFromImg(Eigen::Vector2d(mx.at<float>(r, c), my.at<float>(r, c)));
       const double t = (5.0 - f.center.z()) / ray.z();
       const Eigen::Vector3d p = f.center + t * ray;
@@ -270,7 +272,8 @@ TEST(Orthomosaic, BadInputs) {
   bad.tile_size = 100;
   std::string why;
   EXPECT_FALSE(bad.Check(&why));
-  EXPECT_THROW(BuildOrthomosaic(bad, MakeSyntheticScene(SyntheticSceneOptions()), dir.Join("y.tif")), Error);
+  EXPECT_THROW(
+      BuildOrthomosaic(bad, MakeSyntheticScene(SyntheticSceneOptions()), dir.Join("y.tif")), Error);
 }
 
 }  // namespace

@@ -104,7 +104,7 @@ TEST(HeightGrid, InterpolatesAPlaneExactlyAndRefusesOutside) {
   EXPECT_TRUE(std::isnan(g.HeightAt(1005, 2001.0)));  // north of it
   g.heights.at<double>(2, 2) = std::nan("");
   EXPECT_TRUE(std::isnan(g.HeightAt(1005.5, 1994.5)));  // next to the hole
-  EXPECT_FALSE(std::isnan(g.HeightAt(1001, 1999)));      // far from it
+  EXPECT_FALSE(std::isnan(g.HeightAt(1001, 1999)));     // far from it
 }
 
 TEST(Surface, PlaneAndDsmWithItsFallback) {

@@ -18,9 +18,8 @@ double TextureAt(double e, double n, int ch) {
 
 SiteFrame SyntheticSite() { return SiteFrame(Geodetic{30.27, -97.74, 200.0}); }
 
-cv::Mat RenderGround(const SiteFrame& site, const Camera& cam,
-                     const Rigid3d& cam_from_world, bool gray, double gain,
-                     const std::function<double(double, double)>& height_up,
+cv::Mat RenderGround(const SiteFrame& site, const Camera& cam, const Rigid3d& cam_from_world,
+                     bool gray, double gain, const std::function<double(double, double)>& height_up,
                      const std::function<double(double, double)>& pixel_gain) {
   const Rigid3d world_from_cam = cam_from_world.Inverse();
   const Eigen::Vector3d c = world_from_cam.translation;
@@ -28,8 +27,7 @@ cv::Mat RenderGround(const SiteFrame& site, const Camera& cam,
   const double frame_gain = gain;
   for (int v = 0; v < cam.height; ++v)
     for (int u = 0; u < cam.width; ++u) {
-      const Eigen::Vector3d ray =
-          world_from_cam.rotation * cam.CamFromImg(Eigen::Vector2d(u, v));
+      const Eigen::Vector3d ray = world_from_cam.rotation * cam.CamFromImg(Eigen::Vector2d(u, v));
       // Ray / height-field intersection by fixed-point iteration on z.
       double z = height_up(c.x(), c.y());
       Eigen::Vector3d p = c;
@@ -79,11 +77,9 @@ Scene MakeSyntheticScene(const SyntheticSceneOptions& o) {
       const Eigen::Vector3d center((c - 0.5 * (o.cols - 1)) * o.spacing_x_m,
                                    (r - 0.5 * (o.rows - 1)) * o.spacing_y_m,
                                    o.ground_up_m + o.altitude_m);
-      const Eigen::Matrix3d world_from_cam =
-          WorldFromCamRotation(Attitude{o.yaw_deg, -90, 0});
+      const Eigen::Matrix3d world_from_cam = WorldFromCamRotation(Attitude{o.yaw_deg, -90, 0});
       const Eigen::Matrix3d cam_from_world = world_from_cam.transpose();
-      im.cam_from_world = Rigid3d(Eigen::Quaterniond(cam_from_world),
-                                  -(cam_from_world * center));
+      im.cam_from_world = Rigid3d(Eigen::Quaterniond(cam_from_world), -(cam_from_world * center));
       im.pose_source = PoseSource::kGiven;
       const double gain = o.gains.empty() ? 1.0 : o.gains[(id - 1) % o.gains.size()];
       const double up = o.ground_up_m;
@@ -92,8 +88,9 @@ Scene MakeSyntheticScene(const SyntheticSceneOptions& o) {
         const int k = id - 1;
         field = [&o, k](double u, double v) { return o.gain_field(k, u, v); };
       }
-      im.pixels = RenderGround(scene.site, cam, im.cam_from_world, o.gray, gain,
-                               [up](double, double) { return up; }, field);
+      im.pixels = RenderGround(
+          scene.site, cam, im.cam_from_world, o.gray, gain, [up](double, double) { return up; },
+          field);
       scene.images.push_back(im);
       ++id;
     }

@@ -45,9 +45,8 @@ Scene MakeSyntheticScene(const SyntheticSceneOptions& options);
 // Renders one image of the ground for a camera at pose cam_from_world;
 // `height_up` gives the ENU height of the ground at ENU (x, y);
 // `pixel_gain(u, v)` (optional) multiplies `gain` (u, v as in gain_field).
-cv::Mat RenderGround(const SiteFrame& site, const Camera& cam,
-                     const Rigid3d& cam_from_world, bool gray, double gain,
-                     const std::function<double(double, double)>& height_up,
+cv::Mat RenderGround(const SiteFrame& site, const Camera& cam, const Rigid3d& cam_from_world,
+                     bool gray, double gain, const std::function<double(double, double)>& height_up,
                      const std::function<double(double, double)>& pixel_gain = {});
 
 // Mean colour step across seamlines against the true texture TextureAt:

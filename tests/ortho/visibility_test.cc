@@ -30,9 +30,8 @@ HeightGrid GridAround(const Eigen::Vector3d& center, double half_m, double cell_
   g.heights.create(n, n, CV_64F);
   for (int r = 0; r < n; ++r)
     for (int c = 0; c < n; ++c)
-      g.heights.at<double>(r, c) =
-          center.z() + height_of(g.x0 + (c + 0.5) * cell_m - center.x(),
-                                 g.y0 - (r + 0.5) * cell_m - center.y());
+      g.heights.at<double>(r, c) = center.z() + height_of(g.x0 + (c + 0.5) * cell_m - center.x(),
+                                                          g.y0 - (r + 0.5) * cell_m - center.y());
   return g;
 }
 
@@ -78,8 +77,8 @@ TEST(Visibility, EnuQueriesMatchUtmQueries) {
   });
   const DsmOcclusion occ(VisibilityOptions(), grid, site);
   EXPECT_LT(occ.fit_residual_m(), 1e-3);
-  for (const Eigen::Vector3d& enu : {Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(250, -280, 30),
-                                    Eigen::Vector3d(-290, 270, 60)})
+  for (const Eigen::Vector3d& enu :
+       {Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(250, -280, 30), Eigen::Vector3d(-290, 270, 60)})
     EXPECT_LT((occ.UtmOfEnu(enu) - site.UtmFromEnu(enu)).norm(), 1e-3);
   // Same answers through ENU: building at ENU ~(100, -50), camera to its west.
   const Eigen::Vector3d cam(70, -50, 40);
@@ -95,9 +94,12 @@ TEST(Visibility, BlockSkippingAgreesWithAPlainMarch) {
   const Eigen::Vector3d o = site.UtmFromEnu(Eigen::Vector3d::Zero());
   std::mt19937 rng(4);
   std::uniform_real_distribution<double> pos(-70, 70), size(3, 12), height(3, 15);
-  struct B { double x, y, w, d, h; };
+  struct B {
+    double x, y, w, d, h;
+  };
   std::vector<B> boxes;
-  for (int i = 0; i < 40; ++i) boxes.push_back({pos(rng), pos(rng), size(rng), size(rng), height(rng)});
+  for (int i = 0; i < 40; ++i)
+    boxes.push_back({pos(rng), pos(rng), size(rng), size(rng), height(rng)});
   const HeightGrid grid = GridAround(o, 80, 0.2, [&](double x, double y) {
     double h = 0;
     for (const auto& b : boxes)
@@ -265,9 +267,10 @@ TEST(Visibility, MosaicOfABuildingHasNoGhostsWithTheOcclusionTest) {
   EXPECT_GT(no.mean, 3 * on.mean);
   RecordProperty("ring_error_with", std::to_string(on.mean));
   RecordProperty("ring_error_without", std::to_string(no.mean));
-  std::printf("ground ring around the building: mean abs error %.2f levels with the occlusion "
-              "test, %.2f without (%lld cells)\n",
-              on.mean, no.mean, static_cast<long long>(on.cells));
+  std::printf(
+      "ground ring around the building: mean abs error %.2f levels with the occlusion "
+      "test, %.2f without (%lld cells)\n",
+      on.mean, no.mean, static_cast<long long>(on.cells));
 
   // Tile-border invariance with a DSM and the occlusion test (and graph-cut
   // seams, exposure and multiband blending on).

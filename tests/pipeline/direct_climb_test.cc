@@ -9,14 +9,14 @@
 #include <fstream>
 #include <sstream>
 
-#include <Eigen/SVD>
 #include <gtest/gtest.h>
+#include <Eigen/SVD>
 
-#include "sim/simulator.h"
+#include "eval/evaluation.h"
 #include "io/frames_folder.h"
 #include "io/kalibr.h"
-#include "eval/evaluation.h"
 #include "pipeline/build.h"
+#include "sim/simulator.h"
 #include "tests/testing/testing.h"
 
 namespace evortho {
@@ -47,9 +47,10 @@ Eigen::Vector4d FlownFootprint(const SimScene& sim, const std::vector<double>& t
   Eigen::Vector4d box(1e9, 1e9, -1e9, -1e9);
   for (double t : times_s) {
     const Rigid3d world_from_cam = sim.WorldFromCam1(t);
-    for (const Eigen::Vector2d& px : {Eigen::Vector2d(-0.5, -0.5), Eigen::Vector2d(cam.width - 0.5, -0.5),
-                                     Eigen::Vector2d(cam.width - 0.5, cam.height - 0.5),
-                                     Eigen::Vector2d(-0.5, cam.height - 0.5)}) {
+    for (const Eigen::Vector2d& px :
+         {Eigen::Vector2d(-0.5, -0.5), Eigen::Vector2d(cam.width - 0.5, -0.5),
+          Eigen::Vector2d(cam.width - 0.5, cam.height - 0.5),
+          Eigen::Vector2d(-0.5, cam.height - 0.5)}) {
       const Eigen::Vector3d d = world_from_cam.rotation * cam.CamFromImg(px);
       const Eigen::Vector3d c = world_from_cam.translation;
       const Eigen::Vector3d p = c + (-c.z() / d.z()) * d;
@@ -163,9 +164,10 @@ TEST(DirectClimb, MosaicHasTheFlownExtentAndScaleWithoutTheClimbFrames) {
   // Direct georeferencing follows the GNSS track: seeds 3 and 5 of this
   // flight (tracks stretched 3 % and 7 % in one direction: the bias moved by
   // a metre between lines 15 m apart) come out 3.3 % and 3.5 % too large.
-  EXPECT_NEAR(ev.similarity.scale, 1.0, 0.03) << "GNSS track stretch " << gnss_stretch.transpose() << ", flying height ratio median "
-                                              << ratio[ratio.size() / 2] << " min " << ratio.front() << " max " << ratio.back()
-                                              << ", ground " << b.direct.ground_up_m;
+  EXPECT_NEAR(ev.similarity.scale, 1.0, 0.03)
+      << "GNSS track stretch " << gnss_stretch.transpose() << ", flying height ratio median "
+      << ratio[ratio.size() / 2] << " min " << ratio.front() << " max " << ratio.back()
+      << ", ground " << b.direct.ground_up_m;
 }
 
 }  // namespace

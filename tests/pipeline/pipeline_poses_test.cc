@@ -42,8 +42,9 @@ TEST(PipelinePoses, GroundFollowsTheGivenPosesNotBiasedGnss) {
   ASSERT_TRUE(final_scene.ground_up_m.has_value());
   EXPECT_NEAR(*final_scene.ground_up_m, 0.0, 0.5);  // was ~6 m before
   for (size_t i = 0; i < truth.size(); ++i)
-    EXPECT_LT((CenterInWorld(final_scene.images[i].cam_from_world) - CenterInWorld(truth[i])).norm(),
-              1e-3);
+    EXPECT_LT(
+        (CenterInWorld(final_scene.images[i].cam_from_world) - CenterInWorld(truth[i])).norm(),
+        1e-3);
 }
 
 }  // namespace

@@ -11,13 +11,13 @@
 
 #include "core/error.h"
 #include "events/remap.h"
-#include "sim/simulator.h"
 #include "io/csv.h"
 #include "io/event_reader.h"
 #include "io/events_h5.h"
 #include "io/frames_folder.h"
 #include "io/image_io.h"
 #include "io/kalibr.h"
+#include "sim/simulator.h"
 #include "tests/testing/testing.h"
 
 namespace evortho {
@@ -84,7 +84,8 @@ TEST_F(PrepareTiny, WritesFramesFoldersAlignedWithTruth) {
   }
   // The frames-folder contract of `evortho build`: every folder loads with
   // its camera.yaml and geo.csv, one GNSS prior per image.
-  for (const std::string& f : {std::string("rgb"), std::string("events"), std::string("fused_night")}) {
+  for (const std::string& f :
+       {std::string("rgb"), std::string("events"), std::string("fused_night")}) {
     FramesFolderSummary fs_summary;
     const Scene scene = LoadFramesFolder(out + "/" + f, FramesFolderOptions(), &fs_summary);
     ASSERT_EQ(static_cast<int>(scene.images.size()), s.kept) << f;
@@ -144,7 +145,8 @@ TEST_F(PrepareTiny, FramesInAnEventGapAreDropped) {
   const std::string gap = dir_->Join("seq_gap");
   fs::create_directories(gap);
   for (const auto& e : fs::directory_iterator(seq)) {
-    if (e.path().filename() != "events.h5") fs::create_symlink(e.path(), gap + "/" + e.path().filename().string());
+    if (e.path().filename() != "events.h5")
+      fs::create_symlink(e.path(), gap + "/" + e.path().filename().string());
   }
   auto reader = OpenEventReader(seq + "/events.h5");
   const EventStreamInfo info = reader->Info();
@@ -173,7 +175,8 @@ TEST_F(PrepareTiny, InvalidEventsWarnOrStrictErrorAndAFailedRunLeavesNoFolders) 
   const std::string bad = dir_->Join("seq_bad_p");
   fs::create_directories(bad);
   for (const auto& e : fs::directory_iterator(seq))
-    if (e.path().filename() != "events.h5") fs::create_symlink(e.path(), bad + "/" + e.path().filename().string());
+    if (e.path().filename() != "events.h5")
+      fs::create_symlink(e.path(), bad + "/" + e.path().filename().string());
   {
     auto reader = OpenEventReader(seq + "/events.h5");
     const EventStreamInfo info = reader->Info();
@@ -196,7 +199,8 @@ TEST_F(PrepareTiny, InvalidEventsWarnOrStrictErrorAndAFailedRunLeavesNoFolders) 
   o.max_frames = 3;
   const PrepareSummary s = Prepare(o, bad, dir_->Join("prep_bad_p"));
   EXPECT_GT(s.events_bad_polarity, 0);
-  const nlohmann::json j = nlohmann::json::parse(testing::ReadTextFile(dir_->Join("prep_bad_p") + "/prepare.json"));
+  const nlohmann::json j =
+      nlohmann::json::parse(testing::ReadTextFile(dir_->Join("prep_bad_p") + "/prepare.json"));
   EXPECT_EQ(j["events_bad_polarity"].get<int64_t>(), s.events_bad_polarity);
   // --strict refuses it, and the folders the failed run created are gone.
   o.strict = true;
@@ -221,26 +225,36 @@ TEST_F(PrepareTiny, CommandLine) {
   if (cli.empty() || !fs::exists(cli)) GTEST_SKIP() << "evortho CLI not built (EVORTHO_CLI)";
   const std::string out = dir_->Join("prep_cli");
   std::string log;
-  const int rc = testing::RunCommand(cli + " -q prepare " + dir_->Join("seq") + " -o " + out +
-                                         " --method count --fusion mean,night --spacing 1 --max-frames 3",
-                                     &log);
+  const int rc =
+      testing::RunCommand(cli + " -q prepare " + dir_->Join("seq") + " -o " + out +
+                              " --method count --fusion mean,night --spacing 1 --max-frames 3",
+                          &log);
   ASSERT_EQ(rc, 0) << log;
   EXPECT_EQ(CsvTable::Read(out + "/fused_night/frames.csv").NumRows(), 3u);
   EXPECT_FALSE(fs::exists(out + "/fused_brovey"));
   const nlohmann::json j = nlohmann::json::parse(testing::ReadTextFile(out + "/prepare.json"));
   EXPECT_EQ(j["reconstruction"]["method"].get<std::string>(), "count");
   // Bad input: one line naming the problem, exit code 1.
-  const int bad = testing::RunCommand(cli + " prepare " + dir_->Join("missing") + " -o " + out, &log);
+  const int bad =
+      testing::RunCommand(cli + " prepare " + dir_->Join("missing") + " -o " + out, &log);
   EXPECT_EQ(bad, 1) << log;
   EXPECT_NE(log.find("no such file or folder"), std::string::npos) << log;
-  EXPECT_NE(testing::RunCommand(cli + " prepare " + dir_->Join("seq") + " -o " + out + " --fusion magic", &log), 0);
+  EXPECT_NE(testing::RunCommand(
+                cli + " prepare " + dir_->Join("seq") + " -o " + out + " --fusion magic", &log),
+            0);
   // PREP = the sequence folder would replace its rgb/ frames: refused before any work.
-  EXPECT_EQ(testing::RunCommand(cli + " prepare " + dir_->Join("seq") + " -o " + dir_->Join("seq"), &log), 1);
+  EXPECT_EQ(
+      testing::RunCommand(cli + " prepare " + dir_->Join("seq") + " -o " + dir_->Join("seq"), &log),
+      1);
   EXPECT_NE(log.find("names an input folder"), std::string::npos) << log;
-  EXPECT_EQ(testing::RunCommand(cli + " prepare " + dir_->Join("seq") + " -o " + dir_->Join("seq/prep"), &log), 1);
+  EXPECT_EQ(testing::RunCommand(
+                cli + " prepare " + dir_->Join("seq") + " -o " + dir_->Join("seq/prep"), &log),
+            1);
   EXPECT_NE(log.find("--force"), std::string::npos) << log;
   EXPECT_FALSE(fs::exists(dir_->Join("seq/prep")));
-  EXPECT_EQ(testing::RunCommand(cli + " prepare " + dir_->Join("seq") + " -o " + out + " --window nan", &log), 105);
+  EXPECT_EQ(testing::RunCommand(
+                cli + " prepare " + dir_->Join("seq") + " -o " + out + " --window nan", &log),
+            105);
   EXPECT_NE(log.find("must be a finite number in (0, 1000] ms"), std::string::npos) << log;
 }
 

@@ -12,8 +12,7 @@ namespace {
 using namespace report_internal;
 
 // An image whose camera centre is `centre` with a GNSS prior at `gnss`.
-Image ImageAt(const std::string& name, const Eigen::Vector3d& centre,
-              const Eigen::Vector3d& gnss) {
+Image ImageAt(const std::string& name, const Eigen::Vector3d& centre, const Eigen::Vector3d& gnss) {
   Image im;
   im.name = name;
   im.pose_source = PoseSource::kSfm;

@@ -45,16 +45,24 @@ TEST(BuildReport, ListsUnregisteredImagesWithReasonsAndPairsTried) {
   std::string json_path, md_path;
   WriteBuildReport(s, scene, dir.Join("m.tif"), &json_path, &md_path);
   const std::string md = ReadAll(md_path);
-  EXPECT_NE(md.find("not registered by SfM: c.jpg: **PnP failed** (PnP: 7 inliers of 30); registered images see 80 % of it"),
-            std::string::npos) << md;
-  EXPECT_NE(md.find("| c.jpg | a.jpg | guided by direct poses | failed verification | 40 | 14 |"), std::string::npos) << md;
-  EXPECT_NE(md.find("| Unregistered images >= 50 % seen by registered ones | 1: c.jpg | 🔴"), std::string::npos) << md;
-  EXPECT_NE(md.find("lost pairs matched again: 3 of 9 verified in bands of the direct poses"), std::string::npos);
+  EXPECT_NE(md.find("not registered by SfM: c.jpg: **PnP failed** (PnP: 7 inliers of 30); "
+                    "registered images see 80 % of it"),
+            std::string::npos)
+      << md;
+  EXPECT_NE(md.find("| c.jpg | a.jpg | guided by direct poses | failed verification | 40 | 14 |"),
+            std::string::npos)
+      << md;
+  EXPECT_NE(md.find("| Unregistered images >= 50 % seen by registered ones | 1: c.jpg | 🔴"),
+            std::string::npos)
+      << md;
+  EXPECT_NE(md.find("lost pairs matched again: 3 of 9 verified in bands of the direct poses"),
+            std::string::npos);
   EXPECT_NE(md.find("1 left-over images registered by PnP"), std::string::npos);
   const auto j = nlohmann::json::parse(ReadAll(json_path));
   bool red = false;
   for (const auto& c : j["checks"])
-    red |= c["check"] == "Unregistered images >= 50 % seen by registered ones" && c["status"] == "red";
+    red |=
+        c["check"] == "Unregistered images >= 50 % seen by registered ones" && c["status"] == "red";
   EXPECT_TRUE(red);
 }
 

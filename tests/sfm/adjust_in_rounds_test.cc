@@ -10,8 +10,8 @@
 namespace evortho {
 namespace {
 
-// RTK fixes at the true centres, poses perturbed (0.3 m, 0.3 deg), keypoints with 0.3 px noise, and one
-// keypoint of every 10th track moved 40 px (a false match).
+// RTK fixes at the true centres, poses perturbed (0.3 m, 0.3 deg), keypoints with 0.3 px noise, and
+// one keypoint of every 10th track moved 40 px (a false match).
 struct Rounds {
   testing::StageFixture f;
   TrackModel model;
@@ -27,10 +27,13 @@ Rounds MakeRounds() {
   std::mt19937 rng(3);
   std::normal_distribution<double> n(0, 1);
   for (auto& im : r.f.scene.images) {
-    const Eigen::Vector3d c = CenterInWorld(im.cam_from_world) + 0.3 * Eigen::Vector3d(n(rng), n(rng), n(rng));
+    const Eigen::Vector3d c =
+        CenterInWorld(im.cam_from_world) + 0.3 * Eigen::Vector3d(n(rng), n(rng), n(rng));
     const Eigen::Vector3d aa = 0.3 * M_PI / 180 * Eigen::Vector3d(n(rng), n(rng), n(rng));
-    const Eigen::Quaterniond q = (Eigen::Quaterniond(Eigen::AngleAxisd(aa.norm(), aa.normalized())) *
-                                  im.cam_from_world.rotation).normalized();
+    const Eigen::Quaterniond q =
+        (Eigen::Quaterniond(Eigen::AngleAxisd(aa.norm(), aa.normalized())) *
+         im.cam_from_world.rotation)
+            .normalized();
     im.cam_from_world = Rigid3d(q, -(q * c));
   }
   for (auto& f : r.f.features)
@@ -52,7 +55,9 @@ Rounds MakeRounds() {
 double MaxCentreError(const Rounds& r) {
   double e = 0;
   for (size_t i = 0; i < r.f.truth.size(); ++i)
-    e = std::max(e, (CenterInWorld(r.f.scene.images[i].cam_from_world) - CenterInWorld(r.f.truth[i])).norm());
+    e = std::max(
+        e,
+        (CenterInWorld(r.f.scene.images[i].cam_from_world) - CenterInWorld(r.f.truth[i])).norm());
   return e;
 }
 
@@ -89,7 +94,8 @@ TEST(AdjustInRounds, ResumedFromALaterRoundRunsOnlyTheRest) {
   BundleAdjustmentOptions ba = o.bundle;
   std::vector<BundleAdjustmentSummary> rounds;
   const RoundInputs in{&r.f.features, &r.priors, &r.active};
-  ASSERT_EQ(AdjustInRounds(o, 2, in, &r.f.scene, &r.model, &ba, &rounds).outcome, RoundsOutcome::kAdjusted);
+  ASSERT_EQ(AdjustInRounds(o, 2, in, &r.f.scene, &r.model, &ba, &rounds).outcome,
+            RoundsOutcome::kAdjusted);
   EXPECT_EQ(rounds.size(), 1u);
 }
 

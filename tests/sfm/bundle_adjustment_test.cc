@@ -54,14 +54,16 @@ void Perturb(Fixture* f, double sigma_c, double sigma_r_deg, double sigma_p, uin
 double MaxCenterError(const Fixture& f) {
   double e = 0;
   for (size_t i = 0; i < f.truth.size(); ++i)
-    e = std::max(e, (CenterInWorld(f.scene.images[i].cam_from_world) - CenterInWorld(f.truth[i])).norm());
+    e = std::max(
+        e, (CenterInWorld(f.scene.images[i].cam_from_world) - CenterInWorld(f.truth[i])).norm());
   return e;
 }
 
 double MaxRotationErrorDeg(const Fixture& f) {
   double e = 0;
   for (size_t i = 0; i < f.truth.size(); ++i)
-    e = std::max(e, RotationAngleDeg(f.scene.images[i].cam_from_world.rotation, f.truth[i].rotation));
+    e = std::max(e,
+                 RotationAngleDeg(f.scene.images[i].cam_from_world.rotation, f.truth[i].rotation));
   return e;
 }
 
@@ -119,7 +121,8 @@ TEST(BundleAdjustment, LongSolveStopsWithinAnIterationOfACancellation) {
   // Polled once per iteration: stopped at the third, not after the solve.
   EXPECT_EQ(sink->polls(), 4);
   for (size_t i = 0; i < f.scene.images.size(); ++i)
-    EXPECT_EQ(f.scene.images[i].cam_from_world.translation, before.images[i].cam_from_world.translation);
+    EXPECT_EQ(f.scene.images[i].cam_from_world.translation,
+              before.images[i].cam_from_world.translation);
 }
 
 TEST(BundleAdjustment, GnssPriorWeightingFollowsSigma) {
@@ -204,7 +207,8 @@ TEST(BundleAdjustment, OpticalAxisPriorHoldsTheTilt) {
     const std::vector<char> active(f.scene.images.size(), 1);
     const auto s = BundleAdjust(o, f.obs, active, f.scene.cameras, &f.scene);
     ASSERT_TRUE(s.success) << s.message;
-    const Eigen::Vector3d axis = f.scene.images[2].cam_from_world.rotation.conjugate() * Eigen::Vector3d::UnitZ();
+    const Eigen::Vector3d axis =
+        f.scene.images[2].cam_from_world.rotation.conjugate() * Eigen::Vector3d::UnitZ();
     const double to_prior = std::acos(std::min(1.0, axis.dot(prior_axis))) * 180 / M_PI;
     const double to_truth = std::acos(std::min(1.0, axis.dot(true_axis))) * 180 / M_PI;
     if (sigma_deg < 1) {
@@ -438,8 +442,8 @@ TEST(BundleAdjustment, GnssBiasCannotAbsorbAScaleOfTheFixes) {
   // (1.0245 against 1.0256): the test can fail.
   EXPECT_GT(std::abs(free), 5e-4) << free;
   EXPECT_GT(held_scale, free_scale);
-  std::printf("bias scale held %.2e free %.2e, centre layout scale held %.4f free %.4f\n", held, free, held_scale,
-              free_scale);
+  std::printf("bias scale held %.2e free %.2e, centre layout scale held %.4f free %.4f\n", held,
+              free, held_scale, free_scale);
 }
 
 TEST(BundleAdjustment, BadOptionsReportedNotThrown) {

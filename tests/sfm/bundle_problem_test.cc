@@ -30,7 +30,8 @@ void Build(Built* b, bool with_residuals = true) {
   if (b->active.empty()) b->active.assign(b->f.scene.images.size(), 1);
   InitBundleBlocks(b->options, b->f.observations, b->active, &b->f.scene, &b->bp);
   if (with_residuals)
-    AddReprojectionResiduals(b->options, b->f.observations, b->active, &b->f.scene, &b->bp, &b->problem);
+    AddReprojectionResiduals(b->options, b->f.observations, b->active, &b->f.scene, &b->bp,
+                             &b->problem);
 }
 
 TEST(BundleProblem, BlocksStartAtTheScenesPoses) {
@@ -66,7 +67,8 @@ TEST(BundleProblem, ReprojectionResidualsOfActiveImagesOnly) {
   int expected = 0;
   std::vector<int> count(some.f.points.size(), 0);
   for (const auto& o : some.f.observations) count[o.point_idx] += some.active[o.image_idx];
-  for (const auto& o : some.f.observations) expected += some.active[o.image_idx] && count[o.point_idx] >= 2;
+  for (const auto& o : some.f.observations)
+    expected += some.active[o.image_idx] && count[o.point_idx] >= 2;
   EXPECT_EQ(some.bp.num_residuals, expected);
   EXPECT_EQ(some.bp.image_used[0], 0);
   EXPECT_EQ(some.bp.image_used[1], 1);

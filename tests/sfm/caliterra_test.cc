@@ -24,8 +24,7 @@ TEST(CaliterraSubset, RegistersLevelFlightImages) {
   std::sort(names.begin(), names.end());
   ASSERT_GE(names.size(), 10u);
   names.resize(10);
-  for (const auto& n : names)
-    std::filesystem::copy_file(src + "/" + n, dir.Join(n));
+  for (const auto& n : names) std::filesystem::copy_file(src + "/" + n, dir.Join(n));
   Scene scene = LoadFramesFolder(dir.path(), FramesFolderOptions());
   ASSERT_EQ(scene.images.size(), 10u);
   DirectGeoreference(DirectGeorefOptions(), &scene);

@@ -39,9 +39,12 @@ TEST(GcpFile, ParsesOdmFormatsAndNamesEveryError) {
   EXPECT_EQ(f.observations[0].geodetic.alt_m, 5);
   EXPECT_EQ(f.observations[1].pixel_from_corner, Eigen::Vector2d(4193, 1552));
   // EPSG and PROJ forms.
-  EXPECT_EQ(ReadGcpFile(Write(dir, "e.txt", "EPSG:32614\n544256.7 5320919.9 5 1 2 a.jpg\n")).observations.size(), 1u);
-  EXPECT_EQ(ReadGcpFile(Write(dir, "p.txt", "+proj=utm +zone=14 +datum=WGS84 +units=m +no_defs\n"
-                                            "544256.7 5320919.9 5 1 2 a.jpg\n"))
+  EXPECT_EQ(ReadGcpFile(Write(dir, "e.txt", "EPSG:32614\n544256.7 5320919.9 5 1 2 a.jpg\n"))
+                .observations.size(),
+            1u);
+  EXPECT_EQ(ReadGcpFile(Write(dir, "p.txt",
+                              "+proj=utm +zone=14 +datum=WGS84 +units=m +no_defs\n"
+                              "544256.7 5320919.9 5 1 2 a.jpg\n"))
                 .observations.size(),
             1u);
   auto fails = [&](const std::string& text, const std::string& needle) {
@@ -89,7 +92,8 @@ Block MakeBlock(int gcps, int checkpoints) {
   for (size_t i = 0; i < b.truth.size(); ++i) {
     Image& im = b.scene.images[i];
     im.prior.valid = true;
-    im.prior.position_in_world = centroid + 1.01 * (CenterInWorld(b.truth[i]) - centroid) + Eigen::Vector3d(2, -1.5, 3);
+    im.prior.position_in_world =
+        centroid + 1.01 * (CenterInWorld(b.truth[i]) - centroid) + Eigen::Vector3d(2, -1.5, 3);
     im.prior.sigma_m = Eigen::Vector3d(1.5, 1.5, 3);
   }
   // Control points: the best-seen true points, spread over the block.
@@ -115,7 +119,8 @@ Block MakeBlock(int gcps, int checkpoints) {
     b.scene.control_points.push_back(cp);
   }
   b.scene.points.resize(b.points.size());
-  for (size_t p = 0; p < b.points.size(); ++p) b.scene.points[p].xyz = b.points[p] + Eigen::Vector3d(2, -1.5, 3);
+  for (size_t p = 0; p < b.points.size(); ++p)
+    b.scene.points[p].xyz = b.points[p] + Eigen::Vector3d(2, -1.5, 3);
   for (size_t i = 0; i < b.truth.size(); ++i) {
     const Eigen::Vector3d c = b.scene.images[i].prior.position_in_world;
     const Eigen::Quaterniond q = b.truth[i].rotation;
@@ -127,7 +132,8 @@ Block MakeBlock(int gcps, int checkpoints) {
 double CentreRmse(const Block& b) {
   double sq = 0;
   for (size_t i = 0; i < b.truth.size(); ++i)
-    sq += (CenterInWorld(b.scene.images[i].cam_from_world) - CenterInWorld(b.truth[i])).squaredNorm();
+    sq +=
+        (CenterInWorld(b.scene.images[i].cam_from_world) - CenterInWorld(b.truth[i])).squaredNorm();
   return std::sqrt(sq / b.truth.size());
 }
 
@@ -137,7 +143,8 @@ TEST(ControlPoints, GcpsFixABiasedGnssDatumAndCheckpointsMeasureIt) {
     BundleAdjustmentOptions o;
     o.refine_focal = o.refine_principal_point = o.refine_distortion = false;
     // One fix a second: the bias model takes up the receiver's offset.
-    for (size_t i = 0; i < b.scene.images.size(); ++i) b.scene.images[i].t_s = static_cast<double>(i);
+    for (size_t i = 0; i < b.scene.images.size(); ++i)
+      b.scene.images[i].t_s = static_cast<double>(i);
     o.max_iterations = 200;
     const std::vector<char> active(b.scene.images.size(), 1);
     const BundleAdjustmentSummary s = BundleAdjust(o, b.obs, active, b.scene.cameras, &b.scene);
@@ -149,8 +156,8 @@ TEST(ControlPoints, GcpsFixABiasedGnssDatumAndCheckpointsMeasureIt) {
   };
   ControlPointSummary with, without;
   const double rmse_with = run(3, &with), rmse_without = run(0, &without);
-  std::printf("centre RMSE with 3 GCPs %.4f m, without %.4f m; checkpoints %s / %s\n", rmse_with, rmse_without,
-              with.BriefReport().c_str(), without.BriefReport().c_str());
+  std::printf("centre RMSE with 3 GCPs %.4f m, without %.4f m; checkpoints %s / %s\n", rmse_with,
+              rmse_without, with.BriefReport().c_str(), without.BriefReport().c_str());
   // Measured: centres 3.91 -> 0.11 m, checkpoints 3.6 m -> X 0.9, Y 0.7,
   // Z 6.5 cm. What is left is the claimed 1.5 m GNSS, still weighed against
   // three GCPs 25 m apart (a slight tilt about them).

@@ -148,7 +148,8 @@ TEST(Features, WorkingResolutionKeypointsAreFullResolutionPixels) {
     int n = 0;
     const Eigen::Vector2d bias = MeanOffset(*f, full, &n);
     EXPECT_GT(n, 200);
-    std::printf("decoder-reduced by 2: %d keypoints, mean offset %.3f %.3f px\n", n, bias.x(), bias.y());
+    std::printf("decoder-reduced by 2: %d keypoints, mean offset %.3f %.3f px\n", n, bias.x(),
+                bias.y());
     EXPECT_LT(bias.norm(), 0.06) << "decoder-reduced: " << bias.transpose();
   }
   for (const FeatureOptions& o : {half_o, third_o}) {
@@ -229,9 +230,9 @@ TEST(Features, CacheIsUsedAndInvalidated) {
   EXPECT_EQ(s3.num_extracted, 3);
   // A changed image file invalidates its own entry only.
   cv::imwrite(scene.images[2].path, testing::MakeTexture(256, 99));
-  std::filesystem::last_write_time(scene.images[2].path,
-                                   std::filesystem::file_time_type::clock::now() +
-                                       std::chrono::seconds(5));
+  std::filesystem::last_write_time(
+      scene.images[2].path,
+      std::filesystem::file_time_type::clock::now() + std::chrono::seconds(5));
   auto s4 = ExtractFeatures(o, scene, cache, &f4);
   EXPECT_EQ(s4.num_cached, 2);
   EXPECT_EQ(s4.num_extracted, 1);

@@ -48,7 +48,8 @@ TEST(GivenAttitudes, ImagesDecideTheHeadingGivenTiltKept) {
   scene.images.push_back(unplaced);
   placed.push_back(0);
   const Scene before = scene;
-  const GivenAttitudeSummary s = ApplyGivenAttitudes(GivenAttitudeOptions(), placed, true, ground, &scene);
+  const GivenAttitudeSummary s =
+      ApplyGivenAttitudes(GivenAttitudeOptions(), placed, true, ground, &scene);
   EXPECT_EQ(s.num_given, 6);
   EXPECT_EQ(s.num_agree, 3);
   EXPECT_EQ(s.num_heading_contradicted, 3);
@@ -70,7 +71,8 @@ TEST(GivenAttitudes, ImagesDecideTheHeadingGivenTiltKept) {
     EXPECT_LT((g - Eigen::Vector3d(10.0 * i, 0, ground)).norm(), 1e-9) << i;
     EXPECT_NEAR(c.z(), ground + h, 1e-9);
   }
-  EXPECT_EQ(scene.images.back().cam_from_world.translation, before.images.back().cam_from_world.translation);
+  EXPECT_EQ(scene.images.back().cam_from_world.translation,
+            before.images.back().cam_from_world.translation);
   EXPECT_FALSE(s.trusted.back());
 }
 
@@ -90,13 +92,17 @@ TEST(GivenAttitudes, WithoutGnssTheGivenHeadingsOrientTheBlock) {
     scene.images.push_back(im);
     placed.push_back(1);
   }
-  const GivenAttitudeSummary s = ApplyGivenAttitudes(GivenAttitudeOptions(), placed, false, 0, &scene);
+  const GivenAttitudeSummary s =
+      ApplyGivenAttitudes(GivenAttitudeOptions(), placed, false, 0, &scene);
   EXPECT_NEAR(s.median_heading_difference_deg, gauge, 1e-6);
   ASSERT_EQ(s.num_heading_contradicted, 1);
   EXPECT_EQ(s.contradicted[0].name, "img3");
   EXPECT_NEAR(s.contradicted[0].heading_difference_deg, 60, 1e-6);
   for (int i = 0; i < 5; ++i)
-    EXPECT_NEAR(std::remainder(ImageHeadingDeg(WorldFromCam(scene.images[i].cam_from_world)) - 20.0 * i, 360), 0, 1e-6) << i;
+    EXPECT_NEAR(std::remainder(
+                    ImageHeadingDeg(WorldFromCam(scene.images[i].cam_from_world)) - 20.0 * i, 360),
+                0, 1e-6)
+        << i;
 }
 
 // A given camera looking at the horizon (a misread pitch, or ODM geo.txt
@@ -146,7 +152,8 @@ TEST(GivenAttitudes, WrongXmpYawLosesAndEveryImageRegisters) {
   Scene scene = rendered;
   for (size_t i = 0; i < truth.size(); ++i) {
     const auto it = wrong.find(static_cast<int>(i));
-    scene.images[i].attitude = TrueAttitudeTurned(truth[i], it == wrong.end() ? 3.0 : it->second + 3.0);
+    scene.images[i].attitude =
+        TrueAttitudeTurned(truth[i], it == wrong.end() ? 3.0 : it->second + 3.0);
   }
   SfmOptions o;
   o.features.min_features = 1500;
@@ -157,7 +164,8 @@ TEST(GivenAttitudes, WrongXmpYawLosesAndEveryImageRegisters) {
   EXPECT_LT(s.rmse_px, 0.5);
   for (size_t i = 0; i < truth.size(); ++i) {
     EXPECT_EQ(scene.images[i].pose_source, PoseSource::kSfm) << i;
-    EXPECT_LT(RotationAngleDeg(scene.images[i].cam_from_world.rotation, truth[i].rotation), 0.2) << i;
+    EXPECT_LT(RotationAngleDeg(scene.images[i].cam_from_world.rotation, truth[i].rotation), 0.2)
+        << i;
   }
   EXPECT_EQ(s.leftovers.num_leftovers, 0);
   const GivenAttitudeSummary& g = s.given_attitudes;

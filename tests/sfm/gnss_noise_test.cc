@@ -35,8 +35,9 @@ Scene Lawnmower(double sigma_h, double sigma_v, uint32_t seed, bool timed = true
       im.prior.valid = true;
       const double cx = east ? 120 : 0;
       const double x = cx + (east ? 1 : -1) * 10 * std::sin(a);
-      im.prior.position_in_world = Eigen::Vector3d(x + sigma_h * n(rng), y + 10 - 10 * std::cos(a) + sigma_h * n(rng),
-                                                   40 + sigma_v * n(rng));
+      im.prior.position_in_world =
+          Eigen::Vector3d(x + sigma_h * n(rng), y + 10 - 10 * std::cos(a) + sigma_h * n(rng),
+                          40 + sigma_v * n(rng));
       scene.images.push_back(im);
     }
   }
@@ -44,7 +45,8 @@ Scene Lawnmower(double sigma_h, double sigma_v, uint32_t seed, bool timed = true
 }
 
 TEST(GnssNoise, RecoversWhiteNoiseFromRtkToConsumerLevels) {
-  for (const auto& [h, v] : std::vector<std::pair<double, double>>{{0.02, 0.04}, {0.3, 0.6}, {1.5, 3.0}}) {
+  for (const auto& [h, v] :
+       std::vector<std::pair<double, double>>{{0.02, 0.04}, {0.3, 0.6}, {1.5, 3.0}}) {
     for (uint32_t seed : {1u, 2u, 3u}) {
       const GnssNoiseEstimate e = EstimateGnssNoise(GnssNoiseOptions(), Lawnmower(h, v, seed));
       ASSERT_TRUE(e.valid);

@@ -24,7 +24,8 @@ Eigen::Vector2d TrueTransfer(const Camera& cam, const Rigid3d& a, const Rigid3d&
 // horizontal axis (GNSS and IMU errors).
 Rigid3d Perturbed(const Rigid3d& truth, const Eigen::Vector3d& offset_m, double turn_deg) {
   const Eigen::Quaterniond q =
-      truth.rotation * Eigen::Quaterniond(Eigen::AngleAxisd(turn_deg * M_PI / 180, Eigen::Vector3d(1, 1, 0).normalized()));
+      truth.rotation * Eigen::Quaterniond(Eigen::AngleAxisd(turn_deg * M_PI / 180,
+                                                            Eigen::Vector3d(1, 1, 0).normalized()));
   const Eigen::Vector3d c = CenterInWorld(truth) + offset_m;
   return Rigid3d(q, -(q * c));
 }
@@ -75,7 +76,8 @@ TEST(GuidedMatching, RecoversAPairOverRepetitiveGroundThatUnguidedMatchingLoses)
   int good = 0;
   for (const auto& [i, j] : g.inliers)
     good += (TrueTransfer(cam, truth[0], truth[1], a.keypoints[i].cast<double>()) -
-             b.keypoints[j].cast<double>()).norm() < 2.0;
+             b.keypoints[j].cast<double>())
+                .norm() < 2.0;
   EXPECT_GT(good, 0.95 * g.inliers.size()) << "inliers on the true ground homography";
 }
 
@@ -109,7 +111,8 @@ TEST(GuidedMatching, WideBandIsMatchedCoarseToFine) {
   int good = 0;
   for (const auto& [i, j] : g.inliers)
     good += (TrueTransfer(cam, truth[0], truth[1], a.keypoints[i].cast<double>()) -
-             b.keypoints[j].cast<double>()).norm() < 2.0;
+             b.keypoints[j].cast<double>())
+                .norm() < 2.0;
   EXPECT_GT(good, 0.95 * g.inliers.size());
 }
 

@@ -121,8 +121,10 @@ TEST(HeightPriors, GroundPointsAreTheNearestToThePrincipalPoint) {
       if (o.image_idx != static_cast<int>(i)) continue;
       const double d = (o.pixel - Eigen::Vector2d(cam.cx, cam.cy)).norm();
       const bool in = std::find(ground[i].begin(), ground[i].end(), o.point_idx) != ground[i].end();
-      if (in) worst_in = std::max(worst_in, d);
-      else best_out = std::min(best_out, d);
+      if (in)
+        worst_in = std::max(worst_in, d);
+      else
+        best_out = std::min(best_out, d);
     }
     EXPECT_LE(worst_in, best_out) << i;
   }
@@ -149,7 +151,7 @@ TEST(HeightPriors, RangeFinderFixesTheScaleTheGnssGotWrong) {
   std::printf("point scale with range %.5f, without %.5f\n", s_with, s_without);
   EXPECT_EQ(with.num_range_priors, 12);
   EXPECT_EQ(without.num_range_priors, 0);
-  EXPECT_GT(s_without, 1.03);               // the error is there without the range
+  EXPECT_GT(s_without, 1.03);  // the error is there without the range
   // and nearly gone with it: the fixes, 2 sigma off each, still pull a
   // little against the ranges, widened by the relief under the points.
   EXPECT_NEAR(s_with, 1.0, 0.005);
@@ -161,7 +163,8 @@ TEST(HeightPriors, RelativeAltitudeFixesTheScaleUpToItsOffset) {
     Block b = MakeBlock(0.5);
     ScaledFixes(&b, 1.05, 1.5);
     for (size_t i = 0; i < b.truth.size(); ++i)
-      if (with_relative) b.scene.images[i].prior.relative_altitude_m = CenterInWorld(b.truth[i]).z() - 0.25;
+      if (with_relative)
+        b.scene.images[i].prior.relative_altitude_m = CenterInWorld(b.truth[i]).z() - 0.25;
     BundleAdjustmentOptions o = Options();
     // Take-off on the mapped ground: with the default 1 m offset sigma the
     // relative altitude fixes the scale only to ~2.5 % at 40 m.
@@ -256,8 +259,8 @@ TEST(HeightPriors, ScaleUncertaintyIsCalibratedOverSeeds) {
     const double z = err / u.scale_sigma;
     sum_z2 += z * z;
     covered += std::abs(err) <= 1.96 * u.scale_sigma ? 1 : 0;
-    std::printf("seed %d: true scale error %+.3f %%, reported sigma %.3f %% (z %+.2f)\n", seed, 100 * err,
-                100 * u.scale_sigma, z);
+    std::printf("seed %d: true scale error %+.3f %%, reported sigma %.3f %% (z %+.2f)\n", seed,
+                100 * err, 100 * u.scale_sigma, z);
   }
   const double rms_z = std::sqrt(sum_z2 / seeds);
   std::printf("covered %d of %d, RMS z %.2f\n", covered, seeds, rms_z);

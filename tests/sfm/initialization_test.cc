@@ -56,7 +56,9 @@ double MaxCentreError(const Survey& s, const std::vector<char>& initialized) {
   double e = 0;
   for (size_t i = 0; i < s.f.truth.size(); ++i)
     if (initialized[i])
-      e = std::max(e, (CenterInWorld(s.f.scene.images[i].cam_from_world) - CenterInWorld(s.f.truth[i])).norm());
+      e = std::max(
+          e,
+          (CenterInWorld(s.f.scene.images[i].cam_from_world) - CenterInWorld(s.f.truth[i])).norm());
   return e;
 }
 
@@ -88,7 +90,8 @@ TEST(InitializePoses, TheLayoutMapsOntoGnssByASimilarity) {
   }
   const std::complex<double> s = MapLayoutToGnss(InitializationOptions(), p, &x);
   EXPECT_LT(std::abs(s - s_true), 1e-9);
-  for (int k = 0; k < 3; ++k) EXPECT_LT((x.segment<2>(4 * k + 2) - p.gnss[k].head<2>()).norm(), 1e-9);
+  for (int k = 0; k < 3; ++k)
+    EXPECT_LT((x.segment<2>(4 * k + 2) - p.gnss[k].head<2>()).norm(), 1e-9);
   // The similarity scales and turns each image's (a, b): heights double.
   EXPECT_NEAR(x.segment<2>(0).norm(), 2.0, 1e-9);
 }
@@ -96,8 +99,8 @@ TEST(InitializePoses, TheLayoutMapsOntoGnssByASimilarity) {
 TEST(InitializePoses, WithGnssTheLayoutPlacesEveryImage) {
   Survey s = MakeSurvey();
   std::vector<char> initialized;
-  const InitializationSummary sum =
-      InitializePoses(InitializationOptions(), s.f.features, s.geometries, &s.f.scene, &initialized);
+  const InitializationSummary sum = InitializePoses(InitializationOptions(), s.f.features,
+                                                    s.geometries, &s.f.scene, &initialized);
   EXPECT_EQ(sum.num_initialized, 12);
   EXPECT_TRUE(sum.used_gnss);
   EXPECT_EQ(sum.num_components, 1);
@@ -105,7 +108,9 @@ TEST(InitializePoses, WithGnssTheLayoutPlacesEveryImage) {
   EXPECT_NEAR(sum.median_height_m, 40, 0.4);
   EXPECT_LT(MaxCentreError(s, initialized), 0.5);
   for (size_t i = 0; i < s.f.truth.size(); ++i) {
-    EXPECT_LT(RotationAngleDeg(s.f.scene.images[i].cam_from_world.rotation, s.f.truth[i].rotation), 1.0) << i;
+    EXPECT_LT(RotationAngleDeg(s.f.scene.images[i].cam_from_world.rotation, s.f.truth[i].rotation),
+              1.0)
+        << i;
   }
 }
 
@@ -131,14 +136,16 @@ TEST(InitializePoses, WithoutGnssTheLayoutIsInUnitsOfTheReferenceHeight) {
   Survey s = MakeSurvey();
   for (auto& im : s.f.scene.images) im.prior.valid = false;
   std::vector<char> initialized;
-  const InitializationSummary sum =
-      InitializePoses(InitializationOptions(), s.f.features, s.geometries, &s.f.scene, &initialized);
+  const InitializationSummary sum = InitializePoses(InitializationOptions(), s.f.features,
+                                                    s.geometries, &s.f.scene, &initialized);
   EXPECT_FALSE(sum.used_gnss);
   EXPECT_EQ(sum.num_initialized, 12);
   EXPECT_NEAR(sum.median_height_m, 1.0, 0.02);  // the reference image's height is 1
   // Neighbours 8 m apart at 40 m: 0.2 heights.
   const double d = (CenterInWorld(s.f.scene.images[0].cam_from_world) -
-                    CenterInWorld(s.f.scene.images[1].cam_from_world)).head<2>().norm();
+                    CenterInWorld(s.f.scene.images[1].cam_from_world))
+                       .head<2>()
+                       .norm();
   EXPECT_NEAR(d / sum.median_height_m, 0.2, 0.004);
 }
 

@@ -62,11 +62,14 @@ TEST(LevelComponents, ARolledLegIsLevelledAboutItsLine) {
   EXPECT_EQ(s.num_levelled, 1);
   EXPECT_EQ(s.num_dropped, 0);
   for (int i = 5; i < 10; ++i)
-    EXPECT_LT((OpticalAxisInWorld(m.work.images[i].cam_from_world) - Eigen::Vector3d(0, 0, -1)).norm(), 1e-6);
+    EXPECT_LT(
+        (OpticalAxisInWorld(m.work.images[i].cam_from_world) - Eigen::Vector3d(0, 0, -1)).norm(),
+        1e-6);
   for (const TrackState& st : m.tracks.states) EXPECT_NEAR(st.xyz.z(), 0, 1e-6);
   EXPECT_EQ(m.registered, std::vector<char>(10, 1));
   EXPECT_TRUE(log.decided.empty());
-  EXPECT_LT((CenterInWorld(m.work.images[0].cam_from_world) - CenterInWorld(main_before)).norm(), 1e-12);
+  EXPECT_LT((CenterInWorld(m.work.images[0].cam_from_world) - CenterInWorld(main_before)).norm(),
+            1e-12);
 }
 
 TEST(LevelComponents, ALegWithTooFewPointsIsDropped) {
@@ -96,8 +99,8 @@ TEST(LevelComponents, ALegSpreadAcrossItsLineIsLeftToGnss) {
 TEST(LevelComponents, OneComponentIsLeftAlone) {
   Model m = MakeModel(30, 200);
   RegistrationLog log;
-  const LevelComponentsSummary s = LevelComponents({{0, 1, 2, 3, 4, 5, 6, 7, 8, 9}}, 1.0, &m.tracks, &m.work,
-                                                   &m.registered, &log);
+  const LevelComponentsSummary s = LevelComponents({{0, 1, 2, 3, 4, 5, 6, 7, 8, 9}}, 1.0, &m.tracks,
+                                                   &m.work, &m.registered, &log);
   EXPECT_EQ(s.num_levelled + s.num_dropped, 0);
 }
 

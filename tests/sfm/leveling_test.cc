@@ -21,7 +21,8 @@ Scene MakeScene(double gauge_tilt_deg, double ground_slope_deg, bool terrain_fol
   Camera cam = PinholeFromFov(800, 600, 70);
   cam.camera_id = 1;
   scene.cameras[1] = cam;
-  const Eigen::Matrix3d gauge = Eigen::AngleAxisd(gauge_tilt_deg * kDeg, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  const Eigen::Matrix3d gauge =
+      Eigen::AngleAxisd(gauge_tilt_deg * kDeg, Eigen::Vector3d::UnitX()).toRotationMatrix();
   const double slope = std::tan(ground_slope_deg * kDeg);
   int id = 1;
   for (int i = 0; i < 5; ++i)
@@ -74,7 +75,9 @@ TEST(Leveling, ConsumerGnssGaugeTiltIsRemoved) {
     const Eigen::Vector3d axis = im.cam_from_world.rotation.conjugate() * Eigen::Vector3d::UnitZ();
     EXPECT_LT(std::acos(-axis.z()) / kDeg, 0.3);
   }
-  EXPECT_NEAR((CenterInWorld(scene.images[0].cam_from_world) - CenterInWorld(scene.images[24].cam_from_world)).norm(),
+  EXPECT_NEAR((CenterInWorld(scene.images[0].cam_from_world) -
+               CenterInWorld(scene.images[24].cam_from_world))
+                  .norm(),
               std::hypot(80.0, 80.0), 1e-6);
 }
 
@@ -124,7 +127,8 @@ TEST(Leveling, LargeTiltIsKeptWhenTheCamerasDoNotLookAlongTheGround) {
   Scene scene = MakeScene(57.0, 0.0, false, 2.0);
   // Optical axes 40 deg off the ground normal: not a nadir block tilted as
   // a whole, so beyond 45 deg something else is wrong.
-  const Eigen::Vector3d across = Eigen::AngleAxisd(57 * kDeg, Eigen::Vector3d::UnitX()) * Eigen::Vector3d::UnitY();
+  const Eigen::Vector3d across =
+      Eigen::AngleAxisd(57 * kDeg, Eigen::Vector3d::UnitX()) * Eigen::Vector3d::UnitY();
   const Eigen::Quaterniond turn(Eigen::AngleAxisd(40 * kDeg, across));
   for (auto& im : scene.images) {
     Rigid3d world_from_cam = im.cam_from_world.Inverse();
@@ -174,7 +178,8 @@ Leg MakeLeg(double roll_deg, double across_m = 0) {
   world_from_cam.col(1) = world_from_cam.col(2).cross(world_from_cam.col(0));
   const Eigen::Quaterniond q_cw(world_from_cam.transpose());
   for (int i = 0; i < 5; ++i) {
-    const Eigen::Vector3d c = 2.0 * i * dir + Eigen::Vector3d(0, 0, 40) + (i % 2 ? across_m : 0) * across;
+    const Eigen::Vector3d c =
+        2.0 * i * dir + Eigen::Vector3d(0, 0, 40) + (i % 2 ? across_m : 0) * across;
     leg.true_poses.push_back(Rigid3d(q_cw, -(q_cw * c)));
   }
   for (int k = 0; k < 200; ++k)

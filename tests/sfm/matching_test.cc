@@ -161,7 +161,8 @@ TEST(Initialization, LayoutRecoversHeadingCentreAndHeight) {
   // GNSS 1 m noise: the layout must do better than GNSS alone in relative terms.
   std::mt19937 rng(3);
   std::normal_distribution<double> n(0, 1.0);
-  for (auto& im : scene.images) im.prior.position_in_world += Eigen::Vector3d(n(rng), n(rng), n(rng));
+  for (auto& im : scene.images)
+    im.prior.position_in_world += Eigen::Vector3d(n(rng), n(rng), n(rng));
   std::vector<char> init;
   const auto summary = InitializePoses(InitializationOptions(), features, geoms, &scene, &init);
   EXPECT_EQ(summary.num_initialized, static_cast<int>(scene.images.size()));
@@ -171,7 +172,8 @@ TEST(Initialization, LayoutRecoversHeadingCentreAndHeight) {
     ASSERT_TRUE(init[i]);
     const Eigen::Vector3d c = CenterInWorld(scene.images[i].cam_from_world);
     EXPECT_LT((c - CenterInWorld(truth[i])).head<2>().norm(), 3.0) << i;
-    EXPECT_LT(RotationAngleDeg(scene.images[i].cam_from_world.rotation, truth[i].rotation), 5.0) << i;
+    EXPECT_LT(RotationAngleDeg(scene.images[i].cam_from_world.rotation, truth[i].rotation), 5.0)
+        << i;
   }
 }
 
@@ -225,7 +227,8 @@ TEST(Initialization, LayoutAnchoredToGnssRejectsCoherentFalsePairs) {
       if (!init[i]) continue;
       const Eigen::Vector3d c = CenterInWorld(sc.images[i].cam_from_world);
       *max_centre_m = std::max(*max_centre_m, (c - CenterInWorld(truth[i])).head<2>().norm());
-      *max_rot_deg = std::max(*max_rot_deg, RotationAngleDeg(sc.images[i].cam_from_world.rotation, truth[i].rotation));
+      *max_rot_deg = std::max(
+          *max_rot_deg, RotationAngleDeg(sc.images[i].cam_from_world.rotation, truth[i].rotation));
     }
     *height_m = summary.median_height_m;
   };

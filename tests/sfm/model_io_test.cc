@@ -55,9 +55,12 @@ TEST(ModelIo, PosesCsvRoundTripByName) {
   for (size_t i = 0; i < scene.images.size(); ++i) {
     EXPECT_EQ(other.images[i].pose_source, PoseSource::kGiven);
     EXPECT_LT((CenterInWorld(other.images[i].cam_from_world) -
-               CenterInWorld(scene.images[i].cam_from_world)).norm(), 1e-6);
+               CenterInWorld(scene.images[i].cam_from_world))
+                  .norm(),
+              1e-6);
     EXPECT_LT(RotationAngleDeg(other.images[i].cam_from_world.rotation,
-                               scene.images[i].cam_from_world.rotation), 1e-6);
+                               scene.images[i].cam_from_world.rotation),
+              1e-6);
   }
 }
 
@@ -91,8 +94,8 @@ TEST(ModelIo, ReadPosesByTimeWithSensorAndInterpolation) {
   const auto s = ReadPoses(o, dir.Join("truth.csv"), &scene);
   EXPECT_TRUE(s.by_time);
   EXPECT_EQ(s.num_rows, 21);
-  EXPECT_NEAR(scene.site.UtmFromEnu(CenterInWorld(scene.images[0].cam_from_world)).x(),
-              utm.x() + 3, 1e-6);
+  EXPECT_NEAR(scene.site.UtmFromEnu(CenterInWorld(scene.images[0].cam_from_world)).x(), utm.x() + 3,
+              1e-6);
   EXPECT_NEAR(scene.site.UtmFromEnu(CenterInWorld(scene.images[1].cam_from_world)).x(),
               utm.x() + 3.25, 1e-6);
   EXPECT_EQ(scene.images[2].pose_source, PoseSource::kSfm) << "unchanged";
@@ -122,7 +125,8 @@ TEST(ModelIo, ColmapTextAndPlyAreConsistent) {
   WriteColmapText(scene, nullptr, dir.Join("sparse"));
   WritePly(scene, dir.Join("sparse.ply"));
   EXPECT_EQ(CountDataLines(dir.Join("sparse/cameras.txt")), 1);
-  EXPECT_EQ(CountDataLines(dir.Join("sparse/images.txt")), 2 * static_cast<int>(scene.images.size()));
+  EXPECT_EQ(CountDataLines(dir.Join("sparse/images.txt")),
+            2 * static_cast<int>(scene.images.size()));
   EXPECT_EQ(CountDataLines(dir.Join("sparse/points3D.txt")), 1);
   std::ifstream pts(dir.Join("sparse/points3D.txt"));
   std::string line;

@@ -38,14 +38,19 @@ Strip MakeStrip() {
 
 TEST(PoseFromNeighbours, AnUnregisteredImageMovesLikeItsNeighbour) {
   Strip st = MakeStrip();
-  EXPECT_EQ(PoseFromNeighbours(5, true, st.work, st.registered, st.placed, st.trusted, &st.scene), 1);
+  EXPECT_EQ(PoseFromNeighbours(5, true, st.work, st.registered, st.placed, st.trusted, &st.scene),
+            1);
   const Image& im = st.scene.images[2];
   EXPECT_EQ(im.pose_source, PoseSource::kNeighbour);
   // Its GNSS position + the neighbour's 0.5 m offset, the neighbour's rotation.
-  EXPECT_LT((CenterInWorld(im.cam_from_world) - (im.prior.position_in_world + Eigen::Vector3d(0.5, 0, 0))).norm(),
+  EXPECT_LT(
+      (CenterInWorld(im.cam_from_world) - (im.prior.position_in_world + Eigen::Vector3d(0.5, 0, 0)))
+          .norm(),
+      1e-9);
+  const int j =
+      std::abs(st.work.images[1].t_s - im.t_s) <= std::abs(st.work.images[3].t_s - im.t_s) ? 1 : 3;
+  EXPECT_LT(RotationAngleDeg(im.cam_from_world.rotation, st.work.images[j].cam_from_world.rotation),
             1e-9);
-  const int j = std::abs(st.work.images[1].t_s - im.t_s) <= std::abs(st.work.images[3].t_s - im.t_s) ? 1 : 3;
-  EXPECT_LT(RotationAngleDeg(im.cam_from_world.rotation, st.work.images[j].cam_from_world.rotation), 1e-9);
   // Registered images are not touched here.
   EXPECT_EQ(st.scene.images[1].pose_source, PoseSource::kDirect);
 }
@@ -55,7 +60,8 @@ TEST(PoseFromNeighbours, AnOwnTrustedAttitudeIsKept) {
   const Eigen::Quaterniond own = st.scene.images[2].cam_from_world.rotation;
   st.scene.images[2].attitude = AttitudeFromWorldFromCam(own.conjugate().toRotationMatrix());
   st.trusted[2] = 1;
-  ASSERT_EQ(PoseFromNeighbours(5, true, st.work, st.registered, st.placed, st.trusted, &st.scene), 1);
+  ASSERT_EQ(PoseFromNeighbours(5, true, st.work, st.registered, st.placed, st.trusted, &st.scene),
+            1);
   EXPECT_LT(RotationAngleDeg(st.scene.images[2].cam_from_world.rotation, own), 1e-9);
   // Given attitudes off: the neighbour's rotation.
   Strip off = MakeStrip();
@@ -68,10 +74,13 @@ TEST(PoseFromNeighbours, AnOwnTrustedAttitudeIsKept) {
 TEST(PoseFromNeighbours, NoGapNoNeighbour) {
   Strip st = MakeStrip();
   const Rigid3d before = st.scene.images[2].cam_from_world;
-  EXPECT_EQ(PoseFromNeighbours(0, true, st.work, st.registered, st.placed, st.trusted, &st.scene), 0);
-  EXPECT_EQ(PoseFromNeighbours(0.5, true, st.work, st.registered, st.placed, st.trusted, &st.scene), 0);
+  EXPECT_EQ(PoseFromNeighbours(0, true, st.work, st.registered, st.placed, st.trusted, &st.scene),
+            0);
+  EXPECT_EQ(PoseFromNeighbours(0.5, true, st.work, st.registered, st.placed, st.trusted, &st.scene),
+            0);
   EXPECT_EQ(st.scene.images[2].pose_source, PoseSource::kDirect);
-  EXPECT_LT((CenterInWorld(st.scene.images[2].cam_from_world) - CenterInWorld(before)).norm(), 1e-12);
+  EXPECT_LT((CenterInWorld(st.scene.images[2].cam_from_world) - CenterInWorld(before)).norm(),
+            1e-12);
 }
 
 }  // namespace

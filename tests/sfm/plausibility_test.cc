@@ -15,7 +15,8 @@ struct Check {
   std::vector<char> trusted = std::vector<char>(f.scene.images.size(), 0);
   double gnss_rms_h_m = 0.1;
   PlausibilityCheck Run(const SfmOptions& o = SfmOptions()) {
-    return CheckPlausibility(o, {&f.scene, &priors, &registered, &registered, &trusted, gnss_rms_h_m});
+    return CheckPlausibility(o,
+                             {&f.scene, &priors, &registered, &registered, &trusted, gnss_rms_h_m});
   }
 };
 
@@ -51,8 +52,10 @@ TEST(CheckPlausibility, AxesTurnedFromTrustedGivenAttitudesAreNot) {
   Check c;
   // Given attitudes 30 deg off the model's: only trusted ones count.
   for (auto& im : c.f.scene.images) {
-    const Eigen::Matrix3d turn = Eigen::AngleAxisd(30 * M_PI / 180, Eigen::Vector3d::UnitX()).toRotationMatrix();
-    im.attitude = AttitudeFromWorldFromCam(turn * im.cam_from_world.rotation.conjugate().toRotationMatrix());
+    const Eigen::Matrix3d turn =
+        Eigen::AngleAxisd(30 * M_PI / 180, Eigen::Vector3d::UnitX()).toRotationMatrix();
+    im.attitude =
+        AttitudeFromWorldFromCam(turn * im.cam_from_world.rotation.conjugate().toRotationMatrix());
   }
   EXPECT_EQ(c.Run().outcome, PlausibilityOutcome::kPlausible);
   c.trusted.assign(c.trusted.size(), 1);

@@ -54,8 +54,8 @@ TEST(Reconstruction, SyntheticSurveyWithPreciseGnss) {
   for (size_t i = 0; i < truth.size(); ++i) {
     EXPECT_EQ(scene.images[i].pose_source, PoseSource::kSfm);
     sq += (CenterInWorld(scene.images[i].cam_from_world) - CenterInWorld(truth[i])).squaredNorm();
-    max_rot = std::max(max_rot, RotationAngleDeg(scene.images[i].cam_from_world.rotation,
-                                                 truth[i].rotation));
+    max_rot = std::max(
+        max_rot, RotationAngleDeg(scene.images[i].cam_from_world.rotation, truth[i].rotation));
   }
   EXPECT_LT(std::sqrt(sq / truth.size()), 0.03) << "centre RMSE vs truth (m)";
   EXPECT_LT(max_rot, 0.1);
@@ -127,7 +127,8 @@ TEST(Reconstruction, UnmatchableFrameIsPosedFromItsNeighbourKeepsDirectPoseOrIsD
       ASSERT_EQ(scene.images.size(), truth.size());
       EXPECT_EQ(scene.images[4].pose_source, PoseSource::kNeighbour);
       EXPECT_EQ(summary.num_neighbour_poses, 1);
-      EXPECT_LT((CenterInWorld(scene.images[4].cam_from_world) - CenterInWorld(truth[4])).norm(), 0.1);
+      EXPECT_LT((CenterInWorld(scene.images[4].cam_from_world) - CenterInWorld(truth[4])).norm(),
+                0.1);
       EXPECT_LT(RotationAngleDeg(scene.images[4].cam_from_world.rotation, truth[4].rotation), 2.0);
     }
   }
@@ -142,7 +143,8 @@ TEST(Reconstruction, UnregisteredFrameAtATurnIsPosedFromItsOwnLeg) {
   Scene scene = testing::RenderSurvey(s, &truth);
   const int last = s.per_strip - 1;  // index 5, t = 6
   cv::randu(scene.images[last].pixels, 0, 255);
-  scene.images[last].t_s = last + 1.2;  // 1.2 s after its own neighbour, 0.8 s before the next strip
+  scene.images[last].t_s =
+      last + 1.2;  // 1.2 s after its own neighbour, 0.8 s before the next strip
   const SfmSummary summary = RunSfm(FastOptions(), &scene);
   ASSERT_TRUE(summary.success) << summary.message;
   ASSERT_EQ(summary.unregistered.size(), 1u);
@@ -164,7 +166,8 @@ TEST(Reconstruction, StripComponentRolledAboutItsLineIsLevelled) {
   s.foreign_strip = 2;
   std::vector<Rigid3d> truth;
   Scene scene = testing::RenderSurvey(s, &truth);
-  const Eigen::Matrix3d roll = Eigen::AngleAxisd(8 * M_PI / 180, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  const Eigen::Matrix3d roll =
+      Eigen::AngleAxisd(8 * M_PI / 180, Eigen::Vector3d::UnitX()).toRotationMatrix();
   std::vector<int> strip;
   for (size_t i = 0; i < truth.size(); ++i) {
     scene.images[i].prior.sigma_m = Eigen::Vector3d::Constant(0.02);
@@ -179,12 +182,15 @@ TEST(Reconstruction, StripComponentRolledAboutItsLineIsLevelled) {
   EXPECT_EQ(summary.num_levelled_components, 1);
   for (int i : strip) {
     EXPECT_EQ(scene.images[i].pose_source, PoseSource::kSfm) << i;
-    EXPECT_LT(RotationAngleDeg(scene.images[i].cam_from_world.rotation, truth[i].rotation), 1.0) << i;
-    EXPECT_LT((CenterInWorld(scene.images[i].cam_from_world) - CenterInWorld(truth[i])).norm(), 0.1) << i;
+    EXPECT_LT(RotationAngleDeg(scene.images[i].cam_from_world.rotation, truth[i].rotation), 1.0)
+        << i;
+    EXPECT_LT((CenterInWorld(scene.images[i].cam_from_world) - CenterInWorld(truth[i])).norm(), 0.1)
+        << i;
   }
   for (size_t i = 0; i < truth.size(); ++i) {
     if (static_cast<int>(i) / s.per_strip == s.foreign_strip) continue;
-    EXPECT_LT(RotationAngleDeg(scene.images[i].cam_from_world.rotation, truth[i].rotation), 0.2) << i;
+    EXPECT_LT(RotationAngleDeg(scene.images[i].cam_from_world.rotation, truth[i].rotation), 0.2)
+        << i;
   }
 }
 
@@ -239,7 +245,8 @@ TEST(Reconstruction, FailureLeavesSceneUntouched) {
   EXPECT_EQ(scene.points.size(), 0u);
   for (size_t i = 0; i < scene.images.size(); ++i) {
     EXPECT_EQ(scene.images[i].pose_source, PoseSource::kDirect);
-    EXPECT_EQ(scene.images[i].cam_from_world.translation, before.images[i].cam_from_world.translation);
+    EXPECT_EQ(scene.images[i].cam_from_world.translation,
+              before.images[i].cam_from_world.translation);
   }
 }
 
@@ -262,7 +269,8 @@ TEST(Reconstruction, GnssContradictingTheImagesIsImplausible) {
   EXPECT_NE(summary.message.find("implausible"), std::string::npos) << summary.message;
   for (size_t i = 0; i < scene.images.size(); ++i) {
     EXPECT_EQ(scene.images[i].pose_source, PoseSource::kDirect);
-    EXPECT_EQ(scene.images[i].cam_from_world.translation, before.images[i].cam_from_world.translation);
+    EXPECT_EQ(scene.images[i].cam_from_world.translation,
+              before.images[i].cam_from_world.translation);
   }
   // The same scene with honest consumer-grade sigmas is accepted.
   Scene honest = before;

@@ -28,14 +28,16 @@ TEST(SolvePnpRansac, RecoversAPoseFromCorrespondencesWithOutliers) {
   std::vector<Eigen::Vector3d> xs;
   std::vector<Eigen::Vector2d> pixels;
   while (xs.size() < 200) {
-    const Eigen::Vector3d X(u(rng) + CenterInWorld(truth[3]).x(), u(rng) + CenterInWorld(truth[3]).y(), z(rng));
+    const Eigen::Vector3d X(u(rng) + CenterInWorld(truth[3]).x(),
+                            u(rng) + CenterInWorld(truth[3]).y(), z(rng));
     const Eigen::Vector3d pc = truth[3] * X;
     const Eigen::Vector2d p = cam.ImgFromCam(pc);
     if (p.x() < 0 || p.y() < 0 || p.x() > 479 || p.y() > 359) continue;
     xs.push_back(X);
     // 40 % outliers: random pixels.
-    pixels.push_back(xs.size() % 5 < 2 ? Eigen::Vector2d(px(rng), px(rng) * 0.75)
-                                       : Eigen::Vector2d(p + Eigen::Vector2d(noise(rng), noise(rng))));
+    pixels.push_back(xs.size() % 5 < 2
+                         ? Eigen::Vector2d(px(rng), px(rng) * 0.75)
+                         : Eigen::Vector2d(p + Eigen::Vector2d(noise(rng), noise(rng))));
   }
   const LeftoverOptions o;
   const PnpResult r = SolvePnpRansac(o, cam, xs, pixels, 42);

@@ -41,8 +41,8 @@ TEST(SenecaSubset, RegistersTwoLinesAndTheLegBetween) {
     for (size_t j = i + 1; j < scene.images.size(); ++j) {
       const auto& a = scene.images[i];
       const auto& b = scene.images[j];
-      const Eigen::Vector2d sfm = (CenterInWorld(b.cam_from_world) -
-                                   CenterInWorld(a.cam_from_world)).head<2>();
+      const Eigen::Vector2d sfm =
+          (CenterInWorld(b.cam_from_world) - CenterInWorld(a.cam_from_world)).head<2>();
       const Eigen::Vector2d gnss =
           (b.prior.position_in_world - a.prior.position_in_world).head<2>();
       if (gnss.norm() < 50) continue;
@@ -77,10 +77,11 @@ TEST(SenecaSubset, RegistersTwoLinesAndTheLegBetween) {
   for (const auto& im : scene.images)
     agl.push_back(CenterInWorld(im.cam_from_world).z() - *scene.ground_up_m);
   RecordProperty("median_agl_m", std::to_string(Median(agl)));
-  std::printf("seneca subset: %d/22, RMSE %.3f px, %d points, GNSS h %.2f m, baseline "
-              "ratio %.3f, misfit %.2f m, turn %.1f deg, AGL %.1f m\n",
-              s.num_registered, s.rmse_px, s.num_points, s.gnss_rms_h_m, Median(ratio),
-              Median(misfit), turn, Median(agl));
+  std::printf(
+      "seneca subset: %d/22, RMSE %.3f px, %d points, GNSS h %.2f m, baseline "
+      "ratio %.3f, misfit %.2f m, turn %.1f deg, AGL %.1f m\n",
+      s.num_registered, s.rmse_px, s.num_points, s.gnss_rms_h_m, Median(ratio), Median(misfit),
+      turn, Median(agl));
 }
 
 }  // namespace

@@ -26,14 +26,15 @@ TEST(WriteSfmOutputs, TheWorkFolderHoldsTheModel) {
   for (size_t t = 0; t < f.points.size(); ++t) {
     Point3D p;
     p.xyz = f.points[t];
-    for (const TrackObservation& o : f.tracks[t]) p.track.push_back({f.scene.images[o.image_idx].image_id, o.keypoint_idx});
+    for (const TrackObservation& o : f.tracks[t])
+      p.track.push_back({f.scene.images[o.image_idx].image_id, o.keypoint_idx});
     f.scene.points.push_back(p);
   }
   testing::TempDir tmp;
   const std::string dir = tmp.Join("work/nested");  // created
   WriteSfmOutputs(dir, f.scene, f.features, "{\"success\": true}");
-  for (const char* name : {"sparse/cameras.txt", "sparse/images.txt", "sparse/points3D.txt", "sparse.ply",
-                           "poses.csv", "sfm_summary.json"})
+  for (const char* name : {"sparse/cameras.txt", "sparse/images.txt", "sparse/points3D.txt",
+                           "sparse.ply", "poses.csv", "sfm_summary.json"})
     EXPECT_TRUE(std::filesystem::is_regular_file(dir + "/" + name)) << name;
   EXPECT_EQ(Slurp(dir + "/sfm_summary.json"), "{\"success\": true}\n");
   // The poses read back are the scene's.
@@ -42,7 +43,9 @@ TEST(WriteSfmOutputs, TheWorkFolderHoldsTheModel) {
   const ReadPosesSummary rs = ReadPoses(ReadPosesOptions(), dir + "/poses.csv", &back);
   EXPECT_EQ(rs.num_matched, static_cast<int>(f.scene.images.size()));
   for (size_t i = 0; i < back.images.size(); ++i)
-    EXPECT_LT((CenterInWorld(back.images[i].cam_from_world) - CenterInWorld(f.scene.images[i].cam_from_world)).norm(),
+    EXPECT_LT((CenterInWorld(back.images[i].cam_from_world) -
+               CenterInWorld(f.scene.images[i].cam_from_world))
+                  .norm(),
               1e-3);
   // No temporaries left behind.
   for (const auto& e : std::filesystem::recursive_directory_iterator(dir))

@@ -39,13 +39,15 @@ TEST(StripPriors, OnlySecondaryStripsOnALineGetAxisPriors) {
   std::vector<int> both = first;
   both.insert(both.end(), second.begin(), second.end());
   EXPECT_FALSE(IsFreeStrip(f.scene, both, spread));  // 7 m across
-  EXPECT_FALSE(IsFreeStrip(f.scene, {6}, spread));    // one image is no line
+  EXPECT_FALSE(IsFreeStrip(f.scene, {6}, spread));   // one image is no line
   BundleAdjustmentOptions ba;
   EXPECT_EQ(AddStripAxisPriors({first, second}, f.scene, spread, &ba), 1);
   ASSERT_EQ(ba.optical_axis_priors.size(), 6u);
   for (int i : second) {
     ASSERT_TRUE(ba.optical_axis_priors.count(i));
-    EXPECT_LT((ba.optical_axis_priors[i] - OpticalAxisInWorld(f.scene.images[i].cam_from_world)).norm(), 1e-12);
+    EXPECT_LT(
+        (ba.optical_axis_priors[i] - OpticalAxisInWorld(f.scene.images[i].cam_from_world)).norm(),
+        1e-12);
   }
   BundleAdjustmentOptions none;
   EXPECT_EQ(AddStripAxisPriors({both}, f.scene, spread, &none), 0);  // the largest is left alone

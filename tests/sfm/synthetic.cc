@@ -52,11 +52,9 @@ Scene RenderSurvey(const SyntheticSurvey& s, std::vector<Rigid3d>* truth) {
     const cv::Mat& tex = strip == s.foreign_strip ? foreign_tex : own_tex;
     for (int k = 0; k < s.per_strip; ++k) {
       const int kk = strip % 2 ? s.per_strip - 1 - k : k;
-      const Eigen::Vector3d center(x0 + kk * s.spacing_m, y0 + strip * s.strip_gap_m,
-                                   s.height_m);
+      const Eigen::Vector3d center(x0 + kk * s.spacing_m, y0 + strip * s.strip_gap_m, s.height_m);
       // Heading along the strip (east or west), small tilts.
-      Attitude att{strip % 2 ? 270.0 + tilt(rng) : 90.0 + tilt(rng), -90 + tilt(rng),
-                   tilt(rng)};
+      Attitude att{strip % 2 ? 270.0 + tilt(rng) : 90.0 + tilt(rng), -90 + tilt(rng), tilt(rng)};
       if (id - 1 == s.oblique_image) att.pitch_deg += s.oblique_deg;
       const Eigen::Matrix3d world_from_cam = WorldFromCamRotation(att);
       const Eigen::Quaterniond q(world_from_cam.transpose());
@@ -151,8 +149,8 @@ void MakeObservations(const Scene& scene, int num_points, double relief_m, uint3
     lo = lo.cwiseMin(c);
     hi = hi.cwiseMax(c);
   }
-  std::uniform_real_distribution<double> ux(lo.x() - 15, hi.x() + 15),
-      uy(lo.y() - 15, hi.y() + 15), uz(0, relief_m);
+  std::uniform_real_distribution<double> ux(lo.x() - 15, hi.x() + 15), uy(lo.y() - 15, hi.y() + 15),
+      uz(0, relief_m);
   points->clear();
   observations->clear();
   while (static_cast<int>(points->size()) < num_points) {
@@ -164,8 +162,7 @@ void MakeObservations(const Scene& scene, int num_points, double relief_m, uint3
       const Eigen::Vector3d pc = im.cam_from_world * X;
       if (pc.z() <= 0) continue;
       const Eigen::Vector2d px = cam.ImgFromCam(pc);
-      if (px.x() < 0 || px.y() < 0 || px.x() > cam.width - 1 || px.y() > cam.height - 1)
-        continue;
+      if (px.x() < 0 || px.y() < 0 || px.x() > cam.width - 1 || px.y() > cam.height - 1) continue;
       obs.push_back({static_cast<int>(i), static_cast<int>(points->size()), px});
     }
     if (obs.size() < 2) continue;
@@ -174,7 +171,8 @@ void MakeObservations(const Scene& scene, int num_points, double relief_m, uint3
   }
 }
 
-void MakeTracks(size_t num_images, size_t num_points, const std::vector<BaObservation>& observations,
+void MakeTracks(size_t num_images, size_t num_points,
+                const std::vector<BaObservation>& observations,
                 std::vector<ImageFeatures>* features, std::vector<Track>* tracks) {
   features->assign(num_images, ImageFeatures());
   tracks->assign(num_points, Track());
@@ -187,7 +185,8 @@ void MakeTracks(size_t num_images, size_t num_points, const std::vector<BaObserv
   }
 }
 
-StageFixture MakeStageFixture(const SyntheticSurvey& survey, int num_points, double relief_m, uint32_t seed) {
+StageFixture MakeStageFixture(const SyntheticSurvey& survey, int num_points, double relief_m,
+                              uint32_t seed) {
   StageFixture f;
   SyntheticSurvey s = survey;
   s.texture_px = 64;  // pixels are not used

@@ -20,12 +20,12 @@ struct SyntheticSurvey {
   int strips = 2;
   int per_strip = 6;
   double height_m = 40;
-  double spacing_m = 8;       // along-strip
-  double strip_gap_m = 14;    // across
-  double tilt_deg = 2;        // random tilt (uniform +-)
+  double spacing_m = 8;     // along-strip
+  double strip_gap_m = 14;  // across
+  double tilt_deg = 2;      // random tilt (uniform +-)
   int width = 480, height = 360;
   double hfov_deg = 60;
-  double texture_m = 90;      // square texture extent on the ground
+  double texture_m = 90;  // square texture extent on the ground
   int texture_px = 2048;
   uint32_t seed = 7;
   // > 0: the ground texture is one tile of this size (texture px) repeated,
@@ -64,7 +64,8 @@ void MakeObservations(const Scene& scene, int num_points, double relief_m, uint3
 
 // Features (one keypoint per observation, at its pixel) and one track per
 // point, from observations such as MakeObservations gives.
-void MakeTracks(size_t num_images, size_t num_points, const std::vector<BaObservation>& observations,
+void MakeTracks(size_t num_images, size_t num_points,
+                const std::vector<BaObservation>& observations,
                 std::vector<ImageFeatures>* features, std::vector<Track>* tracks);
 
 // A scene with the survey's cameras at their true poses (pose_source
@@ -78,6 +79,7 @@ struct StageFixture {
   std::vector<ImageFeatures> features;
   std::vector<Track> tracks;
 };
-StageFixture MakeStageFixture(const SyntheticSurvey& survey, int num_points, double relief_m, uint32_t seed);
+StageFixture MakeStageFixture(const SyntheticSurvey& survey, int num_points, double relief_m,
+                              uint32_t seed);
 
 }  // namespace evortho::testing

@@ -23,8 +23,7 @@ TEST(Tracks, UnionFindJoinsChainsAndDropsConflicts) {
   // Track B: 0:5 - 1:6, 1:6 - 2:7, 2:7 - 0:8 -> hits image 0 twice: dropped.
   // Track C: 1:0 - 2:0.
   const std::vector<TwoViewGeometry> g = {
-      Pair(0, 1, {{1, 2}, {5, 6}}), Pair(1, 2, {{2, 3}, {6, 7}, {0, 0}}),
-      Pair(0, 2, {{8, 7}})};
+      Pair(0, 1, {{1, 2}, {5, 6}}), Pair(1, 2, {{2, 3}, {6, 7}, {0, 0}}), Pair(0, 2, {{8, 7}})};
   TrackSummary s;
   auto tracks = BuildTracks(TrackOptions(), {10, 10, 10}, g, &s);
   EXPECT_EQ(s.num_tracks, 2);

@@ -22,8 +22,7 @@ TEST(TriangulateTracks, TracksOfTruePosesGiveTheTruePoints) {
     EXPECT_TRUE(model.states[t].valid);
     EXPECT_LT((f.scene.points[p].xyz - f.points[t]).norm(), 1e-4) << p;
   }
-  for (const BaObservation& o : model.observations)
-    EXPECT_LT(ObservationErrorPx(f.scene, o), 1e-3);
+  for (const BaObservation& o : model.observations) EXPECT_LT(ObservationErrorPx(f.scene, o), 1e-3);
 }
 
 TEST(TriangulateTracks, AnObservationBeyondTheThresholdIsNotKept) {

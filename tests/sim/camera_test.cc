@@ -13,10 +13,10 @@
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
 
+#include "io/kalibr.h"
 #include "sim/camera.h"
 #include "sim/flight.h"
 #include "sim/simulator.h"
-#include "io/kalibr.h"
 #include "tests/testing/testing.h"
 
 namespace evortho {
@@ -86,8 +86,8 @@ TEST(SimCamera, CheckerboardSquaresProjectWhereTheyAreRendered) {
       if (std::abs(std::stod(line.substr(c + 1)) - p.t) < 1e-5) name = line.substr(0, c);
     }
     ASSERT_FALSE(name.empty());
-    const cv::Mat img = cv::imread(seq + (rgb ? "/rgb/" : "/truth/cam0/") + name,
-                                   cv::IMREAD_GRAYSCALE);
+    const cv::Mat img =
+        cv::imread(seq + (rgb ? "/rgb/" : "/truth/cam0/") + name, cv::IMREAD_GRAYSCALE);
     ASSERT_FALSE(img.empty());
     const Rigid3d cam_from_world = p.world_from_cam.Inverse();
     const double s = o.checker_size_m;
@@ -184,7 +184,8 @@ TEST(SimEvents, HigherBiasGivesFewerEvents) {
     eo.log_eps = 1e-12;
     SimEventSensor sensor(40, 1, eo, 1);
     cv::Mat a(1, 40, CV_32F, cv::Scalar(0.1)), b(1, 40, CV_32F);
-    for (int u = 0; u < 40; ++u) b.at<float>(0, u) = static_cast<float>(0.1 * std::exp(u / 10.0 + 0.013));
+    for (int u = 0; u < 40; ++u)
+      b.at<float>(0, u) = static_cast<float>(0.1 * std::exp(u / 10.0 + 0.013));
     sensor.Reset(a, 0);
     std::vector<Event> ev;
     sensor.Step(b, 0.01, &ev);

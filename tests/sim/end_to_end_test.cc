@@ -10,11 +10,11 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "core/geodesy.h"
-#include "sim/simulator.h"
 #include "io/csv.h"
 #include "io/events_h5.h"
 #include "io/geotiff.h"
 #include "io/kalibr.h"
+#include "sim/simulator.h"
 #include "tests/testing/testing.h"
 
 namespace evortho {
@@ -22,8 +22,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::vector<std::vector<std::string>> ReadCsvRows(const std::string& path,
-                                                  std::string* header) {
+std::vector<std::vector<std::string>> ReadCsvRows(const std::string& path, std::string* header) {
   std::ifstream in(path);
   std::string line;
   std::vector<std::vector<std::string>> rows;
@@ -75,10 +74,10 @@ TEST(SimEndToEnd, TinyPresetWritesTheSequenceContract) {
   EXPECT_GT(s.rgb_frames, 10);
   EXPECT_GT(s.events, 1000);
 
-  for (const char* f : {"events.h5", "rgb/frames.csv", "imu.csv", "gnss.csv", "range.csv",
-                        "calib.yaml", "sync/events.csv", "sync/rgb.csv", "sync/imu.csv",
-                        "truth/world.tif", "truth/poses.csv", "truth/clocks.yaml",
-                        "truth/meta.json", "truth/cam0/frames.csv"}) {
+  for (const char* f :
+       {"events.h5", "rgb/frames.csv", "imu.csv", "gnss.csv", "range.csv", "calib.yaml",
+        "sync/events.csv", "sync/rgb.csv", "sync/imu.csv", "truth/world.tif", "truth/poses.csv",
+        "truth/clocks.yaml", "truth/meta.json", "truth/cam0/frames.csv"}) {
     EXPECT_TRUE(fs::exists(seq + "/" + f)) << f;
   }
   // Frames: one PNG per row, RGB size, t increasing.
@@ -152,10 +151,10 @@ TEST(SimEndToEnd, TinyPresetWritesTheSequenceContract) {
                                        H5T_NATIVE_UINT16);
   const auto y = ReadDataset<uint16_t>(file, "/prophesee/left/y", H5T_INTEGER, 2, H5T_SGN_NONE,
                                        H5T_NATIVE_UINT16);
-  const auto t = ReadDataset<int64_t>(file, "/prophesee/left/t", H5T_INTEGER, 8, H5T_SGN_2,
-                                      H5T_NATIVE_INT64);
-  const auto p = ReadDataset<int8_t>(file, "/prophesee/left/p", H5T_INTEGER, 1, H5T_SGN_2,
-                                     H5T_NATIVE_INT8);
+  const auto t =
+      ReadDataset<int64_t>(file, "/prophesee/left/t", H5T_INTEGER, 8, H5T_SGN_2, H5T_NATIVE_INT64);
+  const auto p =
+      ReadDataset<int8_t>(file, "/prophesee/left/p", H5T_INTEGER, 1, H5T_SGN_2, H5T_NATIVE_INT8);
   const auto ms = ReadDataset<uint64_t>(file, "/prophesee/left/ms_map_idx", H5T_INTEGER, 8,
                                         H5T_SGN_NONE, H5T_NATIVE_UINT64);
   H5Fclose(file);

@@ -10,10 +10,10 @@
 
 #include "core/error.h"
 #include "events/motion_filters.h"
+#include "events/sync.h"
 #include "sim/flight.h"
 #include "sim/sensors.h"
 #include "sim/world.h"
-#include "events/sync.h"
 
 namespace evortho {
 namespace {
@@ -214,8 +214,7 @@ TEST(SimGnss, ErrorStatisticsMatchSigma) {
       EXPECT_NEAR(std, sigma, 0.15 * sigma) << name << " axis " << k;
     }
     // Successive differences see only the white part: sqrt(2) * 0.6 sigma.
-    EXPECT_NEAR(std::sqrt(d2 / (n - 1)), std::sqrt(2.0) * 0.6 * o.sigma_h_m,
-                0.05 * o.sigma_h_m)
+    EXPECT_NEAR(std::sqrt(d2 / (n - 1)), std::sqrt(2.0) * 0.6 * o.sigma_h_m, 0.05 * o.sigma_h_m)
         << name;
   }
   EXPECT_THROW(GnssOptionsFromName("bogus"), Error);

@@ -39,13 +39,18 @@ std::string AsString(const std::vector<uint8_t>& v) { return std::string(v.begin
 cv::Mat Mosaic(const cv::Mat& bgr, const std::string& pattern) {
   // Channel index (B=0, G=1, R=2) of each cell of the 2x2 block, row-major.
   auto ch = [](char c) { return c == 'R' ? 2 : c == 'G' ? 1 : 0; };
-  const std::string p = pattern == "RG" ? "RGGB" : pattern == "BG" ? "BGGR" : pattern == "GR" ? "GRBG" : "GBRG";
+  const std::string p = pattern == "RG"   ? "RGGB"
+                        : pattern == "BG" ? "BGGR"
+                        : pattern == "GR" ? "GRBG"
+                                          : "GBRG";
   cv::Mat out(bgr.size(), CV_MAKETYPE(bgr.depth(), 1));
   for (int y = 0; y < bgr.rows; ++y) {
     for (int x = 0; x < bgr.cols; ++x) {
       const int c = ch(p[(y % 2) * 2 + (x % 2)]);
-      if (bgr.depth() == CV_8U) out.at<uint8_t>(y, x) = bgr.at<cv::Vec3b>(y, x)[c];
-      else out.at<uint16_t>(y, x) = bgr.at<cv::Vec<uint16_t, 3>>(y, x)[c];
+      if (bgr.depth() == CV_8U)
+        out.at<uint8_t>(y, x) = bgr.at<cv::Vec3b>(y, x)[c];
+      else
+        out.at<uint16_t>(y, x) = bgr.at<cv::Vec<uint16_t, 3>>(y, x)[c];
     }
   }
   return out;
@@ -94,7 +99,9 @@ int64_t WriteSequenceAsBag(const std::string& seq_dir, const std::string& out_pa
     if (ev.empty() && tr.empty()) continue;
     const std::vector<uint16_t> words = encoder.Encode(ev, tr);
     RosEventPacket p;
-    const int64_t t_first = ev.empty() ? tr.front().t_us : std::min(ev.front().t_us, tr.empty() ? INT64_MAX : tr.front().t_us);
+    const int64_t t_first =
+        ev.empty() ? tr.front().t_us
+                   : std::min(ev.front().t_us, tr.empty() ? INT64_MAX : tr.front().t_us);
     p.header.stamp = clock.Stamp(t_first * 1e-6);
     p.header.frame_id = "event_camera";
     p.width = info.geometry.width;
@@ -147,9 +154,11 @@ int64_t WriteSequenceAsBag(const std::string& seq_dir, const std::string& out_pa
     RosImu m;
     m.header.stamp = clock.Stamp(imu.GetDouble(r, imu.Column("t")));
     m.header.frame_id = "imu";
-    m.angular_velocity_rad_s = {imu.GetDouble(r, imu.Column("wx")), imu.GetDouble(r, imu.Column("wy")),
+    m.angular_velocity_rad_s = {imu.GetDouble(r, imu.Column("wx")),
+                                imu.GetDouble(r, imu.Column("wy")),
                                 imu.GetDouble(r, imu.Column("wz"))};
-    m.linear_acceleration_m_s2 = {imu.GetDouble(r, imu.Column("ax")), imu.GetDouble(r, imu.Column("ay")),
+    m.linear_acceleration_m_s2 = {imu.GetDouble(r, imu.Column("ax")),
+                                  imu.GetDouble(r, imu.Column("ay")),
                                   imu.GetDouble(r, imu.Column("az"))};
     add("/VN100T/imu", m.header.stamp, EncodeImu(m));
   }
@@ -162,7 +171,8 @@ int64_t WriteSequenceAsBag(const std::string& seq_dir, const std::string& out_pa
     f.latitude_deg = gnss.GetDouble(r, gnss.Column("lat"));
     f.longitude_deg = gnss.GetDouble(r, gnss.Column("lon"));
     f.altitude_m = gnss.GetDouble(r, gnss.Column("alt"));
-    const double h = gnss.GetDoubleOr(r, gnss.Column("h_acc"), NAN), v = gnss.GetDoubleOr(r, gnss.Column("v_acc"), NAN);
+    const double h = gnss.GetDoubleOr(r, gnss.Column("h_acc"), NAN),
+                 v = gnss.GetDoubleOr(r, gnss.Column("v_acc"), NAN);
     if (std::isfinite(h) && std::isfinite(v)) {
       f.position_covariance_m2 = {h * h, 0, 0, 0, h * h, 0, 0, 0, v * v};
       f.position_covariance_type = RosNavSatFix::kCovarianceDiagonalKnown;
@@ -184,17 +194,21 @@ int64_t WriteSequenceAsBag(const std::string& seq_dir, const std::string& out_pa
     }
   }
   std::stable_sort(msgs.begin(), msgs.end(),
-                   [](const McapTestMessage& a, const McapTestMessage& b) { return a.log_time_ns < b.log_time_ns; });
+                   [](const McapTestMessage& a, const McapTestMessage& b) {
+                     return a.log_time_ns < b.log_time_ns;
+                   });
   std::map<std::string, uint32_t> sequence;
   for (McapTestMessage& m : msgs) m.sequence = sequence[m.topic]++;
   if (options.splits > 1) {
-    WriteRosBagFolder(out_path, fs::path(out_path).filename().string(), msgs, options.splits, options.mcap);
+    WriteRosBagFolder(out_path, fs::path(out_path).filename().string(), msgs, options.splits,
+                      options.mcap);
     return written;
   }
   McapWriter w(out_path, options.mcap);
   std::map<std::string, uint16_t> channel;
   for (const McapTestMessage& m : msgs) {
-    if (!channel.count(m.topic)) channel[m.topic] = w.AddChannel(w.AddSchema(m.type, "ros2msg", ""), m.topic);
+    if (!channel.count(m.topic))
+      channel[m.topic] = w.AddChannel(w.AddSchema(m.type, "ros2msg", ""), m.topic);
     w.AddMessage(channel[m.topic], m.sequence, m.log_time_ns, m.publish_time_ns, m.data);
   }
   w.Close();

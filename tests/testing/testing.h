@@ -19,9 +19,9 @@ class TempDir {
   std::string path_;
 };
 
-std::string SourceDir();     // repository root
-std::string TestDataDir();   // tests/data
-std::string CliPath();       // the evortho executable (from $EVORTHO_CLI)
+std::string SourceDir();    // repository root
+std::string TestDataDir();  // tests/data
+std::string CliPath();      // the evortho executable (from $EVORTHO_CLI)
 
 // Runs a shell command; returns the exit status, captures stdout+stderr.
 int RunCommand(const std::string& command, std::string* output = nullptr);

@@ -65,7 +65,8 @@ TEST(DocsInSync, ApiExampleIsTheCompiledConsumer) {
   const std::string doc = ReadTextFile(SourceDir() + "/docs/api.md");
   const std::string src = ReadTextFile(SourceDir() + "/tests/tools/consumer/main.cc");
   ASSERT_FALSE(src.empty());
-  EXPECT_NE(doc.find(src), std::string::npos) << "docs/api.md must contain tests/tools/consumer/main.cc";
+  EXPECT_NE(doc.find(src), std::string::npos)
+      << "docs/api.md must contain tests/tools/consumer/main.cc";
 }
 
 TEST(Cli, VersionAndUnknownCommand) {

@@ -81,7 +81,8 @@ TEST(Layers, DocsTableIsTheBuildTableAndHasNoCycle) {
   const LayerTable docs = LayersFromDocs();
   const LayerTable cmake = LayersFromCmake();
   ASSERT_GE(docs.size(), 8u) << "expected core io events sim sfm ortho eval pipeline";
-  EXPECT_EQ(docs, cmake) << "docs/architecture.md 'Layers' and CMakeLists.txt EVORTHO_LAYERS_* differ";
+  EXPECT_EQ(docs, cmake)
+      << "docs/architecture.md 'Layers' and CMakeLists.txt EVORTHO_LAYERS_* differ";
   std::set<std::string> on_path, done;
   for (const auto& [layer, below] : docs) {
     EXPECT_FALSE(HasCycleFrom(docs, layer, &on_path, &done)) << "cycle through " << layer;

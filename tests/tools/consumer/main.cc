@@ -8,7 +8,8 @@
 class CountingSink : public evortho::ProgressSink {
  public:
   void Log(evortho::LogLevel level, const std::string& stage, const std::string& message) override {
-    if (level >= evortho::LogLevel::kWarning) std::fprintf(stderr, "[%s] %s\n", stage.c_str(), message.c_str());
+    if (level >= evortho::LogLevel::kWarning)
+      std::fprintf(stderr, "[%s] %s\n", stage.c_str(), message.c_str());
   }
   void Progress(const std::string& stage, int64_t done, int64_t total) override { ++updates; }
   bool IsCancelled() const override { return false; }
