@@ -49,10 +49,12 @@ TEST(Soak, RepeatedBuildsInOneProcessAreEqualAndDoNotGrow) {
                               << " -> " << rss_last / 1048576.0 << " MB after run 1 -> " << kRuns;
   // A leak grows the heap in use. The RSS also carries the arenas glibc
   // creates for OpenMP threads as they contend: a one-time step of up to
-  // ~5 % after the first run, then flat (bench/soak_bench, 50 runs).
+  // ~5 % after the first run, then flat (bench/soak_bench, 50 runs); on a
+  // loaded machine the step was once 9 MB (86 -> 95 MB, heap flat), hence
+  // the absolute allowance beside the relative one.
   RecordProperty("figures", figures);
   EXPECT_LE(heap_last, heap_first * 1.05) << figures;
-  EXPECT_LE(rss_last, rss_first * 1.10) << figures;
+  EXPECT_LE(rss_last, std::max<double>(rss_first * 1.10, rss_first + (16 << 20))) << figures;
 }
 
 TEST(Soak, TwoConcurrentBuildsEqualOneAfterAnother) {
