@@ -101,20 +101,38 @@ class H5File {
                   path_, d.name);
   }
 
+  // A corrupt dataspace can claim any size (a fuzzed file claimed 2^61
+  // elements): refuse what the file cannot hold even compressed 16:1, before
+  // allocating for it.
+  void RequirePlausibleSize(const Dataset& d, size_t element_bytes) const {
+    double bytes = static_cast<double>(element_bytes);
+    for (hsize_t n : d.dims) bytes *= static_cast<double>(n);
+    std::error_code ec;
+    const double file_bytes = static_cast<double>(std::filesystem::file_size(path_, ec));
+    const double limit = 16.0 * (ec ? 0.0 : file_bytes) + static_cast<double>(64 << 20);
+    if (bytes > limit)
+      throw Error(Str() << "dataset " << d.name << " claims shape " << ShapeText(d.dims) << " ("
+                        << bytes / 1048576.0 << " MB), more than the file can hold",
+                  path_, d.name);
+  }
+
   std::vector<double> ReadDoubles(const Dataset& d) const {
     RequireNumeric(d, false);
+    RequirePlausibleSize(d, sizeof(double));
     std::vector<double> v(d.count());
     Read(d, H5T_NATIVE_DOUBLE, v.data(), v.size());
     return v;
   }
   std::vector<int64_t> ReadInt64(const Dataset& d) const {
     RequireNumeric(d, true);
+    RequirePlausibleSize(d, sizeof(int64_t));
     std::vector<int64_t> v(d.count());
     Read(d, H5T_NATIVE_INT64, v.data(), v.size());
     return v;
   }
   std::vector<uint64_t> ReadUint64(const Dataset& d) const {
     RequireNumeric(d, true);
+    RequirePlausibleSize(d, sizeof(uint64_t));
     std::vector<uint64_t> v(d.count());
     Read(d, H5T_NATIVE_UINT64, v.data(), v.size());
     return v;
