@@ -141,25 +141,72 @@ class H5File {
   // Calibration strings ("radtan", "pinhole") are short.
   static constexpr hsize_t kMaxStringBytes = 1 << 20;
 
-  // The length a stored variable-length string claims: its element in the
-  // file is a 4-byte little-endian length and the global heap ID (HDF5 file
-  // format spec, "Variable-length data"). libhdf5 allocates and clears that
-  // many bytes before reading the heap (H5T__conv_vlen), so a corrupt length
-  // must be refused before H5Dread. Empty: not stored contiguously in this
-  // file (compact or external storage, not what h5py writes), not checked.
-  std::optional<uint32_t> StoredVlenLength(const Dataset& d) const {
+  // A stored variable-length string read from the file's bytes (HDF5 file
+  // format spec, "Variable-length data" and "Global Heap"), every length and
+  // address checked against the file. Empty: not stored contiguously in this
+  // file (compact or external storage, not what h5py writes): libhdf5 reads it.
+  std::optional<std::string> ReadStoredVlenString(const Dataset& d) const {
     H5Id dcpl(H5Dget_create_plist(d.id.get()), H5Pclose);
     if (!dcpl.valid() || H5Pget_layout(dcpl.get()) != H5D_CONTIGUOUS) return std::nullopt;
     const haddr_t offset = H5Dget_offset(d.id.get());
     if (offset == HADDR_UNDEF) return std::nullopt;
+    size_t addr_bytes = 8, size_bytes = 8;
+    H5Id fcpl(H5Fget_create_plist(file_.get()), H5Pclose);
+    if (!fcpl.valid() || H5Pget_sizes(fcpl.get(), &addr_bytes, &size_bytes) < 0 || addr_bytes > 8 ||
+        size_bytes > 8)
+      return std::nullopt;
+    std::error_code ec;
+    const uint64_t file_bytes = std::filesystem::file_size(path_, ec);
+    if (ec) return std::nullopt;
     std::ifstream in(path_, std::ios::binary);
-    unsigned char b[4] = {0, 0, 0, 0};
-    if (!in.seekg(static_cast<std::streamoff>(offset)) || !in.read(reinterpret_cast<char*>(b), 4))
-      throw Error(Str() << "dataset " << d.name << " is stored at byte " << offset
-                        << ", beyond the end of the file (corrupt file)",
+    const auto corrupt = [&](const std::string& what) {
+      return Error(Str() << "dataset " << d.name << ": " << what << " (corrupt file)", path_,
+                   d.name);
+    };
+    const auto read_le = [&](uint64_t at, size_t n) {
+      unsigned char b[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+      if (at > file_bytes || n > file_bytes - at || !in.seekg(static_cast<std::streamoff>(at)) ||
+          !in.read(reinterpret_cast<char*>(b), static_cast<std::streamsize>(n)))
+        throw corrupt(Str() << "reads beyond the end of the file at byte " << at);
+      uint64_t v = 0;
+      for (size_t i = 0; i < n; ++i) v |= static_cast<uint64_t>(b[i]) << (8 * i);
+      return v;
+    };
+    // The element: sequence length (4), then the global heap ID (collection
+    // address, object index 4). The collection: "GCOL", version, 3 reserved,
+    // its size, then objects (index 2, references 2, reserved 4, size, data
+    // padded to 8 bytes); index 0 is the free space that ends it.
+    const uint64_t length = read_le(offset, 4);
+    if (length > kMaxStringBytes)
+      throw Error(Str() << "dataset " << d.name << " claims a string of " << length
+                        << " bytes (corrupt file?)",
                   path_, d.name);
-    return static_cast<uint32_t>(b[0]) | static_cast<uint32_t>(b[1]) << 8 |
-           static_cast<uint32_t>(b[2]) << 16 | static_cast<uint32_t>(b[3]) << 24;
+    const uint64_t collection = read_le(offset + 4, addr_bytes);
+    const uint64_t index = read_le(offset + 4 + addr_bytes, 4);
+    if (length == 0) return std::string();
+    if (read_le(collection, 4) != 0x4c4f4347u)  // "GCOL"
+      throw corrupt("its string points to no global heap collection");
+    const uint64_t collection_bytes = read_le(collection + 8, size_bytes);
+    if (collection_bytes > file_bytes - collection)
+      throw corrupt("its global heap collection runs beyond the end of the file");
+    const uint64_t end = collection + collection_bytes;
+    uint64_t at = collection + 8 + size_bytes;
+    while (at + 8 + size_bytes <= end) {
+      const uint64_t object = read_le(at, 2);
+      const uint64_t object_bytes = read_le(at + 8, size_bytes);
+      const uint64_t data = at + 8 + size_bytes;
+      if (object == 0 || object_bytes > end - data) break;
+      if (object == index) {
+        if (length > object_bytes) throw corrupt("its string is longer than its heap object");
+        std::string out(length, '\0');
+        if (!in.seekg(static_cast<std::streamoff>(data)) ||
+            !in.read(out.data(), static_cast<std::streamsize>(length)))
+          throw corrupt("its string cannot be read");
+        return out;
+      }
+      at = data + ((object_bytes + 7) / 8) * 8;
+    }
+    throw corrupt(Str() << "its string's heap object " << index << " is not in its collection");
   }
 
   // A scalar (or one-element) string, variable or fixed length (h5py writes
@@ -172,11 +219,14 @@ class H5File {
     H5Tset_cset(mem.get(), H5Tget_cset(type.get()));
     std::string out;
     if (H5Tis_variable_str(type.get()) > 0) {
-      const std::optional<uint32_t> claimed = StoredVlenLength(d);
-      if (claimed && *claimed > kMaxStringBytes)
-        throw Error(Str() << "dataset " << d.name << " claims a string of " << *claimed
-                          << " bytes (corrupt file?)",
-                    path_, d.name);
+      // Read from the file itself when stored contiguously: libhdf5 allocates
+      // whatever length a corrupt element claims and follows a corrupt heap
+      // ID into a SEGV (H5HG_read, found by fuzzing).
+      if (std::optional<std::string> direct = ReadStoredVlenString(d)) {
+        out = std::move(*direct);
+        while (!out.empty() && (out.back() == ' ' || out.back() == '\0')) out.pop_back();
+        return out;
+      }
       H5Tset_size(mem.get(), H5T_VARIABLE);
       char* p = nullptr;
       if (H5Dread(d.id.get(), mem.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, &p) < 0)
