@@ -12,7 +12,14 @@
 
 namespace evortho {
 
-bool PoseEvalOptions::Check(std::string* /*error*/) const { return true; }
+bool PoseEvalOptions::Check(std::string* error) const {
+  if (std::isnan(estimated_ground_up_m) != std::isnan(true_ground_up_m) ||
+      std::isinf(estimated_ground_up_m) || std::isinf(true_ground_up_m)) {
+    if (error) *error = "pose evaluation: give both ground heights (estimated and true) or neither";
+    return false;
+  }
+  return true;
+}
 
 namespace {
 
@@ -104,6 +111,30 @@ std::string StatsLine(const PoseErrorStats& st) {
   return o.str();
 }
 
+AboveGroundStats MeasureAboveGround(const PoseEvalOptions& o, const Scene& estimated,
+                                    const Scene& truth, const std::vector<int>& both) {
+  AboveGroundStats a;
+  if (std::isnan(o.estimated_ground_up_m) || both.empty()) return a;
+  a.measured = true;
+  a.ground_error_m = o.estimated_ground_up_m - o.true_ground_up_m;
+  double sum = 0, sum2 = 0, sum_est = 0, sum_true = 0;
+  for (int i : both) {
+    const double est =
+        estimated.images[i].cam_from_world.Inverse().translation.z() - o.estimated_ground_up_m;
+    const double tru = truth.images[i].cam_from_world.Inverse().translation.z() - o.true_ground_up_m;
+    sum += est - tru;
+    sum2 += (est - tru) * (est - tru);
+    a.max_m = std::max(a.max_m, std::abs(est - tru));
+    sum_est += est;
+    sum_true += tru;
+  }
+  const double n = static_cast<double>(both.size());
+  a.bias_m = sum / n;
+  a.rmse_m = std::sqrt(sum2 / n);
+  a.scale = sum_true != 0 ? sum_est / sum_true : std::numeric_limits<double>::quiet_NaN();
+  return a;
+}
+
 }  // namespace
 
 PoseEvalSummary EvaluatePoses(const PoseEvalOptions& options, const Scene& estimated,
@@ -135,6 +166,8 @@ PoseEvalSummary EvaluatePoses(const PoseEvalOptions& options, const Scene& estim
     s.layout_scale_ppm = (s.layout_scale - 1) * 1e6;
   }
 
+  s.above_ground = MeasureAboveGround(options, estimated, truth, both);
+
   // 3. Optional: after a similarity estimate -> truth.
   if (options.align_similarity) {
     FitSimilarity(est_c, true_c, &s.alignment_scale, &s.alignment_rotation,
@@ -155,6 +188,12 @@ std::string PoseEvalSummary::BriefReport() const {
     o << layout_scale << " (" << layout_scale_ppm << " ppm)";
   else
     o << "n/a (fewer than 3 images)";
+  if (above_ground.measured)
+    o << "\nheight above ground (absolute, each over its own ground): bias " << above_ground.bias_m
+      << " m, RMS " << above_ground.rmse_m << " m, max " << above_ground.max_m
+      << " m, ratio " << above_ground.scale << " ("
+      << (above_ground.scale - 1) * 1e6 << " ppm); ground height error "
+      << above_ground.ground_error_m << " m";
   if (aligned)
     o << "\nafter a similarity fit (scale " << alignment_scale << ", translation "
       << alignment_translation.transpose()

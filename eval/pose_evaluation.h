@@ -25,7 +25,24 @@ struct PoseEvalOptions {
   // similarity (scale, rotation, translation); the absolute figures are
   // always measured.
   bool align_similarity = false;
+  // Ground heights (local up of the scenes' site, m): the ground the build
+  // mapped on and the true one. With both, the cameras' heights above
+  // ground are compared too (what a range finder fixes, while the height
+  // itself stays with the GNSS datum). NaN = not measured.
+  double estimated_ground_up_m = std::numeric_limits<double>::quiet_NaN();
+  double true_ground_up_m = std::numeric_limits<double>::quiet_NaN();
   bool Check(std::string* error) const;
+};
+
+// Camera heights above ground, estimate (over the estimated ground) against
+// truth (over the true ground), no fit.
+struct AboveGroundStats {
+  bool measured = false;
+  double ground_error_m = 0;  // estimated - true ground height
+  double bias_m = 0;          // mean of (agl_est - agl_true): > 0 = too high above it
+  double rmse_m = 0, max_m = 0;
+  // mean agl_est / mean agl_true: the ground scale of a nadir mosaic.
+  double scale = 1;
 };
 
 struct PoseError {
@@ -61,6 +78,8 @@ struct PoseEvalSummary {
   // from it is too small by the same factor). NaN with fewer than 3 images.
   double layout_scale = std::numeric_limits<double>::quiet_NaN();
   double layout_scale_ppm = std::numeric_limits<double>::quiet_NaN();  // (s - 1) * 1e6
+  // With both ground heights in the options.
+  AboveGroundStats above_ground;
 
   // With align_similarity: the errors after aligning the estimate to the
   // truth by C_aligned = alignment_scale * alignment_rotation * C_est +

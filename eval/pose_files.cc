@@ -47,6 +47,15 @@ nlohmann::json PoseEvalJson(const PoseEvalSummary& s) {
   j["absolute"] = StatsJson(s.absolute);
   j["absolute"]["layout_scale"] = Num(s.layout_scale);
   j["absolute"]["layout_scale_ppm"] = Num(s.layout_scale_ppm);
+  if (s.above_ground.measured) {
+    const AboveGroundStats& a = s.above_ground;
+    j["absolute"]["above_ground"] = {{"bias_m", a.bias_m},
+                                     {"rmse_m", a.rmse_m},
+                                     {"max_m", a.max_m},
+                                     {"ratio", Num(a.scale)},
+                                     {"ratio_ppm", Num((a.scale - 1) * 1e6)},
+                                     {"ground_error_m", a.ground_error_m}};
+  }
   j["similarity"] = s.aligned;
   if (s.aligned) {
     nlohmann::json& a = j["after_similarity"] = StatsJson(s.after_similarity);
@@ -57,7 +66,14 @@ nlohmann::json PoseEvalJson(const PoseEvalSummary& s) {
   return j;
 }
 
-bool PoseFilesOptions::Check(std::string* error) const { return eval.Check(error); }
+bool PoseFilesOptions::Check(std::string* error) const {
+  if (std::isnan(estimated_ground_alt_m) != std::isnan(true_ground_alt_m) ||
+      std::isinf(estimated_ground_alt_m) || std::isinf(true_ground_alt_m)) {
+    if (error) *error = "give both ground heights (--ground-alt and --true-ground-alt) or neither";
+    return false;
+  }
+  return eval.Check(error);
+}
 
 PoseFilesSummary EvaluatePoseFiles(const PoseFilesOptions& options, const std::string& frames_dir,
                                    const std::string& estimated_path,
@@ -78,8 +94,13 @@ PoseFilesSummary EvaluatePoseFiles(const PoseFilesOptions& options, const std::s
   ReadPosesOptions truth_options;
   truth_options.sensor = options.truth_sensor;
   summary.truth = ReadPoses(truth_options, truth_path, &truth);
+  PoseEvalOptions eval = options.eval;
+  if (!std::isnan(options.estimated_ground_alt_m)) {
+    eval.estimated_ground_up_m = options.estimated_ground_alt_m - base.site.origin().alt_m;
+    eval.true_ground_up_m = options.true_ground_alt_m - base.site.origin().alt_m;
+  }
   try {
-    summary.eval = EvaluatePoses(options.eval, estimated, truth);
+    summary.eval = EvaluatePoses(eval, estimated, truth);
   } catch (const Cancelled&) {
     throw;
   } catch (const Error& e) {

@@ -4,6 +4,7 @@
 // folder's images and compared by EvaluatePoses (eval/pose_evaluation.h).
 #pragma once
 
+#include <limits>
 #include <string>
 
 #include <nlohmann/json.hpp>
@@ -21,6 +22,10 @@ struct PoseFilesOptions {
   // Rows of this sensor in the truth file (simulator: events = cam0,
   // rgb = cam1); empty = all rows.
   std::string truth_sensor;
+  // Ground heights in the poses' height datum (m; the build's report.json
+  // output.ground_alt_m, the simulator's ground_height_m); both or neither.
+  double estimated_ground_alt_m = std::numeric_limits<double>::quiet_NaN();
+  double true_ground_alt_m = std::numeric_limits<double>::quiet_NaN();
   PoseEvalOptions eval;
   bool Check(std::string* error) const;
 };

@@ -487,6 +487,7 @@ OrthoSummary BuildOrthomosaic(const OrthoOptions& options, const Scene& scene,
     occlusion = std::make_unique<DsmOcclusion>(options.visibility, surface.grid(), scene.site);
     for (auto& f : frames) f.occlusion = occlusion.get();
   }
+  summary.ground_plane = surface.plane();
   summary.surface = surface.is_dsm() ? std::string(Str() << "dsm " << surface.grid().heights.cols
                                                          << "x" << surface.grid().heights.rows
                                                          << " @ " << surface.grid().cell_m << " m")

@@ -113,7 +113,10 @@ nlohmann::json ReportJson(const BuildSummary& s, const Scene& scene, const std::
                  {"median_gsd_m", o.median_gsd_m},
                  {"covered_area_m2", covered_m2},
                  {"frames_used", o.num_frames_used},
-                 {"surface", o.surface}};
+                 {"surface", o.surface},
+                 {"ground_alt_m", std::isfinite(o.ground_plane.x())
+                                      ? json(o.ground_plane.x() + scene.site.origin().alt_m)
+                                      : json()}};
   j["seams"] = {{"mode", o.seams.mode},
                 {"cell_px", o.seams.cell_px},
                 {"cells_changed", o.seams.num_cells_changed},

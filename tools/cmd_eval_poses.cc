@@ -63,6 +63,12 @@ Command AddEvalPosesCommand(CLI::App& parent) {
                 "also report the errors after aligning the estimated centres to the truth by "
                 "a similarity (removes scale and height errors; the absolute figures come "
                 "first)");
+  app->add_option("--ground-alt", a->options.estimated_ground_alt_m,
+                  "the build's ground height (m, the poses' datum: report.json output.ground_alt_m); "
+                  "with --true-ground-alt the cameras' heights above ground are compared too");
+  app->add_option("--true-ground-alt", a->options.true_ground_alt_m,
+                  "the true ground height (m; simulator: options.ground_height_m in "
+                  "truth/meta.json)");
   app->add_option("--json", a->json_path, "write the figures and per-image errors as JSON");
   cmd.run = [a]() { return Run(*a); };
   return cmd;

@@ -147,6 +147,46 @@ TEST(PoseEvaluation, ScaleAndHeightErrorsAreAbsoluteNotAfterFit) {
   EXPECT_NEAR(plain.layout_scale, 0.885, 1e-9);
 }
 
+// The whole block 3 m too high over a ground mapped 3 m too high (a GNSS
+// vertical bias a range finder cannot see): the heights above ground agree,
+// the height and the ground are off by the same 3 m. Then the cameras 2 %
+// too high above a correct ground: ratio 1.02.
+TEST(PoseEvaluation, HeightAboveGroundSeparatesDatumFromScale) {
+  const Scene truth = MakeBlock(12);
+  Scene est = truth;
+  for (Image& im : est.images) {
+    const Rigid3d wfc = im.cam_from_world.Inverse();
+    SetPose(&im, wfc.rotation, wfc.translation + Eigen::Vector3d(0, 0, 3));
+  }
+  PoseEvalOptions o;
+  EXPECT_FALSE(EvaluatePoses(o, est, truth).above_ground.measured);
+  o.true_ground_up_m = 5;
+  std::string why;
+  EXPECT_FALSE(o.Check(&why));  // one ground height alone
+  o.estimated_ground_up_m = 8;
+  const PoseEvalSummary datum = EvaluatePoses(o, est, truth);
+  ASSERT_TRUE(datum.above_ground.measured);
+  EXPECT_NEAR(datum.absolute.height_bias_m, 3.0, 1e-9);
+  EXPECT_NEAR(datum.above_ground.bias_m, 0.0, 1e-9);
+  EXPECT_NEAR(datum.above_ground.rmse_m, 0.0, 1e-9);
+  EXPECT_NEAR(datum.above_ground.scale, 1.0, 1e-12);
+  EXPECT_NEAR(datum.above_ground.ground_error_m, 3.0, 1e-12);
+  EXPECT_NE(datum.BriefReport().find("height above ground"), std::string::npos);
+
+  Scene high = truth;
+  for (Image& im : high.images) {
+    const Rigid3d wfc = im.cam_from_world.Inverse();
+    const double agl = wfc.translation.z() - 5;
+    SetPose(&im, wfc.rotation, wfc.translation + Eigen::Vector3d(0, 0, 0.02 * agl));
+  }
+  o.estimated_ground_up_m = 5;
+  const PoseEvalSummary scaled = EvaluatePoses(o, high, truth);
+  EXPECT_NEAR(scaled.above_ground.scale, 1.02, 1e-9);
+  EXPECT_NEAR(scaled.above_ground.ground_error_m, 0.0, 1e-12);
+  EXPECT_GT(scaled.above_ground.bias_m, 0.02 * 35);
+  EXPECT_GE(scaled.above_ground.max_m, scaled.above_ground.rmse_m);
+}
+
 TEST(PoseEvaluation, MismatchedScenesAreErrors) {
   const Scene truth = MakeBlock(5);
   Scene other = truth;
