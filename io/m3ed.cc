@@ -59,6 +59,9 @@ class H5File {
     if (!IsHdf5File(path)) throw Error("not an HDF5 file", path);
     file_ = H5Id(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
     if (!file_.valid()) throw Error("cannot open HDF5 file (corrupt?)", path);
+    std::error_code ec;
+    file_bytes_ = std::filesystem::file_size(path, ec);
+    if (ec) file_bytes_.reset();
   }
 
   const std::string& path() const { return path_; }
@@ -107,9 +110,8 @@ class H5File {
   void RequirePlausibleSize(const Dataset& d, size_t element_bytes) const {
     double bytes = static_cast<double>(element_bytes);
     for (hsize_t n : d.dims) bytes *= static_cast<double>(n);
-    std::error_code ec;
-    const double file_bytes = static_cast<double>(std::filesystem::file_size(path_, ec));
-    const double limit = 16.0 * (ec ? 0.0 : file_bytes) + static_cast<double>(64 << 20);
+    const double file_bytes = static_cast<double>(file_bytes_.value_or(0));
+    const double limit = 16.0 * file_bytes + static_cast<double>(64 << 20);
     if (bytes > limit)
       throw Error(Str() << "dataset " << d.name << " claims shape " << ShapeText(d.dims) << " ("
                         << bytes / 1048576.0 << " MB), more than the file can hold",
@@ -155,9 +157,8 @@ class H5File {
     if (!fcpl.valid() || H5Pget_sizes(fcpl.get(), &addr_bytes, &size_bytes) < 0 || addr_bytes > 8 ||
         size_bytes > 8)
       return std::nullopt;
-    std::error_code ec;
-    const uint64_t file_bytes = std::filesystem::file_size(path_, ec);
-    if (ec) return std::nullopt;
+    if (!file_bytes_) return std::nullopt;
+    const uint64_t file_bytes = *file_bytes_;
     std::ifstream in(path_, std::ios::binary);
     const auto corrupt = [&](const std::string& what) {
       return Error(Str() << "dataset " << d.name << ": " << what << " (corrupt file)", path_,
@@ -275,6 +276,7 @@ class H5File {
 
   std::string path_;
   H5Id file_;
+  std::optional<uint64_t> file_bytes_;  // size of the file, read once (unknown: nullopt)
 };
 
 // Kalibr's names, also in the "pinhole-radtan" form of kalibr_calibrate_cameras
