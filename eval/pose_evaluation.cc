@@ -121,7 +121,8 @@ AboveGroundStats MeasureAboveGround(const PoseEvalOptions& o, const Scene& estim
   for (int i : both) {
     const double est =
         estimated.images[i].cam_from_world.Inverse().translation.z() - o.estimated_ground_up_m;
-    const double tru = truth.images[i].cam_from_world.Inverse().translation.z() - o.true_ground_up_m;
+    const double tru =
+        truth.images[i].cam_from_world.Inverse().translation.z() - o.true_ground_up_m;
     sum += est - tru;
     sum2 += (est - tru) * (est - tru);
     a.max_m = std::max(a.max_m, std::abs(est - tru));
@@ -190,10 +191,9 @@ std::string PoseEvalSummary::BriefReport() const {
     o << "n/a (fewer than 3 images)";
   if (above_ground.measured)
     o << "\nheight above ground (absolute, each over its own ground): bias " << above_ground.bias_m
-      << " m, RMS " << above_ground.rmse_m << " m, max " << above_ground.max_m
-      << " m, ratio " << above_ground.scale << " ("
-      << (above_ground.scale - 1) * 1e6 << " ppm); ground height error "
-      << above_ground.ground_error_m << " m";
+      << " m, RMS " << above_ground.rmse_m << " m, max " << above_ground.max_m << " m, ratio "
+      << above_ground.scale << " (" << (above_ground.scale - 1) * 1e6
+      << " ppm); ground height error " << above_ground.ground_error_m << " m";
   if (aligned)
     o << "\nafter a similarity fit (scale " << alignment_scale << ", translation "
       << alignment_translation.transpose()

@@ -104,7 +104,8 @@ struct OrthoSummary {
   std::string surface;         // "plane z = ..." / "dsm ..."
   // The fitted ground plane z = a + b x + c y (local ENU of the scene's
   // site, m); a DSM's fallback height is a.
-  Eigen::Vector3d ground_plane = Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
+  Eigen::Vector3d ground_plane =
+      Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
   int64_t occlusion_rays = 0;  // DSM occlusion tests (0 for planes)
   int64_t occluded_rays = 0;   // of which the cell was hidden from the frame
   double seconds = 0;

@@ -6,6 +6,28 @@
 
 namespace evortho::report_internal {
 
+namespace {
+
+// The output raster and where it lies: size, cell, CRS, area, surface and the
+// ground plane's height (the poses' datum) at the site origin.
+nlohmann::json OutputJson(const OrthoSummary& o, const Scene& scene, double covered_m2) {
+  using nlohmann::json;
+  return {{"path", o.output_path},
+          {"epsg", o.epsg},
+          {"width", o.width},
+          {"height", o.height},
+          {"resolution_m", o.resolution_m},
+          {"median_gsd_m", o.median_gsd_m},
+          {"covered_area_m2", covered_m2},
+          {"frames_used", o.num_frames_used},
+          {"surface", o.surface},
+          {"ground_alt_m", std::isfinite(o.ground_plane.x())
+                               ? json(o.ground_plane.x() + scene.site.origin().alt_m)
+                               : json()}};
+}
+
+}  // namespace
+
 nlohmann::json ReportJson(const BuildSummary& s, const Scene& scene, const std::string& mosaic_path,
                           const ReportFigures& f, const std::vector<Check>& checks) {
   namespace fs = std::filesystem;
@@ -105,18 +127,7 @@ nlohmann::json ReportJson(const BuildSummary& s, const Scene& scene, const std::
   j["cameras_final"] = cams;
   j["gnss_residuals"] = {
       {"rmse_h_m", rms_h}, {"rmse_v_m", rms_v}, {"max_h_m", max_h}, {"count", res_h.size()}};
-  j["output"] = {{"path", o.output_path},
-                 {"epsg", o.epsg},
-                 {"width", o.width},
-                 {"height", o.height},
-                 {"resolution_m", o.resolution_m},
-                 {"median_gsd_m", o.median_gsd_m},
-                 {"covered_area_m2", covered_m2},
-                 {"frames_used", o.num_frames_used},
-                 {"surface", o.surface},
-                 {"ground_alt_m", std::isfinite(o.ground_plane.x())
-                                      ? json(o.ground_plane.x() + scene.site.origin().alt_m)
-                                      : json()}};
+  j["output"] = OutputJson(o, scene, covered_m2);
   j["seams"] = {{"mode", o.seams.mode},
                 {"cell_px", o.seams.cell_px},
                 {"cells_changed", o.seams.num_cells_changed},

@@ -9,6 +9,7 @@
 #include "io/image_io.h"
 #include "io/output_paths.h"
 #include "tools/commands.h"
+#include "tools/option_checks.h"
 
 namespace evortho::tools {
 namespace {
@@ -63,12 +64,15 @@ Command AddEvalPosesCommand(CLI::App& parent) {
                 "also report the errors after aligning the estimated centres to the truth by "
                 "a similarity (removes scale and height errors; the absolute figures come "
                 "first)");
-  app->add_option("--ground-alt", a->options.estimated_ground_alt_m,
-                  "the build's ground height (m, the poses' datum: report.json output.ground_alt_m); "
-                  "with --true-ground-alt the cameras' heights above ground are compared too");
+  app->add_option(
+         "--ground-alt", a->options.estimated_ground_alt_m,
+         "the build's ground height (m, the poses' datum: report.json output.ground_alt_m); "
+         "with --true-ground-alt the cameras' heights above ground are compared too")
+      ->check(FiniteRange(-1000, 20000, "m"));
   app->add_option("--true-ground-alt", a->options.true_ground_alt_m,
                   "the true ground height (m; simulator: options.ground_height_m in "
-                  "truth/meta.json)");
+                  "truth/meta.json)")
+      ->check(FiniteRange(-1000, 20000, "m"));
   app->add_option("--json", a->json_path, "write the figures and per-image errors as JSON");
   cmd.run = [a]() { return Run(*a); };
   return cmd;
