@@ -690,7 +690,18 @@ EvalSummary EvaluateFiles(const EvalOptions& options, const std::string& mosaic_
   const RegistrationMethod method =
       options.method_given ? options.registration.method
                            : (both_geo ? RegistrationMethod::kGeo : RegistrationMethod::kAuto);
-  const EvalRaster reference = ReadEvalRaster(reference_path);
+  // One scale for both (docs/evaluation.md "Bit depth"): two 16-bit rasters
+  // are mapped from the reference's value range, a 16-bit one beside an
+  // 8-bit one by 1/257.
+  const bool both16 = mi.cv_depth == CV_16U && ri.cv_depth == CV_16U;
+  const ValueRange16 range16 = both16 ? ValidValueRange16(reference_path) : ValueRange16();
+  const std::string value_scale =
+      both16 ? std::string(Str() << "16-bit mosaic and reference mapped from the reference's range ["
+                                 << range16.lo << ", " << range16.hi << "] to 0..255")
+      : mi.cv_depth == CV_16U ? std::string("16-bit mosaic / 257, 8-bit reference")
+      : ri.cv_depth == CV_16U ? std::string("8-bit mosaic, 16-bit reference / 257")
+                              : std::string("8-bit");
+  const EvalRaster reference = ReadEvalRaster(reference_path, {}, 1, range16);
   EvalRaster mosaic;
   if (method == RegistrationMethod::kGeo) {
     if (!both_geo)
@@ -710,14 +721,15 @@ EvalSummary EvaluateFiles(const EvalOptions& options, const std::string& mosaic_
     }
     LogInfo("eval", Str() << "reading mosaic window " << window.width << "x" << window.height
                           << " at decimation " << decimation);
-    mosaic = ReadEvalRaster(mosaic_path, window, decimation);
+    mosaic = ReadEvalRaster(mosaic_path, window, decimation, range16);
   } else {
-    mosaic = ReadEvalRaster(mosaic_path);
+    mosaic = ReadEvalRaster(mosaic_path, {}, 1, range16);
   }
   EvalOptions o = options;
   o.method_given = true;
   o.registration.method = method;
   EvalSummary s = Evaluate(o, mosaic, reference, &mi, &ri);
+  s.value_scale = value_scale;
   s.seconds = timer.ElapsedSeconds();
   return s;
 }
@@ -782,6 +794,7 @@ nlohmann::json EvalSummaryToJson(const EvalSummary& s) {
   j["mosaic"] = s.mosaic_path;
   j["reference"] = s.reference_path;
   j["registration"]["method"] = RegistrationMethodName(s.method);
+  if (!s.value_scale.empty()) j["value_scale"] = s.value_scale;
   const auto& reg = s.registration;
   if (s.ok()) {
     if (reg.has_homography) {
@@ -870,6 +883,8 @@ std::string EvalSummaryText(const EvalSummary& s) {
   if (s.mosaic_decimation > 1)
     o << " (mosaic averaged " << s.mosaic_decimation << "x" << s.mosaic_decimation << ")";
   o << "\n";
+  if (!s.value_scale.empty() && s.value_scale != "8-bit")
+    o << "values:       " << s.value_scale << "\n";
   if (!s.ok()) {
     o << "status:       " << s.status << ": " << s.reason << "\n";
     return o.str();

@@ -170,6 +170,10 @@ struct EvalSummary {
   HeightShiftStats shifts_by_height;  // with dsm_ref_path
   double reference_gsd_m = 0;         // 0: reference not georeferenced
   int mosaic_decimation = 1;          // mosaic averaged this much before warping
+  // How the samples were put on the metrics' 8-bit scale ("8-bit" or the
+  // 16-bit mapping, docs/evaluation.md "Bit depth"); empty for in-memory
+  // rasters.
+  std::string value_scale;
   // With keep_registered: the mosaic in the reference grid and its validity,
   // and the reference as compared (same channels).
   cv::Mat registered, registered_valid, reference, reference_valid;

@@ -22,14 +22,17 @@ namespace {
 
 constexpr float kOutside = -1e6f;  // map value for "no mosaic pixel"
 
-cv::Mat To8Bit(const cv::Mat& m, const std::string& path) {
+cv::Mat To8Bit(const cv::Mat& m, const std::string& path,
+              const ValueRange16& range16 = ValueRange16()) {
   cv::Mat out;
   switch (m.depth()) {
     case CV_8U:
       return m;
-    case CV_16U:
-      m.convertTo(out, CV_8U, 1.0 / 257.0);
+    case CV_16U: {
+      const double span = std::max(range16.hi - range16.lo, 1e-9);
+      m.convertTo(out, CV_8U, 255.0 / span, -range16.lo * 255.0 / span);  // saturates
       return out;
+    }
     case CV_16S:
     case CV_32S:
     case CV_32F:
@@ -299,25 +302,25 @@ std::vector<Eigen::Vector2d> MosaicPixelsOfReferencePixels(
 
 }  // namespace
 
-EvalRaster ReadEvalRaster(const std::string& path, cv::Rect window, int decimation) {
-  EVORTHO_CHECK(decimation >= 1);
-  GeoRaster raster = GeoRaster::Open(path);
+namespace {
+
+// The colour bands (1 or 3, BGR) and validity of a window of a raster.
+struct ColourAndValid {
+  cv::Mat colour, valid;
+};
+
+ColourAndValid ReadColourAndValid(const GeoRaster& raster, const cv::Rect& window) {
   const RasterInfo& info = raster.info();
-  const cv::Rect full(0, 0, info.width, info.height);
-  window = window.area() > 0 ? (window & full) : full;
-  if (window.area() <= 0) throw Error("requested window is outside the raster", path);
   cv::Mat data = raster.Read(window, /*bgr_order=*/true);
   const int bands = data.channels();
   const bool alpha = info.has_alpha && (bands == 2 || bands == 4);
   const int colour_bands = alpha ? bands - 1 : bands;
   std::vector<cv::Mat> ch;
   cv::split(data, ch);
-
-  EvalRaster out;
-  out.path = path;
+  ColourAndValid out;
   out.valid = cv::Mat(data.size(), CV_8UC1, cv::Scalar(255));
   if (alpha) {
-    out.valid = To8Bit(ch[bands - 1], path) > 0;
+    out.valid = ch[bands - 1] > 0;
   } else {
     // GDAL semantics for RGB with nodata: a pixel is nodata when every
     // colour band equals its nodata value.
@@ -338,14 +341,55 @@ EvalRaster ReadEvalRaster(const std::string& path, cv::Rect window, int decimati
     }
     if (any_nodata) out.valid = all_nodata == 0;
   }
-  cv::Mat img;
   if (colour_bands >= 3) {
     std::vector<cv::Mat> bgr = {ch[0], ch[1], ch[2]};
-    cv::merge(bgr, img);
+    cv::merge(bgr, out.colour);
   } else {
-    img = ch[0];
+    out.colour = ch[0];
   }
-  img = To8Bit(img, path);
+  return out;
+}
+
+}  // namespace
+
+ValueRange16 ValidValueRange16(const std::string& path) {
+  GeoRaster raster = GeoRaster::Open(path);
+  const RasterInfo& info = raster.info();
+  const ColourAndValid cv_ = ReadColourAndValid(raster, cv::Rect(0, 0, info.width, info.height));
+  ValueRange16 r;
+  if (cv::countNonZero(cv_.valid) == 0) return r;
+  double lo = 65535, hi = 0;
+  std::vector<cv::Mat> ch;
+  cv::split(cv_.colour, ch);
+  for (const cv::Mat& c : ch) {
+    double a, b;
+    cv::minMaxLoc(c, &a, &b, nullptr, nullptr, cv_.valid);
+    lo = std::min(lo, a);
+    hi = std::max(hi, b);
+  }
+  r.lo = lo;
+  r.hi = std::max(hi, lo + 1);
+  return r;
+}
+
+EvalRaster ReadEvalRaster(const std::string& path, cv::Rect window, int decimation,
+                          const ValueRange16& range16) {
+  EVORTHO_CHECK(decimation >= 1);
+  GeoRaster raster = GeoRaster::Open(path);
+  const RasterInfo& info = raster.info();
+  const cv::Rect full(0, 0, info.width, info.height);
+  window = window.area() > 0 ? (window & full) : full;
+  if (window.area() <= 0) throw Error("requested window is outside the raster", path);
+  ColourAndValid data = ReadColourAndValid(raster, window);
+  EvalRaster out;
+  out.path = path;
+  out.valid = data.valid;
+  cv::Mat img = To8Bit(data.colour, path, range16);
+  if (data.colour.depth() == CV_16U) {
+    out.bits_per_sample = 16;
+    out.value_lo = range16.lo;
+    out.value_hi = range16.hi;
+  }
   img.setTo(0, out.valid == 0);
 
   out.georeferenced = info.has_geotransform && !info.crs_wkt.empty();

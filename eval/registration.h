@@ -31,13 +31,28 @@ struct EvalRaster {
   GeoTransform geotransform{0, 1, 0, 0, 0, 1};  // of `image` (after decimation)
   std::string crs_wkt;
   int decimation = 1;  // image = file pixels averaged in decimation^2 blocks
+  // File sample values that became 0 and 255 (linear, clamped): 0..255 for
+  // 8-bit, the 16-bit range asked for (0..65535 = 1/257 by default).
+  double value_lo = 0, value_hi = 255;
+  int bits_per_sample = 8;  // of the file (16 for UInt16)
 };
 
-// Reads a raster (any GDAL format) as 8-bit gray/BGR: 16-bit is scaled by
-// 1/257, alpha and nodata become `valid`. `window` (file pixels, empty = all)
-// and `decimation` (>= 1, area average) bound memory on large mosaics.
+// Sample values [lo, hi] of a 16-bit raster mapped onto 0..255.
+struct ValueRange16 {
+  double lo = 0, hi = 65535;
+};
+
+// Reads a raster (any GDAL format) as 8-bit gray/BGR: 16-bit is mapped
+// linearly from `range16` (default 0..65535, i.e. 1/257) onto 0..255,
+// clamped; alpha and nodata become `valid`. `window` (file pixels, empty =
+// all) and `decimation` (>= 1, area average) bound memory on large mosaics.
 // Throws evortho::Error naming the file.
-EvalRaster ReadEvalRaster(const std::string& path, cv::Rect window = {}, int decimation = 1);
+EvalRaster ReadEvalRaster(const std::string& path, cv::Rect window = {}, int decimation = 1,
+                          const ValueRange16& range16 = ValueRange16());
+
+// Smallest and largest sample of the colour bands of a 16-bit raster over
+// its valid pixels (alpha > 0 / not nodata), as read by ReadEvalRaster.
+ValueRange16 ValidValueRange16(const std::string& path);
 
 // Wraps an in-memory image (tests, non-file callers).
 EvalRaster MakeEvalRaster(const cv::Mat& image8, const cv::Mat& valid = {});

@@ -94,6 +94,11 @@ ExifInfo ReadExif(const std::string& path) {
   ExifInfo info;
   info.width = ds->GetRasterXSize();
   info.height = ds->GetRasterYSize();
+  info.bands = ds->GetRasterCount();
+  if (info.bands > 0) {
+    const GDALDataType t = ds->GetRasterBand(1)->GetRasterDataType();
+    info.bits_per_sample = t == GDT_Byte ? 8 : t == GDT_UInt16 ? 16 : 0;
+  }
   if (auto v = Item(ds.get(), "EXIF_Make")) info.make = *v;
   if (auto v = Item(ds.get(), "EXIF_Model")) info.model = *v;
   if (auto v = Item(ds.get(), "EXIF_DateTimeOriginal")) info.t_s = ParseDateTime(*v);

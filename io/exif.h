@@ -13,6 +13,10 @@ namespace evortho {
 
 struct ExifInfo {
   int width = 0, height = 0;  // pixel size of the image file
+  // Raster bands of the file (alpha included) and bits per sample of band 1
+  // (8 or 16; 0 = another type), from the header alone.
+  int bands = 0;
+  int bits_per_sample = 0;
   std::string make, model;
   std::optional<double> t_s;  // DateTimeOriginal as seconds since epoch (UTC assumed)
 

@@ -146,6 +146,7 @@ void ReadFrameMetadata(const FramesFolderOptions& options, std::vector<Frame>* f
           const cv::Mat img = ReadImage(frames[i].path, &warnings[i]);
           frames[i].exif.width = img.cols;
           frames[i].exif.height = img.rows;
+          frames[i].exif.bits_per_sample = img.depth() == CV_16U ? 16 : 8;
         }
       } catch (const Error& e) {
         errors[i] = e.message();
@@ -156,6 +157,25 @@ void ReadFrameMetadata(const FramesFolderOptions& options, std::vector<Frame>* f
   for (size_t i = 0; i < frames.size(); ++i) {
     if (!errors[i].empty()) Skip(&frames[i], errors[i], options.strict, &summary);
     ReportDecoderWarnings(frames[i], warnings[i], options.strict);
+  }
+}
+
+// One bit depth per folder: the mosaic keeps the input's depth (8-bit
+// Byte or 16-bit UInt16 GeoTIFF), so a folder mixing them is refused,
+// naming the first image of the other depth (docs/formats.md).
+void RefuseMixedBitDepths(const std::vector<Frame>& frames) {
+  const Frame* first = nullptr;
+  for (const Frame& f : frames) {
+    if (!f.ok || f.exif.bits_per_sample == 0) continue;
+    if (!first) {
+      first = &f;
+    } else if (f.exif.bits_per_sample != first->exif.bits_per_sample) {
+      throw Error(Str() << "mixed bit depths in one frames folder: this image is "
+                        << f.exif.bits_per_sample << "-bit but " << first->name << " is "
+                        << first->exif.bits_per_sample
+                        << "-bit (convert the images to one depth or build them separately)",
+                  f.path, "bit depth");
+    }
   }
 }
 
@@ -359,6 +379,7 @@ Scene LoadFramesFolder(const std::string& dir, const FramesFolderOptions& option
 
   // Metadata and (optionally) full decode, in parallel.
   ReadFrameMetadata(options, &frames, &summary);
+  RefuseMixedBitDepths(frames);
 
   // Camera.
   Scene scene;

@@ -216,6 +216,48 @@ cv::Mat ToGray8(const cv::Mat& image) {
   return gray;
 }
 
+cv::Mat StretchForDisplay(const cv::Mat& image, const cv::Mat& valid, double low_percent,
+                          double high_percent) {
+  if (image.depth() == CV_8U) return image;
+  EVORTHO_CHECK(image.depth() == CV_16U);
+  EVORTHO_CHECK(valid.empty() || (valid.type() == CV_8U && valid.size() == image.size()));
+  // Histogram of every channel's 16-bit values over the valid pixels.
+  std::vector<int64_t> hist(65536, 0);
+  int64_t n = 0;
+  const int ch = image.channels();
+  for (int r = 0; r < image.rows; ++r) {
+    const uint16_t* p = image.ptr<uint16_t>(r);
+    const uchar* v = valid.empty() ? nullptr : valid.ptr<uchar>(r);
+    for (int c = 0; c < image.cols; ++c) {
+      if (v && !v[c]) continue;
+      for (int k = 0; k < ch; ++k) ++hist[p[c * ch + k]];
+      n += ch;
+    }
+  }
+  int lo = 0, hi = 65535;
+  if (n > 0) {
+    const double want_lo = n * low_percent / 100.0, want_hi = n * high_percent / 100.0;
+    int64_t acc = 0;
+    bool found_lo = false;
+    for (int b = 0; b < 65536; ++b) {
+      acc += hist[b];
+      if (!found_lo && acc > want_lo) {
+        lo = b;
+        found_lo = true;
+      }
+      if (acc >= want_hi) {
+        hi = b;
+        break;
+      }
+    }
+  }
+  if (hi <= lo) hi = lo + 1;
+  cv::Mat out;
+  image.convertTo(out, CV_8U, 255.0 / (hi - lo), -lo * 255.0 / (hi - lo));
+  if (!valid.empty()) out.setTo(cv::Scalar::all(0), valid == 0);
+  return out;
+}
+
 bool IsImageFileName(const std::string& name) {
   std::string ext = std::filesystem::path(name).extension().string();
   std::transform(ext.begin(), ext.end(), ext.begin(), ::tolower);

@@ -30,6 +30,15 @@ void WriteImageAtomic(const std::string& path, const cv::Mat& image);
 // Converts any image to 8-bit gray (16-bit scaled by 1/257).
 cv::Mat ToGray8(const cv::Mat& image);
 
+// An 8-bit copy of `image` for viewing (previews, report pictures): 8-bit
+// images are returned as they are; 16-bit ones are stretched linearly so
+// that the `low_percent` and `high_percent` percentiles of all channels
+// over the pixels where `valid` (CV_8U, empty = all) is non-zero map to 0
+// and 255 (one range for every channel keeps the colours; a narrow 16-bit
+// range, e.g. thermal, fills the 8-bit scale). Pixels outside `valid` are 0.
+cv::Mat StretchForDisplay(const cv::Mat& image, const cv::Mat& valid = cv::Mat(),
+                          double low_percent = 0.5, double high_percent = 99.5);
+
 // Image file extensions accepted in a frames folder (lower case).
 bool IsImageFileName(const std::string& name);
 

@@ -70,7 +70,8 @@ std::vector<Low> SampleFramesCoarse(const OrthoGrid& cg, int F, const cv::Mat& x
       my = (my + 0.5f) * sy - 0.5f;
       cv::Mat w;
       cv::remap(img, w, mx, my, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
-      w.convertTo(l.values, CV_32F);
+      // In 8-bit levels whatever the depth: sigma_n's unit (gains are ratios).
+      w.convertTo(l.values, CV_32F, LevelsPerSampleValue(img.depth()));
       low[k] = std::move(l);
       progress.Step();
     } catch (...) {

@@ -6,6 +6,7 @@
 
 #include "core/error.h"
 #include "core/logging.h"
+#include "io/exif.h"
 #include "io/image_io.h"
 #include "ortho/ortho_internal.h"
 
@@ -94,6 +95,37 @@ int MosaicChannels(const Scene& scene, const std::vector<FrameInfo>& frames) {
   }
   const int out_ch = any_colour ? 3 : 1;
   return out_ch;
+}
+
+int MosaicDepth(const Scene& scene, const std::vector<FrameInfo>& frames) {
+  // Headers only (GDAL): the frames are decoded later, one at a time.
+  int depth = -1;
+  std::string first;
+  for (const FrameInfo& f : frames) {
+    const Image& im = scene.images[f.image_index];
+    const std::string where = im.path.empty() ? im.name : im.path;
+    int d = -1;
+    if (!im.pixels.empty()) {
+      d = im.pixels.depth();
+    } else {
+      const int bits = ReadExif(im.path).bits_per_sample;
+      d = bits == 8 ? CV_8U : bits == 16 ? CV_16U : -1;
+    }
+    if (d != CV_8U && d != CV_16U)
+      throw Error("unsupported pixel depth for a mosaic (8- or 16-bit expected)", where,
+                  "bit depth");
+    if (depth < 0) {
+      depth = d;
+      first = where;
+    } else if (d != depth) {
+      throw Error(Str() << "image is " << (d == CV_16U ? 16 : 8) << "-bit but " << first << " is "
+                        << (depth == CV_16U ? 16 : 8)
+                        << "-bit: one bit depth per mosaic (convert the frames or build them "
+                           "separately)",
+                  where, "bit depth");
+    }
+  }
+  return depth < 0 ? CV_8U : depth;
 }
 
 }  // namespace evortho::ortho_internal

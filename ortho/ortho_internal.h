@@ -76,16 +76,24 @@ struct FrameInfo {
   }
 };
 
-// 8-bit, `out_channels` (1 gray or 3 BGR) version of a decoded frame.
+// `out_channels` (1 gray or 3 BGR) version of a decoded frame, in its own
+// depth (8- or 16-bit: the mosaic keeps the input's bit depth).
 cv::Mat ConvertForMosaic(const cv::Mat& raw, int out_channels, const std::string& path);
 
-// LRU cache of decoded frames with a memory budget; thread-safe.
+// Factor that turns sample values of `depth` (CV_8U or CV_16U) into 8-bit
+// levels (1 or 1/257), the unit of the exposure noise and the seam costs.
+inline double LevelsPerSampleValue(int depth) { return depth == CV_16U ? 1.0 / 257.0 : 1.0; }
+
+// LRU cache of decoded frames with a memory budget; thread-safe. Every
+// frame must have `out_depth` (CV_8U or CV_16U, MosaicDepth); a frame of
+// another depth is an evortho::Error naming it.
 class ImageCache {
  public:
   ImageCache(const Scene& scene, const std::vector<FrameInfo>& frames, int out_channels,
-             int64_t budget_bytes);
+             int64_t budget_bytes, int out_depth = CV_8U);
   std::shared_ptr<const cv::Mat> Get(int frame);
   int64_t reads() const;
+  int depth() const { return out_depth_; }
 
  private:
   struct Entry {
@@ -97,6 +105,7 @@ class ImageCache {
   const std::vector<FrameInfo>& frames_;
   int out_channels_;
   int64_t budget_bytes_;
+  int out_depth_;
   mutable std::mutex mutex_;
   std::map<int, Entry> entries_;
   int64_t used_bytes_ = 0;
@@ -135,6 +144,10 @@ std::vector<FrameInfo> CollectFrames(const OrthoOptions& options, const Scene& s
                                      std::vector<double>* gsds);
 // Output channels: 3 (BGR) when any frame is in colour, else 1 (gray).
 int MosaicChannels(const Scene& scene, const std::vector<FrameInfo>& frames);
+// Output sample depth: CV_8U or CV_16U, that of every frame (in-memory
+// pixels, else the file header). Throws evortho::Error naming the first
+// frame whose depth differs from the first frame's, or that is neither.
+int MosaicDepth(const Scene& scene, const std::vector<FrameInfo>& frames);
 
 // Step 2 (ortho/mosaic_grid.cc): the output cell (m), options.resolution_m
 // or the median GSD for auto (<= 0); sets summary->median_gsd_m and warns
@@ -171,13 +184,16 @@ CoarseSeamLabels ComputeSeamLabels(const OrthoGrid& grid, const Surface& surface
 // Step 6 (ortho/tile_stream.cc): renders every tile in parallel and streams
 // it to `output_path` (and options.labels_path), then the preview, the
 // footprints and the seamlines; sets the tile, coverage and read counts of
-// `summary` (whose geotransform and epsg are set).
+// `summary` (whose geotransform, epsg and bits_per_sample are set: the
+// GeoTIFF is Byte or UInt16 after them).
 void StreamTiles(const OrthoOptions& options, const Scene& scene, const OrthoGrid& grid,
                  const Surface& surface, const std::vector<FrameInfo>& frames, int out_channels,
                  const CoarseSeamLabels* seams, int num_threads, const std::string& output_path,
                  OrthoSummary* summary);
 
 // Side outputs (ortho/outputs.cc).
+// `preview`: colour/gray + alpha, 8- or 16-bit (written as an 8-bit PNG,
+// 16-bit stretched by StretchForDisplay over the covered pixels).
 void WritePreview(const std::string& path, const cv::Mat& preview);
 void WriteFootprintsGeoJson(const std::string& path, const Scene& scene,
                             const std::vector<FrameInfo>& frames, int epsg);
@@ -197,7 +213,8 @@ class TileRenderer {
  public:
   TileRenderer(const OrthoGrid& grid, const Surface& surface, const std::vector<FrameInfo>& frames,
                ImageCache& cache, const OrthoOptions& options, int out_channels);
-  // The 8-bit tile (colour/gray + alpha) and its number of covered pixels;
+  // The tile in the cache's depth (colour/gray + alpha; alpha 255 or 65535
+  // where covered) and its number of covered pixels;
   // optionally the source of every pixel (frame index + 1, 0 = none).
   cv::Mat Render(const cv::Rect& tile, int64_t* covered, cv::Mat* labels = nullptr) const;
   // Margin (px) computed around a tile so that blending near its border is

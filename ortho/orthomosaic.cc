@@ -132,8 +132,12 @@ void OrthoGrid::EnuField(const cv::Rect& region, cv::Mat* x, cv::Mat* y, cv::Mat
 // ---------------------------------------------------------------- cache
 
 ImageCache::ImageCache(const Scene& scene, const std::vector<FrameInfo>& frames, int out_channels,
-                       int64_t budget_bytes)
-    : scene_(scene), frames_(frames), out_channels_(out_channels), budget_bytes_(budget_bytes) {}
+                       int64_t budget_bytes, int out_depth)
+    : scene_(scene),
+      frames_(frames),
+      out_channels_(out_channels),
+      budget_bytes_(budget_bytes),
+      out_depth_(out_depth) {}
 
 std::shared_ptr<const cv::Mat> ImageCache::Get(int frame) {
   {
@@ -148,6 +152,10 @@ std::shared_ptr<const cv::Mat> ImageCache::Get(int frame) {
   const Image& im = scene_.images[frames_[frame].image_index];
   cv::Mat raw = im.pixels.empty() ? ReadImage(im.path) : im.pixels;
   auto img = std::make_shared<cv::Mat>(ConvertForMosaic(raw, out_channels_, im.path));
+  if (img->depth() != out_depth_)
+    throw Error(Str() << "image is " << (img->depth() == CV_16U ? 16 : 8) << "-bit but the mosaic is "
+                      << (out_depth_ == CV_16U ? 16 : 8) << "-bit (one bit depth per mosaic)",
+                im.path.empty() ? im.name : im.path, "bit depth");
   const Camera& cam = *frames_[frame].camera;
   if (img->cols != cam.width || img->rows != cam.height)
     throw Error(Str() << "image is " << img->cols << "x" << img->rows << " but its camera says "
@@ -180,9 +188,7 @@ int64_t ImageCache::reads() const {
 
 cv::Mat ConvertForMosaic(const cv::Mat& raw, int out_channels, const std::string& path) {
   cv::Mat img = raw;
-  if (img.depth() == CV_16U)
-    img.convertTo(img, CV_8U, 1.0 / 257.0);
-  else if (img.depth() != CV_8U)
+  if (img.depth() != CV_8U && img.depth() != CV_16U)
     throw Error("unsupported pixel depth (8 or 16 bit expected)", path);
   if (img.channels() == 4) cv::cvtColor(img, img, cv::COLOR_BGRA2BGR);
   if (out_channels == 3 && img.channels() == 1) cv::cvtColor(img, img, cv::COLOR_GRAY2BGR);
@@ -469,6 +475,7 @@ OrthoSummary BuildOrthomosaic(const OrthoOptions& options, const Scene& scene,
   std::vector<FrameInfo> frames = CollectFrames(options, scene, surface, &summary, &gsds);
   const int out_ch = MosaicChannels(scene, frames);
   summary.bands = out_ch + 1;
+  summary.bits_per_sample = MosaicDepth(scene, frames) == CV_16U ? 16 : 8;
   summary.num_frames_used = static_cast<int>(frames.size());
 
   // 2. Resolution.

@@ -90,6 +90,9 @@ struct OrthoSummary {
   int width = 0;
   int height = 0;
   int bands = 0;  // 4 (RGBA) or 2 (gray + alpha)
+  // Bits per sample of every band: 8 (Byte) or 16 (UInt16), that of the
+  // input frames; alpha is 255 or 65535 where covered.
+  int bits_per_sample = 8;
   double resolution_m = 0;
   double median_gsd_m = 0;
   int num_frames_used = 0;     // frames with a pose and a footprint

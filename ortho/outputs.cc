@@ -27,7 +27,21 @@ void WriteJsonAtomic(const std::string& path, const nlohmann::json& j) {
 
 }  // namespace
 
-void WritePreview(const std::string& path, const cv::Mat& preview) {
+void WritePreview(const std::string& path, const cv::Mat& preview_in) {
+  cv::Mat preview = preview_in;
+  if (preview.depth() == CV_16U) {
+    // An 8-bit PNG for viewing: colour stretched over the covered pixels.
+    std::vector<cv::Mat> p;
+    cv::split(preview, p);
+    const cv::Mat alpha = p.back() > 0;
+    p.pop_back();
+    cv::Mat colour;
+    cv::merge(p, colour);
+    p.clear();
+    cv::split(StretchForDisplay(colour, alpha), p);
+    p.push_back(alpha);
+    cv::merge(p, preview);
+  }
   cv::Mat bgra;
   if (preview.channels() == 2) {
     std::vector<cv::Mat> p;

@@ -238,7 +238,8 @@ cv::Mat TileRenderer::Render(const cv::Rect& tile, int64_t* covered, cv::Mat* la
                                    tile.height + 2 * margin_) &
                           cv::Rect(0, 0, grid_.width, grid_.height);
   const cv::Rect inner(tile.x - region.x, tile.y - region.y, tile.width, tile.height);
-  const int out_type = CV_MAKETYPE(CV_8U, out_channels_ + 1);
+  const int depth = cache_.depth();  // that of the frames: 8 or 16 bit
+  const int out_type = CV_MAKETYPE(depth, out_channels_ + 1);
   *covered = 0;
 
   std::vector<int> candidates;
@@ -266,13 +267,16 @@ cv::Mat TileRenderer::Render(const cv::Rect& tile, int64_t* covered, cv::Mat* la
   const cv::Mat covered_mask = label >= 0;
 
   cv::Mat out_region;
-  result.convertTo(out_region, CV_8U);  // rounds and saturates
+  result.convertTo(out_region, depth);  // rounds and saturates
   const cv::Mat alpha = covered_mask(inner);
   *covered = cv::countNonZero(alpha);
   std::vector<cv::Mat> planes;
   cv::split(out_region(inner), planes);
   for (auto& p : planes) p.setTo(0, ~alpha);
-  planes.push_back(alpha.clone());
+  // Opaque = the largest sample value (TIFF ExtraSamples, GDAL's alpha).
+  cv::Mat alpha_out;
+  alpha.convertTo(alpha_out, depth, depth == CV_16U ? 257.0 : 1.0);
+  planes.push_back(alpha_out);
   cv::Mat out;
   cv::merge(planes, out);
   if (labels) {

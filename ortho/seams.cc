@@ -455,7 +455,7 @@ CoarseSeamLabels ComputeSeamLabels(const OrthoGrid& grid, const Surface& surface
         cv::remap(img, w, bx, by, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
         SeamLayer l;
         l.roi = cv::Rect(rois[k].x + box.x, rois[k].y + box.y, box.width, box.height);
-        w.convertTo(l.colour, CV_32F);
+        w.convertTo(l.colour, CV_32F, LevelsPerSampleValue(img.depth()));  // costs in levels
         if (f.gain != cv::Scalar::all(1.0)) cv::multiply(l.colour, f.gain, l.colour);
         l.valid = valid(box).clone();
         l.allowed = allowed(box).clone();

@@ -22,7 +22,8 @@ void StreamTiles(const OrthoOptions& options, const Scene& scene, const OrthoGri
   GeoTiffWriterOptions gopt = options.geotiff;
   gopt.tile_size = options.tile_size;
   gopt.alpha = true;
-  GeoTiffWriter writer(output_path, grid.width, grid.height, out_ch + 1, CV_8U,
+  const int depth = summary.bits_per_sample == 16 ? CV_16U : CV_8U;
+  GeoTiffWriter writer(output_path, grid.width, grid.height, out_ch + 1, depth,
                        summary.geotransform, CrsFromEpsg(summary.epsg), gopt);
   std::unique_ptr<GeoTiffWriter> label_writer;
   if (!options.labels_path.empty()) {
@@ -39,12 +40,12 @@ void StreamTiles(const OrthoOptions& options, const Scene& scene, const OrthoGri
   const int preview_step = std::max(
       1, (std::max(grid.width, grid.height) + options.preview_max_px - 1) / options.preview_max_px);
   cv::Mat preview((grid.height + preview_step - 1) / preview_step,
-                  (grid.width + preview_step - 1) / preview_step, CV_MAKETYPE(CV_8U, out_ch + 1),
+                  (grid.width + preview_step - 1) / preview_step, CV_MAKETYPE(depth, out_ch + 1),
                   cv::Scalar::all(0));
   const int seam_step = std::max(1, (std::max(grid.width, grid.height) + 2047) / 2048);
   cv::Mat seam_labels((grid.height + seam_step - 1) / seam_step,
                       (grid.width + seam_step - 1) / seam_step, CV_16U, cv::Scalar(0));
-  ImageCache cache(scene, frames, out_ch, static_cast<int64_t>(options.cache_mb) << 20);
+  ImageCache cache(scene, frames, out_ch, static_cast<int64_t>(options.cache_mb) << 20, depth);
   const int ts = options.tile_size;
   const int tiles_x = (grid.width + ts - 1) / ts;
   const int tiles_y = (grid.height + ts - 1) / ts;

@@ -109,6 +109,8 @@ nlohmann::json ReportJson(const BuildSummary& s, const Scene& scene, const std::
                  {"epsg", o.epsg},
                  {"width", o.width},
                  {"height", o.height},
+                 {"bands", o.bands},
+                 {"bits_per_sample", o.bits_per_sample},
                  {"resolution_m", o.resolution_m},
                  {"median_gsd_m", o.median_gsd_m},
                  {"covered_area_m2", covered_m2},

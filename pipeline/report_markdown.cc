@@ -105,7 +105,9 @@ std::string ReportMarkdown(const BuildSummary& s, const Scene& scene,
      << Fmt(max_h, 3) << " m), vertical RMSE " << Fmt(rms_v, 3) << " m over " << res_h.size()
      << " images.\n";
   md << "\n## Output\n\n- " << o.width << " x " << o.height << " px at " << Fmt(o.resolution_m, 4)
-     << " m/px (median input GSD " << Fmt(o.median_gsd_m, 4) << " m), EPSG:" << o.epsg << "\n"
+     << " m/px (median input GSD " << Fmt(o.median_gsd_m, 4) << " m), EPSG:" << o.epsg << ", "
+     << o.bands - 1 << (o.bands == 2 ? " band" : " bands") << " + alpha, "
+     << (o.bits_per_sample == 16 ? "UInt16" : "Byte") << "\n"
      << "- covered area " << Fmt(covered_m2, 0) << " m² (" << Fmt(covered_m2 / 1e4, 3) << " ha)\n"
      << "- surface: " << o.surface << "; ground from " << GroundSourceName(s.direct.ground_source)
      << "\n";

@@ -52,16 +52,32 @@ cv::Mat ReadPreview(const std::string& path, int cols, int rows, cv::Mat* alpha)
   GDALDatasetUniquePtr ds(GDALDataset::Open(path.c_str(), GDAL_OF_RASTER));
   if (!ds) return {};
   const int bands = ds->GetRasterCount();
+  if (bands < 1) return {};
+  // UInt16 mosaics are read as such and stretched for viewing (a Byte read
+  // would clamp them to 255).
+  const bool u16 = ds->GetRasterBand(1)->GetRasterDataType() == GDT_UInt16;
   std::vector<cv::Mat> ch;
   for (int b = 1; b <= bands; ++b) {
-    cv::Mat m(rows, cols, CV_8U);
+    cv::Mat m(rows, cols, u16 ? CV_16U : CV_8U);
     GDALRasterIOExtraArg extra;
     INIT_RASTERIO_EXTRA_ARG(extra);
     extra.eResampleAlg = GRIORA_Average;
     if (ds->GetRasterBand(b)->RasterIO(GF_Read, 0, 0, ds->GetRasterXSize(), ds->GetRasterYSize(),
-                                       m.data, cols, rows, GDT_Byte, 0, 0, &extra) != CE_None)
+                                       m.data, cols, rows, u16 ? GDT_UInt16 : GDT_Byte, 0, 0,
+                                       &extra) != CE_None)
       return {};
     ch.push_back(m);
+  }
+  if (u16 && (bands == 2 || bands >= 4)) {
+    cv::Mat a = ch[bands == 2 ? 1 : 3] > 0;
+    std::vector<cv::Mat> colour(ch.begin(), ch.begin() + (bands == 2 ? 1 : 3));
+    cv::Mat merged;
+    cv::merge(colour, merged);
+    cv::split(StretchForDisplay(merged, a), colour);
+    for (size_t k = 0; k < colour.size(); ++k) ch[k] = colour[k];
+    ch[bands == 2 ? 1 : 3] = a;
+  } else if (u16) {
+    for (auto& m : ch) m = StretchForDisplay(m);
   }
   cv::Mat bgr;
   if (bands >= 4) {

@@ -71,7 +71,18 @@ struct Features {
 };
 
 Features Detect(const Image& im, const Camera& cam, int size_px) {
-  cv::Mat gray = ToGray8(im.pixels.empty() ? ReadImage(im.path) : im.pixels);
+  const cv::Mat raw = im.pixels.empty() ? ReadImage(im.path) : im.pixels;
+  cv::Mat gray;
+  if (raw.depth() == CV_16U) {
+    // Percentile stretch rather than 1/257: a narrow 16-bit range (thermal)
+    // would leave a few grey levels to detect on.
+    cv::Mat g16 = raw;
+    if (raw.channels() == 3) cv::cvtColor(raw, g16, cv::COLOR_BGR2GRAY);
+    if (raw.channels() == 4) cv::cvtColor(raw, g16, cv::COLOR_BGRA2GRAY);
+    gray = StretchForDisplay(g16);
+  } else {
+    gray = ToGray8(raw);
+  }
   Features f;
   const int long_side = std::max(gray.cols, gray.rows);
   if (long_side > size_px) {

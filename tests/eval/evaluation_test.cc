@@ -216,6 +216,53 @@ TEST(EvaluationTest, GeoFindsALargeScaleErrorCoarseToFine) {
   EXPECT_GT(s.similarity.absolute_median_shift_m, 3 * s.shifts.median_m);
 }
 
+// A 16-bit pair is compared on the reference's value range, not by 1/257
+// (which would squeeze a thermal range of 4000 into 16 levels and hide the
+// error); a 16-bit mosaic beside an 8-bit reference is divided by 257.
+TEST(EvaluationTest, SixteenBitMosaicsAreComparedOnTheReferenceScale) {
+  testing::TempDir dir;
+  cv::Mat gray8;
+  cv::cvtColor(ColourNoiseTexture({256, 256}, 4), gray8, cv::COLOR_BGR2GRAY);
+  cv::Mat ref16, mos16;
+  gray8.convertTo(ref16, CV_16U, 4000.0 / 255.0, 20000.0);  // thermal-like 20000..24000
+  ref16.convertTo(mos16, CV_16U, 1.0, 40.0);                // 1 % of the range too warm
+  const GeoTransform gt = {500000.0, 0.05, 0, 4000000.0, 0, -0.05};
+  GeoTiffWriterOptions wo;
+  wo.alpha = false;
+  WriteGeoTiff(dir.Join("ref16.tif"), ref16, gt, "EPSG:32633", wo);
+  WriteGeoTiff(dir.Join("ref8.tif"), gray8, gt, "EPSG:32633", wo);
+  wo.alpha = true;
+  const cv::Mat alpha(mos16.size(), CV_16U, cv::Scalar(65535));
+  cv::Mat mos_a;
+  cv::merge(std::vector<cv::Mat>{mos16, alpha}, mos_a);
+  WriteGeoTiff(dir.Join("mos16.tif"), mos_a, gt, "EPSG:32633", wo);
+  cv::Mat same_a;  // 257 x the 8-bit reference
+  cv::Mat same16;
+  gray8.convertTo(same16, CV_16U, 257.0);
+  cv::merge(std::vector<cv::Mat>{same16, alpha}, same_a);
+  WriteGeoTiff(dir.Join("same16.tif"), same_a, gt, "EPSG:32633", wo);
+
+  const EvalSummary s = EvaluateFiles(EvalOptions(), dir.Join("mos16.tif"), dir.Join("ref16.tif"));
+  ASSERT_TRUE(s.ok()) << s.reason;
+  EXPECT_NE(s.value_scale.find("reference's range"), std::string::npos) << s.value_scale;
+  EXPECT_DOUBLE_EQ(s.metrics.coverage, 1.0);
+  // The step of 40 in levels of the reference's range: MSE ~ step^2 (the
+  // brightest pixels clamp at 255, rounding adds up to ~1/6).
+  double lo = 0, hi = 0;
+  cv::minMaxLoc(ref16, &lo, &hi);
+  const double step = 40 * 255.0 / (hi - lo);
+  EXPECT_GT(step, 2.0);  // vs 40 / 257 = 0.16 levels at 1/257
+  EXPECT_GT(s.metrics.mse_gray, 0.8 * step * step);
+  EXPECT_LT(s.metrics.mse_gray, 1.1 * step * step + 0.5);
+  EXPECT_EQ(EvalSummaryToJson(s)["value_scale"], s.value_scale);
+
+  const EvalSummary t =
+      EvaluateFiles(EvalOptions(), dir.Join("same16.tif"), dir.Join("ref8.tif"));
+  ASSERT_TRUE(t.ok()) << t.reason;
+  EXPECT_NE(t.value_scale.find("/ 257"), std::string::npos) << t.value_scale;
+  EXPECT_DOUBLE_EQ(t.metrics.mse_gray, 0.0);
+}
+
 TEST(EvaluationTest, NoOverlapIsARegistrationFailure) {
   testing::TempDir dir;
   const cv::Mat img = ColourNoiseTexture({64, 64}, 4);

@@ -180,6 +180,31 @@ TEST(FramesFolder, CorruptImageSkippedOrStrictError) {
   EXPECT_NE(err.find("00003.png"), std::string::npos) << err;
 }
 
+TEST(FramesFolder, MixedBitDepthsAreAnErrorNamingTheFile) {
+  // One folder, one depth: the mosaic keeps it (docs/formats.md).
+  TempDir tmp;
+  const std::string dir = tmp.Join("f");
+  MakeSyntheticFolder(dir);  // 16-bit
+  cv::imwrite(dir + "/00003.png", cv::Mat(60, 80, CV_8UC1, cv::Scalar(90)));
+  WriteTextFile(dir + "/geo.csv",
+                "file,lat,lon,alt\n00000.png,39.95,-75.19,100\n00001.png,39.9501,-75.19,100\n"
+                "00002.png,39.9502,-75.19,100\n00003.png,39.9503,-75.19,100\n");
+  for (bool verify : {true, false}) {
+    FramesFolderOptions o;
+    o.verify_pixels = verify;  // decoded, or from the header alone
+    const std::string err = ErrorOf(dir, o);
+    EXPECT_NE(err.find("00003.png"), std::string::npos) << err;
+    EXPECT_NE(err.find("mixed bit depths"), std::string::npos) << err;
+    EXPECT_NE(err.find("8-bit"), std::string::npos) << err;
+  }
+  // The 16-bit frames alone load.
+  fs::remove(dir + "/00003.png");
+  WriteTextFile(dir + "/geo.csv",
+                "file,lat,lon,alt\n00000.png,39.95,-75.19,100\n00001.png,39.9501,-75.19,100\n"
+                "00002.png,39.9502,-75.19,100\n");
+  EXPECT_EQ(LoadFramesFolder(dir, {}).images.size(), 3u);
+}
+
 TEST(FramesFolder, CalibrationSizeMismatchIsReported) {
   TempDir tmp;
   const std::string dir = tmp.Join("f");

@@ -153,3 +153,26 @@ TEST(ImageIo, CommitOntoAFolderNamesTheReason) {
 
 }  // namespace
 }  // namespace evortho
+
+namespace evortho {
+namespace {
+
+TEST(ImageIo, StretchForDisplayFillsTheEightBitScaleFromANarrowRange) {
+  // A thermal-like ramp 20000..24000 (4001 values) over the valid pixels.
+  cv::Mat img(1, 4001, CV_16UC1);
+  for (int c = 0; c < img.cols; ++c) img.at<uint16_t>(0, c) = static_cast<uint16_t>(20000 + c);
+  cv::Mat valid(img.size(), CV_8U, cv::Scalar(255));
+  valid(cv::Rect(0, 0, 10, 1)).setTo(0);  // excluded from the percentiles, 0 out
+  const cv::Mat out = StretchForDisplay(img, valid, 0.0, 100.0);
+  ASSERT_EQ(out.type(), CV_8UC1);
+  EXPECT_EQ(out.at<uchar>(0, 5), 0);
+  EXPECT_EQ(out.at<uchar>(0, 10), 0);      // the valid minimum
+  EXPECT_EQ(out.at<uchar>(0, 4000), 255);  // the maximum
+  EXPECT_NEAR(out.at<uchar>(0, 2005), 128, 1);
+  // 8-bit images are returned unchanged.
+  const cv::Mat eight(3, 3, CV_8UC3, cv::Scalar(1, 2, 3));
+  EXPECT_EQ(StretchForDisplay(eight).data, eight.data);
+}
+
+}  // namespace
+}  // namespace evortho

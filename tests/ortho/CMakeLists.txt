@@ -5,3 +5,5 @@ evortho_test(ortho_frame_selection_test frame_selection_test.cc LIBS evortho_ort
 evortho_test(ortho_visibility_test visibility_test.cc synthetic_scene.cc LIBS evortho_ortho)
 # Unit tests of the blend and of the named steps of BuildOrthomosaic.
 evortho_test(ortho_steps_test blend_test.cc mosaic_steps_test.cc synthetic_scene.cc LIBS evortho_ortho)
+# Bit depth and band count of the mosaic (16-bit, single band, mixed depths).
+evortho_test(ortho_bit_depth_test bit_depth_test.cc synthetic_scene.cc LIBS evortho_ortho)

@@ -20,10 +20,15 @@ SiteFrame SyntheticSite() { return SiteFrame(Geodetic{30.27, -97.74, 200.0}); }
 
 cv::Mat RenderGround(const SiteFrame& site, const Camera& cam, const Rigid3d& cam_from_world,
                      bool gray, double gain, const std::function<double(double, double)>& height_up,
-                     const std::function<double(double, double)>& pixel_gain) {
+                     const std::function<double(double, double)>& pixel_gain,
+                     const Sample16Map* map16) {
   const Rigid3d world_from_cam = cam_from_world.Inverse();
   const Eigen::Vector3d c = world_from_cam.translation;
-  cv::Mat img(cam.height, cam.width, gray ? CV_8UC1 : CV_8UC3);
+  cv::Mat img(cam.height, cam.width,
+              CV_MAKETYPE(map16 ? CV_16U : CV_8U, gray ? 1 : 3));
+  auto u16 = [&](double value) {
+    return cv::saturate_cast<uint16_t>(map16->offset + map16->scale * value);
+  };
   const double frame_gain = gain;
   for (int v = 0; v < cam.height; ++v)
     for (int u = 0; u < cam.width; ++u) {
@@ -46,7 +51,13 @@ cv::Mat RenderGround(const SiteFrame& site, const Camera& cam, const Rigid3d& ca
         const double g = 0.114 * TextureAt(utm.x(), utm.y(), 0) +
                          0.587 * TextureAt(utm.x(), utm.y(), 1) +
                          0.299 * TextureAt(utm.x(), utm.y(), 2);
-        img.at<uchar>(v, u) = cv::saturate_cast<uchar>(g * gain);
+        if (map16)
+          img.at<uint16_t>(v, u) = u16(g * gain);
+        else
+          img.at<uchar>(v, u) = cv::saturate_cast<uchar>(g * gain);
+      } else if (map16) {
+        cv::Vec3w& px = img.at<cv::Vec3w>(v, u);
+        for (int ch = 0; ch < 3; ++ch) px[ch] = u16(TextureAt(utm.x(), utm.y(), ch) * gain);
       } else {
         cv::Vec3b& px = img.at<cv::Vec3b>(v, u);
         for (int ch = 0; ch < 3; ++ch)
@@ -88,9 +99,10 @@ Scene MakeSyntheticScene(const SyntheticSceneOptions& o) {
         const int k = id - 1;
         field = [&o, k](double u, double v) { return o.gain_field(k, u, v); };
       }
+      const Sample16Map map16{o.value_offset, o.value_scale};
       im.pixels = RenderGround(
           scene.site, cam, im.cam_from_world, o.gray, gain, [up](double, double) { return up; },
-          field);
+          field, o.sixteen_bit ? &map16 : nullptr);
       scene.images.push_back(im);
       ++id;
     }

@@ -30,6 +30,15 @@ struct SyntheticSceneOptions {
   // `gains`: f(frame index from 0, u, v) with u, v in [-1, 1] from the left /
   // top to the right / bottom image border; empty: none.
   std::function<double(int, double, double)> gain_field;
+  // 16-bit frames (CV_16U) with sample = value_offset + value_scale x
+  // (texture x gain), unquantised to 8 bits; else 8-bit (texture x gain).
+  bool sixteen_bit = false;
+  double value_offset = 0, value_scale = 257;
+};
+
+// Sample value mapping of 16-bit renders: offset + scale x value.
+struct Sample16Map {
+  double offset = 0, scale = 257;
 };
 
 // Texture value (0..255) of channel `ch` (0 B, 1 G, 2 R) at UTM (e, n).
@@ -45,9 +54,11 @@ Scene MakeSyntheticScene(const SyntheticSceneOptions& options);
 // Renders one image of the ground for a camera at pose cam_from_world;
 // `height_up` gives the ENU height of the ground at ENU (x, y);
 // `pixel_gain(u, v)` (optional) multiplies `gain` (u, v as in gain_field).
+// `map16` (optional): a CV_16U image mapped by it instead of 8-bit.
 cv::Mat RenderGround(const SiteFrame& site, const Camera& cam, const Rigid3d& cam_from_world,
                      bool gray, double gain, const std::function<double(double, double)>& height_up,
-                     const std::function<double(double, double)>& pixel_gain = {});
+                     const std::function<double(double, double)>& pixel_gain = {},
+                     const Sample16Map* map16 = nullptr);
 
 // Mean colour step across seamlines against the true texture TextureAt:
 // |(M - T)(p) - (M - T)(q)| over 4-neighbours p, q whose labels (UInt16
