@@ -696,8 +696,9 @@ EvalSummary EvaluateFiles(const EvalOptions& options, const std::string& mosaic_
   const bool both16 = mi.cv_depth == CV_16U && ri.cv_depth == CV_16U;
   const ValueRange16 range16 = both16 ? ValidValueRange16(reference_path) : ValueRange16();
   const std::string value_scale =
-      both16 ? std::string(Str() << "16-bit mosaic and reference mapped from the reference's range ["
-                                 << range16.lo << ", " << range16.hi << "] to 0..255")
+      both16
+          ? std::string(Str() << "16-bit mosaic and reference mapped from the reference's range ["
+                              << range16.lo << ", " << range16.hi << "] to 0..255")
       : mi.cv_depth == CV_16U ? std::string("16-bit mosaic / 257, 8-bit reference")
       : ri.cv_depth == CV_16U ? std::string("8-bit mosaic, 16-bit reference / 257")
                               : std::string("8-bit");

@@ -23,7 +23,7 @@ namespace {
 constexpr float kOutside = -1e6f;  // map value for "no mosaic pixel"
 
 cv::Mat To8Bit(const cv::Mat& m, const std::string& path,
-              const ValueRange16& range16 = ValueRange16()) {
+               const ValueRange16& range16 = ValueRange16()) {
   cv::Mat out;
   switch (m.depth()) {
     case CV_8U:

@@ -153,8 +153,9 @@ std::shared_ptr<const cv::Mat> ImageCache::Get(int frame) {
   cv::Mat raw = im.pixels.empty() ? ReadImage(im.path) : im.pixels;
   auto img = std::make_shared<cv::Mat>(ConvertForMosaic(raw, out_channels_, im.path));
   if (img->depth() != out_depth_)
-    throw Error(Str() << "image is " << (img->depth() == CV_16U ? 16 : 8) << "-bit but the mosaic is "
-                      << (out_depth_ == CV_16U ? 16 : 8) << "-bit (one bit depth per mosaic)",
+    throw Error(Str() << "image is " << (img->depth() == CV_16U ? 16 : 8)
+                      << "-bit but the mosaic is " << (out_depth_ == CV_16U ? 16 : 8)
+                      << "-bit (one bit depth per mosaic)",
                 im.path.empty() ? im.name : im.path, "bit depth");
   const Camera& cam = *frames_[frame].camera;
   if (img->cols != cam.width || img->rows != cam.height)

@@ -6,6 +6,27 @@
 
 namespace evortho::report_internal {
 
+namespace {
+
+// Control points and checkpoints: errors per point and the RMSEs.
+nlohmann::json ControlPointsJson(const ControlPointSummary& cps) {
+  using nlohmann::json;
+  json pts = json::array();
+  for (const ControlPointError& e : cps.points)
+    pts.push_back(
+        {{"name", e.name},
+         {"checkpoint", e.checkpoint},
+         {"views", e.views},
+         {"error_m",
+          e.views >= 2 ? json::array({e.error_m.x(), e.error_m.y(), e.error_m.z()}) : json()}});
+  return {{"points", pts},
+          {"gcp_rmse_m", {cps.gcp_rmse_m.x(), cps.gcp_rmse_m.y(), cps.gcp_rmse_m.z()}},
+          {"checkpoint_rmse_m",
+           {cps.checkpoint_rmse_m.x(), cps.checkpoint_rmse_m.y(), cps.checkpoint_rmse_m.z()}}};
+}
+
+}  // namespace
+
 nlohmann::json ReportJson(const BuildSummary& s, const Scene& scene, const std::string& mosaic_path,
                           const ReportFigures& f, const std::vector<Check>& checks) {
   namespace fs = std::filesystem;
@@ -19,25 +40,10 @@ nlohmann::json ReportJson(const BuildSummary& s, const Scene& scene, const std::
   const double covered_m2 = f.covered_m2;
   const std::string& overlap_png = f.overlap_png;
   const std::string& cameras_png = f.cameras_png;
-  json j_cp;
-  if (!cps.points.empty()) {
-    json pts = json::array();
-    for (const ControlPointError& e : cps.points)
-      pts.push_back(
-          {{"name", e.name},
-           {"checkpoint", e.checkpoint},
-           {"views", e.views},
-           {"error_m",
-            e.views >= 2 ? json::array({e.error_m.x(), e.error_m.y(), e.error_m.z()}) : json()}});
-    j_cp = {{"points", pts},
-            {"gcp_rmse_m", {cps.gcp_rmse_m.x(), cps.gcp_rmse_m.y(), cps.gcp_rmse_m.z()}},
-            {"checkpoint_rmse_m",
-             {cps.checkpoint_rmse_m.x(), cps.checkpoint_rmse_m.y(), cps.checkpoint_rmse_m.z()}}};
-  }
   json j;
   j["mosaic"] = mosaic_path;
   j["mode"] = s.mode_used;
-  if (!j_cp.is_null()) j["control_points"] = j_cp;
+  if (!cps.points.empty()) j["control_points"] = ControlPointsJson(cps);
   j["images"] = {{"found", s.input.images_found},
                  {"loaded", s.input.images_loaded},
                  {"in", s.images_in},

@@ -256,8 +256,7 @@ TEST(EvaluationTest, SixteenBitMosaicsAreComparedOnTheReferenceScale) {
   EXPECT_LT(s.metrics.mse_gray, 1.1 * step * step + 0.5);
   EXPECT_EQ(EvalSummaryToJson(s)["value_scale"], s.value_scale);
 
-  const EvalSummary t =
-      EvaluateFiles(EvalOptions(), dir.Join("same16.tif"), dir.Join("ref8.tif"));
+  const EvalSummary t = EvaluateFiles(EvalOptions(), dir.Join("same16.tif"), dir.Join("ref8.tif"));
   ASSERT_TRUE(t.ok()) << t.reason;
   EXPECT_NE(t.value_scale.find("/ 257"), std::string::npos) << t.value_scale;
   EXPECT_DOUBLE_EQ(t.metrics.mse_gray, 0.0);

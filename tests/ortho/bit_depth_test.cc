@@ -47,18 +47,18 @@ SyntheticSceneOptions Scene16(double lo, double hi, bool gray) {
 // The truth of a cell in the sample values of `so` (gray = BT.601 weights,
 // as the renderer).
 double Truth(const SyntheticSceneOptions& so, double e, double n, int ch) {
-  const double t = so.gray ? 0.114 * TextureAt(e, n, 0) + 0.587 * TextureAt(e, n, 1) +
-                                 0.299 * TextureAt(e, n, 2)
-                           : TextureAt(e, n, ch);
+  const double t =
+      so.gray ? 0.114 * TextureAt(e, n, 0) + 0.587 * TextureAt(e, n, 1) + 0.299 * TextureAt(e, n, 2)
+              : TextureAt(e, n, ch);
   return so.sixteen_bit ? so.value_offset + so.value_scale * t : t;
 }
 
 struct MosaicCheck {
   double mean_abs_error = 1e30;  // sample values, covered pixels
   int64_t covered = 0;
-  size_t distinct_values = 0;   // of band 1 over the covered pixels
-  bool alpha_binary = true;     // alpha only 0 or the type's maximum
-  bool clear_outside = true;    // colour 0 where alpha is 0
+  size_t distinct_values = 0;  // of band 1 over the covered pixels
+  bool alpha_binary = true;    // alpha only 0 or the type's maximum
+  bool clear_outside = true;   // colour 0 where alpha is 0
 };
 
 MosaicCheck CheckMosaic(const std::string& path, const SyntheticSceneOptions& so) {
@@ -155,7 +155,8 @@ TEST(OrthoBitDepth, GainsDoNotDependOnTheBitDepth) {
   so16.value_offset = 0;
   so16.value_scale = 257;
   testing::TempDir dir;
-  const OrthoSummary a = BuildOrthomosaic(SmallOptions(), MakeSyntheticScene(so8), dir.Join("a.tif"));
+  const OrthoSummary a =
+      BuildOrthomosaic(SmallOptions(), MakeSyntheticScene(so8), dir.Join("a.tif"));
   const OrthoSummary b =
       BuildOrthomosaic(SmallOptions(), MakeSyntheticScene(so16), dir.Join("b.tif"));
   ASSERT_EQ(a.exposure.gains.size(), 6u);
@@ -175,8 +176,8 @@ TEST(OrthoBitDepth, MixedDepthsAreRefusedNamingTheFrame) {
   scene.images[3].pixels.convertTo(scene.images[3].pixels, CV_16U, 257.0);
   OrthoSummary summary;
   std::vector<double> gsds;
-  const auto frames = ortho_internal::CollectFrames(SmallOptions(), scene, Surface::Plane(0.0),
-                                                    &summary, &gsds);
+  const auto frames =
+      ortho_internal::CollectFrames(SmallOptions(), scene, Surface::Plane(0.0), &summary, &gsds);
   try {
     ortho_internal::MosaicDepth(scene, frames);
     FAIL() << "mixed depths accepted";

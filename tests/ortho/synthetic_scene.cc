@@ -24,8 +24,7 @@ cv::Mat RenderGround(const SiteFrame& site, const Camera& cam, const Rigid3d& ca
                      const Sample16Map* map16) {
   const Rigid3d world_from_cam = cam_from_world.Inverse();
   const Eigen::Vector3d c = world_from_cam.translation;
-  cv::Mat img(cam.height, cam.width,
-              CV_MAKETYPE(map16 ? CV_16U : CV_8U, gray ? 1 : 3));
+  cv::Mat img(cam.height, cam.width, CV_MAKETYPE(map16 ? CV_16U : CV_8U, gray ? 1 : 3));
   auto u16 = [&](double value) {
     return cv::saturate_cast<uint16_t>(map16->offset + map16->scale * value);
   };
