@@ -16,6 +16,8 @@ nlohmann::json OutputJson(const OrthoSummary& o, const Scene& scene, double cove
           {"epsg", o.epsg},
           {"width", o.width},
           {"height", o.height},
+          {"bands", o.bands},
+          {"bits_per_sample", o.bits_per_sample},
           {"resolution_m", o.resolution_m},
           {"median_gsd_m", o.median_gsd_m},
           {"covered_area_m2", covered_m2},
@@ -24,6 +26,23 @@ nlohmann::json OutputJson(const OrthoSummary& o, const Scene& scene, double cove
           {"ground_alt_m", std::isfinite(o.ground_plane.x())
                                ? json(o.ground_plane.x() + scene.site.origin().alt_m)
                                : json()}};
+}
+
+// Control points and checkpoints: errors per point and the RMSEs.
+nlohmann::json ControlPointsJson(const ControlPointSummary& cps) {
+  using nlohmann::json;
+  json pts = json::array();
+  for (const ControlPointError& e : cps.points)
+    pts.push_back(
+        {{"name", e.name},
+         {"checkpoint", e.checkpoint},
+         {"views", e.views},
+         {"error_m",
+          e.views >= 2 ? json::array({e.error_m.x(), e.error_m.y(), e.error_m.z()}) : json()}});
+  return {{"points", pts},
+          {"gcp_rmse_m", {cps.gcp_rmse_m.x(), cps.gcp_rmse_m.y(), cps.gcp_rmse_m.z()}},
+          {"checkpoint_rmse_m",
+           {cps.checkpoint_rmse_m.x(), cps.checkpoint_rmse_m.y(), cps.checkpoint_rmse_m.z()}}};
 }
 
 }  // namespace
@@ -41,25 +60,10 @@ nlohmann::json ReportJson(const BuildSummary& s, const Scene& scene, const std::
   const double covered_m2 = f.covered_m2;
   const std::string& overlap_png = f.overlap_png;
   const std::string& cameras_png = f.cameras_png;
-  json j_cp;
-  if (!cps.points.empty()) {
-    json pts = json::array();
-    for (const ControlPointError& e : cps.points)
-      pts.push_back(
-          {{"name", e.name},
-           {"checkpoint", e.checkpoint},
-           {"views", e.views},
-           {"error_m",
-            e.views >= 2 ? json::array({e.error_m.x(), e.error_m.y(), e.error_m.z()}) : json()}});
-    j_cp = {{"points", pts},
-            {"gcp_rmse_m", {cps.gcp_rmse_m.x(), cps.gcp_rmse_m.y(), cps.gcp_rmse_m.z()}},
-            {"checkpoint_rmse_m",
-             {cps.checkpoint_rmse_m.x(), cps.checkpoint_rmse_m.y(), cps.checkpoint_rmse_m.z()}}};
-  }
   json j;
   j["mosaic"] = mosaic_path;
   j["mode"] = s.mode_used;
-  if (!j_cp.is_null()) j["control_points"] = j_cp;
+  if (!cps.points.empty()) j["control_points"] = ControlPointsJson(cps);
   j["images"] = {{"found", s.input.images_found},
                  {"loaded", s.input.images_loaded},
                  {"in", s.images_in},
