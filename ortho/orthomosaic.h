@@ -27,6 +27,21 @@
 namespace evortho {
 
 enum class OrthoInterpolation { kBilinear, kBicubic };
+
+// An output grid fixed from outside (split-merge surveys, pipeline/survey_plan.h):
+// the mosaic is the part of this grid the footprints cover, snapped out to
+// whole tiles of it (OrthoOptions::tile_size) and clipped to it, so that the
+// tiles of several builds land on the same cells.
+struct ImposedGrid {
+  int epsg = 0;              // must be the UTM zone of the scene's site
+  double x0_m = 0;           // UTM easting of the grid's left edge
+  double y0_m = 0;           // UTM northing of its top edge
+  double resolution_m = 0;   // cell size; replaces OrthoOptions::resolution_m
+  int width_px = 0;          // grid size in cells
+  int height_px = 0;
+  bool valid() const { return resolution_m > 0 && width_px > 0 && height_px > 0; }
+};
+
 enum class SurfaceKind { kPlane, kDsm };
 
 struct OrthoOptions {
@@ -75,6 +90,8 @@ struct OrthoOptions {
   double max_footprint_range_factor = 4.0;
   // Extra ground margin around the footprints' union (m).
   double extent_margin_m = 0.0;
+  // Output grid imposed from outside (not valid() = from the footprints).
+  ImposedGrid imposed_grid;
   // GeoTIFF layout (tile size is taken from tile_size; alpha always on).
   GeoTiffWriterOptions geotiff;
   // Worker threads (0 = OpenMP default).

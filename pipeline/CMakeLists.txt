@@ -11,6 +11,11 @@ evortho_library(evortho_pipeline pipeline
   report_markdown.cc
   report_pictures.cc
   sfm_result_cache.cc
+  survey_finish.cc
+  survey_merge.cc
+  survey_part.cc
+  survey_plan.cc
+  survey_scripts.cc
 )
 target_link_libraries(evortho_pipeline PUBLIC evortho_eval evortho_ortho evortho_sfm evortho_events
   evortho_io evortho_core

@@ -9,7 +9,9 @@ add_executable(evortho
   cmd_eval_poses.cc
   cmd_inspect.cc
   cmd_prepare.cc
+  cmd_run_plan.cc
   cmd_simulate.cc
+  cmd_survey.cc
   cmd_sync.cc
 )
 target_compile_options(evortho PRIVATE ${EVORTHO_WARNINGS})

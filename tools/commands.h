@@ -2,6 +2,7 @@
 #pragma once
 
 #include <functional>
+#include <vector>
 
 #include <CLI/CLI.hpp>
 
@@ -33,6 +34,10 @@ Command AddEvalCommand(CLI::App& parent);
 Command AddEvalPosesCommand(CLI::App& parent);
 Command AddCompareCommand(CLI::App& parent);
 Command AddDemoCommand(CLI::App& parent);
+// Split-merge surveys (cmd_survey.cc): plan, build-part, balance, merge-tile,
+// finish, slurm-script and run-plan (cmd_run_plan.cc).
+std::vector<Command> AddSurveyCommands(CLI::App& parent);
+Command AddRunPlanCommand(CLI::App& parent);
 
 // For commands not built yet: says so and exits with code 2.
 Command NotImplementedCommand(CLI::App& parent, const std::string& name,

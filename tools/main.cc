@@ -57,6 +57,7 @@ int main(int argc, char** argv) {
       AddBuildCommand(app),     AddPrepareCommand(app),  AddSyncCommand(app),
       AddInspectCommand(app),   AddSimulateCommand(app), AddEvalCommand(app),
       AddEvalPosesCommand(app), AddCompareCommand(app),  AddDemoCommand(app)};
+  for (Command& c : AddSurveyCommands(app)) commands.push_back(c);
 
   try {
     app.parse(argc, argv);

@@ -13,3 +13,6 @@ evortho_test(determinism_test determinism_test.cc LIBS evortho_repro_build)
 evortho_test(soak_test soak_test.cc LIBS evortho_repro_build)
 # Resuming from the work folder after a kill (issue 18).
 evortho_test(resume_test resume_test.cc LIBS evortho_repro_build nlohmann_json::nlohmann_json)
+# Split-merge survey: plan, parts, balance, merge, finish, local runner (issue 17).
+evortho_test(survey_test survey_test.cc
+  LIBS evortho_pipeline evortho_sim evortho_eval evortho_io opencv_imgproc)

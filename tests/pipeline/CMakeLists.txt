@@ -8,3 +8,5 @@ target_include_directories(prepare_test PRIVATE ${HDF5_INCLUDE_DIRS})
 # The named steps of the quality report (fast, no pipeline run).
 evortho_test(pipeline_report_steps_test report_steps_test.cc
   LIBS evortho_pipeline nlohmann_json::nlohmann_json)
+# The split of a split-merge plan and the plan file (fast).
+evortho_test(pipeline_survey_plan_test survey_plan_test.cc LIBS evortho_pipeline)
