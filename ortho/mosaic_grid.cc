@@ -25,16 +25,18 @@ void ImposeGrid(const OrthoOptions& options, const Scene& scene, const Eigen::Ve
   auto clamp_tile = [](double v, int n) {
     return static_cast<int>(std::clamp(v, 0.0, static_cast<double>(n)));
   };
-  const int tx0 = std::min(clamp_tile(std::floor((lo.x() - g.x0_m) / tile_m), tiles_x), tiles_x - 1);
-  const int ty0 = std::min(clamp_tile(std::floor((g.y0_m - hi.y()) / tile_m), tiles_y), tiles_y - 1);
+  const int tx0 =
+      std::min(clamp_tile(std::floor((lo.x() - g.x0_m) / tile_m), tiles_x), tiles_x - 1);
+  const int ty0 =
+      std::min(clamp_tile(std::floor((g.y0_m - hi.y()) / tile_m), tiles_y), tiles_y - 1);
   const int tx1 = std::max(clamp_tile(std::ceil((hi.x() - g.x0_m) / tile_m), tiles_x), tx0 + 1);
   const int ty1 = std::max(clamp_tile(std::ceil((g.y0_m - lo.y()) / tile_m), tiles_y), ty0 + 1);
   grid->x0 = g.x0_m + tx0 * tile_m;
   grid->y0 = g.y0_m - ty0 * tile_m;
   grid->width = std::min(tx1 * ts, g.width_px) - tx0 * ts;
   grid->height = std::min(ty1 * ts, g.height_px) - ty0 * ts;
-  LogInfo("ortho", Str() << "imposed grid: tiles " << tx0 << ".." << tx1 - 1 << " x " << ty0
-                         << ".." << ty1 - 1 << " of " << tiles_x << " x " << tiles_y);
+  LogInfo("ortho", Str() << "imposed grid: tiles " << tx0 << ".." << tx1 - 1 << " x " << ty0 << ".."
+                         << ty1 - 1 << " of " << tiles_x << " x " << tiles_y);
 }
 
 }  // namespace

@@ -48,8 +48,9 @@ bool OrthoOptions::Check(std::string* error) const {
   if (blend.mode == BlendMode::kMultiband && tile_size % (1 << blend.levels) != 0)
     return fail("tile_size must be a multiple of 2^blend.levels");
   if (preview_max_px < 16) return fail("preview_max_px must be >= 16");
-  if (imposed_grid.valid() && !(imposed_grid.resolution_m >= 1e-4 && imposed_grid.epsg > 0 &&
-                                std::isfinite(imposed_grid.x0_m) && std::isfinite(imposed_grid.y0_m)))
+  if (imposed_grid.valid() &&
+      !(imposed_grid.resolution_m >= 1e-4 && imposed_grid.epsg > 0 &&
+        std::isfinite(imposed_grid.x0_m) && std::isfinite(imposed_grid.y0_m)))
     return fail("imposed grid: resolution must be >= 0.1 mm, EPSG and origin set");
   GeoTiffWriterOptions g = geotiff;
   g.tile_size = tile_size;

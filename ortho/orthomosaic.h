@@ -33,11 +33,11 @@ enum class OrthoInterpolation { kBilinear, kBicubic };
 // whole tiles of it (OrthoOptions::tile_size) and clipped to it, so that the
 // tiles of several builds land on the same cells.
 struct ImposedGrid {
-  int epsg = 0;              // must be the UTM zone of the scene's site
-  double x0_m = 0;           // UTM easting of the grid's left edge
-  double y0_m = 0;           // UTM northing of its top edge
-  double resolution_m = 0;   // cell size; replaces OrthoOptions::resolution_m
-  int width_px = 0;          // grid size in cells
+  int epsg = 0;             // must be the UTM zone of the scene's site
+  double x0_m = 0;          // UTM easting of the grid's left edge
+  double y0_m = 0;          // UTM northing of its top edge
+  double resolution_m = 0;  // cell size; replaces OrthoOptions::resolution_m
+  int width_px = 0;         // grid size in cells
   int height_px = 0;
   bool valid() const { return resolution_m > 0 && width_px > 0 && height_px > 0; }
 };

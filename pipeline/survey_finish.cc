@@ -144,20 +144,19 @@ void WriteSurveyJson(const FinishSummary& s, const std::string& path) {
                      {"mode_used", p.mode_used},
                      {"seconds", p.seconds},
                      {"peak_rss_bytes", p.peak_rss_bytes}});
-  const nlohmann::json j = {
-      {"output", s.output_path},
-      {"width_px", s.width},
-      {"height_px", s.height},
-      {"epsg", s.epsg},
-      {"tiles_written", s.tiles_written},
-      {"tiles_empty", s.tiles_empty},
-      {"parts", parts},
-      {"shared_images",
-       {{"pairs", s.shared_pairs},
-        {"median_horizontal_m", s.shared_median_h_m},
-        {"max_horizontal_m", s.shared_max_h_m},
-        {"median_vertical_m", s.shared_median_v_m},
-        {"max_vertical_m", s.shared_max_v_m}}}};
+  const nlohmann::json j = {{"output", s.output_path},
+                            {"width_px", s.width},
+                            {"height_px", s.height},
+                            {"epsg", s.epsg},
+                            {"tiles_written", s.tiles_written},
+                            {"tiles_empty", s.tiles_empty},
+                            {"parts", parts},
+                            {"shared_images",
+                             {{"pairs", s.shared_pairs},
+                              {"median_horizontal_m", s.shared_median_h_m},
+                              {"max_horizontal_m", s.shared_max_h_m},
+                              {"median_vertical_m", s.shared_median_v_m},
+                              {"max_vertical_m", s.shared_max_v_m}}}};
   WriteTextFileAtomic(path, j.dump(1) + "\n");
 }
 

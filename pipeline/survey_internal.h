@@ -16,8 +16,8 @@ namespace evortho::survey_internal {
 struct BuiltPart {
   int index = 0;
   std::string mosaic_path;
-  cv::Rect rect;      // the part's mosaic in plan-grid pixels
-  int channels = 0;   // colour channels (alpha not counted)
+  cv::Rect rect;     // the part's mosaic in plan-grid pixels
+  int channels = 0;  // colour channels (alpha not counted)
   std::shared_ptr<GeoRaster> raster;
 };
 

@@ -119,8 +119,7 @@ PartGains SolveGains(const std::vector<PairSums>& pairs, int num_parts, int chan
 
 void WriteGains(const PartGains& g, const std::string& path) {
   nlohmann::json gains = nlohmann::json::array();
-  for (const auto& v : g.gains)
-    gains.push_back(nlohmann::json::array({v[0], v[1], v[2]}));
+  for (const auto& v : g.gains) gains.push_back(nlohmann::json::array({v[0], v[1], v[2]}));
   const nlohmann::json j = {{"channels", g.channels},
                             {"gains", gains},
                             {"num_pairs", g.num_pairs},
@@ -209,9 +208,10 @@ void AccumulatePart(const BuiltPart& p, const SurveyPlan& plan, const cv::Rect& 
       const double e = g.x0_m + (tile.x + c + 0.5) * g.resolution_m;
       const double ramp =
           std::clamp(0.5 + SignedDistanceIntoCore(e, n, core) / blend_width_m, 0.0, 1.0);
-      const float wk = static_cast<float>(a / 255.0 * std::min(1.0, static_cast<double>(d[c]) / margin) *
-                                          std::max(1e-3, ramp));
-      for (int k = 0; k < ch; ++k) s[c * ch + k] += wk * static_cast<float>(gain[k]) * px[c * (ch + 1) + k];
+      const float wk = static_cast<float>(
+          a / 255.0 * std::min(1.0, static_cast<double>(d[c]) / margin) * std::max(1e-3, ramp));
+      for (int k = 0; k < ch; ++k)
+        s[c * ch + k] += wk * static_cast<float>(gain[k]) * px[c * (ch + 1) + k];
       w[c] += wk;
     }
   }
@@ -219,8 +219,7 @@ void AccumulatePart(const BuiltPart& p, const SurveyPlan& plan, const cv::Rect& 
 
 }  // namespace
 
-MergeTileSummary MergeTile(const MergeTileOptions& options, const std::string& plan_dir,
-                           int tile) {
+MergeTileSummary MergeTile(const MergeTileOptions& options, const std::string& plan_dir, int tile) {
   std::string why;
   if (!options.Check(&why)) throw Error(why, "", "merge-tile options");
   const SurveyPlan plan = ReadSurveyPlan(plan_dir);
@@ -245,8 +244,7 @@ MergeTileSummary MergeTile(const MergeTileOptions& options, const std::string& p
                              tile_rect.width + 2 * margin, tile_rect.height + 2 * margin);
   for (const BuiltPart& p : parts) {
     if ((p.rect & with_margin).empty()) continue;
-    if (p.channels != ch)
-      throw Error("parts have different band counts", p.mosaic_path, "bands");
+    if (p.channels != ch) throw Error("parts have different band counts", p.mosaic_path, "bands");
     const std::array<double, 3> gain =
         options.apply_gains && p.index < static_cast<int>(gains.gains.size())
             ? gains.gains[p.index]
@@ -265,7 +263,8 @@ MergeTileSummary MergeTile(const MergeTileOptions& options, const std::string& p
     uchar* o = out.ptr<uchar>(r);
     for (int c = 0; c < out.cols; ++c) {
       if (!(wr[c] > 0)) continue;
-      for (int k = 0; k < ch; ++k) o[c * (ch + 1) + k] = cv::saturate_cast<uchar>(sr[c * ch + k] / wr[c]);
+      for (int k = 0; k < ch; ++k)
+        o[c * (ch + 1) + k] = cv::saturate_cast<uchar>(sr[c * ch + k] / wr[c]);
       o[c * (ch + 1) + ch] = 255;
       ++s.covered_pixels;
     }
@@ -278,8 +277,12 @@ MergeTileSummary MergeTile(const MergeTileOptions& options, const std::string& p
   GeoTiffWriterOptions go;
   go.tile_size = ts;
   go.alpha = true;
-  const GeoTransform gt = {g.x0_m + tile_rect.x * g.resolution_m, g.resolution_m, 0,
-                           g.y0_m - tile_rect.y * g.resolution_m, 0, -g.resolution_m};
+  const GeoTransform gt = {g.x0_m + tile_rect.x * g.resolution_m,
+                           g.resolution_m,
+                           0,
+                           g.y0_m - tile_rect.y * g.resolution_m,
+                           0,
+                           -g.resolution_m};
   s.path = PlanTilePath(plan_dir, tile);
   WriteGeoTiff(s.path, out, gt, CrsFromEpsg(g.epsg), go);
   return s;

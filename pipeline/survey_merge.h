@@ -32,7 +32,7 @@
 namespace evortho {
 
 struct PartGainsOptions {
-  int sample_step_px = 4;     // sample every N-th pixel of the overlaps
+  int sample_step_px = 4;      // sample every N-th pixel of the overlaps
   double prior_weight = 0.01;  // of the log-gain prior, relative to the mean pair count
   bool Check(std::string* error) const;
 };

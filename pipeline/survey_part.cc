@@ -41,7 +41,8 @@ Scene LoadPartScene(const SurveyPlan& plan, const PlanPart& part, const std::str
     if (wanted.count(im.name)) kept.push_back(std::move(im));
   if (kept.size() != wanted.size())
     throw Error(Str() << (wanted.size() - kept.size())
-                      << " images of the part's list are not in the frames folder " << plan.frames_dir,
+                      << " images of the part's list are not in the frames folder "
+                      << plan.frames_dir,
                 PlanPartDir(plan_dir, part.index) + "/images.txt");
   scene.images = std::move(kept);
   return scene;
@@ -51,23 +52,22 @@ void WritePartJson(const SurveyPartSummary& s, const SurveyPlan& plan, const std
   const OrthoSummary& o = s.build.ortho;
   const PlanGrid& g = plan.grid;
   const double tile_m = g.tile_size_px * g.resolution_m;
-  const nlohmann::json j = {
-      {"part", s.part},
-      {"num_images", s.num_images},
-      {"images_registered", s.build.images_registered},
-      {"mode_used", s.build.mode_used},
-      {"sfm_rmse_px", s.build.sfm.rmse_px},
-      {"gnss_rms_h_m", s.build.sfm.gnss_rms_h_m},
-      {"gnss_rms_v_m", s.build.sfm.gnss_rms_v_m},
-      {"num_points", s.build.sfm.num_points},
-      {"mosaic", "mosaic.tif"},
-      {"poses", "poses.csv"},
-      {"width_px", o.width},
-      {"height_px", o.height},
-      {"tile_x0", std::lround((o.geotransform[0] - g.x0_m) / tile_m)},
-      {"tile_y0", std::lround((g.y0_m - o.geotransform[3]) / tile_m)},
-      {"seconds", s.build.seconds},
-      {"peak_rss_bytes", s.build.peak_rss_bytes}};
+  const nlohmann::json j = {{"part", s.part},
+                            {"num_images", s.num_images},
+                            {"images_registered", s.build.images_registered},
+                            {"mode_used", s.build.mode_used},
+                            {"sfm_rmse_px", s.build.sfm.rmse_px},
+                            {"gnss_rms_h_m", s.build.sfm.gnss_rms_h_m},
+                            {"gnss_rms_v_m", s.build.sfm.gnss_rms_v_m},
+                            {"num_points", s.build.sfm.num_points},
+                            {"mosaic", "mosaic.tif"},
+                            {"poses", "poses.csv"},
+                            {"width_px", o.width},
+                            {"height_px", o.height},
+                            {"tile_x0", std::lround((o.geotransform[0] - g.x0_m) / tile_m)},
+                            {"tile_y0", std::lround((g.y0_m - o.geotransform[3]) / tile_m)},
+                            {"seconds", s.build.seconds},
+                            {"peak_rss_bytes", s.build.peak_rss_bytes}};
   WriteTextFileAtomic(path, j.dump(1) + "\n");
 }
 
@@ -79,9 +79,9 @@ SurveyPartSummary BuildSurveyPart(const SurveyPartOptions& options, const std::s
   if (!options.Check(&why)) throw Error(why, "", "build-part options");
   const SurveyPlan plan = ReadSurveyPlan(plan_dir);
   if (part < 0 || part >= static_cast<int>(plan.parts.size()))
-    throw Error(Str() << "part " << part << " is not in the plan (0.." << plan.parts.size() - 1
-                      << ")",
-                plan_dir + "/plan.json", "parts");
+    throw Error(
+        Str() << "part " << part << " is not in the plan (0.." << plan.parts.size() - 1 << ")",
+        plan_dir + "/plan.json", "parts");
   const PlanPart& pp = plan.parts[part];
   const std::string dir = PlanPartDir(plan_dir, part);
   fs::create_directories(dir);

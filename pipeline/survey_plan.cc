@@ -71,7 +71,7 @@ std::vector<Eigen::Vector3d> GroundCorners(const Camera& cam, const Rigid3d& cam
   if (!(height > 0)) return out;
   const double w = cam.width - 1, h = cam.height - 1;
   for (const Eigen::Vector2d& px : {Eigen::Vector2d(0, 0), Eigen::Vector2d(w, 0),
-                                   Eigen::Vector2d(w, h), Eigen::Vector2d(0, h)}) {
+                                    Eigen::Vector2d(w, h), Eigen::Vector2d(0, h)}) {
     const Eigen::Vector3d ray = world_from_cam.rotation * cam.CamFromImg(px);
     if (!(ray.z() < -1e-9)) return {};
     Eigen::Vector3d p = c + (ground_up_m - c.z()) / ray.z() * ray;
@@ -133,8 +133,10 @@ bool SurveyPlanOptions::Check(std::string* error) const {
     return fail("give either a part size (max images) or a number of parts, not both or none");
   if (max_images_per_part < 0 || num_parts < 0) return fail("part counts must be >= 0");
   if (max_images_per_part > 0 && max_images_per_part < 2) return fail("max images must be >= 2");
-  if (!std::isfinite(overlap_m) || overlap_m > 1e5) return fail("overlap must be finite, <= 100 km");
-  if (!std::isfinite(resolution_m) || resolution_m > 100 || (resolution_m > 0 && resolution_m < 1e-4))
+  if (!std::isfinite(overlap_m) || overlap_m > 1e5)
+    return fail("overlap must be finite, <= 100 km");
+  if (!std::isfinite(resolution_m) || resolution_m > 100 ||
+      (resolution_m > 0 && resolution_m < 1e-4))
     return fail("resolution must be in [0.1 mm, 100 m] (or <= 0 for auto)");
   if (tile_size_px < 64 || tile_size_px % 16 != 0 || tile_size_px > 4096)
     return fail("tile size must be a multiple of 16 in [64, 4096]");
@@ -148,8 +150,8 @@ std::string SurveyPlanSummary::BriefReport() const {
   return Str() << plan.num_images << " images in " << plan.parts.size() << " parts (largest "
                << max_part_images << " images, overlap " << plan.overlap_m << " m, footprint "
                << plan.footprint_m << " m); grid " << g.width_px << "x" << g.height_px << " px at "
-               << g.resolution_m << " m/px, EPSG:" << g.epsg << ", " << g.num_tiles() << " tiles of "
-               << g.tile_size_px << " px";
+               << g.resolution_m << " m/px, EPSG:" << g.epsg << ", " << g.num_tiles()
+               << " tiles of " << g.tile_size_px << " px";
 }
 
 SplitResult SplitPositions(const std::vector<std::array<double, 2>>& positions_m,
@@ -183,8 +185,8 @@ SplitResult ChooseSplit(const SurveyPlanOptions& options,
   const int n = static_cast<int>(pos.size());
   if (options.num_parts > 0) {
     if (options.num_parts > n)
-      throw Error(Str() << "only " << n << " images with a GNSS position for "
-                        << options.num_parts << " parts",
+      throw Error(Str() << "only " << n << " images with a GNSS position for " << options.num_parts
+                        << " parts",
                   frames_dir, "--parts");
     return SplitPositions(pos, names, options.num_parts, overlap_m);
   }
@@ -224,7 +226,8 @@ SurveyPlanSummary PlanSurvey(const SurveyPlanOptions& options, const std::string
   SurveyPlanSummary summary;
   SurveyPlan& plan = summary.plan;
   plan.frames_dir = fs::absolute(frames_dir).lexically_normal().string();
-  plan.gnss_path = options.input.gnss_path.empty() ? "" : fs::absolute(options.input.gnss_path).string();
+  plan.gnss_path =
+      options.input.gnss_path.empty() ? "" : fs::absolute(options.input.gnss_path).string();
   plan.camera_path =
       options.input.camera_path.empty() ? "" : fs::absolute(options.input.camera_path).string();
   plan.footprint_m = fp.footprint_m;
@@ -238,7 +241,8 @@ SurveyPlanSummary PlanSurvey(const SurveyPlanOptions& options, const std::string
   g.tile_size_px = options.tile_size_px;
   g.resolution_m = options.resolution_m > 0 ? options.resolution_m : fp.gsd_m;
   if (!(g.resolution_m > 0)) throw Error("resolution auto: no GSD could be computed", frames_dir);
-  const double margin = options.extent_margin_m >= 0 ? options.extent_margin_m : 0.1 * fp.footprint_m;
+  const double margin =
+      options.extent_margin_m >= 0 ? options.extent_margin_m : 0.1 * fp.footprint_m;
   const double res = g.resolution_m;
   g.x0_m = std::floor((fp.lo_utm.x() - margin) / res) * res;
   g.y0_m = std::ceil((fp.hi_utm.y() + margin) / res) * res;
@@ -287,26 +291,25 @@ void WriteSurveyPlan(const SurveyPlan& plan, const std::string& plan_dir) {
                      {"num_core_images", p.num_core_images},
                      {"num_images", p.images.size()},
                      {"images", "parts/" + std::to_string(p.index) + "/images.txt"}});
-  const nlohmann::json j = {
-      {"format", "evortho-plan"},
-      {"version", SurveyPlan::kFormatVersion},
-      {"frames_dir", plan.frames_dir},
-      {"gnss_path", plan.gnss_path},
-      {"camera_path", plan.camera_path},
-      {"num_images", plan.num_images},
-      {"footprint_m", plan.footprint_m},
-      {"overlap_m", plan.overlap_m},
-      {"grid",
-       {{"epsg", g.epsg},
-        {"x0_m", g.x0_m},
-        {"y0_m", g.y0_m},
-        {"resolution_m", g.resolution_m},
-        {"width_px", g.width_px},
-        {"height_px", g.height_px},
-        {"tile_size_px", g.tile_size_px},
-        {"tiles_x", g.tiles_x()},
-        {"tiles_y", g.tiles_y()}}},
-      {"parts", parts}};
+  const nlohmann::json j = {{"format", "evortho-plan"},
+                            {"version", SurveyPlan::kFormatVersion},
+                            {"frames_dir", plan.frames_dir},
+                            {"gnss_path", plan.gnss_path},
+                            {"camera_path", plan.camera_path},
+                            {"num_images", plan.num_images},
+                            {"footprint_m", plan.footprint_m},
+                            {"overlap_m", plan.overlap_m},
+                            {"grid",
+                             {{"epsg", g.epsg},
+                              {"x0_m", g.x0_m},
+                              {"y0_m", g.y0_m},
+                              {"resolution_m", g.resolution_m},
+                              {"width_px", g.width_px},
+                              {"height_px", g.height_px},
+                              {"tile_size_px", g.tile_size_px},
+                              {"tiles_x", g.tiles_x()},
+                              {"tiles_y", g.tiles_y()}}},
+                            {"parts", parts}};
   const std::string text = j.dump(1) + "\n";
   const std::string path = plan_dir + "/plan.json";
   // A different plan makes what the steps wrote for the old one stale.
@@ -332,7 +335,8 @@ void WriteSurveyPlan(const SurveyPlan& plan, const std::string& plan_dir) {
 namespace {
 
 template <typename T>
-T Field(const nlohmann::json& j, const char* key, const std::string& path, const std::string& where) {
+T Field(const nlohmann::json& j, const char* key, const std::string& path,
+        const std::string& where) {
   const std::string field = where.empty() ? key : where + "." + key;
   if (!j.is_object() || !j.contains(key)) throw Error("missing field", path, field);
   try {
@@ -396,7 +400,8 @@ SurveyPlan ReadSurveyPlan(const std::string& plan_dir) {
     p.index = Field<int>(pj[k], "index", path, where);
     if (p.index != static_cast<int>(k)) throw Error("parts out of order", path, where + ".index");
     const nlohmann::json core = Field<nlohmann::json>(pj[k], "core_m", path, where);
-    if (!core.is_array() || core.size() != 4) throw Error("needs 4 values", path, where + ".core_m");
+    if (!core.is_array() || core.size() != 4)
+      throw Error("needs 4 values", path, where + ".core_m");
     for (int i = 0; i < 4; ++i) {
       if (core[i].is_null()) continue;  // an outside side: infinite
       if (!core[i].is_number()) throw Error("not a number", path, where + ".core_m");

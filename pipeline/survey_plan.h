@@ -65,10 +65,9 @@ struct PlanPart {
   int index = 0;
   // Core rectangle in the grid's UTM (min E, min N, max E, max N); sides on
   // the outside of the survey are infinite (no neighbour there).
-  std::array<double, 4> core_m = {-std::numeric_limits<double>::infinity(),
-                                  -std::numeric_limits<double>::infinity(),
-                                  std::numeric_limits<double>::infinity(),
-                                  std::numeric_limits<double>::infinity()};
+  std::array<double, 4> core_m = {
+      -std::numeric_limits<double>::infinity(), -std::numeric_limits<double>::infinity(),
+      std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity()};
   int num_core_images = 0;
   std::vector<std::string> images;  // file names, sorted, overlap included
 };

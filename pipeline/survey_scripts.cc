@@ -77,25 +77,25 @@ SlurmScriptSummary WriteSlurmScripts(const SlurmScriptOptions& options,
                     fs::perm_options::add);
     s.files.push_back(s.dir + "/" + name);
   };
-  write("parts.sbatch", Header("evortho-part", "0-" + std::to_string(parts - 1),
-                               options.part_cpus, options.part_mem_mb, options.part_time_min,
-                               logs + "part-%a.log", options.partition) +
+  write("parts.sbatch", Header("evortho-part", "0-" + std::to_string(parts - 1), options.part_cpus,
+                               options.part_mem_mb, options.part_time_min, logs + "part-%a.log",
+                               options.partition) +
                             "exec " + exe + " --threads \"${SLURM_CPUS_PER_TASK:-1}\" build-part " +
                             pq + " \"$SLURM_ARRAY_TASK_ID\"\n");
   write("balance.sbatch", Header("evortho-balance", "", 1, options.tile_mem_mb,
                                  options.tile_time_min, logs + "balance.log", options.partition) +
                               "exec " + exe + " --threads 1 balance " + pq + "\n");
-  write("tiles.sbatch",
-        Header("evortho-tiles", "0-" + std::to_string(s.tile_tasks - 1), 1, options.tile_mem_mb,
-               options.tile_time_min, logs + "tiles-%a.log", options.partition) +
-            (Str() << "first=$((SLURM_ARRAY_TASK_ID * " << options.tiles_per_task << "))\n"
-                   << "last=$((first + " << options.tiles_per_task - 1 << "))\n"
-                   << "if [ \"$last\" -gt " << tiles - 1 << " ]; then last=" << tiles - 1
-                   << "; fi\n")
-                .str() +
-            "exec " + exe + " --threads 1 merge-tile " + pq + " $(seq \"$first\" \"$last\")\n");
-  write("finish.sbatch", Header("evortho-finish", "", 1, options.tile_mem_mb,
-                                options.part_time_min, logs + "finish.log", options.partition) +
+  write(
+      "tiles.sbatch",
+      Header("evortho-tiles", "0-" + std::to_string(s.tile_tasks - 1), 1, options.tile_mem_mb,
+             options.tile_time_min, logs + "tiles-%a.log", options.partition) +
+          (Str() << "first=$((SLURM_ARRAY_TASK_ID * " << options.tiles_per_task << "))\n"
+                 << "last=$((first + " << options.tiles_per_task - 1 << "))\n"
+                 << "if [ \"$last\" -gt " << tiles - 1 << " ]; then last=" << tiles - 1 << "; fi\n")
+              .str() +
+          "exec " + exe + " --threads 1 merge-tile " + pq + " $(seq \"$first\" \"$last\")\n");
+  write("finish.sbatch", Header("evortho-finish", "", 1, options.tile_mem_mb, options.part_time_min,
+                                logs + "finish.log", options.partition) +
                              "exec " + exe + " --threads 1 finish " + pq + " -o " +
                              Quote(fs::absolute(options.output_path).string()) + "\n");
   write("submit.sh",

@@ -106,7 +106,8 @@ int RunPlan(const RunPlanArgs& a) {
   const int groups = std::min(n, a.jobs);
   std::vector<Task> tiles;
   for (int g = 0; g < groups; ++g) {
-    Task t{{"--threads", "1", "merge-tile", a.plan_dir}, logs + "/tiles-" + std::to_string(g) + ".log"};
+    Task t{{"--threads", "1", "merge-tile", a.plan_dir},
+           logs + "/tiles-" + std::to_string(g) + ".log"};
     for (int i = g * n / groups; i < (g + 1) * n / groups; ++i) t.args.push_back(std::to_string(i));
     tiles.push_back(t);
   }

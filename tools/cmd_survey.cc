@@ -36,8 +36,7 @@ double ParseResolution(const std::string& text) {
 }
 
 void BindSlurmOptions(OptionBinder& bind, SlurmScriptOptions* o) {
-  bind.Value("--part-cpus", &o->part_cpus, "Slurm: CPUs per part task")
-      ->check(CLI::Range(1, 1024));
+  bind.Value("--part-cpus", &o->part_cpus, "Slurm: CPUs per part task")->check(CLI::Range(1, 1024));
   bind.Value("--part-mem-mb", &o->part_mem_mb, "Slurm: memory per part task (MB)")
       ->check(CLI::Range(64, 1 << 24));
   bind.Value("--part-time-min", &o->part_time_min, "Slurm: time limit per part task (min)")
@@ -121,8 +120,8 @@ Command AddBuildPartCommand(CLI::App& parent) {
   auto a = std::make_shared<BuildPartArgs>();
   BuildOptions& o = a->options.build;
   Command cmd;
-  cmd.app = parent.add_subcommand(
-      "build-part", "build part K of a plan onto the plan's grid (PLAN/parts/K/)");
+  cmd.app = parent.add_subcommand("build-part",
+                                  "build part K of a plan onto the plan's grid (PLAN/parts/K/)");
   CLI::App* app = cmd.app;
   OptionBinder bind(app);
   app->add_option("plan", a->plan_dir, "plan folder")->required();
@@ -145,8 +144,8 @@ Command AddBalanceCommand(CLI::App& parent) {
   auto plan_dir = std::make_shared<std::string>();
   auto options = std::make_shared<PartGainsOptions>();
   Command cmd;
-  cmd.app = parent.add_subcommand(
-      "balance", "solve one gain per part and channel from the parts' overlaps");
+  cmd.app = parent.add_subcommand("balance",
+                                  "solve one gain per part and channel from the parts' overlaps");
   OptionBinder bind(cmd.app);
   cmd.app->add_option("plan", *plan_dir, "plan folder")->required();
   bind.Value("--sample-step", &options->sample_step_px, "sample every N-th overlap pixel")
@@ -203,8 +202,8 @@ struct FinishArgs {
 Command AddFinishCommand(CLI::App& parent) {
   auto a = std::make_shared<FinishArgs>();
   Command cmd;
-  cmd.app = parent.add_subcommand(
-      "finish", "write the merged tiles as one GeoTIFF and PLAN/survey.json");
+  cmd.app =
+      parent.add_subcommand("finish", "write the merged tiles as one GeoTIFF and PLAN/survey.json");
   CLI::App* app = cmd.app;
   OptionBinder bind(app);
   app->add_option("plan", a->plan_dir, "plan folder")->required();
@@ -242,8 +241,8 @@ Command AddSlurmScriptCommand(CLI::App& parent) {
     so.evortho_path = SelfExecutable();
     so.output_path = mosaic->empty() ? *plan_dir + "/mosaic.tif" : *mosaic;
     const SlurmScriptSummary s = WriteSlurmScripts(so, *plan_dir);
-    std::printf("slurm: %s/submit.sh (%d part tasks, %d tile tasks)\n", s.dir.c_str(),
-                s.part_tasks, s.tile_tasks);
+    std::printf("slurm: %s/submit.sh (%d part tasks, %d tile tasks)\n", s.dir.c_str(), s.part_tasks,
+                s.tile_tasks);
     return 0;
   };
   return cmd;
@@ -252,8 +251,8 @@ Command AddSlurmScriptCommand(CLI::App& parent) {
 }  // namespace
 
 std::vector<Command> AddSurveyCommands(CLI::App& parent) {
-  return {AddPlanCommand(parent),  AddBuildPartCommand(parent),   AddBalanceCommand(parent),
-          AddMergeTileCommand(parent), AddFinishCommand(parent), AddSlurmScriptCommand(parent),
+  return {AddPlanCommand(parent),      AddBuildPartCommand(parent), AddBalanceCommand(parent),
+          AddMergeTileCommand(parent), AddFinishCommand(parent),    AddSlurmScriptCommand(parent),
           AddRunPlanCommand(parent)};
 }
 

@@ -16,3 +16,8 @@ evortho_test(resume_test resume_test.cc LIBS evortho_repro_build nlohmann_json::
 # Split-merge survey: plan, parts, balance, merge, finish, local runner (issue 17).
 evortho_test(survey_test survey_test.cc
   LIBS evortho_pipeline evortho_sim evortho_eval evortho_io opencv_imgproc)
+# The same through a real one-node Slurm cluster (skipped without slurm-wlm
+# and munge, or when not root).
+add_test(NAME SlurmE2e.SplitMergeSurvey
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/slurm_test.sh $<TARGET_FILE:evortho> ${PROJECT_SOURCE_DIR})
+set_tests_properties(SlurmE2e.SplitMergeSurvey PROPERTIES LABELS slow SKIP_RETURN_CODE 77 TIMEOUT 900)

@@ -85,8 +85,7 @@ class SurveyE2eTest : public ::testing::Test {
     bo.input.camera_path = g->camera;
     bo.ortho.tile_size = po.tile_size_px;
     const PlanGrid& pg = g->plan.plan.grid;
-    bo.ortho.imposed_grid = {pg.epsg, pg.x0_m, pg.y0_m, pg.resolution_m, pg.width_px,
-                             pg.height_px};
+    bo.ortho.imposed_grid = {pg.epsg, pg.x0_m, pg.y0_m, pg.resolution_m, pg.width_px, pg.height_px};
     bo.write_report = false;
     g->single = g->dir.Join("single.tif");
     bo.work_dir = g->dir.Join("single.work");
@@ -102,11 +101,13 @@ class SurveyE2eTest : public ::testing::Test {
 cv::Mat OnPlanGrid(const std::string& path, const PlanGrid& grid) {
   const GeoRaster r = GeoRaster::Open(path);
   const RasterInfo& info = r.info();
-  const int col = static_cast<int>(std::lround((info.geotransform[0] - grid.x0_m) / grid.resolution_m));
-  const int row = static_cast<int>(std::lround((grid.y0_m - info.geotransform[3]) / grid.resolution_m));
+  const int col =
+      static_cast<int>(std::lround((info.geotransform[0] - grid.x0_m) / grid.resolution_m));
+  const int row =
+      static_cast<int>(std::lround((grid.y0_m - info.geotransform[3]) / grid.resolution_m));
   cv::Mat out(grid.height_px, grid.width_px, CV_8UC4, cv::Scalar::all(0));
-  const cv::Rect rect = cv::Rect(col, row, info.width, info.height) &
-                        cv::Rect(0, 0, grid.width_px, grid.height_px);
+  const cv::Rect rect =
+      cv::Rect(col, row, info.width, info.height) & cv::Rect(0, 0, grid.width_px, grid.height_px);
   r.ReadAll()(rect - cv::Point(col, row)).copyTo(out(rect));
   return out;
 }
@@ -133,7 +134,8 @@ TEST_F(SurveyE2eTest, PlanSplitsWithOverlapAndIsDeterministic) {
   ASSERT_EQ(p.parts.size(), 2u);
   EXPECT_EQ(p.parts[0].num_core_images + p.parts[1].num_core_images, p.num_images);
   // The overlap adds the other side's images near the cut to both parts.
-  for (const PlanPart& part : p.parts) EXPECT_GT(static_cast<int>(part.images.size()), part.num_core_images);
+  for (const PlanPart& part : p.parts)
+    EXPECT_GT(static_cast<int>(part.images.size()), part.num_core_images);
   EXPECT_LT(static_cast<int>(p.parts[0].images.size()), p.num_images);
   // Planned again: byte-identical files.
   const std::string again = g->dir.Join("plan_again");
@@ -204,8 +206,10 @@ TEST_F(SurveyE2eTest, MergedMosaicIsOnTheGridCoversTheUnionAndMatchesTheTruth) {
   const int covered_merged = cv::countNonZero(m[3]), covered_single = cv::countNonZero(s[3]);
   EXPECT_GE(covered_merged, 0.98 * covered_single);
 
-  const EvalSummary em = EvaluateFiles(EvalOptions(), g->merged, g->dir.Join("seq/truth/world.tif"));
-  const EvalSummary es = EvaluateFiles(EvalOptions(), g->single, g->dir.Join("seq/truth/world.tif"));
+  const EvalSummary em =
+      EvaluateFiles(EvalOptions(), g->merged, g->dir.Join("seq/truth/world.tif"));
+  const EvalSummary es =
+      EvaluateFiles(EvalOptions(), g->single, g->dir.Join("seq/truth/world.tif"));
   ASSERT_TRUE(em.ok()) << em.reason;
   ASSERT_TRUE(es.ok()) << es.reason;
   ASSERT_GT(em.shifts.patches_used, 5);
@@ -239,7 +243,7 @@ TEST_F(SurveyE2eTest, NoSeamStepAgainstTheSingleBuild) {
   std::printf("merged vs single: PSNR %.2f dB over %lld px, %.2f dB over %lld px at the cut\n",
               psnr_all, static_cast<long long>(n_all), psnr_band, static_cast<long long>(n_band));
   ASSERT_GT(n_band, 1000);
-  EXPECT_GT(psnr_all, 20.0);
+  EXPECT_GT(psnr_all, 30.0);  // 42 dB measured: the same frames, other poses
   EXPECT_GT(psnr_band, psnr_all - 3.0);
 }
 
@@ -260,8 +264,8 @@ TEST_F(SurveyE2eTest, LocalRunnerAndSlurmScriptsRunTheSameSteps) {
   // the same pixels as the library calls above.
   const std::string out = g->dir.Join("run_plan.tif");
   std::string log;
-  ASSERT_EQ(testing::RunCommand(testing::CliPath() + " -q run-plan " + g->plan_dir + " -j 2 --mosaic " +
-                                    out + " 2>&1",
+  ASSERT_EQ(testing::RunCommand(testing::CliPath() + " -q run-plan " + g->plan_dir +
+                                    " -j 2 --mosaic " + out + " 2>&1",
                                 &log),
             0)
       << log;
@@ -276,7 +280,8 @@ TEST_F(SurveyE2eTest, LocalRunnerAndSlurmScriptsRunTheSameSteps) {
   const SlurmScriptSummary s = WriteSlurmScripts(so, g->plan_dir);
   EXPECT_EQ(s.part_tasks, 2);
   EXPECT_EQ(s.tile_tasks, (g->plan.plan.grid.num_tiles() + 3) / 4);
-  for (const std::string& f : s.files) EXPECT_EQ(testing::RunCommand("bash -n '" + f + "'"), 0) << f;
+  for (const std::string& f : s.files)
+    EXPECT_EQ(testing::RunCommand("bash -n '" + f + "'"), 0) << f;
   const std::string parts = testing::ReadTextFile(s.dir + "/parts.sbatch");
   EXPECT_NE(parts.find("#SBATCH --array=0-1"), std::string::npos);
   EXPECT_NE(parts.find("build-part"), std::string::npos);

@@ -43,8 +43,8 @@ TEST(SplitPositionsTest, CoresTileThePointsAndCutTheLongerAxisFirst) {
   for (size_t i = 0; i < pos.size(); ++i) {
     int count = 0;
     for (size_t k = 0; k < 2; ++k) {
-      const bool member = std::binary_search(r.members[k].begin(), r.members[k].end(),
-                                             static_cast<int>(i));
+      const bool member =
+          std::binary_search(r.members[k].begin(), r.members[k].end(), static_cast<int>(i));
       EXPECT_EQ(member, InBox(pos[i], r.cores[k])) << i;
       count += member;
     }
