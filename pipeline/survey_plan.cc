@@ -130,7 +130,9 @@ bool SurveyPlanOptions::Check(std::string* error) const {
     return false;
   };
   if ((max_images_per_part > 0) == (num_parts > 0))
-    return fail("give either a part size (max images) or a number of parts, not both or none");
+    return fail(
+        "give either a part size (--max-images) or a number of parts (--parts), not both or "
+        "none");
   if (max_images_per_part < 0 || num_parts < 0) return fail("part counts must be >= 0");
   if (max_images_per_part > 0 && max_images_per_part < 2) return fail("max images must be >= 2");
   if (!std::isfinite(overlap_m) || overlap_m > 1e5)
