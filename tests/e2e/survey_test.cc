@@ -259,6 +259,29 @@ TEST_F(SurveyE2eTest, FinishReportsPartsAndSharedImages) {
   EXPECT_LE(g->gains.max_step_after, g->gains.max_step_before + 1e-9);
 }
 
+TEST_F(SurveyE2eTest, CliErrorsAreOneLineNamingTheOptionOrFile) {
+  const std::string cli = testing::CliPath();
+  std::string out;
+  EXPECT_EQ(testing::RunCommand(cli + " plan " + g->frames + " --gnss " + g->gnss + " -o " +
+                                    g->dir.Join("p_none") + " 2>&1",
+                                &out),
+            1);
+  EXPECT_NE(out.find("--max-images"), std::string::npos) << out;
+  EXPECT_EQ(testing::RunCommand(cli + " build-part " + g->plan_dir + " 7 2>&1", &out), 1);
+  EXPECT_NE(out.find("part 7 is not in the plan"), std::string::npos) << out;
+  EXPECT_NE(out.find("plan.json"), std::string::npos) << out;
+  // A plan whose tiles were never merged: finish names the first one.
+  const std::string fresh = g->dir.Join("fresh_plan");
+  PlanSurvey(g->plan_options, g->frames, fresh);
+  EXPECT_EQ(
+      testing::RunCommand(cli + " finish " + fresh + " -o " + g->dir.Join("f.tif") + " 2>&1", &out),
+      1);
+  EXPECT_NE(out.find("tile 0 is not merged"), std::string::npos) << out;
+  EXPECT_EQ(testing::RunCommand(cli + " merge-tile " + fresh + " 0 2>&1", &out), 1);
+  EXPECT_NE(out.find("part 0 is not built"), std::string::npos) << out;
+  EXPECT_FALSE(fs::exists(g->dir.Join("f.tif")));
+}
+
 TEST_F(SurveyE2eTest, LocalRunnerAndSlurmScriptsRunTheSameSteps) {
   // run-plan skips the built parts and redoes balance, tiles and finish:
   // the same pixels as the library calls above.
