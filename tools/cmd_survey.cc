@@ -92,6 +92,12 @@ Command AddPlanCommand(CLI::App& parent) {
   cmd.run = [a]() {
     SurveyPlanOptions o = a->options;
     o.resolution_m = ParseResolution(a->resolution);
+    // The plan folder is rewritten (parts/, tiles/ of an older plan removed):
+    // never the frames folder or inside it.
+    OutputPathOptions po;
+    po.input_folders = {a->frames_dir};
+    po.input_files = {o.input.gnss_path, o.input.camera_path};
+    CheckOutputFolder(a->plan_dir, "-o", po, {"parts", "tiles", "slurm", "logs"});
     const SurveyPlanSummary s = PlanSurvey(o, a->frames_dir, a->plan_dir);
     std::printf("plan: %s\n  %s\n", s.plan_path.c_str(), s.BriefReport().c_str());
     for (const PlanPart& p : s.plan.parts)

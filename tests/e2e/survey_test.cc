@@ -71,6 +71,12 @@ class SurveyE2eTest : public ::testing::Test {
     po.input.camera_path = g->camera;
     g->plan_dir = g->dir.Join("plan");
     g->plan = PlanSurvey(po, g->frames, g->plan_dir);
+  }
+  // Parts, balance, tiles, finish and the single build, once per process
+  // (ctest runs each test in its own: only the tests that need them pay).
+  static void EnsureBuilt() {
+    if (!g->parts.empty()) return;
+    const SurveyPlanOptions& po = g->plan_options;
     for (int k = 0; k < 2; ++k)
       g->parts.push_back(BuildSurveyPart(SurveyPartOptions(), g->plan_dir, k));
     g->gains = BalanceParts(PartGainsOptions(), g->plan_dir);
@@ -172,7 +178,7 @@ TEST_F(SurveyE2eTest, PlanEdgeCasesAreClearErrors) {
   EXPECT_THROW(PlanSurvey(o, bare, g->dir.Join("bare_plan")), Error);
 }
 
-TEST_F(SurveyE2eTest, PartsAreBuiltOnThePlanGrid) {
+void CheckPartsAreBuiltOnThePlanGrid() {
   const PlanGrid& grid = g->plan.plan.grid;
   for (const SurveyPartSummary& s : g->parts) {
     EXPECT_EQ(s.build.mode_used, "sfm");
@@ -191,7 +197,7 @@ TEST_F(SurveyE2eTest, PartsAreBuiltOnThePlanGrid) {
   }
 }
 
-TEST_F(SurveyE2eTest, MergedMosaicIsOnTheGridCoversTheUnionAndMatchesTheTruth) {
+void CheckMergedMosaicIsOnTheGridCoversTheUnionAndMatchesTheTruth() {
   const PlanGrid& grid = g->plan.plan.grid;
   const RasterInfo info = ReadRasterInfo(g->merged);
   EXPECT_EQ(info.width, grid.width_px);
@@ -221,7 +227,7 @@ TEST_F(SurveyE2eTest, MergedMosaicIsOnTheGridCoversTheUnionAndMatchesTheTruth) {
   EXPECT_GT(em.metrics.psnr_gray_db, es.metrics.psnr_gray_db - 1.0);
 }
 
-TEST_F(SurveyE2eTest, NoSeamStepAgainstTheSingleBuild) {
+void CheckNoSeamStepAgainstTheSingleBuild() {
   const PlanGrid& grid = g->plan.plan.grid;
   const cv::Mat merged = OnPlanGrid(g->merged, grid), single = OnPlanGrid(g->single, grid);
   // The band of the cross-fade around the parts' common core border.
@@ -247,7 +253,7 @@ TEST_F(SurveyE2eTest, NoSeamStepAgainstTheSingleBuild) {
   EXPECT_GT(psnr_band, psnr_all - 3.0);
 }
 
-TEST_F(SurveyE2eTest, FinishReportsPartsAndSharedImages) {
+void CheckFinishReportsPartsAndSharedImages() {
   const FinishSummary& f = g->finish;
   ASSERT_EQ(f.parts.size(), 2u);
   for (const PartReport& p : f.parts) EXPECT_GT(p.images_registered, 0);
@@ -259,6 +265,14 @@ TEST_F(SurveyE2eTest, FinishReportsPartsAndSharedImages) {
   EXPECT_LE(g->gains.max_step_after, g->gains.max_step_before + 1e-9);
 }
 
+TEST_F(SurveyE2eTest, PartsMergeOntoThePlanGridLikeTheSingleBuild) {
+  EnsureBuilt();
+  CheckPartsAreBuiltOnThePlanGrid();
+  CheckMergedMosaicIsOnTheGridCoversTheUnionAndMatchesTheTruth();
+  CheckNoSeamStepAgainstTheSingleBuild();
+  CheckFinishReportsPartsAndSharedImages();
+}
+
 TEST_F(SurveyE2eTest, CliErrorsAreOneLineNamingTheOptionOrFile) {
   const std::string cli = testing::CliPath();
   std::string out;
@@ -267,6 +281,13 @@ TEST_F(SurveyE2eTest, CliErrorsAreOneLineNamingTheOptionOrFile) {
                                 &out),
             1);
   EXPECT_NE(out.find("--max-images"), std::string::npos) << out;
+  // Never a plan folder inside the frames folder (the plan rewrites its folder).
+  EXPECT_EQ(testing::RunCommand(cli + " plan " + g->frames + " --gnss " + g->gnss +
+                                    " --parts 2 -o " + g->frames + "/plan 2>&1",
+                                &out),
+            1);
+  EXPECT_NE(out.find("-o"), std::string::npos) << out;
+  EXPECT_FALSE(fs::exists(g->frames + "/plan"));
   EXPECT_EQ(testing::RunCommand(cli + " build-part " + g->plan_dir + " 7 2>&1", &out), 1);
   EXPECT_NE(out.find("part 7 is not in the plan"), std::string::npos) << out;
   EXPECT_NE(out.find("plan.json"), std::string::npos) << out;
@@ -283,6 +304,7 @@ TEST_F(SurveyE2eTest, CliErrorsAreOneLineNamingTheOptionOrFile) {
 }
 
 TEST_F(SurveyE2eTest, LocalRunnerAndSlurmScriptsRunTheSameSteps) {
+  EnsureBuilt();
   // run-plan skips the built parts and redoes balance, tiles and finish:
   // the same pixels as the library calls above.
   const std::string out = g->dir.Join("run_plan.tif");
