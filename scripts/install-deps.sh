@@ -10,6 +10,7 @@ PACKAGES=(
   libtiff-dev libzstd-dev liblz4-dev
   python3-numpy python3-h5py python3-skimage
   clang libclang-rt-14-dev libomp-dev  # scripts/fuzz.sh: libFuzzer, ASan/UBSan, OpenMP for clang
+  slurm-wlm munge  # tests/e2e/slurm_test.sh: a one-node Slurm (scripts/slurm_local.sh)
 )
 missing=()
 for p in "${PACKAGES[@]}"; do
