@@ -12,6 +12,7 @@ evortho_library(evortho_ortho ortho
   seams.cc
   surface.cc
   tile_stream.cc
+  view_gsd.cc
   visibility.cc
 )
 target_link_libraries(evortho_ortho PUBLIC evortho_sfm evortho_io evortho_core

@@ -19,6 +19,7 @@
 #include "ortho/orthomosaic.h"
 #include "ortho/seams.h"
 #include "ortho/surface.h"
+#include "ortho/view_gsd.h"
 #include "ortho/visibility.h"
 
 namespace evortho::ortho_internal {
@@ -58,6 +59,10 @@ struct FrameInfo {
   // DSM occlusion test (not owned; nullptr = none, as for planes):
   // ProjectRegion treats cells hidden from `center` as not seen.
   const DsmOcclusion* occlusion = nullptr;
+  // View score weight of -ln(local GSD) and the GSD cap (m): cells where the
+  // frame is coarser are not seen (ortho/view_gsd.h). Set by BuildOrthomosaic.
+  double gsd_weight = 0;
+  double max_gsd_m = std::numeric_limits<double>::infinity();
   std::vector<Eigen::Vector3d> footprint_enu;  // on the main plane
   Eigen::Vector2d utm_min = Eigen::Vector2d::Constant(std::numeric_limits<double>::infinity());
   Eigen::Vector2d utm_max = Eigen::Vector2d::Constant(-std::numeric_limits<double>::infinity());
@@ -110,10 +115,17 @@ std::vector<Eigen::Vector3d> FootprintOnPlane(const Camera& cam, const Rigid3d& 
                                               double plane_up_m, double max_range_factor);
 
 // Projects world points (x, y, z per pixel) into frame `f`: image coordinates
-// (-1 where not seen at least border_px inside the image) and the view score
-// (higher is better; -1e30 where not seen).
+// (-1 where not seen at least border_px inside the image, hidden, or coarser
+// than f.max_gsd_m) and the view score (higher is better; -1e30 where not
+// seen). With `gsd_m`: the local GSD (m, CV_32F) wherever the point falls in
+// the image, also where the cap removed it; 0 elsewhere.
 void ProjectRegion(const FrameInfo& f, const cv::Mat& x, const cv::Mat& y, const cv::Mat& z,
-                   int border_px, cv::Mat* map_x, cv::Mat* map_y, cv::Mat* score);
+                   int border_px, cv::Mat* map_x, cv::Mat* map_y, cv::Mat* score,
+                   cv::Mat* gsd_m = nullptr);
+
+// Local GSD (m) of frame `f` at world point `point`, whose camera
+// coordinates are `point_in_cam` (ortho/view_gsd.h).
+double LocalGsd(const FrameInfo& f, const Eigen::Vector3d& point_in_cam);
 
 // Overlap statistics of every frame pair on a coarse copy of the grid
 // (at most options.max_cells cells), for the exposure solver. With `bins`,
@@ -190,7 +202,30 @@ void WriteSeamlinesGeoJson(const std::string& path, const OrthoGrid& grid, const
 // `region` gives the grid position of the arrays.
 void ProjectRegionSmooth(const FrameInfo& f, const cv::Rect& region, const cv::Mat& x,
                          const cv::Mat& y, const cv::Mat& z, int border_px, cv::Mat* map_x,
-                         cv::Mat* map_y, cv::Mat* score);
+                         cv::Mat* map_y, cv::Mat* score, cv::Mat* gsd_m = nullptr);
+
+// The sharpest view's local GSD on a coarse copy of the grid (frames
+// uncapped): the area seen and the area a cap removes.
+struct ViewGsdField {
+  int factor = 1;   // output px per coarse cell
+  cv::Mat min_gsd;  // CV_32F, m; 0 where no frame sees the cell
+};
+ViewGsdField MeasureViewGsd(const OrthoGrid& grid, const Surface& surface,
+                            const std::vector<FrameInfo>& frames, int max_cells, int num_threads);
+// Local GSD (m) of frame `f` at its image centre on z = plane_up_m; NaN
+// when the centre ray misses the plane.
+double FrameCentreGsd(const FrameInfo& f, double plane_up_m);
+// Reference GSD (median of FrameCentreGsd), cap and the areas seen and
+// removed on the field; `summary` gets them.
+void SummarizeViewGsd(const ViewGsdOptions& options, const OrthoGrid& grid,
+                      const std::vector<FrameInfo>& frames, double plane_up_m,
+                      const ViewGsdField& field, ViewGsdSummary* summary);
+// Step 3b (ortho/view_gsd.cc): GSD weight and cap set on the frames
+// (summary->view_gsd); with options.view_gsd.crop_to_cap the grid shrinks to
+// the cells left and frames outside it are dropped.
+void SelectViewsByGsd(const OrthoOptions& options, const Scene& scene, const Surface& surface,
+                      int num_threads, OrthoGrid* grid, std::vector<FrameInfo>* frames,
+                      OrthoSummary* summary);
 
 // Renders output tiles: geometry, view selection, sampling, blending.
 class TileRenderer {
@@ -198,8 +233,13 @@ class TileRenderer {
   TileRenderer(const OrthoGrid& grid, const Surface& surface, const std::vector<FrameInfo>& frames,
                ImageCache& cache, const OrthoOptions& options, int out_channels);
   // The 8-bit tile (colour/gray + alpha) and its number of covered pixels;
-  // optionally the source of every pixel (frame index + 1, 0 = none).
-  cv::Mat Render(const cv::Rect& tile, int64_t* covered, cv::Mat* labels = nullptr) const;
+  // optionally the source of every pixel (frame index + 1, 0 = none) and the
+  // number of covered pixels whose source view is coarser than the
+  // SetCoarseGsd threshold.
+  cv::Mat Render(const cv::Rect& tile, int64_t* covered, cv::Mat* labels = nullptr,
+                 int64_t* coarse_source = nullptr) const;
+  // Local GSD (m) above which a source view counts as coarse (0 = none).
+  void SetCoarseGsd(double gsd_m) { coarse_gsd_m_ = gsd_m; }
   // Margin (px) computed around a tile so that blending near its border is
   // the same as on the whole canvas.
   int margin() const { return margin_; }
@@ -226,7 +266,7 @@ class TileRenderer {
   RegionPoints SurfacePoints(const cv::Rect& region) const;
   // Image coordinates and view scores of the region's points in frame `fi`.
   void Project(int fi, const RegionPoints& points, cv::Mat* map_x, cv::Mat* map_y,
-               cv::Mat* score) const;
+               cv::Mat* score, cv::Mat* gsd_m = nullptr) const;
   // The candidates plus the frames of the coarse seam labels over the
   // region that touch it, in frame order.
   std::vector<int> AddSeamFrames(std::vector<int> candidates, const cv::Rect& region) const;
@@ -238,8 +278,9 @@ class TileRenderer {
   void ApplySeamLabels(const cv::Rect& region, const std::vector<View>& views,
                        cv::Mat* label) const;
   // The labelled frames sampled (gains applied) and blended: CV_32FC(n).
+  // With `source_gsd`: the local GSD (m) of every cell's labelled view.
   cv::Mat SampleAndBlend(const RegionPoints& points, const std::vector<View>& views,
-                         const cv::Mat& label) const;
+                         const cv::Mat& label, cv::Mat* source_gsd = nullptr) const;
   // Candidates that can win at least one cell of the region.
   std::vector<int> PruneCandidates(const std::vector<int>& candidates, const cv::Rect& region,
                                    const cv::Mat& x, const cv::Mat& y, const cv::Mat& z,
@@ -253,6 +294,7 @@ class TileRenderer {
   int out_channels_;
   int margin_ = 0;
   const CoarseSeamLabels* seams_ = nullptr;
+  double coarse_gsd_m_ = 0;
 };
 
 }  // namespace evortho::ortho_internal

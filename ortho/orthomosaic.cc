@@ -45,6 +45,7 @@ bool OrthoOptions::Check(std::string* error) const {
   if (!blend.Check(&why)) return fail(why);
   if (!exposure.Check(&why)) return fail(why);
   if (!seams.Check(&why)) return fail(why);
+  if (!view_gsd.Check(&why)) return fail(why);
   if (blend.mode == BlendMode::kMultiband && tile_size % (1 << blend.levels) != 0)
     return fail("tile_size must be a multiple of 2^blend.levels");
   if (preview_max_px < 16) return fail("preview_max_px must be >= 16");
@@ -228,15 +229,34 @@ std::vector<Eigen::Vector3d> FootprintOnPlane(const Camera& cam, const Rigid3d& 
   return poly;
 }
 
+double LocalGsd(const FrameInfo& f, const Eigen::Vector3d& pc) {
+  // J = d(u, v)/d(pc) * d(pc)/d(east, north) for the pinhole part; the GSD
+  // is 1 / its smaller singular value: sigma_max sigma_min = |det J|,
+  // sigma_max^2 + sigma_min^2 = |J|_F^2.
+  const Camera& cam = *f.camera;
+  const double iz = 1.0 / pc.z();
+  const double a = cam.fx * iz, b = -cam.fx * pc.x() * iz * iz;
+  const double d = cam.fy * iz, e = -cam.fy * pc.y() * iz * iz;
+  const double j00 = a * f.R(0, 0) + b * f.R(2, 0), j01 = a * f.R(0, 1) + b * f.R(2, 1);
+  const double j10 = d * f.R(1, 0) + e * f.R(2, 0), j11 = d * f.R(1, 1) + e * f.R(2, 1);
+  const double fro2 = j00 * j00 + j01 * j01 + j10 * j10 + j11 * j11;
+  const double det = std::abs(j00 * j11 - j01 * j10);
+  const double smax = std::sqrt(0.5 * (fro2 + std::sqrt(std::max(0.0, fro2 * fro2 - 4 * det * det))));
+  if (!(det > 0) || !(smax > 0)) return std::numeric_limits<double>::infinity();
+  return smax / det;  // = 1 / sigma_min
+}
+
 void ProjectRegion(const FrameInfo& f, const cv::Mat& x, const cv::Mat& y, const cv::Mat& z,
-                   int border_px, cv::Mat* map_x, cv::Mat* map_y, cv::Mat* score) {
+                   int border_px, cv::Mat* map_x, cv::Mat* map_y, cv::Mat* score, cv::Mat* gsd_m) {
   const Camera& cam = *f.camera;
   map_x->create(x.size(), CV_32F);
   map_y->create(x.size(), CV_32F);
   score->create(x.size(), CV_32F);
+  if (gsd_m) gsd_m->create(x.size(), CV_32F);
   const float kInvalid = -1e30f;
   const double umax = cam.width - 1 - border_px, vmax = cam.height - 1 - border_px;
   const double half_diag = 0.5 * std::hypot(cam.width, cam.height);
+  const bool need_gsd = gsd_m || f.gsd_weight != 0 || std::isfinite(f.max_gsd_m);
   const Eigen::Matrix3d& R = f.R;
   const Eigen::Vector3d& t = f.t;
   for (int r = 0; r < x.rows; ++r) {
@@ -246,25 +266,31 @@ void ProjectRegion(const FrameInfo& f, const cv::Mat& x, const cv::Mat& y, const
     float* mx = map_x->ptr<float>(r);
     float* my = map_y->ptr<float>(r);
     float* sc = score->ptr<float>(r);
+    float* g = gsd_m ? gsd_m->ptr<float>(r) : nullptr;
     for (int c = 0; c < x.cols; ++c) {
       const Eigen::Vector3d pw(px[c], py[c], pz[c]);
       const Eigen::Vector3d pc = R * pw + t;
       sc[c] = kInvalid;
       mx[c] = my[c] = -1.f;
+      if (g) g[c] = 0.f;
       if (!(pc.z() > 1e-6) || !std::isfinite(pz[c])) continue;
       const Eigen::Vector2d uv = cam.ImgFromCam(pc);
       if (!(uv.x() >= border_px && uv.y() >= border_px && uv.x() <= umax && uv.y() <= vmax))
         continue;
       // Hidden behind the DSM (a building between the cell and the camera).
       if (f.occlusion && f.occlusion->Occluded(pw, f.center)) continue;
+      const double gsd = need_gsd ? LocalGsd(f, pc) : 1.0;
+      if (g) g[c] = static_cast<float>(std::min(gsd, 1e30));
+      if (gsd > f.max_gsd_m) continue;  // too coarse: left to sharper views or transparent
       mx[c] = static_cast<float>(uv.x());
       my[c] = static_cast<float>(uv.y());
-      // Most nadir ray first, then the nearest frame centre.
+      // Most nadir ray first, then the nearest frame centre; finer GSD wins.
       const Eigen::Vector3d d = (pw - f.center).normalized();
       const double off_nadir = std::acos(std::clamp(-d.z(), -1.0, 1.0));
       const double du = uv.x() - cam.cx, dv = uv.y() - cam.cy;
       const double r_norm = std::sqrt(du * du + dv * dv) / half_diag;
-      sc[c] = static_cast<float>(-(off_nadir + 0.5 * r_norm));
+      const double sharp = f.gsd_weight != 0 ? f.gsd_weight * std::log(gsd) : 0.0;
+      sc[c] = static_cast<float>(-(off_nadir + 0.5 * r_norm + sharp));
     }
   }
 }
@@ -292,7 +318,7 @@ void GroundField(const OrthoGrid& grid, const Surface& surface, cv::Mat* x, cv::
 
 void ProjectRegionSmooth(const FrameInfo& f, const cv::Rect& region, const cv::Mat& x,
                          const cv::Mat& y, const cv::Mat& z, int border_px, cv::Mat* map_x,
-                         cv::Mat* map_y, cv::Mat* score) {
+                         cv::Mat* map_y, cv::Mat* score, cv::Mat* gsd_m) {
   // Exact projections at the global node grid (every kNodeStep px); inside a
   // node cell whose four corners all see the frame, the image coordinates
   // and score are bilinear in the corners (the ground -> image map of a
@@ -307,8 +333,9 @@ void ProjectRegionSmooth(const FrameInfo& f, const cv::Rect& region, const cv::M
   map_x->create(x.size(), CV_32F);
   map_y->create(x.size(), CV_32F);
   score->create(x.size(), CV_32F);
+  if (gsd_m) gsd_m->create(x.size(), CV_32F);
   const int nc = static_cast<int>(cols.size()), nr = static_cast<int>(rows.size());
-  cv::Mat nmx, nmy, nsc;
+  cv::Mat nmx, nmy, nsc, ngsd;
   if (nc >= 2 && nr >= 2) {
     cv::Mat sx(nr, nc, CV_64F), sy(nr, nc, CV_64F), sz(nr, nc, CV_64F);
     for (int j = 0; j < nr; ++j)
@@ -317,7 +344,7 @@ void ProjectRegionSmooth(const FrameInfo& f, const cv::Rect& region, const cv::M
         sy.at<double>(j, i) = y.at<double>(rows[j], cols[i]);
         sz.at<double>(j, i) = z.at<double>(rows[j], cols[i]);
       }
-    ProjectRegion(f, sx, sy, sz, border_px, &nmx, &nmy, &nsc);
+    ProjectRegion(f, sx, sy, sz, border_px, &nmx, &nmy, &nsc, gsd_m ? &ngsd : nullptr);
   }
   // Which pixels are covered by an interpolable cell.
   cv::Mat done(x.size(), CV_8U, cv::Scalar(0));
@@ -330,11 +357,17 @@ void ProjectRegionSmooth(const FrameInfo& f, const cv::Rect& region, const cv::M
       const float u10 = nmx.at<float>(j + 1, i), u11 = nmx.at<float>(j + 1, i + 1);
       const float v00 = nmy.at<float>(j, i), v01 = nmy.at<float>(j, i + 1);
       const float v10 = nmy.at<float>(j + 1, i), v11 = nmy.at<float>(j + 1, i + 1);
+      float g00 = 0, g01 = 0, g10 = 0, g11 = 0;
+      if (gsd_m) {
+        g00 = ngsd.at<float>(j, i), g01 = ngsd.at<float>(j, i + 1);
+        g10 = ngsd.at<float>(j + 1, i), g11 = ngsd.at<float>(j + 1, i + 1);
+      }
       for (int r = rows[j]; r <= rows[j + 1]; ++r) {
         const float fv = static_cast<float>(r - rows[j]) / s;
         float* mx = map_x->ptr<float>(r);
         float* my = map_y->ptr<float>(r);
         float* sc = score->ptr<float>(r);
+        float* g = gsd_m ? gsd_m->ptr<float>(r) : nullptr;
         uchar* d = done.ptr<uchar>(r);
         for (int c = cols[i]; c <= cols[i + 1]; ++c) {
           const float fu = static_cast<float>(c - cols[i]) / s;
@@ -343,6 +376,7 @@ void ProjectRegionSmooth(const FrameInfo& f, const cv::Rect& region, const cv::M
           mx[c] = w00 * u00 + w01 * u01 + w10 * u10 + w11 * u11;
           my[c] = w00 * v00 + w01 * v01 + w10 * v10 + w11 * v11;
           sc[c] = w00 * s00 + w01 * s01 + w10 * s10 + w11 * s11;
+          if (g) g[c] = w00 * g00 + w01 * g01 + w10 * g10 + w11 * g11;
           d[c] = 1;
         }
       }
@@ -360,7 +394,8 @@ void ProjectRegionSmooth(const FrameInfo& f, const cv::Rect& region, const cv::M
       while (e < x.cols && !d[e]) ++e;
       const cv::Rect run(c, r, e - c, 1);
       cv::Mat rx = (*map_x)(run), ry = (*map_y)(run), rs = (*score)(run);
-      ProjectRegion(f, x(run), y(run), z(run), border_px, &rx, &ry, &rs);
+      cv::Mat rg = gsd_m ? (*gsd_m)(run) : cv::Mat();
+      ProjectRegion(f, x(run), y(run), z(run), border_px, &rx, &ry, &rs, gsd_m ? &rg : nullptr);
       c = e;
     }
   }
@@ -476,10 +511,7 @@ OrthoSummary BuildOrthomosaic(const OrthoOptions& options, const Scene& scene,
   summary.resolution_m = res;
 
   // 3. Output grid over the union of the footprints, snapped to the cell.
-  const OrthoGrid grid = MakeOutputGrid(options, scene, plane_up, res, &frames);
-  summary.width = grid.width;
-  summary.height = grid.height;
-  summary.geotransform = {grid.x0, res, 0, grid.y0, 0, -res};
+  OrthoGrid grid = MakeOutputGrid(options, scene, plane_up, res, &frames);
   // Visibility: on a DSM a frame does not see the cells hidden from it
   // (candidates, exposure overlaps and seams all go through ProjectRegion).
   std::unique_ptr<DsmOcclusion> occlusion;
@@ -487,6 +519,12 @@ OrthoSummary BuildOrthomosaic(const OrthoOptions& options, const Scene& scene,
     occlusion = std::make_unique<DsmOcclusion>(options.visibility, surface.grid(), scene.site);
     for (auto& f : frames) f.occlusion = occlusion.get();
   }
+  const int threads = options.num_threads > 0 ? options.num_threads : omp_get_max_threads();
+  // 3b. Local GSD in the view score; the cap (and the grid cropped to it).
+  SelectViewsByGsd(options, scene, surface, threads, &grid, &frames, &summary);
+  summary.width = grid.width;
+  summary.height = grid.height;
+  summary.geotransform = {grid.x0, res, 0, grid.y0, 0, -res};
   summary.surface = surface.is_dsm() ? std::string(Str() << "dsm " << surface.grid().heights.cols
                                                          << "x" << surface.grid().heights.rows
                                                          << " @ " << surface.grid().cell_m << " m")
@@ -496,8 +534,6 @@ OrthoSummary BuildOrthomosaic(const OrthoOptions& options, const Scene& scene,
   LogInfo("ortho", Str() << frames.size() << " frames, output " << grid.width << "x" << grid.height
                          << " px at " << res << " m/px, EPSG:" << summary.epsg << ", surface "
                          << summary.surface);
-
-  const int threads = options.num_threads > 0 ? options.num_threads : omp_get_max_threads();
 
   // 4. Exposure: gains from the overlaps on a coarse copy of the grid.
   if (options.exposure.enabled && frames.size() > 1)

@@ -7,7 +7,8 @@
 //   between) -> height from the surface -> frames whose precomputed footprint
 //   touches the tile -> cam_from_world + full camera model with distortion ->
 //   bilinear/bicubic sample. Only frames touching a tile are read (LRU cache).
-// View selection: the most nadir ray, then the nearest frame centre; seams
+// View selection: the most nadir ray, then the nearest frame centre, then the
+// sharpest view (local GSD, ortho/view_gsd.h), capped; seams
 // refined on a coarse copy of the grid to avoid edges (ortho/seams.h).
 #pragma once
 
@@ -22,6 +23,7 @@
 #include "ortho/exposure.h"
 #include "ortho/seams.h"
 #include "ortho/surface.h"
+#include "ortho/view_gsd.h"
 #include "ortho/visibility.h"
 
 namespace evortho {
@@ -50,6 +52,9 @@ struct OrthoOptions {
   VisibilityOptions visibility;
   // Writes the surface used (Float32 GeoTIFF, UTM) when not empty.
   std::string write_dsm_path;
+  // Resolution-aware view selection: the local GSD in the view score and
+  // the cap beyond which cells stay transparent (ortho/view_gsd.h).
+  ViewGsdOptions view_gsd;
   // Seam blending (multiband by default).
   BlendOptions blend;
   // Per-frame, per-channel gains from the overlaps.
@@ -100,6 +105,7 @@ struct OrthoSummary {
   int64_t frame_reads = 0;     // image decodes (cache misses)
   ExposureSummary exposure;    // gains (empty when disabled)
   SeamSummary seams;           // seam refinement (mode "score" = none)
+  ViewGsdSummary view_gsd;     // GSD-aware selection: reference, cap, areas
   std::string surface;         // "plane z = ..." / "dsm ..."
   int64_t occlusion_rays = 0;  // DSM occlusion tests (0 for planes)
   int64_t occluded_rays = 0;   // of which the cell was hidden from the frame

@@ -100,11 +100,12 @@ TileRenderer::RegionPoints TileRenderer::SurfacePoints(const cv::Rect& region) c
 }
 
 void TileRenderer::Project(int fi, const RegionPoints& p, cv::Mat* map_x, cv::Mat* map_y,
-                           cv::Mat* score) const {
+                           cv::Mat* score, cv::Mat* gsd_m) const {
   if (surface_.is_dsm())
-    ProjectRegion(frames_[fi], p.x, p.y, p.z, p.border, map_x, map_y, score);
+    ProjectRegion(frames_[fi], p.x, p.y, p.z, p.border, map_x, map_y, score, gsd_m);
   else
-    ProjectRegionSmooth(frames_[fi], p.region, p.x, p.y, p.z, p.border, map_x, map_y, score);
+    ProjectRegionSmooth(frames_[fi], p.region, p.x, p.y, p.z, p.border, map_x, map_y, score,
+                        gsd_m);
 }
 
 std::vector<int> TileRenderer::AddSeamFrames(std::vector<int> candidates,
@@ -186,20 +187,22 @@ void TileRenderer::ApplySeamLabels(const cv::Rect& region, const std::vector<Vie
 }
 
 cv::Mat TileRenderer::SampleAndBlend(const RegionPoints& p, const std::vector<View>& views,
-                                     const cv::Mat& label) const {
+                                     const cv::Mat& label, cv::Mat* source_gsd) const {
   const cv::Rect& region = p.region;
   const int interp =
       options_.interpolation == OrthoInterpolation::kBicubic ? cv::INTER_CUBIC : cv::INTER_LINEAR;
   const int ftype = CV_MAKETYPE(CV_32F, out_channels_);
   cv::Mat colour(region.size(), ftype, cv::Scalar::all(0));
   std::vector<cv::Mat> images, masks, seen_masks;
+  if (source_gsd) *source_gsd = cv::Mat(region.size(), CV_32F, cv::Scalar(0));
   for (int k = 0; k < static_cast<int>(views.size()); ++k) {
     cv::Mat mask = label == k;
     if (cv::countNonZero(mask) == 0) continue;
     std::shared_ptr<const cv::Mat> img = cache_.Get(views[k].frame);
-    cv::Mat map_x, map_y, score;
-    Project(views[k].frame, p, &map_x, &map_y, &score);
+    cv::Mat map_x, map_y, score, gsd;
+    Project(views[k].frame, p, &map_x, &map_y, &score, source_gsd ? &gsd : nullptr);
     score.release();
+    if (source_gsd) gsd.copyTo(*source_gsd, mask);
     cv::Mat warped;
     cv::remap(*img, warped, map_x, map_y, interp, cv::BORDER_REPLICATE);
     cv::Mat wf;
@@ -233,13 +236,15 @@ cv::Mat TileRenderer::SampleAndBlend(const RegionPoints& p, const std::vector<Vi
 
 // Steps: candidates -> ground points -> pruning (and seam frames) -> score
 // labels -> seam labels -> sampling and blending -> alpha and labels.
-cv::Mat TileRenderer::Render(const cv::Rect& tile, int64_t* covered, cv::Mat* labels) const {
+cv::Mat TileRenderer::Render(const cv::Rect& tile, int64_t* covered, cv::Mat* labels,
+                             int64_t* coarse_source) const {
   const cv::Rect region = cv::Rect(tile.x - margin_, tile.y - margin_, tile.width + 2 * margin_,
                                    tile.height + 2 * margin_) &
                           cv::Rect(0, 0, grid_.width, grid_.height);
   const cv::Rect inner(tile.x - region.x, tile.y - region.y, tile.width, tile.height);
   const int out_type = CV_MAKETYPE(CV_8U, out_channels_ + 1);
   *covered = 0;
+  if (coarse_source) *coarse_source = 0;
 
   std::vector<int> candidates;
   for (int i = 0; i < static_cast<int>(frames_.size()); ++i)
@@ -262,8 +267,12 @@ cv::Mat TileRenderer::Render(const cv::Rect& tile, int64_t* covered, cv::Mat* la
   if (seams_) ApplySeamLabels(region, views, &label);
 
   // Sample the labelled frames; composite = label-selected values.
-  const cv::Mat result = SampleAndBlend(pts, views, label);
+  cv::Mat source_gsd;
+  const bool count_coarse = coarse_source && coarse_gsd_m_ > 0;
+  const cv::Mat result = SampleAndBlend(pts, views, label, count_coarse ? &source_gsd : nullptr);
   const cv::Mat covered_mask = label >= 0;
+  if (count_coarse)
+    *coarse_source = cv::countNonZero((source_gsd(inner) > coarse_gsd_m_) & covered_mask(inner));
 
   cv::Mat out_region;
   result.convertTo(out_region, CV_8U);  // rounds and saturates

@@ -52,12 +52,13 @@ void StreamTiles(const OrthoOptions& options, const Scene& scene, const OrthoGri
   summary.num_tiles = num_tiles;
   TileRenderer renderer(grid, surface, frames, cache, options, out_ch);
   if (seams) renderer.SetSeamLabels(seams);
+  renderer.SetCoarseGsd(kCoarseSourceRatio * summary.view_gsd.reference_gsd_m);
   ProgressCounter progress("ortho", num_tiles);
-  int64_t covered = 0;
+  int64_t covered = 0, coarse = 0;
   int empty = 0;
   std::exception_ptr failure;
   std::mutex failure_mutex;
-#pragma omp parallel for schedule(dynamic, 1) num_threads(threads) reduction(+ : covered, empty)
+#pragma omp parallel for schedule(dynamic, 1) num_threads(threads) reduction(+ : covered, coarse, empty)
   for (int t = 0; t < num_tiles; ++t) {
     const ScopedSink in_worker(progress.sink());  // the call's sink (core/call_context.h)
     {
@@ -69,10 +70,11 @@ void StreamTiles(const OrthoOptions& options, const Scene& scene, const OrthoGri
       const int tx = t % tiles_x, ty = t / tiles_x;
       const cv::Rect tile(tx * ts, ty * ts, std::min(ts, grid.width - tx * ts),
                           std::min(ts, grid.height - ty * ts));
-      int64_t n_cov = 0;
+      int64_t n_cov = 0, n_coarse = 0;
       cv::Mat labels;
-      cv::Mat out = renderer.Render(tile, &n_cov, &labels);
+      cv::Mat out = renderer.Render(tile, &n_cov, &labels, &n_coarse);
       covered += n_cov;
+      coarse += n_coarse;
       // Decimated copies (disjoint pixels per tile: no lock needed).
       auto decimate = [&](const cv::Mat& src, cv::Mat* dst, int step) {
         const int es = static_cast<int>(src.elemSize());
@@ -109,6 +111,10 @@ void StreamTiles(const OrthoOptions& options, const Scene& scene, const OrthoGri
     WriteSeamlinesGeoJson(options.seamlines_geojson_path, grid, seam_labels, seam_step,
                           summary.epsg);
   summary.covered_pixels = covered;
+  ViewGsdSummary& vg = summary.view_gsd;
+  vg.coarse_source_pixels = coarse;
+  vg.coarse_source_area_m2 = static_cast<double>(coarse) * grid.res * grid.res;
+  vg.coarse_source_percent = covered > 0 ? 100.0 * coarse / covered : 0;
   summary.num_empty_tiles = empty;
   summary.frame_reads = cache.reads();
 }

@@ -6,6 +6,42 @@
 
 namespace evortho::report_internal {
 
+namespace {
+
+nlohmann::json ExposureJson(const ExposureSummary& e) {
+  return {{"mode", e.gains.empty() ? "none" : e.mode},
+          {"overlaps", e.num_overlaps},
+          {"gain_min", e.gain_min},
+          {"gain_max", e.gain_max},
+          {"rms_step_before", e.rms_step_before},
+          {"rms_step_after", e.rms_step_after},
+          {"blocks_per_side", e.blocks_per_side},
+          {"block_bins", e.num_block_bins},
+          {"block_gain_min", e.block_gain_min},
+          {"block_gain_max", e.block_gain_max},
+          {"block_rms_before", e.block_rms_before},
+          {"block_rms_after", e.block_rms_after},
+          {"seconds", e.seconds}};
+}
+
+// Resolution-aware view selection (ortho/view_gsd.h): the cap and the area it
+// removed, and the output share taken from views coarser than 2x the median.
+nlohmann::json ViewGsdJson(const ViewGsdSummary& v) {
+  return {{"gsd_weight", v.gsd_weight},
+          {"max_gsd_ratio", v.max_gsd_ratio},
+          {"reference_gsd_m", v.reference_gsd_m},
+          {"cap_gsd_m", v.cap_gsd_m},
+          {"cell_m", v.cell_m},
+          {"seen_area_m2", v.seen_area_m2},
+          {"removed_area_m2", v.removed_area_m2},
+          {"removed_percent", v.removed_percent},
+          {"coarse_source_ratio", kCoarseSourceRatio},
+          {"coarse_source_area_m2", v.coarse_source_area_m2},
+          {"coarse_source_percent", v.coarse_source_percent}};
+}
+
+}  // namespace
+
 nlohmann::json ReportJson(const BuildSummary& s, const Scene& scene, const std::string& mosaic_path,
                           const ReportFigures& f, const std::vector<Check>& checks) {
   namespace fs = std::filesystem;
@@ -120,22 +156,8 @@ nlohmann::json ReportJson(const BuildSummary& s, const Scene& scene, const std::
                 {"seam_cost_before", o.seams.energy_before},
                 {"seam_cost_after", o.seams.energy_after},
                 {"seconds", o.seams.seconds}};
-  {
-    const ExposureSummary& e = o.exposure;
-    j["exposure"] = {{"mode", e.gains.empty() ? "none" : e.mode},
-                     {"overlaps", e.num_overlaps},
-                     {"gain_min", e.gain_min},
-                     {"gain_max", e.gain_max},
-                     {"rms_step_before", e.rms_step_before},
-                     {"rms_step_after", e.rms_step_after},
-                     {"blocks_per_side", e.blocks_per_side},
-                     {"block_bins", e.num_block_bins},
-                     {"block_gain_min", e.block_gain_min},
-                     {"block_gain_max", e.block_gain_max},
-                     {"block_rms_before", e.block_rms_before},
-                     {"block_rms_after", e.block_rms_after},
-                     {"seconds", e.seconds}};
-  }
+  j["exposure"] = ExposureJson(o.exposure);
+  j["view_gsd"] = ViewGsdJson(o.view_gsd);
   j["occlusion"] = {{"rays_tested", o.occlusion_rays}, {"rays_hidden", o.occluded_rays}};
   json timings = json::array();
   for (const auto& t : s.timings)

@@ -109,6 +109,19 @@ std::string ReportMarkdown(const BuildSummary& s, const Scene& scene,
      << "- covered area " << Fmt(covered_m2, 0) << " m² (" << Fmt(covered_m2 / 1e4, 3) << " ha)\n"
      << "- surface: " << o.surface << "; ground from " << GroundSourceName(s.direct.ground_source)
      << "\n";
+  {
+    const ViewGsdSummary& v = o.view_gsd;
+    md << "- view GSD: median (sharpest view over the area) " << Fmt(v.reference_gsd_m, 4)
+       << " m; ";
+    if (v.cap_gsd_m > 0)
+      md << "cap " << Fmt(v.max_gsd_ratio, 2) << "x = " << Fmt(v.cap_gsd_m, 4)
+         << " m left " << Fmt(v.removed_area_m2, 0) << " m² transparent ("
+         << Fmt(v.removed_percent, 1) << " % of the " << Fmt(v.seen_area_m2, 0) << " m² seen)\n";
+    else
+      md << "no cap (--max-gsd-ratio 0)\n";
+    md << "- output from views coarser than " << Fmt(kCoarseSourceRatio, 0) << "x the median: "
+       << Fmt(v.coarse_source_area_m2, 0) << " m² (" << Fmt(v.coarse_source_percent, 1) << " %)\n";
+  }
   md << "\n## Time and memory\n\n| stage | seconds | peak RSS (MB) |\n|---|---|---|\n";
   for (const auto& t : s.timings)
     md << "| " << t.stage << " | " << Fmt(t.seconds, 1) << " | "

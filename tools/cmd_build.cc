@@ -208,6 +208,14 @@ Command AddBuildCommand(CLI::App& parent) {
             NamedValues({SeamMode::kGraphCut, SeamMode::kScore}, SeamModeName),
             "graphcut (seamlines moved through low-contrast areas on a coarse grid) or "
             "score (boundaries of the most-nadir view)");
+  bind.Value("--max-gsd-ratio", &o.ortho.view_gsd.max_gsd_ratio,
+             "leave cells transparent whose sharpest view's local GSD is coarser than this x "
+             "the mosaic's median GSD (0 = keep every cell any view sees; else >= 1)")
+      ->check(FiniteRange(0, 1000));
+  bind.Value("--gsd-weight", &o.ortho.view_gsd.gsd_weight,
+             "weight of -ln(local GSD) in the view score: sharper views win (0 = most nadir "
+             "and nearest centre only)")
+      ->check(FiniteRange(0, 100, ""));
   bind.Value("--exposure", &args->exposure,
              "exposure compensation: frame (one gain per frame and channel), block (plus a "
              "smooth 8x8 field of block gains per frame: vignetting, uneven event frames) "

@@ -4,4 +4,4 @@ evortho_test(ortho_seams_test seams_test.cc synthetic_scene.cc LIBS evortho_orth
 evortho_test(ortho_frame_selection_test frame_selection_test.cc LIBS evortho_ortho)
 evortho_test(ortho_visibility_test visibility_test.cc synthetic_scene.cc LIBS evortho_ortho)
 # Unit tests of the blend and of the named steps of BuildOrthomosaic.
-evortho_test(ortho_steps_test blend_test.cc mosaic_steps_test.cc synthetic_scene.cc LIBS evortho_ortho)
+evortho_test(ortho_steps_test blend_test.cc mosaic_steps_test.cc view_gsd_test.cc synthetic_scene.cc LIBS evortho_ortho)
