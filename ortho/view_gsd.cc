@@ -140,7 +140,7 @@ void SelectViewsByGsd(const OrthoOptions& options, const Scene& scene, const Sur
   LogInfo("ortho", Str() << "GSD cap " << o.max_gsd_ratio << " x " << s.reference_gsd_m
                          << " m = " << s.cap_gsd_m << " m: " << s.removed_area_m2 << " m2 ("
                          << s.removed_percent << " %) left transparent");
-  if (!o.crop_to_cap) return;
+  if (!o.crop_to_cap || !(s.removed_area_m2 > 0)) return;
   // Crop the grid to the coarse cells a view sees within the cap.
   const cv::Mat kept = (field.min_gsd > 0) & (field.min_gsd <= s.cap_gsd_m);
   if (cv::countNonZero(kept) == 0) return;

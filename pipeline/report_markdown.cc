@@ -111,7 +111,7 @@ std::string ReportMarkdown(const BuildSummary& s, const Scene& scene,
      << "\n";
   {
     const ViewGsdSummary& v = o.view_gsd;
-    md << "- view GSD: median (sharpest view over the area) " << Fmt(v.reference_gsd_m, 4)
+    md << "- view GSD: median of the frames at their image centre " << Fmt(v.reference_gsd_m, 4)
        << " m; ";
     if (v.cap_gsd_m > 0)
       md << "cap " << Fmt(v.max_gsd_ratio, 2) << "x = " << Fmt(v.cap_gsd_m, 4)

@@ -210,7 +210,8 @@ Command AddBuildCommand(CLI::App& parent) {
             "score (boundaries of the most-nadir view)");
   bind.Value("--max-gsd-ratio", &o.ortho.view_gsd.max_gsd_ratio,
              "leave cells transparent whose sharpest view's local GSD is coarser than this x "
-             "the mosaic's median GSD (0 = keep every cell any view sees; else >= 1)")
+             "the frames' median GSD at their image centres (0 = keep every cell any view "
+             "sees; else >= 1)")
       ->check(FiniteRange(0, 1000));
   bind.Value("--gsd-weight", &o.ortho.view_gsd.gsd_weight,
              "weight of -ln(local GSD) in the view score: sharper views win (0 = most nadir "

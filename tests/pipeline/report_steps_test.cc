@@ -134,5 +134,39 @@ TEST(ReportSteps, JsonAndMarkdownCarryTheFiguresAndChecks) {
       << md;
 }
 
+TEST(ReportSteps, ViewGsdCapAndCoarseShareAreReported) {
+  Scene scene;
+  scene.images.push_back(ImageAt("a", {0, 0, 30}, {0, 0, 30}));
+  BuildSummary s;
+  s.mode_used = "sfm";
+  ViewGsdSummary& v = s.ortho.view_gsd;
+  v.gsd_weight = 1;
+  v.max_gsd_ratio = 2.5;
+  v.reference_gsd_m = 0.04;
+  v.cap_gsd_m = 0.1;
+  v.seen_area_m2 = 20000;
+  v.removed_area_m2 = 5000;
+  v.removed_percent = 25;
+  v.coarse_source_area_m2 = 300;
+  v.coarse_source_percent = 2;
+  const ReportFigures f = ComputeReportFigures(s, scene, "/tmp/m.tif");
+  const nlohmann::json j = ReportJson(s, scene, "/tmp/m.tif", f, {});
+  EXPECT_DOUBLE_EQ(j["view_gsd"]["removed_area_m2"].get<double>(), 5000);
+  EXPECT_DOUBLE_EQ(j["view_gsd"]["removed_percent"].get<double>(), 25);
+  EXPECT_DOUBLE_EQ(j["view_gsd"]["cap_gsd_m"].get<double>(), 0.1);
+  EXPECT_DOUBLE_EQ(j["view_gsd"]["coarse_source_ratio"].get<double>(), 2);
+  EXPECT_DOUBLE_EQ(j["view_gsd"]["coarse_source_percent"].get<double>(), 2);
+  const std::string md = ReportMarkdown(s, scene, "/tmp/m.tif", f, {});
+  EXPECT_NE(md.find("cap 2.50x = 0.1000 m left 5000 m² transparent (25.0 % of the 20000 m² seen)"),
+            std::string::npos)
+      << md;
+  EXPECT_NE(md.find("output from views coarser than 2x the median: 300 m² (2.0 %)"),
+            std::string::npos)
+      << md;
+  v.max_gsd_ratio = v.cap_gsd_m = 0;
+  EXPECT_NE(ReportMarkdown(s, scene, "/tmp/m.tif", f, {}).find("no cap (--max-gsd-ratio 0)"),
+            std::string::npos);
+}
+
 }  // namespace
 }  // namespace evortho
