@@ -265,8 +265,8 @@ class TileRenderer {
   };
   RegionPoints SurfacePoints(const cv::Rect& region) const;
   // Image coordinates and view scores of the region's points in frame `fi`.
-  void Project(int fi, const RegionPoints& points, cv::Mat* map_x, cv::Mat* map_y,
-               cv::Mat* score, cv::Mat* gsd_m = nullptr) const;
+  void Project(int fi, const RegionPoints& points, cv::Mat* map_x, cv::Mat* map_y, cv::Mat* score,
+               cv::Mat* gsd_m = nullptr) const;
   // The candidates plus the frames of the coarse seam labels over the
   // region that touch it, in frame order.
   std::vector<int> AddSeamFrames(std::vector<int> candidates, const cv::Rect& region) const;

@@ -241,7 +241,8 @@ double LocalGsd(const FrameInfo& f, const Eigen::Vector3d& pc) {
   const double j10 = d * f.R(1, 0) + e * f.R(2, 0), j11 = d * f.R(1, 1) + e * f.R(2, 1);
   const double fro2 = j00 * j00 + j01 * j01 + j10 * j10 + j11 * j11;
   const double det = std::abs(j00 * j11 - j01 * j10);
-  const double smax = std::sqrt(0.5 * (fro2 + std::sqrt(std::max(0.0, fro2 * fro2 - 4 * det * det))));
+  const double smax =
+      std::sqrt(0.5 * (fro2 + std::sqrt(std::max(0.0, fro2 * fro2 - 4 * det * det))));
   if (!(det > 0) || !(smax > 0)) return std::numeric_limits<double>::infinity();
   return smax / det;  // = 1 / sigma_min
 }

@@ -104,8 +104,7 @@ void TileRenderer::Project(int fi, const RegionPoints& p, cv::Mat* map_x, cv::Ma
   if (surface_.is_dsm())
     ProjectRegion(frames_[fi], p.x, p.y, p.z, p.border, map_x, map_y, score, gsd_m);
   else
-    ProjectRegionSmooth(frames_[fi], p.region, p.x, p.y, p.z, p.border, map_x, map_y, score,
-                        gsd_m);
+    ProjectRegionSmooth(frames_[fi], p.region, p.x, p.y, p.z, p.border, map_x, map_y, score, gsd_m);
 }
 
 std::vector<int> TileRenderer::AddSeamFrames(std::vector<int> candidates,

@@ -47,13 +47,13 @@ constexpr double kCoarseSourceRatio = 2.0;
 
 struct ViewGsdSummary {
   double gsd_weight = 0;
-  double max_gsd_ratio = 0;     // 0 = no cap
-  double reference_gsd_m = 0;   // median over the frames of the GSD at the image centre
-  double cap_gsd_m = 0;         // max_gsd_ratio x reference (0 = no cap)
-  double cell_m = 0;            // coarse cell of the GSD pass
-  double seen_area_m2 = 0;      // area some view sees (before the cap)
-  double removed_area_m2 = 0;   // of which no view is within the cap
-  double removed_percent = 0;   // removed / seen x 100
+  double max_gsd_ratio = 0;    // 0 = no cap
+  double reference_gsd_m = 0;  // median over the frames of the GSD at the image centre
+  double cap_gsd_m = 0;        // max_gsd_ratio x reference (0 = no cap)
+  double cell_m = 0;           // coarse cell of the GSD pass
+  double seen_area_m2 = 0;     // area some view sees (before the cap)
+  double removed_area_m2 = 0;  // of which no view is within the cap
+  double removed_percent = 0;  // removed / seen x 100
   // Output pixels (exact, from the rendered tiles) whose source view's local
   // GSD exceeds kCoarseSourceRatio x the reference, and their share of the
   // covered pixels.

@@ -114,13 +114,14 @@ std::string ReportMarkdown(const BuildSummary& s, const Scene& scene,
     md << "- view GSD: median of the frames at their image centre " << Fmt(v.reference_gsd_m, 4)
        << " m; ";
     if (v.cap_gsd_m > 0)
-      md << "cap " << Fmt(v.max_gsd_ratio, 2) << "x = " << Fmt(v.cap_gsd_m, 4)
-         << " m left " << Fmt(v.removed_area_m2, 0) << " m² transparent ("
-         << Fmt(v.removed_percent, 1) << " % of the " << Fmt(v.seen_area_m2, 0) << " m² seen)\n";
+      md << "cap " << Fmt(v.max_gsd_ratio, 2) << "x = " << Fmt(v.cap_gsd_m, 4) << " m left "
+         << Fmt(v.removed_area_m2, 0) << " m² transparent (" << Fmt(v.removed_percent, 1)
+         << " % of the " << Fmt(v.seen_area_m2, 0) << " m² seen)\n";
     else
       md << "no cap (--max-gsd-ratio 0)\n";
-    md << "- output from views coarser than " << Fmt(kCoarseSourceRatio, 0) << "x the median: "
-       << Fmt(v.coarse_source_area_m2, 0) << " m² (" << Fmt(v.coarse_source_percent, 1) << " %)\n";
+    md << "- output from views coarser than " << Fmt(kCoarseSourceRatio, 0)
+       << "x the median: " << Fmt(v.coarse_source_area_m2, 0) << " m² ("
+       << Fmt(v.coarse_source_percent, 1) << " %)\n";
   }
   md << "\n## Time and memory\n\n| stage | seconds | peak RSS (MB) |\n|---|---|---|\n";
   for (const auto& t : s.timings)

@@ -71,6 +71,8 @@ TEST(CliDefaults, BuildShowsTheBuildOptionsDefaults) {
       {"--surface", o.ortho.surface == SurfaceKind::kDsm ? "dsm" : "plane"},
       {"--blend", BlendModeName(o.ortho.blend.mode)},
       {"--seams", SeamModeName(o.ortho.seams.mode)},
+      {"--max-gsd-ratio", Text(o.ortho.view_gsd.max_gsd_ratio)},
+      {"--gsd-weight", Text(o.ortho.view_gsd.gsd_weight)},
       {"--exposure", o.ortho.exposure.enabled ? ExposureModeName(o.ortho.exposure.mode) : "none"},
       {"--interpolation",
        o.ortho.interpolation == OrthoInterpolation::kBicubic ? "bicubic" : "bilinear"},
