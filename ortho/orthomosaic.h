@@ -7,7 +7,8 @@
 //   between) -> height from the surface -> frames whose precomputed footprint
 //   touches the tile -> cam_from_world + full camera model with distortion ->
 //   bilinear/bicubic sample. Only frames touching a tile are read (LRU cache).
-// View selection: the most nadir ray, then the nearest frame centre; seams
+// View selection: the most nadir ray, then the nearest frame centre, then the
+// sharpest view (local GSD, ortho/view_gsd.h), capped; seams
 // refined on a coarse copy of the grid to avoid edges (ortho/seams.h).
 #pragma once
 
@@ -23,6 +24,7 @@
 #include "ortho/exposure.h"
 #include "ortho/seams.h"
 #include "ortho/surface.h"
+#include "ortho/view_gsd.h"
 #include "ortho/visibility.h"
 
 namespace evortho {
@@ -66,6 +68,9 @@ struct OrthoOptions {
   VisibilityOptions visibility;
   // Writes the surface used (Float32 GeoTIFF, UTM) when not empty.
   std::string write_dsm_path;
+  // Resolution-aware view selection: the local GSD in the view score and
+  // the cap beyond which cells stay transparent (ortho/view_gsd.h).
+  ViewGsdOptions view_gsd;
   // Seam blending (multiband by default).
   BlendOptions blend;
   // Per-frame, per-channel gains from the overlaps.
@@ -121,6 +126,7 @@ struct OrthoSummary {
   int64_t frame_reads = 0;     // image decodes (cache misses)
   ExposureSummary exposure;    // gains (empty when disabled)
   SeamSummary seams;           // seam refinement (mode "score" = none)
+  ViewGsdSummary view_gsd;     // GSD-aware selection: reference, cap, areas
   std::string surface;         // "plane z = ..." / "dsm ..."
   // The fitted ground plane z = a + b x + c y (local ENU of the scene's
   // site, m); a DSM's fallback height is a.
