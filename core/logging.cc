@@ -1,6 +1,7 @@
 #include "core/logging.h"
 
 #include <sys/resource.h>
+#include <unistd.h>
 
 #include <cstdio>
 #include <mutex>
@@ -102,6 +103,16 @@ void ProgressCounter::Step(int64_t n) {
 void ProgressCounter::Finish() {
   finished_ = true;
   sink_->Progress(stage_, total_ > 0 ? total_ : done_.load(), total_ > 0 ? total_ : done_.load());
+}
+
+int64_t CurrentRssBytes() {
+  std::FILE* f = std::fopen("/proc/self/statm", "r");
+  if (!f) return 0;
+  long long pages_total = 0, pages_resident = 0;
+  const int n = std::fscanf(f, "%lld %lld", &pages_total, &pages_resident);
+  std::fclose(f);
+  if (n != 2) return 0;
+  return static_cast<int64_t>(pages_resident) * sysconf(_SC_PAGESIZE);
 }
 
 int64_t PeakRssBytes() {

@@ -113,6 +113,9 @@ class Timer {
 
 // Peak resident set size of this process in bytes (Linux), 0 if unknown.
 int64_t PeakRssBytes();
+// Resident set size of this process now in bytes (/proc/self/statm), 0 if
+// unknown: what a stage still holds, beside the peak.
+int64_t CurrentRssBytes();
 
 // Builds a message with <<: LogInfo("sfm", Str() << n << " images").
 class Str {

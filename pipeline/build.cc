@@ -76,8 +76,14 @@ void RunOrResumeSfm(const SfmOptions& options, Scene* scene, BuildSummary* summa
   ResumeSummary& resumed = summary->resumed;
   if (options.read_cache) {
     std::string why;
-    const CacheReadOutcome outcome = ReadSfmResultCache(path, key, &summary->sfm, scene, &why);
+    std::optional<DirectGeorefSummary> direct;
+    const CacheReadOutcome outcome =
+        ReadSfmResultCache(path, key, &summary->sfm, scene, &why, &direct);
     if (outcome == CacheReadOutcome::kOk) {
+      if (direct) {
+        summary->direct = std::move(*direct);
+        summary->direct_in_sfm = true;
+      }
       resumed.sfm = true;
       resumed.sfm_cache_path = path;
       resumed.features_cached = resumed.features_total = summary->sfm.num_images;
@@ -109,6 +115,10 @@ void RunOrResumeSfm(const SfmOptions& options, Scene* scene, BuildSummary* summa
     ss.message = e.what();
   }
   summary->sfm = ToReport(ss);
+  if (ss.direct_ran) {
+    summary->direct = ss.direct;
+    summary->direct_in_sfm = true;
+  }
   resumed.features_cached = ss.features.num_cached;
   resumed.features_total = ss.features.num_images;
   resumed.matches = ss.matches_resumed;
@@ -116,7 +126,8 @@ void RunOrResumeSfm(const SfmOptions& options, Scene* scene, BuildSummary* summa
   if (ss.matches_resumed) resumed.saved_seconds += ss.matching.seconds + ss.prior_guided.seconds;
   if (!completed) return;
   try {
-    WriteSfmResultCache(path, key, summary->sfm, before, *scene);
+    WriteSfmResultCache(path, key, summary->sfm, before, *scene,
+                        ss.direct_ran ? &ss.direct : nullptr);
   } catch (const Error& e) {
     LogWarning("sfm", Str() << "SfM cache not written: " << e.what());
   }
@@ -186,6 +197,124 @@ std::optional<GivenGround> GroundFromOptions(const BuildOptions& options, const 
 
 }  // namespace
 
+namespace {
+
+// Direct georeferencing as the build runs it (a --flight-height becomes
+// its ground altitude).
+DirectGeorefOptions DirectOptions(const BuildOptions& options, const Scene& scene) {
+  DirectGeorefOptions direct = options.direct;
+  if (const auto g = GroundFromOptions(options, scene); g && options.flight_height_m)
+    direct.ground_alt_m = g->up_m + scene.site.origin().alt_m;
+  return direct;
+}
+
+void RunDirect(const BuildOptions& options, const std::string& stage, Scene* scene,
+               BuildSummary* summary) {
+  Timer t;
+  summary->direct = DirectGeoreference(DirectOptions(options, *scene), scene);
+  summary->direct_in_sfm = false;
+  Stage(summary, stage, t);
+}
+
+// Given poses (--poses) over the direct ones.
+void ReadGivenPoses(const BuildOptions& options, Scene* scene_ptr, BuildSummary* summary) {
+  Scene& scene = *scene_ptr;
+  Timer t;
+  ReadPosesOptions ro;
+  ro.sensor = options.poses_sensor;
+  const ReadPosesSummary rs = ReadPoses(ro, options.poses_path, &scene);
+  if (rs.num_matched == 0)
+    throw Error("no image matches a pose (by file name or time)", options.poses_path);
+  if (!rs.unmatched.empty())
+    LogWarning(kStage, Str() << rs.unmatched.size() << " images have no pose in "
+                             << options.poses_path << " and keep direct poses");
+  // A ground height from image motion used the GNSS baselines and heights;
+  // measure it again on the given poses' centres (consumer GNSS biased it
+  // by metres, which misregisters a mosaic from true poses).
+  if (summary->direct.ground_source == GroundSource::kImageMotion) {
+    Scene probe = scene;
+    for (Image& im : probe.images) {
+      if (im.pose_source != PoseSource::kGiven) continue;
+      im.prior.valid = true;
+      im.prior.position_in_world = CenterInWorld(im.cam_from_world);
+      im.prior.relative_altitude_m.reset();
+    }
+    const DirectGeorefSummary ds = DirectGeoreference(options.direct, &probe);
+    if (ds.ground_source == GroundSource::kImageMotion && probe.ground_up_m) {
+      LogInfo(kStage, Str() << "ground from image motion over the given poses: "
+                            << *probe.ground_up_m << " m (over GNSS: " << *scene.ground_up_m
+                            << " m)");
+      scene.ground_up_m = probe.ground_up_m;
+    }
+  }
+  summary->mode_used = "given poses";
+  summary->images_registered = rs.num_matched;
+  LogInfo(kStage, Str() << rs.num_matched << " of " << scene.images.size()
+                        << " images posed from " << options.poses_path);
+  Stage(summary, "given poses", t);
+}
+
+// Structure from motion; it poses the scene by direct georeferencing from
+// its own matches (SfmOptions::direct_from_matches) instead of a separate
+// direct pass. A failed SfM falls back to the direct pass on the scene as
+// it was. True when the poses come from SfM.
+bool RunSfmStage(const BuildOptions& options, const std::string& work_dir, Scene* scene_ptr,
+                 BuildSummary* summary) {
+  Scene& scene = *scene_ptr;
+  Timer t;
+  SfmOptions so = options.sfm;
+  so.direct_from_matches = true;
+  so.direct = DirectOptions(options, scene);
+  if (const auto g = GroundFromOptions(options, scene)) {
+    so.bundle.ground_up_m = g->up_m;
+    so.bundle.ground_up_sigma_m = g->sigma_m;
+    LogInfo(kStage, Str() << "ground height prior from " << g->source << ": " << g->up_m << " +- "
+                          << g->sigma_m << " m in the site frame");
+  }
+  if (so.work_dir.empty()) so.work_dir = work_dir;
+  std::filesystem::create_directories(so.work_dir);
+  if (!options.gcp_path.empty())
+    AddControlPoints(options.control_points, ReadGcpFile(options.gcp_path), false, &scene);
+  if (!options.checkpoints_path.empty())
+    AddControlPoints(options.control_points, ReadGcpFile(options.checkpoints_path), true, &scene);
+  Scene backup = scene;
+  so.read_cache = options.read_cache;
+  RunOrResumeSfm(so, &scene, summary);
+  if (summary->resumed.any()) LogInfo(kStage, summary->resumed.BriefReport());
+  const SfmReport& ss = summary->sfm;
+  if (ss.success && !scene.control_points.empty()) {
+    summary->control_points = EvaluateControlPoints(scene);
+    LogInfo(kStage, "control points: " + summary->control_points.BriefReport());
+  }
+  if (!ss.success) {
+    LogWarning(kStage, "structure from motion failed (" + ss.message +
+                           "); falling back to direct georeferencing");
+    scene = std::move(backup);
+    summary->mode_used = "direct (SfM failed)";
+    Stage(summary, "structure from motion", t);
+    RunDirect(options, "direct georeferencing (fallback)", &scene, summary);
+    return false;
+  }
+  summary->mode_used = "sfm";
+  summary->images_registered = ss.num_registered;
+  if (options.level_strips) {
+    LevelingOptions lo = options.leveling;
+    if (!(lo.gnss_sigma_m > 0)) lo.gnss_sigma_m = ss.gnss_rms_h_m;
+    if (!(lo.gnss_sigma_v_m > 0)) lo.gnss_sigma_v_m = ss.gnss_rms_v_m;
+    summary->leveling = LevelToGround(lo, &scene);
+    if (!summary->leveling.applied)
+      LogInfo("level", Str() << "not levelled: " << summary->leveling.reason << " (tilt "
+                             << summary->leveling.tilt_before_deg << " deg, GNSS resolves "
+                             << summary->leveling.resolvable_tilt_deg
+                             << " deg, camera/ground planes "
+                             << summary->leveling.camera_plane_angle_deg << " deg apart)");
+  }
+  Stage(summary, "structure from motion", t);
+  return true;
+}
+
+}  // namespace
+
 BuildSummary BuildMosaicFromScene(const BuildOptions& options, Scene scene,
                                   const std::string& output_path, Scene* final_scene) {
   std::string why;
@@ -194,103 +323,18 @@ BuildSummary BuildMosaicFromScene(const BuildOptions& options, Scene scene,
   BuildSummary summary;
   summary.images_in = static_cast<int>(scene.images.size());
   const std::string work_dir = options.work_dir.empty() ? output_path + ".work" : options.work_dir;
+  summary.mode_used = "direct";
 
+  // 1-2. Poses: given (over direct ones), structure from motion (which
+  //      poses the scene directly from its own matches first), or direct
+  //      georeferencing alone.
   bool sfm_poses = false;  // the poses come from a successful SfM
-
-  // 1. Direct georeferencing: always, as fallback and SfM initialisation.
-  {
-    Timer t;
-    DirectGeorefOptions direct = options.direct;
-    if (const auto g = GroundFromOptions(options, scene); g && options.flight_height_m)
-      direct.ground_alt_m = g->up_m + scene.site.origin().alt_m;
-    summary.direct = DirectGeoreference(direct, &scene);
-    summary.mode_used = "direct";
-    Stage(&summary, "direct georeferencing", t);
-  }
-
-  // 2. Poses: given, or structure from motion.
-  if (!options.poses_path.empty()) {
-    Timer t;
-    ReadPosesOptions ro;
-    ro.sensor = options.poses_sensor;
-    const ReadPosesSummary rs = ReadPoses(ro, options.poses_path, &scene);
-    if (rs.num_matched == 0)
-      throw Error("no image matches a pose (by file name or time)", options.poses_path);
-    if (!rs.unmatched.empty())
-      LogWarning(kStage, Str() << rs.unmatched.size() << " images have no pose in "
-                               << options.poses_path << " and keep direct poses");
-    // A ground height from image motion used the GNSS baselines and heights;
-    // measure it again on the given poses' centres (consumer GNSS biased it
-    // by metres, which misregisters a mosaic from true poses).
-    if (summary.direct.ground_source == GroundSource::kImageMotion) {
-      Scene probe = scene;
-      for (Image& im : probe.images) {
-        if (im.pose_source != PoseSource::kGiven) continue;
-        im.prior.valid = true;
-        im.prior.position_in_world = CenterInWorld(im.cam_from_world);
-        im.prior.relative_altitude_m.reset();
-      }
-      const DirectGeorefSummary ds = DirectGeoreference(options.direct, &probe);
-      if (ds.ground_source == GroundSource::kImageMotion && probe.ground_up_m) {
-        LogInfo(kStage,
-                Str() << "ground from image motion over the given poses: " << *probe.ground_up_m
-                      << " m (over GNSS: " << *scene.ground_up_m << " m)");
-        scene.ground_up_m = probe.ground_up_m;
-      }
-    }
-    summary.mode_used = "given poses";
-    summary.images_registered = rs.num_matched;
-    LogInfo(kStage, Str() << rs.num_matched << " of " << scene.images.size()
-                          << " images posed from " << options.poses_path);
-    Stage(&summary, "given poses", t);
-  } else if (options.mode == BuildMode::kSfm) {
-    Timer t;
-    SfmOptions so = options.sfm;
-    if (const auto g = GroundFromOptions(options, scene)) {
-      so.bundle.ground_up_m = g->up_m;
-      so.bundle.ground_up_sigma_m = g->sigma_m;
-      LogInfo(kStage, Str() << "ground height prior from " << g->source << ": " << g->up_m << " +- "
-                            << g->sigma_m << " m in the site frame");
-    }
-    if (so.work_dir.empty()) so.work_dir = work_dir;
-    std::filesystem::create_directories(so.work_dir);
-    if (!options.gcp_path.empty())
-      AddControlPoints(options.control_points, ReadGcpFile(options.gcp_path), false, &scene);
-    if (!options.checkpoints_path.empty())
-      AddControlPoints(options.control_points, ReadGcpFile(options.checkpoints_path), true, &scene);
-    Scene backup = scene;
-    so.read_cache = options.read_cache;
-    RunOrResumeSfm(so, &scene, &summary);
-    if (summary.resumed.any()) LogInfo(kStage, summary.resumed.BriefReport());
-    const SfmReport& ss = summary.sfm;
-    if (ss.success && !scene.control_points.empty()) {
-      summary.control_points = EvaluateControlPoints(scene);
-      LogInfo(kStage, "control points: " + summary.control_points.BriefReport());
-    }
-    if (ss.success) {
-      sfm_poses = true;
-      summary.mode_used = "sfm";
-      summary.images_registered = ss.num_registered;
-      if (options.level_strips) {
-        LevelingOptions lo = options.leveling;
-        if (!(lo.gnss_sigma_m > 0)) lo.gnss_sigma_m = ss.gnss_rms_h_m;
-        if (!(lo.gnss_sigma_v_m > 0)) lo.gnss_sigma_v_m = ss.gnss_rms_v_m;
-        summary.leveling = LevelToGround(lo, &scene);
-        if (!summary.leveling.applied)
-          LogInfo("level", Str() << "not levelled: " << summary.leveling.reason << " (tilt "
-                                 << summary.leveling.tilt_before_deg << " deg, GNSS resolves "
-                                 << summary.leveling.resolvable_tilt_deg
-                                 << " deg, camera/ground planes "
-                                 << summary.leveling.camera_plane_angle_deg << " deg apart)");
-      }
-    } else {
-      LogWarning(kStage, "structure from motion failed (" + ss.message +
-                             "); falling back to direct georeferencing");
-      scene = std::move(backup);
-      summary.mode_used = "direct (SfM failed)";
-    }
-    Stage(&summary, "structure from motion", t);
-  }
+  const bool sfm_mode = options.poses_path.empty() && options.mode == BuildMode::kSfm;
+  if (!sfm_mode) RunDirect(options, "direct georeferencing", &scene, &summary);
+  if (!options.poses_path.empty())
+    ReadGivenPoses(options, &scene, &summary);
+  else if (sfm_mode)
+    sfm_poses = RunSfmStage(options, work_dir, &scene, &summary);
 
   // Direct poses are written like SfM's (for eval-poses).
   if (options.poses_path.empty() && !sfm_poses && scene.site.valid()) {

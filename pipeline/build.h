@@ -141,6 +141,9 @@ struct ResumeSummary {
 struct BuildSummary {
   FramesFolderSummary input;
   DirectGeorefSummary direct;
+  // `direct` came from structure from motion's own matches (SfM mode: no
+  // separate direct pass ran unless SfM failed).
+  bool direct_in_sfm = false;
   SfmReport sfm;
   ResumeSummary resumed;
   ControlPointSummary control_points;  // GCP / checkpoint errors after SfM

@@ -5,7 +5,7 @@
 namespace evortho {
 namespace {
 
-constexpr char kMagic[9] = "EVSFMRS1";
+constexpr char kMagic[9] = "EVSFMRS2";
 
 void PutStrings(const std::vector<std::string>& v, CacheWriter* w) {
   w->Put<uint64_t>(v.size());
@@ -103,6 +103,39 @@ SfmReport GetReport(CacheReader* r) {
   return s;
 }
 
+// Direct georeferencing's summary when SfM ran it (stage 3a).
+void PutDirect(const DirectGeorefSummary* d, CacheWriter* w) {
+  w->Put(d != nullptr);
+  if (!d) return;
+  for (int v : {d->images_posed, d->images_with_attitude, d->pairs_measured, d->pairs_height,
+                d->pairs_zoom, d->heights_from_image_motion, d->heights_refused,
+                d->frames_vertical_motion})
+    w->Put<int32_t>(v);
+  w->Put(d->motion_source);
+  w->Put(d->ground_source);
+  w->Put(d->positions_smoothed);
+  for (double v : {d->gnss_white_noise_m, d->ground_up_m, d->ground_scatter_m, d->median_agl_m,
+                   d->seconds})
+    w->Put(v);
+  w->PutVector(d->frames);
+}
+
+bool GetDirect(CacheReader* r, DirectGeorefSummary* d) {
+  if (!r->Get<bool>()) return false;
+  for (int* v : {&d->images_posed, &d->images_with_attitude, &d->pairs_measured,
+                 &d->pairs_height, &d->pairs_zoom, &d->heights_from_image_motion,
+                 &d->heights_refused, &d->frames_vertical_motion})
+    *v = r->Get<int32_t>();
+  d->motion_source = r->Get<ImageMotionSource>();
+  d->ground_source = r->Get<GroundSource>();
+  d->positions_smoothed = r->Get<bool>();
+  for (double* v : {&d->gnss_white_noise_m, &d->ground_up_m, &d->ground_scatter_m,
+                    &d->median_agl_m, &d->seconds})
+    *v = r->Get<double>();
+  d->frames = r->GetVector<DirectFrame>();
+  return true;
+}
+
 // Plain records of the scene parts SfM changes.
 struct CachedImage {
   int32_t index = 0;  // into the scene SfM was given
@@ -121,9 +154,11 @@ struct CachedCamera {
 }  // namespace
 
 void WriteSfmResultCache(const std::string& path, uint64_t key, const SfmReport& report,
-                         const Scene& before, const Scene& after) {
+                         const Scene& before, const Scene& after,
+                         const DirectGeorefSummary* direct) {
   CacheWriter w;
   PutReport(report, &w);
+  PutDirect(direct, &w);
   w.Put(report.success);
   if (report.success) {
     std::vector<CachedCamera> cameras;
@@ -172,7 +207,8 @@ void WriteSfmResultCache(const std::string& path, uint64_t key, const SfmReport&
 }
 
 CacheReadOutcome ReadSfmResultCache(const std::string& path, uint64_t key, SfmReport* report,
-                                    Scene* scene, std::string* why) {
+                                    Scene* scene, std::string* why,
+                                    std::optional<DirectGeorefSummary>* direct) {
   std::string payload;
   const CacheReadOutcome outcome = ReadStageCache(path, kMagic, key, &payload, why);
   if (outcome != CacheReadOutcome::kOk) return outcome;
@@ -182,6 +218,8 @@ CacheReadOutcome ReadSfmResultCache(const std::string& path, uint64_t key, SfmRe
   };
   CacheReader r(payload);
   SfmReport rep = GetReport(&r);
+  DirectGeorefSummary cached_direct;
+  const bool has_direct = GetDirect(&r, &cached_direct);
   const bool success = r.Get<bool>();
   Scene out;
   if (success) {
@@ -225,8 +263,13 @@ CacheReadOutcome ReadSfmResultCache(const std::string& path, uint64_t key, SfmRe
     out.ground_up_m = has_ground ? std::optional<double>(ground) : std::nullopt;
   }
   if (!r.ok() || !r.AtEnd()) return malformed();
+  if (has_direct && cached_direct.frames.size() != scene->images.size()) return malformed();
   *report = std::move(rep);
   if (success) *scene = std::move(out);
+  if (direct) {
+    direct->reset();
+    if (has_direct) *direct = std::move(cached_direct);
+  }
   return CacheReadOutcome::kOk;
 }
 

@@ -9,6 +9,7 @@ evortho_library(evortho_sfm sfm
   control_points.cc
   datum_uncertainty.cc
   decide_registration.cc
+  direct_from_matches.cc
   direct_georeferencing.cc
   features.cc
   gnss_noise.cc

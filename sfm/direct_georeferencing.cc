@@ -95,15 +95,21 @@ Features Detect(const Image& im, const Camera& cam, int size_px) {
   return f;
 }
 
-// The similarity p_b = scale R p_a + t between two nadir frames. With
-// flying heights H_a, H_b and horizontal baseline B: scale = H_a / H_b and
-// the principal point's ground point moves by f B / H_b (`centre_flow`).
-struct PairMotion {
-  Eigen::Vector2d centre_flow = Eigen::Vector2d::Zero();  // full-resolution px
-  double scale = 1;
-  // Image rotation (deg, x right / y down); the yaw of b is that of a minus it.
-  double rotation_deg = 0;
-};
+using PairMotion = DirectPairMotion;
+
+std::optional<PairMotion> FitMotion(const std::vector<cv::Point2f>& pa,
+                                    const std::vector<cv::Point2f>& pb) {
+  if (pa.size() < 20 || pa.size() != pb.size()) return std::nullopt;
+  std::vector<uchar> inliers;
+  const cv::Mat A = cv::estimateAffinePartial2D(pa, pb, inliers, cv::RANSAC, 3.0);
+  if (A.empty() || cv::countNonZero(inliers) < 20) return std::nullopt;
+  PairMotion m;  // the principal point is the origin: its flow is the translation
+  m.centre_flow = Eigen::Vector2d(A.at<double>(0, 2), A.at<double>(1, 2));
+  m.scale = std::hypot(A.at<double>(0, 0), A.at<double>(1, 0));
+  m.rotation_deg = std::atan2(A.at<double>(1, 0), A.at<double>(0, 0)) * 180 / kPi;
+  if (!(m.scale > 0.2 && m.scale < 5) || !m.centre_flow.allFinite()) return std::nullopt;
+  return m;
+}
 
 std::optional<PairMotion> MeasurePairMotion(const Features& a, const Features& b) {
   if (a.descriptors.rows < 20 || b.descriptors.rows < 20) return std::nullopt;
@@ -117,16 +123,16 @@ std::optional<PairMotion> MeasurePairMotion(const Features& a, const Features& b
       pb.push_back(b.ideal[m[0].trainIdx]);
     }
   }
-  if (pa.size() < 20) return std::nullopt;
-  std::vector<uchar> inliers;
-  const cv::Mat A = cv::estimateAffinePartial2D(pa, pb, inliers, cv::RANSAC, 3.0);
-  if (A.empty() || cv::countNonZero(inliers) < 20) return std::nullopt;
-  PairMotion m;  // the principal point is the origin: its flow is the translation
-  m.centre_flow = Eigen::Vector2d(A.at<double>(0, 2), A.at<double>(1, 2));
-  m.scale = std::hypot(A.at<double>(0, 0), A.at<double>(1, 0));
-  m.rotation_deg = std::atan2(A.at<double>(1, 0), A.at<double>(0, 0)) * 180 / kPi;
-  if (!(m.scale > 0.2 && m.scale < 5) || !m.centre_flow.allFinite()) return std::nullopt;
-  return m;
+  return FitMotion(pa, pb);
+}
+
+// Image indices by time (stable for equal times).
+std::vector<size_t> TimeOrder(const std::vector<Image>& images) {
+  std::vector<size_t> order(images.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::stable_sort(order.begin(), order.end(),
+                   [&](size_t a, size_t b) { return images[a].t_s < images[b].t_s; });
+  return order;
 }
 
 // Least-squares polynomial (degree 1 or 2) in time through one coordinate
@@ -214,8 +220,8 @@ struct MeasuredPair {
 
 // Step 1: ORB features on downscaled copies and the similarity of each frame
 // to its next `pair_neighbours` frames in time.
-std::vector<MeasuredPair> MeasureImageMotion(const DirectGeorefOptions& options, const Scene& scene,
-                                             const std::vector<size_t>& order) {
+std::vector<MeasuredPair> MeasureImageMotion(const DirectGeorefOptions& options,
+                                             const Scene& scene) {
   const auto& images = scene.images;
   std::vector<Features> feats(images.size());
   std::vector<char> failed(images.size(), 0);
@@ -234,20 +240,12 @@ std::vector<MeasuredPair> MeasureImageMotion(const DirectGeorefOptions& options,
     }
   }
   ThrowIfCancelled();
-  std::vector<std::pair<size_t, size_t>> pairs;
-  for (size_t k = 0; k + 1 < order.size(); ++k) {
-    const size_t end = std::min(order.size(), k + 1 + static_cast<size_t>(options.pair_neighbours));
-    for (size_t j = k + 1; j < end; ++j) pairs.push_back({order[k], order[j]});
-  }
+  const std::vector<std::pair<int, int>> pairs = ImageMotionPairs(options, scene);
   std::vector<std::optional<PairMotion>> motions(pairs.size());
 #pragma omp parallel for schedule(dynamic)
   for (size_t p = 0; p < pairs.size(); ++p) {
     const auto [a, b] = pairs[p];
     if (failed[a] || failed[b]) continue;
-    if (images[a].camera_id != images[b].camera_id) continue;
-    const Eigen::Vector3d base =
-        images[b].prior.position_in_world - images[a].prior.position_in_world;
-    if (base.head<2>().norm() > options.max_pair_baseline_m) continue;
     motions[p] = MeasurePairMotion(feats[a], feats[b]);
   }
   std::vector<MeasuredPair> out;
@@ -573,6 +571,47 @@ void ApplyHeights(const DirectGeorefOptions& options, const MotionEstimates& mot
 
 }  // namespace
 
+const char* ImageMotionSourceName(ImageMotionSource source) {
+  switch (source) {
+    case ImageMotionSource::kNone:
+      return "none";
+    case ImageMotionSource::kOrb:
+      return "ORB";
+    case ImageMotionSource::kGivenPairs:
+      return "SfM matches";
+  }
+  return "?";
+}
+
+std::vector<std::pair<int, int>> ImageMotionPairs(const DirectGeorefOptions& options,
+                                                  const Scene& scene) {
+  const auto& images = scene.images;
+  const std::vector<size_t> order = TimeOrder(images);
+  std::vector<std::pair<int, int>> pairs;
+  for (size_t k = 0; k + 1 < order.size(); ++k) {
+    const size_t end = std::min(order.size(), k + 1 + static_cast<size_t>(options.pair_neighbours));
+    for (size_t j = k + 1; j < end; ++j) {
+      const Image& a = images[order[k]];
+      const Image& b = images[order[j]];
+      if (a.camera_id != b.camera_id) continue;
+      const Eigen::Vector3d base = b.prior.position_in_world - a.prior.position_in_world;
+      if (base.head<2>().norm() > options.max_pair_baseline_m) continue;
+      pairs.push_back({static_cast<int>(order[k]), static_cast<int>(order[j])});
+    }
+  }
+  return pairs;
+}
+
+std::optional<DirectPairMotion> FitPairMotion(const std::vector<Eigen::Vector2f>& pa,
+                                              const std::vector<Eigen::Vector2f>& pb) {
+  std::vector<cv::Point2f> ca, cb;
+  ca.reserve(pa.size());
+  cb.reserve(pb.size());
+  for (const Eigen::Vector2f& p : pa) ca.emplace_back(p.x(), p.y());
+  for (const Eigen::Vector2f& p : pb) cb.emplace_back(p.x(), p.y());
+  return FitMotion(ca, cb);
+}
+
 const char* GroundSourceName(GroundSource source) {
   switch (source) {
     case GroundSource::kGroundAlt:
@@ -606,17 +645,15 @@ bool DirectGeorefOptions::Check(std::string* error) const {
   return true;
 }
 
-DirectGeorefSummary DirectGeoreference(const DirectGeorefOptions& options, Scene* scene) {
+DirectGeorefSummary DirectGeoreference(const DirectGeorefOptions& options, Scene* scene,
+                                       const std::vector<DirectPairMotion>* motions) {
   std::string why;
   if (!options.Check(&why)) throw Error(why, "", "direct georeferencing options");
   Timer timer;
   DirectGeorefSummary summary;
   auto& images = scene->images;
   summary.frames.resize(images.size());
-  std::vector<size_t> order(images.size());
-  std::iota(order.begin(), order.end(), 0);
-  std::stable_sort(order.begin(), order.end(),
-                   [&](size_t a, size_t b) { return images[a].t_s < images[b].t_s; });
+  const std::vector<size_t> order = TimeOrder(images);
 
   const std::vector<double> gnss_speed = GnssVerticalSpeeds(options, images, order);
   std::vector<char> gnss_vertical(images.size(), 0);
@@ -626,8 +663,20 @@ DirectGeorefSummary DirectGeoreference(const DirectGeorefOptions& options, Scene
                        std::abs(gnss_speed[i]) > options.max_vertical_speed_mps;
   }
   std::vector<MeasuredPair> pairs;
-  if (options.use_image_motion && images.size() >= 2)
-    pairs = MeasureImageMotion(options, *scene, order);
+  if (options.use_image_motion && images.size() >= 2) {
+    if (motions) {
+      summary.motion_source = ImageMotionSource::kGivenPairs;
+      for (const DirectPairMotion& m : *motions) {
+        if (m.a < 0 || m.b < 0 || m.a >= static_cast<int>(images.size()) ||
+            m.b >= static_cast<int>(images.size()))
+          throw Error("direct georeferencing: a measured pair names no image", "", "pairs");
+        pairs.push_back({static_cast<size_t>(m.a), static_cast<size_t>(m.b), m});
+      }
+    } else {
+      summary.motion_source = ImageMotionSource::kOrb;
+      pairs = MeasureImageMotion(options, *scene);
+    }
+  }
   // Smooth the track only where its white noise is above what the local
   // quadratic misses at speed ramps (RTK fixes are better raw).
   const GnssNoiseEstimate noise = EstimateGnssNoise(GnssNoiseOptions(), *scene);
@@ -671,7 +720,8 @@ DirectGeorefSummary DirectGeoreference(const DirectGeorefOptions& options, Scene
                 << " with given attitude, " << summary.heights_from_image_motion
                 << " heights from image motion, " << summary.heights_refused
                 << " refused against GNSS or range); " << summary.pairs_measured
-                << " frame pairs measured (" << summary.pairs_height << " give the flying height, "
+                << " frame pairs measured by " << ImageMotionSourceName(summary.motion_source) << " ("
+                << summary.pairs_height << " give the flying height, "
                 << summary.pairs_zoom << " zoom-like: vertical motion); "
                 << "GNSS white noise " << summary.gnss_white_noise_m << " m"
                 << (summary.positions_smoothed ? " (track smoothed)" : "") << "; "

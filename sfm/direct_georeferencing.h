@@ -11,12 +11,19 @@
 // (GNSS vertical speed or image scale rate) are flagged for the mosaic to
 // leave out, and so are frames too low above the ground (pipeline/build.h
 // applies the build's --min-agl to `DirectFrame::agl_m`).
+//
+// The image motion comes from ORB on downscaled copies, or (structure from
+// motion: sfm/direct_from_matches.h) from matches measured elsewhere, so
+// that SfM does not detect and match the frames a second time.
 #pragma once
 
 #include <limits>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
+
+#include <Eigen/Core>
 
 #include "core/scene.h"
 
@@ -90,6 +97,40 @@ struct DirectGeorefOptions {
   bool Check(std::string* error) const;
 };
 
+// The similarity p_b = scale R p_a + t between two nadir frames a, b (a
+// before b in time), on undistorted pinhole pixels relative to the
+// principal point (focal (fx + fy) / 2, full resolution). With flying
+// heights H_a, H_b and horizontal baseline B: scale = H_a / H_b and the
+// principal point's ground point moves by f B / H_b (`centre_flow`).
+struct DirectPairMotion {
+  int a = 0, b = 0;  // indices into Scene::images
+  Eigen::Vector2d centre_flow = Eigen::Vector2d::Zero();  // px
+  double scale = 1;
+  // Image rotation (deg, x right / y down); the yaw of b is that of a minus it.
+  double rotation_deg = 0;
+};
+
+// Where the image motion of direct georeferencing came from.
+enum class ImageMotionSource {
+  kNone,         // not measured (use_image_motion false, fewer than two images)
+  kOrb,          // ORB on downscaled copies (the direct pass's own)
+  kGivenPairs,   // pairs measured by the caller (SfM's verified matches)
+};
+// "none", "ORB", "SfM matches".
+const char* ImageMotionSourceName(ImageMotionSource source);
+
+// The frame pairs whose image motion direct georeferencing uses: each frame
+// with its next `pair_neighbours` frames in time (a before b), from the same
+// camera and at most max_pair_baseline_m apart.
+std::vector<std::pair<int, int>> ImageMotionPairs(const DirectGeorefOptions& options,
+                                                  const Scene& scene);
+
+// The similarity of matched undistorted points (pa[k] in a, pb[k] in b, as
+// in DirectPairMotion) by RANSAC (3 px); nullopt below 20 matches or
+// inliers, or for an implausible scale.
+std::optional<DirectPairMotion> FitPairMotion(const std::vector<Eigen::Vector2f>& pa,
+                                              const std::vector<Eigen::Vector2f>& pb);
+
 // Where the ground height of direct georeferencing comes from.
 enum class GroundSource {
   kGroundAlt,         // --ground-alt
@@ -132,6 +173,7 @@ struct DirectGeorefSummary {
   int heights_from_image_motion = 0;  // cameras whose height uses image motion
   int heights_refused = 0;            // image-motion heights that disagreed with GNSS
   int frames_vertical_motion = 0;     // frames in a fast climb or descent
+  ImageMotionSource motion_source = ImageMotionSource::kNone;
   double gnss_white_noise_m = 0;      // per horizontal axis, from the track (NaN: too few fixes)
   bool positions_smoothed = false;    // baselines (and positions) from the smoothed track
   GroundSource ground_source = GroundSource::kFallback;
@@ -142,6 +184,10 @@ struct DirectGeorefSummary {
   double seconds = 0;
 };
 
-DirectGeorefSummary DirectGeoreference(const DirectGeorefOptions& options, Scene* scene);
+// Poses every image of `scene` and sets scene->ground_up_m. With `motions`,
+// the image motion is taken from them (pairs of ImageMotionPairs measured by
+// the caller) instead of being measured here.
+DirectGeorefSummary DirectGeoreference(const DirectGeorefOptions& options, Scene* scene,
+                                       const std::vector<DirectPairMotion>* motions = nullptr);
 
 }  // namespace evortho

@@ -8,7 +8,7 @@
 namespace evortho {
 namespace {
 
-constexpr char kMagic[9] = "EVMATCH1";
+constexpr char kMagic[9] = "EVMATCH2";
 
 void PutMat(const cv::Mat& m, CacheWriter* w) {
   const cv::Mat c = m.isContinuous() ? m : m.clone();
@@ -53,6 +53,7 @@ void WriteMatchCache(const std::string& path, uint64_t key, const MatchStageResu
   PutPairs(m.pairs, &w);
   w.Put(m.pair_summary);
   w.Put<uint64_t>(m.geometries.size());
+  w.Put<int32_t>(m.num_unguided);
   for (const TwoViewGeometry& g : m.geometries) {
     w.Put<int32_t>(g.image_a);
     w.Put<int32_t>(g.image_b);
@@ -80,6 +81,7 @@ CacheReadOutcome ReadMatchCache(const std::string& path, uint64_t key, MatchStag
   out.pairs = GetPairs(&r);
   out.pair_summary = r.Get<PairSelectionSummary>();
   const uint64_t n = r.GetCount(6 * sizeof(int32_t));
+  out.num_unguided = r.Get<int32_t>();
   for (uint64_t i = 0; i < n && r.ok(); ++i) {
     TwoViewGeometry g;
     g.image_a = r.Get<int32_t>();
@@ -96,7 +98,8 @@ CacheReadOutcome ReadMatchCache(const std::string& path, uint64_t key, MatchStag
   out.matching = r.Get<MatchingSummary>();
   out.prior_guided = r.Get<PriorGuidedSummary>();
   out.attempts = r.GetVector<PairAttempt>();
-  if (!r.ok() || !r.AtEnd()) {
+  if (!r.ok() || !r.AtEnd() || out.num_unguided < 0 ||
+      out.num_unguided > static_cast<int>(out.geometries.size())) {
     if (why) *why = "malformed content";
     return CacheReadOutcome::kCorrupt;
   }
@@ -105,7 +108,8 @@ CacheReadOutcome ReadMatchCache(const std::string& path, uint64_t key, MatchStag
 }
 
 MatchStageResult MatchOrResume(const SfmOptions& options,
-                               const std::vector<ImageFeatures>& features, const Scene& scene) {
+                               const std::vector<ImageFeatures>& features, const Scene& scene,
+                               const UnguidedHook& after_unguided) {
   MatchStageResult m;
   uint64_t key = 0;
   if (!options.work_dir.empty()) {
@@ -122,6 +126,9 @@ MatchStageResult MatchOrResume(const SfmOptions& options,
                 Str() << "resumed: " << cached.geometries.size() << " verified pairs of "
                       << cached.pairs.size() << " from " << m.cache_path << " (saved "
                       << cached.matching.seconds + cached.prior_guided.seconds << " s)");
+        if (after_unguided)
+          after_unguided(std::vector<TwoViewGeometry>(
+              cached.geometries.begin(), cached.geometries.begin() + cached.num_unguided));
         return cached;
       }
       if (outcome == CacheReadOutcome::kCorrupt)
@@ -136,6 +143,9 @@ MatchStageResult MatchOrResume(const SfmOptions& options,
   std::vector<TwoViewGeometry> failed;
   m.geometries = MatchPairs(options.matching, features, m.pairs, &m.matching, &failed);
   LogUnguidedAttempts(options.matching, m.geometries, failed, &m.attempts);
+  m.num_unguided = static_cast<int>(m.geometries.size());
+  if (after_unguided) after_unguided(m.geometries);
+  ThrowIfCancelled();
   if (options.guided_prior_matching)
     m.prior_guided = MatchFailedPairsByPriors(options.guided, options.matching, features, scene,
                                               failed, &m.geometries, &m.attempts);

@@ -5,6 +5,7 @@
 // rerun after a kill does not match again.
 #pragma once
 
+#include <functional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -25,6 +26,7 @@ struct MatchStageResult {
   std::vector<std::pair<int, int>> pairs;  // candidate pairs
   PairSelectionSummary pair_summary;
   std::vector<TwoViewGeometry> geometries;  // verified, unguided then guided
+  int num_unguided = 0;                     // the first ones of `geometries`
   MatchingSummary matching;
   PriorGuidedSummary prior_guided;
   std::vector<PairAttempt> attempts;  // every pair tried (registration report)
@@ -36,8 +38,13 @@ struct MatchStageResult {
 // their result from `<options.work_dir>/sfm/matches.bin` when it was written
 // for the same inputs and options (and options.read_cache). A stale cache is
 // replaced; a corrupt one is reported with a warning, ignored and replaced.
+// `after_unguided` (optional) is called with the unguided verified pairs
+// (computed or resumed) before stage 3b; it may change `scene` (stage 3a
+// poses it), which the key does not see: it is taken before the call.
+using UnguidedHook = std::function<void(const std::vector<TwoViewGeometry>& unguided)>;
 MatchStageResult MatchOrResume(const SfmOptions& options,
-                               const std::vector<ImageFeatures>& features, const Scene& scene);
+                               const std::vector<ImageFeatures>& features, const Scene& scene,
+                               const UnguidedHook& after_unguided = nullptr);
 
 // The cache file I/O (binary); Read returns kOk only for an intact file
 // written under `key`.

@@ -15,6 +15,7 @@
 #include "sfm/adjust_in_rounds.h"
 #include "sfm/axis_outliers.h"
 #include "sfm/decide_registration.h"
+#include "sfm/direct_from_matches.h"
 #include "sfm/level_components.h"
 #include "sfm/match_stage.h"
 #include "sfm/model_points.h"
@@ -96,7 +97,9 @@ class SfmRun {
 
   void CpuStep(const char* stage) {
     const double now = ProcessCpuSeconds();
-    LogInfo(kStage, Str() << stage << ": " << now - cpu_ << " s CPU");
+    LogInfo(kStage, Str() << stage << ": " << now - cpu_ << " s CPU, RSS "
+                          << CurrentRssBytes() / (1 << 20) << " MB (peak "
+                          << PeakRssBytes() / (1 << 20) << " MB)");
     summary_.cpu_seconds[stage] = now - cpu_;
     cpu_ = now;
   }
@@ -116,7 +119,10 @@ class SfmRun {
         ExtractFeatures(options_.features, work_, cache_dir, &features_, options_.read_cache);
     CpuStep("features");
     ThrowIfCancelled();
-    MatchStageResult match_stage = MatchOrResume(options_, features_, *scene_);
+    UnguidedHook pose_direct;
+    if (options_.direct_from_matches)
+      pose_direct = [this](const std::vector<TwoViewGeometry>& unguided) { PoseDirect(unguided); };
+    MatchStageResult match_stage = MatchOrResume(options_, features_, *scene_, pose_direct);
     pairs_ = std::move(match_stage.pairs);
     geometries_ = std::move(match_stage.geometries);
     summary_.pairs = match_stage.pair_summary;
@@ -132,6 +138,28 @@ class SfmRun {
     for (int i = 0; i < n_; ++i) num_keypoints_[i] = static_cast<int>(features_[i].size());
     model_.tracks = BuildTracks(options_.tracks, num_keypoints_, geometries_, &summary_.tracks);
     return true;
+  }
+
+  // 3a. Direct poses from the verified time-neighbour pairs, on the caller's
+  // scene (a failed SfM leaves them: the poses of the images it leaves out)
+  // and on the working copy, which was taken from it. Its CPU time is not
+  // matching's.
+  void PoseDirect(const std::vector<TwoViewGeometry>& unguided) {
+    const double cpu_before = ProcessCpuSeconds();
+    const std::vector<DirectPairMotion> motions =
+        PairMotionsFromMatches(options_.direct, *scene_, features_, unguided);
+    summary_.direct = DirectGeoreference(options_.direct, scene_, &motions);
+    summary_.direct_ran = true;
+    for (int i = 0; i < n_; ++i) {
+      work_.images[i].cam_from_world = scene_->images[i].cam_from_world;
+      work_.images[i].pose_source = scene_->images[i].pose_source;
+    }
+    work_.ground_up_m = scene_->ground_up_m;
+    const double used = ProcessCpuSeconds() - cpu_before;
+    summary_.cpu_seconds["direct"] = used;
+    cpu_ += used;
+    LogInfo(kStage, Str() << "direct poses from " << motions.size() << " matched frame pairs: "
+                          << used << " s CPU");
   }
 
   // 5-5b. GNSS-seeded layout, given attitudes, rotation averaging.
@@ -339,7 +367,8 @@ bool SfmOptions::Check(std::string* error) const {
   if (!features.Check(error) || !pairs.Check(error) || !matching.Check(error) ||
       !tracks.Check(error) || !init.Check(error) || !given_attitudes.Check(error) ||
       !triangulation.Check(error) || (refine_rotations && !rotation_averaging.Check(error)) ||
-      !bundle.Check(error) || !guided.Check(error) || !leftovers.Check(error))
+      !bundle.Check(error) || !guided.Check(error) || !leftovers.Check(error) ||
+      (direct_from_matches && !direct.Check(error)))
     return false;
   auto fail = [&](const std::string& m) {
     if (error) *error = "sfm: " + m;

@@ -2,7 +2,9 @@
 // (RunSfm runs them in order, each in a file that says what it does:
 // docs/sfm.md, "Stages"):
 //  1. features  2. pair selection  3. matching + verification
-//  3b. lost pairs matched again, guided by the direct poses  4. tracks
+//  3a. direct poses from the verified time-neighbour pairs (with
+//      direct_from_matches)  3b. lost pairs matched again, guided by the
+//      direct poses  4. tracks
 //  5. initialisation (GNSS-seeded layout) + triangulation
 //  6. bundle adjustment rounds with outlier rejection and re-triangulation
 //  6e. left-over images registered by PnP and lost pairs matched again,
@@ -20,6 +22,7 @@
 #include "core/scene.h"
 #include "sfm/bundle_adjustment.h"
 #include "sfm/datum_uncertainty.h"
+#include "sfm/direct_georeferencing.h"
 #include "sfm/features.h"
 #include "sfm/given_attitudes.h"
 #include "sfm/gnss_noise.h"
@@ -44,6 +47,14 @@ struct SfmOptions {
   // guided options also serve stage 6e.
   bool guided_prior_matching = true;
   GuidedMatchingOptions guided;
+  // Stage 3a: pose the caller's scene by direct georeferencing (`direct`)
+  // with the image motion of the time-neighbour pairs that stage 3
+  // verified (sfm/direct_from_matches.h), before stage 3b: the direct poses
+  // that guide it, start stage 6e and stay with images SfM leaves out, at
+  // no second detection and matching. Off: the scene's poses are used as
+  // given (a caller that ran DirectGeoreference itself).
+  bool direct_from_matches = false;
+  DirectGeorefOptions direct;
   TrackOptions tracks;
   InitializationOptions init;
   // Stage 5a': given attitudes (XMP gimbal, CSV) against the layout: their
@@ -186,6 +197,9 @@ struct SfmSummary {
   // Stages 2-3b were read from the work folder's match cache (the
   // summaries below are the ones of the run that wrote it).
   bool matches_resumed = false;
+  // Stage 3a (direct_from_matches): ran, and its summary.
+  bool direct_ran = false;
+  DirectGeorefSummary direct;
   PairSelectionSummary pairs;
   MatchingSummary matching;
   TrackSummary tracks;

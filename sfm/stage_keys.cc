@@ -32,6 +32,7 @@ void Key(CacheKeyBuilder* k, const BundleAdjustmentOptions& o);
 void Key(CacheKeyBuilder* k, const LeftoverOptions& o);
 void Key(CacheKeyBuilder* k, const GnssNoiseOptions& o);
 void Key(CacheKeyBuilder* k, const DatumUncertaintyOptions& o);
+void Key(CacheKeyBuilder* k, const DirectGeorefOptions& o);
 void Key(CacheKeyBuilder* k, const SfmOptions& o);
 void Key(CacheKeyBuilder* k, const Camera& c);
 void Key(CacheKeyBuilder* k, const Geodetic& g);
@@ -256,7 +257,37 @@ void Key(CacheKeyBuilder* k, const DatumUncertaintyOptions& o) {  // sfm/datum_u
   Key(k, o.red_scale_sigma);                                      // double
 }
 
+void Key(CacheKeyBuilder* k, const DirectGeorefOptions& o) {  // sfm/direct_georeferencing.h
+  Key(k, o.ground_alt_m);                                       // std::optional<double>
+  Key(k, o.use_image_motion);                                   // bool
+  Key(k, o.motion_image_size_px);                               // int
+  Key(k, o.pair_neighbours);                                    // int
+  Key(k, o.max_pair_baseline_m);                                // double
+  Key(k, o.min_pair_baseline_m);                                // double
+  Key(k, o.smoothing_window_s);                                 // double
+  Key(k, o.min_noise_to_smooth_m);                              // double
+  Key(k, o.smooth_positions);                                   // bool
+  Key(k, o.pair_rotation_sigma_deg);                            // double
+  Key(k, o.min_translation_over_zoom);                          // double
+  Key(k, o.use_image_motion_heights);                           // bool
+  Key(k, o.height_window_s);                                    // double
+  Key(k, o.height_check_sigmas);                                // double
+  Key(k, o.gnss_sigma_v_m);                                     // double
+  Key(k, o.range_sigma_m);                                      // double
+  Key(k, o.max_vertical_speed_mps);                             // double
+  Key(k, o.vertical_speed_window_s);                            // double
+  Key(k, o.fallback_agl_m);                                     // double
+}
+
+// Stage 3a's options: only when it runs (they change the direct poses,
+// hence the guided matches and everything after).
+void KeyDirect(CacheKeyBuilder* k, const SfmOptions& o) {
+  Key(k, o.direct_from_matches);
+  if (o.direct_from_matches) Key(k, o.direct);
+}
+
 void Key(CacheKeyBuilder* k, const SfmOptions& o) {  // sfm/reconstruction.h
+  KeyDirect(k, o);
   Key(k, o.features);                                // FeatureOptions
   Key(k, o.pairs);                                   // PairSelectionOptions
   Key(k, o.matching);                                // MatchingOptions
@@ -368,6 +399,7 @@ uint64_t MatchStageKey(const SfmOptions& options, const Scene& scene) {
   Key(&k, options.matching);
   Key(&k, options.guided_prior_matching);
   Key(&k, options.guided);
+  KeyDirect(&k, options);
   return k.value();
 }
 

@@ -1,5 +1,6 @@
 # Tests for pipeline/ (see tests/CMakeLists.txt: evortho_test)
 evortho_test(pipeline_test pipeline_poses_test.cc report_test.cc direct_climb_test.cc
+  sfm_mode_test.cc
   LIBS evortho_pipeline evortho_sim evortho_sfm_testing)
 evortho_test(prepare_test prepare_test.cc
   LIBS evortho_pipeline evortho_sim evortho_events evortho_io opencv_imgproc nlohmann_json::nlohmann_json
