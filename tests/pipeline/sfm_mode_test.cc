@@ -80,12 +80,14 @@ TEST(SfmMode, NoSeparateDirectPassAndTheSameResultAsWithIt) {
 
 TEST(SfmMode, UnregisteredFramesKeepDirectPosesAndAFailedSfmFallsBackToTheDirectPass) {
   testing::SyntheticSurvey s;
-  s.strips = 3;
-  s.per_strip = 6;
+  s.strips = 2;
+  s.per_strip = 7;
   s.tilt_deg = 0;
-  s.foreign_strip = 2;  // matches only itself: SfM leaves it out
   std::vector<Rigid3d> truth;
-  const Scene scene = testing::RenderSurvey(s, &truth);
+  Scene scene = testing::RenderSurvey(s, &truth);
+  // Two frames drowned in blur and noise: SfM leaves them out.
+  const std::vector<int> weak = {2, 3};
+  for (int i : weak) testing::DegradeImage(12, 60, 100 + i, &scene.images[i].pixels);
   testing::TempDir tmp("sfm_mode_fallback");
 
   BuildOptions o;
@@ -98,16 +100,18 @@ TEST(SfmMode, UnregisteredFramesKeepDirectPosesAndAFailedSfmFallsBackToTheDirect
   ASSERT_EQ(b.mode_used, "sfm");
   EXPECT_FALSE(RanStage(b, "direct georeferencing"));
   int kept_direct = 0;
+  ASSERT_EQ(posed.images.size(), scene.images.size());
   for (size_t i = 0; i < posed.images.size(); ++i) {
     if (posed.images[i].pose_source != PoseSource::kDirect) continue;
     ++kept_direct;
-    // GNSS = true centres; the heading from the strip's own matches.
+    // GNSS = true centres; the heading from the strip's matches or track.
     EXPECT_LT((CenterInWorld(posed.images[i].cam_from_world) - CenterInWorld(truth[i])).norm(),
               0.5)
         << i;
     EXPECT_LT(AngleDeg(YawDeg(posed.images[i].cam_from_world), YawDeg(truth[i])), 3.0) << i;
   }
-  EXPECT_GE(kept_direct, s.per_strip - 1);
+  EXPECT_EQ(kept_direct, static_cast<int>(weak.size()));
+  EXPECT_EQ(b.sfm.num_registered, static_cast<int>(scene.images.size() - weak.size()));
 
   // All images required: SfM fails, the full direct pass poses the scene.
   o.sfm.min_registered_fraction = 1.0;
