@@ -36,7 +36,7 @@ constexpr double kSiftBytesPerPixel = 230;
 // JPEG decoder then does the downscaling.
 constexpr double kPowerOfTwoSnap = 0.1;
 // Working images at least this large (pixels) return the memory of their
-// extraction to the system at once.
+// extraction to the system at once; smaller ones once after the last image.
 constexpr double kTrimAboveWorkingPixels = 1e6;
 
 // Counting semaphore over megabytes for the parallel extraction.
@@ -520,6 +520,10 @@ FeatureSummary ExtractFeatures(const FeatureOptions& options, const Scene& scene
   }
   ThrowIfCancelled();
   progress.Finish();
+  // The freed pyramids of smaller images stay in glibc's arenas otherwise:
+  // a 1024x768 survey kept ~0.3 GB resident through all of SfM
+  // (docs/performance.md).
+  malloc_trim(0);
   summary.num_extracted = extracted;
   summary.num_cached = cached;
   summary.num_failed = failed;

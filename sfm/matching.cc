@@ -1,5 +1,7 @@
 #include "sfm/matching.h"
 
+#include <malloc.h>
+
 #include <omp.h>
 #include <time.h>
 
@@ -264,6 +266,10 @@ std::vector<TwoViewGeometry> MatchPairs(const MatchingOptions& options,
     std::nth_element(counts.begin(), counts.begin() + counts.size() / 2, counts.end());
     s.median_inliers = counts[counts.size() / 2];
   }
+  // The FLANN indexes are gone: give their memory back to the system
+  // rather than keep it resident in glibc's arenas through the adjustment.
+  indexes.clear();
+  malloc_trim(0);
   s.seconds = timer.ElapsedSeconds();
   LogInfo("matching", Str() << s.num_verified << " of " << s.num_pairs << " pairs verified ("
                             << s.num_homography << " homography), median " << s.median_inliers
