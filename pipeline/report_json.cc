@@ -59,8 +59,7 @@ nlohmann::json ReportJson(const BuildSummary& s, const Scene& scene, const std::
       {"frames_vertical_motion", s.direct.frames_vertical_motion},
       {"gnss_white_noise_m",
        std::isfinite(s.direct.gnss_white_noise_m) ? json(s.direct.gnss_white_noise_m) : json()},
-      {"positions_smoothed", s.direct.positions_smoothed},
-      {"image_motion", ImageMotionSourceName(s.direct.motion_source)}};
+      {"positions_smoothed", s.direct.positions_smoothed}};
   {
     const FrameSelectionSummary& fs = s.selection;
     json left_out = json::array();
