@@ -241,16 +241,16 @@ void ReadGivenPoses(const BuildOptions& options, Scene* scene_ptr, BuildSummary*
     }
     const DirectGeorefSummary ds = DirectGeoreference(options.direct, &probe);
     if (ds.ground_source == GroundSource::kImageMotion && probe.ground_up_m) {
-      LogInfo(kStage, Str() << "ground from image motion over the given poses: "
-                            << *probe.ground_up_m << " m (over GNSS: " << *scene.ground_up_m
-                            << " m)");
+      LogInfo(kStage,
+              Str() << "ground from image motion over the given poses: " << *probe.ground_up_m
+                    << " m (over GNSS: " << *scene.ground_up_m << " m)");
       scene.ground_up_m = probe.ground_up_m;
     }
   }
   summary->mode_used = "given poses";
   summary->images_registered = rs.num_matched;
-  LogInfo(kStage, Str() << rs.num_matched << " of " << scene.images.size()
-                        << " images posed from " << options.poses_path);
+  LogInfo(kStage, Str() << rs.num_matched << " of " << scene.images.size() << " images posed from "
+                        << options.poses_path);
   Stage(summary, "given poses", t);
 }
 

@@ -107,30 +107,30 @@ SfmReport GetReport(CacheReader* r) {
 void PutDirect(const DirectGeorefSummary* d, CacheWriter* w) {
   w->Put(d != nullptr);
   if (!d) return;
-  for (int v : {d->images_posed, d->images_with_attitude, d->pairs_measured, d->pairs_height,
-                d->pairs_zoom, d->heights_from_image_motion, d->heights_refused,
-                d->frames_vertical_motion})
+  for (int v :
+       {d->images_posed, d->images_with_attitude, d->pairs_measured, d->pairs_height, d->pairs_zoom,
+        d->heights_from_image_motion, d->heights_refused, d->frames_vertical_motion})
     w->Put<int32_t>(v);
   w->Put(d->motion_source);
   w->Put(d->ground_source);
   w->Put(d->positions_smoothed);
-  for (double v : {d->gnss_white_noise_m, d->ground_up_m, d->ground_scatter_m, d->median_agl_m,
-                   d->seconds})
+  for (double v :
+       {d->gnss_white_noise_m, d->ground_up_m, d->ground_scatter_m, d->median_agl_m, d->seconds})
     w->Put(v);
   w->PutVector(d->frames);
 }
 
 bool GetDirect(CacheReader* r, DirectGeorefSummary* d) {
   if (!r->Get<bool>()) return false;
-  for (int* v : {&d->images_posed, &d->images_with_attitude, &d->pairs_measured,
-                 &d->pairs_height, &d->pairs_zoom, &d->heights_from_image_motion,
-                 &d->heights_refused, &d->frames_vertical_motion})
+  for (int* v : {&d->images_posed, &d->images_with_attitude, &d->pairs_measured, &d->pairs_height,
+                 &d->pairs_zoom, &d->heights_from_image_motion, &d->heights_refused,
+                 &d->frames_vertical_motion})
     *v = r->Get<int32_t>();
   d->motion_source = r->Get<ImageMotionSource>();
   d->ground_source = r->Get<GroundSource>();
   d->positions_smoothed = r->Get<bool>();
-  for (double* v : {&d->gnss_white_noise_m, &d->ground_up_m, &d->ground_scatter_m,
-                    &d->median_agl_m, &d->seconds})
+  for (double* v : {&d->gnss_white_noise_m, &d->ground_up_m, &d->ground_scatter_m, &d->median_agl_m,
+                    &d->seconds})
     *v = r->Get<double>();
   d->frames = r->GetVector<DirectFrame>();
   return true;

@@ -18,9 +18,8 @@ namespace evortho {
 // keypoints undistorted by the image's camera (DirectPairMotion); pairs
 // without one, or whose fit fails (FitPairMotion), are left out. In the
 // order of ImageMotionPairs.
-std::vector<DirectPairMotion> PairMotionsFromMatches(const DirectGeorefOptions& options,
-                                                     const Scene& scene,
-                                                     const std::vector<ImageFeatures>& features,
-                                                     const std::vector<TwoViewGeometry>& geometries);
+std::vector<DirectPairMotion> PairMotionsFromMatches(
+    const DirectGeorefOptions& options, const Scene& scene,
+    const std::vector<ImageFeatures>& features, const std::vector<TwoViewGeometry>& geometries);
 
 }  // namespace evortho

@@ -720,9 +720,9 @@ DirectGeorefSummary DirectGeoreference(const DirectGeorefOptions& options, Scene
                 << " with given attitude, " << summary.heights_from_image_motion
                 << " heights from image motion, " << summary.heights_refused
                 << " refused against GNSS or range); " << summary.pairs_measured
-                << " frame pairs measured by " << ImageMotionSourceName(summary.motion_source) << " ("
-                << summary.pairs_height << " give the flying height, "
-                << summary.pairs_zoom << " zoom-like: vertical motion); "
+                << " frame pairs measured by " << ImageMotionSourceName(summary.motion_source)
+                << " (" << summary.pairs_height << " give the flying height, " << summary.pairs_zoom
+                << " zoom-like: vertical motion); "
                 << "GNSS white noise " << summary.gnss_white_noise_m << " m"
                 << (summary.positions_smoothed ? " (track smoothed)" : "") << "; "
                 << summary.frames_vertical_motion << " frames climbing or descending faster than "

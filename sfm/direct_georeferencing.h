@@ -103,7 +103,7 @@ struct DirectGeorefOptions {
 // heights H_a, H_b and horizontal baseline B: scale = H_a / H_b and the
 // principal point's ground point moves by f B / H_b (`centre_flow`).
 struct DirectPairMotion {
-  int a = 0, b = 0;  // indices into Scene::images
+  int a = 0, b = 0;                                       // indices into Scene::images
   Eigen::Vector2d centre_flow = Eigen::Vector2d::Zero();  // px
   double scale = 1;
   // Image rotation (deg, x right / y down); the yaw of b is that of a minus it.
@@ -112,9 +112,9 @@ struct DirectPairMotion {
 
 // Where the image motion of direct georeferencing came from.
 enum class ImageMotionSource {
-  kNone,         // not measured (use_image_motion false, fewer than two images)
-  kOrb,          // ORB on downscaled copies (the direct pass's own)
-  kGivenPairs,   // pairs measured by the caller (SfM's verified matches)
+  kNone,        // not measured (use_image_motion false, fewer than two images)
+  kOrb,         // ORB on downscaled copies (the direct pass's own)
+  kGivenPairs,  // pairs measured by the caller (SfM's verified matches)
 };
 // "none", "ORB", "SfM matches".
 const char* ImageMotionSourceName(ImageMotionSource source);
@@ -174,8 +174,8 @@ struct DirectGeorefSummary {
   int heights_refused = 0;            // image-motion heights that disagreed with GNSS
   int frames_vertical_motion = 0;     // frames in a fast climb or descent
   ImageMotionSource motion_source = ImageMotionSource::kNone;
-  double gnss_white_noise_m = 0;      // per horizontal axis, from the track (NaN: too few fixes)
-  bool positions_smoothed = false;    // baselines (and positions) from the smoothed track
+  double gnss_white_noise_m = 0;    // per horizontal axis, from the track (NaN: too few fixes)
+  bool positions_smoothed = false;  // baselines (and positions) from the smoothed track
   GroundSource ground_source = GroundSource::kFallback;
   double ground_up_m = 0;           // ground height in the world frame
   double ground_scatter_m = 0;      // robust sigma of the pairs' ground heights (image motion)

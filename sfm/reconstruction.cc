@@ -158,8 +158,8 @@ class SfmRun {
     const double used = ProcessCpuSeconds() - cpu_before;
     summary_.cpu_seconds["direct"] = used;
     cpu_ += used;
-    LogInfo(kStage, Str() << "direct poses from " << motions.size() << " matched frame pairs: "
-                          << used << " s CPU");
+    LogInfo(kStage, Str() << "direct poses from " << motions.size()
+                          << " matched frame pairs: " << used << " s CPU");
   }
 
   // 5-5b. GNSS-seeded layout, given attitudes, rotation averaging.

@@ -258,25 +258,25 @@ void Key(CacheKeyBuilder* k, const DatumUncertaintyOptions& o) {  // sfm/datum_u
 }
 
 void Key(CacheKeyBuilder* k, const DirectGeorefOptions& o) {  // sfm/direct_georeferencing.h
-  Key(k, o.ground_alt_m);                                       // std::optional<double>
-  Key(k, o.use_image_motion);                                   // bool
-  Key(k, o.motion_image_size_px);                               // int
-  Key(k, o.pair_neighbours);                                    // int
-  Key(k, o.max_pair_baseline_m);                                // double
-  Key(k, o.min_pair_baseline_m);                                // double
-  Key(k, o.smoothing_window_s);                                 // double
-  Key(k, o.min_noise_to_smooth_m);                              // double
-  Key(k, o.smooth_positions);                                   // bool
-  Key(k, o.pair_rotation_sigma_deg);                            // double
-  Key(k, o.min_translation_over_zoom);                          // double
-  Key(k, o.use_image_motion_heights);                           // bool
-  Key(k, o.height_window_s);                                    // double
-  Key(k, o.height_check_sigmas);                                // double
-  Key(k, o.gnss_sigma_v_m);                                     // double
-  Key(k, o.range_sigma_m);                                      // double
-  Key(k, o.max_vertical_speed_mps);                             // double
-  Key(k, o.vertical_speed_window_s);                            // double
-  Key(k, o.fallback_agl_m);                                     // double
+  Key(k, o.ground_alt_m);                                     // std::optional<double>
+  Key(k, o.use_image_motion);                                 // bool
+  Key(k, o.motion_image_size_px);                             // int
+  Key(k, o.pair_neighbours);                                  // int
+  Key(k, o.max_pair_baseline_m);                              // double
+  Key(k, o.min_pair_baseline_m);                              // double
+  Key(k, o.smoothing_window_s);                               // double
+  Key(k, o.min_noise_to_smooth_m);                            // double
+  Key(k, o.smooth_positions);                                 // bool
+  Key(k, o.pair_rotation_sigma_deg);                          // double
+  Key(k, o.min_translation_over_zoom);                        // double
+  Key(k, o.use_image_motion_heights);                         // bool
+  Key(k, o.height_window_s);                                  // double
+  Key(k, o.height_check_sigmas);                              // double
+  Key(k, o.gnss_sigma_v_m);                                   // double
+  Key(k, o.range_sigma_m);                                    // double
+  Key(k, o.max_vertical_speed_mps);                           // double
+  Key(k, o.vertical_speed_window_s);                          // double
+  Key(k, o.fallback_agl_m);                                   // double
 }
 
 // Stage 3a's options: only when it runs (they change the direct poses,
@@ -288,40 +288,40 @@ void KeyDirect(CacheKeyBuilder* k, const SfmOptions& o) {
 
 void Key(CacheKeyBuilder* k, const SfmOptions& o) {  // sfm/reconstruction.h
   KeyDirect(k, o);
-  Key(k, o.features);                                // FeatureOptions
-  Key(k, o.pairs);                                   // PairSelectionOptions
-  Key(k, o.matching);                                // MatchingOptions
-  Key(k, o.guided_prior_matching);                   // bool
-  Key(k, o.guided);                                  // GuidedMatchingOptions
-  Key(k, o.tracks);                                  // TrackOptions
-  Key(k, o.init);                                    // InitializationOptions
-  Key(k, o.given_attitudes);                         // GivenAttitudeOptions
-  Key(k, o.refine_rotations);                        // bool
-  Key(k, o.rotation_averaging);                      // RotationAveragingOptions
-  Key(k, o.triangulation);                           // TriangulationOptions
-  Key(k, o.bundle);                                  // BundleAdjustmentOptions
-  Key(k, o.leftovers);                               // LeftoverOptions
-  Key(k, o.round_thresholds_px);                     // std::vector<double>
-  Key(k, o.refine_intrinsics_from_round);            // int
-  Key(k, o.refine_calibrated_intrinsics);            // bool
-  Key(k, o.early_round_max_iterations);              // int
-  Key(k, o.early_round_function_tolerance);          // double
-  Key(k, o.estimate_gnss_sigma);                     // bool
-  Key(k, o.estimate_gnss_noise_from_track);          // bool
-  Key(k, o.gnss_noise);                              // GnssNoiseOptions
-  Key(k, o.datum);                                   // DatumUncertaintyOptions
-  Key(k, o.estimate_reprojection_sigma);             // bool
-  Key(k, o.min_reprojection_sigma_px);               // double
-  Key(k, o.max_reprojection_sigma_px);               // double
-  Key(k, o.min_observations_per_image);              // int
-  Key(k, o.min_registered_fraction);                 // double
-  Key(k, o.max_focal_change);                        // double
-  Key(k, o.max_gnss_misfit_factor);                  // double
-  Key(k, o.max_gnss_misfit_offset_m);                // double
-  Key(k, o.max_attitude_change_deg);                 // double
-  Key(k, o.max_axis_deviation_deg);                  // double
-  Key(k, o.drop_unregistered);                       // bool
-  Key(k, o.neighbour_pose_max_gap_s);                // double
+  Key(k, o.features);                        // FeatureOptions
+  Key(k, o.pairs);                           // PairSelectionOptions
+  Key(k, o.matching);                        // MatchingOptions
+  Key(k, o.guided_prior_matching);           // bool
+  Key(k, o.guided);                          // GuidedMatchingOptions
+  Key(k, o.tracks);                          // TrackOptions
+  Key(k, o.init);                            // InitializationOptions
+  Key(k, o.given_attitudes);                 // GivenAttitudeOptions
+  Key(k, o.refine_rotations);                // bool
+  Key(k, o.rotation_averaging);              // RotationAveragingOptions
+  Key(k, o.triangulation);                   // TriangulationOptions
+  Key(k, o.bundle);                          // BundleAdjustmentOptions
+  Key(k, o.leftovers);                       // LeftoverOptions
+  Key(k, o.round_thresholds_px);             // std::vector<double>
+  Key(k, o.refine_intrinsics_from_round);    // int
+  Key(k, o.refine_calibrated_intrinsics);    // bool
+  Key(k, o.early_round_max_iterations);      // int
+  Key(k, o.early_round_function_tolerance);  // double
+  Key(k, o.estimate_gnss_sigma);             // bool
+  Key(k, o.estimate_gnss_noise_from_track);  // bool
+  Key(k, o.gnss_noise);                      // GnssNoiseOptions
+  Key(k, o.datum);                           // DatumUncertaintyOptions
+  Key(k, o.estimate_reprojection_sigma);     // bool
+  Key(k, o.min_reprojection_sigma_px);       // double
+  Key(k, o.max_reprojection_sigma_px);       // double
+  Key(k, o.min_observations_per_image);      // int
+  Key(k, o.min_registered_fraction);         // double
+  Key(k, o.max_focal_change);                // double
+  Key(k, o.max_gnss_misfit_factor);          // double
+  Key(k, o.max_gnss_misfit_offset_m);        // double
+  Key(k, o.max_attitude_change_deg);         // double
+  Key(k, o.max_axis_deviation_deg);          // double
+  Key(k, o.drop_unregistered);               // bool
+  Key(k, o.neighbour_pose_max_gap_s);        // double
 }
 
 void Key(CacheKeyBuilder* k, const Camera& c) {

@@ -105,8 +105,7 @@ TEST(SfmMode, UnregisteredFramesKeepDirectPosesAndAFailedSfmFallsBackToTheDirect
     if (posed.images[i].pose_source != PoseSource::kDirect) continue;
     ++kept_direct;
     // GNSS = true centres; the heading from the strip's matches or track.
-    EXPECT_LT((CenterInWorld(posed.images[i].cam_from_world) - CenterInWorld(truth[i])).norm(),
-              0.5)
+    EXPECT_LT((CenterInWorld(posed.images[i].cam_from_world) - CenterInWorld(truth[i])).norm(), 0.5)
         << i;
     EXPECT_LT(AngleDeg(YawDeg(posed.images[i].cam_from_world), YawDeg(truth[i])), 3.0) << i;
   }
