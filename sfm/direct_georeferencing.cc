@@ -728,7 +728,8 @@ DirectGeorefSummary DirectGeoreference(const DirectGeorefOptions& options, Scene
                 << summary.frames_vertical_motion << " frames climbing or descending faster than "
                 << options.max_vertical_speed_mps << " m/s; ground from "
                 << GroundSourceName(summary.ground_source) << ": median flying height "
-                << summary.median_agl_m << " m, in " << summary.seconds << " s");
+                << summary.median_agl_m << " m, in " << std::lround(1000 * summary.seconds)
+                << " ms");  // no 1e-4 notation
   return summary;
 }
 
