@@ -52,10 +52,12 @@ void ExpectDefaults(const std::string& command, const std::map<std::string, std:
     ASSERT_TRUE(shown.count(name)) << command << " has no option " << name << "\n" << *help;
     EXPECT_EQ(shown.at(name), value) << command << " " << name;
   }
-  for (const auto& [name, value] : shown)
-    if (!value.empty())
+  for (const auto& [name, value] : shown) {
+    if (!value.empty()) {
       EXPECT_TRUE(expected.count(name)) << command << " " << name << " shows default '" << value
                                         << "': add it to this test with its library field";
+    }
+  }
 }
 
 TEST(CliDefaults, BuildShowsTheBuildOptionsDefaults) {
