@@ -50,11 +50,13 @@ TEST(Soak, RepeatedBuildsInOneProcessAreEqualAndDoNotGrow) {
   // A leak grows the heap in use. The RSS also carries the arenas glibc
   // creates for OpenMP threads as they contend: a one-time step of up to
   // ~5 % after the first run, then flat (bench/soak_bench, 50 runs); on a
-  // loaded machine the step was once 9 MB (86 -> 95 MB, heap flat), hence
-  // the absolute allowance beside the relative one.
+  // loaded machine the step was once 9 MB (86 -> 95 MB, heap flat), and
+  // with the trims after features and matching 22 MB (91 -> 113 MB, heap
+  // 12.01 -> 12.07 MB, a clean-clone CI run), hence the absolute allowance
+  // beside the relative one; the heap check above is the leak test.
   RecordProperty("figures", figures);
   EXPECT_LE(heap_last, heap_first * 1.05) << figures;
-  EXPECT_LE(rss_last, std::max<double>(rss_first * 1.10, rss_first + (16 << 20))) << figures;
+  EXPECT_LE(rss_last, std::max<double>(rss_first * 1.10, rss_first + (32 << 20))) << figures;
 }
 
 TEST(Soak, TwoConcurrentBuildsEqualOneAfterAnother) {
