@@ -111,25 +111,24 @@ std::string StatsLine(const PoseErrorStats& st) {
   return o.str();
 }
 
-AboveGroundStats MeasureAboveGround(const PoseEvalOptions& o, const Scene& estimated,
-                                    const Scene& truth, const std::vector<int>& both) {
+// From the centres EvaluatePoses already has (one column per compared image).
+AboveGroundStats MeasureAboveGround(const PoseEvalOptions& o, const Eigen::Matrix3Xd& est_c,
+                                    const Eigen::Matrix3Xd& true_c) {
   AboveGroundStats a;
-  if (std::isnan(o.estimated_ground_up_m) || both.empty()) return a;
+  if (std::isnan(o.estimated_ground_up_m) || est_c.cols() == 0) return a;
   a.measured = true;
   a.ground_error_m = o.estimated_ground_up_m - o.true_ground_up_m;
   double sum = 0, sum2 = 0, sum_est = 0, sum_true = 0;
-  for (int i : both) {
-    const double est =
-        estimated.images[i].cam_from_world.Inverse().translation.z() - o.estimated_ground_up_m;
-    const double tru =
-        truth.images[i].cam_from_world.Inverse().translation.z() - o.true_ground_up_m;
+  for (Eigen::Index k = 0; k < est_c.cols(); ++k) {
+    const double est = est_c(2, k) - o.estimated_ground_up_m;
+    const double tru = true_c(2, k) - o.true_ground_up_m;
     sum += est - tru;
     sum2 += (est - tru) * (est - tru);
     a.max_m = std::max(a.max_m, std::abs(est - tru));
     sum_est += est;
     sum_true += tru;
   }
-  const double n = static_cast<double>(both.size());
+  const double n = static_cast<double>(est_c.cols());
   a.bias_m = sum / n;
   a.rmse_m = std::sqrt(sum2 / n);
   a.scale = sum_true != 0 ? sum_est / sum_true : std::numeric_limits<double>::quiet_NaN();
@@ -167,7 +166,7 @@ PoseEvalSummary EvaluatePoses(const PoseEvalOptions& options, const Scene& estim
     s.layout_scale_ppm = (s.layout_scale - 1) * 1e6;
   }
 
-  s.above_ground = MeasureAboveGround(options, estimated, truth, both);
+  s.above_ground = MeasureAboveGround(options, est_c, true_c);
 
   // 3. Optional: after a similarity estimate -> truth.
   if (options.align_similarity) {
