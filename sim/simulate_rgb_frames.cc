@@ -32,10 +32,9 @@ nlohmann::json WriteRgbFrames(const SimulatorOptions& o, const SimScene& scene,
   SimRenderer rgb_renderer(world, scene.radiance(), cam1);
   SimRenderer truth_renderer(world, scene.truth(), cam0);
 
-  // Poses are written in the output CRS: grid + origin.
-  const Eigen::Vector3d origin = scene.origin();
+  // Poses are written in the output CRS (the grid axes are the world axes).
   auto pose_row = [&](std::ostream& out, const char* sensor, double t, const Rigid3d& w) {
-    const Eigen::Vector3d p = w.translation + origin;
+    const Eigen::Vector3d p = scene.GridFromWorld(w.translation);
     const Eigen::Quaterniond q = w.rotation.normalized();
     char buf[256];
     std::snprintf(buf, sizeof(buf), "%s,%.6f,%.4f,%.4f,%.4f,%.9f,%.9f,%.9f,%.9f\n", sensor, t,

@@ -12,7 +12,6 @@ void WriteSensorLogs(const SimulatorOptions& o, const SimScene& scene, const std
   const SimFlight& flight = scene.flight();
   const SimWorld& world = scene.world();
   const double duration = flight.duration_s();
-  const Eigen::Vector3d origin = scene.origin();
   SimulateSummary& summary = *out;
   const auto imu = SimulateImu(flight, o.imu, 0, duration, o.seed);
   {
@@ -34,7 +33,7 @@ void WriteSensorLogs(const SimulatorOptions& o, const SimScene& scene, const std
   {
     // Grid -> WGS84: exact UTM inverse (procedural) or the raster's CRS.
     std::vector<Eigen::Vector3d> pts;
-    for (const SimGnssSample& s : gnss) pts.push_back(s.measured + origin);
+    for (const SimGnssSample& s : gnss) pts.push_back(scene.GridFromWorld(s.measured));
     std::vector<Eigen::Vector3d> lonlat;
     if (world.raster_crs().empty()) {
       const SiteFrame site(Geodetic{o.lat_deg, o.lon_deg, o.ground_height_m});

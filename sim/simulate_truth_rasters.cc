@@ -18,11 +18,14 @@ void WriteTruthRasters(const SimulatorOptions& o, const SimScene& scene,
   const Eigen::Vector3d origin = scene.origin();
   const Eigen::Vector4d b = flight.TrackBounds();
   const double half_w = o.flight.altitude_m * std::tan(0.5 * o.rgb_hfov_deg * kDeg) * 1.2 + 5;
+  // Pixels of gsd grid metres (x0, y1 relative to the origin, grid metres);
+  // the world is sampled at the ground point of each pixel centre.
   const double gsd = o.truth_gsd_m;
-  const double x0 = std::floor((b[0] - half_w) / gsd) * gsd;
-  const double y1 = std::ceil((b[3] + half_w) / gsd) * gsd;
-  const int width = static_cast<int>(std::ceil((b[2] + half_w - x0) / gsd));
-  const int height = static_cast<int>(std::ceil((y1 - (b[1] - half_w)) / gsd));
+  const double k = scene.grid_scale();
+  const double x0 = std::floor(k * (b[0] - half_w) / gsd) * gsd;
+  const double y1 = std::ceil(k * (b[3] + half_w) / gsd) * gsd;
+  const int width = static_cast<int>(std::ceil((k * (b[2] + half_w) - x0) / gsd));
+  const int height = static_cast<int>(std::ceil((y1 - k * (b[1] - half_w)) / gsd));
   const GeoTransform gt{x0 + origin.x(), gsd, 0, y1 + origin.y(), 0, -gsd};
   GeoTiffWriterOptions wopt;
   wopt.alpha = false;
@@ -47,9 +50,9 @@ void WriteTruthRasters(const SimulatorOptions& o, const SimScene& scene,
 #pragma omp parallel for schedule(dynamic, 8)
       for (int r = 0; r < h; ++r) {
         for (int c = 0; c < w; ++c) {
-          const double x = x0 + (tx * tile + c + 0.5) * gsd;
-          const double y = y1 - (ty * tile + r + 0.5) * gsd;
-          const Albedo a = world.AlbedoAt(x, y, gsd);
+          const double x = (x0 + (tx * tile + c + 0.5) * gsd) / k;
+          const double y = (y1 - (ty * tile + r + 0.5) * gsd) / k;
+          const Albedo a = world.AlbedoAt(x, y, gsd / k);
           block.at<cv::Vec3b>(r, c) =
               cv::Vec3b(static_cast<uint8_t>(std::lround(255 * LinearToSrgb(a[2]))),
                         static_cast<uint8_t>(std::lround(255 * LinearToSrgb(a[1]))),

@@ -313,6 +313,34 @@ Rigid3d SimCam1FromCam0(const SimulatorOptions& o) {
 
 // ---- scene --------------------------------------------------------------------
 
+namespace {
+
+// Point scale of the output CRS at `origin`: grid distance over ground
+// distance (ENU at the origin) for 100 m steps east and north.
+double GridScaleAt(const SimulatorOptions& o, const std::string& crs,
+                   const Eigen::Vector3d& origin) {
+  const double d = 100;
+  std::vector<Eigen::Vector3d> grid = {origin + Eigen::Vector3d(-d, 0, 0),
+                                       origin + Eigen::Vector3d(d, 0, 0),
+                                       origin + Eigen::Vector3d(0, -d, 0),
+                                       origin + Eigen::Vector3d(0, d, 0)};
+  std::vector<Geodetic> geo;
+  const SiteFrame utm_site(Geodetic{o.lat_deg, o.lon_deg, o.ground_height_m});
+  if (EpsgFromCrs(crs) == utm_site.utm().Epsg()) {
+    for (const auto& p : grid) geo.push_back(utm_site.GeodeticFromUtm(p));
+  } else {
+    for (const auto& p : TransformPoints(crs, "EPSG:4326", grid))
+      geo.push_back(Geodetic{p.y(), p.x(), p.z()});
+  }
+  const SiteFrame site(geo[0]);
+  const double east = (site.EnuFromGeodetic(geo[1]) - site.EnuFromGeodetic(geo[0])).norm();
+  const double north = (site.EnuFromGeodetic(geo[3]) - site.EnuFromGeodetic(geo[2])).norm();
+  if (!(east > 0) || !(north > 0)) throw Error("simulator: the output CRS has no scale at the origin");
+  return 0.5 * (2 * d / east + 2 * d / north);
+}
+
+}  // namespace
+
 SimScene::SimScene(const SimulatorOptions& options) : options_(options) {
   std::string error;
   if (!options_.Check(&error)) throw Error("simulator options: " + error);
@@ -341,6 +369,7 @@ SimScene::SimScene(const SimulatorOptions& options) : options_(options) {
     crs_ = CrsFromEpsg(site.utm().Epsg());
     origin_ = site.UtmFromGeodetic(site.origin());
   }
+  grid_scale_ = GridScaleAt(options_, crs_, origin_);
   // Finest footprint: lowest height over the finest camera.
   const double min_h = options_.flight.takeoff_agl_m >= 0
                            ? std::max(0.5, options_.flight.takeoff_agl_m)
@@ -353,6 +382,15 @@ SimScene::SimScene(const SimulatorOptions& options) : options_(options) {
 }
 
 SimScene::~SimScene() = default;
+
+Eigen::Vector3d SimScene::GridFromWorld(const Eigen::Vector3d& w) const {
+  return origin_ + Eigen::Vector3d(grid_scale_ * w.x(), grid_scale_ * w.y(), w.z());
+}
+
+Eigen::Vector3d SimScene::WorldFromGrid(const Eigen::Vector3d& g) const {
+  const Eigen::Vector3d d = g - origin_;
+  return Eigen::Vector3d(d.x() / grid_scale_, d.y() / grid_scale_, d.z());
+}
 
 Rigid3d SimScene::WorldFromCam1(double t) const {
   return flight_->WorldFromCam0(t) * SimCam1FromCam0(options_).Inverse();
@@ -428,9 +466,10 @@ void WriteMetaJson(const SimulatorOptions& o, const SimScene& scene,
   meta["crs"] = scene.crs();
   meta["epsg"] = EpsgFromCrs(scene.crs());
   meta["grid_origin"] = {origin.x(), origin.y(), origin.z()};
+  meta["grid_scale"] = scene.grid_scale();
   meta["frames"] = {{"grid",
-                     "x = easting - grid_origin[0], y = northing - grid_origin[1], "
-                     "z = height - grid_origin[2]"},
+                     "x = (easting - grid_origin[0]) / grid_scale, y = (northing - grid_origin[1]) / "
+                     "grid_scale, z = height - grid_origin[2] (x, y, z in ground metres)"},
                     {"imu", "cam0 (event camera) frame"},
                     {"gnss_antenna", "cam0 centre"}};
   meta["flight_segments"] = nlohmann::json::array();

@@ -160,6 +160,12 @@ class SimScene {
   // Grid origin in the output CRS (easting, northing, height) and the CRS.
   Eigen::Vector3d origin() const { return origin_; }
   const std::string& crs() const { return crs_; }
+  // The world frame is Euclidean in ground metres; a projected CRS is not
+  // (UTM: 0.9996 at the central meridian). Grid metres per ground metre at
+  // the origin, and the maps between the frames (heights are not scaled).
+  double grid_scale() const { return grid_scale_; }
+  Eigen::Vector3d GridFromWorld(const Eigen::Vector3d& world) const;
+  Eigen::Vector3d WorldFromGrid(const Eigen::Vector3d& grid) const;
 
   // True intensity (day reflectance luminance, linear, CV_32F) seen by
   // `camera` placed at the event camera (cam0) at time t. Pass the
@@ -177,6 +183,7 @@ class SimScene {
   std::unique_ptr<SimTextureCache> albedo_;
   std::unique_ptr<SimTextureCache> radiance_;  // null for day light
   Eigen::Vector3d origin_ = Eigen::Vector3d::Zero();
+  double grid_scale_ = 1;
   std::string crs_;
 };
 

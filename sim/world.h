@@ -1,10 +1,13 @@
 // Simulated worlds for `evortho simulate`: a reflectance (albedo) field on the
 // ground plus optional building heights, and the light falling on it.
 //
-// Frames: the simulation works in a local grid frame aligned with a projected
-// CRS (UTM for the procedural world, the raster's CRS for --world FILE):
-//   x = easting - origin_easting, y = northing - origin_northing,
-//   z = height - origin_height (metres, z = 0 is the ground).
+// Frames: the simulation works in a Euclidean frame of ground metres whose
+// axes are those of a projected CRS (UTM for the procedural world, the
+// raster's CRS for --world FILE) at the origin:
+//   x = (easting - origin_easting) / k, y = (northing - origin_northing) / k,
+//   z = height - origin_height (z = 0 is the ground), with k the CRS's point
+//   scale at the origin (SimScene::grid_scale; UTM 0.9996-1.0010). A raster
+//   world keeps its pixels as texture: one raster metre per world metre.
 // Everything in the world is a function of (x, y) so that any resolution can
 // be generated on demand from the seed; a tile pyramid (SimTextureCache)
 // caches band-limited samples for fast rendering.

@@ -73,6 +73,11 @@ TEST(SimCamera, CheckerboardSquaresProjectWhereTheyAreRendered) {
   double ox, oy;
   char comma;
   ss >> ox >> comma >> oy;
+  // Grid metres per ground metre (the world is in ground metres).
+  const size_t ks = text.find("\"grid_scale\"");
+  ASSERT_NE(ks, std::string::npos);
+  const double grid_scale = std::stod(text.substr(text.find(':', ks) + 1));
+  EXPECT_NEAR(grid_scale, 0.9996, 0.0004);
   int checked = 0, agree = 0;
   for (const PoseRow& p : poses) {
     const bool rgb = p.sensor == "rgb";
@@ -89,13 +94,15 @@ TEST(SimCamera, CheckerboardSquaresProjectWhereTheyAreRendered) {
     const cv::Mat img =
         cv::imread(seq + (rgb ? "/rgb/" : "/truth/cam0/") + name, cv::IMREAD_GRAYSCALE);
     ASSERT_FALSE(img.empty());
-    const Rigid3d cam_from_world = p.world_from_cam.Inverse();
+    Rigid3d world_from_cam = p.world_from_cam;
+    world_from_cam.translation.x() = (world_from_cam.translation.x() - ox) / grid_scale;
+    world_from_cam.translation.y() = (world_from_cam.translation.y() - oy) / grid_scale;
+    const Rigid3d cam_from_world = world_from_cam.Inverse();
     const double s = o.checker_size_m;
     for (int i = -12; i <= 12; ++i) {
       for (int j = -12; j <= 12; ++j) {
-        // Centre of square (i, j) in the grid -> UTM (height = ground).
-        const Eigen::Vector3d x_grid((i + 0.5) * s, (j + 0.5) * s, 0);
-        const Eigen::Vector3d x_world(x_grid.x() + ox, x_grid.y() + oy, o.ground_height_m);
+        // Centre of square (i, j) in the world frame (height = ground).
+        const Eigen::Vector3d x_world((i + 0.5) * s, (j + 0.5) * s, o.ground_height_m);
         const Eigen::Vector3d pc = cam_from_world * x_world;
         if (pc.z() <= 0) continue;
         const Eigen::Vector2d px = cam.ImgFromCam(pc);
