@@ -21,19 +21,6 @@ std::shared_ptr<ProgressSink>& SinkPtr() {
 // The innermost ScopedSink of this thread (null: the process-wide sink). A
 // pointer to the caller's shared_ptr: installing one costs no reference count.
 thread_local const std::shared_ptr<ProgressSink>* t_sink = nullptr;
-const char* LevelName(LogLevel level) {
-  switch (level) {
-    case LogLevel::kDebug:
-      return "debug";
-    case LogLevel::kInfo:
-      return "info";
-    case LogLevel::kWarning:
-      return "warning";
-    case LogLevel::kError:
-      return "error";
-  }
-  return "?";
-}
 }  // namespace
 
 std::shared_ptr<ProgressSink> Sink() {
@@ -57,7 +44,7 @@ void SetSink(std::shared_ptr<ProgressSink> sink) {
 void StderrSink::Log(LogLevel level, const std::string& stage, const std::string& message) {
   if (level < min_level_) return;
   std::fprintf(stderr, "[%s] %s%s%s\n", stage.c_str(),
-               level >= LogLevel::kWarning ? LevelName(level) : "",
+               level >= LogLevel::kWarning ? LogLevelName(level) : "",
                level >= LogLevel::kWarning ? ": " : "", message.c_str());
 }
 
@@ -66,6 +53,20 @@ void StderrSink::Progress(const std::string& stage, int64_t done, int64_t total)
   if (total > 0 && done < total) return;  // plain mode: only the end line
   std::fprintf(stderr, "[%s] %lld/%lld done\n", stage.c_str(), static_cast<long long>(done),
                static_cast<long long>(total));
+}
+
+const char* LogLevelName(LogLevel level) {
+  switch (level) {
+    case LogLevel::kDebug:
+      return "debug";
+    case LogLevel::kInfo:
+      return "info";
+    case LogLevel::kWarning:
+      return "warning";
+    case LogLevel::kError:
+      return "error";
+  }
+  return "?";
 }
 
 void Log(LogLevel level, const std::string& stage, const std::string& message) {

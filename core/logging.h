@@ -13,6 +13,9 @@ namespace evortho {
 
 enum class LogLevel { kDebug = 0, kInfo = 1, kWarning = 2, kError = 3 };
 
+// "debug", "info", "warning" or "error".
+const char* LogLevelName(LogLevel level);
+
 class ProgressSink {
  public:
   virtual ~ProgressSink() = default;

@@ -12,9 +12,13 @@
 
 namespace evortho {
 
+bool GroundHeightPairValid(double estimated_m, double true_m) {
+  return std::isnan(estimated_m) == std::isnan(true_m) && !std::isinf(estimated_m) &&
+         !std::isinf(true_m);
+}
+
 bool PoseEvalOptions::Check(std::string* error) const {
-  if (std::isnan(estimated_ground_up_m) != std::isnan(true_ground_up_m) ||
-      std::isinf(estimated_ground_up_m) || std::isinf(true_ground_up_m)) {
+  if (!GroundHeightPairValid(estimated_ground_up_m, true_ground_up_m)) {
     if (error) *error = "pose evaluation: give both ground heights (estimated and true) or neither";
     return false;
   }

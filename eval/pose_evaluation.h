@@ -20,6 +20,9 @@
 
 namespace evortho {
 
+// A pair of ground heights is usable: both NaN (not given) or both finite.
+bool GroundHeightPairValid(double estimated_m, double true_m);
+
 struct PoseEvalOptions {
   // Also measure after aligning the estimated centres to the true ones by a
   // similarity (scale, rotation, translation); the absolute figures are

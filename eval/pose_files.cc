@@ -67,8 +67,7 @@ nlohmann::json PoseEvalJson(const PoseEvalSummary& s) {
 }
 
 bool PoseFilesOptions::Check(std::string* error) const {
-  if (std::isnan(estimated_ground_alt_m) != std::isnan(true_ground_alt_m) ||
-      std::isinf(estimated_ground_alt_m) || std::isinf(true_ground_alt_m)) {
+  if (!GroundHeightPairValid(estimated_ground_alt_m, true_ground_alt_m)) {
     if (error) *error = "give both ground heights (--ground-alt and --true-ground-alt) or neither";
     return false;
   }

@@ -86,12 +86,6 @@ nlohmann::json ReportJson(const BuildSummary& s, const Scene& scene, const std::
   const OrthoSummary& o = s.ortho;
   const ControlPointSummary& cps = s.control_points;
   const bool sfm_ran = s.sfm.ran;
-  const int registered = f.registered;
-  const double rms_h = f.rms_h, rms_v = f.rms_v, max_h = f.max_h;
-  const std::vector<double>& res_h = f.res_h;
-  const double covered_m2 = f.covered_m2;
-  const std::string& overlap_png = f.overlap_png;
-  const std::string& cameras_png = f.cameras_png;
   json j;
   j["mosaic"] = mosaic_path;
   j["mode"] = s.mode_used;
@@ -99,7 +93,7 @@ nlohmann::json ReportJson(const BuildSummary& s, const Scene& scene, const std::
   j["images"] = {{"found", s.input.images_found},
                  {"loaded", s.input.images_loaded},
                  {"in", s.images_in},
-                 {"registered", registered},
+                 {"registered", f.registered},
                  {"skipped", s.input.skipped},
                  {"unregistered", s.sfm.unregistered},
                  {"neighbour_poses", s.sfm.num_neighbour_poses},
@@ -162,8 +156,8 @@ nlohmann::json ReportJson(const BuildSummary& s, const Scene& scene, const std::
                     {"coeffs", {c.coeffs[0], c.coeffs[1], c.coeffs[2], c.coeffs[3]}}});
   j["cameras_final"] = cams;
   j["gnss_residuals"] = {
-      {"rmse_h_m", rms_h}, {"rmse_v_m", rms_v}, {"max_h_m", max_h}, {"count", res_h.size()}};
-  j["output"] = OutputJson(o, scene, covered_m2);
+      {"rmse_h_m", f.rms_h}, {"rmse_v_m", f.rms_v}, {"max_h_m", f.max_h}, {"count", f.res_h.size()}};
+  j["output"] = OutputJson(o, scene, f.covered_m2);
   j["seams"] = {{"mode", o.seams.mode},
                 {"cell_px", o.seams.cell_px},
                 {"cells_changed", o.seams.num_cells_changed},
@@ -188,8 +182,8 @@ nlohmann::json ReportJson(const BuildSummary& s, const Scene& scene, const std::
                   {"status", QualityName(c.quality)},
                   {"rule", c.rule}});
   j["checks"] = jc;
-  j["pictures"] = {{"overlap", fs::path(overlap_png).filename().string()},
-                   {"cameras", fs::path(cameras_png).filename().string()}};
+  j["pictures"] = {{"overlap", fs::path(f.overlap_png).filename().string()},
+                   {"cameras", fs::path(f.cameras_png).filename().string()}};
   return j;
 }
 

@@ -13,15 +13,9 @@ std::string ReportMarkdown(const BuildSummary& s, const Scene& scene,
   namespace fs = std::filesystem;
   const OrthoSummary& o = s.ortho;
   const bool sfm_ran = s.sfm.ran;
-  const int registered = f.registered;
-  const double rms_h = f.rms_h, rms_v = f.rms_v, max_h = f.max_h;
-  const std::vector<double>& res_h = f.res_h;
-  const double covered_m2 = f.covered_m2;
-  const std::string& overlap_png = f.overlap_png;
-  const std::string& cameras_png = f.cameras_png;
   std::ostringstream md;
   md << "# Quality report: " << fs::path(mosaic_path).filename().string() << "\n\n";
-  md << "Mode: **" << s.mode_used << "**. " << s.images_in << " images in, " << registered
+  md << "Mode: **" << s.mode_used << "**. " << s.images_in << " images in, " << f.registered
      << " registered";
   if (!s.input.skipped.empty()) md << ", " << s.input.skipped.size() << " skipped at load";
   md << ".\n\n## Checks\n\n| check | value | status | rule |\n|---|---|---|---|\n";
@@ -101,14 +95,14 @@ std::string ReportMarkdown(const BuildSummary& s, const Scene& scene,
        << Fmt(c.fy, 1) << " | " << Fmt(c.cx, 1) << " | " << Fmt(c.cy, 1) << " | "
        << DistortionModelName(c.distortion) << " " << Fmt(c.coeffs[0], 4) << " "
        << Fmt(c.coeffs[1], 4) << " |\n";
-  md << "\n## Camera positions vs GNSS\n\nhorizontal RMSE " << Fmt(rms_h, 3) << " m (max "
-     << Fmt(max_h, 3) << " m), vertical RMSE " << Fmt(rms_v, 3) << " m over " << res_h.size()
+  md << "\n## Camera positions vs GNSS\n\nhorizontal RMSE " << Fmt(f.rms_h, 3) << " m (max "
+     << Fmt(f.max_h, 3) << " m), vertical RMSE " << Fmt(f.rms_v, 3) << " m over " << f.res_h.size()
      << " images.\n";
   md << "\n## Output\n\n- " << o.width << " x " << o.height << " px at " << Fmt(o.resolution_m, 4)
      << " m/px (median input GSD " << Fmt(o.median_gsd_m, 4) << " m), EPSG:" << o.epsg << ", "
      << o.bands - 1 << (o.bands == 2 ? " band" : " bands") << " + alpha, "
      << (o.bits_per_sample == 16 ? "UInt16" : "Byte") << "\n"
-     << "- covered area " << Fmt(covered_m2, 0) << " m² (" << Fmt(covered_m2 / 1e4, 3) << " ha)\n"
+     << "- covered area " << Fmt(f.covered_m2, 0) << " m² (" << Fmt(f.covered_m2 / 1e4, 3) << " ha)\n"
      << "- surface: " << o.surface << "; ground from " << GroundSourceName(s.direct.ground_source)
      << "\n";
   {
@@ -132,10 +126,10 @@ std::string ReportMarkdown(const BuildSummary& s, const Scene& scene,
   md << "| **total** | " << Fmt(s.seconds, 1) << " | " << Fmt(s.peak_rss_bytes / 1048576.0, 0)
      << " |\n";
   md << "\n## Pictures\n\nOverlap (frames seeing each ground cell):\n\n![overlap]("
-     << fs::path(overlap_png).filename().string()
+     << fs::path(f.overlap_png).filename().string()
      << ")\n\nCamera positions over the mosaic (green: SfM, orange: direct, blue: given; red line "
         "to the GNSS position):\n\n![cameras]("
-     << fs::path(cameras_png).filename().string() << ")\n";
+     << fs::path(f.cameras_png).filename().string() << ")\n";
   return md.str();
 }
 

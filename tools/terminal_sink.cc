@@ -40,20 +40,6 @@ LogLevel ParseLevel(const std::string& s) {
   return LogLevel::kInfo;
 }
 
-const char* LevelName(LogLevel l) {
-  switch (l) {
-    case LogLevel::kDebug:
-      return "debug";
-    case LogLevel::kInfo:
-      return "info";
-    case LogLevel::kWarning:
-      return "warning";
-    case LogLevel::kError:
-      return "error";
-  }
-  return "info";
-}
-
 class TerminalSink : public ProgressSink {
  public:
   TerminalSink(LogLevel min_level, bool json)
@@ -65,13 +51,13 @@ class TerminalSink : public ProgressSink {
     std::lock_guard<std::mutex> lock(mutex_);
     if (json_) {
       nlohmann::json j = {
-          {"type", "log"}, {"level", LevelName(level)}, {"stage", stage}, {"message", message}};
+          {"type", "log"}, {"level", LogLevelName(level)}, {"stage", stage}, {"message", message}};
       std::fprintf(stderr, "%s\n", j.dump().c_str());
       return;
     }
     ClearBar();
     std::fprintf(stderr, "[%s] %s%s%s\n", stage.c_str(),
-                 level >= LogLevel::kWarning ? LevelName(level) : "",
+                 level >= LogLevel::kWarning ? LogLevelName(level) : "",
                  level >= LogLevel::kWarning ? ": " : "", message.c_str());
   }
 

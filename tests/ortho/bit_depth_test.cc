@@ -20,16 +20,9 @@ namespace evortho {
 namespace {
 
 using testing::MakeSyntheticScene;
+using testing::SmallOptions;
 using testing::SyntheticSceneOptions;
 using testing::TextureAt;
-
-OrthoOptions SmallOptions() {
-  OrthoOptions o;
-  o.resolution_m = 0.2;
-  o.tile_size = 128;
-  o.num_threads = 2;
-  return o;
-}
 
 // The texture spans about [33, 223] (tests/ortho/synthetic_scene.cc).
 constexpr double kTextureLo = 33, kTextureHi = 223;

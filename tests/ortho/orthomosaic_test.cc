@@ -17,16 +17,9 @@ namespace evortho {
 namespace {
 
 using testing::MakeSyntheticScene;
+using testing::SmallOptions;
 using testing::SyntheticSceneOptions;
 using testing::TextureAt;
-
-OrthoOptions SmallOptions() {
-  OrthoOptions o;
-  o.resolution_m = 0.2;
-  o.tile_size = 128;
-  o.num_threads = 2;
-  return o;
-}
 
 // Mean absolute difference between the mosaic and the true texture over the
 // covered pixels (alpha > 0).

@@ -138,4 +138,12 @@ double MeanSeamStep(const std::string& mosaic_path, const std::string& labels_pa
   return n ? sum / n : 0;
 }
 
+OrthoOptions SmallOptions() {
+  OrthoOptions o;
+  o.resolution_m = 0.2;
+  o.tile_size = 128;
+  o.num_threads = 2;
+  return o;
+}
+
 }  // namespace evortho::testing

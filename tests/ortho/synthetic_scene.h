@@ -10,6 +10,7 @@
 #include <opencv2/core.hpp>
 
 #include "core/scene.h"
+#include "ortho/orthomosaic.h"
 
 namespace evortho::testing {
 
@@ -69,5 +70,8 @@ cv::Mat RenderGround(const SiteFrame& site, const Camera& cam, const Rigid3d& ca
 // cannot see and which makes M - T follow the texture's own steps).
 double MeanSeamStep(const std::string& mosaic_path, const std::string& labels_path,
                     int64_t* num_pairs = nullptr, bool relative = false);
+
+// Ortho options for these small scenes: 0.2 m/px, 128 px tiles, 2 threads.
+OrthoOptions SmallOptions();
 
 }  // namespace evortho::testing
