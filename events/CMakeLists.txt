@@ -5,6 +5,7 @@ evortho_library(evortho_events events
   reconstruction.cc
   remap.cc
   fusion.cc
+  quality_fusion.cc
   sync.cc
   recording.cc
   sequence_recording.cc

@@ -80,34 +80,6 @@ std::vector<cv::Mat> Split(const cv::Mat& rgb) {
   return ch;
 }
 
-// mean(L) / L for the illumination L = exp(G_sigma * log Y), the Gaussian
-// normalised over valid pixels, computed at 1/8 resolution (sigma is large).
-cv::Mat IlluminationGain(const cv::Mat& y, const cv::Mat& valid, double sigma_px) {
-  cv::Mat mask;
-  if (valid.empty())
-    mask = cv::Mat(y.size(), CV_32F, cv::Scalar(1));
-  else
-    valid.convertTo(mask, CV_32F, 1.0 / 255.0);
-  cv::Mat log_y;
-  cv::log(cv::max(y, 1e-3), log_y);
-  const double f = 8.0;
-  const cv::Size small(std::max(1, static_cast<int>(y.cols / f)),
-                       std::max(1, static_cast<int>(y.rows / f)));
-  cv::Mat ls, ms;
-  cv::resize(log_y.mul(mask), ls, small, 0, 0, cv::INTER_AREA);
-  cv::resize(mask, ms, small, 0, 0, cv::INTER_AREA);
-  const double s = std::max(0.5, sigma_px / f);
-  cv::GaussianBlur(ls, ls, cv::Size(0, 0), s, s, cv::BORDER_REFLECT);
-  cv::GaussianBlur(ms, ms, cv::Size(0, 0), s, s, cv::BORDER_REFLECT);
-  cv::Mat log_l;
-  cv::divide(ls, cv::max(ms, 1e-6), log_l);
-  cv::resize(log_l, log_l, y.size(), 0, 0, cv::INTER_LINEAR);
-  const double mean_log = cv::mean(log_l, valid.empty() ? cv::noArray() : valid)[0];
-  cv::Mat gain;
-  cv::exp(mean_log - log_l, gain);
-  return gain;
-}
-
 }  // namespace
 
 bool FusionOptions::Check(std::string* error) const {
@@ -116,16 +88,24 @@ bool FusionOptions::Check(std::string* error) const {
     *error = "weights_rgb must be >= 0 and sum to 1";
     return false;
   }
-  if (!(lowpass_sigma_px >= 0) || !(night.base_sigma_px > 0) || !(night.local_sigma_px > 0) ||
-      !(night.max_gain > 0)) {
-    *error = "lowpass_sigma_px must be >= 0; night sigmas and max_gain > 0";
+  if (!(lowpass_sigma_px >= 0)) {
+    *error = "lowpass_sigma_px must be >= 0";
     return false;
   }
-  return true;
+  return quality.Check(error);
+}
+
+std::string UnknownFusionMethodMessage(const std::string& method) {
+  std::string list;
+  for (const std::string& n : FusionMethodNames()) list += (list.empty() ? "" : ", ") + n;
+  if (method == "night")
+    return "fusion method 'night' was removed (its event term contributed nothing); use 'quality' "
+           "(known: " + list + ")";
+  return "unknown fusion method '" + method + "' (known: " + list + ")";
 }
 
 const std::vector<std::string>& FusionMethodNames() {
-  static const std::vector<std::string> names = {"brovey", "esri", "mean", "gsa", "glp", "night"};
+  static const std::vector<std::string> names = {"brovey", "esri", "mean", "gsa", "glp", "quality"};
   return names;
 }
 
@@ -224,80 +204,6 @@ cv::Mat FuseGlp(const FusionOptions& o, const cv::Mat& rgb, const cv::Mat& pan,
   return Clamp01(out);
 }
 
-cv::Mat FuseNight(const FusionOptions& o, const FusionInputs& in) {
-  CheckInputs(in.rgb, in.pan, "night");
-  const NightFusionOptions& no = o.night;
-  // Event log detail: the raw estimate if given, else the normalised frame.
-  cv::Mat ev = in.log_events.empty() ? in.pan : in.log_events;
-  if (ev.type() != CV_32F || ev.size() != in.rgb.size()) {
-    throw Error("fusion night: log_events must be CV_32F of the rgb size");
-  }
-  const std::vector<cv::Mat> ch = Split(in.rgb);
-  const cv::Mat y = Intensity(in.rgb, o.weights_rgb);
-  const double sb = no.base_sigma_px;
-  // Noise of the RGB intensity from the finest detail band (robust MAD). The
-  // band y - G_1*y of white noise has sd ~0.65 n for sigma 1 (factor below).
-  const cv::Mat fine = y - Blur(y, 1.0);
-  std::vector<float> absd;
-  absd.reserve(fine.total());
-  for (int r = 0; r < fine.rows; ++r) {
-    const float* f = fine.ptr<float>(r);
-    const uint8_t* m = in.valid.empty() ? nullptr : in.valid.ptr<uint8_t>(r);
-    for (int x = 0; x < fine.cols; ++x) {
-      if (!m || m[x]) absd.push_back(std::abs(f[x]));
-    }
-  }
-  double noise_sd = 0;
-  if (!absd.empty()) {
-    std::nth_element(absd.begin(), absd.begin() + absd.size() / 2, absd.end());
-    noise_sd = 1.4826 * absd[absd.size() / 2] / 0.65;
-  }
-  // Base / detail split of RGB, and the detail's Wiener confidence.
-  std::vector<cv::Mat> base(3), detail(3);
-  for (int k = 0; k < 3; ++k) {
-    base[k] = Blur(ch[k], sb);
-    detail[k] = ch[k] - base[k];
-  }
-  const cv::Mat y_detail = y - Blur(y, sb);
-  const cv::Mat local_var = Blur(y_detail.mul(y_detail), no.local_sigma_px);
-  // The band y - G_sb*y keeps about (1 - 1/(4 pi sb^2)) of white-noise power.
-  const double n2 = noise_sd * noise_sd * 0.65 * 0.65 * (1.0 - 1.0 / (4.0 * 3.14159265 * sb * sb)) /
-                    (1.0 - 1.0 / (4.0 * 3.14159265));
-  cv::Mat conf_rgb;
-  cv::max(local_var - n2, 0.0, conf_rgb);
-  cv::divide(conf_rgb, cv::max(local_var, 1e-12), conf_rgb);
-  // Event detail at the same cut, and its gain from a coarser band where the
-  // denoised RGB is reliable: least squares of bp(log Y) on bp(E).
-  const cv::Mat ev_detail = ev - Blur(ev, sb);
-  cv::Mat log_y;
-  cv::log(cv::max(y, 1e-4), log_y);
-  const cv::Mat bp_y = Blur(log_y, sb) - Blur(log_y, 2 * sb);
-  const cv::Mat bp_e = Blur(ev, sb) - Blur(ev, 2 * sb);
-  const Moments m = ComputeMoments(bp_e, bp_y, in.valid);
-  double gain = m.var_a > 1e-12 ? m.cov / (m.var_a + m.mean_a * m.mean_a) : 0.0;
-  gain = std::clamp(gain, 0.0, no.max_gain);
-  cv::Mat act_w(in.rgb.size(), CV_32F, cv::Scalar(1));
-  if (!in.activity.empty() && no.activity_half_events > 0) {
-    const cv::Mat a = Blur(in.activity, no.local_sigma_px);
-    cv::divide(a, a + no.activity_half_events, act_w);
-  }
-  cv::Mat ev_weight = (1.0 - conf_rgb).mul(act_w);
-  cv::Mat factor;
-  cv::exp(ev_weight.mul(ev_detail) * gain, factor);
-  std::vector<cv::Mat> out_ch(3);
-  for (int k = 0; k < 3; ++k) {
-    out_ch[k] = base[k].mul(factor) + conf_rgb.mul(detail[k]);
-  }
-  if (no.illumination_sigma_frac > 0) {
-    const cv::Mat flat = IlluminationGain(y, in.valid, no.illumination_sigma_frac * y.cols);
-    for (cv::Mat& c : out_ch) c = c.mul(flat);
-  }
-  LogDebug("fusion", Str() << "night: rgb noise sd " << noise_sd << ", event gain " << gain);
-  cv::Mat out;
-  cv::merge(out_ch, out);
-  return Clamp01(out);
-}
-
 cv::Mat Fuse(const std::string& method, const FusionOptions& options, const FusionInputs& in) {
   std::string error;
   if (!options.Check(&error)) throw Error("fusion options: " + error);
@@ -306,9 +212,12 @@ cv::Mat Fuse(const std::string& method, const FusionOptions& options, const Fusi
   if (method == "mean") return FuseMean(in.rgb, in.pan);
   if (method == "gsa") return FuseGsa(options, in.rgb, in.pan, in.valid);
   if (method == "glp") return FuseGlp(options, in.rgb, in.pan, in.valid);
-  if (method == "night") return FuseNight(options, in);
-  throw Error("unknown fusion method '" + method + "' (brovey, esri, mean, gsa, glp, night)", "",
-              "--fusion");
+  if (method == "quality") {
+    CheckInputs(in.rgb, in.pan, "quality");
+    return FuseQuality(options.quality, options.weights_rgb.data(), in.rgb,
+                       in.log_events.empty() ? in.pan : in.log_events, in.valid);
+  }
+  throw Error(UnknownFusionMethodMessage(method), "", "--fusion");
 }
 
 }  // namespace evortho

@@ -12,8 +12,10 @@
 //  - glp:    multiresolution detail injection (MTF-GLP with regression
 //            gains, Aiazzi et al. 2006): D = P' - G_sigma * P' with P' = P
 //            matched to W, X'_k = X_k + g_k D, g_k = cov(X_k, W)/var(W).
-//  - night:  our noise-aware confidence-weighted fusion for dark, noisy RGB
-//            (see NightFusionOptions).
+//  - quality: per-pixel weights from the measured quality of each input
+//            (RGB noise, clipping, blur; events/quality_fusion.h).
+// (`night`, a confidence-weighted fusion whose event term measurably
+// contributed nothing, was removed in issue 19; the name is an error.)
 // All images are float in [0, 1]; results are clamped to [0, 1].
 #pragma once
 
@@ -23,57 +25,33 @@
 
 #include <opencv2/core.hpp>
 
-namespace evortho {
+#include "events/quality_fusion.h"
 
-// Night fusion: the seeds found that every fusion passed RGB noise through
-// at night. Here the RGB image is split into a denoised base (Gaussian, which
-// at night carries the reliable low frequencies) and a detail layer. RGB
-// detail is kept in proportion to its local Wiener confidence
-// c = max(0, s^2 - n^2) / s^2 (s^2 local detail variance, n^2 noise variance
-// estimated from the MAD of the finest detail); where RGB detail is noise,
-// the event camera's log-intensity detail E_d = E - G*E takes over, scaled by
-// a gain fitted at a coarser band where the denoised RGB is trustworthy, and
-// weighted by local event activity. Events are log intensity, so detail is
-// injected multiplicatively: X'_k = B_k * exp((1 - c) * a * g * E_d) + c * D_k.
-// At night the scene is lit by a few lamps: the RGB image is reflectance
-// times a smooth illumination field, while events (log-intensity changes)
-// are nearly blind to that field. The result is therefore divided by the
-// illumination estimated as a very wide (normalised, masked) Gaussian of
-// log Y, rescaled to the mean (homomorphic flattening, as in retinex).
-struct NightFusionOptions {
-  // Gaussian sigma of the RGB base / detail split (px).
-  double base_sigma_px = 2.0;
-  // Gaussian sigma of the local variance and activity windows (px).
-  double local_sigma_px = 2.0;
-  // Activity (events per pixel, locally averaged) at which event detail has
-  // half weight; <= 0 ignores activity.
-  double activity_half_events = 0.25;
-  // Upper limit of the fitted event gain (log units per event unit).
-  double max_gain = 5.0;
-  // Sigma of the illumination field as a fraction of the image width
-  // (0 = no flattening).
-  double illumination_sigma_frac = 0.15;
-};
+namespace evortho {
 
 struct FusionOptions {
   // Weights of R, G, B for the intensity W (sum 1).
   std::array<double, 3> weights_rgb = {1.0 / 3, 1.0 / 3, 1.0 / 3};
   // Low-pass sigma for gsa (fit) and glp (detail split) (px).
   double lowpass_sigma_px = 2.0;
-  NightFusionOptions night;
+  QualityFusionOptions quality;
   bool Check(std::string* error) const;
 };
 
 struct FusionInputs {
   cv::Mat rgb;         // CV_32FC3 in [0,1], BGR order as OpenCV
   cv::Mat pan;         // CV_32F in [0,1]: the normalised event frame
-  cv::Mat log_events;  // CV_32F raw log-intensity estimate (night); optional
-  cv::Mat activity;    // CV_32F events per pixel (night); optional
+  cv::Mat log_events;  // CV_32F raw log-intensity estimate (quality); optional
+  cv::Mat activity;    // CV_32F events per pixel; optional, unused by the methods
   cv::Mat valid;       // CV_8U mask of pixels used for statistics; optional
 };
 
 // The fusion methods known to Fuse().
 const std::vector<std::string>& FusionMethodNames();
+
+// "unknown fusion method 'X' (known: ...)"; for a removed method, what
+// replaces it.
+std::string UnknownFusionMethodMessage(const std::string& method);
 
 // Fuses with the named method; throws evortho::Error for an unknown name or
 // mismatched inputs. Returns CV_32FC3 in [0, 1].
@@ -86,7 +64,6 @@ cv::Mat FuseGsa(const FusionOptions& o, const cv::Mat& rgb, const cv::Mat& pan,
                 const cv::Mat& valid = {});
 cv::Mat FuseGlp(const FusionOptions& o, const cv::Mat& rgb, const cv::Mat& pan,
                 const cv::Mat& valid = {});
-cv::Mat FuseNight(const FusionOptions& o, const FusionInputs& inputs);
 
 // W = sum_k w_k X_k (weights given in R, G, B order; image is BGR).
 cv::Mat Intensity(const cv::Mat& rgb, const std::array<double, 3>& weights_rgb);

@@ -142,7 +142,7 @@ bool PrepareOptions::Check(std::string* error) const {
   for (const std::string& m : fusion_methods) {
     const auto& names = FusionMethodNames();
     if (std::find(names.begin(), names.end(), m) == names.end()) {
-      *error = "unknown fusion method '" + m + "'";
+      *error = UnknownFusionMethodMessage(m);
       return false;
     }
   }

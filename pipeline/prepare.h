@@ -30,7 +30,7 @@ struct PrepareOptions {
   ReconstructionOptions reconstruction;
   FusionOptions fusion;
   // Fusion methods to write (FusionMethodNames()); empty = none.
-  std::vector<std::string> fusion_methods = {"brovey", "esri", "mean", "gsa", "glp", "night"};
+  std::vector<std::string> fusion_methods = {"brovey", "esri", "mean", "gsa", "glp", "quality"};
   // Skip stages (GLOMAP style) — e.g. to keep every RGB frame.
   bool skip_rotation_filter = false;
   bool skip_altitude_filter = false;

@@ -159,7 +159,7 @@ Command AddPrepareCommand(CLI::App& parent) {
       ->check(FiniteRange(0, 10000, "m"))
       ->capture_default_str();
   bind.CommaList("--fusion", &o.fusion_methods, "none",
-                 "comma-separated fusion methods (brovey,esri,mean,gsa,glp,night; 'none')");
+                 "comma-separated fusion methods (brovey,esri,mean,gsa,glp,quality; 'none')");
   cmd.app->add_option("--max-frames", o.max_frames, "keep at most N frames (0 = all)")
       ->check(FiniteRange(0, 1e9))
       ->capture_default_str();

@@ -5,6 +5,7 @@ evortho_test(prepare_stages_test
   reconstruction_test.cc
   remap_test.cc
   fusion_test.cc
+  quality_fusion_test.cc
   onnx_reconstruction_test.cc
   LIBS evortho_events opencv_imgproc)
 # clock synchronisation (evortho sync)

@@ -133,62 +133,6 @@ TEST(Fusion, GlpHandComputed) {
   }
 }
 
-TEST(Fusion, NightKeepsCleanRgbAndDenoisesWithEvents) {
-  // Texture t(x, y); clean RGB = gray texture; events = log-detail of it.
-  const int w = 96, h = 64;
-  cv::Mat tex(h, w, CV_32F);
-  for (int y = 0; y < h; ++y)
-    for (int x = 0; x < w; ++x)
-      tex.at<float>(y, x) = 0.3f + 0.1f * std::sin(x * 0.9f) * std::cos(y * 0.7f) +
-                            0.05f * std::sin(x * 0.2f + y * 0.15f);
-  cv::Mat log_tex;
-  cv::log(tex, log_tex);
-  cv::Mat clean;
-  cv::merge(std::vector<cv::Mat>{tex, tex, tex}, clean);
-  FusionOptions o;
-  o.night.illumination_sigma_frac = 0;  // no lamps here (tested below)
-  FusionInputs in;
-  in.rgb = clean.clone();
-  in.pan = tex;
-  in.log_events = log_tex * 3.0;  // arbitrary event gain, fitted by the method
-  // 1) Clean RGB: almost all RGB detail is trusted, output ~ input.
-  const cv::Mat out_clean = FuseNight(o, in);
-  EXPECT_LT(cv::norm(out_clean, clean, cv::NORM_L2) / std::sqrt(clean.total() * 3.0), 0.01);
-  // 2) Night: dark RGB with strong noise; the fusion is closer to the truth
-  // than the noisy RGB and than a plain blur of it.
-  cv::Mat noise(h, w, CV_32FC3);
-  cv::RNG rng(5);
-  rng.fill(noise, cv::RNG::NORMAL, 0.0, 0.06);
-  in.rgb = cv::Mat(clean + noise);
-  const cv::Mat fused = FuseNight(o, in);
-  cv::Mat blurred;
-  cv::GaussianBlur(in.rgb, blurred, cv::Size(0, 0), 2.0);
-  auto rms = [&](const cv::Mat& m) {
-    return cv::norm(m, clean, cv::NORM_L2) / std::sqrt(clean.total() * 3.0);
-  };
-  EXPECT_LT(rms(fused), 0.6 * rms(in.rgb));
-  EXPECT_LT(rms(fused), 0.9 * rms(blurred));
-
-  // 3) A lamp: the clean texture times a smooth illumination pool. With
-  // flattening the result is much closer to the (mean-scaled) texture.
-  cv::Mat lamp(h, w, CV_32F);
-  for (int y = 0; y < h; ++y)
-    for (int x = 0; x < w; ++x)
-      lamp.at<float>(y, x) =
-          0.2f + 1.6f * std::exp(-((x - 20.f) * (x - 20.f) + (y - 30.f) * (y - 30.f)) / 800.f);
-  cv::Mat lit;
-  cv::merge(std::vector<cv::Mat>{tex.mul(lamp), tex.mul(lamp), tex.mul(lamp)}, lit);
-  in.rgb = lit;
-  FusionOptions flat = o;
-  flat.night.illumination_sigma_frac = 0.15;
-  // Compare after a least-squares scale to the texture (shape only).
-  auto scaled_rms = [&](const cv::Mat& m) {
-    const double a = m.dot(clean) / m.dot(m);
-    return cv::norm(cv::Mat(m * a), clean, cv::NORM_L2) / std::sqrt(clean.total() * 3.0);
-  };
-  EXPECT_LT(scaled_rms(FuseNight(flat, in)), 0.5 * scaled_rms(FuseNight(o, in)));
-}
-
 TEST(Fusion, UnknownMethodAndBadInputs) {
   cv::Mat rgb, pan;
   TinyInputs(&rgb, &pan);
@@ -196,6 +140,14 @@ TEST(Fusion, UnknownMethodAndBadInputs) {
   in.rgb = rgb;
   in.pan = pan;
   EXPECT_THROW(Fuse("nope", FusionOptions(), in), Error);
+  // A removed method is an error naming it and what replaces it.
+  try {
+    Fuse("night", FusionOptions(), in);
+    ADD_FAILURE() << "night must be rejected";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("'night' was removed"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("quality"), std::string::npos) << e.what();
+  }
   in.pan = cv::Mat(2, 2, CV_32F, cv::Scalar(0));
   EXPECT_THROW(Fuse("mean", FusionOptions(), in), Error);
   FusionOptions bad;

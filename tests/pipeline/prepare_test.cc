@@ -85,7 +85,7 @@ TEST_F(PrepareTiny, WritesFramesFoldersAlignedWithTruth) {
   // The frames-folder contract of `evortho build`: every folder loads with
   // its camera.yaml and geo.csv, one GNSS prior per image.
   for (const std::string& f :
-       {std::string("rgb"), std::string("events"), std::string("fused_night")}) {
+       {std::string("rgb"), std::string("events"), std::string("fused_quality")}) {
     FramesFolderSummary fs_summary;
     const Scene scene = LoadFramesFolder(out + "/" + f, FramesFolderOptions(), &fs_summary);
     ASSERT_EQ(static_cast<int>(scene.images.size()), s.kept) << f;
@@ -227,10 +227,10 @@ TEST_F(PrepareTiny, CommandLine) {
   std::string log;
   const int rc =
       testing::RunCommand(cli + " -q prepare " + dir_->Join("seq") + " -o " + out +
-                              " --method count --fusion mean,night --spacing 1 --max-frames 3",
+                              " --method count --fusion mean,quality --spacing 1 --max-frames 3",
                           &log);
   ASSERT_EQ(rc, 0) << log;
-  EXPECT_EQ(CsvTable::Read(out + "/fused_night/frames.csv").NumRows(), 3u);
+  EXPECT_EQ(CsvTable::Read(out + "/fused_quality/frames.csv").NumRows(), 3u);
   EXPECT_FALSE(fs::exists(out + "/fused_brovey"));
   const nlohmann::json j = nlohmann::json::parse(testing::ReadTextFile(out + "/prepare.json"));
   EXPECT_EQ(j["reconstruction"]["method"].get<std::string>(), "count");
