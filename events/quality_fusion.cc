@@ -71,13 +71,13 @@ cv::Mat NormalisedBlur(const cv::Mat& m, const cv::Mat& weight, double sigma) {
   return out;
 }
 
-// Power of white noise of unit variance that survives x - G_sigma*x (exact,
-// from the filter's impulse response).
-double HighPassNoiseShare(double sigma) {
-  const int r = static_cast<int>(std::ceil(4 * sigma)) + 2;
+// Power of white noise of unit variance that survives G_a*x - G_b*x (a = 0:
+// x itself), exact from the filter's impulse response.
+double BandNoiseShare(double a, double b) {
+  const int r = static_cast<int>(std::ceil(4 * b)) + 2;
   cv::Mat d = cv::Mat::zeros(2 * r + 1, 2 * r + 1, CV_32F);
   d.at<float>(r, r) = 1;
-  const cv::Mat h = d - Gauss(d, sigma);
+  const cv::Mat h = (a > 0 ? Gauss(d, a) : d) - Gauss(d, b);
   return cv::sum(h.mul(h))[0];
 }
 
@@ -171,24 +171,19 @@ void FitNoiseModel(const cv::Mat& y, const cv::Mat& mask, double* a, double* b) 
   *b = fb;
 }
 
-// Event detail in the operator of the RGB detail, log x - log(G*x) with
-// x = exp(gE) (so no Jensen offset between the two), the base taken
-// separately on each side of the saturation boundary: inside glare the event
-// frame is offset by the log of the glare, which must not leak across.
-cv::Mat EventDetail(const cv::Mat& ge, const cv::Mat& valid01, const cv::Mat& sat01,
-                    double sigma) {
-  cv::Mat x;
-  cv::exp(cv::min(cv::max(ge, -10.0), 10.0), x);
-  const cv::Mat out_w = valid01.mul(1.0 - sat01), in_w = valid01.mul(sat01);
-  cv::Mat base = NormalisedBlur(x, out_w, sigma);
-  if (cv::countNonZero(sat01) > 0) {
-    const cv::Mat base_in = NormalisedBlur(x, in_w, sigma);
-    base = base.mul(1.0 - sat01) + base_in.mul(sat01);
+// log(G_s*x) with the Gaussian normalised separately on each side of the
+// saturation boundary (s = 0: log x): inside glare the event frame is offset
+// by the log of the glare, which must not leak across.
+cv::Mat LogBlurBySide(const cv::Mat& x, const cv::Mat& valid01, const cv::Mat& sat01, double s) {
+  cv::Mat b = x;
+  if (s > 0) {
+    b = NormalisedBlur(x, valid01.mul(1.0 - sat01), s);
+    if (cv::countNonZero(sat01) > 0)
+      b = b.mul(1.0 - sat01) + NormalisedBlur(x, valid01.mul(sat01), s).mul(sat01);
   }
-  cv::Mat log_x, log_base;
-  cv::log(x, log_x);
-  cv::log(cv::max(base, 1e-12), log_base);
-  return (log_x - log_base).mul(valid01);
+  cv::Mat out;
+  cv::log(cv::max(b, 1e-12), out);
+  return out;
 }
 
 // Least squares gain g of the RGB log detail on the event detail in the band
@@ -216,10 +211,9 @@ EventFit FitEvents(const cv::Mat& log_y, const cv::Mat& e, const cv::Mat& conf,
   if (w < 0.02 * conf.total() || see < 1e-12) return f;
   f.fitted = true;
   f.gain = std::clamp(sre / see, 0.0, o.max_event_gain);
-  // Residual energy of the band beyond the RGB noise that survives it (the
-  // band keeps about 1/(2 pi s)^2... of the detail noise: taken as 1/10).
-  const double resid = srr - 2 * f.gain * sre + f.gain * f.gain * see -
-                       0.1 * cv::sum(conf.mul(n2))[0];
+  // Residual energy of the band beyond the RGB noise in it (n2: per pixel).
+  const double resid =
+      srr - 2 * f.gain * sre + f.gain * f.gain * see - cv::sum(conf.mul(n2))[0];
   const double energy = f.gain * f.gain * see;
   f.error_share = energy > 1e-12 ? std::clamp(resid / energy, 0.05, 0.95) : o.event_error_share;
   return f;
@@ -240,9 +234,9 @@ cv::Mat IlluminationField(const cv::Mat& log_b, const cv::Mat& w01, double sigma
 }  // namespace
 
 bool QualityFusionOptions::Check(std::string* error) const {
-  if (!(detail_sigma_px > 0) || !(window_sigma_px > 0) || !(illumination_sigma_frac > 0) ||
+  if (levels < 1 || levels > 8 || !(detail_sigma_px > 0) || !(window_sigma_px > 0) || !(illumination_sigma_frac > 0) ||
       !(gain_band_sigma_px > 0)) {
-    *error = "quality fusion: sigmas must be > 0";
+    *error = "quality fusion: levels must be in [1, 8], sigmas > 0";
     return false;
   }
   if (!(saturation_level > 0 && saturation_level <= 1) || saturation_grow_px < 0) {
@@ -262,6 +256,34 @@ bool QualityFusionOptions::Check(std::string* error) const {
   }
   return true;
 }
+
+namespace {
+
+// One band of the log-Laplacian decomposition: between the Gaussians of
+// sigma lo (0 = the image) and hi.
+struct Band {
+  double lo = 0, hi = 0;
+  cv::Mat rgb, events, weight;  // log detail of RGB, of g*E; RGB weight
+};
+
+// Inverse-variance RGB weight of one band (header comment), with the event
+// gain and error share measured one band coarser (blur hurts it least).
+void WeighBand(const QualityFusionOptions& o, const cv::Mat& base, const cv::Mat& good01,
+               double noise_a, double noise_b, double window_px, const EventFit& fit,
+               Band* b) {
+  cv::Mat n2 = (base * noise_a + noise_b) * BandNoiseShare(b->lo, b->hi);
+  cv::divide(n2, base.mul(base), n2);
+  const cv::Mat e_rgb = Gauss(b->rgb.mul(b->rgb), window_px);
+  const cv::Mat s_rgb = cv::max(e_rgb - n2, 0.0);
+  const cv::Mat e_ev = Gauss(b->events.mul(b->events), window_px);
+  const double tau = fit.error_share;
+  const cv::Mat v_rgb = n2 + cv::max(e_ev * (1.0 - tau) - s_rgb, 0.0);
+  const cv::Mat v_ev = e_ev * tau + o.event_error_floor;
+  cv::divide(v_ev, v_rgb + v_ev, b->weight);
+  b->weight = b->weight.mul(good01);
+}
+
+}  // namespace
 
 cv::Mat FuseQuality(const QualityFusionOptions& o, const double wk[3], const cv::Mat& rgb,
                     const cv::Mat& events, const cv::Mat& valid, QualityFusionWeights* weights) {
@@ -292,42 +314,54 @@ cv::Mat FuseQuality(const QualityFusionOptions& o, const double wk[3], const cv:
   sat8.convertTo(sat01, CV_32F, 1.0 / 255.0);
   const cv::Mat good01 = valid01.mul(1.0 - sat01);
   q.rgb_mean_linear = cv::mean(y, valid8)[0];
-
-  // RGB base and log detail; noise of the detail from the fitted model.
-  const double sb = o.detail_sigma_px;
-  const cv::Mat base = cv::max(NormalisedBlur(y, good01, sb), 1e-4);
-  cv::Mat log_base, log_y, d_rgb;
-  cv::log(base, log_base);
-  cv::log(cv::max(y, 1e-4), log_y);
-  d_rgb = cv::min(cv::max(log_y - log_base, -3.0), 3.0);
   FitNoiseModel(y, cv::Mat(good01 > 0.5), &q.noise_a, &q.noise_b);
-  const double share = HighPassNoiseShare(sb);
-  cv::Mat n2 = (base * q.noise_a + q.noise_b) * share;
-  cv::divide(n2, base.mul(base), n2);  // relative (log) units
-  const cv::Mat e_rgb = Gauss(d_rgb.mul(d_rgb), o.window_sigma_px);
-  const cv::Mat s_rgb = cv::max(e_rgb - n2, 0.0);
 
-  // Event detail, its gain, and its local energy.
-  cv::Mat conf;
-  cv::divide(s_rgb, cv::max(e_rgb, 1e-12), conf);
-  conf = conf.mul(good01);
-  const EventFit fit = FitEvents(log_y, events, conf, n2, o);
+  // Log-Laplacian bands of RGB (normalised over unclipped pixels, so the
+  // coarser levels fill saturated areas) and of the event frame.
+  const int levels = o.levels;
+  std::vector<cv::Mat> log_rgb(levels + 1);  // log G_s Y, s = 0, s0, 2 s0, ...
+  std::vector<cv::Mat> rgb_blur(levels + 1);
+  std::vector<double> sig(levels + 1, 0.0);
+  for (int k = 0; k <= levels; ++k) {
+    sig[k] = k == 0 ? 0.0 : o.detail_sigma_px * std::pow(2.0, k - 1);
+    rgb_blur[k] = k == 0 ? y : NormalisedBlur(y, good01, sig[k]);
+    cv::log(cv::max(rgb_blur[k], 1e-4), log_rgb[k]);
+  }
+  const cv::Mat base = cv::max(rgb_blur[1], 1e-4);
+  cv::Mat conf;  // confidence of RGB detail against its noise, for the fits
+  {
+    cv::Mat n2 = (base * q.noise_a + q.noise_b) * BandNoiseShare(0, sig[1]);
+    cv::divide(n2, base.mul(base), n2);
+    const cv::Mat d = log_rgb[0] - log_rgb[1];
+    const cv::Mat e = Gauss(d.mul(d), o.window_sigma_px);
+    cv::divide(cv::max(e - n2, 0.0), cv::max(e, 1e-12), conf);
+    conf = conf.mul(good01);
+  }
+  cv::Mat n2_fit = (base * q.noise_a + q.noise_b) *
+                   BandNoiseShare(o.gain_band_sigma_px, 2 * o.gain_band_sigma_px);
+  cv::divide(n2_fit, base.mul(base), n2_fit);
+  const EventFit fit = FitEvents(log_rgb[0], events, conf, n2_fit, o);
   q.event_gain = fit.gain;
   q.event_gain_fitted = fit.fitted;
   q.event_error_share = fit.error_share;
-  const cv::Mat d_ev = EventDetail(events * q.event_gain, valid01, sat01, sb);
-  const cv::Mat e_ev = Gauss(d_ev.mul(d_ev), o.window_sigma_px);
+  cv::Mat x;
+  cv::exp(cv::min(cv::max(events * fit.gain, -10.0), 10.0), x);
+  std::vector<cv::Mat> log_ev(levels + 1);
+  for (int k = 0; k <= levels; ++k) log_ev[k] = LogBlurBySide(x, valid01, sat01, sig[k]);
 
-  // Inverse-variance weight of RGB detail.
-  const double tau = fit.error_share;
-  const cv::Mat v_rgb = n2 + cv::max(e_ev * (1.0 - tau) - s_rgb, 0.0);
-  const cv::Mat v_ev = e_ev * tau + o.event_error_floor;
-  cv::Mat w;
-  cv::divide(v_ev, v_rgb + v_ev, w);
-  w = w.mul(good01);
-  q.rgb_weight = w;
-
-  cv::Mat log_out = log_base + w.mul(d_rgb) + (1.0 - w).mul(d_ev);
+  std::vector<Band> bands(levels);
+  cv::Mat log_out = log_rgb[levels].clone();
+  for (int k = 0; k < levels; ++k) {
+    Band& b = bands[k];
+    b.lo = sig[k];
+    b.hi = sig[k + 1];
+    b.rgb = cv::min(cv::max(log_rgb[k] - log_rgb[k + 1], -3.0), 3.0);
+    b.events = (log_ev[k] - log_ev[k + 1]).mul(valid01);
+    WeighBand(o, cv::max(rgb_blur[k + 1], 1e-4), good01, q.noise_a, q.noise_b,
+              o.window_sigma_px * std::pow(2.0, k), fit, &b);
+    log_out += b.weight.mul(b.rgb) + (1.0 - b.weight).mul(b.events);
+  }
+  q.rgb_weight = bands[0].weight;
 
   // Underexposed frames: flatten the illumination, then expose to the target.
   const double under = std::log2(o.target_mean_linear / std::max(q.rgb_mean_linear, 1e-9));
@@ -335,9 +369,8 @@ cv::Mat FuseQuality(const QualityFusionOptions& o, const double wk[3], const cv:
   q.flattening = t;
   if (t > 0) {
     const cv::Mat field =
-        IlluminationField(log_base, good01, o.illumination_sigma_frac * rgb.cols);
-    const double mean_field = cv::mean(field, valid8)[0];
-    log_out -= (field - mean_field) * t;
+        IlluminationField(log_rgb[levels], good01, o.illumination_sigma_frac * rgb.cols);
+    log_out -= (field - cv::mean(field, valid8)[0]) * t;
   }
   cv::Mat lum;
   cv::exp(log_out, lum);
@@ -347,30 +380,33 @@ cv::Mat FuseQuality(const QualityFusionOptions& o, const double wk[3], const cv:
   q.exposure_gain = std::pow(full_gain, t);
   lum *= q.exposure_gain;
 
-  // Colour from RGB: its own chroma where its detail is used, else the chroma
-  // of the low-passed RGB (filled across saturated areas).
-  const cv::Mat y_safe = cv::max(y, 1e-4);
+  // Colour from RGB: the chroma of the finest level whose RGB detail is used,
+  // blended from the coarsest level down (filled across saturated areas).
   std::vector<cv::Mat> out(3);
-  for (int k = 0; k < 3; ++k) {
-    cv::Mat c_pix, c_low;
-    cv::divide(lin[k], y_safe, c_pix);
-    cv::divide(NormalisedBlur(lin[k], good01, sb), base, c_low);
-    const cv::Mat chroma = w.mul(c_pix) + (1.0 - w).mul(c_low);
-    cv::Mat lin_out = lum.mul(chroma);
-    out[k] = cv::Mat(lin_out.size(), CV_32F);
+  for (int c = 0; c < 3; ++c) {
+    cv::Mat chroma;
+    cv::divide(NormalisedBlur(lin[c], good01, sig[levels]), cv::max(rgb_blur[levels], 1e-4),
+               chroma);
+    for (int k = levels - 1; k >= 0; --k) {
+      cv::Mat ck;
+      cv::divide(k == 0 ? lin[c] : NormalisedBlur(lin[c], good01, sig[k]),
+                 cv::max(rgb_blur[k], 1e-4), ck);
+      chroma = bands[k].weight.mul(ck) + (1.0 - bands[k].weight).mul(chroma);
+    }
+    const cv::Mat lin_out = lum.mul(chroma);
+    out[c] = cv::Mat(lin_out.size(), CV_32F);
     for (int r = 0; r < lin_out.rows; ++r) {
       const float* pi = lin_out.ptr<float>(r);
       const uint8_t* pv = valid8.ptr<uint8_t>(r);
-      float* po = out[k].ptr<float>(r);
-      for (int c = 0; c < lin_out.cols; ++c) po[c] = pv[c] ? LinearToSrgb(pi[c]) : 0.0f;
+      float* po = out[c].ptr<float>(r);
+      for (int i = 0; i < lin_out.cols; ++i) po[i] = pv[i] ? LinearToSrgb(pi[i]) : 0.0f;
     }
   }
   LogDebug("fusion", Str() << "quality: noise a " << q.noise_a << " b " << q.noise_b
-                           << ", event gain " << q.event_gain
+                           << ", event gain " << q.event_gain << " tau " << fit.error_share
                            << (q.event_gain_fitted ? " (fitted)" : " (default)") << ", mean "
                            << q.rgb_mean_linear << ", exposure gain " << q.exposure_gain
-                           << ", flattening " << t << ", saturated "
-                           << cv::countNonZero(sat8));
+                           << ", flattening " << t << ", saturated " << cv::countNonZero(sat8));
   cv::Mat merged;
   cv::merge(out, merged);
   return merged;

@@ -1,29 +1,32 @@
 // Quality-weighted fusion of RGB and an event frame (issue 19, item 3): per
-// pixel, the weight of each input follows its measured error.
+// pixel and per band, the weight of each input follows its measured error.
 //
-// The luminance is fused in the log domain (events measure log intensity):
-//   log Y' = log B + w D_rgb + (1 - w) g D_ev
-// with B the RGB base (a Gaussian low-pass of the linear luminance, filled
-// from the neighbourhood where RGB is saturated), D_rgb = log Y - log B and
-// D_ev = E - G*E the detail of RGB and of the event frame at the same cut, g
-// the event gain fitted where RGB detail is trustworthy, and
-//   w = v_ev / (v_rgb + v_ev)         (inverse-variance weights)
-// from the error variances of the two detail estimates:
-//   v_rgb = n^2(mu)                    RGB noise (Poisson-Gaussian model
-//                                      fitted to the image itself)
-//         + max(0, (1 - tau) e_ev - s_rgb)   detail the events see and RGB
-//                                      lacks (blur)
-//         = infinite where RGB is saturated
-//   v_ev  = tau e_ev + v0              a fixed share of the event detail
-//                                      energy is artefact
-// (s_rgb = local RGB detail energy minus its noise, e_ev = local energy of
-// g D_ev; g and tau are measured on the frame in a coarser band where RGB is
-// trustworthy, else defaults). Colour comes from RGB: the chroma X_k / Y where w = 1, the chroma
-// of the low-passed RGB where events take over. When the RGB frame is
-// underexposed (its mean below target_mean_linear / 2, the knee), its
-// illumination field is flattened and the result brought to the target mean,
-// both in full from 4x underexposure: by night RGB is reflectance times lamp
-// pools, which events hardly see.
+// The luminance is fused in the log domain (events measure log intensity),
+// band by band of a log-Laplacian decomposition (Burt & Adelson 1983):
+//   log Y' = log B + sum_k [ w_k D_k,rgb + (1 - w_k) D_k,ev ]
+// with D_k = log G_{s_k} x - log G_{s_k+1} x (s = 0, s0, 2 s0, 4 s0, ...) of
+// x = Y (the RGB linear luminance, Gaussians normalised over unclipped
+// pixels, so saturated areas are filled from around them) and of x = exp(gE)
+// (the event frame E with its gain g; Gaussians taken on each side of the
+// clipping boundary), B = G_{s_L} Y the RGB base, and
+//   w_k = v_ev / (v_rgb + v_ev)          (inverse-variance weights)
+// from the error variances of the two estimates of the band:
+//   v_rgb = n_k^2(mu)                     RGB noise in the band (Poisson-
+//                                         Gaussian model fitted to the frame)
+//         + max(0, (1 - tau) e_ev - s_rgb)  detail the events see and RGB
+//                                         lacks (blur)
+//         -> w_k = 0 where RGB is clipped
+//   v_ev  = tau e_ev + v0                 the share tau of the event band
+//                                         energy that is artefact
+// (s_rgb = local RGB band energy minus its noise, e_ev = local energy of the
+// event band). g and tau are measured on the frame in a coarse band where RGB
+// detail is trustworthy; with too little of it (night) they are defaults.
+// Colour comes from RGB: the chroma X_k / Y blended from the coarsest level
+// to the finest with the same weights. When the RGB frame is underexposed
+// (mean linear luminance below target_mean_linear / 2) its illumination field
+// is flattened and the result exposed to the target mean, both in full from
+// 4x underexposure: by night RGB is reflectance times lamp pools, which
+// events hardly see. Clean, well-exposed RGB comes out unchanged.
 #pragma once
 
 #include <string>
@@ -33,8 +36,12 @@
 namespace evortho {
 
 struct QualityFusionOptions {
-  // Gaussian sigma of the base / detail split (px).
+  // Gaussian sigma of the finest base / detail split (px); the levels of the
+  // log-Laplacian decomposition are at 1, 2, 4, ... times it.
   double detail_sigma_px = 2.0;
+  // Number of detail bands (each weighed on its own); the base below them
+  // comes from RGB.
+  int levels = 3;
   // The event gain is fitted in the band G_s - G_2s with this s (px): coarser
   // than the detail, where RGB blur and noise hurt least.
   double gain_band_sigma_px = 4.0;
@@ -52,7 +59,7 @@ struct QualityFusionOptions {
   // Mean linear luminance of a well-exposed frame (18 % gray).
   double target_mean_linear = 0.18;
   // Sigma of the illumination field as a fraction of the image width.
-  double illumination_sigma_frac = 0.15;
+  double illumination_sigma_frac = 0.06;
   // Upper limit of the exposure gain applied to an underexposed frame.
   double max_exposure_gain = 64.0;
   // Upper limit of the fitted event gain g.
