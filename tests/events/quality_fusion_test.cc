@@ -115,7 +115,12 @@ TEST_F(QualityFusion, DarkNoisyRgbTakesEventStructureAndIsExposed) {
   // 16x underexposed with 60 electrons at full scale: SNR ~1 per pixel.
   const cv::Mat rgb = Camera(truth_, 1.0 / 16, 60.0 * 16, 2);
   QualityFusionWeights q;
-  const cv::Mat out = FuseQuality(QualityFusionOptions(), kThird, rgb, events_, {}, &q);
+  // Evenly lit: an illumination field as wide as the image (the default,
+  // 0.06 x width, is sized for lamp pools in 320 px frames and would flatten
+  // this small image's 30 px blocks).
+  QualityFusionOptions o;
+  o.illumination_sigma_frac = 0.5;
+  const cv::Mat out = FuseQuality(o, kThird, rgb, events_, {}, &q);
   EXPECT_LT(cv::mean(q.rgb_weight, inner_)[0], 0.3);
   EXPECT_GT(q.noise_a, 0.0);
   EXPECT_NEAR(q.flattening, 1.0, 1e-9);
