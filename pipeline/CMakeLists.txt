@@ -11,6 +11,7 @@ evortho_library(evortho_pipeline pipeline
   report_markdown.cc
   report_pictures.cc
   sfm_result_cache.cc
+  survey_align.cc
   survey_finish.cc
   survey_merge.cc
   survey_part.cc

@@ -54,7 +54,7 @@ struct PairSums {
 
 std::optional<PairSums> OverlapSums(const BuiltPart& pa, const BuiltPart& pb, int channels,
                                     int step, int strip_rows) {
-  const cv::Rect common = pa.rect & pb.rect;
+  const cv::Rect common = pa.common_rect & pb.common_rect;
   if (common.empty()) return std::nullopt;
   PairSums s;
   s.a = pa.index;
@@ -227,24 +227,23 @@ MergeTileSummary MergeTile(const MergeTileOptions& options, const std::string& p
   if (tile < 0 || tile >= g.num_tiles())
     throw Error(Str() << "tile " << tile << " is not in the plan (0.." << g.num_tiles() - 1 << ")",
                 plan_dir + "/plan.json", "grid");
-  const std::vector<BuiltPart> parts = ReadBuiltParts(plan, plan_dir);
   const int ts = g.tile_size_px;
   const cv::Rect tile_rect(cv::Rect((tile % g.tiles_x()) * ts, (tile / g.tiles_x()) * ts, ts, ts) &
                            cv::Rect(0, 0, g.width_px, g.height_px));
+  const int margin = options.edge_feather_px;
+  const cv::Rect with_margin(tile_rect.x - margin, tile_rect.y - margin,
+                             tile_rect.width + 2 * margin, tile_rect.height + 2 * margin);
+  // Only the parts whose (aligned) mosaic meets the tile are opened.
+  const std::vector<BuiltPart> parts = ReadBuiltParts(plan, plan_dir, with_margin);
   PartGains gains;
   if (options.apply_gains) gains = ReadOrBalanceParts(plan_dir);
   const double blend_m = options.blend_width_m > 0 ? options.blend_width_m : 0.5 * plan.overlap_m;
-  const int margin = options.edge_feather_px;
-  const int ch = parts.front().channels;
+  const int ch = parts.empty() ? 3 : parts.front().channels;
   cv::Mat sum(tile_rect.size(), CV_32FC(ch), cv::Scalar::all(0));
   cv::Mat weight(tile_rect.size(), CV_32F, cv::Scalar(0));
   MergeTileSummary s;
   s.tile = tile;
-  const cv::Rect with_margin(tile_rect.x - margin, tile_rect.y - margin,
-                             tile_rect.width + 2 * margin, tile_rect.height + 2 * margin);
   for (const BuiltPart& p : parts) {
-    if ((p.rect & with_margin).empty()) continue;
-    if (p.channels != ch) throw Error("parts have different band counts", p.mosaic_path, "bands");
     const std::array<double, 3> gain =
         options.apply_gains && p.index < static_cast<int>(gains.gains.size())
             ? gains.gains[p.index]

@@ -14,10 +14,11 @@
 //   faded over a band at the cut. Every weight depends on the pixel's
 //   position and on pixels within edge_feather_px of it only (the tile is
 //   read with that margin): the result does not depend on the tile split.
+// Parts are read through their alignment (survey_align.h): a part moved by
+// it is resampled, so balance and tiles see one frame.
 // Not done (issue 17, docs/scale.md): seams optimised in the overlaps,
 // multiband blending across parts, a global per-frame exposure solve over
-// all parts, a global adjustment of the parts' poses (each part is held to
-// the GNSS by its own SfM; the residual at shared images is reported).
+// all parts.
 //
 // Finish: every merged tile streamed into one tiled GeoTIFF on the plan grid
 // and PLAN/survey.json (per-part counts, gains, residuals at shared images).
@@ -94,6 +95,9 @@ struct FinishSummary {
   int shared_pairs = 0;
   double shared_median_h_m = 0, shared_max_h_m = 0;
   double shared_median_v_m = 0, shared_max_v_m = 0;
+  // The same after the alignment (PLAN/part_align.json; "none" without it).
+  std::string align_model = "none";
+  double aligned_median_h_m = 0, aligned_max_h_m = 0;
   double seconds = 0;
   std::string BriefReport() const;
 };

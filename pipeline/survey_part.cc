@@ -85,8 +85,12 @@ SurveyPartSummary BuildSurveyPart(const SurveyPartOptions& options, const std::s
   const PlanPart& pp = plan.parts[part];
   const std::string dir = PlanPartDir(plan_dir, part);
   fs::create_directories(dir);
-  // part.json marks a finished part: gone while it is rebuilt.
+  // part.json marks a finished part: gone while it is rebuilt, and with it
+  // what was solved from the old part (alignment, gains).
   fs::remove(dir + "/part.json");
+  std::error_code ec;
+  fs::remove(plan_dir + "/part_align.json", ec);
+  fs::remove(plan_dir + "/part_gains.json", ec);
 
   Scene scene = LoadPartScene(plan, pp, plan_dir);
   BuildOptions o = options.build;

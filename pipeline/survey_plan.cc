@@ -321,7 +321,7 @@ void WriteSurveyPlan(const SurveyPlan& plan, const std::string& plan_dir) {
     std::stringstream ss;
     ss << old.rdbuf();
     if (ss.str() != text)
-      for (const char* sub : {"parts", "tiles", "slurm", "part_gains.json", "survey.json"})
+      for (const char* sub : {"parts", "tiles", "slurm", "part_gains.json", "part_align.json", "survey.json"})
         fs::remove_all(plan_dir + "/" + sub, ec);
   }
   fs::create_directories(plan_dir);

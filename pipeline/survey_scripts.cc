@@ -84,7 +84,8 @@ SlurmScriptSummary WriteSlurmScripts(const SlurmScriptOptions& options,
                             pq + " \"$SLURM_ARRAY_TASK_ID\"\n");
   write("balance.sbatch", Header("evortho-balance", "", 1, options.tile_mem_mb,
                                  options.tile_time_min, logs + "balance.log", options.partition) +
-                              "exec " + exe + " --threads 1 balance " + pq + "\n");
+                              exe + " --threads 1 align " + pq + " && exec " + exe +
+                              " --threads 1 balance " + pq + "\n");
   write(
       "tiles.sbatch",
       Header("evortho-tiles", "0-" + std::to_string(s.tile_tasks - 1), 1, options.tile_mem_mb,

@@ -100,6 +100,7 @@ int RunPlan(const RunPlanArgs& a) {
                      logs + "/part-" + std::to_string(p.index) + ".log"});
   }
   RunTasks(exe, parts, a.jobs, "parts");
+  RunTasks(exe, {{{"--threads", "1", "align", a.plan_dir}, logs + "/align.log"}}, 1, "align");
   RunTasks(exe, {{{"--threads", "1", "balance", a.plan_dir}, logs + "/balance.log"}}, 1, "balance");
   // Tiles in one contiguous group per job (fewer process starts).
   const int n = plan.grid.num_tiles();

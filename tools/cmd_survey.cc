@@ -7,6 +7,7 @@
 #include "core/error.h"
 #include "core/logging.h"
 #include "io/output_paths.h"
+#include "pipeline/survey_align.h"
 #include "pipeline/survey_merge.h"
 #include "pipeline/survey_part.h"
 #include "pipeline/survey_plan.h"
@@ -146,6 +147,45 @@ Command AddBuildPartCommand(CLI::App& parent) {
   return cmd;
 }
 
+Command AddAlignCommand(CLI::App& parent) {
+  auto plan_dir = std::make_shared<std::string>();
+  auto options = std::make_shared<PartAlignOptions>();
+  Command cmd;
+  cmd.app = parent.add_subcommand(
+      "align", "bring the built parts into one frame through their shared images (and GNSS)");
+  OptionBinder bind(cmd.app);
+  cmd.app->add_option("plan", *plan_dir, "plan folder")->required();
+  bind.Enum("--model", &options->model,
+            {{"similarity", PartAlignModel::kSimilarity},
+             {"translation", PartAlignModel::kTranslation},
+             {"none", PartAlignModel::kNone}},
+            "per part: similarity (translation, scale, yaw), translation, or none");
+  bind.Value("--gnss-weight", &options->gnss_weight,
+             "weight of an image's GNSS position against a shared image (the gauge)")
+      ->check(FiniteRange(0, 1e6, ""));
+  bind.Value("--fix-part", &options->fixed_part,
+             "gauge: hold part K fixed; -1 = the GNSS mean of all images")
+      ->check(CLI::Range(-1, 1 << 20));
+  bind.Value("--huber-m", &options->huber_m,
+             "shared-image residual beyond which it counts linearly (m); 0 = plain least squares")
+      ->check(FiniteRange(0, 1e5, "m"));
+  cmd.run = [plan_dir, options]() {
+    const PartAlignment a = AlignParts(*options, *plan_dir);
+    std::printf(
+        "part alignment: %s/part_align.json (%s, %d shared images, residual median %.4f m -> "
+        "%.4f m, max %.4f m -> %.4f m)\n",
+        plan_dir->c_str(), PartAlignModelName(a.model).c_str(), a.shared_pairs, a.before_median_m,
+        a.after_median_m, a.before_max_m, a.after_max_m);
+    for (size_t k = 0; k < a.transforms.size(); ++k) {
+      const PartTransform& t = a.transforms[k];
+      std::printf("  part %zu: shift %.4f %.4f m, scale %.6f, yaw %.4f deg\n", k, t.t_m.x(),
+                  t.t_m.y(), t.scale(), t.yaw_rad() * 180 / M_PI);
+    }
+    return 0;
+  };
+  return cmd;
+}
+
 Command AddBalanceCommand(CLI::App& parent) {
   auto plan_dir = std::make_shared<std::string>();
   auto options = std::make_shared<PartGainsOptions>();
@@ -257,9 +297,9 @@ Command AddSlurmScriptCommand(CLI::App& parent) {
 }  // namespace
 
 std::vector<Command> AddSurveyCommands(CLI::App& parent) {
-  return {AddPlanCommand(parent),      AddBuildPartCommand(parent), AddBalanceCommand(parent),
-          AddMergeTileCommand(parent), AddFinishCommand(parent),    AddSlurmScriptCommand(parent),
-          AddRunPlanCommand(parent)};
+  return {AddPlanCommand(parent),        AddBuildPartCommand(parent), AddAlignCommand(parent),
+          AddBalanceCommand(parent),     AddMergeTileCommand(parent), AddFinishCommand(parent),
+          AddSlurmScriptCommand(parent), AddRunPlanCommand(parent)};
 }
 
 }  // namespace evortho::tools
