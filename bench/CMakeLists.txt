@@ -43,3 +43,8 @@ add_executable(make_invalid_events make_invalid_events.cc)
 target_compile_options(make_invalid_events PRIVATE ${EVORTHO_WARNINGS})
 target_include_directories(make_invalid_events PRIVATE ${HDF5_INCLUDE_DIRS})
 target_link_libraries(make_invalid_events PRIVATE evortho_io evortho_core hdf5::hdf5 ${HDF5_C_LIBRARIES})
+# Split-merge seams: part vs part shifts at the borders, merged vs single (issue 17).
+add_executable(survey_seams survey_seams.cc)
+target_compile_options(survey_seams PRIVATE ${EVORTHO_WARNINGS})
+target_include_directories(survey_seams PRIVATE ${PROJECT_SOURCE_DIR})
+target_link_libraries(survey_seams PRIVATE evortho_pipeline evortho_io evortho_core opencv_imgproc)

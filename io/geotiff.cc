@@ -15,6 +15,7 @@
 
 #include "core/error.h"
 #include "core/logging.h"
+#include "io/csv.h"
 #include "io/image_io.h"
 
 namespace evortho {
@@ -441,6 +442,38 @@ void GeoTiffWriter::Close() {
   }
   m.closed = true;
   CommitTemporary(m.tmp_path, m.path);
+}
+
+void WriteVrt(const std::string& vrt_path, const std::vector<std::string>& sources,
+              const GeoTransform& geotransform, int width, int height) {
+  EnsureGdal();
+  if (sources.empty()) throw Error("no source rasters for the VRT", vrt_path);
+  CPLStringList names;
+  for (const std::string& src : sources)
+    names.AddString(std::filesystem::absolute(src).string().c_str());
+  const double x0 = geotransform[0], y0 = geotransform[3];
+  const double x1 = x0 + width * geotransform[1], y1 = y0 + height * geotransform[5];
+  CPLStringList args;
+  for (const std::string& a :
+       {std::string("-te"), FormatDouble(x0), FormatDouble(std::min(y0, y1)), FormatDouble(x1),
+        FormatDouble(std::max(y0, y1)), std::string("-tr"), FormatDouble(geotransform[1]),
+        FormatDouble(std::abs(geotransform[5]))})
+    args.AddString(a.c_str());
+  std::unique_ptr<GDALBuildVRTOptions, decltype(&GDALBuildVRTOptionsFree)> options(
+      GDALBuildVRTOptionsNew(args.List(), nullptr), GDALBuildVRTOptionsFree);
+  if (!options) throw Error("bad VRT options: " + LastGdalError(), vrt_path);
+  const std::string tmp = vrt_path + ".tmp.vrt";
+  int usage_error = 0;
+  GDALDatasetH ds =
+      GDALBuildVRT(tmp.c_str(), names.size(), nullptr, names.List(), options.get(), &usage_error);
+  if (!ds || usage_error) {
+    if (ds) GDALClose(ds);
+    throw Error("cannot build the VRT: " + LastGdalError(), vrt_path);
+  }
+  GDALClose(ds);  // writes the file
+  std::error_code ec;
+  std::filesystem::rename(tmp, vrt_path, ec);
+  if (ec) throw Error("cannot move the VRT into place: " + ec.message(), vrt_path);
 }
 
 void WriteGeoTiff(const std::string& path, const cv::Mat& image, const GeoTransform& geotransform,

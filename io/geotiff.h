@@ -161,6 +161,13 @@ class GeoTiffWriter {
 void WriteGeoTiff(const std::string& path, const cv::Mat& image, const GeoTransform& geotransform,
                   const std::string& crs, const GeoTiffWriterOptions& options);
 
+// Writes a GDAL VRT mosaic of `sources` (rasters with the same bands and CRS)
+// at `vrt_path` over exactly the grid `geotransform` x `width` x `height`
+// (GDALBuildVRT; sources referenced by absolute path, no-data where none
+// covers). Throws evortho::Error naming the VRT on failure.
+void WriteVrt(const std::string& vrt_path, const std::vector<std::string>& sources,
+              const GeoTransform& geotransform, int width, int height);
+
 // Transforms points (x, y, z) between two CRSs with traditional GIS axis order
 // (x = longitude / easting). Throws evortho::Error if the CRSs are invalid.
 std::vector<Eigen::Vector3d> TransformPoints(const std::string& src_crs, const std::string& dst_crs,

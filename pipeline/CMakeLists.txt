@@ -16,6 +16,7 @@ evortho_library(evortho_pipeline pipeline
   survey_merge.cc
   survey_part.cc
   survey_plan.cc
+  survey_plan_picture.cc
   survey_scripts.cc
 )
 target_link_libraries(evortho_pipeline PUBLIC evortho_eval evortho_ortho evortho_sfm evortho_events

@@ -201,6 +201,10 @@ cv::Mat ReadPartWindow(const BuiltPart& part, const cv::Rect& window) {
 using survey_internal::BuiltPart;
 
 bool FinishOptions::Check(std::string* error) const {
+  if (vrt_above_px < 0) {
+    if (error) *error = "the VRT size limit must be >= 0 px";
+    return false;
+  }
   GeoTiffWriterOptions g = geotiff;
   g.tile_size = 512;
   return g.Check(error);
@@ -299,6 +303,7 @@ void WriteSurveyJson(const FinishSummary& s, const std::string& path) {
                      {"seconds", p.seconds},
                      {"peak_rss_bytes", p.peak_rss_bytes}});
   const nlohmann::json j = {{"output", s.output_path},
+                            {"format", s.vrt ? "vrt" : "geotiff"},
                             {"width_px", s.width},
                             {"height_px", s.height},
                             {"epsg", s.epsg},
@@ -315,6 +320,29 @@ void WriteSurveyJson(const FinishSummary& s, const std::string& path) {
                               {"aligned_median_horizontal_m", s.aligned_median_h_m},
                               {"aligned_max_horizontal_m", s.aligned_max_h_m}}}};
   WriteTextFileAtomic(path, j.dump(1) + "\n");
+}
+
+// Every merged tile copied into one tiled GeoTIFF.
+void WriteTiles(const FinishOptions& options, const std::string& plan_dir, const PlanGrid& g,
+                int bands, const GeoTransform& gt, FinishSummary* s) {
+  GeoTiffWriterOptions go = options.geotiff;
+  go.tile_size = g.tile_size_px;
+  go.alpha = true;
+  GeoTiffWriter writer(s->output_path, g.width_px, g.height_px, bands, CV_8U, gt,
+                       CrsFromEpsg(g.epsg), go);
+  for (int t = 0; t < g.num_tiles(); ++t) {
+    if (!fs::exists(PlanTilePath(plan_dir, t))) {
+      ++s->tiles_empty;
+      continue;
+    }
+    const GeoRaster tile = GeoRaster::Open(PlanTilePath(plan_dir, t));
+    if (tile.info().bands != bands)
+      throw Error("merged tiles have different band counts", PlanTilePath(plan_dir, t), "bands");
+    writer.Write((t % g.tiles_x()) * g.tile_size_px, (t / g.tiles_x()) * g.tile_size_px,
+                 tile.ReadAll());
+    ++s->tiles_written;
+  }
+  writer.Close();
 }
 
 }  // namespace
@@ -343,25 +371,22 @@ FinishSummary FinishSurvey(const FinishOptions& options, const std::string& plan
     }
   }
   if (bands == 0) throw Error("every tile is empty: nothing to write", plan_dir + "/tiles");
-  GeoTiffWriterOptions go = options.geotiff;
-  go.tile_size = g.tile_size_px;
-  go.alpha = true;
   const GeoTransform gt = {g.x0_m, g.resolution_m, 0, g.y0_m, 0, -g.resolution_m};
-  GeoTiffWriter writer(output_path, g.width_px, g.height_px, bands, CV_8U, gt, CrsFromEpsg(g.epsg),
-                       go);
-  for (int t = 0; t < g.num_tiles(); ++t) {
-    if (!fs::exists(PlanTilePath(plan_dir, t))) {
-      ++s.tiles_empty;
-      continue;
-    }
-    const GeoRaster tile = GeoRaster::Open(PlanTilePath(plan_dir, t));
-    if (tile.info().bands != bands)
-      throw Error("merged tiles have different band counts", PlanTilePath(plan_dir, t), "bands");
-    writer.Write((t % g.tiles_x()) * g.tile_size_px, (t / g.tiles_x()) * g.tile_size_px,
-                 tile.ReadAll());
-    ++s.tiles_written;
+  const fs::path out_path(output_path);
+  s.vrt = out_path.extension() == ".vrt" ||
+          (options.vrt_above_px > 0 &&
+           static_cast<int64_t>(g.width_px) * g.height_px > options.vrt_above_px);
+  if (s.vrt) {
+    s.output_path = fs::path(out_path).replace_extension(".vrt").string();
+    std::vector<std::string> tiles;
+    for (int t = 0; t < g.num_tiles(); ++t)
+      if (fs::exists(PlanTilePath(plan_dir, t))) tiles.push_back(PlanTilePath(plan_dir, t));
+    s.tiles_written = static_cast<int>(tiles.size());
+    s.tiles_empty = g.num_tiles() - s.tiles_written;
+    WriteVrt(s.output_path, tiles, gt, g.width_px, g.height_px);
+  } else {
+    WriteTiles(options, plan_dir, g, bands, gt, &s);
   }
-  writer.Close();
   for (const PlanPart& p : plan.parts) s.parts.push_back(ReadPartReport(plan_dir, p.index));
   SharedImageResiduals(plan, plan_dir, &s);
   s.survey_json_path = plan_dir + "/survey.json";

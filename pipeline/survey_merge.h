@@ -73,6 +73,11 @@ MergeTileSummary MergeTile(const MergeTileOptions& options, const std::string& p
 
 struct FinishOptions {
   GeoTiffWriterOptions geotiff;  // tile size from the plan; alpha on
+  // Grids of more pixels than this are written as a GDAL VRT of the merged
+  // tiles (the output's extension becomes .vrt; the tiles stay in PLAN/tiles)
+  // instead of being copied into one GeoTIFF; 0 = never. An output path
+  // ending in .vrt is always a VRT.
+  int64_t vrt_above_px = 0;
   bool Check(std::string* error) const;
 };
 
@@ -86,7 +91,8 @@ struct PartReport {
 };
 
 struct FinishSummary {
-  std::string output_path;
+  std::string output_path;  // as written (.vrt when a VRT)
+  bool vrt = false;
   std::string survey_json_path;
   int width = 0, height = 0, epsg = 0;
   int tiles_written = 0, tiles_empty = 0;

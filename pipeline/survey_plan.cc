@@ -144,6 +144,8 @@ bool SurveyPlanOptions::Check(std::string* error) const {
     return fail("tile size must be a multiple of 16 in [64, 4096]");
   if (!std::isfinite(extent_margin_m) || extent_margin_m > 1e5)
     return fail("extent margin must be finite, <= 100 km");
+  if (picture_max_px < 0 || picture_max_px > 16384)
+    return fail("the plan picture size must be in [0, 16384] px");
   return true;
 }
 
@@ -269,6 +271,11 @@ SurveyPlanSummary PlanSurvey(const SurveyPlanOptions& options, const std::string
   }
   WriteSurveyPlan(plan, plan_dir);
   summary.plan_path = plan_dir + "/plan.json";
+  if (options.picture_max_px > 0) {
+    summary.picture_path = plan_dir + "/plan.png";
+    WriteImageAtomic(summary.picture_path,
+                     DrawSurveyPlan(plan, pos, names, options.picture_max_px));
+  }
   summary.seconds = timer.ElapsedSeconds();
   LogInfo(kStage, summary.BriefReport());
   return summary;
@@ -321,7 +328,8 @@ void WriteSurveyPlan(const SurveyPlan& plan, const std::string& plan_dir) {
     std::stringstream ss;
     ss << old.rdbuf();
     if (ss.str() != text)
-      for (const char* sub : {"parts", "tiles", "slurm", "part_gains.json", "part_align.json", "survey.json"})
+      for (const char* sub : {"parts", "tiles", "slurm", "part_gains.json", "part_align.json",
+                              "survey.json", "plan.png"})
         fs::remove_all(plan_dir + "/" + sub, ec);
   }
   fs::create_directories(plan_dir);

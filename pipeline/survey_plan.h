@@ -20,6 +20,8 @@
 #include <string>
 #include <vector>
 
+#include <opencv2/core.hpp>
+
 #include "io/frames_folder.h"
 
 namespace evortho {
@@ -44,6 +46,9 @@ struct SurveyPlanOptions {
   // The frames folder's GNSS file and camera (as for build; empty = the
   // folder's own), recorded in the plan for the parts.
   FramesFolderOptions input;
+  // Also draw the plan to PLAN/plan.png (DrawSurveyPlan), at most this many
+  // pixels on its long side; 0 = no picture.
+  int picture_max_px = 0;
 
   bool Check(std::string* error) const;
 };
@@ -86,7 +91,8 @@ struct SurveyPlan {
 
 struct SurveyPlanSummary {
   SurveyPlan plan;
-  std::string plan_path;  // PLAN/plan.json
+  std::string plan_path;     // PLAN/plan.json
+  std::string picture_path;  // PLAN/plan.png, or empty
   int max_part_images = 0;
   double median_gsd_m = 0;
   double seconds = 0;
@@ -109,6 +115,18 @@ struct SplitResult {
 };
 SplitResult SplitPositions(const std::vector<std::array<double, 2>>& positions_m,
                            const std::vector<std::string>& names, int num_parts, double overlap_m);
+
+// The plan as a picture (BGR, the grid scaled to at most max_px on its long
+// side, north up): tile lines (gray), each part's core tinted in its colour
+// with its overlap region (core grown by overlap_m) outlined in the same
+// colour and its index at the core's centre, and the image positions (plan
+// UTM) as dots in the colour of their core's part, ringed black when two or
+// more parts take them.
+cv::Mat DrawSurveyPlan(const SurveyPlan& plan,
+                       const std::vector<std::array<double, 2>>& positions_m,
+                       const std::vector<std::string>& names, int max_px);
+// The colour DrawSurveyPlan gives part k (BGR).
+cv::Scalar PlanPartColour(int part);
 
 // Reads PLAN/plan.json (errors name the file and the field).
 SurveyPlan ReadSurveyPlan(const std::string& plan_dir);

@@ -1,5 +1,6 @@
 // Split-merge surveys (issue 17, docs/scale.md): evortho plan, build-part,
 // balance, merge-tile, finish, slurm-script and run-plan (the local runner).
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <memory>
@@ -55,6 +56,7 @@ struct PlanArgs {
   std::string frames_dir, plan_dir, resolution;
   SurveyPlanOptions options;
   bool slurm = false;
+  bool show = false;
   std::string mosaic;  // for the finish job; default PLAN/mosaic.tif
   SlurmScriptOptions slurm_options;
 };
@@ -88,11 +90,14 @@ Command AddPlanCommand(CLI::App& parent) {
   bind.Optional("--gnss", &o.input.gnss_path, "GNSS file (as for build)");
   bind.Optional("--camera", &o.input.camera_path, "Kalibr camchain (as for build)");
   app->add_flag("--slurm", a->slurm, "also write the Slurm job scripts (PLAN/slurm/)");
+  app->add_flag("--show", a->show,
+                "also draw the plan: PLAN/plan.png (parts, overlaps, tiles, images)");
   bind.Optional("--mosaic", &a->mosaic, "mosaic the finish job writes (default PLAN/mosaic.tif)");
   BindSlurmOptions(bind, &a->slurm_options);
   cmd.run = [a]() {
     SurveyPlanOptions o = a->options;
     o.resolution_m = ParseResolution(a->resolution);
+    if (a->show) o.picture_max_px = 1600;
     // The plan folder is rewritten (parts/, tiles/ of an older plan removed):
     // never the frames folder or inside it.
     OutputPathOptions po;
@@ -101,6 +106,7 @@ Command AddPlanCommand(CLI::App& parent) {
     CheckOutputFolder(a->plan_dir, "-o", po, {"parts", "tiles", "slurm", "logs"});
     const SurveyPlanSummary s = PlanSurvey(o, a->frames_dir, a->plan_dir);
     std::printf("plan: %s\n  %s\n", s.plan_path.c_str(), s.BriefReport().c_str());
+    if (!s.picture_path.empty()) std::printf("picture: %s\n", s.picture_path.c_str());
     for (const PlanPart& p : s.plan.parts)
       std::printf("  part %d: %zu images (%d in its core)\n", p.index, p.images.size(),
                   p.num_core_images);
@@ -243,6 +249,7 @@ struct FinishArgs {
   std::string plan_dir, output;
   FinishOptions options;
   bool overviews = false;
+  double vrt_above_mpx = 0;
 };
 
 Command AddFinishCommand(CLI::App& parent) {
@@ -256,6 +263,10 @@ Command AddFinishCommand(CLI::App& parent) {
   app->add_option("-o,--output", a->output, "output GeoTIFF")->required();
   app->add_flag("--overviews", a->overviews, "build overviews (2, 4, 8, 16)");
   bind.Flag("--cog", &a->options.geotiff.cog, true, "write a Cloud Optimized GeoTIFF");
+  bind.Value("--vrt-above-mpx", &a->vrt_above_mpx,
+             "grids above this many megapixels: a VRT of the tiles (OUTPUT.vrt); 0 = never (an "
+             "output ending in .vrt always is one)")
+      ->check(FiniteRange(0, 1e9, "MPx"));
   cmd.run = [a]() {
     OutputPathOptions po;
     po.input_folders = {a->plan_dir + "/tiles", a->plan_dir + "/parts"};
@@ -263,6 +274,7 @@ Command AddFinishCommand(CLI::App& parent) {
     CheckOutputFile(a->output, "-o", po);
     FinishOptions o = a->options;
     if (a->overviews) o.geotiff.overview_factors = {2, 4, 8, 16};
+    o.vrt_above_px = static_cast<int64_t>(std::llround(a->vrt_above_mpx * 1e6));
     const FinishSummary s = FinishSurvey(o, a->plan_dir, a->output);
     std::printf("mosaic: %s\n  %s\nsummary: %s\n", s.output_path.c_str(), s.BriefReport().c_str(),
                 s.survey_json_path.c_str());

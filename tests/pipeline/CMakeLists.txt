@@ -10,7 +10,7 @@ target_include_directories(prepare_test PRIVATE ${HDF5_INCLUDE_DIRS})
 evortho_test(pipeline_report_steps_test report_steps_test.cc
   LIBS evortho_pipeline nlohmann_json::nlohmann_json)
 # The split of a split-merge plan and the plan file (fast).
-evortho_test(pipeline_survey_plan_test survey_plan_test.cc LIBS evortho_pipeline)
+evortho_test(pipeline_survey_plan_test survey_plan_test.cc LIBS evortho_pipeline opencv_core)
 # Part alignment against known offsets, and the merge through it (fast).
 evortho_test(pipeline_survey_align_test survey_align_test.cc
   LIBS evortho_pipeline evortho_io opencv_imgproc nlohmann_json::nlohmann_json)

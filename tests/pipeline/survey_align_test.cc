@@ -315,5 +315,38 @@ TEST(SurveyAlign, MergeTileOpensOnlyThePartsCoveringTheTile) {
   }
 }
 
+// finish: a VRT of the tiles (output .vrt, or a grid above the limit) with
+// the same pixels as the GeoTIFF.
+TEST(SurveyAlign, FinishWritesAVrtOfTheTilesAboveTheLimit) {
+  SyntheticPlan s;
+  PartAlignOptions o;
+  o.gnss_weight = 0;
+  o.fixed_part = 0;
+  AlignParts(o, s.plan_dir);
+  MergeAll(s.plan_dir);
+  const FinishSummary tif = FinishSurvey(FinishOptions(), s.plan_dir, s.dir.Join("m.tif"));
+  EXPECT_FALSE(tif.vrt);
+  FinishOptions fo;
+  fo.vrt_above_px = kWidth * kHeight - 1;
+  const FinishSummary vrt = FinishSurvey(fo, s.plan_dir, s.dir.Join("big.tif"));
+  EXPECT_TRUE(vrt.vrt);
+  EXPECT_EQ(vrt.output_path, s.dir.Join("big.vrt"));
+  EXPECT_FALSE(fs::exists(s.dir.Join("big.tif")));
+  EXPECT_EQ(vrt.tiles_written, 8);
+  const FinishSummary named = FinishSurvey(FinishOptions(), s.plan_dir, s.dir.Join("n.vrt"));
+  EXPECT_TRUE(named.vrt);
+  for (const std::string& path : {vrt.output_path, named.output_path}) {
+    const GeoRaster a = GeoRaster::Open(path), b = GeoRaster::Open(tif.output_path);
+    EXPECT_EQ(a.info().width, kWidth);
+    EXPECT_EQ(a.info().height, kHeight);
+    EXPECT_EQ(a.info().epsg, 32633);
+    for (int i = 0; i < 6; ++i)
+      EXPECT_DOUBLE_EQ(a.info().geotransform[i], b.info().geotransform[i]);
+    EXPECT_EQ(cv::norm(a.ReadAll(), b.ReadAll(), cv::NORM_INF), 0) << path;
+  }
+  fo.vrt_above_px = kWidth * kHeight;  // not above
+  EXPECT_FALSE(FinishSurvey(fo, s.plan_dir, s.dir.Join("m2.tif")).vrt);
+}
+
 }  // namespace
 }  // namespace evortho

@@ -131,3 +131,60 @@ TEST(SurveyPlanFileTest, ErrorsNameTheFileAndField) {
 
 }  // namespace
 }  // namespace evortho
+
+namespace evortho {
+namespace {
+
+// The plan picture: cores tinted in their part's colour, tile lines gray,
+// images dotted in their core's colour, shared ones ringed black.
+TEST(SurveyPlanPictureTest, DrawsCoresTilesAndImages) {
+  // 40 x 20 m at 0.1 m (400 x 200 px), tiles of 64 px, two parts cut at 20 m.
+  std::vector<std::array<double, 2>> pos;
+  std::vector<std::string> names;
+  for (int x = 0; x < 8; ++x)
+    for (int y = 0; y < 4; ++y) {
+      pos.push_back({1000 + 2.5 + 5 * x, 5000 + 2.5 + 5 * y});
+      names.push_back("i" + std::to_string(x) + "_" + std::to_string(y));
+    }
+  const SplitResult split = SplitPositions(pos, names, 2, 3.0);
+  SurveyPlan plan;
+  plan.grid = {32633, 1000, 5020, 0.1, 400, 200, 64};
+  plan.overlap_m = 3;
+  for (int k = 0; k < 2; ++k) {
+    PlanPart p;
+    p.index = k;
+    p.core_m = split.cores[k];
+    for (int i : split.members[k]) p.images.push_back(names[i]);
+    plan.parts.push_back(p);
+  }
+  const cv::Mat pic = DrawSurveyPlan(plan, pos, names, 200);  // scaled by 1/2
+  ASSERT_EQ(pic.size(), cv::Size(200, 100));
+  ASSERT_EQ(pic.type(), CV_8UC3);
+  // Cores: 70 % white + 30 % colour, away from lines, dots and labels.
+  for (int k = 0; k < 2; ++k) {
+    const cv::Scalar c = PlanPartColour(k);
+    const cv::Vec3b px = pic.at<cv::Vec3b>(3, k == 0 ? 45 : 150);
+    for (int ch = 0; ch < 3; ++ch) EXPECT_NEAR(px[ch], 0.7 * 255 + 0.3 * c[ch], 2) << k << ch;
+  }
+  // A tile line at 64 px of the grid = 32 px of the picture, row 3.
+  EXPECT_EQ(pic.at<cv::Vec3b>(80, 32), cv::Vec3b(200, 200, 200));
+  // Image (1002.5, 5002.5) at grid (25, 175) -> picture (12.5, 87.5): part 0's
+  // colour, not shared (x = 2.5 m from a cut at 20 m).
+  const cv::Scalar c0 = PlanPartColour(0);
+  EXPECT_EQ(pic.at<cv::Vec3b>(88, 12), cv::Vec3b(c0[0], c0[1], c0[2]));
+  // An image at x = 17.5 m, within the 3 m overlap of the cut at 20 m: in
+  // both parts, ringed.
+  const int shared = static_cast<int>(std::count_if(names.begin(), names.end(), [&](auto& n) {
+    int c = 0;
+    for (const PlanPart& p : plan.parts) c += std::count(p.images.begin(), p.images.end(), n) > 0;
+    return c > 1;
+  }));
+  EXPECT_EQ(shared, 8);  // the columns at 17.5 and 22.5 m
+  // Image (1017.5, 5002.5): grid (175, 175) -> picture (88, 88); ring of
+  // radius 2 around a dot of radius 1.
+  EXPECT_EQ(pic.at<cv::Vec3b>(88, 90), cv::Vec3b(0, 0, 0));
+  EXPECT_EQ(pic.at<cv::Vec3b>(88, 88), cv::Vec3b(c0[0], c0[1], c0[2]));
+}
+
+}  // namespace
+}  // namespace evortho
