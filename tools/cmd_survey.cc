@@ -1,5 +1,6 @@
 // Split-merge surveys (issue 17, docs/scale.md): evortho plan, build-part,
 // balance, merge-tile, finish, slurm-script and run-plan (the local runner).
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <memory>
@@ -7,6 +8,7 @@
 #include "core/error.h"
 #include "core/logging.h"
 #include "io/output_paths.h"
+#include "pipeline/survey_align.h"
 #include "pipeline/survey_merge.h"
 #include "pipeline/survey_part.h"
 #include "pipeline/survey_plan.h"
@@ -54,6 +56,7 @@ struct PlanArgs {
   std::string frames_dir, plan_dir, resolution;
   SurveyPlanOptions options;
   bool slurm = false;
+  bool show = false;
   std::string mosaic;  // for the finish job; default PLAN/mosaic.tif
   SlurmScriptOptions slurm_options;
 };
@@ -87,11 +90,14 @@ Command AddPlanCommand(CLI::App& parent) {
   bind.Optional("--gnss", &o.input.gnss_path, "GNSS file (as for build)");
   bind.Optional("--camera", &o.input.camera_path, "Kalibr camchain (as for build)");
   app->add_flag("--slurm", a->slurm, "also write the Slurm job scripts (PLAN/slurm/)");
+  app->add_flag("--show", a->show,
+                "also draw the plan: PLAN/plan.png (parts, overlaps, tiles, images)");
   bind.Optional("--mosaic", &a->mosaic, "mosaic the finish job writes (default PLAN/mosaic.tif)");
   BindSlurmOptions(bind, &a->slurm_options);
   cmd.run = [a]() {
     SurveyPlanOptions o = a->options;
     o.resolution_m = ParseResolution(a->resolution);
+    if (a->show) o.picture_max_px = 1600;
     // The plan folder is rewritten (parts/, tiles/ of an older plan removed):
     // never the frames folder or inside it.
     OutputPathOptions po;
@@ -100,6 +106,7 @@ Command AddPlanCommand(CLI::App& parent) {
     CheckOutputFolder(a->plan_dir, "-o", po, {"parts", "tiles", "slurm", "logs"});
     const SurveyPlanSummary s = PlanSurvey(o, a->frames_dir, a->plan_dir);
     std::printf("plan: %s\n  %s\n", s.plan_path.c_str(), s.BriefReport().c_str());
+    if (!s.picture_path.empty()) std::printf("picture: %s\n", s.picture_path.c_str());
     for (const PlanPart& p : s.plan.parts)
       std::printf("  part %d: %zu images (%d in its core)\n", p.index, p.images.size(),
                   p.num_core_images);
@@ -141,6 +148,45 @@ Command AddBuildPartCommand(CLI::App& parent) {
     o.build.ortho.num_threads = Globals().threads;
     const SurveyPartSummary s = BuildSurveyPart(o, a->plan_dir, a->part);
     std::printf("%s\n  mosaic: %s\n", s.BriefReport().c_str(), s.mosaic_path.c_str());
+    return 0;
+  };
+  return cmd;
+}
+
+Command AddAlignCommand(CLI::App& parent) {
+  auto plan_dir = std::make_shared<std::string>();
+  auto options = std::make_shared<PartAlignOptions>();
+  Command cmd;
+  cmd.app = parent.add_subcommand(
+      "align", "bring the built parts into one frame through their shared images (and GNSS)");
+  OptionBinder bind(cmd.app);
+  cmd.app->add_option("plan", *plan_dir, "plan folder")->required();
+  bind.Enum("--model", &options->model,
+            {{"similarity", PartAlignModel::kSimilarity},
+             {"translation", PartAlignModel::kTranslation},
+             {"none", PartAlignModel::kNone}},
+            "per part: similarity (translation, scale, yaw), translation, or none");
+  bind.Value("--gnss-weight", &options->gnss_weight,
+             "weight of an image's GNSS position against a shared image (the gauge)")
+      ->check(FiniteRange(0, 1e6, ""));
+  bind.Value("--fix-part", &options->fixed_part,
+             "gauge: hold part K fixed; -1 = the GNSS mean of all images")
+      ->check(CLI::Range(-1, 1 << 20));
+  bind.Value("--huber-m", &options->huber_m,
+             "shared-image residual beyond which it counts linearly (m); 0 = plain least squares")
+      ->check(FiniteRange(0, 1e5, "m"));
+  cmd.run = [plan_dir, options]() {
+    const PartAlignment a = AlignParts(*options, *plan_dir);
+    std::printf(
+        "part alignment: %s/part_align.json (%s, %d shared images, residual median %.4f m -> "
+        "%.4f m, max %.4f m -> %.4f m)\n",
+        plan_dir->c_str(), PartAlignModelName(a.model).c_str(), a.shared_pairs, a.before_median_m,
+        a.after_median_m, a.before_max_m, a.after_max_m);
+    for (size_t k = 0; k < a.transforms.size(); ++k) {
+      const PartTransform& t = a.transforms[k];
+      std::printf("  part %zu: shift %.4f %.4f m, scale %.6f, yaw %.4f deg\n", k, t.t_m.x(),
+                  t.t_m.y(), t.scale(), t.yaw_rad() * 180 / M_PI);
+    }
     return 0;
   };
   return cmd;
@@ -203,6 +249,7 @@ struct FinishArgs {
   std::string plan_dir, output;
   FinishOptions options;
   bool overviews = false;
+  double vrt_above_mpx = 0;
 };
 
 Command AddFinishCommand(CLI::App& parent) {
@@ -216,6 +263,10 @@ Command AddFinishCommand(CLI::App& parent) {
   app->add_option("-o,--output", a->output, "output GeoTIFF")->required();
   app->add_flag("--overviews", a->overviews, "build overviews (2, 4, 8, 16)");
   bind.Flag("--cog", &a->options.geotiff.cog, true, "write a Cloud Optimized GeoTIFF");
+  bind.Value("--vrt-above-mpx", &a->vrt_above_mpx,
+             "grids above this many megapixels: a VRT of the tiles (OUTPUT.vrt); 0 = never (an "
+             "output ending in .vrt always is one)")
+      ->check(FiniteRange(0, 1e9, "MPx"));
   cmd.run = [a]() {
     OutputPathOptions po;
     po.input_folders = {a->plan_dir + "/tiles", a->plan_dir + "/parts"};
@@ -223,6 +274,7 @@ Command AddFinishCommand(CLI::App& parent) {
     CheckOutputFile(a->output, "-o", po);
     FinishOptions o = a->options;
     if (a->overviews) o.geotiff.overview_factors = {2, 4, 8, 16};
+    o.vrt_above_px = static_cast<int64_t>(std::llround(a->vrt_above_mpx * 1e6));
     const FinishSummary s = FinishSurvey(o, a->plan_dir, a->output);
     std::printf("mosaic: %s\n  %s\nsummary: %s\n", s.output_path.c_str(), s.BriefReport().c_str(),
                 s.survey_json_path.c_str());
@@ -257,9 +309,9 @@ Command AddSlurmScriptCommand(CLI::App& parent) {
 }  // namespace
 
 std::vector<Command> AddSurveyCommands(CLI::App& parent) {
-  return {AddPlanCommand(parent),      AddBuildPartCommand(parent), AddBalanceCommand(parent),
-          AddMergeTileCommand(parent), AddFinishCommand(parent),    AddSlurmScriptCommand(parent),
-          AddRunPlanCommand(parent)};
+  return {AddPlanCommand(parent),        AddBuildPartCommand(parent), AddAlignCommand(parent),
+          AddBalanceCommand(parent),     AddMergeTileCommand(parent), AddFinishCommand(parent),
+          AddSlurmScriptCommand(parent), AddRunPlanCommand(parent)};
 }
 
 }  // namespace evortho::tools
