@@ -43,3 +43,7 @@ add_executable(make_invalid_events make_invalid_events.cc)
 target_compile_options(make_invalid_events PRIVATE ${EVORTHO_WARNINGS})
 target_include_directories(make_invalid_events PRIVATE ${HDF5_INCLUDE_DIRS})
 target_link_libraries(make_invalid_events PRIVATE evortho_io evortho_core hdf5::hdf5 ${HDF5_C_LIBRARIES})
+# Seam step and moving-car ghost area of a mosaic (issue 21, docs/ortho.md).
+add_executable(mosaic_seams_ghosts mosaic_seams_ghosts.cc)
+target_compile_options(mosaic_seams_ghosts PRIVATE ${EVORTHO_WARNINGS})
+target_link_libraries(mosaic_seams_ghosts PRIVATE evortho_io evortho_core opencv_imgproc opencv_imgcodecs)

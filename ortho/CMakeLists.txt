@@ -6,6 +6,7 @@ evortho_library(evortho_ortho ortho
   frame_selection.cc
   mosaic_frames.cc
   mosaic_grid.cc
+  movers.cc
   orthomosaic.cc
   outputs.cc
   render.cc

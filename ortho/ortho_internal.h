@@ -293,10 +293,11 @@ class TileRenderer {
   // The coarse seam label's frame wherever it sees the cell.
   void ApplySeamLabels(const cv::Rect& region, const std::vector<View>& views,
                        cv::Mat* label) const;
-  // The labelled frames sampled (gains applied) and blended: CV_32FC(n).
+  // The labelled frames sampled (gains applied) and blended: CV_32FC(n);
+  // moving objects (ortho/movers.h) relabelled in `label` and not blended.
   // With `source_gsd`: the local GSD (m) of every cell's labelled view.
   cv::Mat SampleAndBlend(const RegionPoints& points, const std::vector<View>& views,
-                         const cv::Mat& label, cv::Mat* source_gsd = nullptr) const;
+                         cv::Mat* label, cv::Mat* source_gsd = nullptr) const;
   // Candidates that can win at least one cell of the region.
   std::vector<int> PruneCandidates(const std::vector<int>& candidates, const cv::Rect& region,
                                    const cv::Mat& x, const cv::Mat& y, const cv::Mat& z,

@@ -45,6 +45,7 @@ bool OrthoOptions::Check(std::string* error) const {
   if (!blend.Check(&why)) return fail(why);
   if (!exposure.Check(&why)) return fail(why);
   if (!seams.Check(&why)) return fail(why);
+  if (!movers.Check(&why)) return fail(why);
   if (!view_gsd.Check(&why)) return fail(why);
   if (blend.mode == BlendMode::kMultiband && tile_size % (1 << blend.levels) != 0)
     return fail("tile_size must be a multiple of 2^blend.levels");
@@ -558,7 +559,10 @@ OrthoSummary BuildOrthomosaic(const OrthoOptions& options, const Scene& scene,
   CoarseSeamLabels coarse_seams;
   const bool use_seams = options.seams.mode == SeamMode::kGraphCut && frames.size() > 1;
   if (use_seams) {
-    coarse_seams = ComputeSeamLabels(grid, surface, frames, scene, out_ch, options.seams, threads,
+    // Without mover handling the seams may cross disagreement too.
+    SeamOptions seam_options = options.seams;
+    if (!options.movers.enabled) seam_options.mover_cost = 0;
+    coarse_seams = ComputeSeamLabels(grid, surface, frames, scene, out_ch, seam_options, threads,
                                      &summary.seams);
     const SeamSummary& ss = summary.seams;
     LogInfo("seams", Str() << "graph cut on " << ss.width << "x" << ss.height << " coarse cells ("

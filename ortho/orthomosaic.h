@@ -22,6 +22,7 @@
 #include "ortho/blend.h"
 #include "ortho/dsm.h"
 #include "ortho/exposure.h"
+#include "ortho/movers.h"
 #include "ortho/seams.h"
 #include "ortho/surface.h"
 #include "ortho/view_gsd.h"
@@ -73,6 +74,10 @@ struct OrthoOptions {
   ViewGsdOptions view_gsd;
   // Seam blending (multiband by default).
   BlendOptions blend;
+  // Moving objects: pixels where the frames disagree are taken from one
+  // agreeing frame and not blended (ortho/movers.h); disabled, the seams'
+  // mover_cost is not charged either.
+  MoverOptions movers;
   // Per-frame, per-channel gains from the overlaps.
   ExposureOptions exposure;
   // Seamlines: refined on a coarse copy of the grid by a graph cut through

@@ -7,6 +7,7 @@
 #include "core/error.h"
 #include "core/logging.h"
 #include "ortho/blend.h"
+#include "ortho/movers.h"
 #include "ortho/ortho_internal.h"
 
 namespace evortho::ortho_internal {
@@ -186,22 +187,22 @@ void TileRenderer::ApplySeamLabels(const cv::Rect& region, const std::vector<Vie
 }
 
 cv::Mat TileRenderer::SampleAndBlend(const RegionPoints& p, const std::vector<View>& views,
-                                     const cv::Mat& label, cv::Mat* source_gsd) const {
+                                     cv::Mat* label_io, cv::Mat* source_gsd) const {
   const cv::Rect& region = p.region;
+  cv::Mat& label = *label_io;
   const int interp =
       options_.interpolation == OrthoInterpolation::kBicubic ? cv::INTER_CUBIC : cv::INTER_LINEAR;
   const int ftype = CV_MAKETYPE(CV_32F, out_channels_);
-  cv::Mat colour(region.size(), ftype, cv::Scalar::all(0));
-  std::vector<cv::Mat> images, masks, seen_masks;
+  std::vector<cv::Mat> images, seen_masks, gsds;
+  // label (view index) -> index into images (the views labelled somewhere).
+  std::vector<int> image_of(views.size(), -1);
   if (source_gsd) *source_gsd = cv::Mat(region.size(), CV_32F, cv::Scalar(0));
   for (int k = 0; k < static_cast<int>(views.size()); ++k) {
-    cv::Mat mask = label == k;
-    if (cv::countNonZero(mask) == 0) continue;
+    if (cv::countNonZero(label == k) == 0) continue;
     std::shared_ptr<const cv::Mat> img = cache_.Get(views[k].frame);
     cv::Mat map_x, map_y, score, gsd;
     Project(views[k].frame, p, &map_x, &map_y, &score, source_gsd ? &gsd : nullptr);
     score.release();
-    if (source_gsd) gsd.copyTo(*source_gsd, mask);
     cv::Mat warped;
     cv::remap(*img, warped, map_x, map_y, interp, cv::BORDER_REPLICATE);
     cv::Mat wf;
@@ -211,11 +212,40 @@ cv::Mat TileRenderer::SampleAndBlend(const RegionPoints& p, const std::vector<Vi
     const FrameInfo& fk = frames_[views[k].frame];
     if (!fk.block_gains.empty())
       ApplyBlockGains(fk.block_gains, fk.camera->width, fk.camera->height, map_x, map_y, &wf);
-    wf.copyTo(colour, mask);
+    image_of[k] = static_cast<int>(images.size());
     images.push_back(wf);
-    masks.push_back(mask);
+    gsds.push_back(gsd);
     // Where this frame does not see the ground it is completed below.
     seen_masks.push_back(views[k].seen);
+  }
+  // Labels as image indices; movers take one agreeing frame, unblended.
+  cv::Mat image_label(label.size(), CV_32S);
+  for (int r = 0; r < label.rows; ++r) {
+    const int* l = label.ptr<int>(r);
+    int* o = image_label.ptr<int>(r);
+    for (int c = 0; c < label.cols; ++c) o[c] = l[c] < 0 ? -1 : image_of[l[c]];
+  }
+  const int blend_radius = options_.blend.mode == BlendMode::kMultiband
+                               ? (1 << options_.blend.levels)
+                               : static_cast<int>(std::ceil(3 * options_.blend.feather_px));
+  const cv::Mat hard =
+      ResolveMovers(options_.movers, images, seen_masks, LevelsPerSampleValue(cache_.depth()),
+                    grid_.res, blend_radius, &image_label);
+  std::vector<int> view_of_image;
+  for (int k = 0; k < static_cast<int>(views.size()); ++k)
+    if (image_of[k] >= 0) view_of_image.push_back(k);
+  for (int r = 0; r < label.rows; ++r) {
+    const int* o = image_label.ptr<int>(r);
+    int* l = label.ptr<int>(r);
+    for (int c = 0; c < label.cols; ++c) l[c] = o[c] < 0 ? -1 : view_of_image[o[c]];
+  }
+  cv::Mat colour(region.size(), ftype, cv::Scalar::all(0));
+  std::vector<cv::Mat> masks;
+  for (size_t i = 0; i < images.size(); ++i) {
+    cv::Mat mask = image_label == static_cast<int>(i);
+    images[i].copyTo(colour, mask);
+    if (source_gsd) gsds[i].copyTo(*source_gsd, mask);
+    masks.push_back(mask);
   }
   const cv::Mat covered_mask = label >= 0;
   cv::Mat result;
@@ -229,6 +259,7 @@ cv::Mat TileRenderer::SampleAndBlend(const RegionPoints& p, const std::vector<Vi
       colour.copyTo(images[k], ~seen_masks[k]);
     }
     result = BlendImages(options_.blend, images, masks, colour);
+    if (cv::countNonZero(hard)) colour.copyTo(result, hard);
   }
   return result;
 }
@@ -269,7 +300,7 @@ cv::Mat TileRenderer::Render(const cv::Rect& tile, int64_t* covered, cv::Mat* la
   // Sample the labelled frames; composite = label-selected values.
   cv::Mat source_gsd;
   const bool count_coarse = coarse_source && coarse_gsd_m_ > 0;
-  const cv::Mat result = SampleAndBlend(pts, views, label, count_coarse ? &source_gsd : nullptr);
+  const cv::Mat result = SampleAndBlend(pts, views, &label, count_coarse ? &source_gsd : nullptr);
   const cv::Mat covered_mask = label >= 0;
   if (count_coarse)
     *coarse_source = cv::countNonZero((source_gsd(inner) > coarse_gsd_m_) & covered_mask(inner));

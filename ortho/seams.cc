@@ -41,6 +41,8 @@ bool SeamOptions::Check(std::string* error) const {
     return fail("contrast_weight must be >= 0");
   if (!(length_cost >= 0) || !std::isfinite(length_cost)) return fail("length_cost must be >= 0");
   if (!(unseen_cost >= 0) || !std::isfinite(unseen_cost)) return fail("unseen_cost must be >= 0");
+  if (!(mover_levels > 0)) return fail("mover_levels must be > 0");
+  if (!(mover_cost >= 0) || !std::isfinite(mover_cost)) return fail("mover_cost must be >= 0");
   if (max_sweeps < 1 || max_sweeps > 100) return fail("max_sweeps must be in [1, 100]");
   return true;
 }
@@ -82,8 +84,12 @@ double EdgeCost(const SeamOptions& o, const std::vector<SeamLayer>& layers, int 
   const float* bp = ColourAt(lb, pr, pc);
   const float* bq = ColourAt(lb, qr, qc);
   double w = o.length_cost;
-  w += (ap && bp) ? Dist(ap, bp, ch) : o.unseen_cost;
-  w += (aq && bq) ? Dist(aq, bq, ch) : o.unseen_cost;
+  const double dp = (ap && bp) ? Dist(ap, bp, ch) : -1;
+  const double dq = (aq && bq) ? Dist(aq, bq, ch) : -1;
+  w += dp >= 0 ? dp : o.unseen_cost;
+  w += dq >= 0 ? dq : o.unseen_cost;
+  // The two frames disagree (a mover): the cut must not pass here.
+  if (dp > o.mover_levels || dq > o.mover_levels) w += o.mover_cost;
   if (o.contrast_weight > 0) {
     double k = 0;
     int n = 0;

@@ -8,6 +8,7 @@
 // seams avoid edges even where the frames agree):
 //   w(p, q) = |C_a(p) - C_b(p)| + |C_a(q) - C_b(q)|
 //             + contrast_weight * mean_s |C_s(p) - C_s(q)| + length_cost
+//             + mover_cost if |C_a - C_b| > mover_levels at p or q
 // (|.| = L2 norm over the channels, 8-bit levels). It is minimised by
 // alpha-beta swap moves (Boykov, Veksler, Zabih, "Fast Approximate Energy
 // Minimization via Graph Cuts", IEEE PAMI 23(11), 2001) over adjacent frame
@@ -53,6 +54,10 @@ struct SeamOptions {
   double length_cost = 2.0;
   // Cost (levels) of a side of a cut that the other frame does not see.
   double unseen_cost = 500.0;
+  // Colour distance (levels) beyond which the two frames disagree at a cell
+  // (a moving car, ortho/movers.h), and the extra cost of cutting there.
+  double mover_levels = 40.0;
+  double mover_cost = 1000.0;
   // Sweeps over the adjacent frame pairs (stops early when nothing moves).
   int max_sweeps = 2;
 

@@ -53,8 +53,8 @@ constexpr int64_t kParallelPixels = 120000;
 // ---- rendering --------------------------------------------------------------
 
 SimRenderer::SimRenderer(const SimWorld& world, const SimTextureCache& radiance,
-                         const Camera& camera)
-    : world_(world), radiance_(radiance), camera_(camera) {
+                         const Camera& camera, SimLight light)
+    : world_(world), radiance_(radiance), light_(light), camera_(camera) {
   rays_.resize(static_cast<size_t>(camera.width) * camera.height);
 #pragma omp parallel for schedule(static)
   for (int v = 0; v < camera.height; ++v) {
@@ -66,7 +66,9 @@ SimRenderer::SimRenderer(const SimWorld& world, const SimTextureCache& radiance,
 }
 
 template <typename F>
-void SimRenderer::ForEachPixel(const Rigid3d& world_from_cam, F&& f) const {
+void SimRenderer::ForEachPixel(const Rigid3d& world_from_cam, double t_s, F&& f) const {
+  const std::vector<SimCarPose> cars =
+      std::isfinite(t_s) ? world_.CarsAt(t_s) : std::vector<SimCarPose>();
   const Eigen::Matrix3d r = world_from_cam.rotation.toRotationMatrix();
   const Eigen::Vector3d o = world_from_cam.translation;
   const double inv_f = 1.0 / camera_.fx;
@@ -90,24 +92,29 @@ void SimRenderer::ForEachPixel(const Rigid3d& world_from_cam, F&& f) const {
       const double dist = (hit - o).norm();
       const double obliq = surface <= -2 ? 1.0 : std::max(0.2, std::abs(d.z()));
       const double fp = dist * inv_f / (norm * obliq) * norm;
-      Eigen::Vector3f rad = radiance_.Sample(hit.x(), hit.y(), fp);
+      Eigen::Vector3f rad;
+      Albedo car;
+      if (surface == -1 && !cars.empty() && SimWorld::CarAlbedoAt(cars, hit.x(), hit.y(), &car))
+        rad = car.cwiseProduct(RadianceAt(world_, light_, hit.x(), hit.y(), fp, -1));
+      else
+        rad = radiance_.Sample(hit.x(), hit.y(), fp);
       if (surface <= -2) rad *= 0.45f;  // walls: sky-lit only
       f(u, v, rad);
     }
   }
 }
 
-cv::Mat SimRenderer::RenderRgb(const Rigid3d& world_from_cam) const {
+cv::Mat SimRenderer::RenderRgb(const Rigid3d& world_from_cam, double t_s) const {
   cv::Mat out(camera_.height, camera_.width, CV_32FC3);
-  ForEachPixel(world_from_cam, [&](int u, int v, const Eigen::Vector3f& rad) {
+  ForEachPixel(world_from_cam, t_s, [&](int u, int v, const Eigen::Vector3f& rad) {
     out.at<cv::Vec3f>(v, u) = cv::Vec3f(rad[0], rad[1], rad[2]);
   });
   return out;
 }
 
-cv::Mat SimRenderer::RenderLuminance(const Rigid3d& world_from_cam) const {
+cv::Mat SimRenderer::RenderLuminance(const Rigid3d& world_from_cam, double t_s) const {
   cv::Mat out(camera_.height, camera_.width, CV_32FC1);
-  ForEachPixel(world_from_cam, [&](int u, int v, const Eigen::Vector3f& rad) {
+  ForEachPixel(world_from_cam, t_s, [&](int u, int v, const Eigen::Vector3f& rad) {
     out.at<float>(v, u) = 0.2126f * rad[0] + 0.7152f * rad[1] + 0.0722f * rad[2];
   });
   return out;

@@ -12,6 +12,7 @@
 #pragma once
 
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <random>
 #include <vector>
@@ -29,15 +30,19 @@ namespace evortho {
 // Ray-casts a camera into the world through a radiance texture cache.
 class SimRenderer {
  public:
-  // `radiance` caches the field to render (albedo x light).
-  SimRenderer(const SimWorld& world, const SimTextureCache& radiance, const Camera& camera);
+  // `radiance` caches the field to render (albedo x light); `light` lights
+  // the moving cars, which are not in the cache.
+  SimRenderer(const SimWorld& world, const SimTextureCache& radiance, const Camera& camera,
+              SimLight light = SimLight::kDay);
   const Camera& camera() const { return camera_; }
 
   // Linear RGB radiance image (CV_32FC3, channels R, G, B) seen from
-  // world_from_cam. Pixels whose ray misses the ground are 0.
-  cv::Mat RenderRgb(const Rigid3d& world_from_cam) const;
+  // world_from_cam, with the world's cars where they are at t_s (NaN: the
+  // static world without cars). Pixels whose ray misses the ground are 0.
+  cv::Mat RenderRgb(const Rigid3d& world_from_cam, double t_s = kStatic) const;
   // Luminance (CV_32FC1): 0.2126 R + 0.7152 G + 0.0722 B.
-  cv::Mat RenderLuminance(const Rigid3d& world_from_cam) const;
+  cv::Mat RenderLuminance(const Rigid3d& world_from_cam, double t_s = kStatic) const;
+  static constexpr double kStatic = std::numeric_limits<double>::quiet_NaN();
   // Largest image motion (pixels) of sample points between two poses.
   double MaxPixelMotion(const Rigid3d& world_from_cam_a, const Rigid3d& world_from_cam_b) const;
   // The ground point seen through pixel (u, v) (false if missed).
@@ -45,9 +50,10 @@ class SimRenderer {
 
  private:
   template <typename F>
-  void ForEachPixel(const Rigid3d& world_from_cam, F&& f) const;
+  void ForEachPixel(const Rigid3d& world_from_cam, double t_s, F&& f) const;
   const SimWorld& world_;
   const SimTextureCache& radiance_;
+  SimLight light_;
   Camera camera_;
   std::vector<Eigen::Vector3f> rays_;  // undistorted normalised rays, row-major
 };

@@ -98,7 +98,7 @@ void WriteEventStream(const SimulatorOptions& o, const SimScene& scene,
   const SimFlight& flight = scene.flight();
   const Camera cam0 = SimEventCamera(o);
   const double duration = flight.duration_s();
-  SimRenderer ev_renderer(scene.world(), scene.radiance(), cam0);
+  SimRenderer ev_renderer(scene.world(), scene.radiance(), cam0, SimLightFromName(o.light));
   SimulateSummary& summary = *out;
   EventsH5Writer writer(out_dir + "/events.h5", EventGeometry{cam0.width, cam0.height});
   // The event camera records the sync pulses as external triggers on its
@@ -143,7 +143,7 @@ void WriteEventStream(const SimulatorOptions& o, const SimScene& scene,
   for (const auto& w : windows) {
     double t = w.first;
     Rigid3d pose = flight.WorldFromCam0(t);
-    sensor.Reset(ev_renderer.RenderLuminance(pose), t);
+    sensor.Reset(ev_renderer.RenderLuminance(pose, t), t);
     ++summary.event_renders;
     while (t < w.second - 1e-9) {
       ThrowIfCancelled();
@@ -155,7 +155,7 @@ void WriteEventStream(const SimulatorOptions& o, const SimScene& scene,
       dt = std::clamp(dt, 1.0 / o.event_max_rate_hz, 1.0 / o.event_min_rate_hz);
       const double t_next = std::min(w.second, t + dt);
       pose = flight.WorldFromCam0(t_next);
-      sensor.Step(ev_renderer.RenderLuminance(pose), t_next, &buffer);
+      sensor.Step(ev_renderer.RenderLuminance(pose, t_next), t_next, &buffer);
       ++summary.event_renders;
       simulated += t_next - t;
       t = t_next;

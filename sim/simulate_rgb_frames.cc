@@ -29,7 +29,9 @@ nlohmann::json WriteRgbFrames(const SimulatorOptions& o, const SimScene& scene,
   const Camera cam0 = SimEventCamera(o);
   const Camera cam1 = SimRgbCamera(o);
   const Rigid3d cam0_from_cam1 = SimCam1FromCam0(o).Inverse();
-  SimRenderer rgb_renderer(world, scene.radiance(), cam1);
+  // Cars move during the exposure (blurred like the ground) and are in the
+  // true intensity frames too (in daylight reflectance).
+  SimRenderer rgb_renderer(world, scene.radiance(), cam1, SimLightFromName(o.light));
   SimRenderer truth_renderer(world, scene.truth(), cam0);
 
   // Poses are written in the output CRS: grid + origin.
@@ -53,8 +55,8 @@ nlohmann::json WriteRgbFrames(const SimulatorOptions& o, const SimScene& scene,
     // Prime the auto exposure on the first frame's scene.
     SimExposure exposure;
     {
-      const cv::Mat first = rgb_renderer.RenderLuminance(
-          flight.WorldFromCam0(frame_t.empty() ? 0 : frame_t[0]) * cam0_from_cam1);
+      const double t0 = frame_t.empty() ? 0 : frame_t[0];
+      const cv::Mat first = rgb_renderer.RenderLuminance(flight.WorldFromCam0(t0) * cam0_from_cam1, t0);
       exposure = AutoExposure(o.rgb, cv::mean(first)[0]);
     }
     ProgressCounter progress("simulate rgb", static_cast<int64_t>(frame_t.size()));
@@ -69,7 +71,7 @@ nlohmann::json WriteRgbFrames(const SimulatorOptions& o, const SimScene& scene,
       cv::Mat acc = cv::Mat::zeros(cam1.height, cam1.width, CV_32FC3);
       for (int s = 0; s < n; ++s) {
         const double ts = n == 1 ? t : ta + (tb - ta) * s / (n - 1);
-        acc += rgb_renderer.RenderRgb(flight.WorldFromCam0(ts) * cam0_from_cam1);
+        acc += rgb_renderer.RenderRgb(flight.WorldFromCam0(ts) * cam0_from_cam1, ts);
       }
       acc *= 1.0 / n;
       const cv::Mat img = RgbSensorImage(o.rgb, acc, exposure, o.seed * 1000003ULL + k);
@@ -88,7 +90,7 @@ nlohmann::json WriteRgbFrames(const SimulatorOptions& o, const SimScene& scene,
       pose_row(poses_csv.out(), "events", t, w0);
       pose_row(poses_csv.out(), "rgb", t, w0 * cam0_from_cam1);
       if (o.truth_frames) {
-        const cv::Mat truth = truth_renderer.RenderLuminance(w0);
+        const cv::Mat truth = truth_renderer.RenderLuminance(w0, t);
         WriteImageAtomic(out_dir + "/truth/cam0/" + name, LinearToSrgb8(truth));
         truth_frames_csv.out() << name << "," << tbuf << "\n";
       }

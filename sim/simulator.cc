@@ -56,6 +56,9 @@ void VisitOptions(Opt& o, F&& f) {
   f("ground_height_m", &o.ground_height_m);
   f("world", &o.world);
   f("buildings", &o.buildings);
+  f("cars", &o.cars);
+  f("car_speed_min_mps", &o.car_speed_min_mps);
+  f("car_speed_max_mps", &o.car_speed_max_mps);
   f("checker_size_m", &o.checker_size_m);
   f("light", &o.light);
   f("flight.altitude_m", &o.flight.altitude_m);
@@ -194,6 +197,10 @@ bool SimulatorOptions::Check(std::string* error) const {
   if (!std::isfinite(ground_height_m)) return fail("ground height must be finite");
   if (world.empty()) return fail("world is empty");
   if (buildings < 0 || buildings > 10000) return fail("buildings must be in [0, 10000]");
+  if (cars < 0 || cars > 100000) return fail("cars must be in [0, 100000]");
+  if (!(car_speed_min_mps > 0) || !(car_speed_max_mps >= car_speed_min_mps) ||
+      !(car_speed_max_mps < 1000))
+    return fail("car speeds must satisfy 0 < min <= max < 1000 m/s");
   if (!(checker_size_m > 0)) return fail("checker size must be > 0");
   try {
     SimLightFromName(light);
@@ -330,6 +337,9 @@ SimScene::SimScene(const SimulatorOptions& options) : options_(options) {
   wo.x_max = b[2] + margin;
   wo.y_max = b[3] + margin;
   wo.buildings = options_.buildings;
+  wo.cars = options_.cars;
+  wo.car_speed_min_mps = options_.car_speed_min_mps;
+  wo.car_speed_max_mps = options_.car_speed_max_mps;
   wo.checker_size_m = options_.checker_size_m;
   world_ = std::make_unique<SimWorld>(wo);
   if (!world_->raster_crs().empty()) {
@@ -360,7 +370,7 @@ Rigid3d SimScene::WorldFromCam1(double t) const {
 
 cv::Mat SimScene::RenderTruthIntensity(double t, const Camera& camera) const {
   SimRenderer renderer(*world_, *albedo_, camera);
-  return renderer.RenderLuminance(flight_->WorldFromCam0(t));
+  return renderer.RenderLuminance(flight_->WorldFromCam0(t), t);
 }
 
 SimulatorOptions ReadSimulatorOptions(const std::string& path) {

@@ -14,7 +14,8 @@
 //   calib.yaml           Kalibr camchain: cam0 = events, cam1 = RGB (T_cn_cnm1)
 //   sync/<sensor>.csv    t = local time of each received sync pulse
 //                        (sensors: events, rgb, imu)
-//   truth/world.tif      the ideal orthophoto (day reflectance, sRGB 8 bit)
+//   truth/world.tif      the ideal orthophoto (day reflectance, sRGB 8 bit),
+//                        the static ground without the moving cars
 //   truth/dsm.tif        surface heights (float32, metres above the ground
 //                        datum) when buildings > 0
 //   truth/poses.csv      sensor,t,easting,northing,up,qw,qx,qy,qz
@@ -60,6 +61,13 @@ struct SimulatorOptions {
   std::string world = "procedural";
   // Buildings with heights (procedural world).
   int buildings = 0;
+  // Moving cars on the procedural roads (flat textured rectangles, in the
+  // RGB frames, the events and truth/cam0 at each render's time; not in
+  // truth/world.tif, which is the static ground). Default 0: none.
+  int cars = 0;
+  // Car speed range, m/s (uniform).
+  double car_speed_min_mps = 5;
+  double car_speed_max_mps = 15;
   // Checkerboard square size (m) for world = "checkerboard".
   double checker_size_m = 1.0;
   // day | hdr | dusk | night.
@@ -161,8 +169,8 @@ class SimScene {
   Eigen::Vector3d origin() const { return origin_; }
   const std::string& crs() const { return crs_; }
 
-  // True intensity (day reflectance luminance, linear, CV_32F) seen by
-  // `camera` placed at the event camera (cam0) at time t. Pass the
+  // True intensity (day reflectance luminance, linear, CV_32F, cars where
+  // they are at t) seen by `camera` placed at the event camera (cam0) at t. Pass the
   // undistorted pinhole of cam0 to score undistorted reconstructions.
   cv::Mat RenderTruthIntensity(double t_s, const Camera& camera) const;
 

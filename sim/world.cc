@@ -113,6 +113,15 @@ bool SimWorldOptions::Check(std::string* error) const {
     *error = "buildings must be in [0, 10000]";
     return false;
   }
+  if (cars < 0 || cars > 100000) {
+    *error = "cars must be in [0, 100000]";
+    return false;
+  }
+  if (!(car_speed_min_mps > 0) || !(car_speed_max_mps >= car_speed_min_mps) ||
+      !(car_speed_max_mps < 1000)) {
+    *error = "car speeds must satisfy 0 < min <= max < 1000 m/s";
+    return false;
+  }
   if (!(checker_size_m > 0)) {
     *error = "checker_size_m must be > 0";
     return false;
@@ -351,13 +360,104 @@ SimWorld::SimWorld(const SimWorldOptions& options) : options_(options) {
   PlaceRoofs(rng, uni);
   PlaceTreesAndGravel(rng, uni);
   BuildSpatialHash();
+  PlaceCars();
   LogInfo("simulate", Str() << "procedural world seed " << options_.seed << ": " << roads_.size()
                             << " roads, " << buildings_.size() << " roofs (" << options_.buildings
                             << " with height), " << trees_.size() << " trees, " << lamps_.size()
-                            << " lamps");
+                            << " lamps, " << cars_.size() << " cars");
 }
 
 SimWorld::~SimWorld() = default;
+
+void SimWorld::RoadInterval(const SimRoad& road, double* s_min, double* s_max) const {
+  // Liang-Barsky clip of the centre line against the feature area.
+  const Eigen::Vector2d d = road.b - road.a;
+  const double len = d.norm();
+  double t0 = 0, t1 = 1;
+  const double p[4] = {-d.x(), d.x(), -d.y(), d.y()};
+  const double q[4] = {road.a.x() - options_.x_min, options_.x_max - road.a.x(),
+                       road.a.y() - options_.y_min, options_.y_max - road.a.y()};
+  for (int i = 0; i < 4; ++i) {
+    if (p[i] == 0) {
+      if (q[i] < 0) t1 = -1;
+      continue;
+    }
+    const double r = q[i] / p[i];
+    if (p[i] < 0) t0 = std::max(t0, r);
+    else t1 = std::min(t1, r);
+  }
+  *s_min = t0 * len;
+  *s_max = std::max(t0, t1) * len;
+}
+
+// Cars: a generator of their own (the world stays the same for any count),
+// spread evenly over the roads' inside parts, random lane, speed, colour.
+void SimWorld::PlaceCars() {
+  if (roads_.empty() || options_.cars == 0) return;
+  std::mt19937_64 rng(Mix64(options_.seed * 104729 + 31));
+  std::uniform_real_distribution<double> uni(0, 1);
+  static const Albedo kPaints[] = {{0.80f, 0.80f, 0.78f}, {0.05f, 0.05f, 0.06f},
+                                   {0.60f, 0.06f, 0.05f}, {0.08f, 0.15f, 0.55f},
+                                   {0.45f, 0.46f, 0.48f}, {0.70f, 0.55f, 0.10f}};
+  for (int i = 0; i < options_.cars; ++i) {
+    SimCar car;
+    car.road = i % static_cast<int>(roads_.size());
+    double s_min, s_max;
+    RoadInterval(roads_[car.road], &s_min, &s_max);
+    car.s0_m = uni(rng) * std::max(0.0, s_max - s_min);
+    car.speed_mps = options_.car_speed_min_mps +
+                    uni(rng) * (options_.car_speed_max_mps - options_.car_speed_min_mps);
+    car.lane = uni(rng) < 0.5 ? 1 : -1;
+    car.length_m = 4.0 + uni(rng) * 1.0;
+    car.width_m = 1.7 + uni(rng) * 0.3;
+    car.body = kPaints[static_cast<int>(uni(rng) * 6) % 6];
+    cars_.push_back(car);
+  }
+}
+
+std::vector<SimCarPose> SimWorld::CarsAt(double t_s) const {
+  std::vector<SimCarPose> poses;
+  poses.reserve(cars_.size());
+  for (const SimCar& car : cars_) {
+    const SimRoad& road = roads_[car.road];
+    double s_min, s_max;
+    RoadInterval(road, &s_min, &s_max);
+    const double span = s_max - s_min;
+    if (span <= car.length_m) continue;
+    const Eigen::Vector2d dir = (road.b - road.a).normalized();
+    const Eigen::Vector2d right(dir.y(), -dir.x());
+    double s = std::fmod(car.s0_m + car.speed_mps * t_s, span);
+    if (s < 0) s += span;
+    if (car.lane < 0) s = span - s;
+    SimCarPose p;
+    p.heading = car.lane > 0 ? dir : Eigen::Vector2d(-dir);
+    p.centre = road.a + dir * (s_min + s) + right * (car.lane * 0.25 * road.width_m);
+    p.car = &car;
+    poses.push_back(p);
+  }
+  return poses;
+}
+
+bool SimWorld::CarAlbedoAt(const std::vector<SimCarPose>& poses, double x, double y,
+                           Albedo* albedo) {
+  for (const SimCarPose& p : poses) {
+    const double dx = x - p.centre.x(), dy = y - p.centre.y();
+    const double hl = 0.5 * p.car->length_m, hw = 0.5 * p.car->width_m;
+    if (dx * dx + dy * dy > hl * hl + hw * hw) continue;
+    const double u = dx * p.heading.x() + dy * p.heading.y();   // forwards
+    const double v = -dx * p.heading.y() + dy * p.heading.x();  // left
+    if (std::abs(u) > hl || std::abs(v) > hw) continue;
+    // Texture: dark windscreen and rear window, lighter roof, dark rim.
+    const double fu = u / p.car->length_m, fv = std::abs(v) / hw;
+    Albedo a = p.car->body;
+    if (fv > 0.88) a *= 0.55f;
+    else if ((fu > 0.12 && fu < 0.28) || (fu > -0.38 && fu < -0.28)) a = Albedo(0.04f, 0.05f, 0.06f);
+    else if (fu >= -0.28 && fu <= 0.12) a = (a * 1.15f).cwiseMin(0.9f);
+    *albedo = a;
+    return true;
+  }
+  return false;
+}
 
 Albedo SimWorld::AlbedoAt(double x, double y, double footprint_m) const {
   footprint_m = std::max(footprint_m, 1e-3);

@@ -46,6 +46,24 @@ struct SimRoad {
   double width_m = 7;
 };
 
+// A car: a flat textured rectangle on the ground driving along a road at a
+// constant speed in its lane (drive on the right). Where it leaves the
+// feature area it re-enters at the other end (outside every view).
+struct SimCar {
+  int road = 0;
+  double s0_m = 0;         // position along the road's inside part at t = 0
+  double speed_mps = 10;   // > 0; the lane gives the direction
+  int lane = 1;            // +1: from a to b (right of the centre line), -1: back
+  double length_m = 4.5, width_m = 1.9;
+  Albedo body{0.5f, 0.5f, 0.5f};
+};
+
+// Where a car is at one time: centre, unit heading, the car.
+struct SimCarPose {
+  Eigen::Vector2d centre, heading;
+  const SimCar* car = nullptr;
+};
+
 // What lies where: vector features generated from the seed over an area.
 struct SimWorldOptions {
   // "procedural", "checkerboard" (tests: squares of checker_size_m, black and
@@ -58,6 +76,11 @@ struct SimWorldOptions {
   int buildings = 0;
   // Checkerboard square size, metres.
   double checker_size_m = 1.0;
+  // Moving cars on the procedural roads (drawn from a generator of their own
+  // so that the rest of the world does not change with their number).
+  int cars = 0;
+  // Car speeds are uniform in [car_speed_min_mps, car_speed_max_mps].
+  double car_speed_min_mps = 5, car_speed_max_mps = 15;
 
   bool Check(std::string* error) const;
 };
@@ -90,6 +113,12 @@ class SimWorld {
 
   const std::vector<SimBuilding>& buildings() const { return buildings_; }
   const std::vector<SimRoad>& roads() const { return roads_; }
+  const std::vector<SimCar>& cars() const { return cars_; }
+  // Every car at time t (s, the flight clock).
+  std::vector<SimCarPose> CarsAt(double t_s) const;
+  // Reflectance of the car covering ground point (x, y) among `poses`;
+  // false where no car is.
+  static bool CarAlbedoAt(const std::vector<SimCarPose>& poses, double x, double y, Albedo* albedo);
   // Lamp positions (night light), on the ground.
   const std::vector<Eigen::Vector2d>& lamps() const { return lamps_; }
 
@@ -107,12 +136,16 @@ class SimWorld {
   void PlaceRoofs(std::mt19937_64& rng, std::uniform_real_distribution<double>& uni);
   void PlaceTreesAndGravel(std::mt19937_64& rng, std::uniform_real_distribution<double>& uni);
   void BuildSpatialHash();
+  void PlaceCars();
+  // Part [s_min, s_max] (m from road.a) of a road inside the feature area.
+  void RoadInterval(const SimRoad& road, double* s_min, double* s_max) const;
   // Distance (m) from p to the nearest road edge (< 0 on a road).
   double RoadDistance(const Eigen::Vector2d& p) const;
   Albedo ProceduralAlbedo(double x, double y, double footprint_m) const;
   SimWorldOptions options_;
   std::vector<SimBuilding> buildings_;
   std::vector<SimRoad> roads_;
+  std::vector<SimCar> cars_;
   std::vector<Eigen::Vector2d> lamps_;
   std::vector<Eigen::Vector3d> trees_;   // x, y, radius
   std::vector<Eigen::Vector3d> gravel_;  // x, y, radius

@@ -54,7 +54,8 @@ void CheckBuildOutputs(const BuildArgs& a) {
   po.replaceable_magics.clear();
   std::vector<std::string> side = {".report.json", ".report.md", ".overlap.png", ".cameras.png"};
   if (a.extras)
-    side.insert(side.end(), {".footprints.geojson", ".seamlines.geojson", ".preview.png"});
+    side.insert(side.end(),
+                {".footprints.geojson", ".seamlines.geojson", ".preview.png", ".labels.tif"});
   for (const std::string& suffix : side) CheckOutputFile(a.output + suffix, "-o", po);
   CheckOutputFolder(work_dir.empty() ? a.output + ".work" : work_dir,
                     work_dir.empty() ? "-o" : "--work", po);
@@ -91,6 +92,7 @@ int RunBuild(const BuildArgs& a) {
     o.ortho.footprints_geojson_path = a.output + ".footprints.geojson";
     o.ortho.seamlines_geojson_path = a.output + ".seamlines.geojson";
     o.ortho.preview_path = a.output + ".preview.png";
+    o.ortho.labels_path = a.output + ".labels.tif";
   }
   CheckBuildOutputs(a);
 
@@ -208,6 +210,10 @@ Command AddBuildCommand(CLI::App& parent) {
             NamedValues({SeamMode::kGraphCut, SeamMode::kScore}, SeamModeName),
             "graphcut (seamlines moved through low-contrast areas on a coarse grid) or "
             "score (boundaries of the most-nadir view)");
+  bind.Flag("--no-movers", &o.ortho.movers.enabled, false,
+            "blend everywhere and let seams cross where the overlapping frames disagree "
+            "strongly (by default such pixels, a moving car, are taken from one agreeing frame "
+            "without blending)");
   bind.Value("--max-gsd-ratio", &o.ortho.view_gsd.max_gsd_ratio,
              "leave cells transparent whose sharpest view's local GSD is coarser than this x "
              "the frames' median GSD at their image centres (0 = keep every cell any view "
@@ -230,7 +236,8 @@ Command AddBuildCommand(CLI::App& parent) {
   app->add_flag("--overviews", args->overviews, "build overviews (2, 4, 8, 16)");
   bind.Flag("--cog", &o.ortho.geotiff.cog, true, "write a Cloud Optimized GeoTIFF");
   app->add_flag("--extras", args->extras,
-                "also write footprints and seamlines GeoJSON and a PNG preview");
+                "also write footprints and seamlines GeoJSON, a PNG preview and the source frame "
+                "of every pixel (<mosaic>.labels.tif, UInt16, image index + 1)");
   bind.Flag("--no-report", &o.write_report, false, "do not write <mosaic>.report.json/.md");
   cmd.run = [args]() { return RunBuild(*args); };
   return cmd;

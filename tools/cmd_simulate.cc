@@ -21,7 +21,7 @@ struct SimulateArgs {
   uint64_t seed = 1;
   double altitude_m = 0, speed_mps = 0, bias = 50, heading_deg = 0, line_length_m = 0;
   double lat_deg = 0, lon_deg = 0, rgb_rate_hz = 0, event_window_s = 0, overlap = 0;
-  int buildings = 0, lines = 0, event_window_every = 0;
+  int buildings = 0, cars = 0, lines = 0, event_window_every = 0;
   int event_width = 0, event_height = 0, rgb_width = 0, rgb_height = 0;
   bool no_truth_frames = false;
   bool raw = false;
@@ -59,6 +59,10 @@ Command AddSimulateCommand(CLI::App& parent) {
                      ->check(FiniteRange(0, 100));
   auto* o_bld = app->add_option("--buildings", args->buildings, "procedural buildings with heights")
                     ->check(FiniteRange(0, 100000));
+  auto* o_cars = app->add_option("--cars", args->cars,
+                                 "moving cars on the roads, 5-15 m/s (default 0: none; not in "
+                                 "truth/world.tif)")
+                     ->check(FiniteRange(0, 100000));
   auto* o_gnss = app->add_option("--gnss-noise", args->gnss_noise, "rtk, consumer or sigma in m");
   auto* o_lat = app->add_option("--lat", args->lat_deg, "site latitude, deg")
                     ->check(FiniteRange(-80, 84, "deg"));
@@ -97,6 +101,7 @@ Command AddSimulateCommand(CLI::App& parent) {
     if (o_overlap->count()) o.flight.side_overlap = args->overlap;
     if (o_bias->count()) o.bias = args->bias;
     if (o_bld->count()) o.buildings = args->buildings;
+    if (o_cars->count()) o.cars = args->cars;
     if (o_gnss->count()) o.gnss_noise = args->gnss_noise;
     if (o_lat->count()) o.lat_deg = args->lat_deg;
     if (o_lon->count()) o.lon_deg = args->lon_deg;

@@ -7,3 +7,4 @@ evortho_test(ortho_visibility_test visibility_test.cc synthetic_scene.cc LIBS ev
 evortho_test(ortho_steps_test blend_test.cc mosaic_steps_test.cc view_gsd_test.cc synthetic_scene.cc LIBS evortho_ortho)
 # Bit depth and band count of the mosaic (16-bit, single band, mixed depths).
 evortho_test(ortho_bit_depth_test bit_depth_test.cc synthetic_scene.cc LIBS evortho_ortho)
+evortho_test(ortho_movers_test movers_test.cc synthetic_scene.cc LIBS evortho_ortho)
