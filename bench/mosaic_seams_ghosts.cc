@@ -66,10 +66,12 @@ int main(int argc, char** argv) {
       if (s.size() != m.size() || s.type() != m.type())
         throw Error("static mosaic must have the mosaic's grid and type", argv[4]);
       cv::Mat ghost = cv::Mat::zeros(m.size(), CV_8U);
+      int64_t differ = 0;
       for (int y = 0; y < m.rows; ++y)
         for (int x = 0; x < m.cols; ++x) {
           const uchar* a = m.ptr<uchar>(y) + 4 * x;
           const uchar* b = s.ptr<uchar>(y) + 4 * x;
+          differ += a[0] != b[0] || a[1] != b[1] || a[2] != b[2] || a[3] != b[3];
           if (!a[3] || !b[3]) continue;
           for (int c = 0; c < 3; ++c)
             if (std::abs(a[c] - b[c]) > 40) ghost.at<uchar>(y, x) = 255;
@@ -78,8 +80,8 @@ int main(int argc, char** argv) {
       const int64_t n = cv::countNonZero(ghost);
       cv::Mat cc;
       const int blobs = n ? cv::connectedComponents(ghost, cc) - 1 : 0;
-      std::printf("ghost area %lld px = %.2f m2 in %d blobs\n", static_cast<long long>(n),
-                  n * res * res, blobs);
+      std::printf("ghost area %lld px = %.2f m2 in %d blobs (pixels differing at all: %lld)\n",
+                  static_cast<long long>(n), n * res * res, blobs, static_cast<long long>(differ));
       if (argc > 5) cv::imwrite(argv[5], ghost);
     }
   } catch (const std::exception& e) {

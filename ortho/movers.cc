@@ -141,7 +141,7 @@ cv::Mat ResolveMovers(const MoverOptions& o, const std::vector<cv::Mat>& images,
       if (choice < 0) {
         const int left = c > 0 && m[c - 1] ? out.at<int>(r, c - 1) : -1;
         const int up = r > 0 && mask.at<uchar>(r - 1, c) ? out.at<int>(r - 1, c) : -1;
-        for (int cand : {left, up, label.at<int>(r, c)})
+        for (int cand : {label.at<int>(r, c), left, up})
           if (cand >= 0 && agrees(cand)) {
             choice = cand;
             break;

@@ -12,9 +12,10 @@
 //     misregistration) is removed by a morphological opening; the rest,
 //     dilated by margin_m, is the mover mask;
 //  3. inside the mask every pixel takes one frame that agrees with the
-//     reference (the left or upper neighbour's if it does, so that regions
-//     stay whole; where only two frames disagree, the earlier frame, the
-//     same choice in every tile) and the mask is composited without blending.
+//     reference (its own seam frame if it does, else the left or upper
+//     neighbour's, so that regions stay whole; where only two frames
+//     disagree, the earlier frame, the same choice in every tile) and the
+//     mask is composited without blending.
 // With three or more views a moving car is outvoted by the ground (it is
 // removed); with two, one copy stays, whole.
 #pragma once
@@ -39,7 +40,7 @@ struct MoverOptions {
   // Disagreement narrower than this (ground m) is not a mover.
   double min_width_m = 0.3;
   // Margin (ground m) of the mask around the disagreement.
-  double margin_m = 0.4;
+  double margin_m = 0.2;
 
   bool Check(std::string* error) const;
 };

@@ -56,8 +56,11 @@ struct SeamOptions {
   double unseen_cost = 500.0;
   // Colour distance (levels) beyond which the two frames disagree at a cell
   // (a moving car, ortho/movers.h), and the extra cost of cutting there.
+  // Off by default: the static simulated survey has such cells too (its
+  // seams moved, docs/ortho.md), and the pixel pass of ortho/movers.h keeps
+  // seams off the movers without it.
   double mover_levels = 40.0;
-  double mover_cost = 1000.0;
+  double mover_cost = 0.0;
   // Sweeps over the adjacent frame pairs (stops early when nothing moves).
   int max_sweeps = 2;
 
