@@ -112,8 +112,25 @@ cv::Mat ResolveMovers(const MoverOptions& o, const std::vector<cv::Mat>& images,
   // 2. Opening (thin disagreement is not a mover), then the margin.
   const int open_r = static_cast<int>(std::floor(0.5 * o.min_width_m / res_m));
   if (open_r >= 1) cv::morphologyEx(disagree, disagree, cv::MORPH_OPEN, Ellipse(open_r));
+  // Blobs smaller than (3 min_width_m)^2 are not cars either: the static
+  // simulated survey has a few such spots that would change its mosaic.
+  const double min_area_px = std::pow(3 * o.min_width_m / res_m, 2);
+  if (min_area_px > 1) {
+    cv::Mat cc, stats, centroids;
+    const int n = cv::connectedComponentsWithStats(disagree, cc, stats, centroids, 8, CV_32S);
+    std::vector<uchar> keep(n, 0);
+    for (int i = 1; i < n; ++i) keep[i] = stats.at<int>(i, cv::CC_STAT_AREA) >= min_area_px;
+    for (int r = 0; r < cc.rows; ++r) {
+      const int* l = cc.ptr<int>(r);
+      uchar* d = disagree.ptr<uchar>(r);
+      for (int c = 0; c < cc.cols; ++c) d[c] = keep[l[c]] ? d[c] : 0;
+    }
+  }
   if (cv::countNonZero(disagree) == 0) return mask;
-  const int margin_r = std::max(1, static_cast<int>(std::lround(o.margin_m / res_m)));
+  // At least half the blend radius: the coarse pyramid levels of the frame
+  // that shows the car spread it that far into blended neighbours.
+  const int margin_r = std::max({1, static_cast<int>(std::lround(o.margin_m / res_m)),
+                                 blend_radius_px / 2});
   cv::dilate(disagree, mask, Ellipse(margin_r));
   // 3. One agreeing frame per pixel inside the mask.
   cv::Mat out = label.clone();
