@@ -192,6 +192,10 @@ OrthoOptions RoofOptions(SeamMode mode) {
   o.seams.mode = mode;
   o.seams.cell_px = 2;  // 0.4 m coarse cells
   o.seams.corridor_m = 6;
+  // The second frame's 2 px misregistration on the checkerboard roof is a
+  // disagreement the mover pass (ortho/movers.h) would take for a mover and
+  // cut into; this test measures the seams alone (docs/ortho.md, limits).
+  o.movers.enabled = false;
   return o;
 }
 
