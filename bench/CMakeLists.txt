@@ -51,3 +51,7 @@ add_executable(survey_seams survey_seams.cc)
 target_compile_options(survey_seams PRIVATE ${EVORTHO_WARNINGS})
 target_include_directories(survey_seams PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(survey_seams PRIVATE evortho_pipeline evortho_io evortho_core opencv_imgproc)
+# Seam step and moving-car ghost area of a mosaic (issue 21, docs/ortho.md).
+add_executable(mosaic_seams_ghosts mosaic_seams_ghosts.cc)
+target_compile_options(mosaic_seams_ghosts PRIVATE ${EVORTHO_WARNINGS})
+target_link_libraries(mosaic_seams_ghosts PRIVATE evortho_io evortho_core opencv_imgproc opencv_imgcodecs)
