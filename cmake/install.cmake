@@ -30,3 +30,5 @@ write_basic_package_version_file(${PROJECT_BINARY_DIR}/evorthoConfigVersion.cmak
   VERSION ${PROJECT_VERSION} COMPATIBILITY SameMajorVersion)
 install(FILES ${PROJECT_BINARY_DIR}/evorthoConfig.cmake ${PROJECT_BINARY_DIR}/evorthoConfigVersion.cmake
   DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/evortho)
+# The learned event-reconstruction model (events/reconstruction.h LearnedModelSpec).
+install(FILES ${PROJECT_SOURCE_DIR}/models/recon_unet.onnx DESTINATION ${CMAKE_INSTALL_DATADIR}/evortho/models)

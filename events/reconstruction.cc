@@ -2,7 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
+#include <fstream>
 
 #include <opencv2/dnn.hpp>
 #include <opencv2/imgproc.hpp>
@@ -14,6 +16,7 @@ namespace evortho {
 namespace {
 
 constexpr double kTwoPi = 6.283185307179586;
+constexpr const char* kLearnedModelFile = "recon_unet.onnx";
 
 // exp(-x) for x >= 0 without a libm call (the per-event hot path): 2^f by a
 // degree-5 polynomial and the exponent by bit assembly; relative error
@@ -284,27 +287,34 @@ class CountReconstructor : public EventFrameReconstructor {
   std::vector<int64_t> t_last_us_;
 };
 
-// Recurrent network through cv::dnn. Buffered events are cut into windows of
-// `window_s`; each window becomes a voxel grid and one recurrent step.
+// Recurrent network through cv::dnn. Buffered events are cut into steps of
+// spec.step_s (else window_s), the last ending at the render time; each step
+// becomes a voxel grid (padded to the model's multiple) and one recurrent step.
 class OnnxReconstructor : public EventFrameReconstructor {
  public:
-  OnnxReconstructor(const ReconstructionOptions& o, const std::string& path, int w, int h)
-      : options_(o), path_(path), width_(w), height_(h) {
+  OnnxReconstructor(const ReconstructionOptions& o, OnnxModelSpec spec, int w, int h)
+      : options_(o), spec_(std::move(spec)), width_(w), height_(h) {
+    const int m = std::max(1, spec_.pad_multiple);
+    padded_w_ = (w + m - 1) / m * m;
+    padded_h_ = (h + m - 1) / m * m;
     try {
-      net_ = cv::dnn::readNetFromONNX(path);
+      net_ = cv::dnn::readNetFromONNX(spec_.path);
     } catch (const cv::Exception& e) {
-      throw Error(Str() << "cannot load ONNX model: " << e.what(), path);
+      throw Error(Str() << "cannot load ONNX model: " << e.what(), spec_.path);
     }
-    if (net_.empty()) throw Error("cannot load ONNX model", path);
+    if (net_.empty()) throw Error("cannot load ONNX model", spec_.path);
     net_.setPreferableBackend(cv::dnn::DNN_BACKEND_OPENCV);
+    output_names_ = {"image"};
+    for (const OnnxModelSpec::State& s : spec_.states) output_names_.push_back(s.output);
     Reset();
   }
   void Reset() override {
     pending_.clear();
     last_image_ = cv::Mat::zeros(height_, width_, CV_32F);
-    if (options_.onnx_state_channels > 0) {
-      const int shape[4] = {1, options_.onnx_state_channels, height_, width_};
-      state_ = cv::Mat(4, shape, CV_32F, cv::Scalar(0));
+    states_.clear();
+    for (const OnnxModelSpec::State& s : spec_.states) {
+      const int shape[4] = {1, s.channels, padded_h_ / s.downscale, padded_w_ / s.downscale};
+      states_.emplace_back(4, shape, CV_32F, cv::Scalar(0));
     }
     t_start_us_ = INT64_MIN;
   }
@@ -314,7 +324,8 @@ class OnnxReconstructor : public EventFrameReconstructor {
     pending_.insert(pending_.end(), ev, ev + n);
   }
   cv::Mat Render(int64_t t_us) override {
-    const int64_t win_us = std::max<int64_t>(1, static_cast<int64_t>(options_.window_s * 1e6));
+    const double step_s = spec_.step_s > 0 ? spec_.step_s : options_.window_s;
+    const int64_t win_us = std::max<int64_t>(1, static_cast<int64_t>(std::llround(step_s * 1e6)));
     if (t_start_us_ == INT64_MIN) t_start_us_ = t_us - win_us;
     // Steps over [t_start, t_us] in windows of win_us, the last ending at t_us.
     const int64_t span = t_us - t_start_us_;
@@ -336,45 +347,75 @@ class OnnxReconstructor : public EventFrameReconstructor {
 
  private:
   void Step(const Event* ev, size_t n, int64_t t0, int64_t t1) {
-    cv::Mat voxel = VoxelGrid(ev, n, t0, t1, options_.voxel_bins, width_, height_);
+    // Normalised over the real sensor; padding cells stay empty (0).
+    cv::Mat voxel = VoxelGrid(ev, n, t0, t1, spec_.voxel_bins, width_, height_);
+    if (padded_w_ != width_ || padded_h_ != height_) voxel = PadVoxel(voxel);
     try {
       net_.setInput(voxel, "events");
-      std::vector<cv::String> names = {"image"};
-      if (options_.onnx_state_channels > 0) {
-        net_.setInput(state_, "state");
-        names.push_back("state_out");
-      }
+      for (size_t s = 0; s < states_.size(); ++s) net_.setInput(states_[s], spec_.states[s].input);
       std::vector<cv::Mat> outs;
-      net_.forward(outs, names);
-      if (outs.empty() || outs[0].total() != static_cast<size_t>(width_) * height_) {
-        throw Error("ONNX model output 'image' is not 1 x 1 x H x W", path_);
+      net_.forward(outs, output_names_);
+      const size_t pixels = static_cast<size_t>(padded_w_) * padded_h_;
+      if (outs.empty() || outs[0].total() != pixels) {
+        throw Error("ONNX model output 'image' is not 1 x 1 x H x W", spec_.path);
       }
-      last_image_ = cv::Mat(height_, width_, CV_32F, outs[0].ptr<float>()).clone();
-      if (options_.onnx_state_channels > 0) {
-        if (outs.size() < 2 || outs[1].total() != state_.total()) {
-          throw Error("ONNX model output 'state_out' does not match 'state'", path_);
+      const cv::Mat image(padded_h_, padded_w_, CV_32F, outs[0].ptr<float>());
+      last_image_ = image(cv::Rect(0, 0, width_, height_)).clone();
+      for (size_t s = 0; s < states_.size(); ++s) {
+        if (outs.size() <= s + 1 || outs[s + 1].total() != states_[s].total()) {
+          throw Error(Str() << "ONNX model output '" << spec_.states[s].output
+                            << "' does not match '" << spec_.states[s].input << "'",
+                      spec_.path);
         }
-        outs[1].copyTo(state_);
+        outs[s + 1].copyTo(states_[s]);
       }
     } catch (const cv::Exception& e) {
-      throw Error(Str() << "ONNX inference failed: " << e.what(), path_);
+      throw Error(Str() << "ONNX inference failed: " << e.what(), spec_.path);
     }
   }
+  cv::Mat PadVoxel(const cv::Mat& voxel) const {
+    const int shape[4] = {1, spec_.voxel_bins, padded_h_, padded_w_};
+    cv::Mat out(4, shape, CV_32F, cv::Scalar(0));
+    for (int b = 0; b < spec_.voxel_bins; ++b) {
+      const cv::Mat src(height_, width_, CV_32F,
+                        const_cast<float*>(voxel.ptr<float>()) + static_cast<size_t>(b) * width_ *
+                                                                     height_);
+      cv::Mat dst(padded_h_, padded_w_, CV_32F,
+                  out.ptr<float>() + static_cast<size_t>(b) * padded_w_ * padded_h_);
+      src.copyTo(dst(cv::Rect(0, 0, width_, height_)));
+    }
+    return out;
+  }
   ReconstructionOptions options_;
-  std::string path_;
-  int width_, height_;
+  OnnxModelSpec spec_;
+  int width_, height_, padded_w_ = 0, padded_h_ = 0;
   cv::dnn::Net net_;
-  cv::Mat state_, last_image_;
+  std::vector<cv::String> output_names_;
+  std::vector<cv::Mat> states_;
+  cv::Mat last_image_;
   std::vector<Event> pending_;
   int64_t t_start_us_ = INT64_MIN;
 };
+
+// Where the shipped model may live, in search order.
+std::vector<std::string> LearnedModelCandidates() {
+  std::vector<std::string> dirs;
+  if (const char* env = std::getenv("EVORTHO_MODEL_DIR"); env && *env) dirs.push_back(env);
+#ifdef EVORTHO_INSTALLED_MODEL_DIR
+  dirs.push_back(EVORTHO_INSTALLED_MODEL_DIR);
+#endif
+#ifdef EVORTHO_SOURCE_MODEL_DIR
+  dirs.push_back(EVORTHO_SOURCE_MODEL_DIR);
+#endif
+  return dirs;
+}
 
 }  // namespace
 
 bool ReconstructionOptions::Check(std::string* error) const {
   if (method != "hpf" && method != "hpf2" && method != "count" && method != "cf" &&
-      method.rfind("onnx:", 0) != 0) {
-    *error = "method must be hpf, hpf2, count, cf or onnx:MODEL, got '" + method + "'";
+      method != "learned" && method.rfind("onnx:", 0) != 0) {
+    *error = "method must be hpf, hpf2, count, cf, learned or onnx:MODEL, got '" + method + "'";
     return false;
   }
   if (method.rfind("onnx:", 0) == 0 && method.size() <= 5) {
@@ -410,7 +451,36 @@ std::unique_ptr<EventFrameReconstructor> MakeReconstructor(const ReconstructionO
   if (options.method == "cf") return std::make_unique<CfReconstructor>(options, width, height);
   if (options.method == "count")
     return std::make_unique<CountReconstructor>(options, width, height);
-  return std::make_unique<OnnxReconstructor>(options, options.method.substr(5), width, height);
+  if (options.method == "learned")
+    return std::make_unique<OnnxReconstructor>(options, LearnedModelSpec(), width, height);
+  OnnxModelSpec spec;
+  spec.path = options.method.substr(5);
+  spec.voxel_bins = options.voxel_bins;
+  if (options.onnx_state_channels > 0)
+    spec.states.push_back({"state", "state_out", options.onnx_state_channels, 1});
+  return std::make_unique<OnnxReconstructor>(options, spec, width, height);
+}
+
+OnnxModelSpec LearnedModelSpec() {
+  // The layout scripts/train_recon.py exports (RecurrentUNet): 25 ms steps of
+  // 5 bins, a 4-channel state at full and a 24-channel state at 1/4 size.
+  OnnxModelSpec spec;
+  spec.voxel_bins = 5;
+  spec.step_s = 0.025;
+  spec.pad_multiple = 4;
+  spec.states = {{"state", "state_out", 4, 1}, {"state2", "state2_out", 24, 4}};
+  std::string looked;
+  for (const std::string& dir : LearnedModelCandidates()) {
+    const std::string path = dir + "/" + kLearnedModelFile;
+    if (std::ifstream(path).good()) {
+      spec.path = path;
+      return spec;
+    }
+    looked += (looked.empty() ? "" : ", ") + dir;
+  }
+  throw Error(Str() << "the learned reconstruction model " << kLearnedModelFile
+                    << " is not installed (looked in: " << looked
+                    << "); set EVORTHO_MODEL_DIR to the folder that holds it");
 }
 
 cv::Mat NormalizeContrast(const cv::Mat& image_f32, double percentile_low, double percentile_high,

@@ -15,6 +15,9 @@
 //  - onnx:MODEL: a recurrent E2VID/FireNet-style network through OpenCV
 //    cv::dnn, fed a voxel grid (Rebecq et al., TPAMI 2019), its recurrent
 //    state passed as extra inputs/outputs (see OnnxReconstructor).
+//  - learned: the network trained here on the simulator and shipped with
+//    evortho (models/recon_unet.onnx, scripts/train_recon.py), through the
+//    same path with its own layout (LearnedModelSpec()).
 #pragma once
 
 #include <cstdint>
@@ -29,7 +32,7 @@
 namespace evortho {
 
 struct ReconstructionOptions {
-  // "hpf", "hpf2", "count", "cf" or "onnx:<path to model.onnx>". hpf2 by
+  // "hpf", "hpf2", "count", "cf", "learned" or "onnx:<path to model.onnx>". hpf2 by
   // default: mapping is offline, and only hpf2 frames of adjacent survey
   // lines flown in opposite directions match (docs/events.md).
   std::string method = "hpf2";
@@ -60,6 +63,7 @@ struct ReconstructionOptions {
   bool Check(std::string* error) const;
 
   bool IsStateful() const { return method != "count"; }
+  bool IsNetwork() const { return method == "learned" || method.rfind("onnx:", 0) == 0; }
   bool NeedsFrames() const { return method == "cf"; }
   // Events after the frame (history_s of them) are needed too.
   bool NeedsFuture() const { return method == "hpf2"; }
@@ -79,6 +83,29 @@ class EventFrameReconstructor {
   // hpf/cf, arbitrary for count/onnx), not normalised.
   virtual cv::Mat Render(int64_t t_us) = 0;
 };
+
+// How a recurrent ONNX model is fed. The model's inputs are "events" (1 x
+// voxel_bins x H x W) and one input per state, its outputs "image" (1 x 1 x
+// H x W) and one output per state; H and W are the sensor size padded with
+// empty cells to a multiple of pad_multiple.
+struct OnnxModelSpec {
+  struct State {
+    std::string input, output;
+    int channels = 0;
+    int downscale = 1;  // state size = padded size / downscale
+  };
+  std::string path;
+  int voxel_bins = 5;
+  // Events per recurrent step (s); 0 = ReconstructionOptions::window_s.
+  double step_s = 0;
+  int pad_multiple = 1;
+  std::vector<State> states;
+};
+
+// The shipped model (`--method learned`): its file is found through
+// $EVORTHO_MODEL_DIR, then the installed share/evortho/models, then the
+// source tree's models/; throws evortho::Error naming the places looked at.
+OnnxModelSpec LearnedModelSpec();
 
 // Throws evortho::Error for an unknown method or an unreadable ONNX model.
 std::unique_ptr<EventFrameReconstructor> MakeReconstructor(const ReconstructionOptions& options,

@@ -3,6 +3,7 @@ evortho_library(evortho_pipeline pipeline
   api.cc
   build.cc
   compare.cc
+  frame_quality.cc
   prepare.cc
   prepare_outputs.cc
   report.cc

@@ -95,12 +95,13 @@ Command AddPrepareCommand(CLI::App& parent) {
   cmd.app
       ->add_option("--method", o.reconstruction.method,
                    "event reconstruction: hpf, hpf2 (two-sided hpf, independent of the direction "
-                   "of motion), count, cf or onnx:MODEL.onnx")
+                   "of motion), count, cf, learned (the network shipped with evortho, trained on the "
+                   "simulator) or onnx:MODEL.onnx")
       ->capture_default_str();
   bind.Scaled("--window", &o.reconstruction.window_s, 1e-3, "event window per frame (ms)")
       ->check(FiniteRange(0, 1000, "ms", true));
   bind.Scaled("--history", &o.reconstruction.history_s, 1e-3,
-              "extra span before the window for hpf/cf/onnx (ms)")
+              "extra span before the window for hpf/cf/learned/onnx (ms)")
       ->check(FiniteRange(0, 10000, "ms"));
   cmd.app
       ->add_option("--contrast", o.reconstruction.contrast_threshold,

@@ -11,3 +11,6 @@ evortho_test(pipeline_report_steps_test report_steps_test.cc
   LIBS evortho_pipeline nlohmann_json::nlohmann_json)
 # The split of a split-merge plan and the plan file (fast).
 evortho_test(pipeline_survey_plan_test survey_plan_test.cc LIBS evortho_pipeline)
+# The shipped learned reconstruction (issue 19): loads through cv::dnn, beats hpf2.
+evortho_test(learned_frames_test learned_frames_test.cc
+  LIBS evortho_pipeline evortho_sim evortho_events opencv_core)
