@@ -52,8 +52,9 @@ int main(int argc, char** argv) {
     best = std::min(best, dt);
   }
   const double mean = total / std::max(1, steps - 1);
-  std::printf("learned %dx%d: %.1f ms/step mean, %.1f best (thread CPU); %.1f steps/s = %.0f "
-              "five-ms windows/s of event time\n",
-              w, h, 1e3 * mean, 1e3 * best, 1 / mean, spec.step_s / 0.005 / mean);
+  std::printf(
+      "learned %dx%d: %.1f ms/step mean, %.1f best (thread CPU); %.1f steps/s = %.0f "
+      "five-ms windows/s of event time\n",
+      w, h, 1e3 * mean, 1e3 * best, 1 / mean, spec.step_s / 0.005 / mean);
   return 0;
 }

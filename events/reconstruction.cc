@@ -377,9 +377,9 @@ class OnnxReconstructor : public EventFrameReconstructor {
     const int shape[4] = {1, spec_.voxel_bins, padded_h_, padded_w_};
     cv::Mat out(4, shape, CV_32F, cv::Scalar(0));
     for (int b = 0; b < spec_.voxel_bins; ++b) {
-      const cv::Mat src(height_, width_, CV_32F,
-                        const_cast<float*>(voxel.ptr<float>()) + static_cast<size_t>(b) * width_ *
-                                                                     height_);
+      const cv::Mat src(
+          height_, width_, CV_32F,
+          const_cast<float*>(voxel.ptr<float>()) + static_cast<size_t>(b) * width_ * height_);
       cv::Mat dst(padded_h_, padded_w_, CV_32F,
                   out.ptr<float>() + static_cast<size_t>(b) * padded_w_ * padded_h_);
       src.copyTo(dst(cv::Rect(0, 0, width_, height_)));

@@ -26,8 +26,10 @@ bool FrameQualityOptions::Check(std::string* error) const {
 
 std::string FrameQualitySummary::BriefReport() const {
   char buf[160];
-  std::snprintf(buf, sizeof(buf), "%zu frames: PSNR %.2f dB, SSIM %.3f (means after a per-frame "
-                "affine intensity fit)", frames.size(), mean_psnr_db, mean_ssim);
+  std::snprintf(buf, sizeof(buf),
+                "%zu frames: PSNR %.2f dB, SSIM %.3f (means after a per-frame "
+                "affine intensity fit)",
+                frames.size(), mean_psnr_db, mean_ssim);
   return buf;
 }
 
@@ -82,7 +84,8 @@ FrameQualitySummary EvaluateFrames(const FrameQualityOptions& options,
     score.t_s = frames.GetDouble(r, frames.Column("t"));
     const auto it = truth_files.find(std::llround(score.t_s * 1e4));
     if (it == truth_files.end()) {
-      throw Error(Str() << "no truth frame at t = " << score.t_s << " s", truth_dir + "/frames.csv");
+      throw Error(Str() << "no truth frame at t = " << score.t_s << " s",
+                  truth_dir + "/frames.csv");
     }
     cv::Mat valid;
     const cv::Mat truth =
@@ -92,12 +95,12 @@ FrameQualitySummary EvaluateFrames(const FrameQualityOptions& options,
       const cv::Mat rgb_valid = GrayOf(ReadImage((rgb_dir / score.file).string())) > 0;
       cv::bitwise_and(mask, rgb_valid, mask);
     }
-    if (options.erode_px > 0)
-      cv::erode(mask, mask, cv::Mat(), cv::Point(-1, -1), options.erode_px);
+    if (options.erode_px > 0) cv::erode(mask, mask, cv::Mat(), cv::Point(-1, -1), options.erode_px);
     const cv::Mat gray = GrayOf(ReadImage(frames_dir + "/" + score.file));
     if (gray.size() != truth.size()) {
       throw Error(Str() << "frame is " << gray.cols << "x" << gray.rows << ", the truth "
-                        << truth.cols << "x" << truth.rows, frames_dir + "/" + score.file);
+                        << truth.cols << "x" << truth.rows,
+                  frames_dir + "/" + score.file);
     }
     const cv::Mat fit = FitIntensityAffine(gray, truth, mask);
     score.psnr_db = PsnrFromMse(MeanSquaredError(fit, truth, mask));

@@ -4,7 +4,7 @@ include(GoogleTest)
 # binaries that build whole mosaics, read the real sets or drive the CLI.
 set(EVORTHO_SLOW_TESTS build_example_test compare_test cli_behaviour_test determinism_test soak_test
   resume_test recording_test prepare_test pipeline_test sfm_reconstruction_test sfm_rotation_averaging_test
-  ortho_visibility_test sim_test survey_test)
+  ortho_visibility_test sim_test survey_test learned_frames_test)
 
 # evortho_test(NAME SOURCES... LIBS libs...): one GoogleTest executable.
 function(evortho_test name)

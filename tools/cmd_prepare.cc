@@ -93,10 +93,11 @@ Command AddPrepareCommand(CLI::App& parent) {
       "--strict", o.strict,
       "invalid events (outside the sensor, polarity not 0/1) are an error, not a warning");
   cmd.app
-      ->add_option("--method", o.reconstruction.method,
-                   "event reconstruction: hpf, hpf2 (two-sided hpf, independent of the direction "
-                   "of motion), count, cf, learned (the network shipped with evortho, trained on the "
-                   "simulator) or onnx:MODEL.onnx")
+      ->add_option(
+          "--method", o.reconstruction.method,
+          "event reconstruction: hpf, hpf2 (two-sided hpf, independent of the direction "
+          "of motion), count, cf, learned (the network shipped with evortho, trained on the "
+          "simulator) or onnx:MODEL.onnx")
       ->capture_default_str();
   bind.Scaled("--window", &o.reconstruction.window_s, 1e-3, "event window per frame (ms)")
       ->check(FiniteRange(0, 1000, "ms", true));
