@@ -12,7 +12,8 @@
 # heldout: seeds the training never sees, the other raster (pix4d) as a world
 # the network never saw, normal RGB, events over the whole flight: the input of
 # `evortho prepare` + bench/eval_prepare (frames against the truth).
-# Deterministic: every row fixes its seed.
+# Deterministic: every row fixes its seed. The shipped model was trained on
+# rows t00-t15 (the others were not simulated in time on the shared machine).
 set -euo pipefail
 OUT=${1:?usage: make_recon_data.sh OUT [train|heldout|all]}
 WHICH=${2:-all}

@@ -28,7 +28,8 @@ brightness is not observable from events), then MSE + 0.5 * (1 - SSIM)
 (Gaussian 11x11, sigma 1.5), averaged over steps, skipping the first
 `warmup_steps` steps (their state has seen few events).
 
-Fixed seeds (numpy, torch); torch.set_num_threads(--threads). Writes the ONNX
+Fixed seeds (numpy, torch); torch.set_num_threads(--threads) (1 by default; run
+with OMP_NUM_THREADS=1). The shipped model's exact command is in models/README.md. Writes the ONNX
 model, a JSON log (losses per iteration, data, timing, load average) and a loss
 figure next to it.
 """
@@ -264,7 +265,9 @@ def main():
     ap.add_argument("--minutes", type=float, default=40.0, help="training wall-time budget")
     ap.add_argument("--max-iters", type=int, default=100000)
     ap.add_argument("--lr", type=float, default=2e-3)
-    ap.add_argument("--threads", type=int, default=2)
+    # One thread: on a shared, loaded machine two threads made 8x fewer
+    # iterations (every parallel region waits for a descheduled thread).
+    ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--seed", type=int, default=19)
     ap.add_argument("--val-fraction", type=float, default=0.1)
     args = ap.parse_args()
