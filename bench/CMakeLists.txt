@@ -55,3 +55,10 @@ target_link_libraries(survey_seams PRIVATE evortho_pipeline evortho_io evortho_c
 add_executable(mosaic_seams_ghosts mosaic_seams_ghosts.cc)
 target_compile_options(mosaic_seams_ghosts PRIVATE ${EVORTHO_WARNINGS})
 target_link_libraries(mosaic_seams_ghosts PRIVATE evortho_io evortho_core opencv_imgproc opencv_imgcodecs)
+# Learned reconstruction (issue 19): frames against the truth, speed.
+add_executable(eval_frames eval_frames.cc)
+target_compile_options(eval_frames PRIVATE ${EVORTHO_WARNINGS})
+target_link_libraries(eval_frames PRIVATE evortho_pipeline)
+add_executable(bench_learned bench_learned.cc)
+target_compile_options(bench_learned PRIVATE ${EVORTHO_WARNINGS})
+target_link_libraries(bench_learned PRIVATE evortho_events opencv_core)

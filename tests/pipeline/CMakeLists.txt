@@ -14,3 +14,6 @@ evortho_test(pipeline_survey_plan_test survey_plan_test.cc LIBS evortho_pipeline
 # Part alignment against known offsets, and the merge through it (fast).
 evortho_test(pipeline_survey_align_test survey_align_test.cc
   LIBS evortho_pipeline evortho_io opencv_imgproc nlohmann_json::nlohmann_json)
+# The shipped learned reconstruction (issue 19): loads through cv::dnn, beats hpf2.
+evortho_test(learned_frames_test learned_frames_test.cc
+  LIBS evortho_pipeline evortho_sim evortho_events opencv_core)
