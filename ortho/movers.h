@@ -29,8 +29,10 @@
 namespace evortho {
 
 struct MoverOptions {
-  // Off: every pixel is blended as the seams say.
-  bool enabled = true;
+  // Off: every pixel is blended as the seams say. Off by default: on real
+  // photos parallax on 3D objects (stacked pipes, roofs) disagrees like a
+  // mover and comes out unblended in strips (docs/ortho.md).
+  bool enabled = false;
   // Colour distance (L2 over the channels, 8-bit levels, after gains)
   // beyond which a frame disagrees with the reference.
   double threshold_levels = 40;

@@ -210,10 +210,10 @@ Command AddBuildCommand(CLI::App& parent) {
             NamedValues({SeamMode::kGraphCut, SeamMode::kScore}, SeamModeName),
             "graphcut (seamlines moved through low-contrast areas on a coarse grid) or "
             "score (boundaries of the most-nadir view)");
-  bind.Flag("--no-movers", &o.ortho.movers.enabled, false,
-            "blend everywhere and let seams cross where the overlapping frames disagree "
-            "strongly (by default such pixels, a moving car, are taken from one agreeing frame "
-            "without blending)");
+  bind.Flag("--movers", &o.ortho.movers.enabled, true,
+            "take pixels where the overlapping frames disagree strongly (a moving car) from one "
+            "agreeing frame without blending (off by default: parallax on 3D objects disagrees "
+            "too)");
   bind.Value("--max-gsd-ratio", &o.ortho.view_gsd.max_gsd_ratio,
              "leave cells transparent whose sharpest view's local GSD is coarser than this x "
              "the frames' median GSD at their image centres (0 = keep every cell any view "

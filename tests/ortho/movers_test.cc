@@ -162,6 +162,7 @@ TEST(Movers, ResolveKeepsOneCopyOfTwoAndOutvotesWithThree) {
   const std::vector<cv::Mat> two = {strip(10, 20), strip(30, 40)};
   const std::vector<cv::Mat> seen(3, cv::Mat(8, 60, CV_8U, cv::Scalar(255)));
   MoverOptions o;
+  o.enabled = true;
   o.min_width_m = 0;
   o.margin_m = 0.1;
   cv::Mat label(8, 60, CV_32S, cv::Scalar(0));
