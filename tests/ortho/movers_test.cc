@@ -32,34 +32,8 @@ constexpr double kCarX[2] = {-0.5, 5.5};  // car centre in frame 0 and frame 1
 // Two nadir frames 18 m apart at 30 m (score seam at x = 0); the car
 // straddles the seam in frame 0 and has moved 6 m east in frame 1.
 Scene MovedCarScene() {
-  Scene scene;
-  scene.site = testing::SyntheticSite();
-  Camera cam = PinholeFromFov(320, 240, 70);
-  cam.camera_id = 1;
-  scene.cameras[1] = cam;
-  scene.ground_up_m = 0;
-  for (int k = 0; k < 2; ++k) {
-    Image im;
-    im.image_id = k + 1;
-    im.camera_id = 1;
-    im.name = "car" + std::to_string(k) + ".png";
-    const Eigen::Matrix3d cfw = WorldFromCamRotation(Attitude{0, -90, 0}).transpose();
-    const Eigen::Vector3d center((k - 0.5) * 18, 0, 30);
-    im.cam_from_world = Rigid3d(Eigen::Quaterniond(cfw), -(cfw * center));
-    im.pose_source = PoseSource::kGiven;
-    const Rigid3d wfc = im.cam_from_world.Inverse();
-    im.pixels.create(cam.height, cam.width, CV_8UC3);
-    for (int v = 0; v < cam.height; ++v)
-      for (int u = 0; u < cam.width; ++u) {
-        const Eigen::Vector3d ray = wfc.rotation * cam.CamFromImg(Eigen::Vector2d(u, v));
-        const Eigen::Vector3d p = center + (-center.z() / ray.z()) * ray;
-        for (int ch = 0; ch < 3; ++ch)
-          im.pixels.at<cv::Vec3b>(v, u)[ch] =
-              cv::saturate_cast<uchar>(CarWorld(p.x(), p.y(), ch, kCarX[k]));
-      }
-    scene.images.push_back(im);
-  }
-  return scene;
+  return testing::TwoNadirFrames(
+      "car", 18, [](double x, double y, int ch, int k) { return CarWorld(x, y, ch, kCarX[k]); });
 }
 
 struct GhostCount {

@@ -152,34 +152,9 @@ double RoofWorld(double x, double y, int ch) {
 // Two nadir frames 18 m apart at 30 m; the second is rendered from a camera
 // 0.4 m east of its pose (a pose error: ~2 px of misregistration at 0.2 m).
 Scene RoofScene(double spacing_m = 18) {
-  Scene scene;
-  scene.site = testing::SyntheticSite();
-  Camera cam = PinholeFromFov(320, 240, 70);
-  cam.camera_id = 1;
-  scene.cameras[1] = cam;
-  scene.ground_up_m = 0;
-  for (int k = 0; k < 2; ++k) {
-    Image im;
-    im.image_id = k + 1;
-    im.camera_id = 1;
-    im.name = "roof" + std::to_string(k) + ".png";
-    const Eigen::Matrix3d cfw = WorldFromCamRotation(Attitude{0, -90, 0}).transpose();
-    const Eigen::Vector3d center((k - 0.5) * spacing_m, 0, 30);
-    im.cam_from_world = Rigid3d(Eigen::Quaterniond(cfw), -(cfw * center));
-    im.pose_source = PoseSource::kGiven;
-    const Eigen::Vector3d truth = center + Eigen::Vector3d(k == 1 ? 0.4 : 0, 0, 0);
-    const Rigid3d wfc = Rigid3d(Eigen::Quaterniond(cfw), -(cfw * truth)).Inverse();
-    im.pixels.create(cam.height, cam.width, CV_8UC3);
-    for (int v = 0; v < cam.height; ++v)
-      for (int u = 0; u < cam.width; ++u) {
-        const Eigen::Vector3d ray = wfc.rotation * cam.CamFromImg(Eigen::Vector2d(u, v));
-        const Eigen::Vector3d p = truth + (-truth.z() / ray.z()) * ray;
-        for (int ch = 0; ch < 3; ++ch)
-          im.pixels.at<cv::Vec3b>(v, u)[ch] = cv::saturate_cast<uchar>(RoofWorld(p.x(), p.y(), ch));
-      }
-    scene.images.push_back(im);
-  }
-  return scene;
+  return testing::TwoNadirFrames(
+      "roof", spacing_m, [](double x, double y, int ch, int) { return RoofWorld(x, y, ch); },
+      [](int k) { return Eigen::Vector3d(k == 1 ? 0.4 : 0, 0, 0); });
 }
 
 OrthoOptions RoofOptions(SeamMode mode) {

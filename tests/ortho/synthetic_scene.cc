@@ -138,6 +138,39 @@ double MeanSeamStep(const std::string& mosaic_path, const std::string& labels_pa
   return n ? sum / n : 0;
 }
 
+Scene TwoNadirFrames(const std::string& prefix, double spacing_m,
+                     const std::function<double(double, double, int, int)>& world,
+                     const std::function<Eigen::Vector3d(int)>& render_offset) {
+  Scene scene;
+  scene.site = SyntheticSite();
+  Camera cam = PinholeFromFov(320, 240, 70);
+  cam.camera_id = 1;
+  scene.cameras[1] = cam;
+  scene.ground_up_m = 0;
+  for (int k = 0; k < 2; ++k) {
+    Image im;
+    im.image_id = k + 1;
+    im.camera_id = 1;
+    im.name = prefix + std::to_string(k) + ".png";
+    const Eigen::Matrix3d cfw = WorldFromCamRotation(Attitude{0, -90, 0}).transpose();
+    const Eigen::Vector3d center((k - 0.5) * spacing_m, 0, 30);
+    im.cam_from_world = Rigid3d(Eigen::Quaterniond(cfw), -(cfw * center));
+    im.pose_source = PoseSource::kGiven;
+    const Eigen::Vector3d truth = center + (render_offset ? render_offset(k) : Eigen::Vector3d::Zero());
+    const Rigid3d wfc = Rigid3d(Eigen::Quaterniond(cfw), -(cfw * truth)).Inverse();
+    im.pixels.create(cam.height, cam.width, CV_8UC3);
+    for (int v = 0; v < cam.height; ++v)
+      for (int u = 0; u < cam.width; ++u) {
+        const Eigen::Vector3d ray = wfc.rotation * cam.CamFromImg(Eigen::Vector2d(u, v));
+        const Eigen::Vector3d p = truth + (-truth.z() / ray.z()) * ray;
+        for (int ch = 0; ch < 3; ++ch)
+          im.pixels.at<cv::Vec3b>(v, u)[ch] = cv::saturate_cast<uchar>(world(p.x(), p.y(), ch, k));
+      }
+    scene.images.push_back(im);
+  }
+  return scene;
+}
+
 OrthoOptions SmallOptions() {
   OrthoOptions o;
   o.resolution_m = 0.2;

@@ -71,6 +71,14 @@ cv::Mat RenderGround(const SiteFrame& site, const Camera& cam, const Rigid3d& ca
 double MeanSeamStep(const std::string& mosaic_path, const std::string& labels_path,
                     int64_t* num_pairs = nullptr, bool relative = false);
 
+// Two nadir frames (320x240 px, 70 deg) `spacing_m` apart along east at
+// 30 m over flat ground at 0, named PREFIX0.png and PREFIX1.png, posed as
+// given. Frame k's pixels are world(x, y, channel, k) (levels) seen from
+// its pose moved by render_offset(k) (a pose error; none by default).
+Scene TwoNadirFrames(const std::string& prefix, double spacing_m,
+                     const std::function<double(double, double, int, int)>& world,
+                     const std::function<Eigen::Vector3d(int)>& render_offset = {});
+
 // Ortho options for these small scenes: 0.2 m/px, 128 px tiles, 2 threads.
 OrthoOptions SmallOptions();
 
