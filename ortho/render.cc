@@ -225,19 +225,21 @@ cv::Mat TileRenderer::SampleAndBlend(const RegionPoints& p, const std::vector<Vi
     int* o = image_label.ptr<int>(r);
     for (int c = 0; c < label.cols; ++c) o[c] = l[c] < 0 ? -1 : image_of[l[c]];
   }
-  const int blend_radius = options_.blend.mode == BlendMode::kMultiband
-                               ? (1 << options_.blend.levels)
-                               : static_cast<int>(std::ceil(3 * options_.blend.feather_px));
-  const cv::Mat hard =
-      ResolveMovers(options_.movers, images, seen_masks, LevelsPerSampleValue(cache_.depth()),
-                    grid_.res, blend_radius, &image_label);
-  std::vector<int> view_of_image;
-  for (int k = 0; k < static_cast<int>(views.size()); ++k)
-    if (image_of[k] >= 0) view_of_image.push_back(k);
-  for (int r = 0; r < label.rows; ++r) {
-    const int* o = image_label.ptr<int>(r);
-    int* l = label.ptr<int>(r);
-    for (int c = 0; c < label.cols; ++c) l[c] = o[c] < 0 ? -1 : view_of_image[o[c]];
+  cv::Mat hard;  // empty: the pass is off and the labels stay as they are
+  if (options_.movers.enabled) {
+    const int blend_radius = options_.blend.mode == BlendMode::kMultiband
+                                 ? (1 << options_.blend.levels)
+                                 : static_cast<int>(std::ceil(3 * options_.blend.feather_px));
+    hard = ResolveMovers(options_.movers, images, seen_masks, LevelsPerSampleValue(cache_.depth()),
+                         grid_.res, blend_radius, &image_label);
+    std::vector<int> view_of_image;
+    for (int k = 0; k < static_cast<int>(views.size()); ++k)
+      if (image_of[k] >= 0) view_of_image.push_back(k);
+    for (int r = 0; r < label.rows; ++r) {
+      const int* o = image_label.ptr<int>(r);
+      int* l = label.ptr<int>(r);
+      for (int c = 0; c < label.cols; ++c) l[c] = o[c] < 0 ? -1 : view_of_image[o[c]];
+    }
   }
   cv::Mat colour(region.size(), ftype, cv::Scalar::all(0));
   std::vector<cv::Mat> masks;
@@ -259,7 +261,7 @@ cv::Mat TileRenderer::SampleAndBlend(const RegionPoints& p, const std::vector<Vi
       colour.copyTo(images[k], ~seen_masks[k]);
     }
     result = BlendImages(options_.blend, images, masks, colour);
-    if (cv::countNonZero(hard)) colour.copyTo(result, hard);
+    if (!hard.empty() && cv::countNonZero(hard)) colour.copyTo(result, hard);
   }
   return result;
 }
